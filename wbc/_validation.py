@@ -116,6 +116,22 @@ def nonnegative_vector(name: str, value: Any, size: int) -> np.ndarray:
     return array
 
 
+def rotation_matrix(name: str, value: Any) -> np.ndarray:
+    """Return ``value`` as a rotation matrix, or raise.
+
+    Raises:
+        TaskDefinitionError: Not a finite (3, 3) orthonormal matrix with det +1.
+    """
+    R = np.array(value, dtype=float) if np.ndim(value) == 2 else None
+    if R is None or R.shape != (3, 3) or not np.all(np.isfinite(R)):
+        msg = f"{name} must be a finite (3, 3) rotation matrix, got {value!r}"
+        raise TaskDefinitionError(msg)
+    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0.0:
+        msg = f"{name} must be a rotation matrix (orthonormal, det +1), got {R.tolist()}"
+        raise TaskDefinitionError(msg)
+    return R
+
+
 def readonly(array: np.ndarray) -> np.ndarray:
     """Mark ``array`` read-only and return it."""
     array.setflags(write=False)

@@ -55,8 +55,9 @@ from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
+from wbc._io import json_safe, silence_native_stdout
 from wbc.controller import Controller
-from wbc.exceptions import WbcError
+from wbc.exceptions import UnknownStack, WbcError
 from wbc.solve import NATIVE_PROXSUITE, available_solvers, check_solver
 
 if TYPE_CHECKING:
@@ -101,20 +102,6 @@ LIBRARIES = (
     ("qpsolvers", "qpsolvers"), ("osqp", "osqp"), ("daqp", "daqp"), ("quadprog", "quadprog"),
     ("mink", "mink"), ("wbc", "wbc"),
 )
-
-
-class UnknownStack(WbcError, ValueError):
-    """A stack name is not in :data:`STACKS`.
-
-    Attributes:
-        stack: The name that was asked for.
-        available: The stack names that can be benchmarked.
-    """
-
-    def __init__(self, stack: str, available: Sequence[str]) -> None:
-        self.stack = stack
-        self.available = list(available)
-        super().__init__(f"unknown stack {stack!r}; available stacks: {', '.join(self.available)}")
 
 
 @dataclass(frozen=True)
@@ -718,19 +705,6 @@ def _fmt(value: float | None, spec: str = ".0f") -> str:
     return "-" if value is None or not math.isfinite(value) else format(value, spec)
 
 
-def json_safe(value: Any) -> Any:
-    """Replace NaN and inf (not valid JSON) by ``None`` and numpy scalars by Python's, recursively."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_safe(v) for v in value]
-    if isinstance(value, np.generic):
-        return json_safe(value.item())
-    return value
-
-
 @contextlib.contextmanager
 def _quiet() -> Iterator[None]:
     """Silence solver warnings and the controllers' first-failure log: the table counts them."""
@@ -743,30 +717,6 @@ def _quiet() -> Iterator[None]:
             yield
     finally:
         logger.setLevel(level)
-
-
-@contextlib.contextmanager
-def silence_native_stdout() -> Iterator[None]:
-    """Send file descriptor 1 to the null device: OSQP's C code prints on it even when not verbose.
-
-    Python's own ``sys.stdout`` is flushed first and works as before once the
-    block ends, so ``--json`` output stays one clean object.
-    """
-    try:
-        sys.stdout.flush()
-        saved = os.dup(1)
-    except (OSError, ValueError, AttributeError):
-        yield  # no real descriptor 1 (an embedded interpreter): nothing to silence
-        return
-    try:
-        with open(os.devnull, "w") as devnull:
-            os.dup2(devnull.fileno(), 1)
-        yield
-    finally:
-        with contextlib.suppress(OSError, ValueError):
-            sys.stdout.flush()
-        os.dup2(saved, 1)
-        os.close(saved)
 
 
 def run_configuration(

@@ -89,3 +89,17 @@ class SolverNotAvailable(WbcError, ValueError):
             + ", ".join(self.available)
             + " (other qpsolvers back-ends install with e.g. `pip install qpsolvers[open_source_solvers]`)"
         )
+
+
+class UnknownStack(WbcError, ValueError):
+    """A benchmark stack name is not registered in :data:`wbc.bench.STACKS`.
+
+    Attributes:
+        stack: The name that was asked for.
+        available: The stack names that can be benchmarked.
+    """
+
+    def __init__(self, stack: str, available: list[str]) -> None:
+        self.stack = stack
+        self.available = list(available)
+        super().__init__(f"unknown stack {stack!r}; available stacks: {', '.join(self.available)}")

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from wbc._io import save_npz
 from wbc._validation import scalar, vector
 from wbc.exceptions import TaskDefinitionError
 from wbc.sim import MujocoSim
@@ -182,23 +183,18 @@ class RunLog:
         }
 
     def save(self, path: str | Path) -> Path:
-        """Write the log as ``.npz`` (arrays by name, metadata as JSON)."""
-        import json
+        """Write the log as ``.npz`` (arrays by name, metadata and metrics as JSON under ``meta``).
 
-        path = Path(path)
-        if path.suffix != ".npz":
-            msg = f"log path must end in .npz, got {str(path)!r}"
-            raise TaskDefinitionError(msg)
-        path.parent.mkdir(parents=True, exist_ok=True)
+        Raises:
+            TaskDefinitionError: The path does not end in ``.npz``.
+        """
         arrays = {
             k: getattr(self, k)
             for k in ("t", "q", "qd", "tau", "tau_applied", "x", "xd", "x_des", "xd_des",
                       "task_force", "push_force", "sensor_wrench", "compute_us",
                       "tau_limit", "q_lower", "q_upper")
         }
-        meta = {"controller": self.controller, **self.meta, "metrics": self.metrics()}
-        np.savez_compressed(path, **arrays, meta=np.array(json.dumps(meta, default=str)))
-        return path
+        return save_npz(path, arrays, {"controller": self.controller, **self.meta, "metrics": self.metrics()})
 
 
 def run(robot: Robot, controller: Controller, scenario: Scenario | None = None) -> RunLog:

@@ -49,7 +49,6 @@ sum of the pad-table contact forces (``mj_contactForce``).
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import asdict, dataclass, field
@@ -58,6 +57,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from wbc._io import save_npz
 from wbc._validation import scalar
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError, WbcError
 from wbc.limits import default_limits
@@ -370,18 +370,11 @@ class WipeLog:
         Raises:
             TaskDefinitionError: The path does not end in ``.npz``.
         """
-        path = Path(path)
-        if path.suffix != ".npz":
-            msg = f"log path must end in .npz, got {str(path)!r}"
-            raise TaskDefinitionError(msg)
-        path.parent.mkdir(parents=True, exist_ok=True)
         meta = {
             "scenario": asdict(self.scenario), "events": self.events, "table_height": self.table_height,
             "phases": list(PHASES), "metrics": self.metrics(),
         }
-        arrays = {name: getattr(self, name) for name in self._ARRAYS}
-        np.savez_compressed(path, **arrays, meta=np.array(json.dumps(meta, default=str)))
-        return path
+        return save_npz(path, {name: getattr(self, name) for name in self._ARRAYS}, meta)
 
 
 class _Target:

@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import argparse
 import math
-from typing import TYPE_CHECKING, Any, NoReturn
+from typing import TYPE_CHECKING, NoReturn
+
+from wbc._io import json_safe
+
+__all__ = ["Parser", "finite", "json_safe", "nonnegative", "positive"]
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -42,16 +46,3 @@ def _number(kind: str) -> Callable[[str], float]:
 finite = _number("finite")
 positive = _number("positive")
 nonnegative = _number("nonnegative")
-
-
-def json_safe(value: Any) -> Any:
-    """Replace NaN and inf (not valid JSON) by ``None``, recursively."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_safe(v) for v in value]
-    return value
-
-

@@ -7,8 +7,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from wbc._validation import vector
-from wbc.exceptions import TargetNotSet, TaskDefinitionError
+from wbc._validation import rotation_matrix, vector
+from wbc.exceptions import TargetNotSet
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -76,14 +76,7 @@ class CartesianTask(Task):
         Raises:
             TaskDefinitionError: Not a finite rotation matrix.
         """
-        R = np.array(rotation, dtype=float) if np.ndim(rotation) == 2 else None
-        if R is None or R.shape != (3, 3) or not np.all(np.isfinite(R)):
-            msg = f"rotation must be a finite (3, 3) matrix, got {rotation!r}"
-            raise TaskDefinitionError(msg)
-        if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0.0:
-            msg = f"rotation must be a rotation matrix (orthonormal, det +1), got {R.tolist()}"
-            raise TaskDefinitionError(msg)
-        self.orientation_target = R
+        self.orientation_target = rotation_matrix("rotation", rotation)
 
     @property
     def frames(self) -> tuple[int, ...]:

@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc._validation import nonnegative_vector, scalar, vector
+from wbc._validation import nonnegative_vector, rotation_matrix, scalar, vector
 from wbc.exceptions import TargetNotSet, TaskDefinitionError
 from wbc.objective import Residual
 from wbc.tasks.cartesian_task import CartesianTask
@@ -31,22 +31,6 @@ def axes_mask(axes: Any) -> np.ndarray:
         msg = f"axes must be 6 booleans (x, y, z, rx, ry, rz; True = force-controlled), got {axes!r}"
         raise TaskDefinitionError(msg)
     return array.copy()
-
-
-def rotation_matrix(name: str, value: Any) -> np.ndarray:
-    """Return ``value`` as a rotation matrix, or raise.
-
-    Raises:
-        TaskDefinitionError: Not a finite (3, 3) orthonormal matrix with det +1.
-    """
-    R = np.array(value, dtype=float) if np.ndim(value) == 2 else None
-    if R is None or R.shape != (3, 3) or not np.all(np.isfinite(R)):
-        msg = f"{name} must be a finite (3, 3) rotation matrix, got {value!r}"
-        raise TaskDefinitionError(msg)
-    if not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0.0:
-        msg = f"{name} must be a rotation matrix (orthonormal, det +1), got {R.tolist()}"
-        raise TaskDefinitionError(msg)
-    return R
 
 
 def projector(Lambda: np.ndarray, A: np.ndarray) -> np.ndarray:
