@@ -22,8 +22,10 @@ met exactly as its closed-form law would.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -32,6 +34,7 @@ import qpsolvers
 from proxsuite import proxqp
 from scipy.sparse import csc_matrix
 
+from wbc._io import silence_native_stdout
 from wbc._kernels import violation
 
 from wbc.exceptions import NoSolutionFound, SolverNotAvailable, TaskDefinitionError
@@ -55,6 +58,9 @@ NATIVE_DAQP = "daqp-native"
 
 #: Relative size of the null-space regulariser.
 REGULARIZATION = 1e-6
+
+#: Iteration budget of a level's native proxsuite solve (outer and inner).
+PROXSUITE_MAX_ITER = 200
 
 #: Iteration budget of the one-QP equality-first attempt.
 EQUALITY_FIRST_MAX_ITER = 30
@@ -176,7 +182,6 @@ class _NativeProxsuite:
 
     def __init__(self, eps_abs: float) -> None:
         self.eps_abs = eps_abs
-        self.cold_retries = 0
         self._qps: dict[int, tuple[tuple[int, int], proxqp.dense.QP]] = {}
 
     def _create(self, level: int, qp: LevelQP, dims: tuple[int, int]) -> proxqp.dense.QP:
@@ -184,11 +189,15 @@ class _NativeProxsuite:
         solver.settings.eps_abs = self.eps_abs
         solver.settings.eps_rel = 0.0
         solver.settings.verbose = False
-        # A feasible warm-started step converges in a handful of iterations; the
-        # equality-first attempt, which is infeasible whenever a limit binds the
-        # top level, gets a small budget so that case costs little.
-        solver.settings.max_iter = 1000 if level >= 0 else EQUALITY_FIRST_MAX_ITER
-        solver.settings.max_iter_in = 1500 if level >= 0 else EQUALITY_FIRST_MAX_ITER
+        # A feasible warm-started step converges in a handful of iterations. The
+        # budget bounds the time of a step the solver cannot settle (an
+        # infeasible or badly conditioned one: it ran for seconds at proxsuite's
+        # defaults); the second-opinion solver takes over from there. The
+        # equality-first attempt, infeasible whenever a limit binds the top
+        # level, gets a smaller budget still.
+        budget = PROXSUITE_MAX_ITER if level >= 0 else EQUALITY_FIRST_MAX_ITER
+        solver.settings.max_iter = budget
+        solver.settings.max_iter_in = budget
         self._qps[level] = (dims, solver)
         return solver
 
@@ -216,20 +225,7 @@ class _NativeProxsuite:
         info = results.info
         if info.status == _SOLVED:
             return results.x, int(info.iter)
-        iterations = int(info.iter)
-        if entry is not None and level >= 0:
-            # A warm start from another active set (and a stale preconditioner) can
-            # end in a false infeasibility verdict: retry cold, with a new preconditioner.
-            self.cold_retries += 1
-            solver = self._create(level, qp, (m_eq, m_in))
-            solver.init(qp.H, qp.c, E, d, C, lower, upper, qp.lb, qp.ub)
-            solver.solve()
-            solver.settings.initial_guess = _WARM
-            results = solver.results
-            iterations += int(results.info.iter)
-            if results.info.status == _SOLVED:
-                return results.x, iterations
-        return None, iterations
+        return None, int(info.iter)
 
     def reset(self) -> None:
         self._qps.clear()
@@ -284,6 +280,9 @@ class _NativeDaqp:
 
 _SPARSE_SOLVERS = frozenset({"osqp", "scs", "clarabel", "piqp", "highs", "qpalm"})
 
+#: Back-ends whose C code prints on file descriptor 1 even when not verbose.
+_PRINTING_SOLVERS = frozenset({"osqp"})
+
 
 class _Qpsolvers:
     """Any qpsolvers back-end, by name; warm-started from the previous step if allowed."""
@@ -310,7 +309,16 @@ class _Qpsolvers:
             problem.P = csc_matrix(problem.P)
             problem.G = None if problem.G is None else csc_matrix(problem.G)
             problem.A = None if problem.A is None else csc_matrix(problem.A)
-        solution = qpsolvers.solve_problem(problem, solver=self.name, **kwargs)
+        quiet = silence_native_stdout() if self.name in _PRINTING_SOLVERS else contextlib.nullcontext()
+        try:
+            with warnings.catch_warnings(), quiet:
+                # A failure is reported by the return value; the solvers' own
+                # "exited with status ..." warnings would only repeat it.
+                warnings.filterwarnings("ignore", message=".*exited with status", category=UserWarning)
+                solution = qpsolvers.solve_problem(problem, solver=self.name, **kwargs)
+        except Exception as error:  # noqa: BLE001 - each back-end raises its own types
+            logger.debug("solver %s raised %s: %s", self.name, type(error).__name__, error)
+            return None, -1
         if not solution.found or solution.x is None:
             return None, -1
         self._last[level] = solution.x
@@ -456,9 +464,17 @@ class HierarchicalQP:
             NoSolutionFound: The first level's QP failed or returned an infeasible point.
         """
         C, lower, upper, lb, ub = self.inequalities(state, dt)
-        residuals = [[task.compute_residual(state, t) for task in level] for level in self.levels]
         self.info = SolveInfo()
         self.last_problems = []
+        crossed = np.flatnonzero(lb > ub)
+        if crossed.size or (lower > upper).any():
+            # No point satisfies these limits: say which, without asking a solver
+            # (some iterate to their budget before they give up).
+            where = ", ".join(f"joint {i}: {lb[i]:.4g} > {ub[i]:.4g} rad/s²" for i in crossed) or "torque rows"
+            self.info.success = False
+            self.info.message = f"the limits contradict each other before any task ({where})"
+            raise NoSolutionFound(self.info.message)
+        residuals = [[task.compute_residual(state, t) for task in level] for level in self.levels]
         if len(self.levels) > 1 and self.equality_first:
             if self._backoff > 0:
                 self._backoff -= 1

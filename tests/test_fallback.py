@@ -1,0 +1,299 @@
+"""What the robot gets when the QP fails.
+
+QPController's policy (its docstring): if the first level cannot be solved,
+the step's torque is the safe brake clip(h - D_safe v, +-tau_max), the step is
+counted in ``qp_failures``, and no exception reaches the caller; if a lower
+level fails, the levels above are kept (``degraded_steps``). A failing solver
+is first backed up by a second one (daqp by default).
+
+Failures are forced three ways: limits that contradict each other (a custom
+Limit with lb > ub; zero torque limits with the arm held still under
+gravity), a back-end that returns garbage (NaN, or a point far outside the
+limits), and a lower-level task whose objective is NaN. The expected brake
+torque is computed here from MuJoCo's bias forces (an implementation
+independent of the Pinocchio model the controller uses).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import qpsolvers
+from helpers import mujoco_truth, random_state
+
+from wbc.limits import JointVelocityLimit, Limit, TorqueLimit, default_limits
+from wbc.objective import Inequality, Residual
+from wbc.qp_controller import QPController
+from wbc.stacks import impedance_controller
+from wbc.tasks import JointDampingTask, OSCTask, PostureTask, Task
+from wbc.trajectory import Circle, Fixed
+
+#: A brake damping unlike any default, so the test cannot pass on a constant the code holds.
+SAFE_DAMPING = np.array([3.0, 4.0, 3.5, 2.5, 1.5, 1.0, 0.7])
+
+#: Pinocchio (controller) and MuJoCo (here) bias forces agree to ~1e-10 N·m
+#: (tests/test_models_agree.py).
+BRAKE_TOLERANCE_NM = 1e-7
+
+
+def expected_brake(robot, q, v, damping=SAFE_DAMPING):
+    """clip(h - D v, +-tau_max) with h from MuJoCo."""
+    h = mujoco_truth(robot, q, v).bias
+    return np.clip(h - damping * v, -robot.limits.tau_max, robot.limits.tau_max)
+
+
+def assert_brake(robot, controller, q, v, t, failures_before):
+    tau = controller(q, v, t)  # no exception
+    assert np.all(np.isfinite(tau)), f"fallback torque not finite: {tau}"
+    assert controller.qp_failures == failures_before + 1, (
+        f"qp_failures {controller.qp_failures}, expected {failures_before + 1}"
+    )
+    assert np.all(np.abs(tau) <= robot.limits.tau_max), "fallback torque over the limits"
+    expected = expected_brake(robot, q, v)
+    err = float(np.max(np.abs(tau - expected)))
+    assert err <= BRAKE_TOLERANCE_NM, (
+        f"fallback torque is not clip(h - D_safe v): max error {err:.3e} N·m\n{tau}\n{expected}"
+    )
+    return tau
+
+
+class ContradictoryBounds(Limit):
+    """Asks joint 3 to accelerate at >= +1 and <= -1 rad/s² at once."""
+
+    def compute_qp_inequalities(self, state, dt):
+        n = state.v.shape[0]
+        lb, ub = np.full(n, -1e3), np.full(n, 1e3)
+        lb[2], ub[2] = 1.0, -1.0
+        return Inequality(lb=lb, ub=ub)
+
+
+def stack(robot, kind, limits, second_opinion="daqp", solver="proxsuite"):
+    reference = Circle()
+    tasks = (
+        [OSCTask(robot, 1500.0, reference=reference), PostureTask(robot)]
+        if kind == "osc"
+        else impedance_controller(robot, reference).tasks
+    )
+    return QPController(robot, tasks, limits, solver=solver, safe_damping=SAFE_DAMPING,
+                        second_opinion=second_opinion)
+
+
+@pytest.mark.parametrize(
+    ("kind", "solver", "second_opinion"),
+    [("osc", "proxsuite", "daqp"), ("impedance", "proxsuite", None), ("osc", "quadprog", None),
+     ("impedance", "daqp", "daqp"), ("osc", "osqp", "daqp")],
+)
+def test_contradictory_limit_gives_the_brake(robot, rng, kind, solver, second_opinion):
+    controller = stack(robot, kind, [*default_limits(robot), ContradictoryBounds()], second_opinion, solver)
+    # One step on the native path: an infeasible step costs it seconds (see the next test).
+    for step in range(1 if solver == "proxsuite" else 3):
+        q, v = random_state(robot, rng, speed=0.3)
+        assert_brake(robot, controller, q, v, 0.001 * step, step)
+    assert controller.degraded_steps == 0
+
+
+class ContradictoryRows(Limit):
+    """A hard row no fallback may relax: M q'' (a torque) >= 1 and <= -1 N·m on joint 1 at once."""
+
+    def compute_qp_inequalities(self, state, dt):
+        row = np.asarray(state.M)[:1]
+        return Inequality(C=row, lower=np.array([1.0]) - state.h[:1], upper=np.array([-1.0]) - state.h[:1])
+
+
+@pytest.mark.parametrize("solver", ["proxsuite", "daqp"])
+def test_joint_space_stack_gets_the_brake_when_no_torque_is_admissible(robot, rng, solver):
+    """No Cartesian task, and a torque row that admits no torque: whatever the fallback, only the brake is left."""
+    tasks = [PostureTask(robot, priority=0), JointDampingTask(robot, priority=1)]
+    controller = QPController(robot, tasks, [*default_limits(robot), ContradictoryRows()], solver=solver,
+                              safe_damping=SAFE_DAMPING)
+    for step in range(2):
+        q, v = random_state(robot, rng, speed=0.3)
+        assert_brake(robot, controller, q, v, 0.001 * step, step)
+
+
+#: CPU time one control step may take when its QP is infeasible [s]: 250
+#: periods of the 1 kHz loop, 1000x what a feasible step takes.
+INFEASIBLE_STEP_BUDGET_S = 0.25
+
+
+def test_an_infeasible_step_returns_in_bounded_time(robot, rng):
+    """The brake must come in bounded time: the solver gives up on an infeasible QP quickly."""
+    controller = stack(robot, "osc", [*default_limits(robot), ContradictoryBounds()])
+    for step in range(4):
+        q, v = random_state(robot, rng, speed=0.3)
+        start = time.process_time()
+        controller(q, v, 0.001 * step)
+        spent = time.process_time() - start
+        assert controller.qp_failures == step + 1
+        assert spent <= INFEASIBLE_STEP_BUDGET_S, (
+            f"infeasible step {step} took {spent:.2f} s CPU (budget {INFEASIBLE_STEP_BUDGET_S} s), "
+            f"solver iterations {controller.qp.info.iterations}; q={q!r}, v={v!r}"
+        )
+
+
+def test_zero_torque_cannot_hold_the_arm_still(robot, rng):
+    """tau_max = 0 and v_max = 0 at rest: q'' = 0 needs tau = g != 0. Infeasible: brake (= gravity hold)."""
+    limits = [TorqueLimit(robot, tau_max=0.0), JointVelocityLimit(robot, v_max=0.0)]
+    controller = stack(robot, "osc", limits)
+    for step in range(2):
+        q, _ = random_state(robot, rng)
+        v = np.zeros(robot.nv)
+        tau = assert_brake(robot, controller, q, v, 0.0, step)
+        gravity = mujoco_truth(robot, q, v).bias
+        np.testing.assert_allclose(tau, np.clip(gravity, -robot.limits.tau_max, robot.limits.tau_max),
+                                   rtol=0, atol=BRAKE_TOLERANCE_NM)
+
+
+def test_zero_torque_limit_alone_is_feasible_and_honoured(robot, rng):
+    """Control check for the test above: tau_max = 0 alone is feasible (the arm falls), and tau = 0."""
+    controller = stack(robot, "osc", [TorqueLimit(robot, tau_max=0.0)])
+    q, v = random_state(robot, rng, speed=0.3)
+    tau = controller(q, v, 0.0)
+    assert controller.qp_failures == 0, controller.qp.info.message
+    assert np.max(np.abs(tau)) < 1e-6, f"a zero torque limit must give zero torque, got {tau}"
+
+
+# --- a back-end that returns garbage ---------------------------------------------------
+
+
+def garbage_solver(kind, n):
+    bad = np.full(n, np.nan) if kind == "nan" else np.full(n, 1e6)  # 1e6 rad/s²: far past the torque limits
+
+    def solve(*args, **kwargs):
+        return bad.copy(), 0
+
+    return solve
+
+
+def garbage_qpsolvers(kind):
+    def solve_problem(problem, solver=None, **kwargs):
+        solution = qpsolvers.Solution(problem)
+        solution.found = True
+        solution.x = np.full(problem.P.shape[0], np.nan if kind == "nan" else 1e6)
+        return solution
+
+    return solve_problem
+
+
+@pytest.mark.parametrize("garbage", ["nan", "infeasible"])
+@pytest.mark.parametrize("kind", ["osc", "impedance"])
+def test_garbage_from_the_solver_gives_the_brake(robot, rng, monkeypatch, kind, garbage):
+    """No second opinion: the garbage is detected and the robot gets the brake."""
+    controller = stack(robot, kind, default_limits(robot), second_opinion=None)
+    monkeypatch.setattr(controller.qp.backend, "solve", garbage_solver(garbage, robot.nv))
+    for step in range(3):
+        q, v = random_state(robot, rng, speed=0.3)
+        assert_brake(robot, controller, q, v, 0.001 * step, step)
+
+
+@pytest.mark.parametrize("garbage", ["nan", "infeasible"])
+def test_garbage_from_every_solver_gives_the_brake(robot, rng, monkeypatch, garbage):
+    """A qpsolvers back-end and its daqp second opinion both return garbage."""
+    controller = stack(robot, "osc", default_limits(robot), second_opinion="daqp", solver="quadprog")
+    monkeypatch.setattr(qpsolvers, "solve_problem", garbage_qpsolvers(garbage))
+    for step in range(3):
+        q, v = random_state(robot, rng, speed=0.3)
+        assert_brake(robot, controller, q, v, 0.001 * step, step)
+
+
+@pytest.mark.parametrize("garbage", ["nan", "infeasible"])
+def test_second_opinion_replaces_garbage(robot, rng, monkeypatch, garbage):
+    """With the default second opinion, the robot gets the QP's torque as if nothing had failed."""
+    lim = robot.limits
+    honest = stack(robot, "osc", default_limits(robot))
+    broken = stack(robot, "osc", default_limits(robot))
+    monkeypatch.setattr(broken.qp.backend, "solve", garbage_solver(garbage, robot.nv))
+    for _ in range(3):
+        q = rng.uniform(lim.q_lower + 0.3, lim.q_upper - 0.3)
+        v = 0.1 * rng.uniform(-lim.v_max, lim.v_max)
+        expected = honest(q, v, 0.5)
+        tau = broken(q, v, 0.5)
+        assert broken.qp_failures == 0 and broken.degraded_steps == 0, broken.qp.info.message
+        # The level-by-level solve the second opinion runs keeps the optimum above
+        # within a relative slack of 1e-9 (task accelerations up to ~1e3 m/s²).
+        np.testing.assert_allclose(tau, expected, rtol=0, atol=1e-5,
+                                   err_msg="the second opinion must give the QP's own solution")
+
+
+# --- a lower level fails --------------------------------------------------------------
+
+
+class BrokenTask(Task):
+    """A task whose target is NaN: its level's QP cannot be solved by any solver."""
+
+    def compute_residual(self, state, t):
+        n = state.v.shape[0]
+        return Residual(np.eye(n), np.full(n, np.nan))
+
+
+def flange_acceleration(robot, q, v, tau):
+    model = robot.pin_model
+    data = model.createData()
+    ddq = pin.aba(model, data, q, v, tau)
+    pin.forwardKinematics(model, data, q, v, ddq)
+    pin.updateFramePlacements(model, data)
+    world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    return pin.getFrameClassicalAcceleration(model, data, robot.frame(robot.ee_frame), world).linear.copy()
+
+
+def lower_level_fails(robot, monkeypatch, how, reference):
+    """OSC at level 0 over a level 1 that cannot be served, by ``how``.
+
+    "nan-task": level 1 is a task with a NaN target (any solver fails on it);
+    "native-garbage": the native back-end returns NaN for every QP but the
+    first level's (its ``solve`` receives the level index first; the
+    one-QP equality-first attempt, which includes level 1, is not level 0).
+    """
+    if how == "nan-task":
+        lower, solver, second_opinion = BrokenTask(priority=1), "quadprog", "daqp"
+    else:
+        lower, solver, second_opinion = PostureTask(robot, priority=1), "proxsuite", None
+    controller = QPController(
+        robot, [OSCTask(robot, 1500.0, reference=reference), lower], default_limits(robot),
+        solver=solver, safe_damping=SAFE_DAMPING, second_opinion=second_opinion,
+    )
+    if how == "native-garbage":
+        original = controller.qp.backend.solve
+
+        def solve(level, *args, **kwargs):
+            return original(level, *args, **kwargs) if level == 0 else (np.full(robot.nv, np.nan), 0)
+
+        monkeypatch.setattr(controller.qp.backend, "solve", solve)
+    return controller
+
+
+@pytest.mark.parametrize("how", ["nan-task", "native-garbage"])
+def test_failing_lower_level_keeps_the_upper_solution(robot, rng, monkeypatch, how):
+    lim = robot.limits
+    reference = Fixed((0.45, 0.1, 0.45))
+    upper_only = QPController(robot, [OSCTask(robot, 1500.0, reference=reference)], default_limits(robot))
+    degraded = lower_level_fails(robot, monkeypatch, how, reference)
+    for step in range(3):
+        q = rng.uniform(lim.q_lower + 0.3, lim.q_upper - 0.3)
+        v = 0.2 * rng.uniform(-lim.v_max, lim.v_max)
+        tau = degraded(q, v, 0.0)
+        assert np.all(np.isfinite(tau)), tau
+        assert degraded.qp_failures == 0, (
+            f"a lower level must not trigger the brake: {degraded.qp.info.message}"
+        )
+        assert degraded.degraded_steps == step + 1, (
+            f"degraded_steps {degraded.degraded_steps} after {step + 1} steps"
+        )
+        reference_tau = upper_only(q, v, 0.0)
+        assert upper_only.qp_failures == 0
+        # The first level's task is still served: the flange acceleration of the
+        # stack without the broken level.
+        acc = flange_acceleration(robot, q, v, tau)
+        acc_upper = flange_acceleration(robot, q, v, reference_tau)
+        scale = max(1.0, float(np.max(np.abs(acc_upper))))
+        assert np.max(np.abs(acc - acc_upper)) <= 1e-6 * scale, (
+            f"flange acceleration {acc} != the upper level's {acc_upper}"
+        )
+        np.testing.assert_allclose(tau, reference_tau, rtol=0, atol=1e-5,
+                                   err_msg="the kept torque must be the upper level's own solution")
+        assert not np.allclose(tau, expected_brake(robot, q, v), atol=1e-3), (
+            "got the brake, not the upper level"
+        )
