@@ -183,11 +183,23 @@ class RunLog:
         }
 
     def save(self, path: str | Path) -> Path:
-        """Write the log as ``.npz`` (arrays by name, metadata and metrics as JSON under ``meta``).
+        """Write the log as ``.npz`` (arrays by name, metadata and metrics as JSON under ``meta``) or ``.csv``.
+
+        A ``.csv`` file has one row per step and the columns of :meth:`columns`.
 
         Raises:
-            TaskDefinitionError: The path does not end in ``.npz``.
+            TaskDefinitionError: The path ends in neither ``.npz`` nor ``.csv``.
         """
+        if Path(path).suffix not in (".npz", ".csv"):
+            msg = f"log path must end in .npz or .csv, got {str(path)!r}"
+            raise TaskDefinitionError(msg)
+        if Path(path).suffix == ".csv":
+            columns = self.columns()
+            path = Path(path)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            np.savetxt(path, np.column_stack(list(columns.values())), delimiter=",", fmt="%.10g",
+                       header=",".join(columns), comments="")
+            return path
         arrays = {
             k: getattr(self, k)
             for k in ("t", "q", "qd", "tau", "tau_applied", "x", "xd", "x_des", "xd_des",
@@ -195,6 +207,32 @@ class RunLog:
                       "tau_limit", "q_lower", "q_upper")
         }
         return save_npz(path, arrays, {"controller": self.controller, **self.meta, "metrics": self.metrics()})
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """Every step's values as named columns of shape ``(T,)``, the ``.csv`` log's, in order.
+
+        ``t`` [s]; ``q0..`` [rad], ``qd0..`` [rad/s], ``tau0..`` (commanded) and
+        ``tau_applied0..`` [N·m] per joint; the flange ``x, y, z`` [m] and
+        ``vx, vy, vz`` [m/s], the target ``x_des, y_des, z_des`` [m] and
+        ``vx_des..`` [m/s]; ``error`` = :math:`|x - x_d|` [m]; the commanded
+        ``task_force_x..`` [N], the ``push_force_x..`` applied [N], the flange
+        sensor's ``sensor_force_x..`` [N] and ``sensor_torque_x..`` [N·m]
+        (site frame); ``compute_us`` [µs].
+        """
+        out: dict[str, np.ndarray] = {"t": self.t}
+        for name, array in (("q", self.q), ("qd", self.qd), ("tau", self.tau), ("tau_applied", self.tau_applied)):
+            out.update({f"{name}{j}": array[:, j] for j in range(array.shape[1])})
+        xyz = ("x", "y", "z")
+        out.update({a: self.x[:, i] for i, a in enumerate(xyz)})
+        out.update({f"v{a}": self.xd[:, i] for i, a in enumerate(xyz)})
+        out.update({f"{a}_des": self.x_des[:, i] for i, a in enumerate(xyz)})
+        out.update({f"v{a}_des": self.xd_des[:, i] for i, a in enumerate(xyz)})
+        out["error"] = self.error
+        for name, array in (("task_force", self.task_force), ("push_force", self.push_force),
+                            ("sensor_force", self.sensor_wrench[:, :3]), ("sensor_torque", self.sensor_wrench[:, 3:])):
+            out.update({f"{name}_{a}": array[:, i] for i, a in enumerate(xyz)})
+        out["compute_us"] = self.compute_us
+        return out
 
 
 def run(robot: Robot, controller: Controller, scenario: Scenario | None = None) -> RunLog:

@@ -33,14 +33,22 @@ def impedance_controller(
 
 
 def osc_controller(
-    robot: Robot, reference: Reference, kp: Any = 1500.0, solver: str = NATIVE_PROXSUITE, **kwargs: Any
+    robot: Robot,
+    reference: Reference,
+    kp: Any = 1500.0,
+    solver: str = NATIVE_PROXSUITE,
+    damping_ratio: float = 1.0,
+    **kwargs: Any,
 ) -> QPController:
     """Khatib OSC as a QP: OSC at the flange, posture (the home) one level below.
 
-    Level 0: :class:`~wbc.tasks.OSCTask` (stiffness ``kp`` [N/m], critical
-    damping in task space, feed-forward acceleration); level 1:
-    :class:`~wbc.tasks.PostureTask` toward ``robot.home``; limits: torque,
-    viable joint position, joint velocity.
+    Level 0: :class:`~wbc.tasks.OSCTask` (stiffness ``kp`` [N/m], damping
+    ratio ``damping_ratio`` in task space, 1 for critical, feed-forward
+    acceleration); level 1: :class:`~wbc.tasks.PostureTask` toward
+    ``robot.home``; limits: torque, viable joint position, joint velocity.
     """
-    tasks = [OSCTask(robot, kp, reference=reference, priority=0), PostureTask(robot, priority=1)]
+    tasks = [
+        OSCTask(robot, kp, damping_ratio=damping_ratio, reference=reference, priority=0),
+        PostureTask(robot, priority=1),
+    ]
     return QPController(robot, tasks, default_limits(robot), solver, name="osc", **kwargs)

@@ -21,24 +21,36 @@ CONTROLLERS = ("jt", "impedance", "osc", "osc-closed-form")
 
 
 def make_controller(
-    name: str, robot: Robot, reference: Reference, kp: float, solver: str | None = None
+    name: str,
+    robot: Robot,
+    reference: Reference,
+    kp: float,
+    solver: str | None = None,
+    damping_ratio: float = 1.0,
 ) -> Controller:
-    """Build a controller by its command-line name.
+    r"""Build a controller by its command-line name.
+
+    ``damping_ratio`` scales the task damping: :math:`K_d = 2\zeta\sqrt{K_p}`
+    [N·s/m] for ``jt`` and ``impedance`` (the lab's law at :math:`\zeta = 1`),
+    the task-space damping ratio for ``osc`` and ``osc-closed-form``.
 
     Raises:
-        WbcError: Unknown controller name.
+        WbcError: Unknown controller name, or a damping ratio the law refuses.
     """
     from wbc.baselines import ClosedFormOSC, JTImpedance
+    from wbc.gains import Gains
     from wbc.stacks import impedance_controller, osc_controller
 
+    zeta = float(damping_ratio)
     if name == "jt":
-        return JTImpedance(robot, reference, kp=kp)
+        return JTImpedance(robot, reference, kp=kp, kd=2.0 * zeta * np.sqrt(kp))
     if name == "osc-closed-form":
-        return ClosedFormOSC(robot, reference, kp=kp)
+        return ClosedFormOSC(robot, reference, kp=kp, damping_ratio=zeta)
     if name == "impedance":
-        return impedance_controller(robot, reference, kp, solver or "proxsuite")
+        gains = kp if zeta == 1.0 else Gains.with_damping_ratio(kp, zeta)
+        return impedance_controller(robot, reference, gains, solver or "proxsuite")
     if name == "osc":
-        return osc_controller(robot, reference, kp, solver or "proxsuite")
+        return osc_controller(robot, reference, kp, solver or "proxsuite", damping_ratio=zeta)
     msg = f"unknown controller {name!r}; available: {', '.join(CONTROLLERS)}"
     raise WbcError(msg)
 
@@ -64,7 +76,10 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument("--push-start", type=nonnegative, default=3.0, help="push start [s] (default: 3)")
     p.add_argument("--push-duration", type=nonnegative, default=1.0, help="push length [s] (default: 1)")
-    p.add_argument("--duration", type=positive, default=8.0, help="simulated time [s] (default: 8)")
+    p.add_argument(
+        "--duration", type=positive, default=None,
+        help="simulated time [s] (default: 8; with --viewer, until the window closes)",
+    )
     p.add_argument(
         "--center", type=finite, nargs=3, default=[0.4, 0.0, 0.5], metavar=("X", "Y", "Z"),
         help="circle centre [m] (default: 0.4 0 0.5)",
@@ -77,7 +92,25 @@ def add_parser(sub: Any) -> None:
         "by inverse kinematics (mink) (default: home)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
-    p.add_argument("--log", metavar="FILE.npz", help="write every step to an .npz file")
+    p.add_argument(
+        "--log", metavar="FILE.npz|FILE.csv",
+        help="write every step to an .npz file (arrays by name) or a .csv file (one row per step)",
+    )
+    shown = p.add_mutually_exclusive_group()
+    shown.add_argument(
+        "--video", metavar="FILE.mp4|FILE.gif",
+        help="render the run offscreen to a video: the arm, target circle, path, push arrow, controller and Kp",
+    )
+    shown.add_argument(
+        "--viewer", action="store_true",
+        help="run live in MuJoCo's viewer, in real time: grab the hand with the mouse (double-click it, then "
+        "Ctrl + right-drag); Up/Down change Kp, PgUp/PgDn the controller, Enter pushes",
+    )
+    p.add_argument(
+        "--video-size", type=int, nargs=2, default=[640, 480], metavar=("W", "H"),
+        help="video frame size [px] (default: 640 480)",
+    )
+    p.add_argument("--video-fps", type=positive, default=25.0, help="video frames per second (default: 25)")
     p.set_defaults(func=cmd_push)
 
 
@@ -91,25 +124,45 @@ def cmd_push(args: argparse.Namespace) -> int:
     if np.linalg.norm(direction) == 0.0:
         msg = "--push-direction must not be the zero vector"
         raise WbcError(msg)
-    if args.log is not None and not str(args.log).endswith(".npz"):
-        msg = f"--log must name a .npz file, got {args.log!r}"
+    if args.log is not None and not str(args.log).endswith((".npz", ".csv")):
+        msg = f"--log must name a .npz or .csv file, got {args.log!r}"
         raise WbcError(msg)
+    if args.viewer and (args.json or args.log):
+        msg = "--viewer runs live, without a log: --json and --log are for runs without it"
+        raise WbcError(msg)
+
     from wbc.solve import check_solver
 
     check_solver(args.solver)
     robot = panda()
     reference = Circle(args.center, args.radius, args.frequency)
     push = Push(args.push_force * direction / np.linalg.norm(direction), args.push_start, args.push_duration)
+    if args.video is not None:
+        from wbc.video import check_video
+
+        check_video(args.video, args.video_fps, *args.video_size, model=robot.mj_model)  # before the run
     controller = make_controller(args.controller, robot, reference, args.kp, getattr(args, "solver", None))
     q0 = None
     if args.start == "ik":
         from wbc.ik import solve_position_ik
 
         q0 = solve_position_ik(robot, reference(0.0)[0])
-    result = run(robot, controller, Scenario(reference=reference, push=push, duration=args.duration, q0=q0))
+    if args.viewer:
+        from wbc.viewer import LiveSession, check_display, run_viewer
+
+        check_display()
+        session = LiveSession(robot, args.controller, args.kp, reference, push, args.solver, q0)
+        run_viewer(session, args.duration)
+        return 0
+    duration = 8.0 if args.duration is None else args.duration
+    result = run(robot, controller, Scenario(reference=reference, push=push, duration=duration, q0=q0))
     metrics = result.metrics()
     if args.log:
         result.save(args.log)
+    if args.video:
+        from wbc.video import render_video
+
+        n_frames = render_video(robot, result, args.video, args.video_fps, *args.video_size)
     if args.json:
         print(json.dumps(json_safe(metrics), allow_nan=False))
     else:
@@ -126,10 +179,15 @@ def cmd_push(args: argparse.Namespace) -> int:
             f"  joint range exceeded by        {metrics['joint_limit_violation_rad']:8.4f} rad\n"
             f"  controller step p50 / p99      {metrics['step_us_p50']:8.1f} / {metrics['step_us_p99']:.1f} µs\n"
             f"  QP failures                    {metrics['qp_failures']:8d}"
+            f"  (relaxed {metrics['fallbacks']['relaxed']}, jt {metrics['fallbacks']['jt']}, "
+            f"brake {metrics['fallbacks']['brake']})"
             + (f" (solver {args.solver})" if args.controller in ("impedance", "osc") else "")
+            + f"\n  peak torque rate               {metrics['max_tau_rate_nm_s']:8.1f} N·m/s"
         )
         if args.log:
             print(f"  log written to {args.log}")
+        if args.video:
+            print(f"  video written to {args.video} ({n_frames} frames)")
     return 0
 
 

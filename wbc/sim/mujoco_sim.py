@@ -115,24 +115,28 @@ class MujocoSim:
         self.data.xfrc_applied[:] = 0.0
         self._push_body = -1
 
-    def step(self, tau: np.ndarray, push: bool = False) -> None:
+    def step(self, tau: np.ndarray, push: bool = False, xfrc: np.ndarray | None = None) -> None:
         """Apply torques (the motors clip them to their range) and finish the step.
 
         Args:
             tau: Joint torques, shape ``(n_v,)`` [N·m].
             push: Whether the force set by :meth:`set_push` acts during this step.
+            xfrc: Further wrenches on the bodies during this step, MuJoCo's
+                ``xfrc_applied`` layout, shape ``(n_body, 6)``, world frame,
+                at each body's centre of mass [N, N·m] (the live viewer's
+                mouse perturbation); ``None`` for none.
         """
         d = self.data
         d.ctrl[self._act] = tau
-        d.xfrc_applied[:] = 0.0
+        d.xfrc_applied[:] = 0.0 if xfrc is None else xfrc
         if push and self._push_body >= 0:
             b = self._push_body
             torque = np.zeros(3)
             if self._push_offset is not None:
                 point = d.xpos[b] + d.xmat[b].reshape(3, 3) @ self._push_offset
                 torque = np.cross(point - d.xipos[b], self._push_force)
-            d.xfrc_applied[b, :3] = self._push_force
-            d.xfrc_applied[b, 3:] = torque
+            d.xfrc_applied[b, :3] += self._push_force
+            d.xfrc_applied[b, 3:] += torque
         mujoco.mj_step2(self.model, d)
 
     def applied_torque(self) -> np.ndarray:
