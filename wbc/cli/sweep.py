@@ -1,0 +1,106 @@
+"""``wbc sweep``: the push scenario over a grid of stiffnesses, dampings and pushes, in parallel."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from wbc.cli._common import json_safe, nonnegative
+
+if TYPE_CHECKING:
+    import argparse
+
+RANGE_HELP = "a number or START:STOP:POINTS (ends included; add :log for geometric spacing)"
+
+
+def _positive_int(text: str) -> int:
+    import argparse
+
+    try:
+        value = int(text)
+    except ValueError:
+        msg = f"not a whole number: {text!r}"
+        raise argparse.ArgumentTypeError(msg) from None
+    if value < 1:
+        msg = f"must be >= 1, got {text}"
+        raise argparse.ArgumentTypeError(msg)
+    return value
+
+
+def add_parser(sub: Any) -> None:
+    """Add ``wbc sweep`` to the subcommands."""
+    from wbc.cli.push import CONTROLLERS
+    from wbc.sweep import PUSH_POINTS
+
+    p = sub.add_parser(
+        "sweep",
+        help="run the push scenario over a grid of Kp (and damping, push force, push length) in parallel",
+        description="Run the lab's push scenario at every point of a grid, in local processes or on a Ray "
+        "cluster; write sweep.csv (one row per point, failures included) and sweep.png (displacement "
+        "against the spring's F/Kp, commanded force and tracking error, against Kp) into --out.",
+    )
+    p.add_argument("--kp", default="100:3000:25", help=f"stiffness [N/m]: {RANGE_HELP} (default: 100:3000:25)")
+    p.add_argument("--damping-ratio", default="1", help=f"damping ratio ζ: {RANGE_HELP} (default: 1)")
+    p.add_argument("--push-force", default="30", help=f"push along +x [N]: {RANGE_HELP} (default: 30)")
+    p.add_argument("--push-duration", default="1", help=f"push length [s]: {RANGE_HELP} (default: 1)")
+    p.add_argument("--push-start", type=nonnegative, default=3.0, help="push start [s]; each run ends with "
+                   "its push (default: 3)")
+    p.add_argument("--push-at", choices=PUSH_POINTS, default="com", help="where the push acts on the hand: "
+                   "its centre of mass (the lab's) or the flange, the controlled point (default: com)")
+    p.add_argument("--controller", nargs="+", default=["jt"], choices=CONTROLLERS, metavar="NAME",
+                   help=f"one or more of {', '.join(CONTROLLERS)} (default: jt)")
+    p.add_argument("--solver", default="proxsuite", help="QP solver for impedance/osc (default: proxsuite)")
+    p.add_argument("--out", default="sweep", help="output folder for sweep.csv and sweep.png (default: sweep)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local processes, or a Ray cluster (pip install 'wbc[ray]') (default: local)")
+    p.add_argument("--address", help="Ray cluster address (auto, ray://HOST:10001); default a local Ray instance")
+    p.add_argument("--workers", type=_positive_int, help="local processes, or a local Ray instance's CPUs "
+                   "(default: the machine's CPU count)")
+    p.add_argument("--json", action="store_true", help="print one JSON object (summary and rows) on stdout")
+    p.set_defaults(func=cmd_sweep)
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """Run ``wbc sweep``; exit 0 if every point ran, 1 if some failed (their rows say why)."""
+    from wbc.solve import check_solver
+    from wbc.sweep import Progress, SweepError, grid, parse_range, plot, run_sweep, summary, write_csv
+
+    kp = parse_range("--kp", args.kp, minimum=0.0, strict=True)
+    zeta = parse_range("--damping-ratio", args.damping_ratio, minimum=0.0)
+    force = parse_range("--push-force", args.push_force)
+    length = parse_range("--push-duration", args.push_duration, minimum=0.0, strict=True)
+    if any(c in ("impedance", "osc") for c in args.controller):
+        check_solver(args.solver)
+    if args.address is not None and args.backend != "ray":
+        msg = "--address is for --backend ray"
+        raise SweepError(msg)
+    points = grid(kp, zeta, force, length, args.controller, args.push_start, args.push_at, args.solver)
+    progress = Progress(len(points), sys.stderr)
+    rows = run_sweep(points, args.backend, args.workers, args.address, on_row=progress.update)
+    out = Path(args.out)
+    csv_path = write_csv(rows, out / "sweep.csv")
+    png_path = plot(rows, out / "sweep.png")
+    counts = summary(rows)
+    if args.json:
+        report = {**counts, "csv": str(csv_path), "figure": str(png_path), "rows": rows}
+        print(json.dumps(json_safe(report), allow_nan=False))
+    else:
+        print(f"{counts['points']} points, {counts['failed']} failed; wrote {csv_path} and {png_path}")
+        print(f"{'controller':>15} {'Kp':>8} {'ζ':>5} {'F':>6} {'T':>5}  {'F/Kp':>8} {'static':>8} "
+              f"{'peak':>8} {'err':>7}  [N/m, -, N, s, mm]")
+        for row in rows:
+            if row["error"]:
+                print(f"{row['controller']:>15} {row['kp']:8.1f} {row['damping_ratio']:5.2f} "
+                      f"{row['push_force']:6.1f} {row['push_duration']:5.2f}  failed: {row['error']}")
+                continue
+            print(f"{row['controller']:>15} {row['kp']:8.1f} {row['damping_ratio']:5.2f} "
+                  f"{row['push_force']:6.1f} {row['push_duration']:5.2f}  {1e3 * row['static_pred_m']:8.2f} "
+                  f"{1e3 * row['static_disp_m']:8.2f} {1e3 * row['push_peak_disp_m']:8.2f} "
+                  f"{1e3 * row['mean_err_m']:7.2f}")
+    if counts["failed"]:
+        print(f"wbc sweep: {counts['failed']} of {counts['points']} points failed; first: {counts['first_error']}",
+              file=sys.stderr)
+        return 1
+    return 0
