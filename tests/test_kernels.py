@@ -81,3 +81,127 @@ def test_violation_matches_numpy(rng):
             assert qp.violation(x) == pytest.approx(qp.reference_violation(x), abs=1e-12)
         x = np.full(n, np.nan)
         assert np.isnan(qp.violation(x)), "a NaN solution must not pass the feasibility check"
+
+
+def test_mass_matrix_terms_match_pinocchio(robot, rng):
+    data = robot.create_data()
+    for _ in range(20):
+        q = rng.uniform(robot.limits.q_lower, robot.limits.q_upper)
+        state = robot.compute_state(q, np.zeros(robot.nv), mass_matrix_inverse=True)
+        M_ref, M_inv_ref = robot.reference_mass_matrix_terms(q, data)
+        np.testing.assert_allclose(state.M, M_ref, rtol=0.0, atol=1e-14)
+        np.testing.assert_allclose(state.M_inv, M_inv_ref, rtol=1e-10, atol=1e-10 * np.abs(M_inv_ref).max())
+        np.testing.assert_allclose(state.M_inv @ state.M, np.eye(robot.nv), atol=1e-10)
+    # Pinocchio 3 fills only the upper triangle: the kernel completes it.
+    upper = np.triu(M_ref)
+    M, M_inv = _kernels.mass_matrix_terms(upper, True)
+    np.testing.assert_allclose(M, M_ref, atol=1e-14)
+    np.testing.assert_allclose(M_inv, M_inv_ref, rtol=1e-10, atol=1e-10 * np.abs(M_inv_ref).max())
+
+
+@pytest.mark.parametrize("rows", [3, 6, 12])
+def test_null_projector_matches_pinv(rng, rows):
+    from wbc.solve import reference_null_projector
+
+    for _ in range(20):
+        # Rank-deficient stacks as two or four tasks on one frame give (rank 3).
+        base = rng.normal(size=(3, 7))
+        A = np.vstack([base * rng.uniform(0.5, 2.0) for _ in range(rows // 3)]) if rows > 3 else base
+        P = _kernels.null_projector(A, 1e-10)
+        np.testing.assert_allclose(P, reference_null_projector(A), atol=1e-10)
+        np.testing.assert_allclose(A @ P, 0.0, atol=1e-10 * np.abs(A).max())
+        np.testing.assert_allclose(P @ P, P, atol=1e-10)
+    full = rng.normal(size=(7, 7))
+    np.testing.assert_allclose(_kernels.null_projector(full, 1e-10), 0.0, atol=1e-10)
+
+
+def test_bounds_kernels_match_numpy(rng):
+    for _ in range(50):
+        lb, ub = -rng.uniform(0, 5, 7), rng.uniform(0, 5, 7)
+        lb_new, ub_new = rng.normal(size=7) * 3.0, rng.normal(size=7) * 3.0
+        lb_ref, ub_ref = np.maximum(lb, lb_new), np.minimum(ub, ub_new)
+        _kernels.tighten_bounds(lb, ub, lb_new, ub_new)
+        np.testing.assert_array_equal(lb, lb_ref)
+        np.testing.assert_array_equal(ub, ub_ref)
+        lower, upper = rng.normal(size=7), rng.normal(size=7)
+        expected = bool((lb > ub).any() or (lower > upper).any())
+        assert _kernels.limits_contradict(lb, ub, lower, upper) == expected
+    # A NaN bound is kept (not silently dropped) and counts as contradictory.
+    lb, ub = np.zeros(7), np.ones(7)
+    _kernels.tighten_bounds(lb, ub, np.full(7, np.nan), ub)
+    assert np.isnan(lb).all()
+    assert _kernels.limits_contradict(lb, ub, np.zeros(0), np.zeros(0))
+
+
+def random_level_qp(rng, m_eq, m_in=7, n=7):
+    B = rng.normal(size=(n, n))
+    return LevelQP(
+        H=B @ B.T + np.eye(n), c=rng.normal(size=n), E=rng.normal(size=(m_eq, n)), d=rng.normal(size=m_eq),
+        C=rng.normal(size=(m_in, n)), lower=-rng.uniform(1, 50, m_in), upper=rng.uniform(1, 50, m_in),
+        lb=-rng.uniform(1, 50, n), ub=rng.uniform(1, 50, n),
+    )
+
+
+@pytest.mark.parametrize("m_eq", [0, 3, 6])
+def test_pack_daqp_matches_numpy(rng, m_eq):
+    qp = random_level_qp(rng, m_eq)
+    ref = qp.daqp_arrays()
+    out = [np.full_like(a, 7) for a in ref]
+    _kernels.pack_daqp(qp.H, qp.c, qp.E, qp.d, qp.C, qp.lower, qp.upper, qp.lb, qp.ub, *out)
+    for a, b in zip(out, ref, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("m_eq", [0, 3, 6])
+def test_equality_qp_matches_the_kkt_system(rng, m_eq):
+    from wbc.solve import reference_equality_qp
+
+    inactive = 0
+    for _ in range(30):
+        qp = random_level_qp(rng, m_eq)
+        x, ok = _kernels.equality_qp(qp.H, qp.c, qp.E, qp.d, qp.C, qp.lower, qp.upper, qp.lb, qp.ub)
+        x_ref = reference_equality_qp(qp)
+        np.testing.assert_allclose(x, x_ref, rtol=1e-9, atol=1e-9 * max(1.0, np.abs(x_ref).max()))
+        assert ok == (qp.reference_violation(x_ref) <= 1e-9 * max(1.0, np.abs(x_ref).max())), (
+            "the kernel must say 'no inequality active' exactly when the KKT point meets them"
+        )
+        inactive += ok
+    assert inactive > 0, "the random QPs never left every inequality inactive: the test checks nothing"
+
+
+def test_equality_qp_refuses_conflicting_rows(rng):
+    qp = random_level_qp(rng, 3)
+    E = np.vstack([qp.E, qp.E])  # the same rows twice, with other targets: no solution
+    d = np.concatenate([qp.d, qp.d + 1.0])
+    _, ok = _kernels.equality_qp(qp.H, qp.c, E, d, qp.C, qp.lower * 1e9, qp.upper * 1e9, qp.lb * 1e9, qp.ub * 1e9)
+    assert not ok
+
+
+def test_joint_torque_terms_match_the_posture_law(robot, rng):
+    from wbc.tasks import PostureTask
+
+    task = PostureTask(robot, stiffness=rng.uniform(5, 50, robot.nv))
+    for _ in range(10):
+        q = rng.uniform(robot.limits.q_lower, robot.limits.q_upper)
+        v = rng.normal(size=robot.nv)
+        state = robot.compute_state(q, v, mass_matrix_inverse=True)
+        tau0 = task.torque(state)
+        neg, b = _kernels.joint_torque_terms(task.stiffness, task.target, q, task.damping, v, state.M_inv)
+        np.testing.assert_allclose(neg, -tau0, rtol=1e-14, atol=1e-14)
+        np.testing.assert_allclose(b, state.M_inv @ tau0, rtol=1e-12, atol=1e-12)
+        neg, _ = _kernels.joint_torque_terms(np.zeros(0), q, q, task.damping, v, state.M_inv)
+        np.testing.assert_allclose(neg, task.damping * v, rtol=1e-14)
+
+
+def test_inequalities_match_the_numpy_stacking(robot, rng):
+    from wbc.limits import default_limits
+    from wbc.solve import HierarchicalQP
+    from wbc.tasks import PostureTask
+
+    qp = HierarchicalQP([PostureTask(robot)], default_limits(robot), solver="daqp-native")
+    for _ in range(20):
+        q = rng.uniform(robot.limits.q_lower - 0.01, robot.limits.q_upper + 0.01)
+        v = rng.normal(size=robot.nv) * 2.0
+        state = robot.compute_state(q, v, mass_matrix_inverse=True)
+        for a, b in zip(qp.inequalities(state, 1e-3), qp.reference_inequalities(state, 1e-3), strict=True):
+            np.testing.assert_array_equal(a, b)

@@ -254,3 +254,284 @@ def violation(
             acc += C[i, j] * x[j]
         worst = max(worst, lower[i] - acc, acc - upper[i])
     return worst
+
+
+@njit(cache=True)
+def mass_matrix_terms(M_raw: np.ndarray, upper_only: bool) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+    r"""Return ``(M, M^{-1})``: the symmetric mass matrix and its inverse by Cholesky.
+
+    ``upper_only``: Pinocchio filled the upper triangle only (its 3.x
+    releases). Reference: :meth:`wbc.Robot.reference_mass_matrix_terms`
+    (``np.triu`` completion and Pinocchio's ``computeMinverse``).
+    """
+    n = M_raw.shape[0]
+    M = np.empty((n, n))
+    for i in range(n):
+        for j in range(i, n):
+            M[i, j] = M_raw[i, j]
+            M[j, i] = M_raw[i, j] if upper_only else M_raw[j, i]
+    # Cholesky M = L L^T, then M^-1 = L^-T L^-1.
+    L = np.zeros((n, n))
+    for j in range(n):
+        acc = M[j, j]
+        for k in range(j):
+            acc -= L[j, k] * L[j, k]
+        L[j, j] = math.sqrt(acc)
+        for i in range(j + 1, n):
+            acc = M[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            L[i, j] = acc / L[j, j]
+    Li = np.zeros((n, n))
+    for j in range(n):
+        Li[j, j] = 1.0 / L[j, j]
+        for i in range(j + 1, n):
+            acc = 0.0
+            for k in range(j, i):
+                acc -= L[i, k] * Li[k, j]
+            Li[i, j] = acc / L[i, i]
+    M_inv = np.empty((n, n))
+    for i in range(n):
+        for j in range(i, n):
+            acc = 0.0
+            for k in range(j, n):
+                acc += Li[k, i] * Li[k, j]
+            M_inv[i, j] = acc
+            M_inv[j, i] = acc
+    return M, M_inv
+
+
+@njit(cache=True)
+def frame_velocity(J: np.ndarray, v: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """Return ``J @ v``. Reference: the numpy product."""
+    return _matvec(J, v)
+
+
+@njit(cache=True)
+def null_projector(A: np.ndarray, rcond: float) -> np.ndarray:  # pragma: no cover - compiled
+    r"""Return :math:`I - A^+ A`, the projector onto the null space of ``A`` (``(k, n)``).
+
+    From the eigen-decomposition :math:`A^TA = V \mathrm{diag}(s^2) V^T`: the
+    null space is spanned by the columns of :math:`V` whose singular value is
+    at most ``rcond`` times the largest (rank decided to about ``1e-7``
+    relative, the precision of :math:`A^TA`). Reference:
+    :func:`wbc.solve.reference_null_projector` (``numpy.linalg.pinv``).
+    """
+    n = A.shape[1]
+    AtA = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i, n):
+            acc = 0.0
+            for m in range(A.shape[0]):
+                acc += A[m, i] * A[m, j]
+            AtA[i, j] = acc
+            AtA[j, i] = acc
+    w, V = sym_eig(AtA)
+    top = 0.0
+    for i in range(n):
+        top = max(top, w[i])
+    threshold = max(rcond * rcond * top, 1e-14 * top)
+    f = np.zeros(n)
+    for i in range(n):
+        if w[i] <= threshold:
+            f[i] = 1.0
+    return _spectral(V, f)
+
+
+@njit(cache=True)
+def tighten_bounds(lb: np.ndarray, ub: np.ndarray, lb_new: np.ndarray, ub_new: np.ndarray) -> None:  # pragma: no cover
+    """In place: ``lb = max(lb, lb_new)``, ``ub = min(ub, ub_new)``, NaN propagating as in numpy.
+
+    Reference: ``np.maximum`` / ``np.minimum`` (:meth:`wbc.solve.HierarchicalQP.reference_inequalities`).
+    """
+    for i in range(lb.shape[0]):
+        # "not <=" also takes a NaN: a NaN bound is kept, never silently dropped.
+        if not lb_new[i] <= lb[i]:
+            lb[i] = lb_new[i]
+        if not ub_new[i] >= ub[i]:
+            ub[i] = ub_new[i]
+
+
+@njit(cache=True)
+def limits_contradict(lb: np.ndarray, ub: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> bool:  # pragma: no cover
+    """Whether some ``lb > ub`` or ``lower > upper`` (NaN bounds count as contradictory).
+
+    Reference: ``(lb > ub).any() or (lower > upper).any()``, plus the NaN rule.
+    """
+    for i in range(lb.shape[0]):
+        if not lb[i] <= ub[i]:
+            return True
+    for i in range(lower.shape[0]):  # noqa: SIM110 - compiled: a loop, not a generator
+        if not lower[i] <= upper[i]:
+            return True
+    return False
+
+
+@njit(cache=True)
+def pack_daqp(
+    H: np.ndarray, c: np.ndarray, E: np.ndarray, d: np.ndarray, C: np.ndarray, lower: np.ndarray,
+    upper: np.ndarray, lb: np.ndarray, ub: np.ndarray, H_out: np.ndarray, f_out: np.ndarray,
+    A_out: np.ndarray, bu_out: np.ndarray, bl_out: np.ndarray, sense_out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """Fill DAQP's arrays in place: bounds first, then the equality rows (sense 5), then the inequality rows.
+
+    Reference: :meth:`wbc.solve.LevelQP.daqp_arrays` (numpy stacking).
+    """
+    n = H.shape[0]
+    m_eq = E.shape[0]
+    m_in = C.shape[0]
+    for i in range(n):
+        f_out[i] = c[i]
+        for j in range(n):
+            H_out[i, j] = H[i, j]
+        bu_out[i] = ub[i]
+        bl_out[i] = lb[i]
+        sense_out[i] = 0
+    for r in range(m_eq):
+        for j in range(n):
+            A_out[r, j] = E[r, j]
+        bu_out[n + r] = d[r]
+        bl_out[n + r] = d[r]
+        sense_out[n + r] = 5
+    for r in range(m_in):
+        for j in range(n):
+            A_out[m_eq + r, j] = C[r, j]
+        bu_out[n + m_eq + r] = upper[r]
+        bl_out[n + m_eq + r] = lower[r]
+        sense_out[n + m_eq + r] = 0
+
+
+@njit(cache=True)
+def _cholesky(A: np.ndarray) -> tuple[np.ndarray, bool]:  # pragma: no cover - compiled
+    """Lower Cholesky factor of a symmetric matrix, and whether it is safely positive definite.
+
+    A pivot below ``1e-12`` of the largest diagonal entry counts as singular.
+    """
+    n = A.shape[0]
+    L = np.zeros((n, n))
+    top = 0.0
+    for j in range(n):
+        top = max(top, abs(A[j, j]))
+    for j in range(n):
+        acc = A[j, j]
+        for k in range(j):
+            acc -= L[j, k] * L[j, k]
+        if not acc > 1e-12 * top:
+            return L, False
+        L[j, j] = math.sqrt(acc)
+        for i in range(j + 1, n):
+            acc = A[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            L[i, j] = acc / L[j, j]
+    return L, True
+
+
+@njit(cache=True)
+def _cho_solve(L: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """Solve ``L L^T x = b`` (``b`` of shape ``(n,)``)."""
+    n = L.shape[0]
+    y = np.empty(n)
+    for i in range(n):
+        acc = b[i]
+        for k in range(i):
+            acc -= L[i, k] * y[k]
+        y[i] = acc / L[i, i]
+    x = np.empty(n)
+    for i in range(n - 1, -1, -1):
+        acc = y[i]
+        for k in range(i + 1, n):
+            acc -= L[k, i] * x[k]
+        x[i] = acc / L[i, i]
+    return x
+
+
+@njit(cache=True)
+def equality_qp(
+    H: np.ndarray, c: np.ndarray, E: np.ndarray, d: np.ndarray, C: np.ndarray, lower: np.ndarray,
+    upper: np.ndarray, lb: np.ndarray, ub: np.ndarray,
+) -> tuple[np.ndarray, bool]:  # pragma: no cover - compiled
+    r"""Minimiser of :math:`\tfrac12 x^THx + c^Tx` s.t. :math:`Ex = d`, and whether it meets every inequality.
+
+    By the KKT system (Cholesky of :math:`H` and of the Schur complement
+    :math:`EH^{-1}E^T`): :math:`x = x_0 - H^{-1}E^T\lambda`, :math:`x_0 = -H^{-1}c`,
+    :math:`(EH^{-1}E^T)\lambda = Ex_0 - d`. When :math:`x` also satisfies
+    :math:`l \le Cx \le u` and :math:`lb \le x \le ub` it is the optimum of the
+    QP with those inequalities too (none is active). ``False`` when it does
+    not, when :math:`H` or the Schur complement is not positive definite
+    (redundant or conflicting equality rows), or when :math:`Ex = d` is off
+    by more than ``1e-9 (1 + |d|)``.
+    Reference: :func:`wbc.solve.reference_equality_qp` (``numpy.linalg.solve``).
+    """
+    n = H.shape[0]
+    m = E.shape[0]
+    L, ok = _cholesky(H)
+    if not ok:
+        return np.zeros(n), False
+    neg_c = np.empty(n)
+    for i in range(n):
+        neg_c[i] = -c[i]
+    x = _cho_solve(L, neg_c)
+    if m > 0:
+        Y = np.empty((n, m))  # H^-1 E^T
+        for r in range(m):
+            Y[:, r] = _cho_solve(L, E[r].copy())
+        S = np.empty((m, m))
+        rhs = np.empty(m)
+        for i in range(m):
+            acc = -d[i]
+            for k in range(n):
+                acc += E[i, k] * x[k]
+            rhs[i] = acc
+            for j in range(m):
+                acc = 0.0
+                for k in range(n):
+                    acc += E[i, k] * Y[k, j]
+                S[i, j] = acc
+        Ls, ok = _cholesky(S)
+        if not ok:
+            return x, False
+        lam = _cho_solve(Ls, rhs)
+        for k in range(n):
+            acc = 0.0
+            for j in range(m):
+                acc += Y[k, j] * lam[j]
+            x[k] -= acc
+        for i in range(m):
+            acc = -d[i]
+            for k in range(n):
+                acc += E[i, k] * x[k]
+            if not abs(acc) <= 1e-9 * (1.0 + abs(d[i])):
+                return x, False
+    for i in range(n):
+        if not lb[i] <= x[i] <= ub[i]:
+            return x, False
+    for r in range(C.shape[0]):
+        acc = 0.0
+        for k in range(n):
+            acc += C[r, k] * x[k]
+        if not lower[r] <= acc <= upper[r]:
+            return x, False
+    return x, True
+
+
+@njit(cache=True)
+def joint_torque_terms(
+    stiffness: np.ndarray, target: np.ndarray, q: np.ndarray, damping: np.ndarray, v: np.ndarray,
+    M_inv: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    r"""Return :math:`(-\tau_0, M^{-1}\tau_0)` with :math:`\tau_0 = K_q (q_d - q) - D_q \dot q`.
+
+    An empty ``stiffness`` means no spring (joint damping alone). Reference:
+    :meth:`wbc.tasks.PostureTask.torque` and the numpy product.
+    """
+    n = v.shape[0]
+    tau0 = np.empty(n)
+    for i in range(n):
+        tau0[i] = -damping[i] * v[i]
+        if stiffness.shape[0] == n:
+            tau0[i] += stiffness[i] * (target[i] - q[i])
+    b = _matvec(M_inv, tau0)
+    for i in range(n):
+        tau0[i] = -tau0[i]
+    return tau0, b

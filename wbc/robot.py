@@ -9,6 +9,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
+from wbc._kernels import mass_matrix_terms
 from wbc._validation import readonly, vector
 from wbc.exceptions import FrameNotFound, TaskDefinitionError
 from wbc.state import FrameState, RobotState
@@ -143,7 +144,8 @@ class Robot:
             mass_matrix: Whether to compute :math:`M(q)` (the J^T law does
                 not need it).
             mass_matrix_inverse: Whether to compute :math:`M^{-1}` as well
-                (Pinocchio's ``computeMinverse``).
+                (with M, by one compiled Cholesky, :func:`wbc._kernels.mass_matrix_terms`;
+                :meth:`reference_mass_matrix_terms` is Pinocchio's ``computeMinverse``).
             validate: Check shapes and finiteness of ``q`` and ``v``; a
                 controller that already checked them passes ``False``.
 
@@ -174,16 +176,25 @@ class Robot:
                 velocity=readonly(J @ v),
             )
         M = M_inv = None
-        if mass_matrix:
-            M = readonly(self._symmetric(pin.crba(model, data, q)))
         if mass_matrix_inverse:
-            M_inv = readonly(self._symmetric(pin.computeMinverse(model, data, q)))
+            # M and M^-1 in one compiled call (Cholesky), a third of crba plus
+            # computeMinverse; reference_mass_matrix_terms is the Pinocchio way.
+            M, M_inv = mass_matrix_terms(pin.crba(model, data, q), self._upper_only)
+            M, M_inv = readonly(M), readonly(M_inv)
+        elif mass_matrix:
+            M = readonly(self._symmetric(pin.crba(model, data, q)))
         h = readonly(pin.nonLinearEffects(model, data, q, v).copy())
         q = q.copy()
         v = v.copy()
         q.setflags(write=False)
         v.setflags(write=False)
         return RobotState(q=q, v=v, M=M, h=h, frames=frame_states, M_inv=M_inv)
+
+    def reference_mass_matrix_terms(self, q: np.ndarray, data: pin.Data | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Return ``(M, M^-1)`` from Pinocchio's ``crba`` and ``computeMinverse`` (the reference of :meth:`compute_state`'s)."""
+        model = self.pin_model
+        data = model.createData() if data is None else data
+        return self._symmetric(pin.crba(model, data, q)), self._symmetric(pin.computeMinverse(model, data, q))
 
     def _symmetric(self, matrix: np.ndarray) -> np.ndarray:
         """Copy a Pinocchio matrix, completing it from its upper triangle if needed."""
@@ -203,7 +214,9 @@ class Robot:
 
     def clip_torque(self, tau: np.ndarray) -> np.ndarray:
         """Clip a torque vector to the torque limits [N·m]."""
-        return np.clip(tau, -self.limits.tau_max, self.limits.tau_max)
+        # Two ufuncs: np.clip costs three times as much on a 7-vector.
+        tau_max = self.limits.tau_max
+        return np.minimum(np.maximum(tau, -tau_max), tau_max)
 
 
 def joint_limits_from_pinocchio(model: pin.Model, joint_names: Sequence[str]) -> JointLimits:

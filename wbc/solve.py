@@ -35,7 +35,14 @@ from proxsuite import proxqp
 from scipy.sparse import csc_matrix
 
 from wbc._io import silence_native_stdout
-from wbc._kernels import violation
+from wbc._kernels import (
+    equality_qp,
+    limits_contradict,
+    null_projector,
+    pack_daqp,
+    tighten_bounds,
+    violation,
+)
 
 from wbc.exceptions import NoSolutionFound, SolverNotAvailable, TaskDefinitionError
 
@@ -134,6 +141,20 @@ class LevelQP:
             np.array(self.lb), np.array(self.ub),
         )
 
+    def daqp_arrays(self) -> tuple[np.ndarray, ...]:
+        """Return DAQP's ``(H, f, A, bupper, blower, sense)`` built with numpy.
+
+        The reference of the compiled :func:`wbc._kernels.pack_daqp`: bounds
+        first, then the equality rows (sense 5), then the inequality rows.
+        """
+        n, m_eq, m_in = self.H.shape[0], self.E.shape[0], self.C.shape[0]
+        sense = np.zeros(n + m_eq + m_in, dtype=np.intc)
+        sense[n : n + m_eq] = 5
+        return (
+            np.array(self.H), np.array(self.c), np.vstack([self.E, self.C]),
+            np.concatenate([self.ub, self.d, self.upper]), np.concatenate([self.lb, self.d, self.lower]), sense,
+        )
+
     def violation(self, x: np.ndarray) -> float:
         """Largest constraint violation of ``x`` (0 when feasible, NaN if ``x`` is not finite)."""
         return float(violation(x, self.E, self.d, self.C, self.lower, self.upper, self.lb, self.ub))
@@ -163,6 +184,9 @@ class SolveInfo:
         kept_levels: Levels whose QP failed and whose higher-level solution was
             kept (still within every limit); their tasks were not served.
         equality_first: Whether the one-QP shortcut gave the solution.
+        closed_form: Whether that QP's solution came from its KKT system
+            (:func:`wbc._kernels.equality_qp`) with no inequality active, no
+            solver call needed.
         second_opinions: Levels re-solved with :data:`SECOND_OPINION` after the
             chosen solver failed on them.
     """
@@ -170,6 +194,7 @@ class SolveInfo:
     success: bool = True
     kept_levels: list[int] = field(default_factory=list)
     equality_first: bool = False
+    closed_form: bool = False
     second_opinions: int = 0
     levels: int = 0
     iterations: list[int] = field(default_factory=list)
@@ -225,6 +250,12 @@ class _NativeProxsuite:
         info = results.info
         if info.status == _SOLVED:
             return results.x, int(info.iter)
+        # A failed solve leaves an iterate that is no start for the next step (nor
+        # its preconditioner, computed on another problem, a fit): warm-started
+        # from it, the equality-first attempt of the impedance stack ran out of its
+        # budget on every later step, from 100 to 2 iterations once re-initialised.
+        # The next step sets this level up afresh.
+        del self._qps[level]
         return None, int(info.iter)
 
     def reset(self) -> None:
@@ -241,7 +272,10 @@ class _NativeDaqp:
     DAQP starts from the unconstrained optimum and adds the constraints it
     violates, so a step whose limits do not bind costs one Cholesky
     factorisation. Bounds go first in its constraint list, then the equality
-    rows (``sense`` 5), then the inequality rows.
+    rows (``sense`` 5), then the inequality rows. Its arrays are kept per
+    problem shape and filled in place by one compiled call
+    (:func:`wbc._kernels.pack_daqp`): its interface wants writable arrays,
+    and the state's are read-only.
     """
 
     def __init__(self) -> None:
@@ -251,28 +285,23 @@ class _NativeDaqp:
         self._buffers: dict[tuple[int, int, int], tuple[np.ndarray, ...]] = {}
 
     def solve(self, level: int, qp: LevelQP, x0: np.ndarray | None) -> tuple[np.ndarray | None, int]:
-        n, m_eq, m_in = qp.H.shape[0], qp.E.shape[0], qp.C.shape[0]
+        H = qp.H
+        n, m_eq, m_in = H.shape[0], qp.E.shape[0], qp.C.shape[0]
         key = (n, m_eq, m_in)
         buffers = self._buffers.get(key)
         if buffers is None:
-            sense = np.zeros(n + m_eq + m_in, dtype=np.int32)
-            sense[n : n + m_eq] = 5
-            buffers = (np.zeros((m_eq + m_in, n)), np.zeros(n + m_eq + m_in), np.zeros(n + m_eq + m_in), sense)
+            m = n + m_eq + m_in
+            buffers = (
+                np.zeros((n, n)), np.zeros(n), np.zeros((m_eq + m_in, n)), np.zeros(m), np.zeros(m),
+                np.zeros(m, dtype=np.intc),
+            )
             self._buffers[key] = buffers
-        A, upper, lower, sense = buffers
-        A[:m_eq] = qp.E
-        A[m_eq:] = qp.C
-        upper[:n] = qp.ub
-        upper[n : n + m_eq] = qp.d
-        upper[n + m_eq :] = qp.upper
-        lower[:n] = qp.lb
-        lower[n : n + m_eq] = qp.d
-        lower[n + m_eq :] = qp.lower
-        # daqp may write into its inputs: H and f are fresh copies, the rest are buffers.
-        x, _, exitflag, info = self._solve(np.array(qp.H), np.array(qp.c), A, upper.copy(), lower.copy(), sense.copy())
+        Hb, f, A, upper, lower, sense = buffers
+        pack_daqp(H, qp.c, qp.E, qp.d, qp.C, qp.lower, qp.upper, qp.lb, qp.ub, Hb, f, A, upper, lower, sense)
+        x, _, exitflag, info = self._solve(Hb, f, A, upper, lower, sense)
         if exitflag < 1:
-            return None, int(info.get("iterations", -1))
-        return np.asarray(x), int(info.get("iterations", -1))
+            return None, int(info["iterations"])
+        return x, int(info["iterations"])
 
     def reset(self) -> None:
         self._buffers.clear()
@@ -348,19 +377,29 @@ def _iterations(extras: dict[str, object]) -> int:
     return -1
 
 
-def _null_projector_complement(A: np.ndarray) -> np.ndarray:
-    r"""Return :math:`I - A^+ A`, the projector onto the null space of ``A``."""
+def reference_null_projector(A: np.ndarray) -> np.ndarray:
+    r"""Return :math:`I - A^+ A`, the projector onto the null space of ``A``, with numpy.
+
+    The reference of the compiled :func:`wbc._kernels.null_projector` the
+    solve uses (``numpy.linalg.pinv`` costs 50 µs on the 6-row levels of two
+    Cartesian tasks, the kernel a fifth of it).
+    """
     n = A.shape[1]
-    if A.shape[0] == 3:
-        AAt = A @ A.T
-        s = np.linalg.eigvalsh(AAt)
-        if s[0] > 1e-12 * max(s[-1], 1.0):
-            return np.eye(n) - A.T @ inv3(AAt) @ A
-    if A.shape[0] >= n:
-        s = np.linalg.svd(A, compute_uv=False)
-        if s[-1] > 1e-9 * max(s[0], 1.0):
-            return np.zeros((n, n))
-    return np.eye(n) - np.linalg.pinv(A, rcond=1e-10) @ A
+    return np.eye(n) - np.linalg.pinv(A, rcond=NULL_SPACE_RCOND) @ A
+
+
+def reference_equality_qp(qp: LevelQP) -> np.ndarray:
+    r"""Minimiser of ``qp``'s objective under its equalities alone, with numpy (KKT system).
+
+    The reference of the compiled :func:`wbc._kernels.equality_qp`.
+    """
+    n, m = qp.H.shape[0], qp.E.shape[0]
+    K = np.block([[qp.H, qp.E.T], [qp.E, np.zeros((m, m))]])
+    return np.linalg.solve(K, np.concatenate([-qp.c, qp.d]))[:n]
+
+
+#: Singular values below this share of the largest count as zero in a level's null space.
+NULL_SPACE_RCOND = 1e-10
 
 
 class HierarchicalQP:
@@ -379,6 +418,10 @@ class HierarchicalQP:
         second_opinion: qpsolvers back-end that re-solves a level the chosen
             solver failed on (``None`` to report the failure as it is, as the
             benchmarks do).
+        closed_form_first: In the equality-first QP, take the minimiser of its
+            equality-constrained KKT system when it meets every inequality (it
+            is then the QP's optimum) before calling the solver; the
+            attribute of the same name switches it.
 
     Raises:
         SolverNotAvailable: Unknown solver.
@@ -394,6 +437,7 @@ class HierarchicalQP:
         eps_abs: float = 1e-9,
         equality_first: bool = True,
         second_opinion: str | None = SECOND_OPINION,
+        closed_form_first: bool = True,
     ) -> None:
         if not tasks:
             msg = "tasks must contain at least one task, got an empty stack"
@@ -403,6 +447,7 @@ class HierarchicalQP:
         self.solver = check_solver(solver)
         self.warm_start = warm_start
         self.equality_first = equality_first
+        self.closed_form_first = bool(closed_form_first)
         self._backoff = 0
         if second_opinion is not None and second_opinion not in qpsolvers.available_solvers:
             raise SolverNotAvailable(str(second_opinion), sorted(qpsolvers.available_solvers))
@@ -421,6 +466,15 @@ class HierarchicalQP:
             self.backend = _Qpsolvers(solver, warm_start)
         self.info = SolveInfo()
         self.last_problems: list[LevelQP] = []
+        self._sized_for = -1
+
+    def _size(self, n: int) -> None:
+        """Allocate the per-step templates for ``n`` joint velocities (once)."""
+        self._lb_init = np.full(n, -_BIG)
+        self._ub_init = np.full(n, _BIG)
+        self._no_rows = np.zeros((0, n))
+        self._no_bounds = np.zeros(0)
+        self._sized_for = n
 
     def reset(self) -> None:
         """Drop warm-start data."""
@@ -428,7 +482,33 @@ class HierarchicalQP:
         self._backoff = 0
 
     def inequalities(self, state: RobotState, dt: float) -> tuple[np.ndarray, ...]:
-        """Stack every limit into ``(C, lower, upper, lb, ub)``."""
+        r"""Stack every limit into ``(C, lower, upper, lb, ub)``.
+
+        The bounds start at :math:`\pm 10^{10}` (solvers want finite ones)
+        and are tightened in place by each limit's (a NaN bound stays NaN, and
+        the solve reports the limits as contradictory). The reference is
+        :meth:`reference_inequalities`.
+        """
+        if state.v.shape[0] != self._sized_for:
+            self._size(state.v.shape[0])
+        rows, lows, ups = [], [], []
+        lb, ub = self._lb_init.copy(), self._ub_init.copy()
+        for limit in self.limits:
+            ineq = limit.compute_qp_inequalities(state, dt)
+            if ineq.C is not None:
+                rows.append(ineq.C)
+                lows.append(ineq.lower)
+                ups.append(ineq.upper)
+            if ineq.lb is not None or ineq.ub is not None:
+                tighten_bounds(lb, ub, lb if ineq.lb is None else ineq.lb, ub if ineq.ub is None else ineq.ub)
+        if len(rows) == 1:
+            return rows[0], lows[0], ups[0], lb, ub
+        if rows:
+            return np.vstack(rows), np.concatenate(lows), np.concatenate(ups), lb, ub
+        return self._no_rows, self._no_bounds, self._no_bounds, lb, ub
+
+    def reference_inequalities(self, state: RobotState, dt: float) -> tuple[np.ndarray, ...]:
+        """:meth:`inequalities` computed with numpy (the reference of the compiled path)."""
         n = state.v.shape[0]
         rows, lows, ups = [], [], []
         lb = ub = None
@@ -442,11 +522,8 @@ class HierarchicalQP:
                 lb = ineq.lb if lb is None else np.maximum(lb, ineq.lb)
             if ineq.ub is not None:
                 ub = ineq.ub if ub is None else np.minimum(ub, ineq.ub)
-        # Solvers want finite bounds.
         lb = np.full(n, -_BIG) if lb is None else np.maximum(lb, -_BIG)
         ub = np.full(n, _BIG) if ub is None else np.minimum(ub, _BIG)
-        if len(rows) == 1:
-            return rows[0], lows[0], ups[0], lb, ub
         if rows:
             return np.vstack(rows), np.concatenate(lows), np.concatenate(ups), lb, ub
         return np.zeros((0, n)), np.zeros(0), np.zeros(0), lb, ub
@@ -466,10 +543,10 @@ class HierarchicalQP:
         C, lower, upper, lb, ub = self.inequalities(state, dt)
         self.info = SolveInfo()
         self.last_problems = []
-        crossed = np.flatnonzero(lb > ub)
-        if crossed.size or (lower > upper).any():
+        if limits_contradict(lb, ub, lower, upper):
             # No point satisfies these limits: say which, without asking a solver
             # (some iterate to their budget before they give up).
+            crossed = np.flatnonzero(~(lb <= ub))
             where = ", ".join(f"joint {i}: {lb[i]:.4g} > {ub[i]:.4g} rad/s²" for i in crossed) or "torque rows"
             self.info.success = False
             self.info.message = f"the limits contradict each other before any task ({where})"
@@ -488,9 +565,14 @@ class HierarchicalQP:
     def _level_objective(self, level: list[Task], residuals: list[Residual]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return ``(H, c, A)`` of a level: weighted sum plus null-space regulariser."""
         if len(level) == 1:
-            objective = residuals[0].objective(level[0].weight)
-            H, c, A = objective.H, objective.c, residuals[0].A
-            full_rank = residuals[0].full_rank
+            residual = residuals[0]
+            if residual.unweighted is not None and level[0].weight == 1.0:
+                H, c = residual.unweighted
+            else:
+                objective = residual.objective(level[0].weight)
+                H, c = objective.H, objective.c
+            A = residual.A
+            full_rank = residual.full_rank
         else:
             parts = [r.objective(task.weight) for task, r in zip(level, residuals)]
             H = sum(p.H for p in parts[1:]) + parts[0].H
@@ -500,7 +582,7 @@ class HierarchicalQP:
         if not full_rank:
             n = H.shape[0]
             scale = max(float(np.trace(H)) / n, 1e-12)
-            H = H + REGULARIZATION * scale * _null_projector_complement(A)
+            H = H + REGULARIZATION * scale * null_projector(A, NULL_SPACE_RCOND)
             H = 0.5 * (H + H.T)
         return H, c, A
 
@@ -534,6 +616,16 @@ class HierarchicalQP:
         H, c, _ = self._level_objective(self.levels[-1], residuals[-1])
         qp = LevelQP(H, c, E, d, C, lower, upper, lb, ub)
         info = self.info
+        if self.closed_form_first:
+            start = time.perf_counter_ns()
+            x, inactive = equality_qp(H, c, E, d, C, lower, upper, lb, ub)
+            info.solve_us.append((time.perf_counter_ns() - start) * 1e-3)
+            if inactive:
+                info.iterations.append(0)
+                self.last_problems.append(qp)
+                info.equality_first = info.closed_form = True
+                info.levels = len(self.levels)
+                return x
         x = self._timed_solve(_EQUALITY_FIRST, qp, info)
         if self._check(qp, x, "equality-first") != "":
             info.equality_first = False

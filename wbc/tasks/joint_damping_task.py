@@ -6,6 +6,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from wbc._kernels import joint_torque_terms
 from wbc._validation import nonnegative_vector
 from wbc.baselines.jt_impedance import LAB_JOINT_DAMPING
 from wbc.objective import Residual
@@ -14,6 +15,9 @@ from wbc.tasks.task import Task
 if TYPE_CHECKING:
     from wbc.robot import Robot
     from wbc.state import RobotState
+
+#: No joint spring: :func:`~wbc._kernels.joint_torque_terms` gets an empty stiffness.
+_NO_SPRING = np.zeros(0)
 
 
 class JointDampingTask(Task):
@@ -46,8 +50,9 @@ class JointDampingTask(Task):
 
     def compute_residual(self, state: RobotState, t: float) -> Residual:
         r"""Return :math:`(I, -M^{-1} D_q \dot q, M)`."""
-        tau0 = -self.damping * state.v
-        return Residual(self._identity, state.M_inv @ tau0, state.M, full_rank=True, unweighted=(state.M, -tau0))
+        # One compiled call (reference: the numpy products in the docstring).
+        neg_tau0, b = joint_torque_terms(_NO_SPRING, state.q, state.q, self.damping, state.v, state.M_inv)
+        return Residual(self._identity, b, state.M, full_rank=True, unweighted=(state.M, neg_tau0))
 
     def __repr__(self) -> str:
         return f"JointDampingTask(damping={self.damping.tolist()}, weight={self.weight:g}, priority={self.priority})"

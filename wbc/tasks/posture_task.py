@@ -6,6 +6,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from wbc._kernels import joint_torque_terms
 from wbc._validation import nonnegative_vector, vector
 from wbc.baselines.jt_impedance import LAB_JOINT_DAMPING
 from wbc.objective import Residual
@@ -68,8 +69,9 @@ class PostureTask(Task):
 
     def compute_residual(self, state: RobotState, t: float) -> Residual:
         r"""Return :math:`(I, M^{-1}\tau_0, M)`."""
-        tau0 = self.torque(state)
-        return Residual(self._identity, state.M_inv @ tau0, state.M, full_rank=True, unweighted=(state.M, -tau0))
+        # One compiled call for tau0 (reference: torque()), M^-1 tau0 and -tau0.
+        neg_tau0, b = joint_torque_terms(self.stiffness, self.target, state.q, self.damping, state.v, state.M_inv)
+        return Residual(self._identity, b, state.M, full_rank=True, unweighted=(state.M, neg_tau0))
 
     def __repr__(self) -> str:
         return (
