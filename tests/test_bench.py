@@ -88,7 +88,7 @@ def test_every_stack_solver_and_warm_start_reports_every_field(result):
     seen = {(r["stack"], r["solver"], r["warm_start"]) for r in report["rows"]}
     assert ("jt", CLOSED_FORM, False) in seen
     assert ("osc-closed-form", CLOSED_FORM, False) in seen
-    for stack in ("impedance", "osc"):
+    for stack in ("impedance", "osc", "hybrid"):
         for solver in available_solvers():
             for warm in warm_start_settings(solver):
                 assert (stack, solver, warm) in seen

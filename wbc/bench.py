@@ -29,8 +29,15 @@ The closed-form laws, the stacks ``jt`` (the lab's J^T law,
 solver ``"closed-form"``; ``jt`` always runs, since every row carries
 ``ratio_to_jt``, its ``p50_us`` over the J^T law's.
 
-**Adding a stack** (the hybrid force stack once :mod:`wbc.stacks` has one):
-register a :class:`StackSpec` in :data:`STACKS`. Its ``make`` builds the
+The hybrid force stack (``hybrid``, :func:`wbc.stacks.hybrid_controller`)
+runs the push scenario in free space: no table, a 0 N force target along
+the world z axis and a zero measured wrench, so the z axis is damped and the
+in-plane position follows the circle. A step costs the same there as in
+contact (the same task, the same QP sizes); its ``mean_err_m`` includes the
+unsprung z drift, so it is no tracking figure (``wbc wipe`` measures the
+hybrid law in contact).
+
+**Adding a stack**: register a :class:`StackSpec` in :data:`STACKS`. Its ``make`` builds the
 controller for a solver; a stack that needs another scene than the push
 scenario (a table to press on) gives its own ``robot`` and ``scenario``
 factories, and a controller that needs the plant's measurements each step
@@ -158,6 +165,12 @@ def _make_osc(robot: Robot, reference: Reference, kp: float, solver: str, warm_s
     return osc_controller(robot, reference, kp, solver, warm_start=warm_start, second_opinion=None)
 
 
+def _make_hybrid(robot: Robot, reference: Reference, kp: float, solver: str, warm_start: bool) -> Controller:
+    from wbc.stacks import hybrid_controller
+
+    return hybrid_controller(robot, reference, kp, solver, warm_start=warm_start, second_opinion=None)
+
+
 def _jt_dynamics(robot: Robot, data: Any, q: np.ndarray, v: np.ndarray) -> Any:
     return robot.compute_state(q, v, (robot.frame(robot.ee_frame),), data, mass_matrix=False, validate=False)
 
@@ -185,6 +198,12 @@ STACKS: dict[str, StackSpec] = {
     "osc": StackSpec(
         "osc", "QP: OSC at the flange, posture one level below, torque and joint limits "
         "(wbc.stacks.osc_controller)", _make_osc,
+    ),
+    "hybrid": StackSpec(
+        "hybrid", "QP: hybrid force/motion at the flange (6-D, force along z), posture one level below, "
+        "torque and joint limits (wbc.stacks.hybrid_controller); run in free space on the push scenario: "
+        "0 N target against a zero measured wrench, the same matrices per step as in contact",
+        _make_hybrid,
     ),
 }
 

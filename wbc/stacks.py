@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from wbc.baselines.jt_impedance import LAB_JOINT_DAMPING
 from wbc.limits import default_limits
 from wbc.qp_controller import QPController
@@ -52,3 +54,39 @@ def osc_controller(
         PostureTask(robot, priority=1),
     ]
     return QPController(robot, tasks, default_limits(robot), solver, name="osc", **kwargs)
+
+
+def hybrid_controller(
+    robot: Robot,
+    reference: Reference,
+    kp: Any = 1500.0,
+    solver: str = NATIVE_PROXSUITE,
+    force: float = 0.0,
+    normal: Any = (0.0, 0.0, 1.0),
+    **kwargs: Any,
+) -> QPController:
+    """Hybrid motion/force control as a QP, the wipe runner's stack (:func:`wbc.wipe.run_wipe`).
+
+    Level 0: :meth:`~wbc.tasks.HybridForceTask.on_surface` for a surface of
+    outward normal ``normal`` (default a table): the force along the normal
+    (target ``force`` [N], >= 0, pressing), the in-plane position (stiffness
+    ``kp`` [N/m], following ``reference``) and the orientation (150 N·m/rad,
+    held as at the first step) under motion control, with the wipe runner's
+    force-loop gains; level 1: :class:`~wbc.tasks.PostureTask` toward
+    ``robot.home`` (10 N·m/rad); limits: torque, viable joint position, joint
+    velocity.
+
+    The force loop reads the measured contact wrench: give it every step with
+    ``controller.tasks[0].set_measured_wrench(...)``. It starts at zero (no
+    contact), so in free space with ``force=0`` the normal axis is only damped.
+    """
+    from wbc.tasks import HybridForceTask
+
+    task = HybridForceTask.on_surface(
+        robot, normal, stiffness=kp, orientation_stiffness=150.0, force_kp=0.5, force_ki=50.0,
+        force_damping=200.0, reference=reference, priority=0,
+    )
+    task.set_force_target(force)
+    task.set_measured_wrench(np.zeros(6))
+    posture = PostureTask(robot, stiffness=10.0, priority=1)
+    return QPController(robot, [task, posture], default_limits(robot), solver, name="hybrid", **kwargs)

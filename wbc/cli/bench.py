@@ -49,7 +49,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--warmup", type=_count(0), default=50,
                    help="first steps of each run left out of the timings (default: 50)")
     p.add_argument("--stacks", nargs="+", metavar="STACK",
-                   help="stacks to run, space or comma separated: jt, osc-closed-form, impedance, osc, and any "
+                   help="stacks to run, space or comma separated: jt, osc-closed-form, impedance, osc, hybrid, and any "
                    "registered in wbc.bench.STACKS (default: all; jt always runs)")
     p.add_argument("--solvers", nargs="+", metavar="SOLVER",
                    help="QP solvers, space or comma separated (default: every available one)")
