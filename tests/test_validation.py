@@ -11,9 +11,27 @@ import math
 import numpy as np
 import pytest
 
-from wbc import TaskDefinitionError, WbcError
+from wbc import FrameNotFound, SolverNotAvailable, TaskDefinitionError, WbcError
 from wbc._validation import nonnegative_vector, readonly, scalar, vector
+from wbc.baselines import ClosedFormOSC, JTImpedance
+from wbc.baselines.hybrid import ClosedFormHybrid
+from wbc.baselines.mink_ik import MinkIKPD
 from wbc.gains import Gains
+from wbc.ik import solve_position_ik
+from wbc.limits import JointPositionLimit, JointVelocityLimit, TorqueLimit
+from wbc.qp_controller import QPController
+from wbc.scenario import Push, Scenario
+from wbc.sim import MujocoSim
+from wbc.stacks import impedance_controller, osc_controller
+from wbc.tasks import (
+    HybridForceTask,
+    ImpedanceTask,
+    JointDampingTask,
+    OSCTask,
+    PostureTask,
+    critical_damping,
+)
+from wbc.trajectory import Circle, Fixed
 
 NAN, INF = float("nan"), float("inf")
 
@@ -34,7 +52,8 @@ def test_task_definition_error_is_a_value_error_and_a_wbc_error():
 def test_vector_returns_a_new_float_array():
     source = [1, 2, 3]
     out = vector("target", source, 3)
-    assert out.dtype == np.float64 and out.shape == (3,)
+    assert out.dtype == np.float64
+    assert out.shape == (3,)
     np.testing.assert_array_equal(out, [1.0, 2.0, 3.0])
     array = np.arange(3.0)
     assert vector("target", array, 3) is not array, "must copy: callers may keep the argument"
@@ -226,3 +245,240 @@ def test_with_damping_ratio():
     for ratio in (-0.1, NAN, INF, 10.5, True):
         with refused("damping_ratio"):
             Gains.with_damping_ratio(100.0, ratio)
+
+
+# --- the library's edges: every public constructor and setter -------------------
+#
+# Each case builds or calls one public entry point with one bad argument and
+# checks the error class and that the message names the parameter and shows
+# the value received (or, for frames and bodies, lists the valid names).
+
+
+CIRCLE = Circle()
+NOT_A_ROTATION = [[1.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 1.0]]
+
+# (id, call(robot), message regex). The regex starts at the message's start.
+EDGES = [
+    # states
+    ("compute_state q shape", lambda r: r.compute_state(np.zeros(6), np.zeros(7)),
+     r"q must have shape \(7,\), got shape \(6,\)"),
+    ("compute_state q nan", lambda r: r.compute_state(np.full(7, NAN), np.zeros(7)), r"q must be finite, got .*nan"),
+    ("compute_state v inf", lambda r: r.compute_state(r.home, np.full(7, INF)), r"v must be finite, got .*inf"),
+    ("compute_state v 2-D", lambda r: r.compute_state(r.home, np.zeros((7, 1))),
+     r"v must have shape \(7,\), got shape \(7, 1\)"),
+    ("compute_state q complex", lambda r: r.compute_state(r.home + 1j, np.zeros(7)), r"q must be a real vector, got complex"),
+    ("check_state q strings", lambda r: r.check_state(["a"] * 7, np.zeros(7)), r"q must be a numeric vector, got \['a'"),
+    # targets
+    ("set_target position nan", lambda r: ImpedanceTask(r).set_target([0.4, NAN, 0.5]),
+     r"position must be finite, got \[0.4, nan, 0.5\]"),
+    ("set_target velocity shape", lambda r: OSCTask(r).set_target([0.4, 0.0, 0.5], velocity=[0.0, 0.0]),
+     r"velocity must have shape \(3,\), got shape \(2,\)"),
+    ("set_target acceleration inf", lambda r: OSCTask(r).set_target([0.4, 0.0, 0.5], acceleration=[INF, 0, 0]),
+     r"acceleration must be finite, got \[inf, 0, 0\]"),
+    ("set_orientation_target", lambda r: OSCTask(r).set_orientation_target(NOT_A_ROTATION),
+     r"rotation must be a rotation matrix .*got \[\[1.0, 0.0, 0.0\], \[0.0, 2.0"),
+    ("posture target shape", lambda r: PostureTask(r, target=np.zeros(6)), r"target must have shape \(7,\), got shape \(6,\)"),
+    ("posture set_target nan", lambda r: PostureTask(r).set_target(np.full(7, NAN)), r"target must be finite, got array\(\[nan"),
+    ("hybrid force target negative", lambda r: HybridForceTask(r).set_force_target(-5.0),
+     r"force target must be >= 0 on linear force axes .*got \[-5.0\]"),
+    ("hybrid force target shape", lambda r: HybridForceTask(r).set_force_target([1.0, 2.0]),
+     r"force target must have shape \(1,\), got shape \(2,\)"),
+    ("hybrid measured wrench nan", lambda r: HybridForceTask(r).set_measured_wrench([0, 0, NAN, 0, 0, 0]),
+     r"measured wrench must be finite, got \[0, 0, nan"),
+    ("closed-form hybrid force target", lambda r: ClosedFormHybrid(r, CIRCLE).set_force_target([INF]),
+     r"force target must be finite, got \[inf\]"),
+    ("closed-form hybrid wrench shape", lambda r: ClosedFormHybrid(r, CIRCLE).set_measured_wrench(np.zeros(3)),
+     r"measured wrench must have shape \(6,\), got shape \(3,\)"),
+    ("Fixed nan", lambda r: Fixed([NAN, 0.0, 0.5]), r"position must be finite, got \[nan, 0.0, 0.5\]"),
+    ("Circle center inf", lambda r: Circle(center=[0.4, INF, 0.5]), r"center must be finite, got \[0.4, inf, 0.5\]"),
+    ("Circle radius negative", lambda r: Circle(radius=-0.1), r"radius must be >= 0, got -0.1"),
+    ("Circle frequency nan", lambda r: Circle(frequency_hz=NAN), r"frequency_hz must be finite, got nan"),
+    ("task reference not callable", lambda r: ImpedanceTask(r, reference=[0.4, 0.0, 0.5]),
+     r"reference must be a reference callable as reference\(t\) .*got \[0.4, 0.0, 0.5\]"),
+    ("JT reference None", lambda r: JTImpedance(r, None), r"reference must be a reference callable .*got None"),
+    ("OSC reference number", lambda r: ClosedFormOSC(r, 3.0), r"reference must be a reference callable .*got 3.0"),
+    ("mink reference", lambda r: MinkIKPD(r, "circle"), r"reference must be a reference callable .*got 'circle'"),
+    # gains and weights
+    ("Gains size", lambda r: Gains(1.0, 1.0, size=0), r"size must be an integer >= 1, got 0"),
+    ("task weight nan", lambda r: OSCTask(r, weight=NAN), r"weight must be finite, got nan"),
+    ("task weight zero", lambda r: ImpedanceTask(r, weight=0.0), r"weight must be > 0, got 0"),
+    ("task priority negative", lambda r: PostureTask(r, priority=-1), r"priority must be a non-negative integer, got -1"),
+    ("task priority float", lambda r: OSCTask(r, priority=0.5), r"priority must be a non-negative integer, got 0.5"),
+    ("impedance stiffness negative", lambda r: ImpedanceTask(r, -1500.0),
+     r"stiffness must be >= 0 in every entry, got \[-1500.0, -1500.0, -1500.0\]"),
+    ("impedance gains 6 axes", lambda r: ImpedanceTask(r, Gains(1500.0, 10.0, size=6)), r"gains must have 3 axes .*got 6"),
+    ("impedance orientation gains", lambda r: ImpedanceTask(r, orientation_gains=Gains(1.0, 1.0, size=2)),
+     r"orientation_gains must have 3 axes .*got 2"),
+    ("impedance joint damping nan", lambda r: ImpedanceTask(r, joint_damping=[1.0] * 6 + [NAN]),
+     r"joint_damping must be finite, got \[1.0, .*nan\]"),
+    ("osc stiffness negative", lambda r: OSCTask(r, [100.0, -1.0, 100.0]),
+     r"stiffness must be >= 0 in every entry, got \[100.0, -1.0, 100.0\]"),
+    ("osc stiffness inf", lambda r: OSCTask(r, INF), r"stiffness must be finite, got inf"),
+    ("osc damping ratio high", lambda r: OSCTask(r, damping_ratio=12.0), r"damping_ratio must be <= 10, got 12"),
+    ("osc damping ratio negative", lambda r: OSCTask(r, damping_ratio=-0.5), r"damping_ratio must be >= 0, got -0.5"),
+    ("osc damping ratio nan", lambda r: OSCTask(r, damping_ratio=NAN), r"damping_ratio must be finite, got nan"),
+    ("osc damping shape", lambda r: OSCTask(r, damping=[1.0, 1.0]), r"damping must have shape \(3,\), got shape \(2,\)"),
+    ("osc orientation stiffness", lambda r: OSCTask(r, orientation_stiffness=-1.0),
+     r"orientation_stiffness must be >= 0 in every entry, got \[-1.0"),
+    ("critical_damping ratio", lambda r: critical_damping(np.eye(3), np.ones(3), 10.5), r"ratio must be <= 10, got 10.5"),
+    ("critical_damping ratio nan", lambda r: critical_damping(np.eye(3), np.ones(3), NAN), r"ratio must be finite, got nan"),
+    ("critical_damping stiffness", lambda r: critical_damping(np.eye(3), [1.0, -2.0, 1.0]),
+     r"stiffness must be >= 0 in every entry, got \[1.0, -2.0, 1.0\]"),
+    ("critical_damping Lambda", lambda r: critical_damping(-np.eye(3), np.ones(3)),
+     r"Lambda must be symmetric positive definite, got a \(3, 3\) matrix with lowest eigenvalue -1"),
+    ("hybrid stiffness", lambda r: HybridForceTask(r, stiffness=-1.0), r"stiffness must be >= 0 in every entry, got \[-1.0"),
+    ("hybrid damping ratio", lambda r: HybridForceTask(r, damping_ratio=11.0), r"damping_ratio must be <= 10, got 11"),
+    ("hybrid force_kp", lambda r: HybridForceTask(r, force_kp=-1.0), r"force_kp must be >= 0, got -1"),
+    ("hybrid axes", lambda r: HybridForceTask(r, axes=(1, 0, 0, 0, 0, 0)), r"axes must be 6 booleans .*got \(1, 0, 0"),
+    ("hybrid task_rotation", lambda r: HybridForceTask(r, task_rotation=NOT_A_ROTATION),
+     r"task_rotation must be a rotation matrix .*got \[\[1.0, 0.0, 0.0\], \[0.0, 2.0"),
+    ("posture stiffness", lambda r: PostureTask(r, stiffness=-10.0), r"stiffness must be >= 0 in every entry, got \[-10.0"),
+    ("joint damping nan", lambda r: JointDampingTask(r, NAN), r"damping must be finite, got nan"),
+    ("JT kp negative", lambda r: JTImpedance(r, CIRCLE, kp=-1.0), r"kp must be >= 0 in every entry, got \[-1.0"),
+    ("JT kd nan", lambda r: JTImpedance(r, CIRCLE, kd=[NAN, 1.0, 1.0]), r"kd must be finite, got \[nan, 1.0, 1.0\]"),
+    ("JT kq shape", lambda r: JTImpedance(r, CIRCLE, kq=[1.0] * 3), r"kq must have shape \(7,\), got shape \(3,\)"),
+    ("closed-form OSC damping ratio", lambda r: ClosedFormOSC(r, CIRCLE, damping_ratio=-1.0),
+     r"damping_ratio must be >= 0, got -1"),
+    ("closed-form OSC posture", lambda r: ClosedFormOSC(r, CIRCLE, posture=np.zeros(3)),
+     r"posture must have shape \(7,\), got shape \(3,\)"),
+    ("closed-form hybrid task_rotation", lambda r: ClosedFormHybrid(r, CIRCLE, task_rotation=NOT_A_ROTATION),
+     r"task_rotation must be a rotation matrix .*got \[\[1.0, 0.0, 0.0\], \[0.0, 2.0"),
+    ("closed-form hybrid orientation_target", lambda r: ClosedFormHybrid(r, CIRCLE, orientation_target=np.eye(2)),
+     r"orientation_target must be a finite \(3, 3\) rotation matrix, got array"),
+    ("closed-form hybrid damping ratio", lambda r: ClosedFormHybrid(r, CIRCLE, damping_ratio=INF),
+     r"damping_ratio must be finite, got inf"),
+    ("mink joint stiffness", lambda r: MinkIKPD(r, CIRCLE, joint_stiffness=-1.0),
+     r"joint_stiffness must be >= 0 in every entry, got \[-1.0"),
+    ("mink dt", lambda r: MinkIKPD(r, CIRCLE, dt=0.0), r"dt must be > 0, got 0"),
+    # limits and the QP controller
+    ("TorqueLimit negative", lambda r: TorqueLimit(r, tau_max=-1.0), r"tau_max must be >= 0 in every entry, got \[-1.0"),
+    ("TorqueLimit shape", lambda r: TorqueLimit(r, tau_max=[1.0, 2.0]), r"tau_max must have shape \(7,\), got shape \(2,\)"),
+    ("JointVelocityLimit nan", lambda r: JointVelocityLimit(r, v_max=NAN), r"v_max must be finite, got nan"),
+    ("JointPositionLimit a_max", lambda r: JointPositionLimit(r, a_max=-1.0), r"a_max must be >= 0 in every entry"),
+    ("JointPositionLimit margin", lambda r: JointPositionLimit(r, margin=-0.1), r"margin must be >= 0, got -0.1"),
+    ("QPController dt", lambda r: QPController(r, [OSCTask(r, reference=CIRCLE)], dt=-0.001), r"dt must be > 0, got -0.001"),
+    ("QPController safe damping", lambda r: QPController(r, [OSCTask(r, reference=CIRCLE)], safe_damping=-1.0),
+     r"safe_damping must be >= 0 in every entry, got \[-1.0"),
+    ("stack kp negative", lambda r: impedance_controller(r, CIRCLE, kp=-1500.0),
+     r"stiffness must be >= 0 in every entry, got \[-1500.0"),
+    ("osc stack kp nan", lambda r: osc_controller(r, CIRCLE, kp=NAN), r"stiffness must be finite, got nan"),
+    # scenario, push, simulation, IK
+    ("Push force shape", lambda r: Push(force=[1.0, 2.0]), r"push force must have shape \(3,\), got shape \(2,\)"),
+    ("Push force nan", lambda r: Push(force=[NAN, 0.0, 0.0]), r"push force must be finite, got \[nan, 0.0, 0.0\]"),
+    ("Push start negative", lambda r: Push(start=-1.0), r"push start must be >= 0, got -1"),
+    ("Push duration inf", lambda r: Push(duration=INF), r"push duration must be finite, got inf"),
+    ("Push offset shape", lambda r: Push(offset=[0.0]), r"push offset must have shape \(3,\), got shape \(1,\)"),
+    ("Push body", lambda r: Push(body=3), r"push body must be a MuJoCo body name .*got 3"),
+    ("Scenario duration", lambda r: Scenario(duration=0.0), r"duration must be > 0, got 0"),
+    ("Scenario reference", lambda r: Scenario(reference="circle"), r"reference must be a reference callable .*got 'circle'"),
+    ("Scenario push", lambda r: Scenario(push=30.0), r"push must be a wbc.scenario.Push, got 30.0"),
+    ("Scenario q0", lambda r: Scenario(q0=[NAN] * 7), r"q0 must be finite, got \[nan"),
+    ("sim q0 shape", lambda r: MujocoSim(r, np.zeros(5)), r"q0 must have shape \(7,\), got shape \(5,\)"),
+    ("IK position nan", lambda r: solve_position_ik(r, [NAN, 0.0, 0.5]), r"position must be finite, got \[nan, 0.0, 0.5\]"),
+    ("IK tolerance", lambda r: solve_position_ik(r, [0.4, 0.0, 0.5], tolerance=0.0), r"tolerance must be > 0, got 0"),
+    ("IK iterations", lambda r: solve_position_ik(r, [0.4, 0.0, 0.5], max_iterations=0),
+     r"max_iterations must be an integer >= 1, got 0"),
+]
+
+
+@pytest.mark.parametrize(("call", "message"), [pytest.param(c, m, id=i) for i, c, m in EDGES])
+def test_edges_refuse_bad_input_with_a_message_naming_parameter_and_value(robot, call, message):
+    with pytest.raises(TaskDefinitionError, match=rf"^{message}") as info:
+        call(robot)
+    assert isinstance(info.value, WbcError)
+    assert isinstance(info.value, ValueError)
+
+
+@pytest.mark.parametrize("make", [
+    pytest.param(lambda r: impedance_controller(r, CIRCLE), id="impedance"),
+    pytest.param(lambda r: osc_controller(r, CIRCLE), id="osc"),
+    pytest.param(lambda r: JTImpedance(r, CIRCLE), id="jt"),
+    pytest.param(lambda r: ClosedFormOSC(r, CIRCLE), id="osc-closed-form"),
+])
+@pytest.mark.parametrize(("args", "message"), [
+    pytest.param(lambda r: (np.zeros(8), np.zeros(7), 0.0), r"q must have shape \(7,\), got shape \(8,\)", id="q shape"),
+    pytest.param(lambda r: (r.home, np.zeros(6), 0.0), r"v must have shape \(7,\), got shape \(6,\)", id="v shape"),
+    pytest.param(lambda r: (np.where(np.arange(7) == 3, NAN, r.home), np.zeros(7), 0.0),
+                 r"q must be finite, got array\(\[.*nan", id="q nan"),
+    pytest.param(lambda r: (r.home, np.full(7, -INF), 0.0), r"v must be finite, got array\(\[-inf", id="v inf"),
+    pytest.param(lambda r: (list(r.home), [0.0] * 6 + [NAN], 0.0), r"v must be finite, got \[0.0, .*nan\]", id="v list nan"),
+    pytest.param(lambda r: (r.home, np.zeros(7), NAN), r"t must be finite, got nan", id="t nan"),
+    pytest.param(lambda r: (r.home, np.zeros(7), INF), r"t must be finite, got inf", id="t inf"),
+    pytest.param(lambda r: (r.home, np.zeros(7), "now"), r"t must be a number, got 'now'", id="t string"),
+    pytest.param(lambda r: (r.home, np.zeros(7), None), r"t must be a number, got None", id="t None"),
+    pytest.param(lambda r: (r.home, np.zeros(7), True), r"t must be a real number, got True", id="t bool"),
+])
+def test_controller_call_refuses_bad_states(robot, make, args, message):
+    controller = make(robot)
+    with pytest.raises(TaskDefinitionError, match=rf"^{message}"):
+        controller(*args(robot))
+    tau = controller(robot.home, np.zeros(7), 0)  # an int time is a time
+    assert np.all(np.isfinite(tau)), "a refused call must leave the controller usable"
+
+
+FRAME_USERS = [
+    pytest.param(lambda r: r.frame("panda_hand_tcpp"), id="Robot.frame"),
+    pytest.param(lambda r: ImpedanceTask(r, frame="panda_hand_tcpp"), id="ImpedanceTask"),
+    pytest.param(lambda r: OSCTask(r, frame="panda_hand_tcpp"), id="OSCTask"),
+    pytest.param(lambda r: HybridForceTask(r, frame="panda_hand_tcpp"), id="HybridForceTask"),
+    pytest.param(lambda r: JTImpedance(r, CIRCLE, frame="panda_hand_tcpp"), id="JTImpedance"),
+    pytest.param(lambda r: ClosedFormOSC(r, CIRCLE, frame="panda_hand_tcpp"), id="ClosedFormOSC"),
+    pytest.param(lambda r: ClosedFormHybrid(r, CIRCLE, frame="panda_hand_tcpp"), id="ClosedFormHybrid"),
+    pytest.param(lambda r: MinkIKPD(r, CIRCLE, frame="panda_hand_tcpp"), id="MinkIKPD"),
+]
+
+
+@pytest.mark.parametrize("call", FRAME_USERS)
+def test_unknown_frames_are_refused_with_the_available_ones(robot, call):
+    with pytest.raises(FrameNotFound, match=r"^frame 'panda_hand_tcpp' not found .*available frames: ") as info:
+        call(robot)
+    error = info.value
+    assert isinstance(error, WbcError)
+    assert isinstance(error, ValueError)
+    assert error.name == "panda_hand_tcpp"
+    assert error.available == robot.frame_names
+    for name in ("attachment_site", "panda_link7", "panda_hand"):
+        assert name in str(error), f"{name} missing from the list of available frames"
+
+
+def test_unknown_push_body_lists_the_bodies(robot):
+    sim = MujocoSim(robot)
+    with pytest.raises(TaskDefinitionError, match=r"^body 'panda_hnd' not in the MuJoCo model; bodies: ") as info:
+        sim.set_push([1.0, 0.0, 0.0], "panda_hnd")
+    assert "panda_hand" in str(info.value)
+    assert "panda_link7" in str(info.value)
+    with pytest.raises(TaskDefinitionError, match=r"^body 3 not in the MuJoCo model"):
+        sim.set_push([1.0, 0.0, 0.0], 3)  # a body id is not a name
+
+
+def test_unknown_solvers_are_refused_with_the_available_ones(robot):
+    with pytest.raises(SolverNotAvailable, match=r"^QP solver 'gurobo' is not available; available solvers: .*daqp"):
+        MinkIKPD(robot, CIRCLE, solver="gurobo")
+    with pytest.raises(SolverNotAvailable, match=r"^QP solver 'gurobo' is not available; available solvers: .*proxsuite"):
+        QPController(robot, [OSCTask(robot, reference=CIRCLE)], solver="gurobo")
+
+
+@pytest.mark.parametrize("value", [[1 + 2j, 0.0, 0.0], np.array([1.0, 0.0, 0.0], dtype=complex)])
+def test_vector_refuses_complex(value):
+    with refused("target"):
+        vector("target", value, 3)
+    with refused("radius"):
+        scalar("radius", 1 + 0j)
+
+
+def test_valid_input_passes_the_edges(robot):
+    """The checks refuse only bad input: the defaults and typical values all build and run."""
+    reference = Circle()
+    for controller in (impedance_controller(robot, reference), osc_controller(robot, reference),
+                       JTImpedance(robot, reference), ClosedFormOSC(robot, reference)):
+        tau = controller(robot.home, np.zeros(7), 0.25)
+        assert tau.shape == (7,)
+        assert np.all(np.isfinite(tau))
+    task = HybridForceTask(robot, reference=reference)
+    task.set_force_target(10.0)
+    task.set_measured_wrench(np.zeros(6))
+    ClosedFormHybrid(robot, reference, task_rotation=np.eye(3), orientation_target=np.eye(3)).set_force_target(5.0)
+    D = critical_damping(np.diag([1.0, 2.0, 3.0]), np.full(3, 100.0), 0.0)
+    np.testing.assert_array_equal(D, np.zeros((3, 3)))
+    Scenario(reference=reference, push=Push(body="panda_hand"), q0=robot.home)
+    PostureTask(robot).set_target(robot.home)

@@ -20,6 +20,13 @@ def _describe(value: Any) -> str:
     return text if len(text) <= 80 else text[:77] + "..."
 
 
+def _is_complex(value: Any) -> bool:
+    try:
+        return bool(np.iscomplexobj(value))
+    except (TypeError, ValueError):  # ragged or odd input: the conversion below refuses it
+        return False
+
+
 def vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
     """Return ``value`` as a finite float vector, or raise.
 
@@ -36,6 +43,9 @@ def vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
     """
     if isinstance(value, (bool, np.bool_)) or getattr(value, "dtype", None) == np.bool_:
         msg = f"{name} must be a numeric vector, got booleans {_describe(value)}"
+        raise TaskDefinitionError(msg)
+    if _is_complex(value):
+        msg = f"{name} must be a real vector, got complex {_describe(value)}"
         raise TaskDefinitionError(msg)
     try:
         array = np.array(value, dtype=float)
@@ -75,8 +85,8 @@ def scalar(
     Raises:
         TaskDefinitionError: Not a number, NaN, inf, or out of range.
     """
-    if isinstance(value, (bool, np.bool_)):
-        msg = f"{name} must be a number, got {value!r}"
+    if isinstance(value, (bool, np.bool_, complex, np.complexfloating)):
+        msg = f"{name} must be a real number, got {value!r}"
         raise TaskDefinitionError(msg)
     try:
         number = float(value)
@@ -130,6 +140,37 @@ def rotation_matrix(name: str, value: Any) -> np.ndarray:
         msg = f"{name} must be a rotation matrix (orthonormal, det +1), got {R.tolist()}"
         raise TaskDefinitionError(msg)
     return R
+
+
+def reference(name: str, value: Any, optional: bool = True) -> Any:
+    """Return ``value`` if it can serve as a reference (callable as ``value(t)``), or raise.
+
+    Args:
+        name: Parameter name used in the error message.
+        value: The reference, e.g. a :class:`wbc.trajectory.Circle`.
+        optional: Whether ``None`` (no reference) is accepted.
+
+    Raises:
+        TaskDefinitionError: Not callable (or ``None`` when not optional).
+    """
+    if value is None and optional:
+        return None
+    if not callable(value):
+        msg = f"{name} must be a reference callable as {name}(t) -> (x, xd, xdd), got {_describe(value)}"
+        raise TaskDefinitionError(msg)
+    return value
+
+
+def positive_integer(name: str, value: Any, minimum: int = 1) -> int:
+    """Return ``value`` as an int >= ``minimum``, or raise.
+
+    Raises:
+        TaskDefinitionError: Not an integer (booleans included) or below ``minimum``.
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < minimum:
+        msg = f"{name} must be an integer >= {minimum}, got {_describe(value)}"
+        raise TaskDefinitionError(msg)
+    return int(value)
 
 
 def readonly(array: np.ndarray) -> np.ndarray:

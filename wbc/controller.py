@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from wbc.exceptions import TaskDefinitionError
+from wbc._validation import scalar
 
 if TYPE_CHECKING:
     from wbc.robot import Robot
@@ -50,7 +50,8 @@ class Controller(abc.ABC):
             Joint torques, shape ``(n_v,)`` [N·m].
 
         Raises:
-            TaskDefinitionError: ``q`` or ``v`` has the wrong shape or is not finite.
+            TaskDefinitionError: ``q`` or ``v`` has the wrong shape or is not
+                finite, or ``t`` is not a finite number.
         """
         nq, nv = self.robot.nq, self.robot.nv
         if (
@@ -62,9 +63,8 @@ class Controller(abc.ABC):
             q, v = self.robot.check_state(q, v)
         elif not math.isfinite(float(q @ q + v @ v)):
             q, v = self.robot.check_state(q, v)
-        if not math.isfinite(t):
-            msg = f"t must be finite, got {t}"
-            raise TaskDefinitionError(msg)
+        if type(t) is not float or not math.isfinite(t):
+            t = scalar("t", t)
         return self.compute(q, v, t)
 
     def reset(self) -> None:

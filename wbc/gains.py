@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from wbc._validation import nonnegative_vector, readonly, scalar
+from wbc._validation import nonnegative_vector, positive_integer, readonly, scalar
 
 
 @dataclass(frozen=True)
@@ -29,8 +29,10 @@ class Gains:
         """Build gains, broadcasting scalars to ``size`` axes.
 
         Raises:
-            TaskDefinitionError: A gain is negative, NaN, inf or of the wrong shape.
+            TaskDefinitionError: A gain is negative, NaN, inf or of the wrong
+                shape, or ``size`` is not a positive integer.
         """
+        size = positive_integer("size", size)
         object.__setattr__(self, "stiffness", readonly(nonnegative_vector("stiffness", stiffness, size)))
         object.__setattr__(self, "damping", readonly(nonnegative_vector("damping", damping, size)))
 

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 import mink
 import numpy as np
 
-from wbc._validation import vector
+from wbc._validation import positive_integer, scalar, vector
 from wbc.exceptions import NoSolutionFound
 
 if TYPE_CHECKING:
@@ -42,10 +42,13 @@ def solve_position_ik(
         Joint positions, shape ``(n_q,)`` [rad].
 
     Raises:
-        TaskDefinitionError: ``position`` or ``q_init`` is malformed.
+        TaskDefinitionError: ``position`` or ``q_init`` is malformed, ``tolerance``
+            is not > 0 or ``max_iterations`` not a positive integer.
         NoSolutionFound: The target was not reached (e.g. out of reach).
     """
     target = vector("position", position, 3)
+    tolerance = scalar("tolerance", tolerance, minimum=0.0, strict_minimum=True)
+    max_iterations = positive_integer("max_iterations", max_iterations)
     q0 = vector("q_init", robot.home if q_init is None else q_init, robot.nq)
     model = robot.mj_model
     configuration = mink.Configuration(model, q0.copy())

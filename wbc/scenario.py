@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wbc._io import save_npz
+from wbc._validation import reference as validated_reference
 from wbc._validation import scalar, vector
 from wbc.exceptions import TaskDefinitionError
 from wbc.sim import MujocoSim
@@ -48,6 +49,9 @@ class Push:
         object.__setattr__(self, "duration", scalar("push duration", self.duration, minimum=0.0))
         if self.offset is not None:
             object.__setattr__(self, "offset", vector("push offset", self.offset, 3))
+        if self.body is not None and (not isinstance(self.body, str) or not self.body):
+            msg = f"push body must be a MuJoCo body name (a non-empty string) or None, got {self.body!r}"
+            raise TaskDefinitionError(msg)
 
     @property
     def end(self) -> float:
@@ -77,6 +81,12 @@ class Scenario:
 
     def __post_init__(self) -> None:  # noqa: D105
         object.__setattr__(self, "duration", scalar("duration", self.duration, minimum=0.0, strict_minimum=True))
+        validated_reference("reference", self.reference, optional=False)
+        if not isinstance(self.push, Push):
+            msg = f"push must be a wbc.scenario.Push, got {self.push!r}"
+            raise TaskDefinitionError(msg)
+        if self.q0 is not None:
+            object.__setattr__(self, "q0", vector("q0", self.q0))
 
 
 @dataclass

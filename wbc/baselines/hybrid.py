@@ -7,7 +7,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from wbc._validation import nonnegative_vector, scalar, vector
+from wbc._validation import nonnegative_vector, rotation_matrix, scalar, vector
+from wbc._validation import reference as validated_reference
 from wbc.baselines.jt_impedance import LAB_JOINT_DAMPING
 from wbc.controller import Controller
 from wbc.exceptions import TaskDefinitionError
@@ -85,7 +86,7 @@ class ClosedFormHybrid(Controller):
         frame: str | None = None,
     ) -> None:
         super().__init__(robot)
-        self.reference = reference
+        self.reference = validated_reference("reference", reference, optional=False)
         mask = np.asarray(axes)
         if mask.shape != (6,) or mask.dtype != np.bool_:
             msg = f"axes must be 6 booleans, got {axes!r}"
@@ -100,11 +101,13 @@ class ClosedFormHybrid(Controller):
         self.ki = scalar("force_ki", force_ki, minimum=0.0)
         self.Df = nonnegative_vector("force_damping", force_damping, 6)
         self.integral_limit = scalar("integral_limit", integral_limit, minimum=0.0)
-        R = np.eye(3) if task_rotation is None else np.asarray(task_rotation, dtype=float)
+        R = np.eye(3) if task_rotation is None else rotation_matrix("task_rotation", task_rotation)
         self.Rt = np.kron(np.eye(2), R)
         S = np.eye(6)[self.axes]
         self.A = S @ self.Rt.T
-        self.R_d = None if orientation_target is None else np.asarray(orientation_target, dtype=float)
+        self.R_d = (
+            None if orientation_target is None else rotation_matrix("orientation_target", orientation_target)
+        )
         self.posture = vector("posture", robot.home if posture is None else posture, robot.nq)
         self.Kq = nonnegative_vector("posture_stiffness", posture_stiffness, robot.nv)
         self.Dq = nonnegative_vector("posture_damping", posture_damping, robot.nv)
@@ -117,12 +120,21 @@ class ClosedFormHybrid(Controller):
         self._t_last: float | None = None
 
     def set_force_target(self, force: Any) -> None:
-        """Set :math:`f_d` along the force axes, task frame, shape ``(k,)`` [N, N·m]."""
-        self.f_d = np.atleast_1d(np.asarray(force, dtype=float)).copy()
+        """Set :math:`f_d` along the force axes, task frame, shape ``(k,)`` [N, N·m].
+
+        Raises:
+            TaskDefinitionError: Wrong shape (a scalar is accepted for one force axis), NaN or inf.
+        """
+        k = int(self.axes.sum())
+        self.f_d = vector("force target", [force] if np.ndim(force) == 0 and k == 1 else force, k)
 
     def set_measured_wrench(self, wrench: Any) -> None:
-        """Set the measured wrench the frame exerts, world frame, ``(6,)`` [N, N·m]."""
-        self.f_m = self.A @ np.asarray(wrench, dtype=float)
+        """Set the measured wrench the frame exerts, world frame, ``(6,)`` [N, N·m].
+
+        Raises:
+            TaskDefinitionError: Wrong shape, NaN or inf.
+        """
+        self.f_m = self.A @ vector("measured wrench", wrench, 6)
 
     def reset(self) -> None:
         """Reset counters and the force integral."""

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wbc._validation import nonnegative_vector
+from wbc._validation import reference as validated_reference
 from wbc.controller import Controller
 from wbc.gains import Gains
 
@@ -56,7 +57,7 @@ class JTImpedance(Controller):
         frame: str | None = None,
     ) -> None:
         super().__init__(robot)
-        self.reference = reference
+        self.reference = validated_reference("reference", reference, optional=False)
         kp = nonnegative_vector("kp", kp, 3)
         kd = 2.0 * np.sqrt(kp) if kd is None else nonnegative_vector("kd", kd, 3)
         self.gains = Gains(kp, kd)

@@ -6,9 +6,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
+import qpsolvers
 
 from wbc._validation import nonnegative_vector, scalar
+from wbc._validation import reference as validated_reference
 from wbc.controller import Controller
+from wbc.exceptions import SolverNotAvailable
 
 if TYPE_CHECKING:
     from wbc.robot import Robot
@@ -62,7 +65,8 @@ class MinkIKPD(Controller):
         clip: Clip the torque to the limits.
 
     Raises:
-        TaskDefinitionError: Bad gains, ``dt`` or costs.
+        TaskDefinitionError: Bad gains, ``dt``, costs or reference.
+        SolverNotAvailable: ``solver`` is not a qpsolvers back-end installed here.
         FrameNotFound: Unknown frame.
     """
 
@@ -85,7 +89,7 @@ class MinkIKPD(Controller):
         import mink
 
         super().__init__(robot)
-        self.reference = reference
+        self.reference = validated_reference("reference", reference, optional=False)
         self.frame_name = frame or robot.ee_frame
         robot.frame(self.frame_name)  # FrameNotFound with the list if unknown
         self.joint_stiffness = nonnegative_vector("joint_stiffness", joint_stiffness, robot.nv)
@@ -96,6 +100,8 @@ class MinkIKPD(Controller):
             joint_damping = 2.0 * self.damping_ratio * np.sqrt(self.joint_stiffness * np.diag(M))
         self.joint_damping = nonnegative_vector("joint_damping", joint_damping, robot.nv)
         self.dt = scalar("dt", robot.mj_model.opt.timestep if dt is None else dt, minimum=0.0, strict_minimum=True)
+        if solver not in qpsolvers.available_solvers:
+            raise SolverNotAvailable(str(solver), sorted(qpsolvers.available_solvers))
         self.solver = solver
         self.clip = bool(clip)
         self._mink = mink

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wbc._validation import nonnegative_vector, scalar, vector
+from wbc._validation import reference as validated_reference
 from wbc.baselines.jt_impedance import LAB_JOINT_DAMPING
 from wbc.controller import Controller
 from wbc.gains import Gains
@@ -59,7 +60,7 @@ class ClosedFormOSC(Controller):
         frame: str | None = None,
     ) -> None:
         super().__init__(robot)
-        self.reference = reference
+        self.reference = validated_reference("reference", reference, optional=False)
         self.stiffness = nonnegative_vector("kp", kp, 3)
         self.damping_ratio = scalar("damping_ratio", damping_ratio, minimum=0.0, maximum=10.0)
         self.posture = vector("posture", robot.home if posture is None else posture, robot.nq)

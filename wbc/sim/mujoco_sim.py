@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 
 from wbc._validation import vector
-from wbc.exceptions import WbcError
+from wbc.exceptions import TaskDefinitionError
 
 if TYPE_CHECKING:
     from wbc.robot import Robot
@@ -99,14 +99,14 @@ class MujocoSim:
                 ``None`` for the body's centre of mass.
 
         Raises:
-            WbcError: Unknown body.
+            TaskDefinitionError: Unknown body (the message lists the bodies), or
+                a name that is not a string.
         """
-        try:
-            self._push_body = self.model.body(body).id
-        except KeyError:
-            names = [self.model.body(i).name for i in range(self.model.nbody)]
+        names = [self.model.body(i).name for i in range(self.model.nbody)]
+        if not isinstance(body, str) or body not in names:
             msg = f"body {body!r} not in the MuJoCo model; bodies: {', '.join(names)}"
-            raise WbcError(msg) from None
+            raise TaskDefinitionError(msg)
+        self._push_body = self.model.body(body).id
         self._push_force = vector("force", force, 3)
         self._push_offset = None if offset is None else vector("offset", offset, 3)
 
@@ -163,7 +163,7 @@ class MujocoSim:
             contacts that carried it.
 
         Raises:
-            WbcError: Unknown geom.
+            TaskDefinitionError: Unknown geom (the message lists the named ones).
         """
         m, d = self.model, self.data
         try:
@@ -171,7 +171,7 @@ class MujocoSim:
         except KeyError:
             names = [m.geom(i).name for i in range(m.ngeom) if m.geom(i).name]
             msg = f"geom {geom!r} not in the MuJoCo model; named geoms: {', '.join(names)}"
-            raise WbcError(msg) from None
+            raise TaskDefinitionError(msg) from None
         about = d.geom_xpos[gid] if point is None else vector("point", point, 3)
         total = np.zeros(6)
         local = np.zeros(6)

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
+from wbc._validation import reference as validated_reference
 from wbc._validation import rotation_matrix, vector
 from wbc.exceptions import TargetNotSet
 from wbc.tasks.task import Task
@@ -41,6 +42,7 @@ class CartesianTask(Task):
 
     Raises:
         FrameNotFound: Unknown frame.
+        TaskDefinitionError: ``reference`` is not callable, or a bad weight or priority.
     """
 
     def __init__(
@@ -55,7 +57,7 @@ class CartesianTask(Task):
         super().__init__(weight, priority)
         self.frame_name = frame or robot.ee_frame
         self.frame_id = robot.frame(self.frame_name)
-        self.reference = reference
+        self.reference = validated_reference("reference", reference)
         self.orientation = bool(orientation)
         #: Number of task rows: 3 (position) or 6 (position and orientation).
         self.dim = 6 if self.orientation else 3

@@ -9,6 +9,7 @@ import numpy as np
 from wbc._kernels import impedance_terms
 from wbc._validation import nonnegative_vector
 from wbc.baselines.jt_impedance import LAB_JOINT_DAMPING
+from wbc.exceptions import TaskDefinitionError
 from wbc.gains import Gains
 from wbc.objective import Residual
 from wbc.tasks.cartesian_task import CartesianTask
@@ -17,6 +18,14 @@ if TYPE_CHECKING:
     from wbc.robot import Robot
     from wbc.state import RobotState
     from wbc.trajectory import Reference
+
+
+def _three_axes(name: str, gains: Gains) -> Gains:
+    """Return ``gains`` if they have three axes, or raise :class:`~wbc.TaskDefinitionError`."""
+    if gains.stiffness.shape != (3,):
+        msg = f"{name} must have 3 axes (x, y, z), got {gains.stiffness.shape[0]}: {gains!r}"
+        raise TaskDefinitionError(msg)
+    return gains
 
 
 class ImpedanceTask(CartesianTask):
@@ -68,10 +77,11 @@ class ImpedanceTask(CartesianTask):
         orientation_gains: Gains | float | None = None,
     ) -> None:
         super().__init__(robot, frame, reference, weight, priority, orientation=orientation_gains is not None)
-        gains = gains if isinstance(gains, Gains) else Gains.critically_damped(gains)
+        gains = _three_axes("gains", gains if isinstance(gains, Gains) else Gains.critically_damped(gains))
         if orientation_gains is not None:
             if not isinstance(orientation_gains, Gains):
                 orientation_gains = Gains.critically_damped(orientation_gains)
+            _three_axes("orientation_gains", orientation_gains)
             gains = Gains(
                 np.concatenate([gains.stiffness, orientation_gains.stiffness]),
                 np.concatenate([gains.damping, orientation_gains.damping]),

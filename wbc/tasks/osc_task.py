@@ -8,6 +8,7 @@ import numpy as np
 
 from wbc._kernels import osc_terms
 from wbc._validation import nonnegative_vector, scalar
+from wbc.exceptions import TaskDefinitionError
 from wbc.objective import Residual
 from wbc.tasks.cartesian_task import CartesianTask
 
@@ -32,8 +33,25 @@ def critical_damping(Lambda: np.ndarray, stiffness: np.ndarray, ratio: float = 1
 
     Returns:
         :math:`D`, shape ``(k, k)``, symmetric [N·s/m].
+
+    Raises:
+        TaskDefinitionError: ``ratio`` outside [0, 10] or not finite, a
+            negative or misshapen ``stiffness``, or ``Lambda`` not SPD.
     """
-    L = np.linalg.cholesky(Lambda)
+    if not 0.0 <= ratio <= 10.0:  # NaN fails too
+        scalar("ratio", ratio, minimum=0.0, maximum=10.0)
+    stiffness = np.asarray(stiffness)
+    if stiffness.shape != Lambda.shape[:1] or not stiffness.min() >= 0.0:
+        nonnegative_vector("stiffness", stiffness, Lambda.shape[0])
+    try:
+        L = np.linalg.cholesky(Lambda)
+    except np.linalg.LinAlgError:
+        lowest = float(np.min(np.linalg.eigvalsh(Lambda))) if np.all(np.isfinite(Lambda)) else float("nan")
+        msg = (
+            f"Lambda must be symmetric positive definite, got a {Lambda.shape} matrix "
+            f"with lowest eigenvalue {lowest:.3g}"
+        )
+        raise TaskDefinitionError(msg) from None
     Linv = np.linalg.inv(L)
     S, V = np.linalg.eigh((Linv * stiffness) @ Linv.T)
     Q = L @ V

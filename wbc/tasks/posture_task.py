@@ -50,14 +50,19 @@ class PostureTask(Task):
     ) -> None:
         super().__init__(weight, priority)
         self.nv = robot.nv
+        self.nq = robot.nq
         self.target = vector("target", robot.home if target is None else target, robot.nq)
         self.stiffness = nonnegative_vector("stiffness", stiffness, robot.nv)
         self.damping = nonnegative_vector("damping", damping, robot.nv)
         self._identity = np.eye(robot.nv)
 
     def set_target(self, target: Any) -> None:
-        """Set the posture :math:`q_d` [rad]."""
-        self.target = vector("target", target, self.nv)
+        """Set the posture :math:`q_d`, shape ``(n_q,)`` [rad].
+
+        Raises:
+            TaskDefinitionError: Wrong shape, NaN or inf.
+        """
+        self.target = vector("target", target, self.nq)
 
     def set_target_from_state(self, state: RobotState) -> None:
         """Hold the current posture."""
