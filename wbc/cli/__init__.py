@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 from wbc.cli import bench, push
 from wbc.cli import wipe
 from wbc.cli import sweep
+from wbc.cli import soak
 from wbc.cli._common import Parser
 from wbc.exceptions import WbcError
 
@@ -17,7 +18,7 @@ if TYPE_CHECKING:
     from collections.abc import Sequence
 
 #: Subcommand modules, each with ``add_parser(subparsers)``.
-COMMANDS = [push, bench, wipe, sweep]
+COMMANDS = [push, bench, wipe, soak, sweep]
 
 
 def build_parser() -> argparse.ArgumentParser:
