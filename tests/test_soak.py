@@ -287,3 +287,24 @@ def test_short_soak_log_matches_the_report(short_soak):
         again = push_recovery(log["t"], log["error"], push)
         assert again.recovery == r["recovery_s"]
         assert r["peak_err_m"] > r["baseline_err_m"], "a push moves the hand"
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--seed", "-1"], "argument --seed: must be >= 0, got -1"),
+    (["--seed", "1.5"], "argument --seed: not an integer: '1.5'"),
+    (["--duration", "0"], "argument --duration: must be > 0, got 0"),
+    (["--kp", "nan"], "argument --kp: must be finite, got 'nan'"),
+    (["--controller", "jt"], "argument --controller: invalid choice: 'jt'"),
+    (["--log", "soak.txt"], "--log must name a .npz file, got 'soak.txt'"),
+    (["--solver", "gurobo"], "QP solver 'gurobo' is not available"),
+])
+def test_cli_refusals_are_one_line(capsys, argv, message):
+    try:
+        code = main(["soak", *argv])
+    except SystemExit as exit_:
+        code = exit_.code
+    out, err = capsys.readouterr()
+    assert code == 2
+    assert out == ""
+    assert message in err
+    assert len(err.strip().splitlines()) == 1, err
