@@ -17,7 +17,7 @@ from wbc.scenario import Push, Scenario, run
 from wbc.trajectory import Circle
 
 W, H, FPS = 400, 300, 10.0
-CAPTION_ROWS = 100  # the overlay (caption, t, |x - x_d|, push) sits in the top rows; compared below them
+CAPTION_ROWS = 100  # the overlay (caption, t, |x - x_d|, push) sits in the bottom rows; compared above them
 
 
 @pytest.fixture(scope="module")
@@ -37,8 +37,8 @@ def frozen_until(log, t_move):
     return still
 
 
-def below_caption(frame):
-    return frame[CAPTION_ROWS:].astype(int)
+def above_caption(frame):
+    return frame[: H - CAPTION_ROWS].astype(int)
 
 
 def test_frames_change_when_and_only_when_the_arm_moves(robot, log):
@@ -50,13 +50,13 @@ def test_frames_change_when_and_only_when_the_arm_moves(robot, log):
     moving = [np.abs(np.diff(still.q[[a, b]], axis=0)).max() > 1e-6 for a, b in zip(steps[:-1], steps[1:])]
     assert moving == [False] * 4 + [True] * 5
     for i, moved in enumerate(moving):
-        changed = np.count_nonzero(np.any(below_caption(images[i + 1]) != below_caption(images[i]), axis=2))
+        changed = np.count_nonzero(np.any(above_caption(images[i + 1]) != above_caption(images[i]), axis=2))
         if moved:
             assert changed > 100, f"frames {i} and {i + 1}: the arm moved, {changed} pixels changed"
         else:
             assert changed == 0, f"frames {i} and {i + 1}: the arm was still, {changed} pixels changed"
     # The overlay is there: the caption's corner is not the plain scene.
-    assert images[0][:CAPTION_ROWS // 2, : W // 3].std() > 10.0
+    assert images[0][H - CAPTION_ROWS // 2 :, : W // 3].std() > 10.0
 
 
 def test_the_push_arrow_is_drawn(robot, log):
@@ -67,7 +67,7 @@ def test_the_push_arrow_is_drawn(robot, log):
     without = next(video.frames(robot, [_at(unpushed, k)], fps=FPS, width=W, height=H))
     red = (with_arrow[..., 0] > 150) & (with_arrow[..., 1] < 80) & (with_arrow[..., 2] < 80)
     red_before = (without[..., 0] > 150) & (without[..., 1] < 80) & (without[..., 2] < 80)
-    assert np.count_nonzero(red[CAPTION_ROWS:]) > 20 + np.count_nonzero(red_before[CAPTION_ROWS:])
+    assert np.count_nonzero(red[: H - CAPTION_ROWS]) > 20 + np.count_nonzero(red_before[: H - CAPTION_ROWS])
 
 
 def _at(log, k):
@@ -82,7 +82,7 @@ def _at(log, k):
 def test_side_by_side_tiles(robot, log):
     image = next(video.frames(robot, [log, log], fps=FPS, width=W, height=H, captions=["a", "b"]))
     assert image.shape == (H, 2 * W, 3)
-    np.testing.assert_array_equal(image[CAPTION_ROWS:, :W], image[CAPTION_ROWS:, W:])
+    np.testing.assert_array_equal(image[: H - CAPTION_ROWS, :W], image[: H - CAPTION_ROWS, W:])
 
 
 @pytest.mark.parametrize("suffix", [".gif", ".mp4"])
@@ -104,7 +104,7 @@ def test_files_hold_frames_that_differ(robot, log, tmp_path, suffix):
         ).stdout
         assert len(raw) == n * H * W * 3, "a whole number of W x H frames, n of them"
         decoded = list(np.frombuffer(raw, dtype=np.uint8).reshape(n, H, W, 3))
-    first, last = below_caption(decoded[0]), below_caption(decoded[-1])
+    first, last = above_caption(decoded[0]), above_caption(decoded[-1])
     assert np.mean(np.abs(first - last)) > 1.0, "the arm moved 0.2 m: the first and last frames must differ"
 
 

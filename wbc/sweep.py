@@ -514,13 +514,19 @@ def plot(rows: Sequence[dict[str, Any]], path: str | Path) -> Path:
         drawn = [np.asarray(line.get_ydata(), dtype=float) for line in ax.get_lines()]
         if not any(np.any(np.isfinite(y) & (y > 0.0)) for y in drawn):
             ax.set_yscale("linear")  # a log axis needs a positive value to scale to
+        ax.xaxis.set_major_locator(matplotlib.ticker.LogLocator(subs=(1.0, 2.0, 5.0)))
         ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.yaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
         ax.grid(True, which="both", alpha=0.3)
         if ax.get_lines():
             ax.legend(fontsize=7)
     n_failed = sum(bool(r.get("error")) for r in rows)
-    fig.suptitle(f"Push sweep: {len(rows)} points" + (f", {n_failed} failed (not drawn)" if n_failed else ""))
+    pushes = sorted({(abs(r["push_force"]), r["push_duration"], r["push_start"], r["push_at"]) for r in rows})
+    scenario = "; ".join(f"{f:g} N along x at the hand's {'centre of mass' if at == 'com' else 'flange'}, "
+                         f"{t0:g} s to {t0 + d:g} s" for f, d, t0, at in pushes[:2]) + ("; ..." if len(pushes) > 2 else "")
+    fig.suptitle(f"Push sweep on the lab's circle, {len(rows)} points ({scenario})"
+                 + (f", {n_failed} failed (not drawn)" if n_failed else ""))
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

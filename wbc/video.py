@@ -5,7 +5,7 @@ set step by step, no dynamics) and rendered offscreen. Drawn into the scene
 as extra geoms: the target circle (green, the reference over the whole run),
 the path the flange took so far (orange), and an arrow for the push while it
 acts (red, pointing the way it pushes, 10 mm per N). MuJoCo's text overlay
-writes the controller, its Kp and the time in the top-left corner.
+writes the controller, its Kp and the time in the bottom-left corner.
 
 Rendering needs an OpenGL context but no display: the context is EGL or
 OSMesa where there is no display (``MUJOCO_GL`` picks one, as for
@@ -231,11 +231,11 @@ class FrameRenderer:
                 self.add_segment(mujoco.mjtGeom.mjGEOM_LINE, width, a, b, rgba)
 
     def render(self, overlay: tuple[str, str] | None = None) -> np.ndarray:
-        """Draw the scene (and the two-column ``overlay`` text, top left); return the image, ``(h, w, 3)`` uint8."""
+        """Draw the scene (and the two-column ``overlay`` text, bottom left); return the image, ``(h, w, 3)`` uint8."""
         self._context.make_current()
         mujoco.mjr_render(self._rect, self.scene, self._mjr)
         if overlay is not None:
-            mujoco.mjr_overlay(mujoco.mjtFont.mjFONT_NORMAL, mujoco.mjtGridPos.mjGRID_TOPLEFT, self._rect,
+            mujoco.mjr_overlay(mujoco.mjtFont.mjFONT_NORMAL, mujoco.mjtGridPos.mjGRID_BOTTOMLEFT, self._rect,
                                overlay[0], overlay[1], self._mjr)
         mujoco.mjr_readPixels(self._rgb, None, self._rect, self._mjr)
         return np.flipud(self._rgb).copy()
@@ -349,7 +349,7 @@ def write_video(path: str | Path, images: Iterator[np.ndarray] | Sequence[np.nda
     if path.suffix.lower() == ".gif":
         from PIL import Image
 
-        pictures = [Image.fromarray(image).quantize(colors=128, method=Image.Quantize.MEDIANCUT) for image in images]
+        pictures = [Image.fromarray(image).quantize(colors=48, method=Image.Quantize.MEDIANCUT) for image in images]
         if not pictures:
             msg = "no frames to write"
             raise VideoError(msg)
