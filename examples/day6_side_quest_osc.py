@@ -64,7 +64,9 @@ def make(name: str, robot: Robot, circle: Circle, kp: float, solver: str) -> Any
         return JTImpedance(robot, circle, kp=kp)
     if name == "osc-closed-form":
         return ClosedFormOSC(robot, circle, kp=kp)
-    return osc_controller(robot, circle, kp, solver)
+    # The closed-form laws have no torque-rate band (the motors clip only the torque): the
+    # QP runs without one too, so what is compared is the law, under the same actuation.
+    return osc_controller(robot, circle, kp, solver, torque_rate=None)
 
 
 def run_all(duration: float, solver: str) -> dict[tuple[float, str], RunLog]:

@@ -1,10 +1,14 @@
-"""What the robot gets when the QP fails.
+"""The brake rung of the fallback chain, the second opinion, and degraded lower levels.
 
 QPController's policy (its docstring): if the first level cannot be solved,
-the step's torque is the safe brake clip(h - D_safe v, +-tau_max), the step is
-counted in ``qp_failures``, and no exception reaches the caller; if a lower
-level fails, the levels above are kept (``degraded_steps``). A failing solver
-is first backed up by a second one (daqp by default).
+the fallback chain runs (relaxed QP, J^T law, brake; tests/test_fallback_chain.py
+tests each rung and the order). Here the chain is cut down to its last rung,
+the brake, clip(h - D_safe v, +-tau_max): the step is counted in
+``qp_failures``, and no exception reaches the caller; if a lower level fails,
+the levels above are kept (``degraded_steps``). A failing solver is first
+backed up by a second one (daqp by default). Random states follow each other
+here, so the torque-rate band is off (``torque_rate=None``): it is tested in
+tests/test_torque_rate.py.
 
 Failures are forced three ways: limits that contradict each other (a custom
 Limit with lb > ub; zero torque limits with the arm held still under
@@ -39,20 +43,22 @@ SAFE_DAMPING = np.array([3.0, 4.0, 3.5, 2.5, 1.5, 1.0, 0.7])
 BRAKE_TOLERANCE_NM = 1e-7
 
 
-def expected_brake(robot, q, v, damping=SAFE_DAMPING):
+def expected_brake(robot, q, v, damping=SAFE_DAMPING, tau_max=None):
     """clip(h - D v, +-tau_max) with h from MuJoCo."""
     h = mujoco_truth(robot, q, v).bias
-    return np.clip(h - damping * v, -robot.limits.tau_max, robot.limits.tau_max)
+    tau_max = robot.limits.tau_max if tau_max is None else tau_max
+    return np.clip(h - damping * v, -tau_max, tau_max)
 
 
-def assert_brake(robot, controller, q, v, t, failures_before):
+def assert_brake(robot, controller, q, v, t, failures_before, tau_max=None):
     tau = controller(q, v, t)  # no exception
     assert np.all(np.isfinite(tau)), f"fallback torque not finite: {tau}"
     assert controller.qp_failures == failures_before + 1, (
         f"qp_failures {controller.qp_failures}, expected {failures_before + 1}"
     )
+    assert controller.status.level == "brake", controller.status.describe()
     assert np.all(np.abs(tau) <= robot.limits.tau_max), "fallback torque over the limits"
-    expected = expected_brake(robot, q, v)
+    expected = expected_brake(robot, q, v, tau_max=tau_max)
     err = float(np.max(np.abs(tau - expected)))
     assert err <= BRAKE_TOLERANCE_NM, (
         f"fallback torque is not clip(h - D_safe v): max error {err:.3e} N·m\n{tau}\n{expected}"
@@ -70,7 +76,7 @@ class ContradictoryBounds(Limit):
         return Inequality(lb=lb, ub=ub)
 
 
-def stack(robot, kind, limits, second_opinion="daqp", solver="proxsuite"):
+def stack(robot, kind, limits, second_opinion="daqp", solver="proxsuite", chain=("brake",)):
     reference = Circle()
     tasks = (
         [OSCTask(robot, 1500.0, reference=reference), PostureTask(robot)]
@@ -78,7 +84,7 @@ def stack(robot, kind, limits, second_opinion="daqp", solver="proxsuite"):
         else impedance_controller(robot, reference).tasks
     )
     return QPController(robot, tasks, limits, solver=solver, safe_damping=SAFE_DAMPING,
-                        second_opinion=second_opinion)
+                        second_opinion=second_opinion, fallback_chain=chain)
 
 
 @pytest.mark.parametrize(
@@ -87,7 +93,7 @@ def stack(robot, kind, limits, second_opinion="daqp", solver="proxsuite"):
      ("impedance", "daqp", "daqp"), ("osc", "osqp", "daqp")],
 )
 def test_contradictory_limit_gives_the_brake(robot, rng, kind, solver, second_opinion):
-    controller = stack(robot, kind, [*default_limits(robot), ContradictoryBounds()], second_opinion, solver)
+    controller = stack(robot, kind, [*default_limits(robot, torque_rate=None), ContradictoryBounds()], second_opinion, solver)
     # One step on the native path: an infeasible step costs it seconds (see the next test).
     for step in range(1 if solver == "proxsuite" else 3):
         q, v = random_state(robot, rng, speed=0.3)
@@ -98,6 +104,8 @@ def test_contradictory_limit_gives_the_brake(robot, rng, kind, solver, second_op
 class ContradictoryRows(Limit):
     """A hard row no fallback may relax: M q'' (a torque) >= 1 and <= -1 N·m on joint 1 at once."""
 
+    soft = False
+
     def compute_qp_inequalities(self, state, dt):
         row = np.asarray(state.M)[:1]
         return Inequality(C=row, lower=np.array([1.0]) - state.h[:1], upper=np.array([-1.0]) - state.h[:1])
@@ -105,10 +113,10 @@ class ContradictoryRows(Limit):
 
 @pytest.mark.parametrize("solver", ["proxsuite", "daqp"])
 def test_joint_space_stack_gets_the_brake_when_no_torque_is_admissible(robot, rng, solver):
-    """No Cartesian task, and a torque row that admits no torque: whatever the fallback, only the brake is left."""
+    """No Cartesian task, and a torque row that admits no torque: the whole chain runs, only the brake is left."""
     tasks = [PostureTask(robot, priority=0), JointDampingTask(robot, priority=1)]
-    controller = QPController(robot, tasks, [*default_limits(robot), ContradictoryRows()], solver=solver,
-                              safe_damping=SAFE_DAMPING)
+    controller = QPController(robot, tasks, [*default_limits(robot, torque_rate=None), ContradictoryRows()],
+                              solver=solver, safe_damping=SAFE_DAMPING)
     for step in range(2):
         q, v = random_state(robot, rng, speed=0.3)
         assert_brake(robot, controller, q, v, 0.001 * step, step)
@@ -121,7 +129,7 @@ INFEASIBLE_STEP_BUDGET_S = 0.25
 
 def test_an_infeasible_step_returns_in_bounded_time(robot, rng):
     """The brake must come in bounded time: the solver gives up on an infeasible QP quickly."""
-    controller = stack(robot, "osc", [*default_limits(robot), ContradictoryBounds()])
+    controller = stack(robot, "osc", [*default_limits(robot, torque_rate=None), ContradictoryBounds()])
     for step in range(4):
         q, v = random_state(robot, rng, speed=0.3)
         start = time.process_time()
@@ -135,16 +143,14 @@ def test_an_infeasible_step_returns_in_bounded_time(robot, rng):
 
 
 def test_zero_torque_cannot_hold_the_arm_still(robot, rng):
-    """tau_max = 0 and v_max = 0 at rest: q'' = 0 needs tau = g != 0. Infeasible: brake (= gravity hold)."""
+    """tau_max = 0 and v_max = 0 at rest: q'' = 0 needs tau = g != 0. Infeasible: brake, within the declared 0."""
     limits = [TorqueLimit(robot, tau_max=0.0), JointVelocityLimit(robot, v_max=0.0)]
     controller = stack(robot, "osc", limits)
     for step in range(2):
         q, _ = random_state(robot, rng)
         v = np.zeros(robot.nv)
-        tau = assert_brake(robot, controller, q, v, 0.0, step)
-        gravity = mujoco_truth(robot, q, v).bias
-        np.testing.assert_allclose(tau, np.clip(gravity, -robot.limits.tau_max, robot.limits.tau_max),
-                                   rtol=0, atol=BRAKE_TOLERANCE_NM)
+        tau = assert_brake(robot, controller, q, v, 0.0, step, tau_max=np.zeros(robot.nv))
+        np.testing.assert_array_equal(tau, np.zeros(robot.nv), err_msg="the brake exceeds the declared limit")
 
 
 def test_zero_torque_limit_alone_is_feasible_and_honoured(robot, rng):
@@ -182,7 +188,7 @@ def garbage_qpsolvers(kind):
 @pytest.mark.parametrize("kind", ["osc", "impedance"])
 def test_garbage_from_the_solver_gives_the_brake(robot, rng, monkeypatch, kind, garbage):
     """No second opinion: the garbage is detected and the robot gets the brake."""
-    controller = stack(robot, kind, default_limits(robot), second_opinion=None)
+    controller = stack(robot, kind, default_limits(robot, torque_rate=None), second_opinion=None)
     monkeypatch.setattr(controller.qp.backend, "solve", garbage_solver(garbage, robot.nv))
     for step in range(3):
         q, v = random_state(robot, rng, speed=0.3)
@@ -192,7 +198,7 @@ def test_garbage_from_the_solver_gives_the_brake(robot, rng, monkeypatch, kind, 
 @pytest.mark.parametrize("garbage", ["nan", "infeasible"])
 def test_garbage_from_every_solver_gives_the_brake(robot, rng, monkeypatch, garbage):
     """A qpsolvers back-end and its daqp second opinion both return garbage."""
-    controller = stack(robot, "osc", default_limits(robot), second_opinion="daqp", solver="quadprog")
+    controller = stack(robot, "osc", default_limits(robot, torque_rate=None), second_opinion="daqp", solver="quadprog")
     monkeypatch.setattr(qpsolvers, "solve_problem", garbage_qpsolvers(garbage))
     for step in range(3):
         q, v = random_state(robot, rng, speed=0.3)
@@ -203,8 +209,8 @@ def test_garbage_from_every_solver_gives_the_brake(robot, rng, monkeypatch, garb
 def test_second_opinion_replaces_garbage(robot, rng, monkeypatch, garbage):
     """With the default second opinion, the robot gets the QP's torque as if nothing had failed."""
     lim = robot.limits
-    honest = stack(robot, "osc", default_limits(robot))
-    broken = stack(robot, "osc", default_limits(robot))
+    honest = stack(robot, "osc", default_limits(robot, torque_rate=None))
+    broken = stack(robot, "osc", default_limits(robot, torque_rate=None))
     monkeypatch.setattr(broken.qp.backend, "solve", garbage_solver(garbage, robot.nv))
     for _ in range(3):
         q = rng.uniform(lim.q_lower + 0.3, lim.q_upper - 0.3)
@@ -252,7 +258,7 @@ def lower_level_fails(robot, monkeypatch, how, reference):
     else:
         lower, solver, second_opinion = PostureTask(robot, priority=1), "proxsuite", None
     controller = QPController(
-        robot, [OSCTask(robot, 1500.0, reference=reference), lower], default_limits(robot),
+        robot, [OSCTask(robot, 1500.0, reference=reference), lower], default_limits(robot, torque_rate=None),
         solver=solver, safe_damping=SAFE_DAMPING, second_opinion=second_opinion,
     )
     if how == "native-garbage":
@@ -269,7 +275,7 @@ def lower_level_fails(robot, monkeypatch, how, reference):
 def test_failing_lower_level_keeps_the_upper_solution(robot, rng, monkeypatch, how):
     lim = robot.limits
     reference = Fixed((0.45, 0.1, 0.45))
-    upper_only = QPController(robot, [OSCTask(robot, 1500.0, reference=reference)], default_limits(robot))
+    upper_only = QPController(robot, [OSCTask(robot, 1500.0, reference=reference)], default_limits(robot, torque_rate=None))
     degraded = lower_level_fails(robot, monkeypatch, how, reference)
     for step in range(3):
         q = rng.uniform(lim.q_lower + 0.3, lim.q_upper - 0.3)

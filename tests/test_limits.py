@@ -216,18 +216,31 @@ def test_naive_bound_admits_doomed_accelerations(robot):
 @settings(max_examples=30, deadline=None)
 @given(q=S.joint_positions(), v=S.joint_velocities(1.5), scale=st.floats(0.1, 1.0))
 def test_joint_velocity_rows(robot, q, v, scale):
-    """Docstring: keep |v + dt a| <= v_max at the next step, as bounds on a."""
+    """Docstring: keep |v + dt a| <= v_max at the next step; past the limit, decelerate back.
+
+    Within the limit the bounds land exactly on +-v_max. A joint already past
+    its limit (v is drawn up to 1.5 v_max, and v_max may be scaled down) gets
+    the one-period bound or the deceleration, whichever is milder: the
+    interval is never empty and every admissible a brings |v| back down.
+    """
     state = robot.compute_state(q, v)
     for limit, v_max in ((JointVelocityLimit(robot), robot.limits.v_max),
                          (JointVelocityLimit(robot, v_max=scale), np.full(robot.nv, scale))):
         ineq = limit.compute_qp_inequalities(state, DT)
         assert ineq.C is None, "velocity limits are bounds, not rows"
-        np.testing.assert_allclose(v + DT * ineq.ub, v_max, rtol=0, atol=1e-9,
+        dec = limit.deceleration
+        inside = np.abs(v) <= v_max
+        np.testing.assert_allclose((v + DT * ineq.ub)[inside], v_max[inside], rtol=0, atol=1e-9,
                                    err_msg="a = ub must land exactly on +v_max")
-        np.testing.assert_allclose(v + DT * ineq.lb, -v_max, rtol=0, atol=1e-9,
+        np.testing.assert_allclose((v + DT * ineq.lb)[inside], -v_max[inside], rtol=0, atol=1e-9,
                                    err_msg="a = lb must land exactly on -v_max")
+        fast, slow = v > v_max, v < -v_max
+        np.testing.assert_allclose(ineq.ub[fast], np.maximum((v_max - v)[fast] / DT, -dec[fast]), rtol=1e-12)
+        np.testing.assert_allclose(ineq.lb[slow], np.minimum((-v_max - v)[slow] / DT, dec[slow]), rtol=1e-12)
+        assert np.all(ineq.lb <= ineq.ub), f"empty velocity interval: {ineq.lb} > {ineq.ub}"
         a = ineq.lb + (ineq.ub - ineq.lb) * 0.37
-        assert np.all(np.abs(v + DT * a) <= v_max + 1e-9)
+        assert np.all(np.abs(v + DT * a)[inside] <= v_max[inside] + 1e-9)
+        assert np.all(np.abs(v + DT * a)[~inside] < np.abs(v)[~inside]), "a joint past its limit must slow down"
 
 
 @settings(max_examples=30, deadline=None)
@@ -251,28 +264,33 @@ def test_torque_rows(robot, q, v, a, tau_max):
 
 # --- a run that drives the arm into its limits --------------------------------------
 
-OUT_OF_REACH = (0.9, 0.0, 0.5)  # [m] beyond the Panda's reach in front of it
-RUN_SECONDS = 1.5  # the arm reaches its joint ends after ~1.1 s
+#: Targets beyond the Panda's reach [m]: in front of it (the issue's ``--center 0.9 0 0.5``),
+#: and behind it, where the arm winds joint 1 and the wrist into their ends.
+OUT_OF_REACH = {"front": (0.9, 0.0, 0.5), "behind": (-0.6, 0.4, 0.3)}
+#: With the torque-rate band the stretch toward the front target stops short
+#: of the joint ends (0.09 rad from the closest); the target behind reaches them.
+RUN_SECONDS = 2.0
 
 
-@pytest.fixture(scope="module")
-def out_of_reach_log(robot):
-    reference = Fixed(OUT_OF_REACH)
+@pytest.fixture(scope="module", params=sorted(OUT_OF_REACH))
+def out_of_reach_log(robot, request):
+    reference = Fixed(OUT_OF_REACH[request.param])
     controller = osc_controller(robot, reference)
     log = run(robot, controller, Scenario(reference=reference, push=Push((0.0, 0.0, 0.0), 0.0, 0.0),
                                           duration=RUN_SECONDS))
-    return log, controller
+    return log, request.param
 
 
 @pytest.mark.slow
 def test_out_of_reach_target_keeps_every_joint_in_range(out_of_reach_log):
-    log, _ = out_of_reach_log
+    log, where = out_of_reach_log
     metrics = log.metrics()
     assert metrics["joint_limit_violation_rad"] < 1e-3, (
-        f"a joint left its range by {metrics['joint_limit_violation_rad']:.4g} rad"
+        f"{where}: a joint left its range by {metrics['joint_limit_violation_rad']:.4g} rad"
     )
     closest = float(np.min(np.minimum(log.q_upper - log.q, log.q - log.q_lower)))
-    assert closest < 0.05, (
+    bound = 0.05 if where == "behind" else 0.2  # [rad]
+    assert closest < bound, (
         f"not a test of the limits: the closest joint stayed {closest:.3f} rad from its end"
     )
 

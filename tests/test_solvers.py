@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 import wbc
+from wbc.limits import TorqueLimit
 from wbc.qp_controller import QPController
 from wbc.solve import HierarchicalQP, available_solvers, check_solver
 from wbc.stacks import impedance_controller, osc_controller
@@ -144,13 +145,15 @@ def test_every_solver_gives_the_same_torque(robot, rng, stack, solver):
 def warm_and_cold(robot, stack, q, v, reference, kp, rng):
     """Iterations of (cold solve of state 1, warm solve of a nearby state 2, cold solve of state 2)."""
     controller = STACKS[stack](robot, reference, kp)
-    controller(q, v, 0.0)
+    tau = controller(q, v, 0.0)
     cold_first = sum(controller.qp.info.iterations)
     q2 = q + 1e-4 * rng.standard_normal(robot.nv)
     v2 = v + 1e-3 * rng.standard_normal(robot.nv)
     controller(q2, v2, 0.001)
     warm = sum(controller.qp.info.iterations)
     fresh = STACKS[stack](robot, reference, kp)
+    # The same QP as the warm step's: the torque-rate band around the first torque.
+    next(lim for lim in fresh.limits if isinstance(lim, TorqueLimit)).commanded(tau)
     fresh(q2, v2, 0.001)
     cold = sum(fresh.qp.info.iterations)
     assert controller.qp_failures == fresh.qp_failures == 0

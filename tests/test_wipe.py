@@ -33,6 +33,7 @@ from matplotlib.image import imread
 
 from wbc import TaskDefinitionError, wipe
 from wbc.cli import main
+from wbc.limits import PANDA_TORQUE_RATE
 
 pytestmark = pytest.mark.slow
 
@@ -93,6 +94,11 @@ def test_limits_sensor_and_contacts(kwargs):
     assert m["tau_over_limit_steps"] == 0
     assert np.all(np.abs(log.tau) <= log.tau_limit + 1e-9), "commanded torques within the limits"
     assert np.all(np.abs(log.tau_applied) <= log.tau_limit + 1e-9)
+    # The Panda's torque-rate limit holds through the touch-down and the whole run.
+    rate = np.abs(np.diff(log.tau, axis=0)) / np.diff(log.t)[:, None]
+    assert rate.max() <= PANDA_TORQUE_RATE * (1 + 1e-9), (
+        f"torque rate {rate.max():.1f} N·m/s at t = {log.t[1 + np.argmax(rate.max(axis=1))]:.3f} s"
+    )
     assert m["other_contacts_steps"] == 0, "only the pad may touch the table (or anything)"
     assert m["sensor_rel_err"] < 0.01, f"sensor vs mj_contactForce: {m['sensor_rel_err']:.2e}"
     # The phases ran in order, the lift-off ended in the air.

@@ -194,7 +194,8 @@ def viable_bounds(
     """Acceleration bounds of :class:`wbc.limits.JointPositionLimit`.
 
     Reference: :func:`wbc.limits.joint_position_limit.viable_upper_bound`
-    applied to both sides, with the same braking rule where they cross.
+    applied to both sides, and :func:`~wbc.limits.joint_position_limit.recovery_bounds`
+    where they cross.
     """
     n = q.shape[0]
     lb = np.empty(n)
@@ -218,13 +219,18 @@ def viable_bounds(
             bounds[side] = min(position, viability)
         ub[i] = bounds[0]
         lb[i] = -bounds[1]
-        if lb[i] > ub[i]:
-            if v[i] != 0.0:
-                toward = -a if v[i] > 0.0 else a
+        if lb[i] > ub[i] or ub[i] < -a or lb[i] > a or q[i] > q_upper[i] or q[i] < q_lower[i]:
+            # recovery_bounds: brake and come back, on the side that asks for more.
+            if lb[i] + ub[i] <= 0.0:
+                over = math.sqrt(a * max(q[i] - q_upper[i], 0.0))
+                bound = min(max((-over - v[i]) / dt, -a), a)
+                ub[i] = bound
+                lb[i] = min(lb[i], bound)
             else:
-                toward = -a if q[i] - q_upper[i] > q_lower[i] - q[i] else a
-            lb[i] = toward
-            ub[i] = toward
+                under = math.sqrt(a * max(q_lower[i] - q[i], 0.0))
+                bound = min(max((under - v[i]) / dt, -a), a)
+                lb[i] = bound
+                ub[i] = max(ub[i], bound)
     return lb, ub
 
 

@@ -67,6 +67,15 @@ class Controller(abc.ABC):
             t = scalar("t", t)
         return self.compute(q, v, t)
 
+    def start(self, q: np.ndarray, v: np.ndarray) -> None:  # noqa: B027 - most laws hold no state
+        """Begin a run from state ``(q, v)``: called once by the runners after :meth:`reset`.
+
+        A controller with a torque-rate limit takes the torque that holds the
+        arm there (gravity and bias compensation, what the robot was sent
+        before the controller took over) as its previous command, so the first
+        command does not jump either. The default does nothing.
+        """
+
     def reset(self) -> None:
         """Forget the state of previous runs (counters, warm starts)."""
         self.task_force = np.full(3, np.nan)

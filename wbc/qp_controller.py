@@ -11,9 +11,11 @@ import numpy as np
 from wbc._validation import nonnegative_vector, scalar
 from wbc.baselines.jt_impedance import LAB_JOINT_DAMPING
 from wbc.controller import Controller
-from wbc.exceptions import NoSolutionFound
-from wbc.limits import default_limits
+from wbc.exceptions import NoSolutionFound, TaskDefinitionError
+from wbc.limits import TorqueLimit, default_limits
+from wbc.relax import RelaxedQP
 from wbc.solve import NATIVE_PROXSUITE, SECOND_OPINION, HierarchicalQP
+from wbc.status import FALLBACK_CHAIN, ControlStatus, Rung
 from wbc.tasks.cartesian_task import CartesianTask
 
 if TYPE_CHECKING:
@@ -21,6 +23,7 @@ if TYPE_CHECKING:
 
     from wbc.limits import Limit
     from wbc.robot import Robot
+    from wbc.state import RobotState
     from wbc.tasks import Task
 
 logger = logging.getLogger(__name__)
@@ -33,33 +36,50 @@ class QPController(Controller):
     :math:`M`, :math:`M^{-1}`, :math:`h`); every task and limit reads the same
     :class:`~wbc.RobotState`.
 
-    Failure policy: a level the solver fails on is re-solved once by the
-    ``second_opinion`` solver. If a lower level still fails, the solution of the levels
-    above is kept (it meets every limit and their tasks; the step is counted in
-    ``degraded_steps``). If the first level fails or returns a point that
-    violates the constraints, the step's torque is the safe brake
-    :math:`\tau = \mathrm{clip}(h - D_{safe}\dot q, \pm\tau_{max})` (gravity and
-    Coriolis compensation plus joint damping, within the torque limits), the
-    event is counted in ``qp_failures`` and logged once.
+    Failure policy. A level the solver fails on is re-solved once by the
+    ``second_opinion`` solver. If a lower level still fails, the solution of
+    the levels above is kept (it meets every limit and their tasks; the step
+    counts in ``degraded_steps``). If the first level fails, the fallback chain
+    runs, in this order (:data:`wbc.status.FALLBACK_CHAIN`):
+
+    1. ``relaxed``: one QP with the soft limits (joint position and velocity)
+       relaxed by heavily weighted slacks, the torque limits kept
+       (:class:`wbc.relax.RelaxedQP`); its slacks say which limit could not be
+       met and by how much.
+    2. ``jt``: the lab's J^T impedance law on the first Cartesian task,
+       :math:`\tau = J^T(K e + D \dot e) - K_q\dot q + h` with the task's
+       gains (:math:`D = 2\sqrt{K}` where the task has no Cartesian damping),
+       clipped to the torque limits.
+    3. ``brake``: :math:`\tau = \mathrm{clip}(h - D_{safe}\dot q)` (gravity
+       and Coriolis compensation plus joint damping).
+
+    A rung that fails (no solution, no Cartesian task, a non-finite torque)
+    passes to the next; the brake always gives a torque. Every torque, QP or
+    fallback, is clipped to the torque limits and the torque-rate band of the
+    :class:`~wbc.limits.TorqueLimit`. :attr:`status` says what the step did,
+    :attr:`fallbacks` counts the steps of each rung, ``qp_failures`` their sum;
+    the first step of each rung is logged with its diagnosis.
 
     Args:
         robot: The robot.
         tasks: The task stack (``priority`` sets the levels, ``weight`` the
             mix within a level).
-        limits: Hard constraints; default torque, joint position (viable) and
-            joint velocity limits.
+        limits: Hard constraints; default torque (with the torque-rate band),
+            joint position (viable) and joint velocity limits.
         solver: ``"proxsuite"`` (native, warm-started) or any qpsolvers name.
         dt: Control period used by the limits [s]; default the model's step.
         warm_start: Warm-start qpsolvers back-ends.
-        safe_damping: :math:`D_{safe}` of the fallback, scalar or ``(n_v,)``
+        safe_damping: :math:`D_{safe}` of the brake, scalar or ``(n_v,)``
             [N·m·s/rad].
         name: Name in logs and reports.
         second_opinion: Solver that re-solves a level the chosen one failed on
             (default daqp; ``None`` to count raw solver failures).
+        fallback_chain: The rungs to try, a subsequence of
+            :data:`~wbc.status.FALLBACK_CHAIN` (the brake is always last).
 
     Raises:
         SolverNotAvailable: Unknown solver (the message lists the available ones).
-        TaskDefinitionError: Empty stack, bad ``dt`` or damping.
+        TaskDefinitionError: Empty stack, bad ``dt``, damping or chain.
     """
 
     def __init__(
@@ -73,6 +93,7 @@ class QPController(Controller):
         safe_damping: Any = LAB_JOINT_DAMPING,
         name: str = "qp",
         second_opinion: str | None = SECOND_OPINION,
+        fallback_chain: Sequence[Rung | str] = FALLBACK_CHAIN,
     ) -> None:
         super().__init__(robot)
         self.name = name
@@ -82,15 +103,30 @@ class QPController(Controller):
         self.solver = solver
         self.dt = scalar("dt", robot.mj_model.opt.timestep if dt is None else dt, minimum=0.0, strict_minimum=True)
         self.safe_damping = nonnegative_vector("safe_damping", safe_damping, robot.nv)
+        self.fallback_chain = _check_chain(fallback_chain)
+        self._relaxed = RelaxedQP(robot, self.tasks, self.limits)
+        self._torque = next((lim for lim in self.limits if isinstance(lim, TorqueLimit)), None)
         self._frames = tuple(sorted({f for task in self.tasks for f in task.frames}))
         self._data = robot.create_data()
-        self._cartesian = next((t for t in self.tasks if isinstance(t, CartesianTask)), None)
+        self._cartesian = next(
+            (t for t in sorted(self.tasks, key=lambda t: t.priority) if isinstance(t, CartesianTask)), None
+        )
         self.last_ddq = np.zeros(robot.nv)
         self.failed = False
         #: Steps on which a lower level failed and the levels above were kept.
         self.degraded_steps = 0
+        #: Steps on which each fallback rung produced the torque.
+        self.fallbacks: dict[str, int] = {rung.value: 0 for rung in FALLBACK_CHAIN}
+        #: What the last step did.
+        self.status = ControlStatus()
+        #: The first step of each fallback rung (for reports).
+        self.first_fallbacks: dict[str, ControlStatus] = {}
         #: Phases of the last step [µs]: dynamics, assembly, solve, total.
         self.phase_us: dict[str, float] = {}
+        #: ``(v, predicted acceleration, t)`` of the last step once :meth:`start` began a run.
+        self._observed: tuple[np.ndarray, np.ndarray | None, float] | None = None
+        #: Joint acceleration the last step's external forces added [rad/s²] (``None``: unknown).
+        self.external_acceleration: np.ndarray | None = None
 
     @property
     def gains(self) -> Any:
@@ -106,16 +142,93 @@ class QPController(Controller):
         stiffness = getattr(task, "stiffness", None)
         return None if stiffness is None else Gains(stiffness[:3], np.zeros(3))
 
+    @property
+    def torque_rate(self) -> np.ndarray | None:
+        """The torque-rate limit [N·m/s], or ``None``."""
+        return None if self._torque is None else self._torque.rate
+
     def reset(self) -> None:
-        """Reset counters and warm starts."""
+        """Reset counters, warm starts and the torque-rate memory."""
         super().reset()
         self.qp.reset()
+        for limit in self.limits:
+            limit.reset()
         self.failed = False
         self.degraded_steps = 0
+        self.fallbacks = {rung.value: 0 for rung in FALLBACK_CHAIN}
+        self.first_fallbacks = {}
+        self.status = ControlStatus()
+        self._observed = None
+        self.external_acceleration = None
+
+    def _observe(self, v: np.ndarray, t: float) -> None:
+        """Estimate the acceleration external forces add (a push, a contact) and hand it to the limits."""
+        v_prev, predicted, t_prev = self._observed  # type: ignore[misc]
+        elapsed = t - t_prev
+        external = None
+        if predicted is not None and 0.0 < elapsed <= 1.5 * self.dt:
+            external = (v - v_prev) / elapsed - predicted
+        self.external_acceleration = external
+        for limit in self.limits:
+            limit.disturbed(external)
+
+    def start(self, q: np.ndarray, v: np.ndarray) -> None:
+        r"""Begin a continuous run from ``(q, v)``.
+
+        The holding torque :math:`\mathrm{clip}(h(q, \dot q))` becomes the
+        previous command (a bumpless start under the torque-rate band), and the
+        disturbance observer starts: from the next step on, the joint
+        acceleration external forces add, :math:`a_{ext} = (\dot q_k - \dot
+        q_{k-1})/\Delta t - M^{-1}(\tau_{k-1} - h)`, is handed to the limits,
+        whose bounds then hold for the real acceleration (a push toward a joint
+        end is braked against). The tasks do not see it, so the stiffness a
+        push meets is the task's. Without :meth:`start` (single calls on
+        unrelated states) there is no estimate.
+        """
+        if self._torque is not None:
+            q, v = self.robot.check_state(q, v)
+            h = self.robot.compute_state(q, v, (), self._data, mass_matrix=False, validate=False).h
+            hold = np.clip(h, -self._torque.tau_max, self._torque.tau_max)
+            for limit in self.limits:
+                limit.commanded(hold)
+        # A run is continuous from here: the disturbance observer may compare steps.
+        self._observed = (np.array(v, dtype=float), None, -np.inf)
+
+    def clip(self, tau: np.ndarray) -> np.ndarray:
+        """Clip ``tau`` to the torque limits and the torque-rate band [N·m]."""
+        if self._torque is not None:
+            return self._torque.clip(tau, self.dt)
+        return self.robot.clip_torque(tau)
 
     def safe_torque(self, h: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Return the fallback torque :math:`\\mathrm{clip}(h - D_{safe}\\dot q)` [N·m]."""
-        return self.robot.clip_torque(h - self.safe_damping * v)
+        r"""Return the brake torque :math:`\mathrm{clip}(h - D_{safe}\dot q)` [N·m]."""
+        return self.clip(h - self.safe_damping * v)
+
+    def jt_torque(self, state: RobotState, t: float) -> np.ndarray | None:
+        r"""Return the J^T law of the first Cartesian task, clipped, or ``None`` without one [N·m].
+
+        :math:`\tau = J^T(K e + D\dot e) - K_q \dot q + h`, over the task's rows
+        (3, or 6 with orientation); :math:`K, D` are the task's gains, with the
+        lab's :math:`D = 2\sqrt{K}` where it has a stiffness only, and
+        :math:`K_q` the lab's joint damping.
+        """
+        task = self._cartesian
+        if task is None:
+            return None
+        gains = getattr(task, "gains", None)
+        if gains is not None:
+            K, D = gains.stiffness, gains.damping
+        else:
+            K = getattr(task, "stiffness", None)
+            if K is None:
+                return None
+            fixed = getattr(task, "damping", None)
+            D = fixed if isinstance(fixed, np.ndarray) and fixed.shape == K.shape else 2.0 * np.sqrt(K)
+        ee = state.frame(task.frame_id)
+        e, ed, _ = task.errors(ee, t)
+        k = min(K.shape[0], e.shape[0])
+        F = K[:k] * e[:k] + D[:k] * ed[:k]
+        return self.clip(task.jacobian(ee)[:k].T @ F - LAB_JOINT_DAMPING * state.v + state.h)
 
     def compute(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
         """Solve the QP for a validated state and return the torque [N·m].
@@ -130,25 +243,32 @@ class QPController(Controller):
             q, v, self._frames, self._data, mass_matrix_inverse=True, validate=False
         )
         after_dynamics = clock()
+        if self._observed is not None:
+            self._observe(v, t)
         try:
             ddq = self.qp.solve(state, t, self.dt)
         except NoSolutionFound as error:
-            if self.qp_failures == 0:
-                logger.warning("QP failed at t = %.4f s, using the safe brake torque: %s", t, error)
-            self.qp_failures += 1
             self.failed = True
-            self.task_force = self._task_force()
-            tau = self.safe_torque(state.h, state.v)
+            tau = self._fallback(state, t, str(error))
         else:
             self.failed = False
-            if self.qp.info.kept_levels:
+            kept = self.qp.info.kept_levels
+            if kept:
                 self.degraded_steps += 1
+                self.status = ControlStatus(Rung.QP, t, self.qp.info.message, kept_levels=tuple(kept))
+            elif self.status.rung is not Rung.QP or self.status.kept_levels:
+                self.status = ControlStatus(Rung.QP, t)
             self.last_ddq = ddq
             self.task_force = self._task_force()
-            tau = state.M @ ddq + state.h
             # The QP keeps tau within its limits up to the solver tolerance; clip that residue.
+            tau = state.M @ ddq + state.h
             if self.limits:
-                tau = self.robot.clip_torque(tau)
+                tau = self.clip(tau)
+        for limit in self.limits:
+            limit.commanded(tau)
+        if self._observed is not None:
+            # What the model predicts this torque does; the next step compares.
+            self._observed = (v.copy(), state.M_inv @ (tau - state.h), t)
         end = clock()
         solve = sum(self.qp.info.solve_us)
         dynamics = (after_dynamics - start) * 1e-3
@@ -156,8 +276,68 @@ class QPController(Controller):
         self.phase_us = {"dynamics": dynamics, "assembly": total - dynamics - solve, "solve": solve, "total": total}
         return tau
 
+    def _fallback(self, state: RobotState, t: float, reason: str) -> np.ndarray:
+        """Run the fallback chain after the QP failed; set :attr:`status`; return the torque."""
+        self.qp_failures += 1
+        reasons = [f"QP: {reason}"]
+        tau: np.ndarray | None = None
+        status: ControlStatus | None = None
+        for rung in self.fallback_chain:
+            if rung is Rung.RELAXED:
+                try:
+                    relaxed = self._relaxed.solve(state, t, self.dt)
+                except NoSolutionFound as error:
+                    reasons.append(f"relaxed: {error}")
+                    continue
+                candidate = self.clip(state.M @ relaxed.ddq + state.h)
+                if np.all(np.isfinite(candidate)):
+                    tau, self.last_ddq = candidate, relaxed.ddq
+                    status = ControlStatus(
+                        rung, t, "; ".join(reasons), relaxed.violations, relaxed.shortfalls
+                    )
+                    break
+                reasons.append("relaxed: non-finite torque")
+            elif rung is Rung.JT:
+                candidate = self.jt_torque(state, t)
+                if candidate is None:
+                    reasons.append("jt: the stack has no Cartesian task with a stiffness")
+                    continue
+                if np.all(np.isfinite(candidate)):
+                    tau, status = candidate, ControlStatus(rung, t, "; ".join(reasons))
+                    break
+                reasons.append("jt: non-finite torque")
+        if tau is None or status is None:
+            tau = self.safe_torque(state.h, state.v)
+            status = ControlStatus(Rung.BRAKE, t, "; ".join(reasons))
+        self.status = status
+        self.fallbacks[status.level] += 1
+        if status.level not in self.first_fallbacks:
+            self.first_fallbacks[status.level] = status
+            logger.warning("%s: fallback %s", self.name, status.describe())
+        self.task_force = self._task_force()
+        return tau
+
     def _task_force(self) -> np.ndarray:
         return self._cartesian.force.copy() if self._cartesian is not None else np.full(3, np.nan)
 
     def __repr__(self) -> str:
         return f"QPController(solver={self.solver!r}, tasks={self.tasks!r}, limits={self.limits!r})"
+
+
+def _check_chain(chain: Sequence[Rung | str]) -> tuple[Rung, ...]:
+    """Return ``chain`` as rungs in the declared order, the brake last.
+
+    Raises:
+        TaskDefinitionError: An unknown rung, a repeat, or the order changed.
+    """
+    names = [rung.value for rung in FALLBACK_CHAIN]
+    try:
+        rungs = tuple(Rung(r) for r in chain)
+    except ValueError:
+        msg = f"fallback_chain must hold rungs from {names}, got {list(chain)!r}"
+        raise TaskDefinitionError(msg) from None
+    order = [FALLBACK_CHAIN.index(r) for r in rungs if r in FALLBACK_CHAIN]
+    if len(order) != len(rungs) or order != sorted(set(order)):
+        msg = f"fallback_chain must be a subsequence of {names} (no QP, no repeats, this order), got {list(chain)!r}"
+        raise TaskDefinitionError(msg)
+    return rungs if rungs and rungs[-1] is Rung.BRAKE else (*rungs, Rung.BRAKE)

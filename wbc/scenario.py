@@ -135,6 +135,10 @@ class RunLog:
     push: Push
     qp_failures: int = 0
     meta: dict[str, Any] = field(default_factory=dict)
+    #: Steps on which each fallback rung acted (``relaxed``, ``jt``, ``brake``).
+    fallbacks: dict[str, int] = field(default_factory=dict)
+    #: Status of the first fallback step (:meth:`wbc.status.ControlStatus.as_dict`), or ``None``.
+    first_fallback: dict[str, Any] | None = None
 
     @property
     def error(self) -> np.ndarray:
@@ -181,6 +185,12 @@ class RunLog:
             "step_us_p50": float(np.percentile(self.compute_us, 50)),
             "step_us_p99": float(np.percentile(self.compute_us, 99)),
             "qp_failures": int(self.qp_failures),
+            "fallbacks": dict(self.fallbacks),
+            "first_fallback": self.first_fallback,
+            "max_tau_rate_nm_s": (
+                float(np.max(np.abs(np.diff(self.tau, axis=0)) / np.diff(self.t)[:, None]))
+                if len(self.t) > 1 else 0.0
+            ),
             "push_force_n": self.push.force.tolist(),
             "push_start_s": self.push.start,
             "push_duration_s": self.push.duration,
@@ -265,6 +275,7 @@ def run(robot: Robot, controller: Controller, scenario: Scenario | None = None) 
     push = scenario.push
     sim.set_push(push.force, push.body or robot.push_body, push.offset)
     controller.reset()
+    controller.start(*sim.observe())
     dt = sim.timestep
     n = int(round(scenario.duration / dt))
     if n < 1:
@@ -308,7 +319,19 @@ def run(robot: Robot, controller: Controller, scenario: Scenario | None = None) 
         controller=controller.name, **log, tau_limit=lim.tau_max.copy(),
         q_lower=lim.q_lower.copy(), q_upper=lim.q_upper.copy(), push=push,
         qp_failures=controller.qp_failures, meta={**describe(controller), "dt": dt},
+        **fallback_report(controller),
     )
+
+
+def fallback_report(controller: Controller) -> dict[str, Any]:
+    """Return ``fallbacks`` (steps per rung) and ``first_fallback`` (the first one's status) of a run."""
+    counts = getattr(controller, "fallbacks", None)
+    firsts = getattr(controller, "first_fallbacks", None) or {}
+    first = min(firsts.values(), key=lambda status: status.t) if firsts else None
+    return {
+        "fallbacks": dict(counts) if counts is not None else {"relaxed": 0, "jt": 0, "brake": 0},
+        "first_fallback": None if first is None else first.as_dict(),
+    }
 
 
 def describe(controller: Controller) -> dict[str, Any]:

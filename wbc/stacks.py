@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wbc.baselines.jt_impedance import LAB_JOINT_DAMPING
-from wbc.limits import default_limits
+from wbc.limits import PANDA_TORQUE_RATE, default_limits
 from wbc.qp_controller import QPController
 from wbc.solve import NATIVE_PROXSUITE
 from wbc.tasks import ImpedanceTask, JointDampingTask, OSCTask, PostureTask
@@ -18,20 +18,22 @@ if TYPE_CHECKING:
 
 
 def impedance_controller(
-    robot: Robot, reference: Reference, kp: Any = 1500.0, solver: str = NATIVE_PROXSUITE, **kwargs: Any
+    robot: Robot, reference: Reference, kp: Any = 1500.0, solver: str = NATIVE_PROXSUITE,
+    torque_rate: Any = PANDA_TORQUE_RATE, **kwargs: Any
 ) -> QPController:
     """The lab's J^T law as a QP: impedance at the flange, the lab's joint damping below it.
 
     Level 0: :class:`~wbc.tasks.ImpedanceTask` (stiffness ``kp`` [N/m],
     damping :math:`2\\sqrt{K_p}`, the lab's joint damping in its target);
     level 1: :class:`~wbc.tasks.JointDampingTask` with the lab's damping;
-    limits: torque, viable joint position, joint velocity.
+    limits: torque (with the torque-rate band ``torque_rate`` [N·m/s],
+    ``None`` for none), viable joint position, joint velocity.
     """
     tasks = [
         ImpedanceTask(robot, kp, joint_damping=LAB_JOINT_DAMPING, reference=reference, priority=0),
         JointDampingTask(robot, LAB_JOINT_DAMPING, priority=1),
     ]
-    return QPController(robot, tasks, default_limits(robot), solver, name="impedance", **kwargs)
+    return QPController(robot, tasks, default_limits(robot, torque_rate), solver, name="impedance", **kwargs)
 
 
 def osc_controller(
@@ -40,6 +42,7 @@ def osc_controller(
     kp: Any = 1500.0,
     solver: str = NATIVE_PROXSUITE,
     damping_ratio: float = 1.0,
+    torque_rate: Any = PANDA_TORQUE_RATE,
     **kwargs: Any,
 ) -> QPController:
     """Khatib OSC as a QP: OSC at the flange, posture (the home) one level below.
@@ -47,13 +50,14 @@ def osc_controller(
     Level 0: :class:`~wbc.tasks.OSCTask` (stiffness ``kp`` [N/m], damping
     ratio ``damping_ratio`` in task space, 1 for critical, feed-forward
     acceleration); level 1: :class:`~wbc.tasks.PostureTask` toward
-    ``robot.home``; limits: torque, viable joint position, joint velocity.
+    ``robot.home``; limits: torque (with the torque-rate band ``torque_rate``
+    [N·m/s], ``None`` for none), viable joint position, joint velocity.
     """
     tasks = [
         OSCTask(robot, kp, damping_ratio=damping_ratio, reference=reference, priority=0),
         PostureTask(robot, priority=1),
     ]
-    return QPController(robot, tasks, default_limits(robot), solver, name="osc", **kwargs)
+    return QPController(robot, tasks, default_limits(robot, torque_rate), solver, name="osc", **kwargs)
 
 
 def hybrid_controller(
@@ -63,6 +67,7 @@ def hybrid_controller(
     solver: str = NATIVE_PROXSUITE,
     force: float = 0.0,
     normal: Any = (0.0, 0.0, 1.0),
+    torque_rate: Any = PANDA_TORQUE_RATE,
     **kwargs: Any,
 ) -> QPController:
     """Hybrid motion/force control as a QP, the wipe runner's stack (:func:`wbc.wipe.run_wipe`).
@@ -89,4 +94,4 @@ def hybrid_controller(
     task.set_force_target(force)
     task.set_measured_wrench(np.zeros(6))
     posture = PostureTask(robot, stiffness=10.0, priority=1)
-    return QPController(robot, [task, posture], default_limits(robot), solver, name="hybrid", **kwargs)
+    return QPController(robot, [task, posture], default_limits(robot, torque_rate), solver, name="hybrid", **kwargs)

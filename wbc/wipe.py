@@ -564,6 +564,7 @@ def run_wipe(
     posture = PostureTask(robot, target=q0, stiffness=10.0, priority=1)
     controller = QPController(robot, [task, posture], default_limits(robot), sc.solver, name=sc.controller)
     sim = MujocoSim(robot, q0)
+    controller.start(*sim.observe())
     model = robot.mj_model
     pad, table = model.geom(PAD_GEOM).id, model.geom("table_top").id
     tip_site = model.site(robot.ee_frame).id

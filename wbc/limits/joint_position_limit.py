@@ -27,7 +27,7 @@ import numpy as np
 
 from wbc._kernels import viable_bounds
 from wbc._validation import nonnegative_vector, scalar
-from wbc.limits.limit import Limit
+from wbc.limits.limit import JERK_SHARE, Limit, reachable_accelerations, shift_for_disturbance
 from wbc.objective import Inequality
 
 if TYPE_CHECKING:
@@ -62,6 +62,35 @@ def viable_upper_bound(
     return np.minimum(position, viability)
 
 
+def recovery_bounds(
+    q: np.ndarray, v: np.ndarray, q_lower: np.ndarray, q_upper: np.ndarray, a_max: np.ndarray,
+    lb: np.ndarray, ub: np.ndarray, dt: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    r"""Bounds for joints that cannot stop in time (a bound beyond :math:`\pm\ddot q_{max}`) or are past their range [rad/s²].
+
+    The side asking for the larger acceleration is the one in trouble (the
+    upper side if :math:`lb + ub \le 0`). For the upper side, with the return
+    speed :math:`v_r = \sqrt{\ddot q_{max}\,\max(q - q_{max}, 0)}` [rad/s]
+    (zero within the range, so it vanishes as the joint comes back),
+
+    .. math:: ub' = \mathrm{clip}\!\left(\frac{-v_r - \dot q}{\Delta t},\; -\ddot q_{max},\; \ddot q_{max}\right),
+        \qquad lb' = \min(lb, ub'):
+
+    full braking while the joint moves outward or returns slower than
+    :math:`v_r`; once it returns faster, it may brake its return (down to
+    :math:`v_r`, at most :math:`\ddot q_{max}`), which keeps it compatible
+    with the velocity limit's recovery. The lower side is the mirror image.
+    """
+    upper_side = lb + ub <= 0.0
+    over = np.sqrt(a_max * np.maximum(q - q_upper, 0.0))
+    under = np.sqrt(a_max * np.maximum(q_lower - q, 0.0))
+    ub_up = np.clip((-over - v) / dt, -a_max, a_max)
+    lb_lo = np.clip((under - v) / dt, -a_max, a_max)
+    new_ub = np.where(upper_side, ub_up, np.maximum(ub, lb_lo))
+    new_lb = np.where(upper_side, np.minimum(lb, ub_up), lb_lo)
+    return new_lb, new_ub
+
+
 class JointPositionLimit(Limit):
     r"""Keep every joint in its range with viable acceleration bounds.
 
@@ -69,23 +98,57 @@ class JointPositionLimit(Limit):
     bound and the viability bound, whichever is tighter. :math:`\ddot q_{max}`
     is the deceleration the joint is assumed to have for stopping; it is not
     imposed as an acceleration cap far from the limits.
-    Where the bounds cross (the state already cannot stop in time, e.g. it
-    started past its range), the joint gets the full braking acceleration
-    toward its range, so the QP stays feasible as long as the torques allow.
+    Where the state is no longer viable (a bound asks for more than
+    :math:`\ddot q_{max}`, or the bounds cross: it cannot stop in time) or the
+    joint is past its range (it started there, or a push carried it), the side that asks
+    for more is replaced by :func:`recovery_bounds`: brake at
+    :math:`\ddot q_{max}` and come back into the range, an interval rather
+    than a point, so it stays compatible with the velocity limits and the
+    QP feasible as long as the torques allow.
 
     Args:
         robot: The robot.
         a_max: Deceleration capacity per joint, scalar or ``(n_v,)`` [rad/s²];
             default the Panda's datasheet values.
         margin: Distance kept from each end of the range [rad].
+        torque_rate: The torque-rate limit the controller runs with, scalar or
+            ``(n_v,)`` [N·m/s], or ``None``. With it, once a command was
+            reported (:meth:`commanded`), no bound asks for more than the
+            rate band reaches (:func:`~wbc.limits.limit.reachable_accelerations`),
+            so a joint in trouble brakes as hard as the torque rate allows
+            instead of making the QP infeasible; and the bounds are taken at
+            :math:`q + \dot q\,T` with :math:`T = 2\ddot q_{max}/j` the time
+            the torque ramp needs to swing the acceleration from
+            :math:`+\ddot q_{max}` to :math:`-\ddot q_{max}` (:math:`j` as in
+            :class:`~wbc.limits.JointVelocityLimit`), the way the joint
+            travels before the braking the viability bound assumes is there.
     """
 
-    def __init__(self, robot: Robot, a_max: Any = None, margin: float = 0.0) -> None:  # noqa: D107
+    def __init__(  # noqa: D107
+        self, robot: Robot, a_max: Any = None, margin: float = 0.0, torque_rate: Any = None
+    ) -> None:
         default = PANDA_ACCELERATION_LIMITS if robot.nv == 7 else 10.0
         self.a_max = nonnegative_vector("a_max", default if a_max is None else a_max, robot.nv)
         margin = scalar("margin", margin, minimum=0.0)
         self.q_lower = robot.limits.q_lower + margin
         self.q_upper = robot.limits.q_upper - margin
+        self.torque_rate = None if torque_rate is None else nonnegative_vector("torque_rate", torque_rate, robot.nv)
+        self.previous: np.ndarray | None = None
+        self.external: np.ndarray | None = None
+
+    def commanded(self, tau: np.ndarray) -> None:
+        """Record the torque sent to the robot [N·m] (for the reachable accelerations)."""
+        if self.torque_rate is not None:
+            self.previous = tau
+
+    def disturbed(self, acceleration: np.ndarray | None) -> None:
+        """Record the external acceleration [rad/s²]: the bounds hold for the real acceleration."""
+        self.external = acceleration
+
+    def reset(self) -> None:
+        """Forget the previous command and the disturbance."""
+        self.previous = None
+        self.external = None
 
     def bounds(self, q: np.ndarray, v: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Return ``(lb, ub)`` on :math:`\\ddot q` [rad/s²] (compiled kernel)."""
@@ -95,16 +158,27 @@ class JointPositionLimit(Limit):
         """Return :meth:`bounds` computed with numpy from :func:`viable_upper_bound` (the reference)."""
         ub = viable_upper_bound(q, v, self.q_upper, self.a_max, dt)
         lb = -viable_upper_bound(-q, -v, -self.q_lower, self.a_max, dt)
-        crossed = lb > ub
+        a = self.a_max
+        crossed = (lb > ub) | (ub < -a) | (lb > a) | (q > self.q_upper) | (q < self.q_lower)
         if crossed.any():
-            # Brake toward the range: past the upper side push down, else up.
-            toward = np.where(q - self.q_upper > self.q_lower - q, -self.a_max, self.a_max)
-            toward = np.where(np.abs(v) > 0.0, -np.sign(v) * self.a_max, toward)
-            lb = np.where(crossed, toward, lb)
-            ub = np.where(crossed, toward, ub)
+            recovery = recovery_bounds(q, v, self.q_lower, self.q_upper, self.a_max, lb, ub, dt)
+            lb, ub = np.where(crossed, recovery, (lb, ub))
         return lb, ub
 
     def compute_qp_inequalities(self, state: RobotState, dt: float) -> Inequality:
         """Return the bounds on :math:`\\ddot q`."""
-        lb, ub = self.bounds(state.q, state.v, dt)
+        if self.torque_rate is None:
+            lb, ub = self.bounds(state.q, state.v, dt)
+            return Inequality(lb=lb, ub=ub)
+        M_inv = state.M_inv if state.M_inv is not None else np.linalg.inv(state.M)
+        # The deceleration is not there at once: the torque ramps to it at the rate
+        # limit. Count the way travelled meanwhile (at most the time to swing the
+        # acceleration from +a_max to -a_max) as already gone.
+        jerk = JERK_SHARE * self.torque_rate * np.diag(M_inv)
+        ramp = 2.0 * self.a_max / jerk
+        lb, ub = self.bounds(state.q + state.v * ramp, state.v, dt)
+        lb, ub = shift_for_disturbance(lb, ub, self.external)
+        if self.previous is not None:
+            low, high = reachable_accelerations(M_inv, state.h, self.previous, self.torque_rate, dt)
+            ub, lb = np.maximum(ub, low), np.minimum(lb, high)
         return Inequality(lb=lb, ub=ub)

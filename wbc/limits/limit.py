@@ -6,6 +6,8 @@ import abc
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    import numpy as np
+
     from wbc.objective import Inequality
     from wbc.state import RobotState
 
@@ -13,9 +15,62 @@ if TYPE_CHECKING:
 class Limit(abc.ABC):
     """A hard constraint on the joint accelerations, shared by every priority level."""
 
+    #: Whether the fallback's relaxed solve may violate this limit (with a
+    #: slack of large weight) to find a torque; hard limits (torques) it keeps.
+    soft = True
+
     @abc.abstractmethod
     def compute_qp_inequalities(self, state: RobotState, dt: float) -> Inequality:
         """Return the constraint at ``state`` for a control period ``dt`` [s]."""
 
+    def reset(self) -> None:  # noqa: B027 - most limits hold no state
+        """Forget what previous steps left (the default holds nothing)."""
+
+    def commanded(self, tau: np.ndarray) -> None:  # noqa: B027 - most limits need no memory
+        """Hear the torque sent to the robot this step [N·m] (the default ignores it)."""
+
+    def disturbed(self, acceleration: np.ndarray | None) -> None:  # noqa: B027 - most limits ignore it
+        """Hear the joint acceleration external forces add to the commanded one [rad/s²] (``None``: unknown)."""
+
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"
+
+
+#: Share :math:`\kappa` of a joint's own torque-rate capacity that the joint
+#: limits count on (the rest is left to the coupling through :math:`M^{-1}`).
+JERK_SHARE = 0.5
+
+
+def reachable_accelerations(
+    M_inv: np.ndarray, h: np.ndarray, previous: np.ndarray, rate: np.ndarray, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    r"""The joint accelerations the torque-rate band surely reaches this step [rad/s²].
+
+    The previous torque gives :math:`\ddot q_0 = M^{-1}(\tau_{prev} - h)` at the
+    current state; joint :math:`i`'s own torque moves it by up to
+    :math:`\kappa\, r_i \Delta t\,(M^{-1})_{ii}` either way. A joint limit
+    never asks for more than that, so the band and the limits stay compatible
+    (up to the coupling :math:`\kappa` leaves room for).
+    """
+    import numpy as np
+
+    a0 = M_inv @ (previous - h)
+    reach = JERK_SHARE * rate * dt * np.diag(M_inv)
+    return a0 - reach, a0 + reach
+
+
+def shift_for_disturbance(
+    lb: np.ndarray, ub: np.ndarray, external: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray]:
+    r"""Bounds on the *real* acceleration :math:`\ddot q + a_{ext}` turned into bounds on the commanded :math:`\ddot q`.
+
+    Only where that tightens them: an external force (a push, a contact) that
+    drives a joint toward its limit is braked against; one that pulls it away
+    does not license the command to head for the limit, since it may stop at
+    any moment.
+    """
+    if external is None:
+        return lb, ub
+    import numpy as np
+
+    return np.maximum(lb, lb - external), np.minimum(ub, ub - external)

@@ -1,10 +1,12 @@
-"""Actuator torque limits, through the dynamics."""
+r"""Actuator torque limits and torque-rate limits, through the dynamics."""
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from wbc._validation import nonnegative_vector
+import numpy as np
+
+from wbc._validation import nonnegative_vector, vector
 from wbc.limits.limit import Limit
 from wbc.objective import Inequality
 
@@ -12,22 +14,75 @@ if TYPE_CHECKING:
     from wbc.robot import Robot
     from wbc.state import RobotState
 
+#: The Panda's torque-rate limit (Franka's datasheet: 1000 N·m/s per joint).
+PANDA_TORQUE_RATE = 1000.0
+
 
 class TorqueLimit(Limit):
-    r"""Keep :math:`|\tau_i| \le \tau_{max,i}` with :math:`\tau = M\ddot q + h`.
+    r"""Keep :math:`|\tau_i| \le \tau_{max,i}` and, optionally, :math:`|\tau_i - \tau_{prev,i}| \le r_i\,\Delta t`.
 
-    .. math:: -\tau_{max} - h \le M \ddot q \le \tau_{max} - h
+    With :math:`\tau = M\ddot q + h` both are rows on :math:`M\ddot q`:
+
+    .. math::
+
+        \max(-\tau_{max},\, \tau_{prev} - r\Delta t) - h \;\le\; M \ddot q
+        \;\le\; \min(\tau_{max},\, \tau_{prev} + r\Delta t) - h
+
+    :math:`\tau_{prev}` is the torque commanded at the previous step, which the
+    controller reports with :meth:`commanded`; before the first command (and
+    after :meth:`reset`) only the box applies. The band always contains a
+    torque, since :math:`\tau_{prev}` itself lies within the box: a hard
+    constraint that cannot go infeasible on its own.
 
     Args:
         robot: The robot.
         tau_max: Limits, scalar or ``(n_v,)`` [N·m]; default the robot's.
+        rate: Torque-rate limit, scalar or ``(n_v,)`` [N·m/s], or ``None`` for
+            none.
     """
 
-    def __init__(self, robot: Robot, tau_max: Any = None) -> None:  # noqa: D107
+    #: A hard limit: the fallback's relaxed solve keeps it.
+    soft = False
+
+    def __init__(self, robot: Robot, tau_max: Any = None, rate: Any = None) -> None:  # noqa: D107
         self.tau_max = nonnegative_vector(
             "tau_max", robot.limits.tau_max if tau_max is None else tau_max, robot.nv
         )
+        self.rate = None if rate is None else nonnegative_vector("rate", rate, robot.nv)
+        self.previous: np.ndarray | None = None
+
+    def band(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Return the admissible torques ``(low, high)`` of the next command [N·m]."""
+        if self.rate is None or self.previous is None:
+            return -self.tau_max, self.tau_max
+        step = self.rate * dt
+        return np.maximum(-self.tau_max, self.previous - step), np.minimum(self.tau_max, self.previous + step)
+
+    def clip(self, tau: np.ndarray, dt: float) -> np.ndarray:
+        """Return ``tau`` clipped to :meth:`band` [N·m]."""
+        low, high = self.band(dt)
+        return np.minimum(np.maximum(tau, low), high)
+
+    def commanded(self, tau: np.ndarray) -> None:
+        """Record the torque sent to the robot, the centre of the next step's rate band.
+
+        Raises:
+            TaskDefinitionError: Wrong shape, NaN or inf.
+        """
+        tau = np.array(tau, dtype=float)
+        if tau.shape != self.tau_max.shape or not np.isfinite(tau).all():
+            tau = vector("tau", tau, self.tau_max.shape[0])
+        self.previous = tau
+
+    def reset(self) -> None:
+        """Forget the previous command (the next step has the box only)."""
+        self.previous = None
 
     def compute_qp_inequalities(self, state: RobotState, dt: float) -> Inequality:
         """Return the torque rows :math:`l \\le M\\ddot q \\le u`."""
-        return Inequality(C=state.M, lower=-self.tau_max - state.h, upper=self.tau_max - state.h)
+        low, high = self.band(dt)
+        return Inequality(C=state.M, lower=low - state.h, upper=high - state.h)
+
+    def __repr__(self) -> str:
+        rate = None if self.rate is None else self.rate.tolist()
+        return f"TorqueLimit(tau_max={self.tau_max.tolist()}, rate={rate})"
