@@ -179,7 +179,10 @@ def cmd_push(args: argparse.Namespace) -> int:
             f"  joint range exceeded by        {metrics['joint_limit_violation_rad']:8.4f} rad\n"
             f"  controller step p50 / p99      {metrics['step_us_p50']:8.1f} / {metrics['step_us_p99']:.1f} µs\n"
             f"  QP failures                    {metrics['qp_failures']:8d}"
+            f"  (relaxed {metrics['fallbacks']['relaxed']}, jt {metrics['fallbacks']['jt']}, "
+            f"brake {metrics['fallbacks']['brake']})"
             + (f" (solver {args.solver})" if args.controller in ("impedance", "osc") else "")
+            + f"\n  peak torque rate               {metrics['max_tau_rate_nm_s']:8.1f} N·m/s"
         )
         if args.log:
             print(f"  log written to {args.log}")
