@@ -123,10 +123,6 @@ class QPController(Controller):
         self.first_fallbacks: dict[str, ControlStatus] = {}
         #: Phases of the last step [µs]: dynamics, assembly, solve, total.
         self.phase_us: dict[str, float] = {}
-        #: ``(v, predicted acceleration, t)`` of the last step once :meth:`start` began a run.
-        self._observed: tuple[np.ndarray, np.ndarray | None, float] | None = None
-        #: Joint acceleration the last step's external forces added [rad/s²] (``None``: unknown).
-        self.external_acceleration: np.ndarray | None = None
 
     @property
     def gains(self) -> Any:
@@ -158,32 +154,12 @@ class QPController(Controller):
         self.fallbacks = {rung.value: 0 for rung in FALLBACK_CHAIN}
         self.first_fallbacks = {}
         self.status = ControlStatus()
-        self._observed = None
-        self.external_acceleration = None
-
-    def _observe(self, v: np.ndarray, t: float) -> None:
-        """Estimate the acceleration external forces add (a push, a contact) and hand it to the limits."""
-        v_prev, predicted, t_prev = self._observed  # type: ignore[misc]
-        elapsed = t - t_prev
-        external = None
-        if predicted is not None and 0.0 < elapsed <= 1.5 * self.dt:
-            external = (v - v_prev) / elapsed - predicted
-        self.external_acceleration = external
-        for limit in self.limits:
-            limit.disturbed(external)
 
     def start(self, q: np.ndarray, v: np.ndarray) -> None:
-        r"""Begin a continuous run from ``(q, v)``.
+        r"""Begin a run from ``(q, v)``: the holding torque :math:`\mathrm{clip}(h(q, \dot q))` is the previous command.
 
-        The holding torque :math:`\mathrm{clip}(h(q, \dot q))` becomes the
-        previous command (a bumpless start under the torque-rate band), and the
-        disturbance observer starts: from the next step on, the joint
-        acceleration external forces add, :math:`a_{ext} = (\dot q_k - \dot
-        q_{k-1})/\Delta t - M^{-1}(\tau_{k-1} - h)`, is handed to the limits,
-        whose bounds then hold for the real acceleration (a push toward a joint
-        end is braked against). The tasks do not see it, so the stiffness a
-        push meets is the task's. Without :meth:`start` (single calls on
-        unrelated states) there is no estimate.
+        Under the torque-rate band the first command then does not jump
+        either (a bumpless start).
         """
         if self._torque is not None:
             q, v = self.robot.check_state(q, v)
@@ -191,8 +167,6 @@ class QPController(Controller):
             hold = np.clip(h, -self._torque.tau_max, self._torque.tau_max)
             for limit in self.limits:
                 limit.commanded(hold)
-        # A run is continuous from here: the disturbance observer may compare steps.
-        self._observed = (np.array(v, dtype=float), None, -np.inf)
 
     def clip(self, tau: np.ndarray) -> np.ndarray:
         """Clip ``tau`` to the torque limits and the torque-rate band [N·m]."""
@@ -243,8 +217,6 @@ class QPController(Controller):
             q, v, self._frames, self._data, mass_matrix_inverse=True, validate=False
         )
         after_dynamics = clock()
-        if self._observed is not None:
-            self._observe(v, t)
         try:
             ddq = self.qp.solve(state, t, self.dt)
         except NoSolutionFound as error:
@@ -266,9 +238,6 @@ class QPController(Controller):
                 tau = self.clip(tau)
         for limit in self.limits:
             limit.commanded(tau)
-        if self._observed is not None:
-            # What the model predicts this torque does; the next step compares.
-            self._observed = (v.copy(), state.M_inv @ (tau - state.h), t)
         end = clock()
         solve = sum(self.qp.info.solve_us)
         dynamics = (after_dynamics - start) * 1e-3

@@ -181,7 +181,7 @@ class RelaxedQP:
             with warnings.catch_warnings():
                 warnings.filterwarnings("ignore", message=".*exited with status", category=UserWarning)
                 solution = qpsolvers.solve_problem(problem, solver=self.solver)
-        except Exception as error:  # noqa: BLE001 - each back-end raises its own types
+        except Exception as error:
             msg = f"the relaxed QP's solver {self.solver} raised {type(error).__name__}: {error}"
             raise NoSolutionFound(msg) from error
         z = solution.x

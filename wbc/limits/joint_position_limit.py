@@ -27,7 +27,7 @@ import numpy as np
 
 from wbc._kernels import viable_bounds
 from wbc._validation import nonnegative_vector, scalar
-from wbc.limits.limit import JERK_SHARE, Limit, reachable_accelerations, shift_for_disturbance
+from wbc.limits.limit import JERK_SHARE, Limit, reachable_accelerations
 from wbc.objective import Inequality
 
 if TYPE_CHECKING:
@@ -124,7 +124,7 @@ class JointPositionLimit(Limit):
             travels before the braking the viability bound assumes is there.
     """
 
-    def __init__(  # noqa: D107
+    def __init__(
         self, robot: Robot, a_max: Any = None, margin: float = 0.0, torque_rate: Any = None
     ) -> None:
         default = PANDA_ACCELERATION_LIMITS if robot.nv == 7 else 10.0
@@ -134,21 +134,15 @@ class JointPositionLimit(Limit):
         self.q_upper = robot.limits.q_upper - margin
         self.torque_rate = None if torque_rate is None else nonnegative_vector("torque_rate", torque_rate, robot.nv)
         self.previous: np.ndarray | None = None
-        self.external: np.ndarray | None = None
 
     def commanded(self, tau: np.ndarray) -> None:
         """Record the torque sent to the robot [N·m] (for the reachable accelerations)."""
         if self.torque_rate is not None:
             self.previous = tau
 
-    def disturbed(self, acceleration: np.ndarray | None) -> None:
-        """Record the external acceleration [rad/s²]: the bounds hold for the real acceleration."""
-        self.external = acceleration
-
     def reset(self) -> None:
-        """Forget the previous command and the disturbance."""
+        """Forget the previous command."""
         self.previous = None
-        self.external = None
 
     def bounds(self, q: np.ndarray, v: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Return ``(lb, ub)`` on :math:`\\ddot q` [rad/s²] (compiled kernel)."""
@@ -177,7 +171,6 @@ class JointPositionLimit(Limit):
         jerk = JERK_SHARE * self.torque_rate * np.diag(M_inv)
         ramp = 2.0 * self.a_max / jerk
         lb, ub = self.bounds(state.q + state.v * ramp, state.v, dt)
-        lb, ub = shift_for_disturbance(lb, ub, self.external)
         if self.previous is not None:
             low, high = reachable_accelerations(M_inv, state.h, self.previous, self.torque_rate, dt)
             ub, lb = np.maximum(ub, low), np.minimum(lb, high)

@@ -8,7 +8,7 @@ import numpy as np
 
 from wbc._validation import nonnegative_vector
 from wbc.limits.joint_position_limit import PANDA_ACCELERATION_LIMITS
-from wbc.limits.limit import JERK_SHARE, Limit, reachable_accelerations, shift_for_disturbance
+from wbc.limits.limit import JERK_SHARE, Limit, reachable_accelerations
 from wbc.objective import Inequality
 
 if TYPE_CHECKING:
@@ -59,7 +59,7 @@ class JointVelocityLimit(Limit):
             with, scalar or ``(n_v,)`` [N·m/s]; ``None`` for none.
     """
 
-    def __init__(  # noqa: D107
+    def __init__(
         self, robot: Robot, v_max: Any = None, deceleration: Any = None, torque_rate: Any = None
     ) -> None:
         self.v_max = nonnegative_vector("v_max", robot.limits.v_max if v_max is None else v_max, robot.nv)
@@ -69,21 +69,15 @@ class JointVelocityLimit(Limit):
         )
         self.torque_rate = None if torque_rate is None else nonnegative_vector("torque_rate", torque_rate, robot.nv)
         self.previous: np.ndarray | None = None
-        self.external: np.ndarray | None = None
 
     def commanded(self, tau: np.ndarray) -> None:
         """Record the torque sent to the robot [N·m] (for the reachable accelerations)."""
         if self.torque_rate is not None:
             self.previous = tau
 
-    def disturbed(self, acceleration: np.ndarray | None) -> None:
-        """Record the external acceleration [rad/s²]: the bounds hold for the real acceleration."""
-        self.external = acceleration
-
     def reset(self) -> None:
-        """Forget the previous command and the disturbance."""
+        """Forget the previous command."""
         self.previous = None
-        self.external = None
 
     def bounds(
         self, v: np.ndarray, dt: float, M_inv: np.ndarray | None = None
@@ -112,7 +106,6 @@ class JointVelocityLimit(Limit):
         if M_inv is None and self.torque_rate is not None:
             M_inv = np.linalg.inv(state.M)
         lb, ub = self.bounds(state.v, dt, M_inv)
-        lb, ub = shift_for_disturbance(lb, ub, self.external)
         if self.previous is not None and M_inv is not None and self.torque_rate is not None:
             low, high = reachable_accelerations(M_inv, state.h, self.previous, self.torque_rate, dt)
             ub, lb = np.maximum(ub, low), np.minimum(lb, high)

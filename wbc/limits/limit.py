@@ -23,14 +23,11 @@ class Limit(abc.ABC):
     def compute_qp_inequalities(self, state: RobotState, dt: float) -> Inequality:
         """Return the constraint at ``state`` for a control period ``dt`` [s]."""
 
-    def reset(self) -> None:  # noqa: B027 - most limits hold no state
+    def reset(self) -> None:
         """Forget what previous steps left (the default holds nothing)."""
 
-    def commanded(self, tau: np.ndarray) -> None:  # noqa: B027 - most limits need no memory
+    def commanded(self, tau: np.ndarray) -> None:
         """Hear the torque sent to the robot this step [N·m] (the default ignores it)."""
-
-    def disturbed(self, acceleration: np.ndarray | None) -> None:  # noqa: B027 - most limits ignore it
-        """Hear the joint acceleration external forces add to the commanded one [rad/s²] (``None``: unknown)."""
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"
@@ -58,19 +55,3 @@ def reachable_accelerations(
     reach = JERK_SHARE * rate * dt * np.diag(M_inv)
     return a0 - reach, a0 + reach
 
-
-def shift_for_disturbance(
-    lb: np.ndarray, ub: np.ndarray, external: np.ndarray | None
-) -> tuple[np.ndarray, np.ndarray]:
-    r"""Bounds on the *real* acceleration :math:`\ddot q + a_{ext}` turned into bounds on the commanded :math:`\ddot q`.
-
-    Only where that tightens them: an external force (a push, a contact) that
-    drives a joint toward its limit is braked against; one that pulls it away
-    does not license the command to head for the limit, since it may stop at
-    any moment.
-    """
-    if external is None:
-        return lb, ub
-    import numpy as np
-
-    return np.maximum(lb, lb - external), np.minimum(ub, ub - external)

@@ -44,7 +44,7 @@ class TorqueLimit(Limit):
     #: A hard limit: the fallback's relaxed solve keeps it.
     soft = False
 
-    def __init__(self, robot: Robot, tau_max: Any = None, rate: Any = None) -> None:  # noqa: D107
+    def __init__(self, robot: Robot, tau_max: Any = None, rate: Any = None) -> None:
         self.tau_max = nonnegative_vector(
             "tau_max", robot.limits.tau_max if tau_max is None else tau_max, robot.nv
         )
