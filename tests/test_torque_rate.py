@@ -150,3 +150,26 @@ def test_jerk_aware_velocity_bound_meets_the_plain_one_at_the_limit(robot, rng):
         assert np.all(ub <= ub0 + 1e-12) and np.all(lb >= lb0 - 1e-12) and np.all(lb < 0)
         if fraction == 1.0:
             np.testing.assert_allclose(ub, 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("with_previous", [False, True])
+def test_compiled_rate_aware_bounds_match_the_numpy_reference(robot, rng, with_previous):
+    """Each limit's compiled inequalities equal its numpy reference, inside, near and past the limits."""
+    limits = default_limits(robot)
+    lim = robot.limits
+    for _ in range(100):
+        q = rng.uniform(lim.q_lower - 0.05, lim.q_upper + 0.05)
+        v = rng.uniform(-1.4, 1.4, robot.nv) * lim.v_max
+        state = robot.compute_state(q, v, mass_matrix_inverse=True)
+        for limit in limits:
+            limit.reset()
+            if with_previous:
+                limit.commanded(np.clip(state.h + rng.normal(0, 5, robot.nv), -lim.tau_max, lim.tau_max))
+            fast = limit.compute_qp_inequalities(state, 1e-3)
+            slow = limit.reference_inequalities(state, 1e-3)
+            for name in ("lower", "upper", "lb", "ub"):
+                a, b = getattr(fast, name), getattr(slow, name)
+                if b is None:
+                    assert a is None
+                else:
+                    np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-9, err_msg=f"{type(limit).__name__}.{name}")

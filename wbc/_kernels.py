@@ -541,3 +541,96 @@ def joint_torque_terms(
     for i in range(n):
         tau0[i] = -tau0[i]
     return tau0, b
+
+
+@njit(cache=True)
+def _reachable(
+    M_inv: np.ndarray, h: np.ndarray, previous: np.ndarray, rate: np.ndarray, dt: float, share: float
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """Reference: :func:`wbc.limits.limit.reachable_accelerations`."""
+    n = h.shape[0]
+    low = np.empty(n)
+    high = np.empty(n)
+    for i in range(n):
+        a0 = 0.0
+        for j in range(n):
+            a0 += M_inv[i, j] * (previous[j] - h[j])
+        reach = share * rate[i] * dt * M_inv[i, i]
+        low[i] = a0 - reach
+        high[i] = a0 + reach
+    return low, high
+
+
+@njit(cache=True)
+def rate_aware_position_bounds(
+    q: np.ndarray, v: np.ndarray, M_inv: np.ndarray, h: np.ndarray, previous: np.ndarray,
+    q_lower: np.ndarray, q_upper: np.ndarray, a_max: np.ndarray, rate: np.ndarray, dt: float,
+    share: float, has_previous: bool,
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """Bounds of :class:`wbc.limits.JointPositionLimit` with a torque rate.
+
+    Reference: :meth:`wbc.limits.JointPositionLimit.reference_inequalities`.
+    """
+    n = q.shape[0]
+    q_ramp = np.empty(n)
+    for i in range(n):
+        jerk = share * rate[i] * M_inv[i, i]
+        q_ramp[i] = q[i] + v[i] * (2.0 * a_max[i] / jerk)
+    lb, ub = viable_bounds(q_ramp, v, q_lower, q_upper, a_max, dt)
+    if has_previous:
+        low, high = _reachable(M_inv, h, previous, rate, dt, share)
+        for i in range(n):
+            ub[i] = max(ub[i], low[i])
+            lb[i] = min(lb[i], high[i])
+    return lb, ub
+
+
+@njit(cache=True)
+def rate_aware_velocity_bounds(
+    v: np.ndarray, M_inv: np.ndarray, h: np.ndarray, previous: np.ndarray, v_max: np.ndarray,
+    deceleration: np.ndarray, rate: np.ndarray, dt: float, share: float, has_previous: bool,
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """Bounds of :class:`wbc.limits.JointVelocityLimit` with a torque rate.
+
+    Reference: :meth:`wbc.limits.JointVelocityLimit.reference_inequalities`.
+    """
+    n = v.shape[0]
+    lb = np.empty(n)
+    ub = np.empty(n)
+    for i in range(n):
+        jerk = share * rate[i] * M_inv[i, i]
+        if v[i] > v_max[i]:
+            ub[i] = max((v_max[i] - v[i]) / dt, -deceleration[i])
+        else:
+            ub[i] = jerk * (math.sqrt(dt * dt + 2.0 * (v_max[i] - v[i]) / jerk) - dt)
+        if v[i] < -v_max[i]:
+            lb[i] = min((-v_max[i] - v[i]) / dt, deceleration[i])
+        else:
+            lb[i] = -jerk * (math.sqrt(dt * dt + 2.0 * (v_max[i] + v[i]) / jerk) - dt)
+    if has_previous:
+        low, high = _reachable(M_inv, h, previous, rate, dt, share)
+        for i in range(n):
+            ub[i] = max(ub[i], low[i])
+            lb[i] = min(lb[i], high[i])
+    return lb, ub
+
+
+@njit(cache=True)
+def torque_rows(
+    tau_max: np.ndarray, h: np.ndarray, previous: np.ndarray, rate: np.ndarray, dt: float, banded: bool
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """``(lower, upper)`` of :class:`wbc.limits.TorqueLimit`'s rows on ``M qdd``.
+
+    Reference: :meth:`wbc.limits.TorqueLimit.reference_inequalities`.
+    """
+    n = h.shape[0]
+    lower = np.empty(n)
+    upper = np.empty(n)
+    for i in range(n):
+        low, high = -tau_max[i], tau_max[i]
+        if banded:
+            low = max(low, previous[i] - rate[i] * dt)
+            high = min(high, previous[i] + rate[i] * dt)
+        lower[i] = low - h[i]
+        upper[i] = high - h[i]
+    return lower, upper

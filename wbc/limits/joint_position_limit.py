@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc._kernels import viable_bounds
+from wbc._kernels import rate_aware_position_bounds, viable_bounds
 from wbc._validation import nonnegative_vector, scalar
 from wbc.limits.limit import JERK_SHARE, Limit, reachable_accelerations
 from wbc.objective import Inequality
@@ -160,9 +160,22 @@ class JointPositionLimit(Limit):
         return lb, ub
 
     def compute_qp_inequalities(self, state: RobotState, dt: float) -> Inequality:
-        """Return the bounds on :math:`\\ddot q`."""
+        """Return the bounds on :math:`\\ddot q` (compiled kernels; :meth:`reference_inequalities` in numpy)."""
         if self.torque_rate is None:
             lb, ub = self.bounds(state.q, state.v, dt)
+            return Inequality(lb=lb, ub=ub)
+        M_inv = state.M_inv if state.M_inv is not None else np.linalg.inv(state.M)
+        has_previous = self.previous is not None
+        lb, ub = rate_aware_position_bounds(
+            state.q, state.v, M_inv, state.h, self.previous if has_previous else state.h,
+            self.q_lower, self.q_upper, self.a_max, self.torque_rate, dt, JERK_SHARE, has_previous,
+        )
+        return Inequality(lb=lb, ub=ub)
+
+    def reference_inequalities(self, state: RobotState, dt: float) -> Inequality:
+        """:meth:`compute_qp_inequalities` in numpy: the reference of the compiled kernels."""
+        if self.torque_rate is None:
+            lb, ub = self.reference_bounds(state.q, state.v, dt)
             return Inequality(lb=lb, ub=ub)
         M_inv = state.M_inv if state.M_inv is not None else np.linalg.inv(state.M)
         # The deceleration is not there at once: the torque ramps to it at the rate
@@ -170,7 +183,7 @@ class JointPositionLimit(Limit):
         # acceleration from +a_max to -a_max) as already gone.
         jerk = JERK_SHARE * self.torque_rate * np.diag(M_inv)
         ramp = 2.0 * self.a_max / jerk
-        lb, ub = self.bounds(state.q + state.v * ramp, state.v, dt)
+        lb, ub = self.reference_bounds(state.q + state.v * ramp, state.v, dt)
         if self.previous is not None:
             low, high = reachable_accelerations(M_inv, state.h, self.previous, self.torque_rate, dt)
             ub, lb = np.maximum(ub, low), np.minimum(lb, high)

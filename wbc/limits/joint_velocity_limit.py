@@ -6,6 +6,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from wbc._kernels import rate_aware_velocity_bounds
 from wbc._validation import nonnegative_vector
 from wbc.limits.joint_position_limit import PANDA_ACCELERATION_LIMITS
 from wbc.limits.limit import JERK_SHARE, Limit, reachable_accelerations
@@ -101,7 +102,20 @@ class JointVelocityLimit(Limit):
         return lb, ub
 
     def compute_qp_inequalities(self, state: RobotState, dt: float) -> Inequality:
-        r"""Return the bounds on :math:`\ddot q` [rad/s²]."""
+        r"""Return the bounds on :math:`\ddot q` [rad/s²] (compiled; :meth:`reference_inequalities` in numpy)."""
+        if self.torque_rate is None:
+            lb, ub = self.bounds(state.v, dt)
+            return Inequality(lb=lb, ub=ub)
+        M_inv = state.M_inv if state.M_inv is not None else np.linalg.inv(state.M)
+        has_previous = self.previous is not None
+        lb, ub = rate_aware_velocity_bounds(
+            state.v, M_inv, state.h, self.previous if has_previous else state.h, self.v_max,
+            self.deceleration, self.torque_rate, dt, JERK_SHARE, has_previous,
+        )
+        return Inequality(lb=lb, ub=ub)
+
+    def reference_inequalities(self, state: RobotState, dt: float) -> Inequality:
+        r""":meth:`compute_qp_inequalities` in numpy: the reference of the compiled kernel."""
         M_inv = state.M_inv
         if M_inv is None and self.torque_rate is not None:
             M_inv = np.linalg.inv(state.M)

@@ -6,6 +6,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from wbc._kernels import torque_rows
 from wbc._validation import nonnegative_vector, vector
 from wbc.limits.limit import Limit
 from wbc.objective import Inequality
@@ -79,7 +80,16 @@ class TorqueLimit(Limit):
         self.previous = None
 
     def compute_qp_inequalities(self, state: RobotState, dt: float) -> Inequality:
-        """Return the torque rows :math:`l \\le M\\ddot q \\le u`."""
+        """Return the torque rows :math:`l \\le M\\ddot q \\le u` (compiled; :meth:`reference_inequalities`)."""
+        banded = self.rate is not None and self.previous is not None
+        lower, upper = torque_rows(
+            self.tau_max, state.h, self.previous if banded else state.h,
+            self.rate if banded else self.tau_max, dt, banded,
+        )
+        return Inequality(C=state.M, lower=lower, upper=upper)
+
+    def reference_inequalities(self, state: RobotState, dt: float) -> Inequality:
+        """:meth:`compute_qp_inequalities` in numpy, from :meth:`band`."""
         low, high = self.band(dt)
         return Inequality(C=state.M, lower=low - state.h, upper=high - state.h)
 
