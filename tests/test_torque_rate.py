@@ -173,3 +173,15 @@ def test_compiled_rate_aware_bounds_match_the_numpy_reference(robot, rng, with_p
                     assert a is None
                 else:
                     np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-9, err_msg=f"{type(limit).__name__}.{name}")
+
+
+def test_compiled_clip_matches_the_band(robot, rng):
+    limit = TorqueLimit(robot, rate=PANDA_TORQUE_RATE)
+    for previous in (None, rng.uniform(-10, 10, robot.nv)):
+        limit.reset()
+        if previous is not None:
+            limit.commanded(previous)
+        for _ in range(20):
+            tau = rng.uniform(-100, 100, robot.nv)
+            low, high = limit.band(1e-3)
+            np.testing.assert_array_equal(limit.clip(tau, 1e-3), np.minimum(np.maximum(tau, low), high))

@@ -634,3 +634,22 @@ def torque_rows(
         lower[i] = low - h[i]
         upper[i] = high - h[i]
     return lower, upper
+
+
+@njit(cache=True)
+def clip_to_band(
+    tau: np.ndarray, tau_max: np.ndarray, previous: np.ndarray, rate: np.ndarray, dt: float, banded: bool
+) -> np.ndarray:  # pragma: no cover - compiled
+    """``tau`` clipped to the box and, if ``banded``, to ``previous +- rate dt``.
+
+    Reference: :meth:`wbc.limits.TorqueLimit.band` with ``np.minimum(np.maximum(tau, low), high)``.
+    """
+    n = tau.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        low, high = -tau_max[i], tau_max[i]
+        if banded:
+            low = max(low, previous[i] - rate[i] * dt)
+            high = min(high, previous[i] + rate[i] * dt)
+        out[i] = min(max(tau[i], low), high)
+    return out

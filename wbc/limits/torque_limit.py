@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc._kernels import torque_rows
+from wbc._kernels import clip_to_band, torque_rows
 from wbc._validation import nonnegative_vector, vector
 from wbc.limits.limit import Limit
 from wbc.objective import Inequality
@@ -61,8 +61,10 @@ class TorqueLimit(Limit):
 
     def clip(self, tau: np.ndarray, dt: float) -> np.ndarray:
         """Return ``tau`` clipped to :meth:`band` [N·m]."""
-        low, high = self.band(dt)
-        return np.minimum(np.maximum(tau, low), high)
+        banded = self.rate is not None and self.previous is not None
+        return clip_to_band(
+            tau, self.tau_max, self.previous if banded else tau, self.rate if banded else self.tau_max, dt, banded
+        )
 
     def commanded(self, tau: np.ndarray) -> None:
         """Record the torque sent to the robot, the centre of the next step's rate band.
