@@ -211,3 +211,26 @@ def test_push_json_reports_fallbacks_by_level(capsys):
     assert result["qp_failures"] == 0
     assert result["first_fallback"] is None
     assert 0.0 < result["max_tau_rate_nm_s"] <= 1000.0 * (1 + 1e-9)
+
+
+# --- the controller's and the limits' own edges -----------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("make", "fragment"),
+    [
+        (lambda r: QPController(r, [PostureTask(r), "posture"]), r"tasks\[1\] must be a Task, got str"),
+        (lambda r: QPController(r, [PostureTask(r)], [object()]), r"limits\[0\] must be a Limit, got object"),
+        (lambda r: QPController(r, PostureTask(r)), "tasks must be a sequence of Task"),
+        (lambda r: __import__("wbc.limits", fromlist=["x"]).JointPositionLimit(r, margin=2.0),
+         "margin must be below half the narrowest joint range"),
+        (lambda r: __import__("wbc.limits", fromlist=["x"]).JointPositionLimit(r, a_max=0.0), "a_max must be > 0"),
+        (lambda r: __import__("wbc.limits", fromlist=["x"]).JointVelocityLimit(r, deceleration=0.0),
+         "deceleration must be > 0"),
+        (lambda r: __import__("wbc.limits", fromlist=["x"]).TorqueLimit(r, rate=0.0), "rate must be > 0"),
+        (lambda r: default_limits(r, torque_rate=-5.0), "rate must be >= 0"),
+    ],
+)
+def test_bad_stacks_and_limits_are_refused_by_name(robot, make, fragment):
+    with pytest.raises(wbc.TaskDefinitionError, match=fragment):
+        make(robot)

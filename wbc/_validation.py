@@ -126,6 +126,19 @@ def nonnegative_vector(name: str, value: Any, size: int) -> np.ndarray:
     return array
 
 
+def positive_vector(name: str, value: Any, size: int) -> np.ndarray:
+    """Return a finite vector of length ``size`` whose entries are all > 0 (a scalar is broadcast).
+
+    Raises:
+        TaskDefinitionError: Wrong shape, NaN, inf or an entry <= 0.
+    """
+    array = nonnegative_vector(name, value, size)
+    if np.any(array <= 0.0):
+        msg = f"{name} must be > 0 in every entry, got {array.tolist()}"
+        raise TaskDefinitionError(msg)
+    return array
+
+
 def rotation_matrix(name: str, value: Any) -> np.ndarray:
     """Return ``value`` as a rotation matrix, or raise.
 

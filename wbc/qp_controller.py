@@ -12,19 +12,18 @@ from wbc._validation import nonnegative_vector, scalar
 from wbc.baselines.jt_impedance import LAB_JOINT_DAMPING
 from wbc.controller import Controller
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError
-from wbc.limits import TorqueLimit, default_limits
+from wbc.limits import Limit, TorqueLimit, default_limits
 from wbc.relax import RelaxedQP
 from wbc.solve import NATIVE_PROXSUITE, SECOND_OPINION, HierarchicalQP
 from wbc.status import FALLBACK_CHAIN, ControlStatus, Rung
 from wbc.tasks.cartesian_task import CartesianTask
+from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
-    from wbc.limits import Limit
     from wbc.robot import Robot
     from wbc.state import RobotState
-    from wbc.tasks import Task
 
 logger = logging.getLogger(__name__)
 
@@ -97,8 +96,8 @@ class QPController(Controller):
     ) -> None:
         super().__init__(robot)
         self.name = name
-        self.tasks = list(tasks)
-        self.limits = default_limits(robot) if limits is None else list(limits)
+        self.tasks = _checked("tasks", tasks, Task)
+        self.limits = default_limits(robot) if limits is None else _checked("limits", limits, Limit)
         self.qp = HierarchicalQP(self.tasks, self.limits, solver, warm_start, second_opinion=second_opinion)
         self.solver = solver
         self.dt = scalar("dt", robot.mj_model.opt.timestep if dt is None else dt, minimum=0.0, strict_minimum=True)
@@ -291,6 +290,23 @@ class QPController(Controller):
 
     def __repr__(self) -> str:
         return f"QPController(solver={self.solver!r}, tasks={self.tasks!r}, limits={self.limits!r})"
+
+
+def _checked(name: str, items: Any, kind: type) -> list[Any]:
+    """Return ``items`` as a list after checking each is a ``kind``.
+
+    Raises:
+        TaskDefinitionError: Not a sequence, or an item of another type (named by index).
+    """
+    if isinstance(items, (str, bytes)) or not hasattr(items, "__iter__"):
+        msg = f"{name} must be a sequence of {kind.__name__} objects, got {items!r}"
+        raise TaskDefinitionError(msg)
+    out = list(items)
+    for i, item in enumerate(out):
+        if not isinstance(item, kind):
+            msg = f"{name}[{i}] must be a {kind.__name__}, got {type(item).__name__} ({item!r})"
+            raise TaskDefinitionError(msg)
+    return out
 
 
 def _check_chain(chain: Sequence[Rung | str]) -> tuple[Rung, ...]:

@@ -26,7 +26,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wbc._kernels import rate_aware_position_bounds, viable_bounds
-from wbc._validation import nonnegative_vector, scalar
+from wbc._validation import positive_vector, scalar
+from wbc.exceptions import TaskDefinitionError
 from wbc.limits.limit import JERK_SHARE, Limit, reachable_accelerations
 from wbc.objective import Inequality
 
@@ -128,11 +129,16 @@ class JointPositionLimit(Limit):
         self, robot: Robot, a_max: Any = None, margin: float = 0.0, torque_rate: Any = None
     ) -> None:
         default = PANDA_ACCELERATION_LIMITS if robot.nv == 7 else 10.0
-        self.a_max = nonnegative_vector("a_max", default if a_max is None else a_max, robot.nv)
+        # A zero deceleration could never stop a joint: every bound would pin it.
+        self.a_max = positive_vector("a_max", default if a_max is None else a_max, robot.nv)
+        half = 0.5 * float(np.min(robot.limits.q_upper - robot.limits.q_lower))
         margin = scalar("margin", margin, minimum=0.0)
+        if margin >= half:
+            msg = f"margin must be below half the narrowest joint range ({half:.4g} rad), got {margin:g} rad"
+            raise TaskDefinitionError(msg)
         self.q_lower = robot.limits.q_lower + margin
         self.q_upper = robot.limits.q_upper - margin
-        self.torque_rate = None if torque_rate is None else nonnegative_vector("torque_rate", torque_rate, robot.nv)
+        self.torque_rate = None if torque_rate is None else positive_vector("torque_rate", torque_rate, robot.nv)
         self.previous: np.ndarray | None = None
 
     def commanded(self, tau: np.ndarray) -> None:

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wbc._kernels import rate_aware_velocity_bounds
-from wbc._validation import nonnegative_vector
+from wbc._validation import nonnegative_vector, positive_vector
 from wbc.limits.joint_position_limit import PANDA_ACCELERATION_LIMITS
 from wbc.limits.limit import JERK_SHARE, Limit, reachable_accelerations
 from wbc.objective import Inequality
@@ -65,10 +65,10 @@ class JointVelocityLimit(Limit):
     ) -> None:
         self.v_max = nonnegative_vector("v_max", robot.limits.v_max if v_max is None else v_max, robot.nv)
         default = PANDA_ACCELERATION_LIMITS if robot.nv == PANDA_ACCELERATION_LIMITS.shape[0] else 10.0
-        self.deceleration = nonnegative_vector(
+        self.deceleration = positive_vector(
             "deceleration", default if deceleration is None else deceleration, robot.nv
         )
-        self.torque_rate = None if torque_rate is None else nonnegative_vector("torque_rate", torque_rate, robot.nv)
+        self.torque_rate = None if torque_rate is None else positive_vector("torque_rate", torque_rate, robot.nv)
         self.previous: np.ndarray | None = None
 
     def commanded(self, tau: np.ndarray) -> None:

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wbc._kernels import clip_to_band, torque_rows
-from wbc._validation import nonnegative_vector, vector
+from wbc._validation import nonnegative_vector, positive_vector, vector
 from wbc.limits.limit import Limit
 from wbc.objective import Inequality
 
@@ -49,7 +49,8 @@ class TorqueLimit(Limit):
         self.tau_max = nonnegative_vector(
             "tau_max", robot.limits.tau_max if tau_max is None else tau_max, robot.nv
         )
-        self.rate = None if rate is None else nonnegative_vector("rate", rate, robot.nv)
+        # A zero rate would freeze the torque at its first value.
+        self.rate = None if rate is None else positive_vector("rate", rate, robot.nv)
         self.previous: np.ndarray | None = None
 
     def band(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
