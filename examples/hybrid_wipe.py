@@ -79,7 +79,7 @@ def print_table(logs: dict[tuple[str, float], wipe.WipeLog]) -> None:
         )
 
 
-def _force_panel(ax, logs, error: float, force: float) -> None:  # noqa: ANN001
+def _force_panel(ax, logs, error: float, force: float) -> None:
     for name in CONTROLLERS:
         log = logs[name, error]
         t0 = log.events["ramp"]

@@ -21,10 +21,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import scipy.linalg
+import strategies as S
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-import strategies as S
 from wbc.baselines import ClosedFormOSC, JTImpedance
 from wbc.limits import default_limits
 from wbc.objective import Residual

@@ -55,7 +55,7 @@ def table(side_quest) -> dict[tuple[int, str], dict[str, float]]:
     )
     rows = {}
     for match in re.finditer(
-        rf"^\s+(\d+)  (jt|osc-closed-form|osc)\s+" + r"\s+".join([NUM] * len(columns)) + r"$",
+        r"^\s+(\d+)  (jt|osc-closed-form|osc)\s+" + r"\s+".join([NUM] * len(columns)) + r"$",
         stdout,
         re.MULTILINE,
     ):

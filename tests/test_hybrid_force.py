@@ -19,11 +19,11 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+import strategies as S
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-import strategies as S
 from wbc import TargetNotSet, TaskDefinitionError
 from wbc.baselines import ClosedFormHybrid
 from wbc.qp_controller import QPController

@@ -13,7 +13,16 @@ from matplotlib.image import imread
 
 from wbc.cli import main
 from wbc.sweep import (
-    COLUMNS, TIMING, Progress, SweepError, SweepPoint, grid, parse_range, read_csv, run_sweep, summary,
+    COLUMNS,
+    TIMING,
+    Progress,
+    SweepError,
+    SweepPoint,
+    grid,
+    parse_range,
+    read_csv,
+    run_sweep,
+    summary,
 )
 
 

@@ -163,7 +163,7 @@ def test_cli_json_and_log(cached, capsys, tmp_path):
     code, out, err = call(["wipe", "--json", "--log", str(path)], capsys)
     assert code == 0, err
     report = json.loads(out)
-    assert REQUIRED_KEYS <= set(report), f"missing {sorted(REQUIRED_KEYS - set(report))}"
+    assert set(report) >= REQUIRED_KEYS, f"missing {sorted(REQUIRED_KEYS - set(report))}"
     expected = log_of(force=10.0).metrics()
     for key in ("force_rmse_n", "force_max_n", "path_err_rms_m", "contact_lost_s"):
         assert report[key] == pytest.approx(expected[key], rel=1e-12)

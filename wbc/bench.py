@@ -328,7 +328,7 @@ class ProgressBar:
         return f"wbc bench [{'#' * filled}{'.' * (self.width - filled)}] {share * 100:5.1f} % {eta_text}  {text:<32}"
 
 
-class _BudgetExceeded(Exception):  # noqa: N818  (internal control flow, never escapes)
+class _BudgetExceeded(Exception):
     """The row's controller-time budget is spent: stop its run."""
 
 

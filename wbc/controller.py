@@ -33,7 +33,7 @@ class Controller(abc.ABC):
 
     name = "controller"
 
-    def __init__(self, robot: Robot) -> None:  # noqa: D107
+    def __init__(self, robot: Robot) -> None:
         self.robot = robot
         self.task_force = np.full(3, np.nan)
         self.qp_failures = 0
@@ -59,9 +59,7 @@ class Controller(abc.ABC):
             or getattr(v, "shape", None) != (nv,)
             or q.dtype != np.float64
             or v.dtype != np.float64
-        ):
-            q, v = self.robot.check_state(q, v)
-        elif not math.isfinite(float(q @ q + v @ v)):
+        ) or not math.isfinite(float(q @ q + v @ v)):
             q, v = self.robot.check_state(q, v)
         if type(t) is not float or not math.isfinite(t):
             t = scalar("t", t)

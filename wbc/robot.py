@@ -73,7 +73,7 @@ class Robot:
     _zero_v: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
     _upper_only: bool = field(default=True, repr=False)
 
-    def __post_init__(self) -> None:  # noqa: D105
+    def __post_init__(self) -> None:
         ids = {frame.name: i for i, frame in enumerate(self.pin_model.frames)}
         object.__setattr__(self, "_frame_ids", ids)
         object.__setattr__(self, "_zero_v", readonly(np.zeros(self.pin_model.nv)))

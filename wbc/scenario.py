@@ -43,7 +43,7 @@ class Push:
     body: str | None = None
     offset: np.ndarray | None = None
 
-    def __post_init__(self) -> None:  # noqa: D105
+    def __post_init__(self) -> None:
         object.__setattr__(self, "force", vector("push force", self.force, 3))
         object.__setattr__(self, "start", scalar("push start", self.start, minimum=0.0))
         object.__setattr__(self, "duration", scalar("push duration", self.duration, minimum=0.0))
@@ -79,7 +79,7 @@ class Scenario:
     duration: float = 8.0
     q0: np.ndarray | None = None
 
-    def __post_init__(self) -> None:  # noqa: D105
+    def __post_init__(self) -> None:
         object.__setattr__(self, "duration", scalar("duration", self.duration, minimum=0.0, strict_minimum=True))
         validated_reference("reference", self.reference, optional=False)
         if not isinstance(self.push, Push):

@@ -43,7 +43,6 @@ from wbc._kernels import (
     tighten_bounds,
     violation,
 )
-
 from wbc.exceptions import NoSolutionFound, SolverNotAvailable, TaskDefinitionError
 
 if TYPE_CHECKING:

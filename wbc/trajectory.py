@@ -37,7 +37,7 @@ class Circle:
     radius: float = 0.10
     frequency_hz: float = 0.25
 
-    def __post_init__(self) -> None:  # noqa: D105
+    def __post_init__(self) -> None:
         object.__setattr__(self, "center", vector("center", self.center, 3))
         object.__setattr__(self, "radius", scalar("radius", self.radius, minimum=0.0))
         object.__setattr__(self, "frequency_hz", scalar("frequency_hz", self.frequency_hz))
@@ -64,7 +64,7 @@ class Fixed:
 
     position: np.ndarray
 
-    def __post_init__(self) -> None:  # noqa: D105
+    def __post_init__(self) -> None:
         object.__setattr__(self, "position", vector("position", self.position, 3))
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

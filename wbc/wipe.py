@@ -586,7 +586,7 @@ def run_wipe(
     phase_prev = ""
     clock = time.perf_counter_ns
     k = 0
-    for k in range(n_max):  # noqa: B007
+    for k in range(n_max):
         t = k * dt
         q, v = sim.observe()
         if q_prev is not None:

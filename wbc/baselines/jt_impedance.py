@@ -65,7 +65,7 @@ class JTImpedance(Controller):
         self.frame_id = robot.frame(frame or robot.ee_frame)
         self._data = robot.create_data()
 
-    def __repr__(self) -> str:  # noqa: D105
+    def __repr__(self) -> str:
         return (
             f"JTImpedance(kp={self.gains.stiffness.tolist()}, kd={self.gains.damping.tolist()}, "
             f"kq={self.kq.tolist()})"

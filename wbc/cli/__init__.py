@@ -6,10 +6,7 @@ import logging
 import sys
 from typing import TYPE_CHECKING
 
-from wbc.cli import bench, push
-from wbc.cli import wipe
-from wbc.cli import sweep
-from wbc.cli import soak
+from wbc.cli import bench, push, soak, sweep, wipe
 from wbc.cli._common import Parser
 from wbc.exceptions import WbcError
 

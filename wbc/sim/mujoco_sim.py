@@ -29,7 +29,7 @@ class MujocoSim:
         v0: Initial joint velocities, shape ``(n_v,)`` [rad/s]; default zero.
     """
 
-    def __init__(self, robot: Robot, q0: np.ndarray | None = None, v0: np.ndarray | None = None) -> None:  # noqa: D107
+    def __init__(self, robot: Robot, q0: np.ndarray | None = None, v0: np.ndarray | None = None) -> None:
         self.robot = robot
         self.model = robot.mj_model
         self.data = mujoco.MjData(self.model)

@@ -27,7 +27,7 @@ class Task(abc.ABC):
         priority: Level, 0 for the highest; a non-negative integer.
     """
 
-    def __init__(self, weight: float = 1.0, priority: int = 0) -> None:  # noqa: D107
+    def __init__(self, weight: float = 1.0, priority: int = 0) -> None:
         self.weight = scalar("weight", weight, minimum=0.0, strict_minimum=True)
         if isinstance(priority, bool) or not isinstance(priority, int) or priority < 0:
             msg = f"priority must be a non-negative integer, got {priority!r}"
