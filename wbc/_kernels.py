@@ -562,6 +562,18 @@ def _reachable(
 
 
 @njit(cache=True)
+def _within_reach(
+    lb: np.ndarray, ub: np.ndarray, M_inv: np.ndarray, h: np.ndarray, previous: np.ndarray,
+    rate: np.ndarray, dt: float, share: float,
+) -> None:  # pragma: no cover - compiled
+    """Loosen ``(lb, ub)`` in place so that neither asks for more than the rate band reaches."""
+    low, high = _reachable(M_inv, h, previous, rate, dt, share)
+    for i in range(lb.shape[0]):
+        ub[i] = max(ub[i], low[i])
+        lb[i] = min(lb[i], high[i])
+
+
+@njit(cache=True)
 def rate_aware_position_bounds(
     q: np.ndarray, v: np.ndarray, M_inv: np.ndarray, h: np.ndarray, previous: np.ndarray,
     q_lower: np.ndarray, q_upper: np.ndarray, a_max: np.ndarray, rate: np.ndarray, dt: float,
@@ -578,10 +590,7 @@ def rate_aware_position_bounds(
         q_ramp[i] = q[i] + v[i] * (2.0 * a_max[i] / jerk)
     lb, ub = viable_bounds(q_ramp, v, q_lower, q_upper, a_max, dt)
     if has_previous:
-        low, high = _reachable(M_inv, h, previous, rate, dt, share)
-        for i in range(n):
-            ub[i] = max(ub[i], low[i])
-            lb[i] = min(lb[i], high[i])
+        _within_reach(lb, ub, M_inv, h, previous, rate, dt, share)
     return lb, ub
 
 
@@ -608,10 +617,7 @@ def rate_aware_velocity_bounds(
         else:
             lb[i] = -jerk * (math.sqrt(dt * dt + 2.0 * (v_max[i] + v[i]) / jerk) - dt)
     if has_previous:
-        low, high = _reachable(M_inv, h, previous, rate, dt, share)
-        for i in range(n):
-            ub[i] = max(ub[i], low[i])
-            lb[i] = min(lb[i], high[i])
+        _within_reach(lb, ub, M_inv, h, previous, rate, dt, share)
     return lb, ub
 
 

@@ -58,12 +58,13 @@ from wbc._validation import scalar, vector
 from wbc.exceptions import TaskDefinitionError
 from wbc.scenario import Push, describe
 from wbc.sim import MujocoSim
+from wbc.status import FALLBACK_CHAIN
 from wbc.trajectory import Circle
 
 if TYPE_CHECKING:
     from pathlib import Path
 
-    from wbc.controller import Controller
+    from wbc.qp_controller import QPController
     from wbc.robot import Robot
     from wbc.trajectory import Reference
 
@@ -95,7 +96,7 @@ JUMP_SETTLE_S = 2.0
 JUMP_RADIUS_M = 0.05
 
 #: Fallback levels of :class:`wbc.qp_controller.QPController`, mildest first.
-FALLBACK_LEVELS = ("relaxed", "jt", "brake")
+FALLBACK_LEVELS = tuple(rung.value for rung in FALLBACK_CHAIN)
 
 
 @dataclass(frozen=True)
@@ -476,34 +477,20 @@ class SoakLog:
         return save_npz(path, arrays, meta)
 
 
-def step_level(controller: Controller) -> str:
-    """The fallback level that acted on the controller's last step (``"qp"`` when none).
-
-    Reads ``controller.status.level``; a controller without one reports
-    ``"brake"`` when its ``failed`` flag is set (the safe brake of
-    :class:`~wbc.qp_controller.QPController`) and ``"qp"`` otherwise.
-    """
-    status = getattr(controller, "status", None)
-    level = getattr(status, "level", None)
-    if level is None:
-        return "brake" if getattr(controller, "failed", False) else "qp"
-    return str(getattr(level, "value", level))
+def step_level(controller: QPController) -> str:
+    """The fallback level that acted on the controller's last step (``"qp"`` when none)."""
+    return controller.status.level
 
 
-def torque_rate_limit(controller: Controller) -> float | None:
-    """The tightest torque-rate limit among the controller's limits [N·m/s], or ``None``.
-
-    Reads the ``rate`` attribute of each limit (the torque-rate band of
-    :class:`~wbc.limits.TorqueLimit`).
-    """
-    rates = [getattr(limit, "rate", None) for limit in getattr(controller, "limits", ()) or ()]
-    rates = [float(np.min(r)) for r in rates if r is not None]
-    return min(rates) if rates else None
+def torque_rate_limit(controller: QPController) -> float | None:
+    """The tightest torque-rate limit of the controller [N·m/s], or ``None``."""
+    rate = controller.torque_rate
+    return None if rate is None else float(np.min(rate))
 
 
 def run_soak(
     robot: Robot,
-    controller: Controller,
+    controller: QPController,
     schedule: SoakSchedule,
     reference: Reference,
     q0: np.ndarray | None = None,
@@ -518,9 +505,10 @@ def run_soak(
 
     Args:
         robot: The robot.
-        controller: The controller; it must track ``reference`` (build it
+        controller: The QP controller; it must track ``reference`` (build it
             with ``schedule.reference(...)``). It is reset first, then started
-            from the initial state if it has a ``start(q, v)`` method.
+            from the initial state (the torque-rate band starts at the torque
+            that holds the arm).
         schedule: The events.
         reference: The reference the tracking error is measured against.
         q0: Start configuration [rad]; default the robot's home.
@@ -530,9 +518,7 @@ def run_soak(
     """
     sim = MujocoSim(robot, q0)
     controller.reset()
-    begin = getattr(controller, "start", None)
-    if callable(begin):  # the torque-rate band starts at the torque that holds the arm
-        begin(*sim.observe())
+    controller.start(*sim.observe())
     dt = sim.timestep
     n = round(schedule.duration / dt)
     if n < 1:
@@ -542,7 +528,6 @@ def run_soak(
     t_log, q_log, tau_log = np.zeros(n), np.zeros((n, nv)), np.zeros((n, nv))
     err, compute_us = np.zeros(n), np.zeros(n)
     levels = np.empty(n, dtype=object)
-    counts = dict.fromkeys(FALLBACK_LEVELS, 0)
     pushes = list(schedule.pushes)
     starts = [p.start for p in pushes]
     current = -1  # index of the push set on the sim
@@ -554,10 +539,7 @@ def run_soak(
         start = clock()
         tau = controller(q, v, t)
         compute_us[k] = (clock() - start) * 1e-3
-        level = step_level(controller)
-        levels[k] = level
-        if level != "qp":
-            counts[level] = counts.get(level, 0) + 1
+        levels[k] = step_level(controller)
         tau = np.asarray(tau, dtype=float)
         tau_log[k] = tau
         if np.all(np.isfinite(tau)):
@@ -572,8 +554,7 @@ def run_soak(
         t_log[k] = t
         q_log[k] = q
         err[k] = math.dist(sim.ee_position(), x_des)
-    own = getattr(controller, "fallbacks", None)
-    fallbacks = {key: int(own.get(key, 0)) for key in (*FALLBACK_LEVELS, *own)} if isinstance(own, dict) else counts
+    fallbacks = {key: int(controller.fallbacks[key]) for key in FALLBACK_LEVELS}
     lim = robot.limits
     return SoakLog(
         controller=controller.name, schedule=schedule, t=t_log, q=q_log, tau=tau_log, error=err,

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, NoReturn
 
 from wbc._io import json_safe
 
-__all__ = ["Parser", "finite", "json_safe", "nonnegative", "positive"]
+__all__ = ["Parser", "finite", "integer", "json_safe", "nonnegative", "positive"]
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -40,6 +40,24 @@ def _number(kind: str) -> Callable[[str], float]:
         return value
 
     parse.__name__ = f"{kind} number"
+    return parse
+
+
+def integer(minimum: int) -> Callable[[str], int]:
+    """Return an argparse type for whole numbers >= ``minimum``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            msg = f"not an integer: {text!r}"
+            raise argparse.ArgumentTypeError(msg) from None
+        if value < minimum:
+            msg = f"must be >= {minimum}, got {text}"
+            raise argparse.ArgumentTypeError(msg)
+        return value
+
+    parse.__name__ = f"integer >= {minimum}"
     return parse
 
 

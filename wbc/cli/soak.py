@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from typing import TYPE_CHECKING, Any
 
-from wbc.cli._common import json_safe, positive
+from wbc.cli._common import integer, json_safe, positive
 from wbc.exceptions import WbcError
 
 if TYPE_CHECKING:
@@ -13,20 +13,6 @@ if TYPE_CHECKING:
 
 #: ``wbc.soak.SOAK_CONTROLLERS``, repeated so that building the parser does not import the simulation.
 CONTROLLERS = ("impedance", "osc")
-
-
-def _seed(text: str) -> int:
-    import argparse
-
-    try:
-        value = int(text)
-    except ValueError:
-        msg = f"not an integer: {text!r}"
-        raise argparse.ArgumentTypeError(msg) from None
-    if value < 0:
-        msg = f"must be >= 0, got {text}"
-        raise argparse.ArgumentTypeError(msg)
-    return value
 
 
 def add_parser(sub: Any) -> None:
@@ -41,7 +27,7 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument("--controller", default="impedance", choices=CONTROLLERS, help="stack (default: impedance)")
     p.add_argument("--duration", type=positive, default=120.0, help="simulated time [s] (default: 120)")
-    p.add_argument("--seed", type=_seed, default=0, help="seed of the random schedule, >= 0 (default: 0)")
+    p.add_argument("--seed", type=integer(0), default=0, help="seed of the random schedule, >= 0 (default: 0)")
     p.add_argument("--kp", type=positive, default=1500.0, help="task stiffness [N/m] (default: 1500)")
     p.add_argument(
         "--solver", default="proxsuite",

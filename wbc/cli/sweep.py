@@ -7,26 +7,12 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from wbc.cli._common import json_safe, nonnegative
+from wbc.cli._common import integer, json_safe, nonnegative
 
 if TYPE_CHECKING:
     import argparse
 
 RANGE_HELP = "a number or START:STOP:POINTS (ends included; add :log for geometric spacing)"
-
-
-def _positive_int(text: str) -> int:
-    import argparse
-
-    try:
-        value = int(text)
-    except ValueError:
-        msg = f"not a whole number: {text!r}"
-        raise argparse.ArgumentTypeError(msg) from None
-    if value < 1:
-        msg = f"must be >= 1, got {text}"
-        raise argparse.ArgumentTypeError(msg)
-    return value
 
 
 def add_parser(sub: Any) -> None:
@@ -56,7 +42,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--backend", choices=("local", "ray"), default="local",
                    help="local processes, or a Ray cluster (pip install 'wbc[ray]') (default: local)")
     p.add_argument("--address", help="Ray cluster address (auto, ray://HOST:10001); default a local Ray instance")
-    p.add_argument("--workers", type=_positive_int, help="local processes, or a local Ray instance's CPUs "
+    p.add_argument("--workers", type=integer(1), help="local processes, or a local Ray instance's CPUs "
                    "(default: the machine's CPU count)")
     p.add_argument("--json", action="store_true", help="print one JSON object (summary and rows) on stdout")
     p.set_defaults(func=cmd_sweep)

@@ -5,25 +5,11 @@ from __future__ import annotations
 import json
 from typing import TYPE_CHECKING, Any
 
-from wbc.cli._common import finite, json_safe, positive
+from wbc.cli._common import finite, integer, json_safe, positive
 from wbc.exceptions import WbcError
 
 if TYPE_CHECKING:
     import argparse
-
-
-def _laps(text: str) -> int:
-    import argparse
-
-    try:
-        value = int(text)
-    except ValueError:
-        msg = f"not an integer: {text!r}"
-        raise argparse.ArgumentTypeError(msg) from None
-    if value < 1:
-        msg = f"must be >= 1, got {text}"
-        raise argparse.ArgumentTypeError(msg)
-    return value
 
 
 #: The scenario's controllers and force bound (``wbc.wipe.CONTROLLERS``, ``wbc.wipe.MAX_FORCE``),
@@ -49,7 +35,7 @@ def add_parser(sub: Any) -> None:
         help="hybrid: HybridForceTask (force along the normal, motion in the plane); impedance: a 6-D "
         "OSC impedance whose target lies force/stiffness below the surface (default: hybrid)",
     )
-    p.add_argument("--laps", type=_laps, default=2, help="laps at constant speed, >= 1 (default: 2)")
+    p.add_argument("--laps", type=integer(1), default=2, help="laps at constant speed, >= 1 (default: 2)")
     p.add_argument("--radius", type=positive, default=0.10, help="circle radius [m] (default: 0.10)")
     p.add_argument("--frequency", type=positive, default=0.25, help="laps per second [Hz] (default: 0.25)")
     p.add_argument(

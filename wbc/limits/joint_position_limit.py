@@ -28,7 +28,7 @@ import numpy as np
 from wbc._kernels import rate_aware_position_bounds, viable_bounds
 from wbc._validation import positive_vector, scalar
 from wbc.exceptions import TaskDefinitionError
-from wbc.limits.limit import JERK_SHARE, Limit, reachable_accelerations
+from wbc.limits.limit import JERK_SHARE, RateAwareLimit, reachable_accelerations
 from wbc.objective import Inequality
 
 if TYPE_CHECKING:
@@ -92,7 +92,7 @@ def recovery_bounds(
     return new_lb, new_ub
 
 
-class JointPositionLimit(Limit):
+class JointPositionLimit(RateAwareLimit):
     r"""Keep every joint in its range with viable acceleration bounds.
 
     Bounds (Del Prete, 2018; see the module docstring): the one-step position
@@ -139,15 +139,6 @@ class JointPositionLimit(Limit):
         self.q_lower = robot.limits.q_lower + margin
         self.q_upper = robot.limits.q_upper - margin
         self.torque_rate = None if torque_rate is None else positive_vector("torque_rate", torque_rate, robot.nv)
-        self.previous: np.ndarray | None = None
-
-    def commanded(self, tau: np.ndarray) -> None:
-        """Record the torque sent to the robot [N·m] (for the reachable accelerations)."""
-        if self.torque_rate is not None:
-            self.previous = tau
-
-    def reset(self) -> None:
-        """Forget the previous command."""
         self.previous = None
 
     def bounds(self, q: np.ndarray, v: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

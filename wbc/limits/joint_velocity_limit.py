@@ -9,7 +9,7 @@ import numpy as np
 from wbc._kernels import rate_aware_velocity_bounds
 from wbc._validation import nonnegative_vector, positive_vector
 from wbc.limits.joint_position_limit import PANDA_ACCELERATION_LIMITS
-from wbc.limits.limit import JERK_SHARE, Limit, reachable_accelerations
+from wbc.limits.limit import JERK_SHARE, RateAwareLimit, reachable_accelerations
 from wbc.objective import Inequality
 
 if TYPE_CHECKING:
@@ -17,7 +17,7 @@ if TYPE_CHECKING:
     from wbc.state import RobotState
 
 
-class JointVelocityLimit(Limit):
+class JointVelocityLimit(RateAwareLimit):
     r"""Keep :math:`|\dot q + \Delta t\,\ddot q| \le \dot q_{max}` at the next step.
 
     .. math:: \frac{-\dot q_{max} - \dot q}{\Delta t} \le \ddot q \le \frac{\dot q_{max} - \dot q}{\Delta t}
@@ -69,15 +69,6 @@ class JointVelocityLimit(Limit):
             "deceleration", default if deceleration is None else deceleration, robot.nv
         )
         self.torque_rate = None if torque_rate is None else positive_vector("torque_rate", torque_rate, robot.nv)
-        self.previous: np.ndarray | None = None
-
-    def commanded(self, tau: np.ndarray) -> None:
-        """Record the torque sent to the robot [N·m] (for the reachable accelerations)."""
-        if self.torque_rate is not None:
-            self.previous = tau
-
-    def reset(self) -> None:
-        """Forget the previous command."""
         self.previous = None
 
     def bounds(

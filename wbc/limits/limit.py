@@ -33,6 +33,27 @@ class Limit(abc.ABC):
         return f"{type(self).__name__}()"
 
 
+class RateAwareLimit(Limit):
+    """A joint limit that plans for a torque-rate band: it remembers the last command.
+
+    Attributes:
+        torque_rate: The band's rate [N·m/s], shape ``(n_v,)``, or ``None``.
+        previous: The torque commanded at the previous step [N·m], or ``None``.
+    """
+
+    torque_rate: np.ndarray | None = None
+    previous: np.ndarray | None = None
+
+    def commanded(self, tau: np.ndarray) -> None:
+        """Record the torque sent to the robot [N·m] (for the reachable accelerations)."""
+        if self.torque_rate is not None:
+            self.previous = tau
+
+    def reset(self) -> None:
+        """Forget the previous command."""
+        self.previous = None
+
+
 #: Share :math:`\kappa` of a joint's own torque-rate capacity that the joint
 #: limits count on (the rest is left to the coupling through :math:`M^{-1}`).
 JERK_SHARE = 0.5
