@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from wbc.limits import Limit
+from wbc.objective import Inequality
 from wbc.robot import Robot
 
 
@@ -96,3 +98,35 @@ def assert_rel_close(actual: np.ndarray, desired: np.ndarray, rel: float, what: 
         f"{what}: max abs error {err:.3e} exceeds {rel:.1e} x scale {scale:.3g}\n"
         f"actual:\n{actual}\ndesired:\n{desired}"
     )
+
+
+class ContradictoryBounds(Limit):
+    """A soft limit asking joint 3 to accelerate at >= +1 and <= -1 rad/s² at once (no QP can meet it)."""
+
+    def compute_qp_inequalities(self, state, dt):
+        n = state.v.shape[0]
+        lb, ub = np.full(n, -1e3), np.full(n, 1e3)
+        lb[2], ub[2] = 1.0, -1.0
+        return Inequality(lb=lb, ub=ub)
+
+
+class NoAdmissibleTorque(Limit):
+    """A hard torque row no fallback may relax: tau_1 >= 1 and tau_1 <= -1 N·m at once."""
+
+    soft = False
+
+    def compute_qp_inequalities(self, state, dt):
+        row = np.asarray(state.M)[:1]
+        return Inequality(C=row, lower=np.array([1.0]) - state.h[:1], upper=np.array([-1.0]) - state.h[:1])
+
+
+def call_cli(argv, capsys):
+    """Run ``wbc`` with ``argv`` in-process; return ``(exit code, stdout, stderr)`` (argparse exits included)."""
+    from wbc.cli import main
+
+    try:
+        code = main(argv)
+    except SystemExit as exit_:
+        code = exit_.code
+    out, err = capsys.readouterr()
+    return code, out, err

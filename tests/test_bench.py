@@ -10,6 +10,7 @@ import json
 import math
 
 import pytest
+from helpers import call_cli
 from matplotlib.image import imread
 
 from wbc.bench import (
@@ -22,20 +23,10 @@ from wbc.bench import (
     run_benchmark,
     warm_start_settings,
 )
-from wbc.cli import main
 from wbc.exceptions import SolverNotAvailable, WbcError
 from wbc.solve import available_solvers
 
 STEPS, WARMUP = 40, 5
-
-
-def call(argv, capsys):
-    try:
-        code = main(argv)
-    except SystemExit as exit_:
-        code = exit_.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.fixture(scope="module")
@@ -128,7 +119,7 @@ def test_jt_always_runs_as_the_reference():
 
 
 def test_cli_refuses_an_unknown_solver_in_one_line(capsys):
-    code, out, err = call(["bench", "--solvers", "foo", "--steps", "20"], capsys)
+    code, out, err = call_cli(["bench", "--solvers", "foo", "--steps", "20"], capsys)
     assert code != 0
     assert out == ""
     lines = err.strip().splitlines()
@@ -140,7 +131,7 @@ def test_cli_refuses_an_unknown_solver_in_one_line(capsys):
 
 def test_cli_json_is_one_object_in_the_issue_shape(capsys):
     argv = ["bench", "--stacks", "osc", "--solvers", "proxsuite,daqp", "--steps", "30", "--warmup", "5", "--json"]
-    code, out, err = call(argv, capsys)
+    code, out, err = call_cli(argv, capsys)
     assert code == 0, err
     report = json.loads(out)
     check_report(report)
@@ -154,7 +145,7 @@ def test_cli_out_writes_the_table_the_json_and_the_chart(tmp_path, capsys):
     out_dir = tmp_path / "bench"
     argv = ["bench", "--stacks", "impedance", "--solvers", "proxsuite", "--steps", "30", "--warmup", "5",
             "--out", str(out_dir), "--no-progress"]
-    code, out, err = call(argv, capsys)
+    code, out, err = call_cli(argv, capsys)
     assert code == 0, err
     assert "| `impedance` | proxsuite | warm |" in out
     check_report(json.loads((out_dir / "bench.json").read_text()))

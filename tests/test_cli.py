@@ -13,8 +13,7 @@ import sys
 
 import numpy as np
 import pytest
-
-from wbc.cli import main
+from helpers import call_cli
 
 DURATION = "4.5"
 N_STEPS = 4500  # 4.5 s at the default 1 ms step
@@ -31,16 +30,6 @@ LOG_ARRAYS = {
     "x_des": (N_STEPS, 3), "task_force": (N_STEPS, 3), "sensor_wrench": (N_STEPS, 6),
     "compute_us": (N_STEPS,),
 }
-
-
-def call(argv, capsys):
-    """Run ``wbc`` in-process; return ``(exit code, stdout, stderr)``."""
-    try:
-        code = main(argv)
-    except SystemExit as exit_:  # argparse exits on bad arguments
-        code = exit_.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def check_report(report, kp=1500.0):
@@ -69,7 +58,7 @@ def check_report(report, kp=1500.0):
 @pytest.mark.slow
 def test_json_report_and_log_in_process(capsys, tmp_path):
     path = tmp_path / "logs" / "out.npz"
-    code, out, err = call(["push", "--duration", DURATION, "--json", "--log", str(path)], capsys)
+    code, out, err = call_cli(["push", "--duration", DURATION, "--json", "--log", str(path)], capsys)
     assert code == 0, err
     assert "Traceback" not in err
     lines = out.strip().splitlines()
@@ -94,7 +83,7 @@ def test_json_report_and_log_in_process(capsys, tmp_path):
 
 @pytest.mark.slow
 def test_text_summary(capsys):
-    code, out, err = call(["push", "--duration", DURATION, "--kp", "800"], capsys)
+    code, out, err = call_cli(["push", "--duration", DURATION, "--kp", "800"], capsys)
     assert code == 0, err
     assert "jt at Kp = 800 N/m" in out
     assert "peak displacement" in out
@@ -138,7 +127,7 @@ BAD_INPUTS = [
 @pytest.mark.parametrize(("args", "option"), BAD_INPUTS, ids=[" ".join(a) for a, _ in BAD_INPUTS])
 def test_bad_input_is_refused_in_one_line(capsys, tmp_path, monkeypatch, args, option):
     monkeypatch.chdir(tmp_path)
-    code, out, err = call(["push", "--duration", DURATION, *args], capsys)
+    code, out, err = call_cli(["push", "--duration", DURATION, *args], capsys)
     assert code not in (0, None), f"{args} accepted"
     assert "Traceback" not in err
     lines = err.strip().splitlines()
@@ -161,7 +150,7 @@ def test_bad_input_via_subprocess(tmp_path):
 
 
 def test_missing_subcommand_is_refused(capsys):
-    code, _, err = call([], capsys)
+    code, _, err = call_cli([], capsys)
     assert code not in (0, None)
     assert "Traceback" not in err
     assert len(err.strip().splitlines()) == 1, err

@@ -26,10 +26,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import qpsolvers
-from helpers import mujoco_truth, random_state
+from helpers import ContradictoryBounds, NoAdmissibleTorque, mujoco_truth, random_state
 
-from wbc.limits import JointVelocityLimit, Limit, TorqueLimit, default_limits
-from wbc.objective import Inequality, Residual
+from wbc.limits import JointVelocityLimit, TorqueLimit, default_limits
+from wbc.objective import Residual
 from wbc.qp_controller import QPController
 from wbc.stacks import impedance_controller
 from wbc.tasks import JointDampingTask, OSCTask, PostureTask, Task
@@ -66,16 +66,6 @@ def assert_brake(robot, controller, q, v, t, failures_before, tau_max=None):
     return tau
 
 
-class ContradictoryBounds(Limit):
-    """Asks joint 3 to accelerate at >= +1 and <= -1 rad/s² at once."""
-
-    def compute_qp_inequalities(self, state, dt):
-        n = state.v.shape[0]
-        lb, ub = np.full(n, -1e3), np.full(n, 1e3)
-        lb[2], ub[2] = 1.0, -1.0
-        return Inequality(lb=lb, ub=ub)
-
-
 def stack(robot, kind, limits, second_opinion="daqp", solver="proxsuite", chain=("brake",)):
     reference = Circle()
     tasks = (
@@ -101,21 +91,11 @@ def test_contradictory_limit_gives_the_brake(robot, rng, kind, solver, second_op
     assert controller.degraded_steps == 0
 
 
-class ContradictoryRows(Limit):
-    """A hard row no fallback may relax: M q'' (a torque) >= 1 and <= -1 N·m on joint 1 at once."""
-
-    soft = False
-
-    def compute_qp_inequalities(self, state, dt):
-        row = np.asarray(state.M)[:1]
-        return Inequality(C=row, lower=np.array([1.0]) - state.h[:1], upper=np.array([-1.0]) - state.h[:1])
-
-
 @pytest.mark.parametrize("solver", ["proxsuite", "daqp"])
 def test_joint_space_stack_gets_the_brake_when_no_torque_is_admissible(robot, rng, solver):
     """No Cartesian task, and a torque row that admits no torque: the whole chain runs, only the brake is left."""
     tasks = [PostureTask(robot, priority=0), JointDampingTask(robot, priority=1)]
-    controller = QPController(robot, tasks, [*default_limits(robot, torque_rate=None), ContradictoryRows()],
+    controller = QPController(robot, tasks, [*default_limits(robot, torque_rate=None), NoAdmissibleTorque()],
                               solver=solver, safe_damping=SAFE_DAMPING)
     for step in range(2):
         q, v = random_state(robot, rng, speed=0.3)

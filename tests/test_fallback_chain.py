@@ -21,39 +21,18 @@ import logging
 
 import numpy as np
 import pytest
-from helpers import mujoco_truth, random_state
+from helpers import ContradictoryBounds, NoAdmissibleTorque, mujoco_truth, random_state
 
 import wbc
 from wbc.baselines import JTImpedance
 from wbc.cli import main
-from wbc.limits import Limit, default_limits
-from wbc.objective import Inequality
+from wbc.limits import default_limits
 from wbc.qp_controller import QPController
 from wbc.relax import SLACK_TOLERANCE
 from wbc.stacks import impedance_controller, osc_controller
 from wbc.status import FALLBACK_CHAIN, Rung
 from wbc.tasks import JointDampingTask, PostureTask
 from wbc.trajectory import Circle
-
-
-class ContradictoryBounds(Limit):
-    """A soft limit asking joint 3 to accelerate at >= +1 and <= -1 rad/s² at once."""
-
-    def compute_qp_inequalities(self, state, dt):
-        n = state.v.shape[0]
-        lb, ub = np.full(n, -1e3), np.full(n, 1e3)
-        lb[2], ub[2] = 1.0, -1.0
-        return Inequality(lb=lb, ub=ub)
-
-
-class NoAdmissibleTorque(Limit):
-    """A hard torque row on joint 1 asking tau >= 1 and tau <= -1 N·m at once."""
-
-    soft = False
-
-    def compute_qp_inequalities(self, state, dt):
-        row = np.asarray(state.M)[:1]
-        return Inequality(C=row, lower=np.array([1.0]) - state.h[:1], upper=np.array([-1.0]) - state.h[:1])
 
 
 class NaNAfter:

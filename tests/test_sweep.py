@@ -9,9 +9,9 @@ import sys
 
 import numpy as np
 import pytest
+from helpers import call_cli
 from matplotlib.image import imread
 
-from wbc.cli import main
 from wbc.sweep import (
     COLUMNS,
     TIMING,
@@ -24,16 +24,6 @@ from wbc.sweep import (
     run_sweep,
     summary,
 )
-
-
-def call(argv, capsys):
-    try:
-        code = main(argv)
-    except SystemExit as exit_:
-        code = exit_.code
-    out, err = capsys.readouterr()
-    return code, out, err
-
 
 # -- ranges and grids ------------------------------------------------------------------------------
 
@@ -97,7 +87,7 @@ def test_grid_refuses(kwargs, message):
      (["--kp", "x:y:z"], "must be a number or START:STOP:POINTS")],
 )
 def test_cli_bad_input_exits_2_with_one_line(argv, message, capsys, tmp_path):
-    code, out, err = call(["sweep", *argv, "--out", str(tmp_path)], capsys)
+    code, out, err = call_cli(["sweep", *argv, "--out", str(tmp_path)], capsys)
     assert code == 2
     assert out == ""
     assert len(err.strip().splitlines()) == 1, err
@@ -124,7 +114,7 @@ def test_static_displacement_approaches_the_spring_law(capsys, tmp_path):
     The closed-form OSC's closed loop is Λ ë + D ė + K e = F, so it settles at F/K exactly; the J^T
     law's is only approximately a spring (inertia and joint damping couple in).
     """
-    code, out, err = call(
+    code, out, err = call_cli(
         ["sweep", "--kp", "500:2000:2:log", "--push-duration", "4", "--push-start", "2",
          "--push-at", "flange", "--controller", "jt", "osc-closed-form", "--workers", "2",
          "--out", str(tmp_path), "--json"], capsys,
@@ -168,7 +158,7 @@ def test_a_short_push_has_not_reached_the_spring_law():
 @pytest.mark.slow
 def test_a_failed_point_is_a_row_not_a_gap(capsys, tmp_path):
     """ζ = 12 is fine for the J^T law (K_d = 24 √Kp) and refused by OSC (ζ <= 10): one row each."""
-    code, out, err = call(
+    code, out, err = call_cli(
         ["sweep", "--kp", "1000", "--damping-ratio", "12", "--controller", "jt", "osc-closed-form",
          "--push-start", "0.5", "--push-duration", "0.2", "--workers", "1", "--out", str(tmp_path)], capsys,
     )

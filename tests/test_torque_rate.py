@@ -11,11 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import random_state
+from helpers import NoAdmissibleTorque, random_state
 
 import wbc
-from wbc.limits import PANDA_TORQUE_RATE, JointVelocityLimit, Limit, TorqueLimit, default_limits
-from wbc.objective import Inequality
+from wbc.limits import PANDA_TORQUE_RATE, JointVelocityLimit, TorqueLimit, default_limits
 from wbc.qp_controller import QPController
 from wbc.scenario import Push, Scenario, run
 from wbc.stacks import impedance_controller, osc_controller
@@ -92,14 +91,6 @@ def test_band_is_a_hard_qp_constraint(robot, rng):
     tau = controller(q, v, 0.0)
     assert np.all(np.abs(tau - previous) <= PANDA_TORQUE_RATE * dt * (1 + RATE_RTOL) + 1e-12)
     np.testing.assert_array_equal(limit.previous, tau, err_msg="the controller reports what it commanded")
-
-
-class NoAdmissibleTorque(Limit):
-    soft = False
-
-    def compute_qp_inequalities(self, state, dt):
-        row = np.asarray(state.M)[:1]
-        return Inequality(C=row, lower=np.array([1.0]) - state.h[:1], upper=np.array([-1.0]) - state.h[:1])
 
 
 @pytest.mark.parametrize("chain", [("jt",), ("brake",)])

@@ -8,11 +8,11 @@ import subprocess
 import imageio_ffmpeg
 import numpy as np
 import pytest
+from helpers import call_cli
 from PIL import Image
 
 from wbc import video
 from wbc.baselines import JTImpedance
-from wbc.cli import main
 from wbc.scenario import Push, Scenario, run
 from wbc.trajectory import Circle
 
@@ -143,18 +143,9 @@ def test_backend_order(monkeypatch):
     assert video._backends() == ["osmesa"]
 
 
-def call(argv, capsys):
-    try:
-        code = main(argv)
-    except SystemExit as exit_:
-        code = exit_.code
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 def test_cli_video(capsys, tmp_path):
     path = tmp_path / "push.gif"
-    code, out, err = call(["push", "--duration", "0.6", "--push-start", "0.2", "--push-duration", "0.2",
+    code, out, err = call_cli(["push", "--duration", "0.6", "--push-start", "0.2", "--push-duration", "0.2",
                            "--video", str(path), "--video-size", "160", "120", "--video-fps", "10"], capsys)
     assert code == 0, err
     assert f"video written to {path} (6 frames)" in out
@@ -169,6 +160,6 @@ def test_cli_video(capsys, tmp_path):
      (["--video", "x.gif", "--video-size", "4000", "100"], "video size must be within")],
 )
 def test_cli_video_refuses(argv, message, capsys):
-    code, out, err = call(["push", *argv], capsys)
+    code, out, err = call_cli(["push", *argv], capsys)
     assert code == 2 and out == ""
     assert len(err.strip().splitlines()) == 1 and message in err, err

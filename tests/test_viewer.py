@@ -5,26 +5,17 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
+from helpers import call_cli
 
 from wbc import viewer
-from wbc.cli import main
 from wbc.scenario import Push
 from wbc.trajectory import Circle
-
-
-def call(argv, capsys):
-    try:
-        code = main(argv)
-    except SystemExit as exit_:
-        code = exit_.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_no_display_exits_2_with_one_line(monkeypatch, capsys):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    code, out, err = call(["push", "--viewer"], capsys)
+    code, out, err = call_cli(["push", "--viewer"], capsys)
     assert code == 2 and out == ""
     assert err.strip().splitlines() == [
         "wbc push: error: the live viewer needs a display, and neither DISPLAY nor WAYLAND_DISPLAY is set; "
@@ -40,9 +31,9 @@ def test_a_display_that_is_not_there(monkeypatch):
 
 
 def test_viewer_refuses_log_and_video(capsys):
-    code, _, err = call(["push", "--viewer", "--json"], capsys)
+    code, _, err = call_cli(["push", "--viewer", "--json"], capsys)
     assert code == 2 and "--viewer runs live" in err
-    code, _, err = call(["push", "--viewer", "--video", "x.gif"], capsys)
+    code, _, err = call_cli(["push", "--viewer", "--video", "x.gif"], capsys)
     assert code == 2 and "not allowed with argument" in err
 
 

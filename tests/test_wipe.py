@@ -29,10 +29,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import call_cli
 from matplotlib.image import imread
 
 from wbc import TaskDefinitionError, wipe
-from wbc.cli import main
 from wbc.limits import PANDA_TORQUE_RATE
 
 pytestmark = pytest.mark.slow
@@ -149,18 +149,9 @@ REQUIRED_KEYS = {
 }
 
 
-def call(argv, capsys):
-    try:
-        code = main(argv)
-    except SystemExit as exit_:
-        code = exit_.code
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 def test_cli_json_and_log(cached, capsys, tmp_path):
     path = tmp_path / "wipe.npz"
-    code, out, err = call(["wipe", "--json", "--log", str(path)], capsys)
+    code, out, err = call_cli(["wipe", "--json", "--log", str(path)], capsys)
     assert code == 0, err
     report = json.loads(out)
     assert set(report) >= REQUIRED_KEYS, f"missing {sorted(REQUIRED_KEYS - set(report))}"
@@ -176,7 +167,7 @@ def test_cli_json_and_log(cached, capsys, tmp_path):
 
 
 def test_cli_summary_for_impedance(cached, capsys):
-    code, out, err = call(["wipe", "--controller", "impedance"], capsys)
+    code, out, err = call_cli(["wipe", "--controller", "impedance"], capsys)
     assert code == 0, err
     assert "impedance wipe at 10 N" in out and "normal force RMSE" in out and "QP failures" in out
 
@@ -195,7 +186,7 @@ def test_cli_summary_for_impedance(cached, capsys):
     ],
 )
 def test_cli_refuses_bad_input_in_one_line(capsys, argv, fragment):
-    code, out, err = call(["wipe", *argv], capsys)
+    code, out, err = call_cli(["wipe", *argv], capsys)
     assert code == 2
     assert out == ""
     assert fragment in err
