@@ -622,24 +622,32 @@ def rate_aware_velocity_bounds(
 
 
 @njit(cache=True)
+def _torque_band(
+    tau_max: np.ndarray, previous: np.ndarray, rate: np.ndarray, dt: float, banded: bool
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """The admissible torques: the box, and if ``banded`` also ``previous +- rate dt``.
+
+    Reference: :meth:`wbc.limits.TorqueLimit.band`.
+    """
+    low = -tau_max.copy()
+    high = tau_max.copy()
+    if banded:
+        for i in range(low.shape[0]):
+            low[i] = max(low[i], previous[i] - rate[i] * dt)
+            high[i] = min(high[i], previous[i] + rate[i] * dt)
+    return low, high
+
+
+@njit(cache=True)
 def torque_rows(
     tau_max: np.ndarray, h: np.ndarray, previous: np.ndarray, rate: np.ndarray, dt: float, banded: bool
 ) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
-    """``(lower, upper)`` of :class:`wbc.limits.TorqueLimit`'s rows on ``M qdd``.
+    """``(lower, upper)`` of :class:`wbc.limits.TorqueLimit`'s rows on ``M qdd``: the band minus ``h``.
 
     Reference: :meth:`wbc.limits.TorqueLimit.reference_inequalities`.
     """
-    n = h.shape[0]
-    lower = np.empty(n)
-    upper = np.empty(n)
-    for i in range(n):
-        low, high = -tau_max[i], tau_max[i]
-        if banded:
-            low = max(low, previous[i] - rate[i] * dt)
-            high = min(high, previous[i] + rate[i] * dt)
-        lower[i] = low - h[i]
-        upper[i] = high - h[i]
-    return lower, upper
+    low, high = _torque_band(tau_max, previous, rate, dt, banded)
+    return low - h, high - h
 
 
 @njit(cache=True)
@@ -650,12 +658,5 @@ def clip_to_band(
 
     Reference: :meth:`wbc.limits.TorqueLimit.band` with ``np.minimum(np.maximum(tau, low), high)``.
     """
-    n = tau.shape[0]
-    out = np.empty(n)
-    for i in range(n):
-        low, high = -tau_max[i], tau_max[i]
-        if banded:
-            low = max(low, previous[i] - rate[i] * dt)
-            high = min(high, previous[i] + rate[i] * dt)
-        out[i] = min(max(tau[i], low), high)
-    return out
+    low, high = _torque_band(tau_max, previous, rate, dt, banded)
+    return np.minimum(np.maximum(tau, low), high)

@@ -8,7 +8,7 @@ import shlex
 import sys
 from typing import Any
 
-from wbc.cli._common import positive
+from wbc.cli._common import integer, positive
 
 
 def _names(values: list[str] | None) -> list[str] | None:
@@ -16,22 +16,6 @@ def _names(values: list[str] | None) -> list[str] | None:
     if values is None:
         return None
     return [name for value in values for name in value.split(",") if name]
-
-
-def _count(minimum: int) -> Any:
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            msg = f"not an integer: {text!r}"
-            raise argparse.ArgumentTypeError(msg) from None
-        if value < minimum:
-            msg = f"must be >= {minimum}, got {value}"
-            raise argparse.ArgumentTypeError(msg)
-        return value
-
-    parse.__name__ = f"integer >= {minimum}"
-    return parse
 
 
 def add_parser(sub: Any) -> None:
@@ -44,9 +28,9 @@ def add_parser(sub: Any) -> None:
         "steps over a 1 ms (1 kHz) deadline, solver iterations, failures (no second solver rescues a "
         "level), the tracking error, and each row's p50 over the J^T law's (jt always runs).",
     )
-    p.add_argument("--steps", type=_count(2), default=8000,
+    p.add_argument("--steps", type=integer(2), default=8000,
                    help="control steps (1 ms) per run; 8000 is the lab's 8 s scenario (default: 8000)")
-    p.add_argument("--warmup", type=_count(0), default=50,
+    p.add_argument("--warmup", type=integer(0), default=50,
                    help="first steps of each run left out of the timings (default: 50)")
     p.add_argument("--stacks", nargs="+", metavar="STACK",
                    help="stacks to run, space or comma separated: jt, osc-closed-form, impedance, osc, hybrid, and any "
@@ -54,7 +38,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--solvers", nargs="+", metavar="SOLVER",
                    help="QP solvers, space or comma separated (default: every available one)")
     p.add_argument("--kp", type=positive, default=1500.0, help="task stiffness [N/m] (default: 1500)")
-    p.add_argument("--repeat", type=_count(1), default=1,
+    p.add_argument("--repeat", type=integer(1), default=1,
                    help="runs per row, interleaved, timings pooled (default: 1)")
     p.add_argument("--budget", type=positive, default=600.0, metavar="S",
                    help="controller time per run after which the run stops; the steps not run count as "
