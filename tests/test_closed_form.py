@@ -31,7 +31,7 @@ from wbc.objective import Residual
 from wbc.qp_controller import QPController
 from wbc.scenario import Push, Scenario, run
 from wbc.solve import available_solvers
-from wbc.stacks import osc_controller
+from wbc.stacks import POSTURE_STIFFNESS, impedance_controller, osc_controller
 from wbc.tasks import ImpedanceTask, JointDampingTask, OSCTask, PostureTask, critical_damping
 from wbc.trajectory import Circle, Fixed
 
@@ -89,17 +89,23 @@ def flange_position(robot, q):
     return robot.compute_state(q, np.zeros(robot.nv), (ee,)).frame(ee).position.copy()
 
 
-def impedance_pair(robot, reference, kp, kq, solver, limits):
+def impedance_pair(robot, reference, kp, kq, solver, limits, posture=None, posture_stiffness=None):
+    """The lab's law as a QP and in closed form; with ``posture_stiffness``, both with the null-space posture."""
+    below = (
+        JointDampingTask(robot, kq, priority=1)
+        if posture_stiffness is None
+        else PostureTask(robot, target=posture, stiffness=posture_stiffness, damping=kq, priority=1)
+    )
     qp = QPController(
         robot,
-        [
-            ImpedanceTask(robot, kp, joint_damping=kq, reference=reference, priority=0),
-            JointDampingTask(robot, kq, priority=1),
-        ],
+        [ImpedanceTask(robot, kp, joint_damping=kq, reference=reference, priority=0), below],
         limits=limits,
         solver=solver,
     )
-    jt = JTImpedance(robot, reference, kp=kp, kd=2.0 * np.sqrt(kp), kq=kq)
+    jt = JTImpedance(
+        robot, reference, kp=kp, kd=2.0 * np.sqrt(kp), kq=kq, posture=posture,
+        posture_stiffness=0.0 if posture_stiffness is None else posture_stiffness,
+    )
     return qp, jt
 
 
@@ -203,6 +209,27 @@ def test_impedance_qp_is_the_jt_law_without_limits(robot, solver, q, v, referenc
     reference=S.references(),
     t=S.times(),
     kp=S.stiffnesses(),
+    kq=S.joint_dampings(),
+    posture=S.joint_positions(),
+    kn=S.posture_stiffnesses(),
+)
+def test_impedance_qp_with_a_posture_is_the_jt_law_with_its_null_space_term(
+    robot, solver, q, v, reference, t, kp, kq, posture, kn
+):
+    """A PostureTask below the impedance adds N^T K_n (q_n - q) to the lab's law, and nothing else."""
+    qp, jt = impedance_pair(robot, reference, kp, kq, solver, [], posture=posture, posture_stiffness=kn)
+    assert_same_torque(qp, jt, q, v, t, tolerance(solver), f"impedance + posture vs J^T + N^T tau0 ({solver})")
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@osqp_quiet
+@HYPOTHESIS
+@given(
+    q=S.joint_positions(),
+    v=S.joint_velocities(),
+    reference=S.references(),
+    t=S.times(),
+    kp=S.stiffnesses(),
     zeta=S.damping_ratios(),
     posture=S.joint_positions(),
     kq=S.posture_stiffnesses(),
@@ -279,6 +306,24 @@ def test_impedance_qp_is_the_jt_law_when_no_limit_binds(robot, solver, q, v, off
     touched = binding_limits(robot, limits, q, v, jt(q, v, t), qp.dt, NOT_BINDING_MARGIN)
     assume(not touched)
     assert_same_torque(qp, jt, q, v, t, tolerance(solver), f"impedance vs J^T, limits on ({solver})")
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@osqp_quiet
+@HYPOTHESIS
+@given(dq=S.joint_offsets(0.5), **{k: calm[k] for k in ("v", "offset", "circle", "t", "kp")})
+def test_impedance_stack_is_its_closed_form_when_no_limit_binds(robot, solver, dq, v, offset, circle, t, kp):
+    """wbc.stacks.impedance_controller as shipped (null-space posture, default limits) against JTImpedance.
+
+    Near the home (its posture), so that the posture torque stays within the wrist's 12 N·m.
+    """
+    q = robot.home + dq
+    reference = calm_reference(robot, q, offset, circle)
+    qp = impedance_controller(robot, reference, kp, solver)
+    jt = JTImpedance(robot, reference, kp=kp, posture_stiffness=POSTURE_STIFFNESS)
+    touched = binding_limits(robot, qp.limits, q, v, jt(q, v, t), qp.dt, NOT_BINDING_MARGIN)
+    assume(not touched)  # a fresh controller: no previous command, so no torque-rate band yet
+    assert_same_torque(qp, jt, q, v, t, tolerance(solver), f"impedance stack vs its closed form ({solver})")
 
 
 @pytest.mark.parametrize("solver", SOLVERS)

@@ -76,6 +76,32 @@ def test_torque_is_the_labs_formula_with_explicit_gains(robot, rng, case):
     np.testing.assert_allclose(tau, expected, rtol=0, atol=1e-8 * scale, err_msg=f"kp={kp}, kd={kd}, kq={kq}")
 
 
+@pytest.mark.parametrize("case", range(5))
+def test_null_space_posture_adds_a_torque_the_flange_does_not_feel(robot, rng, case):
+    """posture_stiffness K_n adds N^T K_n (q_n - q): no flange acceleration (MuJoCo's M and J), not zero.
+
+    So the lab's law with the null-space term tracks as the lab's law does,
+    while the redundant joints are pulled toward q_n.
+    """
+    reference = Circle()
+    kn = rng.uniform(1.0, 30.0, robot.nv)
+    posture = robot.home + rng.uniform(-0.5, 0.5, robot.nv)
+    q, v = random_state(robot, rng, speed=0.5)
+    t = float(rng.uniform(0.0, 8.0))
+    lab = JTImpedance(robot, reference)(q, v, t)
+    extra = JTImpedance(robot, reference, posture=posture, posture_stiffness=kn)(q, v, t) - lab
+    mj = mujoco_truth(robot, q, v, site=robot.ee_frame)
+    Jp = mj.jacobian[:3]
+    flange_acceleration = Jp @ np.linalg.solve(mj.M, extra)  # [m/s^2]
+    tau0 = kn * (posture - q)
+    assert np.linalg.norm(extra) > 0.1 * np.linalg.norm(tau0), "the null-space term is missing"
+    np.testing.assert_allclose(flange_acceleration, 0.0, atol=1e-9 * max(1.0, np.linalg.norm(tau0)))
+    # N^T is a projector: applying the term to its own output changes nothing.
+    Lambda = np.linalg.inv(Jp @ np.linalg.solve(mj.M, Jp.T))
+    N_T = np.eye(robot.nv) - Jp.T @ Lambda @ Jp @ np.linalg.inv(mj.M)
+    np.testing.assert_allclose(extra, N_T @ tau0, atol=1e-8 * max(1.0, np.linalg.norm(tau0)))
+
+
 # --- (b) physics ---------------------------------------------------------------
 
 PUSH_START = 0.5  # [s] rest first: the law must hold the home pose still
@@ -140,6 +166,10 @@ def test_constant_push_settles_at_f_over_kp(robot, ee_id, kp, force):
         ({"kq": -5.0}, "kq"),
         ({"kq": np.ones(6)}, "kq"),
         ({"kq": [5.0] * 6 + [float("inf")]}, "kq"),
+        ({"posture_stiffness": -1.0}, "posture_stiffness"),
+        ({"posture_stiffness": [10.0] * 6}, "posture_stiffness"),
+        ({"posture": [0.0] * 6}, "posture"),
+        ({"posture": [0.0] * 6 + [float("nan")]}, "posture"),
     ],
 )
 def test_bad_gains_are_refused(robot, kwargs, name):

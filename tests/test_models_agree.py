@@ -96,3 +96,48 @@ def test_joint_ranges_and_motors_agree(robot):
             atol=1e-12, err_msg=f"{name} motor range",
         )
         assert m.dof_armature[joint.dofadr[0]] == pytest.approx(robot.pin_model.armature[i], abs=0)
+
+
+@pytest.mark.parametrize("case", range(5))
+def test_push_joint_torque_is_j_transpose_f_at_the_hand_centre_of_mass(robot, rng, case):
+    """MujocoSim.push_joint_torque against two other sources, on random states and forces.
+
+    (1) What the plant feels: M (qacc with the push - qacc without) from one
+    MuJoCo step's dynamics (the push goes through xfrc_applied, as in a run).
+    (2) Pinocchio: J_p^T f with the hand frame's LOCAL_WORLD_ALIGNED Jacobian
+    shifted to MuJoCo's centre of mass of the hand, J_p = J_v - [c - o]x J_w.
+    """
+    import mujoco
+    import pinocchio as pin
+
+    from wbc.sim import MujocoSim
+
+    q, _ = random_state(robot, rng)
+    force = rng.uniform(-120.0, 120.0, 3)
+    sim = MujocoSim(robot, q)
+    sim.set_push(force, robot.push_body)
+    sim.observe()
+    tau_push = sim.push_joint_torque()
+    m, d = sim.model, sim.data
+    dof = [m.joint(n).dofadr[0] for n in robot.joint_names]
+    qacc = []
+    for push in (False, True):
+        d.xfrc_applied[:] = 0.0
+        if push:
+            d.xfrc_applied[m.body(robot.push_body).id, :3] = force
+        mujoco.mj_forward(m, d)
+        qacc.append(d.qacc[dof].copy())
+    M = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, M)
+    felt = M[np.ix_(dof, dof)] @ (qacc[1] - qacc[0])
+    assert_rel_close(tau_push, felt, 1e-7, "push torque vs M dqacc")
+    model = robot.pin_model
+    data = model.createData()
+    fid = model.getFrameId(robot.push_body)
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+    arm = d.xipos[m.body(robot.push_body).id] - data.oMf[fid].translation
+    J_point = J[:3] - pin.skew(arm) @ J[3:]
+    assert_rel_close(tau_push, J_point.T @ force, 1e-8, "push torque vs Pinocchio J^T f")
+    assert np.max(np.abs(tau_push)) > 1.0, "a push of up to 120 N loads some joint"

@@ -31,8 +31,10 @@ from wbc.soak import (
     RECOVERY_WINDOW_S,
     SETTLE_S,
     JumpingReference,
+    SoakLog,
     SoakSchedule,
     TargetJump,
+    push_load,
     push_recovery,
     random_schedule,
 )
@@ -46,7 +48,10 @@ PUBLIC_KEYS = {
     "pushes", "max_tau_over_limit_nm", "max_joint_over_range_rad", "nan_steps", "fallbacks",
     "recovered_within_2s", "max_tau_rate_nm_s",
 }
-EXTRA_KEYS = {"controller", "seed", "duration_s", "kp", "step_us_p50", "target_jumps", "recovery_pushes"}
+EXTRA_KEYS = {
+    "controller", "seed", "duration_s", "kp", "step_us_p50", "target_jumps", "recovery_pushes", "posture_stiffness",
+    "overloading_pushes", "max_joint_over_range_within_capacity_rad",
+}
 
 
 # --- the recovery measure on synthetic errors --------------------------------------
@@ -282,11 +287,56 @@ def test_short_soak_log_matches_the_report(short_soak):
     counted = [r for r in records if r["counted"]]
     if counted:
         assert report["recovered_within_2s"] == sum(r["recovered_within_2s"] for r in counted) / len(counted)
-    for r in records:  # each record's recovery follows from the logged error
+    for r in records:  # each record's recovery and load follow from the logged error and load
         push = Push(r["force_n"], r["start_s"], r["duration_s"])
-        again = push_recovery(log["t"], log["error"], push)
+        again = push_recovery(log["t"], log["error"], push, load=log["load"])
         assert again.recovery == r["recovery_s"]
+        assert again.load == r["load"]
         assert r["peak_err_m"] > r["baseline_err_m"], "a push moves the hand"
+        # 10-120 N at the hand takes a visible share of some motor, and is zero outside the pushes
+        assert 0.05 < r["load"] < 5.0
+        assert r["overloads"] == (r["load"] > 1.0)
+    pushing = np.zeros(n, dtype=bool)
+    for r in records:
+        pushing |= (log["t"] >= r["start_s"]) & (log["t"] < r["start_s"] + r["duration_s"])
+    assert np.all(log["load"][~pushing] == 0.0)
+    assert report["overloading_pushes"] == sum(r["overloads"] for r in records)
+    assert report["max_joint_over_range_within_capacity_rad"] <= report["max_joint_over_range_rad"]
+
+
+def hand_made_log(q, loads, pushes):
+    """A SoakLog of a 1-joint robot at 1 kHz with given positions, push loads and pushes."""
+    t = np.arange(q.shape[0]) * DT
+    return SoakLog(
+        controller="test", schedule=SoakSchedule(float(t[-1] + DT), tuple(pushes)), t=t, q=q[:, None],
+        tau=np.zeros((t.size, 1)), error=np.zeros(t.size), level=np.full(t.size, "qp"),
+        compute_us=np.ones(t.size), tau_limit=np.ones(1), q_lower=np.array([-1.0]), q_upper=np.array([1.0]),
+        dt=DT, fallbacks={}, load=loads,
+    )
+
+
+def test_joint_excursions_in_the_window_of_an_overloading_push_are_reported_apart():
+    """Past the range by 30 mrad after a push of load 1.2, by 2 mrad after one of load 0.5."""
+    n = 12000
+    heavy, light = Push([100.0, 0.0, 0.0], 1.0, 0.5), Push([50.0, 0.0, 0.0], 5.0, 0.5)
+    q = np.zeros(n)
+    loads = np.zeros(n)
+    loads[1000:1500] = np.linspace(0.8, 1.2, 500)
+    loads[5000:5500] = 0.5
+    q[1800] = 1.030  # 0.3 s after the heavy push: within its recovery window
+    q[5600] = -1.002  # after the light one
+    m = hand_made_log(q, loads, [heavy, light]).metrics()
+    assert m["max_joint_over_range_rad"] == pytest.approx(0.030)
+    assert m["overloading_pushes"] == 1
+    assert m["max_joint_over_range_within_capacity_rad"] == pytest.approx(0.002)
+    records = hand_made_log(q, loads, [heavy, light]).push_records()
+    assert [r.load for r in records] == [pytest.approx(1.2), 0.5]
+    assert [r.overloads for r in records] == [True, False]
+
+
+def test_push_load_is_the_largest_share_of_a_torque_limit():
+    assert push_load(np.array([6.0, -30.0, 1.0]), np.array([12.0, 87.0, 12.0])) == pytest.approx(0.5)
+    assert push_load(np.array([0.0, -90.0, 13.0]), np.array([12.0, 87.0, 12.0])) == pytest.approx(13.0 / 12.0)
 
 
 @pytest.mark.parametrize(("argv", "message"), [
@@ -308,3 +358,22 @@ def test_cli_refusals_are_one_line(capsys, argv, message):
     assert out == ""
     assert message in err
     assert len(err.strip().splitlines()) == 1, err
+
+
+@pytest.mark.slow
+def test_the_null_space_posture_stops_the_drift_of_the_labs_law(robot):
+    """30 s of seed 2: the lab's law (posture 0) lets the redundant joints wander; the stack's posture does not.
+
+    Measured: the lab's law ends with joint 5 1.75 rad from the home (it
+    reaches an end later in the 120 s soak), the stack within 0.16 rad on
+    every joint. Both track the same flange target.
+    """
+    from wbc.soak import soak
+
+    final = {}
+    for k in (0.0, 10.0):
+        log = soak(robot, "impedance", 30.0, 2, posture_stiffness=k)
+        assert log.metrics()["posture_stiffness"] == k
+        final[k] = np.abs(log.q[-1] - robot.home)
+    assert np.max(final[0.0]) > 1.0, f"the lab's law did not drift: {final[0.0]}"
+    assert np.max(final[10.0]) < 0.3, f"the posture did not hold the null space: {final[10.0]}"

@@ -345,4 +345,13 @@ def describe(controller: Controller) -> dict[str, Any]:
     for key in ("solver",):
         if hasattr(controller, key):
             meta[key] = getattr(controller, key)
+    from wbc.tasks import PostureTask
+
+    tasks = getattr(controller, "tasks", None)
+    posture = getattr(controller, "posture_stiffness", None)
+    if tasks is not None:
+        postures = [task.stiffness for task in tasks if isinstance(task, PostureTask)]
+        posture = postures[0] if postures else np.zeros(1)
+    if posture is not None:
+        meta["posture_stiffness"] = float(posture[0]) if np.all(posture == posture[0]) else posture.tolist()
     return meta

@@ -253,7 +253,7 @@ def _in_ball(rng: np.random.Generator, radius: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class PushRecord:
-    """What one push did and how the tracking came back.
+    r"""What one push did and how the tracking came back.
 
     Attributes:
         index: Position in the schedule.
@@ -270,6 +270,10 @@ class PushRecord:
             in its window, or a window cut by the end of the run), or ``None``.
         fallback_steps: Steps on which a fallback level acted, from the push's
             start to the end of its recovery window.
+        load: The push's own joint torque over the torque limits, at its
+            peak over the push: :math:`\max_{t, j} |J_p^T f|_j / \tau_{max,j}`
+            (:func:`push_load`). Above 1, some joint's motor could not hold
+            against the push even at its full torque.
     """
 
     index: int
@@ -281,6 +285,7 @@ class PushRecord:
     recovery: float | None
     excluded: str | None = None
     fallback_steps: int = 0
+    load: float = float("nan")
 
     @property
     def magnitude(self) -> float:
@@ -291,6 +296,16 @@ class PushRecord:
     def recovered(self) -> bool:
         """Whether the error came back within :data:`RECOVERY_WINDOW_S` of the push's end."""
         return self.recovery is not None and self.recovery <= RECOVERY_WINDOW_S + 1e-9
+
+    @property
+    def overloads(self) -> bool:
+        """Whether the push asked more of some joint than its motor's torque limit (:attr:`load` > 1)."""
+        return self.load > 1.0
+
+    @property
+    def window_end(self) -> float:
+        """End of the push's recovery window [s]."""
+        return self.start + self.duration + RECOVERY_WINDOW_S + HOLD_S
 
     @property
     def counted(self) -> bool:
@@ -305,6 +320,7 @@ class PushRecord:
             "baseline_err_m": self.baseline_err, "peak_err_m": self.peak_err,
             "recovery_s": self.recovery, "recovered_within_2s": self.recovered,
             "counted": self.counted, "excluded": self.excluded, "fallback_steps": self.fallback_steps,
+            "load": self.load, "overloads": self.overloads,
         }
 
 
@@ -315,6 +331,7 @@ def push_recovery(
     jumps: tuple[TargetJump, ...] | list[TargetJump] = (),
     index: int = 0,
     fallback: np.ndarray | None = None,
+    load: np.ndarray | None = None,
 ) -> PushRecord:
     """Measure one push's recovery from a logged tracking error.
 
@@ -326,6 +343,8 @@ def push_recovery(
             its baseline window to the end of its recovery window) excludes it.
         index: The push's position in the schedule.
         fallback: Whether a fallback level acted at each step, shape ``(T,)``.
+        load: :func:`push_load` at each step, shape ``(T,)``; its peak during
+            the push is the record's ``load`` (NaN without it).
 
     Returns:
         The record; see the module docstring for the definitions.
@@ -338,6 +357,8 @@ def push_recovery(
     baseline = float(np.mean(error[before])) if before.any() else float("nan")
     peak = float(np.max(error[during])) if during.any() else float("nan")
     steps = int(np.sum(fallback[during])) if fallback is not None else 0
+    pushing = (t >= push.start) & (t < push.end)
+    peak_load = float(np.max(load[pushing])) if load is not None and pushing.any() else float("nan")
     excluded = None
     if any(push.start - BASELINE_WINDOW_S <= j.time < window_end for j in jumps):
         excluded = "target jump in the push's window"
@@ -347,8 +368,19 @@ def push_recovery(
     if excluded is None:
         recovery = _recovery_time(t, error, push.end, baseline + RECOVERY_TOLERANCE_M, window_end)
     return PushRecord(
-        index, push.start, push.duration, push.force.copy(), baseline, peak, recovery, excluded, steps
+        index, push.start, push.duration, push.force.copy(), baseline, peak, recovery, excluded, steps, peak_load
     )
+
+
+def push_load(push_torque: np.ndarray, tau_max: np.ndarray) -> float:
+    r"""How much of the motors a push takes: :math:`\max_j |\tau_{push,j}| / \tau_{max,j}`.
+
+    Args:
+        push_torque: The push's joint torques :math:`J_p^T f`
+            (:meth:`wbc.sim.MujocoSim.push_joint_torque`), shape ``(n_v,)`` [N·m].
+        tau_max: Torque limits, shape ``(n_v,)`` [N·m].
+    """
+    return float(np.max(np.abs(push_torque) / tau_max))
 
 
 def _step(t: np.ndarray) -> float:
@@ -393,6 +425,8 @@ class SoakLog:
             keeps one).
         tau_rate_limit: The controller's torque-rate limit [N·m/s], if it has one.
         meta: Controller parameters (gains, solver).
+        load: :func:`push_load` at each step, ``(T,)`` (0 with no push in
+            force); ``None`` if not recorded.
     """
 
     controller: str
@@ -410,12 +444,13 @@ class SoakLog:
     fallbacks: dict[str, int]
     tau_rate_limit: float | None = None
     meta: dict[str, Any] = field(default_factory=dict)
+    load: np.ndarray | None = None
 
     def push_records(self) -> list[PushRecord]:
         """One :class:`PushRecord` per push of the schedule."""
         fallback = self.level != "qp"
         return [
-            push_recovery(self.t, self.error, p, self.schedule.jumps, i, fallback)
+            push_recovery(self.t, self.error, p, self.schedule.jumps, i, fallback, self.load)
             for i, p in enumerate(self.schedule.pushes)
         ]
 
@@ -425,7 +460,11 @@ class SoakLog:
         counted = [r for r in records if r.counted]
         finite = np.all(np.isfinite(self.tau), axis=1)
         over = np.abs(self.tau[finite]) - self.tau_limit
-        past = np.maximum(self.q - self.q_upper, self.q_lower - self.q)
+        past = np.max(np.maximum(self.q - self.q_upper, self.q_lower - self.q), axis=1) if self.q.size else self.q
+        beyond = np.zeros(self.t.shape, dtype=bool)  # in the window of a push the motors cannot hold
+        for r in records:
+            if r.overloads:
+                beyond |= (self.t >= r.start) & (self.t < r.window_end)
         fine = finite[1:] & finite[:-1]
         rate = np.abs(np.diff(self.tau, axis=0))[fine] / self.dt
         recovery = [r.recovery for r in counted if r.recovery is not None]
@@ -435,6 +474,7 @@ class SoakLog:
             "seed": self.schedule.seed,
             "duration_s": self.schedule.duration,
             "kp": kp,
+            "posture_stiffness": self.meta.get("posture_stiffness"),
             "solver": self.meta.get("solver"),
             "dt_s": self.dt,
             "steps": len(self.t),
@@ -442,6 +482,10 @@ class SoakLog:
             "target_jumps": len(self.schedule.jumps),
             "max_tau_over_limit_nm": float(max(0.0, np.max(over))) if over.size else 0.0,
             "max_joint_over_range_rad": float(max(0.0, np.max(past))) if past.size else 0.0,
+            "overloading_pushes": sum(r.overloads for r in records),
+            "max_joint_over_range_within_capacity_rad": (
+                float(max(0.0, np.max(past[~beyond]))) if past[~beyond].size else 0.0
+            ),
             "nan_steps": int(np.sum(~finite)),
             "fallbacks": dict(self.fallbacks),
             "recovered_within_2s": (sum(r.recovered for r in counted) / len(counted)) if counted else None,
@@ -468,7 +512,7 @@ class SoakLog:
         arrays = {
             "t": self.t, "q": self.q, "tau": self.tau, "error": self.error, "level": self.level.astype(str),
             "compute_us": self.compute_us, "tau_limit": self.tau_limit, "q_lower": self.q_lower,
-            "q_upper": self.q_upper,
+            "q_upper": self.q_upper, **({} if self.load is None else {"load": self.load}),
         }
         meta = {
             **self.meta, "controller": self.controller, "metrics": self.metrics(),
@@ -526,8 +570,9 @@ def run_soak(
         raise TaskDefinitionError(msg)
     nv = robot.nv
     t_log, q_log, tau_log = np.zeros(n), np.zeros((n, nv)), np.zeros((n, nv))
-    err, compute_us = np.zeros(n), np.zeros(n)
+    err, compute_us, load = np.zeros(n), np.zeros(n), np.zeros(n)
     levels = np.empty(n, dtype=object)
+    tau_max = robot.limits.tau_max
     pushes = list(schedule.pushes)
     starts = [p.start for p in pushes]
     current = -1  # index of the push set on the sim
@@ -549,6 +594,8 @@ def run_soak(
         if active and i != current:
             sim.set_push(pushes[i].force, pushes[i].body or robot.push_body, pushes[i].offset)
             current = i
+        if active:
+            load[k] = push_load(sim.push_joint_torque(), tau_max)
         sim.step(safe, push=active)
         x_des = reference(t)[0]
         t_log[k] = t
@@ -560,7 +607,7 @@ def run_soak(
         controller=controller.name, schedule=schedule, t=t_log, q=q_log, tau=tau_log, error=err,
         level=levels.astype(str), compute_us=compute_us, tau_limit=lim.tau_max.copy(),
         q_lower=lim.q_lower.copy(), q_upper=lim.q_upper.copy(), dt=dt, fallbacks=fallbacks,
-        tau_rate_limit=torque_rate_limit(controller), meta=describe(controller),
+        tau_rate_limit=torque_rate_limit(controller), meta=describe(controller), load=load,
     )
 
 
@@ -576,6 +623,7 @@ def soak(
     kp: float = 1500.0,
     solver: str | None = None,
     start: str = "ik",
+    posture_stiffness: float | None = None,
 ) -> SoakLog:
     """Draw a schedule, build a stack on the lab's circle with its jumps, and run the soak.
 
@@ -588,6 +636,10 @@ def soak(
         solver: QP solver; default the stacks' (native proxsuite).
         start: ``"ik"`` to start on the circle (inverse kinematics) or
             ``"home"`` for the robot's home (0.21 m from the circle's start).
+        posture_stiffness: The stack's null-space posture stiffness
+            [N·m/rad], >= 0; ``None`` for the stacks' default
+            (:data:`wbc.stacks.POSTURE_STIFFNESS`). 0 makes the impedance stack
+            the lab's law exactly.
 
     Raises:
         TaskDefinitionError: An unknown controller or start, or a bad number.
@@ -604,7 +656,9 @@ def soak(
     schedule = random_schedule(duration, seed)
     reference = schedule.reference(Circle())
     build = stacks.impedance_controller if controller == "impedance" else stacks.osc_controller
-    kwargs = {} if solver is None else {"solver": solver}
+    kwargs: dict[str, Any] = {} if solver is None else {"solver": solver}
+    if posture_stiffness is not None:
+        kwargs["posture_stiffness"] = scalar("posture_stiffness", posture_stiffness, minimum=0.0)
     ctrl = build(robot, reference, kp, **kwargs)
     q0 = None
     if start == "ik":

@@ -6,6 +6,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from wbc._validation import nonnegative_vector
 from wbc.baselines.jt_impedance import LAB_JOINT_DAMPING
 from wbc.limits import PANDA_TORQUE_RATE, default_limits
 from wbc.qp_controller import QPController
@@ -17,21 +18,40 @@ if TYPE_CHECKING:
     from wbc.trajectory import Reference
 
 
+#: Stiffness of the stacks' null-space posture toward ``robot.home`` [N·m/rad].
+POSTURE_STIFFNESS = 10.0
+
+
 def impedance_controller(
     robot: Robot, reference: Reference, kp: Any = 1500.0, solver: str = NATIVE_PROXSUITE,
-    torque_rate: Any = PANDA_TORQUE_RATE, **kwargs: Any
+    torque_rate: Any = PANDA_TORQUE_RATE, posture_stiffness: Any = POSTURE_STIFFNESS, **kwargs: Any
 ) -> QPController:
-    """The lab's J^T law as a QP: impedance at the flange, the lab's joint damping below it.
+    r"""The lab's J^T law as a QP, with a null-space posture: impedance at the flange, posture below it.
 
     Level 0: :class:`~wbc.tasks.ImpedanceTask` (stiffness ``kp`` [N/m],
-    damping :math:`2\\sqrt{K_p}`, the lab's joint damping in its target);
-    level 1: :class:`~wbc.tasks.JointDampingTask` with the lab's damping;
+    damping :math:`2\sqrt{K_p}`, the lab's joint damping in its target);
+    level 1: :class:`~wbc.tasks.PostureTask` toward ``robot.home`` with
+    stiffness ``posture_stiffness`` [N·m/rad] and the lab's joint damping;
     limits: torque (with the torque-rate band ``torque_rate`` [N·m/s],
     ``None`` for none), viable joint position, joint velocity.
+
+    With no limit active the torque is the lab's law plus the dynamically
+    consistent null-space posture term,
+    :class:`~wbc.baselines.JTImpedance` with the same ``posture_stiffness``
+    (``tests/test_closed_form.py``). ``posture_stiffness=0`` puts a
+    :class:`~wbc.tasks.JointDampingTask` at level 1 instead: the lab's law
+    exactly. That law leaves the four redundant directions of a 7-joint arm
+    to damping alone, and over minutes of pushes they drift to the joint ends
+    (``wbc soak --posture-stiffness 0``, README), which the posture prevents.
     """
+    posture_stiffness = nonnegative_vector("posture_stiffness", posture_stiffness, robot.nv)
+    if not np.any(posture_stiffness > 0.0):
+        below: JointDampingTask | PostureTask = JointDampingTask(robot, LAB_JOINT_DAMPING, priority=1)
+    else:
+        below = PostureTask(robot, stiffness=posture_stiffness, damping=LAB_JOINT_DAMPING, priority=1)
     tasks = [
         ImpedanceTask(robot, kp, joint_damping=LAB_JOINT_DAMPING, reference=reference, priority=0),
-        JointDampingTask(robot, LAB_JOINT_DAMPING, priority=1),
+        below,
     ]
     return QPController(robot, tasks, default_limits(robot, torque_rate), solver, name="impedance", **kwargs)
 
@@ -43,6 +63,7 @@ def osc_controller(
     solver: str = NATIVE_PROXSUITE,
     damping_ratio: float = 1.0,
     torque_rate: Any = PANDA_TORQUE_RATE,
+    posture_stiffness: Any = POSTURE_STIFFNESS,
     **kwargs: Any,
 ) -> QPController:
     """Khatib OSC as a QP: OSC at the flange, posture (the home) one level below.
@@ -50,12 +71,13 @@ def osc_controller(
     Level 0: :class:`~wbc.tasks.OSCTask` (stiffness ``kp`` [N/m], damping
     ratio ``damping_ratio`` in task space, 1 for critical, feed-forward
     acceleration); level 1: :class:`~wbc.tasks.PostureTask` toward
-    ``robot.home``; limits: torque (with the torque-rate band ``torque_rate``
+    ``robot.home`` (stiffness ``posture_stiffness`` [N·m/rad], the lab's joint
+    damping); limits: torque (with the torque-rate band ``torque_rate``
     [N·m/s], ``None`` for none), viable joint position, joint velocity.
     """
     tasks = [
         OSCTask(robot, kp, damping_ratio=damping_ratio, reference=reference, priority=0),
-        PostureTask(robot, priority=1),
+        PostureTask(robot, stiffness=posture_stiffness, priority=1),
     ]
     return QPController(robot, tasks, default_limits(robot, torque_rate), solver, name="osc", **kwargs)
 
@@ -93,5 +115,5 @@ def hybrid_controller(
     )
     task.set_force_target(force)
     task.set_measured_wrench(np.zeros(6))
-    posture = PostureTask(robot, stiffness=10.0, priority=1)
+    posture = PostureTask(robot, stiffness=POSTURE_STIFFNESS, priority=1)
     return QPController(robot, [task, posture], default_limits(robot, torque_rate), solver, name="hybrid", **kwargs)

@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc._validation import nonnegative_vector
+from wbc._validation import nonnegative_vector, vector
 from wbc._validation import reference as validated_reference
 from wbc.controller import Controller
 from wbc.gains import Gains
@@ -35,6 +35,19 @@ class JTImpedance(Controller):
     and :math:`K_q` = [5, 5, 5, 5, 2, 2, 2] N·m·s/rad. No feed-forward
     acceleration, no inertia shaping, no torque clipping (the motors clip).
 
+    With ``posture_stiffness`` :math:`K_n > 0` it adds the null-space term
+    the lab names for redundant arms, a posture spring that cannot push the
+    end effector:
+
+    .. math::
+
+        \tau = J_p^T F - K_q \dot q + h + N^T K_n (q_n - q), \qquad
+        N^T = I - J_p^T \Lambda J_p M^{-1}, \quad \Lambda = (J_p M^{-1} J_p^T)^{-1}
+
+    (:math:`N^T` is the dynamically consistent projector). This is the closed
+    form of :func:`wbc.stacks.impedance_controller`'s default stack; the
+    default ``posture_stiffness=0`` is the lab's law exactly.
+
     Args:
         robot: The robot.
         reference: Cartesian reference of the end effector (position and
@@ -43,6 +56,10 @@ class JTImpedance(Controller):
         kd: Damping, scalar or ``(3,)`` [N·s/m]; default :math:`2\sqrt{K_p}`.
         kq: Joint damping, scalar or ``(n_v,)`` [N·m·s/rad].
         frame: End-effector frame name; default ``robot.ee_frame``.
+        posture: Null-space posture :math:`q_n`, shape ``(n_q,)`` [rad];
+            default ``robot.home``.
+        posture_stiffness: :math:`K_n`, scalar or ``(n_v,)`` [N·m/rad];
+            default 0 (the lab's law, no null-space term).
     """
 
     name = "jt"
@@ -55,6 +72,8 @@ class JTImpedance(Controller):
         kd: Any = None,
         kq: Any = LAB_JOINT_DAMPING,
         frame: str | None = None,
+        posture: Any = None,
+        posture_stiffness: Any = 0.0,
     ) -> None:
         super().__init__(robot)
         self.reference = validated_reference("reference", reference, optional=False)
@@ -63,19 +82,33 @@ class JTImpedance(Controller):
         self.gains = Gains(kp, kd)
         self.kq = nonnegative_vector("kq", kq, robot.nv)
         self.frame_id = robot.frame(frame or robot.ee_frame)
+        self.posture = vector("posture", robot.home if posture is None else posture, robot.nq)
+        self.posture_stiffness = nonnegative_vector("posture_stiffness", posture_stiffness, robot.nv)
+        self._null_space = bool(np.any(self.posture_stiffness > 0.0))
         self._data = robot.create_data()
 
     def __repr__(self) -> str:
         return (
             f"JTImpedance(kp={self.gains.stiffness.tolist()}, kd={self.gains.damping.tolist()}, "
-            f"kq={self.kq.tolist()})"
+            f"kq={self.kq.tolist()}"
+            + (f", posture_stiffness={self.posture_stiffness.tolist()})" if self._null_space else ")")
         )
 
     def compute(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
         """Return the lab's torque for a validated state [N·m]."""
-        state = self.robot.compute_state(q, v, (self.frame_id,), self._data, mass_matrix=False, validate=False)
+        state = self.robot.compute_state(
+            q, v, (self.frame_id,), self._data, mass_matrix=False, mass_matrix_inverse=self._null_space,
+            validate=False,
+        )
         ee = state.frame(self.frame_id)
         x_des, xd_des, _ = self.reference(t)
         F = self.gains.stiffness * (x_des - ee.position) + self.gains.damping * (xd_des - ee.velocity[:3])
         self.task_force = F
-        return ee.jacobian[:3].T @ F - self.kq * v + state.h
+        J = ee.jacobian[:3]
+        tau = J.T @ F - self.kq * v + state.h
+        if self._null_space:
+            JMinv = J @ state.M_inv
+            Lambda = np.linalg.inv(JMinv @ J.T)
+            tau0 = self.posture_stiffness * (self.posture - q)
+            tau = tau + tau0 - J.T @ (Lambda @ (JMinv @ tau0))
+        return tau

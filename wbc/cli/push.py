@@ -27,30 +27,37 @@ def make_controller(
     kp: float,
     solver: str | None = None,
     damping_ratio: float = 1.0,
+    posture_stiffness: float | None = None,
 ) -> Controller:
     r"""Build a controller by its command-line name.
 
     ``damping_ratio`` scales the task damping: :math:`K_d = 2\zeta\sqrt{K_p}`
     [N·s/m] for ``jt`` and ``impedance`` (the lab's law at :math:`\zeta = 1`),
     the task-space damping ratio for ``osc`` and ``osc-closed-form``.
+    ``posture_stiffness`` [N·m/rad] is the QP stacks' null-space posture
+    (``None``: :data:`wbc.stacks.POSTURE_STIFFNESS`); the closed-form laws keep
+    their own (none for ``jt``, the lab's law).
 
     Raises:
         WbcError: Unknown controller name, or a damping ratio the law refuses.
     """
     from wbc.baselines import ClosedFormOSC, JTImpedance
     from wbc.gains import Gains
-    from wbc.stacks import impedance_controller, osc_controller
+    from wbc.stacks import POSTURE_STIFFNESS, impedance_controller, osc_controller
 
     zeta = float(damping_ratio)
+    posture = POSTURE_STIFFNESS if posture_stiffness is None else posture_stiffness
     if name == "jt":
         return JTImpedance(robot, reference, kp=kp, kd=2.0 * zeta * np.sqrt(kp))
     if name == "osc-closed-form":
         return ClosedFormOSC(robot, reference, kp=kp, damping_ratio=zeta)
     if name == "impedance":
         gains = kp if zeta == 1.0 else Gains.with_damping_ratio(kp, zeta)
-        return impedance_controller(robot, reference, gains, solver or "proxsuite")
+        return impedance_controller(robot, reference, gains, solver or "proxsuite", posture_stiffness=posture)
     if name == "osc":
-        return osc_controller(robot, reference, kp, solver or "proxsuite", damping_ratio=zeta)
+        return osc_controller(
+            robot, reference, kp, solver or "proxsuite", damping_ratio=zeta, posture_stiffness=posture
+        )
     msg = f"unknown controller {name!r}; available: {', '.join(CONTROLLERS)}"
     raise WbcError(msg)
 
@@ -69,6 +76,11 @@ def add_parser(sub: Any) -> None:
         "(proxqp, osqp, daqp, quadprog, ...) (default: proxsuite)",
     )
     p.add_argument("--kp", type=positive, default=1500.0, help="task stiffness [N/m] (default: 1500)")
+    p.add_argument(
+        "--posture-stiffness", type=nonnegative, default=None, metavar="K",
+        help="null-space posture stiffness of the impedance and osc stacks [N·m/rad]; 0 makes the "
+        "impedance stack the lab's law exactly (default: 10)",
+    )
     p.add_argument("--push-force", type=finite, default=30.0, help="push along +x [N] (default: 30)")
     p.add_argument(
         "--push-direction", type=finite, nargs=3, default=[1.0, 0.0, 0.0], metavar=("X", "Y", "Z"),
@@ -141,7 +153,10 @@ def cmd_push(args: argparse.Namespace) -> int:
         from wbc.video import check_video
 
         check_video(args.video, args.video_fps, *args.video_size, model=robot.mj_model)  # before the run
-    controller = make_controller(args.controller, robot, reference, args.kp, getattr(args, "solver", None))
+    controller = make_controller(
+        args.controller, robot, reference, args.kp, getattr(args, "solver", None),
+        posture_stiffness=getattr(args, "posture_stiffness", None),
+    )
     q0 = None
     if args.start == "ik":
         from wbc.ik import solve_position_ik

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from typing import TYPE_CHECKING, Any
 
-from wbc.cli._common import integer, json_safe, positive
+from wbc.cli._common import integer, json_safe, nonnegative, positive
 from wbc.exceptions import WbcError
 
 if TYPE_CHECKING:
@@ -29,6 +29,11 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--duration", type=positive, default=120.0, help="simulated time [s] (default: 120)")
     p.add_argument("--seed", type=integer(0), default=0, help="seed of the random schedule, >= 0 (default: 0)")
     p.add_argument("--kp", type=positive, default=1500.0, help="task stiffness [N/m] (default: 1500)")
+    p.add_argument(
+        "--posture-stiffness", type=nonnegative, default=None, metavar="K",
+        help="null-space posture stiffness toward the home [N·m/rad]; 0 makes the impedance stack "
+        "the lab's law exactly (default: 10)",
+    )
     p.add_argument(
         "--solver", default="proxsuite",
         help="QP solver: proxsuite (native, warm-started) or a qpsolvers name (default: proxsuite)",
@@ -55,7 +60,9 @@ def cmd_soak(args: argparse.Namespace) -> int:
     from wbc.solve import check_solver
 
     check_solver(args.solver)
-    log = soak(panda(), args.controller, args.duration, args.seed, args.kp, args.solver, args.start)
+    log = soak(
+        panda(), args.controller, args.duration, args.seed, args.kp, args.solver, args.start, args.posture_stiffness
+    )
     m = log.metrics()
     if args.log:
         log.save(args.log)
@@ -68,13 +75,16 @@ def cmd_soak(args: argparse.Namespace) -> int:
     )
     rate_limit = m["tau_rate_limit_nm_s"]
     print(
-        f"{m['controller']} soak, seed {m['seed']}, {m['duration_s']:g} s at Kp = {m['kp']:g} N/m "
+        f"{m['controller']} soak, seed {m['seed']}, {m['duration_s']:g} s at Kp = {m['kp']:g} N/m, "
+        f"null-space posture {m['posture_stiffness']:g} N·m/rad "
         f"({m['pushes']} pushes, {m['target_jumps']} target jumps):\n"
         f"  NaN steps                          {m['nan_steps']:8d}\n"
         f"  torque over its limit, max         {m['max_tau_over_limit_nm']:8.3g} N·m\n"
         f"  torque rate, max                   {m['max_tau_rate_nm_s']:8.1f} N·m/s"
         + (f" (limit {rate_limit:g})" if rate_limit is not None else " (no rate limit in the stack)") + "\n"
         f"  joint past its range, max          {m['max_joint_over_range_rad'] * 1000:8.3f} mrad\n"
+        f"    outside pushes beyond the motors {m['max_joint_over_range_within_capacity_rad'] * 1000:8.3f} mrad"
+        f" ({m['overloading_pushes']} pushes asked a joint for more than its torque limit)\n"
         f"  fallback steps                     "
         + ", ".join(f"{k} {v}" for k, v in m["fallbacks"].items()) + "\n"
         f"  pushes < 60 N recovered in 2 s     {recovered}"
@@ -82,11 +92,11 @@ def cmd_soak(args: argparse.Namespace) -> int:
         f"  largest tracking error             {m['max_tracking_error_m'] * 1000:8.1f} mm\n"
         f"  controller step p50 / p99          {m['step_us_p50']:8.1f} / {m['step_us_p99']:.1f} µs"
     )
-    print("  pushes (start s, length s, |F| N, baseline / peak error mm, recovery s):")
+    print("  pushes (start s, length s, |F| N, load = max |J^T f| / tau_max, baseline / peak error mm, recovery s):")
     for r in log.push_records():
         back = "excluded" if r.excluded else ("not in 2 s" if r.recovery is None else f"{r.recovery:.3f}")
         print(
-            f"    {r.index:3d} {r.start:8.3f} {r.duration:6.3f} {r.magnitude:6.1f} "
+            f"    {r.index:3d} {r.start:8.3f} {r.duration:6.3f} {r.magnitude:6.1f} {r.load:5.2f} "
             f"{r.baseline_err * 1000:7.2f} / {r.peak_err * 1000:6.1f}  {back}"
             + ("" if r.magnitude < 60.0 else "  (>= 60 N, not counted)")
         )

@@ -139,6 +139,21 @@ class MujocoSim:
             d.xfrc_applied[b, 3:] += torque
         mujoco.mj_step2(self.model, d)
 
+    def push_joint_torque(self) -> np.ndarray:
+        r"""The joint torques the push set by :meth:`set_push` exerts at the current state [N·m].
+
+        :math:`J_p(p)^T f` at its point of application :math:`p`
+        (MuJoCo's ``mj_applyFT``), on the positions of the last
+        :meth:`observe`; zeros when no push is set. Compared with the torque
+        limits it says whether the motors can resist the push at all.
+        """
+        out = np.zeros(self.model.nv)
+        if self._push_body >= 0:
+            d, b = self.data, self._push_body
+            point = d.xipos[b] if self._push_offset is None else d.xpos[b] + d.xmat[b].reshape(3, 3) @ self._push_offset
+            mujoco.mj_applyFT(self.model, d, self._push_force, np.zeros(3), point, b, out)
+        return out[self._dof].copy()
+
     def applied_torque(self) -> np.ndarray:
         """Torques the motors applied on the last step (after clipping) [N·m]."""
         return self.data.actuator_force[self._act].copy()
