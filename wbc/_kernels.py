@@ -660,3 +660,97 @@ def clip_to_band(
     """
     low, high = _torque_band(tau_max, previous, rate, dt, banded)
     return np.minimum(np.maximum(tau, low), high)
+
+
+@njit(cache=True)
+def two_level_step(
+    q: np.ndarray, v: np.ndarray, J6: np.ndarray, jdv6: np.ndarray, position: np.ndarray,
+    M_raw: np.ndarray, upper_only: bool, h: np.ndarray,
+    osc: bool, x_d: np.ndarray, xd_d: np.ndarray, xdd_d: np.ndarray, K: np.ndarray, D: np.ndarray,
+    zeta: float, D_fixed: np.ndarray, Kq_task: np.ndarray,
+    K_posture: np.ndarray, q_posture: np.ndarray, D_posture: np.ndarray,
+    torque: bool, tau_max: np.ndarray, tq_previous: np.ndarray, tq_rate: np.ndarray, banded: bool,
+    clip: int,
+    position_limit: bool, q_lower: np.ndarray, q_upper: np.ndarray, a_max: np.ndarray,
+    pos_rate: np.ndarray, pos_previous: np.ndarray, pos_has_previous: bool,
+    velocity_limit: bool, v_max: np.ndarray, deceleration: np.ndarray,
+    vel_rate: np.ndarray, vel_previous: np.ndarray, vel_has_previous: bool,
+    dt: float, share: float, tau_out: np.ndarray, F_out: np.ndarray, ddq_out: np.ndarray,
+) -> bool:  # pragma: no cover - compiled
+    r"""One step of a two-level stack when no limit is active, or ``False``.
+
+    The stack: a translational :class:`~wbc.tasks.OSCTask` (``osc``) or
+    :class:`~wbc.tasks.ImpedanceTask` at level 0, a
+    :class:`~wbc.tasks.PostureTask` (or, with an empty ``K_posture``, a
+    :class:`~wbc.tasks.JointDampingTask`) of weight 1 at level 1, and any of
+    the rate-aware torque, joint position and joint velocity limits. It runs,
+    in one call, what :class:`~wbc.qp_controller.QPController` does on its
+    equality-first, closed-form path, with the same kernels in the same order:
+    :func:`mass_matrix_terms`, the task's terms (:func:`osc_terms` or
+    :func:`impedance_terms`), :func:`joint_torque_terms`, the limits
+    (:func:`torque_rows`, :func:`rate_aware_position_bounds`,
+    :func:`rate_aware_velocity_bounds`, :func:`tighten_bounds`), then
+    :func:`equality_qp` and the torque :math:`M\ddot q + h` clipped
+    (``clip``: 0 none, 1 the box ``tau_max``, 2 the band of the torque limit).
+
+    Writes the torque, the task's wrench and :math:`\ddot q`, and returns
+    ``True`` when the KKT point meets every limit (it is then the QP's
+    optimum). Returns ``False``, writing nothing, when a limit would be
+    active, the limits contradict each other, or the KKT system is singular:
+    the caller then runs the general solve. Reference: the general path
+    (``tests/test_compiled_step.py``).
+    """
+    n = q.shape[0]
+    M, M_inv = mass_matrix_terms(M_raw, upper_only)
+    J = J6[:3].copy()
+    e = np.empty(3)
+    ed = np.empty(3)
+    for i in range(3):
+        vel = 0.0
+        for j in range(n):
+            vel += J[i, j] * v[j]
+        e[i] = x_d[i] - position[i]
+        ed[i] = xd_d[i] - vel
+    if osc:
+        b, F, _ = osc_terms(J, jdv6[:3].copy(), M_inv, e, ed, xdd_d, K, zeta, D_fixed)
+    else:
+        F = K * e + D * ed
+        b, _ = impedance_terms(J, M_inv, F, Kq_task, v)
+    neg_tau0, _ = joint_torque_terms(K_posture, q_posture, q, D_posture, v, M_inv)
+    lb = np.full(n, -1e10)
+    ub = np.full(n, 1e10)
+    if position_limit:
+        plb, pub = rate_aware_position_bounds(
+            q, v, M_inv, h, pos_previous, q_lower, q_upper, a_max, pos_rate, dt, share, pos_has_previous
+        )
+        tighten_bounds(lb, ub, plb, pub)
+    if velocity_limit:
+        vlb, vub = rate_aware_velocity_bounds(
+            v, M_inv, h, vel_previous, v_max, deceleration, vel_rate, dt, share, vel_has_previous
+        )
+        tighten_bounds(lb, ub, vlb, vub)
+    if torque:
+        lower, upper = torque_rows(tau_max, h, tq_previous, tq_rate, dt, banded)
+        C = M
+    else:
+        lower = np.zeros(0)
+        upper = np.zeros(0)
+        C = np.zeros((0, n))
+    if limits_contradict(lb, ub, lower, upper):
+        return False
+    x, inactive = equality_qp(M, neg_tau0, J, b, C, lower, upper, lb, ub)
+    if not inactive:
+        return False
+    tau = _matvec(M, x)
+    for i in range(n):
+        tau[i] += h[i]
+    if clip == 2:
+        tau = clip_to_band(tau, tau_max, tq_previous, tq_rate, dt, banded)
+    elif clip == 1:
+        tau = np.minimum(np.maximum(tau, -tau_max), tau_max)
+    for i in range(n):
+        tau_out[i] = tau[i]
+        ddq_out[i] = x[i]
+    for i in range(3):
+        F_out[i] = F[i]
+    return True

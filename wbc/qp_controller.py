@@ -14,7 +14,7 @@ from wbc.controller import Controller
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError
 from wbc.limits import Limit, TorqueLimit, default_limits
 from wbc.relax import RelaxedQP
-from wbc.solve import NATIVE_PROXSUITE, SECOND_OPINION, HierarchicalQP
+from wbc.solve import NATIVE_PROXSUITE, SECOND_OPINION, HierarchicalQP, SolveInfo
 from wbc.status import FALLBACK_CHAIN, ControlStatus, Rung
 from wbc.tasks.cartesian_task import CartesianTask
 from wbc.tasks.task import Task
@@ -75,6 +75,10 @@ class QPController(Controller):
             (default daqp; ``None`` to count raw solver failures).
         fallback_chain: The rungs to try, a subsequence of
             :data:`~wbc.status.FALLBACK_CHAIN` (the brake is always last).
+        compiled: Run the steps on which no limit is active through
+            :mod:`wbc.compiled_step` when the stack is one it covers (the
+            shipped impedance and OSC stacks): the same torque, in one
+            compiled call. ``False`` always runs the general path.
 
     Raises:
         SolverNotAvailable: Unknown solver (the message lists the available ones).
@@ -93,6 +97,7 @@ class QPController(Controller):
         name: str = "qp",
         second_opinion: str | None = SECOND_OPINION,
         fallback_chain: Sequence[Rung | str] = FALLBACK_CHAIN,
+        compiled: bool = True,
     ) -> None:
         super().__init__(robot)
         self.name = name
@@ -122,6 +127,11 @@ class QPController(Controller):
         self.first_fallbacks: dict[str, ControlStatus] = {}
         #: Phases of the last step [µs]: dynamics, assembly, solve, total.
         self.phase_us: dict[str, float] = {}
+        from wbc.compiled_step import plan
+
+        #: The compiled step (:mod:`wbc.compiled_step`), or ``None`` (stack not covered, or ``compiled=False``).
+        self.compiled_step = plan(self) if compiled else None
+        self._compiled_info = SolveInfo(equality_first=True, closed_form=True, levels=2, iterations=[0])
 
     @property
     def gains(self) -> Any:
@@ -212,6 +222,12 @@ class QPController(Controller):
         """
         clock = time.perf_counter_ns
         start = clock()
+        qp = self.qp
+        step = self.compiled_step
+        if step is not None and qp.equality_first and qp.closed_form_first and qp._backoff == 0:
+            done = step(q, v, t)
+            if done is not None:
+                return self._compiled_done(done, t, start)
         state = self.robot.compute_state(
             q, v, self._frames, self._data, mass_matrix_inverse=True, validate=False
         )
@@ -242,6 +258,22 @@ class QPController(Controller):
         dynamics = (after_dynamics - start) * 1e-3
         total = (end - start) * 1e-3
         self.phase_us = {"dynamics": dynamics, "assembly": total - dynamics - solve, "solve": solve, "total": total}
+        return tau
+
+    def _compiled_done(self, done: tuple[np.ndarray, float], t: float, start: int) -> np.ndarray:
+        """Bookkeeping of a step the compiled step produced, as the general path keeps it."""
+        tau, dynamics = done
+        self.failed = False
+        if self.status.rung is not Rung.QP or self.status.kept_levels:
+            self.status = ControlStatus(Rung.QP, t)
+        self.last_ddq = self.compiled_step.ddq.copy()  # type: ignore[union-attr]
+        self.task_force = self._task_force()
+        self.qp.info = self._compiled_info
+        self.qp.last_problems = []
+        for limit in self.limits:
+            limit.commanded(tau)
+        total = (time.perf_counter_ns() - start) * 1e-3
+        self.phase_us = {"dynamics": dynamics, "assembly": total - dynamics, "solve": 0.0, "total": total}
         return tau
 
     def _fallback(self, state: RobotState, t: float, reason: str) -> np.ndarray:
