@@ -172,7 +172,15 @@ def _make_hybrid(robot: Robot, reference: Reference, kp: float, solver: str, war
 
 
 def _jt_dynamics(robot: Robot, data: Any, q: np.ndarray, v: np.ndarray) -> Any:
-    return robot.compute_state(q, v, (robot.frame(robot.ee_frame),), data, mass_matrix=False, validate=False)
+    # The Pinocchio calls of JTImpedance's lab law (it builds no RobotState).
+    import pinocchio as pin
+
+    model, fid = robot.pin_model, robot.frame(robot.ee_frame)
+    pin.forwardKinematics(model, data, q, v)
+    pin.computeJointJacobians(model, data)
+    pin.updateFramePlacement(model, data, fid)
+    pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+    return pin.nonLinearEffects(model, data, q, v)
 
 
 def _osc_dynamics(robot: Robot, data: Any, q: np.ndarray, v: np.ndarray) -> Any:

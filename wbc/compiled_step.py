@@ -31,6 +31,7 @@ read from the objects every step: changing a gain takes effect at once.
 
 from __future__ import annotations
 
+import time
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -71,6 +72,7 @@ class CompiledStep:
         self.below: PostureTask | JointDampingTask = levels[1][0]  # type: ignore[assignment]
         self.frame_id = self.task.frame_id
         self.osc = isinstance(self.task, OSCTask)
+        self.posture = isinstance(self.below, PostureTask)
         limits = controller.limits
         self.torque = next((lim for lim in limits if isinstance(lim, TorqueLimit)), None)
         self.position = next((lim for lim in limits if isinstance(lim, JointPositionLimit)), None)
@@ -90,8 +92,6 @@ class CompiledStep:
         On success the task's wrench, the limits' memory of the command and
         the controller's ``last_ddq`` are updated as the general path does.
         """
-        import time
-
         clock = time.perf_counter_ns
         start = clock()
         model, data, fid = self.model, self.data, self.frame_id
@@ -110,8 +110,8 @@ class CompiledStep:
         else:
             gains = task.gains  # type: ignore[union-attr]
             K, D, zeta, D_fixed, Kq = gains.stiffness, gains.damping, 0.0, _EMPTY, task.joint_damping  # type: ignore[union-attr]
-        if isinstance(below, PostureTask):
-            K_post, q_post = below.stiffness, below.target
+        if self.posture:
+            K_post, q_post = below.stiffness, below.target  # type: ignore[union-attr]
         else:
             K_post, q_post = _EMPTY, q
         tl, pl, vl = self.torque, self.position, self.velocity

@@ -264,12 +264,15 @@ class QPController(Controller):
         """Bookkeeping of a step the compiled step produced, as the general path keeps it."""
         tau, dynamics = done
         self.failed = False
-        if self.status.rung is not Rung.QP or self.status.kept_levels:
+        status = self.status
+        if status.rung is not Rung.QP or status.kept_levels:
             self.status = ControlStatus(Rung.QP, t)
-        self.last_ddq = self.compiled_step.ddq.copy()  # type: ignore[union-attr]
-        self.task_force = self._task_force()
-        self.qp.info = self._compiled_info
-        self.qp.last_problems = []
+        step = self.compiled_step
+        self.last_ddq = step.ddq.copy()  # type: ignore[union-attr]
+        self.task_force = step.force.copy()  # type: ignore[union-attr]
+        qp = self.qp
+        qp.info = self._compiled_info
+        qp.last_problems = []
         for limit in self.limits:
             limit.commanded(tau)
         total = (time.perf_counter_ns() - start) * 1e-3

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import pinocchio as pin
 
 from wbc._validation import nonnegative_vector, vector
 from wbc._validation import reference as validated_reference
@@ -96,6 +97,8 @@ class JTImpedance(Controller):
 
     def compute(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
         """Return the lab's torque for a validated state [N·m]."""
+        if not self._null_space:
+            return self._lab_law(q, v, t)
         state = self.robot.compute_state(
             q, v, (self.frame_id,), self._data, mass_matrix=False, mass_matrix_inverse=self._null_space,
             validate=False,
@@ -112,3 +115,21 @@ class JTImpedance(Controller):
             tau0 = self.posture_stiffness * (self.posture - q)
             tau = tau + tau0 - J.T @ (Lambda @ (JMinv @ tau0))
         return tau
+
+    def _lab_law(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        r"""The lab's law straight from Pinocchio's calls: what the benchmark's ``jt`` row times.
+
+        The same kinematics as :meth:`wbc.Robot.compute_state` (its Jacobian
+        at the frame, world-aligned; :math:`h` by RNEA), without building a
+        :class:`~wbc.RobotState` or the :math:`\dot J\dot q` this law does not use.
+        """
+        model, data, fid = self.robot.pin_model, self._data, self.frame_id
+        pin.forwardKinematics(model, data, q, v)
+        pin.computeJointJacobians(model, data)
+        position = pin.updateFramePlacement(model, data, fid).translation
+        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+        h = pin.nonLinearEffects(model, data, q, v)
+        x_des, xd_des, _ = self.reference(t)
+        F = self.gains.stiffness * (x_des - position) + self.gains.damping * (xd_des - J @ v)
+        self.task_force = F
+        return J.T @ F - self.kq * v + h

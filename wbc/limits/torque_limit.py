@@ -2,6 +2,7 @@ r"""Actuator torque limits and torque-rate limits, through the dynamics."""
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -74,7 +75,8 @@ class TorqueLimit(Limit):
             TaskDefinitionError: Wrong shape, NaN or inf.
         """
         tau = np.array(tau, dtype=float)
-        if tau.shape != self.tau_max.shape or not np.isfinite(tau).all():
+        # One dot product screens for NaN and inf (an overflow only sends a finite torque to the full check).
+        if tau.shape != self.tau_max.shape or not math.isfinite(tau @ tau):
             tau = vector("tau", tau, self.tau_max.shape[0])
         self.previous = tau
 
