@@ -47,6 +47,7 @@ if TYPE_CHECKING:
 
 _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _EMPTY = np.zeros(0)
+_ZERO6 = np.zeros(6)
 
 #: ``clip`` of :func:`wbc._kernels.two_level_step`: no clip, the robot's box, the torque limit's band.
 _NO_CLIP, _BOX, _BAND = 0, 1, 2
@@ -99,7 +100,8 @@ class CompiledStep:
         pin.computeJointJacobians(model, data)
         placement = pin.updateFramePlacement(model, data, fid)
         J6 = pin.getFrameJacobian(model, data, fid, _WORLD)
-        jdv6 = pin.getFrameClassicalAcceleration(model, data, fid, _WORLD).vector
+        # The impedance law does not use Jdot v: spare its call.
+        jdv6 = pin.getFrameClassicalAcceleration(model, data, fid, _WORLD).vector if self.osc else _ZERO6
         M_raw = pin.crba(model, data, q)
         h = pin.nonLinearEffects(model, data, q, v)
         dynamics_us = (clock() - start) * 1e-3
