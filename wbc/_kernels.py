@@ -203,7 +203,7 @@ def viable_bounds(
     dt2 = dt * dt
     for i in range(n):
         a = a_max[i]
-        bounds = np.empty(2)
+        upper = 0.0
         for side in range(2):
             if side == 0:
                 gap, vel = q_upper[i] - q[i], v[i]
@@ -216,12 +216,15 @@ def viable_bounds(
             if disc >= 0.0:
                 root = math.sqrt(disc) * (0.5 / dt2) - 0.5 * a + stop
                 viability = max(root, stop)
-            bounds[side] = min(position, viability)
-        ub[i] = bounds[0]
-        lb[i] = -bounds[1]
+            if side == 0:
+                upper = min(position, viability)
+            else:
+                lb[i] = -min(position, viability)
+        ub[i] = upper
         if lb[i] > ub[i] or ub[i] < -a or lb[i] > a or q[i] > q_upper[i] or q[i] < q_lower[i]:
-            # recovery_bounds: brake and come back, on the side that asks for more.
-            if lb[i] + ub[i] <= 0.0:
+            # recovery_bounds: brake and come back, on the side the joint is past,
+            # else on the side that asks for more.
+            if q[i] > q_upper[i] or (not q[i] < q_lower[i] and lb[i] + ub[i] <= 0.0):
                 over = math.sqrt(a * max(q[i] - q_upper[i], 0.0))
                 bound = min(max((-over - v[i]) / dt, -a), a)
                 ub[i] = bound

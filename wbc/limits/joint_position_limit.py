@@ -69,8 +69,9 @@ def recovery_bounds(
 ) -> tuple[np.ndarray, np.ndarray]:
     r"""Bounds for joints that cannot stop in time (a bound beyond :math:`\pm\ddot q_{max}`) or are past their range [rad/s²].
 
-    The side asking for the larger acceleration is the one in trouble (the
-    upper side if :math:`lb + ub \le 0`). For the upper side, with the return
+    The side the joint is past is the one in trouble; within the range, the
+    side asking for the larger acceleration (the upper side if
+    :math:`lb + ub \le 0`). For the upper side, with the return
     speed :math:`v_r = \sqrt{\ddot q_{max}\,\max(q - q_{max}, 0)}` [rad/s]
     (zero within the range, so it vanishes as the joint comes back),
 
@@ -82,7 +83,8 @@ def recovery_bounds(
     :math:`v_r`, at most :math:`\ddot q_{max}`), which keeps it compatible
     with the velocity limit's recovery. The lower side is the mirror image.
     """
-    upper_side = lb + ub <= 0.0
+    # Past an end (even by round-off) that end is the one to recover from.
+    upper_side = (q > q_upper) | ((q >= q_lower) & (lb + ub <= 0.0))
     over = np.sqrt(a_max * np.maximum(q - q_upper, 0.0))
     under = np.sqrt(a_max * np.maximum(q_lower - q, 0.0))
     ub_up = np.clip((-over - v) / dt, -a_max, a_max)
