@@ -143,8 +143,10 @@ def run(steps: int, warmup: int, solvers: list[str], progress: bool, budget_s: f
 def _qp_size(controller: QPController) -> str:
     """Task rows per level and inequality rows of the last step's QP."""
     levels = [sum(getattr(t, "dim", 7) for t in level) for level in controller.qp.levels]
-    problems = controller.qp.last_problems
-    m_in = problems[0].C.shape[0] if problems else 0
+    # From the limits themselves: a step the compiled step took leaves no QP behind.
+    robot = controller.robot
+    state = robot.compute_state(robot.home, np.zeros(robot.nv), mass_matrix_inverse=True)
+    m_in = controller.qp.inequalities(state, controller.dt)[0].shape[0]
     return "+".join(str(k) for k in levels) + f" task rows, {m_in} inequality rows"
 
 
