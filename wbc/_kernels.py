@@ -19,15 +19,13 @@ _JACOBI_SWEEPS = 50
 
 
 @njit(cache=True)
-def sym_eig(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
-    """Eigen-decomposition of a small symmetric matrix by cyclic Jacobi rotations.
-
-    Returns ``(w, V)`` with ``A = V diag(w) V^T``; accurate to machine precision.
-    Reference: ``numpy.linalg.eigh``.
-    """
+def _sym_eig_into(A: np.ndarray, a: np.ndarray, V: np.ndarray, w: np.ndarray) -> None:  # pragma: no cover
+    """:func:`sym_eig` into given buffers: ``a`` (work, ``A``'s shape), ``V`` and ``w``."""
     n = A.shape[0]
-    a = A.copy()
-    V = np.eye(n)
+    for i in range(n):
+        for j in range(n):
+            a[i, j] = A[i, j]
+            V[i, j] = 1.0 if i == j else 0.0
     for _ in range(_JACOBI_SWEEPS):
         off = 0.0
         scale = 0.0
@@ -63,17 +61,29 @@ def sym_eig(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
                     vkr = V[k, r]
                     V[k, p] = c * vkp - s * vkr
                     V[k, r] = s * vkp + c * vkr
-    w = np.empty(n)
     for i in range(n):
         w[i] = a[i, i]
+
+
+@njit(cache=True)
+def sym_eig(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """Eigen-decomposition of a small symmetric matrix by cyclic Jacobi rotations.
+
+    Returns ``(w, V)`` with ``A = V diag(w) V^T``; accurate to machine precision.
+    Reference: ``numpy.linalg.eigh``.
+    """
+    n = A.shape[0]
+    a = np.empty((n, n))
+    V = np.empty((n, n))
+    w = np.empty(n)
+    _sym_eig_into(A, a, V, w)
     return w, V
 
 
 @njit(cache=True)
-def _spectral(V: np.ndarray, f: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
-    """Return ``V diag(f) V^T``."""
+def _spectral_into(V: np.ndarray, f: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """``out = V diag(f) V^T``."""
     n = V.shape[0]
-    out = np.zeros((n, n))
     for i in range(n):
         for j in range(i, n):
             acc = 0.0
@@ -81,6 +91,13 @@ def _spectral(V: np.ndarray, f: np.ndarray) -> np.ndarray:  # pragma: no cover -
                 acc += V[i, k] * f[k] * V[j, k]
             out[i, j] = acc
             out[j, i] = acc
+
+
+@njit(cache=True)
+def _spectral(V: np.ndarray, f: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """Return ``V diag(f) V^T``."""
+    out = np.empty((V.shape[0], V.shape[0]))
+    _spectral_into(V, f, out)
     return out
 
 
@@ -88,14 +105,22 @@ def _spectral(V: np.ndarray, f: np.ndarray) -> np.ndarray:  # pragma: no cover -
 def _task_inverse_inertia(J: np.ndarray, Minv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
     """Return ``(J M^-1, J M^-1 J^T)``."""
     k, n = J.shape
-    JMinv = np.zeros((k, n))
+    JMinv = np.empty((k, n))
+    Li = np.empty((k, k))
+    _task_inverse_inertia_into(J, Minv, JMinv, Li)
+    return JMinv, Li
+
+
+@njit(cache=True)
+def _task_inverse_inertia_into(J: np.ndarray, Minv: np.ndarray, JMinv: np.ndarray, Li: np.ndarray) -> None:  # pragma: no cover
+    """``JMinv = J M^-1``, ``Li = J M^-1 J^T`` into given buffers."""
+    k, n = J.shape
     for i in range(k):
         for j in range(n):
             acc = 0.0
             for m in range(n):
                 acc += J[i, m] * Minv[m, j]
             JMinv[i, j] = acc
-    Li = np.zeros((k, k))
     for i in range(k):
         for j in range(i, k):
             acc = 0.0
@@ -103,7 +128,6 @@ def _task_inverse_inertia(J: np.ndarray, Minv: np.ndarray) -> tuple[np.ndarray, 
                 acc += JMinv[i, m] * J[j, m]
             Li[i, j] = acc
             Li[j, i] = acc
-    return JMinv, Li
 
 
 @njit(cache=True)
@@ -200,6 +224,17 @@ def viable_bounds(
     n = q.shape[0]
     lb = np.empty(n)
     ub = np.empty(n)
+    _viable_bounds_into(q, v, q_lower, q_upper, a_max, dt, lb, ub)
+    return lb, ub
+
+
+@njit(cache=True)
+def _viable_bounds_into(
+    q: np.ndarray, v: np.ndarray, q_lower: np.ndarray, q_upper: np.ndarray, a_max: np.ndarray, dt: float,
+    lb: np.ndarray, ub: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """:func:`viable_bounds` into given buffers."""
+    n = q.shape[0]
     dt2 = dt * dt
     for i in range(n):
         a = a_max[i]
@@ -234,7 +269,6 @@ def viable_bounds(
                 bound = min(max((under - v[i]) / dt, -a), a)
                 lb[i] = bound
                 ub[i] = max(ub[i], bound)
-    return lb, ub
 
 
 @njit(cache=True)
@@ -275,23 +309,39 @@ def mass_matrix_terms(M_raw: np.ndarray, upper_only: bool) -> tuple[np.ndarray, 
     """
     n = M_raw.shape[0]
     M = np.empty((n, n))
+    M_inv = np.empty((n, n))
+    _mass_matrix_into(M_raw, upper_only, M, np.empty((n, n)), np.empty((n, n)), M_inv)
+    return M, M_inv
+
+
+@njit(cache=True)
+def _mass_matrix_into(
+    M_raw: np.ndarray, upper_only: bool, M: np.ndarray, L: np.ndarray, Li: np.ndarray, M_inv: np.ndarray
+) -> bool:  # pragma: no cover - compiled
+    """:func:`mass_matrix_terms` into given buffers (``L``, ``Li``: work); whether every Cholesky pivot is > 0."""
+    n = M_raw.shape[0]
     for i in range(n):
         for j in range(i, n):
             M[i, j] = M_raw[i, j]
             M[j, i] = M_raw[i, j] if upper_only else M_raw[j, i]
     # Cholesky M = L L^T, then M^-1 = L^-T L^-1.
-    L = np.zeros((n, n))
+    ok = True
+    for i in range(n):
+        for j in range(n):
+            L[i, j] = 0.0
+            Li[i, j] = 0.0
     for j in range(n):
         acc = M[j, j]
         for k in range(j):
             acc -= L[j, k] * L[j, k]
+        if not acc > 0.0:
+            ok = False
         L[j, j] = math.sqrt(acc)
         for i in range(j + 1, n):
             acc = M[i, j]
             for k in range(j):
                 acc -= L[i, k] * L[j, k]
             L[i, j] = acc / L[j, j]
-    Li = np.zeros((n, n))
     for j in range(n):
         Li[j, j] = 1.0 / L[j, j]
         for i in range(j + 1, n):
@@ -299,7 +349,6 @@ def mass_matrix_terms(M_raw: np.ndarray, upper_only: bool) -> tuple[np.ndarray, 
             for k in range(j, i):
                 acc -= L[i, k] * Li[k, j]
             Li[i, j] = acc / L[i, i]
-    M_inv = np.empty((n, n))
     for i in range(n):
         for j in range(i, n):
             acc = 0.0
@@ -307,7 +356,7 @@ def mass_matrix_terms(M_raw: np.ndarray, upper_only: bool) -> tuple[np.ndarray, 
                 acc += Li[k, i] * Li[k, j]
             M_inv[i, j] = acc
             M_inv[j, i] = acc
-    return M, M_inv
+    return ok
 
 
 @njit(cache=True)
@@ -569,11 +618,15 @@ def _within_reach(
     lb: np.ndarray, ub: np.ndarray, M_inv: np.ndarray, h: np.ndarray, previous: np.ndarray,
     rate: np.ndarray, dt: float, share: float,
 ) -> None:  # pragma: no cover - compiled
-    """Loosen ``(lb, ub)`` in place so that neither asks for more than the rate band reaches."""
-    low, high = _reachable(M_inv, h, previous, rate, dt, share)
-    for i in range(lb.shape[0]):
-        ub[i] = max(ub[i], low[i])
-        lb[i] = min(lb[i], high[i])
+    """Loosen ``(lb, ub)`` in place so that neither asks for more than the rate band reaches (:func:`_reachable`)."""
+    n = h.shape[0]
+    for i in range(n):
+        a0 = 0.0
+        for j in range(n):
+            a0 += M_inv[i, j] * (previous[j] - h[j])
+        reach = share * rate[i] * dt * M_inv[i, i]
+        ub[i] = max(ub[i], a0 - reach)
+        lb[i] = min(lb[i], a0 + reach)
 
 
 @njit(cache=True)
@@ -678,7 +731,7 @@ def two_level_step(
     pos_rate: np.ndarray, pos_previous: np.ndarray, pos_has_previous: bool,
     velocity_limit: bool, v_max: np.ndarray, deceleration: np.ndarray,
     vel_rate: np.ndarray, vel_previous: np.ndarray, vel_has_previous: bool,
-    dt: float, share: float, tau_out: np.ndarray, F_out: np.ndarray, ddq_out: np.ndarray,
+    dt: float, share: float, tau_out: np.ndarray, F_out: np.ndarray, ddq_out: np.ndarray, ws: np.ndarray,
 ) -> bool:  # pragma: no cover - compiled
     r"""One step of a two-level stack when no limit is active, or ``False``.
 
@@ -688,13 +741,19 @@ def two_level_step(
     :class:`~wbc.tasks.JointDampingTask`) of weight 1 at level 1, and any of
     the rate-aware torque, joint position and joint velocity limits. It runs,
     in one call, what :class:`~wbc.qp_controller.QPController` does on its
-    equality-first, closed-form path, with the same kernels in the same order:
-    :func:`mass_matrix_terms`, the task's terms (:func:`osc_terms` or
-    :func:`impedance_terms`), :func:`joint_torque_terms`, the limits
-    (:func:`torque_rows`, :func:`rate_aware_position_bounds`,
-    :func:`rate_aware_velocity_bounds`, :func:`tighten_bounds`), then
-    :func:`equality_qp` and the torque :math:`M\ddot q + h` clipped
-    (``clip``: 0 none, 1 the box ``tau_max``, 2 the band of the torque limit).
+    equality-first, closed-form path, with the same formulas: :math:`M` and
+    :math:`M^{-1}` as :func:`mass_matrix_terms`, the task's terms as
+    :func:`osc_terms` or :func:`impedance_terms`, the posture torque as
+    :func:`joint_torque_terms`, the limits as :func:`torque_rows`,
+    :func:`rate_aware_position_bounds` and :func:`rate_aware_velocity_bounds`,
+    then the KKT point of :func:`equality_qp` and the torque
+    :math:`M\ddot q + h` clipped (``clip``: 0 none, 1 the box ``tau_max``, 2
+    the band of the torque limit). Its temporaries live in ``ws`` (at least
+    :func:`two_level_workspace` floats), so it allocates nothing on the usual
+    path. With :math:`H = M` and :math:`c = -\tau_0` the KKT point is
+    :math:`x = x_0 - (JM^{-1})^T \Lambda (J x_0 - b)`, :math:`x_0 = M^{-1}\tau_0`:
+    the Schur complement is the task's :math:`\Lambda^{-1} = JM^{-1}J^T`, already
+    decomposed for the task's damping.
 
     Writes the torque, the task's wrench and :math:`\ddot q`, and returns
     ``True`` when the KKT point meets every limit (it is then the QP's
@@ -704,56 +763,206 @@ def two_level_step(
     (``tests/test_compiled_step.py``).
     """
     n = q.shape[0]
-    M, M_inv = mass_matrix_terms(M_raw, upper_only)
-    J = J6[:3].copy()
-    e = np.empty(3)
-    ed = np.empty(3)
+    if ws.shape[0] < 4 * n * n + 11 * n + 5 * 9 + 7 * 3:  # two_level_workspace(n): never write past it
+        return False
+    o = 0
+    M = ws[o:o + n * n].reshape((n, n))
+    o += n * n
+    L = ws[o:o + n * n].reshape((n, n))
+    o += n * n
+    Linv = ws[o:o + n * n].reshape((n, n))
+    o += n * n
+    M_inv = ws[o:o + n * n].reshape((n, n))
+    o += n * n
+    JMinv = ws[o:o + 3 * n].reshape((3, n))
+    o += 3 * n
+    Li = ws[o:o + 9].reshape((3, 3))
+    o += 9
+    work = ws[o:o + 9].reshape((3, 3))
+    o += 9
+    V = ws[o:o + 9].reshape((3, 3))
+    o += 9
+    Lam = ws[o:o + 9].reshape((3, 3))
+    o += 9
+    Lam_half = ws[o:o + 9].reshape((3, 3))
+    o += 9
+    w = ws[o:o + 3]
+    o += 3
+    f = ws[o:o + 3]
+    o += 3
+    e = ws[o:o + 3]
+    o += 3
+    ed = ws[o:o + 3]
+    o += 3
+    F = ws[o:o + 3]
+    o += 3
+    b = ws[o:o + 3]
+    o += 3
+    r = ws[o:o + 3]
+    o += 3
+    tau0 = ws[o:o + n]
+    o += n
+    x = ws[o:o + n]
+    o += n
+    lb = ws[o:o + n]
+    o += n
+    ub = ws[o:o + n]
+    o += n
+    tmp_lb = ws[o:o + n]
+    o += n
+    tmp_ub = ws[o:o + n]
+    o += n
+    q_ramp = ws[o:o + n]
+    o += n
+    tau = ws[o:o + n]
+    if not _mass_matrix_into(M_raw, upper_only, M, L, Linv, M_inv):
+        return False
+    J = J6[:3]
     for i in range(3):
         vel = 0.0
         for j in range(n):
             vel += J[i, j] * v[j]
         e[i] = x_d[i] - position[i]
         ed[i] = xd_d[i] - vel
+    _task_inverse_inertia_into(J, M_inv, JMinv, Li)
+    _sym_eig_into(Li, work, V, w)
+    w_min = min(w[0], min(w[1], w[2]))
+    w_max = max(w[0], max(w[1], w[2]))
+    if not w_min > 1e-12 * w_max:
+        return False  # a singular task: the general solve says what to do
+    for i in range(3):
+        f[i] = 1.0 / w[i]
+    _spectral_into(V, f, Lam)
     if osc:
-        b, F, _ = osc_terms(J, jdv6[:3].copy(), M_inv, e, ed, xdd_d, K, zeta, D_fixed)
+        if D_fixed.shape[0] == 3:
+            for i in range(3):
+                F[i] = K[i] * e[i] + D_fixed[i] * ed[i]
+        elif K[0] == K[1] and K[1] == K[2]:
+            for i in range(3):
+                f[i] = math.sqrt(1.0 / w[i])
+            _spectral_into(V, f, Lam_half)
+            gain = 2.0 * zeta * math.sqrt(K[0])
+            for i in range(3):
+                acc = 0.0
+                for j in range(3):
+                    acc += Lam_half[i, j] * ed[j]
+                F[i] = K[i] * e[i] + gain * acc
+        else:  # anisotropic stiffness: the allocating kernel, same formula
+            b_a, F_a, _ = osc_terms(J.copy(), jdv6[:3].copy(), M_inv, e, ed, xdd_d, K, zeta, D_fixed)
+            for i in range(3):
+                F[i] = F_a[i]
+        for i in range(3):
+            acc = 0.0
+            for j in range(3):
+                acc += Li[i, j] * F[j]
+            b[i] = xdd_d[i] + acc - jdv6[i]
     else:
-        F = K * e + D * ed
-        b, _ = impedance_terms(J, M_inv, F, Kq_task, v)
-    neg_tau0, _ = joint_torque_terms(K_posture, q_posture, q, D_posture, v, M_inv)
-    lb = np.full(n, -1e10)
-    ub = np.full(n, 1e10)
+        for i in range(3):
+            F[i] = K[i] * e[i] + D[i] * ed[i]
+        for j in range(n):
+            acc = -Kq_task[j] * v[j]
+            for i in range(3):
+                acc += J[i, j] * F[i]
+            tau[j] = acc
+        for i in range(3):
+            acc = 0.0
+            for j in range(n):
+                acc += JMinv[i, j] * tau[j]
+            b[i] = acc
+    spring = K_posture.shape[0] == n
+    for i in range(n):
+        tau0[i] = -D_posture[i] * v[i]
+        if spring:
+            tau0[i] += K_posture[i] * (q_posture[i] - q[i])
+    for i in range(n):
+        lb[i] = -1e10
+        ub[i] = 1e10
     if position_limit:
-        plb, pub = rate_aware_position_bounds(
-            q, v, M_inv, h, pos_previous, q_lower, q_upper, a_max, pos_rate, dt, share, pos_has_previous
-        )
-        tighten_bounds(lb, ub, plb, pub)
+        for i in range(n):
+            jerk = share * pos_rate[i] * M_inv[i, i]
+            q_ramp[i] = q[i] + v[i] * (2.0 * a_max[i] / jerk)
+        _viable_bounds_into(q_ramp, v, q_lower, q_upper, a_max, dt, tmp_lb, tmp_ub)
+        if pos_has_previous:
+            _within_reach(tmp_lb, tmp_ub, M_inv, h, pos_previous, pos_rate, dt, share)
+        tighten_bounds(lb, ub, tmp_lb, tmp_ub)
     if velocity_limit:
-        vlb, vub = rate_aware_velocity_bounds(
-            v, M_inv, h, vel_previous, v_max, deceleration, vel_rate, dt, share, vel_has_previous
-        )
-        tighten_bounds(lb, ub, vlb, vub)
-    if torque:
-        lower, upper = torque_rows(tau_max, h, tq_previous, tq_rate, dt, banded)
-        C = M
-    else:
-        lower = np.zeros(0)
-        upper = np.zeros(0)
-        C = np.zeros((0, n))
-    if limits_contradict(lb, ub, lower, upper):
-        return False
-    x, inactive = equality_qp(M, neg_tau0, J, b, C, lower, upper, lb, ub)
-    if not inactive:
-        return False
-    tau = _matvec(M, x)
+        for i in range(n):
+            jerk = share * vel_rate[i] * M_inv[i, i]
+            if v[i] > v_max[i]:
+                tmp_ub[i] = max((v_max[i] - v[i]) / dt, -deceleration[i])
+            else:
+                tmp_ub[i] = jerk * (math.sqrt(dt * dt + 2.0 * (v_max[i] - v[i]) / jerk) - dt)
+            if v[i] < -v_max[i]:
+                tmp_lb[i] = min((-v_max[i] - v[i]) / dt, deceleration[i])
+            else:
+                tmp_lb[i] = -jerk * (math.sqrt(dt * dt + 2.0 * (v_max[i] + v[i]) / jerk) - dt)
+        if vel_has_previous:
+            _within_reach(tmp_lb, tmp_ub, M_inv, h, vel_previous, vel_rate, dt, share)
+        tighten_bounds(lb, ub, tmp_lb, tmp_ub)
     for i in range(n):
-        tau[i] += h[i]
-    if clip == 2:
-        tau = clip_to_band(tau, tau_max, tq_previous, tq_rate, dt, banded)
-    elif clip == 1:
-        tau = np.minimum(np.maximum(tau, -tau_max), tau_max)
+        if not lb[i] <= ub[i]:
+            return False  # the limits contradict: the general solve reports it
+    # KKT point of min 1/2 x^T M x - tau0^T x s.t. J x = b.
     for i in range(n):
-        tau_out[i] = tau[i]
+        acc = 0.0
+        for j in range(n):
+            acc += M_inv[i, j] * tau0[j]
+        x[i] = acc
+    for i in range(3):
+        acc = -b[i]
+        for j in range(n):
+            acc += J[i, j] * x[j]
+        r[i] = acc
+    for i in range(3):
+        acc = 0.0
+        for j in range(3):
+            acc += Lam[i, j] * r[j]
+        f[i] = acc
+    for k in range(n):
+        acc = 0.0
+        for i in range(3):
+            acc += JMinv[i, k] * f[i]
+        x[k] -= acc
+    for i in range(3):
+        acc = -b[i]
+        for k in range(n):
+            acc += J[i, k] * x[k]
+        if not abs(acc) <= 1e-9 * (1.0 + abs(b[i])):
+            return False
+    for i in range(n):
+        if not lb[i] <= x[i] <= ub[i]:
+            return False
+    for i in range(n):
+        acc = 0.0
+        for k in range(n):
+            acc += M[i, k] * x[k]
+        tau[i] = acc + h[i]
+        if torque:
+            low = -tau_max[i]
+            high = tau_max[i]
+            if banded:
+                low = max(low, tq_previous[i] - tq_rate[i] * dt)
+                high = min(high, tq_previous[i] + tq_rate[i] * dt)
+            if not low - h[i] <= acc <= high - h[i]:
+                return False
+    for i in range(n):
+        t_i = tau[i]
+        if clip == 2:
+            low = -tau_max[i]
+            high = tau_max[i]
+            if banded:
+                low = max(low, tq_previous[i] - tq_rate[i] * dt)
+                high = min(high, tq_previous[i] + tq_rate[i] * dt)
+            t_i = min(max(t_i, low), high)
+        elif clip == 1:
+            t_i = min(max(t_i, -tau_max[i]), tau_max[i])
+        tau_out[i] = t_i
         ddq_out[i] = x[i]
     for i in range(3):
         F_out[i] = F[i]
     return True
+
+
+def two_level_workspace(n: int) -> int:
+    """Floats of workspace :func:`two_level_step` needs for ``n`` joints."""
+    return 4 * n * n + 11 * n + 5 * 9 + 7 * 3

@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from wbc._kernels import two_level_step
+from wbc._kernels import two_level_step, two_level_workspace
 from wbc.limits import JointPositionLimit, JointVelocityLimit, TorqueLimit
 from wbc.limits.limit import JERK_SHARE
 from wbc.tasks import ImpedanceTask, JointDampingTask, OSCTask, PostureTask
@@ -84,6 +84,7 @@ class CompiledStep:
         self.tau = np.empty(n)
         self.ddq = np.empty(n)
         self.force = np.empty(3)
+        self.workspace = np.empty(two_level_workspace(n))
         self.steps = 0
         self.declined = 0
 
@@ -139,7 +140,7 @@ class CompiledStep:
             tl is not None, tau_max, tq_prev, tq_rate, banded, self.clip,
             pl is not None, q_lo, q_up, a_max, p_rate, p_prev, p_has,
             vl is not None, v_max, decel, v_rate, v_prev, v_has,
-            self.controller.dt, JERK_SHARE, self.tau, self.force, self.ddq,
+            self.controller.dt, JERK_SHARE, self.tau, self.force, self.ddq, self.workspace,
         )
         if not ok:
             self.declined += 1
