@@ -142,3 +142,11 @@ def spd_matrices(
         return (Q * s) @ Q.T
 
     return st.builds(build, unit_arrays((size, size), -1.0, 1.0), unit_arrays(size))
+
+
+def control_inputs() -> dict[str, st.SearchStrategy]:
+    """A state, a reference, a time and a stiffness: the inputs every control law takes (``@given(**...)``)."""
+    return {
+        "q": joint_positions(), "v": joint_velocities(), "reference": references(), "t": times(),
+        "kp": stiffnesses(),
+    }

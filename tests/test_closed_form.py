@@ -203,16 +203,7 @@ def test_impedance_qp_is_the_jt_law_without_limits(robot, solver, q, v, referenc
 @pytest.mark.parametrize("solver", SOLVERS)
 @osqp_quiet
 @HYPOTHESIS
-@given(
-    q=S.joint_positions(),
-    v=S.joint_velocities(),
-    reference=S.references(),
-    t=S.times(),
-    kp=S.stiffnesses(),
-    kq=S.joint_dampings(),
-    posture=S.joint_positions(),
-    kn=S.posture_stiffnesses(),
-)
+@given(kq=S.joint_dampings(), posture=S.joint_positions(), kn=S.posture_stiffnesses(), **S.control_inputs())
 def test_impedance_qp_with_a_posture_is_the_jt_law_with_its_null_space_term(
     robot, solver, q, v, reference, t, kp, kq, posture, kn
 ):

@@ -640,14 +640,27 @@ def rate_aware_position_bounds(
     Reference: :meth:`wbc.limits.JointPositionLimit.reference_inequalities`.
     """
     n = q.shape[0]
-    q_ramp = np.empty(n)
-    for i in range(n):
+    lb = np.empty(n)
+    ub = np.empty(n)
+    _rate_aware_position_bounds_into(
+        q, v, M_inv, h, previous, q_lower, q_upper, a_max, rate, dt, share, has_previous, np.empty(n), lb, ub
+    )
+    return lb, ub
+
+
+@njit(cache=True)
+def _rate_aware_position_bounds_into(
+    q: np.ndarray, v: np.ndarray, M_inv: np.ndarray, h: np.ndarray, previous: np.ndarray,
+    q_lower: np.ndarray, q_upper: np.ndarray, a_max: np.ndarray, rate: np.ndarray, dt: float,
+    share: float, has_previous: bool, q_ramp: np.ndarray, lb: np.ndarray, ub: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """:func:`rate_aware_position_bounds` into given buffers (``q_ramp``: work)."""
+    for i in range(q.shape[0]):
         jerk = share * rate[i] * M_inv[i, i]
         q_ramp[i] = q[i] + v[i] * (2.0 * a_max[i] / jerk)
-    lb, ub = viable_bounds(q_ramp, v, q_lower, q_upper, a_max, dt)
+    _viable_bounds_into(q_ramp, v, q_lower, q_upper, a_max, dt, lb, ub)
     if has_previous:
         _within_reach(lb, ub, M_inv, h, previous, rate, dt, share)
-    return lb, ub
 
 
 @njit(cache=True)
@@ -662,7 +675,18 @@ def rate_aware_velocity_bounds(
     n = v.shape[0]
     lb = np.empty(n)
     ub = np.empty(n)
-    for i in range(n):
+    _rate_aware_velocity_bounds_into(v, M_inv, h, previous, v_max, deceleration, rate, dt, share, has_previous, lb, ub)
+    return lb, ub
+
+
+@njit(cache=True)
+def _rate_aware_velocity_bounds_into(
+    v: np.ndarray, M_inv: np.ndarray, h: np.ndarray, previous: np.ndarray, v_max: np.ndarray,
+    deceleration: np.ndarray, rate: np.ndarray, dt: float, share: float, has_previous: bool,
+    lb: np.ndarray, ub: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """:func:`rate_aware_velocity_bounds` into given buffers."""
+    for i in range(v.shape[0]):
         jerk = share * rate[i] * M_inv[i, i]
         if v[i] > v_max[i]:
             ub[i] = max((v_max[i] - v[i]) / dt, -deceleration[i])
@@ -674,7 +698,19 @@ def rate_aware_velocity_bounds(
             lb[i] = -jerk * (math.sqrt(dt * dt + 2.0 * (v_max[i] + v[i]) / jerk) - dt)
     if has_previous:
         _within_reach(lb, ub, M_inv, h, previous, rate, dt, share)
-    return lb, ub
+
+
+@njit(cache=True)
+def _band_at(
+    i: int, tau_max: np.ndarray, previous: np.ndarray, rate: np.ndarray, dt: float, banded: bool
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """Joint ``i``'s admissible torques: :func:`_torque_band` for one joint."""
+    low = -tau_max[i]
+    high = tau_max[i]
+    if banded:
+        low = max(low, previous[i] - rate[i] * dt)
+        high = min(high, previous[i] + rate[i] * dt)
+    return low, high
 
 
 @njit(cache=True)
@@ -685,12 +721,11 @@ def _torque_band(
 
     Reference: :meth:`wbc.limits.TorqueLimit.band`.
     """
-    low = -tau_max.copy()
-    high = tau_max.copy()
-    if banded:
-        for i in range(low.shape[0]):
-            low[i] = max(low[i], previous[i] - rate[i] * dt)
-            high[i] = min(high[i], previous[i] + rate[i] * dt)
+    n = tau_max.shape[0]
+    low = np.empty(n)
+    high = np.empty(n)
+    for i in range(n):
+        low[i], high[i] = _band_at(i, tau_max, previous, rate, dt, banded)
     return low, high
 
 
@@ -716,6 +751,12 @@ def clip_to_band(
     """
     low, high = _torque_band(tau_max, previous, rate, dt, banded)
     return np.minimum(np.maximum(tau, low), high)
+
+
+@njit(cache=True)
+def _carve(ws: np.ndarray, o: int, rows: int, cols: int) -> tuple[np.ndarray, int]:  # pragma: no cover
+    """The ``(rows, cols)`` view of ``ws`` from offset ``o``, and the offset after it."""
+    return ws[o:o + rows * cols].reshape((rows, cols)), o + rows * cols
 
 
 @njit(cache=True)
@@ -765,56 +806,22 @@ def two_level_step(
     n = q.shape[0]
     if ws.shape[0] < 4 * n * n + 11 * n + 5 * 9 + 7 * 3:  # two_level_workspace(n): never write past it
         return False
-    o = 0
-    M = ws[o:o + n * n].reshape((n, n))
-    o += n * n
-    L = ws[o:o + n * n].reshape((n, n))
-    o += n * n
-    Linv = ws[o:o + n * n].reshape((n, n))
-    o += n * n
-    M_inv = ws[o:o + n * n].reshape((n, n))
-    o += n * n
-    JMinv = ws[o:o + 3 * n].reshape((3, n))
-    o += 3 * n
-    Li = ws[o:o + 9].reshape((3, 3))
-    o += 9
-    work = ws[o:o + 9].reshape((3, 3))
-    o += 9
-    V = ws[o:o + 9].reshape((3, 3))
-    o += 9
-    Lam = ws[o:o + 9].reshape((3, 3))
-    o += 9
-    Lam_half = ws[o:o + 9].reshape((3, 3))
-    o += 9
-    w = ws[o:o + 3]
-    o += 3
-    f = ws[o:o + 3]
-    o += 3
-    e = ws[o:o + 3]
-    o += 3
-    ed = ws[o:o + 3]
-    o += 3
-    F = ws[o:o + 3]
-    o += 3
-    b = ws[o:o + 3]
-    o += 3
-    r = ws[o:o + 3]
-    o += 3
-    tau0 = ws[o:o + n]
-    o += n
-    x = ws[o:o + n]
-    o += n
-    lb = ws[o:o + n]
-    o += n
-    ub = ws[o:o + n]
-    o += n
-    tmp_lb = ws[o:o + n]
-    o += n
-    tmp_ub = ws[o:o + n]
-    o += n
-    q_ramp = ws[o:o + n]
-    o += n
-    tau = ws[o:o + n]
+    M, o = _carve(ws, 0, n, n)
+    L, o = _carve(ws, o, n, n)
+    Linv, o = _carve(ws, o, n, n)
+    M_inv, o = _carve(ws, o, n, n)
+    JMinv, o = _carve(ws, o, 3, n)
+    Li, o = _carve(ws, o, 3, 3)
+    work, o = _carve(ws, o, 3, 3)
+    V, o = _carve(ws, o, 3, 3)
+    Lam, o = _carve(ws, o, 3, 3)
+    Lam_half, o = _carve(ws, o, 3, 3)
+    vectors3 = ws[o:o + 21].reshape((7, 3))
+    w, f, e, ed, F, b, r = vectors3[0], vectors3[1], vectors3[2], vectors3[3], vectors3[4], vectors3[5], vectors3[6]
+    vectors = ws[o + 21:o + 21 + 8 * n].reshape((8, n))
+    tau0, x, lb, ub, tmp_lb, tmp_ub, q_ramp, tau = (
+        vectors[0], vectors[1], vectors[2], vectors[3], vectors[4], vectors[5], vectors[6], vectors[7]
+    )
     if not _mass_matrix_into(M_raw, upper_only, M, L, Linv, M_inv):
         return False
     J = J6[:3]
@@ -878,26 +885,15 @@ def two_level_step(
         lb[i] = -1e10
         ub[i] = 1e10
     if position_limit:
-        for i in range(n):
-            jerk = share * pos_rate[i] * M_inv[i, i]
-            q_ramp[i] = q[i] + v[i] * (2.0 * a_max[i] / jerk)
-        _viable_bounds_into(q_ramp, v, q_lower, q_upper, a_max, dt, tmp_lb, tmp_ub)
-        if pos_has_previous:
-            _within_reach(tmp_lb, tmp_ub, M_inv, h, pos_previous, pos_rate, dt, share)
+        _rate_aware_position_bounds_into(
+            q, v, M_inv, h, pos_previous, q_lower, q_upper, a_max, pos_rate, dt, share, pos_has_previous,
+            q_ramp, tmp_lb, tmp_ub,
+        )
         tighten_bounds(lb, ub, tmp_lb, tmp_ub)
     if velocity_limit:
-        for i in range(n):
-            jerk = share * vel_rate[i] * M_inv[i, i]
-            if v[i] > v_max[i]:
-                tmp_ub[i] = max((v_max[i] - v[i]) / dt, -deceleration[i])
-            else:
-                tmp_ub[i] = jerk * (math.sqrt(dt * dt + 2.0 * (v_max[i] - v[i]) / jerk) - dt)
-            if v[i] < -v_max[i]:
-                tmp_lb[i] = min((-v_max[i] - v[i]) / dt, deceleration[i])
-            else:
-                tmp_lb[i] = -jerk * (math.sqrt(dt * dt + 2.0 * (v_max[i] + v[i]) / jerk) - dt)
-        if vel_has_previous:
-            _within_reach(tmp_lb, tmp_ub, M_inv, h, vel_previous, vel_rate, dt, share)
+        _rate_aware_velocity_bounds_into(
+            v, M_inv, h, vel_previous, v_max, deceleration, vel_rate, dt, share, vel_has_previous, tmp_lb, tmp_ub
+        )
         tighten_bounds(lb, ub, tmp_lb, tmp_ub)
     for i in range(n):
         if not lb[i] <= ub[i]:
@@ -938,21 +934,13 @@ def two_level_step(
             acc += M[i, k] * x[k]
         tau[i] = acc + h[i]
         if torque:
-            low = -tau_max[i]
-            high = tau_max[i]
-            if banded:
-                low = max(low, tq_previous[i] - tq_rate[i] * dt)
-                high = min(high, tq_previous[i] + tq_rate[i] * dt)
+            low, high = _band_at(i, tau_max, tq_previous, tq_rate, dt, banded)
             if not low - h[i] <= acc <= high - h[i]:
                 return False
     for i in range(n):
         t_i = tau[i]
         if clip == 2:
-            low = -tau_max[i]
-            high = tau_max[i]
-            if banded:
-                low = max(low, tq_previous[i] - tq_rate[i] * dt)
-                high = min(high, tq_previous[i] + tq_rate[i] * dt)
+            low, high = _band_at(i, tau_max, tq_previous, tq_rate, dt, banded)
             t_i = min(max(t_i, low), high)
         elif clip == 1:
             t_i = min(max(t_i, -tau_max[i]), tau_max[i])
