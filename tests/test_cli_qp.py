@@ -141,3 +141,20 @@ def test_json_output_is_one_object_whatever_the_solver(capfd, solver):
     assert len(lines) == 1, f"--solver {solver}: {len(lines)} lines on stdout, first: {lines[:3]}"
     result = json.loads(lines[0])
     assert result["solver"] == solver
+
+
+@pytest.mark.parametrize(("argv", "expected"), [
+    ([], 10.0), (["--posture-stiffness", "0"], 0.0), (["--posture-stiffness", "2.5"], 2.5),
+])
+def test_push_reports_the_stacks_posture_stiffness(capsys, argv, expected):
+    """--posture-stiffness reaches the impedance stack (0: the lab's law, a JointDampingTask at level 1)."""
+    import json
+
+    from helpers import call_cli
+
+    code, out, err = call_cli(["push", "--controller", "impedance", "--duration", "0.2", "--json", *argv], capsys)
+    assert code == 0, err
+    assert json.loads(out)["posture_stiffness"] == expected
+    code, _, err = call_cli(["push", "--controller", "impedance", "--posture-stiffness", "-1"], capsys)
+    assert code == 2
+    assert "argument --posture-stiffness: must be >= 0, got -1" in err

@@ -347,6 +347,7 @@ def test_push_load_is_the_largest_share_of_a_torque_limit():
     (["--controller", "jt"], "argument --controller: invalid choice: 'jt'"),
     (["--log", "soak.txt"], "--log must name a .npz file, got 'soak.txt'"),
     (["--solver", "gurobo"], "QP solver 'gurobo' is not available"),
+    (["--posture-stiffness", "-1"], "argument --posture-stiffness: must be >= 0, got -1"),
 ])
 def test_cli_refusals_are_one_line(capsys, argv, message):
     try:

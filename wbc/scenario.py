@@ -175,6 +175,7 @@ class RunLog:
         return {
             "controller": self.controller,
             "kp": kp,
+            "posture_stiffness": self.meta.get("posture_stiffness"),
             "solver": self.meta.get("solver"),
             "peak_disp_m": peak(err, push),
             "peak_force_n": peak(force, push),
