@@ -10,7 +10,10 @@ every control step:
   steps whose total exceeds 1 ms) are taken over it.
 * the phases of :attr:`wbc.qp_controller.QPController.phase_us`: ``dynamics``
   (Pinocchio), ``assembly`` (tasks, limits, checks, the torque) and
-  ``solve`` (the solver calls), and their sum ``total``. For the closed-form
+  ``solve`` (the solver calls), and their sum ``total``. A step the compiled
+  step took (:mod:`wbc.compiled_step`: no limit active, one kernel call for
+  the QP's closed form) calls no solver: its ``solve`` is 0 and the kernel
+  counts in ``assembly``. For the closed-form
   laws, which have no QP, ``solve`` is 0, ``dynamics`` is the same Pinocchio
   call as the law's, timed again right after the step (outside the timed
   call), and ``assembly`` is the rest of the step.

@@ -218,7 +218,9 @@ class QPController(Controller):
 
         Fills :attr:`phase_us` with the step's phases: ``dynamics`` (Pinocchio),
         ``solve`` (the QP solver calls), ``assembly`` (everything else:
-        tasks, limits, checks, the torque).
+        tasks, limits, checks, the torque). A step the compiled step takes
+        (:mod:`wbc.compiled_step`) calls no solver: ``solve`` is 0 and its
+        kernel counts in ``assembly``.
         """
         clock = time.perf_counter_ns
         start = clock()
