@@ -7,7 +7,8 @@ system, and a check that its solution meets every limit (it is then the
 QP's optimum: the inequalities only cut the feasible set). In Python, that
 path is about 25 small calls of glue around Pinocchio; here it is
 Pinocchio's calls and one compiled kernel, :func:`wbc._kernels.two_level_step`,
-made of the same kernels in the same order.
+made of the same formulas (the shared ``_into`` kernels), its temporaries in one
+workspace.
 
 It applies to a stack of exactly two levels (see :func:`plan`):
 
