@@ -170,3 +170,21 @@ def test_a_gain_changed_between_steps_is_read_at_once(robot):
     assert compiled.compiled_step.steps == 2
     np.testing.assert_allclose(a, b, rtol=0, atol=TOL_NM)
     np.testing.assert_allclose(compiled.task_force, general.task_force, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("stack", sorted(STACKS))
+def test_a_declined_step_hands_the_general_solve_compute_states_state(robot, stack):
+    """The declined step's own Pinocchio calls make the same RobotState compute_state would (no second run)."""
+    rng = np.random.default_rng(3)
+    compiled = STACKS[stack](robot, Fixed([0.3, 0.4, 0.3]), 4000.0)  # far and stiff: the torque limits bind
+    q, v = random_state(robot, rng, speed=0.3)
+    compiled(q, v, 0.0)
+    assert compiled.compiled_step.declined == 1
+    got = compiled.compiled_step.declined_state()
+    want = robot.compute_state(q, v, compiled._frames, mass_matrix_inverse=True)
+    for name in ("q", "v", "M", "M_inv", "h"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
+    fid = compiled.tasks[0].frame_id
+    for name in ("position", "rotation", "jacobian", "jacobian_dot_v", "velocity"):
+        np.testing.assert_array_equal(getattr(got.frame(fid), name), getattr(want.frame(fid), name), err_msg=name)
+    assert not got.M.flags.writeable

@@ -205,3 +205,12 @@ def test_inequalities_match_the_numpy_stacking(robot, rng):
         state = robot.compute_state(q, v, mass_matrix_inverse=True)
         for a, b in zip(qp.inequalities(state, 1e-3), qp.reference_inequalities(state, 1e-3), strict=True):
             np.testing.assert_array_equal(a, b)
+
+
+def test_a_mass_matrix_that_is_not_positive_definite_gives_a_nan_inverse():
+    """No silent garbage: the QP then fails on NaN and the fallback chain acts."""
+    from wbc._kernels import mass_matrix_terms
+
+    M, M_inv = mass_matrix_terms(-np.eye(7), False)
+    np.testing.assert_array_equal(M, -np.eye(7))
+    assert np.all(np.isnan(M_inv))

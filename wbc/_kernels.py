@@ -310,7 +310,8 @@ def mass_matrix_terms(M_raw: np.ndarray, upper_only: bool) -> tuple[np.ndarray, 
     n = M_raw.shape[0]
     M = np.empty((n, n))
     M_inv = np.empty((n, n))
-    _mass_matrix_into(M_raw, upper_only, M, np.empty((n, n)), np.empty((n, n)), M_inv)
+    if not _mass_matrix_into(M_raw, upper_only, M, np.empty((n, n)), np.empty((n, n)), M_inv):
+        M_inv[:] = np.nan  # not positive definite: the QP then fails and the fallback chain acts
     return M, M_inv
 
 
@@ -318,30 +319,22 @@ def mass_matrix_terms(M_raw: np.ndarray, upper_only: bool) -> tuple[np.ndarray, 
 def _mass_matrix_into(
     M_raw: np.ndarray, upper_only: bool, M: np.ndarray, L: np.ndarray, Li: np.ndarray, M_inv: np.ndarray
 ) -> bool:  # pragma: no cover - compiled
-    """:func:`mass_matrix_terms` into given buffers (``L``, ``Li``: work); whether every Cholesky pivot is > 0."""
+    """:func:`mass_matrix_terms` into given buffers (``L``, ``Li``: work).
+
+    Returns whether :math:`M` is safely positive definite (:func:`_cholesky_into`);
+    when not, ``M_inv`` is left unwritten.
+    """
     n = M_raw.shape[0]
     for i in range(n):
         for j in range(i, n):
             M[i, j] = M_raw[i, j]
             M[j, i] = M_raw[i, j] if upper_only else M_raw[j, i]
     # Cholesky M = L L^T, then M^-1 = L^-T L^-1.
-    ok = True
     for i in range(n):
         for j in range(n):
-            L[i, j] = 0.0
             Li[i, j] = 0.0
-    for j in range(n):
-        acc = M[j, j]
-        for k in range(j):
-            acc -= L[j, k] * L[j, k]
-        if not acc > 0.0:
-            ok = False
-        L[j, j] = math.sqrt(acc)
-        for i in range(j + 1, n):
-            acc = M[i, j]
-            for k in range(j):
-                acc -= L[i, k] * L[j, k]
-            L[i, j] = acc / L[j, j]
+    if not _cholesky_into(M, L):
+        return False
     for j in range(n):
         Li[j, j] = 1.0 / L[j, j]
         for i in range(j + 1, n):
@@ -356,7 +349,7 @@ def _mass_matrix_into(
                 acc += Li[k, i] * Li[k, j]
             M_inv[i, j] = acc
             M_inv[j, i] = acc
-    return ok
+    return True
 
 
 @njit(cache=True)
@@ -466,7 +459,17 @@ def _cholesky(A: np.ndarray) -> tuple[np.ndarray, bool]:  # pragma: no cover - c
     A pivot below ``1e-12`` of the largest diagonal entry counts as singular.
     """
     n = A.shape[0]
-    L = np.zeros((n, n))
+    L = np.empty((n, n))
+    return L, _cholesky_into(A, L)
+
+
+@njit(cache=True)
+def _cholesky_into(A: np.ndarray, L: np.ndarray) -> bool:  # pragma: no cover - compiled
+    """:func:`_cholesky` into a given ``L``; ``False`` (``L`` partial) when not safely positive definite."""
+    n = A.shape[0]
+    for i in range(n):
+        for j in range(n):
+            L[i, j] = 0.0
     top = 0.0
     for j in range(n):
         top = max(top, abs(A[j, j]))
@@ -475,14 +478,14 @@ def _cholesky(A: np.ndarray) -> tuple[np.ndarray, bool]:  # pragma: no cover - c
         for k in range(j):
             acc -= L[j, k] * L[j, k]
         if not acc > 1e-12 * top:
-            return L, False
+            return False
         L[j, j] = math.sqrt(acc)
         for i in range(j + 1, n):
             acc = A[i, j]
             for k in range(j):
                 acc -= L[i, k] * L[j, k]
             L[i, j] = acc / L[j, j]
-    return L, True
+    return True
 
 
 @njit(cache=True)

@@ -45,6 +45,7 @@ from wbc.tasks import ImpedanceTask, JointDampingTask, OSCTask, PostureTask
 
 if TYPE_CHECKING:
     from wbc.qp_controller import QPController
+    from wbc.state import RobotState
 
 _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _EMPTY = np.zeros(0)
@@ -134,6 +135,7 @@ class CompiledStep:
             v_max, decel, v_rate, v_prev = vl.v_max, vl.deceleration, vl.torque_rate, vl.previous if v_has else h
         else:
             v_has, v_max, decel, v_rate, v_prev = False, _EMPTY, _EMPTY, _EMPTY, h
+        self._pinocchio = (q, v, placement, J6, jdv6, M_raw, h)
         ok = two_level_step(
             q, v, J6, jdv6, placement.translation, M_raw, self.upper_only, h,
             self.osc, x_d, xd_d, xdd_d, K, D, zeta, D_fixed, Kq,
@@ -150,6 +152,18 @@ class CompiledStep:
         task.wrench = self.force.copy()
         return self.tau.copy(), dynamics_us
 
+    def declined_state(self) -> RobotState:
+        """The :class:`~wbc.RobotState` of the step just declined, from its own Pinocchio calls.
+
+        The general solve of that step reads it, instead of running Pinocchio
+        a second time (:meth:`wbc.Robot.state_from_pinocchio`).
+        """
+        q, v, placement, J6, jdv6, M_raw, h = self._pinocchio
+        if not self.osc:  # spared on the compiled path; Pinocchio's data still hold it
+            jdv6 = pin.getFrameClassicalAcceleration(self.model, self.data, self.frame_id, _WORLD).vector
+        robot = self.controller.robot
+        return robot.state_from_pinocchio(q, v, [(self.frame_id, placement, J6, jdv6)], M_raw, h, True)
+
 
 def plan(controller: QPController) -> CompiledStep | None:
     """Return the compiled step of ``controller``, or ``None`` if its stack is not one it covers (module docstring)."""
@@ -162,6 +176,8 @@ def plan(controller: QPController) -> CompiledStep | None:
         return None
     if type(below) not in (PostureTask, JointDampingTask) or below.weight != 1.0:
         return None
+    if controller._frames != (task.frame_id,):
+        return None  # declined_state() hands the general solve this frame's kinematics only
     kinds = [type(limit) for limit in controller.limits]
     if any(k not in (TorqueLimit, JointPositionLimit, JointVelocityLimit) for k in kinds):
         return None

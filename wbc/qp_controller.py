@@ -230,9 +230,11 @@ class QPController(Controller):
             done = step(q, v, t)
             if done is not None:
                 return self._compiled_done(done, t, start)
-        state = self.robot.compute_state(
-            q, v, self._frames, self._data, mass_matrix_inverse=True, validate=False
-        )
+            state = step.declined_state()
+        else:
+            state = self.robot.compute_state(
+                q, v, self._frames, self._data, mass_matrix_inverse=True, validate=False
+            )
         after_dynamics = clock()
         try:
             ddq = self.qp.solve(state, t, self.dt)

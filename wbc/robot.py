@@ -162,12 +162,44 @@ class Robot:
             data = model.createData()
         pin.forwardKinematics(model, data, q, v, self._zero_v)
         pin.computeJointJacobians(model, data)
-        frame_states = {}
-        for fid in frames:
-            placement = pin.updateFramePlacement(model, data, fid)
-            J = pin.getFrameJacobian(model, data, fid, _WORLD)
-            acc = pin.getFrameClassicalAcceleration(model, data, fid, _WORLD).vector
-            frame_states[fid] = FrameState(
+        kinematics = [
+            (
+                fid,
+                pin.updateFramePlacement(model, data, fid),
+                pin.getFrameJacobian(model, data, fid, _WORLD),
+                pin.getFrameClassicalAcceleration(model, data, fid, _WORLD).vector,
+            )
+            for fid in frames
+        ]
+        M_raw = pin.crba(model, data, q) if mass_matrix or mass_matrix_inverse else None
+        h = pin.nonLinearEffects(model, data, q, v)
+        return self.state_from_pinocchio(q, v, kinematics, M_raw, h, mass_matrix_inverse)
+
+    def state_from_pinocchio(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        kinematics: Iterable[tuple[int, pin.SE3, np.ndarray, np.ndarray]],
+        M_raw: np.ndarray | None,
+        h: np.ndarray,
+        mass_matrix_inverse: bool = False,
+    ) -> RobotState:
+        """Build the :class:`RobotState` of Pinocchio's outputs at ``(q, v)`` (the second half of :meth:`compute_state`).
+
+        For a caller that already ran the calls of :meth:`compute_state`
+        (:mod:`wbc.compiled_step`), so that a step does not run them twice.
+
+        Args:
+            q: Joint positions [rad]; copied.
+            v: Joint velocities [rad/s]; copied.
+            kinematics: Per frame ``(frame id, updateFramePlacement,
+                getFrameJacobian (world-aligned), classical acceleration)``.
+            M_raw: ``crba``'s output, or ``None`` for no mass matrix.
+            h: ``nonLinearEffects``'s output [N·m]; copied.
+            mass_matrix_inverse: Whether to compute :math:`M^{-1}` too.
+        """
+        frame_states = {
+            fid: FrameState(
                 frame_id=fid,
                 position=readonly(placement.translation),
                 rotation=readonly(placement.rotation),
@@ -175,15 +207,17 @@ class Robot:
                 jacobian_dot_v=readonly(acc),
                 velocity=readonly(J @ v),
             )
+            for fid, placement, J, acc in kinematics
+        }
         M = M_inv = None
-        if mass_matrix_inverse:
+        if M_raw is not None and mass_matrix_inverse:
             # M and M^-1 in one compiled call (Cholesky), a third of crba plus
             # computeMinverse; reference_mass_matrix_terms is the Pinocchio way.
-            M, M_inv = mass_matrix_terms(pin.crba(model, data, q), self._upper_only)
+            M, M_inv = mass_matrix_terms(M_raw, self._upper_only)
             M, M_inv = readonly(M), readonly(M_inv)
-        elif mass_matrix:
-            M = readonly(self._symmetric(pin.crba(model, data, q)))
-        h = readonly(pin.nonLinearEffects(model, data, q, v).copy())
+        elif M_raw is not None:
+            M = readonly(self._symmetric(M_raw))
+        h = readonly(h.copy())
         q = q.copy()
         v = v.copy()
         q.setflags(write=False)
