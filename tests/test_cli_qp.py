@@ -158,3 +158,6 @@ def test_push_reports_the_stacks_posture_stiffness(capsys, argv, expected):
     code, _, err = call_cli(["push", "--controller", "impedance", "--posture-stiffness", "-1"], capsys)
     assert code == 2
     assert "argument --posture-stiffness: must be >= 0, got -1" in err
+    code, _, err = call_cli(["push", "--controller", "jt", "--posture-stiffness", "5", "--duration", "0.1"], capsys)
+    assert code != 0
+    assert "--posture-stiffness sets the QP stacks' posture (impedance, osc), not jt's" in err

@@ -460,7 +460,7 @@ class SoakLog:
         counted = [r for r in records if r.counted]
         finite = np.all(np.isfinite(self.tau), axis=1)
         over = np.abs(self.tau[finite]) - self.tau_limit
-        past = np.max(np.maximum(self.q - self.q_upper, self.q_lower - self.q), axis=1) if self.q.size else self.q
+        past = np.max(np.maximum(self.q - self.q_upper, self.q_lower - self.q), axis=1)  # per step
         beyond = np.zeros(self.t.shape, dtype=bool)  # in the window of a push the motors cannot hold
         for r in records:
             if r.overloads:

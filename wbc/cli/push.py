@@ -39,7 +39,8 @@ def make_controller(
     their own (none for ``jt``, the lab's law).
 
     Raises:
-        WbcError: Unknown controller name, or a damping ratio the law refuses.
+        WbcError: Unknown controller name, a damping ratio the law refuses, or a
+            posture stiffness for a closed-form law.
     """
     from wbc.baselines import ClosedFormOSC, JTImpedance
     from wbc.gains import Gains
@@ -47,6 +48,9 @@ def make_controller(
 
     zeta = float(damping_ratio)
     posture = POSTURE_STIFFNESS if posture_stiffness is None else posture_stiffness
+    if posture_stiffness is not None and name in ("jt", "osc-closed-form"):
+        msg = f"--posture-stiffness sets the QP stacks' posture (impedance, osc), not {name}'s"
+        raise WbcError(msg)
     if name == "jt":
         return JTImpedance(robot, reference, kp=kp, kd=2.0 * zeta * np.sqrt(kp))
     if name == "osc-closed-form":
