@@ -41,10 +41,10 @@ import numpy as np
 import qpsolvers
 from proxsuite import proxqp
 
-from wbc.bench import json_safe, library_versions, machine_info, silence_native_stdout
+from wbc.apps.bench import json_safe, library_versions, machine_info, silence_native_stdout
 from wbc.robots import panda
-from wbc.scenario import Push
-from wbc.sim import MujocoSim
+from wbc.apps.scenario import Push
+from wbc.apps.sim import MujocoSim
 from wbc.stacks import impedance_controller, osc_controller
 from wbc.trajectory import Circle
 

@@ -36,11 +36,11 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from wbc.bench import Configuration, ProgressBar, json_safe, library_versions, machine_info, time_controller
+from wbc.apps.bench import Configuration, ProgressBar, json_safe, library_versions, machine_info, time_controller
 from wbc.limits import TorqueLimit, default_limits
 from wbc.qp_controller import QPController
 from wbc.robots import panda
-from wbc.scenario import Scenario
+from wbc.apps.scenario import Scenario
 from wbc.solve import check_solver
 from wbc.tasks import OSCTask, PostureTask
 from wbc.trajectory import Circle

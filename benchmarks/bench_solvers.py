@@ -1,6 +1,6 @@
 """Every stack on every solver on the push scenario: ``wbc bench``'s study, written to benchmarks/results/.
 
-Runs :func:`wbc.bench.run_benchmark` (the J^T law and closed-form OSC, the QP impedance and OSC
+Runs :func:`wbc.apps.bench.run_benchmark` (the J^T law and closed-form OSC, the QP impedance and OSC
 stacks on every available solver, cold and warm where the solver allows) and writes
 ``benchmarks/results/solvers/bench.md`` (the table), ``bench.json`` (``wbc bench --json``'s
 object) and ``bench.png`` (the chart). The same as::
@@ -17,7 +17,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from wbc.bench import ROW_BUDGET_S, configurations, run_benchmark
+from wbc.apps.bench import ROW_BUDGET_S, configurations, run_benchmark
 
 OUT = Path(__file__).resolve().parent / "results" / "solvers"
 

@@ -22,7 +22,7 @@ import numpy as np
 import wbc.compiled_step as compiled_step
 from wbc.baselines import JTImpedance
 from wbc.robots import panda
-from wbc.scenario import Scenario, run
+from wbc.apps.scenario import Scenario, run
 from wbc.stacks import osc_controller
 
 

@@ -30,7 +30,7 @@ from wbc.baselines import JTImpedance
 from wbc.controller import Controller
 from wbc.limits import PANDA_TORQUE_RATE
 from wbc.robots import panda
-from wbc.scenario import Push, Scenario, run
+from wbc.apps.scenario import Push, Scenario, run
 from wbc.stacks import impedance_controller, osc_controller
 from wbc.trajectory import Circle
 

@@ -55,7 +55,7 @@ from wbc.baselines import ClosedFormOSC, JTImpedance, MinkIKPD
 from wbc.baselines.mink_ik import matching_joint_stiffness
 from wbc.ik import solve_position_ik
 from wbc.robots import panda
-from wbc.scenario import Push, RunLog, Scenario, run
+from wbc.apps.scenario import Push, RunLog, Scenario, run
 from wbc.solve import available_solvers
 from wbc.stacks import impedance_controller, osc_controller
 from wbc.trajectory import Circle

@@ -16,7 +16,7 @@ import sys
 
 import wbc.limits
 import wbc.qp_controller
-import wbc.scenario
+import wbc.apps.scenario
 import wbc.solve
 import wbc.tasks
 import wbc.trajectory
@@ -54,11 +54,11 @@ def main(argv: list[str] | None = None) -> int:
     controller = wbc.qp_controller.QPController(robot, tasks, limits, solver=args.solver, name="my-osc")
 
     # The lab's push: 30 N along +x on the hand, from t = 3 s for 1 s.
-    push = wbc.scenario.Push(force=(30.0, 0.0, 0.0), start=3.0, duration=1.0)
+    push = wbc.apps.scenario.Push(force=(30.0, 0.0, 0.0), start=3.0, duration=1.0)
     if args.duration <= push.start:
         parser.error(f"--duration must be more than the push start ({push.start:g} s)")
-    scenario = wbc.scenario.Scenario(reference=circle, push=push, duration=args.duration)
-    log = wbc.scenario.run(robot, controller, scenario)
+    scenario = wbc.apps.scenario.Scenario(reference=circle, push=push, duration=args.duration)
+    log = wbc.apps.scenario.run(robot, controller, scenario)
 
     m = log.metrics()
     print(f"{controller.name} (solver {args.solver}) at Kp = {args.kp:g} N/m, 30 N push from 3 s for 1 s:")

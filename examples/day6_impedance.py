@@ -3,7 +3,7 @@
 The Panda traces the lab's circle (r = 0.10 m, 0.25 Hz, centre (0.4, 0, 0.5) m)
 with :class:`wbc.baselines.JTImpedance`, once stiff (Kp = 1500 N/m) and once
 compliant (Kp = 200 N/m), while 30 N push the hand along +x from 3 s to 4 s.
-Everything physical happens in :func:`wbc.scenario.run`; this script prints
+Everything physical happens in :func:`wbc.apps.scenario.run`; this script prints
 the lab's lines, draws the lab's two figures, compares the numbers with the
 ones the lab expects, and checks them against a spring-damper model built
 from the robot's operational-space inertia at the instant the push starts.
@@ -28,7 +28,7 @@ from matplotlib.figure import Figure  # no pyplot: no GUI backend, never a windo
 
 from wbc.baselines import LAB_JOINT_DAMPING, JTImpedance
 from wbc.robots import panda
-from wbc.scenario import Push, RunLog, Scenario, run
+from wbc.apps.scenario import Push, RunLog, Scenario, run
 
 if TYPE_CHECKING:
     from collections.abc import Sequence

@@ -31,7 +31,7 @@ from matplotlib.figure import Figure  # no pyplot: no GUI backend, never a windo
 
 from wbc.baselines import ClosedFormOSC, JTImpedance
 from wbc.robots import panda
-from wbc.scenario import Push, RunLog, Scenario, run
+from wbc.apps.scenario import Push, RunLog, Scenario, run
 from wbc.solve import available_solvers
 from wbc.stacks import osc_controller
 from wbc.trajectory import Circle

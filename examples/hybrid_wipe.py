@@ -1,6 +1,6 @@
 """Wiping the lab's circle on a table at a set normal force: hybrid force/motion vs impedance pressing.
 
-Four runs of the wipe scenario (:mod:`wbc.wipe`: approach, touch down, ramp the force, two laps
+Four runs of the wipe scenario (:mod:`wbc.apps.wipe`: approach, touch down, ramp the force, two laps
 of the lab's circle, r = 0.10 m at 0.25 Hz, on the table, lift off), at the same normal force:
 
 - ``hybrid``: :class:`wbc.tasks.HybridForceTask`, force control along the table's normal
@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from matplotlib.figure import Figure  # no pyplot: no GUI backend, never a window
 
-from wbc import wipe
+from wbc.apps import wipe
 
 if TYPE_CHECKING:
     from collections.abc import Sequence

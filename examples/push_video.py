@@ -6,7 +6,7 @@
 
 Runs the J^T law at a stiff and a compliant Kp through the lab's scenario (circle,
 30 N along +x on the hand from 3 s for 1 s) and renders both runs offscreen with
-:mod:`wbc.video`; needs no display (EGL or OSMesa).
+:mod:`wbc.apps.video`; needs no display (EGL or OSMesa).
 
     python examples/push_video.py --out figures/stiff_vs_compliant.gif
 """
@@ -18,9 +18,9 @@ import sys
 
 from wbc.baselines import JTImpedance
 from wbc.robots import panda
-from wbc.scenario import Push, Scenario, run
+from wbc.apps.scenario import Push, Scenario, run
 from wbc.trajectory import Circle
-from wbc.video import render_video
+from wbc.apps.video import render_video
 
 
 def main(argv: list[str] | None = None) -> int:

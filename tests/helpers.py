@@ -122,7 +122,7 @@ class NoAdmissibleTorque(Limit):
 
 def call_cli(argv, capsys):
     """Run ``wbc`` with ``argv`` in-process; return ``(exit code, stdout, stderr)`` (argparse exits included)."""
-    from wbc.cli import main
+    from wbc.apps.cli import main
 
     try:
         code = main(argv)

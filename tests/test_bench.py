@@ -1,4 +1,4 @@
-"""``wbc bench`` and :mod:`wbc.bench`: the benchmark runs and reports every field.
+"""``wbc bench`` and :mod:`wbc.apps.bench`: the benchmark runs and reports every field.
 
 Runs are a few dozen steps. Timing values are never asserted on (machines are
 shared and noisy): only that they are there, finite and consistent.
@@ -13,7 +13,7 @@ import pytest
 from helpers import call_cli
 from matplotlib.image import imread
 
-from wbc.bench import (
+from wbc.apps.bench import (
     CLOSED_FORM,
     PHASES,
     ROW_KEYS,

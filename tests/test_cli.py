@@ -93,7 +93,7 @@ def test_text_summary(capsys):
 @pytest.mark.slow
 def test_json_report_via_subprocess(tmp_path):
     proc = subprocess.run(
-        [sys.executable, "-m", "wbc.cli", "push", "--duration", DURATION, "--kp", "1000", "--json"],
+        [sys.executable, "-m", "wbc.apps.cli", "push", "--duration", DURATION, "--kp", "1000", "--json"],
         capture_output=True, text=True, cwd=tmp_path, timeout=120, check=False,
     )
     assert proc.returncode == 0, proc.stderr
@@ -139,7 +139,7 @@ def test_bad_input_is_refused_in_one_line(capsys, tmp_path, monkeypatch, args, o
 
 def test_bad_input_via_subprocess(tmp_path):
     proc = subprocess.run(
-        [sys.executable, "-m", "wbc.cli", "push", "--kp", "nan"],
+        [sys.executable, "-m", "wbc.apps.cli", "push", "--kp", "nan"],
         capture_output=True, text=True, cwd=tmp_path, timeout=120, check=False,
     )
     assert proc.returncode != 0

@@ -16,7 +16,7 @@ import math
 
 import pytest
 
-from wbc.cli import main
+from wbc.apps.cli import main
 from wbc.solve import available_solvers
 
 DURATION = "4.5"

@@ -29,7 +29,7 @@ from wbc.baselines import ClosedFormOSC, JTImpedance
 from wbc.limits import default_limits
 from wbc.objective import Residual
 from wbc.qp_controller import QPController
-from wbc.scenario import Push, Scenario, run
+from wbc.apps.scenario import Push, Scenario, run
 from wbc.solve import EQUALITY_SLACK, available_solvers
 from wbc.stacks import POSTURE_STIFFNESS, impedance_controller, osc_controller
 from wbc.tasks import ImpedanceTask, JointDampingTask, OSCTask, PostureTask, critical_damping

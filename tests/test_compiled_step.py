@@ -29,7 +29,7 @@ from helpers import ContradictoryBounds, random_state
 
 from wbc.limits import JointPositionLimit, JointVelocityLimit, TorqueLimit, default_limits
 from wbc.qp_controller import QPController
-from wbc.scenario import Push, Scenario, run
+from wbc.apps.scenario import Push, Scenario, run
 from wbc.stacks import hybrid_controller, impedance_controller, osc_controller
 from wbc.tasks import ImpedanceTask, OSCTask, PostureTask
 from wbc.trajectory import Circle, Fixed

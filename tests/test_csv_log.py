@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from wbc.baselines import JTImpedance
-from wbc.cli import main
+from wbc.apps.cli import main
 from wbc.exceptions import TaskDefinitionError
-from wbc.scenario import Push, Scenario, run
+from wbc.apps.scenario import Push, Scenario, run
 from wbc.trajectory import Circle
 
 

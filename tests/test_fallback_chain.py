@@ -25,7 +25,7 @@ from helpers import ContradictoryBounds, NoAdmissibleTorque, mujoco_truth, rando
 
 import wbc
 from wbc.baselines import JTImpedance
-from wbc.cli import main
+from wbc.apps.cli import main
 from wbc.limits import default_limits
 from wbc.qp_controller import QPController
 from wbc.relax import SLACK_TOLERANCE

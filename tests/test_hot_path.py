@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wbc.scenario import Scenario, run
+from wbc.apps.scenario import Scenario, run
 from wbc.stacks import impedance_controller, osc_controller
 from wbc.trajectory import Circle, Fixed
 

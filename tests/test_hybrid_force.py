@@ -27,7 +27,7 @@ from hypothesis.extra.numpy import arrays
 from wbc import TargetNotSet, TaskDefinitionError
 from wbc.baselines import ClosedFormHybrid
 from wbc.qp_controller import QPController
-from wbc.robots import wipe_scene
+from wbc.apps.wipe_scene import wipe_scene
 from wbc.tasks import HybridForceTask, OSCTask, PostureTask
 from wbc.tasks.hybrid_force_task import projector
 

@@ -24,7 +24,7 @@ from helpers import mujoco_truth, random_state
 
 from wbc import FrameNotFound, TaskDefinitionError
 from wbc.baselines import LAB_JOINT_DAMPING, JTImpedance
-from wbc.scenario import Push, Scenario, run
+from wbc.apps.scenario import Push, Scenario, run
 from wbc.trajectory import Circle, Fixed
 
 #: The Day-6 lab's joint damping, written out independently of the library [N·m·s/rad].

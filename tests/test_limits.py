@@ -27,7 +27,7 @@ from hypothesis import given, note, settings
 from hypothesis import strategies as st
 
 from wbc.limits import JointPositionLimit, JointVelocityLimit, TorqueLimit
-from wbc.scenario import Push, Scenario, run
+from wbc.apps.scenario import Push, Scenario, run
 from wbc.stacks import osc_controller
 from wbc.trajectory import Fixed
 

@@ -13,7 +13,7 @@ import pytest
 from wbc.baselines import MinkIKPD
 from wbc.baselines.mink_ik import matching_joint_stiffness
 from wbc.exceptions import FrameNotFound, TaskDefinitionError
-from wbc.scenario import Push, Scenario, run
+from wbc.apps.scenario import Push, Scenario, run
 from wbc.trajectory import Fixed
 
 

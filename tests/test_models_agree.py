@@ -110,7 +110,7 @@ def test_push_joint_torque_is_j_transpose_f_at_the_hand_centre_of_mass(robot, rn
     import mujoco
     import pinocchio as pin
 
-    from wbc.sim import MujocoSim
+    from wbc.apps.sim import MujocoSim
 
     q, _ = random_state(robot, rng)
     force = rng.uniform(-120.0, 120.0, 3)

@@ -16,7 +16,7 @@ import pytest
 
 from wbc.limits import JointPositionLimit, JointVelocityLimit
 from wbc.limits.joint_position_limit import recovery_bounds
-from wbc.sim import MujocoSim
+from wbc.apps.sim import MujocoSim
 from wbc.stacks import impedance_controller, osc_controller
 from wbc.trajectory import Fixed
 

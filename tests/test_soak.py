@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 from wbc import TaskDefinitionError
-from wbc.cli import main
-from wbc.scenario import Push
-from wbc.soak import (
+from wbc.apps.cli import main
+from wbc.apps.scenario import Push
+from wbc.apps.soak import (
     BASELINE_WINDOW_S,
     FORCE_RANGE_N,
     GAP_RANGE_S,
@@ -369,7 +369,7 @@ def test_the_null_space_posture_stops_the_drift_of_the_labs_law(robot):
     reaches an end later in the 120 s soak), the stack within 0.16 rad on
     every joint. Both track the same flange target.
     """
-    from wbc.soak import soak
+    from wbc.apps.soak import soak
 
     final = {}
     for k in (0.0, 10.0):

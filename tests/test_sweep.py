@@ -12,7 +12,7 @@ import pytest
 from helpers import call_cli
 from matplotlib.image import imread
 
-from wbc.sweep import (
+from wbc.apps.sweep import (
     COLUMNS,
     TIMING,
     Progress,

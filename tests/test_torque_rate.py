@@ -16,7 +16,7 @@ from helpers import NoAdmissibleTorque, random_state
 import wbc
 from wbc.limits import PANDA_TORQUE_RATE, JointVelocityLimit, TorqueLimit, default_limits
 from wbc.qp_controller import QPController
-from wbc.scenario import Push, Scenario, run
+from wbc.apps.scenario import Push, Scenario, run
 from wbc.stacks import impedance_controller, osc_controller
 from wbc.trajectory import Circle
 

@@ -20,8 +20,8 @@ from wbc.gains import Gains
 from wbc.ik import solve_position_ik
 from wbc.limits import JointPositionLimit, JointVelocityLimit, TorqueLimit
 from wbc.qp_controller import QPController
-from wbc.scenario import Push, Scenario
-from wbc.sim import MujocoSim
+from wbc.apps.scenario import Push, Scenario
+from wbc.apps.sim import MujocoSim
 from wbc.stacks import impedance_controller, osc_controller
 from wbc.tasks import (
     HybridForceTask,
@@ -379,7 +379,7 @@ EDGES = [
     ("Push body", lambda r: Push(body=3), r"push body must be a MuJoCo body name .*got 3"),
     ("Scenario duration", lambda r: Scenario(duration=0.0), r"duration must be > 0, got 0"),
     ("Scenario reference", lambda r: Scenario(reference="circle"), r"reference must be a reference callable .*got 'circle'"),
-    ("Scenario push", lambda r: Scenario(push=30.0), r"push must be a wbc.scenario.Push, got 30.0"),
+    ("Scenario push", lambda r: Scenario(push=30.0), r"push must be a wbc.apps.scenario.Push, got 30.0"),
     ("Scenario q0", lambda r: Scenario(q0=[NAN] * 7), r"q0 must be finite, got \[nan"),
     ("sim q0 shape", lambda r: MujocoSim(r, np.zeros(5)), r"q0 must have shape \(7,\), got shape \(5,\)"),
     ("IK position nan", lambda r: solve_position_ik(r, [NAN, 0.0, 0.5]), r"position must be finite, got \[nan, 0.0, 0.5\]"),

@@ -11,9 +11,9 @@ import pytest
 from helpers import call_cli
 from PIL import Image
 
-from wbc import video
+from wbc.apps import video
 from wbc.baselines import JTImpedance
-from wbc.scenario import Push, Scenario, run
+from wbc.apps.scenario import Push, Scenario, run
 from wbc.trajectory import Circle
 
 W, H, FPS = 400, 300, 10.0

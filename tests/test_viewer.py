@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from helpers import call_cli
 
-from wbc import viewer
-from wbc.scenario import Push
+from wbc.apps import viewer
+from wbc.apps.scenario import Push
 from wbc.trajectory import Circle
 
 

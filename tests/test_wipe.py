@@ -32,7 +32,8 @@ import pytest
 from helpers import call_cli
 from matplotlib.image import imread
 
-from wbc import TaskDefinitionError, wipe
+from wbc import TaskDefinitionError
+from wbc.apps import wipe
 from wbc.limits import PANDA_TORQUE_RATE
 
 pytestmark = pytest.mark.slow
@@ -43,7 +44,7 @@ _LOGS: dict[wipe.WipeScenario, wipe.WipeLog] = {}
 
 
 def cached_run(scenario=None, scene=None, progress=None):
-    """``wbc.wipe.run_wipe`` with every default-scene run simulated once per session."""
+    """``wbc.apps.wipe.run_wipe`` with every default-scene run simulated once per session."""
     scenario = scenario or wipe.WipeScenario()
     if scene is not None:
         return _RUN(scenario, scene, progress)
@@ -196,7 +197,7 @@ def test_cli_refuses_bad_input_in_one_line(capsys, argv, fragment):
 
 def test_cli_refusal_has_no_traceback_as_a_process():
     result = subprocess.run(
-        [sys.executable, "-m", "wbc.cli", "wipe", "--force", "-10"],
+        [sys.executable, "-m", "wbc.apps.cli", "wipe", "--force", "-10"],
         capture_output=True, text=True, check=False,
     )
     assert result.returncode == 2
@@ -205,7 +206,7 @@ def test_cli_refusal_has_no_traceback_as_a_process():
 
 
 def test_cli_constants_match_the_scenario():
-    from wbc.cli import wipe as cli_wipe
+    from wbc.apps.cli import wipe as cli_wipe
 
     assert cli_wipe.CONTROLLERS == wipe.CONTROLLERS
     assert cli_wipe.MAX_FORCE == wipe.MAX_FORCE

@@ -24,9 +24,10 @@ from wbc import TaskDefinitionError
 from wbc.ik import solve_position_ik
 from wbc.limits import default_limits
 from wbc.qp_controller import QPController
-from wbc.robots import TOOL_TIP, panda, wipe_scene
-from wbc.robots.wipe_scene import PAD_GEOM, TABLE_GEOM, ContactParameters, WipeTool
-from wbc.sim import MujocoSim
+from wbc.apps.wipe_scene import TOOL_TIP, wipe_scene
+from wbc.robots import panda
+from wbc.apps.wipe_scene import PAD_GEOM, TABLE_GEOM, ContactParameters, WipeTool
+from wbc.apps.sim import MujocoSim
 from wbc.tasks import HybridForceTask, PostureTask
 
 REL = 1e-8

@@ -92,7 +92,7 @@ class SolverNotAvailable(WbcError, ValueError):
 
 
 class UnknownStack(WbcError, ValueError):
-    """A benchmark stack name is not registered in :data:`wbc.bench.STACKS`.
+    """A benchmark stack name is not registered in :data:`wbc.apps.bench.STACKS`.
 
     Attributes:
         stack: The name that was asked for.

@@ -92,7 +92,7 @@ def hybrid_controller(
     torque_rate: Any = PANDA_TORQUE_RATE,
     **kwargs: Any,
 ) -> QPController:
-    """Hybrid motion/force control as a QP, the wipe runner's stack (:func:`wbc.wipe.run_wipe`).
+    """Hybrid motion/force control as a QP, the wipe runner's stack (:func:`wbc.apps.wipe.run_wipe`).
 
     Level 0: :meth:`~wbc.tasks.HybridForceTask.on_surface` for a surface of
     outward normal ``normal`` (default a table): the force along the normal

@@ -281,7 +281,7 @@ class HybridForceTask(CartesianTask):
             wrench: ``(force, torque)`` the frame exerts on its environment,
                 world frame, torque about the task frame's origin, shape
                 ``(6,)`` [N, N·m] (e.g.
-                :meth:`wbc.robots.wipe_scene.WipeScene.contact_wrench` of the
+                :meth:`wbc.apps.wipe_scene.WipeScene.contact_wrench` of the
                 flange sensor).
 
         Raises:

@@ -6,8 +6,8 @@ import logging
 import sys
 from typing import TYPE_CHECKING
 
-from wbc.cli import bench, push, soak, sweep, wipe
-from wbc.cli._common import Parser
+from wbc.apps.cli import bench, push, soak, sweep, wipe
+from wbc.apps.cli._common import Parser
 from wbc.exceptions import WbcError
 
 if TYPE_CHECKING:

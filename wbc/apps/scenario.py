@@ -13,7 +13,7 @@ from wbc._io import save_npz
 from wbc._validation import reference as validated_reference
 from wbc._validation import scalar, vector
 from wbc.exceptions import TaskDefinitionError
-from wbc.sim import MujocoSim
+from wbc.apps.sim import MujocoSim
 from wbc.trajectory import Circle
 
 if TYPE_CHECKING:
@@ -83,7 +83,7 @@ class Scenario:
         object.__setattr__(self, "duration", scalar("duration", self.duration, minimum=0.0, strict_minimum=True))
         validated_reference("reference", self.reference, optional=False)
         if not isinstance(self.push, Push):
-            msg = f"push must be a wbc.scenario.Push, got {self.push!r}"
+            msg = f"push must be a wbc.apps.scenario.Push, got {self.push!r}"
             raise TaskDefinitionError(msg)
         if self.q0 is not None:
             object.__setattr__(self, "q0", vector("q0", self.q0))

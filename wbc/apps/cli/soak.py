@@ -5,13 +5,13 @@ from __future__ import annotations
 import json
 from typing import TYPE_CHECKING, Any
 
-from wbc.cli._common import integer, json_safe, nonnegative, positive
+from wbc.apps.cli._common import integer, json_safe, nonnegative, positive
 from wbc.exceptions import WbcError
 
 if TYPE_CHECKING:
     import argparse
 
-#: ``wbc.soak.SOAK_CONTROLLERS``, repeated so that building the parser does not import the simulation.
+#: ``wbc.apps.soak.SOAK_CONTROLLERS``, repeated so that building the parser does not import the simulation.
 CONTROLLERS = ("impedance", "osc")
 
 
@@ -56,7 +56,7 @@ def cmd_soak(args: argparse.Namespace) -> int:
         msg = f"--log must name a .npz file, got {args.log!r}"
         raise WbcError(msg)
     from wbc.robots import panda
-    from wbc.soak import soak
+    from wbc.apps.soak import soak
     from wbc.solve import check_solver
 
     check_solver(args.solver)

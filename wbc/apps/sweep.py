@@ -1,6 +1,6 @@
 r"""Stiffness sweeps: the push scenario over a grid of gains and pushes, in parallel.
 
-A sweep runs :func:`wbc.scenario.run` once per point of a grid (controller,
+A sweep runs :func:`wbc.apps.scenario.run` once per point of a grid (controller,
 stiffness, damping ratio, push force, push length) and measures what the
 push did. Each point runs twice, with the push and without it (its *twin*);
 the difference of the two flange paths is the displacement the push caused,
@@ -76,7 +76,7 @@ class SweepPoint:
         controller: Command-line controller name (``jt``, ``impedance``, ``osc``, ``osc-closed-form``).
         kp: Task stiffness [N/m], > 0.
         damping_ratio: Damping ratio :math:`\zeta` (1 is the lab's; see
-            :func:`wbc.cli.push.make_controller`), >= 0.
+            :func:`wbc.apps.cli.push.make_controller`), >= 0.
         push_force: Push along +x on the hand [N] (negative pushes along -x).
         push_duration: Length of the push [s], > 0.
         push_start: Start of the push [s], >= 0; the run ends when the push does.
@@ -172,7 +172,7 @@ def grid(
         SweepError: An empty axis, a Kp <= 0, a negative damping ratio, a push
             length <= 0, a negative push start, an unknown controller or push point.
     """
-    from wbc.cli.push import CONTROLLERS
+    from wbc.apps.cli.push import CONTROLLERS
 
     axes = {"kp": kp, "damping_ratio": damping_ratio, "push_force": push_force,
             "push_duration": push_duration, "controller": controller}
@@ -221,8 +221,8 @@ def measure(point: SweepPoint) -> dict[str, Any]:
         WbcError: The controller refuses the point's gains, or the simulation
             diverged (a non-finite flange position).
     """
-    from wbc.cli.push import make_controller
-    from wbc.scenario import Push, Scenario, run
+    from wbc.apps.cli.push import make_controller
+    from wbc.apps.scenario import Push, Scenario, run
     from wbc.trajectory import Circle
 
     robot = _robot()

@@ -397,7 +397,7 @@ class WipeScene:
 
         Args:
             sensor: ``(force, torque)`` reading, shape ``(6,)``, sensor frame
-                [N, N·m] (:meth:`wbc.sim.MujocoSim.flange_wrench`).
+                [N, N·m] (:meth:`wbc.apps.sim.MujocoSim.flange_wrench`).
             q: Joint positions at the reading, shape ``(n_q,)`` [rad].
             v: Joint velocities at the reading, shape ``(n_v,)`` [rad/s].
             a: Joint accelerations at the reading, shape ``(n_v,)``

@@ -1,4 +1,4 @@
-"""``wbc bench``: time the control step of every stack on every solver (:mod:`wbc.bench`)."""
+"""``wbc bench``: time the control step of every stack on every solver (:mod:`wbc.apps.bench`)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import shlex
 import sys
 from typing import Any
 
-from wbc.cli._common import integer, positive
+from wbc.apps.cli._common import integer, positive
 
 
 def _names(values: list[str] | None) -> list[str] | None:
@@ -34,7 +34,7 @@ def add_parser(sub: Any) -> None:
                    help="first steps of each run left out of the timings (default: 50)")
     p.add_argument("--stacks", nargs="+", metavar="STACK",
                    help="stacks to run, space or comma separated: jt, osc-closed-form, impedance, osc, hybrid, and any "
-                   "registered in wbc.bench.STACKS (default: all; jt always runs)")
+                   "registered in wbc.apps.bench.STACKS (default: all; jt always runs)")
     p.add_argument("--solvers", nargs="+", metavar="SOLVER",
                    help="QP solvers, space or comma separated (default: every available one)")
     p.add_argument("--kp", type=positive, default=1500.0, help="task stiffness [N/m] (default: 1500)")
@@ -51,7 +51,7 @@ def add_parser(sub: Any) -> None:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     """Run ``wbc bench``."""
-    from wbc.bench import configurations, run_benchmark
+    from wbc.apps.bench import configurations, run_benchmark
 
     stacks, solvers = _names(args.stacks), _names(args.solvers)
     configurations(stacks, solvers)  # refuse unknown names before any run

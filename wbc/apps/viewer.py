@@ -38,7 +38,7 @@ if TYPE_CHECKING:
 
     from wbc.controller import Controller
     from wbc.robot import Robot
-    from wbc.scenario import Push
+    from wbc.apps.scenario import Push
     from wbc.trajectory import Reference
 
 logger = logging.getLogger(__name__)
@@ -147,8 +147,8 @@ class LiveSession:
 
     def __init__(self, robot: Robot, controller: str, kp: float, reference: Reference, push: Push,
                  solver: str = "proxsuite", q0: np.ndarray | None = None) -> None:
-        from wbc.cli.push import CONTROLLERS
-        from wbc.sim import MujocoSim
+        from wbc.apps.cli.push import CONTROLLERS
+        from wbc.apps.sim import MujocoSim
 
         if controller not in CONTROLLERS:
             msg = f"unknown controller {controller!r}; available: {', '.join(CONTROLLERS)}"
@@ -170,7 +170,7 @@ class LiveSession:
         self.mouse_force = np.zeros(3)
 
     def _build(self) -> Controller:
-        from wbc.cli.push import make_controller
+        from wbc.apps.cli.push import make_controller
 
         controller = make_controller(self.controller_name, self.robot, self.reference, self.kp, self.solver)
         controller.reset()
@@ -237,7 +237,7 @@ class LiveSession:
 
     def draw(self, scene: mujoco.MjvScene) -> None:
         """Replace ``scene``'s geoms by the target circle, the trail and the push arrow."""
-        from wbc.video import ARROW_M_PER_N, PATH_RGBA, PUSH_RGBA, TARGET_RGBA
+        from wbc.apps.video import ARROW_M_PER_N, PATH_RGBA, PUSH_RGBA, TARGET_RGBA
 
         scene.ngeom = 0
         period = 1.0 / abs(self.reference_frequency()) if self.reference_frequency() else 4.0

@@ -15,7 +15,7 @@ repeats, until the next push would not fit in the run:
 2. a push: direction uniform on the sphere, magnitude uniform in
    :data:`FORCE_RANGE_N`, length uniform in :data:`PUSH_DURATION_RANGE_S`,
    on the robot's ``push_body`` (the Panda's hand) at its centre of mass,
-   as in :func:`wbc.scenario.run`;
+   as in :func:`wbc.apps.scenario.run`;
 3. the recovery window: :data:`RECOVERY_WINDOW_S` plus :data:`HOLD_S`
    after the push's end, in which nothing else happens;
 4. with probability :data:`JUMP_PROBABILITY`, a target jump at a time drawn
@@ -56,8 +56,8 @@ import numpy as np
 from wbc._io import save_npz
 from wbc._validation import scalar, vector
 from wbc.exceptions import TaskDefinitionError
-from wbc.scenario import Push, describe
-from wbc.sim import MujocoSim
+from wbc.apps.scenario import Push, describe
+from wbc.apps.sim import MujocoSim
 from wbc.status import FALLBACK_CHAIN
 from wbc.trajectory import Circle
 
@@ -377,7 +377,7 @@ def push_load(push_torque: np.ndarray, tau_max: np.ndarray) -> float:
 
     Args:
         push_torque: The push's joint torques :math:`J_p^T f`
-            (:meth:`wbc.sim.MujocoSim.push_joint_torque`), shape ``(n_v,)`` [N·m].
+            (:meth:`wbc.apps.sim.MujocoSim.push_joint_torque`), shape ``(n_v,)`` [N·m].
         tau_max: Torque limits, shape ``(n_v,)`` [N·m].
     """
     return float(np.max(np.abs(push_torque) / tau_max))
@@ -541,7 +541,7 @@ def run_soak(
 ) -> SoakLog:
     """Run a controller through a soak schedule in MuJoCo.
 
-    Each step as in :func:`wbc.scenario.run`: MuJoCo computes the state, the
+    Each step as in :func:`wbc.apps.scenario.run`: MuJoCo computes the state, the
     controller returns torques from ``(q, v, t)`` (timed), the push in force
     (if any) acts on the robot's ``push_body``, MuJoCo integrates one period.
     A step whose torque is not finite is counted and the plant gets the

@@ -1,6 +1,6 @@
 """Offscreen video of a run: the arm, its target circle and path, the push, a caption.
 
-A :class:`~wbc.scenario.RunLog` is replayed in MuJoCo (its joint positions
+A :class:`~wbc.apps.scenario.RunLog` is replayed in MuJoCo (its joint positions
 set step by step, no dynamics) and rendered offscreen. Drawn into the scene
 as extra geoms: the target circle (green, the reference over the whole run),
 the path the flange took so far (orange), and an arrow for the push while it
@@ -39,7 +39,7 @@ if TYPE_CHECKING:
     from collections.abc import Iterator, Sequence
 
     from wbc.robot import Robot
-    from wbc.scenario import RunLog
+    from wbc.apps.scenario import RunLog
 
 logger = logging.getLogger(__name__)
 
@@ -395,7 +395,7 @@ def render_video(
         VideoError: Bad file type, size or frame rate.
         RenderingUnavailable: No OpenGL context.
     """
-    from wbc.scenario import RunLog
+    from wbc.apps.scenario import RunLog
 
     check_video_path(path)
     runs = [logs] if isinstance(logs, RunLog) else list(logs)

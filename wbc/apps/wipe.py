@@ -1,6 +1,6 @@
 r"""The wipe scenario: press a tool on a table and trace the lab's circle with a set normal force.
 
-A run, in the scene of :func:`wbc.robots.wipe_scene` (all heights relative to
+A run, in the scene of :func:`wbc.apps.wipe_scene` (all heights relative to
 the table top the controller *believes* in, ``table_height +
 surface_error``):
 
@@ -40,7 +40,7 @@ below, same motion gains):
 
 The measured wrench is the flange sensor reading of the previous step (the
 sensor is read after MuJoCo's step, the controller runs before the next
-one), turned by :meth:`wbc.robots.WipeScene.contact_wrench` into the wrench
+one), turned by :meth:`wbc.apps.wipe_scene.WipeScene.contact_wrench` into the wrench
 the tool exerts on the table, with the payload's acceleration from the
 finite difference of the joint velocities. Figures of merit
 (:meth:`WipeLog.metrics`) use what MuJoCo reports: the normal force is the
@@ -62,8 +62,8 @@ from wbc._validation import scalar
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError, WbcError
 from wbc.limits import default_limits
 from wbc.qp_controller import QPController
-from wbc.robots.wipe_scene import PAD_GEOM, WipeScene, wipe_scene
-from wbc.sim import MujocoSim
+from wbc.apps.wipe_scene import PAD_GEOM, WipeScene, wipe_scene
+from wbc.apps.sim import MujocoSim
 from wbc.solve import NATIVE_PROXSUITE, check_solver
 from wbc.tasks import HybridForceTask, OSCTask, PostureTask
 
@@ -531,7 +531,7 @@ def run_wipe(
 
     Args:
         scenario: What to run; default :class:`WipeScenario` (hybrid, 10 N, two laps).
-        scene: The scene; default :func:`wbc.robots.wipe_scene`.
+        scene: The scene; default :func:`wbc.apps.wipe_scene`.
         progress: Called with ``(phase, t)`` at each phase start, or ``None``.
 
     Returns:

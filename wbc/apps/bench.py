@@ -1,6 +1,6 @@
 r"""Timing of the control step: every stack on every solver, on the push scenario.
 
-:func:`run_benchmark` runs the push scenario (:mod:`wbc.scenario`) once per
+:func:`run_benchmark` runs the push scenario (:mod:`wbc.apps.scenario`) once per
 *configuration*, a stack with a solver and a warm-start setting, and times
 every control step:
 
@@ -74,7 +74,7 @@ if TYPE_CHECKING:
     from collections.abc import Callable, Iterator, Sequence
 
     from wbc.robot import Robot
-    from wbc.scenario import RunLog, Scenario
+    from wbc.apps.scenario import RunLog, Scenario
     from wbc.trajectory import Reference
 
 #: Solver name of the closed-form rows.
@@ -776,7 +776,7 @@ def run_configuration(
         UnknownStack: ``config.stack`` is not registered.
     """
     from wbc.robots import panda
-    from wbc.scenario import Scenario
+    from wbc.apps.scenario import Scenario
     from wbc.trajectory import Circle
 
     spec = STACKS.get(config.stack)
@@ -822,7 +822,7 @@ def time_controller(
         The row and the run's log (``None`` if the budget stopped the run).
     """
     from wbc.qp_controller import QPController
-    from wbc.scenario import run
+    from wbc.apps.scenario import run
 
     steps = int(round(scenario.duration / float(robot.mj_model.opt.timestep)))
     spec = StackSpec(config.stack, "", lambda *_: controller, qp=isinstance(controller, QPController),

@@ -5,14 +5,14 @@ from __future__ import annotations
 import json
 from typing import TYPE_CHECKING, Any
 
-from wbc.cli._common import finite, integer, json_safe, positive
+from wbc.apps.cli._common import finite, integer, json_safe, positive
 from wbc.exceptions import WbcError
 
 if TYPE_CHECKING:
     import argparse
 
 
-#: The scenario's controllers and force bound (``wbc.wipe.CONTROLLERS``, ``wbc.wipe.MAX_FORCE``),
+#: The scenario's controllers and force bound (``wbc.apps.wipe.CONTROLLERS``, ``wbc.apps.wipe.MAX_FORCE``),
 #: repeated here so that building the parser does not import the simulation stack.
 CONTROLLERS = ("hybrid", "impedance")
 MAX_FORCE = 50.0
@@ -58,7 +58,7 @@ def add_parser(sub: Any) -> None:
 
 def cmd_wipe(args: argparse.Namespace) -> int:
     """Run ``wbc wipe``."""
-    from wbc import wipe
+    from wbc.apps import wipe
 
     if args.log is not None and not str(args.log).endswith(".npz"):
         msg = f"--log must name a .npz file, got {args.log!r}"

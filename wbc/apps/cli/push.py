@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc.cli._common import finite, json_safe, nonnegative, positive
+from wbc.apps.cli._common import finite, json_safe, nonnegative, positive
 from wbc.exceptions import WbcError
 
 if TYPE_CHECKING:
@@ -133,7 +133,7 @@ def add_parser(sub: Any) -> None:
 def cmd_push(args: argparse.Namespace) -> int:
     """Run ``wbc push``."""
     from wbc.robots import panda
-    from wbc.scenario import Push, Scenario, run
+    from wbc.apps.scenario import Push, Scenario, run
     from wbc.trajectory import Circle
 
     direction = np.asarray(args.push_direction, dtype=float)
@@ -154,7 +154,7 @@ def cmd_push(args: argparse.Namespace) -> int:
     reference = Circle(args.center, args.radius, args.frequency)
     push = Push(args.push_force * direction / np.linalg.norm(direction), args.push_start, args.push_duration)
     if args.video is not None:
-        from wbc.video import check_video
+        from wbc.apps.video import check_video
 
         check_video(args.video, args.video_fps, *args.video_size, model=robot.mj_model)  # before the run
     controller = make_controller(
@@ -167,7 +167,7 @@ def cmd_push(args: argparse.Namespace) -> int:
 
         q0 = solve_position_ik(robot, reference(0.0)[0])
     if args.viewer:
-        from wbc.viewer import LiveSession, check_display, run_viewer
+        from wbc.apps.viewer import LiveSession, check_display, run_viewer
 
         check_display()
         session = LiveSession(robot, args.controller, args.kp, reference, push, args.solver, q0)
@@ -179,7 +179,7 @@ def cmd_push(args: argparse.Namespace) -> int:
     if args.log:
         result.save(args.log)
     if args.video:
-        from wbc.video import render_video
+        from wbc.apps.video import render_video
 
         n_frames = render_video(robot, result, args.video, args.video_fps, *args.video_size)
     if args.json:

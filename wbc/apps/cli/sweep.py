@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from wbc.cli._common import integer, json_safe, nonnegative
+from wbc.apps.cli._common import integer, json_safe, nonnegative
 
 if TYPE_CHECKING:
     import argparse
@@ -17,8 +17,8 @@ RANGE_HELP = "a number or START:STOP:POINTS (ends included; add :log for geometr
 
 def add_parser(sub: Any) -> None:
     """Add ``wbc sweep`` to the subcommands."""
-    from wbc.cli.push import CONTROLLERS
-    from wbc.sweep import PUSH_POINTS
+    from wbc.apps.cli.push import CONTROLLERS
+    from wbc.apps.sweep import PUSH_POINTS
 
     p = sub.add_parser(
         "sweep",
@@ -51,7 +51,7 @@ def add_parser(sub: Any) -> None:
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run ``wbc sweep``; exit 0 if every point ran, 1 if some failed (their rows say why)."""
     from wbc.solve import check_solver
-    from wbc.sweep import Progress, SweepError, grid, parse_range, plot, run_sweep, summary, write_csv
+    from wbc.apps.sweep import Progress, SweepError, grid, parse_range, plot, run_sweep, summary, write_csv
 
     kp = parse_range("--kp", args.kp, minimum=0.0, strict=True)
     zeta = parse_range("--damping-ratio", args.damping_ratio, minimum=0.0)
