@@ -79,7 +79,7 @@ def record(out: Path = PROBLEMS) -> list[dict[str, Any]]:
     robot = panda()
     circle = Circle()
     push = Push()
-    dt = float(robot.mj_model.opt.timestep)
+    dt = float(robot.dt)
     picks = {int(round(ms * 1e-3 / dt)) for ms in PICKS_MS}
     out.mkdir(parents=True, exist_ok=True)
     for old in out.glob("*.npz"):

@@ -108,7 +108,7 @@ def run(steps: int, warmup: int, solvers: list[str], progress: bool, budget_s: f
     robot = panda()
     circle = Circle()
     home = home_positions(robot)
-    dt = float(robot.mj_model.opt.timestep)
+    dt = float(robot.dt)
     scenario = Scenario(reference=circle, duration=steps * dt)
     todo = [(study, n, lim, solver) for study, n, lim in cases() for solver in solvers]
     bar = ProgressBar(len(todo) * steps) if progress else None

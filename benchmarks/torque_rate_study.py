@@ -28,7 +28,7 @@ import numpy as np
 
 from wbc.baselines import JTImpedance
 from wbc.controller import Controller
-from wbc.limits import PANDA_TORQUE_RATE
+from wbc.robots import PANDA_TORQUE_RATE
 from wbc.robots import panda
 from wbc.apps.scenario import Push, Scenario, run
 from wbc.stacks import impedance_controller, osc_controller
@@ -63,7 +63,7 @@ class RateClipped(Controller):
 
 def stiffness_table(kps: list[float], force: float) -> None:
     robot = panda()
-    dt = robot.mj_model.opt.timestep
+    dt = robot.dt
     circle = Circle()
     scenario = Scenario(reference=circle, push=Push((force, 0.0, 0.0), 3.0, 1.0))
     print("| controller | Kp [N/m] | final error [mm] | mean error [mm] | past range [mrad] | fallback steps |")

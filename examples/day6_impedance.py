@@ -26,7 +26,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from matplotlib.figure import Figure  # no pyplot: no GUI backend, never a window
 
-from wbc.baselines import LAB_JOINT_DAMPING, JTImpedance
+from wbc.baselines import JTImpedance
+from wbc.robots import PANDA_JOINT_DAMPING
 from wbc.robots import panda
 from wbc.apps.scenario import Push, RunLog, Scenario, run
 
@@ -186,7 +187,7 @@ def analyse(robot: Robot, controller: JTImpedance, log: RunLog, free: RunLog) ->
 def run_regime(robot: Robot, key: str, label: str, kp: float, duration: float) -> Regime:
     """Run one tuning on the lab's scenario, and again without the push."""
     scenario = Scenario(duration=duration)
-    controller = JTImpedance(robot, scenario.reference, kp=kp, kq=LAB_JOINT_DAMPING)
+    controller = JTImpedance(robot, scenario.reference, kp=kp, kq=PANDA_JOINT_DAMPING)
     log = run(robot, controller, scenario)
     free = run(robot, controller, Scenario(duration=duration, push=Push(force=(0.0, 0.0, 0.0))))
     return Regime(key, label, kp, log, free, log.metrics(), analyse(robot, controller, log, free))

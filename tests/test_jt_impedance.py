@@ -23,7 +23,8 @@ import pytest
 from helpers import mujoco_truth, random_state
 
 from wbc import FrameNotFound, TaskDefinitionError
-from wbc.baselines import LAB_JOINT_DAMPING, JTImpedance
+from wbc.baselines import JTImpedance
+from wbc.robots import PANDA_JOINT_DAMPING
 from wbc.apps.scenario import Push, Scenario, run
 from wbc.trajectory import Circle, Fixed
 
@@ -40,7 +41,7 @@ def lab_torque(robot, q, v, x_des, xd_des, kp, kd, kq):
 
 
 def test_lab_joint_damping_is_the_labs():
-    np.testing.assert_array_equal(LAB_JOINT_DAMPING, LAB_KQ)
+    np.testing.assert_array_equal(PANDA_JOINT_DAMPING, LAB_KQ)
 
 
 @pytest.mark.parametrize("case", range(10))

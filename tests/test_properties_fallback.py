@@ -92,7 +92,7 @@ def test_torques_are_finite_and_within_limits_or_a_wbc_error(robot, kind, refere
         assert not (np.isfinite(kp) and kp >= 0.0), f"a valid stiffness {kp} was refused"
         return
     tau_max = robot.limits.tau_max
-    dt = robot.mj_model.opt.timestep
+    dt = robot.dt
     previous = None
     for q, v, time in ((*first, t), (*second, t + dt)):
         try:

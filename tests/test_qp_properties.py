@@ -21,7 +21,7 @@ import strategies as S
 from hypothesis import HealthCheck, given, note, settings
 from hypothesis import strategies as st
 
-from wbc.baselines import LAB_JOINT_DAMPING
+from wbc.robots import PANDA_JOINT_DAMPING
 from wbc.qp_controller import QPController
 from wbc.stacks import impedance_controller, osc_controller
 from wbc.tasks import ImpedanceTask, JointDampingTask, OSCTask, PostureTask
@@ -84,9 +84,9 @@ def scaled_stack(robot, stack, reference, kp, weight, solver):
     if stack == "impedance":
         tasks = [
             ImpedanceTask(
-                robot, kp, joint_damping=LAB_JOINT_DAMPING, reference=reference, weight=weight, priority=0
+                robot, kp, joint_damping=PANDA_JOINT_DAMPING, reference=reference, weight=weight, priority=0
             ),
-            JointDampingTask(robot, LAB_JOINT_DAMPING, weight=weight, priority=1),
+            JointDampingTask(robot, PANDA_JOINT_DAMPING, weight=weight, priority=1),
         ]
     else:
         tasks = [

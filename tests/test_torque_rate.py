@@ -14,7 +14,8 @@ import pytest
 from helpers import NoAdmissibleTorque, random_state
 
 import wbc
-from wbc.limits import PANDA_TORQUE_RATE, JointVelocityLimit, TorqueLimit, default_limits
+from wbc.limits import JointVelocityLimit, TorqueLimit, default_limits
+from wbc.robots import PANDA_TORQUE_RATE
 from wbc.qp_controller import QPController
 from wbc.apps.scenario import Push, Scenario, run
 from wbc.stacks import impedance_controller, osc_controller

@@ -34,7 +34,7 @@ from matplotlib.image import imread
 
 from wbc import TaskDefinitionError
 from wbc.apps import wipe
-from wbc.limits import PANDA_TORQUE_RATE
+from wbc.robots import PANDA_TORQUE_RATE
 
 pytestmark = pytest.mark.slow
 

@@ -9,7 +9,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wbc._validation import nonnegative_vector, scalar
-from wbc.baselines.jt_impedance import LAB_JOINT_DAMPING
 from wbc.controller import Controller
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError
 from wbc.limits import Limit, TorqueLimit, default_limits
@@ -66,10 +65,10 @@ class QPController(Controller):
         limits: Hard constraints; default torque (with the torque-rate band),
             joint position (viable) and joint velocity limits.
         solver: ``"proxsuite"`` (native, warm-started) or any qpsolvers name.
-        dt: Control period used by the limits [s]; default the model's step.
+        dt: Control period used by the limits [s]; default ``robot.dt``.
         warm_start: Warm-start qpsolvers back-ends.
         safe_damping: :math:`D_{safe}` of the brake, scalar or ``(n_v,)``
-            [N·m·s/rad].
+            [N·m·s/rad]; default the robot's ``joint_damping``.
         name: Name in logs and reports.
         second_opinion: Solver that re-solves a level the chosen one failed on
             (default daqp; ``None`` to count raw solver failures).
@@ -93,7 +92,7 @@ class QPController(Controller):
         solver: str = NATIVE_PROXSUITE,
         dt: float | None = None,
         warm_start: bool = True,
-        safe_damping: Any = LAB_JOINT_DAMPING,
+        safe_damping: Any = None,
         name: str = "qp",
         second_opinion: str | None = SECOND_OPINION,
         fallback_chain: Sequence[Rung | str] = FALLBACK_CHAIN,
@@ -105,8 +104,10 @@ class QPController(Controller):
         self.limits = default_limits(robot) if limits is None else _checked("limits", limits, Limit)
         self.qp = HierarchicalQP(self.tasks, self.limits, solver, warm_start, second_opinion=second_opinion)
         self.solver = solver
-        self.dt = scalar("dt", robot.mj_model.opt.timestep if dt is None else dt, minimum=0.0, strict_minimum=True)
-        self.safe_damping = nonnegative_vector("safe_damping", safe_damping, robot.nv)
+        self.dt = scalar("dt", robot.dt if dt is None else dt, minimum=0.0, strict_minimum=True)
+        self.safe_damping = nonnegative_vector(
+            "safe_damping", robot.joint_damping if safe_damping is None else safe_damping, robot.nv
+        )
         self.fallback_chain = _check_chain(fallback_chain)
         self._relaxed = RelaxedQP(robot, self.tasks, self.limits)
         self._torque = next((lim for lim in self.limits if isinstance(lim, TorqueLimit)), None)
@@ -193,7 +194,7 @@ class QPController(Controller):
         :math:`\tau = J^T(K e + D\dot e) - K_q \dot q + h`, over the task's rows
         (3, or 6 with orientation); :math:`K, D` are the task's gains, with the
         lab's :math:`D = 2\sqrt{K}` where it has a stiffness only, and
-        :math:`K_q` the lab's joint damping.
+        :math:`K_q` the robot's joint damping.
         """
         task = self._cartesian
         if task is None:
@@ -211,7 +212,7 @@ class QPController(Controller):
         e, ed, _ = task.errors(ee, t)
         k = min(K.shape[0], e.shape[0])
         F = K[:k] * e[:k] + D[:k] * ed[:k]
-        return self.clip(task.jacobian(ee)[:k].T @ F - LAB_JOINT_DAMPING * state.v + state.h)
+        return self.clip(task.jacobian(ee)[:k].T @ F - self.robot.joint_damping * state.v + state.h)
 
     def compute(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
         """Solve the QP for a validated state and return the torque [N·m].

@@ -10,7 +10,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbc._kernels import mass_matrix_terms
-from wbc._validation import readonly, vector
+from wbc._validation import nonnegative_vector, positive_vector, readonly, scalar, vector
 from wbc.exceptions import FrameNotFound, TaskDefinitionError
 from wbc.state import FrameState, RobotState
 
@@ -59,6 +59,14 @@ class Robot:
         ee_frame: Name of the end-effector frame (a Pinocchio frame and a
             MuJoCo site of the same name).
         push_body: Name of the MuJoCo body the default perturbation acts on.
+        joint_damping: Joint damping the tasks, baselines and the brake use by
+            default, shape ``(n_v,)`` [N·m·s/rad].
+        acceleration_limits: Deceleration each joint can count on for
+            stopping, used by the viability bounds of the joint limits,
+            shape ``(n_v,)`` [rad/s²].
+        torque_rate_limit: Torque-rate limit of the actuators, shape
+            ``(n_v,)`` [N·m/s], or ``None`` where the robot has none.
+        dt: Control period [s] (the controller's, also the simulation step).
     """
 
     name: str
@@ -69,6 +77,10 @@ class Robot:
     home: np.ndarray
     ee_frame: str
     push_body: str
+    joint_damping: np.ndarray = field(kw_only=True)
+    acceleration_limits: np.ndarray = field(kw_only=True)
+    torque_rate_limit: np.ndarray | None = field(kw_only=True)
+    dt: float = field(kw_only=True)
     _frame_ids: dict[str, int] = field(default_factory=dict, repr=False)
     _zero_v: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
     _upper_only: bool = field(default=True, repr=False)
@@ -81,7 +93,18 @@ class Robot:
         data = self.pin_model.createData()
         M = pin.crba(self.pin_model, data, pin.neutral(self.pin_model))
         object.__setattr__(self, "_upper_only", not np.allclose(M, M.T))
-        for array in (self.home, *vars(self.limits).values()):
+        nv = self.pin_model.nv
+        object.__setattr__(self, "joint_damping", nonnegative_vector("joint_damping", self.joint_damping, nv))
+        # A zero deceleration could never stop a joint: every viability bound would pin it.
+        object.__setattr__(
+            self, "acceleration_limits", positive_vector("acceleration_limits", self.acceleration_limits, nv)
+        )
+        if self.torque_rate_limit is not None:
+            rate = positive_vector("torque_rate_limit", self.torque_rate_limit, nv)
+            object.__setattr__(self, "torque_rate_limit", rate)
+        object.__setattr__(self, "dt", scalar("dt", self.dt, minimum=0.0, strict_minimum=True, maximum=0.1))
+        arrays = (self.home, self.joint_damping, self.acceleration_limits, *vars(self.limits).values())
+        for array in (*arrays, *(() if self.torque_rate_limit is None else (self.torque_rate_limit,))):
             readonly(array)
 
     @property

@@ -7,8 +7,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wbc._validation import nonnegative_vector
-from wbc.baselines.jt_impedance import LAB_JOINT_DAMPING
-from wbc.limits import PANDA_TORQUE_RATE, default_limits
+from wbc.limits import ROBOT_DEFAULT, default_limits
 from wbc.qp_controller import QPController
 from wbc.solve import NATIVE_PROXSUITE
 from wbc.tasks import ImpedanceTask, JointDampingTask, OSCTask, PostureTask
@@ -24,7 +23,7 @@ POSTURE_STIFFNESS = 10.0
 
 def impedance_controller(
     robot: Robot, reference: Reference, kp: Any = 1500.0, solver: str = NATIVE_PROXSUITE,
-    torque_rate: Any = PANDA_TORQUE_RATE, posture_stiffness: Any = POSTURE_STIFFNESS, **kwargs: Any
+    torque_rate: Any = ROBOT_DEFAULT, posture_stiffness: Any = POSTURE_STIFFNESS, **kwargs: Any
 ) -> QPController:
     r"""The lab's J^T law as a QP, with a null-space posture: impedance at the flange, posture below it.
 
@@ -46,11 +45,11 @@ def impedance_controller(
     """
     posture_stiffness = nonnegative_vector("posture_stiffness", posture_stiffness, robot.nv)
     if not np.any(posture_stiffness > 0.0):
-        below: JointDampingTask | PostureTask = JointDampingTask(robot, LAB_JOINT_DAMPING, priority=1)
+        below: JointDampingTask | PostureTask = JointDampingTask(robot, priority=1)
     else:
-        below = PostureTask(robot, stiffness=posture_stiffness, damping=LAB_JOINT_DAMPING, priority=1)
+        below = PostureTask(robot, stiffness=posture_stiffness, priority=1)
     tasks = [
-        ImpedanceTask(robot, kp, joint_damping=LAB_JOINT_DAMPING, reference=reference, priority=0),
+        ImpedanceTask(robot, kp, reference=reference, priority=0),
         below,
     ]
     return QPController(robot, tasks, default_limits(robot, torque_rate), solver, name="impedance", **kwargs)
@@ -62,7 +61,7 @@ def osc_controller(
     kp: Any = 1500.0,
     solver: str = NATIVE_PROXSUITE,
     damping_ratio: float = 1.0,
-    torque_rate: Any = PANDA_TORQUE_RATE,
+    torque_rate: Any = ROBOT_DEFAULT,
     posture_stiffness: Any = POSTURE_STIFFNESS,
     **kwargs: Any,
 ) -> QPController:
@@ -89,7 +88,7 @@ def hybrid_controller(
     solver: str = NATIVE_PROXSUITE,
     force: float = 0.0,
     normal: Any = (0.0, 0.0, 1.0),
-    torque_rate: Any = PANDA_TORQUE_RATE,
+    torque_rate: Any = ROBOT_DEFAULT,
     **kwargs: Any,
 ) -> QPController:
     """Hybrid motion/force control as a QP, the wipe runner's stack (:func:`wbc.apps.wipe.run_wipe`).

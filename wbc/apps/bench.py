@@ -784,7 +784,7 @@ def run_configuration(
         raise UnknownStack(config.stack, list(STACKS))
     if robot is None:
         robot = spec.robot() if spec.robot is not None else panda()
-    dt = float(robot.mj_model.opt.timestep)
+    dt = float(robot.dt)
     duration = steps * dt
     scenario = spec.scenario(duration) if spec.scenario is not None else Scenario(reference=Circle(), duration=duration)
     controller = spec.make(robot, scenario.reference, kp, config.solver, config.warm_start)
@@ -824,7 +824,7 @@ def time_controller(
     from wbc.qp_controller import QPController
     from wbc.apps.scenario import run
 
-    steps = int(round(scenario.duration / float(robot.mj_model.opt.timestep)))
+    steps = int(round(scenario.duration / float(robot.dt)))
     spec = StackSpec(config.stack, "", lambda *_: controller, qp=isinstance(controller, QPController),
                      dynamics=dynamics)
     recorder = _Recorder(controller, spec, steps, progress, config.label, budget_s)

@@ -544,7 +544,7 @@ def run_wipe(
     sc = scenario or WipeScenario()
     scene = scene or wipe_scene()
     robot = scene.robot
-    dt = float(robot.mj_model.opt.timestep)
+    dt = float(robot.dt)
     surface = scene.table_height + sc.surface_error
     plan = _Plan(sc, np.array([0.4, 0.0, surface]), surface, _SETTLE)
     start = np.array([*plan.start_xy, plan.z0])

@@ -490,6 +490,10 @@ def wipe_scene(
         home=base.home.copy(),
         ee_frame=TOOL_TIP,
         push_body=base.push_body,
+        joint_damping=base.joint_damping.copy(),
+        acceleration_limits=base.acceleration_limits.copy(),
+        torque_rate_limit=None if base.torque_rate_limit is None else base.torque_rate_limit.copy(),
+        dt=base.dt,
     )
     sensor = model.frames[model.getFrameId(EE_FRAME)].placement
     link8 = model.frames[model.getFrameId("panda_link8")].placement

@@ -9,7 +9,6 @@ import pinocchio as pin
 
 from wbc._validation import nonnegative_vector, rotation_matrix, scalar, vector
 from wbc._validation import reference as validated_reference
-from wbc.baselines.jt_impedance import LAB_JOINT_DAMPING
 from wbc.controller import Controller
 from wbc.exceptions import TaskDefinitionError
 from wbc.tasks.osc_task import critical_damping
@@ -60,7 +59,8 @@ class ClosedFormHybrid(Controller):
             orientation at the first step.
         posture: :math:`q_d` [rad]; default ``robot.home``.
         posture_stiffness: :math:`K_q`, scalar or ``(n_v,)`` [N·m/rad].
-        posture_damping: :math:`D_q`, scalar or ``(n_v,)`` [N·m·s/rad].
+        posture_damping: :math:`D_q`, scalar or ``(n_v,)`` [N·m·s/rad];
+            default the robot's ``joint_damping``.
         frame: Controlled frame; default ``robot.ee_frame``.
     """
 
@@ -82,7 +82,7 @@ class ClosedFormHybrid(Controller):
         orientation_target: Any = None,
         posture: Any = None,
         posture_stiffness: Any = 10.0,
-        posture_damping: Any = LAB_JOINT_DAMPING,
+        posture_damping: Any = None,
         frame: str | None = None,
     ) -> None:
         super().__init__(robot)
@@ -110,7 +110,9 @@ class ClosedFormHybrid(Controller):
         )
         self.posture = vector("posture", robot.home if posture is None else posture, robot.nq)
         self.Kq = nonnegative_vector("posture_stiffness", posture_stiffness, robot.nv)
-        self.Dq = nonnegative_vector("posture_damping", posture_damping, robot.nv)
+        self.Dq = nonnegative_vector(
+            "posture_damping", robot.joint_damping if posture_damping is None else posture_damping, robot.nv
+        )
         self.frame_id = robot.frame(frame or robot.ee_frame)
         self._data = robot.create_data()
         k = int(self.axes.sum())

@@ -16,8 +16,6 @@ if TYPE_CHECKING:
     from wbc.robot import Robot
     from wbc.trajectory import Reference
 
-#: The lab's joint damping for the residual (null-space) modes [N·m·s/rad].
-LAB_JOINT_DAMPING = np.array([5.0, 5.0, 5.0, 5.0, 2.0, 2.0, 2.0])
 
 
 class JTImpedance(Controller):
@@ -55,7 +53,8 @@ class JTImpedance(Controller):
             velocity are used).
         kp: Stiffness, scalar or ``(3,)`` [N/m].
         kd: Damping, scalar or ``(3,)`` [N·s/m]; default :math:`2\sqrt{K_p}`.
-        kq: Joint damping, scalar or ``(n_v,)`` [N·m·s/rad].
+        kq: Joint damping, scalar or ``(n_v,)`` [N·m·s/rad]; default the
+            robot's ``joint_damping``.
         frame: End-effector frame name; default ``robot.ee_frame``.
         posture: Null-space posture :math:`q_n`, shape ``(n_q,)`` [rad];
             default ``robot.home``.
@@ -71,7 +70,7 @@ class JTImpedance(Controller):
         reference: Reference,
         kp: Any = 1500.0,
         kd: Any = None,
-        kq: Any = LAB_JOINT_DAMPING,
+        kq: Any = None,
         frame: str | None = None,
         posture: Any = None,
         posture_stiffness: Any = 0.0,
@@ -81,7 +80,7 @@ class JTImpedance(Controller):
         kp = nonnegative_vector("kp", kp, 3)
         kd = 2.0 * np.sqrt(kp) if kd is None else nonnegative_vector("kd", kd, 3)
         self.gains = Gains(kp, kd)
-        self.kq = nonnegative_vector("kq", kq, robot.nv)
+        self.kq = nonnegative_vector("kq", robot.joint_damping if kq is None else kq, robot.nv)
         self.frame_id = robot.frame(frame or robot.ee_frame)
         self.posture = vector("posture", robot.home if posture is None else posture, robot.nq)
         self.posture_stiffness = nonnegative_vector("posture_stiffness", posture_stiffness, robot.nv)

@@ -99,7 +99,7 @@ class MinkIKPD(Controller):
             M = pin.crba(robot.pin_model, data, robot.home)
             joint_damping = 2.0 * self.damping_ratio * np.sqrt(self.joint_stiffness * np.diag(M))
         self.joint_damping = nonnegative_vector("joint_damping", joint_damping, robot.nv)
-        self.dt = scalar("dt", robot.mj_model.opt.timestep if dt is None else dt, minimum=0.0, strict_minimum=True)
+        self.dt = scalar("dt", robot.dt if dt is None else dt, minimum=0.0, strict_minimum=True)
         if solver not in qpsolvers.available_solvers:
             raise SolverNotAvailable(str(solver), sorted(qpsolvers.available_solvers))
         self.solver = solver

@@ -8,7 +8,6 @@ import numpy as np
 
 from wbc._validation import nonnegative_vector, scalar, vector
 from wbc._validation import reference as validated_reference
-from wbc.baselines.jt_impedance import LAB_JOINT_DAMPING
 from wbc.controller import Controller
 from wbc.gains import Gains
 from wbc.tasks.osc_task import critical_damping
@@ -42,7 +41,8 @@ class ClosedFormOSC(Controller):
         damping_ratio: Task-space damping ratio :math:`\zeta`.
         posture: Posture :math:`q_d` [rad]; default ``robot.home``.
         posture_stiffness: :math:`K_q`, scalar or ``(n_v,)`` [N·m/rad].
-        posture_damping: :math:`D_q`, scalar or ``(n_v,)`` [N·m·s/rad].
+        posture_damping: :math:`D_q`, scalar or ``(n_v,)`` [N·m·s/rad];
+            default the robot's ``joint_damping``.
         frame: End-effector frame; default ``robot.ee_frame``.
     """
 
@@ -56,7 +56,7 @@ class ClosedFormOSC(Controller):
         damping_ratio: float = 1.0,
         posture: Any = None,
         posture_stiffness: Any = 10.0,
-        posture_damping: Any = LAB_JOINT_DAMPING,
+        posture_damping: Any = None,
         frame: str | None = None,
     ) -> None:
         super().__init__(robot)
@@ -65,7 +65,9 @@ class ClosedFormOSC(Controller):
         self.damping_ratio = scalar("damping_ratio", damping_ratio, minimum=0.0, maximum=10.0)
         self.posture = vector("posture", robot.home if posture is None else posture, robot.nq)
         self.posture_stiffness = nonnegative_vector("posture_stiffness", posture_stiffness, robot.nv)
-        self.posture_damping = nonnegative_vector("posture_damping", posture_damping, robot.nv)
+        self.posture_damping = nonnegative_vector(
+            "posture_damping", robot.joint_damping if posture_damping is None else posture_damping, robot.nv
+        )
         self.frame_id = robot.frame(frame or robot.ee_frame)
         self._data = robot.create_data()
         self._eye = np.eye(robot.nv)

@@ -35,10 +35,6 @@ if TYPE_CHECKING:
     from wbc.robot import Robot
     from wbc.state import RobotState
 
-#: The Panda's joint acceleration limits from Franka's datasheet [rad/s²].
-PANDA_ACCELERATION_LIMITS = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
-
-
 def viable_upper_bound(
     q: np.ndarray, v: np.ndarray, q_max: np.ndarray, a_max: np.ndarray, dt: float
 ) -> np.ndarray:
@@ -112,7 +108,7 @@ class JointPositionLimit(RateAwareLimit):
     Args:
         robot: The robot.
         a_max: Deceleration capacity per joint, scalar or ``(n_v,)`` [rad/s²];
-            default the Panda's datasheet values.
+            default the robot's ``acceleration_limits``.
         margin: Distance kept from each end of the range [rad].
         torque_rate: The torque-rate limit the controller runs with, scalar or
             ``(n_v,)`` [N·m/s], or ``None``. With it, once a command was
@@ -130,9 +126,8 @@ class JointPositionLimit(RateAwareLimit):
     def __init__(
         self, robot: Robot, a_max: Any = None, margin: float = 0.0, torque_rate: Any = None
     ) -> None:
-        default = PANDA_ACCELERATION_LIMITS if robot.nv == 7 else 10.0
         # A zero deceleration could never stop a joint: every bound would pin it.
-        self.a_max = positive_vector("a_max", default if a_max is None else a_max, robot.nv)
+        self.a_max = positive_vector("a_max", robot.acceleration_limits if a_max is None else a_max, robot.nv)
         half = 0.5 * float(np.min(robot.limits.q_upper - robot.limits.q_lower))
         margin = scalar("margin", margin, minimum=0.0)
         if margin >= half:

@@ -8,7 +8,6 @@ import numpy as np
 
 from wbc._kernels import rate_aware_velocity_bounds
 from wbc._validation import nonnegative_vector, positive_vector
-from wbc.limits.joint_position_limit import PANDA_ACCELERATION_LIMITS
 from wbc.limits.limit import JERK_SHARE, RateAwareLimit, reachable_accelerations
 from wbc.objective import Inequality
 
@@ -55,7 +54,7 @@ class JointVelocityLimit(RateAwareLimit):
         robot: The robot.
         v_max: Limits, scalar or ``(n_v,)`` [rad/s]; default the robot's.
         deceleration: :math:`\ddot q_{dec}`, scalar or ``(n_v,)`` [rad/s²];
-            default the Panda's datasheet acceleration limits.
+            default the robot's ``acceleration_limits``.
         torque_rate: The torque-rate limit :math:`r` the controller runs
             with, scalar or ``(n_v,)`` [N·m/s]; ``None`` for none.
     """
@@ -64,9 +63,8 @@ class JointVelocityLimit(RateAwareLimit):
         self, robot: Robot, v_max: Any = None, deceleration: Any = None, torque_rate: Any = None
     ) -> None:
         self.v_max = nonnegative_vector("v_max", robot.limits.v_max if v_max is None else v_max, robot.nv)
-        default = PANDA_ACCELERATION_LIMITS if robot.nv == PANDA_ACCELERATION_LIMITS.shape[0] else 10.0
         self.deceleration = positive_vector(
-            "deceleration", default if deceleration is None else deceleration, robot.nv
+            "deceleration", robot.acceleration_limits if deceleration is None else deceleration, robot.nv
         )
         self.torque_rate = None if torque_rate is None else positive_vector("torque_rate", torque_rate, robot.nv)
         self.previous = None

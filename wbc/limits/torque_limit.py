@@ -16,10 +16,6 @@ if TYPE_CHECKING:
     from wbc.robot import Robot
     from wbc.state import RobotState
 
-#: The Panda's torque-rate limit (Franka's datasheet: 1000 N·m/s per joint).
-PANDA_TORQUE_RATE = 1000.0
-
-
 class TorqueLimit(Limit):
     r"""Keep :math:`|\tau_i| \le \tau_{max,i}` and, optionally, :math:`|\tau_i - \tau_{prev,i}| \le r_i\,\Delta t`.
 

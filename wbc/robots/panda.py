@@ -33,6 +33,17 @@ EE_FRAME = "attachment_site"
 #: Body the lab's push acts on (the hand, at its centre of mass).
 PUSH_BODY = "panda_hand"
 
+#: Joint damping of the course lab's impedance law, the default of every task,
+#: baseline and brake on the Panda [N·m·s/rad].
+PANDA_JOINT_DAMPING = np.array([5.0, 5.0, 5.0, 5.0, 2.0, 2.0, 2.0])
+
+#: The Panda's joint acceleration limits from Franka's datasheet (the
+#: deceleration the viability bounds count on) [rad/s²].
+PANDA_ACCELERATION_LIMITS = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
+
+#: The Panda's torque-rate limit (Franka's datasheet: 1000 N·m/s per joint).
+PANDA_TORQUE_RATE = 1000.0
+
 #: Rotor inertia reflected at each joint, in both models [kg·m²].
 DEFAULT_ARMATURE = 0.1
 
@@ -199,7 +210,10 @@ def panda(
 
     Returns:
         The robot. Its torque limits (87 N·m on joints 1-4, 12 N·m on 5-7),
-        velocity limits and joint ranges come from the URDF.
+        velocity limits and joint ranges come from the URDF; its joint
+        damping (the lab's), acceleration and torque-rate limits (Franka's
+        datasheet) from the constants above; its control period is
+        ``timestep``.
     """
     timestep = scalar("timestep", timestep, minimum=0.0, strict_minimum=True, maximum=0.1)
     armature = scalar("armature", armature, minimum=0.0)
@@ -222,4 +236,8 @@ def panda(
         home=PANDA_HOME.copy(),
         ee_frame=EE_FRAME,
         push_body=PUSH_BODY,
+        joint_damping=PANDA_JOINT_DAMPING.copy(),
+        acceleration_limits=PANDA_ACCELERATION_LIMITS.copy(),
+        torque_rate_limit=np.full(len(PANDA_JOINTS), PANDA_TORQUE_RATE),
+        dt=timestep,
     )

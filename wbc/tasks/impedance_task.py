@@ -8,7 +8,6 @@ import numpy as np
 
 from wbc._kernels import impedance_terms
 from wbc._validation import nonnegative_vector
-from wbc.baselines.jt_impedance import LAB_JOINT_DAMPING
 from wbc.exceptions import TaskDefinitionError
 from wbc.gains import Gains
 from wbc.objective import Residual
@@ -58,7 +57,7 @@ class ImpedanceTask(CartesianTask):
             task 6-D (see :class:`~wbc.tasks.CartesianTask`); ``None`` for
             translation only, the lab's law.
         joint_damping: :math:`K_q`, scalar or ``(n_v,)`` [N·m·s/rad]; default
-            the lab's [5, 5, 5, 5, 2, 2, 2].
+            the robot's ``joint_damping``.
         frame: Frame name; default ``robot.ee_frame``.
         reference: Time-varying target, or ``None`` (then call ``set_target``).
         weight: Weight within the level.
@@ -69,7 +68,7 @@ class ImpedanceTask(CartesianTask):
         self,
         robot: Robot,
         gains: Gains | float = 1500.0,
-        joint_damping: Any = LAB_JOINT_DAMPING,
+        joint_damping: Any = None,
         frame: str | None = None,
         reference: Reference | None = None,
         weight: float = 1.0,
@@ -88,7 +87,9 @@ class ImpedanceTask(CartesianTask):
                 size=6,
             )
         self.gains = gains
-        self.joint_damping = nonnegative_vector("joint_damping", joint_damping, robot.nv)
+        self.joint_damping = nonnegative_vector(
+            "joint_damping", robot.joint_damping if joint_damping is None else joint_damping, robot.nv
+        )
 
     def compute_residual(self, state: RobotState, t: float) -> Residual:
         """Return :math:`(J, J M^{-1}(J^T F - K_q\\dot q), \\Lambda)`."""

@@ -8,7 +8,6 @@ import numpy as np
 
 from wbc._kernels import joint_torque_terms
 from wbc._validation import nonnegative_vector
-from wbc.baselines.jt_impedance import LAB_JOINT_DAMPING
 from wbc.objective import Residual
 from wbc.tasks.task import Task
 
@@ -36,16 +35,16 @@ class JointDampingTask(Task):
     Args:
         robot: The robot.
         damping: :math:`D_q`, scalar or ``(n_v,)`` [N·m·s/rad]; default the
-            lab's [5, 5, 5, 5, 2, 2, 2].
+            robot's ``joint_damping``.
         weight: Weight within the level.
         priority: Priority level (0 highest); default 1.
     """
 
     def __init__(
-        self, robot: Robot, damping: Any = LAB_JOINT_DAMPING, weight: float = 1.0, priority: int = 1
+        self, robot: Robot, damping: Any = None, weight: float = 1.0, priority: int = 1
     ) -> None:
         super().__init__(weight, priority)
-        self.damping = nonnegative_vector("damping", damping, robot.nv)
+        self.damping = nonnegative_vector("damping", robot.joint_damping if damping is None else damping, robot.nv)
         self._identity = np.eye(robot.nv)
 
     def compute_residual(self, state: RobotState, t: float) -> Residual:

@@ -8,7 +8,6 @@ import numpy as np
 
 from wbc._kernels import joint_torque_terms
 from wbc._validation import nonnegative_vector, vector
-from wbc.baselines.jt_impedance import LAB_JOINT_DAMPING
 from wbc.objective import Residual
 from wbc.tasks.task import Task
 
@@ -34,7 +33,7 @@ class PostureTask(Task):
         target: Posture :math:`q_d`, shape ``(n_q,)`` [rad]; default ``robot.home``.
         stiffness: :math:`K_q`, scalar or ``(n_v,)`` [N·m/rad].
         damping: :math:`D_q`, scalar or ``(n_v,)`` [N·m·s/rad]; default the
-            lab's [5, 5, 5, 5, 2, 2, 2].
+            robot's ``joint_damping``.
         weight: Weight within the level.
         priority: Priority level (0 highest); default 1, below the Cartesian tasks.
     """
@@ -44,7 +43,7 @@ class PostureTask(Task):
         robot: Robot,
         target: Any = None,
         stiffness: Any = 10.0,
-        damping: Any = LAB_JOINT_DAMPING,
+        damping: Any = None,
         weight: float = 1.0,
         priority: int = 1,
     ) -> None:
@@ -53,7 +52,7 @@ class PostureTask(Task):
         self.nq = robot.nq
         self.target = vector("target", robot.home if target is None else target, robot.nq)
         self.stiffness = nonnegative_vector("stiffness", stiffness, robot.nv)
-        self.damping = nonnegative_vector("damping", damping, robot.nv)
+        self.damping = nonnegative_vector("damping", robot.joint_damping if damping is None else damping, robot.nv)
         self._identity = np.eye(robot.nv)
 
     def set_target(self, target: Any) -> None:
