@@ -70,8 +70,8 @@ def stiffness_table(kps: list[float], force: float) -> None:
     print("|---|---:|---:|---:|---:|---|")
     for kp in kps:
         controllers = [
-            RateClipped(JTImpedance(robot, circle, kp=kp), None, dt),
-            RateClipped(JTImpedance(robot, circle, kp=kp), PANDA_TORQUE_RATE, dt),
+            RateClipped(JTImpedance(robot, circle, stiffness=kp), None, dt),
+            RateClipped(JTImpedance(robot, circle, stiffness=kp), PANDA_TORQUE_RATE, dt),
             impedance_controller(robot, circle, kp),
             osc_controller(robot, circle, kp),
         ]

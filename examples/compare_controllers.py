@@ -121,11 +121,11 @@ def recovery_time(t: np.ndarray, distance: np.ndarray, t_end: float, band: float
 def make(name: str, robot: Robot, circle: Circle, kp: float, solver: str, q_path: np.ndarray) -> Any:
     """The controller ``name`` at Cartesian stiffness ``kp`` [N/m]."""
     if name == "jt":
-        return JTImpedance(robot, circle, kp=kp)
+        return JTImpedance(robot, circle, stiffness=kp)
     if name == "impedance":
         return impedance_controller(robot, circle, kp, solver)
     if name == "osc-closed-form":
-        return ClosedFormOSC(robot, circle, kp=kp)
+        return ClosedFormOSC(robot, circle, stiffness=kp)
     if name == "osc":
         return osc_controller(robot, circle, kp, solver)
     if name == "mink-ik":

@@ -14,51 +14,44 @@ from __future__ import annotations
 import argparse
 import sys
 
-import wbc.limits
-import wbc.qp_controller
-import wbc.apps.scenario
-import wbc.solve
-import wbc.tasks
-import wbc.trajectory
-from wbc.robots import panda
+import wbc
+from wbc.apps.scenario import Push, Scenario, run
 
 
 def main(argv: list[str] | None = None) -> int:
     """Build the stack, run the push scenario, print the metrics."""
     parser = argparse.ArgumentParser(description="Hand-made QP stack (OSC, posture, damping) under a push.")
-    parser.add_argument("--solver", default="proxsuite", choices=wbc.solve.available_solvers())
+    parser.add_argument("--solver", default="proxsuite", choices=wbc.available_solvers())
     parser.add_argument("--kp", type=float, default=1500.0, help="OSC stiffness [N/m] (default: 1500)")
     parser.add_argument("--duration", type=float, default=8.0, help="simulated time [s] (default: 8)")
     parser.add_argument("--headless", action="store_true", help="accepted; this script never opens a window")
     args = parser.parse_args(argv)
 
-    robot = panda()
-    circle = wbc.trajectory.Circle()  # the lab's: r = 0.10 m, 0.25 Hz, centre (0.4, 0, 0.5) m
+    robot = wbc.panda()
+    circle = wbc.Circle()  # the lab's: r = 0.10 m, 0.25 Hz, centre (0.4, 0, 0.5) m
 
-    tasks = [
-        # Level 0: the flange follows the circle. Stiffness Kp [N/m]; damping critical in task
-        # space; feed-forward of the circle's acceleration [m/s^2].
-        wbc.tasks.OSCTask(robot, stiffness=args.kp, reference=circle, priority=0),
-        # Level 1: in the null space of level 0, pull the arm toward the home posture:
-        # tau_0 = 10 N·m/rad * (q_home - q) - D_q * qd, D_q = [5, 5, 5, 5, 2, 2, 2] N·m·s/rad.
-        wbc.tasks.PostureTask(robot, stiffness=10.0, priority=1),
-        # Also level 1, with a small weight. Not level 2: the posture task has one row per joint,
-        # so levels 0 and 1 together use up all 7 joints' freedom and a level-2 task would never act
-        # (the QP stops descending when no freedom is left). Within a level the weights blend:
-        # level 1 serves (1 * tau_0 + 0.1 * (-5 N·m·s/rad * qd)) / 1.1, in level 0's null space.
-        wbc.tasks.JointDampingTask(robot, damping=5.0, weight=0.1, priority=1),
-    ]
-    # Hard limits, shared by every level: |tau| <= 87/12 N·m, joint ranges [rad] with viable
-    # braking, joint velocities [rad/s].
-    limits = wbc.limits.default_limits(robot)
-    controller = wbc.qp_controller.QPController(robot, tasks, limits, solver=args.solver, name="my-osc")
+    # Hard limits, shared by every level: |tau| <= 87/12 N·m with the 1000 N·m/s torque-rate band,
+    # joint ranges [rad] with viable braking, joint velocities [rad/s] (wbc.default_limits).
+    stack = wbc.Stack(robot)
+    # Level 0: the flange follows the circle. Stiffness Kp [N/m]; damping critical in task
+    # space; feed-forward of the circle's acceleration [m/s^2].
+    stack.add(wbc.OSCTask(robot, stiffness=args.kp, reference=circle), priority=0)
+    # Level 1: in the null space of level 0, pull the arm toward the home posture:
+    # tau_0 = 10 N·m/rad * (q_home - q) - D_q * qd, D_q = the robot's joint damping [N·m·s/rad].
+    stack.add(wbc.PostureTask(robot, stiffness=10.0), priority=1)
+    # Also level 1, with a small weight. Not level 2: the posture task has one row per joint,
+    # so levels 0 and 1 together use up all 7 joints' freedom and a level-2 task would never act
+    # (the QP stops descending when no freedom is left). Within a level the weights blend:
+    # level 1 serves (1 * tau_0 + 0.1 * (-5 N·m·s/rad * qd)) / 1.1, in level 0's null space.
+    stack.add(wbc.JointDampingTask(robot, damping=5.0), priority=1, weight=0.1)
+    controller = wbc.QPController(stack, solver=args.solver, name="my-osc")
 
     # The lab's push: 30 N along +x on the hand, from t = 3 s for 1 s.
-    push = wbc.apps.scenario.Push(force=(30.0, 0.0, 0.0), start=3.0, duration=1.0)
+    push = Push(force=(30.0, 0.0, 0.0), start=3.0, duration=1.0)
     if args.duration <= push.start:
         parser.error(f"--duration must be more than the push start ({push.start:g} s)")
-    scenario = wbc.apps.scenario.Scenario(reference=circle, push=push, duration=args.duration)
-    log = wbc.apps.scenario.run(robot, controller, scenario)
+    scenario = Scenario(reference=circle, push=push, duration=args.duration)
+    log = run(robot, controller, scenario)
 
     m = log.metrics()
     print(f"{controller.name} (solver {args.solver}) at Kp = {args.kp:g} N/m, 30 N push from 3 s for 1 s:")

@@ -187,7 +187,7 @@ def analyse(robot: Robot, controller: JTImpedance, log: RunLog, free: RunLog) ->
 def run_regime(robot: Robot, key: str, label: str, kp: float, duration: float) -> Regime:
     """Run one tuning on the lab's scenario, and again without the push."""
     scenario = Scenario(duration=duration)
-    controller = JTImpedance(robot, scenario.reference, kp=kp, kq=PANDA_JOINT_DAMPING)
+    controller = JTImpedance(robot, scenario.reference, stiffness=kp, joint_damping=PANDA_JOINT_DAMPING)
     log = run(robot, controller, scenario)
     free = run(robot, controller, Scenario(duration=duration, push=Push(force=(0.0, 0.0, 0.0))))
     return Regime(key, label, kp, log, free, log.metrics(), analyse(robot, controller, log, free))

@@ -61,9 +61,9 @@ BIND_TOL = 1e-6  # |tau| within this of its limit counts as the limit binding [N
 def make(name: str, robot: Robot, circle: Circle, kp: float, solver: str) -> Any:
     """The controller ``name`` at stiffness ``kp`` [N/m]."""
     if name == "jt":
-        return JTImpedance(robot, circle, kp=kp)
+        return JTImpedance(robot, circle, stiffness=kp)
     if name == "osc-closed-form":
-        return ClosedFormOSC(robot, circle, kp=kp)
+        return ClosedFormOSC(robot, circle, stiffness=kp)
     # The closed-form laws have no torque-rate band (the motors clip only the torque): the
     # QP runs without one too, so what is compared is the law, under the same actuation.
     return osc_controller(robot, circle, kp, solver, torque_rate=None)

@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     robot = panda()
     circle = Circle()  # the lab's: r = 0.10 m, 0.25 Hz, centre (0.4, 0, 0.5) m
     push = Push(force=(30.0, 0.0, 0.0), start=3.0, duration=1.0)  # [N], [s], [s]
-    logs = [run(robot, JTImpedance(robot, circle, kp=kp), Scenario(push=push, duration=args.duration))
+    logs = [run(robot, JTImpedance(robot, circle, stiffness=kp), Scenario(push=push, duration=args.duration))
             for kp in (args.stiff, args.compliant)]
     n = render_video(robot, logs, args.out, fps=args.fps, width=args.size[0], height=args.size[1])
     for kp, log in zip((args.stiff, args.compliant), logs, strict=True):

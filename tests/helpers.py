@@ -130,3 +130,23 @@ def call_cli(argv, capsys):
         code = exit_.code
     out, err = capsys.readouterr()
     return code, out, err
+
+
+def qp_controller(robot: Robot, tasks, limits=None, solver: str = "proxsuite", **kwargs):
+    """A :class:`wbc.QPController` over ``tasks``: each a task or ``(task, priority[, weight])``.
+
+    A bare task sits at level 1 if it is a posture or joint-damping task and
+    at level 0 otherwise (the usual shape: a Cartesian task above a joint
+    task); ``limits`` ``None`` gives the default limits.
+    """
+    from wbc.qp_controller import QPController
+    from wbc.stack import Stack
+    from wbc.tasks import JointDampingTask, PostureTask
+
+    stack = Stack(robot, limits)
+    for item in tasks:
+        task, priority, weight = (*item, 1.0)[:3] if isinstance(item, tuple) else (item, None, 1.0)
+        if priority is None:
+            priority = 1 if isinstance(task, (PostureTask, JointDampingTask)) else 0
+        stack.add(task, priority=priority, weight=weight)
+    return QPController(stack, solver, **kwargs)

@@ -25,10 +25,10 @@ import strategies as S
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+from helpers import qp_controller
 from wbc.baselines import ClosedFormOSC, JTImpedance
 from wbc.limits import default_limits
 from wbc.objective import Residual
-from wbc.qp_controller import QPController
 from wbc.apps.scenario import Push, Scenario, run
 from wbc.solve import EQUALITY_SLACK, available_solvers
 from wbc.stacks import POSTURE_STIFFNESS, impedance_controller, osc_controller
@@ -92,35 +92,35 @@ def flange_position(robot, q):
 def impedance_pair(robot, reference, kp, kq, solver, limits, posture=None, posture_stiffness=None):
     """The lab's law as a QP and in closed form; with ``posture_stiffness``, both with the null-space posture."""
     below = (
-        JointDampingTask(robot, kq, priority=1)
+        (JointDampingTask(robot, kq), 1)
         if posture_stiffness is None
-        else PostureTask(robot, target=posture, stiffness=posture_stiffness, damping=kq, priority=1)
+        else (PostureTask(robot, target=posture, stiffness=posture_stiffness, damping=kq), 1)
     )
-    qp = QPController(
+    qp = qp_controller(
         robot,
-        [ImpedanceTask(robot, kp, joint_damping=kq, reference=reference, priority=0), below],
+        [(ImpedanceTask(robot, kp, joint_damping=kq, reference=reference), 0), below],
         limits=limits,
         solver=solver,
     )
     jt = JTImpedance(
-        robot, reference, kp=kp, kd=2.0 * np.sqrt(kp), kq=kq, posture=posture,
+        robot, reference, stiffness=kp, damping=2.0 * np.sqrt(kp), joint_damping=kq, posture=posture,
         posture_stiffness=0.0 if posture_stiffness is None else posture_stiffness,
     )
     return qp, jt
 
 
 def osc_pair(robot, reference, kp, zeta, posture, kq, dq, solver, limits):
-    qp = QPController(
+    qp = qp_controller(
         robot,
         [
-            OSCTask(robot, kp, damping_ratio=zeta, reference=reference, priority=0),
-            PostureTask(robot, target=posture, stiffness=kq, damping=dq, priority=1),
+            (OSCTask(robot, kp, damping_ratio=zeta, reference=reference), 0),
+            (PostureTask(robot, target=posture, stiffness=kq, damping=dq), 1),
         ],
         limits=limits,
         solver=solver,
     )
     cf = ClosedFormOSC(
-        robot, reference, kp=kp, damping_ratio=zeta, posture=posture, posture_stiffness=kq, posture_damping=dq
+        robot, reference, stiffness=kp, damping_ratio=zeta, posture=posture, posture_stiffness=kq, posture_damping=dq
     )
     return qp, cf
 
@@ -319,7 +319,7 @@ def test_impedance_stack_is_its_closed_form_when_no_limit_binds(robot, solver, d
     q = robot.home + dq
     reference = calm_reference(robot, q, offset, circle)
     qp = impedance_controller(robot, reference, kp, solver)
-    jt = JTImpedance(robot, reference, kp=kp, posture_stiffness=POSTURE_STIFFNESS)
+    jt = JTImpedance(robot, reference, stiffness=kp, posture_stiffness=POSTURE_STIFFNESS)
     touched = binding_limits(robot, qp.limits, q, v, jt(q, v, t), qp.dt, NOT_BINDING_MARGIN)
     assume(not touched)  # a fresh controller: no previous command, so no torque-rate band yet
     assert_same_torque(qp, jt, q, v, t, tolerance(solver), f"impedance stack vs its closed form ({solver})")
@@ -455,7 +455,7 @@ PUSH_FORCE = np.array([30.0, 0.0, 0.0])  # [N] the lab's push, at the flange poi
 def make_osc(kind, robot, reference, kp):
     if kind == "osc-qp":
         return osc_controller(robot, reference, kp)
-    return ClosedFormOSC(robot, reference, kp=kp)
+    return ClosedFormOSC(robot, reference, stiffness=kp)
 
 
 @pytest.mark.slow

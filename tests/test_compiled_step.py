@@ -25,10 +25,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import ContradictoryBounds, random_state
+from helpers import ContradictoryBounds, qp_controller, random_state
 
 from wbc.limits import JointPositionLimit, JointVelocityLimit, TorqueLimit, default_limits
-from wbc.qp_controller import QPController
 from wbc.apps.scenario import Push, Scenario, run
 from wbc.stacks import hybrid_controller, impedance_controller, osc_controller
 from wbc.tasks import ImpedanceTask, OSCTask, PostureTask
@@ -142,18 +141,20 @@ def test_it_covers_the_shipped_stacks_and_nothing_else(robot):
     assert impedance_controller(robot, circle, compiled=False).compiled_step is None
 
     def stack(tasks, limits=None):
-        return QPController(robot, tasks, default_limits(robot) if limits is None else limits)
+        return qp_controller(robot, tasks, default_limits(robot) if limits is None else limits)
 
-    osc = OSCTask(robot, 1500.0, reference=circle, priority=0)
-    assert stack([osc, PostureTask(robot)]).compiled_step is not None
-    assert stack([osc, PostureTask(robot)], []).compiled_step is not None
+    def osc():
+        return OSCTask(robot, 1500.0, reference=circle), 0
+
+    assert stack([osc(), PostureTask(robot)]).compiled_step is not None
+    assert stack([osc(), PostureTask(robot)], []).compiled_step is not None
     assert stack([OSCTask(robot, 1500.0, orientation_stiffness=50.0, reference=circle), PostureTask(robot)]).compiled_step is None
-    assert stack([osc, PostureTask(robot, weight=2.0)]).compiled_step is None
-    assert stack([osc, PostureTask(robot), PostureTask(robot, priority=2)]).compiled_step is None
-    assert stack([osc, ImpedanceTask(robot, reference=circle, priority=0), PostureTask(robot)]).compiled_step is None
-    assert stack([osc, PostureTask(robot)], [TorqueLimit(robot), ContradictoryBounds()]).compiled_step is None
-    assert stack([osc, PostureTask(robot)], [JointPositionLimit(robot), JointVelocityLimit(robot)]).compiled_step is None
-    assert stack([osc, PostureTask(robot)], [TorqueLimit(robot), TorqueLimit(robot)]).compiled_step is None
+    assert stack([osc(), (PostureTask(robot), None, 2.0)]).compiled_step is None
+    assert stack([osc(), PostureTask(robot), (PostureTask(robot), 2)]).compiled_step is None
+    assert stack([osc(), (ImpedanceTask(robot, reference=circle), 0), PostureTask(robot)]).compiled_step is None
+    assert stack([osc(), PostureTask(robot)], [TorqueLimit(robot), ContradictoryBounds()]).compiled_step is None
+    assert stack([osc(), PostureTask(robot)], [JointPositionLimit(robot), JointVelocityLimit(robot)]).compiled_step is None
+    assert stack([osc(), PostureTask(robot)], [TorqueLimit(robot), TorqueLimit(robot)]).compiled_step is None
 
 
 def test_a_gain_changed_between_steps_is_read_at_once(robot):

@@ -17,7 +17,7 @@ from wbc.trajectory import Circle
 @pytest.fixture(scope="module")
 def log(robot):
     push = Push(force=(0.0, 20.0, 0.0), start=0.3, duration=0.2)
-    return run(robot, JTImpedance(robot, Circle(), kp=1000.0), Scenario(push=push, duration=0.8))
+    return run(robot, JTImpedance(robot, Circle(), stiffness=1000.0), Scenario(push=push, duration=0.8))
 
 
 def read(path):

@@ -26,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import qpsolvers
-from helpers import ContradictoryBounds, NoAdmissibleTorque, mujoco_truth, random_state
+from helpers import ContradictoryBounds, NoAdmissibleTorque, mujoco_truth, qp_controller, random_state
 
 from wbc.limits import JointVelocityLimit, TorqueLimit, default_limits
 from wbc.objective import Residual
@@ -68,13 +68,12 @@ def assert_brake(robot, controller, q, v, t, failures_before, tau_max=None):
 
 def stack(robot, kind, limits, second_opinion="daqp", solver="proxsuite", chain=("brake",)):
     reference = Circle()
-    tasks = (
-        [OSCTask(robot, 1500.0, reference=reference), PostureTask(robot)]
-        if kind == "osc"
-        else impedance_controller(robot, reference).tasks
-    )
-    return QPController(robot, tasks, limits, solver=solver, safe_damping=SAFE_DAMPING,
-                        second_opinion=second_opinion, fallback_chain=chain)
+    if kind == "osc":
+        return qp_controller(robot, [OSCTask(robot, 1500.0, reference=reference), PostureTask(robot)], limits,
+                             solver=solver, safe_damping=SAFE_DAMPING, second_opinion=second_opinion,
+                             fallback_chain=chain)
+    return impedance_controller(robot, reference, solver=solver, limits=limits, safe_damping=SAFE_DAMPING,
+                                second_opinion=second_opinion, fallback_chain=chain)
 
 
 @pytest.mark.parametrize(
@@ -94,8 +93,8 @@ def test_contradictory_limit_gives_the_brake(robot, rng, kind, solver, second_op
 @pytest.mark.parametrize("solver", ["proxsuite", "daqp"])
 def test_joint_space_stack_gets_the_brake_when_no_torque_is_admissible(robot, rng, solver):
     """No Cartesian task, and a torque row that admits no torque: the whole chain runs, only the brake is left."""
-    tasks = [PostureTask(robot, priority=0), JointDampingTask(robot, priority=1)]
-    controller = QPController(robot, tasks, [*default_limits(robot, torque_rate=None), NoAdmissibleTorque()],
+    tasks = [(PostureTask(robot), 0), (JointDampingTask(robot), 1)]
+    controller = qp_controller(robot, tasks, [*default_limits(robot, torque_rate=None), NoAdmissibleTorque()],
                               solver=solver, safe_damping=SAFE_DAMPING)
     for step in range(2):
         q, v = random_state(robot, rng, speed=0.3)
@@ -234,10 +233,10 @@ def lower_level_fails(robot, monkeypatch, how, reference):
     one-QP equality-first attempt, which includes level 1, is not level 0).
     """
     if how == "nan-task":
-        lower, solver, second_opinion = BrokenTask(priority=1), "quadprog", "daqp"
+        lower, solver, second_opinion = (BrokenTask(), 1), "quadprog", "daqp"
     else:
-        lower, solver, second_opinion = PostureTask(robot, priority=1), "proxsuite", None
-    controller = QPController(
+        lower, solver, second_opinion = (PostureTask(robot), 1), "proxsuite", None
+    controller = qp_controller(
         robot, [OSCTask(robot, 1500.0, reference=reference), lower], default_limits(robot, torque_rate=None),
         solver=solver, safe_damping=SAFE_DAMPING, second_opinion=second_opinion,
     )
@@ -255,7 +254,7 @@ def lower_level_fails(robot, monkeypatch, how, reference):
 def test_failing_lower_level_keeps_the_upper_solution(robot, rng, monkeypatch, how):
     lim = robot.limits
     reference = Fixed((0.45, 0.1, 0.45))
-    upper_only = QPController(robot, [OSCTask(robot, 1500.0, reference=reference)], default_limits(robot, torque_rate=None))
+    upper_only = qp_controller(robot, [OSCTask(robot, 1500.0, reference=reference)], default_limits(robot, torque_rate=None))
     degraded = lower_level_fails(robot, monkeypatch, how, reference)
     for step in range(3):
         q = rng.uniform(lim.q_lower + 0.3, lim.q_upper - 0.3)

@@ -21,13 +21,14 @@ import logging
 
 import numpy as np
 import pytest
-from helpers import ContradictoryBounds, NoAdmissibleTorque, mujoco_truth, random_state
+from helpers import ContradictoryBounds, NoAdmissibleTorque, mujoco_truth, qp_controller, random_state
 
 import wbc
 from wbc.baselines import JTImpedance
 from wbc.apps.cli import main
 from wbc.limits import default_limits
 from wbc.qp_controller import QPController
+from wbc.stack import Stack, stack_of
 from wbc.relax import SLACK_TOLERANCE
 from wbc.stacks import impedance_controller, osc_controller
 from wbc.status import FALLBACK_CHAIN, Rung
@@ -53,9 +54,8 @@ STACKS = {"impedance": impedance_controller, "osc": osc_controller}
 
 
 def stack_with(robot, kind, extra, reference=None, **kwargs):
-    controller = STACKS[kind](robot, reference or Circle(), 1500.0, **kwargs)
     limits = [*default_limits(robot, torque_rate=None), *extra]
-    return QPController(robot, controller.tasks, limits, controller.solver, name=kind, **kwargs)
+    return STACKS[kind](robot, reference or Circle(), 1500.0, limits=limits, name=kind, **kwargs)
 
 
 def within_limits(robot, tau):
@@ -110,7 +110,7 @@ def test_jt_rung_when_no_qp_can_be_solved(robot, rng, kind):
     """No torque is admissible by the constraints: the J^T law, clipped, is what the robot gets."""
     reference = Circle()
     controller = stack_with(robot, kind, [NoAdmissibleTorque()], reference)
-    lab = JTImpedance(robot, reference, kp=1500.0)
+    lab = JTImpedance(robot, reference, stiffness=1500.0)
     for step in range(3):
         q, v = random_state(robot, rng, speed=0.3)
         t = 0.3 * step
@@ -143,8 +143,8 @@ def test_brake_rung_when_the_jt_law_is_not_finite(robot, rng):
 
 
 def test_brake_rung_for_a_joint_space_stack(robot, rng):
-    tasks = [PostureTask(robot, priority=0), JointDampingTask(robot, priority=1)]
-    controller = QPController(robot, tasks, [*default_limits(robot), NoAdmissibleTorque()])
+    tasks = [(PostureTask(robot), 0), (JointDampingTask(robot), 1)]
+    controller = qp_controller(robot, tasks, [*default_limits(robot), NoAdmissibleTorque()])
     q, v = random_state(robot, rng, speed=0.3)
     tau = controller(q, v, 0.0)
     assert controller.status.level == "brake"
@@ -198,9 +198,18 @@ def test_push_json_reports_fallbacks_by_level(capsys):
 @pytest.mark.parametrize(
     ("make", "fragment"),
     [
-        (lambda r: QPController(r, [PostureTask(r), "posture"]), r"tasks\[1\] must be a Task, got str"),
-        (lambda r: QPController(r, [PostureTask(r)], [object()]), r"limits\[0\] must be a Limit, got object"),
-        (lambda r: QPController(r, PostureTask(r)), "tasks must be a sequence of Task"),
+        (lambda r: Stack(r).add("posture"), r"task must be a Task, got str"),
+        (lambda r: Stack(r, [object()]), r"limits\[0\] must be a Limit, got object"),
+        (lambda r: QPController([PostureTask(r)]), "stack must be a wbc.Stack"),
+        (lambda r: QPController(Stack(r)), "the stack has no task"),
+        (lambda r: QPController(stack_of(r, [[], [PostureTask(r)]])), r"priorities must be consecutive from 0, got \[1\]"),
+        (lambda r: (lambda s, t: [s.add(t), s.add(t)])(Stack(r), PostureTask(r)), "is already in this stack"),
+        (lambda r: [stack_of(r, [t]) for t in [PostureTask(r)] * 2], "is already in another stack"),
+        (lambda r: [QPController(s) for s in [stack_of(r, [PostureTask(r)])] * 2], "the stack already drives"),
+        (lambda r: Stack(r).add(PostureTask(r), priority=-1), r"priority must be a non-negative integer, got -1"),
+        (lambda r: Stack(r).add(PostureTask(r), priority=0.5), r"priority must be a non-negative integer, got 0.5"),
+        (lambda r: Stack(r).add(PostureTask(r), weight=0.0), r"weight must be > 0, got 0"),
+        (lambda r: Stack(r).add(PostureTask(r), weight=float("nan")), r"weight must be finite, got nan"),
         (lambda r: __import__("wbc.limits", fromlist=["x"]).JointPositionLimit(r, margin=2.0),
          "margin must be below half the narrowest joint range"),
         (lambda r: __import__("wbc.limits", fromlist=["x"]).JointPositionLimit(r, a_max=0.0), "a_max must be > 0"),

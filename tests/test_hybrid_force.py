@@ -24,9 +24,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from helpers import qp_controller
 from wbc import TargetNotSet, TaskDefinitionError
 from wbc.baselines import ClosedFormHybrid
-from wbc.qp_controller import QPController
 from wbc.apps.wipe_scene import wipe_scene
 from wbc.tasks import HybridForceTask, OSCTask, PostureTask
 from wbc.tasks.hybrid_force_task import projector
@@ -100,7 +100,7 @@ def test_qp_is_the_closed_form_hybrid_law(
     }
     task = HybridForceTask(tool, axes=axes, reference=reference, **gains)
     task.set_orientation_target(orientation)
-    qp = QPController(tool, [task, PostureTask(tool, priority=1)], limits=[])
+    qp = qp_controller(tool, [task, (PostureTask(tool), 1)], limits=[])
     closed = ClosedFormHybrid(tool, reference, axes=axes, orientation_target=orientation, **gains)
     f_d = force[axes]
     task.set_force_target(f_d)
@@ -148,8 +148,8 @@ def test_all_false_mask_is_the_6d_osc_task(tool, q, v, reference, t, orientation
     scale = max(1.0, float(np.max(np.abs(b.b))))
     np.testing.assert_allclose(a.b, b.b, rtol=0, atol=1e-9 * scale, err_msg="residual target J qdd")
     np.testing.assert_allclose(a.metric, b.metric, rtol=1e-9, atol=1e-12, err_msg="metric Lambda")
-    qp_h = QPController(tool, [hybrid, PostureTask(tool, priority=1)], limits=[])
-    qp_o = QPController(tool, [osc, PostureTask(tool, priority=1)], limits=[])
+    qp_h = qp_controller(tool, [hybrid, (PostureTask(tool), 1)], limits=[])
+    qp_o = qp_controller(tool, [osc, (PostureTask(tool), 1)], limits=[])
     qp_h(q, v, t)
     qp_o(q, v, t)
     assert qp_h.qp_failures == qp_o.qp_failures == 0

@@ -67,7 +67,7 @@ def test_torque_is_the_labs_formula_with_explicit_gains(robot, rng, case):
     kp = rng.uniform(100.0, 3000.0, 3)
     kd = rng.uniform(0.0, 100.0, 3)
     kq = rng.uniform(0.0, 10.0, 7)
-    controller = JTImpedance(robot, reference, kp=kp, kd=kd, kq=kq)
+    controller = JTImpedance(robot, reference, stiffness=kp, damping=kd, joint_damping=kq)
     q, v = random_state(robot, rng, speed=0.5)
     t = float(rng.uniform(0.0, 4.0))
     x_des, xd_des, _ = reference(t)
@@ -124,7 +124,7 @@ def test_constant_push_settles_at_f_over_kp(robot, ee_id, kp, force):
     x_home = robot.compute_state(robot.home, np.zeros(robot.nv), (ee_id,)).frame(ee_id).position.copy()
     reference = Fixed(x_home)
     push = Push(force=force, start=PUSH_START, duration=DURATION, body="panda_link8", offset=(0.0, 0.0, 0.0))
-    log = run(robot, JTImpedance(robot, reference, kp=kp), Scenario(reference=reference, push=push, duration=DURATION))
+    log = run(robot, JTImpedance(robot, reference, stiffness=kp), Scenario(reference=reference, push=push, duration=DURATION))
 
     before = log.t < PUSH_START
     drift = np.max(np.linalg.norm(log.x[before] - x_home, axis=1))
@@ -153,20 +153,20 @@ def test_constant_push_settles_at_f_over_kp(robot, ee_id, kp, force):
 @pytest.mark.parametrize(
     ("kwargs", "name"),
     [
-        ({"kp": -1.0}, "kp|stiffness"),
-        ({"kp": [1500.0, -1.0, 1500.0]}, "kp|stiffness"),
-        ({"kp": float("nan")}, "kp|stiffness"),
-        ({"kp": float("inf")}, "kp|stiffness"),
-        ({"kp": [1500.0, 1500.0]}, "kp|stiffness"),
-        ({"kp": np.ones((3, 3))}, "kp|stiffness"),
-        ({"kp": "stiff"}, "kp|stiffness"),
-        ({"kp": True}, "kp|stiffness"),
-        ({"kd": -2.0}, "kd|damping"),
-        ({"kd": [1.0, float("nan"), 1.0]}, "kd|damping"),
-        ({"kd": [1.0, 1.0, 1.0, 1.0]}, "kd|damping"),
-        ({"kq": -5.0}, "kq"),
-        ({"kq": np.ones(6)}, "kq"),
-        ({"kq": [5.0] * 6 + [float("inf")]}, "kq"),
+        ({"stiffness": -1.0}, "stiffness"),
+        ({"stiffness": [1500.0, -1.0, 1500.0]}, "stiffness"),
+        ({"stiffness": float("nan")}, "stiffness"),
+        ({"stiffness": float("inf")}, "stiffness"),
+        ({"stiffness": [1500.0, 1500.0]}, "stiffness"),
+        ({"stiffness": np.ones((3, 3))}, "stiffness"),
+        ({"stiffness": "stiff"}, "stiffness"),
+        ({"stiffness": True}, "stiffness"),
+        ({"damping": -2.0}, "damping"),
+        ({"damping": [1.0, float("nan"), 1.0]}, "damping"),
+        ({"damping": [1.0, 1.0, 1.0, 1.0]}, "damping"),
+        ({"joint_damping": -5.0}, "joint_damping"),
+        ({"joint_damping": np.ones(6)}, "joint_damping"),
+        ({"joint_damping": [5.0] * 6 + [float("inf")]}, "joint_damping"),
         ({"posture_stiffness": -1.0}, "posture_stiffness"),
         ({"posture_stiffness": [10.0] * 6}, "posture_stiffness"),
         ({"posture": [0.0] * 6}, "posture"),

@@ -23,6 +23,7 @@ import strategies as S
 from hypothesis import HealthCheck, assume, given, note, settings
 from hypothesis import strategies as st
 
+from helpers import qp_controller
 from wbc.limits import default_limits
 from wbc.qp_controller import QPController
 from wbc.tasks import OSCTask, PostureTask
@@ -79,17 +80,17 @@ def flange_position(robot, q):
 
 
 def osc_alone(robot, reference, kp, limits):
-    return QPController(robot, [OSCTask(robot, kp, reference=reference, priority=0)], limits=limits)
+    return qp_controller(robot, [(OSCTask(robot, kp, reference=reference), 0)], limits=limits)
 
 
 def osc_with_posture(
     robot, reference, kp, posture, posture_kp, limits, priority=1, weights=(1.0, 1.0), solver="proxsuite"
 ):
-    return QPController(
+    return qp_controller(
         robot,
         [
-            OSCTask(robot, kp, reference=reference, weight=weights[0], priority=0),
-            PostureTask(robot, target=posture, stiffness=posture_kp, weight=weights[1], priority=priority),
+            (OSCTask(robot, kp, reference=reference), 0, weights[0]),
+            (PostureTask(robot, target=posture, stiffness=posture_kp), priority, weights[1]),
         ],
         limits=limits,
         solver=solver,
@@ -151,9 +152,8 @@ def test_posture_pulls_the_elbow_toward_the_posture(robot, q, offset, posture_kp
     posture = q + offset
     v = np.zeros(robot.nv)
     reference = Fixed(flange_position(robot, q))
-    limits = default_limits(robot)
-    alone = osc_alone(robot, reference, kp, limits)
-    both = osc_with_posture(robot, reference, kp, posture, posture_kp, limits)
+    alone = osc_alone(robot, reference, kp, default_limits(robot))
+    both = osc_with_posture(robot, reference, kp, posture, posture_kp, default_limits(robot))
     ddq_alone, acc_alone = solution(robot, alone, q, v)
     ddq_both, acc_both = solution(robot, both, q, v)
     assert both.degraded_steps == 0, both.qp.info.message
@@ -171,11 +171,11 @@ def test_posture_pulls_the_elbow_toward_the_posture(robot, q, offset, posture_kp
 
 def two_targets(robot, q, a, b, weights, kp):
     tasks = [
-        OSCTask(robot, kp, reference=Fixed(a), weight=weights[0], priority=0),
-        OSCTask(robot, kp, reference=Fixed(b), weight=weights[1], priority=0),
-        PostureTask(robot, target=q, priority=1),
+        (OSCTask(robot, kp, reference=Fixed(a)), 0, weights[0]),
+        (OSCTask(robot, kp, reference=Fixed(b)), 0, weights[1]),
+        (PostureTask(robot, target=q), 1),
     ]
-    return QPController(robot, tasks, limits=[])
+    return qp_controller(robot, tasks, limits=[])
 
 
 @HYPOTHESIS
@@ -191,10 +191,10 @@ def test_same_level_tasks_mix_by_weight(robot, q, v, a, b, w, kp):
     x = flange_position(robot, q)
     A, B = x + a, x + b
     mixed = two_targets(robot, q, A, B, w, kp)
-    single = QPController(
+    single = qp_controller(
         robot,
-        [OSCTask(robot, kp, reference=Fixed((w[0] * A + w[1] * B) / (w[0] + w[1])), priority=0),
-         PostureTask(robot, target=q, priority=1)],
+        [(OSCTask(robot, kp, reference=Fixed((w[0] * A + w[1] * B) / (w[0] + w[1]))), 0),
+         (PostureTask(robot, target=q), 1)],
         limits=[],
     )
     _, acc_mixed = solution(robot, mixed, q, v)

@@ -41,7 +41,7 @@ OUTSIDE = 0.15
 BUILDERS = {
     "impedance": lambda robot, reference, kp: impedance_controller(robot, reference, kp),
     "osc": lambda robot, reference, kp: osc_controller(robot, reference, kp),
-    "jt": lambda robot, reference, kp: JTImpedance(robot, reference, kp=kp),
+    "jt": lambda robot, reference, kp: JTImpedance(robot, reference, stiffness=kp),
 }
 
 

@@ -21,6 +21,7 @@ import strategies as S
 from hypothesis import HealthCheck, given, note, settings
 from hypothesis import strategies as st
 
+from helpers import qp_controller
 from wbc.robots import PANDA_JOINT_DAMPING
 from wbc.qp_controller import QPController
 from wbc.stacks import impedance_controller, osc_controller
@@ -83,17 +84,16 @@ def scaled_stack(robot, stack, reference, kp, weight, solver):
     """The stacks of :mod:`wbc.stacks` with every task weight multiplied by ``weight``."""
     if stack == "impedance":
         tasks = [
-            ImpedanceTask(
-                robot, kp, joint_damping=PANDA_JOINT_DAMPING, reference=reference, weight=weight, priority=0
-            ),
-            JointDampingTask(robot, PANDA_JOINT_DAMPING, weight=weight, priority=1),
+            (ImpedanceTask(
+                robot, kp, joint_damping=PANDA_JOINT_DAMPING, reference=reference), 0, weight),
+            (JointDampingTask(robot, PANDA_JOINT_DAMPING), 1, weight),
         ]
     else:
         tasks = [
-            OSCTask(robot, kp, reference=reference, weight=weight, priority=0),
-            PostureTask(robot, weight=weight, priority=1),
+            (OSCTask(robot, kp, reference=reference), 0, weight),
+            (PostureTask(robot), 1, weight),
         ]
-    return QPController(robot, tasks, solver=solver)
+    return qp_controller(robot, tasks, solver=solver)
 
 
 #: Torque agreement between a stack and its weight-scaled copy, relative to

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 import wbc
+from helpers import qp_controller
 from wbc.limits import TorqueLimit
 from wbc.qp_controller import QPController
 from wbc.solve import HierarchicalQP, available_solvers, check_solver
@@ -54,7 +55,7 @@ def ignoring(specs):
 def entry_points(robot):
     reference = Circle()
     return {
-        "QPController": lambda name: QPController(robot, [JointDampingTask(robot)], solver=name),
+        "QPController": lambda name: qp_controller(robot, [(JointDampingTask(robot), 0)], solver=name),
         "HierarchicalQP": lambda name: HierarchicalQP([JointDampingTask(robot)], solver=name),
         "impedance_controller": lambda name: impedance_controller(robot, reference, solver=name),
         "osc_controller": lambda name: osc_controller(robot, reference, solver=name),
@@ -85,7 +86,7 @@ def test_unknown_solver_is_refused_with_the_list(robot, entry, name):
 def test_available_solvers_are_accepted(robot):
     for name in available_solvers():
         assert check_solver(name) == name
-        QPController(robot, [JointDampingTask(robot)], solver=name)
+        qp_controller(robot, [(JointDampingTask(robot), 0)], solver=name)
 
 
 # --- agreement ----------------------------------------------------------------------
@@ -202,6 +203,6 @@ def test_backends_emit_no_warnings(robot, solver):
 
 def test_second_opinion_must_be_known(robot):
     with pytest.raises(wbc.WbcError):
-        QPController(
+        qp_controller(
             robot, [OSCTask(robot, reference=Circle()), JointDampingTask(robot)], second_opinion="foo"
         )

@@ -11,12 +11,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import NoAdmissibleTorque, random_state
+from helpers import NoAdmissibleTorque, qp_controller, random_state
 
 import wbc
 from wbc.limits import JointVelocityLimit, TorqueLimit, default_limits
 from wbc.robots import PANDA_TORQUE_RATE
-from wbc.qp_controller import QPController
 from wbc.apps.scenario import Push, Scenario, run
 from wbc.stacks import impedance_controller, osc_controller
 from wbc.trajectory import Circle
@@ -67,8 +66,7 @@ def test_commanded_torque_never_jumps_more_than_the_rate(push_log, robot):
 def test_without_the_rate_limit_the_same_push_jumps(robot):
     """Control experiment: the same run with ``torque_rate=None`` exceeds 1000 N·m/s, so the band is what holds it."""
     reference = Circle()
-    tasks = impedance_controller(robot, reference).tasks
-    controller = QPController(robot, tasks, default_limits(robot, torque_rate=None))
+    controller = impedance_controller(robot, reference, limits=default_limits(robot, torque_rate=None))
     log = run(robot, controller, Scenario(reference=reference, push=Push((120.0, 0.0, 0.0), 0.3, 0.3),
                                           duration=0.5))
     assert torque_rates(log).max() > 2 * PANDA_TORQUE_RATE
@@ -98,8 +96,9 @@ def test_band_is_a_hard_qp_constraint(robot, rng):
 def test_fallback_torques_respect_the_band(robot, rng, chain):
     """A fallback rung (jt, brake) far from the last command ramps toward it at the rate, it does not jump."""
     reference = Circle()
-    tasks = impedance_controller(robot, reference).tasks
-    controller = QPController(robot, tasks, [*default_limits(robot), NoAdmissibleTorque()], fallback_chain=chain)
+    controller = impedance_controller(
+        robot, reference, limits=[*default_limits(robot), NoAdmissibleTorque()], fallback_chain=chain
+    )
     q, v = random_state(robot, rng, speed=0.3)
     controller.start(q, v)
     previous = controller.limits[0].previous.copy()

@@ -20,6 +20,7 @@ from wbc.gains import Gains
 from wbc.ik import solve_position_ik
 from wbc.limits import JointPositionLimit, JointVelocityLimit, TorqueLimit
 from wbc.qp_controller import QPController
+from wbc.stack import Stack, stack_of
 from wbc.apps.scenario import Push, Scenario
 from wbc.apps.sim import MujocoSim
 from wbc.stacks import impedance_controller, osc_controller
@@ -300,15 +301,25 @@ EDGES = [
     ("mink reference", lambda r: MinkIKPD(r, "circle"), r"reference must be a reference callable .*got 'circle'"),
     # gains and weights
     ("Gains size", lambda r: Gains(1.0, 1.0, size=0), r"size must be an integer >= 1, got 0"),
-    ("task weight nan", lambda r: OSCTask(r, weight=NAN), r"weight must be finite, got nan"),
-    ("task weight zero", lambda r: ImpedanceTask(r, weight=0.0), r"weight must be > 0, got 0"),
-    ("task priority negative", lambda r: PostureTask(r, priority=-1), r"priority must be a non-negative integer, got -1"),
-    ("task priority float", lambda r: OSCTask(r, priority=0.5), r"priority must be a non-negative integer, got 0.5"),
+    ("task weight nan", lambda r: Stack(r).add(OSCTask(r), weight=NAN), r"weight must be finite, got nan"),
+    ("task weight zero", lambda r: Stack(r).add(ImpedanceTask(r), weight=0.0), r"weight must be > 0, got 0"),
+    ("task priority negative", lambda r: Stack(r).add(PostureTask(r), priority=-1),
+     r"priority must be a non-negative integer, got -1"),
+    ("task priority float", lambda r: Stack(r).add(OSCTask(r), priority=0.5),
+     r"priority must be a non-negative integer, got 0.5"),
     ("impedance stiffness negative", lambda r: ImpedanceTask(r, -1500.0),
      r"stiffness must be >= 0 in every entry, got \[-1500.0, -1500.0, -1500.0\]"),
-    ("impedance gains 6 axes", lambda r: ImpedanceTask(r, Gains(1500.0, 10.0, size=6)), r"gains must have 3 axes .*got 6"),
-    ("impedance orientation gains", lambda r: ImpedanceTask(r, orientation_gains=Gains(1.0, 1.0, size=2)),
-     r"orientation_gains must have 3 axes .*got 2"),
+    ("impedance stiffness 6 axes", lambda r: ImpedanceTask(r, [1500.0] * 6),
+     r"stiffness must have shape \(3,\), got shape \(6,\)"),
+    ("impedance orientation stiffness", lambda r: ImpedanceTask(r, orientation_stiffness=[1.0, 1.0]),
+     r"orientation_stiffness must have shape \(3,\), got shape \(2,\)"),
+    ("impedance orientation damping alone", lambda r: ImpedanceTask(r, orientation_damping=1.0),
+     r"orientation_damping needs orientation_stiffness"),
+    ("task stiffness setter", lambda r: OSCTask(r).set_stiffness([1.0, 2.0]),
+     r"stiffness must be a scalar or shape \(3,\), got shape \(2,\)"),
+    ("task stiffness attribute", lambda r: setattr(ImpedanceTask(r), "stiffness", -1.0),
+     r"stiffness must be >= 0 in every entry, got \[-1.0"),
+    ("posture damping setter", lambda r: PostureTask(r).set_damping([NAN] * 7), r"damping must be finite"),
     ("impedance joint damping nan", lambda r: ImpedanceTask(r, joint_damping=[1.0] * 6 + [NAN]),
      r"joint_damping must be finite, got \[1.0, .*nan\]"),
     ("osc stiffness negative", lambda r: OSCTask(r, [100.0, -1.0, 100.0]),
@@ -334,9 +345,9 @@ EDGES = [
      r"task_rotation must be a rotation matrix .*got \[\[1.0, 0.0, 0.0\], \[0.0, 2.0"),
     ("posture stiffness", lambda r: PostureTask(r, stiffness=-10.0), r"stiffness must be >= 0 in every entry, got \[-10.0"),
     ("joint damping nan", lambda r: JointDampingTask(r, NAN), r"damping must be finite, got nan"),
-    ("JT kp negative", lambda r: JTImpedance(r, CIRCLE, kp=-1.0), r"kp must be >= 0 in every entry, got \[-1.0"),
-    ("JT kd nan", lambda r: JTImpedance(r, CIRCLE, kd=[NAN, 1.0, 1.0]), r"kd must be finite, got \[nan, 1.0, 1.0\]"),
-    ("JT kq shape", lambda r: JTImpedance(r, CIRCLE, kq=[1.0] * 3), r"kq must have shape \(7,\), got shape \(3,\)"),
+    ("JT kp negative", lambda r: JTImpedance(r, CIRCLE, stiffness=-1.0), r"stiffness must be >= 0 in every entry, got \[-1.0"),
+    ("JT kd nan", lambda r: JTImpedance(r, CIRCLE, damping=[NAN, 1.0, 1.0]), r"damping must be finite, got \[nan, 1.0, 1.0\]"),
+    ("JT kq shape", lambda r: JTImpedance(r, CIRCLE, joint_damping=[1.0] * 3), r"joint_damping must have shape \(7,\), got shape \(3,\)"),
     ("closed-form OSC damping ratio", lambda r: ClosedFormOSC(r, CIRCLE, damping_ratio=-1.0),
      r"damping_ratio must be >= 0, got -1"),
     ("closed-form OSC posture", lambda r: ClosedFormOSC(r, CIRCLE, posture=np.zeros(3)),
@@ -356,12 +367,14 @@ EDGES = [
     ("JointVelocityLimit nan", lambda r: JointVelocityLimit(r, v_max=NAN), r"v_max must be finite, got nan"),
     ("JointPositionLimit a_max", lambda r: JointPositionLimit(r, a_max=-1.0), r"a_max must be >= 0 in every entry"),
     ("JointPositionLimit margin", lambda r: JointPositionLimit(r, margin=-0.1), r"margin must be >= 0, got -0.1"),
-    ("QPController dt", lambda r: QPController(r, [OSCTask(r, reference=CIRCLE)], dt=-0.001), r"dt must be > 0, got -0.001"),
-    ("QPController safe damping", lambda r: QPController(r, [OSCTask(r, reference=CIRCLE)], safe_damping=-1.0),
+    ("QPController dt", lambda r: QPController(stack_of(r, [OSCTask(r, reference=CIRCLE)]), dt=-0.001),
+     r"dt must be > 0, got -0.001"),
+    ("QPController safe damping",
+     lambda r: QPController(stack_of(r, [OSCTask(r, reference=CIRCLE)]), safe_damping=-1.0),
      r"safe_damping must be >= 0 in every entry, got \[-1.0"),
-    ("stack kp negative", lambda r: impedance_controller(r, CIRCLE, kp=-1500.0),
+    ("stack kp negative", lambda r: impedance_controller(r, CIRCLE, stiffness=-1500.0),
      r"stiffness must be >= 0 in every entry, got \[-1500.0"),
-    ("osc stack kp nan", lambda r: osc_controller(r, CIRCLE, kp=NAN), r"stiffness must be finite, got nan"),
+    ("osc stack kp nan", lambda r: osc_controller(r, CIRCLE, stiffness=NAN), r"stiffness must be finite, got nan"),
     ("stack posture stiffness negative", lambda r: impedance_controller(r, CIRCLE, posture_stiffness=-10.0),
      r"posture_stiffness must be >= 0 in every entry, got \[-10.0"),
     ("stack posture stiffness shape", lambda r: impedance_controller(r, CIRCLE, posture_stiffness=[1.0, 2.0]),
@@ -463,7 +476,7 @@ def test_unknown_solvers_are_refused_with_the_available_ones(robot):
     with pytest.raises(SolverNotAvailable, match=r"^QP solver 'gurobo' is not available; available solvers: .*daqp"):
         MinkIKPD(robot, CIRCLE, solver="gurobo")
     with pytest.raises(SolverNotAvailable, match=r"^QP solver 'gurobo' is not available; available solvers: .*proxsuite"):
-        QPController(robot, [OSCTask(robot, reference=CIRCLE)], solver="gurobo")
+        QPController(stack_of(robot, [OSCTask(robot, reference=CIRCLE)]), solver="gurobo")
 
 
 @pytest.mark.parametrize("value", [[1 + 2j, 0.0, 0.0], np.array([1.0, 0.0, 0.0], dtype=complex)])

@@ -24,7 +24,7 @@ CAPTION_ROWS = 100  # the overlay (caption, t, |x - x_d|, push) sits in the bott
 def log(robot):
     """1 s of the J^T law from the home toward the circle, pushed from 0.6 s to 0.9 s."""
     push = Push(force=(30.0, 0.0, 0.0), start=0.6, duration=0.3)
-    return run(robot, JTImpedance(robot, Circle(), kp=1500.0), Scenario(push=push, duration=1.0))
+    return run(robot, JTImpedance(robot, Circle(), stiffness=1500.0), Scenario(push=push, duration=1.0))
 
 
 def frozen_until(log, t_move):

@@ -18,12 +18,11 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
-from helpers import assert_rel_close, mujoco_truth, random_state
+from helpers import assert_rel_close, mujoco_truth, qp_controller, random_state
 
 from wbc import TaskDefinitionError
 from wbc.ik import solve_position_ik
 from wbc.limits import default_limits
-from wbc.qp_controller import QPController
 from wbc.apps.wipe_scene import TOOL_TIP, wipe_scene
 from wbc.robots import panda
 from wbc.apps.wipe_scene import PAD_GEOM, TABLE_GEOM, ContactParameters, WipeTool
@@ -108,9 +107,9 @@ def press_and_slide(scene, duration=1.2, press=PRESS_N, speed=0.1):
     robot = scene.robot
     start = scene.circle_center + [0.1, 0.0, 0.0005]
     q0 = solve_position_ik(robot, start)
-    task = HybridForceTask.on_surface(robot, priority=0)
-    posture = PostureTask(robot, target=q0, priority=1)
-    controller = QPController(robot, [task, posture], default_limits(robot))
+    task = HybridForceTask.on_surface(robot)
+    posture = PostureTask(robot, target=q0)
+    controller = qp_controller(robot, [(task, 0), (posture, 1)], default_limits(robot))
     sim = MujocoSim(robot, q0)
     tip = robot.mj_model.site(TOOL_TIP).id
     dt = sim.timestep

@@ -174,6 +174,33 @@ def reference(name: str, value: Any, optional: bool = True) -> Any:
     return value
 
 
+def checked_reference_output(value: Any, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return a reference's ``(x, xd, xdd)`` at time ``t`` as three float ``(3,)`` arrays, or raise.
+
+    Three float64 ``(3,)`` arrays pass with one shape test each; lists,
+    tuples and integer arrays are converted. A non-finite value passes: the
+    controller's QP refuses it and its fallback chain acts, as for any
+    step it cannot solve.
+
+    Raises:
+        TaskDefinitionError: Not three vectors of 3 numbers (the message
+            gives the time and what was returned).
+    """
+    if (
+        type(value) is tuple
+        and len(value) == 3
+        and all(type(a) is np.ndarray and a.shape == (3,) and a.dtype == np.float64 for a in value)
+    ):
+        return value
+    try:
+        x, xd, xdd = value
+        out = tuple(np.array(a, dtype=float).reshape(3) for a in (x, xd, xdd))
+    except (TypeError, ValueError):
+        msg = f"reference(t) at t = {t:.6g} s must return (x, xd, xdd), three vectors of shape (3,), got {_describe(value)}"
+        raise TaskDefinitionError(msg) from None
+    return out  # type: ignore[return-value]
+
+
 def positive_integer(name: str, value: Any, minimum: int = 1) -> int:
     """Return ``value`` as an int >= ``minimum``, or raise.
 

@@ -111,7 +111,7 @@ class CompiledStep:
         task, below = self.task, self.below
         x_d, xd_d, xdd_d = task.target(t)
         if self.osc:
-            K, D, zeta, D_fixed, Kq = task.stiffness, _EMPTY, task.damping_ratio, task._damping_fixed, _EMPTY  # type: ignore[union-attr]
+            K, D, zeta, D_fixed, Kq = task.stiffness, _EMPTY, task.damping_ratio, task.fixed_damping(), _EMPTY  # type: ignore[union-attr]
         else:
             gains = task.gains  # type: ignore[union-attr]
             K, D, zeta, D_fixed, Kq = gains.stiffness, gains.damping, 0.0, _EMPTY, task.joint_damping  # type: ignore[union-attr]

@@ -4,14 +4,51 @@ from __future__ import annotations
 
 import abc
 import math
+import time
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from wbc._validation import scalar
+from wbc.status import Rung, TaskShortfall, Violation
 
 if TYPE_CHECKING:
     from wbc.robot import Robot
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """What one control step produced and how (:meth:`Controller.step`).
+
+    Attributes:
+        tau: Joint torques, shape ``(n_v,)`` [N·m].
+        ddq: The joint accelerations the step planned, shape ``(n_v,)``
+            [rad/s²], or ``None`` for a law that plans none (the closed forms).
+        rung: Who produced the torque: the QP, a fallback rung, or
+            :attr:`~wbc.Rung.CLOSED_FORM`.
+        path: How: ``"closed-form"`` (a closed-form law), ``"compiled"``
+            (the compiled step), ``"kkt"`` (the equality-first QP solved by
+            its KKT system, no solver call), ``"equality-first"`` (that QP by
+            the solver), ``"levels"`` (level by level), or the fallback rung's
+            name.
+        reason: Why the rungs above failed ('' when the QP solved).
+        violations: Soft limits the relaxed solve violated.
+        shortfalls: Top-level tasks the relaxed solve could not meet.
+        kept_levels: QP levels that failed and kept the solution of the levels above.
+        phase_us: Time of the step's phases [µs]: ``dynamics``, ``assembly``,
+            ``solve``, ``total``.
+    """
+
+    tau: np.ndarray
+    ddq: np.ndarray | None
+    rung: Rung
+    path: str
+    reason: str = ""
+    violations: tuple[Violation, ...] = ()
+    shortfalls: tuple[TaskShortfall, ...] = ()
+    kept_levels: tuple[int, ...] = ()
+    phase_us: dict[str, float] = field(default_factory=dict)
 
 
 class Controller(abc.ABC):
@@ -64,6 +101,19 @@ class Controller(abc.ABC):
         if type(t) is not float or not math.isfinite(t):
             t = scalar("t", t)
         return self.compute(q, v, t)
+
+    def step(self, q: np.ndarray, v: np.ndarray, t: float) -> StepResult:
+        """Run one control step and return its torque with what produced it.
+
+        ``controller(q, v, t)`` is the same step returning the torque alone.
+
+        Raises:
+            TaskDefinitionError: As :meth:`__call__`.
+        """
+        start = time.perf_counter_ns()
+        tau = self(q, v, t)
+        total = (time.perf_counter_ns() - start) * 1e-3
+        return StepResult(tau, None, Rung.CLOSED_FORM, "closed-form", phase_us={"total": total})
 
     def start(self, q: np.ndarray, v: np.ndarray) -> None:  # noqa: B027 - most laws hold no state
         """Begin a run from state ``(q, v)``: called once by the runners after :meth:`reset`.

@@ -39,26 +39,6 @@ class TargetNotSet(WbcError):
     """A task was evaluated before its target was set."""
 
 
-class NotWithinLimits(WbcError):
-    """A joint value lies outside its bounds.
-
-    Attributes:
-        joint: Name of the joint.
-        value: The offending value.
-        lower: Lower bound.
-        upper: Upper bound.
-    """
-
-    def __init__(self, joint: str, value: float, lower: float, upper: float) -> None:
-        self.joint = joint
-        self.value = value
-        self.lower = lower
-        self.upper = upper
-        super().__init__(
-            f"joint {joint!r} value {value:.6g} is outside its limits [{lower:.6g}, {upper:.6g}]"
-        )
-
-
 class NoSolutionFound(WbcError):
     """The QP solver returned no usable solution.
 
@@ -92,11 +72,11 @@ class SolverNotAvailable(WbcError, ValueError):
 
 
 class UnknownStack(WbcError, ValueError):
-    """A benchmark stack name is not registered in :data:`wbc.apps.bench.STACKS`.
+    """A stack or controller name is not in the registry, :data:`wbc.stacks.REGISTRY`.
 
     Attributes:
         stack: The name that was asked for.
-        available: The stack names that can be benchmarked.
+        available: The registered names.
     """
 
     def __init__(self, stack: str, available: list[str]) -> None:

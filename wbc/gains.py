@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from wbc._validation import nonnegative_vector, positive_integer, readonly, scalar
+from wbc.exceptions import TaskDefinitionError
 
 
 @dataclass(frozen=True)
@@ -63,3 +64,28 @@ class Gains:
         K = nonnegative_vector("stiffness", stiffness, size)
         m = nonnegative_vector("mass", mass, size)
         return cls(K, 2.0 * zeta * np.sqrt(K * m), size)
+
+
+def updated_gain(name: str, current: np.ndarray, value: Any) -> np.ndarray:
+    """Return a task's gain vector with ``value`` set, validated and read-only.
+
+    ``value`` is a scalar or a ``(3,)`` vector for the translational axes (the
+    rotational ones, if any, are kept), or a vector of the gain's full size.
+    Lists, tuples, integers and arrays are all accepted.
+
+    Raises:
+        TaskDefinitionError: A negative, NaN or infinite entry, or a shape that
+            is neither 3 nor the gain's size (the message names ``name``).
+    """
+    size = current.shape[0]
+    shape = np.shape(value) if not isinstance(value, str) else None
+    if shape == (size,) or shape is None:
+        return readonly(nonnegative_vector(name, value, size))
+    if shape not in ((), (3,)):
+        shapes = "shape (3,)" if size == 3 else f"shape (3,) or shape ({size},)"
+        msg = f"{name} must be a scalar or {shapes}, got shape {shape}"
+        raise TaskDefinitionError(msg)
+    translational = nonnegative_vector(name, value, 3)
+    out = np.array(current, dtype=float)
+    out[:3] = translational
+    return readonly(out)

@@ -4,19 +4,20 @@ from __future__ import annotations
 
 import logging
 import time
+import weakref
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from wbc._validation import nonnegative_vector, scalar
-from wbc.controller import Controller
+from wbc.controller import Controller, StepResult
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError
-from wbc.limits import Limit, TorqueLimit, default_limits
+from wbc.limits import TorqueLimit
 from wbc.relax import RelaxedQP
+from wbc.stack import Stack
 from wbc.solve import NATIVE_PROXSUITE, SECOND_OPINION, HierarchicalQP, SolveInfo
 from wbc.status import FALLBACK_CHAIN, ControlStatus, Rung
 from wbc.tasks.cartesian_task import CartesianTask
-from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -25,6 +26,9 @@ if TYPE_CHECKING:
     from wbc.state import RobotState
 
 logger = logging.getLogger(__name__)
+
+# The controller each stack drives: tasks and limits hold per-run state, so a stack serves one controller.
+_CONTROLLER: weakref.WeakKeyDictionary[Stack, QPController] = weakref.WeakKeyDictionary()
 
 
 class QPController(Controller):
@@ -59,11 +63,8 @@ class QPController(Controller):
     the first step of each rung is logged with its diagnosis.
 
     Args:
-        robot: The robot.
-        tasks: The task stack (``priority`` sets the levels, ``weight`` the
-            mix within a level).
-        limits: Hard constraints; default torque (with the torque-rate band),
-            joint position (viable) and joint velocity limits.
+        stack: The tasks with their levels and weights, and the limits
+            (:class:`wbc.Stack`); one stack drives one controller.
         solver: ``"proxsuite"`` (native, warm-started) or any qpsolvers name.
         dt: Control period used by the limits [s]; default ``robot.dt``.
         warm_start: Warm-start qpsolvers back-ends.
@@ -81,15 +82,16 @@ class QPController(Controller):
 
     Raises:
         SolverNotAvailable: Unknown solver (the message lists the available ones).
-        TaskDefinitionError: Empty stack, bad ``dt``, damping or chain.
+        TaskDefinitionError: Not a stack, a stack already driving a
+            controller, an empty stack or gapped priorities, bad ``dt``,
+            damping or chain.
     """
 
     def __init__(
         self,
-        robot: Robot,
-        tasks: Sequence[Task],
-        limits: Sequence[Limit] | None = None,
+        stack: Stack,
         solver: str = NATIVE_PROXSUITE,
+        *,
         dt: float | None = None,
         warm_start: bool = True,
         safe_damping: Any = None,
@@ -98,10 +100,21 @@ class QPController(Controller):
         fallback_chain: Sequence[Rung | str] = FALLBACK_CHAIN,
         compiled: bool = True,
     ) -> None:
+        if not isinstance(stack, Stack):
+            msg = f"stack must be a wbc.Stack (stack = wbc.Stack(robot); stack.add(task)), got {type(stack).__name__}"
+            raise TaskDefinitionError(msg)
+        owner = _CONTROLLER.get(stack)
+        if owner is not None:
+            msg = f"the stack already drives the controller {owner.name!r}: build one stack per controller"
+            raise TaskDefinitionError(msg)
+        stack.levels  # noqa: B018 - refuses an empty stack or gapped priorities before any work
+        robot = stack.robot
         super().__init__(robot)
+        _CONTROLLER[stack] = self
         self.name = name
-        self.tasks = _checked("tasks", tasks, Task)
-        self.limits = default_limits(robot) if limits is None else _checked("limits", limits, Limit)
+        self.stack = stack
+        self.tasks = list(stack.tasks)
+        self.limits = list(stack.limits)
         self.qp = HierarchicalQP(self.tasks, self.limits, solver, warm_start, second_opinion=second_opinion)
         self.solver = solver
         self.dt = scalar("dt", robot.dt if dt is None else dt, minimum=0.0, strict_minimum=True)
@@ -213,6 +226,31 @@ class QPController(Controller):
         k = min(K.shape[0], e.shape[0])
         F = K[:k] * e[:k] + D[:k] * ed[:k]
         return self.clip(task.jacobian(ee)[:k].T @ F - self.robot.joint_damping * state.v + state.h)
+
+    def step(self, q: np.ndarray, v: np.ndarray, t: float) -> StepResult:
+        """Run one control step and return the torque with the QP's accelerations, rung, path and phases.
+
+        Raises:
+            TaskDefinitionError: ``q`` or ``v`` of the wrong shape or not finite, a bad ``t``.
+        """
+        tau = self(q, v, t)
+        status = self.status
+        return StepResult(
+            tau, self.last_ddq.copy(), status.rung, self.last_path, status.reason, status.violations,
+            status.shortfalls, status.kept_levels, dict(self.phase_us),
+        )
+
+    @property
+    def last_path(self) -> str:
+        """How the last step was computed (see :attr:`wbc.StepResult.path`)."""
+        if self.status.rung is not Rung.QP:
+            return self.status.level
+        info = self.qp.info
+        if info is self._compiled_info:
+            return "compiled"
+        if info.equality_first:
+            return "kkt" if info.closed_form else "equality-first"
+        return "levels"
 
     def compute(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
         """Solve the QP for a validated state and return the torque [N·m].
@@ -330,23 +368,6 @@ class QPController(Controller):
 
     def __repr__(self) -> str:
         return f"QPController(solver={self.solver!r}, tasks={self.tasks!r}, limits={self.limits!r})"
-
-
-def _checked(name: str, items: Any, kind: type) -> list[Any]:
-    """Return ``items`` as a list after checking each is a ``kind``.
-
-    Raises:
-        TaskDefinitionError: Not a sequence, or an item of another type (named by index).
-    """
-    if isinstance(items, (str, bytes)) or not hasattr(items, "__iter__"):
-        msg = f"{name} must be a sequence of {kind.__name__} objects, got {items!r}"
-        raise TaskDefinitionError(msg)
-    out = list(items)
-    for i, item in enumerate(out):
-        if not isinstance(item, kind):
-            msg = f"{name}[{i}] must be a {kind.__name__}, got {type(item).__name__} ({item!r})"
-            raise TaskDefinitionError(msg)
-    return out
 
 
 def _check_chain(chain: Sequence[Rung | str]) -> tuple[Rung, ...]:

@@ -1,18 +1,37 @@
-"""Ready-made task stacks: the ones ``wbc push`` and the benchmarks run."""
+"""The registry of stacks and controllers by name: the one list the CLI, bench, sweep, soak, wipe and viewer use.
+
+Each entry builds a controller for a robot and a Cartesian reference with one
+signature, ``build(robot, reference, stiffness=..., damping_ratio=...,
+solver=..., posture_stiffness=..., **options)``; the QP stacks are also plain
+functions (:func:`impedance_controller`, ...) for a user who wants them
+directly. :func:`controller` builds one by name; :func:`names` lists them.
+
+Every QP stack takes ``torque_rate`` (the torque-rate band [N·m/s], default
+the robot's, ``None`` for none) and ``limits`` (the stack's limits instead of
+:func:`wbc.limits.default_limits`); other keyword options go to
+:class:`~wbc.QPController`.
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc._validation import nonnegative_vector
+from wbc._validation import nonnegative_vector, scalar
+from wbc.exceptions import TaskDefinitionError, UnknownStack
 from wbc.limits import ROBOT_DEFAULT, default_limits
 from wbc.qp_controller import QPController
 from wbc.solve import NATIVE_PROXSUITE
-from wbc.tasks import ImpedanceTask, JointDampingTask, OSCTask, PostureTask
+from wbc.stack import Stack
+from wbc.tasks import HybridForceTask, ImpedanceTask, JointDampingTask, OSCTask, PostureTask
 
 if TYPE_CHECKING:
+    from collections.abc import Callable, Sequence
+
+    from wbc.controller import Controller
+    from wbc.limits import Limit
     from wbc.robot import Robot
     from wbc.trajectory import Reference
 
@@ -22,97 +41,287 @@ POSTURE_STIFFNESS = 10.0
 
 
 def impedance_controller(
-    robot: Robot, reference: Reference, kp: Any = 1500.0, solver: str = NATIVE_PROXSUITE,
-    torque_rate: Any = ROBOT_DEFAULT, posture_stiffness: Any = POSTURE_STIFFNESS, **kwargs: Any
+    robot: Robot,
+    reference: Reference,
+    stiffness: Any = 1500.0,
+    solver: str = NATIVE_PROXSUITE,
+    damping_ratio: float = 1.0,
+    torque_rate: Any = ROBOT_DEFAULT,
+    posture_stiffness: Any = POSTURE_STIFFNESS,
+    limits: Sequence[Limit] | None = None,
+    **options: Any,
 ) -> QPController:
-    r"""The lab's J^T law as a QP, with a null-space posture: impedance at the flange, posture below it.
+    r"""The J^T impedance law as a QP, with a null-space posture: impedance at the flange, posture below it.
 
-    Level 0: :class:`~wbc.tasks.ImpedanceTask` (stiffness ``kp`` [N/m],
-    damping :math:`2\sqrt{K_p}`, the lab's joint damping in its target);
+    Level 0: :class:`~wbc.tasks.ImpedanceTask` (``stiffness`` [N/m], damping
+    :math:`2\zeta\sqrt{K}`, the robot's joint damping in its target);
     level 1: :class:`~wbc.tasks.PostureTask` toward ``robot.home`` with
-    stiffness ``posture_stiffness`` [N·m/rad] and the lab's joint damping;
+    ``posture_stiffness`` [N·m/rad] and the robot's joint damping;
     limits: torque (with the torque-rate band ``torque_rate`` [N·m/s],
-    ``None`` for none), viable joint position, joint velocity.
+    default the robot's, ``None`` for none), viable joint position, joint
+    velocity.
 
-    With no limit active the torque is the lab's law plus the dynamically
+    With no limit active the torque is the J^T law plus the dynamically
     consistent null-space posture term,
     :class:`~wbc.baselines.JTImpedance` with the same ``posture_stiffness``
     (``tests/test_closed_form.py``). ``posture_stiffness=0`` puts a
-    :class:`~wbc.tasks.JointDampingTask` at level 1 instead: the lab's law
-    exactly. That law leaves the four redundant directions of a 7-joint arm
-    to damping alone, and over minutes of pushes they drift to the joint ends
-    (``wbc soak --posture-stiffness 0``, README), which the posture prevents.
+    :class:`~wbc.tasks.JointDampingTask` at level 1 instead: the J^T law
+    exactly. That law leaves the redundant directions of the arm to damping
+    alone, and over minutes of pushes they drift to the joint ends
+    (``wbc soak --posture-stiffness 0``, docs/soak.md), which the posture prevents.
     """
     posture_stiffness = nonnegative_vector("posture_stiffness", posture_stiffness, robot.nv)
+    zeta = scalar("damping_ratio", damping_ratio, minimum=0.0, maximum=10.0)
+    K = nonnegative_vector("stiffness", stiffness, 3)
+    stack = Stack(robot, default_limits(robot, torque_rate) if limits is None else limits)
+    stack.add(ImpedanceTask(robot, K, damping=2.0 * zeta * np.sqrt(K), reference=reference), priority=0)
     if not np.any(posture_stiffness > 0.0):
-        below: JointDampingTask | PostureTask = JointDampingTask(robot, priority=1)
+        stack.add(JointDampingTask(robot), priority=1)
     else:
-        below = PostureTask(robot, stiffness=posture_stiffness, priority=1)
-    tasks = [
-        ImpedanceTask(robot, kp, reference=reference, priority=0),
-        below,
-    ]
-    return QPController(robot, tasks, default_limits(robot, torque_rate), solver, name="impedance", **kwargs)
+        stack.add(PostureTask(robot, stiffness=posture_stiffness), priority=1)
+    return QPController(stack, solver, **{"name": "impedance", **options})
 
 
 def osc_controller(
     robot: Robot,
     reference: Reference,
-    kp: Any = 1500.0,
+    stiffness: Any = 1500.0,
     solver: str = NATIVE_PROXSUITE,
     damping_ratio: float = 1.0,
     torque_rate: Any = ROBOT_DEFAULT,
     posture_stiffness: Any = POSTURE_STIFFNESS,
-    **kwargs: Any,
+    limits: Sequence[Limit] | None = None,
+    **options: Any,
 ) -> QPController:
     """Khatib OSC as a QP: OSC at the flange, posture (the home) one level below.
 
-    Level 0: :class:`~wbc.tasks.OSCTask` (stiffness ``kp`` [N/m], damping
+    Level 0: :class:`~wbc.tasks.OSCTask` (``stiffness`` [N/m], damping
     ratio ``damping_ratio`` in task space, 1 for critical, feed-forward
     acceleration); level 1: :class:`~wbc.tasks.PostureTask` toward
-    ``robot.home`` (stiffness ``posture_stiffness`` [N·m/rad], the lab's joint
+    ``robot.home`` (``posture_stiffness`` [N·m/rad], the robot's joint
     damping); limits: torque (with the torque-rate band ``torque_rate``
-    [N·m/s], ``None`` for none), viable joint position, joint velocity.
+    [N·m/s], default the robot's, ``None`` for none), viable joint position,
+    joint velocity.
     """
-    tasks = [
-        OSCTask(robot, kp, damping_ratio=damping_ratio, reference=reference, priority=0),
-        PostureTask(robot, stiffness=posture_stiffness, priority=1),
-    ]
-    return QPController(robot, tasks, default_limits(robot, torque_rate), solver, name="osc", **kwargs)
+    stack = Stack(robot, default_limits(robot, torque_rate) if limits is None else limits)
+    stack.add(OSCTask(robot, stiffness, damping_ratio=damping_ratio, reference=reference), priority=0)
+    stack.add(PostureTask(robot, stiffness=posture_stiffness), priority=1)
+    return QPController(stack, solver, **{"name": "osc", **options})
 
 
 def hybrid_controller(
     robot: Robot,
     reference: Reference,
-    kp: Any = 1500.0,
+    stiffness: Any = 1500.0,
     solver: str = NATIVE_PROXSUITE,
     force: float = 0.0,
     normal: Any = (0.0, 0.0, 1.0),
     torque_rate: Any = ROBOT_DEFAULT,
-    **kwargs: Any,
+    posture_stiffness: Any = POSTURE_STIFFNESS,
+    limits: Sequence[Limit] | None = None,
+    orientation_stiffness: Any = 150.0,
+    force_kp: float = 0.5,
+    force_ki: float = 50.0,
+    force_damping: Any = 200.0,
+    posture_target: Any = None,
+    **options: Any,
 ) -> QPController:
-    """Hybrid motion/force control as a QP, the wipe runner's stack (:func:`wbc.apps.wipe.run_wipe`).
+    """Hybrid motion/force control as a QP, the wipe's stack (:func:`wbc.apps.wipe.run_wipe`).
 
     Level 0: :meth:`~wbc.tasks.HybridForceTask.on_surface` for a surface of
     outward normal ``normal`` (default a table): the force along the normal
-    (target ``force`` [N], >= 0, pressing), the in-plane position (stiffness
-    ``kp`` [N/m], following ``reference``) and the orientation (150 N·m/rad,
-    held as at the first step) under motion control, with the wipe runner's
-    force-loop gains; level 1: :class:`~wbc.tasks.PostureTask` toward
-    ``robot.home`` (10 N·m/rad); limits: torque, viable joint position, joint
-    velocity.
+    (target ``force`` [N], >= 0, pressing), the in-plane position
+    (``stiffness`` [N/m], following ``reference``) and the orientation
+    (``orientation_stiffness`` [N·m/rad], held as at the first step) under
+    motion control, with the force loop's gains ``force_kp``, ``force_ki``,
+    ``force_damping`` (:class:`~wbc.tasks.HybridForceTask`); level 1:
+    :class:`~wbc.tasks.PostureTask` toward ``posture_target`` (default
+    ``robot.home``, ``posture_stiffness`` [N·m/rad]); limits: torque, viable
+    joint position, joint velocity.
 
     The force loop reads the measured contact wrench: give it every step with
     ``controller.tasks[0].set_measured_wrench(...)``. It starts at zero (no
     contact), so in free space with ``force=0`` the normal axis is only damped.
     """
-    from wbc.tasks import HybridForceTask
-
     task = HybridForceTask.on_surface(
-        robot, normal, stiffness=kp, orientation_stiffness=150.0, force_kp=0.5, force_ki=50.0,
-        force_damping=200.0, reference=reference, priority=0,
+        robot, normal, stiffness=stiffness, orientation_stiffness=orientation_stiffness, force_kp=force_kp,
+        force_ki=force_ki, force_damping=force_damping, reference=reference,
     )
     task.set_force_target(force)
     task.set_measured_wrench(np.zeros(6))
-    posture = PostureTask(robot, stiffness=POSTURE_STIFFNESS, priority=1)
-    return QPController(robot, [task, posture], default_limits(robot, torque_rate), solver, name="hybrid", **kwargs)
+    stack = Stack(robot, default_limits(robot, torque_rate) if limits is None else limits)
+    stack.add(task, priority=0)
+    stack.add(PostureTask(robot, target=posture_target, stiffness=posture_stiffness), priority=1)
+    return QPController(stack, solver, **{"name": "hybrid", **options})
+
+
+def osc_pose_controller(
+    robot: Robot,
+    reference: Reference,
+    stiffness: Any = 1500.0,
+    solver: str = NATIVE_PROXSUITE,
+    damping_ratio: float = 1.0,
+    torque_rate: Any = ROBOT_DEFAULT,
+    posture_stiffness: Any = POSTURE_STIFFNESS,
+    limits: Sequence[Limit] | None = None,
+    orientation_stiffness: Any = 150.0,
+    posture_target: Any = None,
+    **options: Any,
+) -> QPController:
+    """6-D OSC as a QP: position and orientation at the flange, posture one level below.
+
+    Level 0: :class:`~wbc.tasks.OSCTask` with ``stiffness`` [N/m] and
+    ``orientation_stiffness`` [N·m/rad], critically damped in task space at
+    ``damping_ratio`` 1 (the orientation target is the frame's orientation at
+    the first step unless set); level 1: :class:`~wbc.tasks.PostureTask`
+    toward ``posture_target`` (default ``robot.home``, ``posture_stiffness``
+    [N·m/rad]); limits: torque (with the torque-rate band), viable joint
+    position, joint velocity. The wipe presses with it by impedance: its
+    target lies force/stiffness below the surface.
+    """
+    stack = Stack(robot, default_limits(robot, torque_rate) if limits is None else limits)
+    task = OSCTask(
+        robot, stiffness, damping_ratio=damping_ratio, reference=reference,
+        orientation_stiffness=orientation_stiffness,
+    )
+    stack.add(task, priority=0)
+    stack.add(PostureTask(robot, target=posture_target, stiffness=posture_stiffness), priority=1)
+    return QPController(stack, solver, **{"name": "osc-pose", **options})
+
+
+def _jt(
+    robot: Robot, reference: Reference, stiffness: Any = 1500.0, damping_ratio: float = 1.0, **options: Any
+) -> Controller:
+    from wbc.baselines import JTImpedance
+
+    K = nonnegative_vector("stiffness", stiffness, 3)
+    zeta = scalar("damping_ratio", damping_ratio, minimum=0.0, maximum=10.0)
+    return JTImpedance(robot, reference, stiffness=K, damping=2.0 * zeta * np.sqrt(K), **options)
+
+
+def _osc_closed_form(
+    robot: Robot, reference: Reference, stiffness: Any = 1500.0, damping_ratio: float = 1.0, **options: Any
+) -> Controller:
+    from wbc.baselines import ClosedFormOSC
+
+    return ClosedFormOSC(robot, reference, stiffness=stiffness, damping_ratio=damping_ratio, **options)
+
+
+@dataclass(frozen=True)
+class StackEntry:
+    """One named controller of the registry.
+
+    Attributes:
+        name: Its name on the command line and in reports.
+        description: One line: what it is.
+        build: ``(robot, reference, stiffness=..., damping_ratio=..., **options) -> Controller``.
+        qp: Whether it solves a QP each step (it takes ``solver``,
+            ``posture_stiffness`` and the :class:`~wbc.QPController` options).
+        scenarios: The applications it serves (``"push"``, ``"soak"``, ``"wipe"``).
+    """
+
+    name: str
+    description: str
+    build: Callable[..., Controller]
+    qp: bool
+    scenarios: frozenset[str]
+
+
+_PUSH = frozenset({"push"})
+_PUSH_SOAK = frozenset({"push", "soak"})
+
+#: The registry, by name (the order ``wbc push --viewer`` cycles through with PgUp/PgDn).
+REGISTRY: dict[str, StackEntry] = {
+    entry.name: entry
+    for entry in (
+        StackEntry("jt", "the J^T impedance law, closed form (wbc.baselines.JTImpedance)", _jt, False, _PUSH),
+        StackEntry(
+            "impedance", "QP: impedance at the flange, posture one level below, torque and joint limits "
+            "(wbc.stacks.impedance_controller)", impedance_controller, True, _PUSH_SOAK,
+        ),
+        StackEntry(
+            "osc", "QP: OSC at the flange, posture one level below, torque and joint limits "
+            "(wbc.stacks.osc_controller)", osc_controller, True, _PUSH_SOAK,
+        ),
+        StackEntry(
+            "osc-closed-form", "Khatib's OSC with null-space posture, closed form (wbc.baselines.ClosedFormOSC)",
+            _osc_closed_form, False, _PUSH,
+        ),
+        StackEntry(
+            "hybrid", "QP: hybrid force/motion at the flange (6-D, force along z), posture one level below, "
+            "torque and joint limits (wbc.stacks.hybrid_controller)", hybrid_controller, True,
+            frozenset({"bench", "wipe"}),
+        ),
+        StackEntry(
+            "osc-pose", "QP: 6-D OSC (position and orientation) at the flange, posture one level below, "
+            "torque and joint limits (wbc.stacks.osc_pose_controller)", osc_pose_controller, True,
+            frozenset({"bench", "wipe"}),
+        ),
+    )
+}
+
+
+def names(scenario: str | None = None) -> tuple[str, ...]:
+    """Return the registered names, or those serving ``scenario`` (``"push"``, ``"soak"``, ``"wipe"``, ...)."""
+    return tuple(name for name, entry in REGISTRY.items() if scenario is None or scenario in entry.scenarios)
+
+
+def entry(name: str) -> StackEntry:
+    """Return the registry entry ``name``.
+
+    Raises:
+        UnknownStack: No such name; the message lists the registered ones.
+    """
+    try:
+        return REGISTRY[name]
+    except (KeyError, TypeError):
+        raise UnknownStack(str(name), list(REGISTRY)) from None
+
+
+def controller(
+    name: str,
+    robot: Robot,
+    reference: Reference,
+    stiffness: Any = 1500.0,
+    damping_ratio: float = 1.0,
+    solver: str | None = None,
+    posture_stiffness: Any = None,
+    **options: Any,
+) -> Controller:
+    r"""Build the controller ``name`` for ``robot`` tracking ``reference``.
+
+    Args:
+        name: A registered name (:func:`names`).
+        robot: The robot.
+        reference: The Cartesian reference of the end effector.
+        stiffness: Cartesian stiffness [N/m].
+        damping_ratio: :math:`\zeta`: the task damping :math:`2\zeta\sqrt{K}`
+            [N·s/m] for ``jt`` and ``impedance`` (the lab's rule at 1), the
+            task-space damping ratio for the OSC laws.
+        solver: QP solver of the QP stacks; default native proxsuite.
+        posture_stiffness: The QP stacks' null-space posture [N·m/rad];
+            default :data:`POSTURE_STIFFNESS`. The closed-form laws keep their
+            own and refuse it.
+        **options: Passed to the builder (for the QP stacks,
+            :class:`~wbc.QPController`'s keyword options).
+
+    Raises:
+        UnknownStack: Unknown name.
+        TaskDefinitionError: A posture stiffness or solver for a closed-form
+            law, or a bad gain.
+    """
+    spec = entry(name)
+    if not spec.qp:
+        if posture_stiffness is not None:
+            msg = f"posture_stiffness sets the QP stacks' posture, not the closed-form {name!r}'s"
+            raise TaskDefinitionError(msg)
+        if solver is not None:
+            msg = f"solver sets the QP stacks' solver; {name!r} is a closed form"
+            raise TaskDefinitionError(msg)
+        return spec.build(robot, reference, stiffness=stiffness, damping_ratio=damping_ratio, **options)
+    extra: dict[str, Any] = dict(options)
+    if posture_stiffness is not None:
+        extra["posture_stiffness"] = posture_stiffness
+    if spec.build is not hybrid_controller:
+        extra["damping_ratio"] = damping_ratio
+    return spec.build(robot, reference, stiffness, solver or NATIVE_PROXSUITE, **extra)

@@ -19,12 +19,15 @@ class Rung(str, enum.Enum):
             clipped to the torque limits.
         BRAKE: Gravity and Coriolis compensation with joint damping, clipped
             to the torque limits.
+        CLOSED_FORM: A closed-form law, which has no QP and no fallback
+            (:class:`~wbc.baselines.JTImpedance`, ...).
     """
 
     QP = "qp"
     RELAXED = "relaxed"
     JT = "jt"
     BRAKE = "brake"
+    CLOSED_FORM = "closed-form"
 
 
 #: The fallback rungs, in the order they are tried when the QP fails.

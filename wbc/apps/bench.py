@@ -66,6 +66,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 import numpy as np
 
 from wbc._io import json_safe, silence_native_stdout
+from wbc import stacks
 from wbc.controller import Controller
 from wbc.exceptions import UnknownStack, WbcError
 from wbc.solve import NATIVE_PROXSUITE, available_solvers, check_solver
@@ -142,36 +143,17 @@ class StackSpec:
     scenario: Callable[[float], Scenario] | None = None
 
 
-def _make_jt(robot: Robot, reference: Reference, kp: float, solver: str, warm_start: bool) -> Controller:
-    from wbc.baselines import JTImpedance
+def _maker(name: str) -> Callable[[Robot, Reference, float, str, bool], Controller]:
+    """``make`` of the registry's controller ``name`` (:func:`wbc.stacks.controller`), raw solver failures counted."""
 
-    return JTImpedance(robot, reference, kp=kp)
+    def make(robot: Robot, reference: Reference, kp: float, solver: str, warm_start: bool) -> Controller:
+        if not stacks.entry(name).qp:
+            return stacks.controller(name, robot, reference, stiffness=kp)
+        return stacks.controller(
+            name, robot, reference, stiffness=kp, solver=solver, warm_start=warm_start, second_opinion=None
+        )
 
-
-def _make_osc_closed_form(
-    robot: Robot, reference: Reference, kp: float, solver: str, warm_start: bool
-) -> Controller:
-    from wbc.baselines import ClosedFormOSC
-
-    return ClosedFormOSC(robot, reference, kp=kp)
-
-
-def _make_impedance(robot: Robot, reference: Reference, kp: float, solver: str, warm_start: bool) -> Controller:
-    from wbc.stacks import impedance_controller
-
-    return impedance_controller(robot, reference, kp, solver, warm_start=warm_start, second_opinion=None)
-
-
-def _make_osc(robot: Robot, reference: Reference, kp: float, solver: str, warm_start: bool) -> Controller:
-    from wbc.stacks import osc_controller
-
-    return osc_controller(robot, reference, kp, solver, warm_start=warm_start, second_opinion=None)
-
-
-def _make_hybrid(robot: Robot, reference: Reference, kp: float, solver: str, warm_start: bool) -> Controller:
-    from wbc.stacks import hybrid_controller
-
-    return hybrid_controller(robot, reference, kp, solver, warm_start=warm_start, second_opinion=None)
+    return make
 
 
 def _jt_dynamics(robot: Robot, data: Any, q: np.ndarray, v: np.ndarray) -> Any:
@@ -192,30 +174,16 @@ def _osc_dynamics(robot: Robot, data: Any, q: np.ndarray, v: np.ndarray) -> Any:
     )
 
 
-#: The benchmarked stacks, by name (closed-form laws first).
+#: Bench-only facts of some registered stacks: the Pinocchio calls that time a closed form's dynamics.
+_DYNAMICS: dict[str, Callable[[Robot, Any, np.ndarray, np.ndarray], Any]] = {
+    "jt": _jt_dynamics,
+    "osc-closed-form": _osc_dynamics,
+}
+
+#: The benchmarked stacks, by name (closed-form laws first): every controller of :data:`wbc.stacks.REGISTRY`.
 STACKS: dict[str, StackSpec] = {
-    "jt": StackSpec(
-        "jt", "the lab's J^T impedance law, closed form (wbc.baselines.JTImpedance)",
-        _make_jt, qp=False, dynamics=_jt_dynamics,
-    ),
-    "osc-closed-form": StackSpec(
-        "osc-closed-form", "Khatib's OSC with null-space posture, closed form (wbc.baselines.ClosedFormOSC)",
-        _make_osc_closed_form, qp=False, dynamics=_osc_dynamics,
-    ),
-    "impedance": StackSpec(
-        "impedance", "QP: impedance at the flange, joint damping below, torque and joint limits "
-        "(wbc.stacks.impedance_controller)", _make_impedance,
-    ),
-    "osc": StackSpec(
-        "osc", "QP: OSC at the flange, posture one level below, torque and joint limits "
-        "(wbc.stacks.osc_controller)", _make_osc,
-    ),
-    "hybrid": StackSpec(
-        "hybrid", "QP: hybrid force/motion at the flange (6-D, force along z), posture one level below, "
-        "torque and joint limits (wbc.stacks.hybrid_controller); run in free space on the push scenario: "
-        "0 N target against a zero measured wrench, the same matrices per step as in contact",
-        _make_hybrid,
-    ),
+    name: StackSpec(name, entry.description, _maker(name), qp=entry.qp, dynamics=_DYNAMICS.get(name))
+    for name, entry in stacks.REGISTRY.items()
 }
 
 

@@ -53,6 +53,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from wbc import stacks
 from wbc._io import save_npz
 from wbc._validation import scalar, vector
 from wbc.exceptions import TaskDefinitionError
@@ -611,8 +612,8 @@ def run_soak(
     )
 
 
-#: Controllers :func:`soak` builds, by name.
-SOAK_CONTROLLERS = ("impedance", "osc")
+#: Controllers :func:`soak` builds, by registry name (:data:`wbc.stacks.REGISTRY`).
+SOAK_CONTROLLERS = stacks.names("soak")
 
 
 def soak(
@@ -644,8 +645,6 @@ def soak(
     Raises:
         TaskDefinitionError: An unknown controller or start, or a bad number.
     """
-    from wbc import stacks
-
     if controller not in SOAK_CONTROLLERS:
         msg = f"controller must be one of {', '.join(SOAK_CONTROLLERS)}, got {controller!r}"
         raise TaskDefinitionError(msg)
@@ -655,11 +654,11 @@ def soak(
     kp = scalar("kp", kp, minimum=0.0, strict_minimum=True)
     schedule = random_schedule(duration, seed)
     reference = schedule.reference(Circle())
-    build = stacks.impedance_controller if controller == "impedance" else stacks.osc_controller
-    kwargs: dict[str, Any] = {} if solver is None else {"solver": solver}
     if posture_stiffness is not None:
-        kwargs["posture_stiffness"] = scalar("posture_stiffness", posture_stiffness, minimum=0.0)
-    ctrl = build(robot, reference, kp, **kwargs)
+        posture_stiffness = scalar("posture_stiffness", posture_stiffness, minimum=0.0)
+    ctrl = stacks.controller(
+        controller, robot, reference, stiffness=kp, solver=solver, posture_stiffness=posture_stiffness
+    )
     q0 = None
     if start == "ik":
         from wbc.ik import solve_position_ik

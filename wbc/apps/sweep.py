@@ -76,7 +76,7 @@ class SweepPoint:
         controller: Command-line controller name (``jt``, ``impedance``, ``osc``, ``osc-closed-form``).
         kp: Task stiffness [N/m], > 0.
         damping_ratio: Damping ratio :math:`\zeta` (1 is the lab's; see
-            :func:`wbc.apps.cli.push.make_controller`), >= 0.
+            the registry, :func:`wbc.stacks.controller`), >= 0.
         push_force: Push along +x on the hand [N] (negative pushes along -x).
         push_duration: Length of the push [s], > 0.
         push_start: Start of the push [s], >= 0; the run ends when the push does.
@@ -172,7 +172,7 @@ def grid(
         SweepError: An empty axis, a Kp <= 0, a negative damping ratio, a push
             length <= 0, a negative push start, an unknown controller or push point.
     """
-    from wbc.apps.cli.push import CONTROLLERS
+    from wbc import stacks
 
     axes = {"kp": kp, "damping_ratio": damping_ratio, "push_force": push_force,
             "push_duration": push_duration, "controller": controller}
@@ -197,8 +197,8 @@ def grid(
         msg = f"push_at must be one of {', '.join(PUSH_POINTS)}, got {push_at!r}"
         raise SweepError(msg)
     for name in controller:
-        if name not in CONTROLLERS:
-            msg = f"unknown controller {name!r}; available: {', '.join(CONTROLLERS)}"
+        if name not in stacks.names("push"):
+            msg = f"unknown controller {name!r}; available: {', '.join(stacks.names('push'))}"
             raise SweepError(msg)
     return [
         SweepPoint(c, float(k), float(z), float(f), float(d), float(push_start), push_at, solver)
@@ -221,7 +221,7 @@ def measure(point: SweepPoint) -> dict[str, Any]:
         WbcError: The controller refuses the point's gains, or the simulation
             diverged (a non-finite flange position).
     """
-    from wbc.apps.cli.push import make_controller
+    from wbc import stacks
     from wbc.apps.scenario import Push, Scenario, run
     from wbc.trajectory import Circle
 
@@ -231,8 +231,9 @@ def measure(point: SweepPoint) -> dict[str, Any]:
     duration = point.push_start + point.push_duration
     logs = []
     for f in (force, np.zeros(3)):
-        controller = make_controller(point.controller, robot, reference, point.kp, point.solver,
-                                     point.damping_ratio)
+        qp = stacks.entry(point.controller).qp
+        controller = stacks.controller(point.controller, robot, reference, stiffness=point.kp,
+                                       damping_ratio=point.damping_ratio, solver=point.solver if qp else None)
         offset = np.zeros(3) if point.push_at == "flange" else None
         push = Push(f, point.push_start, point.push_duration, offset=offset)
         logs.append(run(robot, controller, Scenario(reference=reference, push=push, duration=duration)))

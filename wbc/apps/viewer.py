@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
+from wbc import stacks
 from wbc.exceptions import WbcError
 
 if TYPE_CHECKING:
@@ -143,18 +144,22 @@ class LiveSession:
         push: The scenario's push (and Enter's).
         solver: QP solver for ``impedance`` / ``osc``.
         q0: Start configuration [rad]; ``None`` for the home.
+        posture_stiffness: The QP stacks' null-space posture [N·m/rad];
+            ``None`` for the registry's default.
     """
 
     def __init__(self, robot: Robot, controller: str, kp: float, reference: Reference, push: Push,
-                 solver: str = "proxsuite", q0: np.ndarray | None = None) -> None:
-        from wbc.apps.cli.push import CONTROLLERS
+                 solver: str = "proxsuite", q0: np.ndarray | None = None,
+                 posture_stiffness: float | None = None) -> None:
         from wbc.apps.sim import MujocoSim
 
-        if controller not in CONTROLLERS:
-            msg = f"unknown controller {controller!r}; available: {', '.join(CONTROLLERS)}"
+        names = stacks.names("push")
+        if controller not in names:
+            msg = f"unknown controller {controller!r}; available: {', '.join(names)}"
             raise WbcError(msg)
         self.robot, self.reference, self.push, self.solver = robot, reference, push, solver
-        self.controllers = CONTROLLERS
+        self.posture_stiffness = posture_stiffness
+        self.controllers = names
         self.controller_name = controller
         self.kp = float(kp)
         self.sim = MujocoSim(robot, q0)
@@ -170,9 +175,11 @@ class LiveSession:
         self.mouse_force = np.zeros(3)
 
     def _build(self) -> Controller:
-        from wbc.apps.cli.push import make_controller
-
-        controller = make_controller(self.controller_name, self.robot, self.reference, self.kp, self.solver)
+        qp = stacks.entry(self.controller_name).qp
+        controller = stacks.controller(
+            self.controller_name, self.robot, self.reference, stiffness=self.kp,
+            solver=self.solver if qp else None, posture_stiffness=self.posture_stiffness if qp else None,
+        )
         controller.reset()
         return controller
 

@@ -60,18 +60,23 @@ import numpy as np
 from wbc._io import save_npz
 from wbc._validation import scalar
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError, WbcError
-from wbc.limits import default_limits
-from wbc.qp_controller import QPController
+from wbc import stacks
 from wbc.apps.wipe_scene import PAD_GEOM, WipeScene, wipe_scene
 from wbc.apps.sim import MujocoSim
 from wbc.solve import NATIVE_PROXSUITE, check_solver
-from wbc.tasks import HybridForceTask, OSCTask, PostureTask
+from wbc.tasks import HybridForceTask
 
 if TYPE_CHECKING:
     from collections.abc import Callable
 
+#: The scenario's controllers, by their ``wbc wipe --controller`` name, and the
+#: registry stack each runs (:data:`wbc.stacks.REGISTRY`): ``impedance``
+#: presses by impedance with the 6-D OSC pose stack, its target lying
+#: force/stiffness below the surface.
+STACK_OF = {"hybrid": "hybrid", "impedance": "osc-pose"}
+
 #: Controllers the scenario can run.
-CONTROLLERS = ("hybrid", "impedance")
+CONTROLLERS = tuple(STACK_OF)
 
 #: Phase names, in order; :attr:`WipeLog.phase` stores their indices.
 PHASES = ("settle", "approach", "guarded", "ramp", "dwell", "run_in", "laps", "run_out", "unload", "lift")
@@ -550,19 +555,18 @@ def run_wipe(
     start = np.array([*plan.start_xy, plan.z0])
     q0 = start_configuration(scene, start)
 
+    target = _Target()
+    options: dict[str, Any] = {"orientation_stiffness": sc.orientation_stiffness, "posture_target": q0}
     if sc.controller == "hybrid":
-        task: HybridForceTask | OSCTask = HybridForceTask.on_surface(
-            robot, stiffness=sc.stiffness, orientation_stiffness=sc.orientation_stiffness,
-            force_kp=sc.force_kp, force_ki=sc.force_ki, force_damping=sc.force_damping, priority=0,
-        )
+        options.update(force_kp=sc.force_kp, force_ki=sc.force_ki, force_damping=sc.force_damping)
+    controller = stacks.controller(
+        STACK_OF[sc.controller], robot, target, stiffness=sc.stiffness, solver=sc.solver,
+        posture_stiffness=stacks.POSTURE_STIFFNESS, name=sc.controller, **options,
+    )
+    task = controller.tasks[0]
+    if isinstance(task, HybridForceTask):
         task.set_axes(_ALL_MOTION)
         surface_axes = (False, False, True, False, False, False)
-    else:
-        task = OSCTask(robot, sc.stiffness, orientation_stiffness=sc.orientation_stiffness, priority=0)
-    target = _Target()
-    task.reference = target
-    posture = PostureTask(robot, target=q0, stiffness=10.0, priority=1)
-    controller = QPController(robot, [task, posture], default_limits(robot), sc.solver, name=sc.controller)
     sim = MujocoSim(robot, q0)
     controller.start(*sim.observe())
     model = robot.mj_model

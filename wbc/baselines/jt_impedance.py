@@ -51,9 +51,9 @@ class JTImpedance(Controller):
         robot: The robot.
         reference: Cartesian reference of the end effector (position and
             velocity are used).
-        kp: Stiffness, scalar or ``(3,)`` [N/m].
-        kd: Damping, scalar or ``(3,)`` [N·s/m]; default :math:`2\sqrt{K_p}`.
-        kq: Joint damping, scalar or ``(n_v,)`` [N·m·s/rad]; default the
+        stiffness: :math:`K_p`, scalar or ``(3,)`` [N/m].
+        damping: :math:`K_d`, scalar or ``(3,)`` [N·s/m]; default :math:`2\sqrt{K_p}`.
+        joint_damping: :math:`K_q`, scalar or ``(n_v,)`` [N·m·s/rad]; default the
             robot's ``joint_damping``.
         frame: End-effector frame name; default ``robot.ee_frame``.
         posture: Null-space posture :math:`q_n`, shape ``(n_q,)`` [rad];
@@ -68,19 +68,21 @@ class JTImpedance(Controller):
         self,
         robot: Robot,
         reference: Reference,
-        kp: Any = 1500.0,
-        kd: Any = None,
-        kq: Any = None,
+        stiffness: Any = 1500.0,
+        damping: Any = None,
+        joint_damping: Any = None,
         frame: str | None = None,
         posture: Any = None,
         posture_stiffness: Any = 0.0,
     ) -> None:
         super().__init__(robot)
         self.reference = validated_reference("reference", reference, optional=False)
-        kp = nonnegative_vector("kp", kp, 3)
-        kd = 2.0 * np.sqrt(kp) if kd is None else nonnegative_vector("kd", kd, 3)
-        self.gains = Gains(kp, kd)
-        self.kq = nonnegative_vector("kq", robot.joint_damping if kq is None else kq, robot.nv)
+        stiffness = nonnegative_vector("stiffness", stiffness, 3)
+        damping = 2.0 * np.sqrt(stiffness) if damping is None else nonnegative_vector("damping", damping, 3)
+        self.gains = Gains(stiffness, damping)
+        self.joint_damping = nonnegative_vector(
+            "joint_damping", robot.joint_damping if joint_damping is None else joint_damping, robot.nv
+        )
         self.frame_id = robot.frame(frame or robot.ee_frame)
         self.posture = vector("posture", robot.home if posture is None else posture, robot.nq)
         self.posture_stiffness = nonnegative_vector("posture_stiffness", posture_stiffness, robot.nv)
@@ -89,8 +91,8 @@ class JTImpedance(Controller):
 
     def __repr__(self) -> str:
         return (
-            f"JTImpedance(kp={self.gains.stiffness.tolist()}, kd={self.gains.damping.tolist()}, "
-            f"kq={self.kq.tolist()}"
+            f"JTImpedance(stiffness={self.gains.stiffness.tolist()}, damping={self.gains.damping.tolist()}, "
+            f"joint_damping={self.joint_damping.tolist()}"
             + (f", posture_stiffness={self.posture_stiffness.tolist()})" if self._null_space else ")")
         )
 
@@ -107,7 +109,7 @@ class JTImpedance(Controller):
         F = self.gains.stiffness * (x_des - ee.position) + self.gains.damping * (xd_des - ee.velocity[:3])
         self.task_force = F
         J = ee.jacobian[:3]
-        tau = J.T @ F - self.kq * v + state.h
+        tau = J.T @ F - self.joint_damping * v + state.h
         if self._null_space:
             JMinv = J @ state.M_inv
             Lambda = np.linalg.inv(JMinv @ J.T)
@@ -131,4 +133,4 @@ class JTImpedance(Controller):
         x_des, xd_des, _ = self.reference(t)
         F = self.gains.stiffness * (x_des - position) + self.gains.damping * (xd_des - J @ v)
         self.task_force = F
-        return J.T @ F - self.kq * v + h
+        return J.T @ F - self.joint_damping * v + h

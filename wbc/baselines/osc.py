@@ -37,7 +37,7 @@ class ClosedFormOSC(Controller):
     Args:
         robot: The robot.
         reference: End-effector reference (position, velocity, acceleration).
-        kp: Task stiffness :math:`K`, scalar or ``(3,)`` [N/m].
+        stiffness: Task stiffness :math:`K`, scalar or ``(3,)`` [N/m].
         damping_ratio: Task-space damping ratio :math:`\zeta`.
         posture: Posture :math:`q_d` [rad]; default ``robot.home``.
         posture_stiffness: :math:`K_q`, scalar or ``(n_v,)`` [N·m/rad].
@@ -52,7 +52,7 @@ class ClosedFormOSC(Controller):
         self,
         robot: Robot,
         reference: Reference,
-        kp: Any = 1500.0,
+        stiffness: Any = 1500.0,
         damping_ratio: float = 1.0,
         posture: Any = None,
         posture_stiffness: Any = 10.0,
@@ -61,7 +61,7 @@ class ClosedFormOSC(Controller):
     ) -> None:
         super().__init__(robot)
         self.reference = validated_reference("reference", reference, optional=False)
-        self.stiffness = nonnegative_vector("kp", kp, 3)
+        self.stiffness = nonnegative_vector("stiffness", stiffness, 3)
         self.damping_ratio = scalar("damping_ratio", damping_ratio, minimum=0.0, maximum=10.0)
         self.posture = vector("posture", robot.home if posture is None else posture, robot.nq)
         self.posture_stiffness = nonnegative_vector("posture_stiffness", posture_stiffness, robot.nv)

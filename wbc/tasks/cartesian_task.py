@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
+from wbc._validation import checked_reference_output
 from wbc._validation import reference as validated_reference
 from wbc._validation import rotation_matrix, vector
 from wbc.exceptions import TargetNotSet
@@ -37,12 +38,10 @@ class CartesianTask(Task):
         robot: The robot.
         frame: Frame name; default ``robot.ee_frame``.
         reference: Time-varying target, or ``None``.
-        weight: Weight within the level.
-        priority: Priority level (0 highest).
 
     Raises:
         FrameNotFound: Unknown frame.
-        TaskDefinitionError: ``reference`` is not callable, or a bad weight or priority.
+        TaskDefinitionError: ``reference`` is not callable.
     """
 
     def __init__(
@@ -50,11 +49,9 @@ class CartesianTask(Task):
         robot: Robot,
         frame: str | None = None,
         reference: Reference | None = None,
-        weight: float = 1.0,
-        priority: int = 0,
         orientation: bool = False,
     ) -> None:
-        super().__init__(weight, priority)
+        super().__init__()
         self.frame_name = frame or robot.ee_frame
         self.frame_id = robot.frame(self.frame_name)
         self.reference = validated_reference("reference", reference)
@@ -114,9 +111,11 @@ class CartesianTask(Task):
 
         Raises:
             TargetNotSet: Neither a target nor a reference was given.
+            TaskDefinitionError: The reference returned something other than
+                three finite ``(3,)`` vectors (lists are converted).
         """
         if self.reference is not None:
-            return self.reference(t)
+            return checked_reference_output(self.reference(t), t)
         if self._target is None:
             msg = f"{type(self).__name__} on {self.frame_name!r} has no target: call set_target()"
             raise TargetNotSet(msg)

@@ -6,8 +6,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc._validation import nonnegative_vector, rotation_matrix, scalar, vector
+from wbc._validation import nonnegative_vector, readonly, rotation_matrix, scalar, vector
 from wbc.exceptions import TargetNotSet, TaskDefinitionError
+from wbc.gains import updated_gain
 from wbc.objective import Residual
 from wbc.tasks.cartesian_task import CartesianTask
 
@@ -147,8 +148,6 @@ class HybridForceTask(CartesianTask):
         frame: Frame name; default ``robot.ee_frame``.
         reference: Position reference (the motion axes use it), or ``None``
             (then call ``set_target``).
-        weight: Weight within the level.
-        priority: Priority level (0 highest).
 
     Raises:
         TaskDefinitionError: A malformed mask, gain or rotation.
@@ -170,14 +169,12 @@ class HybridForceTask(CartesianTask):
         task_rotation: Any = None,
         frame: str | None = None,
         reference: Reference | None = None,
-        weight: float = 1.0,
-        priority: int = 0,
     ) -> None:
-        super().__init__(robot, frame, reference, weight, priority, orientation=True)
-        self.stiffness = np.concatenate([
+        super().__init__(robot, frame, reference, orientation=True)
+        self._stiffness = readonly(np.concatenate([
             nonnegative_vector("stiffness", stiffness, 3),
             nonnegative_vector("orientation_stiffness", orientation_stiffness, 3),
-        ])
+        ]))
         self.damping_ratio = scalar("damping_ratio", damping_ratio, minimum=0.0, maximum=10.0)
         self.damping = None if damping is None else nonnegative_vector("damping", damping, 6)
         self.force_kp = scalar("force_kp", force_kp, minimum=0.0)
@@ -195,6 +192,23 @@ class HybridForceTask(CartesianTask):
         #: Force-axis command :math:`f` of the last evaluation, task frame,
         #: shape ``(k,)`` [N, N·m].
         self.force_command = np.zeros(self.n_force)
+
+    @property
+    def stiffness(self) -> np.ndarray:
+        """Motion stiffness of the six task axes, shape ``(6,)`` [N/m, N·m/rad] (force axes unused)."""
+        return self._stiffness
+
+    @stiffness.setter
+    def stiffness(self, value: Any) -> None:
+        self.set_stiffness(value)
+
+    def set_stiffness(self, stiffness: Any) -> None:
+        """Set the motion stiffness: a scalar or ``(3,)`` for the linear axes, or ``(6,)`` [N/m, N·m/rad].
+
+        Raises:
+            TaskDefinitionError: Negative, not finite, or of another shape.
+        """
+        self._stiffness = updated_gain("stiffness", self._stiffness, stiffness)
 
     @classmethod
     def on_surface(

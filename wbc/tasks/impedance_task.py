@@ -9,7 +9,7 @@ import numpy as np
 from wbc._kernels import impedance_terms
 from wbc._validation import nonnegative_vector
 from wbc.exceptions import TaskDefinitionError
-from wbc.gains import Gains
+from wbc.gains import Gains, updated_gain
 from wbc.objective import Residual
 from wbc.tasks.cartesian_task import CartesianTask
 
@@ -17,14 +17,6 @@ if TYPE_CHECKING:
     from wbc.robot import Robot
     from wbc.state import RobotState
     from wbc.trajectory import Reference
-
-
-def _three_axes(name: str, gains: Gains) -> Gains:
-    """Return ``gains`` if they have three axes, or raise :class:`~wbc.TaskDefinitionError`."""
-    if gains.stiffness.shape != (3,):
-        msg = f"{name} must have 3 axes (x, y, z), got {gains.stiffness.shape[0]}: {gains!r}"
-        raise TaskDefinitionError(msg)
-    return gains
 
 
 class ImpedanceTask(CartesianTask):
@@ -50,49 +42,104 @@ class ImpedanceTask(CartesianTask):
 
     Args:
         robot: The robot.
-        gains: :class:`~wbc.gains.Gains`, or a stiffness [N/m] with the lab's
-            damping rule :math:`D = 2\sqrt{K}` [N·s/m].
-        orientation_gains: Rotational :class:`~wbc.gains.Gains` [N·m/rad,
-            N·m·s/rad] (or a stiffness with :math:`D = 2\sqrt{K}`) to make the
-            task 6-D (see :class:`~wbc.tasks.CartesianTask`); ``None`` for
-            translation only, the lab's law.
+        stiffness: :math:`K`, scalar or ``(3,)`` [N/m].
+        damping: :math:`D`, scalar or ``(3,)`` [N·s/m]; default the lab's
+            rule :math:`D = 2\sqrt{K}`, which :meth:`set_stiffness` keeps.
         joint_damping: :math:`K_q`, scalar or ``(n_v,)`` [N·m·s/rad]; default
             the robot's ``joint_damping``.
         frame: Frame name; default ``robot.ee_frame``.
         reference: Time-varying target, or ``None`` (then call ``set_target``).
-        weight: Weight within the level.
-        priority: Priority level (0 highest).
+        orientation_stiffness: Rotational stiffness, scalar or ``(3,)``
+            [N·m/rad], to make the task 6-D (see
+            :class:`~wbc.tasks.CartesianTask`); ``None`` for translation only,
+            the lab's law.
+        orientation_damping: Rotational damping, scalar or ``(3,)``
+            [N·m·s/rad]; default :math:`2\sqrt{K}`.
+
+    Raises:
+        TaskDefinitionError: A gain negative, not finite or of the wrong shape.
     """
 
     def __init__(
         self,
         robot: Robot,
-        gains: Gains | float = 1500.0,
+        stiffness: Any = 1500.0,
+        damping: Any = None,
         joint_damping: Any = None,
         frame: str | None = None,
         reference: Reference | None = None,
-        weight: float = 1.0,
-        priority: int = 0,
-        orientation_gains: Gains | float | None = None,
+        orientation_stiffness: Any = None,
+        orientation_damping: Any = None,
     ) -> None:
-        super().__init__(robot, frame, reference, weight, priority, orientation=orientation_gains is not None)
-        gains = _three_axes("gains", gains if isinstance(gains, Gains) else Gains.critically_damped(gains))
-        if orientation_gains is not None:
-            if not isinstance(orientation_gains, Gains):
-                orientation_gains = Gains.critically_damped(orientation_gains)
-            _three_axes("orientation_gains", orientation_gains)
-            gains = Gains(
-                np.concatenate([gains.stiffness, orientation_gains.stiffness]),
-                np.concatenate([gains.damping, orientation_gains.damping]),
-                size=6,
+        super().__init__(robot, frame, reference, orientation=orientation_stiffness is not None)
+        K = nonnegative_vector("stiffness", stiffness, 3)
+        D = 2.0 * np.sqrt(K) if damping is None else nonnegative_vector("damping", damping, 3)
+        if self.orientation:
+            K_r = nonnegative_vector("orientation_stiffness", orientation_stiffness, 3)
+            D_r = (
+                2.0 * np.sqrt(K_r)
+                if orientation_damping is None
+                else nonnegative_vector("orientation_damping", orientation_damping, 3)
             )
-        self.gains = gains
+            K, D = np.concatenate([K, K_r]), np.concatenate([D, D_r])
+        elif orientation_damping is not None:
+            msg = "orientation_damping needs orientation_stiffness (the task is translational without it)"
+            raise TaskDefinitionError(msg)
+        #: Whether the damping follows :math:`D = 2\sqrt{K}` when the stiffness changes.
+        self.damping_follows_stiffness = damping is None
+        self._gains = Gains(K, D, size=self.dim)
         self.joint_damping = nonnegative_vector(
             "joint_damping", robot.joint_damping if joint_damping is None else joint_damping, robot.nv
         )
 
+    @property
+    def gains(self) -> Gains:
+        """Stiffness and damping of every axis, shape ``(dim,)`` each."""
+        return self._gains
+
+    @property
+    def stiffness(self) -> np.ndarray:
+        """:math:`K`, shape ``(dim,)`` [N/m, N·m/rad]; set it as :meth:`set_stiffness` does."""
+        return self._gains.stiffness
+
+    @stiffness.setter
+    def stiffness(self, value: Any) -> None:
+        self.set_stiffness(value)
+
+    @property
+    def damping(self) -> np.ndarray:
+        """:math:`D`, shape ``(dim,)`` [N·s/m, N·m·s/rad]; set it as :meth:`set_damping` does."""
+        return self._gains.damping
+
+    @damping.setter
+    def damping(self, value: Any) -> None:
+        self.set_damping(value)
+
+    def set_stiffness(self, stiffness: Any) -> None:
+        r"""Set :math:`K`: a scalar or ``(3,)`` for the translational axes, or ``(dim,)`` [N/m, N·m/rad].
+
+        The damping keeps the lab's rule :math:`D = 2\sqrt{K}` on the axes
+        changed unless it was given explicitly (:meth:`set_damping`).
+
+        Raises:
+            TaskDefinitionError: Negative, not finite, or of another shape.
+        """
+        K = updated_gain("stiffness", self._gains.stiffness, stiffness)
+        D = 2.0 * np.sqrt(K) if self.damping_follows_stiffness else self._gains.damping
+        self._gains = Gains(K, D, size=self.dim)
+
+    def set_damping(self, damping: Any) -> None:
+        """Set :math:`D` (scalar or ``(3,)`` translational, or ``(dim,)``) [N·s/m, N·m·s/rad]; it stays fixed.
+
+        Raises:
+            TaskDefinitionError: Negative, not finite, or of another shape.
+        """
+        D = updated_gain("damping", self._gains.damping, damping)
+        self.damping_follows_stiffness = False
+        self._gains = Gains(self._gains.stiffness, D, size=self.dim)
+
     def compute_residual(self, state: RobotState, t: float) -> Residual:
-        """Return :math:`(J, J M^{-1}(J^T F - K_q\\dot q), \\Lambda)`."""
+        r"""Return :math:`(J, J M^{-1}(J^T F - K_q\\dot q), \\Lambda)`."""
         ee = state.frame(self.frame_id)
         e, ed, _ = self.errors(ee, t)
         F = self.gains.stiffness * e + self.gains.damping * ed

@@ -36,14 +36,12 @@ class JointDampingTask(Task):
         robot: The robot.
         damping: :math:`D_q`, scalar or ``(n_v,)`` [N·m·s/rad]; default the
             robot's ``joint_damping``.
-        weight: Weight within the level.
-        priority: Priority level (0 highest); default 1.
     """
 
     def __init__(
-        self, robot: Robot, damping: Any = None, weight: float = 1.0, priority: int = 1
+        self, robot: Robot, damping: Any = None
     ) -> None:
-        super().__init__(weight, priority)
+        super().__init__()
         self.damping = nonnegative_vector("damping", robot.joint_damping if damping is None else damping, robot.nv)
         self._identity = np.eye(robot.nv)
 

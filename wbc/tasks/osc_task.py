@@ -7,8 +7,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wbc._kernels import osc_terms
-from wbc._validation import nonnegative_vector, scalar
+from wbc._validation import nonnegative_vector, readonly, scalar
 from wbc.exceptions import TaskDefinitionError
+from wbc.gains import updated_gain
 from wbc.objective import Residual
 from wbc.tasks.cartesian_task import CartesianTask
 
@@ -16,6 +17,9 @@ if TYPE_CHECKING:
     from wbc.robot import Robot
     from wbc.state import RobotState
     from wbc.trajectory import Reference
+
+
+_NO_FIXED_DAMPING = readonly(np.zeros(0))
 
 
 def critical_damping(Lambda: np.ndarray, stiffness: np.ndarray, ratio: float = 1.0) -> np.ndarray:
@@ -85,8 +89,6 @@ class OSCTask(CartesianTask):
             N·m·s/rad]; overrides ``damping_ratio``.
         frame: Frame name; default ``robot.ee_frame``.
         reference: Time-varying target, or ``None`` (then call ``set_target``).
-        weight: Weight within the level.
-        priority: Priority level (0 highest).
         orientation_stiffness: Rotational stiffness, scalar or ``(3,)``
             [N·m/rad], to make the task 6-D (see
             :class:`~wbc.tasks.CartesianTask`); ``None`` for translation only.
@@ -100,20 +102,72 @@ class OSCTask(CartesianTask):
         damping: Any = None,
         frame: str | None = None,
         reference: Reference | None = None,
-        weight: float = 1.0,
-        priority: int = 0,
         orientation_stiffness: Any = None,
     ) -> None:
         orientation = orientation_stiffness is not None
-        super().__init__(robot, frame, reference, weight, priority, orientation=orientation)
+        super().__init__(robot, frame, reference, orientation=orientation)
         stiffness = nonnegative_vector("stiffness", stiffness, 3)
         if orientation:
             rotational = nonnegative_vector("orientation_stiffness", orientation_stiffness, 3)
             stiffness = np.concatenate([stiffness, rotational])
-        self.stiffness = stiffness
-        self.damping_ratio = scalar("damping_ratio", damping_ratio, minimum=0.0, maximum=10.0)
-        self.damping = None if damping is None else nonnegative_vector("damping", damping, self.dim)
-        self._damping_fixed = np.zeros(0) if self.damping is None else self.damping
+        self._stiffness = readonly(stiffness)
+        self._damping_ratio = scalar("damping_ratio", damping_ratio, minimum=0.0, maximum=10.0)
+        self._damping = None if damping is None else readonly(nonnegative_vector("damping", damping, self.dim))
+
+    @property
+    def stiffness(self) -> np.ndarray:
+        """:math:`K`, shape ``(dim,)`` [N/m, N·m/rad]; set it as :meth:`set_stiffness` does."""
+        return self._stiffness
+
+    @stiffness.setter
+    def stiffness(self, value: Any) -> None:
+        self.set_stiffness(value)
+
+    @property
+    def damping(self) -> np.ndarray | None:
+        """Fixed diagonal :math:`D`, shape ``(dim,)``, or ``None`` when :attr:`damping_ratio` sets it."""
+        return self._damping
+
+    @damping.setter
+    def damping(self, value: Any) -> None:
+        self.set_damping(value)
+
+    @property
+    def damping_ratio(self) -> float:
+        r""":math:`\zeta` of the task-space closed loop (used when :attr:`damping` is ``None``)."""
+        return self._damping_ratio
+
+    @damping_ratio.setter
+    def damping_ratio(self, value: float) -> None:
+        self.set_damping_ratio(value)
+
+    def set_stiffness(self, stiffness: Any) -> None:
+        """Set :math:`K`: a scalar or ``(3,)`` for the translational axes, or ``(dim,)`` [N/m, N·m/rad].
+
+        Raises:
+            TaskDefinitionError: Negative, not finite, or of another shape.
+        """
+        self._stiffness = updated_gain("stiffness", self._stiffness, stiffness)
+
+    def set_damping(self, damping: Any) -> None:
+        """Fix :math:`D`, scalar or ``(dim,)`` [N·s/m, N·m·s/rad]; ``None`` for critical damping by the ratio.
+
+        Raises:
+            TaskDefinitionError: Negative, not finite, or of another shape.
+        """
+        self._damping = None if damping is None else readonly(nonnegative_vector("damping", damping, self.dim))
+
+    def set_damping_ratio(self, damping_ratio: float) -> None:
+        r"""Set :math:`\zeta` in [0, 10] (it sets :math:`D` while no fixed damping is given).
+
+        Raises:
+            TaskDefinitionError: Outside [0, 10] or not a number.
+        """
+        self._damping_ratio = scalar("damping_ratio", damping_ratio, minimum=0.0, maximum=10.0)
+
+    def fixed_damping(self) -> np.ndarray:
+        """The fixed damping for the compiled kernels: shape ``(dim,)``, or ``(0,)`` when the ratio sets it."""
+        return _NO_FIXED_DAMPING if self._damping is None else self._damping
 
     def damping_matrix(self, Lambda: np.ndarray) -> np.ndarray:
         """Return :math:`D` for the task-space inertia ``Lambda`` [N·s/m]."""
@@ -134,7 +188,7 @@ class OSCTask(CartesianTask):
         Jdv = self.jacobian_dot_v(ee)
         b, F, Lambda = osc_terms(
             self.jacobian(ee), Jdv, state.M_inv, e, ed, xdd_d, self.stiffness, self.damping_ratio,
-            self._damping_fixed,
+            self.fixed_damping(),
         )
         self.wrench = F
         return b + Jdv, F, Lambda
@@ -146,7 +200,7 @@ class OSCTask(CartesianTask):
         J = self.jacobian(ee)
         b, F, Lambda = osc_terms(
             J, self.jacobian_dot_v(ee), state.M_inv, e, ed, xdd_d, self.stiffness, self.damping_ratio,
-            self._damping_fixed,
+            self.fixed_damping(),
         )
         self.wrench = F
         return Residual(J, b, Lambda)

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wbc._kernels import joint_torque_terms
-from wbc._validation import nonnegative_vector, vector
+from wbc._validation import nonnegative_vector, readonly, vector
 from wbc.objective import Residual
 from wbc.tasks.task import Task
 
@@ -34,8 +34,6 @@ class PostureTask(Task):
         stiffness: :math:`K_q`, scalar or ``(n_v,)`` [N·m/rad].
         damping: :math:`D_q`, scalar or ``(n_v,)`` [N·m·s/rad]; default the
             robot's ``joint_damping``.
-        weight: Weight within the level.
-        priority: Priority level (0 highest); default 1, below the Cartesian tasks.
     """
 
     def __init__(
@@ -44,16 +42,50 @@ class PostureTask(Task):
         target: Any = None,
         stiffness: Any = 10.0,
         damping: Any = None,
-        weight: float = 1.0,
-        priority: int = 1,
     ) -> None:
-        super().__init__(weight, priority)
+        super().__init__()
         self.nv = robot.nv
         self.nq = robot.nq
         self.target = vector("target", robot.home if target is None else target, robot.nq)
-        self.stiffness = nonnegative_vector("stiffness", stiffness, robot.nv)
-        self.damping = nonnegative_vector("damping", robot.joint_damping if damping is None else damping, robot.nv)
+        self._stiffness = readonly(nonnegative_vector("stiffness", stiffness, robot.nv))
+        self._damping = readonly(
+            nonnegative_vector("damping", robot.joint_damping if damping is None else damping, robot.nv)
+        )
         self._identity = np.eye(robot.nv)
+
+    @property
+    def stiffness(self) -> np.ndarray:
+        """:math:`K_q`, shape ``(n_v,)`` [N·m/rad]; set it as :meth:`set_stiffness` does."""
+        return self._stiffness
+
+    @stiffness.setter
+    def stiffness(self, value: Any) -> None:
+        self.set_stiffness(value)
+
+    @property
+    def damping(self) -> np.ndarray:
+        """:math:`D_q`, shape ``(n_v,)`` [N·m·s/rad]; set it as :meth:`set_damping` does."""
+        return self._damping
+
+    @damping.setter
+    def damping(self, value: Any) -> None:
+        self.set_damping(value)
+
+    def set_stiffness(self, stiffness: Any) -> None:
+        """Set :math:`K_q`, scalar or ``(n_v,)`` [N·m/rad].
+
+        Raises:
+            TaskDefinitionError: Negative, not finite, or of another shape.
+        """
+        self._stiffness = readonly(nonnegative_vector("stiffness", stiffness, self.nv))
+
+    def set_damping(self, damping: Any) -> None:
+        """Set :math:`D_q`, scalar or ``(n_v,)`` [N·m·s/rad].
+
+        Raises:
+            TaskDefinitionError: Negative, not finite, or of another shape.
+        """
+        self._damping = readonly(nonnegative_vector("damping", damping, self.nv))
 
     def set_target(self, target: Any) -> None:
         """Set the posture :math:`q_d`, shape ``(n_q,)`` [rad].

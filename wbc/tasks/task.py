@@ -5,8 +5,6 @@ from __future__ import annotations
 import abc
 from typing import TYPE_CHECKING
 
-from wbc._validation import scalar
-from wbc.exceptions import TaskDefinitionError
 
 if TYPE_CHECKING:
     from wbc.objective import Objective, Residual
@@ -22,17 +20,17 @@ class Task(abc.ABC):
     (larger ``priority`` number) acts only in the null space of the levels
     above (see :class:`wbc.solve.HierarchicalQP`).
 
+    A task's level and weight belong to the stack it is added to
+    (:meth:`wbc.Stack.add`), which sets the two attributes below.
+
     Attributes:
         weight: Weight :math:`w` within the task's level, > 0 [cost units].
         priority: Level, 0 for the highest; a non-negative integer.
     """
 
-    def __init__(self, weight: float = 1.0, priority: int = 0) -> None:
-        self.weight = scalar("weight", weight, minimum=0.0, strict_minimum=True)
-        if isinstance(priority, bool) or not isinstance(priority, int) or priority < 0:
-            msg = f"priority must be a non-negative integer, got {priority!r}"
-            raise TaskDefinitionError(msg)
-        self.priority = priority
+    def __init__(self) -> None:
+        self.weight = 1.0
+        self.priority = 0
 
     @property
     def frames(self) -> tuple[int, ...]:

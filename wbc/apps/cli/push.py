@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from wbc import stacks
 from wbc.apps.cli._common import finite, json_safe, nonnegative, positive
 from wbc.exceptions import WbcError
 
@@ -17,55 +18,6 @@ if TYPE_CHECKING:
     from wbc.robot import Robot
     from wbc.trajectory import Reference
 
-CONTROLLERS = ("jt", "impedance", "osc", "osc-closed-form")
-
-
-def make_controller(
-    name: str,
-    robot: Robot,
-    reference: Reference,
-    kp: float,
-    solver: str | None = None,
-    damping_ratio: float = 1.0,
-    posture_stiffness: float | None = None,
-) -> Controller:
-    r"""Build a controller by its command-line name.
-
-    ``damping_ratio`` scales the task damping: :math:`K_d = 2\zeta\sqrt{K_p}`
-    [N·s/m] for ``jt`` and ``impedance`` (the lab's law at :math:`\zeta = 1`),
-    the task-space damping ratio for ``osc`` and ``osc-closed-form``.
-    ``posture_stiffness`` [N·m/rad] is the QP stacks' null-space posture
-    (``None``: :data:`wbc.stacks.POSTURE_STIFFNESS`); the closed-form laws keep
-    their own (none for ``jt``, the lab's law).
-
-    Raises:
-        WbcError: Unknown controller name, a damping ratio the law refuses, or a
-            posture stiffness for a closed-form law.
-    """
-    from wbc.baselines import ClosedFormOSC, JTImpedance
-    from wbc.gains import Gains
-    from wbc.stacks import POSTURE_STIFFNESS, impedance_controller, osc_controller
-
-    zeta = float(damping_ratio)
-    posture = POSTURE_STIFFNESS if posture_stiffness is None else posture_stiffness
-    if posture_stiffness is not None and name in ("jt", "osc-closed-form"):
-        msg = f"--posture-stiffness sets the QP stacks' posture (impedance, osc), not {name}'s"
-        raise WbcError(msg)
-    if name == "jt":
-        return JTImpedance(robot, reference, kp=kp, kd=2.0 * zeta * np.sqrt(kp))
-    if name == "osc-closed-form":
-        return ClosedFormOSC(robot, reference, kp=kp, damping_ratio=zeta)
-    if name == "impedance":
-        gains = kp if zeta == 1.0 else Gains.with_damping_ratio(kp, zeta)
-        return impedance_controller(robot, reference, gains, solver or "proxsuite", posture_stiffness=posture)
-    if name == "osc":
-        return osc_controller(
-            robot, reference, kp, solver or "proxsuite", damping_ratio=zeta, posture_stiffness=posture
-        )
-    msg = f"unknown controller {name!r}; available: {', '.join(CONTROLLERS)}"
-    raise WbcError(msg)
-
-
 def add_parser(sub: Any) -> None:
     p = sub.add_parser(
         "push",
@@ -73,7 +25,9 @@ def add_parser(sub: Any) -> None:
         description="Trace the lab's circle with a controller while a force pushes the hand; "
         "print peak displacement, peak commanded force, tracking error, torques and timing.",
     )
-    p.add_argument("--controller", default="jt", choices=CONTROLLERS, help="control law (default: jt)")
+    p.add_argument(
+        "--controller", default="jt", choices=stacks.names("push"), help="control law (default: jt)"
+    )
     p.add_argument(
         "--solver", default="proxsuite",
         help="QP solver for impedance/osc: proxsuite (native, warm-started) or a qpsolvers name "
@@ -130,6 +84,24 @@ def add_parser(sub: Any) -> None:
     p.set_defaults(func=cmd_push)
 
 
+def build_controller(
+    name: str, robot: Robot, reference: Reference, kp: float, solver: str, posture_stiffness: float | None
+) -> Controller:
+    """Build ``--controller`` from the registry; the solver and posture go to the QP stacks only.
+
+    Raises:
+        WbcError: ``--posture-stiffness`` for a closed-form law.
+    """
+    entry = stacks.entry(name)
+    if not entry.qp:
+        if posture_stiffness is not None:
+            qp_names = ", ".join(n for n in stacks.names("push") if stacks.entry(n).qp)
+            msg = f"--posture-stiffness sets the QP stacks' posture ({qp_names}), not {name}'s"
+            raise WbcError(msg)
+        return stacks.controller(name, robot, reference, stiffness=kp)
+    return stacks.controller(name, robot, reference, stiffness=kp, solver=solver, posture_stiffness=posture_stiffness)
+
+
 def cmd_push(args: argparse.Namespace) -> int:
     """Run ``wbc push``."""
     from wbc.robots import panda
@@ -157,10 +129,7 @@ def cmd_push(args: argparse.Namespace) -> int:
         from wbc.apps.video import check_video
 
         check_video(args.video, args.video_fps, *args.video_size, model=robot.mj_model)  # before the run
-    controller = make_controller(
-        args.controller, robot, reference, args.kp, getattr(args, "solver", None),
-        posture_stiffness=getattr(args, "posture_stiffness", None),
-    )
+    controller = build_controller(args.controller, robot, reference, args.kp, args.solver, args.posture_stiffness)
     q0 = None
     if args.start == "ik":
         from wbc.ik import solve_position_ik
@@ -170,7 +139,9 @@ def cmd_push(args: argparse.Namespace) -> int:
         from wbc.apps.viewer import LiveSession, check_display, run_viewer
 
         check_display()
-        session = LiveSession(robot, args.controller, args.kp, reference, push, args.solver, q0)
+        session = LiveSession(
+            robot, args.controller, args.kp, reference, push, args.solver, q0, args.posture_stiffness
+        )
         run_viewer(session, args.duration)
         return 0
     duration = 8.0 if args.duration is None else args.duration
@@ -200,7 +171,7 @@ def cmd_push(args: argparse.Namespace) -> int:
             f"  QP failures                    {metrics['qp_failures']:8d}"
             f"  (relaxed {metrics['fallbacks']['relaxed']}, jt {metrics['fallbacks']['jt']}, "
             f"brake {metrics['fallbacks']['brake']})"
-            + (f" (solver {args.solver})" if args.controller in ("impedance", "osc") else "")
+            + (f" (solver {args.solver})" if stacks.entry(args.controller).qp else "")
             + f"\n  peak torque rate               {metrics['max_tau_rate_nm_s']:8.1f} N·m/s"
         )
         if args.log:

@@ -5,14 +5,15 @@ from __future__ import annotations
 import json
 from typing import TYPE_CHECKING, Any
 
+from wbc.stacks import names
 from wbc.apps.cli._common import integer, json_safe, nonnegative, positive
 from wbc.exceptions import WbcError
 
 if TYPE_CHECKING:
     import argparse
 
-#: ``wbc.apps.soak.SOAK_CONTROLLERS``, repeated so that building the parser does not import the simulation.
-CONTROLLERS = ("impedance", "osc")
+#: The registry's soak stacks.
+CONTROLLERS = names("soak")
 
 
 def add_parser(sub: Any) -> None:

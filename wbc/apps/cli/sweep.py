@@ -17,8 +17,10 @@ RANGE_HELP = "a number or START:STOP:POINTS (ends included; add :log for geometr
 
 def add_parser(sub: Any) -> None:
     """Add ``wbc sweep`` to the subcommands."""
-    from wbc.apps.cli.push import CONTROLLERS
     from wbc.apps.sweep import PUSH_POINTS
+    from wbc.stacks import names
+
+    CONTROLLERS = names("push")  # noqa: N806 - the registry's push controllers
 
     p = sub.add_parser(
         "sweep",

@@ -6,16 +6,13 @@ import json
 from typing import TYPE_CHECKING, Any
 
 from wbc.apps.cli._common import finite, integer, json_safe, positive
+from wbc.apps.wipe import CONTROLLERS, MAX_FORCE
 from wbc.exceptions import WbcError
 
 if TYPE_CHECKING:
     import argparse
 
 
-#: The scenario's controllers and force bound (``wbc.apps.wipe.CONTROLLERS``, ``wbc.apps.wipe.MAX_FORCE``),
-#: repeated here so that building the parser does not import the simulation stack.
-CONTROLLERS = ("hybrid", "impedance")
-MAX_FORCE = 50.0
 
 
 def add_parser(sub: Any) -> None:
