@@ -146,7 +146,7 @@ def analyse(robot: Robot, controller: JTImpedance, log: RunLog, free: RunLog) ->
     Lambda = np.linalg.inv(Lambda_inv)
     # The law's joint damping -K_q v also damps the flange: for the dynamically consistent joint
     # motion v = M^-1 J^T Lambda xdot it is the Cartesian damping D_q below.
-    D_q = Lambda @ J @ M_inv @ np.diag(controller.kq) @ M_inv @ J.T @ Lambda
+    D_q = Lambda @ J @ M_inv @ np.diag(controller.joint_damping) @ M_inv @ J.T @ Lambda
     kp = float(controller.gains.stiffness @ u**2)
     kd = float(controller.gains.damping @ u**2)
     mass = 1.0 / float(u @ Lambda_inv @ u)

@@ -282,6 +282,7 @@ def controller(
     name: str,
     robot: Robot,
     reference: Reference,
+    /,
     stiffness: Any = 1500.0,
     damping_ratio: float = 1.0,
     solver: str | None = None,

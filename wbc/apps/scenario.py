@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -13,7 +12,7 @@ from wbc._io import save_npz
 from wbc._validation import reference as validated_reference
 from wbc._validation import scalar, vector
 from wbc.exceptions import TaskDefinitionError
-from wbc.apps.sim import MujocoSim
+from wbc.apps.runner import Hook, Runner
 from wbc.trajectory import Circle
 
 if TYPE_CHECKING:
@@ -256,12 +255,66 @@ class RunLog:
         return out
 
 
+class PushHook(Hook):
+    """Arms a :class:`Push` on the plant and lets it act in its window."""
+
+    def __init__(self, push: Push) -> None:
+        self.push = push
+
+    def start(self, runner: Runner) -> None:
+        """Set the push's force, body and point on the plant."""
+        push = self.push
+        runner.sim.set_push(push.force, push.body or runner.robot.push_body, push.offset)
+
+    def before(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Let the push act if ``t`` is in its window."""
+        if self.push.active(t):
+            runner.push_active = True
+
+
+class RunRecorder(Hook):
+    """Records every step of a push run into the arrays of a :class:`RunLog`."""
+
+    def __init__(self, robot: Robot, reference: Reference, steps: int) -> None:
+        nv, n = robot.nv, steps
+        self.reference = reference
+        self.arrays = {
+            "t": np.zeros(n), "q": np.zeros((n, nv)), "qd": np.zeros((n, nv)),
+            "tau": np.zeros((n, nv)), "tau_applied": np.zeros((n, nv)),
+            "x": np.zeros((n, 3)), "xd": np.zeros((n, 3)), "x_des": np.zeros((n, 3)),
+            "xd_des": np.zeros((n, 3)), "task_force": np.zeros((n, 3)), "push_force": np.zeros((n, 3)),
+            "sensor_wrench": np.zeros((n, 6)), "compute_us": np.zeros(n),
+        }
+
+    def after(
+        self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, compute_us: float
+    ) -> None:
+        """Store step ``k``."""
+        log, sim = self.arrays, runner.sim
+        x_des, xd_des, _ = self.reference(t)
+        log["t"][k] = t
+        log["q"][k] = q
+        log["qd"][k] = v
+        log["tau"][k] = tau
+        log["tau_applied"][k] = sim.applied_torque()
+        log["x"][k] = sim.ee_position()
+        log["xd"][k] = sim.ee_velocity()
+        log["x_des"][k] = x_des
+        log["xd_des"][k] = xd_des
+        log["task_force"][k] = runner.controller.task_force
+        if runner.push_active:
+            log["push_force"][k] = sim.push_force
+        log["sensor_wrench"][k] = sim.flange_wrench()
+        log["compute_us"][k] = compute_us
+
+
 def run(robot: Robot, controller: Controller, scenario: Scenario | None = None) -> RunLog:
     """Run a controller through a scenario in MuJoCo and log every step.
 
-    Each step: MuJoCo computes the state at time t, the controller returns
-    torques from ``(q, v, t)`` (timed), the push is applied if active, and
-    MuJoCo integrates one period with the motors clipping the torques.
+    The loop is :class:`wbc.apps.runner.Runner`'s: MuJoCo computes the state
+    at time t, the controller returns torques from ``(q, v, t)`` (timed), the
+    push is applied if active (:class:`PushHook`), and MuJoCo integrates one
+    period with the motors clipping the torques (:class:`RunRecorder` logs it).
 
     Args:
         robot: The robot (its ``mj_model`` is the plant).
@@ -272,54 +325,17 @@ def run(robot: Robot, controller: Controller, scenario: Scenario | None = None) 
         The log of every step.
     """
     scenario = scenario or Scenario()
-    sim = MujocoSim(robot, scenario.q0)
     push = scenario.push
-    sim.set_push(push.force, push.body or robot.push_body, push.offset)
-    controller.reset()
-    controller.start(*sim.observe())
-    dt = sim.timestep
-    n = int(round(scenario.duration / dt))
-    if n < 1:
-        msg = f"duration must be at least one control period ({dt:g} s), got {scenario.duration:g} s"
-        raise TaskDefinitionError(msg)
-    nv = robot.nv
-    log = {
-        "t": np.zeros(n), "q": np.zeros((n, nv)), "qd": np.zeros((n, nv)),
-        "tau": np.zeros((n, nv)), "tau_applied": np.zeros((n, nv)),
-        "x": np.zeros((n, 3)), "xd": np.zeros((n, 3)), "x_des": np.zeros((n, 3)),
-        "xd_des": np.zeros((n, 3)), "task_force": np.zeros((n, 3)), "push_force": np.zeros((n, 3)),
-        "sensor_wrench": np.zeros((n, 6)), "compute_us": np.zeros(n),
-    }
-    reference = scenario.reference
-    clock = time.perf_counter_ns
-    for k in range(n):
-        t = k * dt
-        q, v = sim.observe()
-        start = clock()
-        tau = controller(q, v, t)
-        elapsed = clock() - start
-        active = push.active(t)
-        sim.step(tau, push=active)
-        x_des, xd_des, _ = reference(t)
-        log["t"][k] = t
-        log["q"][k] = q
-        log["qd"][k] = v
-        log["tau"][k] = tau
-        log["tau_applied"][k] = sim.applied_torque()
-        log["x"][k] = sim.ee_position()
-        log["xd"][k] = sim.ee_velocity()
-        log["x_des"][k] = x_des
-        log["xd_des"][k] = xd_des
-        log["task_force"][k] = controller.task_force
-        if active:
-            log["push_force"][k] = push.force
-        log["sensor_wrench"][k] = sim.flange_wrench()
-        log["compute_us"][k] = elapsed * 1e-3
+    runner = Runner(robot, controller, q0=scenario.q0)
+    n = runner.steps_for(scenario.duration)
+    recorder = RunRecorder(robot, scenario.reference, n)
+    runner.hooks = [PushHook(push), recorder]
+    runner.run(n)
     lim = robot.limits
     return RunLog(
-        controller=controller.name, **log, tau_limit=lim.tau_max.copy(),
+        controller=controller.name, **recorder.arrays, tau_limit=lim.tau_max.copy(),
         q_lower=lim.q_lower.copy(), q_upper=lim.q_upper.copy(), push=push,
-        qp_failures=controller.qp_failures, meta={**describe(controller), "dt": dt},
+        qp_failures=controller.qp_failures, meta={**describe(controller), "dt": runner.dt},
         **fallback_report(controller),
     )
 

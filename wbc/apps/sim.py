@@ -110,6 +110,11 @@ class MujocoSim:
         self._push_force = vector("force", force, 3)
         self._push_offset = None if offset is None else vector("offset", offset, 3)
 
+    @property
+    def push_force(self) -> np.ndarray:
+        """The force of the push set on the plant (:meth:`set_push`), world frame, shape ``(3,)`` [N]."""
+        return self._push_force.copy()
+
     def clear_push(self) -> None:
         """Remove the external force."""
         self.data.xfrc_applied[:] = 0.0

@@ -47,7 +47,6 @@ from __future__ import annotations
 import bisect
 import itertools
 import math
-import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -58,7 +57,7 @@ from wbc._io import save_npz
 from wbc._validation import scalar, vector
 from wbc.exceptions import TaskDefinitionError
 from wbc.apps.scenario import Push, describe
-from wbc.apps.sim import MujocoSim
+from wbc.apps.runner import Hook, Runner
 from wbc.status import FALLBACK_CHAIN
 from wbc.trajectory import Circle
 
@@ -533,6 +532,50 @@ def torque_rate_limit(controller: QPController) -> float | None:
     return None if rate is None else float(np.min(rate))
 
 
+class _SoakRecorder(Hook):
+    """The soak's part of the loop: the schedule's pushes, the last finite torque held, the log."""
+
+    def __init__(self, robot: Robot, schedule: SoakSchedule, reference: Reference, steps: int) -> None:
+        nv, n = robot.nv, steps
+        self.robot, self.reference = robot, reference
+        self.t, self.q, self.tau = np.zeros(n), np.zeros((n, nv)), np.zeros((n, nv))
+        self.err, self.compute_us, self.load = np.zeros(n), np.zeros(n), np.zeros(n)
+        self.levels = np.empty(n, dtype=object)
+        self.pushes = list(schedule.pushes)
+        self.starts = [p.start for p in self.pushes]
+        self.current = -1  # index of the push set on the plant
+        self.safe = np.zeros(nv)
+
+    def before(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Arm the push of the schedule in force at ``t``, if any, and measure its load."""
+        i = bisect.bisect_right(self.starts, t) - 1
+        if i >= 0 and self.pushes[i].active(t):
+            push = self.pushes[i]
+            if i != self.current:
+                runner.sim.set_push(push.force, push.body or self.robot.push_body, push.offset)
+                self.current = i
+            runner.push_active = True
+            self.load[k] = push_load(runner.sim.push_joint_torque(), self.robot.limits.tau_max)
+
+    def command(self, runner: Runner, k: int, t: float, tau: np.ndarray) -> np.ndarray:
+        """Send the torque if finite, else the last finite one."""
+        tau = np.asarray(tau, dtype=float)
+        if np.all(np.isfinite(tau)):
+            self.safe = tau
+        return self.safe
+
+    def after(
+        self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, compute_us: float
+    ) -> None:
+        """Log step ``k``: the commanded torque, the rung, the tracking error after the step."""
+        self.compute_us[k] = compute_us
+        self.levels[k] = step_level(runner.controller)  # type: ignore[arg-type]
+        self.tau[k] = tau
+        self.t[k] = t
+        self.q[k] = q
+        self.err[k] = math.dist(runner.sim.ee_position(), self.reference(t)[0])
+
+
 def run_soak(
     robot: Robot,
     controller: QPController,
@@ -561,47 +604,14 @@ def run_soak(
     Returns:
         The log.
     """
-    sim = MujocoSim(robot, q0)
-    controller.reset()
-    controller.start(*sim.observe())
-    dt = sim.timestep
-    n = round(schedule.duration / dt)
-    if n < 1:
-        msg = f"duration must be at least one control period ({dt:g} s), got {schedule.duration:g} s"
-        raise TaskDefinitionError(msg)
-    nv = robot.nv
-    t_log, q_log, tau_log = np.zeros(n), np.zeros((n, nv)), np.zeros((n, nv))
-    err, compute_us, load = np.zeros(n), np.zeros(n), np.zeros(n)
-    levels = np.empty(n, dtype=object)
-    tau_max = robot.limits.tau_max
-    pushes = list(schedule.pushes)
-    starts = [p.start for p in pushes]
-    current = -1  # index of the push set on the sim
-    safe = np.zeros(nv)
-    clock = time.perf_counter_ns
-    for k in range(n):
-        t = k * dt
-        q, v = sim.observe()
-        start = clock()
-        tau = controller(q, v, t)
-        compute_us[k] = (clock() - start) * 1e-3
-        levels[k] = step_level(controller)
-        tau = np.asarray(tau, dtype=float)
-        tau_log[k] = tau
-        if np.all(np.isfinite(tau)):
-            safe = tau
-        i = bisect.bisect_right(starts, t) - 1
-        active = i >= 0 and pushes[i].active(t)
-        if active and i != current:
-            sim.set_push(pushes[i].force, pushes[i].body or robot.push_body, pushes[i].offset)
-            current = i
-        if active:
-            load[k] = push_load(sim.push_joint_torque(), tau_max)
-        sim.step(safe, push=active)
-        x_des = reference(t)[0]
-        t_log[k] = t
-        q_log[k] = q
-        err[k] = math.dist(sim.ee_position(), x_des)
+    runner = Runner(robot, controller, q0=q0)
+    dt = runner.dt
+    n = runner.steps_for(schedule.duration)
+    recorder = _SoakRecorder(robot, schedule, reference, n)
+    runner.hooks = [recorder]
+    runner.run(n)
+    t_log, q_log, tau_log, err = recorder.t, recorder.q, recorder.tau, recorder.err
+    compute_us, load, levels = recorder.compute_us, recorder.load, recorder.levels
     fallbacks = {key: int(controller.fallbacks[key]) for key in FALLBACK_LEVELS}
     lim = robot.limits
     return SoakLog(

@@ -32,6 +32,7 @@ import mujoco
 import numpy as np
 
 from wbc import stacks
+from wbc.apps.runner import Hook, Runner
 from wbc.exceptions import WbcError
 
 if TYPE_CHECKING:
@@ -130,6 +131,21 @@ class Pacer:
         return sim_time / wall if wall > 0.0 else float("nan")
 
 
+class _LiveHook(Hook):
+    """The live session's part of each step: its push and the mouse's wrenches, then the trail."""
+
+    def __init__(self, session: LiveSession) -> None:
+        self.session = session
+
+    def before(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        self.session.arm(runner, t)
+
+    def after(
+        self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, compute_us: float
+    ) -> None:
+        self.session.record_trail()
+
+
 class LiveSession:
     """The push scenario as a live loop: controller switching, Kp keys, mouse perturbation.
 
@@ -151,8 +167,6 @@ class LiveSession:
     def __init__(self, robot: Robot, controller: str, kp: float, reference: Reference, push: Push,
                  solver: str = "proxsuite", q0: np.ndarray | None = None,
                  posture_stiffness: float | None = None) -> None:
-        from wbc.apps.sim import MujocoSim
-
         names = stacks.names("push")
         if controller not in names:
             msg = f"unknown controller {controller!r}; available: {', '.join(names)}"
@@ -162,10 +176,12 @@ class LiveSession:
         self.controllers = names
         self.controller_name = controller
         self.kp = float(kp)
-        self.sim = MujocoSim(robot, q0)
-        self.sim.set_push(push.force, push.body or robot.push_body, push.offset)
         self.push_start = push.start
-        self.controller = self._build()
+        self._xfrc: np.ndarray | None = None
+        self.runner = Runner(robot, self._build(), hooks=[_LiveHook(self)], q0=q0)
+        self.sim = self.runner.sim
+        self.sim.set_push(push.force, push.body or robot.push_body, push.offset)
+        self.runner.start()
         self.lock = threading.Lock()
         self._pending: list[int] = []
         n_trail = int(TRAIL_S / self.sim.timestep)
@@ -181,12 +197,20 @@ class LiveSession:
             solver=self.solver if qp else None, posture_stiffness=self.posture_stiffness if qp else None,
         )
         controller.reset()
+        runner = getattr(self, "runner", None)
+        if runner is not None:  # a switch mid-run: start from the plant's state, bumpless
+            controller.start(*runner.sim.observe())
         return controller
+
+    @property
+    def controller(self) -> Controller:
+        """The controller in the loop."""
+        return self.runner.controller
 
     @property
     def time(self) -> float:
         """Simulated time [s]."""
-        return self.sim.time
+        return self.runner.t
 
     def push_active(self, t: float) -> bool:
         """Whether the scenario's push acts at ``t`` [s]."""
@@ -208,12 +232,12 @@ class LiveSession:
                 kp = min(max(self.kp * factor, KP_RANGE[0]), KP_RANGE[1])
                 if kp != self.kp:
                     self.kp = kp
-                    self.controller = self._build()
+                    self.runner.controller = self._build()
                     changes.append(f"Kp = {self.kp:.0f} N/m")
             elif code in (KEY_PAGE_UP, KEY_PAGE_DOWN):
                 i = self.controllers.index(self.controller_name) + (1 if code == KEY_PAGE_UP else -1)
                 self.controller_name = self.controllers[i % len(self.controllers)]
-                self.controller = self._build()
+                self.runner.controller = self._build()
                 changes.append(f"controller {self.controller_name}")
             elif code == KEY_ENTER:
                 self.push_start = self.time
@@ -226,13 +250,19 @@ class LiveSession:
         """Run ``steps`` control steps with the bodies' extra wrenches ``xfrc`` ``(n_body, 6)`` [N, N·m]."""
         hand = self.sim.model.body(self.push.body or self.robot.push_body).id
         self.mouse_force = np.zeros(3) if xfrc is None else np.array(xfrc[hand, :3])
+        self._xfrc = xfrc
         for _ in range(steps):
-            t = self.sim.time
-            q, v = self.sim.observe()
-            tau = self.controller(q, v, t)
-            self.sim.step(tau, push=self.push_active(t), xfrc=xfrc)
-            self.trail[self._trail_at % len(self.trail)] = self.sim.ee_position()
-            self._trail_at += 1
+            self.runner.step()
+
+    def record_trail(self) -> None:
+        """Add the hand's position to the trail drawn behind it."""
+        self.trail[self._trail_at % len(self.trail)] = self.sim.ee_position()
+        self._trail_at += 1
+
+    def arm(self, runner: Runner, t: float) -> None:
+        """Set the coming step's push and mouse wrenches on the runner."""
+        runner.push_active = self.push_active(t)
+        runner.xfrc = self._xfrc
 
     def overlay(self, real_time_factor: float) -> tuple[str, str]:
         """Top-left text: labels and values."""

@@ -50,7 +50,6 @@ sum of the pad-table contact forces (``mj_contactForce``).
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -62,7 +61,7 @@ from wbc._validation import scalar
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError, WbcError
 from wbc import stacks
 from wbc.apps.wipe_scene import PAD_GEOM, WipeScene, wipe_scene
-from wbc.apps.sim import MujocoSim
+from wbc.apps.runner import Hook, Runner
 from wbc.solve import NATIVE_PROXSUITE, check_solver
 from wbc.tasks import HybridForceTask
 
@@ -564,11 +563,10 @@ def run_wipe(
         posture_stiffness=stacks.POSTURE_STIFFNESS, name=sc.controller, **options,
     )
     task = controller.tasks[0]
+    surface_axes = (False, False, True, False, False, False)
     if isinstance(task, HybridForceTask):
         task.set_axes(_ALL_MOTION)
-        surface_axes = (False, False, True, False, False, False)
-    sim = MujocoSim(robot, q0)
-    controller.start(*sim.observe())
+    runner = Runner(robot, controller, q0=q0)
     model = robot.mj_model
     pad, table = model.geom(PAD_GEOM).id, model.geom("table_top").id
     tip_site = model.site(robot.ee_frame).id
@@ -585,87 +583,93 @@ def run_wipe(
         "sensor": np.zeros((n_max, 6)), "contacts": np.zeros(n_max, dtype=np.int16),
         "other_contacts": np.zeros(n_max, dtype=np.int16), "compute_us": np.zeros(n_max),
     }
-    measured = np.zeros(6)
-    q_prev = v_prev = sensor_prev = None
-    phase_prev = ""
-    clock = time.perf_counter_ns
-    k = 0
-    for k in range(n_max):
-        t = k * dt
-        q, v = sim.observe()
-        if q_prev is not None:
-            measured = scene.contact_wrench(sensor_prev, q_prev, v_prev, (v - v_prev) / dt, validate=False)
-            log["measured_wrench"][k - 1] = measured
-        pressing = -measured[2]
-        phase = plan.phase(t)
-        if phase in ("approach", "guarded") and pressing >= sc.contact_threshold:
-            z_ref = plan.approach_z(t)[0]
-            plan.contact(t, pressing, z_ref)
+
+    class WipeLoop(Hook):
+        """The wipe's part of each step: the measured wrench, the plan's phase and target, the log."""
+
+        measured = np.zeros(6)
+        previous: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        phase_prev = ""
+        phase = ""
+        tip_des = np.zeros(3)
+        f_target = 0.0
+
+        def before(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray) -> None:
+            if self.previous is not None:
+                q_p, v_p, sensor_p = self.previous
+                self.measured = scene.contact_wrench(sensor_p, q_p, v_p, (v - v_p) / dt, validate=False)
+                log["measured_wrench"][k - 1] = self.measured
+            pressing = -self.measured[2]
             phase = plan.phase(t)
+            if phase in ("approach", "guarded") and pressing >= sc.contact_threshold:
+                z_ref = plan.approach_z(t)[0]
+                plan.contact(t, pressing, z_ref)
+                phase = plan.phase(t)
+                if isinstance(task, HybridForceTask):
+                    task.set_axes(surface_axes)
+            if phase == "guarded" and plan.approach_z(t)[0] < surface - _GUARD_DEPTH:
+                msg = (
+                    f"no contact found: the guarded descent reached {_GUARD_DEPTH * 100:g} cm below the "
+                    f"believed table top ({surface:.4f} m) without {sc.contact_threshold:g} N of measured force"
+                )
+                raise WbcError(msg)
+            if plan.t_contact is not None and t >= plan.events["end"]:
+                runner.stop()
+                return
+            if phase == "lift" and self.phase_prev != "lift":
+                state = robot.compute_state(q, v, (tip_frame,), mass_matrix=False, validate=False)
+                plan.z_lift = float(state.frame(tip_frame).position[2])
+                if isinstance(task, HybridForceTask):
+                    task.set_axes(_ALL_MOTION)
+            if phase != self.phase_prev and progress is not None:
+                progress(phase, t)
+            self.phase_prev = self.phase = phase
+
+            xy, vxy, axy = plan.circle(t)
+            if phase in ("settle", "approach", "guarded"):
+                z = plan.approach_z(t)
+            elif phase == "lift":
+                z = plan.lift_z(t)
+            elif isinstance(task, HybridForceTask):
+                z = (surface, 0.0, 0.0)
+            else:
+                z = plan.press_z(t)
+            target.set(xy, vxy, axy, z)
+            self.tip_des = np.array([*xy, z[0]])
+            self.f_target = plan.force_target(t)
             if isinstance(task, HybridForceTask):
-                task.set_axes(surface_axes)
-        if phase == "guarded" and plan.approach_z(t)[0] < surface - _GUARD_DEPTH:
-            msg = (
-                f"no contact found: the guarded descent reached {_GUARD_DEPTH * 100:g} cm below the believed "
-                f"table top ({surface:.4f} m) without {sc.contact_threshold:g} N of measured force"
-            )
-            raise WbcError(msg)
-        if plan.t_contact is not None and t >= plan.events["end"]:
-            break
-        if phase == "lift" and phase_prev != "lift":
-            state = robot.compute_state(q, v, (tip_frame,), mass_matrix=False, validate=False)
-            plan.z_lift = float(state.frame(tip_frame).position[2])
-            if isinstance(task, HybridForceTask):
-                task.set_axes(_ALL_MOTION)
-        if phase != phase_prev and progress is not None:
-            progress(phase, t)
-        phase_prev = phase
+                if task.n_force:
+                    task.set_force_target(self.f_target)
+                task.set_measured_wrench(self.measured)
 
-        xy, vxy, axy = plan.circle(t)
-        if phase in ("settle", "approach", "guarded"):
-            z = plan.approach_z(t)
-        elif phase == "lift":
-            z = plan.lift_z(t)
-        elif isinstance(task, HybridForceTask):
-            z = (surface, 0.0, 0.0)
-        else:
-            z = plan.press_z(t)
-        target.set(xy, vxy, axy, z)
-        f_target = plan.force_target(t)
-        if isinstance(task, HybridForceTask):
-            if task.n_force:
-                task.set_force_target(f_target)
-            task.set_measured_wrench(measured)
+        def after(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+                  compute_us: float) -> None:
+            sim = runner.sim
+            contact, n_pad = sim.contact_wrench(PAD_GEOM, sim.data.site_xpos[tip_site])
+            geoms = sim.data.contact.geom
+            pair = np.isin(geoms, (pad, table)).all(axis=1) & (geoms[:, 0] != geoms[:, 1])
+            log["t"][k] = t
+            log["phase"][k] = PHASES.index(self.phase)
+            log["q"][k] = q
+            log["v"][k] = v
+            log["tau"][k] = tau
+            log["tau_applied"][k] = sim.applied_torque()
+            log["tip"][k] = sim.data.site_xpos[tip_site]
+            log["tip_des"][k] = self.tip_des
+            log["force_target"][k] = self.f_target
+            log["contact_wrench"][k] = -contact
+            log["sensor"][k] = sim.flange_wrench()
+            log["contacts"][k] = n_pad
+            log["other_contacts"][k] = int(np.sum(~pair))
+            log["compute_us"][k] = compute_us
+            self.previous = (q, v, log["sensor"][k].copy())
 
-        begin = clock()
-        tau = controller(q, v, t)
-        elapsed = clock() - begin
-        sim.step(tau)
-
-        contact, n_pad = sim.contact_wrench(PAD_GEOM, sim.data.site_xpos[tip_site])
-        d = sim.data
-        geoms = d.contact.geom
-        pair = np.isin(geoms, (pad, table)).all(axis=1) & (geoms[:, 0] != geoms[:, 1])
-        others = int(np.sum(~pair))
-        log["t"][k] = t
-        log["phase"][k] = PHASES.index(phase)
-        log["q"][k] = q
-        log["v"][k] = v
-        log["tau"][k] = tau
-        log["tau_applied"][k] = sim.applied_torque()
-        log["tip"][k] = sim.data.site_xpos[tip_site]
-        log["tip_des"][k] = (*xy, z[0])
-        log["force_target"][k] = f_target
-        log["contact_wrench"][k] = -contact
-        log["sensor"][k] = sim.flange_wrench()
-        log["contacts"][k] = n_pad
-        log["other_contacts"][k] = others
-        log["compute_us"][k] = elapsed * 1e-3
-        q_prev, v_prev, sensor_prev = q, v, log["sensor"][k].copy()
-    else:  # pragma: no cover - the guarded descent ends in contact or in the no-contact error
+    runner.hooks = [WipeLoop()]
+    runner.run(n_max)
+    if not runner.stopped:  # pragma: no cover - the guarded descent ends in contact or in the no-contact error
         msg = "the wipe run did not finish within its step budget"
         raise NoSolutionFound(msg)
-    n = k
+    n = runner.k
     trimmed = {name: array[:n] for name, array in log.items()}
     return WipeLog(
         scenario=sc, **trimmed, tau_limit=robot.limits.tau_max.copy(), events=dict(plan.events),

@@ -1,0 +1,165 @@
+"""The one simulation loop: a controller on the MuJoCo plant, step by step, with hooks.
+
+Every application that simulates (the push scenario, the soak, the wipe, the
+live viewer) runs this loop; what differs between them lives in hooks. One
+step at time :math:`t = k\\,\\Delta t`:
+
+1. MuJoCo computes the state; ``(q, v)`` are read (:meth:`MujocoSim.observe`).
+2. Each hook's :meth:`Hook.before` sees the state: it sets targets, arms a
+   push on the plant (:attr:`Runner.push_active`), adds wrenches
+   (:attr:`Runner.xfrc`), or stops the run (:meth:`Runner.stop`: the step
+   is then not taken).
+3. The controller returns the torque from ``(q, v, t)``, timed.
+4. Each hook's :meth:`Hook.command` may replace the torque sent (the soak
+   holds the last finite one).
+5. MuJoCo applies it (its motors clip to their range) with the push and the
+   wrenches, and integrates one period.
+6. Each hook's :meth:`Hook.after` logs what it needs.
+
+Real-time pacing belongs to the caller that has a clock to keep (the viewer
+steps the runner as many times as wall time asks).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from wbc.apps.sim import MujocoSim
+from wbc.exceptions import TaskDefinitionError
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from wbc.controller import Controller
+    from wbc.robot import Robot
+
+
+class Hook:
+    """A part of a run; each method is optional (the defaults do nothing)."""
+
+    def start(self, runner: Runner) -> None:
+        """Called once, after the controller was reset and started, before the first step."""
+
+    def before(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Called with the state of step ``k`` at time ``t`` [s], before the controller."""
+
+    def command(self, runner: Runner, k: int, t: float, tau: np.ndarray) -> np.ndarray:
+        """Return the torque to send [N·m] given the controller's ``tau``; default ``tau``."""
+        return tau
+
+    def after(
+        self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, compute_us: float
+    ) -> None:
+        """Called after MuJoCo's step, with the state read before it and the controller's time [µs]."""
+
+
+class Runner:
+    """A controller on a robot's MuJoCo plant, stepped one control period at a time.
+
+    Args:
+        robot: The robot (its ``mj_model`` is the plant).
+        controller: The controller; it is reset and started on the first step.
+        hooks: The run's parts, called in order each step.
+        q0: Start configuration [rad]; ``None`` for the robot's home.
+
+    Attributes:
+        sim: The plant.
+        k: Steps taken.
+        push_active: Whether the push set on the plant (``sim.set_push``)
+            acts in the coming step; hooks set it in :meth:`Hook.before`,
+            it is cleared after each step.
+        xfrc: Extra wrenches on the bodies in the coming step, ``(n_body, 6)``
+            [N, N·m], or ``None``; cleared after each step.
+        stopped: Whether a hook stopped the run.
+    """
+
+    def __init__(
+        self, robot: Robot, controller: Controller, hooks: Sequence[Hook] = (), q0: np.ndarray | None = None
+    ) -> None:
+        self.robot = robot
+        self.controller = controller
+        self.hooks = list(hooks)
+        self.sim = MujocoSim(robot, q0)
+        self.dt = self.sim.timestep
+        self.k = 0
+        self.push_active = False
+        self.xfrc: np.ndarray | None = None
+        self.stopped = False
+        self._started = False
+
+    @property
+    def t(self) -> float:
+        """Time of the next step [s]."""
+        return self.k * self.dt
+
+    def stop(self) -> None:
+        """End the run after the current step (a hook calls it)."""
+        self.stopped = True
+
+    def start(self) -> None:
+        """Reset and start the controller on the plant's state, then the hooks (once)."""
+        if self._started:
+            return
+        self._started = True
+        self.controller.reset()
+        self.controller.start(*self.sim.observe())
+        for hook in self.hooks:
+            hook.start(self)
+
+    def step(self) -> np.ndarray:
+        """Run one control step and return the torque the controller commanded [N·m].
+
+        If a hook stops the run in :meth:`Hook.before`, nothing is commanded
+        or integrated and zeros are returned.
+        """
+        self.start()
+        k, t = self.k, self.t
+        q, v = self.sim.observe()
+        for hook in self.hooks:
+            hook.before(self, k, t, q, v)
+        if self.stopped:  # a hook ended the run before this step's command
+            self.push_active, self.xfrc = False, None
+            return np.zeros(self.robot.nv)
+        begin = time.perf_counter_ns()
+        tau = self.controller(q, v, t)
+        compute_us = (time.perf_counter_ns() - begin) * 1e-3
+        sent = tau
+        for hook in self.hooks:
+            sent = hook.command(self, k, t, sent)
+        self.sim.step(sent, push=self.push_active, xfrc=self.xfrc)
+        for hook in self.hooks:
+            hook.after(self, k, t, q, v, tau, compute_us)
+        self.push_active = False
+        self.xfrc = None
+        self.k += 1
+        return tau
+
+    def run(self, steps: int) -> int:
+        """Run up to ``steps`` steps (fewer if a hook stops the run); return the number run.
+
+        Raises:
+            TaskDefinitionError: ``steps`` is below 1.
+        """
+        if steps < 1:
+            msg = f"a run needs at least one control period ({self.dt:g} s), got {steps} steps"
+            raise TaskDefinitionError(msg)
+        done = 0
+        while done < steps and not self.stopped:
+            self.step()
+            done += 1
+        return done
+
+    def steps_for(self, duration: float) -> int:
+        """Number of control periods in ``duration`` [s].
+
+        Raises:
+            TaskDefinitionError: Shorter than one period.
+        """
+        n = round(duration / self.dt)
+        if n < 1:
+            msg = f"duration must be at least one control period ({self.dt:g} s), got {duration:g} s"
+            raise TaskDefinitionError(msg)
+        return int(n)
