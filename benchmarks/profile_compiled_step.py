@@ -24,6 +24,7 @@ from wbc.baselines import JTImpedance
 from wbc.robots import panda
 from wbc.apps.scenario import Scenario, run
 from wbc.stacks import osc_controller
+from wbc.trajectory import Circle
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -31,7 +32,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3, help="replays of the run (default: 3)")
     args = parser.parse_args(argv)
-    robot, scenario = panda(), Scenario()
+    robot, scenario = panda(), Scenario(reference=Circle())
     osc = osc_controller(robot, scenario.reference, 1500.0, "daqp-native")
     log = run(robot, osc, scenario)
     jt = JTImpedance(robot, scenario.reference)

@@ -30,6 +30,7 @@ from wbc.baselines import JTImpedance
 from wbc.robots import PANDA_JOINT_DAMPING
 from wbc.robots import panda
 from wbc.apps.scenario import Push, RunLog, Scenario, run
+from wbc.trajectory import Circle
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -186,7 +187,7 @@ def analyse(robot: Robot, controller: JTImpedance, log: RunLog, free: RunLog) ->
 
 def run_regime(robot: Robot, key: str, label: str, kp: float, duration: float) -> Regime:
     """Run one tuning on the lab's scenario, and again without the push."""
-    scenario = Scenario(duration=duration)
+    scenario = Scenario(reference=Circle(), duration=duration)
     controller = JTImpedance(robot, scenario.reference, stiffness=kp, joint_damping=PANDA_JOINT_DAMPING)
     log = run(robot, controller, scenario)
     free = run(robot, controller, Scenario(duration=duration, push=Push(force=(0.0, 0.0, 0.0))))

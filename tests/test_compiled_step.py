@@ -76,7 +76,7 @@ def replay(robot, compiled, general, log):
     ("kp", "push"), [(1500.0, Push()), (6000.0, Push(force=(250.0, 0.0, 0.0)))], ids=["lab", "kp6000-250N"]
 )
 def test_runs_give_the_general_torque(robot, stack, kp, push):
-    scenario = Scenario(push=push, duration=5.0)
+    scenario = Scenario(reference=Circle(), push=push, duration=5.0)
     compiled, general = pair(STACKS[stack], robot, scenario.reference, kp)
     assert compiled.compiled_step is not None
     log = run(robot, general, scenario)

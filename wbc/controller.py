@@ -15,6 +15,7 @@ from wbc.status import Rung, TaskShortfall, Violation
 
 if TYPE_CHECKING:
     from wbc.robot import Robot
+    from wbc.trajectory import Reference
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,9 @@ class Controller(abc.ABC):
     """
 
     name = "controller"
+
+    #: The Cartesian reference the controller tracks (``reference(t) -> (x, xd, xdd)``), or ``None``.
+    reference: Reference | None = None
 
     def __init__(self, robot: Robot) -> None:
         self.robot = robot

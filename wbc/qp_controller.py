@@ -162,6 +162,16 @@ class QPController(Controller):
         return None if stiffness is None else Gains(stiffness[:3], np.zeros(3))
 
     @property
+    def cartesian_task(self) -> CartesianTask | None:
+        """The first Cartesian task by level (the one the J^T rung and the reports use), or ``None``."""
+        return self._cartesian
+
+    @property
+    def reference(self) -> Any:  # type: ignore[override]
+        """The first Cartesian task's target as a reference, ``reference(t) -> (x, xd, xdd)``, or ``None``."""
+        return None if self._cartesian is None else self._cartesian.target
+
+    @property
     def torque_rate(self) -> np.ndarray | None:
         """The torque-rate limit [N·m/s], or ``None``."""
         return None if self._torque is None else self._torque.rate

@@ -13,7 +13,6 @@ from wbc._validation import reference as validated_reference
 from wbc._validation import scalar, vector
 from wbc.exceptions import TaskDefinitionError
 from wbc.apps.runner import Hook, Runner
-from wbc.trajectory import Circle
 
 if TYPE_CHECKING:
     from wbc.controller import Controller
@@ -67,20 +66,22 @@ class Scenario:
     """Everything a run needs besides the robot and the controller.
 
     Attributes:
-        reference: End-effector reference; default the lab's circle.
+        reference: End-effector reference the run is scored against;
+            ``None`` for the controller's own (:attr:`wbc.Controller.reference`:
+            its first Cartesian task's target, or a closed-form law's reference).
         push: Perturbation; default the lab's 30 N, 1 s push at t = 3 s.
         duration: Simulated time [s], > 0.
         q0: Start configuration [rad]; ``None`` for the robot's home (the lab's).
     """
 
-    reference: Reference = field(default_factory=Circle)
+    reference: Reference | None = None
     push: Push = field(default_factory=Push)
     duration: float = 8.0
     q0: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "duration", scalar("duration", self.duration, minimum=0.0, strict_minimum=True))
-        validated_reference("reference", self.reference, optional=False)
+        validated_reference("reference", self.reference, optional=True)
         if not isinstance(self.push, Push):
             msg = f"push must be a wbc.apps.scenario.Push, got {self.push!r}"
             raise TaskDefinitionError(msg)
@@ -319,16 +320,27 @@ def run(robot: Robot, controller: Controller, scenario: Scenario | None = None) 
     Args:
         robot: The robot (its ``mj_model`` is the plant).
         controller: The controller; it is reset first.
-        scenario: What to run; default the lab's push scenario.
+        scenario: What to run; default the lab's push (the controller's own
+            reference, 30 N along +x from 3 s for 1 s, 8 s).
 
     Returns:
         The log of every step.
+
+    Raises:
+        TaskDefinitionError: No reference in the scenario and none in the controller.
     """
     scenario = scenario or Scenario()
+    reference = scenario.reference or controller.reference
+    if reference is None:
+        msg = (
+            f"the scenario has no reference and the controller {controller.name!r} tracks none "
+            "(no Cartesian task): give Scenario(reference=...)"
+        )
+        raise TaskDefinitionError(msg)
     push = scenario.push
     runner = Runner(robot, controller, q0=scenario.q0)
     n = runner.steps_for(scenario.duration)
-    recorder = RunRecorder(robot, scenario.reference, n)
+    recorder = RunRecorder(robot, reference, n)
     runner.hooks = [PushHook(push), recorder]
     runner.run(n)
     lim = robot.limits
