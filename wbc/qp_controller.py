@@ -12,6 +12,7 @@ from wbc._validation import nonnegative_vector, scalar
 from wbc.baselines.jt_impedance import LAB_JOINT_DAMPING
 from wbc.controller import Controller
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError
+from wbc.compiled_stack import CLOSED_FORM, CONTRADICT, CompiledStack
 from wbc.limits import Limit, TorqueLimit, default_limits
 from wbc.relax import RelaxedQP
 from wbc.solve import NATIVE_PROXSUITE, SECOND_OPINION, HierarchicalQP, SolveInfo
@@ -75,10 +76,13 @@ class QPController(Controller):
             (default daqp; ``None`` to count raw solver failures).
         fallback_chain: The rungs to try, a subsequence of
             :data:`~wbc.status.FALLBACK_CHAIN` (the brake is always last).
-        compiled: Run the steps on which no limit is active through
-            :mod:`wbc.compiled_step` when the stack is one it covers (the
-            shipped impedance and OSC stacks): the same torque, in one
-            compiled call. ``False`` always runs the general path.
+        compiled: Run every step through :mod:`wbc.compiled_stack` when
+            every task and limit has a compiled form (the shipped ones but
+            the hybrid task): the stack assembled in one compiled call, the
+            equality-first closed form tried there, the solver on the same
+            arrays when a limit is active; the same torque as the reference
+            path. ``False`` always runs the readable reference path
+            (:meth:`wbc.solve.HierarchicalQP.solve`).
 
     Raises:
         SolverNotAvailable: Unknown solver (the message lists the available ones).
@@ -127,11 +131,14 @@ class QPController(Controller):
         self.first_fallbacks: dict[str, ControlStatus] = {}
         #: Phases of the last step [µs]: dynamics, assembly, solve, total.
         self.phase_us: dict[str, float] = {}
-        from wbc.compiled_step import plan
-
-        #: The compiled step (:mod:`wbc.compiled_step`), or ``None`` (stack not covered, or ``compiled=False``).
-        self.compiled_step = plan(self) if compiled else None
-        self._compiled_info = SolveInfo(equality_first=True, closed_form=True, levels=2, iterations=[0])
+        #: The compiled step (:mod:`wbc.compiled_stack`), or ``None`` (a task or limit without a
+        #: compiled form, or ``compiled=False``).
+        self.compiled_step = (
+            CompiledStack.plan(robot, self.qp.levels, self.limits, self._data, self.dt) if compiled else None
+        )
+        self._compiled_info = SolveInfo(
+            equality_first=True, closed_form=True, levels=len(self.qp.levels), iterations=[0]
+        )
 
     @property
     def gains(self) -> Any:
@@ -218,28 +225,41 @@ class QPController(Controller):
 
         Fills :attr:`phase_us` with the step's phases: ``dynamics`` (Pinocchio),
         ``solve`` (the QP solver calls), ``assembly`` (everything else:
-        tasks, limits, checks, the torque). A step the compiled step takes
-        (:mod:`wbc.compiled_step`) calls no solver: ``solve`` is 0 and its
-        kernel counts in ``assembly``.
+        tasks, limits, checks, the torque). A step the compiled closed form
+        takes (:mod:`wbc.compiled_stack`) calls no solver: ``solve`` is 0 and
+        the kernel counts in ``assembly``.
         """
         clock = time.perf_counter_ns
         start = clock()
         qp = self.qp
         step = self.compiled_step
-        if step is not None and qp.equality_first and qp.closed_form_first and qp._backoff == 0:
-            done = step(q, v, t)
-            if done is not None:
-                return self._compiled_done(done, t, start)
-            state = step.declined_state()
-        else:
-            state = self.robot.compute_state(
-                q, v, self._frames, self._data, mass_matrix_inverse=True, validate=False
-            )
-        after_dynamics = clock()
+        if step is not None and step.limits != qp.limits:
+            # The limits were changed after the build: lay the stack out again.
+            step = self.compiled_step = CompiledStack.plan(self.robot, qp.levels, qp.limits, self._data, self.dt)
+        state: RobotState | None = None
         try:
-            ddq = self.qp.solve(state, t, self.dt)
+            if step is not None:
+                tried = qp.tries_closed_form
+                code, dynamics_us = step(q, v, t, tried)
+                if code == CLOSED_FORM:
+                    return self._compiled_done(dynamics_us, t, start)
+                after_dynamics = start + int(dynamics_us * 1e3)
+                if code == CONTRADICT:
+                    self.qp.info = SolveInfo()
+                    self.qp.contradiction(step.lb, step.ub)
+                ddq = qp.solve_assembled(step.level_views, step.C, step.lower, step.upper, step.lb, step.ub, tried)
+                M, h = step.M, step.h
+            else:
+                state = self.robot.compute_state(
+                    q, v, self._frames, self._data, mass_matrix_inverse=True, validate=False
+                )
+                after_dynamics = clock()
+                ddq = self.qp.solve(state, t, self.dt)
+                M, h = state.M, state.h
         except NoSolutionFound as error:
             self.failed = True
+            if state is None:
+                state = step.state()  # type: ignore[union-attr]
             tau = self._fallback(state, t, str(error))
         else:
             self.failed = False
@@ -252,7 +272,7 @@ class QPController(Controller):
             self.last_ddq = ddq
             self.task_force = self._task_force()
             # The QP keeps tau within its limits up to the solver tolerance; clip that residue.
-            tau = state.M @ ddq + state.h
+            tau = M @ ddq + h
             if self.limits:
                 tau = self.clip(tau)
         for limit in self.limits:
@@ -264,16 +284,16 @@ class QPController(Controller):
         self.phase_us = {"dynamics": dynamics, "assembly": total - dynamics - solve, "solve": solve, "total": total}
         return tau
 
-    def _compiled_done(self, done: tuple[np.ndarray, float], t: float, start: int) -> np.ndarray:
-        """Bookkeeping of a step the compiled step produced, as the general path keeps it."""
-        tau, dynamics = done
+    def _compiled_done(self, dynamics: float, t: float, start: int) -> np.ndarray:
+        """Bookkeeping of a step the compiled closed form produced, as the reference path keeps it."""
+        step = self.compiled_step
+        tau = step.tau.copy()  # type: ignore[union-attr]
         self.failed = False
         status = self.status
         if status.rung is not Rung.QP or status.kept_levels:
             self.status = ControlStatus(Rung.QP, t)
-        step = self.compiled_step
-        self.last_ddq = step.ddq.copy()  # type: ignore[union-attr]
-        self.task_force = step.force.copy()  # type: ignore[union-attr]
+        self.last_ddq = step.x.copy()  # type: ignore[union-attr]
+        self.task_force = self._task_force()
         qp = self.qp
         qp.info = self._compiled_info
         qp.last_problems = []

@@ -187,7 +187,7 @@ class Robot:
         """Build the :class:`RobotState` of Pinocchio's outputs at ``(q, v)`` (the second half of :meth:`compute_state`).
 
         For a caller that already ran the calls of :meth:`compute_state`
-        (:mod:`wbc.compiled_step`), so that a step does not run them twice.
+        (:mod:`wbc.compiled_stack`), so that a step does not run them twice.
 
         Args:
             q: Joint positions [rad]; copied.

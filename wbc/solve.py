@@ -36,7 +36,6 @@ from scipy.sparse import csc_matrix
 
 from wbc._io import silence_native_stdout
 from wbc._kernels import (
-    equality_qp,
     limits_contradict,
     null_projector,
     pack_daqp,
@@ -44,9 +43,11 @@ from wbc._kernels import (
     violation,
 )
 from wbc.exceptions import NoSolutionFound, SolverNotAvailable, TaskDefinitionError
+from wbc.kernels.hierarchy import RANK_RCOND, closed_form_hierarchy, levels_needing_objectives
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
+    from collections.abc import Callable, Sequence
+    from typing import NoReturn
 
     from wbc.limits import Limit
     from wbc.objective import Residual
@@ -184,7 +185,7 @@ class SolveInfo:
             kept (still within every limit); their tasks were not served.
         equality_first: Whether the one-QP shortcut gave the solution.
         closed_form: Whether that QP's solution came from its KKT system
-            (:func:`wbc._kernels.equality_qp`) with no inequality active, no
+            (:mod:`wbc.kernels.hierarchy`) with no inequality active, no
             solver call needed.
         second_opinions: Levels re-solved with :data:`SECOND_OPINION` after the
             chosen solver failed on them.
@@ -387,6 +388,47 @@ def reference_null_projector(A: np.ndarray) -> np.ndarray:
     return np.eye(n) - np.linalg.pinv(A, rcond=NULL_SPACE_RCOND) @ A
 
 
+def reference_closed_form_hierarchy(
+    levels: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]], C: np.ndarray, lower: np.ndarray,
+    upper: np.ndarray, lb: np.ndarray, ub: np.ndarray,
+) -> np.ndarray | None:
+    """The hierarchy's closed form with numpy, or ``None`` when a limit is active (:mod:`wbc.kernels.hierarchy`).
+
+    The reference of the compiled :func:`~wbc.kernels.hierarchy.closed_form_hierarchy`.
+    ``levels``: per level ``(H, c, A, b)``.
+    """
+
+    def independent(E: np.ndarray) -> bool:
+        if E.shape[0] == 0:
+            return True
+        s = np.linalg.svd(E, compute_uv=False)
+        return E.shape[0] <= E.shape[1] and s[-1] > RANK_RCOND * s[0]
+
+    def minimiser(H: np.ndarray, c: np.ndarray, E: np.ndarray, d: np.ndarray) -> np.ndarray:
+        if E.shape[0] and not independent(E):  # an orthonormal basis of its rows, the same solutions
+            U, s, Vt = np.linalg.svd(E, full_matrices=False)
+            r = int(np.sum(s > RANK_RCOND * s[0]))
+            E, d = Vt[:r], (U[:, :r].T @ d) / s[:r]
+        n, m = H.shape[0], E.shape[0]
+        K = np.block([[H, E.T], [E, np.zeros((m, m))]])
+        return np.linalg.solve(K, np.concatenate([-c, d]))[:n]
+
+    n = levels[0][0].shape[0]
+    E, d = np.zeros((0, n)), np.zeros(0)
+    x = np.zeros(n)
+    for k, (H, c, A, b) in enumerate(levels):
+        last = k == len(levels) - 1
+        if not last and independent(np.vstack([E, A])) and (E.shape[0] == 0 or independent(E)):
+            E, d = np.vstack([E, A]), np.concatenate([d, b])
+            continue
+        x = minimiser(H, c, E, d)
+        within = np.all(lb <= x) and np.all(x <= ub) and np.all(lower <= C @ x) and np.all(C @ x <= upper)
+        if not within:
+            return None
+        E, d = np.vstack([E, A]), np.concatenate([d, A @ x])
+    return x
+
+
 def reference_equality_qp(qp: LevelQP) -> np.ndarray:
     r"""Minimiser of ``qp``'s objective under its equalities alone, with numpy (KKT system).
 
@@ -543,23 +585,117 @@ class HierarchicalQP:
         self.info = SolveInfo()
         self.last_problems = []
         if limits_contradict(lb, ub, lower, upper):
-            # No point satisfies these limits: say which, without asking a solver
-            # (some iterate to their budget before they give up).
-            crossed = np.flatnonzero(~(lb <= ub))
-            where = ", ".join(f"joint {i}: {lb[i]:.4g} > {ub[i]:.4g} rad/s²" for i in crossed) or "torque rows"
-            self.info.success = False
-            self.info.message = f"the limits contradict each other before any task ({where})"
-            raise NoSolutionFound(self.info.message)
+            self.contradiction(lb, ub)
         residuals = [[task.compute_residual(state, t) for task in level] for level in self.levels]
+        level_rows = [
+            (level[0].A, level[0].b) if len(level) == 1
+            else (np.vstack([r.A for r in level]), np.concatenate([r.b for r in level]))
+            for level in residuals
+        ]
+
+        def objective(k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            return self._level_objective(self.levels[k], residuals[k])
+
+        return self._solve_levels(objective, level_rows, C, lower, upper, lb, ub, None)
+
+    def solve_assembled(
+        self, levels: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]], C: np.ndarray,
+        lower: np.ndarray, upper: np.ndarray, lb: np.ndarray, ub: np.ndarray, closed_form_tried: bool,
+    ) -> np.ndarray:
+        """:meth:`solve` on a QP assembled elsewhere (the compiled step, :mod:`wbc.compiled_stack`).
+
+        Args:
+            levels: Per level ``(H, c, A, b)``: its objective (with the
+                regulariser) and its tasks' rows, as :meth:`solve` makes them.
+            C: Inequality rows; ``lower``, ``upper`` their bounds; ``lb``, ``ub`` the bounds on x.
+            closed_form_tried: The caller already took the equality-first KKT
+                point and found a limit active (do not try it again).
+
+        The arrays are copied (the caller's workspace is overwritten next step).
+
+        Raises:
+            NoSolutionFound: As :meth:`solve`.
+        """
+        self.info = SolveInfo()
+        self.last_problems = []
+        copies = [tuple(np.array(a) for a in level) for level in levels]
+        C, lower, upper, lb, ub = (np.array(a) for a in (C, lower, upper, lb, ub))
+
+        def objective(k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            return copies[k][:3]  # type: ignore[return-value]
+
+        level_rows = [(level[2], level[3]) for level in copies]
+        return self._solve_levels(
+            objective, level_rows, C, lower, upper, lb, ub, False if closed_form_tried else None
+        )
+
+    def contradiction(self, lb: np.ndarray, ub: np.ndarray) -> NoReturn:
+        """Report limits that no point satisfies, naming the crossed joints, without asking a solver.
+
+        (Some solvers iterate to their budget before they give up.)
+
+        Raises:
+            NoSolutionFound: Always.
+        """
+        crossed = np.flatnonzero(~(lb <= ub))
+        where = ", ".join(f"joint {i}: {lb[i]:.4g} > {ub[i]:.4g} rad/s²" for i in crossed) or "torque rows"
+        self.info.success = False
+        self.info.message = f"the limits contradict each other before any task ({where})"
+        raise NoSolutionFound(self.info.message)
+
+    @property
+    def tries_closed_form(self) -> bool:
+        """Whether a solve starts with the hierarchy's closed form (:mod:`wbc.kernels.hierarchy`)."""
+        return self.equality_first and self.closed_form_first
+
+    def _solve_levels(self, objective: Callable[[int], tuple[np.ndarray, np.ndarray, np.ndarray]],
+                      level_rows: list[tuple[np.ndarray, np.ndarray]], C: np.ndarray, lower: np.ndarray,
+                      upper: np.ndarray, lb: np.ndarray, ub: np.ndarray, closed_form: bool | None) -> np.ndarray:
+        """The closed form, then equality-first (unless backing off), then level by level.
+
+        ``closed_form=False``: the caller already found the closed form's point
+        outside a limit.
+        """
+        if self.equality_first and self.closed_form_first and closed_form is None:
+            x = self._closed_form(objective, level_rows, C, lower, upper, lb, ub)
+            if x is not None:
+                return x
         if len(self.levels) > 1 and self.equality_first:
             if self._backoff > 0:
                 self._backoff -= 1
             else:
-                x = self._solve_equality_first(residuals, C, lower, upper, lb, ub)
+                E = np.vstack([A for A, _ in level_rows[:-1]])
+                d = np.concatenate([b for _, b in level_rows[:-1]])
+                x = self._solve_equality_first(objective, E, d, C, lower, upper, lb, ub)
                 if x is not None:
                     return x
                 self._backoff = EQUALITY_FIRST_BACKOFF
-        return self._solve_lexicographic(residuals, C, lower, upper, lb, ub)
+        return self._solve_lexicographic(objective, C, lower, upper, lb, ub)
+
+    def _closed_form(self, objective: Callable[[int], tuple[np.ndarray, np.ndarray, np.ndarray]],
+                     level_rows: list[tuple[np.ndarray, np.ndarray]], C: np.ndarray, lower: np.ndarray,
+                     upper: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray | None:
+        """The hierarchy's closed form (:func:`wbc.kernels.hierarchy.closed_form_hierarchy`) if no limit is active."""
+        start = time.perf_counter_ns()
+        A = np.vstack([A for A, _ in level_rows])
+        b = np.concatenate([b for _, b in level_rows])
+        ends = np.cumsum([r.shape[0] for r, _ in level_rows])
+        rows = np.stack([ends - [r.shape[0] for r, _ in level_rows], ends], axis=1).astype(np.int64)
+        n, n_levels = A.shape[1], len(level_rows)
+        H, c = np.zeros((n_levels, n, n)), np.zeros((n_levels, n))
+        for k in np.flatnonzero(levels_needing_objectives(A, rows, RANK_RCOND)):
+            H[k], c[k], _ = objective(int(k))
+        x, ok = closed_form_hierarchy(H, c, A, b, rows, C, lower, upper, lb, ub, RANK_RCOND)
+        info = self.info
+        info.solve_us.append((time.perf_counter_ns() - start) * 1e-3)
+        if not ok:
+            return None
+        info.iterations.append(0)
+        E = A[: rows[-1, 0]]
+        self.last_problems.append(LevelQP(H[-1], c[-1], E, E @ x, C, lower, upper, lb, ub))
+        info.equality_first = info.closed_form = True
+        info.levels = n_levels
+        return x
 
     def _level_objective(self, level: list[Task], residuals: list[Residual]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return ``(H, c, A)`` of a level: weighted sum plus null-space regulariser."""
@@ -605,26 +741,14 @@ class HierarchicalQP:
         info.iterations.append(iterations)
         return x
 
-    def _solve_equality_first(self, residuals: list[list[Residual]], C: np.ndarray, lower: np.ndarray,
+    def _solve_equality_first(self, objective: Callable[[int], tuple[np.ndarray, np.ndarray, np.ndarray]],
+                              E: np.ndarray, d: np.ndarray, C: np.ndarray, lower: np.ndarray,
                               upper: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray | None:
-        rows = [r for level in residuals[:-1] for r in level]
-        E = rows[0].A if len(rows) == 1 else np.vstack([r.A for r in rows])
-        d = rows[0].b if len(rows) == 1 else np.concatenate([r.b for r in rows])
         if E.shape[0] >= E.shape[1]:
             return None
-        H, c, _ = self._level_objective(self.levels[-1], residuals[-1])
+        H, c, _ = objective(len(self.levels) - 1)
         qp = LevelQP(H, c, E, d, C, lower, upper, lb, ub)
         info = self.info
-        if self.closed_form_first:
-            start = time.perf_counter_ns()
-            x, inactive = equality_qp(H, c, E, d, C, lower, upper, lb, ub)
-            info.solve_us.append((time.perf_counter_ns() - start) * 1e-3)
-            if inactive:
-                info.iterations.append(0)
-                self.last_problems.append(qp)
-                info.equality_first = info.closed_form = True
-                info.levels = len(self.levels)
-                return x
         x = self._timed_solve(_EQUALITY_FIRST, qp, info)
         if self._check(qp, x, "equality-first") != "":
             info.equality_first = False
@@ -634,14 +758,15 @@ class HierarchicalQP:
         info.levels = len(self.levels)
         return x
 
-    def _solve_lexicographic(self, residuals: list[list[Residual]], C: np.ndarray, lower: np.ndarray,
-                             upper: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
+    def _solve_lexicographic(self, objective: Callable[[int], tuple[np.ndarray, np.ndarray, np.ndarray]],
+                             C: np.ndarray, lower: np.ndarray, upper: np.ndarray, lb: np.ndarray,
+                             ub: np.ndarray) -> np.ndarray:
         n = C.shape[1] if C.shape[0] else lb.shape[0]
         E, d = np.zeros((0, n)), np.zeros(0)
         x: np.ndarray | None = None
         info = self.info
         for k, level in enumerate(self.levels):
-            H, c, A = self._level_objective(level, residuals[k])
+            H, c, A = objective(k)
             if E.shape[0]:
                 # The optima of the levels above, kept to within EQUALITY_SLACK: when
                 # limits bind, exact equalities plus the active limits leave a

@@ -117,3 +117,75 @@ def hybrid_controller(
     task.set_measured_wrench(np.zeros(6))
     posture = PostureTask(robot, stiffness=POSTURE_STIFFNESS, priority=1)
     return QPController(robot, [task, posture], default_limits(robot, torque_rate), solver, name="hybrid", **kwargs)
+
+
+#: Rotational stiffness of the stacks' orientation tasks [N·m/rad].
+ORIENTATION_STIFFNESS = 150.0
+
+#: Frame of the second Cartesian task of :func:`osc_2task_controller`: the forearm's
+#: wrist-end origin (the elbow's own origin, ``panda_link4``, has a rank-deficient
+#: position Jacobian at the home, hence no task-space inertia there).
+ELBOW_FRAME = "panda_link5"
+
+
+def osc_pose_controller(
+    robot: Robot, reference: Reference, kp: Any = 1500.0, solver: str = NATIVE_PROXSUITE,
+    orientation_stiffness: Any = ORIENTATION_STIFFNESS, torque_rate: Any = PANDA_TORQUE_RATE, **kwargs: Any,
+) -> QPController:
+    """6-D OSC at the flange, posture one level below.
+
+    Level 0: :class:`~wbc.tasks.OSCTask` with ``orientation_stiffness``
+    [N·m/rad] (position ``kp`` [N/m] along ``reference``, the orientation held
+    as at the first step); level 1: :class:`~wbc.tasks.PostureTask` toward
+    ``robot.home``; limits: torque (rate band ``torque_rate``), joint position, joint velocity.
+    """
+    tasks = [
+        OSCTask(robot, kp, reference=reference, orientation_stiffness=orientation_stiffness, priority=0),
+        PostureTask(robot, stiffness=POSTURE_STIFFNESS, priority=1),
+    ]
+    return QPController(robot, tasks, default_limits(robot, torque_rate), solver, name="osc-pose", **kwargs)
+
+
+def osc_3level_controller(
+    robot: Robot, reference: Reference, kp: Any = 1500.0, solver: str = NATIVE_PROXSUITE,
+    orientation_stiffness: Any = ORIENTATION_STIFFNESS, torque_rate: Any = PANDA_TORQUE_RATE, **kwargs: Any,
+) -> QPController:
+    """Position OSC at level 0, orientation at level 1, posture at level 2, all at the flange.
+
+    Level 0: translational :class:`~wbc.tasks.OSCTask` (``kp`` [N/m]);
+    level 1: :class:`~wbc.tasks.OrientationTask` (``orientation_stiffness``
+    [N·m/rad], held as at the first step), acting only where the position
+    leaves freedom; level 2: :class:`~wbc.tasks.PostureTask`; the default limits.
+    """
+    from wbc.tasks import OrientationTask
+
+    tasks = [
+        OSCTask(robot, kp, reference=reference, priority=0),
+        OrientationTask(robot, orientation_stiffness, priority=1),
+        PostureTask(robot, stiffness=POSTURE_STIFFNESS, priority=2),
+    ]
+    return QPController(robot, tasks, default_limits(robot, torque_rate), solver, name="osc-3level", **kwargs)
+
+
+def osc_2task_controller(
+    robot: Robot, reference: Reference, kp: Any = 1500.0, solver: str = NATIVE_PROXSUITE,
+    elbow_weight: float = 0.1, torque_rate: Any = PANDA_TORQUE_RATE, **kwargs: Any,
+) -> QPController:
+    """Two Cartesian OSC tasks at level 0 (flange and :data:`ELBOW_FRAME`), posture below.
+
+    The flange follows ``reference`` (weight 1); the second frame follows the
+    same path shifted by its offset from the flange at the home (weight
+    ``elbow_weight``), so the arm's distal part translates with the flange.
+    Both ``kp`` [N/m]; level 1: :class:`~wbc.tasks.PostureTask`; the default limits.
+    """
+    from wbc.trajectory import Shifted
+
+    flange, elbow = robot.frame(robot.ee_frame), robot.frame(ELBOW_FRAME)
+    home = robot.compute_state(robot.home, np.zeros(robot.nv), (flange, elbow))
+    offset = home.frame(elbow).position - home.frame(flange).position
+    tasks = [
+        OSCTask(robot, kp, reference=reference, priority=0),
+        OSCTask(robot, kp, frame=ELBOW_FRAME, reference=Shifted(reference, offset), weight=elbow_weight, priority=0),
+        PostureTask(robot, stiffness=POSTURE_STIFFNESS, priority=1),
+    ]
+    return QPController(robot, tasks, default_limits(robot, torque_rate), solver, name="osc-2task", **kwargs)

@@ -70,3 +70,21 @@ class Fixed:
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return ``(x, 0, 0)``."""
         return self.position.copy(), np.zeros(3), np.zeros(3)
+
+
+@dataclass(frozen=True)
+class Shifted:
+    """A reference translated by a constant offset: another frame following the same path.
+
+    Attributes:
+        reference: The reference to follow.
+        offset: Added to its position, shape ``(3,)`` [m].
+    """
+
+    reference: Reference
+    offset: np.ndarray
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return ``(x + offset, xd, xdd)`` at time ``t`` [m, m/s, m/s²]."""
+        x, xd, xdd = self.reference(t)
+        return x + self.offset, xd, xdd

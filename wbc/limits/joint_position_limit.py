@@ -30,6 +30,7 @@ from wbc._validation import positive_vector, scalar
 from wbc.exceptions import TaskDefinitionError
 from wbc.limits.limit import JERK_SHARE, RateAwareLimit, reachable_accelerations
 from wbc.objective import Inequality
+from wbc.spec import POSITION, LimitSpec, limit_params
 
 if TYPE_CHECKING:
     from wbc.robot import Robot
@@ -170,6 +171,20 @@ class JointPositionLimit(RateAwareLimit):
             self.q_lower, self.q_upper, self.a_max, self.torque_rate, dt, JERK_SHARE, has_previous,
         )
         return Inequality(lb=lb, ub=ub)
+
+    def compiled_spec(self) -> LimitSpec:
+        """Bounds only (:mod:`wbc.spec`)."""
+        return LimitSpec(POSITION, 0, limit_params(POSITION, self.a_max.shape[0]))
+
+    def compiled_inputs(self, out: np.ndarray) -> None:
+        """Write the range, ``a_max`` and the torque rate into ``out`` (:mod:`wbc.spec`)."""
+        n = self.a_max.shape[0]
+        out[:n] = self.q_lower
+        out[n : 2 * n] = self.q_upper
+        out[2 * n : 3 * n] = self.a_max
+        out[4 * n] = 0.0 if self.torque_rate is None else 1.0
+        if self.torque_rate is not None:
+            out[3 * n : 4 * n] = self.torque_rate
 
     def reference_inequalities(self, state: RobotState, dt: float) -> Inequality:
         """:meth:`compute_qp_inequalities` in numpy: the reference of the compiled kernels."""

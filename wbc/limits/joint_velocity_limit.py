@@ -11,6 +11,7 @@ from wbc._validation import nonnegative_vector, positive_vector
 from wbc.limits.joint_position_limit import PANDA_ACCELERATION_LIMITS
 from wbc.limits.limit import JERK_SHARE, RateAwareLimit, reachable_accelerations
 from wbc.objective import Inequality
+from wbc.spec import VELOCITY, LimitSpec, limit_params
 
 if TYPE_CHECKING:
     from wbc.robot import Robot
@@ -104,6 +105,19 @@ class JointVelocityLimit(RateAwareLimit):
             self.deceleration, self.torque_rate, dt, JERK_SHARE, has_previous,
         )
         return Inequality(lb=lb, ub=ub)
+
+    def compiled_spec(self) -> LimitSpec:
+        """Bounds only (:mod:`wbc.spec`)."""
+        return LimitSpec(VELOCITY, 0, limit_params(VELOCITY, self.v_max.shape[0]))
+
+    def compiled_inputs(self, out: np.ndarray) -> None:
+        """Write ``v_max``, the deceleration and the torque rate into ``out`` (:mod:`wbc.spec`)."""
+        n = self.v_max.shape[0]
+        out[:n] = self.v_max
+        out[n : 2 * n] = self.deceleration
+        out[3 * n] = 0.0 if self.torque_rate is None else 1.0
+        if self.torque_rate is not None:
+            out[2 * n : 3 * n] = self.torque_rate
 
     def reference_inequalities(self, state: RobotState, dt: float) -> Inequality:
         r""":meth:`compute_qp_inequalities` in numpy: the reference of the compiled kernel."""

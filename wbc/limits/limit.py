@@ -9,6 +9,7 @@ if TYPE_CHECKING:
     import numpy as np
 
     from wbc.objective import Inequality
+    from wbc.spec import LimitSpec
     from wbc.state import RobotState
 
 
@@ -22,6 +23,21 @@ class Limit(abc.ABC):
     @abc.abstractmethod
     def compute_qp_inequalities(self, state: RobotState, dt: float) -> Inequality:
         """Return the constraint at ``state`` for a control period ``dt`` [s]."""
+
+    def compiled_spec(self) -> LimitSpec | None:
+        """What the compiled assembly needs to know of the limit (:mod:`wbc.spec`), or ``None`` if it has no compiled form."""
+        return None
+
+    def compiled_inputs(self, out: np.ndarray) -> None:
+        """Write the limit's parameters into its row ``out`` (:mod:`wbc.spec`; the previous command is the caller's).
+
+        Raises:
+            TaskDefinitionError: The limit has no compiled form.
+        """
+        from wbc.exceptions import TaskDefinitionError
+
+        msg = f"{type(self).__name__} has no compiled form (compiled_spec() is None)"
+        raise TaskDefinitionError(msg)
 
     def reset(self) -> None:
         """Forget what previous steps left (the default holds nothing)."""

@@ -11,6 +11,7 @@ from wbc._kernels import clip_to_band, torque_rows
 from wbc._validation import nonnegative_vector, positive_vector, vector
 from wbc.limits.limit import Limit
 from wbc.objective import Inequality
+from wbc.spec import TORQUE, LimitSpec, limit_params
 
 if TYPE_CHECKING:
     from wbc.robot import Robot
@@ -92,6 +93,19 @@ class TorqueLimit(Limit):
             self.rate if banded else self.tau_max, dt, banded,
         )
         return Inequality(C=state.M, lower=lower, upper=upper)
+
+    def compiled_spec(self) -> LimitSpec:
+        """``n_v`` rows on :math:`M\\ddot q` (:mod:`wbc.spec`)."""
+        n = self.tau_max.shape[0]
+        return LimitSpec(TORQUE, n, limit_params(TORQUE, n))
+
+    def compiled_inputs(self, out: np.ndarray) -> None:
+        """Write ``tau_max``, ``rate`` and whether there is a rate into ``out`` (:mod:`wbc.spec`)."""
+        n = self.tau_max.shape[0]
+        out[:n] = self.tau_max
+        out[2 * n] = 0.0 if self.rate is None else 1.0
+        if self.rate is not None:
+            out[n : 2 * n] = self.rate
 
     def reference_inequalities(self, state: RobotState, dt: float) -> Inequality:
         """:meth:`compute_qp_inequalities` in numpy, from :meth:`band`."""

@@ -4,6 +4,7 @@ from wbc.tasks.cartesian_task import CartesianTask
 from wbc.tasks.hybrid_force_task import HybridForceTask
 from wbc.tasks.impedance_task import ImpedanceTask
 from wbc.tasks.joint_damping_task import JointDampingTask
+from wbc.tasks.orientation_task import OrientationTask
 from wbc.tasks.osc_task import OSCTask, critical_damping
 from wbc.tasks.posture_task import PostureTask
 from wbc.tasks.task import Task
@@ -14,6 +15,7 @@ __all__ = [
     "ImpedanceTask",
     "JointDampingTask",
     "OSCTask",
+    "OrientationTask",
     "PostureTask",
     "Task",
     "critical_damping",

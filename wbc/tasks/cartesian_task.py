@@ -138,6 +138,22 @@ class CartesianTask(Task):
         ed = np.concatenate([xd_d, np.zeros(3)]) - ee.velocity
         return e, ed, np.concatenate([xdd_d, np.zeros(3)])
 
+    def pose_inputs(self, t: float, rotation: np.ndarray, out: np.ndarray) -> None:
+        """Write weight, target and orientation target into a :mod:`wbc.spec` Cartesian row.
+
+        The orientation target defaults to ``rotation`` (the frame's, this
+        step), as :meth:`errors` takes it at the first evaluation.
+        """
+        x_d, xd_d, xdd_d = self.target(t)
+        out[0] = self.weight
+        out[1:4] = x_d
+        out[4:7] = xd_d
+        out[7:10] = xdd_d
+        if self.orientation:
+            if self.orientation_target is None:
+                self.orientation_target = rotation.copy()
+            out[10:19] = self.orientation_target.ravel()
+
     def jacobian(self, ee: FrameState) -> np.ndarray:
         """Task Jacobian, the frame's ``(dim, n_v)`` rows."""
         return ee.jacobian[: self.dim]

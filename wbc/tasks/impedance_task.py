@@ -12,6 +12,7 @@ from wbc.baselines.jt_impedance import LAB_JOINT_DAMPING
 from wbc.exceptions import TaskDefinitionError
 from wbc.gains import Gains
 from wbc.objective import Residual
+from wbc.spec import CARTESIAN_FIXED, IMPEDANCE, TaskSpec
 from wbc.tasks.cartesian_task import CartesianTask
 
 if TYPE_CHECKING:
@@ -99,6 +100,18 @@ class ImpedanceTask(CartesianTask):
         J = self.jacobian(ee)
         b, Lambda = impedance_terms(J, state.M_inv, F, self.joint_damping, state.v)
         return Residual(J, b, Lambda)
+
+    def compiled_spec(self) -> TaskSpec:
+        """An impedance task on the frame's first ``dim`` rows (:mod:`wbc.spec`)."""
+        return TaskSpec(IMPEDANCE, self.frame_id, 0, self.dim)
+
+    def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
+        """Write target, gains and joint damping into ``out`` (:mod:`wbc.spec`)."""
+        self.pose_inputs(t, rotation, out)  # type: ignore[arg-type]
+        k = self.dim
+        out[19 : 19 + k] = self.gains.stiffness
+        out[25 : 25 + k] = self.gains.damping
+        out[CARTESIAN_FIXED:] = self.joint_damping
 
     def __repr__(self) -> str:
         return (

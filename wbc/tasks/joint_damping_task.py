@@ -10,6 +10,7 @@ from wbc._kernels import joint_torque_terms
 from wbc._validation import nonnegative_vector
 from wbc.baselines.jt_impedance import LAB_JOINT_DAMPING
 from wbc.objective import Residual
+from wbc.spec import JOINT, TaskSpec
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -53,6 +54,17 @@ class JointDampingTask(Task):
         # One compiled call (reference: the numpy products in the docstring).
         neg_tau0, b = joint_torque_terms(_NO_SPRING, state.q, state.q, self.damping, state.v, state.M_inv)
         return Residual(self._identity, b, state.M, full_rank=True, unweighted=(state.M, neg_tau0))
+
+    def compiled_spec(self) -> TaskSpec:
+        """A joint task without a spring (:mod:`wbc.spec`)."""
+        return TaskSpec(JOINT, -1, 0, self.damping.shape[0])
+
+    def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
+        """Write weight and damping into ``out`` (:mod:`wbc.spec`)."""
+        n = self.damping.shape[0]
+        out[0] = self.weight
+        out[1] = 0.0
+        out[2 + 2 * n :] = self.damping
 
     def __repr__(self) -> str:
         return f"JointDampingTask(damping={self.damping.tolist()}, weight={self.weight:g}, priority={self.priority})"

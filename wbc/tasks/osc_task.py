@@ -10,6 +10,7 @@ from wbc._kernels import osc_terms
 from wbc._validation import nonnegative_vector, scalar
 from wbc.exceptions import TaskDefinitionError
 from wbc.objective import Residual
+from wbc.spec import OSC, TaskSpec
 from wbc.tasks.cartesian_task import CartesianTask
 
 if TYPE_CHECKING:
@@ -150,6 +151,22 @@ class OSCTask(CartesianTask):
         )
         self.wrench = F
         return Residual(J, b, Lambda)
+
+    def compiled_spec(self) -> TaskSpec:
+        """An OSC task on the frame's first ``dim`` rows (:mod:`wbc.spec`)."""
+        return TaskSpec(OSC, self.frame_id, 0, self.dim)
+
+    def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
+        """Write target, stiffness, damping ratio and fixed damping into ``out`` (:mod:`wbc.spec`)."""
+        self.pose_inputs(t, rotation, out)  # type: ignore[arg-type]
+        k = self.dim
+        out[19 : 19 + k] = self.stiffness
+        out[31] = self.damping_ratio
+        if self.damping is None:
+            out[32] = 0.0
+        else:
+            out[25 : 25 + k] = self.damping
+            out[32] = 1.0
 
     def __repr__(self) -> str:
         return (

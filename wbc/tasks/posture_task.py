@@ -10,6 +10,7 @@ from wbc._kernels import joint_torque_terms
 from wbc._validation import nonnegative_vector, vector
 from wbc.baselines.jt_impedance import LAB_JOINT_DAMPING
 from wbc.objective import Residual
+from wbc.spec import JOINT, TaskSpec
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -77,6 +78,19 @@ class PostureTask(Task):
         # One compiled call for tau0 (reference: torque()), M^-1 tau0 and -tau0.
         neg_tau0, b = joint_torque_terms(self.stiffness, self.target, state.q, self.damping, state.v, state.M_inv)
         return Residual(self._identity, b, state.M, full_rank=True, unweighted=(state.M, neg_tau0))
+
+    def compiled_spec(self) -> TaskSpec:
+        """A joint task with a spring (:mod:`wbc.spec`)."""
+        return TaskSpec(JOINT, -1, 0, self.nv)
+
+    def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
+        """Write weight, stiffness, target and damping into ``out`` (:mod:`wbc.spec`)."""
+        n = self.nv
+        out[0] = self.weight
+        out[1] = 1.0
+        out[2 : 2 + n] = self.stiffness
+        out[2 + n : 2 + 2 * n] = self.target
+        out[2 + 2 * n :] = self.damping
 
     def __repr__(self) -> str:
         return (

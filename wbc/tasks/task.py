@@ -9,7 +9,10 @@ from wbc._validation import scalar
 from wbc.exceptions import TaskDefinitionError
 
 if TYPE_CHECKING:
+    import numpy as np
+
     from wbc.objective import Objective, Residual
+    from wbc.spec import TaskSpec
     from wbc.state import RobotState
 
 
@@ -45,6 +48,22 @@ class Task(abc.ABC):
 
         ``state`` carries ``M`` and ``M_inv``.
         """
+
+    def compiled_spec(self) -> TaskSpec | None:
+        """What the compiled assembly needs to know of the task (:mod:`wbc.spec`), or ``None`` if it has no compiled form."""
+        return None
+
+    def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
+        """Write the task's parameters at time ``t`` [s] into its row ``out`` (layout: :mod:`wbc.spec`).
+
+        ``rotation`` is the task frame's orientation this step (frame to world),
+        ``None`` for a joint task.
+
+        Raises:
+            TaskDefinitionError: The task has no compiled form.
+        """
+        msg = f"{type(self).__name__} has no compiled form (compiled_spec() is None)"
+        raise TaskDefinitionError(msg)
 
     def compute_objective(self, state: RobotState, t: float) -> Objective:
         r"""Return the task's weighted cost :math:`\tfrac{w}{2} r^T W r` as ``(H, c)``."""

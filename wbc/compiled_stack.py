@@ -1,0 +1,275 @@
+r"""The compiled step of any stack of the shipped tasks and limits.
+
+When the controller is built, every task and limit is asked for its
+:meth:`compiled_spec` (:mod:`wbc.spec`); if each has one, the stack's
+structure (which task at which level, how many rows, which frames) is laid
+out once in integer tables and one float workspace. A step then runs
+Pinocchio's calls, writes each task's targets and gains and each limit's
+previous command into one parameter array (``compiled_inputs``), and makes
+one compiled call, :func:`wbc.kernels.assembly.assemble_step`, which
+assembles every row and tries the equality-first closed form. When a limit
+would be active, the same workspace holds every level's objective and the
+limits, and :meth:`wbc.solve.HierarchicalQP.solve_assembled` solves them: the
+same solver code as the reference path, on the same numbers.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from wbc.kernels import assembly
+from wbc.kernels.assembly import CLOSED_FORM, CONTRADICT, SOLVE
+from wbc.kernels.assembly import (
+    L_A, L_B, L_C, L_C_LEVEL, L_H, L_LB, L_LOWER, L_M, L_MINV, L_TAU, L_UB, L_UPPER, L_WRENCH, L_X, M_BOX,
+    M_CLIP, M_TORQUE, M_TRY,
+)
+from wbc.solve import NULL_SPACE_RCOND, REGULARIZATION
+from wbc.spec import JOINT, TORQUE, task_params
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from wbc.limits import Limit
+    from wbc.robot import Robot
+    from wbc.state import RobotState
+    from wbc.tasks import Task
+
+_WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_ANNOUNCED = False
+
+#: Time numba takes to compile the step's kernels with a cold cache [s]: measured on the
+#: project's 2-core machine (``python benchmarks/first_step.py --cold``).
+FIRST_COMPILE_S = 20
+
+
+def announce_first_compile() -> None:
+    """Say on stderr, once per process, that numba compiles the kernels when its cache is cold.
+
+    The kernels are cached on disk (``cache=True``), so only the first process
+    after an install (or a change of the kernels) compiles them.
+    """
+    global _ANNOUNCED
+    if _ANNOUNCED:
+        return
+    _ANNOUNCED = True
+    if assembly.assemble_step.signatures or kernels_cached():
+        return
+    print(f"wbc: compiling kernels, once: about {FIRST_COMPILE_S} s", file=sys.stderr, flush=True)
+
+
+def kernels_cached() -> bool:
+    """Whether numba's on-disk cache holds the compiled :func:`~wbc.kernels.assembly.assemble_step`."""
+    from pathlib import Path
+
+    # numba's cache locator (its own attribute): the directory its index files go to.
+    path = Path(assembly.assemble_step._cache._cache_path)
+    return path.is_dir() and any(path.glob("assembly.assemble_step-*.nbi"))
+
+
+__all__ = ["CLOSED_FORM", "CONTRADICT", "SOLVE", "CompiledStack", "announce_first_compile", "kernels_cached"]
+
+
+def _compiled_as_defined(task: Task) -> bool:
+    """Whether ``task`` has a compiled form written for its own residual.
+
+    A subclass that overrides ``compute_residual`` but not ``compiled_spec``
+    would be assembled as its parent: it runs the reference path instead.
+    """
+    if task.compiled_spec() is None:
+        return False
+    for klass in type(task).__mro__:
+        if "compute_residual" in vars(klass):
+            return "compiled_spec" in vars(klass)
+    return False
+
+
+class CompiledStack:
+    """The compiled step of one controller's stack (build it with :meth:`plan`).
+
+    Attributes:
+        steps: Steps on which the closed form gave the torque.
+        declined: Steps handed to the solver (a limit active, or no closed form tried).
+    """
+
+    def __init__(self, robot: Robot, levels: Sequence[Sequence[Task]], limits: Sequence[Limit],
+                 data: pin.Data, dt: float) -> None:
+        self.robot = robot
+        self.model = robot.pin_model
+        self.data = data
+        self.dt = float(dt)
+        n = robot.nv
+        self.n = n
+        self.tasks = [task for level in levels for task in level]
+        self.limits = list(limits)
+        specs = [task.compiled_spec() for task in self.tasks]
+        lspecs = [limit.compiled_spec() for limit in self.limits]
+        frames = sorted({s.frame for s in specs if s.kind != JOINT})
+        self.frame_ids = tuple(frames)
+        slot = {f: i for i, f in enumerate(frames)}
+        # Structure tables.
+        tasks_i, levels_i = [], []
+        row = p = t = 0
+        for k, level in enumerate(levels):
+            start_row, start_task = row, t
+            for _task in level:
+                s = specs[t]
+                tasks_i.append((s.kind, k, slot.get(s.frame, -1), s.row0, s.dim, p, row))
+                row += s.dim
+                p += task_params(s.kind, n)
+                t += 1
+            levels_i.append((start_row, row, start_task, t))
+        self.task_offsets = [r[5] for r in tasks_i]
+        limits_i = []
+        m = 0
+        self.limit_offsets = []
+        for s in lspecs:
+            limits_i.append((s.kind, p, m))
+            self.limit_offsets.append(p)
+            p += s.n_params
+            m += s.rows
+        box = p
+        p += n
+        self.params = np.zeros(p)
+        self.params[box:box + n] = robot.limits.tau_max
+        self.tasks_i = np.array(tasks_i, dtype=np.int64).reshape(-1, 7)
+        self.levels_i = np.array(levels_i, dtype=np.int64).reshape(-1, 4)
+        self.limits_i = np.array(limits_i, dtype=np.int64).reshape(-1, 3)
+        n_tasks, n_levels = len(self.tasks), len(levels)
+        sizes = [n * n, n * n, row * n, row, n_tasks * 36, n_levels * n * n, n_levels * n, m * n, m, m, n, n, n, n,
+                 n_tasks * 6, n_tasks * n]
+        offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        self.layout = offsets[:-1].copy()
+        self.ws = np.zeros(int(offsets[-1]))
+        torque = next((i for i, s in enumerate(lspecs) if s.kind == TORQUE), -1)
+        self.mode = np.zeros(4, dtype=np.int64)
+        self.mode[M_CLIP] = 0 if not lspecs else (2 if torque >= 0 else 1)
+        self.mode[M_TORQUE] = max(torque, 0)
+        self.mode[M_BOX] = box
+        self.frames = np.zeros((max(len(frames), 1), 6 * n + 18))
+        self.frame_views = [
+            (fr[: 6 * n].reshape(6, n), fr[6 * n : 6 * n + 6], fr[6 * n + 6 : 6 * n + 9], fr[6 * n + 9 :].reshape(3, 3))
+            for fr in self.frames
+        ]
+        # Views the solver and the controller read.
+        ws, lay = self.ws, self.layout
+        self.M = ws[lay[L_M] : lay[L_M] + n * n].reshape(n, n)
+        self.M_inv = ws[lay[L_MINV] : lay[L_MINV] + n * n].reshape(n, n)
+        A = ws[lay[L_A] : lay[L_A] + row * n].reshape(row, n)
+        b = ws[lay[L_B] : lay[L_B] + row]
+        H = ws[lay[L_H] : lay[L_H] + n_levels * n * n].reshape(n_levels, n, n)
+        c = ws[lay[L_C_LEVEL] : lay[L_C_LEVEL] + n_levels * n].reshape(n_levels, n)
+        self.level_views = [(H[k], c[k], A[r0:r1], b[r0:r1]) for k, (r0, r1, _, _) in enumerate(levels_i)]
+        self.C = ws[lay[L_C] : lay[L_C] + m * n].reshape(m, n)
+        self.lower = ws[lay[L_LOWER] : lay[L_LOWER] + m]
+        self.upper = ws[lay[L_UPPER] : lay[L_UPPER] + m]
+        self.lb = ws[lay[L_LB] : lay[L_LB] + n]
+        self.ub = ws[lay[L_UB] : lay[L_UB] + n]
+        self.x = ws[lay[L_X] : lay[L_X] + n]
+        self.tau = ws[lay[L_TAU] : lay[L_TAU] + n]
+        self.wrench = ws[lay[L_WRENCH] : lay[L_WRENCH] + n_tasks * 6].reshape(n_tasks, 6)
+        #: Per Cartesian task: the task, its parameter row, its frame slot, its rows, its index.
+        self.cartesian = [
+            (task, self.params[off : off + task_params(s.kind, n)], slot[s.frame], s.dim, i)
+            for i, (task, s, off) in enumerate(zip(self.tasks, specs, self.task_offsets, strict=True))
+            if s.kind != JOINT
+        ]
+        self.joint = [
+            (task, self.params[off : off + task_params(s.kind, n)])
+            for task, s, off in zip(self.tasks, specs, self.task_offsets, strict=True) if s.kind == JOINT
+        ]
+        self.limit_rows = [
+            (limit, self.params[off : off + s.n_params]) for limit, s, off in zip(self.limits, lspecs, self.limit_offsets, strict=True)
+        ]
+        for limit, out in self.limit_rows:
+            limit.compiled_inputs(out)
+        self.zero_v = np.zeros(n)
+        self.steps = 0
+        self.declined = 0
+        self._pinocchio: tuple = ()
+        announce_first_compile()
+
+    @classmethod
+    def plan(cls, robot: Robot, levels: Sequence[Sequence[Task]], limits: Sequence[Limit], data: pin.Data,
+             dt: float) -> CompiledStack | None:
+        """Return the compiled step of a stack, or ``None`` if a task or limit has no :meth:`compiled_spec`."""
+        if robot.nq != robot.nv:
+            return None  # the joint kernels take q and v of one size
+        if any(not _compiled_as_defined(task) for level in levels for task in level):
+            return None
+        if any(limit.compiled_spec() is None for limit in limits):
+            return None
+        return cls(robot, levels, limits, data, dt)
+
+    def refresh_limits(self) -> None:
+        """Read every limit's parameters again (after a change to one, or a reset)."""
+        for limit, out in self.limit_rows:
+            limit.compiled_inputs(out)
+
+    def __call__(self, q: np.ndarray, v: np.ndarray, t: float, try_closed_form: bool) -> tuple[int, float]:
+        """Run Pinocchio and the compiled assembly on a validated state; return ``(code, dynamics_us)``.
+
+        ``code`` is :data:`~wbc.kernels.assembly.CLOSED_FORM` (the torque is
+        in :attr:`tau`, :math:`\\ddot q` in :attr:`x`), ``SOLVE`` (the
+        workspace holds the QP: :attr:`level_views`, :attr:`C`, ... ) or
+        ``CONTRADICT``.
+        """
+        clock = time.perf_counter_ns
+        start = clock()
+        model, data = self.model, self.data
+        pin.forwardKinematics(model, data, q, v, self.zero_v)
+        pin.computeJointJacobians(model, data)
+        kinematics = []
+        for fid, (J, jdv, pos, rot) in zip(self.frame_ids, self.frame_views, strict=False):
+            placement = pin.updateFramePlacement(model, data, fid)
+            J6 = pin.getFrameJacobian(model, data, fid, _WORLD)
+            acc = pin.getFrameClassicalAcceleration(model, data, fid, _WORLD).vector
+            J[:] = J6
+            jdv[:] = acc
+            pos[:] = placement.translation
+            rot[:] = placement.rotation
+            kinematics.append((fid, placement, J6, acc))
+        M_raw = pin.crba(model, data, q)
+        h = pin.nonLinearEffects(model, data, q, v)
+        dynamics_us = (clock() - start) * 1e-3
+        self._pinocchio = (q, v, kinematics, M_raw, h)
+        for task, out, slot, _dim, _i in self.cartesian:
+            task.compiled_inputs(t, self.frame_views[slot][3], out)
+        for task, out in self.joint:
+            task.compiled_inputs(t, None, out)
+        n = self.n
+        for limit, out in self.limit_rows:
+            previous = limit.previous
+            if previous is None:
+                out[-1] = 0.0
+            else:
+                out[-1 - n : -1] = previous
+                out[-1] = 1.0
+        self.mode[M_TRY] = 1 if try_closed_form else 0
+        code = assembly.assemble_step(
+            self.tasks_i, self.levels_i, self.limits_i, self.layout, self.mode, self.params, q, v, M_raw, h,
+            self.frames, self.dt, REGULARIZATION, NULL_SPACE_RCOND, self.ws,
+        )
+        wrench = self.wrench
+        for task, _out, _slot, dim, i in self.cartesian:
+            task.wrench = wrench[i, :dim].copy()
+        if code == assembly.CLOSED_FORM:
+            self.steps += 1
+        else:
+            self.declined += 1
+        return code, dynamics_us
+
+    @property
+    def h(self) -> np.ndarray:
+        """Pinocchio's :math:`h` of the last step [N·m]."""
+        return self._pinocchio[4]
+
+    def state(self) -> RobotState:
+        """The :class:`~wbc.RobotState` of the last step, from its own Pinocchio calls (for the fallbacks)."""
+        q, v, kinematics, M_raw, h = self._pinocchio
+        return self.robot.state_from_pinocchio(q, v, kinematics, M_raw, h, True)
+

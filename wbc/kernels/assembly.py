@@ -1,0 +1,290 @@
+r"""One stack's QP in one compiled call: task rows, limits, level objectives, equality-first closed form.
+
+:func:`assemble_step` does, for any stack of the shipped tasks and limits
+(any number of tasks and levels, any number of joints), what the reference
+path of :class:`~wbc.solve.HierarchicalQP` does in Python, with the same
+kernels of :mod:`wbc._kernels` in the same order:
+
+1. :math:`M, M^{-1}` (:func:`~wbc._kernels.mass_matrix_terms`);
+2. every task's rows :math:`A`, target :math:`b`, metric and wrench
+   (:func:`~wbc._kernels.osc_terms`, :func:`~wbc._kernels.impedance_terms`,
+   :func:`~wbc._kernels.joint_torque_terms`; the orientation error by
+   :func:`~wbc.kernels.rotation.log3`);
+3. every limit's rows and bounds (:func:`~wbc._kernels.torque_rows`, the
+   viable and rate-aware bounds), tightened in order;
+4. the objectives of the levels the hierarchy's closed form reads, then
+   that closed form (:func:`~wbc.kernels.hierarchy.closed_form_hierarchy`):
+   if its point meets every limit it is the QP's optimum, and the torque
+   :math:`M\ddot q + h`, clipped, is written;
+5. otherwise every level's objective, for the solver.
+
+The stack's structure is fixed when the controller is built
+(:class:`wbc.compiled_stack.CompiledStack`) and passed as integer tables;
+the numbers that change between steps travel in one parameter array (layout:
+:mod:`wbc.spec`). Results go into one float workspace, carved by ``layout``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from wbc._kernels import (
+    clip_to_band,
+    impedance_terms,
+    joint_torque_terms,
+    limits_contradict,
+    mass_matrix_terms,
+    null_projector,
+    osc_terms,
+    rate_aware_position_bounds,
+    rate_aware_velocity_bounds,
+    tighten_bounds,
+    torque_rows,
+    viable_bounds,
+)
+from wbc.kernels.hierarchy import RANK_RCOND, closed_form_hierarchy, levels_needing_objectives
+from wbc.kernels.rotation import log3
+from wbc.limits.limit import JERK_SHARE
+from wbc.spec import CARTESIAN_FIXED, IMPEDANCE, JOINT, OSC, POSITION, TORQUE, VELOCITY
+
+#: Return codes of :func:`assemble_step`.
+CLOSED_FORM, SOLVE, CONTRADICT = 0, 1, 2
+
+#: Offsets in ``layout`` (indices into the workspace).
+(L_M, L_MINV, L_A, L_B, L_LAM, L_H, L_C_LEVEL, L_C, L_LOWER, L_UPPER, L_LB, L_UB, L_X, L_TAU, L_WRENCH,
+ L_NEGTAU0) = range(16)
+#: Entries of ``mode``: try the closed form, clip (0 none, 1 box, 2 band), the torque limit that
+#: clips, where the robot's torque limits are in ``params``.
+M_TRY, M_CLIP, M_TORQUE, M_BOX = range(4)
+
+_BIG = 1e10
+
+
+@njit(cache=True)
+def velocity_bounds(v: np.ndarray, v_max: np.ndarray, deceleration: np.ndarray, dt: float,
+                    lb: np.ndarray, ub: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Bounds of :class:`wbc.limits.JointVelocityLimit` without a torque rate, into ``lb, ub``.
+
+    Reference: :meth:`wbc.limits.JointVelocityLimit.bounds` without ``M_inv``.
+    """
+    for i in range(v.shape[0]):
+        lb[i] = (-v_max[i] - v[i]) / dt
+        ub[i] = (v_max[i] - v[i]) / dt
+        if v[i] > v_max[i]:
+            ub[i] = max(ub[i], -deceleration[i])
+        if v[i] < -v_max[i]:
+            lb[i] = min(lb[i], deceleration[i])
+
+
+@njit(cache=True)
+def _level_objective(k: int, tasks_i: np.ndarray, levels_i: np.ndarray, params: np.ndarray, M: np.ndarray,
+                     A: np.ndarray, b: np.ndarray, lam: np.ndarray, negtau0: np.ndarray, H: np.ndarray,
+                     c: np.ndarray, reg: float, rcond: float) -> None:  # pragma: no cover - compiled
+    r"""Level ``k``'s :math:`(H, c)` into ``H[k], c[k]``, as :meth:`wbc.solve.HierarchicalQP._level_objective`.
+
+    Each task's :math:`\tfrac{w}{2}(Ax-b)^TW(Ax-b)`, the joint tasks by their
+    :math:`(wM, -w\tau_0)`; summed tasks 1.. first, then task 0 (the
+    reference's order); plus :math:`\epsilon\,\bar h\,(I - A^+A)` when no
+    task of the level is full rank.
+    """
+    n = M.shape[0]
+    r0, r1, t0, t1 = levels_i[k, 0], levels_i[k, 1], levels_i[k, 2], levels_i[k, 3]
+    Hk = H[k]
+    ck = c[k]
+    Hk[:, :] = 0.0
+    ck[:] = 0.0
+    full_rank = False
+    for step in range(t1 - t0):
+        t = t0 + 1 + step if step + 1 < t1 - t0 else t0  # tasks 1.. then task 0
+        kind, dim, p, row = tasks_i[t, 0], tasks_i[t, 4], tasks_i[t, 5], tasks_i[t, 6]
+        w = params[p]
+        if kind == JOINT:
+            full_rank = True
+            Hk += w * M
+            ck += w * negtau0[t]
+        else:
+            J = A[row:row + dim]
+            WA = np.ascontiguousarray(lam[t, :dim, :dim]) @ J
+            Hk += w * (J.T @ WA)
+            ck += -w * (WA.T @ b[row:row + dim])
+    if not full_rank:
+        trace = 0.0
+        for i in range(n):
+            trace += Hk[i, i]
+        scale = max(trace / n, 1e-12)
+        P = null_projector(np.ascontiguousarray(A[r0:r1]), rcond)
+        Hk += (reg * scale) * P
+        Hk[:, :] = 0.5 * (Hk + Hk.T)
+
+
+@njit(cache=True)
+def assemble_step(
+    tasks_i: np.ndarray, levels_i: np.ndarray, limits_i: np.ndarray, layout: np.ndarray, mode: np.ndarray,
+    params: np.ndarray, q: np.ndarray, v: np.ndarray, M_raw: np.ndarray, h: np.ndarray, frames: np.ndarray,
+    dt: float, reg: float, rcond: float, ws: np.ndarray,
+) -> int:  # pragma: no cover - compiled
+    """Assemble one step of a stack into ``ws`` and try its equality-first closed form (module docstring).
+
+    Args:
+        tasks_i: Per task ``(kind, level, frame slot, row0, dim, param offset, row offset)``, in level order.
+        levels_i: Per level ``(first row, end row, first task, end task)``.
+        limits_i: Per limit ``(kind, param offset, row offset in C)``.
+        layout: Workspace offsets (``L_*``).
+        mode: ``M_*`` entries.
+        params: Task rows, limit rows, the robot's torque limits.
+        q: Joint positions [rad] (``n_q = n_v``).
+        v: Joint velocities [rad/s].
+        M_raw: Pinocchio's ``crba`` output.
+        h: Pinocchio's ``nonLinearEffects`` [N·m].
+        frames: Per frame slot: ``J`` (6 x n, row-major), ``J̇v`` (6), position (3), rotation (9, row-major).
+        dt: Control period [s].
+        reg: Null-space regulariser (:data:`wbc.solve.REGULARIZATION`).
+        rcond: Null-space cut-off (:data:`wbc.solve.NULL_SPACE_RCOND`).
+        ws: The workspace.
+
+    Returns:
+        :data:`CLOSED_FORM` (torque written), :data:`SOLVE` (every level's
+        objective written: the solver's turn) or :data:`CONTRADICT` (some
+        bounds cross).
+    """
+    n = v.shape[0]
+    n_tasks, n_levels = tasks_i.shape[0], levels_i.shape[0]
+    rows = levels_i[n_levels - 1, 1]
+    M = ws[layout[L_M]:layout[L_M] + n * n].reshape((n, n))
+    Minv = ws[layout[L_MINV]:layout[L_MINV] + n * n].reshape((n, n))
+    A = ws[layout[L_A]:layout[L_A] + rows * n].reshape((rows, n))
+    b = ws[layout[L_B]:layout[L_B] + rows]
+    lam = ws[layout[L_LAM]:layout[L_LAM] + n_tasks * 36].reshape((n_tasks, 6, 6))
+    H = ws[layout[L_H]:layout[L_H] + n_levels * n * n].reshape((n_levels, n, n))
+    c = ws[layout[L_C_LEVEL]:layout[L_C_LEVEL] + n_levels * n].reshape((n_levels, n))
+    m = (layout[L_UPPER] - layout[L_LOWER])
+    C = ws[layout[L_C]:layout[L_C] + m * n].reshape((m, n))
+    lower = ws[layout[L_LOWER]:layout[L_LOWER] + m]
+    upper = ws[layout[L_UPPER]:layout[L_UPPER] + m]
+    lb = ws[layout[L_LB]:layout[L_LB] + n]
+    ub = ws[layout[L_UB]:layout[L_UB] + n]
+    x_out = ws[layout[L_X]:layout[L_X] + n]
+    tau = ws[layout[L_TAU]:layout[L_TAU] + n]
+    wrench = ws[layout[L_WRENCH]:layout[L_WRENCH] + n_tasks * 6].reshape((n_tasks, 6))
+    negtau0 = ws[layout[L_NEGTAU0]:layout[L_NEGTAU0] + n_tasks * n].reshape((n_tasks, n))
+
+    M_new, Minv_new = mass_matrix_terms(M_raw, True)
+    M[:, :] = M_new
+    Minv[:, :] = Minv_new
+    # Tasks.
+    for t in range(n_tasks):
+        kind, slot, row0, dim, p, row = (
+            tasks_i[t, 0], tasks_i[t, 2], tasks_i[t, 3], tasks_i[t, 4], tasks_i[t, 5], tasks_i[t, 6]
+        )
+        if kind == JOINT:
+            spring = params[p + 1] == 1.0
+            K = params[p + 2:p + 2 + n] if spring else params[p + 2:p + 2]
+            q_d = params[p + 2 + n:p + 2 + 2 * n]
+            D = params[p + 2 + 2 * n:p + 2 + 3 * n]
+            neg, bt = joint_torque_terms(K, q_d if spring else q, q, D, v, Minv)
+            A[row:row + n, :] = 0.0
+            for i in range(n):
+                A[row + i, i] = 1.0
+            b[row:row + n] = bt
+            negtau0[t] = neg
+            continue
+        fr = frames[slot]
+        J6 = fr[:6 * n].reshape((6, n))
+        jdv6 = fr[6 * n:6 * n + 6]
+        position = fr[6 * n + 6:6 * n + 9]
+        R = fr[6 * n + 9:6 * n + 18].reshape((3, 3))
+        vel = J6 @ v
+        J = np.ascontiguousarray(J6[row0:row0 + dim])
+        e = np.zeros(dim)
+        ed = np.zeros(dim)
+        xdd = np.zeros(dim)
+        k = 0
+        if row0 == 0:
+            for i in range(3):
+                e[i] = params[p + 1 + i] - position[i]
+                ed[i] = params[p + 4 + i] - vel[i]
+                xdd[i] = params[p + 7 + i]
+            k = 3
+        if row0 + dim == 6:
+            R_d = params[p + 10:p + 19].reshape((3, 3))
+            e_R = np.empty(3)
+            log3(R_d @ R.T, e_R)
+            for i in range(3):
+                e[k + i] = e_R[i]
+                ed[k + i] = 0.0 - vel[3 + i]
+        K = params[p + 19:p + 19 + dim]
+        if kind == OSC:
+            D_fixed = params[p + 25:p + 25 + dim] if params[p + 32] == 1.0 else params[p + 25:p + 25]
+            bt, F, Lam = osc_terms(J, np.ascontiguousarray(jdv6[row0:row0 + dim]), Minv, e, ed, xdd, K,
+                                   params[p + 31], D_fixed)
+        else:  # IMPEDANCE
+            F = K * e + params[p + 25:p + 25 + dim] * ed
+            Kq = params[p + CARTESIAN_FIXED:p + CARTESIAN_FIXED + n]
+            bt, Lam = impedance_terms(J, Minv, F, Kq, v)
+        A[row:row + dim] = J
+        b[row:row + dim] = bt
+        lam[t, :dim, :dim] = Lam
+        wrench[t, :dim] = F
+    # Limits.
+    lb[:] = -_BIG
+    ub[:] = _BIG
+    for j in range(limits_i.shape[0]):
+        kind, p, r = limits_i[j, 0], limits_i[j, 1], limits_i[j, 2]
+        body = 2 * n if kind == TORQUE else (4 * n if kind == POSITION else 3 * n)
+        has_rate = params[p + body] == 1.0
+        has_prev = params[p + body + 1 + n] == 1.0
+        prev = params[p + body + 1:p + body + 1 + n] if has_prev else h
+        if kind == TORQUE:
+            tau_max, rate = params[p:p + n], params[p + n:p + 2 * n]
+            banded = has_rate and has_prev
+            low, high = torque_rows(tau_max, h, prev if banded else h, rate if banded else tau_max, dt, banded)
+            C[r:r + n] = M
+            lower[r:r + n] = low
+            upper[r:r + n] = high
+        elif kind == POSITION:
+            q_lo, q_up, a_max, rate = params[p:p + n], params[p + n:p + 2 * n], params[p + 2 * n:p + 3 * n], params[p + 3 * n:p + 4 * n]
+            if has_rate:
+                lo, hi = rate_aware_position_bounds(q, v, Minv, h, prev, q_lo, q_up, a_max, rate, dt, JERK_SHARE, has_prev)
+            else:
+                lo, hi = viable_bounds(q, v, q_lo, q_up, a_max, dt)
+            tighten_bounds(lb, ub, lo, hi)
+        else:  # VELOCITY
+            v_max, decel, rate = params[p:p + n], params[p + n:p + 2 * n], params[p + 2 * n:p + 3 * n]
+            if has_rate:
+                lo, hi = rate_aware_velocity_bounds(v, Minv, h, prev, v_max, decel, rate, dt, JERK_SHARE, has_prev)
+            else:
+                lo = np.empty(n)
+                hi = np.empty(n)
+                velocity_bounds(v, v_max, decel, dt, lo, hi)
+            tighten_bounds(lb, ub, lo, hi)
+    if limits_contradict(lb, ub, lower, upper):
+        return CONTRADICT
+    done = np.zeros(n_levels, dtype=np.bool_)
+    if mode[M_TRY] == 1:
+        rows_i = np.ascontiguousarray(levels_i[:, :2])
+        need = levels_needing_objectives(A, rows_i, RANK_RCOND)
+        for k in range(n_levels):
+            if need[k]:
+                _level_objective(k, tasks_i, levels_i, params, M, A, b, lam, negtau0, H, c, reg, rcond)
+                done[k] = True
+        x, inactive = closed_form_hierarchy(H, c, A, b, rows_i, C, lower, upper, lb, ub, RANK_RCOND)
+        if inactive:
+            x_out[:] = x
+            tau[:] = M @ x + h
+            clip = mode[M_CLIP]
+            if clip == 2:
+                p = limits_i[mode[M_TORQUE], 1]
+                tau_max, rate = params[p:p + n], params[p + n:p + 2 * n]
+                banded = params[p + 2 * n] == 1.0 and params[p + 3 * n + 1] == 1.0
+                prev = params[p + 2 * n + 1:p + 3 * n + 1]
+                tau[:] = clip_to_band(tau.copy(), tau_max, prev if banded else tau.copy(),
+                                      rate if banded else tau_max, dt, banded)
+            elif clip == 1:
+                box = params[mode[M_BOX]:mode[M_BOX] + n]
+                tau[:] = np.minimum(np.maximum(tau, -box), box)
+            return CLOSED_FORM
+    for k in range(n_levels):
+        if not done[k]:
+            _level_objective(k, tasks_i, levels_i, params, M, A, b, lam, negtau0, H, c, reg, rcond)
+    return SOLVE

@@ -1,0 +1,165 @@
+r"""The prioritised QP's closed form when no limit is active, for any number of tasks and levels.
+
+Levels are taken in order. A level whose rows, stacked under those above,
+keep full row rank can meet its tasks exactly whatever the levels above did:
+its rows join the equalities :math:`E x = d` with their targets. A level
+that cannot (its tasks conflict with each other or with the levels above)
+gets its optimum :math:`x_k = \arg\min f_k` s.t. :math:`E x = d` from the
+KKT system, and its rows join the equalities with :math:`A_k x_k`. The last
+level's minimiser is the answer. When every point taken meets every limit
+(``lb <= x <= ub``, ``lower <= C x <= upper``), no inequality is active and
+this is the lexicographic optimum the level-by-level solve finds; otherwise
+``ok`` is ``False`` and the solver runs. With two levels of full row rank
+this is the equality-first KKT point of :func:`wbc._kernels.equality_qp`.
+
+Reference: :func:`wbc.solve.reference_closed_form_hierarchy` (numpy SVD and
+``numpy.linalg.solve`` on the KKT blocks).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from wbc._kernels import _cho_solve, _cholesky, sym_eig
+
+#: Rows count as independent while their smallest singular value exceeds this share of the largest.
+RANK_RCOND = 1e-7
+
+
+@njit(cache=True)
+def full_row_rank(E: np.ndarray, rcond: float) -> bool:  # pragma: no cover - compiled
+    """Whether ``E`` (``(m, n)``) has rank ``m``: the eigenvalues of :math:`EE^T` above ``rcond²`` of the largest."""
+    m = E.shape[0]
+    if m == 0:
+        return True
+    if m > E.shape[1]:
+        return False
+    w, _ = sym_eig(E @ E.T)
+    return w.min() > rcond * rcond * w.max()
+
+
+@njit(cache=True)
+def row_basis(E: np.ndarray, d: np.ndarray, rcond: float) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+    r"""Independent rows spanning ``E``'s, and their targets: :math:`S_r^{-1} U_r^T (E, d)` from :math:`EE^T = U S^2 U^T`.
+
+    For consistent :math:`E x = d` the set of solutions is the same.
+    """
+    w, U = sym_eig(E @ E.T)
+    top = w.max()
+    keep = np.flatnonzero(w > rcond * rcond * top)
+    Ur = U[:, keep] / np.sqrt(w[keep])
+    return np.ascontiguousarray(Ur.T @ E), Ur.T @ d
+
+
+@njit(cache=True)
+def kkt(H: np.ndarray, c: np.ndarray, E: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, bool]:  # pragma: no cover
+    r"""Minimiser of :math:`\tfrac12 x^THx + c^Tx` s.t. :math:`Ex = d` (``E`` of full row rank), and whether it is sound.
+
+    :math:`x = x_0 - H^{-1}E^T\lambda`, :math:`x_0 = -H^{-1}c`,
+    :math:`(EH^{-1}E^T)\lambda = Ex_0 - d`, both by Cholesky. ``False`` when
+    :math:`H` or the Schur complement is not safely positive definite, or
+    :math:`Ex = d` is off by more than ``1e-9 (1 + |d|)``.
+    """
+    n, m = H.shape[0], E.shape[0]
+    L, ok = _cholesky(H)
+    if not ok:
+        return np.zeros(n), False
+    x = _cho_solve(L, -c)
+    if m == 0:
+        return x, True
+    Y = np.empty((n, m))
+    for r in range(m):
+        Y[:, r] = _cho_solve(L, E[r].copy())
+    Ls, ok = _cholesky(E @ Y)
+    if not ok:
+        return x, False
+    lam = _cho_solve(Ls, E @ x - d)
+    x = x - Y @ lam
+    r = E @ x - d
+    for i in range(m):
+        if not abs(r[i]) <= 1e-9 * (1.0 + abs(d[i])):
+            return x, False
+    return x, True
+
+
+@njit(cache=True)
+def within(x: np.ndarray, C: np.ndarray, lower: np.ndarray, upper: np.ndarray, lb: np.ndarray,
+           ub: np.ndarray) -> bool:  # pragma: no cover - compiled
+    """Whether ``lb <= x <= ub`` and ``lower <= C x <= upper`` (NaN fails)."""
+    for i in range(x.shape[0]):
+        if not lb[i] <= x[i] <= ub[i]:
+            return False
+    for r in range(C.shape[0]):
+        acc = 0.0
+        for k in range(x.shape[0]):
+            acc += C[r, k] * x[k]
+        if not lower[r] <= acc <= upper[r]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def levels_needing_objectives(A: np.ndarray, levels_rows: np.ndarray, rcond: float) -> np.ndarray:  # pragma: no cover
+    """Which levels' objectives :func:`closed_form_hierarchy` reads: the last, and those that lose full row rank."""
+    n_levels = levels_rows.shape[0]
+    need = np.zeros(n_levels, dtype=np.bool_)
+    need[n_levels - 1] = True
+    for k in range(n_levels - 1):
+        if not full_row_rank(np.ascontiguousarray(A[: levels_rows[k, 1]]), rcond):
+            need[k] = True
+            break  # the levels below it are met through the equalities of its optimum: read them all
+    for k in range(n_levels):
+        if need[k]:
+            for j in range(k, n_levels):
+                need[j] = True
+            break
+    return need
+
+
+@njit(cache=True)
+def closed_form_hierarchy(
+    H: np.ndarray, c: np.ndarray, A: np.ndarray, b: np.ndarray, levels_rows: np.ndarray, C: np.ndarray,
+    lower: np.ndarray, upper: np.ndarray, lb: np.ndarray, ub: np.ndarray, rcond: float,
+) -> tuple[np.ndarray, bool]:  # pragma: no cover - compiled
+    """The hierarchy's closed form (module docstring): ``(x, ok)``.
+
+    Args:
+        H: Per level objective, ``(L, n, n)`` (only the levels of
+            :func:`levels_needing_objectives` are read).
+        c: Per level, ``(L, n)``.
+        A: Every level's rows stacked, ``(rows, n)``; ``b`` their targets.
+        levels_rows: Per level ``(first row, end row)`` in ``A``.
+        C, lower, upper, lb, ub: The limits.
+        rcond: :data:`RANK_RCOND`.
+    """
+    n = H.shape[1]
+    n_levels = levels_rows.shape[0]
+    rows = levels_rows[n_levels - 1, 1]
+    E = np.empty((rows, n))
+    d = np.empty(rows)
+    m = 0
+    deficient = False  # the equalities so far have dependent rows
+    x = np.zeros(n)
+    for k in range(n_levels):
+        r0, r1 = levels_rows[k, 0], levels_rows[k, 1]
+        last = k == n_levels - 1
+        if not last and not deficient:
+            E[m:m + r1 - r0] = A[r0:r1]
+            if full_row_rank(E[:m + r1 - r0], rcond):
+                d[m:m + r1 - r0] = b[r0:r1]
+                m += r1 - r0
+                continue
+        if deficient:
+            Eb, db = row_basis(np.ascontiguousarray(E[:m]), d[:m].copy(), rcond)
+        else:
+            Eb, db = np.ascontiguousarray(E[:m]), d[:m].copy()
+        x, ok = kkt(np.ascontiguousarray(H[k]), c[k].copy(), Eb, db)
+        if not ok or not within(x, C, lower, upper, lb, ub):
+            return x, False
+        if not last:
+            E[m:m + r1 - r0] = A[r0:r1]
+            d[m:m + r1 - r0] = A[r0:r1] @ x
+            m += r1 - r0
+            deficient = not full_row_rank(E[:m], rcond)
+    return x, True
