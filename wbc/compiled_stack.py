@@ -187,6 +187,11 @@ class CompiledStack:
         ]
         for limit, out in self.limit_rows:
             limit.compiled_inputs(out)
+        #: Per task: the task, its parameter row, its frame's rotation this step (``None``: a joint task).
+        self.task_rows = [(task, out, self.frame_views[slot][3]) for task, out, slot, _d, _i in self.cartesian]
+        self.task_rows += [(task, out, None) for task, out in self.joint]
+        #: The revision of each task's parameters last written (-1: never).
+        self.seen = [-1] * len(self.task_rows)
         self.zero_v = np.zeros(n)
         self.steps = 0
         self.declined = 0
@@ -237,10 +242,14 @@ class CompiledStack:
         h = pin.nonLinearEffects(model, data, q, v)
         dynamics_us = (clock() - start) * 1e-3
         self._pinocchio = (q, v, kinematics, M_raw, h)
-        for task, out, slot, _dim, _i in self.cartesian:
-            task.compiled_inputs(t, self.frame_views[slot][3], out)
-        for task, out in self.joint:
-            task.compiled_inputs(t, None, out)
+        seen = self.seen
+        for i, (task, out, rotation) in enumerate(self.task_rows):
+            revision = task.revision
+            if revision != seen[i]:
+                task.compiled_inputs(t, rotation, out)
+                seen[i] = task.revision
+            else:
+                task.compiled_targets(t, out)
         n = self.n
         for limit, out in self.limit_rows:
             previous = limit.previous

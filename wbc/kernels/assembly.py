@@ -43,6 +43,7 @@ from wbc._kernels import (
     torque_rows,
     viable_bounds,
 )
+from wbc.kernels.linalg import mm, mmt, mtm, mtv, mv
 from wbc.kernels.hierarchy import RANK_RCOND, closed_form_hierarchy, levels_needing_objectives
 from wbc.kernels.rotation import log3
 from wbc.limits.limit import JERK_SHARE
@@ -105,9 +106,9 @@ def _level_objective(k: int, tasks_i: np.ndarray, levels_i: np.ndarray, params: 
             ck += w * negtau0[t]
         else:
             J = A[row:row + dim]
-            WA = np.ascontiguousarray(lam[t, :dim, :dim]) @ J
-            Hk += w * (J.T @ WA)
-            ck += -w * (WA.T @ b[row:row + dim])
+            WA = mm(lam[t, :dim, :dim], J)
+            Hk += w * mtm(J, WA)
+            ck += -w * mtv(WA, b[row:row + dim])
     if not full_rank:
         trace = 0.0
         for i in range(n):
@@ -194,7 +195,7 @@ def assemble_step(
         jdv6 = fr[6 * n:6 * n + 6]
         position = fr[6 * n + 6:6 * n + 9]
         R = fr[6 * n + 9:6 * n + 18].reshape((3, 3))
-        vel = J6 @ v
+        vel = mv(J6, v)
         J = np.ascontiguousarray(J6[row0:row0 + dim])
         e = np.zeros(dim)
         ed = np.zeros(dim)
@@ -209,7 +210,7 @@ def assemble_step(
         if row0 + dim == 6:
             R_d = params[p + 10:p + 19].reshape((3, 3))
             e_R = np.empty(3)
-            log3(R_d @ R.T, e_R)
+            log3(mmt(R_d, R), e_R)
             for i in range(3):
                 e[k + i] = e_R[i]
                 ed[k + i] = 0.0 - vel[3 + i]
@@ -271,7 +272,7 @@ def assemble_step(
         x, inactive = closed_form_hierarchy(H, c, A, b, rows_i, C, lower, upper, lb, ub, RANK_RCOND)
         if inactive:
             x_out[:] = x
-            tau[:] = M @ x + h
+            tau[:] = mv(M, x) + h
             clip = mode[M_CLIP]
             if clip == 2:
                 p = limits_i[mode[M_TORQUE], 1]

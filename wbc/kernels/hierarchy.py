@@ -22,6 +22,7 @@ import numpy as np
 from numba import njit
 
 from wbc._kernels import _cho_solve, _cholesky, sym_eig
+from wbc.kernels.linalg import mm, mmt, mtm, mtv, mv
 
 #: Rows count as independent while their smallest singular value exceeds this share of the largest.
 RANK_RCOND = 1e-7
@@ -35,7 +36,7 @@ def full_row_rank(E: np.ndarray, rcond: float) -> bool:  # pragma: no cover - co
         return True
     if m > E.shape[1]:
         return False
-    w, _ = sym_eig(E @ E.T)
+    w, _ = sym_eig(mmt(E, E))
     return w.min() > rcond * rcond * w.max()
 
 
@@ -45,11 +46,11 @@ def row_basis(E: np.ndarray, d: np.ndarray, rcond: float) -> tuple[np.ndarray, n
 
     For consistent :math:`E x = d` the set of solutions is the same.
     """
-    w, U = sym_eig(E @ E.T)
+    w, U = sym_eig(mmt(E, E))
     top = w.max()
     keep = np.flatnonzero(w > rcond * rcond * top)
-    Ur = U[:, keep] / np.sqrt(w[keep])
-    return np.ascontiguousarray(Ur.T @ E), Ur.T @ d
+    Ur = np.ascontiguousarray(U[:, keep] / np.sqrt(w[keep]))
+    return mtm(Ur, E), mtv(Ur, d)
 
 
 @njit(cache=True)
@@ -71,12 +72,12 @@ def kkt(H: np.ndarray, c: np.ndarray, E: np.ndarray, d: np.ndarray) -> tuple[np.
     Y = np.empty((n, m))
     for r in range(m):
         Y[:, r] = _cho_solve(L, E[r].copy())
-    Ls, ok = _cholesky(E @ Y)
+    Ls, ok = _cholesky(mm(E, Y))
     if not ok:
         return x, False
-    lam = _cho_solve(Ls, E @ x - d)
-    x = x - Y @ lam
-    r = E @ x - d
+    lam = _cho_solve(Ls, mv(E, x) - d)
+    x = x - mv(Y, lam)
+    r = mv(E, x) - d
     for i in range(m):
         if not abs(r[i]) <= 1e-9 * (1.0 + abs(d[i])):
             return x, False
@@ -159,7 +160,7 @@ def closed_form_hierarchy(
             return x, False
         if not last:
             E[m:m + r1 - r0] = A[r0:r1]
-            d[m:m + r1 - r0] = A[r0:r1] @ x
+            d[m:m + r1 - r0] = mv(A[r0:r1], x)
             m += r1 - r0
             deficient = not full_row_rank(E[:m], rcond)
     return x, True

@@ -154,6 +154,14 @@ class CartesianTask(Task):
                 self.orientation_target = rotation.copy()
             out[10:19] = self.orientation_target.ravel()
 
+    def compiled_targets(self, t: float, out: np.ndarray) -> None:
+        """Write the reference's target at ``t`` into a :mod:`wbc.spec` Cartesian row (nothing for a fixed target)."""
+        if self.reference is not None:
+            x_d, xd_d, xdd_d = self.reference(t)
+            out[1:4] = x_d
+            out[4:7] = xd_d
+            out[7:10] = xdd_d
+
     def jacobian(self, ee: FrameState) -> np.ndarray:
         """Task Jacobian, the frame's ``(dim, n_v)`` rows."""
         return ee.jacobian[: self.dim]

@@ -28,7 +28,20 @@ class Task(abc.ABC):
     Attributes:
         weight: Weight :math:`w` within the task's level, > 0 [cost units].
         priority: Level, 0 for the highest; a non-negative integer.
+        revision: Counts the assignments to the task's attributes (gains,
+            targets, weight): the compiled step re-reads the parameters of a
+            task whose revision changed (an array changed in place is not
+            seen: assign a new one).
     """
+
+    #: Attributes that change at every evaluation without being parameters (no :attr:`revision` bump).
+    volatile_attributes: frozenset[str] = frozenset({"wrench", "revision"})
+
+    def __setattr__(self, name: str, value: object) -> None:
+        """Set an attribute; a parameter (anything not volatile) bumps :attr:`revision`."""
+        object.__setattr__(self, name, value)
+        if name not in self.volatile_attributes:
+            object.__setattr__(self, "revision", self.__dict__.get("revision", 0) + 1)
 
     def __init__(self, weight: float = 1.0, priority: int = 0) -> None:
         self.weight = scalar("weight", weight, minimum=0.0, strict_minimum=True)
@@ -64,6 +77,9 @@ class Task(abc.ABC):
         """
         msg = f"{type(self).__name__} has no compiled form (compiled_spec() is None)"
         raise TaskDefinitionError(msg)
+
+    def compiled_targets(self, t: float, out: np.ndarray) -> None:
+        """Write what changes with time alone (a reference's target at ``t``) into ``out``; the default has none."""
 
     def compute_objective(self, state: RobotState, t: float) -> Objective:
         r"""Return the task's weighted cost :math:`\tfrac{w}{2} r^T W r` as ``(H, c)``."""

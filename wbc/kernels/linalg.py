@@ -1,0 +1,77 @@
+"""Small dense products as compiled loops.
+
+numba's ``@`` calls BLAS, whose per-call cost (a few microseconds on the
+loaded test machine) dwarfs the arithmetic of a 3x7 product; these loops
+cost nanoseconds. Reference: numpy's ``@`` (``tests/test_fast_path.py``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """Return ``A @ B``."""
+    n, k = A.shape
+    m = B.shape[1]
+    out = np.zeros((n, m))
+    for i in range(n):
+        for p in range(k):
+            a = A[i, p]
+            for j in range(m):
+                out[i, j] += a * B[p, j]
+    return out
+
+
+@njit(cache=True)
+def mmt(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """Return ``A @ B.T``."""
+    n, k = A.shape
+    m = B.shape[0]
+    out = np.empty((n, m))
+    for i in range(n):
+        for j in range(m):
+            acc = 0.0
+            for p in range(k):
+                acc += A[i, p] * B[j, p]
+            out[i, j] = acc
+    return out
+
+
+@njit(cache=True)
+def mtm(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """Return ``A.T @ B``."""
+    k, n = A.shape
+    m = B.shape[1]
+    out = np.zeros((n, m))
+    for p in range(k):
+        for i in range(n):
+            a = A[p, i]
+            for j in range(m):
+                out[i, j] += a * B[p, j]
+    return out
+
+
+@njit(cache=True)
+def mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """Return ``A @ x``."""
+    out = np.empty(A.shape[0])
+    for i in range(A.shape[0]):
+        acc = 0.0
+        for j in range(A.shape[1]):
+            acc += A[i, j] * x[j]
+        out[i] = acc
+    return out
+
+
+@njit(cache=True)
+def mtv(A: np.ndarray, x: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """Return ``A.T @ x``."""
+    out = np.zeros(A.shape[1])
+    for i in range(A.shape[0]):
+        a = x[i]
+        for j in range(A.shape[1]):
+            out[j] += A[i, j] * a
+    return out
