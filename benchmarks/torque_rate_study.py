@@ -28,7 +28,7 @@ import numpy as np
 
 from wbc.baselines import JTImpedance
 from wbc.controller import Controller
-from wbc.limits import PANDA_TORQUE_RATE
+from wbc.robots import PANDA_TORQUE_RATE
 from wbc.robots import panda
 from wbc.apps.scenario import Push, Scenario, run
 from wbc.stacks import impedance_controller, osc_controller
@@ -63,15 +63,15 @@ class RateClipped(Controller):
 
 def stiffness_table(kps: list[float], force: float) -> None:
     robot = panda()
-    dt = robot.mj_model.opt.timestep
+    dt = robot.dt
     circle = Circle()
     scenario = Scenario(reference=circle, push=Push((force, 0.0, 0.0), 3.0, 1.0))
     print("| controller | Kp [N/m] | final error [mm] | mean error [mm] | past range [mrad] | fallback steps |")
     print("|---|---:|---:|---:|---:|---|")
     for kp in kps:
         controllers = [
-            RateClipped(JTImpedance(robot, circle, kp=kp), None, dt),
-            RateClipped(JTImpedance(robot, circle, kp=kp), PANDA_TORQUE_RATE, dt),
+            RateClipped(JTImpedance(robot, circle, stiffness=kp), None, dt),
+            RateClipped(JTImpedance(robot, circle, stiffness=kp), PANDA_TORQUE_RATE, dt),
             impedance_controller(robot, circle, kp),
             osc_controller(robot, circle, kp),
         ]

@@ -74,18 +74,29 @@ def kernels_cached() -> bool:
 __all__ = ["CLOSED_FORM", "CONTRADICT", "SOLVE", "CompiledStack", "announce_first_compile", "kernels_cached"]
 
 
+#: The methods whose formulas a task's compiled form stands for.
+_RESIDUAL_METHODS = ("compute_residual", "errors", "jacobian", "jacobian_dot_v", "target")
+
+
+def _defining_class(kind: type, name: str) -> type | None:
+    return next((klass for klass in kind.__mro__ if name in vars(klass)), None)
+
+
 def _compiled_as_defined(task: Task) -> bool:
     """Whether ``task`` has a compiled form written for its own residual.
 
-    A subclass that overrides ``compute_residual`` but not ``compiled_spec``
-    would be assembled as its parent: it runs the reference path instead.
+    A subclass that overrides how the residual is made (``compute_residual``,
+    ``errors``, ``jacobian``, ...) but not ``compiled_spec`` would be
+    assembled as its parent: it runs the reference path instead.
     """
     if task.compiled_spec() is None:
         return False
-    for klass in type(task).__mro__:
-        if "compute_residual" in vars(klass):
-            return "compiled_spec" in vars(klass)
-    return False
+    kind = type(task)
+    owner = _defining_class(kind, "compiled_spec")
+    return all(
+        (definer := _defining_class(kind, name)) is None or issubclass(owner, definer)  # type: ignore[arg-type]
+        for name in _RESIDUAL_METHODS
+    )
 
 
 class CompiledStack:

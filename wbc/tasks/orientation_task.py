@@ -1,4 +1,4 @@
-"""An operational-space task on the orientation of a frame alone."""
+"""Orientation only: the operational-space law on a frame's three rotational rows."""
 
 from __future__ import annotations
 
@@ -7,43 +7,46 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from wbc._kernels import osc_terms
-from wbc._validation import nonnegative_vector, scalar
-from wbc.objective import Residual
+from wbc.exceptions import TaskDefinitionError
 from wbc.spec import OSC, TaskSpec
-from wbc.tasks.cartesian_task import CartesianTask
+from wbc.tasks.osc_task import OSCTask
 
 if TYPE_CHECKING:
     from wbc.robot import Robot
     from wbc.state import FrameState, RobotState
 
 
-class OrientationTask(CartesianTask):
-    r"""Operational-space control of a frame's orientation (Khatib), the three angular rows.
+class OrientationTask(OSCTask):
+    r"""Operational-space orientation task: a rotational spring-damper at a frame, its position free.
 
-    With :math:`e_R = \log(R_d R^T)` [rad] (world frame) and the angular
-    velocity :math:`\omega` [rad/s]:
+    With :math:`R_d` the target orientation and :math:`\omega` the frame's
+    angular velocity (world frame),
 
     .. math::
 
-        F &= K e_R - D \omega \quad [N·m] \\
-        a^* &= \Lambda^{-1} F \quad [rad/s^2] \\
-        r &= J_\omega \ddot q - (a^* - \dot J_\omega \dot q), \qquad W = \Lambda = (J_\omega M^{-1} J_\omega^T)^{-1}
+        e_R &= \log(R_d R^T) \quad [rad], \qquad \tau_R = K e_R - D \omega \quad [N·m] \\
+        a^* &= \Lambda_R^{-1} \tau_R, \qquad
+        r = J_\omega \ddot q - (a^* - \dot J_\omega \dot q), \qquad W = \Lambda_R = (J_\omega M^{-1} J_\omega^T)^{-1}
 
-    the rotational half of a 6-D :class:`~wbc.tasks.OSCTask`, so that position
-    and orientation can sit at different priority levels. :math:`D` is
-    critical in task space at ``damping_ratio`` unless ``damping`` fixes it.
-    The target is at rest; by default the frame's orientation at the first
-    evaluation.
+    :math:`J_\omega` is the frame's angular Jacobian (world-aligned). It
+    constrains only the three rotational rows, so a position task at the same
+    or another level is not pulled against (a 6-D task with zero positional
+    stiffness would hold the position still). :math:`D` is critical in task
+    space by default, as for :class:`OSCTask`.
 
     Args:
         robot: The robot.
         stiffness: :math:`K`, scalar or ``(3,)`` [N·m/rad].
-        damping_ratio: :math:`\zeta`, in [0, 10].
-        damping: Fixed diagonal :math:`D`, scalar or ``(3,)`` [N·m·s/rad].
+        damping_ratio: :math:`\zeta` of the closed loop, in [0, 10].
+        damping: Fixed diagonal :math:`D`, scalar or ``(3,)`` [N·m·s/rad];
+            overrides ``damping_ratio``.
         frame: Frame name; default ``robot.ee_frame``.
-        weight: Weight within the level.
-        priority: Priority level (0 highest).
+        target: Target orientation :math:`R_d`, a rotation matrix ``(3, 3)``
+            (frame to world); default the frame's orientation at the first step.
+
+    Raises:
+        TaskDefinitionError: A bad gain or rotation.
+        FrameNotFound: Unknown frame.
     """
 
     def __init__(
@@ -53,21 +56,21 @@ class OrientationTask(CartesianTask):
         damping_ratio: float = 1.0,
         damping: Any = None,
         frame: str | None = None,
-        weight: float = 1.0,
-        priority: int = 0,
+        target: Any = None,
     ) -> None:
-        super().__init__(robot, frame, None, weight, priority)
-        self.stiffness = nonnegative_vector("stiffness", stiffness, 3)
-        self.damping_ratio = scalar("damping_ratio", damping_ratio, minimum=0.0, maximum=10.0)
-        self.damping = None if damping is None else nonnegative_vector("damping", damping, 3)
-        self._damping_fixed = np.zeros(0) if self.damping is None else self.damping
+        super().__init__(robot, stiffness, damping_ratio=damping_ratio, damping=damping, frame=frame)
+        if target is not None:
+            self.set_orientation_target(target)
 
-    def set_target(self, rotation: Any) -> None:  # type: ignore[override]
-        """Hold the frame at orientation ``rotation`` (frame to world, ``(3, 3)``).
+    def set_target(self, rotation: Any, velocity: Any = None, acceleration: Any = None) -> None:  # type: ignore[override]
+        """Hold the orientation ``rotation``, a ``(3, 3)`` rotation matrix (frame to world), at rest.
 
         Raises:
-            TaskDefinitionError: Not a finite rotation matrix.
+            TaskDefinitionError: Not a rotation matrix; a velocity or acceleration given.
         """
+        if velocity is not None or acceleration is not None:
+            msg = "OrientationTask holds an orientation at rest: velocity and acceleration must be None"
+            raise TaskDefinitionError(msg)
         self.set_orientation_target(rotation)
 
     def set_target_from_state(self, state: RobotState) -> None:
@@ -75,31 +78,18 @@ class OrientationTask(CartesianTask):
         self.set_orientation_target(state.frame(self.frame_id).rotation)
 
     def errors(self, ee: FrameState, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        r"""Return :math:`(e_R, -\omega, 0)` [rad, rad/s, rad/s²]."""
+        """Return :math:`(e_R, -\\omega, 0)`, each ``(3,)`` [rad, rad/s, rad/s²], world frame."""
         if self.orientation_target is None:
             self.orientation_target = ee.rotation.copy()
-        e_R = pin.log3(self.orientation_target @ ee.rotation.T)
-        return e_R, -ee.velocity[3:], np.zeros(3)
+        return pin.log3(self.orientation_target @ ee.rotation.T), -ee.velocity[3:], np.zeros(3)
 
     def jacobian(self, ee: FrameState) -> np.ndarray:
-        """The frame's angular rows, ``(3, n_v)``."""
+        """The frame's angular Jacobian rows, ``(3, n_v)``, world-aligned."""
         return ee.jacobian[3:]
 
     def jacobian_dot_v(self, ee: FrameState) -> np.ndarray:
-        r"""The angular part of :math:`\dot J\dot q`, ``(3,)`` [rad/s²]."""
+        r"""The angular part of :math:`\dot J \dot q`, shape ``(3,)`` [rad/s²]."""
         return ee.jacobian_dot_v[3:]
-
-    def compute_residual(self, state: RobotState, t: float) -> Residual:
-        r"""Return :math:`(J_\omega, a^* - \dot J_\omega\dot q, \Lambda)`."""
-        ee = state.frame(self.frame_id)
-        e, ed, xdd = self.errors(ee, t)
-        J = self.jacobian(ee)
-        b, F, Lambda = osc_terms(
-            J, self.jacobian_dot_v(ee), state.M_inv, e, ed, xdd, self.stiffness, self.damping_ratio,
-            self._damping_fixed,
-        )
-        self.wrench = F
-        return Residual(J, b, Lambda)
 
     def compiled_spec(self) -> TaskSpec:
         """An OSC task on the frame's angular rows (:mod:`wbc.spec`)."""
@@ -118,6 +108,9 @@ class OrientationTask(CartesianTask):
         else:
             out[25:28] = self.damping
             out[32] = 1.0
+
+    def compiled_targets(self, t: float, out: np.ndarray) -> None:
+        """Nothing changes with time alone: the orientation target is held."""
 
     def __repr__(self) -> str:
         return (

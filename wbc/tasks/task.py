@@ -5,8 +5,6 @@ from __future__ import annotations
 import abc
 from typing import TYPE_CHECKING
 
-from wbc._validation import scalar
-from wbc.exceptions import TaskDefinitionError
 
 if TYPE_CHECKING:
     import numpy as np
@@ -24,6 +22,9 @@ class Task(abc.ABC):
     ``priority`` are summed with their weights; a task of a lower level
     (larger ``priority`` number) acts only in the null space of the levels
     above (see :class:`wbc.solve.HierarchicalQP`).
+
+    A task's level and weight belong to the stack it is added to
+    (:meth:`wbc.Stack.add`), which sets the two attributes below.
 
     Attributes:
         weight: Weight :math:`w` within the task's level, > 0 [cost units].
@@ -43,12 +44,9 @@ class Task(abc.ABC):
         if name not in self.volatile_attributes:
             object.__setattr__(self, "revision", self.__dict__.get("revision", 0) + 1)
 
-    def __init__(self, weight: float = 1.0, priority: int = 0) -> None:
-        self.weight = scalar("weight", weight, minimum=0.0, strict_minimum=True)
-        if isinstance(priority, bool) or not isinstance(priority, int) or priority < 0:
-            msg = f"priority must be a non-negative integer, got {priority!r}"
-            raise TaskDefinitionError(msg)
-        self.priority = priority
+    def __init__(self) -> None:
+        self.weight = 1.0
+        self.priority = 0
 
     @property
     def frames(self) -> tuple[int, ...]:
@@ -75,6 +73,8 @@ class Task(abc.ABC):
         Raises:
             TaskDefinitionError: The task has no compiled form.
         """
+        from wbc.exceptions import TaskDefinitionError
+
         msg = f"{type(self).__name__} has no compiled form (compiled_spec() is None)"
         raise TaskDefinitionError(msg)
 
