@@ -11,8 +11,8 @@ every control step:
 * the phases of :attr:`wbc.qp_controller.QPController.phase_us`: ``dynamics``
   (Pinocchio), ``assembly`` (tasks, limits, checks, the torque) and
   ``solve`` (the solver calls), and their sum ``total``. A step the compiled
-  step took (:mod:`wbc.compiled_step`: no limit active, one kernel call for
-  the QP's closed form) calls no solver: its ``solve`` is 0 and the kernel
+  step took (:mod:`wbc.compiled_stack`: no limit active, the hierarchy's
+  closed form in the one kernel call that assembles the QP) calls no solver: its ``solve`` is 0 and the kernel
   counts in ``assembly``. For the closed-form
   laws, which have no QP, ``solve`` is 0, ``dynamics`` is the same Pinocchio
   call as the law's, timed again right after the step (outside the timed
@@ -101,7 +101,7 @@ ROW_BUDGET_S = 600.0
 #: Keys of a row in :meth:`BenchResult.to_json`, in order (the issue's shape).
 ROW_KEYS = (
     "stack", "solver", "warm_start", "p50_us", "p99_us", "max_us", "deadline_miss_1khz",
-    "phase_p50_us", "iterations_p50", "failures", "mean_err_m", "ratio_to_jt",
+    "phase_p50_us", "iterations_p50", "failures", "mean_err_m", "ratio_to_jt", "cpu_p99_us", "path_share",
 )
 
 #: Phases of a step, in the order of :attr:`QPController.phase_us`.
@@ -180,10 +180,36 @@ _DYNAMICS: dict[str, Callable[[Robot, Any, np.ndarray, np.ndarray], Any]] = {
     "osc-closed-form": _osc_dynamics,
 }
 
-#: The benchmarked stacks, by name (closed-form laws first): every controller of :data:`wbc.stacks.REGISTRY`.
+#: Stiffness [N/m] and push [N] of the ``osc-limits`` row: the limits bind on a good share of its steps.
+OSC_LIMITS_KP = 6000.0
+OSC_LIMITS_PUSH_N = 250.0
+
+
+def _make_osc_limits(robot: Robot, reference: Reference, kp: float, solver: str, warm_start: bool) -> Controller:
+    return stacks.osc_controller(
+        robot, reference, OSC_LIMITS_KP, solver, warm_start=warm_start, second_opinion=None, name="osc-limits"
+    )
+
+
+def _osc_limits_scenario(duration: float) -> Scenario:
+    from wbc.apps.scenario import Push, Scenario
+    from wbc.trajectory import Circle
+
+    return Scenario(reference=Circle(), push=Push(force=(OSC_LIMITS_PUSH_N, 0.0, 0.0)), duration=duration)
+
+
+#: The benchmarked stacks, by name (closed-form laws first): every controller of
+#: :data:`wbc.stacks.REGISTRY`, then ``osc-limits`` (the ``osc`` stack, stiff, under a hard push).
 STACKS: dict[str, StackSpec] = {
-    name: StackSpec(name, entry.description, _maker(name), qp=entry.qp, dynamics=_DYNAMICS.get(name))
-    for name, entry in stacks.REGISTRY.items()
+    **{
+        name: StackSpec(name, entry.description, _maker(name), qp=entry.qp, dynamics=_DYNAMICS.get(name))
+        for name, entry in stacks.REGISTRY.items()
+    },
+    "osc-limits": StackSpec(
+        "osc-limits", f"QP: the osc stack at Kp {OSC_LIMITS_KP:g} N/m under a {OSC_LIMITS_PUSH_N:g} N push "
+        "(the torque-rate band and the torque limits bind on many steps)", _make_osc_limits,
+        scenario=_osc_limits_scenario,
+    ),
 }
 
 
@@ -330,6 +356,8 @@ class _Recorder(Controller):
         self.brake = np.zeros(steps, dtype=bool)
         self.degraded = np.zeros(steps, dtype=bool)
         self.violation = np.zeros(steps)
+        self.cpu_us = np.full(steps, np.nan)
+        self.paths: list[str] = []
         self.k = 0
         self._data = inner.robot.create_data()
 
@@ -364,9 +392,15 @@ class _Recorder(Controller):
     def __call__(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
         inner = self.inner
         degraded_before = getattr(inner, "degraded_steps", 0)
+        cpu_start = time.thread_time_ns()
         start = time.perf_counter_ns()
         tau = inner(q, v, t)
-        total = (time.perf_counter_ns() - start) * 1e-3
+        end = time.perf_counter_ns()
+        cpu = (time.thread_time_ns() - cpu_start) * 1e-3
+        total = (end - start) * 1e-3
+        if self.k < self.cpu_us.shape[0]:
+            self.cpu_us[self.k] = cpu
+            self.paths.append(getattr(inner, "last_path", "closed-form"))
         self._record(q, v, total, degraded_before)
         self.elapsed_us += total
         if self.elapsed_us > self.budget_us:
@@ -440,6 +474,21 @@ class Row:
     steps: int = 0
     warmup: int = 0
     unrun: int = 0
+    cpu_us: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    paths: list[str] = field(default_factory=list)
+
+    def path_share(self) -> dict[str, float]:
+        """Share of the timed steps taken by each path (:attr:`wbc.StepResult.path`), largest first."""
+        if not self.paths:
+            return {}
+        names, counts = np.unique(np.array(self.paths), return_counts=True)
+        order = np.argsort(-counts)
+        return {str(names[i]): float(counts[i] / len(self.paths)) for i in order}
+
+    def cpu_p99(self) -> float:
+        """99th percentile of the controller's CPU time per step (its thread) [µs]."""
+        values = self.cpu_us[np.isfinite(self.cpu_us)]
+        return float(np.percentile(values, 99)) if values.size else float("nan")
 
     @property
     def violating(self) -> np.ndarray:
@@ -484,6 +533,8 @@ class Row:
             "failures": int(np.sum(self.failure_steps)) + self.unrun,
             "mean_err_m": float(np.mean(self.mean_err_m)) if self.mean_err_m else float("nan"),
             "ratio_to_jt": p50 / jt_p50 if jt_p50 else None,
+            "cpu_p99_us": self.cpu_p99(),
+            "path_share": self.path_share(),
         }
 
 
@@ -605,8 +656,10 @@ class BenchResult:
         lines += [
             "",
             "| stack | solver | warm | p50 [µs] | p99 [µs] | max [µs] | > 1 ms | dynamics p50 | assembly p50 "
-            "| solve p50 | iters p50 | failures (brake / degraded / violating) | mean err [mm] | ratio to jt |",
-            "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+            "| solve p50 | iters p50 | failures (brake / degraded / violating) | mean err [mm] | ratio to jt "
+            "| CPU p99 [µs] | steps by path |",
+            "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: "
+            "| --- |",
         ]
         jt = self.jt_p50()
         for row in self.rows:
@@ -622,7 +675,9 @@ class BenchResult:
                 f"| `{r['stack']}` | {r['solver']} | {warm} | {r['p50_us']:.0f} | {r['p99_us']:.0f} "
                 f"| {r['max_us']:.0f} | {r['deadline_miss_1khz'] * 100:.1f} % | {_fmt(ph['dynamics'])} "
                 f"| {_fmt(ph['assembly'])} | {_fmt(ph['solve'])} | {its} | {fail} "
-                f"| {_fmt(r['mean_err_m'] * 1000, '.3f')} | {_fmt(r['ratio_to_jt'], '.2f')} |"
+                f"| {_fmt(r['mean_err_m'] * 1000, '.3f')} | {_fmt(r['ratio_to_jt'], '.2f')} "
+                f"| {_fmt(r['cpu_p99_us'], '.0f')} | "
+                + ", ".join(f"{name} {share * 100:.1f} %" for name, share in r["path_share"].items()) + " |"
             )
         lines += [
             "",
@@ -632,7 +687,11 @@ class BenchResult:
             "the solver failed on the first level (brake torque), on a lower level (levels above kept), "
             f"or returned a point violating a constraint by more than {VIOLATION_TOLERANCE:g}; no second "
             "solver rescues a level; counted over all runs of the row (warm-up steps included). "
-            "`mean err`: mean |x - x_d| from 1 s to the push start.",
+            "`mean err`: mean |x - x_d| from 1 s to the push start. `CPU p99`: the controller thread's "
+            "CPU time per step (the wall time less what other processes took). `steps by path`: "
+            "`compiled` (the compiled step's closed form, no solver), `kkt` (the reference path's closed "
+            "form), `equality-first` (one QP, the levels above as equalities), `levels` (level by level), "
+            "or a fallback rung.",
         ]
         return "\n".join(lines) + "\n"
 
@@ -818,6 +877,8 @@ def time_controller(
         steps=steps,
         warmup=warmup,
         unrun=steps - k,
+        cpu_us=recorder.cpu_us[timed].copy(),
+        paths=recorder.paths[timed],
     )
     return row, log
 
@@ -835,6 +896,8 @@ def _merge(a: Row, b: Row) -> Row:
         steps=a.steps,
         warmup=a.warmup,
         unrun=a.unrun + b.unrun,
+        cpu_us=np.concatenate([a.cpu_us, b.cpu_us]),
+        paths=a.paths + b.paths,
     )
 
 
