@@ -42,9 +42,9 @@ if TYPE_CHECKING:
 _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _ANNOUNCED = False
 
-#: Time numba takes to compile the step's kernels with a cold cache [s]: measured on the
-#: project's 2-core machine (``python benchmarks/first_step.py --cold``).
-FIRST_COMPILE_S = 20
+#: Time numba takes to compile the step's kernels with a cold cache [s]: 54 s measured on the
+#: project's 2-core machine under load (``python benchmarks/first_step.py --cold``).
+FIRST_COMPILE_S = 55
 
 
 def announce_first_compile() -> None:

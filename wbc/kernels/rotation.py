@@ -19,8 +19,10 @@ def log3(R: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
 
     Away from pi: :math:`\omega = \frac{\theta}{2\sin\theta}(R - R^T)^\vee`;
     near pi, where that ratio loses its digits, the axis comes from the
-    diagonal, :math:`\omega_i^2 = \theta^2 (R_{ii} - \cos\theta) / (1 - \cos\theta)`,
-    with the signs of :math:`(R - R^T)^\vee`, as Pinocchio does.
+    diagonal, :math:`\omega_i^2 = \theta^2 (R_{ii} - \cos\theta) / (1 - \cos\theta)`
+    (as Pinocchio does), the largest component's sign from :math:`(R - R^T)^\vee`
+    and the others' from :math:`R + R^T` (consistent at pi itself, where the
+    log is defined up to the sign of the axis).
     Reference: ``pinocchio.log3``.
     """
     tr = R[0, 0] + R[1, 1] + R[2, 2]
@@ -37,9 +39,20 @@ def log3(R: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
         out[0], out[1], out[2] = t * a0, t * a1, t * a2
         return
     scale = theta * theta / (1.0 - cos)
-    m0 = math.sqrt(max((R[0, 0] - cos) * scale, 0.0))
-    m1 = math.sqrt(max((R[1, 1] - cos) * scale, 0.0))
-    m2 = math.sqrt(max((R[2, 2] - cos) * scale, 0.0))
-    out[0] = m0 if a0 >= 0.0 else -m0
-    out[1] = m1 if a1 >= 0.0 else -m1
-    out[2] = m2 if a2 >= 0.0 else -m2
+    w = np.empty(3)
+    for i in range(3):
+        w[i] = math.sqrt(max((R[i, i] - cos) * scale, 0.0))
+    a = (a0, a1, a2)
+    # The largest component's sign comes from the antisymmetric part (2 sin(theta) w_i, still
+    # informative there); the others' relative signs from the symmetric part, R_ij + R_ji ~ 2 w_i w_j
+    # near pi, which stays informative at pi itself.
+    k = 0
+    for i in range(1, 3):
+        if w[i] > w[k]:
+            k = i
+    sign_k = 1.0 if a[k] >= 0.0 else -1.0
+    for i in range(3):
+        if i == k:
+            out[i] = sign_k * w[i]
+        else:
+            out[i] = (sign_k if R[i, k] + R[k, i] >= 0.0 else -sign_k) * w[i]
