@@ -189,6 +189,79 @@ def osc_pose_controller(
     return QPController(stack, solver, **{"name": "osc-pose", **options})
 
 
+#: Frame of the second Cartesian task of :func:`osc_2task_controller`: the forearm's
+#: wrist-end origin (the elbow's own origin, ``panda_link4``, has a rank-deficient
+#: position Jacobian at the home, hence no task-space inertia there).
+ELBOW_FRAME = "panda_link5"
+
+
+def osc_3level_controller(
+    robot: Robot,
+    reference: Reference,
+    stiffness: Any = 1500.0,
+    solver: str = NATIVE_PROXSUITE,
+    damping_ratio: float = 1.0,
+    torque_rate: Any = ROBOT_DEFAULT,
+    posture_stiffness: Any = POSTURE_STIFFNESS,
+    limits: Sequence[Limit] | None = None,
+    orientation_stiffness: Any = 150.0,
+    **options: Any,
+) -> QPController:
+    """Position OSC at level 0, orientation at level 1, posture at level 2, all at the flange.
+
+    Level 0: translational :class:`~wbc.tasks.OSCTask` (``stiffness`` [N/m]);
+    level 1: :class:`~wbc.tasks.OrientationTask` (``orientation_stiffness``
+    [N·m/rad], held as at the first step), acting only where the position
+    leaves freedom; level 2: :class:`~wbc.tasks.PostureTask` toward
+    ``robot.home``; limits: torque (with the torque-rate band), viable joint
+    position, joint velocity.
+    """
+    from wbc.tasks import OrientationTask
+
+    stack = Stack(robot, default_limits(robot, torque_rate) if limits is None else limits)
+    stack.add(OSCTask(robot, stiffness, damping_ratio=damping_ratio, reference=reference), priority=0)
+    stack.add(OrientationTask(robot, orientation_stiffness, damping_ratio=damping_ratio), priority=1)
+    stack.add(PostureTask(robot, stiffness=posture_stiffness), priority=2)
+    return QPController(stack, solver, **{"name": "osc-3level", **options})
+
+
+def osc_2task_controller(
+    robot: Robot,
+    reference: Reference,
+    stiffness: Any = 1500.0,
+    solver: str = NATIVE_PROXSUITE,
+    damping_ratio: float = 1.0,
+    torque_rate: Any = ROBOT_DEFAULT,
+    posture_stiffness: Any = POSTURE_STIFFNESS,
+    limits: Sequence[Limit] | None = None,
+    elbow_weight: float = 0.1,
+    **options: Any,
+) -> QPController:
+    """Two Cartesian OSC tasks at level 0 (flange and :data:`ELBOW_FRAME`), posture below.
+
+    The flange follows ``reference`` (weight 1); the second frame follows the
+    same path shifted by its offset from the flange at the home (weight
+    ``elbow_weight``), so the arm's distal part translates with the flange.
+    Their six rows have rank five (that frame's origin moves with the first
+    four joints only, in a way the flange's rows already span once), so the
+    level is a weighted compromise, not two equalities. Both ``stiffness``
+    [N/m]; level 1: :class:`~wbc.tasks.PostureTask`; the default limits.
+    """
+    from wbc.trajectory import Shifted
+
+    flange, elbow = robot.frame(robot.ee_frame), robot.frame(ELBOW_FRAME)
+    home = robot.compute_state(robot.home, np.zeros(robot.nv), (flange, elbow))
+    offset = home.frame(elbow).position - home.frame(flange).position
+    stack = Stack(robot, default_limits(robot, torque_rate) if limits is None else limits)
+    stack.add(OSCTask(robot, stiffness, damping_ratio=damping_ratio, reference=reference), priority=0)
+    stack.add(
+        OSCTask(robot, stiffness, damping_ratio=damping_ratio, frame=ELBOW_FRAME, reference=Shifted(reference, offset)),
+        priority=0, weight=elbow_weight,
+    )
+    stack.add(PostureTask(robot, stiffness=posture_stiffness), priority=1)
+    return QPController(stack, solver, **{"name": "osc-2task", **options})
+
+
 def _jt(
     robot: Robot, reference: Reference, stiffness: Any = 1500.0, damping_ratio: float = 1.0, **options: Any
 ) -> Controller:
@@ -256,6 +329,16 @@ REGISTRY: dict[str, StackEntry] = {
             "osc-pose", "QP: 6-D OSC (position and orientation) at the flange, posture one level below, "
             "torque and joint limits (wbc.stacks.osc_pose_controller)", osc_pose_controller, True,
             frozenset({"bench", "wipe"}),
+        ),
+        StackEntry(
+            "osc-3level", "QP: position OSC at level 0, orientation at level 1, posture at level 2, at the flange, "
+            "torque and joint limits (wbc.stacks.osc_3level_controller)", osc_3level_controller, True,
+            frozenset({"bench"}),
+        ),
+        StackEntry(
+            "osc-2task", "QP: OSC at the flange and at the forearm (panda_link5) in level 0, posture below, "
+            "torque and joint limits (wbc.stacks.osc_2task_controller)", osc_2task_controller, True,
+            frozenset({"bench"}),
         ),
     )
 }

@@ -178,3 +178,21 @@ class MinimumJerk:
         dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (T * T)
         d = self.end - self.start
         return self.start + s * d, ds * d, dds * d
+
+
+@dataclass(frozen=True)
+class Shifted:
+    """A reference translated by a constant offset: another frame following the same path.
+
+    Attributes:
+        reference: The reference to follow.
+        offset: Added to its position, shape ``(3,)`` [m].
+    """
+
+    reference: Reference
+    offset: np.ndarray
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return ``(x + offset, xd, xdd)`` at time ``t`` [m, m/s, m/s²]."""
+        x, xd, xdd = self.reference(t)
+        return x + self.offset, xd, xdd

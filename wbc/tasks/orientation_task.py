@@ -8,6 +8,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbc.exceptions import TaskDefinitionError
+from wbc.spec import OSC, TaskSpec
 from wbc.tasks.osc_task import OSCTask
 
 if TYPE_CHECKING:
@@ -89,6 +90,27 @@ class OrientationTask(OSCTask):
     def jacobian_dot_v(self, ee: FrameState) -> np.ndarray:
         r"""The angular part of :math:`\dot J \dot q`, shape ``(3,)`` [rad/s²]."""
         return ee.jacobian_dot_v[3:]
+
+    def compiled_spec(self) -> TaskSpec:
+        """An OSC task on the frame's angular rows (:mod:`wbc.spec`)."""
+        return TaskSpec(OSC, self.frame_id, 3, 3)
+
+    def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
+        """Write weight, orientation target and gains into ``out`` (:mod:`wbc.spec`)."""
+        if self.orientation_target is None:
+            self.orientation_target = np.array(rotation)
+        out[0] = self.weight
+        out[10:19] = self.orientation_target.ravel()
+        out[19:22] = self.stiffness
+        out[31] = self.damping_ratio
+        if self.damping is None:
+            out[32] = 0.0
+        else:
+            out[25:28] = self.damping
+            out[32] = 1.0
+
+    def compiled_targets(self, t: float, out: np.ndarray) -> None:
+        """Nothing changes with time alone: the orientation target is held."""
 
     def __repr__(self) -> str:
         return (

@@ -7,7 +7,10 @@ from typing import TYPE_CHECKING
 
 
 if TYPE_CHECKING:
+    import numpy as np
+
     from wbc.objective import Objective, Residual
+    from wbc.spec import TaskSpec
     from wbc.state import RobotState
 
 
@@ -26,7 +29,20 @@ class Task(abc.ABC):
     Attributes:
         weight: Weight :math:`w` within the task's level, > 0 [cost units].
         priority: Level, 0 for the highest; a non-negative integer.
+        revision: Counts the assignments to the task's attributes (gains,
+            targets, weight): the compiled step re-reads the parameters of a
+            task whose revision changed (an array changed in place is not
+            seen: assign a new one).
     """
+
+    #: Attributes that change at every evaluation without being parameters (no :attr:`revision` bump).
+    volatile_attributes: frozenset[str] = frozenset({"wrench", "revision"})
+
+    def __setattr__(self, name: str, value: object) -> None:
+        """Set an attribute; a parameter (anything not volatile) bumps :attr:`revision`."""
+        object.__setattr__(self, name, value)
+        if name not in self.volatile_attributes:
+            object.__setattr__(self, "revision", self.__dict__.get("revision", 0) + 1)
 
     def __init__(self) -> None:
         self.weight = 1.0
@@ -43,6 +59,27 @@ class Task(abc.ABC):
 
         ``state`` carries ``M`` and ``M_inv``.
         """
+
+    def compiled_spec(self) -> TaskSpec | None:
+        """What the compiled assembly needs to know of the task (:mod:`wbc.spec`), or ``None`` if it has no compiled form."""
+        return None
+
+    def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
+        """Write the task's parameters at time ``t`` [s] into its row ``out`` (layout: :mod:`wbc.spec`).
+
+        ``rotation`` is the task frame's orientation this step (frame to world),
+        ``None`` for a joint task.
+
+        Raises:
+            TaskDefinitionError: The task has no compiled form.
+        """
+        from wbc.exceptions import TaskDefinitionError
+
+        msg = f"{type(self).__name__} has no compiled form (compiled_spec() is None)"
+        raise TaskDefinitionError(msg)
+
+    def compiled_targets(self, t: float, out: np.ndarray) -> None:
+        """Write what changes with time alone (a reference's target at ``t``) into ``out``; the default has none."""
 
     def compute_objective(self, state: RobotState, t: float) -> Objective:
         r"""Return the task's weighted cost :math:`\tfrac{w}{2} r^T W r` as ``(H, c)``."""
