@@ -5,8 +5,9 @@ targets in the workspace and stiffnesses up to 10000 N/m, with the default
 limits (torque, viable joint position, joint velocity), on the impedance and
 OSC stacks of :mod:`wbc.stacks`:
 
-* every QP the step solved (``QPController.qp.last_problems``) has a symmetric
-  positive semi-definite Hessian;
+* every QP the step built (``QPController.qp.last_problems``) has a symmetric
+  positive semi-definite Hessian (on the general path, ``compiled=False``:
+  the compiled step builds no QP);
 * the commanded torque is finite and within the torque limits, whether the QP
   solved, a lower level was dropped, or the fallback acted;
 * multiplying every task weight by the same c > 0 does not change the torque
@@ -46,10 +47,17 @@ state = {
 @HYPOTHESIS
 @given(**state)
 def test_every_hessian_is_symmetric_psd(robot, q, v, reference, t, kp, stack):
-    controller = STACKS[stack](robot, reference, kp)
+    # The compiled step solves the stack in closed form and builds no QP
+    # (``last_problems`` is then empty): the general path builds one every step.
+    controller = STACKS[stack](robot, reference, kp, compiled=False)
     controller(q, v, t)
     problems = controller.qp.last_problems
-    assert problems, "the step must record the QPs it solved"
+    info = controller.qp.info
+    # The one step that builds no QP: limits that contradict each other before
+    # any task (HierarchicalQP.solve says so without calling a solver).
+    contradict = info.message.startswith("the limits contradict")
+    note(f"{len(problems)} QP(s) built; {info.message or 'solved'}")
+    assert problems or contradict, f"the general path built no QP and gave no reason: {info.message!r}"
     for k, qp in enumerate(problems):
         H = np.asarray(qp.H)
         n = H.shape[0]
