@@ -130,3 +130,35 @@ def call_cli(argv, capsys):
         code = exit_.code
     out, err = capsys.readouterr()
     return code, out, err
+
+
+def on_the_solver(controller):
+    """Make ``controller`` (built with ``compiled=False``) call its QP solver on every step; return it.
+
+    The general path answers a step whose limits are all inactive from the
+    equality-constrained KKT system, without a solver (``qp.closed_form_first``);
+    switched off, every step's QP goes to the solver, which the tests of a
+    solver then check with :func:`solver_steps`.
+    """
+    assert controller.compiled_step is None, "build the controller with compiled=False"
+    controller.qp.closed_form_first = False
+    return controller
+
+
+def solver_steps(controller) -> int:
+    """Steps on which ``controller`` called a QP solver (successfully or not)."""
+    paths = controller.steps_by_path
+    return paths["solver"] + paths["fallback"]
+
+
+def count_reached(test) -> int:
+    """Run ``test``, a Hypothesis test taking ``reached`` first; return how many examples reached its check.
+
+    A Hypothesis test whose filters (``assume``) reject a case fails only when
+    no example is left; a test written as an inner ``@given`` function that
+    appends to ``reached`` once past its filters lets the caller assert how
+    many examples the check actually saw.
+    """
+    reached: list[int] = []
+    test(reached)
+    return len(reached)

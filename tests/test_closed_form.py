@@ -8,6 +8,12 @@
 (b) The same with the default limits (torque, viable joint position, joint
     velocity), on states where the closed-form torque violates none of them
     with a margin (checked from the limits' own rows, and assumed).
+    "Every solver" means the solver is called: each solver's case builds its
+    controller with ``compiled=False`` and the general path's closed-form
+    shortcut off, and asserts from ``QPController.steps_by_path`` that its step
+    was solved by the solver. The two shortcuts that call no solver (the
+    compiled step, and the general path's KKT solve) are cases of their own,
+    each asserting that it took the step.
 (c) critical_damping gives D Lambda^-1 D = 4 zeta^2 K, and every mode of
     Lambda e'' + D e' + K e = 0 has damping ratio zeta (generalized eigenproblem).
 (d) Residual.objective is the weighted residual cost up to a constant.
@@ -22,6 +28,7 @@ import pinocchio as pin
 import pytest
 import scipy.linalg
 import strategies as S
+from helpers import count_reached
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
@@ -59,9 +66,37 @@ DEFAULT_TOLERANCE_NM = 1e-3
 
 SOLVERS = available_solvers()
 
+#: The two paths that answer without a solver: the compiled step
+#: (wbc.compiled_step) and the general path's equality-constrained KKT solve.
+#: Both are linear algebra on the same matrices: 1e-6 N·m, as the exact solvers.
+SHORTCUTS = {"compiled": "compiled", "kkt": "closed_form"}
+TOLERANCE_NM.update(dict.fromkeys(SHORTCUTS, 1e-6))
 
-def tolerance(solver):
-    return TOLERANCE_NM.get(solver, DEFAULT_TOLERANCE_NM)
+#: Every way a step reaches the QP's answer: each solver, then the shortcuts.
+PATHS = [*SOLVERS, *SHORTCUTS]
+
+
+def tolerance(path):
+    return TOLERANCE_NM.get(path, DEFAULT_TOLERANCE_NM)
+
+
+def path_options(path):
+    """``(solver, compiled)`` of a controller that takes ``path``."""
+    if path in SHORTCUTS:
+        return "proxsuite", path == "compiled"
+    return path, False
+
+
+def expected_path(path):
+    """The ``QPController.steps_by_path`` key a step on ``path`` counts under."""
+    return SHORTCUTS.get(path, "solver")
+
+
+def force_path(controller, path):
+    """Switch the general path's closed-form shortcut off where ``path`` is a solver; return the controller."""
+    if path not in SHORTCUTS:
+        controller.qp.closed_form_first = False
+    return controller
 
 #: Warnings the osqp back-end raises on every call, checked on their own in
 #: tests/test_solvers.py (test_backends_emit_no_warnings): qpsolvers' hint that
@@ -89,8 +124,9 @@ def flange_position(robot, q):
     return robot.compute_state(q, np.zeros(robot.nv), (ee,)).frame(ee).position.copy()
 
 
-def impedance_pair(robot, reference, kp, kq, solver, limits, posture=None, posture_stiffness=None):
-    """The lab's law as a QP and in closed form; with ``posture_stiffness``, both with the null-space posture."""
+def impedance_pair(robot, reference, kp, kq, path, limits, posture=None, posture_stiffness=None):
+    """The lab's law as a QP (on ``path``) and in closed form; with ``posture_stiffness``, both with the posture."""
+    solver, compiled = path_options(path)
     below = (
         JointDampingTask(robot, kq, priority=1)
         if posture_stiffness is None
@@ -101,7 +137,9 @@ def impedance_pair(robot, reference, kp, kq, solver, limits, posture=None, postu
         [ImpedanceTask(robot, kp, joint_damping=kq, reference=reference, priority=0), below],
         limits=limits,
         solver=solver,
+        compiled=compiled,
     )
+    force_path(qp, path)
     jt = JTImpedance(
         robot, reference, kp=kp, kd=2.0 * np.sqrt(kp), kq=kq, posture=posture,
         posture_stiffness=0.0 if posture_stiffness is None else posture_stiffness,
@@ -109,7 +147,8 @@ def impedance_pair(robot, reference, kp, kq, solver, limits, posture=None, postu
     return qp, jt
 
 
-def osc_pair(robot, reference, kp, zeta, posture, kq, dq, solver, limits):
+def osc_pair(robot, reference, kp, zeta, posture, kq, dq, path, limits):
+    solver, compiled = path_options(path)
     qp = QPController(
         robot,
         [
@@ -118,7 +157,9 @@ def osc_pair(robot, reference, kp, zeta, posture, kq, dq, solver, limits):
         ],
         limits=limits,
         solver=solver,
+        compiled=compiled,
     )
+    force_path(qp, path)
     cf = ClosedFormOSC(
         robot, reference, kp=kp, damping_ratio=zeta, posture=posture, posture_stiffness=kq, posture_damping=dq
     )
@@ -136,10 +177,14 @@ def qp_solution_torque(robot, controller, q, v):
     return pin.rnea(model, model.createData(), q, v, np.asarray(controller.last_ddq, dtype=float)).copy()
 
 
-def assert_same_torque(qp, closed_form, q, v, t, tol, what):
+def assert_same_torque(qp, closed_form, q, v, t, tol, what, path="solver"):
+    """Check one step of a fresh controller ``qp`` against ``closed_form``, and that ``path`` took it."""
+    before = dict(qp.steps_by_path)
     tau_out = qp(q, v, t)
     tau_cf = closed_form(q, v, t)
     assert qp.qp_failures == 0, f"{what}: the QP failed ({qp.qp.info.message})"
+    taken = {key: n - before[key] for key, n in qp.steps_by_path.items() if n != before[key]}
+    assert taken == {path: 1}, f"{what}: the step was meant for the {path} path, took {taken}"
     assert not qp.qp.info.kept_levels, f"{what}: a level failed ({qp.qp.info.message})"
     robot = qp.robot
     tau_qp = qp_solution_torque(robot, qp, q, v)
@@ -184,7 +229,7 @@ def binding_limits(robot, limits, q, v, tau, dt, margin):
 # --- (a) no constraint -------------------------------------------------------------
 
 
-@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("path", PATHS)
 @osqp_quiet
 @HYPOTHESIS
 @given(
@@ -195,24 +240,26 @@ def binding_limits(robot, limits, q, v, tau, dt, margin):
     kp=S.stiffnesses(),
     kq=S.joint_dampings(),
 )
-def test_impedance_qp_is_the_jt_law_without_limits(robot, solver, q, v, reference, t, kp, kq):
-    qp, jt = impedance_pair(robot, reference, kp, kq, solver, limits=[])
-    assert_same_torque(qp, jt, q, v, t, tolerance(solver), f"impedance vs J^T ({solver}, kp={kp:g})")
+def test_impedance_qp_is_the_jt_law_without_limits(robot, path, q, v, reference, t, kp, kq):
+    qp, jt = impedance_pair(robot, reference, kp, kq, path, limits=[])
+    what = f"impedance vs J^T ({path}, kp={kp:g})"
+    assert_same_torque(qp, jt, q, v, t, tolerance(path), what, expected_path(path))
 
 
-@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("path", PATHS)
 @osqp_quiet
 @HYPOTHESIS
 @given(kq=S.joint_dampings(), posture=S.joint_positions(), kn=S.posture_stiffnesses(), **S.control_inputs())
 def test_impedance_qp_with_a_posture_is_the_jt_law_with_its_null_space_term(
-    robot, solver, q, v, reference, t, kp, kq, posture, kn
+    robot, path, q, v, reference, t, kp, kq, posture, kn
 ):
     """A PostureTask below the impedance adds N^T K_n (q_n - q) to the lab's law, and nothing else."""
-    qp, jt = impedance_pair(robot, reference, kp, kq, solver, [], posture=posture, posture_stiffness=kn)
-    assert_same_torque(qp, jt, q, v, t, tolerance(solver), f"impedance + posture vs J^T + N^T tau0 ({solver})")
+    qp, jt = impedance_pair(robot, reference, kp, kq, path, [], posture=posture, posture_stiffness=kn)
+    what = f"impedance + posture vs J^T + N^T tau0 ({path})"
+    assert_same_torque(qp, jt, q, v, t, tolerance(path), what, expected_path(path))
 
 
-@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("path", PATHS)
 @osqp_quiet
 @HYPOTHESIS
 @given(
@@ -227,10 +274,11 @@ def test_impedance_qp_with_a_posture_is_the_jt_law_with_its_null_space_term(
     dq=S.joint_dampings(),
 )
 def test_osc_qp_is_closed_form_osc_without_limits(
-    robot, solver, q, v, reference, t, kp, zeta, posture, kq, dq
+    robot, path, q, v, reference, t, kp, zeta, posture, kq, dq
 ):
-    qp, cf = osc_pair(robot, reference, kp, zeta, posture, kq, dq, solver, limits=[])
-    assert_same_torque(qp, cf, q, v, t, tolerance(solver), f"OSC QP vs closed form ({solver}, kp={kp:g})")
+    qp, cf = osc_pair(robot, reference, kp, zeta, posture, kq, dq, path, limits=[])
+    what = f"OSC QP vs closed form ({path}, kp={kp:g})"
+    assert_same_torque(qp, cf, q, v, t, tolerance(path), what, expected_path(path))
 
 
 @pytest.mark.parametrize("solver", ["proxsuite", "daqp"])
@@ -268,7 +316,7 @@ def test_level_by_level_solve_is_the_closed_form_too(robot, solver, q, v, refere
         slack = EQUALITY_SLACK * (1.0 + np.abs(d))
         scale = float(np.max(np.abs(closed_form(q, v, t))))
         bound = tolerance(solver) + 1e-8 * scale + float(np.max(np.abs(J_T_Lambda) @ slack))
-        assert_same_torque(qp, closed_form, q, v, t, bound, f"{what}, level by level ({solver})")
+        assert_same_torque(qp, closed_form, q, v, t, bound, f"{what}, level by level ({solver})", "solver")
         assert not qp.qp.info.equality_first
 
 
@@ -294,52 +342,78 @@ def calm_reference(robot, q, offset, circle):
     return Circle(center, 0.03, 0.25) if circle else Fixed(center)
 
 
-@pytest.mark.parametrize("solver", SOLVERS)
-@osqp_quiet
-@HYPOTHESIS
-@given(kq=S.joint_dampings(), **calm)
-def test_impedance_qp_is_the_jt_law_when_no_limit_binds(robot, solver, q, v, offset, circle, t, kp, kq):
-    reference = calm_reference(robot, q, offset, circle)
-    limits = default_limits(robot)
-    qp, jt = impedance_pair(robot, reference, kp, kq, solver, limits)
-    touched = binding_limits(robot, limits, q, v, jt(q, v, t), qp.dt, NOT_BINDING_MARGIN)
-    assume(not touched)
-    assert_same_torque(qp, jt, q, v, t, tolerance(solver), f"impedance vs J^T, limits on ({solver})")
+#: Of the examples Hypothesis draws for each (b) test, how many must pass the
+#: no-binding filter and reach the comparison. A Hypothesis test only fails
+#: when no example passes ``assume``; the (b) tests count the ones that reach
+#: the check instead (measured: 30 of 30 examples for every path and test,
+#: the calm states are chosen so that most are; 20 leaves room for other seeds).
+MIN_REACHED = 20
 
 
-@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("path", PATHS)
 @osqp_quiet
-@HYPOTHESIS
-@given(dq=S.joint_offsets(0.5), **{k: calm[k] for k in ("v", "offset", "circle", "t", "kp")})
-def test_impedance_stack_is_its_closed_form_when_no_limit_binds(robot, solver, dq, v, offset, circle, t, kp):
+def test_impedance_qp_is_the_jt_law_when_no_limit_binds(robot, path):
+    @HYPOTHESIS
+    @given(kq=S.joint_dampings(), **calm)
+    def check(reached, q, v, offset, circle, t, kp, kq):
+        reference = calm_reference(robot, q, offset, circle)
+        limits = default_limits(robot)
+        qp, jt = impedance_pair(robot, reference, kp, kq, path, limits)
+        touched = binding_limits(robot, limits, q, v, jt(q, v, t), qp.dt, NOT_BINDING_MARGIN)
+        assume(not touched)
+        reached.append(1)
+        what = f"impedance vs J^T, limits on ({path})"
+        assert_same_torque(qp, jt, q, v, t, tolerance(path), what, expected_path(path))
+
+    n = count_reached(check)
+    assert n >= MIN_REACHED, f"{path}: only {n} states passed the no-binding filter"
+
+
+@pytest.mark.parametrize("path", PATHS)
+@osqp_quiet
+def test_impedance_stack_is_its_closed_form_when_no_limit_binds(robot, path):
     """wbc.stacks.impedance_controller as shipped (null-space posture, default limits) against JTImpedance.
 
     Near the home (its posture), so that the posture torque stays within the wrist's 12 N·m.
     """
-    q = robot.home + dq
-    reference = calm_reference(robot, q, offset, circle)
-    qp = impedance_controller(robot, reference, kp, solver)
-    jt = JTImpedance(robot, reference, kp=kp, posture_stiffness=POSTURE_STIFFNESS)
-    touched = binding_limits(robot, qp.limits, q, v, jt(q, v, t), qp.dt, NOT_BINDING_MARGIN)
-    assume(not touched)  # a fresh controller: no previous command, so no torque-rate band yet
-    assert_same_torque(qp, jt, q, v, t, tolerance(solver), f"impedance stack vs its closed form ({solver})")
+
+    @HYPOTHESIS
+    @given(dq=S.joint_offsets(0.5), **{k: calm[k] for k in ("v", "offset", "circle", "t", "kp")})
+    def check(reached, dq, v, offset, circle, t, kp):
+        q = robot.home + dq
+        reference = calm_reference(robot, q, offset, circle)
+        solver, compiled = path_options(path)
+        qp = force_path(impedance_controller(robot, reference, kp, solver, compiled=compiled), path)
+        jt = JTImpedance(robot, reference, kp=kp, posture_stiffness=POSTURE_STIFFNESS)
+        touched = binding_limits(robot, qp.limits, q, v, jt(q, v, t), qp.dt, NOT_BINDING_MARGIN)
+        assume(not touched)  # a fresh controller: no previous command, so no torque-rate band yet
+        reached.append(1)
+        what = f"impedance stack vs its closed form ({path})"
+        assert_same_torque(qp, jt, q, v, t, tolerance(path), what, expected_path(path))
+
+    n = count_reached(check)
+    assert n >= MIN_REACHED, f"{path}: only {n} states passed the no-binding filter"
 
 
-@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("path", PATHS)
 @osqp_quiet
-@HYPOTHESIS
-@given(zeta=S.damping_ratios(), dq_posture=S.joint_offsets(0.3), kq=S.posture_stiffnesses(0.0, 10.0), **calm)
-def test_osc_qp_is_closed_form_osc_when_no_limit_binds(
-    robot, solver, q, v, offset, circle, t, kp, zeta, dq_posture, kq
-):
-    reference = calm_reference(robot, q, offset, circle)
-    posture = q + dq_posture  # a posture torque of a few N·m: within the wrist's 12 N·m
-    limits = default_limits(robot)
-    dq = np.full(robot.nv, 2.0)
-    qp, cf = osc_pair(robot, reference, kp, zeta, posture, kq, dq, solver, limits)
-    touched = binding_limits(robot, limits, q, v, cf(q, v, t), qp.dt, NOT_BINDING_MARGIN)
-    assume(not touched)
-    assert_same_torque(qp, cf, q, v, t, tolerance(solver), f"OSC QP vs closed form, limits on ({solver})")
+def test_osc_qp_is_closed_form_osc_when_no_limit_binds(robot, path):
+    @HYPOTHESIS
+    @given(zeta=S.damping_ratios(), dq_posture=S.joint_offsets(0.3), kq=S.posture_stiffnesses(0.0, 10.0), **calm)
+    def check(reached, q, v, offset, circle, t, kp, zeta, dq_posture, kq):
+        reference = calm_reference(robot, q, offset, circle)
+        posture = q + dq_posture  # a posture torque of a few N·m: within the wrist's 12 N·m
+        limits = default_limits(robot)
+        dq = np.full(robot.nv, 2.0)
+        qp, cf = osc_pair(robot, reference, kp, zeta, posture, kq, dq, path, limits)
+        touched = binding_limits(robot, limits, q, v, cf(q, v, t), qp.dt, NOT_BINDING_MARGIN)
+        assume(not touched)
+        reached.append(1)
+        what = f"OSC QP vs closed form, limits on ({path})"
+        assert_same_torque(qp, cf, q, v, t, tolerance(path), what, expected_path(path))
+
+    n = count_reached(check)
+    assert n >= MIN_REACHED, f"{path}: only {n} states passed the no-binding filter"
 
 
 def test_binding_check_is_not_vacuous(robot):

@@ -11,7 +11,8 @@ OSC stacks of :mod:`wbc.stacks`:
 * the commanded torque is finite and within the torque limits, whether the QP
   solved, a lower level was dropped, or the fallback acted;
 * multiplying every task weight by the same c > 0 does not change the torque
-  (each level's objective is scaled, its minimisers are not).
+  (each level's objective is scaled, its minimisers are not), with each
+  solver called on both steps (no compiled step, no closed-form shortcut).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import strategies as S
+from helpers import on_the_solver, solver_steps
 from hypothesis import HealthCheck, given, note, settings
 from hypothesis import strategies as st
 
@@ -101,7 +103,7 @@ def scaled_stack(robot, stack, reference, kp, weight, solver):
             OSCTask(robot, kp, reference=reference, weight=weight, priority=0),
             PostureTask(robot, weight=weight, priority=1),
         ]
-    return QPController(robot, tasks, solver=solver)
+    return on_the_solver(QPController(robot, tasks, solver=solver, compiled=False))
 
 
 #: Torque agreement between a stack and its weight-scaled copy, relative to
@@ -129,6 +131,7 @@ def test_scaling_every_weight_leaves_the_torque_unchanged(robot, solver, q, v, r
     scaled = scaled_stack(robot, stack, reference, kp, c, solver)
     tau = base(q, v, t)
     tau_c = scaled(q, v, t)
+    assert solver_steps(base) == solver_steps(scaled) == 1, f"{solver} must solve both steps"
     status = (base.qp_failures, base.degraded_steps)
     status_c = (scaled.qp_failures, scaled.degraded_steps)
     note(f"status (failures, degraded): w=1 {status}, w={c:g} {status_c}")

@@ -5,7 +5,9 @@
   entry point that takes a solver name.
 * Every available back-end commands the same torque on the same state as
   daqp (dual active set, exact on these 7-variable QPs), on states where no
-  limit binds and on states where the torque limits saturate.
+  limit binds and on states where the torque limits saturate; each step is
+  solved by the back-end (the compiled step and the closed-form shortcut are
+  off, and the controller's step counts say the solver ran).
 * The native proxsuite path warm-starts: the second solve, on a nearby state,
   takes no more iterations (QPController.qp.info.iterations) than a cold
   solve of that same state.
@@ -20,6 +22,7 @@ import numpy as np
 import pytest
 
 import wbc
+from helpers import on_the_solver, solver_steps
 from wbc.limits import TorqueLimit
 from wbc.qp_controller import QPController
 from wbc.solve import HierarchicalQP, available_solvers, check_solver
@@ -128,11 +131,12 @@ def test_every_solver_gives_the_same_torque(robot, rng, stack, solver):
     tol = AGREEMENT_NM.get(solver, DEFAULT_AGREEMENT_NM)
     saturated = 0
     for k, (q, v, reference, kp) in enumerate(agreement_states(robot, rng)):
-        expected_controller = STACKS[stack](robot, reference, kp, solver="daqp")
+        expected_controller = on_the_solver(STACKS[stack](robot, reference, kp, solver="daqp", compiled=False))
         expected = expected_controller(q, v, 0.0)
-        controller = STACKS[stack](robot, reference, kp, solver=solver)
+        controller = on_the_solver(STACKS[stack](robot, reference, kp, solver=solver, compiled=False))
         tau = controller(q, v, 0.0)
         assert controller.qp_failures == expected_controller.qp_failures == 0, controller.qp.info.message
+        assert solver_steps(controller) == solver_steps(expected_controller) == 1, controller.steps_by_path
         err = float(np.max(np.abs(tau - expected)))
         assert err <= tol, f"{stack}, state {k}: {solver} differs from daqp by {err:.3e} N·m (> {tol:.0e})"
         saturated += bool(np.any(np.abs(expected) >= robot.limits.tau_max - 1e-6))
@@ -144,19 +148,20 @@ def test_every_solver_gives_the_same_torque(robot, rng, stack, solver):
 
 def warm_and_cold(robot, stack, q, v, reference, kp, rng):
     """Iterations of (cold solve of state 1, warm solve of a nearby state 2, cold solve of state 2)."""
-    controller = STACKS[stack](robot, reference, kp)
+    controller = on_the_solver(STACKS[stack](robot, reference, kp, compiled=False))
     tau = controller(q, v, 0.0)
     cold_first = sum(controller.qp.info.iterations)
     q2 = q + 1e-4 * rng.standard_normal(robot.nv)
     v2 = v + 1e-3 * rng.standard_normal(robot.nv)
     controller(q2, v2, 0.001)
     warm = sum(controller.qp.info.iterations)
-    fresh = STACKS[stack](robot, reference, kp)
+    fresh = on_the_solver(STACKS[stack](robot, reference, kp, compiled=False))
     # The same QP as the warm step's: the torque-rate band around the first torque.
     next(lim for lim in fresh.limits if isinstance(lim, TorqueLimit)).commanded(tau)
     fresh(q2, v2, 0.001)
     cold = sum(fresh.qp.info.iterations)
     assert controller.qp_failures == fresh.qp_failures == 0
+    assert solver_steps(controller) == 2 and solver_steps(fresh) == 1, "every step must reach proxsuite"
     return cold_first, warm, cold
 
 
@@ -195,9 +200,10 @@ def test_backends_emit_no_warnings(robot, solver):
     """
     reference = Fixed((0.5, 0.1, 0.45))
     for stack in STACKS.values():
-        controller = stack(robot, reference, 3000.0, solver=solver)
+        controller = on_the_solver(stack(robot, reference, 3000.0, solver=solver, compiled=False))
         for step in range(3):
             controller(robot.home, np.zeros(robot.nv), 0.001 * step)
+        assert solver_steps(controller) == 3, f"{solver} must solve every step: {controller.steps_by_path}"
 
 
 def test_second_opinion_must_be_known(robot):

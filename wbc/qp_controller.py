@@ -27,6 +27,9 @@ if TYPE_CHECKING:
 
 logger = logging.getLogger(__name__)
 
+#: The keys of :attr:`QPController.steps_by_path`.
+STEP_PATHS = ("compiled", "closed_form", "solver", "fallback")
+
 
 class QPController(Controller):
     r"""Solve the prioritised task QP every step and return :math:`\tau = M\ddot q + h`.
@@ -123,6 +126,11 @@ class QPController(Controller):
         self.fallbacks: dict[str, int] = {rung.value: 0 for rung in FALLBACK_CHAIN}
         #: What the last step did.
         self.status = ControlStatus()
+        #: Steps by the path that produced them: ``compiled`` (the compiled
+        #: step, no QP built), ``closed_form`` (the general path's one QP,
+        #: solved from its KKT system, no solver call), ``solver`` (a QP
+        #: solver was called and succeeded), ``fallback`` (the QP failed).
+        self.steps_by_path: dict[str, int] = dict.fromkeys(STEP_PATHS, 0)
         #: The first step of each fallback rung (for reports).
         self.first_fallbacks: dict[str, ControlStatus] = {}
         #: Phases of the last step [µs]: dynamics, assembly, solve, total.
@@ -162,6 +170,7 @@ class QPController(Controller):
         self.degraded_steps = 0
         self.fallbacks = {rung.value: 0 for rung in FALLBACK_CHAIN}
         self.first_fallbacks = {}
+        self.steps_by_path = dict.fromkeys(STEP_PATHS, 0)
         self.status = ControlStatus()
 
     def start(self, q: np.ndarray, v: np.ndarray) -> None:
@@ -240,9 +249,11 @@ class QPController(Controller):
             ddq = self.qp.solve(state, t, self.dt)
         except NoSolutionFound as error:
             self.failed = True
+            self.steps_by_path["fallback"] += 1
             tau = self._fallback(state, t, str(error))
         else:
             self.failed = False
+            self.steps_by_path["closed_form" if self.qp.info.closed_form else "solver"] += 1
             kept = self.qp.info.kept_levels
             if kept:
                 self.degraded_steps += 1
@@ -268,6 +279,7 @@ class QPController(Controller):
         """Bookkeeping of a step the compiled step produced, as the general path keeps it."""
         tau, dynamics = done
         self.failed = False
+        self.steps_by_path["compiled"] += 1
         status = self.status
         if status.rung is not Rung.QP or status.kept_levels:
             self.status = ControlStatus(Rung.QP, t)
