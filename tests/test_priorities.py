@@ -20,6 +20,7 @@ import pinocchio as pin
 import pytest
 import qpsolvers
 import strategies as S
+from helpers import count_reached
 from hypothesis import HealthCheck, assume, given, note, settings
 from hypothesis import strategies as st
 
@@ -29,6 +30,10 @@ from wbc.tasks import OSCTask, PostureTask
 from wbc.trajectory import Fixed
 
 HYPOTHESIS = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+#: Of the examples a filtered property draws, how many must pass its filter
+#: (``assume``) and reach the check (measured: 30 of 30 on each).
+MIN_REACHED_EXAMPLES = 20
 
 #: Agreement of flange accelerations between two QP solutions [m/s²], relative
 #: to max(1, |a|): the native solver's KKT tolerance is 1e-9.
@@ -138,32 +143,38 @@ def test_posture_below_osc_leaves_the_flange_acceleration(robot, q, v, reference
     assert cost_both < cost_alone, f"the posture cost did not decrease: {cost_alone:.6g} -> {cost_both:.6g}"
 
 
-@HYPOTHESIS
-@given(q=S.joint_positions(margin=0.3), offset=S.joint_offsets(0.5), posture_kp=st.floats(1.0, 20.0),
-       kp=S.stiffnesses(500.0, 3000.0))
-def test_posture_pulls_the_elbow_toward_the_posture(robot, q, offset, posture_kp, kp):
+def test_posture_pulls_the_elbow_toward_the_posture(robot):
     """At rest with the flange on target (default limits on), the posture term alone moves the arm.
 
     Without the posture level q'' = 0 (nothing to do); with it q'' is the
     null-space part of M^-1 tau_0, and (q_d - q) . q'' = tau_0^T M^-1 N^T tau_0 / k >= 0.
     """
-    assume(np.linalg.norm(offset) > 0.1)
-    posture = q + offset
-    v = np.zeros(robot.nv)
-    reference = Fixed(flange_position(robot, q))
-    limits = default_limits(robot)
-    alone = osc_alone(robot, reference, kp, limits)
-    both = osc_with_posture(robot, reference, kp, posture, posture_kp, limits)
-    ddq_alone, acc_alone = solution(robot, alone, q, v)
-    ddq_both, acc_both = solution(robot, both, q, v)
-    assert both.degraded_steps == 0, both.qp.info.message
-    assert np.max(np.abs(ddq_alone)) < 1e-6, f"nothing to do, yet q'' = {ddq_alone}"
-    assert_close_acc(acc_both, acc_alone, "flange at rest on target")
-    error = posture - q
-    delta = ddq_both - ddq_alone
-    pull = float(error @ delta)
-    note(f"(q_d - q) . dq'' = {pull:.4g}, |dq''| = {np.linalg.norm(delta):.3g}")
-    assert pull > 0.0, f"the posture level moves away from the posture: (q_d - q) . dq'' = {pull:.3g}"
+
+    @HYPOTHESIS
+    @given(q=S.joint_positions(margin=0.3), offset=S.joint_offsets(0.5), posture_kp=st.floats(1.0, 20.0),
+           kp=S.stiffnesses(500.0, 3000.0))
+    def check(reached, q, offset, posture_kp, kp):
+        assume(np.linalg.norm(offset) > 0.1)
+        reached.append(1)
+        posture = q + offset
+        v = np.zeros(robot.nv)
+        reference = Fixed(flange_position(robot, q))
+        limits = default_limits(robot)
+        alone = osc_alone(robot, reference, kp, limits)
+        both = osc_with_posture(robot, reference, kp, posture, posture_kp, limits)
+        ddq_alone, acc_alone = solution(robot, alone, q, v)
+        ddq_both, acc_both = solution(robot, both, q, v)
+        assert both.degraded_steps == 0, both.qp.info.message
+        assert np.max(np.abs(ddq_alone)) < 1e-6, f"nothing to do, yet q'' = {ddq_alone}"
+        assert_close_acc(acc_both, acc_alone, "flange at rest on target")
+        error = posture - q
+        delta = ddq_both - ddq_alone
+        pull = float(error @ delta)
+        note(f"(q_d - q) . dq'' = {pull:.4g}, |dq''| = {np.linalg.norm(delta):.3g}")
+        assert pull > 0.0, f"the posture level moves away from the posture: (q_d - q) . dq'' = {pull:.3g}"
+
+    n = count_reached(check)
+    assert n >= MIN_REACHED_EXAMPLES, f"only {n} examples had a posture offset over 0.1 rad"
 
 
 # --- weights within a level --------------------------------------------------------
@@ -178,70 +189,85 @@ def two_targets(robot, q, a, b, weights, kp):
     return QPController(robot, tasks, limits=[])
 
 
-@HYPOTHESIS
-@given(
-    q=S.joint_positions(),
-    v=S.joint_velocities(0.5),
-    a=S.offsets(0.1),
-    b=S.offsets(0.1),
-    w=st.tuples(st.floats(0.1, 10.0), st.floats(0.1, 10.0)),
-    kp=S.stiffnesses(100.0, 3000.0),
-)
-def test_same_level_tasks_mix_by_weight(robot, q, v, a, b, w, kp):
-    x = flange_position(robot, q)
-    A, B = x + a, x + b
-    mixed = two_targets(robot, q, A, B, w, kp)
-    single = QPController(
-        robot,
-        [OSCTask(robot, kp, reference=Fixed((w[0] * A + w[1] * B) / (w[0] + w[1])), priority=0),
-         PostureTask(robot, target=q, priority=1)],
-        limits=[],
+def test_same_level_tasks_mix_by_weight(robot):
+    @HYPOTHESIS
+    @given(
+        q=S.joint_positions(),
+        v=S.joint_velocities(0.5),
+        a=S.offsets(0.1),
+        b=S.offsets(0.1),
+        w=st.tuples(st.floats(0.1, 10.0), st.floats(0.1, 10.0)),
+        kp=S.stiffnesses(100.0, 3000.0),
     )
-    _, acc_mixed = solution(robot, mixed, q, v)
-    _, acc_single = solution(robot, single, q, v)
-    assert_close_acc(acc_mixed, acc_single, f"weights {w}: mix of two targets vs one at their weighted mean")
-
-    # Doubling A's weight moves the flange acceleration toward A's task.
-    heavier = two_targets(robot, q, A, B, (2.0 * w[0], w[1]), kp)
-    _, acc_heavier = solution(robot, heavier, q, v)
-    _, acc_a = solution(robot, two_targets(robot, q, A, A, (1.0, 1.0), kp), q, v)
-    assume(np.linalg.norm(a - b) > 1e-3)
-    assert np.linalg.norm(acc_heavier - acc_a) < np.linalg.norm(acc_mixed - acc_a), (
-        "doubling task A's weight must bring the flange acceleration closer to task A's"
-    )
-
-
-@HYPOTHESIS
-@given(
-    q=S.joint_positions(),
-    v=S.joint_velocities(0.5),
-    reference=S.references(),
-    posture=S.joint_positions(),
-    w=st.floats(0.01, 10.0),
-    kp=S.stiffnesses(),
-)
-def test_doubling_a_weight_trades_cost_toward_that_task(robot, q, v, reference, posture, w, kp):
-    """OSC and posture in one level: doubling the OSC weight lowers its cost and raises the posture's."""
-    state = robot.compute_state(q, v, (robot.frame(robot.ee_frame),), mass_matrix_inverse=True)
-    costs = []
-    for weights in ((1.0, w), (2.0, w)):
-        controller = osc_with_posture(
-            robot, reference, kp, posture, 20.0, limits=[], priority=0, weights=weights
+    def check(reached, q, v, a, b, w, kp):
+        x = flange_position(robot, q)
+        A, B = x + a, x + b
+        mixed = two_targets(robot, q, A, B, w, kp)
+        single = QPController(
+            robot,
+            [OSCTask(robot, kp, reference=Fixed((w[0] * A + w[1] * B) / (w[0] + w[1])), priority=0),
+             PostureTask(robot, target=q, priority=1)],
+            limits=[],
         )
-        ddq, _ = solution(robot, controller, q, v)
-        osc_task, posture_task = controller.tasks
-        costs.append((osc_task.compute_residual(state, 0.0).value(ddq),
-                      posture_task.compute_residual(state, 0.0).value(ddq)))
-    (osc1, post1), (osc2, post2) = costs
-    note(f"osc cost {osc1:.6g} -> {osc2:.6g}, posture cost {post1:.6g} -> {post2:.6g}")
-    assume(osc1 > 1e-9 * max(1.0, post1))  # the two tasks conflict (they almost always do)
-    assert osc2 < osc1, f"doubling the OSC weight raised its cost: {osc1:.6g} -> {osc2:.6g}"
-    assert post2 > post1, f"doubling the OSC weight lowered the posture cost: {post1:.6g} -> {post2:.6g}"
+        _, acc_mixed = solution(robot, mixed, q, v)
+        _, acc_single = solution(robot, single, q, v)
+        assert_close_acc(acc_mixed, acc_single, f"weights {w}: mix of two targets vs one at their weighted mean")
+
+        # Doubling A's weight moves the flange acceleration toward A's task.
+        heavier = two_targets(robot, q, A, B, (2.0 * w[0], w[1]), kp)
+        _, acc_heavier = solution(robot, heavier, q, v)
+        _, acc_a = solution(robot, two_targets(robot, q, A, A, (1.0, 1.0), kp), q, v)
+        assume(np.linalg.norm(a - b) > 1e-3)
+        reached.append(1)
+        assert np.linalg.norm(acc_heavier - acc_a) < np.linalg.norm(acc_mixed - acc_a), (
+            "doubling task A's weight must bring the flange acceleration closer to task A's"
+        )
+
+    n = count_reached(check)
+    assert n >= MIN_REACHED_EXAMPLES, f"only {n} examples had two distinct targets"
+
+
+def test_doubling_a_weight_trades_cost_toward_that_task(robot):
+    """OSC and posture in one level: doubling the OSC weight lowers its cost and raises the posture's."""
+
+    @HYPOTHESIS
+    @given(
+        q=S.joint_positions(),
+        v=S.joint_velocities(0.5),
+        reference=S.references(),
+        posture=S.joint_positions(),
+        w=st.floats(0.01, 10.0),
+        kp=S.stiffnesses(),
+    )
+    def check(reached, q, v, reference, posture, w, kp):
+        state = robot.compute_state(q, v, (robot.frame(robot.ee_frame),), mass_matrix_inverse=True)
+        costs = []
+        for weights in ((1.0, w), (2.0, w)):
+            controller = osc_with_posture(
+                robot, reference, kp, posture, 20.0, limits=[], priority=0, weights=weights
+            )
+            ddq, _ = solution(robot, controller, q, v)
+            osc_task, posture_task = controller.tasks
+            costs.append((osc_task.compute_residual(state, 0.0).value(ddq),
+                          posture_task.compute_residual(state, 0.0).value(ddq)))
+        (osc1, post1), (osc2, post2) = costs
+        note(f"osc cost {osc1:.6g} -> {osc2:.6g}, posture cost {post1:.6g} -> {post2:.6g}")
+        assume(osc1 > 1e-9 * max(1.0, post1))  # the two tasks conflict (they almost always do)
+        reached.append(1)
+        assert osc2 < osc1, f"doubling the OSC weight raised its cost: {osc1:.6g} -> {osc2:.6g}"
+        assert post2 > post1, f"doubling the OSC weight lowered the posture cost: {post1:.6g} -> {post2:.6g}"
+
+    n = count_reached(check)
+    assert n >= MIN_REACHED_EXAMPLES, f"only {n} examples had conflicting tasks"
 
 
 # --- a feasible lower level is served ----------------------------------------------
 
 LOWER_LEVEL_SOLVERS = ["proxsuite", "daqp", "quadprog", "proxqp"]
+#: Random far targets at 5000 N/m; how many must have a feasible level 0 and
+#: be solved level by level, the subject of the test (measured: 12 of 12 for
+#: every solver).
+CASES, MIN_REACHED = 12, 10
 
 
 @pytest.mark.parametrize("solver", LOWER_LEVEL_SOLVERS)
@@ -254,7 +280,8 @@ def test_lower_level_is_served_when_feasible(robot, rng, solver):
     """
     lim = robot.limits
     degraded = []
-    for case in range(12):
+    reached = level_by_level = 0
+    for case in range(CASES):
         q = rng.uniform(lim.q_lower + 0.2, lim.q_upper - 0.2)
         v = 0.2 * rng.uniform(-lim.v_max, lim.v_max)
         target = rng.uniform(S.WORKSPACE_LOW, S.WORKSPACE_HIGH)
@@ -264,6 +291,9 @@ def test_lower_level_is_served_when_feasible(robot, rng, solver):
         tau = controller(q, v, 0.0)
         if controller.qp_failures:
             continue  # level 0 itself infeasible: not this test's subject
+        reached += 1
+        # The subject: the posture level solved by the solver after level 0, with limits binding.
+        level_by_level += controller.steps_by_path["solver"] == 1 and not controller.qp.info.equality_first
         if controller.degraded_steps:
             kept, _ = accelerations(robot, q, v, tau)
             lower = controller.qp.last_problems[-1]
@@ -273,6 +303,10 @@ def test_lower_level_is_served_when_feasible(robot, rng, solver):
                 f"case {case}: {controller.qp.info.message}; the kept level-0 point violates that QP by "
                 f"{violation:.1e}, daqp {'solves it' if daqp.found else 'fails too'}"
             )
+    assert reached >= MIN_REACHED, f"{solver}: only {reached} of {CASES} cases had a feasible level 0"
+    assert level_by_level >= MIN_REACHED, (
+        f"{solver}: only {level_by_level} of {reached} cases solved the lower level after level 0"
+    )
     assert not degraded, (
-        f"{solver}: {len(degraded)}/12 feasible lower levels reported failed:\n" + "\n".join(degraded)
+        f"{solver}: {len(degraded)}/{reached} feasible lower levels reported failed:\n" + "\n".join(degraded)
     )

@@ -76,49 +76,66 @@ def targets() -> st.SearchStrategy:
     return st.one_of(references(), references(), references(far))
 
 
-@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(
-    kind=st.sampled_from(sorted(BUILDERS)),
-    reference=targets(),
-    kp=gains(),
-    first=states(),
-    second=st.tuples(joint_positions_around_range(), joint_velocities(1.5)),
-    t=times(),
-)
-def test_torques_are_finite_and_within_limits_or_a_wbc_error(robot, kind, reference, kp, first, second, t):
-    try:
-        controller = BUILDERS[kind](robot, reference, kp)
-    except WbcError:
-        assert not (np.isfinite(kp) and kp >= 0.0), f"a valid stiffness {kp} was refused"
-        return
-    tau_max = robot.limits.tau_max
-    dt = robot.dt
-    previous = None
-    for q, v, time in ((*first, t), (*second, t + dt)):
+#: Of the 120 examples (up to 240 steps), how many steps must reach the
+#: torque-limit check (a QP stack, a finite state) and the torque-rate check
+#: (both steps of one example); the invalid inputs and the J^T law's examples
+#: are the rest. Measured over 7 Hypothesis seeds: 78-120 and 32-58.
+MIN_LIMIT_CHECKS, MIN_RATE_CHECKS = 50, 20
+
+
+def test_torques_are_finite_and_within_limits_or_a_wbc_error(robot):
+    checks: list[str] = []
+
+    @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @given(
+        kind=st.sampled_from(sorted(BUILDERS)),
+        reference=targets(),
+        kp=gains(),
+        first=states(),
+        second=st.tuples(joint_positions_around_range(), joint_velocities(1.5)),
+        t=times(),
+    )
+    def check(kind, reference, kp, first, second, t):
         try:
-            tau = controller(q, v, time)
+            controller = BUILDERS[kind](robot, reference, kp)
         except WbcError:
-            assert not np.all(np.isfinite(np.concatenate([q, v]))), (
-                f"{kind} refused a finite state q={q.tolist()} v={v.tolist()}"
-            )
-            continue
-        assert isinstance(tau, np.ndarray), f"{kind} returned {tau!r}"
-        assert tau.shape == (7,), f"{kind} returned {tau!r}"
-        assert np.all(np.isfinite(tau)), f"{kind} returned a non-finite torque {tau.tolist()}"
-        if kind == "jt":
-            continue
-        assert np.all(np.abs(tau) <= tau_max + 1e-9), (
-            f"{kind} returned {tau.tolist()} over the limits {tau_max.tolist()} "
-            f"(level {getattr(getattr(controller, 'status', None), 'level', '?')})"
-        )
-        rate = next((lim.rate for lim in controller.limits if getattr(lim, "rate", None) is not None), None)
-        if previous is not None and rate is not None:
-            jump = np.abs(tau - previous)
-            assert np.all(jump <= rate * dt + 1e-9), (
-                f"{kind} jumped by {jump.tolist()} N·m in one step, band {(rate * dt).tolist()} "
+            assert not (np.isfinite(kp) and kp >= 0.0), f"a valid stiffness {kp} was refused"
+            return
+        tau_max = robot.limits.tau_max
+        dt = robot.mj_model.opt.timestep
+        previous = None
+        for q, v, time in ((*first, t), (*second, t + dt)):
+            try:
+                tau = controller(q, v, time)
+            except WbcError:
+                assert not np.all(np.isfinite(np.concatenate([q, v]))), (
+                    f"{kind} refused a finite state q={q.tolist()} v={v.tolist()}"
+                )
+                continue
+            assert isinstance(tau, np.ndarray), f"{kind} returned {tau!r}"
+            assert tau.shape == (7,), f"{kind} returned {tau!r}"
+            assert np.all(np.isfinite(tau)), f"{kind} returned a non-finite torque {tau.tolist()}"
+            if kind == "jt":
+                continue
+            checks.append("limit")
+            assert np.all(np.abs(tau) <= tau_max + 1e-9), (
+                f"{kind} returned {tau.tolist()} over the limits {tau_max.tolist()} "
                 f"(level {getattr(getattr(controller, 'status', None), 'level', '?')})"
             )
-        previous = tau
+            rate = next((lim.rate for lim in controller.limits if getattr(lim, "rate", None) is not None), None)
+            if previous is not None and rate is not None:
+                checks.append("rate")
+                jump = np.abs(tau - previous)
+                assert np.all(jump <= rate * dt + 1e-9), (
+                    f"{kind} jumped by {jump.tolist()} N·m in one step, band {(rate * dt).tolist()} "
+                    f"(level {getattr(getattr(controller, 'status', None), 'level', '?')})"
+                )
+            previous = tau
+
+    check()
+    limit, rate = checks.count("limit"), checks.count("rate")
+    assert limit >= MIN_LIMIT_CHECKS, f"only {limit} steps reached the torque-limit check"
+    assert rate >= MIN_RATE_CHECKS, f"only {rate} steps reached the torque-rate check"
 
 
 def test_the_strategies_reach_outside_the_ranges_and_past_the_velocity_limits():
