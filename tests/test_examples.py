@@ -137,10 +137,19 @@ def test_push_response_is_the_spring_damper_the_law_renders(ran):
     mass = analysis_row(stdout, "effective mass 1/(u^T J M^-1 J^T u)")
     assert induced[0] < induced[1]
     assert static == pytest.approx((30.0 / 1500.0, 30.0 / 200.0), abs=1e-4)
-    # The flange is not the 1 kg the lab's Kd = 2 sqrt(Kp) assumes: several kg (7.3 kg and 8.6 kg
-    # measured), from Pinocchio's M(q) at the push start, independent of the MuJoCo run.
-    assert 3.0 < mass[0] < 20.0
-    assert 3.0 < mass[1] < 20.0
+    # The flange is not the 1 kg the lab's Kd = 2 sqrt(Kp) assumes: 8.58 kg (stiff) and 7.25 kg
+    # (compliant) measured, from Pinocchio's M(q) at the push start. That state is where the
+    # MuJoCo run has the arm at 3 s, reached to round-off (the figure is printed to 0.01 kg);
+    # 2 % still tells the two states apart (they differ by 17 %), and a run that reaches the push
+    # elsewhere (a dropped gravity or damping term) moves the mass with the arm's posture.
+    assert mass == pytest.approx((8.58, 7.25), rel=0.02), f"effective masses {mass} kg"
+    # The lab's metrics of the same runs (measured 0.0211 m and 0.1125 m peak, 6.2 mm and
+    # 32.4 mm mean tracking error): 5 % on the push response (the 1-DOF model's own spread over
+    # the push is -9 % to +3 %, so a change of the law's damping shows), 20 % on the tracking
+    # error (see tests/test_scenarios.py).
+    assert metric == pytest.approx((0.0211, 0.1125), rel=0.05), f"lab metric {metric} m"
+    tracking = analysis_row(stdout, "mean tracking error 1 s to push (mean_err_m)")
+    assert tracking == pytest.approx((0.0062, 0.0324), rel=0.20), f"mean tracking error {tracking} m"
     # The compliant push-induced displacement (MuJoCo, push run minus no-push run) against the
     # 1-DOF spring-damper m x'' + (Kd + D_q) x' + Kp x = F with the flange's effective mass and
     # the law's whole damping: Kd plus the joint damping K_q projected to the flange (Pinocchio,

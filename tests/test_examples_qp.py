@@ -120,15 +120,30 @@ def test_osc_tracks_at_under_half_the_jt_error(table, kp):
         assert table[kp, name]["mean_err_mm"] < 0.5 * jt, (kp, name, table[kp, name], jt)
 
 
+#: Peak displacement in the push over F/Kp, measured (``python examples/day6_side_quest_osc.py
+#: --headless``): at 1500 N/m the J^T law 21.1 mm and both OSCs 22.2 mm for F/Kp = 20 mm; at
+#: 200 N/m the J^T law 112.5 mm (its large projected joint damping keeps it from settling within
+#: the 1 s push) and both OSCs 157.9 mm for 150 mm.
+PEAK_OVER_STATIC = {
+    (1500, "jt"): 1.055, (1500, "osc-closed-form"): 1.110, (1500, "osc"): 1.110,
+    (200, "jt"): 0.750, (200, "osc-closed-form"): 1.053, (200, "osc"): 1.053,
+}
+#: 3 %: the runs are deterministic (the printed 0.1 mm is 0.5 % of the smallest peak); the laws
+#: differ by 5 % at 1500 N/m and by 40 % at 200 N/m, and the overshoot past F/Kp (5-11 %) is the
+#: damping's doing, which a lost or halved damping term changes by more than 3 %.
+PEAK_BAND = 0.03
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("kp", KPS)
 def test_both_laws_resist_the_push_with_the_same_static_stiffness(table, kp):
     # The push acts for 1 s; every law renders a spring of Kp at the flange, so the peak deflection
-    # is near F/Kp = 30 N / Kp (measured: 1.05-1.11 x F/Kp at 1500 N/m, 0.75-1.05 x at 200 N/m,
-    # where the J^T law's large projected joint damping keeps it from settling within the push).
+    # is near F/Kp = 30 N / Kp, past it by what the damping lets overshoot.
     static_mm = 30.0 / kp * 1000
     for name in CONTROLLERS:
-        assert 0.6 * static_mm < table[kp, name]["peak_disp_mm"] < 1.3 * static_mm, (kp, name)
+        ratio = table[kp, name]["peak_disp_mm"] / static_mm
+        expected = PEAK_OVER_STATIC[kp, name]
+        assert ratio == pytest.approx(expected, rel=PEAK_BAND), f"{name} at {kp} N/m: peak / (F/Kp) = {ratio:.3f}"
 
 
 @pytest.mark.slow

@@ -65,13 +65,39 @@ def cached(monkeypatch):
 # --- what hybrid control must show ----------------------------------------------------------
 
 
+#: Measured (``wbc wipe --force F --json``; the ramp's RMSE from the log): force RMSE over the
+#: laps, in-plane path error rms, force RMSE during the 0.5 s ramp to the target [N, m, N].
+HYBRID_MEASURED = {
+    10.0: {"force_rmse_n": 0.05244, "path_err_rms_m": 0.001954, "ramp_rmse_n": 0.07084},
+    20.0: {"force_rmse_n": 0.10472, "path_err_rms_m": 0.003910, "ramp_rmse_n": 0.07901},
+}
+#: 20 % around each: the runs are deterministic (two runs agree to the printed digits), and the
+#: figures are small differences of large forces, which another CPU's round-off could move by a
+#: few per cent. The ramp is where the force error is largest and where the proportional term
+#: acts (along the laps the target is constant and the integral holds it): flipping that term's
+#: sign moves the ramp's RMSE by +53 % and the laps' by 0.2 %.
+HYBRID_BAND = 0.20
+
+
+def ramp_rmse(log) -> float:
+    """Normal-force RMSE from the contact to the end of the force ramp [N]."""
+    error = -log.contact_wrench[:, 2] - log.force_target
+    ramp = (log.t >= log.events["ramp"]) & (log.t < log.events["dwell"])
+    return float(np.sqrt(np.mean(error[ramp] ** 2)))
+
+
 @pytest.mark.parametrize("force", [10.0, 20.0])
 def test_hybrid_holds_the_force_and_the_path(force):
-    m = log_of(force=force).metrics()
+    log = log_of(force=force)
+    m = log.metrics()
     assert m["force_target_n"] == force
-    assert m["force_rmse_n"] < 0.10 * force, f"force RMSE {m['force_rmse_n']:.3f} N at {force:g} N"
-    assert m["force_max_n"] < 2.0 * force, f"peak {m['force_max_n']:.2f} N (t = {m['force_max_t_s']:.3f} s)"
-    assert m["path_err_rms_m"] < 0.005, f"in-plane error {m['path_err_rms_m'] * 1000:.2f} mm rms"
+    figures = {"force_rmse_n": m["force_rmse_n"], "path_err_rms_m": m["path_err_rms_m"], "ramp_rmse_n": ramp_rmse(log)}
+    for key, expected in HYBRID_MEASURED[force].items():
+        assert figures[key] == pytest.approx(expected, rel=HYBRID_BAND), (
+            f"{key} = {figures[key]:.5g} at {force:g} N, measured {expected:.5g}"
+        )
+    # The touch-down and the ramp overshoot the target by 1.9 % (10 N) and 1.6 % (20 N).
+    assert m["force_max_n"] < 1.05 * force, f"peak {m['force_max_n']:.2f} N (t = {m['force_max_t_s']:.3f} s)"
     assert m["contact_lost_s"] == 0.0
     assert m["contact_lost_pressing_s"] == 0.0, "no loss of contact from the touch-down to the unload"
     assert m["laps"] == 2

@@ -181,7 +181,10 @@ def test_pad_stiffness_and_friction_are_as_documented(scene, pressed):
     settled = slice(300, 400)
     penetration = scene.table_height - np.mean(tip[settled, 2])
     stiffness = np.mean(fn[settled]) / penetration
-    assert 3e4 < stiffness < 1.2e5, f"pad stiffness {stiffness:.3g} N/m (documented: ~61 kN/m)"
+    # Measured 60.8 kN/m (documented: ~61 kN/m), set by the pad's solref/solimp. 5 %: the press
+    # is at rest and deterministic; the band covers the settled window's residual motion, and a
+    # pad twice as soft or stiff (a time constant or impedance changed) is far outside it.
+    assert stiffness == pytest.approx(6.08e4, rel=0.05), f"pad stiffness {stiffness:.4g} N/m"
     sliding = slice(900, None)  # 0.5 s after the slide started
     ft = truth[sliding, :2]
     ratio = np.linalg.norm(ft, axis=1) / fn[sliding]
