@@ -187,8 +187,8 @@ def test_unknown_backend_and_workers():
 
 @pytest.fixture
 def local_ray():
-    import ray  # the test extra installs it (pip install -e ".[test,video,ray]")
-
+    # CI installs the extra (.ci/run: pip install -e ".[test,video,ray]"); without it, say what is missing.
+    ray = pytest.importorskip("ray", reason="needs the ray extra: pip install -e '.[ray]'")
     ray.init(num_cpus=2, include_dashboard=False, logging_level="ERROR")
     yield ray
     ray.shutdown()
