@@ -30,7 +30,6 @@ from helpers import ContradictoryBounds, NoAdmissibleTorque, mujoco_truth, qp_co
 
 from wbc.limits import JointVelocityLimit, TorqueLimit, default_limits
 from wbc.objective import Residual
-from wbc.qp_controller import QPController
 from wbc.stacks import impedance_controller
 from wbc.tasks import JointDampingTask, OSCTask, PostureTask, Task
 from wbc.trajectory import Circle, Fixed

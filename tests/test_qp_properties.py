@@ -5,12 +5,14 @@ targets in the workspace and stiffnesses up to 10000 N/m, with the default
 limits (torque, viable joint position, joint velocity), on the impedance and
 OSC stacks of :mod:`wbc.stacks`:
 
-* every QP the step solved (``QPController.qp.last_problems``) has a symmetric
-  positive semi-definite Hessian;
+* every QP the step built (``QPController.qp.last_problems``) has a symmetric
+  positive semi-definite Hessian (on the general path, ``compiled=False``:
+  the compiled step builds no QP);
 * the commanded torque is finite and within the torque limits, whether the QP
   solved, a lower level was dropped, or the fallback acted;
 * multiplying every task weight by the same c > 0 does not change the torque
-  (each level's objective is scaled, its minimisers are not).
+  (each level's objective is scaled, its minimisers are not), with each
+  solver called on both steps (no compiled step, no closed-form shortcut).
 """
 
 from __future__ import annotations
@@ -18,12 +20,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import strategies as S
+from helpers import on_the_solver, solver_steps
 from hypothesis import HealthCheck, given, note, settings
 from hypothesis import strategies as st
 
 from helpers import qp_controller
 from wbc.robots import PANDA_JOINT_DAMPING
-from wbc.qp_controller import QPController
 from wbc.stacks import impedance_controller, osc_controller
 from wbc.tasks import ImpedanceTask, JointDampingTask, OSCTask, PostureTask
 
@@ -47,10 +49,17 @@ state = {
 @HYPOTHESIS
 @given(**state)
 def test_every_hessian_is_symmetric_psd(robot, q, v, reference, t, kp, stack):
-    controller = STACKS[stack](robot, reference, kp)
+    # The compiled step solves the stack in closed form and builds no QP
+    # (``last_problems`` is then empty): the general path builds one every step.
+    controller = STACKS[stack](robot, reference, kp, compiled=False)
     controller(q, v, t)
     problems = controller.qp.last_problems
-    assert problems, "the step must record the QPs it solved"
+    info = controller.qp.info
+    # The one step that builds no QP: limits that contradict each other before
+    # any task (HierarchicalQP.solve says so without calling a solver).
+    contradict = info.message.startswith("the limits contradict")
+    note(f"{len(problems)} QP(s) built; {info.message or 'solved'}")
+    assert problems or contradict, f"the general path built no QP and gave no reason: {info.message!r}"
     for k, qp in enumerate(problems):
         H = np.asarray(qp.H)
         n = H.shape[0]
@@ -93,7 +102,7 @@ def scaled_stack(robot, stack, reference, kp, weight, solver):
             (OSCTask(robot, kp, reference=reference), 0, weight),
             (PostureTask(robot), 1, weight),
         ]
-    return qp_controller(robot, tasks, solver=solver)
+    return on_the_solver(qp_controller(robot, tasks, solver=solver, compiled=False))
 
 
 #: Torque agreement between a stack and its weight-scaled copy, relative to
@@ -121,6 +130,7 @@ def test_scaling_every_weight_leaves_the_torque_unchanged(robot, solver, q, v, r
     scaled = scaled_stack(robot, stack, reference, kp, c, solver)
     tau = base(q, v, t)
     tau_c = scaled(q, v, t)
+    assert solver_steps(base) == solver_steps(scaled) == 1, f"{solver} must solve both steps"
     status = (base.qp_failures, base.degraded_steps)
     status_c = (scaled.qp_failures, scaled.degraded_steps)
     note(f"status (failures, degraded): w=1 {status}, w={c:g} {status_c}")

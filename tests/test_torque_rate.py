@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import NoAdmissibleTorque, qp_controller, random_state
+from helpers import NoAdmissibleTorque, random_state
 
 import wbc
 from wbc.limits import JointVelocityLimit, TorqueLimit, default_limits

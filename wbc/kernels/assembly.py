@@ -47,7 +47,7 @@ from wbc.kernels.linalg import mm, mmt, mtm, mtv, mv
 from wbc.kernels.hierarchy import RANK_RCOND, closed_form_hierarchy, levels_needing_objectives
 from wbc.kernels.rotation import log3
 from wbc.limits.limit import JERK_SHARE
-from wbc.spec import CARTESIAN_FIXED, IMPEDANCE, JOINT, OSC, POSITION, TORQUE, VELOCITY
+from wbc.spec import CARTESIAN_FIXED, JOINT, OSC, POSITION, TORQUE
 
 #: Return codes of :func:`assemble_step`.
 CLOSED_FORM, SOLVE, CONTRADICT = 0, 1, 2

@@ -1,0 +1,300 @@
+"""Apply small deliberate bugs to a copy of the repository, one at a time, and see which tests catch them.
+
+Each mutation is a one-line change a real bug could make (a sign flipped, a
+bias term dropped, a bound off by one step, a constant times ten), with the
+tests that ought to fail. The script copies the working tree (uncommitted
+changes included, ``.git`` and caches left out) into a temporary folder,
+checks that the tests pass there unmutated, then for each mutation edits the
+copy, runs its tests with ``PYTHONPATH`` on the copy, and puts the file back.
+The real tree is never written to.
+
+A mutation whose text no longer matches (the code moved) is an ``error`` row,
+never skipped: update its ``old`` text (each target is one exact line, easy
+to find again). Each mutation names its unit tests and, where a
+scenario should show the bug too, its end-to-end tests; each group runs
+until its first failure. A mutation is ``caught`` when a test of either group
+fails, ``survived`` when they all pass.
+
+Not part of the default test run (it takes minutes). Usage::
+
+    python benchmarks/mutations.py                     # every mutation, a Markdown table
+    python benchmarks/mutations.py --list              # names and targets only
+    python benchmarks/mutations.py --only osc-damping-sign-general h-dropped-compiled
+    python benchmarks/mutations.py --json results.json # the rows as JSON too
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: The push scenario per controller and per path, end to end.
+SCENARIOS = ("tests/test_scenarios.py",)
+#: The 10 N hybrid wipe's figures and its limits, end to end.
+WIPE = (
+    "tests/test_wipe.py::test_hybrid_holds_the_force_and_the_path[10.0]",
+    "tests/test_wipe.py::test_limits_sensor_and_contacts[hybrid10]",
+)
+#: Unit tests: the QP against the closed forms with no limit (every path and solver).
+CLOSED_FORM_OSC = "tests/test_closed_form.py::test_osc_qp_is_closed_form_osc_without_limits"
+CLOSED_FORM_IMPEDANCE = "tests/test_closed_form.py::test_impedance_qp_is_the_jt_law_without_limits"
+
+
+@dataclass(frozen=True)
+class Mutation:
+    """One deliberate bug.
+
+    Attributes:
+        name: Short name (the table's first column).
+        file: Path of the file to edit, relative to the repository.
+        old: The exact text to replace; it must occur exactly once.
+        new: Its replacement.
+        unit: pytest node ids (files, or ``file::test``) of the unit tests that ought to catch it.
+        scenario: node ids of the end-to-end tests that ought to catch it too (may be empty).
+        why: What the bug is, in a few words.
+    """
+
+    name: str
+    file: str
+    old: str
+    new: str
+    unit: tuple[str, ...]
+    scenario: tuple[str, ...]
+    why: str
+
+
+MUTATIONS = [
+    # --- the eight of the issue ------------------------------------------------------------
+    Mutation(
+        "osc-damping-sign-general", "wbc/_kernels.py",
+        "    F = K * e + Ded\n", "    F = K * e - Ded\n",
+        (CLOSED_FORM_OSC,), (*SCENARIOS,),
+        "OSC task-space damping with its sign flipped (general path, osc_terms)",
+    ),
+    Mutation(
+        "osc-damping-sign-compiled", "wbc/_kernels.py",
+        "                F[i] = K[i] * e[i] + gain * acc\n", "                F[i] = K[i] * e[i] - gain * acc\n",
+        (CLOSED_FORM_OSC,), (*SCENARIOS,),
+        "OSC task-space damping with its sign flipped (compiled step, two_level_step)",
+    ),
+    Mutation(
+        "h-dropped-compiled", "wbc/_kernels.py",
+        "        tau[i] = acc + h[i]\n", "        tau[i] = acc\n",
+        (CLOSED_FORM_OSC, CLOSED_FORM_IMPEDANCE), (*SCENARIOS,),
+        "the bias h (gravity, Coriolis) left out of the compiled step's torque",
+    ),
+    Mutation(
+        "h-dropped-general", "wbc/qp_controller.py",
+        "            tau = state.M @ ddq + state.h\n", "            tau = state.M @ ddq\n",
+        (CLOSED_FORM_OSC, CLOSED_FORM_IMPEDANCE), (*SCENARIOS, *WIPE),
+        "the bias h left out of the general path's torque (QPController.compute)",
+    ),
+    Mutation(
+        "viable-bound-off-by-one", "wbc/_kernels.py",
+        "            disc = a * (a * dt2 * dt2 - 4.0 * dt2 * dt * vel + 8.0 * dt2 * gap)\n",
+        "            disc = a * (a * dt2 * dt2 - 4.0 * dt2 * dt * vel + 8.0 * dt2 * (gap + dt * vel))\n",
+        ("tests/test_limits.py", "tests/test_outside_limits.py"), (),
+        "the viability bound taken one step early (the gap one step of travel too large)",
+    ),
+    Mutation(
+        "rate-clip-box-general", "wbc/limits/torque_limit.py",
+        "        banded = self.rate is not None and self.previous is not None\n        return clip_to_band(",
+        "        banded = False\n        return clip_to_band(",
+        ("tests/test_torque_rate.py", "tests/test_properties_fallback.py", "tests/test_fallback.py"), (),
+        "the last-line torque clip reduced to the box, no torque-rate band (TorqueLimit.clip)",
+    ),
+    Mutation(
+        "rate-band-box-compiled", "wbc/compiled_step.py",
+        "            banded = tl.rate is not None and tl.previous is not None\n",
+        "            banded = False\n",
+        ("tests/test_compiled_step.py", "tests/test_torque_rate.py"), (*SCENARIOS,),
+        "the compiled step's torque-rate band reduced to the box (its check and its clip)",
+    ),
+    Mutation(
+        "hybrid-p-term-sign", "wbc/tasks/hybrid_force_task.py",
+        "self.force_target + self.force_kp * error", "self.force_target - self.force_kp * error",
+        ("tests/test_hybrid_force.py",), (*WIPE,),
+        "the hybrid force law's proportional term with its sign flipped",
+    ),
+    Mutation(
+        "mean-error-window", "wbc/apps/scenario.py",
+        "before = self.window(min(1.0, self.push.start), self.push.start)",
+        "before = self.window(0.0, self.push.start)",
+        (), (*SCENARIOS,),
+        "the mean tracking error taken from t = 0 (start-up included) instead of 1 s",
+    ),
+    Mutation(
+        "deceleration-x10", "wbc/robots/panda.py",
+        "np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])", "np.array([15.0, 75.0, 10.0, 12.5, 15.0, 20.0, 20.0])",
+        ("tests/test_robot_constants.py",), (),
+        "the datasheet deceleration of joint 2, 7.5 -> 75 rad/s²",
+    ),
+    # --- more ------------------------------------------------------------------------------
+    Mutation(
+        "jt-joint-damping-sign", "wbc/baselines/jt_impedance.py",
+        "        tau = J.T @ F - self.kq * v + state.h\n", "        tau = J.T @ F + self.kq * v + state.h\n",
+        ("tests/test_jt_impedance.py",), (*SCENARIOS,),
+        "the lab's law with its joint damping pushing instead of damping",
+    ),
+    Mutation(
+        "osc-critical-damping-halved", "wbc/_kernels.py",
+        "            Ded = (2.0 * zeta * math.sqrt(K[0])) * _matvec(Lam_half, ed)\n",
+        "            Ded = (1.0 * zeta * math.sqrt(K[0])) * _matvec(Lam_half, ed)\n",
+        (CLOSED_FORM_OSC,), (*SCENARIOS,),
+        "critical damping 2 zeta sqrt(K) halved on the general path (osc_terms)",
+    ),
+    Mutation(
+        "feed-forward-sign", "wbc/trajectory.py",
+        "        xdd = np.array([-r * omega * omega * c, -r * omega * omega * s, 0.0])\n",
+        "        xdd = np.array([r * omega * omega * c, r * omega * omega * s, 0.0])\n",
+        (), (*SCENARIOS,),
+        "the circle's centripetal acceleration (OSC feed-forward) pointing outward",
+    ),
+    Mutation(
+        "hybrid-force-damping-sign", "wbc/tasks/hybrid_force_task.py",
+        "            - self.force_damping[self.axes] * velocity\n", "            + self.force_damping[self.axes] * velocity\n",
+        ("tests/test_hybrid_force.py",), (*WIPE,),
+        "the hybrid force law's damping along the normal with its sign flipped",
+    ),
+    Mutation(
+        "armature-x10", "wbc/robots/panda.py",
+        "DEFAULT_ARMATURE = 0.1\n", "DEFAULT_ARMATURE = 1.0\n",
+        ("tests/test_robot_constants.py",), (),
+        "the rotor inertia at every joint ten times Menagerie's",
+    ),
+]
+
+
+def copy_tree(destination: Path) -> None:
+    """Copy the working tree to ``destination``, without Git data, virtual environments or caches."""
+    shutil.copytree(
+        ROOT, destination,
+        ignore=shutil.ignore_patterns(".git", ".venv", "__pycache__", ".hypothesis", ".pytest_cache", "*.egg-info"),
+    )
+
+
+def run_tests(tree: Path, nodes: tuple[str, ...] | list[str], timeout: float) -> tuple[int, list[str], str]:
+    """Run pytest on ``tree`` (stopping at the first failure); return its exit code, the failing tests, its output's tail."""
+    env = {**os.environ, "PYTHONPATH": str(tree), "NUMBA_CACHE_DIR": str(tree / ".numba-cache")}
+    command = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", "-rf", *nodes]
+    try:
+        done = subprocess.run(command, cwd=tree, env=env, capture_output=True, text=True, timeout=timeout, check=False)
+    except subprocess.TimeoutExpired:
+        return -1, [], f"timed out after {timeout:.0f} s"
+    failed = re.findall(r"^(?:FAILED|ERROR) (\S+)", done.stdout, re.MULTILINE)
+    return done.returncode, failed, done.stdout[-2000:]
+
+
+def apply(tree: Path, mutation: Mutation) -> str | None:
+    """Edit the copy; return the original text (to restore), or ``None`` if ``old`` does not occur exactly once."""
+    path = tree / mutation.file
+    if not path.is_file():
+        return None
+    text = path.read_text()
+    if text.count(mutation.old) != 1:
+        return None
+    path.write_text(text.replace(mutation.old, mutation.new))
+    return text
+
+
+def verdict(code: int, failed: list[str], tail: str) -> str:
+    """One cell of the table: what a group of tests did with a mutation."""
+    if code == 0:
+        return "survived"
+    if code == 1:
+        return "caught by " + ", ".join(f.split("::")[-1] for f in failed[:1])
+    last = tail.strip().splitlines()[-1] if tail.strip() else ""
+    return f"error (pytest exit {code}: {last})"
+
+
+def run(mutations: list[Mutation], timeout: float, baseline: bool = True) -> list[dict]:
+    """Run every mutation on a fresh copy; return one row per mutation."""
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="wbc-mutations-") as tmp:
+        tree = Path(tmp) / "repo"
+        copy_tree(tree)
+        if baseline:
+            union = sorted({node for m in mutations for node in (*m.unit, *m.scenario)})
+            code, failed, tail = run_tests(tree, union, timeout * 4)
+            if code != 0:
+                print(f"the tests fail on the unmutated copy (exit {code}): {failed}\n{tail}", file=sys.stderr)
+                raise SystemExit(1)
+        for mutation in mutations:
+            start = time.perf_counter()
+            row = {"name": mutation.name, "file": mutation.file, "unit": "-", "scenario": "-"}
+            original = apply(tree, mutation)
+            if original is None:
+                row.update(result="error", unit="text not found exactly once: update the mutation", seconds=0.0)
+                rows.append(row)
+                continue
+            try:
+                for group in ("unit", "scenario"):
+                    nodes = getattr(mutation, group)
+                    if nodes:
+                        row[group] = verdict(*run_tests(tree, nodes, timeout))
+            finally:
+                (tree / mutation.file).write_text(original)
+            cells = [row[g] for g in ("unit", "scenario") if row[g] != "-"]
+            if any(c.startswith("error") for c in cells):
+                row["result"] = "error"
+            elif any(c.startswith("caught") for c in cells):
+                row["result"] = "caught"
+            else:
+                row["result"] = "survived"
+            row["seconds"] = round(time.perf_counter() - start, 1)
+            rows.append(row)
+            print(f"{mutation.name}: {row['result']} ({row['seconds']} s)", file=sys.stderr)
+    return rows
+
+
+def table(rows: list[dict]) -> str:
+    lines = ["| mutation | file | result | unit tests | scenario tests | time [s] |", "|---|---|---|---|---|---|"]
+    for row in rows:
+        lines.append(
+            f"| `{row['name']}` | `{row['file']}` | {row['result']} | {row['unit']} | {row['scenario']} "
+            f"| {row['seconds']:.0f} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", nargs="+", metavar="NAME", help="run these mutations only")
+    parser.add_argument("--list", action="store_true", help="list the mutations and exit")
+    parser.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
+    parser.add_argument("--timeout", type=float, default=900.0, help="time limit of one pytest run [s]")
+    parser.add_argument("--no-baseline", action="store_true", help="skip the unmutated run of the tests")
+    args = parser.parse_args(argv)
+    chosen = MUTATIONS
+    if args.only:
+        unknown = sorted(set(args.only) - {m.name for m in MUTATIONS})
+        if unknown:
+            parser.error(f"unknown mutation(s) {unknown}; known: {[m.name for m in MUTATIONS]}")
+        chosen = [m for m in MUTATIONS if m.name in args.only]
+    if args.list:
+        for m in chosen:
+            path = ROOT / m.file
+            found = path.read_text().count(m.old) if path.is_file() else 0
+            state = "ok" if found == 1 else f"TEXT FOUND {found} TIMES"
+            print(f"{m.name:30s} {m.file:32s} {state:5s} {m.why}")
+        return 0
+    rows = run(chosen, args.timeout, baseline=not args.no_baseline)
+    print(table(rows))
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=2))
+    return 0 if all(row["result"] == "caught" for row in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
