@@ -103,3 +103,33 @@ class UnknownStack(WbcError, ValueError):
         self.stack = stack
         self.available = list(available)
         super().__init__(f"unknown stack {stack!r}; available stacks: {', '.join(self.available)}")
+
+
+class UrdfError(WbcError, ValueError):
+    """A URDF cannot be turned into a robot: unreadable, or a joint or link :func:`wbc.robots.from_urdf` refuses.
+
+    Attributes:
+        path: The URDF file.
+        joint: The joint the error is about, or ``None``.
+    """
+
+    def __init__(self, message: str, path: Any = None, joint: str | None = None) -> None:
+        self.path = path
+        self.joint = joint
+        super().__init__(message)
+
+
+class UnknownRobot(WbcError, ValueError):
+    """A robot name is neither a shipped robot nor a URDF file.
+
+    Attributes:
+        name: The name that was asked for.
+        available: The shipped robots' names.
+    """
+
+    def __init__(self, name: str, available: list[str]) -> None:
+        self.name = name
+        self.available = list(available)
+        super().__init__(
+            f"unknown robot {name!r}; available: {', '.join(self.available)}, or the path of a .urdf file"
+        )

@@ -13,6 +13,7 @@ from wbc._kernels import mass_matrix_terms
 from wbc._validation import nonnegative_vector, positive_vector, readonly, scalar, vector
 from wbc.exceptions import FrameNotFound, TaskDefinitionError
 from wbc.state import FrameState, RobotState
+from wbc.trajectory import Circle
 
 if TYPE_CHECKING:
     from collections.abc import Iterable, Sequence
@@ -67,6 +68,12 @@ class Robot:
         torque_rate_limit: Torque-rate limit of the actuators, shape
             ``(n_v,)`` [N·m/s], or ``None`` where the robot has none.
         dt: Control period [s] (the controller's, also the simulation step).
+        circle: A horizontal circle the end effector reaches, the default
+            reference of the push scenario (:class:`wbc.trajectory.Circle`);
+            default (``None``) the lab's, centred at (0.4, 0, 0.5) m.
+        dropped: What the plant leaves out of the robot's description (a
+            mesh MuJoCo cannot read, a joint friction the controllers do not
+            model), one line each; empty for the Panda.
     """
 
     name: str
@@ -81,6 +88,8 @@ class Robot:
     acceleration_limits: np.ndarray = field(kw_only=True)
     torque_rate_limit: np.ndarray | None = field(kw_only=True)
     dt: float = field(kw_only=True)
+    circle: Circle = field(default=None, kw_only=True)  # type: ignore[assignment]
+    dropped: tuple[str, ...] = field(default=(), kw_only=True)
     _frame_ids: dict[str, int] = field(default_factory=dict, repr=False)
     _zero_v: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
     _upper_only: bool = field(default=True, repr=False)
@@ -102,6 +111,12 @@ class Robot:
         if self.torque_rate_limit is not None:
             rate = positive_vector("torque_rate_limit", self.torque_rate_limit, nv)
             object.__setattr__(self, "torque_rate_limit", rate)
+        if self.circle is None:
+            object.__setattr__(self, "circle", Circle())
+        elif not isinstance(self.circle, Circle):
+            msg = f"circle must be a wbc.trajectory.Circle or None, got {self.circle!r}"
+            raise TaskDefinitionError(msg)
+        object.__setattr__(self, "dropped", tuple(self.dropped))
         object.__setattr__(self, "dt", scalar("dt", self.dt, minimum=0.0, strict_minimum=True, maximum=0.1))
         arrays = (self.home, self.joint_damping, self.acceleration_limits, *vars(self.limits).values())
         for array in (*arrays, *(() if self.torque_rate_limit is None else (self.torque_rate_limit,))):

@@ -624,7 +624,8 @@ class BenchResult:
         lines = []
         s = self.settings
         lines.append(
-            f"Push scenario, Kp = {s.get('kp', float('nan')):g} N/m, {s.get('steps')} steps of 1 ms per run "
+            f"Push scenario on the {s.get('robot', 'panda')}, Kp = {s.get('kp', float('nan')):g} N/m, "
+            f"{s.get('steps')} steps of 1 ms per run "
             f"(first {s.get('warmup')} left out of the timings), {s.get('repeat', 1)} run(s) per row. "
             f"Machine: {self.machine.get('cpu')}, {self.machine.get('cores')} cores, {self.machine.get('os')}"
             + (f" (1-min load {self.machine['load_average_1min']} at start)" if "load_average_1min" in self.machine else "")
@@ -777,7 +778,6 @@ def run_configuration(
     """
     from wbc.robots import panda
     from wbc.apps.scenario import Scenario
-    from wbc.trajectory import Circle
 
     spec = STACKS.get(config.stack)
     if spec is None:
@@ -786,7 +786,8 @@ def run_configuration(
         robot = spec.robot() if spec.robot is not None else panda()
     dt = float(robot.dt)
     duration = steps * dt
-    scenario = spec.scenario(duration) if spec.scenario is not None else Scenario(reference=Circle(), duration=duration)
+    scenario = (spec.scenario(duration) if spec.scenario is not None
+                else Scenario(reference=robot.circle, duration=duration))
     controller = spec.make(robot, scenario.reference, kp, config.solver, config.warm_start)
     return time_controller(robot, controller, scenario, config, warmup, spec.dynamics, progress, budget_s)[0]
 
@@ -879,6 +880,7 @@ def run_benchmark(
     repeat: int = 1,
     progress: bool | ProgressBar = False,
     budget_s: float | None = ROW_BUDGET_S,
+    robot: Robot | None = None,
 ) -> BenchResult:
     """Time every configuration on the push scenario.
 
@@ -894,6 +896,8 @@ def run_benchmark(
         progress: Draw a progress bar on stderr (or pass a :class:`ProgressBar`).
         budget_s: Controller time per run after which it stops [s]; the
             steps not run count as failures (``None``: no limit).
+        robot: The robot of the stacks that bring none of their own, on its
+            circle (``robot.circle``); default the Panda.
 
     Returns:
         The measurements, with the machine and the library versions.
@@ -927,9 +931,9 @@ def run_benchmark(
             shift = r % len(configs)
             for config in configs[shift:] + configs[:shift]:
                 spec = STACKS[config.stack]
-                key = spec.name if spec.robot is not None else "panda"
+                key = spec.name if spec.robot is not None else ""
                 if key not in robots:
-                    robots[key] = spec.robot() if spec.robot is not None else panda()
+                    robots[key] = spec.robot() if spec.robot is not None else (robot or panda())
                 row = run_configuration(config, steps, warmup, kp, bar, robots[key], budget_s)
                 rows[config] = _merge(rows[config], row) if config in rows else row
                 if bar is not None:
@@ -937,5 +941,6 @@ def run_benchmark(
     finally:
         if bar is not None:
             bar.close()
-    settings = {"steps": steps, "warmup": warmup, "kp": kp, "repeat": repeat, "budget_s": budget_s}
+    settings = {"steps": steps, "warmup": warmup, "kp": kp, "repeat": repeat, "budget_s": budget_s,
+                "robot": "panda" if robot is None else robot.name}
     return BenchResult(machine, library_versions(), [rows[c] for c in configs], settings)

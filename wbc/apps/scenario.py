@@ -266,12 +266,13 @@ def run(robot: Robot, controller: Controller, scenario: Scenario | None = None) 
     Args:
         robot: The robot (its ``mj_model`` is the plant).
         controller: The controller; it is reset first.
-        scenario: What to run; default the lab's push scenario.
+        scenario: What to run; default the lab's push scenario on the
+            robot's circle (``robot.circle``, the lab's on the Panda).
 
     Returns:
         The log of every step.
     """
-    scenario = scenario or Scenario()
+    scenario = scenario or Scenario(reference=robot.circle)
     sim = MujocoSim(robot, scenario.q0)
     push = scenario.push
     sim.set_push(push.force, push.body or robot.push_body, push.offset)

@@ -654,7 +654,7 @@ def soak(
         raise TaskDefinitionError(msg)
     kp = scalar("kp", kp, minimum=0.0, strict_minimum=True)
     schedule = random_schedule(duration, seed)
-    reference = schedule.reference(Circle())
+    reference = schedule.reference(robot.circle)
     build = stacks.impedance_controller if controller == "impedance" else stacks.osc_controller
     kwargs: dict[str, Any] = {} if solver is None else {"solver": solver}
     if posture_stiffness is not None:

@@ -53,6 +53,7 @@ SETTLE_WINDOW_S = 0.25
 #: Columns of the sweep's CSV, in order: the point's parameters, then what was measured.
 PARAMETERS = (
     "controller", "kp", "damping_ratio", "push_force", "push_duration", "push_start", "push_at", "solver",
+    "robot", "ee_frame",
 )
 MEASURES = (
     "static_pred_m", "static_disp_m", "push_peak_disp_m", "peak_disp_m", "peak_force_n",
@@ -84,6 +85,9 @@ class SweepPoint:
             (the lab's), or ``flange``, the controlled point (the hand's frame
             origin, ``attachment_site``).
         solver: QP solver, for ``impedance`` and ``osc``.
+        robot: ``panda``, ``ur5``, ``xarm7`` or a URDF path
+            (:func:`wbc.robots.by_name`); the run traces its circle.
+        ee_frame: The end-effector link of a URDF path, else ``None``.
     """
 
     controller: str = "jt"
@@ -94,6 +98,8 @@ class SweepPoint:
     push_start: float = 3.0
     push_at: str = "com"
     solver: str = "proxsuite"
+    robot: str = "panda"
+    ee_frame: str | None = None
 
 
 #: Where a push can act (:attr:`SweepPoint.push_at`).
@@ -165,6 +171,8 @@ def grid(
     push_start: float = 3.0,
     push_at: str = "com",
     solver: str = "proxsuite",
+    robot: str = "panda",
+    ee_frame: str | None = None,
 ) -> list[SweepPoint]:
     """Return every combination of the axes, Kp varying fastest.
 
@@ -201,17 +209,17 @@ def grid(
             msg = f"unknown controller {name!r}; available: {', '.join(CONTROLLERS)}"
             raise SweepError(msg)
     return [
-        SweepPoint(c, float(k), float(z), float(f), float(d), float(push_start), push_at, solver)
+        SweepPoint(c, float(k), float(z), float(f), float(d), float(push_start), push_at, solver, robot, ee_frame)
         for c, z, f, d, k in itertools.product(controller, damping_ratio, push_force, push_duration, kp)
     ]
 
 
-@functools.lru_cache(maxsize=1)
-def _robot() -> Robot:
-    """The Panda, built once per process (workers reuse it across points)."""
-    from wbc.robots import panda
+@functools.lru_cache(maxsize=2)
+def _robot(name: str, ee_frame: str | None) -> Robot:
+    """The point's robot, built once per process (workers reuse it across points)."""
+    from wbc.robots import by_name
 
-    return panda()
+    return by_name(name, ee_frame)
 
 
 def measure(point: SweepPoint) -> dict[str, Any]:
@@ -223,10 +231,8 @@ def measure(point: SweepPoint) -> dict[str, Any]:
     """
     from wbc.apps.cli.push import make_controller
     from wbc.apps.scenario import Push, Scenario, run
-    from wbc.trajectory import Circle
-
-    robot = _robot()
-    reference = Circle()
+    robot = _robot(point.robot, point.ee_frame)
+    reference = robot.circle
     force = np.array([point.push_force, 0.0, 0.0])
     duration = point.push_start + point.push_duration
     logs = []

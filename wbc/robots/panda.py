@@ -10,16 +10,18 @@ from __future__ import annotations
 
 import re
 from functools import cache
-from importlib.metadata import PackageNotFoundError, distribution
-from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 import pinocchio as pin
 
 from wbc._validation import scalar
-from wbc.exceptions import WbcError
 from wbc.robot import Robot, joint_limits_from_pinocchio
+from wbc.robots.urdf import add_arm, add_scene, check_motors, example_robot_data_urdf
+
+if TYPE_CHECKING:
+    from pathlib import Path
 
 #: The lab's start configuration [rad].
 PANDA_HOME = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
@@ -50,6 +52,9 @@ DEFAULT_ARMATURE = 0.1
 #: Default simulation and control period (the Panda's 1 kHz control rate) [s].
 DEFAULT_TIMESTEP = 0.001
 
+#: The motors' ranges: the URDF's effort limits, 87 N·m on joints 1-4, 12 N·m on 5-7 [N·m].
+_PANDA_TAU_MAX = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
+
 _URDF_PREFIX = "package://example-robot-data/robots/panda_description/"
 _FINGER_OPENING = 0.04  # fingers held open [m]
 
@@ -60,17 +65,7 @@ def panda_description_dir() -> Path:
     Raises:
         WbcError: example-robot-data is not installed.
     """
-    try:
-        dist = distribution("example-robot-data")
-    except PackageNotFoundError:
-        msg = "example-robot-data is not installed: pip install example-robot-data"
-        raise WbcError(msg) from None
-    root = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
-    path = root / "panda_description"
-    if not (path / "urdf" / "panda.urdf").is_file():
-        msg = f"panda.urdf not found under {path}; reinstall example-robot-data"
-        raise WbcError(msg)
-    return path
+    return example_robot_data_urdf("panda_description/urdf/panda.urdf").parent.parent
 
 
 @cache
@@ -116,14 +111,6 @@ def _pinocchio_model(armature: float) -> pin.Model:
     return model
 
 
-def _look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
-    forward = (target - eye) / np.linalg.norm(target - eye)
-    right = np.cross(forward, [0.0, 0.0, 1.0])
-    right /= np.linalg.norm(right)
-    up = np.cross(right, forward)
-    return np.concatenate([right, up])
-
-
 def panda_spec(timestep: float = DEFAULT_TIMESTEP, armature: float = DEFAULT_ARMATURE) -> mujoco.MjSpec:
     """Build the torque-driven MuJoCo scene of the Panda as an editable spec.
 
@@ -141,56 +128,11 @@ def panda_spec(timestep: float = DEFAULT_TIMESTEP, armature: float = DEFAULT_ARM
     spec = mujoco.MjSpec.from_string(panda_urdf())
     spec.modelname = "panda"
     spec.option.timestep = timestep
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    for joint in spec.joints:
-        joint.armature = armature
-        joint.damping = [0.0, 0.0, 0.0]
-        joint.frictionloss = 0.0
-    for geom in spec.geoms:
-        geom.contype = 1
-        geom.conaffinity = 0
-        geom.rgba = [0.92, 0.92, 0.95, 1.0]
+    add_arm(spec, PANDA_JOINTS, _PANDA_TAU_MAX, np.full(len(PANDA_JOINTS), armature), "panda_link8", EE_FRAME)
     for name in ("panda_hand", "panda_leftfinger", "panda_rightfinger"):
         for geom in spec.body(name).geoms:
             geom.rgba = [0.25, 0.25, 0.28, 1.0]
-
-    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
-    spec.visual.global_.offwidth = 1280
-    spec.visual.global_.offheight = 720
-    spec.add_texture(
-        name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-        rgb1=[0.82, 0.84, 0.86], rgb2=[0.72, 0.74, 0.77], width=512, height=512,
-    )
-    spec.add_material(name="floor", textures=["", "grid"], texrepeat=[8, 8], reflectance=0.05)
-    world = spec.worldbody
-    world.add_geom(
-        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[2.0, 2.0, 0.05],
-        material="floor", contype=1, conaffinity=1,
-    )
-    world.add_light(name="key", pos=[0.8, -0.8, 2.5], dir=[-0.3, 0.3, -1.0], castshadow=True)
-    eye, target = np.array([1.45, -1.05, 1.05]), np.array([0.35, 0.0, 0.42])
-    camera = world.add_camera(name="front", pos=eye)
-    camera.alt.type = mujoco.mjtOrientation.mjORIENTATION_XYAXES
-    camera.alt.xyaxes = _look_at(eye, target)
-    camera.fovy = 45.0
-
-    flange = spec.body("panda_link8")
-    flange.add_site(name=EE_FRAME, size=[0.005, 0.005, 0.005], rgba=[1, 0.2, 0.2, 1])
-    spec.add_sensor(
-        name="flange_force", type=mujoco.mjtSensor.mjSENS_FORCE,
-        objtype=mujoco.mjtObj.mjOBJ_SITE, objname=EE_FRAME,
-    )
-    spec.add_sensor(
-        name="flange_torque", type=mujoco.mjtSensor.mjSENS_TORQUE,
-        objtype=mujoco.mjtObj.mjOBJ_SITE, objname=EE_FRAME,
-    )
-    limits = {"panda_joint5": 12.0, "panda_joint6": 12.0, "panda_joint7": 12.0}
-    for name in PANDA_JOINTS:
-        tau_max = limits.get(name, 87.0)
-        spec.add_actuator(
-            name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
-            gainprm=[1.0] + [0.0] * 9, ctrllimited=True, ctrlrange=[-tau_max, tau_max],
-        )
+    add_scene(spec, eye=[1.45, -1.05, 1.05], target=[0.35, 0.0, 0.42])
     return spec
 
 
@@ -222,11 +164,7 @@ def panda(
     mj_model = spec.compile()
     pin_model = _pinocchio_model(armature)
     limits = joint_limits_from_pinocchio(pin_model, PANDA_JOINTS)
-    for i, name in enumerate(PANDA_JOINTS):
-        actuator = mj_model.actuator(name)
-        if not np.isclose(actuator.ctrlrange[1], limits.tau_max[i]):
-            msg = f"MuJoCo motor {name} range {actuator.ctrlrange} differs from the URDF effort limit"
-            raise WbcError(msg)
+    check_motors("panda", mj_model, PANDA_JOINTS, limits)
     return Robot(
         name="panda",
         pin_model=pin_model,

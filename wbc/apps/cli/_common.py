@@ -1,4 +1,4 @@
-"""Helpers shared by the ``wbc`` subcommands: one-line errors and checked numbers."""
+"""Helpers shared by the ``wbc`` subcommands: one-line errors, checked numbers, the robot options."""
 
 from __future__ import annotations
 
@@ -8,10 +8,14 @@ from typing import TYPE_CHECKING, NoReturn
 
 from wbc._io import json_safe
 
-__all__ = ["Parser", "finite", "integer", "json_safe", "nonnegative", "positive"]
+__all__ = [
+    "Parser", "add_robot_options", "finite", "integer", "json_safe", "nonnegative", "positive", "robot_from_args",
+]
 
 if TYPE_CHECKING:
     from collections.abc import Callable
+
+    from wbc.robot import Robot
 
 
 class Parser(argparse.ArgumentParser):
@@ -64,3 +68,28 @@ def integer(minimum: int) -> Callable[[str], int]:
 finite = _number("finite")
 positive = _number("positive")
 nonnegative = _number("nonnegative")
+
+
+def add_robot_options(parser: argparse.ArgumentParser) -> None:
+    """Add ``--robot`` and ``--ee-frame`` to a subcommand (read back with :func:`robot_from_args`)."""
+    from wbc.robots import ROBOTS
+
+    parser.add_argument(
+        "--robot", default="panda", metavar="|".join([*ROBOTS, "PATH.urdf"]),
+        help=f"the robot: {', '.join(ROBOTS)}, or a URDF file (with --ee-frame) (default: panda)",
+    )
+    parser.add_argument(
+        "--ee-frame", metavar="NAME", default=None,
+        help="end-effector link of a --robot PATH.urdf (the controlled frame)",
+    )
+
+
+def robot_from_args(args: argparse.Namespace) -> Robot:
+    """Build the robot ``--robot`` and ``--ee-frame`` name (:func:`wbc.robots.by_name`).
+
+    Raises:
+        WbcError: An unknown robot or frame (the message lists the choices).
+    """
+    from wbc.robots import by_name
+
+    return by_name(args.robot, args.ee_frame)

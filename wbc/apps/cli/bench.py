@@ -8,7 +8,7 @@ import shlex
 import sys
 from typing import Any
 
-from wbc.apps.cli._common import integer, positive
+from wbc.apps.cli._common import add_robot_options, integer, positive, robot_from_args
 
 
 def _names(values: list[str] | None) -> list[str] | None:
@@ -38,6 +38,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--solvers", nargs="+", metavar="SOLVER",
                    help="QP solvers, space or comma separated (default: every available one)")
     p.add_argument("--kp", type=positive, default=1500.0, help="task stiffness [N/m] (default: 1500)")
+    add_robot_options(p)
     p.add_argument("--repeat", type=integer(1), default=1,
                    help="runs per row, interleaved, timings pooled (default: 1)")
     p.add_argument("--budget", type=positive, default=600.0, metavar="S",
@@ -57,7 +58,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     configurations(stacks, solvers)  # refuse unknown names before any run
     result = run_benchmark(
         stacks, solvers, steps=args.steps, warmup=args.warmup, kp=args.kp, repeat=args.repeat,
-        progress=not args.no_progress, budget_s=args.budget,
+        progress=not args.no_progress, budget_s=args.budget, robot=robot_from_args(args),
     )
     command = "wbc bench " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if sys.argv[1:2] == ["bench"] else None
     if args.out:

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc.apps.cli._common import finite, json_safe, nonnegative, positive
+from wbc.apps.cli._common import add_robot_options, finite, json_safe, nonnegative, positive, robot_from_args
 from wbc.exceptions import WbcError
 
 if TYPE_CHECKING:
@@ -74,6 +74,7 @@ def add_parser(sub: Any) -> None:
         "print peak displacement, peak commanded force, tracking error, torques and timing.",
     )
     p.add_argument("--controller", default="jt", choices=CONTROLLERS, help="control law (default: jt)")
+    add_robot_options(p)
     p.add_argument(
         "--solver", default="proxsuite",
         help="QP solver for impedance/osc: proxsuite (native, warm-started) or a qpsolvers name "
@@ -97,14 +98,17 @@ def add_parser(sub: Any) -> None:
         help="simulated time [s] (default: 8; with --viewer, until the window closes)",
     )
     p.add_argument(
-        "--center", type=finite, nargs=3, default=[0.4, 0.0, 0.5], metavar=("X", "Y", "Z"),
-        help="circle centre [m] (default: 0.4 0 0.5)",
+        "--center", type=finite, nargs=3, default=None, metavar=("X", "Y", "Z"),
+        help="circle centre [m] (default: the robot's circle; the Panda's 0.4 0 0.5)",
     )
-    p.add_argument("--radius", type=nonnegative, default=0.10, help="circle radius [m] (default: 0.10)")
-    p.add_argument("--frequency", type=finite, default=0.25, help="laps per second [Hz] (default: 0.25)")
+    p.add_argument("--radius", type=nonnegative, default=None,
+                   help="circle radius [m] (default: the robot's circle's; the Panda's 0.10)")
+    p.add_argument("--frequency", type=finite, default=None,
+                   help="laps per second [Hz] (default: the robot's circle's; the Panda's 0.25)")
     p.add_argument(
         "--start", choices=("home", "ik"), default="home",
-        help="start configuration: the lab's home (0.21 m from the circle's start) or on the path "
+        help="start configuration: the robot's home (the lab's, 0.21 m from the circle's start, on the "
+        "Panda) or on the path "
         "by inverse kinematics (mink) (default: home)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
@@ -132,7 +136,6 @@ def add_parser(sub: Any) -> None:
 
 def cmd_push(args: argparse.Namespace) -> int:
     """Run ``wbc push``."""
-    from wbc.robots import panda
     from wbc.apps.scenario import Push, Scenario, run
     from wbc.trajectory import Circle
 
@@ -150,8 +153,13 @@ def cmd_push(args: argparse.Namespace) -> int:
     from wbc.solve import check_solver
 
     check_solver(args.solver)
-    robot = panda()
-    reference = Circle(args.center, args.radius, args.frequency)
+    robot = robot_from_args(args)
+    circle = robot.circle
+    reference = Circle(
+        circle.center if args.center is None else args.center,
+        circle.radius if args.radius is None else args.radius,
+        circle.frequency_hz if args.frequency is None else args.frequency,
+    )
     push = Push(args.push_force * direction / np.linalg.norm(direction), args.push_start, args.push_duration)
     if args.video is not None:
         from wbc.apps.video import check_video

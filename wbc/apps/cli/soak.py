@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from typing import TYPE_CHECKING, Any
 
-from wbc.apps.cli._common import integer, json_safe, nonnegative, positive
+from wbc.apps.cli._common import add_robot_options, integer, json_safe, nonnegative, positive, robot_from_args
 from wbc.exceptions import WbcError
 
 if TYPE_CHECKING:
@@ -26,6 +26,7 @@ def add_parser(sub: Any) -> None:
         "excursions, fallback levels and the fraction of pushes under 60 N recovered within 2 s.",
     )
     p.add_argument("--controller", default="impedance", choices=CONTROLLERS, help="stack (default: impedance)")
+    add_robot_options(p)
     p.add_argument("--duration", type=positive, default=120.0, help="simulated time [s] (default: 120)")
     p.add_argument("--seed", type=integer(0), default=0, help="seed of the random schedule, >= 0 (default: 0)")
     p.add_argument("--kp", type=positive, default=1500.0, help="task stiffness [N/m] (default: 1500)")
@@ -55,13 +56,12 @@ def cmd_soak(args: argparse.Namespace) -> int:
     if args.log is not None and not str(args.log).endswith(".npz"):
         msg = f"--log must name a .npz file, got {args.log!r}"
         raise WbcError(msg)
-    from wbc.robots import panda
     from wbc.apps.soak import soak
     from wbc.solve import check_solver
 
     check_solver(args.solver)
     log = soak(
-        panda(), args.controller, args.duration, args.seed, args.kp, args.solver, args.start, args.posture_stiffness
+        robot_from_args(args), args.controller, args.duration, args.seed, args.kp, args.solver, args.start, args.posture_stiffness
     )
     m = log.metrics()
     if args.log:

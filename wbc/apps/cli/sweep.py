@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from wbc.apps.cli._common import integer, json_safe, nonnegative
+from wbc.apps.cli._common import add_robot_options, integer, json_safe, nonnegative, robot_from_args
 
 if TYPE_CHECKING:
     import argparse
@@ -38,6 +38,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--controller", nargs="+", default=["jt"], choices=CONTROLLERS, metavar="NAME",
                    help=f"one or more of {', '.join(CONTROLLERS)} (default: jt)")
     p.add_argument("--solver", default="proxsuite", help="QP solver for impedance/osc (default: proxsuite)")
+    add_robot_options(p)
     p.add_argument("--out", default="sweep", help="output folder for sweep.csv and sweep.png (default: sweep)")
     p.add_argument("--backend", choices=("local", "ray"), default="local",
                    help="local processes, or a Ray cluster (pip install 'wbc[ray]') (default: local)")
@@ -62,7 +63,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.address is not None and args.backend != "ray":
         msg = "--address is for --backend ray"
         raise SweepError(msg)
-    points = grid(kp, zeta, force, length, args.controller, args.push_start, args.push_at, args.solver)
+    robot_from_args(args)  # an unknown robot or frame fails here, not in every point
+    points = grid(kp, zeta, force, length, args.controller, args.push_start, args.push_at, args.solver,
+                  args.robot, args.ee_frame)
     progress = Progress(len(points), sys.stderr)
     rows = run_sweep(points, args.backend, args.workers, args.address, on_row=progress.update)
     out = Path(args.out)
