@@ -372,8 +372,10 @@ def prepare_urdf(
                 dropped.append(f"joint {name}: dynamics " + ", ".join(f"{k}={v:g}" for k, v in stated.items()))
             joint.remove(dynamics)
         joint_names.append(name)
-    if not joint_names:
-        msg = f"{path.name}: no movable joint between the root link and {ee_frame!r}"
+    if len(joint_names) < 2:
+        # (Pinocchio hands a one-joint arm's 6 x 1 Jacobians back as vectors.)
+        msg = (f"{path.name}: {len(joint_names)} movable joint(s) between the root link and {ee_frame!r} "
+               f"({', '.join(joint_names) or 'none'}); an arm needs two or more")
         raise UrdfError(msg, path=path)
 
     roots = package_roots(path, package_dirs)
@@ -583,8 +585,10 @@ def default_home(model: pin.Model, ee_frame: str, limits: JointLimits, iteration
     :math:`\pi`), :math:`\ell` the arm's length (:func:`arm_length`),
     :math:`z_{ref}` the height of the second joint plus :math:`0.2\,\ell`
     (the hand a little above the shoulder) and :math:`z_k` the height of
-    every joint and of the end effector (all at least :math:`0.1\,\ell`
-    off the floor): as far from a singularity as the ranges' middles allow.
+    every joint after the second (the first two do not move up or down on a
+    vertical first axis) and of the end effector, all at least
+    :math:`0.1\,\ell` off the floor: as far from a singularity as the
+    ranges' middles allow.
     The result stays 5 % of each range inside it.
     """
     data = model.createData()
@@ -600,7 +604,7 @@ def default_home(model: pin.Model, ee_frame: str, limits: JointLimits, iteration
 
     def score(q: np.ndarray) -> float:
         pin.framesForwardKinematics(model, data, q)
-        heights = [data.oMi[j].translation[2] for j in range(1, model.njoints)]
+        heights = [data.oMi[j].translation[2] for j in range(3, model.njoints)]
         z_ee = data.oMf[fid].translation[2]
         heights.append(z_ee)
         floor = sum(max(0.0, 0.1 * length - z) ** 2 for z in heights)
