@@ -170,3 +170,24 @@ def test_rejects_a_duration_that_ends_before_the_push(example, capsys):
         example.main(["--duration", "2"])
     assert exit_info.value.code == 2
     assert "--duration" in capsys.readouterr().err
+
+
+def test_any_robot_example_loads_a_urdf_wbc_does_not_ship_and_runs_the_push():
+    """examples/any_robot.py, headless: example-robot-data's Unitree Z1 with a hand-made OSC stack."""
+    spec = importlib.util.spec_from_file_location("any_robot", EXAMPLE.parent / "any_robot.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    buffer = io.StringIO()
+    with contextlib.redirect_stdout(buffer):
+        assert module.main(["--headless", "--steps", str(int(DURATION * 1000))]) == 0
+    out = buffer.getvalue()
+    assert out.startswith("z1_description: 6 joints joint1, joint2, joint3, joint4, joint5, joint6\n")
+    assert "jointGripper" not in out.splitlines()[0]  # the gripper is fixed, not actuated
+    error_mm = float(re.search(r"mean tracking error, 1 s to push\s+(\d+\.\d+) mm", out).group(1))
+    assert error_mm < 1.0
+    peak_mm = float(re.search(r"peak displacement in the push\s+(\d+\.\d+) mm", out).group(1))
+    assert 10.0 < peak_mm < 40.0  # about the spring's F/Kp = 20 mm
+    assert re.search(r"joint range exceeded by\s+0\.0000 rad", out)
+    assert re.search(r"QP failures\s+0$", out, re.MULTILINE)
+    for peak, limit in re.findall(r"(\d+\.\d)/(\d+)", re.search(r"peak \|tau\| / limit (.*) N·m", out).group(1)):
+        assert float(peak) <= float(limit)
