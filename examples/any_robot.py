@@ -77,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  mean tracking error, 1 s to push   {m['mean_err_m'] * 1000:8.3f} mm")
     print(f"  peak displacement in the push      {m['peak_disp_m'] * 1000:8.1f} mm"
           f" (static spring F/Kp: {m['static_disp_pred_m'] * 1000:.1f} mm)")
-    worst = " ".join(f"{a:.1f}/{b:.0f}" for a, b in zip(m["max_abs_tau_nm"], m["tau_limit_nm"]))
+    worst = " ".join(f"{a:.1f}/{b:.0f}" for a, b in zip(m["max_abs_tau_nm"], m["tau_limit_nm"], strict=True))
     print(f"  peak |tau| / limit                 {worst} N·m")
     print(f"  joint range exceeded by            {m['joint_limit_violation_rad']:8.4f} rad")
     print(f"  QP failures                        {m['qp_failures']:8d}")

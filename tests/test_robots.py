@@ -30,7 +30,7 @@ from helpers import assert_rel_close, call_cli, mujoco_truth, random_state
 from test_closed_form import NOT_BINDING_MARGIN, assert_same_torque, binding_limits, tolerance
 
 from wbc.exceptions import FrameNotFound, TaskDefinitionError, UnknownRobot, UrdfError
-from wbc.robots import PANDA_JOINT_DAMPING, ROBOTS, by_name, from_urdf, panda, prepare_urdf, ur5, xarm7
+from wbc.robots import PANDA_JOINT_DAMPING, ROBOTS, by_name, from_urdf, prepare_urdf
 from wbc.robots.urdf import (
     CONTINUOUS_RANGE,
     arm_length,
@@ -183,7 +183,7 @@ def test_push_scenario_runs_every_controller(name, controller):
     robot = shipped(name)
     assert m["tau_limit_nm"] == robot.limits.tau_max.tolist()
     assert m["tau_over_limit_steps"] == 0
-    assert all(a <= b for a, b in zip(m["max_abs_tau_nm"], m["tau_limit_nm"]))
+    assert all(a <= b for a, b in zip(m["max_abs_tau_nm"], m["tau_limit_nm"], strict=True))
     assert m["joint_limit_violation_rad"] == 0.0
     assert m["qp_failures"] == 0
     assert m["fallbacks"] == {"relaxed": 0, "jt": 0, "brake": 0}
@@ -236,7 +236,8 @@ def test_every_task_limit_baseline_and_stack_builds_on_the_ur5_with_defaults():
     for controller in controllers:
         controller.reset()
         tau = controller(robot.home, np.zeros(nv), 0.0)
-        assert tau.shape == (nv,) and np.all(np.isfinite(tau)), controller.name
+        assert tau.shape == (nv,), controller.name
+        assert np.all(np.isfinite(tau)), controller.name
         assert np.all(np.abs(tau) <= robot.limits.tau_max + 1e-9), controller.name
 
 
@@ -317,7 +318,8 @@ def test_default_home_is_well_conditioned_inside_the_ranges_and_off_the_floor():
     home = default_home(model, robot.ee_frame, lim)
     np.testing.assert_array_equal(home, default_home(model, robot.ee_frame, lim))  # deterministic
     span = lim.q_upper - lim.q_lower
-    assert np.all(home >= lim.q_lower + 0.05 * span - 1e-12) and np.all(home <= lim.q_upper - 0.05 * span + 1e-12)
+    assert np.all(home >= lim.q_lower + 0.05 * span - 1e-12)
+    assert np.all(home <= lim.q_upper - 0.05 * span + 1e-12)
     data = model.createData()
     fid = model.getFrameId(robot.ee_frame, pin.FrameType.BODY)
 
@@ -348,7 +350,8 @@ def test_default_circle_passes_through_the_home_flange():
 
 def test_a_pendulum_loads_and_both_models_agree_with_the_hand_computation(tmp_path, rng):
     robot = from_urdf(pendulum_urdf(tmp_path), "tip", home=[0.0, 0.3])
-    assert robot.joint_names == ("turn", "swing") and robot.nq == robot.nv == 2
+    assert robot.joint_names == ("turn", "swing")
+    assert robot.nq == robot.nv == 2
     assert robot.push_body == "tip"
     for _ in range(5):
         q, _ = random_state(robot, rng)
@@ -382,14 +385,16 @@ def test_kinova_continuous_joints_keep_their_stated_range_and_its_dae_meshes_are
         robot = from_urdf(path, "j2s6s200_end_effector")
     assert robot.mj_model.nmesh == 0
     assert sum("collision mesh" in line and ".dae" in line for line in robot.dropped) == 11
-    assert "left out of the plant" in caplog.text and "base.dae" in caplog.text
+    assert "left out of the plant" in caplog.text
+    assert "base.dae" in caplog.text
 
 
 def test_an_off_path_joint_is_fixed_with_its_mass_kept():
     """The Z1's gripper joint is off the path to ``gripperStator``: fixed, its link's mass welded on."""
     path = example_robot_data_urdf("z1_description/urdf/z1.urdf")
     _, joints, report = prepare_urdf(path, "gripperStator")
-    assert "jointGripper" not in joints and report.fixed_joints == {"jointGripper": 0.0}  # the range's end nearest 0
+    assert "jointGripper" not in joints
+    assert report.fixed_joints == {"jointGripper": 0.0}
     robot = from_urdf(path, "gripperStator", fixed_joints={"jointGripper": -0.5})
     mass = sum(robot.pin_model.inertias[i].mass for i in range(robot.pin_model.njoints))
     import xml.etree.ElementTree as ET
@@ -415,7 +420,8 @@ def test_a_mimic_joint_on_the_path_is_refused(tmp_path):
     assert error.value.joint == "swing"
     # The same mimic joint off the path (the end effector on the other branch) is fixed, not refused.
     _, joints, report = prepare_urdf(path, "arm2")
-    assert joints == ("turn", "other") and report.fixed_joints == {"swing": 0.0}
+    assert joints == ("turn", "other")
+    assert report.fixed_joints == {"swing": 0.0}
 
 
 @pytest.mark.parametrize(
@@ -452,7 +458,8 @@ def test_meshes_resolve_through_relative_and_package_paths(tmp_path):
     (tmp_path / "mypkg" / "meshes").mkdir(parents=True)
     write_stl(tmp_path / "mypkg" / "meshes" / "bob.stl")
     relative = from_urdf(pendulum_urdf(tmp_path, mesh="mypkg/meshes/bob.stl"), "tip", home=[0.0, 0.0])
-    assert relative.mj_model.nmesh == 1 and relative.dropped == ()
+    assert relative.mj_model.nmesh == 1
+    assert relative.dropped == ()
     package = from_urdf(pendulum_urdf(tmp_path, mesh="package://mypkg/meshes/bob.stl"), "tip", home=[0.0, 0.0])
     assert package.mj_model.nmesh == 1
     assert resolve_mesh("package://mypkg/meshes/bob.stl", tmp_path / "x.urdf", []) is None
@@ -460,7 +467,7 @@ def test_meshes_resolve_through_relative_and_package_paths(tmp_path):
         tmp_path / "mypkg" / "meshes" / "bob.stl").resolve()
     # example-robot-data's own package:// paths: the UR5's seven collision STLs.
     assert shipped("ur5").mj_model.nmesh == 7
-    with pytest.raises(UrdfError, match="link 'bob': mesh 'package://nowhere/bob.stl' not found"):
+    with pytest.raises(UrdfError, match=r"link 'bob': mesh 'package://nowhere/bob\.stl' not found"):
         from_urdf(pendulum_urdf(tmp_path, mesh="package://nowhere/bob.stl"), "tip")
 
 
@@ -475,7 +482,7 @@ def test_a_dae_mesh_is_dropped_and_said(tmp_path, caplog):
 
 def test_loader_errors_name_what_is_wrong(tmp_path):
     path = pendulum_urdf(tmp_path)
-    with pytest.raises(FrameNotFound, match="'hand' not found.*available frames: base, yoke, bob, tip"):
+    with pytest.raises(FrameNotFound, match=r"'hand' not found.*available frames: base, yoke, bob, tip"):
         from_urdf(path, "hand")
     (tmp_path / "bad.urdf").write_text("<robot><link name='a'></robot>")
     with pytest.raises(UrdfError, match="cannot read the URDF"):
@@ -494,7 +501,9 @@ def test_loader_errors_name_what_is_wrong(tmp_path):
 
 
 def test_by_name(tmp_path):
-    assert by_name("ur5").name == "ur5" and by_name("xarm7").nv == 7 and by_name("panda").nv == 7
+    assert by_name("ur5").name == "ur5"
+    assert by_name("xarm7").nv == 7
+    assert by_name("panda").nv == 7
     with pytest.raises(UnknownRobot, match="unknown robot 'kuka'; available: panda, ur5, xarm7, or the path"):
         by_name("kuka")
     with pytest.raises(UrdfError, match="no URDF file"):
@@ -523,8 +532,12 @@ def test_cli_push_on_a_urdf(tmp_path, capsys):
 @pytest.mark.parametrize("command", ["push", "soak", "sweep", "bench"])
 def test_cli_refuses_an_unknown_robot_or_frame(tmp_path, capsys, command):
     code, out, err = call_cli([command, "--robot", "kuka"], capsys)
-    assert code == 2 and out == ""
-    assert err.count("\n") == 1 and "unknown robot 'kuka'; available: panda, ur5, xarm7" in err
+    assert code == 2
+    assert out == ""
+    assert err.count("\n") == 1
+    assert "unknown robot 'kuka'; available: panda, ur5, xarm7" in err
     code, _, err = call_cli([command, "--robot", str(pendulum_urdf(tmp_path)), "--ee-frame", "hand"], capsys)
     assert code == 2
-    assert err.count("\n") == 1 and "'hand' not found" in err and "base, yoke, bob, tip" in err
+    assert err.count("\n") == 1
+    assert "'hand' not found" in err
+    assert "base, yoke, bob, tip" in err

@@ -174,9 +174,7 @@ def resolve_mesh(filename: str, urdf: Path, roots: Sequence[Path]) -> Path | Non
             if candidate.is_file():
                 return candidate.resolve()
         return None
-    if filename.startswith("file://"):
-        filename = filename[len("file://") :]
-    path = Path(filename)
+    path = Path(filename.removeprefix("file://"))
     path = path if path.is_absolute() else urdf.parent / path
     return path.resolve() if path.is_file() else None
 
@@ -233,16 +231,6 @@ class _Urdf:
                 msg = f"{self.path}: the joints form a loop through link {link!r}"
                 raise UrdfError(msg, path=self.path)
         return chain[::-1]
-
-    def subtree_links(self, link: str) -> list[str]:
-        """``link`` and every link below it."""
-        out, stack = [], [link]
-        while stack:
-            name = stack.pop()
-            out.append(name)
-            stack += [j.find("child").get("link", "") for j in self.joints.values()  # type: ignore[union-attr]
-                      if j.find("parent") is not None and j.find("parent").get("link") == name]  # type: ignore[union-attr]
-        return out
 
 
 def link_names(path: str | Path) -> list[str]:
@@ -329,7 +317,9 @@ def prepare_urdf(
     for name in off_path:
         joint = urdf.joints[name]
         lower, upper = _limit(joint, "lower"), _limit(joint, "upper")
-        default = 0.0 if joint.get("type") == "continuous" else float(np.clip(0.0, lower or 0.0, upper or 0.0))
+        default = 0.0
+        if joint.get("type") != "continuous":
+            default = float(np.clip(0.0, lower or 0.0, upper or 0.0))
         position = float(held.get(name, default))
         _fix_joint(joint, position)
         report_fixed[name] = position
@@ -341,7 +331,8 @@ def prepare_urdf(
         if kind not in _MOVABLE:
             continue
         if joint.find("mimic") is not None:
-            msg = (f"{path.name}: joint {name!r} mimics joint {joint.find('mimic').get('joint')!r} "  # type: ignore[union-attr]
+            master = joint.find("mimic").get("joint")  # type: ignore[union-attr]
+            msg = (f"{path.name}: joint {name!r} mimics joint {master!r} "
                    f"on the path to {ee_frame!r}; a coupled joint cannot be torque-controlled on its own")
             raise UrdfError(msg, path=path, joint=name)
         for key in ("effort", "velocity"):
@@ -352,7 +343,8 @@ def prepare_urdf(
                 raise UrdfError(msg, path=path, joint=name)
         if kind == "continuous":
             lower, upper = _limit(joint, "lower"), _limit(joint, "upper")
-            span = (lower, upper) if lower is not None and upper is not None and lower < upper else CONTINUOUS_RANGE
+            has_range = lower is not None and upper is not None and lower < upper
+            span = (lower, upper) if has_range else CONTINUOUS_RANGE
             joint.set("type", "revolute")
             joint.find("limit").set("lower", repr(span[0]))  # type: ignore[union-attr]
             joint.find("limit").set("upper", repr(span[1]))  # type: ignore[union-attr]
@@ -369,7 +361,8 @@ def prepare_urdf(
         for dynamics in joint.findall("dynamics"):
             stated = {k: float(v) for k, v in dynamics.attrib.items() if float(v) != 0.0}
             if stated:
-                dropped.append(f"joint {name}: dynamics " + ", ".join(f"{k}={v:g}" for k, v in stated.items()))
+                values = ", ".join(f"{k}={v:g}" for k, v in stated.items())
+                dropped.append(f"joint {name}: dynamics {values}")
             joint.remove(dynamics)
         joint_names.append(name)
     if len(joint_names) < 2:
@@ -389,7 +382,8 @@ def prepare_urdf(
             filename = mesh.get("filename", "")
             resolved = resolve_mesh(filename, path, roots)
             if resolved is None:
-                msg = f"{path.name}: link {link_name!r}: mesh {filename!r} not found (searched {len(roots)} folders)"
+                msg = (f"{path.name}: link {link_name!r}: mesh {filename!r} not found "
+                       f"(searched {len(roots)} folders)")
                 raise UrdfError(msg, path=path)
             if resolved.suffix.lower() not in MUJOCO_MESH_FORMATS:
                 link.remove(collision)
@@ -397,7 +391,8 @@ def prepare_urdf(
                 continue
             mesh.set("filename", resolved.as_posix())
     if dropped:
-        logger.info("%s: the plant has no joint friction or damping; left out: %s", path.name, "; ".join(dropped))
+        logger.info("%s: the plant has no joint friction or damping; left out: %s",
+                    path.name, "; ".join(dropped))
     if meshes:
         logger.warning("%s: left out of the plant (robot.dropped): %s", path.name, "; ".join(meshes))
     dropped += meshes
@@ -406,7 +401,8 @@ def prepare_urdf(
         urdf.root.remove(element)
     urdf.root.insert(0, ET.fromstring(f"<mujoco>{_MUJOCO_COMPILER}</mujoco>"))
     text = ET.tostring(urdf.root, encoding="unicode")
-    report = UrdfReport(path=path, fixed_joints=report_fixed, continuous_joints=continuous, dropped=tuple(dropped))
+    report = UrdfReport(path=path, fixed_joints=report_fixed, continuous_joints=continuous,
+                        dropped=tuple(dropped))
     return text, tuple(joint_names), report
 
 
@@ -419,8 +415,10 @@ def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
     return np.concatenate([right, up])
 
 
-def add_scene(spec: mujoco.MjSpec, eye: Sequence[float], target: Sequence[float], floor_size: float = 2.0) -> None:
-    """Add a checkered floor, a key light and the camera ``front`` (from ``eye`` at ``target``, [m]) to a spec."""
+def add_scene(
+    spec: mujoco.MjSpec, eye: Sequence[float], target: Sequence[float], floor_size: float = 2.0
+) -> None:
+    """Add a checkered floor, a key light and the camera ``front`` (from ``eye`` at ``target`` [m]) to a spec."""
     spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 720
@@ -455,7 +453,7 @@ def add_arm(
     [N·m] (site frame). Robot geoms collide with the world, not with each other.
     """
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    armature_by_joint = dict(zip(joint_names, armature))
+    armature_by_joint = dict(zip(joint_names, armature, strict=True))
     for joint in spec.joints:
         joint.armature = float(armature_by_joint.get(joint.name, 0.0))
         joint.damping = [0.0, 0.0, 0.0]
@@ -464,18 +462,22 @@ def add_arm(
         geom.contype = 1
         geom.conaffinity = 0
         geom.rgba = [0.92, 0.92, 0.95, 1.0]
-    spec.body(ee_body).add_site(name=ee_site, pos=list(site_pos), size=[0.005, 0.005, 0.005], rgba=[1, 0.2, 0.2, 1])
+    spec.body(ee_body).add_site(
+        name=ee_site, pos=list(site_pos), size=[0.005, 0.005, 0.005], rgba=[1, 0.2, 0.2, 1]
+    )
     for sensor, kind in (("flange_force", mujoco.mjtSensor.mjSENS_FORCE),
                          ("flange_torque", mujoco.mjtSensor.mjSENS_TORQUE)):
         spec.add_sensor(name=sensor, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=ee_site)
-    for name, limit in zip(joint_names, tau_max):
+    for name, limit in zip(joint_names, tau_max, strict=True):
         spec.add_actuator(
             name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
             gainprm=[1.0] + [0.0] * 9, ctrllimited=True, ctrlrange=[-float(limit), float(limit)],
         )
 
 
-def check_motors(robot_name: str, mj_model: mujoco.MjModel, joint_names: Sequence[str], limits: JointLimits) -> None:
+def check_motors(
+    robot_name: str, mj_model: mujoco.MjModel, joint_names: Sequence[str], limits: JointLimits
+) -> None:
     """Refuse a plant whose motor ranges differ from the effort limits the controller is told.
 
     Raises:
@@ -484,7 +486,8 @@ def check_motors(robot_name: str, mj_model: mujoco.MjModel, joint_names: Sequenc
     for i, name in enumerate(joint_names):
         actuator = mj_model.actuator(name)
         if not np.isclose(actuator.ctrlrange[1], limits.tau_max[i]):
-            msg = f"{robot_name}: MuJoCo motor {name} range {actuator.ctrlrange} differs from the URDF effort limit"
+            msg = (f"{robot_name}: MuJoCo motor {name} range {actuator.ctrlrange} differs from "
+                   f"the URDF effort limit {limits.tau_max[i]:g} N·m")
             raise WbcError(msg)
 
 
@@ -624,7 +627,7 @@ def default_home(model: pin.Model, ee_frame: str, limits: JointLimits, iteration
 
 
 def arm_length(model: pin.Model, ee_frame: str) -> float:
-    """Sum of the distances between successive joints and on to the end effector [m] (an upper bound on the reach)."""
+    """Sum of the distances between successive joints and on to the end effector [m] (at least the reach)."""
     fid = model.getFrameId(ee_frame, pin.FrameType.BODY)
     total = sum(float(np.linalg.norm(model.jointPlacements[j].translation)) for j in range(2, model.njoints))
     return total + float(np.linalg.norm(model.frames[fid].placement.translation))
@@ -654,7 +657,7 @@ def default_circle(model: pin.Model, ee_frame: str, home: np.ndarray) -> Circle:
 
 
 def _per_joint(name: str, value: Any, computed: np.ndarray, nv: int) -> np.ndarray:
-    """A per-joint parameter: the computed default, or the given scalar or ``(n_v,)`` [unit of the parameter]."""
+    """A per-joint parameter: the computed default, or the given scalar or ``(n_v,)``."""
     if value is None:
         return computed
     array = np.asarray(value, dtype=float)
