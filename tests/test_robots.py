@@ -252,6 +252,19 @@ def test_defaults_give_the_pandas_figures_at_the_pandas_limits():
     # Half the torque: (1/2)^p of the damping, p = ln(2/5) / ln(12/87).
     p = math.log(0.4) / math.log(12.0 / 87.0)
     assert default_joint_damping(np.array([43.5]))[0] == pytest.approx(5.0 * 0.5**p, rel=1e-12)
+    assert default_joint_damping(np.array([43.5]))[0] / 5.0 == pytest.approx(0.73, abs=0.005)  # the docstring's
+
+
+def test_the_acceleration_rule_on_the_panda_is_the_datasheets_order():
+    """The figures default_acceleration_limits' docstring quotes, within 3x of Franka's datasheet."""
+    from wbc.robots import PANDA_ACCELERATION_LIMITS
+
+    robot = shipped("panda")
+    rule = default_acceleration_limits(robot.pin_model, robot.limits)
+    np.testing.assert_allclose(rule, [11.6, 4.2, 17.9, 28.2, 29.3, 29.4, 56.1], atol=0.05)
+    ratio = rule / PANDA_ACCELERATION_LIMITS
+    assert np.all(ratio > 1 / 3)
+    assert np.all(ratio < 3)
 
 
 def pendulum_urdf(tmp_path, *, joint="revolute", limit='effort="20" velocity="3" lower="-3.1" upper="3.1"',

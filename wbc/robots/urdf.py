@@ -551,9 +551,12 @@ def default_acceleration_limits(model: pin.Model, limits: JointLimits, samples: 
     .. math:: \ddot q_{max,i} = \tfrac12\,\frac{\max(\tau_{max,i} - \max_q |g_i|,\; 0.1\,\tau_{max,i})}{\max_q M_{ii}(q)}
 
     half what the motor has left after gravity, at the heaviest inertia (a
-    margin for the coupling with the other joints). The Panda's datasheet
-    values (:data:`wbc.limits.PANDA_ACCELERATION_LIMITS`) are below this rule's
-    for its joints; a URDF states none.
+    margin for the coupling with the other joints). A URDF states none. On the
+    Panda the rule gives [11.6, 4.2, 17.9, 28.2, 29.3, 29.4, 56.1] rad/s²
+    against Franka's datasheet [15, 7.5, 10, 12.5, 15, 20, 20]
+    (:data:`wbc.robots.PANDA_ACCELERATION_LIMITS`, which the Panda keeps):
+    within a factor of 3, more cautious at the heavy shoulder, bolder at the
+    light wrist.
     """
     data = model.createData()
     inertia = np.zeros(model.nv)
