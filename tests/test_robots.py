@@ -195,6 +195,23 @@ def test_push_scenario_runs_every_controller(name, controller):
         assert m["mean_err_m"] < 1e-3, f"{name} {controller}: mean tracking error {m['mean_err_m']:.2e} m"
 
 
+def test_the_live_viewer_session_runs_the_xarm7():
+    """What ``wbc push --robot xarm7 --viewer`` steps (without the window): every controller, pushed."""
+    from wbc.apps import viewer
+    from wbc.apps.scenario import Push
+
+    robot = shipped("xarm7")
+    session = viewer.LiveSession(robot, "osc", 1500.0, robot.circle, Push(start=0.1, duration=0.1))
+    for _ in CONTROLLERS:
+        session.advance(150)
+        assert np.all(np.isfinite(session.sim.data.qpos))
+        session.key(viewer.KEY_PAGE_UP)
+        session.apply_keys()
+    fid = robot.frame(robot.ee_frame)
+    x = robot.compute_state(session.sim.data.qpos[: robot.nq], np.zeros(robot.nv), (fid,)).frame(fid).position
+    assert np.linalg.norm(x - robot.circle(session.time)[0]) < 0.05
+
+
 def test_the_jt_law_is_not_the_osc_law_on_the_ur5():
     """The J^T law lags the circle (no feed-forward): the runs above measure different laws."""
     assert push_metrics("ur5", "jt")["mean_err_m"] > 10.0 * push_metrics("ur5", "osc")["mean_err_m"]
