@@ -29,7 +29,7 @@ import pytest
 from helpers import assert_rel_close, call_cli, mujoco_truth, random_state
 from test_closed_form import NOT_BINDING_MARGIN, assert_same_torque, binding_limits, tolerance
 
-from wbc.exceptions import FrameNotFound, TaskDefinitionError, UnknownRobot, UrdfError
+from wbc.exceptions import FrameNotFound, NotWithinLimits, TaskDefinitionError, UnknownRobot, UrdfError
 from wbc.robots import PANDA_JOINT_DAMPING, ROBOTS, by_name, from_urdf, prepare_urdf
 from wbc.robots.urdf import (
     CONTINUOUS_RANGE,
@@ -528,6 +528,22 @@ def test_loader_errors_name_what_is_wrong(tmp_path):
         from_urdf(path, "tip", home=[0.0, 0.0, 0.0])
     with pytest.raises(TaskDefinitionError, match="dt"):
         from_urdf(path, "tip", dt=0.0)
+    with pytest.raises(NotWithinLimits, match=r"joint 'swing' value 3\.5 is outside its limits"):
+        from_urdf(path, "tip", home=[0.0, 3.5])
+    for name in ("armature", "joint_damping"):
+        with pytest.raises(TaskDefinitionError, match=f"{name} must be"):
+            from_urdf(path, "tip", home=[0.0, 0.0], **{name: -1.0})
+    for name in ("acceleration_limits", "torque_rate"):
+        with pytest.raises(TaskDefinitionError, match=f"{name} must be"):
+            from_urdf(path, "tip", home=[0.0, 0.0], **{name: 0.0})
+    given = from_urdf(path, "tip", home=[0.0, 0.0], armature=0.01, joint_damping=[1.0, 2.0],
+                      acceleration_limits=7.0, torque_rate=[100.0, 200.0], dt=0.002)
+    np.testing.assert_array_equal(given.pin_model.armature, [0.01, 0.01])
+    np.testing.assert_array_equal(given.mj_model.dof_armature, [0.01, 0.01])
+    np.testing.assert_array_equal(given.joint_damping, [1.0, 2.0])
+    np.testing.assert_array_equal(given.acceleration_limits, [7.0, 7.0])
+    np.testing.assert_array_equal(given.torque_rate_limit, [100.0, 200.0])
+    assert given.dt == given.mj_model.opt.timestep == 0.002
 
 
 def test_by_name(tmp_path):

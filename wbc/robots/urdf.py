@@ -58,8 +58,8 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from wbc._validation import scalar, vector
-from wbc.exceptions import FrameNotFound, UrdfError, WbcError
+from wbc._validation import nonnegative_vector, positive_vector, scalar, vector
+from wbc.exceptions import FrameNotFound, NotWithinLimits, UrdfError, WbcError
 from wbc.robot import JointLimits, Robot, joint_limits_from_pinocchio
 from wbc.trajectory import Circle
 
@@ -659,14 +659,6 @@ def default_circle(model: pin.Model, ee_frame: str, home: np.ndarray) -> Circle:
     return Circle(center=p - radius * u, radius=radius, frequency_hz=0.25)
 
 
-def _per_joint(name: str, value: Any, computed: np.ndarray, nv: int) -> np.ndarray:
-    """A per-joint parameter: the computed default, or the given scalar or ``(n_v,)``."""
-    if value is None:
-        return computed
-    array = np.asarray(value, dtype=float)
-    return vector(name, np.full(nv, float(array)) if array.ndim == 0 else array, nv)
-
-
 def from_urdf(
     path: str | Path,
     ee_frame: str,
@@ -716,6 +708,7 @@ def from_urdf(
         FrameNotFound: ``ee_frame`` is not a link (the message lists them).
         UrdfError: The URDF is refused (:func:`prepare_urdf`).
         TaskDefinitionError: A parameter has the wrong shape or range.
+        NotWithinLimits: ``home`` puts a joint outside its range.
     """
     dt = scalar("dt", dt, minimum=0.0, strict_minimum=True, maximum=0.1)
     text, joint_names, report = prepare_urdf(path, ee_frame, fixed_joints, package_dirs)
@@ -726,14 +719,14 @@ def from_urdf(
         raise UrdfError(msg, path=report.path)
     nv = pin_model.nv
     limits = joint_limits_from_pinocchio(pin_model, joint_names)
-    armature = _per_joint("armature", armature, default_armature(limits.tau_max), nv)
-    if np.any(armature < 0.0):
-        msg = f"armature must be >= 0 at every joint, got {armature}"
-        raise UrdfError(msg, path=report.path)
+    armature = default_armature(limits.tau_max) if armature is None else nonnegative_vector("armature", armature, nv)
     pin_model.armature[:] = armature
     pin_model.damping[:] = 0.0
 
     home = default_home(pin_model, ee_frame, limits) if home is None else vector("home", home, nv)
+    for i, joint in enumerate(joint_names):
+        if not limits.q_lower[i] <= home[i] <= limits.q_upper[i]:
+            raise NotWithinLimits(joint, float(home[i]), float(limits.q_lower[i]), float(limits.q_upper[i]))
     circle = default_circle(pin_model, ee_frame, home) if circle is None else circle
     spec = mujoco.MjSpec.from_string(text)
     spec.modelname = name or report.path.stem
@@ -759,11 +752,11 @@ def from_urdf(
         home=home,
         ee_frame=ee_frame,
         push_body=push_body or ee_frame,
-        joint_damping=_per_joint("joint_damping", joint_damping, default_joint_damping(limits.tau_max), nv),
-        acceleration_limits=_per_joint(
-            "acceleration_limits", acceleration_limits, default_acceleration_limits(pin_model, limits), nv
+        joint_damping=default_joint_damping(limits.tau_max) if joint_damping is None else joint_damping,
+        acceleration_limits=(
+            default_acceleration_limits(pin_model, limits) if acceleration_limits is None else acceleration_limits
         ),
-        torque_rate_limit=_per_joint("torque_rate", rate, np.zeros(nv), nv),
+        torque_rate_limit=positive_vector("torque_rate", rate, nv),
         dt=dt,
         circle=circle,
         dropped=report.dropped,

@@ -20,7 +20,10 @@ COMMANDS = [push, bench, wipe, soak, sweep]
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the ``wbc`` argument parser."""
-    parser = Parser(prog="wbc", description="QP-based whole-body control of the Franka Panda.")
+    parser = Parser(
+        prog="wbc",
+        description="QP-based whole-body control of torque-controlled arms: the Panda, the UR5, the xArm7, any URDF.",
+    )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     for command in COMMANDS:
         command.add_parser(sub)
