@@ -34,6 +34,7 @@ import mujoco
 import numpy as np
 
 from wbc.exceptions import WbcError
+from wbc.trajectory import Circle
 
 if TYPE_CHECKING:
     from collections.abc import Iterator, Sequence
@@ -293,7 +294,8 @@ def frames(
         width: Width of one tile [px].
         height: Height [px].
         captions: First overlay line of each tile; default :func:`caption`.
-        view: Camera.
+        view: Camera; default :class:`View`, shifted by the robot's circle's
+            offset from the lab's.
 
     Yields:
         Images, shape ``(height, width * len(logs), 3)``, uint8.
@@ -312,6 +314,8 @@ def frames(
     data = mujoco.MjData(model)
     qpos = np.array([model.joint(n).qposadr[0] for n in robot.joint_names])
     stride = max(1, round(0.01 / float(shortest.meta.get("dt", 1e-3))))  # path: a point every 10 ms
+    if view is None:  # the default view, moved with the robot's circle (the lab's on the Panda)
+        view = View(lookat=tuple(np.asarray(robot.circle.center) + np.subtract(View.lookat, Circle().center)))
     renderer = FrameRenderer(model, width, height, view)
     try:
         targets = [log.x_des[::stride] for log in logs]
