@@ -17,11 +17,14 @@ from wbc.baselines import ClosedFormHybrid, ClosedFormOSC, JTImpedance
 from wbc.controller import Controller, StepResult
 from wbc.exceptions import (
     FrameNotFound,
+    NotWithinLimits,
     NoSolutionFound,
     SolverNotAvailable,
     TargetNotSet,
     TaskDefinitionError,
+    UnknownRobot,
     UnknownStack,
+    UrdfError,
     WbcError,
 )
 from wbc.gains import Gains
@@ -29,7 +32,7 @@ from wbc.ik import solve_position_ik
 from wbc.limits import JointPositionLimit, JointVelocityLimit, Limit, TorqueLimit, default_limits
 from wbc.qp_controller import QPController
 from wbc.robot import JointLimits, Robot
-from wbc.robots import panda
+from wbc.robots import from_urdf, panda, ur5, xarm7
 from wbc.solve import available_solvers
 from wbc.stack import Stack, stack_of
 from wbc.stacks import hybrid_controller, impedance_controller, osc_controller, osc_pose_controller
@@ -88,6 +91,9 @@ __all__ = [
     "TaskDefinitionError",
     "TorqueLimit",
     "UnknownStack",
+    "NotWithinLimits",
+    "UnknownRobot",
+    "UrdfError",
     "WbcError",
     "__version__",
     "available_solvers",
@@ -98,8 +104,11 @@ __all__ = [
     "limits",
     "osc_controller",
     "osc_pose_controller",
+    "from_urdf",
     "panda",
     "robots",
+    "ur5",
+    "xarm7",
     "solve_position_ik",
     "stack_of",
     "stacks",

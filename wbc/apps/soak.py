@@ -663,7 +663,7 @@ def soak(
         raise TaskDefinitionError(msg)
     kp = scalar("kp", kp, minimum=0.0, strict_minimum=True)
     schedule = random_schedule(duration, seed)
-    reference = schedule.reference(Circle())
+    reference = schedule.reference(robot.circle)
     if posture_stiffness is not None:
         posture_stiffness = scalar("posture_stiffness", posture_stiffness, minimum=0.0)
     ctrl = stacks.controller(
