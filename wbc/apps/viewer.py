@@ -13,7 +13,23 @@ Keys (beside the viewer's own): Up / Down multiply / divide Kp by √2
 previous controller, Enter pushes again (the scenario's push, from now).
 The target circle (green), the last seconds of the flange's path (orange),
 the push (red arrow) and the controller, Kp and real-time factor (top left)
-are drawn into the viewer.
+are drawn into the viewer; its side panels start hidden (Tab and Shift + Tab
+show them) so the arm has the window.
+
+Two things about MuJoCo's passive viewer shape :func:`run_viewer`. Its
+window lives on a daemon thread of its own, which Python does not wait for:
+a process that returns from the loop while that thread is still drawing
+runs ``glfw.terminate`` (registered with ``atexit``) under it, and the
+thread's next ``glXSwapBuffers`` hits a destroyed window (``GLXBadDrawable``;
+Xlib's error handler then exits from that thread and the process hangs). So
+:func:`run_viewer` closes the viewer and joins its threads before it
+returns. And ``Handle.set_texts`` waits for the render thread to take the
+previous text, one rendered frame (tens of ms in software OpenGL): the
+overlay is handed over by a thread of its own (:class:`OverlayFeed`) so the
+simulation loop keeps to the wall clock.
+
+``--log`` records the live run (:class:`LiveLog`): per step the controller,
+Kp, the flange and its target, the push and the mouse's force.
 """
 
 from __future__ import annotations
@@ -26,12 +42,13 @@ import sys
 import threading
 import time
 import warnings
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
 
-from wbc.exceptions import WbcError
+from wbc.exceptions import TaskDefinitionError, WbcError
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -51,6 +68,8 @@ KEY_UP, KEY_DOWN, KEY_PAGE_UP, KEY_PAGE_DOWN, KEY_ENTER = 265, 264, 266, 267, 25
 FRAME_RATE = 60.0
 #: Length of the flange path drawn behind it [s].
 TRAIL_S = 2.0
+#: Longest wait for the viewer's threads to end once it is closed [s].
+CLOSE_TIMEOUT_S = 10.0
 
 
 class NoDisplay(WbcError):
@@ -129,6 +148,88 @@ class Pacer:
         return sim_time / wall if wall > 0.0 else float("nan")
 
 
+class LiveLog:
+    """Every control step of a live run: in memory, and as it goes into a ``.csv`` file if one is named.
+
+    Columns (:meth:`columns`): ``t`` [s]; ``controller`` (its command-line
+    name); ``kp`` [N/m]; the joint positions ``q0..`` [rad]; the flange ``x, y,
+    z`` and its target ``x_des, y_des, z_des`` [m]; ``error`` =
+    :math:`|x - x_d|` [m]; the scenario's ``push_force_x..`` and the mouse's
+    ``mouse_force_x..``, world frame [N]. The names the scenario's log shares
+    mean the same there. A ``.csv`` file gets each frame's rows when they are
+    run (``tail -f`` follows the run); a ``.npz`` file is written by
+    :meth:`close`.
+
+    Args:
+        n_q: Number of joint positions.
+        path: ``.csv`` or ``.npz`` file; ``None`` to keep the log in memory only.
+
+    Raises:
+        TaskDefinitionError: A path ending in neither.
+    """
+
+    def __init__(self, n_q: int, path: str | Path | None = None) -> None:
+        self.path = None if path is None else Path(path)
+        if self.path is not None and self.path.suffix not in (".csv", ".npz"):
+            msg = f"log path must end in .npz or .csv, got {str(path)!r}"
+            raise TaskDefinitionError(msg)
+        xyz = ("x", "y", "z")
+        #: Column names, in file order.
+        self.names = ("t", "controller", "kp", *(f"q{j}" for j in range(n_q)), *xyz, *(f"{a}_des" for a in xyz),
+                      "error", *(f"push_force_{a}" for a in xyz), *(f"mouse_force_{a}" for a in xyz))
+        self._blocks: list[np.ndarray] = []
+        self._file = None
+        if self.path is not None and self.path.suffix == ".csv":
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._file = self.path.open("w", encoding="utf-8")
+            self._file.write(",".join(self.names) + "\n")
+
+    def append(self, controller: str, kp: float, t: np.ndarray, q: np.ndarray, x: np.ndarray, x_des: np.ndarray,
+               push_force: np.ndarray, mouse_force: np.ndarray) -> None:
+        """Add ``k`` steps run by one controller at one Kp.
+
+        Args:
+            controller: Its command-line name.
+            kp: Its stiffness [N/m].
+            t: Times, shape ``(k,)`` [s].
+            q: Joint positions, ``(k, n_q)`` [rad].
+            x: Flange positions, ``(k, 3)``, world frame [m].
+            x_des: Target positions, ``(k, 3)`` [m].
+            push_force: The scenario's push, ``(k, 3)``, world frame [N].
+            mouse_force: The mouse's force, ``(k, 3)``, world frame [N].
+        """
+        if not len(t):
+            return
+        block = np.empty((len(t), len(self.names)), dtype=object)
+        block[:, 1] = controller
+        block[:, 2] = float(kp)
+        block[:, [0, *range(3, len(self.names))]] = np.column_stack(
+            [t, q, x, x_des, np.linalg.norm(np.asarray(x) - x_des, axis=1), push_force, mouse_force])
+        self._blocks.append(block)
+        if self._file is not None:
+            np.savetxt(self._file, block, fmt=["%.10g", "%s"] + ["%.10g"] * (len(self.names) - 2), delimiter=",")
+            self._file.flush()
+
+    def __len__(self) -> int:
+        return sum(len(block) for block in self._blocks)
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The steps so far as named columns of shape ``(T,)``, in file order."""
+        table = np.vstack(self._blocks) if self._blocks else np.empty((0, len(self.names)), dtype=object)
+        return {name: table[:, j].astype(str if name == "controller" else float)
+                for j, name in enumerate(self.names)}
+
+    def close(self, meta: dict[str, Any] | None = None) -> None:
+        """Finish the file: close the ``.csv``, or write the ``.npz`` (the columns by name, ``meta`` as JSON)."""
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+        elif self.path is not None and self.path.suffix == ".npz":
+            from wbc._io import save_npz
+
+            save_npz(self.path, self.columns(), meta or {})
+
+
 class LiveSession:
     """The push scenario as a live loop: controller switching, Kp keys, mouse perturbation.
 
@@ -143,10 +244,11 @@ class LiveSession:
         push: The scenario's push (and Enter's).
         solver: QP solver for ``impedance`` / ``osc``.
         q0: Start configuration [rad]; ``None`` for the home.
+        log: Record every step here; ``None`` not to.
     """
 
     def __init__(self, robot: Robot, controller: str, kp: float, reference: Reference, push: Push,
-                 solver: str = "proxsuite", q0: np.ndarray | None = None) -> None:
+                 solver: str = "proxsuite", q0: np.ndarray | None = None, log: LiveLog | None = None) -> None:
         from wbc.apps.cli.push import CONTROLLERS
         from wbc.apps.sim import MujocoSim
 
@@ -160,13 +262,14 @@ class LiveSession:
         self.sim = MujocoSim(robot, q0)
         self.sim.set_push(push.force, push.body or robot.push_body, push.offset)
         self.push_start = push.start
+        self.log = log
         self.controller = self._build()
         self.lock = threading.Lock()
         self._pending: list[int] = []
         n_trail = int(TRAIL_S / self.sim.timestep)
         self.trail = np.full((n_trail, 3), np.nan)
         self._trail_at = 0
-        #: Wrench on the hand from the mouse, the last step, world frame [N] (zero if none).
+        #: Force of the mouse on the arm (whichever body it holds) the last step, world frame [N] (zero if none).
         self.mouse_force = np.zeros(3)
 
     def _build(self) -> Controller:
@@ -174,6 +277,7 @@ class LiveSession:
 
         controller = make_controller(self.controller_name, self.robot, self.reference, self.kp, self.solver)
         controller.reset()
+        controller.start(*self.sim.observe())
         return controller
 
     @property
@@ -217,15 +321,26 @@ class LiveSession:
 
     def advance(self, steps: int, xfrc: np.ndarray | None = None) -> None:
         """Run ``steps`` control steps with the bodies' extra wrenches ``xfrc`` ``(n_body, 6)`` [N, N·m]."""
-        hand = self.sim.model.body(self.push.body or self.robot.push_body).id
-        self.mouse_force = np.zeros(3) if xfrc is None else np.array(xfrc[hand, :3])
-        for _ in range(steps):
+        self.mouse_force = np.zeros(3) if xfrc is None else np.asarray(xfrc)[:, :3].sum(axis=0)
+        rows = None if self.log is None else {
+            "t": np.zeros(steps), "q": np.zeros((steps, self.robot.nq)), "x": np.zeros((steps, 3)),
+            "x_des": np.zeros((steps, 3)), "push_force": np.zeros((steps, 3)),
+        }
+        for k in range(steps):
             t = self.sim.time
             q, v = self.sim.observe()
             tau = self.controller(q, v, t)
-            self.sim.step(tau, push=self.push_active(t), xfrc=xfrc)
-            self.trail[self._trail_at % len(self.trail)] = self.sim.ee_position()
+            pushed = self.push_active(t)
+            self.sim.step(tau, push=pushed, xfrc=xfrc)
+            x = self.sim.ee_position()
+            self.trail[self._trail_at % len(self.trail)] = x
             self._trail_at += 1
+            if rows is not None:
+                rows["t"][k], rows["q"][k], rows["x"][k], rows["x_des"][k] = t, q, x, self.reference(t)[0]
+                if pushed:
+                    rows["push_force"][k] = self.push.force
+        if self.log is not None and rows is not None:
+            self.log.append(self.controller_name, self.kp, **rows, mouse_force=np.tile(self.mouse_force, (steps, 1)))
 
     def overlay(self, real_time_factor: float) -> tuple[str, str]:
         """Top-left text: labels and values."""
@@ -245,7 +360,8 @@ class LiveSession:
         _add_lines(scene, circle, 2.0, TARGET_RGBA)
         order = np.roll(np.arange(len(self.trail)), -(self._trail_at % len(self.trail)))
         trail = self.trail[order][::10]
-        _add_lines(scene, trail[np.all(np.isfinite(trail), axis=1)], 3.0, PATH_RGBA)
+        # MuJoCo lights an opaque line, which turns the orange yellow here; a translucent one keeps its colour.
+        _add_lines(scene, trail[np.all(np.isfinite(trail), axis=1)], 3.0, (*PATH_RGBA[:3], 0.9))
         if self.push_active(self.time):
             tip = self.sim.ee_position()
             _add_geom(scene, mujoco.mjtGeom.mjGEOM_ARROW, 0.012, tip - ARROW_M_PER_N * self.push.force, tip,
@@ -272,8 +388,59 @@ def _add_lines(scene: mujoco.MjvScene, points: np.ndarray, width: float, rgba: A
             _add_geom(scene, mujoco.mjtGeom.mjGEOM_LINE, width, a, b, rgba)
 
 
+class OverlayFeed:
+    """Hands the overlay text to the viewer from a thread of its own, the newest text each rendered frame.
+
+    ``Handle.set_texts`` returns only once the render thread has taken the
+    text given before, one rendered frame later; on this thread that wait is
+    nobody's. :meth:`show` only stores the text.
+
+    Args:
+        handle: The passive viewer's handle.
+    """
+
+    def __init__(self, handle: Any) -> None:
+        self._handle = handle
+        self._texts: Any = None
+        self._ready = threading.Event()
+        self._stopped = False
+        self._thread = threading.Thread(target=self._feed, name="wbc-viewer-overlay", daemon=True)
+        self._thread.start()
+
+    def show(self, texts: Any) -> None:
+        """Show ``texts`` (``Handle.set_texts``'s argument) from the next frame the viewer renders."""
+        self._texts = texts
+        self._ready.set()
+
+    def _feed(self) -> None:
+        while True:
+            self._ready.wait()
+            self._ready.clear()
+            if self._stopped:
+                return
+            self._handle.set_texts(self._texts)
+
+    def close(self, timeout: float = CLOSE_TIMEOUT_S) -> None:
+        """Stop feeding (while the viewer still renders, so a pending ``set_texts`` returns)."""
+        self._stopped = True
+        self._ready.set()
+        self._thread.join(timeout)
+
+
+def set_view(camera: mujoco.MjvCamera, view: Any) -> None:
+    """Point a free ``camera`` as :class:`wbc.apps.video.View` ``view`` says (the video's framing)."""
+    camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+    camera.lookat[:] = view.lookat
+    camera.distance = view.distance
+    camera.azimuth = view.azimuth
+    camera.elevation = view.elevation
+
+
 def run_viewer(session: LiveSession, duration: float | None = None) -> None:
     """Show ``session`` in MuJoCo's passive viewer, in real time, until the window closes.
+
+    The viewer is closed, and its threads have ended, when this returns
+    (see the module's docstring for why).
 
     Args:
         session: The live scenario.
@@ -283,29 +450,47 @@ def run_viewer(session: LiveSession, duration: float | None = None) -> None:
     Raises:
         NoDisplay: No window can be opened here.
     """
+    from wbc.apps.video import View
+
     check_display()
     import mujoco.viewer
 
+    before = set(threading.enumerate())
     try:
-        handle = mujoco.viewer.launch_passive(session.sim.model, session.sim.data, key_callback=session.key)
+        handle = mujoco.viewer.launch_passive(session.sim.model, session.sim.data, key_callback=session.key,
+                                              show_left_ui=False, show_right_ui=False)
     except RuntimeError as error:  # macOS outside mjpython, for instance
         msg = f"the live viewer could not start: {error}"
         raise NoDisplay(msg) from error
+    viewer_threads = [thread for thread in threading.enumerate() if thread not in before]
+    with handle.lock():
+        set_view(handle.cam, View())
+    overlay = OverlayFeed(handle)
     pacer = Pacer(session.sim.timestep)
     frame = 1.0 / FRAME_RATE
     xfrc = np.zeros_like(session.sim.data.xfrc_applied)
-    with handle:
+    try:
         next_frame = time.perf_counter()
         while handle.is_running() and (duration is None or session.time < duration):
             for line in session.apply_keys():
                 print(f"wbc push --viewer: {line}", file=sys.stderr)
             with handle.lock():
-                session.advance(pacer.steps_due(session.time), xfrc)
+                steps = pacer.steps_due(session.time)
+                if duration is not None:
+                    steps = min(steps, math.ceil((duration - session.time) / session.sim.timestep - 1e-9))
+                session.advance(steps, xfrc)
                 session.draw(handle.user_scn)
-            handle.set_texts((mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT,
-                              *session.overlay(pacer.real_time_factor(session.time))))
+            overlay.show((mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT,
+                          *session.overlay(pacer.real_time_factor(session.time))))
             handle.sync()  # draws, and writes the mouse perturbation into data.xfrc_applied
             xfrc = session.sim.data.xfrc_applied.copy()
             next_frame += frame
             time.sleep(max(0.0, next_frame - time.perf_counter()))
             next_frame = max(next_frame, time.perf_counter() - frame)
+    finally:
+        overlay.close()
+        handle.close()
+        for thread in viewer_threads:
+            thread.join(CLOSE_TIMEOUT_S)
+        if any(thread.is_alive() for thread in viewer_threads):
+            logger.warning("the viewer's window did not close within %g s", CLOSE_TIMEOUT_S)

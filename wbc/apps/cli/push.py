@@ -110,7 +110,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
     p.add_argument(
         "--log", metavar="FILE.npz|FILE.csv",
-        help="write every step to an .npz file (arrays by name) or a .csv file (one row per step)",
+        help="write every step to an .npz file (arrays by name) or a .csv file (one row per step); with "
+        "--viewer, the live run's: t, controller, kp, flange and target, push and mouse force",
     )
     shown = p.add_mutually_exclusive_group()
     shown.add_argument(
@@ -143,8 +144,8 @@ def cmd_push(args: argparse.Namespace) -> int:
     if args.log is not None and not str(args.log).endswith((".npz", ".csv")):
         msg = f"--log must name a .npz or .csv file, got {args.log!r}"
         raise WbcError(msg)
-    if args.viewer and (args.json or args.log):
-        msg = "--viewer runs live, without a log: --json and --log are for runs without it"
+    if args.viewer and args.json:
+        msg = "--viewer runs live, without figures of merit: --json is for runs without it"
         raise WbcError(msg)
 
     from wbc.solve import check_solver
@@ -167,11 +168,16 @@ def cmd_push(args: argparse.Namespace) -> int:
 
         q0 = solve_position_ik(robot, reference(0.0)[0])
     if args.viewer:
-        from wbc.apps.viewer import LiveSession, check_display, run_viewer
+        from wbc.apps.viewer import LiveLog, LiveSession, check_display, run_viewer
 
         check_display()
-        session = LiveSession(robot, args.controller, args.kp, reference, push, args.solver, q0)
-        run_viewer(session, args.duration)
+        log = LiveLog(robot.nq, args.log) if args.log else None
+        session = LiveSession(robot, args.controller, args.kp, reference, push, args.solver, q0, log=log)
+        try:
+            run_viewer(session, args.duration)
+        finally:
+            if log is not None:
+                log.close({"dt": session.sim.timestep, "live": True})
         return 0
     duration = 8.0 if args.duration is None else args.duration
     result = run(robot, controller, Scenario(reference=reference, push=push, duration=duration, q0=q0))
