@@ -14,7 +14,9 @@ previous controller, Enter pushes again (the scenario's push, from now).
 The target circle (green), the last seconds of the flange's path (orange),
 the push (red arrow) and the controller, Kp and real-time factor (top left)
 are drawn into the viewer; its side panels start hidden (Tab and Shift + Tab
-show them) so the arm has the window.
+show them) so the arm has the window, and shadows off (the Rendering panel
+turns them on), as in the video: in software OpenGL they cut the frame rate
+five-fold.
 
 Two things about MuJoCo's passive viewer shape :func:`run_viewer`. Its
 window lives on a daemon thread of its own, which Python does not wait for:
@@ -70,6 +72,8 @@ FRAME_RATE = 60.0
 TRAIL_S = 2.0
 #: Longest wait for the viewer's threads to end once it is closed [s].
 CLOSE_TIMEOUT_S = 10.0
+#: Longest wait for the viewer's first frame before the simulation starts anyway [s].
+LOAD_TIMEOUT_S = 60.0
 
 
 class NoDisplay(WbcError):
@@ -404,6 +408,9 @@ class OverlayFeed:
         self._texts: Any = None
         self._ready = threading.Event()
         self._stopped = False
+        self._handed = threading.Condition()
+        #: Texts handed to the viewer so far (each but the last has been rendered).
+        self.handovers = 0
         self._thread = threading.Thread(target=self._feed, name="wbc-viewer-overlay", daemon=True)
         self._thread.start()
 
@@ -412,6 +419,20 @@ class OverlayFeed:
         self._texts = texts
         self._ready.set()
 
+    def wait_rendered(self, texts: Any, timeout: float) -> bool:
+        """Show ``texts`` and wait until the viewer has rendered them: it has loaded the model and draws.
+
+        Returns:
+            Whether it did within ``timeout`` [s].
+        """
+        deadline = time.monotonic() + timeout
+        for count in (self.handovers + 1, self.handovers + 2):  # the second handover waits for the first's frame
+            self.show(texts)
+            with self._handed:
+                if not self._handed.wait_for(lambda n=count: self.handovers >= n, deadline - time.monotonic()):
+                    return False
+        return True
+
     def _feed(self) -> None:
         while True:
             self._ready.wait()
@@ -419,6 +440,9 @@ class OverlayFeed:
             if self._stopped:
                 return
             self._handle.set_texts(self._texts)
+            with self._handed:
+                self.handovers += 1
+                self._handed.notify_all()
 
     def close(self, timeout: float = CLOSE_TIMEOUT_S) -> None:
         """Stop feeding (while the viewer still renders, so a pending ``set_texts`` returns)."""
@@ -465,7 +489,13 @@ def run_viewer(session: LiveSession, duration: float | None = None) -> None:
     viewer_threads = [thread for thread in threading.enumerate() if thread not in before]
     with handle.lock():
         set_view(handle.cam, View())
+        # As in the video: shadows cost software OpenGL (Mesa's llvmpipe) four frames in five.
+        handle.user_scn.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
     overlay = OverlayFeed(handle)
+    texts = (mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT)
+    # The clock starts once the window shows the arm: loading the model takes software OpenGL seconds.
+    if not overlay.wait_rendered((*texts, *session.overlay(0.0)), LOAD_TIMEOUT_S):
+        logger.warning("the viewer drew no frame within %g s; running anyway", LOAD_TIMEOUT_S)
     pacer = Pacer(session.sim.timestep)
     frame = 1.0 / FRAME_RATE
     xfrc = np.zeros_like(session.sim.data.xfrc_applied)
@@ -480,8 +510,7 @@ def run_viewer(session: LiveSession, duration: float | None = None) -> None:
                     steps = min(steps, math.ceil((duration - session.time) / session.sim.timestep - 1e-9))
                 session.advance(steps, xfrc)
                 session.draw(handle.user_scn)
-            overlay.show((mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT,
-                          *session.overlay(pacer.real_time_factor(session.time))))
+            overlay.show((*texts, *session.overlay(pacer.real_time_factor(session.time))))
             handle.sync()  # draws, and writes the mouse perturbation into data.xfrc_applied
             xfrc = session.sim.data.xfrc_applied.copy()
             next_frame += frame
