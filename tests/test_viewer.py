@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import threading
+import time
+
 import mujoco
 import numpy as np
 import pytest
@@ -126,3 +129,96 @@ def test_draw_adds_circle_trail_and_arrow(robot, session):
     assert [scene.geoms[i].type for i in range(scene.ngeom)].count(mujoco.mjtGeom.mjGEOM_ARROW) == 1
     overlay = session.overlay(1.0)
     assert "controller\nKp" in overlay[0] and "jt\n1000 N/m" in overlay[1] and "30 N" in overlay[1]
+
+
+def test_the_live_log_streams_a_csv_and_records_kp_and_the_mouse(robot, tmp_path):
+    path = tmp_path / "live.csv"
+    log = viewer.LiveLog(robot.nq, path)
+    live = viewer.LiveSession(robot, "jt", 1000.0, Circle(), Push(force=(30.0, 0.0, 0.0), start=0.01, duration=0.5),
+                              log=log)
+    live.advance(20)
+    rows = path.read_text().splitlines()  # written as it runs, before close
+    assert rows[0].split(",") == list(log.names) and len(rows) == 21
+    live.key(viewer.KEY_UP)
+    live.apply_keys()
+    xfrc = np.zeros_like(live.sim.data.xfrc_applied)
+    xfrc[robot.mj_model.body("panda_leftfinger").id, :3] = (0.0, 0.0, -10.0)  # the mouse holds a finger
+    live.advance(10, xfrc)
+    log.close()
+    columns = log.columns()
+    assert len(log) == 30 and list(columns) == list(log.names)
+    assert np.allclose(columns["t"], np.arange(30) * live.sim.timestep)
+    assert np.all(columns["kp"][:20] == 1000.0) and np.allclose(columns["kp"][20:], 1000.0 * np.sqrt(2.0))
+    assert np.all(columns["controller"] == "jt")
+    assert np.all(columns["mouse_force_z"][:20] == 0.0) and np.all(columns["mouse_force_z"][20:] == -10.0)
+    assert np.all(columns["push_force_x"][:10] == 0.0) and np.all(columns["push_force_x"][10:] == 30.0)
+    x = np.column_stack([columns[a] for a in "xyz"])
+    x_des = np.column_stack([columns[f"{a}_des"] for a in "xyz"])
+    assert np.allclose(columns["error"], np.linalg.norm(x - x_des, axis=1))
+    assert np.allclose(x[-1], live.sim.ee_position())
+    assert np.allclose(x_des[5], Circle()(5 * live.sim.timestep)[0])
+    text = np.genfromtxt(path, delimiter=",", names=True, dtype=None, encoding="utf-8")
+    assert len(text) == 30 and np.allclose(text["kp"], columns["kp"]) and np.allclose(text["q3"], columns["q3"])
+
+
+def test_the_live_log_as_npz_and_a_bad_path(robot, tmp_path):
+    log = viewer.LiveLog(robot.nq, tmp_path / "live.npz")
+    live = viewer.LiveSession(robot, "jt", 1000.0, Circle(), Push(start=10.0), log=log)
+    live.advance(5)
+    assert not (tmp_path / "live.npz").exists()
+    log.close({"dt": live.sim.timestep})
+    saved = np.load(tmp_path / "live.npz")
+    assert np.allclose(saved["t"], log.columns()["t"]) and list(saved["controller"]) == ["jt"] * 5
+    with pytest.raises(viewer.TaskDefinitionError, match=r"log path must end in .npz or .csv, got '.*live.txt'"):
+        viewer.LiveLog(robot.nq, tmp_path / "live.txt")
+
+
+def test_set_view_points_the_camera_as_the_video_does():
+    from wbc.apps.video import View
+
+    camera = mujoco.MjvCamera()
+    viewer.set_view(camera, View(lookat=(0.1, 0.2, 0.3), distance=2.0, azimuth=30.0, elevation=-20.0))
+    assert camera.type == mujoco.mjtCamera.mjCAMERA_FREE
+    assert np.allclose(camera.lookat, [0.1, 0.2, 0.3])
+    assert (camera.distance, camera.azimuth, camera.elevation) == (2.0, 30.0, -20.0)
+
+
+class FakeHandle:
+    """MuJoCo's ``set_texts`` as it behaves: it returns once the render thread took the text before."""
+
+    def __init__(self):
+        self.rendered = []
+        self.pending = None
+        self.frame = threading.Event()
+
+    def set_texts(self, texts):
+        while self.pending is not None:
+            self.frame.wait(5.0)
+            self.frame.clear()
+        self.pending = texts
+
+    def render(self):
+        if self.pending is not None:
+            self.rendered.append(self.pending)
+            self.pending = None
+        self.frame.set()
+
+
+def test_the_overlay_is_handed_over_off_the_loop():
+    handle = FakeHandle()
+    feed = viewer.OverlayFeed(handle)
+    feed.show("a")
+    for _ in range(200):  # the first hand-over does not wait
+        if handle.pending == "a":
+            break
+        time.sleep(0.005)
+    feed.show("b")  # no frame rendered since "a": the feed's thread waits, not this one
+    feed.show("c")
+    assert handle.rendered == []
+    assert not feed.wait_rendered("d", timeout=0.05)  # nothing renders: it says so, after the timeout
+    renderer = threading.Thread(target=lambda: [handle.render() or time.sleep(0.01) for _ in range(50)])
+    renderer.start()
+    assert feed.wait_rendered("e", timeout=5.0)
+    renderer.join()
+    feed.close()
+    assert handle.rendered[0] == "a" and handle.rendered[-1] == "e"
