@@ -138,7 +138,8 @@ def test_the_live_log_streams_a_csv_and_records_kp_and_the_mouse(robot, tmp_path
                               log=log)
     live.advance(20)
     rows = path.read_text().splitlines()  # written as it runs, before close
-    assert rows[0].split(",") == list(log.names) and len(rows) == 21
+    assert rows[0].split(",") == list(log.names)
+    assert len(rows) == 21
     live.key(viewer.KEY_UP)
     live.apply_keys()
     xfrc = np.zeros_like(live.sim.data.xfrc_applied)
@@ -146,19 +147,25 @@ def test_the_live_log_streams_a_csv_and_records_kp_and_the_mouse(robot, tmp_path
     live.advance(10, xfrc)
     log.close()
     columns = log.columns()
-    assert len(log) == 30 and list(columns) == list(log.names)
+    assert len(log) == 30
+    assert list(columns) == list(log.names)
     assert np.allclose(columns["t"], np.arange(30) * live.sim.timestep)
-    assert np.all(columns["kp"][:20] == 1000.0) and np.allclose(columns["kp"][20:], 1000.0 * np.sqrt(2.0))
+    assert np.all(columns["kp"][:20] == 1000.0)
+    assert np.allclose(columns["kp"][20:], 1000.0 * np.sqrt(2.0))
     assert np.all(columns["controller"] == "jt")
-    assert np.all(columns["mouse_force_z"][:20] == 0.0) and np.all(columns["mouse_force_z"][20:] == -10.0)
-    assert np.all(columns["push_force_x"][:10] == 0.0) and np.all(columns["push_force_x"][10:] == 30.0)
+    assert np.all(columns["mouse_force_z"][:20] == 0.0)
+    assert np.all(columns["mouse_force_z"][20:] == -10.0)
+    assert np.all(columns["push_force_x"][:10] == 0.0)
+    assert np.all(columns["push_force_x"][10:] == 30.0)
     x = np.column_stack([columns[a] for a in "xyz"])
     x_des = np.column_stack([columns[f"{a}_des"] for a in "xyz"])
     assert np.allclose(columns["error"], np.linalg.norm(x - x_des, axis=1))
     assert np.allclose(x[-1], live.sim.ee_position())
     assert np.allclose(x_des[5], Circle()(5 * live.sim.timestep)[0])
     text = np.genfromtxt(path, delimiter=",", names=True, dtype=None, encoding="utf-8")
-    assert len(text) == 30 and np.allclose(text["kp"], columns["kp"]) and np.allclose(text["q3"], columns["q3"])
+    assert len(text) == 30
+    assert np.allclose(text["kp"], columns["kp"])
+    assert np.allclose(text["q3"], columns["q3"])
 
 
 def test_the_live_log_as_npz_and_a_bad_path(robot, tmp_path):
@@ -168,7 +175,8 @@ def test_the_live_log_as_npz_and_a_bad_path(robot, tmp_path):
     assert not (tmp_path / "live.npz").exists()
     log.close({"dt": live.sim.timestep})
     saved = np.load(tmp_path / "live.npz")
-    assert np.allclose(saved["t"], log.columns()["t"]) and list(saved["controller"]) == ["jt"] * 5
+    assert np.allclose(saved["t"], log.columns()["t"])
+    assert list(saved["controller"]) == ["jt"] * 5
     with pytest.raises(viewer.TaskDefinitionError, match=r"log path must end in .npz or .csv, got '.*live.txt'"):
         viewer.LiveLog(robot.nq, tmp_path / "live.txt")
 
@@ -221,4 +229,5 @@ def test_the_overlay_is_handed_over_off_the_loop():
     assert feed.wait_rendered("e", timeout=5.0)
     renderer.join()
     feed.close()
-    assert handle.rendered[0] == "a" and handle.rendered[-1] == "e"
+    assert handle.rendered[0] == "a"
+    assert handle.rendered[-1] == "e"

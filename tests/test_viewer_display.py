@@ -89,7 +89,7 @@ def display(tmp_path_factory):
         deadline = time.monotonic() + 30.0
         while time.monotonic() < deadline and server.poll() is None:
             if subprocess.run(["xwininfo", "-root"], env={**os.environ, "DISPLAY": name},
-                              capture_output=True).returncode == 0:
+                              capture_output=True, check=False).returncode == 0:
                 break
             time.sleep(0.2)
         if server.poll() is None:
@@ -131,7 +131,8 @@ def x_env(display: str) -> dict[str, str]:
 
 
 def xdotool(display: str, *args: str) -> str:
-    done = subprocess.run(["xdotool", *args], env=x_env(display), capture_output=True, text=True, timeout=30)
+    done = subprocess.run(["xdotool", *args], env=x_env(display), capture_output=True, text=True, timeout=30,
+                          check=False)
     assert done.returncode == 0, f"xdotool {' '.join(args)}: {done.stderr}"
     return done.stdout
 
@@ -265,7 +266,7 @@ def drive(display: str, workdir: Path) -> Session:
         while not window_id and time.monotonic() < deadline:
             assert process.poll() is None, f"the viewer exited before its window appeared: {process.stderr.read()}"
             found = subprocess.run(["xdotool", "search", "--name", "^MuJoCo"], env=x_env(display),
-                                   capture_output=True, text=True)
+                                   capture_output=True, text=True, check=False)
             window_id = found.stdout.split()[0] if found.returncode == 0 and found.stdout.split() else ""
             time.sleep(0.2)
         assert window_id, f"no MuJoCo window within {WINDOW_WAIT_S} s"
@@ -354,8 +355,10 @@ def colour_mask(image: np.ndarray, name: str) -> np.ndarray:
 
 def test_the_window_opens_and_closes_after_its_duration(live):
     assert live.returncode == 0, live.stderr
-    assert "X Error" not in live.stderr and "Traceback" not in live.stderr, live.stderr
-    assert live.window[2] >= 320 and live.window[3] >= 240, f"window {live.window}"
+    assert "X Error" not in live.stderr, live.stderr
+    assert "Traceback" not in live.stderr, live.stderr
+    assert live.window[2] >= 320, f"window {live.window}"
+    assert live.window[3] >= 240, f"window {live.window}"
     # Paced to the wall clock: 8 s of simulated time cannot take less than 8 s of wall time.
     assert live.wall_s >= DURATION_S, f"{live.wall_s:.1f} s of wall time for {DURATION_S} s simulated"
     assert live.log["t"][-1] == pytest.approx(DURATION_S, abs=2e-3)
@@ -396,7 +399,8 @@ def test_enter_pushes_and_the_arrow_is_drawn_while_it_acts(live):
     pushed = t[push > 0.0]
     assert len(pushed) > 0, "Enter did not push"
     last = pushed[pushed >= live.enter_t]  # from the last Enter (a stalled screenshot presses it again)
-    assert len(last) and last[0] < live.enter_t + 1.0, "the push began over 1 s after Enter"
+    assert len(last), "no push after the last Enter"
+    assert last[0] < live.enter_t + 1.0, "the push began over 1 s after Enter"
     dt = t[1] - t[0]
     assert last[-1] - last[0] == pytest.approx(min(PUSH_S, t[-1] + dt - last[0]) - dt, abs=1e-6)  # or to the end
     assert np.all(push[push > 0.0] == pytest.approx(PUSH_N))

@@ -56,9 +56,9 @@ from wbc.exceptions import TaskDefinitionError, WbcError
 if TYPE_CHECKING:
     from collections.abc import Callable
 
+    from wbc.apps.scenario import Push
     from wbc.controller import Controller
     from wbc.robot import Robot
-    from wbc.apps.scenario import Push
     from wbc.trajectory import Reference
 
 logger = logging.getLogger(__name__)
