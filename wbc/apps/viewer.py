@@ -15,8 +15,8 @@ The target circle (green), the last seconds of the flange's path (orange),
 the push (red arrow) and the controller, Kp and real-time factor (top left)
 are drawn into the viewer; its side panels start hidden (Tab and Shift + Tab
 show them) so the arm has the window, and shadows off (the Rendering panel
-turns them on), as in the video: in software OpenGL they cut the frame rate
-five-fold.
+turns them on), as in the video: in software OpenGL (what Xvfb offers) they
+cut the frame rate several-fold.
 
 Two things about MuJoCo's passive viewer shape :func:`run_viewer`. Its
 window lives on a daemon thread of its own, which Python does not wait for:
@@ -57,6 +57,7 @@ if TYPE_CHECKING:
     from collections.abc import Callable
 
     from wbc.apps.scenario import Push
+    from wbc.apps.video import View
     from wbc.controller import Controller
     from wbc.robot import Robot
     from wbc.trajectory import Reference
@@ -458,7 +459,7 @@ class OverlayFeed:
         self._thread.join(timeout)
 
 
-def set_view(camera: mujoco.MjvCamera, view: Any) -> None:
+def set_view(camera: mujoco.MjvCamera, view: View) -> None:
     """Point a free ``camera`` as :class:`wbc.apps.video.View` ``view`` says (the video's framing)."""
     camera.type = mujoco.mjtCamera.mjCAMERA_FREE
     camera.lookat[:] = view.lookat
@@ -494,19 +495,19 @@ def run_viewer(session: LiveSession, duration: float | None = None) -> None:
         msg = f"the live viewer could not start: {error}"
         raise NoDisplay(msg) from error
     viewer_threads = [thread for thread in threading.enumerate() if thread not in before]
-    with handle.lock():
-        set_view(handle.cam, View())
-        # As in the video: shadows cost software OpenGL (Mesa's llvmpipe) four frames in five.
-        handle.user_scn.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
     overlay = OverlayFeed(handle)
-    texts = (mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT)
-    # The clock starts once the window shows the arm: loading the model takes software OpenGL seconds.
-    if not overlay.wait_rendered((*texts, *session.overlay(0.0)), LOAD_TIMEOUT_S):
-        logger.warning("the viewer drew no frame within %g s; running anyway", LOAD_TIMEOUT_S)
-    pacer = Pacer(session.sim.timestep)
-    frame = 1.0 / FRAME_RATE
-    xfrc = np.zeros_like(session.sim.data.xfrc_applied)
     try:
+        with handle.lock():
+            set_view(handle.cam, View())
+            # As in the video: in software OpenGL (Mesa's llvmpipe) shadows take most of a frame.
+            handle.user_scn.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+        texts = (mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT)
+        # The clock starts once the window shows the arm: software OpenGL takes seconds to load the model.
+        if not overlay.wait_rendered((*texts, *session.overlay(0.0)), LOAD_TIMEOUT_S):
+            logger.warning("the viewer drew no frame within %g s; running anyway", LOAD_TIMEOUT_S)
+        pacer = Pacer(session.sim.timestep)
+        frame = 1.0 / FRAME_RATE
+        xfrc = np.zeros_like(session.sim.data.xfrc_applied)
         next_frame = time.perf_counter()
         while handle.is_running() and (duration is None or session.time < duration):
             for line in session.apply_keys():
