@@ -154,7 +154,10 @@ def test_stacks_are_their_closed_forms(arm, rng, stack, path, case):
     qp.qp.closed_form_first = path == "kkt"
     touched = binding_limits(arm, qp.limits, q, v, closed(q, v, t), qp.dt, NOT_BINDING_MARGIN)
     assert not touched, f"{arm.name}: the calm case binds {touched}"
-    assert_same_torque(qp, closed, q, v, t, tolerance(qp.solver), f"{arm.name} {stack} stack ({path})")
+    assert_same_torque(
+        qp, closed, q, v, t, tolerance(path if path == "kkt" else qp.solver), f"{arm.name} {stack} stack ({path})",
+        "closed_form" if path == "kkt" else "solver",
+    )
     # The general QP path ran, not the compiled kernel: a problem was built and solved.
     assert qp.compiled_step is None
     assert len(qp.qp.last_problems) >= 1
