@@ -6,7 +6,7 @@ import logging
 import sys
 from typing import TYPE_CHECKING
 
-from wbc.apps.cli import bench, push, soak, sweep, wipe
+from wbc.apps.cli import bench, push, run, soak, sweep, wipe
 from wbc.apps.cli._common import Parser
 from wbc.exceptions import WbcError
 
@@ -15,7 +15,7 @@ if TYPE_CHECKING:
     from collections.abc import Sequence
 
 #: Subcommand modules, each with ``add_parser(subparsers)``.
-COMMANDS = [push, bench, wipe, soak, sweep]
+COMMANDS = [push, bench, wipe, soak, sweep, run]
 
 
 def build_parser() -> argparse.ArgumentParser:
