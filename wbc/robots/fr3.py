@@ -140,7 +140,10 @@ def fr3(timestep: float = FR3_TIMESTEP, spec: mujoco.MjSpec | None = None) -> Ro
     Returns:
         The robot, with the datasheet's joint ranges, velocity and torque
         limits (:data:`FR3_Q_LOWER`, :data:`FR3_VELOCITY_LIMITS`,
-        :data:`FR3_TORQUE_LIMITS`) and :data:`FR3_HOME`.
+        :data:`FR3_TORQUE_LIMITS`), acceleration and torque-rate limits
+        (:data:`FR3_ACCELERATION_LIMITS`, :data:`FR3_TORQUE_RATE`), the lab's
+        joint damping (:data:`FR3_JOINT_DAMPING`), :data:`FR3_HOME`, and
+        ``timestep`` as its control period.
 
     Raises:
         WbcError: The MJCF's joint ranges or motor ranges differ from the datasheet's.
@@ -170,4 +173,8 @@ def fr3(timestep: float = FR3_TIMESTEP, spec: mujoco.MjSpec | None = None) -> Ro
         home=FR3_HOME.copy(),
         ee_frame=FR3_EE_FRAME,
         push_body=FR3_PUSH_BODY,
+        joint_damping=FR3_JOINT_DAMPING.copy(),
+        acceleration_limits=FR3_ACCELERATION_LIMITS.copy(),
+        torque_rate_limit=np.full(len(FR3_JOINTS), FR3_TORQUE_RATE),
+        dt=timestep,
     )
