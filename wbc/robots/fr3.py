@@ -59,6 +59,10 @@ FR3_ACCELERATION_LIMITS = np.full(7, 10.0)
 #: Control period of the FR3's FCI (1 kHz) [s].
 FR3_TIMESTEP = 0.001
 
+#: Joint damping the tasks, baselines and brake use by default on the FR3: the
+#: course lab's, as on the Panda (a control gain, not the plant's friction) [N·m·s/rad].
+FR3_JOINT_DAMPING = np.array([5.0, 5.0, 5.0, 5.0, 2.0, 2.0, 2.0])
+
 #: A circle inside the FR3's workspace, reachable from :data:`FR3_HOME`: the
 #: lab's (centre [m], radius [m], laps per second [Hz]); the FR3's reach is the Panda's.
 FR3_CIRCLE = ((0.4, 0.0, 0.5), 0.10, 0.25)
