@@ -5,7 +5,8 @@ controller on ``(q, dq, t)`` with ``t`` the robot's own clock, and sends the
 torque less gravity (``writeOnce``): the robot compensates gravity itself.
 Before sending it applies the robot's limits on its own side: the torque is
 clipped to the datasheet's, its change per cycle to the torque-rate limit
-(the robot's ``controller_torque_discontinuity`` reflex), and a joint past its
+(the robot's ``controller_torque_discontinuity`` reflex; against the
+command the robot reports it recorded, ``tau_J_d``), and a joint past its
 range or faster than 95 % of its velocity limit ends the motion. Every cycle
 is logged as a simulation run is (:class:`wbc.apps.scenario.RunLog`), plus
 what only a robot has: the period it reports, the cycles it missed, the torque
@@ -98,16 +99,16 @@ def connect(host: str) -> Any:
 
 
 def _franka_errors(franka: Any) -> tuple[type[BaseException], ...]:
-    return tuple(
-        getattr(franka, name) for name in (
-            "FrankaException", "ControlException", "NetworkException", "CommandException",
-            "RealtimeException", "InvalidOperationException",
-        ) if hasattr(franka, name)
+    """libfranka's exceptions; RuntimeError too, which pylibfranka raises bare ("Net Exception") on a dead link."""
+    named = (
+        "FrankaException", "ControlException", "NetworkException", "CommandException",
+        "RealtimeException", "InvalidOperationException",
     )
+    return (*(getattr(franka, name) for name in named if hasattr(franka, name)), RuntimeError)
 
 
 def _error_kind(franka: Any, error: BaseException) -> str:
-    if isinstance(error, franka.NetworkException):
+    if isinstance(error, franka.NetworkException) or "net" in str(error).lower().split(" ")[:1]:
         return "network"
     if isinstance(error, franka.ControlException):
         return "reflex"
@@ -347,7 +348,6 @@ def run(
     clock = time.perf_counter_ns
     active = None
     wall_start = time.perf_counter()
-    prev_sent = np.zeros(nv)
     try:
         warm_up(controller, connection.read_once())
         active = connection.start_torque_control()
@@ -373,11 +373,15 @@ def run(
                 tau = None
             elapsed = clock() - start
             g = pin.computeGeneralizedGravity(model, data, q)
+            # The rate is limited against the command the robot last recorded (tau_J_d, as
+            # franka_hardware's limitRate does), not the bridge's own: a command the robot
+            # lost must not let the next one jump twice as far.
+            recorded = np.array(state.tau_J_d)
             if tau is None:
-                sent = prev_sent.copy()
+                sent = recorded
             else:
                 wanted = np.minimum(np.maximum(tau, -lim.tau_max), lim.tau_max) - g
-                sent = prev_sent + np.clip(wanted - prev_sent, -step_max, step_max)
+                sent = recorded + np.clip(wanted - recorded, -step_max, step_max)
                 r["clamped"][k] = float(np.any(np.abs(sent - wanted) > 1e-12))
             over_speed = np.abs(v) > VELOCITY_GUARD * lim.v_max
             out_of_range = (q < lim.q_lower) | (q > lim.q_upper)
@@ -388,7 +392,7 @@ def run(
                     f"or {VELOCITY_GUARD:.0%} of its velocity limit; the bridge ended the motion"
                 )
                 kind = "guard"
-            finished = error is not None or t + CYCLE > duration
+            finished = error is not None or t >= duration - CYCLE / 2
             r["t"][k], r["q"][k], r["qd"][k] = t, q, v
             r["tau"][k] = np.nan if tau is None else tau
             r["sent"][k], r["g"][k], r["measured"][k] = sent, g, state.tau_J
@@ -403,7 +407,6 @@ def run(
             command.motion_finished = finished
             try:
                 active.writeOnce(command)
-                prev_sent = sent
                 if finished:
                     break
                 state, period = active.readOnce()

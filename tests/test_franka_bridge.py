@@ -1,0 +1,314 @@
+"""The robot bridge against the FR3's protocol simulator (``franka-sim``, its own venv, one loopback address).
+
+Each test gets a fresh simulator (``franka_sim`` fixture: ``FR3_MJCF`` = the
+shipped model, communication and motion-limit reflexes on, started from the
+simulator's own interpreter and stopped by its pid). Without the simulator's
+environment the tests fail in CI (``$CI`` set) and are skipped elsewhere, with
+the command that makes it.
+
+The stacks must trace the circle as they do in wbc's own MuJoCo FR3 (same
+model, same plan, same start), with zero communication aborts and zero
+torque-discontinuity reflexes and a complete log; a stall, a torque jump and
+a lost connection must come back as the robot's own errors, with nothing sent
+after them (a spy on the libfranka connection sees every command).
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+from helpers import call_cli
+
+from wbc.apps.hardware import franka as bridge
+from wbc.apps.hardware.motion import LeadInCircle, circle_metrics
+from wbc.apps.hardware.simulator import SETUP_COMMAND, FrankaSim, free_loopback_address, simulator_python
+from wbc.controller import Controller
+from wbc.exceptions import WbcError
+from wbc.robots import fr3
+from wbc.robots.fr3 import FR3_CIRCLE
+from wbc.trajectory import Circle
+
+pytestmark = pytest.mark.slow
+
+#: Run time of the tracking runs [s]: lead-in (~2.6 s), rate ramp (1 s), settling (1 s), then the circle.
+TRACK_SECONDS = 6.5
+
+
+def _unavailable(reason: str) -> None:
+    message = f"{reason}; make the simulator's environment with: {SETUP_COMMAND}"
+    if os.environ.get("CI"):
+        pytest.fail(message)
+    pytest.skip(message)
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return fr3()
+
+
+@pytest.fixture
+def franka_sim(tmp_path):
+    """A fresh franka-sim on a free loopback address, port 1337; stopped by its pid."""
+    if simulator_python() is None:
+        _unavailable("the franka-sim environment (.venv-franka-sim) is missing")
+    try:
+        bridge.franka_module()
+    except WbcError as error:
+        _unavailable(str(error))
+    sim = FrankaSim(log_path=tmp_path / "franka-sim.log").start()
+    try:
+        yield sim
+    finally:
+        pid = sim.pid
+        sim.stop()
+        assert pid is not None
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+
+
+class Spy:
+    """The libfranka connection with every command and every raised error recorded, in order.
+
+    ``jump`` = (cycle, joint, N·m) adds a torque step to one command (a fault below
+    the bridge); ``on_cycle`` = (cycle, action) calls ``action()`` before that read.
+    """
+
+    def __init__(self, connection, jump=None, on_cycle=None):
+        self.connection = connection
+        self.events: list[str] = []
+        self.jump = jump
+        self.on_cycle = on_cycle
+
+    def __getattr__(self, name):
+        return getattr(self.connection, name)
+
+    def start_torque_control(self):
+        return _SpyActive(self, self.connection.start_torque_control())
+
+    def writes_after_error(self) -> int:
+        if "error" not in self.events:
+            return 0
+        return self.events[self.events.index("error"):].count("write")
+
+
+class _SpyActive:
+    def __init__(self, spy, active):
+        self.spy, self.active, self.reads = spy, active, 0
+
+    def readOnce(self):
+        if self.spy.on_cycle is not None and self.reads == self.spy.on_cycle[0]:
+            self.spy.on_cycle[1]()
+        self.reads += 1
+        return self._call(self.active.readOnce)
+
+    def writeOnce(self, command):
+        self.spy.events.append("write")
+        jump = self.spy.jump
+        if jump is not None and self.reads == jump[0]:
+            tau = list(command.tau_J)
+            tau[jump[1]] += jump[2]
+            finished = command.motion_finished
+            command = bridge.franka_module().Torques(tau)
+            command.motion_finished = finished
+        return self._call(self.active.writeOnce, command)
+
+    def _call(self, method, *args):
+        try:
+            return method(*args)
+        except Exception:
+            self.spy.events.append("error")
+            raise
+
+
+class Stalling(Controller):
+    """A controller that stops answering for ``stall`` seconds at ``at`` (a stuck computer)."""
+
+    def __init__(self, inner, at, stall):
+        super().__init__(inner.robot)
+        self.inner, self.at, self.stall, self.done = inner, at, stall, False
+        self.name = inner.name
+
+    def reset(self):
+        super().reset()
+        self.inner.reset()
+
+    def start(self, q, v):
+        self.inner.start(q, v)
+        self.done = False
+
+    def compute(self, q, v, t):
+        if t >= self.at and not self.done:
+            import time
+
+            self.done = True
+            time.sleep(self.stall)
+        return self.inner(q, v, t)
+
+
+def _plan(arm, connection):
+    status = bridge.check("sim", arm, connection)
+    return status, LeadInCircle.from_start(Circle(*FR3_CIRCLE), status["flange_m"])
+
+
+def _controller(name, arm, reference):
+    from wbc.apps.cli.push import make_controller
+
+    return make_controller(name, arm, reference, 1500.0, "proxsuite")
+
+
+def _mujoco_error(arm, name, q0, reference, duration):
+    from wbc.apps.scenario import Push, Scenario, run
+
+    log = run(arm, _controller(name, arm, reference), Scenario(
+        reference=reference, push=Push((0.0, 0.0, 0.0), duration, 0.0), duration=duration, q0=q0))
+    return circle_metrics(log, reference)["mean_err_m"]
+
+
+@pytest.mark.parametrize("name", ["osc", "impedance"])
+def test_stack_tracks_the_circle_on_the_simulated_robot(franka_sim, arm, name, tmp_path):
+    spy = Spy(bridge.connect(franka_sim.host))
+    status, reference = _plan(arm, spy)
+    assert status["robot_mode"] == "Idle"
+    assert status["current_errors"] == []
+    result = bridge.run(arm, _controller(name, arm, reference), reference, TRACK_SECONDS, spy)
+    loop = result.metrics()
+    assert result.error is None, f"{name}: the robot stopped the run: {result.error}"
+    assert loop["communication_aborts"] == 0, loop
+    assert loop["torque_discontinuity_reflexes"] == 0, loop
+    # The robot echoes tau_J_d in float32: the step is 0.999 N·m to its rounding.
+    assert loop["max_sent_tau_step_nm"] <= bridge.BRIDGE_TORQUE_RATE * bridge.CYCLE + 1e-5
+
+    # The log is complete: one row per robot millisecond, nothing missing or undefined.
+    log = result.log
+    n = len(log.t)
+    assert n == round(TRACK_SECONDS / bridge.CYCLE) + 1, f"{n} cycles logged"
+    dt = np.diff(log.t)
+    np.testing.assert_allclose(dt, result.period_s[1:], atol=1e-9, err_msg="t must follow the robot's clock")
+    np.testing.assert_allclose(dt, (result.missed[1:] + 1) * bridge.CYCLE, atol=1e-9)
+    for key, array in log.columns().items():
+        assert array.shape == (n,), key
+        assert np.all(np.isfinite(array)), f"{key} has NaN or inf"
+    assert spy.events.count("write") == n, "one command per cycle"
+    saved = np.load(result.save(tmp_path / "run.npz"))
+    assert {"t", "q", "tau", "tau_sent", "period_s", "missed", "tau_measured"} <= set(saved.files)
+
+    # Tracking: comparable to the same stack in wbc's own MuJoCo FR3 from the same start.
+    on_robot = circle_metrics(log, reference)["mean_err_m"]
+    in_mujoco = _mujoco_error(arm, name, np.array(status["q"]), reference, TRACK_SECONDS)
+    assert 0.0 < on_robot < 2.0 * in_mujoco, f"{name}: {on_robot * 1e3:.2f} mm on the robot, {in_mujoco * 1e3:.2f} in MuJoCo"
+    assert on_robot < 0.02, f"{name}: {on_robot * 1e3:.1f} mm off the circle"
+
+
+def test_gravity_is_left_to_the_robot(franka_sim, arm):
+    """The torque sent is the controller's less the model's gravity, which is tens of N·m at the shoulder."""
+    connection = bridge.connect(franka_sim.host)
+    _, reference = _plan(arm, connection)
+    result = bridge.run(arm, _controller("jt", arm, reference), reference, 1.0, connection)
+    assert result.error is None, result.error
+    log = result.log
+    gravity = log.tau_applied - result.tau_sent
+    for k in (0, len(log.t) // 2, len(log.t) - 1):
+        expected = arm.compute_state(log.q[k], np.zeros(7)).h
+        np.testing.assert_allclose(gravity[k], expected, atol=1e-9, err_msg="sent = applied - g(q)")
+    assert np.max(np.abs(gravity[0])) > 10.0
+
+
+def test_a_stall_is_the_robots_communication_error(franka_sim, arm):
+    spy = Spy(bridge.connect(franka_sim.host))
+    _, reference = _plan(arm, spy)
+    controller = Stalling(_controller("osc", arm, reference), at=0.5, stall=0.1)
+    result = bridge.run(arm, controller, reference, 3.0, spy)
+    assert result.error_kind == "reflex", result.error
+    assert bridge.COMMUNICATION_ABORT in result.error, result.error
+    assert bridge.COMMUNICATION_ABORT in result.robot_errors
+    assert result.metrics()["communication_aborts"] == 1
+    assert spy.writes_after_error() == 0, spy.events[-5:]
+    assert result.log.t[-1] < 1.0, "the run stopped at the stall"
+
+
+def test_a_torque_jump_is_the_robots_discontinuity_reflex_and_recovery_runs_when_asked(franka_sim, arm):
+    spy = Spy(bridge.connect(franka_sim.host), jump=(300, 0, 5.0))
+    _, reference = _plan(arm, spy)
+    result = bridge.run(arm, _controller("osc", arm, reference), reference, 3.0, spy, recover=True)
+    assert result.error_kind == "reflex", result.error
+    assert bridge.TORQUE_DISCONTINUITY in result.error
+    assert result.metrics()["torque_discontinuity_reflexes"] == 1
+    assert spy.writes_after_error() == 0, spy.events[-5:]
+    assert result.recovered
+    after = bridge.check(franka_sim.host, arm, spy)
+    assert after["current_errors"] == [], after
+    assert after["robot_mode"] == "Idle"
+
+
+def test_without_recover_the_robot_keeps_its_error(franka_sim, arm):
+    spy = Spy(bridge.connect(franka_sim.host), jump=(100, 3, -5.0))
+    _, reference = _plan(arm, spy)
+    result = bridge.run(arm, _controller("impedance", arm, reference), reference, 2.0, spy)
+    assert not result.recovered
+    assert bridge.TORQUE_DISCONTINUITY in result.robot_errors
+    assert bridge.check(franka_sim.host, arm, spy)["robot_mode"] == "Reflex"
+
+
+def test_a_lost_connection_is_the_robots_network_error(franka_sim, arm):
+    spy = Spy(bridge.connect(franka_sim.host))
+    _, reference = _plan(arm, spy)
+    spy.on_cycle = (200, franka_sim.kill)
+    result = bridge.run(arm, _controller("osc", arm, reference), reference, 3.0, spy)
+    assert result.error_kind == "network", result.error
+    assert "UDP" in result.error or "Net" in result.error, result.error
+    assert result.error, "the robot's error text is kept"
+    assert spy.writes_after_error() == 0, spy.events[-5:]
+    assert len(result.log.t) <= 201
+
+
+def test_cli_check_reports_the_robot_and_moves_nothing(franka_sim, capsys):
+    import json
+
+    code, out, err = call_cli(["run", "--host", franka_sim.host, "--check", "--json"], capsys)
+    assert code == 0, err
+    status = json.loads(out)
+    assert status["robot_mode"] == "Idle"
+    assert status["current_errors"] == []
+    assert status["gravity_reported"] is False
+    code, out, err = call_cli(["run", "--host", franka_sim.host, "--controller", "osc"], capsys)
+    assert code == 2
+    assert out == ""
+    assert err.count("\n") == 1 and "--yes" in err, err
+    code, out, _ = call_cli(["run", "--host", franka_sim.host, "--check", "--json"], capsys)
+    assert json.loads(out)["q"] == pytest.approx(status["q"], abs=1e-6), "nothing moved"
+
+
+def test_cli_run_reports_the_push_keys_and_the_loop(franka_sim, capsys, tmp_path):
+    import json
+
+    log = tmp_path / "run.csv"
+    code, out, err = call_cli([
+        "run", "--host", franka_sim.host, "--controller", "osc", "--duration", "1.5", "--yes", "--json",
+        "--log", str(log)], capsys)
+    assert code == 0, err
+    metrics = json.loads(out)
+    for key in ("mean_err_m", "step_us_p99", "max_tau_rate_nm_s", "qp_failures", "steps", "loop_rate_hz",
+                "missed_cycles", "communication_aborts", "torque_discontinuity_reflexes", "robot_error"):
+        assert key in metrics, key
+    assert metrics["steps"] == 1501
+    assert metrics["loop_rate_hz"] > 0
+    header = log.read_text().splitlines()[0].split(",")
+    assert {"t", "q0", "tau_sent0", "period_s", "missed"} <= set(header)
+
+
+def test_cli_unreachable_robot_is_one_line(capsys):
+    try:
+        bridge.franka_module()
+    except WbcError as error:
+        _unavailable(str(error))
+    code, out, err = call_cli(["run", "--host", free_loopback_address(), "--check"], capsys)
+    assert code == 2
+    assert err.startswith("wbc run: error: cannot connect to 127.0.0.") and err.count("\n") == 1, err
+    assert "Traceback" not in err
+
+
+def test_simulator_binds_loopback_only():
+    with pytest.raises(WbcError, match="loopback"):
+        FrankaSim("0.0.0.0", python=simulator_python() or "python")
