@@ -169,3 +169,33 @@ class FrankaSim:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m wbc.apps.hardware.simulator [ADDRESS]``: serve the simulated FR3 until interrupted."""
+    import sys
+
+    def interrupt(*_: object) -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)  # once: the stop below must not be interrupted
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, interrupt)  # a terminated server stops its simulator too
+    args = sys.argv[1:] if argv is None else argv
+    try:
+        sim = FrankaSim(args[0] if args else None).start()
+    except WbcError as error:
+        print(f"franka-sim: error: {error}", file=sys.stderr)
+        return 2
+    print(f"franka-sim serving the FR3 on {sim.host}:{FCI_PORT} (pid {sim.pid}); Ctrl+C stops it", flush=True)
+    try:
+        while sim.process is not None and sim.process.poll() is None:
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        sim.stop()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
