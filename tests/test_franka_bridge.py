@@ -312,3 +312,46 @@ def test_cli_unreachable_robot_is_one_line(capsys):
 def test_simulator_binds_loopback_only():
     with pytest.raises(WbcError, match="loopback"):
         FrankaSim("0.0.0.0", python=simulator_python() or "python")
+
+
+class Failing(Stalling):
+    """A controller that raises at ``at`` (a bug, a NaN state)."""
+
+    def compute(self, q, v, t):
+        if t >= self.at:
+            raise FloatingPointError("the controller's own failure")
+        return self.inner(q, v, t)
+
+
+def test_a_controller_failure_ends_the_motion_cleanly(franka_sim, arm):
+    """The bridge finishes the motion (the robot is left idle, without errors) and reports the failure."""
+    spy = Spy(bridge.connect(franka_sim.host))
+    _, reference = _plan(arm, spy)
+    controller = Failing(_controller("osc", arm, reference), at=0.3, stall=0.0)
+    result = bridge.run(arm, controller, reference, 2.0, spy)
+    assert result.error_kind == "controller"
+    assert "the controller's own failure" in result.error
+    assert abs(result.log.t[-1] - 0.3) < 2 * bridge.CYCLE
+    assert "error" not in spy.events, "the robot saw a clean end, not an abort"
+    after = bridge.check(franka_sim.host, arm, spy)
+    assert after["robot_mode"] == "Idle" and after["current_errors"] == [], after
+
+
+def test_the_bridge_stops_a_joint_before_the_robots_velocity_limit(franka_sim, arm):
+    """With velocity limits of 0.02 rad/s the lead-in passes 95 % of one: the bridge ends the motion itself."""
+    import dataclasses
+
+    from wbc.robot import JointLimits
+
+    limits = arm.limits
+    slow = dataclasses.replace(arm, limits=JointLimits(limits.q_lower, limits.q_upper, np.full(7, 0.02), limits.tau_max))
+    spy = Spy(bridge.connect(franka_sim.host))
+    _, reference = _plan(slow, spy)
+    result = bridge.run(slow, _controller("osc", arm, reference), reference, 3.0, spy)
+    assert result.error_kind == "guard", result.error
+    assert "velocity limit" in result.error
+    v_last = np.abs(result.log.qd[-1])
+    assert np.any(v_last > bridge.VELOCITY_GUARD * 0.02)
+    assert np.all(np.abs(result.log.qd[:-1]) <= bridge.VELOCITY_GUARD * 0.02), "stopped at the first excess"
+    assert "error" not in spy.events
+    assert bridge.check(franka_sim.host, arm, spy)["robot_mode"] == "Idle"
