@@ -57,7 +57,7 @@ def test_flange_pose(pair):
 
 
 def test_flange_jacobian(pair):
-    q, v, _, frame, mj = pair
+    q, _, _, frame, mj = pair
     assert_rel_close(frame.jacobian, mj.jacobian, REL, f"FR3 6x7 flange Jacobian at q={q}")
 
 

@@ -24,7 +24,7 @@ def lead_in():
 
 
 def test_lead_in_starts_at_rest_and_reaches_the_circle(lead_in):
-    x, xd, xdd = lead_in(0.0)
+    x, xd, _ = lead_in(0.0)
     np.testing.assert_allclose(x, [0.55, 0.05, 0.62])
     np.testing.assert_allclose(xd, 0.0, atol=1e-15)
     x, xd, _ = lead_in(lead_in.lead_in)
@@ -126,7 +126,7 @@ def test_missing_simulator_venv_names_the_setup_command(tmp_path, monkeypatch):
 
     monkeypatch.setattr(simulator, "SIM_VENV", tmp_path / "nowhere")
     monkeypatch.setattr(simulator, "simulator_python", lambda venv=tmp_path / "nowhere": None)
-    with pytest.raises(WbcError, match="pip install franka-sim==1.1.7"):
+    with pytest.raises(WbcError, match=r"pip install franka-sim==1\.1\.7"):
         FrankaSim("127.0.0.2")
     assert "franka-sim==1.1.7" in SETUP_COMMAND
 
@@ -146,7 +146,8 @@ def test_cli_refusals_are_one_line(capsys, argv, message):
     code, out, err = call_cli(argv, capsys)
     assert code == 2
     assert out == ""
-    assert message in err and err.count("\n") == 1, err
+    assert message in err, err
+    assert err.count("\n") == 1, err
 
 
 @pytest.mark.slow

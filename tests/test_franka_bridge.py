@@ -275,7 +275,8 @@ def test_cli_check_reports_the_robot_and_moves_nothing(franka_sim, capsys):
     code, out, err = call_cli(["run", "--host", franka_sim.host, "--controller", "osc"], capsys)
     assert code == 2
     assert out == ""
-    assert err.count("\n") == 1 and "--yes" in err, err
+    assert err.count("\n") == 1, err
+    assert "--yes" in err, err
     code, out, _ = call_cli(["run", "--host", franka_sim.host, "--check", "--json"], capsys)
     assert json.loads(out)["q"] == pytest.approx(status["q"], abs=1e-6), "nothing moved"
 
@@ -303,9 +304,10 @@ def test_cli_unreachable_robot_is_one_line(capsys):
         bridge.franka_module()
     except WbcError as error:
         _unavailable(str(error))
-    code, out, err = call_cli(["run", "--host", free_loopback_address(), "--check"], capsys)
+    code, _, err = call_cli(["run", "--host", free_loopback_address(), "--check"], capsys)
     assert code == 2
-    assert err.startswith("wbc run: error: cannot connect to 127.0.0.") and err.count("\n") == 1, err
+    assert err.startswith("wbc run: error: cannot connect to 127.0.0."), err
+    assert err.count("\n") == 1, err
     assert "Traceback" not in err
 
 
@@ -319,7 +321,8 @@ class Failing(Stalling):
 
     def compute(self, q, v, t):
         if t >= self.at:
-            raise FloatingPointError("the controller's own failure")
+            msg = "the controller's own failure"
+            raise FloatingPointError(msg)
         return self.inner(q, v, t)
 
 
@@ -334,7 +337,8 @@ def test_a_controller_failure_ends_the_motion_cleanly(franka_sim, arm):
     assert abs(result.log.t[-1] - 0.3) < 2 * bridge.CYCLE
     assert "error" not in spy.events, "the robot saw a clean end, not an abort"
     after = bridge.check(franka_sim.host, arm, spy)
-    assert after["robot_mode"] == "Idle" and after["current_errors"] == [], after
+    assert after["robot_mode"] == "Idle", after
+    assert after["current_errors"] == [], after
 
 
 def test_the_bridge_stops_a_joint_before_the_robots_velocity_limit(franka_sim, arm):

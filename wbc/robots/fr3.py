@@ -124,9 +124,10 @@ def fr3_spec(timestep: float = FR3_TIMESTEP) -> mujoco.MjSpec:
     world.add_camera(name="front", pos=[1.45, -1.05, 1.05], xyaxes=[0.6, 0.8, 0.0, -0.3, 0.22, 0.93])
     flange = spec.body("fr3_link7")
     flange.add_site(name=FR3_EE_FRAME, pos=[0.0, 0.0, FLANGE_OFFSET], size=[0.005, 0.005, 0.005])
-    for kind, name in ((mujoco.mjtSensor.mjSENS_FORCE, "flange_force"), (mujoco.mjtSensor.mjSENS_TORQUE, "flange_torque")):
+    sensors = ((mujoco.mjtSensor.mjSENS_FORCE, "flange_force"), (mujoco.mjtSensor.mjSENS_TORQUE, "flange_torque"))
+    for kind, name in sensors:
         spec.add_sensor(name=name, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=FR3_EE_FRAME)
-    for name, tau_max in zip(FR3_JOINTS, FR3_TORQUE_LIMITS):
+    for name, tau_max in zip(FR3_JOINTS, FR3_TORQUE_LIMITS, strict=True):
         spec.add_actuator(
             name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
             gainprm=[1.0] + [0.0] * 9, ctrllimited=True, ctrlrange=[-tau_max, tau_max],
@@ -161,7 +162,8 @@ def fr3(timestep: float = FR3_TIMESTEP, spec: mujoco.MjSpec | None = None) -> Ro
         q_lower=FR3_Q_LOWER.copy(), q_upper=FR3_Q_UPPER.copy(),
         v_max=FR3_VELOCITY_LIMITS.copy(), tau_max=FR3_TORQUE_LIMITS.copy(),
     )
-    if not (np.allclose(pin_model.lowerPositionLimit, FR3_Q_LOWER) and np.allclose(pin_model.upperPositionLimit, FR3_Q_UPPER)):
+    ranges = (pin_model.lowerPositionLimit, pin_model.upperPositionLimit)
+    if not (np.allclose(ranges[0], FR3_Q_LOWER) and np.allclose(ranges[1], FR3_Q_UPPER)):
         msg = "the FR3 MJCF's joint ranges differ from the datasheet's"
         raise WbcError(msg)
     for i, name in enumerate(FR3_JOINTS):

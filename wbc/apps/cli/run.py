@@ -19,6 +19,7 @@ if TYPE_CHECKING:
 
 
 def add_parser(sub: Any) -> None:
+    """Add ``wbc run`` to the subcommands."""
     from wbc.robots.fr3 import FR3_CIRCLE
 
     (center, radius, frequency) = FR3_CIRCLE
@@ -179,18 +180,18 @@ def _report(args: argparse.Namespace, metrics: dict[str, Any]) -> None:
     where = f"the robot at {args.host}" if args.host else "wbc's MuJoCo FR3"
     lines = [
         f"{metrics['controller']} at Kp = {args.kp:g} N/m on {where}, {metrics['steps']} cycles:",
-        f"  mean tracking error on the circle {metrics['mean_err_m'] * 1000:8.2f} mm "
-        f"(from t = {metrics['error_window_s'][0]:.1f} s)",
+        (f"  mean tracking error on the circle {metrics['mean_err_m'] * 1000:8.2f} mm "
+         f"(from t = {metrics['error_window_s'][0]:.1f} s)"),
         f"  controller step p50 / p99        {metrics['step_us_p50']:8.1f} / {metrics['step_us_p99']:.1f} µs",
         f"  peak torque rate                 {metrics['max_tau_rate_nm_s']:8.1f} N·m/s",
         f"  QP failures                      {metrics['qp_failures']:8d}",
     ]
     if args.host:
         lines += [
-            f"  loop rate (wall clock)           {metrics['loop_rate_hz']:8.1f} Hz "
-            f"(robot clock {metrics['robot_rate_hz']:.1f} Hz)",
-            f"  missed cycles                    {metrics['missed_cycles']:8d} "
-            f"(longest run {metrics['max_consecutive_missed']})",
+            (f"  loop rate (wall clock)           {metrics['loop_rate_hz']:8.1f} Hz "
+             f"(robot clock {metrics['robot_rate_hz']:.1f} Hz)"),
+            (f"  missed cycles                    {metrics['missed_cycles']:8d} "
+             f"(longest run {metrics['max_consecutive_missed']})"),
             f"  communication aborts / reflexes  {metrics['communication_aborts']:8d} / {metrics['reflexes']}",
             f"  robot error                      {metrics['robot_error'] or 'none'}",
         ]

@@ -21,13 +21,19 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
-from wbc.apps.scenario import Push, RunLog, describe, fallback_report
+from wbc.apps.hardware.log import (
+    COMMUNICATION_ABORT,
+    CYCLE,
+    TORQUE_DISCONTINUITY,
+    CycleRows,
+    HardwareRun,
+    assemble,
+)
 from wbc.exceptions import WbcError
 
 if TYPE_CHECKING:
@@ -35,20 +41,18 @@ if TYPE_CHECKING:
     from wbc.robot import Robot
     from wbc.trajectory import Reference
 
-logger = logging.getLogger(__name__)
+__all__ = [
+    "BRIDGE_TORQUE_RATE", "COMMUNICATION_ABORT", "CYCLE", "TORQUE_DISCONTINUITY", "VELOCITY_GUARD", "HardwareRun",
+    "RobotError", "check", "connect", "error_names", "franka_module", "robot_status", "run", "warm_up",
+]
 
-#: The FCI's control period [s].
-CYCLE = 0.001
+logger = logging.getLogger(__name__)
 
 #: Torque-rate limit the bridge keeps to [N·m/s]: the robot's 1000 less libfranka's ``kLimitEps`` margin.
 BRIDGE_TORQUE_RATE = 999.0
 
 #: Share of the velocity limit at which the bridge ends the motion itself.
 VELOCITY_GUARD = 0.95
-
-#: The robot's errors that are reflexes to a command (counted as ``reflexes``).
-COMMUNICATION_ABORT = "communication_constraints_violation"
-TORQUE_DISCONTINUITY = "controller_torque_discontinuity"
 
 INSTALL_HINT = 'pylibfranka is not installed: pip install "wbc[franka]"'
 
@@ -95,11 +99,12 @@ def connect(host: str) -> Any:
     try:
         return franka.Robot(host, franka.RealtimeConfig.kIgnore)
     except _franka_errors(franka) as error:
-        raise RobotError(f"cannot connect to {host}: {error}", "network") from None
+        msg = f"cannot connect to {host}: {error}"
+        raise RobotError(msg, "network") from None
 
 
 def _franka_errors(franka: Any) -> tuple[type[BaseException], ...]:
-    """libfranka's exceptions; RuntimeError too, which pylibfranka raises bare ("Net Exception") on a dead link."""
+    """The exceptions of libfranka, and RuntimeError, which pylibfranka raises bare ("Net Exception") on a dead link."""
     named = (
         "FrankaException", "ControlException", "NetworkException", "CommandException",
         "RealtimeException", "InvalidOperationException",
@@ -153,7 +158,8 @@ def check(host: str, robot: Robot | None = None, connection: Any = None) -> dict
     try:
         state = connection.read_once()
     except _franka_errors(franka) as error:
-        raise RobotError(f"cannot read the state of {host}: {error}", _error_kind(franka, error)) from None
+        msg = f"cannot read the state of {host}: {error}"
+        raise RobotError(msg, _error_kind(franka, error)) from None
     status = {"host": host, **robot_status(state)}
     if robot is not None:
         q = np.array(status["q"])
@@ -161,138 +167,6 @@ def check(host: str, robot: Robot | None = None, connection: Any = None) -> dict
         status["flange_m"] = robot.compute_state(q, np.zeros(robot.nv), (fid,)).frame(fid).position.tolist()
         status["joint_limit_violation_rad"] = robot.joint_limit_violation(q)
     return status
-
-
-@dataclass
-class HardwareRun:
-    """One run on a robot: the simulation runs' log plus what only a robot reports.
-
-    Attributes:
-        log: Every cycle as a simulation run logs it (``x``, ``xd``: the
-            flange by Pinocchio from the measured joints; ``tau``: the
-            controller's torque with gravity; ``tau_applied``: what the bridge
-            sent plus gravity; ``sensor_wrench``: the robot's estimated
-            external wrench ``O_F_ext_hat_K``, base frame).
-        period_s: Robot time since the previous cycle, ``(T,)`` [s]; 1 ms but for missed cycles.
-        missed: Cycles the robot missed before each one, ``(T,)``.
-        tau_sent: The torque sent, gravity excluded, ``(T, n_v)`` [N·m].
-        tau_measured: The joint torque the robot measured (``tau_J``), ``(T, n_v)`` [N·m].
-        success_rate: The robot's ``control_command_success_rate`` at each cycle, ``(T,)``.
-        rate_clamped: Whether the bridge's torque-rate clamp changed the command, ``(T,)``.
-        wall_s: Wall-clock time of the loop [s].
-        error: The robot's error (its own text), or ``None``.
-        error_kind: ``"reflex"``, ``"network"``, ``"command"``, ``"guard"`` (the
-            bridge ended the motion) or ``"controller"`` (the controller raised), or ``None``.
-        robot_errors: Names of the robot's errors after the run (``last_motion_errors``).
-        recovered: Whether the robot's error recovery ran and succeeded.
-    """
-
-    log: RunLog
-    period_s: np.ndarray
-    missed: np.ndarray
-    tau_sent: np.ndarray
-    tau_measured: np.ndarray
-    success_rate: np.ndarray
-    rate_clamped: np.ndarray
-    wall_s: float
-    error: str | None = None
-    error_kind: str | None = None
-    robot_errors: list[str] = field(default_factory=list)
-    recovered: bool = False
-
-    def metrics(self) -> dict[str, Any]:
-        """The loop's figures: rate, missed cycles, aborts and reflexes, the robot's errors."""
-        n = len(self.log.t)
-        names = set(self.robot_errors)
-        text = self.error or ""
-        aborts = int(COMMUNICATION_ABORT in names or COMMUNICATION_ABORT in text)
-        discontinuity = int(TORQUE_DISCONTINUITY in names or TORQUE_DISCONTINUITY in text)
-        streak = best = 0
-        for m in self.missed:
-            streak = streak + int(m) if m > 0 else 0
-            best = max(best, streak)
-        robot_time = float(np.sum(self.period_s[1:])) if n > 1 else 0.0
-        sent_rate = np.abs(np.diff(self.tau_sent, axis=0)).max() / CYCLE if n > 1 else 0.0
-        return {
-            "loop_rate_hz": n / self.wall_s if self.wall_s > 0 else float("nan"),
-            "robot_rate_hz": (n - 1) / robot_time if robot_time > 0 else float("nan"),
-            "cycles": n,
-            "wall_time_s": self.wall_s,
-            "missed_cycles": int(np.sum(self.missed)),
-            "max_consecutive_missed": int(best),
-            "communication_aborts": aborts,
-            "torque_discontinuity_reflexes": discontinuity,
-            "reflexes": int(self.error_kind == "reflex"),
-            "robot_error": self.error,
-            "robot_error_kind": self.error_kind,
-            "robot_errors": sorted(names),
-            "recovered": self.recovered,
-            "rate_clamped_cycles": int(np.sum(self.rate_clamped)),
-            "max_sent_tau_step_nm": float(sent_rate * CYCLE),
-            "min_success_rate": float(np.min(self.success_rate[1:])) if n > 1 else float("nan"),
-        }
-
-    def save(self, path: str) -> Any:
-        """Write the log as the simulation runs do (:meth:`RunLog.save`), plus the robot's arrays.
-
-        ``.npz``: the RunLog arrays and ``period_s``, ``missed``, ``tau_sent``,
-        ``tau_measured``, ``success_rate``, ``rate_clamped``; the metadata under
-        ``meta`` holds the loop's metrics under ``hardware``. ``.csv``: the
-        RunLog columns then ``period_s, missed, tau_sent0.., tau_measured0..,
-        success_rate, rate_clamped``.
-        """
-        from pathlib import Path
-
-        from wbc._io import save_npz
-
-        path = Path(path)
-        self.log.meta["hardware"] = self.metrics()
-        extra = {
-            "period_s": self.period_s, "missed": self.missed, "tau_sent": self.tau_sent,
-            "tau_measured": self.tau_measured, "success_rate": self.success_rate,
-            "rate_clamped": self.rate_clamped.astype(float),
-        }
-        if path.suffix == ".csv":
-            columns = self.log.columns()
-            for name, array in extra.items():
-                if array.ndim == 2:
-                    columns.update({f"{name}{j}": array[:, j] for j in range(array.shape[1])})
-                else:
-                    columns[name] = array
-            path.parent.mkdir(parents=True, exist_ok=True)
-            np.savetxt(path, np.column_stack(list(columns.values())), delimiter=",", fmt="%.10g",
-                       header=",".join(columns), comments="")
-            return path
-        if path.suffix != ".npz":
-            msg = f"log path must end in .npz or .csv, got {str(path)!r}"
-            raise WbcError(msg)
-        arrays = {k: getattr(self.log, k) for k in (
-            "t", "q", "qd", "tau", "tau_applied", "x", "xd", "x_des", "xd_des", "task_force",
-            "push_force", "sensor_wrench", "compute_us", "tau_limit", "q_lower", "q_upper")}
-        meta = {"controller": self.log.controller, **self.log.meta, "metrics": self.log.metrics()}
-        return save_npz(path, {**arrays, **extra}, meta)
-
-
-class _Rows:
-    """Preallocated per-cycle arrays, grown by doubling (a robot run may end early or late)."""
-
-    def __init__(self, nv: int, capacity: int) -> None:
-        self.n = 0
-        shapes = {
-            "t": (), "q": (nv,), "qd": (nv,), "tau": (nv,), "sent": (nv,), "g": (nv,), "measured": (nv,),
-            "task_force": (3,), "wrench": (6,), "compute_us": (), "period": (), "missed": (),
-            "success": (), "clamped": (),
-        }
-        self.arrays = {k: np.zeros((capacity, *s)) for k, s in shapes.items()}
-
-    def next(self) -> int:
-        if self.n == len(self.arrays["t"]):
-            self.arrays = {k: np.concatenate([a, np.zeros_like(a)]) for k, a in self.arrays.items()}
-        self.n += 1
-        return self.n - 1
-
-    def get(self, key: str) -> np.ndarray:
-        return self.arrays[key][: self.n].copy()
 
 
 #: Controller steps run before the motion starts: compilation and first-call costs stay out of the 1 ms loop.
@@ -342,7 +216,7 @@ def run(
     lim = robot.limits
     step_max = torque_rate * CYCLE
     model, data = robot.pin_model, robot.create_data()
-    rows = _Rows(nv, int(duration / CYCLE) + 64)
+    rows = CycleRows(nv, int(duration / CYCLE) + 64)
     error: str | None = None
     kind: str | None = None
     clock = time.perf_counter_ns
@@ -368,7 +242,7 @@ def run(
             start = clock()
             try:
                 tau = controller(q, v, t)
-            except Exception as exc:  # the controller failed: end the motion, report it
+            except Exception as exc:  # noqa: BLE001 - whatever the controller raises, the motion must end cleanly
                 error, kind = f"controller failed at t = {t:.3f} s: {exc}", "controller"
                 tau = None
             elapsed = clock() - start
@@ -429,38 +303,4 @@ def run(
                 recovered = True
             except errors as exc:
                 logger.warning("the robot's error recovery failed: %s", exc)
-    return _result(robot, controller, reference, duration, rows, wall, error, kind, robot_errors, recovered)
-
-
-def _result(
-    robot: Robot, controller: Controller, reference: Reference, duration: float, rows: _Rows, wall: float,
-    error: str | None, kind: str | None, robot_errors: list[str], recovered: bool,
-) -> HardwareRun:
-    """Assemble the run: the flange by Pinocchio and the reference at every logged cycle."""
-    t, q, v = rows.get("t"), rows.get("q"), rows.get("qd")
-    n = len(t)
-    model, data = robot.pin_model, robot.create_data()
-    fid = robot.frame(robot.ee_frame)
-    x, xd, x_des, xd_des = (np.zeros((n, 3)) for _ in range(4))
-    for k in range(n):
-        pin.forwardKinematics(model, data, q[k], v[k])
-        x[k] = pin.updateFramePlacement(model, data, fid).translation
-        xd[k] = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
-        x_des[k], xd_des[k], _ = reference(float(t[k]))
-    sent, g = rows.get("sent"), rows.get("g")
-    lim = robot.limits
-    log = RunLog(
-        controller=controller.name, t=t, q=q, qd=v, tau=rows.get("tau"), tau_applied=sent + g, x=x, xd=xd,
-        x_des=x_des, xd_des=xd_des, task_force=rows.get("task_force"), push_force=np.zeros((n, 3)),
-        sensor_wrench=rows.get("wrench"), compute_us=rows.get("compute_us"), tau_limit=lim.tau_max.copy(),
-        q_lower=lim.q_lower.copy(), q_upper=lim.q_upper.copy(),
-        push=Push(force=(0.0, 0.0, 0.0), start=duration, duration=0.0),
-        qp_failures=controller.qp_failures, meta={**describe(controller), "dt": CYCLE, "robot": robot.name},
-        **fallback_report(controller),
-    )
-    return HardwareRun(
-        log=log, period_s=rows.get("period"), missed=rows.get("missed").astype(int), tau_sent=sent,
-        tau_measured=rows.get("measured"), success_rate=rows.get("success"),
-        rate_clamped=rows.get("clamped").astype(bool), wall_s=wall, error=error, error_kind=kind,
-        robot_errors=robot_errors, recovered=recovered,
-    )
+    return assemble(robot, controller, reference, duration, rows, wall, error, kind, robot_errors, recovered)

@@ -32,7 +32,7 @@ LEAD_IN_MIN = 2.0
 class LeadInCircle:
     r"""Minimum-jerk from ``start`` to the circle, then the circle with a ramped rate.
 
-    With :math:`T` = ``lead_in``, :math:`s = t / T` and :math:`d` = circle(0) − start:
+    With :math:`T` = ``lead_in``, :math:`s = t / T` and :math:`d` = circle(0) - start:
 
     .. math::
 

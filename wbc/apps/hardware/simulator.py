@@ -132,7 +132,7 @@ class FrankaSim:
             try:
                 franka.Robot(self.host, franka.RealtimeConfig.kIgnore)
                 return self
-            except Exception as error:  # not listening yet: libfranka's network error
+            except Exception as error:  # noqa: BLE001 - not listening yet: libfranka's network error, of any type
                 if time.monotonic() > deadline:
                     self.stop()
                     msg = f"franka-sim on {self.host} did not answer in {timeout:g} s ({error}){self._tail()}"
@@ -164,7 +164,7 @@ class FrankaSim:
             os.kill(self.process.pid, signal.SIGKILL)
             self.process.wait(timeout=10.0)
 
-    def __enter__(self) -> FrankaSim:
+    def __enter__(self) -> FrankaSim:  # noqa: PYI034 - a subclass would start the same process
         return self.start()
 
     def __exit__(self, *exc: object) -> None:
