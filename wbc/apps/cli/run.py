@@ -142,7 +142,7 @@ def _run_mujoco(args: argparse.Namespace, robot: Robot, circle: Any) -> int:
     reference = LeadInCircle.from_start(circle, _flange(robot, q0))
     controller = make_controller(args.controller, robot, reference, args.kp, args.solver)
     log = run(robot, controller, Scenario(
-        reference=reference, push=Push((0.0, 0.0, 0.0), args.duration, 0.0), duration=args.duration, q0=q0,
+        reference=reference, push=Push(np.zeros(3), args.duration, 0.0), duration=args.duration, q0=q0,
     ))
     metrics = {"host": None, **circle_metrics(log, reference)}
     if args.log:

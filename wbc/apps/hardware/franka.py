@@ -220,7 +220,7 @@ def run(
     error: str | None = None
     kind: str | None = None
     clock = time.perf_counter_ns
-    active = None
+    active: Any = None
     wall_start = time.perf_counter()
     try:
         warm_up(controller, connection.read_once())

@@ -95,7 +95,7 @@ class HardwareRun:
             "min_success_rate": float(np.min(self.success_rate[1:])) if n > 1 else float("nan"),
         }
 
-    def save(self, path: str) -> Any:
+    def save(self, path: str | Path) -> Path:
         """Write the log as the simulation runs do (:meth:`RunLog.save`), plus the robot's arrays.
 
         ``.npz``: the RunLog arrays and ``period_s``, ``missed``, ``tau_sent``,
@@ -178,7 +178,7 @@ def assemble(
         x_des=x_des, xd_des=xd_des, task_force=rows.get("task_force"), push_force=np.zeros((n, 3)),
         sensor_wrench=rows.get("wrench"), compute_us=rows.get("compute_us"), tau_limit=lim.tau_max.copy(),
         q_lower=lim.q_lower.copy(), q_upper=lim.q_upper.copy(),
-        push=Push(force=(0.0, 0.0, 0.0), start=duration, duration=0.0),
+        push=Push(force=np.zeros(3), start=duration, duration=0.0),
         qp_failures=controller.qp_failures, meta={**describe(controller), "dt": CYCLE, "robot": robot.name},
         **fallback_report(controller),
     )
