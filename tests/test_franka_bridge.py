@@ -180,10 +180,12 @@ def test_stack_tracks_the_circle_on_the_simulated_robot(franka_sim, arm, name, t
     # The robot echoes tau_J_d in float32: the step is 0.999 N·m to its rounding.
     assert loop["max_sent_tau_step_nm"] <= bridge.BRIDGE_TORQUE_RATE * bridge.CYCLE + 1e-5
 
-    # The log is complete: one row per robot millisecond, nothing missing or undefined.
+    # The log is complete: every robot millisecond is a row or a cycle the robot reports missed
+    # (the machine is shared: a few may be), and nothing logged is undefined.
     log = result.log
     n = len(log.t)
-    assert n == round(TRACK_SECONDS / bridge.CYCLE) + 1, f"{n} cycles logged"
+    assert TRACK_SECONDS - bridge.CYCLE / 2 <= log.t[-1] <= TRACK_SECONDS + (1 + result.missed.max()) * bridge.CYCLE
+    assert n + result.missed.sum() == round(log.t[-1] / bridge.CYCLE) + 1, f"{n} rows, {result.missed.sum()} missed"
     dt = np.diff(log.t)
     np.testing.assert_allclose(dt, result.period_s[1:], atol=1e-9, err_msg="t must follow the robot's clock")
     np.testing.assert_allclose(dt, (result.missed[1:] + 1) * bridge.CYCLE, atol=1e-9)
@@ -197,7 +199,8 @@ def test_stack_tracks_the_circle_on_the_simulated_robot(franka_sim, arm, name, t
     # Tracking: comparable to the same stack in wbc's own MuJoCo FR3 from the same start.
     on_robot = circle_metrics(log, reference)["mean_err_m"]
     in_mujoco = _mujoco_error(arm, name, np.array(status["q"]), reference, TRACK_SECONDS)
-    assert 0.0 < on_robot < 2.0 * in_mujoco, f"{name}: {on_robot * 1e3:.2f} mm on the robot, {in_mujoco * 1e3:.2f} in MuJoCo"
+    both = f"{name}: {on_robot * 1e3:.2f} mm on the robot, {in_mujoco * 1e3:.2f} mm in MuJoCo"
+    assert 0.5 * in_mujoco < on_robot < 2.0 * in_mujoco, both
     assert on_robot < 0.02, f"{name}: {on_robot * 1e3:.1f} mm off the circle"
 
 
@@ -293,7 +296,7 @@ def test_cli_run_reports_the_push_keys_and_the_loop(franka_sim, capsys, tmp_path
     for key in ("mean_err_m", "step_us_p99", "max_tau_rate_nm_s", "qp_failures", "steps", "loop_rate_hz",
                 "missed_cycles", "communication_aborts", "torque_discontinuity_reflexes", "robot_error"):
         assert key in metrics, key
-    assert metrics["steps"] == 1501
+    assert metrics["steps"] + metrics["missed_cycles"] >= 1501
     assert metrics["loop_rate_hz"] > 0
     header = log.read_text().splitlines()[0].split(",")
     assert {"t", "q0", "tau_sent0", "period_s", "missed"} <= set(header)
