@@ -221,13 +221,13 @@ def run(
     kind: str | None = None
     clock = time.perf_counter_ns
     active: Any = None
-    wall_start = time.perf_counter()
     try:
         warm_up(controller, connection.read_once())
         active = connection.start_torque_control()
         state, period = active.readOnce()
     except errors as exc:
         error, kind = str(exc), _error_kind(franka, exc)
+    wall_start = time.perf_counter()  # the loop's: warm-up and start-up are not cycles
     if error is None:
         t0 = state.time.to_sec()
         q0, v0 = np.array(state.q), np.array(state.dq)
