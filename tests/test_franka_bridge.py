@@ -204,12 +204,14 @@ def test_stack_tracks_the_circle_on_the_simulated_robot(franka_sim, arm, name, t
     assert on_robot < 0.02, f"{name}: {on_robot * 1e3:.1f} mm off the circle"
 
 
-def test_gravity_is_left_to_the_robot(franka_sim, arm):
-    """The torque sent is the controller's less the model's gravity, which is tens of N·m at the shoulder."""
+@pytest.mark.parametrize("name", ["jt", "osc-closed-form"])
+def test_closed_form_laws_run_and_leave_gravity_to_the_robot(franka_sim, arm, name):
+    """The closed forms (no torque band of their own) run without a reflex; the torque sent is theirs less gravity."""
     connection = bridge.connect(franka_sim.host)
     _, reference = _plan(arm, connection)
-    result = bridge.run(arm, _controller("jt", arm, reference), reference, 1.0, connection)
+    result = bridge.run(arm, _controller(name, arm, reference), reference, 1.0, connection)
     assert result.error is None, result.error
+    assert result.metrics()["torque_discontinuity_reflexes"] == 0
     log = result.log
     gravity = log.tau_applied - result.tau_sent
     for k in (0, len(log.t) // 2, len(log.t) - 1):
