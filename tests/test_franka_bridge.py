@@ -359,6 +359,7 @@ def test_the_bridge_stops_a_joint_before_the_robots_velocity_limit(franka_sim, a
     result = bridge.run(slow, _controller("osc", arm, reference), reference, 3.0, spy)
     assert result.error_kind == "guard", result.error
     assert "velocity limit" in result.error
+    assert len(result.log.t) > 3, "the arm moved before the guard"
     v_last = np.abs(result.log.qd[-1])
     assert np.any(v_last > bridge.VELOCITY_GUARD * 0.02)
     assert np.all(np.abs(result.log.qd[:-1]) <= bridge.VELOCITY_GUARD * 0.02), "stopped at the first excess"
