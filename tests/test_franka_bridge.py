@@ -365,3 +365,19 @@ def test_the_bridge_stops_a_joint_before_the_robots_velocity_limit(franka_sim, a
     assert np.all(np.abs(result.log.qd[:-1]) <= bridge.VELOCITY_GUARD * 0.02), "stopped at the first excess"
     assert "error" not in spy.events
     assert bridge.check(franka_sim.host, arm, spy)["robot_mode"] == "Idle"
+
+
+def test_ctrl_c_ends_the_motion_cleanly(franka_sim, arm):
+    """SIGINT mid-run: the bridge finishes the motion (no abort), the robot is left idle, SIGINT's handler is back."""
+    import signal
+
+    spy = Spy(bridge.connect(franka_sim.host))
+    _, reference = _plan(arm, spy)
+    spy.on_cycle = (200, lambda: os.kill(os.getpid(), signal.SIGINT))
+    before = signal.getsignal(signal.SIGINT)
+    result = bridge.run(arm, _controller("osc", arm, reference), reference, 3.0, spy)
+    assert result.error_kind == "interrupted", result.error
+    assert len(result.log.t) < 400
+    assert "error" not in spy.events
+    assert signal.getsignal(signal.SIGINT) is before
+    assert bridge.check(franka_sim.host, arm, spy)["robot_mode"] == "Idle"

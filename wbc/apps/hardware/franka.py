@@ -19,7 +19,10 @@ robot's error recovery runs only if asked (``recover=True``).
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import signal
+import threading
 import time
 from typing import TYPE_CHECKING, Any
 
@@ -182,6 +185,24 @@ def warm_up(controller: Controller, state: Any) -> None:
         controller(q, v, k * CYCLE)
 
 
+@contextlib.contextmanager
+def _interruptible() -> Any:
+    """While inside, Ctrl+C (SIGINT) sets ``flag["set"]`` instead of raising: the loop ends the motion itself."""
+    flag = {"set": False}
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+
+    def handler(*_: object) -> None:
+        flag["set"] = True
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def run(
     robot: Robot,
     controller: Controller,
@@ -212,14 +233,9 @@ def run(
         raise WbcError(msg)
     franka = franka_module()
     errors = _franka_errors(franka)
-    nv = robot.nv
-    lim = robot.limits
-    step_max = torque_rate * CYCLE
-    model, data = robot.pin_model, robot.create_data()
-    rows = CycleRows(nv, int(duration / CYCLE) + 64)
+    rows = CycleRows(robot.nv, int(duration / CYCLE) + 64)
     error: str | None = None
     kind: str | None = None
-    clock = time.perf_counter_ns
     active: Any = None
     try:
         warm_up(controller, connection.read_once())
@@ -228,65 +244,11 @@ def run(
     except errors as exc:
         error, kind = str(exc), _error_kind(franka, exc)
     wall_start = time.perf_counter()  # the loop's: warm-up and start-up are not cycles
-    if error is None:
-        t0 = state.time.to_sec()
-        q0, v0 = np.array(state.q), np.array(state.dq)
-        controller.reset()
-        controller.start(q0, v0)
-        first = True
-        while True:
-            q, v = np.array(state.q), np.array(state.dq)
-            t = state.time.to_sec() - t0
-            k = rows.next()
-            r = rows.arrays
-            start = clock()
-            try:
-                tau = controller(q, v, t)
-            except Exception as exc:  # noqa: BLE001 - whatever the controller raises, the motion must end cleanly
-                error, kind = f"controller failed at t = {t:.3f} s: {exc}", "controller"
-                tau = None
-            elapsed = clock() - start
-            g = pin.computeGeneralizedGravity(model, data, q)
-            # The rate is limited against the command the robot last recorded (tau_J_d, as
-            # franka_hardware's limitRate does), not the bridge's own: a command the robot
-            # lost must not let the next one jump twice as far.
-            recorded = np.array(state.tau_J_d)
-            if tau is None:
-                sent = recorded
-            else:
-                wanted = np.minimum(np.maximum(tau, -lim.tau_max), lim.tau_max) - g
-                sent = recorded + np.clip(wanted - recorded, -step_max, step_max)
-                r["clamped"][k] = float(np.any(np.abs(sent - wanted) > 1e-12))
-            over_speed = np.abs(v) > VELOCITY_GUARD * lim.v_max
-            out_of_range = (q < lim.q_lower) | (q > lim.q_upper)
-            if error is None and (over_speed.any() or out_of_range.any()):
-                joint = int(np.argmax(over_speed | out_of_range))
-                error = (
-                    f"joint {joint + 1} at q = {q[joint]:.3f} rad, dq = {v[joint]:.3f} rad/s: past its range "
-                    f"or {VELOCITY_GUARD:.0%} of its velocity limit; the bridge ended the motion"
-                )
-                kind = "guard"
-            finished = error is not None or t >= duration - CYCLE / 2
-            r["t"][k], r["q"][k], r["qd"][k] = t, q, v
-            r["tau"][k] = np.nan if tau is None else tau
-            r["sent"][k], r["g"][k], r["measured"][k] = sent, g, state.tau_J
-            r["task_force"][k] = controller.task_force
-            r["wrench"][k] = state.O_F_ext_hat_K
-            r["compute_us"][k] = elapsed * 1e-3
-            r["period"][k] = period.to_sec()
-            r["missed"][k] = 0 if first else max(0, round(period.to_sec() / CYCLE) - 1)
-            r["success"][k] = state.control_command_success_rate
-            first = False
-            command = franka.Torques(sent.tolist())
-            command.motion_finished = finished
-            try:
-                active.writeOnce(command)
-                if finished:
-                    break
-                state, period = active.readOnce()
-            except errors as exc:
-                error, kind = str(exc), _error_kind(franka, exc)
-                break
+    with _interruptible() as interrupted:
+        if error is None:
+            error, kind = _loop(
+                robot, controller, duration, franka, active, state, period, rows, torque_rate, interrupted
+            )
     wall = time.perf_counter() - wall_start
     robot_errors: list[str] = []
     recovered = False
@@ -304,3 +266,78 @@ def run(
             except errors as exc:
                 logger.warning("the robot's error recovery failed: %s", exc)
     return assemble(robot, controller, reference, duration, rows, wall, error, kind, robot_errors, recovered)
+
+
+def _loop(
+    robot: Robot, controller: Controller, duration: float, franka: Any, active: Any, state: Any, period: Any,
+    rows: CycleRows, torque_rate: float, interrupted: dict[str, bool],
+) -> tuple[str | None, str | None]:
+    """The 1 ms loop of :func:`run`, from the first state of the motion; return ``(error, kind)``."""
+    errors = _franka_errors(franka)
+    lim = robot.limits
+    step_max = torque_rate * CYCLE
+    model, data = robot.pin_model, robot.create_data()
+    clock = time.perf_counter_ns
+    error: str | None = None
+    kind: str | None = None
+    t0 = state.time.to_sec()
+    q0, v0 = np.array(state.q), np.array(state.dq)
+    controller.reset()
+    controller.start(q0, v0)
+    first = True
+    while True:
+        q, v = np.array(state.q), np.array(state.dq)
+        t = state.time.to_sec() - t0
+        k = rows.next()
+        r = rows.arrays
+        start = clock()
+        try:
+            tau = controller(q, v, t)
+        except Exception as exc:  # noqa: BLE001 - whatever the controller raises, the motion must end cleanly
+            error, kind = f"controller failed at t = {t:.3f} s: {exc}", "controller"
+            tau = None
+        elapsed = clock() - start
+        g = pin.computeGeneralizedGravity(model, data, q)
+        # The rate is limited against the command the robot last recorded (tau_J_d, as
+        # franka_hardware's limitRate does), not the bridge's own: a command the robot
+        # lost must not let the next one jump twice as far.
+        recorded = np.array(state.tau_J_d)
+        if tau is None:
+            sent = recorded
+        else:
+            wanted = np.minimum(np.maximum(tau, -lim.tau_max), lim.tau_max) - g
+            sent = recorded + np.clip(wanted - recorded, -step_max, step_max)
+            r["clamped"][k] = float(np.any(np.abs(sent - wanted) > 1e-12))
+        over_speed = np.abs(v) > VELOCITY_GUARD * lim.v_max
+        out_of_range = (q < lim.q_lower) | (q > lim.q_upper)
+        if error is None and (over_speed.any() or out_of_range.any()):
+            joint = int(np.argmax(over_speed | out_of_range))
+            error = (
+                f"joint {joint + 1} at q = {q[joint]:.3f} rad, dq = {v[joint]:.3f} rad/s: past its range "
+                f"or {VELOCITY_GUARD:.0%} of its velocity limit; the bridge ended the motion"
+            )
+            kind = "guard"
+        if error is None and interrupted["set"]:
+            error, kind = f"interrupted (Ctrl+C) at t = {t:.3f} s; the bridge ended the motion", "interrupted"
+        finished = error is not None or t >= duration - CYCLE / 2
+        r["t"][k], r["q"][k], r["qd"][k] = t, q, v
+        r["tau"][k] = np.nan if tau is None else tau
+        r["sent"][k], r["g"][k], r["measured"][k] = sent, g, state.tau_J
+        r["task_force"][k] = controller.task_force
+        r["wrench"][k] = state.O_F_ext_hat_K
+        r["compute_us"][k] = elapsed * 1e-3
+        r["period"][k] = period.to_sec()
+        r["missed"][k] = 0 if first else max(0, round(period.to_sec() / CYCLE) - 1)
+        r["success"][k] = state.control_command_success_rate
+        first = False
+        command = franka.Torques(sent.tolist())
+        command.motion_finished = finished
+        try:
+            active.writeOnce(command)
+            if finished:
+                break
+            state, period = active.readOnce()
+        except errors as exc:
+            error, kind = str(exc), _error_kind(franka, exc)
+            break
+    return error, kind

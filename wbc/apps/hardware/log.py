@@ -45,7 +45,8 @@ class HardwareRun:
         wall_s: Wall-clock time of the loop [s].
         error: The robot's error (its own text), or ``None``.
         error_kind: ``"reflex"``, ``"network"``, ``"command"``, ``"guard"`` (the
-            bridge ended the motion) or ``"controller"`` (the controller raised), or ``None``.
+            bridge ended the motion), ``"interrupted"`` (Ctrl+C: the bridge ended
+            the motion) or ``"controller"`` (the controller raised), or ``None``.
         robot_errors: Names of the robot's errors after the run (``last_motion_errors``).
         recovered: Whether the robot's error recovery ran and succeeded.
     """
