@@ -8,14 +8,17 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from wbc import stacks
 from wbc.apps.cli._common import finite, json_safe, nonnegative, positive
-from wbc.apps.cli.push import CONTROLLERS
 from wbc.exceptions import WbcError
 
 if TYPE_CHECKING:
     import argparse
 
     from wbc.robot import Robot
+
+#: The controllers ``wbc run`` offers: the push scenario's (the circle is its reference).
+CONTROLLERS = stacks.names("push")
 
 
 def add_parser(sub: Any) -> None:
@@ -82,7 +85,7 @@ def _flange(robot: Robot, q: np.ndarray) -> np.ndarray:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Run ``wbc run``."""
-    from wbc.apps.cli.push import make_controller
+    from wbc.apps.cli.push import build_controller
     from wbc.apps.hardware.motion import LeadInCircle, circle_metrics
     from wbc.robots import fr3
     from wbc.solve import check_solver
@@ -118,7 +121,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(f"wbc run: moving {plan}", file=sys.stderr)
     if status["current_errors"]:
         connection.automatic_error_recovery()
-    controller = make_controller(args.controller, robot, reference, args.kp, args.solver)
+    controller = build_controller(args.controller, robot, reference, args.kp, args.solver, None)
     result = franka.run(robot, controller, reference, args.duration, connection, recover=args.recover)
     metrics = {"host": args.host, **circle_metrics(result.log, reference), **result.metrics()}
     if args.log:
@@ -131,7 +134,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _run_mujoco(args: argparse.Namespace, robot: Robot, circle: Any) -> int:
-    from wbc.apps.cli.push import make_controller
+    from wbc.apps.cli.push import build_controller
     from wbc.apps.hardware.motion import LeadInCircle, circle_metrics
     from wbc.apps.scenario import Push, Scenario, run
 
@@ -140,7 +143,7 @@ def _run_mujoco(args: argparse.Namespace, robot: Robot, circle: Any) -> int:
         msg = f"--q0 {q0.tolist()} is outside the FR3's joint ranges"
         raise WbcError(msg)
     reference = LeadInCircle.from_start(circle, _flange(robot, q0))
-    controller = make_controller(args.controller, robot, reference, args.kp, args.solver)
+    controller = build_controller(args.controller, robot, reference, args.kp, args.solver, None)
     log = run(robot, controller, Scenario(
         reference=reference, push=Push(np.zeros(3), args.duration, 0.0), duration=args.duration, q0=q0,
     ))
