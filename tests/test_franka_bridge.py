@@ -200,7 +200,7 @@ def test_stack_tracks_the_circle_on_the_simulated_robot(franka_sim, arm, name, t
     on_robot = circle_metrics(log, reference)["mean_err_m"]
     in_mujoco = _mujoco_error(arm, name, np.array(status["q"]), reference, TRACK_SECONDS)
     both = f"{name}: {on_robot * 1e3:.2f} mm on the robot, {in_mujoco * 1e3:.2f} mm in MuJoCo"
-    # Not bounded below: the simulated robot's runs vary with its timing (2.0-3.0 mm for osc
+    # Not bounded below: the simulated robot's runs vary with its timing (2.0-3.1 mm for osc
     # on the shared machine, against 3.9-4.1 mm in MuJoCo); the bridge must not make it worse.
     assert 0.0 < on_robot < 2.0 * in_mujoco, both
     assert on_robot < 0.02, f"{name}: {on_robot * 1e3:.1f} mm off the circle"
