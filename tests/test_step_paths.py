@@ -10,10 +10,10 @@ torque limit binding), and the fallback (contradictory limits).
 from __future__ import annotations
 
 import numpy as np
-from helpers import ContradictoryBounds, on_the_solver, solver_steps
+from helpers import ContradictoryBounds, on_the_solver, qp_controller, solver_steps
 
 from wbc.limits import default_limits
-from wbc.qp_controller import STEP_PATHS, QPController
+from wbc.qp_controller import STEP_PATHS
 from wbc.stacks import osc_controller
 from wbc.tasks import OSCTask, PostureTask
 from wbc.trajectory import Fixed
@@ -40,7 +40,7 @@ def test_a_step_counts_under_its_path(robot):
     # 0.4 m away at 8000 N/m saturates the torques: the compiled step and the shortcut decline.
     far = Fixed(flange(robot, robot.home) + np.array([0.4, 0.0, 0.0]))
     assert one_step(osc_controller(robot, far, 8000.0), robot) == {"solver": 1}
-    contradictory = QPController(
+    contradictory = qp_controller(
         robot, [OSCTask(robot, reference=on_target), PostureTask(robot)],
         [*default_limits(robot), ContradictoryBounds()], fallback_chain=("brake",),
     )

@@ -47,14 +47,14 @@ __all__ = [
 ]
 
 #: The shipped robots by name, each a function returning a :class:`~wbc.Robot`.
-ROBOTS: dict[str, Callable[[], Robot]] = {"panda": panda, "fr3": fr3, "ur5": ur5, "xarm7": xarm7}
+ROBOTS: dict[str, Callable[[], Robot]] = {"panda": panda, "ur5": ur5, "xarm7": xarm7}
 
 
 def by_name(name_or_path: str, ee_frame: str | None = None) -> Robot:
     """Return a shipped robot by name, or the robot of a URDF file.
 
     Args:
-        name_or_path: ``panda``, ``fr3``, ``ur5``, ``xarm7``, or the path of a
+        name_or_path: ``panda``, ``ur5``, ``xarm7``, or the path of a
             ``.urdf`` file.
         ee_frame: The end-effector link of a URDF file (required for one);
             for a shipped robot, ``None`` or its own end-effector frame.
