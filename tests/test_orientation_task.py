@@ -73,3 +73,34 @@ def test_refuses_a_moving_target_and_a_bad_rotation(robot):
         task.set_target(np.ones((3, 3)))
     with pytest.raises(TaskDefinitionError, match=r"stiffness must be >= 0"):
         OrientationTask(robot, -1.0)
+
+
+def test_a_push_run_holds_the_hand_down_and_logs_its_orientation(robot):
+    """OSC to a point, the hand held pointing down, posture below: the log's R says where the hand pointed.
+
+    The logged rotation is MuJoCo's (the site's ``xmat``); it is checked
+    against Pinocchio's frame placement at the logged joints, so the log is
+    the plant's truth and not the controller's belief.
+    """
+    from wbc import Stack
+    from wbc.apps.scenario import Push, Scenario, run
+    from wbc.qp_controller import QPController
+
+    down = np.diag([1.0, -1.0, -1.0])
+    stack = Stack(robot)
+    stack.add(OSCTask(robot, stiffness=1500.0, reference=Fixed([0.45, 0.1, 0.45])), priority=0)
+    stack.add(OrientationTask(robot, stiffness=150.0, target=down), priority=0)
+    stack.add(PostureTask(robot, stiffness=10.0), priority=1)
+    log = run(robot, QPController(stack), Scenario(push=Push(start=2.0, duration=0.5), duration=3.0))
+    assert log.R is not None and log.R.shape == (len(log.t), 3, 3)
+    data = robot.pin_model.createData()
+    fid = robot.pin_model.getFrameId(robot.ee_frame)
+    for k in (0, len(log.t) // 2, len(log.t) - 1):
+        pin.framesForwardKinematics(robot.pin_model, data, log.q[k])
+        # log.R[k] is after the step from log.q[k]: one 1 ms step of rotation apart at most.
+        gap = np.linalg.norm(pin.log3(data.oMf[fid].rotation.T @ log.R[k]))
+        assert gap < 0.01, f"step {k}: logged rotation and Pinocchio's differ by {gap:.3g} rad"
+    # Hand down: the angle between the hand and the target, settled before the push (1.5-2 s) [rad].
+    settled = (log.t > 1.5) & (log.t < 2.0)
+    tilt = max(np.linalg.norm(pin.log3(down.T @ R)) for R in log.R[settled])
+    assert tilt < 1e-3, f"the hand is {np.degrees(tilt):.3f} deg from pointing down before the push"

@@ -163,3 +163,33 @@ def test_cli_video_refuses(argv, message, capsys):
     code, out, err = call_cli(["push", *argv], capsys)
     assert code == 2 and out == ""
     assert len(err.strip().splitlines()) == 1 and message in err, err
+
+
+def near(image, rgb, radius=60.0):
+    """Pixels within ``radius`` of colour ``rgb`` (Euclidean, 8-bit RGB)."""
+    return np.linalg.norm(image.astype(float) - np.asarray(rgb, dtype=float), axis=2) < radius
+
+
+def test_a_gif_keeps_the_overlay_colours(robot, log, tmp_path):
+    """The overlays (target green, path orange, push red) survive the GIF's 256-colour palette."""
+    images = list(video.frames(robot, [log], fps=FPS, width=W, height=H))
+    path = tmp_path / "run.gif"
+    video.write_video(path, images, fps=FPS)
+    with Image.open(path) as gif:
+        decoded = []
+        for i in range(gif.n_frames):
+            gif.seek(i)
+            decoded.append(np.asarray(gif.convert("RGB")))
+    seen = 0
+    for name, rgb in zip(("target", "path", "push"), video.OVERLAY_RGB, strict=True):
+        counts = [np.count_nonzero(near(image[: H - CAPTION_ROWS], rgb)) for image in images]
+        k = int(np.argmax(counts))  # the frame that shows this overlay most
+        if counts[k] < 20:
+            continue  # hidden behind the arm in this short run's view (the target circle, often)
+        seen += 1
+        before = near(images[k][: H - CAPTION_ROWS], rgb)
+        after = near(decoded[k][: H - CAPTION_ROWS], rgb)
+        # Pixels that were the overlay's colour stay it (nearest-colour mapping onto a palette holding it).
+        kept = np.count_nonzero(before & after) / np.count_nonzero(before)
+        assert kept > 0.9, f"frame {k}: the GIF kept {kept:.0%} of the {name} overlay's pixels"
+    assert seen >= 2, "the path and the push arrow are drawn in this run: at least those two must be checked"

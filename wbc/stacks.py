@@ -268,7 +268,7 @@ def _jt(
     from wbc.baselines import JTImpedance
 
     K = nonnegative_vector("stiffness", stiffness, 3)
-    zeta = scalar("damping_ratio", damping_ratio, minimum=0.0, maximum=10.0)
+    zeta = scalar("damping_ratio", damping_ratio, minimum=0.0)  # K_d = 2 zeta sqrt(K): any zeta >= 0 is a law
     return JTImpedance(robot, reference, stiffness=K, damping=2.0 * zeta * np.sqrt(K), **options)
 
 

@@ -101,6 +101,8 @@ class RunLog:
         tau: Commanded torques, ``(T, n_v)`` [N·m].
         tau_applied: Torques the motors applied after clipping, ``(T, n_v)`` [N·m].
         x: End-effector position (MuJoCo site), ``(T, 3)`` [m].
+        R: End-effector orientation (the site's rotation matrix, world frame), ``(T, 3, 3)``;
+            ``None`` in a log that has none.
         xd: End-effector velocity, ``(T, 3)`` [m/s].
         x_des: Reference position, ``(T, 3)`` [m].
         xd_des: Reference velocity, ``(T, 3)`` [m/s].
@@ -139,6 +141,7 @@ class RunLog:
     fallbacks: dict[str, int] = field(default_factory=dict)
     #: Status of the first fallback step (:meth:`wbc.status.ControlStatus.as_dict`), or ``None``.
     first_fallback: dict[str, Any] | None = None
+    R: np.ndarray | None = None
 
     @property
     def error(self) -> np.ndarray:
@@ -227,6 +230,8 @@ class RunLog:
                       "task_force", "push_force", "sensor_wrench", "compute_us",
                       "tau_limit", "q_lower", "q_upper")
         }
+        if self.R is not None:
+            arrays["R"] = self.R
         return save_npz(path, arrays, {"controller": self.controller, **self.meta, "metrics": self.metrics()})
 
     def columns(self) -> dict[str, np.ndarray]:
@@ -282,7 +287,7 @@ class RunRecorder(Hook):
         self.arrays = {
             "t": np.zeros(n), "q": np.zeros((n, nv)), "qd": np.zeros((n, nv)),
             "tau": np.zeros((n, nv)), "tau_applied": np.zeros((n, nv)),
-            "x": np.zeros((n, 3)), "xd": np.zeros((n, 3)), "x_des": np.zeros((n, 3)),
+            "x": np.zeros((n, 3)), "R": np.zeros((n, 3, 3)), "xd": np.zeros((n, 3)), "x_des": np.zeros((n, 3)),
             "xd_des": np.zeros((n, 3)), "task_force": np.zeros((n, 3)), "push_force": np.zeros((n, 3)),
             "sensor_wrench": np.zeros((n, 6)), "compute_us": np.zeros(n),
         }
@@ -299,6 +304,7 @@ class RunRecorder(Hook):
         log["tau"][k] = tau
         log["tau_applied"][k] = sim.applied_torque()
         log["x"][k] = sim.ee_position()
+        log["R"][k] = sim.ee_rotation()
         log["xd"][k] = sim.ee_velocity()
         log["x_des"][k] = x_des
         log["xd_des"][k] = xd_des
@@ -371,6 +377,12 @@ def describe(controller: Controller) -> dict[str, Any]:
         kp = gains.stiffness
         meta["kp"] = float(kp[0]) if np.all(kp == kp[0]) else kp.tolist()
         meta["kd"] = gains.damping.tolist()
+    task = getattr(controller, "cartesian_task", None) or controller
+    ratio = getattr(task, "damping_ratio", None)
+    if ratio is not None and getattr(task, "damping", None) is None:
+        # An OSC task damped by its ratio: D = 2 zeta sqrt(K Lambda(q)) in task space, which no fixed kd states.
+        meta["kd"] = None
+        meta["damping_ratio"] = float(ratio)
     for key in ("solver",):
         if hasattr(controller, key):
             meta[key] = getattr(controller, key)

@@ -74,6 +74,10 @@ class MujocoSim:
         """End-effector site position in the world, shape ``(3,)`` [m]."""
         return self.data.site_xpos[self._site].copy()
 
+    def ee_rotation(self) -> np.ndarray:
+        """End-effector site orientation in the world, a rotation matrix ``(3, 3)``."""
+        return self.data.site_xmat[self._site].reshape(3, 3).copy()
+
     def ee_velocity(self) -> np.ndarray:
         """End-effector site linear velocity in the world, shape ``(3,)`` [m/s]."""
         out = np.zeros(6)

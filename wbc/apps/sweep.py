@@ -452,7 +452,7 @@ def read_csv(path: str | Path) -> list[dict[str, Any]]:
         for raw in csv.DictReader(stream):
             row: dict[str, Any] = {}
             for key, text in raw.items():
-                if key in ("controller", "push_at", "solver", "error"):
+                if key in ("controller", "push_at", "solver", "error", "robot", "ee_frame"):
                     row[key] = text
                 else:
                     row[key] = float(text) if text != "" else None

@@ -342,6 +342,30 @@ def frames(
         renderer.close()
 
 
+#: The overlays' colours, 8-bit RGB: kept in every GIF palette so the target, path and push stay visible.
+OVERLAY_RGB = tuple(tuple(round(255 * c) for c in rgba[:3]) for rgba in (TARGET_RGBA, PATH_RGBA, PUSH_RGBA))
+
+
+def gif_palette(frames: Sequence[np.ndarray], samples: int = 8) -> Any:
+    """One 256-colour palette for a whole GIF: the overlays' colours, and the rest median-cut from the frames.
+
+    A GIF frame holds at most 256 colours. Quantizing each frame on its own
+    (to 48 colours, as before) let the thin green, orange and red overlays
+    fall into the robot's greys; a palette shared by every frame keeps them,
+    and the colours do not flicker between frames.
+    """
+    from PIL import Image
+
+    picked = [frames[i] for i in np.linspace(0, len(frames) - 1, min(samples, len(frames))).astype(int)]
+    free = 256 - len(OVERLAY_RGB)
+    scene = Image.fromarray(np.vstack(picked)).quantize(colors=free, method=Image.Quantize.MEDIANCUT)
+    colours = list(scene.getpalette() or [])[: 3 * free]
+    colours += [0] * (3 * free - len(colours))
+    palette = Image.new("P", (1, 1))
+    palette.putpalette(colours + [c for rgb in OVERLAY_RGB for c in rgb])
+    return palette
+
+
 def write_video(path: str | Path, images: Iterator[np.ndarray] | Sequence[np.ndarray], fps: float = 25.0) -> int:
     """Write frames to ``.mp4`` (H.264) or ``.gif``; return the number of frames written.
 
@@ -353,10 +377,12 @@ def write_video(path: str | Path, images: Iterator[np.ndarray] | Sequence[np.nda
     if path.suffix.lower() == ".gif":
         from PIL import Image
 
-        pictures = [Image.fromarray(image).quantize(colors=48, method=Image.Quantize.MEDIANCUT) for image in images]
-        if not pictures:
+        frames = list(images)
+        if not frames:
             msg = "no frames to write"
             raise VideoError(msg)
+        palette = gif_palette(frames)
+        pictures = [Image.fromarray(image).quantize(palette=palette, dither=Image.Dither.NONE) for image in frames]
         pictures[0].save(path, save_all=True, append_images=pictures[1:], duration=round(1000.0 / fps), loop=0,
                          optimize=False, disposal=1)
         return len(pictures)
