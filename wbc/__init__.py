@@ -32,7 +32,7 @@ from wbc.ik import solve_position_ik
 from wbc.limits import JointPositionLimit, JointVelocityLimit, Limit, TorqueLimit, default_limits
 from wbc.qp_controller import QPController
 from wbc.robot import JointLimits, Robot
-from wbc.robots import fr3, from_urdf, panda, ur5, xarm7
+from wbc.robots import FloatingBaseRobot, fr3, from_urdf, g1, go2, panda, ur5, xarm7
 from wbc.solve import available_solvers
 from wbc.stack import Stack, stack_of
 from wbc.stacks import hybrid_controller, impedance_controller, osc_controller, osc_pose_controller
@@ -104,7 +104,10 @@ __all__ = [
     "limits",
     "osc_controller",
     "osc_pose_controller",
+    "FloatingBaseRobot",
     "fr3",
+    "g1",
+    "go2",
     "from_urdf",
     "panda",
     "robots",

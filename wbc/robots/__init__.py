@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 
 from wbc.exceptions import TaskDefinitionError, UnknownRobot, UrdfError
 from wbc.robots.fr3 import fr3
+from wbc.robots.legged import FloatingBaseRobot, g1, go2, legged_from_urdf
 from wbc.robots.panda import (
     EE_FRAME,
     PANDA_ACCELERATION_LIMITS,
@@ -28,6 +29,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "EE_FRAME",
+    "FloatingBaseRobot",
     "PANDA_ACCELERATION_LIMITS",
     "PANDA_HOME",
     "PANDA_JOINTS",
@@ -37,6 +39,9 @@ __all__ = [
     "UrdfReport",
     "by_name",
     "fr3",
+    "g1",
+    "go2",
+    "legged_from_urdf",
     "from_urdf",
     "link_names",
     "panda",

@@ -1,0 +1,327 @@
+r"""Floating-base robots: the Unitree Go2 and G1 from example-robot-data's URDFs.
+
+Both models come from one URDF text (mesh paths made absolute): Pinocchio's
+with a free-flyer root joint, MuJoCo's with a free joint added on the root
+body (compiler ``discardvisual``, no inertia rebalancing, no fusing of the
+fixed links, so every link is a body of both), torque motors at the URDF's
+effort limits and a floor.
+
+The two simulators disagree on the floating base's coordinates, and the
+mapping lives here only (:meth:`FloatingBaseRobot.to_mujoco`,
+:meth:`FloatingBaseRobot.from_mujoco`, :meth:`FloatingBaseRobot.velocity_map`):
+
+* Configuration: Pinocchio's is ``[p, quat_xyzw, q_j]``, MuJoCo's
+  ``[p, quat_wxyz, q_j]`` (``p`` the base origin in the world).
+* Velocity: Pinocchio's free-flyer velocity is ``[v_B, w_B]``, both in the
+  base frame; MuJoCo's is ``[v_W, w_B]``: the base origin's linear velocity in
+  the world frame, the angular velocity in the base frame. So
+  :math:`\dot q_{mj} = T \nu` with :math:`T = \mathrm{diag}(R, I_3, I_{n_j})`.
+* Dynamics: the kinetic energies agree, so :math:`M_{pin} = T^\top M_{mj} T`;
+  generalised forces map as :math:`\tau_{pin} = T^\top \tau_{mj}`, and the
+  bias picks up the derivative of :math:`T`:
+  :math:`h_{pin} = T^\top (c_{mj} + M_{mj} \dot T \nu)` with
+  :math:`\dot T \nu = [R (w_B \times v_B), 0, 0]`.
+* Jacobians: :math:`J_{pin} = J_{mj} T`.
+
+``tests/test_legged_models.py`` checks all of it on random floating-base
+states to 1e-12 relative.
+"""
+
+from __future__ import annotations
+
+import re
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from wbc.exceptions import TaskDefinitionError, UrdfError
+from wbc.robots.urdf import example_robot_data_urdf, package_roots, resolve_mesh
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+__all__ = ["FloatingBaseRobot", "g1", "go2", "legged_from_urdf"]
+
+#: example-robot-data's files of the shipped legged robots.
+GO2_URDF = "go2_description/urdf/go2.urdf"
+GO2_SRDF = "go2_description/srdf/go2.srdf"
+G1_URDF = "g1_description/urdf/g1_29dof_rev_1_0.urdf"
+
+#: The Go2's point feet (the centres of its foot spheres: the ``*_foot`` links).
+GO2_FEET = ("FL_foot", "FR_foot", "RL_foot", "RR_foot")
+#: The G1's feet: one rigid sole each (a 6-D contact per foot).
+G1_FEET = ("left_ankle_roll_link", "right_ankle_roll_link")
+
+
+@dataclass(frozen=True, eq=False)
+class FloatingBaseRobot:
+    """A robot whose base is free: both models, its actuated joints' limits, its stance.
+
+    Attributes:
+        name: Short name (``go2``, ``g1``).
+        pin_model: Pinocchio's model, free-flyer root: ``nq = 7 + n_a``, ``nv = 6 + n_a``.
+        mj_model: MuJoCo's model: the same bodies, a free joint on the root,
+            one torque motor per actuated joint, a floor.
+        joint_names: The actuated joints, in both models' order.
+        tau_max: Effort limits of the actuated joints, shape ``(n_a,)`` [N·m].
+        q_lower, q_upper: Their position ranges, ``(n_a,)`` [rad].
+        v_max: Their velocity limits, ``(n_a,)`` [rad/s].
+        standing: The standing configuration, Pinocchio's coordinates ``(nq,)``.
+        feet: The contact frames (links): point feet or soles.
+        base_frame: The root link.
+        dt: Control period [s] (the plant's timestep).
+    """
+
+    name: str
+    pin_model: pin.Model = field(repr=False)
+    mj_model: mujoco.MjModel = field(repr=False)
+    joint_names: tuple[str, ...]
+    tau_max: np.ndarray = field(repr=False)
+    q_lower: np.ndarray = field(repr=False)
+    q_upper: np.ndarray = field(repr=False)
+    v_max: np.ndarray = field(repr=False)
+    standing: np.ndarray = field(repr=False)
+    feet: tuple[str, ...]
+    base_frame: str
+    dt: float = 0.001
+
+    @property
+    def nq(self) -> int:
+        """Configuration size (Pinocchio's): 7 + actuated joints."""
+        return int(self.pin_model.nq)
+
+    @property
+    def nv(self) -> int:
+        """Velocity size: 6 + actuated joints."""
+        return int(self.pin_model.nv)
+
+    @property
+    def na(self) -> int:
+        """Actuated joints."""
+        return len(self.joint_names)
+
+    @property
+    def mass(self) -> float:
+        """Total mass [kg]."""
+        return float(sum(inertia.mass for inertia in self.pin_model.inertias))
+
+    def _checked(self, name: str, value: np.ndarray, size: int) -> np.ndarray:
+        array = np.asarray(value, dtype=float)
+        if array.shape != (size,):
+            msg = f"{name} must have shape ({size},), got {array.shape}"
+            raise TaskDefinitionError(msg)
+        if not np.all(np.isfinite(array)):
+            msg = f"{name} must be finite, got {array.tolist()}"
+            raise TaskDefinitionError(msg)
+        return array
+
+    def base_rotation(self, q: np.ndarray) -> np.ndarray:
+        """The base's rotation matrix (base to world) of Pinocchio's configuration ``q``."""
+        q = self._checked("q", q, self.nq)
+        quat = q[3:7]
+        norm = float(np.linalg.norm(quat))
+        if not abs(norm - 1.0) < 1e-6:
+            msg = f"q's base quaternion (x, y, z, w) must have unit norm, got norm {norm:.6g}"
+            raise TaskDefinitionError(msg)
+        return pin.Quaternion(quat / norm).toRotationMatrix()
+
+    def velocity_map(self, q: np.ndarray) -> np.ndarray:
+        r""":math:`T(q)`, with MuJoCo's velocity :math:`\dot q_{mj} = T \nu` of Pinocchio's :math:`\nu`."""
+        T = np.eye(self.nv)
+        T[:3, :3] = self.base_rotation(q)
+        return T
+
+    def to_mujoco(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """MuJoCo's ``(qpos, qvel)`` of Pinocchio's ``(q, v)``."""
+        R = self.base_rotation(q)
+        v = self._checked("v", v, self.nv)
+        qpos = np.concatenate([q[:3], [q[6], q[3], q[4], q[5]], q[7:]])
+        qvel = np.concatenate([R @ v[:3], v[3:6], v[6:]])
+        return qpos, qvel
+
+    def from_mujoco(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pinocchio's ``(q, v)`` of MuJoCo's ``(qpos, qvel)``."""
+        qpos = self._checked("qpos", qpos, self.nq)
+        qvel = self._checked("qvel", qvel, self.nv)
+        w, x, y, z = qpos[3:7]
+        q = np.concatenate([qpos[:3], [x, y, z, w], qpos[7:]])
+        R = self.base_rotation(q)
+        v = np.concatenate([R.T @ qvel[:3], qvel[3:6], qvel[6:]])
+        return q, v
+
+    def bias_from_mujoco(self, q: np.ndarray, v: np.ndarray, M_mj: np.ndarray, bias_mj: np.ndarray) -> np.ndarray:
+        r"""Pinocchio's :math:`h(q, \nu)` from MuJoCo's mass matrix and ``qfrc_bias`` at the same state."""
+        T = self.velocity_map(q)
+        Tdot_v = np.zeros(self.nv)
+        Tdot_v[:3] = T[:3, :3] @ np.cross(v[3:6], v[:3])
+        return T.T @ (bias_mj + M_mj @ Tdot_v)
+
+
+def _standing_from_srdf(model: pin.Model, srdf: Path, state: str) -> np.ndarray:
+    """The SRDF's ``group_state`` named ``state`` as a configuration of ``model`` (the root as x y z qx qy qz qw)."""
+    root = ET.parse(srdf).getroot()
+    for group in root.iter("group_state"):
+        if group.get("name") != state:
+            continue
+        q = pin.neutral(model)
+        for joint in group.iter("joint"):
+            name, values = joint.get("name", ""), np.array([float(x) for x in joint.get("value", "").split()])
+            if not model.existJointName(name):
+                msg = f"{srdf.name}: state {state!r} names joint {name!r}, which the URDF does not have"
+                raise UrdfError(msg, path=srdf)
+            j = model.joints[model.getJointId(name)]
+            q[j.idx_q : j.idx_q + j.nq] = values
+        return q
+    msg = f"{srdf.name} has no group_state {state!r}"
+    raise UrdfError(msg, path=srdf)
+
+
+def _standing_on_the_floor(mj_model: mujoco.MjModel, q: np.ndarray, feet: Sequence[str]) -> np.ndarray:
+    """``q`` with its base raised or lowered so that the lowest foot geom just touches the floor (z = 0)."""
+    q = q.copy()
+    mj_data = mujoco.MjData(mj_model)
+    mj_data.qpos[:3] = q[:3]
+    mj_data.qpos[3:7] = [q[6], q[3], q[4], q[5]]
+    mj_data.qpos[7:] = q[7:]
+    mujoco.mj_kinematics(mj_model, mj_data)
+    lowest = np.inf
+    for foot in feet:
+        body = mj_model.body(foot).id
+        for g in range(mj_model.ngeom):
+            if mj_model.geom_bodyid[g] != body or mj_model.geom_conaffinity[g] == 0:
+                continue
+            lowest = min(lowest, _geom_lowest_point(mj_model, mj_data, g))
+    q[2] -= lowest
+    return q
+
+
+def _geom_lowest_point(m: mujoco.MjModel, d: mujoco.MjData, g: int) -> float:
+    """The lowest world z of geom ``g``: a mesh's lowest vertex, a sphere's bottom, else its bounding box."""
+    R = d.geom_xmat[g].reshape(3, 3)
+    if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
+        mesh = m.geom_dataid[g]
+        start, count = m.mesh_vertadr[mesh], m.mesh_vertnum[mesh]
+        vertices = m.mesh_vert[start : start + count]
+        return float(np.min((vertices @ R.T)[:, 2] + d.geom_xpos[g][2]))
+    if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return float(d.geom_xpos[g][2] - m.geom_size[g][0])
+    return float(d.geom_xpos[g][2] - m.geom_rbound[g])
+
+
+def legged_from_urdf(
+    name: str,
+    urdf: str | Path,
+    feet: Sequence[str],
+    standing: np.ndarray | None = None,
+    dt: float = 0.001,
+    friction: float = 0.8,
+    srdf: str | Path | None = None,
+    state: str = "standing",
+) -> FloatingBaseRobot:
+    """A floating-base robot from a URDF: Pinocchio's model with a free flyer, MuJoCo's with a free joint.
+
+    Args:
+        name: Short name.
+        urdf: The URDF file (``package://`` mesh paths are resolved as for
+            :func:`wbc.robots.from_urdf`).
+        feet: The contact links.
+        standing: The standing configuration (Pinocchio's coordinates); ``None``
+            for the SRDF's ``state`` if ``srdf`` is given, else the neutral
+            joints with the base set so the lowest foot geom touches the floor.
+        dt: Control period and the plant's timestep [s].
+        friction: Sliding friction of the floor and the feet (MuJoCo's
+            ``friction[0]``; a contact takes the larger of its two geoms').
+        srdf: An SRDF file holding the standing pose as a ``group_state``.
+        state: That ``group_state``'s name.
+
+    Raises:
+        UrdfError: The file cannot be read, a mesh is missing, or a foot is not a link.
+    """
+    path = Path(urdf)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as error:
+        msg = f"cannot read the URDF {str(path)!r}: {error.strerror}"
+        raise UrdfError(msg, path=path) from None
+    roots = package_roots(path)
+
+    def absolute(match: re.Match[str]) -> str:
+        found = resolve_mesh(match.group(1), path, roots)
+        if found is None:
+            msg = f"{path.name}: mesh {match.group(1)!r} not found"
+            raise UrdfError(msg, path=path)
+        return f'filename="{found}"'
+
+    text = re.sub(r'filename="([^"]+)"', absolute, text)
+    model = pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
+    for foot in feet:
+        if not model.existFrame(foot):
+            msg = f"{path.name}: no link {foot!r} for a foot"
+            raise UrdfError(msg, path=path)
+
+    compiler = '<mujoco><compiler discardvisual="true" balanceinertia="false" fusestatic="false" strippath="false"/></mujoco>'
+    spec = mujoco.MjSpec.from_string(re.sub(r"(<robot[^>]*>)", r"\1" + compiler, text, count=1))
+    spec.option.timestep = dt
+    base = spec.worldbody.first_body()
+    base.add_freejoint()
+    joint_names = tuple(model.names[j] for j in range(2, model.njoints))
+    effort = np.array([model.effortLimit[model.joints[j].idx_v] for j in range(2, model.njoints)])
+    for joint, tau in zip(joint_names, effort, strict=True):
+        spec.add_actuator(
+            name=joint, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT, ctrlrange=[-tau, tau], ctrllimited=True,
+        )
+    spec.worldbody.add_geom(
+        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 0.05], friction=[friction, 0.005, 0.0001],
+    )
+    for geom in spec.geoms:
+        geom.friction = [friction, 0.005, 0.0001]
+        if geom.name != "floor":
+            # The robot's geoms touch the floor only: contype 0 and conaffinity 1 against the floor's 1 and 1
+            # (the Go2's base and thigh hulls overlap in its standing pose; a link never pushes on another).
+            geom.contype, geom.conaffinity = 0, 1
+    mj_model = spec.compile()
+
+    mj_joints = tuple(mj_model.joint(j).name for j in range(1, mj_model.njnt))
+    if mj_joints != joint_names:
+        msg = f"{path.name}: MuJoCo's joint order {mj_joints} differs from Pinocchio's {joint_names}"
+        raise UrdfError(msg, path=path)
+    idx = [model.joints[j].idx_q for j in range(2, model.njoints)]
+    idv = [model.joints[j].idx_v for j in range(2, model.njoints)]
+    if standing is not None:
+        q_standing = np.asarray(standing, dtype=float).copy()
+        if q_standing.shape != (model.nq,) or not np.all(np.isfinite(q_standing)):
+            msg = f"standing must be a finite configuration of shape ({model.nq},), got {q_standing.tolist()}"
+            raise TaskDefinitionError(msg)
+    elif srdf is not None:
+        q_standing = _standing_from_srdf(model, Path(srdf), state)
+    else:
+        q_standing = _standing_on_the_floor(mj_model, pin.neutral(model), feet)
+    return FloatingBaseRobot(
+        name=name,
+        pin_model=model,
+        mj_model=mj_model,
+        joint_names=joint_names,
+        tau_max=effort,
+        q_lower=np.array(model.lowerPositionLimit[idx]),
+        q_upper=np.array(model.upperPositionLimit[idx]),
+        v_max=np.array(model.velocityLimit[idv]),
+        standing=q_standing,
+        feet=tuple(feet),
+        base_frame=model.frames[model.getFrameId(mj_model.body(1).name)].name,
+        dt=dt,
+    )
+
+
+def go2() -> FloatingBaseRobot:
+    """The Unitree Go2 (nv 18, 12 actuated joints, point feet), standing in its SRDF's ``standing`` pose."""
+    return legged_from_urdf("go2", example_robot_data_urdf(GO2_URDF), GO2_FEET, srdf=example_robot_data_urdf(GO2_SRDF))
+
+
+def g1() -> FloatingBaseRobot:
+    """The Unitree G1, 29 DOF (nv 35): its joints at zero, the pelvis set so the soles touch the floor."""
+    return legged_from_urdf("g1", example_robot_data_urdf(G1_URDF), G1_FEET)
