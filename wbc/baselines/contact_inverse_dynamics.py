@@ -1,0 +1,134 @@
+r"""Whole-body inverse dynamics on contacts, in closed form: the reference a contact QP must reproduce.
+
+For a floating-base robot (:class:`wbc.robots.legged.FloatingBaseRobot`) on
+point contacts with stacked Jacobian :math:`J_c` (3 rows per contact, world
+axes) the law is, with :math:`\nu` Pinocchio's velocity:
+
+1. A configuration PD in the tangent space, base and joints together:
+   :math:`a_{ref} = K (q_d \ominus q) - D \nu`.
+2. Made consistent with the contacts (no foot accelerates):
+   :math:`a = N a_{ref} - J_c^+ \dot J_c \nu`, :math:`N = I - J_c^+ J_c`,
+   so :math:`J_c a + \dot J_c \nu = 0`.
+3. The contact forces: the least-norm :math:`f` that the unactuated base
+   rows allow, :math:`J_u^\top f = M_u a + h_u` (the 6 Newton-Euler
+   equations of the whole robot).
+4. The torques from the actuated rows: :math:`\tau = M_a a + h_a - J_a^\top f`.
+
+So :math:`M a + h = S^\top \tau + J_c^\top f` holds exactly, the contacts do
+not move, and the total contact wrench equals the rate of the centroidal
+momentum plus the weight. Nothing keeps :math:`f` inside a friction cone or
+its normal part positive: that is the QP's work; in a symmetric stance the
+least-norm forces are positive and inside the cone (the tests check where).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+
+from wbc._validation import nonnegative_vector
+from wbc.exceptions import FrameNotFound, TaskDefinitionError
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from wbc.robots.legged import FloatingBaseRobot
+
+_WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class ContactInverseDynamics:
+    """The closed-form contact inverse dynamics above, as a controller ``tau = law(q, v, t)``.
+
+    ``q`` and ``v`` are Pinocchio's (``[p, quat_xyzw, q_j]`` and the base-frame
+    free-flyer velocity); :meth:`wbc.robots.legged.FloatingBaseRobot.from_mujoco`
+    maps MuJoCo's. The torque is for the actuated joints only.
+
+    Args:
+        robot: The floating-base robot.
+        contacts: The contact frames (point contacts); default the robot's feet.
+        target: The configuration :math:`q_d` the PD pulls to; default the
+            robot's standing pose.
+        stiffness: :math:`K`, a scalar or one per velocity coordinate
+            (``(nv,)``: base linear [N/m per kg], base angular, joints) [1/s²].
+        damping: :math:`D` [1/s]; default :math:`2\\sqrt{K}` (critical for a unit inertia).
+
+    Attributes:
+        forces: The last step's contact forces, shape ``(n_c, 3)``, world axes [N].
+        acceleration: The last step's :math:`a`, shape ``(nv,)``.
+    """
+
+    name = "contact-id"
+
+    def __init__(
+        self,
+        robot: FloatingBaseRobot,
+        contacts: Sequence[str] | None = None,
+        target: Any = None,
+        stiffness: Any = 400.0,
+        damping: Any = None,
+    ) -> None:
+        self.robot = robot
+        self._data = robot.pin_model.createData()
+        self.stiffness = nonnegative_vector("stiffness", stiffness, robot.nv)
+        self.damping = (
+            2.0 * np.sqrt(self.stiffness) if damping is None else nonnegative_vector("damping", damping, robot.nv)
+        )
+        self.target = robot.standing.copy() if target is None else self._configuration("target", target)
+        self.set_contacts(robot.feet if contacts is None else contacts)
+        self.forces = np.zeros((len(self.contacts), 3))
+        self.acceleration = np.zeros(robot.nv)
+
+    def _configuration(self, name: str, value: Any) -> np.ndarray:
+        q = np.asarray(value, dtype=float)
+        if q.shape != (self.robot.nq,) or not np.all(np.isfinite(q)):
+            msg = f"{name} must be a finite configuration of shape ({self.robot.nq},), got {np.shape(value)}"
+            raise TaskDefinitionError(msg)
+        self.robot.base_rotation(q)  # the quaternion must be a unit one
+        return q
+
+    def set_contacts(self, frames: Sequence[str]) -> None:
+        """Switch the active contacts (a lifted foot leaves the list).
+
+        Raises:
+            FrameNotFound: A frame the model does not have.
+            TaskDefinitionError: No contact at all (the base rows then have no force to balance them).
+        """
+        model = self.robot.pin_model
+        frames = tuple(frames)
+        if not frames:
+            msg = "contacts must name at least one frame: with none, nothing holds the floating base"
+            raise TaskDefinitionError(msg)
+        for frame in frames:
+            if not model.existFrame(frame):
+                raise FrameNotFound(frame, [f.name for f in model.frames])
+        self.contacts = frames
+        self._ids = [model.getFrameId(frame) for frame in frames]
+        self.forces = np.zeros((len(frames), 3))
+
+    def __call__(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        """The actuated joints' torques [N·m] at Pinocchio's state ``(q, v)``."""
+        robot, model, data = self.robot, self.robot.pin_model, self._data
+        q = self._configuration("q", q)
+        v = np.asarray(v, dtype=float)
+        if v.shape != (robot.nv,) or not np.all(np.isfinite(v)):
+            msg = f"v must be finite of shape ({robot.nv},), got {v.shape}"
+            raise TaskDefinitionError(msg)
+        pin.crba(model, data, q)
+        M = np.triu(data.M) + np.triu(data.M, 1).T
+        h = pin.rnea(model, data, q, v, np.zeros(robot.nv))
+        pin.computeJointJacobians(model, data, q)
+        pin.forwardKinematics(model, data, q, v, np.zeros(robot.nv))
+        pin.updateFramePlacements(model, data)
+        Jc = np.vstack([pin.getFrameJacobian(model, data, fid, _WORLD)[:3] for fid in self._ids])
+        dJv = np.concatenate([pin.getFrameClassicalAcceleration(model, data, fid, _WORLD).linear for fid in self._ids])
+        a_ref = self.stiffness * pin.difference(model, q, self.target) - self.damping * v
+        Jc_pinv = np.linalg.pinv(Jc)
+        a = a_ref - Jc_pinv @ (Jc @ a_ref) - Jc_pinv @ dJv
+        rhs = M @ a + h
+        f = np.linalg.lstsq(Jc[:, :6].T, rhs[:6], rcond=None)[0]
+        self.acceleration = a
+        self.forces = f.reshape(-1, 3)
+        return rhs[6:] - Jc[:, 6:].T @ f
