@@ -69,7 +69,8 @@ def test_sizes_mass_and_motors(robot):
     for i, name in enumerate(robot.joint_names):
         np.testing.assert_array_equal(m.actuator(name).ctrlrange, [-robot.tau_max[i], robot.tau_max[i]])
         np.testing.assert_allclose(m.joint(name).range, [robot.q_lower[i], robot.q_upper[i]], rtol=0, atol=1e-12)
-    assert np.all(robot.tau_max > 0.0) and np.all(robot.v_max > 0.0)
+    assert np.all(robot.tau_max > 0.0)
+    assert np.all(robot.v_max > 0.0)
 
 
 def test_the_mapping_round_trips_and_normalises_nothing_silently(robot, rng):
@@ -150,4 +151,5 @@ def test_the_standing_pose_puts_the_feet_on_the_floor_and_only_them(robot):
     assert touching - {"world"} == set(robot.feet), f"{robot.name}: {sorted(touching)} touch at the stance"
     depth = max(-c.dist for c in d.contact[: d.ncon])
     assert depth < 1e-3, f"{robot.name}: a foot is {depth * 1e3:.2f} mm into the floor at the stance"
-    assert np.all(robot.standing[7:] >= robot.q_lower) and np.all(robot.standing[7:] <= robot.q_upper)
+    assert np.all(robot.standing[7:] >= robot.q_lower)
+    assert np.all(robot.standing[7:] <= robot.q_upper)

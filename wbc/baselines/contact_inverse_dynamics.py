@@ -40,7 +40,7 @@ _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 class ContactInverseDynamics:
-    """The closed-form contact inverse dynamics above, as a controller ``tau = law(q, v, t)``.
+    r"""The closed-form contact inverse dynamics above, as a controller ``tau = law(q, v, t)``.
 
     ``q`` and ``v`` are Pinocchio's (``[p, quat_xyzw, q_j]`` and the base-frame
     free-flyer velocity); :meth:`wbc.robots.legged.FloatingBaseRobot.from_mujoco`
@@ -53,7 +53,7 @@ class ContactInverseDynamics:
             robot's standing pose.
         stiffness: :math:`K`, a scalar or one per velocity coordinate
             (``(nv,)``: base linear [N/m per kg], base angular, joints) [1/s²].
-        damping: :math:`D` [1/s]; default :math:`2\\sqrt{K}` (critical for a unit inertia).
+        damping: :math:`D` [1/s]; default :math:`2\sqrt{K}` (critical for a unit inertia).
 
     Attributes:
         forces: The last step's contact forces, shape ``(n_c, 3)``, world axes [N].
