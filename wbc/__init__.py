@@ -13,7 +13,7 @@ One import gives what a user composes with (subpackages stay importable)::
 """
 
 from wbc import baselines, limits, robots, stacks, tasks
-from wbc.baselines import ClosedFormHybrid, ClosedFormOSC, JTImpedance
+from wbc.baselines import ClosedFormHybrid, ClosedFormOSC, ContactInverseDynamics, JTImpedance
 from wbc.controller import Controller, StepResult
 from wbc.exceptions import (
     FrameNotFound,
@@ -57,6 +57,7 @@ __all__ = [
     "Circle",
     "ClosedFormHybrid",
     "ClosedFormOSC",
+    "ContactInverseDynamics",
     "ControlStatus",
     "Controller",
     "FigureEight",
