@@ -1,0 +1,399 @@
+"""PlaCo's ``DynamicsSolver`` beside wbc's ``osc`` step and the J^T law, on the recorded states of a push run.
+
+An optional extra: PlaCo (C++, pip package ``placo``) comes with ``pip install 'wbc[peers]'``.
+
+1. **Record** one push run of the ``osc`` stack (:func:`wbc.stacks.osc_controller`, the compiled
+   step, Kp 1500 N/m, the default 30 N push) in MuJoCo (:func:`wbc.apps.scenario.run`): every
+   step's ``(q, v, t)`` and torque.
+2. **Set PlaCo's problem to wbc's**: the same URDF text wbc gives Pinocchio
+   (:func:`wbc.robots.panda.panda_urdf`: example-robot-data's Panda with the fingers fixed open)
+   with the same rotor inertia (0.1 kg·m²), the floating base masked; a position task on the
+   flange (``panda_link8``, where wbc's ``attachment_site`` frame sits) following the same circle;
+   a joints task toward the home below it; the URDF's torque limits. What cannot be matched
+   (PlaCo's gains are accelerations, its priorities weights) is printed with the check.
+3. **Check** PlaCo's torque against wbc's on every recorded state before timing: the
+   difference, per step, and the same with wbc's own task acceleration fed to PlaCo (which
+   leaves the posture and the weighting as the only differences).
+4. **Time** every controller on every recorded state, interleaved in one process (the order
+   rotates each step), ``time.perf_counter_ns`` around one call: PlaCo (state written, its
+   kinematics updated, the target set, ``solve``), wbc ``osc`` compiled and with
+   ``compiled=False``, the J^T law (:class:`wbc.baselines.JTImpedance`, ``wbc bench``'s ``jt``).
+   Prints medians, p99 and the ratios of the medians to the J^T law's, and writes
+   ``benchmarks/results/peers.{md,json}``.
+
+Usage::
+
+    pip install -e '.[peers]'
+    python benchmarks/bench_peers.py [--steps 8000] [--passes 3] [--posture-weight 1e-5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+RESULTS = Path(__file__).resolve().parent / "results"
+MISSING = (
+    "bench_peers.py needs PlaCo, the optional extra 'peers' of wbc: pip install 'wbc[peers]' "
+    "(or pip install 'placo>=0.9'); it is not installed in this Python ({exe})."
+)
+
+KP = 1500.0  # N/m, the osc stack's default
+WARMUP = 50  # first steps of each pass left out of the timings, as wbc bench does
+
+
+class PlacoOSC:
+    """PlaCo's ``DynamicsSolver`` on the Panda, set up as close to wbc's ``osc`` stack as its API allows.
+
+    Args:
+        robot: wbc's Panda (its URDF text, joint names, home and rotor inertia are taken).
+        reference: The flange's reference (position, velocity, acceleration at ``t``).
+        kp: The position task's gain [1/s²] (PlaCo's gains are accelerations).
+        posture_kp, posture_kd: The joints task's gains [1/s², 1/s].
+        posture_weight: The joints task's weight (the position task's is 1).
+        torque_cost: PlaCo's torque regularisation weight (its default 1e-3).
+    """
+
+    def __init__(self, robot: Any, reference: Any, kp: float, posture_kp: float, posture_kd: float,
+                 posture_weight: float, torque_cost: float) -> None:
+        import placo
+
+        from wbc.robots.panda import panda_description_dir, panda_urdf
+
+        urdf = panda_description_dir() / "urdf" / "panda.urdf"
+        self.model = placo.RobotWrapper(str(urdf), placo.Flags.ignore_collisions, panda_urdf())
+        for name in robot.joint_names:
+            self.model.set_rotor_inertia(name, float(robot.pin_model.armature[robot.pin_model.getJointId(name) - 1]))
+        self.solver = placo.DynamicsSolver(self.model)
+        self.solver.dt = float(robot.dt)
+        self.solver.mask_fbase(True)
+        self.solver.enable_torque_limits(True)
+        self.solver.torque_cost = torque_cost
+        self.task = self.solver.add_position_task("panda_link8", np.zeros(3))
+        self.task.configure("flange", "soft", 1.0)
+        self.task.kp = kp
+        self.task.kd = -1.0  # PlaCo's critical damping, 2 sqrt(kp)
+        self.posture = self.solver.add_joints_task()
+        self.posture.set_joints({name: float(x) for name, x in zip(robot.joint_names, robot.home, strict=True)})
+        self.posture.configure("posture", "soft", posture_weight)
+        self.posture.kp = posture_kp
+        self.posture.kd = posture_kd
+        self.reference = reference
+        self._q = self.model.state.q[7:]  # views on PlaCo's state (7 + 6 entries of the masked free flyer)
+        self._v = self.model.state.qd[6:]
+        self.failures = 0
+
+    def __call__(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        """Return PlaCo's torque for state ``(q, v)`` at time ``t`` [N·m]."""
+        self._q[:] = q
+        self._v[:] = v
+        self.model.update_kinematics()
+        x, xd, xdd = self.reference(t)
+        task = self.task
+        task.target_world = x
+        task.dtarget_world = xd
+        task.ddtarget_world = xdd
+        result = self.solver.solve(False)
+        if not result.success:
+            self.failures += 1
+        return result.tau[6:]
+
+
+class MatchedPlaco(PlacoOSC):
+    """The check's PlaCo: wbc's own OSC task acceleration fed as the target acceleration (kp = kd = 0).
+
+    Not timed: computing wbc's acceleration costs Python. What is left between its torque and
+    wbc's is the posture (PlaCo's joints task against wbc's posture in the M⁻¹ metric) and the
+    weighting (PlaCo's weights against wbc's strict priority).
+    """
+
+    def __init__(self, robot: Any, reference: Any, *args: Any) -> None:
+        super().__init__(robot, reference, *args)
+        from wbc.tasks import OSCTask
+
+        self.task.kp = 0.0
+        self.task.kd = 0.0
+        self.robot = robot
+        self.osc = OSCTask(robot, KP, damping_ratio=1.0, reference=reference)
+        self.fid = robot.frame(robot.ee_frame)
+        self.data = robot.create_data()
+
+        self.posture_gains = (self.posture.kp, self.posture.kd)
+        self.closed_form = np.zeros(robot.nv)
+
+    def __call__(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        state = self.robot.compute_state(q, v, (self.fid,), self.data, mass_matrix_inverse=True)
+        a_star, _, _ = self.osc.desired_acceleration(state, t)
+        # What this problem is when the position task is strict and no limit binds: the task's
+        # acceleration, and in its null space the joint acceleration nearest the joints task's
+        # (Euclidean metric), tau = M qdd + h.
+        ee = state.frame(self.fid)
+        J = self.osc.jacobian(ee)
+        J_pinv = J.T @ np.linalg.inv(J @ J.T)
+        kp, kd = self.posture_gains
+        qdd_posture = kp * (self.robot.home - q) - kd * v
+        qdd = J_pinv @ (a_star - self.osc.jacobian_dot_v(ee)) + qdd_posture - J_pinv @ (J @ qdd_posture)
+        self.closed_form = state.M @ qdd + state.h
+        self._q[:] = q
+        self._v[:] = v
+        self.model.update_kinematics()
+        x, xd, _ = self.reference(t)
+        self.task.target_world = x
+        self.task.dtarget_world = xd
+        self.task.ddtarget_world = a_star
+        result = self.solver.solve(False)
+        if not result.success:
+            self.failures += 1
+        return result.tau[6:]
+
+
+def gains(robot: Any) -> dict[str, float]:
+    """PlaCo's scalar gains nearest wbc's at the home (wbc's act through Λ⁻¹ and M⁻¹, which vary).
+
+    The position task: wbc's task-space closed loop is Λ ë + D ė + K e = 0, its acceleration
+    Λ⁻¹K e; PlaCo's is kp e, so kp = K · mean(eig Λ⁻¹(home)). The posture: wbc's joint
+    acceleration M⁻¹(K_q e - D_q q̇); PlaCo's kp e - kd q̇ with kp = K_q · mean(diag M⁻¹(home)),
+    kd = mean(D_q · diag M⁻¹(home)).
+    """
+    from wbc.stacks import POSTURE_STIFFNESS
+
+    fid = robot.frame(robot.ee_frame)
+    state = robot.compute_state(robot.home, np.zeros(robot.nv), (fid,), mass_matrix_inverse=True)
+    J = state.frame(fid).jacobian[:3]
+    lambda_inv = J @ state.M_inv @ J.T
+    minv = np.diag(state.M_inv)
+    return {
+        "kp": float(KP * np.mean(np.linalg.eigvalsh(lambda_inv))),
+        "posture_kp": float(POSTURE_STIFFNESS * np.mean(minv)),
+        "posture_kd": float(np.mean(robot.joint_damping * minv)),
+        "effective_mass_kg": [float(m) for m in 1.0 / np.linalg.eigvalsh(lambda_inv)],
+    }
+
+
+def record(robot: Any, steps: int) -> Any:
+    """One push run of the ``osc`` stack (compiled): the states to replay."""
+    from wbc import stacks
+    from wbc.apps.scenario import Scenario, run
+
+    controller = stacks.osc_controller(robot, robot.circle, KP)
+    return run(robot, controller, Scenario(reference=robot.circle, duration=steps * robot.dt))
+
+
+def replay(controllers: dict[str, Any], log: Any, q0: np.ndarray, v0: np.ndarray) -> dict[str, np.ndarray]:
+    """Every controller on every recorded state, untimed: their torques, and the osc step's path per step."""
+    for c in controllers.values():
+        if hasattr(c, "reset"):
+            c.reset()
+            c.start(q0, v0)
+    n = len(log.t)
+    out = {name: np.zeros((n, len(q0))) for name in controllers}
+    paths = []
+    osc = controllers["wbc osc (compiled)"]
+    for k in range(n):
+        q, v, t = log.q[k], log.qd[k], float(log.t[k])
+        before = dict(osc.steps_by_path)
+        for name, c in controllers.items():
+            out[name][k] = c(q, v, t)
+        paths.append(next((p for p, c in osc.steps_by_path.items() if c != before.get(p, 0)), "?"))
+    out["_path"] = np.array(paths)
+    return out
+
+
+def time_all(
+    controllers: dict[str, Any], log: Any, q0: np.ndarray, v0: np.ndarray, passes: int
+) -> dict[str, np.ndarray]:
+    """Interleaved timing: each step, every controller once, the order rotating; ns per call, warm-up left out."""
+    names = list(controllers)
+    n = len(log.t)
+    times = {name: [] for name in names}
+    for _ in range(passes):
+        for c in controllers.values():
+            if hasattr(c, "reset"):
+                c.reset()
+                c.start(q0, v0)
+        for k in range(n):
+            q, v, t = log.q[k], log.qd[k], float(log.t[k])
+            for i in range(len(names)):
+                name = names[(k + i) % len(names)]
+                c = controllers[name]
+                start = time.perf_counter_ns()
+                c(q, v, t)
+                elapsed = time.perf_counter_ns() - start
+                if k >= WARMUP:
+                    times[name].append(elapsed)
+    return {name: np.array(v) * 1e-3 for name, v in times.items()}
+
+
+def _windows(t: np.ndarray, dt: float) -> list[list[float]]:
+    """The time windows [start, end] of consecutive steps in ``t`` (gaps under 20 steps merged)."""
+    out = [[float(t[0]), float(t[0])]]
+    for x in t[1:]:
+        if x - out[-1][1] > 20 * dt:
+            out.append([float(x), float(x)])
+        else:
+            out[-1][1] = float(x)
+    return [[round(a, 3), round(b, 3)] for a, b in out]
+
+
+def difference(a: np.ndarray, b: np.ndarray, mask: np.ndarray | None = None) -> dict[str, float]:
+    """Per-step max |a - b| over the joints [N·m]: median, p99, max (over ``mask``'s steps)."""
+    d = np.max(np.abs(a - b), axis=1)
+    if mask is not None:
+        d = d[mask]
+    if d.size == 0:
+        return {"steps": 0}
+    return {"steps": int(d.size), "p50": float(np.median(d)), "p99": float(np.percentile(d, 99)), "max": float(d.max())}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=8000, help="steps of the recorded push run (default: 8000, 8 s)")
+    parser.add_argument("--passes", type=int, default=3, help="timed passes over the recorded states (default: 3)")
+    parser.add_argument("--posture-weight", type=float, default=1e-5,
+                        help="PlaCo's joints-task weight, the position task's being 1 (default: 1e-5: near "
+                        "the strict priority's closed form; 1e-7 is worse numerically)")
+    parser.add_argument("--torque-cost", type=float, default=0.0,
+                        help="PlaCo's torque regularisation (its default is 1e-3; wbc has none) (default: 0)")
+    parser.add_argument("--out", type=Path, default=RESULTS, help="folder for peers.md and peers.json")
+    parser.add_argument("--check-only", action="store_true", help="print the torque check, time nothing, write nothing")
+    args = parser.parse_args(argv)
+    try:
+        import placo  # noqa: F401
+    except ImportError:
+        print(MISSING.format(exe=sys.executable), file=sys.stderr)
+        return 2
+    import importlib.metadata
+
+    from wbc import stacks
+    from wbc.apps.bench import library_versions, machine_info
+    from wbc.robots import panda
+
+    robot = panda()
+    print(f"recording a push run of the osc stack, {args.steps} steps ...", file=sys.stderr)
+    log = record(robot, args.steps)
+    reference = robot.circle
+    g = gains(robot)
+    placo_args = (g["kp"], g["posture_kp"], g["posture_kd"], args.posture_weight, args.torque_cost)
+    controllers = {
+        "PlaCo DynamicsSolver": PlacoOSC(robot, reference, *placo_args),
+        "wbc osc (compiled)": stacks.osc_controller(robot, reference, KP),
+        "wbc osc (compiled=False)": stacks.osc_controller(robot, reference, KP, compiled=False),
+        "J^T law (jt)": stacks.controller("jt", robot, reference, stiffness=KP),
+    }
+    q0, v0 = log.q[0], log.qd[0]
+
+    # The check, before any timing.
+    matched = MatchedPlaco(robot, reference, *placo_args)
+    def closed_form(q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        return matched.closed_form.copy()  # computed by matched's call just before
+
+    torques = replay({**controllers, "PlaCo, wbc's task acceleration": matched, "closed form": closed_form},
+                     log, q0, v0)
+    closed = torques["closed form"]
+    paths = torques.pop("_path")
+    wbc_tau = torques["wbc osc (compiled)"]
+    free = paths == "compiled"
+    check = {
+        "wbc osc replay vs the recorded run": difference(wbc_tau, log.tau),
+        "wbc osc compiled=False vs compiled": difference(torques["wbc osc (compiled=False)"], wbc_tau),
+        "PlaCo vs wbc osc, all steps": difference(torques["PlaCo DynamicsSolver"], wbc_tau),
+        "PlaCo vs wbc osc, steps no limit binds (wbc's closed form)": difference(
+            torques["PlaCo DynamicsSolver"], wbc_tau, free),
+        "PlaCo with wbc's task acceleration vs wbc osc, all steps": difference(
+            torques["PlaCo, wbc's task acceleration"], wbc_tau),
+        "PlaCo with wbc's task acceleration vs wbc osc, steps no limit binds": difference(
+            torques["PlaCo, wbc's task acceleration"], wbc_tau, free),
+        "PlaCo with wbc's task acceleration vs its closed form (strict task, Euclidean null-space posture), "
+        "steps no limit binds": difference(torques["PlaCo, wbc's task acceleration"], closed, free),
+        "PlaCo vs wbc osc, steps a limit binds (wbc's solver path)": difference(
+            torques["PlaCo DynamicsSolver"], wbc_tau, ~free),
+    }
+    bound_t = log.t[~free]
+    windows = [] if bound_t.size == 0 else _windows(bound_t, float(robot.dt))
+    path_share = {p: float(np.mean(paths == p)) for p in np.unique(paths)}
+    placo_failures = controllers["PlaCo DynamicsSolver"].failures
+    if args.check_only:
+        print(json.dumps({"paths": path_share, "windows": windows, "placo_failures": placo_failures,
+                          "check": check}, indent=1))
+        return 0
+
+    print(f"timing {len(controllers)} controllers on {len(log.t)} states, {args.passes} passes, interleaved ...",
+          file=sys.stderr)
+    times = time_all(controllers, log, q0, v0, args.passes)
+    jt = float(np.median(times["J^T law (jt)"]))
+    rows = [
+        {"controller": name, "p50_us": float(np.median(t)), "p99_us": float(np.percentile(t, 99)),
+         "ratio_to_jt": float(np.median(t)) / jt, "calls": int(t.size)}
+        for name, t in times.items()
+    ]
+    command = "python benchmarks/bench_peers.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
+    result = {
+        "command": command.strip(),
+        "machine": machine_info(),
+        "versions": {**library_versions(), "placo": importlib.metadata.version("placo")},
+        "steps": len(log.t), "passes": args.passes, "warmup": WARMUP,
+        "placo_setup": {**g, "posture_weight": args.posture_weight, "torque_cost": args.torque_cost,
+                        "frame": "panda_link8", "torque_limits": True, "joint_limits": False,
+                        "velocity_limits": False},
+        "wbc_osc_paths": path_share,
+        "wbc_limit_windows_s": windows,
+        "placo_failures_in_check": placo_failures,
+        "check_tau_diff_nm": check,
+        "rows": rows,
+    }
+    md = to_markdown(result)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "peers.json").write_text(json.dumps(result, indent=2) + "\n")
+    (args.out / "peers.md").write_text(md)
+    print(md, end="")
+    print(f"wrote {args.out / 'peers.md'}, {args.out / 'peers.json'}", file=sys.stderr)
+    return 0
+
+
+def to_markdown(r: dict[str, Any]) -> str:
+    """The result as the table printed and written to peers.md."""
+    s = r["placo_setup"]
+    m, v = r["machine"], r["versions"]
+    lines = [
+        (f"`{r['command']}` — {r['steps']} recorded states of the osc push run (Kp {KP:g} N/m, 30 N push), "
+        f"{r['passes']} interleaved passes, first {r['warmup']} steps of each left out; "
+        f"{m['cpu']}, {m['cores']} cores, load {m.get('load_average_1min')}; wbc {v.get('wbc_commit')}, "
+        f"placo {v['placo']}, pinocchio {v.get('pinocchio')}."),
+        "",
+        "| controller | p50 [µs] | p99 [µs] | p50 / J^T |",
+        "| --- | ---: | ---: | ---: |",
+    ]
+    lines += [f"| {row['controller']} | {row['p50_us']:.1f} | {row['p99_us']:.1f} | {row['ratio_to_jt']:.2f} |"
+              for row in r["rows"]]
+    lines += [
+        "",
+        (f"PlaCo's set-up: position task on panda_link8, soft, weight 1, kp {s['kp']:.1f} 1/s² (= {KP:g} N/m "
+        f"* mean eig Λ⁻¹ at the home; effective masses {', '.join(f'{x:.2f}' for x in s['effective_mass_kg'])} kg), "
+        f"kd 2√kp; joints task toward the home, soft, weight {s['posture_weight']:g}, kp {s['posture_kp']:.2f}, "
+        f"kd {s['posture_kd']:.2f}; torque limits (URDF), torque cost {s['torque_cost']:g}. "
+        f"PlaCo failures on the check pass: {r['placo_failures_in_check']}."),
+        "",
+        "wbc osc's steps by path: " + ", ".join(f"{p} {100 * x:.1f} %" for p, x in r["wbc_osc_paths"].items())
+        + "; a limit binds (the solver path) in the windows "
+        + ", ".join(f"{a:.3f}-{b:.3f} s" for a, b in r["wbc_limit_windows_s"]) + ".",
+        "",
+        "| torque check, per-step max over joints of abs difference [N·m] | steps | p50 | p99 | max |",
+        "| --- | ---: | ---: | ---: | ---: |",
+    ]
+    for name, d in r["check_tau_diff_nm"].items():
+        if d.get("steps", 0) == 0:
+            lines.append(f"| {name} | 0 | | | |")
+        else:
+            lines.append(f"| {name} | {d['steps']} | {d['p50']:.2e} | {d['p99']:.2e} | {d['max']:.2e} |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
