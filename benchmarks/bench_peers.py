@@ -177,6 +177,25 @@ def gains(robot: Any) -> dict[str, float]:
     }
 
 
+def same_model(robot: Any, peer: PlacoOSC, log: Any, every: int = 80) -> dict[str, float]:
+    """Largest differences of PlaCo's M, h and flange position from wbc's Pinocchio model's on recorded states."""
+    data, fid = robot.create_data(), robot.frame(robot.ee_frame)
+    worst = {"M": 0.0, "h": 0.0, "flange_position_m": 0.0}
+    for k in range(0, len(log.t), every):
+        q, v = log.q[k], log.qd[k]
+        state = robot.compute_state(q, v, (fid,), data)
+        peer._q[:] = q
+        peer._v[:] = v
+        peer.model.update_kinematics()
+        M = peer.model.mass_matrix()[6:, 6:]
+        worst["M"] = max(worst["M"], float(np.max(np.abs(M - state.M))))
+        worst["h"] = max(worst["h"], float(np.max(np.abs(peer.model.non_linear_effects()[6:] - state.h))))
+        x = peer.model.get_T_world_frame("panda_link8")[:3, 3]
+        dx = float(np.max(np.abs(x - state.frame(fid).position)))
+        worst["flange_position_m"] = max(worst["flange_position_m"], dx)
+    return worst
+
+
 def record(robot: Any, steps: int) -> Any:
     """One push run of the ``osc`` stack (compiled): the states to replay."""
     from wbc import stacks
@@ -289,7 +308,8 @@ def main(argv: list[str] | None = None) -> int:
     }
     q0, v0 = log.q[0], log.qd[0]
 
-    # The check, before any timing.
+    # The check, before any timing: the same model, then the torques.
+    model_diff = same_model(robot, controllers["PlaCo DynamicsSolver"], log)
     matched = MatchedPlaco(robot, reference, *placo_args)
     def closed_form(q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
         return matched.closed_form.copy()  # computed by matched's call just before
@@ -315,12 +335,17 @@ def main(argv: list[str] | None = None) -> int:
         "PlaCo vs wbc osc, steps a limit binds (wbc's solver path)": difference(
             torques["PlaCo DynamicsSolver"], wbc_tau, ~free),
     }
+    dt = float(robot.dt)
+    startup = log.t < 0.2
+    rates = {name: {"whole run": float(np.max(np.abs(np.diff(tau, axis=0)))) / dt,
+                    "first 0.2 s": float(np.max(np.abs(np.diff(tau[startup], axis=0)))) / dt}
+             for name, tau in (("wbc osc", wbc_tau), ("PlaCo", torques["PlaCo DynamicsSolver"]))}
     bound_t = log.t[~free]
     windows = [] if bound_t.size == 0 else _windows(bound_t, float(robot.dt))
     path_share = {p: float(np.mean(paths == p)) for p in np.unique(paths)}
     placo_failures = controllers["PlaCo DynamicsSolver"].failures
     if args.check_only:
-        print(json.dumps({"paths": path_share, "windows": windows, "placo_failures": placo_failures,
+        print(json.dumps({"model": model_diff, "paths": path_share, "windows": windows, "rates": rates, "placo_failures": placo_failures,
                           "check": check}, indent=1))
         return 0
 
@@ -344,7 +369,9 @@ def main(argv: list[str] | None = None) -> int:
                         "velocity_limits": False},
         "wbc_osc_paths": path_share,
         "wbc_limit_windows_s": windows,
+        "max_torque_rate_nm_per_s": rates,
         "placo_failures_in_check": placo_failures,
+        "model_diff": model_diff,
         "check_tau_diff_nm": check,
         "rows": rows,
     }
@@ -382,7 +409,12 @@ def to_markdown(r: dict[str, Any]) -> str:
         "",
         "wbc osc's steps by path: " + ", ".join(f"{p} {100 * x:.1f} %" for p, x in r["wbc_osc_paths"].items())
         + "; a limit binds (the solver path) in the windows "
-        + ", ".join(f"{a:.3f}-{b:.3f} s" for a, b in r["wbc_limit_windows_s"]) + ".",
+        + ", ".join(f"{a:.3f}-{b:.3f} s" for a, b in r["wbc_limit_windows_s"]) + ". Largest torque rate "
+        + "; ".join(f"{name}: {d['first 0.2 s']:.0f} N·m/s in the first 0.2 s, {d['whole run']:.0f} over the run"
+                    for name, d in r["max_torque_rate_nm_per_s"].items()) + ".",
+        "",
+        "The same model: over 100 recorded states PlaCo's M, h and flange position differ from wbc's by at most "
+        + ", ".join(f"{r['model_diff'][k]:.1e}" for k in ("M", "h", "flange_position_m")) + " (kg·m², N·m, m).",
         "",
         "| torque check, per-step max over joints of abs difference [N·m] | steps | p50 | p99 | max |",
         "| --- | ---: | ---: | ---: | ---: |",
