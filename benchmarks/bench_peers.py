@@ -69,8 +69,9 @@ class PlacoOSC:
 
         urdf = panda_description_dir() / "urdf" / "panda.urdf"
         self.model = placo.RobotWrapper(str(urdf), placo.Flags.ignore_collisions, panda_urdf())
+        pm = robot.pin_model
         for name in robot.joint_names:
-            self.model.set_rotor_inertia(name, float(robot.pin_model.armature[robot.pin_model.getJointId(name) - 1]))
+            self.model.set_rotor_inertia(name, float(pm.armature[pm.joints[pm.getJointId(name)].idx_v]))
         self.solver = placo.DynamicsSolver(self.model)
         self.solver.dt = float(robot.dt)
         self.solver.mask_fbase(True)
@@ -124,7 +125,6 @@ class MatchedPlaco(PlacoOSC):
         self.osc = OSCTask(robot, KP, damping_ratio=1.0, reference=reference)
         self.fid = robot.frame(robot.ee_frame)
         self.data = robot.create_data()
-
         self.posture_gains = (self.posture.kp, self.posture.kd)
         self.closed_form = np.zeros(robot.nv)
 
@@ -345,8 +345,8 @@ def main(argv: list[str] | None = None) -> int:
     path_share = {p: float(np.mean(paths == p)) for p in np.unique(paths)}
     placo_failures = controllers["PlaCo DynamicsSolver"].failures
     if args.check_only:
-        print(json.dumps({"model": model_diff, "paths": path_share, "windows": windows, "rates": rates, "placo_failures": placo_failures,
-                          "check": check}, indent=1))
+        print(json.dumps({"model": model_diff, "paths": path_share, "windows": windows, "rates": rates,
+                          "placo_failures": placo_failures, "check": check}, indent=1))
         return 0
 
     print(f"timing {len(controllers)} controllers on {len(log.t)} states, {args.passes} passes, interleaved ...",
