@@ -248,3 +248,20 @@ def test_a_fresh_process_finds_the_kernels_cached(robot):
                           check=True)
     assert done.stdout.strip().splitlines()[-1] == "1"
     assert "compiling kernels" not in done.stderr
+
+
+def test_a_read_only_state_reuses_the_compiled_kernel(robot):
+    """numba types a read-only array apart from a writable one: a robot's home must not cost a second compile."""
+    from wbc.kernels import assembly
+    from wbc.stacks import osc_controller
+    from wbc.trajectory import Circle
+
+    controller = osc_controller(robot, Circle(), 1500.0)
+    controller(robot.home.copy(), np.zeros(robot.nv), 0.0)
+    before = list(assembly.assemble_step.signatures)
+    home = robot.home
+    assert not home.flags.writeable
+    zero = np.zeros(robot.nv)
+    zero.flags.writeable = False
+    controller(home, zero, 0.001)
+    assert assembly.assemble_step.signatures == before

@@ -42,9 +42,9 @@ if TYPE_CHECKING:
 _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _ANNOUNCED = False
 
-#: Time numba takes to compile the step's kernels with a cold cache [s]: 54 s measured on the
-#: project's 2-core machine under load (``python benchmarks/first_step.py --cold``).
-FIRST_COMPILE_S = 55
+#: Time numba takes to compile the step's kernels with a cold cache [s]: 54 s measured on an idle
+#: 2-core machine, 122 s on the same machine under load (``python benchmarks/first_step.py --cold``).
+FIRST_COMPILE_S = 60
 
 
 def announce_first_compile() -> None:
@@ -59,24 +59,24 @@ def announce_first_compile() -> None:
     _ANNOUNCED = True
     if assembly.assemble_step.signatures or kernels_cached():
         return
-    print(f"wbc: compiling kernels, once: about {FIRST_COMPILE_S} s", file=sys.stderr, flush=True)
+    print(f"wbc: compiling kernels, once: about {FIRST_COMPILE_S} s (longer on a busy machine)", file=sys.stderr,
+          flush=True)
 
 
 def kernels_cached() -> bool:
     """Whether numba's on-disk cache holds the compiled :func:`~wbc.kernels.assembly.assemble_step`.
 
     numba keeps its cache in ``__pycache__`` beside the kernel's source, or
-    under ``NUMBA_CACHE_DIR`` when that is set (numba's documented cache
-    locations); both are looked in.
+    under ``NUMBA_CACHE_DIR`` alone when that is set (numba's documented cache
+    locations).
     """
     import os
     from pathlib import Path
 
-    source = Path(assembly.__file__).resolve()
-    places = [source.parent / "__pycache__"]
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        places.append(Path(os.environ["NUMBA_CACHE_DIR"]))
-    return any(path.is_dir() and any(path.rglob("assembly.assemble_step-*.nbi")) for path in places)
+    # With NUMBA_CACHE_DIR set, numba uses that folder only; else __pycache__ beside the source.
+    custom = os.environ.get("NUMBA_CACHE_DIR")
+    place = Path(custom) if custom else Path(assembly.__file__).resolve().parent / "__pycache__"
+    return place.is_dir() and any(place.rglob("assembly.assemble_step-*.nbi"))
 
 
 __all__ = ["CLOSED_FORM", "CONTRADICT", "SOLVE", "CompiledStack", "announce_first_compile", "kernels_cached"]
@@ -212,6 +212,8 @@ class CompiledStack:
         #: The revision of each task's parameters last written (-1: never).
         self.seen = [-1] * len(self.task_rows)
         self.zero_v = np.zeros(n)
+        self.q_in = np.zeros(n)  # writable copies of the state for the kernel (nq = nv: a fixed base)
+        self.v_in = np.zeros(n)
         self.steps = 0
         self.declined = 0
         self._pinocchio: tuple = ()
@@ -278,8 +280,13 @@ class CompiledStack:
                 out[-1 - n : -1] = previous
                 out[-1] = 1.0
         self.mode[M_TRY] = 1 if try_closed_form else 0
+        # Into writable buffers: numba compiles a kernel once per array type, and a read-only array
+        # (a robot's home, say) is another type, which would cost a second compile of every kernel.
+        self.q_in[:] = q
+        self.v_in[:] = v
         code = assembly.assemble_step(
-            self.tasks_i, self.levels_i, self.limits_i, self.layout, self.mode, self.params, q, v, M_raw, h,
+            self.tasks_i, self.levels_i, self.limits_i, self.layout, self.mode, self.params, self.q_in, self.v_in,
+            M_raw, h,
             self.frames, self.dt, REGULARIZATION, NULL_SPACE_RCOND, self.ws,
         )
         wrench = self.wrench
