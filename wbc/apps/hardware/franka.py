@@ -51,8 +51,11 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-#: Torque-rate limit the bridge keeps to [N·m/s]: the robot's 1000 less libfranka's ``kLimitEps`` margin.
-BRIDGE_TORQUE_RATE = 999.0
+#: Torque-rate limit the bridge keeps to [N·m/s]: half the robot's 1000 less libfranka's ``kLimitEps``
+#: margin. A ramp held at the full 999 N·m/s aborts on the first command the robot books one cycle
+#: late (it then differences two steps over one cycle: 1998 N·m/s, seen against franka-sim on a
+#: loaded 2-core machine at the start of a motion); at half the rate a doubled step stays within it.
+BRIDGE_TORQUE_RATE = 499.5
 
 #: Share of the velocity limit at which the bridge ends the motion itself.
 VELOCITY_GUARD = 0.95
@@ -285,6 +288,7 @@ def _loop(
     controller.reset()
     controller.start(q0, v0)
     first = True
+    last_sent: np.ndarray | None = None
     while True:
         q, v = np.array(state.q), np.array(state.dq)
         t = state.time.to_sec() - t0
@@ -299,15 +303,25 @@ def _loop(
         elapsed = clock() - start
         g = pin.computeGeneralizedGravity(model, data, q)
         # The rate is limited against the command the robot last recorded (tau_J_d, as
-        # franka_hardware's limitRate does), not the bridge's own: a command the robot
-        # lost must not let the next one jump twice as far.
+        # franka_hardware's limitRate does): a command the robot lost must not let the next
+        # one jump twice as far. And against the bridge's own last command too: a state the
+        # robot published before it recorded that command (a starved machine; the simulator
+        # shows it at the motion's start) carries the one before, and a step from that alone
+        # can be two steps from what the robot holds (1998 N·m/s, seen).
         recorded = np.array(state.tau_J_d)
+        own = recorded if last_sent is None else last_sent
+        lower = np.maximum(recorded, own) - step_max
+        upper = np.minimum(recorded, own) + step_max
+        apart = lower > upper  # the two references over two steps apart: keep the bridge's own stream
+        lower = np.where(apart, own - step_max, lower)
+        upper = np.where(apart, own + step_max, upper)
         if tau is None:
-            sent = recorded
+            sent = np.clip(recorded, lower, upper)
         else:
             wanted = np.minimum(np.maximum(tau, -lim.tau_max), lim.tau_max) - g
-            sent = recorded + np.clip(wanted - recorded, -step_max, step_max)
+            sent = np.clip(wanted, lower, upper)
             r["clamped"][k] = float(np.any(np.abs(sent - wanted) > 1e-12))
+        last_sent = sent
         over_speed = np.abs(v) > VELOCITY_GUARD * lim.v_max
         out_of_range = (q < lim.q_lower) | (q > lim.q_upper)
         if error is None and (over_speed.any() or out_of_range.any()):
