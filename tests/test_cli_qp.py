@@ -95,7 +95,7 @@ def test_out_of_reach_circle_keeps_the_joints_in_range():
     # 1.2 s: the arm reaches out within the first second (the circle starts at
     # x = 1 m) and the reference is still out of reach at the end (from about
     # 1.5 s on, the circle's near side, x ~ 0.8 m, is within reach).
-    result = report("--controller", "osc", "--center", "0.9", "0", "0.5", "--duration", "1.2")
+    result = report("--controller", "osc", "--center", "0.9", "0", "0.5", "--duration", "1.2", "--force")
     assert result["joint_limit_violation_rad"] < 1e-3, (
         f"a joint left its range by {result['joint_limit_violation_rad']:.4g} rad"
     )

@@ -56,6 +56,26 @@ class Hook:
         """Called after MuJoCo's step, with the state read before it and the controller's time [µs]."""
 
 
+class StopRequest(Hook):
+    """Stops the run at the next step once :meth:`request` was called (a signal handler calls it).
+
+    The step under way when the request comes is finished and logged; the
+    next one is not taken, so a run's log ends on a whole step.
+    """
+
+    def __init__(self) -> None:
+        self.requested = False
+
+    def request(self) -> None:
+        """Ask the run to stop before its next step (safe to call from a signal handler)."""
+        self.requested = True
+
+    def before(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Stop the runner if asked."""
+        if self.requested:
+            runner.stop()
+
+
 class Runner:
     """A controller on a robot's MuJoCo plant, stepped one control period at a time.
 

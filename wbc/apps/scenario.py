@@ -15,6 +15,8 @@ from wbc.exceptions import TaskDefinitionError
 from wbc.apps.runner import Hook, Runner
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+
     from wbc.controller import Controller
     from wbc.robot import Robot
     from wbc.trajectory import Reference
@@ -309,7 +311,9 @@ class RunRecorder(Hook):
         log["compute_us"][k] = compute_us
 
 
-def run(robot: Robot, controller: Controller, scenario: Scenario | None = None) -> RunLog:
+def run(
+    robot: Robot, controller: Controller, scenario: Scenario | None = None, hooks: Sequence[Hook] = ()
+) -> RunLog:
     """Run a controller through a scenario in MuJoCo and log every step.
 
     The loop is :class:`wbc.apps.runner.Runner`'s: MuJoCo computes the state
@@ -322,9 +326,12 @@ def run(robot: Robot, controller: Controller, scenario: Scenario | None = None) 
         controller: The controller; it is reset first.
         scenario: What to run; default the lab's push (the controller's own
             reference, 30 N along +x from 3 s for 1 s, 8 s).
+        hooks: More parts of the loop, called first each step (a
+            :class:`wbc.apps.runner.StopRequest` ends the run early: the log
+            then holds the steps taken, ``meta["stopped_at_s"]`` says when).
 
     Returns:
-        The log of every step.
+        The log of every step taken.
 
     Raises:
         TaskDefinitionError: No reference in the scenario and none in the controller.
@@ -341,13 +348,18 @@ def run(robot: Robot, controller: Controller, scenario: Scenario | None = None) 
     runner = Runner(robot, controller, q0=scenario.q0)
     n = runner.steps_for(scenario.duration)
     recorder = RunRecorder(robot, reference, n)
-    runner.hooks = [PushHook(push), recorder]
+    runner.hooks = [*hooks, PushHook(push), recorder]
     runner.run(n)
     lim = robot.limits
+    taken = runner.k
+    arrays = recorder.arrays if taken == n else {name: array[:taken] for name, array in recorder.arrays.items()}
+    meta: dict[str, Any] = {**describe(controller), "dt": runner.dt}
+    if runner.stopped:
+        meta["stopped_at_s"] = taken * runner.dt
     return RunLog(
-        controller=controller.name, **recorder.arrays, tau_limit=lim.tau_max.copy(),
+        controller=controller.name, **arrays, tau_limit=lim.tau_max.copy(),
         q_lower=lim.q_lower.copy(), q_upper=lim.q_upper.copy(), push=push,
-        qp_failures=controller.qp_failures, meta={**describe(controller), "dt": runner.dt},
+        qp_failures=controller.qp_failures, meta=meta,
         **fallback_report(controller),
     )
 

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import logging
+import os
 import sys
 from typing import TYPE_CHECKING
 
 from wbc.apps.cli import bench, push, run, soak, sweep, wipe
-from wbc.apps.cli._common import Parser
+from wbc.apps.cli._common import INTERRUPTED, Parser
 from wbc.exceptions import WbcError
 
 if TYPE_CHECKING:
@@ -36,8 +37,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args))
+        code = int(args.func(args))
+        sys.stdout.flush()  # a closed pipe shows here, not at the interpreter's exit
     except WbcError as error:
         print(f"wbc {args.command}: error: {error}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # a second Ctrl-C, or one before the run
+        print(f"wbc {args.command}: interrupted", file=sys.stderr)
+        return INTERRUPTED
+    except BrokenPipeError:
+        _quiet_stdout()
+        return 141  # 128 + SIGPIPE, as a command killed by the closed pipe would
+    return code
+
+
+def _quiet_stdout() -> None:
+    """Point stdout at the null device: the reader left, and Python's final flush must not complain."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # no real descriptor (pytest's capture)
+        pass
 

@@ -3,17 +3,25 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
-from typing import TYPE_CHECKING, NoReturn
+import signal
+from typing import TYPE_CHECKING, Any, NoReturn
+
+import numpy as np
 
 from wbc._io import json_safe
 
 __all__ = [
-    "Parser", "add_robot_options", "finite", "integer", "json_safe", "nonnegative", "positive", "robot_from_args",
+    "Parser", "add_robot_options", "describe_force", "finite", "integer", "interruptible", "json_safe",
+    "nonnegative", "positive", "robot_from_args",
 ]
 
+#: Exit status of a run stopped by Ctrl-C (128 + SIGINT), the shell's convention.
+INTERRUPTED = 130
+
 if TYPE_CHECKING:
-    from collections.abc import Callable
+    from collections.abc import Callable, Iterator
 
     from wbc.robot import Robot
 
@@ -93,3 +101,46 @@ def robot_from_args(args: argparse.Namespace) -> Robot:
     from wbc.robots import by_name
 
     return by_name(args.robot, args.ee_frame)
+
+
+_AXES = ("x", "y", "z")
+
+
+def describe_force(force: Any) -> str:
+    """A force vector in words, signed: ``"30 N along -x"``, ``"50 N along (0.6, -0.8, 0)"``, ``"0 N"``."""
+    force = np.asarray(force, dtype=float)
+    magnitude = float(np.linalg.norm(force))
+    if magnitude == 0.0:
+        return "0 N"
+    direction = force / magnitude
+    axis = int(np.argmax(np.abs(direction)))
+    if abs(direction[axis]) > 1.0 - 1e-12:
+        return f"{magnitude:g} N along {'-' if direction[axis] < 0 else '+'}{_AXES[axis]}"
+    return f"{magnitude:g} N along ({', '.join(f'{c:.3g}' for c in direction + 0.0)})"
+
+
+@contextlib.contextmanager
+def interruptible(request: Callable[[], None]) -> Iterator[list[bool]]:
+    """Within the block, the first Ctrl-C calls ``request`` (the run stops at its next step).
+
+    A second Ctrl-C interrupts at once (``KeyboardInterrupt``, which the
+    ``wbc`` command turns into exit 130 without a traceback). The handler
+    before the block is restored after it. Yields a one-element list whose
+    item turns ``True`` once Ctrl-C came.
+    """
+    came = [False]
+
+    def handler(signum: int, frame: Any) -> None:
+        came[0] = True
+        request()
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+    try:
+        previous = signal.signal(signal.SIGINT, handler)
+    except ValueError:  # not the main thread: no handler, Ctrl-C stays a KeyboardInterrupt
+        yield came
+        return
+    try:
+        yield came
+    finally:
+        signal.signal(signal.SIGINT, previous)

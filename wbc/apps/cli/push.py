@@ -3,12 +3,25 @@
 from __future__ import annotations
 
 import json
+import math
+import sys
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from wbc import stacks
-from wbc.apps.cli._common import add_robot_options, finite, json_safe, nonnegative, positive, robot_from_args
+from wbc.apps.checks import check_output, check_push_window
+from wbc.apps.cli._common import (
+    INTERRUPTED,
+    add_robot_options,
+    describe_force,
+    finite,
+    interruptible,
+    json_safe,
+    nonnegative,
+    positive,
+    robot_from_args,
+)
 from wbc.exceptions import WbcError
 
 if TYPE_CHECKING:
@@ -17,6 +30,10 @@ if TYPE_CHECKING:
     from wbc.controller import Controller
     from wbc.robot import Robot
     from wbc.trajectory import Reference
+
+#: Start of the push when ``--push-start`` is not given [s] (the lab's).
+DEFAULT_PUSH_START = 3.0
+
 
 def add_parser(sub: Any) -> None:
     p = sub.add_parser(
@@ -40,12 +57,16 @@ def add_parser(sub: Any) -> None:
         help="null-space posture stiffness of the impedance and osc stacks [N·m/rad]; 0 makes the "
         "impedance stack the lab's law exactly (default: 10)",
     )
-    p.add_argument("--push-force", type=finite, default=30.0, help="push along +x [N] (default: 30)")
+    p.add_argument("--push-force", type=finite, default=30.0,
+                   help="push along --push-direction [N]; negative pushes the other way (default: 30)")
     p.add_argument(
         "--push-direction", type=finite, nargs=3, default=[1.0, 0.0, 0.0], metavar=("X", "Y", "Z"),
         help="push direction in the world, normalised (default: 1 0 0)",
     )
-    p.add_argument("--push-start", type=nonnegative, default=3.0, help="push start [s] (default: 3)")
+    p.add_argument(
+        "--push-start", type=nonnegative, default=None,
+        help="push start [s], before the run's end (default: 3; a shorter run than that has no push)",
+    )
     p.add_argument("--push-duration", type=nonnegative, default=1.0, help="push length [s] (default: 1)")
     p.add_argument(
         "--duration", type=positive, default=None,
@@ -86,6 +107,11 @@ def add_parser(sub: Any) -> None:
         help="video frame size [px] (default: 640 480)",
     )
     p.add_argument("--video-fps", type=positive, default=25.0, help="video frames per second (default: 25)")
+    p.add_argument(
+        "--force", action="store_true",
+        help="run past the checks of the plan's physics: a circle beyond the robot's reach, a stiffness the "
+        "sampled loop cannot hold at the control period (the summary lists what was forced)",
+    )
     p.set_defaults(func=cmd_push)
 
 
@@ -107,8 +133,53 @@ def build_controller(
     return stacks.controller(name, robot, reference, stiffness=kp, solver=solver, posture_stiffness=posture_stiffness)
 
 
+def _mm(value: float, what: str = "") -> str:
+    return f"{value * 1000:8.1f} mm" if math.isfinite(value) else f"{'n/a':>8}{what}"
+
+
+def _notes(metrics: dict[str, Any], push: Any, duration: float, stopped_at: float | None) -> dict[str, str]:
+    """A ``*_note`` key saying why for each figure of the push report that has no sample (NaN)."""
+    ended = duration if stopped_at is None else stopped_at
+    cut = "the run was interrupted" if stopped_at is not None else "the run ends"
+    window = f"no step in the push window ({push.start:g} s to {push.end:g} s): {cut} at {ended:g} s"
+    if push.duration == 0.0:
+        window = "the push lasts 0 s: no step in its window"
+    notes = {}
+    for key in ("peak_disp_m", "peak_force_n", "peak_sensor_force_n"):
+        if not math.isfinite(metrics[key]):
+            notes[f"{key}_note"] = window
+    if not math.isfinite(metrics["mean_err_m"]):
+        notes["mean_err_m_note"] = f"no step between {min(1.0, push.start):g} s and the push at {push.start:g} s"
+    return notes
+
+
+def _preflight(args: argparse.Namespace, robot: Robot, reference: Reference, duration: float | None) -> list[str]:
+    """Checks of the run's plan before anything simulates; returns what ``--force`` let through.
+
+    Raises:
+        WbcError: An output that cannot be written, a push after the end, a
+            target out of reach, a log too large for memory (one line each).
+    """
+    from wbc.apps import checks
+
+    forced = []
+    if duration is not None:
+        steps = max(1, round(duration / robot.dt))
+        checks.check_log_memory(steps, checks.log_bytes_per_step(robot.nv))
+    try:
+        checks.check_reach(robot, reference, 8.0 if duration is None else duration,
+                           option="--center" if args.center is not None else "--radius/--center")
+    except WbcError as error:
+        if not args.force:
+            raise
+        forced.append(f"reach: {error}")
+    return forced
+
+
 def cmd_push(args: argparse.Namespace) -> int:
     """Run ``wbc push``."""
+    from wbc.apps.checks import check_stiffness
+    from wbc.apps.runner import StopRequest
     from wbc.apps.scenario import Push, Scenario, run
     from wbc.trajectory import Circle
 
@@ -123,6 +194,13 @@ def cmd_push(args: argparse.Namespace) -> int:
         msg = "--viewer runs live, without figures of merit: --json is for runs without it"
         raise WbcError(msg)
 
+    duration = None if args.viewer and args.duration is None else (8.0 if args.duration is None else args.duration)
+    check_output("--log", args.log)
+    check_output("--video", args.video)
+    if args.push_start is not None and duration is not None:
+        check_push_window(args.push_start, duration)
+    push_start = DEFAULT_PUSH_START if args.push_start is None else args.push_start
+
     from wbc.solve import check_solver
 
     check_solver(args.solver)
@@ -133,7 +211,8 @@ def cmd_push(args: argparse.Namespace) -> int:
         circle.radius if args.radius is None else args.radius,
         circle.frequency_hz if args.frequency is None else args.frequency,
     )
-    push = Push(args.push_force * direction / np.linalg.norm(direction), args.push_start, args.push_duration)
+    push = Push(args.push_force * direction / np.linalg.norm(direction), push_start, args.push_duration)
+    forced = _preflight(args, robot, reference, duration)
     if args.video is not None:
         from wbc.apps.video import check_video
 
@@ -144,6 +223,12 @@ def cmd_push(args: argparse.Namespace) -> int:
         from wbc.ik import solve_position_ik
 
         q0 = solve_position_ik(robot, reference(0.0)[0])
+    try:
+        check_stiffness(robot, q0, args.kp, args.controller)
+    except WbcError as error:
+        if not args.force:
+            raise
+        forced.append(f"stiffness: {error}")
     if args.viewer:
         from wbc.apps.viewer import LiveLog, LiveSession, check_display, run_viewer
 
@@ -157,8 +242,17 @@ def cmd_push(args: argparse.Namespace) -> int:
             if log is not None:
                 log.close({"dt": session.sim.timestep, "live": True})
         return 0
-    duration = 8.0 if args.duration is None else args.duration
-    result = run(robot, controller, Scenario(reference=reference, push=push, duration=duration, q0=q0))
+    assert duration is not None
+    stop = StopRequest()
+    with interruptible(stop.request):
+        result = run(robot, controller, Scenario(reference=reference, push=push, duration=duration, q0=q0),
+                     hooks=[stop])
+    stopped_at = result.meta.get("stopped_at_s")
+    if stopped_at is not None and len(result.t) == 0:
+        print("wbc push: interrupted before the first step; nothing to report", file=sys.stderr)
+        return INTERRUPTED
+    if forced:
+        result.meta["forced"] = forced
     metrics = result.metrics()
     if args.log:
         result.save(args.log)
@@ -167,15 +261,25 @@ def cmd_push(args: argparse.Namespace) -> int:
 
         n_frames = render_video(robot, result, args.video, args.video_fps, *args.video_size)
     if args.json:
-        print(json.dumps(json_safe(metrics), allow_nan=False))
+        report = {**metrics, **_notes(metrics, push, duration, stopped_at), "warnings": forced}
+        if stopped_at is not None:
+            report["interrupted_at_s"] = stopped_at
+        print(json.dumps(json_safe(report), allow_nan=False))
     else:
+        ended = duration if stopped_at is None else stopped_at
+        why = "" if ended > push.start else (
+            " (interrupted before the push)" if stopped_at is not None else " (the run ends before the push)")
         print(
-            f"{controller.name} at Kp = {args.kp:g} N/m, {np.linalg.norm(push.force):g} N push "
-            f"from {push.start:g} s for {push.duration:g} s:\n"
-            f"  peak displacement in the push  {metrics['peak_disp_m'] * 1000:8.1f} mm "
+            f"{controller.name} at Kp = {args.kp:g} N/m, {describe_force(push.force)} push "
+            f"from {push.start:g} s for {push.duration:g} s"
+            + (f", interrupted at t = {stopped_at:g} s of {duration:g} s" if stopped_at is not None else "")
+            + ":\n"
+            f"  peak displacement in the push  {_mm(metrics['peak_disp_m'], why)} "
             f"(static spring F/Kp: {np.linalg.norm(push.force) / args.kp * 1000:.1f} mm)\n"
-            f"  peak commanded |F| in the push {metrics['peak_force_n']:8.1f} N\n"
-            f"  mean tracking error before it  {metrics['mean_err_m'] * 1000:8.1f} mm\n"
+            f"  peak commanded |F| in the push "
+            + (f"{metrics['peak_force_n']:8.1f} N" if math.isfinite(metrics["peak_force_n"]) else f"{'n/a':>8}{why}")
+            + "\n"
+            f"  mean tracking error before it  {_mm(metrics['mean_err_m'], ' (no step from 1 s to the push)')}\n"
             f"  peak |tau| / limit             "
             + " ".join(f"{a:.0f}/{b:.0f}" for a, b in zip(metrics["max_abs_tau_nm"], metrics["tau_limit_nm"]))
             + " N·m\n"
@@ -187,10 +291,13 @@ def cmd_push(args: argparse.Namespace) -> int:
             + (f" (solver {args.solver})" if stacks.entry(args.controller).qp else "")
             + f"\n  peak torque rate               {metrics['max_tau_rate_nm_s']:8.1f} N·m/s"
         )
+        for line in forced:
+            print(f"  forced past a check (--force): {line}")
         if args.log:
             print(f"  log written to {args.log}")
         if args.video:
             print(f"  video written to {args.video} ({n_frames} frames)")
+    if stopped_at is not None:
+        print(f"wbc push: interrupted at t = {stopped_at:g} s of {duration:g} s", file=sys.stderr)
+        return INTERRUPTED
     return 0
-
-

@@ -1,0 +1,153 @@
+"""Checks before the first step (``wbc.apps.checks``): outputs, push window, reach, memory, gains.
+
+Every refusal is one line on stderr naming the option, exit 2, nothing on
+stdout and no file written; the bounds they use are checked against the
+robots' kinematics and against real runs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers import call_cli, random_state
+
+from wbc.apps import checks
+from wbc.exceptions import WbcError
+from wbc.robots import by_name
+from wbc.trajectory import Circle
+
+REFUSED = [
+    (["--kp", "1e9"], "--kp"),
+    (["--center", "2", "0", "0.5"], "--center"),
+    (["--center", "2", "0", "0.5", "--start", "ik"], "--center"),
+    (["--radius", "1.5"], "--radius"),
+    (["--push-start", "100"], "--push-start"),
+    (["--push-start", "8"], "--push-start"),
+    (["--duration", "1e6"], "--duration"),
+    (["--log", "/proc/run.npz"], "--log"),
+    (["--log", "FILE/run.csv"], "--log"),
+    (["--log", "FOLDER"], "--log"),
+    (["--video", "/proc/run.gif"], "--video"),
+    (["--video", "FILE/deeper/run.gif"], "--video"),
+]
+
+
+@pytest.mark.parametrize(("args", "option"), REFUSED, ids=[" ".join(a) for a, _ in REFUSED])
+def test_refused_before_the_first_step_in_one_line(capsys, tmp_path, monkeypatch, args, option):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "FILE").write_text("a file, not a folder")
+    (tmp_path / "FOLDER").mkdir()
+    before = sorted(tmp_path.rglob("*"))
+    code, out, err = call_cli(["push", *args], capsys)
+    assert code == 2, f"{args}: exit {code}, stderr {err}"
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, f"expected one line on stderr, got:\n{err}"
+    assert option in lines[0], f"the error does not name {option}: {lines[0]}"
+    assert out == ""
+    assert sorted(tmp_path.rglob("*")) == before, "a refused run must not write files"
+
+
+def test_out_of_reach_runs_with_force_and_says_so(capsys):
+    code, out, err = call_cli(["push", "--center", "2", "0", "0.5", "--duration", "0.05", "--force"], capsys)
+    assert code == 0, err
+    assert "forced past a check (--force): reach" in out
+
+
+def test_short_run_without_push_start_runs_and_says_there_was_no_push(capsys):
+    code, out, err = call_cli(["push", "--duration", "0.05"], capsys)
+    assert code == 0, err
+    assert "n/a (the run ends before the push)" in out
+    code, out, err = call_cli(["push", "--duration", "0.05", "--json"], capsys)
+    import json
+
+    report = json.loads(out)
+    assert report["peak_disp_m"] is None
+    assert "run ends at 0.05 s" in report["peak_disp_m_note"]
+    assert report["warnings"] == []
+
+
+def test_negative_push_is_printed_as_the_signed_vector(capsys):
+    code, out, err = call_cli(["push", "--duration", "0.05", "--push-force", "-30"], capsys)
+    assert code == 0, err
+    assert "30 N along -x push" in out
+    code, out, err = call_cli(
+        ["push", "--duration", "0.05", "--push-force", "50", "--push-direction", "0", "-3", "4"], capsys
+    )
+    assert "50 N along (0, -0.6, 0.8) push" in out
+
+
+def test_describe_force():
+    from wbc.apps.cli._common import describe_force
+
+    assert describe_force([0.0, 0.0, -12.5]) == "12.5 N along -z"
+    assert describe_force([0.0, 7.0, 0.0]) == "7 N along +y"
+    assert describe_force([0.0, 0.0, 0.0]) == "0 N"
+
+
+# --- outputs ---------------------------------------------------------------------
+
+
+def test_check_output_creates_nothing(tmp_path):
+    checks.check_output("--log", tmp_path / "a" / "b" / "run.npz")
+    checks.check_output_folder("--out", tmp_path / "c" / "d")
+    assert list(tmp_path.iterdir()) == [], "the probe must leave nothing behind"
+
+
+def test_check_output_refuses_a_file_as_a_folder(tmp_path):
+    (tmp_path / "f").write_text("")
+    with pytest.raises(WbcError, match=r"^--log .*is a file, not a folder"):
+        checks.check_output("--log", tmp_path / "f" / "x" / "run.npz")
+    with pytest.raises(WbcError, match=r"^--out .*is a file, not a folder"):
+        checks.check_output_folder("--out", tmp_path / "f")
+
+
+# --- reach -----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5", "xarm7"])
+def test_reach_bound_holds_in_every_sampled_configuration(name, rng):
+    robot = by_name(name, None)
+    shoulder, reach = checks.reach_bound(robot)
+    fid = robot.frame(robot.ee_frame)
+    distances = []
+    for _ in range(500):
+        q, _ = random_state(robot, rng)
+        state = robot.compute_state(q, np.zeros(robot.nv), (fid,), mass_matrix=False)
+        distances.append(np.linalg.norm(state.frame(fid).position - shoulder))
+    assert max(distances) <= reach, f"{name}: the end effector went {max(distances):.4f} m out, bound {reach:.4f} m"
+    # Not a vacuous bound: some sampled pose gets within a third of it.
+    assert max(distances) > reach * 2 / 3, f"{name}: the bound {reach:.3f} m is loose, max seen {max(distances):.3f} m"
+
+
+def test_reach_bound_of_a_pendulum_is_its_length(tmp_path):
+    from test_robots import pendulum_urdf
+
+    from wbc.robots import from_urdf
+
+    robot = from_urdf(pendulum_urdf(tmp_path), "tip")
+    shoulder, reach = checks.reach_bound(robot)
+    # The turntable's axis carries the swing joint 0.5 m up; the tip is 0.5 m from the swing joint.
+    np.testing.assert_allclose(shoulder, [0.0, 0.0, 0.5], atol=1e-12)
+    assert reach == pytest.approx(1.0, abs=1e-12)
+
+
+def test_farthest_point_of_a_circle_matches_sampling():
+    shoulder = np.array([0.0, 0.1, 0.3])
+    circle = Circle([0.4, -0.2, 0.5], 0.15, 0.25)
+    point, distance = checks.farthest_point(circle, shoulder, 8.0)
+    samples = np.array([circle(t)[0] for t in np.linspace(0.0, 4.0, 4001)])
+    assert distance == pytest.approx(np.max(np.linalg.norm(samples - shoulder, axis=1)), abs=1e-6)
+    assert np.linalg.norm(point - shoulder) == pytest.approx(distance)
+
+
+# --- memory ----------------------------------------------------------------------
+
+
+def test_log_memory_estimate_and_refusal():
+    per_step = checks.log_bytes_per_step(7)
+    assert per_step == 8 * (1 + 4 * 7 + 18 + 6 + 1)
+    estimate = checks.check_log_memory(1000, per_step, available=10**12)
+    assert estimate >= 1000 * per_step
+    with pytest.raises(WbcError, match=r"^--duration: 1,000,000 steps would keep about .* GiB"):
+        checks.check_log_memory(10**6, per_step, available=estimate)
