@@ -151,3 +151,76 @@ def test_log_memory_estimate_and_refusal():
     assert estimate >= 1000 * per_step
     with pytest.raises(WbcError, match=r"^--duration: 1,000,000 steps would keep about .* GiB"):
         checks.check_log_memory(10**6, per_step, available=estimate)
+
+
+# --- what the summaries say ------------------------------------------------------
+
+
+def _soak_log(pushes, duration=6.0):
+    from wbc.apps.scenario import Push
+    from wbc.apps.soak import SoakLog, SoakSchedule
+
+    schedule = SoakSchedule(duration, tuple(Push(f, s, 0.2) for f, s in pushes))
+    t = np.arange(0.0, duration, 1e-3)
+    n = t.size
+    return SoakLog(
+        controller="impedance", schedule=schedule, t=t, q=np.zeros((n, 7)), tau=np.zeros((n, 7)),
+        error=np.full(n, 1e-3), level=np.array(["qp"] * n), compute_us=np.ones(n), tau_limit=np.ones(7),
+        q_lower=-np.ones(7), q_upper=np.ones(7), dt=1e-3, fallbacks={"relaxed": 0, "jt": 0, "brake": 0},
+    )
+
+
+def test_soak_metric_without_a_sample_says_why():
+    metrics = _soak_log([([90.0, 0.0, 0.0], 1.0)]).metrics()
+    assert metrics["recovered_within_2s"] is None
+    assert "no push under 60 N" in metrics["recovered_within_2s_note"]
+    assert "1 pushes" in metrics["recovered_within_2s_note"]
+    assert metrics["max_recovery_s"] is None
+    assert "max_recovery_s_note" in metrics
+    assert metrics["tau_rate_limit_nm_s_note"] == "the stack has no torque-rate limit"
+
+    metrics = _soak_log([]).metrics()
+    assert "no push in the run" in metrics["recovered_within_2s_note"]
+
+    metrics = _soak_log([([30.0, 0.0, 0.0], 5.5)]).metrics()  # its recovery window passes the end
+    assert metrics["recovered_within_2s"] is None
+    assert "excluded: window outside the run" in metrics["recovered_within_2s_note"]
+
+    metrics = _soak_log([([30.0, 0.0, 0.0], 1.0)]).metrics()
+    assert metrics["recovered_within_2s"] == 1.0
+    assert "recovered_within_2s_note" not in metrics, "a figure with samples needs no note"
+
+
+def test_sweep_output_paths_keep_an_earlier_sweep(tmp_path):
+    from wbc.apps.cli.sweep import output_paths
+
+    assert output_paths(tmp_path) == (tmp_path / "sweep.csv", tmp_path / "sweep.png")
+    (tmp_path / "sweep.png").write_text("earlier")
+    assert output_paths(tmp_path) == (tmp_path / "sweep-2.csv", tmp_path / "sweep-2.png")
+    (tmp_path / "sweep-2.csv").write_text("earlier")
+    assert output_paths(tmp_path) == (tmp_path / "sweep-3.csv", tmp_path / "sweep-3.png")
+    assert output_paths(tmp_path, overwrite=True) == (tmp_path / "sweep.csv", tmp_path / "sweep.png")
+
+
+@pytest.mark.slow
+def test_sweep_into_an_earlier_sweeps_folder_keeps_it(capsys, tmp_path):
+    argv = ["sweep", "--kp", "1500", "--push-start", "0.05", "--push-duration", "0.05", "--workers", "1",
+            "--out", str(tmp_path)]
+    code, out, err = call_cli(argv, capsys)
+    assert code == 0, err
+    first = (tmp_path / "sweep.csv").read_bytes()
+    code, out, err = call_cli(argv, capsys)
+    assert code == 0, err
+    assert (tmp_path / "sweep.csv").read_bytes() == first, "the earlier sweep's table must be kept"
+    assert (tmp_path / "sweep-2.csv").is_file()
+    assert (tmp_path / "sweep-2.png").is_file()
+    assert "sweep-2.csv" in out, "the summary must say which files it wrote"
+
+
+def test_sweep_out_that_is_a_file_is_refused(capsys, tmp_path):
+    (tmp_path / "f").write_text("")
+    code, out, err = call_cli(["sweep", "--kp", "1500", "--out", str(tmp_path / "f")], capsys)
+    assert code == 2
+    assert out == ""
+    assert len(err.strip().splitlines()) == 1
+    assert "--out" in err

@@ -469,7 +469,7 @@ class SoakLog:
         rate = np.abs(np.diff(self.tau, axis=0))[fine] / self.dt
         recovery = [r.recovery for r in counted if r.recovery is not None]
         kp = self.meta.get("kp")
-        return {
+        figures = {
             "controller": self.controller,
             "seed": self.schedule.seed,
             "duration_s": self.schedule.duration,
@@ -499,6 +499,31 @@ class SoakLog:
             "step_us_p50": float(np.percentile(self.compute_us, 50)),
             "step_us_p99": float(np.percentile(self.compute_us, 99)),
         }
+        return {**figures, **self._notes(figures, records)}
+
+    def _notes(self, figures: dict[str, Any], records: list[PushRecord]) -> dict[str, str]:
+        """A ``*_note`` key saying why for each figure that has no sample (``None``)."""
+        below = [r for r in records if r.magnitude < RECOVERY_FORCE_BELOW_N]
+        if not records:
+            eligible = f"no push in the run ({self.schedule.duration:g} s)"
+        elif not below:
+            eligible = (f"no push under {RECOVERY_FORCE_BELOW_N:g} N among the {len(records)} pushes "
+                        "(only those count)")
+        else:
+            eligible = (f"all {len(below)} pushes under {RECOVERY_FORCE_BELOW_N:g} N were excluded: "
+                        + "; ".join(sorted({str(r.excluded) for r in below})))
+        notes = {}
+        if figures["recovered_within_2s"] is None:
+            notes["recovered_within_2s_note"] = eligible
+        if figures["max_recovery_s"] is None:
+            notes["max_recovery_s_note"] = eligible if not figures["recovery_pushes"] else (
+                f"none of the {figures['recovery_pushes']} counted pushes came back within the error band"
+            )
+        if figures["tau_rate_limit_nm_s"] is None:
+            notes["tau_rate_limit_nm_s_note"] = "the stack has no torque-rate limit"
+        if figures["max_tracking_error_m"] is None:
+            notes["max_tracking_error_m_note"] = "the run has no step"
+        return notes
 
     def save(self, path: str | Path) -> Path:
         """Write the steps, the schedule, the per-push records and the summary to an ``.npz`` file.

@@ -56,6 +56,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     stacks, solvers = _names(args.stacks), _names(args.solvers)
     configurations(stacks, solvers)  # refuse unknown names before any run
+    if args.out:
+        from wbc.apps.checks import check_output_folder
+
+        check_output_folder("--out", args.out)
     result = run_benchmark(
         stacks, solvers, steps=args.steps, warmup=args.warmup, kp=args.kp, repeat=args.repeat,
         progress=not args.no_progress, budget_s=args.budget, robot=robot_from_args(args),

@@ -64,9 +64,12 @@ def add_parser(sub: Any) -> None:
 
 
 def _check_args(args: argparse.Namespace) -> None:
+    from wbc.apps.checks import check_output
+
     if args.log is not None and not str(args.log).endswith((".npz", ".csv")):
         msg = f"--log must name a .npz or .csv file, got {args.log!r}"
         raise WbcError(msg)
+    check_output("--log", args.log)
     if args.mujoco and (args.check or args.recover or args.yes):
         msg = "--check, --recover and --yes are for a robot (--host), not --mujoco"
         raise WbcError(msg)

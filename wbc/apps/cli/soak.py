@@ -57,6 +57,9 @@ def cmd_soak(args: argparse.Namespace) -> int:
     if args.log is not None and not str(args.log).endswith(".npz"):
         msg = f"--log must name a .npz file, got {args.log!r}"
         raise WbcError(msg)
+    from wbc.apps.checks import check_output
+
+    check_output("--log", args.log)
     from wbc.apps.soak import soak
     from wbc.solve import check_solver
 

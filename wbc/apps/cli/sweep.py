@@ -42,6 +42,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--solver", default="proxsuite", help="QP solver for impedance/osc (default: proxsuite)")
     add_robot_options(p)
     p.add_argument("--out", default="sweep", help="output folder for sweep.csv and sweep.png (default: sweep)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace sweep.csv and sweep.png in --out; without it an earlier sweep there is kept "
+                   "and this one is written to sweep-2.csv and sweep-2.png (or the next free number)")
     p.add_argument("--backend", choices=("local", "ray"), default="local",
                    help="local processes, or a Ray cluster (pip install 'wbc[ray]') (default: local)")
     p.add_argument("--address", help="Ray cluster address (auto, ray://HOST:10001); default a local Ray instance")
@@ -49,6 +52,20 @@ def add_parser(sub: Any) -> None:
                    "(default: the machine's CPU count)")
     p.add_argument("--json", action="store_true", help="print one JSON object (summary and rows) on stdout")
     p.set_defaults(func=cmd_sweep)
+
+
+def output_paths(out: Path, overwrite: bool = False) -> tuple[Path, Path]:
+    """The files a sweep writes into ``out``, keeping an earlier sweep's.
+
+    ``sweep.csv`` and ``sweep.png``; if either is there already and not
+    ``overwrite``, ``sweep-N.csv`` and ``sweep-N.png`` with the first N >= 2
+    free for both.
+    """
+    stem, n = "sweep", 1
+    while not overwrite and ((out / f"{stem}.csv").exists() or (out / f"{stem}.png").exists()):
+        n += 1
+        stem = f"sweep-{n}"
+    return out / f"{stem}.csv", out / f"{stem}.png"
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -65,14 +82,17 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.address is not None and args.backend != "ray":
         msg = "--address is for --backend ray"
         raise SweepError(msg)
+    from wbc.apps.checks import check_output_folder
+
+    check_output_folder("--out", args.out)
     robot_from_args(args)  # an unknown robot or frame fails here, not in every point
     points = grid(kp, zeta, force, length, args.controller, args.push_start, args.push_at, args.solver,
                   args.robot, args.ee_frame)
     progress = Progress(len(points), sys.stderr)
     rows = run_sweep(points, args.backend, args.workers, args.address, on_row=progress.update)
-    out = Path(args.out)
-    csv_path = write_csv(rows, out / "sweep.csv")
-    png_path = plot(rows, out / "sweep.png")
+    csv_path, png_path = output_paths(Path(args.out), args.overwrite)
+    csv_path = write_csv(rows, csv_path)
+    png_path = plot(rows, png_path)
     counts = summary(rows)
     if args.json:
         report = {**counts, "csv": str(csv_path), "figure": str(png_path), "rows": rows}

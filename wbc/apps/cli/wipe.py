@@ -60,6 +60,9 @@ def cmd_wipe(args: argparse.Namespace) -> int:
     if args.log is not None and not str(args.log).endswith(".npz"):
         msg = f"--log must name a .npz file, got {args.log!r}"
         raise WbcError(msg)
+    from wbc.apps.checks import check_output
+
+    check_output("--log", args.log)
     scenario = wipe.WipeScenario(
         force=args.force, controller=args.controller, laps=args.laps, radius=args.radius,
         frequency_hz=args.frequency, stiffness=args.stiffness, surface_error=args.surface_error,
