@@ -22,8 +22,9 @@ steps the runner as many times as wall time asks).
 
 from __future__ import annotations
 
+import math
 import time
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TextIO
 
 import numpy as np
 
@@ -74,6 +75,54 @@ class StopRequest(Hook):
         """Stop the runner if asked."""
         if self.requested:
             runner.stop()
+
+
+class Progress(Hook):
+    """Reports a long run's progress on a text stream: simulated time done, wall time spent.
+
+    On a terminal one line is rewritten in place; elsewhere a line is
+    written at the first step and then every ``interval`` seconds of wall time.
+
+    Args:
+        stream: Where to write (``sys.stderr``).
+        steps: Steps the run will take.
+        label: What starts each line (``"wbc push"``).
+        interval: Wall time between two reports [s].
+    """
+
+    def __init__(self, stream: TextIO, steps: int, label: str, interval: float = 5.0) -> None:
+        self.stream, self.steps, self.label, self.interval = stream, steps, label, interval
+        self.tty = bool(getattr(stream, "isatty", lambda: False)())
+        self.begin = self.last = 0.0
+        self.written = False
+
+    def start(self, runner: Runner) -> None:
+        """Start the wall clock."""
+        self.begin = time.perf_counter()
+        self.last = -math.inf
+
+    def after(
+        self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, compute_us: float
+    ) -> None:
+        """Report if the interval has passed (checked every 100 steps)."""
+        if k % 100:
+            return
+        now = time.perf_counter()
+        if now - self.last < self.interval:
+            return
+        self.last = now
+        done = k + 1
+        line = (f"{self.label}: {done * runner.dt:.1f} s of {self.steps * runner.dt:g} s simulated "
+                f"({100.0 * done / self.steps:.1f} %) in {now - self.begin:.1f} s; Ctrl-C stops and keeps what ran")
+        self.stream.write(f"\r{line}" if self.tty else f"{line}\n")
+        self.stream.flush()
+        self.written = True
+
+    def close(self) -> None:
+        """End the in-place line on a terminal."""
+        if self.tty and self.written:
+            self.stream.write("\n")
+            self.stream.flush()
 
 
 class Runner:

@@ -31,6 +31,9 @@ if TYPE_CHECKING:
     from wbc.robot import Robot
     from wbc.trajectory import Reference
 
+#: Simulated time from which a run reports its progress on stderr even when stderr is not a terminal [s].
+PROGRESS_FROM_S = 60.0
+
 #: Start of the push when ``--push-start`` is not given [s] (the lab's).
 DEFAULT_PUSH_START = 3.0
 
@@ -179,7 +182,7 @@ def _preflight(args: argparse.Namespace, robot: Robot, reference: Reference, dur
 def cmd_push(args: argparse.Namespace) -> int:
     """Run ``wbc push``."""
     from wbc.apps.checks import check_stiffness
-    from wbc.apps.runner import StopRequest
+    from wbc.apps.runner import Progress, StopRequest
     from wbc.apps.scenario import Push, Scenario, run
     from wbc.trajectory import Circle
 
@@ -244,9 +247,18 @@ def cmd_push(args: argparse.Namespace) -> int:
         return 0
     assert duration is not None
     stop = StopRequest()
-    with interruptible(stop.request):
-        result = run(robot, controller, Scenario(reference=reference, push=push, duration=duration, q0=q0),
-                     hooks=[stop])
+    hooks: list[Any] = [stop]
+    progress = None
+    if duration >= PROGRESS_FROM_S or sys.stderr.isatty():
+        progress = Progress(sys.stderr, max(1, round(duration / robot.dt)), "wbc push")
+        hooks.append(progress)
+    try:
+        with interruptible(stop.request):
+            result = run(robot, controller, Scenario(reference=reference, push=push, duration=duration, q0=q0),
+                         hooks=hooks)
+    finally:
+        if progress is not None:
+            progress.close()
     stopped_at = result.meta.get("stopped_at_s")
     if stopped_at is not None and len(result.t) == 0:
         print("wbc push: interrupted before the first step; nothing to report", file=sys.stderr)

@@ -1,0 +1,105 @@
+"""Ctrl-C and a closed pipe on a real ``wbc push`` process: no traceback, the run's log kept.
+
+The SIGINT tests start an hour-long run, wait for its first progress line on
+stderr (the loop has started), interrupt it, and read the log it wrote.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import wbc
+from wbc.apps.cli._common import INTERRUPTED
+
+WBC = [sys.executable, "-m", "wbc.apps.cli"]
+#: The child imports the wbc these tests import, whatever the working folder.
+ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(
+    [str(Path(wbc.__file__).resolve().parents[1]), *filter(None, [os.environ.get("PYTHONPATH")])])}
+
+
+def _interrupt_after_progress(argv, cwd, lines=2):
+    proc = subprocess.Popen([*WBC, *argv], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=ENV)
+    seen = []
+    watchdog = threading.Timer(300.0, proc.kill)  # a run that never reports progress must not hang the suite
+    watchdog.start()
+    try:
+        while len(seen) < lines:  # the first line comes at the first step, the next a few seconds later
+            line = proc.stderr.readline()
+            assert line, f"the run ended before reporting progress: {proc.wait()} {''.join(seen)}"
+            seen.append(line)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        watchdog.cancel()
+        if proc.poll() is None:
+            proc.kill()
+    return proc.returncode, out, "".join(seen) + err
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_at_the_next_step_prints_the_summary_and_keeps_the_log(tmp_path):
+    code, out, err = _interrupt_after_progress(["push", "--duration", "3600", "--log", "run.npz"], tmp_path)
+    assert code == INTERRUPTED, err
+    assert "Traceback" not in err
+    assert "KeyboardInterrupt" not in err
+    assert "interrupted at t = " in out, out
+    assert "log written to run.npz" in out
+    with np.load(tmp_path / "run.npz") as log:
+        t = log["t"]
+        meta = json.loads(str(log["meta"]))
+        assert t.size > 1000, "the run had started: the log keeps its steps"
+        np.testing.assert_allclose(np.diff(t), 1e-3, rtol=1e-9, err_msg="every step up to the stop, none skipped")
+        for name in ("q", "tau", "x"):
+            assert log[name].shape[0] == t.size
+            assert np.all(np.isfinite(log[name]))
+    assert meta["stopped_at_s"] == pytest.approx(t.size * 1e-3)
+    assert meta["metrics"]["steps"] == t.size
+    assert f"interrupted at t = {meta['stopped_at_s']:g} s of 3600 s" in out
+
+
+@pytest.mark.slow
+def test_ctrl_c_with_json_and_a_csv_log(tmp_path):
+    code, out, err = _interrupt_after_progress(
+        ["push", "--duration", "3600", "--json", "--log", "run.csv"], tmp_path)
+    assert code == INTERRUPTED, err
+    assert "Traceback" not in err
+    lines = out.strip().splitlines()
+    assert len(lines) == 1, out
+    report = json.loads(lines[0])
+    rows = np.loadtxt(tmp_path / "run.csv", delimiter=",", skiprows=1)
+    assert rows.shape[0] == report["steps"]
+    assert report["interrupted_at_s"] == pytest.approx(report["steps"] * report["dt_s"])
+    assert report["peak_disp_m"] > 0.0, "the run passed the push at 3 s before the interrupt"
+
+
+def test_a_closed_stdout_ends_quietly(tmp_path):
+    proc = subprocess.Popen([*WBC, "push", "--duration", "0.02"], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=ENV)
+    proc.stdout.close()  # the reader left before the summary
+    with proc.stderr:
+        err = proc.stderr.read()
+    proc.wait(timeout=120)
+    assert "Traceback" not in err
+    assert "BrokenPipe" not in err
+    assert err == "", err
+    assert proc.returncode == 141
+
+
+def test_head_of_the_summary_in_a_shell_pipeline(tmp_path):
+    command = " ".join([*WBC, "push", "--duration", "0.02"]) + " | head -1"
+    proc = subprocess.run(["bash", "-o", "pipefail", "-c", command], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=120, check=False, env=ENV)
+    assert proc.stdout.startswith("jt at Kp = 1500 N/m"), proc.stdout
+    assert len(proc.stdout.splitlines()) == 1
+    assert "Traceback" not in proc.stderr
+    assert proc.stderr == "", proc.stderr
