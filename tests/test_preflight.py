@@ -224,3 +224,65 @@ def test_sweep_out_that_is_a_file_is_refused(capsys, tmp_path):
     assert out == ""
     assert len(err.strip().splitlines()) == 1
     assert "--out" in err
+
+
+# --- the stiffness the sampled loop holds -----------------------------------------
+
+
+def _hold(robot, name, kp, duration=0.4):
+    """Hold a fixed point from rest on it (IK start), with no push: only the loop's own growth moves the arm."""
+    from wbc import stacks
+    from wbc.apps.scenario import Push, Scenario, run
+    from wbc.ik import solve_position_ik
+
+    target = Circle(robot.circle.center, 0.0, 0.25)
+    q0 = solve_position_ik(robot, target(0.0)[0])
+    controller = stacks.controller(name, robot, target, stiffness=kp)
+    return q0, run(robot, controller, Scenario(reference=target, push=Push(np.zeros(3), 0.0, 0.0),
+                                               duration=duration, q0=q0))
+
+
+@pytest.mark.parametrize("name", ["jt", "osc-closed-form"])
+def test_stiffness_bound_separates_stable_from_diverging_runs(robot, name):
+    from wbc.ik import solve_position_ik
+
+    q0 = solve_position_ik(robot, robot.circle.center)
+    mass = checks.lightest_task_mass(robot, q0)
+    bound = checks.stiffness_bound(mass, robot.dt, unit_mass_damping=not name.startswith("osc"))
+    _, under = _hold(robot, name, 0.9 * bound)
+    _, over = _hold(robot, name, 1.2 * bound)
+    limit = robot.limits.tau_max
+    # Just under the bound the arm holds the point: the torque stays what holding it takes.
+    assert np.all(np.max(np.abs(under.tau), axis=0) <= limit), "stable run saturated a motor"
+    assert under.error[-100:].max() <= under.error[0] + 1e-6, "the stable run's error grew"
+    # Just over it the sampled loop's two-step oscillation grows until the motors clip it.
+    assert np.any(np.max(np.abs(over.tau), axis=0) > limit), "the run over the bound never saturated"
+    assert over.error[-100:].max() > 10 * under.error[-100:].max() + 1e-6
+    step_flips = np.mean(np.sign(np.diff(over.tau[-100:, 0])[1:]) != np.sign(np.diff(over.tau[-100:, 0])[:-1]))
+    assert step_flips > 0.8, "the instability is the period-two mode (z = -1) the bound predicts"
+
+
+def test_stiffness_bound_closed_form_against_the_eigenvalues():
+    h, mass = 1e-3, 3.0
+    for unit in (True, False):
+        bound = checks.stiffness_bound(mass, h, unit_mass_damping=unit)
+        for frac, stable in ((0.99, True), (1.01, False)):
+            k = frac * bound
+            d = 2.0 * np.sqrt(k) * (1.0 if unit else np.sqrt(mass))
+            a2, b = k * h * h / mass, d * h / mass
+            A = np.array([[1 - a2, h * (1 - b)], [-a2 / h, 1 - b]])
+            assert (np.max(np.abs(np.linalg.eigvals(A))) < 1.0) == stable, (unit, frac)
+
+
+def test_too_stiff_is_refused_with_the_bound_unless_forced(capsys, robot):
+    report = checks.check_stiffness(robot, None, 1500.0, "jt")
+    kp = 1.1 * report["kp_max"]
+    code, out, err = call_cli(["push", "--kp", f"{kp:.6g}", "--duration", "0.02"], capsys)
+    assert code == 2
+    assert out == ""
+    assert f"{report['kp_unstable']:.4g} N/m" in err
+    assert f"{report['kp_max']:.4g} N/m" in err
+    assert err.startswith("wbc push: error: --kp")
+    code, out, err = call_cli(["push", "--kp", f"{kp:.6g}", "--duration", "0.02", "--force"], capsys)
+    assert code == 0, err
+    assert "forced past a check (--force): stiffness: --kp" in out
