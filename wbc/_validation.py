@@ -27,6 +27,14 @@ def _is_complex(value: Any) -> bool:
         return False
 
 
+def _ndim(value: Any) -> int | None:
+    """``np.ndim(value)``, or ``None`` for input numpy cannot shape (ragged lists)."""
+    try:
+        return int(np.ndim(value))
+    except (TypeError, ValueError):
+        return None
+
+
 def vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
     """Return ``value`` as a finite float vector, or raise.
 
@@ -117,7 +125,7 @@ def nonnegative_vector(name: str, value: Any, size: int) -> np.ndarray:
     Raises:
         TaskDefinitionError: Wrong shape, NaN, inf or a negative entry.
     """
-    if np.ndim(value) == 0:
+    if _ndim(value) == 0:
         value = np.full(size, scalar(name, value))
     array = vector(name, value, size)
     if np.any(array < 0.0):
@@ -145,7 +153,10 @@ def rotation_matrix(name: str, value: Any) -> np.ndarray:
     Raises:
         TaskDefinitionError: Not a finite (3, 3) orthonormal matrix with det +1.
     """
-    R = np.array(value, dtype=float) if np.ndim(value) == 2 else None
+    try:
+        R = np.array(value, dtype=float) if _ndim(value) == 2 else None
+    except (TypeError, ValueError):  # strings, objects
+        R = None
     if R is None or R.shape != (3, 3) or not np.all(np.isfinite(R)):
         msg = f"{name} must be a finite (3, 3) rotation matrix, got {value!r}"
         raise TaskDefinitionError(msg)

@@ -78,7 +78,10 @@ def updated_gain(name: str, current: np.ndarray, value: Any) -> np.ndarray:
             is neither 3 nor the gain's size (the message names ``name``).
     """
     size = current.shape[0]
-    shape = np.shape(value) if not isinstance(value, str) else None
+    try:
+        shape = np.shape(value) if not isinstance(value, str) else None
+    except (TypeError, ValueError):  # ragged lists: refused by the check below
+        shape = None
     if shape == (size,) or shape is None:
         return readonly(nonnegative_vector(name, value, size))
     if shape not in ((), (3,)):

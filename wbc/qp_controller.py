@@ -222,8 +222,17 @@ class QPController(Controller):
         return self.robot.clip_torque(tau)
 
     def safe_torque(self, h: np.ndarray, v: np.ndarray) -> np.ndarray:
-        r"""Return the brake torque :math:`\mathrm{clip}(h - D_{safe}\dot q)` [N·m]."""
-        return self.clip(h - self.safe_damping * v)
+        r"""Return the brake torque :math:`\mathrm{clip}(h - D_{safe}\dot q)` [N·m].
+
+        Where the dynamics overflowed (an absurd but finite velocity makes
+        :math:`h` infinite), the joint brakes with its whole torque against
+        its motion, so the brake's torque is finite whatever the state.
+        """
+        raw = h - self.safe_damping * v
+        if not np.all(np.isfinite(raw)):
+            against = -np.sign(np.nan_to_num(v, nan=0.0))
+            raw = np.where(np.isfinite(raw), raw, against * np.finfo(float).max)
+        return self.clip(raw)
 
     def jt_torque(self, state: RobotState, t: float) -> np.ndarray | None:
         r"""Return the J^T law of the first Cartesian task, clipped, or ``None`` without one [N·m].

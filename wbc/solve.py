@@ -97,8 +97,8 @@ def check_solver(name: str) -> str:
     Raises:
         SolverNotAvailable: Unknown or not installed; the message lists the available ones.
     """
-    if name not in available_solvers():
-        raise SolverNotAvailable(str(name), available_solvers())
+    if not isinstance(name, str) or name not in available_solvers():
+        raise SolverNotAvailable(name if isinstance(name, str) else repr(name)[:80], available_solvers())
     return name
 
 

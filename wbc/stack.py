@@ -114,7 +114,7 @@ class Stack:
         used = sorted({task.priority for task in self._tasks})
         if used != list(range(len(used))):
             missing = sorted(set(range(used[-1] + 1)) - set(used))
-            msg = f"priorities must be consecutive from 0, got {used} (level {missing[0]} is empty)"
+            msg = f"priorities must be consecutive from 0, got {used} (level {missing[0]} is empty: no task at priority {missing[0]})"
             raise TaskDefinitionError(msg)
         return [[task for task in self._tasks if task.priority == p] for p in used]
 
