@@ -426,12 +426,24 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     push_start = Push().start
     if not np.isfinite(args.duration) or args.duration <= push_start:
         parser.error(f"--duration must be more than the push start ({push_start:g} s), got {args.duration:g}")
+    from wbc.apps.checks import check_output, check_output_folder
+    from wbc.exceptions import WbcError
+
+    try:  # before the runs, not after them
+        check_output_folder("--out-dir", args.out_dir)
+        check_output("--metrics-csv", args.metrics_csv)
+    except WbcError as error:
+        parser.error(str(error))
     return args
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run both regimes, print the lab's lines and the analysis, write the figures."""
     args = parse_args(argv)
+    writes = [str(args.out_dir / name) for name in FIGURES]
+    if args.metrics_csv is not None:
+        writes.append(f"{args.metrics_csv} (2 rows appended)")
+    print(f"Writes {', '.join(writes)} (figures there are replaced)", file=sys.stderr, flush=True)
     robot = panda()
     regimes: dict[str, Regime] = {}
     for i, (key, label, kp) in enumerate(REGIMES, start=1):

@@ -200,3 +200,15 @@ def test_any_robot_example_loads_a_urdf_wbc_does_not_ship_and_runs_the_push():
     assert re.search(r"QP failures\s+0$", out, re.MULTILINE)
     for peak, limit in re.findall(r"(\d+\.\d)/(\d+)", re.search(r"peak \|tau\| / limit (.*) N·m", out).group(1)):
         assert float(peak) <= float(limit)
+
+
+def test_refuses_an_output_it_cannot_write_before_running(example, capsys, tmp_path):
+    (tmp_path / "a file").write_text("")
+    for argv, option in ((["--out-dir", str(tmp_path / "a file")], "--out-dir"),
+                         (["--metrics-csv", str(tmp_path / "a file" / "m.csv")], "--metrics-csv")):
+        with pytest.raises(SystemExit) as exit_info:
+            example.main(argv)
+        assert exit_info.value.code == 2
+        out, err = capsys.readouterr()
+        assert option in err
+        assert out == "", "refused before the first run"
