@@ -120,6 +120,7 @@ def test_reach_bound_holds_in_every_sampled_configuration(name, rng):
     assert max(distances) > reach * 2 / 3, f"{name}: the bound {reach:.3f} m is loose, max seen {max(distances):.3f} m"
 
 
+@pytest.mark.slow
 def test_reach_bound_of_a_pendulum_is_its_length(tmp_path):
     from test_robots import pendulum_urdf
 
@@ -286,3 +287,52 @@ def test_too_stiff_is_refused_with_the_bound_unless_forced(capsys, robot):
     code, out, err = call_cli(["push", "--kp", f"{kp:.6g}", "--duration", "0.02", "--force"], capsys)
     assert code == 0, err
     assert "forced past a check (--force): stiffness: --kp" in out
+
+
+# --- a reference that fails mid-run ------------------------------------------------
+
+
+class _Failing:
+    """The lab's circle until ``at`` [s], then it raises, or returns NaN."""
+
+    def __init__(self, at, nan=False):
+        self.circle, self.at, self.nan = Circle(), at, nan
+
+    def __call__(self, t):
+        if t >= self.at:
+            if self.nan:
+                return np.full(3, np.nan), np.zeros(3), np.zeros(3)
+            msg = "the planner lost its map"
+            raise RuntimeError(msg)
+        return self.circle(t)
+
+
+@pytest.mark.parametrize("name", ["jt", "impedance"])
+def test_a_reference_that_raises_mid_run_keeps_the_log_and_says_when(robot, name):
+    from wbc import stacks
+    from wbc.apps.scenario import RunAborted, Scenario, run
+
+    reference = _Failing(0.05)
+    controller = stacks.controller(name, robot, reference)
+    with pytest.raises(RunAborted, match=r"raised at t = 0\.05 s .*RuntimeError: the planner lost its map") as info:
+        run(robot, controller, Scenario(reference=reference.circle, duration=0.2))
+    log = info.value.log
+    assert info.value.t == pytest.approx(0.05)
+    assert len(log.t) == round(0.05 / robot.dt), "every step before the failing one is kept"
+    np.testing.assert_allclose(np.diff(log.t), robot.dt)
+    assert np.all(np.isfinite(log.tau))
+    assert "at t = 0.05 s" in log.meta["error"]
+
+
+def test_a_reference_that_returns_nan_mid_run_falls_back_to_a_finite_torque(robot):
+    from wbc import stacks
+    from wbc.apps.scenario import Scenario, run
+
+    reference = _Failing(0.05, nan=True)
+    controller = stacks.controller("impedance", robot, reference)
+    log = run(robot, controller, Scenario(reference=reference.circle, duration=0.06))
+    assert len(log.t) == 60, "the run goes on"
+    assert np.all(np.isfinite(log.tau)), "the fallback chain gives a finite torque"
+    assert np.all(np.abs(log.tau) <= log.tau_limit * (1 + 1e-9))
+    assert sum(log.fallbacks.values()) >= 10, "every step from the NaN on was the fallback chain's"
+    assert log.first_fallback["t_s"] == pytest.approx(0.05)

@@ -133,6 +133,9 @@ class Runner:
         controller: The controller; it is reset and started on the first step.
         hooks: The run's parts, called in order each step.
         q0: Start configuration [rad]; ``None`` for the robot's home.
+        catch_errors: Whether an exception the controller raises ends the run
+            (kept in :attr:`error`, the step not taken) instead of leaving
+            the loop; :func:`wbc.apps.scenario.run` sets it.
 
     Attributes:
         sim: The plant.
@@ -143,10 +146,18 @@ class Runner:
         xfrc: Extra wrenches on the bodies in the coming step, ``(n_body, 6)``
             [N, N·m], or ``None``; cleared after each step.
         stopped: Whether a hook stopped the run.
+        error: ``(t, exception)`` if the controller raised at time ``t`` (a
+            reference or a user callback that failed): the run stopped there,
+            that step not taken; ``None`` otherwise.
     """
 
     def __init__(
-        self, robot: Robot, controller: Controller, hooks: Sequence[Hook] = (), q0: np.ndarray | None = None
+        self,
+        robot: Robot,
+        controller: Controller,
+        hooks: Sequence[Hook] = (),
+        q0: np.ndarray | None = None,
+        catch_errors: bool = False,
     ) -> None:
         self.robot = robot
         self.controller = controller
@@ -157,6 +168,8 @@ class Runner:
         self.push_active = False
         self.xfrc: np.ndarray | None = None
         self.stopped = False
+        self.error: tuple[float, Exception] | None = None
+        self.catch_errors = catch_errors
         self._started = False
 
     @property
@@ -193,7 +206,15 @@ class Runner:
             self.push_active, self.xfrc = False, None
             return np.zeros(self.robot.nv)
         begin = time.perf_counter_ns()
-        tau = self.controller(q, v, t)
+        try:
+            tau = self.controller(q, v, t)
+        except Exception as error:  # a reference or callback that raised ends the run, kept
+            if not self.catch_errors:
+                raise
+            self.error = (t, error)
+            self.stopped = True
+            self.push_active, self.xfrc = False, None
+            return np.zeros(self.robot.nv)
         compute_us = (time.perf_counter_ns() - begin) * 1e-3
         sent = tau
         for hook in self.hooks:

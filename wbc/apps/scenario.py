@@ -11,7 +11,7 @@ import numpy as np
 from wbc._io import save_npz
 from wbc._validation import reference as validated_reference
 from wbc._validation import scalar, vector
-from wbc.exceptions import TaskDefinitionError
+from wbc.exceptions import TaskDefinitionError, WbcError
 from wbc.apps.runner import Hook, Runner
 
 if TYPE_CHECKING:
@@ -20,6 +20,23 @@ if TYPE_CHECKING:
     from wbc.controller import Controller
     from wbc.robot import Robot
     from wbc.trajectory import Reference
+
+
+class RunAborted(WbcError):
+    """The controller raised mid-run (a reference or a user callback that failed).
+
+    Attributes:
+        t: Time of the step that failed [s].
+        cause: What the controller raised.
+        log: The run's log up to that step (:class:`RunLog`), every step before it kept.
+    """
+
+    def __init__(self, t: float, cause: Exception, log: RunLog) -> None:
+        self.t, self.cause, self.log = t, cause, log
+        super().__init__(
+            f"the controller {log.controller!r} raised at t = {t:.6g} s (step {len(log.t)}): "
+            f"{type(cause).__name__}: {cause}; the log keeps the {len(log.t)} steps before it"
+        )
 
 
 @dataclass(frozen=True)
@@ -335,6 +352,8 @@ def run(
 
     Raises:
         TaskDefinitionError: No reference in the scenario and none in the controller.
+        RunAborted: The controller raised mid-run (a failing reference or
+            callback); the exception's ``log`` keeps every step before it.
     """
     scenario = scenario or Scenario()
     reference = scenario.reference or controller.reference
@@ -345,7 +364,7 @@ def run(
         )
         raise TaskDefinitionError(msg)
     push = scenario.push
-    runner = Runner(robot, controller, q0=scenario.q0)
+    runner = Runner(robot, controller, q0=scenario.q0, catch_errors=True)
     n = runner.steps_for(scenario.duration)
     recorder = RunRecorder(robot, reference, n)
     runner.hooks = [*hooks, PushHook(push), recorder]
@@ -356,12 +375,17 @@ def run(
     meta: dict[str, Any] = {**describe(controller), "dt": runner.dt}
     if runner.stopped:
         meta["stopped_at_s"] = taken * runner.dt
-    return RunLog(
+    log = RunLog(
         controller=controller.name, **arrays, tau_limit=lim.tau_max.copy(),
         q_lower=lim.q_lower.copy(), q_upper=lim.q_upper.copy(), push=push,
         qp_failures=controller.qp_failures, meta=meta,
         **fallback_report(controller),
     )
+    if runner.error is not None:
+        t_error, cause = runner.error
+        log.meta["error"] = f"at t = {t_error:.6g} s: {type(cause).__name__}: {cause}"
+        raise RunAborted(t_error, cause, log) from cause
+    return log
 
 
 def fallback_report(controller: Controller) -> dict[str, Any]:

@@ -183,7 +183,7 @@ def cmd_push(args: argparse.Namespace) -> int:
     """Run ``wbc push``."""
     from wbc.apps.checks import check_stiffness
     from wbc.apps.runner import Progress, StopRequest
-    from wbc.apps.scenario import Push, Scenario, run
+    from wbc.apps.scenario import Push, RunAborted, Scenario, run
     from wbc.trajectory import Circle
 
     direction = np.asarray(args.push_direction, dtype=float)
@@ -252,14 +252,20 @@ def cmd_push(args: argparse.Namespace) -> int:
     if duration >= PROGRESS_FROM_S or sys.stderr.isatty():
         progress = Progress(sys.stderr, max(1, round(duration / robot.dt)), "wbc push")
         hooks.append(progress)
+    aborted = None
     try:
         with interruptible(stop.request):
             result = run(robot, controller, Scenario(reference=reference, push=push, duration=duration, q0=q0),
                          hooks=hooks)
+    except RunAborted as error:  # the controller raised mid-run: report and keep what ran
+        aborted, result = error, error.log
     finally:
         if progress is not None:
             progress.close()
     stopped_at = result.meta.get("stopped_at_s")
+    if aborted is not None and len(result.t) == 0:
+        print(f"wbc push: error: {aborted}", file=sys.stderr)
+        return 1
     if stopped_at is not None and len(result.t) == 0:
         print("wbc push: interrupted before the first step; nothing to report", file=sys.stderr)
         return INTERRUPTED
@@ -274,7 +280,9 @@ def cmd_push(args: argparse.Namespace) -> int:
         n_frames = render_video(robot, result, args.video, args.video_fps, *args.video_size)
     if args.json:
         report = {**metrics, **_notes(metrics, push, duration, stopped_at), "warnings": forced}
-        if stopped_at is not None:
+        if aborted is not None:
+            report["error"] = str(aborted)
+        elif stopped_at is not None:
             report["interrupted_at_s"] = stopped_at
         print(json.dumps(json_safe(report), allow_nan=False))
     else:
@@ -284,7 +292,8 @@ def cmd_push(args: argparse.Namespace) -> int:
         print(
             f"{controller.name} at Kp = {args.kp:g} N/m, {describe_force(push.force)} push "
             f"from {push.start:g} s for {push.duration:g} s"
-            + (f", interrupted at t = {stopped_at:g} s of {duration:g} s" if stopped_at is not None else "")
+            + (f", {'stopped by an error' if aborted else 'interrupted'} at t = {stopped_at:g} s of {duration:g} s"
+               if stopped_at is not None else "")
             + ":\n"
             f"  peak displacement in the push  {_mm(metrics['peak_disp_m'], why)} "
             f"(static spring F/Kp: {np.linalg.norm(push.force) / args.kp * 1000:.1f} mm)\n"
@@ -309,6 +318,9 @@ def cmd_push(args: argparse.Namespace) -> int:
             print(f"  log written to {args.log}")
         if args.video:
             print(f"  video written to {args.video} ({n_frames} frames)")
+    if aborted is not None:
+        print(f"wbc push: error: {aborted}", file=sys.stderr)
+        return 1
     if stopped_at is not None:
         print(f"wbc push: interrupted at t = {stopped_at:g} s of {duration:g} s", file=sys.stderr)
         return INTERRUPTED
