@@ -336,3 +336,12 @@ def test_a_reference_that_returns_nan_mid_run_falls_back_to_a_finite_torque(robo
     assert np.all(np.abs(log.tau) <= log.tau_limit * (1 + 1e-9))
     assert sum(log.fallbacks.values()) >= 10, "every step from the NaN on was the fallback chain's"
     assert log.first_fallback["t_s"] == pytest.approx(0.05)
+
+
+def test_soak_refuses_a_duration_whose_log_would_not_fit(capsys, tmp_path):
+    code, out, err = call_cli(["soak", "--duration", "1e9", "--log", str(tmp_path / "s.npz")], capsys)
+    assert code == 2
+    assert out == ""
+    assert err.startswith("wbc soak: error: --duration:")
+    assert "GiB" in err
+    assert list(tmp_path.iterdir()) == []

@@ -243,6 +243,15 @@ def log_bytes_per_step(nv: int) -> int:
     return 8 * (1 + 4 * nv + 6 * 3 + 6 + 1)
 
 
+def soak_bytes_per_step(nv: int) -> int:
+    """Bytes of :class:`wbc.apps.soak.SoakLog` per step.
+
+    ``t``, ``q`` and ``tau`` ``(n_v,)``, the error, ``compute_us``, the load
+    (float64) and the level (a pointer, then a short string).
+    """
+    return 8 * (4 + 2 * nv) + 8 + 4 * 8
+
+
 def available_memory() -> int | None:
     """Memory available to a new allocation [bytes] (``MemAvailable``), or ``None`` where unknown."""
     try:

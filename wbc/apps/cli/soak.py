@@ -60,12 +60,16 @@ def cmd_soak(args: argparse.Namespace) -> int:
     from wbc.apps.checks import check_output
 
     check_output("--log", args.log)
+    from wbc.apps.checks import check_log_memory, soak_bytes_per_step
     from wbc.apps.soak import soak
+
+    robot = robot_from_args(args)
+    check_log_memory(max(1, round(args.duration / robot.dt)), soak_bytes_per_step(robot.nv))
     from wbc.solve import check_solver
 
     check_solver(args.solver)
     log = soak(
-        robot_from_args(args), args.controller, args.duration, args.seed, args.kp, args.solver, args.start, args.posture_stiffness
+        robot, args.controller, args.duration, args.seed, args.kp, args.solver, args.start, args.posture_stiffness
     )
     m = log.metrics()
     if args.log:
