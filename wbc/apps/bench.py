@@ -67,6 +67,7 @@ import numpy as np
 
 from wbc._io import json_safe, silence_native_stdout
 from wbc import stacks
+from wbc.apps.runner import LeaveRun
 from wbc.controller import Controller
 from wbc.exceptions import UnknownStack, WbcError
 from wbc.solve import NATIVE_PROXSUITE, available_solvers, check_solver
@@ -333,7 +334,7 @@ class ProgressBar:
         return f"wbc bench [{'#' * filled}{'.' * (self.width - filled)}] {share * 100:5.1f} % {eta_text}  {text:<32}"
 
 
-class _BudgetExceeded(Exception):
+class _BudgetExceeded(LeaveRun):
     """The row's controller-time budget is spent: stop its run."""
 
 

@@ -38,6 +38,10 @@ if TYPE_CHECKING:
     from wbc.robot import Robot
 
 
+class LeaveRun(Exception):
+    """Raised by a controller (a timing wrapper) to leave the loop at once: never caught by the runner."""
+
+
 class Hook:
     """A part of a run; each method is optional (the defaults do nothing)."""
 
@@ -208,6 +212,8 @@ class Runner:
         begin = time.perf_counter_ns()
         try:
             tau = self.controller(q, v, t)
+        except LeaveRun:
+            raise
         except Exception as error:  # a reference or callback that raised ends the run, kept
             if not self.catch_errors:
                 raise
