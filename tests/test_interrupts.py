@@ -103,3 +103,16 @@ def test_head_of_the_summary_in_a_shell_pipeline(tmp_path):
     assert len(proc.stdout.splitlines()) == 1
     assert "Traceback" not in proc.stderr
     assert proc.stderr == "", proc.stderr
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_a_soak_and_keeps_its_log(tmp_path):
+    code, out, err = _interrupt_after_progress(["soak", "--duration", "600", "--json", "--log", "soak.npz"],
+                                               tmp_path)
+    assert code == INTERRUPTED, err
+    assert "Traceback" not in err
+    report = json.loads(out.strip().splitlines()[-1])
+    with np.load(tmp_path / "soak.npz") as log:
+        assert log["t"].size == report["steps"] > 0
+        np.testing.assert_allclose(np.diff(log["t"]), report["dt_s"], rtol=1e-9)
+    assert report["interrupted_at_s"] == pytest.approx(report["steps"] * report["dt_s"])

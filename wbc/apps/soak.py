@@ -62,6 +62,7 @@ from wbc.status import FALLBACK_CHAIN
 from wbc.trajectory import Circle
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
     from pathlib import Path
 
     from wbc.qp_controller import QPController
@@ -607,6 +608,7 @@ def run_soak(
     schedule: SoakSchedule,
     reference: Reference,
     q0: np.ndarray | None = None,
+    hooks: Sequence[Hook] = (),
 ) -> SoakLog:
     """Run a controller through a soak schedule in MuJoCo.
 
@@ -625,6 +627,9 @@ def run_soak(
         schedule: The events.
         reference: The reference the tracking error is measured against.
         q0: Start configuration [rad]; default the robot's home.
+        hooks: More parts of the loop, called first (a
+            :class:`wbc.apps.runner.StopRequest` ends the soak early: the log
+            holds the steps taken and ``meta["stopped_at_s"]`` says when).
 
     Returns:
         The log.
@@ -633,17 +638,21 @@ def run_soak(
     dt = runner.dt
     n = runner.steps_for(schedule.duration)
     recorder = _SoakRecorder(robot, schedule, reference, n)
-    runner.hooks = [recorder]
+    runner.hooks = [*hooks, recorder]
     runner.run(n)
-    t_log, q_log, tau_log, err = recorder.t, recorder.q, recorder.tau, recorder.err
-    compute_us, load, levels = recorder.compute_us, recorder.load, recorder.levels
+    k = runner.k
+    t_log, q_log, tau_log, err = recorder.t[:k], recorder.q[:k], recorder.tau[:k], recorder.err[:k]
+    compute_us, load, levels = recorder.compute_us[:k], recorder.load[:k], recorder.levels[:k]
+    meta = describe(controller)
+    if runner.stopped:
+        meta["stopped_at_s"] = k * dt
     fallbacks = {key: int(controller.fallbacks[key]) for key in FALLBACK_LEVELS}
     lim = robot.limits
     return SoakLog(
         controller=controller.name, schedule=schedule, t=t_log, q=q_log, tau=tau_log, error=err,
         level=levels.astype(str), compute_us=compute_us, tau_limit=lim.tau_max.copy(),
         q_lower=lim.q_lower.copy(), q_upper=lim.q_upper.copy(), dt=dt, fallbacks=fallbacks,
-        tau_rate_limit=torque_rate_limit(controller), meta=describe(controller), load=load,
+        tau_rate_limit=torque_rate_limit(controller), meta=meta, load=load,
     )
 
 
@@ -660,6 +669,7 @@ def soak(
     solver: str | None = None,
     start: str = "ik",
     posture_stiffness: float | None = None,
+    hooks: Sequence[Hook] = (),
 ) -> SoakLog:
     """Draw a schedule, build a stack on the lab's circle with its jumps, and run the soak.
 
@@ -676,6 +686,7 @@ def soak(
             [N·m/rad], >= 0; ``None`` for the stacks' default
             (:data:`wbc.stacks.POSTURE_STIFFNESS`). 0 makes the impedance stack
             the lab's law exactly.
+        hooks: More parts of the loop (:func:`run_soak`).
 
     Raises:
         TaskDefinitionError: An unknown controller or start, or a bad number.
@@ -699,4 +710,4 @@ def soak(
         from wbc.ik import solve_position_ik
 
         q0 = solve_position_ik(robot, reference(0.0)[0])
-    return run_soak(robot, ctrl, schedule, reference, q0)
+    return run_soak(robot, ctrl, schedule, reference, q0, hooks)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from typing import TYPE_CHECKING, Any
 
 from wbc.stacks import names
@@ -68,15 +69,40 @@ def cmd_soak(args: argparse.Namespace) -> int:
     from wbc.solve import check_solver
 
     check_solver(args.solver)
-    log = soak(
-        robot, args.controller, args.duration, args.seed, args.kp, args.solver, args.start, args.posture_stiffness
-    )
+    from wbc.apps.cli._common import INTERRUPTED, interruptible
+    from wbc.apps.cli.push import PROGRESS_FROM_S
+    from wbc.apps.runner import Progress, StopRequest
+
+    stop = StopRequest()
+    hooks: list[Any] = [stop]
+    progress = None
+    if args.duration >= PROGRESS_FROM_S or sys.stderr.isatty():
+        progress = Progress(sys.stderr, max(1, round(args.duration / robot.dt)), "wbc soak")
+        hooks.append(progress)
+    try:
+        with interruptible(stop.request):
+            log = soak(
+                robot, args.controller, args.duration, args.seed, args.kp, args.solver, args.start,
+                args.posture_stiffness, hooks=hooks,
+            )
+    finally:
+        if progress is not None:
+            progress.close()
+    stopped_at = log.meta.get("stopped_at_s")
+    if stopped_at is not None and len(log.t) == 0:
+        print("wbc soak: interrupted before the first step; nothing to report", file=sys.stderr)
+        return INTERRUPTED
+    code = INTERRUPTED if stopped_at is not None else 0
+    if stopped_at is not None:
+        print(f"wbc soak: interrupted at t = {stopped_at:g} s of {args.duration:g} s; the figures are "
+              "those of the steps run", file=sys.stderr)
     m = log.metrics()
     if args.log:
         log.save(args.log)
     if args.json:
-        print(json.dumps(json_safe(m), allow_nan=False))
-        return 0
+        print(json.dumps(json_safe({**m, **({"interrupted_at_s": stopped_at} if stopped_at is not None else {})}),
+                         allow_nan=False))
+        return code
     fraction = m["recovered_within_2s"]
     recovered = "n/a (no push under 60 N)" if fraction is None else (
         f"{fraction * 100:.1f} % ({m['recovered_pushes']}/{m['recovery_pushes']})"
@@ -110,4 +136,4 @@ def cmd_soak(args: argparse.Namespace) -> int:
         )
     if args.log:
         print(f"  log written to {args.log}")
-    return 0
+    return code
