@@ -372,7 +372,17 @@ class QPController(Controller):
         return tau
 
     def _fallback(self, state: RobotState, t: float, reason: str) -> np.ndarray:
-        """Run the fallback chain after the QP failed; set :attr:`status`; return the torque."""
+        """Run the fallback chain after the QP failed; set :attr:`status`; return the torque.
+
+        The chain serves problems the QP could not, absurd but finite ones
+        among them (a target 1e300 m away): what overflows on a rung is not
+        finite, and the rung's own check passes to the next (the brake's
+        torque is finite whatever the state), so overflow warns nothing.
+        """
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            return self._fallback_chain(state, t, reason)
+
+    def _fallback_chain(self, state: RobotState, t: float, reason: str) -> np.ndarray:
         self.qp_failures += 1
         reasons = [f"QP: {reason}"]
         tau: np.ndarray | None = None
