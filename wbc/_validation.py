@@ -158,9 +158,10 @@ def rotation_matrix(name: str, value: Any) -> np.ndarray:
     except (TypeError, ValueError):  # strings, objects
         R = None
     if R is None or R.shape != (3, 3) or not np.all(np.isfinite(R)):
-        msg = f"{name} must be a finite (3, 3) rotation matrix, got {value!r}"
+        msg = f"{name} must be a finite (3, 3) rotation matrix, got {_describe(value)}"
         raise TaskDefinitionError(msg)
-    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0.0:
+    orthonormal = np.max(np.abs(R)) <= 1.0 + 1e-6 and np.allclose(R @ R.T, np.eye(3), atol=1e-6)  # no overflow
+    if not orthonormal or np.linalg.det(R) < 0.0:
         msg = f"{name} must be a rotation matrix (orthonormal, det +1), got {R.tolist()}"
         raise TaskDefinitionError(msg)
     return R
