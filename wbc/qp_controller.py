@@ -222,8 +222,17 @@ class QPController(Controller):
         return self.robot.clip_torque(tau)
 
     def safe_torque(self, h: np.ndarray, v: np.ndarray) -> np.ndarray:
-        r"""Return the brake torque :math:`\mathrm{clip}(h - D_{safe}\dot q)` [N·m]."""
-        return self.clip(h - self.safe_damping * v)
+        r"""Return the brake torque :math:`\mathrm{clip}(h - D_{safe}\dot q)` [N·m].
+
+        Where the dynamics overflowed (an absurd but finite velocity makes
+        :math:`h` infinite), the joint brakes with its whole torque against
+        its motion, so the brake's torque is finite whatever the state.
+        """
+        raw = h - self.safe_damping * v
+        if not np.all(np.isfinite(raw)):
+            against = -np.sign(np.nan_to_num(v, nan=0.0))
+            raw = np.where(np.isfinite(raw), raw, against * np.finfo(float).max)
+        return self.clip(raw)
 
     def jt_torque(self, state: RobotState, t: float) -> np.ndarray | None:
         r"""Return the J^T law of the first Cartesian task, clipped, or ``None`` without one [N·m].
@@ -363,7 +372,17 @@ class QPController(Controller):
         return tau
 
     def _fallback(self, state: RobotState, t: float, reason: str) -> np.ndarray:
-        """Run the fallback chain after the QP failed; set :attr:`status`; return the torque."""
+        """Run the fallback chain after the QP failed; set :attr:`status`; return the torque.
+
+        The chain serves problems the QP could not, absurd but finite ones
+        among them (a target 1e300 m away): what overflows on a rung is not
+        finite, and the rung's own check passes to the next (the brake's
+        torque is finite whatever the state), so overflow warns nothing.
+        """
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            return self._fallback_chain(state, t, reason)
+
+    def _fallback_chain(self, state: RobotState, t: float, reason: str) -> np.ndarray:
         self.qp_failures += 1
         reasons = [f"QP: {reason}"]
         tau: np.ndarray | None = None

@@ -22,8 +22,9 @@ steps the runner as many times as wall time asks).
 
 from __future__ import annotations
 
+import math
 import time
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TextIO
 
 import numpy as np
 
@@ -35,6 +36,10 @@ if TYPE_CHECKING:
 
     from wbc.controller import Controller
     from wbc.robot import Robot
+
+
+class LeaveRun(Exception):
+    """Raised by a controller (a timing wrapper) to leave the loop at once: never caught by the runner."""
 
 
 class Hook:
@@ -56,6 +61,74 @@ class Hook:
         """Called after MuJoCo's step, with the state read before it and the controller's time [µs]."""
 
 
+class StopRequest(Hook):
+    """Stops the run at the next step once :meth:`request` was called (a signal handler calls it).
+
+    The step under way when the request comes is finished and logged; the
+    next one is not taken, so a run's log ends on a whole step.
+    """
+
+    def __init__(self) -> None:
+        self.requested = False
+
+    def request(self) -> None:
+        """Ask the run to stop before its next step (safe to call from a signal handler)."""
+        self.requested = True
+
+    def before(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Stop the runner if asked."""
+        if self.requested:
+            runner.stop()
+
+
+class Progress(Hook):
+    """Reports a long run's progress on a text stream: simulated time done, wall time spent.
+
+    On a terminal one line is rewritten in place; elsewhere a line is
+    written at the first step and then every ``interval`` seconds of wall time.
+
+    Args:
+        stream: Where to write (``sys.stderr``).
+        steps: Steps the run will take.
+        label: What starts each line (``"wbc push"``).
+        interval: Wall time between two reports [s].
+    """
+
+    def __init__(self, stream: TextIO, steps: int, label: str, interval: float = 5.0) -> None:
+        self.stream, self.steps, self.label, self.interval = stream, steps, label, interval
+        self.tty = bool(getattr(stream, "isatty", lambda: False)())
+        self.begin = self.last = 0.0
+        self.written = False
+
+    def start(self, runner: Runner) -> None:
+        """Start the wall clock."""
+        self.begin = time.perf_counter()
+        self.last = -math.inf
+
+    def after(
+        self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, compute_us: float
+    ) -> None:
+        """Report if the interval has passed (checked every 100 steps)."""
+        if k % 100:
+            return
+        now = time.perf_counter()
+        if now - self.last < self.interval:
+            return
+        self.last = now
+        done = k + 1
+        line = (f"{self.label}: {done * runner.dt:.1f} s of {self.steps * runner.dt:g} s simulated "
+                f"({100.0 * done / self.steps:.1f} %) in {now - self.begin:.1f} s; Ctrl-C stops and keeps what ran")
+        self.stream.write(f"\r{line}" if self.tty else f"{line}\n")
+        self.stream.flush()
+        self.written = True
+
+    def close(self) -> None:
+        """End the in-place line on a terminal."""
+        if self.tty and self.written:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
 class Runner:
     """A controller on a robot's MuJoCo plant, stepped one control period at a time.
 
@@ -64,6 +137,9 @@ class Runner:
         controller: The controller; it is reset and started on the first step.
         hooks: The run's parts, called in order each step.
         q0: Start configuration [rad]; ``None`` for the robot's home.
+        catch_errors: Whether an exception the controller raises ends the run
+            (kept in :attr:`error`, the step not taken) instead of leaving
+            the loop; :func:`wbc.apps.scenario.run` sets it.
 
     Attributes:
         sim: The plant.
@@ -74,10 +150,18 @@ class Runner:
         xfrc: Extra wrenches on the bodies in the coming step, ``(n_body, 6)``
             [N, N·m], or ``None``; cleared after each step.
         stopped: Whether a hook stopped the run.
+        error: ``(t, exception)`` if the controller raised at time ``t`` (a
+            reference or a user callback that failed): the run stopped there,
+            that step not taken; ``None`` otherwise.
     """
 
     def __init__(
-        self, robot: Robot, controller: Controller, hooks: Sequence[Hook] = (), q0: np.ndarray | None = None
+        self,
+        robot: Robot,
+        controller: Controller,
+        hooks: Sequence[Hook] = (),
+        q0: np.ndarray | None = None,
+        catch_errors: bool = False,
     ) -> None:
         self.robot = robot
         self.controller = controller
@@ -88,6 +172,8 @@ class Runner:
         self.push_active = False
         self.xfrc: np.ndarray | None = None
         self.stopped = False
+        self.error: tuple[float, Exception] | None = None
+        self.catch_errors = catch_errors
         self._started = False
 
     @property
@@ -124,7 +210,17 @@ class Runner:
             self.push_active, self.xfrc = False, None
             return np.zeros(self.robot.nv)
         begin = time.perf_counter_ns()
-        tau = self.controller(q, v, t)
+        try:
+            tau = self.controller(q, v, t)
+        except LeaveRun:
+            raise
+        except Exception as error:  # a reference or callback that raised ends the run, kept
+            if not self.catch_errors:
+                raise
+            self.error = (t, error)
+            self.stopped = True
+            self.push_active, self.xfrc = False, None
+            return np.zeros(self.robot.nv)
         compute_us = (time.perf_counter_ns() - begin) * 1e-3
         sent = tau
         for hook in self.hooks:

@@ -11,13 +11,32 @@ import numpy as np
 from wbc._io import save_npz
 from wbc._validation import reference as validated_reference
 from wbc._validation import scalar, vector
-from wbc.exceptions import TaskDefinitionError
+from wbc.exceptions import TaskDefinitionError, WbcError
 from wbc.apps.runner import Hook, Runner
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+
     from wbc.controller import Controller
     from wbc.robot import Robot
     from wbc.trajectory import Reference
+
+
+class RunAborted(WbcError):
+    """The controller raised mid-run (a reference or a user callback that failed).
+
+    Attributes:
+        t: Time of the step that failed [s].
+        cause: What the controller raised.
+        log: The run's log up to that step (:class:`RunLog`), every step before it kept.
+    """
+
+    def __init__(self, t: float, cause: Exception, log: RunLog) -> None:
+        self.t, self.cause, self.log = t, cause, log
+        super().__init__(
+            f"the controller {log.controller!r} raised at t = {t:.6g} s (step {len(log.t)}): "
+            f"{type(cause).__name__}: {cause}; the log keeps the {len(log.t)} steps before it"
+        )
 
 
 @dataclass(frozen=True)
@@ -315,7 +334,9 @@ class RunRecorder(Hook):
         log["compute_us"][k] = compute_us
 
 
-def run(robot: Robot, controller: Controller, scenario: Scenario | None = None) -> RunLog:
+def run(
+    robot: Robot, controller: Controller, scenario: Scenario | None = None, hooks: Sequence[Hook] = ()
+) -> RunLog:
     """Run a controller through a scenario in MuJoCo and log every step.
 
     The loop is :class:`wbc.apps.runner.Runner`'s: MuJoCo computes the state
@@ -328,12 +349,17 @@ def run(robot: Robot, controller: Controller, scenario: Scenario | None = None) 
         controller: The controller; it is reset first.
         scenario: What to run; default the lab's push (the controller's own
             reference, 30 N along +x from 3 s for 1 s, 8 s).
+        hooks: More parts of the loop, called first each step (a
+            :class:`wbc.apps.runner.StopRequest` ends the run early: the log
+            then holds the steps taken, ``meta["stopped_at_s"]`` says when).
 
     Returns:
-        The log of every step.
+        The log of every step taken.
 
     Raises:
         TaskDefinitionError: No reference in the scenario and none in the controller.
+        RunAborted: The controller raised mid-run (a failing reference or
+            callback); the exception's ``log`` keeps every step before it.
     """
     scenario = scenario or Scenario()
     reference = scenario.reference or controller.reference
@@ -344,18 +370,28 @@ def run(robot: Robot, controller: Controller, scenario: Scenario | None = None) 
         )
         raise TaskDefinitionError(msg)
     push = scenario.push
-    runner = Runner(robot, controller, q0=scenario.q0)
+    runner = Runner(robot, controller, q0=scenario.q0, catch_errors=True)
     n = runner.steps_for(scenario.duration)
     recorder = RunRecorder(robot, reference, n)
-    runner.hooks = [PushHook(push), recorder]
+    runner.hooks = [*hooks, PushHook(push), recorder]
     runner.run(n)
     lim = robot.limits
-    return RunLog(
-        controller=controller.name, **recorder.arrays, tau_limit=lim.tau_max.copy(),
+    taken = runner.k
+    arrays = recorder.arrays if taken == n else {name: array[:taken] for name, array in recorder.arrays.items()}
+    meta: dict[str, Any] = {**describe(controller), "dt": runner.dt}
+    if runner.stopped:
+        meta["stopped_at_s"] = taken * runner.dt
+    log = RunLog(
+        controller=controller.name, **arrays, tau_limit=lim.tau_max.copy(),
         q_lower=lim.q_lower.copy(), q_upper=lim.q_upper.copy(), push=push,
-        qp_failures=controller.qp_failures, meta={**describe(controller), "dt": runner.dt},
+        qp_failures=controller.qp_failures, meta=meta,
         **fallback_report(controller),
     )
+    if runner.error is not None:
+        t_error, cause = runner.error
+        log.meta["error"] = f"at t = {t_error:.6g} s: {type(cause).__name__}: {cause}"
+        raise RunAborted(t_error, cause, log) from cause
+    return log
 
 
 def fallback_report(controller: Controller) -> dict[str, Any]:

@@ -62,6 +62,7 @@ from wbc.status import FALLBACK_CHAIN
 from wbc.trajectory import Circle
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
     from pathlib import Path
 
     from wbc.qp_controller import QPController
@@ -469,7 +470,7 @@ class SoakLog:
         rate = np.abs(np.diff(self.tau, axis=0))[fine] / self.dt
         recovery = [r.recovery for r in counted if r.recovery is not None]
         kp = self.meta.get("kp")
-        return {
+        figures = {
             "controller": self.controller,
             "seed": self.schedule.seed,
             "duration_s": self.schedule.duration,
@@ -499,6 +500,31 @@ class SoakLog:
             "step_us_p50": float(np.percentile(self.compute_us, 50)),
             "step_us_p99": float(np.percentile(self.compute_us, 99)),
         }
+        return {**figures, **self._notes(figures, records)}
+
+    def _notes(self, figures: dict[str, Any], records: list[PushRecord]) -> dict[str, str]:
+        """A ``*_note`` key saying why for each figure that has no sample (``None``)."""
+        below = [r for r in records if r.magnitude < RECOVERY_FORCE_BELOW_N]
+        if not records:
+            eligible = f"no push in the run ({self.schedule.duration:g} s)"
+        elif not below:
+            eligible = (f"no push under {RECOVERY_FORCE_BELOW_N:g} N among the {len(records)} pushes "
+                        "(only those count)")
+        else:
+            eligible = (f"all {len(below)} pushes under {RECOVERY_FORCE_BELOW_N:g} N were excluded: "
+                        + "; ".join(sorted({str(r.excluded) for r in below})))
+        notes = {}
+        if figures["recovered_within_2s"] is None:
+            notes["recovered_within_2s_note"] = eligible
+        if figures["max_recovery_s"] is None:
+            notes["max_recovery_s_note"] = eligible if not figures["recovery_pushes"] else (
+                f"none of the {figures['recovery_pushes']} counted pushes came back within the error band"
+            )
+        if figures["tau_rate_limit_nm_s"] is None:
+            notes["tau_rate_limit_nm_s_note"] = "the stack has no torque-rate limit"
+        if figures["max_tracking_error_m"] is None:
+            notes["max_tracking_error_m_note"] = "the run has no step"
+        return notes
 
     def save(self, path: str | Path) -> Path:
         """Write the steps, the schedule, the per-push records and the summary to an ``.npz`` file.
@@ -582,6 +608,7 @@ def run_soak(
     schedule: SoakSchedule,
     reference: Reference,
     q0: np.ndarray | None = None,
+    hooks: Sequence[Hook] = (),
 ) -> SoakLog:
     """Run a controller through a soak schedule in MuJoCo.
 
@@ -600,6 +627,9 @@ def run_soak(
         schedule: The events.
         reference: The reference the tracking error is measured against.
         q0: Start configuration [rad]; default the robot's home.
+        hooks: More parts of the loop, called first (a
+            :class:`wbc.apps.runner.StopRequest` ends the soak early: the log
+            holds the steps taken and ``meta["stopped_at_s"]`` says when).
 
     Returns:
         The log.
@@ -608,17 +638,21 @@ def run_soak(
     dt = runner.dt
     n = runner.steps_for(schedule.duration)
     recorder = _SoakRecorder(robot, schedule, reference, n)
-    runner.hooks = [recorder]
+    runner.hooks = [*hooks, recorder]
     runner.run(n)
-    t_log, q_log, tau_log, err = recorder.t, recorder.q, recorder.tau, recorder.err
-    compute_us, load, levels = recorder.compute_us, recorder.load, recorder.levels
+    k = runner.k
+    t_log, q_log, tau_log, err = recorder.t[:k], recorder.q[:k], recorder.tau[:k], recorder.err[:k]
+    compute_us, load, levels = recorder.compute_us[:k], recorder.load[:k], recorder.levels[:k]
+    meta = describe(controller)
+    if runner.stopped:
+        meta["stopped_at_s"] = k * dt
     fallbacks = {key: int(controller.fallbacks[key]) for key in FALLBACK_LEVELS}
     lim = robot.limits
     return SoakLog(
         controller=controller.name, schedule=schedule, t=t_log, q=q_log, tau=tau_log, error=err,
         level=levels.astype(str), compute_us=compute_us, tau_limit=lim.tau_max.copy(),
         q_lower=lim.q_lower.copy(), q_upper=lim.q_upper.copy(), dt=dt, fallbacks=fallbacks,
-        tau_rate_limit=torque_rate_limit(controller), meta=describe(controller), load=load,
+        tau_rate_limit=torque_rate_limit(controller), meta=meta, load=load,
     )
 
 
@@ -635,6 +669,7 @@ def soak(
     solver: str | None = None,
     start: str = "ik",
     posture_stiffness: float | None = None,
+    hooks: Sequence[Hook] = (),
 ) -> SoakLog:
     """Draw a schedule, build a stack on the lab's circle with its jumps, and run the soak.
 
@@ -651,6 +686,7 @@ def soak(
             [N·m/rad], >= 0; ``None`` for the stacks' default
             (:data:`wbc.stacks.POSTURE_STIFFNESS`). 0 makes the impedance stack
             the lab's law exactly.
+        hooks: More parts of the loop (:func:`run_soak`).
 
     Raises:
         TaskDefinitionError: An unknown controller or start, or a bad number.
@@ -674,4 +710,4 @@ def soak(
         from wbc.ik import solve_position_ik
 
         q0 = solve_position_ik(robot, reference(0.0)[0])
-    return run_soak(robot, ctrl, schedule, reference, q0)
+    return run_soak(robot, ctrl, schedule, reference, q0, hooks)
