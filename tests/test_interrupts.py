@@ -43,6 +43,10 @@ def _interrupt_after_progress(argv, cwd, lines=2):
         watchdog.cancel()
         if proc.poll() is None:
             proc.kill()
+            proc.wait()
+        for pipe in (proc.stdout, proc.stderr):  # closed on every path, a failed one included
+            if pipe is not None:
+                pipe.close()
     return proc.returncode, out, "".join(seen) + err
 
 

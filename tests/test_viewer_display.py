@@ -328,6 +328,9 @@ def drive(display: str, workdir: Path) -> Session:
         if process.poll() is None:
             process.kill()
             process.wait()
+        for pipe in (process.stdout, process.stderr):  # closed on every path, a failed one included
+            if pipe is not None:
+                pipe.close()
     with log_path.open(encoding="utf-8") as file:
         rows = list(csv.DictReader(file))
     session.log = {name: np.array([r[name] for r in rows], dtype=str if name == "controller" else float)

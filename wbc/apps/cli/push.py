@@ -200,7 +200,9 @@ def cmd_push(args: argparse.Namespace) -> int:
     duration = None if args.viewer and args.duration is None else (8.0 if args.duration is None else args.duration)
     check_output("--log", args.log)
     check_output("--video", args.video)
-    if args.push_start is not None and duration is not None:
+    if args.push_start is not None and duration is not None and not args.viewer:
+        # In the live viewer Enter pushes whenever asked: a scheduled push after the end only
+        # means that none is scheduled, which the display test relies on.
         check_push_window(args.push_start, duration)
     push_start = DEFAULT_PUSH_START if args.push_start is None else args.push_start
 
