@@ -6,7 +6,11 @@ tests that ought to fail. The script copies the working tree (uncommitted
 changes included, ``.git`` and caches left out) into a temporary folder,
 checks that the tests pass there unmutated, then for each mutation edits the
 copy, runs its tests with ``PYTHONPATH`` on the copy, and puts the file back.
-The real tree is never written to.
+The real tree is never written to. A mutation of a file numba compiles
+into the cached kernels (``wbc/_kernels.py``, ``wbc/kernels/``, and the
+modules whose constants they read) runs on an empty numba cache, since numba
+would keep serving a kernel compiled from the unmutated callee; the unmutated
+cache (and the file's timestamp) is put back afterwards.
 
 A mutation whose text no longer matches (the code moved) is an ``error`` row,
 never skipped: update its ``old`` text (each target is one exact line, easy
@@ -38,17 +42,25 @@ from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+#: numba's cache in the copy (``NUMBA_CACHE_DIR`` of every test run there).
+NUMBA_CACHE = ".numba-cache"
 
-#: The push scenario per controller and per path, end to end.
+#: The push scenario per controller (through the compiled step, as ``wbc push`` builds the stacks)
+#: and per path (the general path's KKT shortcut and the solver), end to end.
 SCENARIOS = ("tests/test_scenarios.py",)
+#: The same scenario on the general path and the solver only (``compiled=False``).
+SCENARIO_PATHS = ("tests/test_scenarios.py::test_every_path_gives_the_push_figures",)
 #: The 10 N hybrid wipe's figures and its limits, end to end.
 WIPE = (
     "tests/test_wipe.py::test_hybrid_holds_the_force_and_the_path[10.0]",
     "tests/test_wipe.py::test_limits_sensor_and_contacts[hybrid10]",
 )
-#: Unit tests: the QP against the closed forms with no limit (every path and solver).
+#: Unit tests: the QP against the closed forms with no limit (the compiled step, the KKT
+#: shortcut and every solver, each case asserting which path it reached).
 CLOSED_FORM_OSC = "tests/test_closed_form.py::test_osc_qp_is_closed_form_osc_without_limits"
 CLOSED_FORM_IMPEDANCE = "tests/test_closed_form.py::test_impedance_qp_is_the_jt_law_without_limits"
+#: Unit tests: the compiled step against the reference path, step by step.
+COMPILED = "tests/test_compiled_step.py"
 
 
 @dataclass(frozen=True)
@@ -77,28 +89,36 @@ class Mutation:
 MUTATIONS = [
     # --- the eight of the issue ------------------------------------------------------------
     Mutation(
-        "osc-damping-sign-general", "wbc/_kernels.py",
+        "osc-damping-sign-general", "wbc/tasks/osc_task.py",
+        "J, self.jacobian_dot_v(ee), state.M_inv, e, ed, xdd_d, self.stiffness, self.damping_ratio,",
+        "J, self.jacobian_dot_v(ee), state.M_inv, e, ed, xdd_d, self.stiffness, -self.damping_ratio,",
+        (CLOSED_FORM_OSC,), (*SCENARIO_PATHS,),
+        "OSC task-space damping with its sign flipped on the reference path (OSCTask.compute_residual)",
+    ),
+    Mutation(
+        "osc-damping-sign-compiled", "wbc/kernels/assembly.py",
+        "                                   params[p + 31], D_fixed)\n",
+        "                                   -params[p + 31], D_fixed)\n",
+        (CLOSED_FORM_OSC, COMPILED), (*SCENARIOS,),
+        "OSC task-space damping with its sign flipped in the compiled step (assemble_step)",
+    ),
+    Mutation(
+        "osc-damping-sign-kernel", "wbc/_kernels.py",
         "    F = K * e + Ded\n", "    F = K * e - Ded\n",
         (CLOSED_FORM_OSC,), (*SCENARIOS,),
-        "OSC task-space damping with its sign flipped (general path, osc_terms)",
+        "OSC task-space damping with its sign flipped in osc_terms (both paths)",
     ),
     Mutation(
-        "osc-damping-sign-compiled", "wbc/_kernels.py",
-        "                F[i] = K[i] * e[i] + gain * acc\n", "                F[i] = K[i] * e[i] - gain * acc\n",
-        (CLOSED_FORM_OSC,), (*SCENARIOS,),
-        "OSC task-space damping with its sign flipped (compiled step, two_level_step)",
-    ),
-    Mutation(
-        "h-dropped-compiled", "wbc/_kernels.py",
-        "        tau[i] = acc + h[i]\n", "        tau[i] = acc\n",
-        (CLOSED_FORM_OSC, CLOSED_FORM_IMPEDANCE), (*SCENARIOS,),
-        "the bias h (gravity, Coriolis) left out of the compiled step's torque",
+        "h-dropped-compiled", "wbc/kernels/assembly.py",
+        "            tau[:] = mv(M, x) + h\n", "            tau[:] = mv(M, x)\n",
+        (CLOSED_FORM_OSC, CLOSED_FORM_IMPEDANCE, COMPILED), (*SCENARIOS,),
+        "the bias h (gravity, Coriolis) left out of the compiled step's torque (assemble_step)",
     ),
     Mutation(
         "h-dropped-general", "wbc/qp_controller.py",
-        "            tau = state.M @ ddq + state.h\n", "            tau = state.M @ ddq\n",
+        "            tau = M @ ddq + h\n", "            tau = M @ ddq\n",
         (CLOSED_FORM_OSC, CLOSED_FORM_IMPEDANCE), (*SCENARIOS, *WIPE),
-        "the bias h left out of the general path's torque (QPController.compute)",
+        "the bias h left out of the reference path's torque, tau = M ddq + h (QPController.compute)",
     ),
     Mutation(
         "viable-bound-off-by-one", "wbc/_kernels.py",
@@ -115,11 +135,11 @@ MUTATIONS = [
         "the last-line torque clip reduced to the box, no torque-rate band (TorqueLimit.clip)",
     ),
     Mutation(
-        "rate-band-box-compiled", "wbc/compiled_step.py",
-        "            banded = tl.rate is not None and tl.previous is not None\n",
-        "            banded = False\n",
-        ("tests/test_compiled_step.py", "tests/test_torque_rate.py"), (*SCENARIOS,),
-        "the compiled step's torque-rate band reduced to the box (its check and its clip)",
+        "rate-band-box-compiled", "wbc/limits/torque_limit.py",
+        "        out[2 * n] = 0.0 if self.rate is None else 1.0\n",
+        "        out[2 * n] = 0.0\n",
+        (COMPILED, "tests/test_torque_rate.py"), (*SCENARIOS,),
+        "the compiled step's torque-rate band reduced to the box (its rows and its clip read this flag)",
     ),
     Mutation(
         "hybrid-p-term-sign", "wbc/tasks/hybrid_force_task.py",
@@ -142,8 +162,16 @@ MUTATIONS = [
     ),
     # --- more ------------------------------------------------------------------------------
     Mutation(
+        "impedance-damping-sign-compiled", "wbc/kernels/assembly.py",
+        "            F = K * e + params[p + 25:p + 25 + dim] * ed\n",
+        "            F = K * e - params[p + 25:p + 25 + dim] * ed\n",
+        (CLOSED_FORM_IMPEDANCE, COMPILED), (*SCENARIOS,),
+        "the impedance task's Cartesian damping with its sign flipped in the compiled step",
+    ),
+    Mutation(
         "jt-joint-damping-sign", "wbc/baselines/jt_impedance.py",
-        "        tau = J.T @ F - self.kq * v + state.h\n", "        tau = J.T @ F + self.kq * v + state.h\n",
+        "        tau = J.T @ F - self.joint_damping * v + state.h\n",
+        "        tau = J.T @ F + self.joint_damping * v + state.h\n",
         ("tests/test_jt_impedance.py",), (*SCENARIOS,),
         "the lab's law with its joint damping pushing instead of damping",
     ),
@@ -152,7 +180,7 @@ MUTATIONS = [
         "            Ded = (2.0 * zeta * math.sqrt(K[0])) * _matvec(Lam_half, ed)\n",
         "            Ded = (1.0 * zeta * math.sqrt(K[0])) * _matvec(Lam_half, ed)\n",
         (CLOSED_FORM_OSC,), (*SCENARIOS,),
-        "critical damping 2 zeta sqrt(K) halved on the general path (osc_terms)",
+        "critical damping 2 zeta sqrt(K) halved in osc_terms (both paths)",
     ),
     Mutation(
         "feed-forward-sign", "wbc/trajectory.py",
@@ -186,7 +214,7 @@ def copy_tree(destination: Path) -> None:
 
 def run_tests(tree: Path, nodes: tuple[str, ...] | list[str], timeout: float) -> tuple[int, list[str], str]:
     """Run pytest on ``tree`` (stopping at the first failure); return its exit code, the failing tests, its output's tail."""
-    env = {**os.environ, "PYTHONPATH": str(tree), "NUMBA_CACHE_DIR": str(tree / ".numba-cache")}
+    env = {**os.environ, "PYTHONPATH": str(tree), "NUMBA_CACHE_DIR": str(tree / NUMBA_CACHE)}
     command = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", "-rf", *nodes]
     try:
         done = subprocess.run(command, cwd=tree, env=env, capture_output=True, text=True, timeout=timeout, check=False)
@@ -208,6 +236,36 @@ def apply(tree: Path, mutation: Mutation) -> str | None:
     return text
 
 
+def compiled_sources(tree: Path) -> set[str]:
+    """Files whose code ends up in numba's cached kernels: the modules with ``@njit`` and the ``wbc`` modules they import.
+
+    numba checks a cached kernel against its own file only (its timestamp and
+    size), not against the files of the kernels and constants it calls: a
+    mutation of ``wbc/_kernels.py`` would leave the cached
+    ``wbc/kernels/assembly.py`` kernels unmutated. A mutation of one of these
+    files therefore runs on an empty cache (numba compiles the kernels again,
+    about a minute).
+    """
+    found: set[str] = set()
+    for path in (tree / "wbc").rglob("*.py"):
+        text = path.read_text()
+        if "@njit" not in text:
+            continue
+        found.add(path.relative_to(tree).as_posix())
+        for module in re.findall(r"^from (wbc[\w.]*) import", text, re.MULTILINE):
+            stem = module.replace(".", "/")
+            found.add(f"{stem}/__init__.py" if (tree / stem).is_dir() else f"{stem}.py")
+    return found
+
+
+def covered(nodes: set[str]) -> list[str]:
+    """``nodes`` without those another one already selects (a file and a test in it), sorted."""
+    return sorted(
+        n for n in nodes
+        if not any(m != n and n.startswith((m + "::", m + "[")) for m in nodes)
+    )
+
+
 def verdict(code: int, failed: list[str], tail: str) -> str:
     """One cell of the table: what a group of tests did with a mutation."""
     if code == 0:
@@ -224,27 +282,46 @@ def run(mutations: list[Mutation], timeout: float, baseline: bool = True) -> lis
     with tempfile.TemporaryDirectory(prefix="wbc-mutations-") as tmp:
         tree = Path(tmp) / "repo"
         copy_tree(tree)
+        cache = tree / NUMBA_CACHE
+        pristine = Path(tmp) / "numba-cache-unmutated"
+        kernels = compiled_sources(tree)
         if baseline:
-            union = sorted({node for m in mutations for node in (*m.unit, *m.scenario)})
+            union = covered({node for m in mutations for node in (*m.unit, *m.scenario)})
+            start = time.perf_counter()
             code, failed, tail = run_tests(tree, union, timeout * 4)
             if code != 0:
                 print(f"the tests fail on the unmutated copy (exit {code}): {failed}\n{tail}", file=sys.stderr)
                 raise SystemExit(1)
+            print(f"baseline: {len(union)} test groups pass unmutated ({time.perf_counter() - start:.0f} s)",
+                  file=sys.stderr)
+            if cache.is_dir():
+                shutil.copytree(cache, pristine)
         for mutation in mutations:
             start = time.perf_counter()
             row = {"name": mutation.name, "file": mutation.file, "unit": "-", "scenario": "-"}
+            path = tree / mutation.file
+            stat = path.stat() if path.is_file() else None
             original = apply(tree, mutation)
             if original is None:
                 row.update(result="error", unit="text not found exactly once: update the mutation", seconds=0.0)
                 rows.append(row)
                 continue
+            compiled = mutation.file in kernels
+            if compiled:
+                shutil.rmtree(cache, ignore_errors=True)
             try:
                 for group in ("unit", "scenario"):
                     nodes = getattr(mutation, group)
                     if nodes:
                         row[group] = verdict(*run_tests(tree, nodes, timeout))
             finally:
-                (tree / mutation.file).write_text(original)
+                path.write_text(original)
+                # The original timestamp too, so that the unmutated cache is valid again.
+                os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns))
+                if compiled:
+                    shutil.rmtree(cache, ignore_errors=True)
+                    if pristine.is_dir():
+                        shutil.copytree(pristine, cache)
             cells = [row[g] for g in ("unit", "scenario") if row[g] != "-"]
             if any(c.startswith("error") for c in cells):
                 row["result"] = "error"
@@ -254,7 +331,8 @@ def run(mutations: list[Mutation], timeout: float, baseline: bool = True) -> lis
                 row["result"] = "survived"
             row["seconds"] = round(time.perf_counter() - start, 1)
             rows.append(row)
-            print(f"{mutation.name}: {row['result']} ({row['seconds']} s)", file=sys.stderr)
+            print(f"{mutation.name}: {row['result']} ({row['seconds']} s): {row['unit']} | {row['scenario']}",
+                  file=sys.stderr, flush=True)
     return rows
 
 
