@@ -170,10 +170,17 @@ MUTATIONS = [
     ),
     Mutation(
         "jt-joint-damping-sign", "wbc/baselines/jt_impedance.py",
+        "        return J.T @ F - self.joint_damping * v + h\n",
+        "        return J.T @ F + self.joint_damping * v + h\n",
+        ("tests/test_jt_impedance.py",), (*SCENARIOS,),
+        "the lab's law (wbc push --controller jt) with its joint damping pushing instead of damping",
+    ),
+    Mutation(
+        "jt-null-space-joint-damping-sign", "wbc/baselines/jt_impedance.py",
         "        tau = J.T @ F - self.joint_damping * v + state.h\n",
         "        tau = J.T @ F + self.joint_damping * v + state.h\n",
-        ("tests/test_jt_impedance.py",), (*SCENARIOS,),
-        "the lab's law with its joint damping pushing instead of damping",
+        ("tests/test_jt_impedance.py",), (),
+        "the same sign flip in the lab's law with a null-space posture (JTImpedance.compute)",
     ),
     Mutation(
         "osc-critical-damping-halved", "wbc/_kernels.py",
