@@ -26,6 +26,29 @@ def random_state(robot: Robot, rng: np.random.Generator, speed: float = 1.0) -> 
     return q, v
 
 
+def floating_random_state(robot, rng: np.random.Generator, spread: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """A random state of a floating-base robot: the base within ``spread`` [m] of the origin in any
+    orientation, the joints uniformly in range, velocities standard normal (Pinocchio's coordinates)."""
+    import pinocchio as pin
+
+    q = pin.neutral(robot.pin_model)
+    q[:3] = rng.normal(0.0, spread, 3)
+    quat = rng.normal(size=4)
+    q[3:7] = quat / np.linalg.norm(quat)
+    q[7:] = rng.uniform(robot.q_lower, robot.q_upper)
+    return q, rng.normal(0.0, 1.0, robot.nv)
+
+
+def close_pipes(process) -> None:
+    """Kill ``process`` if it still runs, wait for it, and close its pipes (on every path, a failed one too)."""
+    if process.poll() is None:
+        process.kill()
+        process.wait()
+    for pipe in (process.stdin, process.stdout, process.stderr):
+        if pipe is not None:
+            pipe.close()
+
+
 @dataclass
 class MujocoTruth:
     """Quantities computed by MuJoCo alone at one state, in Pinocchio's joint order."""

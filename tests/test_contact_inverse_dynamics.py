@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
+from helpers import floating_random_state
 
 from wbc.baselines import ContactInverseDynamics
 from wbc.exceptions import FrameNotFound, TaskDefinitionError
@@ -29,21 +30,12 @@ def robot():
     return go2()
 
 
-def random_state(r, rng):
-    q = pin.neutral(r.pin_model)
-    q[:3] = rng.normal(0.0, 0.3, 3)
-    quat = rng.normal(size=4)
-    q[3:7] = quat / np.linalg.norm(quat)
-    q[7:] = rng.uniform(r.q_lower, r.q_upper)
-    return q, rng.normal(0.0, 1.0, r.nv)
-
-
 def test_the_torque_and_forces_give_back_the_acceleration_and_hold_the_feet(rng):
     r = robot()
     law = ContactInverseDynamics(r, stiffness=rng.uniform(50.0, 500.0, r.nv))
     model, data = r.pin_model, r.pin_model.createData()
     for _ in range(10):
-        q, v = random_state(r, rng)
+        q, v = floating_random_state(r, rng, spread=0.3)
         tau = law(q, v, 0.0)
         pin.computeJointJacobians(model, data, q)
         pin.forwardKinematics(model, data, q, v, np.zeros(r.nv))
@@ -66,7 +58,7 @@ def test_the_contact_wrenches_are_the_rate_of_centroidal_momentum_plus_the_weigh
     law = ContactInverseDynamics(r)
     model, data = r.pin_model, r.pin_model.createData()
     for _ in range(10):
-        q, v = random_state(r, rng)
+        q, v = floating_random_state(r, rng, spread=0.3)
         law(q, v, 0.0)
         dh = pin.computeCentroidalMomentumTimeVariation(model, data, q, v, law.acceleration)
         com = data.com[0]
@@ -123,9 +115,13 @@ def test_the_go2_stands_on_the_forces_mujoco_finds():
     # MuJoCo holds the robot up: its normal forces sum to the weight.
     np.testing.assert_allclose(theirs[late, :, 2].sum(axis=1), r.mass * GRAVITY, rtol=1e-3)
     # The law's forces are the ones MuJoCo's contact solver finds, foot by foot, within 3 %
-    # (measured 0.6-1.5 %: the law's forces balance its own planned acceleration, the plant's are at rest).
+    # (measured 0.7-1.1 %: the law's forces balance its own planned acceleration, the plant's are at rest).
     assert np.all(ours[late, :, 2] > 0.0), "a foot would have to pull"
     np.testing.assert_allclose(ours[late, :, 2], theirs[late, :, 2], rtol=0.03)
+    gap = np.max(np.abs(ours[late, :, 2] / theirs[late, :, 2] - 1.0), axis=0)
+    print(f"drift {drift * 1e3:.2f} mm, slip {slip * 1e3:.2f} mm; MuJoCo's normal forces "  # shown with -s
+          f"{np.round(theirs[-1, :, 2], 1).tolist()} N (sum {theirs[-1, :, 2].sum():.1f} N), the law's within "
+          f"{np.round(100 * gap, 1).tolist()} % of them")
     friction = np.linalg.norm(ours[late, :, :2], axis=2) / ours[late, :, 2]
     assert np.max(friction) < 0.1, "the stance needs almost no friction"
 
@@ -139,7 +135,7 @@ def test_bad_input_is_named():
     with pytest.raises(TaskDefinitionError, match="stiffness"):
         ContactInverseDynamics(r, stiffness=-1.0)
     law = ContactInverseDynamics(r)
-    with pytest.raises(TaskDefinitionError, match=r"q must be a finite configuration of shape \(19,\)"):
+    with pytest.raises(TaskDefinitionError, match=r"q must have shape \(19,\)"):
         law(np.zeros(18), np.zeros(r.nv), 0.0)
     with pytest.raises(TaskDefinitionError, match="v must be finite"):
         law(r.standing, np.full(r.nv, np.nan), 0.0)

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import close_pipes
 
 import wbc
 from wbc.apps.cli._common import INTERRUPTED
@@ -41,12 +42,7 @@ def _interrupt_after_progress(argv, cwd, lines=2):
         out, err = proc.communicate(timeout=120)
     finally:
         watchdog.cancel()
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        for pipe in (proc.stdout, proc.stderr):  # closed on every path, a failed one included
-            if pipe is not None:
-                pipe.close()
+        close_pipes(proc)
     return proc.returncode, out, "".join(seen) + err
 
 

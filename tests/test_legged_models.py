@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
+from helpers import floating_random_state
 
 from wbc.exceptions import TaskDefinitionError
 from wbc.robots.legged import g1, go2
@@ -33,17 +34,6 @@ def legged(name):
 @pytest.fixture(params=["go2", "g1"])
 def robot(request):
     return legged(request.param)
-
-
-def random_state(robot, rng):
-    """A random floating-base state: base anywhere near the origin in any orientation, joints in range."""
-    q = pin.neutral(robot.pin_model)
-    q[:3] = rng.normal(0.0, 0.5, 3)
-    quat = rng.normal(size=4)
-    q[3:7] = quat / np.linalg.norm(quat)
-    q[7:] = rng.uniform(robot.q_lower, robot.q_upper)
-    v = rng.normal(0.0, 1.0, robot.nv)
-    return q, v
 
 
 def mujoco_at(robot, q, v):
@@ -75,7 +65,7 @@ def test_sizes_mass_and_motors(robot):
 
 def test_the_mapping_round_trips_and_normalises_nothing_silently(robot, rng):
     for _ in range(10):
-        q, v = random_state(robot, rng)
+        q, v = floating_random_state(robot, rng)
         qpos, qvel = robot.to_mujoco(q, v)
         assert qpos[3] == q[6]  # MuJoCo's quaternion is w first
         back_q, back_v = robot.from_mujoco(qpos, qvel)
@@ -93,7 +83,7 @@ def test_mass_matrix_and_bias_agree(robot, rng):
     data = robot.pin_model.createData()
     worst_m = worst_h = 0.0
     for _ in range(10):
-        q, v = random_state(robot, rng)
+        q, v = floating_random_state(robot, rng)
         m, d = mujoco_at(robot, q, v)
         M_mj = np.zeros((m.nv, m.nv))
         mujoco.mj_fullM(m, d, M_mj)
@@ -103,6 +93,7 @@ def test_mass_matrix_and_bias_agree(robot, rng):
         h = pin.rnea(robot.pin_model, data, q, v, np.zeros(robot.nv))
         worst_m = max(worst_m, rel(T.T @ M_mj @ T, M))
         worst_h = max(worst_h, rel(robot.bias_from_mujoco(q, v, M_mj, d.qfrc_bias), h))
+    print(f"{robot.name}: M {worst_m:.1e}, h {worst_h:.1e} relative, worst of 10 states")  # shown with -s
     assert worst_m < REL, f"{robot.name}: mass matrices differ by {worst_m:.2e} relative"
     assert worst_h < REL, f"{robot.name}: biases differ by {worst_h:.2e} relative"
 
@@ -111,7 +102,7 @@ def test_gravity_on_the_base_is_the_weight(robot, rng):
     """At rest the base rows of h are the robot's weight and its moment, in the base frame (Newton-Euler)."""
     data = robot.pin_model.createData()
     for _ in range(5):
-        q, _ = random_state(robot, rng)
+        q, _ = floating_random_state(robot, rng)
         h = pin.rnea(robot.pin_model, data, q, np.zeros(robot.nv), np.zeros(robot.nv))
         R = robot.base_rotation(q)
         com = pin.centerOfMass(robot.pin_model, data, q)
@@ -125,7 +116,7 @@ def test_gravity_on_the_base_is_the_weight(robot, rng):
 def test_every_link_pose_and_the_feet_jacobians_agree(robot, rng):
     model, data = robot.pin_model, robot.pin_model.createData()
     for _ in range(5):
-        q, v = random_state(robot, rng)
+        q, v = floating_random_state(robot, rng)
         m, d = mujoco_at(robot, q, v)
         pin.computeJointJacobians(model, data, q)
         pin.framesForwardKinematics(model, data, q)

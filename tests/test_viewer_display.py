@@ -34,6 +34,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+from helpers import close_pipes
 
 pytestmark = pytest.mark.slow
 
@@ -325,12 +326,7 @@ def drive(display: str, workdir: Path) -> Session:
         session.returncode = process.returncode
         session.stderr = stderr
     finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait()
-        for pipe in (process.stdout, process.stderr):  # closed on every path, a failed one included
-            if pipe is not None:
-                pipe.close()
+        close_pipes(process)
     with log_path.open(encoding="utf-8") as file:
         rows = list(csv.DictReader(file))
     session.log = {name: np.array([r[name] for r in rows], dtype=str if name == "controller" else float)

@@ -346,19 +346,19 @@ def frames(
 OVERLAY_RGB = tuple(tuple(round(255 * c) for c in rgba[:3]) for rgba in (TARGET_RGBA, PATH_RGBA, PUSH_RGBA))
 
 
-def gif_palette(frames: Sequence[np.ndarray], samples: int = 8) -> Any:
-    """One 256-colour palette for a whole GIF: the overlays' colours, and the rest median-cut from the frames.
+def gif_palette(first: np.ndarray) -> Any:
+    """One 256-colour palette for a whole GIF: the overlays' colours, the rest median-cut from the first frame.
 
     A GIF frame holds at most 256 colours. Quantizing each frame on its own
     (to 48 colours, as before) let the thin green, orange and red overlays
     fall into the robot's greys; a palette shared by every frame keeps them,
-    and the colours do not flicker between frames.
+    and the colours do not flicker between frames. The scene's own colours
+    (the arm, the floor, the caption) are those of the first frame.
     """
     from PIL import Image
 
-    picked = [frames[i] for i in np.linspace(0, len(frames) - 1, min(samples, len(frames))).astype(int)]
     free = 256 - len(OVERLAY_RGB)
-    scene = Image.fromarray(np.vstack(picked)).quantize(colors=free, method=Image.Quantize.MEDIANCUT)
+    scene = Image.fromarray(first).quantize(colors=free, method=Image.Quantize.MEDIANCUT)
     colours = list(scene.getpalette() or [])[: 3 * free]
     colours += [0] * (3 * free - len(colours))
     palette = Image.new("P", (1, 1))
@@ -377,12 +377,14 @@ def write_video(path: str | Path, images: Iterator[np.ndarray] | Sequence[np.nda
     if path.suffix.lower() == ".gif":
         from PIL import Image
 
-        frames = list(images)
-        if not frames:
+        pictures = []
+        palette = None
+        for image in images:  # quantized as they come: the frames are never all held in full colour
+            palette = gif_palette(image) if palette is None else palette
+            pictures.append(Image.fromarray(image).quantize(palette=palette, dither=Image.Dither.NONE))
+        if not pictures:
             msg = "no frames to write"
             raise VideoError(msg)
-        palette = gif_palette(frames)
-        pictures = [Image.fromarray(image).quantize(palette=palette, dither=Image.Dither.NONE) for image in frames]
         pictures[0].save(path, save_all=True, append_images=pictures[1:], duration=round(1000.0 / fps), loop=0,
                          optimize=False, disposal=1)
         return len(pictures)

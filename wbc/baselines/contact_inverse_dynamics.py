@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from wbc._validation import nonnegative_vector
+from wbc._validation import nonnegative_vector, vector
 from wbc.exceptions import FrameNotFound, TaskDefinitionError
 
 if TYPE_CHECKING:
@@ -72,6 +72,7 @@ class ContactInverseDynamics:
     ) -> None:
         self.robot = robot
         self._data = robot.pin_model.createData()
+        self._zero = np.zeros(robot.nv)
         self.stiffness = nonnegative_vector("stiffness", stiffness, robot.nv)
         self.damping = (
             2.0 * np.sqrt(self.stiffness) if damping is None else nonnegative_vector("damping", damping, robot.nv)
@@ -82,10 +83,7 @@ class ContactInverseDynamics:
         self.acceleration = np.zeros(robot.nv)
 
     def _configuration(self, name: str, value: Any) -> np.ndarray:
-        q = np.asarray(value, dtype=float)
-        if q.shape != (self.robot.nq,) or not np.all(np.isfinite(q)):
-            msg = f"{name} must be a finite configuration of shape ({self.robot.nq},), got {np.shape(value)}"
-            raise TaskDefinitionError(msg)
+        q = vector(name, value, self.robot.nq)
         self.robot.base_rotation(q)  # the quaternion must be a unit one
         return q
 
@@ -112,18 +110,16 @@ class ContactInverseDynamics:
         """The actuated joints' torques [N·m] at Pinocchio's state ``(q, v)``."""
         robot, model, data = self.robot, self.robot.pin_model, self._data
         q = self._configuration("q", q)
-        v = np.asarray(v, dtype=float)
-        if v.shape != (robot.nv,) or not np.all(np.isfinite(v)):
-            msg = f"v must be finite of shape ({robot.nv},), got {v.shape}"
-            raise TaskDefinitionError(msg)
-        pin.crba(model, data, q)
-        M = np.triu(data.M) + np.triu(data.M, 1).T
-        h = pin.rnea(model, data, q, v, np.zeros(robot.nv))
-        pin.computeJointJacobians(model, data, q)
-        pin.forwardKinematics(model, data, q, v, np.zeros(robot.nv))
+        v = vector("v", v, robot.nv)
+        # Kinematics once (with v, for the contacts' Jdot v), the Jacobians on it, then M and h.
+        pin.forwardKinematics(model, data, q, v, self._zero)
+        pin.computeJointJacobians(model, data)
         pin.updateFramePlacements(model, data)
         Jc = np.vstack([pin.getFrameJacobian(model, data, fid, _WORLD)[:3] for fid in self._ids])
         dJv = np.concatenate([pin.getFrameClassicalAcceleration(model, data, fid, _WORLD).linear for fid in self._ids])
+        pin.crba(model, data, q)
+        M = np.triu(data.M) + np.triu(data.M, 1).T
+        h = pin.nonLinearEffects(model, data, q, v)
         a_ref = self.stiffness * pin.difference(model, q, self.target) - self.damping * v
         Jc_pinv = np.linalg.pinv(Jc)
         a = a_ref - Jc_pinv @ (Jc @ a_ref) - Jc_pinv @ dJv

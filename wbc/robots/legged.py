@@ -39,6 +39,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
+from wbc._validation import vector
 from wbc.exceptions import TaskDefinitionError, UrdfError
 from wbc.robots.urdf import example_robot_data_urdf, package_roots, resolve_mesh
 
@@ -110,19 +111,9 @@ class FloatingBaseRobot:
         """Total mass [kg]."""
         return float(sum(inertia.mass for inertia in self.pin_model.inertias))
 
-    def _checked(self, name: str, value: np.ndarray, size: int) -> np.ndarray:
-        array = np.asarray(value, dtype=float)
-        if array.shape != (size,):
-            msg = f"{name} must have shape ({size},), got {array.shape}"
-            raise TaskDefinitionError(msg)
-        if not np.all(np.isfinite(array)):
-            msg = f"{name} must be finite, got {array.tolist()}"
-            raise TaskDefinitionError(msg)
-        return array
-
     def base_rotation(self, q: np.ndarray) -> np.ndarray:
         """The base's rotation matrix (base to world) of Pinocchio's configuration ``q``."""
-        q = self._checked("q", q, self.nq)
+        q = vector("q", q, self.nq)
         quat = q[3:7]
         norm = float(np.linalg.norm(quat))
         if not abs(norm - 1.0) < 1e-6:
@@ -139,15 +130,15 @@ class FloatingBaseRobot:
     def to_mujoco(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """MuJoCo's ``(qpos, qvel)`` of Pinocchio's ``(q, v)``."""
         R = self.base_rotation(q)
-        v = self._checked("v", v, self.nv)
+        v = vector("v", v, self.nv)
         qpos = np.concatenate([q[:3], [q[6], q[3], q[4], q[5]], q[7:]])
         qvel = np.concatenate([R @ v[:3], v[3:6], v[6:]])
         return qpos, qvel
 
     def from_mujoco(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pinocchio's ``(q, v)`` of MuJoCo's ``(qpos, qvel)``."""
-        qpos = self._checked("qpos", qpos, self.nq)
-        qvel = self._checked("qvel", qvel, self.nv)
+        qpos = vector("qpos", qpos, self.nq)
+        qvel = vector("qvel", qvel, self.nv)
         w, x, y, z = qpos[3:7]
         q = np.concatenate([qpos[:3], [x, y, z, w], qpos[7:]])
         R = self.base_rotation(q)
@@ -293,10 +284,7 @@ def legged_from_urdf(
     idx = [model.joints[j].idx_q for j in range(2, model.njoints)]
     idv = [model.joints[j].idx_v for j in range(2, model.njoints)]
     if standing is not None:
-        q_standing = np.asarray(standing, dtype=float).copy()
-        if q_standing.shape != (model.nq,) or not np.all(np.isfinite(q_standing)):
-            msg = f"standing must be a finite configuration of shape ({model.nq},), got {q_standing.tolist()}"
-            raise TaskDefinitionError(msg)
+        q_standing = vector("standing", standing, model.nq)
     elif srdf is not None:
         q_standing = _standing_from_srdf(model, Path(srdf), state)
     else:
@@ -312,7 +300,7 @@ def legged_from_urdf(
         v_max=np.array(model.velocityLimit[idv]),
         standing=q_standing,
         feet=tuple(feet),
-        base_frame=model.frames[model.getFrameId(mj_model.body(1).name)].name,
+        base_frame=mj_model.body(1).name,  # the root link: the body the free joint moves
         dt=dt,
     )
 
