@@ -153,3 +153,25 @@ def test_a_gain_changed_between_steps_is_read_at_once(robot):
     assert compiled.compiled_step.steps == 2
     np.testing.assert_allclose(a, b, rtol=0, atol=TOL_NM)
     np.testing.assert_allclose(compiled.task_force, reference.task_force, rtol=0, atol=1e-9)
+
+
+def test_a_python_reference_and_a_new_reference_are_read_every_step(robot):
+    """A callable without a compiled form is evaluated in Python at every step; a reference assigned later is seen."""
+    ee = robot.frame(robot.ee_frame)
+    q, v = robot.home, np.zeros(robot.nv)
+    flange = robot.compute_state(q, v, (ee,)).frame(ee).position
+
+    def drifting(t):  # a user's reference: no compiled form
+        return flange + [0.02 * t, 0.0, 0.0], np.array([0.02, 0.0, 0.0]), np.zeros(3)
+
+    compiled, reference = pair(osc_controller, robot, drifting)
+    for k in range(40):
+        t = 0.05 * k
+        if k == 20:
+            for c in (compiled, reference):
+                c.tasks[0].reference = Circle(center=flange, radius=0.01)
+        a, b = compiled(q, v, t), reference(q, v, t)
+        assert compiled.last_path == "compiled" or reference.last_path != "kkt", compiled.last_path
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-6 * max(1.0, float(np.max(np.abs(b)))), err_msg=f"t = {t}")
+        np.testing.assert_allclose(compiled.task_force, reference.task_force, rtol=0, atol=1e-7)
+    assert compiled.compiled_step.steps > 0

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from wbc import TaskDefinitionError
-from wbc.trajectory import Circle, FigureEight, Line, MinimumJerk
+from wbc.kernels.reference import evaluate
+from wbc.trajectory import Circle, FigureEight, Fixed, Line, MinimumJerk, Shifted, compiled_form
 
 H = 1e-6  # finite-difference step [s]
 
@@ -61,3 +62,34 @@ def test_line_and_eight_stay_on_their_paths():
 def test_bad_parameters_are_refused_by_name(make, name):
     with pytest.raises(TaskDefinitionError, match=name):
         make()
+
+
+@pytest.mark.parametrize(
+    "reference",
+    [
+        Circle(),
+        Circle(center=(0.3, -0.2, 0.6), radius=0.05, frequency_hz=1.3),
+        Line((0.1, 0.2, 0.3), (0.4, -0.1, 0.5), 3.0),
+        FigureEight(),
+        MinimumJerk((0.1, 0.2, 0.3), (0.4, -0.1, 0.5), 2.0, 0.5),
+        Fixed((0.3, 0.1, 0.2)),
+        Shifted(Circle(), np.array([0.01, 0.02, 0.03])),
+        Shifted(Shifted(Line((0.1, 0.2, 0.3), (0.4, -0.1, 0.5)), np.array([0.1, 0.0, 0.0])), np.array([0.0, 0.2, 0.0])),
+    ],
+    ids=lambda r: type(r).__name__,
+)
+def test_the_compiled_form_gives_the_python_reference(reference):
+    """The compiled step evaluates a shipped trajectory itself: it must give what ``__call__`` gives."""
+    form = compiled_form(reference)
+    assert form is not None
+    rng = np.random.default_rng(3)
+    out = np.zeros(9)
+    for t in np.concatenate([rng.uniform(-10.0, 100.0, 500), np.arange(0.0, 8.0, 0.01)]):
+        assert evaluate(form, float(t), out)
+        np.testing.assert_allclose(out, np.concatenate(reference(float(t))), rtol=0, atol=1e-15, err_msg=f"t = {t}")
+
+
+def test_a_callable_has_no_compiled_form():
+    """Any other callable is evaluated in Python at every step (its form is None)."""
+    assert compiled_form(lambda t: (np.zeros(3), np.zeros(3), np.zeros(3))) is None
+    assert compiled_form(Shifted(lambda t: (np.zeros(3), np.zeros(3), np.zeros(3)), np.ones(3))) is None

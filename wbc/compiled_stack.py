@@ -31,13 +31,14 @@ from wbc.kernels.assembly import (
 from wbc.solve import NULL_SPACE_RCOND, REGULARIZATION
 from wbc.spec import JOINT, TORQUE, task_params
 
+from wbc.tasks.task import Task
+
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
     from wbc.limits import Limit
     from wbc.robot import Robot
     from wbc.state import RobotState
-    from wbc.tasks import Task
 
 _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _ANNOUNCED = False
@@ -206,11 +207,17 @@ class CompiledStack:
         ]
         for limit, out in self.limit_rows:
             limit.compiled_inputs(out)
+            # The last n + 1 floats of the row: the kernel records each command there itself.
+            limit.keep_previous_in(out[-1 - n :])
+        for task, _out, _slot, dim, i in self.cartesian:
+            task.keep_wrench_in(self.wrench[i, :dim])
         #: Per task: the task, its parameter row, its frame's rotation this step (``None``: a joint task).
         self.task_rows = [(task, out, self.frame_views[slot][3]) for task, out, slot, _d, _i in self.cartesian]
         self.task_rows += [(task, out, None) for task, out in self.joint]
-        #: The revision of each task's parameters last written (-1: never).
-        self.seen = [-1] * len(self.task_rows)
+        #: The tasks whose targets Python writes each step (a reference without a compiled form).
+        self.python_targets: list[tuple[Task, np.ndarray]] = []
+        #: :attr:`wbc.tasks.Task.edits` when the parameters were last written (-1: never).
+        self.edits = -1
         self.zero_v = np.zeros(n)
         self.q_in = np.zeros(n)  # writable copies of the state for the kernel (nq = nv: a fixed base)
         self.v_in = np.zeros(n)
@@ -231,6 +238,13 @@ class CompiledStack:
             return None
         return cls(robot, levels, limits, data, dt)
 
+    def write_task_inputs(self, t: float) -> None:
+        """Write every task's parameters (after an edit of some task, :attr:`wbc.tasks.Task.edits`)."""
+        self.edits = Task.edits
+        for task, out, rotation in self.task_rows:
+            task.compiled_inputs(t, rotation, out)
+        self.python_targets = [(task, out) for task, out, _rotation in self.task_rows if task.targets_in_python]
+
     def refresh_limits(self) -> None:
         """Read every limit's parameters again (after a change to one, or a reset)."""
         for limit, out in self.limit_rows:
@@ -249,36 +263,20 @@ class CompiledStack:
         model, data = self.model, self.data
         pin.forwardKinematics(model, data, q, v, self.zero_v)
         pin.computeJointJacobians(model, data)
-        kinematics = []
         for fid, (J, jdv, pos, rot) in zip(self.frame_ids, self.frame_views, strict=False):
             placement = pin.updateFramePlacement(model, data, fid)
-            J6 = pin.getFrameJacobian(model, data, fid, _WORLD)
-            acc = pin.getFrameClassicalAcceleration(model, data, fid, _WORLD).vector
-            J[:] = J6
-            jdv[:] = acc
+            J[:] = pin.getFrameJacobian(model, data, fid, _WORLD)
+            jdv[:] = pin.getFrameClassicalAcceleration(model, data, fid, _WORLD).vector
             pos[:] = placement.translation
             rot[:] = placement.rotation
-            kinematics.append((fid, placement, J6, acc))
         M_raw = pin.crba(model, data, q)
         h = pin.nonLinearEffects(model, data, q, v)
         dynamics_us = (clock() - start) * 1e-3
-        self._pinocchio = (q, v, kinematics, M_raw, h)
-        seen = self.seen
-        for i, (task, out, rotation) in enumerate(self.task_rows):
-            revision = task.revision
-            if revision != seen[i]:
-                task.compiled_inputs(t, rotation, out)
-                seen[i] = task.revision
-            else:
-                task.compiled_targets(t, out)
-        n = self.n
-        for limit, out in self.limit_rows:
-            previous = limit.previous
-            if previous is None:
-                out[-1] = 0.0
-            else:
-                out[-1 - n : -1] = previous
-                out[-1] = 1.0
+        self._pinocchio = (q, v, M_raw, h)
+        if Task.edits != self.edits:
+            self.write_task_inputs(t)
+        for task, out in self.python_targets:
+            task.compiled_targets(t, out)
         self.mode[M_TRY] = 1 if try_closed_form else 0
         # Into writable buffers: numba compiles a kernel once per array type, and a read-only array
         # (a robot's home, say) is another type, which would cost a second compile of every kernel.
@@ -287,11 +285,8 @@ class CompiledStack:
         code = assembly.assemble_step(
             self.tasks_i, self.levels_i, self.limits_i, self.layout, self.mode, self.params, self.q_in, self.v_in,
             M_raw, h,
-            self.frames, self.dt, REGULARIZATION, NULL_SPACE_RCOND, self.ws,
+            self.frames, t, self.dt, REGULARIZATION, NULL_SPACE_RCOND, self.ws,
         )
-        wrench = self.wrench
-        for task, _out, _slot, dim, i in self.cartesian:
-            task.wrench = wrench[i, :dim].copy()
         if code == assembly.CLOSED_FORM:
             self.steps += 1
         else:
@@ -301,10 +296,14 @@ class CompiledStack:
     @property
     def h(self) -> np.ndarray:
         """Pinocchio's :math:`h` of the last step [N·m]."""
-        return self._pinocchio[4]
+        return self._pinocchio[3]
 
     def state(self) -> RobotState:
         """The :class:`~wbc.RobotState` of the last step, from its own Pinocchio calls (for the fallbacks)."""
-        q, v, kinematics, M_raw, h = self._pinocchio
+        q, v, M_raw, h = self._pinocchio
+        kinematics = [
+            (fid, pin.SE3(rot.copy(), pos.copy()), J.copy(), jdv.copy())
+            for fid, (J, jdv, pos, rot) in zip(self.frame_ids, self.frame_views, strict=False)
+        ]
         return self.robot.state_from_pinocchio(q, v, kinematics, M_raw, h, True)
 

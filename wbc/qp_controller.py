@@ -365,8 +365,7 @@ class QPController(Controller):
         qp = self.qp
         qp.info = self._compiled_info
         qp.last_problems = []
-        for limit in self.limits:
-            limit.commanded(tau)
+        # The kernel recorded tau as every limit's previous command (Limit.keep_previous_in).
         total = (time.perf_counter_ns() - start) * 1e-3
         self.phase_us = {"dynamics": dynamics, "assembly": total - dynamics, "solve": 0.0, "total": total}
         return tau

@@ -21,8 +21,18 @@ index                 content
 ``25:31``             damping (first ``dim``) [N·s/m, N·m·s/rad]
 ``31``                damping ratio (OSC)
 ``32``                1 when the damping is fixed (OSC), else 0
-``33:33+n_v``         joint damping :math:`K_q` (impedance) [N·m·s/rad]
+``33:49``             the reference's compiled form (:data:`REFERENCE_PARAMS`
+                      floats; kind 0: the targets above are written from Python)
+``49:49+n_v``         joint damping :math:`K_q` (impedance) [N·m·s/rad]
 ====================  =====================================================
+
+A reference's compiled form (``REFERENCE`` layout, what
+:meth:`wbc.trajectory.Circle.compiled_form` and its peers return): ``0`` its
+kind (:data:`FIXED_REFERENCE` ...), ``1:4`` an offset added to its position
+[m] (:class:`wbc.trajectory.Shifted`), ``4:16`` its parameters. The
+compiled step evaluates it at the step's time
+(:func:`wbc.kernels.reference.evaluate`), so a shipped trajectory costs no
+Python per step.
 
 Joint task parameters (``JOINT`` layout): ``0`` weight, ``1`` 1 with a
 spring (posture) else 0, then stiffness, target and damping, ``n_v`` each.
@@ -40,8 +50,14 @@ OSC, IMPEDANCE, JOINT = 1, 2, 3
 #: Limit kinds of the compiled assembly.
 TORQUE, POSITION, VELOCITY = 1, 2, 3
 
+#: Reference kinds of the compiled assembly (0: none, the targets come from Python).
+FIXED_REFERENCE, CIRCLE_REFERENCE, LINE_REFERENCE, FIGURE_EIGHT_REFERENCE, MINIMUM_JERK_REFERENCE = 1, 2, 3, 4, 5
+#: Floats in a reference's compiled form.
+REFERENCE_PARAMS = 16
+#: Where a Cartesian task's row holds its reference's compiled form.
+CARTESIAN_REFERENCE = 33
 #: Fixed part of a Cartesian task's parameter row (the joint damping follows).
-CARTESIAN_FIXED = 33
+CARTESIAN_FIXED = CARTESIAN_REFERENCE + REFERENCE_PARAMS
 
 
 def task_params(kind: int, nv: int) -> int:

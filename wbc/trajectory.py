@@ -9,6 +9,29 @@ from typing import Protocol
 import numpy as np
 
 from wbc._validation import scalar, vector
+from wbc.spec import (
+    CIRCLE_REFERENCE, FIGURE_EIGHT_REFERENCE, FIXED_REFERENCE, LINE_REFERENCE, MINIMUM_JERK_REFERENCE,
+    REFERENCE_PARAMS,
+)
+
+
+def _form(kind: int, *values: object) -> np.ndarray:
+    """A reference's compiled form (:mod:`wbc.spec`): its kind, a zero offset, then ``values`` flattened."""
+    row = np.zeros(REFERENCE_PARAMS)
+    row[0] = kind
+    flat = np.concatenate([np.ravel(np.asarray(value, dtype=float)) for value in values])
+    row[4 : 4 + flat.shape[0]] = flat
+    return row
+
+
+def compiled_form(reference: object) -> np.ndarray | None:
+    """The compiled form of a reference (:mod:`wbc.spec`), or ``None`` for one only Python can evaluate.
+
+    The shipped trajectories have one (their ``compiled_form()``); any other
+    callable is evaluated in Python at every step.
+    """
+    method = getattr(reference, "compiled_form", None)
+    return None if method is None else method()
 
 
 class Reference(Protocol):
@@ -53,6 +76,10 @@ class Circle:
         xdd = np.array([-r * omega * omega * c, -r * omega * omega * s, 0.0])
         return x, xd, xdd
 
+    def compiled_form(self) -> np.ndarray:
+        """Centre, radius and frequency as the compiled step evaluates them (:mod:`wbc.spec`)."""
+        return _form(CIRCLE_REFERENCE, self.center, self.radius, self.frequency_hz)
+
 
 @dataclass(frozen=True)
 class Fixed:
@@ -70,6 +97,10 @@ class Fixed:
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return ``(x, 0, 0)``."""
         return self.position.copy(), np.zeros(3), np.zeros(3)
+
+    def compiled_form(self) -> np.ndarray:
+        """The position as the compiled step evaluates it (:mod:`wbc.spec`)."""
+        return _form(FIXED_REFERENCE, self.position)
 
 
 @dataclass(frozen=True)
@@ -105,6 +136,10 @@ class Line:
         d = self.end - self.start
         return self.start + s * d, ds / self.period * d, np.zeros(3)
 
+    def compiled_form(self) -> np.ndarray:
+        """Ends and period as the compiled step evaluates them (:mod:`wbc.spec`)."""
+        return _form(LINE_REFERENCE, self.start, self.end, self.period)
+
 
 @dataclass(frozen=True)
 class FigureEight:
@@ -138,6 +173,10 @@ class FigureEight:
         xd = np.array([a * w * c1, a * w * c2, 0.0])
         xdd = np.array([-a * w * w * s1, -2.0 * a * w * w * s2, 0.0])
         return x, xd, xdd
+
+    def compiled_form(self) -> np.ndarray:
+        """Centre, amplitude and frequency as the compiled step evaluates them (:mod:`wbc.spec`)."""
+        return _form(FIGURE_EIGHT_REFERENCE, self.center, self.amplitude, self.frequency_hz)
 
 
 @dataclass(frozen=True)
@@ -179,6 +218,10 @@ class MinimumJerk:
         d = self.end - self.start
         return self.start + s * d, ds * d, dds * d
 
+    def compiled_form(self) -> np.ndarray:
+        """Ends, duration and start time as the compiled step evaluates them (:mod:`wbc.spec`)."""
+        return _form(MINIMUM_JERK_REFERENCE, self.start, self.end, self.duration, self.t0)
+
 
 @dataclass(frozen=True)
 class Shifted:
@@ -196,3 +239,15 @@ class Shifted:
         """Return ``(x + offset, xd, xdd)`` at time ``t`` [m, m/s, m/s²]."""
         x, xd, xdd = self.reference(t)
         return x + self.offset, xd, xdd
+
+    def compiled_form(self) -> np.ndarray | None:
+        """The inner reference's compiled form with the offset added, or ``None`` if it has none (:mod:`wbc.spec`)."""
+        inner = compiled_form(self.reference)
+        if inner is None:
+            return None
+        offset = np.asarray(self.offset, dtype=float)
+        if offset.shape != (3,) or not np.all(np.isfinite(offset)):
+            return None  # evaluated in Python, whose checks name the problem
+        inner = inner.copy()
+        inner[1:4] += offset
+        return inner

@@ -44,10 +44,11 @@ from wbc._kernels import (
     viable_bounds,
 )
 from wbc.kernels.linalg import mm, mmt, mtm, mtv, mv
-from wbc.kernels.hierarchy import RANK_RCOND, closed_form_hierarchy, levels_needing_objectives
+from wbc.kernels.hierarchy import RANK_RCOND, closed_form_with_ranks, needing_objectives, prefix_ranks
+from wbc.kernels.reference import evaluate
 from wbc.kernels.rotation import log3
 from wbc.limits.limit import JERK_SHARE
-from wbc.spec import CARTESIAN_FIXED, JOINT, OSC, POSITION, TORQUE
+from wbc.spec import CARTESIAN_FIXED, CARTESIAN_REFERENCE, JOINT, OSC, POSITION, REFERENCE_PARAMS, TORQUE
 
 #: Return codes of :func:`assemble_step`.
 CLOSED_FORM, SOLVE, CONTRADICT = 0, 1, 2
@@ -76,6 +77,23 @@ def velocity_bounds(v: np.ndarray, v_max: np.ndarray, deceleration: np.ndarray, 
             ub[i] = max(ub[i], -deceleration[i])
         if v[i] < -v_max[i]:
             lb[i] = min(lb[i], deceleration[i])
+
+
+@njit(cache=True)
+def commanded(limits_i: np.ndarray, params: np.ndarray, n: int, tau: np.ndarray) -> None:  # pragma: no cover
+    """Record ``tau`` as every limit's previous command, as :meth:`wbc.limits.Limit.commanded` does.
+
+    The last ``n + 1`` floats of a limit's row are its previous command and
+    1.0 when there is one (:mod:`wbc.spec`); the torque limit records always,
+    a joint limit only with a torque rate (its ``has_rate`` flag).
+    """
+    for j in range(limits_i.shape[0]):
+        kind, p = limits_i[j, 0], limits_i[j, 1]
+        body = 2 * n if kind == TORQUE else (4 * n if kind == POSITION else 3 * n)
+        if kind == TORQUE or params[p + body] == 1.0:
+            for i in range(n):
+                params[p + body + 1 + i] = tau[i]
+            params[p + body + 1 + n] = 1.0
 
 
 @njit(cache=True)
@@ -123,7 +141,7 @@ def _level_objective(k: int, tasks_i: np.ndarray, levels_i: np.ndarray, params: 
 def assemble_step(
     tasks_i: np.ndarray, levels_i: np.ndarray, limits_i: np.ndarray, layout: np.ndarray, mode: np.ndarray,
     params: np.ndarray, q: np.ndarray, v: np.ndarray, M_raw: np.ndarray, h: np.ndarray, frames: np.ndarray,
-    dt: float, reg: float, rcond: float, ws: np.ndarray,
+    now: float, dt: float, reg: float, rcond: float, ws: np.ndarray,
 ) -> int:  # pragma: no cover - compiled
     """Assemble one step of a stack into ``ws`` and try its equality-first closed form (module docstring).
 
@@ -139,6 +157,7 @@ def assemble_step(
         M_raw: Pinocchio's ``crba`` output.
         h: Pinocchio's ``nonLinearEffects`` [N·m].
         frames: Per frame slot: ``J`` (6 x n, row-major), ``J̇v`` (6), position (3), rotation (9, row-major).
+        now: The step's time [s] (the shipped references are evaluated here, :mod:`wbc.kernels.reference`).
         dt: Control period [s].
         reg: Null-space regulariser (:data:`wbc.solve.REGULARIZATION`).
         rcond: Null-space cut-off (:data:`wbc.solve.NULL_SPACE_RCOND`).
@@ -190,6 +209,9 @@ def assemble_step(
             b[row:row + n] = bt
             negtau0[t] = neg
             continue
+        form = params[p + CARTESIAN_REFERENCE:p + CARTESIAN_REFERENCE + REFERENCE_PARAMS]
+        if form[0] != 0.0:
+            evaluate(form, now, params[p + 1:p + 10])
         fr = frames[slot]
         J6 = fr[:6 * n].reshape((6, n))
         jdv6 = fr[6 * n:6 * n + 6]
@@ -264,12 +286,13 @@ def assemble_step(
     done = np.zeros(n_levels, dtype=np.bool_)
     if mode[M_TRY] == 1:
         rows_i = np.ascontiguousarray(levels_i[:, :2])
-        need = levels_needing_objectives(A, rows_i, RANK_RCOND)
+        full = prefix_ranks(A, rows_i, RANK_RCOND)
+        need = needing_objectives(full)
         for k in range(n_levels):
             if need[k]:
                 _level_objective(k, tasks_i, levels_i, params, M, A, b, lam, negtau0, H, c, reg, rcond)
                 done[k] = True
-        x, inactive = closed_form_hierarchy(H, c, A, b, rows_i, C, lower, upper, lb, ub, RANK_RCOND)
+        x, inactive = closed_form_with_ranks(H, c, A, b, rows_i, C, lower, upper, lb, ub, RANK_RCOND, full)
         if inactive:
             x_out[:] = x
             tau[:] = mv(M, x) + h
@@ -284,6 +307,7 @@ def assemble_step(
             elif clip == 1:
                 box = params[mode[M_BOX]:mode[M_BOX] + n]
                 tau[:] = np.minimum(np.maximum(tau, -box), box)
+            commanded(limits_i, params, n, tau)
             return CLOSED_FORM
     for k in range(n_levels):
         if not done[k]:

@@ -101,17 +101,31 @@ def within(x: np.ndarray, C: np.ndarray, lower: np.ndarray, upper: np.ndarray, l
 
 
 @njit(cache=True)
-def levels_needing_objectives(A: np.ndarray, levels_rows: np.ndarray, rcond: float) -> np.ndarray:  # pragma: no cover
-    """Which levels' objectives :func:`closed_form_hierarchy` reads: the last, and those that lose full row rank."""
+def prefix_ranks(A: np.ndarray, levels_rows: np.ndarray, rcond: float) -> np.ndarray:  # pragma: no cover
+    """Per level but the last: 1 if the rows of the levels down to it have full row rank, 0 if not, -1 unchecked.
+
+    Checked in order up to the first that fails (the levels below it are not
+    checked: the hierarchy's closed form stacks their optimum's rows instead).
+    """
     n_levels = levels_rows.shape[0]
+    full = np.full(n_levels, -1, dtype=np.int64)
+    for k in range(n_levels - 1):
+        if full_row_rank(np.ascontiguousarray(A[: levels_rows[k, 1]]), rcond):
+            full[k] = 1
+        else:
+            full[k] = 0
+            break
+    return full
+
+
+@njit(cache=True)
+def needing_objectives(full: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """:func:`levels_needing_objectives` from :func:`prefix_ranks`: the last level, and every level from the first deficient one."""
+    n_levels = full.shape[0]
     need = np.zeros(n_levels, dtype=np.bool_)
     need[n_levels - 1] = True
     for k in range(n_levels - 1):
-        if not full_row_rank(np.ascontiguousarray(A[: levels_rows[k, 1]]), rcond):
-            need[k] = True
-            break  # the levels below it are met through the equalities of its optimum: read them all
-    for k in range(n_levels):
-        if need[k]:
+        if full[k] == 0:
             for j in range(k, n_levels):
                 need[j] = True
             break
@@ -119,9 +133,25 @@ def levels_needing_objectives(A: np.ndarray, levels_rows: np.ndarray, rcond: flo
 
 
 @njit(cache=True)
+def levels_needing_objectives(A: np.ndarray, levels_rows: np.ndarray, rcond: float) -> np.ndarray:  # pragma: no cover
+    """Which levels' objectives :func:`closed_form_hierarchy` reads: the last, and those that lose full row rank."""
+    return needing_objectives(prefix_ranks(A, levels_rows, rcond))
+
+
+@njit(cache=True)
 def closed_form_hierarchy(
     H: np.ndarray, c: np.ndarray, A: np.ndarray, b: np.ndarray, levels_rows: np.ndarray, C: np.ndarray,
     lower: np.ndarray, upper: np.ndarray, lb: np.ndarray, ub: np.ndarray, rcond: float,
+) -> tuple[np.ndarray, bool]:  # pragma: no cover - compiled
+    """The hierarchy's closed form (module docstring): ``(x, ok)``; :func:`closed_form_with_ranks` with none known."""
+    full = np.full(levels_rows.shape[0], -1, dtype=np.int64)
+    return closed_form_with_ranks(H, c, A, b, levels_rows, C, lower, upper, lb, ub, rcond, full)
+
+
+@njit(cache=True)
+def closed_form_with_ranks(
+    H: np.ndarray, c: np.ndarray, A: np.ndarray, b: np.ndarray, levels_rows: np.ndarray, C: np.ndarray,
+    lower: np.ndarray, upper: np.ndarray, lb: np.ndarray, ub: np.ndarray, rcond: float, full: np.ndarray,
 ) -> tuple[np.ndarray, bool]:  # pragma: no cover - compiled
     """The hierarchy's closed form (module docstring): ``(x, ok)``.
 
@@ -133,6 +163,7 @@ def closed_form_hierarchy(
         levels_rows: Per level ``(first row, end row)`` in ``A``.
         C, lower, upper, lb, ub: The limits.
         rcond: :data:`RANK_RCOND`.
+        full: :func:`prefix_ranks` where already computed (-1: not known), so no rank is computed twice.
     """
     n = H.shape[1]
     n_levels = levels_rows.shape[0]
@@ -147,7 +178,9 @@ def closed_form_hierarchy(
         last = k == n_levels - 1
         if not last and not deficient:
             E[m:m + r1 - r0] = A[r0:r1]
-            if full_row_rank(E[:m + r1 - r0], rcond):
+            # Without a deficiency above, E holds A's rows down to this level: its rank may be known.
+            rank_ok = full[k] == 1 if full[k] >= 0 else full_row_rank(E[:m + r1 - r0], rcond)
+            if rank_ok:
                 d[m:m + r1 - r0] = b[r0:r1]
                 m += r1 - r0
                 continue

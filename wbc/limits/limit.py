@@ -5,20 +5,59 @@ from __future__ import annotations
 import abc
 from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:
-    import numpy as np
+import numpy as np
 
+if TYPE_CHECKING:
     from wbc.objective import Inequality
     from wbc.spec import LimitSpec
     from wbc.state import RobotState
 
 
 class Limit(abc.ABC):
-    """A hard constraint on the joint accelerations, shared by every priority level."""
+    """A hard constraint on the joint accelerations, shared by every priority level.
+
+    Attributes:
+        previous: The torque commanded at the previous step [N·m] (a copy), or
+            ``None`` (none yet, or a limit that does not keep it).
+    """
 
     #: Whether the fallback's relaxed solve may violate this limit (with a
     #: slack of large weight) to find a torque; hard limits (torques) it keeps.
     soft = True
+
+    #: The previous command and, last, 1.0 when there is one (``n_v + 1`` floats), or ``None``.
+    _memory: np.ndarray | None = None
+
+    @property
+    def previous(self) -> np.ndarray | None:
+        """The torque commanded at the previous step [N·m] (a copy), or ``None``."""
+        memory = self._memory
+        if memory is None or memory[-1] != 1.0:
+            return None
+        return memory[:-1].copy()
+
+    @previous.setter
+    def previous(self, tau: np.ndarray | None) -> None:
+        memory = self._memory
+        if tau is None:
+            if memory is not None:
+                memory[-1] = 0.0
+            return
+        if memory is None or memory.shape[0] != tau.shape[0] + 1:
+            memory = self._memory = np.zeros(tau.shape[0] + 1)
+        memory[:-1] = tau
+        memory[-1] = 1.0
+
+    def keep_previous_in(self, buffer: np.ndarray) -> None:
+        """Hold :attr:`previous` in ``buffer`` (``n_v`` floats, then 1.0 when there is one).
+
+        The compiled step (:mod:`wbc.compiled_stack`) passes a slice of its
+        parameters, where its kernel writes each step's command, so no Python
+        runs per limit and per step.
+        """
+        previous = self.previous
+        self._memory = buffer
+        self.previous = previous
 
     @abc.abstractmethod
     def compute_qp_inequalities(self, state: RobotState, dt: float) -> Inequality:
@@ -58,7 +97,6 @@ class RateAwareLimit(Limit):
     """
 
     torque_rate: np.ndarray | None = None
-    previous: np.ndarray | None = None
 
     def commanded(self, tau: np.ndarray) -> None:
         """Record the torque sent to the robot [N·m] (for the reachable accelerations)."""

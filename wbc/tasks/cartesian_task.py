@@ -11,7 +11,9 @@ from wbc._validation import checked_reference_output
 from wbc._validation import reference as validated_reference
 from wbc._validation import rotation_matrix, vector
 from wbc.exceptions import TargetNotSet
+from wbc.spec import CARTESIAN_REFERENCE, REFERENCE_PARAMS
 from wbc.tasks.task import Task
+from wbc.trajectory import compiled_form
 
 if TYPE_CHECKING:
     from wbc.robot import Robot
@@ -60,14 +62,40 @@ class CartesianTask(Task):
         self.dim = 6 if self.orientation else 3
         self._target: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.orientation_target: np.ndarray | None = None
-        #: Spring-damper wrench of the last evaluation, world frame, shape
-        #: ``(dim,)`` [N, N·m]; the first three entries are the force.
-        self.wrench = np.full(self.dim, np.nan)
+        self._wrench = np.full(self.dim, np.nan)
+
+    @property
+    def wrench(self) -> np.ndarray:
+        """Spring-damper wrench of the last evaluation, world frame, shape ``(dim,)`` [N, N·m].
+
+        The first three entries are the force. It is one buffer, updated in
+        place at every evaluation (the compiled step writes it there directly,
+        :meth:`keep_wrench_in`): copy it to keep a step's value.
+        """
+        return self._wrench
+
+    @wrench.setter
+    def wrench(self, value: np.ndarray) -> None:
+        value = np.asarray(value, dtype=float)
+        if value.shape == self._wrench.shape:
+            self._wrench[:] = value
+        else:
+            self._wrench = value.copy()
+
+    def keep_wrench_in(self, buffer: np.ndarray) -> None:
+        """Hold :attr:`wrench` in ``buffer`` (shape ``(dim,)``), where the compiled step writes it each step."""
+        buffer[:] = self._wrench
+        self._wrench = buffer
 
     @property
     def force(self) -> np.ndarray:
         """Spring-damper force of the last evaluation, world frame, shape ``(3,)`` [N]."""
-        return self.wrench[:3]
+        return self._wrench[:3]
+
+    @property
+    def targets_in_python(self) -> bool:
+        """Whether the compiled step must call :meth:`compiled_targets` each step (a reference only Python evaluates)."""
+        return self.reference is not None and compiled_form(self.reference) is None
 
     def set_orientation_target(self, rotation: Any) -> None:
         """Hold the frame at orientation ``rotation`` (frame to world, ``(3, 3)``).
@@ -148,6 +176,12 @@ class CartesianTask(Task):
         out[1:4] = x_d
         out[4:7] = xd_d
         out[7:10] = xdd_d
+        form = None if self.reference is None else compiled_form(self.reference)
+        reference = out[CARTESIAN_REFERENCE : CARTESIAN_REFERENCE + REFERENCE_PARAMS]
+        if form is None:
+            reference[:] = 0.0  # kind 0: the targets come from Python (compiled_targets), or are fixed
+        else:
+            reference[:] = form
         if self.orientation:
             if self.orientation_target is None:
                 self.orientation_target = rotation.copy()

@@ -36,13 +36,23 @@ class Task(abc.ABC):
     """
 
     #: Attributes that change at every evaluation without being parameters (no :attr:`revision` bump).
-    volatile_attributes: frozenset[str] = frozenset({"wrench", "revision"})
+    volatile_attributes: frozenset[str] = frozenset({"wrench", "_wrench", "revision"})
+
+    #: Counts the assignments to the parameters of every task: a compiled step that saw the same
+    #: count last step knows no task changed, without asking each one.
+    edits: int = 0
 
     def __setattr__(self, name: str, value: object) -> None:
-        """Set an attribute; a parameter (anything not volatile) bumps :attr:`revision`."""
+        """Set an attribute; a parameter (anything not volatile) bumps :attr:`revision` and :attr:`edits`."""
         object.__setattr__(self, name, value)
         if name not in self.volatile_attributes:
             object.__setattr__(self, "revision", self.__dict__.get("revision", 0) + 1)
+            Task.edits += 1
+
+    @property
+    def targets_in_python(self) -> bool:
+        """Whether the compiled step must call :meth:`compiled_targets` each step; the default has no targets."""
+        return False
 
     def __init__(self) -> None:
         self.weight = 1.0
