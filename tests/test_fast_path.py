@@ -265,3 +265,30 @@ def test_a_read_only_state_reuses_the_compiled_kernel(robot):
     zero.flags.writeable = False
     controller(home, zero, 0.001)
     assert assembly.assemble_step.signatures == before
+
+
+def test_the_rank_test_decides_as_the_singular_values(rng):
+    """full_row_rank (a Cholesky bound first, the eigenvalues when it proves nothing) decides as numpy's SVD.
+
+    Matrices are drawn with condition numbers on both sides of the cut-off
+    (1e-7), none within a factor 2 of it, where round-off may decide.
+    """
+    from wbc.kernels.hierarchy import full_row_rank, surely_well_conditioned
+
+    decided = {True: 0, False: 0}
+    for _ in range(400):
+        m, n = int(rng.integers(1, 7)), 7
+        U, _ = np.linalg.qr(rng.standard_normal((m, m)))
+        V, _ = np.linalg.qr(rng.standard_normal((n, n)))
+        s = np.sort(10.0 ** rng.uniform(-10.0, 2.0, m))[::-1]
+        ratio = s[-1] / s[0]
+        if 0.5e-7 < ratio < 2e-7:
+            continue
+        E = U @ np.diag(s) @ V[:m]
+        want = bool(ratio > 1e-7)
+        assert full_row_rank(E, 1e-7) == want, (m, ratio)
+        G = E @ E.T
+        if surely_well_conditioned(G, 1e-14):
+            assert want, "the bound proved a ratio the singular values deny"
+        decided[want] += 1
+    assert decided[True] > 50 and decided[False] > 50, decided

@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbc.kernels import assembly
-from wbc.kernels.assembly import CLOSED_FORM, CONTRADICT, SOLVE
+from wbc.kernels.assembly import CLOSED_FORM, CONTRADICT, NOT_FINITE, SOLVE
 from wbc.kernels.assembly import (
     L_A, L_B, L_C, L_C_LEVEL, L_H, L_LB, L_LOWER, L_M, L_MINV, L_TAU, L_UB, L_UPPER, L_WRENCH, L_X, M_BOX,
     M_CLIP, M_TORQUE, M_TRY,
@@ -80,7 +80,7 @@ def kernels_cached() -> bool:
     return place.is_dir() and any(place.rglob("assembly.assemble_step-*.nbi"))
 
 
-__all__ = ["CLOSED_FORM", "CONTRADICT", "SOLVE", "CompiledStack", "announce_first_compile", "kernels_cached"]
+__all__ = ["CLOSED_FORM", "CONTRADICT", "NOT_FINITE", "SOLVE", "CompiledStack", "announce_first_compile", "kernels_cached"]
 
 
 #: The methods whose formulas a task's compiled form stands for.
@@ -255,8 +255,9 @@ class CompiledStack:
 
         ``code`` is :data:`~wbc.kernels.assembly.CLOSED_FORM` (the torque is
         in :attr:`tau`, :math:`\\ddot q` in :attr:`x`), ``SOLVE`` (the
-        workspace holds the QP: :attr:`level_views`, :attr:`C`, ... ) or
-        ``CONTRADICT``.
+        workspace holds the QP: :attr:`level_views`, :attr:`C`, ... ),
+        ``CONTRADICT`` or ``NOT_FINITE`` (the state holds a NaN or an
+        infinity: the kernel checks it, so the caller need not).
         """
         clock = time.perf_counter_ns
         start = clock()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import math
 import time
 import weakref
 from typing import TYPE_CHECKING, Any
@@ -12,7 +13,7 @@ import numpy as np
 from wbc._validation import nonnegative_vector, scalar
 from wbc.controller import Controller, StepResult
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError
-from wbc.compiled_stack import CLOSED_FORM, CONTRADICT, CompiledStack
+from wbc.compiled_stack import CLOSED_FORM, CONTRADICT, NOT_FINITE, CompiledStack
 from wbc.limits import TorqueLimit
 from wbc.relax import RelaxedQP
 from wbc.stack import Stack
@@ -26,6 +27,8 @@ if TYPE_CHECKING:
     from wbc.state import RobotState
 
 logger = logging.getLogger(__name__)
+_FLOAT = np.dtype(np.float64)
+_NO_FORCE = np.full(3, np.nan)
 
 # The controller each stack drives: tasks and limits hold per-run state, so a stack serves one controller.
 _CONTROLLER: weakref.WeakKeyDictionary[Stack, QPController] = weakref.WeakKeyDictionary()
@@ -135,6 +138,7 @@ class QPController(Controller):
             (t for t in sorted(self.tasks, key=lambda t: t.priority) if isinstance(t, CartesianTask)), None
         )
         self.last_ddq = np.zeros(robot.nv)
+        self._n = (robot.nv,)  # the state's shape (a fixed base: n_q = n_v) the compiled step takes
         self.failed = False
         #: Steps on which a lower level failed and the levels above were kept.
         self.degraded_steps = 0
@@ -260,6 +264,31 @@ class QPController(Controller):
         F = K[:k] * e[:k] + D[:k] * ed[:k]
         return self.clip(task.jacobian(ee)[:k].T @ F - self.robot.joint_damping * state.v + state.h)
 
+    def __call__(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        """Return joint torques for state ``(q, v)`` at time ``t`` (:meth:`wbc.Controller.__call__`).
+
+        With the compiled step, the kernel checks that the state is finite
+        (one pass over it, no numpy call): here only the shapes, types and
+        ``t`` are checked.
+
+        Raises:
+            TaskDefinitionError: As :meth:`wbc.Controller.__call__`.
+        """
+        n = self._n
+        if (
+            self.compiled_step is None
+            or type(q) is not np.ndarray
+            or type(v) is not np.ndarray
+            or q.shape != n
+            or v.shape != n
+            or q.dtype is not _FLOAT
+            or v.dtype is not _FLOAT
+            or type(t) is not float
+            or not math.isfinite(t)
+        ):
+            return super().__call__(q, v, t)
+        return self.compute(q, v, t)
+
     def step(self, q: np.ndarray, v: np.ndarray, t: float) -> StepResult:
         """Run one control step and return the torque with the QP's accelerations, rung, path and phases.
 
@@ -308,6 +337,10 @@ class QPController(Controller):
                 code, dynamics_us = step(q, v, t, tried)
                 if code == CLOSED_FORM:
                     return self._compiled_done(dynamics_us, t, start)
+                if code == NOT_FINITE:
+                    self.robot.check_state(q, v)  # names the problem
+                    msg = "q and v must be finite"
+                    raise TaskDefinitionError(msg)
                 after_dynamics = start + int(dynamics_us * 1e3)
                 if code == CONTRADICT:
                     self.qp.info = SolveInfo()
@@ -352,7 +385,12 @@ class QPController(Controller):
         return tau
 
     def _compiled_done(self, dynamics: float, t: float, start: int) -> np.ndarray:
-        """Bookkeeping of a step the compiled closed form produced, as the reference path keeps it."""
+        """Bookkeeping of a step the compiled closed form produced, as the reference path keeps it.
+
+        The kernel already recorded the torque as every limit's previous
+        command (:meth:`wbc.limits.Limit.keep_previous_in`) and each task's
+        wrench (:meth:`wbc.tasks.CartesianTask.keep_wrench_in`).
+        """
         step = self.compiled_step
         tau = step.tau.copy()  # type: ignore[union-attr]
         self.failed = False
@@ -361,11 +399,11 @@ class QPController(Controller):
         if status.rung is not Rung.QP or status.kept_levels:
             self.status = ControlStatus(Rung.QP, t)
         self.last_ddq = step.x.copy()  # type: ignore[union-attr]
-        self.task_force = self._task_force()
+        cartesian = self._cartesian
+        self.task_force = cartesian.force.copy() if cartesian is not None else _NO_FORCE.copy()
         qp = self.qp
         qp.info = self._compiled_info
         qp.last_problems = []
-        # The kernel recorded tau as every limit's previous command (Limit.keep_previous_in).
         total = (time.perf_counter_ns() - start) * 1e-3
         self.phase_us = {"dynamics": dynamics, "assembly": total - dynamics, "solve": 0.0, "total": total}
         return tau

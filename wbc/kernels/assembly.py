@@ -26,6 +26,8 @@ the numbers that change between steps travel in one parameter array (layout:
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -50,8 +52,8 @@ from wbc.kernels.rotation import log3
 from wbc.limits.limit import JERK_SHARE
 from wbc.spec import CARTESIAN_FIXED, CARTESIAN_REFERENCE, JOINT, OSC, POSITION, REFERENCE_PARAMS, TORQUE
 
-#: Return codes of :func:`assemble_step`.
-CLOSED_FORM, SOLVE, CONTRADICT = 0, 1, 2
+#: Return codes of :func:`assemble_step` (``NOT_FINITE``: ``q`` or ``v`` holds a NaN or an infinity).
+CLOSED_FORM, SOLVE, CONTRADICT, NOT_FINITE = 0, 1, 2, 3
 
 #: Offsets in ``layout`` (indices into the workspace).
 (L_M, L_MINV, L_A, L_B, L_LAM, L_H, L_C_LEVEL, L_C, L_LOWER, L_UPPER, L_LB, L_UB, L_X, L_TAU, L_WRENCH,
@@ -165,10 +167,14 @@ def assemble_step(
 
     Returns:
         :data:`CLOSED_FORM` (torque written), :data:`SOLVE` (every level's
-        objective written: the solver's turn) or :data:`CONTRADICT` (some
-        bounds cross).
+        objective written: the solver's turn), :data:`CONTRADICT` (some
+        bounds cross) or :data:`NOT_FINITE` (nothing written: the caller's
+        state check names the problem).
     """
     n = v.shape[0]
+    for i in range(n):
+        if not (math.isfinite(q[i]) and math.isfinite(v[i])):
+            return NOT_FINITE
     n_tasks, n_levels = tasks_i.shape[0], levels_i.shape[0]
     rows = levels_i[n_levels - 1, 1]
     M = ws[layout[L_M]:layout[L_M] + n * n].reshape((n, n))

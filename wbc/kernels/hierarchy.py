@@ -18,6 +18,8 @@ Reference: :func:`wbc.solve.reference_closed_form_hierarchy` (numpy SVD and
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -29,14 +31,70 @@ RANK_RCOND = 1e-7
 
 
 @njit(cache=True)
+def surely_well_conditioned(G: np.ndarray, rcond2: float) -> bool:  # pragma: no cover - compiled
+    r"""Whether the symmetric ``G`` surely has :math:`\lambda_{min} > rcond_2\,\lambda_{max}`, by Cholesky alone.
+
+    With :math:`G = LL^T`, :math:`\lambda_{max} \le \mathrm{tr}\,G` and
+    :math:`\lambda_{min} = 1/\|G^{-1}\|_2 \ge 1/\|L^{-1}\|_F^2`, so
+    :math:`\mathrm{tr}\,G\,\|L^{-1}\|_F^2 < 1/rcond_2` proves the ratio.
+    ``False`` means "not proven" (the eigenvalues decide): a sufficient
+    test, a few times cheaper than the eigen-decomposition it spares.
+    """
+    m = G.shape[0]
+    L = np.empty((m, m))
+    if not _cholesky_into_checked(G, L):
+        return False
+    trace = 0.0
+    for i in range(m):
+        trace += G[i, i]
+    # ||L^-1||_F^2 by forward substitution, column by column of L^-1.
+    frob = 0.0
+    col = np.empty(m)
+    for j in range(m):
+        for i in range(m):
+            acc = 1.0 if i == j else 0.0
+            for k in range(j, i):
+                acc -= L[i, k] * col[k]
+            col[i] = acc / L[i, i] if i >= j else 0.0
+            frob += col[i] * col[i]
+    return trace * frob * rcond2 < 1.0
+
+
+@njit(cache=True)
+def _cholesky_into_checked(A: np.ndarray, L: np.ndarray) -> bool:  # pragma: no cover - compiled
+    """Cholesky of ``A`` into ``L``; ``False`` if a pivot is not positive (no threshold: the caller bounds the ratio)."""
+    n = A.shape[0]
+    for j in range(n):
+        acc = A[j, j]
+        for k in range(j):
+            acc -= L[j, k] * L[j, k]
+        if not acc > 0.0:
+            return False
+        L[j, j] = math.sqrt(acc)
+        for i in range(j + 1, n):
+            acc = A[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            L[i, j] = acc / L[j, j]
+    return True
+
+
+@njit(cache=True)
 def full_row_rank(E: np.ndarray, rcond: float) -> bool:  # pragma: no cover - compiled
-    """Whether ``E`` (``(m, n)``) has rank ``m``: the eigenvalues of :math:`EE^T` above ``rcond²`` of the largest."""
+    """Whether ``E`` (``(m, n)``) has rank ``m``: the eigenvalues of :math:`EE^T` above ``rcond²`` of the largest.
+
+    A Cholesky bound settles the common, well-conditioned case
+    (:func:`surely_well_conditioned`); the eigenvalues decide the rest.
+    """
     m = E.shape[0]
     if m == 0:
         return True
     if m > E.shape[1]:
         return False
-    w, _ = sym_eig(mmt(E, E))
+    G = mmt(E, E)
+    if surely_well_conditioned(G, rcond * rcond):
+        return True
+    w, _ = sym_eig(G)
     return w.min() > rcond * rcond * w.max()
 
 
