@@ -43,7 +43,7 @@ from wbc._kernels import (
     violation,
 )
 from wbc.exceptions import NoSolutionFound, SolverNotAvailable, TaskDefinitionError
-from wbc.kernels.hierarchy import RANK_RCOND, closed_form_hierarchy, levels_needing_objectives
+from wbc.kernels.hierarchy import RANK_RCOND, closed_form_hierarchy, levels_needing_objectives, smallest_eigenvalue_bound
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -780,8 +780,10 @@ class HierarchicalQP:
                 qp = LevelQP(H, c, E, d, C, lower, upper, lb, ub)
             self.last_problems.append(qp)
             x_k = self._timed_solve(k, qp, info, x)
-            names = ", ".join(type(task).__name__ for task in level)
-            problem = self._check(qp, x_k, f"level {k} ({names})")
+            problem = self._check(qp, x_k, "")
+            if problem:
+                names = ", ".join(type(task).__name__ for task in level)
+                problem = self._check(qp, x_k, f"level {k} ({names})")
             if problem and self._second_opinion is not None:
                 # Proximal and ADMM solvers can misjudge the thin feasible sets that
                 # binding limits leave; a dual active-set solver settles it exactly.
@@ -815,14 +817,27 @@ _EQUALITY_FIRST = -1
 _BIG = 1e10
 
 
+def _surely_independent(E: np.ndarray) -> bool:
+    r"""Whether ``E``'s rows are surely independent at the cut-off below (:math:`s_{min} > 10^{-9}\max(s_{max}, 1)`).
+
+    A Cholesky bound on :math:`EE^T` proves it without an SVD in the common
+    case (:func:`wbc.kernels.hierarchy.smallest_eigenvalue_bound`); when the
+    bound proves nothing, the singular values decide.
+    """
+    G = E @ E.T
+    # s_max² <= trace(G), so a bound of s_min² above 1e-18 max(trace(G), 1) proves the cut-off.
+    if smallest_eigenvalue_bound(G) > 1e-18 * max(float(np.trace(G)), 1.0):
+        return True
+    s = np.linalg.svd(E, compute_uv=False)
+    return bool(s[-1] > 1e-9 * max(s[0], 1.0))
+
+
 def _stack_equalities(E: np.ndarray, d: np.ndarray, A: np.ndarray, Ax: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Append ``A x = Ax`` to ``E x = d``, dropping redundant rows (orthonormal basis)."""
     E2 = np.vstack([E, A])
     d2 = np.concatenate([d, Ax])
-    if E2.shape[0] <= E2.shape[1] and E.shape[0] == 0:
-        s = np.linalg.svd(E2, compute_uv=False)
-        if s[-1] > 1e-9 * max(s[0], 1.0):
-            return E2, d2
+    if E2.shape[0] <= E2.shape[1] and E.shape[0] == 0 and _surely_independent(E2):
+        return E2, d2
     U, s, Vt = np.linalg.svd(E2, full_matrices=False)
     rank = int(np.sum(s > 1e-9 * max(s[0], 1.0)))
     return Vt[:rank], (U[:, :rank].T @ d2) / s[:rank]

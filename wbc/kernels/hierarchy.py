@@ -31,22 +31,15 @@ RANK_RCOND = 1e-7
 
 
 @njit(cache=True)
-def surely_well_conditioned(G: np.ndarray, rcond2: float) -> bool:  # pragma: no cover - compiled
-    r"""Whether the symmetric ``G`` surely has :math:`\lambda_{min} > rcond_2\,\lambda_{max}`, by Cholesky alone.
+def smallest_eigenvalue_bound(G: np.ndarray) -> float:  # pragma: no cover - compiled
+    r"""A lower bound of the smallest eigenvalue of the symmetric ``G``, by Cholesky alone (0: not positive definite).
 
-    With :math:`G = LL^T`, :math:`\lambda_{max} \le \mathrm{tr}\,G` and
-    :math:`\lambda_{min} = 1/\|G^{-1}\|_2 \ge 1/\|L^{-1}\|_F^2`, so
-    :math:`\mathrm{tr}\,G\,\|L^{-1}\|_F^2 < 1/rcond_2` proves the ratio.
-    ``False`` means "not proven" (the eigenvalues decide): a sufficient
-    test, a few times cheaper than the eigen-decomposition it spares.
+    With :math:`G = LL^T`, :math:`\lambda_{min} = 1/\|G^{-1}\|_2 \ge 1/\|L^{-1}\|_F^2`.
     """
     m = G.shape[0]
     L = np.empty((m, m))
     if not _cholesky_into_checked(G, L):
-        return False
-    trace = 0.0
-    for i in range(m):
-        trace += G[i, i]
+        return 0.0
     # ||L^-1||_F^2 by forward substitution, column by column of L^-1.
     frob = 0.0
     col = np.empty(m)
@@ -57,7 +50,22 @@ def surely_well_conditioned(G: np.ndarray, rcond2: float) -> bool:  # pragma: no
                 acc -= L[i, k] * col[k]
             col[i] = acc / L[i, i] if i >= j else 0.0
             frob += col[i] * col[i]
-    return trace * frob * rcond2 < 1.0
+    return 1.0 / frob
+
+
+@njit(cache=True)
+def surely_well_conditioned(G: np.ndarray, rcond2: float) -> bool:  # pragma: no cover - compiled
+    r"""Whether the symmetric ``G`` surely has :math:`\lambda_{min} > rcond_2\,\lambda_{max}`, by Cholesky alone.
+
+    :math:`\lambda_{max} \le \mathrm{tr}\,G` and :func:`smallest_eigenvalue_bound`
+    bound the ratio from below. ``False`` means "not proven" (the eigenvalues
+    decide): a sufficient test, a few times cheaper than the eigen-decomposition
+    it spares.
+    """
+    trace = 0.0
+    for i in range(G.shape[0]):
+        trace += G[i, i]
+    return smallest_eigenvalue_bound(G) > rcond2 * trace
 
 
 @njit(cache=True)
