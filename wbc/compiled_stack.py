@@ -170,10 +170,10 @@ class CompiledStack:
         self.mode[M_CLIP] = 0 if not lspecs else (2 if torque >= 0 else 1)
         self.mode[M_TORQUE] = max(torque, 0)
         self.mode[M_BOX] = box
-        self.frames = np.zeros((max(len(frames), 1), 6 * n + 18))
+        # Per frame: J (6 x n), J̇v (6), then its placement as the 4 x 4 homogeneous matrix (one copy a step).
+        self.frames = np.zeros((max(len(frames), 1), 6 * n + 22))
         self.frame_views = [
-            (fr[: 6 * n].reshape(6, n), fr[6 * n : 6 * n + 6], fr[6 * n + 6 : 6 * n + 9], fr[6 * n + 9 :].reshape(3, 3))
-            for fr in self.frames
+            (fr[: 6 * n].reshape(6, n), fr[6 * n : 6 * n + 6], fr[6 * n + 6 :].reshape(4, 4)) for fr in self.frames
         ]
         # Views the solver and the controller read.
         ws, lay = self.ws, self.layout
@@ -212,7 +212,7 @@ class CompiledStack:
         for task, _out, _slot, dim, i in self.cartesian:
             task.keep_wrench_in(self.wrench[i, :dim])
         #: Per task: the task, its parameter row, its frame's rotation this step (``None``: a joint task).
-        self.task_rows = [(task, out, self.frame_views[slot][3]) for task, out, slot, _d, _i in self.cartesian]
+        self.task_rows = [(task, out, self.frame_views[slot][2][:3, :3]) for task, out, slot, _d, _i in self.cartesian]
         self.task_rows += [(task, out, None) for task, out in self.joint]
         #: The tasks whose targets Python writes each step (a reference without a compiled form).
         self.python_targets: list[tuple[Task, np.ndarray]] = []
@@ -264,12 +264,10 @@ class CompiledStack:
         model, data = self.model, self.data
         pin.forwardKinematics(model, data, q, v, self.zero_v)
         pin.computeJointJacobians(model, data)
-        for fid, (J, jdv, pos, rot) in zip(self.frame_ids, self.frame_views, strict=False):
-            placement = pin.updateFramePlacement(model, data, fid)
+        for fid, (J, jdv, pose) in zip(self.frame_ids, self.frame_views, strict=False):
+            pose[:] = pin.updateFramePlacement(model, data, fid).homogeneous
             J[:] = pin.getFrameJacobian(model, data, fid, _WORLD)
             jdv[:] = pin.getFrameClassicalAcceleration(model, data, fid, _WORLD).vector
-            pos[:] = placement.translation
-            rot[:] = placement.rotation
         M_raw = pin.crba(model, data, q)
         h = pin.nonLinearEffects(model, data, q, v)
         dynamics_us = (clock() - start) * 1e-3
@@ -303,8 +301,8 @@ class CompiledStack:
         """The :class:`~wbc.RobotState` of the last step, from its own Pinocchio calls (for the fallbacks)."""
         q, v, M_raw, h = self._pinocchio
         kinematics = [
-            (fid, pin.SE3(rot.copy(), pos.copy()), J.copy(), jdv.copy())
-            for fid, (J, jdv, pos, rot) in zip(self.frame_ids, self.frame_views, strict=False)
+            (fid, pin.SE3(pose[:3, :3].copy(), pose[:3, 3].copy()), J.copy(), jdv.copy())
+            for fid, (J, jdv, pose) in zip(self.frame_ids, self.frame_views, strict=False)
         ]
         return self.robot.state_from_pinocchio(q, v, kinematics, M_raw, h, True)
 

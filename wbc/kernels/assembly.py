@@ -158,7 +158,7 @@ def assemble_step(
         v: Joint velocities [rad/s].
         M_raw: Pinocchio's ``crba`` output.
         h: Pinocchio's ``nonLinearEffects`` [N·m].
-        frames: Per frame slot: ``J`` (6 x n, row-major), ``J̇v`` (6), position (3), rotation (9, row-major).
+        frames: Per frame slot: ``J`` (6 x n, row-major), ``J̇v`` (6), the placement (4 x 4 homogeneous, row-major).
         now: The step's time [s] (the shipped references are evaluated here, :mod:`wbc.kernels.reference`).
         dt: Control period [s].
         reg: Null-space regulariser (:data:`wbc.solve.REGULARIZATION`).
@@ -221,8 +221,9 @@ def assemble_step(
         fr = frames[slot]
         J6 = fr[:6 * n].reshape((6, n))
         jdv6 = fr[6 * n:6 * n + 6]
-        position = fr[6 * n + 6:6 * n + 9]
-        R = fr[6 * n + 9:6 * n + 18].reshape((3, 3))
+        pose = fr[6 * n + 6:6 * n + 22].reshape((4, 4))
+        position = pose[:3, 3]
+        R = np.ascontiguousarray(pose[:3, :3])
         vel = mv(J6, v)
         J = np.ascontiguousarray(J6[row0:row0 + dim])
         e = np.zeros(dim)
