@@ -258,8 +258,9 @@ def closed_form_with_ranks(
         if not ok or not within(x, C, lower, upper, lb, ub):
             return x, False
         if not last:
+            exact = not deficient  # E then holds A's rows down to this level, whose rank may be known
             E[m:m + r1 - r0] = A[r0:r1]
             d[m:m + r1 - r0] = mv(A[r0:r1], x)
             m += r1 - r0
-            deficient = not full_row_rank(E[:m], rcond)
+            deficient = full[k] == 0 if exact and full[k] >= 0 else not full_row_rank(E[:m], rcond)
     return x, True
