@@ -175,3 +175,19 @@ def test_a_python_reference_and_a_new_reference_are_read_every_step(robot):
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-6 * max(1.0, float(np.max(np.abs(b)))), err_msg=f"t = {t}")
         np.testing.assert_allclose(compiled.task_force, reference.task_force, rtol=0, atol=1e-7)
     assert compiled.compiled_step.steps > 0
+
+
+@pytest.mark.parametrize("name", ["impedance", "osc", "osc-pose", "osc-3level", "osc-2task", "hybrid"])
+def test_stepping_edits_no_task(robot, name):
+    """A step writes no task parameter: else every compiled stack in the process would re-read its tasks each step."""
+    from wbc.stacks import controller
+    from wbc.tasks.task import Task
+
+    c = controller(name, robot, Circle(), solver="daqp")
+    q, v = robot.home, np.zeros(robot.nv)
+    c.start(q, v)
+    c(q, v, 0.0)  # the first evaluation may take the orientation target
+    before = Task.edits
+    for k in range(1, 6):
+        c(q, v, 0.001 * k)
+    assert Task.edits == before

@@ -154,6 +154,11 @@ class HybridForceTask(CartesianTask):
         FrameNotFound: Unknown frame.
     """
 
+    #: Set at every evaluation (the measured wrench, the integral, the command): state, not parameters.
+    volatile_attributes = CartesianTask.volatile_attributes | frozenset(
+        {"_measured", "integral", "_t_last", "force_command"}
+    )
+
     def __init__(
         self,
         robot: Robot,
