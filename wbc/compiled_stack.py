@@ -170,10 +170,12 @@ class CompiledStack:
         self.mode[M_CLIP] = 0 if not lspecs else (2 if torque >= 0 else 1)
         self.mode[M_TORQUE] = max(torque, 0)
         self.mode[M_BOX] = box
-        # Per frame: J (6 x n), J̇v (6), then its placement as the 4 x 4 homogeneous matrix (one copy a step).
-        self.frames = np.zeros((max(len(frames), 1), 6 * n + 22))
+        # Per frame: J and J̇ (6 x n each, world-aligned), then its placement as the 4 x 4 homogeneous
+        # matrix (one copy a step); the kernel takes J̇v = J̇ v (the frame's classical drift acceleration).
+        self.frames = np.zeros((max(len(frames), 1), 12 * n + 16))
         self.frame_views = [
-            (fr[: 6 * n].reshape(6, n), fr[6 * n : 6 * n + 6], fr[6 * n + 6 :].reshape(4, 4)) for fr in self.frames
+            (fr[: 6 * n].reshape(6, n), fr[6 * n : 12 * n].reshape(6, n), fr[12 * n :].reshape(4, 4))
+            for fr in self.frames
         ]
         # Views the solver and the controller read.
         ws, lay = self.ws, self.layout
@@ -262,12 +264,13 @@ class CompiledStack:
         clock = time.perf_counter_ns
         start = clock()
         model, data = self.model, self.data
-        pin.forwardKinematics(model, data, q, v, self.zero_v)
-        pin.computeJointJacobians(model, data)
-        for fid, (J, jdv, pose) in zip(self.frame_ids, self.frame_views, strict=False):
+        # Kinematics, Jacobians and their time derivatives in one pass (J̇v is the classical drift acceleration
+        # of getFrameClassicalAcceleration with a = 0, for two calls fewer).
+        pin.computeJointJacobiansTimeVariation(model, data, q, v)
+        for fid, (J, dJ, pose) in zip(self.frame_ids, self.frame_views, strict=False):
             pose[:] = pin.updateFramePlacement(model, data, fid).homogeneous
             J[:] = pin.getFrameJacobian(model, data, fid, _WORLD)
-            jdv[:] = pin.getFrameClassicalAcceleration(model, data, fid, _WORLD).vector
+            dJ[:] = pin.getFrameJacobianTimeVariation(model, data, fid, _WORLD)
         M_raw = pin.crba(model, data, q)
         h = pin.nonLinearEffects(model, data, q, v)
         dynamics_us = (clock() - start) * 1e-3
@@ -301,8 +304,8 @@ class CompiledStack:
         """The :class:`~wbc.RobotState` of the last step, from its own Pinocchio calls (for the fallbacks)."""
         q, v, M_raw, h = self._pinocchio
         kinematics = [
-            (fid, pin.SE3(pose[:3, :3].copy(), pose[:3, 3].copy()), J.copy(), jdv.copy())
-            for fid, (J, jdv, pose) in zip(self.frame_ids, self.frame_views, strict=False)
+            (fid, pin.SE3(pose[:3, :3].copy(), pose[:3, 3].copy()), J.copy(), dJ @ v)
+            for fid, (J, dJ, pose) in zip(self.frame_ids, self.frame_views, strict=False)
         ]
         return self.robot.state_from_pinocchio(q, v, kinematics, M_raw, h, True)
 

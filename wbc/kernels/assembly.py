@@ -158,7 +158,7 @@ def assemble_step(
         v: Joint velocities [rad/s].
         M_raw: Pinocchio's ``crba`` output.
         h: Pinocchio's ``nonLinearEffects`` [N·m].
-        frames: Per frame slot: ``J`` (6 x n, row-major), ``J̇v`` (6), the placement (4 x 4 homogeneous, row-major).
+        frames: Per frame slot: ``J`` and ``J̇`` (6 x n each, row-major, world-aligned), the placement (4 x 4 homogeneous, row-major).
         now: The step's time [s] (the shipped references are evaluated here, :mod:`wbc.kernels.reference`).
         dt: Control period [s].
         reg: Null-space regulariser (:data:`wbc.solve.REGULARIZATION`).
@@ -220,8 +220,8 @@ def assemble_step(
             evaluate(form, now, params[p + 1:p + 10])
         fr = frames[slot]
         J6 = fr[:6 * n].reshape((6, n))
-        jdv6 = fr[6 * n:6 * n + 6]
-        pose = fr[6 * n + 6:6 * n + 22].reshape((4, 4))
+        jdv6 = mv(fr[6 * n:12 * n].reshape((6, n)), v)
+        pose = fr[12 * n:12 * n + 16].reshape((4, 4))
         position = pose[:3, 3]
         R = np.ascontiguousarray(pose[:3, :3])
         vel = mv(J6, v)
