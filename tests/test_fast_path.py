@@ -292,3 +292,22 @@ def test_the_rank_test_decides_as_the_singular_values(rng):
             assert want, "the bound proved a ratio the singular values deny"
         decided[want] += 1
     assert decided[True] > 50 and decided[False] > 50, decided
+
+
+def test_the_decomposed_prefix_gives_the_same_basis_and_projector(rng):
+    """A deficient prefix is decomposed once: its row basis and null projector equal those computed afresh."""
+    from wbc._kernels import null_projector
+    from wbc.kernels.hierarchy import null_projector_from, prefix_decomposition, row_basis, row_basis_from
+
+    for _ in range(50):
+        m, n = int(rng.integers(2, 7)), 7
+        E = rng.standard_normal((m, n))
+        E[-1] = E[0] * rng.uniform(-2.0, 2.0) + (E[1] if m > 2 else 0.0)  # one dependent row
+        rows = np.array([[0, m], [m, m + n]], dtype=np.int64)
+        A = np.vstack([E, np.eye(n)])
+        full, w, U = prefix_decomposition(A, rows, 1e-7)
+        assert full[0] == 0 and U.shape == (m, m)
+        d = rng.standard_normal(m)
+        for got, want in zip(row_basis_from(E, d, w, U, 1e-7), row_basis(E, d, 1e-7), strict=True):
+            np.testing.assert_array_equal(got, want)
+        np.testing.assert_allclose(null_projector_from(E, w, U, 1e-10), null_projector(E, 1e-10), rtol=0, atol=1e-12)

@@ -46,7 +46,9 @@ from wbc._kernels import (
     viable_bounds,
 )
 from wbc.kernels.linalg import mm, mmt, mtm, mtv, mv
-from wbc.kernels.hierarchy import RANK_RCOND, closed_form_with_ranks, needing_objectives, prefix_ranks
+from wbc.kernels.hierarchy import (
+    RANK_RCOND, closed_form_with_ranks, needing_objectives, null_projector_from, prefix_decomposition,
+)
 from wbc.kernels.reference import evaluate
 from wbc.kernels.rotation import log3
 from wbc.limits.limit import JERK_SHARE
@@ -101,7 +103,8 @@ def commanded(limits_i: np.ndarray, params: np.ndarray, n: int, tau: np.ndarray)
 @njit(cache=True)
 def _level_objective(k: int, tasks_i: np.ndarray, levels_i: np.ndarray, params: np.ndarray, M: np.ndarray,
                      A: np.ndarray, b: np.ndarray, lam: np.ndarray, negtau0: np.ndarray, H: np.ndarray,
-                     c: np.ndarray, reg: float, rcond: float) -> None:  # pragma: no cover - compiled
+                     c: np.ndarray, reg: float, rcond: float, w0: np.ndarray,
+                     U0: np.ndarray) -> None:  # pragma: no cover - compiled
     r"""Level ``k``'s :math:`(H, c)` into ``H[k], c[k]``, as :meth:`wbc.solve.HierarchicalQP._level_objective`.
 
     Each task's :math:`\tfrac{w}{2}(Ax-b)^TW(Ax-b)`, the joint tasks by their
@@ -134,7 +137,10 @@ def _level_objective(k: int, tasks_i: np.ndarray, levels_i: np.ndarray, params: 
         for i in range(n):
             trace += Hk[i, i]
         scale = max(trace / n, 1e-12)
-        P = null_projector(np.ascontiguousarray(A[r0:r1]), rcond)
+        if r0 == 0 and r1 == U0.shape[0]:  # the level's rows are the prefix decomposed already
+            P = null_projector_from(np.ascontiguousarray(A[r0:r1]), w0, U0, rcond)
+        else:
+            P = null_projector(np.ascontiguousarray(A[r0:r1]), rcond)
         Hk += (reg * scale) * P
         Hk[:, :] = 0.5 * (Hk + Hk.T)
 
@@ -293,13 +299,13 @@ def assemble_step(
     done = np.zeros(n_levels, dtype=np.bool_)
     if mode[M_TRY] == 1:
         rows_i = np.ascontiguousarray(levels_i[:, :2])
-        full = prefix_ranks(A, rows_i, RANK_RCOND)
+        full, w0, U0 = prefix_decomposition(A, rows_i, RANK_RCOND)
         need = needing_objectives(full)
         for k in range(n_levels):
             if need[k]:
-                _level_objective(k, tasks_i, levels_i, params, M, A, b, lam, negtau0, H, c, reg, rcond)
+                _level_objective(k, tasks_i, levels_i, params, M, A, b, lam, negtau0, H, c, reg, rcond, w0, U0)
                 done[k] = True
-        x, inactive = closed_form_with_ranks(H, c, A, b, rows_i, C, lower, upper, lb, ub, RANK_RCOND, full)
+        x, inactive = closed_form_with_ranks(H, c, A, b, rows_i, C, lower, upper, lb, ub, RANK_RCOND, full, w0, U0)
         if inactive:
             x_out[:] = x
             tau[:] = mv(M, x) + h
@@ -316,7 +322,8 @@ def assemble_step(
                 tau[:] = np.minimum(np.maximum(tau, -box), box)
             commanded(limits_i, params, n, tau)
             return CLOSED_FORM
+    no_w, no_U = np.zeros(0), np.zeros((0, 0))
     for k in range(n_levels):
         if not done[k]:
-            _level_objective(k, tasks_i, levels_i, params, M, A, b, lam, negtau0, H, c, reg, rcond)
+            _level_objective(k, tasks_i, levels_i, params, M, A, b, lam, negtau0, H, c, reg, rcond, no_w, no_U)
     return SOLVE

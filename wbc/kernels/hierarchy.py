@@ -113,10 +113,46 @@ def row_basis(E: np.ndarray, d: np.ndarray, rcond: float) -> tuple[np.ndarray, n
     For consistent :math:`E x = d` the set of solutions is the same.
     """
     w, U = sym_eig(mmt(E, E))
+    return row_basis_from(E, d, w, U, rcond)
+
+
+@njit(cache=True)
+def row_basis_from(E: np.ndarray, d: np.ndarray, w: np.ndarray, U: np.ndarray,
+                   rcond: float) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    r""":func:`row_basis` with :math:`EE^T = U\,\mathrm{diag}(w)\,U^T` already computed (by :func:`prefix_decomposition`)."""
     top = w.max()
     keep = np.flatnonzero(w > rcond * rcond * top)
     Ur = np.ascontiguousarray(U[:, keep] / np.sqrt(w[keep]))
     return mtm(Ur, E), mtv(Ur, d)
+
+
+@njit(cache=True)
+def null_projector_from(E: np.ndarray, w: np.ndarray, U: np.ndarray, rcond: float) -> np.ndarray:  # pragma: no cover
+    r""":func:`wbc._kernels.null_projector` of ``E`` from :math:`EE^T = U\,\mathrm{diag}(w)\,U^T`.
+
+    :math:`E^TE` has the same nonzero eigenvalues, with eigenvectors
+    :math:`E^Tu_i/\sqrt{w_i}`; the same cut-off decides which are kept.
+    """
+    n = E.shape[1]
+    top = w.max()
+    threshold = max(rcond * rcond * top, 1e-14 * top)
+    P = np.zeros((n, n))
+    for i in range(n):
+        P[i, i] = 1.0
+    vec = np.empty(n)
+    for k in range(w.shape[0]):
+        if not w[k] > threshold:
+            continue
+        scale = 1.0 / math.sqrt(w[k])
+        for j in range(n):
+            acc = 0.0
+            for r in range(E.shape[0]):
+                acc += E[r, j] * U[r, k]
+            vec[j] = acc * scale
+        for i in range(n):
+            for j in range(n):
+                P[i, j] -= vec[i] * vec[j]
+    return P
 
 
 @njit(cache=True)
@@ -185,6 +221,40 @@ def prefix_ranks(A: np.ndarray, levels_rows: np.ndarray, rcond: float) -> np.nda
 
 
 @njit(cache=True)
+def prefix_decomposition(A: np.ndarray, levels_rows: np.ndarray,
+                         rcond: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    r""":func:`prefix_ranks`, with the eigen-decomposition of the first deficient prefix's :math:`EE^T`: ``(full, w, U)``.
+
+    The closed form then takes that prefix's row basis and the level's null
+    projector from it (:func:`row_basis_from`, :func:`null_projector_from`)
+    instead of decomposing the same rows again; ``w, U`` are empty when no
+    prefix is deficient.
+    """
+    n_levels = levels_rows.shape[0]
+    full = np.full(n_levels, -1, dtype=np.int64)
+    for k in range(n_levels - 1):
+        E = np.ascontiguousarray(A[: levels_rows[k, 1]])
+        m = E.shape[0]
+        if m == 0:
+            full[k] = 1
+            continue
+        if m <= E.shape[1]:
+            G = mmt(E, E)
+            if surely_well_conditioned(G, rcond * rcond):
+                full[k] = 1
+                continue
+            w, U = sym_eig(G)
+            if w.min() > rcond * rcond * w.max():
+                full[k] = 1
+                continue
+            full[k] = 0
+            return full, w, U
+        full[k] = 0
+        break
+    return full, np.zeros(0), np.zeros((0, 0))
+
+
+@njit(cache=True)
 def needing_objectives(full: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
     """:func:`levels_needing_objectives` from :func:`prefix_ranks`: the last level, and every level from the first deficient one."""
     n_levels = full.shape[0]
@@ -211,13 +281,15 @@ def closed_form_hierarchy(
 ) -> tuple[np.ndarray, bool]:  # pragma: no cover - compiled
     """The hierarchy's closed form (module docstring): ``(x, ok)``; :func:`closed_form_with_ranks` with none known."""
     full = np.full(levels_rows.shape[0], -1, dtype=np.int64)
-    return closed_form_with_ranks(H, c, A, b, levels_rows, C, lower, upper, lb, ub, rcond, full)
+    return closed_form_with_ranks(H, c, A, b, levels_rows, C, lower, upper, lb, ub, rcond, full, np.zeros(0),
+                                  np.zeros((0, 0)))
 
 
 @njit(cache=True)
 def closed_form_with_ranks(
     H: np.ndarray, c: np.ndarray, A: np.ndarray, b: np.ndarray, levels_rows: np.ndarray, C: np.ndarray,
     lower: np.ndarray, upper: np.ndarray, lb: np.ndarray, ub: np.ndarray, rcond: float, full: np.ndarray,
+    w0: np.ndarray, U0: np.ndarray,
 ) -> tuple[np.ndarray, bool]:  # pragma: no cover - compiled
     """The hierarchy's closed form (module docstring): ``(x, ok)``.
 
@@ -230,6 +302,8 @@ def closed_form_with_ranks(
         C, lower, upper, lb, ub: The limits.
         rcond: :data:`RANK_RCOND`.
         full: :func:`prefix_ranks` where already computed (-1: not known), so no rank is computed twice.
+        w0, U0: The eigen-decomposition of the first deficient prefix's :math:`EE^T`
+            (:func:`prefix_decomposition`; empty: none).
     """
     n = H.shape[1]
     n_levels = levels_rows.shape[0]
@@ -250,7 +324,9 @@ def closed_form_with_ranks(
                 d[m:m + r1 - r0] = b[r0:r1]
                 m += r1 - r0
                 continue
-        if deficient:
+        if deficient and m == U0.shape[0]:  # E[:m] holds A's first m rows: the prefix decomposed already
+            Eb, db = row_basis_from(np.ascontiguousarray(E[:m]), d[:m].copy(), w0, U0, rcond)
+        elif deficient:
             Eb, db = row_basis(np.ascontiguousarray(E[:m]), d[:m].copy(), rcond)
         else:
             Eb, db = np.ascontiguousarray(E[:m]), d[:m].copy()
