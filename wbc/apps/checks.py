@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import math
 import os
+import shutil
 import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -289,6 +290,87 @@ def check_log_memory(
         )
         raise WbcError(msg)
     return estimate
+
+
+def stream_bytes_per_step(nv: int) -> int:
+    """Bytes a streamed push run writes to its files per step: :func:`log_bytes_per_step` and the ``(3, 3)`` ``R``."""
+    return log_bytes_per_step(nv) + 8 * 9
+
+
+def free_disk(folder: str | Path) -> tuple[int, int] | None:
+    """Free space [bytes] and device of the nearest existing folder on ``folder``'s path, or ``None``."""
+    folder = Path(folder).absolute()
+    while not folder.exists():
+        folder = folder.parent
+    try:
+        return shutil.disk_usage(folder).free, os.stat(folder).st_dev
+    except OSError:
+        return None
+
+
+def check_log_disk(
+    steps: int, bytes_per_step: int, log: str | Path | None = None, spill: str | Path | None = None,
+    option: str = "--duration",
+) -> int:
+    """Refuse a streamed run whose files would take more than half the free disk space.
+
+    A run longer than :data:`wbc.apps.stream.CHUNK_STEPS` steps streams its
+    log to files in ``spill`` (default the system's temporary folder,
+    ``TMPDIR``): ``steps * bytes_per_step``. With a ``log`` the file written
+    at the end takes up to as much again (twice for a ``.csv``, text), on its
+    own disk.
+
+    Returns:
+        The estimate of the streamed files [bytes].
+
+    Raises:
+        WbcError: The estimate exceeds half the free space of a disk; the message gives both.
+    """
+    spilled = int(steps * bytes_per_step)
+    needs: dict[Any, list[Any]] = {}
+    spill = Path(tempfile.gettempdir() if spill is None else spill)
+    for folder, size, what in ((spill, spilled, "streamed log"),
+                               (None if log is None else Path(log).absolute().parent,
+                                spilled * (2 if str(log).endswith(".csv") else 1), "log file")):
+        if folder is None:
+            continue
+        free = free_disk(folder)
+        if free is None:
+            continue
+        entry = needs.setdefault(free[1], [0, free[0], folder, []])
+        entry[0] += size
+        entry[3].append(what)
+    for size, free, folder, what in needs.values():
+        if size > free // 2:
+            msg = (
+                f"{option}: {steps:,} steps would write about {size / 2**30:.1f} GiB to {str(folder)!r} "
+                f"({' and '.join(what)}, {bytes_per_step} B per step), more than half of the "
+                f"{free / 2**30:.1f} GiB free there; run shorter (or set TMPDIR to a larger disk)"
+            )
+            raise WbcError(msg)
+    return spilled
+
+
+def check_video_length(steps: int, dt: float, fps: float, width: int, height: int, chunk: int) -> None:
+    """Refuse a video of a run too long to render: one that streams its log (over ``chunk`` steps).
+
+    Each frame draws the path so far (the work grows with the square of the
+    length) and a ``.gif`` holds every frame, ``width * height`` bytes, until
+    it is written; the video of a run whose log does not stay in memory is
+    refused with the estimate.
+
+    Raises:
+        WbcError: ``steps > chunk`` (the message names ``--video``).
+    """
+    if steps <= chunk:
+        return
+    frames = int(steps * dt * fps)
+    msg = (
+        f"--video: a {steps * dt:g} s run renders {frames:,} frames at {fps:g} frames/s, each drawing the path "
+        f"so far (a .gif holds them all: about {frames * width * height / 2**30:.1f} GiB); videos are for runs "
+        f"up to {chunk * dt:g} s, whose log stays in memory: render a shorter run"
+    )
+    raise WbcError(msg)
 
 
 def lightest_task_mass(robot: Robot, q: np.ndarray) -> float:

@@ -151,8 +151,9 @@ class Runner:
             [N, N·m], or ``None``; cleared after each step.
         stopped: Whether a hook stopped the run.
         error: ``(t, exception)`` if the controller raised at time ``t`` (a
-            reference or a user callback that failed): the run stopped there,
-            that step not taken; ``None`` otherwise.
+            reference or a user callback that failed) or a hook failed the
+            step (:meth:`fail`): the run stopped there, that step not taken;
+            ``None`` otherwise.
     """
 
     def __init__(
@@ -183,6 +184,17 @@ class Runner:
 
     def stop(self) -> None:
         """End the run after the current step (a hook calls it)."""
+        self.stopped = True
+
+    def fail(self, t: float, error: Exception) -> None:
+        """End the run on an error at time ``t`` [s] (kept in :attr:`error`); the step under way is not taken.
+
+        The runner calls it when the controller raises (with ``catch_errors``);
+        a hook calls it from :meth:`Hook.before` or :meth:`Hook.command` when
+        a user callback it runs fails, or the torque is unusable.
+        """
+        if self.error is None:
+            self.error = (t, error)
         self.stopped = True
 
     def start(self) -> None:
@@ -217,14 +229,16 @@ class Runner:
         except Exception as error:  # a reference or callback that raised ends the run, kept
             if not self.catch_errors:
                 raise
-            self.error = (t, error)
-            self.stopped = True
+            self.fail(t, error)
             self.push_active, self.xfrc = False, None
             return np.zeros(self.robot.nv)
         compute_us = (time.perf_counter_ns() - begin) * 1e-3
         sent = tau
         for hook in self.hooks:
             sent = hook.command(self, k, t, sent)
+        if self.error is not None:  # a hook failed the step (:meth:`fail`): it is not taken
+            self.push_active, self.xfrc = False, None
+            return np.zeros(self.robot.nv)
         self.sim.step(sent, push=self.push_active, xfrc=self.xfrc)
         for hook in self.hooks:
             hook.after(self, k, t, q, v, tau, compute_us)

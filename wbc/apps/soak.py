@@ -56,7 +56,7 @@ from wbc import stacks
 from wbc._io import save_npz
 from wbc._validation import scalar, vector
 from wbc.exceptions import TaskDefinitionError
-from wbc.apps.scenario import Push, describe
+from wbc.apps.scenario import Push, RunAborted, describe
 from wbc.apps.runner import Hook, Runner
 from wbc.status import FALLBACK_CHAIN
 from wbc.trajectory import Circle
@@ -633,8 +633,16 @@ def run_soak(
 
     Returns:
         The log.
+
+    Raises:
+        RunAborted: The controller raised mid-run (a reference or a callback
+            that failed): the run stopped there, the exception's ``log`` keeps
+            every step before it and says when (``meta["error"]``). A
+            reference that returns NaN does not stop the soak: the QP refuses
+            it, the fallback chain gives the torque (and a torque that is not
+            finite is counted and replaced by the last finite one).
     """
-    runner = Runner(robot, controller, q0=q0)
+    runner = Runner(robot, controller, q0=q0, catch_errors=True)
     dt = runner.dt
     n = runner.steps_for(schedule.duration)
     recorder = _SoakRecorder(robot, schedule, reference, n)
@@ -648,12 +656,17 @@ def run_soak(
         meta["stopped_at_s"] = k * dt
     fallbacks = {key: int(controller.fallbacks[key]) for key in FALLBACK_LEVELS}
     lim = robot.limits
-    return SoakLog(
+    log = SoakLog(
         controller=controller.name, schedule=schedule, t=t_log, q=q_log, tau=tau_log, error=err,
         level=levels.astype(str), compute_us=compute_us, tau_limit=lim.tau_max.copy(),
         q_lower=lim.q_lower.copy(), q_upper=lim.q_upper.copy(), dt=dt, fallbacks=fallbacks,
         tau_rate_limit=torque_rate_limit(controller), meta=meta, load=load,
     )
+    if runner.error is not None:
+        t_error, cause = runner.error
+        log.meta["error"] = f"at t = {t_error:.6g} s: {type(cause).__name__}: {cause}"
+        raise RunAborted(t_error, cause, log) from cause
+    return log
 
 
 #: Controllers :func:`soak` builds, by registry name (:data:`wbc.stacks.REGISTRY`).

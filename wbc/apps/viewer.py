@@ -164,6 +164,13 @@ class _LiveHook(Hook):
     def before(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray) -> None:
         self.session.arm(runner, t)
 
+    def command(self, runner: Runner, k: int, t: float, tau: np.ndarray) -> np.ndarray:
+        """Stop the run on a torque that is not finite (a closed-form law given a NaN target): MuJoCo would take it."""
+        tau = np.asarray(tau, dtype=float)
+        if not np.all(np.isfinite(tau)):
+            runner.fail(t, FloatingPointError(f"the controller returned a torque that is not finite: {tau}"))
+        return tau
+
     def after(
         self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, compute_us: float
     ) -> None:
@@ -288,7 +295,7 @@ class LiveSession:
         self._rows: dict[str, np.ndarray] | None = None
         self._row = 0
         self._xfrc: np.ndarray | None = None
-        self.runner = Runner(robot, self._build(), hooks=[_LiveHook(self)], q0=q0)
+        self.runner = Runner(robot, self._build(), hooks=[_LiveHook(self)], q0=q0, catch_errors=True)
         self.sim = self.runner.sim
         self.sim.set_push(push.force, push.body or robot.push_body, push.offset)
         self.runner.start()
@@ -299,6 +306,8 @@ class LiveSession:
         self._trail_at = 0
         #: Force of the mouse on the arm (whichever body it holds) the last step, world frame [N] (zero if none).
         self.mouse_force = np.zeros(3)
+        #: Why the session stopped (the time and the error), or ``None`` while it runs.
+        self.error: str | None = None
 
     def _build(self) -> Controller:
         qp = stacks.entry(self.controller_name).qp
@@ -357,7 +366,14 @@ class LiveSession:
         return changes
 
     def advance(self, steps: int, xfrc: np.ndarray | None = None) -> None:
-        """Run ``steps`` control steps with the bodies' extra wrenches ``xfrc`` ``(n_body, 6)`` [N, N·m]."""
+        """Run ``steps`` control steps with the bodies' extra wrenches ``xfrc`` ``(n_body, 6)`` [N, N·m].
+
+        Raises:
+            RunAborted: The controller raised (a reference or callback that
+                failed) or returned a torque that is not finite: the session
+                stops there, the log keeps every step before it, the message
+                says when and why.
+        """
         self.mouse_force = np.zeros(3) if xfrc is None else np.asarray(xfrc)[:, :3].sum(axis=0)
         self._xfrc = xfrc
         self._row = 0
@@ -366,10 +382,20 @@ class LiveSession:
             "x_des": np.zeros((steps, 3)), "push_force": np.zeros((steps, 3)),
         }
         for _ in range(steps):
+            if self.runner.error is not None:
+                break
             self.runner.step()
         if self.log is not None and self._rows is not None:
-            self.log.append(self.controller_name, self.kp, **self._rows, mouse_force=np.tile(self.mouse_force, (steps, 1)))
+            done = self._row
+            rows = {name: array[:done] for name, array in self._rows.items()}
+            self.log.append(self.controller_name, self.kp, **rows, mouse_force=np.tile(self.mouse_force, (done, 1)))
         self._rows = None
+        if self.runner.error is not None:
+            from wbc.apps.scenario import RunAborted
+
+            t, cause = self.runner.error
+            self.error = f"at t = {t:.6g} s: {type(cause).__name__}: {cause}"
+            raise RunAborted(t, cause, self.log, controller=self.controller_name, steps=self.runner.k)
 
     def record(self, t: float, q: np.ndarray) -> None:
         """After a step at ``t`` from ``q``: add the hand's position to the trail, and the step to the log."""

@@ -62,6 +62,7 @@ from wbc.exceptions import NoSolutionFound, TaskDefinitionError, WbcError
 from wbc import stacks
 from wbc.apps.wipe_scene import PAD_GEOM, WipeScene, wipe_scene
 from wbc.apps.runner import Hook, Runner
+from wbc.apps.scenario import RunAborted
 from wbc.solve import NATIVE_PROXSUITE, check_solver
 from wbc.tasks import HybridForceTask
 
@@ -244,6 +245,9 @@ class WipeLog:
         qp_failures: Steps on which the QP failed and the brake acted.
         degraded_steps: Steps on which a lower level failed.
         table_height: True height of the table top [m].
+        error: Why the run stopped early (the time and the exception of a
+            failing callback or controller, :class:`wbc.apps.scenario.RunAborted`),
+            or ``None`` for a run that went to its end.
     """
 
     scenario: WipeScenario
@@ -267,6 +271,7 @@ class WipeLog:
     qp_failures: int = 0
     degraded_steps: int = 0
     table_height: float = float("nan")
+    error: str | None = None
 
     @property
     def normal_force(self) -> np.ndarray:
@@ -313,8 +318,15 @@ class WipeLog:
           and MuJoCo's summed contact force while in contact, and
           ``sensor_rel_err`` the same relative to the contact force.
         * torques: commanded peaks against the limits.
+
+        A run stopped by an error (:attr:`error`) has the figures of the steps
+        it ran that need no phase it did not reach: ``error``, ``steps``,
+        ``duration_s``, the largest normal force, the contact time (``None``
+        without contact), torques, QP failures and timing.
         """
         sc = self.scenario
+        if self.error is not None:
+            return self._partial_metrics()
         fw = self.window(*self.force_window)
         lw = self.window(*self.laps_window)
         fn = self.normal_force
@@ -361,6 +373,37 @@ class WipeLog:
             "steps": len(self.t),
             "step_us_p50": float(np.percentile(self.compute_us, 50)),
             "step_us_p99": float(np.percentile(self.compute_us, 99)),
+        }
+
+    def _partial_metrics(self) -> dict[str, Any]:
+        """The figures of a run stopped by an error (:meth:`metrics`)."""
+        sc = self.scenario
+        n = len(self.t)
+        fn = self.normal_force
+        peak = int(np.argmax(fn)) if n else 0
+        dt = float(self.t[1] - self.t[0]) if n > 1 else float("nan")
+        return {
+            "controller": sc.controller,
+            "force_target_n": sc.force,
+            "error": self.error,
+            "phase_reached": PHASES[int(self.phase[-1])] if n else None,
+            "force_max_n": float(fn[peak]) if n else float("nan"),
+            "force_max_t_s": float(self.t[peak]) if n else float("nan"),
+            "max_abs_tau_nm": np.max(np.abs(self.tau), axis=0).tolist() if n else None,
+            "tau_limit_nm": self.tau_limit.tolist(),
+            "tau_over_limit_steps": int(np.sum(np.any(np.abs(self.tau) > self.tau_limit + 1e-9, axis=1))),
+            "qp_failures": int(self.qp_failures),
+            "degraded_steps": int(self.degraded_steps),
+            "laps": sc.laps,
+            "radius_m": sc.radius,
+            "frequency_hz": sc.frequency_hz,
+            "surface_error_m": sc.surface_error,
+            "t_contact_s": self.events.get("ramp"),
+            "t_force_reached_s": self.events.get("dwell"),
+            "duration_s": float(self.t[-1] + dt) if n > 1 else float(n * dt),
+            "steps": n,
+            "step_us_p50": float(np.percentile(self.compute_us, 50)) if n else float("nan"),
+            "step_us_p99": float(np.percentile(self.compute_us, 99)) if n else float("nan"),
         }
 
     _ARRAYS = (
@@ -544,6 +587,9 @@ def run_wipe(
     Raises:
         WbcError: No contact was found within 3 cm below the believed surface.
         NoSolutionFound: The start pose is out of reach.
+        RunAborted: The controller or ``progress`` raised mid-run: the run
+            stopped there, the exception's ``log`` (a :class:`WipeLog` with
+            :attr:`WipeLog.error`) keeps every step before it.
     """
     sc = scenario or WipeScenario()
     scene = scene or wipe_scene()
@@ -566,7 +612,7 @@ def run_wipe(
     surface_axes = (False, False, True, False, False, False)
     if isinstance(task, HybridForceTask):
         task.set_axes(_ALL_MOTION)
-    runner = Runner(robot, controller, q0=q0)
+    runner = Runner(robot, controller, q0=q0, catch_errors=True)
     model = robot.mj_model
     pad, table = model.geom(PAD_GEOM).id, model.geom("table_top").id
     tip_site = model.site(robot.ee_frame).id
@@ -622,7 +668,11 @@ def run_wipe(
                 if isinstance(task, HybridForceTask):
                     task.set_axes(_ALL_MOTION)
             if phase != self.phase_prev and progress is not None:
-                progress(phase, t)
+                try:
+                    progress(phase, t)
+                except Exception as error:  # a user callback that failed ends the run here, its steps kept
+                    runner.fail(t, error)
+                    return
             self.phase_prev = self.phase = phase
 
             xy, vxy, axy = plan.circle(t)
@@ -666,10 +716,19 @@ def run_wipe(
 
     runner.hooks = [WipeLoop()]
     runner.run(n_max)
+    n = runner.k
+    if runner.error is not None:
+        t_error, cause = runner.error
+        trimmed = {name: array[:n] for name, array in log.items()}
+        aborted = WipeLog(
+            scenario=sc, **trimmed, tau_limit=robot.limits.tau_max.copy(), events=dict(plan.events),
+            qp_failures=controller.qp_failures, degraded_steps=controller.degraded_steps,
+            table_height=scene.table_height, error=f"at t = {t_error:.6g} s: {type(cause).__name__}: {cause}",
+        )
+        raise RunAborted(t_error, cause, aborted, controller=sc.controller, steps=n) from cause
     if not runner.stopped:  # pragma: no cover - the guarded descent ends in contact or in the no-contact error
         msg = "the wipe run did not finish within its step budget"
         raise NoSolutionFound(msg)
-    n = runner.k
     trimmed = {name: array[:n] for name, array in log.items()}
     return WipeLog(
         scenario=sc, **trimmed, tau_limit=robot.limits.tau_max.copy(), events=dict(plan.events),

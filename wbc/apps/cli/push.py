@@ -161,14 +161,21 @@ def _preflight(args: argparse.Namespace, robot: Robot, reference: Reference, dur
 
     Raises:
         WbcError: An output that cannot be written, a push after the end, a
-            target out of reach, a log too large for memory (one line each).
+            target out of reach, a log too large for the memory or, streamed,
+            for the disk, a video of a run too long (one line each).
     """
     from wbc.apps import checks
+    from wbc.apps.stream import CHUNK_STEPS
 
     forced = []
     if duration is not None:
         steps = max(1, round(duration / robot.dt))
-        checks.check_log_memory(steps, checks.log_bytes_per_step(robot.nv))
+        if steps <= CHUNK_STEPS:  # held in memory
+            checks.check_log_memory(steps, checks.log_bytes_per_step(robot.nv))
+        else:  # streamed to disk, a chunk at a time
+            checks.check_log_disk(steps, checks.stream_bytes_per_step(robot.nv), args.log)
+        if args.video is not None:
+            checks.check_video_length(steps, robot.dt, args.video_fps, *args.video_size, CHUNK_STEPS)
     try:
         checks.check_reach(robot, reference, 8.0 if duration is None else duration,
                            option="--center" if args.center is not None else "--radius/--center")
@@ -243,9 +250,13 @@ def cmd_push(args: argparse.Namespace) -> int:
                               args.posture_stiffness, log=log)
         try:
             run_viewer(session, args.duration)
+        except RunAborted as error:  # the controller raised or gave NaN: the window closed, the log kept
+            print(f"wbc push --viewer: error: {error}", file=sys.stderr)
+            return 1
         finally:
             if log is not None:
-                log.close({"dt": session.sim.timestep, "live": True})
+                log.close({"dt": session.sim.timestep, "live": True,
+                           **({"error": session.error} if session.error is not None else {})})
         return 0
     assert duration is not None
     stop = StopRequest()

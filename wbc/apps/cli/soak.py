@@ -79,37 +79,50 @@ def cmd_soak(args: argparse.Namespace) -> int:
     if args.duration >= PROGRESS_FROM_S or sys.stderr.isatty():
         progress = Progress(sys.stderr, max(1, round(args.duration / robot.dt)), "wbc soak")
         hooks.append(progress)
+    from wbc.apps.scenario import RunAborted
+
+    aborted = None
     try:
         with interruptible(stop.request):
             log = soak(
                 robot, args.controller, args.duration, args.seed, args.kp, args.solver, args.start,
                 args.posture_stiffness, hooks=hooks,
             )
+    except RunAborted as error:  # the controller raised mid-run: report what ran, keep its log
+        aborted, log = error, error.log
     finally:
         if progress is not None:
             progress.close()
     stopped_at = log.meta.get("stopped_at_s")
+    if aborted is not None and len(log.t) == 0:
+        print(f"wbc soak: error: {aborted}", file=sys.stderr)
+        return 1
     if stopped_at is not None and len(log.t) == 0:
         print("wbc soak: interrupted before the first step; nothing to report", file=sys.stderr)
         return INTERRUPTED
-    code = INTERRUPTED if stopped_at is not None else 0
-    if stopped_at is not None:
+    code = 1 if aborted is not None else INTERRUPTED if stopped_at is not None else 0
+    if aborted is not None:
+        print(f"wbc soak: error: {aborted}", file=sys.stderr)
+    elif stopped_at is not None:
         print(f"wbc soak: interrupted at t = {stopped_at:g} s of {args.duration:g} s; the figures are "
               "those of the steps run", file=sys.stderr)
     m = log.metrics()
     if args.log:
         log.save(args.log)
     if args.json:
-        print(json.dumps(json_safe({**m, **({"interrupted_at_s": stopped_at} if stopped_at is not None else {})}),
-                         allow_nan=False))
+        ended = {"error": str(aborted)} if aborted is not None else (
+            {"interrupted_at_s": stopped_at} if stopped_at is not None else {})
+        print(json.dumps(json_safe({**m, **ended}), allow_nan=False))
         return code
     fraction = m["recovered_within_2s"]
     recovered = "n/a (no push under 60 N)" if fraction is None else (
         f"{fraction * 100:.1f} % ({m['recovered_pushes']}/{m['recovery_pushes']})"
     )
     rate_limit = m["tau_rate_limit_nm_s"]
+    cut = "" if stopped_at is None else (
+        f", {'stopped by an error' if aborted is not None else 'interrupted'} at t = {stopped_at:g} s")
     print(
-        f"{m['controller']} soak, seed {m['seed']}, {m['duration_s']:g} s at Kp = {m['kp']:g} N/m, "
+        f"{m['controller']} soak, seed {m['seed']}, {m['duration_s']:g} s{cut} at Kp = {m['kp']:g} N/m, "
         f"null-space posture {m['posture_stiffness']:g} N·m/rad "
         f"({m['pushes']} pushes, {m['target_jumps']} target jumps):\n"
         f"  NaN steps                          {m['nan_steps']:8d}\n"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from typing import TYPE_CHECKING, Any
 
 from wbc.apps.cli._common import finite, integer, json_safe, positive
@@ -12,7 +13,7 @@ from wbc.exceptions import WbcError
 if TYPE_CHECKING:
     import argparse
 
-
+    from wbc.apps.scenario import RunAborted
 
 
 def add_parser(sub: Any) -> None:
@@ -68,7 +69,12 @@ def cmd_wipe(args: argparse.Namespace) -> int:
         frequency_hz=args.frequency, stiffness=args.stiffness, surface_error=args.surface_error,
         solver=args.solver,
     )
-    log = wipe.run_wipe(scenario)
+    from wbc.apps.scenario import RunAborted
+
+    try:
+        log = wipe.run_wipe(scenario)
+    except RunAborted as error:  # the controller or a callback raised mid-run: what ran, kept
+        return _aborted(args, error)
     m = log.metrics()
     if args.log:
         log.save(args.log)
@@ -96,3 +102,27 @@ def cmd_wipe(args: argparse.Namespace) -> int:
     if args.log:
         print(f"  log written to {args.log}")
     return 0
+
+
+def _aborted(args: argparse.Namespace, error: RunAborted) -> int:
+    """Report a wipe stopped by an error: the figures of the steps run, the log written, one line on stderr."""
+    log = error.log
+    m = log.metrics()
+    if args.log and len(log.t):
+        log.save(args.log)
+    if args.json:
+        print(json.dumps(json_safe(m), allow_nan=False))
+    elif len(log.t):
+        contact = "no contact" if m["t_contact_s"] is None else f"contact at {m['t_contact_s']:.3f} s"
+        torques = " ".join(f"{a:.1f}/{b:.0f}" for a, b in zip(m["max_abs_tau_nm"], m["tau_limit_nm"]))
+        print(
+            f"{args.controller} wipe at {m['force_target_n']:g} N, stopped by an error at t = {error.t:g} s "
+            f"in the {m['phase_reached']} phase ({m['steps']} steps):\n"
+            f"  {contact}; largest normal force {m['force_max_n']:.3f} N at {m['force_max_t_s']:.3f} s\n"
+            f"  peak |tau| / limit                {torques} N·m ({m['tau_over_limit_steps']} steps over)\n"
+            f"  QP failures / degraded steps      {m['qp_failures']:8d} / {m['degraded_steps']}"
+        )
+        if args.log:
+            print(f"  log written to {args.log}")
+    print(f"wbc wipe: error: {error}", file=sys.stderr)
+    return 1

@@ -1,0 +1,212 @@
+"""Columns of a long run kept one chunk at a time in memory, full chunks appended to files.
+
+A run of hours logs millions of steps: :class:`ColumnStore` keeps a buffer
+of :data:`CHUNK_STEPS` rows per column and appends each full buffer to a raw
+file of its own (float64, row-major) in a temporary folder, so the memory a
+run holds does not grow with its length. The columns are read back a chunk
+at a time (:meth:`ColumnStore.chunks`, plain reads: nothing stays mapped), to
+compute figures (:func:`order_statistic`) and to write the ``.npz`` or
+``.csv`` file by streaming (:func:`write_npz`, :func:`write_csv`).
+
+The folder is the system's temporary folder (``TMPDIR``) unless given; it
+is removed when the store is closed or garbage collected, and at exit.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+import weakref
+import zipfile
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from wbc._io import json_safe
+
+if TYPE_CHECKING:
+    from collections.abc import Callable, Iterator, Mapping
+
+#: Rows a store keeps in memory per column; a run of at most this many steps is never streamed.
+CHUNK_STEPS = 1 << 16
+
+#: Values :func:`order_statistic` sorts in memory at most; above, it narrows the range by a histogram first.
+SELECT_IN_MEMORY = 1 << 18
+
+
+class ColumnStore:
+    """Named float64 columns of fixed row shape, appended row by row, spilled to files a chunk at a time.
+
+    Args:
+        shapes: Row shape of each column (``()`` for a scalar per row).
+        chunk: Rows kept in memory per column.
+        folder: Where the spill folder is made; ``None`` for the system's temporary folder.
+
+    Attributes:
+        buffers: The in-memory chunk of each column, shape ``(chunk, *shape)``;
+            row :attr:`filled` is the next one written.
+        filled: Rows of the current chunk written.
+        spilled: Rows already in the files.
+        folder: The spill folder.
+    """
+
+    def __init__(self, shapes: Mapping[str, tuple[int, ...]], chunk: int = CHUNK_STEPS,
+                 folder: str | Path | None = None) -> None:
+        self.shapes = {name: tuple(shape) for name, shape in shapes.items()}
+        self.chunk = int(chunk)
+        self.buffers = {name: np.zeros((self.chunk, *shape)) for name, shape in self.shapes.items()}
+        self.filled = 0
+        self.spilled = 0
+        self.flushes = 0
+        self.folder = Path(tempfile.mkdtemp(prefix="wbc-run-", dir=folder))
+        self._files = {name: open(self.folder / f"{name}.f8", "ab") for name in self.shapes}  # noqa: SIM115
+        self._finalizer = weakref.finalize(self, _remove, self.folder, list(self._files.values()))
+
+    def __len__(self) -> int:
+        """Rows written in all."""
+        return self.spilled + self.filled
+
+    def advance(self) -> None:
+        """Count the row just written in the buffers; spill the chunk once it is full."""
+        self.filled += 1
+        if self.filled == self.chunk:
+            self.flush()
+
+    def flush(self) -> None:
+        """Append the rows in the buffers to the files and start a new chunk."""
+        if self.filled == 0:
+            return
+        for name, file in self._files.items():
+            file.write(np.ascontiguousarray(self.buffers[name][: self.filled]).tobytes())
+            file.flush()
+        self.spilled += self.filled
+        self.filled = 0
+        self.flushes += 1
+
+    def row_bytes(self, name: str) -> int:
+        """Bytes of one row of column ``name``."""
+        return 8 * int(np.prod(self.shapes[name], dtype=int))
+
+    def read(self, name: str, start: int, stop: int) -> np.ndarray:
+        """Rows ``start:stop`` of column ``name``, read from its file (flushed rows only)."""
+        stop = min(stop, self.spilled)
+        count = max(0, stop - start) * int(np.prod(self.shapes[name], dtype=int))
+        data = np.fromfile(self.folder / f"{name}.f8", dtype="<f8", count=count, offset=start * self.row_bytes(name))
+        return data.reshape(-1, *self.shapes[name])
+
+    def chunks(self, names: tuple[str, ...] | list[str] | None = None, rows: int | None = None
+               ) -> Iterator[dict[str, np.ndarray]]:
+        """The flushed rows of ``names`` (default all), ``rows`` at a time (default a chunk), in order."""
+        names = list(self.shapes) if names is None else list(names)
+        rows = self.chunk if rows is None else int(rows)
+        for start in range(0, self.spilled, rows):
+            yield {name: self.read(name, start, start + rows) for name in names}
+
+    def column(self, name: str) -> np.ndarray:
+        """Column ``name`` as a read-only memory map of its file (flushed rows; touched pages load)."""
+        shape = (self.spilled, *self.shapes[name])
+        if self.spilled == 0:
+            return np.zeros(shape)
+        return np.memmap(self.folder / f"{name}.f8", dtype="<f8", mode="r", shape=shape)
+
+    def close(self) -> None:
+        """Remove the spill folder (the store's columns are gone after this)."""
+        self._finalizer()
+
+
+def _remove(folder: Path, files: list[Any]) -> None:
+    for file in files:
+        file.close()
+    shutil.rmtree(folder, ignore_errors=True)
+
+
+def order_statistic(chunks: Callable[[], Iterator[np.ndarray]], k: int) -> float:
+    """The ``k``-th smallest (0-based) of the values a pass of ``chunks()`` yields, exactly, in bounded memory.
+
+    Each pass narrows a value range holding the wanted one by a 1024-bin
+    histogram, until the range holds at most :data:`SELECT_IN_MEMORY` values,
+    which are then sorted. The values must be finite.
+    """
+    lo, hi, hi_closed, below = -np.inf, np.inf, True, 0
+    for _ in range(64):
+        count, vmin, vmax = 0, np.inf, -np.inf
+        for values in chunks():
+            picked = values[(values >= lo) & ((values <= hi) if hi_closed else (values < hi))]
+            if picked.size:
+                count += picked.size
+                vmin, vmax = min(vmin, float(picked.min())), max(vmax, float(picked.max()))
+        if count == 0:
+            msg = f"no value of rank {k} among the values"
+            raise ValueError(msg)
+        if count <= SELECT_IN_MEMORY or vmin == vmax:
+            break
+        edges = np.linspace(vmin, vmax, 1025)
+        hist = np.zeros(1024, dtype=np.int64)
+        for values in chunks():
+            picked = values[(values >= vmin) & (values <= vmax)]
+            hist += np.bincount(np.clip(np.searchsorted(edges, picked, side="right") - 1, 0, 1023), minlength=1024)
+        cumulative = np.cumsum(hist)
+        b = int(np.searchsorted(cumulative, k - below, side="right"))
+        if hist[b] == count:  # the edges cannot split the range further (adjacent floats)
+            break
+        below += int(cumulative[b - 1]) if b > 0 else 0
+        lo, hi, hi_closed = float(edges[b]), float(edges[b + 1]), b == 1023
+    gathered = np.sort(np.concatenate(
+        [v[(v >= lo) & ((v <= hi) if hi_closed else (v < hi))] for v in chunks()]))
+    return float(gathered[k - below])
+
+
+def percentile(chunks: Callable[[], Iterator[np.ndarray]], n: int, q: float) -> float:
+    """``numpy.percentile(values, q)`` (its linear method) of the ``n`` values ``chunks()`` yields."""
+    virtual = (n - 1) * (q / 100.0)
+    lo = int(np.floor(virtual))
+    hi = min(lo + 1, n - 1)
+    a = order_statistic(chunks, lo)
+    b = a if hi == lo else order_statistic(chunks, hi)
+    t = virtual - lo
+    diff = b - a
+    return float(b - diff * (1.0 - t)) if t >= 0.5 else float(a + diff * t)
+
+
+def write_npz(path: Path, columns: Mapping[str, Callable[[], Iterator[np.ndarray]]],
+              shapes: Mapping[str, tuple[int, ...]], arrays: Mapping[str, np.ndarray],
+              meta: Mapping[str, Any]) -> Path:
+    """Write a compressed ``.npz`` as ``numpy.savez_compressed`` does, the big columns streamed in chunks.
+
+    Args:
+        path: The file.
+        columns: For each streamed array, a function giving its row chunks in order.
+        shapes: Full shape of each streamed array.
+        arrays: Small arrays written whole.
+        meta: Stored as a JSON string under ``meta``.
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with zipfile.ZipFile(path, mode="w", compression=zipfile.ZIP_DEFLATED, allowZip64=True) as archive:
+        for name, chunks in columns.items():
+            with archive.open(f"{name}.npy", "w", force_zip64=True) as entry:
+                header = {"descr": np.lib.format.dtype_to_descr(np.dtype("<f8")), "fortran_order": False,
+                          "shape": tuple(shapes[name])}
+                np.lib.format.write_array_header_1_0(entry, header)
+                for block in chunks():
+                    entry.write(np.ascontiguousarray(block, dtype="<f8").tobytes())
+        small = {**arrays, "meta": np.array(json.dumps(json_safe(dict(meta)), default=str))}
+        for name, array in small.items():
+            with archive.open(f"{name}.npy", "w", force_zip64=True) as entry:
+                np.lib.format.write_array(entry, np.asanyarray(array), allow_pickle=False)
+    return path
+
+
+def write_csv(path: Path, header: list[str], blocks: Iterator[np.ndarray]) -> Path:
+    """Write rows of ``blocks`` (each ``(rows, len(header))``) as ``numpy.savetxt`` does, one block at a time."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w") as file:
+        first = True
+        for block in blocks:
+            np.savetxt(file, block, delimiter=",", fmt="%.10g", header=",".join(header) if first else "",
+                       comments="")
+            first = False
+        if first:  # no rows: the header alone, as savetxt writes it for an empty table
+            file.write(",".join(header) + "\n")
+    return path
