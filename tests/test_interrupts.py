@@ -116,3 +116,79 @@ def test_ctrl_c_stops_a_soak_and_keeps_its_log(tmp_path):
         assert log["t"].size == report["steps"] > 0
         np.testing.assert_allclose(np.diff(log["t"]), report["dt_s"], rtol=1e-9)
     assert report["interrupted_at_s"] == pytest.approx(report["steps"] * report["dt_s"])
+
+
+def _interrupt_when(argv, cwd, seen_enough):
+    """Start ``wbc argv``, read stderr until ``seen_enough(lines)``, send SIGINT, return (code, out, err)."""
+    proc = subprocess.Popen([*WBC, *argv], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=ENV)
+    seen = []
+    watchdog = threading.Timer(300.0, proc.kill)
+    watchdog.start()
+    try:
+        while not seen_enough(seen):
+            line = proc.stderr.readline()
+            assert line, f"the command ended before it was interrupted: {proc.wait()} {''.join(seen)}"
+            seen.append(line)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        watchdog.cancel()
+        close_pipes(proc)
+    return proc.returncode, out, "".join(seen) + err
+
+
+SWEEP = ["sweep", "--kp", "200:2000:12", "--push-start", "1.5", "--push-duration", "0.5", "--out", "out"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_ctrl_c_stops_a_sweep_at_the_next_point_and_keeps_what_ran(tmp_path, workers):
+    code, out, err = _interrupt_when([*SWEEP, "--workers", workers], tmp_path,
+                                     lambda lines: any(" points, " in line for line in lines))
+    assert code == INTERRUPTED, err
+    assert "Traceback" not in err
+    assert "KeyboardInterrupt" not in err
+    first = out.splitlines()[0]
+    done = int(first.split()[0])
+    assert 1 <= done < 12, first
+    assert f"{done} points of 12, interrupted, 0 failed; wrote out/sweep.csv and out/sweep.png" == first
+    assert f"wbc sweep: interrupted after {done} of 12 points" in err
+    rows = (tmp_path / "out" / "sweep.csv").read_text().strip().splitlines()
+    assert len(rows) == 1 + done, "a row per point that ran, and only those"
+    assert (tmp_path / "out" / "sweep.png").stat().st_size > 0
+    assert len(out.strip().splitlines()) == 2 + done, "the summary table of what ran"
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_a_wipe_and_prints_what_ran(tmp_path):
+    code, out, err = _interrupt_when(["wipe", "--laps", "20", "--json", "--log", "wipe.npz"], tmp_path,
+                                     lambda lines: len(lines) >= 2)
+    assert code == INTERRUPTED, err
+    assert "Traceback" not in err
+    report = json.loads(out)
+    assert report["steps"] > 0
+    assert report["interrupted_at_s"] == pytest.approx(report["steps"] * 1e-3)
+    assert f"wbc wipe: interrupted at t = {report['interrupted_at_s']:g} s in the {report['phase_reached']} phase" \
+        in err
+    with np.load(tmp_path / "wipe.npz") as log:
+        assert log["t"].size == report["steps"]
+        np.testing.assert_allclose(np.diff(log["t"]), 1e-3, rtol=1e-9)
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_a_bench_after_the_run_under_way_and_prints_its_table(tmp_path):
+    argv = ["bench", "--stacks", "jt", "impedance", "osc", "--solvers", "proxsuite", "--steps", "3000", "--out", "b"]
+    code, out, err = _interrupt_when(argv, tmp_path, lambda lines: any("wbc bench [" in line for line in lines))
+    assert code == INTERRUPTED, err
+    assert "Traceback" not in err
+    line = next(line for line in err.splitlines() if line.startswith("wbc bench: interrupted after "))
+    done, planned = int(line.split()[4]), int(line.split()[6])
+    assert 1 <= done < planned, line
+    assert f"Interrupted (Ctrl-C) after {done} of {planned} runs" in out
+    table = [row for row in out.splitlines() if row.startswith("| ") and not row.startswith("| stack")
+             and not row.startswith("| ---")]
+    assert len(table) == done, out
+    saved = json.loads((tmp_path / "b" / "bench.json").read_text())
+    assert saved["interrupted"] == {"runs_done": done, "runs_planned": planned}
+    assert len(saved["rows"]) == done

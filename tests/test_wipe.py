@@ -43,11 +43,14 @@ _RUN = wipe.run_wipe
 _LOGS: dict[wipe.WipeScenario, wipe.WipeLog] = {}
 
 
-def cached_run(scenario=None, scene=None, progress=None):
-    """``wbc.apps.wipe.run_wipe`` with every default-scene run simulated once per session."""
+def cached_run(scenario=None, scene=None, progress=None, hooks=()):
+    """``wbc.apps.wipe.run_wipe`` with every default-scene run simulated once per session.
+
+    The command's hooks (its Ctrl-C stop, which never fires here) are left out of a cached run.
+    """
     scenario = scenario or wipe.WipeScenario()
     if scene is not None:
-        return _RUN(scenario, scene, progress)
+        return _RUN(scenario, scene, progress, hooks)
     if scenario not in _LOGS:
         _LOGS[scenario] = _RUN(scenario)
     return _LOGS[scenario]

@@ -636,8 +636,12 @@ class BenchResult:
         return [row.summary(jt) for row in self.rows]
 
     def to_json(self) -> dict[str, Any]:
-        """Return ``{"machine", "versions", "rows"}`` (NaN and inf as ``None``)."""
-        return json_safe({"machine": self.machine, "versions": self.versions, "rows": self.summaries()})
+        """Return ``{"machine", "versions", "rows"}`` (NaN and inf as ``None``), and ``interrupted``
+        (``runs_done``, ``runs_planned``) for a run stopped by Ctrl-C."""
+        report = {"machine": self.machine, "versions": self.versions, "rows": self.summaries()}
+        if self.settings.get("interrupted"):
+            report["interrupted"] = {k: self.settings[k] for k in ("runs_done", "runs_planned")}
+        return json_safe(report)
 
     def to_markdown(self, command: str | None = None) -> str:
         """Return the table as Markdown, with the machine, the versions and the failure split."""
@@ -655,6 +659,9 @@ class BenchResult:
         lines.append("Versions: " + ", ".join(f"{k} {v}" for k, v in self.versions.items() if v) + ".")
         if command:
             lines += ["", f"Command: `{command}`"]
+        if s.get("interrupted"):
+            lines += ["", f"Interrupted (Ctrl-C) after {s.get('runs_done')} of {s.get('runs_planned')} runs: "
+                      "the table holds the configurations that ran."]
         lines += [
             "",
             "| stack | solver | warm | p50 [µs] | p99 [µs] | max [µs] | > 1 ms | dynamics p50 | assembly p50 "
@@ -913,8 +920,13 @@ def run_benchmark(
     progress: bool | ProgressBar = False,
     budget_s: float | None = ROW_BUDGET_S,
     robot: Robot | None = None,
+    stop: Callable[[], bool] | None = None,
 ) -> BenchResult:
     """Time every configuration on the push scenario.
+
+    Once ``stop()`` returns true (Ctrl-C), no further run starts: the result
+    holds the configurations that ran (``settings["interrupted"]`` is then
+    true, ``settings["runs_done"]`` and ``settings["runs_planned"]`` count them).
 
     Args:
         stacks: Stack names (default all of :data:`STACKS`); ``jt`` is always added.
@@ -930,6 +942,7 @@ def run_benchmark(
             steps not run count as failures (``None``: no limit).
         robot: The robot of the stacks that bring none of their own, on its
             circle (``robot.circle``); default the Panda.
+        stop: Asked before each run; ``None`` never stops.
 
     Returns:
         The measurements, with the machine and the library versions.
@@ -958,21 +971,30 @@ def run_benchmark(
     machine = machine_info()
     robots: dict[str, Robot] = {}
     rows: dict[Configuration, Row] = {}
+    done, interrupted = 0, False
     try:
         for r in range(repeat):
             shift = r % len(configs)
             for config in configs[shift:] + configs[:shift]:
+                if stop is not None and stop():
+                    interrupted = True
+                    break
                 spec = STACKS[config.stack]
                 key = spec.name if spec.robot is not None else ""
                 if key not in robots:
                     robots[key] = spec.robot() if spec.robot is not None else (robot or panda())
                 row = run_configuration(config, steps, warmup, kp, bar, robots[key], budget_s)
                 rows[config] = _merge(rows[config], row) if config in rows else row
+                done += 1
                 if bar is not None:
                     bar.row_done(config.label)
+            if interrupted:
+                break
     finally:
         if bar is not None:
             bar.close()
-    settings = {"steps": steps, "warmup": warmup, "kp": kp, "repeat": repeat, "budget_s": budget_s,
-                "robot": "panda" if robot is None else robot.name}
-    return BenchResult(machine, library_versions(), [rows[c] for c in configs], settings)
+    settings: dict[str, Any] = {"steps": steps, "warmup": warmup, "kp": kp, "repeat": repeat, "budget_s": budget_s,
+                                "robot": "panda" if robot is None else robot.name}
+    if interrupted:
+        settings.update(interrupted=True, runs_done=done, runs_planned=len(configs) * repeat)
+    return BenchResult(machine, library_versions(), [rows[c] for c in configs if c in rows], settings)

@@ -29,9 +29,10 @@ import logging
 import math
 import multiprocessing
 import os
+import signal
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
@@ -333,8 +334,13 @@ def run_sweep(
     workers: int | None = None,
     address: str | None = None,
     on_row: Callable[[dict[str, Any]], None] | None = None,
+    stop: Callable[[], bool] | None = None,
 ) -> list[dict[str, Any]]:
     """Run every point; return the rows in the order of ``points``.
+
+    Once ``stop()`` returns true (Ctrl-C), no further point starts: the
+    points under way finish and the rows of the points run are returned, in
+    the order of ``points`` (the others have none).
 
     Args:
         points: The grid (:func:`grid`).
@@ -345,6 +351,7 @@ def run_sweep(
             default the machine's CPU count.
         address: Ray cluster address (``auto``, ``ray://host:10001``); Ray backend only.
         on_row: Called with each row as it finishes (a progress bar).
+        stop: Asked before each point starts; ``None`` never stops.
 
     Raises:
         SweepError: Unknown backend, ``workers`` < 1, an address without Ray,
@@ -366,34 +373,56 @@ def run_sweep(
         if on_row is not None:
             on_row(row)
 
+    stopped = stop if stop is not None else (lambda: False)
     if backend == "ray":
-        _run_ray(points, workers, address, done)
+        _run_ray(points, workers, address, done, stopped)
     else:
-        _run_local(points, workers or os.cpu_count() or 1, done)
+        _run_local(points, workers or os.cpu_count() or 1, done, stopped)
     return [row for row in rows if row is not None]
 
 
-def _run_local(points: Sequence[SweepPoint], workers: int, done: Callable[[int, dict[str, Any]], None]) -> None:
+def _ignore_sigint() -> None:
+    """A worker's start: Ctrl-C is the parent's to handle (it lets the points under way finish)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _run_local(points: Sequence[SweepPoint], workers: int, done: Callable[[int, dict[str, Any]], None],
+               stop: Callable[[], bool]) -> None:
     if workers == 1 or len(points) == 1:
         for i, point in enumerate(points):
+            if stop():
+                return
             done(i, run_point(point))
         return
     # Spawned workers: forking a process that already runs threads (BLAS, numba) may deadlock.
+    # A point is handed to a worker only when one is free, so after a stop none starts.
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(points)), mp_context=context) as pool:
-        futures = {pool.submit(run_point, point): i for i, point in enumerate(points)}
-        for future in as_completed(futures):
-            i = futures[future]
-            try:
-                row = future.result()
-            except Exception as error:  # noqa: BLE001 - a dead worker: report its point
-                row = failed_row(points[i], error)
-            done(i, row)
+    width = min(workers, len(points))
+    with ProcessPoolExecutor(max_workers=width, mp_context=context, initializer=_ignore_sigint) as pool:
+        waiting = iter(enumerate(points))
+        running: dict[Future[dict[str, Any]], int] = {}
+
+        def submit() -> None:
+            for i, point in itertools.islice(waiting, width - len(running)):
+                running[pool.submit(run_point, point)] = i
+
+        submit()
+        while running:
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in finished:
+                i = running.pop(future)
+                try:
+                    row = future.result()
+                except Exception as error:  # noqa: BLE001 - a dead worker: report its point
+                    row = failed_row(points[i], error)
+                done(i, row)
+            if not stop():
+                submit()
 
 
 def _run_ray(
     points: Sequence[SweepPoint], workers: int | None, address: str | None,
-    done: Callable[[int, dict[str, Any]], None],
+    done: Callable[[int, dict[str, Any]], None], stop: Callable[[], bool],
 ) -> None:
     try:
         import ray
@@ -414,7 +443,7 @@ def _run_ray(
         refs = {remote.remote(point): i for i, point in enumerate(points)}
         pending = list(refs)
         while pending:
-            finished, pending = ray.wait(pending, num_returns=1)
+            finished, pending = ray.wait(pending, num_returns=1, timeout=1.0)  # the timeout lets a stop be seen
             for ref in finished:
                 i = refs[ref]
                 try:
@@ -422,6 +451,10 @@ def _run_ray(
                 except Exception as error:  # noqa: BLE001 - a dead worker or node: report its point
                     row = failed_row(points[i], error)
                 done(i, row)
+            if stop():  # the points not yet run are cancelled (Ray interrupts those under way)
+                for ref in pending:
+                    ray.cancel(ref)
+                return
     finally:
         if started:
             ray.shutdown()

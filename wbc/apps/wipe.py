@@ -67,7 +67,7 @@ from wbc.solve import NATIVE_PROXSUITE, check_solver
 from wbc.tasks import HybridForceTask
 
 if TYPE_CHECKING:
-    from collections.abc import Callable
+    from collections.abc import Callable, Sequence
 
 #: The scenario's controllers, by their ``wbc wipe --controller`` name, and the
 #: registry stack each runs (:data:`wbc.stacks.REGISTRY`): ``impedance``
@@ -211,6 +211,12 @@ class WipeScenario:
         """Duration of the constant-speed laps [s]."""
         return self.laps / self.frequency_hz
 
+    @property
+    def nominal_duration(self) -> float:
+        """Length of the run if the contact comes at the end of the approach [s] (a progress report's total)."""
+        return (_SETTLE + self.approach_time + self.ramp_time + self.dwell_time + 2 * self.run_in_time
+                + self.laps_time + self.unload_time + self.lift_time)
+
 
 @dataclass
 class WipeLog:
@@ -248,6 +254,8 @@ class WipeLog:
         error: Why the run stopped early (the time and the exception of a
             failing callback or controller, :class:`wbc.apps.scenario.RunAborted`),
             or ``None`` for a run that went to its end.
+        stopped_at: When a hook stopped the run before its end (Ctrl-C) [s],
+            or ``None``.
     """
 
     scenario: WipeScenario
@@ -272,6 +280,7 @@ class WipeLog:
     degraded_steps: int = 0
     table_height: float = float("nan")
     error: str | None = None
+    stopped_at: float | None = None
 
     @property
     def normal_force(self) -> np.ndarray:
@@ -319,13 +328,14 @@ class WipeLog:
           ``sensor_rel_err`` the same relative to the contact force.
         * torques: commanded peaks against the limits.
 
-        A run stopped by an error (:attr:`error`) has the figures of the steps
-        it ran that need no phase it did not reach: ``error``, ``steps``,
-        ``duration_s``, the largest normal force, the contact time (``None``
-        without contact), torques, QP failures and timing.
+        A run stopped by an error (:attr:`error`) or cut short (:attr:`stopped_at`)
+        has the figures of the steps it ran that need no phase it did not
+        reach: ``error`` or ``interrupted_at_s``, ``steps``, ``duration_s``,
+        the phase reached, the largest normal force, the contact time
+        (``None`` without contact), torques, QP failures and timing.
         """
         sc = self.scenario
-        if self.error is not None:
+        if self.error is not None or self.stopped_at is not None:
             return self._partial_metrics()
         fw = self.window(*self.force_window)
         lw = self.window(*self.laps_window)
@@ -385,7 +395,7 @@ class WipeLog:
         return {
             "controller": sc.controller,
             "force_target_n": sc.force,
-            "error": self.error,
+            **({"error": self.error} if self.error is not None else {"interrupted_at_s": self.stopped_at}),
             "phase_reached": PHASES[int(self.phase[-1])] if n else None,
             "force_max_n": float(fn[peak]) if n else float("nan"),
             "force_max_t_s": float(self.t[peak]) if n else float("nan"),
@@ -573,6 +583,7 @@ def run_wipe(
     scenario: WipeScenario | None = None,
     scene: WipeScene | None = None,
     progress: Callable[[str, float], None] | None = None,
+    hooks: Sequence[Hook] = (),
 ) -> WipeLog:
     """Run the wipe scenario in MuJoCo and log every step.
 
@@ -580,6 +591,9 @@ def run_wipe(
         scenario: What to run; default :class:`WipeScenario` (hybrid, 10 N, two laps).
         scene: The scene; default :func:`wbc.apps.wipe_scene`.
         progress: Called with ``(phase, t)`` at each phase start, or ``None``.
+        hooks: More parts of the loop, called first each step (a
+            :class:`wbc.apps.runner.StopRequest` ends the run early: the log
+            then holds the steps taken, :attr:`WipeLog.stopped_at` says when).
 
     Returns:
         The log of every step.
@@ -714,9 +728,17 @@ def run_wipe(
             log["compute_us"][k] = compute_us
             self.previous = (q, v, log["sensor"][k].copy())
 
-    runner.hooks = [WipeLoop()]
+    runner.hooks = [*hooks, WipeLoop()]
     runner.run(n_max)
     n = runner.k
+    finished = plan.t_contact is not None and runner.t >= plan.events["end"]
+    if runner.stopped and runner.error is None and not finished:  # a hook stopped it (Ctrl-C): what ran
+        trimmed = {name: array[:n] for name, array in log.items()}
+        return WipeLog(
+            scenario=sc, **trimmed, tau_limit=robot.limits.tau_max.copy(), events=dict(plan.events),
+            qp_failures=controller.qp_failures, degraded_steps=controller.degraded_steps,
+            table_height=scene.table_height, stopped_at=n * dt,
+        )
     if runner.error is not None:
         t_error, cause = runner.error
         trimmed = {name: array[:n] for name, array in log.items()}

@@ -60,10 +60,20 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from wbc.apps.checks import check_output_folder
 
         check_output_folder("--out", args.out)
-    result = run_benchmark(
-        stacks, solvers, steps=args.steps, warmup=args.warmup, kp=args.kp, repeat=args.repeat,
-        progress=not args.no_progress, budget_s=args.budget, robot=robot_from_args(args),
-    )
+    from wbc.apps.cli._common import INTERRUPTED, interruptible
+    from wbc.apps.runner import StopRequest
+
+    robot = robot_from_args(args)
+    stop = StopRequest()
+    with interruptible(stop.request):  # Ctrl-C: the run under way finishes, no other starts
+        result = run_benchmark(
+            stacks, solvers, steps=args.steps, warmup=args.warmup, kp=args.kp, repeat=args.repeat,
+            progress=not args.no_progress, budget_s=args.budget, robot=robot, stop=lambda: stop.requested,
+        )
+    interrupted = result.settings.get("interrupted", False)
+    if interrupted and not result.rows:
+        print("wbc bench: interrupted before the first run finished; nothing to report", file=sys.stderr)
+        return INTERRUPTED
     command = "wbc bench " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if sys.argv[1:2] == ["bench"] else None
     if args.out:
         paths = result.write(args.out, command)
@@ -72,4 +82,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
         print(json.dumps(result.to_json(), allow_nan=False))
     else:
         print(result.to_markdown(command), end="")
+    if interrupted:
+        s = result.settings
+        print(f"wbc bench: interrupted after {s['runs_done']} of {s['runs_planned']} runs; the table holds "
+              "the configurations that ran", file=sys.stderr)
+        return INTERRUPTED
     return 0

@@ -88,17 +88,31 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     robot_from_args(args)  # an unknown robot or frame fails here, not in every point
     points = grid(kp, zeta, force, length, args.controller, args.push_start, args.push_at, args.solver,
                   args.robot, args.ee_frame)
+    from wbc.apps.cli._common import INTERRUPTED, interruptible
+    from wbc.apps.runner import StopRequest
+
     progress = Progress(len(points), sys.stderr)
-    rows = run_sweep(points, args.backend, args.workers, args.address, on_row=progress.update)
+    stop = StopRequest()
+    with interruptible(stop.request):  # Ctrl-C: the points under way finish, no other starts
+        rows = run_sweep(points, args.backend, args.workers, args.address, on_row=progress.update,
+                         stop=lambda: stop.requested)
+    if stop.requested and not rows:
+        print(f"wbc sweep: interrupted before the first of {len(points)} points finished; nothing written",
+              file=sys.stderr)
+        return INTERRUPTED
     csv_path, png_path = output_paths(Path(args.out), args.overwrite)
     csv_path = write_csv(rows, csv_path)
     png_path = plot(rows, png_path)
     counts = summary(rows)
+    of = f" of {len(points)}, interrupted" if stop.requested else ""
     if args.json:
         report = {**counts, "csv": str(csv_path), "figure": str(png_path), "rows": rows}
+        if stop.requested:
+            report["interrupted"] = True
+            report["planned_points"] = len(points)
         print(json.dumps(json_safe(report), allow_nan=False))
     else:
-        print(f"{counts['points']} points, {counts['failed']} failed; wrote {csv_path} and {png_path}")
+        print(f"{counts['points']} points{of}, {counts['failed']} failed; wrote {csv_path} and {png_path}")
         print(f"{'controller':>15} {'Kp':>8} {'ζ':>5} {'F':>6} {'T':>5}  {'F/Kp':>8} {'static':>8} "
               f"{'peak':>8} {'err':>7}  [N/m, -, N, s, mm]")
         for row in rows:
@@ -110,6 +124,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                   f"{row['push_force']:6.1f} {row['push_duration']:5.2f}  {1e3 * row['static_pred_m']:8.2f} "
                   f"{1e3 * row['static_disp_m']:8.2f} {1e3 * row['push_peak_disp_m']:8.2f} "
                   f"{1e3 * row['mean_err_m']:7.2f}")
+    if stop.requested:
+        print(f"wbc sweep: interrupted after {counts['points']} of {len(points)} points "
+              f"({counts['failed']} failed); wrote {csv_path} and {png_path}", file=sys.stderr)
+        return INTERRUPTED
     if counts["failed"]:
         print(f"wbc sweep: {counts['failed']} of {counts['points']} points failed; first: {counts['first_error']}",
               file=sys.stderr)

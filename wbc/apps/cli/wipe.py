@@ -13,6 +13,7 @@ from wbc.exceptions import WbcError
 if TYPE_CHECKING:
     import argparse
 
+    from wbc.apps import wipe
     from wbc.apps.scenario import RunAborted
 
 
@@ -69,12 +70,32 @@ def cmd_wipe(args: argparse.Namespace) -> int:
         frequency_hz=args.frequency, stiffness=args.stiffness, surface_error=args.surface_error,
         solver=args.solver,
     )
+    from wbc.apps.cli._common import INTERRUPTED, interruptible
+    from wbc.apps.runner import StopRequest
     from wbc.apps.scenario import RunAborted
 
+    from wbc.apps.cli.push import PROGRESS_FROM_S
+    from wbc.apps.runner import Progress
+
+    stop = StopRequest()
+    hooks: list[Any] = [stop]
+    progress = None
+    if scenario.nominal_duration >= PROGRESS_FROM_S or sys.stderr.isatty():
+        from wbc.robots.panda import DEFAULT_TIMESTEP
+
+        progress = Progress(sys.stderr, max(1, round(scenario.nominal_duration / DEFAULT_TIMESTEP)), "wbc wipe")
+        hooks.append(progress)
     try:
-        log = wipe.run_wipe(scenario)
+        with interruptible(stop.request):  # Ctrl-C: the run stops at the next step, what ran is reported
+            log = wipe.run_wipe(scenario, hooks=hooks)
     except RunAborted as error:  # the controller or a callback raised mid-run: what ran, kept
-        return _aborted(args, error)
+        return _cut_short(args, error.log, error)
+    finally:
+        if progress is not None:
+            progress.close()
+    if log.stopped_at is not None:
+        _cut_short(args, log)
+        return INTERRUPTED
     m = log.metrics()
     if args.log:
         log.save(args.log)
@@ -104,25 +125,31 @@ def cmd_wipe(args: argparse.Namespace) -> int:
     return 0
 
 
-def _aborted(args: argparse.Namespace, error: RunAborted) -> int:
-    """Report a wipe stopped by an error: the figures of the steps run, the log written, one line on stderr."""
-    log = error.log
+def _cut_short(args: argparse.Namespace, log: wipe.WipeLog, error: RunAborted | None = None) -> int:
+    """Report a wipe stopped by an error or by Ctrl-C: the figures of the steps run, the log, one line on stderr."""
     m = log.metrics()
     if args.log and len(log.t):
         log.save(args.log)
+    at = error.t if error is not None else log.stopped_at
+    why = "stopped by an error" if error is not None else "interrupted"
     if args.json:
         print(json.dumps(json_safe(m), allow_nan=False))
     elif len(log.t):
         contact = "no contact" if m["t_contact_s"] is None else f"contact at {m['t_contact_s']:.3f} s"
         torques = " ".join(f"{a:.1f}/{b:.0f}" for a, b in zip(m["max_abs_tau_nm"], m["tau_limit_nm"]))
         print(
-            f"{args.controller} wipe at {m['force_target_n']:g} N, stopped by an error at t = {error.t:g} s "
+            f"{args.controller} wipe at {m['force_target_n']:g} N, {why} at t = {at:g} s "
             f"in the {m['phase_reached']} phase ({m['steps']} steps):\n"
             f"  {contact}; largest normal force {m['force_max_n']:.3f} N at {m['force_max_t_s']:.3f} s\n"
             f"  peak |tau| / limit                {torques} N·m ({m['tau_over_limit_steps']} steps over)\n"
-            f"  QP failures / degraded steps      {m['qp_failures']:8d} / {m['degraded_steps']}"
+            f"  QP failures / degraded steps      {m['qp_failures']:8d} / {m['degraded_steps']}\n"
+            f"  controller step p50 / p99         {m['step_us_p50']:8.1f} / {m['step_us_p99']:.1f} µs"
         )
         if args.log:
             print(f"  log written to {args.log}")
-    print(f"wbc wipe: error: {error}", file=sys.stderr)
-    return 1
+    if error is not None:
+        print(f"wbc wipe: error: {error}", file=sys.stderr)
+        return 1
+    print(f"wbc wipe: interrupted at t = {at:g} s in the {m['phase_reached']} phase" if len(log.t)
+          else "wbc wipe: interrupted before the first step; nothing to report", file=sys.stderr)
+    return 130
