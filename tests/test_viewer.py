@@ -231,3 +231,43 @@ def test_the_overlay_is_handed_over_off_the_loop():
     feed.close()
     assert handle.rendered[0] == "a"
     assert handle.rendered[-1] == "e"
+
+
+def test_the_up_key_cannot_raise_kp_past_what_the_sampled_loop_holds(robot, monkeypatch):
+    """The check of ``wbc push --kp`` follows the Up key: a raise past the bound is refused, Kp kept, and said."""
+    from wbc.apps.checks import stiffness_report
+
+    monkeypatch.setattr(viewer, "KP_RANGE", (50.0, 1e9))  # the Panda's bound lies far above the keys' own range
+    live = viewer.LiveSession(robot, "jt", 1000.0, Circle(), Push(start=10.0))
+    live.advance(5)
+    bound = stiffness_report(robot, live.sim.observe()[0], 1.0, "jt")["kp_max"]
+    for _ in range(40):
+        live.key(viewer.KEY_UP)
+    changes = live.apply_keys()
+    assert live.kp <= bound < live.kp * np.sqrt(2.0), "raised up to the bound, not past it"
+    assert live.controller.gains.stiffness == pytest.approx([live.kp] * 3)
+    refused = [line for line in changes if "refused" in line]
+    assert refused and len(refused) == len(changes) - sum("Kp = " in line for line in changes)
+    assert f"holds at most {bound:.4g} N/m here" in refused[0]
+    assert f"Kp stays {live.kp:.4g} N/m (start with --force to allow it)" in refused[0]
+    labels, values = live.overlay(1.0)
+    assert labels.endswith("\nnote") and values.endswith(f"Kp {live.kp * np.sqrt(2.0):.4g} N/m refused")
+    live.key(viewer.KEY_DOWN)  # lowering is always allowed
+    assert live.apply_keys() == [f"Kp = {live.kp:.0f} N/m"]
+    live.advance(5)
+    assert np.all(np.isfinite(live.sim.observe()[0]))
+
+
+def test_with_force_the_up_key_goes_past_the_bound_and_says_so(robot, monkeypatch):
+    from wbc.apps.checks import stiffness_report
+
+    monkeypatch.setattr(viewer, "KP_RANGE", (50.0, 1e9))
+    live = viewer.LiveSession(robot, "jt", 1000.0, Circle(), Push(start=10.0), force=True)
+    bound = stiffness_report(robot, live.sim.observe()[0], 1.0, "jt")["kp_max"]
+    for _ in range(40):
+        live.key(viewer.KEY_UP)
+    changes = live.apply_keys()
+    assert live.kp > bound
+    assert any("forced (--force)" in line for line in changes)
+    assert not any("refused" in line for line in changes)
+    assert "forced (--force)" in live.overlay(1.0)[1]

@@ -404,6 +404,22 @@ def stiffness_bound(mass: float, dt: float, damping_ratio: float = 1.0, unit_mas
     return mass * (a_star / dt) ** 2
 
 
+def stiffness_report(
+    robot: Robot, q: np.ndarray | None, kp: float, controller: str, damping_ratio: float = 1.0
+) -> dict[str, float]:
+    r"""The stiffness bound of ``controller`` at pose ``q`` (``None``: the home), as :func:`check_stiffness` returns it."""
+    q = robot.home if q is None else q
+    mass = lightest_task_mass(robot, q)
+    unstable = stiffness_bound(mass, robot.dt, damping_ratio, unit_mass_damping=not controller.startswith("osc"))
+    return {
+        "lambda_min_kg": mass,
+        "omega_rad_s": math.sqrt(kp / mass),
+        "omega_dt": math.sqrt(kp / mass) * robot.dt,
+        "kp_unstable": unstable,
+        "kp_max": STIFFNESS_MARGIN * unstable,
+    }
+
+
 def check_stiffness(
     robot: Robot, q0: np.ndarray | None, kp: float, controller: str, damping_ratio: float = 1.0
 ) -> dict[str, float]:
@@ -417,16 +433,8 @@ def check_stiffness(
     Raises:
         WbcError: ``kp`` above ``kp_max`` (the message names ``--kp`` and both bounds).
     """
-    q = robot.home if q0 is None else q0
-    mass = lightest_task_mass(robot, q)
-    unstable = stiffness_bound(mass, robot.dt, damping_ratio, unit_mass_damping=not controller.startswith("osc"))
-    report = {
-        "lambda_min_kg": mass,
-        "omega_rad_s": math.sqrt(kp / mass),
-        "omega_dt": math.sqrt(kp / mass) * robot.dt,
-        "kp_unstable": unstable,
-        "kp_max": STIFFNESS_MARGIN * unstable,
-    }
+    report = stiffness_report(robot, q0, kp, controller, damping_ratio)
+    mass, unstable = report["lambda_min_kg"], report["kp_unstable"]
     if kp > report["kp_max"]:
         msg = (
             f"--kp {kp:g} N/m is more than the {controller} loop holds at {robot.dt * 1000:g} ms on the "

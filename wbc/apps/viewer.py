@@ -276,11 +276,14 @@ class LiveSession:
         posture_stiffness: The QP stacks' null-space posture [N·m/rad];
             ``None`` for the registry's default.
         log: Record every step here; ``None`` not to.
+        force: Let the Up key raise Kp past the stiffness the sampled loop
+            holds (:func:`wbc.apps.checks.stiffness_report`); without it such
+            a raise is refused, Kp kept, and :attr:`notice` says so.
     """
 
     def __init__(self, robot: Robot, controller: str, kp: float, reference: Reference, push: Push,
                  solver: str = "proxsuite", q0: np.ndarray | None = None,
-                 posture_stiffness: float | None = None, log: LiveLog | None = None) -> None:
+                 posture_stiffness: float | None = None, log: LiveLog | None = None, force: bool = False) -> None:
         names = stacks.names("push")
         if controller not in names:
             msg = f"unknown controller {controller!r}; available: {', '.join(names)}"
@@ -292,6 +295,9 @@ class LiveSession:
         self.kp = float(kp)
         self.push_start = push.start
         self.log = log
+        self.force = bool(force)
+        #: The last refused (or forced) Kp raise, shown in the overlay; ``None`` if none.
+        self.notice: str | None = None
         self._rows: dict[str, np.ndarray] | None = None
         self._row = 0
         self._xfrc: np.ndarray | None = None
@@ -350,9 +356,15 @@ class LiveSession:
                 factor = math.sqrt(2.0) if code == KEY_UP else 1.0 / math.sqrt(2.0)
                 kp = min(max(self.kp * factor, KP_RANGE[0]), KP_RANGE[1])
                 if kp != self.kp:
+                    beyond = self._beyond_bound(kp) if kp > self.kp else None
+                    if beyond is not None and not self.force:
+                        self.notice = f"Kp {kp:.4g} N/m refused: {beyond}"
+                        changes.append(f"{self.notice}; Kp stays {self.kp:.4g} N/m (start with --force to allow it)")
+                        continue
+                    self.notice = None if beyond is None else f"Kp {kp:.4g} N/m forced (--force): {beyond}"
                     self.kp = kp
                     self.runner.controller = self._build()
-                    changes.append(f"Kp = {self.kp:.0f} N/m")
+                    changes.append(f"Kp = {self.kp:.0f} N/m" + ("" if beyond is None else f"; {self.notice}"))
             elif code in (KEY_PAGE_UP, KEY_PAGE_DOWN):
                 i = self.controllers.index(self.controller_name) + (1 if code == KEY_PAGE_UP else -1)
                 self.controller_name = self.controllers[i % len(self.controllers)]
@@ -364,6 +376,21 @@ class LiveSession:
         for line in changes:
             logger.info("live viewer: %s", line)
         return changes
+
+    def _beyond_bound(self, kp: float) -> str | None:
+        """Why the sampled loop cannot hold ``kp`` [N/m] at the arm's present pose, or ``None`` if it can.
+
+        The check of ``wbc push --kp`` (:func:`wbc.apps.checks.check_stiffness`),
+        with the lightest task-space mass where the arm is now.
+        """
+        from wbc.apps.checks import stiffness_report
+
+        report = stiffness_report(self.robot, self.sim.observe()[0], kp, self.controller_name)
+        if kp <= report["kp_max"]:
+            return None
+        return (f"the {self.controller_name} loop at {self.robot.dt * 1000:g} ms holds at most "
+                f"{report['kp_max']:.4g} N/m here (lightest task-space mass {report['lambda_min_kg']:.3g} kg, "
+                f"omega*dt = {report['omega_dt']:.3g}; unstable from {report['kp_unstable']:.4g} N/m)")
 
     def advance(self, steps: int, xfrc: np.ndarray | None = None) -> None:
         """Run ``steps`` control steps with the bodies' extra wrenches ``xfrc`` ``(n_body, 6)`` [N, N·m].
@@ -421,6 +448,9 @@ class LiveSession:
         values = (f"{self.controller_name}\n{self.kp:.0f} N/m\n{self.time:.1f} s\n{real_time_factor:.2f} x\n"
                   + (f"{np.linalg.norm(self.push.force):.0f} N" if self.push_active(self.time) else "-")
                   + "\nUp/Down Kp, PgUp/PgDn controller, Enter push")
+        if self.notice is not None:
+            labels += "\nnote"
+            values += f"\n{self.notice.split(': ', 1)[0]}"
         return labels, values
 
     def draw(self, scene: mujoco.MjvScene) -> None:

@@ -113,7 +113,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument(
         "--force", action="store_true",
         help="run past the checks of the plan's physics: a circle beyond the robot's reach, a stiffness the "
-        "sampled loop cannot hold at the control period (the summary lists what was forced)",
+        "sampled loop cannot hold at the control period (the summary lists what was forced); with --viewer, "
+        "let the Up key raise Kp past that bound too",
     )
     p.set_defaults(func=cmd_push)
 
@@ -247,7 +248,7 @@ def cmd_push(args: argparse.Namespace) -> int:
         check_display()
         log = LiveLog(robot.nq, args.log) if args.log else None
         session = LiveSession(robot, args.controller, args.kp, reference, push, args.solver, q0,
-                              args.posture_stiffness, log=log)
+                              args.posture_stiffness, log=log, force=args.force)
         try:
             run_viewer(session, args.duration)
         except RunAborted as error:  # the controller raised or gave NaN: the window closed, the log kept
