@@ -271,3 +271,24 @@ def test_with_force_the_up_key_goes_past_the_bound_and_says_so(robot, monkeypatc
     assert any("forced (--force)" in line for line in changes)
     assert not any("refused" in line for line in changes)
     assert "forced (--force)" in live.overlay(1.0)[1]
+
+
+def test_a_long_live_log_keeps_one_chunk_in_memory_and_writes_the_same_file(robot, tmp_path, monkeypatch):
+    monkeypatch.setattr(viewer, "LIVE_CHUNK_STEPS", 16)
+    log = viewer.LiveLog(robot.nq, tmp_path / "live.npz")
+    live = viewer.LiveSession(robot, "jt", 1000.0, Circle(), Push(start=0.05, duration=0.02), log=log)
+    live.advance(40)
+    live.key(viewer.KEY_PAGE_UP)
+    live.apply_keys()
+    live.advance(35)
+    assert len(log) == 75
+    assert all(len(buffer) == 16 for buffer in log.store.buffers.values()), "memory: one chunk, whatever the length"
+    assert log.store.spilled >= 64
+    columns = log.columns()
+    log.close({"dt": live.sim.timestep})
+    with np.load(tmp_path / "live.npz") as saved:
+        for name in log.names:
+            np.testing.assert_array_equal(saved[name], columns[name], err_msg=name)
+    assert list(columns["controller"]) == ["jt"] * 40 + ["impedance"] * 35
+    np.testing.assert_allclose(columns["t"], np.arange(75) * live.sim.timestep)
+    assert np.all(columns["push_force_x"][50:70] == 30.0) and np.all(columns["push_force_x"][:50] == 0.0)

@@ -74,6 +74,19 @@ class ColumnStore:
         if self.filled == self.chunk:
             self.flush()
 
+    def extend(self, rows: Mapping[str, np.ndarray]) -> None:
+        """Append ``k`` rows of every column at once (``rows[name]`` of shape ``(k, *shape)``)."""
+        k = len(next(iter(rows.values())))
+        done = 0
+        while done < k:
+            n = min(self.chunk - self.filled, k - done)
+            for name, buffer in self.buffers.items():
+                buffer[self.filled : self.filled + n] = rows[name][done : done + n]
+            self.filled += n
+            done += n
+            if self.filled == self.chunk:
+                self.flush()
+
     def flush(self) -> None:
         """Append the rows in the buffers to the files and start a new chunk."""
         if self.filled == 0:
@@ -172,7 +185,7 @@ def percentile(chunks: Callable[[], Iterator[np.ndarray]], n: int, q: float) -> 
 
 def write_npz(path: Path, columns: Mapping[str, Callable[[], Iterator[np.ndarray]]],
               shapes: Mapping[str, tuple[int, ...]], arrays: Mapping[str, np.ndarray],
-              meta: Mapping[str, Any]) -> Path:
+              meta: Mapping[str, Any], dtypes: Mapping[str, Any] | None = None) -> Path:
     """Write a compressed ``.npz`` as ``numpy.savez_compressed`` does, the big columns streamed in chunks.
 
     Args:
@@ -181,16 +194,18 @@ def write_npz(path: Path, columns: Mapping[str, Callable[[], Iterator[np.ndarray
         shapes: Full shape of each streamed array.
         arrays: Small arrays written whole.
         meta: Stored as a JSON string under ``meta``.
+        dtypes: Type of a streamed array written as other than float64 (a string column).
     """
     path.parent.mkdir(parents=True, exist_ok=True)
     with zipfile.ZipFile(path, mode="w", compression=zipfile.ZIP_DEFLATED, allowZip64=True) as archive:
         for name, chunks in columns.items():
+            dtype = np.dtype((dtypes or {}).get(name, "<f8"))
             with archive.open(f"{name}.npy", "w", force_zip64=True) as entry:
-                header = {"descr": np.lib.format.dtype_to_descr(np.dtype("<f8")), "fortran_order": False,
+                header = {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": False,
                           "shape": tuple(shapes[name])}
                 np.lib.format.write_array_header_1_0(entry, header)
                 for block in chunks():
-                    entry.write(np.ascontiguousarray(block, dtype="<f8").tobytes())
+                    entry.write(np.ascontiguousarray(block, dtype=dtype).tobytes())
         small = {**arrays, "meta": np.array(json.dumps(json_safe(dict(meta)), default=str))}
         for name, array in small.items():
             with archive.open(f"{name}.npy", "w", force_zip64=True) as entry:
