@@ -105,3 +105,33 @@ def test_a_video_of_a_streamed_run_is_refused_with_the_estimate(capsys, tmp_path
     assert err.startswith("wbc push: error: --video: a 3600 s run renders 90,000 frames")
     assert len(err.strip().splitlines()) == 1
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.slow
+def test_wbc_push_streams_a_run_longer_than_a_chunk_and_cleans_up(tmp_path):
+    """A 66 s run (66,000 steps, one more chunk than memory holds) through the command, its spill folder gone."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import wbc
+
+    spill = tmp_path / "tmp"
+    spill.mkdir()
+    env = {**os.environ, "TMPDIR": str(spill),
+           "PYTHONPATH": os.pathsep.join([str(Path(wbc.__file__).resolve().parents[1]),
+                                          *filter(None, [os.environ.get("PYTHONPATH")])])}
+    proc = subprocess.run([sys.executable, "-m", "wbc.apps.cli", "push", "--duration", "66", "--json", "--log",
+                           "run.npz"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900,
+                          check=False)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    assert report["steps"] == 66_000
+    assert "wbc push: writing run.npz (66,000 steps)" in proc.stderr
+    with np.load(tmp_path / "run.npz") as saved:
+        assert saved["t"].shape == (66_000,) and saved["q"].shape == (66_000, 7)
+        np.testing.assert_allclose(np.diff(saved["t"]), 1e-3, rtol=1e-9)
+        assert json.loads(str(saved["meta"]))["metrics"]["peak_disp_m"] == report["peak_disp_m"]
+    assert list(spill.iterdir()) == [], "the streamed columns are removed at the end"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.npz", "tmp"], "no partial file left"

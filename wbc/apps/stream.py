@@ -14,7 +14,9 @@ is removed when the store is closed or garbage collected, and at exit.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import shutil
 import tempfile
 import weakref
@@ -196,8 +198,8 @@ def write_npz(path: Path, columns: Mapping[str, Callable[[], Iterator[np.ndarray
         meta: Stored as a JSON string under ``meta``.
         dtypes: Type of a streamed array written as other than float64 (a string column).
     """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with zipfile.ZipFile(path, mode="w", compression=zipfile.ZIP_DEFLATED, allowZip64=True) as archive:
+    with _replacing(path) as part, zipfile.ZipFile(part, mode="w", compression=zipfile.ZIP_DEFLATED,
+                                                   allowZip64=True) as archive:
         for name, chunks in columns.items():
             dtype = np.dtype((dtypes or {}).get(name, "<f8"))
             with archive.open(f"{name}.npy", "w", force_zip64=True) as entry:
@@ -215,8 +217,7 @@ def write_npz(path: Path, columns: Mapping[str, Callable[[], Iterator[np.ndarray
 
 def write_csv(path: Path, header: list[str], blocks: Iterator[np.ndarray]) -> Path:
     """Write rows of ``blocks`` (each ``(rows, len(header))``) as ``numpy.savetxt`` does, one block at a time."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w") as file:
+    with _replacing(path) as part, open(part, "w") as file:
         first = True
         for block in blocks:
             np.savetxt(file, block, delimiter=",", fmt="%.10g", header=",".join(header) if first else "",
@@ -225,3 +226,16 @@ def write_csv(path: Path, header: list[str], blocks: Iterator[np.ndarray]) -> Pa
         if first:  # no rows: the header alone, as savetxt writes it for an empty table
             file.write(",".join(header) + "\n")
     return path
+
+
+@contextlib.contextmanager
+def _replacing(path: Path) -> Iterator[Path]:
+    """A sibling file to write, put in ``path``'s place only once whole (an interrupted write leaves nothing)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    part = path.with_name(f".{path.name}.part")
+    try:
+        yield part
+    except BaseException:
+        part.unlink(missing_ok=True)
+        raise
+    os.replace(part, path)

@@ -285,9 +285,17 @@ def cmd_push(args: argparse.Namespace) -> int:
         return INTERRUPTED
     if forced:
         result.meta["forced"] = forced
-    metrics = result.metrics()
-    if args.log:
-        result.save(args.log)
+
+    def finishing() -> None:  # a Ctrl-C while a long log is written: finish it, a second one quits
+        print("wbc push: writing the figures and the log of what ran; Ctrl-C again quits without them",
+              file=sys.stderr)
+
+    with interruptible(finishing):
+        metrics = result.metrics()
+        if args.log:
+            if progress is not None:
+                print(f"wbc push: writing {args.log} ({len(result.t):,} steps)", file=sys.stderr)
+            result.save(args.log)
     if args.video:
         from wbc.apps.video import render_video
 
