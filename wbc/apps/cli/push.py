@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import sys
@@ -286,11 +287,12 @@ def cmd_push(args: argparse.Namespace) -> int:
     if forced:
         result.meta["forced"] = forced
 
-    def finishing() -> None:  # a Ctrl-C while a long log is written: finish it, a second one quits
+    def finishing() -> None:  # a first Ctrl-C while a long log is written: finish it, a second one quits
         print("wbc push: writing the figures and the log of what ran; Ctrl-C again quits without them",
               file=sys.stderr)
 
-    with interruptible(finishing):
+    # After a Ctrl-C that stopped the run, the next one is the second: it quits at once.
+    with interruptible(finishing) if stopped_at is None else contextlib.nullcontext():
         metrics = result.metrics()
         if args.log:
             if progress is not None:
