@@ -77,6 +77,8 @@ TRAIL_S = 2.0
 CLOSE_TIMEOUT_S = 10.0
 #: Longest wait for the viewer's first frame before the simulation starts anyway [s].
 LOAD_TIMEOUT_S = 60.0
+#: Steps of a live log held in memory; the others are on disk (:class:`LiveLog`).
+LIVE_CHUNK_STEPS = 4096
 
 
 class NoDisplay(WbcError):
@@ -164,6 +166,13 @@ class _LiveHook(Hook):
     def before(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray) -> None:
         self.session.arm(runner, t)
 
+    def command(self, runner: Runner, k: int, t: float, tau: np.ndarray) -> np.ndarray:
+        """Stop the run on a torque that is not finite (a closed-form law given a NaN target): MuJoCo would take it."""
+        tau = np.asarray(tau, dtype=float)
+        if not np.all(np.isfinite(tau)):
+            runner.fail(t, FloatingPointError(f"the controller returned a torque that is not finite: {tau}"))
+        return tau
+
     def after(
         self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, compute_us: float
     ) -> None:
@@ -171,7 +180,7 @@ class _LiveHook(Hook):
 
 
 class LiveLog:
-    """Every control step of a live run: in memory, and as it goes into a ``.csv`` file if one is named.
+    """Every control step of a live run: streamed to disk as it goes, and into a ``.csv`` file if one is named.
 
     Columns (:meth:`columns`): ``t`` [s]; ``controller`` (its command-line
     name); ``kp`` [N/m]; the joint positions ``q0..`` [rad]; the flange ``x, y,
@@ -180,17 +189,25 @@ class LiveLog:
     ``mouse_force_x..``, world frame [N]. The names the scenario's log shares
     mean the same there. A ``.csv`` file gets each frame's rows when they are
     run (``tail -f`` follows the run); a ``.npz`` file is written by
-    :meth:`close`.
+    :meth:`close`. The steps are kept a chunk of :data:`LIVE_CHUNK_STEPS` at
+    a time in memory, the rest in a temporary folder
+    (:class:`wbc.apps.stream.ColumnStore`), so a session of hours runs in
+    bounded memory.
 
     Args:
         n_q: Number of joint positions.
-        path: ``.csv`` or ``.npz`` file; ``None`` to keep the log in memory only.
+        path: ``.csv`` or ``.npz`` file; ``None`` to keep the log only until the session ends.
+
+    Attributes:
+        store: Where the steps are kept (one column per name; ``controller`` as an index).
 
     Raises:
         TaskDefinitionError: A path ending in neither.
     """
 
     def __init__(self, n_q: int, path: str | Path | None = None) -> None:
+        from wbc.apps.stream import ColumnStore
+
         self.path = None if path is None else Path(path)
         if self.path is not None and self.path.suffix not in (".csv", ".npz"):
             msg = f"log path must end in .npz or .csv, got {str(path)!r}"
@@ -199,7 +216,8 @@ class LiveLog:
         #: Column names, in file order.
         self.names = ("t", "controller", "kp", *(f"q{j}" for j in range(n_q)), *xyz, *(f"{a}_des" for a in xyz),
                       "error", *(f"push_force_{a}" for a in xyz), *(f"mouse_force_{a}" for a in xyz))
-        self._blocks: list[np.ndarray] = []
+        self._controllers: list[str] = []  # the store's "controller" column holds indices into it
+        self.store = ColumnStore(dict.fromkeys(self.names, ()), chunk=LIVE_CHUNK_STEPS)
         self._file = None
         if self.path is not None and self.path.suffix == ".csv":
             self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -222,24 +240,42 @@ class LiveLog:
         """
         if not len(t):
             return
-        block = np.empty((len(t), len(self.names)), dtype=object)
-        block[:, 1] = controller
-        block[:, 2] = float(kp)
-        block[:, [0, *range(3, len(self.names))]] = np.column_stack(
+        if controller not in self._controllers:
+            self._controllers.append(controller)
+        numbers = np.column_stack(
             [t, q, x, x_des, np.linalg.norm(np.asarray(x) - x_des, axis=1), push_force, mouse_force])
-        self._blocks.append(block)
+        rest = [name for name in self.names if name not in ("controller", "kp")]
+        rows = {name: numbers[:, j] for j, name in enumerate(rest)}
+        rows["controller"] = np.full(len(t), float(self._controllers.index(controller)))
+        rows["kp"] = np.full(len(t), float(kp))
+        self.store.extend(rows)
         if self._file is not None:
+            block = np.empty((len(t), len(self.names)), dtype=object)
+            block[:, 1] = controller
+            block[:, 2] = float(kp)
+            block[:, [0, *range(3, len(self.names))]] = numbers
             np.savetxt(self._file, block, fmt=["%.10g", "%s"] + ["%.10g"] * (len(self.names) - 2), delimiter=",")
             self._file.flush()
 
     def __len__(self) -> int:
-        return sum(len(block) for block in self._blocks)
+        return len(self.store)
+
+    def _chunks(self, name: str) -> Any:
+        """The column ``name``'s chunks in order (``controller`` as names)."""
+        names = np.array(self._controllers or [""])
+        for chunk in self.store.chunks((name,)):
+            column = chunk[name]
+            yield names[column.astype(int)] if name == "controller" else column
 
     def columns(self) -> dict[str, np.ndarray]:
-        """The steps so far as named columns of shape ``(T,)``, in file order."""
-        table = np.vstack(self._blocks) if self._blocks else np.empty((0, len(self.names)), dtype=object)
-        return {name: table[:, j].astype(str if name == "controller" else float)
-                for j, name in enumerate(self.names)}
+        """The steps so far as named columns of shape ``(T,)``, in file order (read back into memory)."""
+        self.store.flush()
+        out = {}
+        for name in self.names:
+            blocks = list(self._chunks(name))
+            out[name] = (np.concatenate(blocks) if blocks else np.zeros(0, dtype=str if name == "controller"
+                                                                        else float))
+        return out
 
     def close(self, meta: dict[str, Any] | None = None) -> None:
         """Finish the file: close the ``.csv``, or write the ``.npz`` (the columns by name, ``meta`` as JSON)."""
@@ -247,9 +283,13 @@ class LiveLog:
             self._file.close()
             self._file = None
         elif self.path is not None and self.path.suffix == ".npz":
-            from wbc._io import save_npz
+            from wbc.apps.stream import write_npz
 
-            save_npz(self.path, self.columns(), meta or {})
+            self.store.flush()
+            width = max((len(name) for name in self._controllers), default=1)
+            write_npz(self.path, {name: (lambda name=name: self._chunks(name)) for name in self.names},
+                      dict.fromkeys(self.names, (len(self.store),)), {}, meta or {},
+                      dtypes={"controller": f"<U{width}"})
 
 
 class LiveSession:
@@ -269,11 +309,14 @@ class LiveSession:
         posture_stiffness: The QP stacks' null-space posture [N·m/rad];
             ``None`` for the registry's default.
         log: Record every step here; ``None`` not to.
+        force: Let the Up key raise Kp past the stiffness the sampled loop
+            holds (:func:`wbc.apps.checks.stiffness_report`); without it such
+            a raise is refused, Kp kept, and :attr:`notice` says so.
     """
 
     def __init__(self, robot: Robot, controller: str, kp: float, reference: Reference, push: Push,
                  solver: str = "proxsuite", q0: np.ndarray | None = None,
-                 posture_stiffness: float | None = None, log: LiveLog | None = None) -> None:
+                 posture_stiffness: float | None = None, log: LiveLog | None = None, force: bool = False) -> None:
         names = stacks.names("push")
         if controller not in names:
             msg = f"unknown controller {controller!r}; available: {', '.join(names)}"
@@ -285,10 +328,13 @@ class LiveSession:
         self.kp = float(kp)
         self.push_start = push.start
         self.log = log
+        self.force = bool(force)
+        #: The last refused (or forced) Kp raise, shown in the overlay; ``None`` if none.
+        self.notice: str | None = None
         self._rows: dict[str, np.ndarray] | None = None
         self._row = 0
         self._xfrc: np.ndarray | None = None
-        self.runner = Runner(robot, self._build(), hooks=[_LiveHook(self)], q0=q0)
+        self.runner = Runner(robot, self._build(), hooks=[_LiveHook(self)], q0=q0, catch_errors=True)
         self.sim = self.runner.sim
         self.sim.set_push(push.force, push.body or robot.push_body, push.offset)
         self.runner.start()
@@ -299,6 +345,8 @@ class LiveSession:
         self._trail_at = 0
         #: Force of the mouse on the arm (whichever body it holds) the last step, world frame [N] (zero if none).
         self.mouse_force = np.zeros(3)
+        #: Why the session stopped (the time and the error), or ``None`` while it runs.
+        self.error: str | None = None
 
     def _build(self) -> Controller:
         qp = stacks.entry(self.controller_name).qp
@@ -341,9 +389,15 @@ class LiveSession:
                 factor = math.sqrt(2.0) if code == KEY_UP else 1.0 / math.sqrt(2.0)
                 kp = min(max(self.kp * factor, KP_RANGE[0]), KP_RANGE[1])
                 if kp != self.kp:
+                    beyond = self._beyond_bound(kp) if kp > self.kp else None
+                    if beyond is not None and not self.force:
+                        self.notice = f"Kp {kp:.4g} N/m refused: {beyond}"
+                        changes.append(f"{self.notice}; Kp stays {self.kp:.4g} N/m (start with --force to allow it)")
+                        continue
+                    self.notice = None if beyond is None else f"Kp {kp:.4g} N/m forced (--force): {beyond}"
                     self.kp = kp
                     self.runner.controller = self._build()
-                    changes.append(f"Kp = {self.kp:.0f} N/m")
+                    changes.append(f"Kp = {self.kp:.0f} N/m" + ("" if beyond is None else f"; {self.notice}"))
             elif code in (KEY_PAGE_UP, KEY_PAGE_DOWN):
                 i = self.controllers.index(self.controller_name) + (1 if code == KEY_PAGE_UP else -1)
                 self.controller_name = self.controllers[i % len(self.controllers)]
@@ -356,8 +410,30 @@ class LiveSession:
             logger.info("live viewer: %s", line)
         return changes
 
+    def _beyond_bound(self, kp: float) -> str | None:
+        """Why the sampled loop cannot hold ``kp`` [N/m] at the arm's present pose, or ``None`` if it can.
+
+        The check of ``wbc push --kp`` (:func:`wbc.apps.checks.check_stiffness`),
+        with the lightest task-space mass where the arm is now.
+        """
+        from wbc.apps.checks import stiffness_report
+
+        report = stiffness_report(self.robot, self.sim.observe()[0], kp, self.controller_name)
+        if kp <= report["kp_max"]:
+            return None
+        return (f"the {self.controller_name} loop at {self.robot.dt * 1000:g} ms holds at most "
+                f"{report['kp_max']:.4g} N/m here (lightest task-space mass {report['lambda_min_kg']:.3g} kg, "
+                f"omega*dt = {report['omega_dt']:.3g}; unstable from {report['kp_unstable']:.4g} N/m)")
+
     def advance(self, steps: int, xfrc: np.ndarray | None = None) -> None:
-        """Run ``steps`` control steps with the bodies' extra wrenches ``xfrc`` ``(n_body, 6)`` [N, N·m]."""
+        """Run ``steps`` control steps with the bodies' extra wrenches ``xfrc`` ``(n_body, 6)`` [N, N·m].
+
+        Raises:
+            RunAborted: The controller raised (a reference or callback that
+                failed) or returned a torque that is not finite: the session
+                stops there, the log keeps every step before it, the message
+                says when and why.
+        """
         self.mouse_force = np.zeros(3) if xfrc is None else np.asarray(xfrc)[:, :3].sum(axis=0)
         self._xfrc = xfrc
         self._row = 0
@@ -366,10 +442,20 @@ class LiveSession:
             "x_des": np.zeros((steps, 3)), "push_force": np.zeros((steps, 3)),
         }
         for _ in range(steps):
+            if self.runner.error is not None:
+                break
             self.runner.step()
         if self.log is not None and self._rows is not None:
-            self.log.append(self.controller_name, self.kp, **self._rows, mouse_force=np.tile(self.mouse_force, (steps, 1)))
+            done = self._row
+            rows = {name: array[:done] for name, array in self._rows.items()}
+            self.log.append(self.controller_name, self.kp, **rows, mouse_force=np.tile(self.mouse_force, (done, 1)))
         self._rows = None
+        if self.runner.error is not None:
+            from wbc.apps.scenario import RunAborted
+
+            t, cause = self.runner.error
+            self.error = f"at t = {t:.6g} s: {type(cause).__name__}: {cause}"
+            raise RunAborted(t, cause, self.log, controller=self.controller_name, steps=self.runner.k)
 
     def record(self, t: float, q: np.ndarray) -> None:
         """After a step at ``t`` from ``q``: add the hand's position to the trail, and the step to the log."""
@@ -395,6 +481,9 @@ class LiveSession:
         values = (f"{self.controller_name}\n{self.kp:.0f} N/m\n{self.time:.1f} s\n{real_time_factor:.2f} x\n"
                   + (f"{np.linalg.norm(self.push.force):.0f} N" if self.push_active(self.time) else "-")
                   + "\nUp/Down Kp, PgUp/PgDn controller, Enter push")
+        if self.notice is not None:
+            labels += "\nnote"
+            values += f"\n{self.notice.split(': ', 1)[0]}"
         return labels, values
 
     def draw(self, scene: mujoco.MjvScene) -> None:

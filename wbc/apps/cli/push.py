@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import sys
@@ -113,7 +114,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument(
         "--force", action="store_true",
         help="run past the checks of the plan's physics: a circle beyond the robot's reach, a stiffness the "
-        "sampled loop cannot hold at the control period (the summary lists what was forced)",
+        "sampled loop cannot hold at the control period (the summary lists what was forced); with --viewer, "
+        "let the Up key raise Kp past that bound too",
     )
     p.set_defaults(func=cmd_push)
 
@@ -161,14 +163,21 @@ def _preflight(args: argparse.Namespace, robot: Robot, reference: Reference, dur
 
     Raises:
         WbcError: An output that cannot be written, a push after the end, a
-            target out of reach, a log too large for memory (one line each).
+            target out of reach, a log too large for the memory or, streamed,
+            for the disk, a video of a run too long (one line each).
     """
     from wbc.apps import checks
+    from wbc.apps.stream import CHUNK_STEPS
 
     forced = []
     if duration is not None:
         steps = max(1, round(duration / robot.dt))
-        checks.check_log_memory(steps, checks.log_bytes_per_step(robot.nv))
+        if steps <= CHUNK_STEPS:  # held in memory
+            checks.check_log_memory(steps, checks.log_bytes_per_step(robot.nv))
+        else:  # streamed to disk, a chunk at a time
+            checks.check_log_disk(steps, checks.stream_bytes_per_step(robot.nv), args.log)
+        if args.video is not None:
+            checks.check_video_length(steps, robot.dt, args.video_fps, *args.video_size, CHUNK_STEPS)
     try:
         checks.check_reach(robot, reference, 8.0 if duration is None else duration,
                            option="--center" if args.center is not None else "--radius/--center")
@@ -240,12 +249,16 @@ def cmd_push(args: argparse.Namespace) -> int:
         check_display()
         log = LiveLog(robot.nq, args.log) if args.log else None
         session = LiveSession(robot, args.controller, args.kp, reference, push, args.solver, q0,
-                              args.posture_stiffness, log=log)
+                              args.posture_stiffness, log=log, force=args.force)
         try:
             run_viewer(session, args.duration)
+        except RunAborted as error:  # the controller raised or gave NaN: the window closed, the log kept
+            print(f"wbc push --viewer: error: {error}", file=sys.stderr)
+            return 1
         finally:
             if log is not None:
-                log.close({"dt": session.sim.timestep, "live": True})
+                log.close({"dt": session.sim.timestep, "live": True,
+                           **({"error": session.error} if session.error is not None else {})})
         return 0
     assert duration is not None
     stop = StopRequest()
@@ -273,9 +286,18 @@ def cmd_push(args: argparse.Namespace) -> int:
         return INTERRUPTED
     if forced:
         result.meta["forced"] = forced
-    metrics = result.metrics()
-    if args.log:
-        result.save(args.log)
+
+    def finishing() -> None:  # a first Ctrl-C while a long log is written: finish it, a second one quits
+        print("wbc push: writing the figures and the log of what ran; Ctrl-C again quits without them",
+              file=sys.stderr)
+
+    # After a Ctrl-C that stopped the run, the next one is the second: it quits at once.
+    with interruptible(finishing) if stopped_at is None else contextlib.nullcontext():
+        metrics = result.metrics()
+        if args.log:
+            if progress is not None:
+                print(f"wbc push: writing {args.log} ({len(result.t):,} steps)", file=sys.stderr)
+            result.save(args.log)
     if args.video:
         from wbc.apps.video import render_video
 
