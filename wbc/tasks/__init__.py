@@ -1,6 +1,13 @@
 """Tasks: weighted objectives of the per-step QP, one concept per module."""
 
 from wbc.tasks.cartesian_task import CartesianTask
+from wbc.tasks.floating_base import (
+    BaseOrientationTask,
+    CoMTask,
+    ContactForceTask,
+    FramePositionTask,
+    JointPostureTask,
+)
 from wbc.tasks.hybrid_force_task import HybridForceTask
 from wbc.tasks.impedance_task import ImpedanceTask
 from wbc.tasks.joint_damping_task import JointDampingTask
@@ -10,10 +17,15 @@ from wbc.tasks.posture_task import PostureTask
 from wbc.tasks.task import Task
 
 __all__ = [
+    "BaseOrientationTask",
     "CartesianTask",
+    "CoMTask",
+    "ContactForceTask",
+    "FramePositionTask",
     "HybridForceTask",
     "ImpedanceTask",
     "JointDampingTask",
+    "JointPostureTask",
     "OSCTask",
     "OrientationTask",
     "PostureTask",

@@ -1,0 +1,340 @@
+"""The contact QP (wbc.contact_qp) against closed forms and physical laws written independently here.
+
+* With no inequality active, the QP's answer is the closed-form contact
+  inverse dynamics (:class:`wbc.ContactInverseDynamics`, and the projected
+  least squares written here with numpy for the stabilised contacts and the
+  G1's soles) to 1e-9.
+* Pinocchio's articulated-body algorithm (``aba``) gives back the QP's
+  acceleration from its torque and forces; the contacts (the sole's centre
+  as a frame added to a copy of the model) do not accelerate beyond their
+  stabilisation.
+* Newton-Euler: the contact wrenches equal the rate of centroidal momentum
+  plus the weight (Pinocchio's ``computeCentroidalMomentumTimeVariation``).
+* The sole's 17 rows are the cone of the wrenches four corner forces in
+  their pyramids make (a linear programme finds the corner forces of every
+  wrench the rows accept; the wrench of any corner forces passes the rows).
+* When an inequality is active, the answer keeps every row; when nothing can
+  hold, the fallback gives finite torques within the limits.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.optimize import linprog
+
+import wbc
+from wbc.baselines import ContactInverseDynamics
+from wbc.contact_qp import ContactQPController
+from wbc.contacts import PointContact, SoleContact, foot_contacts
+from wbc.exceptions import FrameNotFound, TaskDefinitionError
+from wbc.tasks.floating_base import ContactForceTask, JointPostureTask
+
+GRAVITY = 9.81
+#: The agreement the closed-form checks ask for (relative to the largest entry, or 1).
+TOL = 1e-9
+
+
+@cache
+def legged(name):
+    return {"go2": wbc.go2, "g1": wbc.g1}[name]()
+
+
+def near_stance(robot, rng, joints=0.05, speed=0.1, tilt=0.05, shift=0.01):
+    """A state near the standing pose: the base tilted by about ``tilt`` rad, the joints off by ``joints`` rad."""
+    q = robot.standing.copy()
+    q[:3] += rng.normal(0.0, shift, 3)
+    q[3:7] = pin.Quaternion(pin.exp3(rng.normal(0.0, tilt, 3))).coeffs()
+    q[7:] += rng.normal(0.0, joints, robot.na)
+    return q, rng.normal(0.0, speed, robot.nv)
+
+
+def closed_form_stack(robot, contacts, stiffness):
+    """The QP that is the closed form: the contacts on top, the configuration PD next, least-norm forces last."""
+    stack = wbc.Stack(robot, limits=[])
+    stack.add(JointPostureTask(robot, stiffness=stiffness, base=True), priority=0)
+    stack.add(ContactForceTask(robot), priority=1)
+    return ContactQPController(stack, contacts)
+
+
+def rel(a, b):
+    return float(np.max(np.abs(a - b)) / max(1.0, float(np.max(np.abs(b)))))
+
+
+def frames_kinematics(model, q, v, a=None):
+    data = model.createData()
+    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv) if a is None else a)
+    pin.computeJointJacobians(model, data)
+    pin.updateFramePlacements(model, data)
+    return data
+
+
+def satisfied(controller, x):
+    """Whether ``x`` keeps every inequality row of the last step (to 1e-9 relative)."""
+    C, lower, upper = controller.inequalities(controller.last_state)
+    Cx = C @ x
+    slack = 1e-9 * (1.0 + np.abs(Cx))
+    return bool(np.all(Cx >= lower - slack) and np.all(Cx <= upper + slack))
+
+
+def test_without_an_active_inequality_the_qp_is_the_closed_form_contact_inverse_dynamics(rng):
+    r = legged("go2")
+    stiffness = rng.uniform(50.0, 400.0, r.nv)
+    qp = closed_form_stack(r, [PointContact(f, mu=1.0, min_normal_force=0.0) for f in r.feet], stiffness)
+    law = ContactInverseDynamics(r, stiffness=stiffness)
+    inactive = 0
+    for _ in range(30):
+        q, v = near_stance(r, rng)
+        tau = qp(q, v, 0.0)
+        tau_law = law(q, v, 0.0)
+        x_law = np.concatenate([law.acceleration, law.forces.ravel()])
+        assert qp.qp_failures == 0
+        if not satisfied(qp, x_law):
+            # A limit binds the closed form's answer: the QP's keeps every row instead.
+            assert qp.last_path != "kkt"
+            assert satisfied(qp, qp.last_x)
+            continue
+        inactive += 1
+        assert qp.last_path == "kkt"
+        forces = np.concatenate([qp.forces[f] for f in r.feet])
+        assert rel(qp.last_ddq, law.acceleration) < TOL
+        assert rel(forces, law.forces.ravel()) < TOL
+        assert rel(tau, tau_law) < TOL
+    assert inactive >= 15, f"only {inactive} of 30 states left every inequality inactive"
+
+
+def projected_least_squares(robot, q, v, J, rhs, a_ref):
+    """The stabilised closed form with numpy: a = a_ref projected onto J a = rhs, then least-norm base forces."""
+    model, data = robot.pin_model, robot.pin_model.createData()
+    Jp = np.linalg.pinv(J)
+    a = a_ref + Jp @ (rhs - J @ a_ref)
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    full = M @ a + pin.rnea(model, data, q, v, np.zeros(robot.nv))
+    f = np.linalg.lstsq(J[:, :6].T, full[:6], rcond=None)[0]
+    return a, f, full[6:] - J[:, 6:].T @ f
+
+
+def sole_frames(robot, contacts):
+    """A copy of the model with a frame at each sole's centre (an independent route to the sole's kinematics)."""
+    model = pin.Model(robot.pin_model)
+    ids = []
+    for contact in contacts:
+        parent = model.frames[model.getFrameId(contact.frame)]
+        placement = parent.placement * pin.SE3(np.eye(3), contact.offset)
+        ids.append(model.addFrame(pin.Frame(f"{contact.frame}_sole", parent.parentJoint, placement, pin.OP_FRAME)))
+    return model, ids
+
+
+@pytest.mark.parametrize("name", ["go2", "g1"])
+def test_stabilised_contacts_and_soles_match_the_projected_least_squares(name, rng):
+    r = legged(name)
+    kp = 25.0
+    contacts = foot_contacts(r, mu=1.0, min_normal_force=0.0, kp=kp)
+    # Gentle gains: the G1's soles are 5 cm wide, a stiff whole-configuration PD asks for more than they hold.
+    stiffness = rng.uniform(5.0, 30.0, r.nv)
+    qp = closed_form_stack(r, contacts, stiffness)
+    model, sole_ids = sole_frames(r, [c for c in contacts if isinstance(c, SoleContact)])
+    inactive = 0
+    for _ in range(12):
+        # The contacts anchor at the first state: the later ones are off their anchors.
+        # The least-norm wrench puts much of the base's moment in the soles' torques (a lever of 1 against
+        # their 12 cm apart): a small tilt keeps their centres of pressure inside 5 cm wide soles.
+        gentle = name == "g1"
+        q, v = near_stance(r, rng, joints=0.01 if gentle else 0.02, speed=0.01 if gentle else 0.05, tilt=0.005 if gentle else 0.05,
+                           shift=0.002 if gentle else 0.01)
+        qp(q, v, 0.0)
+        data = frames_kinematics(model, q, v)
+        # The Jacobians and the stabilised right side, by the copy of the model with the sole frames.
+        J_rows, rhs = [], []
+        sole = iter(sole_ids)
+        for contact in contacts:
+            fid = next(sole) if isinstance(contact, SoleContact) else model.getFrameId(contact.frame)
+            J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[: contact.size]
+            acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+            drift = acc.vector[: contact.size] if contact.size == 6 else acc.linear
+            pose = data.oMf[fid]
+            error = pose.translation - contact.anchor[0]
+            if contact.size == 6:
+                error = np.concatenate([error, pin.log3(pose.rotation @ contact.anchor[1].T)])
+            J_rows.append(J)
+            rhs.append(-drift - kp * error - contact.kd * (J @ v))
+        J, rhs = np.vstack(J_rows), np.concatenate(rhs)
+        a_ref = stiffness * pin.difference(r.pin_model, q, r.standing) - 2.0 * np.sqrt(stiffness) * v
+        a, f, tau = projected_least_squares(r, q, v, J, rhs, a_ref)
+        if not satisfied(qp, np.concatenate([a, f])):
+            continue
+        inactive += 1
+        assert qp.last_path == "kkt"
+        forces = np.concatenate([qp.forces[c.name] for c in contacts])
+        assert rel(qp.last_ddq, a) < TOL
+        assert rel(forces, f) < TOL
+        assert rel(qp.torque(qp.last_state, qp.last_x), tau) < TOL
+    assert inactive >= 6, f"only {inactive} of 12 states left every inequality inactive"
+
+
+@pytest.mark.parametrize("name", ["go2", "g1"])
+def test_aba_gives_back_the_acceleration_and_the_contact_wrenches_are_the_centroidal_rate_plus_weight(name, rng):
+    r = legged(name)
+    contacts = foot_contacts(r, mu=0.8)
+    stack = wbc.Stack(r, limits=[])
+    stack.add(JointPostureTask(r, stiffness=100.0, base=True), priority=0)
+    stack.add(ContactForceTask(r), priority=1)
+    qp = ContactQPController(stack, contacts)
+    model = r.pin_model
+    sole_model, sole_ids = sole_frames(r, [c for c in contacts if isinstance(c, SoleContact)])
+    for _ in range(8):
+        q, v = near_stance(r, rng)
+        qp.reset()
+        tau = qp(q, v, 0.0)
+        assert qp.qp_failures == 0
+        a = qp.last_ddq
+        data = frames_kinematics(sole_model, q, v)
+        # The QP's own torque, before the clip to the limits (a solver meets a binding limit to its tolerance).
+        planned = qp.torque(qp.last_state, qp.last_x)
+        assert np.all(np.abs(planned) <= r.tau_max * (1.0 + 1e-6))
+        assert np.all(np.abs(tau) <= r.tau_max)
+        generalized = np.concatenate([np.zeros(6), planned])
+        points, wrenches = [], []
+        sole = iter(sole_ids)
+        for contact in contacts:
+            fid = next(sole) if isinstance(contact, SoleContact) else model.getFrameId(contact.frame)
+            J = pin.getFrameJacobian(sole_model, data, fid, pin.LOCAL_WORLD_ALIGNED)[: contact.size]
+            w = qp.forces[contact.name]
+            generalized = generalized + J.T @ w
+            points.append(data.oMf[fid].translation.copy())
+            wrenches.append(np.concatenate([w[:3], w[3:] if contact.size == 6 else np.zeros(3)]))
+        a_aba = pin.aba(model, model.createData(), q, v, generalized)
+        assert rel(a_aba, a) < TOL
+        # Newton-Euler about the centre of mass.
+        cdata = model.createData()
+        dh = pin.computeCentroidalMomentumTimeVariation(model, cdata, q, v, a)
+        com = cdata.com[0]
+        force = sum(w[:3] for w in wrenches)
+        moment = sum(np.cross(p - com, w[:3]) + w[3:] for p, w in zip(points, wrenches, strict=True))
+        weight = np.array([0.0, 0.0, r.mass * GRAVITY])
+        scale = max(1.0, float(np.max(np.abs(force))))
+        assert float(np.max(np.abs(force - dh.linear - weight))) < TOL * scale
+        assert float(np.max(np.abs(moment - dh.angular))) < TOL * scale
+        # Every inequality holds: friction inside the cone, the normal force above its minimum.
+        for contact in contacts:
+            w = qp.forces[contact.name]
+            assert contact.friction_ratio(w) <= 1.0 + 1e-9
+            assert contact.normal_force(w) >= contact.min_normal_force - 1e-9
+            if isinstance(contact, SoleContact):
+                cop = contact.centre_of_pressure(w)
+                assert abs(cop[0]) <= contact.half_length + 1e-9
+                assert abs(cop[1]) <= contact.half_width + 1e-9
+
+
+def test_the_sole_rows_are_the_cone_of_four_corner_forces(rng):
+    sole = SoleContact("left_ankle_roll_link", half_length=0.085, half_width=0.025, mu=0.7, min_normal_force=0.0)
+    C, _ = sole.local_rows()
+    assert C.shape == (17, 6)
+    mu, X, Y = sole.friction, sole.half_length, sole.half_width
+    corners = [np.array([sx * X, sy * Y, 0.0]) for sx in (1.0, -1.0) for sy in (1.0, -1.0)]
+    G = np.zeros((6, 12))  # corner forces -> wrench about the sole's centre
+    pyramid = np.zeros((20, 12))
+    for i, p in enumerate(corners):
+        G[:3, 3 * i : 3 * i + 3] = np.eye(3)
+        G[3:, 3 * i : 3 * i + 3] = pin.skew(p)
+        pyramid[5 * i : 5 * i + 5, 3 * i : 3 * i + 3] = [[0, 0, 1], [-1, 0, mu], [1, 0, mu], [0, -1, mu], [0, 1, mu]]
+    for _ in range(500):
+        fz = rng.uniform(0.0, 1.0, 4)
+        tangential = rng.choice([-1.0, 1.0], (4, 2)) * mu * fz[:, None]  # on the pyramid's edges
+        tangential *= rng.uniform(0.0, 1.0, (4, 1)) if rng.random() < 0.5 else 1.0
+        w = G @ np.column_stack([tangential, fz]).ravel()
+        assert np.min(C @ w) >= -1e-12
+    accepted = 0
+    while accepted < 200:
+        w = rng.normal(size=6) * [0.3, 0.3, 1.0, 0.05, 0.1, 0.05]
+        if np.min(C @ w) < 0.0:
+            continue
+        accepted += 1
+        lp = linprog(np.zeros(12), A_ub=-pyramid, b_ub=np.zeros(20), A_eq=G, b_eq=w, bounds=[(None, None)] * 12)
+        assert lp.status == 0, f"no corner forces make the accepted wrench {w}"
+    # And a wrench just outside one yaw row is refused by it.
+    w = np.array([0.0, 0.0, 1.0, 0.0, 0.0, mu * (X + Y) * 1.01])
+    assert np.min(C @ w) < 0.0
+
+
+def test_a_lifted_foot_leaves_the_qp_and_the_others_hold(rng):
+    r = legged("go2")
+    contacts = foot_contacts(r)
+    stack = wbc.Stack(r, limits=[])
+    stack.add(JointPostureTask(r, stiffness=100.0, base=True), priority=0)
+    stack.add(ContactForceTask(r), priority=1)
+    qp = ContactQPController(stack, contacts)
+    q, v = r.standing.copy(), np.zeros(r.nv)
+    qp(q, v, 0.0)
+    assert qp.sizes["variables"] == r.nv + 12
+    qp.set_contact_active("FL_foot", False)
+    qp(q, v, 0.0)
+    assert set(qp.forces) == {"FR_foot", "RL_foot", "RR_foot"}
+    assert qp.sizes == {"variables": r.nv + 9, "equalities": 6 + 9, "inequalities": r.na + 3 * 5}
+    assert qp.qp_failures == 0
+    data = frames_kinematics(r.pin_model, q, v, qp.last_ddq)
+    for foot in ("FR_foot", "RL_foot", "RR_foot"):
+        acc = pin.getFrameClassicalAcceleration(r.pin_model, data, r.pin_model.getFrameId(foot), pin.LOCAL_WORLD_ALIGNED)
+        assert np.max(np.abs(acc.linear)) < 1e-9
+    total = sum(qp.forces.values())
+    dh = pin.computeCentroidalMomentumTimeVariation(r.pin_model, r.pin_model.createData(), q, v, qp.last_ddq)
+    np.testing.assert_allclose(total, dh.linear + np.array([0.0, 0.0, r.mass * GRAVITY]), rtol=0, atol=1e-8)
+    qp.set_contact_active("FL_foot", True)
+    qp(q, v, 0.0)
+    assert set(qp.forces) == set(r.feet)
+
+
+def test_when_nothing_can_hold_the_fallback_hands_finite_torques_within_the_limits():
+    r = legged("go2")
+    # A minimum normal force of 2 kN per foot: the knees cannot push that hard.
+    contacts = [PointContact(f, min_normal_force=2000.0) for f in r.feet]
+    stack = wbc.Stack(r, limits=[])
+    stack.add(JointPostureTask(r, stiffness=100.0), priority=0)
+    qp = ContactQPController(stack, contacts)
+    tau = qp(r.standing, np.zeros(r.nv), 0.0)
+    assert qp.qp_failures == 1
+    assert qp.status.level == "brake"
+    assert qp.last_path == "brake"
+    assert np.all(np.isfinite(tau))
+    assert np.all(np.abs(tau) <= r.tau_max)
+
+
+def test_bad_contacts_and_stacks_are_named():
+    r = legged("go2")
+    with pytest.raises(TaskDefinitionError, match="mu must be > 0"):
+        PointContact("FL_foot", mu=0.0)
+    with pytest.raises(TaskDefinitionError, match="min_normal_force must be >= 0"):
+        PointContact("FL_foot", min_normal_force=-1.0)
+    with pytest.raises(TaskDefinitionError, match="kp must be >= 0"):
+        PointContact("FL_foot", kp=-1.0)
+    with pytest.raises(TaskDefinitionError, match="normal must be a non-zero vector"):
+        PointContact("FL_foot", normal=[0.0, 0.0, 0.0])
+    with pytest.raises(TaskDefinitionError, match="half_width must be > 0"):
+        SoleContact("left_ankle_roll_link", half_length=0.1, half_width=0.0)
+    with pytest.raises(TaskDefinitionError, match="offset must have shape"):
+        SoleContact("left_ankle_roll_link", half_length=0.1, half_width=0.02, offset=[0.0])
+    stack = wbc.Stack(r, limits=[])
+    stack.add(JointPostureTask(r), priority=0)
+    with pytest.raises(FrameNotFound, match="'toe'"):
+        ContactQPController(stack, [PointContact("toe")])
+    stack = wbc.Stack(r, limits=[])
+    stack.add(JointPostureTask(r), priority=0)
+    with pytest.raises(TaskDefinitionError, match="at least one contact"):
+        ContactQPController(stack, [])
+    stack = wbc.Stack(r, limits=[])
+    stack.add(JointPostureTask(r), priority=0)
+    with pytest.raises(TaskDefinitionError, match="distinct names"):
+        ContactQPController(stack, [PointContact("FL_foot"), PointContact("FL_foot")])
+    stack = wbc.Stack(r, limits=[])
+    stack.add(JointPostureTask(r), priority=0)
+    qp = ContactQPController(stack, foot_contacts(r))
+    with pytest.raises(TaskDefinitionError, match="no contact 'hand'"):
+        qp.set_contact_active("hand", False)
+    with pytest.raises(TaskDefinitionError, match=r"q must have shape \(19,\)"):
+        qp(np.zeros(18), np.zeros(r.nv), 0.0)
+    with pytest.raises(TaskDefinitionError, match="stiffness"):
+        JointPostureTask(r, stiffness=-1.0)

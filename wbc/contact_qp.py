@@ -1,0 +1,353 @@
+r"""Whole-body control with a floating base: the contact QP, solved by the same hierarchical QP as the arm's.
+
+Decision variables :math:`x = (\ddot q, f)` (:mod:`wbc.floating_state`):
+Pinocchio's tangent-space acceleration and the active contacts' forces
+(:mod:`wbc.contacts`). The actuated torque is eliminated,
+
+.. math:: \tau = M_a \ddot q + h_a - J_a^\top f,
+
+so the actuated rows of :math:`M\ddot q + h = S^\top\tau + J_c^\top f` hold
+by construction. The other rows are equalities (:class:`ContactDynamics`):
+the six floating-base rows :math:`M_u \ddot q + h_u = J_u^\top f` and every
+active contact's motion constraint. They are eliminated too: the QP runs on
+their solution set, :math:`x = x_p + Z z` (a particular solution and a basis
+of their null space, from one SVD), so they hold to rounding whatever the
+solver does. On :math:`z` the user's stack is solved by the arm's
+hierarchical QP (:class:`wbc.solve.HierarchicalQP`: its closed form,
+equality-first shortcut, level-by-level solve and second opinion), under the
+inequalities: the torque limits
+:math:`-\tau_{max} \le M_a \ddot q + h_a - J_a^\top f \le \tau_{max}` and
+each contact's friction pyramid and minimum normal force (a sole's wrench
+cone), all rows on :math:`x` mapped through :math:`x_p + Z z`.
+
+Each level's objective is its weighted tasks plus two terms that change
+nothing on the set the levels above leave (so no task is biased, and the
+answer is the closed form's when no inequality is active):
+:math:`\rho\|E x - d\|^2` with :math:`E x = d` the levels above (constant
+there), and :math:`\epsilon\|P x\|^2` with :math:`P` the projector onto the
+null space of the level's rows stacked under those above (directions that
+move no task). Together they make every level's Hessian positive definite.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from wbc._kernels import null_projector
+from wbc._validation import nonnegative_vector, vector
+from wbc.contacts import Contact
+from wbc.controller import Controller, StepResult
+from wbc.exceptions import NoSolutionFound, TaskDefinitionError
+from wbc.floating_state import FloatingState
+from wbc.objective import Residual
+from wbc.solve import NATIVE_PROXSUITE, REGULARIZATION, SECOND_OPINION, HierarchicalQP
+from wbc.stack import Stack
+from wbc.status import ControlStatus, Rung
+from wbc.tasks.task import Task
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from wbc.robots.legged import FloatingBaseRobot
+
+__all__ = ["DYNAMICS_TOLERANCE", "ContactDynamics", "ContactQPController"]
+
+#: Largest residual of the contact dynamics (relative to :math:`1 + |b|`) a solution may leave.
+DYNAMICS_TOLERANCE = 1e-6
+
+#: Largest torque-limit overshoot accepted from a solution, relative to the limit.
+TORQUE_TOLERANCE = 1e-6
+
+_BIG = 1e10
+
+#: Singular values below this share of the largest count as zero in a level's null space.
+_NULL_RCOND = 1e-10
+
+
+class ContactDynamics(Task):
+    r"""The top level of every contact QP: the floating base's Newton-Euler rows and the contacts' motion.
+
+    Rows :math:`[M_u, -J_u^\top]\,x = -h_u` (the base, six) and
+    :math:`[J_c, 0]\,x = -\dot J_c\nu - K_p e - K_d J_c \nu` (the contacts).
+    """
+
+    def compute_residual(self, state: FloatingState, t: float) -> Residual:
+        """The rows as a residual."""
+        A, b = self.rows(state)
+        return Residual(A, b)
+
+    def rows(self, state: FloatingState) -> tuple[np.ndarray, np.ndarray]:
+        """The rows ``(A, b)`` of ``A x = b``."""
+        nv, nf = state.nv, state.nf
+        A = np.zeros((6 + nf, state.nx))
+        A[:6, :nv] = state.M[:6]
+        A[:6, nv:] = -state.Jc[:, :6].T
+        A[6:, :nv] = state.Jc
+        b = np.concatenate([-state.h[:6], state.contact_rhs])
+        return A, b
+
+
+class ContactQPController(Controller):
+    r"""Torque control of a floating-base robot on its contacts: the contact QP every step.
+
+    Args:
+        stack: The tasks (:mod:`wbc.tasks.floating_base`) with their levels
+            and weights, built as ``wbc.Stack(robot, limits=[])``: the
+            contact QP holds the torque limits itself.
+        contacts: The contacts (:mod:`wbc.contacts`); switch them with
+            :meth:`set_contact_active` (or the contact's own methods) at run time.
+        solver: As :class:`wbc.QPController` (``"proxsuite"`` or a qpsolvers name).
+        second_opinion: Solver that re-solves a level the chosen one failed on.
+        safe_damping: :math:`D` of the fallback [N·m·s/rad], scalar or ``(na,)``.
+        name: Name in logs and reports.
+
+    Fallback: when the QP fails (no solution, the contact dynamics not met, a
+    torque beyond its limit or not finite) the step holds the last QP torque
+    with joint damping, :math:`\tau = \mathrm{clip}(\tau_{last} - D\dot q_a)`
+    (rung ``brake``), and :attr:`qp_failures` counts it. Every torque is
+    clipped to the limits.
+
+    Attributes:
+        forces: The last step's force of each active contact by name (world axes; a sole's wrench about its centre).
+        last_ddq: The last step's :math:`\ddot q`.
+        last_x: The last step's whole solution.
+        status: What the last step did.
+        sizes: The last QP's size: ``variables``, ``equalities``, ``inequalities``.
+    """
+
+    def __init__(
+        self,
+        stack: Stack,
+        contacts: Sequence[Contact],
+        solver: str = NATIVE_PROXSUITE,
+        *,
+        second_opinion: str | None = SECOND_OPINION,
+        safe_damping: Any = 1.0,
+        name: str = "contact-qp",
+    ) -> None:
+        if not isinstance(stack, Stack):
+            msg = f"stack must be a wbc.Stack (wbc.Stack(robot, limits=[])), got {type(stack).__name__}"
+            raise TaskDefinitionError(msg)
+        if stack.limits:
+            msg = "stack must have no limits (wbc.Stack(robot, limits=[])): the contact QP holds the torque limits itself"
+            raise TaskDefinitionError(msg)
+        stack.levels  # noqa: B018 - refuses an empty stack or gapped priorities
+        robot = stack.robot
+        super().__init__(robot)  # type: ignore[arg-type]
+        self.robot: FloatingBaseRobot = robot  # type: ignore[assignment]
+        self.name = name
+        self.stack = stack
+        self.contacts = list(contacts)
+        if not self.contacts:
+            msg = "contacts must hold at least one contact"
+            raise TaskDefinitionError(msg)
+        names = [c.name for c in self.contacts]
+        for i, contact in enumerate(self.contacts):
+            if not isinstance(contact, Contact):
+                msg = f"contacts[{i}] must be a wbc.contacts.Contact, got {type(contact).__name__}"
+                raise TaskDefinitionError(msg)
+            if names.count(contact.name) > 1:
+                msg = f"contacts must have distinct names, {contact.name!r} repeats"
+                raise TaskDefinitionError(msg)
+            contact.bind(robot.pin_model)
+        self.dynamics = ContactDynamics()
+        self.qp = HierarchicalQP(list(stack.tasks), [], solver, second_opinion=second_opinion)
+        self.solver = solver
+        self.safe_damping = nonnegative_vector("safe_damping", safe_damping, robot.na)
+        self._data = robot.pin_model.createData()
+        self._layout: tuple[str, ...] = ()
+        self.forces: dict[str, np.ndarray] = {}
+        self.last_ddq = np.zeros(robot.nv)
+        self.last_x = np.zeros(robot.nv)
+        self.last_state: FloatingState | None = None
+        self.status = ControlStatus()
+        self.sizes = {"variables": 0, "equalities": 0, "inequalities": 0}
+        self.fallbacks = {"brake": 0}
+        self.phase_us: dict[str, float] = {}
+        self._last_tau = np.zeros(robot.na)
+
+    def contact(self, name: str) -> Contact:
+        """The contact named ``name``.
+
+        Raises:
+            TaskDefinitionError: No such contact (the message lists them).
+        """
+        for contact in self.contacts:
+            if contact.name == name:
+                return contact
+        msg = f"no contact {name!r}; the contacts are {[c.name for c in self.contacts]}"
+        raise TaskDefinitionError(msg)
+
+    def set_contact_active(self, name: str, active: bool) -> None:
+        """Switch a contact on (anchored where it is at the next step) or off (its force leaves the QP)."""
+        contact = self.contact(name)
+        if active:
+            contact.activate()
+        else:
+            contact.deactivate()
+
+    def reset(self) -> None:
+        """Forget warm starts, counters, the anchors and the last torque."""
+        super().reset()
+        self.qp.reset()
+        for contact in self.contacts:
+            contact.anchor = None
+        self.fallbacks = {"brake": 0}
+        self.status = ControlStatus()
+        self._last_tau = np.zeros(self.robot.na)
+
+    def start(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Begin a run: the contacts anchor where they are at the first step."""
+        for contact in self.contacts:
+            contact.anchor = None
+
+    def __call__(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        """The actuated joints' torques [N·m] at Pinocchio's state ``(q, v)`` (see :meth:`Controller.__call__`)."""
+        robot = self.robot
+        q = vector("q", q, robot.nq)
+        robot.base_rotation(q)  # a unit quaternion
+        v = vector("v", v, robot.nv)
+        t = float(vector("t", [t], 1)[0])
+        return self.compute(q, v, t)
+
+    def step(self, q: np.ndarray, v: np.ndarray, t: float) -> StepResult:
+        """One control step: the torque with the QP's accelerations, rung and path."""
+        tau = self(q, v, t)
+        return StepResult(tau, self.last_ddq.copy(), self.status.rung, self.last_path, self.status.reason,
+                          phase_us=dict(self.phase_us))
+
+    @property
+    def last_path(self) -> str:
+        """How the last step was solved: ``kkt``, ``equality-first``, ``levels`` or ``brake``."""
+        if self.status.rung is not Rung.QP:
+            return self.status.level
+        info = self.qp.info
+        if info.equality_first:
+            return "kkt" if info.closed_form else "equality-first"
+        return "levels"
+
+    def problem(self, state: FloatingState, t: float) -> tuple[np.ndarray, np.ndarray, list[tuple[np.ndarray, ...]],
+                                                              tuple[np.ndarray, ...]]:
+        r"""The QP of one step on the contact dynamics' solution set, :math:`x = x_p + Z z`.
+
+        Returns ``(x_p, Z, levels, inequalities)``: a particular solution of
+        the contact dynamics and a basis of their null space, per level
+        ``(H, c, A, b)`` on :math:`z`, and ``(C, lower, upper, lb, ub)`` on :math:`z`.
+
+        Raises:
+            NoSolutionFound: The contact dynamics have no solution (the contacts contradict each other).
+        """
+        A0, b0 = self.dynamics.rows(state)
+        U, s, Vt = np.linalg.svd(A0)
+        rank = int(np.sum(s > _NULL_RCOND * s[0]))
+        x_p = Vt[:rank].T @ ((U[:, :rank].T @ b0) / s[:rank])
+        gap = np.abs(A0 @ x_p - b0) / (1.0 + np.abs(b0))
+        if not float(gap.max()) <= DYNAMICS_TOLERANCE:
+            msg = f"the contact dynamics have no solution (off by {float(gap.max()):.3g}): the contacts contradict"
+            raise NoSolutionFound(msg)
+        Z = np.ascontiguousarray(Vt[rank:].T)
+        nz = Z.shape[1]
+        levels = []
+        E, d = np.zeros((0, nz)), np.zeros(0)
+        for level in self.qp.levels:
+            residuals = [task.compute_residual(state, t) for task in level]
+            H = np.zeros((nz, nz))
+            c = np.zeros(nz)
+            rows, targets = [], []
+            for task, r in zip(level, residuals, strict=True):
+                A = r.A @ Z
+                b = r.b - r.A @ x_p
+                H += task.weight * (A.T @ A)
+                c -= task.weight * (A.T @ b)
+                rows.append(A)
+                targets.append(b)
+            A, b = np.vstack(rows), np.concatenate(targets)
+            scale = max(float(np.trace(H)) / max(nz, 1), 1e-12)
+            if E.shape[0]:
+                H += scale * (E.T @ E)
+                c -= scale * (E.T @ d)
+            H += REGULARIZATION * scale * null_projector(np.vstack([E, A]), _NULL_RCOND)
+            levels.append((0.5 * (H + H.T), c, A, b))
+            E, d = np.vstack([E, A]), np.concatenate([d, b])
+        C, lower, upper = self.inequalities(state)
+        Cz = C @ Z
+        Cx = C @ x_p
+        bounds = np.full(nz, _BIG)
+        return x_p, Z, levels, (Cz, lower - Cx, upper - Cx, -bounds, bounds)
+
+    def inequalities(self, state: FloatingState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The torque limits and the contacts' rows on ``x``: ``(C, lower, upper)``, ``lower <= C x <= upper``."""
+        robot, nv = self.robot, state.nv
+        C_tau = np.hstack([state.M[6:], -state.Jc[:, 6:].T])
+        rows, lows, ups = [C_tau], [-robot.tau_max - state.h[6:]], [robot.tau_max - state.h[6:]]
+        for contact, s in zip(state.contacts, state.slices, strict=True):
+            C_local, lower = contact.inequalities()
+            C = np.zeros((C_local.shape[0], state.nx))
+            C[:, s] = C_local
+            rows.append(C)
+            lows.append(lower)
+            ups.append(np.full(lower.shape[0], _BIG))
+        del nv
+        return np.vstack(rows), np.concatenate(lows), np.concatenate(ups)
+
+    def torque(self, state: FloatingState, x: np.ndarray) -> np.ndarray:
+        r""":math:`\tau = M_a \ddot q + h_a - J_a^\top f` of a solution ``x`` [N·m]."""
+        nv = state.nv
+        return state.M[6:] @ x[:nv] + state.h[6:] - state.Jc[:, 6:].T @ x[nv:]
+
+    def compute(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        """Solve the contact QP for a validated state and return the actuated torque [N·m]."""
+        clock = time.perf_counter_ns
+        start = clock()
+        state = FloatingState(self.robot, self._data, q, v, self.contacts)
+        layout = tuple(c.name for c in state.contacts)
+        if layout != self._layout:  # a contact switched: the problem's shape changed, no warm start fits
+            self.qp.reset()
+            self._layout = layout
+        after_dynamics = clock()
+        self.last_state = state
+        reason = ""
+        x: np.ndarray | None = None
+        tau: np.ndarray | None = None
+        try:
+            x_p, Z, levels, (C, lower, upper, lb, ub) = self.problem(state, t)
+            self.sizes = {
+                "variables": state.nx, "equalities": 6 + state.nf, "inequalities": int(C.shape[0]),
+            }
+            z = self.qp.solve_assembled(levels, C, lower, upper, lb, ub, False)
+            x = x_p + Z @ z
+        except NoSolutionFound as error:
+            reason = str(error)
+        if x is not None:
+            tau = self.torque(state, x)
+            if not np.all(np.isfinite(tau)):
+                reason = "the QP's torque is not finite"
+            elif not np.all(np.abs(tau) <= self.robot.tau_max * (1.0 + TORQUE_TOLERANCE)):
+                reason = "the QP's torque exceeds its limits"
+        solved = clock()
+        if reason or x is None or tau is None:
+            self.qp_failures += 1
+            self.fallbacks["brake"] += 1
+            self.status = ControlStatus(Rung.BRAKE, t, f"QP: {reason}")
+            tau = np.clip(self._last_tau - self.safe_damping * v[6:], -self.robot.tau_max, self.robot.tau_max)
+            self.forces = {c.name: np.full(c.size, np.nan) for c in state.contacts}
+        else:
+            self.status = ControlStatus(Rung.QP, t)
+            tau = np.clip(tau, -self.robot.tau_max, self.robot.tau_max)
+            self.last_x = x
+            self.last_ddq = x[: state.nv].copy()
+            self.forces = {c.name: f for c, f in zip(state.contacts, state.forces(x), strict=True)}
+            self._last_tau = tau
+        end = clock()
+        self.phase_us = {
+            "dynamics": (after_dynamics - start) * 1e-3, "solve": (solved - after_dynamics) * 1e-3,
+            "total": (end - start) * 1e-3,
+        }
+        return tau
+
+    def __repr__(self) -> str:
+        return f"ContactQPController(solver={self.solver!r}, contacts={self.contacts!r}, tasks={list(self.stack.tasks)!r})"
+

@@ -1,0 +1,371 @@
+r"""Contacts of a floating-base robot with the floor, the pieces of the contact QP (:mod:`wbc.contact_qp`).
+
+A contact adds to the QP's decision variables its force (a
+:class:`PointContact`, 3 entries) or its wrench (a :class:`SoleContact`, 6
+entries), in the world's axes, and three groups of rows:
+
+* Its motion constraint, stabilised towards the pose the contact had when it
+  was switched on (its *anchor*):
+
+  .. math:: J_c \ddot q + \dot J_c \nu = -K_p\, e - K_d\, J_c \nu
+
+  with :math:`e` the position error (and, for a sole, the orientation error
+  :math:`\log(R R_a^\top)`) from the anchor. With :math:`K_p = K_d = 0` this
+  is the rigid contact :math:`J_c \ddot q + \dot J_c \nu = 0`.
+* Its friction: a pyramid of 4 facets inscribed in the cone of coefficient
+  :math:`\mu` (:math:`|f_t| \le \tfrac{\mu}{\sqrt 2} f_n` along each
+  tangent, so :math:`\|f_t\| \le \mu f_n`), in the contact frame whose
+  normal is the floor's.
+* A minimum normal force :math:`f_n \ge f_{min}` (a contact never pulls, and
+  never lets go unannounced).
+
+A sole (one rigid rectangular foot, half-length :math:`X` along its x axis,
+half-width :math:`Y`) has the rows of the contact wrench cone of Caron, Pham
+and Nakamura (2015, "Stability of surface contacts for humanoid robots"),
+with the inscribed pyramid's coefficient :math:`\mu' = \mu/\sqrt 2`: the
+wrenches four corner forces in their pyramids can make, and no other. With
+the wrench :math:`(f, \tau)` about the sole's centre in the sole's frame:
+the pyramid on :math:`f`; the centre of pressure inside the rectangle,
+:math:`|\tau_x| \le Y f_z`, :math:`|\tau_y| \le X f_z`; and the yaw
+torque's bounds,
+
+.. math::
+
+    -\mu'(X+Y) f_z + |Y f_x - \mu'\tau_x| + |X f_y - \mu'\tau_y| \le \tau_z
+    \le \mu'(X+Y) f_z - |Y f_x + \mu'\tau_x| - |X f_y + \mu'\tau_y|
+
+(8 linear rows). 17 rows in all, with the minimum normal force.
+
+A contact is switched off (a lifted foot) with :meth:`Contact.deactivate`:
+its force leaves the QP; :meth:`Contact.activate` anchors it again where the
+foot is at the next step.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+
+from wbc._validation import scalar, vector
+from wbc.exceptions import FrameNotFound, TaskDefinitionError
+
+if TYPE_CHECKING:
+    from wbc.robots.legged import FloatingBaseRobot
+
+__all__ = ["FRICTION_FACETS", "Contact", "PointContact", "SoleContact", "contact_frame", "foot_contacts", "sole_of"]
+
+#: Facets of the friction pyramid.
+FRICTION_FACETS = 4
+
+_WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def contact_frame(normal: np.ndarray) -> np.ndarray:
+    """A rotation whose z axis is ``normal`` (unit): the contact frame's axes (tangent, tangent, normal) as columns."""
+    n = normal / np.linalg.norm(normal)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    t1 = helper - (helper @ n) * n
+    t1 /= np.linalg.norm(t1)
+    return np.column_stack([t1, np.cross(n, t1), n])
+
+
+def _skew(r: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+
+
+class Contact:
+    r"""A contact of one frame with the floor (the base of :class:`PointContact` and :class:`SoleContact`).
+
+    Args:
+        frame: The contact link or frame of the robot's Pinocchio model.
+        mu: Friction coefficient of the cone the pyramid is inscribed in, > 0.
+        min_normal_force: :math:`f_{min}` [N], >= 0.
+        kp: Stiffness of the motion constraint's stabilisation [1/s²], >= 0.
+        kd: Its damping [1/s], >= 0; default :math:`2\sqrt{K_p}`.
+        normal: The floor's normal in the world, ``(3,)``; default up.
+        name: The contact's name; default the frame's.
+
+    Raises:
+        TaskDefinitionError: A parameter out of range (the message names it).
+    """
+
+    #: Entries of the contact's force in the decision variables.
+    size = 3
+
+    def __init__(
+        self,
+        frame: str,
+        mu: float = 0.6,
+        min_normal_force: float = 1.0,
+        kp: float = 0.0,
+        kd: float | None = None,
+        normal: Any = (0.0, 0.0, 1.0),
+        name: str | None = None,
+    ) -> None:
+        if not isinstance(frame, str) or not frame:
+            msg = f"frame must be a frame name, got {frame!r}"
+            raise TaskDefinitionError(msg)
+        self.frame = frame
+        self.name = frame if name is None else str(name)
+        self.mu = scalar("mu", mu, minimum=0.0, strict_minimum=True)
+        self.min_normal_force = scalar("min_normal_force", min_normal_force, minimum=0.0)
+        self.kp = scalar("kp", kp, minimum=0.0)
+        self.kd = 2.0 * math.sqrt(self.kp) if kd is None else scalar("kd", kd, minimum=0.0)
+        n = vector("normal", normal, 3)
+        if not np.linalg.norm(n) > 1e-9:
+            msg = f"normal must be a non-zero vector, got {n.tolist()}"
+            raise TaskDefinitionError(msg)
+        self.normal = n / np.linalg.norm(n)
+        self.active = True
+        #: The pose the motion constraint holds: ``(position, rotation)`` in the world, set at the
+        #: first step after :meth:`activate`; ``None`` before.
+        self.anchor: tuple[np.ndarray, np.ndarray] | None = None
+        self.frame_id = -1
+
+    def bind(self, model: pin.Model) -> None:
+        """Look the frame up in ``model``.
+
+        Raises:
+            FrameNotFound: The model has no such frame.
+        """
+        if not model.existFrame(self.frame):
+            raise FrameNotFound(self.frame, [f.name for f in model.frames])
+        self.frame_id = model.getFrameId(self.frame)
+
+    def activate(self) -> None:
+        """Switch the contact on; it anchors where its frame is at the next step."""
+        self.active = True
+        self.anchor = None
+
+    def deactivate(self) -> None:
+        """Switch the contact off (a lifted foot): its force leaves the QP."""
+        self.active = False
+        self.anchor = None
+
+    @property
+    def friction(self) -> float:
+        r"""The pyramid's coefficient along each tangent, :math:`\mu / \sqrt 2`."""
+        return self.mu / math.sqrt(2.0)
+
+    def rotation(self) -> np.ndarray:
+        """The contact frame (columns: two tangents and the normal) in the world."""
+        return contact_frame(self.normal)
+
+    def point(self, model: pin.Model, data: pin.Data) -> tuple[np.ndarray, np.ndarray]:
+        """The contact point's position and the frame's rotation in the world (kinematics computed)."""
+        placement = data.oMf[self.frame_id]
+        return placement.translation.copy(), placement.rotation.copy()
+
+    def kinematics(self, model: pin.Model, data: pin.Data, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r"""The contact's Jacobian :math:`J_c` (``(size, nv)``) and the right side of its motion constraint.
+
+        ``data`` holds the kinematics at ``(q, v)`` with zero acceleration and the joint Jacobians.
+        The force enters the dynamics as :math:`J_c^\top f`.
+        """
+        J = pin.getFrameJacobian(model, data, self.frame_id, _WORLD)[:3]
+        drift = pin.getFrameClassicalAcceleration(model, data, self.frame_id, _WORLD).linear
+        position, rotation = self.point(model, data)
+        if self.anchor is None:
+            self.anchor = (position, rotation)
+        error = position - self.anchor[0]
+        rhs = -drift - self.kp * error - self.kd * (J @ v)
+        return J, rhs
+
+    def local_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """The inequality rows on the force in the contact frame, ``C f_local >= lower``."""
+        mu = self.friction
+        C = np.array([
+            [0.0, 0.0, 1.0],
+            [-1.0, 0.0, mu],
+            [1.0, 0.0, mu],
+            [0.0, -1.0, mu],
+            [0.0, 1.0, mu],
+        ])
+        lower = np.zeros(5)
+        lower[0] = self.min_normal_force
+        return C, lower
+
+    def inequalities(self) -> tuple[np.ndarray, np.ndarray]:
+        """The rows on the world-axes force: ``C f >= lower`` (the local rows through the contact frame)."""
+        C, lower = self.local_rows()
+        R = self.rotation()
+        if self.size == 3:
+            return C @ R.T, lower
+        T = np.zeros((6, 6))
+        T[:3, :3] = T[3:, 3:] = R.T
+        return C @ T, lower
+
+    def normal_force(self, force: np.ndarray) -> float:
+        """The normal component of a world-axes force (or wrench) [N]."""
+        return float(self.normal @ force[:3])
+
+    def friction_ratio(self, force: np.ndarray) -> float:
+        r"""Tangential over :math:`\mu` times normal force (1 is the cone's edge; inf for a zero normal force)."""
+        f = force[:3]
+        fn = self.normal @ f
+        ft = float(np.linalg.norm(f - fn * self.normal))
+        return ft / (self.mu * fn) if fn > 0.0 else math.inf
+
+    def __repr__(self) -> str:
+        state = "on" if self.active else "off"
+        return f"{type(self).__name__}({self.frame!r}, mu={self.mu:g}, {state})"
+
+
+class PointContact(Contact):
+    """A point foot (the Go2's): a 3-D force at the frame's origin, its translation held.
+
+    See :class:`Contact` for the arguments.
+    """
+
+
+class SoleContact(Contact):
+    """A rigid rectangular sole (a G1 foot): one 6-D wrench about the sole's centre, its pose held.
+
+    Args:
+        frame: The foot link.
+        half_length: :math:`X`, the sole's half-length along the frame's x axis [m], > 0.
+        half_width: :math:`Y`, its half-width along the y axis [m], > 0.
+        offset: The sole's centre in the frame, ``(3,)`` [m]; default its origin.
+        mu, min_normal_force, kp, kd, normal, name: As :class:`Contact` (the
+            stabilisation acts on the orientation too, in 1/s² and 1/s).
+
+    The sole's frame is the anchor's orientation (the foot as it lay when the
+    contact was switched on), its normal the floor's.
+
+    Raises:
+        TaskDefinitionError: A parameter out of range (the message names it).
+    """
+
+    size = 6
+
+    def __init__(
+        self,
+        frame: str,
+        half_length: float,
+        half_width: float,
+        offset: Any = (0.0, 0.0, 0.0),
+        mu: float = 0.6,
+        min_normal_force: float = 1.0,
+        kp: float = 0.0,
+        kd: float | None = None,
+        normal: Any = (0.0, 0.0, 1.0),
+        name: str | None = None,
+    ) -> None:
+        super().__init__(frame, mu, min_normal_force, kp, kd, normal, name)
+        self.half_length = scalar("half_length", half_length, minimum=0.0, strict_minimum=True)
+        self.half_width = scalar("half_width", half_width, minimum=0.0, strict_minimum=True)
+        self.offset = vector("offset", offset, 3)
+
+    def rotation(self) -> np.ndarray:
+        """The sole's frame: the anchor's yaw about the floor normal (x along the foot), z the normal."""
+        base = contact_frame(self.normal)
+        if self.anchor is None:
+            return base
+        forward = self.anchor[1][:, 0]
+        forward = forward - (forward @ self.normal) * self.normal
+        if not np.linalg.norm(forward) > 1e-9:
+            return base
+        forward /= np.linalg.norm(forward)
+        return np.column_stack([forward, np.cross(self.normal, forward), self.normal])
+
+    def point(self, model: pin.Model, data: pin.Data) -> tuple[np.ndarray, np.ndarray]:
+        """The sole's centre and the foot's rotation in the world."""
+        placement = data.oMf[self.frame_id]
+        R = placement.rotation
+        return placement.translation + R @ self.offset, R.copy()
+
+    def kinematics(self, model: pin.Model, data: pin.Data, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r"""The 6-D Jacobian at the sole's centre (world axes, linear first) and the motion constraint's right side.
+
+        The wrench :math:`(f, \tau)` about the sole's centre enters the dynamics as :math:`J_c^\top w`.
+        """
+        Jf = pin.getFrameJacobian(model, data, self.frame_id, _WORLD)
+        acc = pin.getFrameClassicalAcceleration(model, data, self.frame_id, _WORLD)
+        vel = pin.getFrameVelocity(model, data, self.frame_id, _WORLD)
+        position, rotation = self.point(model, data)
+        r = position - data.oMf[self.frame_id].translation
+        J = Jf.copy()
+        J[:3] -= _skew(r) @ Jf[3:]
+        w = vel.angular
+        drift = np.concatenate([acc.linear + np.cross(acc.angular, r) + np.cross(w, np.cross(w, r)), acc.angular])
+        if self.anchor is None:
+            self.anchor = (position, rotation)
+        error = np.concatenate([position - self.anchor[0], pin.log3(rotation @ self.anchor[1].T)])
+        rhs = -drift - self.kp * error - self.kd * (J @ v)
+        return J, rhs
+
+    def local_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """The 17 rows of the contact wrench cone on ``(f, tau)`` in the sole's frame, ``C w >= lower``."""
+        mu, X, Y = self.friction, self.half_length, self.half_width
+        rows = [
+            [0, 0, 1, 0, 0, 0],
+            [-1, 0, mu, 0, 0, 0], [1, 0, mu, 0, 0, 0], [0, -1, mu, 0, 0, 0], [0, 1, mu, 0, 0, 0],
+            [0, 0, Y, -1, 0, 0], [0, 0, Y, 1, 0, 0], [0, 0, X, 0, -1, 0], [0, 0, X, 0, 1, 0],
+        ]
+        for s1 in (1.0, -1.0):
+            for s2 in (1.0, -1.0):
+                # tau_z + mu (X + Y) f_z - s1 (Y f_x - mu tau_x) - s2 (X f_y - mu tau_y) >= 0
+                rows.append([-s1 * Y, -s2 * X, mu * (X + Y), s1 * mu, s2 * mu, 1.0])
+                # mu (X + Y) f_z - tau_z - s1 (Y f_x + mu tau_x) - s2 (X f_y + mu tau_y) >= 0
+                rows.append([-s1 * Y, -s2 * X, mu * (X + Y), -s1 * mu, -s2 * mu, -1.0])
+        lower = np.zeros(len(rows))
+        lower[0] = self.min_normal_force
+        return np.array(rows, dtype=float), lower
+
+    def centre_of_pressure(self, wrench: np.ndarray) -> np.ndarray:
+        """The centre of pressure of a world-axes wrench about the sole's centre, in the sole's frame ``(x, y)`` [m]."""
+        R = self.rotation()
+        f, tau = R.T @ wrench[:3], R.T @ wrench[3:]
+        if not f[2] > 0.0:
+            return np.full(2, np.nan)
+        return np.array([-tau[1] / f[2], tau[0] / f[2]])
+
+
+def sole_of(robot: FloatingBaseRobot, frame: str) -> tuple[np.ndarray, float, float]:
+    """A foot's sole from its collision geoms in MuJoCo's model: ``(offset, half_length, half_width)``.
+
+    The sole is the rectangle under the geoms' lowest points (sphere
+    bottoms), in the foot link's frame: its centre, its half-extent along x,
+    and the smaller of its half-extents along y on either side (the sole a
+    foot of four spheres surely stands on).
+
+    Raises:
+        TaskDefinitionError: The link has fewer than three collision spheres.
+    """
+    m = robot.mj_model
+    body = m.body(frame).id
+    points = [
+        m.geom_pos[g] - np.array([0.0, 0.0, m.geom_size[g][0]])
+        for g in range(m.ngeom)
+        if m.geom_bodyid[g] == body and m.geom_type[g] == 2 and m.geom_conaffinity[g]  # mjGEOM_SPHERE
+    ]
+    if len(points) < 3:
+        msg = f"frame {frame!r} has {len(points)} collision spheres: a sole needs at least three"
+        raise TaskDefinitionError(msg)
+    p = np.array(points)
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    centre = np.array([(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0, lo[2]])
+    half_width = float(min(np.min(np.abs(p[p[:, 1] > centre[1], 1] - centre[1])),
+                           np.min(np.abs(p[p[:, 1] < centre[1], 1] - centre[1]))))
+    return centre, float((hi[0] - lo[0]) / 2.0), half_width
+
+
+def foot_contacts(robot: FloatingBaseRobot, **kwargs: Any) -> list[Contact]:
+    """One contact per foot of ``robot``: a :class:`SoleContact` for a foot of several spheres, else a point.
+
+    ``kwargs`` go to every contact (``mu``, ``min_normal_force``, ``kp``, ``kd``).
+    """
+    m = robot.mj_model
+    contacts: list[Contact] = []
+    for foot in robot.feet:
+        body = m.body(foot).id
+        spheres = sum(1 for g in range(m.ngeom) if m.geom_bodyid[g] == body and m.geom_conaffinity[g])
+        if spheres >= 3:
+            offset, half_length, half_width = sole_of(robot, foot)
+            contacts.append(SoleContact(foot, half_length, half_width, offset, **kwargs))
+        else:
+            contacts.append(PointContact(foot, **kwargs))
+    return contacts

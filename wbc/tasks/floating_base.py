@@ -1,0 +1,201 @@
+r"""Tasks of the contact QP on a floating-base robot (:mod:`wbc.contact_qp`).
+
+Each task is a residual :math:`r = A x - b` over the contact QP's variables
+:math:`x = (\ddot q, f)` (:mod:`wbc.floating_state`), an acceleration target
+made of a spring-damper on an error:
+
+* :class:`CoMTask`: the centre of mass, :math:`m \ddot c_{ref} = K (c_d - c)
+  + D (\dot c_d - \dot c) + m \ddot c_d` with :math:`K` in N/m for the whole
+  mass :math:`m` and :math:`D = 2\sqrt{K m}` (critical) by default, as the
+  arm's Cartesian tasks.
+* :class:`BaseOrientationTask`: the base's orientation on SO(3),
+  :math:`\dot\omega_{ref} = K \log(R_d R^\top) - D \omega` (world axes).
+* :class:`JointPostureTask`: the actuated joints (or, with ``base=True``,
+  the whole configuration in the tangent space),
+  :math:`\ddot q_{ref} = K (q_d \ominus q) - D \nu`.
+* :class:`FramePositionTask`: a frame's position (a hand),
+  :math:`\ddot p_{ref} = K (p_d - p) - D \dot p + \ddot p_d`.
+* :class:`ContactForceTask`: the contact forces towards a reference
+  (zero by default: the least-norm forces), the regularisation that picks
+  one force distribution among the many that hold the robot.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+
+from wbc._validation import nonnegative_vector, rotation_matrix, scalar, vector
+from wbc.exceptions import FrameNotFound
+from wbc.objective import Residual
+from wbc.tasks.task import Task
+
+if TYPE_CHECKING:
+    from wbc.floating_state import FloatingState
+    from wbc.robots.legged import FloatingBaseRobot
+
+__all__ = ["BaseOrientationTask", "CoMTask", "ContactForceTask", "FramePositionTask", "JointPostureTask"]
+
+
+class CoMTask(Task):
+    r"""The centre of mass follows a target with a spring-damper in newtons.
+
+    Args:
+        robot: The floating-base robot.
+        stiffness: :math:`K`, scalar or ``(3,)`` [N/m].
+        damping: :math:`D` [N·s/m]; default :math:`2\sqrt{K m}` (critical for the robot's mass).
+        target: The target position [m]; default where the centre of mass is at the first step.
+    """
+
+    def __init__(self, robot: FloatingBaseRobot, stiffness: Any = 2000.0, damping: Any = None, target: Any = None) -> None:
+        super().__init__()
+        self.mass = robot.mass
+        self.stiffness = nonnegative_vector("stiffness", stiffness, 3)
+        self.damping = (
+            2.0 * np.sqrt(self.stiffness * self.mass) if damping is None else nonnegative_vector("damping", damping, 3)
+        )
+        self.target: np.ndarray | None = None if target is None else vector("target", target, 3)
+        self.target_velocity = np.zeros(3)
+        self.target_acceleration = np.zeros(3)
+
+    def set_target(self, position: Any, velocity: Any = None, acceleration: Any = None) -> None:
+        """Hold the centre of mass at ``position`` [m] (with a velocity and acceleration, default zero)."""
+        self.target = vector("position", position, 3)
+        self.target_velocity = np.zeros(3) if velocity is None else vector("velocity", velocity, 3)
+        self.target_acceleration = np.zeros(3) if acceleration is None else vector("acceleration", acceleration, 3)
+
+    def compute_residual(self, state: FloatingState, t: float) -> Residual:
+        """The task's rows on the contact QP's variables at ``state``."""
+        if self.target is None:
+            self.target = state.com.copy()
+        force = self.stiffness * (self.target - state.com) + self.damping * (self.target_velocity - state.com_velocity)
+        b = self.target_acceleration + force / self.mass - state.com_drift
+        return Residual(state.pad(state.com_jacobian), b)
+
+
+class BaseOrientationTask(Task):
+    r"""The base's orientation held on SO(3): :math:`\dot\omega = K \log(R_d R^\top) - D\omega`.
+
+    Args:
+        robot: The floating-base robot.
+        stiffness: :math:`K` [1/s²]; damping: :math:`D` [1/s], default :math:`2\sqrt K`.
+        target: The target rotation (base to world); default the base's at the first step.
+    """
+
+    def __init__(self, robot: FloatingBaseRobot, stiffness: float = 400.0, damping: float | None = None,
+                 target: Any = None) -> None:
+        super().__init__()
+        self.frame_id = robot.pin_model.getFrameId(robot.base_frame)
+        self.stiffness = scalar("stiffness", stiffness, minimum=0.0)
+        self.damping = 2.0 * math.sqrt(self.stiffness) if damping is None else scalar("damping", damping, minimum=0.0)
+        self.target: np.ndarray | None = None if target is None else rotation_matrix("target", target)
+
+    def compute_residual(self, state: FloatingState, t: float) -> Residual:
+        """The task's rows on the contact QP's variables at ``state``."""
+        R = state.placement(self.frame_id).rotation
+        if self.target is None:
+            self.target = R.copy()
+        J = state.frame_jacobian(self.frame_id)[3:]
+        omega = J @ state.v
+        b = self.stiffness * pin.log3(self.target @ R.T) - self.damping * omega - state.frame_drift(self.frame_id)[3:]
+        return Residual(state.pad(J), b)
+
+
+class JointPostureTask(Task):
+    r"""A posture: :math:`\ddot q = K (q_d \ominus q) - D \nu` on the actuated joints (or the whole tangent space).
+
+    Args:
+        robot: The floating-base robot.
+        stiffness: :math:`K` [1/s²], scalar or one per row (``(na,)``, or ``(nv,)`` with ``base``).
+        damping: :math:`D` [1/s]; default :math:`2\sqrt K`.
+        target: The configuration :math:`q_d` (Pinocchio's, ``(nq,)``); default the robot's standing pose.
+        base: Whether the rows cover the base too (the whole configuration), not the joints alone.
+    """
+
+    def __init__(self, robot: FloatingBaseRobot, stiffness: Any = 100.0, damping: Any = None, target: Any = None,
+                 base: bool = False) -> None:
+        super().__init__()
+        self.model = robot.pin_model
+        self.base = bool(base)
+        self.first = 0 if self.base else 6
+        rows = robot.nv - self.first
+        self.stiffness = nonnegative_vector("stiffness", stiffness, rows)
+        self.damping = 2.0 * np.sqrt(self.stiffness) if damping is None else nonnegative_vector("damping", damping, rows)
+        self.target = robot.standing.copy() if target is None else vector("target", target, robot.nq)
+        self._A: np.ndarray | None = None
+
+    def compute_residual(self, state: FloatingState, t: float) -> Residual:
+        """The task's rows on the contact QP's variables at ``state``."""
+        error = pin.difference(self.model, state.q, self.target)[self.first :]
+        b = self.stiffness * error - self.damping * state.v[self.first :]
+        if self._A is None or self._A.shape[1] != state.nx:
+            A = np.zeros((state.nv - self.first, state.nx))
+            A[:, self.first : state.nv] = np.eye(state.nv - self.first)
+            self._A = A
+        return Residual(self._A, b)
+
+
+class FramePositionTask(Task):
+    r"""A frame's position follows a target: :math:`\ddot p = K (p_d - p) - D \dot p + \ddot p_d`.
+
+    Args:
+        robot: The floating-base robot.
+        frame: The frame (a hand).
+        stiffness: :math:`K` [1/s²], scalar or ``(3,)``; damping: :math:`D` [1/s], default :math:`2\sqrt K`.
+        target: The target position [m]; default where the frame is at the first step.
+
+    Raises:
+        FrameNotFound: The model has no such frame.
+    """
+
+    def __init__(self, robot: FloatingBaseRobot, frame: str, stiffness: Any = 100.0, damping: Any = None,
+                 target: Any = None) -> None:
+        super().__init__()
+        model = robot.pin_model
+        if not isinstance(frame, str) or not model.existFrame(frame):
+            raise FrameNotFound(str(frame), [f.name for f in model.frames])
+        self.frame_name = frame
+        self.frame_id = model.getFrameId(frame)
+        self.stiffness = nonnegative_vector("stiffness", stiffness, 3)
+        self.damping = 2.0 * np.sqrt(self.stiffness) if damping is None else nonnegative_vector("damping", damping, 3)
+        self.target: np.ndarray | None = None if target is None else vector("target", target, 3)
+
+    def set_target(self, position: Any) -> None:
+        """Move the target to ``position`` [m]."""
+        self.target = vector("position", position, 3)
+
+    def position(self, state: FloatingState) -> np.ndarray:
+        """The frame's position in ``state`` [m]."""
+        return state.placement(self.frame_id).translation.copy()
+
+    def compute_residual(self, state: FloatingState, t: float) -> Residual:
+        """The task's rows on the contact QP's variables at ``state``."""
+        p = self.position(state)
+        if self.target is None:
+            self.target = p.copy()
+        J = state.frame_jacobian(self.frame_id)[:3]
+        b = self.stiffness * (self.target - p) - self.damping * (J @ state.v) - state.frame_drift(self.frame_id)[:3]
+        return Residual(state.pad(J), b)
+
+
+class ContactForceTask(Task):
+    """The active contacts' forces towards a reference: zero (least norm) by default.
+
+    Args:
+        robot: The floating-base robot (unused but for symmetry with the other tasks).
+        reference: A callable ``reference(state) -> (nf,)`` of the wanted forces, or ``None`` for zero.
+    """
+
+    def __init__(self, robot: FloatingBaseRobot, reference: Any = None) -> None:
+        super().__init__()
+        self.reference = reference
+
+    def compute_residual(self, state: FloatingState, t: float) -> Residual:
+        """The task's rows on the contact QP's variables at ``state``."""
+        A = np.zeros((state.nf, state.nx))
+        A[:, state.nv :] = np.eye(state.nf)
+        b = np.zeros(state.nf) if self.reference is None else vector("reference", self.reference(state), state.nf)
+        return Residual(A, b)
