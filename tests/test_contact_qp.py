@@ -118,14 +118,17 @@ def projected_least_squares(robot, q, v, J, rhs, a_ref):
     return a, f, full[6:] - J[:, 6:].T @ f
 
 
-def sole_frames(robot, contacts):
-    """A copy of the model with a frame at each sole's centre (an independent route to the sole's kinematics)."""
+def contact_frames(robot, contacts):
+    """A copy of the model with a frame at each contact point (a sole's centre, a foot's lowest point).
+
+    Pinocchio's own frame kinematics there are an independent route to the contacts' point shift.
+    """
     model = pin.Model(robot.pin_model)
     ids = []
     for contact in contacts:
         parent = model.frames[model.getFrameId(contact.frame)]
         placement = parent.placement * pin.SE3(np.eye(3), contact.offset)
-        ids.append(model.addFrame(pin.Frame(f"{contact.frame}_sole", parent.parentJoint, placement, pin.OP_FRAME)))
+        ids.append(model.addFrame(pin.Frame(f"{contact.frame}_contact", parent.parentJoint, placement, pin.OP_FRAME)))
     return model, ids
 
 
@@ -137,7 +140,7 @@ def test_stabilised_contacts_and_soles_match_the_projected_least_squares(name, r
     # Gentle gains: the G1's soles are 5 cm wide, a stiff whole-configuration PD asks for more than they hold.
     stiffness = rng.uniform(5.0, 30.0, r.nv)
     qp = closed_form_stack(r, contacts, stiffness)
-    model, sole_ids = sole_frames(r, [c for c in contacts if isinstance(c, SoleContact)])
+    model, frame_ids = contact_frames(r, contacts)
     inactive = 0
     for _ in range(12):
         # The contacts anchor at the first state: the later ones are off their anchors.
@@ -150,9 +153,7 @@ def test_stabilised_contacts_and_soles_match_the_projected_least_squares(name, r
         data = frames_kinematics(model, q, v)
         # The Jacobians and the stabilised right side, by the copy of the model with the sole frames.
         J_rows, rhs = [], []
-        sole = iter(sole_ids)
-        for contact in contacts:
-            fid = next(sole) if isinstance(contact, SoleContact) else model.getFrameId(contact.frame)
+        for contact, fid in zip(contacts, frame_ids, strict=True):
             J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[: contact.size]
             acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
             drift = acc.vector[: contact.size] if contact.size == 6 else acc.linear
@@ -185,7 +186,7 @@ def test_aba_gives_back_the_acceleration_and_the_contact_wrenches_are_the_centro
     stack.add(ContactForceTask(r), priority=1)
     qp = ContactQPController(stack, contacts)
     model = r.pin_model
-    sole_model, sole_ids = sole_frames(r, [c for c in contacts if isinstance(c, SoleContact)])
+    sole_model, frame_ids = contact_frames(r, contacts)
     for _ in range(8):
         q, v = near_stance(r, rng)
         qp.reset()
@@ -199,9 +200,7 @@ def test_aba_gives_back_the_acceleration_and_the_contact_wrenches_are_the_centro
         assert np.all(np.abs(tau) <= r.tau_max)
         generalized = np.concatenate([np.zeros(6), planned])
         points, wrenches = [], []
-        sole = iter(sole_ids)
-        for contact in contacts:
-            fid = next(sole) if isinstance(contact, SoleContact) else model.getFrameId(contact.frame)
+        for contact, fid in zip(contacts, frame_ids, strict=True):
             J = pin.getFrameJacobian(sole_model, data, fid, pin.LOCAL_WORLD_ALIGNED)[: contact.size]
             w = qp.forces[contact.name]
             generalized = generalized + J.T @ w
@@ -276,10 +275,11 @@ def test_a_lifted_foot_leaves_the_qp_and_the_others_hold(rng):
     assert set(qp.forces) == {"FR_foot", "RL_foot", "RR_foot"}
     assert qp.sizes == {"variables": r.nv + 9, "equalities": 6 + 9, "inequalities": r.na + 3 * 5}
     assert qp.qp_failures == 0
-    data = frames_kinematics(r.pin_model, q, v, qp.last_ddq)
-    for foot in ("FR_foot", "RL_foot", "RR_foot"):
-        acc = pin.getFrameClassicalAcceleration(r.pin_model, data, r.pin_model.getFrameId(foot), pin.LOCAL_WORLD_ALIGNED)
-        assert np.max(np.abs(acc.linear)) < 1e-9
+    model, frame_ids = contact_frames(r, contacts)
+    data = frames_kinematics(model, q, v, qp.last_ddq)
+    for contact, fid in zip(contacts[1:], frame_ids[1:], strict=True):
+        acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        assert np.max(np.abs(acc.linear)) < 1e-9, contact.name
     total = sum(qp.forces.values())
     dh = pin.computeCentroidalMomentumTimeVariation(r.pin_model, r.pin_model.createData(), q, v, qp.last_ddq)
     np.testing.assert_allclose(total, dh.linear + np.array([0.0, 0.0, r.mass * GRAVITY]), rtol=0, atol=1e-8)

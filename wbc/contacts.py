@@ -46,6 +46,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Any
 
+import mujoco
 import numpy as np
 import pinocchio as pin
 
@@ -55,7 +56,7 @@ from wbc.exceptions import FrameNotFound, TaskDefinitionError
 if TYPE_CHECKING:
     from wbc.robots.legged import FloatingBaseRobot
 
-__all__ = ["FRICTION_FACETS", "Contact", "PointContact", "SoleContact", "contact_frame", "foot_contacts", "sole_of"]
+__all__ = ["FRICTION_FACETS", "Contact", "PointContact", "SoleContact", "contact_frame", "foot_contacts", "lowest_point_of", "sole_of"]
 
 #: Facets of the friction pyramid.
 FRICTION_FACETS = 4
@@ -87,6 +88,7 @@ class Contact:
         kd: Its damping [1/s], >= 0; default :math:`2\sqrt{K_p}`.
         normal: The floor's normal in the world, ``(3,)``; default up.
         name: The contact's name; default the frame's.
+        offset: The contact point in the frame, ``(3,)`` [m]; default its origin.
 
     Raises:
         TaskDefinitionError: A parameter out of range (the message names it).
@@ -104,6 +106,7 @@ class Contact:
         kd: float | None = None,
         normal: Any = (0.0, 0.0, 1.0),
         name: str | None = None,
+        offset: Any = (0.0, 0.0, 0.0),
     ) -> None:
         if not isinstance(frame, str) or not frame:
             msg = f"frame must be a frame name, got {frame!r}"
@@ -119,6 +122,7 @@ class Contact:
             msg = f"normal must be a non-zero vector, got {n.tolist()}"
             raise TaskDefinitionError(msg)
         self.normal = n / np.linalg.norm(n)
+        self.offset = vector("offset", offset, 3)
         self.active = True
         #: The pose the motion constraint holds: ``(position, rotation)`` in the world, set at the
         #: first step after :meth:`activate`; ``None`` before.
@@ -157,7 +161,24 @@ class Contact:
     def point(self, model: pin.Model, data: pin.Data) -> tuple[np.ndarray, np.ndarray]:
         """The contact point's position and the frame's rotation in the world (kinematics computed)."""
         placement = data.oMf[self.frame_id]
-        return placement.translation.copy(), placement.rotation.copy()
+        R = placement.rotation
+        return placement.translation + R @ self.offset, R.copy()
+
+    def point_kinematics(self, model: pin.Model, data: pin.Data) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        r"""The contact point's Jacobian ``(6, nv)`` (world axes, linear first), drift :math:`\dot J\nu` ``(6,)``, position.
+
+        The point is fixed in the frame: :math:`v_p = v_o + \omega \times r`,
+        :math:`a_p = a_o + \dot\omega \times r + \omega \times (\omega \times r)`.
+        """
+        Jf = pin.getFrameJacobian(model, data, self.frame_id, _WORLD)
+        acc = pin.getFrameClassicalAcceleration(model, data, self.frame_id, _WORLD)
+        w = pin.getFrameVelocity(model, data, self.frame_id, _WORLD).angular
+        position, _ = self.point(model, data)
+        r = position - data.oMf[self.frame_id].translation
+        J = Jf.copy()
+        J[:3] -= _skew(r) @ Jf[3:]
+        drift = np.concatenate([acc.linear + np.cross(acc.angular, r) + np.cross(w, np.cross(w, r)), acc.angular])
+        return J, drift, position
 
     def kinematics(self, model: pin.Model, data: pin.Data, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r"""The contact's Jacobian :math:`J_c` (``(size, nv)``) and the right side of its motion constraint.
@@ -165,11 +186,10 @@ class Contact:
         ``data`` holds the kinematics at ``(q, v)`` with zero acceleration and the joint Jacobians.
         The force enters the dynamics as :math:`J_c^\top f`.
         """
-        J = pin.getFrameJacobian(model, data, self.frame_id, _WORLD)[:3]
-        drift = pin.getFrameClassicalAcceleration(model, data, self.frame_id, _WORLD).linear
-        position, rotation = self.point(model, data)
+        J6, drift, position = self.point_kinematics(model, data)
+        J, drift = J6[:3], drift[:3]
         if self.anchor is None:
-            self.anchor = (position, rotation)
+            self.anchor = (position, data.oMf[self.frame_id].rotation.copy())
         error = position - self.anchor[0]
         rhs = -drift - self.kp * error - self.kd * (J @ v)
         return J, rhs
@@ -254,10 +274,9 @@ class SoleContact(Contact):
         normal: Any = (0.0, 0.0, 1.0),
         name: str | None = None,
     ) -> None:
-        super().__init__(frame, mu, min_normal_force, kp, kd, normal, name)
+        super().__init__(frame, mu, min_normal_force, kp, kd, normal, name, offset)
         self.half_length = scalar("half_length", half_length, minimum=0.0, strict_minimum=True)
         self.half_width = scalar("half_width", half_width, minimum=0.0, strict_minimum=True)
-        self.offset = vector("offset", offset, 3)
 
     def rotation(self) -> np.ndarray:
         """The sole's frame: the anchor's yaw about the floor normal (x along the foot), z the normal."""
@@ -271,26 +290,13 @@ class SoleContact(Contact):
         forward /= np.linalg.norm(forward)
         return np.column_stack([forward, np.cross(self.normal, forward), self.normal])
 
-    def point(self, model: pin.Model, data: pin.Data) -> tuple[np.ndarray, np.ndarray]:
-        """The sole's centre and the foot's rotation in the world."""
-        placement = data.oMf[self.frame_id]
-        R = placement.rotation
-        return placement.translation + R @ self.offset, R.copy()
-
     def kinematics(self, model: pin.Model, data: pin.Data, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r"""The 6-D Jacobian at the sole's centre (world axes, linear first) and the motion constraint's right side.
 
         The wrench :math:`(f, \tau)` about the sole's centre enters the dynamics as :math:`J_c^\top w`.
         """
-        Jf = pin.getFrameJacobian(model, data, self.frame_id, _WORLD)
-        acc = pin.getFrameClassicalAcceleration(model, data, self.frame_id, _WORLD)
-        vel = pin.getFrameVelocity(model, data, self.frame_id, _WORLD)
-        position, rotation = self.point(model, data)
-        r = position - data.oMf[self.frame_id].translation
-        J = Jf.copy()
-        J[:3] -= _skew(r) @ Jf[3:]
-        w = vel.angular
-        drift = np.concatenate([acc.linear + np.cross(acc.angular, r) + np.cross(w, np.cross(w, r)), acc.angular])
+        J, drift, position = self.point_kinematics(model, data)
+        rotation = data.oMf[self.frame_id].rotation.copy()
         if self.anchor is None:
             self.anchor = (position, rotation)
         error = np.concatenate([position - self.anchor[0], pin.log3(rotation @ self.anchor[1].T)])
@@ -353,10 +359,45 @@ def sole_of(robot: FloatingBaseRobot, frame: str) -> tuple[np.ndarray, float, fl
     return centre, float((hi[0] - lo[0]) / 2.0), half_width
 
 
-def foot_contacts(robot: FloatingBaseRobot, **kwargs: Any) -> list[Contact]:
+def lowest_point_of(robot: FloatingBaseRobot, frame: str) -> np.ndarray:
+    """Where a point foot touches the floor, in its link's frame [m]: its collision geoms' lowest point in the stance.
+
+    (The Go2's foot is a mesh whose lowest point is 2.3 cm below the link's
+    origin: a force there, not at the origin, is what the floor exerts.)
+    """
+    m = robot.mj_model
+    d = mujoco.MjData(m)
+    q = robot.standing
+    d.qpos[:] = np.concatenate([q[:3], [q[6], q[3], q[4], q[5]], q[7:]])
+    mujoco.mj_kinematics(m, d)
+    body = m.body(frame).id
+    best, lowest = np.inf, None
+    for g in range(m.ngeom):
+        if m.geom_bodyid[g] != body or not m.geom_conaffinity[g]:
+            continue
+        R = d.geom_xmat[g].reshape(3, 3)
+        if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
+            start, count = m.mesh_vertadr[m.geom_dataid[g]], m.mesh_vertnum[m.geom_dataid[g]]
+            points = m.mesh_vert[start : start + count] @ R.T + d.geom_xpos[g]
+        else:
+            points = (d.geom_xpos[g] - np.array([0.0, 0.0, m.geom_rbound[g]]))[None, :]
+        k = int(np.argmin(points[:, 2]))
+        if points[k, 2] < best:
+            best, lowest = float(points[k, 2]), points[k]
+    if lowest is None:
+        return np.zeros(3)
+    Rb = d.xmat[body].reshape(3, 3)
+    return Rb.T @ (lowest - d.xpos[body])
+
+
+def foot_contacts(robot: FloatingBaseRobot, at_the_floor: bool = True, **kwargs: Any) -> list[Contact]:
     """One contact per foot of ``robot``: a :class:`SoleContact` for a foot of several spheres, else a point.
 
-    ``kwargs`` go to every contact (``mu``, ``min_normal_force``, ``kp``, ``kd``).
+    Args:
+        robot: The robot.
+        at_the_floor: Whether a point foot's contact is where it touches the floor
+            (:func:`lowest_point_of`) rather than its link's origin.
+        kwargs: For every contact (``mu``, ``min_normal_force``, ``kp``, ``kd``).
     """
     m = robot.mj_model
     contacts: list[Contact] = []
@@ -367,5 +408,6 @@ def foot_contacts(robot: FloatingBaseRobot, **kwargs: Any) -> list[Contact]:
             offset, half_length, half_width = sole_of(robot, foot)
             contacts.append(SoleContact(foot, half_length, half_width, offset, **kwargs))
         else:
-            contacts.append(PointContact(foot, **kwargs))
+            offset = lowest_point_of(robot, foot) if at_the_floor else np.zeros(3)
+            contacts.append(PointContact(foot, offset=offset, **kwargs))
     return contacts

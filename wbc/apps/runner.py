@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import TYPE_CHECKING, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
@@ -140,6 +140,9 @@ class Runner:
         catch_errors: Whether an exception the controller raises ends the run
             (kept in :attr:`error`, the step not taken) instead of leaving
             the loop; :func:`wbc.apps.scenario.run` sets it.
+        sim: The plant, if not the arm's :class:`~wbc.apps.sim.MujocoSim`
+            (the legged robots' :class:`wbc.apps.balance.LeggedSim`): anything
+            with ``timestep``, ``observe()`` and ``step(tau, push, xfrc)``.
 
     Attributes:
         sim: The plant.
@@ -162,11 +165,12 @@ class Runner:
         hooks: Sequence[Hook] = (),
         q0: np.ndarray | None = None,
         catch_errors: bool = False,
+        sim: Any = None,
     ) -> None:
         self.robot = robot
         self.controller = controller
         self.hooks = list(hooks)
-        self.sim = MujocoSim(robot, q0)
+        self.sim = MujocoSim(robot, q0) if sim is None else sim
         self.dt = self.sim.timestep
         self.k = 0
         self.push_active = False

@@ -43,15 +43,31 @@ __all__ = ["BaseOrientationTask", "CoMTask", "ContactForceTask", "FramePositionT
 class CoMTask(Task):
     r"""The centre of mass follows a target with a spring-damper in newtons.
 
+    An integral term :math:`K_i \int (c_d - c)\,dt` (``integral``, N/(m·s),
+    clamped to ``integral_limit`` newtons per axis) removes the steady error a
+    constant unmodelled force leaves (MuJoCo's feet touch the floor on small
+    patches, which carry moments the point contacts do not model).
+
     Args:
         robot: The floating-base robot.
         stiffness: :math:`K`, scalar or ``(3,)`` [N/m].
         damping: :math:`D` [N·s/m]; default :math:`2\sqrt{K m}` (critical for the robot's mass).
         target: The target position [m]; default where the centre of mass is at the first step.
+        integral: :math:`K_i` [N/(m·s)], >= 0; 0 for none.
+        integral_limit: The integral force's bound per axis [N]; default 5 % of the weight.
     """
 
-    def __init__(self, robot: FloatingBaseRobot, stiffness: Any = 2000.0, damping: Any = None, target: Any = None) -> None:
+    volatile_attributes = frozenset({"wrench", "revision", "_integral", "_last_t"})
+
+    def __init__(self, robot: FloatingBaseRobot, stiffness: Any = 2000.0, damping: Any = None, target: Any = None,
+                 integral: float = 0.0, integral_limit: float | None = None) -> None:
         super().__init__()
+        self.integral = scalar("integral", integral, minimum=0.0)
+        self.integral_limit = (
+            0.05 * robot.mass * 9.81 if integral_limit is None else scalar("integral_limit", integral_limit, minimum=0.0)
+        )
+        self._integral = np.zeros(3)
+        self._last_t: float | None = None
         self.mass = robot.mass
         self.stiffness = nonnegative_vector("stiffness", stiffness, 3)
         self.damping = (
@@ -71,7 +87,15 @@ class CoMTask(Task):
         """The task's rows on the contact QP's variables at ``state``."""
         if self.target is None:
             self.target = state.com.copy()
-        force = self.stiffness * (self.target - state.com) + self.damping * (self.target_velocity - state.com_velocity)
+        error = self.target - state.com
+        if self.integral > 0.0:
+            if self._last_t is not None and t > self._last_t:
+                step = self.integral * error * (t - self._last_t)
+                self._integral = np.clip(self._integral + step, -self.integral_limit, self.integral_limit)
+            elif self._last_t is None or t < self._last_t:  # a new run
+                self._integral = np.zeros(3)
+            self._last_t = t
+        force = self.stiffness * error + self.damping * (self.target_velocity - state.com_velocity) + self._integral
         b = self.target_acceleration + force / self.mass - state.com_drift
         return Residual(state.pad(state.com_jacobian), b)
 

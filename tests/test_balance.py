@@ -1,0 +1,112 @@
+"""``wbc balance`` and its scenarios: the Go2 and the G1 stand on the contact QP in MuJoCo and take pushes.
+
+The figures are MuJoCo's (the plant's base, feet and contact forces from
+``mj_contactForce``) next to the QP's plan; the criteria are issue 15's.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from wbc.apps.balance import MIN_NORMAL_FORCE, RECOVERED_M, Scenario, run
+from wbc.apps.cli import main
+
+KEYS = [
+    "robot", "fell", "max_base_disp_m", "com_err_rms_m", "com_recovery_s", "max_foot_slip_m", "min_normal_force_n",
+    "max_friction_ratio", "max_abs_tau_nm", "tau_limit_nm", "joint_limit_violation_rad", "qp_failures",
+    "step_us_p50", "step_us_p99",
+]
+
+
+def held(figures):
+    """Every constraint of the QP held on every step."""
+    assert figures["qp_failures"] == 0
+    assert figures["max_friction_ratio"] <= 1.0 + 1e-6
+    assert figures["min_normal_force_n"] >= MIN_NORMAL_FORCE * (1.0 - 1e-6)
+    assert figures["max_abs_tau_nm"] <= figures["tau_limit_nm"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "option"),
+    [
+        (["--push-force", "10", "--push-direction", "0", "0", "0"], "--push-direction"),
+        (["--task", "reach"], "--task"),
+        (["--log", "forces.txt"], "--log"),
+        (["--robot", "go3"], "--robot"),
+        (["--push-body", "tail"], "--push-body"),
+        (["--duration", "-1"], "--duration"),
+        (["--push-force", "10", "--push-start", "9", "--duration", "2"], "--push-start"),
+    ],
+)
+def test_bad_input_is_one_line_naming_the_option(argv, option, capsys):
+    try:
+        code = main(["balance", *argv])
+    except SystemExit as stop:  # argparse's own refusals exit
+        code = stop.code
+    assert code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert option in err
+
+
+def test_a_short_run_reports_the_keys_and_logs_both_forces(tmp_path, capsys):
+    log = tmp_path / "forces.csv"
+    assert main(["balance", "--robot", "go2", "--duration", "0.2", "--json", "--log", str(log)]) == 0
+    figures = json.loads(capsys.readouterr().out)
+    assert list(figures) == KEYS
+    assert figures["robot"] == "go2"
+    assert figures["fell"] is False
+    held(figures)
+    with log.open() as stream:
+        rows = list(csv.DictReader(stream))
+    assert len(rows) == 200
+    for foot in ("FL_foot", "FR_foot", "RL_foot", "RR_foot"):
+        qp = np.array([float(r[f"{foot}_qp_fz_n"]) for r in rows])
+        mj = np.array([float(r[f"{foot}_mujoco_fz_n"]) for r in rows])
+        assert np.all(qp >= MIN_NORMAL_FORCE - 1e-6)
+        assert np.all(mj > 0.0)
+
+
+@pytest.mark.slow
+def test_the_go2_stands_still_for_five_seconds_on_forces_mujoco_agrees_with():
+    figures, log = run(Scenario(robot="go2", duration=5.0))
+    print(json.dumps(figures))  # shown with -s: the figures docs/balance.md quotes
+    assert figures["fell"] is False
+    assert figures["max_base_disp_m"] < 1e-3
+    assert figures["max_foot_slip_m"] < 3e-3
+    held(figures)
+    qp, mj = np.array(log.qp_forces), np.array(log.mj_forces)
+    late = slice(len(qp) // 2, None)
+    np.testing.assert_allclose(mj[late, :, 2].sum(axis=1), 16.085 * 9.81, rtol=2e-3)
+    gap = np.max(np.abs(qp[late, :, 2] / mj[late, :, 2] - 1.0))
+    print(f"QP normal forces within {100 * gap:.2f} % of MuJoCo's, foot by foot, over the last 2.5 s")
+    assert gap < 0.03
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("direction", [(0.0, 1.0, 0.0), (1.0, 0.0, 0.0)], ids=["lateral", "frontal"])
+def test_the_go2_takes_a_150_newton_push_for_a_tenth_of_a_second(direction):
+    figures, log = run(Scenario(robot="go2", duration=2.5, push_force=150.0, push_duration=0.1,
+                                push_direction=direction, push_start=1.0))
+    print(json.dumps(figures))
+    assert figures["fell"] is False
+    assert figures["max_foot_slip_m"] < 0.02
+    assert figures["com_recovery_s"] is not None
+    assert figures["com_recovery_s"] < 1.0
+    assert log.com_err[-1] < RECOVERED_M
+    held(figures)
+
+
+@pytest.mark.slow
+def test_the_g1_in_double_support_takes_a_100_newton_push_on_the_pelvis():
+    figures, _ = run(Scenario(robot="g1", duration=2.5, push_force=100.0, push_duration=0.1,
+                              push_direction=(0.0, 1.0, 0.0), push_start=1.0))
+    print(json.dumps(figures))
+    assert figures["fell"] is False
+    assert figures["com_recovery_s"] is not None
+    assert figures["com_recovery_s"] < 1.0
+    held(figures)

@@ -1,0 +1,394 @@
+"""Balance scenarios for the floating-base robots: stand, take a push, report the figures (``wbc balance``).
+
+The controller is the library's contact QP (:class:`wbc.ContactQPController`)
+with the stack :func:`balance_controller` builds; the plant is the robot's
+MuJoCo model (:class:`LeggedSim`), stepped by the one simulation loop
+(:class:`wbc.apps.runner.Runner`) with two hooks: the push, and the
+figures (:class:`BalanceLog`).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+import wbc
+from wbc._validation import vector
+from wbc.apps.runner import Hook, Runner
+from wbc.contact_qp import ContactQPController
+from wbc.contacts import foot_contacts
+from wbc.exceptions import TaskDefinitionError
+from wbc.tasks.floating_base import (
+    BaseOrientationTask,
+    CoMTask,
+    ContactForceTask,
+    FramePositionTask,
+    JointPostureTask,
+)
+
+if TYPE_CHECKING:
+    from wbc.robots.legged import FloatingBaseRobot
+
+#: The centre of mass's stiffness [N/m] and integral gain [N/(m·s)] per robot.
+COM_STIFFNESS = {"go2": 2000.0, "g1": 3000.0}
+COM_INTEGRAL = {"go2": 4000.0, "g1": 6000.0}
+
+#: The QP solver: DAQP called directly. Its dual active set settles the binding friction rows of a
+#: push exactly; proxsuite took up to 0.7 s on some G1 steps of a 100 N push (its budget, then the
+#: second opinion), DAQP 16 ms at most on the same run, with the same figures.
+SOLVER = "daqp-native"
+
+#: The robots ``wbc balance`` knows.
+ROBOTS = ("go2", "g1")
+
+#: Friction coefficient the QP assumes [-]: below the floor's (0.8), a margin against slipping.
+MU = 0.6
+
+#: Minimum normal force of every contact [N].
+MIN_NORMAL_FORCE = 5.0
+
+#: Stabilisation of the contacts' motion constraint: stiffness [1/s²] and damping [1/s] towards
+#: where each foot touched down. Without it MuJoCo's soft contacts let the feet creep under a push
+#: (a 150 N lateral push slid the unloaded feet 7 cm); with it the QP plans the feet back.
+CONTACT_KP = 400.0
+CONTACT_KD = 40.0
+
+#: Back within this distance of its target, the centre of mass has recovered [m].
+RECOVERED_M = 0.005
+
+#: The G1's knees bent for its stance [rad] (straight knees are a singularity of the legs).
+G1_KNEE = 0.6
+
+#: The G1's hand for the reach task, and how far ahead it reaches [m].
+G1_HAND = "left_wrist_yaw_link"
+REACH_AHEAD_M = 0.2
+
+
+def load(name: str) -> FloatingBaseRobot:
+    """The robot ``name`` (``go2`` or ``g1``).
+
+    Raises:
+        TaskDefinitionError: Another name.
+    """
+    if name not in ROBOTS:
+        msg = f"robot must be one of {list(ROBOTS)}, got {name!r}"
+        raise TaskDefinitionError(msg)
+    return wbc.go2() if name == "go2" else wbc.g1()
+
+
+def stance(robot: FloatingBaseRobot) -> np.ndarray:
+    """The start configuration: the Go2's SRDF stance; the G1 with bent knees, its soles on the floor."""
+    if robot.name != "g1":
+        return robot.standing.copy()
+    model = robot.pin_model
+    q = robot.standing.copy()
+    for side in ("left", "right"):
+        for joint, angle in (("hip_pitch", -G1_KNEE / 2.0), ("knee", G1_KNEE), ("ankle_pitch", -G1_KNEE / 2.0)):
+            j = model.joints[model.getJointId(f"{side}_{joint}_joint")]
+            q[j.idx_q] = angle
+    for side, elbow in (("left", 0.3), ("right", 0.3)):
+        j = model.joints[model.getJointId(f"{side}_elbow_joint")]
+        q[j.idx_q] = elbow
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    lowest = min(contact.point(model, data)[0][2] for contact in _bound(robot))
+    q[2] -= lowest
+    return q
+
+
+def _bound(robot: FloatingBaseRobot) -> list[Any]:
+    contacts = foot_contacts(robot)
+    for contact in contacts:
+        contact.bind(robot.pin_model)
+    return contacts
+
+
+def balance_controller(robot: FloatingBaseRobot, reach: bool = False, solver: str = SOLVER) -> ContactQPController:
+    """The balance stack on the robot's feet.
+
+    Level 0: the centre of mass (:data:`COM_STIFFNESS`, critically damped,
+    with :data:`COM_INTEGRAL`) and the base's orientation (400 1/s²). Level 1: the
+    posture of the joints (100 1/s², weight 1), the hand (``reach``, 400
+    1/s², weight 10) and the least-norm forces (weight 1e-5). Every foot is a
+    contact with mu :data:`MU`, :data:`MIN_NORMAL_FORCE` and the stabilisation
+    :data:`CONTACT_KP`, :data:`CONTACT_KD`.
+    """
+    stack = wbc.Stack(robot, limits=[])
+    stack.add(CoMTask(robot, stiffness=COM_STIFFNESS[robot.name], integral=COM_INTEGRAL[robot.name]), priority=0)
+    stack.add(BaseOrientationTask(robot, stiffness=400.0), priority=0)
+    stack.add(JointPostureTask(robot, stiffness=100.0, target=stance(robot)), priority=1)
+    if reach:
+        if robot.name != "g1":
+            msg = f"the reach task is the G1's, not the {robot.name}'s"
+            raise TaskDefinitionError(msg)
+        stack.add(FramePositionTask(robot, G1_HAND, stiffness=400.0), priority=1, weight=10.0)
+    stack.add(ContactForceTask(robot), priority=1, weight=1e-5)
+    contacts = foot_contacts(robot, mu=MU, min_normal_force=MIN_NORMAL_FORCE, kp=CONTACT_KP, kd=CONTACT_KD)
+    return ContactQPController(stack, contacts, solver)
+
+
+class LeggedSim:
+    """The MuJoCo plant of a floating-base robot, in Pinocchio's coordinates, with a push on one body.
+
+    Args:
+        robot: The robot.
+        q0: Start configuration (Pinocchio's); default :func:`stance`.
+    """
+
+    def __init__(self, robot: FloatingBaseRobot, q0: np.ndarray | None = None) -> None:
+        self.robot = robot
+        self.model = robot.mj_model
+        self.data = mujoco.MjData(self.model)
+        self._push_body = -1
+        self._push_force = np.zeros(3)
+        self._feet = [self.model.body(f).id for f in robot.feet]
+        self.reset(stance(robot) if q0 is None else q0)
+
+    @property
+    def timestep(self) -> float:
+        """Simulation step [s]."""
+        return float(self.model.opt.timestep)
+
+    def reset(self, q0: np.ndarray) -> None:
+        """Back to ``q0`` at rest, time 0."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:], self.data.qvel[:] = self.robot.to_mujoco(q0, np.zeros(self.robot.nv))
+        mujoco.mj_forward(self.model, self.data)
+
+    def observe(self) -> tuple[np.ndarray, np.ndarray]:
+        """Positions and velocities computed (``mj_step1``); Pinocchio's ``(q, v)``."""
+        mujoco.mj_step1(self.model, self.data)
+        return self.robot.from_mujoco(self.data.qpos, self.data.qvel)
+
+    def set_push(self, force: Any, body: str) -> None:
+        """Push ``body`` with a world-frame ``force`` [N] at its centre of mass while asked.
+
+        Raises:
+            TaskDefinitionError: Unknown body (the message lists the bodies).
+        """
+        names = [self.model.body(i).name for i in range(1, self.model.nbody)]
+        if body not in names:
+            msg = f"body {body!r} not in the robot; bodies: {', '.join(names)}"
+            raise TaskDefinitionError(msg)
+        self._push_body = self.model.body(body).id
+        self._push_force = vector("force", force, 3)
+
+    def step(self, tau: np.ndarray, push: bool = False, xfrc: np.ndarray | None = None) -> None:
+        """Apply the torques (the motors clip them) and the push if asked; finish the step (``mj_step2``)."""
+        d = self.data
+        d.ctrl[:] = tau
+        d.xfrc_applied[:] = 0.0 if xfrc is None else xfrc
+        if push and self._push_body >= 0:
+            d.xfrc_applied[self._push_body, :3] += self._push_force
+        mujoco.mj_step2(self.model, d)
+
+    def foot_positions(self) -> np.ndarray:
+        """The feet's positions (their links' origins) in the world, ``(n_feet, 3)`` [m]."""
+        return self.data.xpos[self._feet].copy()
+
+    def foot_forces(self) -> np.ndarray:
+        """The floor's force on each foot, world axes, of the step just taken (``mj_contactForce``), ``(n_feet, 3)`` [N]."""
+        m, d = self.model, self.data
+        out = np.zeros((len(self._feet), 3))
+        wrench = np.zeros(6)
+        for i in range(d.ncon):
+            contact = d.contact[i]
+            mujoco.mj_contactForce(m, d, i, wrench)  # on geom2 from geom1, in the contact frame
+            world = contact.frame.reshape(3, 3).T @ wrench[:3]
+            b1, b2 = m.geom_bodyid[contact.geom1], m.geom_bodyid[contact.geom2]
+            if b1 == 0 and b2 in self._feet:
+                out[self._feet.index(b2)] += world
+            elif b2 == 0 and b1 in self._feet:
+                out[self._feet.index(b1)] -= world
+        return out
+
+
+class Push(Hook):
+    """A constant force on one body from ``start`` for ``duration`` seconds."""
+
+    def __init__(self, force: np.ndarray, body: str, start: float, duration: float) -> None:
+        self.force, self.body, self.start_s, self.duration = force, body, start, duration
+
+    def start(self, runner: Runner) -> None:
+        """Set the push on the plant."""
+        runner.sim.set_push(self.force, self.body)
+
+    def before(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Arm the push inside its window."""
+        runner.push_active = self.duration > 0.0 and self.start_s <= t < self.start_s + self.duration - 1e-12
+
+
+@dataclass
+class BalanceLog(Hook):
+    """The run's figures, step by step: the base, the centre of mass, the feet, both sides' forces, timing."""
+
+    controller: ContactQPController
+    com_task: CoMTask
+    hand_task: FramePositionTask | None = None
+    t: list[float] = field(default_factory=list)
+    base: list[np.ndarray] = field(default_factory=list)
+    tilt: list[float] = field(default_factory=list)
+    com_err: list[float] = field(default_factory=list)
+    feet: list[np.ndarray] = field(default_factory=list)
+    qp_forces: list[np.ndarray] = field(default_factory=list)
+    mj_forces: list[np.ndarray] = field(default_factory=list)
+    tau: list[np.ndarray] = field(default_factory=list)
+    joints: list[np.ndarray] = field(default_factory=list)
+    step_us: list[float] = field(default_factory=list)
+    hand_err: list[float] = field(default_factory=list)
+
+    def before(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Record the feet where they are at this step."""
+        self.feet.append(runner.sim.foot_positions())
+
+    def after(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+              compute_us: float) -> None:
+        """Record the step."""
+        c = self.controller
+        state = c.last_state
+        self.t.append(t)
+        self.base.append(q[:3].copy())
+        R = runner.robot.base_rotation(q)
+        self.tilt.append(float(np.degrees(np.arccos(np.clip(R[2, 2], -1.0, 1.0)))))
+        target = self.com_task.target
+        self.com_err.append(float(np.linalg.norm(state.com - target)) if state is not None and target is not None
+                            else math.nan)
+        forces = np.full((len(c.contacts), 3), np.nan)
+        for i, contact in enumerate(c.contacts):
+            if contact.name in c.forces:
+                forces[i] = c.forces[contact.name][:3]
+        self.qp_forces.append(forces)
+        self.mj_forces.append(runner.sim.foot_forces())
+        self.tau.append(tau.copy())
+        self.joints.append(q[7:].copy())
+        self.step_us.append(compute_us)
+        if self.hand_task is not None and state is not None and self.hand_task.target is not None:
+            self.hand_err.append(float(np.linalg.norm(self.hand_task.position(state) - self.hand_task.target)))
+
+    def write_csv(self, path: str, feet: tuple[str, ...]) -> None:
+        """The QP's and MuJoCo's forces per foot on the same steps, with the base and the CoM error."""
+        with open(path, "w", newline="", encoding="utf-8") as stream:
+            writer = csv.writer(stream)
+            header = ["t_s", "base_x_m", "base_y_m", "base_z_m", "com_err_m"]
+            for foot in feet:
+                header += [f"{foot}_qp_f{a}_n" for a in "xyz"] + [f"{foot}_mujoco_f{a}_n" for a in "xyz"]
+            writer.writerow(header)
+            for k, t in enumerate(self.t):
+                row = [f"{t:.4f}", *(f"{x:.6g}" for x in self.base[k]), f"{self.com_err[k]:.6g}"]
+                for i in range(len(feet)):
+                    row += [f"{x:.6g}" for x in self.qp_forces[k][i]] + [f"{x:.6g}" for x in self.mj_forces[k][i]]
+                writer.writerow(row)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One balance run's settings."""
+
+    robot: str = "go2"
+    duration: float = 5.0
+    push_force: float = 0.0
+    push_direction: tuple[float, float, float] = (0.0, 1.0, 0.0)
+    push_start: float = 1.0
+    push_duration: float = 0.1
+    push_body: str | None = None
+    task: str | None = None
+    solver: str = SOLVER
+
+
+def run(scenario: Scenario, log: str | None = None) -> tuple[dict[str, Any], BalanceLog]:
+    """Run ``scenario``; return the figures (the ``wbc balance --json`` keys) and the log.
+
+    Raises:
+        TaskDefinitionError: A bad setting (unknown robot or body, a zero push direction, ...).
+    """
+    robot = load(scenario.robot)
+    controller = balance_controller(robot, reach=scenario.task == "reach", solver=scenario.solver)
+    tasks = list(controller.stack.tasks)
+    com_task = next(t for t in tasks if isinstance(t, CoMTask))
+    hand_task = next((t for t in tasks if isinstance(t, FramePositionTask)), None)
+    direction = vector("push_direction", scenario.push_direction, 3)
+    if scenario.push_force > 0.0 and not np.linalg.norm(direction) > 0.0:
+        msg = "push_direction must be a non-zero vector"
+        raise TaskDefinitionError(msg)
+    unit = direction / np.linalg.norm(direction) if np.linalg.norm(direction) > 0.0 else direction
+    body = scenario.push_body or robot.base_frame
+    sim = LeggedSim(robot)
+    figures = BalanceLog(controller, com_task, hand_task)
+    hooks: list[Hook] = [Push(scenario.push_force * unit, body, scenario.push_start, scenario.push_duration), figures]
+    if hand_task is not None:
+        hooks.insert(0, Reach(hand_task))
+    runner = Runner(robot, controller, hooks, sim=sim)  # type: ignore[arg-type]
+    runner.run(runner.steps_for(scenario.duration))
+    if log is not None:
+        figures.write_csv(log, robot.feet)
+    return summarise(robot, controller, figures, scenario), figures
+
+
+class Reach(Hook):
+    """Move the hand's target :data:`REACH_AHEAD_M` ahead of where it starts, smoothly over the first second."""
+
+    def __init__(self, task: FramePositionTask) -> None:
+        self.task = task
+        self.start_position: np.ndarray | None = None
+
+    def before(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Set the target of this step."""
+        if self.start_position is None:
+            model = runner.robot.pin_model
+            data = model.createData()
+            pin.framesForwardKinematics(model, data, q)
+            self.start_position = data.oMf[self.task.frame_id].translation.copy()
+        s = min(t / 1.0, 1.0)
+        blend = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)  # minimum jerk
+        self.task.set_target(self.start_position + blend * np.array([REACH_AHEAD_M, 0.0, 0.0]))
+
+
+def summarise(robot: FloatingBaseRobot, controller: ContactQPController, log: BalanceLog,
+              scenario: Scenario) -> dict[str, Any]:
+    """The run's figures (the ``wbc balance --json`` keys)."""
+    base = np.array(log.base)
+    feet = np.array(log.feet)
+    qp = np.array(log.qp_forces)
+    tau = np.array(log.tau)
+    joints = np.array(log.joints)
+    t = np.array(log.t)
+    com_err = np.array(log.com_err)
+    normal = qp[:, :, 2]
+    tangential = np.linalg.norm(qp[:, :, :2], axis=2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = tangential / (MU * normal)
+    worst = np.unravel_index(int(np.argmax(np.abs(tau) / robot.tau_max)), tau.shape)
+    fell = bool(np.any(base[:, 2] < 0.5 * base[0, 2]) or np.any(np.array(log.tilt) > 60.0))
+    push_end = scenario.push_start + scenario.push_duration if scenario.push_force > 0.0 else 0.0
+    after = t >= push_end
+    out = np.flatnonzero(after & ~(com_err <= RECOVERED_M))
+    if not out.size:
+        recovery: float | None = 0.0
+    elif out[-1] == len(t) - 1:
+        recovery = None  # not back at the end of the run
+    else:
+        recovery = float(t[out[-1] + 1] - push_end)
+    violation = np.maximum(joints - robot.q_upper, robot.q_lower - joints)
+    us = np.array(log.step_us)
+    return {
+        "robot": robot.name,
+        "fell": fell,
+        "max_base_disp_m": float(np.max(np.linalg.norm(base - base[0], axis=1))),
+        "com_err_rms_m": float(np.sqrt(np.nanmean(com_err**2))),
+        "com_recovery_s": recovery,
+        "max_foot_slip_m": float(np.max(np.linalg.norm(feet[:, :, :2] - feet[0, :, :2], axis=2))),
+        "min_normal_force_n": float(np.nanmin(normal)),
+        "max_friction_ratio": float(np.nanmax(ratio)),
+        "max_abs_tau_nm": float(np.abs(tau[worst])),
+        "tau_limit_nm": float(robot.tau_max[worst[1]]),
+        "joint_limit_violation_rad": float(max(0.0, np.max(violation))),
+        "qp_failures": int(controller.qp_failures),
+        "step_us_p50": float(np.percentile(us, 50)),
+        "step_us_p99": float(np.percentile(us, 99)),
+    }
