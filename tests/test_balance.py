@@ -12,8 +12,10 @@ import json
 import numpy as np
 import pytest
 
+import wbc
 from wbc.apps.balance import MIN_NORMAL_FORCE, RECOVERED_M, Scenario, run
 from wbc.apps.cli import main
+from wbc.contacts import sole_of
 
 KEYS = [
     "robot", "fell", "max_base_disp_m", "com_err_rms_m", "com_recovery_s", "max_foot_slip_m", "min_normal_force_n",
@@ -110,3 +112,22 @@ def test_the_g1_in_double_support_takes_a_100_newton_push_on_the_pelvis():
     assert figures["com_recovery_s"] is not None
     assert figures["com_recovery_s"] < 1.0
     held(figures)
+
+
+@pytest.mark.slow
+def test_the_g1_reaches_0_2_m_ahead_with_a_hand_while_it_stands():
+    figures, log = run(Scenario(robot="g1", duration=2.5, task="reach"))
+    print(json.dumps(figures), f"hand error at the end {log.hand_err[-1] * 1e3:.3f} mm")
+    assert figures["fell"] is False
+    held(figures)
+    assert log.hand_err[-1] < 0.01
+    # The centre of mass stays inside the support polygon: the rectangle spanning both soles.
+    robot = wbc.g1()
+    feet = np.array(log.feet[0])
+    offset, half_length, half_width = sole_of(robot, robot.feet[0])
+    centres = feet[:, :2] + offset[:2]  # the feet stand unrotated (yaw 0)
+    com = np.array(log.com)
+    assert np.all(com[:, 0] > centres[:, 0].max() - half_length)
+    assert np.all(com[:, 0] < centres[:, 0].min() + half_length)
+    assert np.all(com[:, 1] > centres[:, 1].min() - half_width)
+    assert np.all(com[:, 1] < centres[:, 1].max() + half_width)

@@ -73,6 +73,13 @@ def contact_frame(normal: np.ndarray) -> np.ndarray:
     return np.column_stack([t1, np.cross(n, t1), n])
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` of two 3-vectors (numpy's ``cross`` costs ten times more on them)."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def _skew(r: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
 
@@ -128,6 +135,7 @@ class Contact:
         #: first step after :meth:`activate`; ``None`` before.
         self.anchor: tuple[np.ndarray, np.ndarray] | None = None
         self.frame_id = -1
+        self._rows: tuple[Any, np.ndarray, np.ndarray] | None = None
 
     def bind(self, model: pin.Model) -> None:
         """Look the frame up in ``model``.
@@ -177,7 +185,8 @@ class Contact:
         r = position - data.oMf[self.frame_id].translation
         J = Jf.copy()
         J[:3] -= _skew(r) @ Jf[3:]
-        drift = np.concatenate([acc.linear + np.cross(acc.angular, r) + np.cross(w, np.cross(w, r)), acc.angular])
+        alpha = acc.angular
+        drift = np.concatenate([acc.linear + _cross(alpha, r) + _cross(w, _cross(w, r)), alpha])
         return J, drift, position
 
     def kinematics(self, model: pin.Model, data: pin.Data, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -209,14 +218,24 @@ class Contact:
         return C, lower
 
     def inequalities(self) -> tuple[np.ndarray, np.ndarray]:
-        """The rows on the world-axes force: ``C f >= lower`` (the local rows through the contact frame)."""
+        """The rows on the world-axes force: ``C f >= lower`` (the local rows through the contact frame).
+
+        Kept while the contact frame and the parameters stay (they change with a new anchor).
+        """
+        key = (self.anchor[1].tobytes() if self.anchor is not None and self.size == 6 else None, self.mu,
+               self.min_normal_force, self.normal.tobytes())
+        if self._rows is not None and self._rows[0] == key:
+            return self._rows[1], self._rows[2]
         C, lower = self.local_rows()
         R = self.rotation()
         if self.size == 3:
-            return C @ R.T, lower
-        T = np.zeros((6, 6))
-        T[:3, :3] = T[3:, 3:] = R.T
-        return C @ T, lower
+            rows = C @ R.T
+        else:
+            T = np.zeros((6, 6))
+            T[:3, :3] = T[3:, 3:] = R.T
+            rows = C @ T
+        self._rows = (key, rows, lower)
+        return rows, lower
 
     def normal_force(self, force: np.ndarray) -> float:
         """The normal component of a world-axes force (or wrench) [N]."""

@@ -113,9 +113,10 @@ def balance_controller(robot: FloatingBaseRobot, reach: bool = False, solver: st
     """The balance stack on the robot's feet.
 
     Level 0: the centre of mass (:data:`COM_STIFFNESS`, critically damped,
-    with :data:`COM_INTEGRAL`) and the base's orientation (400 1/s²). Level 1: the
-    posture of the joints (100 1/s², weight 1), the hand (``reach``, 400
-    1/s², weight 10) and the least-norm forces (weight 1e-5). Every foot is a
+    with :data:`COM_INTEGRAL`), the base's orientation (400 1/s²) and, with
+    ``reach``, the G1's hand (400 1/s²; one level below the posture held the
+    hand 85 mm short). Level 1: the posture of the joints (100 1/s²,
+    weight 1) and the least-norm forces (weight 1e-5). Every foot is a
     contact with mu :data:`MU`, :data:`MIN_NORMAL_FORCE` and the stabilisation
     :data:`CONTACT_KP`, :data:`CONTACT_KD`.
     """
@@ -127,7 +128,7 @@ def balance_controller(robot: FloatingBaseRobot, reach: bool = False, solver: st
         if robot.name != "g1":
             msg = f"the reach task is the G1's, not the {robot.name}'s"
             raise TaskDefinitionError(msg)
-        stack.add(FramePositionTask(robot, G1_HAND, stiffness=400.0), priority=1, weight=10.0)
+        stack.add(FramePositionTask(robot, G1_HAND, stiffness=400.0), priority=0)
     stack.add(ContactForceTask(robot), priority=1, weight=1e-5)
     contacts = foot_contacts(robot, mu=MU, min_normal_force=MIN_NORMAL_FORCE, kp=CONTACT_KP, kd=CONTACT_KD)
     return ContactQPController(stack, contacts, solver)
@@ -235,6 +236,7 @@ class BalanceLog(Hook):
     base: list[np.ndarray] = field(default_factory=list)
     tilt: list[float] = field(default_factory=list)
     com_err: list[float] = field(default_factory=list)
+    com: list[np.ndarray] = field(default_factory=list)
     feet: list[np.ndarray] = field(default_factory=list)
     qp_forces: list[np.ndarray] = field(default_factory=list)
     mj_forces: list[np.ndarray] = field(default_factory=list)
@@ -257,6 +259,7 @@ class BalanceLog(Hook):
         R = runner.robot.base_rotation(q)
         self.tilt.append(float(np.degrees(np.arccos(np.clip(R[2, 2], -1.0, 1.0)))))
         target = self.com_task.target
+        self.com.append(state.com.copy() if state is not None else np.full(3, np.nan))
         self.com_err.append(float(np.linalg.norm(state.com - target)) if state is not None and target is not None
                             else math.nan)
         forces = np.full((len(c.contacts), 3), np.nan)

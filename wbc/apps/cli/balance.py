@@ -73,7 +73,7 @@ def cmd_balance(args: argparse.Namespace) -> int:
         push_direction=tuple(float(x) for x in direction), push_start=args.push_start,
         push_duration=args.push_duration, push_body=args.push_body, task=args.task,
     )
-    figures, _ = run(scenario, args.log)
+    figures, log = run(scenario, args.log)
     if args.json:
         print(json.dumps(json_safe(figures), allow_nan=False))
         return 0
@@ -91,6 +91,8 @@ def cmd_balance(args: argparse.Namespace) -> int:
     print(f"  joint limit violation    {figures['joint_limit_violation_rad']:.4f} rad")
     print(f"  QP failures              {figures['qp_failures']}")
     print(f"  step                     p50 {figures['step_us_p50']:.0f} us, p99 {figures['step_us_p99']:.0f} us")
+    if log.hand_err:
+        print(f"  hand error at the end    {log.hand_err[-1] * 1e3:.2f} mm (target {0.2:g} m ahead)")
     if args.log:
         print(f"  log written to {args.log}")
     return 0
