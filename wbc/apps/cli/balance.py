@@ -91,6 +91,9 @@ def cmd_balance(args: argparse.Namespace) -> int:
     print(f"  joint limit violation    {figures['joint_limit_violation_rad']:.4f} rad")
     print(f"  QP failures              {figures['qp_failures']}")
     print(f"  step                     p50 {figures['step_us_p50']:.0f} us, p99 {figures['step_us_p99']:.0f} us")
+    sizes = log.controller.sizes
+    print(f"  QP size                  {sizes['variables']} variables, {sizes['equalities']} equalities "
+          f"(eliminated), {sizes['inequalities']} inequalities")
     if log.hand_err:
         print(f"  hand error at the end    {log.hand_err[-1] * 1e3:.2f} mm (target {0.2:g} m ahead)")
     if args.log:
