@@ -273,7 +273,8 @@ def test_a_lifted_foot_leaves_the_qp_and_the_others_hold(rng):
     qp.set_contact_active("FL_foot", False)
     qp(q, v, 0.0)
     assert set(qp.forces) == {"FR_foot", "RL_foot", "RR_foot"}
-    assert qp.sizes == {"variables": r.nv + 9, "equalities": 6 + 9, "inequalities": r.na + 3 * 5}
+    # Torque rows, joint-position rows, and five friction rows per foot.
+    assert qp.sizes == {"variables": r.nv + 9, "equalities": 6 + 9, "inequalities": 2 * r.na + 3 * 5}
     assert qp.qp_failures == 0
     model, frame_ids = contact_frames(r, contacts)
     data = frames_kinematics(model, q, v, qp.last_ddq)

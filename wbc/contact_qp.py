@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wbc._kernels import null_projector
-from wbc._validation import nonnegative_vector, vector
+from wbc._validation import nonnegative_vector, scalar, vector
 from wbc.contacts import Contact
 from wbc.controller import Controller, StepResult
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError
@@ -57,6 +57,9 @@ __all__ = ["DYNAMICS_TOLERANCE", "ContactDynamics", "ContactQPController"]
 
 #: Largest residual of the contact dynamics (relative to :math:`1 + |b|`) a solution may leave.
 DYNAMICS_TOLERANCE = 1e-6
+
+#: Horizon of the joint-position rows [s].
+JOINT_LIMIT_HORIZON = 0.05
 
 #: Largest torque-limit overshoot accepted from a solution, relative to the limit.
 TORQUE_TOLERANCE = 1e-6
@@ -103,6 +106,9 @@ class ContactQPController(Controller):
         second_opinion: Solver that re-solves a level the chosen one failed on.
         safe_damping: :math:`D` of the fallback [N·m·s/rad], scalar or ``(na,)``.
         name: Name in logs and reports.
+        joint_limit_horizon: :math:`T` of the joint-position rows [s]: each
+            actuated joint's acceleration keeps :math:`q + \dot q T + \ddot q T^2/2`
+            within its range; ``None`` for no such rows.
 
     Fallback: when the QP fails (no solution, the contact dynamics not met, a
     torque beyond its limit or not finite) the step holds the last QP torque
@@ -127,6 +133,7 @@ class ContactQPController(Controller):
         second_opinion: str | None = SECOND_OPINION,
         safe_damping: Any = 1.0,
         name: str = "contact-qp",
+        joint_limit_horizon: float | None = JOINT_LIMIT_HORIZON,
     ) -> None:
         if not isinstance(stack, Stack):
             msg = f"stack must be a wbc.Stack (wbc.Stack(robot, limits=[])), got {type(stack).__name__}"
@@ -157,6 +164,10 @@ class ContactQPController(Controller):
         self.qp = HierarchicalQP(list(stack.tasks), [], solver, second_opinion=second_opinion)
         self.solver = solver
         self.safe_damping = nonnegative_vector("safe_damping", safe_damping, robot.na)
+        self.joint_limit_horizon = (
+            None if joint_limit_horizon is None
+            else scalar("joint_limit_horizon", joint_limit_horizon, minimum=0.0, strict_minimum=True)
+        )
         self._data = robot.pin_model.createData()
         self._layout: tuple[str, ...] = ()
         self.forces: dict[str, np.ndarray] = {}
@@ -283,6 +294,14 @@ class ContactQPController(Controller):
         robot, nv = self.robot, state.nv
         C_tau = np.hstack([state.M[6:], -state.Jc[:, 6:].T])
         rows, lows, ups = [C_tau], [-robot.tau_max - state.h[6:]], [robot.tau_max - state.h[6:]]
+        T = self.joint_limit_horizon
+        if T is not None:
+            qa, va = state.q[7:], state.v[6:]
+            C = np.zeros((robot.na, state.nx))
+            C[:, 6:nv] = np.eye(robot.na)
+            rows.append(C)
+            lows.append(2.0 * (robot.q_lower - qa - va * T) / T**2)
+            ups.append(2.0 * (robot.q_upper - qa - va * T) / T**2)
         for contact, s in zip(state.contacts, state.slices, strict=True):
             C_local, lower = contact.inequalities()
             C = np.zeros((C_local.shape[0], state.nx))
@@ -290,7 +309,6 @@ class ContactQPController(Controller):
             rows.append(C)
             lows.append(lower)
             ups.append(np.full(lower.shape[0], _BIG))
-        del nv
         return np.vstack(rows), np.concatenate(lows), np.concatenate(ups)
 
     def torque(self, state: FloatingState, x: np.ndarray) -> np.ndarray:
