@@ -131,3 +131,18 @@ def test_the_g1_reaches_0_2_m_ahead_with_a_hand_while_it_stands():
     assert np.all(com[:, 0] < centres[:, 0].min() + half_length)
     assert np.all(com[:, 1] > centres[:, 1].min() - half_width)
     assert np.all(com[:, 1] < centres[:, 1].max() + half_width)
+
+
+def test_the_sweep_writes_its_rows_and_figure_next_to_the_lip_bound(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    argv = ["balance", "--robot", "go2", "--duration", "0.3", "--push-start", "0.1", "--sweep", str(out),
+            "--sweep-forces", "50", "--sweep-durations", "0.05", "0.1", "--json"]
+    assert main(argv) == 0
+    report = json.loads(capsys.readouterr().out)
+    # M omega h, with omega = sqrt(g / z_com) and h the CoM's distance to the feet's edge along the push.
+    assert 10.0 < report["lip_impulse_bound_ns"] < 20.0
+    assert [(r["push_force_n"], r["push_duration_s"]) for r in report["rows"]] == [(50.0, 0.05), (50.0, 0.1)]
+    assert all(r["fell"] is False for r in report["rows"])
+    with (out / "sweep.csv").open() as stream:
+        assert len(list(csv.DictReader(stream))) == 2
+    assert (out / "sweep.png").stat().st_size > 0

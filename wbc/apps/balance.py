@@ -395,3 +395,79 @@ def summarise(robot: FloatingBaseRobot, controller: ContactQPController, log: Ba
         "step_us_p50": float(np.percentile(us, 50)),
         "step_us_p99": float(np.percentile(us, 99)),
     }
+
+
+def lip_impulse_bound(robot: FloatingBaseRobot, direction: np.ndarray) -> tuple[float, float, float]:
+    r"""The no-step bound of a linear inverted pendulum on the robot's support: ``(M omega h, omega, h)``.
+
+    A push of impulse :math:`p` gives the centre of mass the velocity
+    :math:`p / M`; with no step it can be stopped only while its capture point
+    :math:`\dot c / \omega` stays inside the support, so :math:`p \le M \omega h`,
+    :math:`\omega = \sqrt{g / z_{com}}` and :math:`h` the distance from the
+    centre of mass to the support's edge along the push (the feet's contact
+    points, or the soles' rectangles, in the stance).
+    """
+    model = robot.pin_model
+    data = model.createData()
+    q = stance(robot)
+    com = pin.centerOfMass(model, data, q)
+    pin.framesForwardKinematics(model, data, q)
+    unit = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
+    reach = []
+    for contact in _bound(robot):
+        p, R = contact.point(model, data)
+        if contact.size == 6:
+            X, Y = contact.half_length, contact.half_width  # type: ignore[attr-defined]
+            corners = [p + R @ np.array([sx * X, sy * Y, 0.0]) for sx in (1.0, -1.0) for sy in (1.0, -1.0)]
+        else:
+            corners = [p]
+        reach += [float((c - com)[:2] @ unit[:2]) for c in corners]
+    h = max(reach)
+    omega = math.sqrt(9.81 / com[2])
+    return robot.mass * omega * h, omega, h
+
+
+def sweep(robot_name: str, direction: tuple[float, float, float], forces: list[float], durations: list[float],
+          run_s: float = 2.5, push_start: float = 1.0) -> list[dict[str, Any]]:
+    """One run per push force and duration; each row the push, the impulse and the run's figures."""
+    rows = []
+    for duration in durations:
+        for force in forces:
+            figures, _ = run(Scenario(robot=robot_name, duration=run_s, push_force=force, push_duration=duration,
+                                      push_direction=direction, push_start=push_start))
+            rows.append({"push_force_n": force, "push_duration_s": duration, "impulse_ns": force * duration,
+                         **figures})
+    return rows
+
+
+def write_sweep(rows: list[dict[str, Any]], bound: tuple[float, float, float], folder: str) -> tuple[str, str]:
+    """Write ``sweep.csv`` and ``sweep.png`` (survived and fell against the LIP bound) into ``folder``."""
+    import os
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    os.makedirs(folder, exist_ok=True)
+    csv_path, png_path = os.path.join(folder, "sweep.csv"), os.path.join(folder, "sweep.png")
+    with open(csv_path, "w", newline="", encoding="utf-8") as stream:
+        writer = csv.DictWriter(stream, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for fell, marker, label in ((False, "o", "survived"), (True, "x", "fell")):
+        pts = [(r["push_duration_s"], r["push_force_n"]) for r in rows if r["fell"] is fell]
+        if pts:
+            ax.scatter(*zip(*pts, strict=True), marker=marker, label=label)
+    impulse, _, h = bound
+    d = np.linspace(min(r["push_duration_s"] for r in rows) * 0.8, max(r["push_duration_s"] for r in rows) * 1.2, 50)
+    ax.plot(d, impulse / d, "k--", label=f"LIP no-step bound M ω h = {impulse:.1f} N·s (h {h * 100:.1f} cm)")
+    ax.set_xlabel("push duration [s]")
+    ax.set_ylabel("push force [N]")
+    ax.set_title(f"{rows[0]['robot']}: pushes survived without a step")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(png_path, dpi=110)
+    plt.close(fig)
+    return csv_path, png_path

@@ -31,6 +31,13 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--push-body", default=None, metavar="NAME", help="the body pushed (default: the base or pelvis)")
     p.add_argument("--task", default=None, choices=["reach"],
                    help="reach: the G1's left hand goes 0.2 m ahead while it balances")
+    p.add_argument("--sweep", metavar="DIR", default=None,
+                   help="run one push per --sweep-forces and --sweep-durations along --push-direction; write "
+                   "DIR/sweep.csv and DIR/sweep.png (survived and fell, next to the LIP no-step bound)")
+    p.add_argument("--sweep-forces", type=positive, nargs="+", default=[50.0, 100.0, 150.0, 200.0, 300.0],
+                   metavar="N", help="push forces of the sweep [N] (default: 50 100 150 200 300)")
+    p.add_argument("--sweep-durations", type=positive, nargs="+", default=[0.1, 0.2], metavar="S",
+                   help="push durations of the sweep [s] (default: 0.1 0.2)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
     p.add_argument("--log", metavar="FILE.csv",
                    help="write the QP's and MuJoCo's contact forces per foot on every step (CSV)")
@@ -68,6 +75,30 @@ def cmd_balance(args: argparse.Namespace) -> int:
         bodies = [robot.mj_model.body(i).name for i in range(1, robot.mj_model.nbody)]
         if args.push_body not in bodies:
             return _fail("--push-body", f"{args.push_body!r} is not a body of the {args.robot}; bodies: {', '.join(bodies)}")
+    if args.sweep is not None:
+        from wbc.apps.balance import lip_impulse_bound, sweep, write_sweep
+        from wbc.apps.checks import check_output_folder
+
+        if not np.linalg.norm(direction) > 0.0:
+            return _fail("--push-direction", "must be a non-zero vector for --sweep")
+        try:
+            check_output_folder("--sweep", args.sweep)
+        except WbcError as error:
+            print(f"wbc balance: error: {error}", file=sys.stderr)
+            return 2
+        rows = sweep(args.robot, tuple(float(x) for x in direction), list(args.sweep_forces),
+                     list(args.sweep_durations), run_s=args.duration, push_start=args.push_start)
+        bound = lip_impulse_bound(load(args.robot), direction)
+        paths = write_sweep(rows, bound, args.sweep)
+        if args.json:
+            print(json.dumps(json_safe({"lip_impulse_bound_ns": bound[0], "rows": rows}), allow_nan=False))
+        else:
+            print(f"LIP no-step bound: M omega h = {bound[0]:.2f} N·s (omega {bound[1]:.2f} 1/s, h {bound[2]:.3f} m)")
+            for row in rows:
+                print(f"  {row['push_force_n']:6.0f} N x {row['push_duration_s']:.2f} s = {row['impulse_ns']:5.1f} N·s: "
+                      + ("fell" if row["fell"] else f"stood, slip {row['max_foot_slip_m'] * 1e3:.1f} mm"))
+        print(f"wrote {paths[0]} and {paths[1]}", file=sys.stderr)
+        return 0
     scenario = Scenario(
         robot=args.robot, duration=args.duration, push_force=args.push_force,
         push_direction=tuple(float(x) for x in direction), push_start=args.push_start,
