@@ -70,6 +70,25 @@ _BIG = 1e10
 _NULL_RCOND = 1e-10
 
 
+def _solution_set(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    r"""A particular solution of :math:`Ax = b` and a basis of :math:`A`'s null space (orthonormal columns).
+
+    From the QR factorisation of :math:`A^\top` when :math:`A` has full row
+    rank (its triangle's diagonal well away from zero), else from the SVD
+    (dependent rows: the least-squares solution).
+    """
+    m, n = A.shape
+    if m < n:
+        Q, R = np.linalg.qr(A.T, mode="complete")
+        diagonal = np.abs(np.diag(R[:m]))
+        if diagonal.min() > 1e-8 * diagonal.max():
+            y = np.linalg.solve(R[:m].T, b)  # R^T y = b, lower triangular
+            return Q[:, :m] @ y, np.ascontiguousarray(Q[:, m:])
+    U, s, Vt = np.linalg.svd(A)
+    rank = int(np.sum(s > _NULL_RCOND * s[0]))
+    return Vt[:rank].T @ ((U[:, :rank].T @ b) / s[:rank]), np.ascontiguousarray(Vt[rank:].T)
+
+
 class ContactDynamics(Task):
     r"""The top level of every contact QP: the floating base's Newton-Euler rows and the contacts' motion.
 
@@ -252,14 +271,11 @@ class ContactQPController(Controller):
             NoSolutionFound: The contact dynamics have no solution (the contacts contradict each other).
         """
         A0, b0 = self.dynamics.rows(state)
-        U, s, Vt = np.linalg.svd(A0)
-        rank = int(np.sum(s > _NULL_RCOND * s[0]))
-        x_p = Vt[:rank].T @ ((U[:, :rank].T @ b0) / s[:rank])
+        x_p, Z = _solution_set(A0, b0)
         gap = np.abs(A0 @ x_p - b0) / (1.0 + np.abs(b0))
         if not float(gap.max()) <= DYNAMICS_TOLERANCE:
             msg = f"the contact dynamics have no solution (off by {float(gap.max()):.3g}): the contacts contradict"
             raise NoSolutionFound(msg)
-        Z = np.ascontiguousarray(Vt[rank:].T)
         nz = Z.shape[1]
         levels = []
         E, d = np.zeros((0, nz)), np.zeros(0)

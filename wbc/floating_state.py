@@ -56,8 +56,10 @@ class FloatingState:
         self.com_velocity = data.vcom[0].copy()
         self.com_drift = data.acom[0].copy()
         self.com_jacobian = pin.jacobianCenterOfMass(model, data, False).copy()
-        pin.crba(model, data, q)
-        self.M = np.triu(data.M) + np.triu(data.M, 1).T
+        M = pin.crba(model, data, q).copy()  # the upper triangle
+        lower = np.tril_indices(nv, -1)
+        M[lower] = M.T[lower]
+        self.M = M
         self.h = pin.nonLinearEffects(model, data, q, v)
         self.nv = nv
         self.contacts = tuple(c for c in contacts if c.active)
