@@ -289,7 +289,7 @@ def test_a_lifted_foot_leaves_the_qp_and_the_others_hold(rng):
     assert set(qp.forces) == set(r.feet)
 
 
-def test_when_nothing_can_hold_the_fallback_hands_finite_torques_within_the_limits():
+def test_when_the_qp_cannot_hold_the_relaxed_rung_then_the_brake_hand_finite_torques_within_the_limits(monkeypatch):
     r = legged("go2")
     # A minimum normal force of 2 kN per foot: the knees cannot push that hard.
     contacts = [PointContact(f, min_normal_force=2000.0) for f in r.feet]
@@ -297,11 +297,34 @@ def test_when_nothing_can_hold_the_fallback_hands_finite_torques_within_the_limi
     stack.add(JointPostureTask(r, stiffness=100.0), priority=0)
     qp = ContactQPController(stack, contacts)
     tau = qp(r.standing, np.zeros(r.nv), 0.0)
+    # The relaxed QP (no minimum normal force, no joint-position rows) holds the robot.
+    assert qp.status.level == "relaxed"
+    assert qp.last_path == "relaxed"
+    assert "qp:" in qp.status.reason
     assert qp.qp_failures == 1
-    assert qp.status.level == "brake"
-    assert qp.last_path == "brake"
+    assert qp.fallbacks == {"relaxed": 1, "brake": 0}
     assert np.all(np.isfinite(tau))
     assert np.all(np.abs(tau) <= r.tau_max)
+    for contact in contacts:
+        f = qp.forces[contact.name]
+        assert contact.normal_force(f) >= -1e-9
+        assert contact.friction_ratio(f) <= 1.0 + 1e-9
+
+    # A solver that finds nothing: the brake holds the last torque with joint damping, clipped.
+    def nothing(*args, **kwargs):
+        msg = "no solution (test)"
+        raise wbc.NoSolutionFound(msg)
+
+    monkeypatch.setattr(qp.qp, "solve_assembled", nothing)
+    v = np.zeros(r.nv)
+    v[6:] = 1e4  # absurd joint speeds: the damping term alone would exceed every limit
+    braked = qp(r.standing, v, 0.001)
+    assert qp.status.level == "brake"
+    assert qp.fallbacks == {"relaxed": 1, "brake": 1}
+    assert qp.qp_failures == 2
+    assert np.all(np.isfinite(braked))
+    assert np.all(np.abs(braked) <= r.tau_max)
+    assert all(np.all(np.isnan(f)) for f in qp.forces.values())
 
 
 def test_bad_contacts_and_stacks_are_named():

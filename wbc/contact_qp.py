@@ -129,10 +129,12 @@ class ContactQPController(Controller):
             actuated joint's acceleration keeps :math:`q + \dot q T + \ddot q T^2/2`
             within its range; ``None`` for no such rows.
 
-    Fallback: when the QP fails (no solution, the contact dynamics not met, a
-    torque beyond its limit or not finite) the step holds the last QP torque
-    with joint damping, :math:`\tau = \mathrm{clip}(\tau_{last} - D\dot q_a)`
-    (rung ``brake``), and :attr:`qp_failures` counts it. Every torque is
+    Fallback chain: when the QP fails (no solution, a torque beyond its limit
+    or not finite), the same QP without its soft rows (the joint positions,
+    the minimum normal forces lowered to zero) is tried (rung ``relaxed``);
+    when that fails too the step holds the last QP torque with joint damping,
+    :math:`\tau = \mathrm{clip}(\tau_{last} - D\dot q_a)` (rung ``brake``).
+    :attr:`qp_failures` counts both, :attr:`fallbacks` each. Every torque is
     clipped to the limits.
 
     Attributes:
@@ -195,7 +197,7 @@ class ContactQPController(Controller):
         self.last_state: FloatingState | None = None
         self.status = ControlStatus()
         self.sizes = {"variables": 0, "equalities": 0, "inequalities": 0}
-        self.fallbacks = {"brake": 0}
+        self.fallbacks = {"relaxed": 0, "brake": 0}
         self.phase_us: dict[str, float] = {}
         self._last_tau = np.zeros(robot.na)
 
@@ -225,7 +227,7 @@ class ContactQPController(Controller):
         self.qp.reset()
         for contact in self.contacts:
             contact.anchor = None
-        self.fallbacks = {"brake": 0}
+        self.fallbacks = {"relaxed": 0, "brake": 0}
         self.status = ControlStatus()
         self._last_tau = np.zeros(self.robot.na)
 
@@ -259,7 +261,7 @@ class ContactQPController(Controller):
             return "kkt" if info.closed_form else "equality-first"
         return "levels"
 
-    def problem(self, state: FloatingState, t: float) -> tuple[np.ndarray, np.ndarray, list[tuple[np.ndarray, ...]],
+    def problem(self, state: FloatingState, t: float, relaxed: bool = False) -> tuple[np.ndarray, np.ndarray, list[tuple[np.ndarray, ...]],
                                                               tuple[np.ndarray, ...]]:
         r"""The QP of one step on the contact dynamics' solution set, :math:`x = x_p + Z z`.
 
@@ -299,19 +301,23 @@ class ContactQPController(Controller):
             H += REGULARIZATION * scale * null_projector(np.vstack([E, A]), _NULL_RCOND)
             levels.append((0.5 * (H + H.T), c, A, b))
             E, d = np.vstack([E, A]), np.concatenate([d, b])
-        C, lower, upper = self.inequalities(state)
+        C, lower, upper = self.inequalities(state, relaxed)
         Cz = C @ Z
         Cx = C @ x_p
         bounds = np.full(nz, _BIG)
         return x_p, Z, levels, (Cz, lower - Cx, upper - Cx, -bounds, bounds)
 
-    def inequalities(self, state: FloatingState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The torque limits and the contacts' rows on ``x``: ``(C, lower, upper)``, ``lower <= C x <= upper``."""
+    def inequalities(self, state: FloatingState, relaxed: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The torque limits and the contacts' rows on ``x``: ``(C, lower, upper)``, ``lower <= C x <= upper``.
+
+        ``relaxed``: without the soft rows (the joint positions, and each
+        contact's minimum normal force lowered to zero), the fallback's first rung.
+        """
         robot, nv = self.robot, state.nv
         C_tau = np.hstack([state.M[6:], -state.Jc[:, 6:].T])
         rows, lows, ups = [C_tau], [-robot.tau_max - state.h[6:]], [robot.tau_max - state.h[6:]]
         T = self.joint_limit_horizon
-        if T is not None:
+        if T is not None and not relaxed:
             qa, va = state.q[7:], state.v[6:]
             C = np.zeros((robot.na, state.nx))
             C[:, 6:nv] = np.eye(robot.na)
@@ -320,6 +326,8 @@ class ContactQPController(Controller):
             ups.append(2.0 * (robot.q_upper - qa - va * T) / T**2)
         for contact, s in zip(state.contacts, state.slices, strict=True):
             C_local, lower = contact.inequalities()
+            if relaxed:
+                lower = np.zeros_like(lower)  # the minimum normal force is the only non-zero bound
             C = np.zeros((C_local.shape[0], state.nx))
             C[:, s] = C_local
             rows.append(C)
@@ -343,38 +351,47 @@ class ContactQPController(Controller):
             self._layout = layout
         after_dynamics = clock()
         self.last_state = state
-        reason = ""
+        reasons: list[str] = []
         x: np.ndarray | None = None
         tau: np.ndarray | None = None
-        try:
-            x_p, Z, levels, (C, lower, upper, lb, ub) = self.problem(state, t)
-            self.sizes = {
-                "variables": state.nx, "equalities": 6 + state.nf, "inequalities": int(C.shape[0]),
-            }
-            z = self.qp.solve_assembled(levels, C, lower, upper, lb, ub, False)
-            x = x_p + Z @ z
-        except NoSolutionFound as error:
-            reason = str(error)
-        if x is not None:
+        rung = Rung.QP
+        for attempt in (Rung.QP, Rung.RELAXED):
+            x, tau = None, None
+            try:
+                x_p, Z, levels, (C, lower, upper, lb, ub) = self.problem(state, t, relaxed=attempt is Rung.RELAXED)
+                if attempt is Rung.QP:
+                    self.sizes = {
+                        "variables": state.nx, "equalities": 6 + state.nf, "inequalities": int(C.shape[0]),
+                    }
+                z = self.qp.solve_assembled(levels, C, lower, upper, lb, ub, False)
+                x = x_p + Z @ z
+            except NoSolutionFound as error:
+                reasons.append(f"{attempt.value}: {error}")
+                continue
             tau = self.torque(state, x)
             if not np.all(np.isfinite(tau)):
-                reason = "the QP's torque is not finite"
+                reasons.append(f"{attempt.value}: the torque is not finite")
             elif not np.all(np.abs(tau) <= self.robot.tau_max * (1.0 + TORQUE_TOLERANCE)):
-                reason = "the QP's torque exceeds its limits"
+                reasons.append(f"{attempt.value}: the torque exceeds its limits")
+            else:
+                rung = attempt
+                break
+            x, tau = None, None
         solved = clock()
-        if reason or x is None or tau is None:
-            self.qp_failures += 1
-            self.fallbacks["brake"] += 1
-            self.status = ControlStatus(Rung.BRAKE, t, f"QP: {reason}")
+        if x is None or tau is None:
+            rung = Rung.BRAKE
             tau = np.clip(self._last_tau - self.safe_damping * v[6:], -self.robot.tau_max, self.robot.tau_max)
             self.forces = {c.name: np.full(c.size, np.nan) for c in state.contacts}
         else:
-            self.status = ControlStatus(Rung.QP, t)
             tau = np.clip(tau, -self.robot.tau_max, self.robot.tau_max)
             self.last_x = x
             self.last_ddq = x[: state.nv].copy()
             self.forces = {c.name: f for c, f in zip(state.contacts, state.forces(x), strict=True)}
             self._last_tau = tau
+        self.status = ControlStatus(rung, t, "; ".join(reasons))
+        if rung is not Rung.QP:
+            self.qp_failures += 1
+            self.fallbacks[rung.value] += 1
         end = clock()
         self.phase_us = {
             "dynamics": (after_dynamics - start) * 1e-3, "solve": (solved - after_dynamics) * 1e-3,
