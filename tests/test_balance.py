@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import json
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -83,7 +84,7 @@ def test_the_go2_stands_still_for_five_seconds_on_forces_mujoco_agrees_with():
     held(figures)
     qp, mj = np.array(log.qp_forces), np.array(log.mj_forces)
     late = slice(len(qp) // 2, None)
-    np.testing.assert_allclose(mj[late, :, 2].sum(axis=1), 16.085 * 9.81, rtol=2e-3)
+    np.testing.assert_allclose(mj[late, :, 2].sum(axis=1), log.controller.robot.mass * 9.81, rtol=2e-3)
     gap = np.max(np.abs(qp[late, :, 2] / mj[late, :, 2] - 1.0))
     print(f"QP normal forces within {100 * gap:.2f} % of MuJoCo's, foot by foot, over the last 2.5 s")
     assert gap < 0.03
@@ -139,8 +140,21 @@ def test_the_sweep_writes_its_rows_and_figure_next_to_the_lip_bound(tmp_path, ca
             "--sweep-forces", "50", "--sweep-durations", "0.05", "0.1", "--json"]
     assert main(argv) == 0
     report = json.loads(capsys.readouterr().out)
-    # M omega h, with omega = sqrt(g / z_com) and h the CoM's distance to the feet's edge along the push.
-    assert 10.0 < report["lip_impulse_bound_ns"] < 20.0
+    # M omega h, with omega = sqrt(g / z_com) and h the CoM's distance to the feet's edge along the push (+y),
+    # the feet where MuJoCo puts their lowest points in the stance.
+    robot = wbc.go2()
+    m, d = robot.mj_model, mujoco.MjData(robot.mj_model)
+    d.qpos[:], d.qvel[:] = robot.to_mujoco(robot.standing, np.zeros(robot.nv))
+    mujoco.mj_forward(m, d)
+    com = d.subtree_com[1]
+    lowest_y = []
+    for foot in robot.feet:
+        g = next(g for g in range(m.ngeom) if m.geom_bodyid[g] == m.body(foot).id)
+        start, count = m.mesh_vertadr[m.geom_dataid[g]], m.mesh_vertnum[m.geom_dataid[g]]
+        world = m.mesh_vert[start : start + count] @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g]
+        lowest_y.append(world[np.argmin(world[:, 2]), 1])
+    bound = robot.mass * np.sqrt(9.81 / com[2]) * (max(lowest_y) - com[1])
+    assert report["lip_impulse_bound_ns"] == pytest.approx(bound, rel=1e-6)
     assert [(r["push_force_n"], r["push_duration_s"]) for r in report["rows"]] == [(50.0, 0.05), (50.0, 0.1)]
     assert all(r["fell"] is False for r in report["rows"])
     with (out / "sweep.csv").open() as stream:
