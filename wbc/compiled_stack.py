@@ -303,9 +303,10 @@ class CompiledStack:
     def state(self) -> RobotState:
         """The :class:`~wbc.RobotState` of the last step, from its own Pinocchio calls (for the fallbacks)."""
         q, v, M_raw, h = self._pinocchio
-        kinematics = [
-            (fid, pin.SE3(pose[:3, :3].copy(), pose[:3, 3].copy()), J.copy(), dJ @ v)
-            for fid, (J, dJ, pose) in zip(self.frame_ids, self.frame_views, strict=False)
-        ]
+        with np.errstate(over="ignore", invalid="ignore"):  # an absurd but finite v: J̇v is inf, the chain copes
+            kinematics = [
+                (fid, pin.SE3(pose[:3, :3].copy(), pose[:3, 3].copy()), J.copy(), dJ @ v)
+                for fid, (J, dJ, pose) in zip(self.frame_ids, self.frame_views, strict=False)
+            ]
         return self.robot.state_from_pinocchio(q, v, kinematics, M_raw, h, True)
 
