@@ -163,3 +163,28 @@ def test_a_spent_budget_stops_the_row_and_counts_the_steps_not_run():
         assert summary["mean_err_m"] is None  # no physical result from a stopped run
         assert math.isfinite(summary["p50_us"])
     assert "not run: budget spent" in result.to_markdown()
+
+
+def test_a_floating_base_row_reports_the_qp_size_and_the_closed_form_ratio():
+    """``go2-stand``: the contact QP on the Go2's four feet, timed with the closed-form contact inverse dynamics."""
+    from wbc.apps import bench_legged
+
+    row = bench_legged.run_row("go2-stand", duration=0.2)
+    assert set(row) == set(bench_legged.ROW_KEYS)
+    # x = (qdd (18), f (4 x 3)); 6 base rows + 12 contact rows; torque, joint-position and friction rows.
+    assert (row["variables"], row["equalities"]) == (30, 18)
+    assert row["inequalities"] > 0
+    assert row["qp_failures"] == 0 and not row["fell"]
+    assert row["steps"] == 200 and row["p50_us"] > 0.0 and row["closed_form_p50_us"] > 0.0
+    assert row["ratio_to_closed_form"] == pytest.approx(row["p50_us"] / row["closed_form_p50_us"])
+    assert sum(row["path_share"].values()) == pytest.approx(1.0)
+    assert "| `go2-stand` | daqp-native | 30 / 18 |" in bench_legged.to_markdown([row]).replace(
+        f" / {row['inequalities']} ", " ")
+
+
+def test_an_unknown_floating_base_row_is_refused():
+    from wbc.apps import bench_legged
+    from wbc.exceptions import TaskDefinitionError
+
+    with pytest.raises(TaskDefinitionError, match="go3-stand"):
+        bench_legged.check_stacks(["go3-stand"])

@@ -34,7 +34,9 @@ def add_parser(sub: Any) -> None:
                    help="first steps of each run left out of the timings (default: 50)")
     p.add_argument("--stacks", nargs="+", metavar="STACK",
                    help="stacks to run, space or comma separated: jt, osc-closed-form, impedance, osc, hybrid, and any "
-                   "registered in wbc.apps.bench.STACKS (default: all; jt always runs)")
+                   "registered in wbc.apps.bench.STACKS (default: all; jt always runs with them); and the "
+                   "floating-base rows go2-stand, g1-stand, g1-reach (the contact QP standing in MuJoCo, against "
+                   "the closed-form contact inverse dynamics; run when named)")
     p.add_argument("--solvers", nargs="+", metavar="SOLVER",
                    help="QP solvers, space or comma separated (default: every available one)")
     p.add_argument("--kp", type=positive, default=1500.0, help="task stiffness [N/m] (default: 1500)")
@@ -54,8 +56,18 @@ def cmd_bench(args: argparse.Namespace) -> int:
     """Run ``wbc bench``."""
     from wbc.apps.bench import configurations, run_benchmark
 
+    from wbc.apps import bench_legged
+
     stacks, solvers = _names(args.stacks), _names(args.solvers)
-    configurations(stacks, solvers)  # refuse unknown names before any run
+    legged = [name for name in stacks or () if name in bench_legged.STACKS]
+    if stacks is not None:
+        stacks = [name for name in stacks if name not in bench_legged.STACKS]
+    if not stacks and legged:
+        stacks = None if not legged else []
+    if stacks != []:
+        configurations(stacks, solvers)  # refuse unknown names before any run
+    elif solvers is not None:
+        configurations(["jt"], solvers)  # the solver names only
     if args.out:
         from wbc.apps.checks import check_output_folder
 
@@ -63,6 +75,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from wbc.apps.cli._common import INTERRUPTED, interruptible
     from wbc.apps.runner import StopRequest
 
+    if stacks == []:  # floating-base rows only
+        return _legged_only(legged, solvers, args)
     robot = robot_from_args(args)
     stop = StopRequest()
     with interruptible(stop.request):  # Ctrl-C: the run under way finishes, no other starts
@@ -70,21 +84,70 @@ def cmd_bench(args: argparse.Namespace) -> int:
             stacks, solvers, steps=args.steps, warmup=args.warmup, kp=args.kp, repeat=args.repeat,
             progress=not args.no_progress, budget_s=args.budget, robot=robot, stop=lambda: stop.requested,
         )
-    interrupted = result.settings.get("interrupted", False)
+        legged_rows = [] if stop.requested else _legged_rows(legged, solvers, stop)
+    interrupted = result.settings.get("interrupted", False) or bool(legged) and stop.requested
     if interrupted and not result.rows:
         print("wbc bench: interrupted before the first run finished; nothing to report", file=sys.stderr)
         return INTERRUPTED
     command = "wbc bench " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if sys.argv[1:2] == ["bench"] else None
+    document = result.to_json()
+    if legged_rows:
+        document["floating_base_rows"] = legged_rows
     if args.out:
         paths = result.write(args.out, command)
+        if legged_rows:
+            with open(paths["md"], "a", encoding="utf-8") as md:
+                md.write(bench_legged.to_markdown(legged_rows))
+            paths["json"].write_text(json.dumps(document, indent=2, allow_nan=False) + "\n", encoding="utf-8")
         print(f"wrote {paths['md']}, {paths['json']}, {paths['png']}", file=sys.stderr)
     if args.json:
-        print(json.dumps(result.to_json(), allow_nan=False))
+        print(json.dumps(document, allow_nan=False))
     else:
         print(result.to_markdown(command), end="")
+        if legged_rows:
+            print(bench_legged.to_markdown(legged_rows), end="")
     if interrupted:
         s = result.settings
         print(f"wbc bench: interrupted after {s['runs_done']} of {s['runs_planned']} runs; the table holds "
               "the configurations that ran", file=sys.stderr)
         return INTERRUPTED
     return 0
+
+
+def _legged_rows(names: list[str], solvers: list[str] | None, stop: Any) -> list[dict[str, Any]]:
+    """The floating-base rows (:mod:`wbc.apps.bench_legged`), each with the solvers asked (default DAQP)."""
+    from wbc.apps import bench_legged
+    from wbc.apps.balance import SOLVER
+
+    rows = []
+    for name in names:
+        for solver in solvers or [SOLVER]:
+            if stop.requested:
+                return rows
+            rows.append(bench_legged.run_row(name, solver))
+    return rows
+
+
+def _legged_only(names: list[str], solvers: list[str] | None, args: argparse.Namespace) -> int:
+    """``wbc bench --stacks go2-stand ...`` with floating-base rows alone."""
+    from wbc.apps import bench_legged
+    from wbc.apps.cli._common import INTERRUPTED, interruptible
+    from wbc.apps.runner import StopRequest
+
+    stop = StopRequest()
+    with interruptible(stop.request):
+        rows = _legged_rows(names, solvers, stop)
+    if args.out:
+        from pathlib import Path
+
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "bench.md").write_text(bench_legged.to_markdown(rows), encoding="utf-8")
+        (out / "bench.json").write_text(json.dumps({"floating_base_rows": rows}, indent=2, allow_nan=False) + "\n",
+                                        encoding="utf-8")
+        print(f"wrote {out / 'bench.md'}, {out / 'bench.json'}", file=sys.stderr)
+    if args.json:
+        print(json.dumps({"floating_base_rows": rows}, allow_nan=False))
+    else:
+        print(bench_legged.to_markdown(rows), end="")
+    return INTERRUPTED if stop.requested else 0

@@ -1,0 +1,139 @@
+"""The floating-base rows of ``wbc bench``: the contact QP standing (and reaching) in MuJoCo, timed step by step.
+
+Each row runs a balance scenario of :mod:`wbc.apps.balance` (the Go2 or the
+G1 on its feet, the G1's hand reaching 0.2 m ahead for ``g1-reach``) and
+times every control step of :class:`wbc.ContactQPController`, wall and
+thread CPU time. On the same states, in the same loop, it times the
+closed-form contact-consistent inverse dynamics
+(:class:`wbc.ContactInverseDynamics`, the contact QP's closed form when no
+inequality is active), the floating base's counterpart of the arm rows'
+J^T law, and reports each row's p50 over it. The QP's size (variables,
+equalities, inequalities) is the controller's last step's.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from wbc import ContactInverseDynamics
+from wbc.apps import balance
+from wbc.apps.runner import Runner
+from wbc.exceptions import TaskDefinitionError
+
+#: The floating-base rows: robot and task of each.
+STACKS: dict[str, tuple[str, str | None]] = {
+    "go2-stand": ("go2", None),
+    "g1-stand": ("g1", None),
+    "g1-reach": ("g1", "reach"),
+}
+
+#: Simulated time of a row [s]; the first :data:`WARMUP_STEPS` steps are left out of the timings.
+DURATION_S = 2.0
+WARMUP_STEPS = 50
+
+#: Keys of a floating-base row (``wbc bench --json``'s ``floating_base_rows``).
+ROW_KEYS = (
+    "stack", "solver", "variables", "equalities", "inequalities", "steps", "p50_us", "p99_us", "max_us",
+    "deadline_miss_1khz", "cpu_p99_us", "qp_failures", "fell", "closed_form_p50_us", "ratio_to_closed_form",
+    "path_share",
+)
+
+
+class _Timed:
+    """The controller as the runner calls it, each call timed, with the closed form timed on the same state."""
+
+    def __init__(self, inner: Any, closed_form: ContactInverseDynamics) -> None:
+        self.inner = inner
+        self.closed_form = closed_form
+        self.wall_us: list[float] = []
+        self.cpu_us: list[float] = []
+        self.closed_us: list[float] = []
+        self.paths: list[str] = []
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+    def __call__(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        cpu, wall = time.thread_time_ns(), time.perf_counter_ns()
+        tau = self.inner(q, v, t)
+        self.wall_us.append((time.perf_counter_ns() - wall) * 1e-3)
+        self.cpu_us.append((time.thread_time_ns() - cpu) * 1e-3)
+        self.paths.append(self.inner.last_path)
+        start = time.perf_counter_ns()
+        self.closed_form(q, v, t)
+        self.closed_us.append((time.perf_counter_ns() - start) * 1e-3)
+        return tau
+
+
+def check_stacks(names: list[str]) -> None:
+    """Refuse an unknown floating-base row.
+
+    Raises:
+        TaskDefinitionError: A name not in :data:`STACKS`.
+    """
+    for name in names:
+        if name not in STACKS:
+            msg = f"unknown floating-base stack {name!r}: choose from {sorted(STACKS)}"
+            raise TaskDefinitionError(msg)
+
+
+def run_row(name: str, solver: str = balance.SOLVER, duration: float = DURATION_S) -> dict[str, Any]:
+    """Run one floating-base row and return it (:data:`ROW_KEYS`)."""
+    check_stacks([name])
+    robot_name, task = STACKS[name]
+    robot = balance.load(robot_name)
+    controller = balance.balance_controller(robot, reach=task == "reach", solver=solver)
+    tasks = list(controller.stack.tasks)
+    com_task = next(t for t in tasks if isinstance(t, balance.CoMTask))
+    hand_task = next((t for t in tasks if isinstance(t, balance.FramePositionTask)), None)
+    timed = _Timed(controller, ContactInverseDynamics(robot, target=balance.stance(robot)))
+    figures = balance.BalanceLog(controller, com_task, hand_task)
+    hooks: list[Any] = [figures]
+    if hand_task is not None:
+        hooks.insert(0, balance.Reach(hand_task))
+    runner = Runner(robot, timed, hooks, sim=balance.LeggedSim(robot))  # type: ignore[arg-type]
+    runner.run(runner.steps_for(duration))
+    summary = balance.summarise(robot, controller, figures, balance.Scenario(robot=robot_name, duration=duration,
+                                                                             task=task, solver=solver))
+    wall = np.array(timed.wall_us[WARMUP_STEPS:])
+    cpu = np.array(timed.cpu_us[WARMUP_STEPS:])
+    closed = np.array(timed.closed_us[WARMUP_STEPS:])
+    paths, counts = np.unique(timed.paths, return_counts=True)
+    p50, closed_p50 = float(np.median(wall)), float(np.median(closed))
+    return {
+        "stack": name, "solver": solver, **{key: int(controller.sizes[key]) for key in ("variables", "equalities",
+                                                                                        "inequalities")},
+        "steps": len(timed.wall_us), "p50_us": p50, "p99_us": float(np.percentile(wall, 99)),
+        "max_us": float(wall.max()), "deadline_miss_1khz": float(np.mean(wall > 1000.0)),
+        "cpu_p99_us": float(np.percentile(cpu, 99)), "qp_failures": int(controller.qp_failures),
+        "fell": bool(summary["fell"]), "closed_form_p50_us": closed_p50,
+        "ratio_to_closed_form": p50 / closed_p50 if closed_p50 > 0.0 else math.nan,
+        "path_share": {str(p): float(c) / len(timed.paths) for p, c in zip(paths, counts, strict=True)},
+    }
+
+
+def to_markdown(rows: list[dict[str, Any]], duration: float = DURATION_S) -> str:
+    """The floating-base rows as a table, with its legend."""
+    lines = [
+        "",
+        f"Floating-base rows: the contact QP on its feet in MuJoCo, {duration:g} s per row (first "
+        f"{WARMUP_STEPS} steps left out), against the closed-form contact-consistent inverse dynamics "
+        "(`wbc.ContactInverseDynamics`) timed on the same states in the same loop.",
+        "",
+        "| stack | solver | QP size (variables / equalities / inequalities) | p50 [µs] | p99 [µs] | max [µs] | > 1 ms "
+        "| CPU p99 [µs] | QP failures | fell | closed form p50 [µs] | ratio to closed form | steps by path |",
+        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: | --- |",
+    ]
+    for r in rows:
+        share = ", ".join(f"{p} {s * 100:.1f} %" for p, s in sorted(r["path_share"].items(), key=lambda x: -x[1]))
+        lines.append(
+            f"| `{r['stack']}` | {r['solver']} | {r['variables']} / {r['equalities']} / {r['inequalities']} "
+            f"| {r['p50_us']:.0f} | {r['p99_us']:.0f} | {r['max_us']:.0f} | {r['deadline_miss_1khz'] * 100:.1f} % "
+            f"| {r['cpu_p99_us']:.0f} | {r['qp_failures']} | {'yes' if r['fell'] else 'no'} "
+            f"| {r['closed_form_p50_us']:.0f} | {r['ratio_to_closed_form']:.2f} | {share} |"
+        )
+    return "\n".join(lines) + "\n"
