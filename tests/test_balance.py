@@ -43,6 +43,8 @@ def held(figures):
         (["--push-body", "tail"], "--push-body"),
         (["--duration", "-1"], "--duration"),
         (["--push-force", "10", "--push-start", "9", "--duration", "2"], "--push-start"),
+        (["--video", "run.avi"], "video"),
+        (["--video", "/proc/run.gif"], "--video"),
     ],
 )
 def test_bad_input_is_one_line_naming_the_option(argv, option, capsys):
@@ -160,3 +162,29 @@ def test_the_sweep_writes_its_rows_and_figure_next_to_the_lip_bound(tmp_path, ca
     with (out / "sweep.csv").open() as stream:
         assert len(list(csv.DictReader(stream))) == 2
     assert (out / "sweep.png").stat().st_size > 0
+
+
+def test_a_run_renders_to_a_video_with_the_push_drawn(tmp_path, capsys):
+    """``--video``: one frame per 1/fps of simulated time; while the push acts an arrow is drawn at the base.
+
+    The same run with and without the push: their frames at the push's start (the robot has not moved
+    yet) differ where the arrow is, and only there.
+    """
+    from PIL import Image
+
+    def frame(force: str, index: int) -> np.ndarray:
+        path = tmp_path / f"go2-{force}.gif"
+        argv = ["balance", "--robot", "go2", "--duration", "0.15", "--push-force", force, "--push-start", "0.1",
+                "--push-duration", "0.05", "--video", str(path), "--video-fps", "20"]
+        assert main(argv) == 0
+        with Image.open(path) as gif:
+            assert gif.n_frames == 3  # t = 0, 0.05, 0.10 s
+            gif.seek(index)
+            return np.asarray(gif.convert("RGB")).astype(int)
+
+    scene = slice(0, 400)  # above the caption, which names the push
+    quiet, pushed = frame("0", 2)[scene], frame("150", 2)[scene]
+    assert "video written" in capsys.readouterr().out
+    changed = np.any(np.abs(pushed - quiet) > 30, axis=2)
+    assert changed.sum() > 300, "no arrow in the pushed frame"
+    np.testing.assert_array_equal(frame("0", 0)[scene], frame("150", 0)[scene])  # before the push: the same scene

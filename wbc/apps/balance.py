@@ -304,8 +304,67 @@ class Scenario:
     solver: str = SOLVER
 
 
-def run(scenario: Scenario, log: str | None = None) -> tuple[dict[str, Any], BalanceLog]:
+#: Length of the video's push arrow per newton [m/N] (a 150 N push: 0.45 m).
+VIDEO_ARROW_M_PER_N = 0.003
+
+
+class Frames(Hook):
+    """The plant's configuration at the video's frame times, and whether the push acts then."""
+
+    def __init__(self, fps: float) -> None:
+        self.fps = fps
+        self.qpos: list[np.ndarray] = []
+        self.t: list[float] = []
+        self.pushing: list[bool] = []
+
+    def after(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+              compute_us: float) -> None:
+        """Keep the configuration when a frame falls in this step."""
+        if len(self.t) <= (t + 1e-9) * self.fps:
+            self.qpos.append(runner.sim.data.qpos.copy())
+            self.t.append(t)
+            self.pushing.append(bool(runner.push_active))
+
+
+def render_balance_video(robot: FloatingBaseRobot, frames: Frames, push: Push, path: str, caption: str,
+                         width: int = 640, height: int = 480) -> int:
+    """Replay the recorded frames offscreen (the camera follows the base, a red arrow while pushed); return the count.
+
+    Raises:
+        VideoError: Bad file type or size.
+        RenderingUnavailable: No OpenGL context.
+    """
+    from wbc.apps.video import PUSH_RGBA, FrameRenderer, View, write_video
+
+    model = robot.mj_model
+    data = mujoco.MjData(model)
+    height_m = float(frames.qpos[0][2]) if frames.qpos else 0.3
+    view = View(lookat=(0.0, 0.0, 0.6 * height_m), distance=4.0 * height_m + 0.6, azimuth=135.0, elevation=-15.0)
+    body = model.body(push.body).id
+    force = np.asarray(push.force, dtype=float)
+
+    def images() -> Any:
+        with FrameRenderer(model, width, height, view) as renderer:
+            for qpos, t, pushing in zip(frames.qpos, frames.t, frames.pushing, strict=True):
+                data.qpos[:] = qpos
+                mujoco.mj_kinematics(model, data)
+                renderer.camera.lookat[:] = (qpos[0], qpos[1], 0.6 * height_m)
+                renderer.update(data)
+                if pushing and np.linalg.norm(force) > 0.0:
+                    tip = data.xpos[body].copy()
+                    renderer.add_segment(mujoco.mjtGeom.mjGEOM_ARROW, 0.015, tip - VIDEO_ARROW_M_PER_N * force, tip,
+                                         PUSH_RGBA)
+                yield renderer.render((caption, f"t = {t:.2f} s"))
+
+    return write_video(path, images(), frames.fps)
+
+
+def run(scenario: Scenario, log: str | None = None, video: str | None = None,
+        fps: float = 25.0) -> tuple[dict[str, Any], BalanceLog]:
     """Run ``scenario``; return the figures (the ``wbc balance --json`` keys) and the log.
+
+    With ``video`` (``.mp4`` or ``.gif``) the run is rendered offscreen afterwards, ``fps``
+    frames per second of simulated time.
 
     Raises:
         TaskDefinitionError: A bad setting (unknown robot or body, a zero push direction, ...).
@@ -323,13 +382,21 @@ def run(scenario: Scenario, log: str | None = None) -> tuple[dict[str, Any], Bal
     body = scenario.push_body or robot.base_frame
     sim = LeggedSim(robot)
     figures = BalanceLog(controller, com_task, hand_task)
-    hooks: list[Hook] = [Push(scenario.push_force * unit, body, scenario.push_start, scenario.push_duration), figures]
+    push = Push(scenario.push_force * unit, body, scenario.push_start, scenario.push_duration)
+    hooks: list[Hook] = [push, figures]
     if hand_task is not None:
         hooks.insert(0, Reach(hand_task))
+    frames = Frames(fps) if video is not None else None
+    if frames is not None:
+        hooks.append(frames)
     runner = Runner(robot, controller, hooks, sim=sim)  # type: ignore[arg-type]
     runner.run(runner.steps_for(scenario.duration))
     if log is not None:
         figures.write_csv(log, robot.feet)
+    if frames is not None:
+        push_text = (f"{scenario.push_force:g} N for {scenario.push_duration:g} s" if scenario.push_force > 0.0
+                     else "no push")
+        render_balance_video(robot, frames, push, video, f"{robot.name}, contact QP, {push_text}")  # type: ignore[arg-type]
     return summarise(robot, controller, figures, scenario), figures
 
 

@@ -41,6 +41,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
     p.add_argument("--log", metavar="FILE.csv",
                    help="write the QP's and MuJoCo's contact forces per foot on every step (CSV)")
+    p.add_argument("--video", metavar="FILE.mp4|FILE.gif",
+                   help="render the run offscreen to a video (the camera follows the base; the push as a red arrow)")
+    p.add_argument("--video-fps", type=positive, default=25.0, help="video frames per second (default: 25)")
     p.set_defaults(func=cmd_balance)
 
 
@@ -67,6 +70,11 @@ def cmd_balance(args: argparse.Namespace) -> int:
         return _fail("--push-start", f"must be before the end of the run ({args.duration:g} s), got {args.push_start:g}")
     try:
         check_output("--log", args.log)
+        check_output("--video", args.video)
+        if args.video is not None:
+            from wbc.apps.video import check_video
+
+            check_video(args.video, args.video_fps, 640, 480, model=load(args.robot).mj_model)  # before the run
     except WbcError as error:
         print(f"wbc balance: error: {error}", file=sys.stderr)
         return 2
@@ -104,7 +112,7 @@ def cmd_balance(args: argparse.Namespace) -> int:
         push_direction=tuple(float(x) for x in direction), push_start=args.push_start,
         push_duration=args.push_duration, push_body=args.push_body, task=args.task,
     )
-    figures, log = run(scenario, args.log)
+    figures, log = run(scenario, args.log, args.video, args.video_fps)
     if args.json:
         print(json.dumps(json_safe(figures), allow_nan=False))
         return 0
@@ -129,4 +137,6 @@ def cmd_balance(args: argparse.Namespace) -> int:
         print(f"  hand error at the end    {log.hand_err[-1] * 1e3:.2f} mm (target {0.2:g} m ahead)")
     if args.log:
         print(f"  log written to {args.log}")
+    if args.video:
+        print(f"  video written to {args.video}")
     return 0
