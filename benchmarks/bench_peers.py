@@ -42,7 +42,7 @@ import numpy as np
 RESULTS = Path(__file__).resolve().parent / "results"
 MISSING = (
     "bench_peers.py needs PlaCo, the optional extra 'peers' of wbc: pip install 'wbc[peers]' "
-    "(or pip install 'placo>=0.9'); it is not installed in this Python ({exe})."
+    "(or pip install 'placo>=0.10'); it is not installed in this Python ({exe})."
 )
 
 KP = 1500.0  # N/m, the osc stack's default

@@ -20,7 +20,7 @@ def test_missing_placo_names_the_extra(monkeypatch, capsys, tmp_path):
     assert bench_peers.main(["--steps", "10", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "wbc[peers]" in err
-    assert "placo>=0.9" in err
+    assert "placo>=0.10" in err
     assert not list(tmp_path.iterdir())  # nothing recorded, timed or written
 
 
@@ -28,4 +28,4 @@ def test_the_extra_is_declared():
     import tomllib
 
     extras = tomllib.loads((SCRIPT.parent.parent / "pyproject.toml").read_text())["project"]["optional-dependencies"]
-    assert extras["peers"] == ["placo>=0.9"]
+    assert extras["peers"] == ["placo>=0.10"]
