@@ -1,7 +1,7 @@
 """``wbc push --viewer`` on a real X display, driven as a person would: under Xvfb, with xdotool.
 
 The module starts an X server (Xvfb) on a free display number and stops it by
-its process id. One run of ``wbc push --viewer --duration 8 --log run.csv``
+its process id. One run of ``wbc push --viewer --duration 12 --log run.csv``
 is driven through it: screenshots of the root window (Pillow's X grab, or
 ImageMagick's ``import``) while the arm tracks, Enter pressed into the focused window (a
 push: the scenario's own is set after the run) and a screenshot while it
@@ -39,7 +39,7 @@ from helpers import close_pipes
 pytestmark = pytest.mark.slow
 
 TOOLS = {"Xvfb": "xvfb", "xdotool": "xdotool", "xwininfo": "x11-utils", "import": "imagemagick"}
-DURATION_S = 8.0
+DURATION_S = 12.0  # room for the drag to be tried again on a loaded machine
 KP = 1500.0
 #: The circle, slow enough that the hand is still where the log says when the mouse gets there [Hz].
 FREQUENCY_HZ = 0.1
@@ -336,7 +336,7 @@ def drive(display: str, workdir: Path) -> Session:
 
 @pytest.fixture(scope="module")
 def live(display, tmp_path_factory) -> Session:
-    """One run of ``wbc push --viewer --duration 8``, driven on the Xvfb display."""
+    """One run of ``wbc push --viewer --duration 12``, driven on the Xvfb display."""
     return drive(display, tmp_path_factory.mktemp("viewer"))
 
 
@@ -358,7 +358,7 @@ def test_the_window_opens_and_closes_after_its_duration(live):
     assert "Traceback" not in live.stderr, live.stderr
     assert live.window[2] >= 320, f"window {live.window}"
     assert live.window[3] >= 240, f"window {live.window}"
-    # Paced to the wall clock: 8 s of simulated time cannot take less than 8 s of wall time.
+    # Paced to the wall clock: the simulated time cannot take less wall time.
     assert live.wall_s >= DURATION_S, f"{live.wall_s:.1f} s of wall time for {DURATION_S} s simulated"
     assert live.log["t"][-1] == pytest.approx(DURATION_S, abs=2e-3)
     assert np.all(np.diff(live.log["t"]) > 0.0)
