@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
-from wbc._kernels import _cho_solve, _cholesky, sym_eig
+from wbc._kernels import _cho_solve, _cholesky, _cholesky_into, sym_eig
 from wbc.kernels.linalg import mm, mmt, mtm, mtv, mv
 
 #: Rows count as independent while their smallest singular value exceeds this share of the largest.
@@ -38,7 +38,7 @@ def smallest_eigenvalue_bound(G: np.ndarray) -> float:  # pragma: no cover - com
     """
     m = G.shape[0]
     L = np.empty((m, m))
-    if not _cholesky_into_checked(G, L):
+    if not _cholesky_into(G, L):  # a pivot under 1e-12 of the largest diagonal: nothing proven
         return 0.0
     # ||L^-1||_F^2 by forward substitution, column by column of L^-1.
     frob = 0.0
@@ -66,25 +66,6 @@ def surely_well_conditioned(G: np.ndarray, rcond2: float) -> bool:  # pragma: no
     for i in range(G.shape[0]):
         trace += G[i, i]
     return smallest_eigenvalue_bound(G) > rcond2 * trace
-
-
-@njit(cache=True)
-def _cholesky_into_checked(A: np.ndarray, L: np.ndarray) -> bool:  # pragma: no cover - compiled
-    """Cholesky of ``A`` into ``L``; ``False`` if a pivot is not positive (no threshold: the caller bounds the ratio)."""
-    n = A.shape[0]
-    for j in range(n):
-        acc = A[j, j]
-        for k in range(j):
-            acc -= L[j, k] * L[j, k]
-        if not acc > 0.0:
-            return False
-        L[j, j] = math.sqrt(acc)
-        for i in range(j + 1, n):
-            acc = A[i, j]
-            for k in range(j):
-                acc -= L[i, k] * L[j, k]
-            L[i, j] = acc / L[j, j]
-    return True
 
 
 @njit(cache=True)
@@ -209,15 +190,7 @@ def prefix_ranks(A: np.ndarray, levels_rows: np.ndarray, rcond: float) -> np.nda
     Checked in order up to the first that fails (the levels below it are not
     checked: the hierarchy's closed form stacks their optimum's rows instead).
     """
-    n_levels = levels_rows.shape[0]
-    full = np.full(n_levels, -1, dtype=np.int64)
-    for k in range(n_levels - 1):
-        if full_row_rank(np.ascontiguousarray(A[: levels_rows[k, 1]]), rcond):
-            full[k] = 1
-        else:
-            full[k] = 0
-            break
-    return full
+    return prefix_decomposition(A, levels_rows, rcond)[0]
 
 
 @njit(cache=True)

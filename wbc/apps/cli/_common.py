@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 import argparse
 import contextlib
 import math
@@ -144,3 +146,16 @@ def interruptible(request: Callable[[], None]) -> Iterator[list[bool]]:
         yield came
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+def nothing_ran(command: str, aborted: Exception | None, log: Any) -> int | None:
+    """The exit status of a run that took no step (an error or a Ctrl-C before the first), with its line; else ``None``."""
+    if len(log.t) > 0:
+        return None
+    if aborted is not None:
+        print(f"wbc {command}: error: {aborted}", file=sys.stderr)
+        return 1
+    if log.meta.get("stopped_at_s") is not None:
+        print(f"wbc {command}: interrupted before the first step; nothing to report", file=sys.stderr)
+        return INTERRUPTED
+    return None

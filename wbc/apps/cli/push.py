@@ -20,6 +20,7 @@ from wbc.apps.cli._common import (
     interruptible,
     json_safe,
     nonnegative,
+    nothing_ran,
     positive,
     robot_from_args,
 )
@@ -278,12 +279,9 @@ def cmd_push(args: argparse.Namespace) -> int:
         if progress is not None:
             progress.close()
     stopped_at = result.meta.get("stopped_at_s")
-    if aborted is not None and len(result.t) == 0:
-        print(f"wbc push: error: {aborted}", file=sys.stderr)
-        return 1
-    if stopped_at is not None and len(result.t) == 0:
-        print("wbc push: interrupted before the first step; nothing to report", file=sys.stderr)
-        return INTERRUPTED
+    empty = nothing_ran("push", aborted, result)
+    if empty is not None:
+        return empty
     if forced:
         result.meta["forced"] = forced
 

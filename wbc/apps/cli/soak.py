@@ -69,7 +69,7 @@ def cmd_soak(args: argparse.Namespace) -> int:
     from wbc.solve import check_solver
 
     check_solver(args.solver)
-    from wbc.apps.cli._common import INTERRUPTED, interruptible
+    from wbc.apps.cli._common import INTERRUPTED, interruptible, nothing_ran
     from wbc.apps.cli.push import PROGRESS_FROM_S
     from wbc.apps.runner import Progress, StopRequest
 
@@ -94,12 +94,9 @@ def cmd_soak(args: argparse.Namespace) -> int:
         if progress is not None:
             progress.close()
     stopped_at = log.meta.get("stopped_at_s")
-    if aborted is not None and len(log.t) == 0:
-        print(f"wbc soak: error: {aborted}", file=sys.stderr)
-        return 1
-    if stopped_at is not None and len(log.t) == 0:
-        print("wbc soak: interrupted before the first step; nothing to report", file=sys.stderr)
-        return INTERRUPTED
+    empty = nothing_ran("soak", aborted, log)
+    if empty is not None:
+        return empty
     code = 1 if aborted is not None else INTERRUPTED if stopped_at is not None else 0
     if aborted is not None:
         print(f"wbc soak: error: {aborted}", file=sys.stderr)
