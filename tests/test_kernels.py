@@ -214,3 +214,37 @@ def test_a_mass_matrix_that_is_not_positive_definite_gives_a_nan_inverse():
     M, M_inv = mass_matrix_terms(-np.eye(7), False)
     np.testing.assert_array_equal(M, -np.eye(7))
     assert np.all(np.isnan(M_inv))
+
+
+@pytest.mark.parametrize("frame", ["attachment_site", "panda_link4", "panda_link1"])
+def test_the_kernels_frame_jacobians_are_pinocchios_world_aligned_ones(frame):
+    """J and J̇ of a frame from the joints' Jacobians equal getFrameJacobian(TimeVariation), LOCAL_WORLD_ALIGNED."""
+    import pinocchio as pin
+
+    import wbc
+    from wbc.kernels.assembly import frame_jacobians
+
+    robot = wbc.panda()
+    model = robot.pin_model
+    data = model.createData()
+    fid = model.getFrameId(frame)
+    n = model.nv
+    supports = np.zeros((1, n))
+    for joint in model.supports[model.frames[fid].parentJoint]:
+        if joint > 0:
+            supports[0, model.joints[joint].idx_v] = 1.0
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        q, v = pin.randomConfiguration(model), rng.normal(size=n) * 2.0
+        pin.computeJointJacobiansTimeVariation(model, data, q, v)
+        frames = np.zeros((1, 12 * n + 16))
+        frames[0, 12 * n :] = pin.updateFramePlacement(model, data, fid).homogeneous.ravel()
+        frame_jacobians(data.J, data.dJ, supports, v, frames)
+        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        dJ = pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        np.testing.assert_allclose(frames[0, : 6 * n].reshape(6, n), J, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(frames[0, 6 * n : 12 * n].reshape(6, n), dJ, rtol=0, atol=1e-12)
+        # and J̇v is the classical drift acceleration of the frame's origin
+        pin.forwardKinematics(model, data, q, v, np.zeros(n))
+        drift = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
+        np.testing.assert_allclose(frames[0, 6 * n : 9 * n].reshape(3, n) @ v, drift, rtol=0, atol=1e-11)

@@ -40,7 +40,6 @@ if TYPE_CHECKING:
     from wbc.robot import Robot
     from wbc.state import RobotState
 
-_WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _ANNOUNCED = False
 
 #: Time numba takes to compile the step's kernels with a cold cache [s]: 54 s measured on an idle
@@ -177,6 +176,16 @@ class CompiledStack:
             (fr[: 6 * n].reshape(6, n), fr[6 * n : 12 * n].reshape(6, n), fr[12 * n :].reshape(4, 4))
             for fr in self.frames
         ]
+        #: Per frame: 1.0 on the velocity indices of the joints that move it (the kernel forms its J and J̇ from
+        #: Pinocchio's joint Jacobians, :func:`wbc.kernels.assembly.frame_jacobians`).
+        self.supports = np.zeros((len(frames), n))
+        for i, fid in enumerate(frames):
+            for joint in self.model.supports[self.model.frames[fid].parentJoint]:
+                if joint > 0:
+                    first = self.model.joints[joint].idx_v
+                    self.supports[i, first : first + self.model.joints[joint].nv] = 1.0
+        # Views of Pinocchio's joint Jacobians (column-major, updated in place by each pass).
+        self.joint_J, self.joint_dJ = data.J, data.dJ
         # Views the solver and the controller read.
         ws, lay = self.ws, self.layout
         self.M = ws[lay[L_M] : lay[L_M] + n * n].reshape(n, n)
@@ -265,12 +274,11 @@ class CompiledStack:
         start = clock()
         model, data = self.model, self.data
         # Kinematics, Jacobians and their time derivatives in one pass (J̇v is the classical drift acceleration
-        # of getFrameClassicalAcceleration with a = 0, for two calls fewer).
+        # of getFrameClassicalAcceleration with a = 0, for two calls fewer). Each frame's J and J̇ the kernel
+        # forms from the joints' (data.J, data.dJ: arrays Pinocchio updates in place); its placement is copied.
         pin.computeJointJacobiansTimeVariation(model, data, q, v)
-        for fid, (J, dJ, pose) in zip(self.frame_ids, self.frame_views, strict=False):
+        for fid, (_J, _dJ, pose) in zip(self.frame_ids, self.frame_views, strict=False):
             pose[:] = pin.updateFramePlacement(model, data, fid).homogeneous
-            J[:] = pin.getFrameJacobian(model, data, fid, _WORLD)
-            dJ[:] = pin.getFrameJacobianTimeVariation(model, data, fid, _WORLD)
         M_raw = pin.crba(model, data, q)
         h = pin.nonLinearEffects(model, data, q, v)
         dynamics_us = (clock() - start) * 1e-3
@@ -287,7 +295,7 @@ class CompiledStack:
         code = assembly.assemble_step(
             self.tasks_i, self.levels_i, self.limits_i, self.layout, self.mode, self.params, self.q_in, self.v_in,
             M_raw, h,
-            self.frames, t, self.dt, REGULARIZATION, NULL_SPACE_RCOND, self.ws,
+            self.frames, self.joint_J, self.joint_dJ, self.supports, t, self.dt, REGULARIZATION, NULL_SPACE_RCOND, self.ws,
         )
         if code == assembly.CLOSED_FORM:
             self.steps += 1

@@ -146,9 +146,59 @@ def _level_objective(k: int, tasks_i: np.ndarray, levels_i: np.ndarray, params: 
 
 
 @njit(cache=True)
+def frame_jacobians(joint_J: np.ndarray, joint_dJ: np.ndarray, supports: np.ndarray, v: np.ndarray,
+                    frames: np.ndarray) -> None:  # pragma: no cover - compiled
+    r"""Each frame's world-aligned :math:`J` and :math:`\dot J` from the joints' (Pinocchio's ``data.J``, ``data.dJ``).
+
+    Pinocchio's joint Jacobians are spatial velocities at the world's origin,
+    :math:`(v_O, \omega)`; the frame's origin :math:`p` (its placement, in
+    ``frames``) moves at :math:`v_O + \omega \times p`. So, on the columns of
+    the joints that support the frame (zero elsewhere),
+
+    .. math:: J = \begin{bmatrix} J_v - [p]_\times J_\omega \\ J_\omega \end{bmatrix}, \qquad
+              \dot J = \begin{bmatrix} \dot J_v - [p]_\times \dot J_\omega - [\dot p]_\times J_\omega \\ \dot J_\omega \end{bmatrix},
+
+    :math:`\dot p = (J v)_{1:3}`: ``getFrameJacobian`` and
+    ``getFrameJacobianTimeVariation`` in ``LOCAL_WORLD_ALIGNED`` (a test checks
+    them to rounding), without two Python calls and two copies per frame.
+    """
+    n = v.shape[0]
+    for s in range(supports.shape[0]):
+        fr = frames[s]
+        J = fr[: 6 * n].reshape((6, n))
+        dJ = fr[6 * n : 12 * n].reshape((6, n))
+        px, py, pz = fr[12 * n + 3], fr[12 * n + 7], fr[12 * n + 11]
+        vx = vy = vz = 0.0
+        for j in range(n):
+            if supports[s, j] == 0.0:
+                for r in range(6):
+                    J[r, j] = 0.0
+                    dJ[r, j] = 0.0
+                continue
+            wx, wy, wz = joint_J[3, j], joint_J[4, j], joint_J[5, j]
+            J[0, j] = joint_J[0, j] - (py * wz - pz * wy)
+            J[1, j] = joint_J[1, j] - (pz * wx - px * wz)
+            J[2, j] = joint_J[2, j] - (px * wy - py * wx)
+            J[3, j], J[4, j], J[5, j] = wx, wy, wz
+            vx += J[0, j] * v[j]
+            vy += J[1, j] * v[j]
+            vz += J[2, j] * v[j]
+        for j in range(n):
+            if supports[s, j] == 0.0:
+                continue
+            wx, wy, wz = joint_J[3, j], joint_J[4, j], joint_J[5, j]
+            dwx, dwy, dwz = joint_dJ[3, j], joint_dJ[4, j], joint_dJ[5, j]
+            dJ[0, j] = joint_dJ[0, j] - (py * dwz - pz * dwy) - (vy * wz - vz * wy)
+            dJ[1, j] = joint_dJ[1, j] - (pz * dwx - px * dwz) - (vz * wx - vx * wz)
+            dJ[2, j] = joint_dJ[2, j] - (px * dwy - py * dwx) - (vx * wy - vy * wx)
+            dJ[3, j], dJ[4, j], dJ[5, j] = dwx, dwy, dwz
+
+
+@njit(cache=True)
 def assemble_step(
     tasks_i: np.ndarray, levels_i: np.ndarray, limits_i: np.ndarray, layout: np.ndarray, mode: np.ndarray,
     params: np.ndarray, q: np.ndarray, v: np.ndarray, M_raw: np.ndarray, h: np.ndarray, frames: np.ndarray,
+    joint_J: np.ndarray, joint_dJ: np.ndarray, supports: np.ndarray,
     now: float, dt: float, reg: float, rcond: float, ws: np.ndarray,
 ) -> int:  # pragma: no cover - compiled
     """Assemble one step of a stack into ``ws`` and try its equality-first closed form (module docstring).
@@ -164,7 +214,10 @@ def assemble_step(
         v: Joint velocities [rad/s].
         M_raw: Pinocchio's ``crba`` output.
         h: Pinocchio's ``nonLinearEffects`` [N·m].
-        frames: Per frame slot: ``J`` and ``J̇`` (6 x n each, row-major, world-aligned), the placement (4 x 4 homogeneous, row-major).
+        frames: Per frame slot: ``J`` and ``J̇`` (6 x n each, row-major, world-aligned; written here by
+            :func:`frame_jacobians`), the placement (4 x 4 homogeneous, row-major; the caller's).
+        joint_J, joint_dJ: Pinocchio's ``data.J`` and ``data.dJ`` (``computeJointJacobiansTimeVariation``).
+        supports: Per frame slot, 1.0 on the velocity indices of the joints that move the frame.
         now: The step's time [s] (the shipped references are evaluated here, :mod:`wbc.kernels.reference`).
         dt: Control period [s].
         reg: Null-space regulariser (:data:`wbc.solve.REGULARIZATION`).
@@ -178,6 +231,7 @@ def assemble_step(
         state check names the problem).
     """
     n = v.shape[0]
+    frame_jacobians(joint_J, joint_dJ, supports, v, frames)
     for i in range(n):
         if not (math.isfinite(q[i]) and math.isfinite(v[i])):
             return NOT_FINITE
