@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import wbc
-from wbc.apps.balance import MIN_NORMAL_FORCE, RECOVERED_M, Scenario, run
+from wbc.apps.balance import MIN_NORMAL_FORCE, RECOVERED_M, Scenario, lip_force_bound, run
 from wbc.apps.cli import main
 from wbc.contacts import sole_of
 
@@ -104,6 +104,36 @@ def test_the_go2_takes_a_150_newton_push_for_a_tenth_of_a_second(direction):
     assert figures["com_recovery_s"] < 1.0
     assert log.com_err[-1] < RECOVERED_M
     held(figures)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("direction", [(0.0, 1.0, 0.0), (1.0, 0.0, 0.0)], ids=["lateral", "frontal"])
+def test_the_go2_takes_a_100_newton_push_for_a_fifth_of_a_second(direction):
+    figures, log = run(Scenario(robot="go2", duration=2.5, push_force=100.0, push_duration=0.2,
+                                push_direction=direction, push_start=1.0))
+    print(json.dumps(figures))
+    assert figures["fell"] is False
+    assert figures["max_foot_slip_m"] < 0.02
+    assert figures["com_recovery_s"] is not None
+    assert figures["com_recovery_s"] < 1.0
+    assert log.com_err[-1] < RECOVERED_M
+    held(figures)
+
+
+def test_the_lip_bound_of_a_push_of_some_duration_is_where_the_pendulum_is_caught_at_the_edge():
+    """The closed form against the pendulum integrated: pushed by the bound, its capture point ends at the edge."""
+    mass, omega, h = 16.0, 5.7, 0.16
+    bound = (mass * omega * h, omega, h)
+    for duration in (0.02, 0.1, 0.2, 0.5):
+        force = lip_force_bound(bound, duration)
+        c, dc, steps = 0.0, 0.0, 20000
+        dt = duration / steps
+        for _ in range(steps):  # semi-implicit Euler of c'' = omega^2 (c - h) + F / M, the CoP at the edge
+            dc += dt * (omega**2 * (c - h) + force / mass)
+            c += dt * dc
+        assert c + dc / omega == pytest.approx(h, rel=2e-3)
+    assert lip_force_bound(bound, 1e-4) * 1e-4 == pytest.approx(bound[0], rel=1e-3)  # an impulse: M omega h
+    assert lip_force_bound(bound, 10.0) == pytest.approx(mass * omega**2 * h, rel=1e-6)  # static: M g h / z
 
 
 @pytest.mark.slow

@@ -35,8 +35,10 @@ from wbc.tasks.floating_base import (
 if TYPE_CHECKING:
     from wbc.robots.legged import FloatingBaseRobot
 
-#: The centre of mass's stiffness [N/m] and integral gain [N/(m·s)] per robot.
-COM_STIFFNESS = {"go2": 2000.0, "g1": 3000.0}
+#: The centre of mass's stiffness [N/m] and integral gain [N/(m·s)] per robot. The Go2's 4000 N/m
+#: (2000 before the plant's friction was made stiff) keeps its 100 N, 0.2 s lateral push standing:
+#: at 2000 N/m it fell on that push.
+COM_STIFFNESS = {"go2": 4000.0, "g1": 3000.0}
 COM_INTEGRAL = {"go2": 4000.0, "g1": 6000.0}
 
 #: The QP solver: DAQP called directly. Its dual active set settles the binding friction rows of a
@@ -58,6 +60,9 @@ MIN_NORMAL_FORCE = 5.0
 #: (a 150 N lateral push slid the unloaded feet 7 cm); with it the QP plans the feet back.
 CONTACT_KP = 400.0
 CONTACT_KD = 40.0
+
+#: A foot that moved this far in a run slid, in the sweep's figure [m] (the issue's bound on a push's slip).
+SLID_M = 0.02
 
 #: Back within this distance of its target, the centre of mass has recovered [m].
 RECOVERED_M = 0.005
@@ -494,6 +499,25 @@ def lip_impulse_bound(robot: FloatingBaseRobot, direction: np.ndarray) -> tuple[
     return robot.mass * omega * h, omega, h
 
 
+def lip_force_bound(bound: tuple[float, float, float], duration: float) -> float:
+    r"""The largest constant push of ``duration`` [s] a linear inverted pendulum survives without a step [N].
+
+    ``bound`` is :func:`lip_impulse_bound`'s ``(M omega h, omega, h)``. With
+    the centre of pressure at the support's edge :math:`h` from the start,
+    the capture point :math:`\xi = c + \dot c/\omega` of the pendulum pushed
+    by :math:`F` obeys :math:`\dot\xi = \omega(\xi - h) + F/(M\omega)`; from
+    :math:`\xi(0) = 0` it stays inside (:math:`\xi(T) \le h`) while
+
+    .. math:: F \le M\omega^2 h\, \frac{e^{\omega T}}{e^{\omega T} - 1}.
+
+    A short push tends to the impulse bound :math:`F T \le M\omega h`, a long
+    one to the static :math:`F \le M g h / z_{com}`.
+    """
+    impulse, omega, _ = bound
+    growth = math.exp(omega * duration)
+    return impulse * omega * growth / (growth - 1.0)
+
+
 def sweep(robot_name: str, direction: tuple[float, float, float], forces: list[float], durations: list[float],
           run_s: float = 2.5, push_start: float = 1.0) -> list[dict[str, Any]]:
     """One run per push force and duration; each row the push, the impulse and the run's figures."""
@@ -522,18 +546,27 @@ def write_sweep(rows: list[dict[str, Any]], bound: tuple[float, float, float], f
         writer = csv.DictWriter(stream, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for fell, marker, label in ((False, "o", "survived"), (True, "x", "fell")):
-        pts = [(r["push_duration_s"], r["push_force_n"]) for r in rows if r["fell"] is fell]
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    kinds = (
+        ("stood", "o", "C0", lambda r: not r["fell"] and r["max_foot_slip_m"] < SLID_M),
+        (f"stood, a foot slid {SLID_M * 100:g} cm or more", "s", "C2",
+         lambda r: not r["fell"] and not r["max_foot_slip_m"] < SLID_M),
+        ("fell", "x", "C1", lambda r: r["fell"]),
+    )
+    for label, marker, colour, kind in kinds:
+        pts = [(r["push_duration_s"], r["push_force_n"]) for r in rows if kind(r)]
         if pts:
-            ax.scatter(*zip(*pts, strict=True), marker=marker, label=label)
+            ax.scatter(*zip(*pts, strict=True), marker=marker, color=colour, label=label, zorder=3)
     impulse, _, h = bound
     d = np.linspace(min(r["push_duration_s"] for r in rows) * 0.8, max(r["push_duration_s"] for r in rows) * 1.2, 50)
-    ax.plot(d, impulse / d, "k--", label=f"LIP no-step bound M ω h = {impulse:.1f} N·s (h {h * 100:.1f} cm)")
+    ax.plot(d, impulse / d, "k--", label=f"LIP no-step bound, as an impulse: M ω h = {impulse:.1f} N·s (h {h * 100:.1f} cm)")
+    ax.plot(d, [lip_force_bound(bound, T) for T in d], "k:",
+            label="LIP no-step bound for a push of that duration (capture point at the edge)")
     ax.set_xlabel("push duration [s]")
     ax.set_ylabel("push force [N]")
-    ax.set_title(f"{rows[0]['robot']}: pushes survived without a step")
-    ax.legend(fontsize=8)
+    ax.set_title(f"{rows[0]['robot']}: pushes survived without a step, against the LIP bounds")
+    ax.set_ylim(0.0, 1.5 * max(r["push_force_n"] for r in rows))  # room for the legend above the points
+    ax.legend(fontsize=8, loc="upper right")
     fig.tight_layout()
     fig.savefig(png_path, dpi=110)
     plt.close(fig)

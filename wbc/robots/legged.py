@@ -39,7 +39,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from wbc._validation import vector
+from wbc._validation import scalar, vector
 from wbc.exceptions import TaskDefinitionError, UrdfError
 from wbc.robots.urdf import example_robot_data_urdf, package_roots, resolve_mesh
 
@@ -211,6 +211,7 @@ def legged_from_urdf(
     standing: np.ndarray | None = None,
     dt: float = 0.001,
     friction: float = 0.8,
+    impratio: float = 100.0,
     srdf: str | Path | None = None,
     state: str = "standing",
 ) -> FloatingBaseRobot:
@@ -227,6 +228,14 @@ def legged_from_urdf(
         dt: Control period and the plant's timestep [s].
         friction: Sliding friction of the floor and the feet (MuJoCo's
             ``friction[0]``; a contact takes the larger of its two geoms').
+        impratio: MuJoCo's ratio of frictional to normal constraint impedance
+            (``opt.impratio``). MuJoCo's friction is a soft constraint: at its
+            default 1 a Go2 foot loaded at 0.63 of its friction limit crept
+            3 mm in 50 ms of a 100 N push. Values over 1 make the friction
+            constraints harder than the normal ones, which MuJoCo's
+            documentation describes as preventing slip; 100 is what MuJoCo's
+            model gallery sets for its quadrupeds. The sliding limit itself
+            stays ``friction``.
         srdf: An SRDF file holding the standing pose as a ``group_state``.
         state: That ``group_state``'s name.
 
@@ -258,6 +267,7 @@ def legged_from_urdf(
     compiler = '<mujoco><compiler discardvisual="true" balanceinertia="false" fusestatic="false" strippath="false"/></mujoco>'
     spec = mujoco.MjSpec.from_string(re.sub(r"(<robot[^>]*>)", r"\1" + compiler, text, count=1))
     spec.option.timestep = dt
+    spec.option.impratio = scalar("impratio", impratio, minimum=0.0, strict_minimum=True)
     base = spec.worldbody.first_body()
     base.add_freejoint()
     joint_names = tuple(model.names[j] for j in range(2, model.njoints))
