@@ -29,3 +29,35 @@ def test_the_extra_is_declared():
 
     extras = tomllib.loads((SCRIPT.parent.parent / "pyproject.toml").read_text())["project"]["optional-dependencies"]
     assert extras["peers"] == ["placo>=0.10"]
+
+
+def test_missing_placo_go2_problem_runs_nothing(monkeypatch, capsys, tmp_path):
+    bench_peers = _load()
+    monkeypatch.setitem(sys.modules, "placo", None)
+    assert bench_peers.main(["--problem", "go2-stand", "--steps", "10", "--out", str(tmp_path)]) == 2
+    assert "wbc[peers]" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
+
+
+def test_go2_urdf_adds_one_massless_frame_per_contact():
+    """PlaCo's Go2 has wbc's Go2's joints and inertias, plus a frame at each wbc contact point."""
+    import numpy as np
+    import pinocchio as pin
+
+    from wbc.apps import balance
+
+    bench_peers = _load()
+    robot = balance.load("go2")
+    contacts = balance.balance_controller(robot).contacts
+    model = pin.buildModelFromXML(bench_peers.go2_urdf_text(robot, contacts), pin.JointModelFreeFlyer())
+    assert list(model.names) == list(robot.pin_model.names)
+    q = balance.stance(robot)
+    assert np.allclose(pin.crba(model, model.createData(), q), pin.crba(robot.pin_model, robot.pin_model.createData(), q))
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    ref = robot.pin_model.createData()
+    pin.framesForwardKinematics(robot.pin_model, ref, q)
+    for c in contacts:
+        c.bind(robot.pin_model)
+        expected, _ = c.point(robot.pin_model, ref)
+        assert np.allclose(data.oMf[model.getFrameId(f"{c.name}_contact")].translation, expected, atol=1e-12)
