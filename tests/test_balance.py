@@ -21,7 +21,8 @@ from wbc.contacts import sole_of
 KEYS = [
     "robot", "fell", "max_base_disp_m", "com_err_rms_m", "com_recovery_s", "max_foot_slip_m", "min_normal_force_n",
     "max_friction_ratio", "max_abs_tau_nm", "tau_limit_nm", "joint_limit_violation_rad", "qp_failures",
-    "step_us_p50", "step_us_p99",
+    "step_us_p50", "step_us_p99", "qp_mujoco_normal_gap_rms_n", "qp_mujoco_normal_gap_quiet_max_n",
+    "qp_mujoco_cop_gap_quiet_max_m",
 ]
 
 
@@ -39,6 +40,8 @@ def held(figures):
         (["--push-force", "10", "--push-direction", "0", "0", "0"], "--push-direction"),
         (["--task", "reach"], "--task"),
         (["--log", "forces.txt"], "--log"),
+        (["--figure", "forces.txt"], "--figure"),
+        (["--figure", "forces.png", "--sweep", "out"], "--figure"),
         (["--robot", "go3"], "--robot"),
         (["--push-body", "tail"], "--push-body"),
         (["--duration", "-1"], "--duration"),
@@ -74,6 +77,50 @@ def test_a_short_run_reports_the_keys_and_logs_both_forces(tmp_path, capsys):
         mj = np.array([float(r[f"{foot}_mujoco_fz_n"]) for r in rows])
         assert np.all(qp >= MIN_NORMAL_FORCE - 1e-6)
         assert np.all(mj > 0.0)
+
+
+#: How close the QP's normal force of each foot is to MuJoCo's on the quiet steps: 3 % of the foot's share of the weight.
+QUIET_NORMAL_TOLERANCE = 0.03
+#: How close the soles' centres of pressure are on the quiet steps [m].
+QUIET_COP_TOLERANCE_M = 0.002
+
+
+@pytest.mark.parametrize("robot", ["go2", "g1"])
+def test_the_force_figure_is_written_and_the_normal_forces_agree_on_quiet_steps(robot, tmp_path, capsys):
+    """``--figure``: the PNG is written; on the quiet steps (after the landing) the QP's and MuJoCo's agree.
+
+    The agreement is read from the CSV log (the same steps), foot by foot, and the JSON's figure is its maximum.
+    """
+    from PIL import Image
+
+    from wbc.apps.balance import QUIET_SETTLE_S
+
+    figure, log = tmp_path / "out" / "forces.png", tmp_path / "forces.csv"
+    argv = ["balance", "--robot", robot, "--duration", "0.3", "--json", "--figure", str(figure), "--log", str(log)]
+    assert main(argv) == 0
+    figures = json.loads(capsys.readouterr().out)
+    with Image.open(figure) as image:
+        assert image.format == "PNG"
+        assert image.size[0] > 800
+        assert image.size[1] > 400
+    model = wbc.go2() if robot == "go2" else wbc.g1()
+    share = model.mass * 9.81 / len(model.feet)
+    with log.open() as stream:
+        rows = [r for r in csv.DictReader(stream) if float(r["t_s"]) >= QUIET_SETTLE_S]
+    assert len(rows) == 200
+    worst = 0.0
+    for foot in model.feet:
+        qp = np.array([float(r[f"{foot}_qp_fz_n"]) for r in rows])
+        mj = np.array([float(r[f"{foot}_mujoco_fz_n"]) for r in rows])
+        worst = max(worst, float(np.max(np.abs(qp - mj))))
+    print(f"{robot}: quiet normal forces within {worst:.3f} N ({100 * worst / share:.2f} % of a foot's share)")
+    assert worst <= QUIET_NORMAL_TOLERANCE * share
+    assert figures["qp_mujoco_normal_gap_quiet_max_n"] == pytest.approx(worst, abs=1e-3)  # the CSV's 6 digits
+    assert figures["qp_mujoco_normal_gap_rms_n"] > 0.0
+    if robot == "g1":
+        assert figures["qp_mujoco_cop_gap_quiet_max_m"] <= QUIET_COP_TOLERANCE_M
+    else:
+        assert figures["qp_mujoco_cop_gap_quiet_max_m"] is None  # point feet
 
 
 @pytest.mark.slow

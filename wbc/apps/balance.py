@@ -65,6 +65,12 @@ RECOVERED_M = 0.005
 #: The G1's knees bent for its stance [rad] (straight knees are a singularity of the legs).
 G1_KNEE = 0.6
 
+#: The steps the QP's and MuJoCo's foot forces are compared on (the quiet steps): from
+#: :data:`QUIET_SETTLE_S` on (the first steps land the robot on MuJoCo's soft floor) and out of the
+#: push and the :data:`QUIET_AFTER_PUSH_S` after it [s].
+QUIET_SETTLE_S = 0.1
+QUIET_AFTER_PUSH_S = 0.5
+
 #: The G1's hand for the reach task, and how far ahead it reaches [m].
 G1_HAND = "left_wrist_yaw_link"
 REACH_AHEAD_M = 0.2
@@ -210,6 +216,31 @@ class LeggedSim:
         return out
 
 
+    def foot_wrenches(self, points: np.ndarray) -> np.ndarray:
+        """The floor's wrench on each foot about ``points`` (``(n_feet, 3)``, world) of the step just taken, ``(n_feet, 6)``.
+
+        Force then moment, world axes [N, N·m]: every contact's force (``mj_contactForce``) and its
+        moment about the foot's point, so a sole's centre of pressure can be compared with the QP's.
+        """
+        m, d = self.model, self.data
+        out = np.zeros((len(self._feet), 6))
+        wrench = np.zeros(6)
+        for i in range(d.ncon):
+            contact = d.contact[i]
+            mujoco.mj_contactForce(m, d, i, wrench)  # on geom2 from geom1, in the contact frame
+            world = contact.frame.reshape(3, 3).T @ wrench[:3]
+            b1, b2 = m.geom_bodyid[contact.geom1], m.geom_bodyid[contact.geom2]
+            if b1 == 0 and b2 in self._feet:
+                foot, f = self._feet.index(b2), world
+            elif b2 == 0 and b1 in self._feet:
+                foot, f = self._feet.index(b1), -world
+            else:
+                continue
+            out[foot, :3] += f
+            out[foot, 3:] += np.cross(contact.pos - points[foot], f)
+        return out
+
+
 class Push(Hook):
     """A constant force on one body from ``start`` for ``duration`` seconds."""
 
@@ -244,6 +275,13 @@ class BalanceLog(Hook):
     joints: list[np.ndarray] = field(default_factory=list)
     step_us: list[float] = field(default_factory=list)
     hand_err: list[float] = field(default_factory=list)
+    #: Each foot's wrench, world axes, about its contact point (a sole's centre) [N, N·m]: the QP's
+    #: (a point contact's moment NaN) and MuJoCo's, on the same steps.
+    qp_wrenches: list[np.ndarray] = field(default_factory=list)
+    mj_wrenches: list[np.ndarray] = field(default_factory=list)
+    #: Each sole's centre of pressure in its frame ``(n_feet, 2)`` [m] (NaN for a point foot): the QP's and MuJoCo's.
+    qp_cop: list[np.ndarray] = field(default_factory=list)
+    mj_cop: list[np.ndarray] = field(default_factory=list)
 
     def before(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray) -> None:
         """Record the feet where they are at this step."""
@@ -268,11 +306,35 @@ class BalanceLog(Hook):
                 forces[i] = c.forces[contact.name][:3]
         self.qp_forces.append(forces)
         self.mj_forces.append(runner.sim.foot_forces())
+        self._record_wrenches(runner, state)
         self.tau.append(tau.copy())
         self.joints.append(q[7:].copy())
         self.step_us.append(compute_us)
         if self.hand_task is not None and state is not None and self.hand_task.target is not None:
             self.hand_err.append(float(np.linalg.norm(self.hand_task.position(state) - self.hand_task.target)))
+
+    def _record_wrenches(self, runner: Runner, state: Any) -> None:
+        """Both sides' wrenches about each contact's point, and the soles' centres of pressure."""
+        c = self.controller
+        n = len(c.contacts)
+        qp, cop_qp, cop_mj = np.full((n, 6), np.nan), np.full((n, 2), np.nan), np.full((n, 2), np.nan)
+        points = np.full((n, 3), np.nan)
+        if state is not None:
+            for i, contact in enumerate(c.contacts):
+                points[i] = contact.point(state.model, state.data)[0]
+        mj = runner.sim.foot_wrenches(np.nan_to_num(points))
+        for i, contact in enumerate(c.contacts):
+            f = c.forces.get(contact.name)
+            if f is not None:
+                qp[i, : f.shape[0]] = f
+            if contact.size == 6:
+                if f is not None:
+                    cop_qp[i] = contact.centre_of_pressure(f)  # type: ignore[attr-defined]
+                cop_mj[i] = contact.centre_of_pressure(mj[i])  # type: ignore[attr-defined]
+        self.qp_wrenches.append(qp)
+        self.mj_wrenches.append(mj)
+        self.qp_cop.append(cop_qp)
+        self.mj_cop.append(cop_mj)
 
     def write_csv(self, path: str, feet: tuple[str, ...]) -> None:
         """The QP's and MuJoCo's forces per foot on the same steps, with the base and the CoM error."""
@@ -360,11 +422,12 @@ def render_balance_video(robot: FloatingBaseRobot, frames: Frames, push: Push, p
 
 
 def run(scenario: Scenario, log: str | None = None, video: str | None = None,
-        fps: float = 25.0) -> tuple[dict[str, Any], BalanceLog]:
+        fps: float = 25.0, figure: str | None = None) -> tuple[dict[str, Any], BalanceLog]:
     """Run ``scenario``; return the figures (the ``wbc balance --json`` keys) and the log.
 
     With ``video`` (``.mp4`` or ``.gif``) the run is rendered offscreen afterwards, ``fps``
-    frames per second of simulated time.
+    frames per second of simulated time. With ``figure`` (``.png``, ``.svg`` or ``.pdf``) the
+    QP's and MuJoCo's foot forces are plotted against time (:func:`write_force_figure`).
 
     Raises:
         TaskDefinitionError: A bad setting (unknown robot or body, a zero push direction, ...).
@@ -393,6 +456,8 @@ def run(scenario: Scenario, log: str | None = None, video: str | None = None,
     runner.run(runner.steps_for(scenario.duration))
     if log is not None:
         figures.write_csv(log, robot.feet)
+    if figure is not None:
+        write_force_figure(robot, figures, scenario, figure)
     if frames is not None:
         push_text = (f"{scenario.push_force:g} N for {scenario.push_duration:g} s" if scenario.push_force > 0.0
                      else "no push")
@@ -461,7 +526,130 @@ def summarise(robot: FloatingBaseRobot, controller: ContactQPController, log: Ba
         "qp_failures": int(controller.qp_failures),
         "step_us_p50": float(np.percentile(us, 50)),
         "step_us_p99": float(np.percentile(us, 99)),
+        **force_agreement(log, scenario),
     }
+
+
+def quiet_steps(t: np.ndarray, scenario: Scenario) -> np.ndarray:
+    """Which steps are quiet (:data:`QUIET_SETTLE_S`, :data:`QUIET_AFTER_PUSH_S`): a boolean per step."""
+    quiet = t >= QUIET_SETTLE_S
+    if scenario.push_force > 0.0 and scenario.push_duration > 0.0:
+        end = scenario.push_start + scenario.push_duration + QUIET_AFTER_PUSH_S
+        quiet &= (t < scenario.push_start) | (t >= end)
+    return quiet
+
+
+def force_agreement(log: BalanceLog, scenario: Scenario) -> dict[str, float | None]:
+    """The QP's foot forces against MuJoCo's on the same steps (``wbc balance --json``'s ``qp_mujoco_*`` keys).
+
+    ``qp_mujoco_normal_gap_rms_n``: the rms over every step and foot of the difference of the
+    normal forces [N]; ``qp_mujoco_normal_gap_quiet_max_n``: its largest on the quiet steps
+    (:func:`quiet_steps`; ``None`` if none); ``qp_mujoco_cop_gap_quiet_max_m``: the largest
+    distance between the soles' centres of pressure on the quiet steps (``None`` for point feet).
+    """
+    t = np.array(log.t)
+    qp, mj = np.array(log.qp_wrenches), np.array(log.mj_wrenches)
+    if not t.size:
+        return {"qp_mujoco_normal_gap_rms_n": None, "qp_mujoco_normal_gap_quiet_max_n": None,
+                "qp_mujoco_cop_gap_quiet_max_m": None}
+    gap = np.abs(qp[:, :, 2] - mj[:, :, 2])
+    quiet = quiet_steps(t, scenario)
+    cop = np.linalg.norm(np.array(log.qp_cop) - np.array(log.mj_cop), axis=2)
+    soles = ~np.all(np.isnan(cop), axis=0)
+    return {
+        "qp_mujoco_normal_gap_rms_n": float(np.sqrt(np.nanmean(gap**2))),
+        "qp_mujoco_normal_gap_quiet_max_n": float(np.nanmax(gap[quiet])) if quiet.any() else None,
+        "qp_mujoco_cop_gap_quiet_max_m": (float(np.nanmax(cop[quiet][:, soles])) if quiet.any() and soles.any()
+                                          else None),
+    }
+
+
+def write_force_figure(robot: FloatingBaseRobot, log: BalanceLog, scenario: Scenario, path: str) -> str:
+    r"""Plot, per foot, the QP's and MuJoCo's normal and tangential forces against time; write ``path``.
+
+    One column per foot. Rows: the normal force [N]; the tangential force [N] with the QP's cone
+    edge :math:`\mu f_n`; for a sole, its centre of pressure along the sole and across it [mm]
+    (in the sole's frame). The push's window is shaded. MuJoCo's forces are ``mj_contactForce``'s
+    on the step the QP's torque was applied.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    contacts = log.controller.contacts
+    t = np.array(log.t)
+    qp, mj = np.array(log.qp_wrenches), np.array(log.mj_wrenches)
+    qp_cop, mj_cop = np.array(log.qp_cop) * 1e3, np.array(log.mj_cop) * 1e3
+    soles = any(c.size == 6 for c in contacts)
+    rows = 4 if soles else 2
+    n = len(contacts)
+    fig, axes = plt.subplots(rows, n, figsize=(max(3.4 * n + 1.0, 9.0), 2.1 * rows + 1.4), sharex=True, squeeze=False)
+    qp_style = {"color": "tab:blue", "lw": 2.6, "alpha": 0.55, "label": "contact QP (planned)"}
+    mj_style = {"color": "black", "lw": 0.9, "ls": "--", "label": "MuJoCo (mj_contactForce)"}
+    push_end = scenario.push_start + scenario.push_duration
+    pushed = scenario.push_force > 0.0 and scenario.push_duration > 0.0
+    for i, contact in enumerate(contacts):
+        mu = contact.mu
+        series = [
+            (qp[:, i, 2], mj[:, i, 2], "normal force [N]"),
+            (np.linalg.norm(qp[:, i, :2], axis=1), np.linalg.norm(mj[:, i, :2], axis=1), "tangential force [N]"),
+        ]
+        if soles:
+            series += [(qp_cop[:, i, 0], mj_cop[:, i, 0], "CoP along the sole [mm]"),
+                       (qp_cop[:, i, 1], mj_cop[:, i, 1], "CoP across the sole [mm]")]
+        for r, (a, b, label) in enumerate(series):
+            ax = axes[r][i]
+            if pushed:
+                ax.axvspan(scenario.push_start, push_end, color="tab:red", alpha=0.15, lw=0,
+                           label=f"push {scenario.push_force:g} N, {scenario.push_duration:g} s")
+            ax.plot(t, a, **qp_style)
+            ax.plot(t, b, **mj_style)
+            if r == 1:
+                ax.plot(t, mu * qp[:, i, 2], color="tab:gray", lw=0.8, ls=":", label=f"QP's cone edge μ f_n (μ {mu:g})")
+            if r >= 2 and contact.size == 6:
+                half = contact.half_length if r == 2 else contact.half_width  # type: ignore[attr-defined]
+                ax.axhline(1e3 * half, color="tab:gray", lw=0.8, ls="-.", label="the QP's sole edges")
+                ax.axhline(-1e3 * half, color="tab:gray", lw=0.8, ls="-.")
+            ax.grid(True, alpha=0.3)
+            if i == 0:
+                ax.set_ylabel(label)
+        axes[0][i].set_title(contact.name, fontsize=10)
+        axes[-1][i].set_xlabel("t [s]")
+    # The axes' scales from the quiet and pushed steps, not the landing's first steps.
+    settled = t >= min(QUIET_SETTLE_S, t[-1]) if t.size else t
+    for r in range(rows):
+        values = np.concatenate([np.asarray(line.get_ydata(), dtype=float)[settled] for ax in axes[r]
+                                 for line in ax.get_lines() if len(line.get_ydata()) == len(t)]
+                                + [np.asarray(line.get_ydata(), dtype=float) for ax in axes[r]
+                                   for line in ax.get_lines() if len(line.get_ydata()) != len(t)])
+        values = values[np.isfinite(values)]
+        if values.size:
+            lo, hi = float(values.min()), float(values.max())
+            pad = 0.08 * max(hi - lo, 1e-3)
+            for ax in axes[r]:
+                ax.set_ylim(lo - pad, hi + pad)
+    handles, labels = axes[1][0].get_legend_handles_labels()
+    if soles:
+        h2, l2 = axes[2][0].get_legend_handles_labels()
+        handles, labels = handles + [h for h, x in zip(h2, l2, strict=True) if x not in labels], \
+            labels + [x for x in l2 if x not in labels]
+    fig.legend(handles, labels, loc="lower center", ncol=3 if soles else len(labels), fontsize=8, frameon=False)
+    push_text = (f"a {scenario.push_force:g} N push for {scenario.push_duration:g} s at {scenario.push_start:g} s"
+                 if pushed else "no push")
+    agreement = force_agreement(log, scenario)
+    quiet = agreement["qp_mujoco_normal_gap_quiet_max_n"]
+    fig.suptitle(f"{robot.name}: the contact QP's planned foot forces against MuJoCo's on the same steps, "
+                 f"{push_text}\n(axes scaled after the first {QUIET_SETTLE_S:g} s, the landing"
+                 + (f"; quiet steps: normal forces within {quiet:.2f} N)" if quiet is not None else ")"),
+                 fontsize=10)
+    fig.tight_layout(rect=(0.0, 0.05 if soles else 0.06, 1.0, 1.0))
+    import os
+
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def lip_impulse_bound(robot: FloatingBaseRobot, direction: np.ndarray) -> tuple[float, float, float]:

@@ -41,6 +41,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
     p.add_argument("--log", metavar="FILE.csv",
                    help="write the QP's and MuJoCo's contact forces per foot on every step (CSV)")
+    p.add_argument("--figure", metavar="FILE.png",
+                   help="plot the QP's and MuJoCo's foot forces against time, per foot (normal, tangential; a "
+                   "sole's centre of pressure), the push shaded (.png, .svg or .pdf)")
     p.add_argument("--video", metavar="FILE.mp4|FILE.gif",
                    help="render the run offscreen to a video (the camera follows the base; the push as a red arrow)")
     p.add_argument("--video-fps", type=positive, default=25.0, help="video frames per second (default: 25)")
@@ -66,10 +69,15 @@ def cmd_balance(args: argparse.Namespace) -> int:
         return _fail("--task", f"reach is the G1's task, not the {args.robot}'s (use --robot g1)")
     if args.log is not None and not str(args.log).endswith(".csv"):
         return _fail("--log", f"must name a .csv file, got {args.log!r}")
+    if args.figure is not None and not str(args.figure).endswith((".png", ".svg", ".pdf")):
+        return _fail("--figure", f"must name a .png, .svg or .pdf file, got {args.figure!r}")
+    if args.figure is not None and args.sweep is not None:
+        return _fail("--figure", "plots one run: --sweep writes its own figure")
     if args.push_force > 0.0 and args.push_start >= args.duration:
         return _fail("--push-start", f"must be before the end of the run ({args.duration:g} s), got {args.push_start:g}")
     try:
         check_output("--log", args.log)
+        check_output("--figure", args.figure)
         check_output("--video", args.video)
         if args.video is not None:
             from wbc.apps.video import check_video
@@ -112,7 +120,7 @@ def cmd_balance(args: argparse.Namespace) -> int:
         push_direction=tuple(float(x) for x in direction), push_start=args.push_start,
         push_duration=args.push_duration, push_body=args.push_body, task=args.task,
     )
-    figures, log = run(scenario, args.log, args.video, args.video_fps)
+    figures, log = run(scenario, args.log, args.video, args.video_fps, figure=args.figure)
     if args.json:
         print(json.dumps(json_safe(figures), allow_nan=False))
         return 0
@@ -130,6 +138,10 @@ def cmd_balance(args: argparse.Namespace) -> int:
     print(f"  joint limit violation    {figures['joint_limit_violation_rad']:.4f} rad")
     print(f"  QP failures              {figures['qp_failures']}")
     print(f"  step                     p50 {figures['step_us_p50']:.0f} us, p99 {figures['step_us_p99']:.0f} us")
+    quiet, cop = figures["qp_mujoco_normal_gap_quiet_max_n"], figures["qp_mujoco_cop_gap_quiet_max_m"]
+    print(f"  QP vs MuJoCo normal force rms {figures['qp_mujoco_normal_gap_rms_n']:.2f} N, quiet steps max "
+          + ("-" if quiet is None else f"{quiet:.2f} N")
+          + ("" if cop is None else f"; centre of pressure quiet max {cop * 1e3:.2f} mm"))
     sizes = log.controller.sizes
     print(f"  QP size                  {sizes['variables']} variables, {sizes['equalities']} equalities "
           f"(eliminated), {sizes['inequalities']} inequalities")
@@ -139,4 +151,6 @@ def cmd_balance(args: argparse.Namespace) -> int:
         print(f"  log written to {args.log}")
     if args.video:
         print(f"  video written to {args.video}")
+    if args.figure:
+        print(f"  figure written to {args.figure}")
     return 0
