@@ -508,6 +508,37 @@ def replay_go2(controllers: dict[str, Any], log: Any, wbc_name: str,
     return out
 
 
+def time_go2(controllers: dict[str, Any], log: Any, passes: int,
+             wbc_name: str) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """:func:`time_all` on the Go2's states, and the contact QP's own phases (``phase_us``) of each timed call.
+
+    The phases are read after the timed call, outside it.
+    """
+    names = list(controllers)
+    n = len(log.t)
+    times: dict[str, list[int]] = {name: [] for name in names}
+    phases: dict[str, list[float]] = {}
+    for _ in range(passes):
+        for c in controllers.values():
+            if hasattr(c, "reset"):
+                c.reset()
+                c.start(log.q[0], log.qd[0])
+        for k in range(n):
+            q, v, t = log.q[k], log.qd[k], float(log.t[k])
+            for i in range(len(names)):
+                name = names[(k + i) % len(names)]
+                c = controllers[name]
+                start = time.perf_counter_ns()
+                c(q, v, t)
+                elapsed = time.perf_counter_ns() - start
+                if k >= WARMUP:
+                    times[name].append(elapsed)
+                    if name == wbc_name:
+                        for key, us in c.phase_us.items():
+                            phases.setdefault(key, []).append(us)
+    return {name: np.array(v) * 1e-3 for name, v in times.items()}, {k: np.array(v) for k, v in phases.items()}
+
+
 def main_go2(args: Any, argv: list[str] | None) -> int:
     """``--problem go2-stand``: PlaCo beside wbc's contact QP and the closed form on a pushed Go2's recorded states."""
     import importlib.metadata
@@ -533,14 +564,18 @@ def main_go2(args: Any, argv: list[str] | None) -> int:
         closed_name: ContactInverseDynamics(robot, target=balance.stance(robot)),
         placo_min: PlacoGo2(robot, wbc_ctrl, q0, *level0, min_normal=True),
     }
-    torques = replay_go2(controllers, log, wbc_name, (placo_name, placo_min))
+    # Checked, not timed: PlaCo with level 0 as hard tasks, the nearest to the strict priority where it is feasible.
+    placo_hard = "PlaCo, level 0 hard"
+    checked = {**controllers, placo_hard: PlacoGo2(robot, wbc_ctrl, q0, 1.0, True, args.torque_cost, False)}
+    torques = replay_go2(checked, log, wbc_name, (placo_name, placo_min))
     paths = torques.pop("_path")
     wbc_f = torques.pop("_wbc_forces")
     placo_f = torques.pop("_placo_forces")
     wbc_tau = torques[wbc_name]
     free = paths == "kkt"
     push = (log.t >= GO2_PUSH_START_S) & (log.t < GO2_PUSH_START_S + GO2_PUSH_S)
-    failures = {name: controllers[name].failures for name in (placo_name, placo_min)}
+    failures = {name: checked[name].failures for name in (placo_name, placo_min, placo_hard)}
+    solved = np.all(np.isfinite(torques[placo_hard]), axis=1)
     check = {
         "wbc replay vs the recorded run": difference(wbc_tau, log.tau),
         "PlaCo vs wbc, all steps": difference(torques[placo_name], wbc_tau),
@@ -551,6 +586,9 @@ def main_go2(args: Any, argv: list[str] | None) -> int:
         "PlaCo min normal force emulated vs wbc, all steps": difference(torques[placo_min], wbc_tau),
         "PlaCo min normal force emulated vs wbc, steps an inequality binds": difference(
             torques[placo_min], wbc_tau, ~free),
+        "PlaCo level 0 hard vs wbc, steps no inequality binds": difference(torques[placo_hard], wbc_tau, free & solved),
+        "PlaCo level 0 hard vs wbc, steps an inequality binds and PlaCo solves": difference(
+            torques[placo_hard], wbc_tau, ~free & solved),
         "closed form vs wbc, steps no inequality binds": difference(torques[closed_name], wbc_tau, free),
     }
     force_check = {
@@ -583,15 +621,20 @@ def main_go2(args: Any, argv: list[str] | None) -> int:
     timed = {name: controllers[name] for name in (placo_name, wbc_name, closed_name, placo_min)}
     print(f"timing {len(timed)} controllers on {len(log.t)} states, {args.passes} passes, interleaved ...",
           file=sys.stderr)
-    times = time_all(timed, log, log.q[0], log.qd[0], args.passes)
+    times, phases = time_go2(timed, log, args.passes, wbc_name)
     closed = float(np.median(times[closed_name]))
     placo = float(np.median(times[placo_name]))
+    # The timed steps in time_all's order (each pass, the steps after the warm-up): which were wbc's closed form.
+    free_timed = np.tile(free[WARMUP:], args.passes)
     rows = [
         {"controller": name, "p50_us": float(np.median(t)), "p99_us": float(np.percentile(t, 99)),
          "ratio_to_closed_form": float(np.median(t)) / closed, "ratio_to_placo": float(np.median(t)) / placo,
+         "p50_us_steps_no_inequality_binds": float(np.median(t[free_timed])),
+         "p50_us_steps_an_inequality_binds": float(np.median(t[~free_timed])) if (~free_timed).any() else None,
          "calls": int(t.size)}
         for name, t in times.items()
     ]
+    wbc_phases = {key: float(np.median(v)) for key, v in phases.items()}
     command = "python benchmarks/bench_peers.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
     result = {
         "command": command.strip(),
@@ -611,6 +654,8 @@ def main_go2(args: Any, argv: list[str] | None) -> int:
         "check_force_diff_n": force_check,
         "rows": rows,
         "wbc_p50_over_placo_p50": float(np.median(times[wbc_name])) / placo,
+        "wbc_p50_at_most_placo_p50": bool(float(np.median(times[wbc_name])) <= placo),
+        "wbc_phase_p50_us": wbc_phases,
     }
     md = to_markdown_go2(result)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -631,11 +676,22 @@ def to_markdown_go2(r: dict[str, Any]) -> str:
          f"{m['cpu']}, {m['cores']} cores, load {m.get('load_average_1min')}; wbc {v.get('wbc_commit')}, "
          f"placo {v['placo']}, pinocchio {v.get('pinocchio')}."),
         "",
-        "| controller | p50 [µs] | p99 [µs] | p50 / closed form | p50 / PlaCo |",
-        "| --- | ---: | ---: | ---: | ---: |",
+        ("| controller | p50 [µs] | p99 [µs] | p50 / closed form | p50 / PlaCo | p50, steps no inequality binds [µs] "
+        "| p50, steps one binds [µs] |"),
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
-    lines += [f"| {row['controller']} | {row['p50_us']:.1f} | {row['p99_us']:.1f} | "
-              f"{row['ratio_to_closed_form']:.2f} | {row['ratio_to_placo']:.2f} |" for row in r["rows"]]
+    for row in r["rows"]:
+        bound = row["p50_us_steps_an_inequality_binds"]
+        lines.append(f"| {row['controller']} | {row['p50_us']:.1f} | {row['p99_us']:.1f} | "
+                     f"{row['ratio_to_closed_form']:.2f} | {row['ratio_to_placo']:.2f} | "
+                     f"{row['p50_us_steps_no_inequality_binds']:.1f} | "
+                     + ("" if bound is None else f"{bound:.1f}") + " |")
+    lines += [
+        "",
+        (f"wbc's p50 over PlaCo's: {r['wbc_p50_over_placo_p50']:.2f} (the issue asks at most 1: "
+         + ("met" if r["wbc_p50_at_most_placo_p50"] else "not met") + "). The contact QP's own phases, p50: "
+         + ", ".join(f"{k} {v:.1f} µs" for k, v in r["wbc_phase_p50_us"].items()) + "."),
+    ]
     lines += [
         "",
         (f"PlaCo's set-up (from wbc's balance controller): CoM task kp {s['com_kp']:.1f} 1/s², kd {s['com_kd']:.1f} "
