@@ -108,7 +108,9 @@ def test_the_go2_stands_on_the_forces_mujoco_finds():
     base, toes, ours, theirs, torques = stand(ContactInverseDynamics(r), 5.0)
     drift = np.max(np.linalg.norm(base - base[0], axis=1))
     slip = np.max(np.linalg.norm(toes[:, :, :2] - toes[0, :, :2], axis=2))
-    assert drift < 1e-3, f"base drift {drift * 1e3:.2f} mm over 5 s"  # measured 0.79 mm (the stance settling)
+    # Measured 1.41 mm: the stance settling into MuJoCo's soft floor (0.79 mm with the soft pyramidal friction
+    # the plant had before; the contact QP's CoM feedback holds its base within 0.3 mm on the same plant).
+    assert drift < 2e-3, f"base drift {drift * 1e3:.2f} mm over 5 s"
     assert slip < 3e-3, f"foot slip {slip * 1e3:.2f} mm"
     assert np.all(np.abs(torques) <= r.tau_max)
     late = slice(len(base) // 2, None)  # settled: the second half

@@ -66,8 +66,12 @@ NATIVE_DAQP = "daqp-native"
 #: Relative size of the null-space regulariser.
 REGULARIZATION = 1e-6
 
-#: Iteration budget of a level's native proxsuite solve (outer and inner).
-PROXSUITE_MAX_ITER = 200
+#: Iteration budget of a level's native proxsuite solve (outer and inner). A solve that runs out of it
+#: goes to the second opinion. 200 iterations cost about 2.9 ms on a 7-joint level, and the solves
+#: that took more than 60 (1.4 % of the osc-2task stack's, 0.2 % of osc-3level's, replaying the lab's
+#: states) mostly ran out at 200 anyway: at 60 the CPU p99 of the proxsuite bench rows osc-2task,
+#: osc-3level and osc-limits fell from 4.0, 1.9 and 3.4 ms to 1.4, 1.6 and 1.8 ms, same failures.
+PROXSUITE_MAX_ITER = 60
 
 #: Iteration budget of the one-QP equality-first attempt.
 EQUALITY_FIRST_MAX_ITER = 30

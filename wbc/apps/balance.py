@@ -35,11 +35,11 @@ from wbc.tasks.floating_base import (
 if TYPE_CHECKING:
     from wbc.robots.legged import FloatingBaseRobot
 
-#: The centre of mass's stiffness [N/m] and integral gain [N/(m·s)] per robot. The Go2's 4000 N/m
-#: (2000 before the plant's friction was made stiff) keeps its 100 N, 0.2 s lateral push standing:
-#: at 2000 N/m it fell on that push.
-COM_STIFFNESS = {"go2": 4000.0, "g1": 3000.0}
-COM_INTEGRAL = {"go2": 4000.0, "g1": 6000.0}
+#: The centre of mass's stiffness [N/m] and integral gain [N/(m·s)] per robot. The Go2's 6000 N/m
+#: (2000 before the plant's friction was made stiff, impratio 100) keeps its 100 N, 0.2 s lateral
+#: push standing: at 2000 N/m it fell on that push, at 4000 N/m it stood but took 1.04 s to recover.
+COM_STIFFNESS = {"go2": 6000.0, "g1": 3000.0}
+COM_INTEGRAL = {"go2": 6000.0, "g1": 6000.0}
 
 #: The QP solver: DAQP called directly. Its dual active set settles the binding friction rows of a
 #: push exactly; proxsuite took up to 0.7 s on some G1 steps of a 100 N push (its budget, then the

@@ -212,6 +212,7 @@ def legged_from_urdf(
     dt: float = 0.001,
     friction: float = 0.8,
     impratio: float = 100.0,
+    cone: str = "elliptic",
     srdf: str | Path | None = None,
     state: str = "standing",
 ) -> FloatingBaseRobot:
@@ -233,9 +234,14 @@ def legged_from_urdf(
             default 1 a Go2 foot loaded at 0.63 of its friction limit crept
             3 mm in 50 ms of a 100 N push. Values over 1 make the friction
             constraints harder than the normal ones, which MuJoCo's
-            documentation describes as preventing slip; 100 is what MuJoCo's
-            model gallery sets for its quadrupeds. The sliding limit itself
-            stays ``friction``.
+            documentation describes as preventing slip. The sliding limit
+            itself stays ``friction``.
+        cone: MuJoCo's friction cone, ``"elliptic"`` (Coulomb's) or
+            ``"pyramidal"`` (``opt.cone``). With ``impratio`` 100 a pyramidal
+            cone made the Go2's loaded feet lose their normal force for single
+            steps under a push (9-13 steps of a run, the QP planning 20 N and
+            more); the elliptic cone with ``impratio`` 100 (what MuJoCo's
+            model gallery sets for its quadrupeds) did not.
         srdf: An SRDF file holding the standing pose as a ``group_state``.
         state: That ``group_state``'s name.
 
@@ -268,6 +274,11 @@ def legged_from_urdf(
     spec = mujoco.MjSpec.from_string(re.sub(r"(<robot[^>]*>)", r"\1" + compiler, text, count=1))
     spec.option.timestep = dt
     spec.option.impratio = scalar("impratio", impratio, minimum=0.0, strict_minimum=True)
+    cones = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}
+    if cone not in cones:
+        msg = f"cone must be one of {sorted(cones)}, got {cone!r}"
+        raise TaskDefinitionError(msg)
+    spec.option.cone = cones[cone]
     base = spec.worldbody.first_body()
     base.add_freejoint()
     joint_names = tuple(model.names[j] for j in range(2, model.njoints))
