@@ -38,6 +38,7 @@ import numpy as np
 
 from wbc._kernels import null_projector
 from wbc._validation import nonnegative_vector, scalar, vector
+from wbc.compiled_contact import CLOSED_FORM, REFERENCE, CompiledContactQP, why_not_compiled
 from wbc.contacts import Contact
 from wbc.controller import Controller, StepResult
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError
@@ -128,6 +129,10 @@ class ContactQPController(Controller):
         joint_limit_horizon: :math:`T` of the joint-position rows [s]: each
             actuated joint's acceleration keeps :math:`q + \dot q T + \ddot q T^2/2`
             within its range; ``None`` for no such rows.
+        compiled: Run the compiled step (:mod:`wbc.compiled_contact`) when every
+            task and contact has a compiled form; ``False`` for the numpy path
+            alone (the reference). :attr:`compiled_reason` says why a
+            controller runs the numpy path.
 
     Fallback chain: when the QP fails (no solution, a torque beyond its limit
     or not finite), the same QP without its soft rows (the joint positions,
@@ -155,6 +160,7 @@ class ContactQPController(Controller):
         safe_damping: Any = 1.0,
         name: str = "contact-qp",
         joint_limit_horizon: float | None = JOINT_LIMIT_HORIZON,
+        compiled: bool = True,
     ) -> None:
         if not isinstance(stack, Stack):
             msg = f"stack must be a wbc.Stack (wbc.Stack(robot, limits=[])), got {type(stack).__name__}"
@@ -191,15 +197,52 @@ class ContactQPController(Controller):
         )
         self._data = robot.pin_model.createData()
         self._layout: tuple[str, ...] = ()
-        self.forces: dict[str, np.ndarray] = {}
+        self._forces: dict[str, np.ndarray] | None = {}
+        self._force_source: tuple[tuple[Contact, ...], tuple[slice, ...], np.ndarray] | None = None
+        self._state: FloatingState | None = None
+        self._state_source: tuple[np.ndarray, np.ndarray] | None = None
+        self._path: str | None = None
+        reason = "" if compiled else "compiled=False"
+        reason = reason or why_not_compiled(robot, list(stack.tasks), self.contacts)
+        #: Why the numpy path runs this controller ('' when the compiled step does).
+        self.compiled_reason = reason
+        self.compiled: CompiledContactQP | None = (
+            None if reason else CompiledContactQP(robot, self.qp.levels, self.contacts, self.joint_limit_horizon)
+        )
         self.last_ddq = np.zeros(robot.nv)
         self.last_x = np.zeros(robot.nv)
-        self.last_state: FloatingState | None = None
         self.status = ControlStatus()
         self.sizes = {"variables": 0, "equalities": 0, "inequalities": 0}
         self.fallbacks = {"relaxed": 0, "brake": 0}
         self.phase_us: dict[str, float] = {}
         self._last_tau = np.zeros(robot.na)
+
+    @property
+    def forces(self) -> dict[str, np.ndarray]:
+        """The last step's force of each active contact by name (world axes; a sole's wrench about its centre)."""
+        if self._forces is None and self._force_source is not None:
+            contacts, slices, x = self._force_source
+            self._forces = {c.name: x[s].copy() for c, s in zip(contacts, slices, strict=True)}
+        return self._forces if self._forces is not None else {}
+
+    @forces.setter
+    def forces(self, value: dict[str, np.ndarray]) -> None:
+        self._forces = value
+        self._force_source = None
+
+    @property
+    def last_state(self) -> FloatingState | None:
+        """The :class:`~wbc.floating_state.FloatingState` of the last step (made on demand after a compiled step)."""
+        if self._state is None and self._state_source is not None:
+            q, v = self._state_source
+            self._state = FloatingState(self.robot, self.robot.pin_model.createData(), q, v, self.contacts)
+            self._state_source = None
+        return self._state
+
+    @last_state.setter
+    def last_state(self, value: FloatingState | None) -> None:
+        self._state = value
+        self._state_source = None
 
     def contact(self, name: str) -> Contact:
         """The contact named ``name``.
@@ -253,10 +296,18 @@ class ContactQPController(Controller):
 
     @property
     def last_path(self) -> str:
-        """How the last step was solved: ``kkt``, ``equality-first``, ``levels`` or ``brake``."""
+        """How the last step was solved: ``kkt``, ``equality-first``, ``levels``, ``relaxed`` or ``brake``.
+
+        A compiled step's is ``compiled-kkt`` (the kernel's closed form), or
+        ``compiled-equality-first`` / ``compiled-levels`` (the solver on the kernel's assembly).
+        """
         if self.status.rung is not Rung.QP:
             return self.status.level
         info = self.qp.info
+        if self._path is not None:
+            if self._path == "compiled-kkt":
+                return self._path
+            return "compiled-equality-first" if info.equality_first else "compiled-levels"
         if info.equality_first:
             return "kkt" if info.closed_form else "equality-first"
         return "levels"
@@ -342,6 +393,12 @@ class ContactQPController(Controller):
 
     def compute(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
         """Solve the contact QP for a validated state and return the actuated torque [N·m]."""
+        compiled = self.compiled
+        if compiled is not None and compiled.prepare():
+            tau_compiled = self._compute_compiled(compiled, q, v, t)
+            if tau_compiled is not None:
+                return tau_compiled
+        self._path = None
         clock = time.perf_counter_ns
         start = clock()
         state = FloatingState(self.robot, self._data, q, v, self.contacts)
@@ -387,6 +444,71 @@ class ContactQPController(Controller):
             self.last_x = x
             self.last_ddq = x[: state.nv].copy()
             self.forces = {c.name: f for c, f in zip(state.contacts, state.forces(x), strict=True)}
+            self._last_tau = tau
+        self.status = ControlStatus(rung, t, "; ".join(reasons))
+        if rung is not Rung.QP:
+            self.qp_failures += 1
+            self.fallbacks[rung.value] += 1
+        end = clock()
+        self.phase_us = {
+            "dynamics": (after_dynamics - start) * 1e-3, "solve": (solved - after_dynamics) * 1e-3,
+            "total": (end - start) * 1e-3,
+        }
+        return tau
+
+    def _compute_compiled(self, compiled: CompiledContactQP, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray | None:
+        """:meth:`compute` by the compiled step; ``None`` when the kernel hands the step to the numpy path."""
+        clock = time.perf_counter_ns
+        start = clock()
+        if compiled.layout_changed:  # a contact switched: the problem's shape changed, no warm start fits
+            self.qp.reset()
+        code = compiled(q, v, t)
+        if code == REFERENCE:
+            return None
+        after_dynamics = start + int(compiled.dynamics_us * 1e3)
+        reasons: list[str] = []
+        x: np.ndarray | None = None
+        tau: np.ndarray | None = None
+        rung = Rung.QP
+        path = "compiled-kkt"
+        self.sizes = compiled.sizes
+        for attempt in (Rung.QP, Rung.RELAXED):
+            x, tau = None, None
+            if attempt is Rung.RELAXED:
+                code = compiled(q, v, t, relaxed=True)
+            if code == CLOSED_FORM:
+                x, tau = compiled.x.copy(), compiled.tau.copy()
+                path = "compiled-kkt"
+            else:
+                try:
+                    z = self.qp.solve_assembled(*compiled.assembled(), True)
+                except NoSolutionFound as error:
+                    reasons.append(f"{attempt.value}: {error}")
+                    continue
+                x, tau = compiled.finish(z)
+                path = "compiled-solve"
+            if not np.all(np.isfinite(tau)):
+                reasons.append(f"{attempt.value}: the torque is not finite")
+            elif not np.all(np.abs(tau) <= self.robot.tau_max * (1.0 + TORQUE_TOLERANCE)):
+                reasons.append(f"{attempt.value}: the torque exceeds its limits")
+            else:
+                rung = attempt
+                break
+            x, tau = None, None
+        solved = clock()
+        self._state = None
+        self._state_source = compiled.state_arguments
+        self._path = path
+        if x is None or tau is None:
+            rung = Rung.BRAKE
+            tau = np.clip(self._last_tau - self.safe_damping * v[6:], -self.robot.tau_max, self.robot.tau_max)
+            self.forces = {c.name: np.full(c.size, np.nan) for c in compiled.active}
+        else:
+            tau = np.clip(tau, -self.robot.tau_max, self.robot.tau_max)
+            self.last_x = x
+            self.last_ddq = x[: compiled.nv].copy()
+            self._forces = None
+            self._force_source = (compiled.active, compiled.slices, x)
             self._last_tau = tau
         self.status = ControlStatus(rung, t, "; ".join(reasons))
         if rung is not Rung.QP:

@@ -104,6 +104,16 @@ class Contact:
     #: Entries of the contact's force in the decision variables.
     size = 3
 
+    #: Count of changes to any contact's parameters, switch or anchor (the compiled step lays its
+    #: numbers out again when it moves).
+    edits: int = 0
+
+    def __setattr__(self, name: str, value: object) -> None:
+        """Set an attribute; anything but the rows' cache bumps :attr:`edits`."""
+        object.__setattr__(self, name, value)
+        if name != "_rows":
+            Contact.edits += 1
+
     def __init__(
         self,
         frame: str,

@@ -57,7 +57,7 @@ class CoMTask(Task):
         integral_limit: The integral force's bound per axis [N]; default 5 % of the weight.
     """
 
-    volatile_attributes = frozenset({"wrench", "revision", "_integral", "_last_t"})
+    volatile_attributes = frozenset({"wrench", "revision", "_integrator"})
 
     def __init__(self, robot: FloatingBaseRobot, stiffness: Any = 2000.0, damping: Any = None, target: Any = None,
                  integral: float = 0.0, integral_limit: float | None = None) -> None:
@@ -66,8 +66,9 @@ class CoMTask(Task):
         self.integral_limit = (
             0.05 * robot.mass * 9.81 if integral_limit is None else scalar("integral_limit", integral_limit, minimum=0.0)
         )
-        self._integral = np.zeros(3)
-        self._last_t: float | None = None
+        #: The integral force (3) and the time of the last step (NaN: none yet), in one array the
+        #: compiled step updates in place (:meth:`keep_integrator_in`).
+        self._integrator = np.array([0.0, 0.0, 0.0, math.nan])
         self.mass = robot.mass
         self.stiffness = nonnegative_vector("stiffness", stiffness, 3)
         self.damping = (
@@ -83,19 +84,34 @@ class CoMTask(Task):
         self.target_velocity = np.zeros(3) if velocity is None else vector("velocity", velocity, 3)
         self.target_acceleration = np.zeros(3) if acceleration is None else vector("acceleration", acceleration, 3)
 
+    @property
+    def integral_force(self) -> np.ndarray:
+        """The integral term's force now [N] (a copy)."""
+        return self._integrator[:3].copy()
+
+    def keep_integrator_in(self, out: np.ndarray) -> None:
+        """Keep the integrator (integral force xyz, last step's time or NaN) in ``out`` (4 floats) from now on.
+
+        The compiled step (:mod:`wbc.compiled_contact`) updates it there; the numpy path reads the same numbers.
+        """
+        out[:] = self._integrator
+        self._integrator = out
+
     def compute_residual(self, state: FloatingState, t: float) -> Residual:
         """The task's rows on the contact QP's variables at ``state``."""
         if self.target is None:
             self.target = state.com.copy()
         error = self.target - state.com
+        state_ = self._integrator
         if self.integral > 0.0:
-            if self._last_t is not None and t > self._last_t:
-                step = self.integral * error * (t - self._last_t)
-                self._integral = np.clip(self._integral + step, -self.integral_limit, self.integral_limit)
-            elif self._last_t is None or t < self._last_t:  # a new run
-                self._integral = np.zeros(3)
-            self._last_t = t
-        force = self.stiffness * error + self.damping * (self.target_velocity - state.com_velocity) + self._integral
+            last = float(state_[3])
+            if not math.isnan(last) and t > last:
+                step = self.integral * error * (t - last)
+                state_[:3] = np.clip(state_[:3] + step, -self.integral_limit, self.integral_limit)
+            elif math.isnan(last) or t < last:  # a new run
+                state_[:3] = 0.0
+            state_[3] = t
+        force = self.stiffness * error + self.damping * (self.target_velocity - state.com_velocity) + state_[:3]
         b = self.target_acceleration + force / self.mass - state.com_drift
         return Residual(state.pad(state.com_jacobian), b)
 

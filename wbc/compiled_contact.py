@@ -1,0 +1,346 @@
+r"""The compiled step of the floating-base contact QP (:class:`wbc.contact_qp.ContactQPController`).
+
+When the controller is built, its tasks are checked: when every one is a
+shipped task of :mod:`wbc.tasks.floating_base` (of that very class, with a
+form the kernel knows) and every contact a shipped one, the structure is
+laid out in integer tables and one parameter array: which task at which
+level with how many rows, which frame each task and contact reads, where
+each contact's force sits in :math:`x`, its inequality rows. It is laid out
+again when the set of active contacts changes, and its numbers (targets,
+gains, anchors, friction rows) are written again when a task or a contact is
+edited (:attr:`wbc.tasks.Task.edits`, :attr:`wbc.contacts.Contact.edits`).
+
+A step is Pinocchio's calls (the centre of mass with its drift, the joint
+Jacobians with their time variation, each frame's pose and world-aligned
+Jacobians, ``crba`` and ``nonLinearEffects``) and one compiled call,
+:func:`wbc.kernels.contact.contact_step`, which forms the contact
+dynamics' solution set, every level's rows, the inequalities, and tries the
+hierarchy's closed form. When an inequality would be violated the
+workspace holds the assembled levels and rows for
+:meth:`wbc.solve.HierarchicalQP.solve_assembled`, as the numpy path makes them.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from wbc.contacts import Contact, PointContact, SoleContact
+from wbc.kernels import contact as kernel
+from wbc.kernels.contact import (
+    CLOSED_FORM, COM, COM_INTEGRATOR, COM_PARAMS, CONTACT_FIXED, CONTACT_FORCE, FORCE_PARAMS, FRAME_PARAMS,
+    FRAME_POSITION, M_RELAXED, M_ROWS_USED, ORIENTATION, ORIENTATION_PARAMS, POSTURE, REFERENCE, SOLVE,
+)
+from wbc.solve import REGULARIZATION
+from wbc.tasks.floating_base import BaseOrientationTask, CoMTask, ContactForceTask, FramePositionTask, JointPostureTask
+from wbc.tasks.task import Task
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from wbc.robots.legged import FloatingBaseRobot
+
+__all__ = ["CLOSED_FORM", "REFERENCE", "SOLVE", "CompiledContactQP", "announce_contact_compile", "why_not_compiled"]
+
+_WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_ANNOUNCED = False
+
+#: Time numba takes to compile the contact kernel with a cold cache [s] (measured on the 2-core test machine).
+CONTACT_COMPILE_S = 40
+
+_KINDS = {CoMTask: COM, BaseOrientationTask: ORIENTATION, JointPostureTask: POSTURE,
+          FramePositionTask: FRAME_POSITION, ContactForceTask: CONTACT_FORCE}
+
+
+def contact_kernel_cached() -> bool:
+    """Whether numba's on-disk cache holds the compiled :func:`~wbc.kernels.contact.contact_step`."""
+    import os
+    from pathlib import Path
+
+    custom = os.environ.get("NUMBA_CACHE_DIR")
+    place = Path(custom) if custom else Path(kernel.__file__).resolve().parent / "__pycache__"
+    return place.is_dir() and any(place.rglob("contact.contact_step-*.nbi"))
+
+
+def announce_contact_compile() -> None:
+    """Say on stderr, once per process, that numba compiles the contact kernel when its cache is cold."""
+    global _ANNOUNCED
+    if _ANNOUNCED:
+        return
+    _ANNOUNCED = True
+    if kernel.contact_step.signatures or contact_kernel_cached():
+        return
+    print(f"wbc: compiling the contact QP's kernels, once: about {CONTACT_COMPILE_S} s (longer on a busy machine)",
+          file=sys.stderr, flush=True)
+
+
+def why_not_compiled(robot: FloatingBaseRobot, tasks: Sequence[Task], contacts: Sequence[Contact]) -> str:
+    """Why the compiled step cannot run these tasks and contacts ('' when it can)."""
+    if robot.nq != robot.nv + 1 or robot.na != robot.nv - 6:
+        return "the joints are not all one-coordinate joints"
+    for task in tasks:
+        kind = type(task)
+        if kind not in _KINDS:
+            return f"{kind.__name__} is not a shipped task of wbc.tasks.floating_base"
+        if kind is JointPostureTask and task.base:
+            return "JointPostureTask(base=True): the base's difference on SE(3) runs in numpy"
+        if kind is ContactForceTask and task.reference is not None:
+            return "ContactForceTask with a reference: a Python callable"
+    for contact in contacts:
+        if type(contact) not in (Contact, PointContact, SoleContact):
+            return f"{type(contact).__name__} is not a shipped contact"
+    return ""
+
+
+class CompiledContactQP:
+    """The compiled step of one contact QP (built by the controller; see the module docstring).
+
+    Attributes:
+        steps: Steps the closed form decided; declined: steps handed to the solver.
+        sizes: The QP's size of the current layout (``variables``, ``equalities``, ``inequalities``).
+    """
+
+    def __init__(self, robot: FloatingBaseRobot, levels: Sequence[Sequence[Task]], contacts: Sequence[Contact],
+                 joint_limit_horizon: float | None) -> None:
+        self.robot = robot
+        self.model = robot.pin_model
+        self.data = self.model.createData()
+        self.levels = [list(level) for level in levels]
+        self.contacts = list(contacts)
+        self.horizon = joint_limit_horizon
+        self.nv, self.na = robot.nv, robot.na
+        self.zero = np.zeros(robot.nv)
+        self.com = np.zeros((3, 3))
+        self.q_in = np.zeros(robot.nq)
+        self.v_in = np.zeros(robot.nv)
+        self.mode = np.zeros(2, dtype=np.int64)
+        self.steps = 0
+        self.declined = 0
+        self.dynamics_us = 0.0
+        self.active: tuple[Contact, ...] = ()
+        self.task_edits = -1
+        self.contact_edits = -1
+        self.ready = False
+        self.layout_changed = False
+        self._pinocchio: tuple = ()
+        announce_contact_compile()
+
+    # -- layout -------------------------------------------------------------------------------------------------
+
+    def _lay_out(self, active: tuple[Contact, ...]) -> None:
+        """Tables and workspace for the active contacts ``active``."""
+        robot, nv, na = self.robot, self.nv, self.na
+        self.active = active
+        frames: list[int] = []
+
+        def slot(fid: int) -> int:
+            if fid not in frames:
+                frames.append(fid)
+            return frames.index(fid)
+
+        nf = sum(c.size for c in active)
+        nx = nv + nf
+        nz = nx - 6 - nf
+        tasks_i, levels_i = [], []
+        row = p = 0
+        self.task_params: list[tuple[Task, int, int]] = []
+        for k, level in enumerate(self.levels):
+            r0 = row
+            for task in level:
+                kind = _KINDS[type(task)]
+                if kind == COM:
+                    dim, n_params, fs = 3, COM_PARAMS, -1
+                elif kind == ORIENTATION:
+                    dim, n_params, fs = 3, ORIENTATION_PARAMS, slot(task.frame_id)
+                elif kind == FRAME_POSITION:
+                    dim, n_params, fs = 3, FRAME_PARAMS, slot(task.frame_id)
+                elif kind == POSTURE:
+                    dim, n_params, fs = na, 1 + 2 * na + robot.nq, -1
+                else:
+                    dim, n_params, fs = nf, FORCE_PARAMS, -1
+                tasks_i.append((kind, k, fs, row, dim, p))
+                self.task_params.append((task, kind, p))
+                row += dim
+                p += n_params
+            levels_i.append((r0, row))
+        contacts_i = []
+        self.contact_params: list[tuple[Contact, int, int]] = []
+        col, ineq = nv, 0
+        for contact in active:
+            n_rows = 5 if contact.size == 3 else 17
+            contacts_i.append((contact.size, slot(contact.frame_id), col, p, ineq, n_rows))
+            self.contact_params.append((contact, p, n_rows))
+            col += contact.size
+            ineq += n_rows
+            p += CONTACT_FIXED + n_rows * contact.size + n_rows
+        self.global_offset = p
+        p += 3 * na + 1
+        self.params = np.zeros(p)
+        g = self.global_offset
+        self.params[g : g + na] = robot.tau_max
+        self.params[g + na : g + 2 * na] = robot.q_lower
+        self.params[g + 2 * na : g + 3 * na] = robot.q_upper
+        self.params[g + 3 * na] = 1.0 if self.horizon is None else self.horizon
+        self.tasks_i = np.array(tasks_i, dtype=np.int64).reshape(-1, 6)
+        self.levels_i = np.array(levels_i, dtype=np.int64).reshape(-1, 2)
+        self.contacts_i = np.array(contacts_i, dtype=np.int64).reshape(-1, 6)
+        self.sizes_i = np.array([nv, na, nf, nx, nz, row, g, 0 if self.horizon is None else 1, robot.nq],
+                                dtype=np.int64)
+        self.nf, self.nx, self.nz = nf, nx, nz
+        n_ineq = na + (0 if self.horizon is None else na) + ineq
+        self.n_ineq = n_ineq
+        self.frame_ids = tuple(frames)
+        self.frames = np.zeros((max(len(frames), 1), 12 * nv + 16))
+        self.frame_views = [
+            (fr[: 6 * nv].reshape(6, nv), fr[6 * nv : 12 * nv].reshape(6, nv), fr[12 * nv :].reshape(4, 4))
+            for fr in self.frames[: len(frames)]
+        ]
+        n_levels = len(self.levels)
+        self.xp = np.zeros(nx)
+        self.Z = np.zeros((nx, nz))
+        self.Az = np.zeros((row, nz))
+        self.bz = np.zeros(row)
+        self.Hs = np.zeros((n_levels, nz, nz))
+        self.cs = np.zeros((n_levels, nz))
+        self.Cz = np.zeros((n_ineq, nz))
+        self.lower = np.zeros(n_ineq)
+        self.upper = np.zeros(n_ineq)
+        self.bounds = np.zeros(nz)
+        self.lb = np.zeros(nz)
+        self.x = np.zeros(nx)
+        self.tau = np.zeros(na)
+        self.Jc = np.zeros((nf, nv))
+        self.level_views = [(self.Hs[k], self.cs[k], self.Az[r0:r1], self.bz[r0:r1])
+                            for k, (r0, r1) in enumerate(levels_i)]
+        #: Each active contact's slice of x.
+        self.slices = tuple(slice(int(c[2]), int(c[2] + c[0])) for c in contacts_i)
+        self.sizes = {"variables": nx, "equalities": 6 + nf, "inequalities": n_ineq}
+        for task, kind, off in self.task_params:
+            if kind == COM:
+                task.keep_integrator_in(self.params[off + COM_INTEGRATOR : off + COM_INTEGRATOR + 4])
+
+    def _write(self) -> bool:
+        """Write every task's and contact's numbers; ``False`` when one is not set yet (a target, an anchor)."""
+        params = self.params
+        for task, kind, p in self.task_params:
+            params[p] = task.weight
+            if kind == COM:
+                if task.target is None:
+                    return False
+                params[p + 1 : p + 4] = task.stiffness
+                params[p + 4 : p + 7] = task.damping
+                params[p + 7 : p + 10] = task.target
+                params[p + 10 : p + 13] = task.target_velocity
+                params[p + 13 : p + 16] = task.target_acceleration
+                params[p + 16] = task.mass
+                params[p + 17] = task.integral
+                params[p + 18] = task.integral_limit
+            elif kind == ORIENTATION:
+                if task.target is None:
+                    return False
+                params[p + 1] = task.stiffness
+                params[p + 2] = task.damping
+                params[p + 3 : p + 12] = np.asarray(task.target).ravel()
+            elif kind == FRAME_POSITION:
+                if task.target is None:
+                    return False
+                params[p + 1 : p + 4] = task.stiffness
+                params[p + 4 : p + 7] = task.damping
+                params[p + 7 : p + 10] = task.target
+            elif kind == POSTURE:
+                na = self.na
+                params[p + 1 : p + 1 + na] = task.stiffness
+                params[p + 1 + na : p + 1 + 2 * na] = task.damping
+                params[p + 1 + 2 * na : p + 1 + 2 * na + self.robot.nq] = task.target
+        for contact, p, n_rows in self.contact_params:
+            if contact.anchor is None:
+                return False
+            params[p] = contact.kp
+            params[p + 1] = contact.kd
+            params[p + 2 : p + 5] = contact.offset
+            params[p + 5 : p + 8] = contact.anchor[0]
+            params[p + 8 : p + 17] = np.asarray(contact.anchor[1]).ravel()
+            C, lower = contact.inequalities()
+            rows = p + CONTACT_FIXED
+            params[rows : rows + n_rows * contact.size] = C.ravel()
+            params[rows + n_rows * contact.size : rows + n_rows * contact.size + n_rows] = lower
+        return True
+
+    def prepare(self) -> bool:
+        """Lay out and write again after an edit; whether the compiled step can take this step.
+
+        ``False``: a target or an anchor is still unset (the numpy path's first step sets them).
+        :attr:`layout_changed` says whether the active contacts changed.
+        """
+        self.layout_changed = False
+        if Contact.edits != self.contact_edits or Task.edits != self.task_edits:
+            active = tuple(c for c in self.contacts if c.active)
+            if active != self.active or not hasattr(self, "params"):
+                self._lay_out(active)
+                self.layout_changed = True
+            self.ready = bool(active) and self._write()
+            self.contact_edits, self.task_edits = Contact.edits, Task.edits
+        return self.ready
+
+    # -- step ---------------------------------------------------------------------------------------------------
+
+    def __call__(self, q: np.ndarray, v: np.ndarray, t: float, relaxed: bool = False) -> int:
+        """Pinocchio and the kernel on a validated state: :data:`CLOSED_FORM`, :data:`SOLVE` or :data:`REFERENCE`.
+
+        With ``relaxed`` the kernel runs on the Pinocchio results of the last call (the fallback's rung).
+        """
+        model, data = self.model, self.data
+        if not relaxed:
+            start = time.perf_counter_ns()
+            pin.centerOfMass(model, data, q, v, self.zero)
+            com = self.com
+            com[0] = data.com[0]
+            com[1] = data.vcom[0]
+            com[2] = data.acom[0]
+            pin.computeJointJacobiansTimeVariation(model, data, q, v)
+            for fid, (J, dJ, pose) in zip(self.frame_ids, self.frame_views, strict=True):
+                pose[:] = pin.updateFramePlacement(model, data, fid).homogeneous
+                J[:] = pin.getFrameJacobian(model, data, fid, _WORLD)
+                dJ[:] = pin.getFrameJacobianTimeVariation(model, data, fid, _WORLD)
+            Jcom = pin.jacobianCenterOfMass(model, data, False)
+            M_raw = pin.crba(model, data, q)
+            h = pin.nonLinearEffects(model, data, q, v)
+            self._pinocchio = (Jcom, M_raw, h)
+            self.q_in[:] = q
+            self.v_in[:] = v
+            self.dynamics_us = (time.perf_counter_ns() - start) * 1e-3
+        Jcom, M_raw, h = self._pinocchio
+        self.mode[M_RELAXED] = 1 if relaxed else 0
+        code = kernel.contact_step(
+            self.tasks_i, self.levels_i, self.contacts_i, self.sizes_i, self.mode, self.params, self.q_in, self.v_in,
+            M_raw, h, self.frames, self.com, Jcom, float(t), REGULARIZATION, self.xp, self.Z, self.Az, self.bz,
+            self.Hs, self.cs, self.Cz, self.lower, self.upper, self.bounds, self.x, self.tau, self.Jc,
+        )
+        if code == CLOSED_FORM:
+            self.steps += 1
+        elif code == SOLVE:
+            self.declined += 1
+        return int(code)
+
+    def assembled(self) -> tuple[list[tuple[np.ndarray, ...]], np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                 np.ndarray]:
+        """The QP the last :data:`SOLVE` left: ``(levels, C, lower, upper, lb, ub)`` on z (views of the workspace)."""
+        m = int(self.mode[M_ROWS_USED])
+        np.negative(self.bounds, out=self.lb)
+        return self.level_views, self.Cz[:m], self.lower[:m], self.upper[:m], self.lb, self.bounds
+
+    def finish(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(x, tau)`` of a solver's ``z`` (copies)."""
+        _Jcom, M_raw, h = self._pinocchio
+        kernel.solution_torque(M_raw, h, self.Jc, self.xp, self.Z, np.ascontiguousarray(z, dtype=float),
+                               self.sizes_i, self.x, self.tau)
+        return self.x.copy(), self.tau.copy()
+
+    @property
+    def state_arguments(self) -> tuple[np.ndarray, np.ndarray]:
+        """The last step's ``(q, v)`` (copies)."""
+        return self.q_in.copy(), self.v_in.copy()

@@ -1,0 +1,499 @@
+r"""The compiled step of the floating-base contact QP (:class:`wbc.contact_qp.ContactQPController`).
+
+One call, :func:`contact_step`, takes what Pinocchio computed (the mass
+matrix, the bias, the frames' Jacobians, their time variation and poses, the
+centre of mass with its Jacobian and drift) and the structure laid out by
+:mod:`wbc.compiled_contact` (integer tables and one parameter array), and
+does what :meth:`~wbc.contact_qp.ContactQPController.problem` and
+:meth:`~wbc.contact_qp.ContactQPController.inequalities` do with numpy:
+
+* the contacts' Jacobians and the right side of their motion constraints;
+* the contact dynamics' solution set :math:`x = x_p + Z z` (the Householder
+  QR of :math:`A_0^T`, LAPACK's convention, so :math:`Z` is numpy's to
+  rounding; :math:`x_p` is the least-norm solution either way);
+* every task's rows on :math:`z` and every level's objective (weighted
+  tasks, the levels above with weight :math:`\rho`, the null-space
+  regulariser);
+* the inequality rows (torque limits, joint-position horizon, friction
+  pyramids and wrench cones) on :math:`z`;
+* the hierarchy's closed form (:mod:`wbc.kernels.hierarchy`) and the torque.
+
+It returns :data:`CLOSED_FORM` when the closed form met every inequality,
+:data:`SOLVE` when one would be violated (the workspace then holds every
+level's objective and the inequalities for
+:meth:`wbc.solve.HierarchicalQP.solve_assembled`), or :data:`REFERENCE` when
+the step is not one the kernel decides (dependent contact rows, dynamics
+without a solution, a non-finite input): the numpy path takes it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from wbc._kernels import null_projector
+from wbc.kernels.hierarchy import RANK_RCOND, closed_form_with_ranks, needing_objectives, prefix_decomposition
+from wbc.kernels.rotation import log3
+
+#: Codes of :func:`contact_step`.
+CLOSED_FORM, SOLVE, REFERENCE = 0, 1, 2
+
+#: Task kinds.
+COM, ORIENTATION, POSTURE, FRAME_POSITION, CONTACT_FORCE = 0, 1, 2, 3, 4
+#: Parameters of each kind (POSTURE: 1 + 2 na + nq).
+COM_PARAMS, ORIENTATION_PARAMS, FRAME_PARAMS, FORCE_PARAMS = 23, 12, 10, 1
+#: Where the CoM task's integrator (integral xyz, last time or NaN) sits in its row.
+COM_INTEGRATOR = 19
+#: Contact parameters before the inequality rows: kp, kd, offset, anchor position, anchor rotation.
+CONTACT_FIXED = 17
+
+#: Columns of ``sizes``.
+S_NV, S_NA, S_NF, S_NX, S_NZ, S_ROWS, S_GLOBAL, S_HORIZON, S_NQ = 0, 1, 2, 3, 4, 5, 6, 7, 8
+#: Columns of ``mode``.
+M_RELAXED, M_ROWS_USED = 0, 1
+
+_BIG = 1e10
+#: Singular values below this share of the largest count as zero in a level's null space (as the numpy path).
+NULL_RCOND = 1e-10
+#: Largest relative residual of the contact dynamics (as :data:`wbc.contact_qp.DYNAMICS_TOLERANCE`).
+DYNAMICS_TOLERANCE = 1e-6
+
+
+@njit(cache=True)
+def householder_qr(A: np.ndarray, Q: np.ndarray, rdiag: np.ndarray, R: np.ndarray) -> None:  # pragma: no cover
+    r"""The complete QR of ``A`` (``(m, n)``, ``m >= n``) by Householder reflectors, LAPACK's convention.
+
+    Writes :math:`Q` (``(m, m)``), the upper triangle :math:`R` (``(n, n)``)
+    and its diagonal. ``A`` is overwritten. The reflectors' signs are
+    LAPACK's (``dgeqr2``/``dorg2r``), so the columns are numpy's to rounding.
+    """
+    m, n = A.shape
+    tau = np.zeros(n)
+    for j in range(n):
+        alpha = A[j, j]
+        xnorm = 0.0
+        for i in range(j + 1, m):
+            xnorm += A[i, j] * A[i, j]
+        xnorm = math.sqrt(xnorm)
+        if xnorm == 0.0:
+            tau[j] = 0.0
+        else:
+            beta = -math.copysign(math.hypot(alpha, xnorm), alpha)
+            tau[j] = (beta - alpha) / beta
+            scale = 1.0 / (alpha - beta)
+            for i in range(j + 1, m):
+                A[i, j] *= scale
+            A[j, j] = beta
+            # A[j:, j+1:] -= tau v (v^T A[j:, j+1:]), v = (1, A[j+1:, j])
+            for k in range(j + 1, n):
+                acc = A[j, k]
+                for i in range(j + 1, m):
+                    acc += A[i, j] * A[i, k]
+                acc *= tau[j]
+                A[j, k] -= acc
+                for i in range(j + 1, m):
+                    A[i, k] -= acc * A[i, j]
+    for i in range(n):
+        rdiag[i] = A[i, i]
+        for k in range(n):
+            R[i, k] = A[i, k] if k >= i else 0.0
+    for i in range(m):
+        for k in range(m):
+            Q[i, k] = 1.0 if i == k else 0.0
+    for j in range(n - 1, -1, -1):
+        t = tau[j]
+        if t == 0.0:
+            continue
+        for k in range(j, m):
+            acc = Q[j, k]
+            for i in range(j + 1, m):
+                acc += A[i, j] * Q[i, k]
+            acc *= t
+            Q[j, k] -= acc
+            for i in range(j + 1, m):
+                Q[i, k] -= acc * A[i, j]
+
+
+@njit(cache=True)
+def _rows_on_z(Ax: np.ndarray, bx: np.ndarray, c0: int, c1: int, Z: np.ndarray, xp: np.ndarray, Az: np.ndarray,
+               bz: np.ndarray, r0: int) -> None:  # pragma: no cover - compiled
+    """Rows ``Ax`` (nonzero on columns ``c0:c1`` of x) as rows ``r0:`` of ``Az z = bz``."""
+    nz = Z.shape[1]
+    for r in range(Ax.shape[0]):
+        acc_b = bx[r]
+        for j in range(nz):
+            Az[r0 + r, j] = 0.0
+        for k in range(c0, c1):
+            a = Ax[r, k]
+            if a == 0.0:
+                continue
+            acc_b -= a * xp[k]
+            for j in range(nz):
+                Az[r0 + r, j] += a * Z[k, j]
+        bz[r0 + r] = acc_b
+
+
+@njit(cache=True)
+def _unit_rows_on_z(c0: int, count: int, bx: np.ndarray, Z: np.ndarray, xp: np.ndarray, Az: np.ndarray,
+                    bz: np.ndarray, r0: int) -> None:  # pragma: no cover - compiled
+    """Rows selecting ``x[c0 : c0 + count]`` (targets ``bx``) as rows ``r0:`` on z."""
+    nz = Z.shape[1]
+    for r in range(count):
+        for j in range(nz):
+            Az[r0 + r, j] = Z[c0 + r, j]
+        bz[r0 + r] = bx[r] - xp[c0 + r]
+
+
+@njit(cache=True)
+def level_objective(tasks_i: np.ndarray, params: np.ndarray, k: int, r0: int, r1: int, Az: np.ndarray,
+                    bz: np.ndarray, H: np.ndarray, c: np.ndarray, regularization: float) -> None:  # pragma: no cover
+    r"""Level ``k``'s objective on z (its rows are ``r0:r1`` of ``Az``), as :meth:`ContactQPController.problem`.
+
+    :math:`H = \sum w A^TA + s E^TE + \epsilon s P`, :math:`c = -\sum w A^Tb - s E^Td`.
+    """
+    nz = Az.shape[1]
+    for i in range(nz):
+        c[i] = 0.0
+        for j in range(nz):
+            H[i, j] = 0.0
+    for t in range(tasks_i.shape[0]):
+        if tasks_i[t, 1] != k:
+            continue
+        w = params[tasks_i[t, 5]]
+        t0, dim = tasks_i[t, 3], tasks_i[t, 4]
+        for r in range(t0, t0 + dim):
+            for i in range(nz):
+                a = w * Az[r, i]
+                if a == 0.0:
+                    continue
+                c[i] -= a * bz[r]
+                for j in range(nz):
+                    H[i, j] += a * Az[r, j]
+    trace = 0.0
+    for i in range(nz):
+        trace += H[i, i]
+    scale = max(trace / max(nz, 1), 1e-12)
+    for r in range(r0):
+        for i in range(nz):
+            a = scale * Az[r, i]
+            if a == 0.0:
+                continue
+            c[i] -= a * bz[r]
+            for j in range(nz):
+                H[i, j] += a * Az[r, j]
+    P = null_projector(np.ascontiguousarray(Az[:r1]), NULL_RCOND)
+    for i in range(nz):
+        for j in range(nz):
+            H[i, j] += regularization * scale * P[i, j]
+    for i in range(nz):
+        for j in range(i + 1, nz):
+            s = 0.5 * (H[i, j] + H[j, i])
+            H[i, j] = s
+            H[j, i] = s
+
+
+@njit(cache=True)
+def contact_step(
+    tasks_i: np.ndarray, levels_i: np.ndarray, contacts_i: np.ndarray, sizes: np.ndarray, mode: np.ndarray,
+    params: np.ndarray, q: np.ndarray, v: np.ndarray, M_raw: np.ndarray, h: np.ndarray, frames: np.ndarray,
+    com: np.ndarray, Jcom: np.ndarray, t: float, regularization: float,
+    xp: np.ndarray, Z: np.ndarray, Az: np.ndarray, bz: np.ndarray, Hs: np.ndarray, cs: np.ndarray,
+    Cz: np.ndarray, lower: np.ndarray, upper: np.ndarray, bounds: np.ndarray, x: np.ndarray, tau: np.ndarray,
+    Jc: np.ndarray,
+) -> int:  # pragma: no cover - compiled
+    """One step of the contact QP (module docstring); returns :data:`CLOSED_FORM`, :data:`SOLVE` or :data:`REFERENCE`.
+
+    Args:
+        tasks_i: Per task ``(kind, level, frame slot, first row, rows, parameter offset)``.
+        levels_i: Per level ``(first row, end row)`` in ``Az``.
+        contacts_i: Per active contact ``(size, frame slot, column in x, parameter offset, first inequality row
+            among the contact rows, rows)``.
+        sizes: :data:`S_NV` ...; mode: :data:`M_RELAXED` (in), :data:`M_ROWS_USED` (out: inequality rows written).
+        params: Every task's and contact's numbers, then (at ``sizes[S_GLOBAL]``) the torque limits, the joint
+            ranges and the horizon. The CoM task's integrator is updated in place.
+        q, v: Pinocchio's state. M_raw: ``crba``'s upper triangle. h: the bias.
+        frames: Per frame slot: its world-aligned Jacobian (6 x nv), its time variation, its pose (4 x 4).
+        com: Rows: the centre of mass, its velocity, its drift. Jcom: its Jacobian.
+        xp, Z, Az, bz, Hs, cs, Cz, lower, upper, bounds, x, tau, Jc: Outputs (the workspace).
+    """
+    nv, na, nf, nx, nz = sizes[S_NV], sizes[S_NA], sizes[S_NF], sizes[S_NX], sizes[S_NZ]
+    relaxed = mode[M_RELAXED] != 0
+    g = sizes[S_GLOBAL]
+    for i in range(q.shape[0]):
+        if not math.isfinite(q[i]):
+            return REFERENCE
+    for i in range(nv):
+        if not (math.isfinite(v[i]) and math.isfinite(h[i])):
+            return REFERENCE
+    M = np.empty((nv, nv))
+    for i in range(nv):
+        for j in range(i, nv):
+            M[i, j] = M_raw[i, j]
+            M[j, i] = M_raw[i, j]
+    # The contacts' rows.
+    rhs = np.empty(nf)
+    err = np.empty(3)
+    Rerr = np.empty((3, 3))
+    for k in range(contacts_i.shape[0]):
+        size, slot, col, p = contacts_i[k, 0], contacts_i[k, 1], contacts_i[k, 2], contacts_i[k, 3]
+        f0 = col - nv
+        fr = frames[slot]
+        J6 = fr[: 6 * nv].reshape(6, nv)
+        dJ = fr[6 * nv : 12 * nv].reshape(6, nv)
+        pose = fr[12 * nv :].reshape(4, 4)
+        kp, kd = params[p], params[p + 1]
+        r = np.empty(3)
+        for i in range(3):
+            r[i] = pose[i, 0] * params[p + 2] + pose[i, 1] * params[p + 3] + pose[i, 2] * params[p + 4]
+        w = np.zeros(3)
+        al = np.zeros(3)
+        ac = np.zeros(3)
+        for j in range(nv):
+            vj = v[j]
+            for i in range(3):
+                w[i] += J6[3 + i, j] * vj
+                al[i] += dJ[3 + i, j] * vj
+                ac[i] += dJ[i, j] * vj
+        for j in range(nv):
+            # J[:3] - skew(r) J[3:]
+            Jc[f0, j] = J6[0, j] - (-r[2] * J6[4, j] + r[1] * J6[5, j])
+            Jc[f0 + 1, j] = J6[1, j] - (r[2] * J6[3, j] - r[0] * J6[5, j])
+            Jc[f0 + 2, j] = J6[2, j] - (-r[1] * J6[3, j] + r[0] * J6[4, j])
+        wr0 = w[1] * r[2] - w[2] * r[1]
+        wr1 = w[2] * r[0] - w[0] * r[2]
+        wr2 = w[0] * r[1] - w[1] * r[0]
+        drift0 = ac[0] + (al[1] * r[2] - al[2] * r[1]) + (w[1] * wr2 - w[2] * wr1)
+        drift1 = ac[1] + (al[2] * r[0] - al[0] * r[2]) + (w[2] * wr0 - w[0] * wr2)
+        drift2 = ac[2] + (al[0] * r[1] - al[1] * r[0]) + (w[0] * wr1 - w[1] * wr0)
+        drift = (drift0, drift1, drift2)
+        for i in range(3):
+            Jv = 0.0
+            for j in range(nv):
+                Jv += Jc[f0 + i, j] * v[j]
+            position = pose[i, 3] + r[i]
+            rhs[f0 + i] = -drift[i] - kp * (position - params[p + 5 + i]) - kd * Jv
+        if size == 6:
+            for i in range(3):
+                for j in range(3):
+                    acc = 0.0
+                    for s in range(3):
+                        acc += pose[i, s] * params[p + 8 + 3 * j + s]  # R @ anchor_R.T
+                    Rerr[i, j] = acc
+            log3(Rerr, err)
+            for i in range(3):
+                Jv = 0.0
+                for j in range(nv):
+                    Jc[f0 + 3 + i, j] = J6[3 + i, j]
+                    Jv += J6[3 + i, j] * v[j]
+                rhs[f0 + 3 + i] = -al[i] - kp * err[i] - kd * Jv
+    # The contact dynamics, A0 x = b0, and their solution set from the QR of A0^T.
+    m0 = 6 + nf
+    At = np.zeros((nx, m0))
+    b0 = np.empty(m0)
+    for i in range(6):
+        for j in range(nv):
+            At[j, i] = M[i, j]
+        for f in range(nf):
+            At[nv + f, i] = -Jc[f, i]
+        b0[i] = -h[i]
+    for f in range(nf):
+        for j in range(nv):
+            At[j, 6 + f] = Jc[f, j]
+        b0[6 + f] = rhs[f]
+    A0t = At.copy()
+    Q = np.empty((nx, nx))
+    rdiag = np.empty(m0)
+    R = np.empty((m0, m0))
+    householder_qr(At, Q, rdiag, R)
+    dmin, dmax = math.inf, 0.0
+    for i in range(m0):
+        a = abs(rdiag[i])
+        dmin = min(dmin, a)
+        dmax = max(dmax, a)
+    if not dmin > 1e-8 * dmax:
+        return REFERENCE  # dependent contact rows: the numpy path's SVD decides
+    y = np.empty(m0)
+    for i in range(m0):  # R^T y = b0
+        acc = b0[i]
+        for k in range(i):
+            acc -= R[k, i] * y[k]
+        y[i] = acc / R[i, i]
+    for i in range(nx):
+        acc = 0.0
+        for k in range(m0):
+            acc += Q[i, k] * y[k]
+        xp[i] = acc
+        for j in range(nz):
+            Z[i, j] = Q[i, m0 + j]
+    for i in range(m0):
+        acc = 0.0
+        for j in range(nx):
+            acc += A0t[j, i] * xp[j]
+        if not abs(acc - b0[i]) / (1.0 + abs(b0[i])) <= DYNAMICS_TOLERANCE:
+            return REFERENCE  # no solution: the numpy path reports it
+    # Every task's rows on z.
+    Ax = np.zeros((3, nx))
+    bx = np.empty(max(nv, nf, 3))
+    e3 = np.empty(3)
+    for ti in range(tasks_i.shape[0]):
+        kind, slot, row, dim, p = tasks_i[ti, 0], tasks_i[ti, 2], tasks_i[ti, 3], tasks_i[ti, 4], tasks_i[ti, 5]
+        if kind == COM:
+            mass, ki, limit = params[p + 16], params[p + 17], params[p + 18]
+            ig = p + COM_INTEGRATOR
+            if ki > 0.0:
+                last = params[ig + 3]
+                if not math.isnan(last) and t > last:
+                    for i in range(3):
+                        e = params[p + 7 + i] - com[0, i]
+                        params[ig + i] = min(max(params[ig + i] + ki * e * (t - last), -limit), limit)
+                elif math.isnan(last) or t < last:
+                    for i in range(3):
+                        params[ig + i] = 0.0
+                params[ig + 3] = t
+            for i in range(3):
+                e = params[p + 7 + i] - com[0, i]
+                force = params[p + 1 + i] * e + params[p + 4 + i] * (params[p + 10 + i] - com[1, i]) + params[ig + i]
+                bx[i] = params[p + 13 + i] + force / mass - com[2, i]
+                for j in range(nv):
+                    Ax[i, j] = Jcom[i, j]
+            _rows_on_z(Ax, bx[:3], 0, nv, Z, xp, Az, bz, row)
+        elif kind == ORIENTATION or kind == FRAME_POSITION:
+            fr = frames[slot]
+            J6 = fr[: 6 * nv].reshape(6, nv)
+            dJ = fr[6 * nv : 12 * nv].reshape(6, nv)
+            pose = fr[12 * nv :].reshape(4, 4)
+            o = 3 if kind == ORIENTATION else 0
+            for i in range(3):
+                Jv = 0.0
+                dv = 0.0
+                for j in range(nv):
+                    Ax[i, j] = J6[o + i, j]
+                    Jv += J6[o + i, j] * v[j]
+                    dv += dJ[o + i, j] * v[j]
+                if kind == FRAME_POSITION:
+                    bx[i] = (params[p + 1 + i] * (params[p + 7 + i] - pose[i, 3]) - params[p + 4 + i] * Jv - dv)
+                else:
+                    bx[i] = -params[p + 2] * Jv - dv
+            if kind == ORIENTATION:
+                for i in range(3):
+                    for j in range(3):
+                        acc = 0.0
+                        for s in range(3):
+                            acc += params[p + 3 + 3 * i + s] * pose[j, s]  # R_d @ R.T
+                        Rerr[i, j] = acc
+                log3(Rerr, e3)
+                for i in range(3):
+                    bx[i] += params[p + 1] * e3[i]
+            _rows_on_z(Ax, bx[:3], 0, nv, Z, xp, Az, bz, row)
+        elif kind == POSTURE:
+            for i in range(dim):  # revolute joints: the difference of the coordinates
+                error = params[p + 1 + 2 * dim + 7 + i] - q[7 + i]
+                bx[i] = params[p + 1 + i] * error - params[p + 1 + dim + i] * v[6 + i]
+            _unit_rows_on_z(6, dim, bx, Z, xp, Az, bz, row)
+        else:  # CONTACT_FORCE, reference zero
+            for i in range(dim):
+                bx[i] = 0.0
+            _unit_rows_on_z(nv, dim, bx, Z, xp, Az, bz, row)
+    # The inequalities on x, mapped to z.
+    Crow = np.zeros(nx)
+    m = 0
+    for i in range(na):
+        for j in range(nv):
+            Crow[j] = M[6 + i, j]
+        for f in range(nf):
+            Crow[nv + f] = -Jc[f, 6 + i]
+        acc = 0.0
+        for j in range(nx):
+            acc += Crow[j] * xp[j]
+        for s in range(nz):
+            a = 0.0
+            for j in range(nx):
+                a += Crow[j] * Z[j, s]
+            Cz[m, s] = a
+        tmax = params[g + i]
+        lower[m] = -tmax - h[6 + i] - acc
+        upper[m] = tmax - h[6 + i] - acc
+        m += 1
+    T = params[g + 3 * na]
+    if sizes[S_HORIZON] != 0 and not relaxed:
+        for i in range(na):
+            for s in range(nz):
+                Cz[m, s] = Z[6 + i, s]
+            qa, va = q[7 + i], v[6 + i]
+            lower[m] = 2.0 * (params[g + na + i] - qa - va * T) / (T * T) - xp[6 + i]
+            upper[m] = 2.0 * (params[g + 2 * na + i] - qa - va * T) / (T * T) - xp[6 + i]
+            m += 1
+    for k in range(contacts_i.shape[0]):
+        size, col, p, n_rows = contacts_i[k, 0], contacts_i[k, 2], contacts_i[k, 3], contacts_i[k, 5]
+        rows = p + CONTACT_FIXED
+        lows = rows + n_rows * size
+        for r in range(n_rows):
+            acc = 0.0
+            for s in range(nz):
+                Cz[m, s] = 0.0
+            for i in range(size):
+                a = params[rows + r * size + i]
+                acc += a * xp[col + i]
+                for s in range(nz):
+                    Cz[m, s] += a * Z[col + i, s]
+            lo = 0.0 if relaxed else params[lows + r]
+            lower[m] = lo - acc
+            upper[m] = _BIG - acc
+            m += 1
+    mode[M_ROWS_USED] = m
+    for s in range(nz):
+        bounds[s] = _BIG
+    lb = -bounds
+    # The hierarchy's closed form on z.
+    full, w0, U0 = prefix_decomposition(Az, levels_i, RANK_RCOND)
+    need = needing_objectives(full)
+    for k in range(levels_i.shape[0]):
+        if need[k]:
+            level_objective(tasks_i, params, k, levels_i[k, 0], levels_i[k, 1], Az, bz, Hs[k], cs[k], regularization)
+    z, ok = closed_form_with_ranks(Hs, cs, Az, bz, levels_i, Cz[:m], lower[:m], upper[:m], lb, bounds, RANK_RCOND,
+                                   full, w0, U0)
+    if ok:
+        for i in range(nx):
+            acc = xp[i]
+            for s in range(nz):
+                acc += Z[i, s] * z[s]
+            x[i] = acc
+        torque(M, h, Jc, x, nv, na, nf, tau)
+        return CLOSED_FORM
+    for k in range(levels_i.shape[0]):
+        if not need[k]:
+            level_objective(tasks_i, params, k, levels_i[k, 0], levels_i[k, 1], Az, bz, Hs[k], cs[k], regularization)
+    return SOLVE
+
+
+@njit(cache=True)
+def torque(M: np.ndarray, h: np.ndarray, Jc: np.ndarray, x: np.ndarray, nv: int, na: int, nf: int,
+           tau: np.ndarray) -> None:  # pragma: no cover - compiled
+    r""":math:`\tau = M_a \ddot q + h_a - J_a^\top f` into ``tau``."""
+    for i in range(na):
+        acc = h[6 + i]
+        for j in range(nv):
+            acc += M[6 + i, j] * x[j]
+        for f in range(nf):
+            acc -= Jc[f, 6 + i] * x[nv + f]
+        tau[i] = acc
+
+
+@njit(cache=True)
+def solution_torque(M_raw: np.ndarray, h: np.ndarray, Jc: np.ndarray, xp: np.ndarray, Z: np.ndarray, z: np.ndarray,
+                    sizes: np.ndarray, x: np.ndarray, tau: np.ndarray) -> None:  # pragma: no cover - compiled
+    """``x = xp + Z z`` and its torque, after a solver's ``z`` (``M_raw``: ``crba``'s upper triangle)."""
+    nv, na, nf, nx = sizes[S_NV], sizes[S_NA], sizes[S_NF], sizes[S_NX]
+    M = np.empty((nv, nv))
+    for i in range(nv):
+        for j in range(i, nv):
+            M[i, j] = M_raw[i, j]
+            M[j, i] = M_raw[i, j]
+    for i in range(nx):
+        acc = xp[i]
+        for s in range(z.shape[0]):
+            acc += Z[i, s] * z[s]
+        x[i] = acc
+    torque(M, h, Jc, x, nv, na, nf, tau)
