@@ -32,11 +32,32 @@ import pinocchio as pin
 from wbc.contacts import Contact, PointContact, SoleContact
 from wbc.kernels import contact as kernel
 from wbc.kernels.contact import (
-    CLOSED_FORM, COM, COM_INTEGRATOR, COM_PARAMS, CONTACT_FIXED, CONTACT_FORCE, FORCE_PARAMS, FRAME_PARAMS,
-    FRAME_POSITION, M_RELAXED, M_ROWS_USED, ORIENTATION, ORIENTATION_PARAMS, POSTURE, REFERENCE, SOLVE,
+    CLOSED_FORM,
+    COM,
+    COM_INTEGRATOR,
+    COM_PARAMS,
+    CONTACT_FIXED,
+    CONTACT_FORCE,
+    FORCE_PARAMS,
+    FRAME_PARAMS,
+    FRAME_POSITION,
+    M_RELAXED,
+    M_ROWS_USED,
+    M_TORQUE_OK,
+    ORIENTATION,
+    ORIENTATION_PARAMS,
+    POSTURE,
+    REFERENCE,
+    SOLVE,
 )
 from wbc.solve import REGULARIZATION
-from wbc.tasks.floating_base import BaseOrientationTask, CoMTask, ContactForceTask, FramePositionTask, JointPostureTask
+from wbc.tasks.floating_base import (
+    BaseOrientationTask,
+    CoMTask,
+    ContactForceTask,
+    FramePositionTask,
+    JointPostureTask,
+)
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -117,7 +138,7 @@ class CompiledContactQP:
         self.com = np.zeros((3, 3))
         self.q_in = np.zeros(robot.nq)
         self.v_in = np.zeros(robot.nv)
-        self.mode = np.zeros(2, dtype=np.int64)
+        self.mode = np.zeros(3, dtype=np.int64)
         self.steps = 0
         self.declined = 0
         self.dynamics_us = 0.0
@@ -325,6 +346,11 @@ class CompiledContactQP:
         elif code == SOLVE:
             self.declined += 1
         return int(code)
+
+    @property
+    def torque_ok(self) -> bool:
+        """Whether the last closed form's torque is finite and within the limits (checked by the kernel)."""
+        return bool(self.mode[M_TORQUE_OK])
 
     def assembled(self) -> tuple[list[tuple[np.ndarray, ...]], np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                  np.ndarray]:

@@ -479,6 +479,9 @@ class ContactQPController(Controller):
             if code == CLOSED_FORM:
                 x, tau = compiled.x.copy(), compiled.tau.copy()
                 path = "compiled-kkt"
+                if compiled.torque_ok:  # finite and within the limits, the kernel checked
+                    rung = attempt
+                    break
             else:
                 try:
                     z = self.qp.solve_assembled(*compiled.assembled(), True)

@@ -20,16 +20,21 @@ from typing import Any
 import numpy as np
 
 from wbc import ContactInverseDynamics
+from wbc.contact_qp import ContactQPController
 from wbc.apps import balance
 from wbc.apps.runner import Runner
 from wbc.exceptions import TaskDefinitionError
 
-#: The floating-base rows: robot and task of each.
+#: The floating-base rows: robot and task of each. A row runs the compiled contact step
+#: (:mod:`wbc.compiled_contact`); its ``-numpy`` twin runs the reference numpy path on the same scenario.
 STACKS: dict[str, tuple[str, str | None]] = {
     "go2-stand": ("go2", None),
     "g1-stand": ("g1", None),
     "g1-reach": ("g1", "reach"),
 }
+#: Suffix of a row that runs the numpy path (``ContactQPController(..., compiled=False)``).
+REFERENCE_SUFFIX = "-numpy"
+STACKS.update({name + REFERENCE_SUFFIX: spec for name, spec in list(STACKS.items())})
 
 #: Simulated time of a row [s]; the first :data:`WARMUP_STEPS` steps are left out of the timings.
 DURATION_S = 2.0
@@ -87,6 +92,8 @@ def run_row(name: str, solver: str = balance.SOLVER, duration: float = DURATION_
     robot_name, task = STACKS[name]
     robot = balance.load(robot_name)
     controller = balance.balance_controller(robot, reach=task == "reach", solver=solver)
+    if name.endswith(REFERENCE_SUFFIX):
+        controller = ContactQPController(controller.stack, controller.contacts, solver, compiled=False)
     tasks = list(controller.stack.tasks)
     com_task = next(t for t in tasks if isinstance(t, balance.CoMTask))
     hand_task = next((t for t in tasks if isinstance(t, balance.FramePositionTask)), None)

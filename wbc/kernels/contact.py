@@ -33,8 +33,11 @@ import math
 import numpy as np
 from numba import njit
 
-from wbc._kernels import null_projector
-from wbc.kernels.hierarchy import RANK_RCOND, closed_form_with_ranks, needing_objectives, prefix_decomposition
+from wbc._kernels import _cholesky_into, null_projector
+from wbc.kernels.hierarchy import (
+    RANK_RCOND, closed_form_with_ranks, needing_objectives, prefix_decomposition, smallest_eigenvalue_bound,
+)
+from wbc.kernels.linalg import mmt, mtm
 from wbc.kernels.rotation import log3
 
 #: Codes of :func:`contact_step`.
@@ -52,7 +55,9 @@ CONTACT_FIXED = 17
 #: Columns of ``sizes``.
 S_NV, S_NA, S_NF, S_NX, S_NZ, S_ROWS, S_GLOBAL, S_HORIZON, S_NQ = 0, 1, 2, 3, 4, 5, 6, 7, 8
 #: Columns of ``mode``.
-M_RELAXED, M_ROWS_USED = 0, 1
+M_RELAXED, M_ROWS_USED, M_TORQUE_OK = 0, 1, 2
+#: Largest torque-limit overshoot accepted (as :data:`wbc.contact_qp.TORQUE_TOLERANCE`).
+TORQUE_TOLERANCE = 1e-6
 
 _BIG = 1e10
 #: Singular values below this share of the largest count as zero in a level's null space (as the numpy path).
@@ -62,58 +67,58 @@ DYNAMICS_TOLERANCE = 1e-6
 
 
 @njit(cache=True)
-def householder_qr(A: np.ndarray, Q: np.ndarray, rdiag: np.ndarray, R: np.ndarray) -> None:  # pragma: no cover
-    r"""The complete QR of ``A`` (``(m, n)``, ``m >= n``) by Householder reflectors, LAPACK's convention.
+def householder_qr(A: np.ndarray, QT: np.ndarray, R: np.ndarray) -> None:  # pragma: no cover - compiled
+    r"""The complete QR of :math:`A^T` (``A`` of shape ``(n, m)``, ``n <= m``) by Householder reflectors.
 
-    Writes :math:`Q` (``(m, m)``), the upper triangle :math:`R` (``(n, n)``)
-    and its diagonal. ``A`` is overwritten. The reflectors' signs are
-    LAPACK's (``dgeqr2``/``dorg2r``), so the columns are numpy's to rounding.
+    Writes :math:`Q^T` (``(m, m)``) and the upper triangle :math:`R` (``(n, n)``)
+    of :math:`A^T = QR`; ``A`` is overwritten. The reflectors' signs are
+    LAPACK's (``dgeqr2``, ``dorg2r``), so :math:`Q` is numpy's
+    ``qr(A.T, mode="complete")`` to rounding. Each reflector works on a row
+    of ``A`` (a column of :math:`A^T`), so every loop runs along memory.
     """
-    m, n = A.shape
+    n, m = A.shape
     tau = np.zeros(n)
     for j in range(n):
         alpha = A[j, j]
         xnorm = 0.0
         for i in range(j + 1, m):
-            xnorm += A[i, j] * A[i, j]
+            xnorm += A[j, i] * A[j, i]
         xnorm = math.sqrt(xnorm)
         if xnorm == 0.0:
-            tau[j] = 0.0
-        else:
-            beta = -math.copysign(math.hypot(alpha, xnorm), alpha)
-            tau[j] = (beta - alpha) / beta
-            scale = 1.0 / (alpha - beta)
+            continue
+        beta = -math.copysign(math.hypot(alpha, xnorm), alpha)
+        tau[j] = (beta - alpha) / beta
+        scale = 1.0 / (alpha - beta)
+        for i in range(j + 1, m):
+            A[j, i] *= scale
+        A[j, j] = beta
+        t = tau[j]
+        for k in range(j + 1, n):  # the rows below: a_k -= tau (v . a_k) v, v = (1, A[j, j+1:])
+            acc = A[k, j]
             for i in range(j + 1, m):
-                A[i, j] *= scale
-            A[j, j] = beta
-            # A[j:, j+1:] -= tau v (v^T A[j:, j+1:]), v = (1, A[j+1:, j])
-            for k in range(j + 1, n):
-                acc = A[j, k]
-                for i in range(j + 1, m):
-                    acc += A[i, j] * A[i, k]
-                acc *= tau[j]
-                A[j, k] -= acc
-                for i in range(j + 1, m):
-                    A[i, k] -= acc * A[i, j]
+                acc += A[j, i] * A[k, i]
+            acc *= t
+            A[k, j] -= acc
+            for i in range(j + 1, m):
+                A[k, i] -= acc * A[j, i]
     for i in range(n):
-        rdiag[i] = A[i, i]
         for k in range(n):
-            R[i, k] = A[i, k] if k >= i else 0.0
+            R[i, k] = A[k, i] if k >= i else 0.0
     for i in range(m):
         for k in range(m):
-            Q[i, k] = 1.0 if i == k else 0.0
-    for j in range(n - 1, -1, -1):
+            QT[i, k] = 1.0 if i == k else 0.0
+    for j in range(n - 1, -1, -1):  # Q = H_0 (H_1 (... H_{n-1})): Q^T <- Q^T H_j, on its columns j:
         t = tau[j]
         if t == 0.0:
             continue
-        for k in range(j, m):
-            acc = Q[j, k]
+        for r in range(j, m):
+            acc = QT[r, j]
             for i in range(j + 1, m):
-                acc += A[i, j] * Q[i, k]
+                acc += QT[r, i] * A[j, i]
             acc *= t
-            Q[j, k] -= acc
+            QT[r, j] -= acc
             for i in range(j + 1, m):
-                Q[i, k] -= acc * A[i, j]
+                QT[r, i] -= acc * A[j, i]
 
 
 @njit(cache=True)
@@ -144,6 +149,51 @@ def _unit_rows_on_z(c0: int, count: int, bx: np.ndarray, Z: np.ndarray, xp: np.n
         for j in range(nz):
             Az[r0 + r, j] = Z[c0 + r, j]
         bz[r0 + r] = bx[r] - xp[c0 + r]
+
+
+@njit(cache=True)
+def level_null_projector(A: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    r""":func:`wbc._kernels.null_projector` of ``A`` at :data:`NULL_RCOND`, without an eigen-decomposition when it can.
+
+    The projector keeps the eigenvectors of :math:`A^TA` whose eigenvalue is
+    at most :math:`10^{-14}` of the largest. When a Cholesky bound proves every
+    eigenvalue of the smaller Gram matrix well above that (with a margin of
+    100), the answer is known without the eigenvalues: :math:`0` when
+    :math:`A^TA` is that one (full column rank), else
+    :math:`I - A^T(AA^T)^{-1}A` (full row rank). Otherwise the eigenvalues decide.
+    """
+    k, n = A.shape
+    if k >= n:
+        G = mtm(A, A)
+        trace = 0.0
+        for i in range(n):
+            trace += G[i, i]
+        if smallest_eigenvalue_bound(G) > 1e-12 * trace:
+            return np.zeros((n, n))
+        return null_projector(A, NULL_RCOND)
+    G = mmt(A, A)
+    trace = 0.0
+    for i in range(k):
+        trace += G[i, i]
+    L = np.empty((k, k))
+    if not (_cholesky_into(G, L) and smallest_eigenvalue_bound(G) > 1e-12 * trace):
+        return null_projector(A, NULL_RCOND)
+    Y = np.empty((k, n))  # L^-1 A
+    for i in range(k):
+        for j in range(n):
+            acc = A[i, j]
+            for s in range(i):
+                acc -= L[i, s] * Y[s, j]
+            Y[i, j] = acc / L[i, i]
+    P = np.zeros((n, n))
+    for i in range(n):
+        P[i, i] = 1.0
+    for s in range(k):
+        for i in range(n):
+            a = Y[s, i]
+            for j in range(n):
+                P[i, j] -= a * Y[s, j]
+    return P
 
 
 @njit(cache=True)
@@ -183,7 +233,7 @@ def level_objective(tasks_i: np.ndarray, params: np.ndarray, k: int, r0: int, r1
             c[i] -= a * bz[r]
             for j in range(nz):
                 H[i, j] += a * Az[r, j]
-    P = null_projector(np.ascontiguousarray(Az[:r1]), NULL_RCOND)
+    P = level_null_projector(np.ascontiguousarray(Az[:r1]))
     for i in range(nz):
         for j in range(nz):
             H[i, j] += regularization * scale * P[i, j]
@@ -290,26 +340,25 @@ def contact_step(
                 rhs[f0 + 3 + i] = -al[i] - kp * err[i] - kd * Jv
     # The contact dynamics, A0 x = b0, and their solution set from the QR of A0^T.
     m0 = 6 + nf
-    At = np.zeros((nx, m0))
+    A0 = np.zeros((m0, nx))
     b0 = np.empty(m0)
     for i in range(6):
         for j in range(nv):
-            At[j, i] = M[i, j]
+            A0[i, j] = M[i, j]
         for f in range(nf):
-            At[nv + f, i] = -Jc[f, i]
+            A0[i, nv + f] = -Jc[f, i]
         b0[i] = -h[i]
     for f in range(nf):
         for j in range(nv):
-            At[j, 6 + f] = Jc[f, j]
+            A0[6 + f, j] = Jc[f, j]
         b0[6 + f] = rhs[f]
-    A0t = At.copy()
-    Q = np.empty((nx, nx))
-    rdiag = np.empty(m0)
+    A0w = A0.copy()
+    QT = np.empty((nx, nx))
     R = np.empty((m0, m0))
-    householder_qr(At, Q, rdiag, R)
+    householder_qr(A0w, QT, R)
     dmin, dmax = math.inf, 0.0
     for i in range(m0):
-        a = abs(rdiag[i])
+        a = abs(R[i, i])
         dmin = min(dmin, a)
         dmax = max(dmax, a)
     if not dmin > 1e-8 * dmax:
@@ -321,16 +370,18 @@ def contact_step(
             acc -= R[k, i] * y[k]
         y[i] = acc / R[i, i]
     for i in range(nx):
-        acc = 0.0
-        for k in range(m0):
-            acc += Q[i, k] * y[k]
-        xp[i] = acc
-        for j in range(nz):
-            Z[i, j] = Q[i, m0 + j]
+        xp[i] = 0.0
+    for k in range(m0):
+        yk = y[k]
+        for i in range(nx):
+            xp[i] += QT[k, i] * yk
+    for j in range(nz):
+        for i in range(nx):
+            Z[i, j] = QT[m0 + j, i]
     for i in range(m0):
         acc = 0.0
         for j in range(nx):
-            acc += A0t[j, i] * xp[j]
+            acc += A0[i, j] * xp[j]
         if not abs(acc - b0[i]) / (1.0 + abs(b0[i])) <= DYNAMICS_TOLERANCE:
             return REFERENCE  # no solution: the numpy path reports it
     # Every task's rows on z.
@@ -359,7 +410,7 @@ def contact_step(
                 for j in range(nv):
                     Ax[i, j] = Jcom[i, j]
             _rows_on_z(Ax, bx[:3], 0, nv, Z, xp, Az, bz, row)
-        elif kind == ORIENTATION or kind == FRAME_POSITION:
+        elif kind in (ORIENTATION, FRAME_POSITION):
             fr = frames[slot]
             J6 = fr[: 6 * nv].reshape(6, nv)
             dJ = fr[6 * nv : 12 * nv].reshape(6, nv)
@@ -443,6 +494,7 @@ def contact_step(
             upper[m] = _BIG - acc
             m += 1
     mode[M_ROWS_USED] = m
+    mode[M_TORQUE_OK] = 0
     for s in range(nz):
         bounds[s] = _BIG
     lb = -bounds
@@ -461,6 +513,7 @@ def contact_step(
                 acc += Z[i, s] * z[s]
             x[i] = acc
         torque(M, h, Jc, x, nv, na, nf, tau)
+        mode[M_TORQUE_OK] = 1 if torque_within(tau, params[g : g + na], TORQUE_TOLERANCE) else 0
         return CLOSED_FORM
     for k in range(levels_i.shape[0]):
         if not need[k]:
@@ -479,6 +532,15 @@ def torque(M: np.ndarray, h: np.ndarray, Jc: np.ndarray, x: np.ndarray, nv: int,
         for f in range(nf):
             acc -= Jc[f, 6 + i] * x[nv + f]
         tau[i] = acc
+
+
+@njit(cache=True)
+def torque_within(tau: np.ndarray, tau_max: np.ndarray, tolerance: float) -> bool:  # pragma: no cover - compiled
+    """Whether every torque is finite and within its limit (up to ``tolerance`` of it)."""
+    for i in range(tau.shape[0]):
+        if not abs(tau[i]) <= tau_max[i] * (1.0 + tolerance):  # NaN fails
+            return False
+    return True
 
 
 @njit(cache=True)

@@ -36,7 +36,8 @@ def add_parser(sub: Any) -> None:
                    help="stacks to run, space or comma separated: jt, osc-closed-form, impedance, osc, hybrid, and any "
                    "registered in wbc.apps.bench.STACKS (default: all; jt always runs with them); and the "
                    "floating-base rows go2-stand, g1-stand, g1-reach (the contact QP standing in MuJoCo, against "
-                   "the closed-form contact inverse dynamics; run when named)")
+                   "the closed-form contact inverse dynamics; run when named; each with a -numpy twin, e.g. "
+                   "go2-stand-numpy, that runs the reference numpy path instead of the compiled step)")
     p.add_argument("--solvers", nargs="+", metavar="SOLVER",
                    help="QP solvers, space or comma separated (default: every available one)")
     p.add_argument("--kp", type=positive, default=1500.0, help="task stiffness [N/m] (default: 1500)")

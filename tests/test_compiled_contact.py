@@ -1,0 +1,224 @@
+"""The compiled step of the contact QP (wbc.compiled_contact) against the numpy path it replaces.
+
+Twin controllers, one compiled and one ``compiled=False``, built alike
+(their own tasks and contacts), are called on the same states:
+
+* where the closed form decides (no inequality active) the torques agree to
+  1e-9 (relative to the largest, or 1 N·m), on random states of the Go2 and the G1, with a foot lifted, and
+  with the G1's hand reaching;
+* where a solver runs, the QP the kernel assembled (every level's objective
+  and rows, the inequalities, all on the same null-space basis) is the numpy
+  path's to rounding, so the solver is handed the same problem;
+* a stack with a task of the user's own runs the numpy path and says why;
+* in a whole ``wbc balance`` run the compiled controller drives MuJoCo and
+  its numpy twin, on the same states, gives the same torques.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import wbc
+from test_contact_qp import legged, near_stance, rel
+from wbc.apps import balance
+from wbc.contact_qp import ContactQPController
+from wbc.contacts import foot_contacts
+from wbc.tasks.floating_base import CoMTask, FramePositionTask, JointPostureTask
+
+#: Agreement of the torques where the closed form decides: relative to the largest torque, or 1 N·m
+#: (:func:`test_contact_qp.rel`, the project's closed-form checks' measure).
+TOL = 1e-9
+
+
+def twins(robot, reach=False):
+    """The balance controller compiled, and its twin on the numpy path (separate tasks and contacts)."""
+    compiled = balance.balance_controller(robot, reach=reach)
+    other = balance.balance_controller(robot, reach=reach)
+    reference = ContactQPController(other.stack, other.contacts, other.solver, compiled=False)
+    assert compiled.compiled is not None and compiled.compiled_reason == ""
+    assert reference.compiled is None and reference.compiled_reason == "compiled=False"
+    return compiled, reference
+
+
+def hand_task(controller):
+    return next((t for t in controller.stack.tasks if isinstance(t, FramePositionTask)), None)
+
+
+def assembled_like_numpy(compiled, reference, t):
+    """The QP the kernel left for the solver equals the numpy path's ``problem`` on the same state."""
+    state = reference.last_state
+    x_p, Z, levels, (C, lower, upper, lb, ub) = reference.problem(state, t)
+    cc = compiled.compiled
+    np.testing.assert_allclose(cc.xp, x_p, rtol=0, atol=1e-9 * max(1.0, np.abs(x_p).max()))
+    np.testing.assert_allclose(cc.Z, Z, rtol=0, atol=1e-9)
+    got_levels, got_C, got_lower, got_upper, got_lb, got_ub = cc.assembled()
+    for (H, c, A, b), (Hc, cc_, Ac, bc) in zip(levels, got_levels, strict=True):
+        for mine, theirs in ((Hc, H), (cc_, c), (Ac, A), (bc, b)):
+            np.testing.assert_allclose(mine, theirs, rtol=0, atol=1e-9 * max(1.0, np.abs(theirs).max()))
+    for mine, theirs in ((got_C, C), (got_lower, lower), (got_upper, upper), (got_lb, lb), (got_ub, ub)):
+        np.testing.assert_allclose(mine, theirs, rtol=0, atol=1e-9 * max(1.0, np.abs(theirs).max()))
+
+
+def compare_on_states(compiled, reference, states, lift=()):
+    """Both controllers on ``states``; return how many steps each check covered."""
+    for name in lift:
+        compiled.set_contact_active(name, False)
+        reference.set_contact_active(name, False)
+    closed = solved = 0
+    hand, twin_hand = hand_task(compiled), hand_task(reference)
+    start = None
+    for k, (q, v) in enumerate(states):
+        t = 0.001 * k
+        if hand is not None and hand.target is not None:  # the hand's target moves 1 mm a step, up to 5 mm ahead
+            start = hand.target.copy() if start is None else start
+            hand.set_target(start + np.array([0.001, 0.0, 0.0]) * min(5, k))
+            twin_hand.set_target(hand.target)
+        tau = compiled(q, v, t)
+        tau_ref = reference(q, v, t)
+        assert compiled.status.rung.value == reference.status.rung.value
+        if compiled.last_path == "compiled-kkt":
+            assert reference.last_path == "kkt"
+            assert rel(tau, tau_ref) < TOL
+            np.testing.assert_allclose(compiled.last_x, reference.last_x, rtol=0, atol=1e-8)
+            assert set(compiled.forces) == set(reference.forces)
+            for name, f in reference.forces.items():
+                np.testing.assert_allclose(compiled.forces[name], f, rtol=0, atol=1e-8)
+            closed += 1
+        elif compiled.last_path.startswith("compiled-"):
+            assembled_like_numpy(compiled, reference, t)
+            solved += 1
+    return closed, solved
+
+
+def gentle_states(robot, rng, n, scale=1.0):
+    """States about the balance stance (where the balance run keeps the robot), off by ``scale`` times a little."""
+    stance = balance.stance(robot)
+    states = []
+    for _ in range(n):
+        q, v = near_stance(robot, rng, joints=0.005 * scale, speed=0.01 * scale, tilt=0.003 * scale,
+                           shift=0.001 * scale)
+        q[7:] = stance[7:] + (q[7:] - robot.standing[7:])
+        states.append((q, v))
+    return states
+
+
+@pytest.mark.parametrize(("name", "reach"), [("go2", False), ("g1", False), ("g1", True)])
+def test_the_compiled_step_gives_the_numpy_paths_torque_on_random_states(name, reach, rng):
+    robot = legged(name)
+    compiled, reference = twins(robot, reach)
+    closed, solved = compare_on_states(compiled, reference, gentle_states(robot, rng, 25))
+    assert closed + solved == 25 - 1  # the first step sets the targets and anchors in numpy
+    assert closed >= 3, f"only {closed} of 25 steps took the closed form"
+    # Rougher states make inequalities bind: the kernel hands the solver the numpy path's QP.
+    rough = [near_stance(robot, rng, joints=0.05, speed=0.3, tilt=0.05, shift=0.01) for _ in range(10)]
+    _, solved = compare_on_states(compiled, reference, rough)
+    assert solved >= 1
+    assert compiled.compiled.steps >= closed
+
+
+def test_with_a_foot_lifted_the_compiled_step_lays_out_again_and_agrees(rng):
+    robot = legged("go2")
+    compiled, reference = twins(robot)
+    states = gentle_states(robot, rng, 12)
+    compare_on_states(compiled, reference, states[:4])
+    closed, solved = compare_on_states(compiled, reference, states[4:], lift=("FL_foot",))
+    assert compiled.sizes == reference.sizes == {"variables": robot.nv + 9, "equalities": 15,
+                                                 "inequalities": 2 * robot.na + 15}
+    assert set(compiled.forces) == {"FR_foot", "RL_foot", "RR_foot"}
+    assert closed + solved == len(states[4:])  # on three feet the friction rows often bind: the solver's steps
+    compiled.set_contact_active("FL_foot", True)
+    reference.set_contact_active("FL_foot", True)
+    compare_on_states(compiled, reference, states[:3])
+    assert set(compiled.forces) == set(robot.feet)
+
+
+def test_a_stack_the_kernel_does_not_know_runs_the_numpy_path_and_says_why():
+    robot = legged("go2")
+
+    class MyPosture(JointPostureTask):
+        """A user's own task (here a posture with a changed residual)."""
+
+        def compute_residual(self, state, t):
+            return super().compute_residual(state, t)
+
+    stack = wbc.Stack(robot, limits=[])
+    stack.add(MyPosture(robot), priority=0)
+    contacts = foot_contacts(robot)
+    qp = ContactQPController(stack, contacts)
+    assert qp.compiled is None and "MyPosture" in qp.compiled_reason
+    qp(robot.standing, np.zeros(robot.nv), 0.0)
+    assert qp.last_path in ("kkt", "equality-first", "levels")
+    stack = wbc.Stack(robot, limits=[])
+    stack.add(JointPostureTask(robot, base=True), priority=0)
+    assert "base=True" in ContactQPController(stack, foot_contacts(robot)).compiled_reason
+
+
+def test_the_compiled_kernels_set_the_same_targets_and_anchors_through_the_first_numpy_step():
+    robot = legged("go2")
+    compiled, _ = twins(robot)
+    q, v = robot.standing.copy(), np.zeros(robot.nv)
+    compiled(q, v, 0.0)
+    assert compiled.last_path == "kkt"  # the first step sets the targets and anchors in numpy
+    compiled(q, v, 0.001)
+    assert compiled.last_path == "compiled-kkt"
+    com = next(t for t in compiled.stack.tasks if isinstance(t, CoMTask))
+    assert np.all(np.isfinite(com.integral_force))
+    assert compiled.last_state is not None
+    np.testing.assert_allclose(compiled.last_state.com, com.target, atol=1e-3)
+
+
+class _Twin:
+    """A controller that drives with the compiled step and runs its numpy twin on every same state."""
+
+    def __init__(self, compiled, reference):
+        self.inner, self.twin = compiled, reference
+        self.closed_diffs: list[float] = []
+        self.paths: list[tuple[str, str]] = []
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+    def __call__(self, q, v, t):
+        hand, twin_hand = hand_task(self.inner), hand_task(self.twin)
+        if hand is not None and hand.target is not None:
+            twin_hand.set_target(hand.target)
+        tau = self.inner(q, v, t)
+        tau_ref = self.twin(q, v, t)
+        self.paths.append((self.inner.last_path, self.twin.last_path))
+        if self.inner.last_path == "compiled-kkt":
+            self.closed_diffs.append(rel(tau, tau_ref))
+        return tau
+
+
+def balance_with_twin(monkeypatch, robot_name, task, duration, push=0.0):
+    made = []
+
+    def controller(robot, reach=False, solver=balance.SOLVER):
+        compiled = balance_controller(robot, reach=reach, solver=solver)
+        other = balance_controller(robot, reach=reach, solver=solver)
+        twin = _Twin(compiled, ContactQPController(other.stack, other.contacts, solver, compiled=False))
+        made.append(twin)
+        return twin
+
+    balance_controller = balance.balance_controller
+    monkeypatch.setattr(balance, "balance_controller", controller)
+    figures, _ = balance.run(balance.Scenario(robot=robot_name, duration=duration, task=task, push_force=push,
+                                              push_start=0.1, push_duration=0.1))
+    return figures, made[0]
+
+
+def test_in_a_short_balance_run_the_numpy_twin_gives_the_same_torques(monkeypatch):
+    figures, twin = balance_with_twin(monkeypatch, "go2", None, 0.3)
+    assert not figures["fell"] and figures["qp_failures"] == 0
+    assert len(twin.closed_diffs) >= 0.9 * len(twin.paths)
+    assert max(twin.closed_diffs) < TOL
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("robot_name", "task", "push"), [("go2", None, 150.0), ("g1", None, 0.0), ("g1", "reach", 0.0)])
+def test_in_a_whole_balance_run_the_numpy_twin_gives_the_same_torques(monkeypatch, robot_name, task, push):
+    figures, twin = balance_with_twin(monkeypatch, robot_name, task, 2.0, push)
+    assert not figures["fell"] and figures["qp_failures"] == 0
+    assert len(twin.closed_diffs) >= 0.5 * len(twin.paths)
+    assert max(twin.closed_diffs) < TOL
