@@ -67,7 +67,6 @@ if TYPE_CHECKING:
 
 __all__ = ["CLOSED_FORM", "REFERENCE", "SOLVE", "CompiledContactQP", "announce_contact_compile", "why_not_compiled"]
 
-_WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _ANNOUNCED = False
 
 #: Time numba takes to compile the contact kernel with a cold cache [s] (measured on the 2-core test machine).
@@ -134,7 +133,6 @@ class CompiledContactQP:
         self.contacts = list(contacts)
         self.horizon = joint_limit_horizon
         self.nv, self.na = robot.nv, robot.na
-        self.zero = np.zeros(robot.nv)
         self.com = np.zeros((3, 3))
         self.q_in = np.zeros(robot.nq)
         self.v_in = np.zeros(robot.nv)
@@ -199,13 +197,15 @@ class CompiledContactQP:
             ineq += n_rows
             p += CONTACT_FIXED + n_rows * contact.size + n_rows
         self.global_offset = p
-        p += 3 * na + 1
+        p += 3 * na + 5
         self.params = np.zeros(p)
         g = self.global_offset
         self.params[g : g + na] = robot.tau_max
         self.params[g + na : g + 2 * na] = robot.q_lower
         self.params[g + 2 * na : g + 3 * na] = robot.q_upper
         self.params[g + 3 * na] = 1.0 if self.horizon is None else self.horizon
+        self.params[g + 3 * na + 1] = sum(inertia.mass for inertia in self.model.inertias)
+        self.params[g + 3 * na + 2 : g + 3 * na + 5] = self.model.gravity.linear
         self.tasks_i = np.array(tasks_i, dtype=np.int64).reshape(-1, 6)
         self.levels_i = np.array(levels_i, dtype=np.int64).reshape(-1, 2)
         self.contacts_i = np.array(contacts_i, dtype=np.int64).reshape(-1, 6)
@@ -216,10 +216,14 @@ class CompiledContactQP:
         self.n_ineq = n_ineq
         self.frame_ids = tuple(frames)
         self.frames = np.zeros((max(len(frames), 1), 12 * nv + 16))
-        self.frame_views = [
-            (fr[: 6 * nv].reshape(6, nv), fr[6 * nv : 12 * nv].reshape(6, nv), fr[12 * nv :].reshape(4, 4))
-            for fr in self.frames[: len(frames)]
-        ]
+        self.poses = [fr[12 * nv :].reshape(4, 4) for fr in self.frames[: len(frames)]]
+        self.masks = np.zeros((len(frames), nv), dtype=np.int64)
+        model = self.model
+        for s, fid in enumerate(frames):
+            for joint in model.supports[model.frames[fid].parentJoint]:
+                if joint > 0:
+                    jm = model.joints[joint]
+                    self.masks[s, jm.idx_v : jm.idx_v + jm.nv] = 1
         n_levels = len(self.levels)
         self.xp = np.zeros(nx)
         self.Z = np.zeros((nx, nz))
@@ -317,28 +321,26 @@ class CompiledContactQP:
         model, data = self.model, self.data
         if not relaxed:
             start = time.perf_counter_ns()
-            pin.centerOfMass(model, data, q, v, self.zero)
-            com = self.com
-            com[0] = data.com[0]
-            com[1] = data.vcom[0]
-            com[2] = data.acom[0]
-            pin.computeJointJacobiansTimeVariation(model, data, q, v)
-            for fid, (J, dJ, pose) in zip(self.frame_ids, self.frame_views, strict=True):
-                pose[:] = pin.updateFramePlacement(model, data, fid).homogeneous
-                J[:] = pin.getFrameJacobian(model, data, fid, _WORLD)
-                dJ[:] = pin.getFrameJacobianTimeVariation(model, data, fid, _WORLD)
-            Jcom = pin.jacobianCenterOfMass(model, data, False)
+            # M, h; the joints' world Jacobians and their time variation (the kernel makes the frames' and
+            # their drifts from them); the centre of mass and its Jacobian; each frame's pose.
             M_raw = pin.crba(model, data, q)
             h = pin.nonLinearEffects(model, data, q, v)
-            self._pinocchio = (Jcom, M_raw, h)
-            self.q_in[:] = q
-            self.v_in[:] = v
+            pin.computeJointJacobiansTimeVariation(model, data, q, v)
+            Jcom = pin.jacobianCenterOfMass(model, data, True)
+            self.com[0] = data.com[0]
+            for fid, pose in zip(self.frame_ids, self.poses, strict=True):
+                pose[:] = pin.updateFramePlacement(model, data, fid).homogeneous
+            self._pinocchio = (Jcom, M_raw, h, data.J, data.dJ)
+            if q.flags.writeable and v.flags.writeable:  # numba compiles once per array type: writable ones
+                self.q_in, self.v_in = q, v
+            else:
+                self.q_in, self.v_in = q.copy(), v.copy()
             self.dynamics_us = (time.perf_counter_ns() - start) * 1e-3
-        Jcom, M_raw, h = self._pinocchio
+        Jcom, M_raw, h, Jw, dJw = self._pinocchio
         self.mode[M_RELAXED] = 1 if relaxed else 0
         code = kernel.contact_step(
             self.tasks_i, self.levels_i, self.contacts_i, self.sizes_i, self.mode, self.params, self.q_in, self.v_in,
-            M_raw, h, self.frames, self.com, Jcom, float(t), REGULARIZATION, self.xp, self.Z, self.Az, self.bz,
+            M_raw, h, Jw, dJw, self.masks, self.frames, self.com, Jcom, float(t), REGULARIZATION, self.xp, self.Z, self.Az, self.bz,
             self.Hs, self.cs, self.Cz, self.lower, self.upper, self.bounds, self.x, self.tau, self.Jc,
         )
         if code == CLOSED_FORM:
@@ -361,12 +363,12 @@ class CompiledContactQP:
 
     def finish(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(x, tau)`` of a solver's ``z`` (copies)."""
-        _Jcom, M_raw, h = self._pinocchio
+        M_raw, h = self._pinocchio[1:3]
         kernel.solution_torque(M_raw, h, self.Jc, self.xp, self.Z, np.ascontiguousarray(z, dtype=float),
                                self.sizes_i, self.x, self.tau)
         return self.x.copy(), self.tau.copy()
 
     @property
     def state_arguments(self) -> tuple[np.ndarray, np.ndarray]:
-        """The last step's ``(q, v)`` (copies)."""
-        return self.q_in.copy(), self.v_in.copy()
+        """The last step's ``(q, v)`` (the controller's own copies, not overwritten)."""
+        return self.q_in, self.v_in

@@ -31,6 +31,7 @@ move no task). Together they make every level's Hessian positive definite.
 
 from __future__ import annotations
 
+import math
 import time
 from typing import TYPE_CHECKING, Any
 
@@ -282,6 +283,14 @@ class ContactQPController(Controller):
     def __call__(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
         """The actuated joints' torques [N·m] at Pinocchio's state ``(q, v)`` (see :meth:`Controller.__call__`)."""
         robot = self.robot
+        if (type(q) is np.ndarray and type(v) is np.ndarray and type(t) is float and q.dtype == np.float64
+                and v.dtype == np.float64 and q.shape == (robot.nq,) and v.shape == (robot.nv,)):
+            # The common case, checked in a few operations: finite (an inf or a NaN makes the sums so;
+            # an overflow too, which the full checks below then sort out) and a unit quaternion.
+            x, y, z, w = float(q[3]), float(q[4]), float(q[5]), float(q[6])
+            if (math.isfinite(float(q @ q) + float(v @ v) + t)
+                    and abs(math.sqrt(x * x + y * y + z * z + w * w) - 1.0) < 1e-6):
+                return self.compute(q.copy(), v.copy(), t)
         q = vector("q", q, robot.nq)
         robot.base_rotation(q)  # a unit quaternion
         v = vector("v", v, robot.nv)

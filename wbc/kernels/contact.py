@@ -67,58 +67,70 @@ DYNAMICS_TOLERANCE = 1e-6
 
 
 @njit(cache=True)
-def householder_qr(A: np.ndarray, QT: np.ndarray, R: np.ndarray) -> None:  # pragma: no cover - compiled
-    r"""The complete QR of :math:`A^T` (``A`` of shape ``(n, m)``, ``n <= m``) by Householder reflectors.
+def householder(A: np.ndarray, tau: np.ndarray) -> None:  # pragma: no cover - compiled
+    r"""The Householder QR of ``A`` (``(m, n)``, ``m >= n``) in place, LAPACK's convention (``dgeqr2``).
 
-    Writes :math:`Q^T` (``(m, m)``) and the upper triangle :math:`R` (``(n, n)``)
-    of :math:`A^T = QR`; ``A`` is overwritten. The reflectors' signs are
-    LAPACK's (``dgeqr2``, ``dorg2r``), so :math:`Q` is numpy's
-    ``qr(A.T, mode="complete")`` to rounding. Each reflector works on a row
-    of ``A`` (a column of :math:`A^T`), so every loop runs along memory.
+    Leaves :math:`R` on and above the diagonal, the reflectors' vectors
+    below it (their first entry 1 implied) and their factors in ``tau``: the
+    same reflectors as LAPACK's, so :math:`Q` (:func:`apply_q`) is numpy's
+    ``qr(A, mode="complete")`` to rounding. Each reflector is applied a row at
+    a time (:math:`w^T = v^T B`, then :math:`B \mathrel{-}= \tau v w^T`), so the
+    inner loops run along memory without a reduction.
     """
-    n, m = A.shape
-    tau = np.zeros(n)
+    m, n = A.shape
+    w = np.empty(n)
     for j in range(n):
         alpha = A[j, j]
         xnorm = 0.0
         for i in range(j + 1, m):
-            xnorm += A[j, i] * A[j, i]
+            xnorm += A[i, j] * A[i, j]
         xnorm = math.sqrt(xnorm)
+        tau[j] = 0.0
         if xnorm == 0.0:
             continue
         beta = -math.copysign(math.hypot(alpha, xnorm), alpha)
-        tau[j] = (beta - alpha) / beta
+        t = (beta - alpha) / beta
+        tau[j] = t
         scale = 1.0 / (alpha - beta)
         for i in range(j + 1, m):
-            A[j, i] *= scale
+            A[i, j] *= scale
         A[j, j] = beta
-        t = tau[j]
-        for k in range(j + 1, n):  # the rows below: a_k -= tau (v . a_k) v, v = (1, A[j, j+1:])
-            acc = A[k, j]
-            for i in range(j + 1, m):
-                acc += A[j, i] * A[k, i]
-            acc *= t
-            A[k, j] -= acc
-            for i in range(j + 1, m):
-                A[k, i] -= acc * A[j, i]
-    for i in range(n):
-        for k in range(n):
-            R[i, k] = A[k, i] if k >= i else 0.0
-    for i in range(m):
-        for k in range(m):
-            QT[i, k] = 1.0 if i == k else 0.0
-    for j in range(n - 1, -1, -1):  # Q = H_0 (H_1 (... H_{n-1})): Q^T <- Q^T H_j, on its columns j:
+        for k in range(j + 1, n):
+            w[k] = A[j, k]
+        for i in range(j + 1, m):
+            vi = A[i, j]
+            for k in range(j + 1, n):
+                w[k] += vi * A[i, k]
+        for k in range(j + 1, n):
+            A[j, k] -= t * w[k]
+        for i in range(j + 1, m):
+            a = t * A[i, j]
+            for k in range(j + 1, n):
+                A[i, k] -= a * w[k]
+
+
+@njit(cache=True)
+def apply_q(A: np.ndarray, tau: np.ndarray, B: np.ndarray) -> None:  # pragma: no cover - compiled
+    r""":math:`B \leftarrow Q B` with :math:`Q = H_0 H_1 \cdots H_{n-1}` the reflectors :func:`householder` left in ``A``."""
+    m, n = A.shape
+    k_cols = B.shape[1]
+    w = np.empty(k_cols)
+    for j in range(n - 1, -1, -1):
         t = tau[j]
         if t == 0.0:
             continue
-        for r in range(j, m):
-            acc = QT[r, j]
-            for i in range(j + 1, m):
-                acc += QT[r, i] * A[j, i]
-            acc *= t
-            QT[r, j] -= acc
-            for i in range(j + 1, m):
-                QT[r, i] -= acc * A[j, i]
+        for k in range(k_cols):
+            w[k] = B[j, k]
+        for i in range(j + 1, m):
+            vi = A[i, j]
+            for k in range(k_cols):
+                w[k] += vi * B[i, k]
+        for k in range(k_cols):
+            B[j, k] -= t * w[k]
+        for i in range(j + 1, m):
+            a = t * A[i, j]
+            for k in range(k_cols):
+                B[i, k] -= a * w[k]
 
 
 @njit(cache=True)
@@ -245,10 +257,83 @@ def level_objective(tasks_i: np.ndarray, params: np.ndarray, k: int, r0: int, r1
 
 
 @njit(cache=True)
+def quaternion_matrix(x: float, y: float, z: float, w: float, R: np.ndarray) -> None:  # pragma: no cover
+    """The rotation matrix of the unit quaternion ``(x, y, z, w)`` into ``R``."""
+    R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    R[0, 1] = 2.0 * (x * y - z * w)
+    R[0, 2] = 2.0 * (x * z + y * w)
+    R[1, 0] = 2.0 * (x * y + z * w)
+    R[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    R[1, 2] = 2.0 * (y * z - x * w)
+    R[2, 0] = 2.0 * (x * z - y * w)
+    R[2, 1] = 2.0 * (y * z + x * w)
+    R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+
+
+@njit(cache=True)
+def frame_kinematics(frames: np.ndarray, masks: np.ndarray, Jw: np.ndarray, dJw: np.ndarray,
+                     v: np.ndarray) -> None:  # pragma: no cover - compiled
+    r"""Each frame's world-aligned Jacobian at its origin and its classical drift, from the joints' world Jacobians.
+
+    Pinocchio's ``data.J`` holds the joints' motion in the world at its
+    origin; on the frame's supporting joints (``masks``) the frame's origin
+    :math:`p` moves with :math:`J_{lin} - [p]_	imes J_{ang}`. With
+    :math:`\omega = J_{ang}
+u`, :math:`lpha = \dot J_{ang}
+u` and
+    :math:`\dot p` the origin's velocity, its classical acceleration at zero
+    :math:`\ddot q` is :math:`\dot J_{lin}
+u + lpha	imes p + \omega	imes\dot p`
+    (reference: ``getFrameJacobian`` and ``getFrameClassicalAcceleration``, world-aligned).
+    """
+    nv = v.shape[0]
+    for s in range(masks.shape[0]):
+        fr = frames[s]
+        J6 = fr[: 6 * nv].reshape(6, nv)
+        drift = fr[6 * nv : 6 * nv + 6]
+        pose = fr[12 * nv :].reshape(4, 4)
+        p0, p1, p2 = pose[0, 3], pose[1, 3], pose[2, 3]
+        w0 = w1 = w2 = 0.0
+        v0 = v1 = v2 = 0.0
+        a0 = a1 = a2 = 0.0
+        l0 = l1 = l2 = 0.0
+        for j in range(nv):
+            if masks[s, j] == 0:
+                for i in range(6):
+                    J6[i, j] = 0.0
+                continue
+            x0, x1, x2 = Jw[3, j], Jw[4, j], Jw[5, j]
+            J6[3, j], J6[4, j], J6[5, j] = x0, x1, x2
+            # J_lin - p x J_ang
+            c0 = Jw[0, j] - (p1 * x2 - p2 * x1)
+            c1 = Jw[1, j] - (p2 * x0 - p0 * x2)
+            c2 = Jw[2, j] - (p0 * x1 - p1 * x0)
+            J6[0, j], J6[1, j], J6[2, j] = c0, c1, c2
+            vj = v[j]
+            w0 += x0 * vj
+            w1 += x1 * vj
+            w2 += x2 * vj
+            v0 += c0 * vj
+            v1 += c1 * vj
+            v2 += c2 * vj
+            a0 += dJw[3, j] * vj
+            a1 += dJw[4, j] * vj
+            a2 += dJw[5, j] * vj
+            l0 += dJw[0, j] * vj
+            l1 += dJw[1, j] * vj
+            l2 += dJw[2, j] * vj
+        drift[0] = l0 + (a1 * p2 - a2 * p1) + (w1 * v2 - w2 * v1)
+        drift[1] = l1 + (a2 * p0 - a0 * p2) + (w2 * v0 - w0 * v2)
+        drift[2] = l2 + (a0 * p1 - a1 * p0) + (w0 * v1 - w1 * v0)
+        drift[3], drift[4], drift[5] = a0, a1, a2
+
+
+@njit(cache=True)
 def contact_step(
     tasks_i: np.ndarray, levels_i: np.ndarray, contacts_i: np.ndarray, sizes: np.ndarray, mode: np.ndarray,
-    params: np.ndarray, q: np.ndarray, v: np.ndarray, M_raw: np.ndarray, h: np.ndarray, frames: np.ndarray,
-    com: np.ndarray, Jcom: np.ndarray, t: float, regularization: float,
+    params: np.ndarray, q: np.ndarray, v: np.ndarray, M_raw: np.ndarray, h: np.ndarray, Jw: np.ndarray,
+    dJw: np.ndarray, masks: np.ndarray, frames: np.ndarray, com: np.ndarray, Jcom: np.ndarray, t: float,
+    regularization: float,
     xp: np.ndarray, Z: np.ndarray, Az: np.ndarray, bz: np.ndarray, Hs: np.ndarray, cs: np.ndarray,
     Cz: np.ndarray, lower: np.ndarray, upper: np.ndarray, bounds: np.ndarray, x: np.ndarray, tau: np.ndarray,
     Jc: np.ndarray,
@@ -264,8 +349,11 @@ def contact_step(
         params: Every task's and contact's numbers, then (at ``sizes[S_GLOBAL]``) the torque limits, the joint
             ranges and the horizon. The CoM task's integrator is updated in place.
         q, v: Pinocchio's state. M_raw: ``crba``'s upper triangle. h: the bias.
-        frames: Per frame slot: its world-aligned Jacobian (6 x nv), its time variation, its pose (4 x 4).
-        com: Rows: the centre of mass, its velocity, its drift. Jcom: its Jacobian.
+        Jw, dJw: Pinocchio's joint Jacobians in the world (``data.J``, ``data.dJ``).
+        masks: Per frame slot, 1 on the columns of the joints that move the frame.
+        frames: Per frame slot: its pose (4 x 4, last 16 floats, in); its world-aligned Jacobian (6 x nv,
+            first) and drift (6, next), written here.
+        com: Rows: the centre of mass (in), its velocity and its drift (written here). Jcom: its Jacobian.
         xp, Z, Az, bz, Hs, cs, Cz, lower, upper, bounds, x, tau, Jc: Outputs (the workspace).
     """
     nv, na, nf, nx, nz = sizes[S_NV], sizes[S_NA], sizes[S_NF], sizes[S_NX], sizes[S_NZ]
@@ -282,6 +370,17 @@ def contact_step(
         for j in range(i, nv):
             M[i, j] = M_raw[i, j]
             M[j, i] = M_raw[i, j]
+    frame_kinematics(frames, masks, Jw, dJw, v)
+    # The centre of mass: its velocity J_com v, its drift from the base's Newton rows, R h_lin / m + g.
+    Rb = np.empty((3, 3))
+    quaternion_matrix(q[3], q[4], q[5], q[6], Rb)
+    mass = params[g + 3 * na + 1]
+    for i in range(3):
+        acc = 0.0
+        for j in range(nv):
+            acc += Jcom[i, j] * v[j]
+        com[1, i] = acc
+        com[2, i] = (Rb[i, 0] * h[0] + Rb[i, 1] * h[1] + Rb[i, 2] * h[2]) / mass + params[g + 3 * na + 2 + i]
     # The contacts' rows.
     rhs = np.empty(nf)
     err = np.empty(3)
@@ -291,21 +390,22 @@ def contact_step(
         f0 = col - nv
         fr = frames[slot]
         J6 = fr[: 6 * nv].reshape(6, nv)
-        dJ = fr[6 * nv : 12 * nv].reshape(6, nv)
+        fdrift = fr[6 * nv : 6 * nv + 6]
         pose = fr[12 * nv :].reshape(4, 4)
         kp, kd = params[p], params[p + 1]
         r = np.empty(3)
         for i in range(3):
             r[i] = pose[i, 0] * params[p + 2] + pose[i, 1] * params[p + 3] + pose[i, 2] * params[p + 4]
         w = np.zeros(3)
-        al = np.zeros(3)
-        ac = np.zeros(3)
+        al = np.empty(3)
+        ac = np.empty(3)
         for j in range(nv):
             vj = v[j]
             for i in range(3):
                 w[i] += J6[3 + i, j] * vj
-                al[i] += dJ[3 + i, j] * vj
-                ac[i] += dJ[i, j] * vj
+        for i in range(3):
+            ac[i] = fdrift[i]
+            al[i] = fdrift[3 + i]
         for j in range(nv):
             # J[:3] - skew(r) J[3:]
             Jc[f0, j] = J6[0, j] - (-r[2] * J6[4, j] + r[1] * J6[5, j])
@@ -352,10 +452,9 @@ def contact_step(
         for j in range(nv):
             A0[6 + f, j] = Jc[f, j]
         b0[6 + f] = rhs[f]
-    A0w = A0.copy()
-    QT = np.empty((nx, nx))
-    R = np.empty((m0, m0))
-    householder_qr(A0w, QT, R)
+    R = np.ascontiguousarray(A0.T)  # A0^T = Q R: R on the diagonal and above, the reflectors below
+    reflectors = np.empty(m0)
+    householder(R, reflectors)
     dmin, dmax = math.inf, 0.0
     for i in range(m0):
         a = abs(R[i, i])
@@ -369,15 +468,16 @@ def contact_step(
         for k in range(i):
             acc -= R[k, i] * y[k]
         y[i] = acc / R[i, i]
+    # x_p = Q (y, 0) (the least-norm solution) and Z = Q (0, I), the null space's orthonormal basis.
+    Y = np.zeros((nx, 1))
+    for i in range(m0):
+        Y[i, 0] = y[i]
+    apply_q(R, reflectors, Y)
     for i in range(nx):
-        xp[i] = 0.0
-    for k in range(m0):
-        yk = y[k]
-        for i in range(nx):
-            xp[i] += QT[k, i] * yk
-    for j in range(nz):
-        for i in range(nx):
-            Z[i, j] = QT[m0 + j, i]
+        xp[i] = Y[i, 0]
+        for j in range(nz):
+            Z[i, j] = 1.0 if i == m0 + j else 0.0
+    apply_q(R, reflectors, Z)
     for i in range(m0):
         acc = 0.0
         for j in range(nx):
@@ -413,16 +513,14 @@ def contact_step(
         elif kind in (ORIENTATION, FRAME_POSITION):
             fr = frames[slot]
             J6 = fr[: 6 * nv].reshape(6, nv)
-            dJ = fr[6 * nv : 12 * nv].reshape(6, nv)
             pose = fr[12 * nv :].reshape(4, 4)
             o = 3 if kind == ORIENTATION else 0
             for i in range(3):
                 Jv = 0.0
-                dv = 0.0
+                dv = fr[6 * nv + o + i]
                 for j in range(nv):
                     Ax[i, j] = J6[o + i, j]
                     Jv += J6[o + i, j] * v[j]
-                    dv += dJ[o + i, j] * v[j]
                 if kind == FRAME_POSITION:
                     bx[i] = (params[p + 1 + i] * (params[p + 7 + i] - pose[i, 3]) - params[p + 4 + i] * Jv - dv)
                 else:
@@ -447,7 +545,82 @@ def contact_step(
             for i in range(dim):
                 bx[i] = 0.0
             _unit_rows_on_z(nv, dim, bx, Z, xp, Az, bz, row)
-    # The inequalities on x, mapped to z.
+    for s in range(nz):
+        bounds[s] = _BIG
+    lb = -bounds
+    mode[M_TORQUE_OK] = 0
+    # The hierarchy's closed form on z. When only the last level runs a KKT system (the levels above keep
+    # full row rank), its point is checked against the inequalities on x, without mapping them to z first.
+    full, w0, U0 = prefix_decomposition(Az, levels_i, RANK_RCOND)
+    need = needing_objectives(full)
+    n_levels = levels_i.shape[0]
+    only_last = True
+    for k in range(n_levels - 1):
+        if need[k]:
+            only_last = False
+    for k in range(n_levels):
+        if need[k]:
+            level_objective(tasks_i, params, k, levels_i[k, 0], levels_i[k, 1], Az, bz, Hs[k], cs[k], regularization)
+    mapped = False
+    if only_last:
+        no_rows = np.zeros((0, nz))
+        no_bounds = np.zeros(0)
+        z, ok = closed_form_with_ranks(Hs, cs, Az, bz, levels_i, no_rows, no_bounds, no_bounds, lb, bounds,
+                                       RANK_RCOND, full, w0, U0)
+        if ok:
+            solution(xp, Z, z, x)
+            ok = within_on_x(M, h, Jc, q, v, params, contacts_i, sizes, relaxed, x)
+    else:
+        m = inequalities_on_z(M, h, Jc, q, v, params, contacts_i, sizes, relaxed, xp, Z, Cz, lower, upper)
+        mapped = True
+        z, ok = closed_form_with_ranks(Hs, cs, Az, bz, levels_i, Cz[:m], lower[:m], upper[:m], lb, bounds,
+                                       RANK_RCOND, full, w0, U0)
+        if ok:
+            solution(xp, Z, z, x)
+    if ok:
+        torque(M, h, Jc, x, nv, na, nf, tau)
+        mode[M_TORQUE_OK] = 1 if torque_within(tau, params[g : g + na], TORQUE_TOLERANCE) else 0
+        mode[M_ROWS_USED] = inequality_rows(contacts_i, sizes, relaxed)
+        return CLOSED_FORM
+    if not mapped:
+        inequalities_on_z(M, h, Jc, q, v, params, contacts_i, sizes, relaxed, xp, Z, Cz, lower, upper)
+    mode[M_ROWS_USED] = inequality_rows(contacts_i, sizes, relaxed)
+    for k in range(n_levels):
+        if not need[k]:
+            level_objective(tasks_i, params, k, levels_i[k, 0], levels_i[k, 1], Az, bz, Hs[k], cs[k], regularization)
+    return SOLVE
+
+
+@njit(cache=True)
+def solution(xp: np.ndarray, Z: np.ndarray, z: np.ndarray, x: np.ndarray) -> None:  # pragma: no cover - compiled
+    """``x = xp + Z z``."""
+    for i in range(xp.shape[0]):
+        acc = xp[i]
+        for s in range(z.shape[0]):
+            acc += Z[i, s] * z[s]
+        x[i] = acc
+
+
+@njit(cache=True)
+def inequality_rows(contacts_i: np.ndarray, sizes: np.ndarray, relaxed: bool) -> int:  # pragma: no cover
+    """How many inequality rows the step has (the joint-position rows leave the relaxed QP)."""
+    na = sizes[S_NA]
+    m = na + (na if sizes[S_HORIZON] != 0 and not relaxed else 0)
+    for k in range(contacts_i.shape[0]):
+        m += contacts_i[k, 5]
+    return m
+
+
+@njit(cache=True)
+def inequalities_on_z(M: np.ndarray, h: np.ndarray, Jc: np.ndarray, q: np.ndarray, v: np.ndarray,
+                      params: np.ndarray, contacts_i: np.ndarray, sizes: np.ndarray, relaxed: bool, xp: np.ndarray,
+                      Z: np.ndarray, Cz: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> int:  # pragma: no cover
+    r"""The inequalities on x (:meth:`ContactQPController.inequalities`) on z: ``lower - C x_p <= C Z z <= upper - C x_p``.
+
+    Returns the number of rows written.
+    """
+    nv, na, nf, nx, nz = sizes[S_NV], sizes[S_NA], sizes[S_NF], sizes[S_NX], sizes[S_NZ]
+    g = sizes[S_GLOBAL]
     Crow = np.zeros(nx)
     m = 0
     for i in range(na):
@@ -456,13 +629,13 @@ def contact_step(
         for f in range(nf):
             Crow[nv + f] = -Jc[f, 6 + i]
         acc = 0.0
-        for j in range(nx):
-            acc += Crow[j] * xp[j]
         for s in range(nz):
-            a = 0.0
-            for j in range(nx):
-                a += Crow[j] * Z[j, s]
-            Cz[m, s] = a
+            Cz[m, s] = 0.0
+        for j in range(nx):  # Cz[m] = Crow Z, a row of Z at a time (along memory)
+            a = Crow[j]
+            acc += a * xp[j]
+            for s in range(nz):
+                Cz[m, s] += a * Z[j, s]
         tmax = params[g + i]
         lower[m] = -tmax - h[6 + i] - acc
         upper[m] = tmax - h[6 + i] - acc
@@ -493,32 +666,44 @@ def contact_step(
             lower[m] = lo - acc
             upper[m] = _BIG - acc
             m += 1
-    mode[M_ROWS_USED] = m
-    mode[M_TORQUE_OK] = 0
-    for s in range(nz):
-        bounds[s] = _BIG
-    lb = -bounds
-    # The hierarchy's closed form on z.
-    full, w0, U0 = prefix_decomposition(Az, levels_i, RANK_RCOND)
-    need = needing_objectives(full)
-    for k in range(levels_i.shape[0]):
-        if need[k]:
-            level_objective(tasks_i, params, k, levels_i[k, 0], levels_i[k, 1], Az, bz, Hs[k], cs[k], regularization)
-    z, ok = closed_form_with_ranks(Hs, cs, Az, bz, levels_i, Cz[:m], lower[:m], upper[:m], lb, bounds, RANK_RCOND,
-                                   full, w0, U0)
-    if ok:
-        for i in range(nx):
-            acc = xp[i]
-            for s in range(nz):
-                acc += Z[i, s] * z[s]
-            x[i] = acc
-        torque(M, h, Jc, x, nv, na, nf, tau)
-        mode[M_TORQUE_OK] = 1 if torque_within(tau, params[g : g + na], TORQUE_TOLERANCE) else 0
-        return CLOSED_FORM
-    for k in range(levels_i.shape[0]):
-        if not need[k]:
-            level_objective(tasks_i, params, k, levels_i[k, 0], levels_i[k, 1], Az, bz, Hs[k], cs[k], regularization)
-    return SOLVE
+    return m
+
+
+@njit(cache=True)
+def within_on_x(M: np.ndarray, h: np.ndarray, Jc: np.ndarray, q: np.ndarray, v: np.ndarray, params: np.ndarray,
+                contacts_i: np.ndarray, sizes: np.ndarray, relaxed: bool, x: np.ndarray) -> bool:  # pragma: no cover
+    """Whether ``x`` keeps every inequality on x (the rows of :func:`inequalities_on_z`, unmapped; NaN fails)."""
+    nv, na, nf = sizes[S_NV], sizes[S_NA], sizes[S_NF]
+    g = sizes[S_GLOBAL]
+    for i in range(na):
+        acc = 0.0
+        for j in range(nv):
+            acc += M[6 + i, j] * x[j]
+        for f in range(nf):
+            acc -= Jc[f, 6 + i] * x[nv + f]
+        tmax = params[g + i]
+        if not -tmax - h[6 + i] <= acc <= tmax - h[6 + i]:
+            return False
+    T = params[g + 3 * na]
+    if sizes[S_HORIZON] != 0 and not relaxed:
+        for i in range(na):
+            qa, va = q[7 + i], v[6 + i]
+            lo = 2.0 * (params[g + na + i] - qa - va * T) / (T * T)
+            up = 2.0 * (params[g + 2 * na + i] - qa - va * T) / (T * T)
+            if not lo <= x[6 + i] <= up:
+                return False
+    for k in range(contacts_i.shape[0]):
+        size, col, p, n_rows = contacts_i[k, 0], contacts_i[k, 2], contacts_i[k, 3], contacts_i[k, 5]
+        rows = p + CONTACT_FIXED
+        lows = rows + n_rows * size
+        for r in range(n_rows):
+            acc = 0.0
+            for i in range(size):
+                acc += params[rows + r * size + i] * x[col + i]
+            lo = 0.0 if relaxed else params[lows + r]
+            if not lo <= acc <= _BIG:
+                return False
+    return True
 
 
 @njit(cache=True)
