@@ -351,7 +351,7 @@ class CompiledContactQP:
 
     @property
     def torque_ok(self) -> bool:
-        """Whether the last closed form's torque is finite and within the limits (checked by the kernel)."""
+        """Whether the last closed form's torque is finite and within the limits (the kernel checked, then clipped it)."""
         return bool(self.mode[M_TORQUE_OK])
 
     def assembled(self) -> tuple[list[tuple[np.ndarray, ...]], np.ndarray, np.ndarray, np.ndarray, np.ndarray,

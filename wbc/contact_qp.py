@@ -202,6 +202,7 @@ class ContactQPController(Controller):
         self._force_source: tuple[tuple[Contact, ...], tuple[slice, ...], np.ndarray] | None = None
         self._state: FloatingState | None = None
         self._state_source: tuple[np.ndarray, np.ndarray] | None = None
+        self._state_data: Any = None
         self._path: str | None = None
         reason = "" if compiled else "compiled=False"
         reason = reason or why_not_compiled(robot, list(stack.tasks), self.contacts)
@@ -236,7 +237,10 @@ class ContactQPController(Controller):
         """The :class:`~wbc.floating_state.FloatingState` of the last step (made on demand after a compiled step)."""
         if self._state is None and self._state_source is not None:
             q, v = self._state_source
-            self._state = FloatingState(self.robot, self.robot.pin_model.createData(), q, v, self.contacts)
+            if self._state_data is None:
+                self._state_data = self.robot.pin_model.createData()
+            # One Data for these states, as the numpy path's share one (a state reads its frames from it).
+            self._state = FloatingState(self.robot, self._state_data, q, v, self.contacts)
             self._state_source = None
         return self._state
 
@@ -486,9 +490,11 @@ class ContactQPController(Controller):
             if attempt is Rung.RELAXED:
                 code = compiled(q, v, t, relaxed=True)
             if code == CLOSED_FORM:
+                if attempt is Rung.QP and compiled.torque_ok:  # finite and within the limits, the kernel checked
+                    return self._closed_form_step(compiled, t, start)
                 x, tau = compiled.x.copy(), compiled.tau.copy()
                 path = "compiled-kkt"
-                if compiled.torque_ok:  # finite and within the limits, the kernel checked
+                if compiled.torque_ok:
                     rung = attempt
                     break
             else:
@@ -531,6 +537,25 @@ class ContactQPController(Controller):
             "dynamics": (after_dynamics - start) * 1e-3, "solve": (solved - after_dynamics) * 1e-3,
             "total": (end - start) * 1e-3,
         }
+        return tau
+
+    def _closed_form_step(self, compiled: CompiledContactQP, t: float, start: int) -> np.ndarray:
+        """The end of a compiled step the closed form decided (the common case, kept short)."""
+        solved = time.perf_counter_ns()
+        x = compiled.x.copy()
+        tau = compiled.tau.copy()  # finite, within the limits and clipped to them (the kernel did it)
+        self._state = None
+        self._state_source = compiled.state_arguments
+        self._path = "compiled-kkt"
+        self.last_x = x
+        self.last_ddq = x[: compiled.nv]
+        self._forces = None
+        self._force_source = (compiled.active, compiled.slices, x)
+        self._last_tau = tau
+        self.status = ControlStatus(Rung.QP, t, "")
+        end = time.perf_counter_ns()
+        dynamics = compiled.dynamics_us
+        self.phase_us = {"dynamics": dynamics, "solve": (solved - start) * 1e-3 - dynamics, "total": (end - start) * 1e-3}
         return tau
 
     def __repr__(self) -> str:

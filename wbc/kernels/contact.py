@@ -579,7 +579,10 @@ def contact_step(
             solution(xp, Z, z, x)
     if ok:
         torque(M, h, Jc, x, nv, na, nf, tau)
-        mode[M_TORQUE_OK] = 1 if torque_within(tau, params[g : g + na], TORQUE_TOLERANCE) else 0
+        if torque_within(tau, params[g : g + na], TORQUE_TOLERANCE):
+            mode[M_TORQUE_OK] = 1
+            for i in range(na):  # clipped to the limits, as the controller clips every torque
+                tau[i] = min(max(tau[i], -params[g + i]), params[g + i])
         mode[M_ROWS_USED] = inequality_rows(contacts_i, sizes, relaxed)
         return CLOSED_FORM
     if not mapped:
