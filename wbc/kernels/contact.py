@@ -213,9 +213,12 @@ def level_objective(tasks_i: np.ndarray, params: np.ndarray, k: int, r0: int, r1
                     bz: np.ndarray, H: np.ndarray, c: np.ndarray, regularization: float) -> None:  # pragma: no cover
     r"""Level ``k``'s objective on z (its rows are ``r0:r1`` of ``Az``), as :meth:`ContactQPController.problem`.
 
-    :math:`H = \sum w A^TA + s E^TE + \epsilon s P`, :math:`c = -\sum w A^Tb - s E^Td`.
+    :math:`H = \sum w A^TA + s E^TE + \epsilon s P`, :math:`c = -\sum w A^Tb - s E^Td`. The rows'
+    Gram matrix :math:`G` (every row down to this level's) comes in the same pass; when it proves
+    the rows of full column rank (:func:`level_null_projector`'s test) :math:`P = 0` without more.
     """
     nz = Az.shape[1]
+    G = np.zeros((nz, nz))
     for i in range(nz):
         c[i] = 0.0
         for j in range(nz):
@@ -227,25 +230,41 @@ def level_objective(tasks_i: np.ndarray, params: np.ndarray, k: int, r0: int, r1
         t0, dim = tasks_i[t, 3], tasks_i[t, 4]
         for r in range(t0, t0 + dim):
             for i in range(nz):
-                a = w * Az[r, i]
+                a = Az[r, i]
                 if a == 0.0:
                     continue
-                c[i] -= a * bz[r]
-                for j in range(nz):
-                    H[i, j] += a * Az[r, j]
+                c[i] -= w * a * bz[r]
+                for j in range(i, nz):  # the upper triangles
+                    g = a * Az[r, j]
+                    G[i, j] += g
+                    H[i, j] += w * g
     trace = 0.0
     for i in range(nz):
         trace += H[i, i]
     scale = max(trace / max(nz, 1), 1e-12)
     for r in range(r0):
         for i in range(nz):
-            a = scale * Az[r, i]
+            a = Az[r, i]
             if a == 0.0:
                 continue
-            c[i] -= a * bz[r]
-            for j in range(nz):
-                H[i, j] += a * Az[r, j]
-    P = level_null_projector(np.ascontiguousarray(Az[:r1]))
+            c[i] -= scale * a * bz[r]
+            for j in range(i, nz):
+                g = a * Az[r, j]
+                G[i, j] += g
+                H[i, j] += scale * g
+    for i in range(nz):
+        for j in range(i + 1, nz):
+            G[j, i] = G[i, j]
+            H[j, i] = H[i, j]
+    if r1 >= nz:
+        gtrace = 0.0
+        for i in range(nz):
+            gtrace += G[i, i]
+        if smallest_eigenvalue_bound(G) > 1e-12 * gtrace:
+            return  # full column rank: no null space, P = 0
+        P = null_projector(np.ascontiguousarray(Az[:r1]), NULL_RCOND)
+    else:
+        P = level_null_projector(np.ascontiguousarray(Az[:r1]))
     for i in range(nz):
         for j in range(nz):
             H[i, j] += regularization * scale * P[i, j]
