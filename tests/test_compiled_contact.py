@@ -222,3 +222,19 @@ def test_in_a_whole_balance_run_the_numpy_twin_gives_the_same_torques(monkeypatc
     assert not figures["fell"] and figures["qp_failures"] == 0
     assert len(twin.closed_diffs) >= 0.5 * len(twin.paths)
     assert max(twin.closed_diffs) < TOL
+
+
+def test_an_edit_after_the_first_steps_reaches_the_kernel(rng):
+    """Gains and targets edited between steps (the tasks' own attributes) change the compiled step as the numpy one."""
+    robot = legged("g1")
+    compiled, reference = twins(robot, reach=True)
+    states = gentle_states(robot, rng, 8)
+    compare_on_states(compiled, reference, states[:3])
+    for controller in (compiled, reference):
+        com = next(t for t in controller.stack.tasks if isinstance(t, CoMTask))
+        com.set_target(com.target + np.array([0.002, 0.0, 0.0]))
+        posture = next(t for t in controller.stack.tasks if isinstance(t, JointPostureTask))
+        posture.stiffness = posture.stiffness * 1.5
+        controller.contacts[0].kp = 10.0
+    closed, solved = compare_on_states(compiled, reference, states[3:])
+    assert closed + solved == len(states[3:])

@@ -69,8 +69,9 @@ __all__ = ["CLOSED_FORM", "REFERENCE", "SOLVE", "CompiledContactQP", "announce_c
 
 _ANNOUNCED = False
 
-#: Time numba takes to compile the contact kernel with a cold cache [s] (measured on the 2-core test machine).
-CONTACT_COMPILE_S = 40
+#: Time numba takes to compile the contact kernels with a cold cache [s]: 55 s measured for the first two steps
+#: of a Go2 balance controller on the shared 2-core machine (an empty ``NUMBA_CACHE_DIR``).
+CONTACT_COMPILE_S = 60
 
 _KINDS = {CoMTask: COM, BaseOrientationTask: ORIENTATION, JointPostureTask: POSTURE,
           FramePositionTask: FRAME_POSITION, ContactForceTask: CONTACT_FORCE}
@@ -186,6 +187,8 @@ class CompiledContactQP:
                 row += dim
                 p += n_params
             levels_i.append((r0, row))
+        #: Each task's revision when its numbers were last written (-1: not yet).
+        self.revisions = [-1] * len(self.task_params)
         contacts_i = []
         self.contact_params: list[tuple[Contact, int, int]] = []
         col, ineq = nv, 0
@@ -248,10 +251,19 @@ class CompiledContactQP:
             if kind == COM:
                 task.keep_integrator_in(self.params[off + COM_INTEGRATOR : off + COM_INTEGRATOR + 4])
 
-    def _write(self) -> bool:
-        """Write every task's and contact's numbers; ``False`` when one is not set yet (a target, an anchor)."""
+    def _write(self, tasks_only: bool = False) -> bool:
+        """Write the tasks' and contacts' numbers; ``False`` when one is not set yet (a target, an anchor).
+
+        ``tasks_only``: the tasks edited since they were last written (their :attr:`~wbc.tasks.Task.revision`
+        moved; a reach's target each step), the contacts as they were.
+        """
         params = self.params
-        for task, kind, p in self.task_params:
+        revisions = self.revisions
+        for i, (task, kind, p) in enumerate(self.task_params):
+            revision = getattr(task, "revision", 0)
+            if tasks_only and revisions[i] == revision:
+                continue
+            revisions[i] = -1
             params[p] = task.weight
             if kind == COM:
                 if task.target is None:
@@ -281,6 +293,9 @@ class CompiledContactQP:
                 params[p + 1 : p + 1 + na] = task.stiffness
                 params[p + 1 + na : p + 1 + 2 * na] = task.damping
                 params[p + 1 + 2 * na : p + 1 + 2 * na + self.robot.nq] = task.target
+            revisions[i] = revision
+        if tasks_only:
+            return True
         for contact, p, n_rows in self.contact_params:
             if contact.anchor is None:
                 return False
@@ -302,13 +317,16 @@ class CompiledContactQP:
         :attr:`layout_changed` says whether the active contacts changed.
         """
         self.layout_changed = False
-        if Contact.edits != self.contact_edits or Task.edits != self.task_edits:
+        if Contact.edits != self.contact_edits or not self.ready:
             active = tuple(c for c in self.contacts if c.active)
             if active != self.active or not hasattr(self, "params"):
                 self._lay_out(active)
                 self.layout_changed = True
             self.ready = bool(active) and self._write()
             self.contact_edits, self.task_edits = Contact.edits, Task.edits
+        elif Task.edits != self.task_edits:
+            self.ready = self._write(tasks_only=True)
+            self.task_edits = Task.edits
         return self.ready
 
     # -- step ---------------------------------------------------------------------------------------------------
