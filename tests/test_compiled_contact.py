@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_contact_qp import legged, near_stance, rel
 
 import wbc
-from test_contact_qp import legged, near_stance, rel
 from wbc.apps import balance
 from wbc.contact_qp import ContactQPController
 from wbc.contacts import foot_contacts
@@ -36,8 +36,10 @@ def twins(robot, reach=False):
     compiled = balance.balance_controller(robot, reach=reach)
     other = balance.balance_controller(robot, reach=reach)
     reference = ContactQPController(other.stack, other.contacts, other.solver, compiled=False)
-    assert compiled.compiled is not None and compiled.compiled_reason == ""
-    assert reference.compiled is None and reference.compiled_reason == "compiled=False"
+    assert compiled.compiled is not None
+    assert compiled.compiled_reason == ""
+    assert reference.compiled is None
+    assert reference.compiled_reason == "compiled=False"
     return compiled, reference
 
 
@@ -146,7 +148,8 @@ def test_a_stack_the_kernel_does_not_know_runs_the_numpy_path_and_says_why():
     stack.add(MyPosture(robot), priority=0)
     contacts = foot_contacts(robot)
     qp = ContactQPController(stack, contacts)
-    assert qp.compiled is None and "MyPosture" in qp.compiled_reason
+    assert qp.compiled is None
+    assert "MyPosture" in qp.compiled_reason
     qp(robot.standing, np.zeros(robot.nv), 0.0)
     assert qp.last_path in ("kkt", "equality-first", "levels")
     stack = wbc.Stack(robot, limits=[])
@@ -210,7 +213,8 @@ def balance_with_twin(monkeypatch, robot_name, task, duration, push=0.0):
 
 def test_in_a_short_balance_run_the_numpy_twin_gives_the_same_torques(monkeypatch):
     figures, twin = balance_with_twin(monkeypatch, "go2", None, 0.3)
-    assert not figures["fell"] and figures["qp_failures"] == 0
+    assert not figures["fell"]
+    assert figures["qp_failures"] == 0
     assert len(twin.closed_diffs) >= 0.9 * len(twin.paths)
     assert max(twin.closed_diffs) < TOL
 
@@ -219,7 +223,8 @@ def test_in_a_short_balance_run_the_numpy_twin_gives_the_same_torques(monkeypatc
 @pytest.mark.parametrize(("robot_name", "task", "push"), [("go2", None, 150.0), ("g1", None, 0.0), ("g1", "reach", 0.0)])
 def test_in_a_whole_balance_run_the_numpy_twin_gives_the_same_torques(monkeypatch, robot_name, task, push):
     figures, twin = balance_with_twin(monkeypatch, robot_name, task, 2.0, push)
-    assert not figures["fell"] and figures["qp_failures"] == 0
+    assert not figures["fell"]
+    assert figures["qp_failures"] == 0
     assert len(twin.closed_diffs) >= 0.5 * len(twin.paths)
     assert max(twin.closed_diffs) < TOL
 

@@ -20,9 +20,9 @@ from typing import Any
 import numpy as np
 
 from wbc import ContactInverseDynamics
-from wbc.contact_qp import ContactQPController
 from wbc.apps import balance
 from wbc.apps.runner import Runner
+from wbc.contact_qp import ContactQPController
 from wbc.exceptions import TaskDefinitionError
 
 #: The floating-base rows: robot and task of each. A row runs the compiled contact step

@@ -35,7 +35,11 @@ from numba import njit
 
 from wbc._kernels import _cholesky_into, null_projector
 from wbc.kernels.hierarchy import (
-    RANK_RCOND, closed_form_with_ranks, needing_objectives, prefix_decomposition, smallest_eigenvalue_bound,
+    RANK_RCOND,
+    closed_form_with_ranks,
+    needing_objectives,
+    prefix_decomposition,
+    smallest_eigenvalue_bound,
 )
 from wbc.kernels.linalg import mmt, mtm
 from wbc.kernels.rotation import log3
@@ -298,11 +302,11 @@ def frame_kinematics(frames: np.ndarray, masks: np.ndarray, Jw: np.ndarray, dJw:
     origin; on the frame's supporting joints (``masks``) the frame's origin
     :math:`p` moves with :math:`J_{lin} - [p]_	imes J_{ang}`. With
     :math:`\omega = J_{ang}
-u`, :math:`lpha = \dot J_{ang}
-u` and
+    u`, :math:`lpha = \dot J_{ang}
+    u` and
     :math:`\dot p` the origin's velocity, its classical acceleration at zero
     :math:`\ddot q` is :math:`\dot J_{lin}
-u + lpha	imes p + \omega	imes\dot p`
+    u + lpha	imes p + \omega	imes\dot p`
     (reference: ``getFrameJacobian`` and ``getFrameClassicalAcceleration``, world-aligned).
     """
     nv = v.shape[0]
