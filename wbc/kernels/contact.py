@@ -300,13 +300,10 @@ def frame_kinematics(frames: np.ndarray, masks: np.ndarray, Jw: np.ndarray, dJw:
 
     Pinocchio's ``data.J`` holds the joints' motion in the world at its
     origin; on the frame's supporting joints (``masks``) the frame's origin
-    :math:`p` moves with :math:`J_{lin} - [p]_	imes J_{ang}`. With
-    :math:`\omega = J_{ang}
-    u`, :math:`lpha = \dot J_{ang}
-    u` and
+    :math:`p` moves with :math:`J_{lin} - [p]_\times J_{ang}`. With
+    :math:`\omega = J_{ang}\nu`, :math:`\alpha = \dot J_{ang}\nu` and
     :math:`\dot p` the origin's velocity, its classical acceleration at zero
-    :math:`\ddot q` is :math:`\dot J_{lin}
-    u + lpha	imes p + \omega	imes\dot p`
+    :math:`\ddot q` is :math:`\dot J_{lin}\nu + \alpha\times p + \omega\times\dot p`
     (reference: ``getFrameJacobian`` and ``getFrameClassicalAcceleration``, world-aligned).
     """
     nv = v.shape[0]
