@@ -339,12 +339,11 @@ class CompiledContactQP:
         model, data = self.model, self.data
         if not relaxed:
             start = time.perf_counter_ns()
-            # M, h; the joints' world Jacobians and their time variation (the kernel makes the frames' and
-            # their drifts from them); the centre of mass and its Jacobian; each frame's pose.
-            M_raw = pin.crba(model, data, q)
-            h = pin.nonLinearEffects(model, data, q, v)
-            pin.computeJointJacobiansTimeVariation(model, data, q, v)
-            Jcom = pin.jacobianCenterOfMass(model, data, True)
+            # One pass for M (its upper triangle), h, the joints' world Jacobians and their time variation
+            # (the kernel makes the frames' and their drifts from them), the centre of mass and its
+            # Jacobian; then each frame's pose.
+            pin.computeAllTerms(model, data, q, v)
+            M_raw, h, Jcom = data.M, data.nle, data.Jcom
             self.com[0] = data.com[0]
             for fid, pose in zip(self.frame_ids, self.poses, strict=True):
                 pose[:] = pin.updateFramePlacement(model, data, fid).homogeneous
