@@ -29,6 +29,8 @@ from wbc.tasks.floating_base import CoMTask, FramePositionTask, JointPostureTask
 #: Agreement of the torques where the closed form decides: relative to the largest torque, or 1 N·m
 #: (:func:`test_contact_qp.rel`, the project's closed-form checks' measure).
 TOL = 1e-9
+#: Where a solver runs on the assembled QP (same problem to rounding, tolerance 1e-9 on its residuals).
+SOLVER_TOL = 1e-4
 
 
 def twins(robot, reach=False):
@@ -177,6 +179,7 @@ class _Twin:
     def __init__(self, compiled, reference):
         self.inner, self.twin = compiled, reference
         self.closed_diffs: list[float] = []
+        self.solver_diffs: list[float] = []
         self.paths: list[tuple[str, str]] = []
 
     def __getattr__(self, name):
@@ -191,6 +194,8 @@ class _Twin:
         self.paths.append((self.inner.last_path, self.twin.last_path))
         if self.inner.last_path == "compiled-kkt":
             self.closed_diffs.append(rel(tau, tau_ref))
+        else:
+            self.solver_diffs.append(rel(tau, tau_ref))
         return tau
 
 
@@ -227,6 +232,8 @@ def test_in_a_whole_balance_run_the_numpy_twin_gives_the_same_torques(monkeypatc
     assert figures["qp_failures"] == 0
     assert len(twin.closed_diffs) >= 0.5 * len(twin.paths)
     assert max(twin.closed_diffs) < TOL
+    # Where a solver ran (the push), on the same assembled QP: the same answer to the solver's tolerance.
+    assert all(d < SOLVER_TOL for d in twin.solver_diffs)
 
 
 def test_an_edit_after_the_first_steps_reaches_the_kernel(rng):
