@@ -403,6 +403,10 @@ def contact_step(
         com[2, i] = (Rb[i, 0] * h[0] + Rb[i, 1] * h[1] + Rb[i, 2] * h[2]) / mass + params[g + 3 * na + 2 + i]
     # The contacts' rows.
     rhs = np.empty(nf)
+    r = np.empty(3)
+    w = np.empty(3)
+    al = np.empty(3)
+    ac = np.empty(3)
     err = np.empty(3)
     Rerr = np.empty((3, 3))
     for k in range(contacts_i.shape[0]):
@@ -413,12 +417,10 @@ def contact_step(
         fdrift = fr[6 * nv : 6 * nv + 6]
         pose = fr[12 * nv :].reshape(4, 4)
         kp, kd = params[p], params[p + 1]
-        r = np.empty(3)
         for i in range(3):
             r[i] = pose[i, 0] * params[p + 2] + pose[i, 1] * params[p + 3] + pose[i, 2] * params[p + 4]
-        w = np.zeros(3)
-        al = np.empty(3)
-        ac = np.empty(3)
+        for i in range(3):
+            w[i] = 0.0
         for j in range(nv):
             vj = v[j]
             for i in range(3):
