@@ -572,7 +572,7 @@ def main_go2(args: Any, argv: list[str] | None) -> int:
     wbc_f = torques.pop("_wbc_forces")
     placo_f = torques.pop("_placo_forces")
     wbc_tau = torques[wbc_name]
-    free = paths == "kkt"
+    free = np.isin(paths, ("kkt", "compiled-kkt"))  # the closed form decided: no inequality binds
     push = (log.t >= GO2_PUSH_START_S) & (log.t < GO2_PUSH_START_S + GO2_PUSH_S)
     failures = {name: checked[name].failures for name in (placo_name, placo_min, placo_hard)}
     solved = np.all(np.isfinite(torques[placo_hard]), axis=1)
