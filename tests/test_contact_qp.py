@@ -362,3 +362,83 @@ def test_bad_contacts_and_stacks_are_named():
         qp(np.zeros(18), np.zeros(r.nv), 0.0)
     with pytest.raises(TaskDefinitionError, match="stiffness"):
         JointPostureTask(r, stiffness=-1.0)
+
+
+def bodies_angular_momentum(model, q, v):
+    """The bodies' angular momentum about the centre of mass, summed body by body here (world axes)."""
+    data = model.createData()
+    pin.forwardKinematics(model, data, q, v)
+    com = pin.centerOfMass(model, data, q, v)
+    total = np.zeros(3)
+    for i in range(1, model.njoints):
+        inertia, placement = model.inertias[i], data.oMi[i]
+        R = placement.rotation
+        c = placement.act(inertia.lever)  # the body's centre of mass in the world
+        velocity = data.v[i]  # body frame
+        omega = R @ velocity.angular
+        vc = R @ (velocity.linear + np.cross(velocity.angular, inertia.lever))
+        total += inertia.mass * np.cross(c - com, vc) + R @ inertia.inertia @ R.T @ omega
+    return total
+
+
+@pytest.mark.parametrize("name", ["go2", "g1"])
+def test_the_angular_momentum_task_has_the_bodies_momentum_and_its_rate(name):
+    """L summed over the bodies; the rows' A qdd + drift against L's finite difference along the motion."""
+    robot = legged(name)
+    model = robot.pin_model
+    task = wbc.AngularMomentumTask(robot, damping=0.0)
+    rng = np.random.default_rng(3)
+    contacts = foot_contacts(robot)
+    for contact in contacts:
+        contact.bind(model)
+    for _ in range(5):
+        q, v = near_stance(robot, rng, speed=0.5)
+        a = rng.normal(0.0, 1.0, robot.nv)
+        state = wbc.floating_state.FloatingState(robot, model.createData(), q, v, contacts)
+        L = task.momentum(state)
+        np.testing.assert_allclose(L, bodies_angular_momentum(model, q, v), rtol=0, atol=1e-12 * max(1.0, np.abs(L).max()))
+        r = task.compute_residual(state, 0.0)
+        rate = r.A[:, : robot.nv] @ a - r.b  # with D = 0: A_g qdd + dA_g v
+        dt = 1e-6
+        ahead = bodies_angular_momentum(model, pin.integrate(model, q, v * dt + 0.5 * a * dt * dt), v + a * dt)
+        behind = bodies_angular_momentum(model, pin.integrate(model, q, -v * dt + 0.5 * a * dt * dt), v - a * dt)
+        np.testing.assert_allclose(rate, (ahead - behind) / (2 * dt), rtol=0, atol=1e-5 * max(1.0, np.abs(rate).max()))
+
+
+def test_the_qp_damps_the_angular_momentum_as_its_task_asks_when_level_0_holds():
+    """Level 0 holds the CoM and L's rate D (L_d - L) together exactly; the compiled step leaves this task to numpy.
+
+    Checked on the steps whose level 0 is solved as equalities (the closed form, or equality-first
+    when a limit binds below it), against the bodies' momentum differenced along the QP's motion.
+    """
+    robot = legged("go2")
+    stack = wbc.Stack(robot, limits=[])
+    momentum = wbc.AngularMomentumTask(robot, damping=20.0)
+    com = wbc.CoMTask(robot, stiffness=2000.0)
+    stack.add(com, priority=0)
+    stack.add(momentum, priority=0)
+    stack.add(JointPostureTask(robot, stiffness=100.0), priority=1)
+    stack.add(ContactForceTask(robot), priority=1, weight=1e-5)
+    controller = ContactQPController(stack, foot_contacts(robot), "daqp-native")
+    assert "AngularMomentumTask" in controller.compiled_reason
+    rng = np.random.default_rng(11)
+    checked = 0
+    for _ in range(40):
+        controller.reset()
+        com.target = None  # held where each state has it
+        q, v = near_stance(robot, rng, speed=0.2)
+        controller(q, v, 0.0)
+        if controller.last_path not in ("kkt", "equality-first"):
+            continue
+        checked += 1
+        ddq = controller.last_ddq
+        r = momentum.compute_residual(controller.last_state, 0.0)
+        rate = r.A[:, : robot.nv] @ ddq
+        np.testing.assert_allclose(rate, r.b, rtol=0, atol=TOL * max(1.0, np.abs(r.b).max()))
+        # The rate along the QP's motion, by the bodies' momentum differenced: D (L_d - L) = -20 L.
+        model, dt = robot.pin_model, 1e-6
+        ahead = bodies_angular_momentum(model, pin.integrate(model, q, v * dt + 0.5 * ddq * dt * dt), v + ddq * dt)
+        behind = bodies_angular_momentum(model, pin.integrate(model, q, -v * dt + 0.5 * ddq * dt * dt), v - ddq * dt)
+        L = bodies_angular_momentum(model, q, v)
+        np.testing.assert_allclose((ahead - behind) / (2 * dt), -20.0 * L, rtol=0, atol=1e-5 * max(1.0, np.abs(L).max()))
+    assert checked >= 10

@@ -41,6 +41,7 @@ from wbc.stacks import hybrid_controller, impedance_controller, osc_controller, 
 from wbc.state import FrameState, RobotState
 from wbc.status import ControlStatus, Rung
 from wbc.tasks import (
+    AngularMomentumTask,
     BaseOrientationTask,
     CartesianTask,
     CoMTask,
@@ -60,6 +61,7 @@ from wbc.trajectory import Circle, FigureEight, Fixed, Line, MinimumJerk, Refere
 __version__ = "0.1.0"
 
 __all__ = [
+    "AngularMomentumTask",
     "BaseOrientationTask",
     "CartesianTask",
     "Circle",

@@ -52,6 +52,7 @@ from wbc.kernels.contact import (
 )
 from wbc.solve import REGULARIZATION
 from wbc.tasks.floating_base import (
+    AngularMomentumTask,
     BaseOrientationTask,
     CoMTask,
     ContactForceTask,
@@ -105,6 +106,8 @@ def why_not_compiled(robot: FloatingBaseRobot, tasks: Sequence[Task], contacts: 
         return "the joints are not all one-coordinate joints"
     for task in tasks:
         kind = type(task)
+        if kind is AngularMomentumTask:
+            return "AngularMomentumTask: the centroidal momentum map runs in numpy"
         if kind not in _KINDS:
             return f"{kind.__name__} is not a shipped task of wbc.tasks.floating_base"
         if kind is JointPostureTask and task.base:

@@ -2,6 +2,7 @@
 
 from wbc.tasks.cartesian_task import CartesianTask
 from wbc.tasks.floating_base import (
+    AngularMomentumTask,
     BaseOrientationTask,
     CoMTask,
     ContactForceTask,
@@ -17,6 +18,7 @@ from wbc.tasks.posture_task import PostureTask
 from wbc.tasks.task import Task
 
 __all__ = [
+    "AngularMomentumTask",
     "BaseOrientationTask",
     "CartesianTask",
     "CoMTask",
