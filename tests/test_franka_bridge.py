@@ -383,3 +383,38 @@ def test_ctrl_c_ends_the_motion_cleanly(franka_sim, arm):
     assert "error" not in spy.events
     assert signal.getsignal(signal.SIGINT) is before
     assert bridge.check(franka_sim.host, arm, spy)["robot_mode"] == "Idle"
+
+
+def test_the_loop_runs_without_the_cyclic_collector_and_gives_it_back(monkeypatch):
+    """A collection stalls the interpreter for milliseconds in a big process: the motion runs with it off, after one."""
+    import gc
+
+    import wbc
+    from wbc.apps.hardware import franka
+
+    seen = []
+
+    def loop(*args, **kwargs):
+        seen.append(gc.isenabled())
+        return None, None
+
+    class Active:
+        def readOnce(self):
+            return object(), 0.001
+
+    class Connection:
+        def read_once(self):
+            return object()
+
+        def start_torque_control(self):
+            return Active()
+
+    monkeypatch.setattr(franka, "franka_module", lambda: type("F", (), {})())
+    monkeypatch.setattr(franka, "_franka_errors", lambda module: (RuntimeError,))
+    monkeypatch.setattr(franka, "warm_up", lambda controller, state: None)
+    monkeypatch.setattr(franka, "_loop", loop)
+    monkeypatch.setattr(franka, "assemble", lambda *args: args[-4:])
+    assert gc.isenabled()
+    franka.run(wbc.fr3(), object(), object(), 0.01, Connection())
+    assert seen == [False]
+    assert gc.isenabled()

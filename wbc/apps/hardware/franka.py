@@ -20,6 +20,7 @@ robot's error recovery runs only if asked (``recover=True``).
 from __future__ import annotations
 
 import contextlib
+import gc
 import logging
 import signal
 import threading
@@ -258,19 +259,30 @@ def run(
     error: str | None = None
     kind: str | None = None
     active: Any = None
+    # Python's cyclic garbage collector stops the interpreter while it walks every tracked object:
+    # in a process holding many (a long session, a test suite) one collection takes milliseconds,
+    # and the robot aborts after 20 missed cycles. Collect once before the motion, and keep the
+    # collector off until it ends (the loop's arrays are freed by reference counting).
+    collecting = gc.isenabled()
     try:
-        warm_up(controller, connection.read_once())
-        active = connection.start_torque_control()
-        state, period = active.readOnce()
-    except errors as exc:
-        error, kind = str(exc), _error_kind(franka, exc)
-    wall_start = time.perf_counter()  # the loop's: warm-up and start-up are not cycles
-    with _interruptible() as interrupted:
-        if error is None:
-            error, kind = _loop(
-                robot, controller, duration, franka, active, state, period, rows, torque_rate, interrupted
-            )
-    wall = time.perf_counter() - wall_start
+        try:
+            warm_up(controller, connection.read_once())
+            gc.collect()
+            gc.disable()
+            active = connection.start_torque_control()
+            state, period = active.readOnce()
+        except errors as exc:
+            error, kind = str(exc), _error_kind(franka, exc)
+        wall_start = time.perf_counter()  # the loop's: warm-up and start-up are not cycles
+        with _interruptible() as interrupted:
+            if error is None:
+                error, kind = _loop(
+                    robot, controller, duration, franka, active, state, period, rows, torque_rate, interrupted
+                )
+        wall = time.perf_counter() - wall_start
+    finally:
+        if collecting:
+            gc.enable()
     robot_errors: list[str] = []
     recovered = False
     if kind in ("reflex", "network", "command"):
