@@ -206,20 +206,7 @@ class LeggedSim:
 
     def foot_forces(self) -> np.ndarray:
         """The floor's force on each foot, world axes, of the step just taken (``mj_contactForce``), ``(n_feet, 3)`` [N]."""
-        m, d = self.model, self.data
-        out = np.zeros((len(self._feet), 3))
-        wrench = np.zeros(6)
-        for i in range(d.ncon):
-            contact = d.contact[i]
-            mujoco.mj_contactForce(m, d, i, wrench)  # on geom2 from geom1, in the contact frame
-            world = contact.frame.reshape(3, 3).T @ wrench[:3]
-            b1, b2 = m.geom_bodyid[contact.geom1], m.geom_bodyid[contact.geom2]
-            if b1 == 0 and b2 in self._feet:
-                out[self._feet.index(b2)] += world
-            elif b2 == 0 and b1 in self._feet:
-                out[self._feet.index(b1)] -= world
-        return out
-
+        return self.foot_wrenches(self.foot_positions())[:, :3]
 
     def foot_wrenches(self, points: np.ndarray) -> np.ndarray:
         """The floor's wrench on each foot about ``points`` (``(n_feet, 3)``, world) of the step just taken, ``(n_feet, 6)``.
