@@ -458,16 +458,20 @@ class ContactQPController(Controller):
             self.last_ddq = x[: state.nv].copy()
             self.forces = {c.name: f for c, f in zip(state.contacts, state.forces(x), strict=True)}
             self._last_tau = tau
+        self._end_step(rung, reasons, t, (start, after_dynamics, solved, clock()))
+        return tau
+
+    def _end_step(self, rung: Rung, reasons: list[str], t: float, clocks: tuple[int, int, int, int]) -> None:
+        """Record a step's rung, its failures and its phases (``clocks``: start, after dynamics, solved, end [ns])."""
         self.status = ControlStatus(rung, t, "; ".join(reasons))
         if rung is not Rung.QP:
             self.qp_failures += 1
             self.fallbacks[rung.value] += 1
-        end = clock()
+        start, after_dynamics, solved, end = clocks
         self.phase_us = {
             "dynamics": (after_dynamics - start) * 1e-3, "solve": (solved - after_dynamics) * 1e-3,
             "total": (end - start) * 1e-3,
         }
-        return tau
 
     def _compute_compiled(self, compiled: CompiledContactQP, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray | None:
         """:meth:`compute` by the compiled step; ``None`` when the kernel hands the step to the numpy path."""
@@ -528,15 +532,7 @@ class ContactQPController(Controller):
             self._forces = None
             self._force_source = (compiled.active, compiled.slices, x)
             self._last_tau = tau
-        self.status = ControlStatus(rung, t, "; ".join(reasons))
-        if rung is not Rung.QP:
-            self.qp_failures += 1
-            self.fallbacks[rung.value] += 1
-        end = clock()
-        self.phase_us = {
-            "dynamics": (after_dynamics - start) * 1e-3, "solve": (solved - after_dynamics) * 1e-3,
-            "total": (end - start) * 1e-3,
-        }
+        self._end_step(rung, reasons, t, (start, after_dynamics, solved, clock()))
         return tau
 
     def _closed_form_step(self, compiled: CompiledContactQP, t: float, start: int) -> np.ndarray:
