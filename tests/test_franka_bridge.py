@@ -78,6 +78,7 @@ class Spy:
     def __init__(self, connection, jump=None, on_cycle=None):
         self.connection = connection
         self.events: list[str] = []
+        self.policies: list[tuple[int, int]] = []  # the loop thread's (policy, priority) at each read
         self.jump = jump
         self.on_cycle = on_cycle
 
@@ -101,6 +102,7 @@ class _SpyActive:
         if self.spy.on_cycle is not None and self.reads == self.spy.on_cycle[0]:
             self.spy.on_cycle[1]()
         self.reads += 1
+        self.spy.policies.append((os.sched_getscheduler(0), os.sched_getparam(0).sched_priority))
         return self._call(self.active.readOnce)
 
     def writeOnce(self, command):
@@ -222,6 +224,29 @@ def test_closed_form_laws_run_and_leave_gravity_to_the_robot(franka_sim, arm, na
     assert np.max(np.abs(gravity[0])) > 10.0
 
 
+def test_only_the_motion_runs_real_time_and_the_simulator_never(franka_sim, arm):
+    """libfranka raises the connecting thread to SCHED_FIFO and leaves it there: the bridge keeps that to the loop.
+
+    A simulator started from a real-time thread inherits its policy, and one running flat out at
+    SCHED_FIFO trips the kernel's real-time throttling, which stalls the client's loop with it
+    (the communication aborts seen on the shared machine).
+    """
+    before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    assert before[0] != os.SCHED_FIFO, "the test thread must start without real-time priority"
+    spy = Spy(bridge.connect(franka_sim.host))
+    assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before, "connect gives it back"
+    assert os.sched_getscheduler(franka_sim.pid) == os.SCHED_OTHER, "the simulator runs at normal priority"
+    _, reference = _plan(arm, spy)
+    result = bridge.run(arm, _controller("osc", arm, reference), reference, 0.3, spy)
+    assert result.error is None, result.error
+    highest = os.sched_get_priority_max(os.SCHED_FIFO)
+    assert set(spy.policies) == {(os.SCHED_FIFO, highest)}, "every cycle of the loop at libfranka's priority"
+    assert result.realtime_priority == highest == result.metrics()["realtime_priority"]
+    assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before, "and given back after it"
+    with FrankaSim(log_path=None) as second:  # started after a connection and a run
+        assert os.sched_getscheduler(second.pid) == os.SCHED_OTHER
+
+
 def test_a_stall_is_the_robots_communication_error(franka_sim, arm):
     spy = Spy(bridge.connect(franka_sim.host))
     _, reference = _plan(arm, spy)
@@ -298,7 +323,8 @@ def test_cli_run_reports_the_push_keys_and_the_loop(franka_sim, capsys, tmp_path
     assert code == 0, err
     metrics = json.loads(out)
     for key in ("mean_err_m", "step_us_p99", "max_tau_rate_nm_s", "qp_failures", "steps", "loop_rate_hz",
-                "missed_cycles", "communication_aborts", "torque_discontinuity_reflexes", "robot_error"):
+                "missed_cycles", "communication_aborts", "torque_discontinuity_reflexes", "robot_error",
+                "realtime_priority"):
         assert key in metrics, key
     assert metrics["steps"] + metrics["missed_cycles"] >= 1501
     assert metrics["loop_rate_hz"] > 0
@@ -413,7 +439,7 @@ def test_the_loop_runs_without_the_cyclic_collector_and_gives_it_back(monkeypatc
     monkeypatch.setattr(franka, "_franka_errors", lambda module: (RuntimeError,))
     monkeypatch.setattr(franka, "warm_up", lambda controller, state: None)
     monkeypatch.setattr(franka, "_loop", loop)
-    monkeypatch.setattr(franka, "assemble", lambda *args: args[-4:])
+    monkeypatch.setattr(franka, "assemble", lambda *args: type("Run", (), {})())
     assert gc.isenabled()
     franka.run(wbc.fr3(), object(), object(), 0.01, Connection())
     assert seen == [False]

@@ -199,6 +199,7 @@ def _report(args: argparse.Namespace, metrics: dict[str, Any]) -> None:
             (f"  missed cycles                    {metrics['missed_cycles']:8d} "
              f"(longest run {metrics['max_consecutive_missed']})"),
             f"  communication aborts / reflexes  {metrics['communication_aborts']:8d} / {metrics['reflexes']}",
+            f"  loop's real-time priority        {metrics['realtime_priority'] or 'none (SCHED_OTHER)':>8}",
             f"  robot error                      {metrics['robot_error'] or 'none'}",
         ]
     if args.log:

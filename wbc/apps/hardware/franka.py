@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import gc
 import logging
+import os
 import signal
 import threading
 import time
@@ -41,13 +42,16 @@ from wbc.apps.hardware.log import (
 from wbc.exceptions import WbcError
 
 if TYPE_CHECKING:
+    from collections.abc import Iterator
+
     from wbc.controller import Controller
     from wbc.robot import Robot
     from wbc.trajectory import Reference
 
 __all__ = [
     "BRIDGE_TORQUE_RATE", "COMMUNICATION_ABORT", "CYCLE", "TORQUE_DISCONTINUITY", "VELOCITY_GUARD", "HardwareRun",
-    "RobotError", "check", "connect", "error_names", "franka_module", "robot_status", "run", "warm_up",
+    "RobotError", "check", "connect", "error_names", "franka_module", "realtime_priority", "robot_status", "run",
+    "warm_up",
 ]
 
 logger = logging.getLogger(__name__)
@@ -95,6 +99,15 @@ def franka_module() -> Any:
 def connect(host: str) -> Any:
     """Connect to the robot at ``host`` (FCI port 1337), without a real-time kernel (``RealtimeConfig.kIgnore``).
 
+    libfranka raises the calling thread to the highest ``SCHED_FIFO`` priority
+    as it connects, when the process may, and leaves it there. The bridge
+    gives the thread its scheduling back at once and takes real-time priority
+    only for the motion (:func:`run`). Otherwise everything the caller does
+    afterwards would run real-time: a CPU-bound computation, and every process
+    it starts (they inherit the policy). One such process running flat out, a
+    simulator for instance, trips the kernel's real-time throttling, which then
+    stops every real-time thread for up to 50 ms, the 1 kHz loop with it.
+
     Raises:
         RobotError: No robot answers at ``host`` (libfranka's text).
         WbcError: pylibfranka is not installed, or ``host`` is not a non-empty string.
@@ -104,10 +117,45 @@ def connect(host: str) -> Any:
         raise WbcError(msg)
     franka = franka_module()
     try:
-        return franka.Robot(host, franka.RealtimeConfig.kIgnore)
+        with _scheduling_kept():
+            return franka.Robot(host, franka.RealtimeConfig.kIgnore)
     except _franka_errors(franka) as error:
         msg = f"cannot connect to {host}: {error}"
         raise RobotError(msg, "network") from None
+
+
+@contextlib.contextmanager
+def _scheduling_kept() -> Iterator[None]:
+    """Give the calling thread back the scheduling policy and priority it had on entry."""
+    if not hasattr(os, "sched_getscheduler"):  # not Linux: nothing to keep
+        yield
+        return
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    try:
+        yield
+    finally:
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(0, policy, param)
+
+
+@contextlib.contextmanager
+def realtime_priority() -> Iterator[int]:
+    """Run the block at the highest ``SCHED_FIFO`` priority the process may take, as libfranka's control loop does.
+
+    Yields the priority taken: 1-99, or 0 where the process may not (no
+    privilege, no ``RLIMIT_RTPRIO``, not Linux); the block then runs at the
+    thread's own. The thread's scheduling is given back afterwards.
+    """
+    with _scheduling_kept():
+        priority = 0
+        if hasattr(os, "sched_setscheduler"):
+            highest = os.sched_get_priority_max(os.SCHED_FIFO)
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(highest))
+                priority = highest
+            except OSError:
+                logger.warning("no real-time priority for the 1 kHz loop (SCHED_FIFO refused): it runs at the thread's own")
+        yield priority
 
 
 def _franka_errors(franka: Any) -> tuple[type[BaseException], ...]:
@@ -246,6 +294,10 @@ def run(
         recover: Run the robot's automatic error recovery after an error.
         torque_rate: The bridge's torque-rate clamp on the sent torque [N·m/s].
 
+    The loop (from the start of torque control to its end) runs at the
+    highest real-time priority the process may take (:func:`realtime_priority`,
+    reported in the run's metrics); the warm-up and the log's assembly do not.
+
     Returns:
         The run. On a robot error the run ends early; the error is in
         :attr:`HardwareRun.error`, and :attr:`HardwareRun.robot_errors` names it.
@@ -263,23 +315,29 @@ def run(
     # in a process holding many (a long session, a test suite) one collection takes milliseconds,
     # and the robot aborts after 20 missed cycles. Collect once before the motion, and keep the
     # collector off until it ends (the loop's arrays are freed by reference counting).
+    # The motion runs at real-time priority (and only the motion: see connect).
     collecting = gc.isenabled()
+    priority = 0
     try:
         try:
             warm_up(controller, connection.read_once())
             gc.collect()
             gc.disable()
-            active = connection.start_torque_control()
-            state, period = active.readOnce()
         except errors as exc:
             error, kind = str(exc), _error_kind(franka, exc)
-        wall_start = time.perf_counter()  # the loop's: warm-up and start-up are not cycles
-        with _interruptible() as interrupted:
+        with realtime_priority() as priority, _interruptible() as interrupted:
+            if error is None:
+                try:
+                    active = connection.start_torque_control()
+                    state, period = active.readOnce()
+                except errors as exc:
+                    error, kind = str(exc), _error_kind(franka, exc)
+            wall_start = time.perf_counter()  # the loop's: warm-up and start-up are not cycles
             if error is None:
                 error, kind = _loop(
                     robot, controller, duration, franka, active, state, period, rows, torque_rate, interrupted
                 )
-        wall = time.perf_counter() - wall_start
+            wall = time.perf_counter() - wall_start
     finally:
         if collecting:
             gc.enable()
@@ -298,7 +356,9 @@ def run(
                 recovered = True
             except errors as exc:
                 logger.warning("the robot's error recovery failed: %s", exc)
-    return assemble(robot, controller, reference, duration, rows, wall, error, kind, robot_errors, recovered)
+    result = assemble(robot, controller, reference, duration, rows, wall, error, kind, robot_errors, recovered)
+    result.realtime_priority = priority
+    return result
 
 
 def _loop(

@@ -49,6 +49,8 @@ class HardwareRun:
             the motion) or ``"controller"`` (the controller raised), or ``None``.
         robot_errors: Names of the robot's errors after the run (``last_motion_errors``).
         recovered: Whether the robot's error recovery ran and succeeded.
+        realtime_priority: The loop's ``SCHED_FIFO`` priority, 1-99; 0 if it ran
+            without real-time priority (the process may not take it).
     """
 
     log: RunLog
@@ -63,6 +65,7 @@ class HardwareRun:
     error_kind: str | None = None
     robot_errors: list[str] = field(default_factory=list)
     recovered: bool = False
+    realtime_priority: int = 0
 
     def metrics(self) -> dict[str, Any]:
         """The loop's figures: rate, missed cycles, aborts and reflexes, the robot's errors."""
@@ -94,6 +97,7 @@ class HardwareRun:
             "rate_clamped_cycles": int(np.sum(self.rate_clamped)),
             "max_sent_tau_step_nm": float(sent_rate * CYCLE),
             "min_success_rate": float(np.min(self.success_rate[1:])) if n > 1 else float("nan"),
+            "realtime_priority": int(self.realtime_priority),
         }
 
     def save(self, path: str | Path) -> Path:

@@ -36,9 +36,14 @@ FCI_PORT = 1337
 STARTUP_TIMEOUT = 90.0
 
 # Run in the simulator's interpreter: the FR3 server alone (no gripper, whose port 1338
-# would collide), bound to one address, with the robot's reflexes enforced.
+# would collide), bound to one address, with the robot's reflexes enforced. It first drops any
+# real-time priority it inherited from its parent (a thread libfranka raised, see
+# wbc.apps.hardware.franka.connect): a simulator that runs flat out at SCHED_FIFO trips the
+# kernel's real-time throttling, which stalls the client's real-time loop too.
 _SERVER = """
-import logging, sys
+import logging, os, sys
+if hasattr(os, "sched_setscheduler"):
+    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
 logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
 from franka_sim import FrankaSimServer
 FrankaSimServer(host=sys.argv[1], port=int(sys.argv[2]), enable_gripper=False,
@@ -110,9 +115,9 @@ class FrankaSim:
             WbcError: It exited, or did not answer within ``timeout`` seconds
                 (the message has the end of its output when logged).
         """
-        from wbc.apps.hardware.franka import franka_module
+        from wbc.apps.hardware.franka import connect, franka_module
 
-        franka = franka_module()
+        franka_module()  # pylibfranka is installed, or a WbcError now
         env = {**os.environ, "FR3_MJCF": str(fr3_mjcf()), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
         out: IO[Any] | int = open(self.log_path, "w") if self.log_path else subprocess.DEVNULL  # noqa: SIM115
         try:
@@ -130,7 +135,7 @@ class FrankaSim:
                 self.process = None
                 raise WbcError(msg)
             try:
-                franka.Robot(self.host, franka.RealtimeConfig.kIgnore)
+                connect(self.host)
                 return self
             except Exception as error:  # noqa: BLE001 - not listening yet: libfranka's network error, of any type
                 if time.monotonic() > deadline:
