@@ -227,10 +227,14 @@ def test_in_a_short_balance_run_the_numpy_twin_gives_the_same_torques(monkeypatc
 @pytest.mark.slow
 @pytest.mark.parametrize(("robot_name", "task", "push"), [("go2", None, 150.0), ("g1", None, 0.0), ("g1", "reach", 0.0)])
 def test_in_a_whole_balance_run_the_numpy_twin_gives_the_same_torques(monkeypatch, robot_name, task, push):
-    figures, twin = balance_with_twin(monkeypatch, robot_name, task, 2.0, push)
+    figures, twin = balance_with_twin(monkeypatch, robot_name, task, 1.0, push)
     assert not figures["fell"]
     assert figures["qp_failures"] == 0
-    assert len(twin.closed_diffs) >= 0.5 * len(twin.paths)
+    # 1 s: the Go2's push (0.1-0.2 s) and most of its recovery, where inequalities bind (45 % of the steps
+    # take the closed form); the G1's reach most of the way (the same run's 2 s took 15 s with its twin).
+    assert len(twin.closed_diffs) >= 0.3 * len(twin.paths)
+    if push:
+        assert twin.solver_diffs, "the push made the solver run"
     assert max(twin.closed_diffs) < TOL
     # Where a solver ran (the push), on the same assembled QP: the same answer to the solver's tolerance.
     assert all(d < SOLVER_TOL for d in twin.solver_diffs)
@@ -250,3 +254,34 @@ def test_an_edit_after_the_first_steps_reaches_the_kernel(rng):
         controller.contacts[0].kp = 10.0
     closed, solved = compare_on_states(compiled, reference, states[3:])
     assert closed + solved == len(states[3:])
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda q, v: q.__setitem__(8, np.nan), "q"),
+        (lambda q, v: v.__setitem__(2, np.inf), "v"),
+        (lambda q, v: q.__setitem__(slice(3, 7), q[3:7] * 1.01), "unit norm"),
+    ],
+    ids=["nan-q", "inf-v", "quaternion"],
+)
+def test_a_bad_state_is_named_by_the_compiled_step_as_by_the_numpy_path(change, message):
+    """The kernel checks the state in its pass (the call checks only types and shapes): the same errors come out."""
+    from wbc.exceptions import TaskDefinitionError
+
+    robot = legged("go2")
+    compiled, reference = twins(robot)
+    q, v = balance.stance(robot), np.zeros(robot.nv)
+    for controller in (compiled, reference):
+        controller(q, v, 0.0)
+        controller(q, v, 0.001)
+    assert compiled.last_path == "compiled-kkt"
+    steps = compiled.compiled.steps
+    for controller in (compiled, reference):
+        bad_q, bad_v = q.copy(), v.copy()
+        change(bad_q, bad_v)
+        with pytest.raises(TaskDefinitionError, match=message):
+            controller(bad_q, bad_v, 0.002)
+    assert compiled.compiled.steps == steps, "no step was counted for the bad state"
+    assert rel(compiled(q, v, 0.002), reference(q, v, 0.002)) < TOL, "and the next good state runs on"
+    assert compiled.last_path == "compiled-kkt"

@@ -41,6 +41,7 @@ from wbc.kernels.contact import (
     FORCE_PARAMS,
     FRAME_PARAMS,
     FRAME_POSITION,
+    INVALID,
     M_RELAXED,
     M_ROWS_USED,
     M_TORQUE_OK,
@@ -66,7 +67,7 @@ if TYPE_CHECKING:
 
     from wbc.robots.legged import FloatingBaseRobot
 
-__all__ = ["CLOSED_FORM", "REFERENCE", "SOLVE", "CompiledContactQP", "announce_contact_compile", "why_not_compiled"]
+__all__ = ["CLOSED_FORM", "INVALID", "REFERENCE", "SOLVE", "CompiledContactQP", "announce_contact_compile", "why_not_compiled"]
 
 _ANNOUNCED = False
 
@@ -149,7 +150,12 @@ class CompiledContactQP:
         self.contact_edits = -1
         self.ready = False
         self.layout_changed = False
-        self._pinocchio: tuple = ()
+        # Pinocchio's results as views of its data, taken once (each attribute read makes a new array
+        # object, about half a microsecond): the centre of mass's Jacobian, M's upper triangle, h, the
+        # joints' world Jacobians and their time variation, the centre of mass.
+        data = self.data
+        self._views = (data.Jcom, data.M, data.nle, data.J, data.dJ)
+        self._com = data.com[0]
         announce_contact_compile()
 
     # -- layout -------------------------------------------------------------------------------------------------
@@ -222,7 +228,10 @@ class CompiledContactQP:
         self.n_ineq = n_ineq
         self.frame_ids = tuple(frames)
         self.frames = np.zeros((max(len(frames), 1), 12 * nv + 16))
-        self.poses = [fr[12 * nv :].reshape(4, 4) for fr in self.frames[: len(frames)]]
+        # Views of each frame's pose in Pinocchio's data (oMf), read by kernel.gather_poses.
+        oMf = self.data.oMf
+        self._rotations = tuple(oMf[fid].rotation for fid in frames)
+        self._translations = tuple(oMf[fid].translation for fid in frames)
         self.masks = np.zeros((len(frames), nv), dtype=np.int64)
         model = self.model
         for s, fid in enumerate(frames):
@@ -335,7 +344,10 @@ class CompiledContactQP:
     # -- step ---------------------------------------------------------------------------------------------------
 
     def __call__(self, q: np.ndarray, v: np.ndarray, t: float, relaxed: bool = False) -> int:
-        """Pinocchio and the kernel on a validated state: :data:`CLOSED_FORM`, :data:`SOLVE` or :data:`REFERENCE`.
+        """Pinocchio and the kernel on a state of the right shapes: :data:`CLOSED_FORM`, :data:`SOLVE`, :data:`REFERENCE`.
+
+        :data:`INVALID` when ``q`` or ``v`` is not finite or the base quaternion not of unit norm (the kernel
+        checks, in one pass; nothing is computed from them).
 
         With ``relaxed`` the kernel runs on the Pinocchio results of the last call (the fallback's rung).
         """
@@ -344,19 +356,19 @@ class CompiledContactQP:
             start = time.perf_counter_ns()
             # One pass for M (its upper triangle), h, the joints' world Jacobians and their time variation
             # (the kernel makes the frames' and their drifts from them), the centre of mass and its
-            # Jacobian; then each frame's pose.
+            # Jacobian; then the frames' poses.
             pin.computeAllTerms(model, data, q, v)
-            M_raw, h, Jcom = data.M, data.nle, data.Jcom
-            self.com[0] = data.com[0]
-            for fid, pose in zip(self.frame_ids, self.poses, strict=True):
-                pose[:] = pin.updateFramePlacement(model, data, fid).homogeneous
-            self._pinocchio = (Jcom, M_raw, h, data.J, data.dJ)
+            self.com[0] = self._com
+            # Every frame's pose in one call: 1.7-2.0 µs for the Go2's 63 frames and the G1's 79, where one
+            # call per frame costs 0.7 µs each (five frames: 3.7 µs).
+            pin.updateFramePlacements(model, data)
+            kernel.gather_poses(self._rotations, self._translations, self.frames, self.nv)
             if q.flags.writeable and v.flags.writeable:  # numba compiles once per array type: writable ones
                 self.q_in, self.v_in = q, v
             else:
                 self.q_in, self.v_in = q.copy(), v.copy()
             self.dynamics_us = (time.perf_counter_ns() - start) * 1e-3
-        Jcom, M_raw, h, Jw, dJw = self._pinocchio
+        Jcom, M_raw, h, Jw, dJw = self._views
         self.mode[M_RELAXED] = 1 if relaxed else 0
         code = kernel.contact_step(
             self.tasks_i, self.levels_i, self.contacts_i, self.sizes_i, self.mode, self.params, self.q_in, self.v_in,
@@ -383,7 +395,7 @@ class CompiledContactQP:
 
     def finish(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(x, tau)`` of a solver's ``z`` (copies)."""
-        M_raw, h = self._pinocchio[1:3]
+        M_raw, h = self._views[1:3]
         kernel.solution_torque(M_raw, h, self.Jc, self.xp, self.Z, np.ascontiguousarray(z, dtype=float),
                                self.sizes_i, self.x, self.tau)
         return self.x.copy(), self.tau.copy()

@@ -39,7 +39,7 @@ import numpy as np
 
 from wbc._kernels import null_projector
 from wbc._validation import nonnegative_vector, scalar, vector
-from wbc.compiled_contact import CLOSED_FORM, REFERENCE, CompiledContactQP, why_not_compiled
+from wbc.compiled_contact import CLOSED_FORM, INVALID, REFERENCE, CompiledContactQP, why_not_compiled
 from wbc.contacts import Contact
 from wbc.controller import Controller, StepResult
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError
@@ -197,6 +197,7 @@ class ContactQPController(Controller):
             else scalar("joint_limit_horizon", joint_limit_horizon, minimum=0.0, strict_minimum=True)
         )
         self._data = robot.pin_model.createData()
+        self._shapes = ((robot.nq,), (robot.nv,))  # read on every step: the robot's sizes are properties
         self._layout: tuple[str, ...] = ()
         self._forces: dict[str, np.ndarray] | None = {}
         self._force_source: tuple[tuple[Contact, ...], tuple[slice, ...], np.ndarray] | None = None
@@ -285,21 +286,46 @@ class ContactQPController(Controller):
             contact.anchor = None
 
     def __call__(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
-        """The actuated joints' torques [N·m] at Pinocchio's state ``(q, v)`` (see :meth:`Controller.__call__`)."""
-        robot = self.robot
+        """The actuated joints' torques [N·m] at Pinocchio's state ``(q, v)`` (see :meth:`Controller.__call__`).
+
+        With the compiled step, the kernel checks that the state is finite and the base quaternion of
+        unit norm (one pass over it, no numpy call; :meth:`check` then names the problem): here only
+        the types, shapes and ``t`` are.
+
+        Raises:
+            TaskDefinitionError: ``q`` or ``v`` of the wrong shape or not finite, a base quaternion not of
+                unit norm, a bad ``t``.
+        """
+        q_shape, v_shape = self._shapes
         if (type(q) is np.ndarray and type(v) is np.ndarray and type(t) is float and q.dtype == np.float64
-                and v.dtype == np.float64 and q.shape == (robot.nq,) and v.shape == (robot.nv,)):
-            # The common case, checked in a few operations: finite (an inf or a NaN makes the sums so;
-            # an overflow too, which the full checks below then sort out) and a unit quaternion.
+                and v.dtype == np.float64 and q.shape == q_shape and v.shape == v_shape):
+            compiled = self.compiled
+            if compiled is not None and math.isfinite(t) and compiled.prepare():
+                tau = self._compute_compiled(compiled, q.copy(), v.copy(), t)
+                if tau is not None:
+                    return tau
+                # The kernel handed the step to the numpy path: the state is finite, of unit quaternion.
+                return self._compute_reference(q.copy(), v.copy(), t)
+            # The numpy path's common case, checked in a few operations: finite (an inf or a NaN makes
+            # the sums so; an overflow too, which the full checks then sort out) and a unit quaternion.
             x, y, z, w = float(q[3]), float(q[4]), float(q[5]), float(q[6])
             if (math.isfinite(float(q @ q) + float(v @ v) + t)
                     and abs(math.sqrt(x * x + y * y + z * z + w * w) - 1.0) < 1e-6):
                 return self.compute(q.copy(), v.copy(), t)
+        return self.compute(*self.check(q, v, t))
+
+    def check(self, q: Any, v: Any, t: Any) -> tuple[np.ndarray, np.ndarray, float]:
+        """``(q, v, t)`` as float arrays and a float, checked: shapes, finite, a unit base quaternion.
+
+        Raises:
+            TaskDefinitionError: The first problem, named.
+        """
+        robot = self.robot
         q = vector("q", q, robot.nq)
         robot.base_rotation(q)  # a unit quaternion
         v = vector("v", v, robot.nv)
         t = float(vector("t", [t], 1)[0])
-        return self.compute(q, v, t)
+        return q, v, t
 
     def step(self, q: np.ndarray, v: np.ndarray, t: float) -> StepResult:
         """One control step: the torque with the QP's accelerations, rung and path."""
@@ -411,6 +437,10 @@ class ContactQPController(Controller):
             tau_compiled = self._compute_compiled(compiled, q, v, t)
             if tau_compiled is not None:
                 return tau_compiled
+        return self._compute_reference(q, v, t)
+
+    def _compute_reference(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        """:meth:`compute` by the numpy path (the reference)."""
         self._path = None
         clock = time.perf_counter_ns
         start = clock()
@@ -480,6 +510,9 @@ class ContactQPController(Controller):
         if compiled.layout_changed:  # a contact switched: the problem's shape changed, no warm start fits
             self.qp.reset()
         code = compiled(q, v, t)
+        if code == INVALID:
+            self.check(q, v, t)  # raises, naming the problem
+            return None  # (the kernel's test and the checks disagree at the tolerance's edge: the numpy path)
         if code == REFERENCE:
             return None
         after_dynamics = start + int(compiled.dynamics_us * 1e3)
@@ -548,7 +581,9 @@ class ContactQPController(Controller):
         self._forces = None
         self._force_source = (compiled.active, compiled.slices, x)
         self._last_tau = tau
-        self.status = ControlStatus(Rung.QP, t, "")
+        status = self.status
+        if status.rung is not Rung.QP or status.reason:  # as the arm's controller: a new status when it changes
+            self.status = ControlStatus(Rung.QP, t, "")
         end = time.perf_counter_ns()
         dynamics = compiled.dynamics_us
         self.phase_us = {"dynamics": dynamics, "solve": (solved - start) * 1e-3 - dynamics, "total": (end - start) * 1e-3}

@@ -44,8 +44,11 @@ from wbc.kernels.hierarchy import (
 from wbc.kernels.linalg import mmt, mtm
 from wbc.kernels.rotation import log3
 
-#: Codes of :func:`contact_step`.
-CLOSED_FORM, SOLVE, REFERENCE = 0, 1, 2
+#: Codes of :func:`contact_step`. INVALID: ``q`` or ``v`` is not finite, or the base quaternion is not of unit
+#: norm (to :data:`QUATERNION_TOLERANCE`): the controller's checks then name the problem.
+CLOSED_FORM, SOLVE, REFERENCE, INVALID = 0, 1, 2, 3
+#: Largest departure of the base quaternion's norm from 1 (as ``FloatingBaseRobot.base_rotation``).
+QUATERNION_TOLERANCE = 1e-6
 
 #: Task kinds.
 COM, ORIENTATION, POSTURE, FRAME_POSITION, CONTACT_FORCE = 0, 1, 2, 3, 4
@@ -349,6 +352,27 @@ def frame_kinematics(frames: np.ndarray, masks: np.ndarray, Jw: np.ndarray, dJw:
 
 
 @njit(cache=True)
+def gather_poses(rotations: tuple, translations: tuple, frames: np.ndarray, nv: int) -> None:  # pragma: no cover
+    """Each frame slot's pose (its row's last 16 floats, 4 x 4) from Pinocchio's ``oMf`` views: rotation, translation.
+
+    ``rotations[s]`` and ``translations[s]`` are views of ``data.oMf[fid].rotation`` and ``.translation``
+    taken once: one call reads them all, where a Python copy per frame costs a microsecond or two.
+    """
+    for s in range(len(rotations)):
+        R = rotations[s]
+        p = translations[s]
+        o = 12 * nv
+        for i in range(3):
+            for j in range(3):
+                frames[s, o + 4 * i + j] = R[i, j]
+            frames[s, o + 4 * i + 3] = p[i]
+        frames[s, o + 12] = 0.0
+        frames[s, o + 13] = 0.0
+        frames[s, o + 14] = 0.0
+        frames[s, o + 15] = 1.0
+
+
+@njit(cache=True)
 def contact_step(
     tasks_i: np.ndarray, levels_i: np.ndarray, contacts_i: np.ndarray, sizes: np.ndarray, mode: np.ndarray,
     params: np.ndarray, q: np.ndarray, v: np.ndarray, M_raw: np.ndarray, h: np.ndarray, Jw: np.ndarray,
@@ -358,7 +382,7 @@ def contact_step(
     Cz: np.ndarray, lower: np.ndarray, upper: np.ndarray, bounds: np.ndarray, x: np.ndarray, tau: np.ndarray,
     Jc: np.ndarray,
 ) -> int:  # pragma: no cover - compiled
-    """One step of the contact QP (module docstring); returns :data:`CLOSED_FORM`, :data:`SOLVE` or :data:`REFERENCE`.
+    """One step of the contact QP (module docstring): :data:`CLOSED_FORM`, :data:`SOLVE`, :data:`REFERENCE` or :data:`INVALID`.
 
     Args:
         tasks_i: Per task ``(kind, level, frame slot, first row, rows, parameter offset)``.
@@ -381,9 +405,14 @@ def contact_step(
     g = sizes[S_GLOBAL]
     for i in range(q.shape[0]):
         if not math.isfinite(q[i]):
-            return REFERENCE
+            return INVALID
     for i in range(nv):
-        if not (math.isfinite(v[i]) and math.isfinite(h[i])):
+        if not math.isfinite(v[i]):
+            return INVALID
+    if not abs(math.sqrt(q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6]) - 1.0) < QUATERNION_TOLERANCE:
+        return INVALID
+    for i in range(nv):
+        if not math.isfinite(h[i]):
             return REFERENCE
     M = np.empty((nv, nv))
     for i in range(nv):
