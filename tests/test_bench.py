@@ -188,3 +188,14 @@ def test_an_unknown_floating_base_row_is_refused():
 
     with pytest.raises(TaskDefinitionError, match="go3-stand"):
         bench_legged.check_stacks(["go3-stand"])
+
+
+def test_every_row_times_the_jt_law_on_its_own_states():
+    """The same-states ratio: the J^T law timed in each row's loop, so a drift of the machine between rows cancels."""
+    result = run_benchmark(stacks=["osc"], solvers=["daqp"], steps=300, warmup=50)
+    rows = {r["stack"]: r for r in result.summaries()}
+    for name, row in rows.items():
+        jt = row["jt_same_states_p50_us"]
+        assert finite_number(jt) and jt > 0, name
+        assert row["ratio_to_jt_same_states"] == pytest.approx(row["p50_us"] / jt)
+    assert "ratio to jt, same states" in result.to_markdown()

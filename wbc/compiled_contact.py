@@ -31,6 +31,7 @@ import pinocchio as pin
 
 from wbc.contacts import Contact, PointContact, SoleContact
 from wbc.kernels import contact as kernel
+from wbc.kernels.assembly import gather_poses
 from wbc.kernels.contact import (
     CLOSED_FORM,
     COM,
@@ -228,7 +229,7 @@ class CompiledContactQP:
         self.n_ineq = n_ineq
         self.frame_ids = tuple(frames)
         self.frames = np.zeros((max(len(frames), 1), 12 * nv + 16))
-        # Views of each frame's pose in Pinocchio's data (oMf), read by kernel.gather_poses.
+        # Views of each frame's pose in Pinocchio's data (oMf), read by wbc.kernels.assembly.gather_poses.
         oMf = self.data.oMf
         self._rotations = tuple(oMf[fid].rotation for fid in frames)
         self._translations = tuple(oMf[fid].translation for fid in frames)
@@ -362,7 +363,7 @@ class CompiledContactQP:
             # Every frame's pose in one call: 1.7-2.0 µs for the Go2's 63 frames and the G1's 79, where one
             # call per frame costs 0.7 µs each (five frames: 3.7 µs).
             pin.updateFramePlacements(model, data)
-            kernel.gather_poses(self._rotations, self._translations, self.frames, self.nv)
+            gather_poses(self._rotations, self._translations, self.frames, self.nv)
             if q.flags.writeable and v.flags.writeable:  # numba compiles once per array type: writable ones
                 self.q_in, self.v_in = q, v
             else:

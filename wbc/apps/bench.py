@@ -32,6 +32,13 @@ The closed-form laws, the stacks ``jt`` (the lab's J^T law,
 solver ``"closed-form"``; ``jt`` always runs, since every row carries
 ``ratio_to_jt``, its ``p50_us`` over the J^T law's.
 
+The J^T law's row runs at another moment than the row it is compared with, and
+a shared machine's speed drifts between the two (over three runs, the compiled ``osc`` step's
+rows gave 0.65-1.95 times the ``jt`` row). So every row also times the J^T
+law on its own states, in its own loop, right after each step
+(``jt_same_states_p50_us``; its result is not applied): ``ratio_to_jt_same_states``,
+the row's ``p50_us`` over it, compares the two under the same load.
+
 The hybrid force stack (``hybrid``, :func:`wbc.stacks.hybrid_controller`)
 runs the push scenario in free space: no table, a 0 N force target along
 the world z axis and a zero measured wrench, so the z axis is damped and the
@@ -103,6 +110,7 @@ ROW_BUDGET_S = 600.0
 ROW_KEYS = (
     "stack", "solver", "warm_start", "p50_us", "p99_us", "max_us", "deadline_miss_1khz",
     "phase_p50_us", "iterations_p50", "failures", "mean_err_m", "ratio_to_jt", "cpu_p99_us", "path_share",
+    "jt_same_states_p50_us", "ratio_to_jt_same_states",
 )
 
 #: Phases of a step, in the order of :attr:`QPController.phase_us`.
@@ -342,8 +350,11 @@ class _Recorder(Controller):
     """Wrap a controller: time each call, and read its phases, iterations and failures."""
 
     def __init__(self, inner: Controller, spec: StackSpec, steps: int,
-                 progress: ProgressBar | None, label: str, budget_s: float | None = None) -> None:
+                 progress: ProgressBar | None, label: str, budget_s: float | None = None,
+                 jt: Controller | None = None) -> None:
         super().__init__(inner.robot)
+        self.jt = jt
+        self.jt_us = np.full(steps, np.nan)
         self.budget_us = math.inf if budget_s is None else budget_s * 1e6
         self.elapsed_us = 0.0
         self.inner = inner
@@ -402,6 +413,10 @@ class _Recorder(Controller):
         if self.k < self.cpu_us.shape[0]:
             self.cpu_us[self.k] = cpu
             self.paths.append(getattr(inner, "last_path", "closed-form"))
+            if self.jt is not None:  # the J^T law on the same state, under the same load (not applied)
+                jt_start = time.perf_counter_ns()
+                self.jt(q, v, t)
+                self.jt_us[self.k] = (time.perf_counter_ns() - jt_start) * 1e-3
         self._record(q, v, total, degraded_before)
         self.elapsed_us += total
         if self.elapsed_us > self.budget_us:
@@ -477,6 +492,7 @@ class Row:
     unrun: int = 0
     cpu_us: np.ndarray = field(default_factory=lambda: np.zeros(0))
     paths: list[str] = field(default_factory=list)
+    jt_us: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def path_share(self) -> dict[str, float]:
         """Share of the timed steps taken by each path (:attr:`wbc.StepResult.path`), largest first."""
@@ -536,7 +552,14 @@ class Row:
             "ratio_to_jt": p50 / jt_p50 if jt_p50 else None,
             "cpu_p99_us": self.cpu_p99(),
             "path_share": self.path_share(),
+            "jt_same_states_p50_us": self.jt_same_states_p50(),
+            "ratio_to_jt_same_states": p50 / jt_same if (jt_same := self.jt_same_states_p50()) else None,
         }
+
+    def jt_same_states_p50(self) -> float | None:
+        """Median time of the J^T law on this row's states, in its loop [µs] (``None`` if not timed)."""
+        values = self.jt_us[np.isfinite(self.jt_us)]
+        return float(np.median(values)) if values.size else None
 
 
 def mean_tracking_error(log: RunLog) -> float:
@@ -666,9 +689,9 @@ class BenchResult:
             "",
             "| stack | solver | warm | p50 [µs] | p99 [µs] | max [µs] | > 1 ms | dynamics p50 | assembly p50 "
             "| solve p50 | iters p50 | failures (brake / degraded / violating) | mean err [mm] | ratio to jt "
-            "| CPU p99 [µs] | steps by path |",
+            "| ratio to jt, same states | CPU p99 [µs] | steps by path |",
             "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: "
-            "| --- |",
+            "| ---: | --- |",
         ]
         jt = self.jt_p50()
         for row in self.rows:
@@ -685,7 +708,7 @@ class BenchResult:
                 f"| {r['max_us']:.0f} | {r['deadline_miss_1khz'] * 100:.1f} % | {_fmt(ph['dynamics'])} "
                 f"| {_fmt(ph['assembly'])} | {_fmt(ph['solve'])} | {its} | {fail} "
                 f"| {_fmt(r['mean_err_m'] * 1000, '.3f')} | {_fmt(r['ratio_to_jt'], '.2f')} "
-                f"| {_fmt(r['cpu_p99_us'], '.0f')} | "
+                f"| {_fmt(r['ratio_to_jt_same_states'], '.2f')} | {_fmt(r['cpu_p99_us'], '.0f')} | "
                 + ", ".join(f"{name} {share * 100:.1f} %" for name, share in r["path_share"].items()) + " |"
             )
         lines += [
@@ -696,7 +719,10 @@ class BenchResult:
             "the solver failed on the first level (brake torque), on a lower level (levels above kept), "
             f"or returned a point violating a constraint by more than {VIOLATION_TOLERANCE:g}; no second "
             "solver rescues a level; counted over all runs of the row (warm-up steps included). "
-            "`mean err`: mean |x - x_d| from 1 s to the push start. `CPU p99`: the controller thread's "
+            "`mean err`: mean |x - x_d| from 1 s to the push start. `ratio to jt`: p50 over the `jt` "
+            "row's; `ratio to jt, same states`: p50 over the J^T law's timed on this row's states in its "
+            "own loop, right after each step (the same load; the machine's speed drifts between rows). "
+            "`CPU p99`: the controller thread's "
             "CPU time per step (the wall time less what other processes took). `steps by path`: "
             "`compiled` (the compiled step's closed form, no solver), `kkt` (the reference path's closed "
             "form), `equality-first` (one QP, the levels above as equalities), `levels` (level by level), "
@@ -824,7 +850,8 @@ def run_configuration(
     scenario = (spec.scenario(duration) if spec.scenario is not None
                 else Scenario(reference=robot.circle, duration=duration))
     controller = spec.make(robot, scenario.reference, kp, config.solver, config.warm_start)
-    return time_controller(robot, controller, scenario, config, warmup, spec.dynamics, progress, budget_s)[0]
+    jt = STACKS[REFERENCE_STACK].make(robot, scenario.reference, kp, CLOSED_FORM, False)
+    return time_controller(robot, controller, scenario, config, warmup, spec.dynamics, progress, budget_s, jt)[0]
 
 
 def time_controller(
@@ -836,6 +863,7 @@ def time_controller(
     dynamics: Callable[[Robot, Any, np.ndarray, np.ndarray], Any] | None = None,
     progress: ProgressBar | None = None,
     budget_s: float | None = None,
+    jt: Controller | None = None,
 ) -> tuple[Row, RunLog | None]:
     """Run any controller through a scenario and time every step, as :func:`run_configuration` does.
 
@@ -853,6 +881,7 @@ def time_controller(
         dynamics: ``dynamics(robot, data, q, v)``, the law's Pinocchio call, for non-QP controllers.
         progress: Progress bar to advance, or ``None``.
         budget_s: Controller time after which the run stops [s]; ``None`` for no limit.
+        jt: The J^T law to time on the same states after each step (``jt_same_states_p50_us``), or ``None``.
 
     Returns:
         The row and the run's log (``None`` if the budget stopped the run).
@@ -863,7 +892,7 @@ def time_controller(
     steps = int(round(scenario.duration / float(robot.dt)))
     spec = StackSpec(config.stack, "", lambda *_: controller, qp=isinstance(controller, QPController),
                      dynamics=dynamics)
-    recorder = _Recorder(controller, spec, steps, progress, config.label, budget_s)
+    recorder = _Recorder(controller, spec, steps, progress, config.label, budget_s, jt)
     log: RunLog | None
     with _quiet():
         try:
@@ -888,6 +917,7 @@ def time_controller(
         unrun=steps - k,
         cpu_us=recorder.cpu_us[timed].copy(),
         paths=recorder.paths[timed],
+        jt_us=recorder.jt_us[timed].copy(),
     )
     return row, log
 
@@ -907,6 +937,7 @@ def _merge(a: Row, b: Row) -> Row:
         unrun=a.unrun + b.unrun,
         cpu_us=np.concatenate([a.cpu_us, b.cpu_us]),
         paths=a.paths + b.paths,
+        jt_us=np.concatenate([a.jt_us, b.jt_us]),
     )
 
 

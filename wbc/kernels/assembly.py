@@ -146,6 +146,27 @@ def _level_objective(k: int, tasks_i: np.ndarray, levels_i: np.ndarray, params: 
 
 
 @njit(cache=True)
+def gather_poses(rotations: tuple, translations: tuple, frames: np.ndarray, nv: int) -> None:  # pragma: no cover
+    """Each frame slot's pose (its row's last 16 floats, 4 x 4) from Pinocchio's ``oMf`` views: rotation, translation.
+
+    ``rotations[s]`` and ``translations[s]`` are views of ``data.oMf[fid].rotation`` and ``.translation``
+    taken once: one call reads them all, where a Python copy per frame costs a microsecond or two.
+    """
+    for s in range(len(rotations)):
+        R = rotations[s]
+        p = translations[s]
+        o = 12 * nv
+        for i in range(3):
+            for j in range(3):
+                frames[s, o + 4 * i + j] = R[i, j]
+            frames[s, o + 4 * i + 3] = p[i]
+        frames[s, o + 12] = 0.0
+        frames[s, o + 13] = 0.0
+        frames[s, o + 14] = 0.0
+        frames[s, o + 15] = 1.0
+
+
+@njit(cache=True)
 def frame_jacobians(joint_J: np.ndarray, joint_dJ: np.ndarray, supports: np.ndarray, v: np.ndarray,
                     frames: np.ndarray) -> None:  # pragma: no cover - compiled
     r"""Each frame's world-aligned :math:`J` and :math:`\dot J` from the joints' (Pinocchio's ``data.J``, ``data.dJ``).
