@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbc.kernels import assembly
-from wbc.kernels.assembly import CLOSED_FORM, CONTRADICT, NOT_FINITE, SOLVE, gather_poses
+from wbc.kernels.assembly import CLOSED_FORM, CONTRADICT, NOT_FINITE, SOLVE
 from wbc.kernels.assembly import (
     L_A, L_B, L_C, L_C_LEVEL, L_H, L_LB, L_LOWER, L_M, L_MINV, L_TAU, L_UB, L_UPPER, L_WRENCH, L_X, M_BOX,
     M_CLIP, M_TORQUE, M_TRY,
@@ -184,12 +184,8 @@ class CompiledStack:
                 if joint > 0:
                     first = self.model.joints[joint].idx_v
                     self.supports[i, first : first + self.model.joints[joint].nv] = 1.0
-        # Views of Pinocchio's joint Jacobians (column-major, updated in place by each pass), of M, h and of each
-        # frame's placement (read by gather_poses into the frames' rows).
+        # Views of Pinocchio's joint Jacobians (column-major, updated in place by each pass).
         self.joint_J, self.joint_dJ = data.J, data.dJ
-        self._M_raw, self._h = data.M, data.nle
-        self._rotations = tuple(data.oMf[fid].rotation for fid in frames)
-        self._translations = tuple(data.oMf[fid].translation for fid in frames)
         # Views the solver and the controller read.
         ws, lay = self.ws, self.layout
         self.M = ws[lay[L_M] : lay[L_M] + n * n].reshape(n, n)
@@ -279,16 +275,12 @@ class CompiledStack:
         model, data = self.model, self.data
         # Kinematics, Jacobians and their time derivatives in one pass (J̇v is the classical drift acceleration
         # of getFrameClassicalAcceleration with a = 0, for two calls fewer). Each frame's J and J̇ the kernel
-        # forms from the joints' (data.J, data.dJ: arrays Pinocchio updates in place); its placement is read
-        # from views of data.oMf.
-        # computeAllTerms is that pass with M (its upper triangle) and h: one call for three (5.7 µs on the Panda
-        # against 7.0), and its results are read through views taken once (data.M, data.nle).
-        pin.computeAllTerms(model, data, q, v)
-        if self.frame_ids:
-            for fid in self.frame_ids:
-                pin.updateFramePlacement(model, data, fid)
-            gather_poses(self._rotations, self._translations, self.frames, self.n)
-        M_raw, h = self._M_raw, self._h
+        # forms from the joints' (data.J, data.dJ: arrays Pinocchio updates in place); its placement is copied.
+        pin.computeJointJacobiansTimeVariation(model, data, q, v)
+        for fid, (_J, _dJ, pose) in zip(self.frame_ids, self.frame_views, strict=False):
+            pose[:] = pin.updateFramePlacement(model, data, fid).homogeneous
+        M_raw = pin.crba(model, data, q)
+        h = pin.nonLinearEffects(model, data, q, v)
         dynamics_us = (clock() - start) * 1e-3
         self._pinocchio = (q, v, M_raw, h)
         if Task.edits != self.edits:

@@ -371,8 +371,14 @@ class LiveSession:
         return self.runner.t
 
     def push_active(self, t: float) -> bool:
-        """Whether the scenario's push acts at ``t`` [s]."""
-        return self.push_start <= t < self.push_start + self.push.duration
+        """Whether the scenario's push acts at ``t`` [s]: ``duration / dt`` steps from the one at its start.
+
+        Compared half a step off the window's ends: the start (the time of a key press) and ``t`` are sums of
+        steps, and at the window's end they may differ from ``duration`` by a rounding error either way,
+        which would give the push one step more or less.
+        """
+        half = 0.5 * float(self.robot.dt)
+        return self.push_start - half <= t < self.push_start + self.push.duration - half
 
     def key(self, keycode: int) -> None:
         """Queue a key press (the viewer calls this on its own thread); :meth:`apply_keys` acts on it."""
