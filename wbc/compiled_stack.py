@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbc.kernels import assembly
-from wbc.kernels.assembly import CLOSED_FORM, CONTRADICT, NOT_FINITE, SOLVE
+from wbc.kernels.assembly import CLOSED_FORM, CONTRADICT, NOT_FINITE, SOLVE, gather_poses
 from wbc.kernels.assembly import (
     L_A, L_B, L_C, L_C_LEVEL, L_H, L_LB, L_LOWER, L_M, L_MINV, L_TAU, L_UB, L_UPPER, L_WRENCH, L_X, M_BOX,
     M_CLIP, M_TORQUE, M_TRY,
@@ -184,8 +184,12 @@ class CompiledStack:
                 if joint > 0:
                     first = self.model.joints[joint].idx_v
                     self.supports[i, first : first + self.model.joints[joint].nv] = 1.0
-        # Views of Pinocchio's joint Jacobians (column-major, updated in place by each pass).
+        # Views of Pinocchio's joint Jacobians (column-major, updated in place by each pass), of M, h and of each
+        # frame's placement (read by gather_poses into the frames' rows).
         self.joint_J, self.joint_dJ = data.J, data.dJ
+        self._M_raw, self._h = data.M, data.nle
+        self._rotations = tuple(data.oMf[fid].rotation for fid in frames)
+        self._translations = tuple(data.oMf[fid].translation for fid in frames)
         # Views the solver and the controller read.
         ws, lay = self.ws, self.layout
         self.M = ws[lay[L_M] : lay[L_M] + n * n].reshape(n, n)
@@ -275,12 +279,19 @@ class CompiledStack:
         model, data = self.model, self.data
         # Kinematics, Jacobians and their time derivatives in one pass (J̇v is the classical drift acceleration
         # of getFrameClassicalAcceleration with a = 0, for two calls fewer). Each frame's J and J̇ the kernel
-        # forms from the joints' (data.J, data.dJ: arrays Pinocchio updates in place); its placement is copied.
+        # forms from the joints' (data.J, data.dJ: arrays Pinocchio updates in place); its placement is read
+        # from views of data.oMf.
+        # M and h are read through views taken once (data.M, data.nle). One computeAllTerms would do the three
+        # calls in 5.7 µs against 7.0 on the Panda, but its M differs from crba's by rounding (2e-15), and
+        # a solver step of osc-3level then came out 0.13 N·m from the reference path's.
         pin.computeJointJacobiansTimeVariation(model, data, q, v)
-        for fid, (_J, _dJ, pose) in zip(self.frame_ids, self.frame_views, strict=False):
-            pose[:] = pin.updateFramePlacement(model, data, fid).homogeneous
-        M_raw = pin.crba(model, data, q)
-        h = pin.nonLinearEffects(model, data, q, v)
+        if self.frame_ids:
+            for fid in self.frame_ids:
+                pin.updateFramePlacement(model, data, fid)
+            gather_poses(self._rotations, self._translations, self.frames, self.n)
+        pin.crba(model, data, q)  # (its returned copy unused: data.M, held as a view, is the same)
+        pin.nonLinearEffects(model, data, q, v)
+        M_raw, h = self._M_raw, self._h
         dynamics_us = (clock() - start) * 1e-3
         self._pinocchio = (q, v, M_raw, h)
         if Task.edits != self.edits:
@@ -316,5 +327,6 @@ class CompiledStack:
                 (fid, pin.SE3(pose[:3, :3].copy(), pose[:3, 3].copy()), J.copy(), dJ @ v)
                 for fid, (J, dJ, pose) in zip(self.frame_ids, self.frame_views, strict=False)
             ]
-        return self.robot.state_from_pinocchio(q, v, kinematics, M_raw, h, True)
+        # Copies: M_raw and h are views of Pinocchio's data, which the next step overwrites.
+        return self.robot.state_from_pinocchio(q.copy(), v.copy(), kinematics, M_raw.copy(), h.copy(), True)
 
