@@ -281,16 +281,14 @@ class CompiledStack:
         # of getFrameClassicalAcceleration with a = 0, for two calls fewer). Each frame's J and J̇ the kernel
         # forms from the joints' (data.J, data.dJ: arrays Pinocchio updates in place); its placement is read
         # from views of data.oMf.
-        # M and h are read through views taken once (data.M, data.nle). One computeAllTerms would do the three
-        # calls in 5.7 µs against 7.0 on the Panda, but its M differs from crba's by rounding (2e-15), and
-        # a solver step of osc-3level then came out 0.13 N·m from the reference path's.
-        pin.computeJointJacobiansTimeVariation(model, data, q, v)
+        # computeAllTerms is that pass with M (its upper triangle) and h: one call for three (5.7 µs on the Panda
+        # against 7.0), read through views taken once (data.M, data.nle). The reference path
+        # (RobotState.compute_state) makes the same pass, so both see the same M to the bit.
+        pin.computeAllTerms(model, data, q, v)
         if self.frame_ids:
             for fid in self.frame_ids:
                 pin.updateFramePlacement(model, data, fid)
             gather_poses(self._rotations, self._translations, self.frames, self.n)
-        pin.crba(model, data, q)  # (its returned copy unused: data.M, held as a view, is the same)
-        pin.nonLinearEffects(model, data, q, v)
         M_raw, h = self._M_raw, self._h
         dynamics_us = (clock() - start) * 1e-3
         self._pinocchio = (q, v, M_raw, h)

@@ -209,8 +209,14 @@ class Robot:
             )
             for fid in frames
         ]
-        M_raw = pin.crba(model, data, q) if mass_matrix or mass_matrix_inverse else None
-        h = pin.nonLinearEffects(model, data, q, v)
+        if mass_matrix or mass_matrix_inverse:
+            # M and h by computeAllTerms, the pass the compiled step makes (wbc.compiled_stack): its M differs
+            # from crba's by rounding (2e-15), and the hierarchy's level-by-level solves are thin enough
+            # for that to move a torque by a tenth of a N·m on some steps; both paths then see the same M.
+            pin.computeAllTerms(model, data, q, v)
+            M_raw, h = data.M.copy(), data.nle.copy()
+        else:
+            M_raw, h = None, pin.nonLinearEffects(model, data, q, v)
         return self.state_from_pinocchio(q, v, kinematics, M_raw, h, mass_matrix_inverse)
 
     def state_from_pinocchio(
