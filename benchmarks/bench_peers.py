@@ -657,13 +657,7 @@ def main_go2(args: Any, argv: list[str] | None) -> int:
         "wbc_p50_at_most_placo_p50": bool(float(np.median(times[wbc_name])) <= placo),
         "wbc_phase_p50_us": wbc_phases,
     }
-    md = to_markdown_go2(result)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "peers_go2.json").write_text(json.dumps(result, indent=2) + "\n")
-    (args.out / "peers_go2.md").write_text(md)
-    print(md, end="")
-    print(f"wrote {args.out / 'peers_go2.md'}, {args.out / 'peers_go2.json'}", file=sys.stderr)
-    return 0
+    return _publish(args.out, "peers_go2", result, to_markdown_go2(result))
 
 
 def to_markdown_go2(r: dict[str, Any]) -> str:
@@ -846,12 +840,16 @@ def main(argv: list[str] | None = None) -> int:
         "check_tau_diff_nm": check,
         "rows": rows,
     }
-    md = to_markdown(result)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "peers.json").write_text(json.dumps(result, indent=2) + "\n")
-    (args.out / "peers.md").write_text(md)
+    return _publish(args.out, "peers", result, to_markdown(result))
+
+
+def _publish(out: Path, stem: str, result: dict[str, Any], md: str) -> int:
+    """Write ``stem.json`` and ``stem.md`` into ``out``, print the tables; the exit code, 0."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"{stem}.json").write_text(json.dumps(result, indent=2) + "\n")
+    (out / f"{stem}.md").write_text(md)
     print(md, end="")
-    print(f"wrote {args.out / 'peers.md'}, {args.out / 'peers.json'}", file=sys.stderr)
+    print(f"wrote {out / (stem + '.md')}, {out / (stem + '.json')}", file=sys.stderr)
     return 0
 
 

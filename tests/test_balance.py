@@ -140,23 +140,11 @@ def test_the_go2_stands_still_for_five_seconds_on_forces_mujoco_agrees_with():
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize(("force", "duration"), [(150.0, 0.1), (100.0, 0.2)], ids=["150N-0.1s", "100N-0.2s"])
 @pytest.mark.parametrize("direction", [(0.0, 1.0, 0.0), (1.0, 0.0, 0.0)], ids=["lateral", "frontal"])
-def test_the_go2_takes_a_150_newton_push_for_a_tenth_of_a_second(direction):
-    figures, log = run(Scenario(robot="go2", duration=2.5, push_force=150.0, push_duration=0.1,
-                                push_direction=direction, push_start=1.0))
-    print(json.dumps(figures))
-    assert figures["fell"] is False
-    assert figures["max_foot_slip_m"] < 0.02
-    assert figures["com_recovery_s"] is not None
-    assert figures["com_recovery_s"] < 1.0
-    assert log.com_err[-1] < RECOVERED_M
-    held(figures)
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("direction", [(0.0, 1.0, 0.0), (1.0, 0.0, 0.0)], ids=["lateral", "frontal"])
-def test_the_go2_takes_a_100_newton_push_for_a_fifth_of_a_second(direction):
-    figures, log = run(Scenario(robot="go2", duration=2.5, push_force=100.0, push_duration=0.2,
+def test_the_go2_takes_the_issues_pushes_on_its_base(direction, force, duration):
+    """150 N for 0.1 s and 100 N for 0.2 s, lateral and frontal: it stands, slips under 2 cm, recovers in 1 s."""
+    figures, log = run(Scenario(robot="go2", duration=2.5, push_force=force, push_duration=duration,
                                 push_direction=direction, push_start=1.0))
     print(json.dumps(figures))
     assert figures["fell"] is False

@@ -238,7 +238,6 @@ class CompiledStack:
         self.v_in = np.zeros(n)
         self.steps = 0
         self.declined = 0
-        self._pinocchio: tuple = ()
         announce_first_compile()
 
     @classmethod
@@ -283,15 +282,13 @@ class CompiledStack:
         # from views of data.oMf.
         # computeAllTerms is that pass with M (its upper triangle) and h: one call for three (5.7 µs on the Panda
         # against 7.0), read through views taken once (data.M, data.nle). The reference path
-        # (RobotState.compute_state) makes the same pass, so both see the same M to the bit.
+        # (Robot.compute_state) makes the same pass, so both see the same M to the bit.
         pin.computeAllTerms(model, data, q, v)
         if self.frame_ids:
             for fid in self.frame_ids:
                 pin.updateFramePlacement(model, data, fid)
             gather_poses(self._rotations, self._translations, self.frames, self.n)
-        M_raw, h = self._M_raw, self._h
         dynamics_us = (clock() - start) * 1e-3
-        self._pinocchio = (q, v, M_raw, h)
         if Task.edits != self.edits:
             self.write_task_inputs(t)
         for task, out in self.python_targets:
@@ -303,7 +300,7 @@ class CompiledStack:
         self.v_in[:] = v
         code = assembly.assemble_step(
             self.tasks_i, self.levels_i, self.limits_i, self.layout, self.mode, self.params, self.q_in, self.v_in,
-            M_raw, h,
+            self._M_raw, self._h,
             self.frames, self.joint_J, self.joint_dJ, self.supports, t, self.dt, REGULARIZATION, NULL_SPACE_RCOND, self.ws,
         )
         if code == assembly.CLOSED_FORM:
@@ -315,16 +312,16 @@ class CompiledStack:
     @property
     def h(self) -> np.ndarray:
         """Pinocchio's :math:`h` of the last step [N·m]."""
-        return self._pinocchio[3]
+        return self._h
 
     def state(self) -> RobotState:
         """The :class:`~wbc.RobotState` of the last step, from its own Pinocchio calls (for the fallbacks)."""
-        q, v, M_raw, h = self._pinocchio
+        q, v = self.q_in, self.v_in  # this step's state, as the kernel had it
         with np.errstate(over="ignore", invalid="ignore"):  # an absurd but finite v: J̇v is inf, the chain copes
             kinematics = [
                 (fid, pin.SE3(pose[:3, :3].copy(), pose[:3, 3].copy()), J.copy(), dJ @ v)
                 for fid, (J, dJ, pose) in zip(self.frame_ids, self.frame_views, strict=False)
             ]
-        # Copies: M_raw and h are views of Pinocchio's data, which the next step overwrites.
-        return self.robot.state_from_pinocchio(q.copy(), v.copy(), kinematics, M_raw.copy(), h.copy(), True)
+        # Copies: M and h are views of Pinocchio's data, which the next step overwrites.
+        return self.robot.state_from_pinocchio(q.copy(), v.copy(), kinematics, self._M_raw.copy(), self._h.copy(), True)
 

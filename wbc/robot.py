@@ -198,8 +198,17 @@ class Robot:
         model = self.pin_model
         if data is None:
             data = model.createData()
-        pin.forwardKinematics(model, data, q, v, self._zero_v)
-        pin.computeJointJacobians(model, data)
+        with_mass = mass_matrix or mass_matrix_inverse
+        if with_mass:
+            # One pass for the kinematics (the joints' bias accelerations included, as forwardKinematics
+            # with a = 0), the joint Jacobians, M and h: computeAllTerms, the pass the compiled step makes
+            # (wbc.compiled_stack). The frames below are then Pinocchio's from it, to the bit, and M is the
+            # compiled step's: crba's differs by rounding (2e-15), which the hierarchy's level-by-level
+            # solves are thin enough to carry to a tenth of a N·m on some steps.
+            pin.computeAllTerms(model, data, q, v)
+        else:
+            pin.forwardKinematics(model, data, q, v, self._zero_v)
+            pin.computeJointJacobians(model, data)
         kinematics = [
             (
                 fid,
@@ -209,11 +218,7 @@ class Robot:
             )
             for fid in frames
         ]
-        if mass_matrix or mass_matrix_inverse:
-            # M and h by computeAllTerms, the pass the compiled step makes (wbc.compiled_stack): its M differs
-            # from crba's by rounding (2e-15), and the hierarchy's level-by-level solves are thin enough
-            # for that to move a torque by a tenth of a N·m on some steps; both paths then see the same M.
-            pin.computeAllTerms(model, data, q, v)
+        if with_mass:
             M_raw, h = data.M.copy(), data.nle.copy()
         else:
             M_raw, h = None, pin.nonLinearEffects(model, data, q, v)

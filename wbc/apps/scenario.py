@@ -85,9 +85,15 @@ class Push:
         """End of the window [s]."""
         return self.start + self.duration
 
-    def active(self, t: float) -> bool:
-        """Whether the push acts at time ``t`` (window ``[start, end)``)."""
-        return self.start <= t < self.end
+    def active(self, t: float, step: float = 0.0) -> bool:
+        """Whether the push acts at time ``t`` (window ``[start, end)``).
+
+        ``step``: the control step [s]. The ends are then compared half a step off, so the window holds
+        ``duration / step`` steps from the one at ``start`` even when ``start`` and ``t`` are sums of
+        steps that differ from ``duration`` by a rounding error (a push started at a key press's time).
+        """
+        half = 0.5 * step
+        return self.start - half <= t < self.end - half
 
 
 @dataclass(frozen=True)
@@ -405,7 +411,7 @@ class PushHook(Hook):
 
     def before(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray) -> None:
         """Let the push act if ``t`` is in its window."""
-        if self.push.active(t):
+        if self.push.active(t, runner.dt):
             runner.push_active = True
 
 

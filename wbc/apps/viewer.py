@@ -36,6 +36,7 @@ Kp, the flange and its target, the push and the mouse's force.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import logging
 import math
@@ -326,7 +327,6 @@ class LiveSession:
         self.controllers = names
         self.controller_name = controller
         self.kp = float(kp)
-        self.push_start = push.start
         self.log = log
         self.force = bool(force)
         #: The last refused (or forced) Kp raise, shown in the overlay; ``None`` if none.
@@ -371,14 +371,8 @@ class LiveSession:
         return self.runner.t
 
     def push_active(self, t: float) -> bool:
-        """Whether the scenario's push acts at ``t`` [s]: ``duration / dt`` steps from the one at its start.
-
-        Compared half a step off the window's ends: the start (the time of a key press) and ``t`` are sums of
-        steps, and at the window's end they may differ from ``duration`` by a rounding error either way,
-        which would give the push one step more or less.
-        """
-        half = 0.5 * float(self.robot.dt)
-        return self.push_start - half <= t < self.push_start + self.push.duration - half
+        """Whether the scenario's push acts at ``t`` [s]: ``duration / dt`` steps from the one at its start."""
+        return self.push.active(t, float(self.robot.dt))
 
     def key(self, keycode: int) -> None:
         """Queue a key press (the viewer calls this on its own thread); :meth:`apply_keys` acts on it."""
@@ -410,7 +404,7 @@ class LiveSession:
                 self.runner.controller = self._build()
                 changes.append(f"controller {self.controller_name}")
             elif code == KEY_ENTER:
-                self.push_start = self.time
+                self.push = dataclasses.replace(self.push, start=self.time)
                 changes.append(f"push {np.linalg.norm(self.push.force):.0f} N for {self.push.duration:g} s")
         for line in changes:
             logger.info("live viewer: %s", line)
