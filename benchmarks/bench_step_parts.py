@@ -1,0 +1,101 @@
+"""The small costs inside one control step, each timed alone in a loop (medians, µs).
+
+What docs/performance.md's "fourth round" quotes: Pinocchio's passes (``computeAllTerms`` against
+``computeJointJacobiansTimeVariation`` + ``crba`` + ``nonLinearEffects``), the frames' placements
+(all at once against one call per frame, with and without a ``.homogeneous`` copy), an attribute
+read of Pinocchio's data, the numpy checks of a state, and the Go2 balance controller's whole call
+on one stance state (its compiled contact step). Machine-dependent figures: compare them within one
+run. ::
+
+    python benchmarks/bench_step_parts.py [--repeats N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+
+import wbc
+from wbc.apps import balance
+
+
+def median_us(fn: Callable[[], object], repeats: int) -> float:
+    """Median wall time of ``fn()`` over ``repeats`` calls [µs] (after 100 untimed ones)."""
+    for _ in range(100):
+        fn()
+    clock = time.perf_counter_ns
+    times = np.empty(repeats)
+    for k in range(repeats):
+        start = clock()
+        fn()
+        times[k] = clock() - start
+    return float(np.median(times)) * 1e-3
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5000, help="timed calls per row (default 5000)")
+    repeats = parser.parse_args().repeats
+
+    rows: list[tuple[str, float]] = []
+    panda = wbc.panda()
+    m, d = panda.pin_model, panda.pin_model.createData()
+    q, v = panda.home + 0.1, np.full(panda.nv, 0.2)
+
+    def three() -> None:
+        pin.computeJointJacobiansTimeVariation(m, d, q, v)
+        pin.crba(m, d, q)
+        pin.nonLinearEffects(m, d, q, v)
+
+    rows += [
+        ("Panda: computeAllTerms", median_us(lambda: pin.computeAllTerms(m, d, q, v), repeats)),
+        ("Panda: computeJointJacobiansTimeVariation + crba + nonLinearEffects", median_us(three, repeats)),
+    ]
+
+    go2 = wbc.robots.go2()
+    gm, gd = go2.pin_model, go2.pin_model.createData()
+    stance = balance.stance(go2)
+    gv = np.zeros(go2.nv)
+    pin.computeAllTerms(gm, gd, stance, gv)
+    fids = [gm.getFrameId(name) for name in ("FL_foot", "FR_foot", "RL_foot", "RR_foot", "base")]
+
+    def per_frame() -> None:
+        for fid in fids:
+            pin.updateFramePlacement(gm, gd, fid)
+
+    def per_frame_copied() -> None:
+        for fid in fids:
+            pin.updateFramePlacement(gm, gd, fid).homogeneous  # noqa: B018 - the copy is what is timed
+
+    def state_checks() -> bool:
+        x, y, z, w = float(stance[3]), float(stance[4]), float(stance[5]), float(stance[6])
+        return (math.isfinite(float(stance @ stance) + float(gv @ gv))
+                and abs(math.sqrt(x * x + y * y + z * z + w * w) - 1.0) < 1e-6)
+
+    controller = balance.balance_controller(go2)
+    controller(stance, gv, 0.0)
+    controller(stance, gv, 0.001)
+    rows += [
+        (f"Go2: updateFramePlacements (all {gm.nframes} frames)", median_us(lambda: pin.updateFramePlacements(gm, gd),
+                                                                           repeats)),
+        (f"Go2: updateFramePlacement, one call per frame ({len(fids)})", median_us(per_frame, repeats)),
+        (f"Go2: the same with a .homogeneous copy each ({len(fids)})", median_us(per_frame_copied, repeats)),
+        ("Go2: one attribute read of Pinocchio's data (data.M)", median_us(lambda: gd.M, repeats)),
+        ("Go2: numpy checks of a state (q @ q, v @ v, the quaternion's norm)", median_us(state_checks, repeats)),
+        (f"Go2: the balance controller's call on a stance state ({controller.last_path})",
+         median_us(lambda: controller(stance, gv, 0.001), repeats)),
+    ]
+    width = max(len(name) for name, _ in rows)
+    print(f"{'what':{width}s}  median [µs]  ({repeats} calls each)")
+    for name, us in rows:
+        print(f"{name:{width}s}  {us:8.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
