@@ -367,7 +367,11 @@ def test_a_controller_failure_ends_the_motion_cleanly(franka_sim, arm):
     result = bridge.run(arm, controller, reference, 2.0, spy)
     assert result.error_kind == "controller"
     assert "the controller's own failure" in result.error
-    assert abs(result.log.t[-1] - 0.3) < 2 * bridge.CYCLE
+    # It ended on the first step at or after 0.3 s. The robot may have missed cycles just before it
+    # (the shared machine): the step before it is then further back, by the cycles it reports missed.
+    t = result.log.t
+    assert t[-2] < 0.3 <= t[-1], t[-3:]
+    assert t[-1] - t[-2] == pytest.approx((1 + result.missed[-1]) * bridge.CYCLE, abs=1e-9)
     assert "error" not in spy.events, "the robot saw a clean end, not an abort"
     after = bridge.check(franka_sim.host, arm, spy)
     assert after["robot_mode"] == "Idle", after
