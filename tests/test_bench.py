@@ -182,6 +182,19 @@ def test_a_floating_base_row_reports_the_qp_size_and_the_closed_form_ratio():
         f" / {row['inequalities']} ", " ")
 
 
+def test_the_momentum_row_runs_its_tasks_on_the_compiled_step():
+    """``g1-momentum``: level 1 damps the angular momentum and holds the base's posture, compiled; its twin numpy."""
+    from wbc.apps import bench_legged
+
+    row = bench_legged.run_row("g1-momentum", duration=0.1)
+    assert row["qp_failures"] == 0 and not row["fell"]
+    # The first step sets the targets and anchors on the numpy path; every other is the kernel's.
+    assert row["path_share"].get("kkt", 0.0) <= 1.5 / row["steps"]
+    assert sum(share for path, share in row["path_share"].items() if path.startswith("compiled-")) > 0.98
+    twin = bench_legged.run_row("g1-momentum-numpy", duration=0.06)
+    assert set(twin["path_share"]) <= {"kkt", "equality-first", "levels"}
+
+
 def test_an_unknown_floating_base_row_is_refused():
     from wbc.apps import bench_legged
     from wbc.exceptions import TaskDefinitionError

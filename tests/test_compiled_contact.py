@@ -17,6 +17,7 @@ Twin controllers, one compiled and one ``compiled=False``, built alike
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from test_contact_qp import legged, near_stance, rel
 
@@ -24,7 +25,7 @@ import wbc
 from wbc.apps import balance
 from wbc.contact_qp import ContactQPController
 from wbc.contacts import foot_contacts
-from wbc.tasks.floating_base import CoMTask, FramePositionTask, JointPostureTask
+from wbc.tasks.floating_base import CoMTask, ContactForceTask, FramePositionTask, JointPostureTask
 
 #: Agreement of the torques where the closed form decides: relative to the largest torque, or 1 N·m
 #: (:func:`test_contact_qp.rel`, the project's closed-form checks' measure).
@@ -154,9 +155,37 @@ def test_a_stack_the_kernel_does_not_know_runs_the_numpy_path_and_says_why():
     assert "MyPosture" in qp.compiled_reason
     qp(robot.standing, np.zeros(robot.nv), 0.0)
     assert qp.last_path in ("kkt", "equality-first", "levels")
+
+
+def momentum_stack(robot, compiled):
+    """The CoM and the angular momentum at level 0; a posture over the base too, and least forces, below."""
     stack = wbc.Stack(robot, limits=[])
-    stack.add(JointPostureTask(robot, base=True), priority=0)
-    assert "base=True" in ContactQPController(stack, foot_contacts(robot)).compiled_reason
+    stack.add(CoMTask(robot, stiffness=2000.0), priority=0)
+    stack.add(wbc.AngularMomentumTask(robot, damping=20.0, target=[0.0, 0.0, 0.1]), priority=0)
+    stack.add(JointPostureTask(robot, stiffness=100.0, base=True), priority=1)
+    stack.add(ContactForceTask(robot), priority=1, weight=1e-5)
+    return ContactQPController(stack, foot_contacts(robot), "daqp-native", compiled=compiled)
+
+
+@pytest.mark.parametrize("name", ["go2", "g1"])
+def test_the_momentum_task_and_a_posture_over_the_base_run_compiled_and_agree(name, rng):
+    """Every shipped task has a compiled form: AngularMomentumTask and JointPostureTask(base=True) too."""
+    robot = legged(name)
+    compiled, reference = momentum_stack(robot, True), momentum_stack(robot, False)
+    assert compiled.compiled is not None and compiled.compiled_reason == ""
+    states = [near_stance(robot, rng, joints=0.01, speed=0.05, tilt=0.01, shift=0.002) for _ in range(30)]
+    closed, solved = compare_on_states(compiled, reference, states)
+    assert closed + solved == len(states) - 1  # the first step sets the CoM's target in numpy
+    assert closed >= 5, f"only {closed} of {len(states)} steps took the closed form"
+    # A posture target off the stance, the base turned and moved: the base's difference on SE(3) is large.
+    for controller in (compiled, reference):
+        posture = next(t for t in controller.stack.tasks if isinstance(t, JointPostureTask))
+        target = robot.standing.copy()
+        target[:3] += [0.05, -0.03, 0.02]
+        target[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(0.2, -0.1, 0.4)).coeffs()
+        posture.target = target
+    closed, solved = compare_on_states(compiled, reference, states[:10])
+    assert closed + solved == 10
 
 
 def test_the_compiled_kernels_set_the_same_targets_and_anchors_through_the_first_numpy_step():
@@ -202,9 +231,9 @@ class _Twin:
 def balance_with_twin(monkeypatch, robot_name, task, duration, push=0.0):
     made = []
 
-    def controller(robot, reach=False, solver=balance.SOLVER):
-        compiled = balance_controller(robot, reach=reach, solver=solver)
-        other = balance_controller(robot, reach=reach, solver=solver)
+    def controller(robot, reach=False, solver=balance.SOLVER, momentum=False):
+        compiled = balance_controller(robot, reach=reach, solver=solver, momentum=momentum)
+        other = balance_controller(robot, reach=reach, solver=solver, momentum=momentum)
         twin = _Twin(compiled, ContactQPController(other.stack, other.contacts, solver, compiled=False))
         made.append(twin)
         return twin
@@ -225,7 +254,8 @@ def test_in_a_short_balance_run_the_numpy_twin_gives_the_same_torques(monkeypatc
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("robot_name", "task", "push"), [("go2", None, 150.0), ("g1", None, 0.0), ("g1", "reach", 0.0)])
+@pytest.mark.parametrize(("robot_name", "task", "push"), [("go2", None, 150.0), ("g1", None, 0.0), ("g1", "reach", 0.0),
+                                                         ("g1", "momentum", 100.0)])
 def test_in_a_whole_balance_run_the_numpy_twin_gives_the_same_torques(monkeypatch, robot_name, task, push):
     figures, twin = balance_with_twin(monkeypatch, robot_name, task, 1.0, push)
     assert not figures["fell"]

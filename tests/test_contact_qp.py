@@ -52,12 +52,17 @@ def near_stance(robot, rng, joints=0.05, speed=0.1, tilt=0.05, shift=0.01):
     return q, rng.normal(0.0, speed, robot.nv)
 
 
-def closed_form_stack(robot, contacts, stiffness):
+def closed_form_stack(robot, contacts, stiffness, compiled=True):
     """The QP that is the closed form: the contacts on top, the configuration PD next, least-norm forces last."""
     stack = wbc.Stack(robot, limits=[])
     stack.add(JointPostureTask(robot, stiffness=stiffness, base=True), priority=0)
     stack.add(ContactForceTask(robot), priority=1)
-    return ContactQPController(stack, contacts)
+    return ContactQPController(stack, contacts, compiled=compiled)
+
+
+#: The closed-form checks run on both paths: the compiled step (whose kernel has the posture over the base) and
+#: the numpy one.
+PATHS = pytest.mark.parametrize(("compiled", "kkt"), [(True, "compiled-kkt"), (False, "kkt")])
 
 
 def rel(a, b):
@@ -80,13 +85,14 @@ def satisfied(controller, x):
     return bool(np.all(Cx >= lower - slack) and np.all(Cx <= upper + slack))
 
 
-def test_without_an_active_inequality_the_qp_is_the_closed_form_contact_inverse_dynamics(rng):
+@PATHS
+def test_without_an_active_inequality_the_qp_is_the_closed_form_contact_inverse_dynamics(rng, compiled, kkt):
     r = legged("go2")
     stiffness = rng.uniform(50.0, 400.0, r.nv)
-    qp = closed_form_stack(r, [PointContact(f, mu=1.0, min_normal_force=0.0) for f in r.feet], stiffness)
+    qp = closed_form_stack(r, [PointContact(f, mu=1.0, min_normal_force=0.0) for f in r.feet], stiffness, compiled)
     law = ContactInverseDynamics(r, stiffness=stiffness)
     inactive = 0
-    for _ in range(30):
+    for k in range(30):
         q, v = near_stance(r, rng)
         tau = qp(q, v, 0.0)
         tau_law = law(q, v, 0.0)
@@ -94,11 +100,11 @@ def test_without_an_active_inequality_the_qp_is_the_closed_form_contact_inverse_
         assert qp.qp_failures == 0
         if not satisfied(qp, x_law):
             # A limit binds the closed form's answer: the QP's keeps every row instead.
-            assert qp.last_path != "kkt"
+            assert qp.last_path not in ("kkt", "compiled-kkt")
             assert satisfied(qp, qp.last_x)
             continue
         inactive += 1
-        assert qp.last_path == "kkt"
+        assert qp.last_path == (kkt if k else "kkt")  # the first step anchors the contacts, on the numpy path
         forces = np.concatenate([qp.forces[f] for f in r.feet])
         assert rel(qp.last_ddq, law.acceleration) < TOL
         assert rel(forces, law.forces.ravel()) < TOL
@@ -132,17 +138,18 @@ def contact_frames(robot, contacts):
     return model, ids
 
 
+@PATHS
 @pytest.mark.parametrize("name", ["go2", "g1"])
-def test_stabilised_contacts_and_soles_match_the_projected_least_squares(name, rng):
+def test_stabilised_contacts_and_soles_match_the_projected_least_squares(name, rng, compiled, kkt):
     r = legged(name)
     kp = 25.0
     contacts = foot_contacts(r, mu=1.0, min_normal_force=0.0, kp=kp)
     # Gentle gains: the G1's soles are 5 cm wide, a stiff whole-configuration PD asks for more than they hold.
     stiffness = rng.uniform(5.0, 30.0, r.nv)
-    qp = closed_form_stack(r, contacts, stiffness)
+    qp = closed_form_stack(r, contacts, stiffness, compiled)
     model, frame_ids = contact_frames(r, contacts)
     inactive = 0
-    for _ in range(12):
+    for k in range(12):
         # The contacts anchor at the first state: the later ones are off their anchors.
         # The least-norm wrench puts much of the base's moment in the soles' torques (a lever of 1 against
         # their 12 cm apart): a small tilt keeps their centres of pressure inside 5 cm wide soles.
@@ -169,7 +176,7 @@ def test_stabilised_contacts_and_soles_match_the_projected_least_squares(name, r
         if not satisfied(qp, np.concatenate([a, f])):
             continue
         inactive += 1
-        assert qp.last_path == "kkt"
+        assert qp.last_path == (kkt if k else "kkt")  # the first step anchors the contacts, on the numpy path
         forces = np.concatenate([qp.forces[c.name] for c in contacts])
         assert rel(qp.last_ddq, a) < TOL
         assert rel(forces, f) < TOL
@@ -405,8 +412,9 @@ def test_the_angular_momentum_task_has_the_bodies_momentum_and_its_rate(name):
         np.testing.assert_allclose(rate, (ahead - behind) / (2 * dt), rtol=0, atol=1e-5 * max(1.0, np.abs(rate).max()))
 
 
-def test_the_qp_damps_the_angular_momentum_as_its_task_asks_when_level_0_holds():
-    """Level 0 holds the CoM and L's rate D (L_d - L) together exactly; the compiled step leaves this task to numpy.
+@pytest.mark.parametrize("compiled", [True, False])
+def test_the_qp_damps_the_angular_momentum_as_its_task_asks_when_level_0_holds(compiled):
+    """Level 0 holds the CoM and L's rate D (L_d - L) together exactly, on the compiled step and the numpy path.
 
     Checked on the steps whose level 0 is solved as equalities (the closed form, or equality-first
     when a limit binds below it), against the bodies' momentum differenced along the QP's motion.
@@ -419,8 +427,8 @@ def test_the_qp_damps_the_angular_momentum_as_its_task_asks_when_level_0_holds()
     stack.add(momentum, priority=0)
     stack.add(JointPostureTask(robot, stiffness=100.0), priority=1)
     stack.add(ContactForceTask(robot), priority=1, weight=1e-5)
-    controller = ContactQPController(stack, foot_contacts(robot), "daqp-native")
-    assert "AngularMomentumTask" in controller.compiled_reason
+    controller = ContactQPController(stack, foot_contacts(robot), "daqp-native", compiled=compiled)
+    assert controller.compiled_reason == ("" if compiled else "compiled=False")
     rng = np.random.default_rng(11)
     checked = 0
     for _ in range(40):
@@ -428,7 +436,7 @@ def test_the_qp_damps_the_angular_momentum_as_its_task_asks_when_level_0_holds()
         com.target = None  # held where each state has it
         q, v = near_stance(robot, rng, speed=0.2)
         controller(q, v, 0.0)
-        if controller.last_path not in ("kkt", "equality-first"):
+        if controller.last_path.removeprefix("compiled-") not in ("kkt", "equality-first"):
             continue
         checked += 1
         ddq = controller.last_ddq

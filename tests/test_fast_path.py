@@ -23,7 +23,7 @@ from wbc.compiled_stack import SOLVE
 from wbc.kernels import linalg
 from wbc.kernels.assembly import velocity_bounds
 from wbc.kernels.hierarchy import closed_form_hierarchy, levels_needing_objectives
-from wbc.kernels.rotation import log3
+from wbc.kernels.rotation import log3, log6
 from wbc.limits import JointVelocityLimit, default_limits
 from wbc.qp_controller import QPController
 from wbc.solve import REGULARIZATION, reference_closed_form_hierarchy, reference_null_projector
@@ -64,6 +64,17 @@ def test_log3_matches_pinocchio(rng, angle):
             assert min(np.abs(out - want).max(), np.abs(out + want).max()) < 1e-6
         else:
             np.testing.assert_allclose(out, want, rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-7, 1e-3, 0.5, 2.0, np.pi - 1e-2])
+def test_log6_matches_pinocchio(rng, angle):
+    """The SE(3) logarithm of the floating base's posture error (linear part first), to Pinocchio's ``log6``."""
+    for _ in range(20):
+        R, p = _rotation(rng, angle), rng.normal(size=3) * rng.choice([1e-6, 0.1, 3.0])
+        out = np.empty(6)
+        log6(R, p, out)
+        want = pin.log6(pin.SE3(R, p)).vector
+        np.testing.assert_allclose(out, want, rtol=0, atol=1e-10 * max(1.0, np.abs(want).max()))
 
 
 def test_small_products_match_numpy(rng):

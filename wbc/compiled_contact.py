@@ -43,6 +43,8 @@ from wbc.kernels.contact import (
     FRAME_PARAMS,
     FRAME_POSITION,
     INVALID,
+    MOMENTUM,
+    MOMENTUM_PARAMS,
     M_RELAXED,
     M_ROWS_USED,
     M_TORQUE_OK,
@@ -51,6 +53,7 @@ from wbc.kernels.contact import (
     POSTURE,
     REFERENCE,
     SOLVE,
+    WHOLE_POSTURE,
 )
 from wbc.solve import REGULARIZATION
 from wbc.tasks.floating_base import (
@@ -77,7 +80,13 @@ _ANNOUNCED = False
 CONTACT_COMPILE_S = 60
 
 _KINDS = {CoMTask: COM, BaseOrientationTask: ORIENTATION, JointPostureTask: POSTURE,
-          FramePositionTask: FRAME_POSITION, ContactForceTask: CONTACT_FORCE}
+          FramePositionTask: FRAME_POSITION, ContactForceTask: CONTACT_FORCE, AngularMomentumTask: MOMENTUM}
+
+
+def _kind(task: Task) -> int:
+    """The kernel's kind of a shipped task (a posture over the base too is a kind of its own)."""
+    kind = _KINDS[type(task)]
+    return WHOLE_POSTURE if kind == POSTURE and task.base else kind
 
 
 def contact_kernel_cached() -> bool:
@@ -108,12 +117,8 @@ def why_not_compiled(robot: FloatingBaseRobot, tasks: Sequence[Task], contacts: 
         return "the joints are not all one-coordinate joints"
     for task in tasks:
         kind = type(task)
-        if kind is AngularMomentumTask:
-            return "AngularMomentumTask: the centroidal momentum map runs in numpy"
         if kind not in _KINDS:
             return f"{kind.__name__} is not a shipped task of wbc.tasks.floating_base"
-        if kind is JointPostureTask and task.base:
-            return "JointPostureTask(base=True): the base's difference on SE(3) runs in numpy"
         if kind is ContactForceTask and task.reference is not None:
             return "ContactForceTask with a reference: a Python callable"
     for contact in contacts:
@@ -156,6 +161,8 @@ class CompiledContactQP:
         # joints' world Jacobians and their time variation, the centre of mass.
         data = self.data
         self._views = (data.Jcom, data.M, data.nle, data.J, data.dJ)
+        #: The centroidal momentum matrix and its time variation, from the same computeAllTerms (the momentum task).
+        self._centroidal = (data.Ag, data.dAg)
         self._com = data.com[0]
         announce_contact_compile()
 
@@ -181,7 +188,7 @@ class CompiledContactQP:
         for k, level in enumerate(self.levels):
             r0 = row
             for task in level:
-                kind = _KINDS[type(task)]
+                kind = _kind(task)
                 if kind == COM:
                     dim, n_params, fs = 3, COM_PARAMS, -1
                 elif kind == ORIENTATION:
@@ -190,6 +197,10 @@ class CompiledContactQP:
                     dim, n_params, fs = 3, FRAME_PARAMS, slot(task.frame_id)
                 elif kind == POSTURE:
                     dim, n_params, fs = na, 1 + 2 * na + robot.nq, -1
+                elif kind == WHOLE_POSTURE:
+                    dim, n_params, fs = nv, 1 + 2 * nv + robot.nq, -1
+                elif kind == MOMENTUM:
+                    dim, n_params, fs = 3, MOMENTUM_PARAMS, -1
                 else:
                     dim, n_params, fs = nf, FORCE_PARAMS, -1
                 tasks_i.append((kind, k, fs, row, dim, p))
@@ -301,11 +312,14 @@ class CompiledContactQP:
                 params[p + 1 : p + 4] = task.stiffness
                 params[p + 4 : p + 7] = task.damping
                 params[p + 7 : p + 10] = task.target
-            elif kind == POSTURE:
-                na = self.na
-                params[p + 1 : p + 1 + na] = task.stiffness
-                params[p + 1 + na : p + 1 + 2 * na] = task.damping
-                params[p + 1 + 2 * na : p + 1 + 2 * na + self.robot.nq] = task.target
+            elif kind in (POSTURE, WHOLE_POSTURE):
+                rows = self.na if kind == POSTURE else self.nv
+                params[p + 1 : p + 1 + rows] = task.stiffness
+                params[p + 1 + rows : p + 1 + 2 * rows] = task.damping
+                params[p + 1 + 2 * rows : p + 1 + 2 * rows + self.robot.nq] = task.target
+            elif kind == MOMENTUM:
+                params[p + 1 : p + 4] = task.damping
+                params[p + 4 : p + 7] = task.target
             revisions[i] = revision
         if tasks_only:
             return True
@@ -373,7 +387,7 @@ class CompiledContactQP:
         self.mode[M_RELAXED] = 1 if relaxed else 0
         code = kernel.contact_step(
             self.tasks_i, self.levels_i, self.contacts_i, self.sizes_i, self.mode, self.params, self.q_in, self.v_in,
-            M_raw, h, Jw, dJw, self.masks, self.frames, self.com, Jcom, float(t), REGULARIZATION, self.xp, self.Z, self.Az, self.bz,
+            M_raw, h, Jw, dJw, self.masks, self.frames, self.com, Jcom, *self._centroidal, float(t), REGULARIZATION, self.xp, self.Z, self.Az, self.bz,
             self.Hs, self.cs, self.Cz, self.lower, self.upper, self.bounds, self.x, self.tau, self.Jc,
         )
         if code == CLOSED_FORM:

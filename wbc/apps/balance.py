@@ -25,6 +25,7 @@ from wbc.contact_qp import ContactQPController
 from wbc.contacts import foot_contacts
 from wbc.exceptions import TaskDefinitionError
 from wbc.tasks.floating_base import (
+    AngularMomentumTask,
     BaseOrientationTask,
     CoMTask,
     ContactForceTask,
@@ -40,6 +41,8 @@ if TYPE_CHECKING:
 #: push standing: at 2000 N/m it fell on that push, at 4000 N/m it stood but took 1.04 s to recover.
 COM_STIFFNESS = {"go2": 6000.0, "g1": 3000.0}
 COM_INTEGRAL = {"go2": 6000.0, "g1": 6000.0}
+#: Damping of the centroidal angular momentum toward zero in the ``momentum`` stack [1/s].
+MOMENTUM_DAMPING = 10.0
 
 #: The QP solver: DAQP called directly. Its dual active set settles the binding friction rows of a
 #: push exactly; proxsuite took up to 0.7 s on some G1 steps of a 100 N push (its budget, then the
@@ -120,7 +123,8 @@ def _bound(robot: FloatingBaseRobot) -> list[Any]:
     return contacts
 
 
-def balance_controller(robot: FloatingBaseRobot, reach: bool = False, solver: str = SOLVER) -> ContactQPController:
+def balance_controller(robot: FloatingBaseRobot, reach: bool = False, solver: str = SOLVER,
+                       momentum: bool = False) -> ContactQPController:
     """The balance stack on the robot's feet.
 
     Level 0: the centre of mass (:data:`COM_STIFFNESS`, critically damped,
@@ -130,11 +134,18 @@ def balance_controller(robot: FloatingBaseRobot, reach: bool = False, solver: st
     weight 1) and the least-norm forces (weight 1e-5). Every foot is a
     contact with mu :data:`MU`, :data:`MIN_NORMAL_FORCE` and the stabilisation
     :data:`CONTACT_KP`, :data:`CONTACT_KD`.
+
+    With ``momentum`` level 1 holds the posture of the whole configuration
+    (the base too, :class:`JointPostureTask` with ``base=True``) and damps the
+    centroidal angular momentum toward zero (:class:`AngularMomentumTask`,
+    :data:`MOMENTUM_DAMPING`, weight 1).
     """
     stack = wbc.Stack(robot, limits=[])
     stack.add(CoMTask(robot, stiffness=COM_STIFFNESS[robot.name], integral=COM_INTEGRAL[robot.name]), priority=0)
     stack.add(BaseOrientationTask(robot, stiffness=400.0), priority=0)
-    stack.add(JointPostureTask(robot, stiffness=100.0, target=stance(robot)), priority=1)
+    stack.add(JointPostureTask(robot, stiffness=100.0, target=stance(robot), base=momentum), priority=1)
+    if momentum:
+        stack.add(AngularMomentumTask(robot, damping=MOMENTUM_DAMPING), priority=1)
     if reach:
         if robot.name != "g1":
             msg = f"the reach task is the G1's, not the {robot.name}'s"
@@ -425,7 +436,8 @@ def run(scenario: Scenario, log: str | None = None, video: str | None = None,
         TaskDefinitionError: A bad setting (unknown robot or body, a zero push direction, ...).
     """
     robot = load(scenario.robot)
-    controller = balance_controller(robot, reach=scenario.task == "reach", solver=scenario.solver)
+    controller = balance_controller(robot, reach=scenario.task == "reach", solver=scenario.solver,
+                                    momentum=scenario.task == "momentum")
     tasks = list(controller.stack.tasks)
     com_task = next(t for t in tasks if isinstance(t, CoMTask))
     hand_task = next((t for t in tasks if isinstance(t, FramePositionTask)), None)

@@ -1,7 +1,8 @@
 """The floating-base rows of ``wbc bench``: the contact QP standing (and reaching) in MuJoCo, timed step by step.
 
 Each row runs a balance scenario of :mod:`wbc.apps.balance` (the Go2 or the
-G1 on its feet, the G1's hand reaching 0.2 m ahead for ``g1-reach``) and
+G1 on its feet, the G1's hand reaching 0.2 m ahead for ``g1-reach``, the angular momentum damped and
+the posture over the base too for ``g1-momentum``) and
 times every control step of :class:`wbc.ContactQPController`, wall and
 thread CPU time. On the same states, in the same loop, it times the
 closed-form contact-consistent inverse dynamics
@@ -31,6 +32,7 @@ STACKS: dict[str, tuple[str, str | None]] = {
     "go2-stand": ("go2", None),
     "g1-stand": ("g1", None),
     "g1-reach": ("g1", "reach"),
+    "g1-momentum": ("g1", "momentum"),
 }
 #: Suffix of a row that runs the numpy path (``ContactQPController(..., compiled=False)``).
 REFERENCE_SUFFIX = "-numpy"
@@ -91,7 +93,7 @@ def run_row(name: str, solver: str = balance.SOLVER, duration: float = DURATION_
     check_stacks([name])
     robot_name, task = STACKS[name]
     robot = balance.load(robot_name)
-    controller = balance.balance_controller(robot, reach=task == "reach", solver=solver)
+    controller = balance.balance_controller(robot, reach=task == "reach", solver=solver, momentum=task == "momentum")
     if name.endswith(REFERENCE_SUFFIX):
         controller = ContactQPController(controller.stack, controller.contacts, solver, compiled=False)
     tasks = list(controller.stack.tasks)

@@ -42,7 +42,7 @@ from wbc.kernels.hierarchy import (
     smallest_eigenvalue_bound,
 )
 from wbc.kernels.linalg import mmt, mtm
-from wbc.kernels.rotation import log3
+from wbc.kernels.rotation import log3, log6
 
 #: Codes of :func:`contact_step`. INVALID: ``q`` or ``v`` is not finite, or the base quaternion is not of unit
 #: norm (to :data:`QUATERNION_TOLERANCE`): the controller's checks then name the problem.
@@ -50,10 +50,10 @@ CLOSED_FORM, SOLVE, REFERENCE, INVALID = 0, 1, 2, 3
 #: Largest departure of the base quaternion's norm from 1 (as ``FloatingBaseRobot.base_rotation``).
 QUATERNION_TOLERANCE = 1e-6
 
-#: Task kinds.
-COM, ORIENTATION, POSTURE, FRAME_POSITION, CONTACT_FORCE = 0, 1, 2, 3, 4
-#: Parameters of each kind (POSTURE: 1 + 2 na + nq).
-COM_PARAMS, ORIENTATION_PARAMS, FRAME_PARAMS, FORCE_PARAMS = 23, 12, 10, 1
+#: Task kinds (WHOLE_POSTURE: a posture whose rows cover the base too; MOMENTUM: the centroidal angular momentum).
+COM, ORIENTATION, POSTURE, FRAME_POSITION, CONTACT_FORCE, WHOLE_POSTURE, MOMENTUM = 0, 1, 2, 3, 4, 5, 6
+#: Parameters of each kind (POSTURE: 1 + 2 na + nq; WHOLE_POSTURE: 1 + 2 nv + nq).
+COM_PARAMS, ORIENTATION_PARAMS, FRAME_PARAMS, FORCE_PARAMS, MOMENTUM_PARAMS = 23, 12, 10, 1, 7
 #: Where the CoM task's integrator (integral xyz, last time or NaN) sits in its row.
 COM_INTEGRATOR = 19
 #: Contact parameters before the inequality rows: kp, kd, offset, anchor position, anchor rotation.
@@ -355,8 +355,8 @@ def frame_kinematics(frames: np.ndarray, masks: np.ndarray, Jw: np.ndarray, dJw:
 def contact_step(
     tasks_i: np.ndarray, levels_i: np.ndarray, contacts_i: np.ndarray, sizes: np.ndarray, mode: np.ndarray,
     params: np.ndarray, q: np.ndarray, v: np.ndarray, M_raw: np.ndarray, h: np.ndarray, Jw: np.ndarray,
-    dJw: np.ndarray, masks: np.ndarray, frames: np.ndarray, com: np.ndarray, Jcom: np.ndarray, t: float,
-    regularization: float,
+    dJw: np.ndarray, masks: np.ndarray, frames: np.ndarray, com: np.ndarray, Jcom: np.ndarray, Ag: np.ndarray,
+    dAg: np.ndarray, t: float, regularization: float,
     xp: np.ndarray, Z: np.ndarray, Az: np.ndarray, bz: np.ndarray, Hs: np.ndarray, cs: np.ndarray,
     Cz: np.ndarray, lower: np.ndarray, upper: np.ndarray, bounds: np.ndarray, x: np.ndarray, tau: np.ndarray,
     Jc: np.ndarray,
@@ -377,6 +377,9 @@ def contact_step(
         frames: Per frame slot: its pose (4 x 4, last 16 floats, in); its world-aligned Jacobian (6 x nv,
             first) and drift (6, next), written here.
         com: Rows: the centre of mass (in), its velocity and its drift (written here). Jcom: its Jacobian.
+        Ag, dAg: Pinocchio's centroidal momentum matrix and its time variation (``data.Ag``, ``data.dAg`` of the
+            same ``computeAllTerms``; only their product dA_g v is used, which equals
+            ``computeCentroidalMapTimeVariation``'s to rounding).
         xp, Z, Az, bz, Hs, cs, Cz, lower, upper, bounds, x, tau, Jc: Outputs (the workspace).
     """
     nv, na, nf, nx, nz = sizes[S_NV], sizes[S_NA], sizes[S_NF], sizes[S_NX], sizes[S_NZ]
@@ -571,6 +574,41 @@ def contact_step(
                 error = params[p + 1 + 2 * dim + 7 + i] - q[7 + i]
                 bx[i] = params[p + 1 + i] * error - params[p + 1 + dim + i] * v[6 + i]
             _unit_rows_on_z(6, dim, bx, Z, xp, Az, bz, row)
+        elif kind == WHOLE_POSTURE:
+            # The base: Pinocchio's difference on SE(3), log6(M_q^-1 M_d) (linear part first, in the base's
+            # frame); the joints (revolute): the difference of the coordinates.
+            target = p + 1 + 2 * dim
+            Rd = np.empty((3, 3))
+            quaternion_matrix(params[target + 3], params[target + 4], params[target + 5], params[target + 6], Rd)
+            Rrel = np.empty((3, 3))
+            prel = np.empty(3)
+            for i in range(3):
+                acc = 0.0
+                for s in range(3):
+                    acc += Rb[s, i] * (params[target + s] - q[s])
+                prel[i] = acc
+                for j in range(3):
+                    acc = 0.0
+                    for s in range(3):
+                        acc += Rb[s, i] * Rd[s, j]  # R_q^T R_d (Rb: the base's rotation, from q)
+                    Rrel[i, j] = acc
+            error6 = np.empty(6)
+            log6(Rrel, prel, error6)
+            for i in range(dim):
+                error = error6[i] if i < 6 else params[target + 1 + i] - q[1 + i]
+                bx[i] = params[p + 1 + i] * error - params[p + 1 + dim + i] * v[i]
+            _unit_rows_on_z(0, dim, bx, Z, xp, Az, bz, row)
+        elif kind == MOMENTUM:
+            # The rate of the angular momentum L = A_g[3:] v toward D (L_d - L): A_g[3:] qdd = D (L_d - L) - dA_g[3:] v.
+            for i in range(3):
+                L = 0.0
+                drift = 0.0
+                for j in range(nv):
+                    Ax[i, j] = Ag[3 + i, j]
+                    L += Ag[3 + i, j] * v[j]
+                    drift += dAg[3 + i, j] * v[j]
+                bx[i] = params[p + 1 + i] * (params[p + 4 + i] - L) - drift
+            _rows_on_z(Ax, bx[:3], 0, nv, Z, xp, Az, bz, row)
         else:  # CONTACT_FORCE, reference zero
             for i in range(dim):
                 bx[i] = 0.0

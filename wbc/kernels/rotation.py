@@ -56,3 +56,31 @@ def log3(R: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
             out[i] = sign_k * w[i]
         else:
             out[i] = (sign_k if R[i, k] + R[k, i] >= 0.0 else -sign_k) * w[i]
+
+
+@njit(cache=True)
+def log6(R: np.ndarray, p: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
+    r"""Write :math:`\log(R, p) \in \mathbb{R}^6` (linear part first, as a Pinocchio motion) into ``out``.
+
+    :math:`\omega = \log_3 R`, :math:`\theta = \|\omega\|`, and the linear part
+    :math:`V(\omega)^{-1} p = \alpha p - \tfrac12\,\omega \times p + \beta\,(\omega \cdot p)\,\omega` with
+    :math:`\alpha = \frac{\theta \sin\theta}{2(1 - \cos\theta)}`,
+    :math:`\beta = \frac{1}{\theta^2} - \frac{\sin\theta}{2\theta(1 - \cos\theta)}`
+    (their Taylor series below :data:`_SMALL_ANGLE`). Reference: ``pinocchio.log6``.
+    """
+    w = np.empty(3)
+    log3(R, w)
+    t2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    theta = math.sqrt(t2)
+    if theta < _SMALL_ANGLE:
+        alpha = 1.0 - t2 / 12.0 - t2 * t2 / 720.0
+        beta = 1.0 / 12.0 + t2 / 720.0
+    else:
+        st, ct = math.sin(theta), math.cos(theta)
+        alpha = theta * st / (2.0 * (1.0 - ct))
+        beta = 1.0 / t2 - st / (2.0 * theta * (1.0 - ct))
+    wp = w[0] * p[0] + w[1] * p[1] + w[2] * p[2]
+    cross = (w[1] * p[2] - w[2] * p[1], w[2] * p[0] - w[0] * p[2], w[0] * p[1] - w[1] * p[0])
+    for i in range(3):
+        out[i] = alpha * p[i] - 0.5 * cross[i] + beta * wp * w[i]
+        out[3 + i] = w[i]

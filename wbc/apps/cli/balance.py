@@ -29,8 +29,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--push-duration", type=nonnegative, default=0.1, metavar="S",
                    help="length of the push [s] (default: 0.1)")
     p.add_argument("--push-body", default=None, metavar="NAME", help="the body pushed (default: the base or pelvis)")
-    p.add_argument("--task", default=None, choices=["reach"],
-                   help="reach: the G1's left hand goes 0.2 m ahead while it balances")
+    p.add_argument("--task", default=None, choices=["reach", "momentum"],
+                   help="reach: the G1's left hand goes 0.2 m ahead while it balances; momentum: level 1 also damps "
+                   "the centroidal angular momentum and holds the posture of the base too")
     p.add_argument("--sweep", metavar="DIR", default=None,
                    help="run one push per --sweep-forces and --sweep-durations along --push-direction; write "
                    "DIR/sweep.csv and DIR/sweep.png (survived and fell, next to the LIP no-step bound)")
