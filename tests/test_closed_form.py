@@ -37,7 +37,7 @@ from wbc.baselines import ClosedFormOSC, JTImpedance
 from wbc.limits import default_limits
 from wbc.objective import Residual
 from wbc.apps.scenario import Push, Scenario, run
-from wbc.solve import EQUALITY_SLACK, available_solvers
+from wbc.solve import available_solvers
 from wbc.stacks import POSTURE_STIFFNESS, impedance_controller, osc_controller
 from wbc.tasks import ImpedanceTask, JointDampingTask, OSCTask, PostureTask, critical_damping
 from wbc.trajectory import Circle, Fixed
@@ -295,27 +295,19 @@ def test_osc_qp_is_closed_form_osc_without_limits(
 def test_level_by_level_solve_is_the_closed_form_too(robot, solver, q, v, reference, t, kp, posture, kq):
     """The same laws with the one-QP shortcut off: level 0 alone (with its regulariser), then level 1.
 
-    Level 1 keeps level 0's task accelerations d within a slack of
-    EQUALITY_SLACK (1 + |d|) (wbc.solve), so the torque may move by up to
-    that slack times ||J^T Lambda|| on top of the solver's tolerance: near a
-    singular Jacobian Lambda reaches 1e6 kg and that bound with it
-    (unconstrained torques here reach 1e3 N·m).
+    Level 1 runs on the null space of level 0's rows (wbc.solve.null_space_level),
+    so it keeps level 0's task accelerations exactly: the torque is the closed
+    form's to the solvers' tolerance (unconstrained torques here reach 1e3 N·m).
     """
     dq = np.full(robot.nv, 3.0)
-    ee = robot.frame(robot.ee_frame)
-    state = robot.compute_state(q, v, (ee,), mass_matrix_inverse=True)
-    J = state.frame(ee).jacobian[:3]
-    J_T_Lambda = J.T @ np.linalg.inv(J @ state.M_inv @ J.T)
     for (qp, closed_form), what in (
         (impedance_pair(robot, reference, kp, dq, solver, limits=[]), "impedance"),
         (osc_pair(robot, reference, kp, 1.0, posture, kq, dq, solver, limits=[]), "OSC"),
     ):
         assert hasattr(qp.qp, "equality_first"), "HierarchicalQP(equality_first=...) is the documented switch"
         qp.qp.equality_first = False
-        d = qp.tasks[0].compute_residual(state, t).b
-        slack = EQUALITY_SLACK * (1.0 + np.abs(d))
         scale = float(np.max(np.abs(closed_form(q, v, t))))
-        bound = tolerance(solver) + 1e-8 * scale + float(np.max(np.abs(J_T_Lambda) @ slack))
+        bound = tolerance(solver) + 1e-8 * scale
         assert_same_torque(qp, closed_form, q, v, t, bound, f"{what}, level by level ({solver})", "solver")
         assert not qp.qp.info.equality_first
 

@@ -28,6 +28,7 @@ import pytest
 import qpsolvers
 from helpers import ContradictoryBounds, NoAdmissibleTorque, mujoco_truth, qp_controller, random_state
 
+import wbc.solve
 from wbc.limits import JointVelocityLimit, TorqueLimit, default_limits
 from wbc.objective import Residual
 from wbc.stacks import impedance_controller
@@ -246,6 +247,9 @@ def lower_level_fails(robot, monkeypatch, how, reference):
             return original(level, *args, **kwargs) if level == 0 else (np.full(robot.nv, np.nan), 0)
 
         monkeypatch.setattr(controller.qp.backend, "solve", solve)
+        # Every lower level goes to the (broken) solver: on these states the levels above mostly leave level 1
+        # no feasible descent, which wbc.solve.optimal_at_start proves without a solver call.
+        monkeypatch.setattr(wbc.solve, "optimal_at_start", lambda qp: False)
     return controller
 
 

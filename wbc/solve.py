@@ -17,12 +17,15 @@ those above (a least-squares objective's minimisers share :math:`A x`), so a
 lower level acts only in their null space. :math:`P_k` projects onto the null
 space of the level's own task rows: the regulariser makes every level strictly
 convex without biasing its tasks, so with no active constraint every task is
-met exactly as its closed-form law would.
+met exactly as its closed-form law would. The solver sees a lower level on
+that null space, :math:`x = x^*_{k-1} + N z` with :math:`E_{<k} N = 0`
+(:func:`null_space_level`): the equalities then hold by construction.
 """
 
 from __future__ import annotations
 
 import contextlib
+import math
 import logging
 import time
 import warnings
@@ -32,6 +35,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import qpsolvers
 from proxsuite import proxqp
+from scipy.optimize import nnls
 from scipy.sparse import csc_matrix
 
 from wbc._io import silence_native_stdout
@@ -83,8 +87,6 @@ EQUALITY_FIRST_BACKOFF = 20
 #: Solver asked again when a level fails (dual active-set: exact on small dense QPs).
 SECOND_OPINION = "daqp"
 
-#: Relative slack on the optima of the levels above in the level-by-level solve.
-EQUALITY_SLACK = 1e-9
 
 #: Largest constraint violation accepted from a solver.
 FEASIBILITY_TOLERANCE = 1e-6
@@ -193,6 +195,9 @@ class SolveInfo:
             solver call needed.
         second_opinions: Levels re-solved with :data:`SECOND_OPINION` after the
             chosen solver failed on them.
+        optimal_at_start: Levels below the first whose optimum was the point of
+            the levels above, proven by their KKT conditions
+            (:func:`optimal_at_start`): no solver call.
     """
 
     success: bool = True
@@ -200,6 +205,7 @@ class SolveInfo:
     equality_first: bool = False
     closed_form: bool = False
     second_opinions: int = 0
+    optimal_at_start: int = 0
     levels: int = 0
     iterations: list[int] = field(default_factory=list)
     solve_us: list[float] = field(default_factory=list)
@@ -211,10 +217,10 @@ class _NativeProxsuite:
 
     def __init__(self, eps_abs: float) -> None:
         self.eps_abs = eps_abs
-        self._qps: dict[int, tuple[tuple[int, int], proxqp.dense.QP]] = {}
+        self._qps: dict[int, tuple[tuple[int, int, int], proxqp.dense.QP]] = {}
 
-    def _create(self, level: int, qp: LevelQP, dims: tuple[int, int]) -> proxqp.dense.QP:
-        solver = proxqp.dense.QP(qp.H.shape[0], dims[0], dims[1], True)
+    def _create(self, level: int, qp: LevelQP, dims: tuple[int, int, int]) -> proxqp.dense.QP:
+        solver = proxqp.dense.QP(dims[0], dims[1], dims[2], True)
         solver.settings.eps_abs = self.eps_abs
         solver.settings.eps_rel = 0.0
         solver.settings.verbose = False
@@ -231,18 +237,14 @@ class _NativeProxsuite:
         return solver
 
     def solve(self, level: int, qp: LevelQP, x0: np.ndarray | None) -> tuple[np.ndarray | None, int]:
-        m_eq, m_in = qp.E.shape[0], qp.C.shape[0]
+        n, m_eq, m_in = qp.H.shape[0], qp.E.shape[0], qp.C.shape[0]
+        dims = (n, m_eq, m_in)
         E, d = (qp.E, qp.d) if m_eq else (None, None)
         C, lower, upper = (qp.C, qp.lower, qp.upper) if m_in else (None, None, None)
         entry = self._qps.get(level)
-        if entry is None or entry[0] != (m_eq, m_in):
-            solver = self._create(level, qp, (m_eq, m_in))
-            solver.init(qp.H, qp.c, E, d, C, lower, upper, qp.lb, qp.ub)
-            solver.solve()
-            # Warm-starting needs a previous result: proxsuite 0.8 crashes without one.
-            solver.settings.initial_guess = _WARM
-        else:
-            solver = entry[1]
+        warm = entry is not None and entry[0] == dims  # a lower level's null space may change size
+        if warm:
+            solver = entry[1]  # type: ignore[index]
             # The preconditioner computed at init suits the nearby problems of later
             # steps; recomputing it costs five times the solve.
             solver.update(
@@ -250,17 +252,31 @@ class _NativeProxsuite:
                 update_preconditioner=False,
             )
             solver.solve()
+            if solver.results.info.status == _SOLVED:
+                return solver.results.x, int(solver.results.info.iter)
+            # A warm start or a preconditioner of an earlier problem misled it: in an osc push run 44 of
+            # 210 level-0 solves failed so (a brake step each without a second opinion), and a fresh set-up
+            # solved every one. Solve this step's problem afresh.
+            iterations = int(solver.results.info.iter)
+        else:
+            iterations = 0
+        solver = self._create(level, qp, dims)
+        solver.init(qp.H, qp.c, E, d, C, lower, upper, qp.lb, qp.ub)
+        solver.solve()
+        # Warm-starting needs a previous result: proxsuite 0.8 crashes without one.
+        solver.settings.initial_guess = _WARM
         results = solver.results
         info = results.info
+        iterations += int(info.iter)
         if info.status == _SOLVED:
-            return results.x, int(info.iter)
+            return results.x, iterations
         # A failed solve leaves an iterate that is no start for the next step (nor
         # its preconditioner, computed on another problem, a fit): warm-started
         # from it, the equality-first attempt of the impedance stack ran out of its
         # budget on every later step, from 100 to 2 iterations once re-initialised.
         # The next step sets this level up afresh.
         del self._qps[level]
-        return None, int(info.iter)
+        return None, iterations
 
     def reset(self) -> None:
         self._qps.clear()
@@ -334,8 +350,9 @@ class _Qpsolvers:
 
     def solve(self, level: int, qp: LevelQP, x0: np.ndarray | None) -> tuple[np.ndarray | None, int]:
         kwargs = dict(self._TOLERANCES.get(self.name, {}))
-        if self.warm_start and level in self._last:
-            kwargs["initvals"] = self._last[level]
+        last = self._last.get(level)
+        if self.warm_start and last is not None and last.shape == qp.c.shape:  # a null space may change size
+            kwargs["initvals"] = last
         problem = qp.problem()
         if self.name in _SPARSE_SOLVERS:
             # These back-ends want CSC matrices (qpsolvers converts and warns otherwise).
@@ -762,59 +779,145 @@ class HierarchicalQP:
         info.levels = len(self.levels)
         return x
 
+    @staticmethod
+    def _start_if_optimal(qp: LevelQP, info: SolveInfo) -> np.ndarray | None:
+        """``z = 0`` when it is the null-space level's optimum (:func:`optimal_at_start`), with no solver call; else ``None``.
+
+        The levels above then leave this level no feasible descent: the most
+        common lower level when a limit binds.
+        """
+        start = time.perf_counter_ns()
+        if not optimal_at_start(qp):
+            return None
+        info.solve_us.append((time.perf_counter_ns() - start) * 1e-3)
+        info.iterations.append(0)
+        info.optimal_at_start += 1
+        return np.zeros(qp.c.shape[0])
+
     def _solve_lexicographic(self, objective: Callable[[int], tuple[np.ndarray, np.ndarray, np.ndarray]],
                              C: np.ndarray, lower: np.ndarray, upper: np.ndarray, lb: np.ndarray,
                              ub: np.ndarray) -> np.ndarray:
+        """Level 0 on x, then each level below on the null space of the rows above (:func:`null_space_level`)."""
         n = C.shape[1] if C.shape[0] else lb.shape[0]
         E, d = np.zeros((0, n)), np.zeros(0)
         x: np.ndarray | None = None
         info = self.info
         for k, level in enumerate(self.levels):
             H, c, A = objective(k)
-            if E.shape[0]:
-                # The optima of the levels above, kept to within EQUALITY_SLACK: when
-                # limits bind, exact equalities plus the active limits leave a
-                # near-single-point set that solvers misjudge as infeasible.
-                slack = EQUALITY_SLACK * (1.0 + np.abs(d))
-                qp = LevelQP(
-                    H, c, np.zeros((0, n)), np.zeros(0), np.vstack([C, E]),
-                    np.concatenate([lower, d - slack]), np.concatenate([upper, d + slack]), lb, ub,
-                )
-            else:
+            if x is None:
                 qp = LevelQP(H, c, E, d, C, lower, upper, lb, ub)
-            self.last_problems.append(qp)
-            x_k = self._timed_solve(k, qp, info, x)
-            problem = self._check(qp, x_k, "")
+                N = None
+            else:
+                N = null_space_basis(E)
+                if N.shape[1] == 0:
+                    break  # no freedom left for the lower levels
+                qp = null_space_level(H, c, N, x, C, lower, upper, lb, ub)
+            # The level's QP on x (below level 0: the levels above as exact equalities), as the solver sees it
+            # when N is None, else the problem its null-space form parametrises.
+            self.last_problems.append(qp if N is None else LevelQP(H, c, E, E @ x, C, lower, upper, lb, ub))
+            z = None if N is None else self._start_if_optimal(qp, info)
+            if z is None:
+                z = self._timed_solve(k, qp, info, None if N is None else np.zeros(N.shape[1]))
+            problem = self._check(qp, z, "")
             if problem:
                 names = ", ".join(type(task).__name__ for task in level)
-                problem = self._check(qp, x_k, f"level {k} ({names})")
+                problem = self._check(qp, z, f"level {k} ({names})")
             if problem and self._second_opinion is not None:
                 # Proximal and ADMM solvers can misjudge the thin feasible sets that
                 # binding limits leave; a dual active-set solver settles it exactly.
                 info.second_opinions += 1
                 start = time.perf_counter_ns()
-                x_k, _ = self._second_opinion.solve(k, qp, x)
+                z, _ = self._second_opinion.solve(k, qp, None)
                 info.solve_us.append((time.perf_counter_ns() - start) * 1e-3)
-                if not self._check(qp, x_k, ""):
+                if not self._check(qp, z, ""):
                     problem = ""
             if problem:
                 if x is None:
                     info.success = False
                     info.message = problem
-                    raise NoSolutionFound(problem, problem=qp, solution=x_k)
+                    raise NoSolutionFound(problem, problem=qp, solution=z)
                 # The levels above already gave a point that meets every limit and
                 # keeps their optima: keep it, so this level just does not improve.
                 info.kept_levels.append(k)
                 info.message = problem
                 logger.debug("%s; keeping the solution of the levels above", problem)
                 break
-            x = x_k
+            x = z if N is None else x + N @ z
             info.levels = k + 1
             if k + 1 < len(self.levels):
                 E, d = _stack_equalities(E, d, A, A @ x)
                 if E.shape[0] >= n:
                     break  # no freedom left for the lower levels
         return x  # type: ignore[return-value]  # the first level always runs
+
+
+#: A null-space level's row counts as active at z = 0 when its bound is within this of 0 [the row's units].
+ACTIVE_TOLERANCE = 1e-9
+#: Largest residual of the KKT conditions at z = 0, relative to the gradient (:func:`optimal_at_start`).
+KKT_TOLERANCE = 1e-9
+
+
+def optimal_at_start(qp: LevelQP) -> bool:
+    r"""Whether :math:`z = 0` is the optimum of a null-space level (:func:`null_space_level`), by its KKT conditions.
+
+    With :math:`g` the gradient at 0 and the rows :math:`R` whose upper (lower)
+    bound is active there, :math:`z = 0` is optimal exactly when
+    :math:`g + R_U^T\mu - R_L^T\nu = 0` has a solution with
+    :math:`\mu, \nu \ge 0`: the non-negative least squares of
+    ``scipy.optimize.nnls`` decides it (sufficient for a convex QP, and
+    necessary). So a level the ones above leave no feasible descent costs one
+    small NNLS instead of a solve; proximal and ADMM solvers were the ones
+    to fail most on those degenerate optima (in an ``osc-3level`` push run,
+    154 of proxsuite's 198 failed lower levels had their optimum at 0).
+    """
+    g = qp.c
+    scale = float(np.linalg.norm(g))
+    if not (math.isfinite(scale) and np.all(np.isfinite(qp.H))):
+        return False  # a task's NaN: the solver's check reports it
+    if scale == 0.0:
+        return True
+    up, low = qp.upper <= ACTIVE_TOLERANCE, qp.lower >= -ACTIVE_TOLERANCE
+    if not (up.any() or low.any()):
+        return False
+    G = np.hstack([qp.C[up].T, -qp.C[low].T])
+    _, residual = nnls(G, -g)
+    return bool(residual <= KKT_TOLERANCE * scale)
+
+
+def null_space_basis(E: np.ndarray) -> np.ndarray:
+    """An orthonormal basis of the null space of ``E`` as columns, ``(n, n - rank E)`` (rank cut-off as :func:`_stack_equalities`)."""
+    n = E.shape[1]
+    if E.shape[0] == 0:
+        return np.eye(n)
+    _, s, Vt = np.linalg.svd(E, full_matrices=True)
+    rank = int(np.sum(s > 1e-9 * max(float(s[0]), 1.0)))
+    return np.ascontiguousarray(Vt[rank:].T)
+
+
+def null_space_level(H: np.ndarray, c: np.ndarray, N: np.ndarray, x: np.ndarray, C: np.ndarray, lower: np.ndarray,
+                     upper: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> LevelQP:
+    r"""A lower level's QP on :math:`z`, :math:`x' = x + N z`: the levels above kept exactly by construction.
+
+    :math:`\min \tfrac12 z^T N^T H N z + (N^T (H x + c))^T z` s.t. the limits on
+    :math:`x + N z` (the box on x as rows :math:`N z`). Written on x, with the
+    optima of the levels above as equalities, a binding limit leaves a feasible
+    set a point thick in some directions, which proximal, ADMM and
+    interior-point solvers misjudge as infeasible (proxqp declared 176 of the
+    206 level-1 problems of an ``osc`` push run infeasible with DAQP solving
+    every one). On z those equalities are gone. Each bound is widened to hold
+    :math:`z = 0`, the point of the levels above, which their solver may have
+    left off a bound by its tolerance: a lower level never fails for that,
+    and never makes it worse.
+    """
+    Hz = N.T @ H @ N
+    Hz = 0.5 * (Hz + Hz.T)
+    Cx = C @ x
+    rows = np.vstack([C @ N, N])
+    low = np.minimum(np.concatenate([lower - Cx, lb - x]), 0.0)
+    high = np.maximum(np.concatenate([upper - Cx, ub - x]), 0.0)
+    r = N.shape[1]
+    return LevelQP(Hz, N.T @ (H @ x + c), np.zeros((0, r)), np.zeros(0), rows, low, high,
+                   np.full(r, -_BIG), np.full(r, _BIG))
 
 
 _EQUALITY_FIRST = -1

@@ -1,0 +1,166 @@
+"""The levels below the first, solved on the null space of the rows above (wbc.solve).
+
+* ``optimal_at_start`` says z = 0 is a null-space level's optimum exactly when
+  its KKT conditions hold there: on problems built with z = 0 optimal (a
+  gradient in the cone of the active rows' normals) it says so, and whenever it
+  says so an exact solver (DAQP) finds z = 0 too.
+* A level-by-level step's lower level, solved on the null space, is the
+  optimum of the problem it parametrises (the level's objective with the levels
+  above as exact equalities and every limit) as DAQP solves that problem on x.
+* A lower level whose optimum is the levels-above point calls no solver.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import qpsolvers
+
+from helpers import qp_controller
+from wbc.limits import default_limits
+from wbc.solve import LevelQP, null_space_basis, null_space_level, optimal_at_start
+from wbc.tasks import OSCTask, PostureTask
+from wbc.trajectory import Fixed
+
+BIG = 1e10
+
+
+def random_level(rng, r, m):
+    """H positive definite (r x r), rows R (m x r) with bounds around 0 that z = 0 meets."""
+    A = rng.normal(size=(r, r))
+    H = A @ A.T + 0.1 * np.eye(r)
+    R = rng.normal(size=(m, r))
+    low = -rng.uniform(0.1, 2.0, m)
+    high = rng.uniform(0.1, 2.0, m)
+    return H, R, low, high
+
+
+def level(H, g, R, low, high):
+    r = H.shape[0]
+    return LevelQP(H, g, np.zeros((0, r)), np.zeros(0), R, low, high, np.full(r, -BIG), np.full(r, BIG))
+
+
+def exact(qp):
+    solution = qpsolvers.solve_problem(qp.problem(), solver="daqp")
+    assert solution.found
+    return solution.x
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_a_gradient_in_the_cone_of_the_active_normals_is_optimal_at_start(seed):
+    rng = np.random.default_rng(seed)
+    r, m = int(rng.integers(2, 6)), int(rng.integers(3, 10))
+    H, R, low, high = random_level(rng, r, m)
+    upper_active = rng.random(m) < 0.3
+    lower_active = ~upper_active & (rng.random(m) < 0.3)
+    high[upper_active] = 0.0
+    low[lower_active] = 0.0
+    mu = rng.uniform(0.0, 3.0, m) * upper_active
+    nu = rng.uniform(0.0, 3.0, m) * lower_active
+    g = -(R.T @ mu - R.T @ nu)  # H z + g + R^T mu - R^T nu = 0 at z = 0
+    qp = level(H, g, R, low, high)
+    assert optimal_at_start(qp)
+    np.testing.assert_allclose(exact(qp), 0.0, atol=1e-9)
+
+
+def test_whenever_it_says_optimal_at_start_an_exact_solver_agrees():
+    """Gradients in the active cone, then pushed off it by a little: sound always, and rarely too cautious."""
+    rng = np.random.default_rng(100)
+    said, missed, cases = 0, 0, 200
+    for k in range(cases):
+        r, m = int(rng.integers(2, 6)), int(rng.integers(3, 10))
+        H, R, low, high = random_level(rng, r, m)
+        upper_active = rng.random(m) < 0.4
+        high[upper_active] = 0.0
+        mu = rng.uniform(0.0, 3.0, m) * upper_active
+        g = -R.T @ mu + (rng.normal(size=r) * 10.0 ** rng.uniform(-6, 0) if k % 2 else 0.0)
+        qp = level(H, g, R, low, high)
+        z = exact(qp)
+        if optimal_at_start(qp):
+            said += 1
+            np.testing.assert_allclose(z, 0.0, atol=1e-9)
+        elif np.abs(z).max() < 1e-12:
+            missed += 1  # the optimum is 0 but the conditions were not proven: the solver decides, no harm
+    assert said >= cases // 2  # every unperturbed case, and perturbed ones the cone still holds
+    assert said < cases  # some perturbations move the optimum off 0
+    assert missed <= cases // 20
+
+
+def test_no_active_row_and_a_gradient_is_not_optimal_at_start():
+    rng = np.random.default_rng(7)
+    H, R, low, high = random_level(rng, 3, 5)
+    qp = level(H, np.array([1.0, -2.0, 0.5]), R, low, high)
+    assert not optimal_at_start(qp)
+    assert np.abs(exact(qp)).max() > 1e-3
+
+
+def test_a_non_finite_level_is_left_to_the_solver():
+    rng = np.random.default_rng(8)
+    H, R, low, high = random_level(rng, 3, 5)
+    high[0] = 0.0
+    assert not optimal_at_start(level(H, np.array([np.nan, 0.0, 0.0]), R, low, high))
+
+
+def test_the_null_space_basis_is_orthonormal_and_spans_the_kernel(rng):
+    E = rng.normal(size=(3, 7))
+    E = np.vstack([E, E[0] + E[1]])  # a dependent row
+    N = null_space_basis(E)
+    assert N.shape == (7, 4)
+    np.testing.assert_allclose(N.T @ N, np.eye(4), atol=1e-12)
+    np.testing.assert_allclose(E @ N, 0.0, atol=1e-12)
+    np.testing.assert_allclose(null_space_basis(np.zeros((0, 5))), np.eye(5))
+
+
+def test_the_null_space_level_keeps_the_point_above_feasible():
+    """The bounds are widened just enough that z = 0 (the levels above's point) meets them."""
+    rng = np.random.default_rng(9)
+    n = 5
+    H = np.eye(n)
+    C = rng.normal(size=(4, n))
+    x = rng.normal(size=n)
+    Cx = C @ x
+    lower, upper = Cx - 1.0, Cx + 1.0
+    lower[0] = Cx[0] + 1e-9  # the solver above left x off this bound by 1e-9
+    lb, ub = x - 1.0, x + 1.0
+    N = null_space_basis(rng.normal(size=(2, n)))
+    qp = null_space_level(H, np.zeros(n), N, x, C, lower, upper, lb, ub)
+    zero = np.zeros(N.shape[1])
+    assert qp.violation(zero) == 0.0
+    assert qp.C.shape == (4 + n, N.shape[1])
+    np.testing.assert_allclose(qp.lower[1:4], lower[1:] - Cx[1:])
+    assert qp.lower[0] == 0.0
+
+
+def level_by_level_controller(robot):
+    controller = qp_controller(
+        robot,
+        [OSCTask(robot, 6000.0, reference=Fixed((0.5, 0.2, 0.35))), PostureTask(robot, stiffness=10.0)],
+        default_limits(robot, torque_rate=None),
+        solver="daqp-native", compiled=False,
+    )
+    controller.qp.equality_first = False  # the one-QP shortcut off: every step with a binding limit goes level by level
+    return controller
+
+
+def test_a_lower_level_on_the_null_space_is_the_optimum_of_the_problem_it_parametrises(robot, rng):
+    controller = level_by_level_controller(robot)
+    lim = robot.limits
+    solved = proven = 0
+    for _ in range(40):
+        q = rng.uniform(lim.q_lower + 0.2, lim.q_upper - 0.2)
+        v = 0.5 * rng.uniform(-lim.v_max, lim.v_max)
+        controller(q, v, 0.0)
+        info = controller.qp.info
+        if info.closed_form or info.kept_levels or info.levels < 2:
+            continue
+        lower = controller.qp.last_problems[-1]  # on x: the levels above as exact equalities, every limit
+        assert lower.E.shape[0] > 0
+        x = controller.last_ddq
+        np.testing.assert_allclose(lower.E @ x, lower.d, atol=1e-9 * (1.0 + np.abs(lower.d).max()))
+        want = exact(lower)
+        scale = 1.0 + np.abs(want).max()
+        np.testing.assert_allclose(x, want, atol=1e-6 * scale)
+        solved += 1
+        proven += info.optimal_at_start
+    assert solved >= 10, f"only {solved} of 40 states went level by level"
+    assert proven >= 1, "no lower level was proven optimal at the point above"
