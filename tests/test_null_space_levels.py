@@ -1,5 +1,9 @@
 """The levels below the first, solved on the null space of the rows above (wbc.solve).
 
+* The compiled null-space level (its basis from a QR) is the numpy one's
+  problem (its basis from an SVD) up to the basis: the same N N^T, the same
+  level solution; the compiled NNLS is scipy's, and the compiled KKT check
+  answers as the numpy one.
 * ``optimal_at_start`` says z = 0 is a null-space level's optimum exactly when
   its KKT conditions hold there: on problems built with z = 0 optimal (a
   gradient in the cone of the active rows' normals) it says so, and whenever it
@@ -18,7 +22,17 @@ import qpsolvers
 
 from helpers import qp_controller
 from wbc.limits import default_limits
-from wbc.solve import LevelQP, null_space_basis, null_space_level, optimal_at_start
+from scipy.optimize import nnls as scipy_nnls
+
+from wbc.kernels.levels import nnls
+from wbc.solve import (
+    LevelQP,
+    null_space_level,
+    optimal_at_start,
+    reference_null_space_basis,
+    reference_null_space_level,
+    reference_optimal_at_start,
+)
 from wbc.tasks import OSCTask, PostureTask
 from wbc.trajectory import Fixed
 
@@ -76,6 +90,7 @@ def test_whenever_it_says_optimal_at_start_an_exact_solver_agrees():
         g = -R.T @ mu + (rng.normal(size=r) * 10.0 ** rng.uniform(-6, 0) if k % 2 else 0.0)
         qp = level(H, g, R, low, high)
         z = exact(qp)
+        assert optimal_at_start(qp) == reference_optimal_at_start(qp)
         if optimal_at_start(qp):
             said += 1
             np.testing.assert_allclose(z, 0.0, atol=1e-9)
@@ -103,12 +118,54 @@ def test_a_non_finite_level_is_left_to_the_solver():
 
 def test_the_null_space_basis_is_orthonormal_and_spans_the_kernel(rng):
     E = rng.normal(size=(3, 7))
-    E = np.vstack([E, E[0] + E[1]])  # a dependent row
-    N = null_space_basis(E)
+    N = reference_null_space_basis(np.vstack([E, E[0] + E[1]]))  # a dependent row
     assert N.shape == (7, 4)
     np.testing.assert_allclose(N.T @ N, np.eye(4), atol=1e-12)
     np.testing.assert_allclose(E @ N, 0.0, atol=1e-12)
-    np.testing.assert_allclose(null_space_basis(np.zeros((0, 5))), np.eye(5))
+    np.testing.assert_allclose(reference_null_space_basis(np.zeros((0, 5))), np.eye(5))
+    _, N = null_space_level(np.eye(7), np.zeros(7), E, np.zeros(7), np.zeros((0, 7)), np.zeros(0), np.zeros(0),
+                            -np.ones(7), np.ones(7))
+    np.testing.assert_allclose(N.T @ N, np.eye(4), atol=1e-12)
+    np.testing.assert_allclose(E @ N, 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_the_compiled_null_space_level_is_the_numpy_one_up_to_its_basis(seed):
+    rng = np.random.default_rng(200 + seed)
+    n, m, mc = 7, int(rng.integers(1, 6)), 7
+    E, A = rng.normal(size=(m, n)), rng.normal(size=(n, n))
+    H, c, x, C = A @ A.T + np.eye(n), rng.normal(size=n), rng.normal(size=n), rng.normal(size=(mc, n))
+    Cx = C @ x
+    lower, upper = Cx - rng.uniform(0, 1, mc), Cx + rng.uniform(0, 1, mc)
+    lower[0] = Cx[0] + 1e-9  # x off a bound by a solver's tolerance
+    lb, ub = x - rng.uniform(0, 1, n), x + rng.uniform(0, 1, n)
+    qp, N = null_space_level(H, c, E, x, C, lower, upper, lb, ub)
+    N_ref = reference_null_space_basis(E)
+    ref = reference_null_space_level(H, c, N_ref, x, C, lower, upper, lb, ub)
+    np.testing.assert_allclose(N @ N.T, N_ref @ N_ref.T, atol=1e-12)  # the same subspace
+    np.testing.assert_allclose(qp.H, N.T @ H @ N, atol=1e-12)
+    assert np.array_equal(qp.H, qp.H.T)
+    np.testing.assert_allclose(qp.c, N.T @ (H @ x + c), atol=1e-12)
+    np.testing.assert_allclose(qp.lower, ref.lower, atol=1e-12)
+    np.testing.assert_allclose(qp.upper, ref.upper, atol=1e-12)
+    assert qp.violation(np.zeros(n - m)) == 0.0
+    # The same level solved on either basis gives the same point.
+    x_new, x_ref = x + N @ exact(qp), x + N_ref @ exact(ref)
+    np.testing.assert_allclose(x_new, x_ref, atol=1e-8 * (1.0 + np.abs(x_ref).max()))
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_the_compiled_nnls_is_scipys(seed):
+    rng = np.random.default_rng(300 + seed)
+    m, k = int(rng.integers(2, 8)), int(rng.integers(1, 12))
+    A, b = rng.normal(size=(m, k)), rng.normal(size=m) * 10.0 ** rng.uniform(-3, 3)
+    x, residual, _ = nnls(A, b, 100)
+    want, want_residual = scipy_nnls(A, b)
+    assert np.all(x >= 0.0)
+    assert residual == pytest.approx(np.linalg.norm(A @ x - b), rel=1e-12, abs=1e-12)
+    assert residual <= want_residual + 1e-10 * (1.0 + np.linalg.norm(b))
+    if k <= m:  # full column rank: one minimiser
+        np.testing.assert_allclose(x, want, atol=1e-8 * (1.0 + np.abs(want).max()))
 
 
 def test_the_null_space_level_keeps_the_point_above_feasible():
@@ -122,8 +179,7 @@ def test_the_null_space_level_keeps_the_point_above_feasible():
     lower, upper = Cx - 1.0, Cx + 1.0
     lower[0] = Cx[0] + 1e-9  # the solver above left x off this bound by 1e-9
     lb, ub = x - 1.0, x + 1.0
-    N = null_space_basis(rng.normal(size=(2, n)))
-    qp = null_space_level(H, np.zeros(n), N, x, C, lower, upper, lb, ub)
+    qp, N = null_space_level(H, np.zeros(n), rng.normal(size=(2, n)), x, C, lower, upper, lb, ub)
     zero = np.zeros(N.shape[1])
     assert qp.violation(zero) == 0.0
     assert qp.C.shape == (4 + n, N.shape[1])

@@ -47,6 +47,8 @@ from wbc._kernels import (
     violation,
 )
 from wbc.exceptions import NoSolutionFound, SolverNotAvailable, TaskDefinitionError
+from wbc.kernels.levels import null_space_level as null_space_level_kernel
+from wbc.kernels.levels import start_is_optimal
 from wbc.kernels.hierarchy import RANK_RCOND, closed_form_hierarchy, levels_needing_objectives, smallest_eigenvalue_bound
 
 if TYPE_CHECKING:
@@ -808,10 +810,9 @@ class HierarchicalQP:
                 qp = LevelQP(H, c, E, d, C, lower, upper, lb, ub)
                 N = None
             else:
-                N = null_space_basis(E)
-                if N.shape[1] == 0:
+                if E.shape[0] >= n:
                     break  # no freedom left for the lower levels
-                qp = null_space_level(H, c, N, x, C, lower, upper, lb, ub)
+                qp, N = null_space_level(H, c, E, x, C, lower, upper, lb, ub)
             # The level's QP on x (below level 0: the levels above as exact equalities), as the solver sees it
             # when N is None, else the problem its null-space form parametrises.
             self.last_problems.append(qp if N is None else LevelQP(H, c, E, E @ x, C, lower, upper, lb, ub))
@@ -863,13 +864,20 @@ def optimal_at_start(qp: LevelQP) -> bool:
     With :math:`g` the gradient at 0 and the rows :math:`R` whose upper (lower)
     bound is active there, :math:`z = 0` is optimal exactly when
     :math:`g + R_U^T\mu - R_L^T\nu = 0` has a solution with
-    :math:`\mu, \nu \ge 0`: the non-negative least squares of
-    ``scipy.optimize.nnls`` decides it (sufficient for a convex QP, and
-    necessary). So a level the ones above leave no feasible descent costs one
+    :math:`\mu, \nu \ge 0`: a non-negative least squares decides it
+    (sufficient for a convex QP, and necessary). So a level the ones above leave no feasible descent costs one
     small NNLS instead of a solve; proximal and ADMM solvers were the ones
     to fail most on those degenerate optima (in an ``osc-3level`` push run,
     154 of proxsuite's 198 failed lower levels had their optimum at 0).
+
+    One compiled call, :func:`wbc.kernels.levels.start_is_optimal` (its
+    Lawson-Hanson NNLS; reference :func:`reference_optimal_at_start`).
     """
+    return bool(start_is_optimal(qp.H, qp.c, qp.C, qp.lower, qp.upper, ACTIVE_TOLERANCE, KKT_TOLERANCE))
+
+
+def reference_optimal_at_start(qp: LevelQP) -> bool:
+    """:func:`optimal_at_start` with numpy and ``scipy.optimize.nnls`` (the test oracle of the compiled check)."""
     g = qp.c
     scale = float(np.linalg.norm(g))
     if not (math.isfinite(scale) and np.all(np.isfinite(qp.H))):
@@ -884,7 +892,7 @@ def optimal_at_start(qp: LevelQP) -> bool:
     return bool(residual <= KKT_TOLERANCE * scale)
 
 
-def null_space_basis(E: np.ndarray) -> np.ndarray:
+def reference_null_space_basis(E: np.ndarray) -> np.ndarray:
     """An orthonormal basis of the null space of ``E`` as columns, ``(n, n - rank E)`` (rank cut-off as :func:`_stack_equalities`)."""
     n = E.shape[1]
     if E.shape[0] == 0:
@@ -894,8 +902,37 @@ def null_space_basis(E: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(Vt[rank:].T)
 
 
-def null_space_level(H: np.ndarray, c: np.ndarray, N: np.ndarray, x: np.ndarray, C: np.ndarray, lower: np.ndarray,
-                     upper: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> LevelQP:
+def null_space_level(H: np.ndarray, c: np.ndarray, E: np.ndarray, x: np.ndarray, C: np.ndarray, lower: np.ndarray,
+                     upper: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> tuple[LevelQP, np.ndarray]:
+    """:func:`reference_null_space_level` on the null space of ``E``, and that basis ``N``, in one compiled call.
+
+    :func:`wbc.kernels.levels.null_space_level` takes :math:`N` from the QR of
+    :math:`E^T`; rows it finds dependent go to numpy's SVD
+    (:func:`reference_null_space_basis`).
+    """
+    n, m = E.shape[1], E.shape[0]
+    r, mc = n - m, C.shape[0]
+    N, Hz, cz = np.empty((n, r)), np.empty((r, r)), np.empty(r)
+    rows, low, high = np.empty((mc + n, r)), np.empty(mc + n), np.empty(mc + n)
+    arrays = [_kernel_array(a) for a in (E, H, c, x, C, lower, upper, lb, ub)]
+    if not null_space_level_kernel(*arrays, N, Hz, cz, rows, low, high):
+        N = reference_null_space_basis(E)
+        return reference_null_space_level(H, c, N, x, C, lower, upper, lb, ub), N
+    return LevelQP(Hz, cz, np.zeros((0, r)), np.zeros(0), rows, low, high, np.full(r, -_BIG), np.full(r, _BIG)), N
+
+
+def _kernel_array(a: np.ndarray) -> np.ndarray:
+    """``a`` as the kernels take it, copied only if it must be: float, C-contiguous and writable.
+
+    (numba compiles a kernel once per array type, and a read-only or strided array is another type.)
+    """
+    if type(a) is np.ndarray and a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=np.float64)
+
+
+def reference_null_space_level(H: np.ndarray, c: np.ndarray, N: np.ndarray, x: np.ndarray, C: np.ndarray,
+                               lower: np.ndarray, upper: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> LevelQP:
     r"""A lower level's QP on :math:`z`, :math:`x' = x + N z`: the levels above kept exactly by construction.
 
     :math:`\min \tfrac12 z^T N^T H N z + (N^T (H x + c))^T z` s.t. the limits on
