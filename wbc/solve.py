@@ -35,7 +35,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 import qpsolvers
 from proxsuite import proxqp
-from scipy.optimize import nnls
 from scipy.sparse import csc_matrix
 
 from wbc._io import silence_native_stdout
@@ -878,6 +877,7 @@ def optimal_at_start(qp: LevelQP) -> bool:
 
 def reference_optimal_at_start(qp: LevelQP) -> bool:
     """:func:`optimal_at_start` with numpy and ``scipy.optimize.nnls`` (the test oracle of the compiled check)."""
+    from scipy.optimize import nnls  # here: importing scipy.optimize costs a process about 0.3 s
     g = qp.c
     scale = float(np.linalg.norm(g))
     if not (math.isfinite(scale) and np.all(np.isfinite(qp.H))):
@@ -910,6 +910,8 @@ def null_space_level(H: np.ndarray, c: np.ndarray, E: np.ndarray, x: np.ndarray,
     :math:`E^T`; rows it finds dependent go to numpy's SVD
     (:func:`reference_null_space_basis`).
     """
+    if not _LEVEL_KERNELS_READY:
+        prepare_level_kernels()
     n, m = E.shape[1], E.shape[0]
     r, mc = n - m, C.shape[0]
     N, Hz, cz = np.empty((n, r)), np.empty((r, r)), np.empty(r)
@@ -919,6 +921,41 @@ def null_space_level(H: np.ndarray, c: np.ndarray, E: np.ndarray, x: np.ndarray,
         N = reference_null_space_basis(E)
         return reference_null_space_level(H, c, N, x, C, lower, upper, lb, ub), N
     return LevelQP(Hz, cz, np.zeros((0, r)), np.zeros(0), rows, low, high, np.full(r, -_BIG), np.full(r, _BIG)), N
+
+
+#: Time numba takes to compile :mod:`wbc.kernels.levels` with a cold cache [s] (13 s measured on the 2-core machine).
+LEVEL_KERNELS_COMPILE_S = 15
+
+_LEVEL_KERNELS_READY = False
+
+
+def prepare_level_kernels() -> None:
+    """Compile (or load from numba's cache) the null-space level's kernels, once per process.
+
+    The first level-by-level step of a process calls it: 13 s with a cold cache (the first process after
+    an install says so on stderr), about 0.5 s from the cache. Not at set-up, so a process that never
+    goes level by level, and every process's first step, are spared it (a second ``wbc push`` process
+    reaches its first step in under 3 s); the FR3 bridge's warm-up
+    (:func:`wbc.apps.hardware.franka.warm_up`) takes the level-by-level path before its 1 kHz loop.
+    """
+    global _LEVEL_KERNELS_READY
+    if _LEVEL_KERNELS_READY:
+        return
+    _LEVEL_KERNELS_READY = True
+    import os
+    import sys
+    from pathlib import Path
+
+    from wbc.kernels import levels
+
+    custom = os.environ.get("NUMBA_CACHE_DIR")
+    place = Path(custom) if custom else Path(levels.__file__).resolve().parent / "__pycache__"
+    if not (place.is_dir() and any(place.rglob("levels.start_is_optimal-*.nbi"))):
+        print(f"wbc: compiling the level-by-level solve's kernels, once: about {LEVEL_KERNELS_COMPILE_S} s",
+              file=sys.stderr, flush=True)
+    qp, _ = null_space_level(np.eye(2), np.zeros(2), np.ones((1, 2)), np.zeros(2), np.ones((1, 2)), -np.ones(1),
+                             np.ones(1), -np.ones(2), np.ones(2))
+    optimal_at_start(qp)
 
 
 def _kernel_array(a: np.ndarray) -> np.ndarray:
