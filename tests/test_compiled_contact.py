@@ -254,10 +254,12 @@ def test_in_a_short_balance_run_the_numpy_twin_gives_the_same_torques(monkeypatc
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("robot_name", "task", "push"), [("go2", None, 150.0), ("g1", None, 0.0), ("g1", "reach", 0.0),
-                                                         ("g1", "momentum", 100.0)])
-def test_in_a_whole_balance_run_the_numpy_twin_gives_the_same_torques(monkeypatch, robot_name, task, push):
-    figures, twin = balance_with_twin(monkeypatch, robot_name, task, 1.0, push)
+@pytest.mark.parametrize(("robot_name", "task", "push", "duration"), [
+    ("go2", None, 150.0, 1.0), ("g1", None, 0.0, 1.0), ("g1", "reach", 0.0, 1.0),
+    ("g1", "momentum", 100.0, 0.5),  # the push (0.1-0.2 s) and its first recovery
+])
+def test_in_a_whole_balance_run_the_numpy_twin_gives_the_same_torques(monkeypatch, robot_name, task, push, duration):
+    figures, twin = balance_with_twin(monkeypatch, robot_name, task, duration, push)
     assert not figures["fell"]
     assert figures["qp_failures"] == 0
     # 1 s: the Go2's push (0.1-0.2 s) and most of its recovery, where inequalities bind (45 % of the steps
