@@ -57,6 +57,35 @@ def main() -> int:
         ("Panda: computeJointJacobiansTimeVariation + crba + nonLinearEffects", median_us(three, repeats)),
     ]
 
+    # The Panda's osc controller on one state its compiled closed form takes: the whole call, its step's
+    # Pinocchio pass with the frame's pose, and the compiled kernel alone (numba's dispatch included).
+    from wbc import stacks
+    from wbc.kernels import assembly
+    from wbc.solve import NULL_SPACE_RCOND, REGULARIZATION
+
+    qh, vh = panda.home.copy(), np.zeros(panda.nv)
+    pin.framesForwardKinematics(m, d, qh)
+    at_home = d.oMf[panda.frame(panda.ee_frame)].translation.copy()
+    osc = stacks.osc_controller(panda, wbc.trajectory.Fixed(at_home + [0.01, 0.0, 0.0]), 1500.0)
+    osc(qh, vh, 0.0)
+    step = osc.compiled_step
+    fids = step.frame_ids
+
+    def pinocchio_pass() -> None:
+        pin.computeAllTerms(m, d, qh, vh)
+        for fid in fids:
+            pin.updateFramePlacement(m, d, fid)
+
+    kernel_args = (step.tasks_i, step.levels_i, step.limits_i, step.layout, step.mode, step.params, step.q_in,
+                   step.v_in, step._M_raw, step._h, step.frames, step.joint_J, step.joint_dJ, step.supports, 0.0,
+                   step.dt, REGULARIZATION, NULL_SPACE_RCOND, step.ws)
+    rows += [
+        (f"Panda osc: the controller's call at the home ({osc.last_path})", median_us(lambda: osc(qh, vh, 0.0), repeats)),
+        ("Panda osc: computeAllTerms + the flange's updateFramePlacement", median_us(pinocchio_pass, repeats)),
+        ("Panda osc: the compiled kernel (assembly.assemble_step)",
+         median_us(lambda: assembly.assemble_step(*kernel_args), repeats)),
+    ]
+
     go2 = wbc.robots.go2()
     gm, gd = go2.pin_model, go2.pin_model.createData()
     stance = balance.stance(go2)
