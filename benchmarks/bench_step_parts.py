@@ -57,11 +57,9 @@ def main() -> int:
         ("Panda: computeJointJacobiansTimeVariation + crba + nonLinearEffects", median_us(three, repeats)),
     ]
 
-    # The Panda's osc controller on one state its compiled closed form takes: the whole call, its step's
-    # Pinocchio pass with the frame's pose, and the compiled kernel alone (numba's dispatch included).
+    # The Panda's osc controller on one state its compiled closed form takes: the whole call, its compiled
+    # step (Pinocchio's pass, the frame's pose, the kernel), and that Pinocchio pass alone.
     from wbc import stacks
-    from wbc.kernels import assembly
-    from wbc.solve import NULL_SPACE_RCOND, REGULARIZATION
 
     qh, vh = panda.home.copy(), np.zeros(panda.nv)
     pin.framesForwardKinematics(m, d, qh)
@@ -76,14 +74,11 @@ def main() -> int:
         for fid in fids:
             pin.updateFramePlacement(m, d, fid)
 
-    kernel_args = (step.tasks_i, step.levels_i, step.limits_i, step.layout, step.mode, step.params, step.q_in,
-                   step.v_in, step._M_raw, step._h, step.frames, step.joint_J, step.joint_dJ, step.supports, 0.0,
-                   step.dt, REGULARIZATION, NULL_SPACE_RCOND, step.ws)
     rows += [
         (f"Panda osc: the controller's call at the home ({osc.last_path})", median_us(lambda: osc(qh, vh, 0.0), repeats)),
+        ("Panda osc: its compiled step (Pinocchio, the flange's pose, the kernel)",
+         median_us(lambda: step(qh, vh, 0.0, True), repeats)),
         ("Panda osc: computeAllTerms + the flange's updateFramePlacement", median_us(pinocchio_pass, repeats)),
-        ("Panda osc: the compiled kernel (assembly.assemble_step)",
-         median_us(lambda: assembly.assemble_step(*kernel_args), repeats)),
     ]
 
     go2 = wbc.robots.go2()
