@@ -1,6 +1,6 @@
 """The small costs inside one control step, each timed alone in a loop (medians, µs).
 
-What docs/performance.md's "fourth round" quotes: Pinocchio's passes (``computeAllTerms`` against
+What docs/performance.md's "fourth" and "fifth round" quote: Pinocchio's passes (``computeAllTerms`` against
 ``computeJointJacobiansTimeVariation`` + ``crba`` + ``nonLinearEffects``), the frames' placements
 (all at once against one call per frame, with and without a ``.homogeneous`` copy), an attribute
 read of Pinocchio's data, the numpy checks of a state, and the Go2 balance controller's whole call
@@ -79,6 +79,30 @@ def main() -> int:
         ("Panda osc: its compiled step (Pinocchio, the flange's pose, the kernel)",
          median_us(lambda: step(qh, vh, 0.0, True), repeats)),
         ("Panda osc: computeAllTerms + the flange's updateFramePlacement", median_us(pinocchio_pass, repeats)),
+    ]
+
+    # A lower level of the level-by-level solve on the Panda's size (7 joints, 3 rows above it, 7 torque rows,
+    # the box): the compiled null-space level and its KKT check against their numpy and scipy references.
+    from wbc import solve
+
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(7, 7))
+    H, c, x = A @ A.T + np.eye(7), rng.normal(size=7), rng.normal(size=7)
+    E, C = rng.normal(size=(3, 7)), rng.normal(size=(7, 7))
+    Cx = C @ x
+    lower, upper, lb, ub = Cx - 1.0, Cx.copy(), x - 1.0, x + 1.0  # every torque row's upper bound active at x
+    level, _ = solve.null_space_level(H, c, E, x, C, lower, upper, lb, ub)
+
+    def reference_level() -> None:
+        N = solve.reference_null_space_basis(E)
+        solve.reference_optimal_at_start(solve.reference_null_space_level(H, c, N, x, C, lower, upper, lb, ub))
+
+    rows += [
+        ("Lower level: compiled null-space level (QR of E^T, N^T H N, the rows on z)",
+         median_us(lambda: solve.null_space_level(H, c, E, x, C, lower, upper, lb, ub), repeats)),
+        ("Lower level: compiled KKT check at z = 0 (Lawson-Hanson NNLS)", median_us(lambda: solve.optimal_at_start(level),
+                                                                                    repeats)),
+        ("Lower level: the same with numpy's svd and products and scipy's nnls", median_us(reference_level, repeats)),
     ]
 
     go2 = wbc.robots.go2()

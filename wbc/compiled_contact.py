@@ -30,6 +30,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbc.contacts import Contact, PointContact, SoleContact
+from wbc.kernels import cached_on_disk
 from wbc.kernels import contact as kernel
 from wbc.kernels.assembly import gather_poses
 from wbc.kernels.contact import (
@@ -91,12 +92,7 @@ def _kind(task: Task) -> int:
 
 def contact_kernel_cached() -> bool:
     """Whether numba's on-disk cache holds the compiled :func:`~wbc.kernels.contact.contact_step`."""
-    import os
-    from pathlib import Path
-
-    custom = os.environ.get("NUMBA_CACHE_DIR")
-    place = Path(custom) if custom else Path(kernel.__file__).resolve().parent / "__pycache__"
-    return place.is_dir() and any(place.rglob("contact.contact_step-*.nbi"))
+    return cached_on_disk(kernel.contact_step)
 
 
 def announce_contact_compile() -> None:

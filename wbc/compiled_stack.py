@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from wbc.kernels import assembly
+from wbc.kernels import assembly, cached_on_disk
 from wbc.kernels.assembly import CLOSED_FORM, CONTRADICT, NOT_FINITE, SOLVE, gather_poses
 from wbc.kernels.assembly import (
     L_A, L_B, L_C, L_C_LEVEL, L_H, L_LB, L_LOWER, L_M, L_MINV, L_TAU, L_UB, L_UPPER, L_WRENCH, L_X, M_BOX,
@@ -64,19 +64,8 @@ def announce_first_compile() -> None:
 
 
 def kernels_cached() -> bool:
-    """Whether numba's on-disk cache holds the compiled :func:`~wbc.kernels.assembly.assemble_step`.
-
-    numba keeps its cache in ``__pycache__`` beside the kernel's source, or
-    under ``NUMBA_CACHE_DIR`` alone when that is set (numba's documented cache
-    locations).
-    """
-    import os
-    from pathlib import Path
-
-    # With NUMBA_CACHE_DIR set, numba uses that folder only; else __pycache__ beside the source.
-    custom = os.environ.get("NUMBA_CACHE_DIR")
-    place = Path(custom) if custom else Path(assembly.__file__).resolve().parent / "__pycache__"
-    return place.is_dir() and any(place.rglob("assembly.assemble_step-*.nbi"))
+    """Whether numba's on-disk cache holds the compiled :func:`~wbc.kernels.assembly.assemble_step`."""
+    return cached_on_disk(assembly.assemble_step)
 
 
 __all__ = ["CLOSED_FORM", "CONTRADICT", "NOT_FINITE", "SOLVE", "CompiledStack", "announce_first_compile", "kernels_cached"]

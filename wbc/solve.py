@@ -25,8 +25,8 @@ that null space, :math:`x = x^*_{k-1} + N z` with :math:`E_{<k} N = 0`
 from __future__ import annotations
 
 import contextlib
-import math
 import logging
+import math
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -46,6 +46,7 @@ from wbc._kernels import (
     violation,
 )
 from wbc.exceptions import NoSolutionFound, SolverNotAvailable, TaskDefinitionError
+from wbc.kernels import cached_on_disk
 from wbc.kernels.levels import null_space_level as null_space_level_kernel
 from wbc.kernels.levels import start_is_optimal
 from wbc.kernels.hierarchy import RANK_RCOND, closed_form_hierarchy, levels_needing_objectives, smallest_eigenvalue_bound
@@ -255,9 +256,9 @@ class _NativeProxsuite:
             solver.solve()
             if solver.results.info.status == _SOLVED:
                 return solver.results.x, int(solver.results.info.iter)
-            # A warm start or a preconditioner of an earlier problem misled it: in an osc push run 44 of
-            # 210 level-0 solves failed so (a brake step each without a second opinion), and a fresh set-up
-            # solved every one. Solve this step's problem afresh.
+            # A warm start or a preconditioner of an earlier problem misled it: in an osc push run 45 of
+            # 210 level-0 solves failed so (a brake step each without a second opinion; none with a fresh
+            # set-up: benchmarks/lower_levels.py before and after). Solve this step's problem afresh.
             iterations = int(solver.results.info.iter)
         else:
             iterations = 0
@@ -865,9 +866,9 @@ def optimal_at_start(qp: LevelQP) -> bool:
     :math:`g + R_U^T\mu - R_L^T\nu = 0` has a solution with
     :math:`\mu, \nu \ge 0`: a non-negative least squares decides it
     (sufficient for a convex QP, and necessary). So a level the ones above leave no feasible descent costs one
-    small NNLS instead of a solve; proximal and ADMM solvers were the ones
-    to fail most on those degenerate optima (in an ``osc-3level`` push run,
-    154 of proxsuite's 198 failed lower levels had their optimum at 0).
+    small NNLS instead of a solve, and proximal and ADMM solvers no longer
+    meet those degenerate optima: on proxsuite it proves 158 of the 210
+    level-1 problems of an ``osc`` push run (``benchmarks/lower_levels.py``).
 
     One compiled call, :func:`wbc.kernels.levels.start_is_optimal` (its
     Lawson-Hanson NNLS; reference :func:`reference_optimal_at_start`).
@@ -942,15 +943,9 @@ def prepare_level_kernels() -> None:
     if _LEVEL_KERNELS_READY:
         return
     _LEVEL_KERNELS_READY = True
-    import os
     import sys
-    from pathlib import Path
 
-    from wbc.kernels import levels
-
-    custom = os.environ.get("NUMBA_CACHE_DIR")
-    place = Path(custom) if custom else Path(levels.__file__).resolve().parent / "__pycache__"
-    if not (place.is_dir() and any(place.rglob("levels.start_is_optimal-*.nbi"))):
+    if not cached_on_disk(start_is_optimal):
         print(f"wbc: compiling the level-by-level solve's kernels, once: about {LEVEL_KERNELS_COMPILE_S} s",
               file=sys.stderr, flush=True)
     qp, _ = null_space_level(np.eye(2), np.zeros(2), np.ones((1, 2)), np.zeros(2), np.ones((1, 2)), -np.ones(1),
@@ -976,9 +971,10 @@ def reference_null_space_level(H: np.ndarray, c: np.ndarray, N: np.ndarray, x: n
     :math:`x + N z` (the box on x as rows :math:`N z`). Written on x, with the
     optima of the levels above as equalities, a binding limit leaves a feasible
     set a point thick in some directions, which proximal, ADMM and
-    interior-point solvers misjudge as infeasible (proxqp declared 176 of the
-    206 level-1 problems of an ``osc`` push run infeasible with DAQP solving
-    every one). On z those equalities are gone. Each bound is widened to hold
+    interior-point solvers fail on (proxqp failed 197 of the 206 level-1
+    problems of an ``osc`` push run written so, DAQP none of its 210:
+    ``benchmarks/lower_levels.py`` on the tree before). On z those equalities
+    are gone. Each bound is widened to hold
     :math:`z = 0`, the point of the levels above, which their solver may have
     left off a bound by its tolerance: a lower level never fails for that,
     and never makes it worse.

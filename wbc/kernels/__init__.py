@@ -1,7 +1,32 @@
 """Compiled kernels of the control step (numba), split by what they compute.
 
-``rotation``: the SO(3) logarithm; ``assembly``: a whole stack's rows, its
-levels' objectives and the equality-first closed form, in one call. Each is
+``rotation``: the SO(3) and SE(3) logarithms; ``assembly``: a whole stack's rows, its
+levels' objectives and the equality-first closed form, in one call; ``contact``: the
+floating base's contact QP step; ``levels``: a lower level of the level-by-level solve on
+the null space of the levels above, and its KKT check. Each is
 checked against a numpy or Pinocchio reference (``tests/test_fast_path.py``).
 The small-matrix kernels they build on are in :mod:`wbc._kernels`.
 """
+
+from __future__ import annotations
+
+from typing import Any
+
+
+def cached_on_disk(kernel: Any) -> bool:
+    """Whether numba's on-disk cache holds a compiled version of ``kernel`` (an ``@njit(cache=True)`` function).
+
+    numba keeps its cache in ``__pycache__`` beside the kernel's source, or
+    under ``NUMBA_CACHE_DIR`` alone when that is set (numba's documented cache
+    locations), as ``<module>.<function>-<line>.*.nbi`` index files.
+    """
+    import os
+    import sys
+    from pathlib import Path
+
+    function = kernel.py_func
+    module = sys.modules[function.__module__]
+    custom = os.environ.get("NUMBA_CACHE_DIR")
+    place = Path(custom) if custom else Path(module.__file__).resolve().parent / "__pycache__"
+    stem = function.__module__.rsplit(".", 1)[-1]
+    return place.is_dir() and any(place.rglob(f"{stem}.{function.__name__}-*.nbi"))

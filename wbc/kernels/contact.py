@@ -521,6 +521,10 @@ def contact_step(
     Ax = np.zeros((3, nx))
     bx = np.empty(max(nv, nf, 3))
     e3 = np.empty(3)
+    Rd = np.empty((3, 3))  # the whole posture's target rotation, the base's relative pose and its log
+    Rrel = np.empty((3, 3))
+    prel = np.empty(3)
+    error6 = np.empty(6)
     for ti in range(tasks_i.shape[0]):
         kind, slot, row, dim, p = tasks_i[ti, 0], tasks_i[ti, 2], tasks_i[ti, 3], tasks_i[ti, 4], tasks_i[ti, 5]
         if kind == COM:
@@ -578,10 +582,7 @@ def contact_step(
             # The base: Pinocchio's difference on SE(3), log6(M_q^-1 M_d) (linear part first, in the base's
             # frame); the joints (revolute): the difference of the coordinates.
             target = p + 1 + 2 * dim
-            Rd = np.empty((3, 3))
             quaternion_matrix(params[target + 3], params[target + 4], params[target + 5], params[target + 6], Rd)
-            Rrel = np.empty((3, 3))
-            prel = np.empty(3)
             for i in range(3):
                 acc = 0.0
                 for s in range(3):
@@ -592,7 +593,6 @@ def contact_step(
                     for s in range(3):
                         acc += Rb[s, i] * Rd[s, j]  # R_q^T R_d (Rb: the base's rotation, from q)
                     Rrel[i, j] = acc
-            error6 = np.empty(6)
             log6(Rrel, prel, error6)
             for i in range(dim):
                 error = error6[i] if i < 6 else params[target + 1 + i] - q[1 + i]

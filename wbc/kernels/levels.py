@@ -2,7 +2,7 @@ r"""A lower level of the level-by-level solve on the null space of the rows abov
 
 Two compiled calls the level-by-level solve (:meth:`wbc.solve.HierarchicalQP`)
 makes on each level below the first, where numpy's ``svd``, the products and
-scipy's ``nnls`` cost about 150 µs a level (more than DAQP's solve):
+scipy's ``nnls`` cost about 230 µs a level (more than DAQP's solve; ``benchmarks/bench_step_parts.py``):
 
 * :func:`null_space_level`: an orthonormal basis :math:`N` of the null space
   of the rows above (the Householder QR of :math:`E^T`, :func:`wbc.kernels.contact.householder`)
@@ -22,9 +22,22 @@ import numpy as np
 from numba import njit
 
 from wbc.kernels.contact import apply_q, householder
+from wbc.kernels.linalg import mm, mtm, mtv, mv
 
 #: A column of the rows above counts as dependent when its QR pivot is below this share of the largest.
 PIVOT_RCOND = 1e-12
+
+
+@njit(cache=True)
+def _independent_pivots(R: np.ndarray, p: int, floor: float) -> bool:  # pragma: no cover - compiled
+    """Whether the first ``p`` pivots of a Householder QR (``R``'s diagonal) all exceed :data:`PIVOT_RCOND` of the largest (or of ``floor``)."""
+    top = 0.0
+    for j in range(p):
+        top = max(top, abs(R[j, j]))
+    for j in range(p):
+        if not abs(R[j, j]) > PIVOT_RCOND * max(top, floor):
+            return False
+    return True
 
 
 @njit(cache=True)
@@ -41,61 +54,29 @@ def null_space_level(E: np.ndarray, H: np.ndarray, c: np.ndarray, x: np.ndarray,
     """
     m, n = E.shape
     r = n - m
-    A = np.empty((n, m))
-    for i in range(n):
-        for j in range(m):
-            A[i, j] = E[j, i]
+    A = np.ascontiguousarray(E.T)
     tau = np.empty(m)
     householder(A, tau)
-    top = 0.0
-    for j in range(m):
-        top = max(top, abs(A[j, j]))
-    for j in range(m):
-        if not abs(A[j, j]) > PIVOT_RCOND * max(top, 1.0):
-            return False
+    if not _independent_pivots(A, m, 1.0):
+        return False
     for i in range(n):
         for j in range(r):
             N[i, j] = 1.0 if i == m + j else 0.0
     apply_q(A, tau, N)
-    HN = np.empty((n, r))
-    for i in range(n):
-        for j in range(r):
-            acc = 0.0
-            for k in range(n):
-                acc += H[i, k] * N[k, j]
-            HN[i, j] = acc
-    for i in range(r):
-        for j in range(i, r):
-            acc = 0.0
-            for k in range(n):
-                acc += N[k, i] * HN[k, j]
-            Hz[i, j] = acc
+    Hz[:, :] = mtm(N, mm(H, N))
     for i in range(r):
         for j in range(i + 1, r):
             Hz[j, i] = Hz[i, j]  # the upper triangle, mirrored: symmetric to the bit
-    gx = np.empty(n)
+    gx = mv(H, x)
     for i in range(n):
-        acc = c[i]
-        for k in range(n):
-            acc += H[i, k] * x[k]
-        gx[i] = acc
-    for j in range(r):
-        acc = 0.0
-        for k in range(n):
-            acc += N[k, j] * gx[k]
-        cz[j] = acc
+        gx[i] += c[i]
+    cz[:] = mtv(N, gx)
     mc = C.shape[0]
+    rows[:mc] = mm(C, N)
+    Cx = mv(C, x)
     for i in range(mc):
-        cx = 0.0
-        for k in range(n):
-            cx += C[i, k] * x[k]
-        for j in range(r):
-            acc = 0.0
-            for k in range(n):
-                acc += C[i, k] * N[k, j]
-            rows[i, j] = acc
-        low[i] = min(lower[i] - cx, 0.0)
-        high[i] = max(upper[i] - cx, 0.0)
+        low[i] = min(lower[i] - Cx[i], 0.0)
+        high[i] = max(upper[i] - Cx[i], 0.0)
     for i in range(n):
         for j in range(r):
             rows[mc + i, j] = N[i, j]
@@ -125,12 +106,8 @@ def _least_squares(A: np.ndarray, b: np.ndarray, passive: np.ndarray, s: np.ndar
             Q[i, j] = A[i, cols[j]]
     tau = np.empty(p)
     householder(Q, tau)
-    top = 0.0
-    for j in range(p):
-        top = max(top, abs(Q[j, j]))
-    for j in range(p):
-        if not abs(Q[j, j]) > PIVOT_RCOND * max(top, 1e-300):
-            return False
+    if not _independent_pivots(Q, p, 1e-300):
+        return False
     y = b.copy()
     for j in range(p):  # y <- Q^T y, the reflectors in order
         t = tau[j]
