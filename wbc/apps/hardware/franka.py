@@ -39,6 +39,7 @@ from wbc.apps.hardware.log import (
     HardwareRun,
     assemble,
 )
+from wbc.apps.warm import take_every_path
 from wbc.exceptions import WbcError
 
 if TYPE_CHECKING:
@@ -232,27 +233,12 @@ def warm_up(controller: Controller, state: Any) -> None:
     """Run the controller :data:`WARM_UP_STEPS` times on a state (its kernels compile, its solver allocates); send nothing.
 
     A QP controller also takes each of its solver's paths a few times (the
-    equality-first QP, then level by level), so the kernels of a step a limit
-    binds are loaded here, not on the first such step of the 1 kHz loop (the
-    start-up, where the torque-rate band binds). It is reset afterwards.
+    equality-first QP, then level by level: :func:`wbc.apps.warm.take_every_path`),
+    so the kernels of a step a limit binds are loaded here, not on the first
+    such step of the 1 kHz loop (the start-up, where the torque-rate band
+    binds). It is reset afterwards.
     """
-    q, v = np.array(state.q), np.array(state.dq)
-    controller.reset()
-    controller.start(q, v)
-    for k in range(WARM_UP_STEPS):
-        controller(q, v, k * CYCLE)
-    qp = getattr(controller, "qp", None)
-    if qp is not None and hasattr(qp, "closed_form_first") and hasattr(qp, "equality_first"):
-        saved = (qp.closed_form_first, qp.equality_first)
-        try:
-            for closed_form_first, equality_first in ((False, True), (False, False)):
-                qp.closed_form_first, qp.equality_first = closed_form_first, equality_first
-                for k in range(3):
-                    controller(q, v, k * CYCLE)
-        finally:
-            qp.closed_form_first, qp.equality_first = saved
-        controller.reset()
-        controller.start(q, v)
+    take_every_path(controller, np.array(state.q), np.array(state.dq), WARM_UP_STEPS, CYCLE)
 
 
 @contextlib.contextmanager

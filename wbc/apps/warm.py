@@ -1,0 +1,219 @@
+"""Compile ``wbc``'s kernels into numba's on-disk cache before the first run (``wbc compile``).
+
+The kernels compile at their first call (``@njit(cache=True)``): the first
+process after an install pays a minute or two, every later one loads them in
+about a second. :func:`compile_kernels` pays it up front, by taking every path
+of the shipped controllers on a few states, in three parts: ``arm``, the
+registry's QP stacks on the Panda's compiled step (each of the solver's paths,
+native proxsuite and DAQP); ``reference``, the same on the numpy reference path
+and the closed-form laws; ``legged``, the balance stacks of the Go2 and the G1
+(compiled contact step and its numpy twin). The parts run in their own
+processes, side by side (``jobs``): numba compiles on one core.
+
+:func:`take_every_path` is also what the FR3 bridge runs before its 1 kHz loop,
+so no kernel loads on the loop's first binding step.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from wbc.exceptions import WbcError
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from wbc.controller import Controller
+
+#: The parts :func:`compile_kernels` runs, each in its own process (the longest first).
+PARTS = ("arm", "legged", "reference")
+
+#: Steps each controller takes per path.
+STEPS = 3
+
+
+def take_every_path(controller: Controller, q: np.ndarray, v: np.ndarray, steps: int, dt: float) -> None:
+    """Run ``controller`` ``steps`` times on ``(q, v)``, then once more down each of its solver's paths.
+
+    A QP controller (one with a hierarchical ``qp``) also solves with the
+    equality-first QP, then level by level, ``STEPS`` times each, so the
+    kernels of a step a limit binds are loaded too. It is reset and started on
+    ``(q, v)`` before and after.
+    """
+    controller.reset()
+    controller.start(q, v)
+    for k in range(steps):
+        controller(q, v, k * dt)
+    qp = getattr(controller, "qp", None)
+    if qp is not None and hasattr(qp, "closed_form_first") and hasattr(qp, "equality_first"):
+        saved = (qp.closed_form_first, qp.equality_first)
+        try:
+            for closed_form_first, equality_first in ((False, True), (False, False)):
+                qp.closed_form_first, qp.equality_first = closed_form_first, equality_first
+                for k in range(STEPS):
+                    controller(q, v, k * dt)
+        finally:
+            qp.closed_form_first, qp.equality_first = saved
+        controller.reset()
+        controller.start(q, v)
+
+
+def _arm_states(robot: object) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The home at rest, and moving near a joint's limit (the limits bind)."""
+    home = robot.home.copy()  # type: ignore[attr-defined]
+    near = home.copy()
+    near[3] = robot.limits.q_lower[3] + 0.02  # type: ignore[attr-defined]
+    moving = np.zeros(robot.nv)  # type: ignore[attr-defined]
+    moving[3] = -1.0
+    return [(home, np.zeros(robot.nv)), (near, moving)]  # type: ignore[attr-defined]
+
+
+def _warm_panda(compiled: bool) -> None:
+    """Every registered stack on the Panda with both native solvers; the QP stacks on the compiled step or not."""
+    from wbc import stacks
+    from wbc.robots import panda
+    from wbc.solve import NATIVE_DAQP, NATIVE_PROXSUITE
+    from wbc.trajectory import Circle
+
+    robot = panda()
+    states = _arm_states(robot)
+    for name in stacks.names():
+        if stacks.entry(name).qp:
+            variants = [{"solver": s, "compiled": compiled} for s in (NATIVE_PROXSUITE, NATIVE_DAQP)]
+        else:
+            variants = [] if compiled else [{}]
+        for options in variants:
+            controller = stacks.controller(name, robot, Circle(), **options)
+            for q, v in states:
+                take_every_path(controller, q, v, STEPS, robot.dt)
+
+
+def warm_arm() -> None:
+    """The registry's QP stacks on the Panda's compiled step."""
+    _warm_panda(compiled=True)
+
+
+def warm_reference() -> None:
+    """The registry's QP stacks on the numpy reference path, and its closed-form laws, on the Panda."""
+    _warm_panda(compiled=False)
+
+
+def warm_legged() -> None:
+    """The balance stacks of the Go2 and the G1 (default, momentum, the G1's reach), compiled and numpy."""
+    from wbc.apps.balance import balance_controller, load, stance
+    from wbc.contact_qp import ContactQPController
+
+    for robot_name, extras in (("go2", ({},)), ("g1", ({}, {"reach": True}))):
+        robot = load(robot_name)
+        q = stance(robot)
+        v = np.zeros(robot.nv)
+        pushed = v.copy()
+        pushed[1] = 0.3
+        for options in (*extras, {"momentum": True}):
+            compiled = balance_controller(robot, **options)
+            other = balance_controller(robot, **options)
+            numpy_path = ContactQPController(other.stack, other.contacts, other.solver, compiled=False)
+            for controller in (compiled, numpy_path):
+                for state_v in (v, pushed):
+                    take_every_path(controller, q, state_v, STEPS, robot.dt)
+
+
+_WARM = {"arm": warm_arm, "legged": warm_legged, "reference": warm_reference}
+
+
+@dataclass
+class Compiled:
+    """One part of :func:`compile_kernels`.
+
+    Attributes:
+        part: Its name.
+        seconds: Its process's wall time [s].
+        compiled: Kernel signatures numba compiled in it (0: all came from the cache).
+        loaded: Kernel signatures it loaded from the cache.
+    """
+
+    part: str
+    seconds: float
+    compiled: int
+    loaded: int
+
+
+def _cache_counts() -> tuple[int, int]:
+    """Signatures compiled and loaded from the cache, over every numba kernel of ``wbc`` this process imported."""
+    from numba.core.registry import CPUDispatcher
+
+    compiled = loaded = 0
+    for name, module in list(sys.modules.items()):
+        if not (name == "wbc" or name.startswith("wbc.")):
+            continue
+        for value in vars(module).values():
+            if isinstance(value, CPUDispatcher) and value.__module__ == name:
+                compiled += sum(value.stats.cache_misses.values())
+                loaded += sum(value.stats.cache_hits.values())
+    return compiled, loaded
+
+
+def compile_kernels(parts: Sequence[str] = PARTS, jobs: int = 2) -> list[Compiled]:
+    """Run each part in its own Python process, ``jobs`` at a time; return them in the order given.
+
+    Raises:
+        WbcError: An unknown part, ``jobs`` < 1, or a part's process failed (its stderr's tail).
+    """
+    unknown = [p for p in parts if p not in _WARM]
+    if unknown:
+        msg = f"unknown part(s) {', '.join(map(repr, unknown))}; the parts are {', '.join(PARTS)}"
+        raise WbcError(msg)
+    if not (isinstance(jobs, int) and jobs >= 1):
+        msg = f"jobs must be an integer of at least 1, got {jobs!r}"
+        raise WbcError(msg)
+    pending = list(parts)
+    running: list[tuple[str, float, subprocess.Popen[str]]] = []
+    done: dict[str, Compiled] = {}
+    try:
+        while pending or running:
+            while pending and len(running) < jobs:
+                part = pending.pop(0)
+                process = subprocess.Popen([sys.executable, "-m", "wbc.apps.warm", part], stdout=subprocess.PIPE,
+                                           stderr=subprocess.PIPE, text=True)
+                running.append((part, time.perf_counter(), process))
+            finished = [r for r in running if r[2].poll() is not None]
+            if not finished:
+                time.sleep(0.05)
+                continue
+            for entry in finished:
+                running.remove(entry)
+                part, start, process = entry
+                stdout, stderr = process.communicate()
+                seconds = time.perf_counter() - start
+                if process.returncode != 0:
+                    tail = "\n".join(stderr.strip().splitlines()[-5:])
+                    msg = f"compiling the {part!r} kernels failed (exit {process.returncode}):\n{tail}"
+                    raise WbcError(msg)
+                compiled, loaded = (int(n) for n in stdout.split()[-2:])
+                done[part] = Compiled(part, seconds, compiled, loaded)
+    finally:
+        for _, _, process in running:
+            process.kill()
+            process.wait()
+    return [done[p] for p in parts]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m wbc.apps.warm PART``: take every path of one part's controllers; print the signatures compiled and loaded."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    if len(args) != 1 or args[0] not in _WARM:
+        print(f"usage: python -m wbc.apps.warm {{{','.join(PARTS)}}}", file=sys.stderr)
+        return 2
+    _WARM[args[0]]()
+    print(*_cache_counts())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
