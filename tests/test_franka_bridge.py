@@ -32,7 +32,7 @@ from wbc.robots import fr3
 from wbc.robots.fr3 import FR3_CIRCLE
 from wbc.trajectory import Circle
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.realtime]
 
 #: Run time of the tracking runs [s]: lead-in (~2.6 s), rate ramp (1 s), settling (1 s), then the circle.
 TRACK_SECONDS = 6.5

@@ -42,10 +42,17 @@ def test_the_readme_blocks_run_in_order_and_print_what_it_says(tmp_path, monkeyp
 def test_the_quick_start_names_the_ci_command():
     text = README.read_text(encoding="utf-8")
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
-    test_command = re.search(r"pip install -e (\"\.\[[^\]]+\]\") && \.venv/bin/python -m pytest -q", text)
+    test_command = re.search(r"pip install -e (\"\.\[[^\]]+\]\") && (\.venv/bin/python -m pytest .*)", text)
     assert test_command is not None, "the README's quick start gives the test command"
     assert f"pip install -e {test_command.group(1)}" in ci, "CI installs the extras the README names"
-    assert ".venv/bin/python -m pytest -q" in ci
+    runs = test_command.group(2).split(" && ")
+    assert len(runs) == 2, runs
+    ci_lines = [line.strip() for line in ci.splitlines()]
+    for run in runs:
+        assert run in ci_lines, f"CI runs the README's {run!r}"
+    # Every test runs in one of the two: the second takes exactly what the first leaves out.
+    assert runs[0].endswith('-m "not realtime"')
+    assert runs[1].endswith("-m realtime")
 
 
 def test_import_wbc_gives_the_robots():

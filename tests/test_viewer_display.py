@@ -36,7 +36,7 @@ import numpy as np
 import pytest
 from helpers import close_pipes
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.realtime]
 
 TOOLS = {"Xvfb": "xvfb", "xdotool": "xdotool", "xwininfo": "x11-utils", "import": "imagemagick"}
 DURATION_S = 12.0  # room for the drag to be tried again on a loaded machine
