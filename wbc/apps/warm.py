@@ -30,6 +30,7 @@ if TYPE_CHECKING:
     from collections.abc import Sequence
 
     from wbc.controller import Controller
+    from wbc.robot import Robot
 
 #: The parts :func:`compile_kernels` runs, each in its own process (the longest first).
 PARTS = ("arm", "legged", "reference")
@@ -64,14 +65,14 @@ def take_every_path(controller: Controller, q: np.ndarray, v: np.ndarray, steps:
         controller.start(q, v)
 
 
-def _arm_states(robot: object) -> list[tuple[np.ndarray, np.ndarray]]:
-    """The home at rest, and moving near a joint's limit (the limits bind)."""
-    home = robot.home.copy()  # type: ignore[attr-defined]
+def _arm_states(robot: Robot) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The home at rest, and the elbow moving at 1 rad/s toward its limit 0.02 rad from it (the limits bind)."""
+    home = robot.home.copy()
     near = home.copy()
-    near[3] = robot.limits.q_lower[3] + 0.02  # type: ignore[attr-defined]
-    moving = np.zeros(robot.nv)  # type: ignore[attr-defined]
+    near[3] = robot.limits.q_lower[3] + 0.02
+    moving = np.zeros(robot.nv)
     moving[3] = -1.0
-    return [(home, np.zeros(robot.nv)), (near, moving)]  # type: ignore[attr-defined]
+    return [(home, np.zeros(robot.nv)), (near, moving)]
 
 
 def _warm_panda(compiled: bool) -> None:
