@@ -335,15 +335,17 @@ _SPARSE_SOLVERS = frozenset({"osqp", "scs", "clarabel", "piqp", "highs", "qpalm"
 _PRINTING_SOLVERS = frozenset({"osqp"})
 
 
-class _Qpsolvers:
-    """Any qpsolvers back-end, by name; warm-started from the previous step if allowed."""
+#: The settings wbc passes to a qpsolvers back-end, by name (none for the others).
+QPSOLVERS_SETTINGS: dict[str, dict[str, float | bool]] = {
+    "proxqp": {"eps_abs": 1e-9, "eps_rel": 0.0},
+    "osqp": {"eps_abs": 1e-7, "eps_rel": 1e-7, "polishing": True, "max_iter": 20000, "verbose": False},
+    "daqp": {},
+    "quadprog": {},
+}
 
-    _TOLERANCES: dict[str, dict[str, float | bool]] = {
-        "proxqp": {"eps_abs": 1e-9, "eps_rel": 0.0},
-        "osqp": {"eps_abs": 1e-7, "eps_rel": 1e-7, "polishing": True, "max_iter": 20000, "verbose": False},
-        "daqp": {},
-        "quadprog": {},
-    }
+
+class _Qpsolvers:
+    """Any qpsolvers back-end, by name (settings :data:`QPSOLVERS_SETTINGS`); warm-started from the previous step if allowed."""
 
     def __init__(self, name: str, warm_start: bool) -> None:
         self.name = name
@@ -351,7 +353,7 @@ class _Qpsolvers:
         self._last: dict[int, np.ndarray] = {}
 
     def solve(self, level: int, qp: LevelQP, x0: np.ndarray | None) -> tuple[np.ndarray | None, int]:
-        kwargs = dict(self._TOLERANCES.get(self.name, {}))
+        kwargs = dict(QPSOLVERS_SETTINGS.get(self.name, {}))
         last = self._last.get(level)
         if self.warm_start and last is not None and last.shape == qp.c.shape:  # a null space may change size
             kwargs["initvals"] = last
