@@ -8,9 +8,9 @@ the command that makes it.
 
 The stacks must trace the circle as they do in wbc's own MuJoCo FR3 (same
 model, same plan, same start), with zero communication aborts and zero
-torque-discontinuity reflexes and a complete log (a run the robot aborts for
-lost communication is made again once: the shared machine sometimes stops the
-process for longer than the robot waits, see ``_run_on_a_fresh_robot``); a stall, a torque jump and
+torque-discontinuity reflexes and a complete log (a run the robot stops for
+what the shared machine did, not the bridge, is made again once: see
+``_run_on_a_fresh_robot``); a stall, a torque jump and
 a lost connection must come back as the robot's own errors, with nothing sent
 after them (a spy on the libfranka connection sees every command).
 """
@@ -180,18 +180,32 @@ def _mujoco_error(arm, name, q0, reference, duration):
     return circle_metrics(log, reference)["mean_err_m"]
 
 
-#: Runs a clean-run test makes when the robot aborts one for lost communication (below).
+#: Runs a clean-run test makes when the machine, not the bridge, made the robot stop one (below).
 ATTEMPTS = 2
+
+
+def _stopped_by_the_machine(result) -> bool:
+    """Whether the robot stopped the run for what the shared machine did, not for what the bridge sent.
+
+    Lost communication (20 cycles without an answer), or a torque discontinuity although every
+    command the bridge sent was within one clamp step of the one before: the robot then booked
+    commands late or lost some and differenced the ones it got over one cycle (seen at a motion's
+    start: 1498.5 N·m/s, three of the bridge's 0.4995 N·m steps).
+    """
+    if result.robot_errors == [bridge.COMMUNICATION_ABORT]:
+        return True
+    smooth = result.metrics()["max_sent_tau_step_nm"] <= bridge.BRIDGE_TORQUE_RATE * bridge.CYCLE + 1e-5
+    return result.robot_errors == [bridge.TORQUE_DISCONTINUITY] and smooth
 
 
 def _run_on_a_fresh_robot(franka_sim, arm, name, seconds):
     """``name`` on the idle simulated robot for ``seconds``: ``(spy, status, reference, run)``.
 
-    The shared 2-core machine now and then stops the whole process for more than 20 ms (seen:
-    compiled steps of about 100 us timed at 3-14 ms at real-time priority, the time of the
-    machine, not of the step), and the robot then aborts for lost communication, as it must. Such
-    a run is printed (its last cycles) and made again once, on a simulator started afresh; any
-    other error, or a second abort, fails the test.
+    The shared 2-core machine now and then stops the whole process for longer than the robot
+    waits (seen: compiled steps of about 100 us timed at 3-14 ms at real-time priority, the time of
+    the machine, not of the step), and the robot then stops the motion, as it must
+    (:func:`_stopped_by_the_machine`). Such a run is printed (its last cycles) and made again once,
+    on a simulator started afresh; any other error, or a second such stop, fails the test.
     """
     attempt = 1
     while True:
@@ -200,7 +214,7 @@ def _run_on_a_fresh_robot(franka_sim, arm, name, seconds):
         assert status["robot_mode"] == "Idle"
         assert status["current_errors"] == []
         result = bridge.run(arm, _controller(name, arm, reference), reference, seconds, spy)
-        if result.robot_errors != [bridge.COMMUNICATION_ABORT] or attempt == ATTEMPTS:
+        if result.error is None or not _stopped_by_the_machine(result) or attempt == ATTEMPTS:
             return spy, status, reference, result
         print(f"attempt {attempt} of {name}: {result.error}\n{_last_cycles(result)}")
         franka_sim.stop()
