@@ -181,19 +181,34 @@ def _mujoco_error(arm, name, q0, reference, duration):
 
 
 #: Runs a clean-run test makes when the machine, not the bridge, made the robot stop one (below).
-ATTEMPTS = 2
+ATTEMPTS = 3
+
+#: CPU time the hypervisor took from this machine during a run that excuses a lost-communication
+#: abort [ms]: the robot waits 20 cycles.
+STOLEN_MS = 20.0
 
 
-def _stopped_by_the_machine(result) -> bool:
-    """Whether the robot stopped the run for what the shared machine did, not for what the bridge sent.
+def _stolen_ms() -> float | None:
+    """CPU time the hypervisor has taken from this machine's cores since boot (``/proc/stat``'s steal) [ms]."""
+    try:
+        with open("/proc/stat") as stat:
+            fields = stat.readline().split()
+        return int(fields[8]) * 1000.0 / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
 
-    Lost communication (20 cycles without an answer), or a torque discontinuity although every
-    command the bridge sent was within one clamp step of the one before: the robot then booked
-    commands late or lost some and differenced the ones it got over one cycle (seen at a motion's
-    start: 1498.5 N·m/s, three of the bridge's 0.4995 N·m steps).
+
+def _stopped_by_the_machine(result, stolen_ms) -> bool:
+    """Whether the robot stopped the run for what the machine did, not for what the bridge sent.
+
+    Lost communication while the hypervisor took at least :data:`STOLEN_MS` of CPU from the
+    machine during the run; or a torque discontinuity although every command the bridge sent was
+    within one clamp step of the one before: the robot then booked commands late or lost some
+    and differenced the ones it got over one cycle (seen at a motion's start: 1498.5 N·m/s, three
+    of the bridge's 0.4995 N·m steps).
     """
     if result.robot_errors == [bridge.COMMUNICATION_ABORT]:
-        return True
+        return stolen_ms is not None and stolen_ms >= STOLEN_MS
     smooth = result.metrics()["max_sent_tau_step_nm"] <= bridge.BRIDGE_TORQUE_RATE * bridge.CYCLE + 1e-5
     return result.robot_errors == [bridge.TORQUE_DISCONTINUITY] and smooth
 
@@ -201,11 +216,13 @@ def _stopped_by_the_machine(result) -> bool:
 def _run_on_a_fresh_robot(franka_sim, arm, name, seconds):
     """``name`` on the idle simulated robot for ``seconds``: ``(spy, status, reference, run)``.
 
-    The shared 2-core machine now and then stops the whole process for longer than the robot
-    waits (seen: compiled steps of about 100 us timed at 3-14 ms at real-time priority, the time of
-    the machine, not of the step), and the robot then stops the motion, as it must
-    (:func:`_stopped_by_the_machine`). Such a run is printed (its last cycles) and made again once,
-    on a simulator started afresh; any other error, or a second such stop, fails the test.
+    The shared 2-core machine is a virtual one, and its hypervisor now and then takes its CPUs
+    away for longer than the robot waits: ``/proc/stat``'s steal time grew by 1.7 s during one
+    10 s run that the robot aborted for lost communication, and compiled steps of about 100 us
+    were timed at 1-5 ms. The robot then stops the motion, as it must
+    (:func:`_stopped_by_the_machine`). Such a run is printed (its last cycles, the CPU time
+    stolen) and made again, on a simulator started afresh, up to :data:`ATTEMPTS` runs; any other
+    stop, or one in every run, fails the test.
     """
     attempt = 1
     while True:
@@ -213,10 +230,14 @@ def _run_on_a_fresh_robot(franka_sim, arm, name, seconds):
         status, reference = _plan(arm, spy)
         assert status["robot_mode"] == "Idle"
         assert status["current_errors"] == []
+        before = _stolen_ms()
         result = bridge.run(arm, _controller(name, arm, reference), reference, seconds, spy)
-        if result.error is None or not _stopped_by_the_machine(result) or attempt == ATTEMPTS:
+        after = _stolen_ms()
+        stolen = None if before is None or after is None else after - before
+        if result.error is None or not _stopped_by_the_machine(result, stolen) or attempt == ATTEMPTS:
             return spy, status, reference, result
-        print(f"attempt {attempt} of {name}: {result.error}\n{_last_cycles(result)}")
+        print(f"attempt {attempt} of {name}: {result.error}; CPU time stolen during it: {stolen} ms\n"
+              f"{_last_cycles(result)}")
         franka_sim.stop()
         franka_sim.start()
         attempt += 1
