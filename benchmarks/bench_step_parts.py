@@ -3,8 +3,10 @@
 What docs/performance.md's "fourth" and "fifth round" quote: Pinocchio's passes (``computeAllTerms`` against
 ``computeJointJacobiansTimeVariation`` + ``crba`` + ``nonLinearEffects``), the frames' placements
 (all at once against one call per frame, with and without a ``.homogeneous`` copy), an attribute
-read of Pinocchio's data, the numpy checks of a state, and the Go2 balance controller's whole call
-on one stance state (its compiled contact step). Machine-dependent figures: compare them within one
+read of Pinocchio's data, the numpy checks of a state, the J^T law's call and numba's dispatch of a
+19-argument call beside the Panda osc call, and the Go2 balance controller's whole call on one stance
+state (its compiled contact step). With ``NUMBA_NRT_STATS=1`` it also counts the numba allocations of
+one compiled osc step. Machine-dependent figures: compare them within one
 run. ::
 
     python benchmarks/bench_step_parts.py [--repeats N]
@@ -14,11 +16,13 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import time
 from collections.abc import Callable
 
 import numpy as np
 import pinocchio as pin
+from numba import njit
 
 import wbc
 from wbc.apps import balance
@@ -74,7 +78,17 @@ def main() -> int:
         for fid in fids:
             pin.updateFramePlacement(m, d, fid)
 
+    jt = stacks.controller("jt", panda, wbc.trajectory.Fixed(at_home + np.array([0.01, 0.0, 0.0])))
+
+    @njit(cache=False)
+    def nineteen(a, b, c, d, e, f, g, h, i, j, k, l, m, n, o, p, q, r, s):
+        return 0
+
+    nineteen(*([qh] * 19))
     rows += [
+        ("Panda: the J^T law's call (jt) at the home", median_us(lambda: jt(qh, vh, 0.0), repeats)),
+        ("numba: a compiled call with 19 array arguments that does nothing",
+         median_us(lambda: nineteen(*([qh] * 19)), repeats)),
         (f"Panda osc: the controller's call at the home ({osc.last_path})", median_us(lambda: osc(qh, vh, 0.0), repeats)),
         ("Panda osc: its compiled step (Pinocchio, the flange's pose, the kernel)",
          median_us(lambda: step(qh, vh, 0.0, True), repeats)),
@@ -138,6 +152,16 @@ def main() -> int:
         (f"Go2: the balance controller's call on a stance state ({controller.last_path})",
          median_us(lambda: controller(stance, gv, 0.001), repeats)),
     ]
+    from numba.core.runtime import rtsys
+
+    if os.environ.get("NUMBA_NRT_STATS") == "1":
+        before = rtsys.get_allocation_stats().alloc
+        for _ in range(100):
+            step(qh, vh, 0.0, True)
+        allocations = (rtsys.get_allocation_stats().alloc - before) / 100
+        print(f"Panda osc: numba allocations in one compiled step: {allocations:.0f}")
+    else:
+        print("(NUMBA_NRT_STATS=1 also counts the numba allocations of one compiled step)")
     width = max(len(name) for name, _ in rows)
     print(f"{'what':{width}s}  median [µs]  ({repeats} calls each)")
     for name, us in rows:
