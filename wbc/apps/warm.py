@@ -40,7 +40,7 @@ STEPS = 3
 
 
 def take_every_path(controller: Controller, q: np.ndarray, v: np.ndarray, steps: int, dt: float) -> None:
-    """Run ``controller`` ``steps`` times on ``(q, v)``, then once more down each of its solver's paths.
+    """Run ``controller`` ``steps`` times on ``(q, v)``, then :data:`STEPS` times down each of its solver's other paths.
 
     A QP controller (one with a hierarchical ``qp``) also solves with the
     equality-first QP, then level by level, ``STEPS`` times each, so the
