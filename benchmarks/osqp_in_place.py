@@ -15,7 +15,8 @@ Why the ``osqp`` rows of ``wbc bench`` spend milliseconds: is it qpsolvers' set-
      rows call);
    - **DAQP**, ``daqp.solve`` on the same arrays.
 3. Prints each one's p50, p99 and largest CPU time, its iterations, and how many solves it did not
-   finish (not solved, or a point off a constraint by more than 1e-6).
+   finish: no point, or one the check of wbc's solve refuses (a constraint violated by more than
+   :data:`wbc.solve.FEASIBILITY_TOLERANCE`, relative).
 
 Usage::
 
@@ -37,10 +38,7 @@ import scipy.sparse as sp
 from wbc.apps import bench
 from wbc.apps.scenario import Scenario, run
 from wbc.robots import panda
-from wbc.solve import NATIVE_DAQP, QPSOLVERS_SETTINGS, LevelQP
-
-#: A point off a constraint by more than this [the row's units] is a solve not finished.
-TOLERANCE = 1e-6
+from wbc.solve import FEASIBILITY_TOLERANCE, NATIVE_DAQP, QPSOLVERS_SETTINGS, LevelQP
 
 
 class InPlaceOSQP:
@@ -82,10 +80,7 @@ class InPlaceOSQP:
 def through_qpsolvers(qp: LevelQP, settings: dict[str, Any]) -> tuple[np.ndarray | None, int]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        problem = qp.problem()
-        problem.P = sp.csc_matrix(problem.P)
-        problem.G = None if problem.G is None else sp.csc_matrix(problem.G)
-        problem.A = None if problem.A is None else sp.csc_matrix(problem.A)
+        problem = qp.problem(sparse=True)
         solution = qpsolvers.solve_problem(problem, solver="osqp", **settings)
     info = (solution.extras or {}).get("info")
     return (solution.x if solution.found else None), int(getattr(info, "iter", -1))
@@ -100,11 +95,8 @@ def with_daqp(qp: LevelQP) -> tuple[np.ndarray | None, int]:
 
 
 def finished(qp: LevelQP, x: np.ndarray | None) -> bool:
-    """Whether ``x`` is a point that meets every row of ``qp`` to :data:`TOLERANCE`."""
-    if x is None or not np.all(np.isfinite(x)):
-        return False
-    off = [np.abs(qp.E @ x - qp.d), qp.C @ x - qp.upper, qp.lower - qp.C @ x, x - qp.ub, qp.lb - x]
-    return all(a.size == 0 or float(np.max(a)) <= TOLERANCE for a in off)
+    """Whether ``x`` passes the check wbc puts a solver's point to (:data:`wbc.solve.FEASIBILITY_TOLERANCE`)."""
+    return x is not None and bool(qp.violation(x) <= FEASIBILITY_TOLERANCE * (1.0 + float(np.abs(x).max())))
 
 
 def main() -> int:

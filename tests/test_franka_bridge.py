@@ -9,8 +9,8 @@ the command that makes it.
 The stacks must trace the circle as they do in wbc's own MuJoCo FR3 (same
 model, same plan, same start), with zero communication aborts and zero
 torque-discontinuity reflexes and a complete log (a run the robot stops for
-what the shared machine did, not the bridge, is made again once: see
-``_run_on_a_fresh_robot``); a stall, a torque jump and
+what the shared machine did, not the bridge, is made again, up to three runs:
+see ``_run_on_a_fresh_robot``); a stall, a torque jump and
 a lost connection must come back as the robot's own errors, with nothing sent
 after them (a spy on the libfranka connection sees every command).
 """

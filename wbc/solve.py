@@ -136,17 +136,18 @@ class LevelQP:
     lb: np.ndarray
     ub: np.ndarray
 
-    def problem(self) -> qpsolvers.Problem:
-        """Return the same QP as a :class:`qpsolvers.Problem` (``G x <= h`` form)."""
+    def problem(self, sparse: bool = False) -> qpsolvers.Problem:
+        """Return the same QP as a :class:`qpsolvers.Problem` (``G x <= h`` form); with ``sparse``, ``P, G, A`` as CSC."""
         G = np.vstack([self.C, -self.C]) if self.C.shape[0] else None
         h = np.concatenate([self.upper, -self.lower]) if self.C.shape[0] else None
         A = self.E if self.E.shape[0] else None
         b = self.d if self.E.shape[0] else None
         # Some back-ends (daqp) write into their inputs: hand them copies.
+        P, A = np.array(self.H), None if A is None else np.array(A)
+        if sparse:  # the back-ends that want CSC matrices (qpsolvers converts and warns otherwise)
+            P, G, A = csc_matrix(P), None if G is None else csc_matrix(G), None if A is None else csc_matrix(A)
         return qpsolvers.Problem(
-            np.array(self.H), np.array(self.c), G, h,
-            None if A is None else np.array(A), None if b is None else np.array(b),
-            np.array(self.lb), np.array(self.ub),
+            P, np.array(self.c), G, h, A, None if b is None else np.array(b), np.array(self.lb), np.array(self.ub),
         )
 
     def daqp_arrays(self) -> tuple[np.ndarray, ...]:
@@ -357,12 +358,7 @@ class _Qpsolvers:
         last = self._last.get(level)
         if self.warm_start and last is not None and last.shape == qp.c.shape:  # a null space may change size
             kwargs["initvals"] = last
-        problem = qp.problem()
-        if self.name in _SPARSE_SOLVERS:
-            # These back-ends want CSC matrices (qpsolvers converts and warns otherwise).
-            problem.P = csc_matrix(problem.P)
-            problem.G = None if problem.G is None else csc_matrix(problem.G)
-            problem.A = None if problem.A is None else csc_matrix(problem.A)
+        problem = qp.problem(sparse=self.name in _SPARSE_SOLVERS)
         quiet = silence_native_stdout() if self.name in _PRINTING_SOLVERS else contextlib.nullcontext()
         try:
             with warnings.catch_warnings(), quiet:
