@@ -8,15 +8,16 @@ the command that makes it.
 
 The stacks must trace the circle as they do in wbc's own MuJoCo FR3 (same
 model, same plan, same start), with zero communication aborts and zero
-torque-discontinuity reflexes and a complete log (a run the robot stops for
-what the shared machine did, not the bridge, is made again, up to three runs:
-see ``_run_on_a_fresh_robot``); a stall, a torque jump and
+torque-discontinuity reflexes and a complete log (a test one of whose runs the
+robot stopped for what the shared machine did, not the bridge, is made again,
+up to three attempts: see ``retried_after_machine_stops``); a stall, a torque jump and
 a lost connection must come back as the robot's own errors, with nothing sent
 after them (a spy on the libfranka connection sees every command).
 """
 
 from __future__ import annotations
 
+import functools
 import os
 
 import numpy as np
@@ -180,7 +181,7 @@ def _mujoco_error(arm, name, q0, reference, duration):
     return circle_metrics(log, reference)["mean_err_m"]
 
 
-#: Runs a clean-run test makes when the machine, not the bridge, made the robot stop one (below).
+#: Attempts a test makes when the machine, not the bridge, made the robot stop one of its runs (below).
 ATTEMPTS = 3
 
 #: CPU time the hypervisor took from this machine during a run that excuses a lost-communication
@@ -213,37 +214,72 @@ def _stopped_by_the_machine(result, stolen_ms) -> bool:
     return result.robot_errors == [bridge.TORQUE_DISCONTINUITY] and smooth
 
 
-def _run_on_a_fresh_robot(franka_sim, arm, name, seconds):
-    """``name`` on the idle simulated robot for ``seconds``: ``(spy, status, reference, run)``.
+#: Every ``bridge.run`` of the running test, with the CPU time stolen during it [ms] (``_recorded_runs``).
+RUNS: list[tuple[bridge.HardwareRun, float | None]] = []
+
+
+@pytest.fixture(autouse=True)
+def _recorded_runs(monkeypatch):
+    """Record every run of the bridge (the tests' own and ``wbc run``'s), with ``/proc/stat``'s steal around it."""
+    RUNS.clear()
+    run = bridge.run
+
+    def recorded(*args, **kwargs):
+        before = _stolen_ms()
+        result = run(*args, **kwargs)
+        after = _stolen_ms()
+        RUNS.append((result, None if before is None or after is None else after - before))
+        return result
+
+    monkeypatch.setattr(bridge, "run", recorded)
+
+
+def retried_after_machine_stops(test):
+    """Run ``test`` again, on a simulator started afresh, when it failed and one of its runs was stopped by the machine.
 
     The shared 2-core machine is a virtual one, and its hypervisor now and then takes its CPUs
     away for longer than the robot waits: ``/proc/stat``'s steal time grew by 1.7 s during one
     10 s run that the robot aborted for lost communication, and compiled steps of about 100 us
     were timed at 1-5 ms. The robot then stops the motion, as it must
-    (:func:`_stopped_by_the_machine`). Such a run is printed (its last cycles, the CPU time
-    stolen) and made again, on a simulator started afresh, up to :data:`ATTEMPTS` runs; any other
-    stop, or one in every run, fails the test.
+    (:func:`_stopped_by_the_machine`), whatever the test was about. Such a test is printed (its
+    runs' last cycles, the CPU time stolen) and made again, up to :data:`ATTEMPTS` times; a failure
+    with no such stop, or in every attempt, fails it.
     """
-    attempt = 1
-    while True:
-        spy = Spy(bridge.connect(franka_sim.host))
-        status, reference = _plan(arm, spy)
-        assert status["robot_mode"] == "Idle"
-        assert status["current_errors"] == []
-        before = _stolen_ms()
-        result = bridge.run(arm, _controller(name, arm, reference), reference, seconds, spy)
-        after = _stolen_ms()
-        stolen = None if before is None or after is None else after - before
-        if result.error is None or not _stopped_by_the_machine(result, stolen) or attempt == ATTEMPTS:
-            return spy, status, reference, result
-        print(f"attempt {attempt} of {name}: {result.error}; CPU time stolen during it: {stolen} ms\n"
-              f"{_last_cycles(result)}")
-        franka_sim.stop()
-        franka_sim.start()
-        attempt += 1
+
+    @functools.wraps(test)
+    def wrapper(*args, **kwargs):
+        franka_sim = kwargs["franka_sim"]
+        attempt = 1
+        while True:
+            RUNS.clear()
+            try:
+                return test(*args, **kwargs)
+            except AssertionError:
+                stops = [(run, stolen) for run, stolen in RUNS
+                         if run.error is not None and _stopped_by_the_machine(run, stolen)]
+                if not stops or attempt == ATTEMPTS:
+                    raise
+                for run, stolen in stops:
+                    print(f"attempt {attempt}: {run.error}; CPU time stolen during it: {stolen} ms\n"
+                          f"{_last_cycles(run)}")
+            franka_sim.stop()
+            franka_sim.start()
+            attempt += 1
+
+    return wrapper
+
+
+def _run_on_a_fresh_robot(franka_sim, arm, name, seconds):
+    """``name`` on the idle simulated robot for ``seconds``: ``(spy, status, reference, run)``."""
+    spy = Spy(bridge.connect(franka_sim.host))
+    status, reference = _plan(arm, spy)
+    assert status["robot_mode"] == "Idle"
+    assert status["current_errors"] == []
+    return spy, status, reference, bridge.run(arm, _controller(name, arm, reference), reference, seconds, spy)
 
 
 @pytest.mark.parametrize("name", ["osc", "impedance"])
+@retried_after_machine_stops
 def test_stack_tracks_the_circle_on_the_simulated_robot(franka_sim, arm, name, tmp_path):
     spy, status, reference, result = _run_on_a_fresh_robot(franka_sim, arm, name, TRACK_SECONDS)
     loop = result.metrics()
@@ -280,6 +316,7 @@ def test_stack_tracks_the_circle_on_the_simulated_robot(franka_sim, arm, name, t
 
 
 @pytest.mark.parametrize("name", ["jt", "osc-closed-form"])
+@retried_after_machine_stops
 def test_closed_form_laws_run_and_leave_gravity_to_the_robot(franka_sim, arm, name):
     """The closed forms (no torque band of their own) run without a reflex; the torque sent is theirs less gravity."""
     *_, result = _run_on_a_fresh_robot(franka_sim, arm, name, 1.0)
@@ -293,6 +330,7 @@ def test_closed_form_laws_run_and_leave_gravity_to_the_robot(franka_sim, arm, na
     assert np.max(np.abs(gravity[0])) > 10.0
 
 
+@retried_after_machine_stops
 def test_only_the_motion_runs_real_time_and_the_simulator_never(franka_sim, arm):
     """libfranka raises the connecting thread to SCHED_FIFO and leaves it there: the bridge keeps that to the loop.
 
@@ -316,6 +354,7 @@ def test_only_the_motion_runs_real_time_and_the_simulator_never(franka_sim, arm)
         assert os.sched_getscheduler(second.pid) == os.SCHED_OTHER
 
 
+@retried_after_machine_stops
 def test_a_stall_is_the_robots_communication_error(franka_sim, arm):
     spy = Spy(bridge.connect(franka_sim.host))
     _, reference = _plan(arm, spy)
@@ -329,6 +368,7 @@ def test_a_stall_is_the_robots_communication_error(franka_sim, arm):
     assert result.log.t[-1] < 1.0, "the run stopped at the stall"
 
 
+@retried_after_machine_stops
 def test_a_torque_jump_is_the_robots_discontinuity_reflex_and_recovery_runs_when_asked(franka_sim, arm):
     spy = Spy(bridge.connect(franka_sim.host), jump=(300, 0, 5.0))
     _, reference = _plan(arm, spy)
@@ -343,6 +383,7 @@ def test_a_torque_jump_is_the_robots_discontinuity_reflex_and_recovery_runs_when
     assert after["robot_mode"] == "Idle"
 
 
+@retried_after_machine_stops
 def test_without_recover_the_robot_keeps_its_error(franka_sim, arm):
     spy = Spy(bridge.connect(franka_sim.host), jump=(100, 3, -5.0))
     _, reference = _plan(arm, spy)
@@ -352,6 +393,7 @@ def test_without_recover_the_robot_keeps_its_error(franka_sim, arm):
     assert bridge.check(franka_sim.host, arm, spy)["robot_mode"] == "Reflex"
 
 
+@retried_after_machine_stops
 def test_a_lost_connection_is_the_robots_network_error(franka_sim, arm):
     spy = Spy(bridge.connect(franka_sim.host))
     _, reference = _plan(arm, spy)
@@ -364,6 +406,7 @@ def test_a_lost_connection_is_the_robots_network_error(franka_sim, arm):
     assert len(result.log.t) <= 201
 
 
+@retried_after_machine_stops
 def test_cli_check_reports_the_robot_and_moves_nothing(franka_sim, capsys):
     import json
 
@@ -382,6 +425,7 @@ def test_cli_check_reports_the_robot_and_moves_nothing(franka_sim, capsys):
     assert json.loads(out)["q"] == pytest.approx(status["q"], abs=1e-6), "nothing moved"
 
 
+@retried_after_machine_stops
 def test_cli_run_reports_the_push_keys_and_the_loop(franka_sim, capsys, tmp_path):
     import json
 
@@ -428,6 +472,7 @@ class Failing(Stalling):
         return self.inner(q, v, t)
 
 
+@retried_after_machine_stops
 def test_a_controller_failure_ends_the_motion_cleanly(franka_sim, arm):
     """The bridge finishes the motion (the robot is left idle, without errors) and reports the failure."""
     spy = Spy(bridge.connect(franka_sim.host))
@@ -447,6 +492,7 @@ def test_a_controller_failure_ends_the_motion_cleanly(franka_sim, arm):
     assert after["current_errors"] == [], after
 
 
+@retried_after_machine_stops
 def test_the_bridge_stops_a_joint_before_the_robots_velocity_limit(franka_sim, arm):
     """With velocity limits of 0.02 rad/s the lead-in passes 95 % of one: the bridge ends the motion itself."""
     import dataclasses
@@ -468,6 +514,7 @@ def test_the_bridge_stops_a_joint_before_the_robots_velocity_limit(franka_sim, a
     assert bridge.check(franka_sim.host, arm, spy)["robot_mode"] == "Idle"
 
 
+@retried_after_machine_stops
 def test_ctrl_c_ends_the_motion_cleanly(franka_sim, arm):
     """SIGINT mid-run: the bridge finishes the motion (no abort), the robot is left idle, SIGINT's handler is back."""
     import signal
