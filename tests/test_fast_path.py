@@ -262,7 +262,7 @@ def test_a_fresh_process_finds_the_kernels_cached(robot):
 
 
 def test_a_read_only_state_reuses_the_compiled_kernel(robot):
-    """numba types a read-only array apart from a writable one: a robot's home must not cost a second compile."""
+    """numba types a read-only or strided array apart from a writable one: neither may cost a second compile."""
     from wbc.kernels import assembly
     from wbc.stacks import osc_controller
     from wbc.trajectory import Circle
@@ -275,7 +275,19 @@ def test_a_read_only_state_reuses_the_compiled_kernel(robot):
     zero = np.zeros(robot.nv)
     zero.flags.writeable = False
     controller(home, zero, 0.001)
+    strided = np.zeros((robot.nv, 2))[:, 0]  # a column of a log: not contiguous
+    controller(home.copy(), strided, 0.002)
     assert assembly.assemble_step.signatures == before
+    # the caller's writable, contiguous arrays are passed as they are, and not written
+    q, v = robot.home.copy(), np.full(robot.nv, 0.1)
+    tau = controller(q, v, 0.003)
+    np.testing.assert_array_equal(q, robot.home)
+    np.testing.assert_array_equal(v, np.full(robot.nv, 0.1))
+    twin = osc_controller(robot, Circle(), 1500.0)
+    for t, (q_k, v_k) in enumerate([(robot.home.copy(), np.zeros(robot.nv)), (home, zero), (home, strided)]):
+        twin(q_k, v_k, 0.001 * t)
+    # the same torque, to rounding: two controllers' buffers differ in alignment, and so may Eigen's sums
+    np.testing.assert_allclose(twin(q.copy(), v.copy(), 0.003), tau, rtol=0, atol=1e-9)
 
 
 def test_the_rank_test_decides_as_the_singular_values(rng):

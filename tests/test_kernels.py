@@ -248,3 +248,27 @@ def test_the_kernels_frame_jacobians_are_pinocchios_world_aligned_ones(frame):
         pin.forwardKinematics(model, data, q, v, np.zeros(n))
         drift = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
         np.testing.assert_allclose(frames[0, 6 * n : 9 * n].reshape(3, n) @ v, drift, rtol=0, atol=1e-11)
+
+
+@pytest.mark.parametrize("robot_name", ["panda", "go2"])
+def test_the_kernels_frame_poses_are_pinocchios_placements(robot_name):
+    """oMi[parent] * placement, from views of Pinocchio's joint poses, equals updateFramePlacement for every frame."""
+    import pinocchio as pin
+
+    import wbc
+    from wbc.kernels.assembly import frame_placements, frame_poses
+
+    robot = wbc.panda() if robot_name == "panda" else wbc.robots.go2()
+    model = robot.pin_model
+    data = model.createData()
+    frame_ids = tuple(range(model.nframes))
+    poses = frame_placements(model, frame_ids, data)  # views taken once, before any pass
+    n = model.nv
+    frames = np.zeros((len(frame_ids), 12 * n + 16))
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        pin.computeAllTerms(model, data, pin.randomConfiguration(model), rng.normal(size=n))
+        frame_poses(*poses, frames, n)
+        for s, fid in enumerate(frame_ids):
+            want = pin.updateFramePlacement(model, data, fid).homogeneous
+            np.testing.assert_allclose(frames[s, 12 * n :].reshape(4, 4), want, rtol=0, atol=1e-14)

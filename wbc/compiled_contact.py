@@ -32,7 +32,7 @@ import pinocchio as pin
 from wbc.contacts import Contact, PointContact, SoleContact
 from wbc.kernels import cached_on_disk
 from wbc.kernels import contact as kernel
-from wbc.kernels.assembly import gather_poses
+from wbc.kernels.assembly import frame_placements, frame_poses
 from wbc.kernels.contact import (
     CLOSED_FORM,
     COM,
@@ -236,10 +236,9 @@ class CompiledContactQP:
         self.n_ineq = n_ineq
         self.frame_ids = tuple(frames)
         self.frames = np.zeros((max(len(frames), 1), 12 * nv + 16))
-        # Views of each frame's pose in Pinocchio's data (oMf), read by wbc.kernels.assembly.gather_poses.
-        oMf = self.data.oMf
-        self._rotations = tuple(oMf[fid].rotation for fid in frames)
-        self._translations = tuple(oMf[fid].translation for fid in frames)
+        # Views of each frame's parent joint's pose in Pinocchio's data (oMi), and the frame's placement on it:
+        # wbc.kernels.assembly.frame_poses makes the frames' poses from them.
+        self._poses = frame_placements(self.model, self.frame_ids, self.data)
         self.masks = np.zeros((len(frames), nv), dtype=np.int64)
         model = self.model
         for s, fid in enumerate(frames):
@@ -370,10 +369,9 @@ class CompiledContactQP:
             # Jacobian; then the frames' poses.
             pin.computeAllTerms(model, data, q, v)
             self.com[0] = self._com
-            # Every frame's pose in one call: 1.7-2.0 µs for the Go2's 63 frames and the G1's 79, where one
-            # call per frame costs 0.7 µs each (five frames: 3.7 µs).
-            pin.updateFramePlacements(model, data)
-            gather_poses(self._rotations, self._translations, self.frames, self.nv)
+            # The frames' poses from their joints' in one compiled call, where updateFramePlacements costs
+            # 1.7-2.0 µs for the Go2's 63 frames and the G1's 79, and one call per frame 0.7 µs each.
+            frame_poses(*self._poses, self.frames, self.nv)
             if q.flags.writeable and v.flags.writeable:  # numba compiles once per array type: writable ones
                 self.q_in, self.v_in = q, v
             else:

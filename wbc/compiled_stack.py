@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbc.kernels import assembly, cached_on_disk
-from wbc.kernels.assembly import CLOSED_FORM, CONTRADICT, NOT_FINITE, SOLVE, gather_poses
+from wbc.kernels.assembly import CLOSED_FORM, CONTRADICT, NOT_FINITE, SOLVE, frame_placements, frame_poses
 from wbc.kernels.assembly import (
     L_A, L_B, L_C, L_C_LEVEL, L_H, L_LB, L_LOWER, L_M, L_MINV, L_TAU, L_UB, L_UPPER, L_WRENCH, L_X, M_BOX,
     M_CLIP, M_TORQUE, M_TRY,
@@ -174,11 +174,10 @@ class CompiledStack:
                     first = self.model.joints[joint].idx_v
                     self.supports[i, first : first + self.model.joints[joint].nv] = 1.0
         # Views of Pinocchio's joint Jacobians (column-major, updated in place by each pass), of M, h and of each
-        # frame's placement (read by gather_poses into the frames' rows).
+        # frame's parent joint's pose (frame_poses makes the frames' poses from them).
         self.joint_J, self.joint_dJ = data.J, data.dJ
         self._M_raw, self._h = data.M, data.nle
-        self._rotations = tuple(data.oMf[fid].rotation for fid in frames)
-        self._translations = tuple(data.oMf[fid].translation for fid in frames)
+        self._poses = frame_placements(self.model, self.frame_ids, data)
         # Views the solver and the controller read.
         ws, lay = self.ws, self.layout
         self.M = ws[lay[L_M] : lay[L_M] + n * n].reshape(n, n)
@@ -223,7 +222,8 @@ class CompiledStack:
         #: :attr:`wbc.tasks.Task.edits` when the parameters were last written (-1: never).
         self.edits = -1
         self.zero_v = np.zeros(n)
-        self.q_in = np.zeros(n)  # writable copies of the state for the kernel (nq = nv: a fixed base)
+        #: The last step's state as the kernel had it: the caller's arrays, or copies of read-only or strided ones.
+        self.q_in = np.zeros(n)
         self.v_in = np.zeros(n)
         self.steps = 0
         self.declined = 0
@@ -267,26 +267,27 @@ class CompiledStack:
         model, data = self.model, self.data
         # Kinematics, Jacobians and their time derivatives in one pass (J̇v is the classical drift acceleration
         # of getFrameClassicalAcceleration with a = 0, for two calls fewer). Each frame's J and J̇ the kernel
-        # forms from the joints' (data.J, data.dJ: arrays Pinocchio updates in place); its placement is read
-        # from views of data.oMf.
+        # forms from the joints' (data.J, data.dJ: arrays Pinocchio updates in place); its placement from
+        # views of its joint's, data.oMi.
         # computeAllTerms is that pass with M (its upper triangle) and h: one call for three (5.7 µs on the Panda
         # against 7.0), read through views taken once (data.M, data.nle). The reference path
-        # (Robot.compute_state) makes the same pass, so both see the same M to the bit.
+        # (Robot.compute_state) makes the same pass, so both see the same M to the bit. The frames' poses come
+        # from their joints' in one compiled call, with no updateFramePlacement per frame.
         pin.computeAllTerms(model, data, q, v)
         if self.frame_ids:
-            for fid in self.frame_ids:
-                pin.updateFramePlacement(model, data, fid)
-            gather_poses(self._rotations, self._translations, self.frames, self.n)
+            frame_poses(*self._poses, self.frames, self.n)
         dynamics_us = (clock() - start) * 1e-3
         if Task.edits != self.edits:
             self.write_task_inputs(t)
         for task, out in self.python_targets:
             task.compiled_targets(t, out)
         self.mode[M_TRY] = 1 if try_closed_form else 0
-        # Into writable buffers: numba compiles a kernel once per array type, and a read-only array
-        # (a robot's home, say) is another type, which would cost a second compile of every kernel.
-        self.q_in[:] = q
-        self.v_in[:] = v
+        # numba compiles a kernel once per array type, and a read-only or strided array (a robot's home, a
+        # column of a log) is another type, which would cost a second compile of every kernel: those are copied.
+        if q.flags.writeable and v.flags.writeable and q.flags.c_contiguous and v.flags.c_contiguous:
+            self.q_in, self.v_in = q, v
+        else:
+            self.q_in, self.v_in = q.copy(), v.copy()
         code = assembly.assemble_step(
             self.tasks_i, self.levels_i, self.limits_i, self.layout, self.mode, self.params, self.q_in, self.v_in,
             self._M_raw, self._h,

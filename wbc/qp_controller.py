@@ -137,7 +137,9 @@ class QPController(Controller):
         self._cartesian = next(
             (t for t in sorted(self.tasks, key=lambda t: t.priority) if isinstance(t, CartesianTask)), None
         )
-        self.last_ddq = np.zeros(robot.nv)
+        self._last_ddq = np.zeros(robot.nv)
+        #: Whether a step has run since the build or the last reset (:attr:`task_force` reads the task's then).
+        self._stepped = False
         self._n = (robot.nv,)  # the state's shape (a fixed base: n_q = n_v) the compiled step takes
         self.failed = False
         #: Steps on which a lower level failed and the levels above were kept.
@@ -187,6 +189,36 @@ class QPController(Controller):
     def reference(self) -> Any:  # type: ignore[override]
         """The first Cartesian task's target as a reference, ``reference(t) -> (x, xd, xdd)``, or ``None``."""
         return None if self._cartesian is None else self._cartesian.target
+
+    @property
+    def last_ddq(self) -> np.ndarray:
+        r"""The last step's :math:`\ddot q` [rad/s²] (a copy; zeros before the first step).
+
+        The compiled step leaves it in its workspace, and it is copied only
+        when read: a step spends no time on it.
+        """
+        return self._last_ddq.copy()
+
+    @last_ddq.setter
+    def last_ddq(self, ddq: np.ndarray) -> None:
+        self._last_ddq = ddq
+
+    @property
+    def task_force(self) -> np.ndarray:
+        """The first Cartesian task's force of the last step, world frame [N] (:attr:`wbc.Controller.task_force`).
+
+        Read from the task when asked (the compiled step writes it there): NaN
+        when the stack has no Cartesian task; before the first step, the value
+        last set (:class:`wbc.Controller` and :meth:`reset` set NaN).
+        """
+        if not self._stepped:
+            return self._force_set.copy()
+        return self._cartesian.force.copy() if self._cartesian is not None else _NO_FORCE.copy()
+
+    @task_force.setter
+    def task_force(self, force: np.ndarray) -> None:
+        self._force_set = np.array(force, dtype=float)
+        self._stepped = False
 
     @property
     def torque_rate(self) -> np.ndarray | None:
@@ -298,7 +330,7 @@ class QPController(Controller):
         tau = self(q, v, t)
         status = self.status
         return StepResult(
-            tau, self.last_ddq.copy(), status.rung, self.last_path, status.reason, status.violations,
+            tau, self.last_ddq, status.rung, self.last_path, status.reason, status.violations,
             status.shortfalls, status.kept_levels, dict(self.phase_us),
         )
 
@@ -369,8 +401,8 @@ class QPController(Controller):
                 self.status = ControlStatus(Rung.QP, t, self.qp.info.message, kept_levels=tuple(kept))
             elif self.status.rung is not Rung.QP or self.status.kept_levels:
                 self.status = ControlStatus(Rung.QP, t)
-            self.last_ddq = ddq
-            self.task_force = self._task_force()
+            self._last_ddq = ddq
+            self._stepped = True
             # The QP keeps tau within its limits up to the solver tolerance; clip that residue.
             tau = M @ ddq + h
             if self.limits:
@@ -398,9 +430,8 @@ class QPController(Controller):
         status = self.status
         if status.rung is not Rung.QP or status.kept_levels:
             self.status = ControlStatus(Rung.QP, t)
-        self.last_ddq = step.x.copy()  # type: ignore[union-attr]
-        cartesian = self._cartesian
-        self.task_force = cartesian.force.copy() if cartesian is not None else _NO_FORCE.copy()
+        self._last_ddq = step.x  # type: ignore[union-attr]  # copied when read (last_ddq)
+        self._stepped = True
         qp = self.qp
         qp.info = self._compiled_info
         qp.last_problems = []
@@ -433,7 +464,7 @@ class QPController(Controller):
                     continue
                 candidate = self.clip(state.M @ relaxed.ddq + state.h)
                 if np.all(np.isfinite(candidate)):
-                    tau, self.last_ddq = candidate, relaxed.ddq
+                    tau, self._last_ddq = candidate, relaxed.ddq
                     status = ControlStatus(
                         rung, t, "; ".join(reasons), relaxed.violations, relaxed.shortfalls
                     )
@@ -456,11 +487,8 @@ class QPController(Controller):
         if status.level not in self.first_fallbacks:
             self.first_fallbacks[status.level] = status
             logger.warning("%s: fallback %s", self.name, status.describe())
-        self.task_force = self._task_force()
+        self._stepped = True
         return tau
-
-    def _task_force(self) -> np.ndarray:
-        return self._cartesian.force.copy() if self._cartesian is not None else np.full(3, np.nan)
 
     def __repr__(self) -> str:
         return f"QPController(solver={self.solver!r}, tasks={self.tasks!r}, limits={self.limits!r})"

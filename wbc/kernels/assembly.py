@@ -146,24 +146,52 @@ def _level_objective(k: int, tasks_i: np.ndarray, levels_i: np.ndarray, params: 
 
 
 @njit(cache=True)
-def gather_poses(rotations: tuple, translations: tuple, frames: np.ndarray, nv: int) -> None:  # pragma: no cover
-    """Each frame slot's pose (its row's last 16 floats, 4 x 4) from Pinocchio's ``oMf`` views: rotation, translation.
+def frame_poses(rotations: tuple, translations: tuple, placements: np.ndarray, frames: np.ndarray,
+                nv: int) -> None:  # pragma: no cover - compiled
+    r"""Each frame slot's pose :math:`{}^oM_f = {}^oM_i\,{}^iM_f` into its row's last 16 floats (4 x 4, row-major).
 
-    ``rotations[s]`` and ``translations[s]`` are views of ``data.oMf[fid].rotation`` and ``.translation``
-    taken once: one call reads them all, where a Python copy per frame costs a microsecond or two.
+    ``rotations[s]`` and ``translations[s]`` are views of Pinocchio's
+    ``data.oMi[i].rotation`` and ``.translation`` for the frame's parent joint
+    :math:`i` (taken once; ``forwardKinematics`` and ``computeAllTerms``
+    update them); ``placements[s]`` is the frame's fixed placement on that
+    joint, ``model.frames[f].placement``: its rotation row-major, then its
+    translation. What ``updateFramePlacement`` computes, without a Python call
+    per frame and a copy of each pose (a test checks it to rounding).
     """
-    for s in range(len(rotations)):
+    for s in range(placements.shape[0]):
         R = rotations[s]
         p = translations[s]
+        f = placements[s]
         o = 12 * nv
         for i in range(3):
+            r0, r1, r2 = R[i, 0], R[i, 1], R[i, 2]
             for j in range(3):
-                frames[s, o + 4 * i + j] = R[i, j]
-            frames[s, o + 4 * i + 3] = p[i]
+                frames[s, o + 4 * i + j] = r0 * f[j] + r1 * f[3 + j] + r2 * f[6 + j]
+            frames[s, o + 4 * i + 3] = r0 * f[9] + r1 * f[10] + r2 * f[11] + p[i]
         frames[s, o + 12] = 0.0
         frames[s, o + 13] = 0.0
         frames[s, o + 14] = 0.0
         frames[s, o + 15] = 1.0
+
+
+def frame_placements(model: object, frame_ids: tuple, data: object) -> tuple[tuple, tuple, np.ndarray]:
+    """What :func:`frame_poses` reads for ``frame_ids``: views of their parent joints' poses in ``data``, their placements.
+
+    Returns:
+        ``(rotations, translations, placements)``: views of ``data.oMi[i].rotation``
+        and ``.translation`` per frame, and an array of one row per frame
+        (its placement's rotation row-major, then its translation).
+    """
+    joints = [model.frames[fid].parentJoint for fid in frame_ids]  # type: ignore[attr-defined]
+    placements = np.zeros((len(frame_ids), 12))
+    for s, fid in enumerate(frame_ids):
+        placement = model.frames[fid].placement  # type: ignore[attr-defined]
+        placements[s, :9] = placement.rotation.reshape(9)
+        placements[s, 9:] = placement.translation
+    # An empty tuple is a type of its own to numba: a stack without frames passes the universe's pose, unread.
+    rotations = tuple(data.oMi[j].rotation for j in joints) or (data.oMi[0].rotation,)  # type: ignore[attr-defined]
+    translations = tuple(data.oMi[j].translation for j in joints) or (data.oMi[0].translation,)  # type: ignore[attr-defined]
+    return rotations, translations, placements
 
 
 @njit(cache=True)
