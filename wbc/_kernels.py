@@ -102,16 +102,6 @@ def _spectral(V: np.ndarray, f: np.ndarray) -> np.ndarray:  # pragma: no cover -
 
 
 @njit(cache=True)
-def _task_inverse_inertia(J: np.ndarray, Minv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
-    """Return ``(J M^-1, J M^-1 J^T)``."""
-    k, n = J.shape
-    JMinv = np.empty((k, n))
-    Li = np.empty((k, k))
-    _task_inverse_inertia_into(J, Minv, JMinv, Li)
-    return JMinv, Li
-
-
-@njit(cache=True)
 def _task_inverse_inertia_into(J: np.ndarray, Minv: np.ndarray, JMinv: np.ndarray, Li: np.ndarray) -> None:  # pragma: no cover
     """``JMinv = J M^-1``, ``Li = J M^-1 J^T`` into given buffers."""
     k, n = J.shape
@@ -131,14 +121,9 @@ def _task_inverse_inertia_into(J: np.ndarray, Minv: np.ndarray, JMinv: np.ndarra
 
 
 @njit(cache=True)
-def _matvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
-    out = np.zeros(A.shape[0])
-    for i in range(A.shape[0]):
-        acc = 0.0
-        for j in range(A.shape[1]):
-            acc += A[i, j] * x[j]
-        out[i] = acc
-    return out
+def osc_work(k: int, n: int) -> int:  # pragma: no cover - compiled
+    """Floats of work :func:`osc_terms_into` and :func:`impedance_terms_into` take (``k`` task rows, ``n`` joints)."""
+    return k * n + 8 * k * k + 6 * k + n
 
 
 @njit(cache=True)
@@ -153,41 +138,95 @@ def osc_terms(
     (:math:`D = 2\zeta\,\Lambda^{1/2} (\Lambda^{-1/2} K \Lambda^{-1/2})^{1/2} \Lambda^{1/2}`)
     unless ``D_fixed`` (diagonal) has entries. Reference:
     :meth:`wbc.tasks.OSCTask.desired_acceleration` and
-    :func:`wbc.tasks.critical_damping`.
+    :func:`wbc.tasks.critical_damping`. Computed by :func:`osc_terms_into`.
     """
-    k = J.shape[0]
-    _, Li = _task_inverse_inertia(J, Minv)
-    w, V = sym_eig(Li)
-    inv_w = 1.0 / w
-    Lam = _spectral(V, inv_w)
+    k, n = J.shape
+    b = np.empty(k)
+    F = np.empty(k)
+    Lam = np.empty((k, k))
+    osc_terms_into(J, Jdv, Minv, e, ed, xdd, K, zeta, D_fixed, b, F, Lam, np.empty(osc_work(k, n)))
+    return b, F, Lam
+
+
+@njit(cache=True)
+def _matvec_into(A: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """``out = A @ x`` (``out`` must not be ``x``)."""
+    for i in range(A.shape[0]):
+        acc = 0.0
+        for j in range(A.shape[1]):
+            acc += A[i, j] * x[j]
+        out[i] = acc
+
+
+@njit(cache=True)
+def osc_terms_into(
+    J: np.ndarray, Jdv: np.ndarray, Minv: np.ndarray, e: np.ndarray, ed: np.ndarray,
+    xdd: np.ndarray, K: np.ndarray, zeta: float, D_fixed: np.ndarray, b: np.ndarray, F: np.ndarray,
+    Lam: np.ndarray, work: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """:func:`osc_terms` into ``b``, ``F`` and ``Lam``, with ``work`` of :func:`osc_work` floats: no allocation."""
+    k, n = J.shape
+    kk = k * k
+    JMinv = work[: k * n].reshape((k, n))
+    o = k * n
+    Li = work[o : o + kk].reshape((k, k))
+    a = work[o + kk : o + 2 * kk].reshape((k, k))
+    V = work[o + 2 * kk : o + 3 * kk].reshape((k, k))
+    half = work[o + 3 * kk : o + 4 * kk].reshape((k, k))
+    o += 4 * kk
+    w = work[o : o + k]
+    f = work[o + k : o + 2 * k]
+    Ded = work[o + 2 * k : o + 3 * k]
+    t1 = work[o + 3 * k : o + 4 * k]
+    t2 = work[o + 4 * k : o + 5 * k]
+    o += 5 * k
+    _task_inverse_inertia_into(J, Minv, JMinv, Li)
+    _sym_eig_into(Li, a, V, w)
+    for i in range(k):
+        f[i] = 1.0 / w[i]
+    _spectral_into(V, f, Lam)
     if D_fixed.shape[0] == k:
-        Ded = D_fixed * ed
+        for i in range(k):
+            Ded[i] = D_fixed[i] * ed[i]
     else:
         isotropic = True
         for i in range(1, k):
             if K[i] != K[0]:
                 isotropic = False
+        for i in range(k):
+            f[i] = math.sqrt(1.0 / w[i])
+        _spectral_into(V, f, half)  # Lambda^(1/2)
         if isotropic:
-            Lam_half = _spectral(V, np.sqrt(inv_w))
-            Ded = (2.0 * zeta * math.sqrt(K[0])) * _matvec(Lam_half, ed)
+            _matvec_into(half, ed, Ded)
+            gain = 2.0 * zeta * math.sqrt(K[0])
+            for i in range(k):
+                Ded[i] = gain * Ded[i]
         else:
-            Lam_half = _spectral(V, np.sqrt(inv_w))
-            Lam_mhalf = _spectral(V, np.sqrt(w))
-            Kt = np.zeros((k, k))
+            mhalf = work[o : o + kk].reshape((k, k))
+            Kt = work[o + kk : o + 2 * kk].reshape((k, k))
+            U = work[o + 2 * kk : o + 3 * kk].reshape((k, k))
+            s = work[o + 3 * kk : o + 3 * kk + k]
+            for i in range(k):
+                f[i] = math.sqrt(w[i])
+            _spectral_into(V, f, mhalf)  # Lambda^(-1/2)
             for i in range(k):
                 for j in range(k):
                     acc = 0.0
                     for m in range(k):
-                        acc += Lam_mhalf[i, m] * K[m] * Lam_mhalf[m, j]
+                        acc += mhalf[i, m] * K[m] * mhalf[m, j]
                     Kt[i, j] = acc
-            s, U = sym_eig(Kt)
+            _sym_eig_into(Kt, a, U, s)
             for i in range(k):
                 s[i] = 2.0 * zeta * math.sqrt(max(s[i], 0.0))
-            inner = _spectral(U, s)
-            Ded = _matvec(Lam_half, _matvec(inner, _matvec(Lam_half, ed)))
-    F = K * e + Ded
-    b = xdd + _matvec(Li, F) - Jdv
-    return b, F, Lam
+            _spectral_into(U, s, Kt)  # the inner square root, in Kt's place
+            _matvec_into(half, ed, t1)
+            _matvec_into(Kt, t1, t2)
+            _matvec_into(half, t2, Ded)
+    for i in range(k):
+        F[i] = K[i] * e[i] + Ded[i]
+    _matvec_into(Li, F, t1)
+    for i in range(k):
+        b[i] = xdd[i] + t1[i] - Jdv[i]
 
 
 @njit(cache=True)
@@ -197,18 +236,43 @@ def impedance_terms(
     r"""Impedance task terms: ``(J M^-1 (J^T F - K_q v), Lambda)``.
 
     Reference: :meth:`wbc.tasks.ImpedanceTask.compute_residual` (numpy form in
-    its docstring).
+    its docstring). Computed by :func:`impedance_terms_into`.
     """
     k, n = J.shape
-    JMinv, Li = _task_inverse_inertia(J, Minv)
-    tau = np.zeros(n)
+    b = np.empty(k)
+    Lam = np.empty((k, k))
+    impedance_terms_into(J, Minv, F, Kq, v, b, Lam, np.empty(osc_work(k, n)))
+    return b, Lam
+
+
+@njit(cache=True)
+def impedance_terms_into(
+    J: np.ndarray, Minv: np.ndarray, F: np.ndarray, Kq: np.ndarray, v: np.ndarray, b: np.ndarray,
+    Lam: np.ndarray, work: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """:func:`impedance_terms` into ``b`` and ``Lam``, with ``work`` of :func:`osc_work` floats: no allocation."""
+    k, n = J.shape
+    kk = k * k
+    JMinv = work[: k * n].reshape((k, n))
+    o = k * n
+    Li = work[o : o + kk].reshape((k, k))
+    a = work[o + kk : o + 2 * kk].reshape((k, k))
+    V = work[o + 2 * kk : o + 3 * kk].reshape((k, k))
+    o += 4 * kk
+    w = work[o : o + k]
+    f = work[o + k : o + 2 * k]
+    tau = work[o + 5 * k : o + 5 * k + n]
+    _task_inverse_inertia_into(J, Minv, JMinv, Li)
     for j in range(n):
         acc = -Kq[j] * v[j]
         for i in range(k):
             acc += J[i, j] * F[i]
         tau[j] = acc
-    w, V = sym_eig(Li)
-    return _matvec(JMinv, tau), _spectral(V, 1.0 / w)
+    _sym_eig_into(Li, a, V, w)
+    _matvec_into(JMinv, tau, b)
+    for i in range(k):
+        f[i] = 1.0 / w[i]
+    _spectral_into(V, f, Lam)
 
 
 @njit(cache=True)
@@ -355,7 +419,9 @@ def _mass_matrix_into(
 @njit(cache=True)
 def frame_velocity(J: np.ndarray, v: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
     """Return ``J @ v``. Reference: the numpy product."""
-    return _matvec(J, v)
+    out = np.empty(J.shape[0])
+    _matvec_into(J, v, out)
+    return out
 
 
 @njit(cache=True)
@@ -491,20 +557,25 @@ def _cholesky_into(A: np.ndarray, L: np.ndarray) -> bool:  # pragma: no cover - 
 @njit(cache=True)
 def _cho_solve(L: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
     """Solve ``L L^T x = b`` (``b`` of shape ``(n,)``)."""
+    x = np.empty(L.shape[0])
+    cho_solve_into(L, b, x)
+    return x
+
+
+@njit(cache=True)
+def cho_solve_into(L: np.ndarray, b: np.ndarray, x: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Solve ``L L^T x = b`` into ``x`` (which may be ``b``): forward, then backward substitution, in place."""
     n = L.shape[0]
-    y = np.empty(n)
     for i in range(n):
         acc = b[i]
         for k in range(i):
-            acc -= L[i, k] * y[k]
-        y[i] = acc / L[i, i]
-    x = np.empty(n)
+            acc -= L[i, k] * x[k]
+        x[i] = acc / L[i, i]
     for i in range(n - 1, -1, -1):
-        acc = y[i]
+        acc = x[i]
         for k in range(i + 1, n):
             acc -= L[k, i] * x[k]
         x[i] = acc / L[i, i]
-    return x
 
 
 @njit(cache=True)
@@ -584,18 +655,30 @@ def joint_torque_terms(
     r"""Return :math:`(-\tau_0, M^{-1}\tau_0)` with :math:`\tau_0 = K_q (q_d - q) - D_q \dot q`.
 
     An empty ``stiffness`` means no spring (joint damping alone). Reference:
-    :meth:`wbc.tasks.PostureTask.torque` and the numpy product.
+    :meth:`wbc.tasks.PostureTask.torque` and the numpy product. Computed by
+    :func:`joint_torque_terms_into`.
     """
     n = v.shape[0]
-    tau0 = np.empty(n)
+    neg_tau0 = np.empty(n)
+    b = np.empty(n)
+    joint_torque_terms_into(stiffness, target, q, damping, v, M_inv, neg_tau0, b)
+    return neg_tau0, b
+
+
+@njit(cache=True)
+def joint_torque_terms_into(
+    stiffness: np.ndarray, target: np.ndarray, q: np.ndarray, damping: np.ndarray, v: np.ndarray,
+    M_inv: np.ndarray, neg_tau0: np.ndarray, b: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """:func:`joint_torque_terms` into ``neg_tau0`` and ``b``: no allocation."""
+    n = v.shape[0]
     for i in range(n):
-        tau0[i] = -damping[i] * v[i]
+        neg_tau0[i] = -damping[i] * v[i]
         if stiffness.shape[0] == n:
-            tau0[i] += stiffness[i] * (target[i] - q[i])
-    b = _matvec(M_inv, tau0)
+            neg_tau0[i] += stiffness[i] * (target[i] - q[i])
+    _matvec_into(M_inv, neg_tau0, b)  # tau0 is held in neg_tau0 until here
     for i in range(n):
-        tau0[i] = -tau0[i]
-    return tau0, b
+        neg_tau0[i] = -neg_tau0[i]
 
 
 @njit(cache=True)
@@ -738,10 +821,25 @@ def torque_rows(
 ) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
     """``(lower, upper)`` of :class:`wbc.limits.TorqueLimit`'s rows on ``M qdd``: the band minus ``h``.
 
-    Reference: :meth:`wbc.limits.TorqueLimit.reference_inequalities`.
+    Reference: :meth:`wbc.limits.TorqueLimit.reference_inequalities`. Computed by :func:`torque_rows_into`.
     """
-    low, high = _torque_band(tau_max, previous, rate, dt, banded)
-    return low - h, high - h
+    n = tau_max.shape[0]
+    lower = np.empty(n)
+    upper = np.empty(n)
+    torque_rows_into(tau_max, h, previous, rate, dt, banded, lower, upper)
+    return lower, upper
+
+
+@njit(cache=True)
+def torque_rows_into(
+    tau_max: np.ndarray, h: np.ndarray, previous: np.ndarray, rate: np.ndarray, dt: float, banded: bool,
+    lower: np.ndarray, upper: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """:func:`torque_rows` into ``lower`` and ``upper``: no allocation."""
+    for i in range(tau_max.shape[0]):
+        low, high = _band_at(i, tau_max, previous, rate, dt, banded)
+        lower[i] = low - h[i]
+        upper[i] = high - h[i]
 
 
 @njit(cache=True)
@@ -751,6 +849,26 @@ def clip_to_band(
     """``tau`` clipped to the box and, if ``banded``, to ``previous +- rate dt``.
 
     Reference: :meth:`wbc.limits.TorqueLimit.band` with ``np.minimum(np.maximum(tau, low), high)``.
+    Computed by :func:`clip_to_band_in_place` on a copy.
     """
-    low, high = _torque_band(tau_max, previous, rate, dt, banded)
-    return np.minimum(np.maximum(tau, low), high)
+    out = tau.copy()
+    clip_to_band_in_place(out, tau_max, previous, rate, dt, banded)
+    return out
+
+
+@njit(cache=True)
+def clip_to_band_in_place(
+    tau: np.ndarray, tau_max: np.ndarray, previous: np.ndarray, rate: np.ndarray, dt: float, banded: bool
+) -> None:  # pragma: no cover - compiled
+    """:func:`clip_to_band` in place (``previous`` may be ``tau``: each joint's band is taken before it is clipped).
+
+    NaN stays NaN, as through ``np.maximum`` and ``np.minimum``.
+    """
+    for i in range(tau.shape[0]):
+        low, high = _band_at(i, tau_max, previous, rate, dt, banded)
+        t = tau[i]
+        if t < low:
+            t = low
+        if t > high:
+            t = high
+        tau[i] = t

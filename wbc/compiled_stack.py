@@ -149,7 +149,7 @@ class CompiledStack:
         self.limits_i = np.array(limits_i, dtype=np.int64).reshape(-1, 3)
         n_tasks, n_levels = len(self.tasks), len(levels)
         sizes = [n * n, n * n, row * n, row, n_tasks * 36, n_levels * n * n, n_levels * n, m * n, m, m, n, n, n, n,
-                 n_tasks * 6, n_tasks * n]
+                 n_tasks * 6, n_tasks * n, assembly.step_work(n, row)]
         offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         self.layout = offsets[:-1].copy()
         self.ws = np.zeros(int(offsets[-1]))

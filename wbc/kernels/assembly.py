@@ -5,7 +5,7 @@ r"""One stack's QP in one compiled call: task rows, limits, level objectives, eq
 path of :class:`~wbc.solve.HierarchicalQP` does in Python, with the same
 kernels of :mod:`wbc._kernels` in the same order:
 
-1. :math:`M, M^{-1}` (:func:`~wbc._kernels.mass_matrix_terms`);
+1. :math:`M, M^{-1}` (the Cholesky of :func:`~wbc._kernels.mass_matrix_terms`);
 2. every task's rows :math:`A`, target :math:`b`, metric and wrench
    (:func:`~wbc._kernels.osc_terms`, :func:`~wbc._kernels.impedance_terms`,
    :func:`~wbc._kernels.joint_torque_terms`; the orientation error by
@@ -21,7 +21,11 @@ kernels of :mod:`wbc._kernels` in the same order:
 The stack's structure is fixed when the controller is built
 (:class:`wbc.compiled_stack.CompiledStack`) and passed as integer tables;
 the numbers that change between steps travel in one parameter array (layout:
-:mod:`wbc.spec`). Results go into one float workspace, carved by ``layout``.
+:mod:`wbc.spec`). Results go into one float workspace, carved by ``layout``,
+whose last part (:func:`step_work` floats) is the scratch of every phase: each
+kernel above has an ``_into`` form that writes into given arrays, so a step
+allocates nothing but three small flag arrays (the allocating forms, which the
+reference path's tasks and limits call, wrap the same ``_into`` code).
 """
 
 from __future__ import annotations
@@ -32,22 +36,22 @@ import numpy as np
 from numba import njit
 
 from wbc._kernels import (
-    clip_to_band,
-    impedance_terms,
-    joint_torque_terms,
+    _mass_matrix_into,
+    _rate_aware_position_bounds_into,
+    _rate_aware_velocity_bounds_into,
+    _viable_bounds_into,
+    clip_to_band_in_place,
+    impedance_terms_into,
+    joint_torque_terms_into,
     limits_contradict,
-    mass_matrix_terms,
     null_projector,
-    osc_terms,
-    rate_aware_position_bounds,
-    rate_aware_velocity_bounds,
+    osc_terms_into,
+    osc_work,
     tighten_bounds,
-    torque_rows,
-    viable_bounds,
+    torque_rows_into,
 )
-from wbc.kernels.linalg import mm, mmt, mtm, mtv, mv
 from wbc.kernels.hierarchy import (
-    RANK_RCOND, closed_form_with_ranks, needing_objectives, null_projector_from, prefix_decomposition,
+    RANK_RCOND, closed_form_into, closed_form_work, needing_objectives, null_projector_from, prefix_decomposition_into,
 )
 from wbc.kernels.reference import evaluate
 from wbc.kernels.rotation import log3
@@ -59,7 +63,7 @@ CLOSED_FORM, SOLVE, CONTRADICT, NOT_FINITE = 0, 1, 2, 3
 
 #: Offsets in ``layout`` (indices into the workspace).
 (L_M, L_MINV, L_A, L_B, L_LAM, L_H, L_C_LEVEL, L_C, L_LOWER, L_UPPER, L_LB, L_UB, L_X, L_TAU, L_WRENCH,
- L_NEGTAU0) = range(16)
+ L_NEGTAU0, L_WORK) = range(17)
 #: Entries of ``mode``: try the closed form, clip (0 none, 1 box, 2 band), the torque limit that
 #: clips, where the robot's torque limits are in ``params``.
 M_TRY, M_CLIP, M_TORQUE, M_BOX = range(4)
@@ -104,13 +108,14 @@ def commanded(limits_i: np.ndarray, params: np.ndarray, n: int, tau: np.ndarray)
 def _level_objective(k: int, tasks_i: np.ndarray, levels_i: np.ndarray, params: np.ndarray, M: np.ndarray,
                      A: np.ndarray, b: np.ndarray, lam: np.ndarray, negtau0: np.ndarray, H: np.ndarray,
                      c: np.ndarray, reg: float, rcond: float, w0: np.ndarray,
-                     U0: np.ndarray) -> None:  # pragma: no cover - compiled
+                     U0: np.ndarray, work: np.ndarray) -> None:  # pragma: no cover - compiled
     r"""Level ``k``'s :math:`(H, c)` into ``H[k], c[k]``, as :meth:`wbc.solve.HierarchicalQP._level_objective`.
 
     Each task's :math:`\tfrac{w}{2}(Ax-b)^TW(Ax-b)`, the joint tasks by their
     :math:`(wM, -w\tau_0)`; summed tasks 1.. first, then task 0 (the
     reference's order); plus :math:`\epsilon\,\bar h\,(I - A^+A)` when no
-    task of the level is full rank.
+    task of the level is full rank. ``work``: ``6 n`` floats (``W A`` of a
+    task); no allocation but the null projector's.
     """
     n = M.shape[0]
     r0, r1, t0, t1 = levels_i[k, 0], levels_i[k, 1], levels_i[k, 2], levels_i[k, 3]
@@ -125,24 +130,57 @@ def _level_objective(k: int, tasks_i: np.ndarray, levels_i: np.ndarray, params: 
         w = params[p]
         if kind == JOINT:
             full_rank = True
-            Hk += w * M
-            ck += w * negtau0[t]
+            for i in range(n):
+                for j in range(n):
+                    Hk[i, j] += w * M[i, j]
+                ck[i] += w * negtau0[t, i]
         else:
             J = A[row:row + dim]
-            WA = mm(lam[t, :dim, :dim], J)
-            Hk += w * mtm(J, WA)
-            ck += -w * mtv(WA, b[row:row + dim])
+            W = lam[t]
+            WA = work[: dim * n].reshape((dim, n))
+            for i in range(dim):  # W A, W symmetric (dim x dim)
+                for j in range(n):
+                    acc = 0.0
+                    for p2 in range(dim):
+                        acc += W[i, p2] * J[p2, j]
+                    WA[i, j] = acc
+            for i in range(n):  # + w A^T W A
+                for j in range(n):
+                    acc = 0.0
+                    for p2 in range(dim):
+                        acc += J[p2, i] * WA[p2, j]
+                    Hk[i, j] += w * acc
+            for j in range(n):  # - w A^T W b
+                acc = 0.0
+                for i in range(dim):
+                    acc += WA[i, j] * b[row + i]
+                ck[j] += -w * acc
     if not full_rank:
         trace = 0.0
         for i in range(n):
             trace += Hk[i, i]
         scale = max(trace / n, 1e-12)
         if r0 == 0 and r1 == U0.shape[0]:  # the level's rows are the prefix decomposed already
-            P = null_projector_from(np.ascontiguousarray(A[r0:r1]), w0, U0, rcond)
+            P = null_projector_from(A[r0:r1], w0, U0, rcond)
         else:
-            P = null_projector(np.ascontiguousarray(A[r0:r1]), rcond)
-        Hk += (reg * scale) * P
-        Hk[:, :] = 0.5 * (Hk + Hk.T)
+            P = null_projector(A[r0:r1], rcond)
+        for i in range(n):
+            for j in range(n):
+                Hk[i, j] += (reg * scale) * P[i, j]
+        for i in range(n):
+            for j in range(i + 1, n):
+                sym = 0.5 * (Hk[i, j] + Hk[j, i])
+                Hk[i, j] = sym
+                Hk[j, i] = sym
+
+
+@njit(cache=True)
+def step_work(n: int, rows: int) -> int:  # pragma: no cover - compiled
+    """Floats of work :func:`assemble_step` takes (``n`` joints, ``rows`` task rows in all levels), at the workspace's end."""
+    task = 48 + osc_work(6, n)  # J̇v, velocity, errors, R_d R^T, the terms' work
+    limits = 3 * n
+    prefix = 2 * rows * rows + rows
+    return max(2 * n * n, task, limits, 6 * n, prefix, closed_form_work(n, rows) + n)
 
 
 @njit(cache=True)
@@ -303,10 +341,11 @@ def assemble_step(
     tau = ws[layout[L_TAU]:layout[L_TAU] + n]
     wrench = ws[layout[L_WRENCH]:layout[L_WRENCH] + n_tasks * 6].reshape((n_tasks, 6))
     negtau0 = ws[layout[L_NEGTAU0]:layout[L_NEGTAU0] + n_tasks * n].reshape((n_tasks, n))
+    work = ws[layout[L_WORK]:]  # scratch, step_work(n, rows) floats: each phase below carves its own
 
-    M_new, Minv_new = mass_matrix_terms(M_raw, True)
-    M[:, :] = M_new
-    Minv[:, :] = Minv_new
+    if not _mass_matrix_into(M_raw, True, M, work[: n * n].reshape((n, n)), work[n * n : 2 * n * n].reshape((n, n)),
+                             Minv):
+        Minv[:, :] = np.nan  # not positive definite: the QP then fails and the fallback chain acts
     # Tasks.
     for t in range(n_tasks):
         kind, slot, row0, dim, p, row = (
@@ -317,57 +356,73 @@ def assemble_step(
             K = params[p + 2:p + 2 + n] if spring else params[p + 2:p + 2]
             q_d = params[p + 2 + n:p + 2 + 2 * n]
             D = params[p + 2 + 2 * n:p + 2 + 3 * n]
-            neg, bt = joint_torque_terms(K, q_d if spring else q, q, D, v, Minv)
             A[row:row + n, :] = 0.0
             for i in range(n):
                 A[row + i, i] = 1.0
-            b[row:row + n] = bt
-            negtau0[t] = neg
+            joint_torque_terms_into(K, q_d if spring else q, q, D, v, Minv, negtau0[t], b[row:row + n])
             continue
         form = params[p + CARTESIAN_REFERENCE:p + CARTESIAN_REFERENCE + REFERENCE_PARAMS]
         if form[0] != 0.0:
             evaluate(form, now, params[p + 1:p + 10])
         fr = frames[slot]
         J6 = fr[:6 * n].reshape((6, n))
-        jdv6 = mv(fr[6 * n:12 * n].reshape((6, n)), v)
+        dJ6 = fr[6 * n:12 * n].reshape((6, n))
         pose = fr[12 * n:12 * n + 16].reshape((4, 4))
-        position = pose[:3, 3]
-        R = np.ascontiguousarray(pose[:3, :3])
-        vel = mv(J6, v)
-        J = np.ascontiguousarray(J6[row0:row0 + dim])
-        e = np.zeros(dim)
-        ed = np.zeros(dim)
-        xdd = np.zeros(dim)
+        jdv = work[:6]
+        vel = work[6:12]
+        e = work[12:12 + dim]
+        ed = work[18:18 + dim]
+        xdd = work[24:24 + dim]
+        err = work[30:39].reshape((3, 3))
+        e_R = work[39:42]
+        terms = work[48:]
+        for r in range(dim):  # this task's rows of J̇ v
+            acc = 0.0
+            for j in range(n):
+                acc += dJ6[row0 + r, j] * v[j]
+            jdv[r] = acc
+        for r in range(6):
+            acc = 0.0
+            for j in range(n):
+                acc += J6[r, j] * v[j]
+            vel[r] = acc
         k = 0
         if row0 == 0:
             for i in range(3):
-                e[i] = params[p + 1 + i] - position[i]
+                e[i] = params[p + 1 + i] - pose[i, 3]
                 ed[i] = params[p + 4 + i] - vel[i]
                 xdd[i] = params[p + 7 + i]
             k = 3
         if row0 + dim == 6:
             R_d = params[p + 10:p + 19].reshape((3, 3))
-            e_R = np.empty(3)
-            log3(mmt(R_d, R), e_R)
+            for i in range(3):  # R_d R^T
+                for j in range(3):
+                    err[i, j] = R_d[i, 0] * pose[j, 0] + R_d[i, 1] * pose[j, 1] + R_d[i, 2] * pose[j, 2]
+            log3(err, e_R)
             for i in range(3):
                 e[k + i] = e_R[i]
                 ed[k + i] = 0.0 - vel[3 + i]
+                xdd[k + i] = 0.0
         K = params[p + 19:p + 19 + dim]
+        J = A[row:row + dim]
+        J[:, :] = J6[row0:row0 + dim]
+        F = wrench[t, :dim]
+        Lam = lam[t, :dim, :dim]
         if kind == OSC:
             D_fixed = params[p + 25:p + 25 + dim] if params[p + 32] == 1.0 else params[p + 25:p + 25]
-            bt, F, Lam = osc_terms(J, np.ascontiguousarray(jdv6[row0:row0 + dim]), Minv, e, ed, xdd, K,
-                                   params[p + 31], D_fixed)
+            osc_terms_into(J, jdv[:dim], Minv, e, ed, xdd, K, params[p + 31], D_fixed, b[row:row + dim], F, Lam,
+                           terms)
         else:  # IMPEDANCE
-            F = K * e + params[p + 25:p + 25 + dim] * ed
+            for i in range(dim):
+                F[i] = K[i] * e[i] + params[p + 25 + i] * ed[i]
             Kq = params[p + CARTESIAN_FIXED:p + CARTESIAN_FIXED + n]
-            bt, Lam = impedance_terms(J, Minv, F, Kq, v)
-        A[row:row + dim] = J
-        b[row:row + dim] = bt
-        lam[t, :dim, :dim] = Lam
-        wrench[t, :dim] = F
+            impedance_terms_into(J, Minv, F, Kq, v, b[row:row + dim], Lam, terms)
     # Limits.
     lb[:] = -_BIG
     ub[:] = _BIG
+    lo = work[:n]
+    hi = work[n:2 * n]
+    ramp = work[2 * n:3 * n]
     for j in range(limits_i.shape[0]):
         kind, p, r = limits_i[j, 0], limits_i[j, 1], limits_i[j, 2]
         body = 2 * n if kind == TORQUE else (4 * n if kind == POSITION else 3 * n)
@@ -377,56 +432,63 @@ def assemble_step(
         if kind == TORQUE:
             tau_max, rate = params[p:p + n], params[p + n:p + 2 * n]
             banded = has_rate and has_prev
-            low, high = torque_rows(tau_max, h, prev if banded else h, rate if banded else tau_max, dt, banded)
+            torque_rows_into(tau_max, h, prev if banded else h, rate if banded else tau_max, dt, banded,
+                             lower[r:r + n], upper[r:r + n])
             C[r:r + n] = M
-            lower[r:r + n] = low
-            upper[r:r + n] = high
         elif kind == POSITION:
             q_lo, q_up, a_max, rate = params[p:p + n], params[p + n:p + 2 * n], params[p + 2 * n:p + 3 * n], params[p + 3 * n:p + 4 * n]
             if has_rate:
-                lo, hi = rate_aware_position_bounds(q, v, Minv, h, prev, q_lo, q_up, a_max, rate, dt, JERK_SHARE, has_prev)
+                _rate_aware_position_bounds_into(q, v, Minv, h, prev, q_lo, q_up, a_max, rate, dt, JERK_SHARE, has_prev,
+                                                 ramp, lo, hi)
             else:
-                lo, hi = viable_bounds(q, v, q_lo, q_up, a_max, dt)
+                _viable_bounds_into(q, v, q_lo, q_up, a_max, dt, lo, hi)
             tighten_bounds(lb, ub, lo, hi)
         else:  # VELOCITY
             v_max, decel, rate = params[p:p + n], params[p + n:p + 2 * n], params[p + 2 * n:p + 3 * n]
             if has_rate:
-                lo, hi = rate_aware_velocity_bounds(v, Minv, h, prev, v_max, decel, rate, dt, JERK_SHARE, has_prev)
+                _rate_aware_velocity_bounds_into(v, Minv, h, prev, v_max, decel, rate, dt, JERK_SHARE, has_prev, lo, hi)
             else:
-                lo = np.empty(n)
-                hi = np.empty(n)
                 velocity_bounds(v, v_max, decel, dt, lo, hi)
             tighten_bounds(lb, ub, lo, hi)
     if limits_contradict(lb, ub, lower, upper):
         return CONTRADICT
     done = np.zeros(n_levels, dtype=np.bool_)
     if mode[M_TRY] == 1:
-        rows_i = np.ascontiguousarray(levels_i[:, :2])
-        full, w0, U0 = prefix_decomposition(A, rows_i, RANK_RCOND)
+        full = np.empty(n_levels, dtype=np.int64)
+        w0, U0 = prefix_decomposition_into(A, levels_i, RANK_RCOND, full, work)
         need = needing_objectives(full)
         for k in range(n_levels):
             if need[k]:
-                _level_objective(k, tasks_i, levels_i, params, M, A, b, lam, negtau0, H, c, reg, rcond, w0, U0)
+                _level_objective(k, tasks_i, levels_i, params, M, A, b, lam, negtau0, H, c, reg, rcond, w0, U0, work)
                 done[k] = True
-        x, inactive = closed_form_with_ranks(H, c, A, b, rows_i, C, lower, upper, lb, ub, RANK_RCOND, full, w0, U0)
+        x = work[:n]
+        inactive = closed_form_into(H, c, A, b, levels_i, C, lower, upper, lb, ub, RANK_RCOND, full, w0, U0, x,
+                                    work[n:])
         if inactive:
             x_out[:] = x
-            tau[:] = mv(M, x) + h
+            for i in range(n):
+                acc = 0.0
+                for j in range(n):
+                    acc += M[i, j] * x[j]
+                tau[i] = acc + h[i]
             clip = mode[M_CLIP]
             if clip == 2:
                 p = limits_i[mode[M_TORQUE], 1]
                 tau_max, rate = params[p:p + n], params[p + n:p + 2 * n]
                 banded = params[p + 2 * n] == 1.0 and params[p + 3 * n + 1] == 1.0
                 prev = params[p + 2 * n + 1:p + 3 * n + 1]
-                tau[:] = clip_to_band(tau.copy(), tau_max, prev if banded else tau.copy(),
-                                      rate if banded else tau_max, dt, banded)
+                clip_to_band_in_place(tau, tau_max, prev if banded else tau, rate if banded else tau_max, dt, banded)
             elif clip == 1:
                 box = params[mode[M_BOX]:mode[M_BOX] + n]
-                tau[:] = np.minimum(np.maximum(tau, -box), box)
+                for i in range(n):  # NaN stays NaN, as through np.maximum and np.minimum
+                    if tau[i] < -box[i]:
+                        tau[i] = -box[i]
+                    if tau[i] > box[i]:
+                        tau[i] = box[i]
             commanded(limits_i, params, n, tau)
             return CLOSED_FORM
-    no_w, no_U = np.zeros(0), np.zeros((0, 0))
+    no_w, no_U = work[:0], work[:0].reshape((0, 0))
     for k in range(n_levels):
         if not done[k]:
-            _level_objective(k, tasks_i, levels_i, params, M, A, b, lam, negtau0, H, c, reg, rcond, no_w, no_U)
+            _level_objective(k, tasks_i, levels_i, params, M, A, b, lam, negtau0, H, c, reg, rcond, no_w, no_U, work)
     return SOLVE

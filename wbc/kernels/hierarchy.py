@@ -23,8 +23,8 @@ import math
 import numpy as np
 from numba import njit
 
-from wbc._kernels import _cho_solve, _cholesky, _cholesky_into, sym_eig
-from wbc.kernels.linalg import mm, mmt, mtm, mtv, mv
+from wbc._kernels import _cholesky_into, cho_solve_into, sym_eig
+from wbc.kernels.linalg import mmt, mmt_into, mtm, mtv
 
 #: Rows count as independent while their smallest singular value exceeds this share of the largest.
 RANK_RCOND = 1e-7
@@ -37,12 +37,19 @@ def smallest_eigenvalue_bound(G: np.ndarray) -> float:  # pragma: no cover - com
     With :math:`G = LL^T`, :math:`\lambda_{min} = 1/\|G^{-1}\|_2 \ge 1/\|L^{-1}\|_F^2`.
     """
     m = G.shape[0]
-    L = np.empty((m, m))
+    return smallest_eigenvalue_bound_into(G, np.empty(m * m + m))
+
+
+@njit(cache=True)
+def smallest_eigenvalue_bound_into(G: np.ndarray, work: np.ndarray) -> float:  # pragma: no cover - compiled
+    """:func:`smallest_eigenvalue_bound` with ``work`` of ``m² + m`` floats: no allocation."""
+    m = G.shape[0]
+    L = work[: m * m].reshape((m, m))
+    col = work[m * m : m * m + m]
     if not _cholesky_into(G, L):  # a pivot under 1e-12 of the largest diagonal: nothing proven
         return 0.0
     # ||L^-1||_F^2 by forward substitution, column by column of L^-1.
     frob = 0.0
-    col = np.empty(m)
     for j in range(m):
         for i in range(m):
             acc = 1.0 if i == j else 0.0
@@ -62,10 +69,17 @@ def surely_well_conditioned(G: np.ndarray, rcond2: float) -> bool:  # pragma: no
     decide): a sufficient test, a few times cheaper than the eigen-decomposition
     it spares.
     """
+    m = G.shape[0]
+    return surely_well_conditioned_into(G, rcond2, np.empty(m * m + m))
+
+
+@njit(cache=True)
+def surely_well_conditioned_into(G: np.ndarray, rcond2: float, work: np.ndarray) -> bool:  # pragma: no cover
+    """:func:`surely_well_conditioned` with ``work`` of ``m² + m`` floats: no allocation."""
     trace = 0.0
     for i in range(G.shape[0]):
         trace += G[i, i]
-    return smallest_eigenvalue_bound(G) > rcond2 * trace
+    return smallest_eigenvalue_bound_into(G, work) > rcond2 * trace
 
 
 @njit(cache=True)
@@ -143,28 +157,68 @@ def kkt(H: np.ndarray, c: np.ndarray, E: np.ndarray, d: np.ndarray) -> tuple[np.
     :math:`x = x_0 - H^{-1}E^T\lambda`, :math:`x_0 = -H^{-1}c`,
     :math:`(EH^{-1}E^T)\lambda = Ex_0 - d`, both by Cholesky. ``False`` when
     :math:`H` or the Schur complement is not safely positive definite, or
-    :math:`Ex = d` is off by more than ``1e-9 (1 + |d|)``.
+    :math:`Ex = d` is off by more than ``1e-9 (1 + |d|)``. Computed by :func:`kkt_into`.
     """
     n, m = H.shape[0], E.shape[0]
-    L, ok = _cholesky(H)
-    if not ok:
-        return np.zeros(n), False
-    x = _cho_solve(L, -c)
+    x = np.empty(n)
+    ok = kkt_into(H, c, E, d, x, np.empty(kkt_work(n, m)))
+    return x, ok
+
+
+@njit(cache=True)
+def kkt_work(n: int, m: int) -> int:  # pragma: no cover - compiled
+    """Floats of work :func:`kkt_into` takes (``n`` unknowns, ``m`` equalities)."""
+    return n * n + m * n + 2 * m * m + m
+
+
+@njit(cache=True)
+def kkt_into(H: np.ndarray, c: np.ndarray, E: np.ndarray, d: np.ndarray, x: np.ndarray,
+             work: np.ndarray) -> bool:  # pragma: no cover - compiled
+    """:func:`kkt` into ``x``, with ``work`` of :func:`kkt_work` floats: no allocation (``x`` is 0 when :math:`H` fails)."""
+    n, m = H.shape[0], E.shape[0]
+    L = work[: n * n].reshape((n, n))
+    if not _cholesky_into(H, L):
+        x[:] = 0.0
+        return False
+    for i in range(n):
+        x[i] = -c[i]
+    cho_solve_into(L, x, x)
     if m == 0:
-        return x, True
-    Y = np.empty((n, m))
+        return True
+    o = n * n
+    Yt = work[o : o + m * n].reshape((m, n))  # (H^-1 E^T)^T, a row per equality
+    S = work[o + m * n : o + m * n + m * m].reshape((m, m))
+    o += m * n + m * m
+    Ls = work[o : o + m * m].reshape((m, m))
+    lam = work[o + m * m : o + m * m + m]
     for r in range(m):
-        Y[:, r] = _cho_solve(L, E[r].copy())
-    Ls, ok = _cholesky(mm(E, Y))
-    if not ok:
-        return x, False
-    lam = _cho_solve(Ls, mv(E, x) - d)
-    x = x - mv(Y, lam)
-    r = mv(E, x) - d
+        cho_solve_into(L, E[r], Yt[r])
     for i in range(m):
-        if not abs(r[i]) <= 1e-9 * (1.0 + abs(d[i])):
-            return x, False
-    return x, True
+        for j in range(m):
+            acc = 0.0
+            for p in range(n):
+                acc += E[i, p] * Yt[j, p]
+            S[i, j] = acc
+    if not _cholesky_into(S, Ls):
+        return False
+    for i in range(m):
+        acc = 0.0
+        for j in range(n):
+            acc += E[i, j] * x[j]
+        lam[i] = acc - d[i]
+    cho_solve_into(Ls, lam, lam)
+    for i in range(n):
+        acc = 0.0
+        for j in range(m):
+            acc += Yt[j, i] * lam[j]
+        x[i] = x[i] - acc
+    for i in range(m):
+        acc = 0.0
+        for j in range(n):
+            acc += E[i, j] * x[j]
+        if not abs(acc - d[i]) <= 1e-9 * (1.0 + abs(d[i])):
+            return False
+    return True
 
 
 @njit(cache=True)
@@ -201,19 +255,36 @@ def prefix_decomposition(A: np.ndarray, levels_rows: np.ndarray,
     The closed form then takes that prefix's row basis and the level's null
     projector from it (:func:`row_basis_from`, :func:`null_projector_from`)
     instead of decomposing the same rows again; ``w, U`` are empty when no
-    prefix is deficient.
+    prefix is deficient. Computed by :func:`prefix_decomposition_into`.
+    """
+    full = np.empty(levels_rows.shape[0], dtype=np.int64)
+    rows = levels_rows[levels_rows.shape[0] - 1, 1]
+    w, U = prefix_decomposition_into(A, levels_rows, rcond, full, np.empty(2 * rows * rows + rows))
+    return full, w.copy(), U.copy()
+
+
+@njit(cache=True)
+def prefix_decomposition_into(A: np.ndarray, levels_rows: np.ndarray, rcond: float, full: np.ndarray,
+                              work: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """:func:`prefix_decomposition` into ``full``, with ``work`` of ``2 rows² + rows`` floats; returns ``(w, U)``.
+
+    No allocation unless a prefix is deficient (its eigen-decomposition is then
+    new arrays); otherwise ``w, U`` are empty views of ``work``. Each prefix is
+    a view of ``A``'s first rows, not a copy.
     """
     n_levels = levels_rows.shape[0]
-    full = np.full(n_levels, -1, dtype=np.int64)
+    for k in range(n_levels):
+        full[k] = -1
     for k in range(n_levels - 1):
-        E = np.ascontiguousarray(A[: levels_rows[k, 1]])
-        m = E.shape[0]
+        m = levels_rows[k, 1]
+        E = A[:m]
         if m == 0:
             full[k] = 1
             continue
         if m <= E.shape[1]:
-            G = mmt(E, E)
-            if surely_well_conditioned(G, rcond * rcond):
+            G = work[: m * m].reshape((m, m))
+            mmt_into(E, E, G)
+            if surely_well_conditioned_into(G, rcond * rcond, work[m * m :]):
                 full[k] = 1
                 continue
             w, U = sym_eig(G)
@@ -221,10 +292,10 @@ def prefix_decomposition(A: np.ndarray, levels_rows: np.ndarray,
                 full[k] = 1
                 continue
             full[k] = 0
-            return full, w, U
+            return w, U
         full[k] = 0
         break
-    return full, np.zeros(0), np.zeros((0, 0))
+    return work[:0], work[:0].reshape((0, 0))
 
 
 @njit(cache=True)
@@ -264,14 +335,14 @@ def closed_form_with_ranks(
     lower: np.ndarray, upper: np.ndarray, lb: np.ndarray, ub: np.ndarray, rcond: float, full: np.ndarray,
     w0: np.ndarray, U0: np.ndarray,
 ) -> tuple[np.ndarray, bool]:  # pragma: no cover - compiled
-    """The hierarchy's closed form (module docstring): ``(x, ok)``.
+    """The hierarchy's closed form (module docstring): ``(x, ok)``; computed by :func:`closed_form_into`.
 
     Args:
         H: Per level objective, ``(L, n, n)`` (only the levels of
             :func:`levels_needing_objectives` are read).
         c: Per level, ``(L, n)``.
         A: Every level's rows stacked, ``(rows, n)``; ``b`` their targets.
-        levels_rows: Per level ``(first row, end row)`` in ``A``.
+        levels_rows: Per level ``(first row, end row)`` in ``A`` (more columns are not read).
         C, lower, upper, lb, ub: The limits.
         rcond: :data:`RANK_RCOND`.
         full: :func:`prefix_ranks` where already computed (-1: not known), so no rank is computed twice.
@@ -279,13 +350,39 @@ def closed_form_with_ranks(
             (:func:`prefix_decomposition`; empty: none).
     """
     n = H.shape[1]
+    x = np.zeros(n)
+    rows = levels_rows[levels_rows.shape[0] - 1, 1]
+    ok = closed_form_into(H, c, A, b, levels_rows, C, lower, upper, lb, ub, rcond, full, w0, U0, x,
+                          np.empty(closed_form_work(n, rows)))
+    return x, ok
+
+
+@njit(cache=True)
+def closed_form_work(n: int, rows: int) -> int:  # pragma: no cover - compiled
+    """Floats of work :func:`closed_form_into` takes (``n`` unknowns, ``rows`` rows in all levels)."""
+    return rows * n + rows + kkt_work(n, rows)
+
+
+@njit(cache=True)
+def closed_form_into(
+    H: np.ndarray, c: np.ndarray, A: np.ndarray, b: np.ndarray, levels_rows: np.ndarray, C: np.ndarray,
+    lower: np.ndarray, upper: np.ndarray, lb: np.ndarray, ub: np.ndarray, rcond: float, full: np.ndarray,
+    w0: np.ndarray, U0: np.ndarray, x: np.ndarray, work: np.ndarray,
+) -> bool:  # pragma: no cover - compiled
+    """:func:`closed_form_with_ranks` into ``x``, with ``work`` of :func:`closed_form_work` floats.
+
+    No allocation while the levels keep full row rank; a deficient prefix's row
+    basis is new arrays. ``x`` holds the last point taken, also when ``False``.
+    """
+    n = H.shape[1]
     n_levels = levels_rows.shape[0]
     rows = levels_rows[n_levels - 1, 1]
-    E = np.empty((rows, n))
-    d = np.empty(rows)
+    E = work[: rows * n].reshape((rows, n))
+    d = work[rows * n : rows * n + rows]
+    kwork = work[rows * n + rows :]
     m = 0
     deficient = False  # the equalities so far have dependent rows
-    x = np.zeros(n)
+    x[:] = 0.0
     for k in range(n_levels):
         r0, r1 = levels_rows[k, 0], levels_rows[k, 1]
         last = k == n_levels - 1
@@ -298,18 +395,23 @@ def closed_form_with_ranks(
                 m += r1 - r0
                 continue
         if deficient and m == U0.shape[0]:  # E[:m] holds A's first m rows: the prefix decomposed already
-            Eb, db = row_basis_from(np.ascontiguousarray(E[:m]), d[:m].copy(), w0, U0, rcond)
+            Eb, db = row_basis_from(E[:m], d[:m].copy(), w0, U0, rcond)
+            ok = kkt_into(H[k], c[k], Eb, db, x, kwork)
         elif deficient:
-            Eb, db = row_basis(np.ascontiguousarray(E[:m]), d[:m].copy(), rcond)
+            Eb, db = row_basis(E[:m], d[:m].copy(), rcond)
+            ok = kkt_into(H[k], c[k], Eb, db, x, kwork)
         else:
-            Eb, db = np.ascontiguousarray(E[:m]), d[:m].copy()
-        x, ok = kkt(np.ascontiguousarray(H[k]), c[k].copy(), Eb, db)
+            ok = kkt_into(H[k], c[k], E[:m], d[:m], x, kwork)
         if not ok or not within(x, C, lower, upper, lb, ub):
-            return x, False
+            return False
         if not last:
             exact = not deficient  # E then holds A's rows down to this level, whose rank may be known
             E[m:m + r1 - r0] = A[r0:r1]
-            d[m:m + r1 - r0] = mv(A[r0:r1], x)
+            for i in range(r1 - r0):
+                acc = 0.0
+                for j in range(n):
+                    acc += A[r0 + i, j] * x[j]
+                d[m + i] = acc
             m += r1 - r0
             deficient = full[k] == 0 if exact and full[k] >= 0 else not full_row_rank(E[:m], rcond)
-    return x, True
+    return True

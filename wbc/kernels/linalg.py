@@ -28,16 +28,22 @@ def mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # pragma: no cover - compil
 @njit(cache=True)
 def mmt(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
     """Return ``A @ B.T``."""
+    out = np.empty((A.shape[0], B.shape[0]))
+    mmt_into(A, B, out)
+    return out
+
+
+@njit(cache=True)
+def mmt_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """``out = A @ B.T`` (``out`` apart from ``A`` and ``B``)."""
     n, k = A.shape
     m = B.shape[0]
-    out = np.empty((n, m))
     for i in range(n):
         for j in range(m):
             acc = 0.0
             for p in range(k):
                 acc += A[i, p] * B[j, p]
             out[i, j] = acc
-    return out
 
 
 @njit(cache=True)
