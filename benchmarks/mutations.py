@@ -97,20 +97,20 @@ MUTATIONS = [
     ),
     Mutation(
         "osc-damping-sign-compiled", "wbc/kernels/assembly.py",
-        "                                   params[p + 31], D_fixed)\n",
-        "                                   -params[p + 31], D_fixed)\n",
+        "            osc_terms_into(J, jdv[:dim], Minv, e, ed, xdd, K, params[p + 31], D_fixed, b[row:row + dim], F, Lam,\n",
+        "            osc_terms_into(J, jdv[:dim], Minv, e, ed, xdd, K, -params[p + 31], D_fixed, b[row:row + dim], F, Lam,\n",
         (CLOSED_FORM_OSC, COMPILED), (*SCENARIOS,),
         "OSC task-space damping with its sign flipped in the compiled step (assemble_step)",
     ),
     Mutation(
         "osc-damping-sign-kernel", "wbc/_kernels.py",
-        "    F = K * e + Ded\n", "    F = K * e - Ded\n",
+        "        F[i] = K[i] * e[i] + Ded[i]\n", "        F[i] = K[i] * e[i] - Ded[i]\n",
         (CLOSED_FORM_OSC,), (*SCENARIOS,),
         "OSC task-space damping with its sign flipped in osc_terms (both paths)",
     ),
     Mutation(
         "h-dropped-compiled", "wbc/kernels/assembly.py",
-        "            tau[:] = mv(M, x) + h\n", "            tau[:] = mv(M, x)\n",
+        "                tau[i] = acc + h[i]\n", "                tau[i] = acc\n",
         (CLOSED_FORM_OSC, CLOSED_FORM_IMPEDANCE, COMPILED), (*SCENARIOS,),
         "the bias h (gravity, Coriolis) left out of the compiled step's torque (assemble_step)",
     ),
@@ -163,8 +163,8 @@ MUTATIONS = [
     # --- more ------------------------------------------------------------------------------
     Mutation(
         "impedance-damping-sign-compiled", "wbc/kernels/assembly.py",
-        "            F = K * e + params[p + 25:p + 25 + dim] * ed\n",
-        "            F = K * e - params[p + 25:p + 25 + dim] * ed\n",
+        "                F[i] = K[i] * e[i] + params[p + 25 + i] * ed[i]\n",
+        "                F[i] = K[i] * e[i] - params[p + 25 + i] * ed[i]\n",
         (CLOSED_FORM_IMPEDANCE, COMPILED), (*SCENARIOS,),
         "the impedance task's Cartesian damping with its sign flipped in the compiled step",
     ),
@@ -184,8 +184,8 @@ MUTATIONS = [
     ),
     Mutation(
         "osc-critical-damping-halved", "wbc/_kernels.py",
-        "            Ded = (2.0 * zeta * math.sqrt(K[0])) * _matvec(Lam_half, ed)\n",
-        "            Ded = (1.0 * zeta * math.sqrt(K[0])) * _matvec(Lam_half, ed)\n",
+        "            gain = 2.0 * zeta * math.sqrt(K[0])\n",
+        "            gain = 1.0 * zeta * math.sqrt(K[0])\n",
         (CLOSED_FORM_OSC,), (*SCENARIOS,),
         "critical damping 2 zeta sqrt(K) halved in osc_terms (both paths)",
     ),
