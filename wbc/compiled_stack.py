@@ -142,32 +142,49 @@ class CompiledStack:
             m += s.rows
         box = p
         p += n
-        self.params = np.zeros(p)
-        self.params[box:box + n] = robot.limits.tau_max
-        self.tasks_i = np.array(tasks_i, dtype=np.int64).reshape(-1, 7)
-        self.levels_i = np.array(levels_i, dtype=np.int64).reshape(-1, 4)
-        self.limits_i = np.array(limits_i, dtype=np.int64).reshape(-1, 3)
         n_tasks, n_levels = len(self.tasks), len(levels)
         sizes = [n * n, n * n, row * n, row, n_tasks * 36, n_levels * n * n, n_levels * n, m * n, m, m, n, n, n, n,
                  n_tasks * 6, n_tasks * n, assembly.step_work(n, row)]
         offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-        self.layout = offsets[:-1].copy()
-        self.ws = np.zeros(int(offsets[-1]))
-        torque = next((i for i, s in enumerate(lspecs) if s.kind == TORQUE), -1)
-        self.mode = np.zeros(4, dtype=np.int64)
-        self.mode[M_CLIP] = 0 if not lspecs else (2 if torque >= 0 else 1)
-        self.mode[M_TORQUE] = max(torque, 0)
-        self.mode[M_BOX] = box
+        # The kernel's two arrays (assembly.assemble_step): the integer tables in `plan`, every float in `store`;
+        # the attributes below are views of them.
+        n_frames, width = len(frames), 12 * n + 16
+        tables = [np.array(tasks_i, dtype=np.int64).reshape(-1, 7), np.array(levels_i, dtype=np.int64).reshape(-1, 4),
+                  np.array(limits_i, dtype=np.int64).reshape(-1, 3)]
+        header = [n_tasks, n_levels, len(limits_i), n_frames, p, int(offsets[-1])]
+        self.plan = np.concatenate([header, *(table.ravel() for table in tables), offsets[:-1],
+                                    np.zeros(assembly.N_MODE)]).astype(np.int64)
+        o = assembly.PLAN_HEADER
+        views = []
+        for table in tables:
+            views.append(self.plan[o : o + table.size].reshape(table.shape))
+            o += table.size
+        self.tasks_i, self.levels_i, self.limits_i = views
+        self.layout = self.plan[o : o + assembly.N_LAYOUT]
+        self.mode = self.plan[o + assembly.N_LAYOUT :]
+        slots = max(n_frames, 1)
+        self.store = np.zeros(p + assembly.STORE_CONSTANTS + slots * width + n_frames * n + int(offsets[-1]))
+        self.params = self.store[:p]
+        self.params[box:box + n] = robot.limits.tau_max
+        self.store[p : p + assembly.STORE_CONSTANTS] = (self.dt, REGULARIZATION, NULL_SPACE_RCOND)
+        o = p + assembly.STORE_CONSTANTS
         # Per frame: J and J̇ (6 x n each, world-aligned), then its placement as the 4 x 4 homogeneous
         # matrix (one copy a step); the kernel takes J̇v = J̇ v (the frame's classical drift acceleration).
-        self.frames = np.zeros((max(len(frames), 1), 12 * n + 16))
+        self.frames = self.store[o : o + slots * width].reshape(slots, width)
+        o += slots * width
         self.frame_views = [
             (fr[: 6 * n].reshape(6, n), fr[6 * n : 12 * n].reshape(6, n), fr[12 * n :].reshape(4, 4))
             for fr in self.frames
         ]
         #: Per frame: 1.0 on the velocity indices of the joints that move it (the kernel forms its J and J̇ from
         #: Pinocchio's joint Jacobians, :func:`wbc.kernels.assembly.frame_jacobians`).
-        self.supports = np.zeros((len(frames), n))
+        self.supports = self.store[o : o + n_frames * n].reshape(n_frames, n)
+        o += n_frames * n
+        self.ws = self.store[o:]
+        torque = next((i for i, s in enumerate(lspecs) if s.kind == TORQUE), -1)
+        self.mode[M_CLIP] = 0 if not lspecs else (2 if torque >= 0 else 1)
+        self.mode[M_TORQUE] = max(torque, 0)
+        self.mode[M_BOX] = box
         for i, fid in enumerate(frames):
             for joint in self.model.supports[self.model.frames[fid].parentJoint]:
                 if joint > 0:
@@ -227,6 +244,7 @@ class CompiledStack:
         self.v_in = np.zeros(n)
         self.steps = 0
         self.declined = 0
+        self._tried: bool | None = None  # what mode[M_TRY] says (None: not yet written)
         announce_first_compile()
 
     @classmethod
@@ -281,18 +299,18 @@ class CompiledStack:
             self.write_task_inputs(t)
         for task, out in self.python_targets:
             task.compiled_targets(t, out)
-        self.mode[M_TRY] = 1 if try_closed_form else 0
+        if try_closed_form is not self._tried:
+            self._tried = try_closed_form
+            self.mode[M_TRY] = 1 if try_closed_form else 0
         # numba compiles a kernel once per array type, and a read-only or strided array (a robot's home, a
         # column of a log) is another type, which would cost a second compile of every kernel: those are copied.
-        if q.flags.writeable and v.flags.writeable and q.flags.c_contiguous and v.flags.c_contiguous:
+        q_flags, v_flags = q.flags, v.flags
+        if q_flags.writeable and v_flags.writeable and q_flags.c_contiguous and v_flags.c_contiguous:
             self.q_in, self.v_in = q, v
         else:
             self.q_in, self.v_in = q.copy(), v.copy()
-        code = assembly.assemble_step(
-            self.tasks_i, self.levels_i, self.limits_i, self.layout, self.mode, self.params, self.q_in, self.v_in,
-            self._M_raw, self._h,
-            self.frames, self.joint_J, self.joint_dJ, self.supports, t, self.dt, REGULARIZATION, NULL_SPACE_RCOND, self.ws,
-        )
+        code = assembly.assemble_step(self.plan, self.store, self.q_in, self.v_in, self._M_raw, self._h, self.joint_J,
+                                      self.joint_dJ, t)
         if code == assembly.CLOSED_FORM:
             self.steps += 1
         else:

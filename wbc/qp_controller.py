@@ -434,7 +434,8 @@ class QPController(Controller):
         self._stepped = True
         qp = self.qp
         qp.info = self._compiled_info
-        qp.last_problems = []
+        if qp.last_problems:
+            qp.last_problems = []
         total = (time.perf_counter_ns() - start) * 1e-3
         self.phase_us = {"dynamics": dynamics, "assembly": total - dynamics, "solve": 0.0, "total": total}
         return tau

@@ -67,6 +67,15 @@ CLOSED_FORM, SOLVE, CONTRADICT, NOT_FINITE = 0, 1, 2, 3
 #: Entries of ``mode``: try the closed form, clip (0 none, 1 box, 2 band), the torque limit that
 #: clips, where the robot's torque limits are in ``params``.
 M_TRY, M_CLIP, M_TORQUE, M_BOX = range(4)
+#: Entries of ``layout`` and of ``mode``.
+N_LAYOUT, N_MODE = 17, 4
+#: The header of :func:`assemble_step`'s integer argument: the numbers of tasks, levels, limits and frames, the
+#: floats of the parameters and of the workspace.
+H_TASKS, H_LEVELS, H_LIMITS, H_FRAMES, H_PARAMS, H_WS = range(6)
+PLAN_HEADER = 6
+#: Floats between the parameters and the frames in :func:`assemble_step`'s float argument: dt, the
+#: null-space regulariser and its cut-off.
+STORE_CONSTANTS = 3
 
 _BIG = 1e10
 
@@ -282,7 +291,51 @@ def frame_jacobians(joint_J: np.ndarray, joint_dJ: np.ndarray, supports: np.ndar
 
 
 @njit(cache=True)
-def assemble_step(
+def assemble_step(plan: np.ndarray, store: np.ndarray, q: np.ndarray, v: np.ndarray, M_raw: np.ndarray,
+                  h: np.ndarray, joint_J: np.ndarray, joint_dJ: np.ndarray, now: float) -> int:  # pragma: no cover
+    """One step of a stack (module docstring): :func:`assemble` on the arrays ``plan`` and ``store`` hold.
+
+    A compiled call costs about 0.17 µs per array argument (numba types and
+    wraps each one): the stack's tables travel in one integer array and its
+    numbers in one float array, laid out by :class:`wbc.compiled_stack.CompiledStack`.
+
+    Args:
+        plan: ``PLAN_HEADER`` sizes (``H_*``), then ``tasks_i``, ``levels_i``, ``limits_i`` (row-major),
+            ``layout`` and ``mode`` (:func:`assemble`).
+        store: ``params``, then dt, the regulariser and its cut-off, then ``frames``, ``supports`` and
+            the workspace ``ws`` (:func:`assemble`).
+        q, v, M_raw, h, joint_J, joint_dJ, now: As :func:`assemble`'s.
+
+    Returns:
+        :func:`assemble`'s code.
+    """
+    n = v.shape[0]
+    n_tasks, n_levels, n_limits, n_frames = plan[H_TASKS], plan[H_LEVELS], plan[H_LIMITS], plan[H_FRAMES]
+    n_params, n_ws = plan[H_PARAMS], plan[H_WS]
+    o = PLAN_HEADER
+    tasks_i = plan[o:o + 7 * n_tasks].reshape((n_tasks, 7))
+    o += 7 * n_tasks
+    levels_i = plan[o:o + 4 * n_levels].reshape((n_levels, 4))
+    o += 4 * n_levels
+    limits_i = plan[o:o + 3 * n_limits].reshape((n_limits, 3))
+    o += 3 * n_limits
+    layout = plan[o:o + N_LAYOUT]
+    mode = plan[o + N_LAYOUT:o + N_LAYOUT + N_MODE]
+    params = store[:n_params]
+    dt, reg, rcond = store[n_params], store[n_params + 1], store[n_params + 2]
+    o = n_params + STORE_CONSTANTS
+    width, slots = 12 * n + 16, max(n_frames, 1)
+    frames = store[o:o + slots * width].reshape((slots, width))
+    o += slots * width
+    supports = store[o:o + n_frames * n].reshape((n_frames, n))
+    o += n_frames * n
+    ws = store[o:o + n_ws]
+    return assemble(tasks_i, levels_i, limits_i, layout, mode, params, q, v, M_raw, h, frames, joint_J, joint_dJ,
+                    supports, now, dt, reg, rcond, ws)
+
+
+@njit(cache=True)
+def assemble(
     tasks_i: np.ndarray, levels_i: np.ndarray, limits_i: np.ndarray, layout: np.ndarray, mode: np.ndarray,
     params: np.ndarray, q: np.ndarray, v: np.ndarray, M_raw: np.ndarray, h: np.ndarray, frames: np.ndarray,
     joint_J: np.ndarray, joint_dJ: np.ndarray, supports: np.ndarray,
