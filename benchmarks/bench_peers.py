@@ -14,8 +14,10 @@ An optional extra: PlaCo (C++, pip package ``placo``) comes with ``pip install '
 3. **Check** PlaCo's torque against wbc's on every recorded state before timing: the
    difference, per step, and the same with wbc's own task acceleration fed to PlaCo (which
    leaves the posture and the weighting as the only differences).
-4. **Time** every controller on every recorded state, interleaved in one process (the order
-   rotates each step), ``time.perf_counter_ns`` around one call: PlaCo (state written, its
+4. **Time** every controller on every recorded state, interleaved in one process (``--order``:
+   by default shuffled afresh each step, seeded, so each controller follows each other as often; a
+   call made right after a heavy one runs on cold caches, and a rotating order gives each
+   controller nearly always the same predecessor), ``time.perf_counter_ns`` around one call: PlaCo (state written, its
    kinematics updated, the target set, ``solve``), wbc ``osc`` compiled and with
    ``compiled=False``, the J^T law (:class:`wbc.baselines.JTImpedance`, ``wbc bench``'s ``jt``).
    Prints medians, p99 and the ratios of the medians to the J^T law's, and writes
@@ -24,7 +26,7 @@ An optional extra: PlaCo (C++, pip package ``placo``) comes with ``pip install '
 Usage::
 
     pip install -e '.[peers]'
-    python benchmarks/bench_peers.py [--steps 8000] [--passes 3] [--posture-weight 1e-5]
+    python benchmarks/bench_peers.py [--steps 8000] [--passes 3] [--posture-weight 1e-5] [--order shuffled]
 """
 
 from __future__ import annotations
@@ -225,13 +227,34 @@ def replay(controllers: dict[str, Any], log: Any, q0: np.ndarray, v0: np.ndarray
     return out
 
 
+#: How the calls of one step are ordered (``--order``).
+ORDERS = ("shuffled", "rotating")
+#: The seed of the shuffled order.
+ORDER_SEED = 0
+
+
+def call_orders(names: list[str], steps: int, order: str) -> list[list[str]]:
+    """Each step's order of the controllers' calls.
+
+    ``shuffled``: a permutation drawn afresh each step (seeded), so each
+    controller follows each other equally often. ``rotating``: the list
+    rotated by one each step, so a controller nearly always follows the same
+    one; the cache a heavy predecessor leaves cold then counts against it alone.
+    """
+    if order == "rotating":
+        return [[names[(k + i) % len(names)] for i in range(len(names))] for k in range(steps)]
+    rng = np.random.default_rng(ORDER_SEED)
+    return [[names[i] for i in rng.permutation(len(names))] for _ in range(steps)]
+
+
 def time_all(
-    controllers: dict[str, Any], log: Any, q0: np.ndarray, v0: np.ndarray, passes: int
+    controllers: dict[str, Any], log: Any, q0: np.ndarray, v0: np.ndarray, passes: int, order: str = "shuffled"
 ) -> dict[str, np.ndarray]:
-    """Interleaved timing: each step, every controller once, the order rotating; ns per call, warm-up left out."""
+    """Interleaved timing: each step, every controller once, in :func:`call_orders`' order; µs per call, warm-up left out."""
     names = list(controllers)
     n = len(log.t)
     times = {name: [] for name in names}
+    orders = call_orders(names, n, order)
     for _ in range(passes):
         for c in controllers.values():
             if hasattr(c, "reset"):
@@ -239,8 +262,7 @@ def time_all(
                 c.start(q0, v0)
         for k in range(n):
             q, v, t = log.q[k], log.qd[k], float(log.t[k])
-            for i in range(len(names)):
-                name = names[(k + i) % len(names)]
+            for name in orders[k]:
                 c = controllers[name]
                 start = time.perf_counter_ns()
                 c(q, v, t)
@@ -508,8 +530,8 @@ def replay_go2(controllers: dict[str, Any], log: Any, wbc_name: str,
     return out
 
 
-def time_go2(controllers: dict[str, Any], log: Any, passes: int,
-             wbc_name: str) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+def time_go2(controllers: dict[str, Any], log: Any, passes: int, wbc_name: str,
+             order: str = "shuffled") -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """:func:`time_all` on the Go2's states, and the contact QP's own phases (``phase_us``) of each timed call.
 
     The phases are read after the timed call, outside it.
@@ -518,6 +540,7 @@ def time_go2(controllers: dict[str, Any], log: Any, passes: int,
     n = len(log.t)
     times: dict[str, list[int]] = {name: [] for name in names}
     phases: dict[str, list[float]] = {}
+    orders = call_orders(names, n, order)
     for _ in range(passes):
         for c in controllers.values():
             if hasattr(c, "reset"):
@@ -525,8 +548,7 @@ def time_go2(controllers: dict[str, Any], log: Any, passes: int,
                 c.start(log.q[0], log.qd[0])
         for k in range(n):
             q, v, t = log.q[k], log.qd[k], float(log.t[k])
-            for i in range(len(names)):
-                name = names[(k + i) % len(names)]
+            for name in orders[k]:
                 c = controllers[name]
                 start = time.perf_counter_ns()
                 c(q, v, t)
@@ -621,7 +643,7 @@ def main_go2(args: Any, argv: list[str] | None) -> int:
     timed = {name: controllers[name] for name in (placo_name, wbc_name, closed_name, placo_min)}
     print(f"timing {len(timed)} controllers on {len(log.t)} states, {args.passes} passes, interleaved ...",
           file=sys.stderr)
-    times, phases = time_go2(timed, log, args.passes, wbc_name)
+    times, phases = time_go2(timed, log, args.passes, wbc_name, args.order)
     closed = float(np.median(times[closed_name]))
     placo = float(np.median(times[placo_name]))
     # The timed steps in time_all's order (each pass, the steps after the warm-up): which were wbc's closed form.
@@ -641,7 +663,7 @@ def main_go2(args: Any, argv: list[str] | None) -> int:
         "problem": "go2-stand",
         "machine": machine_info(),
         "versions": {**library_versions(), "placo": importlib.metadata.version("placo")},
-        "steps": len(log.t), "passes": args.passes, "warmup": WARMUP,
+        "steps": len(log.t), "passes": args.passes, "warmup": WARMUP, "order": args.order,
         "push": {"force_n": args.push_force, "direction": [0.0, 1.0, 0.0], "start_s": GO2_PUSH_START_S,
                  "duration_s": GO2_PUSH_S, "body": robot.base_frame},
         "recorded_run_qp_failures": log.qp_failures,
@@ -666,7 +688,7 @@ def to_markdown_go2(r: dict[str, Any]) -> str:
     lines = [
         (f"`{r['command']}` — {r['steps']} recorded states of `go2-stand` (wbc's balance controller in MuJoCo, "
          f"a {p['force_n']:g} N lateral push on the base at {p['start_s']:g} s for {p['duration_s']:g} s), "
-         f"{r['passes']} interleaved passes, first {r['warmup']} steps of each left out; "
+         f"{r['passes']} interleaved passes ({r.get('order', 'rotating')} order), first {r['warmup']} steps of each left out; "
          f"{m['cpu']}, {m['cores']} cores, load {m.get('load_average_1min')}; wbc {v.get('wbc_commit')}, "
          f"placo {v['placo']}, pinocchio {v.get('pinocchio')}."),
         "",
@@ -729,6 +751,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=None,
                         help=f"steps of the recorded push run (default: 8000, 8 s; go2-stand {GO2_STEPS})")
     parser.add_argument("--passes", type=int, default=3, help="timed passes over the recorded states (default: 3)")
+    parser.add_argument("--order", choices=ORDERS, default="shuffled",
+                        help="each step's order of the calls: shuffled afresh (default) or rotating by one")
     parser.add_argument("--posture-weight", type=float, default=1e-5,
                         help="PlaCo's joints-task weight, the position task's being 1 (default: 1e-5: near "
                         "the strict priority's closed form; 1e-7 is worse numerically)")
@@ -816,7 +840,7 @@ def main(argv: list[str] | None = None) -> int:
 
     print(f"timing {len(controllers)} controllers on {len(log.t)} states, {args.passes} passes, interleaved ...",
           file=sys.stderr)
-    times = time_all(controllers, log, q0, v0, args.passes)
+    times = time_all(controllers, log, q0, v0, args.passes, args.order)
     jt = float(np.median(times["J^T law (jt)"]))
     rows = [
         {"controller": name, "p50_us": float(np.median(t)), "p99_us": float(np.percentile(t, 99)),
@@ -828,7 +852,7 @@ def main(argv: list[str] | None = None) -> int:
         "command": command.strip(),
         "machine": machine_info(),
         "versions": {**library_versions(), "placo": importlib.metadata.version("placo")},
-        "steps": len(log.t), "passes": args.passes, "warmup": WARMUP,
+        "steps": len(log.t), "passes": args.passes, "warmup": WARMUP, "order": args.order,
         "placo_setup": {**g, "posture_weight": args.posture_weight, "torque_cost": args.torque_cost,
                         "frame": "panda_link8", "torque_limits": True, "joint_limits": False,
                         "velocity_limits": False},
@@ -859,7 +883,7 @@ def to_markdown(r: dict[str, Any]) -> str:
     m, v = r["machine"], r["versions"]
     lines = [
         (f"`{r['command']}` — {r['steps']} recorded states of the osc push run (Kp {KP:g} N/m, 30 N push), "
-        f"{r['passes']} interleaved passes, first {r['warmup']} steps of each left out; "
+        f"{r['passes']} interleaved passes ({r.get('order', 'rotating')} order), first {r['warmup']} steps of each left out; "
         f"{m['cpu']}, {m['cores']} cores, load {m.get('load_average_1min')}; wbc {v.get('wbc_commit')}, "
         f"placo {v['placo']}, pinocchio {v.get('pinocchio')}."),
         "",
