@@ -167,24 +167,14 @@ def osc_terms_into(
     """:func:`osc_terms` into ``b``, ``F`` and ``Lam``, with ``work`` of :func:`osc_work` floats: no allocation."""
     k, n = J.shape
     kk = k * k
-    JMinv = work[: k * n].reshape((k, n))
-    o = k * n
-    Li = work[o : o + kk].reshape((k, k))
-    a = work[o + kk : o + 2 * kk].reshape((k, k))
-    V = work[o + 2 * kk : o + 3 * kk].reshape((k, k))
-    half = work[o + 3 * kk : o + 4 * kk].reshape((k, k))
-    o += 4 * kk
-    w = work[o : o + k]
-    f = work[o + k : o + 2 * k]
-    Ded = work[o + 2 * k : o + 3 * k]
-    t1 = work[o + 3 * k : o + 4 * k]
-    t2 = work[o + 4 * k : o + 5 * k]
-    o += 5 * k
-    _task_inverse_inertia_into(J, Minv, JMinv, Li)
-    _sym_eig_into(Li, a, V, w)
-    for i in range(k):
-        f[i] = 1.0 / w[i]
-    _spectral_into(V, f, Lam)
+    _, Li, a, V, w, f = _task_inertia_into(J, Minv, Lam, work)
+    o = k * n + 3 * kk + 2 * k
+    half = work[o : o + kk].reshape((k, k))
+    o += kk
+    Ded = work[o : o + k]
+    t1 = work[o + k : o + 2 * k]
+    t2 = work[o + 2 * k : o + 3 * k]
+    o += 3 * k
     if D_fixed.shape[0] == k:
         for i in range(k):
             Ded[i] = D_fixed[i] * ed[i]
@@ -252,27 +242,42 @@ def impedance_terms_into(
 ) -> None:  # pragma: no cover - compiled
     """:func:`impedance_terms` into ``b`` and ``Lam``, with ``work`` of :func:`osc_work` floats: no allocation."""
     k, n = J.shape
+    JMinv = _task_inertia_into(J, Minv, Lam, work)[0]
+    o = k * n + 3 * k * k + 2 * k
+    tau = work[o : o + n]
+    for j in range(n):
+        acc = -Kq[j] * v[j]
+        for i in range(k):
+            acc += J[i, j] * F[i]
+        tau[j] = acc
+    _matvec_into(JMinv, tau, b)
+
+
+@njit(cache=True)
+def _task_inertia_into(J: np.ndarray, Minv: np.ndarray, Lam: np.ndarray,
+                       work: np.ndarray) -> tuple[np.ndarray, ...]:  # pragma: no cover - compiled
+    r"""A task's metric: :math:`JM^{-1}`, :math:`\Lambda^{-1} = JM^{-1}J^T`, its eigen-decomposition, and :math:`\Lambda` into ``Lam``.
+
+    Uses the first ``k n + 3 k² + 2 k`` floats of ``work``; returns views of
+    them: ``(JMinv, Li, a, V, w, f)`` (``a``: the eigen-solver's work, free
+    again; ``Li = V diag(w) V^T``; ``f = 1 / w``).
+    """
+    k, n = J.shape
     kk = k * k
     JMinv = work[: k * n].reshape((k, n))
     o = k * n
     Li = work[o : o + kk].reshape((k, k))
     a = work[o + kk : o + 2 * kk].reshape((k, k))
     V = work[o + 2 * kk : o + 3 * kk].reshape((k, k))
-    o += 4 * kk
+    o += 3 * kk
     w = work[o : o + k]
     f = work[o + k : o + 2 * k]
-    tau = work[o + 5 * k : o + 5 * k + n]
     _task_inverse_inertia_into(J, Minv, JMinv, Li)
-    for j in range(n):
-        acc = -Kq[j] * v[j]
-        for i in range(k):
-            acc += J[i, j] * F[i]
-        tau[j] = acc
     _sym_eig_into(Li, a, V, w)
-    _matvec_into(JMinv, tau, b)
     for i in range(k):
         f[i] = 1.0 / w[i]
     _spectral_into(V, f, Lam)
+    return JMinv, Li, a, V, w, f
 
 
 @njit(cache=True)

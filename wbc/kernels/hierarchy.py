@@ -193,12 +193,7 @@ def kkt_into(H: np.ndarray, c: np.ndarray, E: np.ndarray, d: np.ndarray, x: np.n
     lam = work[o + m * m : o + m * m + m]
     for r in range(m):
         cho_solve_into(L, E[r], Yt[r])
-    for i in range(m):
-        for j in range(m):
-            acc = 0.0
-            for p in range(n):
-                acc += E[i, p] * Yt[j, p]
-            S[i, j] = acc
+    mmt_into(E, Yt, S)  # E H^-1 E^T
     if not _cholesky_into(S, Ls):
         return False
     for i in range(m):
