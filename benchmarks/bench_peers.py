@@ -248,12 +248,19 @@ def call_orders(names: list[str], steps: int, order: str) -> list[list[str]]:
 
 
 def time_all(
-    controllers: dict[str, Any], log: Any, q0: np.ndarray, v0: np.ndarray, passes: int, order: str = "shuffled"
-) -> dict[str, np.ndarray]:
-    """Interleaved timing: each step, every controller once, in :func:`call_orders`' order; µs per call, warm-up left out."""
+    controllers: dict[str, Any], log: Any, q0: np.ndarray, v0: np.ndarray, passes: int, order: str = "shuffled",
+    phases_of: str | None = None,
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Interleaved timing: each step, every controller once, in :func:`call_orders`' order; µs per call, warm-up left out.
+
+    Returns the times per controller, and the ``phase_us`` of each timed call of
+    the controller ``phases_of`` (read after the timed call, outside it; empty
+    when ``None``).
+    """
     names = list(controllers)
     n = len(log.t)
-    times = {name: [] for name in names}
+    times: dict[str, list[int]] = {name: [] for name in names}
+    phases: dict[str, list[float]] = {}
     orders = call_orders(names, n, order)
     for _ in range(passes):
         for c in controllers.values():
@@ -269,7 +276,10 @@ def time_all(
                 elapsed = time.perf_counter_ns() - start
                 if k >= WARMUP:
                     times[name].append(elapsed)
-    return {name: np.array(v) * 1e-3 for name, v in times.items()}
+                    if name == phases_of:
+                        for key, us in c.phase_us.items():
+                            phases.setdefault(key, []).append(us)
+    return {name: np.array(v) * 1e-3 for name, v in times.items()}, {key: np.array(v) for key, v in phases.items()}
 
 
 def _windows(t: np.ndarray, dt: float) -> list[list[float]]:
@@ -530,37 +540,6 @@ def replay_go2(controllers: dict[str, Any], log: Any, wbc_name: str,
     return out
 
 
-def time_go2(controllers: dict[str, Any], log: Any, passes: int, wbc_name: str,
-             order: str = "shuffled") -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-    """:func:`time_all` on the Go2's states, and the contact QP's own phases (``phase_us``) of each timed call.
-
-    The phases are read after the timed call, outside it.
-    """
-    names = list(controllers)
-    n = len(log.t)
-    times: dict[str, list[int]] = {name: [] for name in names}
-    phases: dict[str, list[float]] = {}
-    orders = call_orders(names, n, order)
-    for _ in range(passes):
-        for c in controllers.values():
-            if hasattr(c, "reset"):
-                c.reset()
-                c.start(log.q[0], log.qd[0])
-        for k in range(n):
-            q, v, t = log.q[k], log.qd[k], float(log.t[k])
-            for name in orders[k]:
-                c = controllers[name]
-                start = time.perf_counter_ns()
-                c(q, v, t)
-                elapsed = time.perf_counter_ns() - start
-                if k >= WARMUP:
-                    times[name].append(elapsed)
-                    if name == wbc_name:
-                        for key, us in c.phase_us.items():
-                            phases.setdefault(key, []).append(us)
-    return {name: np.array(v) * 1e-3 for name, v in times.items()}, {k: np.array(v) for k, v in phases.items()}
-
-
 def main_go2(args: Any, argv: list[str] | None) -> int:
     """``--problem go2-stand``: PlaCo beside wbc's contact QP and the closed form on a pushed Go2's recorded states."""
     import importlib.metadata
@@ -643,7 +622,7 @@ def main_go2(args: Any, argv: list[str] | None) -> int:
     timed = {name: controllers[name] for name in (placo_name, wbc_name, closed_name, placo_min)}
     print(f"timing {len(timed)} controllers on {len(log.t)} states, {args.passes} passes, interleaved ...",
           file=sys.stderr)
-    times, phases = time_go2(timed, log, args.passes, wbc_name, args.order)
+    times, phases = time_all(timed, log, log.q[0], log.qd[0], args.passes, args.order, phases_of=wbc_name)
     closed = float(np.median(times[closed_name]))
     placo = float(np.median(times[placo_name]))
     # The timed steps in time_all's order (each pass, the steps after the warm-up): which were wbc's closed form.
@@ -840,7 +819,7 @@ def main(argv: list[str] | None = None) -> int:
 
     print(f"timing {len(controllers)} controllers on {len(log.t)} states, {args.passes} passes, interleaved ...",
           file=sys.stderr)
-    times = time_all(controllers, log, q0, v0, args.passes, args.order)
+    times, _ = time_all(controllers, log, q0, v0, args.passes, args.order)
     jt = float(np.median(times["J^T law (jt)"]))
     rows = [
         {"controller": name, "p50_us": float(np.median(t)), "p99_us": float(np.percentile(t, 99)),

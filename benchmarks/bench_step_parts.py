@@ -1,13 +1,13 @@
 """The small costs inside one control step, each timed alone in a loop (medians, µs).
 
-What docs/performance.md's "fourth" and "fifth round" quote: Pinocchio's passes (``computeAllTerms`` against
-``computeJointJacobiansTimeVariation`` + ``crba`` + ``nonLinearEffects``), the frames' placements
-(all at once against one call per frame, with and without a ``.homogeneous`` copy), an attribute
-read of Pinocchio's data, the numpy checks of a state, the J^T law's call and numba's dispatch of
-calls with 9 and 19 array arguments (the compiled step's kernel takes 9) beside the Panda osc call, and the Go2 balance controller's whole call on one stance
-state (its compiled contact step). With ``NUMBA_NRT_STATS=1`` it also counts the numba allocations of
-one compiled osc step. Machine-dependent figures: compare them within one
-run. ::
+What docs/performance.md's "fourth" to "sixth round" quote: Pinocchio's passes (``computeAllTerms``
+against ``computeJointJacobiansTimeVariation`` + ``crba`` + ``nonLinearEffects``), the frames'
+placements (all at once against one call per frame, with and without a ``.homogeneous`` copy), an
+attribute read of Pinocchio's data, the numpy checks of a state, the J^T law's call and numba's
+dispatch of calls with 9 and 19 array arguments (the compiled step's kernel takes 9) beside the
+Panda osc call, and the Go2 balance controller's whole call on one stance state (its compiled
+contact step). With ``NUMBA_NRT_STATS=1`` it also counts the numba allocations of one compiled osc
+step. Machine-dependent figures: compare them within one run. ::
 
     python benchmarks/bench_step_parts.py [--repeats N]
 """

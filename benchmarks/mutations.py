@@ -110,7 +110,7 @@ MUTATIONS = [
     ),
     Mutation(
         "h-dropped-compiled", "wbc/kernels/assembly.py",
-        "                tau[i] = acc + h[i]\n", "                tau[i] = acc\n",
+        "                tau[i] += h[i]\n", "                tau[i] += 0.0\n",
         (CLOSED_FORM_OSC, CLOSED_FORM_IMPEDANCE, COMPILED), (*SCENARIOS,),
         "the bias h (gravity, Coriolis) left out of the compiled step's torque (assemble_step)",
     ),

@@ -61,3 +61,24 @@ def test_go2_urdf_adds_one_massless_frame_per_contact():
         c.bind(robot.pin_model)
         expected, _ = c.point(robot.pin_model, ref)
         assert np.allclose(data.oMf[model.getFrameId(f"{c.name}_contact")].translation, expected, atol=1e-12)
+
+
+def test_the_shuffled_order_gives_each_controller_every_predecessor():
+    """Each step calls every controller once; shuffled, each follows each other about as often, rotating, not."""
+    from collections import Counter
+
+    bench_peers = _load()
+    names = ["placo", "osc", "osc-numpy", "jt"]
+
+    def predecessors(order):
+        orders = bench_peers.call_orders(names, 4000, order)
+        assert all(sorted(step) == sorted(names) for step in orders)
+        calls = [name for step in orders for name in step]
+        return Counter((a, b) for a, b in zip(calls, calls[1:]) if a != b)
+
+    shuffled = predecessors("shuffled")
+    assert len(shuffled) == len(names) * (len(names) - 1)
+    assert max(shuffled.values()) < 1.3 * min(shuffled.values())
+    rotating = predecessors("rotating")  # the bias the shuffle removes: some pairs never, some three times as often
+    assert len(rotating) < len(names) * (len(names) - 1)
+    assert max(rotating.values()) > 2.0 * min(rotating.values())

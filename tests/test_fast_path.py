@@ -281,6 +281,7 @@ def test_a_read_only_state_reuses_the_compiled_kernel(robot):
     # the caller's writable, contiguous arrays are passed as they are, and not written
     q, v = robot.home.copy(), np.full(robot.nv, 0.1)
     tau = controller(q, v, 0.003)
+    assert controller.compiled_step.q_in is q and controller.compiled_step.v_in is v
     np.testing.assert_array_equal(q, robot.home)
     np.testing.assert_array_equal(v, np.full(robot.nv, 0.1))
     twin = osc_controller(robot, Circle(), 1500.0)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from wbc import _kernels
+from wbc.kernels import hierarchy
 from wbc.limits import JointPositionLimit
 from wbc.solve import LevelQP
 from wbc.tasks import critical_damping
@@ -159,7 +160,7 @@ def test_equality_qp_matches_the_kkt_system(rng, m_eq):
     inactive = 0
     for _ in range(30):
         qp = random_level_qp(rng, m_eq)
-        x, ok = _kernels.equality_qp(qp.H, qp.c, qp.E, qp.d, qp.C, qp.lower, qp.upper, qp.lb, qp.ub)
+        x, ok = hierarchy.equality_qp(qp.H, qp.c, qp.E, qp.d, qp.C, qp.lower, qp.upper, qp.lb, qp.ub)
         x_ref = reference_equality_qp(qp)
         np.testing.assert_allclose(x, x_ref, rtol=1e-9, atol=1e-9 * max(1.0, np.abs(x_ref).max()))
         assert ok == (qp.reference_violation(x_ref) <= 1e-9 * max(1.0, np.abs(x_ref).max())), (
@@ -173,7 +174,7 @@ def test_equality_qp_refuses_conflicting_rows(rng):
     qp = random_level_qp(rng, 3)
     E = np.vstack([qp.E, qp.E])  # the same rows twice, with other targets: no solution
     d = np.concatenate([qp.d, qp.d + 1.0])
-    _, ok = _kernels.equality_qp(qp.H, qp.c, E, d, qp.C, qp.lower * 1e9, qp.upper * 1e9, qp.lb * 1e9, qp.ub * 1e9)
+    _, ok = hierarchy.equality_qp(qp.H, qp.c, E, d, qp.C, qp.lower * 1e9, qp.upper * 1e9, qp.lb * 1e9, qp.ub * 1e9)
     assert not ok
 
 

@@ -15,6 +15,8 @@ import math
 import numpy as np
 from numba import njit
 
+from wbc.kernels.linalg import mv_into
+
 _JACOBI_SWEEPS = 50
 
 
@@ -149,16 +151,6 @@ def osc_terms(
 
 
 @njit(cache=True)
-def _matvec_into(A: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
-    """``out = A @ x`` (``out`` must not be ``x``)."""
-    for i in range(A.shape[0]):
-        acc = 0.0
-        for j in range(A.shape[1]):
-            acc += A[i, j] * x[j]
-        out[i] = acc
-
-
-@njit(cache=True)
 def osc_terms_into(
     J: np.ndarray, Jdv: np.ndarray, Minv: np.ndarray, e: np.ndarray, ed: np.ndarray,
     xdd: np.ndarray, K: np.ndarray, zeta: float, D_fixed: np.ndarray, b: np.ndarray, F: np.ndarray,
@@ -187,7 +179,7 @@ def osc_terms_into(
             f[i] = math.sqrt(1.0 / w[i])
         _spectral_into(V, f, half)  # Lambda^(1/2)
         if isotropic:
-            _matvec_into(half, ed, Ded)
+            mv_into(half, ed, Ded)
             gain = 2.0 * zeta * math.sqrt(K[0])
             for i in range(k):
                 Ded[i] = gain * Ded[i]
@@ -209,12 +201,12 @@ def osc_terms_into(
             for i in range(k):
                 s[i] = 2.0 * zeta * math.sqrt(max(s[i], 0.0))
             _spectral_into(U, s, Kt)  # the inner square root, in Kt's place
-            _matvec_into(half, ed, t1)
-            _matvec_into(Kt, t1, t2)
-            _matvec_into(half, t2, Ded)
+            mv_into(half, ed, t1)
+            mv_into(Kt, t1, t2)
+            mv_into(half, t2, Ded)
     for i in range(k):
         F[i] = K[i] * e[i] + Ded[i]
-    _matvec_into(Li, F, t1)
+    mv_into(Li, F, t1)
     for i in range(k):
         b[i] = xdd[i] + t1[i] - Jdv[i]
 
@@ -250,7 +242,7 @@ def impedance_terms_into(
         for i in range(k):
             acc += J[i, j] * F[i]
         tau[j] = acc
-    _matvec_into(JMinv, tau, b)
+    mv_into(JMinv, tau, b)
 
 
 @njit(cache=True)
@@ -422,14 +414,6 @@ def _mass_matrix_into(
 
 
 @njit(cache=True)
-def frame_velocity(J: np.ndarray, v: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
-    """Return ``J @ v``. Reference: the numpy product."""
-    out = np.empty(J.shape[0])
-    _matvec_into(J, v, out)
-    return out
-
-
-@njit(cache=True)
 def null_projector(A: np.ndarray, rcond: float) -> np.ndarray:  # pragma: no cover - compiled
     r"""Return :math:`I - A^+ A`, the projector onto the null space of ``A`` (``(k, n)``).
 
@@ -524,19 +508,12 @@ def pack_daqp(
 
 
 @njit(cache=True)
-def _cholesky(A: np.ndarray) -> tuple[np.ndarray, bool]:  # pragma: no cover - compiled
-    """Lower Cholesky factor of a symmetric matrix, and whether it is safely positive definite.
-
-    A pivot below ``1e-12`` of the largest diagonal entry counts as singular.
-    """
-    n = A.shape[0]
-    L = np.empty((n, n))
-    return L, _cholesky_into(A, L)
-
-
-@njit(cache=True)
 def _cholesky_into(A: np.ndarray, L: np.ndarray) -> bool:  # pragma: no cover - compiled
-    """:func:`_cholesky` into a given ``L``; ``False`` (``L`` partial) when not safely positive definite."""
+    """The lower Cholesky factor of the symmetric ``A`` into ``L``, and whether ``A`` is safely positive definite.
+
+    A pivot below ``1e-12`` of the largest diagonal entry counts as singular
+    (``False``, ``L`` partial).
+    """
     n = A.shape[0]
     for i in range(n):
         for j in range(n):
@@ -560,14 +537,6 @@ def _cholesky_into(A: np.ndarray, L: np.ndarray) -> bool:  # pragma: no cover - 
 
 
 @njit(cache=True)
-def _cho_solve(L: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
-    """Solve ``L L^T x = b`` (``b`` of shape ``(n,)``)."""
-    x = np.empty(L.shape[0])
-    cho_solve_into(L, b, x)
-    return x
-
-
-@njit(cache=True)
 def cho_solve_into(L: np.ndarray, b: np.ndarray, x: np.ndarray) -> None:  # pragma: no cover - compiled
     """Solve ``L L^T x = b`` into ``x`` (which may be ``b``): forward, then backward substitution, in place."""
     n = L.shape[0]
@@ -581,75 +550,6 @@ def cho_solve_into(L: np.ndarray, b: np.ndarray, x: np.ndarray) -> None:  # prag
         for k in range(i + 1, n):
             acc -= L[k, i] * x[k]
         x[i] = acc / L[i, i]
-
-
-@njit(cache=True)
-def equality_qp(
-    H: np.ndarray, c: np.ndarray, E: np.ndarray, d: np.ndarray, C: np.ndarray, lower: np.ndarray,
-    upper: np.ndarray, lb: np.ndarray, ub: np.ndarray,
-) -> tuple[np.ndarray, bool]:  # pragma: no cover - compiled
-    r"""Minimiser of :math:`\tfrac12 x^THx + c^Tx` s.t. :math:`Ex = d`, and whether it meets every inequality.
-
-    By the KKT system (Cholesky of :math:`H` and of the Schur complement
-    :math:`EH^{-1}E^T`): :math:`x = x_0 - H^{-1}E^T\lambda`, :math:`x_0 = -H^{-1}c`,
-    :math:`(EH^{-1}E^T)\lambda = Ex_0 - d`. When :math:`x` also satisfies
-    :math:`l \le Cx \le u` and :math:`lb \le x \le ub` it is the optimum of the
-    QP with those inequalities too (none is active). ``False`` when it does
-    not, when :math:`H` or the Schur complement is not positive definite
-    (redundant or conflicting equality rows), or when :math:`Ex = d` is off
-    by more than ``1e-9 (1 + |d|)``.
-    Reference: :func:`wbc.solve.reference_equality_qp` (``numpy.linalg.solve``).
-    """
-    n = H.shape[0]
-    m = E.shape[0]
-    L, ok = _cholesky(H)
-    if not ok:
-        return np.zeros(n), False
-    neg_c = np.empty(n)
-    for i in range(n):
-        neg_c[i] = -c[i]
-    x = _cho_solve(L, neg_c)
-    if m > 0:
-        Y = np.empty((n, m))  # H^-1 E^T
-        for r in range(m):
-            Y[:, r] = _cho_solve(L, E[r].copy())
-        S = np.empty((m, m))
-        rhs = np.empty(m)
-        for i in range(m):
-            acc = -d[i]
-            for k in range(n):
-                acc += E[i, k] * x[k]
-            rhs[i] = acc
-            for j in range(m):
-                acc = 0.0
-                for k in range(n):
-                    acc += E[i, k] * Y[k, j]
-                S[i, j] = acc
-        Ls, ok = _cholesky(S)
-        if not ok:
-            return x, False
-        lam = _cho_solve(Ls, rhs)
-        for k in range(n):
-            acc = 0.0
-            for j in range(m):
-                acc += Y[k, j] * lam[j]
-            x[k] -= acc
-        for i in range(m):
-            acc = -d[i]
-            for k in range(n):
-                acc += E[i, k] * x[k]
-            if not abs(acc) <= 1e-9 * (1.0 + abs(d[i])):
-                return x, False
-    for i in range(n):
-        if not lb[i] <= x[i] <= ub[i]:
-            return x, False
-    for r in range(C.shape[0]):
-        acc = 0.0
-        for k in range(n):
-            acc += C[r, k] * x[k]
-        if not lower[r] <= acc <= upper[r]:
-            return x, False
-    return x, True
 
 
 @njit(cache=True)
@@ -681,27 +581,9 @@ def joint_torque_terms_into(
         neg_tau0[i] = -damping[i] * v[i]
         if stiffness.shape[0] == n:
             neg_tau0[i] += stiffness[i] * (target[i] - q[i])
-    _matvec_into(M_inv, neg_tau0, b)  # tau0 is held in neg_tau0 until here
+    mv_into(M_inv, neg_tau0, b)  # tau0 is held in neg_tau0 until here
     for i in range(n):
         neg_tau0[i] = -neg_tau0[i]
-
-
-@njit(cache=True)
-def _reachable(
-    M_inv: np.ndarray, h: np.ndarray, previous: np.ndarray, rate: np.ndarray, dt: float, share: float
-) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
-    """Reference: :func:`wbc.limits.limit.reachable_accelerations`."""
-    n = h.shape[0]
-    low = np.empty(n)
-    high = np.empty(n)
-    for i in range(n):
-        a0 = 0.0
-        for j in range(n):
-            a0 += M_inv[i, j] * (previous[j] - h[j])
-        reach = share * rate[i] * dt * M_inv[i, i]
-        low[i] = a0 - reach
-        high[i] = a0 + reach
-    return low, high
 
 
 @njit(cache=True)
@@ -709,7 +591,10 @@ def _within_reach(
     lb: np.ndarray, ub: np.ndarray, M_inv: np.ndarray, h: np.ndarray, previous: np.ndarray,
     rate: np.ndarray, dt: float, share: float,
 ) -> None:  # pragma: no cover - compiled
-    """Loosen ``(lb, ub)`` in place so that neither asks for more than the rate band reaches (:func:`_reachable`)."""
+    """Loosen ``(lb, ub)`` in place so that neither asks for more than the rate band reaches.
+
+    Reference: :func:`wbc.limits.limit.reachable_accelerations`.
+    """
     n = h.shape[0]
     for i in range(n):
         a0 = 0.0
@@ -795,28 +680,15 @@ def _rate_aware_velocity_bounds_into(
 def _band_at(
     i: int, tau_max: np.ndarray, previous: np.ndarray, rate: np.ndarray, dt: float, banded: bool
 ) -> tuple[float, float]:  # pragma: no cover - compiled
-    """Joint ``i``'s admissible torques: :func:`_torque_band` for one joint."""
+    """Joint ``i``'s admissible torques: the box, and if ``banded`` also ``previous +- rate dt``.
+
+    Reference: :meth:`wbc.limits.TorqueLimit.band`.
+    """
     low = -tau_max[i]
     high = tau_max[i]
     if banded:
         low = max(low, previous[i] - rate[i] * dt)
         high = min(high, previous[i] + rate[i] * dt)
-    return low, high
-
-
-@njit(cache=True)
-def _torque_band(
-    tau_max: np.ndarray, previous: np.ndarray, rate: np.ndarray, dt: float, banded: bool
-) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
-    """The admissible torques: the box, and if ``banded`` also ``previous +- rate dt``.
-
-    Reference: :meth:`wbc.limits.TorqueLimit.band`.
-    """
-    n = tau_max.shape[0]
-    low = np.empty(n)
-    high = np.empty(n)
-    for i in range(n):
-        low[i], high[i] = _band_at(i, tau_max, previous, rate, dt, banded)
     return low, high
 
 

@@ -30,7 +30,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbc.contacts import Contact, PointContact, SoleContact
-from wbc.kernels import cached_on_disk
+from wbc.kernels import cached_on_disk, kernel_state
 from wbc.kernels import contact as kernel
 from wbc.kernels.assembly import frame_placements, frame_poses
 from wbc.kernels.contact import (
@@ -372,10 +372,7 @@ class CompiledContactQP:
             # The frames' poses from their joints' in one compiled call, where updateFramePlacements costs
             # 1.7-2.0 µs for the Go2's 63 frames and the G1's 79, and one call per frame 0.7 µs each.
             frame_poses(*self._poses, self.frames, self.nv)
-            if q.flags.writeable and v.flags.writeable:  # numba compiles once per array type: writable ones
-                self.q_in, self.v_in = q, v
-            else:
-                self.q_in, self.v_in = q.copy(), v.copy()
+            self.q_in, self.v_in = kernel_state(q, v)
             self.dynamics_us = (time.perf_counter_ns() - start) * 1e-3
         Jcom, M_raw, h, Jw, dJw = self._views
         self.mode[M_RELAXED] = 1 if relaxed else 0

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from wbc.kernels import assembly, cached_on_disk
+from wbc.kernels import assembly, cached_on_disk, kernel_state
 from wbc.kernels.assembly import CLOSED_FORM, CONTRADICT, NOT_FINITE, SOLVE, frame_placements, frame_poses
 from wbc.kernels.assembly import (
     L_A, L_B, L_C, L_C_LEVEL, L_H, L_LB, L_LOWER, L_M, L_MINV, L_TAU, L_UB, L_UPPER, L_WRENCH, L_X, M_BOX,
@@ -244,7 +244,6 @@ class CompiledStack:
         self.v_in = np.zeros(n)
         self.steps = 0
         self.declined = 0
-        self._tried: bool | None = None  # what mode[M_TRY] says (None: not yet written)
         announce_first_compile()
 
     @classmethod
@@ -299,16 +298,8 @@ class CompiledStack:
             self.write_task_inputs(t)
         for task, out in self.python_targets:
             task.compiled_targets(t, out)
-        if try_closed_form is not self._tried:
-            self._tried = try_closed_form
-            self.mode[M_TRY] = 1 if try_closed_form else 0
-        # numba compiles a kernel once per array type, and a read-only or strided array (a robot's home, a
-        # column of a log) is another type, which would cost a second compile of every kernel: those are copied.
-        q_flags, v_flags = q.flags, v.flags
-        if q_flags.writeable and v_flags.writeable and q_flags.c_contiguous and v_flags.c_contiguous:
-            self.q_in, self.v_in = q, v
-        else:
-            self.q_in, self.v_in = q.copy(), v.copy()
+        self.mode[M_TRY] = 1 if try_closed_form else 0
+        self.q_in, self.v_in = kernel_state(q, v)
         code = assembly.assemble_step(self.plan, self.store, self.q_in, self.v_in, self._M_raw, self._h, self.joint_J,
                                       self.joint_dJ, t)
         if code == assembly.CLOSED_FORM:

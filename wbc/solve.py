@@ -453,7 +453,7 @@ def reference_closed_form_hierarchy(
 def reference_equality_qp(qp: LevelQP) -> np.ndarray:
     r"""Minimiser of ``qp``'s objective under its equalities alone, with numpy (KKT system).
 
-    The reference of the compiled :func:`wbc._kernels.equality_qp`.
+    The reference of the compiled :func:`wbc.kernels.hierarchy.equality_qp`.
     """
     n, m = qp.H.shape[0], qp.E.shape[0]
     K = np.block([[qp.H, qp.E.T], [qp.E, np.zeros((m, m))]])

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 
 def cached_on_disk(kernel: Any) -> bool:
     """Whether numba's on-disk cache holds a compiled version of ``kernel`` (an ``@njit(cache=True)`` function).
@@ -30,3 +32,17 @@ def cached_on_disk(kernel: Any) -> bool:
     place = Path(custom) if custom else Path(module.__file__).resolve().parent / "__pycache__"
     stem = function.__module__.rsplit(".", 1)[-1]
     return place.is_dir() and any(place.rglob(f"{stem}.{function.__name__}-*.nbi"))
+
+
+def kernel_state(q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(q, v)`` as the compiled steps pass them to their kernels: the caller's arrays, or copies.
+
+    numba compiles a kernel once per array type, and a read-only or strided
+    array (a robot's home, a column of a log) is another type, which would cost
+    a second compile of every kernel: those are copied; writable contiguous
+    ones are passed as they are (the kernels do not write them).
+    """
+    q_flags, v_flags = q.flags, v.flags
+    if q_flags.writeable and v_flags.writeable and q_flags.c_contiguous and v_flags.c_contiguous:
+        return q, v
+    return q.copy(), v.copy()

@@ -53,6 +53,7 @@ from wbc._kernels import (
 from wbc.kernels.hierarchy import (
     RANK_RCOND, closed_form_into, closed_form_work, needing_objectives, null_projector_from, prefix_decomposition_into,
 )
+from wbc.kernels.linalg import mm_into, mmt_into, mv_into
 from wbc.kernels.reference import evaluate
 from wbc.kernels.rotation import log3
 from wbc.limits.limit import JERK_SHARE
@@ -147,12 +148,7 @@ def _level_objective(k: int, tasks_i: np.ndarray, levels_i: np.ndarray, params: 
             J = A[row:row + dim]
             W = lam[t]
             WA = work[: dim * n].reshape((dim, n))
-            for i in range(dim):  # W A, W symmetric (dim x dim)
-                for j in range(n):
-                    acc = 0.0
-                    for p2 in range(dim):
-                        acc += W[i, p2] * J[p2, j]
-                    WA[i, j] = acc
+            mm_into(W[:dim, :dim], J, WA)
             for i in range(n):  # + w A^T W A
                 for j in range(n):
                     acc = 0.0
@@ -429,16 +425,8 @@ def assemble(
         err = work[30:39].reshape((3, 3))
         e_R = work[39:42]
         terms = work[48:]
-        for r in range(dim):  # this task's rows of J̇ v
-            acc = 0.0
-            for j in range(n):
-                acc += dJ6[row0 + r, j] * v[j]
-            jdv[r] = acc
-        for r in range(6):
-            acc = 0.0
-            for j in range(n):
-                acc += J6[r, j] * v[j]
-            vel[r] = acc
+        mv_into(dJ6[row0:row0 + dim], v, jdv[:dim])  # this task's rows of J̇ v
+        mv_into(J6, v, vel)
         k = 0
         if row0 == 0:
             for i in range(3):
@@ -448,9 +436,7 @@ def assemble(
             k = 3
         if row0 + dim == 6:
             R_d = params[p + 10:p + 19].reshape((3, 3))
-            for i in range(3):  # R_d R^T
-                for j in range(3):
-                    err[i, j] = R_d[i, 0] * pose[j, 0] + R_d[i, 1] * pose[j, 1] + R_d[i, 2] * pose[j, 2]
+            mmt_into(R_d, pose[:3, :3], err)  # R_d R^T
             log3(err, e_R)
             for i in range(3):
                 e[k + i] = e_R[i]
@@ -519,11 +505,9 @@ def assemble(
                                     work[n:])
         if inactive:
             x_out[:] = x
+            mv_into(M, x, tau)
             for i in range(n):
-                acc = 0.0
-                for j in range(n):
-                    acc += M[i, j] * x[j]
-                tau[i] = acc + h[i]
+                tau[i] += h[i]
             clip = mode[M_CLIP]
             if clip == 2:
                 p = limits_i[mode[M_TORQUE], 1]
@@ -531,13 +515,9 @@ def assemble(
                 banded = params[p + 2 * n] == 1.0 and params[p + 3 * n + 1] == 1.0
                 prev = params[p + 2 * n + 1:p + 3 * n + 1]
                 clip_to_band_in_place(tau, tau_max, prev if banded else tau, rate if banded else tau_max, dt, banded)
-            elif clip == 1:
+            elif clip == 1:  # the box alone: the band without its rate
                 box = params[mode[M_BOX]:mode[M_BOX] + n]
-                for i in range(n):  # NaN stays NaN, as through np.maximum and np.minimum
-                    if tau[i] < -box[i]:
-                        tau[i] = -box[i]
-                    if tau[i] > box[i]:
-                        tau[i] = box[i]
+                clip_to_band_in_place(tau, box, tau, box, dt, False)
             commanded(limits_i, params, n, tau)
             return CLOSED_FORM
     no_w, no_U = work[:0], work[:0].reshape((0, 0))

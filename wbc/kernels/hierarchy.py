@@ -10,7 +10,7 @@ level's minimiser is the answer. When every point taken meets every limit
 (``lb <= x <= ub``, ``lower <= C x <= upper``), no inequality is active and
 this is the lexicographic optimum the level-by-level solve finds; otherwise
 ``ok`` is ``False`` and the solver runs. With two levels of full row rank
-this is the equality-first KKT point of :func:`wbc._kernels.equality_qp`.
+this is the equality-first KKT point of :func:`equality_qp`.
 
 Reference: :func:`wbc.solve.reference_closed_form_hierarchy` (numpy SVD and
 ``numpy.linalg.solve`` on the KKT blocks).
@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 
 from wbc._kernels import _cholesky_into, cho_solve_into, sym_eig
-from wbc.kernels.linalg import mmt, mmt_into, mtm, mtv
+from wbc.kernels.linalg import mmt, mmt_into, mtm, mtv, mv_into
 
 #: Rows count as independent while their smallest singular value exceeds this share of the largest.
 RANK_RCOND = 1e-7
@@ -196,24 +196,37 @@ def kkt_into(H: np.ndarray, c: np.ndarray, E: np.ndarray, d: np.ndarray, x: np.n
     mmt_into(E, Yt, S)  # E H^-1 E^T
     if not _cholesky_into(S, Ls):
         return False
+    mv_into(E, x, lam)
     for i in range(m):
-        acc = 0.0
-        for j in range(n):
-            acc += E[i, j] * x[j]
-        lam[i] = acc - d[i]
+        lam[i] -= d[i]
     cho_solve_into(Ls, lam, lam)
     for i in range(n):
         acc = 0.0
         for j in range(m):
             acc += Yt[j, i] * lam[j]
         x[i] = x[i] - acc
+    mv_into(E, x, lam)  # the equalities' residual, in lam's place
     for i in range(m):
-        acc = 0.0
-        for j in range(n):
-            acc += E[i, j] * x[j]
-        if not abs(acc - d[i]) <= 1e-9 * (1.0 + abs(d[i])):
+        if not abs(lam[i] - d[i]) <= 1e-9 * (1.0 + abs(d[i])):
             return False
     return True
+
+
+@njit(cache=True)
+def equality_qp(
+    H: np.ndarray, c: np.ndarray, E: np.ndarray, d: np.ndarray, C: np.ndarray, lower: np.ndarray,
+    upper: np.ndarray, lb: np.ndarray, ub: np.ndarray,
+) -> tuple[np.ndarray, bool]:  # pragma: no cover - compiled
+    r"""Minimiser of :math:`\tfrac12 x^THx + c^Tx` s.t. :math:`Ex = d`, and whether it meets every inequality.
+
+    :func:`kkt`'s point; when it also satisfies :math:`l \le Cx \le u` and
+    :math:`lb \le x \le ub` (:func:`within`) it is the optimum of the QP with
+    those inequalities too (none is active). ``False`` when it does not, or
+    when :func:`kkt` refuses the equalities (redundant or conflicting rows).
+    Reference: :func:`wbc.solve.reference_equality_qp` (``numpy.linalg.solve``).
+    """
+    x, ok = kkt(H, c, E, d)
+    return x, ok and within(x, C, lower, upper, lb, ub)
 
 
 @njit(cache=True)
@@ -402,11 +415,7 @@ def closed_form_into(
         if not last:
             exact = not deficient  # E then holds A's rows down to this level, whose rank may be known
             E[m:m + r1 - r0] = A[r0:r1]
-            for i in range(r1 - r0):
-                acc = 0.0
-                for j in range(n):
-                    acc += A[r0 + i, j] * x[j]
-                d[m + i] = acc
+            mv_into(A[r0:r1], x, d[m:m + r1 - r0])
             m += r1 - r0
             deficient = full[k] == 0 if exact and full[k] >= 0 else not full_row_rank(E[:m], rcond)
     return True

@@ -14,15 +14,22 @@ from numba import njit
 @njit(cache=True)
 def mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
     """Return ``A @ B``."""
+    out = np.empty((A.shape[0], B.shape[1]))
+    mm_into(A, B, out)
+    return out
+
+
+@njit(cache=True)
+def mm_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """``out = A @ B`` (``out`` apart from ``A`` and ``B``)."""
     n, k = A.shape
     m = B.shape[1]
-    out = np.zeros((n, m))
+    out[:, :] = 0.0
     for i in range(n):
         for p in range(k):
             a = A[i, p]
             for j in range(m):
                 out[i, j] += a * B[p, j]
-    return out
 
 
 @njit(cache=True)
@@ -64,12 +71,18 @@ def mtm(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # pragma: no cover - compi
 def mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
     """Return ``A @ x``."""
     out = np.empty(A.shape[0])
+    mv_into(A, x, out)
+    return out
+
+
+@njit(cache=True)
+def mv_into(A: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """``out = A @ x`` (``out`` apart from ``x``)."""
     for i in range(A.shape[0]):
         acc = 0.0
         for j in range(A.shape[1]):
             acc += A[i, j] * x[j]
         out[i] = acc
-    return out
 
 
 @njit(cache=True)
