@@ -210,6 +210,17 @@ def test_it_serves_every_stack_of_the_shipped_tasks_and_limits_and_nothing_else(
     assert QPController(foreign).compiled_step is None
 
 
+def test_a_pinocchio_with_other_pose_layout_takes_the_reference_path(robot, monkeypatch):
+    """Without the one view of the joints' poses the kernel reads, no compiled step: the reference path, same torque."""
+    circle = Circle()
+    q, v = robot.home + 0.05, np.full(robot.nv, 0.1)
+    want = osc_controller(robot, circle)(q, v, 0.0)
+    monkeypatch.setattr(compiled_stack, "joint_pose_table", lambda model, data: None)
+    controller = osc_controller(robot, circle)
+    assert controller.compiled_step is None
+    np.testing.assert_allclose(controller(q, v, 0.0), want, rtol=0, atol=1e-9)
+
+
 def test_limits_changed_after_the_build_are_laid_out_again(robot, rng):
     ee = robot.frame(robot.ee_frame)
     q, v = robot.home, np.zeros(robot.nv)

@@ -257,13 +257,13 @@ def test_the_kernels_frame_poses_are_pinocchios_placements(robot_name):
     import pinocchio as pin
 
     import wbc
-    from wbc.kernels.assembly import frame_placements, frame_poses
+    from wbc.kernels.assembly import frame_placements, frame_poses, joint_pose_table
 
     robot = wbc.panda() if robot_name == "panda" else wbc.robots.go2()
     model = robot.pin_model
     data = model.createData()
     frame_ids = tuple(range(model.nframes))
-    poses = frame_placements(model, frame_ids, data)  # views taken once, before any pass
+    poses = (joint_pose_table(model, data), *frame_placements(model, frame_ids))  # the view taken once, before any pass
     n = model.nv
     frames = np.zeros((len(frame_ids), 12 * n + 16))
     rng = np.random.default_rng(3)
@@ -273,3 +273,21 @@ def test_the_kernels_frame_poses_are_pinocchios_placements(robot_name):
         for s, fid in enumerate(frame_ids):
             want = pin.updateFramePlacement(model, data, fid).homogeneous
             np.testing.assert_allclose(frames[s, 12 * n :].reshape(4, 4), want, rtol=0, atol=1e-14)
+
+
+def test_the_joint_pose_table_refuses_poses_not_laid_out_as_pinocchios_data():
+    """The one view of data.oMi is built only on Pinocchio's contiguous layout: separate SE3 objects give None."""
+    import types
+
+    import pinocchio as pin
+
+    import wbc
+    from wbc.kernels.assembly import joint_pose_table
+
+    model = wbc.panda().pin_model
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.randomConfiguration(model))
+    table = joint_pose_table(model, data)
+    assert table is not None and table.shape == (model.njoints, 12)
+    scattered = types.SimpleNamespace(oMi=[pin.SE3(pose) for pose in data.oMi])
+    assert joint_pose_table(model, scattered) is None

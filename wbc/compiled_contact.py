@@ -32,7 +32,7 @@ import pinocchio as pin
 from wbc.contacts import Contact, PointContact, SoleContact
 from wbc.kernels import cached_on_disk, kernel_state
 from wbc.kernels import contact as kernel
-from wbc.kernels.assembly import frame_placements, frame_poses
+from wbc.kernels.assembly import frame_placements, frame_poses, joint_pose_table
 from wbc.kernels.contact import (
     CLOSED_FORM,
     COM,
@@ -120,6 +120,8 @@ def why_not_compiled(robot: FloatingBaseRobot, tasks: Sequence[Task], contacts: 
     for contact in contacts:
         if type(contact) not in (Contact, PointContact, SoleContact):
             return f"{type(contact).__name__} is not a shipped contact"
+    if joint_pose_table(robot.pin_model, robot.pin_model.createData()) is None:
+        return "this Pinocchio lays out its joints' poses (data.oMi) otherwise"
     return ""
 
 
@@ -236,9 +238,9 @@ class CompiledContactQP:
         self.n_ineq = n_ineq
         self.frame_ids = tuple(frames)
         self.frames = np.zeros((max(len(frames), 1), 12 * nv + 16))
-        # Views of each frame's parent joint's pose in Pinocchio's data (oMi), and the frame's placement on it:
-        # wbc.kernels.assembly.frame_poses makes the frames' poses from them.
-        self._poses = frame_placements(self.model, self.frame_ids, self.data)
+        # A view of the joints' poses in Pinocchio's data (oMi), each frame's parent joint and its placement on it:
+        # wbc.kernels.assembly.frame_poses makes the frames' poses from them. plan() checked that the view exists.
+        self._poses = (joint_pose_table(self.model, self.data), *frame_placements(self.model, self.frame_ids))
         self.masks = np.zeros((len(frames), nv), dtype=np.int64)
         model = self.model
         for s, fid in enumerate(frames):

@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbc.kernels import assembly, cached_on_disk, kernel_state
-from wbc.kernels.assembly import CLOSED_FORM, CONTRADICT, NOT_FINITE, SOLVE, frame_placements, frame_poses
+from wbc.kernels.assembly import CLOSED_FORM, CONTRADICT, NOT_FINITE, SOLVE, frame_placements, joint_pose_table
 from wbc.kernels.assembly import (
     L_A, L_B, L_C, L_C_LEVEL, L_H, L_LB, L_LOWER, L_M, L_MINV, L_TAU, L_UB, L_UPPER, L_WRENCH, L_X, M_BOX,
     M_CLIP, M_TORQUE, M_TRY,
@@ -152,7 +152,10 @@ class CompiledStack:
         tables = [np.array(tasks_i, dtype=np.int64).reshape(-1, 7), np.array(levels_i, dtype=np.int64).reshape(-1, 4),
                   np.array(limits_i, dtype=np.int64).reshape(-1, 3)]
         header = [n_tasks, n_levels, len(limits_i), n_frames, p, int(offsets[-1])]
-        self.plan = np.concatenate([header, *(table.ravel() for table in tables), offsets[:-1],
+        # Each frame's parent joint and its placement on it: the kernel makes the frames' poses from the joints'
+        # (assembly.frame_poses, on a view of Pinocchio's data.oMi, self.joint_poses).
+        frame_joints, placements = frame_placements(self.model, self.frame_ids)
+        self.plan = np.concatenate([header, *(table.ravel() for table in tables), frame_joints, offsets[:-1],
                                     np.zeros(assembly.N_MODE)]).astype(np.int64)
         o = assembly.PLAN_HEADER
         views = []
@@ -160,10 +163,12 @@ class CompiledStack:
             views.append(self.plan[o : o + table.size].reshape(table.shape))
             o += table.size
         self.tasks_i, self.levels_i, self.limits_i = views
+        self.frame_joints = self.plan[o : o + n_frames]
+        o += n_frames
         self.layout = self.plan[o : o + assembly.N_LAYOUT]
         self.mode = self.plan[o + assembly.N_LAYOUT :]
         slots = max(n_frames, 1)
-        self.store = np.zeros(p + assembly.STORE_CONSTANTS + slots * width + n_frames * n + int(offsets[-1]))
+        self.store = np.zeros(p + assembly.STORE_CONSTANTS + slots * width + n_frames * (n + 12) + int(offsets[-1]))
         self.params = self.store[:p]
         self.params[box:box + n] = robot.limits.tau_max
         self.store[p : p + assembly.STORE_CONSTANTS] = (self.dt, REGULARIZATION, NULL_SPACE_RCOND)
@@ -180,6 +185,9 @@ class CompiledStack:
         #: Pinocchio's joint Jacobians, :func:`wbc.kernels.assembly.frame_jacobians`).
         self.supports = self.store[o : o + n_frames * n].reshape(n_frames, n)
         o += n_frames * n
+        self.placements = self.store[o : o + n_frames * 12].reshape(n_frames, 12)
+        self.placements[:] = placements
+        o += n_frames * 12
         self.ws = self.store[o:]
         torque = next((i for i, s in enumerate(lspecs) if s.kind == TORQUE), -1)
         self.mode[M_CLIP] = 0 if not lspecs else (2 if torque >= 0 else 1)
@@ -190,11 +198,11 @@ class CompiledStack:
                 if joint > 0:
                     first = self.model.joints[joint].idx_v
                     self.supports[i, first : first + self.model.joints[joint].nv] = 1.0
-        # Views of Pinocchio's joint Jacobians (column-major, updated in place by each pass), of M, h and of each
-        # frame's parent joint's pose (frame_poses makes the frames' poses from them).
+        # Views of Pinocchio's joint Jacobians (column-major, updated in place by each pass), of M, h and of the
+        # joints' poses (the kernel makes the frames' from them). plan() checked that the poses' view exists.
         self.joint_J, self.joint_dJ = data.J, data.dJ
         self._M_raw, self._h = data.M, data.nle
-        self._poses = frame_placements(self.model, self.frame_ids, data)
+        self.joint_poses = joint_pose_table(self.model, data)
         # Views the solver and the controller read.
         ws, lay = self.ws, self.layout
         self.M = ws[lay[L_M] : lay[L_M] + n * n].reshape(n, n)
@@ -256,11 +264,18 @@ class CompiledStack:
             return None
         if any(limit.compiled_spec() is None for limit in limits):
             return None
+        if joint_pose_table(robot.pin_model, data) is None:
+            return None  # this Pinocchio lays out its joints' poses otherwise
         return cls(robot, levels, limits, data, dt)
 
     def write_task_inputs(self, t: float) -> None:
-        """Write every task's parameters (after an edit of some task, :attr:`wbc.tasks.Task.edits`)."""
+        """Write every task's parameters (after an edit of some task, :attr:`wbc.tasks.Task.edits`).
+
+        A task without a target takes its frame's orientation this step: the
+        frames' poses are made here first (the kernel makes them again, the same).
+        """
         self.edits = Task.edits
+        assembly.frame_poses(self.joint_poses, self.frame_joints, self.placements, self.frames, self.n)
         for task, out, rotation in self.task_rows:
             task.compiled_inputs(t, rotation, out)
         self.python_targets = [(task, out) for task, out, _rotation in self.task_rows if task.targets_in_python]
@@ -288,11 +303,9 @@ class CompiledStack:
         # views of its joint's, data.oMi.
         # computeAllTerms is that pass with M (its upper triangle) and h: one call for three (5.7 µs on the Panda
         # against 7.0), read through views taken once (data.M, data.nle). The reference path
-        # (Robot.compute_state) makes the same pass, so both see the same M to the bit. The frames' poses come
-        # from their joints' in one compiled call, with no updateFramePlacement per frame.
+        # (Robot.compute_state) makes the same pass, so both see the same M to the bit. The kernel makes the
+        # frames' poses from their joints' itself, with no updateFramePlacement per frame.
         pin.computeAllTerms(model, data, q, v)
-        if self.frame_ids:
-            frame_poses(*self._poses, self.frames, self.n)
         dynamics_us = (clock() - start) * 1e-3
         if Task.edits != self.edits:
             self.write_task_inputs(t)
@@ -301,7 +314,7 @@ class CompiledStack:
         self.mode[M_TRY] = 1 if try_closed_form else 0
         self.q_in, self.v_in = kernel_state(q, v)
         code = assembly.assemble_step(self.plan, self.store, self.q_in, self.v_in, self._M_raw, self._h, self.joint_J,
-                                      self.joint_dJ, t)
+                                      self.joint_dJ, self.joint_poses, t)
         if code == assembly.CLOSED_FORM:
             self.steps += 1
         else:

@@ -189,52 +189,80 @@ def step_work(n: int, rows: int) -> int:  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def frame_poses(rotations: tuple, translations: tuple, placements: np.ndarray, frames: np.ndarray,
+def frame_poses(joint_poses: np.ndarray, joints: np.ndarray, placements: np.ndarray, frames: np.ndarray,
                 nv: int) -> None:  # pragma: no cover - compiled
     r"""Each frame slot's pose :math:`{}^oM_f = {}^oM_i\,{}^iM_f` into its row's last 16 floats (4 x 4, row-major).
 
-    ``rotations[s]`` and ``translations[s]`` are views of Pinocchio's
-    ``data.oMi[i].rotation`` and ``.translation`` for the frame's parent joint
-    :math:`i` (taken once; ``forwardKinematics`` and ``computeAllTerms``
-    update them); ``placements[s]`` is the frame's fixed placement on that
-    joint, ``model.frames[f].placement``: its rotation row-major, then its
+    ``joint_poses`` is :func:`joint_pose_table`'s view of Pinocchio's
+    ``data.oMi`` (``forwardKinematics`` and ``computeAllTerms`` update it in
+    place): row :math:`i` holds joint :math:`i`'s rotation column-major, then
+    its translation. ``joints[s]`` is slot :math:`s`'s parent joint and
+    ``placements[s]`` its fixed placement on that joint,
+    ``model.frames[f].placement``: its rotation row-major, then its
     translation. What ``updateFramePlacement`` computes, without a Python call
     per frame and a copy of each pose (a test checks it to rounding).
     """
+    o = 12 * nv
     for s in range(placements.shape[0]):
-        R = rotations[s]
-        p = translations[s]
+        P = joint_poses[joints[s]]
         f = placements[s]
-        o = 12 * nv
         for i in range(3):
-            r0, r1, r2 = R[i, 0], R[i, 1], R[i, 2]
+            r0, r1, r2 = P[i], P[3 + i], P[6 + i]  # row i of the column-major rotation
             for j in range(3):
                 frames[s, o + 4 * i + j] = r0 * f[j] + r1 * f[3 + j] + r2 * f[6 + j]
-            frames[s, o + 4 * i + 3] = r0 * f[9] + r1 * f[10] + r2 * f[11] + p[i]
+            frames[s, o + 4 * i + 3] = r0 * f[9] + r1 * f[10] + r2 * f[11] + P[9 + i]
         frames[s, o + 12] = 0.0
         frames[s, o + 13] = 0.0
         frames[s, o + 14] = 0.0
         frames[s, o + 15] = 1.0
 
 
-def frame_placements(model: object, frame_ids: tuple, data: object) -> tuple[tuple, tuple, np.ndarray]:
-    """What :func:`frame_poses` reads for ``frame_ids``: views of their parent joints' poses in ``data``, their placements.
+#: Bytes of one of Pinocchio's ``SE3`` in ``data.oMi``: its rotation (3 x 3, column-major), then its translation.
+_SE3_BYTES = 12 * 8
+
+
+def joint_pose_table(model: object, data: object) -> np.ndarray | None:
+    """A ``(njoints, 12)`` view of ``data.oMi``: per joint its rotation column-major, then its translation.
+
+    Pinocchio keeps the joints' poses in one contiguous vector of ``SE3``
+    (rotation, then translation, doubles), which its passes update in place;
+    one view of it lets a compiled call read every joint's pose, where a
+    tuple of per-joint views costs numba a type per length. The layout is
+    checked on the addresses of every pose (and the values read back):
+    ``None`` if this Pinocchio's differs, and the caller takes its reference
+    path. The view is valid while ``data`` lives.
+    """
+    n = model.njoints  # type: ignore[attr-defined]
+    poses = data.oMi  # type: ignore[attr-defined]
+    first = poses[0].rotation
+    base = first.__array_interface__["data"][0]
+    for j in range(n):
+        rotation, translation = poses[j].rotation, poses[j].translation
+        if (rotation.__array_interface__["data"][0] != base + j * _SE3_BYTES or rotation.strides != (8, 24)
+                or translation.__array_interface__["data"][0] != base + j * _SE3_BYTES + 72):
+            return None
+    table = np.lib.stride_tricks.as_strided(first, shape=(n, 12), strides=(_SE3_BYTES, 8))
+    for j in range(n):
+        if not (np.array_equal(table[j, :9].reshape(3, 3).T, poses[j].rotation)
+                and np.array_equal(table[j, 9:], poses[j].translation)):
+            return None
+    return table
+
+
+def frame_placements(model: object, frame_ids: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """What :func:`frame_poses` reads for ``frame_ids`` besides the joints' poses: their parent joints, their placements.
 
     Returns:
-        ``(rotations, translations, placements)``: views of ``data.oMi[i].rotation``
-        and ``.translation`` per frame, and an array of one row per frame
-        (its placement's rotation row-major, then its translation).
+        ``(joints, placements)``: each frame's parent joint (int64), and an array of
+        one row per frame (its placement's rotation row-major, then its translation).
     """
-    joints = [model.frames[fid].parentJoint for fid in frame_ids]  # type: ignore[attr-defined]
+    joints = np.array([model.frames[fid].parentJoint for fid in frame_ids], dtype=np.int64)  # type: ignore[attr-defined]
     placements = np.zeros((len(frame_ids), 12))
     for s, fid in enumerate(frame_ids):
         placement = model.frames[fid].placement  # type: ignore[attr-defined]
         placements[s, :9] = placement.rotation.reshape(9)
         placements[s, 9:] = placement.translation
-    # An empty tuple is a type of its own to numba: a stack without frames passes the universe's pose, unread.
-    rotations = tuple(data.oMi[j].rotation for j in joints) or (data.oMi[0].rotation,)  # type: ignore[attr-defined]
-    translations = tuple(data.oMi[j].translation for j in joints) or (data.oMi[0].translation,)  # type: ignore[attr-defined]
-    return rotations, translations, placements
+    return joints, placements
 
 
 @njit(cache=True)
@@ -288,18 +316,23 @@ def frame_jacobians(joint_J: np.ndarray, joint_dJ: np.ndarray, supports: np.ndar
 
 @njit(cache=True)
 def assemble_step(plan: np.ndarray, store: np.ndarray, q: np.ndarray, v: np.ndarray, M_raw: np.ndarray,
-                  h: np.ndarray, joint_J: np.ndarray, joint_dJ: np.ndarray, now: float) -> int:  # pragma: no cover
+                  h: np.ndarray, joint_J: np.ndarray, joint_dJ: np.ndarray, joint_poses: np.ndarray,
+                  now: float) -> int:  # pragma: no cover
     """One step of a stack (module docstring): :func:`assemble` on the arrays ``plan`` and ``store`` hold.
 
     A compiled call costs about 0.17 µs per array argument (numba types and
     wraps each one): the stack's tables travel in one integer array and its
     numbers in one float array, laid out by :class:`wbc.compiled_stack.CompiledStack`.
 
+    The frames' poses are made first, from the joints' (:func:`frame_poses`),
+    in the same call.
+
     Args:
         plan: ``PLAN_HEADER`` sizes (``H_*``), then ``tasks_i``, ``levels_i``, ``limits_i`` (row-major),
-            ``layout`` and ``mode`` (:func:`assemble`).
-        store: ``params``, then dt, the regulariser and its cut-off, then ``frames``, ``supports`` and
-            the workspace ``ws`` (:func:`assemble`).
+            each frame's parent joint, then ``layout`` and ``mode`` (:func:`assemble`).
+        store: ``params``, then dt, the regulariser and its cut-off, then ``frames``, ``supports``, each
+            frame's placement on its joint (:func:`frame_placements`) and the workspace ``ws`` (:func:`assemble`).
+        joint_poses: :func:`joint_pose_table`'s view of Pinocchio's joint poses.
         q, v, M_raw, h, joint_J, joint_dJ, now: As :func:`assemble`'s.
 
     Returns:
@@ -315,6 +348,8 @@ def assemble_step(plan: np.ndarray, store: np.ndarray, q: np.ndarray, v: np.ndar
     o += 4 * n_levels
     limits_i = plan[o:o + 3 * n_limits].reshape((n_limits, 3))
     o += 3 * n_limits
+    frame_joints = plan[o:o + n_frames]
+    o += n_frames
     layout = plan[o:o + N_LAYOUT]
     mode = plan[o + N_LAYOUT:o + N_LAYOUT + N_MODE]
     params = store[:n_params]
@@ -325,7 +360,10 @@ def assemble_step(plan: np.ndarray, store: np.ndarray, q: np.ndarray, v: np.ndar
     o += slots * width
     supports = store[o:o + n_frames * n].reshape((n_frames, n))
     o += n_frames * n
+    placements = store[o:o + n_frames * 12].reshape((n_frames, 12))
+    o += n_frames * 12
     ws = store[o:o + n_ws]
+    frame_poses(joint_poses, frame_joints, placements, frames, n)
     return assemble(tasks_i, levels_i, limits_i, layout, mode, params, q, v, M_raw, h, frames, joint_J, joint_dJ,
                     supports, now, dt, reg, rcond, ws)
 
