@@ -1,10 +1,10 @@
 """The small costs inside one control step, each timed alone in a loop (medians, µs).
 
-What docs/performance.md's "fourth" to "sixth round" quote: Pinocchio's passes (``computeAllTerms``
+What docs/performance.md's "fourth" to "seventh round" quote: Pinocchio's passes (``computeAllTerms``
 against ``computeJointJacobiansTimeVariation`` + ``crba`` + ``nonLinearEffects``), the frames'
 placements (all at once against one call per frame, with and without a ``.homogeneous`` copy), an
 attribute read of Pinocchio's data, the numpy checks of a state, the J^T law's call and numba's
-dispatch of calls with 9 and 19 array arguments (the compiled step's kernel takes 9) beside the
+dispatch of calls with 5, 9 and 19 array arguments (the compiled step's kernel takes 4 and the time) beside the
 Panda osc call, and the Go2 balance controller's whole call on one stance state (its compiled
 contact step). With ``NUMBA_NRT_STATS=1`` it also counts the numba allocations of one compiled osc
 step. Machine-dependent figures: compare them within one run. ::
@@ -81,6 +81,10 @@ def main() -> int:
     jt = stacks.controller("jt", panda, wbc.trajectory.Fixed(at_home + np.array([0.01, 0.0, 0.0])))
 
     @njit(cache=False)
+    def five(a, b, c, d, e):
+        return 0
+
+    @njit(cache=False)
     def nine(a, b, c, d, e, f, g, h, i):
         return 0
 
@@ -88,15 +92,17 @@ def main() -> int:
     def nineteen(a, b, c, d, e, f, g, h, i, j, k, l, m, n, o, p, q, r, s):
         return 0
 
+    five(*([qh] * 5))
     nine(*([qh] * 9))
     nineteen(*([qh] * 19))
     rows += [
         ("Panda: the J^T law's call (jt) at the home", median_us(lambda: jt(qh, vh, 0.0), repeats)),
+        ("numba: a compiled call with 5 array arguments that does nothing", median_us(lambda: five(*([qh] * 5)), repeats)),
         ("numba: a compiled call with 9 array arguments that does nothing", median_us(lambda: nine(*([qh] * 9)), repeats)),
         ("numba: a compiled call with 19 array arguments that does nothing",
          median_us(lambda: nineteen(*([qh] * 19)), repeats)),
         (f"Panda osc: the controller's call at the home ({osc.last_path})", median_us(lambda: osc(qh, vh, 0.0), repeats)),
-        ("Panda osc: its compiled step (Pinocchio, the flange's pose, the kernel)",
+        ("Panda osc: its compiled step (Pinocchio, then the kernel with the flange's pose)",
          median_us(lambda: step(qh, vh, 0.0, True), repeats)),
         ("Panda osc: computeAllTerms + the flange's updateFramePlacement", median_us(pinocchio_pass, repeats)),
     ]

@@ -221,6 +221,18 @@ def test_a_pinocchio_with_other_pose_layout_takes_the_reference_path(robot, monk
     np.testing.assert_allclose(controller(q, v, 0.0), want, rtol=0, atol=1e-9)
 
 
+def test_the_kernel_reads_its_own_pinocchio_data(robot):
+    """The addresses in the step's table are those of the Pinocchio data it keeps (M, h, J, J̇, the joints' poses)."""
+    from wbc.kernels import assembly, memory
+
+    step = osc_controller(robot, Circle()).compiled_step
+    data = step.data
+    want = [memory.address(a) for a in (data.M, data.nle, data.J, data.dJ, data.oMi[0].rotation)]
+    got = [int(step.plan[i]) for i in (assembly.H_M, assembly.H_NLE, assembly.H_J, assembly.H_DJ, assembly.H_POSES)]
+    assert got == want
+    assert step.plan[assembly.H_JOINTS] == robot.pin_model.njoints
+
+
 def test_limits_changed_after_the_build_are_laid_out_again(robot, rng):
     ee = robot.frame(robot.ee_frame)
     q, v = robot.home, np.zeros(robot.nv)

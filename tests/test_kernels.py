@@ -288,6 +288,24 @@ def test_the_joint_pose_table_refuses_poses_not_laid_out_as_pinocchios_data():
     data = model.createData()
     pin.forwardKinematics(model, data, pin.randomConfiguration(model))
     table = joint_pose_table(model, data)
-    assert table is not None and table.shape == (model.njoints, 12)
+    assert table is not None
+    assert table.shape == (model.njoints, 12)
     scattered = types.SimpleNamespace(oMi=[pin.SE3(pose) for pose in data.oMi])
     assert joint_pose_table(model, scattered) is None
+
+
+def test_the_views_at_an_address_read_the_array_in_place(rng):
+    """What the compiled step reads of Pinocchio's buffers: the array itself, its layout kept, later writes seen."""
+    from wbc.kernels import memory
+
+    M = np.asfortranarray(rng.normal(size=(3, 4)))
+    h = rng.normal(size=5)
+    table = np.arange(6, dtype=np.int64)
+    views = (memory.floats_f(memory.address(M), (3, 4)), memory.floats(memory.address(h), (5,)),
+             memory.ints(memory.address(table), (6,)))
+    for view, array in zip(views, (M, h, table), strict=True):
+        assert np.array_equal(view, array)
+    M[1, 2], h[4], table[5] = 7.0, -3.0, 11
+    assert views[0][1, 2] == 7.0
+    assert views[1][4] == -3.0
+    assert views[2][5] == 11

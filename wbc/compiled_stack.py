@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from wbc.kernels import assembly, cached_on_disk, kernel_state
+from wbc.kernels import assembly, cached_on_disk, kernel_state, memory
 from wbc.kernels.assembly import CLOSED_FORM, CONTRADICT, NOT_FINITE, SOLVE, frame_placements, joint_pose_table
 from wbc.kernels.assembly import (
     L_A, L_B, L_C, L_C_LEVEL, L_H, L_LB, L_LOWER, L_M, L_MINV, L_TAU, L_UB, L_UPPER, L_WRENCH, L_X, M_BOX,
@@ -96,6 +96,16 @@ def _compiled_as_defined(task: Task) -> bool:
     )
 
 
+def _buffers_in_place(data: pin.Data, n: int) -> bool:
+    """Whether Pinocchio's M, h, J and J̇ in ``data`` are the contiguous views the kernel reads at their addresses."""
+    def fortran(a: np.ndarray, shape: tuple[int, int]) -> bool:
+        return a.shape == shape and a.dtype == np.float64 and bool(a.flags.f_contiguous)
+
+    nle = data.nle
+    return (fortran(data.M, (n, n)) and fortran(data.J, (6, n)) and fortran(data.dJ, (6, n))
+            and nle.shape == (n,) and nle.dtype == np.float64 and bool(nle.flags.c_contiguous))
+
+
 class CompiledStack:
     """The compiled step of one controller's stack (build it with :meth:`plan`).
 
@@ -151,7 +161,15 @@ class CompiledStack:
         n_frames, width = len(frames), 12 * n + 16
         tables = [np.array(tasks_i, dtype=np.int64).reshape(-1, 7), np.array(levels_i, dtype=np.int64).reshape(-1, 4),
                   np.array(limits_i, dtype=np.int64).reshape(-1, 3)]
-        header = [n_tasks, n_levels, len(limits_i), n_frames, p, int(offsets[-1])]
+        # Views of Pinocchio's joint Jacobians (column-major, updated in place by each pass), of M, h and of the
+        # joints' poses (the kernel makes the frames' from them; plan() checked that the poses' view exists). The
+        # kernel reads them at their addresses, in the header (wbc.kernels.memory): self.data keeps them.
+        self.joint_J, self.joint_dJ = data.J, data.dJ
+        self._M_raw, self._h = data.M, data.nle
+        self.joint_poses = joint_pose_table(self.model, data)
+        buffers = (self._M_raw, self._h, self.joint_J, self.joint_dJ, self.joint_poses)
+        header = [n_tasks, n_levels, len(limits_i), n_frames, p, int(offsets[-1]), self.model.njoints,
+                  *(memory.address(buffer) for buffer in buffers)]
         # Each frame's parent joint and its placement on it: the kernel makes the frames' poses from the joints'
         # (assembly.frame_poses, on a view of Pinocchio's data.oMi, self.joint_poses).
         frame_joints, placements = frame_placements(self.model, self.frame_ids)
@@ -198,11 +216,6 @@ class CompiledStack:
                 if joint > 0:
                     first = self.model.joints[joint].idx_v
                     self.supports[i, first : first + self.model.joints[joint].nv] = 1.0
-        # Views of Pinocchio's joint Jacobians (column-major, updated in place by each pass), of M, h and of the
-        # joints' poses (the kernel makes the frames' from them). plan() checked that the poses' view exists.
-        self.joint_J, self.joint_dJ = data.J, data.dJ
-        self._M_raw, self._h = data.M, data.nle
-        self.joint_poses = joint_pose_table(self.model, data)
         # Views the solver and the controller read.
         ws, lay = self.ws, self.layout
         self.M = ws[lay[L_M] : lay[L_M] + n * n].reshape(n, n)
@@ -252,6 +265,7 @@ class CompiledStack:
         self.v_in = np.zeros(n)
         self.steps = 0
         self.declined = 0
+        self._tried: bool | None = None  # what mode[M_TRY] holds (written when it changes)
         announce_first_compile()
 
     @classmethod
@@ -264,8 +278,8 @@ class CompiledStack:
             return None
         if any(limit.compiled_spec() is None for limit in limits):
             return None
-        if joint_pose_table(robot.pin_model, data) is None:
-            return None  # this Pinocchio lays out its joints' poses otherwise
+        if joint_pose_table(robot.pin_model, data) is None or not _buffers_in_place(data, robot.nv):
+            return None  # this Pinocchio lays out its joints' poses or its buffers otherwise
         return cls(robot, levels, limits, data, dt)
 
     def write_task_inputs(self, t: float) -> None:
@@ -311,10 +325,11 @@ class CompiledStack:
             self.write_task_inputs(t)
         for task, out in self.python_targets:
             task.compiled_targets(t, out)
-        self.mode[M_TRY] = 1 if try_closed_form else 0
+        if try_closed_form != self._tried:
+            self._tried = try_closed_form
+            self.mode[M_TRY] = 1 if try_closed_form else 0
         self.q_in, self.v_in = kernel_state(q, v)
-        code = assembly.assemble_step(self.plan, self.store, self.q_in, self.v_in, self._M_raw, self._h, self.joint_J,
-                                      self.joint_dJ, self.joint_poses, t)
+        code = assembly.assemble_step(self.plan, self.store, self.q_in, self.v_in, t)
         if code == assembly.CLOSED_FORM:
             self.steps += 1
         else:

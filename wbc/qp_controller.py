@@ -368,7 +368,24 @@ class QPController(Controller):
                 tried = qp.tries_closed_form
                 code, dynamics_us = step(q, v, t, tried)
                 if code == CLOSED_FORM:
-                    return self._compiled_done(dynamics_us, t, start)
+                    # The kernel already recorded the torque as every limit's previous command
+                    # (wbc.limits.Limit.keep_previous_in) and each task's wrench (CartesianTask.keep_wrench_in):
+                    # what is left is the reference path's bookkeeping.
+                    tau = step.tau.copy()
+                    self.failed = False
+                    self.steps_by_path["compiled"] += 1
+                    status = self.status
+                    if status.rung is not Rung.QP or status.kept_levels:
+                        self.status = ControlStatus(Rung.QP, t)
+                    self._last_ddq = step.x  # copied when read (last_ddq)
+                    self._stepped = True
+                    qp.info = self._compiled_info
+                    if qp.last_problems:
+                        qp.last_problems = []
+                    total = (clock() - start) * 1e-3
+                    self.phase_us = {"dynamics": dynamics_us, "assembly": total - dynamics_us, "solve": 0.0,
+                                     "total": total}
+                    return tau
                 if code == NOT_FINITE:
                     self.robot.check_state(q, v)  # names the problem
                     msg = "q and v must be finite"
@@ -414,30 +431,6 @@ class QPController(Controller):
         dynamics = (after_dynamics - start) * 1e-3
         total = (end - start) * 1e-3
         self.phase_us = {"dynamics": dynamics, "assembly": total - dynamics - solve, "solve": solve, "total": total}
-        return tau
-
-    def _compiled_done(self, dynamics: float, t: float, start: int) -> np.ndarray:
-        """Bookkeeping of a step the compiled closed form produced, as the reference path keeps it.
-
-        The kernel already recorded the torque as every limit's previous
-        command (:meth:`wbc.limits.Limit.keep_previous_in`) and each task's
-        wrench (:meth:`wbc.tasks.CartesianTask.keep_wrench_in`).
-        """
-        step = self.compiled_step
-        tau = step.tau.copy()  # type: ignore[union-attr]
-        self.failed = False
-        self.steps_by_path["compiled"] += 1
-        status = self.status
-        if status.rung is not Rung.QP or status.kept_levels:
-            self.status = ControlStatus(Rung.QP, t)
-        self._last_ddq = step.x  # type: ignore[union-attr]  # copied when read (last_ddq)
-        self._stepped = True
-        qp = self.qp
-        qp.info = self._compiled_info
-        if qp.last_problems:
-            qp.last_problems = []
-        total = (time.perf_counter_ns() - start) * 1e-3
-        self.phase_us = {"dynamics": dynamics, "assembly": total - dynamics, "solve": 0.0, "total": total}
         return tau
 
     def _fallback(self, state: RobotState, t: float, reason: str) -> np.ndarray:

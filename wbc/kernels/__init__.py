@@ -42,7 +42,6 @@ def kernel_state(q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     a second compile of every kernel: those are copied; writable contiguous
     ones are passed as they are (the kernels do not write them).
     """
-    q_flags, v_flags = q.flags, v.flags
-    if q_flags.writeable and v_flags.writeable and q_flags.c_contiguous and v_flags.c_contiguous:
+    if q.flags.carray and v.flags.carray:  # C-contiguous, aligned and writeable: the type the kernels have
         return q, v
     return q.copy(), v.copy()

@@ -54,6 +54,7 @@ from wbc.kernels.hierarchy import (
     RANK_RCOND, closed_form_into, closed_form_work, needing_objectives, null_projector_from, prefix_decomposition_into,
 )
 from wbc.kernels.linalg import mm_into, mmt_into, mv_into
+from wbc.kernels.memory import floats, floats_f, ints
 from wbc.kernels.reference import evaluate
 from wbc.kernels.rotation import log3
 from wbc.limits.limit import JERK_SHARE
@@ -71,9 +72,11 @@ M_TRY, M_CLIP, M_TORQUE, M_BOX = range(4)
 #: Entries of ``layout`` and of ``mode``.
 N_LAYOUT, N_MODE = 17, 4
 #: The header of :func:`assemble_step`'s integer argument: the numbers of tasks, levels, limits and frames, the
-#: floats of the parameters and of the workspace.
-H_TASKS, H_LEVELS, H_LIMITS, H_FRAMES, H_PARAMS, H_WS = range(6)
-PLAN_HEADER = 6
+#: floats of the parameters and of the workspace, the robot's joints (Pinocchio's, the universe with them), and
+#: the addresses of Pinocchio's buffers the step reads (:mod:`wbc.kernels.memory`): ``data.M``, ``data.nle``,
+#: ``data.J``, ``data.dJ`` and the joints' poses (:func:`joint_pose_table`).
+H_TASKS, H_LEVELS, H_LIMITS, H_FRAMES, H_PARAMS, H_WS, H_JOINTS, H_M, H_NLE, H_J, H_DJ, H_POSES = range(12)
+PLAN_HEADER = 12
 #: Floats between the parameters and the frames in :func:`assemble_step`'s float argument: dt, the
 #: null-space regulariser and its cut-off.
 STORE_CONSTANTS = 3
@@ -315,30 +318,39 @@ def frame_jacobians(joint_J: np.ndarray, joint_dJ: np.ndarray, supports: np.ndar
 
 
 @njit(cache=True)
-def assemble_step(plan: np.ndarray, store: np.ndarray, q: np.ndarray, v: np.ndarray, M_raw: np.ndarray,
-                  h: np.ndarray, joint_J: np.ndarray, joint_dJ: np.ndarray, joint_poses: np.ndarray,
-                  now: float) -> int:  # pragma: no cover
+def assemble_step(plan: np.ndarray, store: np.ndarray, q: np.ndarray, v: np.ndarray,
+                  now: float) -> int:  # pragma: no cover - compiled
     """One step of a stack (module docstring): :func:`assemble` on the arrays ``plan`` and ``store`` hold.
 
-    A compiled call costs about 0.17 µs per array argument (numba types and
-    wraps each one): the stack's tables travel in one integer array and its
-    numbers in one float array, laid out by :class:`wbc.compiled_stack.CompiledStack`.
-
-    The frames' poses are made first, from the joints' (:func:`frame_poses`),
-    in the same call.
+    A compiled call costs per array argument (numba types it and wraps it in
+    a reference-counted handle): the stack's tables travel in one integer
+    array and its numbers in one float array, laid out by
+    :class:`wbc.compiled_stack.CompiledStack`; Pinocchio's buffers are read
+    at the addresses ``plan``'s header holds (:mod:`wbc.kernels.memory`).
+    Every array the step reads is viewed from its address, so the views the
+    phases take of them carry no reference count. The frames' poses are made
+    first, from the joints' (:func:`frame_poses`), in the same call.
 
     Args:
-        plan: ``PLAN_HEADER`` sizes (``H_*``), then ``tasks_i``, ``levels_i``, ``limits_i`` (row-major),
-            each frame's parent joint, then ``layout`` and ``mode`` (:func:`assemble`).
+        plan: ``PLAN_HEADER`` entries (``H_*``: sizes, then addresses), then ``tasks_i``, ``levels_i``,
+            ``limits_i`` (row-major), each frame's parent joint, then ``layout`` and ``mode`` (:func:`assemble`).
         store: ``params``, then dt, the regulariser and its cut-off, then ``frames``, ``supports``, each
             frame's placement on its joint (:func:`frame_placements`) and the workspace ``ws`` (:func:`assemble`).
-        joint_poses: :func:`joint_pose_table`'s view of Pinocchio's joint poses.
-        q, v, M_raw, h, joint_J, joint_dJ, now: As :func:`assemble`'s.
+        q, v, now: As :func:`assemble`'s.
 
     Returns:
         :func:`assemble`'s code.
     """
     n = v.shape[0]
+    q = floats(q.ctypes.data, (n,))
+    v = floats(v.ctypes.data, (n,))
+    plan = ints(plan.ctypes.data, plan.shape)
+    store = floats(store.ctypes.data, store.shape)
+    M_raw = floats_f(plan[H_M], (n, n))
+    h = floats(plan[H_NLE], (n,))
+    joint_J = floats_f(plan[H_J], (6, n))
+    joint_dJ = floats_f(plan[H_DJ], (6, n))
+    joint_poses = floats(plan[H_POSES], (plan[H_JOINTS], 12))
     n_tasks, n_levels, n_limits, n_frames = plan[H_TASKS], plan[H_LEVELS], plan[H_LIMITS], plan[H_FRAMES]
     n_params, n_ws = plan[H_PARAMS], plan[H_WS]
     o = PLAN_HEADER
