@@ -174,7 +174,7 @@ class CompiledStack:
         # (assembly.frame_poses, on a view of Pinocchio's data.oMi, self.joint_poses).
         frame_joints, placements = frame_placements(self.model, self.frame_ids)
         self.plan = np.concatenate([header, *(table.ravel() for table in tables), frame_joints, offsets[:-1],
-                                    np.zeros(assembly.N_MODE)]).astype(np.int64)
+                                    np.zeros(assembly.N_MODE + 3 * n_levels)]).astype(np.int64)
         o = assembly.PLAN_HEADER
         views = []
         for table in tables:
@@ -184,7 +184,7 @@ class CompiledStack:
         self.frame_joints = self.plan[o : o + n_frames]
         o += n_frames
         self.layout = self.plan[o : o + assembly.N_LAYOUT]
-        self.mode = self.plan[o + assembly.N_LAYOUT :]
+        self.mode = self.plan[o + assembly.N_LAYOUT : o + assembly.N_LAYOUT + assembly.N_MODE]
         slots = max(n_frames, 1)
         self.store = np.zeros(p + assembly.STORE_CONSTANTS + slots * width + n_frames * (n + 12) + int(offsets[-1]))
         self.params = self.store[:p]

@@ -23,9 +23,10 @@ The stack's structure is fixed when the controller is built
 the numbers that change between steps travel in one parameter array (layout:
 :mod:`wbc.spec`). Results go into one float workspace, carved by ``layout``,
 whose last part (:func:`step_work` floats) is the scratch of every phase: each
-kernel above has an ``_into`` form that writes into given arrays, so a step
-allocates nothing but three small flag arrays (the allocating forms, which the
-reference path's tasks and limits call, wrap the same ``_into`` code).
+kernel above has an ``_into`` form that writes into given arrays, and the
+levels' flags are integers at the end of the plan, so a step allocates nothing
+(the allocating forms, which the reference path's tasks and limits call, wrap
+the same ``_into`` code).
 """
 
 from __future__ import annotations
@@ -51,7 +52,7 @@ from wbc._kernels import (
     torque_rows_into,
 )
 from wbc.kernels.hierarchy import (
-    RANK_RCOND, closed_form_into, closed_form_work, needing_objectives, null_projector_from, prefix_decomposition_into,
+    RANK_RCOND, closed_form_into, closed_form_work, needing_objectives_into, null_projector_from, prefix_decomposition_into,
 )
 from wbc.kernels.linalg import mm_into, mmt_into, mv_into
 from wbc.kernels.memory import floats, floats_f, ints
@@ -333,7 +334,8 @@ def assemble_step(plan: np.ndarray, store: np.ndarray, q: np.ndarray, v: np.ndar
 
     Args:
         plan: ``PLAN_HEADER`` entries (``H_*``: sizes, then addresses), then ``tasks_i``, ``levels_i``,
-            ``limits_i`` (row-major), each frame's parent joint, then ``layout`` and ``mode`` (:func:`assemble`).
+            ``limits_i`` (row-major), each frame's parent joint, then ``layout``, ``mode`` and three integers per
+            level (:func:`assemble`'s ``level_flags``).
         store: ``params``, then dt, the regulariser and its cut-off, then ``frames``, ``supports``, each
             frame's placement on its joint (:func:`frame_placements`) and the workspace ``ws`` (:func:`assemble`).
         q, v, now: As :func:`assemble`'s.
@@ -364,6 +366,7 @@ def assemble_step(plan: np.ndarray, store: np.ndarray, q: np.ndarray, v: np.ndar
     o += n_frames
     layout = plan[o:o + N_LAYOUT]
     mode = plan[o + N_LAYOUT:o + N_LAYOUT + N_MODE]
+    level_flags = plan[o + N_LAYOUT + N_MODE:o + N_LAYOUT + N_MODE + 3 * n_levels].reshape((3, n_levels))
     params = store[:n_params]
     dt, reg, rcond = store[n_params], store[n_params + 1], store[n_params + 2]
     o = n_params + STORE_CONSTANTS
@@ -377,7 +380,7 @@ def assemble_step(plan: np.ndarray, store: np.ndarray, q: np.ndarray, v: np.ndar
     ws = store[o:o + n_ws]
     frame_poses(joint_poses, frame_joints, placements, frames, n)
     return assemble(tasks_i, levels_i, limits_i, layout, mode, params, q, v, M_raw, h, frames, joint_J, joint_dJ,
-                    supports, now, dt, reg, rcond, ws)
+                    supports, now, dt, reg, rcond, ws, level_flags)
 
 
 @njit(cache=True)
@@ -385,7 +388,7 @@ def assemble(
     tasks_i: np.ndarray, levels_i: np.ndarray, limits_i: np.ndarray, layout: np.ndarray, mode: np.ndarray,
     params: np.ndarray, q: np.ndarray, v: np.ndarray, M_raw: np.ndarray, h: np.ndarray, frames: np.ndarray,
     joint_J: np.ndarray, joint_dJ: np.ndarray, supports: np.ndarray,
-    now: float, dt: float, reg: float, rcond: float, ws: np.ndarray,
+    now: float, dt: float, reg: float, rcond: float, ws: np.ndarray, level_flags: np.ndarray,
 ) -> int:  # pragma: no cover - compiled
     """Assemble one step of a stack into ``ws`` and try its equality-first closed form (module docstring).
 
@@ -409,6 +412,8 @@ def assemble(
         reg: Null-space regulariser (:data:`wbc.solve.REGULARIZATION`).
         rcond: Null-space cut-off (:data:`wbc.solve.NULL_SPACE_RCOND`).
         ws: The workspace.
+        level_flags: ``(3, levels)`` integers: which levels' objectives are written, which have full row
+            rank, which the closed form reads (the step's work, so that it allocates nothing).
 
     Returns:
         :data:`CLOSED_FORM` (torque written), :data:`SOLVE` (every level's
@@ -541,15 +546,15 @@ def assemble(
             tighten_bounds(lb, ub, lo, hi)
     if limits_contradict(lb, ub, lower, upper):
         return CONTRADICT
-    done = np.zeros(n_levels, dtype=np.bool_)
+    done, full, need = level_flags[0], level_flags[1], level_flags[2]
+    done[:] = 0
     if mode[M_TRY] == 1:
-        full = np.empty(n_levels, dtype=np.int64)
         w0, U0 = prefix_decomposition_into(A, levels_i, RANK_RCOND, full, work)
-        need = needing_objectives(full)
+        needing_objectives_into(full, need)
         for k in range(n_levels):
             if need[k]:
                 _level_objective(k, tasks_i, levels_i, params, M, A, b, lam, negtau0, H, c, reg, rcond, w0, U0, work)
-                done[k] = True
+                done[k] = 1
         x = work[:n]
         inactive = closed_form_into(H, c, A, b, levels_i, C, lower, upper, lb, ub, RANK_RCOND, full, w0, U0, x,
                                     work[n:])

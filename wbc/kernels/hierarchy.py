@@ -309,15 +309,22 @@ def prefix_decomposition_into(A: np.ndarray, levels_rows: np.ndarray, rcond: flo
 @njit(cache=True)
 def needing_objectives(full: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
     """:func:`levels_needing_objectives` from :func:`prefix_ranks`: the last level, and every level from the first deficient one."""
+    need = np.zeros(full.shape[0], dtype=np.bool_)
+    needing_objectives_into(full, need)
+    return need
+
+
+@njit(cache=True)
+def needing_objectives_into(full: np.ndarray, need: np.ndarray) -> None:  # pragma: no cover - compiled
+    """:func:`needing_objectives` into ``need`` (booleans or 0/1 integers, one per level)."""
     n_levels = full.shape[0]
-    need = np.zeros(n_levels, dtype=np.bool_)
-    need[n_levels - 1] = True
+    need[:] = 0
+    need[n_levels - 1] = 1
     for k in range(n_levels - 1):
         if full[k] == 0:
             for j in range(k, n_levels):
-                need[j] = True
+                need[j] = 1
             break
-    return need
 
 
 @njit(cache=True)
