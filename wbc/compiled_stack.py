@@ -311,15 +311,16 @@ class CompiledStack:
         clock = time.perf_counter_ns
         start = clock()
         model, data = self.model, self.data
-        # Kinematics, Jacobians and their time derivatives in one pass (J̇v is the classical drift acceleration
-        # of getFrameClassicalAcceleration with a = 0, for two calls fewer). Each frame's J and J̇ the kernel
-        # forms from the joints' (data.J, data.dJ: arrays Pinocchio updates in place); its placement from
-        # views of its joint's, data.oMi.
-        # computeAllTerms is that pass with M (its upper triangle) and h: one call for three (5.7 µs on the Panda
-        # against 7.0), read through views taken once (data.M, data.nle). The reference path
-        # (Robot.compute_state) makes the same pass, so both see the same M to the bit. The kernel makes the
-        # frames' poses from their joints' itself, with no updateFramePlacement per frame.
-        pin.computeAllTerms(model, data, q, v)
+        # The kinematics, the joints' Jacobians and their time derivatives (J̇v is the classical drift
+        # acceleration of getFrameClassicalAcceleration with a = 0, for two calls fewer), M (its upper triangle)
+        # and h: the kernel forms each frame's J, J̇ and pose from the joints' (data.J, data.dJ, data.oMi),
+        # read at their addresses. Three passes rather than computeAllTerms, which also makes the centre of mass,
+        # its Jacobian and the energies: 4.3 µs against 5.0 in a loop of their own, but 16-17 µs against 14-15
+        # on the cold caches of a step among other controllers (docs/performance.md, seventh round). The
+        # reference path (Robot.compute_state) makes the same three passes, so both see the same M to the bit.
+        pin.computeJointJacobiansTimeVariation(model, data, q, v)
+        pin.crba(model, data, q)
+        pin.nonLinearEffects(model, data, q, v)
         dynamics_us = (clock() - start) * 1e-3
         if Task.edits != self.edits:
             self.write_task_inputs(t)

@@ -200,12 +200,16 @@ class Robot:
             data = model.createData()
         with_mass = mass_matrix or mass_matrix_inverse
         if with_mass:
-            # One pass for the kinematics (the joints' bias accelerations included, as forwardKinematics
-            # with a = 0), the joint Jacobians, M and h: computeAllTerms, the pass the compiled step makes
-            # (wbc.compiled_stack). The frames below are then Pinocchio's from it, to the bit, and M is the
-            # compiled step's: crba's differs by rounding (2e-15), which the hierarchy's level-by-level
-            # solves are thin enough to carry to a tenth of a N·m on some steps.
-            pin.computeAllTerms(model, data, q, v)
+            # The passes the compiled step makes (wbc.compiled_stack): the kinematics, the joint Jacobians
+            # and their time variation, M and h. The frames below are then Pinocchio's from them, to the bit,
+            # and M and h are the compiled step's: computeAllTerms's differ by rounding (5e-15, 1e-14), which
+            # the hierarchy's level-by-level solves are thin enough to carry to a tenth of a N·m on some
+            # steps. Then the joints' bias accelerations (forwardKinematics with a = 0), which the frames'
+            # classical accelerations read; it makes the same poses again.
+            pin.computeJointJacobiansTimeVariation(model, data, q, v)
+            pin.crba(model, data, q)
+            pin.nonLinearEffects(model, data, q, v)
+            pin.forwardKinematics(model, data, q, v, self._zero_v)
         else:
             pin.forwardKinematics(model, data, q, v, self._zero_v)
             pin.computeJointJacobians(model, data)
