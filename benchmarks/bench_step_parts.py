@@ -62,7 +62,7 @@ def main() -> int:
     ]
 
     # The Panda's osc controller on one state its compiled closed form takes: the whole call, its compiled
-    # step (Pinocchio's pass, the frame's pose, the kernel), and that Pinocchio pass alone.
+    # step (Pinocchio's passes, then the kernel, which makes the frame's pose), and those passes alone.
     from wbc import stacks
 
     qh, vh = panda.home.copy(), np.zeros(panda.nv)
@@ -71,12 +71,11 @@ def main() -> int:
     osc = stacks.osc_controller(panda, wbc.trajectory.Fixed(at_home + [0.01, 0.0, 0.0]), 1500.0)
     osc(qh, vh, 0.0)
     step = osc.compiled_step
-    fids = step.frame_ids
 
     def pinocchio_pass() -> None:
-        pin.computeAllTerms(m, d, qh, vh)
-        for fid in fids:
-            pin.updateFramePlacement(m, d, fid)
+        pin.computeJointJacobiansTimeVariation(m, d, qh, vh)
+        pin.crba(m, d, qh)
+        pin.nonLinearEffects(m, d, qh, vh)
 
     jt = stacks.controller("jt", panda, wbc.trajectory.Fixed(at_home + np.array([0.01, 0.0, 0.0])))
 
@@ -104,7 +103,7 @@ def main() -> int:
         (f"Panda osc: the controller's call at the home ({osc.last_path})", median_us(lambda: osc(qh, vh, 0.0), repeats)),
         ("Panda osc: its compiled step (Pinocchio, then the kernel with the flange's pose)",
          median_us(lambda: step(qh, vh, 0.0, True), repeats)),
-        ("Panda osc: computeAllTerms + the flange's updateFramePlacement", median_us(pinocchio_pass, repeats)),
+        ("Panda osc: its step's Pinocchio passes at the home (the three above)", median_us(pinocchio_pass, repeats)),
     ]
 
     # A lower level of the level-by-level solve on the Panda's size (7 joints, 3 rows above it, 7 torque rows,
