@@ -19,6 +19,7 @@ import pytest
 from helpers import ContradictoryBounds, random_state
 
 from wbc import compiled_stack
+from wbc.apps.balance import balance_controller
 from wbc.compiled_stack import SOLVE
 from wbc.kernels import linalg
 from wbc.kernels.assembly import velocity_bounds
@@ -26,6 +27,7 @@ from wbc.kernels.hierarchy import closed_form_hierarchy, levels_needing_objectiv
 from wbc.kernels.rotation import log3, log6
 from wbc.limits import JointVelocityLimit, default_limits
 from wbc.qp_controller import QPController
+from wbc.robots import go2
 from wbc.solve import REGULARIZATION, reference_closed_form_hierarchy, reference_null_projector
 from wbc.stack import Stack
 from wbc.stacks import (
@@ -231,6 +233,21 @@ def test_the_kernel_reads_its_own_pinocchio_data(robot):
     got = [int(step.plan[i]) for i in (assembly.H_M, assembly.H_NLE, assembly.H_J, assembly.H_DJ, assembly.H_POSES)]
     assert got == want
     assert step.plan[assembly.H_JOINTS] == robot.pin_model.njoints
+
+
+def test_a_compiled_step_is_not_copied(robot):
+    """A copy would read the original's Pinocchio buffers at their addresses: copying says so, before any step."""
+    import copy
+    import pickle
+
+    controller = osc_controller(robot, Circle())
+    for duplicate in (copy.deepcopy, copy.copy, pickle.dumps):
+        with pytest.raises(TypeError, match="cannot be copied or pickled"):
+            duplicate(controller.compiled_step)
+    with pytest.raises(TypeError, match="build a new controller"):
+        copy.deepcopy(controller)
+    with pytest.raises(TypeError, match="cannot be copied or pickled"):
+        copy.deepcopy(balance_controller(go2()))
 
 
 def test_limits_changed_after_the_build_are_laid_out_again(robot, rng):

@@ -30,7 +30,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbc.contacts import Contact, PointContact, SoleContact
-from wbc.kernels import cached_on_disk, kernel_state
+from wbc.kernels import cached_on_disk, kernel_state, memory
 from wbc.kernels import contact as kernel
 from wbc.kernels.assembly import frame_placements, frame_poses, joint_pose_table
 from wbc.kernels.contact import (
@@ -44,11 +44,11 @@ from wbc.kernels.contact import (
     FRAME_PARAMS,
     FRAME_POSITION,
     INVALID,
-    MOMENTUM,
-    MOMENTUM_PARAMS,
     M_RELAXED,
     M_ROWS_USED,
     M_TORQUE_OK,
+    MOMENTUM,
+    MOMENTUM_PARAMS,
     ORIENTATION,
     ORIENTATION_PARAMS,
     POSTURE,
@@ -125,7 +125,7 @@ def why_not_compiled(robot: FloatingBaseRobot, tasks: Sequence[Task], contacts: 
     return ""
 
 
-class CompiledContactQP:
+class CompiledContactQP(memory.Pinned):
     """The compiled step of one contact QP (built by the controller; see the module docstring).
 
     Attributes:

@@ -106,7 +106,7 @@ def _buffers_in_place(data: pin.Data, n: int) -> bool:
             and nle.shape == (n,) and nle.dtype == np.float64 and bool(nle.flags.c_contiguous))
 
 
-class CompiledStack:
+class CompiledStack(memory.Pinned):
     """The compiled step of one controller's stack (build it with :meth:`plan`).
 
     Attributes:
@@ -315,8 +315,8 @@ class CompiledStack:
         # acceleration of getFrameClassicalAcceleration with a = 0, for two calls fewer), M (its upper triangle)
         # and h: the kernel forms each frame's J, J̇ and pose from the joints' (data.J, data.dJ, data.oMi),
         # read at their addresses. Three passes rather than computeAllTerms, which also makes the centre of mass,
-        # its Jacobian and the energies: 4.3 µs against 5.0 in a loop of their own, but 16-17 µs against 14-15
-        # on the cold caches of a step among other controllers (docs/performance.md, seventh round). The
+        # its Jacobian and the energies: about the same in a loop of their own, but 14-15 µs against 16-17 on
+        # the cold caches of a step among other controllers (docs/performance.md, seventh round). The
         # reference path (Robot.compute_state) makes the same three passes, so both see the same M to the bit.
         pin.computeJointJacobiansTimeVariation(model, data, q, v)
         pin.crba(model, data, q)

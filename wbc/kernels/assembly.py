@@ -198,8 +198,8 @@ def frame_poses(joint_poses: np.ndarray, joints: np.ndarray, placements: np.ndar
     r"""Each frame slot's pose :math:`{}^oM_f = {}^oM_i\,{}^iM_f` into its row's last 16 floats (4 x 4, row-major).
 
     ``joint_poses`` is :func:`joint_pose_table`'s view of Pinocchio's
-    ``data.oMi`` (``forwardKinematics`` and ``computeAllTerms`` update it in
-    place): row :math:`i` holds joint :math:`i`'s rotation column-major, then
+    ``data.oMi`` (each kinematics pass, ``forwardKinematics`` or
+    ``computeJointJacobiansTimeVariation``, updates it in place): row :math:`i` holds joint :math:`i`'s rotation column-major, then
     its translation. ``joints[s]`` is slot :math:`s`'s parent joint and
     ``placements[s]`` its fixed placement on that joint,
     ``model.frames[f].placement``: its rotation row-major, then its

@@ -56,3 +56,17 @@ def ints(address: int, shape: tuple[int, ...]) -> np.ndarray:  # pragma: no cove
 def address(array: np.ndarray) -> int:
     """The address of ``array``'s first element (what the views above take)."""
     return int(array.__array_interface__["data"][0])
+
+
+class Pinned:
+    """A compiled step's holder of views of Pinocchio's data (at its addresses, or as numpy views): never copied.
+
+    A copy would read the original's buffers (or, in another process, none),
+    and numpy's copy of a view is no longer a view of the workspace the
+    kernel writes: copying or pickling raises, before any step.
+    """
+
+    def __reduce__(self) -> tuple:  # type: ignore[type-arg]
+        msg = ("a controller's compiled step reads its Pinocchio data in place and cannot be copied or pickled: "
+               "build a new controller (wbc.stacks.controller(name, robot, ...)) instead")
+        raise TypeError(msg)
