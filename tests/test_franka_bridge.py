@@ -203,13 +203,19 @@ def _stopped_by_the_machine(result, stolen_ms) -> bool:
     """Whether the robot stopped the run for what the machine did, not for what the bridge sent.
 
     Lost communication while the hypervisor took at least :data:`STOLEN_MS` of CPU from the
-    machine during the run; or a torque discontinuity although every command the bridge sent was
+    machine during the run, or while the bridge answered every state it got within the cycle
+    (no cycle missed on its side, every step's compute under 1 ms: the loss was in the delivery,
+    seen once in CI at a 1-minute load of 1.7 with less steal than that, the loop at 990 Hz and
+    its slowest step 0.77 ms); or a torque discontinuity although every command the bridge sent was
     within one clamp step of the one before: the robot then booked commands late or lost some
     and differenced the ones it got over one cycle (seen at a motion's start: 1498.5 N·m/s, three
     of the bridge's 0.4995 N·m steps).
     """
     if result.robot_errors == [bridge.COMMUNICATION_ABORT]:
-        return stolen_ms is not None and stolen_ms >= STOLEN_MS
+        stolen = stolen_ms is not None and stolen_ms >= STOLEN_MS
+        compute = result.log.columns()["compute_us"]
+        answered = result.metrics()["missed_cycles"] == 0 and compute.size > 0 and compute.max() < 1e6 * bridge.CYCLE
+        return stolen or answered
     smooth = result.metrics()["max_sent_tau_step_nm"] <= bridge.BRIDGE_TORQUE_RATE * bridge.CYCLE + 1e-5
     return result.robot_errors == [bridge.TORQUE_DISCONTINUITY] and smooth
 
