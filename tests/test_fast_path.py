@@ -87,6 +87,10 @@ def test_small_products_match_numpy(rng):
     np.testing.assert_allclose(linalg.mtm(A, C), A.T @ C, rtol=1e-13, atol=1e-13)
     np.testing.assert_allclose(linalg.mv(A, x), A @ x, rtol=1e-13, atol=1e-13)
     np.testing.assert_allclose(linalg.mtv(A, y), A.T @ y, rtol=1e-13, atol=1e-13)
+    H, P = rng.normal(size=(7, 7)), rng.normal(size=(7, 7))
+    want = H + 1e-3 * P
+    linalg.add_symmetrized(H, 1e-3, P)
+    np.testing.assert_allclose(H, 0.5 * (want + want.T), rtol=1e-13, atol=1e-13)
 
 
 def test_velocity_bounds_match_the_limit(robot, rng):

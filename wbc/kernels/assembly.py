@@ -54,7 +54,7 @@ from wbc._kernels import (
 from wbc.kernels.hierarchy import (
     RANK_RCOND, closed_form_into, closed_form_work, needing_objectives_into, null_projector_from, prefix_decomposition_into,
 )
-from wbc.kernels.linalg import mm_into, mmt_into, mv_into
+from wbc.kernels.linalg import add_symmetrized, mm_into, mmt_into, mv_into
 from wbc.kernels.memory import floats, floats_f, ints
 from wbc.kernels.reference import evaluate
 from wbc.kernels.rotation import log3
@@ -173,14 +173,7 @@ def _level_objective(k: int, tasks_i: np.ndarray, levels_i: np.ndarray, params: 
             P = null_projector_from(A[r0:r1], w0, U0, rcond)
         else:
             P = null_projector(A[r0:r1], rcond)
-        for i in range(n):
-            for j in range(n):
-                Hk[i, j] += (reg * scale) * P[i, j]
-        for i in range(n):
-            for j in range(i + 1, n):
-                sym = 0.5 * (Hk[i, j] + Hk[j, i])
-                Hk[i, j] = sym
-                Hk[j, i] = sym
+        add_symmetrized(Hk, reg * scale, P)
 
 
 @njit(cache=True)

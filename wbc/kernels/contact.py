@@ -41,7 +41,7 @@ from wbc.kernels.hierarchy import (
     prefix_decomposition,
     smallest_eigenvalue_bound,
 )
-from wbc.kernels.linalg import mmt, mtm
+from wbc.kernels.linalg import add_symmetrized, mmt, mtm
 from wbc.kernels.rotation import log3, log6
 
 #: Codes of :func:`contact_step`. INVALID: ``q`` or ``v`` is not finite, or the base quaternion is not of unit
@@ -272,14 +272,7 @@ def level_objective(tasks_i: np.ndarray, params: np.ndarray, k: int, r0: int, r1
         P = null_projector(np.ascontiguousarray(Az[:r1]), NULL_RCOND)
     else:
         P = level_null_projector(np.ascontiguousarray(Az[:r1]))
-    for i in range(nz):
-        for j in range(nz):
-            H[i, j] += regularization * scale * P[i, j]
-    for i in range(nz):
-        for j in range(i + 1, nz):
-            s = 0.5 * (H[i, j] + H[j, i])
-            H[i, j] = s
-            H[j, i] = s
+    add_symmetrized(H, regularization * scale, P)
 
 
 @njit(cache=True)

@@ -94,3 +94,17 @@ def mtv(A: np.ndarray, x: np.ndarray) -> np.ndarray:  # pragma: no cover - compi
         for j in range(A.shape[1]):
             out[j] += A[i, j] * a
     return out
+
+
+@njit(cache=True)
+def add_symmetrized(H: np.ndarray, weight: float, P: np.ndarray) -> None:  # pragma: no cover - compiled
+    """``H = (H' + H'^T) / 2`` with ``H' = H + weight P``, in place (a level's regularised objective)."""
+    n = H.shape[0]
+    for i in range(n):
+        for j in range(n):
+            H[i, j] += weight * P[i, j]
+    for i in range(n):
+        for j in range(i + 1, n):
+            sym = 0.5 * (H[i, j] + H[j, i])
+            H[i, j] = sym
+            H[j, i] = sym
