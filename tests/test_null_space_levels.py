@@ -12,9 +12,15 @@
   optimum of the problem it parametrises (the level's objective with the levels
   above as exact equalities and every limit) as DAQP solves that problem on x.
 * A lower level whose optimum is the levels-above point calls no solver.
+* A degenerate lower level (more rows meet at z = 0 than it has variables),
+  recorded from `osc-3level`, that DAQP calls infeasible from its own start:
+  the native back-end solves it from z = 0, to quadprog's optimum; proxsuite
+  solves it once its threshold for an infeasibility certificate is tight.
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -26,6 +32,7 @@ from scipy.optimize import nnls as scipy_nnls
 
 from wbc.kernels.levels import nnls
 from wbc.solve import (
+    HierarchicalQP,
     LevelQP,
     null_space_level,
     optimal_at_start,
@@ -220,3 +227,45 @@ def test_a_lower_level_on_the_null_space_is_the_optimum_of_the_problem_it_parame
         proven += info.optimal_at_start
     assert solved >= 10, f"only {solved} of 40 states went level by level"
     assert proven >= 1, "no lower level was proven optimal at the point above"
+
+
+def test_daqp_solves_a_degenerate_lower_level_it_calls_infeasible_from_its_own_start(robot):
+    """A null-space level at a degenerate vertex: 5 of its rows meet at z = 0 in 4 variables.
+
+    Recorded from `osc-3level` (the orientation level, at one step of the
+    push lab's run). DAQP, from its unconstrained start, calls it infeasible
+    on a 1e-14 change of its input, though z = 0 is feasible by construction;
+    quadprog and DAQP started from z = 0 solve it. The native back-end
+    re-solves from the feasible point it is given.
+    """
+    data = np.load(Path(__file__).parent / "data" / "degenerate_null_space_level.npz")
+    qp = level(data["H"], data["c"], data["C"], data["lower"], data["upper"])
+    assert np.array_equal(qp.lb, data["lb"]) and np.array_equal(qp.ub, data["ub"])
+    zero = np.zeros(qp.c.shape[0])
+    assert qp.violation(zero) == 0.0
+    assert np.sum(np.abs(qp.upper) < 1e-20) + np.sum(np.abs(qp.lower) < 1e-20) > zero.shape[0]  # rows at z = 0
+    want = qpsolvers.solve_problem(qp.problem(), solver="quadprog")
+    assert want.found
+
+    backend = HierarchicalQP([PostureTask(robot)], solver="daqp-native").backend
+    from_its_start, _ = backend.solve(1, qp, None)
+    z, iterations = backend.solve(1, qp, zero)
+    assert from_its_start is None, "DAQP now solves this level from its own start: the fixture no longer shows the fault"
+    assert z is not None and iterations > 0
+    assert qp.violation(z) <= 1e-9
+    np.testing.assert_allclose(z, want.x, atol=1e-9 * (1.0 + np.abs(want.x).max()))
+
+
+def test_proxsuite_solves_the_degenerate_lower_level_without_a_loose_infeasibility_certificate(robot):
+    """The same level: at its default threshold (1e-4, kept for the first level) proxsuite finds a
+    certificate of infeasibility; at :data:`wbc.solve.PROXSUITE_LOWER_LEVEL_PRIMAL_INF` it solves it."""
+    data = np.load(Path(__file__).parent / "data" / "degenerate_null_space_level.npz")
+    qp = level(data["H"], data["c"], data["C"], data["lower"], data["upper"])
+    want = qpsolvers.solve_problem(qp.problem(), solver="quadprog")
+    backend = HierarchicalQP([PostureTask(robot)], solver="proxsuite").backend
+    as_first_level, _ = backend.solve(0, qp, None)
+    z, _ = backend.solve(1, qp, np.zeros(qp.c.shape[0]))
+    assert as_first_level is None, "proxsuite now solves this level at its default threshold: the fixture shows nothing"
+    assert z is not None
+    assert qp.violation(z) <= 1e-6
+    np.testing.assert_allclose(z, want.x, atol=1e-6 * (1.0 + np.abs(want.x).max()))

@@ -82,6 +82,13 @@ PROXSUITE_MAX_ITER = 60
 #: Iteration budget of the one-QP equality-first attempt.
 EQUALITY_FIRST_MAX_ITER = 30
 
+#: proxsuite's threshold for a certificate of primal infeasibility on the levels below the first (its
+#: default, 1e-4, on the first level and the equality-first attempt). Those levels are feasible by
+#: construction (z = 0), yet at a degenerate vertex, with the objective nearly flat along a direction,
+#: a certificate within 1e-4 appears after a dozen iterations: a level of `osc-3level` that DAQP started
+#: from z = 0 and quadprog solve (tests/test_null_space_levels.py) is solved in 18 iterations at 1e-8.
+PROXSUITE_LOWER_LEVEL_PRIMAL_INF = 1e-10
+
 #: Steps to skip the equality-first attempt after it failed (a binding limit
 #: usually binds for a while).
 EQUALITY_FIRST_BACKOFF = 20
@@ -236,6 +243,8 @@ class _NativeProxsuite:
         budget = PROXSUITE_MAX_ITER if level >= 0 else EQUALITY_FIRST_MAX_ITER
         solver.settings.max_iter = budget
         solver.settings.max_iter_in = budget
+        if level > 0:
+            solver.settings.eps_primal_inf = PROXSUITE_LOWER_LEVEL_PRIMAL_INF
         self._qps[level] = (dims, solver)
         return solver
 
@@ -322,9 +331,19 @@ class _NativeDaqp:
         Hb, f, A, upper, lower, sense = buffers
         pack_daqp(H, qp.c, qp.E, qp.d, qp.C, qp.lower, qp.upper, qp.lb, qp.ub, Hb, f, A, upper, lower, sense)
         x, _, exitflag, info = self._solve(Hb, f, A, upper, lower, sense)
+        iterations = int(info["iterations"])
+        if exitflag < 1 and x0 is not None:
+            # x0 is a feasible point (a null-space level's z = 0). Where more of its rows meet at x0 than
+            # there are variables (a degenerate vertex) and the objective is nearly flat along a direction,
+            # DAQP can call the level infeasible from its unconstrained start: `osc-3level`'s orientation
+            # level was, at one step, on a 1e-14 change of input (tests/test_null_space_levels.py). Started
+            # from x0's active set it solves. It overwrites its arguments, hence the fresh pack.
+            pack_daqp(H, qp.c, qp.E, qp.d, qp.C, qp.lower, qp.upper, qp.lb, qp.ub, Hb, f, A, upper, lower, sense)
+            x, _, exitflag, info = self._solve(Hb, f, A, upper, lower, sense, primal_start=x0)
+            iterations += int(info["iterations"])
         if exitflag < 1:
-            return None, int(info["iterations"])
-        return x, int(info["iterations"])
+            return None, iterations
+        return x, iterations
 
     def reset(self) -> None:
         self._buffers.clear()
