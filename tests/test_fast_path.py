@@ -362,6 +362,30 @@ def test_the_rank_test_decides_as_the_singular_values(rng):
     assert decided[True] > 50 and decided[False] > 50, decided
 
 
+def test_surely_independent_rows_never_claims_what_the_singular_values_deny(rng):
+    """surely_independent_rows (the level-by-level path's stacking test) is sufficient for
+    s_min > 1e-9 max(s_max, 1), and proves the well-conditioned cases, large rows and small."""
+    from wbc.kernels.hierarchy import surely_independent_rows
+
+    proved = 0
+    for _ in range(400):
+        m, n = int(rng.integers(1, 8)), 7
+        U, _ = np.linalg.qr(rng.standard_normal((m, m)))
+        V, _ = np.linalg.qr(rng.standard_normal((n, n)))
+        s = np.sort(10.0 ** rng.uniform(-12.0, 3.0, m))[::-1]
+        E = U @ np.diag(s) @ V[:m]
+        truth = np.linalg.svd(E, compute_uv=False)
+        holds = bool(truth[-1] > 1e-9 * max(truth[0], 1.0))
+        if surely_independent_rows(E, 1e-9):
+            assert holds, (m, s)
+            proved += 1
+        elif truth[-1] > 1e-3 * max(truth[0], 1.0) * np.sqrt(m):
+            raise AssertionError(f"a well-conditioned E was not proven independent: {s}")
+    assert proved > 50
+    E = rng.standard_normal((3, 7))
+    assert not surely_independent_rows(np.vstack([E, E[0] + E[1]]), 1e-9)
+
+
 def test_the_decomposed_prefix_gives_the_same_basis_and_projector(rng):
     """A deficient prefix is decomposed once: its row basis and null projector equal those computed afresh."""
     from wbc._kernels import null_projector

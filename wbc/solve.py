@@ -49,7 +49,7 @@ from wbc.exceptions import NoSolutionFound, SolverNotAvailable, TaskDefinitionEr
 from wbc.kernels import cached_on_disk
 from wbc.kernels.levels import null_space_level as null_space_level_kernel
 from wbc.kernels.levels import start_is_optimal
-from wbc.kernels.hierarchy import RANK_RCOND, closed_form_hierarchy, levels_needing_objectives, smallest_eigenvalue_bound
+from wbc.kernels.hierarchy import RANK_RCOND, closed_form_hierarchy, levels_needing_objectives, surely_independent_rows
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -1015,22 +1015,20 @@ def _surely_independent(E: np.ndarray) -> bool:
     r"""Whether ``E``'s rows are surely independent at the cut-off below (:math:`s_{min} > 10^{-9}\max(s_{max}, 1)`).
 
     A Cholesky bound on :math:`EE^T` proves it without an SVD in the common
-    case (:func:`wbc.kernels.hierarchy.smallest_eigenvalue_bound`); when the
+    case (:func:`wbc.kernels.hierarchy.surely_independent_rows`); when the
     bound proves nothing, the singular values decide.
     """
-    G = E @ E.T
-    # s_max² <= trace(G), so a bound of s_min² above 1e-18 max(trace(G), 1) proves the cut-off.
-    if smallest_eigenvalue_bound(G) > 1e-18 * max(float(np.trace(G)), 1.0):
+    if surely_independent_rows(E, 1e-9):
         return True
     s = np.linalg.svd(E, compute_uv=False)
     return bool(s[-1] > 1e-9 * max(s[0], 1.0))
 
 
 def _stack_equalities(E: np.ndarray, d: np.ndarray, A: np.ndarray, Ax: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Append ``A x = Ax`` to ``E x = d``, dropping redundant rows (orthonormal basis)."""
-    E2 = np.vstack([E, A])
-    d2 = np.concatenate([d, Ax])
-    if E2.shape[0] <= E2.shape[1] and E.shape[0] == 0 and _surely_independent(E2):
+    """Append ``A x = Ax`` to ``E x = d``: as they are when surely independent, else an orthonormal basis of them."""
+    E2 = np.concatenate((E, A))
+    d2 = np.concatenate((d, Ax))
+    if E2.shape[0] <= E2.shape[1] and _surely_independent(E2):
         return E2, d2
     U, s, Vt = np.linalg.svd(E2, full_matrices=False)
     rank = int(np.sum(s > 1e-9 * max(s[0], 1.0)))

@@ -41,6 +41,21 @@ def smallest_eigenvalue_bound(G: np.ndarray) -> float:  # pragma: no cover - com
 
 
 @njit(cache=True)
+def surely_independent_rows(E: np.ndarray, rcond: float) -> bool:  # pragma: no cover - compiled
+    r"""Whether ``E``'s rows surely have :math:`s_{min} > rcond\,\max(s_{max}, 1)`, by Cholesky alone (``False``: not proven).
+
+    :math:`s_{max}^2 \le \mathrm{tr}\,EE^T` and :func:`smallest_eigenvalue_bound`
+    bounds :math:`s_{min}^2` from below. Reference: the singular values
+    (``tests/test_kernels.py``).
+    """
+    G = mmt(E, E)
+    trace = 0.0
+    for i in range(G.shape[0]):
+        trace += G[i, i]
+    return smallest_eigenvalue_bound(G) > rcond * rcond * max(trace, 1.0)
+
+
+@njit(cache=True)
 def smallest_eigenvalue_bound_into(G: np.ndarray, work: np.ndarray) -> float:  # pragma: no cover - compiled
     """:func:`smallest_eigenvalue_bound` with ``work`` of ``m² + m`` floats: no allocation."""
     m = G.shape[0]
