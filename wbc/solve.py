@@ -337,8 +337,7 @@ class _NativeDaqp:
             # there are variables (a degenerate vertex) and the objective is nearly flat along a direction,
             # DAQP can call the level infeasible from its unconstrained start: `osc-3level`'s orientation
             # level was, at one step, on a 1e-14 change of input (tests/test_null_space_levels.py). Started
-            # from x0's active set it solves. It overwrites its arguments, hence the fresh pack.
-            pack_daqp(H, qp.c, qp.E, qp.d, qp.C, qp.lower, qp.upper, qp.lb, qp.ub, Hb, f, A, upper, lower, sense)
+            # from x0's active set it solves. (DAQP leaves its arguments as they were: no second pack.)
             x, _, exitflag, info = self._solve(Hb, f, A, upper, lower, sense, primal_start=x0)
             iterations += int(info["iterations"])
         if exitflag < 1:

@@ -44,15 +44,12 @@ def smallest_eigenvalue_bound(G: np.ndarray) -> float:  # pragma: no cover - com
 def surely_independent_rows(E: np.ndarray, rcond: float) -> bool:  # pragma: no cover - compiled
     r"""Whether ``E``'s rows surely have :math:`s_{min} > rcond\,\max(s_{max}, 1)`, by Cholesky alone (``False``: not proven).
 
-    :math:`s_{max}^2 \le \mathrm{tr}\,EE^T` and :func:`smallest_eigenvalue_bound`
-    bounds :math:`s_{min}^2` from below. Reference: the singular values
-    (``tests/test_kernels.py``).
+    :func:`surely_well_conditioned_into` on :math:`EE^T` (its eigenvalues are the
+    squared singular values), with the floor 1. Reference: the singular values
+    (``tests/test_fast_path.py``).
     """
-    G = mmt(E, E)
-    trace = 0.0
-    for i in range(G.shape[0]):
-        trace += G[i, i]
-    return smallest_eigenvalue_bound(G) > rcond * rcond * max(trace, 1.0)
+    m = E.shape[0]
+    return surely_well_conditioned_into(mmt(E, E), rcond * rcond, np.empty(m * m + m), 1.0)
 
 
 @njit(cache=True)
@@ -85,16 +82,18 @@ def surely_well_conditioned(G: np.ndarray, rcond2: float) -> bool:  # pragma: no
     it spares.
     """
     m = G.shape[0]
-    return surely_well_conditioned_into(G, rcond2, np.empty(m * m + m))
+    return surely_well_conditioned_into(G, rcond2, np.empty(m * m + m), 0.0)
 
 
 @njit(cache=True)
-def surely_well_conditioned_into(G: np.ndarray, rcond2: float, work: np.ndarray) -> bool:  # pragma: no cover
-    """:func:`surely_well_conditioned` with ``work`` of ``m² + m`` floats: no allocation."""
+def surely_well_conditioned_into(G: np.ndarray, rcond2: float, work: np.ndarray,
+                                 floor: float) -> bool:  # pragma: no cover - compiled
+    r""":func:`surely_well_conditioned` with ``work`` of ``m² + m`` floats (no allocation), and
+    :math:`\lambda_{max}` taken as at least ``floor`` (0: none; 1: an absolute cut-off for small rows)."""
     trace = 0.0
     for i in range(G.shape[0]):
         trace += G[i, i]
-    return smallest_eigenvalue_bound_into(G, work) > rcond2 * trace
+    return smallest_eigenvalue_bound_into(G, work) > rcond2 * max(trace, floor)
 
 
 @njit(cache=True)
@@ -307,7 +306,7 @@ def prefix_decomposition_into(A: np.ndarray, levels_rows: np.ndarray, rcond: flo
         if m <= E.shape[1]:
             G = work[: m * m].reshape((m, m))
             mmt_into(E, E, G)
-            if surely_well_conditioned_into(G, rcond * rcond, work[m * m :]):
+            if surely_well_conditioned_into(G, rcond * rcond, work[m * m :], 0.0):
                 full[k] = 1
                 continue
             w, U = sym_eig(G)
