@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -40,6 +41,8 @@ from wbc.stacks import (
 )
 from wbc.tasks import OSCTask, PostureTask
 from wbc.trajectory import Circle, Fixed
+
+DATA = Path(__file__).parent / "data"
 
 STACKS = {
     "impedance": impedance_controller,
@@ -362,28 +365,76 @@ def test_the_rank_test_decides_as_the_singular_values(rng):
     assert decided[True] > 50 and decided[False] > 50, decided
 
 
+def _rows_with_singular_values(rng, s, n=7):
+    """A ``(len(s), n)`` matrix with the singular values ``s`` and random singular vectors."""
+    m = len(s)
+    U, _ = np.linalg.qr(rng.standard_normal((m, m)))
+    V, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    return U @ np.diag(s) @ V[:m]
+
+
+def _check_independence_claims(rng, draws, band):
+    """Draw ``draws`` matrices; fail on any false claim of independence or any unproven well-conditioned one.
+
+    ``band``: s_min / s_max drawn in [1e-12, 1e-8], where round-off decides; else every singular value
+    log-uniform in [1e-12, 1e3] (tiny rows and large). Returns how many were proven and how many hold.
+    """
+    from wbc.kernels.hierarchy import surely_independent_rows
+
+    proved = holding = 0
+    for _ in range(draws):
+        m = int(rng.integers(2 if band else 1, 8))
+        if band:
+            top = 10.0 ** rng.uniform(-3.0, 3.0)
+            ratio = 10.0 ** rng.uniform(-12.0, -8.0)
+            middle = top * 10.0 ** rng.uniform(np.log10(ratio), 0.0, m - 2)
+            s = np.sort(np.concatenate([[top, top * ratio], middle]))[::-1]
+        else:
+            s = np.sort(10.0 ** rng.uniform(-12.0, 3.0, m))[::-1]
+        E = _rows_with_singular_values(rng, s)
+        truth = np.linalg.svd(E, compute_uv=False)
+        holds = bool(truth[-1] > 1e-9 * max(truth[0], 1.0))
+        holding += holds
+        if surely_independent_rows(E, 1e-9):
+            assert holds, f"claimed independent, but s_min / max(s_max, 1) = {truth[-1] / max(truth[0], 1.0):.3g}"
+            proved += 1
+        elif truth[-1] > 1e-3 * max(truth[0], 1.0) * np.sqrt(m):
+            raise AssertionError(f"a well-conditioned E was not proven independent: {truth}")
+    return proved, holding
+
+
 def test_surely_independent_rows_never_claims_what_the_singular_values_deny(rng):
     """surely_independent_rows (the level-by-level path's stacking test) is sufficient for
     s_min > 1e-9 max(s_max, 1), and proves the well-conditioned cases, large rows and small."""
     from wbc.kernels.hierarchy import surely_independent_rows
 
-    proved = 0
-    for _ in range(400):
-        m, n = int(rng.integers(1, 8)), 7
-        U, _ = np.linalg.qr(rng.standard_normal((m, m)))
-        V, _ = np.linalg.qr(rng.standard_normal((n, n)))
-        s = np.sort(10.0 ** rng.uniform(-12.0, 3.0, m))[::-1]
-        E = U @ np.diag(s) @ V[:m]
-        truth = np.linalg.svd(E, compute_uv=False)
-        holds = bool(truth[-1] > 1e-9 * max(truth[0], 1.0))
-        if surely_independent_rows(E, 1e-9):
-            assert holds, (m, s)
-            proved += 1
-        elif truth[-1] > 1e-3 * max(truth[0], 1.0) * np.sqrt(m):
-            raise AssertionError(f"a well-conditioned E was not proven independent: {s}")
-    assert proved > 50
+    proved, holding = _check_independence_claims(rng, 2000, band=False)
+    assert proved > 0.9 * holding > 300, (proved, holding)
     E = rng.standard_normal((3, 7))
     assert not surely_independent_rows(np.vstack([E, E[0] + E[1]]), 1e-9)
+    assert not surely_independent_rows(rng.standard_normal((8, 7)), 1e-9), "more rows than columns"
+    assert surely_independent_rows(np.zeros((0, 7)), 1e-9)
+
+
+def test_surely_independent_rows_in_the_band_where_round_off_decides(rng):
+    """s_min / s_max between 1e-12 and 1e-8, drawn on purpose: no false claim, and most of the
+    independent ones (the ratio above 1e-9) still proven without an SVD."""
+    proved, holding = _check_independence_claims(rng, 4000, band=True)
+    assert proved > 0.9 * holding > 500, (proved, holding)
+
+
+def test_surely_independent_rows_refuses_the_matrices_a_gram_test_claimed():
+    """Regression: four matrices that a Cholesky bound on E Eᵀ (threshold rcond² = 1e-18, below the round-off
+    of forming E Eᵀ) claimed independent, on the AMD EPYC CI machine: s_min / max(s_max, 1) from 3.6e-12 to 1.3e-10."""
+    from wbc.kernels.hierarchy import surely_independent_rows
+
+    data = np.load(DATA / "falsely_independent_rows.npz")
+    assert len(data.files) == 4
+    for name in data.files:
+        E = data[name]
+        truth = np.linalg.svd(E, compute_uv=False)
+        assert not truth[-1] > 1e-9 * max(truth[0], 1.0), name
+        assert not surely_independent_rows(E, 1e-9), name
 
 
 def test_the_decomposed_prefix_gives_the_same_basis_and_projector(rng):

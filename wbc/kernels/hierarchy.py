@@ -40,16 +40,109 @@ def smallest_eigenvalue_bound(G: np.ndarray) -> float:  # pragma: no cover - com
     return smallest_eigenvalue_bound_into(G, np.empty(m * m + m))
 
 
+#: The unit round-off of float64 (half the machine epsilon).
+UNIT_ROUNDOFF = 2.0**-53
+
+#: Stated multiples of the round-off in :func:`surely_independent_rows`'s margins: ``QR_BACKWARD_FACTOR m n u``
+#: bounds Householder LQ's backward error (Higham, *Accuracy and Stability*, Thm 19.4, :math:`\tilde\gamma_{mn}`
+#: with its constant taken as 16), ``INVERSE_FORWARD_FACTOR m u κ`` the relative error of a triangular inverse
+#: (Higham Thm 8.5, constant 4). Both are far below the cut-offs they guard (1e-9 of the largest singular value).
+QR_BACKWARD_FACTOR = 16.0
+INVERSE_FORWARD_FACTOR = 4.0
+
+
 @njit(cache=True)
 def surely_independent_rows(E: np.ndarray, rcond: float) -> bool:  # pragma: no cover - compiled
-    r"""Whether ``E``'s rows surely have :math:`s_{min} > rcond\,\max(s_{max}, 1)`, by Cholesky alone (``False``: not proven).
+    r"""Whether ``E``'s rows surely have :math:`s_{min} > rcond\,\max(s_{max}, 1)` (``False``: not proven).
 
-    :func:`surely_well_conditioned_into` on :math:`EE^T` (its eigenvalues are the
-    squared singular values), with the floor 1. Reference: the singular values
-    (``tests/test_fast_path.py``).
+    Sufficient under round-off: :func:`surely_independent_rows_into`.
     """
-    m = E.shape[0]
-    return surely_well_conditioned_into(mmt(E, E), rcond * rcond, np.empty(m * m + m), 1.0)
+    m, n = E.shape
+    return surely_independent_rows_into(E, rcond, np.empty(m * n + m))
+
+
+@njit(cache=True)
+def surely_independent_rows_into(E: np.ndarray, rcond: float, work: np.ndarray) -> bool:  # pragma: no cover
+    r""":func:`surely_independent_rows` with ``work`` of ``m n + m`` floats (no allocation).
+
+    A Householder LQ factorisation of ``E`` itself (``(m, n)``, :math:`m \le n`),
+    never its Gram matrix: forming :math:`EE^T` rounds at :math:`10^{-16}` of
+    :math:`s_{max}^2`, which hides :math:`s_{min}^2 = 10^{-18} s_{max}^2`. The
+    computed triangle :math:`\hat L` is the exact factor of :math:`E + \Delta E`
+    with :math:`\|\Delta E\|_F \le 16\,mnu\,\|E\|_F`; by Weyl's inequality
+    and :math:`s_{min}(\hat L) \ge 1/\|\hat L^{-1}\|_F`,
+
+    .. math:: s_{min}(E) \ge \frac{1 - \epsilon_{inv}}{\|\hat L^{-1}\|_F} - 16\,mnu\,\|E\|_F,
+        \qquad s_{max}(E) \le \|E\|_F,
+
+    with :math:`\epsilon_{inv} = 4mu\,\|\hat L\|_F\|\hat L^{-1}\|_F` the
+    computed inverse's relative error. The rows are claimed independent only
+    when that lower bound exceeds ``rcond`` times :math:`\max(\|E\|_F, 1)`.
+    Reference: the singular values (``tests/test_fast_path.py``).
+    """
+    m, n = E.shape
+    if m == 0:
+        return True
+    if m > n:
+        return False
+    A = work[: m * n].reshape((m, n))
+    col = work[m * n : m * n + m]
+    frob_E = 0.0
+    for i in range(m):
+        for j in range(n):
+            A[i, j] = E[i, j]
+            frob_E += E[i, j] * E[i, j]
+    frob_E = math.sqrt(frob_E)
+    # LQ: reflect row k's tail onto its first entry, and every row below with it; L is A's lower triangle.
+    for k in range(m):
+        alpha = 0.0
+        for j in range(k, n):
+            alpha += A[k, j] * A[k, j]
+        alpha = math.sqrt(alpha)
+        if alpha == 0.0:
+            return False
+        if A[k, k] > 0.0:
+            alpha = -alpha
+        A[k, k] -= alpha  # v = x - alpha e_1, no cancellation (alpha has x_1's opposite sign)
+        vv = 0.0
+        for j in range(k, n):
+            vv += A[k, j] * A[k, j]
+        for i in range(k + 1, m):
+            dot = 0.0
+            for j in range(k, n):
+                dot += A[i, j] * A[k, j]
+            scale = 2.0 * dot / vv
+            for j in range(k, n):
+                A[i, j] -= scale * A[k, j]
+        A[k, k] = alpha
+    frob_L = 0.0
+    for i in range(m):
+        for j in range(i + 1):
+            frob_L += A[i, j] * A[i, j]
+    frob_inv = math.sqrt(inverse_frobenius2_lower(A, col))
+    relative = INVERSE_FORWARD_FACTOR * m * UNIT_ROUNDOFF * math.sqrt(frob_L) * frob_inv
+    if not relative < 0.5:
+        return False
+    lower = (1.0 - relative) / frob_inv - QR_BACKWARD_FACTOR * m * n * UNIT_ROUNDOFF * frob_E
+    return lower > rcond * max(frob_E, 1.0)
+
+
+@njit(cache=True)
+def inverse_frobenius2_lower(L: np.ndarray, col: np.ndarray) -> float:  # pragma: no cover - compiled
+    r""":math:`\|L^{-1}\|_F^2` of the lower triangle of ``L`` (``(m, ≥ m)``, nonzero diagonal), with ``col`` of ``m`` floats.
+
+    Forward substitution, column by column of :math:`L^{-1}`.
+    """
+    m = L.shape[0]
+    frob = 0.0
+    for j in range(m):
+        for i in range(m):
+            acc = 1.0 if i == j else 0.0
+            for k in range(j, i):
+                acc -= L[i, k] * col[k]
+            col[i] = acc / L[i, i] if i >= j else 0.0
+            frob += col[i] * col[i]
+    return frob
 
 
 @njit(cache=True)
@@ -60,16 +153,7 @@ def smallest_eigenvalue_bound_into(G: np.ndarray, work: np.ndarray) -> float:  #
     col = work[m * m : m * m + m]
     if not _cholesky_into(G, L):  # a pivot under 1e-12 of the largest diagonal: nothing proven
         return 0.0
-    # ||L^-1||_F^2 by forward substitution, column by column of L^-1.
-    frob = 0.0
-    for j in range(m):
-        for i in range(m):
-            acc = 1.0 if i == j else 0.0
-            for k in range(j, i):
-                acc -= L[i, k] * col[k]
-            col[i] = acc / L[i, i] if i >= j else 0.0
-            frob += col[i] * col[i]
-    return 1.0 / frob
+    return 1.0 / inverse_frobenius2_lower(L, col)
 
 
 @njit(cache=True)
@@ -82,18 +166,16 @@ def surely_well_conditioned(G: np.ndarray, rcond2: float) -> bool:  # pragma: no
     it spares.
     """
     m = G.shape[0]
-    return surely_well_conditioned_into(G, rcond2, np.empty(m * m + m), 0.0)
+    return surely_well_conditioned_into(G, rcond2, np.empty(m * m + m))
 
 
 @njit(cache=True)
-def surely_well_conditioned_into(G: np.ndarray, rcond2: float, work: np.ndarray,
-                                 floor: float) -> bool:  # pragma: no cover - compiled
-    r""":func:`surely_well_conditioned` with ``work`` of ``m² + m`` floats (no allocation), and
-    :math:`\lambda_{max}` taken as at least ``floor`` (0: none; 1: an absolute cut-off for small rows)."""
+def surely_well_conditioned_into(G: np.ndarray, rcond2: float, work: np.ndarray) -> bool:  # pragma: no cover
+    """:func:`surely_well_conditioned` with ``work`` of ``m² + m`` floats (no allocation)."""
     trace = 0.0
     for i in range(G.shape[0]):
         trace += G[i, i]
-    return smallest_eigenvalue_bound_into(G, work) > rcond2 * max(trace, floor)
+    return smallest_eigenvalue_bound_into(G, work) > rcond2 * trace
 
 
 @njit(cache=True)
@@ -306,7 +388,7 @@ def prefix_decomposition_into(A: np.ndarray, levels_rows: np.ndarray, rcond: flo
         if m <= E.shape[1]:
             G = work[: m * m].reshape((m, m))
             mmt_into(E, E, G)
-            if surely_well_conditioned_into(G, rcond * rcond, work[m * m :], 0.0):
+            if surely_well_conditioned_into(G, rcond * rcond, work[m * m :]):
                 full[k] = 1
                 continue
             w, U = sym_eig(G)
