@@ -23,7 +23,6 @@ from test_contact_qp import legged, near_stance, rel
 
 import wbc
 from wbc.apps import balance
-from wbc.contact_qp import ContactQPController
 from wbc.contacts import foot_contacts
 from wbc.tasks.floating_base import CoMTask, ContactForceTask, FramePositionTask, JointPostureTask
 
@@ -34,11 +33,17 @@ TOL = 1e-9
 SOLVER_TOL = 1e-4
 
 
+def contact_qp(stack, contacts, *args, **options):
+    """The one controller on a stack holding ``contacts``."""
+    for contact in contacts:
+        stack.add_contact(contact)
+    return wbc.QPController(stack, *args, **options)
+
+
 def twins(robot, reach=False):
     """The balance controller compiled, and its twin on the numpy path (separate tasks and contacts)."""
     compiled = balance.balance_controller(robot, reach=reach)
-    other = balance.balance_controller(robot, reach=reach)
-    reference = ContactQPController(other.stack, other.contacts, other.solver, compiled=False)
+    reference = balance.balance_controller(robot, reach=reach, compiled=False)
     assert compiled.compiled is not None
     assert compiled.compiled_reason == ""
     assert reference.compiled is None
@@ -150,7 +155,7 @@ def test_a_stack_the_kernel_does_not_know_runs_the_numpy_path_and_says_why():
     stack = wbc.Stack(robot, limits=[])
     stack.add(MyPosture(robot), priority=0)
     contacts = foot_contacts(robot)
-    qp = ContactQPController(stack, contacts)
+    qp = contact_qp(stack, contacts)
     assert qp.compiled is None
     assert "MyPosture" in qp.compiled_reason
     qp(robot.standing, np.zeros(robot.nv), 0.0)
@@ -164,7 +169,7 @@ def momentum_stack(robot, compiled):
     stack.add(wbc.AngularMomentumTask(robot, damping=20.0, target=[0.0, 0.0, 0.1]), priority=0)
     stack.add(JointPostureTask(robot, stiffness=100.0, base=True), priority=1)
     stack.add(ContactForceTask(robot), priority=1, weight=1e-5)
-    return ContactQPController(stack, foot_contacts(robot), "daqp-native", compiled=compiled)
+    return contact_qp(stack, foot_contacts(robot), "daqp-native", compiled=compiled)
 
 
 @pytest.mark.parametrize("name", ["go2", "g1"])
@@ -233,8 +238,7 @@ def balance_with_twin(monkeypatch, robot_name, task, duration, push=0.0):
 
     def controller(robot, reach=False, solver=balance.SOLVER, momentum=False):
         compiled = balance_controller(robot, reach=reach, solver=solver, momentum=momentum)
-        other = balance_controller(robot, reach=reach, solver=solver, momentum=momentum)
-        twin = _Twin(compiled, ContactQPController(other.stack, other.contacts, solver, compiled=False))
+        twin = _Twin(compiled, balance_controller(robot, reach=reach, solver=solver, momentum=momentum, compiled=False))
         made.append(twin)
         return twin
 

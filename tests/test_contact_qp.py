@@ -28,7 +28,6 @@ from scipy.optimize import linprog
 
 import wbc
 from wbc.baselines import ContactInverseDynamics
-from wbc.contact_qp import ContactQPController
 from wbc.contacts import PointContact, SoleContact, foot_contacts
 from wbc.exceptions import FrameNotFound, TaskDefinitionError
 from wbc.tasks.floating_base import ContactForceTask, JointPostureTask
@@ -41,6 +40,13 @@ TOL = 1e-9
 @cache
 def legged(name):
     return {"go2": wbc.go2, "g1": wbc.g1}[name]()
+
+
+def contact_qp(stack, contacts, *args, **options):
+    """The one controller on a stack holding ``contacts`` (what wbc.ContactQPController built)."""
+    for contact in contacts:
+        stack.add_contact(contact)
+    return wbc.QPController(stack, *args, **options)
 
 
 def near_stance(robot, rng, joints=0.05, speed=0.1, tilt=0.05, shift=0.01):
@@ -57,7 +63,7 @@ def closed_form_stack(robot, contacts, stiffness, compiled=True):
     stack = wbc.Stack(robot, limits=[])
     stack.add(JointPostureTask(robot, stiffness=stiffness, base=True), priority=0)
     stack.add(ContactForceTask(robot), priority=1)
-    return ContactQPController(stack, contacts, compiled=compiled)
+    return contact_qp(stack, contacts, compiled=compiled)
 
 
 #: The closed-form checks run on both paths: the compiled step (whose kernel has the posture over the base) and
@@ -191,7 +197,7 @@ def test_aba_gives_back_the_acceleration_and_the_contact_wrenches_are_the_centro
     stack = wbc.Stack(r, limits=[])
     stack.add(JointPostureTask(r, stiffness=100.0, base=True), priority=0)
     stack.add(ContactForceTask(r), priority=1)
-    qp = ContactQPController(stack, contacts)
+    qp = contact_qp(stack, contacts)
     model = r.pin_model
     sole_model, frame_ids = contact_frames(r, contacts)
     for _ in range(8):
@@ -273,7 +279,7 @@ def test_a_lifted_foot_leaves_the_qp_and_the_others_hold(rng):
     stack = wbc.Stack(r, limits=[])
     stack.add(JointPostureTask(r, stiffness=100.0, base=True), priority=0)
     stack.add(ContactForceTask(r), priority=1)
-    qp = ContactQPController(stack, contacts)
+    qp = contact_qp(stack, contacts)
     q, v = r.standing.copy(), np.zeros(r.nv)
     qp(q, v, 0.0)
     assert qp.sizes["variables"] == r.nv + 12
@@ -302,7 +308,7 @@ def test_when_the_qp_cannot_hold_the_relaxed_rung_then_the_brake_hand_finite_tor
     contacts = [PointContact(f, min_normal_force=2000.0) for f in r.feet]
     stack = wbc.Stack(r, limits=[])
     stack.add(JointPostureTask(r, stiffness=100.0), priority=0)
-    qp = ContactQPController(stack, contacts)
+    qp = contact_qp(stack, contacts)
     tau = qp(r.standing, np.zeros(r.nv), 0.0)
     # The relaxed QP (no minimum normal force, no joint-position rows) holds the robot.
     assert qp.status.level == "relaxed"
@@ -351,18 +357,18 @@ def test_bad_contacts_and_stacks_are_named():
     stack = wbc.Stack(r, limits=[])
     stack.add(JointPostureTask(r), priority=0)
     with pytest.raises(FrameNotFound, match="'toe'"):
-        ContactQPController(stack, [PointContact("toe")])
+        contact_qp(stack, [PointContact("toe")])
     stack = wbc.Stack(r, limits=[])
     stack.add(JointPostureTask(r), priority=0)
     with pytest.raises(TaskDefinitionError, match="at least one contact"):
-        ContactQPController(stack, [])
+        contact_qp(stack, [])
     stack = wbc.Stack(r, limits=[])
     stack.add(JointPostureTask(r), priority=0)
     with pytest.raises(TaskDefinitionError, match="distinct names"):
-        ContactQPController(stack, [PointContact("FL_foot"), PointContact("FL_foot")])
+        contact_qp(stack, [PointContact("FL_foot"), PointContact("FL_foot")])
     stack = wbc.Stack(r, limits=[])
     stack.add(JointPostureTask(r), priority=0)
-    qp = ContactQPController(stack, foot_contacts(r))
+    qp = contact_qp(stack, foot_contacts(r))
     with pytest.raises(TaskDefinitionError, match="no contact 'hand'"):
         qp.set_contact_active("hand", False)
     with pytest.raises(TaskDefinitionError, match=r"q must have shape \(19,\)"):
@@ -427,7 +433,7 @@ def test_the_qp_damps_the_angular_momentum_as_its_task_asks_when_level_0_holds(c
     stack.add(momentum, priority=0)
     stack.add(JointPostureTask(robot, stiffness=100.0), priority=1)
     stack.add(ContactForceTask(robot), priority=1, weight=1e-5)
-    controller = ContactQPController(stack, foot_contacts(robot), "daqp-native", compiled=compiled)
+    controller = contact_qp(stack, foot_contacts(robot), "daqp-native", compiled=compiled)
     assert controller.compiled_reason == ("" if compiled else "compiled=False")
     rng = np.random.default_rng(11)
     checked = 0
@@ -450,3 +456,57 @@ def test_the_qp_damps_the_angular_momentum_as_its_task_asks_when_level_0_holds(c
         L = bodies_angular_momentum(model, q, v)
         np.testing.assert_allclose((ahead - behind) / (2 * dt), -20.0 * L, rtol=0, atol=1e-5 * max(1.0, np.abs(L).max()))
     assert checked >= 10
+
+
+def test_the_deprecated_contact_controller_builds_the_one_controller():
+    """wbc.ContactQPController(stack, contacts) still works one release: it warns, adds the contacts, and is a QPController."""
+    r = legged("go2")
+    stack = wbc.Stack(r)
+    stack.add(JointPostureTask(r), priority=0)
+    with pytest.warns(DeprecationWarning, match="stack.add_contact"):
+        qp = wbc.ContactQPController(stack, foot_contacts(r))
+    assert type(qp) is wbc.QPController
+    assert [c.name for c in stack.contacts] == list(r.feet)
+    assert qp(r.standing, np.zeros(r.nv), 0.0).shape == (r.na,)
+
+
+def test_contacts_are_declared_on_the_stack_and_refused_where_they_do_not_fit():
+    """Stack.add_contact binds and owns a contact; a fixed base, a second stack or a non-contact is refused."""
+    r = legged("go2")
+    stack = wbc.Stack(r)
+    foot = stack.add_contact(PointContact("FL_foot"))
+    assert stack.contacts == (foot,)
+    assert stack.contact("FL_foot") is foot
+    with pytest.raises(TaskDefinitionError, match="already in this stack"):
+        stack.add_contact(foot)
+    with pytest.raises(TaskDefinitionError, match="already in another stack"):
+        wbc.Stack(r).add_contact(foot)
+    with pytest.raises(TaskDefinitionError, match="must be a wbc.PointContact or wbc.SoleContact, got str"):
+        stack.add_contact("FR_foot")
+    with pytest.raises(TaskDefinitionError, match="contacts need a floating base; the panda is fixed"):
+        wbc.Stack(wbc.panda()).add_contact(PointContact("panda_hand"))
+    stack.set_contact_active("FL_foot", False)
+    assert not foot.active
+    with pytest.raises(TaskDefinitionError, match="no contact 'hand'"):
+        stack.set_contact_active("hand", True)
+
+
+def test_a_floating_robot_is_a_robot_with_its_default_stack_and_registry_entries():
+    """One robot type, one controller type: the Go2 is a wbc.Robot, wbc.Stack(go2) needs no limits, and the
+    registry's legged entries build the same QPController as the arm's."""
+    r = legged("go2")
+    assert isinstance(r, wbc.Robot) and r.floating and (r.nq, r.nv, r.na) == (19, 18, 12)
+    assert not wbc.panda().floating and wbc.panda().na == 7
+    assert wbc.Stack(r).limits == []
+    with pytest.raises(TaskDefinitionError, match="TorqueLimit is a fixed-base limit; the go2 floats"):
+        wbc.TorqueLimit(r)
+    assert {"go2-stand", "g1-stand", "g1-reach", "g1-momentum"} <= set(wbc.stacks.names(floating=True))
+    assert type(wbc.stacks.controller("go2-stand")) is type(wbc.stacks.controller("osc")) is wbc.QPController
+    with pytest.raises(TaskDefinitionError, match="'go2-stand' stands a floating-base robot on its feet; the panda"):
+        wbc.stacks.controller("go2-stand", wbc.panda())
+    with pytest.raises(TaskDefinitionError, match="'osc' is an arm's stack; the go2 floats"):
+        wbc.stacks.controller("osc", r)
+    stack = wbc.Stack(r)
+    stack.add(JointPostureTask(r), priority=0)
+    with pytest.raises(TaskDefinitionError, match="its stack needs at least one contact"):
+        wbc.QPController(stack)

@@ -14,7 +14,6 @@ One import gives what a user composes with (subpackages stay importable)::
 
 from wbc import baselines, contacts, limits, robots, stacks, tasks
 from wbc.baselines import ClosedFormHybrid, ClosedFormOSC, ContactInverseDynamics, JTImpedance
-from wbc.contact_qp import ContactQPController
 from wbc.contacts import PointContact, SoleContact, foot_contacts
 from wbc.controller import Controller, StepResult
 from wbc.exceptions import (
@@ -32,7 +31,7 @@ from wbc.exceptions import (
 from wbc.gains import Gains
 from wbc.ik import solve_position_ik
 from wbc.limits import JointPositionLimit, JointVelocityLimit, Limit, TorqueLimit, default_limits
-from wbc.qp_controller import QPController
+from wbc.qp_controller import ContactQPController, QPController
 from wbc.robot import JointLimits, Robot
 from wbc.robots import FloatingBaseRobot, fr3, from_urdf, g1, go2, panda, ur5, xarm7
 from wbc.solve import available_solvers

@@ -70,7 +70,7 @@ from wbc.tasks.task import Task
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
-    from wbc.robots.legged import FloatingBaseRobot
+    from wbc.robot import Robot
 
 __all__ = ["CLOSED_FORM", "INVALID", "REFERENCE", "SOLVE", "CompiledContactQP", "announce_contact_compile", "why_not_compiled"]
 
@@ -107,7 +107,7 @@ def announce_contact_compile() -> None:
           file=sys.stderr, flush=True)
 
 
-def why_not_compiled(robot: FloatingBaseRobot, tasks: Sequence[Task], contacts: Sequence[Contact]) -> str:
+def why_not_compiled(robot: Robot, tasks: Sequence[Task], contacts: Sequence[Contact]) -> str:
     """Why the compiled step cannot run these tasks and contacts ('' when it can)."""
     if robot.nq != robot.nv + 1 or robot.na != robot.nv - 6:
         return "the joints are not all one-coordinate joints"
@@ -133,7 +133,7 @@ class CompiledContactQP(memory.Pinned):
         sizes: The QP's size of the current layout (``variables``, ``equalities``, ``inequalities``).
     """
 
-    def __init__(self, robot: FloatingBaseRobot, levels: Sequence[Sequence[Task]], contacts: Sequence[Contact],
+    def __init__(self, robot: Robot, levels: Sequence[Sequence[Task]], contacts: Sequence[Contact],
                  joint_limit_horizon: float | None) -> None:
         self.robot = robot
         self.model = robot.pin_model

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -41,21 +41,15 @@ from wbc._kernels import null_projector
 from wbc._validation import nonnegative_vector, scalar, vector
 from wbc.compiled_contact import CLOSED_FORM, INVALID, REFERENCE, CompiledContactQP, why_not_compiled
 from wbc.contacts import Contact
-from wbc.controller import Controller, StepResult
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError
 from wbc.floating_state import FloatingState
 from wbc.objective import Residual
-from wbc.solve import NATIVE_PROXSUITE, REGULARIZATION, SECOND_OPINION, HierarchicalQP
+from wbc.solve import REGULARIZATION, HierarchicalQP
 from wbc.stack import Stack
 from wbc.status import ControlStatus, Rung
 from wbc.tasks.task import Task
 
-if TYPE_CHECKING:
-    from collections.abc import Sequence
-
-    from wbc.robots.legged import FloatingBaseRobot
-
-__all__ = ["DYNAMICS_TOLERANCE", "ContactDynamics", "ContactQPController"]
+__all__ = ["DYNAMICS_TOLERANCE", "ContactDynamics", "ContactSteps"]
 
 #: Largest residual of the contact dynamics (relative to :math:`1 + |b|`) a solution may leave.
 DYNAMICS_TOLERANCE = 1e-6
@@ -114,15 +108,19 @@ class ContactDynamics(Task):
         return A, b
 
 
-class ContactQPController(Controller):
-    r"""Torque control of a floating-base robot on its contacts: the contact QP every step.
+class ContactSteps:
+    r"""The floating-base half of :class:`wbc.QPController`: the contact QP every step.
+
+    :class:`wbc.QPController` runs these methods when its stack's robot floats;
+    a newcomer builds ``wbc.QPController(stack)`` on a stack holding the
+    contacts (:meth:`wbc.Stack.add_contact`), never this class.
 
     Args:
-        stack: The tasks (:mod:`wbc.tasks.floating_base`) with their levels
-            and weights, built as ``wbc.Stack(robot, limits=[])``: the
-            contact QP holds the torque limits itself.
-        contacts: The contacts (:mod:`wbc.contacts`); switch them with
-            :meth:`set_contact_active` (or the contact's own methods) at run time.
+        stack: The tasks with their levels and weights, and the contacts
+            (:meth:`wbc.Stack.add_contact`; switch them with
+            :meth:`set_contact_active` at run time), built as
+            ``wbc.Stack(robot)``: no limits, the contact QP holds the torque
+            limits itself.
         solver: As :class:`wbc.QPController` (``"proxsuite"`` or a qpsolvers name).
         second_opinion: Solver that re-solves a level the chosen one failed on.
         safe_damping: :math:`D` of the fallback [N·m·s/rad], scalar or ``(na,)``.
@@ -151,47 +149,35 @@ class ContactQPController(Controller):
         sizes: The last QP's size: ``variables``, ``equalities``, ``inequalities``.
     """
 
-    def __init__(
+    def _init_contacts(
         self,
         stack: Stack,
-        contacts: Sequence[Contact],
-        solver: str = NATIVE_PROXSUITE,
-        *,
-        second_opinion: str | None = SECOND_OPINION,
-        safe_damping: Any = 1.0,
-        name: str = "contact-qp",
-        joint_limit_horizon: float | None = JOINT_LIMIT_HORIZON,
-        compiled: bool = True,
+        solver: str,
+        second_opinion: str | None,
+        safe_damping: Any,
+        name: str,
+        joint_limit_horizon: float | None,
+        compiled: bool,
     ) -> None:
-        if not isinstance(stack, Stack):
-            msg = f"stack must be a wbc.Stack (wbc.Stack(robot, limits=[])), got {type(stack).__name__}"
-            raise TaskDefinitionError(msg)
+        """Set the controller up for a floating-base stack (:class:`wbc.QPController`'s constructor calls it)."""
         if stack.limits:
             msg = "stack must have no limits (wbc.Stack(robot, limits=[])): the contact QP holds the torque limits itself"
             raise TaskDefinitionError(msg)
         stack.levels  # noqa: B018 - refuses an empty stack or gapped priorities
         robot = stack.robot
-        super().__init__(robot)  # type: ignore[arg-type]
-        self.robot: FloatingBaseRobot = robot  # type: ignore[assignment]
         self.name = name
         self.stack = stack
-        self.contacts = list(contacts)
+        self.contacts = list(stack.contacts)
         if not self.contacts:
-            msg = "contacts must hold at least one contact"
+            msg = (f"the {robot.name} floats: its stack needs at least one contact "
+                   f"(stack.add_contact(wbc.PointContact(...)), or wbc.foot_contacts(robot))")
             raise TaskDefinitionError(msg)
-        names = [c.name for c in self.contacts]
-        for i, contact in enumerate(self.contacts):
-            if not isinstance(contact, Contact):
-                msg = f"contacts[{i}] must be a wbc.contacts.Contact, got {type(contact).__name__}"
-                raise TaskDefinitionError(msg)
-            if names.count(contact.name) > 1:
-                msg = f"contacts must have distinct names, {contact.name!r} repeats"
-                raise TaskDefinitionError(msg)
-            contact.bind(robot.pin_model)
         self.dynamics = ContactDynamics()
         self.qp = HierarchicalQP(list(stack.tasks), [], solver, second_opinion=second_opinion)
         self.solver = solver
-        self.safe_damping = nonnegative_vector("safe_damping", safe_damping, robot.na)
+        self.safe_damping = nonnegative_vector(
+            "safe_damping", robot.joint_damping if safe_damping is None else safe_damping, robot.na
+        )
         self.joint_limit_horizon = (
             None if joint_limit_horizon is None
             else scalar("joint_limit_horizon", joint_limit_horizon, minimum=0.0, strict_minimum=True)
@@ -212,7 +198,7 @@ class ContactQPController(Controller):
         self.compiled: CompiledContactQP | None = (
             None if reason else CompiledContactQP(robot, self.qp.levels, self.contacts, self.joint_limit_horizon)
         )
-        self.last_ddq = np.zeros(robot.nv)
+        self._last_ddq = np.zeros(robot.nv)
         self.last_x = np.zeros(robot.nv)
         self.status = ControlStatus()
         self.sizes = {"variables": 0, "equalities": 0, "inequalities": 0}
@@ -251,28 +237,19 @@ class ContactQPController(Controller):
         self._state_source = None
 
     def contact(self, name: str) -> Contact:
-        """The contact named ``name``.
+        """The contact named ``name`` (:meth:`wbc.Stack.contact`).
 
         Raises:
             TaskDefinitionError: No such contact (the message lists them).
         """
-        for contact in self.contacts:
-            if contact.name == name:
-                return contact
-        msg = f"no contact {name!r}; the contacts are {[c.name for c in self.contacts]}"
-        raise TaskDefinitionError(msg)
+        return self.stack.contact(name)
 
     def set_contact_active(self, name: str, active: bool) -> None:
-        """Switch a contact on (anchored where it is at the next step) or off (its force leaves the QP)."""
-        contact = self.contact(name)
-        if active:
-            contact.activate()
-        else:
-            contact.deactivate()
+        """Switch a contact on (anchored where it is at the next step) or off (:meth:`wbc.Stack.set_contact_active`)."""
+        self.stack.set_contact_active(name, active)
 
-    def reset(self) -> None:
+    def _reset_contacts(self) -> None:
         """Forget warm starts, counters, the anchors and the last torque."""
-        super().reset()
         self.qp.reset()
         for contact in self.contacts:
             contact.anchor = None
@@ -280,13 +257,13 @@ class ContactQPController(Controller):
         self.status = ControlStatus()
         self._last_tau = np.zeros(self.robot.na)
 
-    def start(self, q: np.ndarray, v: np.ndarray) -> None:
+    def _start_contacts(self) -> None:
         """Begin a run: the contacts anchor where they are at the first step."""
         for contact in self.contacts:
             contact.anchor = None
 
-    def __call__(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
-        """The actuated joints' torques [N·m] at Pinocchio's state ``(q, v)`` (see :meth:`Controller.__call__`).
+    def _call_contacts(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        """The actuated joints' torques [N·m] at Pinocchio's state ``(q, v)`` (see :meth:`wbc.Controller.__call__`).
 
         With the compiled step, the kernel checks that the state is finite and the base quaternion of
         unit norm (one pass over it, no numpy call; :meth:`check` then names the problem): here only
@@ -311,8 +288,8 @@ class ContactQPController(Controller):
             x, y, z, w = float(q[3]), float(q[4]), float(q[5]), float(q[6])
             if (math.isfinite(float(q @ q) + float(v @ v) + t)
                     and abs(math.sqrt(x * x + y * y + z * z + w * w) - 1.0) < 1e-6):
-                return self.compute(q.copy(), v.copy(), t)
-        return self.compute(*self.check(q, v, t))
+                return self._compute_contacts(q.copy(), v.copy(), t)
+        return self._compute_contacts(*self.check(q, v, t))
 
     def check(self, q: Any, v: Any, t: Any) -> tuple[np.ndarray, np.ndarray, float]:
         """``(q, v, t)`` as float arrays and a float, checked: shapes, finite, a unit base quaternion.
@@ -327,14 +304,7 @@ class ContactQPController(Controller):
         t = float(vector("t", [t], 1)[0])
         return q, v, t
 
-    def step(self, q: np.ndarray, v: np.ndarray, t: float) -> StepResult:
-        """One control step: the torque with the QP's accelerations, rung and path."""
-        tau = self(q, v, t)
-        return StepResult(tau, self.last_ddq.copy(), self.status.rung, self.last_path, self.status.reason,
-                          phase_us=dict(self.phase_us))
-
-    @property
-    def last_path(self) -> str:
+    def _contacts_last_path(self) -> str:
         """How the last step was solved: ``kkt``, ``equality-first``, ``levels``, ``relaxed`` or ``brake``.
 
         A compiled step's is ``compiled-kkt`` (the kernel's closed form), or
@@ -430,7 +400,7 @@ class ContactQPController(Controller):
         nv = state.nv
         return state.M[6:] @ x[:nv] + state.h[6:] - state.Jc[:, 6:].T @ x[nv:]
 
-    def compute(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+    def _compute_contacts(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
         """Solve the contact QP for a validated state and return the actuated torque [N·m]."""
         compiled = self.compiled
         if compiled is not None and compiled.prepare():
@@ -485,7 +455,7 @@ class ContactQPController(Controller):
         else:
             tau = np.clip(tau, -self.robot.tau_max, self.robot.tau_max)
             self.last_x = x
-            self.last_ddq = x[: state.nv].copy()
+            self._last_ddq = x[: state.nv].copy()
             self.forces = {c.name: f for c, f in zip(state.contacts, state.forces(x), strict=True)}
             self._last_tau = tau
         self._end_step(rung, reasons, t, (start, after_dynamics, solved, clock()))
@@ -561,7 +531,7 @@ class ContactQPController(Controller):
         else:
             tau = np.clip(tau, -self.robot.tau_max, self.robot.tau_max)
             self.last_x = x
-            self.last_ddq = x[: compiled.nv].copy()
+            self._last_ddq = x[: compiled.nv].copy()
             self._forces = None
             self._force_source = (compiled.active, compiled.slices, x)
             self._last_tau = tau
@@ -577,7 +547,7 @@ class ContactQPController(Controller):
         self._state_source = compiled.state_arguments
         self._path = "compiled-kkt"
         self.last_x = x
-        self.last_ddq = x[: compiled.nv]
+        self._last_ddq = x[: compiled.nv]
         self._forces = None
         self._force_source = (compiled.active, compiled.slices, x)
         self._last_tau = tau
@@ -588,7 +558,3 @@ class ContactQPController(Controller):
         dynamics = compiled.dynamics_us
         self.phase_us = {"dynamics": dynamics, "solve": (solved - start) * 1e-3 - dynamics, "total": (end - start) * 1e-3}
         return tau
-
-    def __repr__(self) -> str:
-        return f"ContactQPController(solver={self.solver!r}, contacts={self.contacts!r}, tasks={list(self.stack.tasks)!r})"
-

@@ -54,7 +54,7 @@ from wbc._validation import scalar, vector
 from wbc.exceptions import FrameNotFound, TaskDefinitionError
 
 if TYPE_CHECKING:
-    from wbc.robots.legged import FloatingBaseRobot
+    from wbc.robot import Robot
 
 __all__ = ["FRICTION_FACETS", "Contact", "PointContact", "SoleContact", "contact_frame", "foot_contacts", "lowest_point_of", "sole_of"]
 
@@ -359,7 +359,7 @@ class SoleContact(Contact):
         return np.array([-tau[1] / f[2], tau[0] / f[2]])
 
 
-def sole_of(robot: FloatingBaseRobot, frame: str) -> tuple[np.ndarray, float, float]:
+def sole_of(robot: Robot, frame: str) -> tuple[np.ndarray, float, float]:
     """A foot's sole from its collision geoms in MuJoCo's model: ``(offset, half_length, half_width)``.
 
     The sole is the rectangle under the geoms' lowest points (sphere
@@ -388,7 +388,7 @@ def sole_of(robot: FloatingBaseRobot, frame: str) -> tuple[np.ndarray, float, fl
     return centre, float((hi[0] - lo[0]) / 2.0), half_width
 
 
-def lowest_point_of(robot: FloatingBaseRobot, frame: str) -> np.ndarray:
+def lowest_point_of(robot: Robot, frame: str) -> np.ndarray:
     """Where a point foot touches the floor, in its link's frame [m]: its collision geoms' lowest point in the stance.
 
     (The Go2's foot is a mesh whose lowest point is 2.3 cm below the link's
@@ -419,7 +419,7 @@ def lowest_point_of(robot: FloatingBaseRobot, frame: str) -> np.ndarray:
     return Rb.T @ (lowest - d.xpos[body])
 
 
-def foot_contacts(robot: FloatingBaseRobot, at_the_floor: bool = True, **kwargs: Any) -> list[Contact]:
+def foot_contacts(robot: Robot, at_the_floor: bool = True, **kwargs: Any) -> list[Contact]:
     """One contact per foot of ``robot``: a :class:`SoleContact` for a foot of several spheres, else a point.
 
     Args:

@@ -39,6 +39,9 @@ class StepResult:
         kept_levels: QP levels that failed and kept the solution of the levels above.
         phase_us: Time of the step's phases [µs]: ``dynamics``, ``assembly``,
             ``solve``, ``total``.
+        forces: A floating base's contact forces of the step by contact name
+            (world axes; a sole's 6-D wrench about its centre) [N, N·m]; empty
+            on a fixed base.
     """
 
     tau: np.ndarray
@@ -50,6 +53,7 @@ class StepResult:
     shortfalls: tuple[TaskShortfall, ...] = ()
     kept_levels: tuple[int, ...] = ()
     phase_us: dict[str, float] = field(default_factory=dict)
+    forces: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 class Controller(abc.ABC):

@@ -19,7 +19,7 @@ if TYPE_CHECKING:
     from collections.abc import Sequence
 
     from wbc.contacts import Contact
-    from wbc.robots.legged import FloatingBaseRobot
+    from wbc.robot import Robot
 
 _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -40,7 +40,7 @@ class FloatingState:
     """
 
     def __init__(
-        self, robot: FloatingBaseRobot, data: pin.Data, q: np.ndarray, v: np.ndarray, contacts: Sequence[Contact],
+        self, robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray, contacts: Sequence[Contact],
     ) -> None:
         model = robot.pin_model
         self.robot, self.model, self.data = robot, model, data

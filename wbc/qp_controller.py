@@ -1,10 +1,11 @@
-"""A torque controller that solves the task stack's QP at every step."""
+"""A torque controller that solves the task stack's QP at every step, for a fixed or a floating base."""
 
 from __future__ import annotations
 
 import logging
 import math
 import time
+import warnings
 import weakref
 from typing import TYPE_CHECKING, Any
 
@@ -14,6 +15,7 @@ from wbc._validation import nonnegative_vector, scalar
 from wbc.controller import Controller, StepResult
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError
 from wbc.compiled_stack import CLOSED_FORM, CONTRADICT, NOT_FINITE, CompiledStack
+from wbc.contact_qp import JOINT_LIMIT_HORIZON, ContactSteps
 from wbc.limits import TorqueLimit
 from wbc.relax import RelaxedQP
 from wbc.stack import Stack
@@ -24,6 +26,7 @@ from wbc.tasks.cartesian_task import CartesianTask
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
+    from wbc.contacts import Contact
     from wbc.state import RobotState
 
 logger = logging.getLogger(__name__)
@@ -36,8 +39,18 @@ _CONTROLLER: weakref.WeakKeyDictionary[Stack, QPController] = weakref.WeakKeyDic
 STEP_PATHS = ("compiled", "closed_form", "solver", "fallback")
 
 
-class QPController(Controller):
+class QPController(ContactSteps, Controller):
     r"""Solve the prioritised task QP every step and return :math:`\tau = M\ddot q + h`.
+
+    One controller for every robot. On a fixed base the decision variables
+    are the joint accelerations :math:`\ddot q`. On a floating base the stack
+    holds the contacts (:meth:`wbc.Stack.add_contact`) and the variables are
+    :math:`(\ddot q, f)`, the active contacts' forces with them: the torque
+    :math:`\tau = M_a\ddot q + h_a - J_a^\top f` of the actuated joints, the
+    floating base's Newton-Euler rows and the contacts' motion held as
+    equalities, the friction cones and the torque limits as inequalities
+    (:mod:`wbc.contact_qp`). :attr:`forces` then holds the contact forces of
+    the last step, and :meth:`set_contact_active` switches a contact.
 
     Pinocchio runs once per step (kinematics, Jacobians, :math:`\dot J\dot q`,
     :math:`M`, :math:`M^{-1}`, :math:`h`); every task and limit reads the same
@@ -80,6 +93,10 @@ class QPController(Controller):
             (default daqp; ``None`` to count raw solver failures).
         fallback_chain: The rungs to try, a subsequence of
             :data:`~wbc.status.FALLBACK_CHAIN` (the brake is always last).
+        joint_limit_horizon: A floating base's :math:`T` of the joint-position
+            rows [s] (each actuated joint's :math:`q + \dot q T + \ddot q T^2/2`
+            kept in its range), ``None`` for none; a fixed base's joint limits
+            are its stack's limits.
         compiled: Run every step through :mod:`wbc.compiled_stack` when
             every task and limit has a compiled form (the shipped ones but
             the hybrid task): the stack assembled in one compiled call, the
@@ -103,9 +120,10 @@ class QPController(Controller):
         dt: float | None = None,
         warm_start: bool = True,
         safe_damping: Any = None,
-        name: str = "qp",
+        name: str | None = None,
         second_opinion: str | None = SECOND_OPINION,
         fallback_chain: Sequence[Rung | str] = FALLBACK_CHAIN,
+        joint_limit_horizon: float | None = JOINT_LIMIT_HORIZON,
         compiled: bool = True,
     ) -> None:
         if not isinstance(stack, Stack):
@@ -118,8 +136,22 @@ class QPController(Controller):
         stack.levels  # noqa: B018 - refuses an empty stack or gapped priorities before any work
         robot = stack.robot
         super().__init__(robot)
+        self._floating = robot.floating
+        self._cartesian: CartesianTask | None = None
+        self._stepped = False
+        if self._floating:
+            self._torque = None
+            self.compiled_step = None
+            self._n = (robot.nv,)  # never a floating state's (n_q differs): the compiled arm step is skipped
+            self._init_contacts(stack, solver, second_opinion, safe_damping, name or "contact-qp",
+                                joint_limit_horizon, compiled)
+            _CONTROLLER[stack] = self
+            return
+        if stack.contacts:
+            msg = f"contacts need a floating base; the {robot.name} is fixed"
+            raise TaskDefinitionError(msg)
         _CONTROLLER[stack] = self
-        self.name = name
+        self.name = name or "qp"
         self.stack = stack
         self.tasks = list(stack.tasks)
         self.limits = list(stack.limits)
@@ -226,8 +258,11 @@ class QPController(Controller):
         return None if self._torque is None else self._torque.rate
 
     def reset(self) -> None:
-        """Reset counters, warm starts and the torque-rate memory."""
+        """Reset counters, warm starts and the torque-rate memory (a floating base: the contacts' anchors too)."""
         super().reset()
+        if self._floating:
+            self._reset_contacts()
+            return
         self.qp.reset()
         for limit in self.limits:
             limit.reset()
@@ -242,8 +277,11 @@ class QPController(Controller):
         r"""Begin a run from ``(q, v)``: the holding torque :math:`\mathrm{clip}(h(q, \dot q))` is the previous command.
 
         Under the torque-rate band the first command then does not jump
-        either (a bumpless start).
+        either (a bumpless start). A floating base's contacts anchor where they are at the first step.
         """
+        if self._floating:
+            self._start_contacts()
+            return
         if self._torque is not None:
             q, v = self.robot.check_state(q, v)
             h = self.robot.compute_state(q, v, (), self._data, mass_matrix=False, validate=False).h
@@ -318,6 +356,8 @@ class QPController(Controller):
             or type(t) is not float
             or not math.isfinite(t)
         ):
+            if self._floating:
+                return self._call_contacts(q, v, t)
             return super().__call__(q, v, t)
         return self.compute(q, v, t)
 
@@ -332,11 +372,14 @@ class QPController(Controller):
         return StepResult(
             tau, self.last_ddq, status.rung, self.last_path, status.reason, status.violations,
             status.shortfalls, status.kept_levels, dict(self.phase_us),
+            forces=dict(self.forces) if self._floating else {},
         )
 
     @property
     def last_path(self) -> str:
         """How the last step was computed (see :attr:`wbc.StepResult.path`)."""
+        if self._floating:
+            return self._contacts_last_path()
         if self.status.rung is not Rung.QP:
             return self.status.level
         info = self.qp.info
@@ -355,6 +398,8 @@ class QPController(Controller):
         takes (:mod:`wbc.compiled_stack`) calls no solver: ``solve`` is 0 and
         the kernel counts in ``assembly``.
         """
+        if self._floating:
+            return self._compute_contacts(q, v, t)
         clock = time.perf_counter_ns
         start = clock()
         qp = self.qp
@@ -485,7 +530,27 @@ class QPController(Controller):
         return tau
 
     def __repr__(self) -> str:
+        if self._floating:
+            return f"QPController(solver={self.solver!r}, contacts={self.contacts!r}, tasks={list(self.stack.tasks)!r})"
         return f"QPController(solver={self.solver!r}, tasks={self.tasks!r}, limits={self.limits!r})"
+
+
+def ContactQPController(stack: Stack, contacts: Sequence[Contact], solver: str = NATIVE_PROXSUITE,
+                        **options: Any) -> QPController:
+    """Deprecated: declare the contacts on the stack (:meth:`wbc.Stack.add_contact`) and build :class:`QPController`.
+
+    Adds each of ``contacts`` the stack does not hold yet and returns
+    ``QPController(stack, solver, **options)``. Kept one release for old code.
+    """
+    warnings.warn(
+        "wbc.ContactQPController is deprecated: add the contacts to the stack (stack.add_contact(contact)) "
+        "and build wbc.QPController(stack)", DeprecationWarning, stacklevel=2,
+    )
+    held = stack.contacts
+    for contact in contacts:
+        if contact not in held:
+            stack.add_contact(contact)
+    return QPController(stack, solver, **options)
 
 
 def _check_chain(chain: Sequence[Rung | str]) -> tuple[Rung, ...]:

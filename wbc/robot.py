@@ -23,7 +23,7 @@ _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 @dataclass(frozen=True)
 class JointLimits:
-    """Joint limits of the actuated joints, each of shape ``(n_v,)``.
+    """Joint limits of the actuated joints, each of shape ``(n_a,)`` (``n_a = n_v`` on a fixed base).
 
     Attributes:
         q_lower: Lower position bounds [rad].
@@ -40,33 +40,45 @@ class JointLimits:
 
 @dataclass(frozen=True, eq=False)
 class Robot:
-    """A torque-controlled arm, described once for control and simulation.
+    r"""A torque-controlled robot, fixed or floating base, described once for control and simulation.
 
     The Pinocchio model (``pin_model``) gives the controller its dynamics; the
     MuJoCo model (``mj_model``) is the simulated plant. Both are built from the
-    same URDF with the same armature, so their mass matrices, bias forces and
-    Jacobians agree to machine precision (see ``tests/test_models_agree.py``).
+    same description, so their mass matrices, bias forces and Jacobians agree
+    to machine precision (``tests/test_models_agree.py``, and for a floating
+    base ``tests/test_legged_models.py`` with the coordinates mapped).
+
+    A *floating* robot (:attr:`floating`: Pinocchio's root joint is a free
+    flyer) has :math:`n_q = 7 + n_a` and :math:`n_v = 6 + n_a`; its joint
+    arrays (limits, damping) are over the :math:`n_a` actuated joints, and
+    :meth:`to_mujoco` / :meth:`from_mujoco` map the two simulators' base
+    coordinates. On a fixed base :math:`n_a = n_v` and the maps are the identity.
 
     Do not mutate ``pin_model`` or ``mj_model``; build a new robot instead.
 
     Attributes:
         name: Robot name.
-        pin_model: Pinocchio model of the arm, ``n_v`` joints.
-        mj_model: MuJoCo model of the arm in its scene, torque-driven: one
-            motor per arm joint, named as the joint.
+        pin_model: Pinocchio model: ``n_v`` joints on a fixed base, a free-flyer
+            root then the ``n_a`` actuated joints on a floating one.
+        mj_model: MuJoCo model in its scene, torque-driven: one motor per
+            actuated joint, named as the joint (a free joint on the root of a
+            floating robot, and a floor).
         joint_names: Names of the actuated joints, in Pinocchio order.
-        limits: Joint position, velocity and torque limits.
-        home: Home configuration, shape ``(n_q,)`` [rad].
+        limits: Joint position, velocity and torque limits, each ``(n_a,)``.
+        home: Home configuration, shape ``(n_q,)`` [rad] (a floating robot's
+            standing pose, in Pinocchio's coordinates: ``[p, quat_xyzw, q_j]``).
         ee_frame: Name of the end-effector frame (a Pinocchio frame and a
-            MuJoCo site of the same name).
+            MuJoCo site of the same name); a floating robot's base link.
         push_body: Name of the MuJoCo body the default perturbation acts on.
         joint_damping: Joint damping the tasks, baselines and the brake use by
-            default, shape ``(n_v,)`` [N·m·s/rad].
+            default, shape ``(n_a,)`` [N·m·s/rad].
         acceleration_limits: Deceleration each joint can count on for
             stopping, used by the viability bounds of the joint limits,
-            shape ``(n_v,)`` [rad/s²].
+            shape ``(n_a,)`` [rad/s²]; ``None`` where the robot's default
+            limits hold no such bound (a floating base: the contact QP's
+            joint rows use a horizon instead).
         torque_rate_limit: Torque-rate limit of the actuators, shape
-            ``(n_v,)`` [N·m/s], or ``None`` where the robot has none.
+            ``(n_a,)`` [N·m/s], or ``None`` where the robot has none.
         dt: Control period [s] (the controller's, also the simulation step).
         circle: A horizontal circle the end effector reaches, the default
             reference of the push scenario (:class:`wbc.trajectory.Circle`);
@@ -74,6 +86,10 @@ class Robot:
         dropped: What the plant leaves out of the robot's description (a
             mesh MuJoCo cannot read, a joint friction the controllers do not
             model), one line each; empty for the Panda.
+        feet: A floating robot's contact links (point feet or soles); empty
+            on a fixed base.
+        base_frame: A floating robot's root link (the body the free joint
+            moves); empty on a fixed base.
     """
 
     name: str
@@ -85,11 +101,13 @@ class Robot:
     ee_frame: str
     push_body: str
     joint_damping: np.ndarray = field(kw_only=True)
-    acceleration_limits: np.ndarray = field(kw_only=True)
+    acceleration_limits: np.ndarray | None = field(kw_only=True)
     torque_rate_limit: np.ndarray | None = field(kw_only=True)
     dt: float = field(kw_only=True)
     circle: Circle = field(default=None, kw_only=True)  # type: ignore[assignment]
     dropped: tuple[str, ...] = field(default=(), kw_only=True)
+    feet: tuple[str, ...] = field(default=(), kw_only=True)
+    base_frame: str = field(default="", kw_only=True)
     _frame_ids: dict[str, int] = field(default_factory=dict, repr=False)
     _zero_v: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
     _upper_only: bool = field(default=True, repr=False)
@@ -102,15 +120,17 @@ class Robot:
         data = self.pin_model.createData()
         M = pin.crba(self.pin_model, data, pin.neutral(self.pin_model))
         object.__setattr__(self, "_upper_only", not np.allclose(M, M.T))
-        nv = self.pin_model.nv
-        object.__setattr__(self, "joint_damping", nonnegative_vector("joint_damping", self.joint_damping, nv))
-        # A zero deceleration could never stop a joint: every viability bound would pin it.
-        object.__setattr__(
-            self, "acceleration_limits", positive_vector("acceleration_limits", self.acceleration_limits, nv)
-        )
+        na = self.na
+        object.__setattr__(self, "joint_damping", nonnegative_vector("joint_damping", self.joint_damping, na))
+        if self.acceleration_limits is not None:
+            # A zero deceleration could never stop a joint: every viability bound would pin it.
+            object.__setattr__(
+                self, "acceleration_limits", positive_vector("acceleration_limits", self.acceleration_limits, na)
+            )
         if self.torque_rate_limit is not None:
-            rate = positive_vector("torque_rate_limit", self.torque_rate_limit, nv)
+            rate = positive_vector("torque_rate_limit", self.torque_rate_limit, na)
             object.__setattr__(self, "torque_rate_limit", rate)
+        object.__setattr__(self, "feet", tuple(self.feet))
         if self.circle is None:
             object.__setattr__(self, "circle", Circle())
         elif not isinstance(self.circle, Circle):
@@ -118,8 +138,8 @@ class Robot:
             raise TaskDefinitionError(msg)
         object.__setattr__(self, "dropped", tuple(self.dropped))
         object.__setattr__(self, "dt", scalar("dt", self.dt, minimum=0.0, strict_minimum=True, maximum=0.1))
-        arrays = (self.home, self.joint_damping, self.acceleration_limits, *vars(self.limits).values())
-        for array in (*arrays, *(() if self.torque_rate_limit is None else (self.torque_rate_limit,))):
+        arrays = (self.home, self.joint_damping, *vars(self.limits).values())
+        for array in (*arrays, *(a for a in (self.acceleration_limits, self.torque_rate_limit) if a is not None)):
             readonly(array)
 
     @property
@@ -129,8 +149,102 @@ class Robot:
 
     @property
     def nv(self) -> int:
-        """Number of velocity variables (and of actuated joints)."""
+        """Number of velocity variables (of actuated joints on a fixed base; 6 more on a floating one)."""
         return int(self.pin_model.nv)
+
+    @property
+    def floating(self) -> bool:
+        """Whether the base is free: Pinocchio's root joint is a free flyer (``n_q = 7 + n_a``, ``n_v = 6 + n_a``)."""
+        model = self.pin_model
+        return model.njoints > 1 and model.joints[1].shortname() == "JointModelFreeFlyer"
+
+    @property
+    def na(self) -> int:
+        """Number of actuated joints (the torque's size)."""
+        return len(self.joint_names)
+
+    @property
+    def mass(self) -> float:
+        """Total mass [kg]."""
+        return float(sum(inertia.mass for inertia in self.pin_model.inertias))
+
+    @property
+    def standing(self) -> np.ndarray:
+        """The home configuration (a floating robot's standing pose), shape ``(n_q,)``."""
+        return self.home
+
+    @property
+    def tau_max(self) -> np.ndarray:
+        """The actuated joints' effort limits, ``(n_a,)`` [N·m] (``limits.tau_max``)."""
+        return self.limits.tau_max
+
+    @property
+    def q_lower(self) -> np.ndarray:
+        """The actuated joints' lower position bounds, ``(n_a,)`` [rad] (``limits.q_lower``)."""
+        return self.limits.q_lower
+
+    @property
+    def q_upper(self) -> np.ndarray:
+        """The actuated joints' upper position bounds, ``(n_a,)`` [rad] (``limits.q_upper``)."""
+        return self.limits.q_upper
+
+    @property
+    def v_max(self) -> np.ndarray:
+        """The actuated joints' velocity bounds, ``(n_a,)`` [rad/s] (``limits.v_max``)."""
+        return self.limits.v_max
+
+    def base_rotation(self, q: np.ndarray) -> np.ndarray:
+        """The base's rotation matrix (base to world) of Pinocchio's configuration ``q``; the identity on a fixed base.
+
+        Raises:
+            TaskDefinitionError: ``q`` of the wrong shape, or a floating base's quaternion not of unit norm.
+        """
+        q = vector("q", q, self.nq)
+        if not self.floating:
+            return np.eye(3)
+        quat = q[3:7]
+        norm = float(np.linalg.norm(quat))
+        if not abs(norm - 1.0) < 1e-6:
+            msg = f"q's base quaternion (x, y, z, w) must have unit norm, got norm {norm:.6g}"
+            raise TaskDefinitionError(msg)
+        return pin.Quaternion(quat / norm).toRotationMatrix()
+
+    def velocity_map(self, q: np.ndarray) -> np.ndarray:
+        r""":math:`T(q)`, with MuJoCo's velocity :math:`\dot q_{mj} = T \nu` of Pinocchio's :math:`\nu` (:mod:`wbc.robots.legged`)."""
+        T = np.eye(self.nv)
+        T[:3, :3] = self.base_rotation(q) if self.floating else np.eye(3)
+        return T
+
+    def to_mujoco(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """MuJoCo's ``(qpos, qvel)`` of Pinocchio's ``(q, v)``: quaternion ``xyzw -> wxyz``, base velocity to the world."""
+        if not self.floating:
+            return vector("q", q, self.nq).copy(), vector("v", v, self.nv).copy()
+        R = self.base_rotation(q)
+        v = vector("v", v, self.nv)
+        qpos = np.concatenate([q[:3], [q[6], q[3], q[4], q[5]], q[7:]])
+        qvel = np.concatenate([R @ v[:3], v[3:6], v[6:]])
+        return qpos, qvel
+
+    def from_mujoco(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pinocchio's ``(q, v)`` of MuJoCo's ``(qpos, qvel)`` (the inverse of :meth:`to_mujoco`)."""
+        qpos = vector("qpos", qpos, self.nq)
+        qvel = vector("qvel", qvel, self.nv)
+        if not self.floating:
+            return qpos.copy(), qvel.copy()
+        w, x, y, z = qpos[3:7]
+        q = np.concatenate([qpos[:3], [x, y, z, w], qpos[7:]])
+        R = self.base_rotation(q)
+        v = np.concatenate([R.T @ qvel[:3], qvel[3:6], qvel[6:]])
+        return q, v
+
+    def bias_from_mujoco(self, q: np.ndarray, v: np.ndarray, M_mj: np.ndarray, bias_mj: np.ndarray) -> np.ndarray:
+        r"""Pinocchio's :math:`h(q, \nu)` from MuJoCo's mass matrix and ``qfrc_bias`` at the same state."""
+        if not self.floating:
+            return np.array(bias_mj, dtype=float)
+        T = self.velocity_map(q)
+        Tdot_v = np.zeros(self.nv)
+        Tdot_v[:3] = T[:3, :3] @ np.cross(v[3:6], v[:3])
+        return T.T @ (bias_mj + M_mj @ Tdot_v)
 
     @property
     def frame_names(self) -> list[str]:
@@ -293,9 +407,11 @@ class Robot:
         """Largest excursion of any joint past its range, 0 if none [rad].
 
         Args:
-            q: Joint positions, shape ``(n_q,)`` or ``(T, n_q)`` [rad].
+            q: Configurations, shape ``(n_q,)`` or ``(T, n_q)`` [rad] (a floating base's is not checked).
         """
         q = np.asarray(q, dtype=float)
+        if self.floating:
+            q = q[..., 7:]
         over = np.maximum(q - self.limits.q_upper, self.limits.q_lower - q)
         return float(max(0.0, np.max(over)))
 

@@ -13,13 +13,14 @@ from wbc.tasks.task import Task
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
+    from wbc.contacts import Contact
     from wbc.robot import Robot
 
 T = TypeVar("T", bound=Task)
 
 # Which stack each task and limit belongs to: they hold per-run state (a
 # wrench, an integral, the previous torque), so each serves one stack.
-_OWNER: weakref.WeakKeyDictionary[Task | Limit, Stack] = weakref.WeakKeyDictionary()
+_OWNER: weakref.WeakKeyDictionary[Task | Limit | Contact, Stack] = weakref.WeakKeyDictionary()
 
 
 class Stack:
@@ -29,16 +30,26 @@ class Stack:
     space of levels :math:`0..k-1` (a strict, lexicographic hierarchy). Tasks
     of one level are summed with their weights. Limits hold at every level.
 
+    Contacts are declared on the stack too (:meth:`add_contact`), the way
+    TSID's formulation and PlaCo's solver take them: a floating-base robot's
+    stack holds its feet, and the controller's decision variables (the joint
+    accelerations, plus the active contacts' forces) follow from what the
+    stack holds. :meth:`set_contact_active` switches one at run time.
+
     Example:
         >>> stack = Stack(robot)                          # default limits
         >>> ee = stack.add(OSCTask(robot, stiffness=1500.0), priority=0)
         >>> stack.add(PostureTask(robot, stiffness=10.0), priority=1)
+        >>> legs = Stack(wbc.go2())                       # a floating base: no limits, its contact QP holds them
+        >>> for foot in wbc.foot_contacts(legs.robot):
+        ...     legs.add_contact(foot)
 
     Args:
-        robot: The robot every task and limit is built for.
+        robot: The robot every task, limit and contact is built for.
         limits: Hard constraints; default :func:`wbc.limits.default_limits`
             (torque with the robot's torque-rate band, viable joint position,
-            joint velocity). ``[]`` for none.
+            joint velocity; none on a floating base, whose contact QP holds its
+            torque and joint-position rows itself). ``[]`` for none.
 
     Raises:
         TaskDefinitionError: ``limits`` is not a sequence of limits.
@@ -47,6 +58,7 @@ class Stack:
     def __init__(self, robot: Robot, limits: Sequence[Limit] | None = None) -> None:
         self.robot = robot
         self._tasks: list[Task] = []
+        self._contacts: list[Contact] = []
         self.limits: list[Limit] = default_limits(robot) if limits is None else _checked_limits(limits)
         for limit in self.limits:
             if limit in _OWNER:
@@ -95,6 +107,64 @@ class Stack:
             raise TaskDefinitionError(msg)
         task.weight = scalar("weight", weight, minimum=0.0, strict_minimum=True)
 
+    def add_contact(self, contact: Contact) -> Contact:
+        """Add ``contact`` (a :class:`wbc.PointContact` or :class:`wbc.SoleContact`) and return it.
+
+        Raises:
+            TaskDefinitionError: Not a contact, one already in a stack, a name
+                another contact of the stack has, a fixed-base robot (its
+                contacts are not modelled yet), or a frame the robot lacks.
+        """
+        from wbc.contacts import Contact
+
+        if not isinstance(contact, Contact):
+            msg = f"contact must be a wbc.PointContact or wbc.SoleContact, got {type(contact).__name__} ({contact!r})"
+            raise TaskDefinitionError(msg)
+        if not self.robot.floating:
+            msg = f"contacts need a floating base; the {self.robot.name} is fixed (use a HybridForceTask for a surface)"
+            raise TaskDefinitionError(msg)
+        owner = _OWNER.get(contact)
+        if owner is not None:
+            where = "this stack" if owner is self else "another stack"
+            msg = f"contact {contact.name!r} is already in {where}: build one contact object per stack"
+            raise TaskDefinitionError(msg)
+        if any(c.name == contact.name for c in self._contacts):
+            msg = f"contacts must have distinct names, {contact.name!r} repeats"
+            raise TaskDefinitionError(msg)
+        contact.bind(self.robot.pin_model)
+        _OWNER[contact] = self
+        self._contacts.append(contact)
+        return contact
+
+    @property
+    def contacts(self) -> tuple[Contact, ...]:
+        """The contacts, in the order added (active or not)."""
+        return tuple(self._contacts)
+
+    def contact(self, name: str) -> Contact:
+        """The contact named ``name``.
+
+        Raises:
+            TaskDefinitionError: No such contact (the message lists them).
+        """
+        for contact in self._contacts:
+            if contact.name == name:
+                return contact
+        msg = f"no contact {name!r}; the contacts are {[c.name for c in self._contacts]}"
+        raise TaskDefinitionError(msg)
+
+    def set_contact_active(self, name: str, active: bool) -> None:
+        """Switch a contact on (anchored where it is at the next step) or off (its force leaves the QP).
+
+        Raises:
+            TaskDefinitionError: No such contact.
+        """
+        contact = self.contact(name)
+        if active:
+            contact.activate()
+        else:
+            contact.deactivate()
+
     @property
     def tasks(self) -> tuple[Task, ...]:
         """The tasks, by level then in the order added."""
@@ -123,7 +193,8 @@ class Stack:
 
     def __repr__(self) -> str:
         entries = ", ".join(f"{task!r}@{task.priority}" for task in self.tasks)
-        return f"Stack([{entries}], limits={self.limits!r})"
+        contacts = f", contacts={list(self._contacts)!r}" if self._contacts else ""
+        return f"Stack([{entries}], limits={self.limits!r}{contacts})"
 
 
 def stack_of(robot: Robot, levels: Sequence[Sequence[Task] | Task], limits: Sequence[Limit] | None = None) -> Stack:

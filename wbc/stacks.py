@@ -1,10 +1,14 @@
 """The registry of stacks and controllers by name: the one list the CLI, bench, sweep, soak, wipe and viewer use.
 
-Each entry builds a controller for a robot and a Cartesian reference with one
+Each arm entry builds a controller for a robot and a Cartesian reference with one
 signature, ``build(robot, reference, stiffness=..., damping_ratio=...,
 solver=..., posture_stiffness=..., **options)``; the QP stacks are also plain
 functions (:func:`impedance_controller`, ...) for a user who wants them
-directly. :func:`controller` builds one by name; :func:`names` lists them.
+directly. The legged entries (``go2-stand``, ``g1-stand``, ``g1-reach``,
+``g1-momentum``: :func:`wbc.balance_stack.balance_controller`) build the same
+:class:`~wbc.QPController` on a floating-base robot's feet. :func:`controller`
+builds one by name (``wbc.stacks.controller("go2-stand")``: each entry knows
+its default robot); :func:`names` lists them.
 
 Every QP stack takes ``torque_rate`` (the torque-rate band [N·m/s], default
 the robot's, ``None`` for none) and ``limits`` (the stack's limits instead of
@@ -20,6 +24,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wbc._validation import nonnegative_vector, scalar
+from wbc.balance_stack import SOLVER as _BALANCE_SOLVER
+from wbc.balance_stack import balance_controller
 from wbc.exceptions import TaskDefinitionError, UnknownStack
 from wbc.limits import ROBOT_DEFAULT, default_limits
 from wbc.qp_controller import QPController
@@ -290,7 +296,11 @@ class StackEntry:
         build: ``(robot, reference, stiffness=..., damping_ratio=..., **options) -> Controller``.
         qp: Whether it solves a QP each step (it takes ``solver``,
             ``posture_stiffness`` and the :class:`~wbc.QPController` options).
-        scenarios: The applications it serves (``"push"``, ``"soak"``, ``"wipe"``).
+        scenarios: The applications it serves (``"push"``, ``"soak"``, ``"wipe"``, ``"balance"``).
+        robot: The robot it is built for when :func:`controller` is given none
+            (a name of :func:`wbc.robots.by_name`, or ``go2`` / ``g1``).
+        floating: Whether it stands a floating-base robot on its contacts
+            (``build(robot, solver=..., **options)``, no Cartesian reference).
     """
 
     name: str
@@ -298,10 +308,25 @@ class StackEntry:
     build: Callable[..., Controller]
     qp: bool
     scenarios: frozenset[str]
+    robot: str = "panda"
+    floating: bool = False
 
 
 _PUSH = frozenset({"push"})
 _PUSH_SOAK = frozenset({"push", "soak"})
+_BALANCE = frozenset({"balance", "bench"})
+
+
+def _stand(robot: Robot, solver: str | None = None, **options: Any) -> Controller:
+    return balance_controller(robot, solver=solver or _BALANCE_SOLVER, **options)
+
+
+def _reach(robot: Robot, solver: str | None = None, **options: Any) -> Controller:
+    return balance_controller(robot, reach=True, solver=solver or _BALANCE_SOLVER, **options)
+
+
+def _momentum(robot: Robot, solver: str | None = None, **options: Any) -> Controller:
+    return balance_controller(robot, momentum=True, solver=solver or _BALANCE_SOLVER, **options)
 
 #: The registry, by name (the order ``wbc push --viewer`` cycles through with PgUp/PgDn).
 REGISTRY: dict[str, StackEntry] = {
@@ -340,13 +365,38 @@ REGISTRY: dict[str, StackEntry] = {
             "torque and joint limits (wbc.stacks.osc_2task_controller)", osc_2task_controller, True,
             frozenset({"bench"}),
         ),
+        StackEntry(
+            "go2-stand", "QP on the feet: the Go2's centre of mass and trunk at level 0, posture and least forces "
+            "below, four point contacts (wbc.balance_stack.balance_controller)", _stand, True, _BALANCE,
+            robot="go2", floating=True,
+        ),
+        StackEntry(
+            "g1-stand", "QP on the feet: the G1's centre of mass and pelvis at level 0, posture and least forces "
+            "below, two sole contacts (wbc.balance_stack.balance_controller)", _stand, True, _BALANCE,
+            robot="g1", floating=True,
+        ),
+        StackEntry(
+            "g1-reach", "QP on the feet: g1-stand with the left hand's position at level 0 "
+            "(wbc.balance_stack.balance_controller(reach=True))", _reach, True, _BALANCE, robot="g1", floating=True,
+        ),
+        StackEntry(
+            "g1-momentum", "QP on the feet: g1-stand with the whole posture and the centroidal angular momentum "
+            "damped at level 1 (wbc.balance_stack.balance_controller(momentum=True))", _momentum, True, _BALANCE,
+            robot="g1", floating=True,
+        ),
     )
 }
 
 
-def names(scenario: str | None = None) -> tuple[str, ...]:
-    """Return the registered names, or those serving ``scenario`` (``"push"``, ``"soak"``, ``"wipe"``, ...)."""
-    return tuple(name for name, entry in REGISTRY.items() if scenario is None or scenario in entry.scenarios)
+def names(scenario: str | None = None, floating: bool | None = None) -> tuple[str, ...]:
+    """Return the registered names, or those serving ``scenario`` (``"push"``, ``"soak"``, ``"wipe"``, ``"balance"``, ...).
+
+    ``floating``: only the legged entries (``True``) or only the arm's (``False``); default both.
+    """
+    return tuple(
+        name for name, entry in REGISTRY.items()
+        if (scenario is None or scenario in entry.scenarios) and (floating is None or entry.floating == floating)
+    )
 
 
 def entry(name: str) -> StackEntry:
@@ -363,8 +413,8 @@ def entry(name: str) -> StackEntry:
 
 def controller(
     name: str,
-    robot: Robot,
-    reference: Reference,
+    robot: Robot | None = None,
+    reference: Reference | None = None,
     /,
     stiffness: Any = 1500.0,
     damping_ratio: float = 1.0,
@@ -376,8 +426,9 @@ def controller(
 
     Args:
         name: A registered name (:func:`names`).
-        robot: The robot.
-        reference: The Cartesian reference of the end effector.
+        robot: The robot; default the entry's (:attr:`StackEntry.robot`).
+        reference: The Cartesian reference of the end effector; default the
+            robot's circle (``robot.circle``). A legged entry takes none.
         stiffness: Cartesian stiffness [N/m].
         damping_ratio: :math:`\zeta`: the task damping :math:`2\zeta\sqrt{K}`
             [N·s/m] for ``jt`` and ``impedance`` (the lab's rule at 1), the
@@ -392,9 +443,27 @@ def controller(
     Raises:
         UnknownStack: Unknown name.
         TaskDefinitionError: A posture stiffness or solver for a closed-form
-            law, or a bad gain.
+            law, a reference or Cartesian gains for a legged entry, a robot of
+            the wrong base, or a bad gain.
     """
+    from wbc.robots import by_name
+
     spec = entry(name)
+    if robot is None:
+        robot = by_name(spec.robot)
+    if spec.floating:
+        if not robot.floating:
+            msg = f"{name!r} stands a floating-base robot on its feet; the {robot.name} is fixed"
+            raise TaskDefinitionError(msg)
+        if reference is not None or posture_stiffness is not None:
+            msg = f"{name!r} is a legged stack: it takes no Cartesian reference or posture stiffness"
+            raise TaskDefinitionError(msg)
+        return spec.build(robot, solver=solver, **options)
+    if robot.floating:
+        msg = f"{name!r} is an arm's stack; the {robot.name} floats (its stacks: {', '.join(names(floating=True))})"
+        raise TaskDefinitionError(msg)
+    if reference is None:
+        reference = robot.circle
     if not spec.qp:
         if posture_stiffness is not None:
             msg = f"posture_stiffness sets the QP stacks' posture, not the closed-form {name!r}'s"

@@ -1,7 +1,7 @@
 """Balance scenarios for the floating-base robots: stand, take a push, report the figures (``wbc balance``).
 
-The controller is the library's contact QP (:class:`wbc.ContactQPController`)
-with the stack :func:`balance_controller` builds; the plant is the robot's
+The controller is the library's :class:`wbc.QPController` on the stack
+:func:`wbc.balance_stack.balance_controller` builds (the registry's legged entries); the plant is the robot's
 MuJoCo model (:class:`LeggedSim`), stepped by the one simulation loop
 (:class:`wbc.apps.runner.Runner`) with two hooks: the push, and the
 figures (:class:`BalanceLog`).
@@ -21,48 +21,29 @@ import pinocchio as pin
 import wbc
 from wbc._validation import vector
 from wbc.apps.runner import Hook, Runner
-from wbc.contact_qp import ContactQPController
+from wbc.balance_stack import (  # noqa: F401 - the balance stack's constants, re-exported for old imports
+    COM_INTEGRAL,
+    COM_STIFFNESS,
+    CONTACT_KD,
+    CONTACT_KP,
+    G1_HAND,
+    MIN_NORMAL_FORCE,
+    MOMENTUM_DAMPING,
+    MU,
+    SOLVER,
+    balance_controller,
+)
 from wbc.contacts import foot_contacts
 from wbc.exceptions import TaskDefinitionError
-from wbc.tasks.floating_base import (
-    AngularMomentumTask,
-    BaseOrientationTask,
-    CoMTask,
-    ContactForceTask,
-    FramePositionTask,
-    JointPostureTask,
-)
+from wbc.qp_controller import QPController
+from wbc.robots.legged import G1_KNEE, stance  # noqa: F401 - re-exported for old imports
+from wbc.tasks.floating_base import CoMTask, FramePositionTask
 
 if TYPE_CHECKING:
-    from wbc.robots.legged import FloatingBaseRobot
-
-#: The centre of mass's stiffness [N/m] and integral gain [N/(m·s)] per robot. The Go2's 6000 N/m
-#: (2000 before the plant's friction was made stiff, impratio 100) keeps its 100 N, 0.2 s lateral
-#: push standing: at 2000 N/m it fell on that push, at 4000 N/m it stood but took 1.04 s to recover.
-COM_STIFFNESS = {"go2": 6000.0, "g1": 3000.0}
-COM_INTEGRAL = {"go2": 6000.0, "g1": 6000.0}
-#: Damping of the centroidal angular momentum toward zero in the ``momentum`` stack [1/s].
-MOMENTUM_DAMPING = 10.0
-
-#: The QP solver: DAQP called directly. Its dual active set settles the binding friction rows of a
-#: push exactly; proxsuite took up to 0.7 s on some G1 steps of a 100 N push (its budget, then the
-#: second opinion), DAQP 16 ms at most on the same run, with the same figures.
-SOLVER = "daqp-native"
+    from wbc.robot import Robot
 
 #: The robots ``wbc balance`` knows.
 ROBOTS = ("go2", "g1")
-
-#: Friction coefficient the QP assumes [-]: below the floor's (0.8), a margin against slipping.
-MU = 0.6
-
-#: Minimum normal force of every contact [N].
-MIN_NORMAL_FORCE = 5.0
-
-#: Stabilisation of the contacts' motion constraint: stiffness [1/s²] and damping [1/s] towards
-#: where each foot touched down. Without it MuJoCo's soft contacts let the feet creep under a push
-#: (a 150 N lateral push slid the unloaded feet 7 cm); with it the QP plans the feet back.
-CONTACT_KP = 400.0
-CONTACT_KD = 40.0
 
 #: A foot that moved this far in a run slid, in the sweep's figure [m] (the issue's bound on a push's slip).
 SLID_M = 0.02
@@ -70,21 +51,17 @@ SLID_M = 0.02
 #: Back within this distance of its target, the centre of mass has recovered [m].
 RECOVERED_M = 0.005
 
-#: The G1's knees bent for its stance [rad] (straight knees are a singularity of the legs).
-G1_KNEE = 0.6
-
 #: The steps the QP's and MuJoCo's foot forces are compared on (the quiet steps): from
 #: :data:`QUIET_SETTLE_S` on (the first steps land the robot on MuJoCo's soft floor) and out of the
 #: push and the :data:`QUIET_AFTER_PUSH_S` after it [s].
 QUIET_SETTLE_S = 0.1
 QUIET_AFTER_PUSH_S = 0.5
 
-#: The G1's hand for the reach task, and how far ahead it reaches [m].
-G1_HAND = "left_wrist_yaw_link"
+#: How far ahead the G1's hand reaches in the reach scenario [m].
 REACH_AHEAD_M = 0.2
 
 
-def load(name: str) -> FloatingBaseRobot:
+def load(name: str) -> Robot:
     """The robot ``name`` (``go2`` or ``g1``).
 
     Raises:
@@ -96,66 +73,6 @@ def load(name: str) -> FloatingBaseRobot:
     return wbc.go2() if name == "go2" else wbc.g1()
 
 
-def stance(robot: FloatingBaseRobot) -> np.ndarray:
-    """The start configuration: the Go2's SRDF stance; the G1 with bent knees, its soles on the floor."""
-    if robot.name != "g1":
-        return robot.standing.copy()
-    model = robot.pin_model
-    q = robot.standing.copy()
-    for side in ("left", "right"):
-        for joint, angle in (("hip_pitch", -G1_KNEE / 2.0), ("knee", G1_KNEE), ("ankle_pitch", -G1_KNEE / 2.0)):
-            j = model.joints[model.getJointId(f"{side}_{joint}_joint")]
-            q[j.idx_q] = angle
-    for side, elbow in (("left", 0.3), ("right", 0.3)):
-        j = model.joints[model.getJointId(f"{side}_elbow_joint")]
-        q[j.idx_q] = elbow
-    data = model.createData()
-    pin.framesForwardKinematics(model, data, q)
-    lowest = min(contact.point(model, data)[0][2] for contact in _bound(robot))
-    q[2] -= lowest
-    return q
-
-
-def _bound(robot: FloatingBaseRobot) -> list[Any]:
-    contacts = foot_contacts(robot)
-    for contact in contacts:
-        contact.bind(robot.pin_model)
-    return contacts
-
-
-def balance_controller(robot: FloatingBaseRobot, reach: bool = False, solver: str = SOLVER,
-                       momentum: bool = False) -> ContactQPController:
-    """The balance stack on the robot's feet.
-
-    Level 0: the centre of mass (:data:`COM_STIFFNESS`, critically damped,
-    with :data:`COM_INTEGRAL`), the base's orientation (400 1/s²) and, with
-    ``reach``, the G1's hand (400 1/s²; one level below the posture held the
-    hand 85 mm short). Level 1: the posture of the joints (100 1/s²,
-    weight 1) and the least-norm forces (weight 1e-5). Every foot is a
-    contact with mu :data:`MU`, :data:`MIN_NORMAL_FORCE` and the stabilisation
-    :data:`CONTACT_KP`, :data:`CONTACT_KD`.
-
-    With ``momentum`` level 1 holds the posture of the whole configuration
-    (the base too, :class:`JointPostureTask` with ``base=True``) and damps the
-    centroidal angular momentum toward zero (:class:`AngularMomentumTask`,
-    :data:`MOMENTUM_DAMPING`, weight 1).
-    """
-    stack = wbc.Stack(robot, limits=[])
-    stack.add(CoMTask(robot, stiffness=COM_STIFFNESS[robot.name], integral=COM_INTEGRAL[robot.name]), priority=0)
-    stack.add(BaseOrientationTask(robot, stiffness=400.0), priority=0)
-    stack.add(JointPostureTask(robot, stiffness=100.0, target=stance(robot), base=momentum), priority=1)
-    if momentum:
-        stack.add(AngularMomentumTask(robot, damping=MOMENTUM_DAMPING), priority=1)
-    if reach:
-        if robot.name != "g1":
-            msg = f"the reach task is the G1's, not the {robot.name}'s"
-            raise TaskDefinitionError(msg)
-        stack.add(FramePositionTask(robot, G1_HAND, stiffness=400.0), priority=0)
-    stack.add(ContactForceTask(robot), priority=1, weight=1e-5)
-    contacts = foot_contacts(robot, mu=MU, min_normal_force=MIN_NORMAL_FORCE, kp=CONTACT_KP, kd=CONTACT_KD)
-    return ContactQPController(stack, contacts, solver)
-
-
 class LeggedSim:
     """The MuJoCo plant of a floating-base robot, in Pinocchio's coordinates, with a push on one body.
 
@@ -164,7 +81,7 @@ class LeggedSim:
         q0: Start configuration (Pinocchio's); default :func:`stance`.
     """
 
-    def __init__(self, robot: FloatingBaseRobot, q0: np.ndarray | None = None) -> None:
+    def __init__(self, robot: Robot, q0: np.ndarray | None = None) -> None:
         self.robot = robot
         self.model = robot.mj_model
         self.data = mujoco.MjData(self.model)
@@ -263,7 +180,7 @@ class Push(Hook):
 class BalanceLog(Hook):
     """The run's figures, step by step: the base, the centre of mass, the feet, both sides' forces, timing."""
 
-    controller: ContactQPController
+    controller: QPController
     com_task: CoMTask
     hand_task: FramePositionTask | None = None
     t: list[float] = field(default_factory=list)
@@ -391,7 +308,7 @@ class Frames(Hook):
             self.pushing.append(bool(runner.push_active))
 
 
-def render_balance_video(robot: FloatingBaseRobot, frames: Frames, push: Push, path: str, caption: str,
+def render_balance_video(robot: Robot, frames: Frames, push: Push, path: str, caption: str,
                          width: int = 640, height: int = 480) -> int:
     """Replay the recorded frames offscreen (the camera follows the base, a red arrow while pushed); return the count.
 
@@ -488,7 +405,7 @@ class Reach(Hook):
         self.task.set_target(self.start_position + blend * np.array([REACH_AHEAD_M, 0.0, 0.0]))
 
 
-def summarise(robot: FloatingBaseRobot, controller: ContactQPController, log: BalanceLog,
+def summarise(robot: Robot, controller: QPController, log: BalanceLog,
               scenario: Scenario) -> dict[str, Any]:
     """The run's figures (the ``wbc balance --json`` keys)."""
     base = np.array(log.base)
@@ -568,7 +485,7 @@ def force_agreement(log: BalanceLog, scenario: Scenario) -> dict[str, float | No
     }
 
 
-def write_force_figure(robot: FloatingBaseRobot, log: BalanceLog, scenario: Scenario, path: str) -> str:
+def write_force_figure(robot: Robot, log: BalanceLog, scenario: Scenario, path: str) -> str:
     r"""Plot, per foot, the QP's and MuJoCo's normal and tangential forces against time; write ``path``.
 
     One column per foot. Rows: the normal force [N]; the tangential force [N] with the QP's cone
@@ -656,7 +573,7 @@ def write_force_figure(robot: FloatingBaseRobot, log: BalanceLog, scenario: Scen
     return path
 
 
-def lip_impulse_bound(robot: FloatingBaseRobot, direction: np.ndarray) -> tuple[float, float, float]:
+def lip_impulse_bound(robot: Robot, direction: np.ndarray) -> tuple[float, float, float]:
     r"""The no-step bound of a linear inverted pendulum on the robot's support: ``(M omega h, omega, h)``.
 
     A push of impulse :math:`p` gives the centre of mass the velocity
@@ -673,7 +590,8 @@ def lip_impulse_bound(robot: FloatingBaseRobot, direction: np.ndarray) -> tuple[
     pin.framesForwardKinematics(model, data, q)
     unit = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
     reach = []
-    for contact in _bound(robot):
+    for contact in foot_contacts(robot):
+        contact.bind(model)
         p, R = contact.point(model, data)
         if contact.size == 6:
             X, Y = contact.half_length, contact.half_width  # type: ignore[attr-defined]

@@ -213,6 +213,7 @@ STACKS: dict[str, StackSpec] = {
     **{
         name: StackSpec(name, entry.description, _maker(name), qp=entry.qp, dynamics=_DYNAMICS.get(name))
         for name, entry in stacks.REGISTRY.items()
+        if not entry.floating  # the legged rows are wbc.apps.bench_legged's
     },
     "osc-limits": StackSpec(
         "osc-limits", f"QP: the osc stack at Kp {OSC_LIMITS_KP:g} N/m under a {OSC_LIMITS_PUSH_N:g} N push "

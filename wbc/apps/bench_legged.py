@@ -3,7 +3,7 @@
 Each row runs a balance scenario of :mod:`wbc.apps.balance` (the Go2 or the
 G1 on its feet, the G1's hand reaching 0.2 m ahead for ``g1-reach``, the angular momentum damped and
 the posture over the base too for ``g1-momentum``) and
-times every control step of :class:`wbc.ContactQPController`, wall and
+times every control step of :class:`wbc.QPController` on a legged stack, wall and
 thread CPU time. On the same states, in the same loop, it times the
 closed-form contact-consistent inverse dynamics
 (:class:`wbc.ContactInverseDynamics`, the contact QP's closed form when no
@@ -23,8 +23,8 @@ import numpy as np
 from wbc import ContactInverseDynamics
 from wbc.apps import balance
 from wbc.apps.runner import Runner
-from wbc.contact_qp import ContactQPController
 from wbc.exceptions import TaskDefinitionError
+from wbc.tasks import CoMTask, FramePositionTask
 
 #: The floating-base rows: robot and task of each. A row runs the compiled contact step
 #: (:mod:`wbc.compiled_contact`); its ``-numpy`` twin runs the reference numpy path on the same scenario.
@@ -34,7 +34,7 @@ STACKS: dict[str, tuple[str, str | None]] = {
     "g1-reach": ("g1", "reach"),
     "g1-momentum": ("g1", "momentum"),
 }
-#: Suffix of a row that runs the numpy path (``ContactQPController(..., compiled=False)``).
+#: Suffix of a row that runs the numpy path (``balance_controller(..., compiled=False)``).
 REFERENCE_SUFFIX = "-numpy"
 STACKS.update({name + REFERENCE_SUFFIX: spec for name, spec in list(STACKS.items())})
 
@@ -93,12 +93,11 @@ def run_row(name: str, solver: str = balance.SOLVER, duration: float = DURATION_
     check_stacks([name])
     robot_name, task = STACKS[name]
     robot = balance.load(robot_name)
-    controller = balance.balance_controller(robot, reach=task == "reach", solver=solver, momentum=task == "momentum")
-    if name.endswith(REFERENCE_SUFFIX):
-        controller = ContactQPController(controller.stack, controller.contacts, solver, compiled=False)
+    controller = balance.balance_controller(robot, reach=task == "reach", solver=solver, momentum=task == "momentum",
+                                            compiled=not name.endswith(REFERENCE_SUFFIX))
     tasks = list(controller.stack.tasks)
-    com_task = next(t for t in tasks if isinstance(t, balance.CoMTask))
-    hand_task = next((t for t in tasks if isinstance(t, balance.FramePositionTask)), None)
+    com_task = next(t for t in tasks if isinstance(t, CoMTask))
+    hand_task = next((t for t in tasks if isinstance(t, FramePositionTask)), None)
     timed = _Timed(controller, ContactInverseDynamics(robot, target=balance.stance(robot)))
     figures = balance.BalanceLog(controller, com_task, hand_task)
     hooks: list[Any] = [figures]

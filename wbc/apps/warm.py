@@ -84,7 +84,7 @@ def _warm_panda(compiled: bool) -> None:
 
     robot = panda()
     states = _arm_states(robot)
-    for name in stacks.names():
+    for name in stacks.names(floating=False):
         if stacks.entry(name).qp:
             variants = [{"solver": s, "compiled": compiled} for s in (NATIVE_PROXSUITE, NATIVE_DAQP)]
         else:
@@ -108,7 +108,6 @@ def warm_reference() -> None:
 def warm_legged() -> None:
     """The balance stacks of the Go2 and the G1 (default, momentum, the G1's reach), compiled and numpy."""
     from wbc.apps.balance import balance_controller, load, stance
-    from wbc.contact_qp import ContactQPController
 
     for robot_name, extras in (("go2", ({},)), ("g1", ({}, {"reach": True}))):
         robot = load(robot_name)
@@ -118,8 +117,7 @@ def warm_legged() -> None:
         pushed[1] = 0.3
         for options in (*extras, {"momentum": True}):
             compiled = balance_controller(robot, **options)
-            other = balance_controller(robot, **options)
-            numpy_path = ContactQPController(other.stack, other.contacts, other.solver, compiled=False)
+            numpy_path = balance_controller(robot, **options, compiled=False)
             for controller in (compiled, numpy_path):
                 for state_v in (v, pushed):
                     take_every_path(controller, q, state_v, STEPS, robot.dt)

@@ -1,6 +1,6 @@
 r"""Whole-body inverse dynamics on contacts, in closed form: the reference a contact QP must reproduce.
 
-For a floating-base robot (:class:`wbc.robots.legged.FloatingBaseRobot`) on
+For a floating-base robot (:class:`wbc.Robot` with ``floating``) on
 point contacts with stacked Jacobian :math:`J_c` (3 rows per contact, world
 axes) the law is, with :math:`\nu` Pinocchio's velocity:
 
@@ -34,7 +34,7 @@ from wbc.exceptions import FrameNotFound, TaskDefinitionError
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
-    from wbc.robots.legged import FloatingBaseRobot
+    from wbc.robot import Robot
 
 _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -43,7 +43,7 @@ class ContactInverseDynamics:
     r"""The closed-form contact inverse dynamics above, as a controller ``tau = law(q, v, t)``.
 
     ``q`` and ``v`` are Pinocchio's (``[p, quat_xyzw, q_j]`` and the base-frame
-    free-flyer velocity); :meth:`wbc.robots.legged.FloatingBaseRobot.from_mujoco`
+    free-flyer velocity); :meth:`wbc.Robot.from_mujoco`
     maps MuJoCo's. The torque is for the actuated joints only.
 
     Args:
@@ -64,7 +64,7 @@ class ContactInverseDynamics:
 
     def __init__(
         self,
-        robot: FloatingBaseRobot,
+        robot: Robot,
         contacts: Sequence[str] | None = None,
         target: Any = None,
         stiffness: Any = 400.0,

@@ -35,11 +35,17 @@ ROBOT_DEFAULT: Any = _RobotDefault.ROBOT_DEFAULT
 def default_limits(robot: Robot, torque_rate: Any = ROBOT_DEFAULT) -> list[Limit]:
     """Return torque (with the torque-rate band), joint position and joint velocity limits for ``robot``.
 
+    A floating-base robot gets none: its contact QP (:class:`wbc.QPController`
+    on a stack with contacts) holds the torque limits and the joint-position
+    rows of its actuated joints itself.
+
     Args:
         robot: The robot.
         torque_rate: Torque-rate limit [N·m/s], scalar or ``(n_v,)``; ``None``
             for none; default the robot's ``torque_rate_limit``.
     """
+    if robot.floating:
+        return []
     if torque_rate is ROBOT_DEFAULT:
         torque_rate = robot.torque_rate_limit
     return [

@@ -28,7 +28,7 @@ import numpy as np
 from wbc._kernels import rate_aware_position_bounds, viable_bounds
 from wbc._validation import positive_vector, scalar
 from wbc.exceptions import TaskDefinitionError
-from wbc.limits.limit import JERK_SHARE, RateAwareLimit, reachable_accelerations
+from wbc.limits.limit import JERK_SHARE, RateAwareLimit, reachable_accelerations, require_fixed_base
 from wbc.objective import Inequality
 from wbc.spec import POSITION, LimitSpec, limit_params
 
@@ -127,6 +127,7 @@ class JointPositionLimit(RateAwareLimit):
     def __init__(
         self, robot: Robot, a_max: Any = None, margin: float = 0.0, torque_rate: Any = None
     ) -> None:
+        require_fixed_base(robot, "JointPositionLimit")
         # A zero deceleration could never stop a joint: every bound would pin it.
         self.a_max = positive_vector("a_max", robot.acceleration_limits if a_max is None else a_max, robot.nv)
         half = 0.5 * float(np.min(robot.limits.q_upper - robot.limits.q_lower))

@@ -8,7 +8,7 @@ import numpy as np
 
 from wbc._kernels import rate_aware_velocity_bounds
 from wbc._validation import nonnegative_vector, positive_vector
-from wbc.limits.limit import JERK_SHARE, RateAwareLimit, reachable_accelerations
+from wbc.limits.limit import JERK_SHARE, RateAwareLimit, reachable_accelerations, require_fixed_base
 from wbc.objective import Inequality
 from wbc.spec import VELOCITY, LimitSpec, limit_params
 
@@ -63,6 +63,7 @@ class JointVelocityLimit(RateAwareLimit):
     def __init__(
         self, robot: Robot, v_max: Any = None, deceleration: Any = None, torque_rate: Any = None
     ) -> None:
+        require_fixed_base(robot, "JointVelocityLimit")
         self.v_max = nonnegative_vector("v_max", robot.limits.v_max if v_max is None else v_max, robot.nv)
         self.deceleration = positive_vector(
             "deceleration", robot.acceleration_limits if deceleration is None else deceleration, robot.nv

@@ -7,10 +7,25 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from wbc.exceptions import TaskDefinitionError
+
 if TYPE_CHECKING:
     from wbc.objective import Inequality
+    from wbc.robot import Robot
     from wbc.spec import LimitSpec
     from wbc.state import RobotState
+
+
+def require_fixed_base(robot: Robot, limit: str) -> None:
+    r"""Refuse a floating-base robot for ``limit``, a limit on :math:`\tau = M\ddot q + h` of a fixed base.
+
+    Raises:
+        TaskDefinitionError: ``robot`` is floating (the message says what holds its limits instead).
+    """
+    if robot.floating:
+        msg = (f"{limit} is a fixed-base limit; the {robot.name} floats: its contact QP holds the torque limits "
+               f"and joint-position rows itself (wbc.Stack({robot.name}) takes no limits)")
+        raise TaskDefinitionError(msg)
 
 
 class Limit(abc.ABC):

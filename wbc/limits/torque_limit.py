@@ -9,7 +9,7 @@ import numpy as np
 
 from wbc._kernels import clip_to_band, torque_rows
 from wbc._validation import nonnegative_vector, positive_vector, vector
-from wbc.limits.limit import Limit
+from wbc.limits.limit import Limit, require_fixed_base
 from wbc.objective import Inequality
 from wbc.spec import TORQUE, LimitSpec, limit_params
 
@@ -44,6 +44,7 @@ class TorqueLimit(Limit):
     soft = False
 
     def __init__(self, robot: Robot, tau_max: Any = None, rate: Any = None) -> None:
+        require_fixed_base(robot, "TorqueLimit")
         self.tau_max = nonnegative_vector(
             "tau_max", robot.limits.tau_max if tau_max is None else tau_max, robot.nv
         )

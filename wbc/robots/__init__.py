@@ -30,6 +30,7 @@ if TYPE_CHECKING:
 __all__ = [
     "EE_FRAME",
     "FloatingBaseRobot",
+    "LEGGED_ROBOTS",
     "PANDA_ACCELERATION_LIMITS",
     "PANDA_HOME",
     "PANDA_JOINTS",
@@ -53,14 +54,16 @@ __all__ = [
 
 #: The shipped robots by name, each a function returning a :class:`~wbc.Robot`.
 ROBOTS: dict[str, Callable[[], Robot]] = {"panda": panda, "ur5": ur5, "xarm7": xarm7}
+#: The shipped floating-base robots by name (:func:`by_name` takes them too).
+LEGGED_ROBOTS: dict[str, Callable[[], Robot]] = {"go2": go2, "g1": g1}
 
 
 def by_name(name_or_path: str, ee_frame: str | None = None) -> Robot:
     """Return a shipped robot by name, or the robot of a URDF file.
 
     Args:
-        name_or_path: ``panda``, ``ur5``, ``xarm7``, or the path of a
-            ``.urdf`` file.
+        name_or_path: ``panda``, ``ur5``, ``xarm7``, ``go2``, ``g1``, or the
+            path of a ``.urdf`` file (an arm's).
         ee_frame: The end-effector link of a URDF file (required for one);
             for a shipped robot, ``None`` or its own end-effector frame.
 
@@ -72,6 +75,8 @@ def by_name(name_or_path: str, ee_frame: str | None = None) -> Robot:
         FrameNotFound: ``ee_frame`` is not a link of the URDF (listed).
         TaskDefinitionError: An ``ee_frame`` for a shipped robot other than its own.
     """
+    if name_or_path in LEGGED_ROBOTS and ee_frame is None:
+        return LEGGED_ROBOTS[name_or_path]()
     if name_or_path in ROBOTS:
         robot = ROBOTS[name_or_path]()
         if ee_frame is not None and ee_frame != robot.ee_frame:

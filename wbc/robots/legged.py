@@ -7,8 +7,8 @@ fixed links, so every link is a body of both), torque motors at the URDF's
 effort limits and a floor.
 
 The two simulators disagree on the floating base's coordinates, and the
-mapping lives here only (:meth:`FloatingBaseRobot.to_mujoco`,
-:meth:`FloatingBaseRobot.from_mujoco`, :meth:`FloatingBaseRobot.velocity_map`):
+mapping lives here only (:meth:`wbc.Robot.to_mujoco`,
+:meth:`wbc.Robot.from_mujoco`, :meth:`wbc.Robot.velocity_map`):
 
 * Configuration: Pinocchio's is ``[p, quat_xyzw, q_j]``, MuJoCo's
   ``[p, quat_wxyz, q_j]`` (``p`` the base origin in the world).
@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import re
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -41,12 +40,13 @@ import pinocchio as pin
 
 from wbc._validation import scalar, vector
 from wbc.exceptions import TaskDefinitionError, UrdfError
+from wbc.robot import JointLimits, Robot
 from wbc.robots.urdf import example_robot_data_urdf, package_roots, resolve_mesh
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
-__all__ = ["FloatingBaseRobot", "g1", "go2", "legged_from_urdf"]
+__all__ = ["FloatingBaseRobot", "g1", "go2", "legged_from_urdf", "stance"]
 
 #: example-robot-data's files of the shipped legged robots.
 GO2_URDF = "go2_description/urdf/go2.urdf"
@@ -58,99 +58,40 @@ GO2_FEET = ("FL_foot", "FR_foot", "RL_foot", "RR_foot")
 #: The G1's feet: one rigid sole each (a 6-D contact per foot).
 G1_FEET = ("left_ankle_roll_link", "right_ankle_roll_link")
 
+#: The G1's knees bent for its stance [rad] (straight knees are a singularity of the legs).
+G1_KNEE = 0.6
 
-@dataclass(frozen=True, eq=False)
-class FloatingBaseRobot:
-    """A robot whose base is free: both models, its actuated joints' limits, its stance.
+#: The joint damping of a legged robot's brake (the contact QP's last fallback rung) [N·m·s/rad].
+BRAKE_DAMPING = 1.0
 
-    Attributes:
-        name: Short name (``go2``, ``g1``).
-        pin_model: Pinocchio's model, free-flyer root: ``nq = 7 + n_a``, ``nv = 6 + n_a``.
-        mj_model: MuJoCo's model: the same bodies, a free joint on the root,
-            one torque motor per actuated joint, a floor.
-        joint_names: The actuated joints, in both models' order.
-        tau_max: Effort limits of the actuated joints, shape ``(n_a,)`` [N·m].
-        q_lower, q_upper: Their position ranges, ``(n_a,)`` [rad].
-        v_max: Their velocity limits, ``(n_a,)`` [rad/s].
-        standing: The standing configuration, Pinocchio's coordinates ``(nq,)``.
-        feet: The contact frames (links): point feet or soles.
-        base_frame: The root link.
-        dt: Control period [s] (the plant's timestep).
-    """
 
-    name: str
-    pin_model: pin.Model = field(repr=False)
-    mj_model: mujoco.MjModel = field(repr=False)
-    joint_names: tuple[str, ...]
-    tau_max: np.ndarray = field(repr=False)
-    q_lower: np.ndarray = field(repr=False)
-    q_upper: np.ndarray = field(repr=False)
-    v_max: np.ndarray = field(repr=False)
-    standing: np.ndarray = field(repr=False)
-    feet: tuple[str, ...]
-    base_frame: str
-    dt: float = 0.001
+#: The former name of a floating-base robot: every robot is a :class:`wbc.Robot` now
+#: (``robot.floating`` says which base it has). Kept one release for old imports.
+FloatingBaseRobot = Robot
 
-    @property
-    def nq(self) -> int:
-        """Configuration size (Pinocchio's): 7 + actuated joints."""
-        return int(self.pin_model.nq)
 
-    @property
-    def nv(self) -> int:
-        """Velocity size: 6 + actuated joints."""
-        return int(self.pin_model.nv)
+def stance(robot: Robot) -> np.ndarray:
+    """The balance stance, Pinocchio's coordinates ``(n_q,)``: the Go2's SRDF pose; the G1 with bent knees (:data:`G1_KNEE`) and elbows, its soles on the floor."""
+    if robot.name != "g1":
+        return robot.standing.copy()
+    from wbc.contacts import foot_contacts  # the soles' geometry: contacts import this module
 
-    @property
-    def na(self) -> int:
-        """Actuated joints."""
-        return len(self.joint_names)
-
-    @property
-    def mass(self) -> float:
-        """Total mass [kg]."""
-        return float(sum(inertia.mass for inertia in self.pin_model.inertias))
-
-    def base_rotation(self, q: np.ndarray) -> np.ndarray:
-        """The base's rotation matrix (base to world) of Pinocchio's configuration ``q``."""
-        q = vector("q", q, self.nq)
-        quat = q[3:7]
-        norm = float(np.linalg.norm(quat))
-        if not abs(norm - 1.0) < 1e-6:
-            msg = f"q's base quaternion (x, y, z, w) must have unit norm, got norm {norm:.6g}"
-            raise TaskDefinitionError(msg)
-        return pin.Quaternion(quat / norm).toRotationMatrix()
-
-    def velocity_map(self, q: np.ndarray) -> np.ndarray:
-        r""":math:`T(q)`, with MuJoCo's velocity :math:`\dot q_{mj} = T \nu` of Pinocchio's :math:`\nu`."""
-        T = np.eye(self.nv)
-        T[:3, :3] = self.base_rotation(q)
-        return T
-
-    def to_mujoco(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """MuJoCo's ``(qpos, qvel)`` of Pinocchio's ``(q, v)``."""
-        R = self.base_rotation(q)
-        v = vector("v", v, self.nv)
-        qpos = np.concatenate([q[:3], [q[6], q[3], q[4], q[5]], q[7:]])
-        qvel = np.concatenate([R @ v[:3], v[3:6], v[6:]])
-        return qpos, qvel
-
-    def from_mujoco(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Pinocchio's ``(q, v)`` of MuJoCo's ``(qpos, qvel)``."""
-        qpos = vector("qpos", qpos, self.nq)
-        qvel = vector("qvel", qvel, self.nv)
-        w, x, y, z = qpos[3:7]
-        q = np.concatenate([qpos[:3], [x, y, z, w], qpos[7:]])
-        R = self.base_rotation(q)
-        v = np.concatenate([R.T @ qvel[:3], qvel[3:6], qvel[6:]])
-        return q, v
-
-    def bias_from_mujoco(self, q: np.ndarray, v: np.ndarray, M_mj: np.ndarray, bias_mj: np.ndarray) -> np.ndarray:
-        r"""Pinocchio's :math:`h(q, \nu)` from MuJoCo's mass matrix and ``qfrc_bias`` at the same state."""
-        T = self.velocity_map(q)
-        Tdot_v = np.zeros(self.nv)
-        Tdot_v[:3] = T[:3, :3] @ np.cross(v[3:6], v[:3])
-        return T.T @ (bias_mj + M_mj @ Tdot_v)
+    model = robot.pin_model
+    q = robot.standing.copy()
+    for side in ("left", "right"):
+        for joint, angle in (("hip_pitch", -G1_KNEE / 2.0), ("knee", G1_KNEE), ("ankle_pitch", -G1_KNEE / 2.0)):
+            j = model.joints[model.getJointId(f"{side}_{joint}_joint")]
+            q[j.idx_q] = angle
+    for side, elbow in (("left", 0.3), ("right", 0.3)):
+        j = model.joints[model.getJointId(f"{side}_elbow_joint")]
+        q[j.idx_q] = elbow
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    contacts = foot_contacts(robot)
+    for contact in contacts:
+        contact.bind(model)
+    q[2] -= min(contact.point(model, data)[0][2] for contact in contacts)
+    return q
 
 
 def _standing_from_srdf(model: pin.Model, srdf: Path, state: str) -> np.ndarray:
@@ -215,7 +156,7 @@ def legged_from_urdf(
     cone: str = "elliptic",
     srdf: str | Path | None = None,
     state: str = "standing",
-) -> FloatingBaseRobot:
+) -> Robot:
     """A floating-base robot from a URDF: Pinocchio's model with a free flyer, MuJoCo's with a free joint.
 
     Args:
@@ -310,27 +251,25 @@ def legged_from_urdf(
         q_standing = _standing_from_srdf(model, Path(srdf), state)
     else:
         q_standing = _standing_on_the_floor(mj_model, pin.neutral(model), feet)
-    return FloatingBaseRobot(
-        name=name,
-        pin_model=model,
-        mj_model=mj_model,
-        joint_names=joint_names,
-        tau_max=effort,
+    base_frame = mj_model.body(1).name  # the root link: the body the free joint moves
+    limits = JointLimits(
         q_lower=np.array(model.lowerPositionLimit[idx]),
         q_upper=np.array(model.upperPositionLimit[idx]),
         v_max=np.array(model.velocityLimit[idv]),
-        standing=q_standing,
-        feet=tuple(feet),
-        base_frame=mj_model.body(1).name,  # the root link: the body the free joint moves
-        dt=dt,
+        tau_max=effort,
+    )
+    return Robot(
+        name, model, mj_model, joint_names, limits, q_standing, base_frame, base_frame,
+        joint_damping=np.full(len(joint_names), BRAKE_DAMPING), acceleration_limits=None,
+        torque_rate_limit=None, dt=dt, feet=tuple(feet), base_frame=base_frame,
     )
 
 
-def go2() -> FloatingBaseRobot:
+def go2() -> Robot:
     """The Unitree Go2 (nv 18, 12 actuated joints, point feet), standing in its SRDF's ``standing`` pose."""
     return legged_from_urdf("go2", example_robot_data_urdf(GO2_URDF), GO2_FEET, srdf=example_robot_data_urdf(GO2_SRDF))
 
 
-def g1() -> FloatingBaseRobot:
+def g1() -> Robot:
     """The Unitree G1, 29 DOF (nv 35): its joints at zero, the pelvis set so the soles touch the floor."""
     return legged_from_urdf("g1", example_robot_data_urdf(G1_URDF), G1_FEET)
