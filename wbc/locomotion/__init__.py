@@ -1,0 +1,12 @@
+"""Walking's planning layer: gaits, footholds, swing trajectories, footsteps, the LIPM and the DCM.
+
+Pure numpy: no simulator, no dynamics library, no controller. Every planner
+returns references (positions, velocities, accelerations, contact
+schedules, footholds) in the world frame, z up, for the QP controller to
+turn into torques.
+"""
+
+from wbc.locomotion.gait import BIPED_FEET, QUADRUPED_FEET, Gait
+from wbc.locomotion.gait_schedule import GaitSchedule
+
+__all__ = ["BIPED_FEET", "QUADRUPED_FEET", "Gait", "GaitSchedule"]
