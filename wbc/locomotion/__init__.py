@@ -8,5 +8,6 @@ turn into torques.
 
 from wbc.locomotion.gait import BIPED_FEET, QUADRUPED_FEET, Gait
 from wbc.locomotion.gait_schedule import GaitSchedule
+from wbc.locomotion.swing import Quintic, SwingTrajectory
 
-__all__ = ["BIPED_FEET", "QUADRUPED_FEET", "Gait", "GaitSchedule"]
+__all__ = ["BIPED_FEET", "QUADRUPED_FEET", "Gait", "GaitSchedule", "Quintic", "SwingTrajectory"]
