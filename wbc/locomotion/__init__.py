@@ -6,9 +6,33 @@ schedules, footholds) in the world frame, z up, for the QP controller to
 turn into torques.
 """
 
+from wbc.locomotion.capture import RecoveryStep, choose_recovery_step
+from wbc.locomotion.dcm import DcmPlan, DcmReference
+from wbc.locomotion.dcm_feedback import DcmFeedback
 from wbc.locomotion.foothold import GRAVITY, RaibertFoothold
 from wbc.locomotion.gait import BIPED_FEET, QUADRUPED_FEET, Gait
 from wbc.locomotion.gait_schedule import GaitSchedule
+from wbc.locomotion.lipm import can_stop_without_step, capture_point, lip_solution, natural_frequency
+from wbc.locomotion.support_polygon import SupportPolygon
 from wbc.locomotion.swing import Quintic, SwingTrajectory
 
-__all__ = ["BIPED_FEET", "GRAVITY", "QUADRUPED_FEET", "Gait", "GaitSchedule", "Quintic", "RaibertFoothold", "SwingTrajectory"]
+__all__ = [
+    "BIPED_FEET",
+    "GRAVITY",
+    "QUADRUPED_FEET",
+    "DcmFeedback",
+    "DcmPlan",
+    "DcmReference",
+    "Gait",
+    "GaitSchedule",
+    "Quintic",
+    "RaibertFoothold",
+    "RecoveryStep",
+    "SupportPolygon",
+    "SwingTrajectory",
+    "can_stop_without_step",
+    "capture_point",
+    "choose_recovery_step",
+    "lip_solution",
+    "natural_frequency",
+]
