@@ -10,6 +10,8 @@ from wbc.locomotion.capture import RecoveryStep, choose_recovery_step
 from wbc.locomotion.dcm import DcmPlan, DcmReference
 from wbc.locomotion.dcm_feedback import DcmFeedback
 from wbc.locomotion.foothold import GRAVITY, RaibertFoothold
+from wbc.locomotion.footstep_csv import footsteps_from_csv
+from wbc.locomotion.footsteps import Footstep, Side, StepLimits, dcm_steps, plan_footsteps
 from wbc.locomotion.gait import BIPED_FEET, QUADRUPED_FEET, Gait
 from wbc.locomotion.gait_schedule import GaitSchedule
 from wbc.locomotion.lipm import can_stop_without_step, capture_point, lip_solution, natural_frequency
@@ -23,16 +25,22 @@ __all__ = [
     "DcmFeedback",
     "DcmPlan",
     "DcmReference",
+    "Footstep",
     "Gait",
     "GaitSchedule",
     "Quintic",
     "RaibertFoothold",
     "RecoveryStep",
+    "Side",
+    "StepLimits",
     "SupportPolygon",
     "SwingTrajectory",
     "can_stop_without_step",
     "capture_point",
     "choose_recovery_step",
+    "dcm_steps",
+    "footsteps_from_csv",
     "lip_solution",
     "natural_frequency",
+    "plan_footsteps",
 ]
