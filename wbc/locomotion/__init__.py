@@ -7,6 +7,7 @@ turn into torques.
 """
 
 from wbc.locomotion.capture import RecoveryStep, choose_recovery_step
+from wbc.locomotion.contact_events import ContactEventDetector, ContactEvents, ContactSchedule, ContactState
 from wbc.locomotion.dcm import DcmPlan, DcmReference
 from wbc.locomotion.dcm_feedback import DcmFeedback
 from wbc.locomotion.foothold import GRAVITY, RaibertFoothold
@@ -22,6 +23,10 @@ __all__ = [
     "BIPED_FEET",
     "GRAVITY",
     "QUADRUPED_FEET",
+    "ContactEventDetector",
+    "ContactEvents",
+    "ContactSchedule",
+    "ContactState",
     "DcmFeedback",
     "DcmPlan",
     "DcmReference",

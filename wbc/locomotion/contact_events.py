@@ -1,0 +1,203 @@
+"""Touchdown and lift-off as events from measurements, with the schedule as the expectation.
+
+Each foot runs a state machine (:class:`ContactState`), advanced once per
+control step by :meth:`ContactEventDetector.update` with the time and each
+foot's measured normal force [N], height above the ground [m] and vertical
+velocity [m/s]:
+
+* ``STANCE``: the contact is active; its normal-force upper-bound scale
+  ramps up to 1 after a touchdown. When the scheduled lift-off is one ramp
+  away, the foot goes to
+* ``LIFTING``: the scale ramps down to 0 (by at most one step's share,
+  ``dt / ramp_time``, per step), then the contact is removed:
+* ``SWING``: no contact. Touchdown is detected when the normal force exceeds
+  ``force_threshold``, or the foot is within ``height_tolerance`` of the
+  ground moving slowly (``|ż| <= speed_tolerance``). Detected before the
+  scheduled touchdown (an early touchdown), it is accepted once
+  ``min_swing_share`` of the scheduled swing has passed and the foot is in
+  ``STANCE`` at once. When the schedule says stance and nothing is detected
+  (a late touchdown) the foot is
+* ``DESCENDING``: still in swing, the swing task should extend its
+  trajectory downwards (:meth:`SwingTrajectory.retarget
+  <wbc.locomotion.swing.SwingTrajectory.retarget>`), until touchdown is
+  detected.
+
+A foot in ``STANCE`` lifts at the first scheduled lift-off after its
+touchdown, whether it landed early, on time or late. The QP's contact is
+active in ``STANCE`` and ``LIFTING``, with its normal force bounded by
+``force_scale * f_max`` (and the minimum normal force relaxed to 0 while
+the scale is below 1).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from wbc._validation import readonly, scalar
+from wbc.exceptions import TaskDefinitionError
+
+__all__ = ["ContactEventDetector", "ContactEvents", "ContactSchedule", "ContactState"]
+
+
+class ContactState(enum.Enum):
+    """A foot's contact state."""
+
+    STANCE = "stance"
+    LIFTING = "lifting"
+    SWING = "swing"
+    DESCENDING = "descending"
+
+
+class ContactSchedule(Protocol):
+    """The expectation: :class:`~wbc.locomotion.gait_schedule.GaitSchedule` is one."""
+
+    def stance(self, t: float) -> np.ndarray:
+        """Scheduled stance per foot at ``t`` [s], shape ``(n_feet,)`` bool."""
+        ...
+
+    def next_liftoff(self, t: float) -> np.ndarray:
+        """First scheduled lift-off per foot strictly after ``t`` [s], shape ``(n_feet,)``."""
+        ...
+
+    def next_touchdown(self, t: float) -> np.ndarray:
+        """First scheduled touchdown per foot strictly after ``t`` [s], shape ``(n_feet,)``."""
+        ...
+
+
+@dataclass(frozen=True)
+class ContactEvents:
+    """The detector's output at one step (per-foot arrays of shape ``(n_feet,)``, read-only).
+
+    Attributes:
+        t: The step's time [s].
+        state: Each foot's :class:`ContactState`.
+        force_scale: The normal-force upper bound's scale, in [0, 1] [-].
+        active: Whether the contact is in the QP (``STANCE`` or ``LIFTING``).
+        early_touchdowns: Touchdowns so far before the scheduled time, per foot.
+        late_touchdowns: Touchdowns so far after it (from ``DESCENDING``), per foot.
+        touchdown_times: The measured touchdown times so far, a tuple per foot [s].
+        liftoff_times: The lift-off times so far (the ramp's end), a tuple per foot [s].
+    """
+
+    t: float
+    state: tuple[ContactState, ...]
+    force_scale: np.ndarray
+    active: np.ndarray
+    early_touchdowns: np.ndarray
+    late_touchdowns: np.ndarray
+    touchdown_times: tuple[tuple[float, ...], ...]
+    liftoff_times: tuple[tuple[float, ...], ...]
+
+
+class ContactEventDetector:
+    """Per-foot contact state machines driven by measurements, expecting ``schedule``.
+
+    Args:
+        schedule: The contact schedule (stance, next lift-off, next touchdown per foot).
+        t0: The first step's time [s]; each foot starts in the schedule's state there.
+        ramp_time: Time for the force bound to ramp between 0 and 1 [s], >= 0.
+        force_threshold: Normal force above which a foot is in contact [N], > 0.
+        height_tolerance: Height above the ground within which a slow foot is in contact [m], >= 0.
+        speed_tolerance: Largest ``|ż|`` of such a foot [m/s], >= 0.
+        min_swing_share: Share of the scheduled swing before which no touchdown is accepted, in [0, 1].
+    """
+
+    def __init__(
+        self,
+        schedule: ContactSchedule,
+        t0: float = 0.0,
+        *,
+        ramp_time: float = 0.02,
+        force_threshold: float = 20.0,
+        height_tolerance: float = 0.005,
+        speed_tolerance: float = 0.05,
+        min_swing_share: float = 0.5,
+    ) -> None:
+        for method in ("stance", "next_liftoff", "next_touchdown"):
+            if not callable(getattr(schedule, method, None)):
+                msg = f"schedule must have stance, next_liftoff and next_touchdown methods, got {schedule!r}"
+                raise TaskDefinitionError(msg)
+        self._schedule = schedule
+        self._ramp = scalar("ramp_time", ramp_time, minimum=0.0)
+        self._force = scalar("force_threshold", force_threshold, minimum=0.0, strict_minimum=True)
+        self._height = scalar("height_tolerance", height_tolerance, minimum=0.0)
+        self._speed = scalar("speed_tolerance", speed_tolerance, minimum=0.0)
+        self._share = scalar("min_swing_share", min_swing_share, minimum=0.0, maximum=1.0)
+        t0 = scalar("t0", t0)
+        stance = np.asarray(schedule.stance(t0), dtype=bool)
+        n = stance.shape[0]
+        self._t = t0
+        self._state = [ContactState.STANCE if s else ContactState.SWING for s in stance]
+        self._scale = stance.astype(float)
+        self._lift_at = np.asarray(schedule.next_liftoff(t0), dtype=float).copy()  # a stance foot's lift-off
+        self._swing_from = np.full(n, t0)  # a swinging foot's lift-off and scheduled touchdown
+        self._land_at = np.asarray(schedule.next_touchdown(t0), dtype=float).copy()
+        self._early, self._late = np.zeros(n, dtype=int), np.zeros(n, dtype=int)
+        self._touchdowns: list[list[float]] = [[] for _ in range(n)]
+        self._liftoffs: list[list[float]] = [[] for _ in range(n)]
+
+    def update(
+        self, t: float, normal_force: np.ndarray, height: np.ndarray, vertical_velocity: np.ndarray
+    ) -> ContactEvents:
+        """Advance every foot to time ``t`` [s] with this step's measurements.
+
+        Args:
+            t: The step's time [s], not before the previous step's.
+            normal_force: Each foot's measured normal force, shape ``(n_feet,)`` [N].
+            height: Each foot's height above the ground, shape ``(n_feet,)`` [m].
+            vertical_velocity: Each foot's vertical velocity, shape ``(n_feet,)`` [m/s], up positive.
+
+        Raises:
+            TaskDefinitionError: ``t`` before the previous step.
+        """
+        if t < self._t:
+            msg = f"t must not go back in time (previous step {self._t:.6g} s), got {t:.6g} s"
+            raise TaskDefinitionError(msg)
+        dt, self._t = t - self._t, t
+        rate = np.inf if self._ramp == 0.0 else dt / self._ramp
+        force, z, zd = (np.asarray(a, dtype=float) for a in (normal_force, height, vertical_velocity))
+        contact = (force > self._force) | ((z <= self._height) & (np.abs(zd) <= self._speed))
+        scheduled = np.asarray(self._schedule.stance(t), dtype=bool)
+        for i, state in enumerate(self._state):
+            if state is ContactState.STANCE:
+                self._scale[i] = min(1.0, self._scale[i] + rate)
+                if t >= self._lift_at[i] - self._ramp * self._scale[i]:
+                    state = ContactState.LIFTING
+            elif state in (ContactState.SWING, ContactState.DESCENDING):
+                share = (t - self._swing_from[i]) / max(self._land_at[i] - self._swing_from[i], 1e-12)
+                if contact[i] and (scheduled[i] or state is ContactState.DESCENDING or share >= self._share):
+                    self._early[i] += int(not scheduled[i] and state is ContactState.SWING)
+                    self._late[i] += int(state is ContactState.DESCENDING)
+                    self._touchdowns[i].append(t)
+                    self._lift_at[i] = self._schedule.next_liftoff(t)[i]
+                    self._scale[i] = min(1.0, rate)  # ramped back in from 0, one step's share
+                    state = ContactState.STANCE
+                elif scheduled[i] and share >= 1.0:
+                    state = ContactState.DESCENDING
+            if state is ContactState.LIFTING:
+                ramping = self._state[i] is ContactState.LIFTING or self._ramp == 0.0  # not on the step it began
+                self._scale[i] = max(0.0, self._scale[i] - (rate if ramping else 0.0))
+                if self._scale[i] <= 0.0:
+                    state = ContactState.SWING
+                    self._liftoffs[i].append(t)
+                    self._swing_from[i] = t
+                    self._land_at[i] = self._schedule.next_touchdown(t)[i]
+            self._state[i] = state
+        return self._events()
+
+    def _events(self) -> ContactEvents:
+        active = np.array([s in (ContactState.STANCE, ContactState.LIFTING) for s in self._state])
+        return ContactEvents(
+            self._t,
+            tuple(self._state),
+            readonly(self._scale.copy()),
+            readonly(active),
+            readonly(self._early.copy()),
+            readonly(self._late.copy()),
+            tuple(tuple(ts) for ts in self._touchdowns),
+            tuple(tuple(ts) for ts in self._liftoffs),
+        )
