@@ -11,9 +11,10 @@ gaits must have clean boundaries (:attr:`Gait.clean_boundary`: no swing
 crosses a cycle boundary), so at the switch every foot is on the ground or
 just touching down: **a swing is never cut short**. A foot that touches down
 at the switch and lifts off at the new gait's phase 0 goes straight into
-its next swing (a stance of zero length); the gait constructors' offsets
-avoid it between their own gaits except where a foot's two swings are
-meant to follow each other. A new request supersedes any switch still
+its next swing (a stance of zero length): trot <-> walk avoids it (the walk
+starts with FL, which the trot holds down at its boundary), trot -> pace or
+bound does not (one foot of each new pair lands at the switch); go through
+:meth:`Gait.stand` for a cycle to avoid it. A new request supersedes any switch still
 pending after its own time.
 
 Before ``start`` the first gait is extended backwards periodically.
