@@ -12,7 +12,7 @@ crosses a cycle boundary), so at the switch every foot is on the ground or
 just touching down: **a swing is never cut short**. A foot that touches down
 at the switch and lifts off at the new gait's phase 0 goes straight into
 its next swing (a stance of zero length): trot <-> walk avoids it (the walk
-starts with FL, which the trot holds down at its boundary), trot -> pace or
+starts with FL, in stance at the end of a trot cycle), trot -> pace or
 bound does not (one foot of each new pair lands at the switch); go through
 :meth:`Gait.stand` for a cycle to avoid it. A new request supersedes any switch still
 pending after its own time.
