@@ -362,7 +362,10 @@ class PlacoGo2:
 
         from wbc.robots.legged import GO2_URDF
         from wbc.robots.urdf import example_robot_data_urdf
-        from wbc.tasks.floating_base import BaseOrientationTask, CoMTask, ContactForceTask, JointPostureTask
+        from wbc.tasks.base_orientation_task import BaseOrientationTask
+        from wbc.tasks.com_task import CoMTask
+        from wbc.tasks.contact_force_task import ContactForceTask
+        from wbc.tasks.joint_posture_task import JointPostureTask
 
         self.robot = robot
         contacts = list(controller.contacts)

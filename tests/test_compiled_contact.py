@@ -25,7 +25,10 @@ import wbc
 from wbc.apps import balance
 from wbc.contact_qp import ContactQPController
 from wbc.contacts import foot_contacts
-from wbc.tasks.floating_base import CoMTask, ContactForceTask, FramePositionTask, JointPostureTask
+from wbc.tasks.com_task import CoMTask
+from wbc.tasks.contact_force_task import ContactForceTask
+from wbc.tasks.frame_position_task import FramePositionTask
+from wbc.tasks.joint_posture_task import JointPostureTask
 
 #: Agreement of the torques where the closed form decides: relative to the largest torque, or 1 N·m
 #: (:func:`test_contact_qp.rel`, the project's closed-form checks' measure).

@@ -31,7 +31,8 @@ from wbc.baselines import ContactInverseDynamics
 from wbc.contact_qp import ContactQPController
 from wbc.contacts import PointContact, SoleContact, foot_contacts
 from wbc.exceptions import FrameNotFound, TaskDefinitionError
-from wbc.tasks.floating_base import ContactForceTask, JointPostureTask
+from wbc.tasks.contact_force_task import ContactForceTask
+from wbc.tasks.joint_posture_task import JointPostureTask
 
 GRAVITY = 9.81
 #: The agreement the closed-form checks ask for (relative to the largest entry, or 1).

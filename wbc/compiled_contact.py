@@ -1,7 +1,7 @@
 r"""The compiled step of the floating-base contact QP (:class:`wbc.contact_qp.ContactQPController`).
 
 When the controller is built, its tasks are checked: when every one is a
-shipped task of :mod:`wbc.tasks.floating_base` (of that very class, with a
+shipped task of :mod:`wbc.tasks` (of that very class, with a
 form the kernel knows) and every contact a shipped one, the structure is
 laid out in integer tables and one parameter array: which task at which
 level with how many rows, which frame each task and contact reads, where
@@ -57,14 +57,12 @@ from wbc.kernels.contact import (
     WHOLE_POSTURE,
 )
 from wbc.solve import REGULARIZATION
-from wbc.tasks.floating_base import (
-    AngularMomentumTask,
-    BaseOrientationTask,
-    CoMTask,
-    ContactForceTask,
-    FramePositionTask,
-    JointPostureTask,
-)
+from wbc.tasks.angular_momentum_task import AngularMomentumTask
+from wbc.tasks.base_orientation_task import BaseOrientationTask
+from wbc.tasks.com_task import CoMTask
+from wbc.tasks.contact_force_task import ContactForceTask
+from wbc.tasks.frame_position_task import FramePositionTask
+from wbc.tasks.joint_posture_task import JointPostureTask
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -114,7 +112,7 @@ def why_not_compiled(robot: FloatingBaseRobot, tasks: Sequence[Task], contacts: 
     for task in tasks:
         kind = type(task)
         if kind not in _KINDS:
-            return f"{kind.__name__} is not a shipped task of wbc.tasks.floating_base"
+            return f"{kind.__name__} is not a shipped floating-base task of wbc.tasks"
         if kind is ContactForceTask and task.reference is not None:
             return "ContactForceTask with a reference: a Python callable"
     for contact in contacts:

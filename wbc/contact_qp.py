@@ -118,7 +118,7 @@ class ContactQPController(Controller):
     r"""Torque control of a floating-base robot on its contacts: the contact QP every step.
 
     Args:
-        stack: The tasks (:mod:`wbc.tasks.floating_base`) with their levels
+        stack: The tasks (the floating-base ones of :mod:`wbc.tasks`) with their levels
             and weights, built as ``wbc.Stack(robot, limits=[])``: the
             contact QP holds the torque limits itself.
         contacts: The contacts (:mod:`wbc.contacts`); switch them with

@@ -24,14 +24,12 @@ from wbc.apps.runner import Hook, Runner
 from wbc.contact_qp import ContactQPController
 from wbc.contacts import foot_contacts
 from wbc.exceptions import TaskDefinitionError
-from wbc.tasks.floating_base import (
-    AngularMomentumTask,
-    BaseOrientationTask,
-    CoMTask,
-    ContactForceTask,
-    FramePositionTask,
-    JointPostureTask,
-)
+from wbc.tasks.angular_momentum_task import AngularMomentumTask
+from wbc.tasks.base_orientation_task import BaseOrientationTask
+from wbc.tasks.com_task import CoMTask
+from wbc.tasks.contact_force_task import ContactForceTask
+from wbc.tasks.frame_position_task import FramePositionTask
+from wbc.tasks.joint_posture_task import JointPostureTask
 
 if TYPE_CHECKING:
     from wbc.robots.legged import FloatingBaseRobot

@@ -1,17 +1,39 @@
-"""Tasks: weighted objectives of the per-step QP, one concept per module."""
+r"""Tasks: weighted objectives of the per-step QP, one task per module.
 
+The tasks of the contact QP on a floating-base robot (:mod:`wbc.contact_qp`)
+are residuals :math:`r = A x - b` over the contact QP's variables
+:math:`x = (\ddot q, f)` (:mod:`wbc.floating_state`), an acceleration target
+made of a spring-damper on an error:
+
+* :class:`CoMTask`: the centre of mass, :math:`m \ddot c_{ref} = K (c_d - c)
+  + D (\dot c_d - \dot c) + m \ddot c_d` with :math:`K` in N/m for the whole
+  mass :math:`m` and :math:`D = 2\sqrt{K m}` (critical) by default, as the
+  arm's Cartesian tasks.
+* :class:`BaseOrientationTask`: the base's orientation on SO(3),
+  :math:`\dot\omega_{ref} = K \log(R_d R^\top) - D \omega` (world axes).
+* :class:`JointPostureTask`: the actuated joints (or, with ``base=True``,
+  the whole configuration in the tangent space),
+  :math:`\ddot q_{ref} = K (q_d \ominus q) - D \nu`.
+* :class:`FramePositionTask`: a frame's position (a hand),
+  :math:`\ddot p_{ref} = K (p_d - p) - D \dot p + \ddot p_d`.
+* :class:`AngularMomentumTask`: the centroidal angular momentum,
+  :math:`\dot L_{ref} = D (L_d - L)` (world axes about the centre of mass;
+  :math:`L_d = 0` by default: the whole body's spin damped).
+* :class:`ContactForceTask`: the contact forces towards a reference
+  (zero by default: the least-norm forces), the regularisation that picks
+  one force distribution among the many that hold the robot.
+"""
+
+from wbc.tasks.angular_momentum_task import AngularMomentumTask
+from wbc.tasks.base_orientation_task import BaseOrientationTask
 from wbc.tasks.cartesian_task import CartesianTask
-from wbc.tasks.floating_base import (
-    AngularMomentumTask,
-    BaseOrientationTask,
-    CoMTask,
-    ContactForceTask,
-    FramePositionTask,
-    JointPostureTask,
-)
+from wbc.tasks.com_task import CoMTask
+from wbc.tasks.contact_force_task import ContactForceTask
+from wbc.tasks.frame_position_task import FramePositionTask
 from wbc.tasks.hybrid_force_task import HybridForceTask
 from wbc.tasks.impedance_task import ImpedanceTask
 from wbc.tasks.joint_damping_task import JointDampingTask
+from wbc.tasks.joint_posture_task import JointPostureTask
 from wbc.tasks.orientation_task import OrientationTask
 from wbc.tasks.osc_task import OSCTask, critical_damping
 from wbc.tasks.posture_task import PostureTask

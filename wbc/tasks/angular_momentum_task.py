@@ -1,0 +1,60 @@
+"""The centroidal angular momentum of a floating-base robot damped towards a target (:mod:`wbc.contact_qp`)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+
+from wbc._validation import nonnegative_vector, vector
+from wbc.objective import Residual
+from wbc.tasks.task import Task
+
+if TYPE_CHECKING:
+    from wbc.floating_state import FloatingState
+    from wbc.robots.legged import FloatingBaseRobot
+
+__all__ = ["AngularMomentumTask"]
+
+
+class AngularMomentumTask(Task):
+    r"""The centroidal angular momentum damped towards a target: :math:`\dot L_{ref} = D (L_d - L)`.
+
+    :math:`L` is the angular part of the centroidal momentum
+    :math:`h_g = A_g(q)\,\nu` (world axes, about the centre of mass;
+    Pinocchio's centroidal momentum matrix). The rows are its rate,
+    :math:`A_{g,\omega}\ddot q = \dot L_{ref} - \dot A_{g,\omega}\nu`, from
+    ``computeCentroidalMapTimeVariation`` on a Pinocchio data of the task's
+    own (the contact QP's data keeps its zero-acceleration kinematics).
+
+    Args:
+        robot: The floating-base robot.
+        damping: :math:`D`, scalar or ``(3,)`` [1/s].
+        target: :math:`L_d` [kg·m²/s]; default zero.
+    """
+
+    def __init__(self, robot: FloatingBaseRobot, damping: Any = 10.0, target: Any = None) -> None:
+        super().__init__()
+        self.damping = nonnegative_vector("damping", damping, 3)
+        self.target = np.zeros(3) if target is None else vector("target", target, 3)
+        self._data = robot.pin_model.createData()
+
+    def set_target(self, momentum: Any) -> None:
+        """Damp the angular momentum towards ``momentum`` [kg·m²/s]."""
+        self.target = vector("momentum", momentum, 3)
+
+    def momentum(self, state: FloatingState) -> np.ndarray:
+        """:math:`L` at ``state`` [kg·m²/s], world axes about the centre of mass."""
+        data = self._data
+        pin.computeCentroidalMomentum(state.model, data, state.q, state.v)
+        return data.hg.angular.copy()
+
+    def compute_residual(self, state: FloatingState, t: float) -> Residual:
+        """The task's rows on the contact QP's variables at ``state``."""
+        data = self._data
+        dAg = pin.computeCentroidalMapTimeVariation(state.model, data, state.q, state.v)
+        Ag = data.Ag[3:].copy()
+        L = Ag @ state.v
+        b = self.damping * (self.target - L) - dAg[3:] @ state.v
+        return Residual(state.pad(Ag), b)

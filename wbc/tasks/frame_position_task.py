@@ -1,0 +1,61 @@
+"""A frame's position (a hand) of a floating-base robot following a target (:mod:`wbc.contact_qp`)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from wbc._validation import nonnegative_vector, vector
+from wbc.exceptions import FrameNotFound
+from wbc.objective import Residual
+from wbc.tasks.task import Task
+
+if TYPE_CHECKING:
+    from wbc.floating_state import FloatingState
+    from wbc.robots.legged import FloatingBaseRobot
+
+__all__ = ["FramePositionTask"]
+
+
+class FramePositionTask(Task):
+    r"""A frame's position follows a target: :math:`\ddot p = K (p_d - p) - D \dot p + \ddot p_d`.
+
+    Args:
+        robot: The floating-base robot.
+        frame: The frame (a hand).
+        stiffness: :math:`K` [1/s²], scalar or ``(3,)``; damping: :math:`D` [1/s], default :math:`2\sqrt K`.
+        target: The target position [m]; default where the frame is at the first step.
+
+    Raises:
+        FrameNotFound: The model has no such frame.
+    """
+
+    def __init__(self, robot: FloatingBaseRobot, frame: str, stiffness: Any = 100.0, damping: Any = None,
+                 target: Any = None) -> None:
+        super().__init__()
+        model = robot.pin_model
+        if not isinstance(frame, str) or not model.existFrame(frame):
+            raise FrameNotFound(str(frame), [f.name for f in model.frames])
+        self.frame_name = frame
+        self.frame_id = model.getFrameId(frame)
+        self.stiffness = nonnegative_vector("stiffness", stiffness, 3)
+        self.damping = 2.0 * np.sqrt(self.stiffness) if damping is None else nonnegative_vector("damping", damping, 3)
+        self.target: np.ndarray | None = None if target is None else vector("target", target, 3)
+
+    def set_target(self, position: Any) -> None:
+        """Move the target to ``position`` [m]."""
+        self.target = vector("position", position, 3)
+
+    def position(self, state: FloatingState) -> np.ndarray:
+        """The frame's position in ``state`` [m]."""
+        return state.placement(self.frame_id).translation.copy()
+
+    def compute_residual(self, state: FloatingState, t: float) -> Residual:
+        """The task's rows on the contact QP's variables at ``state``."""
+        p = self.position(state)
+        if self.target is None:
+            self.target = p.copy()
+        J = state.frame_jacobian(self.frame_id)[:3]
+        b = self.stiffness * (self.target - p) - self.damping * (J @ state.v) - state.frame_drift(self.frame_id)[:3]
+        return Residual(state.pad(J), b)
