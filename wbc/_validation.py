@@ -27,7 +27,7 @@ def _is_complex(value: Any) -> bool:
         return False
 
 
-def _ndim(value: Any) -> int | None:
+def ndim_of(value: Any) -> int | None:
     """``np.ndim(value)``, or ``None`` for input numpy cannot shape (ragged lists)."""
     try:
         return int(np.ndim(value))
@@ -125,7 +125,7 @@ def nonnegative_vector(name: str, value: Any, size: int) -> np.ndarray:
     Raises:
         TaskDefinitionError: Wrong shape, NaN, inf or a negative entry.
     """
-    if _ndim(value) == 0:
+    if ndim_of(value) == 0:
         value = np.full(size, scalar(name, value))
     array = vector(name, value, size)
     if np.any(array < 0.0):
@@ -154,7 +154,7 @@ def rotation_matrix(name: str, value: Any) -> np.ndarray:
         TaskDefinitionError: Not a finite (3, 3) orthonormal matrix with det +1.
     """
     try:
-        R = np.array(value, dtype=float) if _ndim(value) == 2 else None
+        R = np.array(value, dtype=float) if ndim_of(value) == 2 else None
     except (TypeError, ValueError):  # strings, objects
         R = None
     if R is None or R.shape != (3, 3) or not np.all(np.isfinite(R)):

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from wbc._validation import _ndim, nonnegative_vector, rotation_matrix, scalar, vector
+from wbc._validation import ndim_of, nonnegative_vector, rotation_matrix, scalar, vector
 from wbc._validation import reference as validated_reference
 from wbc.controller import Controller
 from wbc.exceptions import TaskDefinitionError
@@ -128,7 +128,7 @@ class ClosedFormHybrid(Controller):
             TaskDefinitionError: Wrong shape (a scalar is accepted for one force axis), NaN or inf.
         """
         k = int(self.axes.sum())
-        self.f_d = vector("force target", [force] if _ndim(force) == 0 and k == 1 else force, k)
+        self.f_d = vector("force target", [force] if ndim_of(force) == 0 and k == 1 else force, k)
 
     def set_measured_wrench(self, wrench: Any) -> None:
         """Set the measured wrench the frame exerts, world frame, ``(6,)`` [N, N·m].

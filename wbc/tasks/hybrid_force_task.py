@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc._validation import _ndim, nonnegative_vector, readonly, rotation_matrix, scalar, vector
+from wbc._validation import ndim_of, nonnegative_vector, readonly, rotation_matrix, scalar, vector
 from wbc.exceptions import TargetNotSet, TaskDefinitionError
 from wbc.gains import updated_gain
 from wbc.objective import Residual
@@ -280,7 +280,7 @@ class HybridForceTask(CartesianTask):
             TaskDefinitionError: Wrong shape, NaN or inf, or negative on a
                 linear axis (a contact can only push).
         """
-        if _ndim(force) == 0 and self.n_force == 1:
+        if ndim_of(force) == 0 and self.n_force == 1:
             force = [force]
         f = vector("force target", force, self.n_force)
         pushing = f[self._linear_force_axes]
