@@ -7,7 +7,7 @@ changes included, ``.git`` and caches left out) into a temporary folder,
 checks that the tests pass there unmutated, then for each mutation edits the
 copy, runs its tests with ``PYTHONPATH`` on the copy, and puts the file back.
 The real tree is never written to. A mutation of a file numba compiles
-into the cached kernels (``wbc/_kernels.py``, ``wbc/kernels/``, and the
+into the cached kernels (``wbc/kernels/``, and the
 modules whose constants they read) runs on an empty numba cache, since numba
 would keep serving a kernel compiled from the unmutated callee; the unmutated
 cache (and the file's timestamp) is put back afterwards.
@@ -103,7 +103,7 @@ MUTATIONS = [
         "OSC task-space damping with its sign flipped in the compiled step (assemble_step)",
     ),
     Mutation(
-        "osc-damping-sign-kernel", "wbc/_kernels.py",
+        "osc-damping-sign-kernel", "wbc/kernels/task_terms.py",
         "        F[i] = K[i] * e[i] + Ded[i]\n", "        F[i] = K[i] * e[i] - Ded[i]\n",
         (CLOSED_FORM_OSC,), (*SCENARIOS,),
         "OSC task-space damping with its sign flipped in osc_terms (both paths)",
@@ -121,7 +121,7 @@ MUTATIONS = [
         "the bias h left out of the reference path's torque, tau = M ddq + h (QPController.compute)",
     ),
     Mutation(
-        "viable-bound-off-by-one", "wbc/_kernels.py",
+        "viable-bound-off-by-one", "wbc/kernels/limits.py",
         "            disc = a * (a * dt2 * dt2 - 4.0 * dt2 * dt * vel + 8.0 * dt2 * gap)\n",
         "            disc = a * (a * dt2 * dt2 - 4.0 * dt2 * dt * vel + 8.0 * dt2 * (gap + dt * vel))\n",
         ("tests/test_limits.py", "tests/test_outside_limits.py"), (),
@@ -183,7 +183,7 @@ MUTATIONS = [
         "the same sign flip in the lab's law with a null-space posture (JTImpedance.compute)",
     ),
     Mutation(
-        "osc-critical-damping-halved", "wbc/_kernels.py",
+        "osc-critical-damping-halved", "wbc/kernels/task_terms.py",
         "            gain = 2.0 * zeta * math.sqrt(K[0])\n",
         "            gain = 1.0 * zeta * math.sqrt(K[0])\n",
         (CLOSED_FORM_OSC,), (*SCENARIOS,),
@@ -248,7 +248,7 @@ def compiled_sources(tree: Path) -> set[str]:
 
     numba checks a cached kernel against its own file only (its timestamp and
     size), not against the files of the kernels and constants it calls: a
-    mutation of ``wbc/_kernels.py`` would leave the cached
+    mutation of ``wbc/kernels/task_terms.py`` would leave the cached
     ``wbc/kernels/assembly.py`` kernels unmutated. A mutation of one of these
     files therefore runs on an empty cache (numba compiles the kernels again,
     about a minute).

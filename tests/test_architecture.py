@@ -158,3 +158,40 @@ def test_no_module_reads_a_private_attribute_of_another_object(module):
                 continue
             offenders.append(f"line {node.lineno}: .{node.attr}")
     assert not offenders, f"{module} reads private attributes of other objects: {offenders}"
+
+
+def private_imports(module: str, source: str) -> list[str]:
+    """``from <another wbc module> import _name`` statements in ``source`` (``module``'s text)."""
+    path = MODULES.get(module)
+    package = module if path is not None and path.name == "__init__.py" else module.rpartition(".")[0]
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if not isinstance(node, ast.ImportFrom):
+            continue
+        base = node.module or ""
+        if node.level:
+            anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+            base = ".".join([*anchor, base] if base else anchor)
+        if not (base == "wbc" or base.startswith("wbc.")) or base == module:
+            continue
+        found += [f"line {node.lineno}: from {base} import {alias.name}"
+                  for alias in node.names
+                  if alias.name.startswith("_") and not alias.name.startswith("__")
+                  and f"{base}.{alias.name}" not in MODULES]  # ``from wbc import _io``: a module, not a name
+    return found
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_no_module_imports_a_private_name_of_another(module):
+    """A name another module needs is public in its module: ``from wbc.x import _name`` ties two modules' insides."""
+    offenders = private_imports(module, MODULES[module].read_text())
+    assert not offenders, f"{module} imports private names of other modules: {offenders}"
+
+
+def test_the_private_import_check_finds_one():
+    """The check can fail: a planted private import is found; a module's own, and ``wbc._io`` as a module, are not."""
+    planted = "from wbc._validation import _hidden, vector\nfrom wbc import _io\nfrom . import _own\n"
+    assert private_imports("wbc.tasks.com_task", planted) == [
+        "line 1: from wbc._validation import _hidden", "line 3: from wbc.tasks import _own",
+    ]
+    assert private_imports("wbc._validation", "from wbc._validation import _hidden\n") == []

@@ -439,8 +439,8 @@ def test_surely_independent_rows_refuses_the_matrices_a_gram_test_claimed():
 
 def test_the_decomposed_prefix_gives_the_same_basis_and_projector(rng):
     """A deficient prefix is decomposed once: its row basis and null projector equal those computed afresh."""
-    from wbc._kernels import null_projector
     from wbc.kernels.hierarchy import null_projector_from, prefix_decomposition, row_basis, row_basis_from
+    from wbc.kernels.projection import null_projector
 
     for _ in range(50):
         m, n = int(rng.integers(2, 7)), 7

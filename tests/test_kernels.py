@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wbc import _kernels
-from wbc.kernels import hierarchy
+from wbc.kernels import dynamics, hierarchy, linalg, projection, task_terms
+from wbc.kernels import qp as qp_kernels
 from wbc.limits import JointPositionLimit
 from wbc.solve import LevelQP
 from wbc.tasks import critical_damping
@@ -17,7 +17,7 @@ def test_sym_eig_matches_numpy(rng, n):
     for _ in range(20):
         B = rng.normal(size=(n, n))
         A = B @ B.T + 1e-3 * np.eye(n)
-        w, V = _kernels.sym_eig(A)
+        w, V = linalg.sym_eig(A)
         np.testing.assert_allclose(V @ np.diag(w) @ V.T, A, atol=1e-12 * np.abs(A).max())
         np.testing.assert_allclose(V.T @ V, np.eye(n), atol=1e-12)
         np.testing.assert_allclose(np.sort(w), np.linalg.eigvalsh(A), rtol=1e-10, atol=1e-12)
@@ -35,7 +35,7 @@ def test_osc_terms_match_the_numpy_law(robot, ee_id, rng, k, isotropic):
         e, ed, xdd = rng.normal(size=k) * 0.02, rng.normal(size=k) * 0.2, rng.normal(size=k)
         K = np.full(k, 1200.0) if isotropic else rng.uniform(100.0, 3000.0, k)
         zeta = float(rng.uniform(0.3, 1.5))
-        b, F, Lam = _kernels.osc_terms(J, Jdv, state.M_inv, e, ed, xdd, K, zeta, np.zeros(0))
+        b, F, Lam = task_terms.osc_terms(J, Jdv, state.M_inv, e, ed, xdd, K, zeta, np.zeros(0))
         Lambda_inv = J @ state.M_inv @ J.T
         Lambda = np.linalg.inv(Lambda_inv)
         F_ref = K * e + critical_damping(Lambda, K, zeta) @ ed
@@ -52,7 +52,7 @@ def test_impedance_terms_match_numpy(robot, ee_id, rng):
         state = robot.compute_state(q, v, (ee_id,), mass_matrix_inverse=True)
         J = state.frame(ee_id).jacobian[:3]
         F = rng.normal(size=3) * 30.0
-        b, Lam = _kernels.impedance_terms(J, state.M_inv, F, Kq, v)
+        b, Lam = task_terms.impedance_terms(J, state.M_inv, F, Kq, v)
         np.testing.assert_allclose(b, J @ state.M_inv @ (J.T @ F - Kq * v), rtol=1e-10, atol=1e-10)
         np.testing.assert_allclose(Lam, np.linalg.inv(J @ state.M_inv @ J.T), rtol=1e-9)
 
@@ -95,7 +95,7 @@ def test_mass_matrix_terms_match_pinocchio(robot, rng):
         np.testing.assert_allclose(state.M_inv @ state.M, np.eye(robot.nv), atol=1e-10)
     # Pinocchio 3 fills only the upper triangle: the kernel completes it.
     upper = np.triu(M_ref)
-    M, M_inv = _kernels.mass_matrix_terms(upper, True)
+    M, M_inv = dynamics.mass_matrix_terms(upper, True)
     np.testing.assert_allclose(M, M_ref, atol=1e-14)
     np.testing.assert_allclose(M_inv, M_inv_ref, rtol=1e-10, atol=1e-10 * np.abs(M_inv_ref).max())
 
@@ -108,12 +108,12 @@ def test_null_projector_matches_pinv(rng, rows):
         # Rank-deficient stacks as two or four tasks on one frame give (rank 3).
         base = rng.normal(size=(3, 7))
         A = np.vstack([base * rng.uniform(0.5, 2.0) for _ in range(rows // 3)]) if rows > 3 else base
-        P = _kernels.null_projector(A, 1e-10)
+        P = projection.null_projector(A, 1e-10)
         np.testing.assert_allclose(P, reference_null_projector(A), atol=1e-10)
         np.testing.assert_allclose(A @ P, 0.0, atol=1e-10 * np.abs(A).max())
         np.testing.assert_allclose(P @ P, P, atol=1e-10)
     full = rng.normal(size=(7, 7))
-    np.testing.assert_allclose(_kernels.null_projector(full, 1e-10), 0.0, atol=1e-10)
+    np.testing.assert_allclose(projection.null_projector(full, 1e-10), 0.0, atol=1e-10)
 
 
 def test_bounds_kernels_match_numpy(rng):
@@ -121,17 +121,17 @@ def test_bounds_kernels_match_numpy(rng):
         lb, ub = -rng.uniform(0, 5, 7), rng.uniform(0, 5, 7)
         lb_new, ub_new = rng.normal(size=7) * 3.0, rng.normal(size=7) * 3.0
         lb_ref, ub_ref = np.maximum(lb, lb_new), np.minimum(ub, ub_new)
-        _kernels.tighten_bounds(lb, ub, lb_new, ub_new)
+        qp_kernels.tighten_bounds(lb, ub, lb_new, ub_new)
         np.testing.assert_array_equal(lb, lb_ref)
         np.testing.assert_array_equal(ub, ub_ref)
         lower, upper = rng.normal(size=7), rng.normal(size=7)
         expected = bool((lb > ub).any() or (lower > upper).any())
-        assert _kernels.limits_contradict(lb, ub, lower, upper) == expected
+        assert qp_kernels.limits_contradict(lb, ub, lower, upper) == expected
     # A NaN bound is kept (not silently dropped) and counts as contradictory.
     lb, ub = np.zeros(7), np.ones(7)
-    _kernels.tighten_bounds(lb, ub, np.full(7, np.nan), ub)
+    qp_kernels.tighten_bounds(lb, ub, np.full(7, np.nan), ub)
     assert np.isnan(lb).all()
-    assert _kernels.limits_contradict(lb, ub, np.zeros(0), np.zeros(0))
+    assert qp_kernels.limits_contradict(lb, ub, np.zeros(0), np.zeros(0))
 
 
 def random_level_qp(rng, m_eq, m_in=7, n=7):
@@ -148,7 +148,7 @@ def test_pack_daqp_matches_numpy(rng, m_eq):
     qp = random_level_qp(rng, m_eq)
     ref = qp.daqp_arrays()
     out = [np.full_like(a, 7) for a in ref]
-    _kernels.pack_daqp(qp.H, qp.c, qp.E, qp.d, qp.C, qp.lower, qp.upper, qp.lb, qp.ub, *out)
+    qp_kernels.pack_daqp(qp.H, qp.c, qp.E, qp.d, qp.C, qp.lower, qp.upper, qp.lb, qp.ub, *out)
     for a, b in zip(out, ref, strict=True):
         np.testing.assert_array_equal(a, b)
 
@@ -187,10 +187,10 @@ def test_joint_torque_terms_match_the_posture_law(robot, rng):
         v = rng.normal(size=robot.nv)
         state = robot.compute_state(q, v, mass_matrix_inverse=True)
         tau0 = task.torque(state)
-        neg, b = _kernels.joint_torque_terms(task.stiffness, task.target, q, task.damping, v, state.M_inv)
+        neg, b = task_terms.joint_torque_terms(task.stiffness, task.target, q, task.damping, v, state.M_inv)
         np.testing.assert_allclose(neg, -tau0, rtol=1e-14, atol=1e-14)
         np.testing.assert_allclose(b, state.M_inv @ tau0, rtol=1e-12, atol=1e-12)
-        neg, _ = _kernels.joint_torque_terms(np.zeros(0), q, q, task.damping, v, state.M_inv)
+        neg, _ = task_terms.joint_torque_terms(np.zeros(0), q, q, task.damping, v, state.M_inv)
         np.testing.assert_allclose(neg, task.damping * v, rtol=1e-14)
 
 
@@ -210,7 +210,7 @@ def test_inequalities_match_the_numpy_stacking(robot, rng):
 
 def test_a_mass_matrix_that_is_not_positive_definite_gives_a_nan_inverse():
     """No silent garbage: the QP then fails on NaN and the fallback chain acts."""
-    from wbc._kernels import mass_matrix_terms
+    from wbc.kernels.dynamics import mass_matrix_terms
 
     M, M_inv = mass_matrix_terms(-np.eye(7), False)
     np.testing.assert_array_equal(M, -np.eye(7))

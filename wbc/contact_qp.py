@@ -37,13 +37,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc._kernels import null_projector
 from wbc._validation import nonnegative_vector, scalar, vector
 from wbc.compiled_contact import CLOSED_FORM, INVALID, REFERENCE, CompiledContactQP, why_not_compiled
 from wbc.contacts import Contact
 from wbc.controller import Controller, StepResult
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError
 from wbc.floating_state import FloatingState
+from wbc.kernels.projection import null_projector
 from wbc.objective import Residual
 from wbc.solve import NATIVE_PROXSUITE, REGULARIZATION, SECOND_OPINION, HierarchicalQP
 from wbc.stack import Stack

@@ -9,9 +9,9 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from wbc._kernels import mass_matrix_terms
 from wbc._validation import nonnegative_vector, positive_vector, readonly, scalar, vector
 from wbc.exceptions import FrameNotFound, TaskDefinitionError
+from wbc.kernels.dynamics import mass_matrix_terms
 from wbc.state import FrameState, RobotState
 from wbc.trajectory import Circle
 
@@ -182,7 +182,7 @@ class Robot:
             mass_matrix: Whether to compute :math:`M(q)` (the J^T law does
                 not need it).
             mass_matrix_inverse: Whether to compute :math:`M^{-1}` as well
-                (with M, by one compiled Cholesky, :func:`wbc._kernels.mass_matrix_terms`;
+                (with M, by one compiled Cholesky, :func:`wbc.kernels.dynamics.mass_matrix_terms`;
                 :meth:`reference_mass_matrix_terms` is Pinocchio's ``computeMinverse``).
             validate: Check shapes and finiteness of ``q`` and ``v``; a
                 controller that already checked them passes ``False``.

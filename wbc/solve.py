@@ -38,18 +38,18 @@ from proxsuite import proxqp
 from scipy.sparse import csc_matrix
 
 from wbc._io import silence_native_stdout
-from wbc._kernels import (
-    limits_contradict,
-    null_projector,
-    pack_daqp,
-    tighten_bounds,
-    violation,
-)
 from wbc.exceptions import NoSolutionFound, SolverNotAvailable, TaskDefinitionError
 from wbc.kernels import cached_on_disk
+from wbc.kernels.hierarchy import (
+    RANK_RCOND,
+    closed_form_hierarchy,
+    levels_needing_objectives,
+    surely_independent_rows,
+)
 from wbc.kernels.levels import null_space_level as null_space_level_kernel
 from wbc.kernels.levels import start_is_optimal
-from wbc.kernels.hierarchy import RANK_RCOND, closed_form_hierarchy, levels_needing_objectives, surely_independent_rows
+from wbc.kernels.projection import null_projector
+from wbc.kernels.qp import limits_contradict, pack_daqp, tighten_bounds, violation
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -160,7 +160,7 @@ class LevelQP:
     def daqp_arrays(self) -> tuple[np.ndarray, ...]:
         """Return DAQP's ``(H, f, A, bupper, blower, sense)`` built with numpy.
 
-        The reference of the compiled :func:`wbc._kernels.pack_daqp`: bounds
+        The reference of the compiled :func:`wbc.kernels.qp.pack_daqp`: bounds
         first, then the equality rows (sense 5), then the inequality rows.
         """
         n, m_eq, m_in = self.H.shape[0], self.E.shape[0], self.C.shape[0]
@@ -306,7 +306,7 @@ class _NativeDaqp:
     factorisation. Bounds go first in its constraint list, then the equality
     rows (``sense`` 5), then the inequality rows. Its arrays are kept per
     problem shape and filled in place by one compiled call
-    (:func:`wbc._kernels.pack_daqp`): its interface wants writable arrays,
+    (:func:`wbc.kernels.qp.pack_daqp`): its interface wants writable arrays,
     and the state's are read-only.
     """
 
@@ -419,7 +419,7 @@ def _iterations(extras: dict[str, object]) -> int:
 def reference_null_projector(A: np.ndarray) -> np.ndarray:
     r"""Return :math:`I - A^+ A`, the projector onto the null space of ``A``, with numpy.
 
-    The reference of the compiled :func:`wbc._kernels.null_projector` the
+    The reference of the compiled :func:`wbc.kernels.projection.null_projector` the
     solve uses (``numpy.linalg.pinv`` costs 50 µs on the 6-row levels of two
     Cartesian tasks, the kernel a fifth of it).
     """

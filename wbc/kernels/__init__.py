@@ -1,11 +1,15 @@
 """Compiled kernels of the control step (numba), split by what they compute.
 
-``rotation``: the SO(3) and SE(3) logarithms; ``assembly``: a whole stack's rows, its
-levels' objectives and the equality-first closed form, in one call; ``contact``: the
+``linalg``: small dense products, the symmetric eigen-decomposition, Cholesky and its
+solves; ``projection``: the null-space projector of a matrix; ``dynamics``: the mass
+matrix and its inverse; ``task_terms``: the arm tasks' terms (OSC, impedance, joint
+torques); ``limits``: the limits' bounds and torque rows; ``qp``: a level QP's bounds,
+violation and DAQP arrays; ``rotation``: the SO(3) and SE(3) logarithms; ``assembly``: a
+whole stack's rows, its levels' objectives and the equality-first closed form, in one
+call; ``hierarchy``: the hierarchy's closed form and its rank tests; ``contact``: the
 floating base's contact QP step; ``levels``: a lower level of the level-by-level solve on
-the null space of the levels above, and its KKT check. Each is
-checked against a numpy or Pinocchio reference (``tests/test_fast_path.py``).
-The small-matrix kernels they build on are in :mod:`wbc._kernels`.
+the null space of the levels above, and its KKT check. Each is checked against a numpy
+or Pinocchio reference (``tests/test_kernels.py``, ``tests/test_fast_path.py``).
 """
 
 from __future__ import annotations

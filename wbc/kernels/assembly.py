@@ -3,14 +3,14 @@ r"""One stack's QP in one compiled call: task rows, limits, level objectives, eq
 :func:`assemble_step` does, for any stack of the shipped tasks and limits
 (any number of tasks and levels, any number of joints), what the reference
 path of :class:`~wbc.solve.HierarchicalQP` does in Python, with the same
-kernels of :mod:`wbc._kernels` in the same order:
+kernels of :mod:`wbc.kernels` in the same order:
 
-1. :math:`M, M^{-1}` (the Cholesky of :func:`~wbc._kernels.mass_matrix_terms`);
+1. :math:`M, M^{-1}` (the Cholesky of :func:`~wbc.kernels.dynamics.mass_matrix_terms`);
 2. every task's rows :math:`A`, target :math:`b`, metric and wrench
-   (:func:`~wbc._kernels.osc_terms`, :func:`~wbc._kernels.impedance_terms`,
-   :func:`~wbc._kernels.joint_torque_terms`; the orientation error by
+   (:func:`~wbc.kernels.task_terms.osc_terms`, :func:`~wbc.kernels.task_terms.impedance_terms`,
+   :func:`~wbc.kernels.task_terms.joint_torque_terms`; the orientation error by
    :func:`~wbc.kernels.rotation.log3`);
-3. every limit's rows and bounds (:func:`~wbc._kernels.torque_rows`, the
+3. every limit's rows and bounds (:func:`~wbc.kernels.limits.torque_rows`, the
    viable and rate-aware bounds), tightened in order;
 4. the objectives of the levels the hierarchy's closed form reads, then
    that closed form (:func:`~wbc.kernels.hierarchy.closed_form_hierarchy`):
@@ -36,28 +36,29 @@ import math
 import numpy as np
 from numba import njit
 
-from wbc._kernels import (
-    _mass_matrix_into,
-    _rate_aware_position_bounds_into,
-    _rate_aware_velocity_bounds_into,
-    _viable_bounds_into,
-    clip_to_band_in_place,
-    impedance_terms_into,
-    joint_torque_terms_into,
-    limits_contradict,
-    null_projector,
-    osc_terms_into,
-    osc_work,
-    tighten_bounds,
-    torque_rows_into,
-)
+from wbc.kernels.dynamics import mass_matrix_into
 from wbc.kernels.hierarchy import (
-    RANK_RCOND, closed_form_into, closed_form_work, needing_objectives_into, null_projector_from, prefix_decomposition_into,
+    RANK_RCOND,
+    closed_form_into,
+    closed_form_work,
+    needing_objectives_into,
+    null_projector_from,
+    prefix_decomposition_into,
+)
+from wbc.kernels.limits import (
+    clip_to_band_in_place,
+    rate_aware_position_bounds_into,
+    rate_aware_velocity_bounds_into,
+    torque_rows_into,
+    viable_bounds_into,
 )
 from wbc.kernels.linalg import add_symmetrized, mm_into, mmt_into, mv_into
 from wbc.kernels.memory import floats, floats_f, ints
+from wbc.kernels.projection import null_projector
+from wbc.kernels.qp import limits_contradict, tighten_bounds
 from wbc.kernels.reference import evaluate
 from wbc.kernels.rotation import log3
+from wbc.kernels.task_terms import impedance_terms_into, joint_torque_terms_into, osc_terms_into, osc_work
 from wbc.limits.limit import JERK_SHARE
 from wbc.spec import CARTESIAN_FIXED, CARTESIAN_REFERENCE, JOINT, OSC, POSITION, REFERENCE_PARAMS, TORQUE
 
@@ -440,7 +441,7 @@ def assemble(
     negtau0 = ws[layout[L_NEGTAU0]:layout[L_NEGTAU0] + n_tasks * n].reshape((n_tasks, n))
     work = ws[layout[L_WORK]:]  # scratch, step_work(n, rows) floats: each phase below carves its own
 
-    if not _mass_matrix_into(M_raw, True, M, work[: n * n].reshape((n, n)), work[n * n : 2 * n * n].reshape((n, n)),
+    if not mass_matrix_into(M_raw, True, M, work[: n * n].reshape((n, n)), work[n * n : 2 * n * n].reshape((n, n)),
                              Minv):
         Minv[:, :] = np.nan  # not positive definite: the QP then fails and the fallback chain acts
     # Tasks.
@@ -525,15 +526,15 @@ def assemble(
         elif kind == POSITION:
             q_lo, q_up, a_max, rate = params[p:p + n], params[p + n:p + 2 * n], params[p + 2 * n:p + 3 * n], params[p + 3 * n:p + 4 * n]
             if has_rate:
-                _rate_aware_position_bounds_into(q, v, Minv, h, prev, q_lo, q_up, a_max, rate, dt, JERK_SHARE, has_prev,
+                rate_aware_position_bounds_into(q, v, Minv, h, prev, q_lo, q_up, a_max, rate, dt, JERK_SHARE, has_prev,
                                                  ramp, lo, hi)
             else:
-                _viable_bounds_into(q, v, q_lo, q_up, a_max, dt, lo, hi)
+                viable_bounds_into(q, v, q_lo, q_up, a_max, dt, lo, hi)
             tighten_bounds(lb, ub, lo, hi)
         else:  # VELOCITY
             v_max, decel, rate = params[p:p + n], params[p + n:p + 2 * n], params[p + 2 * n:p + 3 * n]
             if has_rate:
-                _rate_aware_velocity_bounds_into(v, Minv, h, prev, v_max, decel, rate, dt, JERK_SHARE, has_prev, lo, hi)
+                rate_aware_velocity_bounds_into(v, Minv, h, prev, v_max, decel, rate, dt, JERK_SHARE, has_prev, lo, hi)
             else:
                 velocity_bounds(v, v_max, decel, dt, lo, hi)
             tighten_bounds(lb, ub, lo, hi)

@@ -33,7 +33,6 @@ import math
 import numpy as np
 from numba import njit
 
-from wbc._kernels import _cholesky_into, null_projector
 from wbc.kernels.hierarchy import (
     RANK_RCOND,
     closed_form_with_ranks,
@@ -41,7 +40,8 @@ from wbc.kernels.hierarchy import (
     prefix_decomposition,
     smallest_eigenvalue_bound,
 )
-from wbc.kernels.linalg import add_symmetrized, mmt, mtm
+from wbc.kernels.linalg import add_symmetrized, cholesky_into, mmt, mtm
+from wbc.kernels.projection import null_projector
 from wbc.kernels.rotation import log3, log6
 
 #: Codes of :func:`contact_step`. INVALID: ``q`` or ``v`` is not finite, or the base quaternion is not of unit
@@ -172,7 +172,7 @@ def _unit_rows_on_z(c0: int, count: int, bx: np.ndarray, Z: np.ndarray, xp: np.n
 
 @njit(cache=True)
 def level_null_projector(A: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
-    r""":func:`wbc._kernels.null_projector` of ``A`` at :data:`NULL_RCOND`, without an eigen-decomposition when it can.
+    r""":func:`wbc.kernels.projection.null_projector` of ``A`` at :data:`NULL_RCOND`, without an eigen-decomposition when it can.
 
     The projector keeps the eigenvectors of :math:`A^TA` whose eigenvalue is
     at most :math:`10^{-14}` of the largest. When a Cholesky bound proves every
@@ -195,7 +195,7 @@ def level_null_projector(A: np.ndarray) -> np.ndarray:  # pragma: no cover - com
     for i in range(k):
         trace += G[i, i]
     L = np.empty((k, k))
-    if not (_cholesky_into(G, L) and smallest_eigenvalue_bound(G) > 1e-12 * trace):
+    if not (cholesky_into(G, L) and smallest_eigenvalue_bound(G) > 1e-12 * trace):
         return null_projector(A, NULL_RCOND)
     Y = np.empty((k, n))  # L^-1 A
     for i in range(k):

@@ -23,8 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
-from wbc._kernels import _cholesky_into, cho_solve_into, sym_eig
-from wbc.kernels.linalg import mmt, mmt_into, mtm, mtv, mv_into
+from wbc.kernels.linalg import cho_solve_into, cholesky_into, mmt, mmt_into, mtm, mtv, mv_into, sym_eig
 
 #: Rows count as independent while their smallest singular value exceeds this share of the largest.
 RANK_RCOND = 1e-7
@@ -151,7 +150,7 @@ def smallest_eigenvalue_bound_into(G: np.ndarray, work: np.ndarray) -> float:  #
     m = G.shape[0]
     L = work[: m * m].reshape((m, m))
     col = work[m * m : m * m + m]
-    if not _cholesky_into(G, L):  # a pivot under 1e-12 of the largest diagonal: nothing proven
+    if not cholesky_into(G, L):  # a pivot under 1e-12 of the largest diagonal: nothing proven
         return 0.0
     return 1.0 / inverse_frobenius2_lower(L, col)
 
@@ -219,7 +218,7 @@ def row_basis_from(E: np.ndarray, d: np.ndarray, w: np.ndarray, U: np.ndarray,
 
 @njit(cache=True)
 def null_projector_from(E: np.ndarray, w: np.ndarray, U: np.ndarray, rcond: float) -> np.ndarray:  # pragma: no cover
-    r""":func:`wbc._kernels.null_projector` of ``E`` from :math:`EE^T = U\,\mathrm{diag}(w)\,U^T`.
+    r""":func:`wbc.kernels.projection.null_projector` of ``E`` from :math:`EE^T = U\,\mathrm{diag}(w)\,U^T`.
 
     :math:`E^TE` has the same nonzero eigenvalues, with eigenvectors
     :math:`E^Tu_i/\sqrt{w_i}`; the same cut-off decides which are kept.
@@ -273,7 +272,7 @@ def kkt_into(H: np.ndarray, c: np.ndarray, E: np.ndarray, d: np.ndarray, x: np.n
     """:func:`kkt` into ``x``, with ``work`` of :func:`kkt_work` floats: no allocation (``x`` is 0 when :math:`H` fails)."""
     n, m = H.shape[0], E.shape[0]
     L = work[: n * n].reshape((n, n))
-    if not _cholesky_into(H, L):
+    if not cholesky_into(H, L):
         x[:] = 0.0
         return False
     for i in range(n):
@@ -290,7 +289,7 @@ def kkt_into(H: np.ndarray, c: np.ndarray, E: np.ndarray, d: np.ndarray, x: np.n
     for r in range(m):
         cho_solve_into(L, E[r], Yt[r])
     mmt_into(E, Yt, S)  # E H^-1 E^T
-    if not _cholesky_into(S, Ls):
+    if not cholesky_into(S, Ls):
         return False
     mv_into(E, x, lam)
     for i in range(m):

@@ -25,9 +25,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc._kernels import rate_aware_position_bounds, viable_bounds
 from wbc._validation import positive_vector, scalar
 from wbc.exceptions import TaskDefinitionError
+from wbc.kernels.limits import rate_aware_position_bounds, viable_bounds
 from wbc.limits.limit import JERK_SHARE, RateAwareLimit, reachable_accelerations
 from wbc.objective import Inequality
 from wbc.spec import POSITION, LimitSpec, limit_params

@@ -6,8 +6,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc._kernels import rate_aware_velocity_bounds
 from wbc._validation import nonnegative_vector, positive_vector
+from wbc.kernels.limits import rate_aware_velocity_bounds
 from wbc.limits.limit import JERK_SHARE, RateAwareLimit, reachable_accelerations
 from wbc.objective import Inequality
 from wbc.spec import VELOCITY, LimitSpec, limit_params

@@ -7,8 +7,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc._kernels import clip_to_band, torque_rows
 from wbc._validation import nonnegative_vector, positive_vector, vector
+from wbc.kernels.limits import clip_to_band, torque_rows
 from wbc.limits.limit import Limit
 from wbc.objective import Inequality
 from wbc.spec import TORQUE, LimitSpec, limit_params

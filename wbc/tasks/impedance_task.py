@@ -6,10 +6,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc._kernels import impedance_terms
 from wbc._validation import nonnegative_vector
 from wbc.exceptions import TaskDefinitionError
 from wbc.gains import Gains, updated_gain
+from wbc.kernels.task_terms import impedance_terms
 from wbc.objective import Residual
 from wbc.spec import CARTESIAN_FIXED, IMPEDANCE, TaskSpec
 from wbc.tasks.cartesian_task import CartesianTask

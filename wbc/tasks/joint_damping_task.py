@@ -6,8 +6,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc._kernels import joint_torque_terms
 from wbc._validation import nonnegative_vector
+from wbc.kernels.task_terms import joint_torque_terms
 from wbc.objective import Residual
 from wbc.spec import JOINT, TaskSpec
 from wbc.tasks.task import Task
@@ -16,7 +16,7 @@ if TYPE_CHECKING:
     from wbc.robot import Robot
     from wbc.state import RobotState
 
-#: No joint spring: :func:`~wbc._kernels.joint_torque_terms` gets an empty stiffness.
+#: No joint spring: :func:`~wbc.kernels.task_terms.joint_torque_terms` gets an empty stiffness.
 _NO_SPRING = np.zeros(0)
 
 

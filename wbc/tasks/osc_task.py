@@ -6,10 +6,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc._kernels import osc_terms
 from wbc._validation import nonnegative_vector, readonly, scalar
 from wbc.exceptions import TaskDefinitionError
 from wbc.gains import updated_gain
+from wbc.kernels.task_terms import osc_terms
 from wbc.objective import Residual
 from wbc.spec import OSC, TaskSpec
 from wbc.tasks.cartesian_task import CartesianTask
@@ -179,7 +179,7 @@ class OSCTask(CartesianTask):
     def desired_acceleration(self, state: RobotState, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         r"""Return :math:`(a^*, F, \Lambda)` for ``state`` at time ``t``.
 
-        Computed by the compiled kernel :func:`wbc._kernels.osc_terms`; the
+        Computed by the compiled kernel :func:`wbc.kernels.task_terms.osc_terms`; the
         closed-form baseline :class:`wbc.baselines.ClosedFormOSC` computes the
         same law with numpy and :func:`critical_damping`, and the two are
         checked against each other.

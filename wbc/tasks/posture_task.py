@@ -6,8 +6,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc._kernels import joint_torque_terms
 from wbc._validation import nonnegative_vector, readonly, vector
+from wbc.kernels.task_terms import joint_torque_terms
 from wbc.objective import Residual
 from wbc.spec import JOINT, TaskSpec
 from wbc.tasks.task import Task
