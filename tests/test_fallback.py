@@ -28,7 +28,7 @@ import pytest
 import qpsolvers
 from helpers import ContradictoryBounds, NoAdmissibleTorque, mujoco_truth, qp_controller, random_state
 
-import wbc.solve
+import wbc.solvers.hierarchy
 from wbc.limits import JointVelocityLimit, TorqueLimit, default_limits
 from wbc.objective import Residual
 from wbc.stacks import impedance_controller
@@ -248,8 +248,8 @@ def lower_level_fails(robot, monkeypatch, how, reference):
 
         monkeypatch.setattr(controller.qp.backend, "solve", solve)
         # Every lower level goes to the (broken) solver: on these states the levels above mostly leave level 1
-        # no feasible descent, which wbc.solve.optimal_at_start proves without a solver call.
-        monkeypatch.setattr(wbc.solve, "optimal_at_start", lambda qp: False)
+        # no feasible descent, which wbc.solvers.null_space.optimal_at_start proves without a solver call.
+        monkeypatch.setattr(wbc.solvers.hierarchy, "optimal_at_start", lambda qp: False)
     return controller
 
 

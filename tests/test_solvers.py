@@ -210,3 +210,33 @@ def test_second_opinion_must_be_known(robot):
         qp_controller(
             robot, [OSCTask(robot, reference=Circle()), JointDampingTask(robot)], second_opinion="foo"
         )
+
+
+def test_wbc_solve_re_exports_the_solvers_names():
+    """``wbc.solve`` is the thin module users import from: the same objects as :mod:`wbc.solvers`'s modules."""
+    import wbc.solve
+    from wbc.solvers import hierarchy, level, null_space, qpsolvers_backend, reference, registry
+
+    for name in wbc.solve.__all__:
+        homes = [m for m in (hierarchy, level, null_space, qpsolvers_backend, reference, registry) if hasattr(m, name)]
+        if name.startswith("PROXSUITE") or name == "EQUALITY_FIRST_MAX_ITER":
+            from wbc.solvers import proxsuite_native
+
+            homes.append(proxsuite_native)
+        assert homes, name
+        assert getattr(wbc.solve, name) is getattr(homes[0], name), name
+    assert wbc.solve.available_solvers() == wbc.solvers.available_solvers()
+
+
+def test_a_back_end_whose_package_is_missing_is_not_registered():
+    """As in qpsolvers: without daqp, neither DAQP back-end is offered, and the others still are."""
+    import subprocess
+    import sys
+
+    child = "import sys\nsys.modules['daqp'] = None\nimport wbc.solvers as s\nprint(' '.join(s.available_solvers()))\n"
+    done = subprocess.run([sys.executable, "-c", child], capture_output=True, text=True, check=True)
+    names = done.stdout.split()
+    assert "daqp-native" not in names
+    assert "daqp" not in names
+    assert names[0] == "proxsuite"
+    assert "quadprog" in names

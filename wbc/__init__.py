@@ -35,7 +35,7 @@ from wbc.limits import JointPositionLimit, JointVelocityLimit, Limit, TorqueLimi
 from wbc.qp_controller import QPController
 from wbc.robot import JointLimits, Robot
 from wbc.robots import FloatingBaseRobot, fr3, from_urdf, g1, go2, panda, ur5, xarm7
-from wbc.solve import available_solvers
+from wbc.solvers.registry import available_solvers
 from wbc.stack import Stack, stack_of
 from wbc.stacks import hybrid_controller, impedance_controller, osc_controller, osc_pose_controller
 from wbc.state import FrameState, RobotState

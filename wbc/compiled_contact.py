@@ -56,7 +56,7 @@ from wbc.kernels.contact import (
     SOLVE,
     WHOLE_POSTURE,
 )
-from wbc.solve import REGULARIZATION
+from wbc.solvers.hierarchy import REGULARIZATION
 from wbc.tasks.angular_momentum_task import AngularMomentumTask
 from wbc.tasks.base_orientation_task import BaseOrientationTask
 from wbc.tasks.com_task import CoMTask

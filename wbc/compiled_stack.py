@@ -28,7 +28,7 @@ from wbc.kernels.assembly import (
     L_A, L_B, L_C, L_C_LEVEL, L_H, L_LB, L_LOWER, L_M, L_MINV, L_TAU, L_UB, L_UPPER, L_WRENCH, L_X, M_BOX,
     M_CLIP, M_TORQUE, M_TRY,
 )
-from wbc.solve import NULL_SPACE_RCOND, REGULARIZATION
+from wbc.solvers.hierarchy import NULL_SPACE_RCOND, REGULARIZATION
 from wbc.spec import JOINT, TORQUE, task_params
 
 from wbc.tasks.task import Task

@@ -45,7 +45,8 @@ from wbc.exceptions import NoSolutionFound, TaskDefinitionError
 from wbc.floating_state import FloatingState
 from wbc.kernels.projection import null_projector
 from wbc.objective import Residual
-from wbc.solve import NATIVE_PROXSUITE, REGULARIZATION, SECOND_OPINION, HierarchicalQP
+from wbc.solvers.hierarchy import REGULARIZATION, SECOND_OPINION, HierarchicalQP
+from wbc.solvers.registry import NATIVE_PROXSUITE
 from wbc.stack import Stack
 from wbc.status import ControlStatus, Rung
 from wbc.tasks.task import Task

@@ -11,13 +11,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wbc._validation import nonnegative_vector, scalar
+from wbc.compiled_stack import CLOSED_FORM, CONTRADICT, NOT_FINITE, CompiledStack
 from wbc.controller import Controller, StepResult
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError
-from wbc.compiled_stack import CLOSED_FORM, CONTRADICT, NOT_FINITE, CompiledStack
 from wbc.limits import TorqueLimit
 from wbc.relax import RelaxedQP
+from wbc.solvers.hierarchy import SECOND_OPINION, HierarchicalQP
+from wbc.solvers.level import SolveInfo
+from wbc.solvers.registry import NATIVE_PROXSUITE
 from wbc.stack import Stack
-from wbc.solve import NATIVE_PROXSUITE, SECOND_OPINION, HierarchicalQP, SolveInfo
 from wbc.status import FALLBACK_CHAIN, ControlStatus, Rung
 from wbc.tasks.cartesian_task import CartesianTask
 

@@ -23,7 +23,7 @@ from wbc._validation import nonnegative_vector, scalar
 from wbc.exceptions import TaskDefinitionError, UnknownStack
 from wbc.limits import ROBOT_DEFAULT, default_limits
 from wbc.qp_controller import QPController
-from wbc.solve import NATIVE_PROXSUITE
+from wbc.solvers.registry import NATIVE_PROXSUITE
 from wbc.stack import Stack
 from wbc.tasks import HybridForceTask, ImpedanceTask, JointDampingTask, OSCTask, PostureTask
 

@@ -77,7 +77,7 @@ from wbc import stacks
 from wbc.apps.runner import LeaveRun
 from wbc.controller import Controller
 from wbc.exceptions import UnknownStack, WbcError
-from wbc.solve import NATIVE_PROXSUITE, available_solvers, check_solver
+from wbc.solvers.registry import NATIVE_PROXSUITE, available_solvers, check_solver
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Iterator, Sequence

@@ -79,7 +79,7 @@ def _warm_panda(compiled: bool) -> None:
     """Every registered stack on the Panda with both native solvers; the QP stacks on the compiled step or not."""
     from wbc import stacks
     from wbc.robots import panda
-    from wbc.solve import NATIVE_DAQP, NATIVE_PROXSUITE
+    from wbc.solvers.registry import NATIVE_DAQP, NATIVE_PROXSUITE
     from wbc.trajectory import Circle
 
     robot = panda()

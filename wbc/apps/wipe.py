@@ -63,7 +63,7 @@ from wbc import stacks
 from wbc.apps.wipe_scene import PAD_GEOM, WipeScene, wipe_scene
 from wbc.apps.runner import Hook, Runner
 from wbc.apps.scenario import RunAborted
-from wbc.solve import NATIVE_PROXSUITE, check_solver
+from wbc.solvers.registry import NATIVE_PROXSUITE, check_solver
 from wbc.tasks import HybridForceTask
 
 if TYPE_CHECKING:

@@ -47,7 +47,7 @@ def null_space_level(E: np.ndarray, H: np.ndarray, c: np.ndarray, x: np.ndarray,
     r"""The level's QP on :math:`z` into ``N, Hz, cz, rows, low, high``; ``False`` when ``E`` is not of full row rank.
 
     ``E`` (``(m, n)``, ``m < n``): the rows above (independent:
-    :func:`wbc.solve._stack_equalities` keeps a basis). :math:`N = Q_{:, m:}`
+    :func:`wbc.solvers.hierarchy.stack_equalities` keeps a basis). :math:`N = Q_{:, m:}`
     from :math:`E^T = QR`; :math:`H_z = N^T H N`, :math:`c_z = N^T (H x + c)`;
     ``rows`` :math:`= [C N; N]` with the bounds :math:`l - Cx`, :math:`u - Cx`,
     :math:`lb - x`, :math:`ub - x`, each widened to hold 0.

@@ -216,7 +216,7 @@ def cmd_push(args: argparse.Namespace) -> int:
         check_push_window(args.push_start, duration)
     push_start = DEFAULT_PUSH_START if args.push_start is None else args.push_start
 
-    from wbc.solve import check_solver
+    from wbc.solvers.registry import check_solver
 
     check_solver(args.solver)
     robot = robot_from_args(args)

@@ -91,7 +91,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from wbc.apps.cli.push import build_controller
     from wbc.apps.hardware.motion import LeadInCircle, circle_metrics
     from wbc.robots import fr3
-    from wbc.solve import check_solver
+    from wbc.solvers.registry import check_solver
     from wbc.trajectory import Circle
 
     _check_args(args)

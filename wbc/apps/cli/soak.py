@@ -66,7 +66,7 @@ def cmd_soak(args: argparse.Namespace) -> int:
 
     robot = robot_from_args(args)
     check_log_memory(max(1, round(args.duration / robot.dt)), soak_bytes_per_step(robot.nv))
-    from wbc.solve import check_solver
+    from wbc.solvers.registry import check_solver
 
     check_solver(args.solver)
     from wbc.apps.cli._common import INTERRUPTED, interruptible, nothing_ran

@@ -70,7 +70,7 @@ def output_paths(out: Path, overwrite: bool = False) -> tuple[Path, Path]:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run ``wbc sweep``; exit 0 if every point ran, 1 if some failed (their rows say why)."""
-    from wbc.solve import check_solver
+    from wbc.solvers.registry import check_solver
     from wbc.apps.sweep import Progress, SweepError, grid, parse_range, plot, run_sweep, summary, write_csv
 
     kp = parse_range("--kp", args.kp, minimum=0.0, strict=True)
