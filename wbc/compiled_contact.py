@@ -33,7 +33,7 @@ from wbc.contacts import Contact, PointContact, SoleContact
 from wbc.kernels import cached_on_disk, kernel_state, memory
 from wbc.kernels import contact as kernel
 from wbc.kernels.assembly import frame_placements, frame_poses, joint_pose_table
-from wbc.kernels.contact import (
+from wbc.kernels.contact_layout import (
     CLOSED_FORM,
     COM,
     COM_INTEGRATOR,

@@ -33,111 +33,37 @@ import math
 import numpy as np
 from numba import njit
 
-from wbc.kernels.hierarchy import (
-    RANK_RCOND,
-    closed_form_with_ranks,
-    needing_objectives,
-    prefix_decomposition,
-    smallest_eigenvalue_bound,
+from wbc.kernels.contact_kinematics import frame_kinematics, quaternion_matrix
+from wbc.kernels.contact_layout import (
+    BIG,
+    CLOSED_FORM,
+    COM,
+    COM_INTEGRATOR,
+    DYNAMICS_TOLERANCE,
+    FRAME_POSITION,
+    INVALID,
+    M_RELAXED,
+    M_ROWS_USED,
+    M_TORQUE_OK,
+    MOMENTUM,
+    ORIENTATION,
+    POSTURE,
+    QUATERNION_TOLERANCE,
+    REFERENCE,
+    S_GLOBAL,
+    S_NA,
+    S_NF,
+    S_NV,
+    S_NX,
+    S_NZ,
+    SOLVE,
+    TORQUE_TOLERANCE,
+    WHOLE_POSTURE,
 )
-from wbc.kernels.linalg import add_symmetrized, cholesky_into, mmt, mtm
-from wbc.kernels.projection import null_projector
+from wbc.kernels.contact_rows import inequalities_on_z, inequality_rows, level_objective, within_on_x
+from wbc.kernels.hierarchy import RANK_RCOND, closed_form_with_ranks, needing_objectives, prefix_decomposition
+from wbc.kernels.linalg import apply_q, householder
 from wbc.kernels.rotation import log3, log6
-
-#: Codes of :func:`contact_step`. INVALID: ``q`` or ``v`` is not finite, or the base quaternion is not of unit
-#: norm (to :data:`QUATERNION_TOLERANCE`): the controller's checks then name the problem.
-CLOSED_FORM, SOLVE, REFERENCE, INVALID = 0, 1, 2, 3
-#: Largest departure of the base quaternion's norm from 1 (as ``FloatingBaseRobot.base_rotation``).
-QUATERNION_TOLERANCE = 1e-6
-
-#: Task kinds (WHOLE_POSTURE: a posture whose rows cover the base too; MOMENTUM: the centroidal angular momentum).
-COM, ORIENTATION, POSTURE, FRAME_POSITION, CONTACT_FORCE, WHOLE_POSTURE, MOMENTUM = 0, 1, 2, 3, 4, 5, 6
-#: Parameters of each kind (POSTURE: 1 + 2 na + nq; WHOLE_POSTURE: 1 + 2 nv + nq).
-COM_PARAMS, ORIENTATION_PARAMS, FRAME_PARAMS, FORCE_PARAMS, MOMENTUM_PARAMS = 23, 12, 10, 1, 7
-#: Where the CoM task's integrator (integral xyz, last time or NaN) sits in its row.
-COM_INTEGRATOR = 19
-#: Contact parameters before the inequality rows: kp, kd, offset, anchor position, anchor rotation.
-CONTACT_FIXED = 17
-
-#: Columns of ``sizes``.
-S_NV, S_NA, S_NF, S_NX, S_NZ, S_ROWS, S_GLOBAL, S_HORIZON, S_NQ = 0, 1, 2, 3, 4, 5, 6, 7, 8
-#: Columns of ``mode``.
-M_RELAXED, M_ROWS_USED, M_TORQUE_OK = 0, 1, 2
-#: Largest torque-limit overshoot accepted (as :data:`wbc.contact_qp.TORQUE_TOLERANCE`).
-TORQUE_TOLERANCE = 1e-6
-
-_BIG = 1e10
-#: Singular values below this share of the largest count as zero in a level's null space (as the numpy path).
-NULL_RCOND = 1e-10
-#: Largest relative residual of the contact dynamics (as :data:`wbc.contact_qp.DYNAMICS_TOLERANCE`).
-DYNAMICS_TOLERANCE = 1e-6
-
-
-@njit(cache=True)
-def householder(A: np.ndarray, tau: np.ndarray) -> None:  # pragma: no cover - compiled
-    r"""The Householder QR of ``A`` (``(m, n)``, ``m >= n``) in place, LAPACK's convention (``dgeqr2``).
-
-    Leaves :math:`R` on and above the diagonal, the reflectors' vectors
-    below it (their first entry 1 implied) and their factors in ``tau``: the
-    same reflectors as LAPACK's, so :math:`Q` (:func:`apply_q`) is numpy's
-    ``qr(A, mode="complete")`` to rounding. Each reflector is applied a row at
-    a time (:math:`w^T = v^T B`, then :math:`B \mathrel{-}= \tau v w^T`), so the
-    inner loops run along memory without a reduction.
-    """
-    m, n = A.shape
-    w = np.empty(n)
-    for j in range(n):
-        alpha = A[j, j]
-        xnorm = 0.0
-        for i in range(j + 1, m):
-            xnorm += A[i, j] * A[i, j]
-        xnorm = math.sqrt(xnorm)
-        tau[j] = 0.0
-        if xnorm == 0.0:
-            continue
-        beta = -math.copysign(math.hypot(alpha, xnorm), alpha)
-        t = (beta - alpha) / beta
-        tau[j] = t
-        scale = 1.0 / (alpha - beta)
-        for i in range(j + 1, m):
-            A[i, j] *= scale
-        A[j, j] = beta
-        for k in range(j + 1, n):
-            w[k] = A[j, k]
-        for i in range(j + 1, m):
-            vi = A[i, j]
-            for k in range(j + 1, n):
-                w[k] += vi * A[i, k]
-        for k in range(j + 1, n):
-            A[j, k] -= t * w[k]
-        for i in range(j + 1, m):
-            a = t * A[i, j]
-            for k in range(j + 1, n):
-                A[i, k] -= a * w[k]
-
-
-@njit(cache=True)
-def apply_q(A: np.ndarray, tau: np.ndarray, B: np.ndarray) -> None:  # pragma: no cover - compiled
-    r""":math:`B \leftarrow Q B` with :math:`Q = H_0 H_1 \cdots H_{n-1}` the reflectors :func:`householder` left in ``A``."""
-    m, n = A.shape
-    k_cols = B.shape[1]
-    w = np.empty(k_cols)
-    for j in range(n - 1, -1, -1):
-        t = tau[j]
-        if t == 0.0:
-            continue
-        for k in range(k_cols):
-            w[k] = B[j, k]
-        for i in range(j + 1, m):
-            vi = A[i, j]
-            for k in range(k_cols):
-                w[k] += vi * B[i, k]
-        for k in range(k_cols):
-            B[j, k] -= t * w[k]
-        for i in range(j + 1, m):
-            a = t * A[i, j]
-            for k in range(k_cols):
-                B[i, k] -= a * w[k]
 
 
 @njit(cache=True)
@@ -168,180 +94,6 @@ def _unit_rows_on_z(c0: int, count: int, bx: np.ndarray, Z: np.ndarray, xp: np.n
         for j in range(nz):
             Az[r0 + r, j] = Z[c0 + r, j]
         bz[r0 + r] = bx[r] - xp[c0 + r]
-
-
-@njit(cache=True)
-def level_null_projector(A: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
-    r""":func:`wbc.kernels.projection.null_projector` of ``A`` at :data:`NULL_RCOND`, without an eigen-decomposition when it can.
-
-    The projector keeps the eigenvectors of :math:`A^TA` whose eigenvalue is
-    at most :math:`10^{-14}` of the largest. When a Cholesky bound proves every
-    eigenvalue of the smaller Gram matrix well above that (with a margin of
-    100), the answer is known without the eigenvalues: :math:`0` when
-    :math:`A^TA` is that one (full column rank), else
-    :math:`I - A^T(AA^T)^{-1}A` (full row rank). Otherwise the eigenvalues decide.
-    """
-    k, n = A.shape
-    if k >= n:
-        G = mtm(A, A)
-        trace = 0.0
-        for i in range(n):
-            trace += G[i, i]
-        if smallest_eigenvalue_bound(G) > 1e-12 * trace:
-            return np.zeros((n, n))
-        return null_projector(A, NULL_RCOND)
-    G = mmt(A, A)
-    trace = 0.0
-    for i in range(k):
-        trace += G[i, i]
-    L = np.empty((k, k))
-    if not (cholesky_into(G, L) and smallest_eigenvalue_bound(G) > 1e-12 * trace):
-        return null_projector(A, NULL_RCOND)
-    Y = np.empty((k, n))  # L^-1 A
-    for i in range(k):
-        for j in range(n):
-            acc = A[i, j]
-            for s in range(i):
-                acc -= L[i, s] * Y[s, j]
-            Y[i, j] = acc / L[i, i]
-    P = np.zeros((n, n))
-    for i in range(n):
-        P[i, i] = 1.0
-    for s in range(k):
-        for i in range(n):
-            a = Y[s, i]
-            for j in range(n):
-                P[i, j] -= a * Y[s, j]
-    return P
-
-
-@njit(cache=True)
-def level_objective(tasks_i: np.ndarray, params: np.ndarray, k: int, r0: int, r1: int, Az: np.ndarray,
-                    bz: np.ndarray, H: np.ndarray, c: np.ndarray, regularization: float) -> None:  # pragma: no cover
-    r"""Level ``k``'s objective on z (its rows are ``r0:r1`` of ``Az``), as :meth:`ContactQPController.problem`.
-
-    :math:`H = \sum w A^TA + s E^TE + \epsilon s P`, :math:`c = -\sum w A^Tb - s E^Td`. The rows'
-    Gram matrix :math:`G` (every row down to this level's) comes in the same pass; when it proves
-    the rows of full column rank (:func:`level_null_projector`'s test) :math:`P = 0` without more.
-    """
-    nz = Az.shape[1]
-    G = np.zeros((nz, nz))
-    for i in range(nz):
-        c[i] = 0.0
-        for j in range(nz):
-            H[i, j] = 0.0
-    for t in range(tasks_i.shape[0]):
-        if tasks_i[t, 1] != k:
-            continue
-        w = params[tasks_i[t, 5]]
-        t0, dim = tasks_i[t, 3], tasks_i[t, 4]
-        for r in range(t0, t0 + dim):
-            for i in range(nz):
-                a = Az[r, i]
-                if a == 0.0:
-                    continue
-                c[i] -= w * a * bz[r]
-                for j in range(i, nz):  # the upper triangles
-                    g = a * Az[r, j]
-                    G[i, j] += g
-                    H[i, j] += w * g
-    trace = 0.0
-    for i in range(nz):
-        trace += H[i, i]
-    scale = max(trace / max(nz, 1), 1e-12)
-    for r in range(r0):
-        for i in range(nz):
-            a = Az[r, i]
-            if a == 0.0:
-                continue
-            c[i] -= scale * a * bz[r]
-            for j in range(i, nz):
-                g = a * Az[r, j]
-                G[i, j] += g
-                H[i, j] += scale * g
-    for i in range(nz):
-        for j in range(i + 1, nz):
-            G[j, i] = G[i, j]
-            H[j, i] = H[i, j]
-    if r1 >= nz:
-        gtrace = 0.0
-        for i in range(nz):
-            gtrace += G[i, i]
-        if smallest_eigenvalue_bound(G) > 1e-12 * gtrace:
-            return  # full column rank: no null space, P = 0
-        P = null_projector(np.ascontiguousarray(Az[:r1]), NULL_RCOND)
-    else:
-        P = level_null_projector(np.ascontiguousarray(Az[:r1]))
-    add_symmetrized(H, regularization * scale, P)
-
-
-@njit(cache=True)
-def quaternion_matrix(x: float, y: float, z: float, w: float, R: np.ndarray) -> None:  # pragma: no cover
-    """The rotation matrix of the unit quaternion ``(x, y, z, w)`` into ``R``."""
-    R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    R[0, 1] = 2.0 * (x * y - z * w)
-    R[0, 2] = 2.0 * (x * z + y * w)
-    R[1, 0] = 2.0 * (x * y + z * w)
-    R[1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    R[1, 2] = 2.0 * (y * z - x * w)
-    R[2, 0] = 2.0 * (x * z - y * w)
-    R[2, 1] = 2.0 * (y * z + x * w)
-    R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
-
-
-@njit(cache=True)
-def frame_kinematics(frames: np.ndarray, masks: np.ndarray, Jw: np.ndarray, dJw: np.ndarray,
-                     v: np.ndarray) -> None:  # pragma: no cover - compiled
-    r"""Each frame's world-aligned Jacobian at its origin and its classical drift, from the joints' world Jacobians.
-
-    Pinocchio's ``data.J`` holds the joints' motion in the world at its
-    origin; on the frame's supporting joints (``masks``) the frame's origin
-    :math:`p` moves with :math:`J_{lin} - [p]_\times J_{ang}`. With
-    :math:`\omega = J_{ang}\nu`, :math:`\alpha = \dot J_{ang}\nu` and
-    :math:`\dot p` the origin's velocity, its classical acceleration at zero
-    :math:`\ddot q` is :math:`\dot J_{lin}\nu + \alpha\times p + \omega\times\dot p`
-    (reference: ``getFrameJacobian`` and ``getFrameClassicalAcceleration``, world-aligned).
-    """
-    nv = v.shape[0]
-    for s in range(masks.shape[0]):
-        fr = frames[s]
-        J6 = fr[: 6 * nv].reshape(6, nv)
-        drift = fr[6 * nv : 6 * nv + 6]
-        pose = fr[12 * nv :].reshape(4, 4)
-        p0, p1, p2 = pose[0, 3], pose[1, 3], pose[2, 3]
-        w0 = w1 = w2 = 0.0
-        v0 = v1 = v2 = 0.0
-        a0 = a1 = a2 = 0.0
-        l0 = l1 = l2 = 0.0
-        for j in range(nv):
-            if masks[s, j] == 0:
-                for i in range(6):
-                    J6[i, j] = 0.0
-                continue
-            x0, x1, x2 = Jw[3, j], Jw[4, j], Jw[5, j]
-            J6[3, j], J6[4, j], J6[5, j] = x0, x1, x2
-            # J_lin - p x J_ang
-            c0 = Jw[0, j] - (p1 * x2 - p2 * x1)
-            c1 = Jw[1, j] - (p2 * x0 - p0 * x2)
-            c2 = Jw[2, j] - (p0 * x1 - p1 * x0)
-            J6[0, j], J6[1, j], J6[2, j] = c0, c1, c2
-            vj = v[j]
-            w0 += x0 * vj
-            w1 += x1 * vj
-            w2 += x2 * vj
-            v0 += c0 * vj
-            v1 += c1 * vj
-            v2 += c2 * vj
-            a0 += dJw[3, j] * vj
-            a1 += dJw[4, j] * vj
-            a2 += dJw[5, j] * vj
-            l0 += dJw[0, j] * vj
-            l1 += dJw[1, j] * vj
-            l2 += dJw[2, j] * vj
-        drift[0] = l0 + (a1 * p2 - a2 * p1) + (w1 * v2 - w2 * v1)
-        drift[1] = l1 + (a2 * p0 - a0 * p2) + (w2 * v0 - w0 * v2)
-        drift[2] = l2 + (a0 * p1 - a1 * p0) + (w0 * v1 - w1 * v0)
-        drift[3], drift[4], drift[5] = a0, a1, a2
 
 
 @njit(cache=True)
@@ -607,7 +359,7 @@ def contact_step(
                 bx[i] = 0.0
             _unit_rows_on_z(nv, dim, bx, Z, xp, Az, bz, row)
     for s in range(nz):
-        bounds[s] = _BIG
+        bounds[s] = BIG
     lb = -bounds
     mode[M_TORQUE_OK] = 0
     # The hierarchy's closed form on z. When only the last level runs a KKT system (the levels above keep
@@ -663,111 +415,6 @@ def solution(xp: np.ndarray, Z: np.ndarray, z: np.ndarray, x: np.ndarray) -> Non
         for s in range(z.shape[0]):
             acc += Z[i, s] * z[s]
         x[i] = acc
-
-
-@njit(cache=True)
-def inequality_rows(contacts_i: np.ndarray, sizes: np.ndarray, relaxed: bool) -> int:  # pragma: no cover
-    """How many inequality rows the step has (the joint-position rows leave the relaxed QP)."""
-    na = sizes[S_NA]
-    m = na + (na if sizes[S_HORIZON] != 0 and not relaxed else 0)
-    for k in range(contacts_i.shape[0]):
-        m += contacts_i[k, 5]
-    return m
-
-
-@njit(cache=True)
-def inequalities_on_z(M: np.ndarray, h: np.ndarray, Jc: np.ndarray, q: np.ndarray, v: np.ndarray,
-                      params: np.ndarray, contacts_i: np.ndarray, sizes: np.ndarray, relaxed: bool, xp: np.ndarray,
-                      Z: np.ndarray, Cz: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> int:  # pragma: no cover
-    r"""The inequalities on x (:meth:`ContactQPController.inequalities`) on z: ``lower - C x_p <= C Z z <= upper - C x_p``.
-
-    Returns the number of rows written.
-    """
-    nv, na, nf, nx, nz = sizes[S_NV], sizes[S_NA], sizes[S_NF], sizes[S_NX], sizes[S_NZ]
-    g = sizes[S_GLOBAL]
-    Crow = np.zeros(nx)
-    m = 0
-    for i in range(na):
-        for j in range(nv):
-            Crow[j] = M[6 + i, j]
-        for f in range(nf):
-            Crow[nv + f] = -Jc[f, 6 + i]
-        acc = 0.0
-        for s in range(nz):
-            Cz[m, s] = 0.0
-        for j in range(nx):  # Cz[m] = Crow Z, a row of Z at a time (along memory)
-            a = Crow[j]
-            acc += a * xp[j]
-            for s in range(nz):
-                Cz[m, s] += a * Z[j, s]
-        tmax = params[g + i]
-        lower[m] = -tmax - h[6 + i] - acc
-        upper[m] = tmax - h[6 + i] - acc
-        m += 1
-    T = params[g + 3 * na]
-    if sizes[S_HORIZON] != 0 and not relaxed:
-        for i in range(na):
-            for s in range(nz):
-                Cz[m, s] = Z[6 + i, s]
-            qa, va = q[7 + i], v[6 + i]
-            lower[m] = 2.0 * (params[g + na + i] - qa - va * T) / (T * T) - xp[6 + i]
-            upper[m] = 2.0 * (params[g + 2 * na + i] - qa - va * T) / (T * T) - xp[6 + i]
-            m += 1
-    for k in range(contacts_i.shape[0]):
-        size, col, p, n_rows = contacts_i[k, 0], contacts_i[k, 2], contacts_i[k, 3], contacts_i[k, 5]
-        rows = p + CONTACT_FIXED
-        lows = rows + n_rows * size
-        for r in range(n_rows):
-            acc = 0.0
-            for s in range(nz):
-                Cz[m, s] = 0.0
-            for i in range(size):
-                a = params[rows + r * size + i]
-                acc += a * xp[col + i]
-                for s in range(nz):
-                    Cz[m, s] += a * Z[col + i, s]
-            lo = 0.0 if relaxed else params[lows + r]
-            lower[m] = lo - acc
-            upper[m] = _BIG - acc
-            m += 1
-    return m
-
-
-@njit(cache=True)
-def within_on_x(M: np.ndarray, h: np.ndarray, Jc: np.ndarray, q: np.ndarray, v: np.ndarray, params: np.ndarray,
-                contacts_i: np.ndarray, sizes: np.ndarray, relaxed: bool, x: np.ndarray) -> bool:  # pragma: no cover
-    """Whether ``x`` keeps every inequality on x (the rows of :func:`inequalities_on_z`, unmapped; NaN fails)."""
-    nv, na, nf = sizes[S_NV], sizes[S_NA], sizes[S_NF]
-    g = sizes[S_GLOBAL]
-    for i in range(na):
-        acc = 0.0
-        for j in range(nv):
-            acc += M[6 + i, j] * x[j]
-        for f in range(nf):
-            acc -= Jc[f, 6 + i] * x[nv + f]
-        tmax = params[g + i]
-        if not -tmax - h[6 + i] <= acc <= tmax - h[6 + i]:
-            return False
-    T = params[g + 3 * na]
-    if sizes[S_HORIZON] != 0 and not relaxed:
-        for i in range(na):
-            qa, va = q[7 + i], v[6 + i]
-            lo = 2.0 * (params[g + na + i] - qa - va * T) / (T * T)
-            up = 2.0 * (params[g + 2 * na + i] - qa - va * T) / (T * T)
-            if not lo <= x[6 + i] <= up:
-                return False
-    for k in range(contacts_i.shape[0]):
-        size, col, p, n_rows = contacts_i[k, 0], contacts_i[k, 2], contacts_i[k, 3], contacts_i[k, 5]
-        rows = p + CONTACT_FIXED
-        lows = rows + n_rows * size
-        for r in range(n_rows):
-            acc = 0.0
-            for i in range(size):
-                acc += params[rows + r * size + i] * x[col + i]
-            lo = 0.0 if relaxed else params[lows + r]
-            if not lo <= acc <= _BIG:
-                return False
-    return True
 
 
 @njit(cache=True)
