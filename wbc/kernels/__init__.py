@@ -1,7 +1,7 @@
 """Compiled kernels of the control step (numba), split by what they compute.
 
 ``linalg``: small dense products, the symmetric eigen-decomposition, Cholesky and its
-solves, the Householder QR; ``projection``: the null-space projector of a matrix; ``dynamics``: the mass
+solves; ``projection``: the null-space projector of a matrix; ``dynamics``: the mass
 matrix and its inverse; ``task_terms``: the arm tasks' terms (OSC, impedance, joint
 torques); ``limits``: the limits' bounds and torque rows; ``qp``: a level QP's bounds,
 violation and DAQP arrays; ``rotation``: the SO(3) and SE(3) logarithms; ``assembly``: a

@@ -5,7 +5,7 @@ makes on each level below the first, where numpy's ``svd``, the products and
 scipy's ``nnls`` cost about 230 µs a level (more than DAQP's solve; ``benchmarks/bench_step_parts.py``):
 
 * :func:`null_space_level`: an orthonormal basis :math:`N` of the null space
-  of the rows above (the Householder QR of :math:`E^T`, :func:`wbc.kernels.linalg.householder`)
+  of the rows above (the Householder QR of :math:`E^T`, :func:`wbc.kernels.contact.householder`)
   and the level's QP on :math:`z`, :math:`x' = x + N z`. Reference:
   :func:`wbc.solve.reference_null_space_level`.
 * :func:`start_is_optimal`: whether :math:`z = 0` meets the level's KKT
@@ -21,7 +21,8 @@ import math
 import numpy as np
 from numba import njit
 
-from wbc.kernels.linalg import apply_q, householder, mm, mtm, mtv, mv
+from wbc.kernels.contact import apply_q, householder
+from wbc.kernels.linalg import mm, mtm, mtv, mv
 
 #: A column of the rows above counts as dependent when its QR pivot is below this share of the largest.
 PIVOT_RCOND = 1e-12
