@@ -321,7 +321,7 @@ def go2_urdf_text(robot: Any, contacts: list[Any]) -> str:
     import re
 
     from wbc.robots.legged import GO2_URDF
-    from wbc.robots.urdf import example_robot_data_urdf
+    from wbc.robots.meshes import example_robot_data_urdf
 
     text = example_robot_data_urdf(GO2_URDF).read_text(encoding="utf-8")
     text = re.sub(r"<(visual|collision)\b.*?</\1>", "", text, flags=re.DOTALL)
@@ -361,7 +361,7 @@ class PlacoGo2:
         import placo
 
         from wbc.robots.legged import GO2_URDF
-        from wbc.robots.urdf import example_robot_data_urdf
+        from wbc.robots.meshes import example_robot_data_urdf
         from wbc.tasks.base_orientation_task import BaseOrientationTask
         from wbc.tasks.com_task import CoMTask
         from wbc.tasks.contact_force_task import ContactForceTask

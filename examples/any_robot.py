@@ -27,7 +27,7 @@ import wbc.limits
 import wbc.qp_controller
 import wbc.robots
 import wbc.tasks
-from wbc.robots.urdf import example_robot_data_urdf
+from wbc.robots.meshes import example_robot_data_urdf
 
 #: Unitree Z1 (6 joints, 30-60 N·m) as example-robot-data installs it, controlled at its gripper's base.
 Z1_URDF = "z1_description/urdf/z1.urdf"

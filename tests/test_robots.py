@@ -31,8 +31,7 @@ from test_closed_form import NOT_BINDING_MARGIN, assert_same_torque, binding_lim
 
 from wbc.exceptions import FrameNotFound, NotWithinLimits, TaskDefinitionError, UnknownRobot, UrdfError
 from wbc.robots import PANDA_JOINT_DAMPING, ROBOTS, by_name, from_urdf, prepare_urdf
-from wbc.robots.urdf import (
-    CONTINUOUS_RANGE,
+from wbc.robots.arm_defaults import (
     arm_length,
     default_acceleration_limits,
     default_armature,
@@ -40,9 +39,9 @@ from wbc.robots.urdf import (
     default_home,
     default_joint_damping,
     default_torque_rate,
-    example_robot_data_urdf,
-    resolve_mesh,
 )
+from wbc.robots.meshes import example_robot_data_urdf, resolve_mesh
+from wbc.robots.urdf import CONTINUOUS_RANGE
 from wbc.trajectory import Fixed
 
 REL = 1e-12

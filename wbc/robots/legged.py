@@ -41,7 +41,7 @@ import pinocchio as pin
 
 from wbc._validation import scalar, vector
 from wbc.exceptions import TaskDefinitionError, UrdfError
-from wbc.robots.urdf import example_robot_data_urdf, package_roots, resolve_mesh
+from wbc.robots.meshes import example_robot_data_urdf, package_roots, resolve_mesh
 
 if TYPE_CHECKING:
     from collections.abc import Sequence

@@ -18,7 +18,8 @@ import pinocchio as pin
 
 from wbc._validation import scalar
 from wbc.robot import Robot, joint_limits_from_pinocchio
-from wbc.robots.urdf import add_arm, add_scene, check_motors, example_robot_data_urdf
+from wbc.robots.meshes import example_robot_data_urdf
+from wbc.robots.scene import add_arm, add_scene, check_motors
 
 if TYPE_CHECKING:
     from pathlib import Path

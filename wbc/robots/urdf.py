@@ -37,20 +37,18 @@ does for the Panda. What the preparation does, each step reported in
   :class:`wbc.apps.sim.MujocoSim` reads).
 
 What the URDF does not state has a default computed for the robot (each a
-function of this module, documented and tested): :func:`default_armature`,
+function of :mod:`wbc.robots.arm_defaults`, documented and tested): :func:`default_armature`,
 :func:`default_joint_damping`, :func:`default_acceleration_limits`,
 :func:`default_torque_rate`, :func:`default_home` and :func:`default_circle`.
 """
+
 
 from __future__ import annotations
 
 import logging
 import math
-import os
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
-from functools import cache
-from importlib.metadata import PackageNotFoundError, distribution
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -59,12 +57,27 @@ import numpy as np
 import pinocchio as pin
 
 from wbc._validation import nonnegative_vector, positive_vector, scalar, vector
-from wbc.exceptions import FrameNotFound, NotWithinLimits, UrdfError, WbcError
-from wbc.robot import JointLimits, Robot, joint_limits_from_pinocchio
+from wbc.exceptions import FrameNotFound, NotWithinLimits, UrdfError
+from wbc.robot import Robot, joint_limits_from_pinocchio
+from wbc.robots.arm_defaults import (
+    arm_length,
+    default_acceleration_limits,
+    default_armature,
+    default_circle,
+    default_home,
+    default_joint_damping,
+    default_torque_rate,
+)
+from wbc.robots.meshes import (
+    MUJOCO_MESH_FORMATS,
+    package_roots,
+    resolve_mesh,
+)
+from wbc.robots.scene import add_arm, add_scene, check_motors
 from wbc.trajectory import Circle
 
 if TYPE_CHECKING:
-    from collections.abc import Iterable, Mapping, Sequence
+    from collections.abc import Iterable, Mapping
 
 logger = logging.getLogger(__name__)
 
@@ -73,18 +86,6 @@ CONTINUOUS_RANGE = (-2.0 * math.pi, 2.0 * math.pi)
 
 #: Default simulation and control period: 1 kHz, the Panda's control rate [s].
 DEFAULT_TIMESTEP = 0.001
-
-#: Mesh formats MuJoCo decodes (lower-case suffixes).
-MUJOCO_MESH_FORMATS = (".stl", ".obj")
-
-#: The Panda's figures the defaults are scaled from: its 87 N·m joints have the
-#: lab's 0.1 kg·m² armature, 5 N·m·s/rad joint damping and, at Franka's
-#: 1000 N·m/s torque-rate limit, ramp to full torque in 87 ms.
-PANDA_REFERENCE_TORQUE = 87.0
-PANDA_REFERENCE_ARMATURE = 0.1
-PANDA_REFERENCE_TORQUE_RATE = 1000.0
-#: The lab's joint damping [N·m·s/rad] at the Panda's 87 N·m and 12 N·m joints.
-LAB_DAMPING_AT = ((87.0, 5.0), (12.0, 2.0))
 
 _MOVABLE = ("revolute", "continuous", "prismatic")
 _REFUSED = ("floating", "planar")
@@ -112,71 +113,6 @@ class UrdfReport:
     continuous_joints: dict[str, tuple[float, float]] = field(default_factory=dict)
     dropped: tuple[str, ...] = ()
 
-
-@cache
-def example_robot_data_dir() -> Path:
-    """Return the ``share/example-robot-data/robots`` folder example-robot-data installs.
-
-    Raises:
-        WbcError: example-robot-data is not installed.
-    """
-    try:
-        dist = distribution("example-robot-data")
-    except PackageNotFoundError:
-        msg = "example-robot-data is not installed: pip install example-robot-data"
-        raise WbcError(msg) from None
-    return Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
-
-
-def example_robot_data_urdf(relative: str) -> Path:
-    """Return a URDF shipped by example-robot-data, e.g. ``"ur_description/urdf/ur5_robot.urdf"``.
-
-    Raises:
-        WbcError: example-robot-data is not installed, or has no such file.
-    """
-    path = example_robot_data_dir() / relative
-    if not path.is_file():
-        msg = f"{relative} not found under {example_robot_data_dir()}; reinstall example-robot-data"
-        raise WbcError(msg)
-    return path
-
-
-def package_roots(urdf: Path, extra: Iterable[str | Path] = ()) -> list[Path]:
-    """Folders a ``package://NAME/...`` path is looked up in, first match wins.
-
-    The ``extra`` folders, the URDF's ancestors (a URDF inside its package),
-    ``ROS_PACKAGE_PATH``, and example-robot-data's ``share`` and ``robots``
-    folders (``package://example-robot-data/robots/...`` and
-    ``package://ur_description/...`` both resolve there).
-    """
-    roots = [Path(p) for p in extra]
-    roots += list(urdf.resolve().parents)
-    roots += [Path(p) for p in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if p]
-    try:
-        robots = example_robot_data_dir()
-        roots += [robots.parent.parent, robots]
-    except WbcError:
-        pass
-    return roots
-
-
-def resolve_mesh(filename: str, urdf: Path, roots: Sequence[Path]) -> Path | None:
-    """Return the file a URDF mesh ``filename`` names, or ``None`` if none exists.
-
-    ``package://NAME/rest`` is ``ROOT/NAME/rest`` for the first of ``roots``
-    where it exists; ``file://`` is stripped; a relative path is taken from the
-    URDF's folder.
-    """
-    if filename.startswith("package://"):
-        rest = filename[len("package://") :]
-        for root in roots:
-            candidate = root / rest
-            if candidate.is_file():
-                return candidate.resolve()
-        return None
-    path = Path(filename.removeprefix("file://"))
-    path = path if path.is_absolute() else urdf.parent / path
-    return path.resolve() if path.is_file() else None
 
 
 def _floats(text: str | None, n: int, default: float = 0.0) -> np.ndarray:
@@ -404,259 +340,6 @@ def prepare_urdf(
     report = UrdfReport(path=path, fixed_joints=report_fixed, continuous_joints=continuous,
                         dropped=tuple(dropped))
     return text, tuple(joint_names), report
-
-
-def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """MuJoCo camera ``xyaxes`` looking from ``eye`` at ``target`` with the world's z up, shape ``(6,)``."""
-    forward = (target - eye) / np.linalg.norm(target - eye)
-    right = np.cross(forward, [0.0, 0.0, 1.0])
-    right /= np.linalg.norm(right)
-    up = np.cross(right, forward)
-    return np.concatenate([right, up])
-
-
-def add_scene(
-    spec: mujoco.MjSpec, eye: Sequence[float], target: Sequence[float], floor_size: float = 2.0
-) -> None:
-    """Add a checkered floor, a key light and the camera ``front`` (from ``eye`` at ``target`` [m]) to a spec."""
-    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
-    spec.visual.global_.offwidth = 1280
-    spec.visual.global_.offheight = 720
-    spec.add_texture(
-        name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-        rgb1=[0.82, 0.84, 0.86], rgb2=[0.72, 0.74, 0.77], width=512, height=512,
-    )
-    spec.add_material(name="floor", textures=["", "grid"], texrepeat=[8, 8], reflectance=0.05)
-    world = spec.worldbody
-    world.add_geom(
-        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[floor_size, floor_size, 0.05],
-        material="floor", contype=1, conaffinity=1,
-    )
-    eye_arr, target_arr = np.asarray(eye, dtype=float), np.asarray(target, dtype=float)
-    world.add_light(name="key", pos=[0.8, -0.8, 2.5], dir=[-0.3, 0.3, -1.0], castshadow=True)
-    camera = world.add_camera(name="front", pos=eye_arr)
-    camera.alt.type = mujoco.mjtOrientation.mjORIENTATION_XYAXES
-    camera.alt.xyaxes = look_at(eye_arr, target_arr)
-    camera.fovy = 45.0
-
-
-def add_arm(
-    spec: mujoco.MjSpec, joint_names: Sequence[str], tau_max: np.ndarray, armature: np.ndarray,
-    ee_body: str, ee_site: str, site_pos: Sequence[float] = (0.0, 0.0, 0.0),
-) -> None:
-    """Make a spec's arm torque-driven, with the end-effector site and its sensors.
-
-    Every joint gets ``armature`` [kg·m²] and no damping or friction loss; each
-    of ``joint_names`` a motor of the same name limited to ``±tau_max`` [N·m];
-    the body ``ee_body`` the site ``ee_site`` (at ``site_pos`` in the body
-    frame [m]) with the sensors ``flange_force`` [N] and ``flange_torque``
-    [N·m] (site frame). Robot geoms collide with the world, not with each other.
-    """
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    armature_by_joint = dict(zip(joint_names, armature, strict=True))
-    for joint in spec.joints:
-        joint.armature = float(armature_by_joint.get(joint.name, 0.0))
-        joint.damping = [0.0, 0.0, 0.0]
-        joint.frictionloss = 0.0
-    for geom in spec.geoms:
-        geom.contype = 1
-        geom.conaffinity = 0
-        geom.rgba = [0.92, 0.92, 0.95, 1.0]
-    spec.body(ee_body).add_site(
-        name=ee_site, pos=list(site_pos), size=[0.005, 0.005, 0.005], rgba=[1, 0.2, 0.2, 1]
-    )
-    for sensor, kind in (("flange_force", mujoco.mjtSensor.mjSENS_FORCE),
-                         ("flange_torque", mujoco.mjtSensor.mjSENS_TORQUE)):
-        spec.add_sensor(name=sensor, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=ee_site)
-    for name, limit in zip(joint_names, tau_max, strict=True):
-        spec.add_actuator(
-            name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
-            gainprm=[1.0] + [0.0] * 9, ctrllimited=True, ctrlrange=[-float(limit), float(limit)],
-        )
-
-
-def check_motors(
-    robot_name: str, mj_model: mujoco.MjModel, joint_names: Sequence[str], limits: JointLimits
-) -> None:
-    """Refuse a plant whose motor ranges differ from the effort limits the controller is told.
-
-    Raises:
-        WbcError: A motor's range is not ``±tau_max`` of its joint.
-    """
-    for i, name in enumerate(joint_names):
-        actuator = mj_model.actuator(name)
-        if not np.isclose(actuator.ctrlrange[1], limits.tau_max[i]):
-            msg = (f"{robot_name}: MuJoCo motor {name} range {actuator.ctrlrange} differs from "
-                   f"the URDF effort limit {limits.tau_max[i]:g} N·m")
-            raise WbcError(msg)
-
-
-# --- Defaults for what a URDF does not state -----------------------------------------------------
-
-
-def default_armature(tau_max: np.ndarray) -> np.ndarray:
-    r"""Rotor inertia at each joint, in proportion to its effort limit [kg·m²].
-
-    :math:`I_{a,i} = 0.1 \cdot \tau_{max,i} / 87`: the lab's 0.1 kg·m² at the
-    Panda's 87 N·m joints (a motor and gearbox sized for a torque bring a
-    reflected inertia that grows with it). A URDF states no armature.
-    """
-    return PANDA_REFERENCE_ARMATURE * np.asarray(tau_max, dtype=float) / PANDA_REFERENCE_TORQUE
-
-
-def _damping_exponent() -> float:
-    (tau_a, d_a), (tau_b, d_b) = LAB_DAMPING_AT
-    return math.log(d_b / d_a) / math.log(tau_b / tau_a)
-
-
-def default_joint_damping(tau_max: np.ndarray) -> np.ndarray:
-    r"""Joint damping of the controllers' joint-space terms, from each effort limit [N·m·s/rad].
-
-    The power law through the lab's two Panda values (5 N·m·s/rad at 87 N·m,
-    2 N·m·s/rad at 12 N·m):
-
-    .. math:: d_i = 5\,(\tau_{max,i} / 87)^{p}, \qquad p = \frac{\ln(2/5)}{\ln(12/87)} \approx 0.463,
-
-    so the Panda's own effort limits give the lab's
-    ``[5, 5, 5, 5, 2, 2, 2]`` and a joint with half the torque gets about
-    73 % of the damping.
-    """
-    (tau_a, d_a), _ = LAB_DAMPING_AT
-    return d_a * (np.asarray(tau_max, dtype=float) / tau_a) ** _damping_exponent()
-
-
-def default_torque_rate(tau_max: np.ndarray) -> float:
-    r"""Torque-rate limit, one for every joint [N·m/s].
-
-    :math:`r = 1000 \cdot \max_i \tau_{max,i} / 87`: the strongest joint ramps
-    to its full torque in 87 ms, as the Panda's 87 N·m joints do at Franka's
-    1000 N·m/s.
-    """
-    return PANDA_REFERENCE_TORQUE_RATE * float(np.max(tau_max)) / PANDA_REFERENCE_TORQUE
-
-
-def _sample_states(limits: JointLimits, n: int) -> np.ndarray:
-    """``n`` configurations spread over the ranges (a fixed seed: the default is a function of the robot)."""
-    rng = np.random.default_rng(0)
-    return rng.uniform(limits.q_lower, limits.q_upper, size=(n, limits.q_lower.shape[0]))
-
-
-def default_acceleration_limits(model: pin.Model, limits: JointLimits, samples: int = 256) -> np.ndarray:
-    r"""Deceleration each joint is sure to have for stopping, for the viability bounds [rad/s²].
-
-    Over ``samples`` configurations spread over the ranges (a fixed seed), the
-    heaviest a joint gets, :math:`\max_q M_{ii}(q)` (armature included), and
-    the most of its torque gravity takes, :math:`\max_q |g_i(q)|`:
-
-    .. math:: \ddot q_{max,i} = \tfrac12\,\frac{\max(\tau_{max,i} - \max_q |g_i|,\; 0.1\,\tau_{max,i})}{\max_q M_{ii}(q)}
-
-    half what the motor has left after gravity, at the heaviest inertia (a
-    margin for the coupling with the other joints). A URDF states none. On the
-    Panda the rule gives [11.6, 4.2, 17.9, 28.2, 29.3, 29.4, 56.1] rad/s²
-    against Franka's datasheet [15, 7.5, 10, 12.5, 15, 20, 20]
-    (:data:`wbc.robots.PANDA_ACCELERATION_LIMITS`, which the Panda keeps):
-    within a factor of 3, more cautious at the heavy shoulder, bolder at the
-    light wrist.
-    """
-    data = model.createData()
-    inertia = np.zeros(model.nv)
-    gravity = np.zeros(model.nv)
-    for q in _sample_states(limits, samples):
-        inertia = np.maximum(inertia, np.diag(pin.crba(model, data, q)))
-        gravity = np.maximum(gravity, np.abs(pin.computeGeneralizedGravity(model, data, q)))
-    left = np.maximum(limits.tau_max - gravity, 0.1 * limits.tau_max)
-    return 0.5 * left / inertia
-
-
-def _manipulability(model: pin.Model, data: pin.Data, fid: int, q: np.ndarray, rows: int) -> float:
-    J = pin.computeFrameJacobian(model, data, q, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:rows]
-    return float(np.linalg.slogdet(J @ J.T + 1e-12 * np.eye(rows))[1])
-
-
-def default_home(model: pin.Model, ee_frame: str, limits: JointLimits, iterations: int = 300) -> np.ndarray:
-    r"""A well-conditioned start configuration, near the middle of the ranges, the hand up and in front [rad].
-
-    From the middle of each range (each joint bent by a tenth of its
-    half-range, alternately, to leave a singular middle such as the UR5's
-    stretched zero), a projected gradient ascent (finite differences, fixed
-    step, deterministic) on
-
-    .. math:: \log\det(J J^T) - \sum_i \Big(\frac{q_i - \bar q_i}{h_i}\Big)^2
-        - 100\,\Big(\frac{z_{ee} - z_{ref}}{\ell}\Big)^2
-        - 100 \sum_k \Big(\frac{\max(0,\, 0.1\,\ell - z_k)}{\ell}\Big)^2
-
-    with :math:`J` the end effector's Jacobian (its 6 rows, or its 3
-    translational rows for an arm of fewer than 6 joints), :math:`\bar q_i`
-    and :math:`h_i` the middle and half-width of joint i's range (at most
-    :math:`\pi`), :math:`\ell` the arm's length (:func:`arm_length`),
-    :math:`z_{ref}` the height of the second joint plus :math:`0.2\,\ell`
-    (the hand a little above the shoulder) and :math:`z_k` the height of
-    every joint after the second (the first two do not move up or down on a
-    vertical first axis) and of the end effector, all at least
-    :math:`0.1\,\ell` off the floor: as far from a singularity as the
-    ranges' middles allow.
-    The result stays 5 % of each range inside it.
-    """
-    data = model.createData()
-    fid = model.getFrameId(ee_frame, pin.FrameType.BODY)
-    rows = 6 if model.nv >= 6 else 3
-    lower, upper = limits.q_lower, limits.q_upper
-    middle = 0.5 * (lower + upper)
-    half = np.minimum(0.5 * (upper - lower), math.pi)
-    inner_lo, inner_hi = lower + 0.05 * (upper - lower), upper - 0.05 * (upper - lower)
-    length = arm_length(model, ee_frame)
-    pin.framesForwardKinematics(model, data, middle)
-    z_ref = float(data.oMi[min(2, model.njoints - 1)].translation[2]) + 0.2 * length
-
-    def score(q: np.ndarray) -> float:
-        pin.framesForwardKinematics(model, data, q)
-        heights = [data.oMi[j].translation[2] for j in range(3, model.njoints)]
-        z_ee = data.oMf[fid].translation[2]
-        heights.append(z_ee)
-        floor = sum(max(0.0, 0.1 * length - z) ** 2 for z in heights)
-        return (_manipulability(model, data, fid, q, rows) - float(np.sum(((q - middle) / half) ** 2))
-                - 100.0 * ((z_ee - z_ref) ** 2 + floor) / length**2)
-
-    q = np.clip(middle + 0.1 * half * (-1.0) ** np.arange(model.nv), inner_lo, inner_hi)
-    step, eps = 0.05, 1e-6
-    for _ in range(iterations):
-        base = score(q)
-        grad = np.array([(score(q + eps * e) - base) / eps for e in np.eye(model.nv)])
-        norm = float(np.linalg.norm(grad))
-        if norm < 1e-6:
-            break
-        q = np.clip(q + step * grad / max(norm, 1.0), inner_lo, inner_hi)
-    return q
-
-
-def arm_length(model: pin.Model, ee_frame: str) -> float:
-    """Sum of the distances between successive joints and on to the end effector [m] (at least the reach)."""
-    fid = model.getFrameId(ee_frame, pin.FrameType.BODY)
-    total = sum(float(np.linalg.norm(model.jointPlacements[j].translation)) for j in range(2, model.njoints))
-    return total + float(np.linalg.norm(model.frames[fid].placement.translation))
-
-
-def default_circle(model: pin.Model, ee_frame: str, home: np.ndarray) -> Circle:
-    r"""A horizontal circle near the end effector's home position, at the lab's 0.25 Hz.
-
-    With :math:`p` the home position of the end effector, :math:`\rho` its
-    distance from the base's vertical axis and :math:`u` the horizontal unit
-    vector toward it, the radius is :math:`r = \min(0.10, 0.3\rho)` [m] (the
-    lab's 0.10 m where the arm reaches far enough) and the centre
-    :math:`p - r u`: the circle passes through the home position, keeps at
-    least :math:`\rho - 2r \ge 0.4\rho` from the base's axis (away from the
-    shoulder singularity) and stays at the home's height.
-    """
-    data = model.createData()
-    pin.framesForwardKinematics(model, data, home)
-    p = data.oMf[model.getFrameId(ee_frame, pin.FrameType.BODY)].translation.copy()
-    rho = float(np.hypot(p[0], p[1]))
-    if rho < 1e-6:
-        msg = f"the home puts {ee_frame!r} on the base's vertical axis: give a circle"
-        raise UrdfError(msg)
-    u = np.array([p[0], p[1], 0.0]) / rho
-    radius = min(0.10, 0.3 * rho)
-    return Circle(center=p - radius * u, radius=radius, frequency_hz=0.25)
 
 
 def from_urdf(

@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from wbc.robot import Robot
-from wbc.robots.urdf import DEFAULT_TIMESTEP, example_robot_data_urdf, from_urdf
+from wbc.robots.meshes import example_robot_data_urdf
+from wbc.robots.urdf import DEFAULT_TIMESTEP, from_urdf
 from wbc.trajectory import Circle
 
 #: The URDF, relative to example-robot-data's ``robots`` folder.
