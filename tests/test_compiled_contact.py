@@ -24,7 +24,10 @@ from test_contact_qp import legged, near_stance, rel
 import wbc
 from wbc.apps import balance
 from wbc.contacts import foot_contacts
-from wbc.tasks.floating_base import CoMTask, ContactForceTask, FramePositionTask, JointPostureTask
+from wbc.tasks.com_task import CoMTask
+from wbc.tasks.contact_force_task import ContactForceTask
+from wbc.tasks.frame_position_task import FramePositionTask
+from wbc.tasks.joint_posture_task import JointPostureTask
 
 #: Agreement of the torques where the closed form decides: relative to the largest torque, or 1 N·m
 #: (:func:`test_contact_qp.rel`, the project's closed-form checks' measure).

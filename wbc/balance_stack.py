@@ -15,14 +15,12 @@ from wbc.exceptions import TaskDefinitionError
 from wbc.qp_controller import QPController
 from wbc.robots.legged import stance
 from wbc.stack import Stack
-from wbc.tasks.floating_base import (
-    AngularMomentumTask,
-    BaseOrientationTask,
-    CoMTask,
-    ContactForceTask,
-    FramePositionTask,
-    JointPostureTask,
-)
+from wbc.tasks.angular_momentum_task import AngularMomentumTask
+from wbc.tasks.base_orientation_task import BaseOrientationTask
+from wbc.tasks.com_task import CoMTask
+from wbc.tasks.contact_force_task import ContactForceTask
+from wbc.tasks.frame_position_task import FramePositionTask
+from wbc.tasks.joint_posture_task import JointPostureTask
 
 if TYPE_CHECKING:
     from wbc.robot import Robot

@@ -37,14 +37,14 @@ from typing import Any
 
 import numpy as np
 
-from wbc._kernels import null_projector
 from wbc._validation import nonnegative_vector, scalar, vector
 from wbc.compiled_contact import CLOSED_FORM, INVALID, REFERENCE, CompiledContactQP, why_not_compiled
 from wbc.contacts import Contact
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError
 from wbc.floating_state import FloatingState
+from wbc.kernels.projection import null_projector
 from wbc.objective import Residual
-from wbc.solve import REGULARIZATION, HierarchicalQP
+from wbc.solvers.hierarchy import REGULARIZATION, HierarchicalQP
 from wbc.stack import Stack
 from wbc.status import ControlStatus, Rung
 from wbc.tasks.task import Task

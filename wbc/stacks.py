@@ -29,7 +29,7 @@ from wbc.balance_stack import balance_controller
 from wbc.exceptions import TaskDefinitionError, UnknownStack
 from wbc.limits import ROBOT_DEFAULT, default_limits
 from wbc.qp_controller import QPController
-from wbc.solve import NATIVE_PROXSUITE
+from wbc.solvers.registry import NATIVE_PROXSUITE
 from wbc.stack import Stack
 from wbc.tasks import HybridForceTask, ImpedanceTask, JointDampingTask, OSCTask, PostureTask
 

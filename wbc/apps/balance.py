@@ -37,7 +37,8 @@ from wbc.contacts import foot_contacts
 from wbc.exceptions import TaskDefinitionError
 from wbc.qp_controller import QPController
 from wbc.robots.legged import G1_KNEE, stance  # noqa: F401 - re-exported for old imports
-from wbc.tasks.floating_base import CoMTask, FramePositionTask
+from wbc.tasks.com_task import CoMTask
+from wbc.tasks.frame_position_task import FramePositionTask
 
 if TYPE_CHECKING:
     from wbc.robot import Robot
