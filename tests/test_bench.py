@@ -70,6 +70,8 @@ def check_report(report: dict) -> None:
         if row["solver"] == CLOSED_FORM:
             assert phases["solve"] == 0.0
             assert row["failures"] == 0
+        # the native back-ends and the closed forms are held to 1 ms; the qpsolvers ones are measured, exempt
+        assert row["realtime"] is (row["solver"] in (CLOSED_FORM, "proxsuite", "daqp-native")), row["solver"]
 
 
 def test_every_stack_solver_and_warm_start_reports_every_field(result):
@@ -87,6 +89,14 @@ def test_every_stack_solver_and_warm_start_reports_every_field(result):
     assert warm_start_settings("proxsuite") == (True,)
     assert warm_start_settings("proxqp") == (False, True)
     assert warm_start_settings("quadprog") == (False,)
+
+
+def test_the_qpsolvers_rows_are_marked_not_real_time_in_the_table(result):
+    """The decision on the qpsolvers rows: measured, reported, marked "(not real-time)" with the reason."""
+    table = result.to_markdown()
+    assert "| osqp (not real-time) |" in table
+    assert "| proxsuite (not real-time)" not in table and "| daqp-native (not real-time)" not in table
+    assert "OSQP's ADMM at wbc's accuracy (eps 1e-7)" in table
 
 
 def test_rows_time_only_the_steps_after_the_warm_up(result):

@@ -160,3 +160,15 @@ def test_cli_mujoco_run_reports_the_circle(capsys):
     assert "peak_disp_m" not in metrics, "push-only keys are left out"
     assert 0.0 < metrics["mean_err_m"] < 0.01
     assert metrics["error_window_s"][0] == pytest.approx(metrics["circle_start_s"] + 1.0)
+
+
+def test_a_solver_through_qpsolvers_warns_once_before_a_run(capsys):
+    """The qpsolvers back-ends are not real-time: `wbc run` says so once, on stderr, before anything moves."""
+    code, _, err = call_cli(["run", "--mujoco", "--controller", "osc", "--solver", "osqp", "--duration", "0.2",
+                             "--json"], capsys)
+    assert code == 0, err
+    assert err.count("is not real-time") == 1, err
+    assert "'osqp' is not real-time (OSQP's ADMM" in err
+    code, _, err = call_cli(["run", "--mujoco", "--controller", "osc", "--duration", "0.2", "--json"], capsys)
+    assert code == 0, err
+    assert "not real-time" not in err

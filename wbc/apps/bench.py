@@ -77,7 +77,7 @@ from wbc import stacks
 from wbc.apps.runner import LeaveRun
 from wbc.controller import Controller
 from wbc.exceptions import UnknownStack, WbcError
-from wbc.solvers.registry import NATIVE_PROXSUITE, available_solvers, check_solver
+from wbc.solvers.registry import NATIVE_PROXSUITE, NOT_REALTIME_REASON, available_solvers, check_solver, realtime
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Iterator, Sequence
@@ -110,7 +110,7 @@ ROW_BUDGET_S = 600.0
 ROW_KEYS = (
     "stack", "solver", "warm_start", "p50_us", "p99_us", "max_us", "deadline_miss_1khz",
     "phase_p50_us", "iterations_p50", "failures", "mean_err_m", "ratio_to_jt", "cpu_p99_us", "path_share",
-    "jt_same_states_p50_us", "ratio_to_jt_same_states",
+    "jt_same_states_p50_us", "ratio_to_jt_same_states", "realtime",
 )
 
 #: Phases of a step, in the order of :attr:`QPController.phase_us`.
@@ -555,6 +555,8 @@ class Row:
             "path_share": self.path_share(),
             "jt_same_states_p50_us": self.jt_same_states_p50(),
             "ratio_to_jt_same_states": p50 / jt_same if (jt_same := self.jt_same_states_p50()) else None,
+            # The qpsolvers back-ends are measured but exempt from the 1 ms target (wbc.solvers.registry).
+            "realtime": self.config.solver == CLOSED_FORM or realtime(self.config.solver),
         }
 
     def jt_same_states_p50(self) -> float | None:
@@ -704,8 +706,9 @@ class BenchResult:
                 f"{r['failures']} ({int(row.brake.sum())} / {int(row.degraded.sum())} / {int(row.violating.sum())}"
                 + (f" / {row.unrun} not run: budget spent" if row.unrun else "") + ")"
             )
+            solver = r["solver"] if r["realtime"] else f"{r['solver']} (not real-time)"
             lines.append(
-                f"| `{r['stack']}` | {r['solver']} | {warm} | {r['p50_us']:.0f} | {r['p99_us']:.0f} "
+                f"| `{r['stack']}` | {solver} | {warm} | {r['p50_us']:.0f} | {r['p99_us']:.0f} "
                 f"| {r['max_us']:.0f} | {r['deadline_miss_1khz'] * 100:.1f} % | {_fmt(ph['dynamics'])} "
                 f"| {_fmt(ph['assembly'])} | {_fmt(ph['solve'])} | {its} | {fail} "
                 f"| {_fmt(r['mean_err_m'] * 1000, '.3f')} | {_fmt(r['ratio_to_jt'], '.2f')} "
@@ -727,7 +730,9 @@ class BenchResult:
             "CPU time per step (the wall time less what other processes took). `steps by path`: "
             "`compiled` (the compiled step's closed form, no solver), `kkt` (the reference path's closed "
             "form), `equality-first` (one QP, the levels above as equalities), `levels` (level by level), "
-            "or a fallback rung.",
+            "or a fallback rung. `(not real-time)`: a back-end reached through qpsolvers, measured but "
+            "exempt from the 1 ms target (JSON `realtime: false`): "
+            + "; ".join(f"{name}: {why}" for name, why in NOT_REALTIME_REASON.items()) + ".",
         ]
         return "\n".join(lines) + "\n"
 

@@ -24,6 +24,7 @@ from wbc import ContactInverseDynamics
 from wbc.apps import balance
 from wbc.apps.runner import Runner
 from wbc.exceptions import TaskDefinitionError
+from wbc.solvers.registry import realtime
 from wbc.tasks import CoMTask, FramePositionTask
 
 #: The floating-base rows: robot and task of each. A row runs the compiled contact step
@@ -46,7 +47,7 @@ WARMUP_STEPS = 50
 ROW_KEYS = (
     "stack", "solver", "variables", "equalities", "inequalities", "steps", "p50_us", "p99_us", "max_us",
     "deadline_miss_1khz", "cpu_p99_us", "qp_failures", "fell", "closed_form_p50_us", "ratio_to_closed_form",
-    "path_share",
+    "path_share", "realtime",
 )
 
 
@@ -121,6 +122,7 @@ def run_row(name: str, solver: str = balance.SOLVER, duration: float = DURATION_
         "fell": bool(summary["fell"]), "closed_form_p50_us": closed_p50,
         "ratio_to_closed_form": p50 / closed_p50 if closed_p50 > 0.0 else math.nan,
         "path_share": {str(p): float(c) / len(timed.paths) for p, c in zip(paths, counts, strict=True)},
+        "realtime": realtime(solver),
     }
 
 

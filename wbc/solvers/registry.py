@@ -28,6 +28,26 @@ NATIVE_PROXSUITE = "proxsuite"
 NATIVE_DAQP = "daqp-native"
 
 
+#: Why a back-end reached through qpsolvers is not real-time (measured: docs/performance.md,
+#: ``benchmarks/osqp_in_place.py``); :func:`realtime` is false for every bridged back-end.
+NOT_REALTIME_REASON = {
+    "osqp": "OSQP's ADMM at wbc's accuracy (eps 1e-7) takes milliseconds: p99 4.6 ms a QP even updated in place",
+    "proxqp": "qpsolvers' proxqp sets the problem up at every call and takes no infeasibility threshold",
+}
+
+
+def realtime(name: str) -> bool:
+    """Whether the back-end ``name`` is held to the 1 ms control period (the native ones; not those through qpsolvers)."""
+    return name in _NATIVE
+
+
+def not_realtime_reason(name: str) -> str:
+    """Why the back-end ``name`` is not real-time ('' for a native one)."""
+    if realtime(name):
+        return ""
+    return NOT_REALTIME_REASON.get(name, "reached through qpsolvers: set up at every call, its iterations unbounded")
+
+
 class Backend(Protocol):
     """What :class:`~wbc.solvers.hierarchy.HierarchicalQP` asks of a back-end."""
 

@@ -91,11 +91,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     from wbc.apps.cli.push import build_controller
     from wbc.apps.hardware.motion import LeadInCircle, circle_metrics
     from wbc.robots import fr3
-    from wbc.solvers.registry import check_solver
+    from wbc.solvers.registry import check_solver, not_realtime_reason
     from wbc.trajectory import Circle
 
     _check_args(args)
     check_solver(args.solver)
+    why = not_realtime_reason(args.solver)
+    if why:  # warned once, before anything moves: the robot's 1 kHz loop may miss its deadline
+        print(f"wbc run: warning: the solver {args.solver!r} is not real-time ({why}); "
+              "proxsuite or daqp-native hold the 1 ms period", file=sys.stderr)
     robot = fr3()
     circle = Circle(args.center, args.radius, args.frequency)
     if args.mujoco:
