@@ -37,6 +37,9 @@ def test_the_readme_blocks_run_in_order_and_print_what_it_says(tmp_path, monkeyp
     assert claimed is not None, "the README quotes the compose program's output"
     assert outputs[0].strip() == claimed.group(1)
     assert outputs[1].startswith("Rung.QP "), outputs[1]
+    legged = re.search(r"It prints `(QPController [^`]+)`", README.read_text(encoding="utf-8"))
+    assert legged is not None, "the README quotes the legged block's output"
+    assert outputs[2].strip() == legged.group(1)
 
 
 def test_the_quick_start_names_the_ci_command():
