@@ -94,6 +94,17 @@ def test_check_output_creates_nothing(tmp_path):
     assert list(tmp_path.iterdir()) == [], "the probe must leave nothing behind"
 
 
+def test_an_output_into_a_missing_folder_says_the_folder_will_be_created(tmp_path, capsys):
+    """The README refuses an output that cannot be written; one into a folder that does not exist yet is
+    written (the folder made) and says so once on stderr, before any work."""
+    checks.check_output("--video", tmp_path / "new" / "run.mp4")
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert f"the folder {str(tmp_path / 'new')!r} does not exist; it will be created" in err
+    checks.check_output("--video", tmp_path / "run.mp4")
+    assert capsys.readouterr().err == "", "an existing folder is not mentioned"
+
+
 def test_check_output_refuses_a_file_as_a_folder(tmp_path):
     (tmp_path / "f").write_text("")
     with pytest.raises(WbcError, match=r"^--log .*is a file, not a folder"):

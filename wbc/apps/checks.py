@@ -52,6 +52,7 @@ from __future__ import annotations
 import math
 import os
 import shutil
+import sys
 import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -73,7 +74,9 @@ def check_output(option: str, path: str | Path | None) -> None:
 
     Nothing is created: the nearest existing folder on the path must be a
     folder in which a file can be made (probed with a temporary file, removed
-    at once), and the path itself must not be a folder.
+    at once), and the path itself must not be a folder. A folder on the path
+    that does not exist yet is created when the file is written; that is said
+    once on stderr, here.
 
     Raises:
         WbcError: The path cannot be written (the message names ``option``).
@@ -99,6 +102,10 @@ def check_output(option: str, path: str | Path | None) -> None:
     if target.exists() and not os.access(target, os.W_OK):
         msg = f"{option} {str(path)!r} exists and is not writable"
         raise WbcError(msg)
+    missing = target.absolute().parent
+    if not missing.exists():
+        print(f"wbc: {option} {str(path)!r}: the folder {str(missing)!r} does not exist; it will be created",
+              file=sys.stderr)
 
 
 def check_output_folder(option: str, path: str | Path) -> None:
