@@ -321,8 +321,8 @@ class CompiledContactQP(memory.Pinned):
         if tasks_only:
             return True
         for contact, p, n_rows in self.contact_params:
-            if contact.anchor is None:
-                return False
+            if contact.anchor is None or contact.normal_force_bound is not None:
+                return False  # (a normal-force bound, a ramp: the kernel has no upper bound, the numpy path runs)
             params[p] = contact.kp
             params[p + 1] = contact.kd
             params[p + 2 : p + 5] = contact.offset

@@ -18,7 +18,8 @@ equality-first shortcut, level-by-level solve and second opinion), under the
 inequalities: the torque limits
 :math:`-\tau_{max} \le M_a \ddot q + h_a - J_a^\top f \le \tau_{max}` and
 each contact's friction pyramid and minimum normal force (a sole's wrench
-cone), all rows on :math:`x` mapped through :math:`x_p + Z z`.
+cone) with its upper bound when it has one (a ramp), all rows on :math:`x`
+mapped through :math:`x_p + Z z`.
 
 Each level's objective is its weighted tasks plus two terms that change
 nothing on the set the levels above leave (so no task is biased, and the
@@ -392,7 +393,7 @@ class ContactSteps:
             C[:, s] = C_local
             rows.append(C)
             lows.append(lower)
-            ups.append(np.full(lower.shape[0], _BIG))
+            ups.append(contact.upper(_BIG))  # the normal-force row's bound (a ramp), else none
         return np.vstack(rows), np.concatenate(lows), np.concatenate(ups)
 
     def torque(self, state: FloatingState, x: np.ndarray) -> np.ndarray:

@@ -17,7 +17,12 @@ entries), in the world's axes, and three groups of rows:
   tangent, so :math:`\|f_t\| \le \mu f_n`), in the contact frame whose
   normal is the floor's.
 * A minimum normal force :math:`f_n \ge f_{min}` (a contact never pulls, and
-  never lets go unannounced).
+  never lets go unannounced), and, with ``max_normal_force``, an upper bound
+  :math:`f_n \le s\,f_{max}` on the same row, its scale :math:`s \in [0, 1]`
+  set at run time (:meth:`Contact.set_force_scale`): a foot about to lift
+  has its bound ramped to zero over a few steps before its contact is
+  switched off, a foot that lands has it ramped up from zero, so its force
+  never steps. While :math:`s < 1` the minimum normal force is 0.
 
 A sole (one rigid rectangular foot, half-length :math:`X` along its x axis,
 half-width :math:`Y`) has the rows of the contact wrench cone of Caron, Pham
@@ -96,6 +101,8 @@ class Contact:
         normal: The floor's normal in the world, ``(3,)``; default up.
         name: The contact's name; default the frame's.
         offset: The contact point in the frame, ``(3,)`` [m]; default its origin.
+        max_normal_force: :math:`f_{max}` [N], > 0, the normal force's upper bound at
+            scale 1 (:meth:`set_force_scale`); ``None`` for none.
 
     Raises:
         TaskDefinitionError: A parameter out of range (the message names it).
@@ -124,6 +131,7 @@ class Contact:
         normal: Any = (0.0, 0.0, 1.0),
         name: str | None = None,
         offset: Any = (0.0, 0.0, 0.0),
+        max_normal_force: float | None = None,
     ) -> None:
         if not isinstance(frame, str) or not frame:
             msg = f"frame must be a frame name, got {frame!r}"
@@ -140,6 +148,10 @@ class Contact:
             raise TaskDefinitionError(msg)
         self.normal = n / np.linalg.norm(n)
         self.offset = vector("offset", offset, 3)
+        self.max_normal_force: float | None = None
+        self.set_max_normal_force(max_normal_force)
+        #: The scale :math:`s` of the normal force's upper bound, in [0, 1] (:meth:`set_force_scale`).
+        self.force_scale = 1.0
         self.active = True
         #: The pose the motion constraint holds: ``(position, rotation)`` in the world, set at the
         #: first step after :meth:`activate`; ``None`` before.
@@ -166,6 +178,40 @@ class Contact:
         """Switch the contact off (a lifted foot): its force leaves the QP."""
         self.active = False
         self.anchor = None
+
+    def set_max_normal_force(self, value: float | None) -> None:
+        """Set :math:`f_{max}` [N] (> 0), the normal force's bound at scale 1; ``None`` for no bound.
+
+        Raises:
+            TaskDefinitionError: Not a positive number or ``None``.
+        """
+        self.max_normal_force = (
+            None if value is None else scalar("max_normal_force", value, minimum=0.0, strict_minimum=True)
+        )
+
+    def set_force_scale(self, scale: float) -> None:
+        """Scale the normal force's upper bound: :math:`f_n \\le s f_{max}`, ``scale`` in [0, 1].
+
+        Below 1 the minimum normal force is relaxed to 0 (a ramp's bound may go under it).
+
+        Raises:
+            TaskDefinitionError: ``scale`` outside [0, 1].
+        """
+        self.force_scale = scalar("scale", scale, minimum=0.0, maximum=1.0)
+
+    @property
+    def normal_force_bound(self) -> float | None:
+        """The normal force's upper bound now, :math:`s f_{max}` [N]; ``None`` when there is none."""
+        return None if self.max_normal_force is None else self.force_scale * self.max_normal_force
+
+    def upper(self, big: float) -> np.ndarray:
+        """The upper bounds of :meth:`inequalities`' rows: ``big`` but the normal-force row's :attr:`normal_force_bound`."""
+        _, lower = self.inequalities()
+        out = np.full(lower.shape[0], big)
+        bound = self.normal_force_bound
+        if bound is not None:
+            out[0] = bound
+        return out
 
     @property
     def friction(self) -> float:
@@ -224,7 +270,7 @@ class Contact:
             [0.0, 1.0, mu],
         ])
         lower = np.zeros(5)
-        lower[0] = self.min_normal_force
+        lower[0] = self.min_normal_force if self.force_scale >= 1.0 else 0.0
         return C, lower
 
     def inequalities(self) -> tuple[np.ndarray, np.ndarray]:
@@ -233,7 +279,7 @@ class Contact:
         Kept while the contact frame and the parameters stay (they change with a new anchor).
         """
         key = (self.anchor[1].tobytes() if self.anchor is not None and self.size == 6 else None, self.mu,
-               self.min_normal_force, self.normal.tobytes())
+               self.min_normal_force, self.force_scale >= 1.0, self.normal.tobytes())
         if self._rows is not None and self._rows[0] == key:
             return self._rows[1], self._rows[2]
         C, lower = self.local_rows()
@@ -347,7 +393,7 @@ class SoleContact(Contact):
                 # mu (X + Y) f_z - tau_z - s1 (Y f_x + mu tau_x) - s2 (X f_y + mu tau_y) >= 0
                 rows.append([-s1 * Y, -s2 * X, mu * (X + Y), -s1 * mu, -s2 * mu, -1.0])
         lower = np.zeros(len(rows))
-        lower[0] = self.min_normal_force
+        lower[0] = self.min_normal_force if self.force_scale >= 1.0 else 0.0
         return np.array(rows, dtype=float), lower
 
     def centre_of_pressure(self, wrench: np.ndarray) -> np.ndarray:
