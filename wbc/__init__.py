@@ -53,6 +53,7 @@ from wbc.tasks import (
     OrientationTask,
     OSCTask,
     PostureTask,
+    SwingFootTask,
     Task,
 )
 from wbc.trajectory import Circle, FigureEight, Fixed, Line, MinimumJerk, Reference
@@ -105,6 +106,7 @@ __all__ = [
     "SolverNotAvailable",
     "Stack",
     "StepResult",
+    "SwingFootTask",
     "TargetNotSet",
     "Task",
     "TaskDefinitionError",

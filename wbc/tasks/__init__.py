@@ -15,6 +15,7 @@ from wbc.tasks.joint_damping_task import JointDampingTask
 from wbc.tasks.orientation_task import OrientationTask
 from wbc.tasks.osc_task import OSCTask, critical_damping
 from wbc.tasks.posture_task import PostureTask
+from wbc.tasks.swing_foot_task import SwingFootTask
 from wbc.tasks.task import Task
 
 __all__ = [
@@ -31,6 +32,7 @@ __all__ = [
     "OSCTask",
     "OrientationTask",
     "PostureTask",
+    "SwingFootTask",
     "Task",
     "critical_damping",
 ]

@@ -1,0 +1,136 @@
+r"""A swing foot follows a trajectory: position, velocity and acceleration feed-forward on the contact QP.
+
+The foot's point :math:`p` (a point fixed in the foot's frame, the contact
+point: :func:`wbc.contacts.lowest_point_of`) tracks
+:math:`(p_d, \dot p_d, \ddot p_d)` with
+
+.. math:: \ddot p^* = \ddot p_d + K (p_d - p) + D (\dot p_d - \dot p),
+
+as rows on the contact QP's variables :math:`x = (\ddot q, f)`:
+:math:`J_p \ddot q = \ddot p^* - \dot J_p \nu`, zero on the forces (the
+rows of :class:`wbc.FramePositionTask`, with the feed-forward terms). The
+point's Jacobian and drift, world axes, from the frame's:
+:math:`J_p = J_v - [r]_\times J_\omega`,
+:math:`\dot J_p \nu = a_o + \alpha \times r + \omega \times (\omega \times r)`
+with :math:`r = R\,o` the offset in world axes.
+
+The target is set each step (:meth:`SwingFootTask.set_target`) or read
+from a trajectory at the step's time (:meth:`SwingFootTask.follow`, a
+:class:`wbc.locomotion.SwingTrajectory` or any ``traj(t) -> (p, v, a)``).
+A foot in stance has no target to follow: :meth:`SwingFootTask.idle` makes
+its rows zero, so the task moves nothing until the next swing.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from wbc._validation import nonnegative_vector, vector
+from wbc.exceptions import FrameNotFound, TaskDefinitionError
+from wbc.objective import Residual
+from wbc.tasks.task import Task
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from wbc.floating_state import FloatingState
+    from wbc.robot import Robot
+
+__all__ = ["SwingFootTask"]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+class SwingFootTask(Task):
+    r"""A foot's point follows :math:`(p_d, \dot p_d, \ddot p_d)`: :math:`\ddot p = \ddot p_d + K(p_d - p) + D(\dot p_d - \dot p)`.
+
+    Args:
+        robot: The floating-base robot.
+        frame: The foot's frame.
+        stiffness: :math:`K` [1/s²], scalar or ``(3,)``.
+        damping: :math:`D` [1/s], scalar or ``(3,)``; default :math:`2\sqrt K`.
+        offset: The tracked point in the frame, ``(3,)`` [m]; default its origin.
+
+    Raises:
+        FrameNotFound: The model has no such frame.
+        TaskDefinitionError: A gain or the offset of the wrong shape or sign.
+    """
+
+    def __init__(self, robot: Robot, frame: str, stiffness: Any = 400.0, damping: Any = None,
+                 offset: Any = (0.0, 0.0, 0.0)) -> None:
+        super().__init__()
+        model = robot.pin_model
+        if not isinstance(frame, str) or not model.existFrame(frame):
+            raise FrameNotFound(str(frame), [f.name for f in model.frames])
+        self.frame_name = frame
+        self.frame_id = model.getFrameId(frame)
+        self.stiffness = nonnegative_vector("stiffness", stiffness, 3)
+        self.damping = 2.0 * np.sqrt(self.stiffness) if damping is None else nonnegative_vector("damping", damping, 3)
+        self.offset = vector("offset", offset, 3)
+        #: The target ``(p_d, v_d, a_d)`` [m, m/s, m/s²], world; ``None``: idle (zero rows).
+        self.target: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self.trajectory: Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
+
+    def set_target(self, position: Any, velocity: Any = None, acceleration: Any = None) -> None:
+        """Track ``position`` [m] with ``velocity`` [m/s] and ``acceleration`` [m/s²] (default zero), world axes."""
+        self.trajectory = None
+        self.target = (vector("position", position, 3),
+                       np.zeros(3) if velocity is None else vector("velocity", velocity, 3),
+                       np.zeros(3) if acceleration is None else vector("acceleration", acceleration, 3))
+
+    def follow(self, trajectory: Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]) -> None:
+        """Read the target from ``trajectory(t)`` at each step's time (a :class:`~wbc.locomotion.SwingTrajectory`).
+
+        Raises:
+            TaskDefinitionError: ``trajectory`` is not callable.
+        """
+        if not callable(trajectory):
+            msg = f"trajectory must be callable as traj(t) -> (p, v, a), got {trajectory!r}"
+            raise TaskDefinitionError(msg)
+        self.trajectory = trajectory
+        self.target = None
+
+    def idle(self) -> None:
+        """No target (a foot in stance): the rows are zero."""
+        self.trajectory = None
+        self.target = None
+
+    @property
+    def active(self) -> bool:
+        """Whether the task has a target or a trajectory to follow."""
+        return self.target is not None or self.trajectory is not None
+
+    def kinematics(self, state: FloatingState) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        r"""The point's position [m], velocity [m/s], Jacobian :math:`J_p` ``(3, nv)`` and drift :math:`\dot J_p\nu` [m/s²], world."""
+        placement = state.placement(self.frame_id)
+        r = placement.rotation @ self.offset
+        J6 = state.frame_jacobian(self.frame_id)
+        J = J6[:3] - np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]]) @ J6[3:]
+        drift6 = state.frame_drift(self.frame_id)
+        w = J6[3:] @ state.v
+        drift = drift6[:3] + _cross(drift6[3:], r) + _cross(w, _cross(w, r))
+        return placement.translation + r, J @ state.v, J, drift
+
+    def desired(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """``(p_d, v_d, a_d)`` at ``t`` [s], or ``None`` when idle."""
+        if self.trajectory is not None:
+            p, v, a = self.trajectory(t)
+            return np.asarray(p, dtype=float), np.asarray(v, dtype=float), np.asarray(a, dtype=float)
+        return self.target
+
+    def compute_residual(self, state: FloatingState, t: float) -> Residual:
+        """The task's rows on the contact QP's variables at ``state`` and ``t`` [s] (zero when idle)."""
+        target = self.desired(t)
+        if target is None:
+            return Residual(np.zeros((3, state.nx)), np.zeros(3))
+        p_d, v_d, a_d = target
+        p, v, J, drift = self.kinematics(state)
+        b = a_d + self.stiffness * (p_d - p) + self.damping * (v_d - v) - drift
+        return Residual(state.pad(J), b)
+
+    def __repr__(self) -> str:
+        return f"SwingFootTask({self.frame_name!r}, weight={self.weight:g}, priority={self.priority})"
