@@ -1,0 +1,370 @@
+"""The Go2 walks on command in MuJoCo (``wbc walk``): the library's :class:`wbc.walker.Walker` on the plant.
+
+The plant is :class:`wbc.apps.balance.LeggedSim`, stepped by the one loop
+(:class:`wbc.apps.runner.Runner`). Hooks: the velocity command (constant or
+from a CSV), the push (:class:`wbc.apps.balance.Push`), the feet's
+measurements (each foot's normal force from MuJoCo's contacts,
+``mj_contactForce``, and its contact point's height and vertical velocity, of
+the step just taken, handed to the walker at the next step), and the log.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import mujoco
+import numpy as np
+
+from wbc.apps.balance import LeggedSim, Push, load
+from wbc.apps.runner import Hook, Runner
+from wbc.balance_stack import MU
+from wbc.exceptions import TaskDefinitionError
+from wbc.locomotion import ContactState, Gait
+from wbc.walker import Walker
+
+if TYPE_CHECKING:
+    from wbc.robot import Robot
+    from wbc.walker import WalkStep
+
+#: The gaits ``wbc walk`` knows, with their period [s] and duty [-].
+GAITS = {
+    "stand": lambda: Gait.stand(),
+    "trot": lambda: Gait.trot(0.4, 0.55),
+    "walk": lambda: Gait.walk(0.8, 0.75),
+    "pace": lambda: Gait.pace(0.4, 0.55),
+    "bound": lambda: Gait.bound(0.4, 0.55),
+}
+#: When the gait starts [s] (the robot stands before, its weight settling on MuJoCo's floor).
+GAIT_START_S = 0.5
+#: Speeds from this long after the gait starts count as steady [s] (the first strides accelerate).
+SETTLE_S = 1.5
+#: The envelope ``wbc walk`` accepts: |vx|, |vy| [m/s] and |yaw rate| [rad/s].
+MAX_VX, MAX_VY, MAX_YAW_RATE = 0.6, 0.4, 1.5
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One walking run's settings; ``commands`` rows are ``(t [s], vx, vy [m/s], yaw rate [rad/s], gait)``."""
+
+    robot: str = "go2"
+    gait: str = "trot"
+    speed: tuple[float, float] = (0.0, 0.0)
+    yaw_rate: float = 0.0
+    duration: float = 10.0
+    push_force: float = 0.0
+    push_start: float = 2.0
+    push_duration: float = 0.1
+    push_direction: tuple[float, float, float] = (0.0, 1.0, 0.0)
+    commands: tuple[tuple[float, float, float, float, str], ...] = ()
+
+
+def read_commands(path: str) -> tuple[tuple[float, float, float, float, str], ...]:
+    """Rows ``time, vx, vy, yaw_rate, gait`` of a CSV (a header row allowed), in time order.
+
+    Raises:
+        TaskDefinitionError: A row that is not 5 fields, a number that is not finite, an unknown gait.
+    """
+    rows = []
+    with open(path, newline="", encoding="utf-8") as stream:
+        for n, row in enumerate(csv.reader(stream), start=1):
+            if not row or row[0].strip().startswith("#") or (n == 1 and row[0].strip() == "time"):
+                continue
+            if len(row) != 5:
+                msg = f"{path}:{n}: a command row is time, vx, vy, yaw_rate, gait; got {row}"
+                raise TaskDefinitionError(msg)
+            try:
+                numbers = [float(x) for x in row[:4]]
+            except ValueError as error:
+                msg = f"{path}:{n}: {error}"
+                raise TaskDefinitionError(msg) from None
+            gait = row[4].strip()
+            if not all(math.isfinite(x) for x in numbers) or gait not in GAITS:
+                msg = f"{path}:{n}: finite numbers and a gait of {list(GAITS)} expected, got {row}"
+                raise TaskDefinitionError(msg)
+            rows.append((*numbers, gait))
+    return tuple(sorted(rows, key=lambda r: r[0]))
+
+
+class Measurements(Hook):
+    """Each foot's normal force [N], contact point height [m] and vertical velocity [m/s], from MuJoCo."""
+
+    def __init__(self, robot: Robot, offsets: list[np.ndarray]) -> None:
+        self.offsets = offsets
+        model = robot.mj_model
+        self.bodies = [model.body(f).id for f in robot.feet]
+        n = len(self.bodies)
+        self.normal, self.height, self.vertical = np.zeros(n), np.zeros(n), np.zeros(n)
+
+    def measure(self, sim: LeggedSim, forces: bool) -> None:
+        """Read the plant (after a step: its contact forces are that step's)."""
+        d = sim.data
+        if forces:
+            self.normal = sim.foot_forces()[:, 2].copy()
+        velocity = np.zeros(6)
+        for i, body in enumerate(self.bodies):
+            R = d.xmat[body].reshape(3, 3)
+            self.height[i] = float((d.xpos[body] + R @ self.offsets[i])[2])
+            mujoco.mj_objectVelocity(sim.model, d, mujoco.mjtObj.mjOBJ_BODY, body, velocity, 0)
+            self.vertical[i] = float(velocity[5])
+
+    def start(self, runner: Runner) -> None:
+        """The first step's heights (no contact force yet)."""
+        self.measure(runner.sim, forces=False)
+
+    def after(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+              compute_us: float) -> None:
+        """Read the step just taken."""
+        self.measure(runner.sim, forces=True)
+
+
+class WalkerDriver:
+    """The runner's controller: the walker with the measurements of the last step."""
+
+    def __init__(self, walker: Walker, measurements: Measurements) -> None:
+        self.walker, self.measurements = walker, measurements
+        self.last: WalkStep | None = None
+
+    def reset(self) -> None:
+        """Reset the QP controller."""
+        self.walker.controller.reset()
+
+    def start(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Start the QP controller."""
+        self.walker.controller.start(q, v)
+
+    def __call__(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        """The walker's torque [N·m] at ``(q, v, t)``."""
+        m = self.measurements
+        self.last = self.walker.step(q, v, t, m.normal, m.height, m.vertical)
+        return self.last.result.tau
+
+
+class Commands(Hook):
+    """The velocity command and gait over time: constant, or the CSV's rows from their times on."""
+
+    def __init__(self, walker: Walker, scenario: Scenario) -> None:
+        self.walker, self.rows, self.next = walker, list(scenario.commands), 0
+        self.gait = scenario.gait
+        walker.set_command(scenario.speed[0], scenario.speed[1], scenario.yaw_rate)
+
+    def before(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Apply the rows that came due."""
+        while self.next < len(self.rows) and self.rows[self.next][0] <= t + 1e-12:
+            _, vx, vy, wz, gait = self.rows[self.next]
+            self.walker.set_command(vx, vy, wz)
+            if gait != self.gait:
+                self.walker.request(GAITS[gait](), t)
+                self.gait = gait
+            self.next += 1
+
+
+@dataclass
+class WalkLog(Hook):
+    """The run's figures, step by step."""
+
+    driver: WalkerDriver
+    t: list[float] = field(default_factory=list)
+    base: list[np.ndarray] = field(default_factory=list)
+    velocity: list[np.ndarray] = field(default_factory=list)  # heading frame vx, vy [m/s], yaw rate [rad/s]
+    commanded: list[np.ndarray] = field(default_factory=list)
+    tilt: list[float] = field(default_factory=list)
+    com: list[np.ndarray] = field(default_factory=list)
+    com_target: list[np.ndarray] = field(default_factory=list)
+    points: list[np.ndarray] = field(default_factory=list)
+    swing_targets: list[np.ndarray] = field(default_factory=list)
+    states: list[list[str]] = field(default_factory=list)
+    scales: list[np.ndarray] = field(default_factory=list)
+    planned: list[np.ndarray] = field(default_factory=list)
+    qp_forces: list[np.ndarray] = field(default_factory=list)
+    mj_forces: list[np.ndarray] = field(default_factory=list)
+    tau: list[np.ndarray] = field(default_factory=list)
+    joints: list[np.ndarray] = field(default_factory=list)
+    step_us: list[float] = field(default_factory=list)
+    rung: list[str] = field(default_factory=list)
+
+    def after(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+              compute_us: float) -> None:
+        """Record the step."""
+        walk = self.driver.last
+        walker = self.driver.walker
+        if walk is None:
+            return
+        R = runner.robot.base_rotation(q)
+        yaw = math.atan2(R[1, 0], R[0, 0])
+        c, s = math.cos(yaw), math.sin(yaw)
+        world = R @ v[:3]
+        self.t.append(t)
+        self.base.append(q[:3].copy())
+        self.velocity.append(np.array([c * world[0] + s * world[1], -s * world[0] + c * world[1], (R @ v[3:6])[2]]))
+        self.commanded.append(walker.command.copy() if walker.schedule.gait(t).duty < 1.0 else np.zeros(3))
+        self.tilt.append(float(np.degrees(np.arccos(np.clip(R[2, 2], -1.0, 1.0)))))
+        self.com_target.append(walk.com_target)
+        state = walker.controller.last_state
+        self.com.append(state.com.copy() if state is not None else np.full(3, np.nan))
+        self.points.append(walk.swing_positions)
+        self.swing_targets.append(walk.swing_targets)
+        self.states.append([s.value for s in walk.events.state])
+        self.scales.append(np.asarray(walk.events.force_scale).copy())
+        self.planned.append(walker.schedule.stance(t))
+        forces = np.full((len(walker.contacts), 3), np.nan)
+        for i, contact in enumerate(walker.contacts):
+            if contact.name in walk.result.forces:
+                forces[i] = walk.result.forces[contact.name][:3]
+        self.qp_forces.append(forces)
+        self.mj_forces.append(runner.sim.foot_forces())
+        self.tau.append(tau.copy())
+        self.joints.append(q[7:].copy())
+        self.step_us.append(compute_us)
+        self.rung.append(str(walk.result.rung.value))
+
+
+def run(scenario: Scenario, log: str | None = None, figure: str | None = None,
+        video: str | None = None) -> tuple[dict[str, Any], WalkLog]:
+    """Run ``scenario``; return the figures (the ``wbc walk --json`` keys) and the log.
+
+    Raises:
+        TaskDefinitionError: A bad setting (unknown robot or gait).
+    """
+    if scenario.gait not in GAITS:
+        msg = f"gait must be one of {list(GAITS)}, got {scenario.gait!r}"
+        raise TaskDefinitionError(msg)
+    robot = load(scenario.robot)
+    walker = Walker(robot, GAITS[scenario.gait](), start=GAIT_START_S)
+    measurements = Measurements(robot, [c.offset for c in walker.contacts])
+    driver = WalkerDriver(walker, measurements)
+    figures = WalkLog(driver)
+    direction = np.asarray(scenario.push_direction, dtype=float)
+    unit = direction / np.linalg.norm(direction) if np.linalg.norm(direction) > 0.0 else direction
+    push = Push(scenario.push_force * unit, robot.base_frame, scenario.push_start, scenario.push_duration)
+    hooks: list[Hook] = [Commands(walker, scenario), push, measurements, figures]
+    frames = None
+    if video is not None:
+        from wbc.apps.balance import Frames
+
+        frames = Frames(25.0)
+        hooks.append(frames)
+    runner = Runner(robot, driver, hooks, sim=LeggedSim(robot))  # type: ignore[arg-type]
+    runner.run(runner.steps_for(scenario.duration))
+    summary = summarise(robot, walker, figures)
+    if log is not None:
+        np.savez_compressed(log, **{name: np.array(getattr(figures, name)) for name in (
+            "t", "base", "velocity", "commanded", "tilt", "com", "com_target", "points", "swing_targets", "states",
+            "scales", "planned", "qp_forces", "mj_forces", "tau", "joints", "step_us", "rung")})
+    if figure is not None:
+        write_gait_figure(robot, figures, summary, figure)
+    if frames is not None and video is not None:
+        from wbc.apps.balance import render_balance_video
+
+        render_balance_video(robot, frames, push, video, f"{robot.name} {scenario.gait}, contact QP")
+    return summary, figures
+
+
+def summarise(robot: Robot, walker: Walker, log: WalkLog) -> dict[str, Any]:
+    """The run's figures (the ``wbc walk --json`` keys); speeds over the steady steps (:data:`SETTLE_S`)."""
+    t = np.array(log.t)
+    base, vel, cmd = np.array(log.base), np.array(log.velocity), np.array(log.commanded)
+    states = np.array(log.states)
+    qp, scales = np.array(log.qp_forces), np.array(log.scales)
+    tau, joints = np.array(log.tau), np.array(log.joints)
+    points, targets = np.array(log.points), np.array(log.swing_targets)
+    fell = bool(np.any(base[:, 2] < 0.5 * base[0, 2]) or np.any(np.array(log.tilt) > 60.0))
+    steady = t >= GAIT_START_S + SETTLE_S
+    if not steady.any():
+        steady = np.ones_like(t, dtype=bool)
+    err = vel[steady, :2] - cmd[steady, :2]
+    stance = states == ContactState.STANCE.value
+    full = stance & (scales >= 1.0)
+    slip = 0.0
+    for i in range(points.shape[1]):
+        start = None
+        for k in range(len(t)):
+            if stance[k, i]:
+                start = points[k, i, :2] if start is None else start
+                slip = max(slip, float(np.linalg.norm(points[k, i, :2] - start)))
+            else:
+                start = None
+    normal = qp[:, :, 2]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.linalg.norm(qp[:, :, :2], axis=2) / (MU * normal)
+    ratio = np.where(normal > 0.5, ratio, np.nan)
+    swing_err = np.linalg.norm(targets - points, axis=2)
+    worst = np.unravel_index(int(np.argmax(np.abs(tau) / robot.tau_max)), tau.shape)
+    violation = np.maximum(joints - robot.q_upper, robot.q_lower - joints)
+    us = np.array(log.step_us)
+    events = walker.detector.update(float(t[-1]), np.zeros(4), np.ones(4), np.zeros(4)) if t.size else None
+    return {
+        "robot": robot.name,
+        "gait": walker.schedule.gait(float(t[-1])).name if t.size else "",
+        "fell": fell,
+        "distance_m": float(np.linalg.norm(base[-1, :2] - base[0, :2])),
+        "mean_speed_mps": [float(x) for x in np.mean(vel[steady, :2], axis=0)],
+        "speed_err_rms_mps": float(np.sqrt(np.mean(np.sum(err**2, axis=1)))),
+        "yaw_rate_err_rms": float(np.sqrt(np.mean((vel[steady, 2] - cmd[steady, 2]) ** 2))),
+        "max_stance_slip_m": slip,
+        "min_normal_force_n": float(np.nanmin(np.where(full, normal, np.nan))) if full.any() else None,
+        "max_friction_ratio": float(np.nanmax(ratio)) if np.isfinite(ratio).any() else 0.0,
+        "max_abs_tau_nm": float(np.abs(tau[worst])),
+        "tau_limit_nm": float(robot.tau_max[worst[1]]),
+        "joint_limit_violation_rad": float(max(0.0, np.max(violation))),
+        "swing_err_rms_m": float(np.sqrt(np.nanmean(swing_err**2))) if np.isfinite(swing_err).any() else 0.0,
+        "early_touchdowns": int(np.sum(events.early_touchdowns)) if events is not None else 0,
+        "late_touchdowns": int(np.sum(events.late_touchdowns)) if events is not None else 0,
+        "qp_failures": int(walker.controller.qp_failures),
+        "step_us_p50": float(np.percentile(us, 50)),
+        "step_us_p99": float(np.percentile(us, 99)),
+    }
+
+
+def write_gait_figure(robot: Robot, log: WalkLog, summary: dict[str, Any], path: str) -> str:
+    """The gait diagram: per foot the planned stance against the measured one (touchdowns marked), the speed below."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.array(log.t)
+    states, planned = np.array(log.states), np.array(log.planned)
+    vel, cmd = np.array(log.velocity), np.array(log.commanded)
+    feet = robot.feet
+    fig, (ax, bx, cx) = plt.subplots(3, 1, figsize=(11, 7.5), sharex=True, gridspec_kw={"height_ratios": [2, 1.2, 1]})
+    dt = float(t[1] - t[0]) if t.size > 1 else 1e-3
+
+    def bars(mask: np.ndarray) -> list[tuple[float, float]]:
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
+        return [(float(t[a]), float(t[b - 1] - t[a] + dt)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+
+    for i, foot in enumerate(feet):
+        y = len(feet) - 1 - i
+        ax.broken_barh(bars(planned[:, i]), (y + 0.05, 0.4), color="tab:gray", alpha=0.5,
+                       label="planned stance (schedule)" if i == 0 else None)
+        measured = np.isin(states[:, i], (ContactState.STANCE.value, ContactState.LIFTING.value))
+        ax.broken_barh(bars(measured), (y - 0.45, 0.4), color="tab:blue",
+                       label="measured stance (contact in the QP)" if i == 0 else None)
+        landed = np.flatnonzero(np.diff(measured.astype(int)) == 1) + 1
+        ax.plot(t[landed], np.full(landed.size, y - 0.25), "k|", ms=10,
+                label="measured touchdown" if i == 0 else None)
+    ax.set_yticks(range(len(feet)), list(reversed(feet)))
+    ax.set_ylabel("foot")
+    ax.legend(loc="upper right", fontsize=8, ncol=3)
+    ax.set_title(f"{robot.name}: gait diagram, planned against measured; fell {summary['fell']}, "
+                 f"mean speed {summary['mean_speed_mps'][0]:.3f}, {summary['mean_speed_mps'][1]:.3f} m/s")
+    bx.plot(t, vel[:, 0], color="tab:blue", lw=0.8, label="vx (heading frame)")
+    bx.plot(t, vel[:, 1], color="tab:orange", lw=0.8, label="vy (heading frame)")
+    bx.plot(t, cmd[:, 0], "b--", lw=1.2, label="vx command")
+    bx.plot(t, cmd[:, 1], "--", color="tab:red", lw=1.2, label="vy command")
+    bx.set_ylabel("base speed [m/s]")
+    bx.legend(loc="upper right", fontsize=8, ncol=4)
+    bx.grid(True, alpha=0.3)
+    cx.plot(t, vel[:, 2], color="tab:green", lw=0.8, label="yaw rate")
+    cx.plot(t, cmd[:, 2], "g--", lw=1.2, label="yaw rate command")
+    cx.set_ylabel("yaw rate [rad/s]")
+    cx.set_xlabel("t [s]")
+    cx.legend(loc="upper right", fontsize=8, ncol=2)
+    cx.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

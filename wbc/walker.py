@@ -1,0 +1,251 @@
+r"""A quadruped that walks on command: the planners of :mod:`wbc.locomotion` above the one contact QP.
+
+:class:`Walker` owns a :class:`~wbc.locomotion.GaitSchedule`, a
+:class:`~wbc.locomotion.ContactEventDetector`, a
+:class:`~wbc.locomotion.RaibertFoothold`, each foot's
+:class:`~wbc.locomotion.SwingTrajectory` and a :class:`wbc.QPController`
+on one stack:
+
+* level 0: the centre of mass (its reference integrated from the velocity
+  command, height held), the base's orientation (the commanded yaw, roll and
+  pitch zero) and one :class:`wbc.SwingFootTask` per foot (idle in stance);
+* level 1: the joints' standing posture and the least forces;
+* the four feet's point contacts.
+
+Each step, :meth:`Walker.step` takes the state and each foot's measured
+normal force [N], height above the ground [m] and vertical velocity [m/s]
+(from the application: no module here reads a simulator), advances the
+detector, and: a foot that touched down gets its contact back with the
+normal-force bound ramping up from zero; a foot whose lift-off is due has
+its bound ramped from the force it carries down to zero, then its contact
+removed and its swing planned from where it is to the Raibert foothold,
+re-planned (:meth:`~wbc.locomotion.SwingTrajectory.retarget`) during the
+first :data:`REPLAN_SHARE` of the swing; a foot late to land descends at
+:data:`DESCENT_MPS` until it touches.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+
+from wbc.balance_stack import CONTACT_KD, CONTACT_KP, MIN_NORMAL_FORCE, MU, SOLVER
+from wbc.contacts import foot_contacts
+from wbc.locomotion import ContactEventDetector, ContactState, Gait, GaitSchedule, RaibertFoothold, SwingTrajectory
+from wbc.qp_controller import QPController
+from wbc.robots.legged import stance
+from wbc.stack import Stack
+from wbc.tasks import BaseOrientationTask, CoMTask, ContactForceTask, JointPostureTask, SwingFootTask
+
+if TYPE_CHECKING:
+    from wbc.controller import StepResult
+    from wbc.locomotion import ContactEvents
+    from wbc.robot import Robot
+
+__all__ = ["Walker", "WalkStep"]
+
+#: Share of a swing during which its foothold is re-planned [-].
+REPLAN_SHARE = 0.6
+#: Speed at which a foot late to land keeps descending [m/s].
+DESCENT_MPS = 0.3
+#: Largest distance the CoM reference leads the CoM horizontally [m] (a leash: a stalled robot's reference waits).
+LEASH_M = 0.05
+
+
+@dataclass(frozen=True)
+class WalkStep:
+    """One step of the walker: the controller's result and what the logs need.
+
+    Attributes:
+        result: The controller's :class:`wbc.StepResult` (``tau`` actuated, ``forces`` by contact name).
+        events: The detector's :class:`~wbc.locomotion.ContactEvents`.
+        com_target: The CoM reference ``(3,)`` [m] and com_velocity its velocity ``(3,)`` [m/s], world.
+        yaw_target: The commanded yaw [rad].
+        swing_targets: Each foot's swing target ``(n_feet, 3)`` [m], NaN in stance.
+        swing_positions: Each foot's contact point ``(n_feet, 3)`` [m], world.
+    """
+
+    result: StepResult
+    events: ContactEvents
+    com_target: np.ndarray
+    com_velocity: np.ndarray
+    yaw_target: float
+    swing_targets: np.ndarray
+    swing_positions: np.ndarray
+
+
+class Walker:
+    """Walk a quadruped on a velocity command with the contact QP.
+
+    Args:
+        robot: The floating-base quadruped (its ``feet`` in the gaits' order FL, FR, RL, RR).
+        gait: The gait after ``start`` [s] (the robot stands before); default a trot.
+        start: When the gait begins [s].
+        apex: Swing apex above the ground [m].
+        ramp_time: The contact force bound's ramp [s].
+        com_stiffness: The CoM task's stiffness [N/m] (critically damped).
+        swing_stiffness: The swing tasks' stiffness [1/s²] (critically damped).
+        solver: The QP solver.
+    """
+
+    def __init__(self, robot: Robot, gait: Gait | None = None, start: float = 0.5, apex: float = 0.07,
+                 ramp_time: float = 0.02, com_stiffness: float = 2000.0, orientation_stiffness: float = 400.0,
+                 swing_stiffness: float = 1500.0, posture_stiffness: float = 50.0, solver: str = SOLVER) -> None:
+        self.robot, self.apex, self.ramp_time = robot, apex, ramp_time
+        self.feet = robot.feet
+        self.schedule = GaitSchedule(Gait.stand(period=start) if start > 0.0 else Gait.stand(), 0.0)
+        self.schedule.request(Gait.trot(0.4, 0.55) if gait is None else gait, start)
+        self.detector = ContactEventDetector(self.schedule, 0.0, ramp_time=ramp_time, force_threshold=15.0,
+                                             height_tolerance=0.004, speed_tolerance=0.1)
+        stack = Stack(robot)
+        self.com_task = CoMTask(robot, stiffness=com_stiffness)
+        self.orientation_task = BaseOrientationTask(robot, stiffness=orientation_stiffness)
+        stack.add(self.com_task, priority=0)
+        stack.add(self.orientation_task, priority=0)
+        self.contacts = foot_contacts(robot, mu=MU, min_normal_force=MIN_NORMAL_FORCE, kp=CONTACT_KP, kd=CONTACT_KD)
+        self.swing_tasks = [SwingFootTask(robot, c.frame, stiffness=swing_stiffness, offset=c.offset)
+                            for c in self.contacts]
+        for task in self.swing_tasks:
+            stack.add(task, priority=0)
+        stack.add(JointPostureTask(robot, stiffness=posture_stiffness, target=stance(robot)), priority=1)
+        stack.add(ContactForceTask(robot), priority=1, weight=1e-5)
+        for contact in self.contacts:
+            stack.add_contact(contact)
+        self.controller = QPController(stack, solver)
+        self.weight = robot.mass * 9.81
+        self._data = robot.pin_model.createData()
+        q0 = stance(robot)
+        pin.framesForwardKinematics(robot.pin_model, self._data, q0)
+        base = q0[:3]
+        #: The feet's standing positions in the base's yawed frame (x, y) [m]: the "hips" of the footholds.
+        self.hips = np.array([self._point(i)[:2] - base[:2] for i in range(len(self.feet))])
+        self.command = np.zeros(3)
+        self.trajectories: list[SwingTrajectory | None] = [None] * len(self.feet)
+        self._previous: tuple[ContactState, ...] = ()
+        self._reference: np.ndarray | None = None  # CoM x, y, z [m] and yaw [rad]
+        self._t = 0.0
+
+    def set_command(self, vx: float, vy: float, yaw_rate: float) -> None:
+        """The velocity command in the base's yawed frame: forward, left [m/s], and the yaw rate [rad/s]."""
+        self.command = np.array([vx, vy, yaw_rate], dtype=float)
+
+    def request(self, gait: Gait, t: float) -> float:
+        """Switch to ``gait`` at the first cycle boundary after ``t`` [s] (:meth:`GaitSchedule.request`)."""
+        standing = all(s is ContactState.STANCE for s in self._previous) and self.schedule.gait(t).duty >= 1.0
+        start = self.schedule.request(gait, t)
+        if standing:  # the feet hold lift-offs of the stand (none): start the detector again on the new schedule
+            self.detector = ContactEventDetector(self.schedule, t, ramp_time=self.ramp_time, force_threshold=15.0,
+                                                 height_tolerance=0.004, speed_tolerance=0.1)
+        return start
+
+    def _point(self, i: int) -> np.ndarray:
+        contact = self.contacts[i]
+        placement = self._data.oMf[contact.frame_id]
+        return placement.translation + placement.rotation @ contact.offset
+
+    def _advance_reference(self, t: float, com: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        if self._reference is None:
+            self._reference = np.array([com[0], com[1], com[2], 0.0])
+        ref, dt = self._reference, max(t - self._t, 0.0)
+        yaw = ref[3]
+        c, s = math.cos(yaw), math.sin(yaw)
+        walking = self.schedule.gait(t).duty < 1.0
+        vx, vy, wz = self.command if walking else np.zeros(3)
+        velocity = np.array([c * vx - s * vy, s * vx + c * vy, 0.0])
+        ref[:2] += velocity[:2] * dt
+        ref[3] += wz * dt
+        lead = ref[:2] - com[:2]
+        if np.linalg.norm(lead) > LEASH_M:
+            ref[:2] = com[:2] + lead * (LEASH_M / np.linalg.norm(lead))
+        return ref[:3].copy(), velocity, float(ref[3])
+
+    def step(self, q: np.ndarray, v: np.ndarray, t: float, normal_force: Any, height: Any,
+             vertical_velocity: Any) -> WalkStep:
+        """One control step at Pinocchio's ``(q, v)`` and time ``t`` [s] with each foot's measurements.
+
+        Args:
+            q, v: Pinocchio's configuration and velocity.
+            t: Time [s].
+            normal_force: Each foot's measured normal force ``(n_feet,)`` [N].
+            height: Each foot's contact point's height above the ground ``(n_feet,)`` [m].
+            vertical_velocity: Its vertical velocity ``(n_feet,)`` [m/s].
+        """
+        model, data = self.robot.pin_model, self._data
+        pin.forwardKinematics(model, data, q, v)
+        pin.updateFramePlacements(model, data)
+        com = pin.centerOfMass(model, data, q, v)
+        events = self.detector.update(t, normal_force, height, vertical_velocity)
+        com_target, com_velocity, yaw = self._advance_reference(t, com)
+        self.com_task.set_target(com_target, com_velocity)
+        wz = self.command[2] if self.schedule.gait(t).duty < 1.0 else 0.0
+        lead = self.orientation_task.damping * wz / max(self.orientation_task.stiffness, 1e-9)
+        self.orientation_task.target = pin.utils.rpyToMatrix(0.0, 0.0, yaw + lead)
+        R = self.robot.base_rotation(q)
+        base_velocity = R @ v[:3]
+        base_yaw = math.atan2(R[1, 0], R[0, 0])
+        cy, sy = math.cos(base_yaw), math.sin(base_yaw)
+        targets = np.full((len(self.feet), 3), np.nan)
+        points = np.array([self._point(i) for i in range(len(self.feet))])
+        forces = self.controller.forces
+        for i, (contact, task) in enumerate(zip(self.contacts, self.swing_tasks, strict=True)):
+            state = events.state[i]
+            before = self._previous[i] if self._previous else ContactState.STANCE
+            if state is ContactState.STANCE:
+                task.idle()
+                if not contact.active:
+                    contact.activate()
+                if events.force_scale[i] >= 1.0:
+                    contact.set_max_normal_force(None)
+                    contact.set_force_scale(1.0)
+                else:
+                    contact.set_max_normal_force(self.weight)
+                    contact.set_force_scale(float(events.force_scale[i]))
+            elif state is ContactState.LIFTING:
+                if before is not ContactState.LIFTING:
+                    carried = float(forces[contact.name][2]) if contact.name in forces else self.weight
+                    contact.set_max_normal_force(max(carried, 1.0))
+                contact.set_force_scale(float(events.force_scale[i]))
+            else:
+                if contact.active:
+                    contact.deactivate()
+                    contact.set_max_normal_force(None)
+                    contact.set_force_scale(1.0)
+                t_td = float(self.schedule.next_touchdown(t)[i]) if state is ContactState.SWING else math.inf
+                hip = np.array([q[0] + cy * self.hips[i, 0] - sy * self.hips[i, 1],
+                                q[1] + sy * self.hips[i, 0] + cy * self.hips[i, 1], q[2]])
+                command = np.array([cy * self.command[0] - sy * self.command[1],
+                                    sy * self.command[0] + cy * self.command[1]]) if math.isfinite(t_td) else 0.0
+                trajectory = self.trajectories[i]
+                if state is ContactState.SWING and before not in (ContactState.SWING, ContactState.DESCENDING):
+                    foothold = self._foothold(hip, q[:3], base_velocity, command, t, t_td)
+                    trajectory = SwingTrajectory.plan(points[i], foothold, t, max(t_td - t, 1e-3), self.apex)
+                elif (state is ContactState.SWING and trajectory is not None
+                      and t < trajectory.t_liftoff + REPLAN_SHARE * trajectory.duration and t_td > t):
+                    trajectory = trajectory.retarget(t, self._foothold(hip, q[:3], base_velocity, command, t, t_td))
+                self.trajectories[i] = trajectory
+                if state is ContactState.DESCENDING and trajectory is not None:
+                    late = t - trajectory.t_touchdown
+                    p = trajectory.touchdown.copy()
+                    p[2] -= DESCENT_MPS * late
+                    task.set_target(p, [0.0, 0.0, -DESCENT_MPS])
+                elif trajectory is not None:
+                    task.follow(trajectory)
+                desired = task.desired(t)
+                if desired is not None:
+                    targets[i] = desired[0]
+        self._previous = events.state
+        self._t = t
+        result = self.controller.step(q, v, t)
+        return WalkStep(result, events, com_target, com_velocity, yaw, targets, points)
+
+    def _foothold(self, hip: np.ndarray, base: np.ndarray, velocity: np.ndarray, command: Any, t: float,
+                  t_td: float) -> np.ndarray:
+        gait = self.schedule.gait(t_td - 1e-6 if math.isfinite(t_td) else t)
+        raibert = RaibertFoothold(com_height=float(hip[2]), reach=0.12, friction=MU)
+        ahead = max(t_td - t, 0.0) if math.isfinite(t_td) else 0.0
+        return raibert(hip, velocity, np.asarray(command, dtype=float) * np.ones(2), gait.stance_duration,
+                       yaw_rate=float(self.command[2]), base_position=base, time_to_touchdown=ahead)
