@@ -17,8 +17,8 @@ normal force [N], height above the ground [m] and vertical velocity [m/s]
 (from the application: no module here reads a simulator), advances the
 detector, and: a foot that touched down gets its contact back with the
 normal-force bound ramping up from zero; a foot whose lift-off is due has
-its bound ramped from the force it carries down to zero, then its contact
-removed and its swing planned from where it is to the Raibert foothold,
+its bound ramped from the force it carries down to zero (one step at zero),
+then its contact removed and its swing planned from where it is to the Raibert foothold,
 re-planned (:meth:`~wbc.locomotion.SwingTrajectory.retarget`) during the
 first :data:`REPLAN_SHARE` of the swing; a foot late to land descends at
 :data:`DESCENT_MPS` until it touches.
@@ -125,6 +125,7 @@ class Walker:
         self.hips = np.array([self._point(i)[:2] - base[:2] for i in range(len(self.feet))])
         self.command = np.zeros(3)
         self.trajectories: list[SwingTrajectory | None] = [None] * len(self.feet)
+        self._plan = [False] * len(self.feet)  # a swing to plan at the foot's next swing step
         self._previous: tuple[ContactState, ...] = ()
         self._reference: np.ndarray | None = None  # CoM x, y, z [m] and yaw [rad]
         self._t = 0.0
@@ -210,17 +211,24 @@ class Walker:
                     contact.set_max_normal_force(max(carried, 1.0))
                 contact.set_force_scale(float(events.force_scale[i]))
             else:
+                if contact.active and before is ContactState.LIFTING:  # one step at a zero bound, then off
+                    contact.set_force_scale(0.0)
+                    task.idle()
+                    self._plan[i] = True
+                    continue
                 if contact.active:
                     contact.deactivate()
                     contact.set_max_normal_force(None)
                     contact.set_force_scale(1.0)
+                    self._plan[i] = True
                 t_td = float(self.schedule.next_touchdown(t)[i]) if state is ContactState.SWING else math.inf
                 hip = np.array([q[0] + cy * self.hips[i, 0] - sy * self.hips[i, 1],
                                 q[1] + sy * self.hips[i, 0] + cy * self.hips[i, 1], q[2]])
                 command = np.array([cy * self.command[0] - sy * self.command[1],
                                     sy * self.command[0] + cy * self.command[1]]) if math.isfinite(t_td) else 0.0
                 trajectory = self.trajectories[i]
-                if state is ContactState.SWING and before not in (ContactState.SWING, ContactState.DESCENDING):
+                if state is ContactState.SWING and self._plan[i]:
+                    self._plan[i] = False
                     foothold = self._foothold(hip, q[:3], base_velocity, command, t, t_td)
                     trajectory = SwingTrajectory.plan(points[i], foothold, t, max(t_td - t, 1e-3), self.apex)
                 elif (state is ContactState.SWING and trajectory is not None

@@ -7,7 +7,7 @@ import os
 import sys
 from typing import TYPE_CHECKING
 
-from wbc.apps.cli import balance, bench, kernels, push, run, soak, sweep, wipe
+from wbc.apps.cli import balance, bench, kernels, push, run, soak, sweep, walk, wipe
 from wbc.apps.cli._common import INTERRUPTED, Parser
 from wbc.exceptions import WbcError
 
@@ -16,7 +16,7 @@ if TYPE_CHECKING:
     from collections.abc import Sequence
 
 #: Subcommand modules, each with ``add_parser(subparsers)``.
-COMMANDS = [push, bench, wipe, soak, sweep, run, balance, kernels]
+COMMANDS = [push, bench, wipe, soak, sweep, run, balance, walk, kernels]
 
 
 def build_parser() -> argparse.ArgumentParser:

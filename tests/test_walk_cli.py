@@ -1,0 +1,56 @@
+"""``wbc walk``: bad input refused up front (one line, exit 2), and one short trot in MuJoCo (slow)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from wbc.apps.cli import main
+from wbc.apps.walk import MAX_VX, Scenario, read_commands, run
+
+KEYS = {
+    "robot", "gait", "fell", "distance_m", "mean_speed_mps", "speed_err_rms_mps", "yaw_rate_err_rms",
+    "max_stance_slip_m", "min_normal_force_n", "max_friction_ratio", "max_abs_tau_nm", "tau_limit_nm",
+    "joint_limit_violation_rad", "swing_err_rms_m", "early_touchdowns", "late_touchdowns", "qp_failures",
+    "step_us_p50", "step_us_p99",
+}
+
+
+@pytest.mark.parametrize(("argv", "needle"), [
+    (["--gait", "gallop"], "--gait"),
+    (["--speed", str(MAX_VX + 0.1), "0"], "envelope"),
+    (["--yaw-rate", "5"], "envelope"),
+    (["--figure", "out.txt"], "--figure"),
+    (["--log", "out.csv"], "--log"),
+    (["--push-force", "10", "--push-direction", "0", "0", "0"], "--push-direction"),
+])
+def test_bad_input_is_refused_in_one_line(capsys, argv, needle):
+    assert main(["walk", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and needle in err, err
+
+
+def test_a_bad_command_file_is_refused(tmp_path, capsys):
+    path = tmp_path / "command.csv"
+    path.write_text("time,vx,vy,yaw_rate,gait\n0,0.3,0,0,trot\n1,0.3,0,0,gallop\n")
+    assert main(["walk", "--command", str(path)]) == 2
+    assert "gallop" in capsys.readouterr().err
+    path.write_text("time,vx,vy,yaw_rate,gait\n1,0.2,0,0,trot\n0,0.9,0,0,trot\n")
+    assert read_commands(str(path))[0][:2] == (0.0, 0.9)  # in time order
+    assert main(["walk", "--command", str(path)]) == 2
+    assert "envelope" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_the_go2_trots_at_half_a_metre_per_second(tmp_path):
+    figures, _ = run(Scenario(gait="trot", speed=(0.5, 0.0), duration=4.0), figure=str(tmp_path / "gait.png"))
+    assert set(figures) == KEYS
+    assert figures["fell"] is False
+    assert abs(figures["mean_speed_mps"][0] - 0.5) <= 0.05, figures
+    assert abs(figures["mean_speed_mps"][1]) <= 0.05, figures
+    assert figures["qp_failures"] == 0
+    assert figures["max_friction_ratio"] <= 1.0 + 1e-9
+    assert figures["max_abs_tau_nm"] <= figures["tau_limit_nm"] + 1e-9
+    assert (tmp_path / "gait.png").stat().st_size > 10_000
+    json.dumps(figures)

@@ -1,0 +1,126 @@
+"""The walking layer (wbc.walker) without a simulator: measurements made up here drive its contact switching.
+
+* Before the scheduled lift-off the foot's normal-force bound ramps from the
+  force it carries to zero, one step's share at a time, and the QP's force
+  on it never jumps by more than that share; then its contact leaves the QP
+  and its swing task follows a trajectory to Raibert's foothold (checked by
+  hand).
+* A measured touchdown puts the contact back with its bound ramping up.
+* The CoM reference moves at the commanded velocity, on a leash.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pytest
+
+import wbc
+from wbc.locomotion import ContactState, Gait
+from wbc.robots.legged import stance
+from wbc.walker import LEASH_M, Walker
+
+DT = 0.001
+START = 0.05
+RAMP = 0.01
+
+
+@cache
+def go2():
+    return wbc.go2()
+
+
+def walker():
+    return Walker(go2(), Gait.trot(0.4, 0.55), start=START, ramp_time=RAMP)
+
+
+def test_a_lifting_foot_ramps_its_force_to_zero_then_swings():
+    w = walker()
+    w.set_command(0.3, 0.0, 0.0)
+    robot = go2()
+    q, v = stance(robot), np.zeros(robot.nv)
+    n = len(robot.feet)
+    loaded, low = np.full(n, 40.0), np.zeros(n)
+    fl = w.contacts[0]
+    forces, states, bounds = [], [], []
+    k = 0
+    while True:
+        t = k * DT
+        step = w.step(q, v, t, loaded, low, low)
+        states.append(step.events.state[0])
+        forces.append(step.result.forces.get("FL_foot", np.zeros(3))[2])
+        bounds.append(fl.normal_force_bound)
+        assert str(step.result.rung.value) == "qp"
+        if step.events.state[0] is ContactState.SWING:
+            break
+        k += 1
+        assert t < START + 0.05, "FL never lifted"
+    lifting = [i for i, s in enumerate(states) if s is ContactState.LIFTING]
+    assert len(lifting) >= RAMP / DT - 1  # the ramp took its steps
+    carried = forces[lifting[0] - 1]
+    assert carried > 10.0  # non-vacuous: the foot carried weight before the ramp
+    share = carried * DT / RAMP
+    jumps = np.abs(np.diff(forces[lifting[0] - 1 :]))
+    assert np.max(jumps) <= share + 1e-6, (np.max(jumps), share)
+    for i in lifting:
+        assert forces[i] <= bounds[i] + 1e-6
+    # The first swing step keeps the contact at a zero bound: nothing left when it goes at the next.
+    assert fl.active and forces[-1] == pytest.approx(0.0, abs=1e-6)
+    step = w.step(q, v, (k + 1) * DT, loaded, low, low)
+    assert not fl.active and fl.name not in step.result.forces
+    # The swing: from the foot to Raibert's foothold by hand: the robot stands still (v = 0) under a
+    # 0.3 m/s command, so the foot lands k (v - v_cmd) = -0.3 sqrt(z/g) from its standing place.
+    trajectory = w.trajectories[0]
+    assert trajectory is not None
+    k_raibert = np.sqrt(q[2] / 9.81)
+    assert trajectory.touchdown[0] == pytest.approx(w.hips[0, 0] + q[0] - 0.3 * k_raibert, abs=1e-9)
+    assert trajectory.touchdown[1] == pytest.approx(w.hips[0, 1] + q[1], abs=1e-9)
+    assert trajectory.touchdown[2] == 0.0
+    assert trajectory.apex == pytest.approx(max(trajectory.liftoff[2], trajectory.touchdown[2]) + w.apex)
+    assert w.swing_tasks[0].active and not w.swing_tasks[1].active  # FR stays in stance
+    assert np.isfinite(step.swing_targets[0]).all() and np.isnan(step.swing_targets[1]).all()
+
+
+def test_a_measured_touchdown_puts_the_contact_back_ramping_up():
+    w = walker()
+    robot = go2()
+    q, v = stance(robot), np.zeros(robot.nv)
+    n = len(robot.feet)
+    loaded, low = np.full(n, 40.0), np.zeros(n)
+    k = 0
+    while w.contacts[0].active or k * DT < START:
+        w.step(q, v, k * DT, loaded, low, low)
+        k += 1
+    # In the air: no force, high up. Then, past half the swing, the foot touches.
+    air = loaded.copy()
+    air[[0, 3]] = 0.0
+    high = np.where(np.arange(n) < 4, 0.05, 0.0)
+    while k * DT < START + 0.14:
+        step = w.step(q, v, k * DT, air, high, low)
+        k += 1
+    assert not w.contacts[0].active
+    step = w.step(q, v, k * DT, loaded, low, low)
+    assert step.events.state[0] is ContactState.STANCE
+    assert w.contacts[0].active
+    assert w.contacts[0].normal_force_bound is not None
+    assert w.contacts[0].normal_force_bound < 0.2 * w.weight  # ramping up from zero, not there yet
+    assert not w.swing_tasks[0].active
+    assert step.events.early_touchdowns[0] == 1  # before the scheduled touchdown at START + 0.18
+
+
+def test_the_com_reference_follows_the_command_on_a_leash():
+    w = walker()
+    w.set_command(0.5, 0.0, 0.0)
+    robot = go2()
+    q, v = stance(robot), np.zeros(robot.nv)
+    n = len(robot.feet)
+    loaded, low = np.full(n, 40.0), np.zeros(n)
+    first = w.step(q, v, 0.0, loaded, low, low).com_target.copy()
+    targets = [w.step(q, v, START + k * DT, loaded, low, low).com_target.copy() for k in range(1, 6)]
+    steps = np.diff(np.array(targets)[:, 0])
+    assert np.allclose(steps, 0.5 * DT)  # the commanded speed
+    assert np.allclose(np.array(targets)[:, 1:], first[1:])
+    for k in range(6, 300):
+        target = w.step(q, v, START + k * DT, loaded, low, low).com_target
+    assert target[0] - first[0] == pytest.approx(LEASH_M, abs=1e-3)  # the robot did not move: it waits
