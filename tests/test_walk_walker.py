@@ -6,7 +6,7 @@
   and its swing task follows a trajectory to Raibert's foothold (checked by
   hand).
 * A measured touchdown puts the contact back with its bound ramping up.
-* The CoM reference moves at the commanded velocity, on a leash.
+* The CoM reference moves at the commanded velocity through its rate limit, on a leash.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import pytest
 import wbc
 from wbc.locomotion import ContactState, Gait
 from wbc.robots.legged import stance
-from wbc.walker import LEASH_M, Walker
+from wbc.walker import ACCELERATION_LIMIT, LEASH_M, Walker
 
 DT = 0.001
 START = 0.05
@@ -69,12 +69,15 @@ def test_a_lifting_foot_ramps_its_force_to_zero_then_swings():
     assert fl.active and forces[-1] == pytest.approx(0.0, abs=1e-6)
     step = w.step(q, v, (k + 1) * DT, loaded, low, low)
     assert not fl.active and fl.name not in step.result.forces
-    # The swing: from the foot to Raibert's foothold by hand: the robot stands still (v = 0) under a
-    # 0.3 m/s command, so the foot lands k (v - v_cmd) = -0.3 sqrt(z/g) from its standing place.
+    # The swing: from the foot to Raibert's foothold by hand: the robot stands still (v = 0) under the
+    # command (rate-limited from 0.3 m/s: w.smoothed), so the foot lands k (v - v_cmd) = -v_cmd sqrt(z/g)
+    # from its standing place.
     trajectory = w.trajectories[0]
     assert trajectory is not None
+    assert 0.0 < w.smoothed[0] < 0.3
     k_raibert = np.sqrt(q[2] / 9.81)
-    assert trajectory.touchdown[0] == pytest.approx(w.hips[0, 0] + q[0] - 0.3 * k_raibert, abs=1e-9)
+    assert trajectory.touchdown[0] == pytest.approx(w.hips[0, 0] + q[0] - w.smoothed[0] * k_raibert, abs=1e-9)
+    assert trajectory.touchdown[0] < w.hips[0, 0] + q[0] - 1e-4  # behind its standing place
     assert trajectory.touchdown[1] == pytest.approx(w.hips[0, 1] + q[1], abs=1e-9)
     assert trajectory.touchdown[2] == 0.0
     assert trajectory.apex == pytest.approx(max(trajectory.liftoff[2], trajectory.touchdown[2]) + w.apex)
@@ -109,18 +112,29 @@ def test_a_measured_touchdown_puts_the_contact_back_ramping_up():
     assert step.events.early_touchdowns[0] == 1  # before the scheduled touchdown at START + 0.18
 
 
-def test_the_com_reference_follows_the_command_on_a_leash():
+def test_the_com_reference_follows_the_rate_limited_command_on_a_leash():
     w = walker()
     w.set_command(0.5, 0.0, 0.0)
     robot = go2()
     q, v = stance(robot), np.zeros(robot.nv)
     n = len(robot.feet)
     loaded, low = np.full(n, 40.0), np.zeros(n)
+    k = 0
     first = w.step(q, v, 0.0, loaded, low, low).com_target.copy()
-    targets = [w.step(q, v, START + k * DT, loaded, low, low).com_target.copy() for k in range(1, 6)]
-    steps = np.diff(np.array(targets)[:, 0])
-    assert np.allclose(steps, 0.5 * DT)  # the commanded speed
-    assert np.allclose(np.array(targets)[:, 1:], first[1:])
-    for k in range(6, 300):
-        target = w.step(q, v, START + k * DT, loaded, low, low).com_target
+    while (k + 1) * DT < START - 1e-9:  # standing: the reference holds
+        k += 1
+        assert np.allclose(w.step(q, v, k * DT, loaded, low, low).com_target, first)
+    targets, speeds = [], []
+    for _ in range(200):
+        k += 1
+        targets.append(w.step(q, v, k * DT, loaded, low, low).com_target.copy())
+        speeds.append(w.smoothed[0])
+    targets = np.array(targets)
+    assert np.allclose(np.diff(targets[:, 0]), np.array(speeds[1:]) * DT)  # at the smoothed command
+    assert np.allclose(np.diff(speeds), ACCELERATION_LIMIT * DT)  # ramped at the rate limit
+    assert np.allclose(targets[:, 1:], first[1:])
+    for _ in range(500):
+        k += 1
+        target = w.step(q, v, k * DT, loaded, low, low).com_target
+    assert w.smoothed[0] == pytest.approx(0.5)
     assert target[0] - first[0] == pytest.approx(LEASH_M, abs=1e-3)  # the robot did not move: it waits

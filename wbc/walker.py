@@ -7,7 +7,8 @@ r"""A quadruped that walks on command: the planners of :mod:`wbc.locomotion` abo
 on one stack:
 
 * level 0: the centre of mass (its reference integrated from the velocity
-  command, height held), the base's orientation (the commanded yaw, roll and
+  command through rate limits, with the arc's centripetal acceleration when
+  turning, height held), the base's orientation (the commanded yaw, roll and
   pitch zero) and one :class:`wbc.SwingFootTask` per foot (idle in stance);
 * level 1: the joints' standing posture and the least forces;
 * the four feet's point contacts.
@@ -52,6 +53,8 @@ __all__ = ["Walker", "WalkStep"]
 REPLAN_SHARE = 0.6
 #: Speed at which a foot late to land keeps descending [m/s].
 DESCENT_MPS = 0.3
+#: The command's rate limits: linear [m/s²] and yaw [rad/s²] (a step in the command is followed smoothly).
+ACCELERATION_LIMIT, YAW_ACCELERATION_LIMIT = 1.0, 2.0
 #: Largest distance the CoM reference leads the CoM horizontally [m] (a leash: a stalled robot's reference waits).
 LEASH_M = 0.05
 
@@ -124,6 +127,8 @@ class Walker:
         #: The feet's standing positions in the base's yawed frame (x, y) [m]: the "hips" of the footholds.
         self.hips = np.array([self._point(i)[:2] - base[:2] for i in range(len(self.feet))])
         self.command = np.zeros(3)
+        #: The command the reference follows: :attr:`command` through the rate limits (zero while standing).
+        self.smoothed = np.zeros(3)
         self.trajectories: list[SwingTrajectory | None] = [None] * len(self.feet)
         self._plan = [False] * len(self.feet)  # a swing to plan at the foot's next swing step
         self._previous: tuple[ContactState, ...] = ()
@@ -155,7 +160,10 @@ class Walker:
         yaw = ref[3]
         c, s = math.cos(yaw), math.sin(yaw)
         walking = self.schedule.gait(t).duty < 1.0
-        vx, vy, wz = self.command if walking else np.zeros(3)
+        wanted = self.command if walking else np.zeros(3)
+        limits = np.array([ACCELERATION_LIMIT, ACCELERATION_LIMIT, YAW_ACCELERATION_LIMIT]) * dt
+        self.smoothed = self.smoothed + np.clip(wanted - self.smoothed, -limits, limits)
+        vx, vy, wz = self.smoothed
         velocity = np.array([c * vx - s * vy, s * vx + c * vy, 0.0])
         ref[:2] += velocity[:2] * dt
         ref[3] += wz * dt
@@ -163,6 +171,10 @@ class Walker:
         if np.linalg.norm(lead) > LEASH_M:
             ref[:2] = com[:2] + lead * (LEASH_M / np.linalg.norm(lead))
         return ref[:3].copy(), velocity, float(ref[3])
+
+    def _centripetal(self, velocity: np.ndarray) -> np.ndarray:
+        """The reference's acceleration on its arc, :math:`\\dot\\psi\\,\\hat z \\times v` [m/s²]."""
+        return self.smoothed[2] * np.array([-velocity[1], velocity[0], 0.0])
 
     def step(self, q: np.ndarray, v: np.ndarray, t: float, normal_force: Any, height: Any,
              vertical_velocity: Any) -> WalkStep:
@@ -181,8 +193,8 @@ class Walker:
         com = pin.centerOfMass(model, data, q, v)
         events = self.detector.update(t, normal_force, height, vertical_velocity)
         com_target, com_velocity, yaw = self._advance_reference(t, com)
-        self.com_task.set_target(com_target, com_velocity)
-        wz = self.command[2] if self.schedule.gait(t).duty < 1.0 else 0.0
+        self.com_task.set_target(com_target, com_velocity, self._centripetal(com_velocity))
+        wz = self.smoothed[2]
         lead = self.orientation_task.damping * wz / max(self.orientation_task.stiffness, 1e-9)
         self.orientation_task.target = pin.utils.rpyToMatrix(0.0, 0.0, yaw + lead)
         R = self.robot.base_rotation(q)
@@ -224,8 +236,8 @@ class Walker:
                 t_td = float(self.schedule.next_touchdown(t)[i]) if state is ContactState.SWING else math.inf
                 hip = np.array([q[0] + cy * self.hips[i, 0] - sy * self.hips[i, 1],
                                 q[1] + sy * self.hips[i, 0] + cy * self.hips[i, 1], q[2]])
-                command = np.array([cy * self.command[0] - sy * self.command[1],
-                                    sy * self.command[0] + cy * self.command[1]]) if math.isfinite(t_td) else 0.0
+                vx, vy = self.smoothed[:2]
+                command = np.array([cy * vx - sy * vy, sy * vx + cy * vy]) if math.isfinite(t_td) else 0.0
                 trajectory = self.trajectories[i]
                 if state is ContactState.SWING and self._plan[i]:
                     self._plan[i] = False
@@ -256,4 +268,4 @@ class Walker:
         raibert = RaibertFoothold(com_height=float(hip[2]), reach=0.12, friction=MU)
         ahead = max(t_td - t, 0.0) if math.isfinite(t_td) else 0.0
         return raibert(hip, velocity, np.asarray(command, dtype=float) * np.ones(2), gait.stance_duration,
-                       yaw_rate=float(self.command[2]), base_position=base, time_to_touchdown=ahead)
+                       yaw_rate=float(self.smoothed[2]), base_position=base, time_to_touchdown=ahead)
