@@ -22,7 +22,10 @@ def add_parser(sub: Any) -> None:
         "MuJoCo's measured foot forces, Raibert footholds, swing-foot tasks and force ramps at lift-off.",
     )
     p.add_argument("--robot", default="go2", choices=["go2"], help="the robot (default: go2)")
-    p.add_argument("--gait", default="trot", help=f"one of {', '.join(GAIT_NAMES)} (default: trot)")
+    p.add_argument("--gait", default="trot",
+                   help=f"one of {', '.join(GAIT_NAMES)} (default: trot). Measured: the trot and the walk hold; the "
+                   "pace and the bound fall at their first swing (two feet on one side or one end cannot hold the "
+                   "trunk without a sway or pitch plan, which this layer does not make)")
     p.add_argument("--speed", type=finite, nargs=2, default=[0.0, 0.0], metavar=("VX", "VY"),
                    help="forward and leftward speed in the heading frame [m/s] (default: 0 0)")
     p.add_argument("--yaw-rate", type=finite, default=0.0, metavar="W", help="yaw rate [rad/s] (default: 0)")
