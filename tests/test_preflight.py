@@ -94,14 +94,16 @@ def test_check_output_creates_nothing(tmp_path):
     assert list(tmp_path.iterdir()) == [], "the probe must leave nothing behind"
 
 
-def test_an_output_into_a_missing_folder_says_the_folder_will_be_created(tmp_path, capsys):
+def test_an_output_into_a_missing_folder_makes_it_and_says_so(tmp_path, capsys):
     """The README refuses an output that cannot be written; one into a folder that does not exist yet is
-    written (the folder made) and says so once on stderr, before any work."""
+    written, the folder made, and that is said once on stderr when it is made (not at the check)."""
     checks.check_output("--video", tmp_path / "new" / "run.mp4")
+    assert capsys.readouterr().err == "", "the check makes nothing and says nothing"
+    checks.make_folder(tmp_path / "new" / "deeper")
     err = capsys.readouterr().err
-    assert err.count("\n") == 1, err
-    assert f"the folder {str(tmp_path / 'new')!r} does not exist; it will be created" in err
-    checks.check_output("--video", tmp_path / "run.mp4")
+    assert err == f"wbc: made the folder {str(tmp_path / 'new' / 'deeper')!r} for the output\n"
+    assert (tmp_path / "new" / "deeper").is_dir()
+    checks.make_folder(tmp_path / "new")
     assert capsys.readouterr().err == "", "an existing folder is not mentioned"
 
 

@@ -72,6 +72,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
+from wbc.apps.checks import make_folder
 from wbc._io import json_safe, silence_native_stdout
 from wbc import stacks
 from wbc.apps.runner import LeaveRun
@@ -778,14 +779,14 @@ class BenchResult:
             f"Control step time per stack and solver, push scenario ({self.settings.get('steps')} steps; "
             f"{self.machine.get('cpu')}, {self.machine.get('cores')} cores)", fontsize=9,
         )
-        path.parent.mkdir(parents=True, exist_ok=True)
+        make_folder(path.parent)
         fig.savefig(path, dpi=120)
         return path
 
     def write(self, out_dir: str | Path, command: str | None = None) -> dict[str, Path]:
         """Write ``bench.md``, ``bench.json`` and ``bench.png`` into ``out_dir``; return their paths."""
         out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
+        make_folder(out)
         paths = {"md": out / "bench.md", "json": out / "bench.json", "png": out / "bench.png"}
         paths["md"].write_text(self.to_markdown(command))
         paths["json"].write_text(json.dumps(self.to_json(), indent=2, allow_nan=False) + "\n")

@@ -75,8 +75,8 @@ def check_output(option: str, path: str | Path | None) -> None:
     Nothing is created: the nearest existing folder on the path must be a
     folder in which a file can be made (probed with a temporary file, removed
     at once), and the path itself must not be a folder. A folder on the path
-    that does not exist yet is created when the file is written; that is said
-    once on stderr, here.
+    that does not exist yet is made when the file is written (:func:`make_folder`
+    says so then).
 
     Raises:
         WbcError: The path cannot be written (the message names ``option``).
@@ -102,10 +102,20 @@ def check_output(option: str, path: str | Path | None) -> None:
     if target.exists() and not os.access(target, os.W_OK):
         msg = f"{option} {str(path)!r} exists and is not writable"
         raise WbcError(msg)
-    missing = target.absolute().parent
-    if not missing.exists():
-        print(f"wbc: {option} {str(path)!r}: the folder {str(missing)!r} does not exist; it will be created",
-              file=sys.stderr)
+
+
+def make_folder(folder: str | Path) -> None:
+    """Make ``folder`` (and its parents) if it does not exist, and say so once on stderr.
+
+    Every output of the applications is written through it: a ``--log`` or
+    ``--video`` into a folder that does not exist yet makes that folder, in
+    the open.
+    """
+    folder = Path(folder)
+    if folder.is_dir():
+        return
+    folder.mkdir(parents=True, exist_ok=True)
+    print(f"wbc: made the folder {str(folder)!r} for the output", file=sys.stderr)
 
 
 def check_output_folder(option: str, path: str | Path) -> None:

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from wbc.apps.checks import make_folder
 from wbc._io import save_npz
 from wbc._validation import reference as validated_reference
 from wbc._validation import scalar, vector
@@ -338,7 +339,7 @@ class RunLog:
                 blocks = (np.column_stack(list(columns_of(chunk).values())) for chunk in self.stream.chunks())
                 return write_csv(path, list(columns_of(self._head())), blocks)
             columns = self.columns()
-            path.parent.mkdir(parents=True, exist_ok=True)
+            make_folder(path.parent)
             np.savetxt(path, np.column_stack(list(columns.values())), delimiter=",", fmt="%.10g",
                        header=",".join(columns), comments="")
             return path

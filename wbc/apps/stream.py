@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from wbc.apps.checks import make_folder
 from wbc._io import json_safe
 
 if TYPE_CHECKING:
@@ -231,7 +232,7 @@ def write_csv(path: Path, header: list[str], blocks: Iterator[np.ndarray]) -> Pa
 @contextlib.contextmanager
 def _replacing(path: Path) -> Iterator[Path]:
     """A sibling file to write, put in ``path``'s place only once whole (an interrupted write leaves nothing)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_folder(path.parent)
     part = path.with_name(f".{path.name}.part")
     try:
         yield part

@@ -39,6 +39,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
+from wbc.apps.checks import make_folder
 from wbc.exceptions import WbcError
 
 if TYPE_CHECKING:
@@ -469,7 +470,7 @@ def summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
 def write_csv(rows: Sequence[dict[str, Any]], path: str | Path) -> Path:
     """Write the rows with the columns :data:`COLUMNS`; empty cells for missing values."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_folder(path.parent)
     with path.open("w", newline="") as stream:
         writer = csv.DictWriter(stream, fieldnames=COLUMNS, extrasaction="ignore")
         writer.writeheader()
@@ -569,7 +570,7 @@ def plot(rows: Sequence[dict[str, Any]], path: str | Path) -> Path:
                  + (f", {n_failed} failed (not drawn)" if n_failed else ""))
     fig.tight_layout()
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_folder(path.parent)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

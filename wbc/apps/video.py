@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
+from wbc.apps.checks import make_folder
 from wbc.exceptions import WbcError
 from wbc.trajectory import Circle
 
@@ -373,7 +374,7 @@ def write_video(path: str | Path, images: Iterator[np.ndarray] | Sequence[np.nda
         VideoError: Unknown file type, no frames, or .mp4 without imageio-ffmpeg.
     """
     path = check_video_path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_folder(path.parent)
     if path.suffix.lower() == ".gif":
         from PIL import Image
 

@@ -52,6 +52,7 @@ import mujoco
 import numpy as np
 
 from wbc import stacks
+from wbc.apps.checks import make_folder
 from wbc.apps.runner import Hook, Runner
 from wbc.exceptions import TaskDefinitionError, WbcError
 
@@ -221,7 +222,7 @@ class LiveLog:
         self.store = ColumnStore(dict.fromkeys(self.names, ()), chunk=LIVE_CHUNK_STEPS)
         self._file = None
         if self.path is not None and self.path.suffix == ".csv":
-            self.path.parent.mkdir(parents=True, exist_ok=True)
+            make_folder(self.path.parent)
             self._file = self.path.open("w", encoding="utf-8")
             self._file.write(",".join(self.names) + "\n")
 

@@ -141,8 +141,10 @@ def _legged_only(names: list[str], solvers: list[str] | None, args: argparse.Nam
     if args.out:
         from pathlib import Path
 
+        from wbc.apps.checks import make_folder
+
         out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
+        make_folder(out)
         (out / "bench.md").write_text(bench_legged.to_markdown(rows), encoding="utf-8")
         (out / "bench.json").write_text(json.dumps({"floating_base_rows": rows}, indent=2, allow_nan=False) + "\n",
                                         encoding="utf-8")

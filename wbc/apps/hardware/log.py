@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
+from wbc.apps.checks import make_folder
 from wbc._io import save_npz
 from wbc.apps.scenario import Push, RunLog, describe, fallback_report
 from wbc.exceptions import WbcError
@@ -123,7 +124,7 @@ class HardwareRun:
                     columns.update({f"{name}{j}": array[:, j] for j in range(array.shape[1])})
                 else:
                     columns[name] = array
-            path.parent.mkdir(parents=True, exist_ok=True)
+            make_folder(path.parent)
             np.savetxt(path, np.column_stack(list(columns.values())), delimiter=",", fmt="%.10g",
                        header=",".join(columns), comments="")
             return path
