@@ -1,0 +1,224 @@
+"""The G1 walks in MuJoCo (``wbc walk --robot g1``): the library's :class:`wbc.biped_walker.BipedWalker` on the plant.
+
+The plant, the loop, the feet's measurements and the log are the Go2's
+(:mod:`wbc.apps.walk`); this module adds the biped's figures: the measured
+centre of pressure of each stance sole (from MuJoCo's contact forces on
+that foot, ``mj_contactForce``) against the sole, the DCM against its plan,
+and a figure of footprints, CoM, DCM and CoP seen from above and in time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from wbc.apps.balance import LeggedSim, Push, load
+from wbc.apps.runner import Hook, Runner
+from wbc.apps.walk import Measurements, WalkerDriver, WalkLog, summarise
+from wbc.biped_walker import BipedWalker
+from wbc.exceptions import TaskDefinitionError
+from wbc.locomotion import ContactState
+from wbc.locomotion.footstep_csv import footsteps_from_csv
+
+if TYPE_CHECKING:
+    from wbc.robot import Robot
+
+#: Step timing of the G1's walk: touchdown to touchdown and double support [s]; the first lift-off [s].
+STEP_S, DOUBLE_SUPPORT_S, START_S = 0.6, 0.2, 1.0
+
+
+@dataclass(frozen=True)
+class BipedScenario:
+    """One G1 walking run: a velocity command (heading frame) or a footstep CSV, a push on the pelvis."""
+
+    speed: tuple[float, float] = (0.0, 0.0)
+    yaw_rate: float = 0.0
+    duration: float = 20.0
+    footsteps: str | None = None
+    push_force: float = 0.0
+    push_start: float = 2.0
+    push_duration: float = 0.1
+    push_direction: tuple[float, float, float] = (0.0, 1.0, 0.0)
+
+
+@dataclass
+class BipedLog(Hook):
+    """The biped's own figures per step: the DCM and CoP (planned, commanded, measured per sole)."""
+
+    driver: WalkerDriver
+    t: list[float] = field(default_factory=list)
+    dcm: list[np.ndarray] = field(default_factory=list)
+    dcm_ref: list[np.ndarray] = field(default_factory=list)
+    cop_ref: list[np.ndarray] = field(default_factory=list)
+    cop_cmd: list[np.ndarray] = field(default_factory=list)
+    cop: list[np.ndarray] = field(default_factory=list)  # per sole, world (x, y), NaN unloaded
+    outside: list[np.ndarray] = field(default_factory=list)  # per sole, distance of its CoP outside it [m]
+    fz: list[np.ndarray] = field(default_factory=list)
+
+    def after(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+              compute_us: float) -> None:
+        """Record the step (MuJoCo's wrenches of the step just taken about each sole's centre)."""
+        walk = self.driver.last
+        if walk is None:
+            return
+        walker: BipedWalker = self.driver.walker  # type: ignore[assignment]
+        sim = runner.sim
+        d = sim.data
+        centres, yaws = [], []
+        for c in walker.contacts:
+            body = sim.model.body(c.frame).id
+            R = d.xmat[body].reshape(3, 3)
+            centres.append(d.xpos[body] + R @ c.offset)
+            yaws.append(math.atan2(R[1, 0], R[0, 0]))
+        wrench = sim.foot_wrenches(np.array(centres))
+        cop, outside = np.full((2, 2), np.nan), np.full(2, np.nan)
+        for i, c in enumerate(walker.contacts):
+            f, m = wrench[i, :3], wrench[i, 3:]
+            if f[2] > 20.0:
+                cop[i] = centres[i][:2] + np.array([-m[1], m[0]]) / f[2]
+                cy, sy = math.cos(yaws[i]), math.sin(yaws[i])
+                dx, dy = cop[i] - centres[i][:2]
+                local = np.array([cy * dx + sy * dy, -sy * dx + cy * dy])
+                out = np.maximum(np.abs(local) - np.array([c.half_length, c.half_width]), 0.0)
+                outside[i] = float(np.hypot(*out))
+        self.t.append(t)
+        self.dcm.append(walk.dcm)
+        self.dcm_ref.append(walk.dcm_ref)
+        self.cop_ref.append(walk.cop_ref)
+        self.cop_cmd.append(walk.cop_cmd)
+        self.cop.append(cop)
+        self.outside.append(outside)
+        self.fz.append(wrench[:, 2].copy())
+
+
+def make_walker(robot: Robot, scenario: BipedScenario) -> BipedWalker:
+    """The walker of ``scenario``: footsteps from its CSV (in the starting stance's frame) or its command."""
+    n_steps = max(2, int((scenario.duration - START_S) / STEP_S))
+    walker = BipedWalker(robot, (scenario.speed[0], scenario.speed[1], scenario.yaw_rate), n_steps=n_steps,
+                         step_duration=STEP_S, double_support=DOUBLE_SUPPORT_S, start=START_S)
+    if scenario.footsteps is None:
+        return walker
+    left, right = walker.start_soles
+    origin = np.array([(left[0] + right[0]) / 2, (left[1] + right[1]) / 2, 0.0])
+    steps = footsteps_from_csv(scenario.footsteps, step_duration=STEP_S, double_support=DOUBLE_SUPPORT_S,
+                               limits=walker.limits, origin=origin, t0=START_S - DOUBLE_SUPPORT_S)
+    return BipedWalker(robot, footsteps=steps, step_duration=STEP_S, double_support=DOUBLE_SUPPORT_S, start=START_S)
+
+
+def run(scenario: BipedScenario, log: str | None = None, figure: str | None = None,
+        video: str | None = None) -> tuple[dict[str, Any], WalkLog, BipedLog]:
+    """Run ``scenario`` on the G1; return the figures (the Go2's ``wbc walk --json`` keys and the biped's) and the logs.
+
+    Raises:
+        TaskDefinitionError: A bad footstep file.
+    """
+    robot = load("g1")
+    walker = make_walker(robot, scenario)
+    measurements = Measurements(robot, [c.offset for c in walker.contacts])
+    driver = WalkerDriver(walker, measurements)  # type: ignore[arg-type]
+    figures, biped = WalkLog(driver), BipedLog(driver)
+    direction = np.asarray(scenario.push_direction, dtype=float)
+    unit = direction / np.linalg.norm(direction) if np.linalg.norm(direction) > 0.0 else direction
+    push = Push(scenario.push_force * unit, robot.base_frame, scenario.push_start, scenario.push_duration)
+    hooks: list[Hook] = [push, measurements, figures, biped]
+    frames = None
+    if video is not None:
+        from wbc.apps.balance import Frames
+
+        frames = Frames(25.0)
+        hooks.append(frames)
+    runner = Runner(robot, driver, hooks, sim=LeggedSim(robot))  # type: ignore[arg-type]
+    runner.run(runner.steps_for(scenario.duration))
+    summary = summarise_biped(robot, walker, figures, biped)
+    if log is not None:
+        arrays = {name: np.array(getattr(figures, name)) for name in (
+            "t", "base", "velocity", "commanded", "tilt", "com", "com_target", "points", "swing_targets", "states",
+            "scales", "qp_forces", "mj_forces", "tau", "step_us")}
+        arrays.update({f"biped_{name}": np.array(getattr(biped, name)) for name in (
+            "dcm", "dcm_ref", "cop_ref", "cop_cmd", "cop", "outside", "fz")})
+        np.savez_compressed(log, **arrays)
+    if figure is not None:
+        write_biped_figure(walker, figures, biped, summary, figure)
+    if frames is not None and video is not None:
+        from wbc.apps.balance import render_balance_video
+
+        render_balance_video(robot, frames, push, video, "g1 walk, contact QP")
+    return summary, figures, biped
+
+
+def summarise_biped(robot: Robot, walker: BipedWalker, log: WalkLog, biped: BipedLog) -> dict[str, Any]:
+    """The Go2's keys (:func:`wbc.apps.walk.summarise`) and ``steps_taken``, ``max_cop_outside_m``, ``dcm_err_rms_m``."""
+    summary = summarise(robot, walker, log)  # type: ignore[arg-type]
+    summary["gait"] = "walk"
+    states = np.array(log.states)
+    swing = np.isin(states, (ContactState.SWING.value, ContactState.DESCENDING.value))
+    stance = states == ContactState.STANCE.value
+    single = np.zeros_like(stance)
+    single[:, 0], single[:, 1] = stance[:, 0] & swing[:, 1], stance[:, 1] & swing[:, 0]
+    outside = np.array(biped.outside)
+    worst = np.where(single, outside, np.nan)
+    summary["steps_taken"] = int(sum(len(ts) for ts in walker.detector._events().touchdown_times))
+    summary["max_cop_outside_m"] = float(np.nanmax(worst)) if np.isfinite(worst).any() else 0.0
+    err = np.array(biped.dcm) - np.array(biped.dcm_ref)
+    summary["dcm_err_rms_m"] = float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
+    summary["dcm_err_max_m"] = float(np.max(np.linalg.norm(err, axis=1)))
+    return summary
+
+
+def write_biped_figure(walker: BipedWalker, log: WalkLog, biped: BipedLog, summary: dict[str, Any], path: str) -> str:
+    """Footprints, CoM, DCM and CoP from above; x and y of the DCM and CoP against their plan in time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Polygon
+
+    t = np.array(biped.t)
+    com = np.array(log.com)
+    dcm, dcm_ref = np.array(biped.dcm), np.array(biped.dcm_ref)
+    cop_ref, cop_cmd, cop = np.array(biped.cop_ref), np.array(biped.cop_cmd), np.array(biped.cop)
+    fz = np.array(biped.fz)
+    with np.errstate(invalid="ignore"):
+        total = np.nansum(np.where(np.isfinite(cop), cop * fz[:, :, None], 0.0), axis=1) / np.sum(
+            np.where(np.isfinite(cop[:, :, 0]), fz, 0.0), axis=1)[:, None]
+    fig = plt.figure(figsize=(12, 9))
+    top = fig.add_subplot(2, 1, 1)
+    contacts = walker.contacts
+    for i, c in enumerate(contacts):
+        for s in [walker.start_soles[i], *[np.array([s.x, s.y, s.yaw]) for s in walker.steps if s.side.value == ("left", "right")[i]]]:
+            cy, sy = math.cos(s[2]), math.sin(s[2])
+            corners = np.array([(a * c.half_length, b * c.half_width) for a, b in ((1, 1), (-1, 1), (-1, -1), (1, -1))])
+            xy = s[:2] + corners @ np.array([[cy, sy], [-sy, cy]])
+            top.add_patch(Polygon(xy, closed=True, fill=False, color=("tab:blue", "tab:red")[i], lw=0.8))
+    top.plot(com[:, 0], com[:, 1], color="k", lw=1.0, label="CoM (measured)")
+    top.plot(dcm_ref[:, 0], dcm_ref[:, 1], "--", color="tab:green", lw=1.0, label="DCM plan")
+    top.plot(dcm[:, 0], dcm[:, 1], color="tab:green", lw=0.8, label="DCM (measured)")
+    top.plot(cop_ref[:, 0], cop_ref[:, 1], ":", color="tab:purple", lw=1.0, label="CoP plan")
+    top.plot(total[:, 0], total[:, 1], ".", color="tab:orange", ms=1.0, label="CoP (MuJoCo)")
+    top.set_aspect("equal")
+    top.set_xlabel("x [m]")
+    top.set_ylabel("y [m]")
+    top.legend(loc="upper left", fontsize=8, ncol=5)
+    top.set_title(f"G1 walk from above (soles: left blue, right red): fell {summary['fell']}, "
+                  f"mean speed {summary['mean_speed_mps'][0]:.3f} m/s, {summary['steps_taken']} steps, "
+                  f"CoP outside the stance sole at most {1000 * summary['max_cop_outside_m']:.1f} mm")
+    for row, axis in ((3, 0), (4, 1)):
+        ax = fig.add_subplot(4, 1, row)
+        name = "xy"[axis]
+        ax.plot(t, dcm_ref[:, axis], "--", color="tab:green", lw=1.0, label=f"DCM {name} plan")
+        ax.plot(t, dcm[:, axis], color="tab:green", lw=0.8, label=f"DCM {name}")
+        ax.plot(t, com[:, axis], color="k", lw=0.8, label=f"CoM {name}")
+        ax.plot(t, cop_ref[:, axis], ":", color="tab:purple", lw=1.0, label=f"CoP {name} plan")
+        ax.plot(t, cop_cmd[:, axis], color="tab:purple", lw=0.6, alpha=0.6, label=f"CoP {name} commanded")
+        ax.plot(t, total[:, axis], color="tab:orange", lw=0.6, label=f"CoP {name} (MuJoCo)")
+        ax.set_ylabel(f"{name} [m]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper left", fontsize=7, ncol=6)
+    ax.set_xlabel("t [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

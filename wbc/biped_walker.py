@@ -1,0 +1,279 @@
+r"""A biped that walks on footsteps: a DCM plan over them above the one contact QP (Englsberger 2015).
+
+:class:`BipedWalker` owns the footsteps (:func:`~wbc.locomotion.plan_footsteps`
+from a velocity command, or a given list), the
+:class:`~wbc.locomotion.DcmPlan` over their soles (continuous double
+support), a :class:`~wbc.locomotion.DcmFeedback`, the
+:class:`~wbc.locomotion.GaitSchedule` and
+:class:`~wbc.locomotion.ContactEventDetector` the Go2's walker uses, each
+sole's :class:`~wbc.locomotion.SwingTrajectory`, and a :class:`wbc.QPController`
+on one stack:
+
+* level 0: the centre of mass (horizontally the LIP's acceleration
+  :math:`\ddot c = \omega^2 (c - p_{cmd})` from the DCM feedback's CoP
+  :math:`p_{cmd}`, clipped to the soles in contact; vertically its height
+  held at 3000 N/m), the pelvis upright with the soles' yaw, and per foot a
+  :class:`wbc.SwingFootTask` on the sole's centre and a
+  :class:`~wbc.tasks.sole_orientation_task.SoleOrientationTask` holding the
+  swinging sole flat at its step's yaw (both idle in stance);
+* level 1: the stance posture (arms included) and the least wrenches;
+* the two feet's 6-D sole contacts.
+
+Timing (:func:`~wbc.locomotion.plan_footsteps`'s): step k lifts off at
+``start + k T`` and lands at ``start + (k + 1) T - T_ds``. The DCM plan
+holds the CoP at the starting CoM until the first double support, then
+ramps it onto each stance sole over ``T_ds - ramp_time``, so the swing foot
+carries nothing when its force bound is ramped to zero (the detector's
+``LIFTING``, ``ramp_time`` before the scheduled lift-off). Touchdown is
+the detector's event from the measured normal force (given by the
+application: no module here reads a simulator); the contact is then added
+back, anchored where the sole lies, its bound ramped up from zero.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+
+from wbc.balance_stack import CONTACT_KD, CONTACT_KP, MIN_NORMAL_FORCE, MU, SOLVER
+from wbc.contacts import foot_contacts
+from wbc.locomotion import (ContactEventDetector, ContactState, DcmFeedback, DcmPlan, Footstep, Gait, GaitSchedule,
+                            Side, StepLimits, SupportPolygon, SwingTrajectory, dcm_steps, plan_footsteps)
+from wbc.locomotion.gait import BIPED_FEET
+from wbc.qp_controller import QPController
+from wbc.robots.legged import stance
+from wbc.stack import Stack
+from wbc.tasks import BaseOrientationTask, CoMTask, ContactForceTask, JointPostureTask, SwingFootTask
+from wbc.tasks.sole_orientation_task import SoleOrientationTask
+
+if TYPE_CHECKING:
+    from wbc.controller import StepResult
+    from wbc.locomotion import ContactEvents
+    from wbc.robot import Robot
+
+__all__ = ["BipedStep", "BipedWalker"]
+
+#: Speed at which a sole late to land keeps descending [m/s].
+DESCENT_MPS = 0.1
+#: How long the plan rests after the last step [s].
+REST_S = 3.0
+#: The commanded CoP is clipped to the soles in contact shrunk by this much [m].
+COP_MARGIN_M = 0.01
+
+
+@dataclass(frozen=True)
+class BipedStep:
+    """One step of the biped walker: the controller's result and what the logs need.
+
+    Attributes:
+        result: The controller's :class:`wbc.StepResult`.
+        events: The detector's :class:`~wbc.locomotion.ContactEvents`.
+        com_target: The plan's CoM ``(3,)`` [m] (its height the held one), com_velocity ``(3,)`` [m/s].
+        yaw_target: The pelvis's yaw target [rad].
+        swing_targets: Each sole's swing target ``(2, 3)`` [m], NaN in stance.
+        swing_positions: Each sole's centre ``(2, 3)`` [m], world.
+        dcm, dcm_ref: The measured and planned DCM ``(2,)`` [m]; cop_ref the plan's CoP, cop_cmd the commanded one.
+    """
+
+    result: StepResult
+    events: ContactEvents
+    com_target: np.ndarray
+    com_velocity: np.ndarray
+    yaw_target: float
+    swing_targets: np.ndarray
+    swing_positions: np.ndarray
+    dcm: np.ndarray
+    dcm_ref: np.ndarray
+    cop_ref: np.ndarray
+    cop_cmd: np.ndarray
+
+
+class BipedWalker:
+    """Walk a biped (the G1) on a velocity command or a footstep list with the contact QP.
+
+    Args:
+        robot: The floating-base biped (``robot.feet`` left then right, each a sole).
+        command: ``(vx, vy, yaw_rate)`` [m/s, m/s, rad/s] in the starting heading frame.
+        n_steps: Steps planned from the command (made even: the gait ends on a whole cycle).
+        footsteps: Soles ``(side, x, y, yaw)`` in the world to step on instead of the command.
+        step_duration: Touchdown to touchdown :math:`T` [s]; double_support :math:`T_{ds}` [s].
+        start: When the first foot lifts off [s] (the robot stands before).
+        apex: Swing apex above the ground [m].
+        dcm_gain: The DCM error's decay rate [1/s].
+        ramp_time: The sole's force bound's ramp [s].
+        limits: The footsteps' reach limits; default the G1's stance separation.
+    """
+
+    def __init__(self, robot: Robot, command: Any = (0.0, 0.0, 0.0), n_steps: int = 20,
+                 footsteps: Any = None, step_duration: float = 0.6, double_support: float = 0.2,
+                 start: float = 1.0, apex: float = 0.05, dcm_gain: float = 3.0, ramp_time: float = 0.04,
+                 swing_stiffness: float = 1000.0, limits: StepLimits | None = None, solver: str = SOLVER) -> None:
+        self.robot, self.apex, self.ramp_time, self.start = robot, apex, ramp_time, start
+        self.T, self.t_ds, self.dcm_gain = step_duration, double_support, dcm_gain
+        self.feet = robot.feet
+        self.command = np.asarray(command, dtype=float)
+        self.smoothed = self.command.copy()
+        stack = Stack(robot)
+        self.contacts = foot_contacts(robot, mu=MU, min_normal_force=MIN_NORMAL_FORCE, kp=CONTACT_KP, kd=CONTACT_KD)
+        q0 = stance(robot)
+        data = robot.pin_model.createData()
+        pin.framesForwardKinematics(robot.pin_model, data, q0)
+        self.com_height = float(pin.centerOfMass(robot.pin_model, data, q0)[2])
+        self.omega = math.sqrt(9.81 / self.com_height)
+        soles = [data.oMf[robot.pin_model.getFrameId(c.frame)] for c in self.contacts]
+        self.start_soles = [np.array([*(s.translation + s.rotation @ c.offset)[:2], 0.0])
+                            for s, c in zip(soles, self.contacts, strict=True)]
+        self.ground = [float((s.translation + s.rotation @ c.offset)[2]) for s, c in zip(soles, self.contacts, strict=True)]
+        w = float(self.start_soles[0][1] - self.start_soles[1][1])
+        self.limits = limits or StepLimits(foot_separation=w, max_step_length=0.3, max_lateral_step=0.06,
+                                           max_yaw_step=0.3, min_gap=w - 0.06)
+        self.steps = self._steps(footsteps, n_steps)
+        period = 2.0 * step_duration
+        first = 0.0 if self.steps[0].side is Side.LEFT else 0.5
+        gait = Gait("biped_walk", period, (step_duration + double_support) / period, (first, 0.5 - first), BIPED_FEET)
+        self.schedule = GaitSchedule(Gait.stand(BIPED_FEET, period=start), 0.0)
+        self.schedule.request(gait, start)
+        self.schedule.request(Gait.stand(BIPED_FEET), self.steps[-1].t_touchdown)
+        self.detector = ContactEventDetector(self.schedule, 0.0, ramp_time=ramp_time, force_threshold=40.0,
+                                             height_tolerance=0.002, speed_tolerance=0.05)
+        self.com_task = CoMTask(robot, stiffness=(0.0, 0.0, 3000.0), damping=(0.0, 0.0, 2.0 * math.sqrt(3000.0 * robot.mass)))
+        self.orientation_task = BaseOrientationTask(robot, stiffness=400.0)
+        stack.add(self.com_task, priority=0)
+        stack.add(self.orientation_task, priority=0)
+        self.swing_tasks = [SwingFootTask(robot, c.frame, stiffness=swing_stiffness, offset=c.offset) for c in self.contacts]
+        self.sole_tasks = [SoleOrientationTask(robot, c.frame, stiffness=400.0) for c in self.contacts]
+        for task in (*self.swing_tasks, *self.sole_tasks):
+            stack.add(task, priority=0)
+        stack.add(JointPostureTask(robot, stiffness=50.0, target=q0), priority=1)
+        stack.add(ContactForceTask(robot), priority=1, weight=1e-5)
+        for contact in self.contacts:
+            stack.add_contact(contact)
+        self.controller = QPController(stack, solver)
+        self.feedback = DcmFeedback(self.omega, dcm_gain)
+        self.weight = robot.mass * 9.81
+        self.plan: DcmPlan | None = None
+        self.trajectories: list[SwingTrajectory | None] = [None, None]
+        self.landing: list[Footstep | None] = [None, None]  # the step a swinging foot lands
+        self._previous: tuple[ContactState, ...] = ()
+        self._data = data
+
+    def _steps(self, footsteps: Any, n_steps: int) -> tuple[Footstep, ...]:
+        T, t_ds, t0 = self.T, self.t_ds, self.start - self.t_ds
+        if footsteps is None:
+            n = max(2, n_steps + n_steps % 2)
+            return plan_footsteps(self.command, n, step_duration=T, double_support=t_ds, limits=self.limits,
+                                  start_left=self.start_soles[0], start_right=self.start_soles[1], first=Side.LEFT, t0=t0)
+        rows = [(s.side, s.x, s.y, s.yaw) if isinstance(s, Footstep) else (Side(s[0]) if isinstance(s[0], str) else s[0],
+                                                                              *map(float, s[1:4])) for s in footsteps]
+        if len(rows) % 2:  # end on a whole cycle: the other foot steps where it is
+            last = next((r for r in reversed(rows) if r[0] is not rows[-1][0]), None)
+            side = rows[-1][0].other
+            pose = last[1:] if last is not None else tuple(self.start_soles[0 if side is Side.LEFT else 1])
+            rows.append((side, *pose))
+        return tuple(Footstep(side, x, y, yaw, t0 + k * T + t_ds, t0 + (k + 1) * T)
+                     for k, (side, x, y, yaw) in enumerate(rows))
+
+    def _plan(self, com: np.ndarray) -> DcmPlan:
+        initial, cops = dcm_steps(self.steps, self.start_soles[0], self.start_soles[1])
+        cops = np.vstack([com[:2], cops])
+        durations = [self.start - self.t_ds, *([self.T] * len(self.steps)), REST_S]
+        return DcmPlan.plan(cops, durations, com_height=self.com_height, double_support=self.t_ds - self.ramp_time,
+                            initial_com=com[:2], t0=0.0)
+
+    def _point(self, i: int) -> np.ndarray:
+        placement = self._data.oMf[self.contacts[i].frame_id]
+        return placement.translation + placement.rotation @ self.contacts[i].offset
+
+    def _sole_yaw(self, i: int) -> float:
+        R = self._data.oMf[self.contacts[i].frame_id].rotation
+        return math.atan2(R[1, 0], R[0, 0])
+
+    def support(self, active: Any) -> SupportPolygon | None:
+        """The soles in contact (``active`` per foot), shrunk by :data:`COP_MARGIN_M`; ``None`` if none."""
+        polygons = [SupportPolygon.rectangle(self._point(i)[:2], self._sole_yaw(i), c.half_length - COP_MARGIN_M,
+                                             c.half_width - COP_MARGIN_M)
+                    for i, c in enumerate(self.contacts) if active[i]]
+        return SupportPolygon.union(*polygons) if polygons else None
+
+    def step(self, q: np.ndarray, v: np.ndarray, t: float, normal_force: Any, height: Any,
+             vertical_velocity: Any) -> BipedStep:
+        """One control step at Pinocchio's ``(q, v)`` and time ``t`` [s] with each sole's measurements.
+
+        Args:
+            normal_force: Each sole's measured normal force ``(2,)`` [N].
+            height: Each sole centre's height above the ground ``(2,)`` [m].
+            vertical_velocity: Its vertical velocity ``(2,)`` [m/s].
+        """
+        model, data = self.robot.pin_model, self._data
+        pin.forwardKinematics(model, data, q, v)
+        pin.updateFramePlacements(model, data)
+        com = pin.centerOfMass(model, data, q, v)
+        com_velocity = data.vcom[0].copy()
+        if self.plan is None:
+            self.plan = self._plan(com)
+        events = self.detector.update(t, normal_force, height, vertical_velocity)
+        forces = self.controller.forces
+        points = np.array([self._point(i) for i in range(2)])
+        targets = np.full((2, 3), np.nan)
+        for i, (contact, task, sole) in enumerate(zip(self.contacts, self.swing_tasks, self.sole_tasks, strict=True)):
+            state = events.state[i]
+            before = self._previous[i] if self._previous else ContactState.STANCE
+            if state is ContactState.STANCE:
+                task.idle()
+                sole.idle()
+                if not contact.active:
+                    contact.activate()
+                if events.force_scale[i] >= 1.0:
+                    contact.set_max_normal_force(None)
+                    contact.set_force_scale(1.0)
+                else:
+                    contact.set_max_normal_force(self.weight)
+                    contact.set_force_scale(float(events.force_scale[i]))
+                continue
+            if state is ContactState.LIFTING:
+                if before is not ContactState.LIFTING:
+                    carried = float(forces[contact.name][2]) if contact.name in forces else self.weight
+                    contact.set_max_normal_force(max(carried, 1.0))
+                contact.set_force_scale(float(events.force_scale[i]))
+                continue
+            if contact.active:  # lifted: contact off, the swing planned to this foot's next step
+                contact.deactivate()
+                contact.set_max_normal_force(None)
+                contact.set_force_scale(1.0)
+                side = Side.LEFT if i == 0 else Side.RIGHT
+                step = next((s for s in self.steps if s.side is side and s.t_touchdown > t), None)
+                self.landing[i] = step
+                if step is not None:
+                    goal = np.array([step.x, step.y, self.ground[i]])
+                    self.trajectories[i] = SwingTrajectory.plan(points[i], goal, t, max(step.t_touchdown - t, 0.05),
+                                                                self.apex)
+                    sole.target = pin.utils.rpyToMatrix(0.0, 0.0, step.yaw)
+            trajectory = self.trajectories[i]
+            if trajectory is None:
+                continue
+            if state is ContactState.DESCENDING or t > trajectory.t_touchdown:
+                p = trajectory.touchdown.copy()
+                p[2] -= DESCENT_MPS * max(t - trajectory.t_touchdown, 0.0)
+                task.set_target(p, [0.0, 0.0, -DESCENT_MPS])
+            else:
+                task.follow(trajectory)
+            desired = task.desired(t)
+            if desired is not None:
+                targets[i] = desired[0]
+        self._previous = events.state
+        ref = self.plan(t)
+        dcm = com[:2] + com_velocity[:2] / self.omega
+        cop_cmd = self.feedback(dcm, ref.dcm, ref.dcm_velocity, self.support(events.active))
+        acceleration = np.append(self.omega**2 * (com[:2] - cop_cmd), 0.0)
+        com_target = np.array([*ref.com, self.com_height])
+        self.com_task.set_target(com_target, np.append(ref.com_velocity, 0.0), acceleration)
+        yaws = [self._sole_yaw(i) for i in range(2) if events.active[i]] or [self._sole_yaw(0), self._sole_yaw(1)]
+        yaw = math.atan2(sum(math.sin(y) for y in yaws), sum(math.cos(y) for y in yaws))
+        self.orientation_task.target = pin.utils.rpyToMatrix(0.0, 0.0, yaw)
+        result = self.controller.step(q, v, t)
+        return BipedStep(result, events, com_target, np.append(ref.com_velocity, 0.0), yaw, targets, points,
+                         dcm, ref.dcm, ref.cop, cop_cmd)

@@ -1,0 +1,75 @@
+r"""A swinging sole's orientation held on SO(3) (:mod:`wbc.contact_qp`), idle while the foot stands.
+
+:math:`\dot\omega_{ref} = K \log(R_d R^\top) - D\omega` on the foot link's
+angular rows (world axes), as :class:`~wbc.tasks.BaseOrientationTask` on the
+base: with :class:`~wbc.tasks.SwingFootTask` on the sole's centre it makes
+the 6-D swing of a sole (flat, at its step's yaw). With no target (a foot in
+stance, its sole contact holding it) the rows are zero.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+
+from wbc._validation import rotation_matrix, scalar
+from wbc.exceptions import FrameNotFound
+from wbc.objective import Residual
+from wbc.tasks.task import Task
+
+if TYPE_CHECKING:
+    from wbc.floating_state import FloatingState
+    from wbc.robot import Robot
+
+__all__ = ["SoleOrientationTask"]
+
+
+class SoleOrientationTask(Task):
+    """A foot link's orientation toward ``target`` (a rotation, link to world), or idle when ``target`` is ``None``.
+
+    Args:
+        robot: The floating-base robot.
+        frame: The foot link.
+        stiffness: :math:`K` [1/s²]; damping: :math:`D` [1/s], default :math:`2\\sqrt K`.
+        target: The target rotation; default ``None`` (idle).
+
+    Raises:
+        FrameNotFound: The model has no such frame.
+    """
+
+    def __init__(self, robot: Robot, frame: str, stiffness: float = 400.0, damping: float | None = None,
+                 target: Any = None) -> None:
+        super().__init__()
+        model = robot.pin_model
+        if not isinstance(frame, str) or not model.existFrame(frame):
+            raise FrameNotFound(str(frame), [f.name for f in model.frames])
+        self.frame_name = frame
+        self.frame_id = model.getFrameId(frame)
+        self.stiffness = scalar("stiffness", stiffness, minimum=0.0)
+        self.damping = 2.0 * math.sqrt(self.stiffness) if damping is None else scalar("damping", damping, minimum=0.0)
+        self.target: np.ndarray | None = None if target is None else rotation_matrix("target", target)
+
+    def idle(self) -> None:
+        """No target: the rows are zero."""
+        self.target = None
+
+    @property
+    def active(self) -> bool:
+        """Whether the task has a target."""
+        return self.target is not None
+
+    def compute_residual(self, state: FloatingState, t: float) -> Residual:
+        """The task's rows on the contact QP's variables at ``state`` (zero when idle)."""
+        if self.target is None:
+            return Residual(np.zeros((3, state.nx)), np.zeros(3))
+        R = state.placement(self.frame_id).rotation
+        J = state.frame_jacobian(self.frame_id)[3:]
+        omega = J @ state.v
+        b = self.stiffness * pin.log3(self.target @ R.T) - self.damping * omega - state.frame_drift(self.frame_id)[3:]
+        return Residual(state.pad(J), b)
+
+    def __repr__(self) -> str:
+        return f"SoleOrientationTask({self.frame_name!r}, weight={self.weight:g}, priority={self.priority})"
