@@ -21,7 +21,8 @@ def add_parser(sub: Any) -> None:
         description="Walk a quadruped with the one whole-body contact QP: a gait schedule, contact events from "
         "MuJoCo's measured foot forces, Raibert footholds, swing-foot tasks and force ramps at lift-off.",
     )
-    p.add_argument("--robot", default="go2", choices=["go2"], help="the robot (default: go2)")
+    p.add_argument("--robot", default="go2", choices=["go2", "g1"],
+                   help="the robot (default: go2); the g1 walks on a DCM plan over footsteps (--gait walk)")
     p.add_argument("--gait", default="trot",
                    help=f"one of {', '.join(GAIT_NAMES)} (default: trot). Measured: the trot and the walk hold; the "
                    "pace and the bound fall at their first swing (two feet on one side or one end cannot hold the "
@@ -37,6 +38,8 @@ def add_parser(sub: Any) -> None:
                    help="direction of the push in the world (default: 0 1 0)")
     p.add_argument("--command", metavar="FILE", default=None,
                    help="CSV rows time, vx, vy, yaw_rate, gait: the command from each row's time on")
+    p.add_argument("--footsteps", metavar="FILE", default=None,
+                   help="the G1 only: CSV side,x,y,yaw of the soles to step on (the starting stance's frame)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
     p.add_argument("--log", metavar="FILE.npz", help="write the run's per-step log (numpy .npz)")
     p.add_argument("--video", metavar="FILE.mp4", help="render the run offscreen to a video")
@@ -87,11 +90,39 @@ def cmd_walk(args: argparse.Namespace) -> int:
         reason = outside(row[1], row[2], row[3])
         if reason:
             return _fail(f"--command: the row at {row[0]:g} s {reason}")
+    if args.robot == "g1":
+        return _walk_biped(args, direction)
+    if args.footsteps is not None:
+        return _fail("--footsteps is for the biped: give --robot g1")
     scenario = Scenario(robot=args.robot, gait=args.gait, speed=(args.speed[0], args.speed[1]), yaw_rate=args.yaw_rate,
                         duration=args.duration, push_force=args.push_force, push_start=args.push_start,
                         push_duration=args.push_duration, push_direction=tuple(float(x) for x in direction),
                         commands=commands)
     figures, _ = run(scenario, log=args.log, figure=args.figure, video=args.video)
+    if args.json:
+        print(json.dumps(json_safe(figures), allow_nan=False))
+        return 0
+    for key, value in figures.items():
+        print(f"  {key:26s} {value}")
+    return 0
+
+
+def _walk_biped(args: argparse.Namespace, direction: Any) -> int:
+    """``wbc walk --robot g1``: the biped walker (:mod:`wbc.apps.biped_walk`)."""
+    from wbc.apps.biped_walk import BipedScenario, run
+
+    if args.gait != "walk":
+        return _fail(f"--gait for the g1 must be walk (a biped walk; --speed 0 0 steps in place), got {args.gait!r}")
+    if args.command is not None or args.yaw_rate != 0.0:
+        return _fail("--command and --yaw-rate are the Go2's: the g1 walks on --speed or --footsteps")
+    speed = (args.speed[0], args.speed[1])
+    scenario = BipedScenario(speed=speed, duration=args.duration, footsteps=args.footsteps,
+                             push_force=args.push_force, push_start=args.push_start,
+                             push_duration=args.push_duration, push_direction=tuple(float(x) for x in direction))
+    try:
+        figures, _, _ = run(scenario, log=args.log, figure=args.figure, video=args.video)
+    except (WbcError, OSError) as error:
+        return _fail(str(error))
     if args.json:
         print(json.dumps(json_safe(figures), allow_nan=False))
         return 0

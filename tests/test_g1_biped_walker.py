@@ -1,0 +1,95 @@
+"""The biped walker's logic on synthetic measurements (no simulator): schedule, ramps, swings, DCM feedback."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import wbc
+from wbc.biped_walker import BipedWalker
+from wbc.locomotion import ContactState, Side
+from wbc.robots.legged import stance
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return wbc.g1()
+
+
+def test_footsteps_match_the_schedule(robot):
+    walker = BipedWalker(robot, (0.3, 0.0, 0.0), n_steps=5)
+    assert len(walker.steps) == 6  # made even: the gait ends on a whole cycle
+    assert [s.side for s in walker.steps[:2]] == [Side.LEFT, Side.RIGHT]
+    for step in walker.steps:
+        i = 0 if step.side is Side.LEFT else 1
+        assert walker.schedule.next_liftoff(step.t_liftoff - 1e-3)[i] == pytest.approx(step.t_liftoff)
+        assert walker.schedule.next_touchdown(step.t_liftoff + 1e-3)[i] == pytest.approx(step.t_touchdown)
+    assert walker.steps[0].t_liftoff == pytest.approx(walker.start)
+    lengths = np.diff([s.x for s in walker.steps])
+    assert np.allclose(lengths[1:], 0.3 * walker.T)  # each step advances the walking frame by v T
+    assert walker.schedule.stance(walker.steps[-1].t_touchdown + 5.0).all()  # standing after the last step
+
+
+def test_an_odd_footstep_list_ends_on_a_step_in_place(robot):
+    walker = BipedWalker(robot, footsteps=[("left", 0.15, 0.12, 0.0), ("right", 0.3, -0.12, 0.0), ("left", 0.45, 0.12, 0.0)])
+    assert len(walker.steps) == 4
+    assert walker.steps[-1].side is Side.RIGHT and walker.steps[-1].x == pytest.approx(0.3)
+
+
+def test_a_sole_is_ramped_off_swung_flat_to_its_step_and_added_back_at_the_measured_touchdown(robot):
+    walker = BipedWalker(robot, (0.2, 0.0, 0.1), n_steps=4, ramp_time=0.04)
+    q, v = stance(robot), np.zeros(robot.nv)
+    dt, t = 0.01, 0.0
+    loaded, ground = np.full(2, 160.0), np.zeros(2)
+    scales, states = [], []
+    while t < walker.start - 1e-9:
+        out = walker.step(q, v, t, loaded, ground, np.zeros(2))
+        scales.append(walker.contacts[0].normal_force_bound)
+        states.append(out.events.state[0])
+        t = round(t + dt, 6)
+    assert ContactState.LIFTING in states
+    ramp = [s for s, st in zip(scales, states, strict=True) if st is ContactState.LIFTING]
+    assert all(a >= b for a, b in zip(ramp, ramp[1:], strict=False)) and ramp[-1] < ramp[0]
+    assert out.result.forces and np.isfinite(out.result.tau).all()
+    # the left foot measured in the air: it swings
+    air, height = np.array([0.0, 160.0]), np.array([0.03, 0.0])
+    out = walker.step(q, v, t, air, height, np.zeros(2))
+    assert out.events.state[0] is ContactState.SWING and not walker.contacts[0].active
+    step = walker.steps[0]
+    trajectory = walker.trajectories[0]
+    assert trajectory.touchdown[:2] == pytest.approx([step.x, step.y])
+    assert trajectory.t_touchdown == pytest.approx(step.t_touchdown)
+    assert walker.swing_tasks[0].active and walker.sole_tasks[0].active
+    R = walker.sole_tasks[0].target
+    assert math.atan2(R[1, 0], R[0, 0]) == pytest.approx(step.yaw) and R[2, 2] == pytest.approx(1.0)
+    assert not walker.swing_tasks[1].active  # the stance foot has no swing rows
+    # an early touchdown, measured (force on the sole) after the minimum swing share: contact back, ramping up
+    walker.step(q, v, step.t_touchdown - 0.11, air, height, np.zeros(2))
+    out = walker.step(q, v, step.t_touchdown - 0.1, np.array([120.0, 160.0]), np.zeros(2), np.zeros(2))
+    assert out.events.state[0] is ContactState.STANCE and walker.contacts[0].active
+    assert 0.0 < walker.contacts[0].force_scale < 1.0
+    assert out.events.early_touchdowns[0] == 1
+    assert not walker.swing_tasks[0].active and not walker.sole_tasks[0].active
+
+
+def test_dcm_feedback_sets_the_lip_acceleration_with_the_cop_in_the_soles(robot):
+    walker = BipedWalker(robot, (0.0, 0.0, 0.0), n_steps=2)
+    q, v = stance(robot), np.zeros(robot.nv)
+    walker.step(q, v, 0.0, np.full(2, 160.0), np.zeros(2), np.zeros(2))  # plans from the measured CoM
+    v = v.copy()
+    v[0] = 0.1  # the base (and CoM) moving forward: the DCM ahead of its plan
+    out = walker.step(q, v, 0.01, np.full(2, 160.0), np.zeros(2), np.zeros(2))
+    error = out.dcm - out.dcm_ref
+    assert error[0] > 0.01
+    com = walker.controller.last_state.com if walker.controller.last_state is not None else None
+    ref = walker.plan(0.01)
+    expected = out.dcm_ref - ref.dcm_velocity / walker.omega + (1.0 + walker.dcm_gain / walker.omega) * error
+    support = walker.support([True, True])
+    assert out.cop_cmd == pytest.approx(support.closest_point(expected), abs=1e-9)
+    assert support.signed_distance(out.cop_cmd) <= 1e-9
+    a = walker.com_task.target_acceleration
+    c = com if com is not None else out.com_target
+    assert a[:2] == pytest.approx(walker.omega**2 * (c[:2] - out.cop_cmd), abs=1e-6)
+    assert a[0] < 0.0 and a[2] == 0.0  # braking
