@@ -23,8 +23,8 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument("--robot", default="go2", choices=["go2", "g1"],
                    help="the robot (default: go2); the g1 walks on a DCM plan over footsteps (--gait walk)")
-    p.add_argument("--gait", default="trot",
-                   help=f"one of {', '.join(GAIT_NAMES)} (default: trot). Measured: the trot and the walk hold; the "
+    p.add_argument("--gait", default=None,
+                   help=f"one of {', '.join(GAIT_NAMES)} (default: trot; the g1's: walk). Measured: the trot and the walk hold; the "
                    "pace and the bound fall at their first swing (two feet on one side or one end cannot hold the "
                    "trunk without a sway or pitch plan, which this layer does not make)")
     p.add_argument("--speed", type=finite, nargs=2, default=[0.0, 0.0], metavar=("VX", "VY"),
@@ -59,6 +59,8 @@ def cmd_walk(args: argparse.Namespace) -> int:
     from wbc.apps.checks import check_output
     from wbc.apps.walk import MAX_VX, MAX_VY, MAX_YAW_RATE, Scenario, read_commands, run
 
+    if args.gait is None:
+        args.gait = "walk" if args.robot == "g1" else "trot"
     if args.gait not in GAIT_NAMES:
         return _fail(f"--gait must be one of {', '.join(GAIT_NAMES)}, got {args.gait!r}")
 

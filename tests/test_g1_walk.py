@@ -1,0 +1,49 @@
+"""``wbc walk --robot g1``: bad input refused in one line, and the G1 walking in MuJoCo (slow)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from wbc.apps.biped_walk import BipedScenario, run
+from wbc.apps.cli import main
+
+#: The Go2's ``wbc walk --json`` keys (tests/test_walk_cli.py).
+KEYS = {
+    "robot", "gait", "fell", "distance_m", "mean_speed_mps", "speed_err_rms_mps", "yaw_rate_err_rms",
+    "max_stance_slip_m", "min_normal_force_n", "max_friction_ratio", "max_abs_tau_nm", "tau_limit_nm",
+    "joint_limit_violation_rad", "swing_err_rms_m", "early_touchdowns", "late_touchdowns", "qp_failures",
+    "step_us_p50", "step_us_p99",
+}
+
+
+@pytest.mark.parametrize(("argv", "needle"), [
+    (["--gait", "trot"], "--gait"),
+    (["--yaw-rate", "0.3"], "--yaw-rate"),
+    (["--footsteps", "/nonexistent/steps.csv"], "steps.csv"),
+])
+def test_bad_g1_input_is_refused_in_one_line(capsys, argv, needle):
+    assert main(["walk", "--robot", "g1", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and needle in err, err
+
+
+def test_footsteps_are_the_bipeds(capsys):
+    assert main(["walk", "--footsteps", "steps.csv"]) == 2
+    assert "--robot g1" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_the_g1_walks_at_three_tenths_of_a_metre_per_second(tmp_path):
+    figures, _, _ = run(BipedScenario(speed=(0.3, 0.0), duration=5.0), figure=str(tmp_path / "walk.png"))
+    assert KEYS | {"steps_taken", "max_cop_outside_m"} <= set(figures)
+    assert figures["fell"] is False
+    assert abs(figures["mean_speed_mps"][0] - 0.3) <= 0.05, figures
+    assert abs(figures["mean_speed_mps"][1]) <= 0.05, figures
+    assert figures["steps_taken"] >= 6
+    assert figures["max_cop_outside_m"] <= 0.005
+    assert figures["max_stance_slip_m"] < 0.01
+    assert figures["qp_failures"] == 0
+    assert (tmp_path / "walk.png").stat().st_size > 10_000
+    json.dumps(figures)
