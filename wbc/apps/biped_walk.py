@@ -96,7 +96,8 @@ class BipedLog(Hook):
 
 def make_walker(robot: Robot, scenario: BipedScenario) -> BipedWalker:
     """The walker of ``scenario``: footsteps from its CSV (in the starting stance's frame) or its command."""
-    n_steps = max(2, int((scenario.duration - START_S) / STEP_S))
+    # steps beyond the run's end: it ends walking (a plan that stopped inside the run would slow the mean speed)
+    n_steps = max(2, math.ceil((scenario.duration - START_S) / STEP_S) + 2)
     walker = BipedWalker(robot, (scenario.speed[0], scenario.speed[1], scenario.yaw_rate), n_steps=n_steps,
                          step_duration=STEP_S, double_support=DOUBLE_SUPPORT_S, start=START_S)
     if scenario.footsteps is None:
@@ -185,7 +186,8 @@ def write_biped_figure(walker: BipedWalker, log: WalkLog, biped: BipedLog, summa
         total = np.nansum(np.where(np.isfinite(cop), cop * fz[:, :, None], 0.0), axis=1) / np.sum(
             np.where(np.isfinite(cop[:, :, 0]), fz, 0.0), axis=1)[:, None]
     fig = plt.figure(figsize=(12, 9))
-    top = fig.add_subplot(2, 1, 1)
+    grid = fig.add_gridspec(3, 1, height_ratios=[1.4, 1, 1])
+    top = fig.add_subplot(grid[0])
     contacts = walker.contacts
     for i, c in enumerate(contacts):
         for s in [walker.start_soles[i], *[np.array([s.x, s.y, s.yaw]) for s in walker.steps if s.side.value == ("left", "right")[i]]]:
@@ -198,15 +200,16 @@ def write_biped_figure(walker: BipedWalker, log: WalkLog, biped: BipedLog, summa
     top.plot(dcm[:, 0], dcm[:, 1], color="tab:green", lw=0.8, label="DCM (measured)")
     top.plot(cop_ref[:, 0], cop_ref[:, 1], ":", color="tab:purple", lw=1.0, label="CoP plan")
     top.plot(total[:, 0], total[:, 1], ".", color="tab:orange", ms=1.0, label="CoP (MuJoCo)")
-    top.set_aspect("equal")
+    if np.ptp(com[:, 0]) < 2.0:  # a long walk is drawn with its own y scale (else it is a thin strip)
+        top.set_aspect("equal")
     top.set_xlabel("x [m]")
     top.set_ylabel("y [m]")
     top.legend(loc="upper left", fontsize=8, ncol=5)
     top.set_title(f"G1 walk from above (soles: left blue, right red): fell {summary['fell']}, "
                   f"mean speed {summary['mean_speed_mps'][0]:.3f} m/s, {summary['steps_taken']} steps, "
                   f"CoP outside the stance sole at most {1000 * summary['max_cop_outside_m']:.1f} mm")
-    for row, axis in ((3, 0), (4, 1)):
-        ax = fig.add_subplot(4, 1, row)
+    for row, axis in ((1, 0), (2, 1)):
+        ax = fig.add_subplot(grid[row])
         name = "xy"[axis]
         ax.plot(t, dcm_ref[:, axis], "--", color="tab:green", lw=1.0, label=f"DCM {name} plan")
         ax.plot(t, dcm[:, axis], color="tab:green", lw=0.8, label=f"DCM {name}")
