@@ -116,3 +116,22 @@ def test_errors(make, message):
     with pytest.raises(TaskDefinitionError) as excinfo:
         make()
     assert message in str(excinfo.value)
+
+
+def test_the_latest_events_are_the_last_update_s_without_advancing():
+    """`latest` reads the last update's events (a summary's counts), and reading it changes nothing."""
+    schedule = GaitSchedule(Gait.trot(period=0.5), start=0.0)
+    ts = 0.3 + DT * np.arange(300)
+    detector = ContactEventDetector(schedule, ts[0], ramp_time=RAMP, force_threshold=30.0)
+    force, height, velocity = recording(schedule, ts)
+    last = None
+    for t, f, h, v in zip(ts, force, height, velocity, strict=True):
+        last = detector.update(t, f, h, v)
+    for _ in range(3):
+        latest = detector.latest
+        assert latest.t == last.t
+        assert latest.state == last.state
+        assert np.array_equal(latest.force_scale, last.force_scale)
+        assert np.array_equal(latest.early_touchdowns, last.early_touchdowns)
+        assert np.array_equal(latest.late_touchdowns, last.late_touchdowns)
+        assert latest.touchdown_times == last.touchdown_times

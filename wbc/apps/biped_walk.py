@@ -161,7 +161,7 @@ def summarise_biped(robot: Robot, walker: BipedWalker, log: WalkLog, biped: Bipe
     single[:, 0], single[:, 1] = stance[:, 0] & swing[:, 1], stance[:, 1] & swing[:, 0]
     outside = np.array(biped.outside)
     worst = np.where(single, outside, np.nan)
-    summary["steps_taken"] = int(sum(len(ts) for ts in walker.detector._events().touchdown_times))
+    summary["steps_taken"] = int(sum(len(ts) for ts in walker.detector.latest.touchdown_times))
     summary["max_cop_outside_m"] = float(np.nanmax(worst)) if np.isfinite(worst).any() else 0.0
     err = np.array(biped.dcm) - np.array(biped.dcm_ref)
     summary["dcm_err_rms_m"] = float(np.sqrt(np.mean(np.sum(err**2, axis=1))))

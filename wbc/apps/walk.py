@@ -294,7 +294,7 @@ def summarise(robot: Robot, walker: Walker, log: WalkLog) -> dict[str, Any]:
     worst = np.unravel_index(int(np.argmax(np.abs(tau) / robot.tau_max)), tau.shape)
     violation = np.maximum(joints - robot.q_upper, robot.q_lower - joints)
     us = np.array(log.step_us)
-    events = walker.detector.update(float(t[-1]), np.zeros(4), np.ones(4), np.zeros(4)) if t.size else None
+    events = walker.detector.latest if t.size else None
     return {
         "robot": robot.name,
         "gait": walker.schedule.gait(float(t[-1])).name if t.size else "",

@@ -189,6 +189,11 @@ class ContactEventDetector:
             self._state[i] = state
         return self._events()
 
+    @property
+    def latest(self) -> ContactEvents:
+        """The events of the last :meth:`update` (its counts and measured times so far), without advancing."""
+        return self._events()
+
     def _events(self) -> ContactEvents:
         active = np.array([s in (ContactState.STANCE, ContactState.LIFTING) for s in self._state])
         return ContactEvents(
