@@ -5,7 +5,8 @@
 * A ramp of the scale from 1 to 0 in N steps never changes the foot's
   force by more than ``f_max / N`` per step, and ends at zero.
 * While the scale is below 1 the minimum normal force is 0.
-* The compiled step hands a step with a finite bound to the numpy path.
+* The compiled step keeps a step with a finite bound (the kernel reads it into the normal-force row) and
+  gives the numpy path's torque and forces.
 """
 
 from __future__ import annotations
@@ -102,16 +103,24 @@ def test_bad_bounds_are_refused():
         contact.set_force_scale(-0.1)
 
 
-def test_the_compiled_step_hands_a_bounded_step_to_the_numpy_path():
+def test_the_compiled_step_keeps_a_bounded_step_and_agrees_with_the_numpy_path():
     robot, controller, q, v = standing(compiled=True)
+    _, reference, _, _ = standing(compiled=False)
     compiled = controller.compiled
     assert compiled is not None
-    controller.step(q, v, 0.0)  # the first step anchors the contacts
+    for c in (controller, reference):
+        c.step(q, v, 0.0)  # the first step sets the CoM's target
     assert compiled.prepare()
-    controller.contact("FL_foot").set_max_normal_force(10.0)
-    assert not compiled.prepare()
-    result = controller.step(q, v, 0.001)
-    assert not result.path.startswith("compiled")
-    assert result.forces["FL_foot"][2] <= 10.0 + TOL
-    controller.contact("FL_foot").set_max_normal_force(None)
-    assert compiled.prepare()
+    for bound, scale in ((10.0, 1.0), (30.0, 0.5), (30.0, 0.0), (None, 1.0)):
+        for c in (controller, reference):
+            c.contact("FL_foot").set_max_normal_force(bound)
+            c.contact("FL_foot").set_force_scale(scale)
+        assert compiled.prepare()
+        result = controller.step(q, v, 0.001)
+        twin = reference.step(q, v, 0.001)
+        assert result.path.startswith("compiled")
+        limit = (bound or 1e10) * scale
+        assert result.forces["FL_foot"][2] <= limit + TOL
+        np.testing.assert_allclose(result.tau, twin.tau, rtol=0, atol=1e-4 * max(1.0, np.abs(twin.tau).max()))
+        for name, f in twin.forces.items():
+            np.testing.assert_allclose(result.forces[name], f, rtol=0, atol=1e-4 * max(1.0, np.abs(f).max()))

@@ -40,9 +40,18 @@ from wbc.kernels.contact_layout import (
     COM_PARAMS,
     CONTACT_FIXED,
     CONTACT_FORCE,
+    CONTACT_UPPER,
+    BIG,
     FORCE_PARAMS,
+    FRAME_ACCELERATION,
+    FRAME_DAMPING,
+    FRAME_OFFSET,
+    FRAME_ON,
     FRAME_PARAMS,
     FRAME_POSITION,
+    FRAME_STIFFNESS,
+    FRAME_TARGET,
+    FRAME_VELOCITY,
     INVALID,
     M_RELAXED,
     M_ROWS_USED,
@@ -63,6 +72,7 @@ from wbc.tasks.com_task import CoMTask
 from wbc.tasks.contact_force_task import ContactForceTask
 from wbc.tasks.frame_position_task import FramePositionTask
 from wbc.tasks.joint_posture_task import JointPostureTask
+from wbc.tasks.swing_foot_task import SwingFootTask
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -79,7 +89,8 @@ _ANNOUNCED = False
 CONTACT_COMPILE_S = 60
 
 _KINDS = {CoMTask: COM, BaseOrientationTask: ORIENTATION, JointPostureTask: POSTURE,
-          FramePositionTask: FRAME_POSITION, ContactForceTask: CONTACT_FORCE, AngularMomentumTask: MOMENTUM}
+          FramePositionTask: FRAME_POSITION, ContactForceTask: CONTACT_FORCE, AngularMomentumTask: MOMENTUM,
+          SwingFootTask: FRAME_POSITION}  # a swing foot: a frame's point with feed-forward terms
 
 
 def _kind(task: Task) -> int:
@@ -206,6 +217,9 @@ class CompiledContactQP(memory.Pinned):
             levels_i.append((r0, row))
         #: Each task's revision when its numbers were last written (-1: not yet).
         self.revisions = [-1] * len(self.task_params)
+        #: The swing tasks, with their numbers' offset: a trajectory's target is read at each step's time.
+        self.swings = [(task, p) for task, kind, p in self.task_params if type(task) is SwingFootTask]
+        self.unanchored: tuple[int, ...] = ()
         contacts_i = []
         self.contact_params: list[tuple[Contact, int, int]] = []
         col, ineq = nv, 0
@@ -302,11 +316,21 @@ class CompiledContactQP(memory.Pinned):
                 params[p + 2] = task.damping
                 params[p + 3 : p + 12] = np.asarray(task.target).ravel()
             elif kind == FRAME_POSITION:
-                if task.target is None:
-                    return False
-                params[p + 1 : p + 4] = task.stiffness
-                params[p + 4 : p + 7] = task.damping
-                params[p + 7 : p + 10] = task.target
+                params[p + FRAME_STIFFNESS : p + FRAME_STIFFNESS + 3] = task.stiffness
+                params[p + FRAME_DAMPING : p + FRAME_DAMPING + 3] = task.damping
+                if type(task) is SwingFootTask:
+                    params[p + FRAME_OFFSET : p + FRAME_OFFSET + 3] = task.offset
+                    params[p + FRAME_ON] = 1.0 if task.active else 0.0
+                    if task.target is not None:  # (a trajectory's target is read at each step's time: __call__)
+                        position, velocity, acceleration = task.target
+                        params[p + FRAME_TARGET : p + FRAME_TARGET + 3] = position
+                        params[p + FRAME_VELOCITY : p + FRAME_VELOCITY + 3] = velocity
+                        params[p + FRAME_ACCELERATION : p + FRAME_ACCELERATION + 3] = acceleration
+                else:
+                    if task.target is None:
+                        return False
+                    params[p + FRAME_TARGET : p + FRAME_TARGET + 3] = task.target
+                    params[p + FRAME_ON] = 1.0  # no feed-forward, offset zero (the layout's zeros)
             elif kind in (POSTURE, WHOLE_POSTURE):
                 rows = self.na if kind == POSTURE else self.nv
                 params[p + 1 : p + 1 + rows] = task.stiffness
@@ -318,24 +342,48 @@ class CompiledContactQP(memory.Pinned):
             revisions[i] = revision
         if tasks_only:
             return True
-        for contact, p, n_rows in self.contact_params:
-            if contact.anchor is None or contact.normal_force_bound is not None:
-                return False  # (a normal-force bound, a ramp: the kernel has no upper bound, the numpy path runs)
-            params[p] = contact.kp
-            params[p + 1] = contact.kd
-            params[p + 2 : p + 5] = contact.offset
-            params[p + 5 : p + 8] = contact.anchor[0]
-            params[p + 8 : p + 17] = np.asarray(contact.anchor[1]).ravel()
-            C, lower = contact.inequalities()
-            rows = p + CONTACT_FIXED
-            params[rows : rows + n_rows * contact.size] = C.ravel()
-            params[rows + n_rows * contact.size : rows + n_rows * contact.size + n_rows] = lower
+        unanchored = []
+        for k, (contact, p, n_rows) in enumerate(self.contact_params):
+            if contact.anchor is None:  # a contact switched on: it anchors where it is at this step (__call__)
+                unanchored.append(k)
+                continue
+            self._write_contact(contact, p, n_rows)
+        self.unanchored = tuple(unanchored)
         return True
+
+    def _write_contact(self, contact: Contact, p: int, n_rows: int) -> None:
+        """One contact's numbers: gains, offset, anchor, the normal-force row's upper bound, the inequality rows."""
+        params = self.params
+        params[p] = contact.kp
+        params[p + 1] = contact.kd
+        params[p + 2 : p + 5] = contact.offset
+        params[p + 5 : p + 8] = contact.anchor[0]
+        params[p + 8 : p + 17] = np.asarray(contact.anchor[1]).ravel()
+        bound = contact.normal_force_bound
+        params[p + CONTACT_UPPER] = BIG if bound is None else bound
+        C, lower = contact.inequalities()
+        rows = p + CONTACT_FIXED
+        params[rows : rows + n_rows * contact.size] = C.ravel()
+        params[rows + n_rows * contact.size : rows + n_rows * contact.size + n_rows] = lower
+
+    def _anchor(self) -> None:
+        """Anchor the contacts switched on where their point is now (the frames' poses of this step), as
+        :meth:`wbc.contacts.Contact.kinematics` does on the numpy path, and write their numbers."""
+        nv = self.nv
+        for k in self.unanchored:
+            contact, p, n_rows = self.contact_params[k]
+            pose = self.frames[self.frame_ids.index(contact.frame_id), 12 * nv :].reshape(4, 4)
+            R = pose[:3, :3].copy()
+            contact.anchor = (pose[:3, 3] + R @ contact.offset, R)
+            self._write_contact(contact, p, n_rows)
+        self.unanchored = ()
+        self.contact_edits = Contact.edits  # (the anchors' own edits: nothing else to write again)
 
     def prepare(self) -> bool:
         """Lay out and write again after an edit; whether the compiled step can take this step.
 
-        ``False``: a target or an anchor is still unset (the numpy path's first step sets them).
+        ``False``: a target is still unset (the numpy path's first step sets it). A contact switched on is
+        anchored by the step itself (where its point is at that step, as the numpy path anchors it).
         :attr:`layout_changed` says whether the active contacts changed.
         """
         self.layout_changed = False
@@ -362,6 +410,14 @@ class CompiledContactQP(memory.Pinned):
         With ``relaxed`` the kernel runs on the Pinocchio results of the last call (the fallback's rung).
         """
         model, data = self.model, self.data
+        params = self.params
+        for task, p in self.swings:
+            trajectory = task.trajectory
+            if trajectory is not None:  # the target at this step's time (SwingFootTask.desired)
+                position, velocity, acceleration = trajectory(t)
+                params[p + FRAME_TARGET : p + FRAME_TARGET + 3] = position
+                params[p + FRAME_VELOCITY : p + FRAME_VELOCITY + 3] = velocity
+                params[p + FRAME_ACCELERATION : p + FRAME_ACCELERATION + 3] = acceleration
         if not relaxed:
             start = time.perf_counter_ns()
             # One pass for M (its upper triangle), h, the joints' world Jacobians and their time variation
@@ -373,6 +429,8 @@ class CompiledContactQP(memory.Pinned):
             # 1.7-2.0 µs for the Go2's 63 frames and the G1's 79, and one call per frame 0.7 µs each.
             frame_poses(*self._poses, self.frames, self.nv)
             self.q_in, self.v_in = kernel_state(q, v)
+            if self.unanchored:
+                self._anchor()
             self.dynamics_us = (time.perf_counter_ns() - start) * 1e-3
         Jcom, M_raw, h, Jw, dJw = self._views
         self.mode[M_RELAXED] = 1 if relaxed else 0

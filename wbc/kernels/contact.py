@@ -40,7 +40,14 @@ from wbc.kernels.contact_layout import (
     COM,
     COM_INTEGRATOR,
     DYNAMICS_TOLERANCE,
+    FRAME_ACCELERATION,
+    FRAME_DAMPING,
+    FRAME_OFFSET,
+    FRAME_ON,
     FRAME_POSITION,
+    FRAME_STIFFNESS,
+    FRAME_TARGET,
+    FRAME_VELOCITY,
     INVALID,
     M_RELAXED,
     M_ROWS_USED,
@@ -358,31 +365,72 @@ def contact_step(
                 for j in range(nv):
                     Ax[i, j] = Jcom[i, j]
             _rows_on_z(Ax, bx[:3], 0, nv, Z, xp, Az, bz, row)
-        elif kind in (ORIENTATION, FRAME_POSITION):
+        elif kind == FRAME_POSITION:
+            # A point fixed in the frame (offset o, r = R o) toward its target with the feed-forward terms:
+            # J_p = J_v - [r]x J_w, drift a_o + alpha x r + w x (w x r), b = a_d + K (p_d - p) + D (v_d - J_p v) - drift
+            # (a FramePositionTask: o = 0, v_d = a_d = 0). Off (an idle swing foot): zero rows.
+            fr = frames[slot]
+            if params[p + FRAME_ON] == 0.0:
+                for i in range(3):
+                    bx[i] = 0.0
+                    for j in range(nv):
+                        Ax[i, j] = 0.0
+                _rows_on_z(Ax, bx[:3], 0, nv, Z, xp, Az, bz, row)
+                continue
+            J6 = fr[: 6 * nv].reshape(6, nv)
+            pose = fr[12 * nv :].reshape(4, 4)
+            fdrift = fr[6 * nv : 6 * nv + 6]
+            o = p + FRAME_OFFSET
+            for i in range(3):
+                r[i] = pose[i, 0] * params[o] + pose[i, 1] * params[o + 1] + pose[i, 2] * params[o + 2]
+            for i in range(3):
+                w[i] = 0.0
+            for j in range(nv):
+                vj = v[j]
+                for i in range(3):
+                    w[i] += J6[3 + i, j] * vj
+            for j in range(nv):
+                Ax[0, j] = J6[0, j] - (-r[2] * J6[4, j] + r[1] * J6[5, j])
+                Ax[1, j] = J6[1, j] - (r[2] * J6[3, j] - r[0] * J6[5, j])
+                Ax[2, j] = J6[2, j] - (-r[1] * J6[3, j] + r[0] * J6[4, j])
+            for i in range(3):
+                ac[i] = fdrift[i]
+                al[i] = fdrift[3 + i]
+            wr0 = w[1] * r[2] - w[2] * r[1]
+            wr1 = w[2] * r[0] - w[0] * r[2]
+            wr2 = w[0] * r[1] - w[1] * r[0]
+            e3[0] = ac[0] + (al[1] * r[2] - al[2] * r[1]) + (w[1] * wr2 - w[2] * wr1)
+            e3[1] = ac[1] + (al[2] * r[0] - al[0] * r[2]) + (w[2] * wr0 - w[0] * wr2)
+            e3[2] = ac[2] + (al[0] * r[1] - al[1] * r[0]) + (w[0] * wr1 - w[1] * wr0)
+            for i in range(3):
+                Jv = 0.0
+                for j in range(nv):
+                    Jv += Ax[i, j] * v[j]
+                position = pose[i, 3] + r[i]
+                bx[i] = (params[p + FRAME_ACCELERATION + i]
+                         + params[p + FRAME_STIFFNESS + i] * (params[p + FRAME_TARGET + i] - position)
+                         + params[p + FRAME_DAMPING + i] * (params[p + FRAME_VELOCITY + i] - Jv) - e3[i])
+            _rows_on_z(Ax, bx[:3], 0, nv, Z, xp, Az, bz, row)
+        elif kind == ORIENTATION:
             fr = frames[slot]
             J6 = fr[: 6 * nv].reshape(6, nv)
             pose = fr[12 * nv :].reshape(4, 4)
-            o = 3 if kind == ORIENTATION else 0
             for i in range(3):
                 Jv = 0.0
-                dv = fr[6 * nv + o + i]
+                dv = fr[6 * nv + 3 + i]
                 for j in range(nv):
-                    Ax[i, j] = J6[o + i, j]
-                    Jv += J6[o + i, j] * v[j]
-                if kind == FRAME_POSITION:
-                    bx[i] = (params[p + 1 + i] * (params[p + 7 + i] - pose[i, 3]) - params[p + 4 + i] * Jv - dv)
-                else:
-                    bx[i] = -params[p + 2] * Jv - dv
-            if kind == ORIENTATION:
-                for i in range(3):
-                    for j in range(3):
-                        acc = 0.0
-                        for s in range(3):
-                            acc += params[p + 3 + 3 * i + s] * pose[j, s]  # R_d @ R.T
-                        Rerr[i, j] = acc
-                log3(Rerr, e3)
-                for i in range(3):
-                    bx[i] += params[p + 1] * e3[i]
+                    Ax[i, j] = J6[3 + i, j]
+                    Jv += J6[3 + i, j] * v[j]
+                bx[i] = -params[p + 2] * Jv - dv
+            for i in range(3):
+                for j in range(3):
+                    acc = 0.0
+                    for s in range(3):
+                        acc += params[p + 3 + 3 * i + s] * pose[j, s]  # R_d @ R.T
+                    Rerr[i, j] = acc
+            log3(Rerr, e3)
+            for i in range(3):
+                bx[i] += params[p + 1] * e3[i]
             _rows_on_z(Ax, bx[:3], 0, nv, Z, xp, Az, bz, row)
         elif kind == POSTURE:
             for i in range(dim):  # revolute joints: the difference of the coordinates

@@ -13,6 +13,7 @@ from numba import njit
 from wbc.kernels.contact_layout import (
     BIG,
     CONTACT_FIXED,
+    CONTACT_UPPER,
     NULL_RCOND,
     S_GLOBAL,
     S_HORIZON,
@@ -195,7 +196,7 @@ def inequalities_on_z(M: np.ndarray, h: np.ndarray, Jc: np.ndarray, q: np.ndarra
                     Cz[m, s] += a * Z[col + i, s]
             lo = 0.0 if relaxed else params[lows + r]
             lower[m] = lo - acc
-            upper[m] = BIG - acc
+            upper[m] = (params[p + CONTACT_UPPER] if r == 0 else BIG) - acc  # the normal-force row's bound (a ramp)
             m += 1
     return m
 
@@ -232,6 +233,6 @@ def within_on_x(M: np.ndarray, h: np.ndarray, Jc: np.ndarray, q: np.ndarray, v: 
             for i in range(size):
                 acc += params[rows + r * size + i] * x[col + i]
             lo = 0.0 if relaxed else params[lows + r]
-            if not lo <= acc <= BIG:
+            if not lo <= acc <= (params[p + CONTACT_UPPER] if r == 0 else BIG):
                 return False
     return True
