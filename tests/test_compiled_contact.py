@@ -324,3 +324,67 @@ def test_a_bad_state_is_named_by_the_compiled_step_as_by_the_numpy_path(change, 
     assert compiled.compiled.steps == steps, "no step was counted for the bad state"
     assert rel(compiled(q, v, 0.002), reference(q, v, 0.002)) < TOL, "and the next good state runs on"
     assert compiled.last_path == "compiled-kkt"
+
+
+class _TwinWalker:
+    """The walk's driver: the compiled walker drives MuJoCo, its numpy twin (another Walker, ``compiled=False``)
+    steps on the same states and measurements; per step the paths, the torques' difference, and what the step had."""
+
+    def __init__(self, walker, twin, measurements):
+        self.walker, self.twin, self.measurements = walker, twin, measurements
+        self.last = None
+        self.steps: list[dict] = []
+
+    def reset(self):
+        self.walker.controller.reset()
+        self.twin.controller.reset()
+
+    def start(self, q, v):
+        self.walker.controller.start(q, v)
+        self.twin.controller.start(q, v)
+
+    def __call__(self, q, v, t):
+        m = self.measurements
+        self.last = self.walker.step(q, v, t, m.normal, m.height, m.vertical)
+        switched = self.walker.controller.compiled.layout_changed
+        ramping = any(c.active and c.normal_force_bound is not None for c in self.walker.contacts)
+        swinging = any(task.active for task in self.walker.swing_tasks)
+        twin = self.twin.step(q, v, t, m.normal, m.height, m.vertical)
+        self.steps.append({"path": self.walker.controller.last_path, "twin": self.twin.controller.last_path,
+                           "diff": rel(self.last.result.tau, twin.result.tau), "switched": switched,
+                           "ramping": ramping, "swinging": swinging})
+        return self.last.result.tau
+
+
+def test_in_a_short_trot_the_numpy_twin_gives_the_same_torques(monkeypatch):
+    """The walker's stack (swing tasks, ramping contacts, contacts switching) runs compiled, as the numpy path."""
+    import functools
+
+    import wbc.walker
+    from wbc.apps import walk
+    from wbc.apps.runner import Runner
+
+    robot = balance.load("go2")
+    walker = wbc.walker.Walker(robot, walk.GAITS["trot"](), start=walk.GAIT_START_S)
+    assert walker.controller.compiled is not None and walker.controller.compiled_reason == ""
+    monkeypatch.setattr(wbc.walker, "QPController", functools.partial(wbc.QPController, compiled=False))
+    twin = wbc.walker.Walker(robot, walk.GAITS["trot"](), start=walk.GAIT_START_S)
+    assert twin.controller.compiled is None
+    measurements = walk.Measurements(robot, [c.offset for c in walker.contacts])
+    driver = _TwinWalker(walker, twin, measurements)
+    commands = walk.Commands(walker, walk.Scenario(speed=(0.5, 0.0)))
+    twin.set_command(0.5, 0.0, 0.0)
+    runner = Runner(robot, driver, [commands, measurements], sim=balance.LeggedSim(robot))
+    runner.run(runner.steps_for(1.0))  # the stand, then the trot's first 0.5 s: lift-offs, swings, touchdowns
+    steps = driver.steps
+    assert all(s["path"].startswith("compiled-") for s in steps), {s["path"] for s in steps}
+    closed = [s for s in steps if s["path"] == "compiled-kkt"]
+    solved = [s for s in steps if s["path"] != "compiled-kkt"]
+    assert all(s["twin"] == "kkt" for s in closed)
+    assert max(s["diff"] for s in closed) < TOL
+    assert not solved or max(s["diff"] for s in solved) < SOLVER_TOL
+    # Non-vacuous: the run had ramping contacts, swinging feet and switches, each on the compiled path.
+    for key, least in (("ramping", 50), ("swinging", 200), ("switched", 4)):
+        assert sum(s[key] for s in steps) >= least, key
+    assert sum(s["switched"] and s["path"] == "compiled-kkt" for s in steps) >= 1
+    assert walker.controller.qp_failures == twin.controller.qp_failures == 0

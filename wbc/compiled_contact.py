@@ -412,9 +412,8 @@ class CompiledContactQP(memory.Pinned):
         model, data = self.model, self.data
         params = self.params
         for task, p in self.swings:
-            trajectory = task.trajectory
-            if trajectory is not None:  # the target at this step's time (SwingFootTask.desired)
-                position, velocity, acceleration = trajectory(t)
+            if task.trajectory is not None:  # the target at this step's time
+                position, velocity, acceleration = task.desired(t)
                 params[p + FRAME_TARGET : p + FRAME_TARGET + 3] = position
                 params[p + FRAME_VELOCITY : p + FRAME_VELOCITY + 3] = velocity
                 params[p + FRAME_ACCELERATION : p + FRAME_ACCELERATION + 3] = acceleration

@@ -188,35 +188,44 @@ class Walker:
             vertical_velocity: Its vertical velocity ``(n_feet,)`` [m/s].
         """
         model, data = self.robot.pin_model, self._data
-        pin.forwardKinematics(model, data, q, v)
-        pin.updateFramePlacements(model, data)
-        com = pin.centerOfMass(model, data, q, v)
+        # The centre of mass's pass computes the joints' placements too; then only the feet's frames.
+        # (Per-step Python is kept short: the controller's compiled step takes a few hundred µs, and an
+        # attribute set to the value it holds would still count as an edit the compiled step writes again.)
+        com = pin.centerOfMass(model, data, q)
+        for contact in self.contacts:
+            pin.updateFramePlacement(model, data, contact.frame_id)
         events = self.detector.update(t, normal_force, height, vertical_velocity)
         com_target, com_velocity, yaw = self._advance_reference(t, com)
-        self.com_task.set_target(com_target, com_velocity, self._centripetal(com_velocity))
+        com_task = self.com_task  # its set_target, without checking the numbers made here
+        com_task.target, com_task.target_velocity = com_target, com_velocity
+        com_task.target_acceleration = self._centripetal(com_velocity)
         wz = self.smoothed[2]
         lead = self.orientation_task.damping * wz / max(self.orientation_task.stiffness, 1e-9)
         self.orientation_task.target = pin.utils.rpyToMatrix(0.0, 0.0, yaw + lead)
-        R = self.robot.base_rotation(q)
+        quaternion = q[3:7]  # the base's rotation (robot.base_rotation; the controller checks the state)
+        R = pin.Quaternion(quaternion / float(np.linalg.norm(quaternion))).toRotationMatrix()
         base_velocity = R @ v[:3]
         base_yaw = math.atan2(R[1, 0], R[0, 0])
         cy, sy = math.cos(base_yaw), math.sin(base_yaw)
         targets = np.full((len(self.feet), 3), np.nan)
         points = np.array([self._point(i) for i in range(len(self.feet))])
         forces = self.controller.forces
+        touchdowns: np.ndarray | None = None
         for i, (contact, task) in enumerate(zip(self.contacts, self.swing_tasks, strict=True)):
             state = events.state[i]
             before = self._previous[i] if self._previous else ContactState.STANCE
             if state is ContactState.STANCE:
-                task.idle()
+                if task.active:
+                    task.idle()
                 if not contact.active:
                     contact.activate()
-                if events.force_scale[i] >= 1.0:
-                    contact.set_max_normal_force(None)
-                    contact.set_force_scale(1.0)
-                else:
-                    contact.set_max_normal_force(self.weight)
-                    contact.set_force_scale(float(events.force_scale[i]))
+                scale = float(events.force_scale[i])
+                bound = None if scale >= 1.0 else self.weight
+                scale = min(scale, 1.0)
+                if contact.max_normal_force != bound:
+                    contact.set_max_normal_force(bound)
+                if contact.force_scale != scale:
+                    contact.set_force_scale(scale)
             elif state is ContactState.LIFTING:
                 if before is not ContactState.LIFTING:
                     carried = float(forces[contact.name][2]) if contact.name in forces else self.weight
@@ -233,7 +242,9 @@ class Walker:
                     contact.set_max_normal_force(None)
                     contact.set_force_scale(1.0)
                     self._plan[i] = True
-                t_td = float(self.schedule.next_touchdown(t)[i]) if state is ContactState.SWING else math.inf
+                if state is ContactState.SWING and touchdowns is None:
+                    touchdowns = self.schedule.next_touchdown(t)
+                t_td = float(touchdowns[i]) if state is ContactState.SWING else math.inf
                 hip = np.array([q[0] + cy * self.hips[i, 0] - sy * self.hips[i, 1],
                                 q[1] + sy * self.hips[i, 0] + cy * self.hips[i, 1], q[2]])
                 vx, vy = self.smoothed[:2]
@@ -252,7 +263,7 @@ class Walker:
                     p = trajectory.touchdown.copy()
                     p[2] -= DESCENT_MPS * late
                     task.set_target(p, [0.0, 0.0, -DESCENT_MPS])
-                elif trajectory is not None:
+                elif trajectory is not None and (task.trajectory is not trajectory or task.target is not None):
                     task.follow(trajectory)
                 desired = task.desired(t)
                 if desired is not None:

@@ -60,6 +60,10 @@ class SwingFootTask(Task):
         TaskDefinitionError: A gain or the offset of the wrong shape or sign.
     """
 
+    #: The last trajectory's point (its trajectory, the time, the point): read once per step by the walker, the
+    #: compiled step and the numpy path alike.
+    volatile_attributes = Task.volatile_attributes | {"_last"}
+
     def __init__(self, robot: Robot, frame: str, stiffness: Any = 400.0, damping: Any = None,
                  offset: Any = (0.0, 0.0, 0.0)) -> None:
         super().__init__()
@@ -117,9 +121,15 @@ class SwingFootTask(Task):
 
     def desired(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """``(p_d, v_d, a_d)`` at ``t`` [s], or ``None`` when idle."""
-        if self.trajectory is not None:
-            p, v, a = self.trajectory(t)
-            return np.asarray(p, dtype=float), np.asarray(v, dtype=float), np.asarray(a, dtype=float)
+        trajectory = self.trajectory
+        if trajectory is not None:
+            last = self.__dict__.get("_last")
+            if last is not None and last[0] is trajectory and last[1] == t:
+                return last[2]
+            p, v, a = trajectory(t)
+            point = (np.asarray(p, dtype=float), np.asarray(v, dtype=float), np.asarray(a, dtype=float))
+            self._last = (trajectory, t, point)
+            return point
         return self.target
 
     def compute_residual(self, state: FloatingState, t: float) -> Residual:
