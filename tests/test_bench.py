@@ -205,6 +205,29 @@ def test_the_momentum_row_runs_its_tasks_on_the_compiled_step():
     assert set(twin["path_share"]) <= {"kkt", "equality-first", "levels"}
 
 
+def test_the_trot_row_times_the_walkers_controller_through_contact_switches_on_the_compiled_step():
+    """``go2-trot``: the ``wbc walk`` trot at 0.5 m/s, lift-offs and touchdowns included, every step compiled."""
+    from wbc.apps import bench_legged
+
+    row = bench_legged.run_row("go2-trot", duration=0.9)  # the stand (0.5 s), then the trot's first strides
+    assert set(row) == set(bench_legged.ROW_KEYS) | set(bench_legged.TROT_KEYS)
+    assert row["qp_failures"] == 0 and not row["fell"]
+    assert row["steps"] == 900 and sum(row["path_share"].values()) == pytest.approx(1.0)
+    assert all(path.startswith("compiled-") for path in row["path_share"]), row["path_share"]
+    assert row["walker_p50_us"] >= row["p50_us"] > 0.0
+    assert "| `go2-trot` | daqp-native |" in bench_legged.to_markdown([row])
+
+
+def test_the_trot_entry_gives_the_walkers_controller():
+    import wbc
+    from wbc.walker import Walker
+
+    controller = wbc.stacks.controller("go2-trot")
+    assert type(controller) is wbc.QPController and controller.compiled_reason == ""
+    assert isinstance(controller.walker, Walker) and controller.walker.controller is controller
+    assert "go2-trot" in wbc.stacks.names(floating=True)
+
+
 def test_an_unknown_floating_base_row_is_refused():
     from wbc.apps import bench_legged
     from wbc.exceptions import TaskDefinitionError

@@ -6,7 +6,9 @@ solver=..., posture_stiffness=..., **options)``; the QP stacks are also plain
 functions (:func:`impedance_controller`, ...) for a user who wants them
 directly. The legged entries (``go2-stand``, ``g1-stand``, ``g1-reach``,
 ``g1-momentum``: :func:`wbc.balance_stack.balance_controller`) build the same
-:class:`~wbc.QPController` on a floating-base robot's feet. :func:`controller`
+:class:`~wbc.QPController` on a floating-base robot's feet; ``go2-trot`` is
+the controller of a :class:`wbc.walker.Walker` (a QP whose targets and
+contacts the walker sets each step: the walker comes with it, ``.walker``). :func:`controller`
 builds one by name (``wbc.stacks.controller("go2-stand")``: each entry knows
 its default robot); :func:`names` lists them.
 
@@ -328,6 +330,21 @@ def _reach(robot: Robot, solver: str | None = None, **options: Any) -> Controlle
 def _momentum(robot: Robot, solver: str | None = None, **options: Any) -> Controller:
     return balance_controller(robot, momentum=True, solver=solver or _BALANCE_SOLVER, **options)
 
+def _trot(robot: Robot, solver: str | None = None, **options: Any) -> Controller:
+    """The walker's controller (a trot at 0.4 s, duty 0.55, from 0.5 s), with its :class:`wbc.walker.Walker` as ``.walker``.
+
+    The controller alone holds the stack; the walker sets its targets and switches its contacts each
+    step (``controller.walker.step(q, v, t, normal_force, height, vertical_velocity)``).
+    """
+    from wbc.locomotion import Gait
+    from wbc.walker import Walker
+
+    walker = Walker(robot, Gait.trot(0.4, 0.55), start=0.5, solver=solver or _BALANCE_SOLVER, **options)
+    controller = walker.controller
+    controller.walker = walker  # type: ignore[attr-defined]
+    return controller
+
+
 #: The registry, by name (the order ``wbc push --viewer`` cycles through with PgUp/PgDn).
 REGISTRY: dict[str, StackEntry] = {
     entry.name: entry
@@ -383,6 +400,11 @@ REGISTRY: dict[str, StackEntry] = {
             "g1-momentum", "QP on the feet: g1-stand with the whole posture and the centroidal angular momentum "
             "damped at level 1 (wbc.balance_stack.balance_controller(momentum=True))", _momentum, True, _BALANCE,
             robot="g1", floating=True,
+        ),
+        StackEntry(
+            "go2-trot", "QP on the feet, walking: the Go2's centre of mass, trunk and four swing feet at level 0, "
+            "posture and least forces below, point contacts switched by the gait (wbc.walker.Walker's controller, "
+            "the walker as .walker)", _trot, True, frozenset({"bench", "walk"}), robot="go2", floating=True,
         ),
     )
 }

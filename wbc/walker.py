@@ -93,11 +93,13 @@ class Walker:
         com_stiffness: The CoM task's stiffness [N/m] (critically damped).
         swing_stiffness: The swing tasks' stiffness [1/s²] (critically damped).
         solver: The QP solver.
+        compiled: Run the controller's compiled step (``False``: the numpy reference path alone).
     """
 
     def __init__(self, robot: Robot, gait: Gait | None = None, start: float = 0.5, apex: float = 0.07,
                  ramp_time: float = 0.02, com_stiffness: float = 2000.0, orientation_stiffness: float = 400.0,
-                 swing_stiffness: float = 1500.0, posture_stiffness: float = 50.0, solver: str = SOLVER) -> None:
+                 swing_stiffness: float = 1500.0, posture_stiffness: float = 50.0, solver: str = SOLVER,
+                 compiled: bool = True) -> None:
         self.robot, self.apex, self.ramp_time = robot, apex, ramp_time
         self.feet = robot.feet
         self.schedule = GaitSchedule(Gait.stand(period=start) if start > 0.0 else Gait.stand(), 0.0)
@@ -118,7 +120,7 @@ class Walker:
         stack.add(ContactForceTask(robot), priority=1, weight=1e-5)
         for contact in self.contacts:
             stack.add_contact(contact)
-        self.controller = QPController(stack, solver)
+        self.controller = QPController(stack, solver, compiled=compiled)
         self.weight = robot.mass * 9.81
         self._data = robot.pin_model.createData()
         q0 = stance(robot)

@@ -2,7 +2,9 @@
 
 Each row runs a balance scenario of :mod:`wbc.apps.balance` (the Go2 or the
 G1 on its feet, the G1's hand reaching 0.2 m ahead for ``g1-reach``, the angular momentum damped and
-the posture over the base too for ``g1-momentum``) and
+the posture over the base too for ``g1-momentum``; the Go2 trotting at
+0.5 m/s for ``go2-trot``, :class:`wbc.walker.Walker` on the ``wbc walk``
+plant, its contacts ramping and switching) and
 times every control step of :class:`wbc.QPController` on a legged stack, wall and
 thread CPU time. On the same states, in the same loop, it times the
 closed-form contact-consistent inverse dynamics
@@ -34,6 +36,7 @@ STACKS: dict[str, tuple[str, str | None]] = {
     "g1-stand": ("g1", None),
     "g1-reach": ("g1", "reach"),
     "g1-momentum": ("g1", "momentum"),
+    "go2-trot": ("go2", "trot"),
 }
 #: Suffix of a row that runs the numpy path (``balance_controller(..., compiled=False)``).
 REFERENCE_SUFFIX = "-numpy"
@@ -89,10 +92,83 @@ def check_stacks(names: list[str]) -> None:
             raise TaskDefinitionError(msg)
 
 
+#: Extra keys of the ``go2-trot`` rows: the whole walker step (the planners, the detector, the targets and the
+#: controller's call), wall p50 / p99 and CPU p99 [µs].
+TROT_KEYS = ("walker_p50_us", "walker_p99_us", "walker_cpu_p99_us")
+
+
+def _trot_row(name: str, solver: str, duration: float) -> dict[str, Any]:
+    """The ``go2-trot`` row: the ``wbc walk`` trot at 0.5 m/s, the walker's controller call timed (and the whole step)."""
+    from wbc.apps import walk
+    from wbc.walker import Walker
+
+    robot = balance.load("go2")
+    walker = Walker(robot, walk.GAITS["trot"](), start=walk.GAIT_START_S, solver=solver,
+                         compiled=not name.endswith(REFERENCE_SUFFIX))
+    controller = walker.controller
+    closed_form = ContactInverseDynamics(robot, target=balance.stance(robot))
+    wall_us: list[float] = []
+    cpu_us: list[float] = []
+    closed_us: list[float] = []
+    paths: list[str] = []
+    step = controller.step
+
+    def timed_step(q: np.ndarray, v: np.ndarray, t: float) -> Any:
+        cpu, wall = time.thread_time_ns(), time.perf_counter_ns()
+        result = step(q, v, t)
+        wall_us.append((time.perf_counter_ns() - wall) * 1e-3)
+        cpu_us.append((time.thread_time_ns() - cpu) * 1e-3)
+        paths.append(controller.last_path)
+        start = time.perf_counter_ns()
+        closed_form(q, v, t)
+        closed_us.append((time.perf_counter_ns() - start) * 1e-3)
+        return result
+
+    controller.step = timed_step  # the walker's call of its controller, timed
+    measurements = walk.Measurements(robot, [c.offset for c in walker.contacts])
+
+    class Driver(walk.WalkerDriver):
+        def __init__(self) -> None:
+            super().__init__(walker, measurements)
+            self.cpu_us: list[float] = []
+
+        def __call__(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+            cpu = time.thread_time_ns()
+            tau = super().__call__(q, v, t)
+            self.cpu_us.append((time.thread_time_ns() - cpu) * 1e-3)
+            return tau
+
+    driver = Driver()
+    figures = walk.WalkLog(driver)
+    hooks: list[Any] = [walk.Commands(walker, walk.Scenario(speed=(0.5, 0.0))), measurements, figures]
+    runner = Runner(robot, driver, hooks, sim=balance.LeggedSim(robot))  # type: ignore[arg-type]
+    runner.run(runner.steps_for(duration))
+    summary = walk.summarise(robot, walker, figures)
+    wall, cpu, closed = (np.array(x[WARMUP_STEPS:]) for x in (wall_us, cpu_us, closed_us))
+    whole, whole_cpu = np.array(figures.step_us[WARMUP_STEPS:]), np.array(driver.cpu_us[WARMUP_STEPS:])
+    kinds, counts = np.unique(paths, return_counts=True)
+    p50, closed_p50 = float(np.median(wall)), float(np.median(closed))
+    return {
+        "stack": name, "solver": solver, **{key: int(controller.sizes[key]) for key in ("variables", "equalities",
+                                                                                        "inequalities")},
+        "steps": len(wall_us), "p50_us": p50, "p99_us": float(np.percentile(wall, 99)),
+        "max_us": float(wall.max()), "deadline_miss_1khz": float(np.mean(wall > 1000.0)),
+        "cpu_p99_us": float(np.percentile(cpu, 99)), "qp_failures": int(controller.qp_failures),
+        "fell": bool(summary["fell"]), "closed_form_p50_us": closed_p50,
+        "ratio_to_closed_form": p50 / closed_p50 if closed_p50 > 0.0 else math.nan,
+        "path_share": {str(p): float(c) / len(paths) for p, c in zip(kinds, counts, strict=True)},
+        "realtime": realtime(solver),
+        "walker_p50_us": float(np.median(whole)), "walker_p99_us": float(np.percentile(whole, 99)),
+        "walker_cpu_p99_us": float(np.percentile(whole_cpu, 99)),
+    }
+
+
 def run_row(name: str, solver: str = balance.SOLVER, duration: float = DURATION_S) -> dict[str, Any]:
-    """Run one floating-base row and return it (:data:`ROW_KEYS`)."""
+    """Run one floating-base row and return it (:data:`ROW_KEYS`; a ``go2-trot`` row :data:`TROT_KEYS` too)."""
     check_stacks([name])
     robot_name, task = STACKS[name]
+    if task == "trot":
+        return _trot_row(name, solver, duration)
     robot = balance.load(robot_name)
     controller = balance.balance_controller(robot, reach=task == "reach", solver=solver, momentum=task == "momentum",
                                             compiled=not name.endswith(REFERENCE_SUFFIX))
