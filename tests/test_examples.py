@@ -212,3 +212,18 @@ def test_refuses_an_output_it_cannot_write_before_running(example, capsys, tmp_p
         out, err = capsys.readouterr()
         assert option in err
         assert out == "", "refused before the first run"
+
+
+def test_go2_trot_example_trots_on_the_compiled_step():
+    """examples/go2_trot.py, headless and short: the stand, then the trot's first strides, every step compiled."""
+    spec = importlib.util.spec_from_file_location("go2_trot", EXAMPLE.parent / "go2_trot.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    buffer = io.StringIO()
+    with contextlib.redirect_stdout(buffer):
+        assert module.main(["--headless", "--steps", "800"]) == 0
+    out = buffer.getvalue()
+    assert out.startswith("go2 trot at 0.5 m/s for 800 steps: moved ")
+    assert float(re.search(r"moved (-?\d+\.\d+) m forward", out).group(1)) > 0.0
+    assert re.search(r"compiled steps 800; QP failures 0$", out, re.MULTILINE)
+    assert len((EXAMPLE.parent / "go2_trot.py").read_text().splitlines()) <= 60
