@@ -356,19 +356,16 @@ class _TwinWalker:
         return self.last.result.tau
 
 
-def test_in_a_short_trot_the_numpy_twin_gives_the_same_torques(monkeypatch):
+def test_in_a_short_trot_the_numpy_twin_gives_the_same_torques():
     """The walker's stack (swing tasks, ramping contacts, contacts switching) runs compiled, as the numpy path."""
-    import functools
-
-    import wbc.walker
     from wbc.apps import walk
     from wbc.apps.runner import Runner
+    from wbc.walker import Walker
 
     robot = balance.load("go2")
-    walker = wbc.walker.Walker(robot, walk.GAITS["trot"](), start=walk.GAIT_START_S)
+    walker = Walker(robot, walk.GAITS["trot"](), start=walk.GAIT_START_S)
     assert walker.controller.compiled is not None and walker.controller.compiled_reason == ""
-    monkeypatch.setattr(wbc.walker, "QPController", functools.partial(wbc.QPController, compiled=False))
-    twin = wbc.walker.Walker(robot, walk.GAITS["trot"](), start=walk.GAIT_START_S)
+    twin = Walker(robot, walk.GAITS["trot"](), start=walk.GAIT_START_S, compiled=False)
     assert twin.controller.compiled is None
     measurements = walk.Measurements(robot, [c.offset for c in walker.contacts])
     driver = _TwinWalker(walker, twin, measurements)
