@@ -384,4 +384,6 @@ def test_in_a_short_trot_the_numpy_twin_gives_the_same_torques():
     for key, least in (("ramping", 50), ("swinging", 200), ("switched", 4)):
         assert sum(s[key] for s in steps) >= least, key
     assert sum(s["switched"] and s["path"] == "compiled-kkt" for s in steps) >= 1
+    # A set of active contacts seen before takes its kept layout again (a trot switches among a few).
+    assert len(walker.controller.compiled._layouts) < sum(s["switched"] for s in steps)
     assert walker.controller.qp_failures == twin.controller.qp_failures == 0

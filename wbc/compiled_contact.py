@@ -171,12 +171,30 @@ class CompiledContactQP(memory.Pinned):
         #: The centroidal momentum matrix and its time variation, from the same computeAllTerms (the momentum task).
         self._centroidal = (data.Ag, data.dAg)
         self._com = data.com[0]
+        #: Each set of active contacts' layout, kept (a gait switches among a few; a layout takes ~0.8 ms).
+        self._layouts: dict[tuple[Contact, ...], dict[str, object]] = {}
+        self._state_keys = frozenset(self.__dict__) - {"active"} | {"_state_keys"}
         announce_contact_compile()
 
     # -- layout -------------------------------------------------------------------------------------------------
 
     def _lay_out(self, active: tuple[Contact, ...]) -> None:
-        """Tables and workspace for the active contacts ``active``."""
+        """Tables and workspace for the active contacts ``active`` (a layout laid out before is taken again).
+
+        Its numbers are written again after (:meth:`prepare`): a kept layout holds the tables and the
+        workspace, the CoM task's integrator moves into its parameters.
+        """
+        kept = self._layouts.get(active)
+        if kept is not None:
+            self.__dict__.update(kept)
+            for task, kind, off in self.task_params:
+                if kind == COM:
+                    task.keep_integrator_in(self.params[off + COM_INTEGRATOR : off + COM_INTEGRATOR + 4])
+            return
+        self._lay_out_anew(active)
+        self._layouts[active] = {key: value for key, value in self.__dict__.items() if key not in self._state_keys}
+
+    def _lay_out_anew(self, active: tuple[Contact, ...]) -> None:
         robot, nv, na = self.robot, self.nv, self.na
         self.active = active
         frames: list[int] = []
