@@ -144,7 +144,7 @@ def test_the_walkers_float_planners_give_the_librarys_numbers(rng):
     """The walker's swing evaluation, re-plan and foothold in floats (its per-step cost) are wbc.locomotion's, exactly."""
     from wbc.balance_stack import MU
     from wbc.locomotion import RaibertFoothold, SwingTrajectory
-    from wbc.walker import _fast, _raibert, _retarget
+    from wbc.walker import _fast, _plan, _raibert, _retarget
 
     for _ in range(200):
         p0 = np.array([*rng.uniform(-1.0, 1.0, 2), rng.uniform(-0.01, 0.02)])
@@ -152,6 +152,12 @@ def test_the_walkers_float_planners_give_the_librarys_numbers(rng):
         t0, duration = rng.uniform(0.0, 5.0), rng.uniform(0.05, 0.4)
         library = SwingTrajectory.plan(p0, p1, t0, duration, 0.07)
         fast = _fast(library)
+        planned = _plan(p0, p1, t0, duration, 0.07)
+        for t in (t0, t0 + 0.3 * duration, t0 + 0.7 * duration):
+            for mine, theirs in zip(planned(t), library(t), strict=True):
+                np.testing.assert_array_equal(mine, theirs)
+        assert (planned.t_liftoff, planned.t_touchdown, planned.apex_height) == (
+            library.t_liftoff, library.t_touchdown, library.apex_height)
         for t in (t0 - 0.01, t0 + rng.uniform(0.0, duration), t0 + 0.5 * duration, t0 + duration + 0.01):
             for mine, theirs in zip(fast(t), library(t), strict=True):
                 np.testing.assert_array_equal(mine, theirs)
@@ -169,3 +175,13 @@ def test_the_walkers_float_planners_give_the_librarys_numbers(rng):
         expected = RaibertFoothold(com_height=float(hip[2]), reach=0.12, friction=MU)(
             hip, velocity, command, stance_duration, yaw_rate=yaw_rate, base_position=base, time_to_touchdown=ahead)
         np.testing.assert_array_equal(_raibert(hip, velocity, command, stance_duration, yaw_rate, base, ahead), expected)
+
+
+def test_the_walkers_kept_touchdowns_are_the_schedules():
+    """The next touchdowns the walker keeps between steps equal the schedule's at every step, across a gait change."""
+    w = walker()
+    for k in range(1500):
+        t = k * DT
+        if k == 700:
+            w.request(Gait.walk(0.8, 0.75), t)
+        np.testing.assert_array_equal(w._next_touchdowns(t), w.schedule.next_touchdown(t))

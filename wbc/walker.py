@@ -120,6 +120,22 @@ def _fast(trajectory: SwingTrajectory) -> _FastSwing:
                       trajectory.apex_height, trajectory.horizontal, trajectory.vertical)
 
 
+def _plan(liftoff: np.ndarray, touchdown: np.ndarray, t0: float, T: float, apex_height: float) -> SwingTrajectory:
+    """``SwingTrajectory.plan(liftoff, touchdown, t0, T, apex_height)`` in floats (finite points, ``T > 0``)."""
+    if not (np.all(np.isfinite(liftoff)) and np.all(np.isfinite(touchdown)) and T > 0.0 and apex_height >= 0.0):
+        return _fast(SwingTrajectory.plan(liftoff, touchdown, t0, T, apex_height))  # (the library's checks)
+    p0, p1 = [float(x) for x in liftoff], [float(x) for x in touchdown]
+    t0, T = float(t0), float(T)
+    horizontal = _boundary(t0, T, _rest(p0[:2]), _rest(p1[:2]))
+    apex = max(p0[2], p1[2]) + apex_height
+    rise = _boundary(t0, T / 2, _rest(p0[2:]), _rest([apex]))
+    fall = _boundary(t0 + T / 2, T / 2, _rest([apex]), _rest(p1[2:]))
+    start, end = np.array(p0), np.array(p1)
+    start.setflags(write=False)
+    end.setflags(write=False)
+    return _FastSwing(start, end, t0, t0 + T, float(apex_height), horizontal, (rise, fall))
+
+
 def _retarget(trajectory: SwingTrajectory, t: float, touchdown: np.ndarray) -> SwingTrajectory:
     """``trajectory.retarget(t, touchdown)`` (its touchdown time kept) in floats, for ``t_liftoff < t < t_touchdown``."""
     t1 = trajectory.t_touchdown
@@ -238,6 +254,7 @@ class Walker:
         self._previous: tuple[ContactState, ...] = ()
         self._reference: np.ndarray | None = None  # CoM x, y, z [m] and yaw [rad]
         self._t = 0.0
+        self._touchdowns: tuple[float, np.ndarray, float] | None = None  # (asked at, the answer, valid until)
 
     def set_command(self, vx: float, vy: float, yaw_rate: float) -> None:
         """The velocity command in the base's yawed frame: forward, left [m/s], and the yaw rate [rad/s]."""
@@ -247,10 +264,25 @@ class Walker:
         """Switch to ``gait`` at the first cycle boundary after ``t`` [s] (:meth:`GaitSchedule.request`)."""
         standing = all(s is ContactState.STANCE for s in self._previous) and self.schedule.gait(t).duty >= 1.0
         start = self.schedule.request(gait, t)
+        self._touchdowns = None  # the schedule's events change
         if standing:  # the feet hold lift-offs of the stand (none): start the detector again on the new schedule
             self.detector = ContactEventDetector(self.schedule, t, ramp_time=self.ramp_time, force_threshold=15.0,
                                                  height_tolerance=0.004, speed_tolerance=0.1)
         return start
+
+    def _next_touchdowns(self, t: float) -> np.ndarray:
+        """:meth:`GaitSchedule.next_touchdown` at ``t``, asked again only once ``t`` nears one of its answers.
+
+        Each foot's first touchdown after ``t`` stays the same until ``t`` reaches it (the schedule's events
+        are fixed until :meth:`request` adds a gait); ``t`` within 1 µs of one asks the schedule.
+        """
+        kept = self._touchdowns
+        if kept is not None and kept[0] <= t < kept[2]:
+            return kept[1]
+        touchdowns = self.schedule.next_touchdown(t)
+        finite = touchdowns[np.isfinite(touchdowns)]
+        self._touchdowns = (t, touchdowns, float(finite.min()) - 1e-6 if finite.size else -math.inf)
+        return touchdowns
 
     def _point(self, i: int) -> np.ndarray:
         contact = self.contacts[i]
@@ -264,12 +296,17 @@ class Walker:
         yaw = ref[3]
         c, s = math.cos(yaw), math.sin(yaw)
         walking = self.schedule.gait(t).duty < 1.0
-        wanted = self.command if walking else np.zeros(3)
-        limits = np.array([ACCELERATION_LIMIT, ACCELERATION_LIMIT, YAW_ACCELERATION_LIMIT]) * dt
-        self.smoothed = self.smoothed + np.clip(wanted - self.smoothed, -limits, limits)
-        vx, vy, wz = self.smoothed
+        wanted = self.command.tolist() if walking else [0.0, 0.0, 0.0]
+        smoothed = []  # each through its rate limit: s + clip(w - s, -l dt, l dt), in floats
+        for w, sm, limit in zip(wanted, self.smoothed.tolist(),
+                                (ACCELERATION_LIMIT, ACCELERATION_LIMIT, YAW_ACCELERATION_LIMIT), strict=True):
+            step = limit * dt
+            smoothed.append(sm + min(max(w - sm, -step), step))
+        self.smoothed = np.array(smoothed)
+        vx, vy, wz = smoothed
         velocity = np.array([c * vx - s * vy, s * vx + c * vy, 0.0])
-        ref[:2] += velocity[:2] * dt
+        ref[0] += velocity[0] * dt
+        ref[1] += velocity[1] * dt
         ref[3] += wz * dt
         lead = ref[:2] - com[:2]
         if np.linalg.norm(lead) > LEASH_M:
@@ -313,7 +350,6 @@ class Walker:
         cy, sy = math.cos(base_yaw), math.sin(base_yaw)
         targets = np.full((len(self.feet), 3), np.nan)
         points = np.array([self._point(i) for i in range(len(self.feet))])
-        forces = self.controller.forces
         touchdowns: np.ndarray | None = None
         for i, (contact, task) in enumerate(zip(self.contacts, self.swing_tasks, strict=True)):
             state = events.state[i]
@@ -332,6 +368,7 @@ class Walker:
                     contact.set_force_scale(scale)
             elif state is ContactState.LIFTING:
                 if before is not ContactState.LIFTING:
+                    forces = self.controller.forces  # (the last step's, made on demand after a compiled step)
                     carried = float(forces[contact.name][2]) if contact.name in forces else self.weight
                     contact.set_max_normal_force(max(carried, 1.0))
                 contact.set_force_scale(float(events.force_scale[i]))
@@ -347,7 +384,7 @@ class Walker:
                     contact.set_force_scale(1.0)
                     self._plan[i] = True
                 if state is ContactState.SWING and touchdowns is None:
-                    touchdowns = self.schedule.next_touchdown(t)
+                    touchdowns = self._next_touchdowns(t)
                 t_td = float(touchdowns[i]) if state is ContactState.SWING else math.inf
                 hip = np.array([q[0] + cy * self.hips[i, 0] - sy * self.hips[i, 1],
                                 q[1] + sy * self.hips[i, 0] + cy * self.hips[i, 1], q[2]])
@@ -357,7 +394,7 @@ class Walker:
                 if state is ContactState.SWING and self._plan[i]:
                     self._plan[i] = False
                     foothold = self._foothold(hip, q[:3], base_velocity, command, t, t_td)
-                    trajectory = _fast(SwingTrajectory.plan(points[i], foothold, t, max(t_td - t, 1e-3), self.apex))
+                    trajectory = _plan(points[i], foothold, t, max(t_td - t, 1e-3), self.apex)
                 elif (state is ContactState.SWING and trajectory is not None
                       and t < trajectory.t_liftoff + REPLAN_SHARE * trajectory.duration and t_td > t):
                     trajectory = _retarget(trajectory, t, self._foothold(hip, q[:3], base_velocity, command, t, t_td))
