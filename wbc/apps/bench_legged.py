@@ -92,6 +92,8 @@ def check_stacks(names: list[str]) -> None:
             raise TaskDefinitionError(msg)
 
 
+#: Simulated time of a ``go2-trot`` row [s]: the stand's 0.5 s, then 3.5 s of the trot (35 lift-offs and touchdowns).
+TROT_DURATION_S = 4.0
 #: Extra keys of the ``go2-trot`` rows: the whole walker step (the planners, the detector, the targets and the
 #: controller's call), wall p50 / p99 and CPU p99 [µs].
 TROT_KEYS = ("walker_p50_us", "walker_p99_us", "walker_cpu_p99_us")
@@ -163,12 +165,16 @@ def _trot_row(name: str, solver: str, duration: float) -> dict[str, Any]:
     }
 
 
-def run_row(name: str, solver: str = balance.SOLVER, duration: float = DURATION_S) -> dict[str, Any]:
-    """Run one floating-base row and return it (:data:`ROW_KEYS`; a ``go2-trot`` row :data:`TROT_KEYS` too)."""
+def run_row(name: str, solver: str = balance.SOLVER, duration: float | None = None) -> dict[str, Any]:
+    """Run one floating-base row and return it (:data:`ROW_KEYS`; a ``go2-trot`` row :data:`TROT_KEYS` too).
+
+    ``duration``: simulated time [s]; default :data:`DURATION_S` (:data:`TROT_DURATION_S` for ``go2-trot``).
+    """
     check_stacks([name])
     robot_name, task = STACKS[name]
     if task == "trot":
-        return _trot_row(name, solver, duration)
+        return _trot_row(name, solver, TROT_DURATION_S if duration is None else duration)
+    duration = DURATION_S if duration is None else duration
     robot = balance.load(robot_name)
     controller = balance.balance_controller(robot, reach=task == "reach", solver=solver, momentum=task == "momentum",
                                             compiled=not name.endswith(REFERENCE_SUFFIX))
@@ -208,7 +214,11 @@ def to_markdown(rows: list[dict[str, Any]], duration: float = DURATION_S) -> str
         "",
         f"Floating-base rows: the contact QP on its feet in MuJoCo, {duration:g} s per row (first "
         f"{WARMUP_STEPS} steps left out), against the closed-form contact-consistent inverse dynamics "
-        "(`wbc.ContactInverseDynamics`) timed on the same states in the same loop.",
+        "(`wbc.ContactInverseDynamics`) timed on the same states in the same loop."
+        + (f" `go2-trot`: the `wbc walk` trot at 0.5 m/s, {TROT_DURATION_S:g} s (the stand's 0.5 s, then the "
+           "gait: lift-offs, swings, touchdowns), the walker's controller call timed; the whole walker step "
+           "(planners, detector, targets and the call) in the JSON's `walker_p50_us`, `walker_p99_us`, "
+           "`walker_cpu_p99_us`." if any(r["stack"].startswith("go2-trot") for r in rows) else ""),
         "",
         "| stack | solver | QP size (variables / equalities / inequalities) | p50 [µs] | p99 [µs] | max [µs] | > 1 ms "
         "| CPU p99 [µs] | QP failures | fell | closed form p50 [µs] | ratio to closed form | steps by path |",
