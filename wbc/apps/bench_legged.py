@@ -112,6 +112,7 @@ def _trot_row(name: str, solver: str, duration: float) -> dict[str, Any]:
     wall_us: list[float] = []
     cpu_us: list[float] = []
     closed_us: list[float] = []
+    closed_cpu_us: list[float] = []
     paths: list[str] = []
     step = controller.step
 
@@ -121,9 +122,10 @@ def _trot_row(name: str, solver: str, duration: float) -> dict[str, Any]:
         wall_us.append((time.perf_counter_ns() - wall) * 1e-3)
         cpu_us.append((time.thread_time_ns() - cpu) * 1e-3)
         paths.append(controller.last_path)
-        start = time.perf_counter_ns()
+        cpu, start = time.thread_time_ns(), time.perf_counter_ns()
         closed_form(q, v, t)
         closed_us.append((time.perf_counter_ns() - start) * 1e-3)
+        closed_cpu_us.append((time.thread_time_ns() - cpu) * 1e-3)
         return result
 
     controller.step = timed_step  # the walker's call of its controller, timed
@@ -147,7 +149,9 @@ def _trot_row(name: str, solver: str, duration: float) -> dict[str, Any]:
     runner.run(runner.steps_for(duration))
     summary = walk.summarise(robot, walker, figures)
     wall, cpu, closed = (np.array(x[WARMUP_STEPS:]) for x in (wall_us, cpu_us, closed_us))
-    whole, whole_cpu = np.array(figures.step_us[WARMUP_STEPS:]), np.array(driver.cpu_us[WARMUP_STEPS:])
+    # The whole walker step without the closed form timed inside it.
+    whole = np.array(figures.step_us[WARMUP_STEPS:]) - closed
+    whole_cpu = np.array(driver.cpu_us[WARMUP_STEPS:]) - np.array(closed_cpu_us[WARMUP_STEPS:])
     kinds, counts = np.unique(paths, return_counts=True)
     p50, closed_p50 = float(np.median(wall)), float(np.median(closed))
     return {
