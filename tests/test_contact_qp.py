@@ -111,7 +111,7 @@ def test_without_an_active_inequality_the_qp_is_the_closed_form_contact_inverse_
             assert satisfied(qp, qp.last_x)
             continue
         inactive += 1
-        assert qp.last_path == (kkt if k else "kkt")  # the first step anchors the contacts, on the numpy path
+        assert qp.last_path == kkt  # the first step too: the compiled step anchors the contacts itself
         forces = np.concatenate([qp.forces[f] for f in r.feet])
         assert rel(qp.last_ddq, law.acceleration) < TOL
         assert rel(forces, law.forces.ravel()) < TOL
@@ -183,7 +183,7 @@ def test_stabilised_contacts_and_soles_match_the_projected_least_squares(name, r
         if not satisfied(qp, np.concatenate([a, f])):
             continue
         inactive += 1
-        assert qp.last_path == (kkt if k else "kkt")  # the first step anchors the contacts, on the numpy path
+        assert qp.last_path == kkt  # the first step too: the compiled step anchors the contacts itself
         forces = np.concatenate([qp.forces[c.name] for c in contacts])
         assert rel(qp.last_ddq, a) < TOL
         assert rel(forces, f) < TOL
