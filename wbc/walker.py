@@ -37,6 +37,8 @@ import pinocchio as pin
 from wbc.balance_stack import CONTACT_KD, CONTACT_KP, MIN_NORMAL_FORCE, MU, SOLVER
 from wbc.contacts import foot_contacts
 from wbc.locomotion import ContactEventDetector, ContactState, Gait, GaitSchedule, RaibertFoothold, SwingTrajectory
+from wbc.locomotion.foothold import GRAVITY
+from wbc.locomotion.swing import Quintic
 from wbc.qp_controller import QPController
 from wbc.robots.legged import stance
 from wbc.stack import Stack
@@ -57,6 +59,122 @@ DESCENT_MPS = 0.3
 ACCELERATION_LIMIT, YAW_ACCELERATION_LIMIT = 1.0, 2.0
 #: Largest distance the CoM reference leads the CoM horizontally [m] (a leash: a stalled robot's reference waits).
 LEASH_M = 0.05
+
+
+# -- the planners' per-step arithmetic in floats ------------------------------------------------------------------
+# SwingTrajectory's evaluation and re-planning and RaibertFoothold's foothold, as wbc.locomotion computes them (the
+# same operations in the same order on each coordinate: the same numbers), without numpy's per-call cost on
+# two- and three-vectors (about 120 µs an evaluation, 390 µs a re-plan, 120 µs a foothold on the shared machine,
+# a few hundred µs a step with two feet swinging). tests/test_walk_walker.py checks them against wbc.locomotion.
+
+
+def _quintic_at(quintic: Quintic, t: float) -> tuple[list[float], list[float], list[float]]:
+    """:meth:`Quintic.__call__`, per coordinate."""
+    s = min(max(t - quintic.t0, 0.0), quintic.duration)
+    x, v, a = [], [], []
+    for c0, c1, c2, c3, c4, c5 in quintic.coefficients.T.tolist():
+        x.append(c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5)))))
+        v.append(c1 + s * (2 * c2 + s * (3 * c3 + s * (4 * c4 + s * 5 * c5))))
+        a.append(2 * c2 + s * (6 * c3 + s * (12 * c4 + s * 20 * c5)))
+    return x, v, a
+
+
+def _swing_at(trajectory: SwingTrajectory, t: float) -> tuple[list[float], list[float], list[float]]:
+    """:meth:`SwingTrajectory.__call__` as lists."""
+    xy, vxy, axy = _quintic_at(trajectory.horizontal, t)
+    piece = next((q for q in trajectory.vertical if t < q.t0 + q.duration), trajectory.vertical[-1])
+    z, vz, az = _quintic_at(piece, t)
+    return xy + z, vxy + vz, axy + az
+
+
+def _boundary(t0: float, T: float, start: tuple[list[float], ...], end: tuple[list[float], ...]) -> Quintic:
+    """:meth:`Quintic.from_boundary`, per coordinate."""
+    rows: list[list[float]] = [[], [], [], [], [], []]
+    for x0, v0, a0, x1, v1, a1 in zip(*start, *end, strict=True):
+        h = x1 - x0
+        rows[0].append(x0)
+        rows[1].append(v0)
+        rows[2].append(0.5 * a0)
+        rows[3].append((20 * h - (8 * v1 + 12 * v0) * T - (3 * a0 - a1) * T**2) / (2 * T**3))
+        rows[4].append((-30 * h + (14 * v1 + 16 * v0) * T + (3 * a0 - 2 * a1) * T**2) / (2 * T**4))
+        rows[5].append((12 * h - 6 * (v1 + v0) * T - (a0 - a1) * T**2) / (2 * T**5))
+    coefficients = np.array(rows)
+    coefficients.setflags(write=False)
+    return Quintic(float(t0), float(T), coefficients)
+
+
+def _rest(x: list[float]) -> tuple[list[float], list[float], list[float]]:
+    return x, [0.0] * len(x), [0.0] * len(x)
+
+
+class _FastSwing(SwingTrajectory):
+    """A :class:`SwingTrajectory` evaluated in floats (the same numbers; :meth:`retarget` as the library's)."""
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        p, v, a = _swing_at(self, t)
+        return np.array(p), np.array(v), np.array(a)
+
+
+def _fast(trajectory: SwingTrajectory) -> _FastSwing:
+    return _FastSwing(trajectory.liftoff, trajectory.touchdown, trajectory.t_liftoff, trajectory.t_touchdown,
+                      trajectory.apex_height, trajectory.horizontal, trajectory.vertical)
+
+
+def _plan(liftoff: np.ndarray, touchdown: np.ndarray, t0: float, T: float, apex_height: float) -> SwingTrajectory:
+    """``SwingTrajectory.plan(liftoff, touchdown, t0, T, apex_height)`` in floats (finite points, ``T > 0``)."""
+    if not (np.all(np.isfinite(liftoff)) and np.all(np.isfinite(touchdown)) and T > 0.0 and apex_height >= 0.0):
+        return _fast(SwingTrajectory.plan(liftoff, touchdown, t0, T, apex_height))  # (the library's checks)
+    p0, p1 = [float(x) for x in liftoff], [float(x) for x in touchdown]
+    t0, T = float(t0), float(T)
+    horizontal = _boundary(t0, T, _rest(p0[:2]), _rest(p1[:2]))
+    apex = max(p0[2], p1[2]) + apex_height
+    rise = _boundary(t0, T / 2, _rest(p0[2:]), _rest([apex]))
+    fall = _boundary(t0 + T / 2, T / 2, _rest([apex]), _rest(p1[2:]))
+    start, end = np.array(p0), np.array(p1)
+    start.setflags(write=False)
+    end.setflags(write=False)
+    return _FastSwing(start, end, t0, t0 + T, float(apex_height), horizontal, (rise, fall))
+
+
+def _retarget(trajectory: SwingTrajectory, t: float, touchdown: np.ndarray) -> SwingTrajectory:
+    """``trajectory.retarget(t, touchdown)`` (its touchdown time kept) in floats, for ``t_liftoff < t < t_touchdown``."""
+    t1 = trajectory.t_touchdown
+    if not trajectory.t_liftoff < t < t1 or not np.all(np.isfinite(touchdown)):
+        return _fast(trajectory.retarget(t, touchdown))  # (the library's checks and its re-plan from lift-off)
+    p, v, a = _swing_at(trajectory, t)
+    p1 = [float(x) for x in touchdown]
+    horizontal = _boundary(t, t1 - t, (p[:2], v[:2], a[:2]), _rest(p1[:2]))
+    apex = float(max(trajectory.liftoff[2], p1[2]) + trajectory.apex_height)
+    middle = 0.5 * (trajectory.t_liftoff + t1)
+    now = (p[2:], v[2:], a[2:])
+    if t < middle:
+        vertical: tuple[Quintic, ...] = (_boundary(t, middle - t, now, _rest([apex])),
+                                         _boundary(middle, t1 - middle, _rest([apex]), _rest(p1[2:])))
+    else:
+        vertical = (_boundary(t, t1 - t, now, _rest(p1[2:])),)
+    end = np.array(p1)
+    end.setflags(write=False)
+    return _FastSwing(trajectory.liftoff, end, trajectory.t_liftoff, t1, trajectory.apex_height, horizontal, vertical)
+
+
+def _raibert(hip: np.ndarray, velocity: np.ndarray, command: np.ndarray, stance_duration: float, yaw_rate: float,
+             base: np.ndarray, ahead: float) -> np.ndarray | None:
+    """``RaibertFoothold(com_height=hip z, reach=0.12, friction=MU)(...)`` for one hip in floats; ``None``: not here."""
+    z = float(hip[2])
+    if not (z > 0.0 and math.isfinite(z)):
+        return None  # (the library refuses it)
+    gain = math.sqrt(z / GRAVITY)
+    radius = min(0.12, 0.8 * MU * max(z, 0.0))
+    vx, vy = float(velocity[0]), float(velocity[1])
+    rx, ry = float(hip[0]) - float(base[0]), float(hip[1]) - float(base[1])
+    hx, hy = vx + yaw_rate * -ry, vy + yaw_rate * rx
+    cx, cy = float(hip[0]) + hx * ahead, float(hip[1]) + hy * ahead
+    half = 0.5 * stance_duration
+    ox = hx * half + gain * (vx - float(command[0]))
+    oy = hy * half + gain * (vy - float(command[1]))
+    norm = math.sqrt(ox * ox + oy * oy)
+    scale = radius / max(norm, 1e-300) if norm > radius else 1.0
+    return np.array([cx + ox * scale, cy + oy * scale, 0.0])
 
 
 @dataclass(frozen=True)
@@ -93,11 +211,13 @@ class Walker:
         com_stiffness: The CoM task's stiffness [N/m] (critically damped).
         swing_stiffness: The swing tasks' stiffness [1/s²] (critically damped).
         solver: The QP solver.
+        compiled: Run the controller's compiled step (``False``: the numpy reference path alone).
     """
 
     def __init__(self, robot: Robot, gait: Gait | None = None, start: float = 0.5, apex: float = 0.07,
                  ramp_time: float = 0.02, com_stiffness: float = 2000.0, orientation_stiffness: float = 400.0,
-                 swing_stiffness: float = 1500.0, posture_stiffness: float = 50.0, solver: str = SOLVER) -> None:
+                 swing_stiffness: float = 1500.0, posture_stiffness: float = 50.0, solver: str = SOLVER,
+                 compiled: bool = True) -> None:
         self.robot, self.apex, self.ramp_time = robot, apex, ramp_time
         self.feet = robot.feet
         self.schedule = GaitSchedule(Gait.stand(period=start) if start > 0.0 else Gait.stand(), 0.0)
@@ -118,7 +238,7 @@ class Walker:
         stack.add(ContactForceTask(robot), priority=1, weight=1e-5)
         for contact in self.contacts:
             stack.add_contact(contact)
-        self.controller = QPController(stack, solver)
+        self.controller = QPController(stack, solver, compiled=compiled)
         self.weight = robot.mass * 9.81
         self._data = robot.pin_model.createData()
         q0 = stance(robot)
@@ -134,6 +254,7 @@ class Walker:
         self._previous: tuple[ContactState, ...] = ()
         self._reference: np.ndarray | None = None  # CoM x, y, z [m] and yaw [rad]
         self._t = 0.0
+        self._touchdowns: tuple[float, np.ndarray, float] | None = None  # (asked at, the answer, valid until)
 
     def set_command(self, vx: float, vy: float, yaw_rate: float) -> None:
         """The velocity command in the base's yawed frame: forward, left [m/s], and the yaw rate [rad/s]."""
@@ -143,10 +264,25 @@ class Walker:
         """Switch to ``gait`` at the first cycle boundary after ``t`` [s] (:meth:`GaitSchedule.request`)."""
         standing = all(s is ContactState.STANCE for s in self._previous) and self.schedule.gait(t).duty >= 1.0
         start = self.schedule.request(gait, t)
+        self._touchdowns = None  # the schedule's events change
         if standing:  # the feet hold lift-offs of the stand (none): start the detector again on the new schedule
             self.detector = ContactEventDetector(self.schedule, t, ramp_time=self.ramp_time, force_threshold=15.0,
                                                  height_tolerance=0.004, speed_tolerance=0.1)
         return start
+
+    def _next_touchdowns(self, t: float) -> np.ndarray:
+        """:meth:`GaitSchedule.next_touchdown` at ``t``, asked again only once ``t`` nears one of its answers.
+
+        Each foot's first touchdown after ``t`` stays the same until ``t`` reaches it (the schedule's events
+        are fixed until :meth:`request` adds a gait); ``t`` within 1 µs of one asks the schedule.
+        """
+        kept = self._touchdowns
+        if kept is not None and kept[0] <= t < kept[2]:
+            return kept[1]
+        touchdowns = self.schedule.next_touchdown(t)
+        finite = touchdowns[np.isfinite(touchdowns)]
+        self._touchdowns = (t, touchdowns, float(finite.min()) - 1e-6 if finite.size else -math.inf)
+        return touchdowns
 
     def _point(self, i: int) -> np.ndarray:
         contact = self.contacts[i]
@@ -160,12 +296,17 @@ class Walker:
         yaw = ref[3]
         c, s = math.cos(yaw), math.sin(yaw)
         walking = self.schedule.gait(t).duty < 1.0
-        wanted = self.command if walking else np.zeros(3)
-        limits = np.array([ACCELERATION_LIMIT, ACCELERATION_LIMIT, YAW_ACCELERATION_LIMIT]) * dt
-        self.smoothed = self.smoothed + np.clip(wanted - self.smoothed, -limits, limits)
-        vx, vy, wz = self.smoothed
+        wanted = self.command.tolist() if walking else [0.0, 0.0, 0.0]
+        smoothed = []  # each through its rate limit: s + clip(w - s, -l dt, l dt), in floats
+        for w, sm, limit in zip(wanted, self.smoothed.tolist(),
+                                (ACCELERATION_LIMIT, ACCELERATION_LIMIT, YAW_ACCELERATION_LIMIT), strict=True):
+            step = limit * dt
+            smoothed.append(sm + min(max(w - sm, -step), step))
+        self.smoothed = np.array(smoothed)
+        vx, vy, wz = smoothed
         velocity = np.array([c * vx - s * vy, s * vx + c * vy, 0.0])
-        ref[:2] += velocity[:2] * dt
+        ref[0] += velocity[0] * dt
+        ref[1] += velocity[1] * dt
         ref[3] += wz * dt
         lead = ref[:2] - com[:2]
         if np.linalg.norm(lead) > LEASH_M:
@@ -188,37 +329,46 @@ class Walker:
             vertical_velocity: Its vertical velocity ``(n_feet,)`` [m/s].
         """
         model, data = self.robot.pin_model, self._data
-        pin.forwardKinematics(model, data, q, v)
-        pin.updateFramePlacements(model, data)
-        com = pin.centerOfMass(model, data, q, v)
+        # The centre of mass's pass computes the joints' placements too; then only the feet's frames.
+        # (Per-step Python is kept short: the controller's compiled step takes a few hundred µs, and an
+        # attribute set to the value it holds would still count as an edit the compiled step writes again.)
+        com = pin.centerOfMass(model, data, q)
+        for contact in self.contacts:
+            pin.updateFramePlacement(model, data, contact.frame_id)
         events = self.detector.update(t, normal_force, height, vertical_velocity)
         com_target, com_velocity, yaw = self._advance_reference(t, com)
-        self.com_task.set_target(com_target, com_velocity, self._centripetal(com_velocity))
+        com_task = self.com_task  # its set_target, without checking the numbers made here
+        com_task.target, com_task.target_velocity = com_target, com_velocity
+        com_task.target_acceleration = self._centripetal(com_velocity)
         wz = self.smoothed[2]
         lead = self.orientation_task.damping * wz / max(self.orientation_task.stiffness, 1e-9)
         self.orientation_task.target = pin.utils.rpyToMatrix(0.0, 0.0, yaw + lead)
-        R = self.robot.base_rotation(q)
+        quaternion = q[3:7]  # the base's rotation (robot.base_rotation; the controller checks the state)
+        R = pin.Quaternion(quaternion / float(np.linalg.norm(quaternion))).toRotationMatrix()
         base_velocity = R @ v[:3]
         base_yaw = math.atan2(R[1, 0], R[0, 0])
         cy, sy = math.cos(base_yaw), math.sin(base_yaw)
         targets = np.full((len(self.feet), 3), np.nan)
         points = np.array([self._point(i) for i in range(len(self.feet))])
-        forces = self.controller.forces
+        touchdowns: np.ndarray | None = None
         for i, (contact, task) in enumerate(zip(self.contacts, self.swing_tasks, strict=True)):
             state = events.state[i]
             before = self._previous[i] if self._previous else ContactState.STANCE
             if state is ContactState.STANCE:
-                task.idle()
+                if task.active:
+                    task.idle()
                 if not contact.active:
                     contact.activate()
-                if events.force_scale[i] >= 1.0:
-                    contact.set_max_normal_force(None)
-                    contact.set_force_scale(1.0)
-                else:
-                    contact.set_max_normal_force(self.weight)
-                    contact.set_force_scale(float(events.force_scale[i]))
+                scale = float(events.force_scale[i])
+                bound = None if scale >= 1.0 else self.weight
+                scale = min(scale, 1.0)
+                if contact.max_normal_force != bound:
+                    contact.set_max_normal_force(bound)
+                if contact.force_scale != scale:
+                    contact.set_force_scale(scale)
             elif state is ContactState.LIFTING:
                 if before is not ContactState.LIFTING:
+                    forces = self.controller.forces  # (the last step's, made on demand after a compiled step)
                     carried = float(forces[contact.name][2]) if contact.name in forces else self.weight
                     contact.set_max_normal_force(max(carried, 1.0))
                 contact.set_force_scale(float(events.force_scale[i]))
@@ -233,7 +383,9 @@ class Walker:
                     contact.set_max_normal_force(None)
                     contact.set_force_scale(1.0)
                     self._plan[i] = True
-                t_td = float(self.schedule.next_touchdown(t)[i]) if state is ContactState.SWING else math.inf
+                if state is ContactState.SWING and touchdowns is None:
+                    touchdowns = self._next_touchdowns(t)
+                t_td = float(touchdowns[i]) if state is ContactState.SWING else math.inf
                 hip = np.array([q[0] + cy * self.hips[i, 0] - sy * self.hips[i, 1],
                                 q[1] + sy * self.hips[i, 0] + cy * self.hips[i, 1], q[2]])
                 vx, vy = self.smoothed[:2]
@@ -242,17 +394,17 @@ class Walker:
                 if state is ContactState.SWING and self._plan[i]:
                     self._plan[i] = False
                     foothold = self._foothold(hip, q[:3], base_velocity, command, t, t_td)
-                    trajectory = SwingTrajectory.plan(points[i], foothold, t, max(t_td - t, 1e-3), self.apex)
+                    trajectory = _plan(points[i], foothold, t, max(t_td - t, 1e-3), self.apex)
                 elif (state is ContactState.SWING and trajectory is not None
                       and t < trajectory.t_liftoff + REPLAN_SHARE * trajectory.duration and t_td > t):
-                    trajectory = trajectory.retarget(t, self._foothold(hip, q[:3], base_velocity, command, t, t_td))
+                    trajectory = _retarget(trajectory, t, self._foothold(hip, q[:3], base_velocity, command, t, t_td))
                 self.trajectories[i] = trajectory
                 if state is ContactState.DESCENDING and trajectory is not None:
                     late = t - trajectory.t_touchdown
                     p = trajectory.touchdown.copy()
                     p[2] -= DESCENT_MPS * late
                     task.set_target(p, [0.0, 0.0, -DESCENT_MPS])
-                elif trajectory is not None:
+                elif trajectory is not None and (task.trajectory is not trajectory or task.target is not None):
                     task.follow(trajectory)
                 desired = task.desired(t)
                 if desired is not None:
@@ -265,7 +417,11 @@ class Walker:
     def _foothold(self, hip: np.ndarray, base: np.ndarray, velocity: np.ndarray, command: Any, t: float,
                   t_td: float) -> np.ndarray:
         gait = self.schedule.gait(t_td - 1e-6 if math.isfinite(t_td) else t)
-        raibert = RaibertFoothold(com_height=float(hip[2]), reach=0.12, friction=MU)
         ahead = max(t_td - t, 0.0) if math.isfinite(t_td) else 0.0
+        command = np.asarray(command, dtype=float) * np.ones(2)
+        foothold = _raibert(hip, velocity, command, gait.stance_duration, float(self.smoothed[2]), base, ahead)
+        if foothold is not None:
+            return foothold
+        raibert = RaibertFoothold(com_height=float(hip[2]), reach=0.12, friction=MU)
         return raibert(hip, velocity, np.asarray(command, dtype=float) * np.ones(2), gait.stance_duration,
                        yaw_rate=float(self.smoothed[2]), base_position=base, time_to_touchdown=ahead)
