@@ -588,3 +588,13 @@ def test_cli_refuses_an_unknown_robot_or_frame(tmp_path, capsys, command):
     assert err.count("\n") == 1
     assert "'hand' not found" in err
     assert "base, yoke, bob, tip" in err
+
+
+@pytest.mark.parametrize("command", ["push", "soak", "sweep", "bench"])
+def test_an_arm_command_refuses_a_legged_robot_in_one_line(capsys, command):
+    """wbc.robots.by_name knows the Go2 and the G1 now; the arm's commands refuse them up front, naming where they run."""
+    code, out, err = call_cli([command, "--robot", "go2"], capsys)
+    assert code == 2
+    assert out == ""
+    assert err.count("\n") == 1, err
+    assert "--robot go2 is a legged robot; this command drives an arm (panda, ur5, xarm7 or a URDF file)" in err

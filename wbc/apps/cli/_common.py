@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any, NoReturn
 import numpy as np
 
 from wbc._io import json_safe
+from wbc.exceptions import WbcError
 
 __all__ = [
     "Parser", "add_robot_options", "describe_force", "finite", "integer", "interruptible", "json_safe",
@@ -98,10 +99,15 @@ def robot_from_args(args: argparse.Namespace) -> Robot:
     """Build the robot ``--robot`` and ``--ee-frame`` name (:func:`wbc.robots.by_name`).
 
     Raises:
-        WbcError: An unknown robot or frame (the message lists the choices).
+        WbcError: An unknown robot or frame (the message lists the choices), or a legged robot (these
+            commands drive an arm).
     """
-    from wbc.robots import by_name
+    from wbc.robots import LEGGED_ROBOTS, ROBOTS, by_name
 
+    if args.robot in LEGGED_ROBOTS:
+        msg = (f"--robot {args.robot} is a legged robot; this command drives an arm ({', '.join(ROBOTS)} or a "
+               f"URDF file): the {args.robot} stands in wbc balance and walks in wbc walk")
+        raise WbcError(msg)
     return by_name(args.robot, args.ee_frame)
 
 
