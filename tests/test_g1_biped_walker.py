@@ -56,6 +56,12 @@ def test_a_sole_is_ramped_off_swung_flat_to_its_step_and_added_back_at_the_measu
     # the left foot measured in the air: it swings
     air, height = np.array([0.0, 160.0]), np.array([0.03, 0.0])
     out = walker.step(q, v, t, air, height, np.zeros(2))
+    # one step in the QP at a zero bound (the foot's force cannot step), then the contact leaves it
+    assert out.events.state[0] is ContactState.SWING and walker.contacts[0].active
+    assert walker.contacts[0].normal_force_bound == 0.0
+    assert not walker.swing_tasks[0].active
+    t = round(t + dt, 6)
+    out = walker.step(q, v, t, air, height, np.zeros(2))
     assert out.events.state[0] is ContactState.SWING and not walker.contacts[0].active
     step = walker.steps[0]
     trajectory = walker.trajectories[0]

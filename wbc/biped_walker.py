@@ -40,6 +40,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbc.balance_stack import CONTACT_KD, CONTACT_KP, MIN_NORMAL_FORCE, MU, SOLVER
+from wbc.contact_switching import Switch, switch_contact
 from wbc.contacts import foot_contacts
 from wbc.locomotion import (ContactEventDetector, ContactState, DcmFeedback, DcmPlan, Footstep, Gait, GaitSchedule,
                             Side, StepLimits, SupportPolygon, SwingTrajectory, dcm_steps, plan_footsteps)
@@ -184,6 +185,10 @@ class BipedWalker:
         return DcmPlan.plan(cops, durations, com_height=self.com_height, double_support=self.t_ds - self.ramp_time,
                             initial_com=com[:2], t0=0.0)
 
+    def _carried(self, forces: dict[str, np.ndarray], name: str) -> float:
+        """The normal force the contact ``name`` carried at the last step [N] (the weight before any step)."""
+        return float(forces[name][2]) if name in forces else self.weight
+
     def _point(self, i: int) -> np.ndarray:
         placement = self._data.oMf[self.contacts[i].frame_id]
         return placement.translation + placement.rotation @ self.contacts[i].offset
@@ -222,28 +227,15 @@ class BipedWalker:
         for i, (contact, task, sole) in enumerate(zip(self.contacts, self.swing_tasks, self.sole_tasks, strict=True)):
             state = events.state[i]
             before = self._previous[i] if self._previous else ContactState.STANCE
-            if state is ContactState.STANCE:
+            switch = switch_contact(contact, state, before, float(events.force_scale[i]),
+                                    lambda name=contact.name: self._carried(forces, name), self.weight)
+            if switch in (Switch.STANCE, Switch.RELEASING):  # on the ground: the swing tasks idle
                 task.idle()
                 sole.idle()
-                if not contact.active:
-                    contact.activate()
-                if events.force_scale[i] >= 1.0:
-                    contact.set_max_normal_force(None)
-                    contact.set_force_scale(1.0)
-                else:
-                    contact.set_max_normal_force(self.weight)
-                    contact.set_force_scale(float(events.force_scale[i]))
                 continue
-            if state is ContactState.LIFTING:
-                if before is not ContactState.LIFTING:
-                    carried = float(forces[contact.name][2]) if contact.name in forces else self.weight
-                    contact.set_max_normal_force(max(carried, 1.0))
-                contact.set_force_scale(float(events.force_scale[i]))
+            if switch is Switch.LIFTING:
                 continue
-            if contact.active:  # lifted: contact off, the swing planned to this foot's next step
-                contact.deactivate()
-                contact.set_max_normal_force(None)
-                contact.set_force_scale(1.0)
+            if switch is Switch.LIFTED:  # the contact left the QP: the swing planned to this foot's next step
                 side = Side.LEFT if i == 0 else Side.RIGHT
                 step = next((s for s in self.steps if s.side is side and s.t_touchdown > t), None)
                 self.landing[i] = step

@@ -35,6 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbc.balance_stack import CONTACT_KD, CONTACT_KP, MIN_NORMAL_FORCE, MU, SOLVER
+from wbc.contact_switching import Switch, switch_contact
 from wbc.contacts import foot_contacts
 from wbc.locomotion import ContactEventDetector, ContactState, Gait, GaitSchedule, RaibertFoothold, SwingTrajectory
 from wbc.locomotion.foothold import GRAVITY
@@ -256,6 +257,11 @@ class Walker:
         self._t = 0.0
         self._touchdowns: tuple[float, np.ndarray, float] | None = None  # (asked at, the answer, valid until)
 
+    def _carried(self, name: str) -> float:
+        """The normal force the contact ``name`` carried at the last step [N] (the weight before any step)."""
+        forces = self.controller.forces  # (the last step's, made on demand after a compiled step)
+        return float(forces[name][2]) if name in forces else self.weight
+
     def set_command(self, vx: float, vy: float, yaw_rate: float) -> None:
         """The velocity command in the base's yawed frame: forward, left [m/s], and the yaw rate [rad/s]."""
         self.command = np.array([vx, vy, yaw_rate], dtype=float)
@@ -354,34 +360,16 @@ class Walker:
         for i, (contact, task) in enumerate(zip(self.contacts, self.swing_tasks, strict=True)):
             state = events.state[i]
             before = self._previous[i] if self._previous else ContactState.STANCE
-            if state is ContactState.STANCE:
+            switch = switch_contact(contact, state, before, float(events.force_scale[i]),
+                                    lambda name=contact.name: self._carried(name), self.weight)
+            if switch is Switch.STANCE:
                 if task.active:
                     task.idle()
-                if not contact.active:
-                    contact.activate()
-                scale = float(events.force_scale[i])
-                bound = None if scale >= 1.0 else self.weight
-                scale = min(scale, 1.0)
-                if contact.max_normal_force != bound:
-                    contact.set_max_normal_force(bound)
-                if contact.force_scale != scale:
-                    contact.set_force_scale(scale)
-            elif state is ContactState.LIFTING:
-                if before is not ContactState.LIFTING:
-                    forces = self.controller.forces  # (the last step's, made on demand after a compiled step)
-                    carried = float(forces[contact.name][2]) if contact.name in forces else self.weight
-                    contact.set_max_normal_force(max(carried, 1.0))
-                contact.set_force_scale(float(events.force_scale[i]))
-            else:
-                if contact.active and before is ContactState.LIFTING:  # one step at a zero bound, then off
-                    contact.set_force_scale(0.0)
-                    task.idle()
-                    self._plan[i] = True
-                    continue
-                if contact.active:
-                    contact.deactivate()
-                    contact.set_max_normal_force(None)
-                    contact.set_force_scale(1.0)
+            elif switch is Switch.RELEASING:
+                task.idle()
+                self._plan[i] = True
+            elif switch is not Switch.LIFTING:
+                if switch is Switch.LIFTED:
                     self._plan[i] = True
                 if state is ContactState.SWING and touchdowns is None:
                     touchdowns = self._next_touchdowns(t)
