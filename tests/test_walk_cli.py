@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from wbc.apps.cli import main
@@ -44,7 +45,7 @@ def test_a_bad_command_file_is_refused(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_the_go2_trots_at_half_a_metre_per_second(tmp_path):
-    figures, _ = run(Scenario(gait="trot", speed=(0.5, 0.0), duration=4.0), figure=str(tmp_path / "gait.png"))
+    figures, log = run(Scenario(gait="trot", speed=(0.5, 0.0), duration=4.0), figure=str(tmp_path / "gait.png"))
     assert set(figures) == KEYS
     assert figures["fell"] is False
     assert abs(figures["mean_speed_mps"][0] - 0.5) <= 0.05, figures
@@ -54,3 +55,18 @@ def test_the_go2_trots_at_half_a_metre_per_second(tmp_path):
     assert figures["max_abs_tau_nm"] <= figures["tau_limit_nm"] + 1e-9
     assert (tmp_path / "gait.png").stat().st_size > 10_000
     json.dumps(figures)
+    # The QP's stance forces against MuJoCo's (mj_contactForce), on feet in full stance for 10 steps or more.
+    qp, mj = np.array(log.qp_forces)[:, :, 2], np.array(log.mj_forces)[:, :, 2]
+    states, scales, t = np.array(log.states), np.array(log.scales), np.array(log.t)
+    stance = (states == "stance") & (scales >= 1.0)
+    full = stance.copy()
+    for k in range(1, 11):
+        full[k:] &= stance[:-k]
+    err = (qp - mj)[full & (t[:, None] > 0.1)]
+    assert err.size > 5000
+    assert np.sqrt(np.mean(err**2)) < 2.0, "the QP's stance forces are MuJoCo's to 2 N rms (measured 0.96)"
+    # Switching is honest: the QP's normal force on a foot never steps by more than 20 N (an eighth of the
+    # Go2's weight) in one 1 ms step, through lift-offs and touchdowns (measured 15 N; the ramps bound the
+    # force from above, so a foot can unload faster than its bound falls).
+    jump = np.abs(np.diff(np.nan_to_num(qp, nan=0.0), axis=0))
+    assert jump.max() <= 20.0, jump.max()
