@@ -130,3 +130,14 @@ def test_errors():
         task.follow(3.0)
     with pytest.raises(TaskDefinitionError, match="position"):
         task.set_target([0.0, 0.0])
+
+
+def test_the_frame_tasks_name_an_unknown_frame_with_the_robot_s_frames():
+    """The frame position, swing-foot and sole-orientation tasks resolve their frame once, through robot.frame."""
+    from wbc.tasks.sole_orientation_task import SoleOrientationTask
+
+    robot = wbc.g1()
+    for make in (wbc.FramePositionTask, wbc.SwingFootTask, SoleOrientationTask):
+        with pytest.raises(wbc.FrameNotFound, match="frame 'nope' not found.*available frames: universe"):
+            make(robot, "nope")
+        assert make(robot, "left_ankle_roll_link").frame_id == robot.frame("left_ankle_roll_link")

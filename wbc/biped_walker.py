@@ -50,10 +50,9 @@ from wbc.robots.legged import stance
 from wbc.stack import Stack
 from wbc.tasks import BaseOrientationTask, CoMTask, ContactForceTask, JointPostureTask, SwingFootTask
 from wbc.tasks.sole_orientation_task import SoleOrientationTask
+from wbc.walker import WalkStep
 
 if TYPE_CHECKING:
-    from wbc.controller import StepResult
-    from wbc.locomotion import ContactEvents
     from wbc.robot import Robot
 
 __all__ = ["BipedStep", "BipedWalker"]
@@ -67,26 +66,14 @@ COP_MARGIN_M = 0.01
 
 
 @dataclass(frozen=True)
-class BipedStep:
-    """One step of the biped walker: the controller's result and what the logs need.
+class BipedStep(WalkStep):
+    """One step of the biped walker: :class:`wbc.walker.WalkStep`'s fields (the plan's CoM, its height the held
+    one; the pelvis's yaw target; each sole's swing target and centre), and the DCM's and CoP's.
 
     Attributes:
-        result: The controller's :class:`wbc.StepResult`.
-        events: The detector's :class:`~wbc.locomotion.ContactEvents`.
-        com_target: The plan's CoM ``(3,)`` [m] (its height the held one), com_velocity ``(3,)`` [m/s].
-        yaw_target: The pelvis's yaw target [rad].
-        swing_targets: Each sole's swing target ``(2, 3)`` [m], NaN in stance.
-        swing_positions: Each sole's centre ``(2, 3)`` [m], world.
         dcm, dcm_ref: The measured and planned DCM ``(2,)`` [m]; cop_ref the plan's CoP, cop_cmd the commanded one.
     """
 
-    result: StepResult
-    events: ContactEvents
-    com_target: np.ndarray
-    com_velocity: np.ndarray
-    yaw_target: float
-    swing_targets: np.ndarray
-    swing_positions: np.ndarray
     dcm: np.ndarray
     dcm_ref: np.ndarray
     cop_ref: np.ndarray

@@ -7,7 +7,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wbc._validation import nonnegative_vector, vector
-from wbc.exceptions import FrameNotFound
 from wbc.objective import Residual
 from wbc.tasks.task import Task
 
@@ -34,11 +33,8 @@ class FramePositionTask(Task):
     def __init__(self, robot: Robot, frame: str, stiffness: Any = 100.0, damping: Any = None,
                  target: Any = None) -> None:
         super().__init__()
-        model = robot.pin_model
-        if not isinstance(frame, str) or not model.existFrame(frame):
-            raise FrameNotFound(str(frame), [f.name for f in model.frames])
+        self.frame_id = robot.frame(frame)  # FrameNotFound, listing the frames
         self.frame_name = frame
-        self.frame_id = model.getFrameId(frame)
         self.stiffness = nonnegative_vector("stiffness", stiffness, 3)
         self.damping = 2.0 * np.sqrt(self.stiffness) if damping is None else nonnegative_vector("damping", damping, 3)
         self.target: np.ndarray | None = None if target is None else vector("target", target, 3)

@@ -16,7 +16,6 @@ import numpy as np
 import pinocchio as pin
 
 from wbc._validation import rotation_matrix, scalar
-from wbc.exceptions import FrameNotFound
 from wbc.objective import Residual
 from wbc.tasks.task import Task
 
@@ -43,11 +42,8 @@ class SoleOrientationTask(Task):
     def __init__(self, robot: Robot, frame: str, stiffness: float = 400.0, damping: float | None = None,
                  target: Any = None) -> None:
         super().__init__()
-        model = robot.pin_model
-        if not isinstance(frame, str) or not model.existFrame(frame):
-            raise FrameNotFound(str(frame), [f.name for f in model.frames])
+        self.frame_id = robot.frame(frame)  # FrameNotFound, listing the frames
         self.frame_name = frame
-        self.frame_id = model.getFrameId(frame)
         self.stiffness = scalar("stiffness", stiffness, minimum=0.0)
         self.damping = 2.0 * math.sqrt(self.stiffness) if damping is None else scalar("damping", damping, minimum=0.0)
         self.target: np.ndarray | None = None if target is None else rotation_matrix("target", target)

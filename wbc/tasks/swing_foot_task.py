@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wbc._validation import nonnegative_vector, vector
-from wbc.exceptions import FrameNotFound, TaskDefinitionError
+from wbc.exceptions import TaskDefinitionError
 from wbc.objective import Residual
 from wbc.tasks.task import Task
 
@@ -67,11 +67,8 @@ class SwingFootTask(Task):
     def __init__(self, robot: Robot, frame: str, stiffness: Any = 400.0, damping: Any = None,
                  offset: Any = (0.0, 0.0, 0.0)) -> None:
         super().__init__()
-        model = robot.pin_model
-        if not isinstance(frame, str) or not model.existFrame(frame):
-            raise FrameNotFound(str(frame), [f.name for f in model.frames])
+        self.frame_id = robot.frame(frame)  # FrameNotFound, listing the frames
         self.frame_name = frame
-        self.frame_id = model.getFrameId(frame)
         self.stiffness = nonnegative_vector("stiffness", stiffness, 3)
         self.damping = 2.0 * np.sqrt(self.stiffness) if damping is None else nonnegative_vector("damping", damping, 3)
         self.offset = vector("offset", offset, 3)
