@@ -79,7 +79,8 @@ def record(folder: Path, only: list[str] | None) -> None:
     for name, args in COMMANDS.items():
         if only and name not in only:
             continue
-        run = subprocess.run([sys.executable, "-c", "import sys; from wbc.apps.cli import main; sys.exit(main())", *args], capture_output=True, text=True, env=env)
+        cli = "import sys; from wbc.apps.cli import main; sys.exit(main())"
+        run = subprocess.run([sys.executable, "-c", cli, *args], capture_output=True, text=True, env=env, check=False)
         if run.returncode != 0:
             print(f"{name}: exit {run.returncode}\n{run.stderr[-2000:]}", file=sys.stderr)
             (folder / f"{name}.json").write_text(json.dumps({"exit": run.returncode}))

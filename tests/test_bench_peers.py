@@ -4,6 +4,8 @@ import importlib.util
 import sys
 from pathlib import Path
 
+import pytest
+
 SCRIPT = Path(__file__).resolve().parent.parent / "benchmarks" / "bench_peers.py"
 
 
@@ -39,19 +41,26 @@ def test_missing_placo_go2_problem_runs_nothing(monkeypatch, capsys, tmp_path):
     assert not list(tmp_path.iterdir())
 
 
-def test_go2_urdf_adds_one_massless_frame_per_contact():
-    """PlaCo's Go2 has wbc's Go2's joints and inertias, plus a frame at each wbc contact point."""
+@pytest.mark.parametrize("name", ["go2-stand", "g1-stand"])
+def test_legged_urdf_adds_one_massless_frame_per_contact(name):
+    """PlaCo's robot has wbc's joints and inertias, plus a frame at each wbc contact (a foot's point, a sole's centre)."""
     import numpy as np
     import pinocchio as pin
 
-    from wbc.apps import balance
+    from wbc import stacks
+    from wbc.robots import legged
+    from wbc.robots.meshes import example_robot_data_urdf
 
-    bench_peers = _load()
-    robot = balance.load("go2")
-    contacts = balance.balance_controller(robot).contacts
-    model = pin.buildModelFromXML(bench_peers.go2_urdf_text(robot, contacts), pin.JointModelFreeFlyer())
+    _load()
+    import peers_legged
+
+    problem = peers_legged.LEGGED[name]
+    robot = getattr(legged, problem.robot)()
+    contacts = stacks.controller(problem.stack, robot).contacts
+    text = peers_legged.urdf_text(example_robot_data_urdf(problem.urdf), contacts)
+    model = pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
     assert list(model.names) == list(robot.pin_model.names)
-    q = balance.stance(robot)
+    q = legged.stance(robot)
     assert np.allclose(pin.crba(model, model.createData(), q), pin.crba(robot.pin_model, robot.pin_model.createData(), q))
     data = model.createData()
     pin.framesForwardKinematics(model, data, q)
@@ -67,11 +76,13 @@ def test_the_shuffled_order_gives_each_controller_every_predecessor():
     """Each step calls every controller once; shuffled, each follows each other about as often, rotating, not."""
     from collections import Counter
 
-    bench_peers = _load()
+    _load()
+    import peers_timing
+
     names = ["placo", "osc", "osc-numpy", "jt"]
 
     def predecessors(order):
-        orders = bench_peers.call_orders(names, 4000, order)
+        orders = peers_timing.call_orders(names, 4000, order)
         assert all(sorted(step) == sorted(names) for step in orders)
         calls = [name for step in orders for name in step]
         return Counter((a, b) for a, b in zip(calls, calls[1:]) if a != b)
