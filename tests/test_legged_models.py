@@ -1,4 +1,4 @@
-"""The floating-base robots (Go2, G1): Pinocchio and MuJoCo agree once the base's conventions are mapped.
+"""The floating-base robots (Go2, G1, Talos reduced and full): Pinocchio and MuJoCo agree once the base's conventions are mapped.
 
 MuJoCo is the independent oracle: its mass matrix (``mj_fullM``), bias
 (``qfrc_bias``), body poses and Jacobians (``mj_jacBody``) at MuJoCo's
@@ -18,7 +18,7 @@ import pytest
 from helpers import floating_random_state
 
 from wbc.exceptions import TaskDefinitionError
-from wbc.robots.legged import g1, go2
+from wbc.robots.legged import g1, go2, talos
 
 #: Relative agreement of the two models [-]: both evaluate the same rigid-body sums in double
 #: precision; measured about 1e-15 on both robots.
@@ -28,10 +28,10 @@ GRAVITY = 9.81
 
 @cache
 def legged(name):
-    return {"go2": go2, "g1": g1}[name]()
+    return {"go2": go2, "g1": g1, "talos": talos, "talos-full": lambda: talos(full=True)}[name]()
 
 
-@pytest.fixture(params=["go2", "g1"])
+@pytest.fixture(params=["go2", "g1", "talos", "talos-full"])
 def robot(request):
     return legged(request.param)
 
@@ -49,7 +49,8 @@ def rel(a, b):
 
 
 def test_sizes_mass_and_motors(robot):
-    expected = {"go2": (19, 18, 12, 16.085), "g1": (36, 35, 29, 33.341)}[robot.name]
+    expected = {"go2": (19, 18, 12, 16.085), "g1": (36, 35, 29, 33.341), "talos": (39, 38, 32, 90.272),
+                "talos-full": (51, 50, 44, 93.336)}[robot.name]
     assert (robot.nq, robot.nv, robot.na) == expected[:3]
     assert robot.mass == pytest.approx(expected[3], abs=1e-3)  # example-robot-data's URDF inertias
     m = robot.mj_model
@@ -144,3 +145,16 @@ def test_the_standing_pose_puts_the_feet_on_the_floor_and_only_them(robot):
     assert depth < 1e-3, f"{robot.name}: a foot is {depth * 1e3:.2f} mm into the floor at the stance"
     assert np.all(robot.standing[7:] >= robot.q_lower)
     assert np.all(robot.standing[7:] <= robot.q_upper)
+
+
+def test_a_box_foot_stands_on_its_bottom_face():
+    """Talos's feet: one collision box each (URDF: size 0.21 x 0.13 x 0.02 m, 0.1 m below the ankle); the sole is its bottom."""
+    from wbc.contacts import SoleContact, foot_contacts
+
+    robot = legged("talos")
+    contacts = foot_contacts(robot)
+    assert [c.frame for c in contacts] == list(robot.feet)
+    for c in contacts:
+        assert isinstance(c, SoleContact)
+        assert (c.half_length, c.half_width) == pytest.approx((0.105, 0.065), abs=1e-12)
+        np.testing.assert_allclose(c.offset, [0.0, 0.0, -0.11], atol=1e-12)

@@ -408,8 +408,9 @@ class SoleContact(Contact):
 def sole_of(robot: Robot, frame: str) -> tuple[np.ndarray, float, float]:
     """A foot's sole from its collision geoms in MuJoCo's model: ``(offset, half_length, half_width)``.
 
-    The sole is the rectangle under the geoms' lowest points (sphere
-    bottoms), in the foot link's frame: its centre, its half-extent along x,
+    A foot whose collision is one box aligned with its link (Talos's) stands
+    on the box's bottom face. Otherwise the sole is the rectangle under the
+    geoms' lowest points (sphere bottoms), in the foot link's frame: its centre, its half-extent along x,
     and the smaller of its half-extents along y on either side (the sole a
     foot of four spheres surely stands on).
 
@@ -418,6 +419,9 @@ def sole_of(robot: Robot, frame: str) -> tuple[np.ndarray, float, float]:
     """
     m = robot.mj_model
     body = m.body(frame).id
+    box = _sole_box(m, body)
+    if box is not None:
+        return box
     points = [
         m.geom_pos[g] - np.array([0.0, 0.0, m.geom_size[g][0]])
         for g in range(m.ngeom)
@@ -432,6 +436,18 @@ def sole_of(robot: Robot, frame: str) -> tuple[np.ndarray, float, float]:
     half_width = float(min(np.min(np.abs(p[p[:, 1] > centre[1], 1] - centre[1])),
                            np.min(np.abs(p[p[:, 1] < centre[1], 1] - centre[1]))))
     return centre, float((hi[0] - lo[0]) / 2.0), half_width
+
+
+def _sole_box(m: mujoco.MjModel, body: int) -> tuple[np.ndarray, float, float] | None:
+    """The bottom face of a foot's one collision box aligned with its link: ``(centre, half_length, half_width)``."""
+    geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] == body and m.geom_conaffinity[g]]
+    if len(geoms) != 1 or m.geom_type[geoms[0]] != mujoco.mjtGeom.mjGEOM_BOX:
+        return None
+    g = geoms[0]
+    if not np.allclose(np.abs(m.geom_quat[g]), [1.0, 0.0, 0.0, 0.0]):
+        return None
+    size = m.geom_size[g]
+    return m.geom_pos[g] - np.array([0.0, 0.0, size[2]]), float(size[0]), float(size[1])
 
 
 def lowest_point_of(robot: Robot, frame: str) -> np.ndarray:
@@ -466,7 +482,7 @@ def lowest_point_of(robot: Robot, frame: str) -> np.ndarray:
 
 
 def foot_contacts(robot: Robot, at_the_floor: bool = True, **kwargs: Any) -> list[Contact]:
-    """One contact per foot of ``robot``: a :class:`SoleContact` for a foot of several spheres, else a point.
+    """One contact per foot of ``robot``: a :class:`SoleContact` for a foot of several spheres or one box, else a point.
 
     Args:
         robot: The robot.
@@ -479,7 +495,7 @@ def foot_contacts(robot: Robot, at_the_floor: bool = True, **kwargs: Any) -> lis
     for foot in robot.feet:
         body = m.body(foot).id
         spheres = sum(1 for g in range(m.ngeom) if m.geom_bodyid[g] == body and m.geom_conaffinity[g])
-        if spheres >= 3:
+        if spheres >= 3 or _sole_box(m, body) is not None:
             offset, half_length, half_width = sole_of(robot, foot)
             contacts.append(SoleContact(foot, half_length, half_width, offset, **kwargs))
         else:

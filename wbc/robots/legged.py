@@ -46,20 +46,31 @@ from wbc.robots.meshes import example_robot_data_urdf, package_roots, resolve_me
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
-__all__ = ["FloatingBaseRobot", "g1", "go2", "legged_from_urdf", "stance"]
+__all__ = ["FloatingBaseRobot", "g1", "go2", "legged_from_urdf", "stance", "talos"]
 
 #: example-robot-data's files of the shipped legged robots.
 GO2_URDF = "go2_description/urdf/go2.urdf"
 GO2_SRDF = "go2_description/srdf/go2.srdf"
 G1_URDF = "g1_description/urdf/g1_29dof_rev_1_0.urdf"
+#: PAL's Talos: the reduced model (nv 38, the grippers' fingers locked) and the full one (nv 50), each
+#: with its feet's collision a box (the soles), and the SRDF's ``half_sitting`` pose.
+TALOS_URDF = "talos_data/robots/talos_reduced_box.urdf"
+TALOS_FULL_URDF = "talos_data/robots/talos_full_v2_box.urdf"
+TALOS_SRDF = "talos_data/srdf/talos.srdf"
 
 #: The Go2's point feet (the centres of its foot spheres: the ``*_foot`` links).
 GO2_FEET = ("FL_foot", "FR_foot", "RL_foot", "RR_foot")
 #: The G1's feet: one rigid sole each (a 6-D contact per foot).
 G1_FEET = ("left_ankle_roll_link", "right_ankle_roll_link")
+#: Talos's feet: the links whose box collision is the sole.
+TALOS_FEET = ("leg_left_6_link", "leg_right_6_link")
 
 #: The G1's knees bent for its stance [rad] (straight knees are a singularity of the legs).
 G1_KNEE = 0.6
+
+#: How far a box foot's lowest corner is set into the floor in the standing pose [m]: MuJoCo's
+#: box-plane collision reports no contact at a distance of exactly zero (a sphere's does).
+BOX_CONTACT_DEPTH = 1e-6
 
 #: The joint damping of a legged robot's brake (the contact QP's last fallback rung) [N·m·s/rad].
 BRAKE_DAMPING = 1.0
@@ -142,6 +153,9 @@ def _geom_lowest_point(m: mujoco.MjModel, d: mujoco.MjData, g: int) -> float:
         return float(np.min((vertices @ R.T)[:, 2] + d.geom_xpos[g][2]))
     if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE:
         return float(d.geom_xpos[g][2] - m.geom_size[g][0])
+    if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:  # its lowest corner (Talos's soles), a hair lower
+        R = d.geom_xmat[g].reshape(3, 3)
+        return float(d.geom_xpos[g][2] - np.abs(R[2]) @ m.geom_size[g]) + BOX_CONTACT_DEPTH
     return float(d.geom_xpos[g][2] - m.geom_rbound[g])
 
 
@@ -156,6 +170,7 @@ def legged_from_urdf(
     cone: str = "elliptic",
     srdf: str | Path | None = None,
     state: str = "standing",
+    on_the_floor: bool = False,
 ) -> Robot:
     """A floating-base robot from a URDF: Pinocchio's model with a free flyer, MuJoCo's with a free joint.
 
@@ -185,6 +200,9 @@ def legged_from_urdf(
             model gallery sets for its quadrupeds) did not.
         srdf: An SRDF file holding the standing pose as a ``group_state``.
         state: That ``group_state``'s name.
+        on_the_floor: Whether the SRDF's pose has its base raised or lowered so
+            the lowest foot geom touches the floor (for an SRDF whose base sits
+            at the origin, as Talos's).
 
     Raises:
         UrdfError: The file cannot be read, a mesh is missing, or a foot is not a link.
@@ -204,6 +222,9 @@ def legged_from_urdf(
             raise UrdfError(msg, path=path)
         return f'filename="{found}"'
 
+    # Comments, simulator plug-ins (``<gazebo>``, whose ``filename`` attributes name shared libraries)
+    # and ROS transmissions are neither a model's nor a plant's: dropped before the meshes are resolved.
+    text = re.sub(r"<!--.*?-->|<gazebo\b.*?</gazebo>|<transmission\b.*?</transmission>", "", text, flags=re.DOTALL)
     text = re.sub(r'filename="([^"]+)"', absolute, text)
     model = pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
     for foot in feet:
@@ -211,8 +232,13 @@ def legged_from_urdf(
             msg = f"{path.name}: no link {foot!r} for a foot"
             raise UrdfError(msg, path=path)
 
-    compiler = '<mujoco><compiler discardvisual="true" balanceinertia="false" fusestatic="false" strippath="false"/></mujoco>'
-    spec = mujoco.MjSpec.from_string(re.sub(r"(<robot[^>]*>)", r"\1" + compiler, text, count=1))
+    joint_names = tuple(model.names[j] for j in range(2, model.njoints))
+    spec = _mujoco_spec(text)
+    if _spec_joints(spec) != joint_names:
+        # Pinocchio walks the tree with each link's children in the order of their joints' names
+        # (urdfdom keeps the joints in a map), MuJoCo in the file's order: the joints sorted by name
+        # give MuJoCo Pinocchio's order (Talos's are not sorted in its URDF; the Go2's and G1's are).
+        spec = _mujoco_spec(_joints_sorted_by_name(text))
     spec.option.timestep = dt
     spec.option.impratio = scalar("impratio", impratio, minimum=0.0, strict_minimum=True)
     cones = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}
@@ -222,7 +248,6 @@ def legged_from_urdf(
     spec.option.cone = cones[cone]
     base = spec.worldbody.first_body()
     base.add_freejoint()
-    joint_names = tuple(model.names[j] for j in range(2, model.njoints))
     effort = np.array([model.effortLimit[model.joints[j].idx_v] for j in range(2, model.njoints)])
     for joint, tau in zip(joint_names, effort, strict=True):
         spec.add_actuator(
@@ -249,6 +274,8 @@ def legged_from_urdf(
         q_standing = vector("standing", standing, model.nq)
     elif srdf is not None:
         q_standing = _standing_from_srdf(model, Path(srdf), state)
+        if on_the_floor:
+            q_standing = _standing_on_the_floor(mj_model, q_standing, feet)
     else:
         q_standing = _standing_on_the_floor(mj_model, pin.neutral(model), feet)
     base_frame = mj_model.body(1).name  # the root link: the body the free joint moves
@@ -265,6 +292,25 @@ def legged_from_urdf(
     )
 
 
+def _mujoco_spec(text: str) -> mujoco.MjSpec:
+    """MuJoCo's spec of a URDF text: collisions only, no inertia balancing, no fused static bodies."""
+    compiler = '<mujoco><compiler discardvisual="true" balanceinertia="false" fusestatic="false" strippath="false"/></mujoco>'
+    return mujoco.MjSpec.from_string(re.sub(r"(<robot[^>]*>)", r"\1" + compiler, text, count=1))
+
+
+def _spec_joints(spec: mujoco.MjSpec) -> tuple[str, ...]:
+    """The names of a spec's joints in MuJoCo's order (the tree walked depth first)."""
+    return tuple(joint.name for joint in spec.joints)
+
+
+def _joints_sorted_by_name(text: str) -> str:
+    """The URDF text with its ``<joint>`` elements moved to the end, sorted by name."""
+    pattern = re.compile(r"<joint\b[^>]*?(?:/>|>.*?</joint>)", re.DOTALL)
+    joints = pattern.findall(text)
+    named = sorted(joints, key=lambda j: re.search(r'name="([^"]+)"', j).group(1))  # type: ignore[union-attr]
+    return pattern.sub("", text).replace("</robot>", "".join(named) + "</robot>")
+
+
 def go2() -> Robot:
     """The Unitree Go2 (nv 18, 12 actuated joints, point feet), standing in its SRDF's ``standing`` pose."""
     return legged_from_urdf("go2", example_robot_data_urdf(GO2_URDF), GO2_FEET, srdf=example_robot_data_urdf(GO2_SRDF))
@@ -273,3 +319,10 @@ def go2() -> Robot:
 def g1() -> Robot:
     """The Unitree G1, 29 DOF (nv 35): its joints at zero, the pelvis set so the soles touch the floor."""
     return legged_from_urdf("g1", example_robot_data_urdf(G1_URDF), G1_FEET)
+
+
+def talos(full: bool = False) -> Robot:
+    """PAL's Talos in its SRDF's ``half_sitting`` pose on the floor: reduced (nv 38) or ``full`` (nv 50)."""
+    urdf = TALOS_FULL_URDF if full else TALOS_URDF
+    return legged_from_urdf("talos-full" if full else "talos", example_robot_data_urdf(urdf), TALOS_FEET,
+                            srdf=example_robot_data_urdf(TALOS_SRDF), state="half_sitting", on_the_floor=True)

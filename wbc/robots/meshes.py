@@ -76,7 +76,7 @@ def resolve_mesh(filename: str, urdf: Path, roots: Sequence[Path]) -> Path | Non
     URDF's folder.
     """
     if filename.startswith("package://"):
-        rest = filename[len("package://") :]
+        rest = filename[len("package://") :].lstrip("/")  # ``package:///NAME/...`` (Talos's) as ``package://NAME/...``
         for root in roots:
             candidate = root / rest
             if candidate.is_file():
