@@ -18,8 +18,9 @@ torque, viable joint position and joint velocity limits, ``wbc.limits.default_li
   ``[flange] > [wrist] > [posture]``.
 
 Every configuration runs on every solver asked (default the native proxsuite path and
-daqp-native) with ``second_opinion=None``. Writes ``benchmarks/results/scaling.json``,
-``scaling.md`` (the table) and ``scaling.png``.
+daqp-native) with ``second_opinion=None``. Writes ``benchmarks/results/stack_scaling.json``,
+``stack_scaling.md`` (the table) and ``stack_scaling.png``. (How the step grows with the robot's
+size is ``scaling_robots.py``'s ``scaling.{json,md,png}``.)
 
     python benchmarks/bench_scaling.py [--steps 3000] [--solvers proxsuite daqp-native] [--out benchmarks/results]
 """
@@ -220,11 +221,11 @@ def main(argv: list[str] | None = None) -> int:
         check_solver(solver)
     result = run(args.steps, args.warmup, args.solvers, not args.no_progress, args.budget)
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "scaling.json").write_text(json.dumps(result, indent=2, allow_nan=False) + "\n")
-    (args.out / "scaling.md").write_text(table(result))
-    plot(result, args.out / "scaling.png")
+    (args.out / "stack_scaling.json").write_text(json.dumps(result, indent=2, allow_nan=False) + "\n")
+    (args.out / "stack_scaling.md").write_text(table(result))
+    plot(result, args.out / "stack_scaling.png")
     print(table(result), end="")
-    print(f"wrote {args.out / 'scaling.json'}, scaling.md, scaling.png", file=sys.stderr)
+    print(f"wrote {args.out / 'stack_scaling.json'}, stack_scaling.md, stack_scaling.png", file=sys.stderr)
     return 0
 
 

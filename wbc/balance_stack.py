@@ -30,6 +30,10 @@ if TYPE_CHECKING:
 #: push standing: at 2000 N/m it fell on that push, at 4000 N/m it stood but took 1.04 s to recover.
 COM_STIFFNESS = {"go2": 6000.0, "g1": 3000.0}
 COM_INTEGRAL = {"go2": 6000.0, "g1": 6000.0}
+#: Another robot's (Talos's, a user's) CoM gains per kilogram of its mass [N/(m·kg), N/(m·s·kg)]: the
+#: G1's (33.3 kg), so its CoM loop has the G1's natural frequency, about 9.5 rad/s.
+COM_STIFFNESS_PER_KG = 90.0
+COM_INTEGRAL_PER_KG = 180.0
 #: Damping of the centroidal angular momentum toward zero in the ``momentum`` stack [1/s].
 MOMENTUM_DAMPING = 10.0
 
@@ -59,7 +63,8 @@ def balance_controller(robot: Robot, reach: bool = False, solver: str = SOLVER, 
     """The balance stack on the robot's feet.
 
     Level 0: the centre of mass (:data:`COM_STIFFNESS`, critically damped,
-    with :data:`COM_INTEGRAL`), the base's orientation (400 1/s²) and, with
+    with :data:`COM_INTEGRAL`; another robot's scaled by its mass,
+    :data:`COM_STIFFNESS_PER_KG`), the base's orientation (400 1/s²) and, with
     ``reach``, the G1's hand (400 1/s²; one level below the posture held the
     hand 85 mm short). Level 1: the posture of the joints (100 1/s²,
     weight 1) and the least-norm forces (weight 1e-5). Every foot is a
@@ -83,7 +88,9 @@ def balance_controller(robot: Robot, reach: bool = False, solver: str = SOLVER, 
         msg = f"the reach task is the G1's, not the {robot.name}'s"
         raise TaskDefinitionError(msg)
     stack = Stack(robot)
-    stack.add(CoMTask(robot, stiffness=COM_STIFFNESS[robot.name], integral=COM_INTEGRAL[robot.name]), priority=0)
+    stiffness = COM_STIFFNESS.get(robot.name, COM_STIFFNESS_PER_KG * robot.mass)
+    integral = COM_INTEGRAL.get(robot.name, COM_INTEGRAL_PER_KG * robot.mass)
+    stack.add(CoMTask(robot, stiffness=stiffness, integral=integral), priority=0)
     stack.add(BaseOrientationTask(robot, stiffness=400.0), priority=0)
     stack.add(JointPostureTask(robot, stiffness=100.0, target=stance(robot), base=momentum), priority=1)
     if momentum:
