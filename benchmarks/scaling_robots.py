@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the modules beside this script
-from peers_legged import Problem, PlacoLegged
+from peers_legged import PlacoLegged, Problem
 from peers_legged import record as record_legged
 from peers_timing import time_all
 
