@@ -131,15 +131,16 @@ class LegOdometry:
 
     def update(self, dt: float, quaternion: Any, gyro: Any, specific_force: Any, joints: Any,
                joint_velocities: Any, stance: Sequence[bool]) -> None:
-        """One step: predict with the IMU, correct with the stance legs.
+        r"""One step: predict with the IMU, correct with the stance legs.
 
         Args:
             dt: Time since the last update [s], > 0.
             quaternion: The IMU's orientation of the base, ``(x, y, z, w)`` (Pinocchio's order), unit.
             gyro: The base's angular velocity in its own axes ``(3,)`` [rad/s].
             specific_force: The accelerometer's reading in the base's axes ``(3,)`` [m/s²]
-                (:math:`R^\\top (a - g)`: +9.81 up when still).
-            joints: The joints' positions ``(nq - 7,)`` [rad]; joint_velocities ``(na,)`` [rad/s].
+                (:math:`R^\top (a - g)`: +9.81 up when still).
+            joints: The joints' positions ``(nq - 7,)`` [rad].
+            joint_velocities: Their velocities ``(na,)`` [rad/s].
             stance: Per contact (in the order given), whether it is in stance.
 
         Raises:
@@ -209,8 +210,10 @@ class LegOdometry:
         self.joints, self.joint_velocities = joints.copy(), qd.copy()
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
-        """The estimate as Pinocchio's ``(q, v)``: the base's position, the IMU's orientation, the joints; the base's
-        velocity in its own axes."""
+        """The estimate as Pinocchio's ``(q, v)``.
+
+        The base's position, the IMU's orientation and the joints; the base's velocity in its own axes.
+        """
         quat = pin.Quaternion(self.rotation)
         q = np.concatenate([self.x[:3], [quat.x, quat.y, quat.z, quat.w], self.joints])
         v = np.concatenate([self.rotation.T @ self.x[3:6], self.omega, self.joint_velocities])
