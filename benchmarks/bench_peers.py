@@ -51,6 +51,8 @@ from peers_legged import LEGGED, main_legged
 from peers_timing import ORDERS, WARMUP, difference, publish, time_all, time_windows
 
 KP = 1500.0  # N/m, the osc stack's default
+#: The Panda problem's second PlaCo row: its joint-position and velocity limits on as well.
+PLACO_LIMITS = "PlaCo DynamicsSolver, joint and velocity limits"
 
 
 class PlacoOSC:
@@ -63,10 +65,12 @@ class PlacoOSC:
         posture_kp, posture_kd: The joints task's gains [1/s², 1/s].
         posture_weight: The joints task's weight (the position task's is 1).
         torque_cost: PlaCo's torque regularisation weight (its default 1e-3).
+        joint_limits: Whether PlaCo's joint-position and joint-velocity limits are on too (wbc's
+            ``osc`` stack holds both).
     """
 
     def __init__(self, robot: Any, reference: Any, kp: float, posture_kp: float, posture_kd: float,
-                 posture_weight: float, torque_cost: float) -> None:
+                 posture_weight: float, torque_cost: float, joint_limits: bool = False) -> None:
         import placo
 
         from wbc.robots.panda import panda_description_dir, panda_urdf
@@ -80,6 +84,8 @@ class PlacoOSC:
         self.solver.dt = float(robot.dt)
         self.solver.mask_fbase(True)
         self.solver.enable_torque_limits(True)
+        self.solver.enable_joint_limits(joint_limits)
+        self.solver.enable_velocity_limits(joint_limits)
         self.solver.torque_cost = torque_cost
         self.task = self.solver.add_position_task("panda_link8", np.zeros(3))
         self.task.configure("flange", "soft", 1.0)
@@ -108,6 +114,7 @@ class PlacoOSC:
         result = self.solver.solve(False)
         if not result.success:
             self.failures += 1
+            return np.full(len(self._v), np.nan)
         return result.tau[6:]
 
 
@@ -238,6 +245,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="steps of the recorded push run (default: 8000, 8 s; "
                         + "; ".join(f"{k} {v.steps}" for k, v in LEGGED.items()) + ")")
     parser.add_argument("--passes", type=int, default=3, help="timed passes over the recorded states (default: 3)")
+    parser.add_argument("--runs", type=int, default=1,
+                        help="panda-osc: timed runs (each --passes passes); p50 and p99 the median of the runs' (default: 1)")
     parser.add_argument("--order", choices=ORDERS, default="shuffled",
                         help="each step's order of the calls: shuffled afresh (default) or rotating by one")
     parser.add_argument("--posture-weight", type=float, default=1e-5,
@@ -279,7 +288,9 @@ def main(argv: list[str] | None = None) -> int:
     placo_args = (g["kp"], g["posture_kp"], g["posture_kd"], args.posture_weight, args.torque_cost)
     controllers = {
         "PlaCo DynamicsSolver": PlacoOSC(robot, reference, *placo_args),
+        PLACO_LIMITS: PlacoOSC(robot, reference, *placo_args, joint_limits=True),
         "wbc osc (compiled)": stacks.osc_controller(robot, reference, KP),
+        "wbc osc on daqp-native (compiled)": stacks.osc_controller(robot, reference, KP, solver="daqp-native"),
         "wbc osc (compiled=False)": stacks.osc_controller(robot, reference, KP, compiled=False),
         "J^T law (jt)": stacks.controller("jt", robot, reference, stiffness=KP),
     }
@@ -321,6 +332,7 @@ def main(argv: list[str] | None = None) -> int:
     windows = [] if bound_t.size == 0 else time_windows(bound_t, float(robot.dt))
     path_share = {p: float(np.mean(paths == p)) for p in np.unique(paths)}
     placo_failures = controllers["PlaCo DynamicsSolver"].failures
+    placo_limits_failures = controllers[PLACO_LIMITS].failures
     if args.check_only:
         print(json.dumps({"model": model_diff, "paths": path_share, "windows": windows, "rates": rates,
                           "placo_failures": placo_failures, "check": check}, indent=1))
@@ -328,26 +340,35 @@ def main(argv: list[str] | None = None) -> int:
 
     print(f"timing {len(controllers)} controllers on {len(log.t)} states, {args.passes} passes, interleaved ...",
           file=sys.stderr)
-    times, _ = time_all(controllers, log, q0, v0, args.passes, args.order)
-    jt = float(np.median(times["J^T law (jt)"]))
+    runs = [time_all(controllers, log, q0, v0, args.passes, args.order)[0] for _ in range(args.runs)]
+    p50 = {name: [float(np.median(r[name])) for r in runs] for name in controllers}
+    p99 = {name: [float(np.percentile(r[name], 99)) for r in runs] for name in controllers}
+    median = {name: (float(np.median(p50[name])), float(np.median(p99[name]))) for name in controllers}
+    jt = median["J^T law (jt)"][0]
+    placo, placo_limits = median["PlaCo DynamicsSolver"], median[PLACO_LIMITS]
     rows = [
-        {"controller": name, "p50_us": float(np.median(t)), "p99_us": float(np.percentile(t, 99)),
-         "ratio_to_jt": float(np.median(t)) / jt, "calls": int(t.size)}
-        for name, t in times.items()
+        {"controller": name, "p50_us": median[name][0], "p99_us": median[name][1],
+         "ratio_to_jt": median[name][0] / jt,
+         "p50_over_placo": median[name][0] / placo[0], "p99_over_placo": median[name][1] / placo[1],
+         "p50_over_placo_limits": median[name][0] / placo_limits[0],
+         "p99_over_placo_limits": median[name][1] / placo_limits[1],
+         "p50_us_runs": p50[name], "p99_us_runs": p99[name], "calls": int(runs[0][name].size)}
+        for name in controllers
     ]
     command = "python benchmarks/bench_peers.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
     result = {
         "command": command.strip(),
         "machine": machine_info(),
         "versions": {**library_versions(), "placo": importlib.metadata.version("placo")},
-        "steps": len(log.t), "passes": args.passes, "warmup": WARMUP, "order": args.order,
+        "steps": len(log.t), "passes": args.passes, "runs": args.runs, "warmup": WARMUP, "order": args.order,
         "placo_setup": {**g, "posture_weight": args.posture_weight, "torque_cost": args.torque_cost,
                         "frame": "panda_link8", "torque_limits": True, "joint_limits": False,
-                        "velocity_limits": False},
+                        "velocity_limits": False, "second_row": f"{PLACO_LIMITS}: joint and velocity limits on"},
         "wbc_osc_paths": path_share,
         "wbc_limit_windows_s": windows,
         "max_torque_rate_nm_per_s": rates,
         "placo_failures_in_check": placo_failures,
+        "placo_limits_failures_in_check": placo_limits_failures,
         "model_diff": model_diff,
         "check_tau_diff_nm": check,
         "rows": rows,
@@ -365,10 +386,16 @@ def to_markdown(r: dict[str, Any]) -> str:
         f"{m['cpu']}, {m['cores']} cores, load {m.get('load_average_1min')}; wbc {v.get('wbc_commit')}, "
         f"placo {v['placo']}, pinocchio {v.get('pinocchio')}."),
         "",
-        "| controller | p50 [µs] | p99 [µs] | p50 / J^T |",
-        "| --- | ---: | ---: | ---: |",
+        (f"p50 and p99: the median over {r.get('runs', 1)} runs of each run's own. Ratios to PlaCo with torque limits "
+         "only, and to PlaCo with its joint-position and velocity limits on too (wbc's stack holds both)."),
+        "",
+        "| controller | p50 [µs] | p99 [µs] | p50 / J^T | p50 / PlaCo | p99 / PlaCo | p50 / PlaCo+limits "
+        "| p99 / PlaCo+limits |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
-    lines += [f"| {row['controller']} | {row['p50_us']:.1f} | {row['p99_us']:.1f} | {row['ratio_to_jt']:.2f} |"
+    lines += [f"| {row['controller']} | {row['p50_us']:.1f} | {row['p99_us']:.1f} | {row['ratio_to_jt']:.2f} | "
+              f"{row.get('p50_over_placo', float('nan')):.2f} | {row.get('p99_over_placo', float('nan')):.2f} | "
+              f"{row.get('p50_over_placo_limits', float('nan')):.2f} | {row.get('p99_over_placo_limits', float('nan')):.2f} |"
               for row in r["rows"]]
     lines += [
         "",
@@ -376,7 +403,8 @@ def to_markdown(r: dict[str, Any]) -> str:
         f"* mean eig Λ⁻¹ at the home; effective masses {', '.join(f'{x:.2f}' for x in s['effective_mass_kg'])} kg), "
         f"kd 2√kp; joints task toward the home, soft, weight {s['posture_weight']:g}, kp {s['posture_kp']:.2f}, "
         f"kd {s['posture_kd']:.2f}; torque limits (URDF), torque cost {s['torque_cost']:g}. "
-        f"PlaCo failures on the check pass: {r['placo_failures_in_check']}."),
+        f"PlaCo failures on the check pass: {r['placo_failures_in_check']}; with its joint and velocity limits on: "
+        f"{r.get('placo_limits_failures_in_check', 'not run')} (a failed solve is timed all the same)."),
         "",
         "wbc osc's steps by path: " + ", ".join(f"{p} {100 * x:.1f} %" for p, x in r["wbc_osc_paths"].items())
         + "; a limit binds (the solver path) in the windows "
