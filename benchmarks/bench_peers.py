@@ -48,7 +48,7 @@ MISSING = (
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the modules beside this script
 from peers_legged import LEGGED, main_legged
-from peers_timing import ORDERS, WARMUP, difference, publish, time_all, time_windows
+from peers_timing import ORDERS, WARMUP, check_table, difference, placo_robot, publish, time_all, time_windows
 
 KP = 1500.0  # N/m, the osc stack's default
 #: The Panda problem's second PlaCo row: its joint-position and velocity limits on as well.
@@ -67,19 +67,19 @@ class PlacoOSC:
         torque_cost: PlaCo's torque regularisation weight (its default 1e-3).
         joint_limits: Whether PlaCo's joint-position and joint-velocity limits are on too (wbc's
             ``osc`` stack holds both).
+        urdf: The arm's URDF file and the text wbc's model reads (default the Panda's, fingers fixed).
+        flange: The link of the position task (where wbc's end-effector frame sits).
     """
 
     def __init__(self, robot: Any, reference: Any, kp: float, posture_kp: float, posture_kd: float,
-                 posture_weight: float, torque_cost: float, joint_limits: bool = False) -> None:
+                 posture_weight: float, torque_cost: float, joint_limits: bool = False,
+                 urdf: tuple[Path, str] | None = None, flange: str = "panda_link8") -> None:
         import placo
 
         from wbc.robots.panda import panda_description_dir, panda_urdf
 
-        urdf = panda_description_dir() / "urdf" / "panda.urdf"
-        self.model = placo.RobotWrapper(str(urdf), placo.Flags.ignore_collisions, panda_urdf())
-        pm = robot.pin_model
-        for name in robot.joint_names:
-            self.model.set_rotor_inertia(name, float(pm.armature[pm.joints[pm.getJointId(name)].idx_v]))
+        path, text = urdf or (panda_description_dir() / "urdf" / "panda.urdf", panda_urdf())
+        self.model = placo_robot(robot, path, text)
         self.solver = placo.DynamicsSolver(self.model)
         self.solver.dt = float(robot.dt)
         self.solver.mask_fbase(True)
@@ -87,7 +87,7 @@ class PlacoOSC:
         self.solver.enable_joint_limits(joint_limits)
         self.solver.enable_velocity_limits(joint_limits)
         self.solver.torque_cost = torque_cost
-        self.task = self.solver.add_position_task("panda_link8", np.zeros(3))
+        self.task = self.solver.add_position_task(flange, np.zeros(3))
         self.task.configure("flange", "soft", 1.0)
         self.task.kp = kp
         self.task.kd = -1.0  # PlaCo's critical damping, 2 sqrt(kp)
@@ -415,14 +415,8 @@ def to_markdown(r: dict[str, Any]) -> str:
         "The same model: over 100 recorded states PlaCo's M, h and flange position differ from wbc's by at most "
         + ", ".join(f"{r['model_diff'][k]:.1e}" for k in ("M", "h", "flange_position_m")) + " (kg·m², N·m, m).",
         "",
-        "| torque check, per-step max over joints of abs difference [N·m] | steps | p50 | p99 | max |",
-        "| --- | ---: | ---: | ---: | ---: |",
+        *check_table(r["check_tau_diff_nm"]),
     ]
-    for name, d in r["check_tau_diff_nm"].items():
-        if d.get("steps", 0) == 0:
-            lines.append(f"| {name} | 0 | | | |")
-        else:
-            lines.append(f"| {name} | {d['steps']} | {d['p50']:.2e} | {d['p99']:.2e} | {d['max']:.2e} |")
     return "\n".join(lines) + "\n"
 
 

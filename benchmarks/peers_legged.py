@@ -26,7 +26,7 @@ from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
-from peers_timing import WARMUP, difference, publish, time_all, time_windows
+from peers_timing import WARMUP, check_table, difference, placo_robot, publish, time_all, time_windows
 
 from wbc.robots.legged import G1_URDF, GO2_URDF
 
@@ -105,14 +105,8 @@ class PlacoLegged:
 
         self.robot = robot
         contacts = list(controller.contacts)
-        self.model = placo.RobotWrapper(str(urdf), placo.Flags.ignore_collisions, urdf_text(urdf, contacts))
-        names = [self.model.model.names[j] for j in range(2, self.model.model.njoints)]
-        if names != list(robot.joint_names):
-            msg = f"PlaCo's joints {names} differ from wbc's {list(robot.joint_names)}"
-            raise RuntimeError(msg)
+        self.model = placo_robot(robot, urdf, urdf_text(urdf, contacts))
         pm = robot.pin_model
-        for name in robot.joint_names:
-            self.model.set_rotor_inertia(name, float(pm.armature[pm.joints[pm.getJointId(name)].idx_v]))
         tasks = list(controller.stack.tasks)
         com = next(t for t in tasks if isinstance(t, CoMTask))
         base = next(t for t in tasks if isinstance(t, BaseOrientationTask))
@@ -468,14 +462,8 @@ def to_markdown(r: dict[str, Any]) -> str:
         + "; an inequality binds in " + (", ".join(f"{a:.3f}-{b:.3f} s" for a, b in r["wbc_inequality_windows_s"])
                                          or "no window") + ".",
         "",
-        "| torque check, per-step max over joints of abs difference [N·m] | steps | p50 | p99 | max |",
-        "| --- | ---: | ---: | ---: | ---: |",
+        *check_table(r["check_tau_diff_nm"]),
     ]
-    for name, d in r["check_tau_diff_nm"].items():
-        if d.get("steps", 0) == 0:
-            lines.append(f"| {name} | 0 | | | |")
-        else:
-            lines.append(f"| {name} | {d['steps']} | {d['p50']:.2e} | {d['p99']:.2e} | {d['max']:.2e} |")
     lines += ["", ("| contact wrenches against wbc's, per-step max over contacts and axes [N, N·m] | steps | p50 "
                    "| p99 | max |"), "| --- | ---: | ---: | ---: | ---: |"]
     for name, parts in r["check_force_diff_n"].items():

@@ -100,3 +100,34 @@ def publish(out: Path, stem: str, result: dict[str, Any], md: str) -> int:
     print(md, end="")
     print(f"wrote {out / (stem + '.md')}, {out / (stem + '.json')}", file=sys.stderr)
     return 0
+
+
+def placo_robot(robot: Any, urdf: Path, text: str) -> Any:
+    """PlaCo's model of ``robot`` from the URDF text wbc's Pinocchio model reads: the same joints, the same rotor inertia.
+
+    Raises:
+        RuntimeError: PlaCo's joints are not wbc's, in order.
+    """
+    import placo
+
+    model = placo.RobotWrapper(str(urdf), placo.Flags.ignore_collisions, text)
+    names = [model.model.names[j] for j in range(2, model.model.njoints)]
+    if names != list(robot.joint_names):
+        msg = f"PlaCo's joints {names} differ from wbc's {list(robot.joint_names)}"
+        raise RuntimeError(msg)
+    pm = robot.pin_model
+    for joint in robot.joint_names:
+        model.set_rotor_inertia(joint, float(pm.armature[pm.joints[pm.getJointId(joint)].idx_v]))
+    return model
+
+
+def check_table(check: dict[str, dict[str, float]]) -> list[str]:
+    """The Markdown table of the torque checks: per-step max over joints of the difference."""
+    lines = ["| torque check, per-step max over joints of abs difference [N·m] | steps | p50 | p99 | max |",
+             "| --- | ---: | ---: | ---: | ---: |"]
+    for name, d in check.items():
+        if d.get("steps", 0) == 0:
+            lines.append(f"| {name} | 0 | | | |")
+        else:
+            lines.append(f"| {name} | {d['steps']} | {d['p50']:.2e} | {d['p99']:.2e} | {d['max']:.2e} |")
+    return lines

@@ -81,50 +81,13 @@ def arm_urdf(name: str) -> tuple[Path, str]:
     return path, text
 
 
-class PlacoArm:
-    """PlaCo's ``DynamicsSolver`` on an arm: a soft position task on the flange (following wbc's circle) over a
-    soft joints task toward the home, torque limits; the gains as ``bench_peers.py`` maps wbc's."""
+def placo_arm(robot: Any, name: str) -> Any:
+    """PlaCo on an arm as ``bench_peers.py`` sets it for the Panda: the flange's position task over a joints task."""
+    from bench_peers import PlacoOSC, gains
 
-    def __init__(self, robot: Any, name: str) -> None:
-        import placo
-        from bench_peers import gains
-
-        path, text = arm_urdf(name)
-        self.model = placo.RobotWrapper(str(path), placo.Flags.ignore_collisions, text)
-        names = [self.model.model.names[j] for j in range(2, self.model.model.njoints)]
-        if names != list(robot.joint_names):
-            msg = f"PlaCo's joints {names} differ from wbc's {list(robot.joint_names)}"
-            raise RuntimeError(msg)
-        pm = robot.pin_model
-        for joint in robot.joint_names:
-            self.model.set_rotor_inertia(joint, float(pm.armature[pm.joints[pm.getJointId(joint)].idx_v]))
-        g = gains(robot)
-        s = self.solver = placo.DynamicsSolver(self.model)
-        s.dt = float(robot.dt)
-        s.mask_fbase(True)
-        s.enable_torque_limits(True)
-        s.torque_cost = 0.0
-        self.task = s.add_position_task(ARM_FLANGE[name], np.zeros(3))
-        self.task.configure("flange", "soft", 1.0)
-        self.task.kp, self.task.kd = g["kp"], -1.0  # PlaCo's critical damping, 2 sqrt(kp)
-        posture = s.add_joints_task()
-        posture.set_joints({j: float(x) for j, x in zip(robot.joint_names, robot.home, strict=True)})
-        posture.configure("posture", "soft", 1e-5)
-        posture.kp, posture.kd = g["posture_kp"], g["posture_kd"]
-        self.reference = robot.circle
-        self._q, self._v = self.model.state.q[7:], self.model.state.qd[6:]
-        self.failures = 0
-
-    def __call__(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
-        self._q[:] = q
-        self._v[:] = v
-        self.model.update_kinematics()
-        x, xd, xdd = self.reference(t)
-        self.task.target_world, self.task.dtarget_world, self.task.ddtarget_world = x, xd, xdd
-        result = self.solver.solve(False)
-        if not result.success:
-            self.failures += 1
-        return result.tau[6:]
+    g = gains(robot)
+    return PlacoOSC(robot, robot.circle, g["kp"], g["posture_kp"], g["posture_kd"], 1e-5, 0.0,
+                    urdf=arm_urdf(name), flange=ARM_FLANGE[name])
 
 
 class Floor:
@@ -174,7 +137,7 @@ def measure(name: str, steps: int, passes: int, with_placo: bool) -> dict[str, A
         log = SimpleNamespace(q=np.asarray(log.q), qd=np.asarray(log.qd), t=np.asarray(log.t))
         wbc_ctrl = stacks.osc_controller(robot, robot.circle, KP)
         floor = Floor(robot, [robot.ee_frame], com=False)
-        peer = PlacoArm(robot, name) if with_placo else None
+        peer = placo_arm(robot, name) if with_placo else None
     else:
         problem = LEGGED[name]
         log = record_legged(robot, legged_controller(robot, problem), problem, steps, problem.push_n)
