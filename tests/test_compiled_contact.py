@@ -61,7 +61,7 @@ def hand_task(controller):
 def assembled_like_numpy(compiled, reference, t):
     """The QP the kernel left for the solver equals the numpy path's ``problem`` on the same state."""
     state = reference.last_state
-    x_p, Z, levels, (C, lower, upper, lb, ub) = reference.problem(state, t)
+    x_p, Z, levels, (C, lower, upper, lb, ub) = reference.formulation.problem(state, t)
     cc = compiled.compiled
     np.testing.assert_allclose(cc.xp, x_p, rtol=0, atol=1e-9 * max(1.0, np.abs(x_p).max()))
     np.testing.assert_allclose(cc.Z, Z, rtol=0, atol=1e-9)

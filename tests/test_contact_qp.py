@@ -86,7 +86,7 @@ def frames_kinematics(model, q, v, a=None):
 
 def satisfied(controller, x):
     """Whether ``x`` keeps every inequality row of the last step (to 1e-9 relative)."""
-    C, lower, upper = controller.inequalities(controller.last_state)
+    C, lower, upper = controller.formulation.inequalities(controller.last_state)
     Cx = C @ x
     slack = 1e-9 * (1.0 + np.abs(Cx))
     return bool(np.all(Cx >= lower - slack) and np.all(Cx <= upper + slack))
@@ -187,7 +187,7 @@ def test_stabilised_contacts_and_soles_match_the_projected_least_squares(name, r
         forces = np.concatenate([qp.forces[c.name] for c in contacts])
         assert rel(qp.last_ddq, a) < TOL
         assert rel(forces, f) < TOL
-        assert rel(qp.torque(qp.last_state, qp.last_x), tau) < TOL
+        assert rel(qp.formulation.torque(qp.last_state, qp.last_x), tau) < TOL
     assert inactive >= 6, f"only {inactive} of 12 states left every inequality inactive"
 
 
@@ -209,7 +209,7 @@ def test_aba_gives_back_the_acceleration_and_the_contact_wrenches_are_the_centro
         a = qp.last_ddq
         data = frames_kinematics(sole_model, q, v)
         # The QP's own torque, before the clip to the limits (a solver meets a binding limit to its tolerance).
-        planned = qp.torque(qp.last_state, qp.last_x)
+        planned = qp.formulation.torque(qp.last_state, qp.last_x)
         assert np.all(np.abs(planned) <= r.tau_max * (1.0 + 1e-6))
         assert np.all(np.abs(tau) <= r.tau_max)
         generalized = np.concatenate([np.zeros(6), planned])

@@ -81,7 +81,7 @@ def test_relaxed_rung_serves_a_contradictory_soft_limit(robot, rng, kind, caplog
             assert sum(v.amount for v in on_joint3) == pytest.approx(2.0, abs=1e-5)
             assert "ContradictoryBounds on panda_joint3" in status.describe()
             # The QP's own check names the contradiction before any solver is asked.
-            assert status.reason.startswith("QP: the limits contradict each other"), status.reason
+            assert status.reason.startswith("qp: the limits contradict each other"), status.reason
             assert "joint 2: 1 > -1" in status.reason
             # The torque is the relaxed acceleration through the dynamics.
             truth = mujoco_truth(robot, q, v)
@@ -138,7 +138,7 @@ def test_brake_rung_when_the_jt_law_is_not_finite(robot, rng):
             h = mujoco_truth(robot, q, v).bias
             np.testing.assert_allclose(tau, np.clip(h - damping * v, -robot.limits.tau_max, robot.limits.tau_max),
                                        atol=1e-7)
-            assert "jt: non-finite torque" in controller.status.reason
+            assert "jt: the torque is not finite" in controller.status.reason
     assert levels == ["jt", "jt", "brake", "brake"]
 
 
@@ -157,11 +157,11 @@ def test_a_solved_step_after_a_fallback_reports_qp(robot, rng):
     broken = ContradictoryBounds()
     controller.limits.append(broken)
     controller.qp.limits.append(broken)
-    controller._relaxed.limits.append(broken)
+    controller.formulation.relaxed.limits.append(broken)
     q, v = random_state(robot, rng, speed=0.1)
     controller(q, v, 0.0)
     assert controller.status.level == "relaxed"
-    for limits in (controller.limits, controller.qp.limits, controller._relaxed.limits):
+    for limits in (controller.limits, controller.qp.limits, controller.formulation.relaxed.limits):
         limits.remove(broken)
     controller(q, v, 0.001)
     assert controller.status.level == "qp" and controller.status.reason == ""

@@ -173,7 +173,7 @@ def test_the_workspace_holds_the_reference_paths_arrays(robot, stack, rng):
     t = 0.3
     code, _ = step(q, v, t, False)  # no closed form: every level's objective is written
     assert code == SOLVE
-    state = robot.compute_state(q, v, controller._frames, mass_matrix_inverse=True)
+    state = robot.compute_state(q, v, controller.formulation.frames, mass_matrix_inverse=True)
     np.testing.assert_allclose(step.M, state.M, rtol=0, atol=1e-12)
     np.testing.assert_allclose(step.M_inv, state.M_inv, rtol=1e-12, atol=1e-12)
     C, lower, upper, lb, ub = controller.qp.reference_inequalities(state, controller.dt)

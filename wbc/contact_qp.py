@@ -34,23 +34,26 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc._validation import nonnegative_vector, scalar, vector
+from wbc._validation import scalar, vector
 from wbc.compiled_contact import CLOSED_FORM, INVALID, REFERENCE, CompiledContactQP, why_not_compiled
 from wbc.contacts import Contact
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError
 from wbc.floating_state import FloatingState
+from wbc.formulation import Candidate, Formulation
 from wbc.kernels.projection import null_projector
 from wbc.objective import Residual
 from wbc.solvers.hierarchy import REGULARIZATION, HierarchicalQP
-from wbc.stack import Stack
-from wbc.status import ControlStatus, Rung
+from wbc.status import Rung
 from wbc.tasks.task import Task
 
-__all__ = ["DYNAMICS_TOLERANCE", "ContactDynamics", "ContactSteps"]
+if TYPE_CHECKING:
+    from wbc.stack import Stack
+
+__all__ = ["DYNAMICS_TOLERANCE", "JOINT_LIMIT_HORIZON", "ContactDynamics", "ContactFormulation"]
 
 #: Largest residual of the contact dynamics (relative to :math:`1 + |b|`) a solution may leave.
 DYNAMICS_TOLERANCE = 1e-6
@@ -109,23 +112,19 @@ class ContactDynamics(Task):
         return A, b
 
 
-class ContactSteps:
-    r"""The floating-base half of :class:`wbc.QPController`: the contact QP every step.
+class ContactFormulation(Formulation):
+    r"""A floating base's QP: variables :math:`(\ddot q, f)`, the contact dynamics eliminated (see the module docstring).
 
-    :class:`wbc.QPController` runs these methods when its stack's robot floats;
-    a newcomer builds ``wbc.QPController(stack)`` on a stack holding the
+    :class:`wbc.QPController` builds it when its stack's robot floats; a
+    newcomer builds ``wbc.QPController(stack)`` on a stack holding the
     contacts (:meth:`wbc.Stack.add_contact`), never this class.
 
     Args:
         stack: The tasks with their levels and weights, and the contacts
-            (:meth:`wbc.Stack.add_contact`; switch them with
-            :meth:`set_contact_active` at run time), built as
-            ``wbc.Stack(robot)``: no limits, the contact QP holds the torque
-            limits itself.
-        solver: As :class:`wbc.QPController` (``"proxsuite"`` or a qpsolvers name).
-        second_opinion: Solver that re-solves a level the chosen one failed on.
-        safe_damping: :math:`D` of the fallback [N·m·s/rad], scalar or ``(na,)``.
-        name: Name in logs and reports.
+            (:meth:`wbc.Stack.add_contact`), built as ``wbc.Stack(robot)``:
+            no limits, the contact QP holds the torque limits itself.
+        solver: As :class:`wbc.QPController`; ``warm_start`` and ``second_opinion`` too.
+        safe_damping: :math:`D` of the brake [N·m·s/rad], scalar or ``(na,)``.
         joint_limit_horizon: :math:`T` of the joint-position rows [s]: each
             actuated joint's acceleration keeps :math:`q + \dot q T + \ddot q T^2/2`
             within its range; ``None`` for no such rows.
@@ -134,57 +133,39 @@ class ContactSteps:
             alone (the reference). :attr:`compiled_reason` says why a
             controller runs the numpy path.
 
-    Fallback chain: when the QP fails (no solution, a torque beyond its limit
-    or not finite), the same QP without its soft rows (the joint positions,
-    the minimum normal forces lowered to zero) is tried (rung ``relaxed``);
-    when that fails too the step holds the last QP torque with joint damping,
-    :math:`\tau = \mathrm{clip}(\tau_{last} - D\dot q_a)` (rung ``brake``).
-    :attr:`qp_failures` counts both, :attr:`fallbacks` each. Every torque is
-    clipped to the limits.
+    Rungs: the QP; the same QP without its soft rows (the joint positions,
+    the minimum normal forces lowered to zero, rung ``relaxed``); the brake,
+    :math:`\tau = \mathrm{clip}(\tau_{last} - D\dot q_a)` (no J^T rung). A QP
+    torque beyond its limits or not finite is refused as a failed solve.
 
     Attributes:
-        forces: The last step's force of each active contact by name (world axes; a sole's wrench about its centre).
-        last_ddq: The last step's :math:`\ddot q`.
-        last_x: The last step's whole solution.
-        status: What the last step did.
+        contacts: The stack's contacts.
+        dynamics: The contact dynamics' rows (:class:`ContactDynamics`).
         sizes: The last QP's size: ``variables``, ``equalities``, ``inequalities``.
     """
 
-    def _init_contacts(
-        self,
-        stack: Stack,
-        solver: str,
-        second_opinion: str | None,
-        safe_damping: Any,
-        name: str,
-        joint_limit_horizon: float | None,
-        compiled: bool,
-    ) -> None:
-        """Set the controller up for a floating-base stack (:class:`wbc.QPController`'s constructor calls it)."""
+    rungs = (Rung.RELAXED, Rung.BRAKE)
+    name = "contact-qp"
+
+    def __init__(self, stack: Stack, solver: str, warm_start: bool, second_opinion: str | None, safe_damping: Any,
+                 joint_limit_horizon: float | None, compiled: bool) -> None:
+        robot = stack.robot
         if stack.limits:
             msg = "stack must have no limits (wbc.Stack(robot, limits=[])): the contact QP holds the torque limits itself"
             raise TaskDefinitionError(msg)
-        stack.levels  # noqa: B018 - refuses an empty stack or gapped priorities
-        robot = stack.robot
-        self.name = name
-        self.stack = stack
         self.contacts = list(stack.contacts)
         if not self.contacts:
             msg = (f"the {robot.name} floats: its stack needs at least one contact "
                    f"(stack.add_contact(wbc.PointContact(...)), or wbc.foot_contacts(robot))")
             raise TaskDefinitionError(msg)
+        super().__init__(stack, HierarchicalQP(list(stack.tasks), [], solver, warm_start, second_opinion=second_opinion),
+                         safe_damping, robot.na)
         self.dynamics = ContactDynamics()
-        self.qp = HierarchicalQP(list(stack.tasks), [], solver, second_opinion=second_opinion)
-        self.solver = solver
-        self.safe_damping = nonnegative_vector(
-            "safe_damping", robot.joint_damping if safe_damping is None else safe_damping, robot.na
-        )
         self.joint_limit_horizon = (
             None if joint_limit_horizon is None
             else scalar("joint_limit_horizon", joint_limit_horizon, minimum=0.0, strict_minimum=True)
         )
         self._data = robot.pin_model.createData()
-        self._shapes = ((robot.nq,), (robot.nv,))  # read on every step: the robot's sizes are properties
         self._layout: tuple[str, ...] = ()
         self._forces: dict[str, np.ndarray] | None = {}
         self._force_source: tuple[tuple[Contact, ...], tuple[slice, ...], np.ndarray] | None = None
@@ -192,20 +173,25 @@ class ContactSteps:
         self._state_source: tuple[np.ndarray, np.ndarray] | None = None
         self._state_data: Any = None
         self._path: str | None = None
+        self._code: int | None = None  # the kernel's answer this step (None: the reference path)
+        self._step_state: tuple[np.ndarray, np.ndarray, float] = (np.zeros(robot.nq), np.zeros(robot.nv), 0.0)
         reason = "" if compiled else "compiled=False"
         reason = reason or why_not_compiled(robot, list(stack.tasks), self.contacts)
-        #: Why the numpy path runs this controller ('' when the compiled step does).
         self.compiled_reason = reason
-        self.compiled: CompiledContactQP | None = (
+        self._compiled: CompiledContactQP | None = (
             None if reason else CompiledContactQP(robot, self.qp.levels, self.contacts, self.joint_limit_horizon)
         )
-        self._last_ddq = np.zeros(robot.nv)
-        self.last_x = np.zeros(robot.nv)
-        self.status = ControlStatus()
-        self.sizes = {"variables": 0, "equalities": 0, "inequalities": 0}
-        self.fallbacks = {"relaxed": 0, "brake": 0}
-        self.phase_us: dict[str, float] = {}
         self._last_tau = np.zeros(robot.na)
+
+    @property
+    def compiled(self) -> CompiledContactQP | None:
+        """The compiled step (:mod:`wbc.compiled_contact`), or ``None``."""
+        return self._compiled
+
+    @property
+    def kernel_checks(self) -> bool:
+        """``True``: :meth:`begin` checks the values (the kernel, or a few operations on the numpy path)."""
+        return True
 
     @property
     def forces(self) -> dict[str, np.ndarray]:
@@ -214,11 +200,6 @@ class ContactSteps:
             contacts, slices, x = self._force_source
             self._forces = {c.name: x[s].copy() for c, s in zip(contacts, slices, strict=True)}
         return self._forces if self._forces is not None else {}
-
-    @forces.setter
-    def forces(self, value: dict[str, np.ndarray]) -> None:
-        self._forces = value
-        self._force_source = None
 
     @property
     def last_state(self) -> FloatingState | None:
@@ -231,66 +212,6 @@ class ContactSteps:
             self._state = FloatingState(self.robot, self._state_data, q, v, self.contacts)
             self._state_source = None
         return self._state
-
-    @last_state.setter
-    def last_state(self, value: FloatingState | None) -> None:
-        self._state = value
-        self._state_source = None
-
-    def contact(self, name: str) -> Contact:
-        """The contact named ``name`` (:meth:`wbc.Stack.contact`).
-
-        Raises:
-            TaskDefinitionError: No such contact (the message lists them).
-        """
-        return self.stack.contact(name)
-
-    def set_contact_active(self, name: str, active: bool) -> None:
-        """Switch a contact on (anchored where it is at the next step) or off (:meth:`wbc.Stack.set_contact_active`)."""
-        self.stack.set_contact_active(name, active)
-
-    def _reset_contacts(self) -> None:
-        """Forget warm starts, counters, the anchors and the last torque."""
-        self.qp.reset()
-        for contact in self.contacts:
-            contact.anchor = None
-        self.fallbacks = {"relaxed": 0, "brake": 0}
-        self.status = ControlStatus()
-        self._last_tau = np.zeros(self.robot.na)
-
-    def _start_contacts(self) -> None:
-        """Begin a run: the contacts anchor where they are at the first step."""
-        for contact in self.contacts:
-            contact.anchor = None
-
-    def _call_contacts(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
-        """The actuated joints' torques [N·m] at Pinocchio's state ``(q, v)`` (see :meth:`wbc.Controller.__call__`).
-
-        With the compiled step, the kernel checks that the state is finite and the base quaternion of
-        unit norm (one pass over it, no numpy call; :meth:`check` then names the problem): here only
-        the types, shapes and ``t`` are.
-
-        Raises:
-            TaskDefinitionError: ``q`` or ``v`` of the wrong shape or not finite, a base quaternion not of
-                unit norm, a bad ``t``.
-        """
-        q_shape, v_shape = self._shapes
-        if (type(q) is np.ndarray and type(v) is np.ndarray and type(t) is float and q.dtype == np.float64
-                and v.dtype == np.float64 and q.shape == q_shape and v.shape == v_shape):
-            compiled = self.compiled
-            if compiled is not None and math.isfinite(t) and compiled.prepare():
-                tau = self._compute_compiled(compiled, q.copy(), v.copy(), t)
-                if tau is not None:
-                    return tau
-                # The kernel handed the step to the numpy path: the state is finite, of unit quaternion.
-                return self._compute_reference(q.copy(), v.copy(), t)
-            # The numpy path's common case, checked in a few operations: finite (an inf or a NaN makes
-            # the sums so; an overflow too, which the full checks then sort out) and a unit quaternion.
-            x, y, z, w = float(q[3]), float(q[4]), float(q[5]), float(q[6])
-            if (math.isfinite(float(q @ q) + float(v @ v) + t)
-                    and abs(math.sqrt(x * x + y * y + z * z + w * w) - 1.0) < 1e-6):
-                return self._compute_contacts(q.copy(), v.copy(), t)
-        return self._compute_contacts(*self.check(q, v, t))
 
     def check(self, q: Any, v: Any, t: Any) -> tuple[np.ndarray, np.ndarray, float]:
         """``(q, v, t)`` as float arrays and a float, checked: shapes, finite, a unit base quaternion.
@@ -305,25 +226,153 @@ class ContactSteps:
         t = float(vector("t", [t], 1)[0])
         return q, v, t
 
-    def _contacts_last_path(self) -> str:
-        """How the last step was solved: ``kkt``, ``equality-first``, ``levels``, ``relaxed`` or ``brake``.
+    def begin(self, q: np.ndarray, v: np.ndarray, t: float, checked: bool) -> bool:
+        """The compiled kernel when it can take the step, else the numpy path's :class:`FloatingState`.
 
-        A compiled step's is ``compiled-kkt`` (the kernel's closed form), or
-        ``compiled-equality-first`` / ``compiled-levels`` (the solver on the kernel's assembly).
+        The kernel checks that the state is finite and the base quaternion
+        of unit norm (one pass, no numpy call; :meth:`check` then names the
+        problem); the numpy path checks an unchecked state in a few
+        operations (an inf or a NaN makes the sums so).
         """
-        if self.status.rung is not Rung.QP:
-            return self.status.level
-        info = self.qp.info
-        if self._path is not None:
-            if self._path == "compiled-kkt":
-                return self._path
-            return "compiled-equality-first" if info.equality_first else "compiled-levels"
-        if info.equality_first:
-            return "kkt" if info.closed_form else "equality-first"
-        return "levels"
+        self._path = None
+        self.kernel_closed = False
+        compiled = self._compiled
+        if compiled is not None and math.isfinite(t) and compiled.prepare():
+            if not checked:
+                q, v = q.copy(), v.copy()
+            if compiled.layout_changed:  # a contact switched: the problem's shape changed, no warm start fits
+                self.qp.reset()
+            code = compiled(q, v, t)
+            if code == INVALID:
+                self.check(q, v, t)  # raises, naming the problem
+                # (the kernel's test and the checks disagree at the tolerance's edge: the numpy path)
+            elif code != REFERENCE:
+                self._code = code
+                self._step_state = (q, v, t)
+                self.dynamics_us = compiled.dynamics_us
+                self.sizes = compiled.sizes
+                self._state = None
+                self._state_source = compiled.state_arguments
+                if code == CLOSED_FORM and compiled.torque_ok:  # finite and within the limits, the kernel checked
+                    self.kernel_closed = True
+                    self._path = "compiled-kkt"
+                    return True
+                return False
+        elif not checked:
+            x, y, z, w = float(q[3]), float(q[4]), float(q[5]), float(q[6])
+            if (math.isfinite(float(q @ q) + float(v @ v) + t)
+                    and abs(math.sqrt(x * x + y * y + z * z + w * w) - 1.0) < 1e-6):
+                q, v = q.copy(), v.copy()
+            else:
+                q, v, t = self.check(q, v, t)
+        self._code = None
+        clock = time.perf_counter_ns
+        start = clock()
+        state = FloatingState(self.robot, self._data, q, v, self.contacts)
+        layout = tuple(c.name for c in state.contacts)
+        if layout != self._layout:  # a contact switched: the problem's shape changed, no warm start fits
+            self.qp.reset()
+            self._layout = layout
+        self.dynamics_us = (clock() - start) * 1e-3
+        self._step_state = (q, v, t)
+        self._state = state
+        self._state_source = None
+        return False
 
-    def problem(self, state: FloatingState, t: float, relaxed: bool = False) -> tuple[np.ndarray, np.ndarray, list[tuple[np.ndarray, ...]],
-                                                              tuple[np.ndarray, ...]]:
+    def closed_form(self) -> tuple[np.ndarray, np.ndarray]:
+        """The kernel's closed form: finite, within the limits and clipped to them (the kernel did it)."""
+        compiled = self._compiled
+        x = compiled.x.copy()  # type: ignore[union-attr]
+        tau = compiled.tau.copy()  # type: ignore[union-attr]
+        self._forces = None
+        self._force_source = (compiled.active, compiled.slices, x)  # type: ignore[union-attr]
+        self._last_tau = tau
+        return tau, x
+
+    def solve(self, rung: Rung, t: float) -> Candidate:
+        """The QP (``relaxed``: without its soft rows) by the kernel's assembly or the numpy path's."""
+        compiled = self._compiled
+        if self._code is not None and compiled is not None:
+            code = self._code
+            if rung is Rung.RELAXED:
+                q, v, _ = self._step_state
+                code = compiled(q, v, t, relaxed=True)
+            if code == CLOSED_FORM:
+                self._path = "compiled-kkt"
+                self.kernel_closed = rung is Rung.QP
+                return compiled.x.copy(), compiled.tau.copy(), (), ()
+            z = self.qp.solve_assembled(*compiled.assembled(), True)
+            x, tau = compiled.finish(z)
+            self._path = "compiled-solve"
+            return x, tau, (), ()
+        state = self._state
+        x_p, Z, levels, (C, lower, upper, lb, ub) = self.problem(state, t, relaxed=rung is Rung.RELAXED)  # type: ignore[arg-type]
+        if rung is Rung.QP:
+            self.sizes = {"variables": state.nx, "equalities": 6 + state.nf, "inequalities": int(C.shape[0])}  # type: ignore[union-attr]
+        z = self.qp.solve_assembled(levels, C, lower, upper, lb, ub, False)
+        x = x_p + Z @ z
+        return x, self.torque(state, x), (), ()  # type: ignore[arg-type]
+
+    def accept(self, rung: Rung, raw: np.ndarray) -> tuple[np.ndarray, str]:
+        """The torque clipped to its limits; refused when not finite or beyond them (past the solver's tolerance)."""
+        tau_max = self.robot.tau_max
+        if not np.all(np.isfinite(raw)):
+            return raw, "the torque is not finite"
+        if not np.all(np.abs(raw) <= tau_max * (1.0 + TORQUE_TOLERANCE)):
+            return raw, "the torque exceeds its limits"
+        return np.clip(raw, -tau_max, tau_max), ""
+
+    def brake(self) -> np.ndarray:
+        r""":math:`\mathrm{clip}(\tau_{last} - D\dot q_a)`: the last QP torque with joint damping."""
+        v = self._step_state[1]
+        return self.clip(self._last_tau - self.safe_damping * v[6:])
+
+    def commit(self, rung: Rung, x: np.ndarray | None, tau: np.ndarray) -> None:
+        """Keep the solution, the contact forces (NaN after the brake) and the torque the brake starts from."""
+        compiled = self._compiled if self._code is not None else None
+        if rung is Rung.BRAKE or x is None:
+            active = compiled.active if compiled is not None else self._state.contacts  # type: ignore[union-attr]
+            self._forces = {c.name: np.full(c.size, np.nan) for c in active}
+            self._force_source = None
+            return
+        if compiled is not None:
+            self._forces = None
+            self._force_source = (compiled.active, compiled.slices, x)
+        else:
+            state = self._state
+            self._forces = {c.name: f for c, f in zip(state.contacts, state.forces(x), strict=True)}  # type: ignore[union-attr]
+            self._force_source = None
+        self._last_tau = tau
+
+    def clip(self, tau: np.ndarray) -> np.ndarray:
+        """Clip ``tau`` to the actuated joints' torque limits [N·m]."""
+        tau_max = self.robot.tau_max
+        return np.clip(tau, -tau_max, tau_max)
+
+    def qp_path(self, info: Any) -> str:
+        """``compiled-kkt`` (the kernel's closed form), ``compiled-equality-first`` / ``compiled-levels`` (the
+        solver on the kernel's assembly), else the numpy path's ``kkt``, ``equality-first`` or ``levels``.
+        """
+        if self._path is None:
+            return self.hierarchy_path(info)
+        if self._path == "compiled-kkt":
+            return self._path
+        return "compiled-equality-first" if info.equality_first else "compiled-levels"
+
+    def reset(self) -> None:
+        """Forget the warm starts, the anchors and the last torque."""
+        super().reset()
+        for contact in self.contacts:
+            contact.anchor = None
+        self._last_tau = np.zeros(self.robot.na)
+
+    def start(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Begin a run: the contacts anchor where they are at the first step."""
+        for contact in self.contacts:
+            contact.anchor = None
+
+    def problem(self, state: FloatingState, t: float, relaxed: bool = False) -> tuple[
+            np.ndarray, np.ndarray, list[tuple[np.ndarray, ...]], tuple[np.ndarray, ...]]:
         r"""The QP of one step on the contact dynamics' solution set, :math:`x = x_p + Z z`.
 
         Returns ``(x_p, Z, levels, inequalities)``: a particular solution of
@@ -401,161 +450,3 @@ class ContactSteps:
         nv = state.nv
         return state.M[6:] @ x[:nv] + state.h[6:] - state.Jc[:, 6:].T @ x[nv:]
 
-    def _compute_contacts(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
-        """Solve the contact QP for a validated state and return the actuated torque [N·m]."""
-        compiled = self.compiled
-        if compiled is not None and compiled.prepare():
-            tau_compiled = self._compute_compiled(compiled, q, v, t)
-            if tau_compiled is not None:
-                return tau_compiled
-        return self._compute_reference(q, v, t)
-
-    def _compute_reference(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
-        """:meth:`compute` by the numpy path (the reference)."""
-        self._path = None
-        clock = time.perf_counter_ns
-        start = clock()
-        state = FloatingState(self.robot, self._data, q, v, self.contacts)
-        layout = tuple(c.name for c in state.contacts)
-        if layout != self._layout:  # a contact switched: the problem's shape changed, no warm start fits
-            self.qp.reset()
-            self._layout = layout
-        after_dynamics = clock()
-        self.last_state = state
-        reasons: list[str] = []
-        x: np.ndarray | None = None
-        tau: np.ndarray | None = None
-        rung = Rung.QP
-        for attempt in (Rung.QP, Rung.RELAXED):
-            x, tau = None, None
-            try:
-                x_p, Z, levels, (C, lower, upper, lb, ub) = self.problem(state, t, relaxed=attempt is Rung.RELAXED)
-                if attempt is Rung.QP:
-                    self.sizes = {
-                        "variables": state.nx, "equalities": 6 + state.nf, "inequalities": int(C.shape[0]),
-                    }
-                z = self.qp.solve_assembled(levels, C, lower, upper, lb, ub, False)
-                x = x_p + Z @ z
-            except NoSolutionFound as error:
-                reasons.append(f"{attempt.value}: {error}")
-                continue
-            tau = self.torque(state, x)
-            if not np.all(np.isfinite(tau)):
-                reasons.append(f"{attempt.value}: the torque is not finite")
-            elif not np.all(np.abs(tau) <= self.robot.tau_max * (1.0 + TORQUE_TOLERANCE)):
-                reasons.append(f"{attempt.value}: the torque exceeds its limits")
-            else:
-                rung = attempt
-                break
-            x, tau = None, None
-        solved = clock()
-        if x is None or tau is None:
-            rung = Rung.BRAKE
-            tau = np.clip(self._last_tau - self.safe_damping * v[6:], -self.robot.tau_max, self.robot.tau_max)
-            self.forces = {c.name: np.full(c.size, np.nan) for c in state.contacts}
-        else:
-            tau = np.clip(tau, -self.robot.tau_max, self.robot.tau_max)
-            self.last_x = x
-            self._last_ddq = x[: state.nv].copy()
-            self.forces = {c.name: f for c, f in zip(state.contacts, state.forces(x), strict=True)}
-            self._last_tau = tau
-        self._end_step(rung, reasons, t, (start, after_dynamics, solved, clock()))
-        return tau
-
-    def _end_step(self, rung: Rung, reasons: list[str], t: float, clocks: tuple[int, int, int, int]) -> None:
-        """Record a step's rung, its failures and its phases (``clocks``: start, after dynamics, solved, end [ns])."""
-        self.status = ControlStatus(rung, t, "; ".join(reasons))
-        if rung is not Rung.QP:
-            self.qp_failures += 1
-            self.fallbacks[rung.value] += 1
-        start, after_dynamics, solved, end = clocks
-        self.phase_us = {
-            "dynamics": (after_dynamics - start) * 1e-3, "solve": (solved - after_dynamics) * 1e-3,
-            "total": (end - start) * 1e-3,
-        }
-
-    def _compute_compiled(self, compiled: CompiledContactQP, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray | None:
-        """:meth:`compute` by the compiled step; ``None`` when the kernel hands the step to the numpy path."""
-        clock = time.perf_counter_ns
-        start = clock()
-        if compiled.layout_changed:  # a contact switched: the problem's shape changed, no warm start fits
-            self.qp.reset()
-        code = compiled(q, v, t)
-        if code == INVALID:
-            self.check(q, v, t)  # raises, naming the problem
-            return None  # (the kernel's test and the checks disagree at the tolerance's edge: the numpy path)
-        if code == REFERENCE:
-            return None
-        after_dynamics = start + int(compiled.dynamics_us * 1e3)
-        reasons: list[str] = []
-        x: np.ndarray | None = None
-        tau: np.ndarray | None = None
-        rung = Rung.QP
-        path = "compiled-kkt"
-        self.sizes = compiled.sizes
-        for attempt in (Rung.QP, Rung.RELAXED):
-            x, tau = None, None
-            if attempt is Rung.RELAXED:
-                code = compiled(q, v, t, relaxed=True)
-            if code == CLOSED_FORM:
-                if attempt is Rung.QP and compiled.torque_ok:  # finite and within the limits, the kernel checked
-                    return self._closed_form_step(compiled, t, start)
-                x, tau = compiled.x.copy(), compiled.tau.copy()
-                path = "compiled-kkt"
-                if compiled.torque_ok:
-                    rung = attempt
-                    break
-            else:
-                try:
-                    z = self.qp.solve_assembled(*compiled.assembled(), True)
-                except NoSolutionFound as error:
-                    reasons.append(f"{attempt.value}: {error}")
-                    continue
-                x, tau = compiled.finish(z)
-                path = "compiled-solve"
-            if not np.all(np.isfinite(tau)):
-                reasons.append(f"{attempt.value}: the torque is not finite")
-            elif not np.all(np.abs(tau) <= self.robot.tau_max * (1.0 + TORQUE_TOLERANCE)):
-                reasons.append(f"{attempt.value}: the torque exceeds its limits")
-            else:
-                rung = attempt
-                break
-            x, tau = None, None
-        solved = clock()
-        self._state = None
-        self._state_source = compiled.state_arguments
-        self._path = path
-        if x is None or tau is None:
-            rung = Rung.BRAKE
-            tau = np.clip(self._last_tau - self.safe_damping * v[6:], -self.robot.tau_max, self.robot.tau_max)
-            self.forces = {c.name: np.full(c.size, np.nan) for c in compiled.active}
-        else:
-            tau = np.clip(tau, -self.robot.tau_max, self.robot.tau_max)
-            self.last_x = x
-            self._last_ddq = x[: compiled.nv].copy()
-            self._forces = None
-            self._force_source = (compiled.active, compiled.slices, x)
-            self._last_tau = tau
-        self._end_step(rung, reasons, t, (start, after_dynamics, solved, clock()))
-        return tau
-
-    def _closed_form_step(self, compiled: CompiledContactQP, t: float, start: int) -> np.ndarray:
-        """The end of a compiled step the closed form decided (the common case, kept short)."""
-        solved = time.perf_counter_ns()
-        x = compiled.x.copy()
-        tau = compiled.tau.copy()  # finite, within the limits and clipped to them (the kernel did it)
-        self._state = None
-        self._state_source = compiled.state_arguments
-        self._path = "compiled-kkt"
-        self.last_x = x
-        self._last_ddq = x[: compiled.nv]
-        self._forces = None
-        self._force_source = (compiled.active, compiled.slices, x)
-        self._last_tau = tau
-        status = self.status
-        if status.rung is not Rung.QP or status.reason:  # as the arm's controller: a new status when it changes
-            self.status = ControlStatus(Rung.QP, t, "")
-        end = time.perf_counter_ns()
-        dynamics = compiled.dynamics_us
-        self.phase_us = {"dynamics": dynamics, "solve": (solved - start) * 1e-3 - dynamics, "total": (end - start) * 1e-3}
-        return tau

@@ -6,7 +6,7 @@ import abc
 import math
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -16,6 +16,29 @@ from wbc.status import Rung, TaskShortfall, Violation
 if TYPE_CHECKING:
     from wbc.robot import Robot
     from wbc.trajectory import Reference
+
+
+def check_step(robot: Robot, q: Any, v: Any, t: Any) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(q, v, t)`` of one step as float arrays and a float, checked: shapes and finite values.
+
+    The common case (float arrays of the right shapes, finite) costs one dot
+    product each; anything else goes through :meth:`wbc.Robot.check_state`.
+
+    Raises:
+        TaskDefinitionError: ``q`` or ``v`` has the wrong shape or is not
+            finite, or ``t`` is not a finite number.
+    """
+    nq, nv = robot.nq, robot.nv
+    if (
+        getattr(q, "shape", None) != (nq,)
+        or getattr(v, "shape", None) != (nv,)
+        or q.dtype != np.float64
+        or v.dtype != np.float64
+    ) or not math.isfinite(float(q @ q + v @ v)):
+        q, v = robot.check_state(q, v)
+    if type(t) is not float or not math.isfinite(t):
+        t = scalar("t", t)
+    return q, v, t
 
 
 @dataclass(frozen=True)
@@ -98,17 +121,7 @@ class Controller(abc.ABC):
             TaskDefinitionError: ``q`` or ``v`` has the wrong shape or is not
                 finite, or ``t`` is not a finite number.
         """
-        nq, nv = self.robot.nq, self.robot.nv
-        if (
-            getattr(q, "shape", None) != (nq,)
-            or getattr(v, "shape", None) != (nv,)
-            or q.dtype != np.float64
-            or v.dtype != np.float64
-        ) or not math.isfinite(float(q @ q + v @ v)):
-            q, v = self.robot.check_state(q, v)
-        if type(t) is not float or not math.isfinite(t):
-            t = scalar("t", t)
-        return self.compute(q, v, t)
+        return self.compute(*check_step(self.robot, q, v, t))
 
     def step(self, q: np.ndarray, v: np.ndarray, t: float) -> StepResult:
         """Run one control step and return its torque with what produced it.

@@ -11,25 +11,23 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc._validation import nonnegative_vector, scalar
-from wbc.compiled_stack import CLOSED_FORM, CONTRADICT, NOT_FINITE, CompiledStack
-from wbc.contact_qp import JOINT_LIMIT_HORIZON, ContactSteps
+from wbc._validation import scalar
+from wbc.contact_qp import JOINT_LIMIT_HORIZON, ContactFormulation
 from wbc.controller import Controller, StepResult
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError
-from wbc.limits import TorqueLimit
-from wbc.relax import RelaxedQP
-from wbc.solvers.hierarchy import SECOND_OPINION, HierarchicalQP
+from wbc.formulation import FixedBase, Formulation
+from wbc.solvers.hierarchy import SECOND_OPINION
 from wbc.solvers.level import SolveInfo
 from wbc.solvers.registry import NATIVE_PROXSUITE
 from wbc.stack import Stack
 from wbc.status import FALLBACK_CHAIN, ControlStatus, Rung
-from wbc.tasks.cartesian_task import CartesianTask
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
     from wbc.contacts import Contact
-    from wbc.state import RobotState
+    from wbc.floating_state import FloatingState
+    from wbc.tasks.cartesian_task import CartesianTask
 
 logger = logging.getLogger(__name__)
 _FLOAT = np.dtype(np.float64)
@@ -41,7 +39,7 @@ _CONTROLLER: weakref.WeakKeyDictionary[Stack, QPController] = weakref.WeakKeyDic
 STEP_PATHS = ("compiled", "closed_form", "solver", "fallback")
 
 
-class QPController(ContactSteps, Controller):
+class QPController(Controller):
     r"""Solve the prioritised task QP every step and return :math:`\tau = M\ddot q + h`.
 
     One controller for every robot. On a fixed base the decision variables
@@ -138,74 +136,114 @@ class QPController(ContactSteps, Controller):
         stack.levels  # noqa: B018 - refuses an empty stack or gapped priorities before any work
         robot = stack.robot
         super().__init__(robot)
-        self._floating = robot.floating
-        self._cartesian: CartesianTask | None = None
-        self._stepped = False
-        if self._floating:
-            self._torque = None
-            self.compiled_step = None
-            self._n = (robot.nv,)  # never a floating state's (n_q differs): the compiled arm step is skipped
-            self._init_contacts(stack, solver, second_opinion, safe_damping, name or "contact-qp",
-                                joint_limit_horizon, compiled)
-            _CONTROLLER[stack] = self
-            return
-        if stack.contacts:
-            msg = f"contacts need a floating base; the {robot.name} is fixed"
-            raise TaskDefinitionError(msg)
-        _CONTROLLER[stack] = self
-        self.name = name or "qp"
-        self.stack = stack
-        self.tasks = list(stack.tasks)
-        self.limits = list(stack.limits)
-        self.qp = HierarchicalQP(self.tasks, self.limits, solver, warm_start, second_opinion=second_opinion)
-        self.solver = solver
         self.dt = scalar("dt", robot.dt if dt is None else dt, minimum=0.0, strict_minimum=True)
-        self.safe_damping = nonnegative_vector(
-            "safe_damping", robot.joint_damping if safe_damping is None else safe_damping, robot.nv
-        )
-        self.fallback_chain = _check_chain(fallback_chain)
-        self._relaxed = RelaxedQP(robot, self.tasks, self.limits)
-        self._torque = next((lim for lim in self.limits if isinstance(lim, TorqueLimit)), None)
-        self._frames = tuple(sorted({f for task in self.tasks for f in task.frames}))
-        self._data = robot.create_data()
-        self._cartesian = next(
-            (t for t in sorted(self.tasks, key=lambda t: t.priority) if isinstance(t, CartesianTask)), None
-        )
-        self._last_ddq = np.zeros(robot.nv)
+        chain = _check_chain(fallback_chain)
+        form: Formulation
+        if robot.floating:
+            form = ContactFormulation(stack, solver, warm_start, second_opinion, safe_damping, joint_limit_horizon,
+                                      compiled)
+        else:
+            form = FixedBase(stack, solver, warm_start, second_opinion, self.dt, safe_damping, compiled)
+        #: What the stack's QP is made of (:mod:`wbc.formulation`): the variables, rows, torque and compiled step.
+        self.formulation = form
+        _CONTROLLER[stack] = self
+        self.name = name or form.name
+        self.stack = stack
+        self.qp = form.qp
+        self.tasks = list(stack.tasks)
+        self.limits = form.limits if isinstance(form, FixedBase) else []
+        self.solver = solver
+        #: The fallback rungs tried in order when the QP fails (those the formulation has; the brake last).
+        self.fallback_chain = tuple(rung for rung in chain if rung in form.rungs)
+        self._shapes = form.shapes  # read on every step: the robot's sizes are properties
+        self._last_x = np.zeros(robot.nv)
         #: Whether a step has run since the build or the last reset (:attr:`task_force` reads the task's then).
         self._stepped = False
-        self._n = (robot.nv,)  # the state's shape (a fixed base: n_q = n_v) the compiled step takes
         self.failed = False
         #: Steps on which a lower level failed and the levels above were kept.
         self.degraded_steps = 0
         #: Steps on which each fallback rung produced the torque.
-        self.fallbacks: dict[str, int] = {rung.value: 0 for rung in FALLBACK_CHAIN}
+        self.fallbacks: dict[str, int] = dict.fromkeys((rung.value for rung in form.rungs), 0)
         #: What the last step did.
         self.status = ControlStatus()
         #: Steps by the path that produced them: ``compiled`` (the compiled
-        #: step, no QP built), ``closed_form`` (the general path's one QP,
-        #: solved from its KKT system, no solver call), ``solver`` (a QP
-        #: solver was called and succeeded), ``fallback`` (the QP failed).
+        #: step's closed form, no QP built), ``closed_form`` (the reference
+        #: path's QP solved from its KKT system, no solver call), ``solver`` (a
+        #: QP solver was called and succeeded), ``fallback`` (the QP failed).
         self.steps_by_path: dict[str, int] = dict.fromkeys(STEP_PATHS, 0)
         #: The first step of each fallback rung (for reports).
         self.first_fallbacks: dict[str, ControlStatus] = {}
         #: Phases of the last step [µs]: dynamics, assembly, solve, total.
         self.phase_us: dict[str, float] = {}
-        #: The compiled step (:mod:`wbc.compiled_stack`), or ``None`` (a task or limit without a
-        #: compiled form, or ``compiled=False``).
-        self.compiled_step = (
-            CompiledStack.plan(robot, self.qp.levels, self.limits, self._data, self.dt) if compiled else None
-        )
         self._compiled_info = SolveInfo(
             equality_first=True, closed_form=True, levels=len(self.qp.levels), iterations=[0]
         )
+
+    # -- what the formulation holds ------------------------------------------------------------------------------
+
+    @property
+    def compiled(self) -> Any:
+        """The compiled step (:mod:`wbc.compiled_stack` or :mod:`wbc.compiled_contact`), or ``None``."""
+        return self.formulation.compiled
+
+    @property
+    def compiled_step(self) -> Any:
+        """A fixed base's compiled step (:class:`wbc.compiled_stack.CompiledStack`), or ``None``."""
+        return self.formulation.compiled_step
+
+    @property
+    def compiled_reason(self) -> str:
+        """Why the reference (numpy) path runs this controller ('' when the compiled step does)."""
+        return self.formulation.compiled_reason
+
+    @property
+    def safe_damping(self) -> np.ndarray:
+        """:math:`D` of the brake, one per actuated joint [N·m·s/rad]."""
+        return self.formulation.safe_damping
+
+    @property
+    def contacts(self) -> list[Contact]:
+        """The stack's contacts (a floating base's)."""
+        return list(self.formulation.contacts)
+
+    @property
+    def joint_limit_horizon(self) -> float | None:
+        """A floating base's horizon of the joint-position rows [s], or ``None``."""
+        return self.formulation.joint_limit_horizon
+
+    @property
+    def forces(self) -> dict[str, np.ndarray]:
+        """The last step's force of each active contact by name (world axes; a sole's wrench about its centre)."""
+        return self.formulation.forces
+
+    @property
+    def last_state(self) -> FloatingState | None:
+        """A floating base's state of the last step (made on demand after a compiled step), else ``None``."""
+        return self.formulation.last_state
+
+    @property
+    def sizes(self) -> dict[str, int]:
+        """A floating base's last QP size: ``variables``, ``equalities``, ``inequalities``."""
+        return self.formulation.sizes
+
+    def contact(self, name: str) -> Contact:
+        """The contact named ``name`` (:meth:`wbc.Stack.contact`).
+
+        Raises:
+            TaskDefinitionError: No such contact (the message lists them).
+        """
+        return self.stack.contact(name)
+
+    def set_contact_active(self, name: str, active: bool) -> None:
+        """Switch a contact on (anchored where it is at the next step) or off (:meth:`wbc.Stack.set_contact_active`)."""
+        self.stack.set_contact_active(name, active)
 
     @property
     def gains(self) -> Any:
         """Translational gains of the first Cartesian task (for logs), or ``None``."""
         from wbc.gains import Gains
 
-        task = self._cartesian
+        task = self.formulation.cartesian
         if task is None:
             return None
         gains = getattr(task, "gains", None)
@@ -217,12 +255,18 @@ class QPController(ContactSteps, Controller):
     @property
     def cartesian_task(self) -> CartesianTask | None:
         """The first Cartesian task by level (the one the J^T rung and the reports use), or ``None``."""
-        return self._cartesian
+        return self.formulation.cartesian
 
     @property
     def reference(self) -> Any:  # type: ignore[override]
         """The first Cartesian task's target as a reference, ``reference(t) -> (x, xd, xdd)``, or ``None``."""
-        return None if self._cartesian is None else self._cartesian.target
+        task = self.formulation.cartesian
+        return None if task is None else task.target
+
+    @property
+    def last_x(self) -> np.ndarray:
+        r"""The last QP solution (:math:`\ddot q`, then a floating base's contact forces; a copy)."""
+        return self._last_x.copy()
 
     @property
     def last_ddq(self) -> np.ndarray:
@@ -231,11 +275,7 @@ class QPController(ContactSteps, Controller):
         The compiled step leaves it in its workspace, and it is copied only
         when read: a step spends no time on it.
         """
-        return self._last_ddq.copy()
-
-    @last_ddq.setter
-    def last_ddq(self, ddq: np.ndarray) -> None:
-        self._last_ddq = ddq
+        return self._last_x[: self.robot.nv].copy()
 
     @property
     def task_force(self) -> np.ndarray:
@@ -247,7 +287,8 @@ class QPController(ContactSteps, Controller):
         """
         if not self._stepped:
             return self._force_set.copy()
-        return self._cartesian.force.copy() if self._cartesian is not None else _NO_FORCE.copy()
+        task = self.formulation.cartesian
+        return task.force.copy() if task is not None else _NO_FORCE.copy()
 
     @task_force.setter
     def task_force(self, force: np.ndarray) -> None:
@@ -257,114 +298,70 @@ class QPController(ContactSteps, Controller):
     @property
     def torque_rate(self) -> np.ndarray | None:
         """The torque-rate limit [N·m/s], or ``None``."""
-        return None if self._torque is None else self._torque.rate
+        limit = self.formulation.torque_limit
+        return None if limit is None else limit.rate
+
+    def clip(self, tau: np.ndarray) -> np.ndarray:
+        """Clip ``tau`` to the torque limits (and a fixed base's torque-rate band) [N·m]."""
+        return self.formulation.clip(tau)
+
+    # -- the step ------------------------------------------------------------------------------------------------
 
     def reset(self) -> None:
-        """Reset counters, warm starts and the torque-rate memory (a floating base: the contacts' anchors too)."""
+        """Reset counters, warm starts, the torque-rate memory (a floating base: the contacts' anchors too)."""
         super().reset()
-        if self._floating:
-            self._reset_contacts()
-            return
-        self.qp.reset()
-        for limit in self.limits:
-            limit.reset()
+        self.formulation.reset()
         self.failed = False
         self.degraded_steps = 0
-        self.fallbacks = {rung.value: 0 for rung in FALLBACK_CHAIN}
+        self.fallbacks = dict.fromkeys(self.fallbacks, 0)
         self.first_fallbacks = {}
         self.steps_by_path = dict.fromkeys(STEP_PATHS, 0)
         self.status = ControlStatus()
 
     def start(self, q: np.ndarray, v: np.ndarray) -> None:
-        r"""Begin a run from ``(q, v)``: the holding torque :math:`\mathrm{clip}(h(q, \dot q))` is the previous command.
+        r"""Begin a run from ``(q, v)``.
 
-        Under the torque-rate band the first command then does not jump
-        either (a bumpless start). A floating base's contacts anchor where they are at the first step.
+        A fixed base: the holding torque :math:`\mathrm{clip}(h(q, \dot q))`
+        is the previous command, so under the torque-rate band the first
+        command does not jump either (a bumpless start). A floating base's
+        contacts anchor where they are at the first step.
         """
-        if self._floating:
-            self._start_contacts()
-            return
-        if self._torque is not None:
-            q, v = self.robot.check_state(q, v)
-            h = self.robot.compute_state(q, v, (), self._data, mass_matrix=False, validate=False).h
-            hold = np.clip(h, -self._torque.tau_max, self._torque.tau_max)
-            for limit in self.limits:
-                limit.commanded(hold)
-
-    def clip(self, tau: np.ndarray) -> np.ndarray:
-        """Clip ``tau`` to the torque limits and the torque-rate band [N·m]."""
-        if self._torque is not None:
-            return self._torque.clip(tau, self.dt)
-        return self.robot.clip_torque(tau)
-
-    def safe_torque(self, h: np.ndarray, v: np.ndarray) -> np.ndarray:
-        r"""Return the brake torque :math:`\mathrm{clip}(h - D_{safe}\dot q)` [N·m].
-
-        Where the dynamics overflowed (an absurd but finite velocity makes
-        :math:`h` infinite), the joint brakes with its whole torque against
-        its motion, so the brake's torque is finite whatever the state.
-        """
-        raw = h - self.safe_damping * v
-        if not np.all(np.isfinite(raw)):
-            against = -np.sign(np.nan_to_num(v, nan=0.0))
-            raw = np.where(np.isfinite(raw), raw, against * np.finfo(float).max)
-        return self.clip(raw)
-
-    def jt_torque(self, state: RobotState, t: float) -> np.ndarray | None:
-        r"""Return the J^T law of the first Cartesian task, clipped, or ``None`` without one [N·m].
-
-        :math:`\tau = J^T(K e + D\dot e) - K_q \dot q + h`, over the task's rows
-        (3, or 6 with orientation); :math:`K, D` are the task's gains, with the
-        lab's :math:`D = 2\sqrt{K}` where it has a stiffness only, and
-        :math:`K_q` the robot's joint damping.
-        """
-        task = self._cartesian
-        if task is None:
-            return None
-        gains = getattr(task, "gains", None)
-        if gains is not None:
-            K, D = gains.stiffness, gains.damping
-        else:
-            K = getattr(task, "stiffness", None)
-            if K is None:
-                return None
-            fixed = getattr(task, "damping", None)
-            D = fixed if isinstance(fixed, np.ndarray) and fixed.shape == K.shape else 2.0 * np.sqrt(K)
-        ee = state.frame(task.frame_id)
-        e, ed, _ = task.errors(ee, t)
-        k = min(K.shape[0], e.shape[0])
-        F = K[:k] * e[:k] + D[:k] * ed[:k]
-        return self.clip(task.jacobian(ee)[:k].T @ F - self.robot.joint_damping * state.v + state.h)
+        self.formulation.start(q, v)
 
     def __call__(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
         """Return joint torques for state ``(q, v)`` at time ``t`` (:meth:`wbc.Controller.__call__`).
 
-        With the compiled step, the kernel checks that the state is finite
-        (one pass over it, no numpy call): here only the shapes, types and
-        ``t`` are checked.
+        A state of the right types and shapes goes to the step unchecked when
+        the compiled kernel checks its values (one pass, no numpy call; a
+        floating base's numpy path checks them in a few operations); any
+        other is checked first (:meth:`wbc.formulation.Formulation.check`).
 
         Raises:
-            TaskDefinitionError: As :meth:`wbc.Controller.__call__`.
+            TaskDefinitionError: As :meth:`wbc.Controller.__call__`; a floating
+                base's quaternion not of unit norm.
         """
-        n = self._n
+        n_q, n_v = self._shapes
         if (
-            self.compiled_step is None
-            or type(q) is not np.ndarray
-            or type(v) is not np.ndarray
-            or q.shape != n
-            or v.shape != n
-            or q.dtype is not _FLOAT
-            or v.dtype is not _FLOAT
-            or type(t) is not float
-            or not math.isfinite(t)
+            type(q) is np.ndarray
+            and type(v) is np.ndarray
+            and q.shape == n_q
+            and v.shape == n_v
+            and q.dtype is _FLOAT
+            and v.dtype is _FLOAT
+            and type(t) is float
+            and math.isfinite(t)
+            and self.formulation.kernel_checks
         ):
-            if self._floating:
-                return self._call_contacts(q, v, t)
-            return super().__call__(q, v, t)
-        return self.compute(q, v, t)
+            return self._step(q, v, t, False)
+        q, v, t = self.formulation.check(q, v, t)
+        return self._step(q, v, t, True)
+
+    def compute(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        """Solve the QP for a validated state and return the torque [N·m] (see :meth:`_step`)."""
+        return self._step(q, v, t, True)
 
     def step(self, q: np.ndarray, v: np.ndarray, t: float) -> StepResult:
-        """Run one control step and return the torque with the QP's accelerations, rung, path and phases.
+        """Run one control step and return the torque with the QP's accelerations, rung, path, phases and forces.
 
         Raises:
             TaskDefinitionError: ``q`` or ``v`` of the wrong shape or not finite, a bad ``t``.
@@ -373,167 +370,133 @@ class QPController(ContactSteps, Controller):
         status = self.status
         return StepResult(
             tau, self.last_ddq, status.rung, self.last_path, status.reason, status.violations,
-            status.shortfalls, status.kept_levels, dict(self.phase_us),
-            forces=dict(self.forces) if self._floating else {},
+            status.shortfalls, status.kept_levels, dict(self.phase_us), forces=dict(self.formulation.forces),
         )
 
     @property
     def last_path(self) -> str:
         """How the last step was computed (see :attr:`wbc.StepResult.path`)."""
-        if self._floating:
-            return self._contacts_last_path()
         if self.status.rung is not Rung.QP:
             return self.status.level
-        info = self.qp.info
-        if info is self._compiled_info:
-            return "compiled"
-        if info.equality_first:
-            return "kkt" if info.closed_form else "equality-first"
-        return "levels"
+        return self.formulation.qp_path(self.qp.info)
 
-    def compute(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
-        """Solve the QP for a validated state and return the torque [N·m].
+    def _step(self, q: np.ndarray, v: np.ndarray, t: float, checked: bool) -> np.ndarray:
+        """One control step: the compiled closed form, else the QP, else the fallback chain.
 
         Fills :attr:`phase_us` with the step's phases: ``dynamics`` (Pinocchio),
         ``solve`` (the QP solver calls), ``assembly`` (everything else:
         tasks, limits, checks, the torque). A step the compiled closed form
-        takes (:mod:`wbc.compiled_stack`) calls no solver: ``solve`` is 0 and
-        the kernel counts in ``assembly``.
+        takes calls no solver: ``solve`` is 0 and the kernel counts in ``assembly``.
         """
-        if self._floating:
-            return self._compute_contacts(q, v, t)
         clock = time.perf_counter_ns
         start = clock()
+        form = self.formulation
         qp = self.qp
-        step = self.compiled_step
-        if step is not None and step.limits != qp.limits:
-            # The limits were changed after the build: lay the stack out again.
-            step = self.compiled_step = CompiledStack.plan(self.robot, qp.levels, qp.limits, self._data, self.dt)
-        state: RobotState | None = None
-        try:
-            if step is not None:
-                tried = qp.tries_closed_form
-                code, dynamics_us = step(q, v, t, tried)
-                if code == CLOSED_FORM:
-                    # The kernel already recorded the torque as every limit's previous command
-                    # (wbc.limits.Limit.keep_previous_in) and each task's wrench (CartesianTask.keep_wrench_in):
-                    # what is left is the reference path's bookkeeping.
-                    tau = step.tau.copy()
-                    self.failed = False
-                    self.steps_by_path["compiled"] += 1
-                    status = self.status
-                    if status.rung is not Rung.QP or status.kept_levels:
-                        self.status = ControlStatus(Rung.QP, t)
-                    self._last_ddq = step.x  # copied when read (last_ddq)
-                    self._stepped = True
-                    qp.info = self._compiled_info
-                    if qp.last_problems:
-                        qp.last_problems = []
-                    total = (clock() - start) * 1e-3
-                    self.phase_us = {"dynamics": dynamics_us, "assembly": total - dynamics_us, "solve": 0.0,
-                                     "total": total}
-                    return tau
-                if code == NOT_FINITE:
-                    self.robot.check_state(q, v)  # names the problem
-                    msg = "q and v must be finite"
-                    raise TaskDefinitionError(msg)
-                after_dynamics = start + int(dynamics_us * 1e3)
-                if code == CONTRADICT:
-                    self.qp.info = SolveInfo()
-                    self.qp.contradiction(step.lb, step.ub)
-                ddq = qp.solve_assembled(step.level_views, step.C, step.lower, step.upper, step.lb, step.ub, tried)
-                M, h = step.M, step.h
-            else:
-                state = self.robot.compute_state(
-                    q, v, self._frames, self._data, mass_matrix_inverse=True, validate=False
-                )
-                after_dynamics = clock()
-                ddq = self.qp.solve(state, t, self.dt)
-                M, h = state.M, state.h
-        except NoSolutionFound as error:
-            self.failed = True
-            if state is None:
-                state = step.state()  # type: ignore[union-attr]
-            self.steps_by_path["fallback"] += 1
-            tau = self._fallback(state, t, str(error))
-        else:
+        if form.begin(q, v, t, checked):
+            tau, x = form.closed_form()
             self.failed = False
-            self.steps_by_path["closed_form" if self.qp.info.closed_form else "solver"] += 1
-            kept = self.qp.info.kept_levels
-            if kept:
-                self.degraded_steps += 1
-                self.status = ControlStatus(Rung.QP, t, self.qp.info.message, kept_levels=tuple(kept))
-            elif self.status.rung is not Rung.QP or self.status.kept_levels:
+            self.steps_by_path["compiled"] += 1
+            status = self.status
+            if status.rung is not Rung.QP or status.reason or status.kept_levels:
                 self.status = ControlStatus(Rung.QP, t)
-            self._last_ddq = ddq
+            self._last_x = x  # copied when read (last_ddq)
             self._stepped = True
-            # The QP keeps tau within its limits up to the solver tolerance; clip that residue.
-            tau = M @ ddq + h
-            if self.limits:
-                tau = self.clip(tau)
-        for limit in self.limits:
-            limit.commanded(tau)
-        end = clock()
-        solve = sum(self.qp.info.solve_us)
-        dynamics = (after_dynamics - start) * 1e-3
-        total = (end - start) * 1e-3
+            qp.info = self._compiled_info
+            if qp.last_problems:
+                qp.last_problems = []
+            total = (clock() - start) * 1e-3
+            dynamics = form.dynamics_us
+            self.phase_us = {"dynamics": dynamics, "assembly": total - dynamics, "solve": 0.0, "total": total}
+            return tau
+        try:
+            x, raw, _, _ = form.solve(Rung.QP, t)
+        except NoSolutionFound as error:
+            tau = self._fallback(t, f"qp: {error}")
+        else:
+            tau, refused = form.accept(Rung.QP, raw)
+            if refused:
+                tau = self._fallback(t, f"qp: {refused}")
+            else:
+                self._solved(x, tau, t)  # type: ignore[arg-type]
+        solve = sum(qp.info.solve_us)
+        dynamics = form.dynamics_us
+        total = (clock() - start) * 1e-3
         self.phase_us = {"dynamics": dynamics, "assembly": total - dynamics - solve, "solve": solve, "total": total}
         return tau
 
-    def _fallback(self, state: RobotState, t: float, reason: str) -> np.ndarray:
+    def _solved(self, x: np.ndarray, tau: np.ndarray, t: float) -> None:
+        """Record a step the QP solved."""
+        form, qp = self.formulation, self.qp
+        self.failed = False
+        if form.kernel_closed:  # the kernel's closed form, its torque refused then accepted by the checks
+            qp.info = self._compiled_info
+            self.steps_by_path["compiled"] += 1
+        else:
+            self.steps_by_path["closed_form" if qp.info.closed_form else "solver"] += 1
+        kept = qp.info.kept_levels
+        status = self.status
+        if kept:
+            self.degraded_steps += 1
+            self.status = ControlStatus(Rung.QP, t, qp.info.message, kept_levels=tuple(kept))
+        elif status.rung is not Rung.QP or status.reason or status.kept_levels:
+            self.status = ControlStatus(Rung.QP, t)
+        self._last_x = x
+        self._stepped = True
+        form.commit(Rung.QP, x, tau)
+
+    def _fallback(self, t: float, reason: str) -> np.ndarray:
         """Run the fallback chain after the QP failed; set :attr:`status`; return the torque.
 
-        The chain serves problems the QP could not, absurd but finite ones
-        among them (a target 1e300 m away): what overflows on a rung is not
-        finite, and the rung's own check passes to the next (the brake's
-        torque is finite whatever the state), so overflow warns nothing.
+        Each rung of :attr:`fallback_chain` is tried in turn; one that has no
+        answer or whose torque the formulation refuses (not finite; on a
+        floating base beyond its limits too) passes to the next, and the
+        brake always gives a torque. The chain serves problems the QP could
+        not, absurd but finite ones among them (a target 1e300 m away): what
+        overflows on a rung is not finite, and the rung's own check passes to
+        the next (the brake's torque is finite whatever the state), so
+        overflow warns nothing.
         """
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            return self._fallback_chain(state, t, reason)
-
-    def _fallback_chain(self, state: RobotState, t: float, reason: str) -> np.ndarray:
+        form = self.formulation
+        self.failed = True
+        self.steps_by_path["fallback"] += 1
         self.qp_failures += 1
-        reasons = [f"QP: {reason}"]
-        tau: np.ndarray | None = None
+        reasons = [reason]
         status: ControlStatus | None = None
-        for rung in self.fallback_chain:
-            if rung is Rung.RELAXED:
+        x: np.ndarray | None = None
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            for rung in self.fallback_chain:
+                if rung is Rung.BRAKE:
+                    break
                 try:
-                    relaxed = self._relaxed.solve(state, t, self.dt)
+                    x, raw, violations, shortfalls = form.solve(rung, t)
                 except NoSolutionFound as error:
-                    reasons.append(f"relaxed: {error}")
+                    reasons.append(f"{rung.value}: {error}")
                     continue
-                candidate = self.clip(state.M @ relaxed.ddq + state.h)
-                if np.all(np.isfinite(candidate)):
-                    tau, self._last_ddq = candidate, relaxed.ddq
-                    status = ControlStatus(
-                        rung, t, "; ".join(reasons), relaxed.violations, relaxed.shortfalls
-                    )
-                    break
-                reasons.append("relaxed: non-finite torque")
-            elif rung is Rung.JT:
-                candidate = self.jt_torque(state, t)
-                if candidate is None:
-                    reasons.append("jt: the stack has no Cartesian task with a stiffness")
+                tau, refused = form.accept(rung, raw)
+                if refused:
+                    reasons.append(f"{rung.value}: {refused}")
                     continue
-                if np.all(np.isfinite(candidate)):
-                    tau, status = candidate, ControlStatus(rung, t, "; ".join(reasons))
-                    break
-                reasons.append("jt: non-finite torque")
-        if tau is None or status is None:
-            tau = self.safe_torque(state.h, state.v)
-            status = ControlStatus(Rung.BRAKE, t, "; ".join(reasons))
+                status = ControlStatus(rung, t, "; ".join(reasons), violations, shortfalls)
+                break
+            if status is None:
+                x = None
+                tau = form.brake()
+                status = ControlStatus(Rung.BRAKE, t, "; ".join(reasons))
+        if x is not None:
+            self._last_x = x
         self.status = status
         self.fallbacks[status.level] += 1
         if status.level not in self.first_fallbacks:
             self.first_fallbacks[status.level] = status
             logger.warning("%s: fallback %s", self.name, status.describe())
         self._stepped = True
+        form.commit(status.rung, x, tau)
         return tau
 
     def __repr__(self) -> str:
-        if self._floating:
-            return f"QPController(solver={self.solver!r}, contacts={self.contacts!r}, tasks={list(self.stack.tasks)!r})"
+        form = self.formulation
+        if form.contacts:
+            return f"QPController(solver={self.solver!r}, contacts={self.contacts!r}, tasks={self.tasks!r})"
         return f"QPController(solver={self.solver!r}, tasks={self.tasks!r}, limits={self.limits!r})"
 
 
