@@ -1,4 +1,9 @@
-r"""Whole-body control with a floating base: the contact QP, solved by the same hierarchical QP as the arm's.
+r"""Whole-body control with a floating base: the contact QP's formulation, solved by the arm's hierarchical QP.
+
+:class:`ContactFormulation` is what :class:`wbc.QPController` runs on a
+stack whose robot floats (:mod:`wbc.formulation`): the controller's step and
+fallback chain are the arm's, the rows, the torque and the compiled step
+(:mod:`wbc.compiled_contact`) are this module's.
 
 Decision variables :math:`x = (\ddot q, f)` (:mod:`wbc.floating_state`):
 Pinocchio's tangent-space acceleration and the active contacts' forces

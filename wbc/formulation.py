@@ -4,7 +4,7 @@ r"""What a control step's QP is made of, chosen from the stack: the formulation,
 the compiled closed form when it takes the step, the fallback chain when the
 QP fails, the timings and the :class:`~wbc.StepResult`, written once. What
 differs between a fixed and a floating base is a :class:`Formulation`, the
-object the controller picks from its stack (:func:`formulation_for`):
+object the controller picks from its stack (by whether its robot floats):
 
 * :class:`FixedBase`: the variables are :math:`\ddot q` and
   :math:`\tau = M\ddot q + h`; the stack's limits are the inequalities; the

@@ -40,17 +40,23 @@ STEP_PATHS = ("compiled", "closed_form", "solver", "fallback")
 
 
 class QPController(Controller):
-    r"""Solve the prioritised task QP every step and return :math:`\tau = M\ddot q + h`.
+    r"""Solve the prioritised task QP every step and return the torque: one controller for every robot.
 
-    One controller for every robot. On a fixed base the decision variables
-    are the joint accelerations :math:`\ddot q`. On a floating base the stack
-    holds the contacts (:meth:`wbc.Stack.add_contact`) and the variables are
+    What the QP is made of follows from the stack, as a formulation object
+    (:mod:`wbc.formulation`) the controller picks and calls; the step
+    itself (the state's check, the compiled closed form, the QP, the
+    fallback chain, the counters, the timings, the :class:`~wbc.StepResult`)
+    is written once here. On a fixed base the decision variables are the
+    joint accelerations :math:`\ddot q` and :math:`\tau = M\ddot q + h`
+    (:class:`wbc.formulation.FixedBase`). On a floating base the stack holds
+    the contacts (:meth:`wbc.Stack.add_contact`) and the variables are
     :math:`(\ddot q, f)`, the active contacts' forces with them: the torque
     :math:`\tau = M_a\ddot q + h_a - J_a^\top f` of the actuated joints, the
     floating base's Newton-Euler rows and the contacts' motion held as
     equalities, the friction cones and the torque limits as inequalities
-    (:mod:`wbc.contact_qp`). :attr:`forces` then holds the contact forces of
-    the last step, and :meth:`set_contact_active` switches a contact.
+    (:class:`wbc.contact_qp.ContactFormulation`). :attr:`forces` then holds
+    the contact forces of the last step, and :meth:`set_contact_active`
+    switches a contact.
 
     Pinocchio runs once per step (kinematics, Jacobians, :math:`\dot J\dot q`,
     :math:`M`, :math:`M^{-1}`, :math:`h`); every task and limit reads the same
@@ -59,26 +65,32 @@ class QPController(Controller):
     Failure policy. A level the solver fails on is re-solved once by the
     ``second_opinion`` solver. If a lower level still fails, the solution of
     the levels above is kept (it meets every limit and their tasks; the step
-    counts in ``degraded_steps``). If the first level fails, the fallback chain
-    runs, in this order (:data:`wbc.status.FALLBACK_CHAIN`):
+    counts in ``degraded_steps``). If the first level fails, or its torque is
+    refused (not finite; on a floating base beyond its limits), the fallback
+    chain runs, in this order (:data:`wbc.status.FALLBACK_CHAIN`), each rung
+    the formulation has:
 
-    1. ``relaxed``: one QP with the soft limits (joint position and velocity)
-       relaxed by heavily weighted slacks, the torque limits kept
-       (:class:`wbc.relax.RelaxedQP`); its slacks say which limit could not be
-       met and by how much.
-    2. ``jt``: the lab's J^T impedance law on the first Cartesian task,
-       :math:`\tau = J^T(K e + D \dot e) - K_q\dot q + h` with the task's
-       gains (:math:`D = 2\sqrt{K}` where the task has no Cartesian damping),
-       clipped to the torque limits.
-    3. ``brake``: :math:`\tau = \mathrm{clip}(h - D_{safe}\dot q)` (gravity
-       and Coriolis compensation plus joint damping).
+    1. ``relaxed``: on a fixed base one QP with the soft limits (joint
+       position and velocity) relaxed by heavily weighted slacks, the torque
+       limits kept (:class:`wbc.relax.RelaxedQP`; its slacks say which limit
+       could not be met and by how much); on a floating base the contact QP
+       without its soft rows (the joint positions, the minimum normal forces).
+    2. ``jt`` (a fixed base only): the lab's J^T impedance law on the first
+       Cartesian task, :math:`\tau = J^T(K e + D \dot e) - K_q\dot q + h`
+       with the task's gains (:math:`D = 2\sqrt{K}` where the task has no
+       Cartesian damping), clipped to the torque limits.
+    3. ``brake``: on a fixed base :math:`\tau = \mathrm{clip}(h - D_{safe}\dot q)`
+       (gravity and Coriolis compensation plus joint damping); on a floating
+       base the last QP torque with joint damping,
+       :math:`\mathrm{clip}(\tau_{last} - D_{safe}\dot q_a)`.
 
-    A rung that fails (no solution, no Cartesian task, a non-finite torque)
-    passes to the next; the brake always gives a torque. Every torque, QP or
-    fallback, is clipped to the torque limits and the torque-rate band of the
-    :class:`~wbc.limits.TorqueLimit`. :attr:`status` says what the step did,
-    :attr:`fallbacks` counts the steps of each rung, ``qp_failures`` their sum;
-    the first step of each rung is logged with its diagnosis.
+    A rung that fails (no solution, no Cartesian task, a refused torque)
+    passes to the next; the brake always gives a torque. Every torque is
+    clipped to the torque limits (on a fixed base, to the torque-rate band
+    of the :class:`~wbc.limits.TorqueLimit` too). :attr:`status` says what
+    the step did (its reason ``"<rung>: <why>"`` for each rung that failed),
+    :attr:`fallbacks` counts the steps of each rung, ``qp_failures`` their
+    sum; the first step of each rung is logged with its diagnosis.
 
     Args:
         stack: The tasks with their levels and weights, and the limits
@@ -86,24 +98,26 @@ class QPController(Controller):
         solver: ``"proxsuite"`` (native, warm-started) or any qpsolvers name.
         dt: Control period used by the limits [s]; default ``robot.dt``.
         warm_start: Warm-start qpsolvers back-ends.
-        safe_damping: :math:`D_{safe}` of the brake, scalar or ``(n_v,)``
-            [N·m·s/rad]; default the robot's ``joint_damping``.
+        safe_damping: :math:`D_{safe}` of the brake, scalar or one per
+            actuated joint [N·m·s/rad]; default the robot's ``joint_damping``.
         name: Name in logs and reports.
         second_opinion: Solver that re-solves a level the chosen one failed on
             (default daqp; ``None`` to count raw solver failures).
         fallback_chain: The rungs to try, a subsequence of
-            :data:`~wbc.status.FALLBACK_CHAIN` (the brake is always last).
+            :data:`~wbc.status.FALLBACK_CHAIN` (the brake is always last; the
+            rungs the formulation lacks, a floating base's ``jt``, are left out).
         joint_limit_horizon: A floating base's :math:`T` of the joint-position
             rows [s] (each actuated joint's :math:`q + \dot q T + \ddot q T^2/2`
             kept in its range), ``None`` for none; a fixed base's joint limits
             are its stack's limits.
-        compiled: Run every step through :mod:`wbc.compiled_stack` when
-            every task and limit has a compiled form (the shipped ones but
-            the hybrid task): the stack assembled in one compiled call, the
-            hierarchy's closed form tried there, the solver on the same
-            arrays when a limit is active; the same torque as the reference
-            path. ``False`` always runs the readable reference path
-            (:meth:`wbc.solve.HierarchicalQP.solve`).
+        compiled: Run every step through the compiled step
+            (:mod:`wbc.compiled_stack`, :mod:`wbc.compiled_contact`) when
+            every task, limit and contact has a compiled form (the shipped
+            ones but the hybrid task): the stack assembled in one compiled
+            call, the hierarchy's closed form tried there, the solver on the
+            same arrays when an inequality is active; the same torque as the
+            reference path. ``False`` always runs the readable reference
+            (numpy) path; :attr:`compiled_reason` says why it runs.
 
     Raises:
         SolverNotAvailable: Unknown solver (the message lists the available ones).
