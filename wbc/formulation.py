@@ -61,6 +61,7 @@ class Formulation(abc.ABC):
         robot: The robot.
         stack: The stack.
         qp: The hierarchical QP (:class:`wbc.solve.HierarchicalQP`) the QP rung solves.
+        limits: The stack's limits (a floating base's QP holds its torque limits itself: none).
         rungs: The fallback rungs this formulation has, in the chain's order (the brake last).
         name: The controller's default name.
         shapes: The shapes of ``q`` and ``v`` a step takes.
@@ -88,6 +89,7 @@ class Formulation(abc.ABC):
         self.robot = stack.robot
         self.stack = stack
         self.qp = qp
+        self.limits: list[Any] = []
         robot = self.robot
         self.shapes = ((robot.nq,), (robot.nv,))
         self.safe_damping = nonnegative_vector(
@@ -205,9 +207,10 @@ class FixedBase(Formulation):
             msg = f"contacts need a floating base; the {robot.name} is fixed"
             raise TaskDefinitionError(msg)
         self.tasks = list(stack.tasks)
-        self.limits = list(stack.limits)
-        qp = HierarchicalQP(self.tasks, self.limits, solver, warm_start, second_opinion=second_opinion)
+        limits = list(stack.limits)
+        qp = HierarchicalQP(self.tasks, limits, solver, warm_start, second_opinion=second_opinion)
         super().__init__(stack, qp, safe_damping, robot.nv)
+        self.limits = limits
         self.dt = dt
         self.relaxed = RelaxedQP(robot, self.tasks, self.limits)
         self.torque_limit = next((lim for lim in self.limits if isinstance(lim, TorqueLimit)), None)

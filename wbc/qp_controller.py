@@ -165,7 +165,7 @@ class QPController(Controller):
         self.stack = stack
         self.qp = form.qp
         self.tasks = list(stack.tasks)
-        self.limits = form.limits if isinstance(form, FixedBase) else []
+        self.limits = form.limits
         self.solver = solver
         #: The fallback rungs tried in order when the QP fails (those the formulation has; the brake last).
         self.fallback_chain = tuple(rung for rung in chain if rung in form.rungs)
