@@ -115,10 +115,11 @@ MUTATIONS = [
         "the bias h (gravity, Coriolis) left out of the compiled step's torque (assemble_step)",
     ),
     Mutation(
-        "h-dropped-general", "wbc/qp_controller.py",
-        "            tau = M @ ddq + h\n", "            tau = M @ ddq\n",
+        "h-dropped-general", "wbc/formulation.py",
+        "                return ddq, state.M @ ddq + state.h, (), ()  # type: ignore[union-attr, operator]\n",
+        "                return ddq, state.M @ ddq, (), ()  # type: ignore[union-attr, operator]\n",
         (CLOSED_FORM_OSC, CLOSED_FORM_IMPEDANCE), (*SCENARIOS, *WIPE),
-        "the bias h left out of the reference path's torque, tau = M ddq + h (QPController.compute)",
+        "the bias h left out of the reference path's torque, tau = M ddq + h (FixedBase.solve)",
     ),
     Mutation(
         "viable-bound-off-by-one", "wbc/kernels/limits.py",

@@ -260,6 +260,8 @@ class FixedBase(Formulation):
                 raise TaskDefinitionError(msg)
             self.kernel_closed = self._code == CLOSED_FORM
             return self.kernel_closed
+        if not checked:  # (a stack laid out again without a compiled form: nothing checked the state yet)
+            q, v, t = self.check(q, v, t)
         clock = time.perf_counter_ns
         start = clock()
         self._state = self.robot.compute_state(q, v, self.frames, self.data, mass_matrix_inverse=True, validate=False)
