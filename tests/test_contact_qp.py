@@ -338,7 +338,8 @@ def test_when_the_qp_cannot_hold_the_relaxed_rung_then_the_brake_hand_finite_tor
     assert qp.qp_failures == 2
     assert np.all(np.isfinite(braked))
     assert np.all(np.abs(braked) <= r.tau_max)
-    assert all(np.all(np.isnan(f)) for f in qp.forces.values())
+    # No QP gave forces: the step carries those rigid contacts would exert under the brake, never NaN.
+    assert qp.forces and all(np.all(np.isfinite(f)) for f in qp.forces.values())
 
 
 def test_bad_contacts_and_stacks_are_named():
@@ -511,3 +512,33 @@ def test_a_floating_robot_is_a_robot_with_its_default_stack_and_registry_entries
     stack.add(JointPostureTask(r), priority=0)
     with pytest.raises(TaskDefinitionError, match="its stack needs at least one contact"):
         wbc.QPController(stack)
+
+
+def test_a_brake_step_reports_the_forces_rigid_contacts_would_exert_never_nan():
+    """No QP solves (each foot asked for 1000 N, more than the robot weighs; chain without the relaxed rung): the
+    brake's step carries the forces of the rigid-contact dynamics under its torque, as Pinocchio's forwardDynamics."""
+    from wbc import QPController, Stack
+    from wbc.robots.legged import go2, stance
+    from wbc.status import Rung
+    from wbc.tasks import CoMTask, ContactForceTask
+
+    robot = go2()
+    stack = Stack(robot)
+    stack.add(CoMTask(robot), priority=0)
+    stack.add(ContactForceTask(robot), priority=1, weight=1e-5)
+    for contact in foot_contacts(robot, min_normal_force=1000.0):
+        stack.add_contact(contact)
+    controller = QPController(stack, fallback_chain=("brake",))
+    q, v = stance(robot), np.zeros(robot.nv)
+    v[1] = 0.2
+    controller.reset()
+    controller.start(q, v)
+    result = controller.step(q, v, 0.0)
+    assert result.rung is Rung.BRAKE
+    forces = np.concatenate([result.forces[c.name] for c in controller.contacts])
+    assert forces.shape == (12,) and np.all(np.isfinite(forces))
+    state = controller.formulation.last_state
+    data = robot.pin_model.createData()
+    pin.forwardDynamics(robot.pin_model, data, q, v, np.concatenate([np.zeros(6), result.tau]), state.Jc,
+                        -state.contact_rhs, 0.0)
+    np.testing.assert_allclose(forces, data.lambda_c, rtol=0, atol=1e-9 * max(1.0, np.abs(data.lambda_c).max()))

@@ -77,7 +77,7 @@ def test_a_floating_base_follows_the_chain_it_is_given(compiled):
     assert controller.fallbacks == {"relaxed": 0, "brake": 1}
     assert controller.steps_by_path["fallback"] == 1 and controller.failed
     assert controller.first_fallbacks["brake"] is controller.status
-    assert all(np.all(np.isnan(f)) for f in controller.forces.values())
+    assert controller.forces and all(np.all(np.isfinite(f)) for f in controller.forces.values())
 
 
 def test_the_relaxed_rung_of_either_base_is_the_same_loop(caplog):

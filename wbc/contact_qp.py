@@ -333,11 +333,13 @@ class ContactFormulation(Formulation):
         return self.clip(self._last_tau - self.safe_damping * v[6:])
 
     def commit(self, rung: Rung, x: np.ndarray | None, tau: np.ndarray) -> None:
-        """Keep the solution, the contact forces (NaN after the brake) and the torque the brake starts from."""
+        """Keep the solution, the contact forces and the torque the brake starts from.
+
+        After the brake no QP gave forces: they are :meth:`held_forces` of the brake's torque.
+        """
         compiled = self._compiled if self._code is not None else None
         if rung is Rung.BRAKE or x is None:
-            active = compiled.active if compiled is not None else self._state.contacts  # type: ignore[union-attr]
-            self._forces = {c.name: np.full(c.size, np.nan) for c in active}
+            self._forces = self.held_forces(tau)
             self._force_source = None
             return
         if compiled is not None:
@@ -348,6 +350,25 @@ class ContactFormulation(Formulation):
             self._forces = {c.name: f for c, f in zip(state.contacts, state.forces(x), strict=True)}  # type: ignore[union-attr]
             self._force_source = None
         self._last_tau = tau
+
+    def held_forces(self, tau: np.ndarray) -> dict[str, np.ndarray]:
+        r"""The forces the active contacts would exert if they held under ``tau``: the rigid-contact dynamics.
+
+        :math:`M\ddot q + h = S^\top\tau + J_c^\top f` with the contacts' motion constraints
+        :math:`J_c\ddot q = r`, solved for :math:`(\ddot q, f)` in the least-squares sense (a
+        redundant contact set has many; the least-norm one). They need not lie in the friction
+        cones (no QP could find forces that do): a figure of what the step asked, never NaN.
+        """
+        state = self.last_state
+        if state is None or not state.contacts:
+            return {}
+        nv, nf = state.nv, state.nf
+        K = np.zeros((nv + nf, nv + nf))
+        K[:nv, :nv], K[:nv, nv:], K[nv:, :nv] = state.M, -state.Jc.T, state.Jc
+        rhs = np.concatenate([-state.h, state.contact_rhs])
+        rhs[6:nv] += tau
+        solution = np.linalg.lstsq(K, rhs, rcond=None)[0]
+        return {c.name: solution[part].copy() for c, part in zip(state.contacts, state.slices, strict=True)}
 
     def clip(self, tau: np.ndarray) -> np.ndarray:
         """Clip ``tau`` to the actuated joints' torque limits [N·m]."""
