@@ -195,3 +195,13 @@ def test_the_private_import_check_finds_one():
         "line 1: from wbc._validation import _hidden", "line 3: from wbc.tasks import _own",
     ]
     assert private_imports("wbc._validation", "from wbc._validation import _hidden\n") == []
+
+
+#: The longest a module of ``wbc/`` may be [lines]: one module does one thing a newcomer can name.
+MAX_LINES = 600
+
+
+def test_no_module_is_over_600_lines():
+    lengths = {name: len(path.read_text().splitlines()) for name, path in MODULES.items()}
+    long = {name: n for name, n in lengths.items() if n > MAX_LINES}
+    assert not long, f"modules over {MAX_LINES} lines (split them along their seams): {long}"

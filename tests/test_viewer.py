@@ -10,8 +10,10 @@ import numpy as np
 import pytest
 from helpers import call_cli
 
-from wbc.apps import viewer
+from wbc import stacks
+from wbc.apps import live_log, viewer
 from wbc.apps.scenario import Push
+from wbc.exceptions import TaskDefinitionError
 from wbc.trajectory import Circle
 
 
@@ -38,6 +40,31 @@ def test_viewer_refuses_log_and_video(capsys):
     assert code == 2 and "--viewer runs live" in err
     code, _, err = call_cli(["push", "--viewer", "--video", "x.gif"], capsys)
     assert code == 2 and "not allowed with argument" in err
+
+
+@pytest.mark.parametrize("name", ["impedance", "osc", "jt", "osc-closed-form"])
+def test_the_kp_key_sets_the_controller_in_place_to_the_torque_of_one_built_at_that_kp(robot, name):
+    """Up: the same controller (and a QP stack's same task) in the loop, its stiffness (and a fixed damping,
+    2 sqrt(K)) set, and the step's torque the one a controller built at the new Kp gives on the same state."""
+    live = viewer.LiveSession(robot, name, 1000.0, Circle(), Push(start=10.0))
+    live.advance(30)
+    controller = live.controller
+    task = controller.cartesian_task if stacks.entry(name).qp else None
+    live.key(viewer.KEY_UP)
+    assert live.apply_keys() == ["Kp = 1414 N/m"]
+    kp = 1000.0 * np.sqrt(2.0)
+    assert live.controller is controller, "not rebuilt"
+    built = stacks.controller(name, robot, Circle(), stiffness=kp, solver="proxsuite" if task else None)
+    if task is not None:
+        assert controller.cartesian_task is task
+        assert task.stiffness == pytest.approx([kp] * 3)
+        assert task.damping is None or task.damping == pytest.approx(built.cartesian_task.damping)
+    q, v = live.sim.observe()
+    t = live.time
+    for c in (controller, built):  # the same previous command (the torque-rate limit), no warm start
+        c.reset()
+        c.start(q, v)
+    assert controller.step(q, v, t).tau == pytest.approx(built.step(q, v, t).tau, rel=1e-6, abs=1e-6)
 
 
 class FakeClock:
@@ -177,7 +204,7 @@ def test_the_live_log_as_npz_and_a_bad_path(robot, tmp_path):
     saved = np.load(tmp_path / "live.npz")
     assert np.allclose(saved["t"], log.columns()["t"])
     assert list(saved["controller"]) == ["jt"] * 5
-    with pytest.raises(viewer.TaskDefinitionError, match=r"log path must end in .npz or .csv, got '.*live.txt'"):
+    with pytest.raises(TaskDefinitionError, match=r"log path must end in .npz or .csv, got '.*live.txt'"):
         viewer.LiveLog(robot.nq, tmp_path / "live.txt")
 
 
@@ -274,7 +301,7 @@ def test_with_force_the_up_key_goes_past_the_bound_and_says_so(robot, monkeypatc
 
 
 def test_a_long_live_log_keeps_one_chunk_in_memory_and_writes_the_same_file(robot, tmp_path, monkeypatch):
-    monkeypatch.setattr(viewer, "LIVE_CHUNK_STEPS", 16)
+    monkeypatch.setattr(live_log, "LIVE_CHUNK_STEPS", 16)
     log = viewer.LiveLog(robot.nq, tmp_path / "live.npz")
     live = viewer.LiveSession(robot, "jt", 1000.0, Circle(), Push(start=0.05, duration=0.02), log=log)
     live.advance(40)

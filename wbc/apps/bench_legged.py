@@ -25,7 +25,10 @@ import numpy as np
 from wbc import ContactInverseDynamics
 from wbc.apps import balance
 from wbc.apps.runner import Runner
+from wbc.apps.sim import MujocoSim
+from wbc.controller import Controller, StepResult
 from wbc.exceptions import TaskDefinitionError
+from wbc.qp_controller import QPController
 from wbc.solvers.registry import realtime
 from wbc.tasks import CoMTask, FramePositionTask
 
@@ -54,10 +57,11 @@ ROW_KEYS = (
 )
 
 
-class _Timed:
-    """The controller as the runner calls it, each call timed, with the closed form timed on the same state."""
+class _Timed(Controller):
+    """The controller as the runner calls it, each step timed, with the closed form timed on the same state."""
 
-    def __init__(self, inner: Any, closed_form: ContactInverseDynamics) -> None:
+    def __init__(self, inner: QPController, closed_form: ContactInverseDynamics) -> None:
+        super().__init__(inner.robot)
         self.inner = inner
         self.closed_form = closed_form
         self.wall_us: list[float] = []
@@ -65,19 +69,29 @@ class _Timed:
         self.closed_us: list[float] = []
         self.paths: list[str] = []
 
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self.inner, name)
+    def reset(self) -> None:
+        """Reset the controller timed."""
+        self.inner.reset()
 
-    def __call__(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+    def start(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Start the controller timed."""
+        self.inner.start(q, v)
+
+    def step(self, q: np.ndarray, v: np.ndarray, t: float) -> StepResult:
+        """The controller's step, timed (wall and thread CPU time), then the closed form's on the same state."""
         cpu, wall = time.thread_time_ns(), time.perf_counter_ns()
-        tau = self.inner(q, v, t)
+        result = self.inner.step(q, v, t)
         self.wall_us.append((time.perf_counter_ns() - wall) * 1e-3)
         self.cpu_us.append((time.thread_time_ns() - cpu) * 1e-3)
-        self.paths.append(self.inner.last_path)
+        self.paths.append(result.path)
         start = time.perf_counter_ns()
         self.closed_form(q, v, t)
         self.closed_us.append((time.perf_counter_ns() - start) * 1e-3)
-        return tau
+        return result
+
+    def compute(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        """The torque of :meth:`step`."""
+        return self.step(q, v, t).tau
 
 
 def check_stacks(names: list[str]) -> None:
@@ -145,7 +159,7 @@ def _trot_row(name: str, solver: str, duration: float) -> dict[str, Any]:
     driver = Driver()
     figures = walk.WalkLog(driver)
     hooks: list[Any] = [walk.Commands(walker, walk.Scenario(speed=(0.5, 0.0))), measurements, figures]
-    runner = Runner(robot, driver, hooks, sim=balance.LeggedSim(robot))  # type: ignore[arg-type]
+    runner = Runner(robot, driver, hooks, sim=MujocoSim(robot))  # type: ignore[arg-type]
     runner.run(runner.steps_for(duration))
     summary = walk.summarise(robot, walker, figures)
     wall, cpu, closed = (np.array(x[WARMUP_STEPS:]) for x in (wall_us, cpu_us, closed_us))
@@ -190,7 +204,7 @@ def run_row(name: str, solver: str = balance.SOLVER, duration: float | None = No
     hooks: list[Any] = [figures]
     if hand_task is not None:
         hooks.insert(0, balance.Reach(hand_task))
-    runner = Runner(robot, timed, hooks, sim=balance.LeggedSim(robot))  # type: ignore[arg-type]
+    runner = Runner(robot, timed, hooks, sim=MujocoSim(robot))  # type: ignore[arg-type]
     runner.run(runner.steps_for(duration))
     summary = balance.summarise(robot, controller, figures, balance.Scenario(robot=robot_name, duration=duration,
                                                                              task=task, solver=solver))

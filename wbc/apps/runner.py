@@ -9,7 +9,11 @@ step at time :math:`t = k\\,\\Delta t`:
    push on the plant (:attr:`Runner.push_active`), adds wrenches
    (:attr:`Runner.xfrc`), or stops the run (:meth:`Runner.stop`: the step
    is then not taken).
-3. The controller returns the torque from ``(q, v, t)``, timed.
+3. The controller's step (:meth:`wbc.Controller.step`) returns the
+   :class:`wbc.StepResult` of ``(q, v, t)``, timed: the torque, the rung and
+   path that produced it, the phases' times, the contact forces. It is
+   :attr:`Runner.result` for the hooks of that step, and the runner counts the
+   steps of each fallback rung (:attr:`Runner.fallbacks`).
 4. Each hook's :meth:`Hook.command` may replace the torque sent (the soak
    holds the last finite one).
 5. MuJoCo applies it (its motors clip to their range) with the push and the
@@ -29,12 +33,13 @@ from typing import TYPE_CHECKING, Any, TextIO
 import numpy as np
 
 from wbc.apps.sim import MujocoSim
+from wbc.controller import Controller, StepResult
 from wbc.exceptions import TaskDefinitionError
+from wbc.status import FALLBACK_CHAIN, ControlStatus, Rung
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
+    from collections.abc import Callable, Sequence
 
-    from wbc.controller import Controller
     from wbc.robot import Robot
 
 
@@ -96,7 +101,7 @@ class Progress(Hook):
 
     def __init__(self, stream: TextIO, steps: int, label: str, interval: float = 5.0) -> None:
         self.stream, self.steps, self.label, self.interval = stream, steps, label, interval
-        self.tty = bool(getattr(stream, "isatty", lambda: False)())
+        self.tty = stream.isatty()
         self.begin = self.last = 0.0
         self.written = False
 
@@ -134,18 +139,30 @@ class Runner:
 
     Args:
         robot: The robot (its ``mj_model`` is the plant).
-        controller: The controller; it is reset and started on the first step.
+        controller: The controller, a :class:`wbc.Controller` (its
+            :meth:`~wbc.Controller.step` gives each step's
+            :class:`wbc.StepResult`) or a driver with ``reset()``,
+            ``start(q, v)`` and ``driver(q, v, t) -> tau`` (a walker's: its
+            steps' results hold the torque and its time only); it is reset and
+            started on the first step.
         hooks: The run's parts, called in order each step.
-        q0: Start configuration [rad]; ``None`` for the robot's home.
+        q0: Start configuration [rad]; ``None`` for the robot's home (a
+            floating robot's balance stance).
         catch_errors: Whether an exception the controller raises ends the run
             (kept in :attr:`error`, the step not taken) instead of leaving
             the loop; :func:`wbc.apps.scenario.run` sets it.
-        sim: The plant, if not the arm's :class:`~wbc.apps.sim.MujocoSim`
-            (the legged robots' :class:`wbc.apps.balance.LeggedSim`): anything
-            with ``timestep``, ``observe()`` and ``step(tau, push, xfrc)``.
+        sim: The plant, if not a :class:`~wbc.apps.sim.MujocoSim` of the
+            robot started at ``q0``: anything with ``timestep``, ``observe()``
+            and ``step(tau, push, xfrc)``.
 
     Attributes:
         sim: The plant.
+        result: The :class:`wbc.StepResult` of the step under way (of the last
+            one after it), ``None`` before the first.
+        fallbacks: Steps of the run each fallback rung produced, by rung name
+            (``relaxed``, ``jt``, ``brake``), from the steps' results.
+        first_fallback: The first fallback step's status
+            (:meth:`wbc.status.ControlStatus.as_dict`), or ``None``.
         k: Steps taken.
         push_active: Whether the push set on the plant (``sim.set_push``)
             acts in the coming step; hooks set it in :meth:`Hook.before`,
@@ -169,7 +186,7 @@ class Runner:
         sim: Any = None,
     ) -> None:
         self.robot = robot
-        self.controller = controller
+        self.controller = controller  # sets the step (its setter)
         self.hooks = list(hooks)
         self.sim = MujocoSim(robot, q0) if sim is None else sim
         self.dt = self.sim.timestep
@@ -179,7 +196,20 @@ class Runner:
         self.stopped = False
         self.error: tuple[float, Exception] | None = None
         self.catch_errors = catch_errors
+        self.result: StepResult | None = None
+        self.fallbacks = {rung.value: 0 for rung in FALLBACK_CHAIN}
+        self.first_fallback: dict[str, Any] | None = None
         self._started = False
+
+    @property
+    def controller(self) -> Any:
+        """The controller in the loop; a new one (the live viewer's switch) takes the next step."""
+        return self._controller
+
+    @controller.setter
+    def controller(self, controller: Any) -> None:
+        self._controller = controller
+        self._step = controller.step if isinstance(controller, Controller) else _driver_step(controller)
 
     @property
     def t(self) -> float:
@@ -227,7 +257,7 @@ class Runner:
             return np.zeros(self.robot.nv)
         begin = time.perf_counter_ns()
         try:
-            tau = self.controller(q, v, t)
+            result = self._step(q, v, t)
         except LeaveRun:
             raise
         except Exception as error:  # a reference or callback that raised ends the run, kept
@@ -237,6 +267,13 @@ class Runner:
             self.push_active, self.xfrc = False, None
             return np.zeros(self.robot.nv)
         compute_us = (time.perf_counter_ns() - begin) * 1e-3
+        self.result = result
+        tau = result.tau
+        if result.rung in FALLBACK_CHAIN:
+            self.fallbacks[result.rung.value] += 1
+            if self.first_fallback is None:
+                self.first_fallback = ControlStatus(result.rung, t, result.reason, result.violations,
+                                                    result.shortfalls, result.kept_levels).as_dict()
         sent = tau
         for hook in self.hooks:
             sent = hook.command(self, k, t, sent)
@@ -277,3 +314,15 @@ class Runner:
             msg = f"duration must be at least one control period ({self.dt:g} s), got {duration:g} s"
             raise TaskDefinitionError(msg)
         return int(n)
+
+
+def _driver_step(driver: Callable[[np.ndarray, np.ndarray, float], np.ndarray]) -> Callable[..., StepResult]:
+    """A driver's ``driver(q, v, t) -> tau`` as a step giving a :class:`wbc.StepResult` (the torque, its time)."""
+
+    def step(q: np.ndarray, v: np.ndarray, t: float) -> StepResult:
+        start = time.perf_counter_ns()
+        tau = driver(q, v, t)
+        total = (time.perf_counter_ns() - start) * 1e-3
+        return StepResult(tau, None, Rung.CLOSED_FORM, "driver", phase_us={"total": total})
+
+    return step

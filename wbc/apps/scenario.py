@@ -543,7 +543,7 @@ def run(
         controller=controller.name, **arrays, tau_limit=lim.tau_max.copy(),
         q_lower=lim.q_lower.copy(), q_upper=lim.q_upper.copy(), push=push,
         qp_failures=controller.qp_failures, meta=meta,
-        **fallback_report(controller), stream=recorder.store,
+        fallbacks=dict(runner.fallbacks), first_fallback=runner.first_fallback, stream=recorder.store,
     )
     if runner.error is not None:
         t_error, cause = runner.error
@@ -553,7 +553,11 @@ def run(
 
 
 def fallback_report(controller: Controller) -> dict[str, Any]:
-    """Return ``fallbacks`` (steps per rung) and ``first_fallback`` (the first one's status) of a run."""
+    """Return ``fallbacks`` (steps per rung) and ``first_fallback`` (the first one's status) of a controller's steps.
+
+    For a controller run outside the simulation loop (the robot bridge, :mod:`wbc.apps.hardware`); the
+    loop counts them from its steps' results (:attr:`wbc.apps.runner.Runner.fallbacks`).
+    """
     counts = getattr(controller, "fallbacks", None)
     firsts = getattr(controller, "first_fallbacks", None) or {}
     first = min(firsts.values(), key=lambda status: status.t) if firsts else None

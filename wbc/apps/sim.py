@@ -1,21 +1,24 @@
-"""Step a robot's MuJoCo model with joint torques and external pushes."""
+"""Step a robot's MuJoCo model with joint torques and external pushes: one plant, fixed or floating base."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
 
 from wbc._validation import vector
 from wbc.exceptions import TaskDefinitionError
+from wbc.robots.legged import stance
 
 if TYPE_CHECKING:
+    from collections.abc import Iterator
+
     from wbc.robot import Robot
 
 
 class MujocoSim:
-    """The MuJoCo plant of a robot, stepped one control period at a time.
+    """The MuJoCo plant of a robot, fixed or floating base, stepped one control period at a time.
 
     A step is split as MuJoCo intends for control: :meth:`observe` runs the
     position and velocity stages (``mj_step1``), the controller reads the
@@ -23,10 +26,16 @@ class MujocoSim:
     (``mj_step2``). Sensor readings after :meth:`step` belong to the same
     instant as the state read before it.
 
+    The state is read and set in Pinocchio's coordinates
+    (:meth:`wbc.Robot.from_mujoco`, :meth:`wbc.Robot.to_mujoco`): on a
+    floating base the free joint's quaternion and velocity are converted; the
+    model's other degrees of freedom (a scene's objects) are left out.
+
     Args:
         robot: The robot whose ``mj_model`` is simulated.
-        q0: Initial joint positions, shape ``(n_q,)`` [rad]; default the home.
-        v0: Initial joint velocities, shape ``(n_v,)`` [rad/s]; default zero.
+        q0: Initial configuration, shape ``(n_q,)`` [rad]; default the home
+            (a floating robot's balance stance, :func:`wbc.robots.legged.stance`).
+        v0: Initial velocities, shape ``(n_v,)`` [rad/s]; default zero.
     """
 
     def __init__(self, robot: Robot, q0: np.ndarray | None = None, v0: np.ndarray | None = None) -> None:
@@ -34,16 +43,27 @@ class MujocoSim:
         self.model = robot.mj_model
         self.data = mujoco.MjData(self.model)
         m = self.model
-        self._qpos = np.array([m.joint(n).qposadr[0] for n in robot.joint_names])
-        self._dof = np.array([m.joint(n).dofadr[0] for n in robot.joint_names])
+        qpos = [m.joint(n).qposadr[0] for n in robot.joint_names]
+        dof = [m.joint(n).dofadr[0] for n in robot.joint_names]
+        if robot.floating:  # the free joint first, as Pinocchio's free flyer
+            free = next(j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE)
+            qpos = [*range(m.jnt_qposadr[free], m.jnt_qposadr[free] + 7), *qpos]
+            dof = [*range(m.jnt_dofadr[free], m.jnt_dofadr[free] + 6), *dof]
+        self._qpos = np.array(qpos)
+        self._dof = np.array(dof)
         self._act = np.array([m.actuator(n).id for n in robot.joint_names])
-        self._site = m.site(robot.ee_frame).id
-        self._force_adr = m.sensor("flange_force").adr[0]
-        self._torque_adr = m.sensor("flange_torque").adr[0]
+        self._site = _find(m, mujoco.mjtObj.mjOBJ_SITE, robot.ee_frame)
+        force, torque = (_find(m, mujoco.mjtObj.mjOBJ_SENSOR, n) for n in ("flange_force", "flange_torque"))
+        self._force_adr = m.sensor_adr[force] if force >= 0 else -1
+        self._torque_adr = m.sensor_adr[torque] if torque >= 0 else -1
+        self._feet = [m.body(f).id for f in robot.feet]
+        self._floating = robot.floating
         self._push_force = np.zeros(3)
         self._push_body = -1
         self._push_offset: np.ndarray | None = None
-        self.reset(robot.home if q0 is None else q0, v0)
+        if q0 is None:
+            q0 = stance(robot) if robot.floating else robot.home
+        self.reset(q0, v0)
 
     @property
     def timestep(self) -> float:
@@ -60,26 +80,29 @@ class MujocoSim:
         q0 = vector("q0", q0, self.robot.nq)
         v0 = np.zeros(self.robot.nv) if v0 is None else vector("v0", v0, self.robot.nv)
         mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[self._qpos] = q0
-        self.data.qvel[self._dof] = v0
+        self.data.qpos[self._qpos], self.data.qvel[self._dof] = self.robot.to_mujoco(q0, v0)
         mujoco.mj_forward(self.model, self.data)
         self.clear_push()
 
     def observe(self) -> tuple[np.ndarray, np.ndarray]:
-        """Compute positions and velocities; return ``(q, v)`` (copies)."""
+        """Compute positions and velocities (``mj_step1``); return Pinocchio's ``(q, v)`` (copies)."""
         mujoco.mj_step1(self.model, self.data)
-        return self.data.qpos[self._qpos].copy(), self.data.qvel[self._dof].copy()
+        qpos, qvel = self.data.qpos[self._qpos], self.data.qvel[self._dof]  # copies (an index array's)
+        return self.robot.from_mujoco(qpos, qvel) if self._floating else (qpos, qvel)
 
     def ee_position(self) -> np.ndarray:
         """End-effector site position in the world, shape ``(3,)`` [m]."""
+        self._need(self._site, f"site {self.robot.ee_frame!r}")
         return self.data.site_xpos[self._site].copy()
 
     def ee_rotation(self) -> np.ndarray:
         """End-effector site orientation in the world, a rotation matrix ``(3, 3)``."""
+        self._need(self._site, f"site {self.robot.ee_frame!r}")
         return self.data.site_xmat[self._site].reshape(3, 3).copy()
 
     def ee_velocity(self) -> np.ndarray:
         """End-effector site linear velocity in the world, shape ``(3,)`` [m/s]."""
+        self._need(self._site, f"site {self.robot.ee_frame!r}")
         out = np.zeros(6)
         mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self._site, out, 0)
         return out[3:]
@@ -89,7 +112,11 @@ class MujocoSim:
 
         Expressed in the ``attachment_site`` frame [N, N·m]: the wrench the
         flange exerts on the hand and what it carries.
+
+        Raises:
+            TaskDefinitionError: The model has no flange sensors (a legged robot).
         """
+        self._need(min(self._force_adr, self._torque_adr), "flange sensors ('flange_force', 'flange_torque')")
         d = self.data.sensordata
         return np.concatenate([d[self._force_adr : self._force_adr + 3], d[self._torque_adr : self._torque_adr + 3]])
 
@@ -198,13 +225,10 @@ class MujocoSim:
             raise TaskDefinitionError(msg) from None
         about = d.geom_xpos[gid] if point is None else vector("point", point, 3)
         total = np.zeros(6)
-        local = np.zeros(6)
         count = 0
-        for i in range(d.ncon):
-            c = d.contact[i]
+        for c, local in self._contact_forces():
             if gid not in (c.geom1, c.geom2):
                 continue
-            mujoco.mj_contactForce(m, d, i, local)
             frame = c.frame.reshape(3, 3)
             force = frame.T @ local[:3]
             torque = frame.T @ local[3:]
@@ -216,3 +240,52 @@ class MujocoSim:
                                    r[0] * force[1] - r[1] * force[0])
             count += 1
         return total, count
+
+    def foot_positions(self) -> np.ndarray:
+        """A floating robot's feet's positions (their links' origins) in the world, ``(n_feet, 3)`` [m]."""
+        return self.data.xpos[self._feet].copy()
+
+    def foot_forces(self) -> np.ndarray:
+        """The floor's force on each foot, world axes, of the step just taken, ``(n_feet, 3)`` [N]."""
+        return self.foot_wrenches(self.foot_positions())[:, :3]
+
+    def foot_wrenches(self, points: np.ndarray) -> np.ndarray:
+        """The floor's wrench on each foot about ``points`` (``(n_feet, 3)``, world), ``(n_feet, 6)``.
+
+        Force then moment, world axes [N, N·m]: every contact's force (``mj_contactForce``) and its
+        moment about the foot's point, of the step just taken, so a sole's centre of pressure can be
+        compared with the QP's.
+        """
+        m = self.model
+        out = np.zeros((len(self._feet), 6))
+        for contact, wrench in self._contact_forces():
+            world = contact.frame.reshape(3, 3).T @ wrench[:3]
+            b1, b2 = m.geom_bodyid[contact.geom1], m.geom_bodyid[contact.geom2]
+            if b1 == 0 and b2 in self._feet:
+                foot, f = self._feet.index(b2), world
+            elif b2 == 0 and b1 in self._feet:
+                foot, f = self._feet.index(b1), -world
+            else:
+                continue
+            out[foot, :3] += f
+            out[foot, 3:] += np.cross(contact.pos - points[foot], f)
+        return out
+
+    def _contact_forces(self) -> Iterator[tuple[Any, np.ndarray]]:
+        """Each contact of the current step with the force on ``geom2`` from ``geom1``, contact frame, ``(6,)``."""
+        m, d = self.model, self.data
+        local = np.zeros(6)
+        for i in range(d.ncon):
+            mujoco.mj_contactForce(m, d, i, local)
+            yield d.contact[i], local
+
+    def _need(self, index: int, what: str) -> None:
+        """Raise unless the model has ``what`` (``index`` >= 0)."""
+        if index < 0:
+            msg = f"the MuJoCo model of {self.robot.name!r} has no {what}"
+            raise TaskDefinitionError(msg)
+
+
+def _find(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
+    """The id of the object ``name`` of ``kind`` in ``model``, or -1 if it has none."""
+    return int(mujoco.mj_name2id(model, kind, name))

@@ -45,511 +45,44 @@ pushes under :data:`RECOVERY_FORCE_BELOW_N` (and not excluded) that were.
 from __future__ import annotations
 
 import bisect
-import itertools
 import math
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from wbc import stacks
-from wbc._io import save_npz
-from wbc._validation import scalar, vector
-from wbc.exceptions import TaskDefinitionError
-from wbc.apps.scenario import Push, RunAborted, describe
+from wbc._validation import scalar
 from wbc.apps.runner import Hook, Runner
-from wbc.status import FALLBACK_CHAIN
-from wbc.trajectory import Circle
+from wbc.apps.scenario import RunAborted, describe
+from wbc.apps.soak_log import PushRecord, SoakLog, push_load, push_recovery  # noqa: F401 - re-exported
+from wbc.apps.soak_schedule import (  # noqa: F401 - re-exported: the schedule is part of wbc.apps.soak
+    BASELINE_WINDOW_S,
+    FALLBACK_LEVELS,
+    FORCE_RANGE_N,
+    GAP_RANGE_S,
+    HOLD_S,
+    JUMP_DELAY_MAX_S,
+    JUMP_PROBABILITY,
+    JUMP_RADIUS_M,
+    JUMP_SETTLE_S,
+    PUSH_DURATION_RANGE_S,
+    RECOVERY_FORCE_BELOW_N,
+    RECOVERY_TOLERANCE_M,
+    RECOVERY_WINDOW_S,
+    SETTLE_S,
+    JumpingReference,
+    SoakSchedule,
+    TargetJump,
+    random_schedule,
+)
+from wbc.exceptions import TaskDefinitionError
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
-    from pathlib import Path
 
     from wbc.qp_controller import QPController
     from wbc.robot import Robot
     from wbc.trajectory import Reference
-
-#: Start-up time before the first event [s].
-SETTLE_S = 2.0
-#: Quiet gap before each push [s] (uniform).
-GAP_RANGE_S = (0.5, 1.5)
-#: Push magnitude [N] (uniform).
-FORCE_RANGE_N = (10.0, 120.0)
-#: Push length [s] (uniform).
-PUSH_DURATION_RANGE_S = (0.1, 1.0)
-#: Time after a push's end within which the error must come back [s].
-RECOVERY_WINDOW_S = 2.0
-#: Time the error must stay within the band to count as back [s].
-HOLD_S = 0.1
-#: Band above the pre-push error level [m].
-RECOVERY_TOLERANCE_M = 0.005
-#: Window before a push whose mean error is the push's baseline [s].
-BASELINE_WINDOW_S = 0.2
-#: Pushes below this magnitude count in ``recovered_within_2s`` [N].
-RECOVERY_FORCE_BELOW_N = 60.0
-#: Probability of a target jump after each push's recovery window.
-JUMP_PROBABILITY = 0.5
-#: Largest delay of a jump after the recovery window [s] (uniform).
-JUMP_DELAY_MAX_S = 0.5
-#: Quiet time after a jump before the next push's gap starts [s].
-JUMP_SETTLE_S = 2.0
-#: Radius of the ball the circle's centre offset is drawn in [m].
-JUMP_RADIUS_M = 0.05
-
-#: Fallback levels of :class:`wbc.qp_controller.QPController`, mildest first.
-FALLBACK_LEVELS = tuple(rung.value for rung in FALLBACK_CHAIN)
-
-
-@dataclass(frozen=True)
-class TargetJump:
-    """The circle's centre moves at once to ``offset`` from its nominal place.
-
-    Attributes:
-        time: When [s], >= 0.
-        offset: New centre offset in the world, shape ``(3,)`` [m].
-    """
-
-    time: float
-    offset: np.ndarray
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "time", scalar("jump time", self.time, minimum=0.0))
-        object.__setattr__(self, "offset", vector("jump offset", self.offset, 3))
-        self.offset.setflags(write=False)
-
-
-class JumpingReference:
-    """A reference whose position jumps by a piecewise-constant offset.
-
-    ``x(t) = x_base(t) + offset(t)``, with ``offset(t)`` the offset of the
-    last jump at or before ``t`` (zero before the first); velocity and
-    acceleration are the base's (a jump is a step in position).
-
-    Args:
-        base: The reference that jumps (e.g. the lab's :class:`~wbc.trajectory.Circle`).
-        jumps: The jumps, any order.
-    """
-
-    def __init__(self, base: Reference, jumps: tuple[TargetJump, ...] | list[TargetJump] = ()) -> None:
-        if not callable(base):
-            msg = f"base must be a reference, callable as base(t), got {base!r}"
-            raise TaskDefinitionError(msg)
-        ordered = sorted(jumps, key=lambda j: j.time)
-        self.base = base
-        self.jumps = tuple(ordered)
-        self._times = [j.time for j in ordered]
-
-    def offset(self, t: float) -> np.ndarray:
-        """The offset in force at time ``t``, shape ``(3,)`` [m]."""
-        i = bisect.bisect_right(self._times, t) - 1
-        return self.jumps[i].offset if i >= 0 else np.zeros(3)
-
-    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Return ``(x, xd, xdd)`` at time ``t`` [m, m/s, m/s²]."""
-        x, xd, xdd = self.base(t)
-        return x + self.offset(t), xd, xdd
-
-    def __repr__(self) -> str:
-        return f"JumpingReference(base={self.base!r}, jumps={len(self.jumps)})"
-
-
-@dataclass(frozen=True)
-class SoakSchedule:
-    """The random events of one soak.
-
-    Attributes:
-        duration: Simulated time [s], > 0.
-        pushes: Pushes in time order, none overlapping another.
-        jumps: Target jumps in time order.
-        seed: The seed it was drawn from (``None`` if built by hand).
-
-    Raises:
-        TaskDefinitionError: Overlapping pushes, or an event outside the run.
-    """
-
-    duration: float
-    pushes: tuple[Push, ...] = ()
-    jumps: tuple[TargetJump, ...] = ()
-    seed: int | None = None
-
-    def __post_init__(self) -> None:
-        duration = scalar("duration", self.duration, minimum=0.0, strict_minimum=True)
-        object.__setattr__(self, "duration", duration)
-        pushes = tuple(sorted(self.pushes, key=lambda p: p.start))
-        jumps = tuple(sorted(self.jumps, key=lambda j: j.time))
-        for a, b in itertools.pairwise(pushes):
-            if b.start < a.end:
-                msg = f"pushes must not overlap: one from {a.start:g} s to {a.end:g} s, the next from {b.start:g} s"
-                raise TaskDefinitionError(msg)
-        for p in pushes:
-            if p.start >= duration:
-                msg = f"push start must be within the run (duration {duration:g} s), got {p.start:g} s"
-                raise TaskDefinitionError(msg)
-        for j in jumps:
-            if j.time >= duration:
-                msg = f"jump time must be within the run (duration {duration:g} s), got {j.time:g} s"
-                raise TaskDefinitionError(msg)
-        object.__setattr__(self, "pushes", pushes)
-        object.__setattr__(self, "jumps", jumps)
-
-    def reference(self, base: Reference | None = None) -> JumpingReference:
-        """The reference the controller tracks: ``base`` (default the lab's circle) with the jumps."""
-        return JumpingReference(Circle() if base is None else base, self.jumps)
-
-    def describe(self) -> dict[str, Any]:
-        """The schedule as JSON-ready data."""
-        return {
-            "seed": self.seed,
-            "duration_s": self.duration,
-            "pushes": [
-                {"start_s": p.start, "duration_s": p.duration, "force_n": p.force.tolist()} for p in self.pushes
-            ],
-            "jumps": [{"time_s": j.time, "offset_m": j.offset.tolist()} for j in self.jumps],
-        }
-
-
-def random_schedule(duration: float, seed: int) -> SoakSchedule:
-    """Draw the soak's schedule (see the module docstring for the rules).
-
-    Args:
-        duration: Simulated time [s], > 0.
-        seed: Seed of the generator (``numpy.random.default_rng``), >= 0.
-
-    Raises:
-        TaskDefinitionError: A bad duration or seed.
-    """
-    duration = scalar("duration", duration, minimum=0.0, strict_minimum=True)
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        msg = f"seed must be a non-negative integer, got {seed!r}"
-        raise TaskDefinitionError(msg)
-    rng = np.random.default_rng(int(seed))
-    pushes: list[Push] = []
-    jumps: list[TargetJump] = []
-    t = SETTLE_S
-    while True:
-        start = t + rng.uniform(*GAP_RANGE_S)
-        length = rng.uniform(*PUSH_DURATION_RANGE_S)
-        direction = rng.normal(size=3)
-        direction /= np.linalg.norm(direction)
-        magnitude = rng.uniform(*FORCE_RANGE_N)
-        t = start + length + RECOVERY_WINDOW_S + HOLD_S
-        if t > duration:
-            break
-        pushes.append(Push(magnitude * direction, start, length))
-        if rng.random() < JUMP_PROBABILITY:
-            when = t + rng.uniform(0.0, JUMP_DELAY_MAX_S)
-            if when >= duration:
-                break
-            jumps.append(TargetJump(when, _in_ball(rng, JUMP_RADIUS_M)))
-            t = when + JUMP_SETTLE_S
-    return SoakSchedule(duration, tuple(pushes), tuple(jumps), int(seed))
-
-
-def _in_ball(rng: np.random.Generator, radius: float) -> np.ndarray:
-    """A point drawn uniformly in the ball of ``radius`` around the origin."""
-    direction = rng.normal(size=3)
-    direction /= np.linalg.norm(direction)
-    return radius * rng.random() ** (1.0 / 3.0) * direction
-
-
-@dataclass(frozen=True)
-class PushRecord:
-    r"""What one push did and how the tracking came back.
-
-    Attributes:
-        index: Position in the schedule.
-        start: Push start [s].
-        duration: Push length [s].
-        force: Force, world frame, shape ``(3,)`` [N].
-        baseline_err: Mean tracking error in the window before the push [m].
-        peak_err: Largest error from the push's start to the end of its
-            recovery window [m].
-        recovery: Time from the push's end until the error came back within
-            the band for good (see :func:`push_recovery`) [s]; ``None`` if it
-            did not within the recovery window.
-        excluded: Why the push is left out of the recovery fraction (a jump
-            in its window, or a window cut by the end of the run), or ``None``.
-        fallback_steps: Steps on which a fallback level acted, from the push's
-            start to the end of its recovery window.
-        load: The push's own joint torque over the torque limits, at its
-            peak over the push: :math:`\max_{t, j} |J_p^T f|_j / \tau_{max,j}`
-            (:func:`push_load`). Above 1, some joint's motor could not hold
-            against the push even at its full torque.
-    """
-
-    index: int
-    start: float
-    duration: float
-    force: np.ndarray
-    baseline_err: float
-    peak_err: float
-    recovery: float | None
-    excluded: str | None = None
-    fallback_steps: int = 0
-    load: float = float("nan")
-
-    @property
-    def magnitude(self) -> float:
-        """|force| [N]."""
-        return float(np.linalg.norm(self.force))
-
-    @property
-    def recovered(self) -> bool:
-        """Whether the error came back within :data:`RECOVERY_WINDOW_S` of the push's end."""
-        return self.recovery is not None and self.recovery <= RECOVERY_WINDOW_S + 1e-9
-
-    @property
-    def overloads(self) -> bool:
-        """Whether the push asked more of some joint than its motor's torque limit (:attr:`load` > 1)."""
-        return self.load > 1.0
-
-    @property
-    def window_end(self) -> float:
-        """End of the push's recovery window [s]."""
-        return self.start + self.duration + RECOVERY_WINDOW_S + HOLD_S
-
-    @property
-    def counted(self) -> bool:
-        """Whether the push counts in ``recovered_within_2s`` (under 60 N and not excluded)."""
-        return self.excluded is None and self.magnitude < RECOVERY_FORCE_BELOW_N
-
-    def describe(self) -> dict[str, Any]:
-        """The record as JSON-ready data."""
-        return {
-            "index": self.index, "start_s": self.start, "duration_s": self.duration,
-            "force_n": self.force.tolist(), "magnitude_n": self.magnitude,
-            "baseline_err_m": self.baseline_err, "peak_err_m": self.peak_err,
-            "recovery_s": self.recovery, "recovered_within_2s": self.recovered,
-            "counted": self.counted, "excluded": self.excluded, "fallback_steps": self.fallback_steps,
-            "load": self.load, "overloads": self.overloads,
-        }
-
-
-def push_recovery(
-    t: np.ndarray,
-    error: np.ndarray,
-    push: Push,
-    jumps: tuple[TargetJump, ...] | list[TargetJump] = (),
-    index: int = 0,
-    fallback: np.ndarray | None = None,
-    load: np.ndarray | None = None,
-) -> PushRecord:
-    """Measure one push's recovery from a logged tracking error.
-
-    Args:
-        t: Step times, increasing, shape ``(T,)`` [s].
-        error: Tracking error at each step, shape ``(T,)`` [m].
-        push: The push.
-        jumps: Target jumps of the run; one inside the push's window (from
-            its baseline window to the end of its recovery window) excludes it.
-        index: The push's position in the schedule.
-        fallback: Whether a fallback level acted at each step, shape ``(T,)``.
-        load: :func:`push_load` at each step, shape ``(T,)``; its peak during
-            the push is the record's ``load`` (NaN without it).
-
-    Returns:
-        The record; see the module docstring for the definitions.
-    """
-    t = np.asarray(t, dtype=float)
-    error = np.asarray(error, dtype=float)
-    before = (t >= push.start - BASELINE_WINDOW_S) & (t < push.start)
-    window_end = push.end + RECOVERY_WINDOW_S + HOLD_S
-    during = (t >= push.start) & (t < window_end)
-    baseline = float(np.mean(error[before])) if before.any() else float("nan")
-    peak = float(np.max(error[during])) if during.any() else float("nan")
-    steps = int(np.sum(fallback[during])) if fallback is not None else 0
-    pushing = (t >= push.start) & (t < push.end)
-    peak_load = float(np.max(load[pushing])) if load is not None and pushing.any() else float("nan")
-    excluded = None
-    if any(push.start - BASELINE_WINDOW_S <= j.time < window_end for j in jumps):
-        excluded = "target jump in the push's window"
-    elif not before.any() or t.size == 0 or t[-1] < window_end - _step(t):
-        excluded = "window outside the run"
-    recovery = None
-    if excluded is None:
-        recovery = _recovery_time(t, error, push.end, baseline + RECOVERY_TOLERANCE_M, window_end)
-    return PushRecord(
-        index, push.start, push.duration, push.force.copy(), baseline, peak, recovery, excluded, steps, peak_load
-    )
-
-
-def push_load(push_torque: np.ndarray, tau_max: np.ndarray) -> float:
-    r"""How much of the motors a push takes: :math:`\max_j |\tau_{push,j}| / \tau_{max,j}`.
-
-    Args:
-        push_torque: The push's joint torques :math:`J_p^T f`
-            (:meth:`wbc.apps.sim.MujocoSim.push_joint_torque`), shape ``(n_v,)`` [N·m].
-        tau_max: Torque limits, shape ``(n_v,)`` [N·m].
-    """
-    return float(np.max(np.abs(push_torque) / tau_max))
-
-
-def _step(t: np.ndarray) -> float:
-    return float(t[1] - t[0]) if t.size > 1 else 0.0
-
-
-def _recovery_time(t: np.ndarray, error: np.ndarray, end: float, bound: float, window_end: float) -> float | None:
-    """First ``t - end`` (``t >= end``) from which ``error <= bound`` holds for :data:`HOLD_S`, or ``None``.
-
-    Only instants whose hold ends by ``window_end`` are considered.
-    """
-    after = np.flatnonzero((t >= end) & (t < window_end))
-    if after.size == 0:
-        return None
-    ok = error[after] <= bound  # NaN compares False: never "back"
-    hold = max(1, round(HOLD_S / _step(t))) if t.size > 1 else 1
-    # Index i is back for good if ok[i : i + hold] are all True.
-    runs = np.convolve(ok.astype(int), np.ones(hold, dtype=int), mode="valid")
-    good = np.flatnonzero(runs == hold)
-    if good.size == 0:
-        return None
-    return float(t[after[good[0]]] - end)
-
-
-@dataclass
-class SoakLog:
-    """Every step of a soak, and what it measured.
-
-    Attributes:
-        controller: Controller name.
-        schedule: The events of the run.
-        t: Step times, ``(T,)`` [s].
-        q: Joint positions, ``(T, n_v)`` [rad].
-        tau: Commanded torques, ``(T, n_v)`` [N·m] (NaN kept as returned).
-        error: Tracking error :math:`|x - x_d|` at the flange, ``(T,)`` [m].
-        level: Fallback level that acted at each step (``"qp"`` when none).
-        compute_us: Controller time per step, ``(T,)`` [µs].
-        tau_limit: Torque limits, ``(n_v,)`` [N·m].
-        q_lower, q_upper: Joint ranges, ``(n_v,)`` [rad].
-        dt: Control period [s].
-        fallbacks: Steps by fallback level (the controller's own count when it
-            keeps one).
-        tau_rate_limit: The controller's torque-rate limit [N·m/s], if it has one.
-        meta: Controller parameters (gains, solver).
-        load: :func:`push_load` at each step, ``(T,)`` (0 with no push in
-            force); ``None`` if not recorded.
-    """
-
-    controller: str
-    schedule: SoakSchedule
-    t: np.ndarray
-    q: np.ndarray
-    tau: np.ndarray
-    error: np.ndarray
-    level: np.ndarray
-    compute_us: np.ndarray
-    tau_limit: np.ndarray
-    q_lower: np.ndarray
-    q_upper: np.ndarray
-    dt: float
-    fallbacks: dict[str, int]
-    tau_rate_limit: float | None = None
-    meta: dict[str, Any] = field(default_factory=dict)
-    load: np.ndarray | None = None
-
-    def push_records(self) -> list[PushRecord]:
-        """One :class:`PushRecord` per push of the schedule."""
-        fallback = self.level != "qp"
-        return [
-            push_recovery(self.t, self.error, p, self.schedule.jumps, i, fallback, self.load)
-            for i, p in enumerate(self.schedule.pushes)
-        ]
-
-    def metrics(self) -> dict[str, Any]:
-        """The soak's summary: the keys of ``wbc soak --json``."""
-        records = self.push_records()
-        counted = [r for r in records if r.counted]
-        finite = np.all(np.isfinite(self.tau), axis=1)
-        over = np.abs(self.tau[finite]) - self.tau_limit
-        past = np.max(np.maximum(self.q - self.q_upper, self.q_lower - self.q), axis=1)  # per step
-        beyond = np.zeros(self.t.shape, dtype=bool)  # in the window of a push the motors cannot hold
-        for r in records:
-            if r.overloads:
-                beyond |= (self.t >= r.start) & (self.t < r.window_end)
-        fine = finite[1:] & finite[:-1]
-        rate = np.abs(np.diff(self.tau, axis=0))[fine] / self.dt
-        recovery = [r.recovery for r in counted if r.recovery is not None]
-        kp = self.meta.get("kp")
-        figures = {
-            "controller": self.controller,
-            "seed": self.schedule.seed,
-            "duration_s": self.schedule.duration,
-            "kp": kp,
-            "posture_stiffness": self.meta.get("posture_stiffness"),
-            "solver": self.meta.get("solver"),
-            "dt_s": self.dt,
-            "steps": len(self.t),
-            "pushes": len(self.schedule.pushes),
-            "target_jumps": len(self.schedule.jumps),
-            "max_tau_over_limit_nm": float(max(0.0, np.max(over))) if over.size else 0.0,
-            "max_joint_over_range_rad": float(max(0.0, np.max(past))) if past.size else 0.0,
-            "overloading_pushes": sum(r.overloads for r in records),
-            "max_joint_over_range_within_capacity_rad": (
-                float(max(0.0, np.max(past[~beyond]))) if past[~beyond].size else 0.0
-            ),
-            "nan_steps": int(np.sum(~finite)),
-            "fallbacks": dict(self.fallbacks),
-            "recovered_within_2s": (sum(r.recovered for r in counted) / len(counted)) if counted else None,
-            "recovery_pushes": len(counted),
-            "recovered_pushes": sum(r.recovered for r in counted),
-            "excluded_pushes": sum(r.excluded is not None for r in records),
-            "max_recovery_s": max(recovery) if recovery else None,
-            "max_tau_rate_nm_s": float(np.max(rate)) if rate.size else 0.0,
-            "tau_rate_limit_nm_s": self.tau_rate_limit,
-            "max_tracking_error_m": float(np.max(self.error)) if self.error.size else None,
-            "step_us_p50": float(np.percentile(self.compute_us, 50)),
-            "step_us_p99": float(np.percentile(self.compute_us, 99)),
-        }
-        return {**figures, **self._notes(figures, records)}
-
-    def _notes(self, figures: dict[str, Any], records: list[PushRecord]) -> dict[str, str]:
-        """A ``*_note`` key saying why for each figure that has no sample (``None``)."""
-        below = [r for r in records if r.magnitude < RECOVERY_FORCE_BELOW_N]
-        if not records:
-            eligible = f"no push in the run ({self.schedule.duration:g} s)"
-        elif not below:
-            eligible = (f"no push under {RECOVERY_FORCE_BELOW_N:g} N among the {len(records)} pushes "
-                        "(only those count)")
-        else:
-            eligible = (f"all {len(below)} pushes under {RECOVERY_FORCE_BELOW_N:g} N were excluded: "
-                        + "; ".join(sorted({str(r.excluded) for r in below})))
-        notes = {}
-        if figures["recovered_within_2s"] is None:
-            notes["recovered_within_2s_note"] = eligible
-        if figures["max_recovery_s"] is None:
-            notes["max_recovery_s_note"] = eligible if not figures["recovery_pushes"] else (
-                f"none of the {figures['recovery_pushes']} counted pushes came back within the error band"
-            )
-        if figures["tau_rate_limit_nm_s"] is None:
-            notes["tau_rate_limit_nm_s_note"] = "the stack has no torque-rate limit"
-        if figures["max_tracking_error_m"] is None:
-            notes["max_tracking_error_m_note"] = "the run has no step"
-        return notes
-
-    def save(self, path: str | Path) -> Path:
-        """Write the steps, the schedule, the per-push records and the summary to an ``.npz`` file.
-
-        Arrays by name (``level`` as strings); ``meta`` holds the summary
-        (``metrics``), the schedule and the records (``push_records``) as JSON.
-
-        Raises:
-            TaskDefinitionError: The path does not end in ``.npz``.
-        """
-        arrays = {
-            "t": self.t, "q": self.q, "tau": self.tau, "error": self.error, "level": self.level.astype(str),
-            "compute_us": self.compute_us, "tau_limit": self.tau_limit, "q_lower": self.q_lower,
-            "q_upper": self.q_upper, **({} if self.load is None else {"load": self.load}),
-        }
-        meta = {
-            **self.meta, "controller": self.controller, "metrics": self.metrics(),
-            "schedule": self.schedule.describe(), "push_records": [r.describe() for r in self.push_records()],
-        }
-        return save_npz(path, arrays, meta)
-
-
-def step_level(controller: QPController) -> str:
-    """The fallback level that acted on the controller's last step (``"qp"`` when none)."""
-    return controller.status.level
 
 
 def torque_rate_limit(controller: QPController) -> float | None:
@@ -595,7 +128,7 @@ class _SoakRecorder(Hook):
     ) -> None:
         """Log step ``k``: the commanded torque, the rung, the tracking error after the step."""
         self.compute_us[k] = compute_us
-        self.levels[k] = step_level(runner.controller)  # type: ignore[arg-type]
+        self.levels[k] = runner.result.rung.value  # type: ignore[union-attr] - the step's result is set
         self.tau[k] = tau
         self.t[k] = t
         self.q[k] = q
@@ -654,7 +187,7 @@ def run_soak(
     meta = describe(controller)
     if runner.stopped:
         meta["stopped_at_s"] = k * dt
-    fallbacks = {key: int(controller.fallbacks[key]) for key in FALLBACK_LEVELS}
+    fallbacks = {key: int(runner.fallbacks[key]) for key in FALLBACK_LEVELS}
     lim = robot.limits
     log = SoakLog(
         controller=controller.name, schedule=schedule, t=t_log, q=q_log, tau=tau_log, error=err,

@@ -45,16 +45,19 @@ import sys
 import threading
 import time
 import warnings
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
 
 from wbc import stacks
-from wbc.apps.checks import make_folder
+from wbc.apps.live_log import LIVE_CHUNK_STEPS, LiveLog  # noqa: F401 - re-exported: the log of wbc.apps.viewer
 from wbc.apps.runner import Hook, Runner
-from wbc.exceptions import TaskDefinitionError, WbcError
+from wbc.baselines import ClosedFormOSC, JTImpedance
+from wbc.exceptions import WbcError
+from wbc.gains import Gains
+from wbc.qp_controller import QPController
+from wbc.trajectory import Circle
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -79,8 +82,6 @@ TRAIL_S = 2.0
 CLOSE_TIMEOUT_S = 10.0
 #: Longest wait for the viewer's first frame before the simulation starts anyway [s].
 LOAD_TIMEOUT_S = 60.0
-#: Steps of a live log held in memory; the others are on disk (:class:`LiveLog`).
-LIVE_CHUNK_STEPS = 4096
 
 
 class NoDisplay(WbcError):
@@ -181,119 +182,6 @@ class _LiveHook(Hook):
         self.session.record(t, q)
 
 
-class LiveLog:
-    """Every control step of a live run: streamed to disk as it goes, and into a ``.csv`` file if one is named.
-
-    Columns (:meth:`columns`): ``t`` [s]; ``controller`` (its command-line
-    name); ``kp`` [N/m]; the joint positions ``q0..`` [rad]; the flange ``x, y,
-    z`` and its target ``x_des, y_des, z_des`` [m]; ``error`` =
-    :math:`|x - x_d|` [m]; the scenario's ``push_force_x..`` and the mouse's
-    ``mouse_force_x..``, world frame [N]. The names the scenario's log shares
-    mean the same there. A ``.csv`` file gets each frame's rows when they are
-    run (``tail -f`` follows the run); a ``.npz`` file is written by
-    :meth:`close`. The steps are kept a chunk of :data:`LIVE_CHUNK_STEPS` at
-    a time in memory, the rest in a temporary folder
-    (:class:`wbc.apps.stream.ColumnStore`), so a session of hours runs in
-    bounded memory.
-
-    Args:
-        n_q: Number of joint positions.
-        path: ``.csv`` or ``.npz`` file; ``None`` to keep the log only until the session ends.
-
-    Attributes:
-        store: Where the steps are kept (one column per name; ``controller`` as an index).
-
-    Raises:
-        TaskDefinitionError: A path ending in neither.
-    """
-
-    def __init__(self, n_q: int, path: str | Path | None = None) -> None:
-        from wbc.apps.stream import ColumnStore
-
-        self.path = None if path is None else Path(path)
-        if self.path is not None and self.path.suffix not in (".csv", ".npz"):
-            msg = f"log path must end in .npz or .csv, got {str(path)!r}"
-            raise TaskDefinitionError(msg)
-        xyz = ("x", "y", "z")
-        #: Column names, in file order.
-        self.names = ("t", "controller", "kp", *(f"q{j}" for j in range(n_q)), *xyz, *(f"{a}_des" for a in xyz),
-                      "error", *(f"push_force_{a}" for a in xyz), *(f"mouse_force_{a}" for a in xyz))
-        self._controllers: list[str] = []  # the store's "controller" column holds indices into it
-        self.store = ColumnStore(dict.fromkeys(self.names, ()), chunk=LIVE_CHUNK_STEPS)
-        self._file = None
-        if self.path is not None and self.path.suffix == ".csv":
-            make_folder(self.path.parent)
-            self._file = self.path.open("w", encoding="utf-8")
-            self._file.write(",".join(self.names) + "\n")
-
-    def append(self, controller: str, kp: float, t: np.ndarray, q: np.ndarray, x: np.ndarray, x_des: np.ndarray,
-               push_force: np.ndarray, mouse_force: np.ndarray) -> None:
-        """Add ``k`` steps run by one controller at one Kp.
-
-        Args:
-            controller: Its command-line name.
-            kp: Its stiffness [N/m].
-            t: Times, shape ``(k,)`` [s].
-            q: Joint positions, ``(k, n_q)`` [rad].
-            x: Flange positions, ``(k, 3)``, world frame [m].
-            x_des: Target positions, ``(k, 3)`` [m].
-            push_force: The scenario's push, ``(k, 3)``, world frame [N].
-            mouse_force: The mouse's force, ``(k, 3)``, world frame [N].
-        """
-        if not len(t):
-            return
-        if controller not in self._controllers:
-            self._controllers.append(controller)
-        numbers = np.column_stack(
-            [t, q, x, x_des, np.linalg.norm(np.asarray(x) - x_des, axis=1), push_force, mouse_force])
-        rest = [name for name in self.names if name not in ("controller", "kp")]
-        rows = {name: numbers[:, j] for j, name in enumerate(rest)}
-        rows["controller"] = np.full(len(t), float(self._controllers.index(controller)))
-        rows["kp"] = np.full(len(t), float(kp))
-        self.store.extend(rows)
-        if self._file is not None:
-            block = np.empty((len(t), len(self.names)), dtype=object)
-            block[:, 1] = controller
-            block[:, 2] = float(kp)
-            block[:, [0, *range(3, len(self.names))]] = numbers
-            np.savetxt(self._file, block, fmt=["%.10g", "%s"] + ["%.10g"] * (len(self.names) - 2), delimiter=",")
-            self._file.flush()
-
-    def __len__(self) -> int:
-        return len(self.store)
-
-    def _chunks(self, name: str) -> Any:
-        """The column ``name``'s chunks in order (``controller`` as names)."""
-        names = np.array(self._controllers or [""])
-        for chunk in self.store.chunks((name,)):
-            column = chunk[name]
-            yield names[column.astype(int)] if name == "controller" else column
-
-    def columns(self) -> dict[str, np.ndarray]:
-        """The steps so far as named columns of shape ``(T,)``, in file order (read back into memory)."""
-        self.store.flush()
-        out = {}
-        for name in self.names:
-            blocks = list(self._chunks(name))
-            out[name] = (np.concatenate(blocks) if blocks else np.zeros(0, dtype=str if name == "controller"
-                                                                        else float))
-        return out
-
-    def close(self, meta: dict[str, Any] | None = None) -> None:
-        """Finish the file: close the ``.csv``, or write the ``.npz`` (the columns by name, ``meta`` as JSON)."""
-        if self._file is not None:
-            self._file.close()
-            self._file = None
-        elif self.path is not None and self.path.suffix == ".npz":
-            from wbc.apps.stream import write_npz
-
-            self.store.flush()
-            width = max((len(name) for name in self._controllers), default=1)
-            write_npz(self.path, {name: (lambda name=name: self._chunks(name)) for name in self.names},
-                      dict.fromkeys(self.names, (len(self.store),)), {}, meta or {},
-                      dtypes={"controller": f"<U{width}"})
-
-
 class LiveSession:
     """The push scenario as a live loop: controller switching, Kp keys, mouse perturbation.
 
@@ -335,7 +223,9 @@ class LiveSession:
         self._rows: dict[str, np.ndarray] | None = None
         self._row = 0
         self._xfrc: np.ndarray | None = None
+        self._running = False
         self.runner = Runner(robot, self._build(), hooks=[_LiveHook(self)], q0=q0, catch_errors=True)
+        self._running = True
         self.sim = self.runner.sim
         self.sim.set_push(push.force, push.body or robot.push_body, push.offset)
         self.runner.start()
@@ -356,10 +246,34 @@ class LiveSession:
             solver=self.solver if qp else None, posture_stiffness=self.posture_stiffness if qp else None,
         )
         controller.reset()
-        runner = getattr(self, "runner", None)
-        if runner is not None:  # a switch mid-run: start from the plant's state, bumpless
-            controller.start(*runner.sim.observe())
+        if self._running:  # a switch mid-run: start from the plant's state, bumpless
+            controller.start(*self.runner.sim.observe())
         return controller
+
+    def _set_kp(self, kp: float) -> None:
+        """Set the controller's Cartesian stiffness to ``kp`` [N/m] in the loop, the controller kept.
+
+        A QP stack's Cartesian task takes it through its setters (and a fixed damping the critical
+        ``2 sqrt(K)`` the registry builds it with; a damping ratio follows by itself), its warm
+        start and previous command kept; the closed-form J^T law takes new :class:`wbc.Gains`
+        (the same critical damping), the closed-form OSC its stiffness (its damping follows the
+        ratio). Another controller, which the session does not know how to set, is built again at
+        ``kp`` and started on the plant's state (bumpless).
+        """
+        self.kp = kp
+        controller = self.runner.controller
+        K = np.full(3, kp)
+        if isinstance(controller, QPController) and controller.cartesian_task is not None:
+            task = controller.cartesian_task
+            task.set_stiffness(kp)
+            if task.damping is not None:
+                task.set_damping(2.0 * np.sqrt(K))
+        elif isinstance(controller, JTImpedance):
+            controller.gains = Gains(K, 2.0 * np.sqrt(K))
+        elif isinstance(controller, ClosedFormOSC):
+            controller.stiffness = K
+        else:
+            self.runner.controller = self._build()
 
     @property
     def controller(self) -> Controller:
@@ -396,8 +310,7 @@ class LiveSession:
                         changes.append(f"{self.notice}; Kp stays {self.kp:.4g} N/m (start with --force to allow it)")
                         continue
                     self.notice = None if beyond is None else f"Kp {kp:.4g} N/m forced (--force): {beyond}"
-                    self.kp = kp
-                    self.runner.controller = self._build()
+                    self._set_kp(kp)
                     changes.append(f"Kp = {self.kp:.0f} N/m" + ("" if beyond is None else f"; {self.notice}"))
             elif code in (KEY_PAGE_UP, KEY_PAGE_DOWN):
                 i = self.controllers.index(self.controller_name) + (1 if code == KEY_PAGE_UP else -1)
@@ -506,7 +419,7 @@ class LiveSession:
 
     def reference_frequency(self) -> float:
         """Laps per second of the reference, if it is a circle [Hz] (0 otherwise)."""
-        return float(getattr(self.reference, "frequency_hz", 0.0))
+        return float(self.reference.frequency_hz) if isinstance(self.reference, Circle) else 0.0
 
 
 def _add_geom(scene: mujoco.MjvScene, kind: int, width: float, start: np.ndarray, end: np.ndarray,
