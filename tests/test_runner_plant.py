@@ -140,3 +140,41 @@ def test_a_plain_driver_runs_and_its_results_hold_its_torque(robot):
     runner.run(3)
     assert all(r.tau == pytest.approx(np.full(robot.nv, 0.1)) and r.path == "driver" for r in results.seen)
     assert runner.fallbacks == {"relaxed": 0, "jt": 0, "brake": 0} and runner.first_fallback is None
+
+
+class Zero:
+    """A driver commanding no torque."""
+
+    def __init__(self, n):
+        self.n = n
+
+    def reset(self):
+        pass
+
+    def start(self, q, v):
+        pass
+
+    def __call__(self, q, v, t):
+        return np.zeros(self.n)
+
+
+class Pushed(Hook):
+    def __init__(self):
+        self.steps = []
+
+    def after(self, runner, k, t, q, v, tau, compute_us):
+        if runner.push_active:
+            self.steps.append(k)
+
+
+@pytest.mark.parametrize(("start", "duration"), [(0.05, 0.02), (0.013, 0.007), (0.0, 0.001)])
+def test_the_legged_push_acts_its_duration_in_steps_from_the_step_at_its_start(go2, start, duration):
+    """The balance push is the push run's hook: ``duration / dt`` steps, the first the one at ``start``."""
+    from wbc.apps.balance import legged_push
+
+    pushed = Pushed()
+    push = legged_push((0.0, 50.0, 0.0), go2.base_frame, start, duration)
+    runner = Runner(go2, Zero(go2.na), [push, pushed])
+    runner.run(80)
+    first = round(start / runner.dt)
+    assert pushed.steps == list(range(first, first + round(duration / runner.dt)))

@@ -78,16 +78,22 @@ class _Timed(Controller):
         self.inner.start(q, v)
 
     def step(self, q: np.ndarray, v: np.ndarray, t: float) -> StepResult:
-        """The controller's step, timed (wall and thread CPU time), then the closed form's on the same state."""
+        """The controller's call, timed (wall and thread CPU time), then the closed form's on the same state.
+
+        The call ``tau = controller(q, v, t)`` is timed, as a control loop makes it (the arm's rows time the
+        same); the step's result, the torque with its rung and path, is read after the clock stops.
+        """
+        inner = self.inner
         cpu, wall = time.thread_time_ns(), time.perf_counter_ns()
-        result = self.inner.step(q, v, t)
+        tau = inner(q, v, t)
         self.wall_us.append((time.perf_counter_ns() - wall) * 1e-3)
         self.cpu_us.append((time.thread_time_ns() - cpu) * 1e-3)
-        self.paths.append(result.path)
+        path = inner.last_path
+        self.paths.append(path)
         start = time.perf_counter_ns()
         self.closed_form(q, v, t)
         self.closed_us.append((time.perf_counter_ns() - start) * 1e-3)
-        return result
+        return StepResult(tau, None, inner.status.rung, path)
 
     def compute(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
         """The torque of :meth:`step`."""
