@@ -90,6 +90,21 @@ def test_text_summary(capsys):
     assert "Traceback" not in err
 
 
+@pytest.mark.parametrize("command", ["push", "bench", "run", "soak", "sweep", "wipe"])
+def test_stiffness_is_the_option_and_kp_its_older_name(command):
+    """One gain vocabulary (docs/gains.md): the Cartesian stiffness in N/m is --stiffness; --kp still parses to it."""
+    from wbc.apps.cli import build_parser
+
+    parser = build_parser()
+    value = "700:900:3" if command == "sweep" else "700"
+    head = [command, "--mujoco"] if command == "run" else [command]
+    new = vars(parser.parse_args([*head, "--stiffness", value]))
+    old = vars(parser.parse_args([*head, "--kp", value]))
+    assert new == old
+    parsed = new["stiffness" if command == "wipe" else "kp"]
+    assert parsed == (value if command == "sweep" else 700.0)
+
+
 @pytest.mark.slow
 def test_json_report_via_subprocess(tmp_path):
     proc = subprocess.run(

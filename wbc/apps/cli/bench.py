@@ -41,7 +41,8 @@ def add_parser(sub: Any) -> None:
                    "go2-stand-numpy, that runs the reference numpy path instead of the compiled step)")
     p.add_argument("--solvers", nargs="+", metavar="SOLVER",
                    help="QP solvers, space or comma separated (default: every available one)")
-    p.add_argument("--kp", type=positive, default=1500.0, help="task stiffness [N/m] (default: 1500)")
+    p.add_argument("--stiffness", "--kp", dest="kp", type=positive, default=1500.0,
+                   help="the Cartesian task's stiffness [N/m] (--kp, its older name, still works) (default: 1500)")
     add_robot_options(p)
     p.add_argument("--repeat", type=integer(1), default=1,
                    help="runs per row, interleaved, timings pooled (default: 1)")

@@ -56,7 +56,8 @@ def add_parser(sub: Any) -> None:
         help="QP solver for impedance/osc: proxsuite (native, warm-started) or a qpsolvers name "
         "(proxqp, osqp, daqp, quadprog, ...) (default: proxsuite)",
     )
-    p.add_argument("--kp", type=positive, default=1500.0, help="task stiffness [N/m] (default: 1500)")
+    p.add_argument("--stiffness", "--kp", dest="kp", type=positive, default=1500.0,
+                   help="the Cartesian task's stiffness [N/m] (--kp, its older name, still works) (default: 1500)")
     p.add_argument(
         "--posture-stiffness", type=nonnegative, default=None, metavar="K",
         help="null-space posture stiffness of the impedance and osc stacks [N·m/rad]; 0 makes the "

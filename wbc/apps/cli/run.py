@@ -43,7 +43,8 @@ def add_parser(sub: Any) -> None:
         "--solver", default="proxsuite",
         help="QP solver for impedance/osc: proxsuite (native, warm-started) or a qpsolvers name (default: proxsuite)",
     )
-    p.add_argument("--kp", type=positive, default=1500.0, help="task stiffness [N/m] (default: 1500)")
+    p.add_argument("--stiffness", "--kp", dest="kp", type=positive, default=1500.0,
+                   help="the Cartesian task's stiffness [N/m] (--kp, its older name, still works) (default: 1500)")
     p.add_argument("--duration", type=positive, default=10.0, help="run time [s] (default: 10)")
     p.add_argument(
         "--center", type=finite, nargs=3, default=list(center), metavar=("X", "Y", "Z"),

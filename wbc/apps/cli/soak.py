@@ -31,7 +31,8 @@ def add_parser(sub: Any) -> None:
     add_robot_options(p)
     p.add_argument("--duration", type=positive, default=120.0, help="simulated time [s] (default: 120)")
     p.add_argument("--seed", type=integer(0), default=0, help="seed of the random schedule, >= 0 (default: 0)")
-    p.add_argument("--kp", type=positive, default=1500.0, help="task stiffness [N/m] (default: 1500)")
+    p.add_argument("--stiffness", "--kp", dest="kp", type=positive, default=1500.0,
+                   help="the Cartesian task's stiffness [N/m] (--kp, its older name, still works) (default: 1500)")
     p.add_argument(
         "--posture-stiffness", type=nonnegative, default=None, metavar="K",
         help="null-space posture stiffness toward the home [N·m/rad]; 0 makes the impedance stack "

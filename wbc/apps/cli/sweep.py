@@ -29,7 +29,8 @@ def add_parser(sub: Any) -> None:
         "cluster; write sweep.csv (one row per point, failures included) and sweep.png (displacement "
         "against the spring's F/Kp, commanded force and tracking error, against Kp) into --out.",
     )
-    p.add_argument("--kp", default="100:3000:25", help=f"stiffness [N/m]: {RANGE_HELP} (default: 100:3000:25)")
+    p.add_argument("--stiffness", "--kp", dest="kp", default="100:3000:25",
+                   help=f"the Cartesian stiffness [N/m] (--kp, its older name, still works): {RANGE_HELP} (default: 100:3000:25)")
     p.add_argument("--damping-ratio", default="1", help=f"damping ratio ζ: {RANGE_HELP} (default: 1)")
     p.add_argument("--push-force", default="30", help=f"push along +x [N]: {RANGE_HELP} (default: 30)")
     p.add_argument("--push-duration", default="1", help=f"push length [s]: {RANGE_HELP} (default: 1)")
@@ -73,7 +74,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from wbc.solvers.registry import check_solver
     from wbc.apps.sweep import Progress, SweepError, grid, parse_range, plot, run_sweep, summary, write_csv
 
-    kp = parse_range("--kp", args.kp, minimum=0.0, strict=True)
+    kp = parse_range("--stiffness/--kp", args.kp, minimum=0.0, strict=True)
     zeta = parse_range("--damping-ratio", args.damping_ratio, minimum=0.0)
     force = parse_range("--push-force", args.push_force)
     length = parse_range("--push-duration", args.push_duration, minimum=0.0, strict=True)

@@ -38,7 +38,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--radius", type=positive, default=0.10, help="circle radius [m] (default: 0.10)")
     p.add_argument("--frequency", type=positive, default=0.25, help="laps per second [Hz] (default: 0.25)")
     p.add_argument(
-        "--stiffness", type=positive, default=1500.0,
+        "--stiffness", "--kp", dest="stiffness", type=positive, default=1500.0,
         help="motion stiffness in the plane, and the impedance's normal stiffness [N/m] (default: 1500)",
     )
     p.add_argument(
