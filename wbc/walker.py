@@ -6,12 +6,20 @@ r"""A quadruped that walks on command: the planners of :mod:`wbc.locomotion` abo
 :class:`~wbc.locomotion.SwingTrajectory` and a :class:`wbc.QPController`
 on one stack:
 
-* level 0: the centre of mass (its reference integrated from the velocity
-  command through rate limits, with the arc's centripetal acceleration when
-  turning, height held), the base's orientation (the commanded yaw, roll and
-  pitch zero) and one :class:`wbc.SwingFootTask` per foot (idle in stance);
-* level 1: the joints' standing posture and the least forces;
+* one level, weighted: the centre of mass (its reference integrated from the
+  velocity command through rate limits, with the arc's centripetal
+  acceleration when turning, height held), the base's orientation (the
+  commanded yaw, roll and pitch zero) at :data:`BODY_WEIGHT`, one
+  :class:`wbc.SwingFootTask` per foot (idle in stance) at weight 1, the joints' standing posture at
+  :data:`POSTURE_WEIGHT` and the least forces at :data:`FORCE_WEIGHT`;
 * the four feet's point contacts.
+
+One level, not two: a lexicographic QP's solution can jump when a bound
+starts or stops binding on the first level (the set of its optima changes
+shape), and the ramped force bounds bind at every lift-off and touchdown;
+one strictly convex QP's solution moves continuously with its bounds. On the
+command profile of ``examples/go2_command_profile.csv`` two levels gave
+one-step torque changes up to 64 % of a joint's limit (a profile of the same legs), one level 13 %.
 
 Each step, :meth:`Walker.step` takes the state and each foot's measured
 normal force [N], height above the ground [m] and vertical velocity [m/s]
@@ -60,6 +68,13 @@ DESCENT_MPS = 0.3
 ACCELERATION_LIMIT, YAW_ACCELERATION_LIMIT = 1.0, 2.0
 #: Largest distance the CoM reference leads the CoM horizontally [m] (a leash: a stalled robot's reference waits).
 LEASH_M = 0.05
+#: The CoM's and the base orientation's weight beside the swing tasks' 1 [-]: the swings give way to the body.
+BODY_WEIGHT = 10.0
+#: The standing posture's weight [-].
+POSTURE_WEIGHT = 1e-3
+#: The least-forces task's weight [-]: it spreads the load over the feet in contact, so a landing foot's force
+#: rises with its bound rather than waiting at zero and then jumping.
+FORCE_WEIGHT = 3e-3
 
 
 # -- the planners' per-step arithmetic in floats ------------------------------------------------------------------
@@ -213,12 +228,15 @@ class Walker:
         swing_stiffness: The swing tasks' stiffness [1/s²] (critically damped).
         solver: The QP solver.
         compiled: Run the controller's compiled step (``False``: the numpy reference path alone).
+        posture_weight: The standing posture's weight on the one level [-].
+        force_weight: The least-forces task's weight [-].
     """
 
     def __init__(self, robot: Robot, gait: Gait | None = None, start: float = 0.5, apex: float = 0.07,
                  ramp_time: float = 0.02, com_stiffness: float = 2000.0, orientation_stiffness: float = 400.0,
                  swing_stiffness: float = 1500.0, posture_stiffness: float = 50.0, solver: str = SOLVER,
-                 compiled: bool = True) -> None:
+                 compiled: bool = True, posture_weight: float = POSTURE_WEIGHT,
+                 force_weight: float = FORCE_WEIGHT) -> None:
         self.robot, self.apex, self.ramp_time = robot, apex, ramp_time
         self.feet = robot.feet
         self.schedule = GaitSchedule(Gait.stand(period=start) if start > 0.0 else Gait.stand(), 0.0)
@@ -228,15 +246,16 @@ class Walker:
         stack = Stack(robot)
         self.com_task = CoMTask(robot, stiffness=com_stiffness)
         self.orientation_task = BaseOrientationTask(robot, stiffness=orientation_stiffness)
-        stack.add(self.com_task, priority=0)
-        stack.add(self.orientation_task, priority=0)
+        stack.add(self.com_task, priority=0, weight=BODY_WEIGHT)
+        stack.add(self.orientation_task, priority=0, weight=BODY_WEIGHT)
         self.contacts = foot_contacts(robot, mu=MU, min_normal_force=MIN_NORMAL_FORCE, kp=CONTACT_KP, kd=CONTACT_KD)
         self.swing_tasks = [SwingFootTask(robot, c.frame, stiffness=swing_stiffness, offset=c.offset)
                             for c in self.contacts]
         for task in self.swing_tasks:
             stack.add(task, priority=0)
-        stack.add(JointPostureTask(robot, stiffness=posture_stiffness, target=stance(robot)), priority=1)
-        stack.add(ContactForceTask(robot), priority=1, weight=1e-5)
+        stack.add(JointPostureTask(robot, stiffness=posture_stiffness, target=stance(robot)), priority=0,
+                  weight=posture_weight)
+        stack.add(ContactForceTask(robot), priority=0, weight=force_weight)
         for contact in self.contacts:
             stack.add_contact(contact)
         self.controller = QPController(stack, solver, compiled=compiled)
@@ -267,9 +286,13 @@ class Walker:
         self.command = np.array([vx, vy, yaw_rate], dtype=float)
 
     def request(self, gait: Gait, t: float) -> float:
-        """Switch to ``gait`` at the first cycle boundary after ``t`` [s] (:meth:`GaitSchedule.request`)."""
+        """Switch to ``gait`` at the first cycle boundary after ``t`` [s] (:meth:`GaitSchedule.request`).
+
+        From a stand the boundary is the first one at least two ramps after ``t`` (:attr:`ramp_time`): the
+        first feet to lift have their force bounds ramped to zero before, as at every lift-off.
+        """
         standing = all(s is ContactState.STANCE for s in self._previous) and self.schedule.gait(t).duty >= 1.0
-        start = self.schedule.request(gait, t)
+        start = self.schedule.request(gait, t + 2.0 * self.ramp_time if standing else t)
         self._touchdowns = None  # the schedule's events change
         if standing:  # the feet hold lift-offs of the stand (none): start the detector again on the new schedule
             self.detector = ContactEventDetector(self.schedule, t, ramp_time=self.ramp_time, force_threshold=15.0,

@@ -11,6 +11,7 @@ the step just taken, handed to the walker at the next step), and the log.
 from __future__ import annotations
 
 import csv
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -31,7 +32,7 @@ if TYPE_CHECKING:
 
 #: The gaits ``wbc walk`` knows, with their period [s] and duty [-].
 GAITS = {
-    "stand": lambda: Gait.stand(),
+    "stand": lambda: Gait.stand(period=0.1),  # (its cycle only sets where a switch to a gait may begin)
     "trot": lambda: Gait.trot(0.4, 0.55),
     "walk": lambda: Gait.walk(0.8, 0.75),
     "pace": lambda: Gait.pace(0.4, 0.55),
@@ -62,15 +63,19 @@ class Scenario:
 
 
 def read_commands(path: str) -> tuple[tuple[float, float, float, float, str], ...]:
-    """Rows ``time, vx, vy, yaw_rate, gait`` of a CSV (a header row allowed), in time order.
+    """Rows ``time, vx, vy, yaw_rate, gait`` of a CSV (``#`` comments and a header row allowed), in time order.
 
     Raises:
         TaskDefinitionError: A row that is not 5 fields, a number that is not finite, an unknown gait.
     """
-    rows = []
+    rows: list[tuple[float, float, float, float, str]] = []
+    header = True  # a header row may come first, after any comments
     with open(path, newline="", encoding="utf-8") as stream:
         for n, row in enumerate(csv.reader(stream), start=1):
-            if not row or row[0].strip().startswith("#") or (n == 1 and row[0].strip() == "time"):
+            if not row or row[0].strip().startswith("#"):
+                continue
+            first, header = header, False
+            if first and row[0].strip() == "time":
                 continue
             if len(row) != 5:
                 msg = f"{path}:{n}: a command row is time, vx, vy, yaw_rate, gait; got {row}"
@@ -263,7 +268,13 @@ def run(scenario: Scenario, log: str | None = None, figure: str | None = None,
 
 
 def summarise(robot: Robot, walker: Walker, log: WalkLog) -> dict[str, Any]:
-    """The run's figures (the ``wbc walk --json`` keys); speeds over the steady steps (:data:`SETTLE_S`)."""
+    """The run's figures (the ``wbc walk --json`` keys); speeds over the steady steps (:data:`SETTLE_S`).
+
+    ``max_tau_step_nm`` is the largest change of one joint's torque in one control step [N·m],
+    ``max_tau_step_ratio`` the same as a share of that joint's limit (the largest share over the joints) and
+    ``max_tau_step_t_s`` when; ``gait_switches_s`` the times the schedule's gaits start after the first (each a
+    cycle boundary of the gait before).
+    """
     t = np.array(log.t)
     base, vel, cmd = np.array(log.base), np.array(log.velocity), np.array(log.commanded)
     states = np.array(log.states)
@@ -292,6 +303,8 @@ def summarise(robot: Robot, walker: Walker, log: WalkLog) -> dict[str, Any]:
     ratio = np.where(normal > 0.5, ratio, np.nan)
     swing_err = np.linalg.norm(targets - points, axis=2)
     worst = np.unravel_index(int(np.argmax(np.abs(tau) / robot.tau_max)), tau.shape)
+    change = np.abs(np.diff(tau, axis=0)) / robot.tau_max if len(tau) > 1 else np.zeros((1, tau.shape[1]))
+    jump = np.unravel_index(int(np.argmax(change)), change.shape)
     violation = np.maximum(joints - robot.q_upper, robot.q_lower - joints)
     us = np.array(log.step_us)
     events = walker.detector.latest if t.size else None
@@ -308,6 +321,10 @@ def summarise(robot: Robot, walker: Walker, log: WalkLog) -> dict[str, Any]:
         "max_friction_ratio": float(np.nanmax(ratio)) if np.isfinite(ratio).any() else 0.0,
         "max_abs_tau_nm": float(np.abs(tau[worst])),
         "tau_limit_nm": float(robot.tau_max[worst[1]]),
+        "max_tau_step_nm": float(change[jump] * robot.tau_max[jump[1]]),
+        "max_tau_step_ratio": float(change[jump]),
+        "max_tau_step_t_s": float(t[jump[0] + 1]) if len(t) > 1 else 0.0,
+        "gait_switches_s": gait_switches(walker),
         "joint_limit_violation_rad": float(max(0.0, np.max(violation))),
         "swing_err_rms_m": float(np.sqrt(np.nanmean(swing_err**2))) if np.isfinite(swing_err).any() else 0.0,
         "early_touchdowns": int(np.sum(events.early_touchdowns)) if events is not None else 0,
@@ -316,6 +333,13 @@ def summarise(robot: Robot, walker: Walker, log: WalkLog) -> dict[str, Any]:
         "step_us_p50": float(np.percentile(us, 50)),
         "step_us_p99": float(np.percentile(us, 99)),
     }
+
+
+def gait_switches(walker: Walker) -> list[float]:
+    """The times the walker's schedule changes gait [s] (a stand after a stand of another cycle is no change)."""
+    segments = walker.schedule.segments
+    return [float(start) for (_, before), (start, gait) in itertools.pairwise(segments)
+            if gait != before and not (gait.duty >= 1.0 and before.duty >= 1.0)]
 
 
 def write_gait_figure(robot: Robot, log: WalkLog, summary: dict[str, Any], path: str) -> str:
