@@ -28,10 +28,10 @@ def recording(schedule, ts):
     return force, height, velocity
 
 
-def run():
+def run(tolerance=0.0):
     schedule = GaitSchedule(Gait.trot(period=0.5), start=0.0)
     ts = 0.3 + DT * np.arange(700)  # 0.3 s to 1.7 s
-    detector = ContactEventDetector(schedule, ts[0], ramp_time=RAMP, force_threshold=30.0)
+    detector = ContactEventDetector(schedule, ts[0], ramp_time=RAMP, force_threshold=30.0, timing_tolerance=tolerance)
     force, height, velocity = recording(schedule, ts)
     return ts, [detector.update(t, f, h, v) for t, f, h, v in zip(ts, force, height, velocity, strict=True)]
 
@@ -67,6 +67,18 @@ def test_late_touchdown_descends_until_contact():
     assert landed.active[FL]
     assert events[-1].late_touchdowns[FL] == 1
     assert events[-1].touchdown_times[FL][1] == pytest.approx(1.30, abs=DT / 2)
+
+
+def test_touchdown_offsets_and_the_timing_tolerance():
+    """FL lands 50 ms early, then 50 ms late; the other feet on time (the recording's first step at the schedule)."""
+    _, events = run()
+    offsets = events[-1].touchdown_offsets
+    assert offsets[FL][:2] == pytest.approx([-0.05, 0.05], abs=DT / 2)
+    assert all(abs(x) <= DT for foot in offsets[1:] for x in foot)
+    for tolerance, counted in ((0.049, 1), (0.051, 0)):  # beyond the tolerance it counts, within it not
+        final = run(tolerance)[1][-1]
+        assert final.early_touchdowns[FL] == counted and final.late_touchdowns[FL] == counted
+        assert final.touchdown_offsets == offsets  # the states and times do not depend on it
 
 
 def test_the_force_bound_ramps_by_at_most_one_step_share():

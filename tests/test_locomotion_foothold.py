@@ -85,3 +85,31 @@ def test_errors(kwargs, message):
     with pytest.raises(TaskDefinitionError) as excinfo:
         RaibertFoothold(**kwargs)
     assert message in str(excinfo.value)
+
+
+def test_the_float_foothold_is_numpys_and_many_hips_are_each_one(rng):
+    """The foothold in floats against the formula on numpy's arrays; (n, 3) hips give each hip's foothold."""
+    from wbc.locomotion import RaibertFoothold
+
+    for _ in range(200):
+        hip = np.array([*rng.uniform(-1.0, 1.0, 2), rng.uniform(0.2, 0.4)])
+        velocity, command = rng.uniform(-0.6, 0.6, 3), rng.uniform(-0.6, 0.6, 2)
+        base, yaw_rate = hip + np.array([*rng.uniform(-0.3, 0.3, 2), 0.0]), float(rng.uniform(-1.5, 1.5))
+        stance_duration, ahead = float(rng.uniform(0.1, 0.5)), float(rng.uniform(0.0, 0.2))
+        raibert = RaibertFoothold(com_height=0.3, reach=0.12, friction=0.6)
+        r = hip[:2] - base[:2]
+        hv = velocity[:2] + yaw_rate * np.array([-r[1], r[0]])
+        offset = hv * (0.5 * stance_duration) + raibert.gain * (velocity[:2] - command)
+        radius = min(0.12, 0.8 * 0.6 * hip[2])
+        norm = np.sqrt(offset @ offset)
+        expected = hip[:2] + hv * ahead + offset * (radius / norm if norm > radius else 1.0)
+        got = raibert(hip, velocity, command, stance_duration, yaw_rate=yaw_rate, base_position=base,
+                      time_to_touchdown=ahead)
+        np.testing.assert_allclose(got[:2], expected, rtol=0, atol=1e-15)
+        assert got[2] == 0.0
+        many = raibert(np.array([hip, hip + 0.1]), velocity, command, stance_duration, yaw_rate=yaw_rate,
+                       base_position=base, time_to_touchdown=ahead)
+        np.testing.assert_array_equal(many[0], got)
+        np.testing.assert_array_equal(many[1], raibert(hip + 0.1, velocity, command, stance_duration,
+                                                       yaw_rate=yaw_rate, base_position=base,
+                                                       time_to_touchdown=ahead))

@@ -105,3 +105,69 @@ def test_errors(make, message):
     with pytest.raises(TaskDefinitionError) as excinfo:
         make()
     assert message in str(excinfo.value)
+
+
+# -- the float arithmetic against numpy's on arrays (the formulas as written in the module's docstring) ---------
+
+
+def _numpy_quintic(t0, T, start, end):
+    x0, v0, a0 = (np.atleast_1d(np.asarray(a, dtype=float)) for a in start)
+    x1, v1, a1 = (np.atleast_1d(np.asarray(a, dtype=float)) for a in end)
+    h = x1 - x0
+    c3 = (20 * h - (8 * v1 + 12 * v0) * T - (3 * a0 - a1) * T**2) / (2 * T**3)
+    c4 = (-30 * h + (14 * v1 + 16 * v0) * T + (3 * a0 - 2 * a1) * T**2) / (2 * T**4)
+    c5 = (12 * h - 6 * (v1 + v0) * T - (a0 - a1) * T**2) / (2 * T**5)
+    return np.array([x0, v0, 0.5 * a0, c3, c4, c5])
+
+
+def _numpy_at(c, t0, T, t):
+    s = min(max(t - t0, 0.0), T)
+    x = c[0] + s * (c[1] + s * (c[2] + s * (c[3] + s * (c[4] + s * c[5]))))
+    v = c[1] + s * (2 * c[2] + s * (3 * c[3] + s * (4 * c[4] + s * 5 * c[5])))
+    a = 2 * c[2] + s * (6 * c[3] + s * (12 * c[4] + s * 20 * c[5]))
+    return x, v, a
+
+
+def _numpy_swing(p0, p1, t0, T, h, t):
+    rest = lambda x: (np.atleast_1d(x), np.zeros(np.size(x)), np.zeros(np.size(x)))  # noqa: E731
+    apex = max(p0[2], p1[2]) + h
+    xy = _numpy_at(_numpy_quintic(t0, T, rest(p0[:2]), rest(p1[:2])), t0, T, t)
+    if t < t0 + T / 2:
+        z = _numpy_at(_numpy_quintic(t0, T / 2, rest(p0[2]), rest(apex)), t0, T / 2, t)
+    else:
+        z = _numpy_at(_numpy_quintic(t0 + T / 2, T / 2, rest(apex), rest(p1[2])), t0 + T / 2, T / 2, t)
+    return tuple(np.append(a, b) for a, b in zip(xy, z, strict=True))
+
+
+def test_the_float_arithmetic_gives_numpys_numbers_exactly(rng):
+    """Coefficients, evaluation and re-plan in floats per coordinate equal numpy's on arrays, bit for bit."""
+    for _ in range(200):
+        start = tuple(rng.normal(size=2) for _ in range(3))
+        end = tuple(rng.normal(size=2) for _ in range(3))
+        t0, T = rng.uniform(0.0, 5.0), rng.uniform(0.05, 0.4)
+        q = Quintic.from_boundary(t0, T, start, end)
+        np.testing.assert_array_equal(q.coefficients, _numpy_quintic(t0, T, start, end))
+        for t in (t0 - 0.1, t0 + rng.uniform(0.0, T), t0 + T + 0.1):
+            for mine, theirs in zip(q(t), _numpy_at(q.coefficients, t0, T, t), strict=True):
+                np.testing.assert_array_equal(mine, theirs)
+        p0 = np.array([*rng.uniform(-1.0, 1.0, 2), rng.uniform(-0.01, 0.02)])
+        p1 = p0 + np.array([*rng.uniform(-0.2, 0.2, 2), rng.uniform(-0.02, 0.02)])
+        swing = SwingTrajectory.plan(p0, p1, t0, T, 0.07)
+        for t in (t0, t0 + 0.3 * T, t0 + 0.7 * T, t0 + T + 0.01):
+            for mine, theirs in zip(swing(t), _numpy_swing(p0, p1, t0, T, 0.07, t), strict=True):
+                np.testing.assert_array_equal(mine, theirs)
+        # A re-plan: the horizontal quintic from the state now (numpy's arrays) to the new point at rest.
+        t = t0 + rng.uniform(0.01, 0.99) * T
+        touchdown = p1 + np.array([*rng.uniform(-0.05, 0.05, 2), 0.0])
+        moved = swing.retarget(t, touchdown)
+        p, v, a = _numpy_swing(p0, p1, t0, T, 0.07, t)
+        expected = _numpy_quintic(t, t0 + T - t, (p[:2], v[:2], a[:2]), (touchdown[:2], np.zeros(2), np.zeros(2)))
+        np.testing.assert_array_equal(moved.horizontal.coefficients, expected)
+        assert moved.t_touchdown == swing.t_touchdown
+
+
+def test_scalar_ends_give_a_scalar_quintic():
+    q = Quintic.from_boundary(0.0, 1.0, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0))
+    assert q.coefficients.shape == (6,)
+    x, v, a = q(0.5)
+    assert np.shape(x) == () and float(x) == pytest.approx(0.5) and float(v) == pytest.approx(1.875)

@@ -15,6 +15,7 @@ KEYS = {
     "max_stance_slip_m", "min_normal_force_n", "max_friction_ratio", "max_abs_tau_nm", "tau_limit_nm",
     "joint_limit_violation_rad", "swing_err_rms_m", "early_touchdowns", "late_touchdowns", "qp_failures",
     "step_us_p50", "step_us_p99", "max_tau_step_nm", "max_tau_step_ratio", "max_tau_step_t_s", "gait_switches_s",
+    "touchdown_offset_ms",
 }
 
 

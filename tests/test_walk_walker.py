@@ -140,43 +140,6 @@ def test_the_com_reference_follows_the_rate_limited_command_on_a_leash():
     assert target[0] - first[0] == pytest.approx(LEASH_M, abs=1e-3)  # the robot did not move: it waits
 
 
-def test_the_walkers_float_planners_give_the_librarys_numbers(rng):
-    """The walker's swing evaluation, re-plan and foothold in floats (its per-step cost) are wbc.locomotion's, exactly."""
-    from wbc.balance_stack import MU
-    from wbc.locomotion import RaibertFoothold, SwingTrajectory
-    from wbc.walker import _fast, _plan, _raibert, _retarget
-
-    for _ in range(200):
-        p0 = np.array([*rng.uniform(-1.0, 1.0, 2), rng.uniform(-0.01, 0.02)])
-        p1 = p0 + np.array([*rng.uniform(-0.2, 0.2, 2), rng.uniform(-0.02, 0.02)])
-        t0, duration = rng.uniform(0.0, 5.0), rng.uniform(0.05, 0.4)
-        library = SwingTrajectory.plan(p0, p1, t0, duration, 0.07)
-        fast = _fast(library)
-        planned = _plan(p0, p1, t0, duration, 0.07)
-        for t in (t0, t0 + 0.3 * duration, t0 + 0.7 * duration):
-            for mine, theirs in zip(planned(t), library(t), strict=True):
-                np.testing.assert_array_equal(mine, theirs)
-        assert (planned.t_liftoff, planned.t_touchdown, planned.apex_height) == (
-            library.t_liftoff, library.t_touchdown, library.apex_height)
-        for t in (t0 - 0.01, t0 + rng.uniform(0.0, duration), t0 + 0.5 * duration, t0 + duration + 0.01):
-            for mine, theirs in zip(fast(t), library(t), strict=True):
-                np.testing.assert_array_equal(mine, theirs)
-        t = t0 + rng.uniform(0.01, 0.99) * duration
-        touchdown = p1 + np.array([*rng.uniform(-0.05, 0.05, 2), 0.0])
-        mine, theirs = _retarget(fast, t, touchdown), library.retarget(t, touchdown)
-        for t_eval in (t, t + 0.3 * (theirs.t_touchdown - t), theirs.t_touchdown - 1e-4):
-            for a, b in zip(mine(t_eval), theirs(t_eval), strict=True):
-                np.testing.assert_array_equal(a, b)
-        np.testing.assert_array_equal(mine.touchdown, theirs.touchdown)
-        hip = np.array([*rng.uniform(-1.0, 1.0, 2), rng.uniform(0.2, 0.4)])
-        velocity, command = rng.uniform(-0.6, 0.6, 3), rng.uniform(-0.6, 0.6, 2)
-        base, yaw_rate = hip + np.array([*rng.uniform(-0.3, 0.3, 2), 0.0]), float(rng.uniform(-1.5, 1.5))
-        stance_duration, ahead = float(rng.uniform(0.1, 0.5)), float(rng.uniform(0.0, 0.2))
-        expected = RaibertFoothold(com_height=float(hip[2]), reach=0.12, friction=MU)(
-            hip, velocity, command, stance_duration, yaw_rate=yaw_rate, base_position=base, time_to_touchdown=ahead)
-        np.testing.assert_array_equal(_raibert(hip, velocity, command, stance_duration, yaw_rate, base, ahead), expected)
-
-
 def test_the_walkers_kept_touchdowns_are_the_schedules():
     """The next touchdowns the walker keeps between steps equal the schedule's at every step, across a gait change."""
     w = walker()

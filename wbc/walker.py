@@ -46,8 +46,6 @@ from wbc.balance_stack import CONTACT_KD, CONTACT_KP, MIN_NORMAL_FORCE, MU, SOLV
 from wbc.contact_switching import Switch, switch_contact
 from wbc.contacts import foot_contacts
 from wbc.locomotion import ContactEventDetector, ContactState, Gait, GaitSchedule, RaibertFoothold, SwingTrajectory
-from wbc.locomotion.foothold import GRAVITY
-from wbc.locomotion.swing import Quintic
 from wbc.qp_controller import QPController
 from wbc.robots.legged import stance
 from wbc.stack import Stack
@@ -68,6 +66,11 @@ DESCENT_MPS = 0.3
 ACCELERATION_LIMIT, YAW_ACCELERATION_LIMIT = 1.0, 2.0
 #: Largest distance the CoM reference leads the CoM horizontally [m] (a leash: a stalled robot's reference waits).
 LEASH_M = 0.05
+#: A touchdown within this of its scheduled time is on time [s]. The trot's swing (0.18 s, apex 7 cm) is within
+#: 0.8 mm of the ground for its last 10 ms: the stance feet's sinking into MuJoCo's soft floor (2-3 mm) and the
+#: swing's tracking error (0.5 mm rms) are larger, so the first touch falls anywhere in them (measured: 3.6 to
+#: 5 ms before the schedule, MuJoCo's first force and the detector alike).
+TOUCHDOWN_TOLERANCE_S = 0.01
 #: The CoM's and the base orientation's weight beside the swing tasks' 1 [-]: the swings give way to the body.
 BODY_WEIGHT = 10.0
 #: The standing posture's weight [-].
@@ -75,122 +78,6 @@ POSTURE_WEIGHT = 1e-3
 #: The least-forces task's weight [-]: it spreads the load over the feet in contact, so a landing foot's force
 #: rises with its bound rather than waiting at zero and then jumping.
 FORCE_WEIGHT = 3e-3
-
-
-# -- the planners' per-step arithmetic in floats ------------------------------------------------------------------
-# SwingTrajectory's evaluation and re-planning and RaibertFoothold's foothold, as wbc.locomotion computes them (the
-# same operations in the same order on each coordinate: the same numbers), without numpy's per-call cost on
-# two- and three-vectors (about 120 µs an evaluation, 390 µs a re-plan, 120 µs a foothold on the shared machine,
-# a few hundred µs a step with two feet swinging). tests/test_walk_walker.py checks them against wbc.locomotion.
-
-
-def _quintic_at(quintic: Quintic, t: float) -> tuple[list[float], list[float], list[float]]:
-    """:meth:`Quintic.__call__`, per coordinate."""
-    s = min(max(t - quintic.t0, 0.0), quintic.duration)
-    x, v, a = [], [], []
-    for c0, c1, c2, c3, c4, c5 in quintic.coefficients.T.tolist():
-        x.append(c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5)))))
-        v.append(c1 + s * (2 * c2 + s * (3 * c3 + s * (4 * c4 + s * 5 * c5))))
-        a.append(2 * c2 + s * (6 * c3 + s * (12 * c4 + s * 20 * c5)))
-    return x, v, a
-
-
-def _swing_at(trajectory: SwingTrajectory, t: float) -> tuple[list[float], list[float], list[float]]:
-    """:meth:`SwingTrajectory.__call__` as lists."""
-    xy, vxy, axy = _quintic_at(trajectory.horizontal, t)
-    piece = next((q for q in trajectory.vertical if t < q.t0 + q.duration), trajectory.vertical[-1])
-    z, vz, az = _quintic_at(piece, t)
-    return xy + z, vxy + vz, axy + az
-
-
-def _boundary(t0: float, T: float, start: tuple[list[float], ...], end: tuple[list[float], ...]) -> Quintic:
-    """:meth:`Quintic.from_boundary`, per coordinate."""
-    rows: list[list[float]] = [[], [], [], [], [], []]
-    for x0, v0, a0, x1, v1, a1 in zip(*start, *end, strict=True):
-        h = x1 - x0
-        rows[0].append(x0)
-        rows[1].append(v0)
-        rows[2].append(0.5 * a0)
-        rows[3].append((20 * h - (8 * v1 + 12 * v0) * T - (3 * a0 - a1) * T**2) / (2 * T**3))
-        rows[4].append((-30 * h + (14 * v1 + 16 * v0) * T + (3 * a0 - 2 * a1) * T**2) / (2 * T**4))
-        rows[5].append((12 * h - 6 * (v1 + v0) * T - (a0 - a1) * T**2) / (2 * T**5))
-    coefficients = np.array(rows)
-    coefficients.setflags(write=False)
-    return Quintic(float(t0), float(T), coefficients)
-
-
-def _rest(x: list[float]) -> tuple[list[float], list[float], list[float]]:
-    return x, [0.0] * len(x), [0.0] * len(x)
-
-
-class _FastSwing(SwingTrajectory):
-    """A :class:`SwingTrajectory` evaluated in floats (the same numbers; :meth:`retarget` as the library's)."""
-
-    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        p, v, a = _swing_at(self, t)
-        return np.array(p), np.array(v), np.array(a)
-
-
-def _fast(trajectory: SwingTrajectory) -> _FastSwing:
-    return _FastSwing(trajectory.liftoff, trajectory.touchdown, trajectory.t_liftoff, trajectory.t_touchdown,
-                      trajectory.apex_height, trajectory.horizontal, trajectory.vertical)
-
-
-def _plan(liftoff: np.ndarray, touchdown: np.ndarray, t0: float, T: float, apex_height: float) -> SwingTrajectory:
-    """``SwingTrajectory.plan(liftoff, touchdown, t0, T, apex_height)`` in floats (finite points, ``T > 0``)."""
-    if not (np.all(np.isfinite(liftoff)) and np.all(np.isfinite(touchdown)) and T > 0.0 and apex_height >= 0.0):
-        return _fast(SwingTrajectory.plan(liftoff, touchdown, t0, T, apex_height))  # (the library's checks)
-    p0, p1 = [float(x) for x in liftoff], [float(x) for x in touchdown]
-    t0, T = float(t0), float(T)
-    horizontal = _boundary(t0, T, _rest(p0[:2]), _rest(p1[:2]))
-    apex = max(p0[2], p1[2]) + apex_height
-    rise = _boundary(t0, T / 2, _rest(p0[2:]), _rest([apex]))
-    fall = _boundary(t0 + T / 2, T / 2, _rest([apex]), _rest(p1[2:]))
-    start, end = np.array(p0), np.array(p1)
-    start.setflags(write=False)
-    end.setflags(write=False)
-    return _FastSwing(start, end, t0, t0 + T, float(apex_height), horizontal, (rise, fall))
-
-
-def _retarget(trajectory: SwingTrajectory, t: float, touchdown: np.ndarray) -> SwingTrajectory:
-    """``trajectory.retarget(t, touchdown)`` (its touchdown time kept) in floats, for ``t_liftoff < t < t_touchdown``."""
-    t1 = trajectory.t_touchdown
-    if not trajectory.t_liftoff < t < t1 or not np.all(np.isfinite(touchdown)):
-        return _fast(trajectory.retarget(t, touchdown))  # (the library's checks and its re-plan from lift-off)
-    p, v, a = _swing_at(trajectory, t)
-    p1 = [float(x) for x in touchdown]
-    horizontal = _boundary(t, t1 - t, (p[:2], v[:2], a[:2]), _rest(p1[:2]))
-    apex = float(max(trajectory.liftoff[2], p1[2]) + trajectory.apex_height)
-    middle = 0.5 * (trajectory.t_liftoff + t1)
-    now = (p[2:], v[2:], a[2:])
-    if t < middle:
-        vertical: tuple[Quintic, ...] = (_boundary(t, middle - t, now, _rest([apex])),
-                                         _boundary(middle, t1 - middle, _rest([apex]), _rest(p1[2:])))
-    else:
-        vertical = (_boundary(t, t1 - t, now, _rest(p1[2:])),)
-    end = np.array(p1)
-    end.setflags(write=False)
-    return _FastSwing(trajectory.liftoff, end, trajectory.t_liftoff, t1, trajectory.apex_height, horizontal, vertical)
-
-
-def _raibert(hip: np.ndarray, velocity: np.ndarray, command: np.ndarray, stance_duration: float, yaw_rate: float,
-             base: np.ndarray, ahead: float) -> np.ndarray | None:
-    """``RaibertFoothold(com_height=hip z, reach=0.12, friction=MU)(...)`` for one hip in floats; ``None``: not here."""
-    z = float(hip[2])
-    if not (z > 0.0 and math.isfinite(z)):
-        return None  # (the library refuses it)
-    gain = math.sqrt(z / GRAVITY)
-    radius = min(0.12, 0.8 * MU * max(z, 0.0))
-    vx, vy = float(velocity[0]), float(velocity[1])
-    rx, ry = float(hip[0]) - float(base[0]), float(hip[1]) - float(base[1])
-    hx, hy = vx + yaw_rate * -ry, vy + yaw_rate * rx
-    cx, cy = float(hip[0]) + hx * ahead, float(hip[1]) + hy * ahead
-    half = 0.5 * stance_duration
-    ox = hx * half + gain * (vx - float(command[0]))
-    oy = hy * half + gain * (vy - float(command[1]))
-    norm = math.sqrt(ox * ox + oy * oy)
-    scale = radius / max(norm, 1e-300) if norm > radius else 1.0
-    return np.array([cx + ox * scale, cy + oy * scale, 0.0])
 
 
 @dataclass(frozen=True)
@@ -242,7 +129,8 @@ class Walker:
         self.schedule = GaitSchedule(Gait.stand(period=start) if start > 0.0 else Gait.stand(), 0.0)
         self.schedule.request(Gait.trot(0.4, 0.55) if gait is None else gait, start)
         self.detector = ContactEventDetector(self.schedule, 0.0, ramp_time=ramp_time, force_threshold=15.0,
-                                             height_tolerance=0.004, speed_tolerance=0.1)
+                                             height_tolerance=0.004, speed_tolerance=0.1,
+                                             timing_tolerance=TOUCHDOWN_TOLERANCE_S)
         stack = Stack(robot)
         self.com_task = CoMTask(robot, stiffness=com_stiffness)
         self.orientation_task = BaseOrientationTask(robot, stiffness=orientation_stiffness)
@@ -266,6 +154,8 @@ class Walker:
         base = q0[:3]
         #: The feet's standing positions in the base's yawed frame (x, y) [m]: the "hips" of the footholds.
         self.hips = np.array([self._point(i)[:2] - base[:2] for i in range(len(self.feet))])
+        #: The footholds: Raibert's with the capture point's gain of the standing height, sqrt(z / g).
+        self.raibert = RaibertFoothold(com_height=float(base[2]), reach=0.12, friction=MU)
         self.command = np.zeros(3)
         #: The command the reference follows: :attr:`command` through the rate limits (zero while standing).
         self.smoothed = np.zeros(3)
@@ -296,7 +186,8 @@ class Walker:
         self._touchdowns = None  # the schedule's events change
         if standing:  # the feet hold lift-offs of the stand (none): start the detector again on the new schedule
             self.detector = ContactEventDetector(self.schedule, t, ramp_time=self.ramp_time, force_threshold=15.0,
-                                                 height_tolerance=0.004, speed_tolerance=0.1)
+                                                 height_tolerance=0.004, speed_tolerance=0.1,
+                                                 timing_tolerance=TOUCHDOWN_TOLERANCE_S)
         return start
 
     def _next_touchdowns(self, t: float) -> np.ndarray:
@@ -405,10 +296,10 @@ class Walker:
                 if state is ContactState.SWING and self._plan[i]:
                     self._plan[i] = False
                     foothold = self._foothold(hip, q[:3], base_velocity, command, t, t_td)
-                    trajectory = _plan(points[i], foothold, t, max(t_td - t, 1e-3), self.apex)
+                    trajectory = SwingTrajectory.plan(points[i], foothold, t, max(t_td - t, 1e-3), self.apex)
                 elif (state is ContactState.SWING and trajectory is not None
                       and t < trajectory.t_liftoff + REPLAN_SHARE * trajectory.duration and t_td > t):
-                    trajectory = _retarget(trajectory, t, self._foothold(hip, q[:3], base_velocity, command, t, t_td))
+                    trajectory = trajectory.retarget(t, self._foothold(hip, q[:3], base_velocity, command, t, t_td))
                 self.trajectories[i] = trajectory
                 if state is ContactState.DESCENDING and trajectory is not None:
                     late = t - trajectory.t_touchdown
@@ -429,10 +320,5 @@ class Walker:
                   t_td: float) -> np.ndarray:
         gait = self.schedule.gait(t_td - 1e-6 if math.isfinite(t_td) else t)
         ahead = max(t_td - t, 0.0) if math.isfinite(t_td) else 0.0
-        command = np.asarray(command, dtype=float) * np.ones(2)
-        foothold = _raibert(hip, velocity, command, gait.stance_duration, float(self.smoothed[2]), base, ahead)
-        if foothold is not None:
-            return foothold
-        raibert = RaibertFoothold(com_height=float(hip[2]), reach=0.12, friction=MU)
-        return raibert(hip, velocity, np.asarray(command, dtype=float) * np.ones(2), gait.stance_duration,
-                       yaw_rate=float(self.smoothed[2]), base_position=base, time_to_touchdown=ahead)
+        return self.raibert(hip, velocity, np.asarray(command, dtype=float) * np.ones(2), gait.stance_duration,
+                            yaw_rate=float(self.smoothed[2]), base_position=base, time_to_touchdown=ahead)

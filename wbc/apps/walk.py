@@ -272,7 +272,9 @@ def summarise(robot: Robot, walker: Walker, log: WalkLog) -> dict[str, Any]:
 
     ``max_tau_step_nm`` is the largest change of one joint's torque in one control step [N·m],
     ``max_tau_step_ratio`` the same as a share of that joint's limit (the largest share over the joints) and
-    ``max_tau_step_t_s`` when; ``gait_switches_s`` the times the schedule's gaits start after the first (each a
+    ``max_tau_step_t_s`` when; ``touchdown_offset_ms`` the measured touchdowns' times less the scheduled ones,
+    mean, least and largest [ms] (early and late count only beyond :data:`wbc.walker.TOUCHDOWN_TOLERANCE_S`);
+    ``gait_switches_s`` the times the schedule's gaits start after the first (each a
     cycle boundary of the gait before).
     """
     t = np.array(log.t)
@@ -308,6 +310,10 @@ def summarise(robot: Robot, walker: Walker, log: WalkLog) -> dict[str, Any]:
     violation = np.maximum(joints - robot.q_upper, robot.q_lower - joints)
     us = np.array(log.step_us)
     events = walker.detector.latest if t.size else None
+    measured = np.array([x for foot in events.touchdown_offsets for x in foot]) if events is not None else np.zeros(0)
+    measured = 1000.0 * measured[np.isfinite(measured)]
+    offsets = ([float(np.mean(measured)), float(np.min(measured)), float(np.max(measured))] if measured.size
+               else [0.0, 0.0, 0.0])
     return {
         "robot": robot.name,
         "gait": walker.schedule.gait(float(t[-1])).name if t.size else "",
@@ -329,6 +335,7 @@ def summarise(robot: Robot, walker: Walker, log: WalkLog) -> dict[str, Any]:
         "swing_err_rms_m": float(np.sqrt(np.nanmean(swing_err**2))) if np.isfinite(swing_err).any() else 0.0,
         "early_touchdowns": int(np.sum(events.early_touchdowns)) if events is not None else 0,
         "late_touchdowns": int(np.sum(events.late_touchdowns)) if events is not None else 0,
+        "touchdown_offset_ms": offsets,
         "qp_failures": int(walker.controller.qp_failures),
         "step_us_p50": float(np.percentile(us, 50)),
         "step_us_p99": float(np.percentile(us, 99)),

@@ -77,10 +77,12 @@ class ContactEvents:
         state: Each foot's :class:`ContactState`.
         force_scale: The normal-force upper bound's scale, in [0, 1] [-].
         active: Whether the contact is in the QP (``STANCE`` or ``LIFTING``).
-        early_touchdowns: Touchdowns so far before the scheduled time, per foot.
-        late_touchdowns: Touchdowns so far after it (from ``DESCENDING``), per foot.
+        early_touchdowns: Touchdowns so far more than the timing tolerance before the scheduled time, per foot.
+        late_touchdowns: Touchdowns so far more than it after (from ``DESCENDING``), per foot.
         touchdown_times: The measured touchdown times so far, a tuple per foot [s].
         liftoff_times: The lift-off times so far (the ramp's end), a tuple per foot [s].
+        touchdown_offsets: Each measured touchdown's time less its scheduled time so far, a tuple per foot [s]
+            (negative: early).
     """
 
     t: float
@@ -91,6 +93,7 @@ class ContactEvents:
     late_touchdowns: np.ndarray
     touchdown_times: tuple[tuple[float, ...], ...]
     liftoff_times: tuple[tuple[float, ...], ...]
+    touchdown_offsets: tuple[tuple[float, ...], ...] = ()
 
 
 class ContactEventDetector:
@@ -104,6 +107,11 @@ class ContactEventDetector:
         height_tolerance: Height above the ground within which a slow foot is in contact [m], >= 0.
         speed_tolerance: Largest ``|ż|`` of such a foot [m/s], >= 0.
         min_swing_share: Share of the scheduled swing before which no touchdown is accepted, in [0, 1].
+        timing_tolerance: A touchdown counts as early (late) when it comes more than this before (after)
+            its scheduled time [s], >= 0. A swing that ends at rest on the ground spends its last few
+            milliseconds within a fraction of a millimetre of it, where the contact's softness and the
+            swing's tracking error decide the first touch: within that window "early" and "late" say
+            nothing about the gait.
     """
 
     def __init__(
@@ -116,6 +124,7 @@ class ContactEventDetector:
         height_tolerance: float = 0.005,
         speed_tolerance: float = 0.05,
         min_swing_share: float = 0.5,
+        timing_tolerance: float = 0.0,
     ) -> None:
         for method in ("stance", "next_liftoff", "next_touchdown"):
             if not callable(getattr(schedule, method, None)):
@@ -127,6 +136,7 @@ class ContactEventDetector:
         self._height = scalar("height_tolerance", height_tolerance, minimum=0.0)
         self._speed = scalar("speed_tolerance", speed_tolerance, minimum=0.0)
         self._share = scalar("min_swing_share", min_swing_share, minimum=0.0, maximum=1.0)
+        self._tolerance = scalar("timing_tolerance", timing_tolerance, minimum=0.0)
         t0 = scalar("t0", t0)
         stance = np.asarray(schedule.stance(t0), dtype=bool)
         n = stance.shape[0]
@@ -139,6 +149,7 @@ class ContactEventDetector:
         self._early, self._late = np.zeros(n, dtype=int), np.zeros(n, dtype=int)
         self._touchdowns: list[list[float]] = [[] for _ in range(n)]
         self._liftoffs: list[list[float]] = [[] for _ in range(n)]
+        self._offsets: list[list[float]] = [[] for _ in range(n)]
 
     def update(
         self, t: float, normal_force: np.ndarray, height: np.ndarray, vertical_velocity: np.ndarray
@@ -170,9 +181,12 @@ class ContactEventDetector:
             elif state in (ContactState.SWING, ContactState.DESCENDING):
                 share = (t - self._swing_from[i]) / max(self._land_at[i] - self._swing_from[i], 1e-12)
                 if contact[i] and (scheduled[i] or state is ContactState.DESCENDING or share >= self._share):
-                    self._early[i] += int(not scheduled[i] and state is ContactState.SWING)
-                    self._late[i] += int(state is ContactState.DESCENDING)
+                    offset = t - self._land_at[i]
+                    self._early[i] += int(not scheduled[i] and state is ContactState.SWING
+                                          and offset < -self._tolerance)
+                    self._late[i] += int(state is ContactState.DESCENDING and offset > self._tolerance)
                     self._touchdowns[i].append(t)
+                    self._offsets[i].append(float(offset))
                     self._lift_at[i] = self._schedule.next_liftoff(t)[i]
                     self._scale[i] = min(1.0, rate)  # ramped back in from 0, one step's share
                     state = ContactState.STANCE
@@ -205,4 +219,5 @@ class ContactEventDetector:
             readonly(self._late.copy()),
             tuple(tuple(ts) for ts in self._touchdowns),
             tuple(tuple(ts) for ts in self._liftoffs),
+            tuple(tuple(ts) for ts in self._offsets),
         )

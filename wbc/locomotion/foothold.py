@@ -109,16 +109,24 @@ class RaibertFoothold:
             The footholds, shape like ``hip`` [m], world frame, z = ``ground_height``.
         """
         hip = np.asarray(hip, dtype=float)
-        v = np.asarray(velocity, dtype=float)[:2]
-        v_cmd = np.asarray(velocity_command, dtype=float)[:2]
-        hip_velocity = np.broadcast_to(v, hip[..., :2].shape).copy()
+        if hip.ndim != 1:  # one foothold per hip, each as below
+            rows = [self(h, velocity, velocity_command, stance_duration, ground_height=ground_height,
+                         yaw_rate=yaw_rate, base_position=base_position, time_to_touchdown=time_to_touchdown)
+                    for h in hip.reshape(-1, 3)]
+            return np.array(rows).reshape(hip.shape)
+        # In floats (the same operations in the same order as on numpy's two-vectors: the same numbers), a
+        # walker asks this every control step for each swinging foot.
+        hx, hy, hz = hip.tolist()
+        vx, vy = np.asarray(velocity, dtype=float)[:2].tolist()
+        cx, cy = np.asarray(velocity_command, dtype=float)[:2].tolist()
+        yaw_rate, ahead, ground = float(yaw_rate), float(time_to_touchdown), float(ground_height)
+        ux, uy = vx, vy  # the hip's velocity
         if base_position is not None:
-            r = hip[..., :2] - np.asarray(base_position, dtype=float)[:2]
-            hip_velocity += yaw_rate * np.stack([-r[..., 1], r[..., 0]], axis=-1)
-        centre = hip[..., :2] + hip_velocity * time_to_touchdown
-        offset = hip_velocity * (0.5 * stance_duration) + self.gain * (v - v_cmd)
-        radius = np.vectorize(self.radius)(hip[..., 2] - ground_height)
-        norm = np.linalg.norm(offset, axis=-1)
-        scale = np.where(norm > radius, radius / np.maximum(norm, 1e-300), 1.0)
-        xy = centre + offset * scale[..., None]
-        return np.concatenate([xy, np.full((*xy.shape[:-1], 1), float(ground_height))], axis=-1)
+            bx, by = np.asarray(base_position, dtype=float)[:2].tolist()
+            ux, uy = ux + yaw_rate * -(hy - by), uy + yaw_rate * (hx - bx)
+        half, gain = 0.5 * stance_duration, float(self.gain)  # type: ignore[arg-type]
+        ox, oy = ux * half + gain * (vx - cx), uy * half + gain * (vy - cy)
+        radius = self.radius(hz - ground)
+        norm = math.sqrt(ox * ox + oy * oy)
+        scale = radius / max(norm, 1e-300) if norm > radius else 1.0
+        return np.array([hx + ux * ahead + ox * scale, hy + uy * ahead + oy * scale, ground])

@@ -21,11 +21,18 @@ grow as the remaining time to the power -2): freeze the foothold in the
 swing's last part.
 
 All positions are in the world frame [m], z up.
+
+The arithmetic runs in Python floats, coordinate by coordinate, the same
+operations in the same order as numpy's on the arrays (the same numbers):
+a walker evaluates and re-plans these every control step, and numpy's
+per-call cost on two- and three-vectors is most of the time there.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -63,14 +70,21 @@ class Quintic:
             start: ``(x0, v0, a0)``, each of shape ``(d,)`` [m, m/s, m/s²].
             end: ``(x1, v1, a1)``, each of shape ``(d,)``.
         """
-        T = duration
-        x0, v0, a0 = (np.asarray(a, dtype=float) for a in start)
-        x1, v1, a1 = (np.asarray(a, dtype=float) for a in end)
-        h = x1 - x0
-        c3 = (20 * h - (8 * v1 + 12 * v0) * T - (3 * a0 - a1) * T**2) / (2 * T**3)
-        c4 = (-30 * h + (14 * v1 + 16 * v0) * T + (3 * a0 - 2 * a1) * T**2) / (2 * T**4)
-        c5 = (12 * h - 6 * (v1 + v0) * T - (a0 - a1) * T**2) / (2 * T**5)
-        return cls(float(t0), float(T), readonly(np.array([x0, v0, 0.5 * a0, c3, c4, c5])))
+        T = float(duration)
+        columns = _columns(*start, *end)
+        rows: list[list[float]] = [[], [], [], [], [], []]
+        for x0, v0, a0, x1, v1, a1 in columns:
+            h = x1 - x0
+            rows[0].append(x0)
+            rows[1].append(v0)
+            rows[2].append(0.5 * a0)
+            rows[3].append((20 * h - (8 * v1 + 12 * v0) * T - (3 * a0 - a1) * T**2) / (2 * T**3))
+            rows[4].append((-30 * h + (14 * v1 + 16 * v0) * T + (3 * a0 - 2 * a1) * T**2) / (2 * T**4))
+            rows[5].append((12 * h - 6 * (v1 + v0) * T - (a0 - a1) * T**2) / (2 * T**5))
+        coefficients = np.array(rows)
+        if np.ndim(start[0]) == 0:  # scalar ends: coefficients of shape (6,)
+            coefficients = coefficients[:, 0]
+        return cls(float(t0), T, readonly(coefficients))
 
     @property
     def t1(self) -> float:
@@ -79,17 +93,43 @@ class Quintic:
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position, velocity and acceleration at ``t`` [s], each of shape ``(d,)``."""
+        shape = self.coefficients.shape[1:]
+        return tuple(np.array(values).reshape(shape) for values in self.values(t))  # type: ignore[return-value]
+
+    def values(self, t: float) -> tuple[list[float], list[float], list[float]]:
+        """:meth:`__call__` as lists of floats, one per coordinate."""
         s = min(max(t - self.t0, 0.0), self.duration)
+        x, v, a = [], [], []
         c = self.coefficients
-        x = c[0] + s * (c[1] + s * (c[2] + s * (c[3] + s * (c[4] + s * c[5]))))
-        v = c[1] + s * (2 * c[2] + s * (3 * c[3] + s * (4 * c[4] + s * 5 * c[5])))
-        a = 2 * c[2] + s * (6 * c[3] + s * (12 * c[4] + s * 20 * c[5]))
+        for c0, c1, c2, c3, c4, c5 in (c.T if c.ndim == 2 else c[:, None].T).tolist():
+            x.append(c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5)))))
+            v.append(c1 + s * (2 * c2 + s * (3 * c3 + s * (4 * c4 + s * 5 * c5))))
+            a.append(2 * c2 + s * (6 * c3 + s * (12 * c4 + s * 20 * c5)))
         return x, v, a
 
 
-def _at_rest(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    x = np.atleast_1d(np.asarray(x, dtype=float))
-    return x, np.zeros_like(x), np.zeros_like(x)
+def _floats(a: Any) -> list[float]:
+    """An end value as a list of floats (a list of floats as it is)."""
+    if isinstance(a, list):
+        return a
+    return np.asarray(a, dtype=float).reshape(-1).tolist()
+
+
+def _columns(*ends: Any) -> list[tuple[float, ...]]:
+    """The six end values per coordinate: ``(x0, v0, a0, x1, v1, a1)`` each."""
+    return list(zip(*(_floats(a) for a in ends), strict=True))
+
+
+def _rest(x: list[float]) -> tuple[list[float], list[float], list[float]]:
+    return x, [0.0] * len(x), [0.0] * len(x)
+
+
+def _point(name: str, point: Any) -> np.ndarray:
+    """``vector(name, point, 3)`` (read-only), without its cost for a finite float array of shape (3,)."""
+    if isinstance(point, np.ndarray) and point.shape == (3,) and point.dtype == np.float64:
+        if all(math.isfinite(x) for x in point.tolist()):
+            return readonly(point.copy())
+    return readonly(vector(name, point, 3))
 
 
 @dataclass(frozen=True)
@@ -131,16 +171,17 @@ class SwingTrajectory:
             TaskDefinitionError: A point not of shape ``(3,)`` or not finite, ``duration`` <= 0,
                 ``apex_height`` < 0.
         """
-        p0 = vector("liftoff", liftoff, 3)
-        p1 = vector("touchdown", touchdown, 3)
+        p0 = _point("liftoff", liftoff)
+        p1 = _point("touchdown", touchdown)
         t0 = scalar("t_liftoff", t_liftoff)
         T = scalar("duration", duration, minimum=0.0, strict_minimum=True)
         h = scalar("apex_height", apex_height, minimum=0.0)
-        horizontal = Quintic.from_boundary(t0, T, _at_rest(p0[:2]), _at_rest(p1[:2]))
-        apex = max(p0[2], p1[2]) + h
-        rise = Quintic.from_boundary(t0, T / 2, _at_rest(p0[2]), _at_rest(apex))
-        fall = Quintic.from_boundary(t0 + T / 2, T / 2, _at_rest(apex), _at_rest(p1[2]))
-        return cls(readonly(p0), readonly(p1), t0, t0 + T, h, horizontal, (rise, fall))
+        start, end = p0.tolist(), p1.tolist()
+        horizontal = Quintic.from_boundary(t0, T, _rest(start[:2]), _rest(end[:2]))
+        apex = max(start[2], end[2]) + h
+        rise = Quintic.from_boundary(t0, T / 2, _rest(start[2:]), _rest([apex]))
+        fall = Quintic.from_boundary(t0 + T / 2, T / 2, _rest([apex]), _rest(end[2:]))
+        return cls(p0, p1, t0, t0 + T, h, horizontal, (rise, fall))
 
     @property
     def duration(self) -> float:
@@ -157,10 +198,14 @@ class SwingTrajectory:
 
         Before lift-off the foot is at rest at ``liftoff``, after touchdown at rest at ``touchdown``.
         """
-        xy, vxy, axy = self.horizontal(t)
+        return tuple(np.array(values) for values in self.values(t))  # type: ignore[return-value]
+
+    def values(self, t: float) -> tuple[list[float], list[float], list[float]]:
+        """:meth:`__call__` as lists of three floats."""
+        xy, vxy, axy = self.horizontal.values(t)
         piece = next((q for q in self.vertical if t < q.t1), self.vertical[-1])
-        z, vz, az = piece(t)
-        return np.append(xy, z), np.append(vxy, vz), np.append(axy, az)
+        z, vz, az = piece.values(t)
+        return xy + z, vxy + vz, axy + az
 
     def retarget(self, t: float, touchdown: np.ndarray, t_touchdown: float | None = None) -> SwingTrajectory:
         """The same swing from time ``t`` on, ending at ``touchdown`` (at ``t_touchdown``, default unchanged).
@@ -178,7 +223,7 @@ class SwingTrajectory:
         Raises:
             TaskDefinitionError: ``touchdown`` not of shape ``(3,)``, or the touchdown time not after ``t``.
         """
-        p1 = vector("touchdown", touchdown, 3)
+        p1 = _point("touchdown", touchdown)
         t = scalar("t", t)
         t1 = self.t_touchdown if t_touchdown is None else scalar("t_touchdown", t_touchdown)
         if t1 <= max(t, self.t_liftoff):
@@ -186,14 +231,15 @@ class SwingTrajectory:
             raise TaskDefinitionError(msg)
         if t <= self.t_liftoff:
             return self.plan(self.liftoff, p1, self.t_liftoff, t1 - self.t_liftoff, self.apex_height)
-        p, v, a = self(t)
-        horizontal = Quintic.from_boundary(t, t1 - t, (p[:2], v[:2], a[:2]), _at_rest(p1[:2]))
-        apex = max(self.liftoff[2], p1[2]) + self.apex_height
+        p, v, a = self.values(t)
+        end = p1.tolist()
+        horizontal = Quintic.from_boundary(t, t1 - t, (p[:2], v[:2], a[:2]), _rest(end[:2]))
+        apex = float(max(self.liftoff[2], p1[2]) + self.apex_height)
         middle = 0.5 * (self.t_liftoff + t1)
         now = (p[2:], v[2:], a[2:])
         if t < middle:
-            rise = Quintic.from_boundary(t, middle - t, now, _at_rest(apex))
-            vertical = (rise, Quintic.from_boundary(middle, t1 - middle, _at_rest(apex), _at_rest(p1[2])))
+            rise = Quintic.from_boundary(t, middle - t, now, _rest([apex]))
+            vertical = (rise, Quintic.from_boundary(middle, t1 - middle, _rest([apex]), _rest(end[2:])))
         else:
-            vertical = (Quintic.from_boundary(t, t1 - t, now, _at_rest(p1[2])),)
-        return SwingTrajectory(self.liftoff, readonly(p1), self.t_liftoff, t1, self.apex_height, horizontal, vertical)
+            vertical = (Quintic.from_boundary(t, t1 - t, now, _rest(end[2:])),)
+        return SwingTrajectory(self.liftoff, p1, self.t_liftoff, t1, self.apex_height, horizontal, vertical)
