@@ -147,3 +147,24 @@ def test_the_latest_events_are_the_last_update_s_without_advancing():
         assert np.array_equal(latest.early_touchdowns, last.early_touchdowns)
         assert np.array_equal(latest.late_touchdowns, last.late_touchdowns)
         assert latest.touchdown_times == last.touchdown_times
+
+
+def test_a_gait_switch_is_read_again_with_reschedule():
+    """Trot, then a stand asked for at 0.3 s (from the cycle boundary at 0.5 s): a foot in stance whose
+    lift-off at 0.5 s was read before the switch does not lift once the detector has read the schedule again."""
+    n = 4
+
+    def final_state(reschedule):
+        schedule = GaitSchedule(Gait.trot(period=0.5), start=0.0)
+        detector = ContactEventDetector(schedule, 0.26, ramp_time=RAMP, force_threshold=30.0)
+        ground = np.full(n, 120.0), np.zeros(n), np.zeros(n)
+        for t in 0.26 + DT * np.arange(10):  # FL lands at its scheduled 0.25 + (FR, RL in stance)
+            detector.update(t, *ground)
+        assert schedule.request(Gait.stand(), 0.3) == pytest.approx(0.5)
+        if reschedule:
+            detector.reschedule(0.3)
+        events = [detector.update(t, *ground) for t in 0.3 + DT * np.arange(150)]  # to 0.6 s
+        return [e.state[FL] for e in events]
+
+    assert ContactState.LIFTING in final_state(False)  # the stale lift-off at 0.5 s
+    assert set(final_state(True)) == {ContactState.STANCE}

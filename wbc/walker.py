@@ -184,6 +184,8 @@ class Walker:
         standing = all(s is ContactState.STANCE for s in self._previous) and self.schedule.gait(t).duty >= 1.0
         start = self.schedule.request(gait, t + 2.0 * self.ramp_time if standing else t)
         self._touchdowns = None  # the schedule's events change
+        if not standing:  # the feet's next events, read at their last touchdown or lift-off, may have moved
+            self.detector.reschedule(t)
         if standing:  # the feet hold lift-offs of the stand (none): start the detector again on the new schedule
             self.detector = ContactEventDetector(self.schedule, t, ramp_time=self.ramp_time, force_threshold=15.0,
                                                  height_tolerance=0.004, speed_tolerance=0.1,

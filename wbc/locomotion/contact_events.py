@@ -203,6 +203,21 @@ class ContactEventDetector:
             self._state[i] = state
         return self._events()
 
+    def reschedule(self, t: float) -> None:
+        """Read the schedule's events again from ``t`` [s] on, after it changed (a gait switch asked for).
+
+        A foot in ``STANCE`` takes the schedule's next lift-off after ``t``, a swinging one its next
+        touchdown; a foot ``LIFTING`` finishes its ramp. Without this, each foot keeps the event it read
+        at its last touchdown or lift-off, which a switch may have removed or moved.
+        """
+        t = scalar("t", t)
+        liftoffs, touchdowns = self._schedule.next_liftoff(t), self._schedule.next_touchdown(t)
+        for i, state in enumerate(self._state):
+            if state is ContactState.STANCE:
+                self._lift_at[i] = liftoffs[i]
+            elif state in (ContactState.SWING, ContactState.DESCENDING):
+                self._land_at[i] = touchdowns[i]
+
     @property
     def latest(self) -> ContactEvents:
         """The events of the last :meth:`update` (its counts and measured times so far), without advancing."""
