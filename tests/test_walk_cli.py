@@ -38,8 +38,8 @@ def test_a_bad_command_file_is_refused(tmp_path, capsys):
     path.write_text("time,vx,vy,yaw_rate,gait\n0,0.3,0,0,trot\n1,0.3,0,0,gallop\n")
     assert main(["walk", "--command", str(path)]) == 2
     assert "gallop" in capsys.readouterr().err
-    path.write_text("time,vx,vy,yaw_rate,gait\n1,0.2,0,0,trot\n0,0.9,0,0,trot\n")
-    assert read_commands(str(path))[0][:2] == (0.0, 0.9)  # in time order
+    path.write_text("time,vx,vy,yaw_rate,gait\n1,0.2,0,0,trot\n0,1.5,0,0,trot\n")
+    assert read_commands(str(path))[0][:2] == (0.0, 1.5)  # in time order
     assert main(["walk", "--command", str(path)]) == 2
     assert "envelope" in capsys.readouterr().err
 
@@ -71,3 +71,15 @@ def test_the_go2_trots_at_half_a_metre_per_second(tmp_path):
     # force from above, so a foot can unload faster than its bound falls).
     jump = np.abs(np.diff(np.nan_to_num(qp, nan=0.0), axis=0))
     assert jump.max() <= 20.0, jump.max()
+
+
+@pytest.mark.slow
+def test_the_go2_paces_on_its_short_cycle():
+    """The pace (0.24 s cycle, duty 0.6) at 0.25 m/s: it walks on one side's feet at a time (measured 10 s)."""
+    figures, log = run(Scenario(gait="pace", speed=(0.25, 0.0), duration=3.0))
+    assert figures["fell"] is False and figures["qp_failures"] == 0
+    assert abs(figures["mean_speed_mps"][0] - 0.25) <= 0.025, figures
+    states = np.array(log.states)
+    swinging = states != "stance"
+    lateral = (swinging[:, 0] & swinging[:, 2]) | (swinging[:, 1] & swinging[:, 3])  # FL+RL or FR+RR off
+    assert lateral.mean() > 0.3  # non-vacuous: it did stand on one side's two feet

@@ -35,15 +35,19 @@ GAITS = {
     "stand": lambda: Gait.stand(period=0.1),  # (its cycle only sets where a switch to a gait may begin)
     "trot": lambda: Gait.trot(0.4, 0.55),
     "walk": lambda: Gait.walk(0.8, 0.75),
-    "pace": lambda: Gait.pace(0.4, 0.55),
+    # The pace on a short cycle with four feet down 10 % of it twice a cycle: on one side's two feet the body
+    # tips about their line (nothing on a line makes a moment about it); at 0.4 s and duty 0.55 it fell at its
+    # first swing, at 0.24 s and 0.6 it walks (docs/walking.md).
+    "pace": lambda: Gait.pace(0.24, 0.6),
     "bound": lambda: Gait.bound(0.4, 0.55),
 }
 #: When the gait starts [s] (the robot stands before, its weight settling on MuJoCo's floor).
 GAIT_START_S = 0.5
 #: Speeds from this long after the gait starts count as steady [s] (the first strides accelerate).
 SETTLE_S = 1.5
-#: The envelope ``wbc walk`` accepts: |vx|, |vy| [m/s] and |yaw rate| [rad/s].
-MAX_VX, MAX_VY, MAX_YAW_RATE = 0.6, 0.4, 1.5
+#: The envelope ``wbc walk`` accepts: |vx|, |vy| [m/s] and |yaw rate| [rad/s]. |vx|: the top trotting speed held
+#: 10 s with no QP failure, torques in their limits and slip under 1 cm (``benchmarks/walk_speed_sweep.py``).
+MAX_VX, MAX_VY, MAX_YAW_RATE = 1.1, 0.4, 1.5
 
 
 @dataclass(frozen=True)
@@ -263,7 +267,8 @@ def run(scenario: Scenario, log: str | None = None, figure: str | None = None,
     if frames is not None and video is not None:
         from wbc.apps.balance import render_balance_video
 
-        render_balance_video(robot, frames, push, video, f"{robot.name} {scenario.gait}, contact QP")
+        what = "command profile" if scenario.commands else scenario.gait
+        render_balance_video(robot, frames, push, video, f"{robot.name} {what}, contact QP")
     return summary, figures
 
 

@@ -24,9 +24,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--robot", default="go2", choices=["go2", "g1"],
                    help="the robot (default: go2); the g1 walks on a DCM plan over footsteps (--gait walk)")
     p.add_argument("--gait", default=None,
-                   help=f"one of {', '.join(GAIT_NAMES)} (default: trot; the g1's: walk). Measured: the trot and the walk hold; the "
-                   "pace and the bound fall at their first swing (two feet on one side or one end cannot hold the "
-                   "trunk without a sway or pitch plan, which this layer does not make)")
+                   help=f"one of {', '.join(GAIT_NAMES)} (default: trot; the g1's: walk). Measured: the trot, the walk and the pace "
+                   "(0.24 s cycle) hold; the bound falls at its first swing (on the rear feet alone the QP keeps "
+                   "the trunk level by giving up its height: it needs a pitch plan, which this layer does not make)")
     p.add_argument("--speed", type=finite, nargs=2, default=[0.0, 0.0], metavar=("VX", "VY"),
                    help="forward and leftward speed in the heading frame [m/s] (default: 0 0)")
     p.add_argument("--yaw-rate", type=finite, default=0.0, metavar="W", help="yaw rate [rad/s] (default: 0)")
