@@ -68,11 +68,16 @@ def test_a_sole_is_ramped_off_swung_flat_to_its_step_and_added_back_at_the_measu
     assert trajectory.touchdown[:2] == pytest.approx([step.x, step.y])
     assert trajectory.t_touchdown == pytest.approx(step.t_touchdown)
     assert walker.swing_tasks[0].active and walker.sole_tasks[0].active
-    R = walker.sole_tasks[0].target
-    assert math.atan2(R[1, 0], R[0, 0]) == pytest.approx(step.yaw) and R[2, 2] == pytest.approx(1.0)
+    R = walker.sole_tasks[0].target  # flat, at the yaw plan's (the swing's start: the sole's own)
+    assert math.atan2(R[1, 0], R[0, 0]) == pytest.approx(walker.yaw_plan.sole(Side.LEFT, t)[0]) and R[2, 2] == pytest.approx(1.0)
     assert not walker.swing_tasks[1].active  # the stance foot has no swing rows
     # an early touchdown, measured (force on the sole) after the minimum swing share: contact back, ramping up
-    walker.step(q, v, step.t_touchdown - 0.11, air, height, np.zeros(2))
+    out = walker.step(q, v, step.t_touchdown - 0.11, air, height, np.zeros(2))
+    R = walker.sole_tasks[0].target  # turning to the step's yaw over the swing
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    assert 0.0 < yaw < step.yaw and yaw == pytest.approx(walker.yaw_plan.sole(Side.LEFT, step.t_touchdown - 0.11)[0])
+    R = walker.orientation_task.target  # the pelvis midway between the soles' planned yaws
+    assert math.atan2(R[1, 0], R[0, 0]) == pytest.approx(0.5 * yaw) and out.yaw_target == pytest.approx(0.5 * yaw)
     out = walker.step(q, v, step.t_touchdown - 0.1, np.array([120.0, 160.0]), np.zeros(2), np.zeros(2))
     assert out.events.state[0] is ContactState.STANCE and walker.contacts[0].active
     assert 0.0 < walker.contacts[0].force_scale < 1.0

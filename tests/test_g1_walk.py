@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 
@@ -20,7 +21,8 @@ KEYS = {
 
 @pytest.mark.parametrize(("argv", "needle"), [
     (["--gait", "trot"], "--gait"),
-    (["--yaw-rate", "0.3"], "--yaw-rate"),
+    (["--yaw-rate", "0.9"], "--yaw-rate"),
+    (["--command", "profile.csv"], "profile.csv"),
     (["--footsteps", "/nonexistent/steps.csv"], "steps.csv"),
 ])
 def test_bad_g1_input_is_refused_in_one_line(capsys, argv, needle):
@@ -47,3 +49,14 @@ def test_the_g1_walks_at_three_tenths_of_a_metre_per_second(tmp_path):
     assert figures["qp_failures"] == 0
     assert (tmp_path / "walk.png").stat().st_size > 10_000
     json.dumps(figures)
+
+
+@pytest.mark.slow
+def test_the_g1_walks_the_shipped_footstep_file_through_a_quarter_turn():
+    figures, _, biped = run(BipedScenario(footsteps="examples/g1_turn_90.csv", duration=8.0))
+    assert figures["fell"] is False
+    assert figures["steps_taken"] == 10
+    assert abs(figures["final_yaw_rad"] - math.pi / 2) < 0.1, figures["final_yaw_rad"]
+    assert figures["max_cop_outside_m"] <= 0.005
+    assert figures["max_stance_slip_m"] < 0.01
+    assert figures["qp_failures"] == 0

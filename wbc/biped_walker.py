@@ -12,10 +12,11 @@ on one stack:
 * level 0: the centre of mass (horizontally the LIP's acceleration
   :math:`\ddot c = \omega^2 (c - p_{cmd})` from the DCM feedback's CoP
   :math:`p_{cmd}`, clipped to the soles in contact; vertically its height
-  held at 3000 N/m), the pelvis upright with the soles' yaw, and per foot a
+  held at 3000 N/m), the pelvis upright at the soles' mean planned yaw
+  (:class:`~wbc.locomotion.yaw_plan.YawPlan`), and per foot a
   :class:`wbc.SwingFootTask` on the sole's centre and a
   :class:`~wbc.tasks.sole_orientation_task.SoleOrientationTask` holding the
-  swinging sole flat at its step's yaw (both idle in stance);
+  swinging sole flat, turning to its step's yaw over the swing (both idle in stance);
 * level 1: the stance posture (arms included) and the least wrenches;
 * the two feet's 6-D sole contacts.
 
@@ -33,7 +34,7 @@ back, anchored where the sole lies, its bound ramped up from zero.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -45,6 +46,9 @@ from wbc.contacts import foot_contacts
 from wbc.locomotion import (ContactEventDetector, ContactState, DcmFeedback, DcmPlan, Footstep, Gait, GaitSchedule,
                             Side, StepLimits, SupportPolygon, SwingTrajectory, dcm_steps, plan_footsteps)
 from wbc.locomotion.gait import BIPED_FEET
+from wbc.locomotion.step_recovery import StepRecoveryPolicy
+from wbc.locomotion.step_schedule import StepSchedule
+from wbc.locomotion.yaw_plan import YawPlan
 from wbc.qp_controller import QPController
 from wbc.robots.legged import stance
 from wbc.stack import Stack
@@ -63,6 +67,8 @@ DESCENT_MPS = 0.1
 REST_S = 3.0
 #: The commanded CoP is clipped to the soles in contact shrunk by this much [m].
 COP_MARGIN_M = 0.01
+#: A recovery swing is re-aimed at the capture point until this long before its touchdown [s].
+RETARGET_STOP_S = 0.05
 
 
 @dataclass(frozen=True)
@@ -94,12 +100,14 @@ class BipedWalker:
         dcm_gain: The DCM error's decay rate [1/s].
         ramp_time: The sole's force bound's ramp [s].
         limits: The footsteps' reach limits; default the G1's stance separation.
+        recovery: Step to recover when the measured capture point leaves the soles (:meth:`recover`); ``None``: never.
     """
 
     def __init__(self, robot: Robot, command: Any = (0.0, 0.0, 0.0), n_steps: int = 20,
                  footsteps: Any = None, step_duration: float = 0.6, double_support: float = 0.2,
                  start: float = 1.0, apex: float = 0.05, dcm_gain: float = 3.0, ramp_time: float = 0.04,
-                 swing_stiffness: float = 1000.0, limits: StepLimits | None = None, solver: str = SOLVER) -> None:
+                 swing_stiffness: float = 1000.0, limits: StepLimits | None = None, solver: str = SOLVER,
+                 recovery: StepRecoveryPolicy | None = None) -> None:
         self.robot, self.apex, self.ramp_time, self.start = robot, apex, ramp_time, start
         self.T, self.t_ds, self.dcm_gain = step_duration, double_support, dcm_gain
         self.feet = robot.feet
@@ -119,13 +127,16 @@ class BipedWalker:
         w = float(self.start_soles[0][1] - self.start_soles[1][1])
         self.limits = limits or StepLimits(foot_separation=w, max_step_length=0.3, max_lateral_step=0.06,
                                            max_yaw_step=0.3, min_gap=w - 0.06)
+        self.start_yaws = tuple(math.atan2(s.rotation[1, 0], s.rotation[0, 0]) for s in soles)
         self.steps = self._steps(footsteps, n_steps)
+        self.yaw_plan = YawPlan(self.steps, self.start_yaws)
         period = 2.0 * step_duration
-        first = 0.0 if self.steps[0].side is Side.LEFT else 0.5
-        gait = Gait("biped_walk", period, (step_duration + double_support) / period, (first, 0.5 - first), BIPED_FEET)
         self.schedule = GaitSchedule(Gait.stand(BIPED_FEET, period=start), 0.0)
-        self.schedule.request(gait, start)
-        self.schedule.request(Gait.stand(BIPED_FEET), self.steps[-1].t_touchdown)
+        if self.steps:  # else it stands (until a recovery step)
+            first = 0.0 if self.steps[0].side is Side.LEFT else 0.5
+            gait = Gait("biped_walk", period, (step_duration + double_support) / period, (first, 0.5 - first), BIPED_FEET)
+            self.schedule.request(gait, start)
+            self.schedule.request(Gait.stand(BIPED_FEET), self.steps[-1].t_touchdown)
         self.detector = ContactEventDetector(self.schedule, 0.0, ramp_time=ramp_time, force_threshold=40.0,
                                              height_tolerance=0.002, speed_tolerance=0.05)
         self.com_task = CoMTask(robot, stiffness=(0.0, 0.0, 3000.0), damping=(0.0, 0.0, 2.0 * math.sqrt(3000.0 * robot.mass)))
@@ -148,6 +159,14 @@ class BipedWalker:
         self.landing: list[Footstep | None] = [None, None]  # the step a swinging foot lands
         self._previous: tuple[ContactState, ...] = ()
         self._data = data
+        self.recovery = recovery
+        self.recovery_steps: list[Footstep] = []  # the recovery steps taken so far
+        self._touchdowns_before = 0  # touchdowns counted by detectors replaced by a recovery's
+        self._recovering_until = -math.inf  # the recovery's last touchdown [s]
+        self._step_schedule: StepSchedule | None = None
+        self._recovery_open = False  # a recovery's steps not all landed
+        self._walk_end = max((s.t_touchdown for s in self.steps), default=-math.inf)
+        self._cop = np.zeros(2)
 
     def _steps(self, footsteps: Any, n_steps: int) -> tuple[Footstep, ...]:
         T, t_ds, t0 = self.T, self.t_ds, self.start - self.t_ds
@@ -205,6 +224,7 @@ class BipedWalker:
         pin.updateFramePlacements(model, data)
         com = pin.centerOfMass(model, data, q, v)
         com_velocity = data.vcom[0].copy()
+        dcm = com[:2] + com_velocity[:2] / self.omega
         if self.plan is None:
             self.plan = self._plan(com)
         events = self.detector.update(t, normal_force, height, vertical_velocity)
@@ -230,10 +250,13 @@ class BipedWalker:
                     goal = np.array([step.x, step.y, self.ground[i]])
                     self.trajectories[i] = SwingTrajectory.plan(points[i], goal, t, max(step.t_touchdown - t, 0.05),
                                                                 self.apex)
-                    sole.target = pin.utils.rpyToMatrix(0.0, 0.0, step.yaw)
             trajectory = self.trajectories[i]
+            if self.landing[i] is not None:  # the sole turns to its step's yaw over the swing
+                sole.target = pin.utils.rpyToMatrix(0.0, 0.0, self.yaw_plan.sole(Side.LEFT if i == 0 else Side.RIGHT, t)[0])
             if trajectory is None:
                 continue
+            if state is ContactState.SWING:
+                trajectory = self._retarget(i, t, dcm, trajectory)
             if state is ContactState.DESCENDING or t > trajectory.t_touchdown:
                 p = trajectory.touchdown.copy()
                 p[2] -= DESCENT_MPS * max(t - trajectory.t_touchdown, 0.0)
@@ -243,16 +266,95 @@ class BipedWalker:
             desired = task.desired(t)
             if desired is not None:
                 targets[i] = desired[0]
+        if self._recovery_open and all(s is ContactState.STANCE for s in events.state) and any(
+                b in (ContactState.SWING, ContactState.DESCENDING) for b in self._previous):
+            self._landed(t, com, dcm)
         self._previous = events.state
         ref = self.plan(t)
-        dcm = com[:2] + com_velocity[:2] / self.omega
-        cop_cmd = self.feedback(dcm, ref.dcm, ref.dcm_velocity, self.support(events.active))
+        holding = np.array(events.active, dtype=bool)
+        if t < self._recovering_until and self._step_schedule is not None:  # the CoP off a sole about to lift
+            lifts = self._step_schedule.next_liftoff(t) - t <= self.recovery.shift_time  # type: ignore[union-attr]
+            if (holding & ~lifts).any():
+                holding &= ~lifts
+        cop_cmd = self.feedback(dcm, ref.dcm, ref.dcm_velocity, self.support(holding))
+        self._cop = cop_cmd
         acceleration = np.append(self.omega**2 * (com[:2] - cop_cmd), 0.0)
         com_target = np.array([*ref.com, self.com_height])
         self.com_task.set_target(com_target, np.append(ref.com_velocity, 0.0), acceleration)
-        yaws = [self._sole_yaw(i) for i in range(2) if events.active[i]] or [self._sole_yaw(0), self._sole_yaw(1)]
-        yaw = math.atan2(sum(math.sin(y) for y in yaws), sum(math.cos(y) for y in yaws))
+        yaw = self.yaw_plan.heading(t)[0]
         self.orientation_task.target = pin.utils.rpyToMatrix(0.0, 0.0, yaw)
         result = self.controller.step(q, v, t)
+        if self.recovery is not None and not self._recovery_open and all(
+                s is ContactState.STANCE for s in events.state) and t >= self._walk_end:
+            self.recover(t, dcm, com, cop_cmd)
         return BipedStep(result, events, com_target, np.append(ref.com_velocity, 0.0), yaw, targets, points,
                          dcm, ref.dcm, ref.cop, cop_cmd)
+
+    def _retarget(self, i: int, t: float, capture: np.ndarray, trajectory: SwingTrajectory) -> SwingTrajectory:
+        """A recovery step's swing re-aimed at the capture point predicted at its touchdown (until shortly before)."""
+        policy, step = self.recovery, self.landing[i]
+        if (policy is None or step is None or not self.recovery_steps or step is not self.recovery_steps[-1]
+                or t > trajectory.t_touchdown - RETARGET_STOP_S):
+            return trajectory
+        pose, _, _ = policy.landing(capture, step.side, self.sole_pose(1 - i), trajectory.t_touchdown - t)
+        if np.hypot(*(pose[:2] - step.pose[:2])) < 1e-4:
+            return trajectory
+        trajectory = trajectory.retarget(t, np.array([pose[0], pose[1], self.ground[i]]))
+        moved = replace(step, x=float(pose[0]), y=float(pose[1]), yaw=float(pose[2]))
+        self.steps = tuple(moved if s is step else s for s in self.steps)
+        self.recovery_steps[-1] = self.landing[i] = moved
+        self.trajectories[i] = trajectory
+        return trajectory
+
+    def _landed(self, t: float, com: np.ndarray, capture: np.ndarray) -> None:
+        """A recovery step landed: the DCM plan comes to rest where the capture point is, inside the soles."""
+        if any(s.t_touchdown > t + 1e-9 and s not in self.recovery_steps[-1:] for s in self.steps):
+            return  # a closing step is still to come
+        self._recovery_open = False
+        support = self.support([True, True])
+        middle = capture if support is None else support.closest_point(capture)
+        policy = self.recovery
+        ramp = policy.shift_time if policy is not None else self.t_ds
+        self.plan = DcmPlan.plan(np.array([middle]), [REST_S], com_height=self.com_height, double_support=ramp,
+                                 initial_cop=self._cop, initial_com=com[:2], t0=t)
+
+    @property
+    def steps_taken(self) -> int:
+        """Touchdowns so far (the walk's and the recovery's)."""
+        return self._touchdowns_before + sum(len(ts) for ts in self.detector.latest.touchdown_times)
+
+    def sole_pose(self, i: int) -> np.ndarray:
+        """Sole ``i``'s measured pose (x, y, yaw) [m, m, rad] at the last step's kinematics."""
+        return np.array([*self._point(i)[:2], self._sole_yaw(i)])
+
+    def recover(self, t: float, capture: np.ndarray, com: np.ndarray, cop: np.ndarray) -> bool:
+        """Step at once if the capture point ``capture`` (2,) left the soles: replan steps, contacts and DCM.
+
+        The recovery's steps (its policy's step, then, if it says so, the other foot closing beside it) replace the
+        walker's; the detector, yaw plan and DCM plan are made anew from ``t`` [s], the CoM ``com``
+        and the CoP ``cop`` [m] now; both soles must be on the ground. Returns whether it steps.
+        """
+        policy = self.recovery
+        if policy is None:
+            return False
+        decision = policy.decide(t, capture, self.sole_pose(0), self.sole_pose(1))
+        if decision is None:
+            return False
+        first = decision.step
+        steps = (first, policy.closing(decision, first.t_touchdown + policy.shift_time)) if policy.close else (first,)
+        self._touchdowns_before = self.steps_taken
+        self.recovery_steps.append(first)
+        self.steps = steps
+        self._step_schedule = StepSchedule(steps)
+        self.detector = ContactEventDetector(self._step_schedule, t, ramp_time=self.ramp_time, force_threshold=40.0,
+                                             height_tolerance=0.002, speed_tolerance=0.05)
+        self.yaw_plan = YawPlan(steps, (self._sole_yaw(0), self._sole_yaw(1)))
+        _, cops = dcm_steps(steps, self.sole_pose(0), self.sole_pose(1))
+        durations = [first.t_touchdown - t, *np.diff([s.t_touchdown for s in steps]), REST_S]
+        self.plan = DcmPlan.plan(cops, durations, com_height=self.com_height,
+                                 double_support=policy.shift_time - self.ramp_time, initial_cop=cop,
+                                 initial_com=com[:2], t0=t)
+        self.trajectories, self.landing = [None, None], [None, None]
+        self._recovering_until = steps[-1].t_touchdown
+        self._recovery_open = True
+        return True

@@ -28,6 +28,8 @@ if TYPE_CHECKING:
 
 #: Step timing of the G1's walk: touchdown to touchdown and double support [s]; the first lift-off [s].
 STEP_S, DOUBLE_SUPPORT_S, START_S = 0.6, 0.2, 1.0
+#: The largest yaw rate ``wbc walk --robot g1`` accepts [rad/s]: a step's yaw limit (0.3 rad) per step.
+MAX_YAW_RATE_G1 = 0.5
 
 
 @dataclass(frozen=True)
@@ -57,6 +59,7 @@ class BipedLog(Hook):
     cop: list[np.ndarray] = field(default_factory=list)  # per sole, world (x, y), NaN unloaded
     outside: list[np.ndarray] = field(default_factory=list)  # per sole, distance of its CoP outside it [m]
     fz: list[np.ndarray] = field(default_factory=list)
+    yaw: list[float] = field(default_factory=list)  # the pelvis's, unwrapped [rad]
 
     def after(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
               compute_us: float) -> None:
@@ -92,6 +95,9 @@ class BipedLog(Hook):
         self.cop.append(cop)
         self.outside.append(outside)
         self.fz.append(wrench[:, 2].copy())
+        R = runner.robot.base_rotation(q)
+        yaw = math.atan2(R[1, 0], R[0, 0])
+        self.yaw.append(yaw if not self.yaw else self.yaw[-1] + (yaw - self.yaw[-1] + math.pi) % (2 * math.pi) - math.pi)
 
 
 def make_walker(robot: Robot, scenario: BipedScenario) -> BipedWalker:
@@ -139,7 +145,7 @@ def run(scenario: BipedScenario, log: str | None = None, figure: str | None = No
             "t", "base", "velocity", "commanded", "tilt", "com", "com_target", "points", "swing_targets", "states",
             "scales", "qp_forces", "mj_forces", "tau", "step_us")}
         arrays.update({f"biped_{name}": np.array(getattr(biped, name)) for name in (
-            "dcm", "dcm_ref", "cop_ref", "cop_cmd", "cop", "outside", "fz")})
+            "dcm", "dcm_ref", "cop_ref", "cop_cmd", "cop", "outside", "fz", "yaw")})
         np.savez_compressed(log, **arrays)
     if figure is not None:
         write_biped_figure(walker, figures, biped, summary, figure)
@@ -151,7 +157,8 @@ def run(scenario: BipedScenario, log: str | None = None, figure: str | None = No
 
 
 def summarise_biped(robot: Robot, walker: BipedWalker, log: WalkLog, biped: BipedLog) -> dict[str, Any]:
-    """The Go2's keys (:func:`wbc.apps.walk.summarise`) and ``steps_taken``, ``max_cop_outside_m``, ``dcm_err_rms_m``."""
+    """The Go2's keys (:func:`wbc.apps.walk.summarise`) and ``steps_taken``, ``max_cop_outside_m``, ``dcm_err_rms_m``,
+    ``mean_yaw_rate`` (the pelvis's, over the walking steps after the first two) [rad/s], ``final_yaw_rad``."""
     summary = summarise(robot, walker, log)  # type: ignore[arg-type]
     summary["gait"] = "walk"
     states = np.array(log.states)
@@ -163,6 +170,10 @@ def summarise_biped(robot: Robot, walker: BipedWalker, log: WalkLog, biped: Bipe
     worst = np.where(single, outside, np.nan)
     summary["steps_taken"] = int(sum(len(ts) for ts in walker.detector.latest.touchdown_times))
     summary["max_cop_outside_m"] = float(np.nanmax(worst)) if np.isfinite(worst).any() else 0.0
+    t, vel = np.array(log.t), np.array(log.velocity)
+    walking = np.array([walker.schedule.gait(float(x)).duty < 1.0 for x in t]) & (t >= START_S + 2 * STEP_S)
+    summary["final_yaw_rad"] = float(biped.yaw[-1]) if biped.yaw else 0.0
+    summary["mean_yaw_rate"] = float(np.mean(vel[walking, 2])) if walking.any() else 0.0
     err = np.array(biped.dcm) - np.array(biped.dcm_ref)
     summary["dcm_err_rms_m"] = float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
     summary["dcm_err_max_m"] = float(np.max(np.linalg.norm(err, axis=1)))

@@ -111,14 +111,17 @@ def cmd_walk(args: argparse.Namespace) -> int:
 
 def _walk_biped(args: argparse.Namespace, direction: Any) -> int:
     """``wbc walk --robot g1``: the biped walker (:mod:`wbc.apps.biped_walk`)."""
-    from wbc.apps.biped_walk import BipedScenario, run
+    from wbc.apps.biped_walk import MAX_YAW_RATE_G1, BipedScenario, run
 
     if args.gait != "walk":
         return _fail(f"--gait for the g1 must be walk (a biped walk; --speed 0 0 steps in place), got {args.gait!r}")
-    if args.command is not None or args.yaw_rate != 0.0:
-        return _fail("--command and --yaw-rate are the Go2's: the g1 walks on --speed or --footsteps")
+    if args.command is not None:
+        return _fail("--command is the Go2's: the g1 walks on --speed, --yaw-rate or --footsteps")
+    if abs(args.yaw_rate) > MAX_YAW_RATE_G1:
+        return _fail(f"--yaw-rate for the g1 must be within +-{MAX_YAW_RATE_G1:g} rad/s (its steps' yaw limit), "
+                     f"got {args.yaw_rate:g}")
     speed = (args.speed[0], args.speed[1])
-    scenario = BipedScenario(speed=speed, duration=args.duration, footsteps=args.footsteps,
+    scenario = BipedScenario(speed=speed, yaw_rate=args.yaw_rate, duration=args.duration, footsteps=args.footsteps,
                              push_force=args.push_force, push_start=args.push_start,
                              push_duration=args.push_duration, push_direction=tuple(float(x) for x in direction))
     try:
