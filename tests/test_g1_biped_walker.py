@@ -104,3 +104,34 @@ def test_dcm_feedback_sets_the_lip_acceleration_with_the_cop_in_the_soles(robot)
     c = com if com is not None else out.com_target
     assert a[:2] == pytest.approx(walker.omega**2 * (c[:2] - out.cop_cmd), abs=1e-6)
     assert a[0] < 0.0 and a[2] == 0.0  # braking
+
+
+def test_a_standing_walker_steps_when_its_capture_point_leaves_the_soles(robot):
+    from wbc.locomotion import StepLimits
+    from wbc.locomotion.step_recovery import StepRecoveryPolicy
+
+    q, v = stance(robot), np.zeros(robot.nv)
+    loaded, ground = np.full(2, 160.0), np.zeros(2)
+    still = BipedWalker(robot, footsteps=())
+    for k in range(3):
+        still.step(q, v, 0.01 * k, loaded, ground, np.zeros(2))
+    assert still.steps == () and still.steps_taken == 0 and still.schedule.stance(10.0).all()
+    walker = BipedWalker(robot, footsteps=())
+    c = walker.contacts[0]
+    limits = StepLimits(foot_separation=walker.limits.foot_separation, max_step_length=0.45, max_lateral_step=0.2,
+                        max_yaw_step=0.0, min_gap=walker.limits.min_gap)
+    walker.recovery = StepRecoveryPolicy(walker.omega, limits, c.half_length, c.half_width, shift_time=0.05,
+                                         swing_time=0.25)
+    out = walker.step(q, v, 0.0, loaded, ground, np.zeros(2))
+    assert walker.recovery_steps == []  # standing still: the capture point over the soles
+    v = v.copy()
+    v[0] = 0.8  # pushed forward: the capture point beyond the soles' toes
+    out = walker.step(q, v, 0.01, loaded, ground, np.zeros(2))
+    assert out.dcm[0] > walker.sole_pose(1)[0] + c.half_length
+    assert len(walker.recovery_steps) == 1 and walker.steps == tuple(walker.recovery_steps)
+    step = walker.steps[0]
+    assert step.t_liftoff == pytest.approx(0.06) and step.x > out.dcm[0]  # ahead of the capture point, at once
+    out = walker.step(q, v, 0.03, loaded, ground, np.zeros(2))  # its force ramps off; the CoP on the right sole only
+    assert out.events.state[0] is ContactState.LIFTING and out.events.state[1] is ContactState.STANCE
+    right = walker.support([False, True])
+    assert right.signed_distance(out.cop_cmd) <= 1e-9

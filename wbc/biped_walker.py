@@ -192,8 +192,9 @@ class BipedWalker:
                             initial_com=com[:2], t0=0.0)
 
     def _carried(self, forces: dict[str, np.ndarray], name: str) -> float:
-        """The normal force the contact ``name`` carried at the last step [N] (the weight before any step)."""
-        return float(forces[name][2]) if name in forces else self.weight
+        """The normal force the contact ``name`` carried at the last step [N] (the weight before any step or after a failed one)."""
+        value = float(forces[name][2]) if name in forces else self.weight
+        return value if math.isfinite(value) else self.weight  # a failed QP step has no forces
 
     def _point(self, i: int) -> np.ndarray:
         placement = self._data.oMf[self.contacts[i].frame_id]
@@ -279,7 +280,8 @@ class BipedWalker:
         cop_cmd = self.feedback(dcm, ref.dcm, ref.dcm_velocity, self.support(holding))
         self._cop = cop_cmd
         acceleration = np.append(self.omega**2 * (com[:2] - cop_cmd), 0.0)
-        com_target = np.array([*ref.com, self.com_height])
+        height = self.com_height - (self.recovery.crouch if self.recovery is not None and self.recovery_steps else 0.0)
+        com_target = np.array([*ref.com, height])
         self.com_task.set_target(com_target, np.append(ref.com_velocity, 0.0), acceleration)
         yaw = self.yaw_plan.heading(t)[0]
         self.orientation_task.target = pin.utils.rpyToMatrix(0.0, 0.0, yaw)

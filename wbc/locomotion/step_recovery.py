@@ -66,6 +66,9 @@ class StepRecoveryPolicy:
         swing_time: The swing [s], > 0.
         offset: Land this far beyond the predicted capture point [m], >= 0.
         close: Whether the other foot then steps beside the landed sole (back to the nominal stance).
+        landing_time: After touchdown, the time the landed sole takes to carry the CoP (its force ramp) [s], >= 0:
+            the prediction runs to its end.
+        crouch: From the first recovery step on, the CoM is held this much lower [m], >= 0 (a long step's reach).
     """
 
     omega: float
@@ -77,11 +80,13 @@ class StepRecoveryPolicy:
     swing_time: float = 0.35
     offset: float = 0.0
     close: bool = False
+    landing_time: float = 0.0
+    crouch: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("omega", "half_length", "half_width", "shift_time", "swing_time"):
             object.__setattr__(self, name, scalar(name, getattr(self, name), minimum=0.0, strict_minimum=True))
-        for name in ("margin", "offset"):
+        for name in ("margin", "offset", "landing_time", "crouch"):
             object.__setattr__(self, name, scalar(name, getattr(self, name), minimum=0.0))
 
     def sole(self, pose: np.ndarray) -> SupportPolygon:
@@ -117,7 +122,7 @@ class StepRecoveryPolicy:
 
     def landing(self, capture: np.ndarray, side: Side, stance: np.ndarray,
                 remaining: float) -> tuple[np.ndarray, np.ndarray, bool]:
-        """Where the ``side`` foot lands ``remaining`` [s] from now, the other foot at ``stance``.
+        """Where the ``side`` foot lands ``remaining`` [s] from now (then :attr:`landing_time`), the other foot at ``stance``.
 
         Returns the landing pose (parallel to the stance sole, clipped to :attr:`limits`), the capture
         point predicted at touchdown (2,) [m], and whether the limits clipped it. Called again during
@@ -125,7 +130,7 @@ class StepRecoveryPolicy:
         """
         xi = vector("capture", capture, 2)
         stance = vector("stance", stance, 3)
-        remaining = scalar("remaining", remaining, minimum=0.0)
+        remaining = scalar("remaining", remaining, minimum=0.0) + self.landing_time
         support = self.sole(stance)
         far = 10.0 * (1.0 + float(np.hypot(*(xi - stance[:2]))))  # the reach is the limits' (clipped below)
         choice = choose_recovery_step(xi, support, reach_center=stance[:2], reach=far, offset=self.offset,

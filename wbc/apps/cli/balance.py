@@ -39,6 +39,10 @@ def add_parser(sub: Any) -> None:
                    metavar="N", help="push forces of the sweep [N] (default: 50 100 150 200 300)")
     p.add_argument("--sweep-durations", type=positive, nargs="+", default=[0.1, 0.2], metavar="S",
                    help="push durations of the sweep [s] (default: 0.1 0.2)")
+    p.add_argument("--step-recovery", action="store_true",
+                   help="the G1 only: stand on the biped walker and take a step when the capture point leaves the "
+                   "soles (JSON key steps_taken); with --sweep, the largest push survived per direction with and "
+                   "without stepping")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
     p.add_argument("--log", metavar="FILE.csv",
                    help="write the QP's and MuJoCo's contact forces per foot on every step (CSV)")
@@ -92,6 +96,10 @@ def cmd_balance(args: argparse.Namespace) -> int:
         bodies = [robot.mj_model.body(i).name for i in range(1, robot.mj_model.nbody)]
         if args.push_body not in bodies:
             return _fail("--push-body", f"{args.push_body!r} is not a body of the {args.robot}; bodies: {', '.join(bodies)}")
+    if args.step_recovery:
+        from wbc.apps.cli.step_recovery import cmd_step_recovery
+
+        return cmd_step_recovery(args, direction)
     if args.sweep is not None:
         from wbc.apps.balance import lip_impulse_bound, sweep, write_sweep
         from wbc.apps.checks import check_output_folder
