@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
 from wbc.apps.biped_walk import BipedScenario, run
@@ -60,3 +61,18 @@ def test_the_g1_walks_the_shipped_footstep_file_through_a_quarter_turn():
     assert figures["max_cop_outside_m"] <= 0.005
     assert figures["max_stance_slip_m"] < 0.01
     assert figures["qp_failures"] == 0
+
+
+@pytest.mark.slow
+def test_a_push_in_mid_walk_is_stepped_out_of_and_the_walk_resumes():
+    figures, _, biped = run(BipedScenario(speed=(0.3, 0.0), duration=10.0, push_force=40.0, push_start=4.0,
+                                          push_duration=0.2, push_direction=(1.0, 0.0, 0.0)))
+    assert figures["fell"] is False
+    assert figures["adjusted_steps"] + figures["resumes"] >= 1  # it stepped differently from its plan
+    assert figures["steps_taken"] >= 12
+    assert figures["qp_failures"] == 0
+    t = np.array(biped.t)
+    com = np.array(biped.dcm)
+    late = t >= 8.0  # walking again at the command after the pause
+    speed = (com[late][-1, 0] - com[late][0, 0]) / (t[late][-1] - t[late][0])
+    assert abs(speed - 0.3) < 0.1, speed

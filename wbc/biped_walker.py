@@ -69,6 +69,8 @@ REST_S = 3.0
 COP_MARGIN_M = 0.01
 #: A recovery swing is re-aimed at the capture point until this long before its touchdown [s].
 RETARGET_STOP_S = 0.05
+#: A walking swing is re-aimed when the DCM's error exceeds this [m] (a push; the walks' own error stays under 5 mm).
+ADJUST_THRESHOLD_M = 0.02
 
 
 @dataclass(frozen=True)
@@ -101,13 +103,16 @@ class BipedWalker:
         ramp_time: The sole's force bound's ramp [s].
         limits: The footsteps' reach limits; default the G1's stance separation.
         recovery: Step to recover when the measured capture point leaves the soles (:meth:`recover`); ``None``: never.
+        adjust_limits: While walking, a swing whose DCM error exceeds :data:`ADJUST_THRESHOLD_M` is re-aimed by the
+            error grown to touchdown, ``exp(omega (t_td - t)) (dcm - dcm_ref)``, within these limits of the stance
+            sole; ``None``: never.
     """
 
     def __init__(self, robot: Robot, command: Any = (0.0, 0.0, 0.0), n_steps: int = 20,
                  footsteps: Any = None, step_duration: float = 0.6, double_support: float = 0.2,
                  start: float = 1.0, apex: float = 0.05, dcm_gain: float = 3.0, ramp_time: float = 0.04,
                  swing_stiffness: float = 1000.0, limits: StepLimits | None = None, solver: str = SOLVER,
-                 recovery: StepRecoveryPolicy | None = None) -> None:
+                 recovery: StepRecoveryPolicy | None = None, adjust_limits: StepLimits | None = None) -> None:
         self.robot, self.apex, self.ramp_time, self.start = robot, apex, ramp_time, start
         self.T, self.t_ds, self.dcm_gain = step_duration, double_support, dcm_gain
         self.feet = robot.feet
@@ -129,6 +134,7 @@ class BipedWalker:
                                            max_yaw_step=0.3, min_gap=w - 0.06)
         self.start_yaws = tuple(math.atan2(s.rotation[1, 0], s.rotation[0, 0]) for s in soles)
         self.steps = self._steps(footsteps, n_steps)
+        self.footsteps_given = footsteps is not None
         self.yaw_plan = YawPlan(self.steps, self.start_yaws)
         period = 2.0 * step_duration
         self.schedule = GaitSchedule(Gait.stand(BIPED_FEET, period=start), 0.0)
@@ -167,6 +173,10 @@ class BipedWalker:
         self._recovery_open = False  # a recovery's steps not all landed
         self._walk_end = max((s.t_touchdown for s in self.steps), default=-math.inf)
         self._cop = np.zeros(2)
+        self.adjust_limits = adjust_limits
+        self.adjusted_steps = 0  # walking steps re-aimed by the DCM error
+        self.resumes = 0  # pauses on both soles after a push, the walk then planned anew
+        self._nominal: list[Footstep | None] = [None, None]  # a re-aimed swing's planned step
 
     def _steps(self, footsteps: Any, n_steps: int) -> tuple[Footstep, ...]:
         T, t_ds, t0 = self.T, self.t_ds, self.start - self.t_ds
@@ -228,6 +238,7 @@ class BipedWalker:
         dcm = com[:2] + com_velocity[:2] / self.omega
         if self.plan is None:
             self.plan = self._plan(com)
+        ref = self.plan(t)
         events = self.detector.update(t, normal_force, height, vertical_velocity)
         forces = self.controller.forces
         points = np.array([self._point(i) for i in range(2)])
@@ -258,6 +269,8 @@ class BipedWalker:
                 continue
             if state is ContactState.SWING:
                 trajectory = self._retarget(i, t, dcm, trajectory)
+                if self.adjust_limits is not None and not self._recovery_open:
+                    trajectory = self._adjust(i, t, dcm - ref.dcm, trajectory)
             if state is ContactState.DESCENDING or t > trajectory.t_touchdown:
                 p = trajectory.touchdown.copy()
                 p[2] -= DESCENT_MPS * max(t - trajectory.t_touchdown, 0.0)
@@ -267,11 +280,15 @@ class BipedWalker:
             desired = task.desired(t)
             if desired is not None:
                 targets[i] = desired[0]
-        if self._recovery_open and all(s is ContactState.STANCE for s in events.state) and any(
-                b in (ContactState.SWING, ContactState.DESCENDING) for b in self._previous):
+        touched = all(s is ContactState.STANCE for s in events.state) and any(
+            b in (ContactState.SWING, ContactState.DESCENDING) for b in self._previous)
+        if touched and self._recovery_open:
             self._landed(t, com, dcm)
+        elif (touched and self.adjust_limits is not None and self.footsteps_given is False and t < self._walk_end
+              and float(np.hypot(*(dcm - ref.dcm))) > ADJUST_THRESHOLD_M):
+            self._resume(t, com)
         self._previous = events.state
-        ref = self.plan(t)
+        ref = self.plan(t)  # (a landed recovery step re-plans it)
         holding = np.array(events.active, dtype=bool)
         if t < self._recovering_until and self._step_schedule is not None:  # the CoP off a sole about to lift
             lifts = self._step_schedule.next_liftoff(t) - t <= self.recovery.shift_time  # type: ignore[union-attr]
@@ -307,6 +324,52 @@ class BipedWalker:
         self.recovery_steps[-1] = self.landing[i] = moved
         self.trajectories[i] = trajectory
         return trajectory
+
+    def _adjust(self, i: int, t: float, error: np.ndarray, trajectory: SwingTrajectory) -> SwingTrajectory:
+        """A walking step re-aimed by the DCM error grown to its touchdown (the planned step plus that error)."""
+        step, limits = self.landing[i], self.adjust_limits
+        if step is None or limits is None or t > trajectory.t_touchdown - RETARGET_STOP_S:
+            return trajectory
+        nominal = self._nominal[i] if self._nominal[i] is not None and self._nominal[i].t_touchdown == step.t_touchdown else None
+        if nominal is None and float(np.hypot(*error)) < ADJUST_THRESHOLD_M:
+            return trajectory
+        nominal = nominal or step
+        shift = math.exp(self.omega * (trajectory.t_touchdown - t)) * error
+        pose = limits.clip(step.side, self.sole_pose(1 - i), np.array([nominal.x + shift[0], nominal.y + shift[1], nominal.yaw]))
+        if np.hypot(*(pose[:2] - step.pose[:2])) < 1e-4:
+            return trajectory
+        if self._nominal[i] is not nominal:
+            self._nominal[i] = nominal
+            self.adjusted_steps += 1
+        trajectory = trajectory.retarget(t, np.array([pose[0], pose[1], self.ground[i]]))
+        moved = replace(step, x=float(pose[0]), y=float(pose[1]))
+        self.steps = tuple(moved if s is step else s for s in self.steps)
+        self.landing[i] = moved
+        self.trajectories[i] = trajectory
+        return trajectory
+
+    def _resume(self, t: float, com: np.ndarray) -> None:
+        """Pushed off the plan while walking: stand a step's time on both soles, then walk the command from them."""
+        remaining = [s for s in self.steps if s.t_liftoff > t]
+        if not remaining:
+            return
+        n = len(remaining) + len(remaining) % 2
+        t0 = t + self.T  # the pause's end: the first step's double support begins
+        steps = plan_footsteps(self.command, n, step_duration=self.T, double_support=self.t_ds, limits=self.limits,
+                               start_left=self.sole_pose(0), start_right=self.sole_pose(1), first=remaining[0].side, t0=t0)
+        self._touchdowns_before = self.steps_taken
+        self.resumes += 1
+        self.steps = steps
+        self._step_schedule = StepSchedule(steps)
+        self.detector = ContactEventDetector(self._step_schedule, t, ramp_time=self.ramp_time, force_threshold=40.0,
+                                             height_tolerance=0.002, speed_tolerance=0.05)
+        self.yaw_plan = YawPlan(steps, (self._sole_yaw(0), self._sole_yaw(1)))
+        middle, cops = dcm_steps(steps, self.sole_pose(0), self.sole_pose(1))
+        self.plan = DcmPlan.plan(np.vstack([middle, cops]), [t0 - t, *([self.T] * len(steps)), REST_S],
+                                 com_height=self.com_height, double_support=self.t_ds - self.ramp_time,
+                                 initial_cop=self._cop, initial_com=com[:2], t0=t)
+        self.trajectories, self.landing = [None, None], [None, None]
+        self._walk_end = steps[-1].t_touchdown
 
     def _landed(self, t: float, com: np.ndarray, capture: np.ndarray) -> None:
         """A recovery step landed: the DCM plan comes to rest where the capture point is, inside the soles."""

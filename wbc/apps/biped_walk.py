@@ -20,7 +20,7 @@ from wbc.apps.runner import Hook, Runner
 from wbc.apps.walk import Measurements, WalkerDriver, WalkLog, summarise
 from wbc.biped_walker import BipedWalker
 from wbc.exceptions import TaskDefinitionError
-from wbc.locomotion import ContactState
+from wbc.locomotion import ContactState, StepLimits
 from wbc.locomotion.footstep_csv import footsteps_from_csv
 
 if TYPE_CHECKING:
@@ -107,12 +107,21 @@ def make_walker(robot: Robot, scenario: BipedScenario) -> BipedWalker:
     walker = BipedWalker(robot, (scenario.speed[0], scenario.speed[1], scenario.yaw_rate), n_steps=n_steps,
                          step_duration=STEP_S, double_support=DOUBLE_SUPPORT_S, start=START_S)
     if scenario.footsteps is None:
+        walker.adjust_limits = adjust_limits(walker)
         return walker
     left, right = walker.start_soles
     origin = np.array([(left[0] + right[0]) / 2, (left[1] + right[1]) / 2, 0.0])
     steps = footsteps_from_csv(scenario.footsteps, step_duration=STEP_S, double_support=DOUBLE_SUPPORT_S,
                                limits=walker.limits, origin=origin, t0=START_S - DOUBLE_SUPPORT_S)
-    return BipedWalker(robot, footsteps=steps, step_duration=STEP_S, double_support=DOUBLE_SUPPORT_S, start=START_S)
+    return BipedWalker(robot, footsteps=steps, step_duration=STEP_S, double_support=DOUBLE_SUPPORT_S, start=START_S,
+                       adjust_limits=adjust_limits(walker))
+
+
+def adjust_limits(walker: BipedWalker) -> StepLimits:
+    """How far a pushed walking step may be re-aimed: the stance's separation, 0.4 m ahead or back, 0.15 m wider."""
+    w = walker.limits.foot_separation
+    return StepLimits(foot_separation=w, max_step_length=0.4, max_lateral_step=0.15, max_yaw_step=walker.limits.max_yaw_step,
+                      min_gap=walker.limits.min_gap)
 
 
 def run(scenario: BipedScenario, log: str | None = None, figure: str | None = None,
@@ -158,7 +167,8 @@ def run(scenario: BipedScenario, log: str | None = None, figure: str | None = No
 
 def summarise_biped(robot: Robot, walker: BipedWalker, log: WalkLog, biped: BipedLog) -> dict[str, Any]:
     """The Go2's keys (:func:`wbc.apps.walk.summarise`) and ``steps_taken``, ``max_cop_outside_m``, ``dcm_err_rms_m``,
-    ``mean_yaw_rate`` (the pelvis's, over the walking steps after the first two) [rad/s], ``final_yaw_rad``."""
+    ``mean_yaw_rate`` (the pelvis's, over the walking steps after the first two) [rad/s], ``final_yaw_rad``,
+    ``adjusted_steps`` (swings re-aimed by a DCM error over 2 cm) and ``resumes`` (pauses on both soles after one)."""
     summary = summarise(robot, walker, log)  # type: ignore[arg-type]
     summary["gait"] = "walk"
     states = np.array(log.states)
@@ -168,7 +178,9 @@ def summarise_biped(robot: Robot, walker: BipedWalker, log: WalkLog, biped: Bipe
     single[:, 0], single[:, 1] = stance[:, 0] & swing[:, 1], stance[:, 1] & swing[:, 0]
     outside = np.array(biped.outside)
     worst = np.where(single, outside, np.nan)
-    summary["steps_taken"] = int(sum(len(ts) for ts in walker.detector.latest.touchdown_times))
+    summary["steps_taken"] = int(walker.steps_taken)
+    summary["adjusted_steps"] = int(walker.adjusted_steps)
+    summary["resumes"] = int(walker.resumes)
     summary["max_cop_outside_m"] = float(np.nanmax(worst)) if np.isfinite(worst).any() else 0.0
     t, vel = np.array(log.t), np.array(log.velocity)
     walking = np.array([walker.schedule.gait(float(x)).duty < 1.0 for x in t]) & (t >= START_S + 2 * STEP_S)

@@ -260,7 +260,7 @@ def write_stepping_sweep(rows: list[dict[str, Any]], folder: str,
     stepping = [largest_survived(rows, n, True) for n in names]
     ax.bar(x - 0.2, standing, 0.4, color="C0", label="survived standing (no step, the balance stack)")
     ax.bar(x + 0.2, stepping, 0.4, color="C2", label="survived with --step-recovery")
-    ax.scatter(x, bounds, marker="_", s=2000, color="k", zorder=3, label="LIP no-step bound M ω h")
+    ax.hlines(bounds, x - 0.45, x + 0.45, colors="k", linestyles="--", zorder=3, label="LIP no-step bound M ω h")
     for i, (a, b, lip) in enumerate(zip(standing, stepping, bounds, strict=True)):
         ax.annotate(f"{a / lip:.2f}x", (i - 0.2, a), ha="center", va="bottom", fontsize=8)
         ax.annotate(f"{b / lip:.2f}x", (i + 0.2, b), ha="center", va="bottom", fontsize=8)
@@ -270,7 +270,7 @@ def write_stepping_sweep(rows: list[dict[str, Any]], folder: str,
     ax.set_ylabel("largest impulse survived, force x duration [N·s]")
     ax.set_title(f"G1: pushes survived with and without a recovery step\n(forces {min(f for f, _ in tested):g}-"
                  f"{max(f for f, _ in tested):g} N, durations {', '.join(f'{d:g}' for d in sorted({d for _, d in tested}))} s; "
-                 "bar labels: the ratio to the LIP bound)", fontsize=10)
+                 "labels: ratio to the LIP bound)", fontsize=10)
     ax.set_ylim(0.0, 1.35 * max([*standing, *stepping, *bounds]))
     ax.legend(fontsize=8, loc="upper left")
     fig.tight_layout()

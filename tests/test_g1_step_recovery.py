@@ -1,0 +1,46 @@
+"""``wbc balance --robot g1 --step-recovery``: bad input refused in one line; the G1 steps out of a push (slow)."""
+
+from __future__ import annotations
+
+import pytest
+
+from wbc.apps.balance import Scenario
+from wbc.apps.balance import run as run_balance
+from wbc.apps.cli import main
+from wbc.apps.step_recovery import largest_survived, run_stepping
+
+
+@pytest.mark.parametrize(("argv", "needle"), [
+    (["--robot", "go2"], "--robot g1"),
+    (["--robot", "g1", "--task", "reach"], "--task"),
+    (["--robot", "g1", "--figure", "f.png"], "--figure"),
+])
+def test_bad_step_recovery_input_is_refused_in_one_line(capsys, argv, needle):
+    assert main(["balance", "--step-recovery", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and needle in err, err
+
+
+def test_the_largest_survived_impulse_per_direction_and_mode():
+    rows = [{"direction": "forward", "stepping": s, "impulse_ns": i, "fell": f}
+            for s, i, f in ((False, 10.0, False), (False, 15.0, True), (True, 15.0, False), (True, 20.0, False))]
+    assert largest_survived(rows, "forward", False) == 10.0
+    assert largest_survived(rows, "forward", True) == 20.0
+    assert largest_survived(rows, "lateral", True) == 0.0
+
+
+@pytest.mark.slow
+def test_standing_without_the_option_takes_no_step_and_reports_it():
+    figures, _ = run_balance(Scenario(robot="g1", duration=1.0))
+    assert figures["steps_taken"] == 0 and figures["fell"] is False
+
+
+@pytest.mark.slow
+def test_the_g1_steps_out_of_a_frontal_push_it_falls_from_standing():
+    scenario = Scenario(robot="g1", duration=3.0, push_force=200.0, push_direction=(1.0, 0.0, 0.0), push_duration=0.1)
+    figures, _ = run_stepping(scenario)
+    assert figures["fell"] is False
+    assert figures["steps_taken"] >= 1 and figures["recovery_steps"][0][0] in ("left", "right")
+    assert figures["recovery_steps"][0][1] > 0.2  # forward, well past the toes
+    assert figures["final_com_speed_mps"] < 0.05  # at rest again in its new stance
+    assert figures["qp_failures"] == 0
