@@ -11,7 +11,7 @@ from wbc.apps.step_recovery import largest_survived, run_stepping
 
 
 @pytest.mark.parametrize(("argv", "needle"), [
-    (["--robot", "go2"], "--robot g1"),
+    (["--robot", "go2", "--sweep", "out"], "--sweep"),
     (["--robot", "g1", "--task", "reach"], "--task"),
     (["--robot", "g1", "--figure", "f.png"], "--figure"),
 ])
@@ -43,4 +43,15 @@ def test_the_g1_steps_out_of_a_frontal_push_it_falls_from_standing():
     assert figures["steps_taken"] >= 1 and figures["recovery_steps"][0][0] in ("left", "right")
     assert figures["recovery_steps"][0][1] > 0.2  # forward, well past the toes
     assert figures["final_com_speed_mps"] < 0.05  # at rest again in its new stance
+    assert figures["qp_failures"] == 0
+
+
+@pytest.mark.slow
+def test_the_go2_trots_out_of_a_lateral_push():
+    from wbc.apps.go2_step_recovery import run_go2_stepping
+
+    scenario = Scenario(robot="go2", duration=3.0, push_force=200.0, push_direction=(0.0, 1.0, 0.0), push_duration=0.1)
+    figures, _ = run_go2_stepping(scenario)
+    assert figures["fell"] is False
+    assert figures["recovery_trots"] == 1 and figures["steps_taken"] >= 4
     assert figures["qp_failures"] == 0

@@ -22,8 +22,8 @@ def cmd_step_recovery(args: Any, direction: Any) -> int:
         print(f"wbc balance: error: {message}", file=sys.stderr)
         return 2
 
-    if args.robot != "g1":
-        return fail(f"--step-recovery is the G1's (a biped's recovery step), not the {args.robot}'s: give --robot g1")
+    if args.robot == "go2" and args.sweep is not None:
+        return fail("--sweep with --step-recovery is the G1's: the Go2's recovery runs one push at a time")
     for option, value in (("--task", args.task), ("--log", args.log), ("--figure", args.figure),
                           ("--push-body", args.push_body)):
         if value is not None:
@@ -43,11 +43,16 @@ def cmd_step_recovery(args: Any, direction: Any) -> int:
                 print(f"  {name:9s} " + ", ".join(f"{k} {v:.1f}" for k, v in figures.items()))
         print(f"wrote {paths[0]} and {paths[1]}", file=sys.stderr)
         return 0
-    scenario = Scenario(robot="g1", duration=args.duration, push_force=args.push_force,
+    scenario = Scenario(robot=args.robot, duration=args.duration, push_force=args.push_force,
                         push_direction=tuple(float(x) for x in direction), push_start=args.push_start,
                         push_duration=args.push_duration)
     try:
-        figures, _ = run_stepping(scenario, video=args.video, fps=args.video_fps)
+        if args.robot == "go2":
+            from wbc.apps.go2_step_recovery import run_go2_stepping
+
+            figures, _ = run_go2_stepping(scenario, video=args.video, fps=args.video_fps)
+        else:
+            figures, _ = run_stepping(scenario, video=args.video, fps=args.video_fps)
     except TaskDefinitionError as error:
         return fail(str(error))
     if args.json:
