@@ -68,11 +68,16 @@ def test_a_sole_is_ramped_off_swung_flat_to_its_step_and_added_back_at_the_measu
     assert trajectory.touchdown[:2] == pytest.approx([step.x, step.y])
     assert trajectory.t_touchdown == pytest.approx(step.t_touchdown)
     assert walker.swing_tasks[0].active and walker.sole_tasks[0].active
-    R = walker.sole_tasks[0].target
-    assert math.atan2(R[1, 0], R[0, 0]) == pytest.approx(step.yaw) and R[2, 2] == pytest.approx(1.0)
+    R = walker.sole_tasks[0].target  # flat, at the yaw plan's (the swing's start: the sole's own)
+    assert math.atan2(R[1, 0], R[0, 0]) == pytest.approx(walker.yaw_plan.sole(Side.LEFT, t)[0]) and R[2, 2] == pytest.approx(1.0)
     assert not walker.swing_tasks[1].active  # the stance foot has no swing rows
     # an early touchdown, measured (force on the sole) after the minimum swing share: contact back, ramping up
-    walker.step(q, v, step.t_touchdown - 0.11, air, height, np.zeros(2))
+    out = walker.step(q, v, step.t_touchdown - 0.11, air, height, np.zeros(2))
+    R = walker.sole_tasks[0].target  # turning to the step's yaw over the swing
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    assert 0.0 < yaw < step.yaw and yaw == pytest.approx(walker.yaw_plan.sole(Side.LEFT, step.t_touchdown - 0.11)[0])
+    R = walker.orientation_task.target  # the pelvis midway between the soles' planned yaws
+    assert math.atan2(R[1, 0], R[0, 0]) == pytest.approx(0.5 * yaw) and out.yaw_target == pytest.approx(0.5 * yaw)
     out = walker.step(q, v, step.t_touchdown - 0.1, np.array([120.0, 160.0]), np.zeros(2), np.zeros(2))
     assert out.events.state[0] is ContactState.STANCE and walker.contacts[0].active
     assert 0.0 < walker.contacts[0].force_scale < 1.0
@@ -99,3 +104,34 @@ def test_dcm_feedback_sets_the_lip_acceleration_with_the_cop_in_the_soles(robot)
     c = com if com is not None else out.com_target
     assert a[:2] == pytest.approx(walker.omega**2 * (c[:2] - out.cop_cmd), abs=1e-6)
     assert a[0] < 0.0 and a[2] == 0.0  # braking
+
+
+def test_a_standing_walker_steps_when_its_capture_point_leaves_the_soles(robot):
+    from wbc.locomotion import StepLimits
+    from wbc.locomotion.step_recovery import StepRecoveryPolicy
+
+    q, v = stance(robot), np.zeros(robot.nv)
+    loaded, ground = np.full(2, 160.0), np.zeros(2)
+    still = BipedWalker(robot, footsteps=())
+    for k in range(3):
+        still.step(q, v, 0.01 * k, loaded, ground, np.zeros(2))
+    assert still.steps == () and still.steps_taken == 0 and still.schedule.stance(10.0).all()
+    walker = BipedWalker(robot, footsteps=())
+    c = walker.contacts[0]
+    limits = StepLimits(foot_separation=walker.limits.foot_separation, max_step_length=0.45, max_lateral_step=0.2,
+                        max_yaw_step=0.0, min_gap=walker.limits.min_gap)
+    walker.recovery = StepRecoveryPolicy(walker.omega, limits, c.half_length, c.half_width, shift_time=0.05,
+                                         swing_time=0.25)
+    out = walker.step(q, v, 0.0, loaded, ground, np.zeros(2))
+    assert walker.recovery_steps == []  # standing still: the capture point over the soles
+    v = v.copy()
+    v[0] = 0.8  # pushed forward: the capture point beyond the soles' toes
+    out = walker.step(q, v, 0.01, loaded, ground, np.zeros(2))
+    assert out.dcm[0] > walker.sole_pose(1)[0] + c.half_length
+    assert len(walker.recovery_steps) == 1 and walker.steps == tuple(walker.recovery_steps)
+    step = walker.steps[0]
+    assert step.t_liftoff == pytest.approx(0.06) and step.x > out.dcm[0]  # ahead of the capture point, at once
+    out = walker.step(q, v, 0.03, loaded, ground, np.zeros(2))  # its force ramps off; the CoP on the right sole only
+    assert out.events.state[0] is ContactState.LIFTING and out.events.state[1] is ContactState.STANCE
+    right = walker.support([False, True])
+    assert right.signed_distance(out.cop_cmd) <= 1e-9
