@@ -22,7 +22,7 @@ KEYS = [
     "robot", "fell", "max_base_disp_m", "com_err_rms_m", "com_recovery_s", "max_foot_slip_m", "min_normal_force_n",
     "max_friction_ratio", "max_abs_tau_nm", "tau_limit_nm", "joint_limit_violation_rad", "qp_failures",
     "step_us_p50", "step_us_p99", "qp_mujoco_normal_gap_rms_n", "qp_mujoco_normal_gap_quiet_max_n",
-    "qp_mujoco_cop_gap_quiet_max_m",
+    "qp_mujoco_cop_gap_quiet_max_m", "support_lost_at_s",
 ]
 
 

@@ -108,6 +108,8 @@ def run(scenario: Scenario, log: str | None = None, video: str | None = None,
     robot = load(scenario.robot)
     controller = balance_controller(robot, reach=scenario.task == "reach", solver=scenario.solver,
                                     momentum=scenario.task == "momentum")
+    for name in scenario.contacts_off:
+        controller.set_contact_active(name, False)
     tasks = list(controller.stack.tasks)
     com_task = next(t for t in tasks if isinstance(t, CoMTask))
     hand_task = next((t for t in tasks if isinstance(t, FramePositionTask)), None)
@@ -136,7 +138,7 @@ def run(scenario: Scenario, log: str | None = None, video: str | None = None,
         push_text = (f"{scenario.push_force:g} N for {scenario.push_duration:g} s" if scenario.push_force > 0.0
                      else "no push")
         render_balance_video(robot, frames, push, video, f"{robot.name}, contact QP, {push_text}")  # type: ignore[arg-type]
-    return summarise(robot, controller, figures, scenario), figures
+    return summarise(robot, controller, figures, scenario, support_lost_at=runner.support_lost_at), figures
 
 
 class Reach(Hook):
@@ -159,8 +161,8 @@ class Reach(Hook):
 
 
 def summarise(robot: Robot, controller: QPController, log: BalanceLog,
-              scenario: Scenario) -> dict[str, Any]:
-    """The run's figures (the ``wbc balance --json`` keys)."""
+              scenario: Scenario, support_lost_at: float | None = None) -> dict[str, Any]:
+    """The run's figures (the ``wbc balance --json`` keys); ``support_lost_at``: the runner's [s]."""
     base = np.array(log.base)
     feet = np.array(log.feet)
     qp = np.array(log.qp_forces)
@@ -201,6 +203,7 @@ def summarise(robot: Robot, controller: QPController, log: BalanceLog,
         "step_us_p50": float(np.percentile(us, 50)),
         "step_us_p99": float(np.percentile(us, 99)),
         **force_agreement(log, scenario),
+        "support_lost_at_s": support_lost_at,
     }
 
 

@@ -27,7 +27,12 @@ QUIET_AFTER_PUSH_S = 0.5
 
 @dataclass(frozen=True)
 class Scenario:
-    """One balance run's settings."""
+    """One balance run's settings.
+
+    ``contacts_off`` names contacts switched off before the run
+    (:meth:`wbc.QPController.set_contact_active`), the centre of mass left
+    where it is: the run shows what the controller does when support is lost.
+    """
 
     robot: str = "go2"
     duration: float = 5.0
@@ -38,6 +43,7 @@ class Scenario:
     push_body: str | None = None
     task: str | None = None
     solver: str = SOLVER
+    contacts_off: tuple[str, ...] = ()
 
 
 @dataclass
@@ -89,6 +95,8 @@ class BalanceLog(Hook):
         for i, contact in enumerate(c.contacts):
             if contact.name in planned:
                 forces[i] = planned[contact.name][:3]
+            elif not contact.active:
+                forces[i] = 0.0  # a contact switched off exerts none
         self.qp_forces.append(forces)
         self.mj_forces.append(runner.sim.foot_forces())
         self._record_wrenches(runner, state)
@@ -113,6 +121,8 @@ class BalanceLog(Hook):
             f = planned.get(contact.name)
             if f is not None:
                 qp[i, : f.shape[0]] = f
+            elif not contact.active:
+                qp[i, : contact.size] = 0.0  # a contact switched off exerts none
             if contact.size == 6:
                 if f is not None:
                     cop_qp[i] = contact.centre_of_pressure(f)  # type: ignore[attr-defined]

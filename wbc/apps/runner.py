@@ -27,6 +27,7 @@ steps the runner as many times as wall time asks).
 from __future__ import annotations
 
 import math
+import sys
 import time
 from typing import TYPE_CHECKING, Any, TextIO
 
@@ -142,7 +143,8 @@ class Runner:
         controller: The controller, a :class:`wbc.Controller` (its
             :meth:`~wbc.Controller.step` gives each step's
             :class:`wbc.StepResult`) or a driver with ``reset()``,
-            ``start(q, v)`` and ``driver(q, v, t) -> tau`` (a walker's: its
+            ``start(q, v)`` and ``driver(q, v, t) -> tau`` or a
+            :class:`wbc.StepResult` (a walker's: a bare torque makes
             steps' results hold the torque and its time only); it is reset and
             started on the first step.
         hooks: The run's parts, called in order each step.
@@ -163,6 +165,11 @@ class Runner:
             (``relaxed``, ``jt``, ``brake``), from the steps' results.
         first_fallback: The first fallback step's status
             (:meth:`wbc.status.ControlStatus.as_dict`), or ``None``.
+        support_lost: On a floating base, when and why the support was lost
+            (:func:`support_lost`: the first step the controller fell to the
+            brake, or a contact's normal force was negative), as ``{"t_s",
+            "why", "rung", "reason"}``; ``None`` while it holds. Said once on
+            stderr when it happens.
         k: Steps taken.
         push_active: Whether the push set on the plant (``sim.set_push``)
             acts in the coming step; hooks set it in :meth:`Hook.before`,
@@ -199,6 +206,8 @@ class Runner:
         self.result: StepResult | None = None
         self.fallbacks = {rung.value: 0 for rung in FALLBACK_CHAIN}
         self.first_fallback: dict[str, Any] | None = None
+        self.support_lost: dict[str, Any] | None = None
+        self._floating = robot.floating
         self._started = False
 
     @property
@@ -210,6 +219,11 @@ class Runner:
     def controller(self, controller: Any) -> None:
         self._controller = controller
         self._step = controller.step if isinstance(controller, Controller) else _driver_step(controller)
+
+    @property
+    def support_lost_at(self) -> float | None:
+        """The time the support was lost [s] (:attr:`support_lost`), or ``None`` (the JSON's ``support_lost_at_s``)."""
+        return None if self.support_lost is None else self.support_lost["t_s"]
 
     @property
     def t(self) -> float:
@@ -274,6 +288,12 @@ class Runner:
             if self.first_fallback is None:
                 self.first_fallback = ControlStatus(result.rung, t, result.reason, result.violations,
                                                     result.shortfalls, result.kept_levels).as_dict()
+        if self._floating and self.support_lost is None:
+            self.support_lost = support_lost(t, result)
+            if self.support_lost is not None:
+                lost = self.support_lost
+                print(f"support lost at t = {t:.4f} s: {lost['why']}"
+                      + (f" ({lost['reason']})" if lost["reason"] else ""), file=sys.stderr)
         sent = tau
         for hook in self.hooks:
             sent = hook.command(self, k, t, sent)
@@ -316,13 +336,43 @@ class Runner:
         return int(n)
 
 
+#: A contact's normal force below this is pulling on the floor [N]: the support is lost
+#: (a relaxed QP's zero forces come out as ``-1e-12``, not a pull).
+PULL_N = -1e-6
+
+
+def support_lost(t: float, result: StepResult) -> dict[str, Any] | None:
+    """Whether the step at time ``t`` [s] of a floating base lost its support, and why; ``None`` if not.
+
+    Lost: the controller fell to the brake (no QP held the contacts), or a
+    contact's normal force (the QP's, or the brake's held forces, world
+    :math:`z`) is below :data:`PULL_N`, the floor pulling the foot.
+
+    Returns:
+        ``{"t_s", "why", "rung", "reason"}``: the time, what was seen (the
+        brake, the contacts that pull and their forces [N]), the rung and the
+        status reason of the step.
+    """
+    pulling = {name: float(f[2]) for name, f in result.forces.items() if f[2] < PULL_N}
+    pull = ", ".join(f"{name} {fz:.1f} N" for name, fz in pulling.items())
+    if result.rung is Rung.BRAKE:
+        why = "the controller fell to the brake" + (f"; held normal forces negative: {pull}" if pull else "")
+    elif pulling:
+        why = f"negative normal force at {pull} on the {result.rung.value} rung"
+    else:
+        return None
+    return {"t_s": t, "why": why, "rung": result.rung.value, "reason": result.reason}
+
+
 def _driver_step(driver: Callable[[np.ndarray, np.ndarray, float], np.ndarray]) -> Callable[..., StepResult]:
-    """A driver's ``driver(q, v, t) -> tau`` as a step giving a :class:`wbc.StepResult` (the torque, its time)."""
+    """A driver's ``driver(q, v, t)`` as a step giving a :class:`wbc.StepResult`: its own, or its torque and time."""
 
     def step(q: np.ndarray, v: np.ndarray, t: float) -> StepResult:
         start = time.perf_counter_ns()
         tau = driver(q, v, t)
         total = (time.perf_counter_ns() - start) * 1e-3
+        if isinstance(tau, StepResult):  # a driver that gives its controller's result
+            return tau
         return StepResult(tau, None, Rung.CLOSED_FORM, "driver", phase_us={"total": total})
 
     return step
