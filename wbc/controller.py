@@ -14,6 +14,7 @@ from wbc._validation import scalar
 from wbc.status import Rung, TaskShortfall, Violation
 
 if TYPE_CHECKING:
+    from wbc.gains import Gains
     from wbc.robot import Robot
     from wbc.trajectory import Reference
 
@@ -39,6 +40,42 @@ def check_step(robot: Robot, q: Any, v: Any, t: Any) -> tuple[np.ndarray, np.nda
     if type(t) is not float or not math.isfinite(t):
         t = scalar("t", t)
     return q, v, t
+
+
+def _uniform(values: np.ndarray) -> float | list[float]:
+    """One number if every entry is the same, else the list (a log's gains)."""
+    return float(values[0]) if np.all(values == values[0]) else values.tolist()
+
+
+def parameters(
+    name: str,
+    gains: Gains | None = None,
+    damping_ratio: float | None = None,
+    solver: str | None = None,
+    posture_stiffness: np.ndarray | None = None,
+) -> dict[str, Any]:
+    """A controller's parameters as a log records them (:meth:`Controller.describe`).
+
+    Args:
+        name: The controller's name (``controller``).
+        gains: Its Cartesian gains: ``kp`` [N/m] (one number if uniform) and ``kd`` [N·s/m].
+        damping_ratio: A damping set by its ratio (``D = 2 zeta sqrt(K Lambda(q))``, which no fixed
+            ``kd`` states): ``kd`` is then ``None``.
+        solver: The QP solver's name.
+        posture_stiffness: The posture's stiffness [N·m/rad] (one number if uniform).
+    """
+    meta: dict[str, Any] = {"controller": name}
+    if gains is not None:
+        meta["kp"] = _uniform(gains.stiffness)
+        meta["kd"] = gains.damping.tolist()
+    if damping_ratio is not None:
+        meta["kd"] = None
+        meta["damping_ratio"] = float(damping_ratio)
+    if solver is not None:
+        meta["solver"] = solver
+    if posture_stiffness is not None:
+        meta["posture_stiffness"] = _uniform(posture_stiffness)
+    return meta
 
 
 @dataclass(frozen=True)
@@ -144,6 +181,10 @@ class Controller(abc.ABC):
         before the controller took over) as its previous command, so the first
         command does not jump either. The default does nothing.
         """
+
+    def describe(self) -> dict[str, Any]:
+        """The parameters worth recording in a run's log (:func:`parameters`); the base names the law only."""
+        return parameters(self.name)
 
     def reset(self) -> None:
         """Forget the state of previous runs (counters, warm starts)."""

@@ -13,7 +13,7 @@ import numpy as np
 
 from wbc._validation import scalar
 from wbc.contact_qp import JOINT_LIMIT_HORIZON, ContactFormulation
-from wbc.controller import Controller, StepResult
+from wbc.controller import Controller, StepResult, parameters
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError
 from wbc.formulation import FixedBase, Formulation
 from wbc.solvers.hierarchy import SECOND_OPINION
@@ -265,6 +265,15 @@ class QPController(Controller):
             return Gains(gains.stiffness[:3], gains.damping[:3])
         stiffness = getattr(task, "stiffness", None)
         return None if stiffness is None else Gains(stiffness[:3], np.zeros(3))
+
+    def describe(self) -> dict[str, Any]:
+        """The parameters a log records: the first Cartesian task's gains (or its damping ratio), the solver, the posture."""
+        from wbc.tasks import HybridForceTask, OSCTask, PostureTask
+
+        task = self.formulation.cartesian
+        ratio = task.damping_ratio if isinstance(task, (OSCTask, HybridForceTask)) and task.damping is None else None
+        postures = [t.stiffness for t in self.tasks if isinstance(t, PostureTask)]
+        return parameters(self.name, self.gains, ratio, self.solver, postures[0] if postures else np.zeros(1))
 
     @property
     def cartesian_task(self) -> CartesianTask | None:

@@ -93,7 +93,7 @@ from wbc.apps.bench_stacks import (  # noqa: F401 - re-exported: the stacks are 
     warm_start_settings,
 )
 from wbc.apps.runner import LeaveRun
-from wbc.controller import Controller
+from wbc.controller import Controller, parameters
 from wbc.exceptions import UnknownStack, WbcError
 
 if TYPE_CHECKING:
@@ -214,6 +214,9 @@ class _Recorder(Controller):
     @property
     def solver(self) -> str:
         return getattr(self.inner, "solver", CLOSED_FORM)
+
+    def describe(self) -> dict[str, Any]:
+        return parameters(self.name, self.gains, solver=self.solver)
 
     def reset(self) -> None:
         self.inner.reset()

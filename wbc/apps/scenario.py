@@ -536,7 +536,7 @@ def run(
     lim = robot.limits
     taken = runner.k
     arrays = recorder.logged(taken)
-    meta: dict[str, Any] = {**describe(controller), "dt": runner.dt}
+    meta: dict[str, Any] = {**controller.describe(), "dt": runner.dt}
     if runner.stopped:
         meta["stopped_at_s"] = taken * runner.dt
     log = RunLog(
@@ -565,32 +565,3 @@ def fallback_report(controller: Controller) -> dict[str, Any]:
         "fallbacks": dict(counts) if counts is not None else {"relaxed": 0, "jt": 0, "brake": 0},
         "first_fallback": None if first is None else first.as_dict(),
     }
-
-
-def describe(controller: Controller) -> dict[str, Any]:
-    """Return the controller's parameters worth recording in a log."""
-    meta: dict[str, Any] = {"controller": controller.name}
-    gains = getattr(controller, "gains", None)
-    if gains is not None:
-        kp = gains.stiffness
-        meta["kp"] = float(kp[0]) if np.all(kp == kp[0]) else kp.tolist()
-        meta["kd"] = gains.damping.tolist()
-    task = getattr(controller, "cartesian_task", None) or controller
-    ratio = getattr(task, "damping_ratio", None)
-    if ratio is not None and getattr(task, "damping", None) is None:
-        # An OSC task damped by its ratio: D = 2 zeta sqrt(K Lambda(q)) in task space, which no fixed kd states.
-        meta["kd"] = None
-        meta["damping_ratio"] = float(ratio)
-    for key in ("solver",):
-        if hasattr(controller, key):
-            meta[key] = getattr(controller, key)
-    from wbc.tasks import PostureTask
-
-    tasks = getattr(controller, "tasks", None)
-    posture = getattr(controller, "posture_stiffness", None)
-    if tasks is not None:
-        postures = [task.stiffness for task in tasks if isinstance(task, PostureTask)]
-        posture = postures[0] if postures else np.zeros(1)
-    if posture is not None:
-        meta["posture_stiffness"] = float(posture[0]) if np.all(posture == posture[0]) else posture.tolist()
-    return meta

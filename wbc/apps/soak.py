@@ -53,7 +53,7 @@ import numpy as np
 from wbc import stacks
 from wbc._validation import scalar
 from wbc.apps.runner import Hook, Runner
-from wbc.apps.scenario import RunAborted, describe
+from wbc.apps.scenario import RunAborted
 from wbc.apps.soak_log import PushRecord, SoakLog, push_load, push_recovery  # noqa: F401 - re-exported
 from wbc.apps.soak_schedule import (  # noqa: F401 - re-exported: the schedule is part of wbc.apps.soak
     BASELINE_WINDOW_S,
@@ -184,7 +184,7 @@ def run_soak(
     k = runner.k
     t_log, q_log, tau_log, err = recorder.t[:k], recorder.q[:k], recorder.tau[:k], recorder.err[:k]
     compute_us, load, levels = recorder.compute_us[:k], recorder.load[:k], recorder.levels[:k]
-    meta = describe(controller)
+    meta = controller.describe()
     if runner.stopped:
         meta["stopped_at_s"] = k * dt
     fallbacks = {key: int(runner.fallbacks[key]) for key in FALLBACK_LEVELS}

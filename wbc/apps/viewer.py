@@ -55,7 +55,6 @@ from wbc.apps.live_log import LIVE_CHUNK_STEPS, LiveLog  # noqa: F401 - re-expor
 from wbc.apps.runner import Hook, Runner
 from wbc.baselines import ClosedFormOSC, JTImpedance
 from wbc.exceptions import WbcError
-from wbc.gains import Gains
 from wbc.qp_controller import QPController
 from wbc.trajectory import Circle
 
@@ -255,9 +254,8 @@ class LiveSession:
 
         A QP stack's Cartesian task takes it through its setters (and a fixed damping the critical
         ``2 sqrt(K)`` the registry builds it with; a damping ratio follows by itself), its warm
-        start and previous command kept; the closed-form J^T law takes new :class:`wbc.Gains`
-        (the same critical damping), the closed-form OSC its stiffness (its damping follows the
-        ratio). Another controller, which the session does not know how to set, is built again at
+        start and previous command kept; the closed-form laws through their own ``set_stiffness``
+        (the J^T law's damping the same critical one, the OSC's following its ratio). Another controller, which the session does not know how to set, is built again at
         ``kp`` and started on the plant's state (bumpless).
         """
         self.kp = kp
@@ -268,10 +266,8 @@ class LiveSession:
             task.set_stiffness(kp)
             if task.damping is not None:
                 task.set_damping(2.0 * np.sqrt(K))
-        elif isinstance(controller, JTImpedance):
-            controller.gains = Gains(K, 2.0 * np.sqrt(K))
-        elif isinstance(controller, ClosedFormOSC):
-            controller.stiffness = K
+        elif isinstance(controller, (JTImpedance, ClosedFormOSC)):
+            controller.set_stiffness(K)  # the J^T law's damping follows critically, the OSC's by its ratio
         else:
             self.runner.controller = self._build()
 

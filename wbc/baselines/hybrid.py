@@ -9,7 +9,7 @@ import pinocchio as pin
 
 from wbc._validation import ndim_of, nonnegative_vector, rotation_matrix, scalar, vector
 from wbc._validation import reference as validated_reference
-from wbc.controller import Controller
+from wbc.controller import Controller, parameters
 from wbc.exceptions import TaskDefinitionError
 from wbc.tasks.osc_task import critical_damping
 
@@ -137,6 +137,10 @@ class ClosedFormHybrid(Controller):
             TaskDefinitionError: Wrong shape, NaN or inf.
         """
         self.f_m = self.A @ vector("measured wrench", wrench, 6)
+
+    def describe(self) -> dict[str, Any]:
+        """The parameters a log records: the damping ratio of the motion axes (no fixed ``kd``)."""
+        return parameters(self.name, damping_ratio=self.damping_ratio)
 
     def reset(self) -> None:
         """Reset counters and the force integral."""

@@ -9,7 +9,7 @@ import pinocchio as pin
 
 from wbc._validation import nonnegative_vector, vector
 from wbc._validation import reference as validated_reference
-from wbc.controller import Controller
+from wbc.controller import Controller, parameters
 from wbc.gains import Gains
 
 if TYPE_CHECKING:
@@ -95,6 +95,19 @@ class JTImpedance(Controller):
             f"joint_damping={self.joint_damping.tolist()}"
             + (f", posture_stiffness={self.posture_stiffness.tolist()})" if self._null_space else ")")
         )
+
+    def describe(self) -> dict[str, Any]:
+        """The parameters a log records: the gains and the posture's stiffness."""
+        return parameters(self.name, self.gains, posture_stiffness=self.posture_stiffness)
+
+    def set_stiffness(self, stiffness: Any) -> None:
+        """Set the Cartesian stiffness [N/m] (scalar or ``(3,)``), the damping critical ``2 sqrt(K)`` (the lab's rule).
+
+        Raises:
+            TaskDefinitionError: Not finite, or negative.
+        """
+        K = nonnegative_vector("stiffness", stiffness, 3)
+        self.gains = Gains(K, 2.0 * np.sqrt(K))
 
     def compute(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
         """Return the lab's torque for a validated state [N·m]."""

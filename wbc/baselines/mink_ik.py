@@ -10,7 +10,7 @@ import qpsolvers
 
 from wbc._validation import nonnegative_vector, scalar
 from wbc._validation import reference as validated_reference
-from wbc.controller import Controller
+from wbc.controller import Controller, parameters
 from wbc.exceptions import SolverNotAvailable
 
 if TYPE_CHECKING:
@@ -129,6 +129,10 @@ class MinkIKPD(Controller):
             f"MinkIKPD(joint_stiffness={self.joint_stiffness.tolist()}, "
             f"joint_damping={self.joint_damping.tolist()}, solver={self.solver!r})"
         )
+
+    def describe(self) -> dict[str, Any]:
+        """The parameters a log records: the joint damping's ratio (no Cartesian ``kd``) and the IK's solver."""
+        return parameters(self.name, damping_ratio=self.damping_ratio, solver=self.solver)
 
     def reset(self) -> None:
         """Forget the joint reference: the next step restarts the IK from the measured state."""

@@ -8,7 +8,7 @@ import numpy as np
 
 from wbc._validation import nonnegative_vector, scalar, vector
 from wbc._validation import reference as validated_reference
-from wbc.controller import Controller
+from wbc.controller import Controller, parameters
 from wbc.gains import Gains
 from wbc.tasks.osc_task import critical_damping
 
@@ -76,6 +76,18 @@ class ClosedFormOSC(Controller):
     def gains(self) -> Gains:
         """Stiffness of the task (damping is state-dependent, reported as 0)."""
         return Gains(self.stiffness, np.zeros(3))
+
+    def describe(self) -> dict[str, Any]:
+        """The parameters a log records: the stiffness, the damping ratio (no fixed ``kd``), the posture's stiffness."""
+        return parameters(self.name, self.gains, self.damping_ratio, posture_stiffness=self.posture_stiffness)
+
+    def set_stiffness(self, stiffness: Any) -> None:
+        """Set the Cartesian stiffness [N/m] (scalar or ``(3,)``); the damping follows by its ratio.
+
+        Raises:
+            TaskDefinitionError: Not finite, or negative.
+        """
+        self.stiffness = nonnegative_vector("stiffness", stiffness, 3)
 
     def compute(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
         """Return Khatib's torque for a validated state [N·m]."""

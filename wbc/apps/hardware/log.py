@@ -11,7 +11,7 @@ import pinocchio as pin
 
 from wbc.apps.checks import make_folder
 from wbc._io import save_npz
-from wbc.apps.scenario import Push, RunLog, describe, fallback_report
+from wbc.apps.scenario import Push, RunLog, fallback_report
 from wbc.exceptions import WbcError
 
 if TYPE_CHECKING:
@@ -185,7 +185,7 @@ def assemble(
         sensor_wrench=rows.get("wrench"), compute_us=rows.get("compute_us"), tau_limit=lim.tau_max.copy(),
         q_lower=lim.q_lower.copy(), q_upper=lim.q_upper.copy(),
         push=Push(force=np.zeros(3), start=duration, duration=0.0),
-        qp_failures=controller.qp_failures, meta={**describe(controller), "dt": CYCLE, "robot": robot.name},
+        qp_failures=controller.qp_failures, meta={**controller.describe(), "dt": CYCLE, "robot": robot.name},
         **fallback_report(controller),
     )
     return HardwareRun(
