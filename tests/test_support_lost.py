@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import sys
 
 import numpy as np
 import pytest
@@ -63,3 +62,29 @@ def test_support_is_lost_on_the_brake_or_a_pulling_contact(rung, fz, seen):
         assert lost is None
     else:
         assert lost["t_s"] == 0.25 and seen in lost["why"] and lost["reason"] == "why" and lost["rung"] == rung.value
+
+
+def test_a_driver_that_gives_its_controllers_result_is_watched_as_a_controller(capsys):
+    """A walker's driver returns its QP's :class:`wbc.StepResult`: its brake is counted and loses the support once."""
+    import wbc
+    from wbc.apps.runner import Runner
+
+    robot = wbc.go2()
+
+    class Driver:
+        def reset(self):
+            pass
+
+        def start(self, q, v):
+            pass
+
+        def __call__(self, q, v, t):
+            rung = Rung.BRAKE if t > 1.5e-3 else Rung.QP
+            return StepResult(np.zeros(robot.nv - 6), None, rung, rung.value, reason="no solution",
+                              forces={"FL_foot": np.array([0.0, 0.0, 30.0])})
+
+    runner = Runner(robot, Driver())
+    runner.run(4)
+    assert runner.fallbacks["brake"] == 2 and runner.support_lost_at == pytest.approx(2 * runner.dt)
+    assert runner.support_lost["why"] == "the controller fell to the brake"
+    assert len(_lines(capsys.readouterr().err)) == 1
