@@ -72,11 +72,10 @@ def test_a_driver_that_gives_its_controllers_result_is_watched_as_a_controller(c
     robot = wbc.go2()
 
     class Driver:
-        def reset(self):
-            pass
+        def reset(self, *state):
+            """Nothing to forget or start from (also its ``start(q, v)``)."""
 
-        def start(self, q, v):
-            pass
+        start = reset
 
         def __call__(self, q, v, t):
             rung = Rung.BRAKE if t > 1.5e-3 else Rung.QP
