@@ -15,7 +15,7 @@ KEYS = {
     "max_stance_slip_m", "min_normal_force_n", "max_friction_ratio", "max_abs_tau_nm", "tau_limit_nm",
     "joint_limit_violation_rad", "swing_err_rms_m", "early_touchdowns", "late_touchdowns", "qp_failures",
     "step_us_p50", "step_us_p99", "max_tau_step_nm", "max_tau_step_ratio", "max_tau_step_t_s", "gait_switches_s",
-    "touchdown_offset_ms",
+    "touchdown_offset_ms", "support_lost_at_s",
 }
 
 
@@ -49,6 +49,7 @@ def test_the_go2_trots_at_half_a_metre_per_second(tmp_path):
     figures, log = run(Scenario(gait="trot", speed=(0.5, 0.0), duration=4.0), figure=str(tmp_path / "gait.png"))
     assert set(figures) == KEYS
     assert figures["fell"] is False
+    assert figures["support_lost_at_s"] is None
     assert abs(figures["mean_speed_mps"][0] - 0.5) <= 0.05, figures
     assert abs(figures["mean_speed_mps"][1]) <= 0.05, figures
     assert figures["qp_failures"] == 0

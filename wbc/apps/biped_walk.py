@@ -149,6 +149,7 @@ def run(scenario: BipedScenario, log: str | None = None, figure: str | None = No
     runner = Runner(robot, driver, hooks, sim=LeggedSim(robot))  # type: ignore[arg-type]
     runner.run(runner.steps_for(scenario.duration))
     summary = summarise_biped(robot, walker, figures, biped)
+    summary["support_lost_at_s"] = runner.support_lost_at
     if log is not None:
         arrays = {name: np.array(getattr(figures, name)) for name in (
             "t", "base", "velocity", "commanded", "tilt", "com", "com_target", "points", "swing_targets", "states",

@@ -27,6 +27,7 @@ from wbc.locomotion import ContactState, Gait
 from wbc.walker import Walker
 
 if TYPE_CHECKING:
+    from wbc.controller import StepResult
     from wbc.robot import Robot
     from wbc.walker import WalkStep
 
@@ -144,11 +145,11 @@ class WalkerDriver:
         """Start the QP controller."""
         self.walker.controller.start(q, v)
 
-    def __call__(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
-        """The walker's torque [N·m] at ``(q, v, t)``."""
+    def __call__(self, q: np.ndarray, v: np.ndarray, t: float) -> StepResult:
+        """The walker's step at ``(q, v, t)``: its controller's :class:`wbc.StepResult` (the torque, the rung, the forces)."""
         m = self.measurements
         self.last = self.walker.step(q, v, t, m.normal, m.height, m.vertical)
-        return self.last.result.tau
+        return self.last.result
 
 
 class Commands(Hook):
@@ -258,6 +259,7 @@ def run(scenario: Scenario, log: str | None = None, figure: str | None = None,
     runner = Runner(robot, driver, hooks, sim=LeggedSim(robot))  # type: ignore[arg-type]
     runner.run(runner.steps_for(scenario.duration))
     summary = summarise(robot, walker, figures)
+    summary["support_lost_at_s"] = runner.support_lost_at
     if log is not None:
         np.savez_compressed(log, **{name: np.array(getattr(figures, name)) for name in (
             "t", "base", "velocity", "commanded", "tilt", "com", "com_target", "points", "swing_targets", "states",
