@@ -1,9 +1,11 @@
 r"""The compiled step of the floating-base contact QP (:class:`wbc.contact_qp.ContactQPController`).
 
-When the controller is built, its tasks are checked: when every one is a
-shipped task of :mod:`wbc.tasks` (of that very class, with a
-form the kernel knows) and every contact a shipped one, the structure is
-laid out in integer tables and one parameter array: which task at which
+When the controller is built, every task and contact is asked for its
+``compiled_spec`` (:mod:`wbc.spec`, the protocol of the fixed base's
+compiled step too): when each has one of the floating base's kinds, written
+for its own formulas (:func:`wbc.spec.compiled_as_defined`), the structure is
+laid out in integer tables and one parameter array, each task's and
+contact's row written by its own ``compiled_inputs``: which task at which
 level with how many rows, which frame each task and contact reads, where
 each contact's force sits in :math:`x`, its inequality rows. It is laid out
 again when the set of active contacts changes, and its numbers (targets,
@@ -29,50 +31,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from wbc.contacts import Contact, PointContact, SoleContact
+from wbc.contacts import Contact
 from wbc.kernels import cached_on_disk, kernel_state, memory
 from wbc.kernels import contact as kernel
 from wbc.kernels.assembly import frame_placements, frame_poses, joint_pose_table
-from wbc.kernels.contact_layout import (
-    CLOSED_FORM,
-    COM,
-    COM_INTEGRATOR,
-    COM_PARAMS,
-    CONTACT_FIXED,
-    CONTACT_FORCE,
-    CONTACT_UPPER,
-    BIG,
-    FORCE_PARAMS,
-    FRAME_ACCELERATION,
-    FRAME_DAMPING,
-    FRAME_OFFSET,
-    FRAME_ON,
-    FRAME_PARAMS,
-    FRAME_POSITION,
-    FRAME_STIFFNESS,
-    FRAME_TARGET,
-    FRAME_VELOCITY,
-    INVALID,
-    M_RELAXED,
-    M_ROWS_USED,
-    M_TORQUE_OK,
-    MOMENTUM,
-    MOMENTUM_PARAMS,
-    ORIENTATION,
-    ORIENTATION_PARAMS,
-    POSTURE,
-    REFERENCE,
-    SOLVE,
-    WHOLE_POSTURE,
-)
+from wbc.kernels.contact_layout import BIG, CLOSED_FORM, INVALID, M_RELAXED, M_ROWS_USED, M_TORQUE_OK, REFERENCE, SOLVE
 from wbc.solvers.hierarchy import REGULARIZATION
-from wbc.tasks.angular_momentum_task import AngularMomentumTask
-from wbc.tasks.base_orientation_task import BaseOrientationTask
-from wbc.tasks.com_task import CoMTask
-from wbc.tasks.contact_force_task import ContactForceTask
-from wbc.tasks.frame_position_task import FramePositionTask
-from wbc.tasks.joint_posture_task import JointPostureTask
-from wbc.tasks.swing_foot_task import SwingFootTask
+from wbc.spec import FLOATING_KINDS, FORCE_ROWS, compiled_as_defined
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -88,15 +53,8 @@ _ANNOUNCED = False
 #: of a Go2 balance controller on the shared 2-core machine (an empty ``NUMBA_CACHE_DIR``).
 CONTACT_COMPILE_S = 60
 
-_KINDS = {CoMTask: COM, BaseOrientationTask: ORIENTATION, JointPostureTask: POSTURE,
-          FramePositionTask: FRAME_POSITION, ContactForceTask: CONTACT_FORCE, AngularMomentumTask: MOMENTUM,
-          SwingFootTask: FRAME_POSITION}  # a swing foot: a frame's point with feed-forward terms
-
-
-def _kind(task: Task) -> int:
-    """The kernel's kind of a shipped task (a posture over the base too is a kind of its own)."""
-    kind = _KINDS[type(task)]
-    return WHOLE_POSTURE if kind == POSTURE and task.base else kind
+#: The methods whose formulas a floating-base task's compiled form stands for (:func:`wbc.spec.compiled_as_defined`).
+TASK_FORMULAS = ("compute_residual", "kinematics", "desired", "position", "momentum", "torque")
 
 
 def contact_kernel_cached() -> bool:
@@ -121,14 +79,17 @@ def why_not_compiled(robot: Robot, tasks: Sequence[Task], contacts: Sequence[Con
     if robot.nq != robot.nv + 1 or robot.na != robot.nv - 6:
         return "the joints are not all one-coordinate joints"
     for task in tasks:
-        kind = type(task)
-        if kind not in _KINDS:
-            return f"{kind.__name__} is not a shipped floating-base task of wbc.tasks"
-        if kind is ContactForceTask and task.reference is not None:
-            return "ContactForceTask with a reference: a Python callable"
+        name = type(task).__name__
+        spec = task.compiled_spec()
+        if spec is None:
+            return f"{name} has no compiled form (compiled_spec() is None)"
+        if spec.kind not in FLOATING_KINDS:
+            return f"{name}'s compiled form is not one of the floating base's"
+        if not compiled_as_defined(task, TASK_FORMULAS):
+            return f"{name} changes its parent's formulas but not its compiled form (compiled_spec)"
     for contact in contacts:
-        if type(contact) not in (Contact, PointContact, SoleContact):
-            return f"{type(contact).__name__} is not a shipped contact"
+        if not compiled_as_defined(contact, contact.formulas):
+            return f"{type(contact).__name__} changes its parent's formulas but not its compiled form (compiled_spec)"
     if joint_pose_table(robot.pin_model, robot.pin_model.createData()) is None:
         return "this Pinocchio lays out its joints' poses (data.oMi) otherwise"
     return ""
@@ -187,9 +148,8 @@ class CompiledContactQP(memory.Pinned):
         kept = self._layouts.get(active)
         if kept is not None:
             self.__dict__.update(kept)
-            for task, kind, off in self.task_params:
-                if kind == COM:
-                    task.keep_integrator_in(self.params[off + COM_INTEGRATOR : off + COM_INTEGRATOR + 4])
+            for task, row in self.task_rows:  # (the CoM task's integrator moves into its row)
+                task.bind_compiled_row(row)
             return
         self._lay_out_anew(active)
         self._layouts[active] = {key: value for key, value in self.__dict__.items() if key not in self._state_keys}
@@ -209,45 +169,33 @@ class CompiledContactQP(memory.Pinned):
         nz = nx - 6 - nf
         tasks_i, levels_i = [], []
         row = p = 0
-        self.task_params: list[tuple[Task, int, int]] = []
+        offsets = []
         for k, level in enumerate(self.levels):
             r0 = row
             for task in level:
-                kind = _kind(task)
-                if kind == COM:
-                    dim, n_params, fs = 3, COM_PARAMS, -1
-                elif kind == ORIENTATION:
-                    dim, n_params, fs = 3, ORIENTATION_PARAMS, slot(task.frame_id)
-                elif kind == FRAME_POSITION:
-                    dim, n_params, fs = 3, FRAME_PARAMS, slot(task.frame_id)
-                elif kind == POSTURE:
-                    dim, n_params, fs = na, 1 + 2 * na + robot.nq, -1
-                elif kind == WHOLE_POSTURE:
-                    dim, n_params, fs = nv, 1 + 2 * nv + robot.nq, -1
-                elif kind == MOMENTUM:
-                    dim, n_params, fs = 3, MOMENTUM_PARAMS, -1
-                else:
-                    dim, n_params, fs = nf, FORCE_PARAMS, -1
-                tasks_i.append((kind, k, fs, row, dim, p))
-                self.task_params.append((task, kind, p))
+                spec = task.compiled_spec()
+                dim = nf if spec.dim == FORCE_ROWS else spec.dim
+                tasks_i.append((spec.kind, k, -1 if spec.frame < 0 else slot(spec.frame), row, dim, p))
+                offsets.append((task, p, spec.n_params))
                 row += dim
-                p += n_params
+                p += spec.n_params
             levels_i.append((r0, row))
         #: Each task's revision when its numbers were last written (-1: not yet).
-        self.revisions = [-1] * len(self.task_params)
-        #: The swing tasks, with their numbers' offset: a trajectory's target is read at each step's time.
-        self.swings = [(task, p) for task, kind, p in self.task_params if type(task) is SwingFootTask]
+        self.revisions = [-1] * len(offsets)
+        #: The tasks whose targets Python writes at each step's time (a swing foot's trajectory), with their rows.
+        self.python_targets: list[tuple[Task, np.ndarray]] = []
+        self._python = [False] * len(offsets)
         self.unanchored: tuple[int, ...] = ()
         contacts_i = []
-        self.contact_params: list[tuple[Contact, int, int]] = []
+        contact_offsets = []
         col, ineq = nv, 0
         for contact in active:
-            n_rows = 5 if contact.size == 3 else 17
-            contacts_i.append((contact.size, slot(contact.frame_id), col, p, ineq, n_rows))
-            self.contact_params.append((contact, p, n_rows))
-            col += contact.size
-            ineq += n_rows
-            p += CONTACT_FIXED + n_rows * contact.size + n_rows
+            spec = contact.compiled_spec()
+            contacts_i.append((spec.size, slot(spec.frame), col, p, ineq, spec.rows))
+            contact_offsets.append((contact, p, spec.n_params))
+            col += spec.size
+            ineq += spec.rows
+            p += spec.n_params
         self.global_offset = p
         p += 3 * na + 5
         self.params = np.zeros(p)
@@ -258,6 +206,9 @@ class CompiledContactQP(memory.Pinned):
         self.params[g + 3 * na] = 1.0 if self.horizon is None else self.horizon
         self.params[g + 3 * na + 1] = sum(inertia.mass for inertia in self.model.inertias)
         self.params[g + 3 * na + 2 : g + 3 * na + 5] = self.model.gravity.linear
+        #: Per task: the task and its parameter row (a view of :attr:`params`); per active contact the same.
+        self.task_rows = [(task, self.params[off : off + n]) for task, off, n in offsets]
+        self.contact_rows = [(contact, self.params[off : off + n]) for contact, off, n in contact_offsets]
         self.tasks_i = np.array(tasks_i, dtype=np.int64).reshape(-1, 6)
         self.levels_i = np.array(levels_i, dtype=np.int64).reshape(-1, 2)
         self.contacts_i = np.array(contacts_i, dtype=np.int64).reshape(-1, 6)
@@ -298,9 +249,8 @@ class CompiledContactQP(memory.Pinned):
         #: Each active contact's slice of x.
         self.slices = tuple(slice(int(c[2]), int(c[2] + c[0])) for c in contacts_i)
         self.sizes = {"variables": nx, "equalities": 6 + nf, "inequalities": n_ineq}
-        for task, kind, off in self.task_params:
-            if kind == COM:
-                task.keep_integrator_in(self.params[off + COM_INTEGRATOR : off + COM_INTEGRATOR + 4])
+        for task, row in self.task_rows:
+            task.bind_compiled_row(row)
 
     def _write(self, tasks_only: bool = False) -> bool:
         """Write the tasks' and contacts' numbers; ``False`` when one is not set yet (a target, an anchor).
@@ -308,92 +258,45 @@ class CompiledContactQP(memory.Pinned):
         ``tasks_only``: the tasks edited since they were last written (their :attr:`~wbc.tasks.Task.revision`
         moved; a reach's target each step), the contacts as they were.
         """
-        params = self.params
         revisions = self.revisions
-        for i, (task, kind, p) in enumerate(self.task_params):
+        python = self._python
+        moved = False
+        for i, (task, row) in enumerate(self.task_rows):
             revision = getattr(task, "revision", 0)
             if tasks_only and revisions[i] == revision:
                 continue
             revisions[i] = -1
-            params[p] = task.weight
-            if kind == COM:
-                if task.target is None:
-                    return False
-                params[p + 1 : p + 4] = task.stiffness
-                params[p + 4 : p + 7] = task.damping
-                params[p + 7 : p + 10] = task.target
-                params[p + 10 : p + 13] = task.target_velocity
-                params[p + 13 : p + 16] = task.target_acceleration
-                params[p + 16] = task.mass
-                params[p + 17] = task.integral
-                params[p + 18] = task.integral_limit
-            elif kind == ORIENTATION:
-                if task.target is None:
-                    return False
-                params[p + 1] = task.stiffness
-                params[p + 2] = task.damping
-                params[p + 3 : p + 12] = np.asarray(task.target).ravel()
-            elif kind == FRAME_POSITION:
-                params[p + FRAME_STIFFNESS : p + FRAME_STIFFNESS + 3] = task.stiffness
-                params[p + FRAME_DAMPING : p + FRAME_DAMPING + 3] = task.damping
-                if type(task) is SwingFootTask:
-                    params[p + FRAME_OFFSET : p + FRAME_OFFSET + 3] = task.offset
-                    params[p + FRAME_ON] = 1.0 if task.active else 0.0
-                    if task.target is not None:  # (a trajectory's target is read at each step's time: __call__)
-                        position, velocity, acceleration = task.target
-                        params[p + FRAME_TARGET : p + FRAME_TARGET + 3] = position
-                        params[p + FRAME_VELOCITY : p + FRAME_VELOCITY + 3] = velocity
-                        params[p + FRAME_ACCELERATION : p + FRAME_ACCELERATION + 3] = acceleration
-                else:
-                    if task.target is None:
-                        return False
-                    params[p + FRAME_TARGET : p + FRAME_TARGET + 3] = task.target
-                    params[p + FRAME_ON] = 1.0  # no feed-forward, offset zero (the layout's zeros)
-            elif kind in (POSTURE, WHOLE_POSTURE):
-                rows = self.na if kind == POSTURE else self.nv
-                params[p + 1 : p + 1 + rows] = task.stiffness
-                params[p + 1 + rows : p + 1 + 2 * rows] = task.damping
-                params[p + 1 + 2 * rows : p + 1 + 2 * rows + self.robot.nq] = task.target
-            elif kind == MOMENTUM:
-                params[p + 1 : p + 4] = task.damping
-                params[p + 4 : p + 7] = task.target
+            if not task.compiled_ready:
+                return False
+            task.compiled_inputs(0.0, None, row)
             revisions[i] = revision
+            in_python = task.targets_in_python
+            if in_python != python[i]:
+                python[i] = in_python
+                moved = True
+        if moved or not tasks_only:  # (a kept layout's list may predate its flags: made again on every full write)
+            self.python_targets = [(task, row) for (task, row), on in zip(self.task_rows, python, strict=True) if on]
         if tasks_only:
             return True
         unanchored = []
-        for k, (contact, p, n_rows) in enumerate(self.contact_params):
+        for k, (contact, row) in enumerate(self.contact_rows):
             if contact.anchor is None:  # a contact switched on: it anchors where it is at this step (__call__)
                 unanchored.append(k)
                 continue
-            self._write_contact(contact, p, n_rows)
+            contact.compiled_inputs(row, BIG)
         self.unanchored = tuple(unanchored)
         return True
-
-    def _write_contact(self, contact: Contact, p: int, n_rows: int) -> None:
-        """One contact's numbers: gains, offset, anchor, the normal-force row's upper bound, the inequality rows."""
-        params = self.params
-        params[p] = contact.kp
-        params[p + 1] = contact.kd
-        params[p + 2 : p + 5] = contact.offset
-        params[p + 5 : p + 8] = contact.anchor[0]
-        params[p + 8 : p + 17] = np.asarray(contact.anchor[1]).ravel()
-        bound = contact.normal_force_bound
-        params[p + CONTACT_UPPER] = BIG if bound is None else bound
-        C, lower = contact.inequalities()
-        rows = p + CONTACT_FIXED
-        params[rows : rows + n_rows * contact.size] = C.ravel()
-        params[rows + n_rows * contact.size : rows + n_rows * contact.size + n_rows] = lower
 
     def _anchor(self) -> None:
         """Anchor the contacts switched on where their point is now (the frames' poses of this step), as
         :meth:`wbc.contacts.Contact.kinematics` does on the numpy path, and write their numbers."""
         nv = self.nv
         for k in self.unanchored:
-            contact, p, n_rows = self.contact_params[k]
+            contact, row = self.contact_rows[k]
             pose = self.frames[self.frame_ids.index(contact.frame_id), 12 * nv :].reshape(4, 4)
             R = pose[:3, :3].copy()
             contact.anchor = (pose[:3, 3] + R @ contact.offset, R)
-            self._write_contact(contact, p, n_rows)
+            contact.compiled_inputs(row, BIG)
         self.unanchored = ()
         self.contact_edits = Contact.edits  # (the anchors' own edits: nothing else to write again)
 
@@ -428,13 +331,8 @@ class CompiledContactQP(memory.Pinned):
         With ``relaxed`` the kernel runs on the Pinocchio results of the last call (the fallback's rung).
         """
         model, data = self.model, self.data
-        params = self.params
-        for task, p in self.swings:
-            if task.trajectory is not None:  # the target at this step's time
-                position, velocity, acceleration = task.desired(t)
-                params[p + FRAME_TARGET : p + FRAME_TARGET + 3] = position
-                params[p + FRAME_VELOCITY : p + FRAME_VELOCITY + 3] = velocity
-                params[p + FRAME_ACCELERATION : p + FRAME_ACCELERATION + 3] = acceleration
+        for task, row in self.python_targets:  # (a trajectory's target at this step's time)
+            task.compiled_targets(t, row)
         if not relaxed:
             start = time.perf_counter_ns()
             # One pass for M (its upper triangle), h, the joints' world Jacobians and their time variation

@@ -29,7 +29,7 @@ from wbc.kernels.assembly import (
     M_CLIP, M_TORQUE, M_TRY,
 )
 from wbc.solvers.hierarchy import NULL_SPACE_RCOND, REGULARIZATION
-from wbc.spec import JOINT, TORQUE, task_params
+from wbc.spec import FIXED_KINDS, JOINT, TORQUE, compiled_as_defined, task_params
 
 from wbc.tasks.task import Task
 
@@ -75,25 +75,14 @@ __all__ = ["CLOSED_FORM", "CONTRADICT", "NOT_FINITE", "SOLVE", "CompiledStack", 
 _RESIDUAL_METHODS = ("compute_residual", "errors", "jacobian", "jacobian_dot_v", "target")
 
 
-def _defining_class(kind: type, name: str) -> type | None:
-    return next((klass for klass in kind.__mro__ if name in vars(klass)), None)
-
-
 def _compiled_as_defined(task: Task) -> bool:
-    """Whether ``task`` has a compiled form written for its own residual.
+    """Whether ``task`` has a fixed-base compiled form written for its own residual (:func:`wbc.spec.compiled_as_defined`).
 
     A subclass that overrides how the residual is made (``compute_residual``,
     ``errors``, ``jacobian``, ...) but not ``compiled_spec`` would be
     assembled as its parent: it runs the reference path instead.
     """
-    if task.compiled_spec() is None:
-        return False
-    kind = type(task)
-    owner = _defining_class(kind, "compiled_spec")
-    return all(
-        (definer := _defining_class(kind, name)) is None or issubclass(owner, definer)  # type: ignore[arg-type]
-        for name in _RESIDUAL_METHODS
-    )
+    return compiled_as_defined(task, _RESIDUAL_METHODS) and task.compiled_spec().kind in FIXED_KINDS  # type: ignore[union-attr]
 
 
 def _buffers_in_place(data: pin.Data, n: int) -> bool:

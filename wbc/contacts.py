@@ -57,6 +57,17 @@ import pinocchio as pin
 
 from wbc._validation import scalar, vector
 from wbc.exceptions import FrameNotFound, TaskDefinitionError
+from wbc.spec import (
+    CONTACT_ANCHOR,
+    CONTACT_ANCHOR_ROTATION,
+    CONTACT_FIXED,
+    CONTACT_KD,
+    CONTACT_KP,
+    CONTACT_OFFSET,
+    CONTACT_UPPER,
+    ContactSpec,
+    contact_params,
+)
 
 if TYPE_CHECKING:
     from wbc.robot import Robot
@@ -293,6 +304,33 @@ class Contact:
         self._rows = (key, rows, lower)
         return rows, lower
 
+    #: What a contact's compiled form stands for: a subclass overriding one of these but not ``compiled_spec``
+    #: runs the general path (:func:`wbc.spec.compiled_as_defined`).
+    formulas = ("kinematics", "point_kinematics", "point", "local_rows", "inequalities", "rotation", "upper",
+                "normal_force_bound")
+
+    def compiled_spec(self) -> ContactSpec:
+        """The contact as the compiled contact step sees it (:mod:`wbc.spec`, ``CONTACT_*``)."""
+        rows = self.local_rows()[0].shape[0]
+        return ContactSpec(self.frame_id, self.size, rows, contact_params(self.size, rows))
+
+    def compiled_inputs(self, out: np.ndarray, big: float) -> None:
+        """Write gains, offset, anchor, the normal force's bound (``big`` for none) and the rows into ``out``.
+
+        The anchor must be set (the compiled step anchors a contact switched on where its point is).
+        """
+        out[CONTACT_KP] = self.kp
+        out[CONTACT_KD] = self.kd
+        out[CONTACT_OFFSET : CONTACT_OFFSET + 3] = self.offset
+        out[CONTACT_ANCHOR : CONTACT_ANCHOR + 3] = self.anchor[0]  # type: ignore[index]
+        out[CONTACT_ANCHOR_ROTATION : CONTACT_ANCHOR_ROTATION + 9] = np.asarray(self.anchor[1]).ravel()  # type: ignore[index]
+        bound = self.normal_force_bound
+        out[CONTACT_UPPER] = big if bound is None else bound
+        C, lower = self.inequalities()
+        n_rows = C.shape[0]
+        out[CONTACT_FIXED : CONTACT_FIXED + n_rows * self.size] = C.ravel()
+        out[CONTACT_FIXED + n_rows * self.size : CONTACT_FIXED + n_rows * self.size + n_rows] = lower
+
     def normal_force(self, force: np.ndarray) -> float:
         """The normal component of a world-axes force (or wrench) [N]."""
         return float(self.normal @ force[:3])
@@ -395,6 +433,10 @@ class SoleContact(Contact):
         lower = np.zeros(len(rows))
         lower[0] = self.min_normal_force if self.force_scale >= 1.0 else 0.0
         return np.array(rows, dtype=float), lower
+
+    def compiled_spec(self) -> ContactSpec:
+        """The sole as the compiled contact step sees it: its wrench, its pose held, the wrench cone's rows."""
+        return super().compiled_spec()
 
     def centre_of_pressure(self, wrench: np.ndarray) -> np.ndarray:
         """The centre of pressure of a world-axes wrench about the sole's centre, in the sole's frame ``(x, y)`` [m]."""

@@ -37,24 +37,11 @@ from wbc.kernels.contact_kinematics import frame_kinematics, quaternion_matrix
 from wbc.kernels.contact_layout import (
     BIG,
     CLOSED_FORM,
-    COM,
-    COM_INTEGRATOR,
     DYNAMICS_TOLERANCE,
-    FRAME_ACCELERATION,
-    FRAME_DAMPING,
-    FRAME_OFFSET,
-    FRAME_ON,
-    FRAME_POSITION,
-    FRAME_STIFFNESS,
-    FRAME_TARGET,
-    FRAME_VELOCITY,
     INVALID,
     M_RELAXED,
     M_ROWS_USED,
     M_TORQUE_OK,
-    MOMENTUM,
-    ORIENTATION,
-    POSTURE,
     QUATERNION_TOLERANCE,
     REFERENCE,
     S_GLOBAL,
@@ -65,11 +52,26 @@ from wbc.kernels.contact_layout import (
     S_NZ,
     SOLVE,
     TORQUE_TOLERANCE,
-    WHOLE_POSTURE,
 )
 from wbc.kernels.contact_rows import inequalities_on_z, inequality_rows, level_objective, within_on_x
 from wbc.kernels.hierarchy import RANK_RCOND, closed_form_with_ranks, needing_objectives, prefix_decomposition
 from wbc.kernels.rotation import log3, log6
+from wbc.spec import (
+    COM,
+    COM_INTEGRATOR,
+    FRAME_ACCELERATION,
+    FRAME_DAMPING,
+    FRAME_OFFSET,
+    FRAME_ON,
+    FRAME_POSITION,
+    FRAME_STIFFNESS,
+    FRAME_TARGET,
+    FRAME_VELOCITY,
+    MOMENTUM,
+    ORIENTATION,
+    POSTURE,
+    WHOLE_POSTURE,
+)
 
 
 @njit(cache=True)

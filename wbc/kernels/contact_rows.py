@@ -12,8 +12,6 @@ from numba import njit
 
 from wbc.kernels.contact_layout import (
     BIG,
-    CONTACT_FIXED,
-    CONTACT_UPPER,
     NULL_RCOND,
     S_GLOBAL,
     S_HORIZON,
@@ -26,6 +24,7 @@ from wbc.kernels.contact_layout import (
 from wbc.kernels.hierarchy import smallest_eigenvalue_bound
 from wbc.kernels.linalg import add_symmetrized, cholesky_into, mmt, mtm
 from wbc.kernels.projection import null_projector
+from wbc.spec import CONTACT_FIXED, CONTACT_UPPER
 
 
 @njit(cache=True)

@@ -9,6 +9,7 @@ import pinocchio as pin
 
 from wbc._validation import nonnegative_vector, vector
 from wbc.objective import Residual
+from wbc.spec import MOMENTUM, MOMENTUM_DAMPING, MOMENTUM_PARAMS, MOMENTUM_TARGET, WEIGHT, TaskSpec
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -49,6 +50,16 @@ class AngularMomentumTask(Task):
         data = self._data
         pin.computeCentroidalMomentum(state.model, data, state.q, state.v)
         return data.hg.angular.copy()
+
+    def compiled_spec(self) -> TaskSpec:
+        """Three rows on the centroidal angular momentum (:mod:`wbc.spec`, ``MOMENTUM_*``)."""
+        return TaskSpec(MOMENTUM, -1, 0, 3, MOMENTUM_PARAMS)
+
+    def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
+        """Write weight, damping and target into ``out`` (``MOMENTUM_*``)."""
+        out[WEIGHT] = self.weight
+        out[MOMENTUM_DAMPING : MOMENTUM_DAMPING + 3] = self.damping
+        out[MOMENTUM_TARGET : MOMENTUM_TARGET + 3] = self.target
 
     def compute_residual(self, state: FloatingState, t: float) -> Residual:
         """The task's rows on the contact QP's variables at ``state``."""

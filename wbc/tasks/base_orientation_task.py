@@ -10,6 +10,15 @@ import pinocchio as pin
 
 from wbc._validation import rotation_matrix, scalar
 from wbc.objective import Residual
+from wbc.spec import (
+    ORIENTATION,
+    ORIENTATION_DAMPING,
+    ORIENTATION_PARAMS,
+    ORIENTATION_STIFFNESS,
+    ORIENTATION_TARGET,
+    WEIGHT,
+    TaskSpec,
+)
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -35,6 +44,22 @@ class BaseOrientationTask(Task):
         self.stiffness = scalar("stiffness", stiffness, minimum=0.0)
         self.damping = 2.0 * math.sqrt(self.stiffness) if damping is None else scalar("damping", damping, minimum=0.0)
         self.target: np.ndarray | None = None if target is None else rotation_matrix("target", target)
+
+    def compiled_spec(self) -> TaskSpec:
+        """Three angular rows on the base's frame (:mod:`wbc.spec`, ``ORIENTATION_*``)."""
+        return TaskSpec(ORIENTATION, self.frame_id, 3, 3, ORIENTATION_PARAMS)
+
+    @property
+    def compiled_ready(self) -> bool:
+        """Whether the target is set (else the general path's first step takes the base's orientation)."""
+        return self.target is not None
+
+    def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
+        """Write weight, stiffness, damping and the target rotation into ``out`` (``ORIENTATION_*``)."""
+        out[WEIGHT] = self.weight
+        out[ORIENTATION_STIFFNESS] = self.stiffness
+        out[ORIENTATION_DAMPING] = self.damping
+        out[ORIENTATION_TARGET : ORIENTATION_TARGET + 9] = np.asarray(self.target).ravel()
 
     def compute_residual(self, state: FloatingState, t: float) -> Residual:
         """The task's rows on the contact QP's variables at ``state``."""

@@ -9,6 +9,21 @@ import numpy as np
 
 from wbc._validation import nonnegative_vector, scalar, vector
 from wbc.objective import Residual
+from wbc.spec import (
+    COM,
+    COM_ACCELERATION,
+    COM_DAMPING,
+    COM_INTEGRAL,
+    COM_INTEGRAL_LIMIT,
+    COM_INTEGRATOR,
+    COM_MASS,
+    COM_PARAMS,
+    COM_STIFFNESS,
+    COM_TARGET,
+    COM_VELOCITY,
+    WEIGHT,
+    TaskSpec,
+)
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -74,6 +89,31 @@ class CoMTask(Task):
         """
         out[:] = self._integrator
         self._integrator = out
+
+    def compiled_spec(self) -> TaskSpec:
+        """Three rows on the centre of mass (:mod:`wbc.spec`, ``COM_*``)."""
+        return TaskSpec(COM, -1, 0, 3, COM_PARAMS)
+
+    @property
+    def compiled_ready(self) -> bool:
+        """Whether the target is set (else the general path's first step sets it where the centre of mass is)."""
+        return self.target is not None
+
+    def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
+        """Write weight, gains, target, mass and the integral's gain and bound into ``out`` (``COM_*``)."""
+        out[WEIGHT] = self.weight
+        out[COM_STIFFNESS : COM_STIFFNESS + 3] = self.stiffness
+        out[COM_DAMPING : COM_DAMPING + 3] = self.damping
+        out[COM_TARGET : COM_TARGET + 3] = self.target
+        out[COM_VELOCITY : COM_VELOCITY + 3] = self.target_velocity
+        out[COM_ACCELERATION : COM_ACCELERATION + 3] = self.target_acceleration
+        out[COM_MASS] = self.mass
+        out[COM_INTEGRAL] = self.integral
+        out[COM_INTEGRAL_LIMIT] = self.integral_limit
+
+    def bind_compiled_row(self, out: np.ndarray) -> None:
+        """Keep the integrator in the row's :data:`~wbc.spec.COM_INTEGRATOR` floats, where the kernel updates it."""
+        self.keep_integrator_in(out[COM_INTEGRATOR : COM_INTEGRATOR + 4])
 
     def compute_residual(self, state: FloatingState, t: float) -> Residual:
         """The task's rows on the contact QP's variables at ``state``."""

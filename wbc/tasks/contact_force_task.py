@@ -8,6 +8,7 @@ import numpy as np
 
 from wbc._validation import vector
 from wbc.objective import Residual
+from wbc.spec import CONTACT_FORCE, FORCE_PARAMS, FORCE_ROWS, WEIGHT, TaskSpec
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -28,6 +29,17 @@ class ContactForceTask(Task):
     def __init__(self, robot: Robot, reference: Any = None) -> None:
         super().__init__()
         self.reference = reference
+
+    def compiled_spec(self) -> TaskSpec | None:
+        """One row per contact-force coordinate toward zero (:mod:`wbc.spec`); ``None`` with a reference (a Python
+        callable: the general path)."""
+        if self.reference is not None:
+            return None
+        return TaskSpec(CONTACT_FORCE, -1, 0, FORCE_ROWS, FORCE_PARAMS)
+
+    def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
+        """Write the weight into ``out``."""
+        out[WEIGHT] = self.weight
 
     def compute_residual(self, state: FloatingState, t: float) -> Residual:
         """The task's rows on the contact QP's variables at ``state``."""

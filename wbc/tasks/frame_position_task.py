@@ -8,6 +8,7 @@ import numpy as np
 
 from wbc._validation import nonnegative_vector, vector
 from wbc.objective import Residual
+from wbc.spec import FRAME_DAMPING, FRAME_ON, FRAME_PARAMS, FRAME_POSITION, FRAME_STIFFNESS, FRAME_TARGET, WEIGHT, TaskSpec
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -46,6 +47,23 @@ class FramePositionTask(Task):
     def position(self, state: FloatingState) -> np.ndarray:
         """The frame's position in ``state`` [m]."""
         return state.placement(self.frame_id).translation.copy()
+
+    def compiled_spec(self) -> TaskSpec:
+        """Three linear rows on the frame's origin (:mod:`wbc.spec`, ``FRAME_*``)."""
+        return TaskSpec(FRAME_POSITION, self.frame_id, 0, 3, FRAME_PARAMS)
+
+    @property
+    def compiled_ready(self) -> bool:
+        """Whether the target is set (else the general path's first step takes the frame's position)."""
+        return self.target is not None
+
+    def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
+        """Write weight, gains and target into ``out`` (``FRAME_*``: no feed-forward, offset zero, on)."""
+        out[WEIGHT] = self.weight
+        out[FRAME_STIFFNESS : FRAME_STIFFNESS + 3] = self.stiffness
+        out[FRAME_DAMPING : FRAME_DAMPING + 3] = self.damping
+        out[FRAME_TARGET : FRAME_TARGET + 3] = self.target
+        out[FRAME_ON] = 1.0  # no feed-forward, offset zero (the layout's zeros)
 
     def compute_residual(self, state: FloatingState, t: float) -> Residual:
         """The task's rows on the contact QP's variables at ``state``."""

@@ -9,6 +9,7 @@ import pinocchio as pin
 
 from wbc._validation import nonnegative_vector, vector
 from wbc.objective import Residual
+from wbc.spec import POSTURE, POSTURE_GAINS, WEIGHT, WHOLE_POSTURE, TaskSpec, posture_params
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -33,6 +34,7 @@ class JointPostureTask(Task):
                  base: bool = False) -> None:
         super().__init__()
         self.model = robot.pin_model
+        self.nq = robot.nq
         self.base = bool(base)
         self.first = 0 if self.base else 6
         rows = robot.nv - self.first
@@ -40,6 +42,19 @@ class JointPostureTask(Task):
         self.damping = 2.0 * np.sqrt(self.stiffness) if damping is None else nonnegative_vector("damping", damping, rows)
         self.target = robot.standing.copy() if target is None else vector("target", target, robot.nq)
         self._A: np.ndarray | None = None
+
+    def compiled_spec(self) -> TaskSpec:
+        """One row per joint (and the base's six with ``base``) (:mod:`wbc.spec`, ``POSTURE_*``)."""
+        rows = self.stiffness.shape[0]
+        return TaskSpec(WHOLE_POSTURE if self.base else POSTURE, -1, 0, rows, posture_params(rows, self.nq))
+
+    def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
+        """Write weight, stiffness, damping and the target configuration into ``out`` (``POSTURE_*``)."""
+        rows = self.stiffness.shape[0]
+        out[WEIGHT] = self.weight
+        out[POSTURE_GAINS : POSTURE_GAINS + rows] = self.stiffness
+        out[POSTURE_GAINS + rows : POSTURE_GAINS + 2 * rows] = self.damping
+        out[POSTURE_GAINS + 2 * rows : POSTURE_GAINS + 2 * rows + self.nq] = self.target
 
     def compute_residual(self, state: FloatingState, t: float) -> Residual:
         """The task's rows on the contact QP's variables at ``state``."""

@@ -30,6 +30,19 @@ import numpy as np
 from wbc._validation import nonnegative_vector, vector
 from wbc.exceptions import TaskDefinitionError
 from wbc.objective import Residual
+from wbc.spec import (
+    FRAME_ACCELERATION,
+    FRAME_DAMPING,
+    FRAME_OFFSET,
+    FRAME_ON,
+    FRAME_PARAMS,
+    FRAME_POSITION,
+    FRAME_STIFFNESS,
+    FRAME_TARGET,
+    FRAME_VELOCITY,
+    WEIGHT,
+    TaskSpec,
+)
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -128,6 +141,40 @@ class SwingFootTask(Task):
             self._last = (trajectory, t, point)
             return point
         return self.target
+
+    def compiled_spec(self) -> TaskSpec:
+        """A frame's point with feed-forward terms (:mod:`wbc.spec`, ``FRAME_*``)."""
+        return TaskSpec(FRAME_POSITION, self.frame_id, 0, 3, FRAME_PARAMS)
+
+    def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
+        """Write weight, gains, offset, whether it is on and a set target into ``out`` (``FRAME_*``).
+
+        A trajectory's target is written at each step's time (:meth:`compiled_targets`).
+        """
+        out[WEIGHT] = self.weight
+        out[FRAME_STIFFNESS : FRAME_STIFFNESS + 3] = self.stiffness
+        out[FRAME_DAMPING : FRAME_DAMPING + 3] = self.damping
+        out[FRAME_OFFSET : FRAME_OFFSET + 3] = self.offset
+        out[FRAME_ON] = 1.0 if self.active else 0.0
+        if self.target is not None:
+            self._write_target(self.target, out)
+
+    @property
+    def targets_in_python(self) -> bool:
+        """Whether the target is read from a trajectory at each step's time (:meth:`compiled_targets`)."""
+        return self.trajectory is not None
+
+    def compiled_targets(self, t: float, out: np.ndarray) -> None:
+        """Write the trajectory's target at ``t`` [s] into ``out`` (``FRAME_TARGET`` ...)."""
+        if self.trajectory is not None:
+            self._write_target(self.desired(t), out)  # type: ignore[arg-type]
+
+    @staticmethod
+    def _write_target(target: tuple[np.ndarray, np.ndarray, np.ndarray], out: np.ndarray) -> None:
+        position, velocity, acceleration = target
+        out[FRAME_TARGET : FRAME_TARGET + 3] = position
+        out[FRAME_VELOCITY : FRAME_VELOCITY + 3] = velocity
+        out[FRAME_ACCELERATION : FRAME_ACCELERATION + 3] = acceleration
 
     def compute_residual(self, state: FloatingState, t: float) -> Residual:
         """The task's rows on the contact QP's variables at ``state`` and ``t`` [s] (zero when idle)."""

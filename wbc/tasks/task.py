@@ -91,6 +91,18 @@ class Task(abc.ABC):
     def compiled_targets(self, t: float, out: np.ndarray) -> None:
         """Write what changes with time alone (a reference's target at ``t``) into ``out``; the default has none."""
 
+    @property
+    def compiled_ready(self) -> bool:
+        """Whether :meth:`compiled_inputs` can write the task's numbers now (``False``: a target not set yet,
+        which the general path's first step sets)."""
+        return True
+
+    def bind_compiled_row(self, out: np.ndarray) -> None:
+        """The compiled step keeps the task's parameter row at ``out`` from now on; the default keeps nothing there.
+
+        A task with state the kernel updates in place (the CoM task's integrator) moves that state into ``out``.
+        """
+
     def compute_objective(self, state: RobotState, t: float) -> Objective:
         r"""Return the task's weighted cost :math:`\tfrac{w}{2} r^T W r` as ``(H, c)``."""
         return self.compute_residual(state, t).objective(self.weight)
