@@ -223,7 +223,7 @@ def test_the_kernels_frame_jacobians_are_pinocchios_world_aligned_ones(frame):
     import pinocchio as pin
 
     import wbc
-    from wbc.kernels.assembly import frame_jacobians
+    from wbc.kernels.frames import frame_kinematics
 
     robot = wbc.panda()
     model = robot.pin_model
@@ -240,15 +240,22 @@ def test_the_kernels_frame_jacobians_are_pinocchios_world_aligned_ones(frame):
         pin.computeJointJacobiansTimeVariation(model, data, q, v)
         frames = np.zeros((1, 12 * n + 16))
         frames[0, 12 * n :] = pin.updateFramePlacement(model, data, fid).homogeneous.ravel()
-        frame_jacobians(data.J, data.dJ, supports, v, frames)
+        frame_kinematics(data.J, data.dJ, supports, v, frames, True)
         J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
         dJ = pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
         np.testing.assert_allclose(frames[0, : 6 * n].reshape(6, n), J, rtol=0, atol=1e-13)
         np.testing.assert_allclose(frames[0, 6 * n : 12 * n].reshape(6, n), dJ, rtol=0, atol=1e-12)
+        # The floating base's form: the same J to the bit, and the drift J̇v alone (no J̇).
+        drifting = np.zeros_like(frames)
+        drifting[0, 12 * n :] = frames[0, 12 * n :]
+        frame_kinematics(data.J, data.dJ, supports, v, drifting, False)
+        np.testing.assert_array_equal(drifting[0, : 6 * n], frames[0, : 6 * n])
+        np.testing.assert_allclose(drifting[0, 6 * n : 6 * n + 6], dJ @ v, rtol=0, atol=1e-11)
         # and J̇v is the classical drift acceleration of the frame's origin
         pin.forwardKinematics(model, data, q, v, np.zeros(n))
-        drift = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
-        np.testing.assert_allclose(frames[0, 6 * n : 9 * n].reshape(3, n) @ v, drift, rtol=0, atol=1e-11)
+        acceleration = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        np.testing.assert_allclose(frames[0, 6 * n : 9 * n].reshape(3, n) @ v, acceleration.linear, rtol=0, atol=1e-11)
+        np.testing.assert_allclose(drifting[0, 6 * n : 6 * n + 6], acceleration.vector, rtol=0, atol=1e-11)
 
 
 @pytest.mark.parametrize("robot_name", ["panda", "go2"])
@@ -257,7 +264,7 @@ def test_the_kernels_frame_poses_are_pinocchios_placements(robot_name):
     import pinocchio as pin
 
     import wbc
-    from wbc.kernels.assembly import frame_placements, frame_poses, joint_pose_table
+    from wbc.kernels.frames import frame_placements, frame_poses, joint_pose_table
 
     robot = wbc.panda() if robot_name == "panda" else wbc.robots.go2()
     model = robot.pin_model
@@ -282,7 +289,7 @@ def test_the_joint_pose_table_refuses_poses_not_laid_out_as_pinocchios_data():
     import pinocchio as pin
 
     import wbc
-    from wbc.kernels.assembly import joint_pose_table
+    from wbc.kernels.frames import joint_pose_table
 
     model = wbc.panda().pin_model
     data = model.createData()

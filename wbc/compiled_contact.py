@@ -34,10 +34,19 @@ import pinocchio as pin
 from wbc.contacts import Contact
 from wbc.kernels import cached_on_disk, kernel_state, memory
 from wbc.kernels import contact as kernel
-from wbc.kernels.assembly import frame_placements, frame_poses, joint_pose_table
+from wbc.kernels.frames import frame_placements, frame_poses, frame_supports, joint_pose_table
 from wbc.kernels.contact_layout import BIG, CLOSED_FORM, INVALID, M_RELAXED, M_ROWS_USED, M_TORQUE_OK, REFERENCE, SOLVE
 from wbc.solvers.hierarchy import REGULARIZATION
-from wbc.spec import FLOATING_KINDS, FORCE_ROWS, compiled_as_defined
+from wbc.spec import (
+    FLOATING_KINDS,
+    FORCE_ROWS,
+    ROBOT_GRAVITY,
+    ROBOT_HORIZON,
+    ROBOT_MASS,
+    ROBOT_TAU_MAX,
+    compiled_as_defined,
+    robot_params,
+)
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -197,15 +206,14 @@ class CompiledContactQP(memory.Pinned):
             ineq += spec.rows
             p += spec.n_params
         self.global_offset = p
-        p += 3 * na + 5
+        p += robot_params(na)
         self.params = np.zeros(p)
         g = self.global_offset
-        self.params[g : g + na] = robot.tau_max
-        self.params[g + na : g + 2 * na] = robot.q_lower
-        self.params[g + 2 * na : g + 3 * na] = robot.q_upper
-        self.params[g + 3 * na] = 1.0 if self.horizon is None else self.horizon
-        self.params[g + 3 * na + 1] = sum(inertia.mass for inertia in self.model.inertias)
-        self.params[g + 3 * na + 2 : g + 3 * na + 5] = self.model.gravity.linear
+        limits = self.params[g + ROBOT_TAU_MAX : g + ROBOT_TAU_MAX + 3 * na].reshape(3, na)
+        limits[:] = robot.tau_max, robot.q_lower, robot.q_upper
+        self.params[g + ROBOT_HORIZON] = 1.0 if self.horizon is None else self.horizon
+        self.params[g + ROBOT_MASS] = sum(inertia.mass for inertia in self.model.inertias)
+        self.params[g + ROBOT_GRAVITY : g + ROBOT_GRAVITY + 3] = self.model.gravity.linear
         #: Per task: the task and its parameter row (a view of :attr:`params`); per active contact the same.
         self.task_rows = [(task, self.params[off : off + n]) for task, off, n in offsets]
         self.contact_rows = [(contact, self.params[off : off + n]) for contact, off, n in contact_offsets]
@@ -220,15 +228,9 @@ class CompiledContactQP(memory.Pinned):
         self.frame_ids = tuple(frames)
         self.frames = np.zeros((max(len(frames), 1), 12 * nv + 16))
         # A view of the joints' poses in Pinocchio's data (oMi), each frame's parent joint and its placement on it:
-        # wbc.kernels.assembly.frame_poses makes the frames' poses from them. plan() checked that the view exists.
+        # wbc.kernels.frames.frame_poses makes the frames' poses from them. plan() checked that the view exists.
         self._poses = (joint_pose_table(self.model, self.data), *frame_placements(self.model, self.frame_ids))
-        self.masks = np.zeros((len(frames), nv), dtype=np.int64)
-        model = self.model
-        for s, fid in enumerate(frames):
-            for joint in model.supports[model.frames[fid].parentJoint]:
-                if joint > 0:
-                    jm = model.joints[joint]
-                    self.masks[s, jm.idx_v : jm.idx_v + jm.nv] = 1
+        self.masks = frame_supports(self.model, self.frame_ids, nv)
         n_levels = len(self.levels)
         self.xp = np.zeros(nx)
         self.Z = np.zeros((nx, nz))

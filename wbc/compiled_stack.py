@@ -23,7 +23,8 @@ import numpy as np
 import pinocchio as pin
 
 from wbc.kernels import assembly, cached_on_disk, kernel_state, memory
-from wbc.kernels.assembly import CLOSED_FORM, CONTRADICT, NOT_FINITE, SOLVE, frame_placements, joint_pose_table
+from wbc.kernels.assembly import CLOSED_FORM, CONTRADICT, NOT_FINITE, SOLVE
+from wbc.kernels.frames import frame_placements, frame_poses, frame_supports, joint_pose_table
 from wbc.kernels.assembly import (
     L_A, L_B, L_C, L_C_LEVEL, L_H, L_LB, L_LOWER, L_M, L_MINV, L_TAU, L_UB, L_UPPER, L_WRENCH, L_X, M_BOX,
     M_CLIP, M_TORQUE, M_TRY,
@@ -160,7 +161,7 @@ class CompiledStack(memory.Pinned):
         header = [n_tasks, n_levels, len(limits_i), n_frames, p, int(offsets[-1]), self.model.njoints,
                   *(memory.address(buffer) for buffer in buffers)]
         # Each frame's parent joint and its placement on it: the kernel makes the frames' poses from the joints'
-        # (assembly.frame_poses, on a view of Pinocchio's data.oMi, self.joint_poses).
+        # (wbc.kernels.frames.frame_poses, on a view of Pinocchio's data.oMi, self.joint_poses).
         frame_joints, placements = frame_placements(self.model, self.frame_ids)
         self.plan = np.concatenate([header, *(table.ravel() for table in tables), frame_joints, offsets[:-1],
                                     np.zeros(assembly.N_MODE + 3 * n_levels)]).astype(np.int64)
@@ -189,7 +190,7 @@ class CompiledStack(memory.Pinned):
             for fr in self.frames
         ]
         #: Per frame: 1.0 on the velocity indices of the joints that move it (the kernel forms its J and J̇ from
-        #: Pinocchio's joint Jacobians, :func:`wbc.kernels.assembly.frame_jacobians`).
+        #: Pinocchio's joint Jacobians, :func:`wbc.kernels.frames.frame_kinematics`).
         self.supports = self.store[o : o + n_frames * n].reshape(n_frames, n)
         o += n_frames * n
         self.placements = self.store[o : o + n_frames * 12].reshape(n_frames, 12)
@@ -200,11 +201,7 @@ class CompiledStack(memory.Pinned):
         self.mode[M_CLIP] = 0 if not lspecs else (2 if torque >= 0 else 1)
         self.mode[M_TORQUE] = max(torque, 0)
         self.mode[M_BOX] = box
-        for i, fid in enumerate(frames):
-            for joint in self.model.supports[self.model.frames[fid].parentJoint]:
-                if joint > 0:
-                    first = self.model.joints[joint].idx_v
-                    self.supports[i, first : first + self.model.joints[joint].nv] = 1.0
+        self.supports[:] = frame_supports(self.model, self.frame_ids, n)
         # Views the solver and the controller read.
         ws, lay = self.ws, self.layout
         self.M = ws[lay[L_M] : lay[L_M] + n * n].reshape(n, n)
@@ -278,7 +275,7 @@ class CompiledStack(memory.Pinned):
         frames' poses are made here first (the kernel makes them again, the same).
         """
         self.edits = Task.edits
-        assembly.frame_poses(self.joint_poses, self.frame_joints, self.placements, self.frames, self.n)
+        frame_poses(self.joint_poses, self.frame_joints, self.placements, self.frames, self.n)
         for task, out, rotation in self.task_rows:
             task.compiled_inputs(t, rotation, out)
         self.python_targets = [(task, out) for task, out, _rotation in self.task_rows if task.targets_in_python]

@@ -119,6 +119,9 @@ def robot_params(na: int) -> int:
 #: Limit kinds of the compiled assembly.
 TORQUE, POSITION, VELOCITY = 1, 2, 3
 
+#: A limit's row before its ``has_rate`` flag, in multiples of ``n_v`` (:func:`limit_params`).
+TORQUE_BODY, POSITION_BODY, VELOCITY_BODY = 2, 4, 3
+
 #: Reference kinds of the compiled assembly (0: none, the targets come from Python).
 FIXED_REFERENCE, CIRCLE_REFERENCE, LINE_REFERENCE, FIGURE_EIGHT_REFERENCE, MINIMUM_JERK_REFERENCE = 1, 2, 3, 4, 5
 #: Floats in a reference's compiled form.
@@ -142,7 +145,7 @@ def limit_params(kind: int, nv: int) -> int:
     ``v_max, deceleration, rate`` and ``has_rate``; then for every kind the
     previous command (``n_v``) and ``has_previous``.
     """
-    body = {TORQUE: 2 * nv, POSITION: 4 * nv, VELOCITY: 3 * nv}[kind]
+    body = {TORQUE: TORQUE_BODY, POSITION: POSITION_BODY, VELOCITY: VELOCITY_BODY}[kind] * nv
     return body + 1 + nv + 1
 
 

@@ -4,12 +4,12 @@
 solves; ``projection``: the null-space projector of a matrix; ``dynamics``: the mass
 matrix and its inverse; ``task_terms``: the arm tasks' terms (OSC, impedance, joint
 torques); ``limits``: the limits' bounds and torque rows; ``qp``: a level QP's bounds,
-violation and DAQP arrays; ``rotation``: the SO(3) and SE(3) logarithms; ``assembly``: a
+violation and DAQP arrays; ``rotation``: the SO(3) and SE(3) logarithms and a quaternion's matrix; ``assembly``: a
 whole stack's rows, its levels' objectives and the equality-first closed form, in one
-call; ``hierarchy``: the hierarchy's closed form and its rank tests; ``contact``: the
-floating base's contact QP step (its frames' kinematics in ``contact_kinematics``, its rows
-in ``contact_rows``, its tables' layout in ``contact_layout``); ``levels``: a lower level of the level-by-level solve on
-the null space of the levels above, and its KKT check. Each is checked against a numpy
+call; ``hierarchy``: the hierarchy's closed form and its rank tests; ``frames``: the frames'
+poses, Jacobians and drifts of both steps; ``contact``: the
+floating base's contact QP step (its rows in ``contact_rows``, its codes in ``contact_layout``);
+``levels``: a lower level of the level-by-level solve on the null space of the levels above, and its KKT check. Each is checked against a numpy
 or Pinocchio reference (``tests/test_kernels.py``, ``tests/test_fast_path.py``).
 """
 

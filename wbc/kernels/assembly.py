@@ -37,6 +37,7 @@ import numpy as np
 from numba import njit
 
 from wbc.kernels.dynamics import mass_matrix_into
+from wbc.kernels.frames import frame_kinematics, frame_poses
 from wbc.kernels.hierarchy import (
     RANK_RCOND,
     closed_form_into,
@@ -60,7 +61,29 @@ from wbc.kernels.reference import evaluate
 from wbc.kernels.rotation import log3
 from wbc.kernels.task_terms import impedance_terms_into, joint_torque_terms_into, osc_terms_into, osc_work
 from wbc.limits.limit import JERK_SHARE
-from wbc.spec import CARTESIAN_FIXED, CARTESIAN_REFERENCE, JOINT, OSC, POSITION, REFERENCE_PARAMS, TORQUE
+from wbc.spec import (
+    CARTESIAN_ACCELERATION,
+    CARTESIAN_DAMPING,
+    CARTESIAN_FIXED,
+    CARTESIAN_FIXED_DAMPING,
+    CARTESIAN_POSITION,
+    CARTESIAN_RATIO,
+    CARTESIAN_REFERENCE,
+    CARTESIAN_ROTATION,
+    CARTESIAN_STIFFNESS,
+    CARTESIAN_VELOCITY,
+    JOINT,
+    JOINT_GAINS,
+    JOINT_SPRING,
+    OSC,
+    POSITION,
+    POSITION_BODY,
+    REFERENCE_PARAMS,
+    TORQUE,
+    TORQUE_BODY,
+    VELOCITY_BODY,
+    WEIGHT,
+)
 
 #: Return codes of :func:`assemble_step` (``NOT_FINITE``: ``q`` or ``v`` holds a NaN or an infinity).
 CLOSED_FORM, SOLVE, CONTRADICT, NOT_FINITE = 0, 1, 2, 3
@@ -76,7 +99,7 @@ N_LAYOUT, N_MODE = 17, 4
 #: The header of :func:`assemble_step`'s integer argument: the numbers of tasks, levels, limits and frames, the
 #: floats of the parameters and of the workspace, the robot's joints (Pinocchio's, the universe with them), and
 #: the addresses of Pinocchio's buffers the step reads (:mod:`wbc.kernels.memory`): ``data.M``, ``data.nle``,
-#: ``data.J``, ``data.dJ`` and the joints' poses (:func:`joint_pose_table`).
+#: ``data.J``, ``data.dJ`` and the joints' poses (:func:`~wbc.kernels.frames.joint_pose_table`).
 H_TASKS, H_LEVELS, H_LIMITS, H_FRAMES, H_PARAMS, H_WS, H_JOINTS, H_M, H_NLE, H_J, H_DJ, H_POSES = range(12)
 PLAN_HEADER = 12
 #: Floats between the parameters and the frames in :func:`assemble_step`'s float argument: dt, the
@@ -102,6 +125,12 @@ def velocity_bounds(v: np.ndarray, v_max: np.ndarray, deceleration: np.ndarray, 
             lb[i] = min(lb[i], deceleration[i])
 
 
+@njit(cache=True, inline="always")
+def limit_body(kind: int, n: int) -> int:  # pragma: no cover - compiled
+    """Floats of a limit's row before its ``has_rate`` flag (:func:`wbc.spec.limit_params`)."""
+    return (TORQUE_BODY if kind == TORQUE else (POSITION_BODY if kind == POSITION else VELOCITY_BODY)) * n
+
+
 @njit(cache=True)
 def commanded(limits_i: np.ndarray, params: np.ndarray, n: int, tau: np.ndarray) -> None:  # pragma: no cover
     """Record ``tau`` as every limit's previous command, as :meth:`wbc.limits.Limit.commanded` does.
@@ -112,7 +141,7 @@ def commanded(limits_i: np.ndarray, params: np.ndarray, n: int, tau: np.ndarray)
     """
     for j in range(limits_i.shape[0]):
         kind, p = limits_i[j, 0], limits_i[j, 1]
-        body = 2 * n if kind == TORQUE else (4 * n if kind == POSITION else 3 * n)
+        body = limit_body(kind, n)
         if kind == TORQUE or params[p + body] == 1.0:
             for i in range(n):
                 params[p + body + 1 + i] = tau[i]
@@ -142,7 +171,7 @@ def _level_objective(k: int, tasks_i: np.ndarray, levels_i: np.ndarray, params: 
     for step in range(t1 - t0):
         t = t0 + 1 + step if step + 1 < t1 - t0 else t0  # tasks 1.. then task 0
         kind, dim, p, row = tasks_i[t, 0], tasks_i[t, 4], tasks_i[t, 5], tasks_i[t, 6]
-        w = params[p]
+        w = params[p + WEIGHT]
         if kind == JOINT:
             full_rank = True
             for i in range(n):
@@ -187,132 +216,6 @@ def step_work(n: int, rows: int) -> int:  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def frame_poses(joint_poses: np.ndarray, joints: np.ndarray, placements: np.ndarray, frames: np.ndarray,
-                nv: int) -> None:  # pragma: no cover - compiled
-    r"""Each frame slot's pose :math:`{}^oM_f = {}^oM_i\,{}^iM_f` into its row's last 16 floats (4 x 4, row-major).
-
-    ``joint_poses`` is :func:`joint_pose_table`'s view of Pinocchio's
-    ``data.oMi`` (each kinematics pass, ``forwardKinematics`` or
-    ``computeJointJacobiansTimeVariation``, updates it in place): row :math:`i` holds joint :math:`i`'s rotation column-major, then
-    its translation. ``joints[s]`` is slot :math:`s`'s parent joint and
-    ``placements[s]`` its fixed placement on that joint,
-    ``model.frames[f].placement``: its rotation row-major, then its
-    translation. What ``updateFramePlacement`` computes, without a Python call
-    per frame and a copy of each pose (a test checks it to rounding).
-    """
-    o = 12 * nv
-    for s in range(placements.shape[0]):
-        P = joint_poses[joints[s]]
-        f = placements[s]
-        for i in range(3):
-            r0, r1, r2 = P[i], P[3 + i], P[6 + i]  # row i of the column-major rotation
-            for j in range(3):
-                frames[s, o + 4 * i + j] = r0 * f[j] + r1 * f[3 + j] + r2 * f[6 + j]
-            frames[s, o + 4 * i + 3] = r0 * f[9] + r1 * f[10] + r2 * f[11] + P[9 + i]
-        frames[s, o + 12] = 0.0
-        frames[s, o + 13] = 0.0
-        frames[s, o + 14] = 0.0
-        frames[s, o + 15] = 1.0
-
-
-#: Bytes of one of Pinocchio's ``SE3`` in ``data.oMi``: its rotation (3 x 3, column-major), then its translation.
-_SE3_BYTES = 12 * 8
-
-
-def joint_pose_table(model: object, data: object) -> np.ndarray | None:
-    """A ``(njoints, 12)`` view of ``data.oMi``: per joint its rotation column-major, then its translation.
-
-    Pinocchio keeps the joints' poses in one contiguous vector of ``SE3``
-    (rotation, then translation, doubles), which its passes update in place;
-    one view of it lets a compiled call read every joint's pose, where a
-    tuple of per-joint views costs numba a type per length. The layout is
-    checked on the addresses of every pose (and the values read back):
-    ``None`` if this Pinocchio's differs, and the caller takes its reference
-    path. The view is valid while ``data`` lives.
-    """
-    n = model.njoints  # type: ignore[attr-defined]
-    poses = data.oMi  # type: ignore[attr-defined]
-    first = poses[0].rotation
-    base = first.__array_interface__["data"][0]
-    for j in range(n):
-        rotation, translation = poses[j].rotation, poses[j].translation
-        if (rotation.__array_interface__["data"][0] != base + j * _SE3_BYTES or rotation.strides != (8, 24)
-                or translation.__array_interface__["data"][0] != base + j * _SE3_BYTES + 72):
-            return None
-    table = np.lib.stride_tricks.as_strided(first, shape=(n, 12), strides=(_SE3_BYTES, 8))
-    for j in range(n):
-        if not (np.array_equal(table[j, :9].reshape(3, 3).T, poses[j].rotation)
-                and np.array_equal(table[j, 9:], poses[j].translation)):
-            return None
-    return table
-
-
-def frame_placements(model: object, frame_ids: tuple) -> tuple[np.ndarray, np.ndarray]:
-    """What :func:`frame_poses` reads for ``frame_ids`` besides the joints' poses: their parent joints, their placements.
-
-    Returns:
-        ``(joints, placements)``: each frame's parent joint (int64), and an array of
-        one row per frame (its placement's rotation row-major, then its translation).
-    """
-    joints = np.array([model.frames[fid].parentJoint for fid in frame_ids], dtype=np.int64)  # type: ignore[attr-defined]
-    placements = np.zeros((len(frame_ids), 12))
-    for s, fid in enumerate(frame_ids):
-        placement = model.frames[fid].placement  # type: ignore[attr-defined]
-        placements[s, :9] = placement.rotation.reshape(9)
-        placements[s, 9:] = placement.translation
-    return joints, placements
-
-
-@njit(cache=True)
-def frame_jacobians(joint_J: np.ndarray, joint_dJ: np.ndarray, supports: np.ndarray, v: np.ndarray,
-                    frames: np.ndarray) -> None:  # pragma: no cover - compiled
-    r"""Each frame's world-aligned :math:`J` and :math:`\dot J` from the joints' (Pinocchio's ``data.J``, ``data.dJ``).
-
-    Pinocchio's joint Jacobians are spatial velocities at the world's origin,
-    :math:`(v_O, \omega)`; the frame's origin :math:`p` (its placement, in
-    ``frames``) moves at :math:`v_O + \omega \times p`. So, on the columns of
-    the joints that support the frame (zero elsewhere),
-
-    .. math:: J = \begin{bmatrix} J_v - [p]_\times J_\omega \\ J_\omega \end{bmatrix}, \qquad
-              \dot J = \begin{bmatrix} \dot J_v - [p]_\times \dot J_\omega - [\dot p]_\times J_\omega \\ \dot J_\omega \end{bmatrix},
-
-    :math:`\dot p = (J v)_{1:3}`: ``getFrameJacobian`` and
-    ``getFrameJacobianTimeVariation`` in ``LOCAL_WORLD_ALIGNED`` (a test checks
-    them to rounding), without two Python calls and two copies per frame.
-    """
-    n = v.shape[0]
-    for s in range(supports.shape[0]):
-        fr = frames[s]
-        J = fr[: 6 * n].reshape((6, n))
-        dJ = fr[6 * n : 12 * n].reshape((6, n))
-        px, py, pz = fr[12 * n + 3], fr[12 * n + 7], fr[12 * n + 11]
-        vx = vy = vz = 0.0
-        for j in range(n):
-            if supports[s, j] == 0.0:
-                for r in range(6):
-                    J[r, j] = 0.0
-                    dJ[r, j] = 0.0
-                continue
-            wx, wy, wz = joint_J[3, j], joint_J[4, j], joint_J[5, j]
-            J[0, j] = joint_J[0, j] - (py * wz - pz * wy)
-            J[1, j] = joint_J[1, j] - (pz * wx - px * wz)
-            J[2, j] = joint_J[2, j] - (px * wy - py * wx)
-            J[3, j], J[4, j], J[5, j] = wx, wy, wz
-            vx += J[0, j] * v[j]
-            vy += J[1, j] * v[j]
-            vz += J[2, j] * v[j]
-        for j in range(n):
-            if supports[s, j] == 0.0:
-                continue
-            wx, wy, wz = joint_J[3, j], joint_J[4, j], joint_J[5, j]
-            dwx, dwy, dwz = joint_dJ[3, j], joint_dJ[4, j], joint_dJ[5, j]
-            dJ[0, j] = joint_dJ[0, j] - (py * dwz - pz * dwy) - (vy * wz - vz * wy)
-            dJ[1, j] = joint_dJ[1, j] - (pz * dwx - px * dwz) - (vz * wx - vx * wz)
-            dJ[2, j] = joint_dJ[2, j] - (px * dwy - py * dwx) - (vx * wy - vy * wx)
-            dJ[3, j], dJ[4, j], dJ[5, j] = dwx, dwy, dwz
-
-
-@njit(cache=True)
 def assemble_step(plan: np.ndarray, store: np.ndarray, q: np.ndarray, v: np.ndarray,
                   now: float) -> int:  # pragma: no cover - compiled
     """One step of a stack (module docstring): :func:`assemble` on the arrays ``plan`` and ``store`` hold.
@@ -324,14 +227,14 @@ def assemble_step(plan: np.ndarray, store: np.ndarray, q: np.ndarray, v: np.ndar
     at the addresses ``plan``'s header holds (:mod:`wbc.kernels.memory`).
     Every array the step reads is viewed from its address, so the views the
     phases take of them carry no reference count. The frames' poses are made
-    first, from the joints' (:func:`frame_poses`), in the same call.
+    first, from the joints' (:func:`~wbc.kernels.frames.frame_poses`), in the same call.
 
     Args:
         plan: ``PLAN_HEADER`` entries (``H_*``: sizes, then addresses), then ``tasks_i``, ``levels_i``,
             ``limits_i`` (row-major), each frame's parent joint, then ``layout``, ``mode`` and three integers per
             level (:func:`assemble`'s ``level_flags``).
         store: ``params``, then dt, the regulariser and its cut-off, then ``frames``, ``supports``, each
-            frame's placement on its joint (:func:`frame_placements`) and the workspace ``ws`` (:func:`assemble`).
+            frame's placement on its joint (:func:`~wbc.kernels.frames.frame_placements`) and the workspace ``ws`` (:func:`assemble`).
         q, v, now: As :func:`assemble`'s.
 
     Returns:
@@ -398,7 +301,7 @@ def assemble(
         M_raw: Pinocchio's ``crba`` output.
         h: Pinocchio's ``nonLinearEffects`` [N·m].
         frames: Per frame slot: ``J`` and ``J̇`` (6 x n each, row-major, world-aligned; written here by
-            :func:`frame_jacobians`), the placement (4 x 4 homogeneous, row-major; the caller's).
+            :func:`~wbc.kernels.frames.frame_kinematics`), the placement (4 x 4 homogeneous, row-major; the caller's).
         joint_J, joint_dJ: Pinocchio's ``data.J`` and ``data.dJ`` (``computeJointJacobiansTimeVariation``).
         supports: Per frame slot, 1.0 on the velocity indices of the joints that move the frame.
         now: The step's time [s] (the shipped references are evaluated here, :mod:`wbc.kernels.reference`).
@@ -416,7 +319,7 @@ def assemble(
         state check names the problem).
     """
     n = v.shape[0]
-    frame_jacobians(joint_J, joint_dJ, supports, v, frames)
+    frame_kinematics(joint_J, joint_dJ, supports, v, frames, True)
     for i in range(n):
         if not (math.isfinite(q[i]) and math.isfinite(v[i])):
             return NOT_FINITE
@@ -450,10 +353,11 @@ def assemble(
             tasks_i[t, 0], tasks_i[t, 2], tasks_i[t, 3], tasks_i[t, 4], tasks_i[t, 5], tasks_i[t, 6]
         )
         if kind == JOINT:
-            spring = params[p + 1] == 1.0
-            K = params[p + 2:p + 2 + n] if spring else params[p + 2:p + 2]
-            q_d = params[p + 2 + n:p + 2 + 2 * n]
-            D = params[p + 2 + 2 * n:p + 2 + 3 * n]
+            spring = params[p + JOINT_SPRING] == 1.0
+            g = p + JOINT_GAINS
+            K = params[g:g + n] if spring else params[g:g]
+            q_d = params[g + n:g + 2 * n]
+            D = params[g + 2 * n:g + 3 * n]
             A[row:row + n, :] = 0.0
             for i in range(n):
                 A[row + i, i] = 1.0
@@ -461,7 +365,7 @@ def assemble(
             continue
         form = params[p + CARTESIAN_REFERENCE:p + CARTESIAN_REFERENCE + REFERENCE_PARAMS]
         if form[0] != 0.0:
-            evaluate(form, now, params[p + 1:p + 10])
+            evaluate(form, now, params[p + CARTESIAN_POSITION:p + CARTESIAN_ROTATION])
         fr = frames[slot]
         J6 = fr[:6 * n].reshape((6, n))
         dJ6 = fr[6 * n:12 * n].reshape((6, n))
@@ -479,30 +383,31 @@ def assemble(
         k = 0
         if row0 == 0:
             for i in range(3):
-                e[i] = params[p + 1 + i] - pose[i, 3]
-                ed[i] = params[p + 4 + i] - vel[i]
-                xdd[i] = params[p + 7 + i]
+                e[i] = params[p + CARTESIAN_POSITION + i] - pose[i, 3]
+                ed[i] = params[p + CARTESIAN_VELOCITY + i] - vel[i]
+                xdd[i] = params[p + CARTESIAN_ACCELERATION + i]
             k = 3
         if row0 + dim == 6:
-            R_d = params[p + 10:p + 19].reshape((3, 3))
+            R_d = params[p + CARTESIAN_ROTATION:p + CARTESIAN_ROTATION + 9].reshape((3, 3))
             mmt_into(R_d, pose[:3, :3], err)  # R_d R^T
             log3(err, e_R)
             for i in range(3):
                 e[k + i] = e_R[i]
                 ed[k + i] = 0.0 - vel[3 + i]
                 xdd[k + i] = 0.0
-        K = params[p + 19:p + 19 + dim]
+        K = params[p + CARTESIAN_STIFFNESS:p + CARTESIAN_STIFFNESS + dim]
         J = A[row:row + dim]
         J[:, :] = J6[row0:row0 + dim]
         F = wrench[t, :dim]
         Lam = lam[t, :dim, :dim]
         if kind == OSC:
-            D_fixed = params[p + 25:p + 25 + dim] if params[p + 32] == 1.0 else params[p + 25:p + 25]
-            osc_terms_into(J, jdv[:dim], Minv, e, ed, xdd, K, params[p + 31], D_fixed, b[row:row + dim], F, Lam,
+            d = p + CARTESIAN_DAMPING
+            D_fixed = params[d:d + dim] if params[p + CARTESIAN_FIXED_DAMPING] == 1.0 else params[d:d]
+            osc_terms_into(J, jdv[:dim], Minv, e, ed, xdd, K, params[p + CARTESIAN_RATIO], D_fixed, b[row:row + dim], F, Lam,
                            terms)
         else:  # IMPEDANCE
             for i in range(dim):
-                F[i] = K[i] * e[i] + params[p + 25 + i] * ed[i]
+                F[i] = K[i] * e[i] + params[p + CARTESIAN_DAMPING + i] * ed[i]
             Kq = params[p + CARTESIAN_FIXED:p + CARTESIAN_FIXED + n]
             impedance_terms_into(J, Minv, F, Kq, v, b[row:row + dim], Lam, terms)
     # Limits.
@@ -513,7 +418,7 @@ def assemble(
     ramp = work[2 * n:3 * n]
     for j in range(limits_i.shape[0]):
         kind, p, r = limits_i[j, 0], limits_i[j, 1], limits_i[j, 2]
-        body = 2 * n if kind == TORQUE else (4 * n if kind == POSITION else 3 * n)
+        body = limit_body(kind, n)
         has_rate = params[p + body] == 1.0
         has_prev = params[p + body + 1 + n] == 1.0
         prev = params[p + body + 1:p + body + 1 + n] if has_prev else h
@@ -561,8 +466,9 @@ def assemble(
             if clip == 2:
                 p = limits_i[mode[M_TORQUE], 1]
                 tau_max, rate = params[p:p + n], params[p + n:p + 2 * n]
-                banded = params[p + 2 * n] == 1.0 and params[p + 3 * n + 1] == 1.0
-                prev = params[p + 2 * n + 1:p + 3 * n + 1]
+                body = TORQUE_BODY * n
+                banded = params[p + body] == 1.0 and params[p + body + 1 + n] == 1.0
+                prev = params[p + body + 1:p + body + 1 + n]
                 clip_to_band_in_place(tau, tau_max, prev if banded else tau, rate if banded else tau_max, dt, banded)
             elif clip == 1:  # the box alone: the band without its rate
                 box = params[mode[M_BOX]:mode[M_BOX] + n]

@@ -33,7 +33,6 @@ import math
 import numpy as np
 from numba import njit
 
-from wbc.kernels.contact_kinematics import frame_kinematics, quaternion_matrix
 from wbc.kernels.contact_layout import (
     BIG,
     CLOSED_FORM,
@@ -55,10 +54,24 @@ from wbc.kernels.contact_layout import (
 )
 from wbc.kernels.contact_rows import inequalities_on_z, inequality_rows, level_objective, within_on_x
 from wbc.kernels.hierarchy import RANK_RCOND, closed_form_with_ranks, needing_objectives, prefix_decomposition
-from wbc.kernels.rotation import log3, log6
+from wbc.kernels.frames import frame_kinematics
+from wbc.kernels.rotation import log3, log6, quaternion_matrix
 from wbc.spec import (
     COM,
+    COM_ACCELERATION,
+    COM_DAMPING,
+    COM_INTEGRAL,
+    COM_INTEGRAL_LIMIT,
     COM_INTEGRATOR,
+    COM_MASS,
+    COM_STIFFNESS,
+    COM_TARGET,
+    COM_VELOCITY,
+    CONTACT_ANCHOR,
+    CONTACT_ANCHOR_ROTATION,
+    CONTACT_KD,
+    CONTACT_KP,
+    CONTACT_OFFSET,
     FRAME_ACCELERATION,
     FRAME_DAMPING,
     FRAME_OFFSET,
@@ -68,8 +81,17 @@ from wbc.spec import (
     FRAME_TARGET,
     FRAME_VELOCITY,
     MOMENTUM,
+    MOMENTUM_DAMPING,
+    MOMENTUM_TARGET,
     ORIENTATION,
+    ORIENTATION_DAMPING,
+    ORIENTATION_STIFFNESS,
+    ORIENTATION_TARGET,
     POSTURE,
+    POSTURE_GAINS,
+    ROBOT_GRAVITY,
+    ROBOT_MASS,
+    ROBOT_TAU_MAX,
     WHOLE_POSTURE,
 )
 
@@ -193,7 +215,7 @@ def contact_step(
             ranges and the horizon. The CoM task's integrator is updated in place.
         q, v: Pinocchio's state. M_raw: ``crba``'s upper triangle. h: the bias.
         Jw, dJw: Pinocchio's joint Jacobians in the world (``data.J``, ``data.dJ``).
-        masks: Per frame slot, 1 on the columns of the joints that move the frame.
+        masks: Per frame slot, 1.0 on the columns of the joints that move the frame (:func:`~wbc.kernels.frames.frame_supports`).
         frames: Per frame slot: its pose (4 x 4, last 16 floats, in); its world-aligned Jacobian (6 x nv,
             first) and drift (6, next), written here.
         com: Rows: the centre of mass (in), its velocity and its drift (written here). Jcom: its Jacobian.
@@ -221,17 +243,17 @@ def contact_step(
         for j in range(i, nv):
             M[i, j] = M_raw[i, j]
             M[j, i] = M_raw[i, j]
-    frame_kinematics(frames, masks, Jw, dJw, v)
+    frame_kinematics(Jw, dJw, masks, v, frames, False)
     # The centre of mass: its velocity J_com v, its drift from the base's Newton rows, R h_lin / m + g.
     Rb = np.empty((3, 3))
     quaternion_matrix(q[3], q[4], q[5], q[6], Rb)
-    mass = params[g + 3 * na + 1]
+    mass = params[g + ROBOT_MASS]
     for i in range(3):
         acc = 0.0
         for j in range(nv):
             acc += Jcom[i, j] * v[j]
         com[1, i] = acc
-        com[2, i] = (Rb[i, 0] * h[0] + Rb[i, 1] * h[1] + Rb[i, 2] * h[2]) / mass + params[g + 3 * na + 2 + i]
+        com[2, i] = (Rb[i, 0] * h[0] + Rb[i, 1] * h[1] + Rb[i, 2] * h[2]) / mass + params[g + ROBOT_GRAVITY + i]
     # The contacts' rows.
     rhs = np.empty(nf)
     r = np.empty(3)
@@ -247,9 +269,10 @@ def contact_step(
         J6 = fr[: 6 * nv].reshape(6, nv)
         fdrift = fr[6 * nv : 6 * nv + 6]
         pose = fr[12 * nv :].reshape(4, 4)
-        kp, kd = params[p], params[p + 1]
+        kp, kd = params[p + CONTACT_KP], params[p + CONTACT_KD]
         for i in range(3):
-            r[i] = pose[i, 0] * params[p + 2] + pose[i, 1] * params[p + 3] + pose[i, 2] * params[p + 4]
+            o = p + CONTACT_OFFSET
+            r[i] = pose[i, 0] * params[o] + pose[i, 1] * params[o + 1] + pose[i, 2] * params[o + 2]
         for i in range(3):
             w[i] = 0.0
         for j in range(nv):
@@ -276,13 +299,13 @@ def contact_step(
             for j in range(nv):
                 Jv += Jc[f0 + i, j] * v[j]
             position = pose[i, 3] + r[i]
-            rhs[f0 + i] = -drift[i] - kp * (position - params[p + 5 + i]) - kd * Jv
+            rhs[f0 + i] = -drift[i] - kp * (position - params[p + CONTACT_ANCHOR + i]) - kd * Jv
         if size == 6:
             for i in range(3):
                 for j in range(3):
                     acc = 0.0
                     for s in range(3):
-                        acc += pose[i, s] * params[p + 8 + 3 * j + s]  # R @ anchor_R.T
+                        acc += pose[i, s] * params[p + CONTACT_ANCHOR_ROTATION + 3 * j + s]  # R @ anchor_R.T
                     Rerr[i, j] = acc
             log3(Rerr, err)
             for i in range(3):
@@ -348,22 +371,23 @@ def contact_step(
     for ti in range(tasks_i.shape[0]):
         kind, slot, row, dim, p = tasks_i[ti, 0], tasks_i[ti, 2], tasks_i[ti, 3], tasks_i[ti, 4], tasks_i[ti, 5]
         if kind == COM:
-            mass, ki, limit = params[p + 16], params[p + 17], params[p + 18]
+            mass, ki, limit = params[p + COM_MASS], params[p + COM_INTEGRAL], params[p + COM_INTEGRAL_LIMIT]
             ig = p + COM_INTEGRATOR
             if ki > 0.0:
                 last = params[ig + 3]
                 if not math.isnan(last) and t > last:
                     for i in range(3):
-                        e = params[p + 7 + i] - com[0, i]
+                        e = params[p + COM_TARGET + i] - com[0, i]
                         params[ig + i] = min(max(params[ig + i] + ki * e * (t - last), -limit), limit)
                 elif math.isnan(last) or t < last:
                     for i in range(3):
                         params[ig + i] = 0.0
                 params[ig + 3] = t
             for i in range(3):
-                e = params[p + 7 + i] - com[0, i]
-                force = params[p + 1 + i] * e + params[p + 4 + i] * (params[p + 10 + i] - com[1, i]) + params[ig + i]
-                bx[i] = params[p + 13 + i] + force / mass - com[2, i]
+                e = params[p + COM_TARGET + i] - com[0, i]
+                force = (params[p + COM_STIFFNESS + i] * e
+                         + params[p + COM_DAMPING + i] * (params[p + COM_VELOCITY + i] - com[1, i]) + params[ig + i])
+                bx[i] = params[p + COM_ACCELERATION + i] + force / mass - com[2, i]
                 for j in range(nv):
                     Ax[i, j] = Jcom[i, j]
             _rows_on_z(Ax, bx[:3], 0, nv, Z, xp, Az, bz, row)
@@ -423,26 +447,26 @@ def contact_step(
                 for j in range(nv):
                     Ax[i, j] = J6[3 + i, j]
                     Jv += J6[3 + i, j] * v[j]
-                bx[i] = -params[p + 2] * Jv - dv
+                bx[i] = -params[p + ORIENTATION_DAMPING] * Jv - dv
             for i in range(3):
                 for j in range(3):
                     acc = 0.0
                     for s in range(3):
-                        acc += params[p + 3 + 3 * i + s] * pose[j, s]  # R_d @ R.T
+                        acc += params[p + ORIENTATION_TARGET + 3 * i + s] * pose[j, s]  # R_d @ R.T
                     Rerr[i, j] = acc
             log3(Rerr, e3)
             for i in range(3):
-                bx[i] += params[p + 1] * e3[i]
+                bx[i] += params[p + ORIENTATION_STIFFNESS] * e3[i]
             _rows_on_z(Ax, bx[:3], 0, nv, Z, xp, Az, bz, row)
         elif kind == POSTURE:
             for i in range(dim):  # revolute joints: the difference of the coordinates
-                error = params[p + 1 + 2 * dim + 7 + i] - q[7 + i]
-                bx[i] = params[p + 1 + i] * error - params[p + 1 + dim + i] * v[6 + i]
+                error = params[p + POSTURE_GAINS + 2 * dim + 7 + i] - q[7 + i]
+                bx[i] = params[p + POSTURE_GAINS + i] * error - params[p + POSTURE_GAINS + dim + i] * v[6 + i]
             _unit_rows_on_z(6, dim, bx, Z, xp, Az, bz, row)
         elif kind == WHOLE_POSTURE:
             # The base: Pinocchio's difference on SE(3), log6(M_q^-1 M_d) (linear part first, in the base's
             # frame); the joints (revolute): the difference of the coordinates.
-            target = p + 1 + 2 * dim
+            target = p + POSTURE_GAINS + 2 * dim
             quaternion_matrix(params[target + 3], params[target + 4], params[target + 5], params[target + 6], Rd)
             for i in range(3):
                 acc = 0.0
@@ -457,7 +481,7 @@ def contact_step(
             log6(Rrel, prel, error6)
             for i in range(dim):
                 error = error6[i] if i < 6 else params[target + 1 + i] - q[1 + i]
-                bx[i] = params[p + 1 + i] * error - params[p + 1 + dim + i] * v[i]
+                bx[i] = params[p + POSTURE_GAINS + i] * error - params[p + POSTURE_GAINS + dim + i] * v[i]
             _unit_rows_on_z(0, dim, bx, Z, xp, Az, bz, row)
         elif kind == MOMENTUM:
             # The rate of the angular momentum L = A_g[3:] v toward D (L_d - L): A_g[3:] qdd = D (L_d - L) - dA_g[3:] v.
@@ -468,7 +492,7 @@ def contact_step(
                     Ax[i, j] = Ag[3 + i, j]
                     L += Ag[3 + i, j] * v[j]
                     drift += dAg[3 + i, j] * v[j]
-                bx[i] = params[p + 1 + i] * (params[p + 4 + i] - L) - drift
+                bx[i] = params[p + MOMENTUM_DAMPING + i] * (params[p + MOMENTUM_TARGET + i] - L) - drift
             _rows_on_z(Ax, bx[:3], 0, nv, Z, xp, Az, bz, row)
         else:  # CONTACT_FORCE, reference zero
             for i in range(dim):
@@ -508,10 +532,10 @@ def contact_step(
             solution(xp, Z, z, x)
     if ok:
         torque(M, h, Jc, x, nv, na, nf, tau)
-        if torque_within(tau, params[g : g + na], TORQUE_TOLERANCE):
+        if torque_within(tau, params[g + ROBOT_TAU_MAX : g + ROBOT_TAU_MAX + na], TORQUE_TOLERANCE):
             mode[M_TORQUE_OK] = 1
             for i in range(na):  # clipped to the limits, as the controller clips every torque
-                tau[i] = min(max(tau[i], -params[g + i]), params[g + i])
+                tau[i] = min(max(tau[i], -params[g + ROBOT_TAU_MAX + i]), params[g + ROBOT_TAU_MAX + i])
         mode[M_ROWS_USED] = inequality_rows(contacts_i, sizes, relaxed)
         return CLOSED_FORM
     if not mapped:

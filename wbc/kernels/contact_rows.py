@@ -24,7 +24,7 @@ from wbc.kernels.contact_layout import (
 from wbc.kernels.hierarchy import smallest_eigenvalue_bound
 from wbc.kernels.linalg import add_symmetrized, cholesky_into, mmt, mtm
 from wbc.kernels.projection import null_projector
-from wbc.spec import CONTACT_FIXED, CONTACT_UPPER
+from wbc.spec import CONTACT_FIXED, CONTACT_UPPER, ROBOT_HORIZON, ROBOT_TAU_MAX, WEIGHT
 
 
 @njit(cache=True)
@@ -90,7 +90,7 @@ def level_objective(tasks_i: np.ndarray, params: np.ndarray, k: int, r0: int, r1
     for t in range(tasks_i.shape[0]):
         if tasks_i[t, 1] != k:
             continue
-        w = params[tasks_i[t, 5]]
+        w = params[tasks_i[t, 5] + WEIGHT]
         t0, dim = tasks_i[t, 3], tasks_i[t, 4]
         for r in range(t0, t0 + dim):
             for i in range(nz):
@@ -167,18 +167,19 @@ def inequalities_on_z(M: np.ndarray, h: np.ndarray, Jc: np.ndarray, q: np.ndarra
             acc += a * xp[j]
             for s in range(nz):
                 Cz[m, s] += a * Z[j, s]
-        tmax = params[g + i]
+        tmax = params[g + ROBOT_TAU_MAX + i]
         lower[m] = -tmax - h[6 + i] - acc
         upper[m] = tmax - h[6 + i] - acc
         m += 1
-    T = params[g + 3 * na]
+    T = params[g + ROBOT_HORIZON]
+    q_low, q_up = g + ROBOT_TAU_MAX + na, g + ROBOT_TAU_MAX + 2 * na  # the joints' lower and upper positions
     if sizes[S_HORIZON] != 0 and not relaxed:
         for i in range(na):
             for s in range(nz):
                 Cz[m, s] = Z[6 + i, s]
             qa, va = q[7 + i], v[6 + i]
-            lower[m] = 2.0 * (params[g + na + i] - qa - va * T) / (T * T) - xp[6 + i]
-            upper[m] = 2.0 * (params[g + 2 * na + i] - qa - va * T) / (T * T) - xp[6 + i]
+            lower[m] = 2.0 * (params[q_low + i] - qa - va * T) / (T * T) - xp[6 + i]
+            upper[m] = 2.0 * (params[q_up + i] - qa - va * T) / (T * T) - xp[6 + i]
             m += 1
     for k in range(contacts_i.shape[0]):
         size, col, p, n_rows = contacts_i[k, 0], contacts_i[k, 2], contacts_i[k, 3], contacts_i[k, 5]
@@ -212,15 +213,16 @@ def within_on_x(M: np.ndarray, h: np.ndarray, Jc: np.ndarray, q: np.ndarray, v: 
             acc += M[6 + i, j] * x[j]
         for f in range(nf):
             acc -= Jc[f, 6 + i] * x[nv + f]
-        tmax = params[g + i]
+        tmax = params[g + ROBOT_TAU_MAX + i]
         if not -tmax - h[6 + i] <= acc <= tmax - h[6 + i]:
             return False
-    T = params[g + 3 * na]
+    T = params[g + ROBOT_HORIZON]
+    q_low, q_up = g + ROBOT_TAU_MAX + na, g + ROBOT_TAU_MAX + 2 * na  # the joints' lower and upper positions
     if sizes[S_HORIZON] != 0 and not relaxed:
         for i in range(na):
             qa, va = q[7 + i], v[6 + i]
-            lo = 2.0 * (params[g + na + i] - qa - va * T) / (T * T)
-            up = 2.0 * (params[g + 2 * na + i] - qa - va * T) / (T * T)
+            lo = 2.0 * (params[q_low + i] - qa - va * T) / (T * T)
+            up = 2.0 * (params[q_up + i] - qa - va * T) / (T * T)
             if not lo <= x[6 + i] <= up:
                 return False
     for k in range(contacts_i.shape[0]):

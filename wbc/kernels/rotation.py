@@ -1,4 +1,4 @@
-"""The SO(3) logarithm, compiled (reference: Pinocchio's ``log3``)."""
+"""The SO(3) and SE(3) logarithms and a quaternion's rotation matrix, compiled (reference: Pinocchio's ``log3``, ``log6``)."""
 
 from __future__ import annotations
 
@@ -84,3 +84,17 @@ def log6(R: np.ndarray, p: np.ndarray, out: np.ndarray) -> None:  # pragma: no c
     for i in range(3):
         out[i] = alpha * p[i] - 0.5 * cross[i] + beta * wp * w[i]
         out[3 + i] = w[i]
+
+
+@njit(cache=True)
+def quaternion_matrix(x: float, y: float, z: float, w: float, R: np.ndarray) -> None:  # pragma: no cover
+    """The rotation matrix of the unit quaternion ``(x, y, z, w)`` into ``R``."""
+    R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    R[0, 1] = 2.0 * (x * y - z * w)
+    R[0, 2] = 2.0 * (x * z + y * w)
+    R[1, 0] = 2.0 * (x * y + z * w)
+    R[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    R[1, 2] = 2.0 * (y * z - x * w)
+    R[2, 0] = 2.0 * (x * z - y * w)
+    R[2, 1] = 2.0 * (y * z + x * w)
+    R[2, 2] = 1.0 - 2.0 * (x * x + y * y)

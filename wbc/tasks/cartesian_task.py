@@ -11,7 +11,15 @@ from wbc._validation import checked_reference_output
 from wbc._validation import reference as validated_reference
 from wbc._validation import rotation_matrix, vector
 from wbc.exceptions import TargetNotSet
-from wbc.spec import CARTESIAN_REFERENCE, REFERENCE_PARAMS
+from wbc.spec import (
+    CARTESIAN_ACCELERATION,
+    CARTESIAN_POSITION,
+    CARTESIAN_REFERENCE,
+    CARTESIAN_ROTATION,
+    CARTESIAN_VELOCITY,
+    REFERENCE_PARAMS,
+    WEIGHT,
+)
 from wbc.tasks.task import Task
 from wbc.trajectory import compiled_form
 
@@ -172,10 +180,8 @@ class CartesianTask(Task):
         step), as :meth:`errors` takes it at the first evaluation.
         """
         x_d, xd_d, xdd_d = self.target(t)
-        out[0] = self.weight
-        out[1:4] = x_d
-        out[4:7] = xd_d
-        out[7:10] = xdd_d
+        out[WEIGHT] = self.weight
+        self._write_target(x_d, xd_d, xdd_d, out)
         form = None if self.reference is None else compiled_form(self.reference)
         reference = out[CARTESIAN_REFERENCE : CARTESIAN_REFERENCE + REFERENCE_PARAMS]
         if form is None:
@@ -185,15 +191,18 @@ class CartesianTask(Task):
         if self.orientation:
             if self.orientation_target is None:
                 self.orientation_target = rotation.copy()
-            out[10:19] = self.orientation_target.ravel()
+            out[CARTESIAN_ROTATION : CARTESIAN_ROTATION + 9] = self.orientation_target.ravel()
 
     def compiled_targets(self, t: float, out: np.ndarray) -> None:
         """Write the reference's target at ``t`` into a :mod:`wbc.spec` Cartesian row (nothing for a fixed target)."""
         if self.reference is not None:
-            x_d, xd_d, xdd_d = self.reference(t)
-            out[1:4] = x_d
-            out[4:7] = xd_d
-            out[7:10] = xdd_d
+            self._write_target(*self.reference(t), out)
+
+    @staticmethod
+    def _write_target(x_d: np.ndarray, xd_d: np.ndarray, xdd_d: np.ndarray, out: np.ndarray) -> None:
+        out[CARTESIAN_POSITION : CARTESIAN_POSITION + 3] = x_d
+        out[CARTESIAN_VELOCITY : CARTESIAN_VELOCITY + 3] = xd_d
+        out[CARTESIAN_ACCELERATION : CARTESIAN_ACCELERATION + 3] = xdd_d
 
     def jacobian(self, ee: FrameState) -> np.ndarray:
         """Task Jacobian, the frame's ``(dim, n_v)`` rows."""

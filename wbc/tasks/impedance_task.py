@@ -11,7 +11,7 @@ from wbc.exceptions import TaskDefinitionError
 from wbc.gains import Gains, updated_gain
 from wbc.kernels.task_terms import impedance_terms
 from wbc.objective import Residual
-from wbc.spec import CARTESIAN_FIXED, IMPEDANCE, TaskSpec
+from wbc.spec import CARTESIAN_DAMPING, CARTESIAN_FIXED, CARTESIAN_STIFFNESS, IMPEDANCE, TaskSpec
 from wbc.tasks.cartesian_task import CartesianTask
 
 if TYPE_CHECKING:
@@ -157,8 +157,8 @@ class ImpedanceTask(CartesianTask):
         """Write target, gains and joint damping into ``out`` (:mod:`wbc.spec`)."""
         self.pose_inputs(t, rotation, out)  # type: ignore[arg-type]
         k = self.dim
-        out[19 : 19 + k] = self.gains.stiffness
-        out[25 : 25 + k] = self.gains.damping
+        out[CARTESIAN_STIFFNESS : CARTESIAN_STIFFNESS + k] = self.gains.stiffness
+        out[CARTESIAN_DAMPING : CARTESIAN_DAMPING + k] = self.gains.damping
         out[CARTESIAN_FIXED:] = self.joint_damping
 
     def __repr__(self) -> str:

@@ -9,7 +9,7 @@ import numpy as np
 from wbc._validation import nonnegative_vector
 from wbc.kernels.task_terms import joint_torque_terms
 from wbc.objective import Residual
-from wbc.spec import JOINT, TaskSpec
+from wbc.spec import JOINT, JOINT_GAINS, JOINT_SPRING, WEIGHT, TaskSpec
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -59,9 +59,9 @@ class JointDampingTask(Task):
     def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
         """Write weight and damping into ``out`` (:mod:`wbc.spec`)."""
         n = self.damping.shape[0]
-        out[0] = self.weight
-        out[1] = 0.0
-        out[2 + 2 * n :] = self.damping
+        out[WEIGHT] = self.weight
+        out[JOINT_SPRING] = 0.0
+        out[JOINT_GAINS + 2 * n :] = self.damping
 
     def __repr__(self) -> str:
         return f"JointDampingTask(damping={self.damping.tolist()}, weight={self.weight:g}, priority={self.priority})"

@@ -8,7 +8,16 @@ import numpy as np
 import pinocchio as pin
 
 from wbc.exceptions import TaskDefinitionError
-from wbc.spec import OSC, TaskSpec
+from wbc.spec import (
+    CARTESIAN_DAMPING,
+    CARTESIAN_FIXED_DAMPING,
+    CARTESIAN_RATIO,
+    CARTESIAN_ROTATION,
+    CARTESIAN_STIFFNESS,
+    OSC,
+    WEIGHT,
+    TaskSpec,
+)
 from wbc.tasks.osc_task import OSCTask
 
 if TYPE_CHECKING:
@@ -99,15 +108,15 @@ class OrientationTask(OSCTask):
         """Write weight, orientation target and gains into ``out`` (:mod:`wbc.spec`)."""
         if self.orientation_target is None:
             self.orientation_target = np.array(rotation)
-        out[0] = self.weight
-        out[10:19] = self.orientation_target.ravel()
-        out[19:22] = self.stiffness
-        out[31] = self.damping_ratio
+        out[WEIGHT] = self.weight
+        out[CARTESIAN_ROTATION : CARTESIAN_ROTATION + 9] = self.orientation_target.ravel()
+        out[CARTESIAN_STIFFNESS : CARTESIAN_STIFFNESS + 3] = self.stiffness
+        out[CARTESIAN_RATIO] = self.damping_ratio
         if self.damping is None:
-            out[32] = 0.0
+            out[CARTESIAN_FIXED_DAMPING] = 0.0
         else:
-            out[25:28] = self.damping
-            out[32] = 1.0
+            out[CARTESIAN_DAMPING : CARTESIAN_DAMPING + 3] = self.damping
+            out[CARTESIAN_FIXED_DAMPING] = 1.0
 
     def compiled_targets(self, t: float, out: np.ndarray) -> None:
         """Nothing changes with time alone: the orientation target is held."""

@@ -11,7 +11,7 @@ from wbc.exceptions import TaskDefinitionError
 from wbc.gains import updated_gain
 from wbc.kernels.task_terms import osc_terms
 from wbc.objective import Residual
-from wbc.spec import OSC, TaskSpec
+from wbc.spec import CARTESIAN_DAMPING, CARTESIAN_FIXED_DAMPING, CARTESIAN_RATIO, CARTESIAN_STIFFNESS, OSC, TaskSpec
 from wbc.tasks.cartesian_task import CartesianTask
 
 if TYPE_CHECKING:
@@ -214,13 +214,13 @@ class OSCTask(CartesianTask):
         """Write target, stiffness, damping ratio and fixed damping into ``out`` (:mod:`wbc.spec`)."""
         self.pose_inputs(t, rotation, out)  # type: ignore[arg-type]
         k = self.dim
-        out[19 : 19 + k] = self.stiffness
-        out[31] = self.damping_ratio
+        out[CARTESIAN_STIFFNESS : CARTESIAN_STIFFNESS + k] = self.stiffness
+        out[CARTESIAN_RATIO] = self.damping_ratio
         if self.damping is None:
-            out[32] = 0.0
+            out[CARTESIAN_FIXED_DAMPING] = 0.0
         else:
-            out[25 : 25 + k] = self.damping
-            out[32] = 1.0
+            out[CARTESIAN_DAMPING : CARTESIAN_DAMPING + k] = self.damping
+            out[CARTESIAN_FIXED_DAMPING] = 1.0
 
     def __repr__(self) -> str:
         return (

@@ -9,7 +9,7 @@ import numpy as np
 from wbc._validation import nonnegative_vector, readonly, vector
 from wbc.kernels.task_terms import joint_torque_terms
 from wbc.objective import Residual
-from wbc.spec import JOINT, TaskSpec
+from wbc.spec import JOINT, JOINT_GAINS, JOINT_SPRING, WEIGHT, TaskSpec
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -117,11 +117,11 @@ class PostureTask(Task):
     def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
         """Write weight, stiffness, target and damping into ``out`` (:mod:`wbc.spec`)."""
         n = self.nv
-        out[0] = self.weight
-        out[1] = 1.0
-        out[2 : 2 + n] = self.stiffness
-        out[2 + n : 2 + 2 * n] = self.target
-        out[2 + 2 * n :] = self.damping
+        out[WEIGHT] = self.weight
+        out[JOINT_SPRING] = 1.0
+        out[JOINT_GAINS : JOINT_GAINS + n] = self.stiffness
+        out[JOINT_GAINS + n : JOINT_GAINS + 2 * n] = self.target
+        out[JOINT_GAINS + 2 * n :] = self.damping
 
     def __repr__(self) -> str:
         return (
