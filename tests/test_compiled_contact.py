@@ -387,3 +387,44 @@ def test_in_a_short_trot_the_numpy_twin_gives_the_same_torques():
     # A set of active contacts seen before takes its kept layout again (a trot switches among a few).
     assert len(walker.controller.compiled._layouts) < sum(s["switched"] for s in steps)
     assert walker.controller.qp_failures == twin.controller.qp_failures == 0
+
+
+@pytest.mark.parametrize("name", ["go2", "g1"])
+def test_the_contact_step_allocates_nothing(name, rng):
+    """The contact kernel works in its store's regions: no allocation in a step, closed form or the solver's turn.
+
+    numba counts one handle per array argument of a call from Python (``plan``, ``store``, ``q``, ``v``: 4); the
+    step itself, which once made 30-odd arrays, makes none.
+    """
+    from numba.core.runtime import _nrt_python, rtsys
+
+    from wbc.kernels import contact as kernel
+    from wbc.kernels.contact_layout import CLOSED_FORM, SOLVE
+    from wbc.solvers.hierarchy import REGULARIZATION
+
+    robot = legged(name)
+    controller = balance.balance_controller(robot)
+    states = gentle_states(robot, rng, 6)
+    controller.set_contact_active(robot.feet[0], False)  # on the other feet the friction rows often bind: SOLVE
+    states += [near_stance(robot, rng, joints=0.02, speed=0.5, tilt=0.02, shift=0.002) for _ in range(40)]
+    enabled = _nrt_python.memsys_stats_enabled()
+    _nrt_python.memsys_enable_stats()
+    try:
+        seen = set()
+        for k, (q, v) in enumerate(states):
+            controller(q, v, 0.001 * k)  # lays out and writes what a step needs, runs Pinocchio
+            compiled = controller.compiled
+            if k == 0 or not compiled.prepare():  # (the first step is the numpy path's: it sets the targets)
+                continue
+            before = rtsys.get_allocation_stats()
+            code = kernel.contact_step(compiled.plan, compiled.store, compiled.q_in, compiled.v_in, 0.001 * k,
+                                       REGULARIZATION)
+            after = rtsys.get_allocation_stats()
+            assert after.alloc - before.alloc == 4, (code, after.alloc - before.alloc)
+            assert after.free - before.free == 4
+            seen.add(int(code))
+    finally:
+        if not enabled:
+            _nrt_python.memsys_disable_stats()
+    assert seen <= {CLOSED_FORM, SOLVE}, seen
+    assert SOLVE in seen and (name == "g1" or CLOSED_FORM in seen), seen  # (the G1's stance binds a limit: no closed form)

@@ -15,7 +15,9 @@ edited (:attr:`wbc.tasks.Task.edits`, :attr:`wbc.contacts.Contact.edits`).
 A step is Pinocchio's calls (the centre of mass with its drift, the joint
 Jacobians with their time variation, each frame's pose and world-aligned
 Jacobians, ``crba`` and ``nonLinearEffects``) and one compiled call,
-:func:`wbc.kernels.contact.contact_step`, which forms the contact
+:func:`wbc.kernels.contact.contact_step`, on two packed arrays
+(:mod:`wbc.kernels.contact_workspace`: the tables and Pinocchio's buffers'
+addresses, every float the step reads or writes; it allocates nothing), which forms the contact
 dynamics' solution set, every level's rows, the inequalities, and tries the
 hierarchy's closed form. When an inequality would be violated the
 workspace holds the assembled levels and rows for
@@ -34,6 +36,7 @@ import pinocchio as pin
 from wbc.contacts import Contact
 from wbc.kernels import cached_on_disk, kernel_state, memory
 from wbc.kernels import contact as kernel
+from wbc.kernels import contact_workspace as workspace
 from wbc.kernels.frames import frame_placements, frame_poses, frame_supports, joint_pose_table
 from wbc.kernels.contact_layout import BIG, CLOSED_FORM, INVALID, M_RELAXED, M_ROWS_USED, M_TORQUE_OK, REFERENCE, SOLVE
 from wbc.solvers.hierarchy import REGULARIZATION
@@ -99,9 +102,29 @@ def why_not_compiled(robot: Robot, tasks: Sequence[Task], contacts: Sequence[Con
     for contact in contacts:
         if not compiled_as_defined(contact, contact.formulas):
             return f"{type(contact).__name__} changes its parent's formulas but not its compiled form (compiled_spec)"
-    if joint_pose_table(robot.pin_model, robot.pin_model.createData()) is None:
+    data = robot.pin_model.createData()
+    if not buffers_in_place(robot, data):
+        return "this Pinocchio lays out M, h, J, J̇, Jcom, Ag or dAg otherwise (not column-major in place)"
+    if joint_pose_table(robot.pin_model, data) is None:
         return "this Pinocchio lays out its joints' poses (data.oMi) otherwise"
     return ""
+
+
+def pinocchio_buffers(data: pin.Data) -> tuple[np.ndarray, ...]:
+    """The views of ``data`` the contact kernel reads at their addresses, in :func:`wbc.kernels.contact_workspace.pinocchio_buffers`' order."""
+    return data.M, data.nle, data.J, data.dJ, data.Jcom, data.Ag, data.dAg
+
+
+def buffers_in_place(robot: Robot, data: pin.Data) -> bool:
+    """Whether Pinocchio's buffers in ``data`` are column-major float64 of the kernel's shapes, in place across a pass."""
+    nv = robot.nv
+    shapes = ((nv, nv), (nv,), (6, nv), (6, nv), (3, nv), (6, nv), (6, nv))
+    before = [memory.address(b) for b in pinocchio_buffers(data)]
+    pin.computeAllTerms(robot.pin_model, data, robot.standing, np.zeros(nv))
+    buffers = pinocchio_buffers(data)
+    return before == [memory.address(b) for b in buffers] and all(
+        b.shape == shape and b.dtype == np.float64 and bool(b.flags.f_contiguous)
+        for b, shape in zip(buffers, shapes, strict=True))
 
 
 class CompiledContactQP(memory.Pinned):
@@ -121,10 +144,8 @@ class CompiledContactQP(memory.Pinned):
         self.contacts = list(contacts)
         self.horizon = joint_limit_horizon
         self.nv, self.na = robot.nv, robot.na
-        self.com = np.zeros((3, 3))
         self.q_in = np.zeros(robot.nq)
         self.v_in = np.zeros(robot.nv)
-        self.mode = np.zeros(3, dtype=np.int64)
         self.steps = 0
         self.declined = 0
         self.dynamics_us = 0.0
@@ -137,9 +158,10 @@ class CompiledContactQP(memory.Pinned):
         # object, about half a microsecond): the centre of mass's Jacobian, M's upper triangle, h, the
         # joints' world Jacobians and their time variation, the centre of mass.
         data = self.data
-        self._views = (data.Jcom, data.M, data.nle, data.J, data.dJ)
-        #: The centroidal momentum matrix and its time variation, from the same computeAllTerms (the momentum task).
-        self._centroidal = (data.Ag, data.dAg)
+        #: The addresses of Pinocchio's buffers the kernel reads (wbc.kernels.memory): M's upper triangle, h, the
+        #: joints' world Jacobians and their time variation, the centre of mass's Jacobian, the centroidal momentum
+        #: matrix and its time variation (the momentum task), all of one computeAllTerms; self.data keeps them.
+        self._addresses = tuple(memory.address(buffer) for buffer in pinocchio_buffers(data))
         self._com = data.com[0]
         #: Each set of active contacts' layout, kept (a gait switches among a few; a layout takes ~0.8 ms).
         self._layouts: dict[tuple[Contact, ...], dict[str, object]] = {}
@@ -205,10 +227,23 @@ class CompiledContactQP(memory.Pinned):
             col += spec.size
             ineq += spec.rows
             p += spec.n_params
-        self.global_offset = p
+        self.global_offset = g = p
         p += robot_params(na)
-        self.params = np.zeros(p)
-        g = self.global_offset
+        n_ineq = na + (0 if self.horizon is None else na) + ineq
+        sizes = [nv, na, nf, nx, nz, row, g, 0 if self.horizon is None else 1, robot.nq]
+        # The kernel's two arrays (wbc.kernels.contact_workspace): the tables, sizes and Pinocchio's addresses in
+        # `plan`, every float in `store`; the attributes below are views of them.
+        self.plan, self.store = workspace.lay_out(
+            np.asarray(sizes, dtype=np.int64), np.array(tasks_i, dtype=np.int64).reshape(-1, 6),
+            np.array(levels_i, dtype=np.int64).reshape(-1, 2), np.array(contacts_i, dtype=np.int64).reshape(-1, 6),
+            len(frames), n_ineq, p, self._addresses)
+        self.tasks_i, self.levels_i, self.contacts_i, self.mode, _, _ = workspace.plan_tables(self.plan)
+
+        def view(k: int, *shape: int) -> np.ndarray:
+            return workspace.at(self.plan, self.store, k).reshape(shape) if shape else workspace.at(
+                self.plan, self.store, k)
+
+        self.params = view(workspace.F_PARAMS)
         limits = self.params[g + ROBOT_TAU_MAX : g + ROBOT_TAU_MAX + 3 * na].reshape(3, na)
         limits[:] = robot.tau_max, robot.q_lower, robot.q_upper
         self.params[g + ROBOT_HORIZON] = 1.0 if self.horizon is None else self.horizon
@@ -217,42 +252,28 @@ class CompiledContactQP(memory.Pinned):
         #: Per task: the task and its parameter row (a view of :attr:`params`); per active contact the same.
         self.task_rows = [(task, self.params[off : off + n]) for task, off, n in offsets]
         self.contact_rows = [(contact, self.params[off : off + n]) for contact, off, n in contact_offsets]
-        self.tasks_i = np.array(tasks_i, dtype=np.int64).reshape(-1, 6)
-        self.levels_i = np.array(levels_i, dtype=np.int64).reshape(-1, 2)
-        self.contacts_i = np.array(contacts_i, dtype=np.int64).reshape(-1, 6)
-        self.sizes_i = np.array([nv, na, nf, nx, nz, row, g, 0 if self.horizon is None else 1, robot.nq],
-                                dtype=np.int64)
         self.nf, self.nx, self.nz = nf, nx, nz
-        n_ineq = na + (0 if self.horizon is None else na) + ineq
         self.n_ineq = n_ineq
         self.frame_ids = tuple(frames)
-        self.frames = np.zeros((max(len(frames), 1), 12 * nv + 16))
+        self.frames = view(workspace.F_FRAMES, max(len(frames), 1), 12 * nv + 16)
         # A view of the joints' poses in Pinocchio's data (oMi), each frame's parent joint and its placement on it:
         # wbc.kernels.frames.frame_poses makes the frames' poses from them. plan() checked that the view exists.
         self._poses = (joint_pose_table(self.model, self.data), *frame_placements(self.model, self.frame_ids))
-        self.masks = frame_supports(self.model, self.frame_ids, nv)
+        view(workspace.F_MASKS, len(frames), nv)[:] = frame_supports(self.model, self.frame_ids, nv)
+        self.com = view(workspace.F_COM, 3, 3)
         n_levels = len(self.levels)
-        self.xp = np.zeros(nx)
-        self.Z = np.zeros((nx, nz))
-        self.Az = np.zeros((row, nz))
-        self.bz = np.zeros(row)
-        self.Hs = np.zeros((n_levels, nz, nz))
-        self.cs = np.zeros((n_levels, nz))
-        self.Cz = np.zeros((n_ineq, nz))
-        self.lower = np.zeros(n_ineq)
-        self.upper = np.zeros(n_ineq)
-        self.bounds = np.zeros(nz)
-        self.lb = np.zeros(nz)
-        self.x = np.zeros(nx)
-        self.tau = np.zeros(na)
-        self.Jc = np.zeros((nf, nv))
-        self.level_views = [(self.Hs[k], self.cs[k], self.Az[r0:r1], self.bz[r0:r1])
-                            for k, (r0, r1) in enumerate(levels_i)]
+        self.xp, self.Z = view(workspace.F_XP), view(workspace.F_Z, nx, nz)
+        Az, bz = view(workspace.F_AZ, row, nz), view(workspace.F_BZ)
+        Hs, cs = view(workspace.F_HS, n_levels, nz, nz), view(workspace.F_CS, n_levels, nz)
+        self.Cz, self.lower, self.upper = view(workspace.F_CZ, n_ineq, nz), view(workspace.F_LOWER), view(workspace.F_UPPER)
+        self.bounds, self.lb = view(workspace.F_BOUNDS), view(workspace.F_LB)
+        self.x, self.tau = view(workspace.F_X), view(workspace.F_TAU)
+        self.level_views = [(Hs[k], cs[k], Az[r0:r1], bz[r0:r1]) for k, (r0, r1) in enumerate(levels_i)]
         #: Each active contact's slice of x.
         self.slices = tuple(slice(int(c[2]), int(c[2] + c[0])) for c in contacts_i)
         self.sizes = {"variables": nx, "equalities": 6 + nf, "inequalities": n_ineq}
-        for task, row in self.task_rows:
-            task.bind_compiled_row(row)
+        for task, row_ in self.task_rows:
+            task.bind_compiled_row(row_)
 
     def _write(self, tasks_only: bool = False) -> bool:
         """Write the tasks' and contacts' numbers; ``False`` when one is not set yet (a target, an anchor).
@@ -349,13 +370,8 @@ class CompiledContactQP(memory.Pinned):
             if self.unanchored:
                 self._anchor()
             self.dynamics_us = (time.perf_counter_ns() - start) * 1e-3
-        Jcom, M_raw, h, Jw, dJw = self._views
         self.mode[M_RELAXED] = 1 if relaxed else 0
-        code = kernel.contact_step(
-            self.tasks_i, self.levels_i, self.contacts_i, self.sizes_i, self.mode, self.params, self.q_in, self.v_in,
-            M_raw, h, Jw, dJw, self.masks, self.frames, self.com, Jcom, *self._centroidal, float(t), REGULARIZATION, self.xp, self.Z, self.Az, self.bz,
-            self.Hs, self.cs, self.Cz, self.lower, self.upper, self.bounds, self.x, self.tau, self.Jc,
-        )
+        code = kernel.contact_step(self.plan, self.store, self.q_in, self.v_in, float(t), REGULARIZATION)
         if code == CLOSED_FORM:
             self.steps += 1
         elif code == SOLVE:
@@ -376,9 +392,7 @@ class CompiledContactQP(memory.Pinned):
 
     def finish(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(x, tau)`` of a solver's ``z`` (copies)."""
-        M_raw, h = self._views[1:3]
-        kernel.solution_torque(M_raw, h, self.Jc, self.xp, self.Z, np.ascontiguousarray(z, dtype=float),
-                               self.sizes_i, self.x, self.tau)
+        kernel.solution_torque(self.plan, self.store, np.ascontiguousarray(z, dtype=float))
         return self.x.copy(), self.tau.copy()
 
     @property

@@ -8,7 +8,8 @@ violation and DAQP arrays; ``rotation``: the SO(3) and SE(3) logarithms and a qu
 whole stack's rows, its levels' objectives and the equality-first closed form, in one
 call; ``hierarchy``: the hierarchy's closed form and its rank tests; ``frames``: the frames'
 poses, Jacobians and drifts of both steps; ``contact``: the
-floating base's contact QP step (its rows in ``contact_rows``, its codes in ``contact_layout``);
+floating base's contact QP step (its rows in ``contact_rows``, its codes in ``contact_layout``, its two
+packed arrays in ``contact_workspace``, its QR in ``qr``);
 ``levels``: a lower level of the level-by-level solve on the null space of the levels above, and its KKT check. Each is checked against a numpy
 or Pinocchio reference (``tests/test_kernels.py``, ``tests/test_fast_path.py``).
 """

@@ -33,134 +33,25 @@ import math
 import numpy as np
 from numba import njit
 
-from wbc.kernels.contact_layout import (
-    BIG,
-    CLOSED_FORM,
-    DYNAMICS_TOLERANCE,
-    INVALID,
-    M_RELAXED,
-    M_ROWS_USED,
-    M_TORQUE_OK,
-    QUATERNION_TOLERANCE,
-    REFERENCE,
-    S_GLOBAL,
-    S_NA,
-    S_NF,
-    S_NV,
-    S_NX,
-    S_NZ,
-    SOLVE,
-    TORQUE_TOLERANCE,
-)
+from wbc.kernels.contact_layout import (BIG, CLOSED_FORM, DYNAMICS_TOLERANCE, INVALID, M_RELAXED, M_ROWS_USED,
+    M_TORQUE_OK, QUATERNION_TOLERANCE, REFERENCE, S_GLOBAL, S_NA, S_NF, S_NV, S_NX, S_NZ, S_ROWS, SOLVE,
+    TORQUE_TOLERANCE)
 from wbc.kernels.contact_rows import inequalities_on_z, inequality_rows, level_objective, within_on_x
-from wbc.kernels.hierarchy import RANK_RCOND, closed_form_with_ranks, needing_objectives, prefix_decomposition
+from wbc.kernels.contact_workspace import (F_A0, F_AX, F_AZ, F_B0, F_BOUND, F_BOUNDS, F_BX, F_BZ, F_CLOSED, F_COM,
+    F_CROW, F_CS, F_CZ, F_E3, F_ERROR6, F_FRAMES, F_G, F_HS, F_JC, F_L, F_LB, F_LOWER, F_M, F_MASKS, F_P, F_PARAMS,
+    F_PREFIX, F_PREL, F_QR, F_RB, F_RD, F_REFLECT, F_REFLECTORS, F_RERR, F_RHS, F_RREL, F_TAU, F_UPPER, F_VECTORS,
+    F_X, F_XP, F_Y, F_Y0, F_YL, F_Z, F_ZSOL, P_FRAMES, P_INEQ, P_LEVELS, at, pinocchio_buffers, plan_tables, viewed)
 from wbc.kernels.frames import frame_kinematics
+from wbc.kernels.hierarchy import RANK_RCOND, closed_form_into, needing_objectives_into, prefix_decomposition_into
+from wbc.kernels.memory import floats
+from wbc.kernels.qr import apply_q, householder
 from wbc.kernels.rotation import log3, log6, quaternion_matrix
-from wbc.spec import (
-    COM,
-    COM_ACCELERATION,
-    COM_DAMPING,
-    COM_INTEGRAL,
-    COM_INTEGRAL_LIMIT,
-    COM_INTEGRATOR,
-    COM_MASS,
-    COM_STIFFNESS,
-    COM_TARGET,
-    COM_VELOCITY,
-    CONTACT_ANCHOR,
-    CONTACT_ANCHOR_ROTATION,
-    CONTACT_KD,
-    CONTACT_KP,
-    CONTACT_OFFSET,
-    FRAME_ACCELERATION,
-    FRAME_DAMPING,
-    FRAME_OFFSET,
-    FRAME_ON,
-    FRAME_POSITION,
-    FRAME_STIFFNESS,
-    FRAME_TARGET,
-    FRAME_VELOCITY,
-    MOMENTUM,
-    MOMENTUM_DAMPING,
-    MOMENTUM_TARGET,
-    ORIENTATION,
-    ORIENTATION_DAMPING,
-    ORIENTATION_STIFFNESS,
-    ORIENTATION_TARGET,
-    POSTURE,
-    POSTURE_GAINS,
-    ROBOT_GRAVITY,
-    ROBOT_MASS,
-    ROBOT_TAU_MAX,
-    WHOLE_POSTURE,
-)
-
-
-@njit(cache=True)
-def householder(A: np.ndarray, tau: np.ndarray) -> None:  # pragma: no cover - compiled
-    r"""The Householder QR of ``A`` (``(m, n)``, ``m >= n``) in place, LAPACK's convention (``dgeqr2``).
-
-    Leaves :math:`R` on and above the diagonal, the reflectors' vectors
-    below it (their first entry 1 implied) and their factors in ``tau``: the
-    same reflectors as LAPACK's, so :math:`Q` (:func:`apply_q`) is numpy's
-    ``qr(A, mode="complete")`` to rounding. Each reflector is applied a row at
-    a time (:math:`w^T = v^T B`, then :math:`B \mathrel{-}= \tau v w^T`), so the
-    inner loops run along memory without a reduction.
-    """
-    m, n = A.shape
-    w = np.empty(n)
-    for j in range(n):
-        alpha = A[j, j]
-        xnorm = 0.0
-        for i in range(j + 1, m):
-            xnorm += A[i, j] * A[i, j]
-        xnorm = math.sqrt(xnorm)
-        tau[j] = 0.0
-        if xnorm == 0.0:
-            continue
-        beta = -math.copysign(math.hypot(alpha, xnorm), alpha)
-        t = (beta - alpha) / beta
-        tau[j] = t
-        scale = 1.0 / (alpha - beta)
-        for i in range(j + 1, m):
-            A[i, j] *= scale
-        A[j, j] = beta
-        for k in range(j + 1, n):
-            w[k] = A[j, k]
-        for i in range(j + 1, m):
-            vi = A[i, j]
-            for k in range(j + 1, n):
-                w[k] += vi * A[i, k]
-        for k in range(j + 1, n):
-            A[j, k] -= t * w[k]
-        for i in range(j + 1, m):
-            a = t * A[i, j]
-            for k in range(j + 1, n):
-                A[i, k] -= a * w[k]
-
-
-@njit(cache=True)
-def apply_q(A: np.ndarray, tau: np.ndarray, B: np.ndarray) -> None:  # pragma: no cover - compiled
-    r""":math:`B \leftarrow Q B` with :math:`Q = H_0 H_1 \cdots H_{n-1}` the reflectors :func:`householder` left in ``A``."""
-    m, n = A.shape
-    k_cols = B.shape[1]
-    w = np.empty(k_cols)
-    for j in range(n - 1, -1, -1):
-        t = tau[j]
-        if t == 0.0:
-            continue
-        for k in range(k_cols):
-            w[k] = B[j, k]
-        for i in range(j + 1, m):
-            vi = A[i, j]
-            for k in range(k_cols):
-                w[k] += vi * B[i, k]
-        for k in range(k_cols):
-            B[j, k] -= t * w[k]
-        for i in range(j + 1, m):
-            a = t * A[i, j]
-            for k in range(k_cols):
-                B[i, k] -= a * w[k]
+from wbc.spec import (COM, COM_ACCELERATION, COM_DAMPING, COM_INTEGRAL, COM_INTEGRAL_LIMIT, COM_INTEGRATOR, COM_MASS,
+    COM_STIFFNESS, COM_TARGET, COM_VELOCITY, CONTACT_ANCHOR, CONTACT_ANCHOR_ROTATION, CONTACT_KD, CONTACT_KP,
+    CONTACT_OFFSET, FRAME_ACCELERATION, FRAME_DAMPING, FRAME_OFFSET, FRAME_ON, FRAME_POSITION, FRAME_STIFFNESS,
+    FRAME_TARGET, FRAME_VELOCITY, MOMENTUM, MOMENTUM_DAMPING, MOMENTUM_TARGET, ORIENTATION, ORIENTATION_DAMPING,
+    ORIENTATION_STIFFNESS, ORIENTATION_TARGET, POSTURE, POSTURE_GAINS, ROBOT_GRAVITY, ROBOT_MASS, ROBOT_TAU_MAX,
+    WHOLE_POSTURE)
 
 
 @njit(cache=True)
@@ -194,37 +85,53 @@ def _unit_rows_on_z(c0: int, count: int, bx: np.ndarray, Z: np.ndarray, xp: np.n
 
 
 @njit(cache=True)
-def contact_step(
-    tasks_i: np.ndarray, levels_i: np.ndarray, contacts_i: np.ndarray, sizes: np.ndarray, mode: np.ndarray,
-    params: np.ndarray, q: np.ndarray, v: np.ndarray, M_raw: np.ndarray, h: np.ndarray, Jw: np.ndarray,
-    dJw: np.ndarray, masks: np.ndarray, frames: np.ndarray, com: np.ndarray, Jcom: np.ndarray, Ag: np.ndarray,
-    dAg: np.ndarray, t: float, regularization: float,
-    xp: np.ndarray, Z: np.ndarray, Az: np.ndarray, bz: np.ndarray, Hs: np.ndarray, cs: np.ndarray,
-    Cz: np.ndarray, lower: np.ndarray, upper: np.ndarray, bounds: np.ndarray, x: np.ndarray, tau: np.ndarray,
-    Jc: np.ndarray,
-) -> int:  # pragma: no cover - compiled
+def contact_step(plan: np.ndarray, store: np.ndarray, q: np.ndarray, v: np.ndarray, t: float,
+                 regularization: float) -> int:  # pragma: no cover - compiled
     """One step of the contact QP (module docstring): :data:`CLOSED_FORM`, :data:`SOLVE`, :data:`REFERENCE` or :data:`INVALID`.
 
     Args:
-        tasks_i: Per task ``(kind, level, frame slot, first row, rows, parameter offset)``.
-        levels_i: Per level ``(first row, end row)`` in ``Az``.
-        contacts_i: Per active contact ``(size, frame slot, column in x, parameter offset, first inequality row
-            among the contact rows, rows)``.
-        sizes: :data:`S_NV` ...; mode: :data:`M_RELAXED` (in), :data:`M_ROWS_USED` (out: inequality rows written).
-        params: Every task's and contact's numbers, then (at ``sizes[S_GLOBAL]``) the torque limits, the joint
-            ranges and the horizon. The CoM task's integrator is updated in place.
-        q, v: Pinocchio's state. M_raw: ``crba``'s upper triangle. h: the bias.
-        Jw, dJw: Pinocchio's joint Jacobians in the world (``data.J``, ``data.dJ``).
-        masks: Per frame slot, 1.0 on the columns of the joints that move the frame (:func:`~wbc.kernels.frames.frame_supports`).
-        frames: Per frame slot: its pose (4 x 4, last 16 floats, in); its world-aligned Jacobian (6 x nv,
-            first) and drift (6, next), written here.
-        com: Rows: the centre of mass (in), its velocity and its drift (written here). Jcom: its Jacobian.
-        Ag, dAg: Pinocchio's centroidal momentum matrix and its time variation (``data.Ag``, ``data.dAg`` of the
-            same ``computeAllTerms``; only their product dA_g v is used, which equals
-            ``computeCentroidalMapTimeVariation``'s to rounding).
-        xp, Z, Az, bz, Hs, cs, Cz, lower, upper, bounds, x, tau, Jc: Outputs (the workspace).
+        plan: The sizes (``S_*``), the tables, the addresses of Pinocchio's buffers and the mode
+            (:mod:`wbc.kernels.contact_workspace`). Its tables: per task ``(kind, level, frame slot, first row,
+            rows, parameter offset)``; per level ``(first row, end row)`` in ``Az``; per active contact ``(size,
+            frame slot, column in x, parameter offset, first inequality row among the contact rows, rows)``.
+            The mode: :data:`M_RELAXED` (in), :data:`M_ROWS_USED` (out: inequality rows written), :data:`M_TORQUE_OK`.
+        store: Every float region (:data:`~wbc.kernels.contact_workspace.FLOATS`): the parameters (every task's
+            and contact's numbers, then at ``plan[S_GLOBAL]`` the robot's, :data:`~wbc.spec.ROBOT_HORIZON` ...;
+            the CoM task's integrator is updated in place), the frames (per slot its pose, 4 x 4, last 16
+            floats, in; its world-aligned Jacobian, 6 x nv, first, and drift, 6, next, written here), their
+            supports, the centre of mass (rows: position, in; velocity and drift, written here), the outputs
+            (``xp, Z, Az, bz, Hs, cs, Cz, lower, upper, bounds, lb, x, tau, Jc, M``) and the step's work.
+        q, v: Pinocchio's state. Pinocchio's ``crba`` (its upper triangle), the bias, the joints' world Jacobians
+            and their time variation, the centre of mass's Jacobian and the centroidal momentum matrix with its
+            time variation (``data.Ag``, ``data.dAg`` of the same ``computeAllTerms``; only their product
+            dA_g v is used, which equals ``computeCentroidalMapTimeVariation``'s to rounding) are read at
+            their addresses.
+        t: The step's time [s]. regularization: The null-space regulariser (:data:`wbc.solve.REGULARIZATION`).
     """
+    plan, store = viewed(plan, store)
+    q = floats(q.ctypes.data, q.shape)
+    v = floats(v.ctypes.data, v.shape)
+    sizes = plan
+    tasks_i, levels_i, contacts_i, mode, full, need = plan_tables(plan)
+    M_raw, h, Jw, dJw, Jcom, Ag, dAg = pinocchio_buffers(plan)
     nv, na, nf, nx, nz = sizes[S_NV], sizes[S_NA], sizes[S_NF], sizes[S_NX], sizes[S_NZ]
+    rows, n_levels, n_frames, n_ineq = sizes[S_ROWS], plan[P_LEVELS], plan[P_FRAMES], plan[P_INEQ]
+    params = at(plan, store, F_PARAMS)
+    frames = at(plan, store, F_FRAMES).reshape((max(n_frames, 1), 12 * nv + 16))
+    masks = at(plan, store, F_MASKS).reshape((n_frames, nv))
+    com = at(plan, store, F_COM).reshape((3, 3))
+    xp = at(plan, store, F_XP)
+    Z = at(plan, store, F_Z).reshape((nx, nz))
+    Az = at(plan, store, F_AZ).reshape((rows, nz))
+    bz = at(plan, store, F_BZ)
+    Hs = at(plan, store, F_HS).reshape((n_levels, nz, nz))
+    cs = at(plan, store, F_CS).reshape((n_levels, nz))
+    Cz = at(plan, store, F_CZ).reshape((n_ineq, nz))
+    lower, upper = at(plan, store, F_LOWER), at(plan, store, F_UPPER)
+    bounds, lb = at(plan, store, F_BOUNDS), at(plan, store, F_LB)
+    x, tau = at(plan, store, F_X), at(plan, store, F_TAU)
+    Jc = at(plan, store, F_JC).reshape((nf, nv))
+    M = at(plan, store, F_M).reshape((nv, nv))
     relaxed = mode[M_RELAXED] != 0
     g = sizes[S_GLOBAL]
     for i in range(q.shape[0]):
@@ -238,14 +145,10 @@ def contact_step(
     for i in range(nv):
         if not math.isfinite(h[i]):
             return REFERENCE
-    M = np.empty((nv, nv))
-    for i in range(nv):
-        for j in range(i, nv):
-            M[i, j] = M_raw[i, j]
-            M[j, i] = M_raw[i, j]
+    symmetric(M_raw, M)
     frame_kinematics(Jw, dJw, masks, v, frames, False)
     # The centre of mass: its velocity J_com v, its drift from the base's Newton rows, R h_lin / m + g.
-    Rb = np.empty((3, 3))
+    Rb = at(plan, store, F_RB).reshape((3, 3))
     quaternion_matrix(q[3], q[4], q[5], q[6], Rb)
     mass = params[g + ROBOT_MASS]
     for i in range(3):
@@ -255,13 +158,10 @@ def contact_step(
         com[1, i] = acc
         com[2, i] = (Rb[i, 0] * h[0] + Rb[i, 1] * h[1] + Rb[i, 2] * h[2]) / mass + params[g + ROBOT_GRAVITY + i]
     # The contacts' rows.
-    rhs = np.empty(nf)
-    r = np.empty(3)
-    w = np.empty(3)
-    al = np.empty(3)
-    ac = np.empty(3)
-    err = np.empty(3)
-    Rerr = np.empty((3, 3))
+    rhs = at(plan, store, F_RHS)
+    vectors = at(plan, store, F_VECTORS)
+    r, w, al, ac, err = vectors[0:3], vectors[3:6], vectors[6:9], vectors[9:12], vectors[12:15]
+    Rerr = at(plan, store, F_RERR).reshape((3, 3))
     for k in range(contacts_i.shape[0]):
         size, slot, col, p = contacts_i[k, 0], contacts_i[k, 1], contacts_i[k, 2], contacts_i[k, 3]
         f0 = col - nv
@@ -316,8 +216,8 @@ def contact_step(
                 rhs[f0 + 3 + i] = -al[i] - kp * err[i] - kd * Jv
     # The contact dynamics, A0 x = b0, and their solution set from the QR of A0^T.
     m0 = 6 + nf
-    A0 = np.zeros((m0, nx))
-    b0 = np.empty(m0)
+    A0 = at(plan, store, F_A0).reshape((m0, nx))
+    b0 = at(plan, store, F_B0)
     for i in range(6):
         for j in range(nv):
             A0[i, j] = M[i, j]
@@ -327,10 +227,16 @@ def contact_step(
     for f in range(nf):
         for j in range(nv):
             A0[6 + f, j] = Jc[f, j]
+        for j in range(nv, nx):
+            A0[6 + f, j] = 0.0
         b0[6 + f] = rhs[f]
-    R = np.ascontiguousarray(A0.T)  # A0^T = Q R: R on the diagonal and above, the reflectors below
-    reflectors = np.empty(m0)
-    householder(R, reflectors)
+    R = at(plan, store, F_QR).reshape((nx, m0))  # A0^T = Q R: R on the diagonal and above, the reflectors below
+    for i in range(nx):
+        for j in range(m0):
+            R[i, j] = A0[j, i]
+    reflectors = at(plan, store, F_REFLECTORS)
+    reflect = at(plan, store, F_REFLECT)
+    householder(R, reflectors, reflect)
     dmin, dmax = math.inf, 0.0
     for i in range(m0):
         a = abs(R[i, i])
@@ -338,22 +244,22 @@ def contact_step(
         dmax = max(dmax, a)
     if not dmin > 1e-8 * dmax:
         return REFERENCE  # dependent contact rows: the numpy path's SVD decides
-    y = np.empty(m0)
+    y = at(plan, store, F_Y0)
     for i in range(m0):  # R^T y = b0
         acc = b0[i]
         for k in range(i):
             acc -= R[k, i] * y[k]
         y[i] = acc / R[i, i]
     # x_p = Q (y, 0) (the least-norm solution) and Z = Q (0, I), the null space's orthonormal basis.
-    Y = np.zeros((nx, 1))
-    for i in range(m0):
-        Y[i, 0] = y[i]
-    apply_q(R, reflectors, Y)
+    Y = at(plan, store, F_Y).reshape((nx, 1))
+    for i in range(nx):
+        Y[i, 0] = y[i] if i < m0 else 0.0
+    apply_q(R, reflectors, Y, reflect)
     for i in range(nx):
         xp[i] = Y[i, 0]
         for j in range(nz):
             Z[i, j] = 1.0 if i == m0 + j else 0.0
-    apply_q(R, reflectors, Z)
+    apply_q(R, reflectors, Z, reflect)
     for i in range(m0):
         acc = 0.0
         for j in range(nx):
@@ -361,13 +267,13 @@ def contact_step(
         if not abs(acc - b0[i]) / (1.0 + abs(b0[i])) <= DYNAMICS_TOLERANCE:
             return REFERENCE  # no solution: the numpy path reports it
     # Every task's rows on z.
-    Ax = np.zeros((3, nx))
-    bx = np.empty(max(nv, nf, 3))
-    e3 = np.empty(3)
-    Rd = np.empty((3, 3))  # the whole posture's target rotation, the base's relative pose and its log
-    Rrel = np.empty((3, 3))
-    prel = np.empty(3)
-    error6 = np.empty(6)
+    Ax = at(plan, store, F_AX).reshape((3, nx))  # (its force columns stay zero)
+    bx = at(plan, store, F_BX)
+    e3 = at(plan, store, F_E3)
+    Rd = at(plan, store, F_RD).reshape((3, 3))  # the whole posture's target rotation, the base's relative pose
+    Rrel = at(plan, store, F_RREL).reshape((3, 3))
+    prel = at(plan, store, F_PREL)
+    error6 = at(plan, store, F_ERROR6)  # and its log
     for ti in range(tasks_i.shape[0]):
         kind, slot, row, dim, p = tasks_i[ti, 0], tasks_i[ti, 2], tasks_i[ti, 3], tasks_i[ti, 4], tasks_i[ti, 5]
         if kind == COM:
@@ -500,34 +406,38 @@ def contact_step(
             _unit_rows_on_z(nv, dim, bx, Z, xp, Az, bz, row)
     for s in range(nz):
         bounds[s] = BIG
-    lb = -bounds
+        lb[s] = -BIG
     mode[M_TORQUE_OK] = 0
     # The hierarchy's closed form on z. When only the last level runs a KKT system (the levels above keep
     # full row rank), its point is checked against the inequalities on x, without mapping them to z first.
-    full, w0, U0 = prefix_decomposition(Az, levels_i, RANK_RCOND)
-    need = needing_objectives(full)
-    n_levels = levels_i.shape[0]
+    w0, U0 = prefix_decomposition_into(Az, levels_i, RANK_RCOND, full, at(plan, store, F_PREFIX))
+    needing_objectives_into(full, need)
+    work = (at(plan, store, F_G), at(plan, store, F_P), at(plan, store, F_L), at(plan, store, F_YL),
+            at(plan, store, F_BOUND))
     only_last = True
     for k in range(n_levels - 1):
         if need[k]:
             only_last = False
     for k in range(n_levels):
         if need[k]:
-            level_objective(tasks_i, params, k, levels_i[k, 0], levels_i[k, 1], Az, bz, Hs[k], cs[k], regularization)
+            level_objective(tasks_i, params, k, levels_i[k, 0], levels_i[k, 1], Az, bz, Hs[k], cs[k], regularization,
+                            work)
+    crow = at(plan, store, F_CROW)
     mapped = False
+    z, closed = at(plan, store, F_ZSOL), at(plan, store, F_CLOSED)
     if only_last:
-        no_rows = np.zeros((0, nz))
-        no_bounds = np.zeros(0)
-        z, ok = closed_form_with_ranks(Hs, cs, Az, bz, levels_i, no_rows, no_bounds, no_bounds, lb, bounds,
-                                       RANK_RCOND, full, w0, U0)
+        no_rows = Cz[:0]
+        no_bounds = lower[:0]
+        ok = closed_form_into(Hs, cs, Az, bz, levels_i, no_rows, no_bounds, no_bounds, lb, bounds, RANK_RCOND, full,
+                              w0, U0, z, closed)
         if ok:
             solution(xp, Z, z, x)
             ok = within_on_x(M, h, Jc, q, v, params, contacts_i, sizes, relaxed, x)
     else:
-        m = inequalities_on_z(M, h, Jc, q, v, params, contacts_i, sizes, relaxed, xp, Z, Cz, lower, upper)
+        m = inequalities_on_z(M, h, Jc, q, v, params, contacts_i, sizes, relaxed, xp, Z, Cz, lower, upper, crow)
         mapped = True
-        z, ok = closed_form_with_ranks(Hs, cs, Az, bz, levels_i, Cz[:m], lower[:m], upper[:m], lb, bounds,
-                                       RANK_RCOND, full, w0, U0)
+        ok = closed_form_into(Hs, cs, Az, bz, levels_i, Cz[:m], lower[:m], upper[:m], lb, bounds, RANK_RCOND, full,
+                              w0, U0, z, closed)
         if ok:
             solution(xp, Z, z, x)
     if ok:
@@ -539,11 +449,12 @@ def contact_step(
         mode[M_ROWS_USED] = inequality_rows(contacts_i, sizes, relaxed)
         return CLOSED_FORM
     if not mapped:
-        inequalities_on_z(M, h, Jc, q, v, params, contacts_i, sizes, relaxed, xp, Z, Cz, lower, upper)
+        inequalities_on_z(M, h, Jc, q, v, params, contacts_i, sizes, relaxed, xp, Z, Cz, lower, upper, crow)
     mode[M_ROWS_USED] = inequality_rows(contacts_i, sizes, relaxed)
     for k in range(n_levels):
         if not need[k]:
-            level_objective(tasks_i, params, k, levels_i[k, 0], levels_i[k, 1], Az, bz, Hs[k], cs[k], regularization)
+            level_objective(tasks_i, params, k, levels_i[k, 0], levels_i[k, 1], Az, bz, Hs[k], cs[k], regularization,
+                            work)
     return SOLVE
 
 
@@ -580,18 +491,28 @@ def torque_within(tau: np.ndarray, tau_max: np.ndarray, tolerance: float) -> boo
 
 
 @njit(cache=True)
-def solution_torque(M_raw: np.ndarray, h: np.ndarray, Jc: np.ndarray, xp: np.ndarray, Z: np.ndarray, z: np.ndarray,
-                    sizes: np.ndarray, x: np.ndarray, tau: np.ndarray) -> None:  # pragma: no cover - compiled
-    """``x = xp + Z z`` and its torque, after a solver's ``z`` (``M_raw``: ``crba``'s upper triangle)."""
-    nv, na, nf, nx = sizes[S_NV], sizes[S_NA], sizes[S_NF], sizes[S_NX]
-    M = np.empty((nv, nv))
+def symmetric(M_raw: np.ndarray, M: np.ndarray) -> None:  # pragma: no cover - compiled
+    """``M`` from ``crba``'s upper triangle ``M_raw``."""
+    nv = M.shape[0]
     for i in range(nv):
         for j in range(i, nv):
             M[i, j] = M_raw[i, j]
             M[j, i] = M_raw[i, j]
+
+
+@njit(cache=True)
+def solution_torque(plan: np.ndarray, store: np.ndarray, z: np.ndarray) -> None:  # pragma: no cover - compiled
+    """``x = xp + Z z`` and its torque into ``store``'s ``x`` and ``tau``, after a solver's ``z`` (the last step's M)."""
+    plan, store = viewed(plan, store)
+    nv, na, nf, nx, nz = plan[S_NV], plan[S_NA], plan[S_NF], plan[S_NX], plan[S_NZ]
+    M_raw, h = pinocchio_buffers(plan)[:2]
+    M = at(plan, store, F_M).reshape((nv, nv))
+    symmetric(M_raw, M)
+    xp, Z = at(plan, store, F_XP), at(plan, store, F_Z).reshape((nx, nz))
+    x = at(plan, store, F_X)
     for i in range(nx):
         acc = xp[i]
         for s in range(z.shape[0]):
             acc += Z[i, s] * z[s]
         x[i] = acc
-    torque(M, h, Jc, x, nv, na, nf, tau)
+    torque(M, h, at(plan, store, F_JC).reshape((nf, nv)), x, nv, na, nf, at(plan, store, F_TAU))

@@ -21,14 +21,15 @@ from wbc.kernels.contact_layout import (
     S_NX,
     S_NZ,
 )
-from wbc.kernels.hierarchy import smallest_eigenvalue_bound
-from wbc.kernels.linalg import add_symmetrized, cholesky_into, mmt, mtm
+from wbc.kernels.hierarchy import smallest_eigenvalue_bound_into
+from wbc.kernels.linalg import add_symmetrized, cholesky_into, mmt_into, mtm_into
 from wbc.kernels.projection import null_projector
 from wbc.spec import CONTACT_FIXED, CONTACT_UPPER, ROBOT_HORIZON, ROBOT_TAU_MAX, WEIGHT
 
 
 @njit(cache=True)
-def level_null_projector(A: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+def level_null_projector_into(A: np.ndarray, P: np.ndarray, L: np.ndarray, Y: np.ndarray,
+                              bound: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
     r""":func:`wbc.kernels.projection.null_projector` of ``A`` at :data:`NULL_RCOND`, without an eigen-decomposition when it can.
 
     The projector keeps the eigenvectors of :math:`A^TA` whose eigenvalue is
@@ -36,53 +37,64 @@ def level_null_projector(A: np.ndarray) -> np.ndarray:  # pragma: no cover - com
     eigenvalue of the smaller Gram matrix well above that (with a margin of
     100), the answer is known without the eigenvalues: :math:`0` when
     :math:`A^TA` is that one (full column rank), else
-    :math:`I - A^T(AA^T)^{-1}A` (full row rank). Otherwise the eigenvalues decide.
+    :math:`I - A^T(AA^T)^{-1}A` (full row rank); it is then written into
+    ``P`` (``n x n`` floats; ``L`` and ``Y`` at least ``k x k`` and ``k x n``
+    floats of work, ``bound`` that of the Cholesky bound). Otherwise the
+    eigenvalues decide (a new array). Returns the projector.
     """
     k, n = A.shape
+    Pn = P[: n * n].reshape((n, n))
     if k >= n:
-        G = mtm(A, A)
+        G = L[: n * n].reshape((n, n))
+        mtm_into(A, A, G)
         trace = 0.0
         for i in range(n):
             trace += G[i, i]
-        if smallest_eigenvalue_bound(G) > 1e-12 * trace:
-            return np.zeros((n, n))
+        if smallest_eigenvalue_bound_into(G, bound) > 1e-12 * trace:
+            Pn[:, :] = 0.0
+            return Pn
         return null_projector(A, NULL_RCOND)
-    G = mmt(A, A)
+    G = P[: k * k].reshape((k, k))
+    mmt_into(A, A, G)
     trace = 0.0
     for i in range(k):
         trace += G[i, i]
-    L = np.empty((k, k))
-    if not (cholesky_into(G, L) and smallest_eigenvalue_bound(G) > 1e-12 * trace):
+    Lk = L[: k * k].reshape((k, k))
+    if not (cholesky_into(G, Lk) and smallest_eigenvalue_bound_into(G, bound) > 1e-12 * trace):
         return null_projector(A, NULL_RCOND)
-    Y = np.empty((k, n))  # L^-1 A
+    Yk = Y[: k * n].reshape((k, n))  # L^-1 A
     for i in range(k):
         for j in range(n):
             acc = A[i, j]
             for s in range(i):
-                acc -= L[i, s] * Y[s, j]
-            Y[i, j] = acc / L[i, i]
-    P = np.zeros((n, n))
+                acc -= Lk[i, s] * Yk[s, j]
+            Yk[i, j] = acc / Lk[i, i]
+    Pn[:, :] = 0.0
     for i in range(n):
-        P[i, i] = 1.0
+        Pn[i, i] = 1.0
     for s in range(k):
         for i in range(n):
-            a = Y[s, i]
+            a = Yk[s, i]
             for j in range(n):
-                P[i, j] -= a * Y[s, j]
-    return P
+                Pn[i, j] -= a * Yk[s, j]
+    return Pn
 
 
 @njit(cache=True)
 def level_objective(tasks_i: np.ndarray, params: np.ndarray, k: int, r0: int, r1: int, Az: np.ndarray,
-                    bz: np.ndarray, H: np.ndarray, c: np.ndarray, regularization: float) -> None:  # pragma: no cover
+                    bz: np.ndarray, H: np.ndarray, c: np.ndarray, regularization: float,
+                    work: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]) -> None:  # pragma: no cover
     r"""Level ``k``'s objective on z (its rows are ``r0:r1`` of ``Az``), as :meth:`ContactQPController.problem`.
 
     :math:`H = \sum w A^TA + s E^TE + \epsilon s P`, :math:`c = -\sum w A^Tb - s E^Td`. The rows'
     Gram matrix :math:`G` (every row down to this level's) comes in the same pass; when it proves
-    the rows of full column rank (:func:`level_null_projector`'s test) :math:`P = 0` without more.
+    the rows of full column rank (:func:`level_null_projector_into`'s test) :math:`P = 0` without more.
+    ``work``: ``(G, P, L, Y, bound)``, ``nz x nz`` floats each (``bound``: ``nz x nz + nz``).
     """
     nz = Az.shape[1]
-    G = np.zeros((nz, nz))
+    G_work, P_work, L_work, Y_work, bound = work
+    G = G_work[: nz * nz].reshape((nz, nz))
+    G[:, :] = 0.0
     for i in range(nz):
         c[i] = 0.0
         for j in range(nz):
@@ -124,11 +136,11 @@ def level_objective(tasks_i: np.ndarray, params: np.ndarray, k: int, r0: int, r1
         gtrace = 0.0
         for i in range(nz):
             gtrace += G[i, i]
-        if smallest_eigenvalue_bound(G) > 1e-12 * gtrace:
+        if smallest_eigenvalue_bound_into(G, bound) > 1e-12 * gtrace:
             return  # full column rank: no null space, P = 0
-        P = null_projector(np.ascontiguousarray(Az[:r1]), NULL_RCOND)
+        P = null_projector(Az[:r1], NULL_RCOND)
     else:
-        P = level_null_projector(np.ascontiguousarray(Az[:r1]))
+        P = level_null_projector_into(Az[:r1], P_work, L_work, Y_work, bound)
     add_symmetrized(H, regularization * scale, P)
 
 
@@ -145,14 +157,15 @@ def inequality_rows(contacts_i: np.ndarray, sizes: np.ndarray, relaxed: bool) ->
 @njit(cache=True)
 def inequalities_on_z(M: np.ndarray, h: np.ndarray, Jc: np.ndarray, q: np.ndarray, v: np.ndarray,
                       params: np.ndarray, contacts_i: np.ndarray, sizes: np.ndarray, relaxed: bool, xp: np.ndarray,
-                      Z: np.ndarray, Cz: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> int:  # pragma: no cover
+                      Z: np.ndarray, Cz: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                      Crow: np.ndarray) -> int:  # pragma: no cover
     r"""The inequalities on x (:meth:`ContactQPController.inequalities`) on z: ``lower - C x_p <= C Z z <= upper - C x_p``.
 
-    Returns the number of rows written.
+    ``Crow``: ``n_x`` floats of work. Returns the number of rows written.
     """
     nv, na, nf, nx, nz = sizes[S_NV], sizes[S_NA], sizes[S_NF], sizes[S_NX], sizes[S_NZ]
     g = sizes[S_GLOBAL]
-    Crow = np.zeros(nx)
+    Crow[:] = 0.0
     m = 0
     for i in range(na):
         for j in range(nv):

@@ -59,15 +59,22 @@ def mmt_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:  # pragma: 
 @njit(cache=True)
 def mtm(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
     """Return ``A.T @ B``."""
+    out = np.empty((A.shape[1], B.shape[1]))
+    mtm_into(A, B, out)
+    return out
+
+
+@njit(cache=True)
+def mtm_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """``out = A.T @ B`` (``out`` apart from ``A`` and ``B``)."""
     k, n = A.shape
     m = B.shape[1]
-    out = np.zeros((n, m))
+    out[:, :] = 0.0
     for p in range(k):
         for i in range(n):
             a = A[p, i]
             for j in range(m):
                 out[i, j] += a * B[p, j]
-    return out
 
 
 @njit(cache=True)

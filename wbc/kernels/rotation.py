@@ -68,7 +68,7 @@ def log6(R: np.ndarray, p: np.ndarray, out: np.ndarray) -> None:  # pragma: no c
     :math:`\beta = \frac{1}{\theta^2} - \frac{\sin\theta}{2\theta(1 - \cos\theta)}`
     (their Taylor series below :data:`_SMALL_ANGLE`). Reference: ``pinocchio.log6``.
     """
-    w = np.empty(3)
+    w = out[3:6]  # the angular part, first (no allocation)
     log3(R, w)
     t2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
     theta = math.sqrt(t2)
@@ -83,7 +83,6 @@ def log6(R: np.ndarray, p: np.ndarray, out: np.ndarray) -> None:  # pragma: no c
     cross = (w[1] * p[2] - w[2] * p[1], w[2] * p[0] - w[0] * p[2], w[0] * p[1] - w[1] * p[0])
     for i in range(3):
         out[i] = alpha * p[i] - 0.5 * cross[i] + beta * wp * w[i]
-        out[3 + i] = w[i]
 
 
 @njit(cache=True)
