@@ -552,3 +552,53 @@ def test_constant_flange_push_settles_at_f_over_kp(robot, kind, kp):
     assert across < 0.02 * expected, f"{kind}: displacement across the push {across * 1e3:.3f} mm"
     speed = float(np.max(np.linalg.norm(log.xd[settled], axis=1)))
     assert speed < 1e-3, f"{kind}: not settled, flange speed {speed:.2e} m/s at the end of the push"
+
+
+@pytest.mark.parametrize(("compiled", "kkt"), [(True, "compiled-kkt"), (False, "kkt")])
+def test_posture_on_a_floating_base_is_the_closed_form_contact_inverse_dynamics(rng, compiled, kkt):
+    r"""wbc.PostureTask, the arm's posture task, on the Go2's floating base (``base=True``): with the feet held and no
+    inequality active the QP is :class:`~wbc.baselines.ContactInverseDynamics`' closed form
+    (:math:`\ddot q^* = K (q_d \ominus q) - D\nu` projected on the contacts, least-norm forces), on both paths;
+    JointPostureTask, its older name, gives the same torques (to rounding)."""
+    from test_contact_qp import contact_qp, legged, near_stance, rel, satisfied
+
+    import wbc
+    from wbc.baselines import ContactInverseDynamics
+    from wbc.contacts import PointContact
+    from wbc.tasks.contact_force_task import ContactForceTask
+
+    robot = legged("go2")
+    stiffness = rng.uniform(50.0, 400.0, robot.nv)
+
+    def controller(posture):
+        stack = wbc.Stack(robot, limits=[])
+        stack.add(posture, priority=0)
+        stack.add(ContactForceTask(robot), priority=1)
+        feet = [PointContact(f, mu=1.0, min_normal_force=0.0) for f in robot.feet]
+        return contact_qp(stack, feet, compiled=compiled)
+
+    qp = controller(wbc.PostureTask(robot, stiffness=stiffness, base=True))
+    older = controller(wbc.JointPostureTask(robot, stiffness=stiffness, base=True))
+    law = ContactInverseDynamics(robot, stiffness=stiffness)
+    inactive = 0
+    for _ in range(40):
+        q, v = near_stance(robot, rng)
+        tau = qp(q, v, 0.0)
+        tau_older = older(q, v, 0.0)
+        tau_law = law(q, v, 0.0)
+        if not satisfied(qp, np.concatenate([law.acceleration, law.forces.ravel()])):
+            continue  # a limit binds the closed form's answer
+        inactive += 1
+        assert qp.last_path == kkt
+        assert rel(qp.last_ddq, law.acceleration) < 1e-9
+        assert rel(tau, tau_law) < 1e-9
+        assert older.last_path == kkt
+        assert rel(tau_older, tau) < 1e-12
+    assert inactive >= 12, f"only {inactive} of 40 states left every inequality inactive"
+
+
+def test_posture_with_base_rows_needs_a_floating_base(robot):
+    from wbc.exceptions import TaskDefinitionError
+
+    with pytest.raises(TaskDefinitionError, match="base=True needs a floating-base robot"):
+        PostureTask(robot, base=True)

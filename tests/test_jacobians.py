@@ -86,3 +86,38 @@ def test_state_is_read_only(robot, ee_id, rng):
         assert not array.flags.writeable, name
     with pytest.raises(KeyError, match="frames="):
         state.frame(ee_id + 1)
+
+
+@pytest.mark.parametrize("base", [False, True])
+def test_floating_posture_rows_are_the_rate_of_its_error(rng, base):
+    r"""On a floating base, wbc.PostureTask's rows A (on x = (q̈, f)) are minus the derivative of its error.
+
+    The error is :math:`e(q) = (q_d \ominus q)` on the rows it covers (Pinocchio's difference, the base's on
+    SE(3) with ``base``); along a tangent velocity :math:`\nu` from the target, :math:`\dot e = -A_{\ddot q}\nu`
+    (finite differences on the manifold, ``pin.integrate``), and A is zero on the contact forces.
+    """
+    from test_contact_qp import contact_qp, legged, near_stance
+
+    import wbc
+    from wbc.contacts import foot_contacts
+
+    robot = legged("go2")
+    model = robot.pin_model
+    target, _ = near_stance(robot, rng)
+    task = wbc.PostureTask(robot, target=target, stiffness=100.0, base=base)
+    stack = wbc.Stack(robot, limits=[])
+    stack.add(task, priority=0)
+    controller = contact_qp(stack, foot_contacts(robot), compiled=False)
+    for _ in range(5):
+        nu = rng.normal(size=robot.nv)
+        controller(target, nu, 0.0)
+        state = controller.last_state
+        residual = task.compute_residual(state, 0.0)
+        A = residual.A
+        assert A.shape == (robot.nv - (0 if base else 6), state.nx)
+        np.testing.assert_array_equal(A[:, robot.nv :], 0.0)  # nothing on the forces
+        moved = pin.integrate(model, target, EPS * nu)
+        rate = (pin.difference(model, moved, target)[0 if base else 6 :] - 0.0) / EPS
+        np.testing.assert_allclose(rate, -A[:, : robot.nv] @ nu, rtol=0, atol=TOL_J * 100 * max(1.0, np.abs(nu).max()))
+        # and b = K e - D ν, here at the target (e = 0): the damping alone
+        np.testing.assert_allclose(residual.b, -task.damping * nu[0 if base else 6 :], rtol=0, atol=1e-12)

@@ -11,9 +11,10 @@ made of a spring-damper on an error:
   arm's Cartesian tasks.
 * :class:`BaseOrientationTask`: the base's orientation on SO(3),
   :math:`\dot\omega_{ref} = K \log(R_d R^\top) - D \omega` (world axes).
-* :class:`JointPostureTask`: the actuated joints (or, with ``base=True``,
-  the whole configuration in the tangent space),
-  :math:`\ddot q_{ref} = K (q_d \ominus q) - D \nu`.
+* :class:`PostureTask` (the arm's posture task too; :class:`JointPostureTask`
+  is the same task under its older name and argument order): the actuated
+  joints (or, with ``base=True``, the whole configuration in the tangent
+  space), :math:`\ddot q_{ref} = K (q_d \ominus q) - D \nu`.
 * :class:`FramePositionTask`: a frame's position (a hand),
   :math:`\ddot p_{ref} = K (p_d - p) - D \dot p + \ddot p_d`.
 * :class:`AngularMomentumTask`: the centroidal angular momentum,
