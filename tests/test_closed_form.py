@@ -581,19 +581,14 @@ def test_posture_on_a_floating_base_is_the_closed_form_contact_inverse_dynamics(
     older = controller(wbc.JointPostureTask(robot, stiffness=stiffness, base=True))
     law = ContactInverseDynamics(robot, stiffness=stiffness)
     inactive = 0
-    for _ in range(40):
-        q, v = near_stance(robot, rng)
-        tau = qp(q, v, 0.0)
-        tau_older = older(q, v, 0.0)
-        tau_law = law(q, v, 0.0)
-        if not satisfied(qp, np.concatenate([law.acceleration, law.forces.ravel()])):
-            continue  # a limit binds the closed form's answer
-        inactive += 1
-        assert qp.last_path == kkt
-        assert rel(qp.last_ddq, law.acceleration) < 1e-9
-        assert rel(tau, tau_law) < 1e-9
-        assert older.last_path == kkt
-        assert rel(tau_older, tau) < 1e-12
+    for q, v in (near_stance(robot, rng) for _ in range(40)):
+        tau, tau_older, tau_law = (c(q, v, 0.0) for c in (qp, older, law))
+        if satisfied(qp, np.concatenate([law.acceleration, law.forces.ravel()])):  # else a limit binds the law's
+            inactive += 1
+            assert (qp.last_path, older.last_path) == (kkt, kkt)
+            assert rel(qp.last_ddq, law.acceleration) < 1e-9
+            assert rel(tau, tau_law) < 1e-9
+            assert rel(tau_older, tau) < 1e-12
     assert inactive >= 12, f"only {inactive} of 40 states left every inequality inactive"
 
 

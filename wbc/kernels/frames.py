@@ -157,16 +157,22 @@ def frame_kinematics(joint_J: np.ndarray, joint_dJ: np.ndarray, supports: np.nda
             continue
         dJ = fr[6 * n : 12 * n].reshape((6, n))
         for j in range(n):
-            if supports[s, j] == 0.0:
-                for r in range(6):
-                    dJ[r, j] = 0.0
-                continue
-            wx, wy, wz = joint_J[3, j], joint_J[4, j], joint_J[5, j]
-            dwx, dwy, dwz = joint_dJ[3, j], joint_dJ[4, j], joint_dJ[5, j]
-            dJ[0, j] = joint_dJ[0, j] - (py * dwz - pz * dwy) - (vy * wz - vz * wy)
-            dJ[1, j] = joint_dJ[1, j] - (pz * dwx - px * dwz) - (vz * wx - vx * wz)
-            dJ[2, j] = joint_dJ[2, j] - (px * dwy - py * dwx) - (vx * wy - vy * wx)
-            dJ[3, j], dJ[4, j], dJ[5, j] = dwx, dwy, dwz
+            if supports[s, j] != 0.0:
+                _frame_derivative_column(joint_J, joint_dJ, j, px, py, pz, vx, vy, vz, dJ)
+            else:
+                dJ[:, j] = 0.0
+
+
+@njit(cache=True, inline="always")
+def _frame_derivative_column(joint_J: np.ndarray, joint_dJ: np.ndarray, j: int, px: float, py: float, pz: float,
+                             vx: float, vy: float, vz: float, dJ: np.ndarray) -> None:  # pragma: no cover - compiled
+    r"""Column ``j`` of :math:`\dot J` (:func:`frame_kinematics`): the frame at :math:`p` moving at :math:`\dot p`."""
+    wx, wy, wz = joint_J[3, j], joint_J[4, j], joint_J[5, j]
+    dwx, dwy, dwz = joint_dJ[3, j], joint_dJ[4, j], joint_dJ[5, j]
+    dJ[0, j] = joint_dJ[0, j] - (py * dwz - pz * dwy) - (vy * wz - vz * wy)
+    dJ[1, j] = joint_dJ[1, j] - (pz * dwx - px * dwz) - (vz * wx - vx * wz)
+    dJ[2, j] = joint_dJ[2, j] - (px * dwy - py * dwx) - (vx * wy - vy * wx)
+    dJ[3, j], dJ[4, j], dJ[5, j] = dwx, dwy, dwz
 
 
 def frame_supports(model: object, frame_ids: tuple, nv: int) -> np.ndarray:

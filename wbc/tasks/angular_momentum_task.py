@@ -51,10 +51,6 @@ class AngularMomentumTask(Task):
         pin.computeCentroidalMomentum(state.model, data, state.q, state.v)
         return data.hg.angular.copy()
 
-    def compiled_spec(self) -> TaskSpec:
-        """Three rows on the centroidal angular momentum (:mod:`wbc.spec`, ``MOMENTUM_*``)."""
-        return TaskSpec(MOMENTUM, -1, 0, 3, MOMENTUM_PARAMS)
-
     def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
         """Write weight, damping and target into ``out`` (``MOMENTUM_*``)."""
         out[WEIGHT] = self.weight
@@ -69,3 +65,7 @@ class AngularMomentumTask(Task):
         L = Ag @ state.v
         b = self.damping * (self.target - L) - dAg[3:] @ state.v
         return Residual(state.pad(Ag), b)
+
+    def compiled_spec(self) -> TaskSpec:
+        """Three rows on the centroidal angular momentum (:mod:`wbc.spec`, ``MOMENTUM_*``)."""
+        return TaskSpec(MOMENTUM, -1, 0, 3, MOMENTUM_PARAMS)

@@ -49,11 +49,6 @@ class BaseOrientationTask(Task):
         """Three angular rows on the base's frame (:mod:`wbc.spec`, ``ORIENTATION_*``)."""
         return TaskSpec(ORIENTATION, self.frame_id, 3, 3, ORIENTATION_PARAMS)
 
-    @property
-    def compiled_ready(self) -> bool:
-        """Whether the target is set (else the general path's first step takes the base's orientation)."""
-        return self.target is not None
-
     def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
         """Write weight, stiffness, damping and the target rotation into ``out`` (``ORIENTATION_*``)."""
         out[WEIGHT] = self.weight

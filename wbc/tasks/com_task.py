@@ -94,11 +94,6 @@ class CoMTask(Task):
         """Three rows on the centre of mass (:mod:`wbc.spec`, ``COM_*``)."""
         return TaskSpec(COM, -1, 0, 3, COM_PARAMS)
 
-    @property
-    def compiled_ready(self) -> bool:
-        """Whether the target is set (else the general path's first step sets it where the centre of mass is)."""
-        return self.target is not None
-
     def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
         """Write weight, gains, target, mass and the integral's gain and bound into ``out`` (``COM_*``)."""
         out[WEIGHT] = self.weight

@@ -52,11 +52,6 @@ class FramePositionTask(Task):
         """Three linear rows on the frame's origin (:mod:`wbc.spec`, ``FRAME_*``)."""
         return TaskSpec(FRAME_POSITION, self.frame_id, 0, 3, FRAME_PARAMS)
 
-    @property
-    def compiled_ready(self) -> bool:
-        """Whether the target is set (else the general path's first step takes the frame's position)."""
-        return self.target is not None
-
     def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
         """Write weight, gains and target into ``out`` (``FRAME_*``: no feed-forward, offset zero, on)."""
         out[WEIGHT] = self.weight

@@ -160,6 +160,11 @@ class SwingFootTask(Task):
             self._write_target(self.target, out)
 
     @property
+    def compiled_ready(self) -> bool:
+        """Always: an idle swing foot (no target) has zero rows, a trajectory's target is written each step."""
+        return True
+
+    @property
     def targets_in_python(self) -> bool:
         """Whether the target is read from a trajectory at each step's time (:meth:`compiled_targets`)."""
         return self.trajectory is not None

@@ -93,9 +93,12 @@ class Task(abc.ABC):
 
     @property
     def compiled_ready(self) -> bool:
-        """Whether :meth:`compiled_inputs` can write the task's numbers now (``False``: a target not set yet,
-        which the general path's first step sets)."""
-        return True
+        """Whether :meth:`compiled_inputs` can write the task's numbers now.
+
+        ``False`` while the task's ``target`` attribute is ``None`` (a target not set yet, which the general
+        path's first step sets where the robot is); a task without one is always ready.
+        """
+        return getattr(self, "target", True) is not None
 
     def bind_compiled_row(self, out: np.ndarray) -> None:
         """The compiled step keeps the task's parameter row at ``out`` from now on; the default keeps nothing there.
