@@ -34,10 +34,11 @@ import numpy as np
 import pinocchio as pin
 
 from wbc.contacts import Contact
-from wbc.kernels import cached_on_disk, kernel_state, memory
+from wbc.compiled_step import CompiledStep
+from wbc.kernels import cached_on_disk, memory
 from wbc.kernels import contact as kernel
 from wbc.kernels import contact_workspace as workspace
-from wbc.kernels.frames import frame_placements, frame_poses, frame_supports, joint_pose_table
+from wbc.kernels.frames import frame_poses, joint_pose_table
 from wbc.kernels.contact_layout import BIG, CLOSED_FORM, INVALID, M_RELAXED, M_ROWS_USED, M_TORQUE_OK, REFERENCE, SOLVE
 from wbc.solvers.hierarchy import REGULARIZATION
 from wbc.spec import (
@@ -127,7 +128,7 @@ def buffers_in_place(robot: Robot, data: pin.Data) -> bool:
         for b, shape in zip(buffers, shapes, strict=True))
 
 
-class CompiledContactQP(memory.Pinned):
+class CompiledContactQP(CompiledStep):
     """The compiled step of one contact QP (built by the controller; see the module docstring).
 
     Attributes:
@@ -137,17 +138,11 @@ class CompiledContactQP(memory.Pinned):
 
     def __init__(self, robot: Robot, levels: Sequence[Sequence[Task]], contacts: Sequence[Contact],
                  joint_limit_horizon: float | None) -> None:
-        self.robot = robot
-        self.model = robot.pin_model
-        self.data = self.model.createData()
+        super().__init__(robot, robot.pin_model.createData())
         self.levels = [list(level) for level in levels]
         self.contacts = list(contacts)
         self.horizon = joint_limit_horizon
         self.nv, self.na = robot.nv, robot.na
-        self.q_in = np.zeros(robot.nq)
-        self.v_in = np.zeros(robot.nv)
-        self.steps = 0
-        self.declined = 0
         self.dynamics_us = 0.0
         self.active: tuple[Contact, ...] = ()
         self.task_edits = -1
@@ -213,8 +208,6 @@ class CompiledContactQP(memory.Pinned):
             levels_i.append((r0, row))
         #: Each task's revision when its numbers were last written (-1: not yet).
         self.revisions = [-1] * len(offsets)
-        #: The tasks whose targets Python writes at each step's time (a swing foot's trajectory), with their rows.
-        self.python_targets: list[tuple[Task, np.ndarray]] = []
         self._python = [False] * len(offsets)
         self.unanchored: tuple[int, ...] = ()
         contacts_i = []
@@ -258,8 +251,8 @@ class CompiledContactQP(memory.Pinned):
         self.frames = view(workspace.F_FRAMES, max(len(frames), 1), 12 * nv + 16)
         # A view of the joints' poses in Pinocchio's data (oMi), each frame's parent joint and its placement on it:
         # wbc.kernels.frames.frame_poses makes the frames' poses from them. plan() checked that the view exists.
-        self._poses = (joint_pose_table(self.model, self.data), *frame_placements(self.model, self.frame_ids))
-        view(workspace.F_MASKS, len(frames), nv)[:] = frame_supports(self.model, self.frame_ids, nv)
+        *self._poses, supports = self.frame_tables(self.frame_ids)
+        view(workspace.F_MASKS, len(frames), nv)[:] = supports
         self.com = view(workspace.F_COM, 3, 3)
         n_levels = len(self.levels)
         self.xp, self.Z = view(workspace.F_XP), view(workspace.F_Z, nx, nz)
@@ -354,8 +347,7 @@ class CompiledContactQP(memory.Pinned):
         With ``relaxed`` the kernel runs on the Pinocchio results of the last call (the fallback's rung).
         """
         model, data = self.model, self.data
-        for task, row in self.python_targets:  # (a trajectory's target at this step's time)
-            task.compiled_targets(t, row)
+        self.write_python_targets(t)  # (a trajectory's target at this step's time)
         if not relaxed:
             start = time.perf_counter_ns()
             # One pass for M (its upper triangle), h, the joints' world Jacobians and their time variation
@@ -366,16 +358,14 @@ class CompiledContactQP(memory.Pinned):
             # The frames' poses from their joints' in one compiled call, where updateFramePlacements costs
             # 1.7-2.0 µs for the Go2's 63 frames and the G1's 79, and one call per frame 0.7 µs each.
             frame_poses(*self._poses, self.frames, self.nv)
-            self.q_in, self.v_in = kernel_state(q, v)
+            self.take_state(q, v)
             if self.unanchored:
                 self._anchor()
             self.dynamics_us = (time.perf_counter_ns() - start) * 1e-3
         self.mode[M_RELAXED] = 1 if relaxed else 0
         code = kernel.contact_step(self.plan, self.store, self.q_in, self.v_in, float(t), REGULARIZATION)
-        if code == CLOSED_FORM:
-            self.steps += 1
-        elif code == SOLVE:
-            self.declined += 1
+        if code in (CLOSED_FORM, SOLVE):
+            self.count(code == CLOSED_FORM)
         return int(code)
 
     @property
@@ -394,8 +384,3 @@ class CompiledContactQP(memory.Pinned):
         """``(x, tau)`` of a solver's ``z`` (copies)."""
         kernel.solution_torque(self.plan, self.store, np.ascontiguousarray(z, dtype=float))
         return self.x.copy(), self.tau.copy()
-
-    @property
-    def state_arguments(self) -> tuple[np.ndarray, np.ndarray]:
-        """The last step's ``(q, v)`` (the controller's own copies, not overwritten)."""
-        return self.q_in, self.v_in

@@ -22,9 +22,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from wbc.kernels import assembly, cached_on_disk, kernel_state, memory
+from wbc.compiled_step import CompiledStep
+from wbc.kernels import assembly, cached_on_disk, memory
 from wbc.kernels.assembly import CLOSED_FORM, CONTRADICT, NOT_FINITE, SOLVE
-from wbc.kernels.frames import frame_placements, frame_poses, frame_supports, joint_pose_table
+from wbc.kernels.frames import joint_pose_table
 from wbc.kernels.assembly import (
     L_A, L_B, L_C, L_C_LEVEL, L_H, L_LB, L_LOWER, L_M, L_MINV, L_TAU, L_UB, L_UPPER, L_WRENCH, L_X, M_BOX,
     M_CLIP, M_TORQUE, M_TRY,
@@ -96,7 +97,7 @@ def _buffers_in_place(data: pin.Data, n: int) -> bool:
             and nle.shape == (n,) and nle.dtype == np.float64 and bool(nle.flags.c_contiguous))
 
 
-class CompiledStack(memory.Pinned):
+class CompiledStack(CompiledStep):
     """The compiled step of one controller's stack (build it with :meth:`plan`).
 
     Attributes:
@@ -106,9 +107,7 @@ class CompiledStack(memory.Pinned):
 
     def __init__(self, robot: Robot, levels: Sequence[Sequence[Task]], limits: Sequence[Limit],
                  data: pin.Data, dt: float) -> None:
-        self.robot = robot
-        self.model = robot.pin_model
-        self.data = data
+        super().__init__(robot, data)
         self.dt = float(dt)
         n = robot.nv
         self.n = n
@@ -156,13 +155,12 @@ class CompiledStack(memory.Pinned):
         # kernel reads them at their addresses, in the header (wbc.kernels.memory): self.data keeps them.
         self.joint_J, self.joint_dJ = data.J, data.dJ
         self._M_raw, self._h = data.M, data.nle
-        self.joint_poses = joint_pose_table(self.model, data)
+        self.joint_poses, frame_joints, placements, supports = self.frame_tables(tuple(frames))
         buffers = (self._M_raw, self._h, self.joint_J, self.joint_dJ, self.joint_poses)
         header = [n_tasks, n_levels, len(limits_i), n_frames, p, int(offsets[-1]), self.model.njoints,
                   *(memory.address(buffer) for buffer in buffers)]
         # Each frame's parent joint and its placement on it: the kernel makes the frames' poses from the joints'
         # (wbc.kernels.frames.frame_poses, on a view of Pinocchio's data.oMi, self.joint_poses).
-        frame_joints, placements = frame_placements(self.model, self.frame_ids)
         self.plan = np.concatenate([header, *(table.ravel() for table in tables), frame_joints, offsets[:-1],
                                     np.zeros(assembly.N_MODE + 3 * n_levels)]).astype(np.int64)
         o = assembly.PLAN_HEADER
@@ -201,7 +199,7 @@ class CompiledStack(memory.Pinned):
         self.mode[M_CLIP] = 0 if not lspecs else (2 if torque >= 0 else 1)
         self.mode[M_TORQUE] = max(torque, 0)
         self.mode[M_BOX] = box
-        self.supports[:] = frame_supports(self.model, self.frame_ids, n)
+        self.supports[:] = supports
         # Views the solver and the controller read.
         ws, lay = self.ws, self.layout
         self.M = ws[lay[L_M] : lay[L_M] + n * n].reshape(n, n)
@@ -241,16 +239,9 @@ class CompiledStack(memory.Pinned):
         #: Per task: the task, its parameter row, its frame's rotation this step (``None``: a joint task).
         self.task_rows = [(task, out, self.frame_views[slot][2][:3, :3]) for task, out, slot, _d, _i in self.cartesian]
         self.task_rows += [(task, out, None) for task, out in self.joint]
-        #: The tasks whose targets Python writes each step (a reference without a compiled form).
-        self.python_targets: list[tuple[Task, np.ndarray]] = []
         #: :attr:`wbc.tasks.Task.edits` when the parameters were last written (-1: never).
         self.edits = -1
         self.zero_v = np.zeros(n)
-        #: The last step's state as the kernel had it: the caller's arrays, or copies of read-only or strided ones.
-        self.q_in = np.zeros(n)
-        self.v_in = np.zeros(n)
-        self.steps = 0
-        self.declined = 0
         self._tried: bool | None = None  # what mode[M_TRY] holds (written when it changes)
         announce_first_compile()
 
@@ -275,7 +266,7 @@ class CompiledStack(memory.Pinned):
         frames' poses are made here first (the kernel makes them again, the same).
         """
         self.edits = Task.edits
-        frame_poses(self.joint_poses, self.frame_joints, self.placements, self.frames, self.n)
+        self.make_frame_poses(self.joint_poses, self.frame_joints, self.placements, self.frames)
         for task, out, rotation in self.task_rows:
             task.compiled_inputs(t, rotation, out)
         self.python_targets = [(task, out) for task, out, _rotation in self.task_rows if task.targets_in_python]
@@ -310,17 +301,13 @@ class CompiledStack(memory.Pinned):
         dynamics_us = (clock() - start) * 1e-3
         if Task.edits != self.edits:
             self.write_task_inputs(t)
-        for task, out in self.python_targets:
-            task.compiled_targets(t, out)
+        self.write_python_targets(t)
         if try_closed_form != self._tried:
             self._tried = try_closed_form
             self.mode[M_TRY] = 1 if try_closed_form else 0
-        self.q_in, self.v_in = kernel_state(q, v)
+        self.take_state(q, v)
         code = assembly.assemble_step(self.plan, self.store, self.q_in, self.v_in, t)
-        if code == assembly.CLOSED_FORM:
-            self.steps += 1
-        else:
-            self.declined += 1
+        self.count(code == assembly.CLOSED_FORM)
         return code, dynamics_us
 
     @property
