@@ -428,3 +428,40 @@ def test_the_contact_step_allocates_nothing(name, rng):
             _nrt_python.memsys_disable_stats()
     assert seen <= {CLOSED_FORM, SOLVE}, seen
     assert SOLVE in seen and (name == "g1" or CLOSED_FORM in seen), seen  # (the G1's stance binds a limit: no closed form)
+
+
+def test_the_sole_orientation_task_runs_compiled_and_agrees(rng):
+    """The walker's sole task (SoleOrientationTask) has a compiled form: held toward a target, then idle (zero
+    rows), on the G1 standing on one sole, the compiled step gives the numpy path's torques."""
+    from wbc.tasks.sole_orientation_task import SoleOrientationTask
+
+    robot = legged("g1")
+    lifted, standing = robot.feet
+
+    def controller(compiled):
+        stack = wbc.Stack(robot, limits=[])
+        stack.add(CoMTask(robot, stiffness=2000.0), priority=0)
+        stack.add(SoleOrientationTask(robot, lifted, stiffness=400.0), priority=0)
+        stack.add(JointPostureTask(robot, stiffness=50.0), priority=1)
+        stack.add(ContactForceTask(robot), priority=1, weight=1e-5)
+        qp = contact_qp(stack, foot_contacts(robot), "daqp-native", compiled=compiled)
+        qp.set_contact_active(lifted, False)
+        return qp
+
+    compiled, reference = controller(True), controller(False)
+    assert compiled.compiled is not None and compiled.compiled_reason == ""
+    states = gentle_states(robot, rng, 24)
+    target = pin.rpy.rpyToMatrix(0.0, 0.05, 0.1)
+    for qp in (compiled, reference):
+        next(t for t in qp.stack.tasks if isinstance(t, SoleOrientationTask)).target = target
+    closed, solved = compare_on_states(compiled, reference, states[:12])
+    for qp in (compiled, reference):
+        next(t for t in qp.stack.tasks if isinstance(t, SoleOrientationTask)).idle()
+    more = compare_on_states(compiled, reference, states[12:])
+    assert closed + solved + sum(more) >= 20, (closed, solved, more)  # (the first step is the numpy path's)
+    assert stack_steps(compiled) > 0
+
+
+def stack_steps(controller):
+    """Steps the compiled step took (closed form or handed to the solver)."""
+    return controller.compiled.steps + controller.compiled.declined

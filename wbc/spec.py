@@ -79,8 +79,9 @@ JOINT_SPRING, JOINT_GAINS = 1, 2
 (COM_STIFFNESS, COM_DAMPING, COM_TARGET, COM_VELOCITY, COM_ACCELERATION, COM_MASS, COM_INTEGRAL,
  COM_INTEGRAL_LIMIT, COM_INTEGRATOR) = 1, 4, 7, 10, 13, 16, 17, 18, 19
 COM_PARAMS = 23
-#: Orientation task row: stiffness, damping, the target rotation (row-major).
-ORIENTATION_STIFFNESS, ORIENTATION_DAMPING, ORIENTATION_TARGET, ORIENTATION_PARAMS = 1, 2, 3, 12
+#: Orientation task row: stiffness, damping, the target rotation (row-major), and whether it is on (1.0; 0.0: an
+#: idle sole, zero rows).
+ORIENTATION_STIFFNESS, ORIENTATION_DAMPING, ORIENTATION_TARGET, ORIENTATION_ON, ORIENTATION_PARAMS = 1, 2, 3, 12, 13
 #: Frame position task row: stiffness (3), damping (3), target position (3), the feed-forward velocity (3) and
 #: acceleration (3), the tracked point's offset in the frame (3), and whether it is on (1.0; 0.0: an idle swing
 #: foot, zero rows). A FramePositionTask is one with no feed-forward, offset zero, on.

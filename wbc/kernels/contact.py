@@ -50,7 +50,7 @@ from wbc.spec import (COM, COM_ACCELERATION, COM_DAMPING, COM_INTEGRAL, COM_INTE
     COM_STIFFNESS, COM_TARGET, COM_VELOCITY, CONTACT_ANCHOR, CONTACT_ANCHOR_ROTATION, CONTACT_KD, CONTACT_KP,
     CONTACT_OFFSET, FRAME_ACCELERATION, FRAME_DAMPING, FRAME_OFFSET, FRAME_ON, FRAME_POSITION, FRAME_STIFFNESS,
     FRAME_TARGET, FRAME_VELOCITY, MOMENTUM, MOMENTUM_DAMPING, MOMENTUM_TARGET, ORIENTATION, ORIENTATION_DAMPING,
-    ORIENTATION_STIFFNESS, ORIENTATION_TARGET, POSTURE, POSTURE_GAINS, ROBOT_GRAVITY, ROBOT_MASS, ROBOT_TAU_MAX,
+    ORIENTATION_ON, ORIENTATION_STIFFNESS, ORIENTATION_TARGET, POSTURE, POSTURE_GAINS, ROBOT_GRAVITY, ROBOT_MASS, ROBOT_TAU_MAX,
     WHOLE_POSTURE)
 
 
@@ -71,6 +71,17 @@ def _rows_on_z(Ax: np.ndarray, bx: np.ndarray, c0: int, c1: int, Z: np.ndarray, 
             for j in range(nz):
                 Az[r0 + r, j] += a * Z[k, j]
         bz[r0 + r] = acc_b
+
+
+@njit(cache=True)
+def _zero_rows(Ax: np.ndarray, bx: np.ndarray, nv: int, Z: np.ndarray, xp: np.ndarray, Az: np.ndarray, bz: np.ndarray,
+               r0: int) -> None:  # pragma: no cover - compiled
+    """Three zero rows (a task that is off: an idle swing foot or sole) as rows ``r0:`` on z."""
+    for i in range(3):
+        bx[i] = 0.0
+        for j in range(nv):
+            Ax[i, j] = 0.0
+    _rows_on_z(Ax, bx[:3], 0, nv, Z, xp, Az, bz, r0)
 
 
 @njit(cache=True)
@@ -303,11 +314,7 @@ def contact_step(plan: np.ndarray, store: np.ndarray, q: np.ndarray, v: np.ndarr
             # (a FramePositionTask: o = 0, v_d = a_d = 0). Off (an idle swing foot): zero rows.
             fr = frames[slot]
             if params[p + FRAME_ON] == 0.0:
-                for i in range(3):
-                    bx[i] = 0.0
-                    for j in range(nv):
-                        Ax[i, j] = 0.0
-                _rows_on_z(Ax, bx[:3], 0, nv, Z, xp, Az, bz, row)
+                _zero_rows(Ax, bx, nv, Z, xp, Az, bz, row)
                 continue
             J6 = fr[: 6 * nv].reshape(6, nv)
             pose = fr[12 * nv :].reshape(4, 4)
@@ -344,6 +351,10 @@ def contact_step(plan: np.ndarray, store: np.ndarray, q: np.ndarray, v: np.ndarr
                          + params[p + FRAME_DAMPING + i] * (params[p + FRAME_VELOCITY + i] - Jv) - e3[i])
             _rows_on_z(Ax, bx[:3], 0, nv, Z, xp, Az, bz, row)
         elif kind == ORIENTATION:
+            # The frame's rotation toward R_d: K log(R_d R^T) - D w - drift. Off (an idle sole): zero rows.
+            if params[p + ORIENTATION_ON] == 0.0:
+                _zero_rows(Ax, bx, nv, Z, xp, Az, bz, row)
+                continue
             fr = frames[slot]
             J6 = fr[: 6 * nv].reshape(6, nv)
             pose = fr[12 * nv :].reshape(4, 4)

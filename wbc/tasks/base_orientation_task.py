@@ -13,6 +13,7 @@ from wbc.objective import Residual
 from wbc.spec import (
     ORIENTATION,
     ORIENTATION_DAMPING,
+    ORIENTATION_ON,
     ORIENTATION_PARAMS,
     ORIENTATION_STIFFNESS,
     ORIENTATION_TARGET,
@@ -55,6 +56,7 @@ class BaseOrientationTask(Task):
         out[ORIENTATION_STIFFNESS] = self.stiffness
         out[ORIENTATION_DAMPING] = self.damping
         out[ORIENTATION_TARGET : ORIENTATION_TARGET + 9] = np.asarray(self.target).ravel()
+        out[ORIENTATION_ON] = 1.0
 
     def compute_residual(self, state: FloatingState, t: float) -> Residual:
         """The task's rows on the contact QP's variables at ``state``."""

@@ -17,6 +17,16 @@ import pinocchio as pin
 
 from wbc._validation import rotation_matrix, scalar
 from wbc.objective import Residual
+from wbc.spec import (
+    ORIENTATION,
+    ORIENTATION_DAMPING,
+    ORIENTATION_ON,
+    ORIENTATION_PARAMS,
+    ORIENTATION_STIFFNESS,
+    ORIENTATION_TARGET,
+    WEIGHT,
+    TaskSpec,
+)
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -57,6 +67,20 @@ class SoleOrientationTask(Task):
         """Whether the task has a target."""
         return self.target is not None
 
+    @property
+    def compiled_ready(self) -> bool:
+        """Always: an idle sole (no target) has zero rows."""
+        return True
+
+    def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
+        """Write weight, gains, whether it is on and a set target into ``out`` (``ORIENTATION_*``)."""
+        out[WEIGHT] = self.weight
+        out[ORIENTATION_STIFFNESS] = self.stiffness
+        out[ORIENTATION_DAMPING] = self.damping
+        out[ORIENTATION_ON] = 0.0 if self.target is None else 1.0
+        if self.target is not None:
+            out[ORIENTATION_TARGET : ORIENTATION_TARGET + 9] = np.asarray(self.target).ravel()
+
     def compute_residual(self, state: FloatingState, t: float) -> Residual:
         """The task's rows on the contact QP's variables at ``state`` (zero when idle)."""
         if self.target is None:
@@ -66,6 +90,10 @@ class SoleOrientationTask(Task):
         omega = J @ state.v
         b = self.stiffness * pin.log3(self.target @ R.T) - self.damping * omega - state.frame_drift(self.frame_id)[3:]
         return Residual(state.pad(J), b)
+
+    def compiled_spec(self) -> TaskSpec:
+        """Three angular rows on the foot link's frame, off while idle (:mod:`wbc.spec`, ``ORIENTATION_*``)."""
+        return TaskSpec(ORIENTATION, self.frame_id, 3, 3, ORIENTATION_PARAMS)
 
     def __repr__(self) -> str:
         return f"SoleOrientationTask({self.frame_name!r}, weight={self.weight:g}, priority={self.priority})"
