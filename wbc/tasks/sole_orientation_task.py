@@ -17,16 +17,7 @@ import pinocchio as pin
 
 from wbc._validation import rotation_matrix, scalar
 from wbc.objective import Residual
-from wbc.spec import (
-    ORIENTATION,
-    ORIENTATION_DAMPING,
-    ORIENTATION_ON,
-    ORIENTATION_PARAMS,
-    ORIENTATION_STIFFNESS,
-    ORIENTATION_TARGET,
-    WEIGHT,
-    TaskSpec,
-)
+from wbc import spec
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -74,12 +65,12 @@ class SoleOrientationTask(Task):
 
     def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
         """Write weight, gains, whether it is on and a set target into ``out`` (``ORIENTATION_*``)."""
-        out[WEIGHT] = self.weight
-        out[ORIENTATION_STIFFNESS] = self.stiffness
-        out[ORIENTATION_DAMPING] = self.damping
-        out[ORIENTATION_ON] = 0.0 if self.target is None else 1.0
+        out[spec.WEIGHT] = self.weight
+        out[spec.ORIENTATION_STIFFNESS] = self.stiffness
+        out[spec.ORIENTATION_DAMPING] = self.damping
+        out[spec.ORIENTATION_ON] = 0.0 if self.target is None else 1.0
         if self.target is not None:
-            out[ORIENTATION_TARGET : ORIENTATION_TARGET + 9] = np.asarray(self.target).ravel()
+            out[spec.ORIENTATION_TARGET : spec.ORIENTATION_TARGET + 9] = np.asarray(self.target).ravel()
 
     def compute_residual(self, state: FloatingState, t: float) -> Residual:
         """The task's rows on the contact QP's variables at ``state`` (zero when idle)."""
@@ -91,9 +82,9 @@ class SoleOrientationTask(Task):
         b = self.stiffness * pin.log3(self.target @ R.T) - self.damping * omega - state.frame_drift(self.frame_id)[3:]
         return Residual(state.pad(J), b)
 
-    def compiled_spec(self) -> TaskSpec:
+    def compiled_spec(self) -> spec.TaskSpec:
         """Three angular rows on the foot link's frame, off while idle (:mod:`wbc.spec`, ``ORIENTATION_*``)."""
-        return TaskSpec(ORIENTATION, self.frame_id, 3, 3, ORIENTATION_PARAMS)
+        return spec.TaskSpec(spec.ORIENTATION, self.frame_id, 3, 3, spec.ORIENTATION_PARAMS)
 
     def __repr__(self) -> str:
         return f"SoleOrientationTask({self.frame_name!r}, weight={self.weight:g}, priority={self.priority})"
