@@ -97,8 +97,8 @@ MUTATIONS = [
     ),
     Mutation(
         "osc-damping-sign-compiled", "wbc/kernels/assembly.py",
-        "            osc_terms_into(J, jdv[:dim], Minv, e, ed, xdd, K, params[p + 31], D_fixed, b[row:row + dim], F, Lam,\n",
-        "            osc_terms_into(J, jdv[:dim], Minv, e, ed, xdd, K, -params[p + 31], D_fixed, b[row:row + dim], F, Lam,\n",
+        "            osc_terms_into(J, jdv[:dim], Minv, e, ed, xdd, K, params[p + CARTESIAN_RATIO], D_fixed, b[row:row + dim], F, Lam,\n",
+        "            osc_terms_into(J, jdv[:dim], Minv, e, ed, xdd, K, -params[p + CARTESIAN_RATIO], D_fixed, b[row:row + dim], F, Lam,\n",
         (CLOSED_FORM_OSC, COMPILED), (*SCENARIOS,),
         "OSC task-space damping with its sign flipped in the compiled step (assemble_step)",
     ),
@@ -163,8 +163,8 @@ MUTATIONS = [
     # --- more ------------------------------------------------------------------------------
     Mutation(
         "impedance-damping-sign-compiled", "wbc/kernels/assembly.py",
-        "                F[i] = K[i] * e[i] + params[p + 25 + i] * ed[i]\n",
-        "                F[i] = K[i] * e[i] - params[p + 25 + i] * ed[i]\n",
+        "                F[i] = K[i] * e[i] + params[p + CARTESIAN_DAMPING + i] * ed[i]\n",
+        "                F[i] = K[i] * e[i] - params[p + CARTESIAN_DAMPING + i] * ed[i]\n",
         (CLOSED_FORM_IMPEDANCE, COMPILED), (*SCENARIOS,),
         "the impedance task's Cartesian damping with its sign flipped in the compiled step",
     ),
