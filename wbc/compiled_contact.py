@@ -1,9 +1,11 @@
 r"""The compiled step of the floating-base contact QP (:class:`wbc.contact_qp.ContactQPController`).
 
-When the controller is built, its tasks are checked: when every one is a
-shipped task of :mod:`wbc.tasks` (of that very class, with a
-form the kernel knows) and every contact a shipped one, the structure is
-laid out in integer tables and one parameter array: which task at which
+When the controller is built, every task and contact is asked for its
+``compiled_spec`` (:mod:`wbc.spec`, the protocol of the fixed base's
+compiled step too): when each has one of the floating base's kinds, written
+for its own formulas (:func:`wbc.spec.compiled_as_defined`), the structure is
+laid out in integer tables and one parameter array, each task's and
+contact's row written by its own ``compiled_inputs``: which task at which
 level with how many rows, which frame each task and contact reads, where
 each contact's force sits in :math:`x`, its inequality rows. It is laid out
 again when the set of active contacts changes, and its numbers (targets,
@@ -13,7 +15,9 @@ edited (:attr:`wbc.tasks.Task.edits`, :attr:`wbc.contacts.Contact.edits`).
 A step is Pinocchio's calls (the centre of mass with its drift, the joint
 Jacobians with their time variation, each frame's pose and world-aligned
 Jacobians, ``crba`` and ``nonLinearEffects``) and one compiled call,
-:func:`wbc.kernels.contact.contact_step`, which forms the contact
+:func:`wbc.kernels.contact.contact_step`, on two packed arrays
+(:mod:`wbc.kernels.contact_workspace`: the tables and Pinocchio's buffers'
+addresses, every float the step reads or writes; it allocates nothing), which forms the contact
 dynamics' solution set, every level's rows, the inequalities, and tries the
 hierarchy's closed form. When an inequality would be violated the
 workspace holds the assembled levels and rows for
@@ -29,50 +33,24 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from wbc.contacts import Contact, PointContact, SoleContact
-from wbc.kernels import cached_on_disk, kernel_state, memory
+from wbc.contacts import Contact
+from wbc.compiled_step import CompiledStep
+from wbc.kernels import cached_on_disk, memory
 from wbc.kernels import contact as kernel
-from wbc.kernels.assembly import frame_placements, frame_poses, joint_pose_table
-from wbc.kernels.contact_layout import (
-    CLOSED_FORM,
-    COM,
-    COM_INTEGRATOR,
-    COM_PARAMS,
-    CONTACT_FIXED,
-    CONTACT_FORCE,
-    CONTACT_UPPER,
-    BIG,
-    FORCE_PARAMS,
-    FRAME_ACCELERATION,
-    FRAME_DAMPING,
-    FRAME_OFFSET,
-    FRAME_ON,
-    FRAME_PARAMS,
-    FRAME_POSITION,
-    FRAME_STIFFNESS,
-    FRAME_TARGET,
-    FRAME_VELOCITY,
-    INVALID,
-    M_RELAXED,
-    M_ROWS_USED,
-    M_TORQUE_OK,
-    MOMENTUM,
-    MOMENTUM_PARAMS,
-    ORIENTATION,
-    ORIENTATION_PARAMS,
-    POSTURE,
-    REFERENCE,
-    SOLVE,
-    WHOLE_POSTURE,
-)
+from wbc.kernels import contact_workspace as workspace
+from wbc.kernels.frames import frame_poses, joint_pose_table
+from wbc.kernels.contact_layout import BIG, CLOSED_FORM, INVALID, M_RELAXED, M_ROWS_USED, M_TORQUE_OK, REFERENCE, SOLVE
 from wbc.solvers.hierarchy import REGULARIZATION
-from wbc.tasks.angular_momentum_task import AngularMomentumTask
-from wbc.tasks.base_orientation_task import BaseOrientationTask
-from wbc.tasks.com_task import CoMTask
-from wbc.tasks.contact_force_task import ContactForceTask
-from wbc.tasks.frame_position_task import FramePositionTask
-from wbc.tasks.joint_posture_task import JointPostureTask
-from wbc.tasks.swing_foot_task import SwingFootTask
+from wbc.spec import (
+    FLOATING_KINDS,
+    FORCE_ROWS,
+    ROBOT_GRAVITY,
+    ROBOT_HORIZON,
+    ROBOT_MASS,
+    ROBOT_TAU_MAX,
+    compiled_as_defined,
+    robot_params,
+)
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -88,15 +66,8 @@ _ANNOUNCED = False
 #: of a Go2 balance controller on the shared 2-core machine (an empty ``NUMBA_CACHE_DIR``).
 CONTACT_COMPILE_S = 60
 
-_KINDS = {CoMTask: COM, BaseOrientationTask: ORIENTATION, JointPostureTask: POSTURE,
-          FramePositionTask: FRAME_POSITION, ContactForceTask: CONTACT_FORCE, AngularMomentumTask: MOMENTUM,
-          SwingFootTask: FRAME_POSITION}  # a swing foot: a frame's point with feed-forward terms
-
-
-def _kind(task: Task) -> int:
-    """The kernel's kind of a shipped task (a posture over the base too is a kind of its own)."""
-    kind = _KINDS[type(task)]
-    return WHOLE_POSTURE if kind == POSTURE and task.base else kind
+#: The methods whose formulas a floating-base task's compiled form stands for (:func:`wbc.spec.compiled_as_defined`).
+TASK_FORMULAS = ("compute_residual", "kinematics", "desired", "position", "momentum", "torque")
 
 
 def contact_kernel_cached() -> bool:
@@ -121,20 +92,43 @@ def why_not_compiled(robot: Robot, tasks: Sequence[Task], contacts: Sequence[Con
     if robot.nq != robot.nv + 1 or robot.na != robot.nv - 6:
         return "the joints are not all one-coordinate joints"
     for task in tasks:
-        kind = type(task)
-        if kind not in _KINDS:
-            return f"{kind.__name__} is not a shipped floating-base task of wbc.tasks"
-        if kind is ContactForceTask and task.reference is not None:
-            return "ContactForceTask with a reference: a Python callable"
+        name = type(task).__name__
+        spec = task.compiled_spec()
+        if spec is None:
+            return f"{name} has no compiled form (compiled_spec() is None)"
+        if spec.kind not in FLOATING_KINDS:
+            return f"{name}'s compiled form is not one of the floating base's"
+        if not compiled_as_defined(task, TASK_FORMULAS):
+            return f"{name} changes its parent's formulas but not its compiled form (compiled_spec)"
     for contact in contacts:
-        if type(contact) not in (Contact, PointContact, SoleContact):
-            return f"{type(contact).__name__} is not a shipped contact"
-    if joint_pose_table(robot.pin_model, robot.pin_model.createData()) is None:
+        if not compiled_as_defined(contact, contact.formulas):
+            return f"{type(contact).__name__} changes its parent's formulas but not its compiled form (compiled_spec)"
+    data = robot.pin_model.createData()
+    if not buffers_in_place(robot, data):
+        return "this Pinocchio lays out M, h, J, J̇, Jcom, Ag or dAg otherwise (not column-major in place)"
+    if joint_pose_table(robot.pin_model, data) is None:
         return "this Pinocchio lays out its joints' poses (data.oMi) otherwise"
     return ""
 
 
-class CompiledContactQP(memory.Pinned):
+def pinocchio_buffers(data: pin.Data) -> tuple[np.ndarray, ...]:
+    """The views of ``data`` the contact kernel reads at their addresses, in :func:`wbc.kernels.contact_workspace.pinocchio_buffers`' order."""
+    return data.M, data.nle, data.J, data.dJ, data.Jcom, data.Ag, data.dAg
+
+
+def buffers_in_place(robot: Robot, data: pin.Data) -> bool:
+    """Whether Pinocchio's buffers in ``data`` are column-major float64 of the kernel's shapes, in place across a pass."""
+    nv = robot.nv
+    shapes = ((nv, nv), (nv,), (6, nv), (6, nv), (3, nv), (6, nv), (6, nv))
+    before = [memory.address(b) for b in pinocchio_buffers(data)]
+    pin.computeAllTerms(robot.pin_model, data, robot.standing, np.zeros(nv))
+    buffers = pinocchio_buffers(data)
+    return before == [memory.address(b) for b in buffers] and all(
+        b.shape == shape and b.dtype == np.float64 and bool(b.flags.f_contiguous)
+        for b, shape in zip(buffers, shapes, strict=True))
+
+
+class CompiledContactQP(CompiledStep):
     """The compiled step of one contact QP (built by the controller; see the module docstring).
 
     Attributes:
@@ -144,19 +138,11 @@ class CompiledContactQP(memory.Pinned):
 
     def __init__(self, robot: Robot, levels: Sequence[Sequence[Task]], contacts: Sequence[Contact],
                  joint_limit_horizon: float | None) -> None:
-        self.robot = robot
-        self.model = robot.pin_model
-        self.data = self.model.createData()
+        super().__init__(robot, robot.pin_model.createData())
         self.levels = [list(level) for level in levels]
         self.contacts = list(contacts)
         self.horizon = joint_limit_horizon
         self.nv, self.na = robot.nv, robot.na
-        self.com = np.zeros((3, 3))
-        self.q_in = np.zeros(robot.nq)
-        self.v_in = np.zeros(robot.nv)
-        self.mode = np.zeros(3, dtype=np.int64)
-        self.steps = 0
-        self.declined = 0
         self.dynamics_us = 0.0
         self.active: tuple[Contact, ...] = ()
         self.task_edits = -1
@@ -167,9 +153,10 @@ class CompiledContactQP(memory.Pinned):
         # object, about half a microsecond): the centre of mass's Jacobian, M's upper triangle, h, the
         # joints' world Jacobians and their time variation, the centre of mass.
         data = self.data
-        self._views = (data.Jcom, data.M, data.nle, data.J, data.dJ)
-        #: The centroidal momentum matrix and its time variation, from the same computeAllTerms (the momentum task).
-        self._centroidal = (data.Ag, data.dAg)
+        #: The addresses of Pinocchio's buffers the kernel reads (wbc.kernels.memory): M's upper triangle, h, the
+        #: joints' world Jacobians and their time variation, the centre of mass's Jacobian, the centroidal momentum
+        #: matrix and its time variation (the momentum task), all of one computeAllTerms; self.data keeps them.
+        self._addresses = tuple(memory.address(buffer) for buffer in pinocchio_buffers(data))
         self._com = data.com[0]
         #: Each set of active contacts' layout, kept (a gait switches among a few; a layout takes ~0.8 ms).
         self._layouts: dict[tuple[Contact, ...], dict[str, object]] = {}
@@ -187,9 +174,8 @@ class CompiledContactQP(memory.Pinned):
         kept = self._layouts.get(active)
         if kept is not None:
             self.__dict__.update(kept)
-            for task, kind, off in self.task_params:
-                if kind == COM:
-                    task.keep_integrator_in(self.params[off + COM_INTEGRATOR : off + COM_INTEGRATOR + 4])
+            for task, row in self.task_rows:  # (the CoM task's integrator moves into its row)
+                task.bind_compiled_row(row)
             return
         self._lay_out_anew(active)
         self._layouts[active] = {key: value for key, value in self.__dict__.items() if key not in self._state_keys}
@@ -209,98 +195,78 @@ class CompiledContactQP(memory.Pinned):
         nz = nx - 6 - nf
         tasks_i, levels_i = [], []
         row = p = 0
-        self.task_params: list[tuple[Task, int, int]] = []
+        offsets = []
         for k, level in enumerate(self.levels):
             r0 = row
             for task in level:
-                kind = _kind(task)
-                if kind == COM:
-                    dim, n_params, fs = 3, COM_PARAMS, -1
-                elif kind == ORIENTATION:
-                    dim, n_params, fs = 3, ORIENTATION_PARAMS, slot(task.frame_id)
-                elif kind == FRAME_POSITION:
-                    dim, n_params, fs = 3, FRAME_PARAMS, slot(task.frame_id)
-                elif kind == POSTURE:
-                    dim, n_params, fs = na, 1 + 2 * na + robot.nq, -1
-                elif kind == WHOLE_POSTURE:
-                    dim, n_params, fs = nv, 1 + 2 * nv + robot.nq, -1
-                elif kind == MOMENTUM:
-                    dim, n_params, fs = 3, MOMENTUM_PARAMS, -1
-                else:
-                    dim, n_params, fs = nf, FORCE_PARAMS, -1
-                tasks_i.append((kind, k, fs, row, dim, p))
-                self.task_params.append((task, kind, p))
+                spec = task.compiled_spec()
+                dim = nf if spec.dim == FORCE_ROWS else spec.dim
+                tasks_i.append((spec.kind, k, -1 if spec.frame < 0 else slot(spec.frame), row, dim, p))
+                offsets.append((task, p, spec.n_params))
                 row += dim
-                p += n_params
+                p += spec.n_params
             levels_i.append((r0, row))
         #: Each task's revision when its numbers were last written (-1: not yet).
-        self.revisions = [-1] * len(self.task_params)
-        #: The swing tasks, with their numbers' offset: a trajectory's target is read at each step's time.
-        self.swings = [(task, p) for task, kind, p in self.task_params if type(task) is SwingFootTask]
+        self.revisions = [-1] * len(offsets)
+        self._python = [False] * len(offsets)
         self.unanchored: tuple[int, ...] = ()
         contacts_i = []
-        self.contact_params: list[tuple[Contact, int, int]] = []
+        contact_offsets = []
         col, ineq = nv, 0
         for contact in active:
-            n_rows = 5 if contact.size == 3 else 17
-            contacts_i.append((contact.size, slot(contact.frame_id), col, p, ineq, n_rows))
-            self.contact_params.append((contact, p, n_rows))
-            col += contact.size
-            ineq += n_rows
-            p += CONTACT_FIXED + n_rows * contact.size + n_rows
-        self.global_offset = p
-        p += 3 * na + 5
-        self.params = np.zeros(p)
-        g = self.global_offset
-        self.params[g : g + na] = robot.tau_max
-        self.params[g + na : g + 2 * na] = robot.q_lower
-        self.params[g + 2 * na : g + 3 * na] = robot.q_upper
-        self.params[g + 3 * na] = 1.0 if self.horizon is None else self.horizon
-        self.params[g + 3 * na + 1] = sum(inertia.mass for inertia in self.model.inertias)
-        self.params[g + 3 * na + 2 : g + 3 * na + 5] = self.model.gravity.linear
-        self.tasks_i = np.array(tasks_i, dtype=np.int64).reshape(-1, 6)
-        self.levels_i = np.array(levels_i, dtype=np.int64).reshape(-1, 2)
-        self.contacts_i = np.array(contacts_i, dtype=np.int64).reshape(-1, 6)
-        self.sizes_i = np.array([nv, na, nf, nx, nz, row, g, 0 if self.horizon is None else 1, robot.nq],
-                                dtype=np.int64)
-        self.nf, self.nx, self.nz = nf, nx, nz
+            spec = contact.compiled_spec()
+            contacts_i.append((spec.size, slot(spec.frame), col, p, ineq, spec.rows))
+            contact_offsets.append((contact, p, spec.n_params))
+            col += spec.size
+            ineq += spec.rows
+            p += spec.n_params
+        self.global_offset = g = p
+        p += robot_params(na)
         n_ineq = na + (0 if self.horizon is None else na) + ineq
+        sizes = [nv, na, nf, nx, nz, row, g, 0 if self.horizon is None else 1, robot.nq]
+        # The kernel's two arrays (wbc.kernels.contact_workspace): the tables, sizes and Pinocchio's addresses in
+        # `plan`, every float in `store`; the attributes below are views of them.
+        self.plan, self.store = workspace.lay_out(
+            np.asarray(sizes, dtype=np.int64), np.array(tasks_i, dtype=np.int64).reshape(-1, 6),
+            np.array(levels_i, dtype=np.int64).reshape(-1, 2), np.array(contacts_i, dtype=np.int64).reshape(-1, 6),
+            len(frames), n_ineq, p, self._addresses)
+        self.tasks_i, self.levels_i, self.contacts_i, self.mode, _, _ = workspace.plan_tables(self.plan)
+
+        def view(k: int, *shape: int) -> np.ndarray:
+            return workspace.at(self.plan, self.store, k).reshape(shape) if shape else workspace.at(
+                self.plan, self.store, k)
+
+        self.params = view(workspace.F_PARAMS)
+        limits = self.params[g + ROBOT_TAU_MAX : g + ROBOT_TAU_MAX + 3 * na].reshape(3, na)
+        limits[:] = robot.tau_max, robot.q_lower, robot.q_upper
+        self.params[g + ROBOT_HORIZON] = 1.0 if self.horizon is None else self.horizon
+        self.params[g + ROBOT_MASS] = sum(inertia.mass for inertia in self.model.inertias)
+        self.params[g + ROBOT_GRAVITY : g + ROBOT_GRAVITY + 3] = self.model.gravity.linear
+        #: Per task: the task and its parameter row (a view of :attr:`params`); per active contact the same.
+        self.task_rows = [(task, self.params[off : off + n]) for task, off, n in offsets]
+        self.contact_rows = [(contact, self.params[off : off + n]) for contact, off, n in contact_offsets]
+        self.nf, self.nx, self.nz = nf, nx, nz
         self.n_ineq = n_ineq
         self.frame_ids = tuple(frames)
-        self.frames = np.zeros((max(len(frames), 1), 12 * nv + 16))
+        self.frames = view(workspace.F_FRAMES, max(len(frames), 1), 12 * nv + 16)
         # A view of the joints' poses in Pinocchio's data (oMi), each frame's parent joint and its placement on it:
-        # wbc.kernels.assembly.frame_poses makes the frames' poses from them. plan() checked that the view exists.
-        self._poses = (joint_pose_table(self.model, self.data), *frame_placements(self.model, self.frame_ids))
-        self.masks = np.zeros((len(frames), nv), dtype=np.int64)
-        model = self.model
-        for s, fid in enumerate(frames):
-            for joint in model.supports[model.frames[fid].parentJoint]:
-                if joint > 0:
-                    jm = model.joints[joint]
-                    self.masks[s, jm.idx_v : jm.idx_v + jm.nv] = 1
+        # wbc.kernels.frames.frame_poses makes the frames' poses from them. plan() checked that the view exists.
+        *self._poses, supports = self.frame_tables(self.frame_ids)
+        view(workspace.F_MASKS, len(frames), nv)[:] = supports
+        self.com = view(workspace.F_COM, 3, 3)
         n_levels = len(self.levels)
-        self.xp = np.zeros(nx)
-        self.Z = np.zeros((nx, nz))
-        self.Az = np.zeros((row, nz))
-        self.bz = np.zeros(row)
-        self.Hs = np.zeros((n_levels, nz, nz))
-        self.cs = np.zeros((n_levels, nz))
-        self.Cz = np.zeros((n_ineq, nz))
-        self.lower = np.zeros(n_ineq)
-        self.upper = np.zeros(n_ineq)
-        self.bounds = np.zeros(nz)
-        self.lb = np.zeros(nz)
-        self.x = np.zeros(nx)
-        self.tau = np.zeros(na)
-        self.Jc = np.zeros((nf, nv))
-        self.level_views = [(self.Hs[k], self.cs[k], self.Az[r0:r1], self.bz[r0:r1])
-                            for k, (r0, r1) in enumerate(levels_i)]
+        self.xp, self.Z = view(workspace.F_XP), view(workspace.F_Z, nx, nz)
+        Az, bz = view(workspace.F_AZ, row, nz), view(workspace.F_BZ)
+        Hs, cs = view(workspace.F_HS, n_levels, nz, nz), view(workspace.F_CS, n_levels, nz)
+        self.Cz, self.lower, self.upper = view(workspace.F_CZ, n_ineq, nz), view(workspace.F_LOWER), view(workspace.F_UPPER)
+        self.bounds, self.lb = view(workspace.F_BOUNDS), view(workspace.F_LB)
+        self.x, self.tau = view(workspace.F_X), view(workspace.F_TAU)
+        self.level_views = [(Hs[k], cs[k], Az[r0:r1], bz[r0:r1]) for k, (r0, r1) in enumerate(levels_i)]
         #: Each active contact's slice of x.
         self.slices = tuple(slice(int(c[2]), int(c[2] + c[0])) for c in contacts_i)
         self.sizes = {"variables": nx, "equalities": 6 + nf, "inequalities": n_ineq}
-        for task, kind, off in self.task_params:
-            if kind == COM:
-                task.keep_integrator_in(self.params[off + COM_INTEGRATOR : off + COM_INTEGRATOR + 4])
+        for task, row_ in self.task_rows:
+            task.bind_compiled_row(row_)
 
     def _write(self, tasks_only: bool = False) -> bool:
         """Write the tasks' and contacts' numbers; ``False`` when one is not set yet (a target, an anchor).
@@ -308,92 +274,45 @@ class CompiledContactQP(memory.Pinned):
         ``tasks_only``: the tasks edited since they were last written (their :attr:`~wbc.tasks.Task.revision`
         moved; a reach's target each step), the contacts as they were.
         """
-        params = self.params
         revisions = self.revisions
-        for i, (task, kind, p) in enumerate(self.task_params):
+        python = self._python
+        moved = False
+        for i, (task, row) in enumerate(self.task_rows):
             revision = getattr(task, "revision", 0)
             if tasks_only and revisions[i] == revision:
                 continue
             revisions[i] = -1
-            params[p] = task.weight
-            if kind == COM:
-                if task.target is None:
-                    return False
-                params[p + 1 : p + 4] = task.stiffness
-                params[p + 4 : p + 7] = task.damping
-                params[p + 7 : p + 10] = task.target
-                params[p + 10 : p + 13] = task.target_velocity
-                params[p + 13 : p + 16] = task.target_acceleration
-                params[p + 16] = task.mass
-                params[p + 17] = task.integral
-                params[p + 18] = task.integral_limit
-            elif kind == ORIENTATION:
-                if task.target is None:
-                    return False
-                params[p + 1] = task.stiffness
-                params[p + 2] = task.damping
-                params[p + 3 : p + 12] = np.asarray(task.target).ravel()
-            elif kind == FRAME_POSITION:
-                params[p + FRAME_STIFFNESS : p + FRAME_STIFFNESS + 3] = task.stiffness
-                params[p + FRAME_DAMPING : p + FRAME_DAMPING + 3] = task.damping
-                if type(task) is SwingFootTask:
-                    params[p + FRAME_OFFSET : p + FRAME_OFFSET + 3] = task.offset
-                    params[p + FRAME_ON] = 1.0 if task.active else 0.0
-                    if task.target is not None:  # (a trajectory's target is read at each step's time: __call__)
-                        position, velocity, acceleration = task.target
-                        params[p + FRAME_TARGET : p + FRAME_TARGET + 3] = position
-                        params[p + FRAME_VELOCITY : p + FRAME_VELOCITY + 3] = velocity
-                        params[p + FRAME_ACCELERATION : p + FRAME_ACCELERATION + 3] = acceleration
-                else:
-                    if task.target is None:
-                        return False
-                    params[p + FRAME_TARGET : p + FRAME_TARGET + 3] = task.target
-                    params[p + FRAME_ON] = 1.0  # no feed-forward, offset zero (the layout's zeros)
-            elif kind in (POSTURE, WHOLE_POSTURE):
-                rows = self.na if kind == POSTURE else self.nv
-                params[p + 1 : p + 1 + rows] = task.stiffness
-                params[p + 1 + rows : p + 1 + 2 * rows] = task.damping
-                params[p + 1 + 2 * rows : p + 1 + 2 * rows + self.robot.nq] = task.target
-            elif kind == MOMENTUM:
-                params[p + 1 : p + 4] = task.damping
-                params[p + 4 : p + 7] = task.target
+            if not task.compiled_ready:
+                return False
+            task.compiled_inputs(0.0, None, row)
             revisions[i] = revision
+            in_python = task.targets_in_python
+            if in_python != python[i]:
+                python[i] = in_python
+                moved = True
+        if moved or not tasks_only:  # (a kept layout's list may predate its flags: made again on every full write)
+            self.python_targets = [(task, row) for (task, row), on in zip(self.task_rows, python, strict=True) if on]
         if tasks_only:
             return True
         unanchored = []
-        for k, (contact, p, n_rows) in enumerate(self.contact_params):
+        for k, (contact, row) in enumerate(self.contact_rows):
             if contact.anchor is None:  # a contact switched on: it anchors where it is at this step (__call__)
                 unanchored.append(k)
                 continue
-            self._write_contact(contact, p, n_rows)
+            contact.compiled_inputs(row, BIG)
         self.unanchored = tuple(unanchored)
         return True
-
-    def _write_contact(self, contact: Contact, p: int, n_rows: int) -> None:
-        """One contact's numbers: gains, offset, anchor, the normal-force row's upper bound, the inequality rows."""
-        params = self.params
-        params[p] = contact.kp
-        params[p + 1] = contact.kd
-        params[p + 2 : p + 5] = contact.offset
-        params[p + 5 : p + 8] = contact.anchor[0]
-        params[p + 8 : p + 17] = np.asarray(contact.anchor[1]).ravel()
-        bound = contact.normal_force_bound
-        params[p + CONTACT_UPPER] = BIG if bound is None else bound
-        C, lower = contact.inequalities()
-        rows = p + CONTACT_FIXED
-        params[rows : rows + n_rows * contact.size] = C.ravel()
-        params[rows + n_rows * contact.size : rows + n_rows * contact.size + n_rows] = lower
 
     def _anchor(self) -> None:
         """Anchor the contacts switched on where their point is now (the frames' poses of this step), as
         :meth:`wbc.contacts.Contact.kinematics` does on the numpy path, and write their numbers."""
         nv = self.nv
         for k in self.unanchored:
-            contact, p, n_rows = self.contact_params[k]
+            contact, row = self.contact_rows[k]
             pose = self.frames[self.frame_ids.index(contact.frame_id), 12 * nv :].reshape(4, 4)
             R = pose[:3, :3].copy()
             contact.anchor = (pose[:3, 3] + R @ contact.offset, R)
-            self._write_contact(contact, p, n_rows)
+            contact.compiled_inputs(row, BIG)
         self.unanchored = ()
         self.contact_edits = Contact.edits  # (the anchors' own edits: nothing else to write again)
 
@@ -428,13 +347,7 @@ class CompiledContactQP(memory.Pinned):
         With ``relaxed`` the kernel runs on the Pinocchio results of the last call (the fallback's rung).
         """
         model, data = self.model, self.data
-        params = self.params
-        for task, p in self.swings:
-            if task.trajectory is not None:  # the target at this step's time
-                position, velocity, acceleration = task.desired(t)
-                params[p + FRAME_TARGET : p + FRAME_TARGET + 3] = position
-                params[p + FRAME_VELOCITY : p + FRAME_VELOCITY + 3] = velocity
-                params[p + FRAME_ACCELERATION : p + FRAME_ACCELERATION + 3] = acceleration
+        self.write_python_targets(t)  # (a trajectory's target at this step's time)
         if not relaxed:
             start = time.perf_counter_ns()
             # One pass for M (its upper triangle), h, the joints' world Jacobians and their time variation
@@ -445,21 +358,14 @@ class CompiledContactQP(memory.Pinned):
             # The frames' poses from their joints' in one compiled call, where updateFramePlacements costs
             # 1.7-2.0 µs for the Go2's 63 frames and the G1's 79, and one call per frame 0.7 µs each.
             frame_poses(*self._poses, self.frames, self.nv)
-            self.q_in, self.v_in = kernel_state(q, v)
+            self.take_state(q, v)
             if self.unanchored:
                 self._anchor()
             self.dynamics_us = (time.perf_counter_ns() - start) * 1e-3
-        Jcom, M_raw, h, Jw, dJw = self._views
         self.mode[M_RELAXED] = 1 if relaxed else 0
-        code = kernel.contact_step(
-            self.tasks_i, self.levels_i, self.contacts_i, self.sizes_i, self.mode, self.params, self.q_in, self.v_in,
-            M_raw, h, Jw, dJw, self.masks, self.frames, self.com, Jcom, *self._centroidal, float(t), REGULARIZATION, self.xp, self.Z, self.Az, self.bz,
-            self.Hs, self.cs, self.Cz, self.lower, self.upper, self.bounds, self.x, self.tau, self.Jc,
-        )
-        if code == CLOSED_FORM:
-            self.steps += 1
-        elif code == SOLVE:
-            self.declined += 1
+        code = kernel.contact_step(self.plan, self.store, self.q_in, self.v_in, float(t), REGULARIZATION)
+        if code in (CLOSED_FORM, SOLVE):
+            self.count(code == CLOSED_FORM)
         return int(code)
 
     @property
@@ -476,12 +382,5 @@ class CompiledContactQP(memory.Pinned):
 
     def finish(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(x, tau)`` of a solver's ``z`` (copies)."""
-        M_raw, h = self._views[1:3]
-        kernel.solution_torque(M_raw, h, self.Jc, self.xp, self.Z, np.ascontiguousarray(z, dtype=float),
-                               self.sizes_i, self.x, self.tau)
+        kernel.solution_torque(self.plan, self.store, np.ascontiguousarray(z, dtype=float))
         return self.x.copy(), self.tau.copy()
-
-    @property
-    def state_arguments(self) -> tuple[np.ndarray, np.ndarray]:
-        """The last step's ``(q, v)`` (the controller's own copies, not overwritten)."""
-        return self.q_in, self.v_in

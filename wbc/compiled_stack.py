@@ -22,14 +22,16 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from wbc.kernels import assembly, cached_on_disk, kernel_state, memory
-from wbc.kernels.assembly import CLOSED_FORM, CONTRADICT, NOT_FINITE, SOLVE, frame_placements, joint_pose_table
+from wbc.compiled_step import CompiledStep
+from wbc.kernels import assembly, cached_on_disk, memory
+from wbc.kernels.assembly import CLOSED_FORM, CONTRADICT, NOT_FINITE, SOLVE
+from wbc.kernels.frames import joint_pose_table
 from wbc.kernels.assembly import (
     L_A, L_B, L_C, L_C_LEVEL, L_H, L_LB, L_LOWER, L_M, L_MINV, L_TAU, L_UB, L_UPPER, L_WRENCH, L_X, M_BOX,
     M_CLIP, M_TORQUE, M_TRY,
 )
 from wbc.solvers.hierarchy import NULL_SPACE_RCOND, REGULARIZATION
-from wbc.spec import JOINT, TORQUE, task_params
+from wbc.spec import FIXED_KINDS, JOINT, TORQUE, compiled_as_defined, task_params
 
 from wbc.tasks.task import Task
 
@@ -75,25 +77,14 @@ __all__ = ["CLOSED_FORM", "CONTRADICT", "NOT_FINITE", "SOLVE", "CompiledStack", 
 _RESIDUAL_METHODS = ("compute_residual", "errors", "jacobian", "jacobian_dot_v", "target")
 
 
-def _defining_class(kind: type, name: str) -> type | None:
-    return next((klass for klass in kind.__mro__ if name in vars(klass)), None)
-
-
 def _compiled_as_defined(task: Task) -> bool:
-    """Whether ``task`` has a compiled form written for its own residual.
+    """Whether ``task`` has a fixed-base compiled form written for its own residual (:func:`wbc.spec.compiled_as_defined`).
 
     A subclass that overrides how the residual is made (``compute_residual``,
     ``errors``, ``jacobian``, ...) but not ``compiled_spec`` would be
     assembled as its parent: it runs the reference path instead.
     """
-    if task.compiled_spec() is None:
-        return False
-    kind = type(task)
-    owner = _defining_class(kind, "compiled_spec")
-    return all(
-        (definer := _defining_class(kind, name)) is None or issubclass(owner, definer)  # type: ignore[arg-type]
-        for name in _RESIDUAL_METHODS
-    )
+    return compiled_as_defined(task, _RESIDUAL_METHODS) and task.compiled_spec().kind in FIXED_KINDS  # type: ignore[union-attr]
 
 
 def _buffers_in_place(data: pin.Data, n: int) -> bool:
@@ -106,7 +97,7 @@ def _buffers_in_place(data: pin.Data, n: int) -> bool:
             and nle.shape == (n,) and nle.dtype == np.float64 and bool(nle.flags.c_contiguous))
 
 
-class CompiledStack(memory.Pinned):
+class CompiledStack(CompiledStep):
     """The compiled step of one controller's stack (build it with :meth:`plan`).
 
     Attributes:
@@ -116,9 +107,7 @@ class CompiledStack(memory.Pinned):
 
     def __init__(self, robot: Robot, levels: Sequence[Sequence[Task]], limits: Sequence[Limit],
                  data: pin.Data, dt: float) -> None:
-        self.robot = robot
-        self.model = robot.pin_model
-        self.data = data
+        super().__init__(robot, data)
         self.dt = float(dt)
         n = robot.nv
         self.n = n
@@ -166,13 +155,12 @@ class CompiledStack(memory.Pinned):
         # kernel reads them at their addresses, in the header (wbc.kernels.memory): self.data keeps them.
         self.joint_J, self.joint_dJ = data.J, data.dJ
         self._M_raw, self._h = data.M, data.nle
-        self.joint_poses = joint_pose_table(self.model, data)
+        self.joint_poses, frame_joints, placements, supports = self.frame_tables(tuple(frames))
         buffers = (self._M_raw, self._h, self.joint_J, self.joint_dJ, self.joint_poses)
         header = [n_tasks, n_levels, len(limits_i), n_frames, p, int(offsets[-1]), self.model.njoints,
                   *(memory.address(buffer) for buffer in buffers)]
         # Each frame's parent joint and its placement on it: the kernel makes the frames' poses from the joints'
-        # (assembly.frame_poses, on a view of Pinocchio's data.oMi, self.joint_poses).
-        frame_joints, placements = frame_placements(self.model, self.frame_ids)
+        # (wbc.kernels.frames.frame_poses, on a view of Pinocchio's data.oMi, self.joint_poses).
         self.plan = np.concatenate([header, *(table.ravel() for table in tables), frame_joints, offsets[:-1],
                                     np.zeros(assembly.N_MODE + 3 * n_levels)]).astype(np.int64)
         o = assembly.PLAN_HEADER
@@ -200,7 +188,7 @@ class CompiledStack(memory.Pinned):
             for fr in self.frames
         ]
         #: Per frame: 1.0 on the velocity indices of the joints that move it (the kernel forms its J and J̇ from
-        #: Pinocchio's joint Jacobians, :func:`wbc.kernels.assembly.frame_jacobians`).
+        #: Pinocchio's joint Jacobians, :func:`wbc.kernels.frames.frame_kinematics`).
         self.supports = self.store[o : o + n_frames * n].reshape(n_frames, n)
         o += n_frames * n
         self.placements = self.store[o : o + n_frames * 12].reshape(n_frames, 12)
@@ -211,11 +199,7 @@ class CompiledStack(memory.Pinned):
         self.mode[M_CLIP] = 0 if not lspecs else (2 if torque >= 0 else 1)
         self.mode[M_TORQUE] = max(torque, 0)
         self.mode[M_BOX] = box
-        for i, fid in enumerate(frames):
-            for joint in self.model.supports[self.model.frames[fid].parentJoint]:
-                if joint > 0:
-                    first = self.model.joints[joint].idx_v
-                    self.supports[i, first : first + self.model.joints[joint].nv] = 1.0
+        self.supports[:] = supports
         # Views the solver and the controller read.
         ws, lay = self.ws, self.layout
         self.M = ws[lay[L_M] : lay[L_M] + n * n].reshape(n, n)
@@ -255,16 +239,9 @@ class CompiledStack(memory.Pinned):
         #: Per task: the task, its parameter row, its frame's rotation this step (``None``: a joint task).
         self.task_rows = [(task, out, self.frame_views[slot][2][:3, :3]) for task, out, slot, _d, _i in self.cartesian]
         self.task_rows += [(task, out, None) for task, out in self.joint]
-        #: The tasks whose targets Python writes each step (a reference without a compiled form).
-        self.python_targets: list[tuple[Task, np.ndarray]] = []
         #: :attr:`wbc.tasks.Task.edits` when the parameters were last written (-1: never).
         self.edits = -1
         self.zero_v = np.zeros(n)
-        #: The last step's state as the kernel had it: the caller's arrays, or copies of read-only or strided ones.
-        self.q_in = np.zeros(n)
-        self.v_in = np.zeros(n)
-        self.steps = 0
-        self.declined = 0
         self._tried: bool | None = None  # what mode[M_TRY] holds (written when it changes)
         announce_first_compile()
 
@@ -289,7 +266,7 @@ class CompiledStack(memory.Pinned):
         frames' poses are made here first (the kernel makes them again, the same).
         """
         self.edits = Task.edits
-        assembly.frame_poses(self.joint_poses, self.frame_joints, self.placements, self.frames, self.n)
+        self.make_frame_poses(self.joint_poses, self.frame_joints, self.placements, self.frames)
         for task, out, rotation in self.task_rows:
             task.compiled_inputs(t, rotation, out)
         self.python_targets = [(task, out) for task, out, _rotation in self.task_rows if task.targets_in_python]
@@ -324,17 +301,13 @@ class CompiledStack(memory.Pinned):
         dynamics_us = (clock() - start) * 1e-3
         if Task.edits != self.edits:
             self.write_task_inputs(t)
-        for task, out in self.python_targets:
-            task.compiled_targets(t, out)
+        self.write_python_targets(t)
         if try_closed_form != self._tried:
             self._tried = try_closed_form
             self.mode[M_TRY] = 1 if try_closed_form else 0
-        self.q_in, self.v_in = kernel_state(q, v)
+        self.take_state(q, v)
         code = assembly.assemble_step(self.plan, self.store, self.q_in, self.v_in, t)
-        if code == assembly.CLOSED_FORM:
-            self.steps += 1
-        else:
-            self.declined += 1
+        self.count(code == assembly.CLOSED_FORM)
         return code, dynamics_us
 
     @property

@@ -1,4 +1,4 @@
-"""The SO(3) logarithm, compiled (reference: Pinocchio's ``log3``)."""
+"""The SO(3) and SE(3) logarithms and a quaternion's rotation matrix, compiled (reference: Pinocchio's ``log3``, ``log6``)."""
 
 from __future__ import annotations
 
@@ -68,7 +68,7 @@ def log6(R: np.ndarray, p: np.ndarray, out: np.ndarray) -> None:  # pragma: no c
     :math:`\beta = \frac{1}{\theta^2} - \frac{\sin\theta}{2\theta(1 - \cos\theta)}`
     (their Taylor series below :data:`_SMALL_ANGLE`). Reference: ``pinocchio.log6``.
     """
-    w = np.empty(3)
+    w = out[3:6]  # the angular part, first (no allocation)
     log3(R, w)
     t2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
     theta = math.sqrt(t2)
@@ -83,4 +83,17 @@ def log6(R: np.ndarray, p: np.ndarray, out: np.ndarray) -> None:  # pragma: no c
     cross = (w[1] * p[2] - w[2] * p[1], w[2] * p[0] - w[0] * p[2], w[0] * p[1] - w[1] * p[0])
     for i in range(3):
         out[i] = alpha * p[i] - 0.5 * cross[i] + beta * wp * w[i]
-        out[3 + i] = w[i]
+
+
+@njit(cache=True)
+def quaternion_matrix(x: float, y: float, z: float, w: float, R: np.ndarray) -> None:  # pragma: no cover
+    """The rotation matrix of the unit quaternion ``(x, y, z, w)`` into ``R``."""
+    R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    R[0, 1] = 2.0 * (x * y - z * w)
+    R[0, 2] = 2.0 * (x * z + y * w)
+    R[1, 0] = 2.0 * (x * y + z * w)
+    R[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    R[1, 2] = 2.0 * (y * z - x * w)
+    R[2, 0] = 2.0 * (x * z - y * w)
+    R[2, 1] = 2.0 * (y * z + x * w)
+    R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
