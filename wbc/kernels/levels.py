@@ -56,13 +56,13 @@ def null_space_level(E: np.ndarray, H: np.ndarray, c: np.ndarray, x: np.ndarray,
     r = n - m
     A = np.ascontiguousarray(E.T)
     tau = np.empty(m)
-    householder(A, tau)
+    householder(A, tau, np.empty(m))
     if not _independent_pivots(A, m, 1.0):
         return False
     for i in range(n):
         for j in range(r):
             N[i, j] = 1.0 if i == m + j else 0.0
-    apply_q(A, tau, N)
+    apply_q(A, tau, N, np.empty(r))
     Hz[:, :] = mtm(N, mm(H, N))
     for i in range(r):
         for j in range(i + 1, r):
@@ -105,7 +105,7 @@ def _least_squares(A: np.ndarray, b: np.ndarray, passive: np.ndarray, s: np.ndar
         for j in range(p):
             Q[i, j] = A[i, cols[j]]
     tau = np.empty(p)
-    householder(Q, tau)
+    householder(Q, tau, np.empty(p))
     if not _independent_pivots(Q, p, 1e-300):
         return False
     y = b.copy()
