@@ -343,7 +343,7 @@ def test_push_load_is_the_largest_share_of_a_torque_limit():
     (["--seed", "-1"], "argument --seed: must be >= 0, got -1"),
     (["--seed", "1.5"], "argument --seed: not an integer: '1.5'"),
     (["--duration", "0"], "argument --duration: must be > 0, got 0"),
-    (["--kp", "nan"], "argument --kp: must be finite, got 'nan'"),
+    (["--kp", "nan"], "argument --stiffness/--kp: must be finite, got 'nan'"),
     (["--controller", "jt"], "argument --controller: invalid choice: 'jt'"),
     (["--log", "soak.txt"], "--log must name a .npz file, got 'soak.txt'"),
     (["--solver", "gurobo"], "QP solver 'gurobo' is not available"),

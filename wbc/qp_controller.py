@@ -272,7 +272,8 @@ class QPController(Controller):
 
         task = self.formulation.cartesian
         ratio = task.damping_ratio if isinstance(task, (OSCTask, HybridForceTask)) and task.damping is None else None
-        postures = [t.stiffness for t in self.tasks if isinstance(t, PostureTask)]
+        # A posture's stiffness in N·m/rad, a fixed base's: a floating base's posture gains are accelerations.
+        postures = [t.stiffness for t in self.tasks if isinstance(t, PostureTask) and not self.robot.floating]
         return parameters(self.name, self.gains, ratio, self.solver, postures[0] if postures else np.zeros(1))
 
     @property
