@@ -70,6 +70,7 @@ def trot(legs):
 
 def test_a_trotting_go2s_velocity_is_estimated_from_its_legs():
     velocity_rms, position_max = trot(True).errors()
+    print(f"go2 trot: velocity {velocity_rms * 100:.1f} cm/s rms, position {position_max * 1e3:.1f} mm")  # with -s
     assert velocity_rms < 0.03, f"velocity {velocity_rms:.3f} m/s rms off MuJoCo's"
     assert position_max < 0.02, f"position {position_max:.3f} m off"
 
@@ -77,6 +78,7 @@ def test_a_trotting_go2s_velocity_is_estimated_from_its_legs():
 def test_without_the_legs_the_same_imu_drifts():
     """The oracle's teeth: the accelerometer alone (every foot flagged in swing) is far off, so the legs are what works."""
     velocity_rms, _ = trot(False).errors()
+    print(f"go2 trot, the IMU alone: velocity {velocity_rms * 100:.1f} cm/s rms")  # shown with -s
     assert velocity_rms > 0.1, f"the IMU alone gave {velocity_rms:.3f} m/s rms: the check above proves nothing"
 
 
@@ -89,6 +91,7 @@ def test_a_pushed_g1_standing_on_its_soles(force):
     push = Push(np.array([0.0, force, 0.0]), robot.base_frame, 0.5, 0.1)
     Runner(robot, ctl, [push, imu], sim=LeggedSim(robot)).run(1500)
     velocity_rms, position_max = imu.errors()
+    print(f"g1 {force:g} N: velocity {velocity_rms * 100:.1f} cm/s rms, position {position_max * 1e3:.1f} mm")  # -s
     assert velocity_rms < 0.03, f"velocity {velocity_rms:.3f} m/s rms off MuJoCo's"
     assert position_max < 0.01, f"position {position_max:.3f} m off"
 

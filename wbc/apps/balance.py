@@ -20,6 +20,12 @@ import pinocchio as pin
 
 import wbc
 from wbc._validation import vector
+from wbc.apps.balance_plots import (  # noqa: F401 - re-exported
+    VIDEO_ARROW_M_PER_N,
+    Frames,
+    render_balance_video,
+    write_force_figure,
+)
 from wbc.apps.balance_scenario import (  # noqa: F401 - re-exported: the scenario is part of wbc.apps.balance
     QUIET_AFTER_PUSH_S,
     QUIET_SETTLE_S,
@@ -27,12 +33,6 @@ from wbc.apps.balance_scenario import (  # noqa: F401 - re-exported: the scenari
     Scenario,
     force_agreement,
     quiet_steps,
-)
-from wbc.apps.balance_plots import (  # noqa: F401 - re-exported
-    VIDEO_ARROW_M_PER_N,
-    Frames,
-    render_balance_video,
-    write_force_figure,
 )
 from wbc.apps.balance_sweep import SLID_M, lip_force_bound, lip_impulse_bound, write_sweep  # noqa: F401
 from wbc.apps.runner import Hook, Runner
@@ -90,6 +90,14 @@ def legged_push(force: np.ndarray, body: str, start: float, duration: float) -> 
     return PushHook(PushSpec(force=force, start=start, duration=duration, body=body))
 
 
+def directed_push(magnitude: float, direction: Any, body: str, start: float, duration: float) -> PushHook:
+    """:func:`legged_push` of ``magnitude`` [N] along ``direction`` (normalised; a zero vector pushes nothing)."""
+    direction = np.asarray(direction, dtype=float)
+    norm = float(np.linalg.norm(direction))
+    unit = direction / norm if norm > 0.0 else direction
+    return legged_push(magnitude * unit, body, start, duration)
+
+
 #: The old name of :func:`legged_push` (the walking scenarios and the peers' benchmark use it).
 Push = legged_push
 
@@ -117,11 +125,10 @@ def run(scenario: Scenario, log: str | None = None, video: str | None = None,
     if scenario.push_force > 0.0 and not np.linalg.norm(direction) > 0.0:
         msg = "push_direction must be a non-zero vector"
         raise TaskDefinitionError(msg)
-    unit = direction / np.linalg.norm(direction) if np.linalg.norm(direction) > 0.0 else direction
     body = scenario.push_body or robot.base_frame
     sim = MujocoSim(robot)
     figures = BalanceLog(controller, com_task, hand_task)
-    push = legged_push(scenario.push_force * unit, body, scenario.push_start, scenario.push_duration)
+    push = directed_push(scenario.push_force, direction, body, scenario.push_start, scenario.push_duration)
     hooks: list[Hook] = [push, figures]
     if hand_task is not None:
         hooks.insert(0, Reach(hand_task))

@@ -15,11 +15,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc.apps.balance import LeggedSim, Push, load
+from wbc.apps.balance import directed_push, load
 from wbc.apps.runner import Hook, Runner
-from wbc.apps.walk import Measurements, WalkerDriver, WalkLog, summarise
+from wbc.apps.walk import Measurements, WalkerDriver, WalkLog, simulate, summarise
 from wbc.biped_walker import BipedWalker
-from wbc.exceptions import TaskDefinitionError
 from wbc.locomotion import ContactState, StepLimits
 from wbc.locomotion.footstep_csv import footsteps_from_csv
 
@@ -136,18 +135,10 @@ def run(scenario: BipedScenario, log: str | None = None, figure: str | None = No
     measurements = Measurements(robot, [c.offset for c in walker.contacts])
     driver = WalkerDriver(walker, measurements)  # type: ignore[arg-type]
     figures, biped = WalkLog(driver), BipedLog(driver)
-    direction = np.asarray(scenario.push_direction, dtype=float)
-    unit = direction / np.linalg.norm(direction) if np.linalg.norm(direction) > 0.0 else direction
-    push = Push(scenario.push_force * unit, robot.base_frame, scenario.push_start, scenario.push_duration)
+    push = directed_push(scenario.push_force, scenario.push_direction, robot.base_frame, scenario.push_start,
+                          scenario.push_duration)
     hooks: list[Hook] = [push, measurements, figures, biped]
-    frames = None
-    if video is not None:
-        from wbc.apps.balance import Frames
-
-        frames = Frames(25.0)
-        hooks.append(frames)
-    runner = Runner(robot, driver, hooks, sim=LeggedSim(robot))  # type: ignore[arg-type]
-    runner.run(runner.steps_for(scenario.duration))
+    runner, frames = simulate(robot, driver, hooks, scenario.duration, video, 25.0)
     summary = summarise_biped(robot, walker, figures, biped)
     summary["support_lost_at_s"] = runner.support_lost_at
     if log is not None:

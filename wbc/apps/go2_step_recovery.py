@@ -17,9 +17,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from wbc.apps.balance import LeggedSim, Push, load
+from wbc.apps.balance import directed_push, load
 from wbc.apps.runner import Hook, Runner
-from wbc.apps.walk import Measurements, WalkerDriver, WalkLog, summarise
+from wbc.apps.walk import Measurements, WalkerDriver, WalkLog, simulate, summarise
 from wbc.locomotion import Gait, SupportPolygon
 from wbc.walker import Walker
 
@@ -62,20 +62,11 @@ def run_go2_stepping(scenario: Scenario, video: str | None = None, fps: float = 
     measurements = Measurements(robot, [c.offset for c in walker.contacts])
     driver = WalkerDriver(walker, measurements)
     figures = WalkLog(driver)
-    direction = np.asarray(scenario.push_direction, dtype=float)
-    unit = direction / np.linalg.norm(direction) if np.linalg.norm(direction) > 0.0 else direction
-    push = Push(scenario.push_force * unit, scenario.push_body or robot.base_frame, scenario.push_start,
-                scenario.push_duration)
+    push = directed_push(scenario.push_force, scenario.push_direction, scenario.push_body or robot.base_frame, scenario.push_start,
+                          scenario.push_duration)
     trigger = CaptureTrigger(walker)
     hooks: list[Hook] = [trigger, push, measurements, figures]
-    frames = None
-    if video is not None:
-        from wbc.apps.balance import Frames
-
-        frames = Frames(fps)
-        hooks.append(frames)
-    runner = Runner(robot, driver, hooks, sim=LeggedSim(robot))  # type: ignore[arg-type]
-    runner.run(runner.steps_for(scenario.duration))
+    runner, frames = simulate(robot, driver, hooks, scenario.duration, video, fps)
     summary = summarise(robot, walker, figures)
     summary["steps_taken"] = int(sum(len(ts) for ts in walker.detector.latest.touchdown_times))
     summary["recovery_trots"] = trigger.trots

@@ -20,9 +20,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc.apps.balance import LeggedSim, Push, lip_impulse_bound, load
+from wbc.apps.balance import directed_push, lip_impulse_bound, load
 from wbc.apps.runner import Hook, Runner
-from wbc.apps.walk import Measurements, WalkerDriver
+from wbc.apps.walk import Measurements, WalkerDriver, simulate
 from wbc.balance_stack import MU
 from wbc.biped_walker import COP_MARGIN_M, BipedWalker
 from wbc.exceptions import TaskDefinitionError
@@ -122,19 +122,10 @@ def run_stepping(scenario: Scenario, log: str | None = None, video: str | None =
     measurements = Measurements(robot, [c.offset for c in walker.contacts])
     driver = WalkerDriver(walker, measurements)  # type: ignore[arg-type]
     figures = StepLog(driver)
-    direction = np.asarray(scenario.push_direction, dtype=float)
-    unit = direction / np.linalg.norm(direction) if np.linalg.norm(direction) > 0.0 else direction
-    push = Push(scenario.push_force * unit, scenario.push_body or robot.base_frame, scenario.push_start,
-                scenario.push_duration)
+    push = directed_push(scenario.push_force, scenario.push_direction, scenario.push_body or robot.base_frame, scenario.push_start,
+                          scenario.push_duration)
     hooks: list[Hook] = [push, measurements, figures]
-    frames = None
-    if video is not None:
-        from wbc.apps.balance import Frames
-
-        frames = Frames(fps)
-        hooks.append(frames)
-    runner = Runner(robot, driver, hooks, sim=LeggedSim(robot))  # type: ignore[arg-type]
-    runner.run(runner.steps_for(scenario.duration))
+    runner, frames = simulate(robot, driver, hooks, scenario.duration, video, fps)
     summary = summarise_stepping(robot, walker, figures)
     if log is not None:
         np.savez_compressed(log, **{name: np.array(getattr(figures, name)) for name in (

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
-from wbc.apps.balance import LeggedSim, Push, load
+from wbc.apps.balance import LeggedSim, directed_push, load
 from wbc.apps.runner import Hook, Runner
 from wbc.balance_stack import MU
 from wbc.exceptions import TaskDefinitionError
@@ -128,6 +128,20 @@ class Measurements(Hook):
               compute_us: float) -> None:
         """Read the step just taken."""
         self.measure(runner.sim, forces=True)
+
+
+def simulate(robot: Robot, driver: Any, hooks: list[Hook], duration: float, video: str | None,
+             fps: float) -> tuple[Runner, Any]:
+    """Run ``driver`` with ``hooks`` in MuJoCo for ``duration`` [s]; with ``video``, the frames kept at ``fps`` too."""
+    frames = None
+    if video is not None:
+        from wbc.apps.balance import Frames
+
+        frames = Frames(fps)
+        hooks = [*hooks, frames]
+    runner = Runner(robot, driver, hooks, sim=LeggedSim(robot))  # type: ignore[arg-type]
+    runner.run(runner.steps_for(duration))
+    return runner, frames
 
 
 class WalkerDriver:
@@ -246,18 +260,10 @@ def run(scenario: Scenario, log: str | None = None, figure: str | None = None,
     measurements = Measurements(robot, [c.offset for c in walker.contacts])
     driver = WalkerDriver(walker, measurements)
     figures = WalkLog(driver)
-    direction = np.asarray(scenario.push_direction, dtype=float)
-    unit = direction / np.linalg.norm(direction) if np.linalg.norm(direction) > 0.0 else direction
-    push = Push(scenario.push_force * unit, robot.base_frame, scenario.push_start, scenario.push_duration)
+    push = directed_push(scenario.push_force, scenario.push_direction, robot.base_frame, scenario.push_start,
+                          scenario.push_duration)
     hooks: list[Hook] = [Commands(walker, scenario), push, measurements, figures]
-    frames = None
-    if video is not None:
-        from wbc.apps.balance import Frames
-
-        frames = Frames(25.0)
-        hooks.append(frames)
-    runner = Runner(robot, driver, hooks, sim=LeggedSim(robot))  # type: ignore[arg-type]
-    runner.run(runner.steps_for(scenario.duration))
+    runner, frames = simulate(robot, driver, hooks, scenario.duration, video, 25.0)
     summary = summarise(robot, walker, figures)
     summary["support_lost_at_s"] = runner.support_lost_at
     if log is not None:
