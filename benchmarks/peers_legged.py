@@ -131,8 +131,8 @@ class PlacoLegged:
         self.integral_gain, self.integral_limit = float(com.integral), float(com.integral_limit)
         self.base = s.add_orientation_task(robot.base_frame, robot.base_rotation(q0))
         self.base.configure("base", priority, level0_weight)
-        self.base.kp, self.base.kd = float(base.stiffness), float(base.damping)
-        kp, kd = np.asarray(posture.stiffness), np.asarray(posture.damping)
+        self.base.kp, self.base.kd = float(base.kp), float(base.kd)
+        kp, kd = np.asarray(posture.kp), np.asarray(posture.kd)
         if np.ptp(kp) > 0 or np.ptp(kd) > 0:
             msg = "PlaCo's joints task has one kp and one kd: wbc's posture gains differ per joint"
             raise RuntimeError(msg)

@@ -577,8 +577,8 @@ def test_posture_on_a_floating_base_is_the_closed_form_contact_inverse_dynamics(
         feet = [PointContact(f, mu=1.0, min_normal_force=0.0) for f in robot.feet]
         return contact_qp(stack, feet, compiled=compiled)
 
-    qp = controller(wbc.PostureTask(robot, stiffness=stiffness, base=True))
-    older = controller(wbc.JointPostureTask(robot, stiffness=stiffness, base=True))
+    qp = controller(wbc.PostureTask(robot, kp=stiffness, base=True))
+    older = controller(wbc.JointPostureTask(robot, kp=stiffness, base=True))
     law = ContactInverseDynamics(robot, stiffness=stiffness)
     inactive = 0
     for q, v in (near_stance(robot, rng) for _ in range(40)):

@@ -169,8 +169,8 @@ def momentum_stack(robot, compiled):
     """The CoM and the angular momentum at level 0; a posture over the base too, and least forces, below."""
     stack = wbc.Stack(robot, limits=[])
     stack.add(CoMTask(robot, stiffness=2000.0), priority=0)
-    stack.add(wbc.AngularMomentumTask(robot, damping=20.0, target=[0.0, 0.0, 0.1]), priority=0)
-    stack.add(JointPostureTask(robot, stiffness=100.0, base=True), priority=1)
+    stack.add(wbc.AngularMomentumTask(robot, kd=20.0, target=[0.0, 0.0, 0.1]), priority=0)
+    stack.add(JointPostureTask(robot, kp=100.0, base=True), priority=1)
     stack.add(ContactForceTask(robot), priority=1, weight=1e-5)
     return contact_qp(stack, foot_contacts(robot), "daqp-native", compiled=compiled)
 
@@ -289,7 +289,7 @@ def test_an_edit_after_the_first_steps_reaches_the_kernel(rng):
         com = next(t for t in controller.stack.tasks if isinstance(t, CoMTask))
         com.set_target(com.target + np.array([0.002, 0.0, 0.0]))
         posture = next(t for t in controller.stack.tasks if isinstance(t, JointPostureTask))
-        posture.stiffness = posture.stiffness * 1.5
+        posture.kp = posture.kp * 1.5
         controller.contacts[0].kp = 10.0
     closed, solved = compare_on_states(compiled, reference, states[3:])
     assert closed + solved == len(states[3:])
@@ -441,8 +441,8 @@ def test_the_sole_orientation_task_runs_compiled_and_agrees(rng):
     def controller(compiled):
         stack = wbc.Stack(robot, limits=[])
         stack.add(CoMTask(robot, stiffness=2000.0), priority=0)
-        stack.add(SoleOrientationTask(robot, lifted, stiffness=400.0), priority=0)
-        stack.add(JointPostureTask(robot, stiffness=50.0), priority=1)
+        stack.add(SoleOrientationTask(robot, lifted, kp=400.0), priority=0)
+        stack.add(JointPostureTask(robot, kp=50.0), priority=1)
         stack.add(ContactForceTask(robot), priority=1, weight=1e-5)
         qp = contact_qp(stack, foot_contacts(robot), "daqp-native", compiled=compiled)
         qp.set_contact_active(lifted, False)

@@ -62,7 +62,7 @@ def near_stance(robot, rng, joints=0.05, speed=0.1, tilt=0.05, shift=0.01):
 def closed_form_stack(robot, contacts, stiffness, compiled=True):
     """The QP that is the closed form: the contacts on top, the configuration PD next, least-norm forces last."""
     stack = wbc.Stack(robot, limits=[])
-    stack.add(JointPostureTask(robot, stiffness=stiffness, base=True), priority=0)
+    stack.add(JointPostureTask(robot, kp=stiffness, base=True), priority=0)
     stack.add(ContactForceTask(robot), priority=1)
     return contact_qp(stack, contacts, compiled=compiled)
 
@@ -196,7 +196,7 @@ def test_aba_gives_back_the_acceleration_and_the_contact_wrenches_are_the_centro
     r = legged(name)
     contacts = foot_contacts(r, mu=0.8)
     stack = wbc.Stack(r, limits=[])
-    stack.add(JointPostureTask(r, stiffness=100.0, base=True), priority=0)
+    stack.add(JointPostureTask(r, kp=100.0, base=True), priority=0)
     stack.add(ContactForceTask(r), priority=1)
     qp = contact_qp(stack, contacts)
     model = r.pin_model
@@ -278,7 +278,7 @@ def test_a_lifted_foot_leaves_the_qp_and_the_others_hold(rng):
     r = legged("go2")
     contacts = foot_contacts(r)
     stack = wbc.Stack(r, limits=[])
-    stack.add(JointPostureTask(r, stiffness=100.0, base=True), priority=0)
+    stack.add(JointPostureTask(r, kp=100.0, base=True), priority=0)
     stack.add(ContactForceTask(r), priority=1)
     qp = contact_qp(stack, contacts)
     q, v = r.standing.copy(), np.zeros(r.nv)
@@ -308,7 +308,7 @@ def test_when_the_qp_cannot_hold_the_relaxed_rung_then_the_brake_hand_finite_tor
     # A minimum normal force of 2 kN per foot: the knees cannot push that hard.
     contacts = [PointContact(f, min_normal_force=2000.0) for f in r.feet]
     stack = wbc.Stack(r, limits=[])
-    stack.add(JointPostureTask(r, stiffness=100.0), priority=0)
+    stack.add(JointPostureTask(r, kp=100.0), priority=0)
     qp = contact_qp(stack, contacts)
     tau = qp(r.standing, np.zeros(r.nv), 0.0)
     # The relaxed QP (no minimum normal force, no joint-position rows) holds the robot.
@@ -375,8 +375,8 @@ def test_bad_contacts_and_stacks_are_named():
         qp.set_contact_active("hand", False)
     with pytest.raises(TaskDefinitionError, match=r"q must have shape \(19,\)"):
         qp(np.zeros(18), np.zeros(r.nv), 0.0)
-    with pytest.raises(TaskDefinitionError, match="stiffness"):
-        JointPostureTask(r, stiffness=-1.0)
+    with pytest.raises(TaskDefinitionError, match="kp must be >= 0"):
+        JointPostureTask(r, kp=-1.0)
 
 
 def bodies_angular_momentum(model, q, v):
@@ -401,7 +401,7 @@ def test_the_angular_momentum_task_has_the_bodies_momentum_and_its_rate(name):
     """L summed over the bodies; the rows' A qdd + drift against L's finite difference along the motion."""
     robot = legged(name)
     model = robot.pin_model
-    task = wbc.AngularMomentumTask(robot, damping=0.0)
+    task = wbc.AngularMomentumTask(robot, kd=0.0)
     rng = np.random.default_rng(3)
     contacts = foot_contacts(robot)
     for contact in contacts:
@@ -429,11 +429,11 @@ def test_the_qp_damps_the_angular_momentum_as_its_task_asks_when_level_0_holds(c
     """
     robot = legged("go2")
     stack = wbc.Stack(robot, limits=[])
-    momentum = wbc.AngularMomentumTask(robot, damping=20.0)
+    momentum = wbc.AngularMomentumTask(robot, kd=20.0)
     com = wbc.CoMTask(robot, stiffness=2000.0)
     stack.add(com, priority=0)
     stack.add(momentum, priority=0)
-    stack.add(JointPostureTask(robot, stiffness=100.0), priority=1)
+    stack.add(JointPostureTask(robot, kp=100.0), priority=1)
     stack.add(ContactForceTask(robot), priority=1, weight=1e-5)
     controller = contact_qp(stack, foot_contacts(robot), "daqp-native", compiled=compiled)
     assert controller.compiled_reason == ("" if compiled else "compiled=False")

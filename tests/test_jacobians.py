@@ -104,7 +104,7 @@ def test_floating_posture_rows_are_the_rate_of_its_error(rng, base):
     robot = legged("go2")
     model = robot.pin_model
     target, _ = near_stance(robot, rng)
-    task = wbc.PostureTask(robot, target=target, stiffness=100.0, base=base)
+    task = wbc.PostureTask(robot, target=target, kp=100.0, base=base)
     stack = wbc.Stack(robot, limits=[])
     stack.add(task, priority=0)
     controller = contact_qp(stack, foot_contacts(robot), compiled=False)
@@ -119,5 +119,5 @@ def test_floating_posture_rows_are_the_rate_of_its_error(rng, base):
         moved = pin.integrate(model, target, EPS * nu)
         rate = (pin.difference(model, moved, target)[0 if base else 6 :] - 0.0) / EPS
         np.testing.assert_allclose(rate, -A[:, : robot.nv] @ nu, rtol=0, atol=TOL_J * 100 * max(1.0, np.abs(nu).max()))
-        # and b = K e - D ν, here at the target (e = 0): the damping alone
-        np.testing.assert_allclose(residual.b, -task.damping * nu[0 if base else 6 :], rtol=0, atol=1e-12)
+        # and b = kp e - kd ν, here at the target (e = 0): the kd term alone
+        np.testing.assert_allclose(residual.b, -task.kd * nu[0 if base else 6 :], rtol=0, atol=1e-12)

@@ -20,7 +20,7 @@ def _unreachable_stance(compiled, **options):
     """A Go2 whose feet must each push 2 kN down: no torque within the limits does it (the QP fails)."""
     robot = wbc.go2()
     stack = wbc.Stack(robot, limits=[])
-    stack.add(JointPostureTask(robot, stiffness=100.0), priority=0)
+    stack.add(JointPostureTask(robot, kp=100.0), priority=0)
     for foot in robot.feet:
         stack.add_contact(PointContact(foot, min_normal_force=2000.0))
     return robot, wbc.QPController(stack, "daqp-native", compiled=compiled, **options)

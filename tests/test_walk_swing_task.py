@@ -40,7 +40,7 @@ def random_state(robot, rng):
 
 def task_and_state(rng, contacts=()):
     robot = go2()
-    task = wbc.SwingFootTask(robot, "FL_foot", stiffness=300.0, offset=lowest_point_of(robot, "FL_foot"))
+    task = wbc.SwingFootTask(robot, "FL_foot", kp=300.0, offset=lowest_point_of(robot, "FL_foot"))
     q, v = random_state(robot, rng)
     return robot, task, q, v, FloatingState(robot, robot.pin_model.createData(), q, v, list(contacts))
 
@@ -78,10 +78,10 @@ def test_alone_at_level_zero_it_gives_the_commanded_acceleration(rng):
     robot = go2()
     stack = wbc.Stack(robot)
     offset = lowest_point_of(robot, "FL_foot")
-    task = wbc.SwingFootTask(robot, "FL_foot", stiffness=[200.0, 300.0, 400.0], damping=[10.0, 20.0, 30.0],
+    task = wbc.SwingFootTask(robot, "FL_foot", kp=[200.0, 300.0, 400.0], kd=[10.0, 20.0, 30.0],
                              offset=offset)
     stack.add(task, priority=0)
-    stack.add(wbc.JointPostureTask(robot, stiffness=100.0), priority=1)
+    stack.add(wbc.JointPostureTask(robot, kp=100.0), priority=1)
     stack.add(wbc.ContactForceTask(robot), priority=1, weight=1e-5)
     for contact in foot_contacts(robot, mu=0.6, min_normal_force=0.0):
         if contact.name != "FL_foot":
@@ -95,7 +95,7 @@ def test_alone_at_level_zero_it_gives_the_commanded_acceleration(rng):
     controller.step(q, v, 0.0)
     ddq = controller.last_x[: robot.nv]
     _, _, J, drift = task.kinematics(state)
-    wanted = a_d + task.stiffness * (p_d - p) + task.damping * (v_d - pd)
+    wanted = a_d + task.kp * (p_d - p) + task.kd * (v_d - pd)
     assert np.allclose(J @ ddq + drift, wanted, atol=1e-7 * np.max(np.abs(wanted))), (J @ ddq + drift, wanted)
     # and not by chance: a different target gives a different acceleration
     task.set_target(p_d, v_d, -a_d)
@@ -112,7 +112,7 @@ def test_idle_rows_are_zero_and_a_trajectory_is_read_at_the_step_time(rng):
     trajectory = SwingTrajectory.plan(p, p + np.array([0.1, 0.0, 0.0]), 1.0, 0.2, 0.06)
     task.follow(trajectory)
     r = task.compute_residual(state, 1.1)
-    manual = wbc.SwingFootTask(robot, "FL_foot", stiffness=300.0, offset=task.offset)
+    manual = wbc.SwingFootTask(robot, "FL_foot", kp=300.0, offset=task.offset)
     manual.set_target(*trajectory(1.1))
     expected = manual.compute_residual(state, 0.0)
     assert np.allclose(r.A, expected.A) and np.allclose(r.b, expected.b)
@@ -123,8 +123,8 @@ def test_errors():
     robot = go2()
     with pytest.raises(FrameNotFound):
         wbc.SwingFootTask(robot, "no_such_foot")
-    with pytest.raises(TaskDefinitionError, match="stiffness"):
-        wbc.SwingFootTask(robot, "FL_foot", stiffness=-1.0)
+    with pytest.raises(TaskDefinitionError, match="kp must be >= 0"):
+        wbc.SwingFootTask(robot, "FL_foot", kp=-1.0)
     task = wbc.SwingFootTask(robot, "FL_foot")
     with pytest.raises(TaskDefinitionError, match="trajectory"):
         task.follow(3.0)

@@ -34,8 +34,10 @@ COM_INTEGRAL = {"go2": 6000.0, "g1": 6000.0}
 #: G1's (33.3 kg), so its CoM loop has the G1's natural frequency, about 9.5 rad/s.
 COM_STIFFNESS_PER_KG = 90.0
 COM_INTEGRAL_PER_KG = 180.0
-#: Damping of the centroidal angular momentum toward zero in the ``momentum`` stack [1/s].
-MOMENTUM_DAMPING = 10.0
+#: The centroidal angular momentum's decay rate toward zero in the ``momentum`` stack, its ``kd`` [1/s].
+MOMENTUM_KD = 10.0
+#: :data:`MOMENTUM_KD` by its older name.
+MOMENTUM_DAMPING = MOMENTUM_KD
 
 #: The QP solver: DAQP called directly. Its dual active set settles the binding friction rows of a
 #: push exactly; proxsuite took up to 0.7 s on some G1 steps of a 100 N push (its budget, then the
@@ -48,7 +50,7 @@ MU = 0.6
 #: Minimum normal force of every contact [N].
 MIN_NORMAL_FORCE = 5.0
 
-#: Stabilisation of the contacts' motion constraint: stiffness [1/s²] and damping [1/s] towards
+#: Stabilisation of the contacts' motion constraint: kp [1/s²] and kd [1/s] towards
 #: where each foot touched down. Without it MuJoCo's soft contacts let the feet creep under a push
 #: (a 150 N lateral push slid the unloaded feet 7 cm); with it the QP plans the feet back.
 CONTACT_KP = 400.0
@@ -64,9 +66,9 @@ def balance_controller(robot: Robot, reach: bool = False, solver: str = SOLVER, 
 
     Level 0: the centre of mass (:data:`COM_STIFFNESS`, critically damped,
     with :data:`COM_INTEGRAL`; another robot's scaled by its mass,
-    :data:`COM_STIFFNESS_PER_KG`), the base's orientation (400 1/s²) and, with
-    ``reach``, the G1's hand (400 1/s²; one level below the posture held the
-    hand 85 mm short). Level 1: the posture of the joints (100 1/s²,
+    :data:`COM_STIFFNESS_PER_KG`), the base's orientation (``kp`` 400 1/s²) and, with
+    ``reach``, the G1's hand (``kp`` 400 1/s²; one level below the posture held the
+    hand 85 mm short). Level 1: the posture of the joints (``kp`` 100 1/s²,
     weight 1) and the least-norm forces (weight 1e-5). Every foot is a
     contact of the stack with mu :data:`MU`, :data:`MIN_NORMAL_FORCE` and the
     stabilisation :data:`CONTACT_KP`, :data:`CONTACT_KD`.
@@ -74,7 +76,7 @@ def balance_controller(robot: Robot, reach: bool = False, solver: str = SOLVER, 
     With ``momentum`` level 1 holds the posture of the whole configuration
     (the base too, :class:`JointPostureTask` with ``base=True``) and damps the
     centroidal angular momentum toward zero (:class:`AngularMomentumTask`,
-    :data:`MOMENTUM_DAMPING`, weight 1).
+    :data:`MOMENTUM_KD`, weight 1).
 
     ``compiled=False`` runs the numpy reference path alone.
 
@@ -91,12 +93,12 @@ def balance_controller(robot: Robot, reach: bool = False, solver: str = SOLVER, 
     stiffness = COM_STIFFNESS.get(robot.name, COM_STIFFNESS_PER_KG * robot.mass)
     integral = COM_INTEGRAL.get(robot.name, COM_INTEGRAL_PER_KG * robot.mass)
     stack.add(CoMTask(robot, stiffness=stiffness, integral=integral), priority=0)
-    stack.add(BaseOrientationTask(robot, stiffness=400.0), priority=0)
-    stack.add(JointPostureTask(robot, stiffness=100.0, target=stance(robot), base=momentum), priority=1)
+    stack.add(BaseOrientationTask(robot, kp=400.0), priority=0)
+    stack.add(JointPostureTask(robot, kp=100.0, target=stance(robot), base=momentum), priority=1)
     if momentum:
-        stack.add(AngularMomentumTask(robot, damping=MOMENTUM_DAMPING), priority=1)
+        stack.add(AngularMomentumTask(robot, kd=MOMENTUM_KD), priority=1)
     if reach:
-        stack.add(FramePositionTask(robot, G1_HAND, stiffness=400.0), priority=0)
+        stack.add(FramePositionTask(robot, G1_HAND, kp=400.0), priority=0)
     stack.add(ContactForceTask(robot), priority=1, weight=1e-5)
     for contact in foot_contacts(robot, mu=MU, min_normal_force=MIN_NORMAL_FORCE, kp=CONTACT_KP, kd=CONTACT_KD):
         stack.add_contact(contact)

@@ -53,6 +53,7 @@ from wbc.qp_controller import QPController
 from wbc.robots.legged import stance
 from wbc.stack import Stack
 from wbc.tasks import BaseOrientationTask, CoMTask, ContactForceTask, JointPostureTask, SwingFootTask
+from wbc.tasks.acceleration_gains import renamed_keyword
 from wbc.tasks.sole_orientation_task import SoleOrientationTask
 from wbc.walker import WalkStep
 
@@ -101,18 +102,23 @@ class BipedWalker:
         apex: Swing apex above the ground [m].
         dcm_gain: The DCM error's decay rate [1/s].
         ramp_time: The sole's force bound's ramp [s].
+        swing_kp: The swing tasks' ``kp`` [1/s²] (critically damped); default 1000.
         limits: The footsteps' reach limits; default the G1's stance separation.
         recovery: Step to recover when the measured capture point leaves the soles (:meth:`recover`); ``None``: never.
         adjust_limits: While walking, a swing whose DCM error exceeds :data:`ADJUST_THRESHOLD_M` is re-aimed by the
             error grown to touchdown, ``exp(omega (t_td - t)) (dcm - dcm_ref)``, within these limits of the stance
             sole; ``None``: never.
+        swing_stiffness: Deprecated name of ``swing_kp`` (a :class:`DeprecationWarning`).
     """
 
     def __init__(self, robot: Robot, command: Any = (0.0, 0.0, 0.0), n_steps: int = 20,
                  footsteps: Any = None, step_duration: float = 0.6, double_support: float = 0.2,
                  start: float = 1.0, apex: float = 0.05, dcm_gain: float = 3.0, ramp_time: float = 0.04,
-                 swing_stiffness: float = 1000.0, limits: StepLimits | None = None, solver: str = SOLVER,
-                 recovery: StepRecoveryPolicy | None = None, adjust_limits: StepLimits | None = None) -> None:
+                 swing_kp: float | None = None, limits: StepLimits | None = None, solver: str = SOLVER,
+                 recovery: StepRecoveryPolicy | None = None, adjust_limits: StepLimits | None = None, *,
+                 swing_stiffness: float | None = None) -> None:
+        swing_kp = renamed_keyword("BipedWalker", "swing_kp", swing_kp, "swing_stiffness", swing_stiffness, "1/s²")
+        swing_kp = 1000.0 if swing_kp is None else swing_kp
         self.robot, self.apex, self.ramp_time, self.start = robot, apex, ramp_time, start
         self.T, self.t_ds, self.dcm_gain = step_duration, double_support, dcm_gain
         self.feet = robot.feet
@@ -146,14 +152,14 @@ class BipedWalker:
         self.detector = ContactEventDetector(self.schedule, 0.0, ramp_time=ramp_time, force_threshold=40.0,
                                              height_tolerance=0.002, speed_tolerance=0.05)
         self.com_task = CoMTask(robot, stiffness=(0.0, 0.0, 3000.0), damping=(0.0, 0.0, 2.0 * math.sqrt(3000.0 * robot.mass)))
-        self.orientation_task = BaseOrientationTask(robot, stiffness=400.0)
+        self.orientation_task = BaseOrientationTask(robot, kp=400.0)
         stack.add(self.com_task, priority=0)
         stack.add(self.orientation_task, priority=0)
-        self.swing_tasks = [SwingFootTask(robot, c.frame, stiffness=swing_stiffness, offset=c.offset) for c in self.contacts]
-        self.sole_tasks = [SoleOrientationTask(robot, c.frame, stiffness=400.0) for c in self.contacts]
+        self.swing_tasks = [SwingFootTask(robot, c.frame, kp=swing_kp, offset=c.offset) for c in self.contacts]
+        self.sole_tasks = [SoleOrientationTask(robot, c.frame, kp=400.0) for c in self.contacts]
         for task in (*self.swing_tasks, *self.sole_tasks):
             stack.add(task, priority=0)
-        stack.add(JointPostureTask(robot, stiffness=50.0, target=q0), priority=1)
+        stack.add(JointPostureTask(robot, kp=50.0, target=q0), priority=1)
         stack.add(ContactForceTask(robot), priority=1, weight=1e-5)
         for contact in self.contacts:
             stack.add_contact(contact)

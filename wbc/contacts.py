@@ -107,8 +107,9 @@ class Contact:
         frame: The contact link or frame of the robot's Pinocchio model.
         mu: Friction coefficient of the cone the pyramid is inscribed in, > 0.
         min_normal_force: :math:`f_{min}` [N], >= 0.
-        kp: Stiffness of the motion constraint's stabilisation [1/s²], >= 0.
-        kd: Its damping [1/s], >= 0; default :math:`2\sqrt{K_p}`.
+        kp: The motion constraint's stabilisation gain :math:`k_p` on the position error [1/s²], >= 0
+            (an acceleration gain, as the acceleration tasks': docs/gains.md).
+        kd: Its gain :math:`k_d` on the velocity [1/s], >= 0; default :math:`2\sqrt{k_p}`.
         normal: The floor's normal in the world, ``(3,)``; default up.
         name: The contact's name; default the frame's.
         offset: The contact point in the frame, ``(3,)`` [m]; default its origin.

@@ -50,6 +50,7 @@ from wbc.qp_controller import QPController
 from wbc.robots.legged import stance
 from wbc.stack import Stack
 from wbc.tasks import BaseOrientationTask, CoMTask, ContactForceTask, JointPostureTask, SwingFootTask
+from wbc.tasks.acceleration_gains import renamed_keyword
 
 if TYPE_CHECKING:
     from wbc.controller import StepResult
@@ -112,18 +113,31 @@ class Walker:
         apex: Swing apex above the ground [m].
         ramp_time: The contact force bound's ramp [s].
         com_stiffness: The CoM task's stiffness [N/m] (critically damped).
-        swing_stiffness: The swing tasks' stiffness [1/s²] (critically damped).
+        orientation_kp: The base orientation's ``kp`` [1/s²] (critically damped); default 400.
+        swing_kp: The swing tasks' ``kp`` [1/s²] (critically damped); default 1500.
+        posture_kp: The standing posture's ``kp`` [1/s²] (critically damped); default 50.
         solver: The QP solver.
         compiled: Run the controller's compiled step (``False``: the numpy reference path alone).
         posture_weight: The standing posture's weight on the one level [-].
         force_weight: The least-forces task's weight [-].
+        orientation_stiffness, swing_stiffness, posture_stiffness: Deprecated names of ``orientation_kp``,
+            ``swing_kp``, ``posture_kp`` (a :class:`DeprecationWarning`).
     """
 
     def __init__(self, robot: Robot, gait: Gait | None = None, start: float = 0.5, apex: float = 0.07,
-                 ramp_time: float = 0.02, com_stiffness: float = 2000.0, orientation_stiffness: float = 400.0,
-                 swing_stiffness: float = 1500.0, posture_stiffness: float = 50.0, solver: str = SOLVER,
+                 ramp_time: float = 0.02, com_stiffness: float = 2000.0, orientation_kp: float | None = None,
+                 swing_kp: float | None = None, posture_kp: float | None = None, solver: str = SOLVER,
                  compiled: bool = True, posture_weight: float = POSTURE_WEIGHT,
-                 force_weight: float = FORCE_WEIGHT) -> None:
+                 force_weight: float = FORCE_WEIGHT, *, orientation_stiffness: float | None = None,
+                 swing_stiffness: float | None = None, posture_stiffness: float | None = None) -> None:
+        orientation_kp = renamed_keyword("Walker", "orientation_kp", orientation_kp, "orientation_stiffness",
+                                         orientation_stiffness, "1/s²")
+        swing_kp = renamed_keyword("Walker", "swing_kp", swing_kp, "swing_stiffness", swing_stiffness, "1/s²")
+        posture_kp = renamed_keyword("Walker", "posture_kp", posture_kp, "posture_stiffness", posture_stiffness,
+                                     "1/s²")
+        orientation_kp = 400.0 if orientation_kp is None else orientation_kp
+        swing_kp = 1500.0 if swing_kp is None else swing_kp
+        posture_kp = 50.0 if posture_kp is None else posture_kp
         self.robot, self.apex, self.ramp_time = robot, apex, ramp_time
         self.feet = robot.feet
         self.schedule = GaitSchedule(Gait.stand(period=start) if start > 0.0 else Gait.stand(), 0.0)
@@ -133,15 +147,15 @@ class Walker:
                                              timing_tolerance=TOUCHDOWN_TOLERANCE_S)
         stack = Stack(robot)
         self.com_task = CoMTask(robot, stiffness=com_stiffness)
-        self.orientation_task = BaseOrientationTask(robot, stiffness=orientation_stiffness)
+        self.orientation_task = BaseOrientationTask(robot, kp=orientation_kp)
         stack.add(self.com_task, priority=0, weight=BODY_WEIGHT)
         stack.add(self.orientation_task, priority=0, weight=BODY_WEIGHT)
         self.contacts = foot_contacts(robot, mu=MU, min_normal_force=MIN_NORMAL_FORCE, kp=CONTACT_KP, kd=CONTACT_KD)
-        self.swing_tasks = [SwingFootTask(robot, c.frame, stiffness=swing_stiffness, offset=c.offset)
+        self.swing_tasks = [SwingFootTask(robot, c.frame, kp=swing_kp, offset=c.offset)
                             for c in self.contacts]
         for task in self.swing_tasks:
             stack.add(task, priority=0)
-        stack.add(JointPostureTask(robot, stiffness=posture_stiffness, target=stance(robot)), priority=0,
+        stack.add(JointPostureTask(robot, kp=posture_kp, target=stance(robot)), priority=0,
                   weight=posture_weight)
         stack.add(ContactForceTask(robot), priority=0, weight=force_weight)
         for contact in self.contacts:
@@ -263,7 +277,7 @@ class Walker:
         com_task.target, com_task.target_velocity = com_target, com_velocity
         com_task.target_acceleration = self._centripetal(com_velocity)
         wz = self.smoothed[2]
-        lead = self.orientation_task.damping * wz / max(self.orientation_task.stiffness, 1e-9)
+        lead = self.orientation_task.kd * wz / max(self.orientation_task.kp, 1e-9)
         self.orientation_task.target = pin.utils.rpyToMatrix(0.0, 0.0, yaw + lead)
         quaternion = q[3:7]  # the base's rotation (robot.base_rotation; the controller checks the state)
         R = pin.Quaternion(quaternion / float(np.linalg.norm(quaternion))).toRotationMatrix()

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
-from wbc._validation import rotation_matrix, scalar
+from wbc._validation import rotation_matrix
 from wbc.objective import Residual
 from wbc.spec import (
     ORIENTATION,
@@ -20,6 +19,7 @@ from wbc.spec import (
     WEIGHT,
     TaskSpec,
 )
+from wbc.tasks.acceleration_gains import AccelerationGains
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -29,21 +29,25 @@ if TYPE_CHECKING:
 __all__ = ["BaseOrientationTask"]
 
 
-class BaseOrientationTask(Task):
-    r"""The base's orientation held on SO(3): :math:`\dot\omega = K \log(R_d R^\top) - D\omega`.
+class BaseOrientationTask(AccelerationGains, Task):
+    r"""The base's orientation held on SO(3): :math:`\dot\omega = k_p \log(R_d R^\top) - k_d\omega`.
 
     Args:
         robot: The floating-base robot.
-        stiffness: :math:`K` [1/s²]; damping: :math:`D` [1/s], default :math:`2\sqrt K`.
+        kp: :math:`k_p` [1/s²]; default 400.
+        kd: :math:`k_d` [1/s]; default :math:`2\sqrt{k_p}` (critical).
         target: The target rotation (base to world); default the base's at the first step.
+        stiffness: Deprecated name of ``kp``; damping: of ``kd`` (a :class:`DeprecationWarning`).
+
+    Raises:
+        TaskDefinitionError: A gain negative or not finite, or given under both of its names.
     """
 
-    def __init__(self, robot: Robot, stiffness: float = 400.0, damping: float | None = None,
-                 target: Any = None) -> None:
+    def __init__(self, robot: Robot, kp: float | None = None, kd: float | None = None, target: Any = None, *,
+                 stiffness: float | None = None, damping: float | None = None) -> None:
         super().__init__()
         self.frame_id = robot.pin_model.getFrameId(robot.base_frame)
-        self.stiffness = scalar("stiffness", stiffness, minimum=0.0)
-        self.damping = 2.0 * math.sqrt(self.stiffness) if damping is None else scalar("damping", damping, minimum=0.0)
+        self.init_gains(kp, kd, 400.0, stiffness=stiffness, damping=damping)
         self.target: np.ndarray | None = None if target is None else rotation_matrix("target", target)
 
     def compiled_spec(self) -> TaskSpec:
@@ -51,10 +55,10 @@ class BaseOrientationTask(Task):
         return TaskSpec(ORIENTATION, self.frame_id, 3, 3, ORIENTATION_PARAMS)
 
     def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
-        """Write weight, stiffness, damping and the target rotation into ``out`` (``ORIENTATION_*``)."""
+        """Write weight, ``kp``, ``kd`` and the target rotation into ``out`` (``ORIENTATION_*``)."""
         out[WEIGHT] = self.weight
-        out[ORIENTATION_STIFFNESS] = self.stiffness
-        out[ORIENTATION_DAMPING] = self.damping
+        out[ORIENTATION_STIFFNESS] = self.kp
+        out[ORIENTATION_DAMPING] = self.kd
         out[ORIENTATION_TARGET : ORIENTATION_TARGET + 9] = np.asarray(self.target).ravel()
         out[ORIENTATION_ON] = 1.0
 
@@ -65,5 +69,5 @@ class BaseOrientationTask(Task):
             self.target = R.copy()
         J = state.frame_jacobian(self.frame_id)[3:]
         omega = J @ state.v
-        b = self.stiffness * pin.log3(self.target @ R.T) - self.damping * omega - state.frame_drift(self.frame_id)[3:]
+        b = self.kp * pin.log3(self.target @ R.T) - self.kd * omega - state.frame_drift(self.frame_id)[3:]
         return Residual(state.pad(J), b)

@@ -6,9 +6,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc._validation import nonnegative_vector, vector
+from wbc._validation import vector
 from wbc.objective import Residual
 from wbc.spec import FRAME_DAMPING, FRAME_ON, FRAME_PARAMS, FRAME_POSITION, FRAME_STIFFNESS, FRAME_TARGET, WEIGHT, TaskSpec
+from wbc.tasks.acceleration_gains import AccelerationGains
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -18,26 +19,28 @@ if TYPE_CHECKING:
 __all__ = ["FramePositionTask"]
 
 
-class FramePositionTask(Task):
-    r"""A frame's position follows a target: :math:`\ddot p = K (p_d - p) - D \dot p + \ddot p_d`.
+class FramePositionTask(AccelerationGains, Task):
+    r"""A frame's position follows a target: :math:`\ddot p = k_p (p_d - p) - k_d \dot p`.
 
     Args:
         robot: The floating-base robot.
         frame: The frame (a hand).
-        stiffness: :math:`K` [1/s²], scalar or ``(3,)``; damping: :math:`D` [1/s], default :math:`2\sqrt K`.
+        kp: :math:`k_p` [1/s²], scalar or ``(3,)``; default 100.
+        kd: :math:`k_d` [1/s], scalar or ``(3,)``; default :math:`2\sqrt{k_p}` (critical).
         target: The target position [m]; default where the frame is at the first step.
+        stiffness: Deprecated name of ``kp``; damping: of ``kd`` (a :class:`DeprecationWarning`).
 
     Raises:
         FrameNotFound: The model has no such frame.
+        TaskDefinitionError: A gain negative, not finite or of the wrong shape, or given under both of its names.
     """
 
-    def __init__(self, robot: Robot, frame: str, stiffness: Any = 100.0, damping: Any = None,
-                 target: Any = None) -> None:
+    def __init__(self, robot: Robot, frame: str, kp: Any = None, kd: Any = None, target: Any = None, *,
+                 stiffness: Any = None, damping: Any = None) -> None:
         super().__init__()
         self.frame_id = robot.frame(frame)  # FrameNotFound, listing the frames
         self.frame_name = frame
-        self.stiffness = nonnegative_vector("stiffness", stiffness, 3)
-        self.damping = 2.0 * np.sqrt(self.stiffness) if damping is None else nonnegative_vector("damping", damping, 3)
+        self.init_gains(kp, kd, 100.0, size=3, stiffness=stiffness, damping=damping)
         self.target: np.ndarray | None = None if target is None else vector("target", target, 3)
 
     def set_target(self, position: Any) -> None:
@@ -55,8 +58,8 @@ class FramePositionTask(Task):
     def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
         """Write weight, gains and target into ``out`` (``FRAME_*``: no feed-forward, offset zero, on)."""
         out[WEIGHT] = self.weight
-        out[FRAME_STIFFNESS : FRAME_STIFFNESS + 3] = self.stiffness
-        out[FRAME_DAMPING : FRAME_DAMPING + 3] = self.damping
+        out[FRAME_STIFFNESS : FRAME_STIFFNESS + 3] = self.kp
+        out[FRAME_DAMPING : FRAME_DAMPING + 3] = self.kd
         out[FRAME_TARGET : FRAME_TARGET + 3] = self.target
         out[FRAME_ON] = 1.0  # no feed-forward, offset zero (the layout's zeros)
 
@@ -66,5 +69,5 @@ class FramePositionTask(Task):
         if self.target is None:
             self.target = p.copy()
         J = state.frame_jacobian(self.frame_id)[:3]
-        b = self.stiffness * (self.target - p) - self.damping * (J @ state.v) - state.frame_drift(self.frame_id)[:3]
+        b = self.kp * (self.target - p) - self.kd * (J @ state.v) - state.frame_drift(self.frame_id)[:3]
         return Residual(state.pad(J), b)

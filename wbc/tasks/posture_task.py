@@ -11,6 +11,7 @@ from wbc._validation import nonnegative_vector, readonly, vector
 from wbc.exceptions import TaskDefinitionError
 from wbc.kernels.task_terms import joint_torque_terms
 from wbc.objective import Residual
+from wbc.tasks.acceleration_gains import critical_kd, renamed_keyword, warn_renamed
 from wbc.spec import (
     JOINT,
     JOINT_GAINS,
@@ -48,32 +49,44 @@ class PostureTask(Task):
     acceleration on the actuated joints, or with ``base`` on the whole tangent
     space (the base's pose too, Pinocchio's difference on SE(3)):
 
-    .. math:: r = \ddot q_{rows} - \big(K (q_d \ominus q) - D \nu\big)_{rows}, \qquad W = I
+    .. math:: r = \ddot q_{rows} - \big(k_p (q_d \ominus q) - k_d \nu\big)_{rows}, \qquad W = I
 
-    with :math:`K` in 1/s² and :math:`D` in 1/s.
+    with :math:`k_p` in 1/s² and :math:`k_d` in 1/s, the gains of every
+    acceleration task (:mod:`wbc.tasks.acceleration_gains`, docs/gains.md).
+
+    The two kinds of robot take their gains under two names, for their two units: a fixed base's
+    ``stiffness``/``damping`` [N·m/rad, N·m·s/rad], a floating base's ``kp``/``kd`` [1/s², 1/s].
+    ``kp`` on a fixed base is an error; ``stiffness`` on a floating base is its deprecated older name
+    (a :class:`DeprecationWarning`, the same number taken as ``kp``).
 
     Args:
         robot: The robot.
         target: Posture :math:`q_d`, shape ``(n_q,)`` [rad]; default ``robot.home`` (a floating robot's
             standing pose).
-        stiffness: :math:`K_q`, scalar or one per row: ``(n_v,)`` [N·m/rad] on a fixed base; ``(n_a,)``,
-            or ``(n_v,)`` with ``base``, [1/s²] on a floating one.
-        damping: :math:`D_q`, likewise [N·m·s/rad], or [1/s]; default the robot's ``joint_damping`` on a
-            fixed base, :math:`2\sqrt K` (critical) on a floating one.
+        stiffness: A fixed base's :math:`K_q`, scalar or ``(n_v,)`` [N·m/rad]; default 10.
+        damping: A fixed base's :math:`D_q`, scalar or ``(n_v,)`` [N·m·s/rad]; default the robot's
+            ``joint_damping``.
         base: On a floating base, whether the rows cover the base too; ``False`` on a fixed base.
+        kp: A floating base's :math:`k_p`, scalar or one per row (``(n_a,)``, or ``(n_v,)`` with ``base``)
+            [1/s²]; default 10.
+        kd: A floating base's :math:`k_d`, likewise [1/s]; default :math:`2\sqrt{k_p}` (critical).
 
     Raises:
-        TaskDefinitionError: A gain negative or of the wrong shape, a target of the wrong shape, or ``base``
-            on a fixed base.
+        TaskDefinitionError: A gain negative, of the wrong shape or under the other kind of robot's name
+            (``kp``/``kd`` on a fixed base), a gain under both of its names, a target of the wrong shape,
+            or ``base`` on a fixed base.
     """
 
     def __init__(
         self,
         robot: Robot,
         target: Any = None,
-        stiffness: Any = 10.0,
+        stiffness: Any = None,
         damping: Any = None,
         base: bool = False,
+        *,
+        kp: Any = None,
+        kd: Any = None,
     ) -> None:
         super().__init__()
         if base and not robot.floating:
@@ -88,46 +101,144 @@ class PostureTask(Task):
         self.first = 6 if robot.floating and not self.base else 0
         self.rows = robot.nv - self.first
         self.target = vector("target", robot.home if target is None else target, robot.nq)
-        self._stiffness = readonly(nonnegative_vector("stiffness", stiffness, self.rows))
-        if damping is None:
-            damping = 2.0 * np.sqrt(self._stiffness) if self.floating else robot.joint_damping
-        self._damping = readonly(nonnegative_vector("damping", damping, self.rows))
+        if self.floating:
+            owner = f"{type(self).__name__} on a floating base"
+            kp = renamed_keyword(owner, "kp", kp, "stiffness", stiffness, "1/s²")
+            kd = renamed_keyword(owner, "kd", kd, "damping", damping, "1/s")
+            self._gain_p = self._checked("kp", 10.0 if kp is None else kp)
+            self.set_kd(kd)
+        else:
+            if kp is not None or kd is not None:
+                raise TaskDefinitionError(self._fixed_base_message("kp/kd"))
+            self._gain_p = self._checked("stiffness", 10.0 if stiffness is None else stiffness)
+            self._gain_d = self._checked("damping", robot.joint_damping if damping is None else damping)
         self._identity = np.eye(robot.nv)
         self._A: np.ndarray | None = None
 
+    def _checked(self, name: str, value: Any) -> np.ndarray:
+        return readonly(nonnegative_vector(name, value, self.rows))
+
+    def _fixed_base_message(self, name: str) -> str:
+        return (f"{type(self).__name__} on a fixed base takes stiffness [N·m/rad] and damping [N·m·s/rad] "
+                f"(a joint spring), not {name} (a floating base's acceleration gains [1/s², 1/s])")
+
     @property
     def stiffness(self) -> np.ndarray:
-        """:math:`K_q`, shape ``(n_v,)`` [N·m/rad]; set it as :meth:`set_stiffness` does."""
-        return self._stiffness
+        """A fixed base's :math:`K_q`, shape ``(n_v,)`` [N·m/rad]; set it as :meth:`set_stiffness` does.
+
+        On a floating base the deprecated name of :attr:`kp`.
+        """
+        if self.floating:
+            warn_renamed(f"{type(self).__name__} on a floating base", "stiffness", "kp", "1/s²")
+        return self._gain_p
 
     @stiffness.setter
     def stiffness(self, value: Any) -> None:
-        self.set_stiffness(value)
+        if self.floating:
+            warn_renamed(f"{type(self).__name__} on a floating base", "stiffness", "kp", "1/s²", stacklevel=4)
+            self.set_kp(value)
+        else:
+            self.set_stiffness(value)
 
     @property
     def damping(self) -> np.ndarray:
-        """:math:`D_q`, shape ``(n_v,)`` [N·m·s/rad]; set it as :meth:`set_damping` does."""
-        return self._damping
+        """A fixed base's :math:`D_q`, shape ``(n_v,)`` [N·m·s/rad]; set it as :meth:`set_damping` does.
+
+        On a floating base the deprecated name of :attr:`kd`.
+        """
+        if self.floating:
+            warn_renamed(f"{type(self).__name__} on a floating base", "damping", "kd", "1/s")
+        return self._gain_d
 
     @damping.setter
     def damping(self, value: Any) -> None:
-        self.set_damping(value)
+        if self.floating:
+            warn_renamed(f"{type(self).__name__} on a floating base", "damping", "kd", "1/s", stacklevel=4)
+            self.set_kd(value)
+        else:
+            self.set_damping(value)
+
+    @property
+    def kp(self) -> np.ndarray:
+        """A floating base's :math:`k_p`, shape ``(rows,)`` [1/s²]; set it as :meth:`set_kp` does.
+
+        Raises:
+            AttributeError: A fixed base (its gain is :attr:`stiffness`).
+        """
+        if not self.floating:
+            raise AttributeError(self._fixed_base_message("kp"))
+        return self._gain_p
+
+    @kp.setter
+    def kp(self, value: Any) -> None:
+        self.set_kp(value)
+
+    @property
+    def kd(self) -> np.ndarray:
+        """A floating base's :math:`k_d`, shape ``(rows,)`` [1/s]; set it as :meth:`set_kd` does.
+
+        Raises:
+            AttributeError: A fixed base (its gain is :attr:`damping`).
+        """
+        if not self.floating:
+            raise AttributeError(self._fixed_base_message("kd"))
+        return self._gain_d
+
+    @kd.setter
+    def kd(self, value: Any) -> None:
+        self.set_kd(value)
 
     def set_stiffness(self, stiffness: Any) -> None:
-        """Set :math:`K_q`, scalar or one per row [N·m/rad, or 1/s² on a floating base].
+        """Set a fixed base's :math:`K_q`, scalar or ``(n_v,)`` [N·m/rad] (the damping kept).
+
+        On a floating base the deprecated name of :meth:`set_kp`.
 
         Raises:
             TaskDefinitionError: Negative, not finite, or of another shape.
         """
-        self._stiffness = readonly(nonnegative_vector("stiffness", stiffness, self.rows))
+        if self.floating:
+            warn_renamed(f"{type(self).__name__} on a floating base", "set_stiffness()", "set_kp()", "1/s²")
+            self.set_kp(stiffness)
+            return
+        self._gain_p = self._checked("stiffness", stiffness)
 
     def set_damping(self, damping: Any) -> None:
-        """Set :math:`D_q`, scalar or one per row [N·m·s/rad, or 1/s on a floating base].
+        """Set a fixed base's :math:`D_q`, scalar or ``(n_v,)`` [N·m·s/rad].
+
+        On a floating base the deprecated name of :meth:`set_kd`.
 
         Raises:
             TaskDefinitionError: Negative, not finite, or of another shape.
         """
-        self._damping = readonly(nonnegative_vector("damping", damping, self.rows))
+        if self.floating:
+            warn_renamed(f"{type(self).__name__} on a floating base", "set_damping()", "set_kd()", "1/s")
+            self.set_kd(damping)
+            return
+        self._gain_d = self._checked("damping", damping)
+
+    def set_kp(self, kp: Any) -> None:
+        r"""Set a floating base's :math:`k_p`, scalar or one per row [1/s²]; a critical :math:`k_d` follows.
+
+        Raises:
+            TaskDefinitionError: Negative, not finite, of another shape, or a fixed base.
+        """
+        if not self.floating:
+            raise TaskDefinitionError(self._fixed_base_message("set_kp()"))
+        self._gain_p = self._checked("kp", kp)
+        if self.kd_follows_kp:
+            self._gain_d = readonly(critical_kd(self._gain_p))
+
+    def set_kd(self, kd: Any) -> None:
+        r"""Set a floating base's :math:`k_d`, scalar or one per row [1/s]; ``None``: critical, :math:`2\sqrt{k_p}`.
+
+        Raises:
+            TaskDefinitionError: Negative, not finite, of another shape, or a fixed base.
+        """
+        if not self.floating:
+            raise TaskDefinitionError(self._fixed_base_message("set_kd()"))
+        # Whether kd is the critical 2 sqrt(kp) and follows set_kp.
+        self.kd_follows_kp = kd is None
+        self._gain_d = readonly(critical_kd(self._gain_p)) if kd is None else self._checked("kd", kd)
 
     def set_target(self, target: Any) -> None:
         """Set the posture :math:`q_d`, shape ``(n_q,)`` [rad].
@@ -143,20 +254,20 @@ class PostureTask(Task):
 
     def torque(self, state: RobotState) -> np.ndarray:
         r"""Return :math:`\tau_0 = K_q (q_d - q) - D_q \dot q` [N·m] (a fixed base)."""
-        return self.stiffness * (self.target - state.q) - self.damping * state.v
+        return self._gain_p * (self.target - state.q) - self._gain_d * state.v
 
     def compute_residual(self, state: RobotState, t: float) -> Residual:
         r"""Return :math:`(I, M^{-1}\tau_0, M)` on a fixed base; the rows on the contact QP's variables on a floating one."""
         if self.floating:
             return self._floating_residual(state)  # type: ignore[arg-type]
         # One compiled call for tau0 (reference: torque()), M^-1 tau0 and -tau0.
-        neg_tau0, b = joint_torque_terms(self.stiffness, self.target, state.q, self.damping, state.v, state.M_inv)
+        neg_tau0, b = joint_torque_terms(self._gain_p, self.target, state.q, self._gain_d, state.v, state.M_inv)
         return Residual(self._identity, b, state.M, full_rank=True, unweighted=(state.M, neg_tau0))
 
     def _floating_residual(self, state: FloatingState) -> Residual:
         """The rows on the contact QP's variables ``x = (q̈, f)``: ``q̈[first:] = K (q_d ⊖ q) - D ν``."""
         error = pin.difference(self.model, state.q, self.target)[self.first :]
-        b = self.stiffness * error - self.damping * state.v[self.first :]
+        b = self._gain_p * error - self._gain_d * state.v[self.first :]
         if self._A is None or self._A.shape[1] != state.nx:
             A = np.zeros((state.nv - self.first, state.nx))
             A[:, self.first : state.nv] = np.eye(state.nv - self.first)
@@ -170,22 +281,23 @@ class PostureTask(Task):
         return TaskSpec(WHOLE_POSTURE if self.base else POSTURE, -1, 0, self.rows, posture_params(self.rows, self.nq))
 
     def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
-        """Write weight, stiffness, target and damping into ``out`` (:mod:`wbc.spec`: ``JOINT`` or ``POSTURE_*``)."""
+        """Write weight, the gains and the target into ``out`` (:mod:`wbc.spec`: ``JOINT`` or ``POSTURE_*``)."""
         out[WEIGHT] = self.weight
         if self.floating:
             rows = self.rows
-            out[POSTURE_GAINS : POSTURE_GAINS + rows] = self.stiffness
-            out[POSTURE_GAINS + rows : POSTURE_GAINS + 2 * rows] = self.damping
+            out[POSTURE_GAINS : POSTURE_GAINS + rows] = self._gain_p
+            out[POSTURE_GAINS + rows : POSTURE_GAINS + 2 * rows] = self._gain_d
             out[POSTURE_GAINS + 2 * rows : POSTURE_GAINS + 2 * rows + self.nq] = self.target
             return
         n = self.nv
         out[JOINT_SPRING] = 1.0
-        out[JOINT_GAINS : JOINT_GAINS + n] = self.stiffness
+        out[JOINT_GAINS : JOINT_GAINS + n] = self._gain_p
         out[JOINT_GAINS + n : JOINT_GAINS + 2 * n] = self.target
-        out[JOINT_GAINS + 2 * n :] = self.damping
+        out[JOINT_GAINS + 2 * n :] = self._gain_d
 
     def __repr__(self) -> str:
+        p, d = ("kp", "kd") if self.floating else ("stiffness", "damping")
         return (
-            f"{type(self).__name__}(stiffness={self.stiffness.tolist()}, damping={self.damping.tolist()}, "
+            f"{type(self).__name__}({p}={self._gain_p.tolist()}, {d}={self._gain_d.tolist()}, "
             f"weight={self.weight:g}, priority={self.priority})"
         )

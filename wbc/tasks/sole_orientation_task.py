@@ -1,6 +1,6 @@
 r"""A swinging sole's orientation held on SO(3) (:mod:`wbc.contact_qp`), idle while the foot stands.
 
-:math:`\dot\omega_{ref} = K \log(R_d R^\top) - D\omega` on the foot link's
+:math:`\dot\omega_{ref} = k_p \log(R_d R^\top) - k_d\omega` on the foot link's
 angular rows (world axes), as :class:`~wbc.tasks.BaseOrientationTask` on the
 base: with :class:`~wbc.tasks.SwingFootTask` on the sole's centre it makes
 the 6-D swing of a sole (flat, at its step's yaw). With no target (a foot in
@@ -9,15 +9,15 @@ stance, its sole contact holding it) the rows are zero.
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
-from wbc._validation import rotation_matrix, scalar
+from wbc._validation import rotation_matrix
 from wbc.objective import Residual
 from wbc import spec
+from wbc.tasks.acceleration_gains import AccelerationGains
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -27,26 +27,28 @@ if TYPE_CHECKING:
 __all__ = ["SoleOrientationTask"]
 
 
-class SoleOrientationTask(Task):
+class SoleOrientationTask(AccelerationGains, Task):
     """A foot link's orientation toward ``target`` (a rotation, link to world), or idle when ``target`` is ``None``.
 
     Args:
         robot: The floating-base robot.
         frame: The foot link.
-        stiffness: :math:`K` [1/s²]; damping: :math:`D` [1/s], default :math:`2\\sqrt K`.
+        kp: :math:`k_p` [1/s²]; default 400.
+        kd: :math:`k_d` [1/s]; default :math:`2\\sqrt{k_p}` (critical).
         target: The target rotation; default ``None`` (idle).
+        stiffness: Deprecated name of ``kp``; damping: of ``kd`` (a :class:`DeprecationWarning`).
 
     Raises:
         FrameNotFound: The model has no such frame.
+        TaskDefinitionError: A gain negative or not finite, or given under both of its names.
     """
 
-    def __init__(self, robot: Robot, frame: str, stiffness: float = 400.0, damping: float | None = None,
-                 target: Any = None) -> None:
+    def __init__(self, robot: Robot, frame: str, kp: float | None = None, kd: float | None = None,
+                 target: Any = None, *, stiffness: float | None = None, damping: float | None = None) -> None:
         super().__init__()
         self.frame_id = robot.frame(frame)  # FrameNotFound, listing the frames
         self.frame_name = frame
-        self.stiffness = scalar("stiffness", stiffness, minimum=0.0)
-        self.damping = 2.0 * math.sqrt(self.stiffness) if damping is None else scalar("damping", damping, minimum=0.0)
+        self.init_gains(kp, kd, 400.0, stiffness=stiffness, damping=damping)
         self.target: np.ndarray | None = None if target is None else rotation_matrix("target", target)
 
     def idle(self) -> None:
@@ -66,8 +68,8 @@ class SoleOrientationTask(Task):
     def compiled_inputs(self, t: float, rotation: np.ndarray | None, out: np.ndarray) -> None:
         """Write weight, gains, whether it is on and a set target into ``out`` (``ORIENTATION_*``)."""
         out[spec.WEIGHT] = self.weight
-        out[spec.ORIENTATION_STIFFNESS] = self.stiffness
-        out[spec.ORIENTATION_DAMPING] = self.damping
+        out[spec.ORIENTATION_STIFFNESS] = self.kp
+        out[spec.ORIENTATION_DAMPING] = self.kd
         out[spec.ORIENTATION_ON] = 0.0 if self.target is None else 1.0
         if self.target is not None:
             out[spec.ORIENTATION_TARGET : spec.ORIENTATION_TARGET + 9] = np.asarray(self.target).ravel()
@@ -79,7 +81,7 @@ class SoleOrientationTask(Task):
         R = state.placement(self.frame_id).rotation
         J = state.frame_jacobian(self.frame_id)[3:]
         omega = J @ state.v
-        b = self.stiffness * pin.log3(self.target @ R.T) - self.damping * omega - state.frame_drift(self.frame_id)[3:]
+        b = self.kp * pin.log3(self.target @ R.T) - self.kd * omega - state.frame_drift(self.frame_id)[3:]
         return Residual(state.pad(J), b)
 
     def compiled_spec(self) -> spec.TaskSpec:

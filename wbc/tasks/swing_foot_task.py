@@ -4,7 +4,7 @@ The foot's point :math:`p` (a point fixed in the foot's frame, the contact
 point: :func:`wbc.contacts.lowest_point_of`) tracks
 :math:`(p_d, \dot p_d, \ddot p_d)` with
 
-.. math:: \ddot p^* = \ddot p_d + K (p_d - p) + D (\dot p_d - \dot p),
+.. math:: \ddot p^* = \ddot p_d + k_p (p_d - p) + k_d (\dot p_d - \dot p),
 
 as rows on the contact QP's variables :math:`x = (\ddot q, f)`:
 :math:`J_p \ddot q = \ddot p^* - \dot J_p \nu`, zero on the forces (the
@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc._validation import nonnegative_vector, vector
+from wbc._validation import vector
 from wbc.exceptions import TaskDefinitionError
 from wbc.objective import Residual
 from wbc.spec import (
@@ -43,6 +43,7 @@ from wbc.spec import (
     WEIGHT,
     TaskSpec,
 )
+from wbc.tasks.acceleration_gains import AccelerationGains
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -58,32 +59,33 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
-class SwingFootTask(Task):
-    r"""A foot's point follows :math:`(p_d, \dot p_d, \ddot p_d)`: :math:`\ddot p = \ddot p_d + K(p_d - p) + D(\dot p_d - \dot p)`.
+class SwingFootTask(AccelerationGains, Task):
+    r"""A foot's point follows :math:`(p_d, \dot p_d, \ddot p_d)`: :math:`\ddot p = \ddot p_d + k_p(p_d - p) + k_d(\dot p_d - \dot p)`.
 
     Args:
         robot: The floating-base robot.
         frame: The foot's frame.
-        stiffness: :math:`K` [1/s²], scalar or ``(3,)``.
-        damping: :math:`D` [1/s], scalar or ``(3,)``; default :math:`2\sqrt K`.
+        kp: :math:`k_p` [1/s²], scalar or ``(3,)``; default 400.
+        kd: :math:`k_d` [1/s], scalar or ``(3,)``; default :math:`2\sqrt{k_p}` (critical).
         offset: The tracked point in the frame, ``(3,)`` [m]; default its origin.
+        stiffness: Deprecated name of ``kp``; damping: of ``kd`` (a :class:`DeprecationWarning`).
 
     Raises:
         FrameNotFound: The model has no such frame.
-        TaskDefinitionError: A gain or the offset of the wrong shape or sign.
+        TaskDefinitionError: A gain or the offset of the wrong shape or sign, or a gain given under both of
+            its names.
     """
 
     #: The last trajectory's point (its trajectory, the time, the point): read once per step by the walker, the
     #: compiled step and the numpy path alike.
     volatile_attributes = Task.volatile_attributes | {"_last"}
 
-    def __init__(self, robot: Robot, frame: str, stiffness: Any = 400.0, damping: Any = None,
-                 offset: Any = (0.0, 0.0, 0.0)) -> None:
+    def __init__(self, robot: Robot, frame: str, kp: Any = None, kd: Any = None, offset: Any = (0.0, 0.0, 0.0), *,
+                 stiffness: Any = None, damping: Any = None) -> None:
         super().__init__()
         self.frame_id = robot.frame(frame)  # FrameNotFound, listing the frames
         self.frame_name = frame
-        self.stiffness = nonnegative_vector("stiffness", stiffness, 3)
-        self.damping = 2.0 * np.sqrt(self.stiffness) if damping is None else nonnegative_vector("damping", damping, 3)
+        self.init_gains(kp, kd, 400.0, size=3, stiffness=stiffness, damping=damping)
         self.offset = vector("offset", offset, 3)
         #: The target ``(p_d, v_d, a_d)`` [m, m/s, m/s²], world; ``None``: idle (zero rows).
         self.target: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -152,8 +154,8 @@ class SwingFootTask(Task):
         A trajectory's target is written at each step's time (:meth:`compiled_targets`).
         """
         out[WEIGHT] = self.weight
-        out[FRAME_STIFFNESS : FRAME_STIFFNESS + 3] = self.stiffness
-        out[FRAME_DAMPING : FRAME_DAMPING + 3] = self.damping
+        out[FRAME_STIFFNESS : FRAME_STIFFNESS + 3] = self.kp
+        out[FRAME_DAMPING : FRAME_DAMPING + 3] = self.kd
         out[FRAME_OFFSET : FRAME_OFFSET + 3] = self.offset
         out[FRAME_ON] = 1.0 if self.active else 0.0
         if self.target is not None:
@@ -188,7 +190,7 @@ class SwingFootTask(Task):
             return Residual(np.zeros((3, state.nx)), np.zeros(3))
         p_d, v_d, a_d = target
         p, v, J, drift = self.kinematics(state)
-        b = a_d + self.stiffness * (p_d - p) + self.damping * (v_d - v) - drift
+        b = a_d + self.kp * (p_d - p) + self.kd * (v_d - v) - drift
         return Residual(state.pad(J), b)
 
     def __repr__(self) -> str:
