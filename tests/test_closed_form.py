@@ -579,7 +579,7 @@ def test_posture_on_a_floating_base_is_the_closed_form_contact_inverse_dynamics(
 
     qp = controller(wbc.PostureTask(robot, kp=stiffness, base=True))
     older = controller(wbc.JointPostureTask(robot, kp=stiffness, base=True))
-    law = ContactInverseDynamics(robot, stiffness=stiffness)
+    law = ContactInverseDynamics(robot, kp=stiffness)
     inactive = 0
     for q, v in (near_stance(robot, rng) for _ in range(40)):
         tau, tau_older, tau_law = (c(q, v, 0.0) for c in (qp, older, law))

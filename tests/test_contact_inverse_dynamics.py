@@ -32,7 +32,7 @@ def robot():
 
 def test_the_torque_and_forces_give_back_the_acceleration_and_hold_the_feet(rng):
     r = robot()
-    law = ContactInverseDynamics(r, stiffness=rng.uniform(50.0, 500.0, r.nv))
+    law = ContactInverseDynamics(r, kp=rng.uniform(50.0, 500.0, r.nv))
     model, data = r.pin_model, r.pin_model.createData()
     for _ in range(10):
         q, v = floating_random_state(r, rng, spread=0.3)
@@ -134,8 +134,8 @@ def test_bad_input_is_named():
         ContactInverseDynamics(r, contacts=["toe"])
     with pytest.raises(TaskDefinitionError, match="at least one frame"):
         ContactInverseDynamics(r, contacts=[])
-    with pytest.raises(TaskDefinitionError, match="stiffness"):
-        ContactInverseDynamics(r, stiffness=-1.0)
+    with pytest.raises(TaskDefinitionError, match="kp must be >= 0"):
+        ContactInverseDynamics(r, kp=-1.0)
     law = ContactInverseDynamics(r)
     with pytest.raises(TaskDefinitionError, match=r"q must have shape \(19,\)"):
         law(np.zeros(18), np.zeros(r.nv), 0.0)

@@ -97,7 +97,7 @@ def test_without_an_active_inequality_the_qp_is_the_closed_form_contact_inverse_
     r = legged("go2")
     stiffness = rng.uniform(50.0, 400.0, r.nv)
     qp = closed_form_stack(r, [PointContact(f, mu=1.0, min_normal_force=0.0) for f in r.feet], stiffness, compiled)
-    law = ContactInverseDynamics(r, stiffness=stiffness)
+    law = ContactInverseDynamics(r, kp=stiffness)
     inactive = 0
     for k in range(30):
         q, v = near_stance(r, rng)

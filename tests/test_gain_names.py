@@ -156,6 +156,22 @@ def test_a_warning_points_at_the_callers_line():
     assert caught[0].filename == __file__
 
 
+def test_the_closed_form_posture_law_takes_kp_too(rng):
+    """The floating posture's oracle (wbc.baselines.ContactInverseDynamics): kp/kd, stiffness/damping deprecated."""
+    from wbc.baselines.contact_inverse_dynamics import ContactInverseDynamics
+
+    robot = go2()
+    kp = rng.uniform(50.0, 400.0, robot.nv)
+    law = ContactInverseDynamics(robot, kp=kp)
+    np.testing.assert_array_equal(law.kd, 2.0 * np.sqrt(kp))
+    with pytest.warns(DeprecationWarning, match=r"ContactInverseDynamics: stiffness= is deprecated, use kp="):
+        old = ContactInverseDynamics(robot, stiffness=kp)
+    q, v = stance(robot), rng.normal(0.0, 0.3, robot.nv)
+    np.testing.assert_array_equal(old(q, v, 0.0), law(q, v, 0.0))
+    with pytest.raises(TaskDefinitionError, match="pass one of them, not both"):
+        ContactInverseDynamics(robot, kp=kp, stiffness=kp)
+
+
 def test_angular_momentum_task_kd():
     robot = go2()
     task = wbc.AngularMomentumTask(robot)

@@ -5,7 +5,7 @@ point contacts with stacked Jacobian :math:`J_c` (3 rows per contact, world
 axes) the law is, with :math:`\nu` Pinocchio's velocity:
 
 1. A configuration PD in the tangent space, base and joints together:
-   :math:`a_{ref} = K (q_d \ominus q) - D \nu`.
+   :math:`a_{ref} = k_p (q_d \ominus q) - k_d \nu`.
 2. Made consistent with the contacts (no foot accelerates):
    :math:`a = N a_{ref} - J_c^+ \dot J_c \nu`, :math:`N = I - J_c^+ J_c`,
    so :math:`J_c a + \dot J_c \nu = 0`.
@@ -28,8 +28,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from wbc._validation import nonnegative_vector, vector
+from wbc._validation import vector
 from wbc.exceptions import FrameNotFound, TaskDefinitionError
+from wbc.tasks.acceleration_gains import AccelerationGains
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -39,7 +40,7 @@ if TYPE_CHECKING:
 _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
-class ContactInverseDynamics:
+class ContactInverseDynamics(AccelerationGains):
     r"""The closed-form contact inverse dynamics above, as a controller ``tau = law(q, v, t)``.
 
     ``q`` and ``v`` are Pinocchio's (``[p, quat_xyzw, q_j]`` and the base-frame
@@ -51,9 +52,10 @@ class ContactInverseDynamics:
         contacts: The contact frames (point contacts); default the robot's feet.
         target: The configuration :math:`q_d` the PD pulls to; default the
             robot's standing pose.
-        stiffness: :math:`K`, a scalar or one per velocity coordinate
-            (``(nv,)``: base linear [N/m per kg], base angular, joints) [1/s²].
-        damping: :math:`D` [1/s]; default :math:`2\sqrt{K}` (critical for a unit inertia).
+        kp: :math:`k_p`, a scalar or one per velocity coordinate
+            (``(nv,)``: base linear, base angular, joints) [1/s²]; default 400.
+        kd: :math:`k_d` [1/s]; default :math:`2\sqrt{k_p}` (critical).
+        stiffness: Deprecated name of ``kp``; damping: of ``kd`` (a :class:`DeprecationWarning`).
 
     Attributes:
         forces: The last step's contact forces, shape ``(n_c, 3)``, world axes [N].
@@ -67,16 +69,16 @@ class ContactInverseDynamics:
         robot: Robot,
         contacts: Sequence[str] | None = None,
         target: Any = None,
-        stiffness: Any = 400.0,
+        kp: Any = None,
+        kd: Any = None,
+        *,
+        stiffness: Any = None,
         damping: Any = None,
     ) -> None:
         self.robot = robot
         self._data = robot.pin_model.createData()
         self._zero = np.zeros(robot.nv)
-        self.stiffness = nonnegative_vector("stiffness", stiffness, robot.nv)
-        self.damping = (
-            2.0 * np.sqrt(self.stiffness) if damping is None else nonnegative_vector("damping", damping, robot.nv)
-        )
+        self.init_gains(kp, kd, 400.0, size=robot.nv, stiffness=stiffness, damping=damping)
         self.target = robot.standing.copy() if target is None else self._configuration("target", target)
         self.set_contacts(robot.feet if contacts is None else contacts)
         self.forces = np.zeros((len(self.contacts), 3))
@@ -120,7 +122,7 @@ class ContactInverseDynamics:
         pin.crba(model, data, q)
         M = np.triu(data.M) + np.triu(data.M, 1).T
         h = pin.nonLinearEffects(model, data, q, v)
-        a_ref = self.stiffness * pin.difference(model, q, self.target) - self.damping * v
+        a_ref = self.kp * pin.difference(model, q, self.target) - self.kd * v
         Jc_pinv = np.linalg.pinv(Jc)
         a = a_ref - Jc_pinv @ (Jc @ a_ref) - Jc_pinv @ dJv
         rhs = M @ a + h
