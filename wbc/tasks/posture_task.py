@@ -11,7 +11,6 @@ from wbc._validation import nonnegative_vector, readonly, vector
 from wbc.exceptions import TaskDefinitionError
 from wbc.kernels.task_terms import joint_torque_terms
 from wbc.objective import Residual
-from wbc.tasks.acceleration_gains import critical_kd, renamed_keyword, warn_renamed
 from wbc.spec import (
     JOINT,
     JOINT_GAINS,
@@ -23,6 +22,7 @@ from wbc.spec import (
     TaskSpec,
     posture_params,
 )
+from wbc.tasks.acceleration_gains import critical_kd, renamed_keyword, warn_renamed
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -102,7 +102,7 @@ class PostureTask(Task):
         self.rows = robot.nv - self.first
         self.target = vector("target", robot.home if target is None else target, robot.nq)
         if self.floating:
-            owner = f"{type(self).__name__} on a floating base"
+            owner = self._floating_owner()
             kp = renamed_keyword(owner, "kp", kp, "stiffness", stiffness, "1/s²")
             kd = renamed_keyword(owner, "kd", kd, "damping", damping, "1/s")
             self._gain_p = self._checked("kp", 10.0 if kp is None else kp)
@@ -118,6 +118,9 @@ class PostureTask(Task):
     def _checked(self, name: str, value: Any) -> np.ndarray:
         return readonly(nonnegative_vector(name, value, self.rows))
 
+    def _floating_owner(self) -> str:
+        return f"{type(self).__name__} on a floating base"
+
     def _fixed_base_message(self, name: str) -> str:
         return (f"{type(self).__name__} on a fixed base takes stiffness [N·m/rad] and damping [N·m·s/rad] "
                 f"(a joint spring), not {name} (a floating base's acceleration gains [1/s², 1/s])")
@@ -129,13 +132,13 @@ class PostureTask(Task):
         On a floating base the deprecated name of :attr:`kp`.
         """
         if self.floating:
-            warn_renamed(f"{type(self).__name__} on a floating base", "stiffness", "kp", "1/s²")
+            warn_renamed(self._floating_owner(), "stiffness", "kp", "1/s²")
         return self._gain_p
 
     @stiffness.setter
     def stiffness(self, value: Any) -> None:
         if self.floating:
-            warn_renamed(f"{type(self).__name__} on a floating base", "stiffness", "kp", "1/s²", stacklevel=4)
+            warn_renamed(self._floating_owner(), "stiffness", "kp", "1/s²", stacklevel=4)
             self.set_kp(value)
         else:
             self.set_stiffness(value)
@@ -147,13 +150,13 @@ class PostureTask(Task):
         On a floating base the deprecated name of :attr:`kd`.
         """
         if self.floating:
-            warn_renamed(f"{type(self).__name__} on a floating base", "damping", "kd", "1/s")
+            warn_renamed(self._floating_owner(), "damping", "kd", "1/s")
         return self._gain_d
 
     @damping.setter
     def damping(self, value: Any) -> None:
         if self.floating:
-            warn_renamed(f"{type(self).__name__} on a floating base", "damping", "kd", "1/s", stacklevel=4)
+            warn_renamed(self._floating_owner(), "damping", "kd", "1/s", stacklevel=4)
             self.set_kd(value)
         else:
             self.set_damping(value)
@@ -197,7 +200,7 @@ class PostureTask(Task):
             TaskDefinitionError: Negative, not finite, or of another shape.
         """
         if self.floating:
-            warn_renamed(f"{type(self).__name__} on a floating base", "set_stiffness()", "set_kp()", "1/s²")
+            warn_renamed(self._floating_owner(), "set_stiffness()", "set_kp()", "1/s²")
             self.set_kp(stiffness)
             return
         self._gain_p = self._checked("stiffness", stiffness)
@@ -211,7 +214,7 @@ class PostureTask(Task):
             TaskDefinitionError: Negative, not finite, or of another shape.
         """
         if self.floating:
-            warn_renamed(f"{type(self).__name__} on a floating base", "set_damping()", "set_kd()", "1/s")
+            warn_renamed(self._floating_owner(), "set_damping()", "set_kd()", "1/s")
             self.set_kd(damping)
             return
         self._gain_d = self._checked("damping", damping)
