@@ -61,6 +61,18 @@ CLOSED_FORM_OSC = "tests/test_closed_form.py::test_osc_qp_is_closed_form_osc_wit
 CLOSED_FORM_IMPEDANCE = "tests/test_closed_form.py::test_impedance_qp_is_the_jt_law_without_limits"
 #: Unit tests: the compiled step against the reference path, step by step.
 COMPILED = "tests/test_compiled_step.py"
+#: The legs' unit tests: the contact QP against its closed forms (ABA, the centroidal momentum),
+#: the compiled contact step against the reference path, the friction pyramid against the cone.
+CONTACT_QP = "tests/test_contact_qp.py"
+COMPILED_CONTACT = "tests/test_compiled_contact.py"
+CONE = "tests/test_friction_cone.py"
+#: The legs end to end: the Go2 standing on forces MuJoCo agrees with, the G1 pushed.
+STAND = (
+    "tests/test_balance.py::test_the_go2_stands_still_for_five_seconds_on_forces_mujoco_agrees_with",
+    "tests/test_balance.py::test_the_g1_in_double_support_takes_a_100_newton_push_on_the_pelvis",
+)
+#: The Go2's trot end to end.
+TROT = ("tests/test_walk_cli.py",)
 
 
 @dataclass(frozen=True)
@@ -208,6 +220,81 @@ MUTATIONS = [
         "DEFAULT_ARMATURE = 0.1\n", "DEFAULT_ARMATURE = 1.0\n",
         ("tests/test_robot_constants.py",), (),
         "the rotor inertia at every joint ten times Menagerie's",
+    ),
+    # --- the legs (issue 31, item 5) ---------------------------------------------------------
+    Mutation(
+        "friction-pyramid-wide", "wbc/contacts.py",
+        "        return self.mu / math.sqrt(2.0)\n", "        return self.mu\n",
+        (CONE, CONTACT_QP), (*STAND,),
+        "the friction pyramid's edges at mu instead of mu/sqrt(2): corners outside the stated cone",
+    ),
+    Mutation(
+        "contact-force-sign-base-compiled", "wbc/kernels/contact.py",
+        "            A0[i, nv + f] = -Jc[f, i]\n", "            A0[i, nv + f] = Jc[f, i]\n",
+        (CONTACT_QP, COMPILED_CONTACT), (*STAND,),
+        "the contact force entering the base's Newton-Euler rows with its sign flipped (compiled step)",
+    ),
+    Mutation(
+        "contact-force-sign-base-general", "wbc/contact_qp.py",
+        "        A[:6, nv:] = -state.Jc[:, :6].T\n", "        A[:6, nv:] = state.Jc[:, :6].T\n",
+        (CONTACT_QP,), (),
+        "the contact force entering the base's Newton-Euler rows with its sign flipped (reference path)",
+    ),
+    Mutation(
+        "contact-drift-dropped-compiled", "wbc/kernels/contact.py",
+        "            rhs[f0 + i] = -drift[i] - kp * (position - params[p + CONTACT_ANCHOR + i]) - kd * Jv\n",
+        "            rhs[f0 + i] = - kp * (position - params[p + CONTACT_ANCHOR + i]) - kd * Jv\n",
+        (CONTACT_QP, COMPILED_CONTACT), (*STAND,),
+        "Jdot v dropped from a contact point's constraint (compiled step)",
+    ),
+    Mutation(
+        "contact-drift-dropped-general", "wbc/contacts.py",
+        "        error = position - self.anchor[0]\n        rhs = -drift - self.kp * error - self.kd * (J @ v)\n",
+        "        error = position - self.anchor[0]\n        rhs = - self.kp * error - self.kd * (J @ v)\n",
+        (CONTACT_QP, "tests/test_contact_inverse_dynamics.py"), (),
+        "Jdot v dropped from a point contact's constraint (reference path)",
+    ),
+    Mutation(
+        "quaternion-order-to-mujoco", "wbc/robot.py",
+        "        qpos = np.concatenate([q[:3], [q[6], q[3], q[4], q[5]], q[7:]])\n",
+        "        qpos = np.concatenate([q[:3], [q[3], q[4], q[5], q[6]], q[7:]])\n",
+        ("tests/test_legged_models.py",), (*STAND,),
+        "Pinocchio's (x, y, z, w) handed to MuJoCo unreordered",
+    ),
+    Mutation(
+        "quaternion-order-from-mujoco", "wbc/robot.py",
+        "        w, x, y, z = qpos[3:7]\n", "        x, y, z, w = qpos[3:7]\n",
+        ("tests/test_legged_models.py",), (*STAND,),
+        "MuJoCo's (w, x, y, z) read as Pinocchio's (x, y, z, w)",
+    ),
+    Mutation(
+        "com-jacobian-base-frame-compiled", "wbc/kernels/contact.py",
+        "                    Ax[i, j] = Jcom[i, j]\n",
+        "                    Ax[i, j] = Rb[0, i] * Jcom[0, j] + Rb[1, i] * Jcom[1, j] + Rb[2, i] * Jcom[2, j]\n",
+        (COMPILED_CONTACT, CONTACT_QP), (*STAND,),
+        "the CoM task's Jacobian expressed in the base's frame, not the world's (compiled step)",
+    ),
+    Mutation(
+        "com-jacobian-base-frame-general", "wbc/floating_state.py",
+        "        self.com_jacobian = pin.jacobianCenterOfMass(model, data, False).copy()\n",
+        "        self.com_jacobian = (data.oMi[1].rotation.T @ pin.jacobianCenterOfMass(model, data, False)).copy()\n",
+        (CONTACT_QP, "tests/test_com_task_oracle.py"), (),
+        "the CoM Jacobian expressed in the base's frame, not the world's (reference path)",
+    ),
+    Mutation(
+        "swing-target-base-frame", "wbc/walker.py",
+        "        return self.raibert(hip, velocity, np.asarray(command, dtype=float) * np.ones(2), gait.stance_duration,\n",
+        "        return -base + self.raibert(hip, velocity, np.asarray(command, dtype=float) * np.ones(2), gait.stance_duration,\n",
+        ("tests/test_walk_walker.py", "tests/test_walk_swing_task.py"), (*TROT,),
+        "a swing foot's touchdown target in the base's frame (relative to it), not the world's",
+    ),
+    Mutation(
+        "touchdown-one-step-late", "wbc/locomotion/contact_events.py",
+        "        contact = (force > self._force) | ((z <= self._height) & (np.abs(zd) <= self._speed))\n",
+        "        contact, self._seen = getattr(self, '_seen', np.zeros(len(force), dtype=bool)), "
+        "(force > self._force) | ((z <= self._height) & (np.abs(zd) <= self._speed))\n",
+        ("tests/test_locomotion_contact_events.py", "tests/test_walk_walker.py"), (*TROT,),
+        "a measured touchdown taken one control step after the step that measured it",
     ),
 ]
 
