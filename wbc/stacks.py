@@ -435,9 +435,9 @@ def entry(name: str) -> StackEntry:
 
 def controller(
     name: str,
+    /,
     robot: Robot | None = None,
     reference: Reference | None = None,
-    /,
     stiffness: Any = 1500.0,
     damping_ratio: float = 1.0,
     solver: str | None = None,
