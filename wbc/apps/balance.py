@@ -19,7 +19,6 @@ import numpy as np
 import pinocchio as pin
 
 import wbc
-from wbc._validation import vector
 from wbc.apps.balance_plots import (  # noqa: F401 - re-exported
     VIDEO_ARROW_M_PER_N,
     Frames,
@@ -29,8 +28,11 @@ from wbc.apps.balance_plots import (  # noqa: F401 - re-exported
 from wbc.apps.balance_scenario import (  # noqa: F401 - re-exported: the scenario is part of wbc.apps.balance
     QUIET_AFTER_PUSH_S,
     QUIET_SETTLE_S,
+    BalanceColumns,
     BalanceLog,
+    BalanceSettings,
     Scenario,
+    balance_scenario,
     force_agreement,
     quiet_steps,
 )
@@ -38,6 +40,8 @@ from wbc.apps.balance_sweep import SLID_M, lip_force_bound, lip_impulse_bound, w
 from wbc.apps.runner import Hook, Runner
 from wbc.apps.scenario import Push as PushSpec
 from wbc.apps.scenario import PushHook
+from wbc.apps.scenario import Scenario as AppScenario
+from wbc.apps.scenario import directed_push as push_along
 from wbc.apps.sim import MujocoSim
 from wbc.balance_stack import (  # noqa: F401 - the balance stack's constants, re-exported for old imports
     COM_INTEGRAL,
@@ -91,18 +95,15 @@ def legged_push(force: np.ndarray, body: str, start: float, duration: float) -> 
 
 
 def directed_push(magnitude: float, direction: Any, body: str, start: float, duration: float) -> PushHook:
-    """:func:`legged_push` of ``magnitude`` [N] along ``direction`` (normalised; a zero vector pushes nothing)."""
-    direction = np.asarray(direction, dtype=float)
-    norm = float(np.linalg.norm(direction))
-    unit = direction / norm if norm > 0.0 else direction
-    return legged_push(magnitude * unit, body, start, duration)
+    """The push hook of :func:`wbc.apps.scenario.directed_push`: ``magnitude`` [N] along ``direction`` (normalised)."""
+    return PushHook(push_along(magnitude, direction, start, duration, body))
 
 
 #: The old name of :func:`legged_push` (the walking scenarios and the peers' benchmark use it).
 Push = legged_push
 
 
-def run(scenario: Scenario, log: str | None = None, video: str | None = None,
+def run(scenario: AppScenario, log: str | None = None, video: str | None = None,
         fps: float = 25.0, figure: str | None = None) -> tuple[dict[str, Any], BalanceLog]:
     """Run ``scenario``; return the figures (the ``wbc balance --json`` keys) and the log.
 
@@ -113,22 +114,18 @@ def run(scenario: Scenario, log: str | None = None, video: str | None = None,
     Raises:
         TaskDefinitionError: A bad setting (unknown robot or body, a zero push direction, ...).
     """
+    settings = scenario.settings_of(BalanceSettings, "wbc balance")
     robot = load(scenario.robot)
-    controller = balance_controller(robot, reach=scenario.task == "reach", solver=scenario.solver,
-                                    momentum=scenario.task == "momentum")
-    for name in scenario.contacts_off:
+    controller = balance_controller(robot, reach=settings.task == "reach", solver=settings.solver,
+                                    momentum=settings.task == "momentum")
+    for name in settings.contacts_off:
         controller.set_contact_active(name, False)
     tasks = list(controller.stack.tasks)
     com_task = next(t for t in tasks if isinstance(t, CoMTask))
     hand_task = next((t for t in tasks if isinstance(t, FramePositionTask)), None)
-    direction = vector("push_direction", scenario.push_direction, 3)
-    if scenario.push_force > 0.0 and not np.linalg.norm(direction) > 0.0:
-        msg = "push_direction must be a non-zero vector"
-        raise TaskDefinitionError(msg)
-    body = scenario.push_body or robot.base_frame
-    sim = MujocoSim(robot)
+    sim = MujocoSim(robot, scenario.q0)
     figures = BalanceLog(controller, com_task, hand_task)
-    push = directed_push(scenario.push_force, direction, body, scenario.push_start, scenario.push_duration)
+    push = PushHook(scenario.push)
     hooks: list[Hook] = [push, figures]
     if hand_task is not None:
         hooks.insert(0, Reach(hand_task))
@@ -168,22 +165,17 @@ class Reach(Hook):
 
 
 def summarise(robot: Robot, controller: QPController, log: BalanceLog,
-              scenario: Scenario, support_lost_at: float | None = None) -> dict[str, Any]:
+              scenario: AppScenario, support_lost_at: float | None = None) -> dict[str, Any]:
     """The run's figures (the ``wbc balance --json`` keys); ``support_lost_at``: the runner's [s]."""
-    base = np.array(log.base)
-    feet = np.array(log.feet)
-    qp = np.array(log.qp_forces)
-    tau = np.array(log.tau)
-    joints = np.array(log.joints)
-    t = np.array(log.t)
-    com_err = np.array(log.com_err)
+    base, feet, qp, tau = log.array("base"), log.array("feet"), log.array("qp_forces"), log.array("tau")
+    joints, t, com_err = log.array("joints"), log.array("t"), log.array("com_err")
     normal = qp[:, :, 2]
     tangential = np.linalg.norm(qp[:, :, :2], axis=2)
     with np.errstate(invalid="ignore", divide="ignore"):
         ratio = tangential / (MU * normal)
     worst = np.unravel_index(int(np.argmax(np.abs(tau) / robot.tau_max)), tau.shape)
-    fell = bool(np.any(base[:, 2] < 0.5 * base[0, 2]) or np.any(np.array(log.tilt) > 60.0))
-    push_end = scenario.push_start + scenario.push_duration if scenario.push_force > 0.0 else 0.0
+    fell = bool(np.any(base[:, 2] < 0.5 * base[0, 2]) or np.any(log.array("tilt") > 60.0))
+    push_end = scenario.push.end if scenario.push_force > 0.0 else 0.0
     after = t >= push_end
     out = np.flatnonzero(after & ~(com_err <= RECOVERED_M))
     if not out.size:
@@ -193,7 +185,7 @@ def summarise(robot: Robot, controller: QPController, log: BalanceLog,
     else:
         recovery = float(t[out[-1] + 1] - push_end)
     violation = np.maximum(joints - robot.q_upper, robot.q_lower - joints)
-    us = np.array(log.step_us)
+    us = log.array("step_us")
     return {
         "robot": robot.name,
         "fell": fell,
@@ -221,7 +213,7 @@ def sweep(robot_name: str, direction: tuple[float, float, float], forces: list[f
     rows = []
     for duration in durations:
         for force in forces:
-            figures, _ = run(Scenario(robot=robot_name, duration=run_s, push_force=force, push_duration=duration,
+            figures, _ = run(balance_scenario(robot=robot_name, duration=run_s, push_force=force, push_duration=duration,
                                       push_direction=direction, push_start=push_start))
             rows.append({"push_force_n": force, "push_duration_s": duration, "impulse_ns": force * duration,
                          **figures})

@@ -10,15 +10,21 @@ and a figure of footprints, CoM, DCM and CoP seen from above and in time.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc.apps.balance import directed_push, load
+from wbc._validation import scalar, vector
+from wbc.apps.balance import load
+from wbc.apps.log import Columns, Log
 from wbc.apps.runner import Hook, Runner
+from wbc.apps.scenario import PushHook
+from wbc.apps.scenario import Scenario as AppScenario
+from wbc.apps.scenario import directed_push
 from wbc.apps.walk import Measurements, WalkerDriver, WalkLog, simulate, summarise
 from wbc.biped_walker import BipedWalker
+from wbc.exceptions import TaskDefinitionError
 from wbc.locomotion import ContactState, StepLimits
 from wbc.locomotion.footstep_csv import footsteps_from_csv
 
@@ -32,40 +38,65 @@ MAX_YAW_RATE_G1 = 0.5
 
 
 @dataclass(frozen=True)
-class BipedScenario:
-    """One G1 walking run: a velocity command (heading frame) or a footstep CSV, a push on the pelvis."""
+class BipedSettings:
+    """The G1's walk's own part of a :class:`wbc.apps.scenario.Scenario`.
+
+    Attributes:
+        speed: The heading frame's velocity command ``(vx, vy)`` [m/s].
+        yaw_rate: The yaw-rate command [rad/s].
+        footsteps: A footstep CSV (:func:`wbc.locomotion.footstep_csv.footsteps_from_csv`) walked
+            instead of the command, or ``None``.
+    """
 
     speed: tuple[float, float] = (0.0, 0.0)
     yaw_rate: float = 0.0
-    duration: float = 20.0
     footsteps: str | None = None
-    push_force: float = 0.0
-    push_start: float = 2.0
-    push_duration: float = 0.1
-    push_direction: tuple[float, float, float] = (0.0, 1.0, 0.0)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "speed", tuple(float(x) for x in vector("speed", self.speed, 2)))
+        object.__setattr__(self, "yaw_rate", scalar("yaw_rate", self.yaw_rate))
+        if self.footsteps is not None and (not isinstance(self.footsteps, str) or not self.footsteps):
+            msg = f"footsteps must be a footstep CSV's path or None, got {self.footsteps!r}"
+            raise TaskDefinitionError(msg)
 
 
-@dataclass
-class BipedLog(Hook):
-    """The biped's own figures per step: the DCM and CoP (planned, commanded, measured per sole)."""
+def biped_scenario(speed: tuple[float, float] = (0.0, 0.0), yaw_rate: float = 0.0, duration: float = 20.0,
+                   footsteps: str | None = None, push_force: float = 0.0, push_start: float = 2.0,
+                   push_duration: float = 0.1,
+                   push_direction: tuple[float, float, float] = (0.0, 1.0, 0.0)) -> AppScenario:
+    """One G1 walking run's :class:`wbc.apps.scenario.Scenario`: a velocity command (heading frame) or a
+    footstep CSV (:class:`BipedSettings`), a push of ``push_force`` [N] along ``push_direction`` on the pelvis.
 
-    driver: WalkerDriver
-    t: list[float] = field(default_factory=list)
-    dcm: list[np.ndarray] = field(default_factory=list)
-    dcm_ref: list[np.ndarray] = field(default_factory=list)
-    cop_ref: list[np.ndarray] = field(default_factory=list)
-    cop_cmd: list[np.ndarray] = field(default_factory=list)
-    cop: list[np.ndarray] = field(default_factory=list)  # per sole, world (x, y), NaN unloaded
-    outside: list[np.ndarray] = field(default_factory=list)  # per sole, distance of its CoP outside it [m]
-    fz: list[np.ndarray] = field(default_factory=list)
-    yaw: list[float] = field(default_factory=list)  # the pelvis's, unwrapped [rad]
+    Raises:
+        TaskDefinitionError: A bad setting (a negative force, a zero direction for a push, ...).
+    """
+    push = directed_push(push_force, push_direction, push_start, push_duration)
+    return AppScenario(push=push, duration=duration, robot="g1",
+                       settings=BipedSettings(speed=speed, yaw_rate=yaw_rate, footsteps=footsteps))
 
-    def after(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+
+#: The old name of :func:`biped_scenario`.
+BipedScenario = biped_scenario
+
+
+class BipedColumns(Columns):
+    """The biped's own columns: the DCM and CoP (planned, commanded, measured per sole), from the walker's step.
+
+    ``dcm``, ``dcm_ref``: the measured DCM and its plan [m]; ``cop_ref``, ``cop_cmd``: the CoP's plan and
+    the DCM feedback's command [m]; ``cop``: each sole's measured CoP, world ``(x, y)`` (NaN unloaded) [m],
+    from MuJoCo's wrenches of the step just taken about each sole's centre; ``outside``: how far each
+    sole's CoP is outside it [m]; ``fz``: each sole's normal force [N]; ``yaw``: the pelvis's yaw, unwrapped [rad].
+    """
+
+    names = ("dcm", "dcm_ref", "cop_ref", "cop_cmd", "cop", "outside", "fz", "yaw")
+
+    def __init__(self, driver: WalkerDriver) -> None:
+        self.driver = driver
+
+    def after(self, log: Log, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
               compute_us: float) -> None:
-        """Record the step (MuJoCo's wrenches of the step just taken about each sole's centre)."""
+        """Record the step."""
         walk = self.driver.last
-        if walk is None:
-            return
         walker: BipedWalker = self.driver.walker  # type: ignore[assignment]
         sim = runner.sim
         d = sim.data
@@ -86,20 +117,34 @@ class BipedLog(Hook):
                 local = np.array([cy * dx + sy * dy, -sy * dx + cy * dy])
                 out = np.maximum(np.abs(local) - np.array([c.half_length, c.half_width]), 0.0)
                 outside[i] = float(np.hypot(*out))
-        self.t.append(t)
-        self.dcm.append(walk.dcm)
-        self.dcm_ref.append(walk.dcm_ref)
-        self.cop_ref.append(walk.cop_ref)
-        self.cop_cmd.append(walk.cop_cmd)
-        self.cop.append(cop)
-        self.outside.append(outside)
-        self.fz.append(wrench[:, 2].copy())
+        log.append("dcm", walk.dcm)  # type: ignore[union-attr]
+        log.append("dcm_ref", walk.dcm_ref)  # type: ignore[union-attr]
+        log.append("cop_ref", walk.cop_ref)  # type: ignore[union-attr]
+        log.append("cop_cmd", walk.cop_cmd)  # type: ignore[union-attr]
+        log.append("cop", cop)
+        log.append("outside", outside)
+        log.append("fz", wrench[:, 2].copy())
         R = runner.robot.base_rotation(q)
         yaw = math.atan2(R[1, 0], R[0, 0])
-        self.yaw.append(yaw if not self.yaw else self.yaw[-1] + (yaw - self.yaw[-1] + math.pi) % (2 * math.pi) - math.pi)
+        yaws_logged = log.column("yaw")
+        log.append("yaw", yaw if not yaws_logged
+                   else yaws_logged[-1] + (yaw - yaws_logged[-1] + math.pi) % (2 * math.pi) - math.pi)
 
 
-def make_walker(robot: Robot, scenario: BipedScenario) -> BipedWalker:
+class BipedLog(WalkLog):
+    """The G1 walk's :class:`wbc.apps.log.Log`: the walk's columns (:class:`wbc.apps.walk.WalkLog`) and :class:`BipedColumns`."""
+
+    def __init__(self, driver: WalkerDriver) -> None:
+        super().__init__(driver, BipedColumns(driver))
+
+
+#: The columns of ``wbc walk --robot g1 --log`` (``.npz``): file key -> column.
+SAVED = {**{name: name for name in ("t", "base", "velocity", "commanded", "tilt", "com", "com_target", "points",
+                                    "swing_targets", "states", "scales", "qp_forces", "mj_forces", "tau", "step_us")},
+         **{f"biped_{name}": name for name in BipedColumns.names}}
+
+
+def make_walker(robot: Robot, scenario: AppScenario) -> BipedWalker:
     """The walker of ``scenario``: footsteps from its CSV (in the starting stance's frame) or its command."""
     # steps beyond the run's end: it ends walking (a plan that stopped inside the run would slow the mean speed)
     n_steps = max(2, math.ceil((scenario.duration - START_S) / STEP_S) + 2)
@@ -123,68 +168,66 @@ def adjust_limits(walker: BipedWalker) -> StepLimits:
                       min_gap=walker.limits.min_gap)
 
 
-def run(scenario: BipedScenario, log: str | None = None, figure: str | None = None,
-        video: str | None = None) -> tuple[dict[str, Any], WalkLog, BipedLog]:
-    """Run ``scenario`` on the G1; return the figures (the Go2's ``wbc walk --json`` keys and the biped's) and the logs.
+def run(scenario: AppScenario, log: str | None = None, figure: str | None = None,
+        video: str | None = None) -> tuple[dict[str, Any], BipedLog, BipedLog]:
+    """Run ``scenario`` on the G1; return the figures (the Go2's ``wbc walk --json`` keys and the biped's) and the log.
+
+    The log holds the walk's columns and the biped's (:class:`BipedColumns`); it is returned twice,
+    second and third, where the walk's and the biped's logs were.
 
     Raises:
-        TaskDefinitionError: A bad footstep file.
+        TaskDefinitionError: A bad footstep file, another application's scenario.
     """
+    scenario.settings_of(BipedSettings, "wbc walk --robot g1")
     robot = load("g1")
     walker = make_walker(robot, scenario)
     measurements = Measurements(robot, [c.offset for c in walker.contacts])
     driver = WalkerDriver(walker, measurements)  # type: ignore[arg-type]
-    figures, biped = WalkLog(driver), BipedLog(driver)
-    push = directed_push(scenario.push_force, scenario.push_direction, robot.base_frame, scenario.push_start,
-                          scenario.push_duration)
-    hooks: list[Hook] = [push, measurements, figures, biped]
-    runner, frames = simulate(robot, driver, hooks, scenario.duration, video, 25.0)
-    summary = summarise_biped(robot, walker, figures, biped)
+    figures = BipedLog(driver)
+    push = PushHook(scenario.push)
+    hooks: list[Hook] = [push, measurements, figures]
+    runner, frames = simulate(robot, driver, hooks, scenario.duration, video, 25.0, scenario.q0)
+    summary = summarise_biped(robot, walker, figures, figures)
     summary["support_lost_at_s"] = runner.support_lost_at
     if log is not None:
-        arrays = {name: np.array(getattr(figures, name)) for name in (
-            "t", "base", "velocity", "commanded", "tilt", "com", "com_target", "points", "swing_targets", "states",
-            "scales", "qp_forces", "mj_forces", "tau", "step_us")}
-        arrays.update({f"biped_{name}": np.array(getattr(biped, name)) for name in (
-            "dcm", "dcm_ref", "cop_ref", "cop_cmd", "cop", "outside", "fz", "yaw")})
-        np.savez_compressed(log, **arrays)
+        figures.save(log, SAVED)
     if figure is not None:
-        write_biped_figure(walker, figures, biped, summary, figure)
+        write_biped_figure(walker, figures, figures, summary, figure)
     if frames is not None and video is not None:
         from wbc.apps.balance import render_balance_video
 
         render_balance_video(robot, frames, push, video, "g1 walk, contact QP")
-    return summary, figures, biped
+    return summary, figures, figures
 
 
-def summarise_biped(robot: Robot, walker: BipedWalker, log: WalkLog, biped: BipedLog) -> dict[str, Any]:
+def summarise_biped(robot: Robot, walker: BipedWalker, log: WalkLog, biped: WalkLog) -> dict[str, Any]:
     """The Go2's keys (:func:`wbc.apps.walk.summarise`) and ``steps_taken``, ``max_cop_outside_m``, ``dcm_err_rms_m``,
     ``mean_yaw_rate`` (the pelvis's, over the walking steps after the first two) [rad/s], ``final_yaw_rad``,
     ``adjusted_steps`` (swings re-aimed by a DCM error over 2 cm) and ``resumes`` (pauses on both soles after one)."""
     summary = summarise(robot, walker, log)  # type: ignore[arg-type]
     summary["gait"] = "walk"
-    states = np.array(log.states)
+    states = log.array("states")
     swing = np.isin(states, (ContactState.SWING.value, ContactState.DESCENDING.value))
     stance = states == ContactState.STANCE.value
     single = np.zeros_like(stance)
     single[:, 0], single[:, 1] = stance[:, 0] & swing[:, 1], stance[:, 1] & swing[:, 0]
-    outside = np.array(biped.outside)
+    outside = biped.array("outside")
     worst = np.where(single, outside, np.nan)
     summary["steps_taken"] = int(walker.steps_taken)
     summary["adjusted_steps"] = int(walker.adjusted_steps)
     summary["resumes"] = int(walker.resumes)
     summary["max_cop_outside_m"] = float(np.nanmax(worst)) if np.isfinite(worst).any() else 0.0
-    t, vel = np.array(log.t), np.array(log.velocity)
+    t, vel = log.array("t"), log.array("velocity")
     walking = np.array([walker.schedule.gait(float(x)).duty < 1.0 for x in t]) & (t >= START_S + 2 * STEP_S)
     summary["final_yaw_rad"] = float(biped.yaw[-1]) if biped.yaw else 0.0
     summary["mean_yaw_rate"] = float(np.mean(vel[walking, 2])) if walking.any() else 0.0
-    err = np.array(biped.dcm) - np.array(biped.dcm_ref)
+    err = biped.array("dcm") - biped.array("dcm_ref")
     summary["dcm_err_rms_m"] = float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
     summary["dcm_err_max_m"] = float(np.max(np.linalg.norm(err, axis=1)))
     return summary
 
 
-def write_biped_figure(walker: BipedWalker, log: WalkLog, biped: BipedLog, summary: dict[str, Any], path: str) -> str:
+def write_biped_figure(walker: BipedWalker, log: WalkLog, biped: WalkLog, summary: dict[str, Any], path: str) -> str:
     """Footprints, CoM, DCM and CoP from above; x and y of the DCM and CoP against their plan in time."""
     import matplotlib
 
@@ -192,11 +235,10 @@ def write_biped_figure(walker: BipedWalker, log: WalkLog, biped: BipedLog, summa
     import matplotlib.pyplot as plt
     from matplotlib.patches import Polygon
 
-    t = np.array(biped.t)
-    com = np.array(log.com)
-    dcm, dcm_ref = np.array(biped.dcm), np.array(biped.dcm_ref)
-    cop_ref, cop_cmd, cop = np.array(biped.cop_ref), np.array(biped.cop_cmd), np.array(biped.cop)
-    fz = np.array(biped.fz)
+    t, com = biped.array("t"), log.array("com")
+    dcm, dcm_ref = biped.array("dcm"), biped.array("dcm_ref")
+    cop_ref, cop_cmd, cop = biped.array("cop_ref"), biped.array("cop_cmd"), biped.array("cop")
+    fz = biped.array("fz")
     with np.errstate(invalid="ignore"):
         total = np.nansum(np.where(np.isfinite(cop), cop * fz[:, :, None], 0.0), axis=1) / np.sum(
             np.where(np.isfinite(cop[:, :, 0]), fz, 0.0), axis=1)[:, None]

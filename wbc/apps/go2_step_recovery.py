@@ -17,14 +17,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from wbc.apps.balance import directed_push, load
+from wbc.apps.balance import load
 from wbc.apps.runner import Hook, Runner
+from wbc.apps.scenario import PushHook
 from wbc.apps.walk import Measurements, WalkerDriver, WalkLog, simulate, summarise
 from wbc.locomotion import Gait, SupportPolygon
 from wbc.walker import Walker
 
 if TYPE_CHECKING:
-    from wbc.apps.balance import Scenario
+    from wbc.apps.scenario import Scenario
 
 #: The recovery trot: period [s], duty [-]; how many cycles before standing again; the stand's cycle [s].
 TROT_PERIOD_S, TROT_DUTY, TROT_CYCLES, STAND_CYCLE_S = 0.4, 0.55, 3, 0.02
@@ -62,15 +63,14 @@ def run_go2_stepping(scenario: Scenario, video: str | None = None, fps: float = 
     measurements = Measurements(robot, [c.offset for c in walker.contacts])
     driver = WalkerDriver(walker, measurements)
     figures = WalkLog(driver)
-    push = directed_push(scenario.push_force, scenario.push_direction, scenario.push_body or robot.base_frame, scenario.push_start,
-                          scenario.push_duration)
+    push = PushHook(scenario.push)
     trigger = CaptureTrigger(walker)
     hooks: list[Hook] = [trigger, push, measurements, figures]
-    runner, frames = simulate(robot, driver, hooks, scenario.duration, video, fps)
+    runner, frames = simulate(robot, driver, hooks, scenario.duration, video, fps, scenario.q0)
     summary = summarise(robot, walker, figures)
     summary["steps_taken"] = int(sum(len(ts) for ts in walker.detector.latest.touchdown_times))
     summary["recovery_trots"] = trigger.trots
-    base = np.array(figures.base)
+    base = figures.array("base")
     summary["max_base_disp_m"] = float(np.max(np.linalg.norm(base - base[0], axis=1)))
     if frames is not None and video is not None:
         from wbc.apps.balance import render_balance_video

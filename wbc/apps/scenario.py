@@ -1,24 +1,27 @@
-"""The push scenario: trace a reference, get pushed, log everything, measure."""
+"""The one scenario of every application (:class:`Scenario`, :class:`Push`), and the arm's push run (:func:`run`).
+
+The push run traces a reference, gets pushed, logs everything
+(:class:`wbc.apps.log.RunLog`) and measures.
+"""
 
 from __future__ import annotations
 
-import math
+import dataclasses
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc.apps.checks import make_folder
-from wbc._io import save_npz
 from wbc._validation import reference as validated_reference
 from wbc._validation import scalar, vector
+from wbc.apps.log import LOGGED, RunLog, columns_of  # noqa: F401 - the push run's log, re-exported
 from wbc.apps.runner import Hook, Runner
-from wbc.apps.stream import CHUNK_STEPS, ColumnStore, percentile, write_csv, write_npz
+from wbc.apps.stream import CHUNK_STEPS, ColumnStore
 from wbc.exceptions import TaskDefinitionError, WbcError
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
+    from pathlib import Path
 
     from wbc.controller import Controller
     from wbc.robot import Robot
@@ -99,21 +102,40 @@ class Push:
 
 @dataclass(frozen=True)
 class Scenario:
-    """Everything a run needs besides the robot and the controller.
+    """What one run of any application does: its robot, how long, the push, the start, and the application's part.
+
+    One class for every application. The fields every run has are here; what
+    only one application reads is its ``settings``, a frozen dataclass of its
+    own (:class:`wbc.apps.balance_scenario.BalanceSettings` for ``wbc balance``,
+    :class:`wbc.apps.walk.WalkSettings` for the Go2's walk,
+    :class:`wbc.apps.biped_walk.BipedSettings` for the G1's,
+    :class:`wbc.apps.wipe_scenario.WipeScenario` for the wipe; ``None`` for the
+    arm's push run, whose own part is ``reference``). The applications' old
+    constructors (``wbc.apps.balance.Scenario(push_force=...)``,
+    ``wbc.apps.walk.Scenario``, ``BipedScenario``) build this class, and a
+    settings field reads as the scenario's own (``scenario.gait``).
 
     Attributes:
-        reference: End-effector reference the run is scored against;
+        reference: The arm's end-effector reference the run is scored against;
             ``None`` for the controller's own (:attr:`wbc.Controller.reference`:
             its first Cartesian task's target, or a closed-form law's reference).
-        push: Perturbation; default the lab's 30 N, 1 s push at t = 3 s.
+        push: Perturbation; default the lab's 30 N, 1 s push at t = 3 s (the
+            legged constructors' default: no force).
         duration: Simulated time [s], > 0.
-        q0: Start configuration [rad]; ``None`` for the robot's home (the lab's).
+        q0: Start configuration [rad]; ``None`` for the robot's home (the lab's;
+            a floating base's balance stance).
+        robot: The robot by name, for the applications that load their own
+            (``"go2"``, ``"g1"``); ``None`` where the run is handed its robot
+            (the arm's) or has one (the G1's walk).
+        settings: The application's own part (above), or ``None``.
     """
 
     reference: Reference | None = None
     push: Push = field(default_factory=Push)
     duration: float = 8.0
     q0: np.ndarray | None = None
+    robot: str | None = None
+    settings: Any = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "duration", scalar("duration", self.duration, minimum=0.0, strict_minimum=True))
@@ -123,280 +145,76 @@ class Scenario:
             raise TaskDefinitionError(msg)
         if self.q0 is not None:
             object.__setattr__(self, "q0", vector("q0", self.q0))
-
-
-@dataclass
-class RunLog:
-    """Every step of one run, one row per control step.
-
-    Attributes:
-        controller: Controller name.
-        t: Time, shape ``(T,)`` [s].
-        q: Joint positions, ``(T, n_v)`` [rad].
-        qd: Joint velocities, ``(T, n_v)`` [rad/s].
-        tau: Commanded torques, ``(T, n_v)`` [N·m].
-        tau_applied: Torques the motors applied after clipping, ``(T, n_v)`` [N·m].
-        x: End-effector position (MuJoCo site), ``(T, 3)`` [m].
-        R: End-effector orientation (the site's rotation matrix, world frame), ``(T, 3, 3)``;
-            ``None`` in a log that has none.
-        xd: End-effector velocity, ``(T, 3)`` [m/s].
-        x_des: Reference position, ``(T, 3)`` [m].
-        xd_des: Reference velocity, ``(T, 3)`` [m/s].
-        task_force: Commanded Cartesian force, ``(T, 3)``, world frame [N].
-        push_force: External force applied, ``(T, 3)``, world frame [N].
-        sensor_wrench: Flange force/torque sensor, ``(T, 6)``, site frame [N, N·m].
-        compute_us: Controller compute time per step, ``(T,)`` [µs].
-        tau_limit: Torque limits, ``(n_v,)`` [N·m].
-        q_lower, q_upper: Joint ranges, ``(n_v,)`` [rad].
-        push: The perturbation of the run.
-        qp_failures: Steps on which the QP failed and the fallback acted.
-        meta: Free-form description of the run (gains, solver, ...).
-        stream: For a run longer than :data:`wbc.apps.stream.CHUNK_STEPS` steps, the
-            :class:`wbc.apps.stream.ColumnStore` its steps were streamed to: the
-            arrays are then read-only memory maps of its files, and
-            :meth:`metrics` and :meth:`save` read them a chunk at a time, so
-            the log of any duration is summarised and written in bounded
-            memory. ``None`` for a log held in memory.
-    """
-
-    controller: str
-    t: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    tau: np.ndarray
-    tau_applied: np.ndarray
-    x: np.ndarray
-    xd: np.ndarray
-    x_des: np.ndarray
-    xd_des: np.ndarray
-    task_force: np.ndarray
-    push_force: np.ndarray
-    sensor_wrench: np.ndarray
-    compute_us: np.ndarray
-    tau_limit: np.ndarray
-    q_lower: np.ndarray
-    q_upper: np.ndarray
-    push: Push
-    qp_failures: int = 0
-    meta: dict[str, Any] = field(default_factory=dict)
-    #: Steps on which each fallback rung acted (``relaxed``, ``jt``, ``brake``).
-    fallbacks: dict[str, int] = field(default_factory=dict)
-    #: Status of the first fallback step (:meth:`wbc.status.ControlStatus.as_dict`), or ``None``.
-    first_fallback: dict[str, Any] | None = None
-    R: np.ndarray | None = None
-    stream: ColumnStore | None = field(default=None, repr=False, compare=False)
-
-    @property
-    def error(self) -> np.ndarray:
-        """Tracking error norm :math:`|x - x_d|`, shape ``(T,)`` [m]."""
-        return np.linalg.norm(self.x - self.x_des, axis=1)
-
-    def window(self, start: float, end: float) -> np.ndarray:
-        """Boolean mask of the steps with ``start <= t < end``."""
-        return (self.t >= start) & (self.t < end)
-
-    def metrics(self) -> dict[str, Any]:
-        """Return the run's figures of merit (the keys of ``wbc push --json``).
-
-        ``peak_disp_m`` and ``peak_force_n`` are taken over the push window,
-        ``mean_err_m`` from t = 1 s to the push start (the first second is the
-        start-up transient), torques are the commanded ones. A streamed log
-        (:attr:`stream`) is read a chunk at a time, to the same figures.
-        """
-        if len(self.t) == 0:
-            msg = "the run has no steps: duration shorter than one control period"
+        if self.robot is not None and (not isinstance(self.robot, str) or not self.robot):
+            msg = f"robot must be a robot's name (a non-empty string) or None, got {self.robot!r}"
             raise TaskDefinitionError(msg)
-        if self.stream is not None:
-            return self._figures(self._streamed_measures())
-        err = self.error
-        push = self.window(self.push.start, self.push.end)
-        before = self.window(min(1.0, self.push.start), self.push.start)
-        force = np.linalg.norm(self.task_force, axis=1)
-        over = np.maximum(self.q - self.q_upper, self.q_lower - self.q)
+        if self.settings is not None and (not dataclasses.is_dataclass(self.settings) or isinstance(self.settings, type)):
+            msg = f"settings must be an application's settings (a dataclass instance) or None, got {self.settings!r}"
+            raise TaskDefinitionError(msg)
 
-        def peak(values: np.ndarray, mask: np.ndarray) -> float:
-            picked = values[mask]
-            return float(np.nanmax(picked)) if picked.size and not np.all(np.isnan(picked)) else float("nan")
+    def __getattr__(self, name: str) -> Any:
+        """A field of :attr:`settings` read as the scenario's own (``scenario.gait``)."""
+        settings = self.__dict__.get("settings")
+        if not name.startswith("__") and settings is not None and name in {f.name for f in dataclasses.fields(settings)}:
+            return getattr(settings, name)
+        msg = f"'Scenario' object has no attribute {name!r} (nor have its settings, {type(settings).__name__})"
+        raise AttributeError(msg)
 
-        return self._figures({
-            "peak_disp_m": peak(err, push),
-            "peak_force_n": peak(force, push),
-            "mean_err_m": float(np.mean(err[before])) if before.any() else float("nan"),
-            "max_abs_tau_nm": np.max(np.abs(self.tau), axis=0).tolist(),
-            "joint_limit_violation_rad": float(max(0.0, np.max(over))),
-            "step_us_p50": float(np.percentile(self.compute_us, 50)),
-            "step_us_p99": float(np.percentile(self.compute_us, 99)),
-            "max_tau_rate_nm_s": (
-                float(np.max(np.abs(np.diff(self.tau, axis=0)) / np.diff(self.t)[:, None]))
-                if len(self.t) > 1 else 0.0
-            ),
-            "peak_sensor_force_n": peak(np.linalg.norm(self.sensor_wrench[:, :3], axis=1), push),
-            "tau_over_limit_steps": int(np.sum(np.any(np.abs(self.tau) > self.tau_limit + 1e-9, axis=1))),
-            "final_err_m": float(err[-1]),
-        })
-
-    def _figures(self, measured: dict[str, Any]) -> dict[str, Any]:
-        """The figures of merit in their order: ``measured`` (from the steps) and the run's description."""
-        kp = self.meta.get("kp")
-        kp_min = float(np.min(kp)) if kp is not None else None
-        push_norm = float(np.linalg.norm(self.push.force))
-        m = measured
-        return {
-            "controller": self.controller,
-            "kp": kp,
-            "posture_stiffness": self.meta.get("posture_stiffness"),
-            "solver": self.meta.get("solver"),
-            "peak_disp_m": m["peak_disp_m"],
-            "peak_force_n": m["peak_force_n"],
-            "mean_err_m": m["mean_err_m"],
-            "max_abs_tau_nm": m["max_abs_tau_nm"],
-            "tau_limit_nm": self.tau_limit.tolist(),
-            "joint_limit_violation_rad": m["joint_limit_violation_rad"],
-            "step_us_p50": m["step_us_p50"],
-            "step_us_p99": m["step_us_p99"],
-            "qp_failures": int(self.qp_failures),
-            "fallbacks": dict(self.fallbacks),
-            "first_fallback": self.first_fallback,
-            "max_tau_rate_nm_s": m["max_tau_rate_nm_s"],
-            "push_force_n": self.push.force.tolist(),
-            "push_start_s": self.push.start,
-            "push_duration_s": self.push.duration,
-            "static_disp_pred_m": push_norm / kp_min if kp_min else None,
-            "peak_sensor_force_n": m["peak_sensor_force_n"],
-            "tau_over_limit_steps": m["tau_over_limit_steps"],
-            "final_err_m": m["final_err_m"],
-            "steps": len(self.t),
-            "dt_s": float(self.meta.get("dt", float("nan"))),
-        }
-
-    def _streamed_measures(self) -> dict[str, Any]:
-        """The measured figures of :meth:`metrics` from a streamed log, one chunk of steps at a time."""
-        assert self.stream is not None
-        store = self.stream
-        names = ("t", "q", "tau", "x", "x_des", "task_force", "sensor_wrench")
-        peaks = {"peak_disp_m": -np.inf, "peak_force_n": -np.inf, "peak_sensor_force_n": -np.inf}
-        err_sum, err_count, over_limit = 0.0, 0, 0
-        tau_max = np.zeros(self.tau_limit.shape)
-        violation = rate = -np.inf
-        last_t = last_tau = None
-        final_err = float("nan")
-        for c in store.chunks(names):
-            t = c["t"]
-            err = np.linalg.norm(c["x"] - c["x_des"], axis=1)
-            push = (t >= self.push.start) & (t < self.push.end)
-            before = (t >= min(1.0, self.push.start)) & (t < self.push.start)
-            for key, values in (("peak_disp_m", err), ("peak_force_n", np.linalg.norm(c["task_force"], axis=1)),
-                                ("peak_sensor_force_n", np.linalg.norm(c["sensor_wrench"][:, :3], axis=1))):
-                picked = values[push]
-                if picked.size and not np.all(np.isnan(picked)):
-                    peaks[key] = max(peaks[key], float(np.nanmax(picked)))
-            err_sum += float(np.sum(err[before]))
-            err_count += int(np.count_nonzero(before))
-            tau = c["tau"]
-            tau_max = np.maximum(tau_max, np.max(np.abs(tau), axis=0))  # NaN propagates, as np.max's
-            over = np.maximum(c["q"] - self.q_upper, self.q_lower - c["q"])
-            violation = np.max([violation, np.max(over)])
-            if last_t is not None:
-                t, tau = np.concatenate([[last_t], t]), np.vstack([last_tau, tau])
-            if len(t) > 1:
-                rate = np.max([rate, np.max(np.abs(np.diff(tau, axis=0)) / np.diff(t)[:, None])])
-            over_limit += int(np.sum(np.any(np.abs(c["tau"]) > self.tau_limit + 1e-9, axis=1)))
-            last_t, last_tau = t[-1], tau[-1]
-            final_err = float(err[-1])
-        n = len(store)
-
-        def compute_us() -> Any:
-            return (c["compute_us"] for c in store.chunks(("compute_us",)))
-
-        return {
-            **{key: value if math.isfinite(value) else float("nan") for key, value in peaks.items()},
-            "mean_err_m": err_sum / err_count if err_count else float("nan"),
-            "max_abs_tau_nm": tau_max.tolist(),
-            "joint_limit_violation_rad": float(max(0.0, violation)),
-            "step_us_p50": percentile(compute_us, n, 50),
-            "step_us_p99": percentile(compute_us, n, 99),
-            "max_tau_rate_nm_s": float(rate) if n > 1 else 0.0,
-            "tau_over_limit_steps": over_limit,
-            "final_err_m": final_err,
-        }
-
-    def save(self, path: str | Path) -> Path:
-        """Write the log as ``.npz`` (arrays by name, metadata and metrics as JSON under ``meta``) or ``.csv``.
-
-        A ``.csv`` file has one row per step and the columns of :meth:`columns`.
-        A streamed log (:attr:`stream`) is written a chunk of steps at a time,
-        to the same file.
+    def settings_of(self, kind: type, app: str) -> Any:
+        """:attr:`settings`, checked to be a ``kind`` (the settings of the application ``app``).
 
         Raises:
-            TaskDefinitionError: The path ends in neither ``.npz`` nor ``.csv``.
+            TaskDefinitionError: Another kind of settings (another application's scenario).
         """
-        if Path(path).suffix not in (".npz", ".csv"):
-            msg = f"log path must end in .npz or .csv, got {str(path)!r}"
+        if not isinstance(self.settings, kind):
+            msg = (f"{app} runs a Scenario whose settings are a {kind.__name__}, "
+                   f"got {type(self.settings).__name__}: {self.settings!r}")
             raise TaskDefinitionError(msg)
-        path = Path(path)
-        if path.suffix == ".csv":
-            if self.stream is not None:
-                blocks = (np.column_stack(list(columns_of(chunk).values())) for chunk in self.stream.chunks())
-                return write_csv(path, list(columns_of(self._head())), blocks)
-            columns = self.columns()
-            make_folder(path.parent)
-            np.savetxt(path, np.column_stack(list(columns.values())), delimiter=",", fmt="%.10g",
-                       header=",".join(columns), comments="")
-            return path
-        names = [*LOGGED, *(("R",) if self.R is not None else ())]
-        fixed = {k: getattr(self, k) for k in ("tau_limit", "q_lower", "q_upper")}
-        meta = {"controller": self.controller, **self.meta, "metrics": self.metrics()}
-        if self.stream is not None:
-            store = self.stream
-            chunks = {name: (lambda name=name: (c[name] for c in store.chunks((name,)))) for name in names}
-            shapes = {name: (len(store), *store.shapes[name]) for name in names}
-            return write_npz(path, chunks, shapes, fixed, meta)
-        arrays = {k: getattr(self, k) for k in LOGGED}
-        arrays.update(fixed)
-        if self.R is not None:
-            arrays["R"] = self.R
-        return save_npz(path, arrays, meta)
+        return self.settings
 
-    def _head(self) -> dict[str, np.ndarray]:
-        """The first step of each logged array (its column names and shapes)."""
-        return {k: np.asarray(getattr(self, k)[:1]) for k in LOGGED}
+    @property
+    def push_force(self) -> float:
+        """The push's magnitude :math:`|f|` [N]."""
+        return float(np.linalg.norm(self.push.force))
 
-    def columns(self) -> dict[str, np.ndarray]:
-        """Every step's values as named columns of shape ``(T,)``, the ``.csv`` log's, in order.
+    @property
+    def push_start(self) -> float:
+        """When the push starts [s]."""
+        return self.push.start
 
-        ``t`` [s]; ``q0..`` [rad], ``qd0..`` [rad/s], ``tau0..`` (commanded) and
-        ``tau_applied0..`` [N·m] per joint; the flange ``x, y, z`` [m] and
-        ``vx, vy, vz`` [m/s], the target ``x_des, y_des, z_des`` [m] and
-        ``vx_des..`` [m/s]; ``error`` = :math:`|x - x_d|` [m]; the commanded
-        ``task_force_x..`` [N], the ``push_force_x..`` applied [N], the flange
-        sensor's ``sensor_force_x..`` [N] and ``sensor_torque_x..`` [N·m]
-        (site frame); ``compute_us`` [µs].
-        """
-        return columns_of({k: getattr(self, k) for k in LOGGED})
+    @property
+    def push_duration(self) -> float:
+        """How long the push lasts [s]."""
+        return self.push.duration
+
+    @property
+    def push_body(self) -> str | None:
+        """The body the push acts on (``None``: the robot's ``push_body``)."""
+        return self.push.body
+
+    @property
+    def pushed(self) -> bool:
+        """Whether the push exerts a force at all (a non-zero force over a non-zero window)."""
+        return self.push_force > 0.0 and self.push.duration > 0.0
 
 
-#: The per-step arrays of a :class:`RunLog`, in the order its ``.npz`` file holds them (``R`` last, if any).
-LOGGED = ("t", "q", "qd", "tau", "tau_applied", "x", "xd", "x_des", "xd_des",
-          "task_force", "push_force", "sensor_wrench", "compute_us")
+def directed_push(magnitude: float, direction: Any, start: float, duration: float, body: str | None = None) -> Push:
+    """The :class:`Push` of ``magnitude`` [N] along ``direction`` (normalised), from ``start`` for ``duration`` [s].
 
+    The legged constructors' push (``push_force``, ``push_direction``).
 
-def columns_of(a: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """The ``.csv`` columns (:meth:`RunLog.columns`) of the logged arrays ``a`` (:data:`LOGGED`), in order."""
-    out: dict[str, np.ndarray] = {"t": a["t"]}
-    for name in ("q", "qd", "tau", "tau_applied"):
-        array = a[name]
-        out.update({f"{name}{j}": array[:, j] for j in range(array.shape[1])})
-    xyz = ("x", "y", "z")
-    out.update({c: a["x"][:, i] for i, c in enumerate(xyz)})
-    out.update({f"v{c}": a["xd"][:, i] for i, c in enumerate(xyz)})
-    out.update({f"{c}_des": a["x_des"][:, i] for i, c in enumerate(xyz)})
-    out.update({f"v{c}_des": a["xd_des"][:, i] for i, c in enumerate(xyz)})
-    out["error"] = np.linalg.norm(a["x"] - a["x_des"], axis=1)
-    for name, array in (("task_force", a["task_force"]), ("push_force", a["push_force"]),
-                        ("sensor_force", a["sensor_wrench"][:, :3]), ("sensor_torque", a["sensor_wrench"][:, 3:])):
-        out.update({f"{name}_{c}": array[:, i] for i, c in enumerate(xyz)})
-    out["compute_us"] = a["compute_us"]
-    return out
+    Raises:
+        TaskDefinitionError: A magnitude that is not finite or below 0, a direction that is not 3 finite
+            numbers, or a zero direction for a non-zero magnitude.
+    """
+    magnitude = scalar("push_force", magnitude, minimum=0.0)
+    direction = vector("push_direction", direction, 3)
+    norm = float(np.linalg.norm(direction))
+    if magnitude > 0.0 and not norm > 0.0:
+        msg = "push_direction must be a non-zero vector"
+        raise TaskDefinitionError(msg)
+    unit = direction / norm if norm > 0.0 else direction
+    return Push(force=magnitude * unit, start=start, duration=duration, body=body)
 
 
 class PushHook(Hook):

@@ -15,14 +15,15 @@ from __future__ import annotations
 
 import csv
 import os
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wbc.apps.balance import directed_push, lip_impulse_bound, load
-from wbc.apps.runner import Hook, Runner
-from wbc.apps.walk import Measurements, WalkerDriver, simulate
+from wbc.apps.balance import BalanceSettings, lip_impulse_bound, load
+from wbc.apps.biped_walk import BipedColumns
+from wbc.apps.runner import Hook
+from wbc.apps.scenario import PushHook
+from wbc.apps.walk import Measurements, WalkerDriver, WalkLog, simulate
 from wbc.balance_stack import MU
 from wbc.biped_walker import COP_MARGIN_M, BipedWalker
 from wbc.exceptions import TaskDefinitionError
@@ -30,7 +31,7 @@ from wbc.locomotion import ContactState, StepLimits
 from wbc.locomotion.step_recovery import StepRecoveryPolicy
 
 if TYPE_CHECKING:
-    from wbc.apps.balance import Scenario
+    from wbc.apps.scenario import Scenario
     from wbc.robot import Robot
 
 #: The recovery step's reach in the stance sole's frame: forward/back [m], and how much wider than the stance [m].
@@ -55,53 +56,20 @@ def recovery_walker(robot: Robot) -> BipedWalker:
     return walker
 
 
-@dataclass
-class StepLog(Hook):
-    """Per step: base, tilt, CoM and its target, each sole's point and state, the QP's and MuJoCo's forces."""
+class StepLog(WalkLog):
+    """A stepping run's :class:`wbc.apps.log.Log`: the walk's columns (:class:`wbc.apps.walk.WalkLog`) and the DCM's.
 
-    driver: WalkerDriver
-    t: list[float] = field(default_factory=list)
-    base: list[np.ndarray] = field(default_factory=list)
-    tilt: list[float] = field(default_factory=list)
-    com: list[np.ndarray] = field(default_factory=list)
-    com_target: list[np.ndarray] = field(default_factory=list)
-    dcm: list[np.ndarray] = field(default_factory=list)
-    points: list[np.ndarray] = field(default_factory=list)
-    states: list[list[str]] = field(default_factory=list)
-    scales: list[np.ndarray] = field(default_factory=list)
-    qp_forces: list[np.ndarray] = field(default_factory=list)
-    mj_forces: list[np.ndarray] = field(default_factory=list)
-    tau: list[np.ndarray] = field(default_factory=list)
-    joints: list[np.ndarray] = field(default_factory=list)
-    step_us: list[float] = field(default_factory=list)
+    Per step: base, tilt, CoM and its target, the measured DCM, each sole's point and state, the QP's and
+    MuJoCo's forces (the biped's columns, :class:`wbc.apps.biped_walk.BipedColumns`).
+    """
 
-    def after(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
-              compute_us: float) -> None:
-        """Record the step."""
-        walk = self.driver.last
-        if walk is None:
-            return
-        walker = self.driver.walker
-        R = runner.robot.base_rotation(q)
-        self.t.append(t)
-        self.base.append(q[:3].copy())
-        self.tilt.append(float(np.degrees(np.arccos(np.clip(R[2, 2], -1.0, 1.0)))))
-        state = walker.controller.last_state
-        self.com.append(state.com.copy() if state is not None else np.full(3, np.nan))
-        self.com_target.append(walk.com_target)
-        self.dcm.append(walk.dcm)  # type: ignore[attr-defined]
-        self.points.append(walk.swing_positions)
-        self.states.append([s.value for s in walk.events.state])
-        self.scales.append(np.asarray(walk.events.force_scale).copy())
-        forces = np.full((len(walker.contacts), 3), np.nan)
-        for i, contact in enumerate(walker.contacts):
-            if contact.name in walk.result.forces:
-                forces[i] = walk.result.forces[contact.name][:3]
-        self.qp_forces.append(forces)
-        self.mj_forces.append(runner.sim.foot_forces())
-        self.tau.append(tau.copy())
-        self.joints.append(q[7:].copy())
-        self.step_us.append(compute_us)
+    def __init__(self, driver: WalkerDriver) -> None:
+        super().__init__(driver, BipedColumns(driver))
+
+
+#: The columns of a stepping run's ``.npz`` log, in order.
+SAVED = ("t", "base", "tilt", "com", "com_target", "dcm", "points", "states", "scales", "qp_forces", "mj_forces",
+         "tau", "joints", "step_us")
 
 
 def run_stepping(scenario: Scenario, log: str | None = None, video: str | None = None,
@@ -114,23 +82,21 @@ def run_stepping(scenario: Scenario, log: str | None = None, video: str | None =
     if scenario.robot != "g1":
         msg = f"step recovery here is the G1's (a biped's step), got robot {scenario.robot!r}"
         raise TaskDefinitionError(msg)
-    if scenario.task is not None:
-        msg = f"step recovery stands on the biped walker's stack: no --task, got {scenario.task!r}"
+    settings = scenario.settings_of(BalanceSettings, "wbc balance --step-recovery")
+    if settings.task is not None:
+        msg = f"step recovery stands on the biped walker's stack: no --task, got {settings.task!r}"
         raise TaskDefinitionError(msg)
     robot = load(scenario.robot)
     walker = recovery_walker(robot)
     measurements = Measurements(robot, [c.offset for c in walker.contacts])
     driver = WalkerDriver(walker, measurements)  # type: ignore[arg-type]
     figures = StepLog(driver)
-    push = directed_push(scenario.push_force, scenario.push_direction, scenario.push_body or robot.base_frame, scenario.push_start,
-                          scenario.push_duration)
+    push = PushHook(scenario.push)
     hooks: list[Hook] = [push, measurements, figures]
-    runner, frames = simulate(robot, driver, hooks, scenario.duration, video, fps)
+    runner, frames = simulate(robot, driver, hooks, scenario.duration, video, fps, scenario.q0)
     summary = summarise_stepping(robot, walker, figures)
     if log is not None:
-        np.savez_compressed(log, **{name: np.array(getattr(figures, name)) for name in (
-            "t", "base", "tilt", "com", "com_target", "dcm", "points", "states", "scales", "qp_forces", "mj_forces",
-            "tau", "joints", "step_us")})
+        figures.save(log, SAVED)
     if frames is not None and video is not None:
         from wbc.apps.balance import render_balance_video
 
@@ -142,12 +108,11 @@ def run_stepping(scenario: Scenario, log: str | None = None, video: str | None =
 def summarise_stepping(robot: Robot, walker: BipedWalker, log: StepLog) -> dict[str, Any]:
     """The ``wbc balance --json`` keys of a stepping run (slip over each sole's stance), ``steps_taken``,
     ``recovery_steps`` (side, x, y of each), ``final_com_speed_mps`` (the CoM's mean horizontal speed over the last 0.1 s)."""
-    t, base = np.array(log.t), np.array(log.base)
-    states, scales = np.array(log.states), np.array(log.scales)
-    points, qp, mj = np.array(log.points), np.array(log.qp_forces), np.array(log.mj_forces)
-    tau, joints = np.array(log.tau), np.array(log.joints)
-    com_err = np.linalg.norm(np.array(log.com) - np.array(log.com_target), axis=1)
-    fell = bool(np.any(base[:, 2] < 0.5 * base[0, 2]) or np.any(np.array(log.tilt) > 60.0))
+    t, base, states, scales = log.array("t"), log.array("base"), log.array("states"), log.array("scales")
+    points, qp, mj = log.array("points"), log.array("qp_forces"), log.array("mj_forces")
+    tau, joints = log.array("tau"), log.array("joints")
+    com_err = np.linalg.norm(log.array("com") - log.array("com_target"), axis=1)
+    fell = bool(np.any(base[:, 2] < 0.5 * base[0, 2]) or np.any(log.array("tilt") > 60.0))
     full = (states == ContactState.STANCE.value) & (scales >= 1.0)
     slip = 0.0
     for i in range(points.shape[1]):
@@ -164,11 +129,11 @@ def summarise_stepping(robot: Robot, walker: BipedWalker, log: StepLog) -> dict[
     ratio = np.where(normal > 0.5, ratio, np.nan)
     worst = np.unravel_index(int(np.argmax(np.abs(tau) / robot.tau_max)), tau.shape)
     violation = np.maximum(joints - robot.q_upper, robot.q_lower - joints)
-    us = np.array(log.step_us)
+    us = log.array("step_us")
     out = np.flatnonzero(com_err > 0.005)
     recovery = 0.0 if not out.size else (None if out[-1] == len(t) - 1 else float(t[out[-1] + 1]))
     gap = np.where(full, qp[:, :, 2] - mj[:, :, 2], np.nan)
-    com = np.array(log.com)
+    com = log.array("com")
     tail = t >= t[-1] - 0.1  # the last 0.1 s: at rest in its stance again?
     final_speed = float(np.linalg.norm(com[tail][-1, :2] - com[tail][0, :2]) / max(np.ptp(t[tail]), 1e-9))
     return {
@@ -203,14 +168,14 @@ def sweep_stepping(forces: list[float], durations: list[float], run_s: float, pu
 
     Each row: direction, mode, push force [N], duration [s], impulse [N·s], fell, steps_taken.
     """
-    from wbc.apps.balance import Scenario, run
+    from wbc.apps.balance import balance_scenario, run
 
     rows: list[dict[str, Any]] = []
     for name, direction in (directions or SWEEP_DIRECTIONS).items():
         for stepping in (False, True):
             for duration in durations:
                 for force in sorted(forces):
-                    scenario = Scenario(robot="g1", duration=run_s, push_force=force, push_duration=duration,
+                    scenario = balance_scenario(robot="g1", duration=run_s, push_force=force, push_duration=duration,
                                         push_direction=direction, push_start=push_start)
                     figures = run_stepping(scenario)[0] if stepping else run(scenario)[0]
                     rows.append({"direction": name, "stepping": stepping, "push_force_n": force,

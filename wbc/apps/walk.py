@@ -13,14 +13,19 @@ from __future__ import annotations
 import csv
 import itertools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
 
-from wbc.apps.balance import LeggedSim, directed_push, load
+from wbc._validation import scalar, vector
+from wbc.apps.balance import LeggedSim, load
+from wbc.apps.log import Columns, LeggedColumns, Log
 from wbc.apps.runner import Hook, Runner
+from wbc.apps.scenario import PushHook
+from wbc.apps.scenario import Scenario as AppScenario
+from wbc.apps.scenario import directed_push
 from wbc.balance_stack import MU
 from wbc.exceptions import TaskDefinitionError
 from wbc.locomotion import ContactState, Gait
@@ -52,19 +57,56 @@ MAX_VX, MAX_VY, MAX_YAW_RATE = 1.1, 0.4, 1.5
 
 
 @dataclass(frozen=True)
-class Scenario:
-    """One walking run's settings; ``commands`` rows are ``(t [s], vx, vy [m/s], yaw rate [rad/s], gait)``."""
+class WalkSettings:
+    """The Go2's walk's own part of a :class:`wbc.apps.scenario.Scenario`.
 
-    robot: str = "go2"
+    Attributes:
+        gait: The gait (a name of :data:`GAITS`).
+        speed: The heading frame's velocity command ``(vx, vy)`` [m/s].
+        yaw_rate: The yaw-rate command [rad/s].
+        commands: A command profile, rows ``(t [s], vx, vy [m/s], yaw rate [rad/s], gait)``
+            applied from their times on (:func:`read_commands`); empty for the constant command.
+    """
+
     gait: str = "trot"
     speed: tuple[float, float] = (0.0, 0.0)
     yaw_rate: float = 0.0
-    duration: float = 10.0
-    push_force: float = 0.0
-    push_start: float = 2.0
-    push_duration: float = 0.1
-    push_direction: tuple[float, float, float] = (0.0, 1.0, 0.0)
     commands: tuple[tuple[float, float, float, float, str], ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.gait not in GAITS:
+            msg = f"gait must be one of {list(GAITS)}, got {self.gait!r}"
+            raise TaskDefinitionError(msg)
+        object.__setattr__(self, "speed", tuple(float(x) for x in vector("speed", self.speed, 2)))
+        object.__setattr__(self, "yaw_rate", scalar("yaw_rate", self.yaw_rate))
+        rows = tuple(tuple(row) for row in self.commands)
+        for row in rows:
+            if (len(row) != 5 or row[4] not in GAITS
+                    or not all(isinstance(x, (int, float)) and math.isfinite(x) for x in row[:4])):
+                msg = f"a command row is (t, vx, vy, yaw_rate, gait of {list(GAITS)}) with finite numbers, got {row!r}"
+                raise TaskDefinitionError(msg)
+        object.__setattr__(self, "commands", rows)
+
+
+def walk_scenario(robot: str = "go2", gait: str = "trot", speed: tuple[float, float] = (0.0, 0.0),
+                  yaw_rate: float = 0.0, duration: float = 10.0, push_force: float = 0.0, push_start: float = 2.0,
+                  push_duration: float = 0.1, push_direction: tuple[float, float, float] = (0.0, 1.0, 0.0),
+                  commands: tuple[tuple[float, float, float, float, str], ...] = ()) -> AppScenario:
+    """One walking run's :class:`wbc.apps.scenario.Scenario` from the ``wbc walk`` options.
+
+    The push is ``push_force`` [N] along ``push_direction`` (normalised) on the base from
+    ``push_start`` for ``push_duration`` [s]; the rest is its :class:`WalkSettings`.
+
+    Raises:
+        TaskDefinitionError: A bad setting (an unknown gait, a negative force, ...).
+    """
+    push = directed_push(push_force, push_direction, push_start, push_duration)
+    return AppScenario(push=push, duration=duration, robot=robot,
+                       settings=WalkSettings(gait=gait, speed=speed, yaw_rate=yaw_rate, commands=commands))
+
+
+#: The old name of :func:`walk_scenario` (``wbc.apps.walk.Scenario(gait=..., speed=...)``).
+Scenario = walk_scenario
 
 
 def read_commands(path: str) -> tuple[tuple[float, float, float, float, str], ...]:
@@ -131,15 +173,18 @@ class Measurements(Hook):
 
 
 def simulate(robot: Robot, driver: Any, hooks: list[Hook], duration: float, video: str | None,
-             fps: float) -> tuple[Runner, Any]:
-    """Run ``driver`` with ``hooks`` in MuJoCo for ``duration`` [s]; with ``video``, the frames kept at ``fps`` too."""
+             fps: float, q0: np.ndarray | None = None) -> tuple[Runner, Any]:
+    """Run ``driver`` with ``hooks`` in MuJoCo for ``duration`` [s]; with ``video``, the frames kept at ``fps`` too.
+
+    ``q0``: the plant's start configuration (``None``: the robot's stance).
+    """
     frames = None
     if video is not None:
         from wbc.apps.balance import Frames
 
         frames = Frames(fps)
         hooks = [*hooks, frames]
-    runner = Runner(robot, driver, hooks, sim=LeggedSim(robot))  # type: ignore[arg-type]
+    runner = Runner(robot, driver, hooks, sim=LeggedSim(robot, q0))  # type: ignore[arg-type]
     runner.run(runner.steps_for(duration))
     return runner, frames
 
@@ -169,7 +214,7 @@ class WalkerDriver:
 class Commands(Hook):
     """The velocity command and gait over time: constant, or the CSV's rows from their times on."""
 
-    def __init__(self, walker: Walker, scenario: Scenario) -> None:
+    def __init__(self, walker: Walker, scenario: AppScenario) -> None:
         self.walker, self.rows, self.next = walker, list(scenario.commands), 0
         self.gait = scenario.gait
         walker.set_command(scenario.speed[0], scenario.speed[1], scenario.yaw_rate)
@@ -185,91 +230,72 @@ class Commands(Hook):
             self.next += 1
 
 
-@dataclass
-class WalkLog(Hook):
-    """The run's figures, step by step."""
+class WalkColumns(Columns):
+    """A walk's own columns beside :class:`wbc.apps.log.LeggedColumns`, from the walker's step.
 
-    driver: WalkerDriver
-    t: list[float] = field(default_factory=list)
-    base: list[np.ndarray] = field(default_factory=list)
-    velocity: list[np.ndarray] = field(default_factory=list)  # heading frame vx, vy [m/s], yaw rate [rad/s]
-    commanded: list[np.ndarray] = field(default_factory=list)
-    tilt: list[float] = field(default_factory=list)
-    com: list[np.ndarray] = field(default_factory=list)
-    com_target: list[np.ndarray] = field(default_factory=list)
-    points: list[np.ndarray] = field(default_factory=list)
-    swing_targets: list[np.ndarray] = field(default_factory=list)
-    states: list[list[str]] = field(default_factory=list)
-    scales: list[np.ndarray] = field(default_factory=list)
-    planned: list[np.ndarray] = field(default_factory=list)
-    qp_forces: list[np.ndarray] = field(default_factory=list)
-    mj_forces: list[np.ndarray] = field(default_factory=list)
-    tau: list[np.ndarray] = field(default_factory=list)
-    joints: list[np.ndarray] = field(default_factory=list)
-    step_us: list[float] = field(default_factory=list)
-    rung: list[str] = field(default_factory=list)
+    ``velocity``, ``commanded``: the base's heading-frame ``vx, vy`` [m/s] and yaw rate [rad/s],
+    measured and commanded (zero while the gait stands); ``com_target`` [m]; ``points``,
+    ``swing_targets``: each foot's contact point and swing target ``(n_feet, 3)`` [m]; ``states``:
+    each foot's :class:`wbc.locomotion.ContactState` value; ``scales``: each contact's force scale [-];
+    ``planned``: each foot's scheduled stance.
+    """
 
-    def after(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+    names = ("velocity", "commanded", "com_target", "points", "swing_targets", "states", "scales", "planned")
+
+    def __init__(self, driver: WalkerDriver) -> None:
+        self.driver = driver
+
+    def after(self, log: Log, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
               compute_us: float) -> None:
-        """Record the step."""
-        walk = self.driver.last
+        """Record the walker's step."""
+        walk: WalkStep = self.driver.last  # type: ignore[assignment]  # (the driver's step ran before the plant's)
         walker = self.driver.walker
-        if walk is None:
-            return
         R = runner.robot.base_rotation(q)
         yaw = math.atan2(R[1, 0], R[0, 0])
         c, s = math.cos(yaw), math.sin(yaw)
         world = R @ v[:3]
-        self.t.append(t)
-        self.base.append(q[:3].copy())
-        self.velocity.append(np.array([c * world[0] + s * world[1], -s * world[0] + c * world[1], (R @ v[3:6])[2]]))
-        self.commanded.append(walker.command.copy() if walker.schedule.gait(t).duty < 1.0 else np.zeros(3))
-        self.tilt.append(float(np.degrees(np.arccos(np.clip(R[2, 2], -1.0, 1.0)))))
-        self.com_target.append(walk.com_target)
-        state = walker.controller.last_state
-        self.com.append(state.com.copy() if state is not None else np.full(3, np.nan))
-        self.points.append(walk.swing_positions)
-        self.swing_targets.append(walk.swing_targets)
-        self.states.append([s.value for s in walk.events.state])
-        self.scales.append(np.asarray(walk.events.force_scale).copy())
-        self.planned.append(walker.schedule.stance(t))
-        forces = np.full((len(walker.contacts), 3), np.nan)
-        for i, contact in enumerate(walker.contacts):
-            if contact.name in walk.result.forces:
-                forces[i] = walk.result.forces[contact.name][:3]
-        self.qp_forces.append(forces)
-        self.mj_forces.append(runner.sim.foot_forces())
-        self.tau.append(tau.copy())
-        self.joints.append(q[7:].copy())
-        self.step_us.append(compute_us)
-        self.rung.append(str(walk.result.rung.value))
+        log.append("velocity", np.array([c * world[0] + s * world[1], -s * world[0] + c * world[1], (R @ v[3:6])[2]]))
+        log.append("commanded", walker.command.copy() if walker.schedule.gait(t).duty < 1.0 else np.zeros(3))
+        log.append("com_target", walk.com_target)
+        log.append("points", walk.swing_positions)
+        log.append("swing_targets", walk.swing_targets)
+        log.append("states", [s.value for s in walk.events.state])
+        log.append("scales", np.asarray(walk.events.force_scale).copy())
+        log.append("planned", walker.schedule.stance(t))
 
 
-def run(scenario: Scenario, log: str | None = None, figure: str | None = None,
+class WalkLog(Log):
+    """A walk's :class:`wbc.apps.log.Log`: the common legged columns and :class:`WalkColumns`; ``driver`` kept."""
+
+    def __init__(self, driver: WalkerDriver, *more: Columns) -> None:
+        super().__init__(LeggedColumns(driver.walker.controller), WalkColumns(driver), *more, driver=driver)
+
+
+#: The columns of ``wbc walk --log`` (``.npz``), in order.
+SAVED = ("t", "base", "velocity", "commanded", "tilt", "com", "com_target", "points", "swing_targets", "states",
+         "scales", "planned", "qp_forces", "mj_forces", "tau", "joints", "step_us", "rung")
+
+
+def run(scenario: AppScenario, log: str | None = None, figure: str | None = None,
         video: str | None = None) -> tuple[dict[str, Any], WalkLog]:
-    """Run ``scenario``; return the figures (the ``wbc walk --json`` keys) and the log.
+    """Run ``scenario`` (settings :class:`WalkSettings`); return the figures (the ``wbc walk --json`` keys) and the log.
 
     Raises:
-        TaskDefinitionError: A bad setting (unknown robot or gait).
+        TaskDefinitionError: A bad setting (unknown robot, another application's scenario).
     """
-    if scenario.gait not in GAITS:
-        msg = f"gait must be one of {list(GAITS)}, got {scenario.gait!r}"
-        raise TaskDefinitionError(msg)
-    robot = load(scenario.robot)
-    walker = Walker(robot, GAITS[scenario.gait](), start=GAIT_START_S)
+    settings = scenario.settings_of(WalkSettings, "wbc walk")
+    robot = load(scenario.robot or "go2")
+    walker = Walker(robot, GAITS[settings.gait](), start=GAIT_START_S)
     measurements = Measurements(robot, [c.offset for c in walker.contacts])
     driver = WalkerDriver(walker, measurements)
     figures = WalkLog(driver)
-    push = directed_push(scenario.push_force, scenario.push_direction, robot.base_frame, scenario.push_start,
-                          scenario.push_duration)
+    push = PushHook(scenario.push)
     hooks: list[Hook] = [Commands(walker, scenario), push, measurements, figures]
-    runner, frames = simulate(robot, driver, hooks, scenario.duration, video, 25.0)
+    runner, frames = simulate(robot, driver, hooks, scenario.duration, video, 25.0, scenario.q0)
     summary = summarise(robot, walker, figures)
     summary["support_lost_at_s"] = runner.support_lost_at
     if log is not None:
-        np.savez_compressed(log, **{name: np.array(getattr(figures, name)) for name in (
-            "t", "base", "velocity", "commanded", "tilt", "com", "com_target", "points", "swing_targets", "states",
-            "scales", "planned", "qp_forces", "mj_forces", "tau", "joints", "step_us", "rung")})
+        figures.save(log, SAVED)
     if figure is not None:
         write_gait_figure(robot, figures, summary, figure)
     if frames is not None and video is not None:
@@ -290,13 +316,11 @@ def summarise(robot: Robot, walker: Walker, log: WalkLog) -> dict[str, Any]:
     ``gait_switches_s`` the times the schedule's gaits start after the first (each a
     cycle boundary of the gait before).
     """
-    t = np.array(log.t)
-    base, vel, cmd = np.array(log.base), np.array(log.velocity), np.array(log.commanded)
-    states = np.array(log.states)
-    qp, scales = np.array(log.qp_forces), np.array(log.scales)
-    tau, joints = np.array(log.tau), np.array(log.joints)
-    points, targets = np.array(log.points), np.array(log.swing_targets)
-    fell = bool(np.any(base[:, 2] < 0.5 * base[0, 2]) or np.any(np.array(log.tilt) > 60.0))
+    t, base, vel, cmd = log.array("t"), log.array("base"), log.array("velocity"), log.array("commanded")
+    states, qp, scales = log.array("states"), log.array("qp_forces"), log.array("scales")
+    tau, joints = log.array("tau"), log.array("joints")
+    points, targets = log.array("points"), log.array("swing_targets")
+    fell = bool(np.any(base[:, 2] < 0.5 * base[0, 2]) or np.any(log.array("tilt") > 60.0))
     steady = t >= GAIT_START_S + SETTLE_S
     if not steady.any():
         steady = np.ones_like(t, dtype=bool)
@@ -321,7 +345,7 @@ def summarise(robot: Robot, walker: Walker, log: WalkLog) -> dict[str, Any]:
     change = np.abs(np.diff(tau, axis=0)) / robot.tau_max if len(tau) > 1 else np.zeros((1, tau.shape[1]))
     jump = np.unravel_index(int(np.argmax(change)), change.shape)
     violation = np.maximum(joints - robot.q_upper, robot.q_lower - joints)
-    us = np.array(log.step_us)
+    us = log.array("step_us")
     events = walker.detector.latest if t.size else None
     measured = np.array([x for foot in events.touchdown_offsets for x in foot]) if events is not None else np.zeros(0)
     measured = 1000.0 * measured[np.isfinite(measured)]
@@ -369,9 +393,8 @@ def write_gait_figure(robot: Robot, log: WalkLog, summary: dict[str, Any], path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    t = np.array(log.t)
-    states, planned = np.array(log.states), np.array(log.planned)
-    vel, cmd = np.array(log.velocity), np.array(log.commanded)
+    t, states, planned = log.array("t"), log.array("states"), log.array("planned")
+    vel, cmd = log.array("velocity"), log.array("commanded")
     feet = robot.feet
     fig, (ax, bx, cx) = plt.subplots(3, 1, figsize=(11, 7.5), sharex=True, gridspec_kw={"height_ratios": [2, 1.2, 1]})
     dt = float(t[1] - t[0]) if t.size > 1 else 1e-3

@@ -58,7 +58,7 @@ from wbc.exceptions import NoSolutionFound, WbcError
 from wbc import stacks
 from wbc.apps.wipe_scene import PAD_GEOM, WipeScene, wipe_scene
 from wbc.apps.runner import Hook, Runner
-from wbc.apps.scenario import RunAborted
+from wbc.apps.scenario import RunAborted, Scenario
 from wbc.apps.wipe_scenario import (  # noqa: F401 - re-exported: the scenario is part of wbc.apps.wipe
     CONTROLLERS,
     MAX_FORCE,
@@ -240,7 +240,7 @@ def start_configuration(scene: WipeScene, position: np.ndarray) -> np.ndarray:
 
 
 def run_wipe(
-    scenario: WipeScenario | None = None,
+    scenario: WipeScenario | Scenario | None = None,
     scene: WipeScene | None = None,
     progress: Callable[[str, float], None] | None = None,
     hooks: Sequence[Hook] = (),
@@ -248,7 +248,9 @@ def run_wipe(
     """Run the wipe scenario in MuJoCo and log every step.
 
     Args:
-        scenario: What to run; default :class:`WipeScenario` (hybrid, 10 N, two laps).
+        scenario: What to run: a :class:`WipeScenario`, or a :class:`wbc.apps.scenario.Scenario` with
+            one as its ``settings`` (the run's length follows from the wipe's phases); default
+            :class:`WipeScenario` (hybrid, 10 N, two laps).
         scene: The scene; default :func:`wbc.apps.wipe_scene`.
         progress: Called with ``(phase, t)`` at each phase start, or ``None``.
         hooks: More parts of the loop, called first each step (a
@@ -266,6 +268,8 @@ def run_wipe(
             :attr:`WipeLog.error`) keeps every step before it.
     """
     sc = scenario or WipeScenario()
+    if isinstance(sc, Scenario):  # the one scenario, the wipe's settings in it
+        sc = sc.settings_of(WipeScenario, "wbc wipe")
     scene = scene or wipe_scene()
     robot = scene.robot
     dt = float(robot.dt)
