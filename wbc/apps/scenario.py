@@ -100,6 +100,10 @@ class Push:
         return self.start - half <= t < self.end - half
 
 
+#: The push's fields by the legged constructors' names (``Scenario.push_start`` is ``Scenario.push.start``).
+_PUSH_FIELDS = {"push_start": "start", "push_duration": "duration", "push_body": "body"}
+
+
 @dataclass(frozen=True)
 class Scenario:
     """What one run of any application does: its robot, how long, the push, the start, and the application's part.
@@ -153,7 +157,11 @@ class Scenario:
             raise TaskDefinitionError(msg)
 
     def __getattr__(self, name: str) -> Any:
-        """A field of :attr:`settings` read as the scenario's own (``scenario.gait``)."""
+        """A field of :attr:`settings` read as the scenario's own (``scenario.gait``); ``push_start``,
+        ``push_duration``, ``push_body``: the push's ``start`` [s], ``duration`` [s] and ``body`` (the legged
+        constructors' names)."""
+        if name in _PUSH_FIELDS and "push" in self.__dict__:
+            return getattr(self.__dict__["push"], _PUSH_FIELDS[name])
         settings = self.__dict__.get("settings")
         if not name.startswith("__") and settings is not None and name in {f.name for f in dataclasses.fields(settings)}:
             return getattr(settings, name)
@@ -176,21 +184,6 @@ class Scenario:
     def push_force(self) -> float:
         """The push's magnitude :math:`|f|` [N]."""
         return float(np.linalg.norm(self.push.force))
-
-    @property
-    def push_start(self) -> float:
-        """When the push starts [s]."""
-        return self.push.start
-
-    @property
-    def push_duration(self) -> float:
-        """How long the push lasts [s]."""
-        return self.push.duration
-
-    @property
-    def push_body(self) -> str | None:
-        """The body the push acts on (``None``: the robot's ``push_body``)."""
-        return self.push.body
 
     @property
     def pushed(self) -> bool:

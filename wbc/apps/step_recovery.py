@@ -23,8 +23,7 @@ from wbc.apps.balance import BalanceSettings, lip_impulse_bound, load
 from wbc.apps.biped_walk import BipedColumns
 from wbc.apps.runner import Hook
 from wbc.apps.scenario import PushHook
-from wbc.apps.walk import Measurements, WalkerDriver, WalkLog, simulate
-from wbc.balance_stack import MU
+from wbc.apps.walk import Measurements, WalkerDriver, WalkLog, friction_ratios, simulate, stance_slip
 from wbc.biped_walker import COP_MARGIN_M, BipedWalker
 from wbc.exceptions import TaskDefinitionError
 from wbc.locomotion import ContactState, StepLimits
@@ -114,19 +113,9 @@ def summarise_stepping(robot: Robot, walker: BipedWalker, log: StepLog) -> dict[
     com_err = np.linalg.norm(log.array("com") - log.array("com_target"), axis=1)
     fell = bool(np.any(base[:, 2] < 0.5 * base[0, 2]) or np.any(log.array("tilt") > 60.0))
     full = (states == ContactState.STANCE.value) & (scales >= 1.0)
-    slip = 0.0
-    for i in range(points.shape[1]):
-        start = None
-        for k in range(len(t)):
-            if full[k, i]:
-                start = points[k, i, :2] if start is None else start
-                slip = max(slip, float(np.linalg.norm(points[k, i, :2] - start)))
-            else:
-                start = None
+    slip = stance_slip(points, full)
     normal = qp[:, :, 2]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ratio = np.linalg.norm(qp[:, :, :2], axis=2) / (MU * normal)
-    ratio = np.where(normal > 0.5, ratio, np.nan)
+    ratio = friction_ratios(qp)
     worst = np.unravel_index(int(np.argmax(np.abs(tau) / robot.tau_max)), tau.shape)
     violation = np.maximum(joints - robot.q_upper, robot.q_lower - joints)
     us = log.array("step_us")

@@ -327,19 +327,9 @@ def summarise(robot: Robot, walker: Walker, log: WalkLog) -> dict[str, Any]:
     err = vel[steady, :2] - cmd[steady, :2]
     stance = states == ContactState.STANCE.value
     full = stance & (scales >= 1.0)
-    slip = 0.0
-    for i in range(points.shape[1]):
-        start = None
-        for k in range(len(t)):
-            if stance[k, i]:
-                start = points[k, i, :2] if start is None else start
-                slip = max(slip, float(np.linalg.norm(points[k, i, :2] - start)))
-            else:
-                start = None
+    slip = stance_slip(points, stance)
     normal = qp[:, :, 2]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ratio = np.linalg.norm(qp[:, :, :2], axis=2) / (MU * normal)
-    ratio = np.where(normal > 0.5, ratio, np.nan)
+    ratio = friction_ratios(qp)
     swing_err = np.linalg.norm(targets - points, axis=2)
     worst = np.unravel_index(int(np.argmax(np.abs(tau) / robot.tau_max)), tau.shape)
     change = np.abs(np.diff(tau, axis=0)) / robot.tau_max if len(tau) > 1 else np.zeros((1, tau.shape[1]))
@@ -377,6 +367,35 @@ def summarise(robot: Robot, walker: Walker, log: WalkLog) -> dict[str, Any]:
         "step_us_p50": float(np.percentile(us, 50)),
         "step_us_p99": float(np.percentile(us, 99)),
     }
+
+
+def stance_slip(points: np.ndarray, stance: np.ndarray) -> float:
+    """The largest horizontal distance a foot's contact point moves within one stance [m].
+
+    ``points``: each step's contact points ``(T, n_feet, 3)`` [m]; ``stance``: ``(T, n_feet)``, whether each foot
+    is in the stance measured (a stance starts where the foot's run of ``True`` does).
+    """
+    slip = 0.0
+    for i in range(points.shape[1]):
+        start = None
+        for k in range(len(points)):
+            if stance[k, i]:
+                start = points[k, i, :2] if start is None else start
+                slip = max(slip, float(np.linalg.norm(points[k, i, :2] - start)))
+            else:
+                start = None
+    return slip
+
+
+def friction_ratios(qp: np.ndarray) -> np.ndarray:
+    r"""Each step's and contact's :math:`|f_t| / (\mu f_n)` of the QP's forces ``(T, n, 3)`` [N] (1: the cone's edge).
+
+    NaN where the normal force is 0.5 N or less (a foot barely loaded, or none).
+    """
+    normal = qp[:, :, 2]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.linalg.norm(qp[:, :, :2], axis=2) / (MU * normal)
+    return np.where(normal > 0.5, ratio, np.nan)
 
 
 def gait_switches(walker: Walker) -> list[float]:

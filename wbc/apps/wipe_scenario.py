@@ -38,7 +38,10 @@ PHASES = ("settle", "approach", "guarded", "ramp", "dwell", "run_in", "laps", "r
 
 @dataclass(frozen=True)
 class WipeScenario:
-    """Everything a wipe run needs besides the scene.
+    """Everything a wipe run needs besides the scene: the wipe's settings.
+
+    :func:`wbc.apps.wipe.run_wipe` takes it alone or as the ``settings`` of a
+    :class:`wbc.apps.scenario.Scenario` (the run's length follows from its phases).
 
     Attributes:
         force: Normal force to press with [N], in (``contact_threshold``, 50].
