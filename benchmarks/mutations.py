@@ -149,7 +149,7 @@ MUTATIONS = [
         "the hybrid force law's proportional term with its sign flipped",
     ),
     Mutation(
-        "mean-error-window", "wbc/apps/scenario.py",
+        "mean-error-window", "wbc/apps/log.py",
         "before = self.window(min(1.0, self.push.start), self.push.start)",
         "before = self.window(0.0, self.push.start)",
         (), (*SCENARIOS,),
