@@ -75,7 +75,9 @@ def _torque_digest() -> dict[str, list[float]]:
 
 def record(folder: Path, only: list[str] | None) -> None:
     folder.mkdir(parents=True, exist_ok=True)
-    env = dict(os.environ, PYTHONPATH=os.getcwd() + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    source = os.path.join(os.getcwd(), "src")  # the tree's package (src layout), else the tree itself
+    env = dict(os.environ, PYTHONPATH=(source if os.path.isdir(source) else os.getcwd()) + os.pathsep
+               + os.environ.get("PYTHONPATH", ""))
     for name, args in COMMANDS.items():
         if only and name not in only:
             continue

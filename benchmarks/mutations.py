@@ -44,6 +44,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 #: numba's cache in the copy (``NUMBA_CACHE_DIR`` of every test run there).
 NUMBA_CACHE = ".numba-cache"
+#: The folder holding the package (a mutation's ``file`` is relative to it: ``wbc/...``).
+SOURCE = "src"
 
 #: The push scenario per controller (through the compiled step, as ``wbc push`` builds the stacks)
 #: and per path (the general path's KKT shortcut and the solver), end to end.
@@ -81,7 +83,7 @@ class Mutation:
 
     Attributes:
         name: Short name (the table's first column).
-        file: Path of the file to edit, relative to the repository.
+        file: Path of the file to edit, relative to :data:`SOURCE` (``wbc/...``).
         old: The exact text to replace; it must occur exactly once.
         new: Its replacement.
         unit: pytest node ids (files, or ``file::test``) of the unit tests that ought to catch it.
@@ -309,7 +311,7 @@ def copy_tree(destination: Path) -> None:
 
 def run_tests(tree: Path, nodes: tuple[str, ...] | list[str], timeout: float) -> tuple[int, list[str], str]:
     """Run pytest on ``tree`` (stopping at the first failure); return its exit code, the failing tests, its output's tail."""
-    env = {**os.environ, "PYTHONPATH": str(tree), "NUMBA_CACHE_DIR": str(tree / NUMBA_CACHE)}
+    env = {**os.environ, "PYTHONPATH": str(tree / SOURCE), "NUMBA_CACHE_DIR": str(tree / NUMBA_CACHE)}
     command = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", "-rf", *nodes]
     try:
         done = subprocess.run(command, cwd=tree, env=env, capture_output=True, text=True, timeout=timeout, check=False)
@@ -321,7 +323,7 @@ def run_tests(tree: Path, nodes: tuple[str, ...] | list[str], timeout: float) ->
 
 def apply(tree: Path, mutation: Mutation) -> str | None:
     """Edit the copy; return the original text (to restore), or ``None`` if ``old`` does not occur exactly once."""
-    path = tree / mutation.file
+    path = tree / SOURCE / mutation.file
     if not path.is_file():
         return None
     text = path.read_text()
@@ -342,14 +344,14 @@ def compiled_sources(tree: Path) -> set[str]:
     about a minute).
     """
     found: set[str] = set()
-    for path in (tree / "wbc").rglob("*.py"):
+    for path in (tree / SOURCE / "wbc").rglob("*.py"):
         text = path.read_text()
         if "@njit" not in text:
             continue
-        found.add(path.relative_to(tree).as_posix())
+        found.add(path.relative_to(tree / SOURCE).as_posix())
         for module in re.findall(r"^from (wbc[\w.]*) import", text, re.MULTILINE):
             stem = module.replace(".", "/")
-            found.add(f"{stem}/__init__.py" if (tree / stem).is_dir() else f"{stem}.py")
+            found.add(f"{stem}/__init__.py" if (tree / SOURCE / stem).is_dir() else f"{stem}.py")
     return found
 
 
@@ -394,7 +396,7 @@ def run(mutations: list[Mutation], timeout: float, baseline: bool = True) -> lis
         for mutation in mutations:
             start = time.perf_counter()
             row = {"name": mutation.name, "file": mutation.file, "unit": "-", "scenario": "-"}
-            path = tree / mutation.file
+            path = tree / SOURCE / mutation.file
             stat = path.stat() if path.is_file() else None
             original = apply(tree, mutation)
             if original is None:

@@ -18,7 +18,7 @@ import json
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # this tree's wbc, before any installed one
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "src"))  # this tree's wbc, before any installed one
 
 from wbc.apps.cli._common import json_safe  # noqa: E402
 from wbc.apps.walk import GAIT_START_S, SETTLE_S, Scenario, run  # noqa: E402

@@ -28,6 +28,6 @@ def _mutations():
 
 @pytest.mark.parametrize("mutation", _mutations(), ids=lambda m: m.name)
 def test_each_mutation_targets_one_line_that_exists(mutation):
-    text = (ROOT / mutation.file).read_text()
+    text = (ROOT / "src" / mutation.file).read_text()
     assert text.count(mutation.old) == 1, f"{mutation.name}: its text occurs {text.count(mutation.old)} times in {mutation.file}"
     assert mutation.new != mutation.old
