@@ -88,3 +88,20 @@ def test_the_schedule_of_explicit_steps():
     assert schedule.t_end == 1.7 and StepSchedule(()).stance(5.0).all()
     with pytest.raises(TaskDefinitionError, match="before its previous step lands"):
         StepSchedule((steps[0], Footstep(Side.LEFT, 0.5, 0.1, 0.0, 1.2, 1.5)))
+
+
+def test_a_step_right_after_a_recovery_step_is_the_other_foots():
+    # The left foot landed far left at 1.0 s and the capture point is still beyond it: stepping the left foot again
+    # would hold the CoP on the right sole; the right foot, unloaded, steps towards it instead (never crossing).
+    left = np.array([0.0, 0.35, 0.0])
+    landed = Footstep(Side.LEFT, 0.0, 0.35, 0.0, 0.75, 1.0)
+    xi = [0.0, 0.45]
+    assert policy().decide(1.05, xi, left, RIGHT, landed).step.side is Side.LEFT  # alternate_within 0: as before
+    decision = policy(alternate_within=0.5).decide(1.05, xi, left, RIGHT, landed)
+    assert decision.step.side is Side.RIGHT
+    assert decision.step.y == pytest.approx(0.35 - LIMITS.min_gap)  # as far towards it as the gap lets it
+    assert LIMITS.violation(Side.RIGHT, left, decision.step.pose) is None
+    late = policy(alternate_within=0.5).decide(1.6, xi, left, RIGHT, landed)  # pushed again later: its own side
+    assert late.step.side is Side.LEFT
+    with pytest.raises(TaskDefinitionError, match="alternate_within"):
+        policy(alternate_within=-1.0)

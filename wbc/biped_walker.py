@@ -402,7 +402,8 @@ class BipedWalker:
         policy = self.recovery
         if policy is None:
             return False
-        decision = policy.decide(t, capture, self.sole_pose(0), self.sole_pose(1))
+        decision = policy.decide(t, capture, self.sole_pose(0), self.sole_pose(1),
+                                 self.recovery_steps[-1] if self.recovery_steps else None)
         if decision is None:
             return False
         first = decision.step

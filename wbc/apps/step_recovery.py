@@ -39,6 +39,8 @@ RECOVERY_STEP_LENGTH_M, RECOVERY_WIDENING_M = 0.45, 0.2
 SHIFT_S, SWING_S, MARGIN_M, OFFSET_M = 0.05, 0.25, 0.0, 0.03
 #: How much lower the CoM is held once stepping [m].
 CROUCH_M = 0.06
+#: A recovery step this soon after the last one's touchdown is the other foot's [s] (see StepRecoveryPolicy).
+ALTERNATE_S = 1.0
 
 
 def recovery_walker(robot: Robot) -> BipedWalker:
@@ -51,7 +53,8 @@ def recovery_walker(robot: Robot) -> BipedWalker:
     m = COP_MARGIN_M  # the soles as the DCM feedback's CoP clip sees them
     walker.recovery = StepRecoveryPolicy(walker.omega, limits, c.half_length - m, c.half_width - m, margin=MARGIN_M,
                                          shift_time=SHIFT_S, swing_time=SWING_S, offset=OFFSET_M,
-                                         landing_time=walker.ramp_time, crouch=CROUCH_M)
+                                         landing_time=walker.ramp_time, crouch=CROUCH_M,
+                                         alternate_within=ALTERNATE_S)
     return walker
 
 

@@ -7,7 +7,13 @@ edge), standing still cannot stop the robot and a step is taken at once.
 
 * **Which foot**: the one on the capture point's side of the stance (the
   sign of its lateral offset from the soles' midpoint, in the soles' mean
-  heading); the other foot holds the CoP.
+  heading); the other foot holds the CoP. A step taken right after another
+  recovery step (within ``alternate_within``) is the *other* foot's: the
+  foot that just landed carries the CoP, and unloading it again would move
+  the CoP away from the capture point, onto the far sole, for the whole
+  shift and swing (after a lateral push that is the fall). The other foot
+  steps towards the capture point as far as ``limits`` let it (never
+  crossing: ``min_gap``), as in a sideways walk.
 * **When**: the weight goes to the stance sole over ``shift_time`` (the
   stepping sole's force ramps to zero), then the foot swings for
   ``swing_time``.
@@ -69,6 +75,8 @@ class StepRecoveryPolicy:
         landing_time: After touchdown, the time the landed sole takes to carry the CoP (its force ramp) [s], >= 0:
             the prediction runs to its end.
         crouch: From the first recovery step on, the CoM is held this much lower [m], >= 0 (a long step's reach).
+        alternate_within: A step decided this soon after the last recovery step's touchdown [s], >= 0, is the other
+            foot's (0: never alternate).
     """
 
     omega: float
@@ -82,11 +90,12 @@ class StepRecoveryPolicy:
     close: bool = False
     landing_time: float = 0.0
     crouch: float = 0.0
+    alternate_within: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("omega", "half_length", "half_width", "shift_time", "swing_time"):
             object.__setattr__(self, name, scalar(name, getattr(self, name), minimum=0.0, strict_minimum=True))
-        for name in ("margin", "offset", "landing_time", "crouch"):
+        for name in ("margin", "offset", "landing_time", "crouch", "alternate_within"):
             object.__setattr__(self, name, scalar(name, getattr(self, name), minimum=0.0))
 
     def sole(self, pose: np.ndarray) -> SupportPolygon:
@@ -99,13 +108,16 @@ class StepRecoveryPolicy:
         support = SupportPolygon.union(*(self.sole(p) for p in soles))
         return not support.contains(vector("capture", capture, 2), self.margin)
 
-    def decide(self, t: float, capture: np.ndarray, left: np.ndarray, right: np.ndarray) -> RecoveryDecision | None:
+    def decide(self, t: float, capture: np.ndarray, left: np.ndarray, right: np.ndarray,
+               previous: Footstep | None = None) -> RecoveryDecision | None:
         """The step to take from time ``t`` [s] with both soles down (``left``, ``right`` poses), or ``None``.
 
         Args:
             t: Now [s].
             capture: The measured capture point, shape ``(2,)`` [m].
             left, right: The soles' poses (x, y, yaw).
+            previous: The last recovery step taken, if any: landed within :attr:`alternate_within` of ``t``, the
+                other foot steps.
         """
         xi = vector("capture", capture, 2)
         left, right = vector("left", left, 3), vector("right", right, 3)
@@ -114,6 +126,8 @@ class StepRecoveryPolicy:
         heading = left[2] + 0.5 * ((right[2] - left[2] + math.pi) % (2 * math.pi) - math.pi)
         middle = np.array([*(0.5 * (left[:2] + right[:2])), heading])
         side = Side.LEFT if relative(middle, np.array([*xi, heading]))[1] >= 0.0 else Side.RIGHT
+        if previous is not None and t - previous.t_touchdown <= self.alternate_within:
+            side = previous.side.other
         stance = right if side is Side.LEFT else left
         t_liftoff = t + self.shift_time
         landing, predicted, clipped = self.landing(xi, side, stance, self.shift_time + self.swing_time)
