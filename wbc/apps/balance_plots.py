@@ -16,6 +16,9 @@ if TYPE_CHECKING:
 
 #: Length of the video's push arrow per newton [m/N] (a 150 N push: 0.45 m).
 VIDEO_ARROW_M_PER_N = 0.003
+#: The floor's grid in the videos, fixed in the world (the plane is one flat colour: without it neither the
+#: walk nor a sliding foot shows): its pitch and half-extent around the base [m], its colour.
+GRID_PITCH_M, GRID_HALF_M, GRID_RGBA = 0.25, 2.5, (0.55, 0.55, 0.55, 1.0)
 
 
 class Frames(Hook):
@@ -60,6 +63,7 @@ def render_balance_video(robot: Robot, frames: Frames, push: PushHook, path: str
                 mujoco.mj_kinematics(model, data)
                 renderer.camera.lookat[:] = (qpos[0], qpos[1], 0.6 * height_m)
                 renderer.update(data)
+                add_floor_grid(renderer, qpos[:2])
                 if pushing and np.linalg.norm(force) > 0.0:
                     tip = data.xpos[body].copy()
                     renderer.add_segment(mujoco.mjtGeom.mjGEOM_ARROW, 0.015, tip - VIDEO_ARROW_M_PER_N * force, tip,
@@ -67,6 +71,19 @@ def render_balance_video(robot: Robot, frames: Frames, push: PushHook, path: str
                 yield renderer.render((caption, f"t = {t:.2f} s"))
 
     return write_video(path, images(), frames.fps)
+
+
+def add_floor_grid(renderer: Any, centre: np.ndarray) -> None:
+    """Lines on the floor every :data:`GRID_PITCH_M` (world-fixed) within :data:`GRID_HALF_M` of ``centre`` (x, y)."""
+    lo = np.floor((np.asarray(centre, dtype=float) - GRID_HALF_M) / GRID_PITCH_M) * GRID_PITCH_M
+    n = int(round(2.0 * GRID_HALF_M / GRID_PITCH_M)) + 1
+    z = 1e-3
+    for k in range(n):
+        x, y = lo[0] + k * GRID_PITCH_M, lo[1] + k * GRID_PITCH_M
+        renderer.add_segment(mujoco.mjtGeom.mjGEOM_LINE, 1.0, np.array([x, lo[1], z]),
+                             np.array([x, lo[1] + 2.0 * GRID_HALF_M, z]), GRID_RGBA)
+        renderer.add_segment(mujoco.mjtGeom.mjGEOM_LINE, 1.0, np.array([lo[0], y, z]),
+                             np.array([lo[0] + 2.0 * GRID_HALF_M, y, z]), GRID_RGBA)
 
 
 def write_force_figure(robot: Robot, log: BalanceLog, scenario: Scenario, path: str) -> str:
