@@ -150,7 +150,6 @@ class ContactEventDetector:
         self._touchdowns: list[list[float]] = [[] for _ in range(n)]
         self._liftoffs: list[list[float]] = [[] for _ in range(n)]
         self._offsets: list[list[float]] = [[] for _ in range(n)]
-        self._history: tuple[tuple[tuple[float, ...], ...], ...] | None = None  # their tuples, until one grows
 
     def update(
         self, t: float, normal_force: np.ndarray, height: np.ndarray, vertical_velocity: np.ndarray
@@ -188,7 +187,6 @@ class ContactEventDetector:
                     self._late[i] += int(state is ContactState.DESCENDING and offset > self._tolerance)
                     self._touchdowns[i].append(t)
                     self._offsets[i].append(float(offset))
-                    self._history = None
                     self._lift_at[i] = self._schedule.next_liftoff(t)[i]
                     self._scale[i] = min(1.0, rate)  # ramped back in from 0, one step's share
                     state = ContactState.STANCE
@@ -200,7 +198,6 @@ class ContactEventDetector:
                 if self._scale[i] <= 0.0:
                     state = ContactState.SWING
                     self._liftoffs[i].append(t)
-                    self._history = None
                     self._swing_from[i] = t
                     self._land_at[i] = self._schedule.next_touchdown(t)[i]
             self._state[i] = state
@@ -228,10 +225,6 @@ class ContactEventDetector:
 
     def _events(self) -> ContactEvents:
         active = np.array([s in (ContactState.STANCE, ContactState.LIFTING) for s in self._state])
-        if self._history is None:  # made again only when an event was added (a run's lists grow every step else)
-            self._history = tuple(tuple(tuple(ts) for ts in lists)
-                                  for lists in (self._touchdowns, self._liftoffs, self._offsets))
-        touchdowns, liftoffs, offsets = self._history
         return ContactEvents(
             self._t,
             tuple(self._state),
@@ -239,7 +232,7 @@ class ContactEventDetector:
             readonly(active),
             readonly(self._early.copy()),
             readonly(self._late.copy()),
-            touchdowns,
-            liftoffs,
-            offsets,
+            tuple(tuple(ts) for ts in self._touchdowns),
+            tuple(tuple(ts) for ts in self._liftoffs),
+            tuple(tuple(ts) for ts in self._offsets),
         )
