@@ -55,3 +55,4 @@ def test_the_go2_trots_out_of_a_lateral_push():
     assert figures["fell"] is False
     assert figures["recovery_trots"] == 1 and figures["steps_taken"] >= 4
     assert figures["qp_failures"] == 0
+    assert figures["min_base_height_m"] > 0.7 * 0.335  # the trunk sinks while braking, by less than 30 % (0.195 m on 0.55)

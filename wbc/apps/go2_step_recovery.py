@@ -27,7 +27,10 @@ if TYPE_CHECKING:
     from wbc.apps.balance import Scenario
 
 #: The recovery trot: period [s], duty [-]; how many cycles before standing again; the stand's cycle [s].
-TROT_PERIOD_S, TROT_DUTY, TROT_CYCLES, STAND_CYCLE_S = 0.4, 0.55, 3, 0.02
+#: Its duty is longer than the walking trot's 0.55: on a diagonal pair alone the trunk sank 14 cm of its 33.5 cm
+#: while the legs braked a 200 N x 0.1 s lateral push (the knees at their 45.4 N·m); at 0.7 the four feet share
+#: 30 % of each cycle and it sinks 9 cm, the knees within their limits.
+TROT_PERIOD_S, TROT_DUTY, TROT_CYCLES, STAND_CYCLE_S = 0.4, 0.7, 3, 0.02
 
 
 class CaptureTrigger(Hook):
@@ -72,6 +75,7 @@ def run_go2_stepping(scenario: Scenario, video: str | None = None, fps: float = 
     summary["recovery_trots"] = trigger.trots
     base = np.array(figures.base)
     summary["max_base_disp_m"] = float(np.max(np.linalg.norm(base - base[0], axis=1)))
+    summary["min_base_height_m"] = float(np.min(base[:, 2]))  # the trunk's lowest, against base[0, 2] standing
     if frames is not None and video is not None:
         from wbc.apps.balance import render_balance_video
 
