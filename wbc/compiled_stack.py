@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import sys
 import time
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -31,7 +32,10 @@ from wbc.kernels.assembly import (
     M_CLIP, M_TORQUE, M_TRY,
 )
 from wbc.solvers.hierarchy import NULL_SPACE_RCOND, REGULARIZATION
-from wbc.spec import FIXED_KINDS, JOINT, TORQUE, compiled_as_defined, task_params
+from wbc.spec import (
+    FIXED_KINDS, JOINT, PYTHON_ROWS, ROWS_FULL_RANK, ROWS_METRIC, TORQUE, TaskSpec, compiled_as_defined, rows_params,
+    task_params,
+)
 
 from wbc.tasks.task import Task
 
@@ -39,10 +43,12 @@ if TYPE_CHECKING:
     from collections.abc import Sequence
 
     from wbc.limits import Limit
+    from wbc.objective import Residual
     from wbc.robot import Robot
     from wbc.state import RobotState
 
 _ANNOUNCED = False
+_WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 #: Time numba takes to compile the step's kernels with a cold cache [s]: 54 s measured on an idle
 #: 2-core machine, 122 s on the same machine under load (``python benchmarks/first_step.py --cold``).
@@ -70,7 +76,12 @@ def kernels_cached() -> bool:
     return cached_on_disk(assembly.assemble_step)
 
 
-__all__ = ["CLOSED_FORM", "CONTRADICT", "NOT_FINITE", "SOLVE", "CompiledStack", "announce_first_compile", "kernels_cached"]
+#: :meth:`CompiledStack.__call__`'s code when a Python task's rows changed in number: the stack is laid out again
+#: (:meth:`CompiledStack.plan` with :attr:`CompiledStack.user_dims`) before the kernel runs.
+RESHAPE = 4
+
+__all__ = ["CLOSED_FORM", "CONTRADICT", "NOT_FINITE", "RESHAPE", "SOLVE", "CompiledStack", "announce_first_compile",
+           "kernels_cached", "python_task"]
 
 
 #: The methods whose formulas a task's compiled form stands for.
@@ -85,6 +96,19 @@ def _compiled_as_defined(task: Task) -> bool:
     assembled as its parent: it runs the reference path instead.
     """
     return compiled_as_defined(task, _RESIDUAL_METHODS) and task.compiled_spec().kind in FIXED_KINDS  # type: ignore[union-attr]
+
+
+def python_task(task: Task) -> bool:
+    """Whether the hybrid step evaluates ``task`` in Python for its rows: a task without a compiled form.
+
+    The library's :class:`~wbc.tasks.HybridForceTask` (and its subclasses)
+    keeps the general path: its force integral and measured wrench make the
+    figures of ``wbc wipe``, which are the general path's; moving it to the
+    hybrid step is a change of its own, checked against them.
+    """
+    from wbc.tasks.hybrid_force_task import HybridForceTask
+
+    return not _compiled_as_defined(task) and not isinstance(task, HybridForceTask)
 
 
 def _buffers_in_place(data: pin.Data, n: int) -> bool:
@@ -106,16 +130,21 @@ class CompiledStack(CompiledStep):
     """
 
     def __init__(self, robot: Robot, levels: Sequence[Sequence[Task]], limits: Sequence[Limit],
-                 data: pin.Data, dt: float) -> None:
+                 data: pin.Data, dt: float, user_dims: dict[Task, int] | None = None) -> None:
         super().__init__(robot, data)
         self.dt = float(dt)
         n = robot.nv
         self.n = n
         self.tasks = [task for level in levels for task in level]
         self.limits = list(limits)
-        specs = [task.compiled_spec() for task in self.tasks]
+        #: The rows of each task evaluated in Python (the hybrid step); -1 before its first evaluation.
+        self.user_dims = {task: (user_dims or {}).get(task, -1) for task in self.tasks if python_task(task)}
+        specs = [
+            TaskSpec(PYTHON_ROWS, -1, 0, max(self.user_dims[task], 0)) if task in self.user_dims
+            else task.compiled_spec() for task in self.tasks
+        ]
         lspecs = [limit.compiled_spec() for limit in self.limits]
-        frames = sorted({s.frame for s in specs if s.kind != JOINT})
+        frames = sorted({s.frame for s in specs if s.kind not in (JOINT, PYTHON_ROWS)})
         self.frame_ids = tuple(frames)
         slot = {f: i for i, f in enumerate(frames)}
         # Structure tables.
@@ -127,7 +156,7 @@ class CompiledStack(CompiledStep):
                 s = specs[t]
                 tasks_i.append((s.kind, k, slot.get(s.frame, -1), s.row0, s.dim, p, row))
                 row += s.dim
-                p += task_params(s.kind, n)
+                p += rows_params(s.dim) if s.kind == PYTHON_ROWS else task_params(s.kind, n)
                 t += 1
             levels_i.append((start_row, row, start_task, t))
         self.task_offsets = [r[5] for r in tasks_i]
@@ -221,7 +250,7 @@ class CompiledStack(CompiledStep):
         self.cartesian = [
             (task, self.params[off : off + task_params(s.kind, n)], slot[s.frame], s.dim, i)
             for i, (task, s, off) in enumerate(zip(self.tasks, specs, self.task_offsets, strict=True))
-            if s.kind != JOINT
+            if s.kind not in (JOINT, PYTHON_ROWS)
         ]
         self.joint = [
             (task, self.params[off : off + task_params(s.kind, n)])
@@ -236,6 +265,21 @@ class CompiledStack(CompiledStep):
             limit.keep_previous_in(out[-1 - n :])
         for task, _out, _slot, dim, i in self.cartesian:
             task.keep_wrench_in(self.wrench[i, :dim])
+        #: Per task evaluated in Python: the task, its rows ``A`` and ``b`` in the workspace, its parameter row
+        #: (weight, full rank, metric), its rows.
+        self.user = [
+            (task, A[r:r + s.dim], b[r:r + s.dim], self.params[off:off + rows_params(s.dim)], s.dim)
+            for task, s, off, r in zip(self.tasks, specs, self.task_offsets, (t[6] for t in tasks_i), strict=True)
+            if s.kind == PYTHON_ROWS
+        ]
+        #: Whether the step is hybrid: the kernel assembles the shipped tasks, Python writes the others' rows.
+        self.hybrid = bool(self.user)
+        #: The frames the Python tasks read (their state's, made from this step's Pinocchio data).
+        self.user_frames = tuple(sorted({f for task in self.user_dims for f in task.frames}))
+        #: The state the Python tasks read this step (``None`` on a step without them).
+        self.user_state: RobotState | None = None
+        #: Residuals computed on a step whose rows did not fit the layout, for the step laid out again.
+        self.pending: list[Residual] | None = None
         #: Per task: the task, its parameter row, its frame's rotation this step (``None``: a joint task).
         self.task_rows = [(task, out, self.frame_views[slot][2][:3, :3]) for task, out, slot, _d, _i in self.cartesian]
         self.task_rows += [(task, out, None) for task, out in self.joint]
@@ -247,17 +291,62 @@ class CompiledStack(CompiledStep):
 
     @classmethod
     def plan(cls, robot: Robot, levels: Sequence[Sequence[Task]], limits: Sequence[Limit], data: pin.Data,
-             dt: float) -> CompiledStack | None:
-        """Return the compiled step of a stack, or ``None`` if a task or limit has no :meth:`compiled_spec`."""
+             dt: float, user_dims: dict[Task, int] | None = None) -> CompiledStack | None:
+        """Return the compiled step of a stack, or ``None`` if a limit, or a task of the library's, has no
+        :meth:`compiled_spec`.
+
+        A user's task without a compiled form makes the step hybrid (:func:`python_task`): its rows are
+        evaluated in Python each step (``user_dims``: their number, when known) and the kernel does the rest.
+        """
         if robot.nq != robot.nv:
             return None  # the joint kernels take q and v of one size
-        if any(not _compiled_as_defined(task) for level in levels for task in level):
+        if any(not _compiled_as_defined(task) and not python_task(task) for level in levels for task in level):
             return None
         if any(limit.compiled_spec() is None for limit in limits):
             return None
         if joint_pose_table(robot.pin_model, data) is None or not _buffers_in_place(data, robot.nv):
             return None  # this Pinocchio lays out its joints' poses or its buffers otherwise
-        return cls(robot, levels, limits, data, dt)
+        return cls(robot, levels, limits, data, dt, user_dims)
+
+    def write_user_rows(self, q: np.ndarray, v: np.ndarray, t: float) -> bool:
+        r"""Evaluate each Python task once on this step's state and write its rows, weight and metric.
+
+        The state (:attr:`user_state`) holds the Python tasks' frames, made
+        from this step's Pinocchio passes as the general path makes them
+        (pose, world-aligned :math:`J`, :math:`\dot J\dot q`), and :math:`M`,
+        :math:`M^{-1}`, :math:`h`. Returns ``False`` (the residuals kept in
+        :attr:`pending`, :attr:`user_dims` updated) when a task's rows are not
+        the number laid out.
+        """
+        model, data = self.model, self.data
+        kinematics = []
+        for fid in self.user_frames:
+            placement = pin.updateFramePlacement(model, data, fid)
+            J = pin.getFrameJacobian(model, data, fid, _WORLD)
+            kinematics.append((fid, placement, J, pin.getFrameJacobianTimeVariation(model, data, fid, _WORLD) @ v))
+        state = self.user_state = self.robot.state_from_pinocchio(q, v, kinematics, data.M, data.nle, True)
+        pending, self.pending = self.pending, None
+        residuals = pending or [task.compute_residual(state, t) for task, *_ in self.user]
+        fits = True
+        for (task, A, b, row, dim), residual in zip(self.user, residuals, strict=True):
+            rows = residual.b.shape[0]
+            if rows != dim:
+                self.user_dims[task] = rows
+                fits = False
+                continue
+            A[:] = residual.A
+            b[:] = residual.b
+            row[0] = task.weight
+            row[ROWS_FULL_RANK] = 1.0 if residual.full_rank else 0.0
+            metric = row[ROWS_METRIC:].reshape(dim, dim)
+            if residual.metric is None:
+                metric[:] = 0.0
+                metric.flat[:: dim + 1] = 1.0
+            else:
+                metric[:] = residual.metric
+        if not fits:
+            self.pending = residuals
+        return fits
 
     def write_task_inputs(self, t: float) -> None:
         """Write every task's parameters (after an edit of some task, :attr:`wbc.tasks.Task.edits`).
@@ -299,15 +388,25 @@ class CompiledStack(CompiledStep):
         pin.crba(model, data, q)
         pin.nonLinearEffects(model, data, q, v)
         dynamics_us = (clock() - start) * 1e-3
+        # What follows is CompiledStep.write_python_targets, take_state and count written out: three calls
+        # fewer on every step (docs/performance.md, eleventh round).
         if Task.edits != self.edits:
             self.write_task_inputs(t)
-        self.write_python_targets(t)
+        for task, out in self.python_targets:
+            task.compiled_targets(t, out)
         if try_closed_form != self._tried:
             self._tried = try_closed_form
             self.mode[M_TRY] = 1 if try_closed_form else 0
-        self.take_state(q, v)
-        code = assembly.assemble_step(self.plan, self.store, self.q_in, self.v_in, t)
-        self.count(code == assembly.CLOSED_FORM)
+        if not (q.flags.carray and v.flags.carray):  # wbc.kernels.kernel_state: read-only or strided, copied
+            q, v = q.copy(), v.copy()
+        self.q_in, self.v_in = q, v
+        if self.user_dims and not self.write_user_rows(q, v, t):
+            return RESHAPE, dynamics_us
+        code = assembly.assemble_step(self.plan, self.store, q, v, t)
+        if code == CLOSED_FORM:
+            self.steps += 1
+        else:
+            self.declined += 1
         return code, dynamics_us
 
     @property
@@ -324,5 +423,10 @@ class CompiledStack(CompiledStep):
                 for fid, (J, dJ, pose) in zip(self.frame_ids, self.frame_views, strict=False)
             ]
         # Copies: M and h are views of Pinocchio's data, which the next step overwrites.
-        return self.robot.state_from_pinocchio(q.copy(), v.copy(), kinematics, self._M_raw.copy(), self._h.copy(), True)
+        state = self.robot.state_from_pinocchio(q.copy(), v.copy(), kinematics, self._M_raw.copy(), self._h.copy(),
+                                                True)
+        if self.user_state is None:
+            return state
+        # The hybrid step's: the Python tasks' frames too (the fallbacks evaluate every task).
+        return replace(state, frames={**self.user_state.frames, **state.frames})
 

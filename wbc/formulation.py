@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wbc._validation import nonnegative_vector
-from wbc.compiled_stack import CLOSED_FORM, CONTRADICT, NOT_FINITE, CompiledStack
+from wbc.compiled_stack import CLOSED_FORM, CONTRADICT, NOT_FINITE, RESHAPE, CompiledStack
 from wbc.controller import check_step
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError
 from wbc.limits import TorqueLimit
@@ -235,7 +235,8 @@ class FixedBase(Formulation):
     @property
     def compiled_reason(self) -> str:
         """Why the reference path runs this stack ('' when the compiled step does)."""
-        return "" if self.compiled_step is not None else "a task or limit without a compiled form, or compiled=False"
+        return "" if self.compiled_step is not None else (
+            "a limit, or a task of the library's, without a compiled form, or compiled=False")
 
     @property
     def cartesian(self) -> CartesianTask | None:
@@ -248,12 +249,21 @@ class FixedBase(Formulation):
         step = self.compiled_step
         if step is not None and step.limits != qp.limits:
             # The limits were changed after the build: lay the stack out again.
-            step = self.compiled_step = CompiledStack.plan(self.robot, qp.levels, qp.limits, self.data, self.dt)
+            step = self.compiled_step = CompiledStack.plan(self.robot, qp.levels, qp.limits, self.data, self.dt,
+                                                           step.user_dims)
         self._step = step
         self._state = None
         if step is not None:
             self._tried = qp.tries_closed_form
             self._code, self.dynamics_us = step(q, v, t, self._tried)
+            if self._code == RESHAPE:
+                # A Python task's rows changed in number (or were evaluated for the first time): lay the stack
+                # out again with them, and run the step on the new layout with the residuals already made.
+                pending = step.pending
+                step = self._step = self.compiled_step = CompiledStack.plan(
+                    self.robot, qp.levels, qp.limits, self.data, self.dt, step.user_dims)
+                step.pending = pending  # type: ignore[union-attr]
+                self._code, self.dynamics_us = step(q, v, t, self._tried)  # type: ignore[misc]
             if self._code == NOT_FINITE:
                 self.robot.check_state(q, v)  # names the problem
                 msg = "q and v must be finite"
@@ -323,8 +333,11 @@ class FixedBase(Formulation):
             limit.commanded(tau)
 
     def qp_path(self, info: SolveInfo) -> str:
-        """``compiled`` (the compiled closed form), else the hierarchy's path."""
-        return "compiled" if self.kernel_closed else self.hierarchy_path(info)
+        """``compiled`` (the compiled closed form), ``hybrid`` (that closed form with Python tasks' rows in it),
+        else the hierarchy's path."""
+        if self.kernel_closed:
+            return "hybrid" if self._step.hybrid else "compiled"  # type: ignore[union-attr]
+        return self.hierarchy_path(info)
 
     def reset(self) -> None:
         """Forget the warm starts and every limit's memory (the previous command)."""

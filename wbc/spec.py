@@ -58,6 +58,12 @@ OSC, IMPEDANCE, JOINT = 1, 2, 3
 #: Task kinds of the compiled contact step (floating base; WHOLE_POSTURE: a posture whose rows cover the base
 #: too; MOMENTUM: the centroidal angular momentum; CONTACT_FORCE: the contacts' forces toward zero).
 COM, ORIENTATION, POSTURE, FRAME_POSITION, CONTACT_FORCE, WHOLE_POSTURE, MOMENTUM = 10, 11, 12, 13, 14, 15, 16
+#: A fixed-base task whose rows Python writes into the compiled workspace each step (the hybrid step,
+#: :mod:`wbc.compiled_stack`): a task without a compiled form, evaluated by its own ``compute_residual``. No task
+#: declares it; its row (``ROWS_*`` layout) is the weight, 1.0 when ``A`` is known to have full column rank, then
+#: the metric :math:`W` (``dim x dim``, row-major).
+PYTHON_ROWS = 4
+ROWS_FULL_RANK, ROWS_METRIC = 1, 2
 #: The kinds each compiled step runs.
 FIXED_KINDS = frozenset({OSC, IMPEDANCE, JOINT})
 FLOATING_KINDS = frozenset({COM, ORIENTATION, POSTURE, FRAME_POSITION, CONTACT_FORCE, WHOLE_POSTURE, MOMENTUM})
@@ -136,6 +142,11 @@ CARTESIAN_FIXED = CARTESIAN_REFERENCE + REFERENCE_PARAMS
 def task_params(kind: int, nv: int) -> int:
     """Floats in the parameter row of a task of ``kind`` for ``nv`` joints."""
     return CARTESIAN_FIXED + nv if kind in (OSC, IMPEDANCE) else 2 + 3 * nv
+
+
+def rows_params(dim: int) -> int:
+    """Floats in the parameter row of a :data:`PYTHON_ROWS` task of ``dim`` rows: weight, full rank, metric."""
+    return ROWS_METRIC + dim * dim
 
 
 def limit_params(kind: int, nv: int) -> int:

@@ -9,7 +9,9 @@ kernels of :mod:`wbc.kernels` in the same order:
 2. every task's rows :math:`A`, target :math:`b`, metric and wrench
    (:func:`~wbc.kernels.task_terms.osc_terms`, :func:`~wbc.kernels.task_terms.impedance_terms`,
    :func:`~wbc.kernels.task_terms.joint_torque_terms`; the orientation error by
-   :func:`~wbc.kernels.rotation.log3`);
+   :func:`~wbc.kernels.rotation.log3`), but those of a task without a compiled
+   form (:data:`~wbc.spec.PYTHON_ROWS`), which Python wrote into the workspace
+   with their metric before the call (the hybrid step);
 3. every limit's rows and bounds (:func:`~wbc.kernels.limits.torque_rows`, the
    viable and rate-aware bounds), tightened in order;
 4. the objectives of the levels the hierarchy's closed form reads, then
@@ -78,7 +80,10 @@ from wbc.spec import (
     OSC,
     POSITION,
     POSITION_BODY,
+    PYTHON_ROWS,
     REFERENCE_PARAMS,
+    ROWS_FULL_RANK,
+    ROWS_METRIC,
     TORQUE,
     TORQUE_BODY,
     VELOCITY_BODY,
@@ -180,9 +185,13 @@ def _level_objective(k: int, tasks_i: np.ndarray, levels_i: np.ndarray, params: 
                 ck[i] += w * negtau0[t, i]
         else:
             J = A[row:row + dim]
-            W = lam[t]
             WA = work[: dim * n].reshape((dim, n))
-            mm_into(W[:dim, :dim], J, WA)
+            if kind == PYTHON_ROWS:  # the metric Python wrote with the rows (the hybrid step)
+                if params[p + ROWS_FULL_RANK] == 1.0:
+                    full_rank = True
+                mm_into(params[p + ROWS_METRIC:p + ROWS_METRIC + dim * dim].reshape((dim, dim)), J, WA)
+            else:
+                mm_into(lam[t][:dim, :dim], J, WA)
             for i in range(n):  # + w A^T W A
                 for j in range(n):
                     acc = 0.0
@@ -352,6 +361,8 @@ def assemble(
         kind, slot, row0, dim, p, row = (
             tasks_i[t, 0], tasks_i[t, 2], tasks_i[t, 3], tasks_i[t, 4], tasks_i[t, 5], tasks_i[t, 6]
         )
+        if kind == PYTHON_ROWS:  # its rows A, b are in the workspace already (wbc.compiled_stack, the hybrid step)
+            continue
         if kind == JOINT:
             spring = params[p + JOINT_SPRING] == 1.0
             g = p + JOINT_GAINS
