@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -37,6 +36,8 @@ from wbc.spec import (
     task_params,
 )
 
+from wbc.kernels.dynamics import mass_matrix_terms
+from wbc.state import FrameState, RobotState
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -45,10 +46,8 @@ if TYPE_CHECKING:
     from wbc.limits import Limit
     from wbc.objective import Residual
     from wbc.robot import Robot
-    from wbc.state import RobotState
 
 _ANNOUNCED = False
-_WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 #: Time numba takes to compile the step's kernels with a cold cache [s]: 54 s measured on an idle
 #: 2-core machine, 122 s on the same machine under load (``python benchmarks/first_step.py --cold``).
@@ -121,6 +120,57 @@ def _buffers_in_place(data: pin.Data, n: int) -> bool:
             and nle.shape == (n,) and nle.dtype == np.float64 and bool(nle.flags.c_contiguous))
 
 
+def _readonly_view(array: np.ndarray) -> np.ndarray:
+    """A read-only view of ``array`` (which the compiled step keeps writing)."""
+    view = array.view()
+    view.setflags(write=False)
+    return view
+
+
+class HybridState(RobotState):
+    """The :class:`~wbc.RobotState` the hybrid step gives the Python tasks, made once and renewed in place.
+
+    Its arrays are read-only views of the compiled step's store and of
+    Pinocchio's ``h``, which each step rewrites (:meth:`CompiledStack.write_user_rows`):
+    it holds the step under way (a task that keeps it keeps a moving view).
+    :math:`M` and :math:`M^{-1}` are made when first read in a step, from
+    that step's ``crba`` (one compiled Cholesky, as the general path's).
+    """
+
+    @classmethod
+    def over(cls, q: np.ndarray, v: np.ndarray, M_raw: np.ndarray, h: np.ndarray,
+             frames: dict[int, FrameState]) -> HybridState:
+        """The state viewing ``q``, ``v``, Pinocchio's ``M_raw`` (upper triangle) and ``h``, and ``frames``."""
+        state = object.__new__(cls)
+        state.__dict__.update(q=_readonly_view(q), v=_readonly_view(v), h=_readonly_view(h), frames=frames,
+                              _M_raw=M_raw, _terms=None)
+        return state
+
+    def renew(self) -> None:
+        """Forget the last step's :math:`M` and :math:`M^{-1}` (the arrays it views are this step's)."""
+        self.__dict__["_terms"] = None
+
+    def _mass_terms(self) -> tuple[np.ndarray, np.ndarray]:
+        terms = self.__dict__["_terms"]
+        if terms is None:
+            # The upper triangle, as the kernel reads crba's output (wbc.kernels.assembly).
+            M, M_inv = mass_matrix_terms(self.__dict__["_M_raw"], True)
+            M.setflags(write=False)
+            M_inv.setflags(write=False)
+            terms = self.__dict__["_terms"] = (M, M_inv)
+        return terms
+
+    @property  # type: ignore[override]
+    def M(self) -> np.ndarray:
+        """:math:`M`, shape ``(n_v, n_v)`` [kg·m²]."""
+        return self._mass_terms()[0]
+
+    @property  # type: ignore[override]
+    def M_inv(self) -> np.ndarray:
+        """:math:`M^{-1}`, shape ``(n_v, n_v)`` [1/(kg·m²)]."""
+        return self._mass_terms()[1]
+
+
 class CompiledStack(CompiledStep):
     """The compiled step of one controller's stack (build it with :meth:`plan`).
 
@@ -144,7 +194,9 @@ class CompiledStack(CompiledStep):
             else task.compiled_spec() for task in self.tasks
         ]
         lspecs = [limit.compiled_spec() for limit in self.limits]
-        frames = sorted({s.frame for s in specs if s.kind not in (JOINT, PYTHON_ROWS)})
+        #: The frames the Python tasks read: frame slots too, made for their state (:meth:`write_user_rows`).
+        self.user_frames = tuple(sorted({f for task in self.user_dims for f in task.frames}))
+        frames = sorted({s.frame for s in specs if s.kind not in (JOINT, PYTHON_ROWS)} | set(self.user_frames))
         self.frame_ids = tuple(frames)
         slot = {f: i for i, f in enumerate(frames)}
         # Structure tables.
@@ -190,8 +242,10 @@ class CompiledStack(CompiledStep):
                   *(memory.address(buffer) for buffer in buffers)]
         # Each frame's parent joint and its placement on it: the kernel makes the frames' poses from the joints'
         # (wbc.kernels.frames.frame_poses, on a view of Pinocchio's data.oMi, self.joint_poses).
+        user_slots = [slot[f] for f in self.user_frames]
         self.plan = np.concatenate([header, *(table.ravel() for table in tables), frame_joints, offsets[:-1],
-                                    np.zeros(assembly.N_MODE + 3 * n_levels)]).astype(np.int64)
+                                    np.zeros(assembly.N_MODE + 3 * n_levels), [len(user_slots)], user_slots,
+                                    ]).astype(np.int64)
         o = assembly.PLAN_HEADER
         views = []
         for table in tables:
@@ -203,7 +257,10 @@ class CompiledStack(CompiledStep):
         self.layout = self.plan[o : o + assembly.N_LAYOUT]
         self.mode = self.plan[o + assembly.N_LAYOUT : o + assembly.N_LAYOUT + assembly.N_MODE]
         slots = max(n_frames, 1)
-        self.store = np.zeros(p + assembly.STORE_CONSTANTS + slots * width + n_frames * (n + 12) + int(offsets[-1]))
+        # After the workspace: the Python tasks' q, v, and per frame they read J̇v and Jv (wbc.kernels.assembly.user_state_step).
+        user_floats = 2 * n + 12 * len(user_slots) if self.user_dims else 0
+        self.store = np.zeros(p + assembly.STORE_CONSTANTS + slots * width + n_frames * (n + 12) + int(offsets[-1])
+                              + user_floats)
         self.params = self.store[:p]
         self.params[box:box + n] = robot.limits.tau_max
         self.store[p : p + assembly.STORE_CONSTANTS] = (self.dt, REGULARIZATION, NULL_SPACE_RCOND)
@@ -223,7 +280,7 @@ class CompiledStack(CompiledStep):
         self.placements = self.store[o : o + n_frames * 12].reshape(n_frames, 12)
         self.placements[:] = placements
         o += n_frames * 12
-        self.ws = self.store[o:]
+        self.ws = self.store[o : len(self.store) - user_floats]
         torque = next((i for i, s in enumerate(lspecs) if s.kind == TORQUE), -1)
         self.mode[M_CLIP] = 0 if not lspecs else (2 if torque >= 0 else 1)
         self.mode[M_TORQUE] = max(torque, 0)
@@ -274,12 +331,16 @@ class CompiledStack(CompiledStep):
         ]
         #: Whether the step is hybrid: the kernel assembles the shipped tasks, Python writes the others' rows.
         self.hybrid = bool(self.user)
-        #: The frames the Python tasks read (their state's, made from this step's Pinocchio data).
-        self.user_frames = tuple(sorted({f for task in self.user_dims for f in task.frames}))
-        #: The state the Python tasks read this step (``None`` on a step without them).
-        self.user_state: RobotState | None = None
+        #: The state the Python tasks read, its arrays read-only views of the store that each step rewrites
+        #: (:meth:`write_user_rows`), ``None`` without such tasks.
+        self.user_state = self._user_state(user_slots, user_floats) if self.user_dims else None
         #: Residuals computed on a step whose rows did not fit the layout, for the step laid out again.
         self.pending: list[Residual] | None = None
+        #: The Python tasks' ``compute_residual`` time in the last step [µs] (what the hybrid step adds to the
+        #: compiled one is this and a few µs of glue, docs/performance.md).
+        self.user_us = 0.0
+        #: Per Python task: whether its parameter row holds the identity metric.
+        self.identity: dict[Task, bool] = {}
         #: Per task: the task, its parameter row, its frame's rotation this step (``None``: a joint task).
         self.task_rows = [(task, out, self.frame_views[slot][2][:3, :3]) for task, out, slot, _d, _i in self.cartesian]
         self.task_rows += [(task, out, None) for task, out in self.joint]
@@ -308,42 +369,56 @@ class CompiledStack(CompiledStep):
             return None  # this Pinocchio lays out its joints' poses or its buffers otherwise
         return cls(robot, levels, limits, data, dt, user_dims)
 
+    def _user_state(self, user_slots: list[int], user_floats: int) -> HybridState:
+        """The Python tasks' :class:`HybridState`, viewing the store's tail and the frame slots they read."""
+        n = self.n
+        tail = self.store[len(self.store) - user_floats :]
+        frames = {}
+        for i, (fid, slot) in enumerate(zip(self.user_frames, user_slots, strict=True)):
+            J, _dJ, pose = self.frame_views[slot]
+            drift, velocity = tail[2 * n + 12 * i : 2 * n + 12 * i + 6], tail[2 * n + 12 * i + 6 : 2 * n + 12 * i + 12]
+            frame = object.__new__(FrameState)  # the dataclass's fields, read-only views
+            frame.__dict__.update(frame_id=fid, position=_readonly_view(pose[:3, 3]),
+                                  rotation=_readonly_view(pose[:3, :3]), jacobian=_readonly_view(J),
+                                  jacobian_dot_v=_readonly_view(drift), velocity=_readonly_view(velocity))
+            frames[fid] = frame
+        return HybridState.over(tail[:n], tail[n : 2 * n], self._M_raw, self._h, frames)
+
     def write_user_rows(self, q: np.ndarray, v: np.ndarray, t: float) -> bool:
         r"""Evaluate each Python task once on this step's state and write its rows, weight and metric.
 
-        The state (:attr:`user_state`) holds the Python tasks' frames, made
-        from this step's Pinocchio passes as the general path makes them
-        (pose, world-aligned :math:`J`, :math:`\dot J\dot q`), and :math:`M`,
-        :math:`M^{-1}`, :math:`h`. Returns ``False`` (the residuals kept in
-        :attr:`pending`, :attr:`user_dims` updated) when a task's rows are not
-        the number laid out.
+        One compiled call (:func:`wbc.kernels.assembly.user_state_step`) makes
+        the state the tasks read (:attr:`user_state`): the frames' poses,
+        world-aligned :math:`J`, :math:`\dot J\nu` and :math:`J\nu` from this
+        step's Pinocchio passes, as the compiled tasks see them, with ``q``,
+        ``v`` and :math:`h` (:math:`M`, :math:`M^{-1}` when a task reads
+        them). Returns ``False`` (the residuals kept in :attr:`pending`,
+        :attr:`user_dims` updated) when a task's rows are not the number laid out.
         """
-        model, data = self.model, self.data
-        kinematics = []
-        for fid in self.user_frames:
-            placement = pin.updateFramePlacement(model, data, fid)
-            J = pin.getFrameJacobian(model, data, fid, _WORLD)
-            kinematics.append((fid, placement, J, pin.getFrameJacobianTimeVariation(model, data, fid, _WORLD) @ v))
-        state = self.user_state = self.robot.state_from_pinocchio(q, v, kinematics, data.M, data.nle, True)
+        assembly.user_state_step(self.plan, self.store, q, v)
+        state = self.user_state
+        state.renew()  # type: ignore[union-attr]
         pending, self.pending = self.pending, None
+        start = time.perf_counter_ns()
         residuals = pending or [task.compute_residual(state, t) for task, *_ in self.user]
+        self.user_us = (time.perf_counter_ns() - start) * 1e-3
         fits = True
         for (task, A, b, row, dim), residual in zip(self.user, residuals, strict=True):
-            rows = residual.b.shape[0]
-            if rows != dim:
-                self.user_dims[task] = rows
+            if residual.b.shape[0] != dim:
+                self.user_dims[task] = residual.b.shape[0]
                 fits = False
                 continue
             A[:] = residual.A
             b[:] = residual.b
             row[0] = task.weight
             row[ROWS_FULL_RANK] = 1.0 if residual.full_rank else 0.0
-            metric = row[ROWS_METRIC:].reshape(dim, dim)
-            if residual.metric is None:
-                metric[:] = 0.0
-                metric.flat[:: dim + 1] = 1.0
-            else:
-                metric[:] = residual.metric
+            metric = residual.metric
+            if metric is not None:
+                row[ROWS_METRIC:] = metric.ravel()
+                self.identity[task] = False
+            elif not self.identity.get(task, False):  # the identity, written once while it lasts
+                row[ROWS_METRIC:] = np.eye(dim).ravel()
+                self.identity[task] = True
         if not fits:
             self.pending = residuals
         return fits
@@ -423,10 +498,7 @@ class CompiledStack(CompiledStep):
                 for fid, (J, dJ, pose) in zip(self.frame_ids, self.frame_views, strict=False)
             ]
         # Copies: M and h are views of Pinocchio's data, which the next step overwrites.
-        state = self.robot.state_from_pinocchio(q.copy(), v.copy(), kinematics, self._M_raw.copy(), self._h.copy(),
-                                                True)
-        if self.user_state is None:
-            return state
-        # The hybrid step's: the Python tasks' frames too (the fallbacks evaluate every task).
-        return replace(state, frames={**self.user_state.frames, **state.frames})
+        # (The Python tasks' frames are frame slots too: the fallbacks, which evaluate every task, find them.)
+        return self.robot.state_from_pinocchio(q.copy(), v.copy(), kinematics, self._M_raw.copy(), self._h.copy(),
+                                               True)
 

@@ -92,6 +92,7 @@ from wbc.apps.bench_stacks import (  # noqa: F401 - re-exported: the stacks are 
     default_stacks,
     warm_start_settings,
 )
+from wbc.apps.bench_custom import user_task
 from wbc.apps.runner import LeaveRun
 from wbc.controller import Controller, parameters
 from wbc.exceptions import UnknownStack, WbcError
@@ -172,6 +173,10 @@ class _Recorder(Controller):
         super().__init__(inner.robot)
         self.jt = jt
         self.jt_us = np.full(steps, np.nan)
+        #: The user's Python task of an osc-custom controller (its residual timed on each step's state), or None.
+        self.user_task = user_task(inner)
+        self.user_us = np.full(steps, np.nan)
+        self.user_warm_us = np.full(steps, np.nan)  # the same call again right after the step (warm caches)
         self.budget_us = math.inf if budget_s is None else budget_s * 1e6
         self.elapsed_us = 0.0
         self.inner = inner
@@ -237,6 +242,11 @@ class _Recorder(Controller):
                 jt_start = time.perf_counter_ns()
                 self.jt(q, v, t)
                 self.jt_us[self.k] = (time.perf_counter_ns() - jt_start) * 1e-3
+            if self.user_task is not None:  # the user task's own compute_residual, timed in the step it ran in
+                step = inner.compiled_step  # type: ignore[attr-defined]
+                if step is not None and step.hybrid:
+                    self.user_us[self.k] = step.user_us
+                    self.user_warm_us[self.k] = _timed_residual(self.user_task, step.user_state, t)
         self._record(q, v, total, degraded_before)
         self.elapsed_us += total
         if self.elapsed_us > self.budget_us:
@@ -276,6 +286,13 @@ class _Recorder(Controller):
             self.phase_us["total"][k] = total
         if self.progress is not None and (self.k % 100 == 0 or self.k == self.total_us.shape[0]):
             self.progress.advance(100 if self.k % 100 == 0 else self.k % 100, self.label)
+
+
+def _timed_residual(task: Any, state: Any, t: float) -> float:
+    """The time of ``task.compute_residual(state, t)`` [µs]."""
+    start = time.perf_counter_ns()
+    task.compute_residual(state, t)
+    return (time.perf_counter_ns() - start) * 1e-3
 
 
 @contextlib.contextmanager
@@ -399,6 +416,8 @@ def time_controller(
         cpu_us=recorder.cpu_us[timed].copy(),
         paths=recorder.paths[timed],
         jt_us=recorder.jt_us[timed].copy(),
+        user_us=recorder.user_us[timed].copy(),
+        user_warm_us=recorder.user_warm_us[timed].copy(),
     )
     return row, log
 
@@ -419,6 +438,8 @@ def _merge(a: Row, b: Row) -> Row:
         cpu_us=np.concatenate([a.cpu_us, b.cpu_us]),
         paths=a.paths + b.paths,
         jt_us=np.concatenate([a.jt_us, b.jt_us]),
+        user_us=np.concatenate([a.user_us, b.user_us]),
+        user_warm_us=np.concatenate([a.user_warm_us, b.user_warm_us]),
     )
 
 

@@ -67,6 +67,10 @@ class Row:
     cpu_us: np.ndarray = field(default_factory=lambda: np.zeros(0))
     paths: list[str] = field(default_factory=list)
     jt_us: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: The user task's own ``compute_residual`` on each step's state [µs] (NaN: none; ``osc-custom``).
+    user_us: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: The same call again right after each step, on its state (warm caches) [µs].
+    user_warm_us: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def path_share(self) -> dict[str, float]:
         """Share of the timed steps taken by each path (:attr:`wbc.StepResult.path`), largest first."""
@@ -130,7 +134,18 @@ class Row:
             "ratio_to_jt_same_states": p50 / jt_same if (jt_same := self.jt_same_states_p50()) else None,
             # The qpsolvers back-ends are measured but exempt from the 1 ms target (wbc.solvers.registry).
             "realtime": self.config.solver == CLOSED_FORM or realtime(self.config.solver),
+            "user_task_us": self.user_task_p50(),
+            "user_task_warm_us": self.user_task_p50(warm=True),
         }
+
+    def user_task_p50(self, warm: bool = False) -> float | None:
+        """Median time of the user task's own ``compute_residual`` on this row's states [µs] (``None``: none).
+
+        As it ran inside each step (the hybrid step times it); ``warm``: called again right after the step.
+        """
+        values = self.user_warm_us if warm else self.user_us
+        values = values[np.isfinite(values)]
+        return float(np.median(values)) if values.size else None
 
     def jt_same_states_p50(self) -> float | None:
         """Median time of the J^T law on this row's states, in its loop [µs] (``None`` if not timed)."""

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wbc import stacks
+from wbc.apps.bench_custom import osc_custom
 from wbc.exceptions import UnknownStack
 from wbc.solvers.registry import NATIVE_PROXSUITE, available_solvers, check_solver
 
@@ -46,7 +47,7 @@ ROW_BUDGET_S = 600.0
 ROW_KEYS = (
     "stack", "solver", "warm_start", "p50_us", "p99_us", "max_us", "deadline_miss_1khz",
     "phase_p50_us", "iterations_p50", "failures", "mean_err_m", "ratio_to_jt", "cpu_p99_us", "path_share",
-    "jt_same_states_p50_us", "ratio_to_jt_same_states", "realtime",
+    "jt_same_states_p50_us", "ratio_to_jt_same_states", "realtime", "user_task_us", "user_task_warm_us",
 )
 
 #: Phases of a step, in the order of :attr:`QPController.phase_us`.
@@ -155,6 +156,10 @@ STACKS: dict[str, StackSpec] = {
         "osc-limits", f"QP: the osc stack at Kp {OSC_LIMITS_KP:g} N/m under a {OSC_LIMITS_PUSH_N:g} N push "
         "(the torque-rate band and the torque limits bind on many steps)", _make_osc_limits,
         scenario=_osc_limits_scenario,
+    ),
+    "osc-custom": StackSpec(
+        "osc-custom", "QP: the osc stack plus a user's task in plain Python (wbc.apps.bench_custom.PointHoldTask, "
+        "no compiled form: the hybrid step), the forearm held at level 1", osc_custom,
     ),
 }
 

@@ -290,6 +290,50 @@ def assemble_step(plan: np.ndarray, store: np.ndarray, q: np.ndarray, v: np.ndar
 
 
 @njit(cache=True)
+def user_state_step(plan: np.ndarray, store: np.ndarray, q: np.ndarray, v: np.ndarray) -> None:  # pragma: no cover
+    r"""The state the hybrid step's Python tasks read, in ``store`` after the workspace (before :func:`assemble_step`).
+
+    Every frame slot's pose, world-aligned :math:`J` and :math:`\dot J` from
+    the joints' (as :func:`assemble_step` makes them, which makes them again,
+    the same); ``q`` and ``v`` copied; then per slot the Python tasks read
+    (``plan``'s entries after the level flags: their count, then the slots)
+    :math:`\dot J\nu` and :math:`J\nu`, six floats each, after them.
+    """
+    n = v.shape[0]
+    q = floats(q.ctypes.data, (n,))
+    v = floats(v.ctypes.data, (n,))
+    plan = ints(plan.ctypes.data, plan.shape)
+    store = floats(store.ctypes.data, store.shape)
+    joint_J = floats_f(plan[H_J], (6, n))
+    joint_dJ = floats_f(plan[H_DJ], (6, n))
+    joint_poses = floats(plan[H_POSES], (plan[H_JOINTS], 12))
+    n_tasks, n_levels, n_limits, n_frames = plan[H_TASKS], plan[H_LEVELS], plan[H_LIMITS], plan[H_FRAMES]
+    o = PLAN_HEADER + 7 * n_tasks + 4 * n_levels + 3 * n_limits
+    frame_joints = plan[o:o + n_frames]
+    o += n_frames + N_LAYOUT + N_MODE + 3 * n_levels
+    n_user = plan[o]
+    user_slots = plan[o + 1:o + 1 + n_user]
+    width, slots = 12 * n + 16, max(n_frames, 1)
+    o = plan[H_PARAMS] + STORE_CONSTANTS
+    frames = store[o:o + slots * width].reshape((slots, width))
+    o += slots * width
+    supports = store[o:o + n_frames * n].reshape((n_frames, n))
+    o += n_frames * n
+    placements = store[o:o + n_frames * 12].reshape((n_frames, 12))
+    o += n_frames * 12 + plan[H_WS]
+    frame_poses(joint_poses, frame_joints, placements, frames, n)
+    frame_kinematics(joint_J, joint_dJ, supports, v, frames, True)
+    store[o:o + n] = q
+    store[o + n:o + 2 * n] = v
+    o += 2 * n
+    for i in range(n_user):
+        fr = frames[user_slots[i]]
+        mv_into(fr[6 * n:12 * n].reshape((6, n)), v, store[o:o + 6])
+        mv_into(fr[:6 * n].reshape((6, n)), v, store[o + 6:o + 12])
+        o += 12
+
+
+@njit(cache=True)
 def assemble(
     tasks_i: np.ndarray, levels_i: np.ndarray, limits_i: np.ndarray, layout: np.ndarray, mode: np.ndarray,
     params: np.ndarray, q: np.ndarray, v: np.ndarray, M_raw: np.ndarray, h: np.ndarray, frames: np.ndarray,
