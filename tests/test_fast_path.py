@@ -213,7 +213,8 @@ def test_it_serves_every_stack_of_the_shipped_tasks_and_limits_and_nothing_else(
     stack = Stack(robot, default_limits(robot))
     stack.add(Mirrored(robot, 1500.0, reference=circle), priority=0)
     stack.add(PostureTask(robot), priority=1)
-    assert QPController(stack).compiled_step is None
+    step = QPController(stack).compiled_step  # the hybrid step: the variant's rows evaluated in Python
+    assert step is not None and step.hybrid and list(step.user_dims) == [stack.tasks[0]]
     foreign = Stack(robot, [*default_limits(robot), ContradictoryBounds()])
     foreign.add(OSCTask(robot, 1500.0, reference=circle), priority=0)
     assert QPController(foreign).compiled_step is None

@@ -127,3 +127,28 @@ def test_the_library_s_own_task_without_a_compiled_form_keeps_the_general_path(r
     stack = Stack(robot)
     stack.add(task)
     assert QPController(stack).compiled_step is None
+
+
+def test_a_variant_of_a_shipped_task_runs_its_own_formulas_in_the_hybrid_step(robot, rng):
+    class Mirrored(OSCTask):
+        """A user's variant whose error the compiled form does not know."""
+
+        def errors(self, ee, t):
+            e, ed, xdd = super().errors(ee, t)
+            return -e, -ed, xdd
+
+    def make(compiled):
+        stack = Stack(robot, default_limits(robot))
+        stack.add(Mirrored(robot, 1500.0, reference=robot.circle), priority=0)
+        stack.add(PostureTask(robot), priority=1)
+        return QPController(stack, compiled=compiled, second_opinion=None)
+
+    hybrid, general = make(True), make(False)
+    assert hybrid.compiled_step.hybrid
+    for _ in range(5):
+        q = robot.home + rng.uniform(-0.2, 0.2, robot.nv)
+        v = rng.uniform(-0.05, 0.05, robot.nv) * robot.limits.v_max
+        for c in (hybrid, general):
+            c.reset()
+        a, b = hybrid.step(q, v, 0.0), general.step(q, v, 0.0)
+        np.testing.assert_allclose(a.tau, b.tau, rtol=0, atol=TOL_NM * max(1.0, float(np.max(np.abs(b.tau)))))
