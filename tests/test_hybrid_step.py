@@ -152,3 +152,14 @@ def test_a_variant_of_a_shipped_task_runs_its_own_formulas_in_the_hybrid_step(ro
             c.reset()
         a, b = hybrid.step(q, v, 0.0), general.step(q, v, 0.0)
         np.testing.assert_allclose(a.tau, b.tau, rtol=0, atol=TOL_NM * max(1.0, float(np.max(np.abs(b.tau)))))
+
+
+def test_the_bench_has_the_osc_custom_row_with_its_user_task_time():
+    from wbc.apps.bench import run_benchmark
+
+    result = run_benchmark(stacks=["osc-custom"], solvers=["daqp-native"], steps=700, warmup=350)  # past the start-up, which binds the rate band
+    rows = {row["stack"]: row for row in result.to_json()["rows"]}
+    row = rows["osc-custom"]
+    assert row["path_share"].get("hybrid", 0.0) > 0.5, row["path_share"]
+    assert row["user_task_us"] > 0.0 and row["user_task_warm_us"] > 0.0
+    assert rows["jt"]["user_task_us"] is None
