@@ -11,6 +11,13 @@ assembles every row and tries the equality-first closed form. When a limit
 would be active, the same workspace holds every level's objective and the
 limits, and :meth:`wbc.solve.HierarchicalQP.solve_assembled` solves them: the
 same solver code as the reference path, on the same numbers.
+
+A task without a compiled form (a user's :class:`~wbc.Task` subclass with
+``compute_residual`` only) makes the step *hybrid*: it is laid out as
+:data:`~wbc.spec.PYTHON_ROWS`, and each step one compiled call makes the state
+it reads (:class:`HybridState`), its ``compute_residual`` runs once, and its
+rows, weight and metric are written into the workspace before the kernel call
+(:meth:`CompiledStack.write_user_rows`); nothing else runs in Python per task.
 """
 
 from __future__ import annotations

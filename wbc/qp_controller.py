@@ -112,8 +112,11 @@ class QPController(Controller):
             are its stack's limits.
         compiled: Run every step through the compiled step
             (:mod:`wbc.compiled_stack`, :mod:`wbc.compiled_contact`) when
-            every task, limit and contact has a compiled form (the shipped
-            ones but the hybrid task): the stack assembled in one compiled
+            every limit and contact has a compiled form (the shipped ones): on
+            a fixed base a task without one (a user's, not the hybrid force
+            task) is evaluated in Python for its rows, the rest compiled (the
+            hybrid step, path ``hybrid``; counted as ``compiled`` in
+            :attr:`steps_by_path`): the stack assembled in one compiled
             call, the hierarchy's closed form tried there, the solver on the
             same arrays when an inequality is active; the same torque as the
             reference path. ``False`` always runs the readable reference
