@@ -11,6 +11,13 @@ assembles every row and tries the equality-first closed form. When a limit
 would be active, the same workspace holds every level's objective and the
 limits, and :meth:`wbc.solve.HierarchicalQP.solve_assembled` solves them: the
 same solver code as the reference path, on the same numbers.
+
+A task without a compiled form (a user's :class:`~wbc.Task` subclass with
+``compute_residual`` only) makes the step *hybrid*: it is laid out as
+:data:`~wbc.spec.PYTHON_ROWS`, and each step one compiled call makes the state
+it reads (:class:`HybridState`), its ``compute_residual`` runs once, and its
+rows, weight and metric are written into the workspace before the kernel call
+(:meth:`CompiledStack.write_user_rows`); nothing else runs in Python per task.
 """
 
 from __future__ import annotations
@@ -31,16 +38,21 @@ from wbc.kernels.assembly import (
     M_CLIP, M_TORQUE, M_TRY,
 )
 from wbc.solvers.hierarchy import NULL_SPACE_RCOND, REGULARIZATION
-from wbc.spec import FIXED_KINDS, JOINT, TORQUE, compiled_as_defined, task_params
+from wbc.spec import (
+    FIXED_KINDS, JOINT, PYTHON_ROWS, ROWS_FULL_RANK, ROWS_METRIC, TORQUE, TaskSpec, compiled_as_defined, rows_params,
+    task_params,
+)
 
+from wbc.kernels.dynamics import mass_matrix_terms
+from wbc.state import FrameState, RobotState
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
     from wbc.limits import Limit
+    from wbc.objective import Residual
     from wbc.robot import Robot
-    from wbc.state import RobotState
 
 _ANNOUNCED = False
 
@@ -70,7 +82,12 @@ def kernels_cached() -> bool:
     return cached_on_disk(assembly.assemble_step)
 
 
-__all__ = ["CLOSED_FORM", "CONTRADICT", "NOT_FINITE", "SOLVE", "CompiledStack", "announce_first_compile", "kernels_cached"]
+#: :meth:`CompiledStack.__call__`'s code when a Python task's rows changed in number: the stack is laid out again
+#: (:meth:`CompiledStack.plan` with :attr:`CompiledStack.user_dims`) before the kernel runs.
+RESHAPE = 4
+
+__all__ = ["CLOSED_FORM", "CONTRADICT", "NOT_FINITE", "RESHAPE", "SOLVE", "CompiledStack", "announce_first_compile",
+           "kernels_cached", "python_task"]
 
 
 #: The methods whose formulas a task's compiled form stands for.
@@ -87,6 +104,19 @@ def _compiled_as_defined(task: Task) -> bool:
     return compiled_as_defined(task, _RESIDUAL_METHODS) and task.compiled_spec().kind in FIXED_KINDS  # type: ignore[union-attr]
 
 
+def python_task(task: Task) -> bool:
+    """Whether the hybrid step evaluates ``task`` in Python for its rows: a task without a compiled form.
+
+    The library's :class:`~wbc.tasks.HybridForceTask` (and its subclasses)
+    keeps the general path: its force integral and measured wrench make the
+    figures of ``wbc wipe``, which are the general path's; moving it to the
+    hybrid step is a change of its own, checked against them.
+    """
+    from wbc.tasks.hybrid_force_task import HybridForceTask
+
+    return not _compiled_as_defined(task) and not isinstance(task, HybridForceTask)
+
+
 def _buffers_in_place(data: pin.Data, n: int) -> bool:
     """Whether Pinocchio's M, h, J and J̇ in ``data`` are the contiguous views the kernel reads at their addresses."""
     def fortran(a: np.ndarray, shape: tuple[int, int]) -> bool:
@@ -95,6 +125,57 @@ def _buffers_in_place(data: pin.Data, n: int) -> bool:
     nle = data.nle
     return (fortran(data.M, (n, n)) and fortran(data.J, (6, n)) and fortran(data.dJ, (6, n))
             and nle.shape == (n,) and nle.dtype == np.float64 and bool(nle.flags.c_contiguous))
+
+
+def _readonly_view(array: np.ndarray) -> np.ndarray:
+    """A read-only view of ``array`` (which the compiled step keeps writing)."""
+    view = array.view()
+    view.setflags(write=False)
+    return view
+
+
+class HybridState(RobotState):
+    """The :class:`~wbc.RobotState` the hybrid step gives the Python tasks, made once and renewed in place.
+
+    Its arrays are read-only views of the compiled step's store and of
+    Pinocchio's ``h``, which each step rewrites (:meth:`CompiledStack.write_user_rows`):
+    it holds the step under way (a task that keeps it keeps a moving view).
+    :math:`M` and :math:`M^{-1}` are made when first read in a step, from
+    that step's ``crba`` (one compiled Cholesky, as the general path's).
+    """
+
+    @classmethod
+    def over(cls, q: np.ndarray, v: np.ndarray, M_raw: np.ndarray, h: np.ndarray,
+             frames: dict[int, FrameState]) -> HybridState:
+        """The state viewing ``q``, ``v``, Pinocchio's ``M_raw`` (upper triangle) and ``h``, and ``frames``."""
+        state = object.__new__(cls)
+        state.__dict__.update(q=_readonly_view(q), v=_readonly_view(v), h=_readonly_view(h), frames=frames,
+                              _M_raw=M_raw, _terms=None)
+        return state
+
+    def renew(self) -> None:
+        """Forget the last step's :math:`M` and :math:`M^{-1}` (the arrays it views are this step's)."""
+        self.__dict__["_terms"] = None
+
+    def _mass_terms(self) -> tuple[np.ndarray, np.ndarray]:
+        terms = self.__dict__["_terms"]
+        if terms is None:
+            # The upper triangle, as the kernel reads crba's output (wbc.kernels.assembly).
+            M, M_inv = mass_matrix_terms(self.__dict__["_M_raw"], True)
+            M.setflags(write=False)
+            M_inv.setflags(write=False)
+            terms = self.__dict__["_terms"] = (M, M_inv)
+        return terms
+
+    @property  # type: ignore[override]
+    def M(self) -> np.ndarray:
+        """:math:`M`, shape ``(n_v, n_v)`` [kg·m²]."""
+        return self._mass_terms()[0]
+
+    @property  # type: ignore[override]
+    def M_inv(self) -> np.ndarray:
+        """:math:`M^{-1}`, shape ``(n_v, n_v)`` [1/(kg·m²)]."""
+        return self._mass_terms()[1]
 
 
 class CompiledStack(CompiledStep):
@@ -106,16 +187,23 @@ class CompiledStack(CompiledStep):
     """
 
     def __init__(self, robot: Robot, levels: Sequence[Sequence[Task]], limits: Sequence[Limit],
-                 data: pin.Data, dt: float) -> None:
+                 data: pin.Data, dt: float, user_dims: dict[Task, int] | None = None) -> None:
         super().__init__(robot, data)
         self.dt = float(dt)
         n = robot.nv
         self.n = n
         self.tasks = [task for level in levels for task in level]
         self.limits = list(limits)
-        specs = [task.compiled_spec() for task in self.tasks]
+        #: The rows of each task evaluated in Python (the hybrid step); -1 before its first evaluation.
+        self.user_dims = {task: (user_dims or {}).get(task, -1) for task in self.tasks if python_task(task)}
+        specs = [
+            TaskSpec(PYTHON_ROWS, -1, 0, max(self.user_dims[task], 0)) if task in self.user_dims
+            else task.compiled_spec() for task in self.tasks
+        ]
         lspecs = [limit.compiled_spec() for limit in self.limits]
-        frames = sorted({s.frame for s in specs if s.kind != JOINT})
+        #: The frames the Python tasks read: frame slots too, made for their state (:meth:`write_user_rows`).
+        self.user_frames = tuple(sorted({f for task in self.user_dims for f in task.frames}))
+        frames = sorted({s.frame for s in specs if s.kind not in (JOINT, PYTHON_ROWS)} | set(self.user_frames))
         self.frame_ids = tuple(frames)
         slot = {f: i for i, f in enumerate(frames)}
         # Structure tables.
@@ -127,7 +215,7 @@ class CompiledStack(CompiledStep):
                 s = specs[t]
                 tasks_i.append((s.kind, k, slot.get(s.frame, -1), s.row0, s.dim, p, row))
                 row += s.dim
-                p += task_params(s.kind, n)
+                p += rows_params(s.dim) if s.kind == PYTHON_ROWS else task_params(s.kind, n)
                 t += 1
             levels_i.append((start_row, row, start_task, t))
         self.task_offsets = [r[5] for r in tasks_i]
@@ -161,8 +249,10 @@ class CompiledStack(CompiledStep):
                   *(memory.address(buffer) for buffer in buffers)]
         # Each frame's parent joint and its placement on it: the kernel makes the frames' poses from the joints'
         # (wbc.kernels.frames.frame_poses, on a view of Pinocchio's data.oMi, self.joint_poses).
+        user_slots = [slot[f] for f in self.user_frames]
         self.plan = np.concatenate([header, *(table.ravel() for table in tables), frame_joints, offsets[:-1],
-                                    np.zeros(assembly.N_MODE + 3 * n_levels)]).astype(np.int64)
+                                    np.zeros(assembly.N_MODE + 3 * n_levels), [len(user_slots)], user_slots,
+                                    ]).astype(np.int64)
         o = assembly.PLAN_HEADER
         views = []
         for table in tables:
@@ -174,7 +264,10 @@ class CompiledStack(CompiledStep):
         self.layout = self.plan[o : o + assembly.N_LAYOUT]
         self.mode = self.plan[o + assembly.N_LAYOUT : o + assembly.N_LAYOUT + assembly.N_MODE]
         slots = max(n_frames, 1)
-        self.store = np.zeros(p + assembly.STORE_CONSTANTS + slots * width + n_frames * (n + 12) + int(offsets[-1]))
+        # After the workspace: the Python tasks' q, v, and per frame they read J̇v and Jv (wbc.kernels.assembly.user_state_step).
+        user_floats = 2 * n + 12 * len(user_slots) if self.user_dims else 0
+        self.store = np.zeros(p + assembly.STORE_CONSTANTS + slots * width + n_frames * (n + 12) + int(offsets[-1])
+                              + user_floats)
         self.params = self.store[:p]
         self.params[box:box + n] = robot.limits.tau_max
         self.store[p : p + assembly.STORE_CONSTANTS] = (self.dt, REGULARIZATION, NULL_SPACE_RCOND)
@@ -194,7 +287,7 @@ class CompiledStack(CompiledStep):
         self.placements = self.store[o : o + n_frames * 12].reshape(n_frames, 12)
         self.placements[:] = placements
         o += n_frames * 12
-        self.ws = self.store[o:]
+        self.ws = self.store[o : len(self.store) - user_floats]
         torque = next((i for i, s in enumerate(lspecs) if s.kind == TORQUE), -1)
         self.mode[M_CLIP] = 0 if not lspecs else (2 if torque >= 0 else 1)
         self.mode[M_TORQUE] = max(torque, 0)
@@ -221,7 +314,7 @@ class CompiledStack(CompiledStep):
         self.cartesian = [
             (task, self.params[off : off + task_params(s.kind, n)], slot[s.frame], s.dim, i)
             for i, (task, s, off) in enumerate(zip(self.tasks, specs, self.task_offsets, strict=True))
-            if s.kind != JOINT
+            if s.kind not in (JOINT, PYTHON_ROWS)
         ]
         self.joint = [
             (task, self.params[off : off + task_params(s.kind, n)])
@@ -236,6 +329,25 @@ class CompiledStack(CompiledStep):
             limit.keep_previous_in(out[-1 - n :])
         for task, _out, _slot, dim, i in self.cartesian:
             task.keep_wrench_in(self.wrench[i, :dim])
+        #: Per task evaluated in Python: the task, its rows ``A`` and ``b`` in the workspace, its parameter row
+        #: (weight, full rank, metric), its rows.
+        self.user = [
+            (task, A[r:r + s.dim], b[r:r + s.dim], self.params[off:off + rows_params(s.dim)], s.dim)
+            for task, s, off, r in zip(self.tasks, specs, self.task_offsets, (t[6] for t in tasks_i), strict=True)
+            if s.kind == PYTHON_ROWS
+        ]
+        #: Whether the step is hybrid: the kernel assembles the shipped tasks, Python writes the others' rows.
+        self.hybrid = bool(self.user)
+        #: The state the Python tasks read, its arrays read-only views of the store that each step rewrites
+        #: (:meth:`write_user_rows`), ``None`` without such tasks.
+        self.user_state = self._user_state(user_slots, user_floats) if self.user_dims else None
+        #: Residuals computed on a step whose rows did not fit the layout, for the step laid out again.
+        self.pending: list[Residual] | None = None
+        #: The Python tasks' ``compute_residual`` time in the last step [µs] (what the hybrid step adds to the
+        #: compiled one is this and a few µs of glue, docs/performance.md).
+        self.user_us = 0.0
+        #: Per Python task: whether its parameter row holds the identity metric.
+        self.identity: dict[Task, bool] = {}
         #: Per task: the task, its parameter row, its frame's rotation this step (``None``: a joint task).
         self.task_rows = [(task, out, self.frame_views[slot][2][:3, :3]) for task, out, slot, _d, _i in self.cartesian]
         self.task_rows += [(task, out, None) for task, out in self.joint]
@@ -247,17 +359,76 @@ class CompiledStack(CompiledStep):
 
     @classmethod
     def plan(cls, robot: Robot, levels: Sequence[Sequence[Task]], limits: Sequence[Limit], data: pin.Data,
-             dt: float) -> CompiledStack | None:
-        """Return the compiled step of a stack, or ``None`` if a task or limit has no :meth:`compiled_spec`."""
+             dt: float, user_dims: dict[Task, int] | None = None) -> CompiledStack | None:
+        """Return the compiled step of a stack, or ``None`` if a limit, or a task of the library's, has no
+        :meth:`compiled_spec`.
+
+        A user's task without a compiled form makes the step hybrid (:func:`python_task`): its rows are
+        evaluated in Python each step (``user_dims``: their number, when known) and the kernel does the rest.
+        """
         if robot.nq != robot.nv:
             return None  # the joint kernels take q and v of one size
-        if any(not _compiled_as_defined(task) for level in levels for task in level):
+        if any(not _compiled_as_defined(task) and not python_task(task) for level in levels for task in level):
             return None
         if any(limit.compiled_spec() is None for limit in limits):
             return None
         if joint_pose_table(robot.pin_model, data) is None or not _buffers_in_place(data, robot.nv):
             return None  # this Pinocchio lays out its joints' poses or its buffers otherwise
-        return cls(robot, levels, limits, data, dt)
+        return cls(robot, levels, limits, data, dt, user_dims)
+
+    def _user_state(self, user_slots: list[int], user_floats: int) -> HybridState:
+        """The Python tasks' :class:`HybridState`, viewing the store's tail and the frame slots they read."""
+        n = self.n
+        tail = self.store[len(self.store) - user_floats :]
+        frames = {}
+        for i, (fid, slot) in enumerate(zip(self.user_frames, user_slots, strict=True)):
+            J, _dJ, pose = self.frame_views[slot]
+            drift, velocity = tail[2 * n + 12 * i : 2 * n + 12 * i + 6], tail[2 * n + 12 * i + 6 : 2 * n + 12 * i + 12]
+            frame = object.__new__(FrameState)  # the dataclass's fields, read-only views
+            frame.__dict__.update(frame_id=fid, position=_readonly_view(pose[:3, 3]),
+                                  rotation=_readonly_view(pose[:3, :3]), jacobian=_readonly_view(J),
+                                  jacobian_dot_v=_readonly_view(drift), velocity=_readonly_view(velocity))
+            frames[fid] = frame
+        return HybridState.over(tail[:n], tail[n : 2 * n], self._M_raw, self._h, frames)
+
+    def write_user_rows(self, q: np.ndarray, v: np.ndarray, t: float) -> bool:
+        r"""Evaluate each Python task once on this step's state and write its rows, weight and metric.
+
+        One compiled call (:func:`wbc.kernels.assembly.user_state_step`) makes
+        the state the tasks read (:attr:`user_state`): the frames' poses,
+        world-aligned :math:`J`, :math:`\dot J\nu` and :math:`J\nu` from this
+        step's Pinocchio passes, as the compiled tasks see them, with ``q``,
+        ``v`` and :math:`h` (:math:`M`, :math:`M^{-1}` when a task reads
+        them). Returns ``False`` (the residuals kept in :attr:`pending`,
+        :attr:`user_dims` updated) when a task's rows are not the number laid out.
+        """
+        assembly.user_state_step(self.plan, self.store, q, v)
+        state = self.user_state
+        state.renew()  # type: ignore[union-attr]
+        pending, self.pending = self.pending, None
+        start = time.perf_counter_ns()
+        residuals = pending or [task.compute_residual(state, t) for task, *_ in self.user]
+        self.user_us = (time.perf_counter_ns() - start) * 1e-3
+        fits = True
+        for (task, A, b, row, dim), residual in zip(self.user, residuals, strict=True):
+            if residual.b.shape[0] != dim:
+                self.user_dims[task] = residual.b.shape[0]
+                fits = False
+                continue
+            A[:] = residual.A
+            b[:] = residual.b
+            row[0] = task.weight
+            row[ROWS_FULL_RANK] = 1.0 if residual.full_rank else 0.0
+            metric = residual.metric
+            if metric is not None:
+                row[ROWS_METRIC:] = metric.ravel()
+                self.identity[task] = False
+            elif not self.identity.get(task, False):  # the identity, written once while it lasts
+                row[ROWS_METRIC:] = np.eye(dim).ravel()
+                self.identity[task] = True
+        if not fits:
+            self.pending = residuals
+        return fits
 
     def write_task_inputs(self, t: float) -> None:
         """Write every task's parameters (after an edit of some task, :attr:`wbc.tasks.Task.edits`).
@@ -299,15 +470,25 @@ class CompiledStack(CompiledStep):
         pin.crba(model, data, q)
         pin.nonLinearEffects(model, data, q, v)
         dynamics_us = (clock() - start) * 1e-3
+        # What follows is CompiledStep.write_python_targets, take_state and count written out: three calls
+        # fewer on every step (docs/performance.md, eleventh round).
         if Task.edits != self.edits:
             self.write_task_inputs(t)
-        self.write_python_targets(t)
+        for task, out in self.python_targets:
+            task.compiled_targets(t, out)
         if try_closed_form != self._tried:
             self._tried = try_closed_form
             self.mode[M_TRY] = 1 if try_closed_form else 0
-        self.take_state(q, v)
-        code = assembly.assemble_step(self.plan, self.store, self.q_in, self.v_in, t)
-        self.count(code == assembly.CLOSED_FORM)
+        if not (q.flags.carray and v.flags.carray):  # wbc.kernels.kernel_state: read-only or strided, copied
+            q, v = q.copy(), v.copy()
+        self.q_in, self.v_in = q, v
+        if self.user_dims and not self.write_user_rows(q, v, t):
+            return RESHAPE, dynamics_us
+        code = assembly.assemble_step(self.plan, self.store, q, v, t)
+        if code == CLOSED_FORM:
+            self.steps += 1
+        else:
+            self.declined += 1
         return code, dynamics_us
 
     @property
@@ -324,5 +505,7 @@ class CompiledStack(CompiledStep):
                 for fid, (J, dJ, pose) in zip(self.frame_ids, self.frame_views, strict=False)
             ]
         # Copies: M and h are views of Pinocchio's data, which the next step overwrites.
-        return self.robot.state_from_pinocchio(q.copy(), v.copy(), kinematics, self._M_raw.copy(), self._h.copy(), True)
+        # (The Python tasks' frames are frame slots too: the fallbacks, which evaluate every task, find them.)
+        return self.robot.state_from_pinocchio(q.copy(), v.copy(), kinematics, self._M_raw.copy(), self._h.copy(),
+                                               True)
 

@@ -9,7 +9,9 @@ kernels of :mod:`wbc.kernels` in the same order:
 2. every task's rows :math:`A`, target :math:`b`, metric and wrench
    (:func:`~wbc.kernels.task_terms.osc_terms`, :func:`~wbc.kernels.task_terms.impedance_terms`,
    :func:`~wbc.kernels.task_terms.joint_torque_terms`; the orientation error by
-   :func:`~wbc.kernels.rotation.log3`);
+   :func:`~wbc.kernels.rotation.log3`), but those of a task without a compiled
+   form (:data:`~wbc.spec.PYTHON_ROWS`), which Python wrote into the workspace
+   with their metric before the call (the hybrid step);
 3. every limit's rows and bounds (:func:`~wbc.kernels.limits.torque_rows`, the
    viable and rate-aware bounds), tightened in order;
 4. the objectives of the levels the hierarchy's closed form reads, then
@@ -78,7 +80,10 @@ from wbc.spec import (
     OSC,
     POSITION,
     POSITION_BODY,
+    PYTHON_ROWS,
     REFERENCE_PARAMS,
+    ROWS_FULL_RANK,
+    ROWS_METRIC,
     TORQUE,
     TORQUE_BODY,
     VELOCITY_BODY,
@@ -180,9 +185,13 @@ def _level_objective(k: int, tasks_i: np.ndarray, levels_i: np.ndarray, params: 
                 ck[i] += w * negtau0[t, i]
         else:
             J = A[row:row + dim]
-            W = lam[t]
             WA = work[: dim * n].reshape((dim, n))
-            mm_into(W[:dim, :dim], J, WA)
+            if kind == PYTHON_ROWS:  # the metric Python wrote with the rows (the hybrid step)
+                if params[p + ROWS_FULL_RANK] == 1.0:
+                    full_rank = True
+                mm_into(params[p + ROWS_METRIC:p + ROWS_METRIC + dim * dim].reshape((dim, dim)), J, WA)
+            else:
+                mm_into(lam[t][:dim, :dim], J, WA)
             for i in range(n):  # + w A^T W A
                 for j in range(n):
                     acc = 0.0
@@ -281,6 +290,50 @@ def assemble_step(plan: np.ndarray, store: np.ndarray, q: np.ndarray, v: np.ndar
 
 
 @njit(cache=True)
+def user_state_step(plan: np.ndarray, store: np.ndarray, q: np.ndarray, v: np.ndarray) -> None:  # pragma: no cover
+    r"""The state the hybrid step's Python tasks read, in ``store`` after the workspace (before :func:`assemble_step`).
+
+    Every frame slot's pose, world-aligned :math:`J` and :math:`\dot J` from
+    the joints' (as :func:`assemble_step` makes them, which makes them again,
+    the same); ``q`` and ``v`` copied; then per slot the Python tasks read
+    (``plan``'s entries after the level flags: their count, then the slots)
+    :math:`\dot J\nu` and :math:`J\nu`, six floats each, after them.
+    """
+    n = v.shape[0]
+    q = floats(q.ctypes.data, (n,))
+    v = floats(v.ctypes.data, (n,))
+    plan = ints(plan.ctypes.data, plan.shape)
+    store = floats(store.ctypes.data, store.shape)
+    joint_J = floats_f(plan[H_J], (6, n))
+    joint_dJ = floats_f(plan[H_DJ], (6, n))
+    joint_poses = floats(plan[H_POSES], (plan[H_JOINTS], 12))
+    n_tasks, n_levels, n_limits, n_frames = plan[H_TASKS], plan[H_LEVELS], plan[H_LIMITS], plan[H_FRAMES]
+    o = PLAN_HEADER + 7 * n_tasks + 4 * n_levels + 3 * n_limits
+    frame_joints = plan[o:o + n_frames]
+    o += n_frames + N_LAYOUT + N_MODE + 3 * n_levels
+    n_user = plan[o]
+    user_slots = plan[o + 1:o + 1 + n_user]
+    width, slots = 12 * n + 16, max(n_frames, 1)
+    o = plan[H_PARAMS] + STORE_CONSTANTS
+    frames = store[o:o + slots * width].reshape((slots, width))
+    o += slots * width
+    supports = store[o:o + n_frames * n].reshape((n_frames, n))
+    o += n_frames * n
+    placements = store[o:o + n_frames * 12].reshape((n_frames, 12))
+    o += n_frames * 12 + plan[H_WS]
+    frame_poses(joint_poses, frame_joints, placements, frames, n)
+    frame_kinematics(joint_J, joint_dJ, supports, v, frames, True)
+    store[o:o + n] = q
+    store[o + n:o + 2 * n] = v
+    o += 2 * n
+    for i in range(n_user):
+        fr = frames[user_slots[i]]
+        mv_into(fr[6 * n:12 * n].reshape((6, n)), v, store[o:o + 6])
+        mv_into(fr[:6 * n].reshape((6, n)), v, store[o + 6:o + 12])
+        o += 12
+
+
+@njit(cache=True)
 def assemble(
     tasks_i: np.ndarray, levels_i: np.ndarray, limits_i: np.ndarray, layout: np.ndarray, mode: np.ndarray,
     params: np.ndarray, q: np.ndarray, v: np.ndarray, M_raw: np.ndarray, h: np.ndarray, frames: np.ndarray,
@@ -352,6 +405,8 @@ def assemble(
         kind, slot, row0, dim, p, row = (
             tasks_i[t, 0], tasks_i[t, 2], tasks_i[t, 3], tasks_i[t, 4], tasks_i[t, 5], tasks_i[t, 6]
         )
+        if kind == PYTHON_ROWS:  # its rows A, b are in the workspace already (wbc.compiled_stack, the hybrid step)
+            continue
         if kind == JOINT:
             spring = params[p + JOINT_SPRING] == 1.0
             g = p + JOINT_GAINS
