@@ -21,11 +21,20 @@ def add_parser(sub: Any) -> None:
     """Add ``wbc soak`` to the subcommands."""
     p = sub.add_parser(
         "soak",
-        help="trace the lab's circle for minutes under random pushes (10-120 N) and random target jumps",
+        help="trace the lab's circle for minutes under random pushes (10-120 N) and random target jumps; "
+        "with --robot go2|g1, stand or walk under random pushes and velocity commands",
         description="Trace the lab's circle (r = 0.10 m, 0.25 Hz) with a QP stack while a seeded random "
         "schedule pushes the hand (random direction, 10 to 120 N, random start and length) and moves the "
         "circle's centre by up to 5 cm; print NaN steps, torque over its limit, torque rate, joint range "
-        "excursions, fallback levels and the fraction of pushes under 60 N recovered within 2 s.",
+        "excursions, fallback levels and the fraction of pushes under 60 N recovered within 2 s. "
+        "With --robot go2 or g1 (the legged soak, wbc.apps.legged_soak): the robot stands (--gait stand) or "
+        "walks (go2: trot or walk; g1: walk) for --duration under seeded random pushes on its base (horizontal, "
+        "random direction, force, length, start and body, many in swing) and, walking, random velocity "
+        "commands within the walk's envelope; every step is checked (NaN, torque over its limit, joint past "
+        "its range, friction ratio over 1, normal force under its minimum, QP failure and its fallback rung, "
+        "fall). After a fall the robot is reset to its stance with a fresh controller and the soak goes on to "
+        "the end; the falls are counted, those of pushes within the stated envelope apart. The arm's options "
+        "(--controller, --stiffness, --posture-stiffness, --solver, --start, --ee-frame) do not apply there.",
     )
     p.add_argument("--controller", default="impedance", choices=CONTROLLERS, help="stack (default: impedance)")
     add_robot_options(p)
@@ -46,16 +55,32 @@ def add_parser(sub: Any) -> None:
         "--start", choices=("ik", "home"), default="ik",
         help="start on the circle by inverse kinematics, or at the lab's home 0.21 m away (default: ik)",
     )
+    p.add_argument("--gait", default=None, metavar="stand|trot|walk",
+                   help="the legged soak's gait: go2 stand, trot or walk (default: trot); g1 stand or walk "
+                   "(default: walk)")
+    p.add_argument("--force-range", type=nonnegative, nargs=2, default=None, metavar=("LOW", "HIGH"),
+                   help="the legged soak's push forces [N], drawn uniformly (default: go2 10 120, g1 10 150)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
     p.add_argument(
         "--log", metavar="FILE.npz",
         help="write every step, the schedule and the per-push records to an .npz file",
     )
+    p.add_argument("--figure", metavar="FILE.png",
+                   help="the legged soak: the pushes over time (survived, fell), the envelope, the falls and "
+                   "resets, the base's height (.png, .svg or .pdf)")
     p.set_defaults(func=cmd_soak)
 
 
 def cmd_soak(args: argparse.Namespace) -> int:
     """Run ``wbc soak``."""
+    from wbc.apps.legged_soak import GAITS
+
+    if args.robot in GAITS:
+        return cmd_legged_soak(args)
+    for option, value in (("--gait", args.gait), ("--figure", args.figure), ("--force-range", args.force_range)):
+        if value is not None:
+            msg = f"{option} is the legged soak's (--robot {' or '.join(GAITS)}), not the arm's"
+            raise WbcError(msg)
     if args.log is not None and not str(args.log).endswith(".npz"):
         msg = f"--log must name a .npz file, got {args.log!r}"
         raise WbcError(msg)
@@ -147,4 +172,81 @@ def cmd_soak(args: argparse.Namespace) -> int:
         )
     if args.log:
         print(f"  log written to {args.log}")
+    return code
+
+
+def cmd_legged_soak(args: argparse.Namespace) -> int:
+    """Run ``wbc soak --robot go2|g1`` (:func:`wbc.apps.legged_soak.legged_soak`)."""
+    from pathlib import Path
+
+    from wbc.apps.checks import check_output, make_folder
+    from wbc.apps.cli._common import INTERRUPTED, interruptible
+    from wbc.apps.legged_soak import GAITS, legged_soak
+    from wbc.apps.runner import StopRequest
+
+    gaits = GAITS[args.robot]
+    gait = args.gait if args.gait is not None else ("trot" if args.robot == "go2" else "walk")
+    if gait not in gaits:
+        msg = f"--gait for the {args.robot} must be one of {', '.join(gaits)}, got {gait!r}"
+        raise WbcError(msg)
+    if args.ee_frame is not None:
+        msg = f"--ee-frame is for a --robot PATH.urdf arm, not the {args.robot}"
+        raise WbcError(msg)
+    for option, value, ends in (("--log", args.log, (".npz",)), ("--figure", args.figure, (".png", ".svg", ".pdf"))):
+        if value is not None and not str(value).endswith(ends):
+            msg = f"{option} must name a {' or '.join(ends)} file, got {value!r}"
+            raise WbcError(msg)
+        check_output(option, value)
+    force_range = None
+    if args.force_range is not None:
+        force_range = (float(args.force_range[0]), float(args.force_range[1]))
+        if force_range[0] > force_range[1]:
+            msg = f"--force-range LOW HIGH must have LOW <= HIGH, got {force_range[0]:g} {force_range[1]:g}"
+            raise WbcError(msg)
+    stop = StopRequest()
+    with interruptible(stop.request):
+        log = legged_soak(args.robot, gait, args.duration, args.seed, hooks=[stop], force_range=force_range)
+    m = log.metrics()
+    stopped_at = m.get("stopped_at_s")
+    if stopped_at is not None:
+        print(f"wbc soak: interrupted at t = {stopped_at:g} s of {args.duration:g} s; the figures are those of the "
+              "steps run", file=sys.stderr)
+    for path in (args.log, args.figure):
+        if path is not None:
+            make_folder(Path(path).parent)
+    if args.log:
+        log.save(args.log)
+    if args.figure:
+        from wbc.apps.legged_soak_figure import write_soak_figure
+
+        write_soak_figure(log, args.figure)
+    code = INTERRUPTED if stopped_at is not None else 0
+    if args.json:
+        print(json.dumps(json_safe(m), allow_nan=False))
+        return code
+    first = m["first_failure"]
+    survived = m["largest_push_survived_ns"]
+    print(
+        f"{m['robot']} {m['gait']} soak, seed {m['seed']}, {m['simulated_s']:g} s of {m['duration_s']:g} s "
+        f"({m['pushes']} pushes, {m['pushes_during_swing']} in swing, {m['pushes_within_envelope']} within the "
+        f"envelope of {m['schedule']['envelope_ns']:g} N·s):\n"
+        f"  NaN steps                      {m['nan_steps']:8d}\n"
+        f"  torque over its limit, max     {m['max_tau_over_limit_nm']:8.3g} N·m\n"
+        f"  joint past its range, max      {m['max_joint_over_range_rad'] * 1000:8.3f} mrad\n"
+        f"  friction ratio, max            " + ("       -" if m["max_friction_ratio"] is None
+                                                 else f"{m['max_friction_ratio']:8.6f}") + " (1 is the cone)\n"
+        f"  normal force in stance, min    " + ("       -" if m["min_normal_force_n"] is None
+                                                 else f"{m['min_normal_force_n']:8.3f}") + " N\n"
+        f"  QP failures                    {m['qp_failures']:8d} ("
+        + ", ".join(f"{k} {v}" for k, v in m["fallbacks"].items()) + ")\n"
+        f"  falls                          {m['falls']:8d} ({m['falls_within_envelope']} within the envelope)\n"
+        f"  largest push survived          " + ("       -" if survived is None else f"{survived:8.2f}") + " N·s\n"
+        f"  first failure                  " + ("none" if first is None else f"{first['check']} at {first['t']:.3f} s"
+                                                 + ("" if first["push"] is None else
+                                                    f" (push of {first['push']['impulse_ns']:.1f} N·s at "
+                                                    f"{first['push']['start_s']:.2f} s)"))
+    )
+    for path, what in ((args.log, "log"), (args.figure, "figure")):
+        if path:
+            print(f"  {what} written to {path}")
     return code
