@@ -135,7 +135,10 @@ def run(scenario: Scenario, log: str | None = None, video: str | None = None,
     frames = Frames(fps) if video is not None else None
     if frames is not None:
         hooks.append(frames)
-    runner = Runner(robot, controller, hooks, sim=sim)  # type: ignore[arg-type]
+    driver: Any = controller
+    if scenario.faults is not None:
+        driver, hooks, sim = scenario.faults.apply(robot, controller, hooks)
+    runner = Runner(robot, driver, hooks, sim=sim)
     runner.run(runner.steps_for(scenario.duration))
     if log is not None:
         figures.write_csv(log, robot.feet)
@@ -145,7 +148,10 @@ def run(scenario: Scenario, log: str | None = None, video: str | None = None,
         push_text = (f"{scenario.push_force:g} N for {scenario.push_duration:g} s" if scenario.push_force > 0.0
                      else "no push")
         render_balance_video(robot, frames, push, video, f"{robot.name}, contact QP, {push_text}")  # type: ignore[arg-type]
-    return summarise(robot, controller, figures, scenario, support_lost_at=runner.support_lost_at), figures
+    summary = summarise(robot, controller, figures, scenario, support_lost_at=runner.support_lost_at)
+    if scenario.faults is not None:
+        summary["faults"] = scenario.faults.as_dict()
+    return summary, figures
 
 
 class Reach(Hook):

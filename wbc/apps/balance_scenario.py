@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from wbc.apps.faults import Faults
 from wbc.apps.runner import Hook, Runner
 from wbc.balance_stack import SOLVER
 from wbc.qp_controller import QPController
@@ -32,6 +33,7 @@ class Scenario:
     ``contacts_off`` names contacts switched off before the run
     (:meth:`wbc.QPController.set_contact_active`), the centre of mass left
     where it is: the run shows what the controller does when support is lost.
+    ``faults``: the plant's faults and model error (:class:`wbc.apps.faults.Faults`), ``None`` for none.
     """
 
     robot: str = "go2"
@@ -44,6 +46,7 @@ class Scenario:
     task: str | None = None
     solver: str = SOLVER
     contacts_off: tuple[str, ...] = ()
+    faults: Faults | None = None
 
 
 @dataclass

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wbc.apps.balance import directed_push, load
+from wbc.apps.faults import Faults
 from wbc.apps.runner import Hook, Runner
 from wbc.apps.walk import Measurements, WalkerDriver, WalkLog, simulate, summarise
 from wbc.biped_walker import BipedWalker
@@ -33,7 +34,7 @@ MAX_YAW_RATE_G1 = 0.5
 
 @dataclass(frozen=True)
 class BipedScenario:
-    """One G1 walking run: a velocity command (heading frame) or a footstep CSV, a push on the pelvis."""
+    """One G1 walking run: a velocity command (heading frame) or a footstep CSV, a push on the pelvis; its ``faults``."""
 
     speed: tuple[float, float] = (0.0, 0.0)
     yaw_rate: float = 0.0
@@ -43,6 +44,7 @@ class BipedScenario:
     push_start: float = 2.0
     push_duration: float = 0.1
     push_direction: tuple[float, float, float] = (0.0, 1.0, 0.0)
+    faults: Faults | None = None
 
 
 @dataclass
@@ -138,9 +140,11 @@ def run(scenario: BipedScenario, log: str | None = None, figure: str | None = No
     push = directed_push(scenario.push_force, scenario.push_direction, robot.base_frame, scenario.push_start,
                           scenario.push_duration)
     hooks: list[Hook] = [push, measurements, figures, biped]
-    runner, frames = simulate(robot, driver, hooks, scenario.duration, video, 25.0)
+    runner, frames = simulate(robot, driver, hooks, scenario.duration, video, 25.0, scenario.faults)
     summary = summarise_biped(robot, walker, figures, biped)
     summary["support_lost_at_s"] = runner.support_lost_at
+    if scenario.faults is not None:
+        summary["faults"] = scenario.faults.as_dict()
     if log is not None:
         arrays = {name: np.array(getattr(figures, name)) for name in (
             "t", "base", "velocity", "commanded", "tilt", "com", "com_target", "points", "swing_targets", "states",

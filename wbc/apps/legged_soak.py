@@ -46,11 +46,12 @@ passed with no fall.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from wbc.apps.faults import Faults
 from wbc.apps.runner import Hook, Runner
 from wbc.apps.sim import MujocoSim
 from wbc.balance_stack import MIN_NORMAL_FORCE, MU, balance_controller
@@ -479,7 +480,7 @@ class LeggedSoakLog:
 
 
 def legged_soak(robot_name: str, gait: str, duration: float, seed: int = 0, hooks: Sequence[Hook] = (),
-                force_range: tuple[float, float] | None = None) -> LeggedSoakLog:
+                force_range: tuple[float, float] | None = None, faults: Faults | None = None) -> LeggedSoakLog:
     """Run the legged soak (see the module's text) and return its log.
 
     Args:
@@ -491,6 +492,8 @@ def legged_soak(robot_name: str, gait: str, duration: float, seed: int = 0, hook
             :class:`wbc.apps.runner.StopRequest` ends the soak:
             ``meta["stopped_at_s"]`` says when).
         force_range: The pushes' force range [N]; default the robot's :data:`FORCE_RANGE_N`.
+        faults: The plant's faults and model error on every start (:class:`wbc.apps.faults.Faults`;
+            the noise's seed is theirs plus the start's number).
 
     Raises:
         TaskDefinitionError: An unknown robot or gait, a bad duration, seed or force range.
@@ -529,7 +532,10 @@ def legged_soak(robot_name: str, gait: str, duration: float, seed: int = 0, hook
             until = t0 + hold
         segment = build_segment(robot, gait, command, (total - done) * dt)
         checks.begin(t0, segment, command, until)
-        runner = Runner(robot, segment.driver, [*hooks, *segment.hooks, checks], sim=MujocoSim(robot))
+        driver, loop, sim = segment.driver, [*hooks, *segment.hooks, checks], MujocoSim(robot)
+        if faults is not None:
+            driver, loop, sim = replace(faults, seed=faults.seed + len(checks.resets)).apply(robot, driver, loop)
+        runner = Runner(robot, driver, loop, sim=sim)
         runner.run(total - done)
         done += runner.k
         if runner.stopped and not checks.fell:  # a hook (Ctrl-C) ended the soak
@@ -539,4 +545,6 @@ def legged_soak(robot_name: str, gait: str, duration: float, seed: int = 0, hook
     for push in checks.pushes:  # the last steps' recoveries
         if push.outcome == "unfinished" and n and checks.t[n - 1] + dt >= push.end + RECOVERY_S:
             push.outcome = "survived"
+    if faults is not None:
+        meta["faults"] = faults.as_dict()
     return LeggedSoakLog(robot_name, gait, seed, duration, dt, checks, draws.ranges(), meta)

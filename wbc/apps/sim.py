@@ -36,11 +36,15 @@ class MujocoSim:
         q0: Initial configuration, shape ``(n_q,)`` [rad]; default the home
             (a floating robot's balance stance, :func:`wbc.robots.legged.stance`).
         v0: Initial velocities, shape ``(n_v,)`` [rad/s]; default zero.
+        model: The MuJoCo model simulated, if not ``robot.mj_model``: one with the same joints and
+            actuators (:func:`wbc.apps.faults.plant_model`'s, a payload or a floor the controller
+            does not know).
     """
 
-    def __init__(self, robot: Robot, q0: np.ndarray | None = None, v0: np.ndarray | None = None) -> None:
+    def __init__(self, robot: Robot, q0: np.ndarray | None = None, v0: np.ndarray | None = None,
+                 model: mujoco.MjModel | None = None) -> None:
         self.robot = robot
-        self.model = robot.mj_model
+        self.model = robot.mj_model if model is None else model
         self.data = mujoco.MjData(self.model)
         m = self.model
         qpos = [m.joint(n).qposadr[0] for n in robot.joint_names]

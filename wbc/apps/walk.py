@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 
 from wbc.apps.balance import LeggedSim, directed_push, load
+from wbc.apps.faults import Faults
 from wbc.apps.runner import Hook, Runner
 from wbc.balance_stack import MU
 from wbc.exceptions import TaskDefinitionError
@@ -53,7 +54,10 @@ MAX_VX, MAX_VY, MAX_YAW_RATE = 1.1, 0.4, 1.5
 
 @dataclass(frozen=True)
 class Scenario:
-    """One walking run's settings; ``commands`` rows are ``(t [s], vx, vy [m/s], yaw rate [rad/s], gait)``."""
+    """One walking run's settings; ``commands`` rows are ``(t [s], vx, vy [m/s], yaw rate [rad/s], gait)``.
+
+    ``faults``: the plant's faults and model error (:class:`wbc.apps.faults.Faults`), ``None`` for none.
+    """
 
     robot: str = "go2"
     gait: str = "trot"
@@ -65,6 +69,7 @@ class Scenario:
     push_duration: float = 0.1
     push_direction: tuple[float, float, float] = (0.0, 1.0, 0.0)
     commands: tuple[tuple[float, float, float, float, str], ...] = ()
+    faults: Faults | None = None
 
 
 def read_commands(path: str) -> tuple[tuple[float, float, float, float, str], ...]:
@@ -131,15 +136,21 @@ class Measurements(Hook):
 
 
 def simulate(robot: Robot, driver: Any, hooks: list[Hook], duration: float, video: str | None,
-             fps: float) -> tuple[Runner, Any]:
-    """Run ``driver`` with ``hooks`` in MuJoCo for ``duration`` [s]; with ``video``, the frames kept at ``fps`` too."""
+             fps: float, faults: Faults | None = None) -> tuple[Runner, Any]:
+    """Run ``driver`` with ``hooks`` in MuJoCo for ``duration`` [s]; with ``video``, the frames kept at ``fps`` too.
+
+    With ``faults`` the driver, the hooks and the plant are those of :meth:`wbc.apps.faults.Faults.apply`.
+    """
     frames = None
     if video is not None:
         from wbc.apps.balance import Frames
 
         frames = Frames(fps)
         hooks = [*hooks, frames]
-    runner = Runner(robot, driver, hooks, sim=LeggedSim(robot))  # type: ignore[arg-type]
+    sim: Any = LeggedSim(robot)
+    if faults is not None:
+        driver, hooks, sim = faults.apply(robot, driver, hooks)
+    runner = Runner(robot, driver, hooks, sim=sim)
     runner.run(runner.steps_for(duration))
     return runner, frames
 
@@ -263,9 +274,11 @@ def run(scenario: Scenario, log: str | None = None, figure: str | None = None,
     push = directed_push(scenario.push_force, scenario.push_direction, robot.base_frame, scenario.push_start,
                           scenario.push_duration)
     hooks: list[Hook] = [Commands(walker, scenario), push, measurements, figures]
-    runner, frames = simulate(robot, driver, hooks, scenario.duration, video, 25.0)
+    runner, frames = simulate(robot, driver, hooks, scenario.duration, video, 25.0, scenario.faults)
     summary = summarise(robot, walker, figures)
     summary["support_lost_at_s"] = runner.support_lost_at
+    if scenario.faults is not None:
+        summary["faults"] = scenario.faults.as_dict()
     if log is not None:
         np.savez_compressed(log, **{name: np.array(getattr(figures, name)) for name in (
             "t", "base", "velocity", "commanded", "tilt", "com", "com_target", "points", "swing_targets", "states",

@@ -52,6 +52,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--video", metavar="FILE.mp4|FILE.gif",
                    help="render the run offscreen to a video (the camera follows the base; the push as a red arrow)")
     p.add_argument("--video-fps", type=positive, default=25.0, help="video frames per second (default: 25)")
+    from wbc.apps.cli.faults import add_fault_options
+
+    add_fault_options(p)
     p.set_defaults(func=cmd_balance)
 
 
@@ -96,6 +99,12 @@ def cmd_balance(args: argparse.Namespace) -> int:
         bodies = [robot.mj_model.body(i).name for i in range(1, robot.mj_model.nbody)]
         if args.push_body not in bodies:
             return _fail("--push-body", f"{args.push_body!r} is not a body of the {args.robot}; bodies: {', '.join(bodies)}")
+    from wbc.apps.cli.faults import faults_from_args
+
+    faults = faults_from_args(args)
+    if faults is not None and (args.step_recovery or args.sweep is not None):
+        return _fail("--step-recovery" if args.step_recovery else "--sweep",
+                     "runs without plant faults: drop the fault options (benchmarks/fault_sweep.py sweeps them)")
     if args.step_recovery:
         from wbc.apps.cli.step_recovery import cmd_step_recovery
 
@@ -127,7 +136,7 @@ def cmd_balance(args: argparse.Namespace) -> int:
     scenario = Scenario(
         robot=args.robot, duration=args.duration, push_force=args.push_force,
         push_direction=tuple(float(x) for x in direction), push_start=args.push_start,
-        push_duration=args.push_duration, push_body=args.push_body, task=args.task,
+        push_duration=args.push_duration, push_body=args.push_body, task=args.task, faults=faults,
     )
     figures, log = run(scenario, args.log, args.video, args.video_fps, figure=args.figure)
     if args.json:

@@ -68,6 +68,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--figure", metavar="FILE.png",
                    help="the legged soak: the pushes over time (survived, fell), the envelope, the falls and "
                    "resets, the base's height (.png, .svg or .pdf)")
+    from wbc.apps.cli.faults import add_fault_options
+
+    add_fault_options(p)
     p.set_defaults(func=cmd_soak)
 
 
@@ -81,6 +84,11 @@ def cmd_soak(args: argparse.Namespace) -> int:
         if value is not None:
             msg = f"{option} is the legged soak's (--robot {' or '.join(GAITS)}), not the arm's"
             raise WbcError(msg)
+    from wbc.apps.cli.faults import faults_from_args
+
+    if faults_from_args(args) is not None:
+        msg = f"the plant fault options are the legged soak's (--robot {' or '.join(GAITS)}), not the arm's"
+        raise WbcError(msg)
     if args.log is not None and not str(args.log).endswith(".npz"):
         msg = f"--log must name a .npz file, got {args.log!r}"
         raise WbcError(msg)
@@ -203,9 +211,13 @@ def cmd_legged_soak(args: argparse.Namespace) -> int:
         if force_range[0] > force_range[1]:
             msg = f"--force-range LOW HIGH must have LOW <= HIGH, got {force_range[0]:g} {force_range[1]:g}"
             raise WbcError(msg)
+    from wbc.apps.cli.faults import faults_from_args
+
+    faults = faults_from_args(args, seed=args.seed)
     stop = StopRequest()
     with interruptible(stop.request):
-        log = legged_soak(args.robot, gait, args.duration, args.seed, hooks=[stop], force_range=force_range)
+        log = legged_soak(args.robot, gait, args.duration, args.seed, hooks=[stop], force_range=force_range,
+                          faults=faults)
     m = log.metrics()
     stopped_at = m.get("stopped_at_s")
     if stopped_at is not None:

@@ -44,6 +44,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--log", metavar="FILE.npz", help="write the run's per-step log (numpy .npz)")
     p.add_argument("--video", metavar="FILE.mp4", help="render the run offscreen to a video")
     p.add_argument("--figure", metavar="FILE.png", help="the gait diagram (planned against measured) and the speeds")
+    from wbc.apps.cli.faults import add_fault_options
+
+    add_fault_options(p)
     p.set_defaults(func=cmd_walk)
 
 
@@ -92,14 +95,20 @@ def cmd_walk(args: argparse.Namespace) -> int:
         reason = outside(row[1], row[2], row[3])
         if reason:
             return _fail(f"--command: the row at {row[0]:g} s {reason}")
+    from wbc.apps.cli.faults import faults_from_args
+
+    try:
+        faults = faults_from_args(args)
+    except WbcError as error:
+        return _fail(str(error))
     if args.robot == "g1":
-        return _walk_biped(args, direction)
+        return _walk_biped(args, direction, faults)
     if args.footsteps is not None:
         return _fail("--footsteps is for the biped: give --robot g1")
     scenario = Scenario(robot=args.robot, gait=args.gait, speed=(args.speed[0], args.speed[1]), yaw_rate=args.yaw_rate,
                         duration=args.duration, push_force=args.push_force, push_start=args.push_start,
                         push_duration=args.push_duration, push_direction=tuple(float(x) for x in direction),
-                        commands=commands)
+                        commands=commands, faults=faults)
     figures, _ = run(scenario, log=args.log, figure=args.figure, video=args.video)
     if args.json:
         print(json.dumps(json_safe(figures), allow_nan=False))
@@ -109,7 +118,7 @@ def cmd_walk(args: argparse.Namespace) -> int:
     return 0
 
 
-def _walk_biped(args: argparse.Namespace, direction: Any) -> int:
+def _walk_biped(args: argparse.Namespace, direction: Any, faults: Any = None) -> int:
     """``wbc walk --robot g1``: the biped walker (:mod:`wbc.apps.biped_walk`)."""
     from wbc.apps.biped_walk import MAX_YAW_RATE_G1, BipedScenario, run
 
@@ -123,7 +132,8 @@ def _walk_biped(args: argparse.Namespace, direction: Any) -> int:
     speed = (args.speed[0], args.speed[1])
     scenario = BipedScenario(speed=speed, yaw_rate=args.yaw_rate, duration=args.duration, footsteps=args.footsteps,
                              push_force=args.push_force, push_start=args.push_start,
-                             push_duration=args.push_duration, push_direction=tuple(float(x) for x in direction))
+                             push_duration=args.push_duration, push_direction=tuple(float(x) for x in direction),
+                             faults=faults)
     try:
         figures, _, _ = run(scenario, log=args.log, figure=args.figure, video=args.video)
     except (WbcError, OSError) as error:
