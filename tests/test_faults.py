@@ -185,3 +185,35 @@ def test_a_faulted_balance_run_reports_its_faults_and_the_payload_loads_mujocos_
     # the QP does not know the payload: MuJoCo's feet carry 3 kg more than the QP plans, on the quiet steps
     gap = runs["3"]["qp_mujoco_normal_gap_quiet_max_n"]
     assert gap > runs["0"]["qp_mujoco_normal_gap_quiet_max_n"]
+
+
+def test_the_estimator_feeds_the_controller_the_filters_state_close_to_the_truth(go2: wbc.Robot) -> None:
+    from wbc.apps.estimated_base import EstimatedBase
+    from wbc.apps.runner import Runner
+    from wbc.balance_stack import balance_controller
+
+    controller = balance_controller(go2)
+    fed: list[np.ndarray] = []
+
+    class Spy:
+        def reset(self) -> None:
+            controller.reset()
+
+        def start(self, q: np.ndarray, v: np.ndarray) -> None:
+            controller.start(q, v)
+
+        def __call__(self, q: np.ndarray, v: np.ndarray, t: float):
+            fed.append(np.concatenate([q[:3], go2.base_rotation(q) @ v[:3]]))
+            return controller.step(q, v, t)
+
+    estimated = EstimatedBase(Spy(), go2, seed=1)
+    push = __import__("wbc.apps.balance", fromlist=["directed_push"]).directed_push(
+        80.0, (0.0, 1.0, 0.0), go2.base_frame, 0.2, 0.1)
+    Runner(go2, estimated, [estimated.readings, push], sim=MujocoSim(go2)).run(800)
+    readings = estimated.readings
+    np.testing.assert_allclose(np.array(fed), np.array(readings.estimate), atol=1e-12)  # the filter's, not MuJoCo's
+    gap = np.array(readings.estimate) - np.array(readings.truth)
+    assert np.max(np.abs(gap[:, 3:])) > 1e-4  # not the truth passed through
+    errors = readings.errors()
+    assert errors["estimate_velocity_err_rms_mps"] < 0.02
+    assert errors["estimate_position_err_max_m"] < 0.01

@@ -150,7 +150,7 @@ def run(scenario: Scenario, log: str | None = None, video: str | None = None,
         render_balance_video(robot, frames, push, video, f"{robot.name}, contact QP, {push_text}")  # type: ignore[arg-type]
     summary = summarise(robot, controller, figures, scenario, support_lost_at=runner.support_lost_at)
     if scenario.faults is not None:
-        summary["faults"] = scenario.faults.as_dict()
+        summary.update(scenario.faults.report(runner.hooks))
     return summary, figures
 
 

@@ -144,7 +144,7 @@ def run(scenario: BipedScenario, log: str | None = None, figure: str | None = No
     summary = summarise_biped(robot, walker, figures, biped)
     summary["support_lost_at_s"] = runner.support_lost_at
     if scenario.faults is not None:
-        summary["faults"] = scenario.faults.as_dict()
+        summary.update(scenario.faults.report(runner.hooks))
     if log is not None:
         arrays = {name: np.array(getattr(figures, name)) for name in (
             "t", "base", "velocity", "commanded", "tilt", "com", "com_target", "points", "swing_targets", "states",

@@ -27,6 +27,11 @@ run of the loop (:class:`wbc.apps.runner.Runner`) in three places:
   (parallel axes); every geom's sliding friction capped at ``floor_mu``
   (MuJoCo takes the larger of two geoms' friction, so the floor alone would
   not do), the floor's set to it.
+
+With ``estimator`` the controller is fed, instead of the base's position and
+linear velocity it reads, the leg odometry's estimate from the IMU and the
+stance legs (:class:`wbc.apps.estimated_base.EstimatedBase`, on the sensors'
+readings when they are faulty too).
 """
 
 from __future__ import annotations
@@ -89,6 +94,8 @@ class Faults:
         payload_offset: Where on the base, base frame, shape ``(3,)`` [m].
         floor_mu: The floor's friction coefficient [-], ``None`` for the model's (the QP's mu is 0.6).
         seed: The noise's seed.
+        estimator: Feed the controller the leg odometry's base estimate
+            (:class:`wbc.apps.estimated_base.EstimatedBase`) instead of the base position and velocity read.
     """
 
     encoder_noise: tuple[float, float] = (0.0, 0.0)
@@ -102,6 +109,7 @@ class Faults:
     payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     floor_mu: float | None = None
     seed: int = 0
+    estimator: bool = False
 
     def __post_init__(self) -> None:
         """Check every field (a one-line error naming it)."""
@@ -138,6 +146,11 @@ class Faults:
         return any(x > 0.0 for x in (*self.encoder_noise, *self.base_noise, self.encoder_bias)) or self.base_delay > 0
 
     @property
+    def changed(self) -> bool:
+        """Whether the faults change anything (a fault set, or the estimator)."""
+        return self.sensing or self.actuating or self.modelling or self.estimator
+
+    @property
     def actuating(self) -> bool:
         """Whether any actuator fault is set."""
         return self.control_delay > 0 or self.torque_gain != 1.0 or self.motor_tau > 0.0
@@ -163,11 +176,26 @@ class Faults:
 
         rng = np.random.default_rng(self.seed)
         sim = MujocoSim(robot, model=plant_model(robot, self)) if self.modelling else MujocoSim(robot)
+        if self.estimator:
+            from wbc.apps.estimated_base import EstimatedBase
+
+            controller = EstimatedBase(controller, robot, seed=self.seed + 1)
+            hooks = [controller.readings, *hooks]
         if self.sensing:
             controller = FaultySensors(controller, robot, self, rng)
         if self.actuating:
             hooks = [*hooks, FaultyActuators(self, sim.timestep)]
         return controller, hooks, sim
+
+    def report(self, hooks: list[Any]) -> dict[str, Any]:
+        """The JSON's ``faults`` and, with the estimator, its errors against the truth (the run's ``hooks``)."""
+        from wbc.apps.estimated_base import Readings
+
+        out: dict[str, Any] = {"faults": self.as_dict()}
+        for hook in hooks:
+            if isinstance(hook, Readings):
+                out.update(hook.errors())
+        return out
 
 
 class FaultySensors:

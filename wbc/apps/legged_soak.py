@@ -546,5 +546,5 @@ def legged_soak(robot_name: str, gait: str, duration: float, seed: int = 0, hook
         if push.outcome == "unfinished" and n and checks.t[n - 1] + dt >= push.end + RECOVERY_S:
             push.outcome = "survived"
     if faults is not None:
-        meta["faults"] = faults.as_dict()
+        meta["faults"] = faults.as_dict()  # (an estimator's errors are per start: not summed here)
     return LeggedSoakLog(robot_name, gait, seed, duration, dt, checks, draws.ranges(), meta)

@@ -278,7 +278,7 @@ def run(scenario: Scenario, log: str | None = None, figure: str | None = None,
     summary = summarise(robot, walker, figures)
     summary["support_lost_at_s"] = runner.support_lost_at
     if scenario.faults is not None:
-        summary["faults"] = scenario.faults.as_dict()
+        summary.update(scenario.faults.report(runner.hooks))
     if log is not None:
         np.savez_compressed(log, **{name: np.array(getattr(figures, name)) for name in (
             "t", "base", "velocity", "commanded", "tilt", "com", "com_target", "points", "swing_targets", "states",

@@ -35,6 +35,9 @@ def add_fault_options(parser: argparse.ArgumentParser) -> None:
                    help="a mass on the base that the controller's model does not have [kg]")
     g.add_argument("--payload-offset", type=finite, nargs=3, default=None, metavar=("X", "Y", "Z"),
                    help="where the payload sits, base frame [m] (default: 0 0 0, the base's origin)")
+    g.add_argument("--estimator", action="store_true",
+                   help="feed the controller the leg odometry's base position and velocity (IMU and stance legs, "
+                   "wbc.estimation.LegOdometry) instead of MuJoCo's true ones; the JSON gives the estimate's error")
     g.add_argument("--floor-mu", type=positive, default=None, metavar="MU",
                    help="the floor's friction coefficient in MuJoCo (the QP assumes 0.6; the model's is 0.8)")
 
@@ -54,7 +57,7 @@ def faults_from_args(args: argparse.Namespace, seed: int = 0) -> Faults | None:
         "base_delay": args.base_delay, "control_delay": args.control_delay, "torque_gain": args.torque_gain,
         "motor_tau": args.motor_tau, "payload": args.payload,
         "payload_offset": tuple(args.payload_offset) if args.payload_offset is not None else (0.0, 0.0, 0.0),
-        "floor_mu": args.floor_mu, "seed": seed,
+        "floor_mu": args.floor_mu, "seed": seed, "estimator": bool(args.estimator),
     }
     if args.payload_offset is not None and not args.payload > 0.0:
         from wbc.exceptions import WbcError
@@ -62,4 +65,4 @@ def faults_from_args(args: argparse.Namespace, seed: int = 0) -> Faults | None:
         msg = "--payload-offset places a --payload: give --payload KG too"
         raise WbcError(msg)
     faults = Faults(**fields)
-    return faults if faults.sensing or faults.actuating or faults.modelling else None
+    return faults if faults.changed else None
