@@ -47,6 +47,16 @@ FAULTS: dict[str, tuple[str, float, bool, Any]] = {
     "floor_mu_loss": ("0.6 - floor mu", 0.55, False, lambda s: Faults(floor_mu=0.6 - s)),
 }
 
+#: The issue's combined cases: name -> (scenario, faults): encoder noise 0.01 rad / 0.1 rad/s, a 2 ms control
+#: delay, and for the trot a 2 kg payload the model does not know and the estimated base state.
+COMBINED: dict[str, tuple[str, Faults]] = {
+    "go2 trot 0.5 m/s: noise, 2 ms delay, 2 kg, estimator": (
+        "go2-trot-0.5", Faults(encoder_noise=(0.01, 0.1), control_delay=2, payload=2.0, estimator=True)),
+    "g1 stand 60 N x 0.1 s: noise, 2 ms delay": ("g1-stand-push", Faults(encoder_noise=(0.01, 0.1), control_delay=2)),
+    "g1 stand 60 N x 0.1 s: noise, 2 ms delay, estimator": (
+        "g1-stand-push", Faults(encoder_noise=(0.01, 0.1), control_delay=2, estimator=True)),
+}
+
 #: A walk's mean forward speed must be within this of the command [m/s].
 SPEED_TOLERANCE = 0.1
 
@@ -73,7 +83,23 @@ def run(scenario: str, faults: Faults | None) -> dict[str, Any]:
         figures, _, _ = biped_run(BipedScenario(speed=(s["speed"], 0.0), duration=s["duration"], faults=faults))
         passed = not figures["fell"] and abs(figures["mean_speed_mps"][0] - s["speed"]) <= SPEED_TOLERANCE
     return {"passed": bool(passed), "fell": bool(figures["fell"]), "qp_failures": int(figures["qp_failures"]),
-            "mean_speed_mps": figures.get("mean_speed_mps"), "max_abs_tau_nm": figures["max_abs_tau_nm"]}
+            "mean_speed_mps": figures.get("mean_speed_mps"), "max_abs_tau_nm": figures["max_abs_tau_nm"],
+            "estimate_velocity_err_rms_mps": figures.get("estimate_velocity_err_rms_mps")}
+
+
+def combined(out: Path) -> list[dict[str, Any]]:
+    """The :data:`COMBINED` runs, one at a time, each row appended to ``out``."""
+    rows = []
+    out.parent.mkdir(parents=True, exist_ok=True)
+    for name, (scenario, faults) in COMBINED.items():
+        begin = time.perf_counter()
+        row = {"case": name, "scenario": scenario, "faults": faults.as_dict(), **run(scenario, faults),
+               "wall_s": time.perf_counter() - begin}
+        with out.open("a", encoding="utf-8") as stream:
+            stream.write(json.dumps(row) + "\n")
+        print(f"{name}: {'pass' if row['passed'] else 'FAIL'} ({row['wall_s']:.0f} s)", file=sys.stderr, flush=True)
+        rows.append(row)
+    return rows
 
 
 def sweep(scenarios: list[str], faults: list[str], steps: int, out: Path) -> list[dict[str, Any]]:
@@ -122,16 +148,21 @@ def sweep(scenarios: list[str], faults: list[str], steps: int, out: Path) -> lis
 
 
 def largest(rows: list[dict[str, Any]], scenario: str, fault: str) -> str:
-    """The table's cell: the largest value that passed (``>= top`` if the top did), below the smallest that failed."""
+    """The table's cell: the largest value that passed below the smallest that failed (``>= top`` if none failed).
+
+    The fallback steps (QP failures) of the run at that value follow in brackets when there were any.
+    """
     mine = [r for r in rows if r["scenario"] == scenario and r["fault"] == fault]
     if not mine:
         return "not run"
-    passed = [r["value"] for r in mine if r["passed"]]
     failed = [r["value"] for r in mine if not r["passed"]]
-    if not failed:
-        return f">= {max(passed):g}"
-    best = max((v for v in passed if v < min(failed)), default=0.0)
-    return f"{best:g} (fails at {min(failed):g})"
+    below = [r for r in mine if r["passed"] and (not failed or r["value"] < min(failed))]
+    best = max(below, key=lambda r: r["value"], default=None)
+    value = 0.0 if best is None else best["value"]
+    text = f">= {value:g}" if not failed else f"{value:g} (fails at {min(failed):g})"
+    if best is not None and best["qp_failures"]:
+        text += f" [{best['qp_failures']} QP failures]"
+    return text
 
 
 def table(rows: list[dict[str, Any]], scenarios: list[str], faults: list[str]) -> str:
@@ -150,7 +181,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=3, help="bisection steps after a failing top (default: 3)")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/faults/rows.jsonl"))
     parser.add_argument("--table", type=Path, default=None, help="write the Markdown table there too")
+    parser.add_argument("--combined", type=Path, default=None, metavar="OUT.jsonl",
+                        help="run the issue's combined cases instead (COMBINED), rows to OUT.jsonl")
     args = parser.parse_args(argv)
+    if args.combined is not None:
+        for row in combined(args.combined):
+            print(json.dumps(row))
+        return 0
     try:
         rows = sweep(args.scenarios, args.faults, args.steps, args.out)
     except KeyboardInterrupt:

@@ -39,7 +39,8 @@ def write_soak_figure(log: LeggedSoakLog, path: str) -> str:
     envelope = log.ranges["envelope_ns"]
     ax.axhline(envelope, color="k", ls="--", lw=1.0, label=f"envelope {envelope:g} N·s")
     ax.set_ylabel("push impulse |F| T [N·s]")
-    ax.set_ylim(bottom=0.0)
+    top = max([envelope, *(p.impulse for p in pushes)])
+    ax.set_ylim(0.0, 1.45 * top)  # room above the markers for the legend
     ax.grid(True, alpha=0.3)
     ax.set_title(f"{log.robot} {log.gait} soak, seed {log.seed}, {m['simulated_s']:g} s: {m['pushes']} pushes, "
                  f"{m['falls']} falls ({m['falls_within_envelope']} within the envelope), "
