@@ -19,7 +19,8 @@ from wbc.balance_stack import SOLVER
 from wbc.exceptions import TaskDefinitionError
 
 if TYPE_CHECKING:
-    from wbc.apps.runner import Runner
+    from wbc.apps.faults import Faults
+from wbc.apps.runner import Runner
     from wbc.qp_controller import QPController
     from wbc.tasks.com_task import CoMTask
     from wbc.tasks.frame_position_task import FramePositionTask
@@ -69,19 +70,20 @@ class BalanceSettings:
 def balance_scenario(robot: str = "go2", duration: float = 5.0, push_force: float = 0.0,
                      push_direction: tuple[float, float, float] = (0.0, 1.0, 0.0), push_start: float = 1.0,
                      push_duration: float = 0.1, push_body: str | None = None, task: str | None = None,
-                     solver: str = SOLVER, contacts_off: tuple[str, ...] = ()) -> AppScenario:
+                     solver: str = SOLVER, contacts_off: tuple[str, ...] = (),
+                     faults: Faults | None = None) -> AppScenario:
     """One balance run's :class:`wbc.apps.scenario.Scenario` from the ``wbc balance`` options.
 
     The push is ``push_force`` [N] along ``push_direction`` (normalised) on ``push_body`` (``None``:
     the base) from ``push_start`` for ``push_duration`` [s]; ``task``, ``solver`` and ``contacts_off``
-    are its :class:`BalanceSettings`.
+    are its :class:`BalanceSettings`; ``faults`` the plant's (:class:`wbc.apps.faults.Faults`, ``None`` for none).
 
     Raises:
         TaskDefinitionError: A bad setting (a negative force, a zero direction for a push, an unknown task, ...).
     """
     push = directed_push(push_force, push_direction, push_start, push_duration, push_body)
-    return AppScenario(push=push, duration=duration, robot=robot,
-                    settings=BalanceSettings(task=task, solver=solver, contacts_off=contacts_off))
+    return AppScenario(push=push, duration=duration, robot=robot, faults=faults,
+                       settings=BalanceSettings(task=task, solver=solver, contacts_off=contacts_off))
 
 
 #: The old name of :func:`balance_scenario` (``wbc.apps.balance.Scenario(robot=..., push_force=...)``).

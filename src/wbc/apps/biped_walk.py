@@ -18,6 +18,7 @@ import numpy as np
 from wbc._validation import scalar, vector
 from wbc.apps.balance import load
 from wbc.apps.log import Columns, Log
+from wbc.apps.faults import Faults
 from wbc.apps.runner import Hook, Runner
 from wbc.apps.scenario import PushHook
 from wbc.apps.scenario import Scenario as AppScenario
@@ -63,15 +64,17 @@ class BipedSettings:
 def biped_scenario(speed: tuple[float, float] = (0.0, 0.0), yaw_rate: float = 0.0, duration: float = 20.0,
                    footsteps: str | None = None, push_force: float = 0.0, push_start: float = 2.0,
                    push_duration: float = 0.1,
-                   push_direction: tuple[float, float, float] = (0.0, 1.0, 0.0)) -> AppScenario:
+                   push_direction: tuple[float, float, float] = (0.0, 1.0, 0.0),
+                   faults: Faults | None = None) -> AppScenario:
     """One G1 walking run's :class:`wbc.apps.scenario.Scenario`: a velocity command (heading frame) or a
-    footstep CSV (:class:`BipedSettings`), a push of ``push_force`` [N] along ``push_direction`` on the pelvis.
+    footstep CSV (:class:`BipedSettings`), a push of ``push_force`` [N] along ``push_direction`` on the pelvis,
+    the plant's ``faults`` (:class:`wbc.apps.faults.Faults`, ``None`` for none).
 
     Raises:
         TaskDefinitionError: A bad setting (a negative force, a zero direction for a push, ...).
     """
     push = directed_push(push_force, push_direction, push_start, push_duration)
-    return AppScenario(push=push, duration=duration, robot="g1",
+    return AppScenario(push=push, duration=duration, robot="g1", faults=faults,
                        settings=BipedSettings(speed=speed, yaw_rate=yaw_rate, footsteps=footsteps))
 
 
@@ -186,9 +189,12 @@ def run(scenario: AppScenario, log: str | None = None, figure: str | None = None
     figures = BipedLog(driver)
     push = PushHook(scenario.push)
     hooks: list[Hook] = [push, measurements, figures]
-    runner, frames = simulate(robot, driver, hooks, scenario.duration, video, 25.0, scenario.q0)
+    runner, frames = simulate(robot, driver, hooks, scenario.duration, video, 25.0, scenario.q0,
+                              scenario.faults)
     summary = summarise_biped(robot, walker, figures, figures)
     summary["support_lost_at_s"] = runner.support_lost_at
+    if scenario.faults is not None:
+        summary.update(scenario.faults.report(runner.hooks))
     if log is not None:
         figures.save(log, SAVED)
     if figure is not None:

@@ -15,6 +15,7 @@ import numpy as np
 from wbc._validation import reference as validated_reference
 from wbc._validation import scalar, vector
 from wbc.apps.log import LOGGED, RunLog, columns_of  # noqa: F401 - the push run's log, re-exported
+from wbc.apps.faults import Faults
 from wbc.apps.runner import Hook, Runner
 from wbc.apps.stream import CHUNK_STEPS, ColumnStore
 from wbc.exceptions import TaskDefinitionError, WbcError
@@ -132,6 +133,9 @@ class Scenario:
             (``"go2"``, ``"g1"``); ``None`` where the run is handed its robot
             (the arm's) or has one (the G1's walk).
         settings: The application's own part (above), or ``None``.
+        faults: The plant's faults and model error for a floating base's run
+            (:class:`wbc.apps.faults.Faults`: sensor noise and delay, the motors, an
+            unmodelled payload, the floor's friction), or ``None`` for none.
     """
 
     reference: Reference | None = None
@@ -140,6 +144,7 @@ class Scenario:
     q0: np.ndarray | None = None
     robot: str | None = None
     settings: Any = None
+    faults: Any = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "duration", scalar("duration", self.duration, minimum=0.0, strict_minimum=True))
@@ -149,6 +154,9 @@ class Scenario:
             raise TaskDefinitionError(msg)
         if self.q0 is not None:
             object.__setattr__(self, "q0", vector("q0", self.q0))
+        if self.faults is not None and not isinstance(self.faults, Faults):
+            msg = f"faults must be a wbc.apps.faults.Faults or None, got {self.faults!r}"
+            raise TaskDefinitionError(msg)
         if self.robot is not None and (not isinstance(self.robot, str) or not self.robot):
             msg = f"robot must be a robot's name (a non-empty string) or None, got {self.robot!r}"
             raise TaskDefinitionError(msg)

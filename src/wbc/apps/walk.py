@@ -22,6 +22,7 @@ import numpy as np
 from wbc._validation import scalar, vector
 from wbc.apps.balance import LeggedSim, load
 from wbc.apps.log import Columns, LeggedColumns, Log
+from wbc.apps.faults import Faults
 from wbc.apps.runner import Hook, Runner
 from wbc.apps.scenario import PushHook
 from wbc.apps.scenario import Scenario as AppScenario
@@ -72,6 +73,7 @@ class WalkSettings:
     speed: tuple[float, float] = (0.0, 0.0)
     yaw_rate: float = 0.0
     commands: tuple[tuple[float, float, float, float, str], ...] = ()
+    faults: Faults | None = None
 
     def __post_init__(self) -> None:
         if self.gait not in GAITS:
@@ -91,17 +93,19 @@ class WalkSettings:
 def walk_scenario(robot: str = "go2", gait: str = "trot", speed: tuple[float, float] = (0.0, 0.0),
                   yaw_rate: float = 0.0, duration: float = 10.0, push_force: float = 0.0, push_start: float = 2.0,
                   push_duration: float = 0.1, push_direction: tuple[float, float, float] = (0.0, 1.0, 0.0),
-                  commands: tuple[tuple[float, float, float, float, str], ...] = ()) -> AppScenario:
+                  commands: tuple[tuple[float, float, float, float, str], ...] = (),
+                  faults: Faults | None = None) -> AppScenario:
     """One walking run's :class:`wbc.apps.scenario.Scenario` from the ``wbc walk`` options.
 
     The push is ``push_force`` [N] along ``push_direction`` (normalised) on the base from
-    ``push_start`` for ``push_duration`` [s]; the rest is its :class:`WalkSettings`.
+    ``push_start`` for ``push_duration`` [s]; ``faults`` the plant's (:class:`wbc.apps.faults.Faults`,
+    ``None`` for none); the rest is its :class:`WalkSettings`.
 
     Raises:
         TaskDefinitionError: A bad setting (an unknown gait, a negative force, ...).
     """
     push = directed_push(push_force, push_direction, push_start, push_duration)
-    return AppScenario(push=push, duration=duration, robot=robot,
+    return AppScenario(push=push, duration=duration, robot=robot, faults=faults,
                        settings=WalkSettings(gait=gait, speed=speed, yaw_rate=yaw_rate, commands=commands))
 
 
@@ -173,10 +177,11 @@ class Measurements(Hook):
 
 
 def simulate(robot: Robot, driver: Any, hooks: list[Hook], duration: float, video: str | None,
-             fps: float, q0: np.ndarray | None = None) -> tuple[Runner, Any]:
+             fps: float, q0: np.ndarray | None = None, faults: Faults | None = None) -> tuple[Runner, Any]:
     """Run ``driver`` with ``hooks`` in MuJoCo for ``duration`` [s]; with ``video``, the frames kept at ``fps`` too.
 
-    ``q0``: the plant's start configuration (``None``: the robot's stance).
+    ``q0``: the plant's start configuration (``None``: the robot's stance). With ``faults`` the driver, the
+    hooks and the plant are those of :meth:`wbc.apps.faults.Faults.apply`.
     """
     frames = None
     if video is not None:
@@ -184,7 +189,10 @@ def simulate(robot: Robot, driver: Any, hooks: list[Hook], duration: float, vide
 
         frames = Frames(fps)
         hooks = [*hooks, frames]
-    runner = Runner(robot, driver, hooks, sim=LeggedSim(robot, q0))  # type: ignore[arg-type]
+    sim: Any = LeggedSim(robot, q0)
+    if faults is not None:
+        driver, hooks, sim = faults.apply(robot, driver, hooks, q0)
+    runner = Runner(robot, driver, hooks, sim=sim)
     runner.run(runner.steps_for(duration))
     return runner, frames
 
@@ -291,9 +299,11 @@ def run(scenario: AppScenario, log: str | None = None, figure: str | None = None
     figures = WalkLog(driver)
     push = PushHook(scenario.push)
     hooks: list[Hook] = [Commands(walker, scenario), push, measurements, figures]
-    runner, frames = simulate(robot, driver, hooks, scenario.duration, video, 25.0, scenario.q0)
+    runner, frames = simulate(robot, driver, hooks, scenario.duration, video, 25.0, scenario.q0, scenario.faults)
     summary = summarise(robot, walker, figures)
     summary["support_lost_at_s"] = runner.support_lost_at
+    if scenario.faults is not None:
+        summary.update(scenario.faults.report(runner.hooks))
     if log is not None:
         figures.save(log, SAVED)
     if figure is not None:
