@@ -20,7 +20,7 @@ from wbc.exceptions import TaskDefinitionError
 
 if TYPE_CHECKING:
     from wbc.apps.faults import Faults
-from wbc.apps.runner import Runner
+    from wbc.apps.runner import Runner
     from wbc.qp_controller import QPController
     from wbc.tasks.com_task import CoMTask
     from wbc.tasks.frame_position_task import FramePositionTask
