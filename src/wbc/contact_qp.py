@@ -131,9 +131,8 @@ class ContactFormulation(Formulation):
         solver: As :class:`wbc.QPController`; ``warm_start`` and ``second_opinion`` too.
         safe_damping: :math:`D` of the brake [N·m·s/rad], scalar or ``(na,)``.
         joint_limit_horizon: :math:`T` of the joint-position rows [s]: each
-            actuated joint's acceleration keeps :math:`q + \dot q t + \ddot q t^2/2`
-            within its range for every :math:`t \in [0, T]` (:meth:`joint_horizon_bounds`);
-            ``None`` for no such rows.
+            actuated joint's acceleration keeps :math:`q + \dot q T + \ddot q T^2/2`
+            within its range; ``None`` for no such rows.
         compiled: Run the compiled step (:mod:`wbc.compiled_contact`) when every
             task and contact has a compiled form; ``False`` for the numpy path
             alone (the reference). :attr:`compiled_reason` says why a
@@ -455,12 +454,12 @@ class ContactFormulation(Formulation):
         rows, lows, ups = [C_tau], [-robot.tau_max - state.h[6:]], [robot.tau_max - state.h[6:]]
         T = self.joint_limit_horizon
         if T is not None and not relaxed:
+            qa, va = state.q[7:], state.v[6:]
             C = np.zeros((robot.na, state.nx))
             C[:, 6:nv] = np.eye(robot.na)
             rows.append(C)
-            low, up = self.joint_horizon_bounds(state.q[7:], state.v[6:])
-            lows.append(low)
-            ups.append(up)
+            lows.append(2.0 * (robot.q_lower - qa - va * T) / T**2)
+            ups.append(2.0 * (robot.q_upper - qa - va * T) / T**2)
         for contact, s in zip(state.contacts, state.slices, strict=True):
             C_local, lower = contact.inequalities()
             if relaxed:
@@ -471,25 +470,6 @@ class ContactFormulation(Formulation):
             lows.append(lower)
             ups.append(contact.upper(_BIG))  # the normal-force row's bound (a ramp), else none
         return np.vstack(rows), np.concatenate(lows), np.concatenate(ups)
-
-    def joint_horizon_bounds(self, qa: np.ndarray, va: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        r"""The joints' acceleration bounds that keep :math:`q + v t + \ddot q t^2/2` in range over all of :math:`[0, T]`.
-
-        The end-of-horizon bound :math:`2(q_{up} - q - vT)/T^2`, except where the parabola would peak inside
-        the horizon (moving toward the limit with a gap :math:`d < vT/2`): there the deceleration that stops
-        at the limit, :math:`-v^2/(2d)`; the same at the lower limit. (:func:`wbc.kernels.contact_rows.horizon_bounds`
-        is the compiled step's.)
-        """
-        robot, T = self.robot, self.joint_limit_horizon
-        up = 2.0 * (robot.q_upper - qa - va * T) / T**2
-        gap = robot.q_upper - qa
-        peak = (va > 0.0) & (gap > 0.0) & (gap < 0.5 * va * T)
-        up[peak] = -va[peak] ** 2 / (2.0 * gap[peak])
-        low = 2.0 * (robot.q_lower - qa - va * T) / T**2
-        gap = qa - robot.q_lower
-        peak = (va < 0.0) & (gap > 0.0) & (gap < -0.5 * va * T)
-        low[peak] = va[peak] ** 2 / (2.0 * gap[peak])
-        return low, up
 
     def torque(self, state: FloatingState, x: np.ndarray) -> np.ndarray:
         r""":math:`\tau = M_a \ddot q + h_a - J_a^\top f` of a solution ``x`` [N·m]."""

@@ -107,8 +107,8 @@ class QPController(Controller):
             :data:`~wbc.status.FALLBACK_CHAIN` (the brake is always last; the
             rungs the formulation lacks, a floating base's ``jt``, are left out).
         joint_limit_horizon: A floating base's :math:`T` of the joint-position
-            rows [s] (each actuated joint's :math:`q + \dot q t + \ddot q t^2/2`
-            kept in its range over :math:`t \in [0, T]`), ``None`` for none; a fixed base's joint limits
+            rows [s] (each actuated joint's :math:`q + \dot q T + \ddot q T^2/2`
+            kept in its range), ``None`` for none; a fixed base's joint limits
             are its stack's limits.
         compiled: Run every step through the compiled step
             (:mod:`wbc.compiled_stack`, :mod:`wbc.compiled_contact`) when

@@ -1,7 +1,7 @@
 r"""The rows of the compiled contact step (:mod:`wbc.kernels.contact`) on the solution set of its dynamics.
 
 Each level's objective on :math:`z` (:math:`x = x_p + Z z`) with its null-space
-regulariser, and the inequality rows (torque limits, joint positions over a horizon, friction
+regulariser, and the inequality rows (torque limits, joint-position horizon, friction
 pyramids and wrench cones) on :math:`z` and their check on :math:`x`.
 """
 
@@ -25,27 +25,6 @@ from wbc.kernels.hierarchy import smallest_eigenvalue_bound_into
 from wbc.kernels.linalg import add_symmetrized, cholesky_into, mmt_into, mtm_into
 from wbc.kernels.projection import null_projector
 from wbc.spec import CONTACT_FIXED, CONTACT_UPPER, ROBOT_HORIZON, ROBOT_TAU_MAX, WEIGHT
-
-
-@njit(cache=True)
-def horizon_bounds(q_low: float, q_up: float, q: float, v: float, T: float) -> tuple[float, float]:  # pragma: no cover
-    r"""Bounds on a joint's acceleration that keep :math:`q + v t + \ddot q t^2/2` in ``[q_low, q_up]`` for all :math:`t \in [0, T]`.
-
-    Moving toward a limit, the end-of-horizon bound :math:`2(q_{up} - q - vT)/T^2` holds the joint at
-    :math:`T` only; when the parabola's peak falls inside the horizon (the gap :math:`d = q_{up} - q` under
-    :math:`vT/2`), the bound is the deceleration that stops at the limit, :math:`-v^2/(2d)` (the two agree
-    at :math:`d = vT/2`). At or past a limit the end-of-horizon bound stays (the fastest way back).
-    :meth:`wbc.contact_qp.ContactFormulation.joint_horizon_bounds` is the same in numpy.
-    """
-    up = 2.0 * (q_up - q - v * T) / (T * T)
-    gap = q_up - q
-    if v > 0.0 and 0.0 < gap < 0.5 * v * T:
-        up = -v * v / (2.0 * gap)
-    lo = 2.0 * (q_low - q - v * T) / (T * T)
-    gap = q - q_low
-    if v < 0.0 and 0.0 < gap < -0.5 * v * T:
-        lo = v * v / (2.0 * gap)
-    return lo, up
 
 
 @njit(cache=True)
@@ -211,9 +190,9 @@ def inequalities_on_z(M: np.ndarray, h: np.ndarray, Jc: np.ndarray, q: np.ndarra
         for i in range(na):
             for s in range(nz):
                 Cz[m, s] = Z[6 + i, s]
-            lo, up = horizon_bounds(params[q_low + i], params[q_up + i], q[7 + i], v[6 + i], T)
-            lower[m] = lo - xp[6 + i]
-            upper[m] = up - xp[6 + i]
+            qa, va = q[7 + i], v[6 + i]
+            lower[m] = 2.0 * (params[q_low + i] - qa - va * T) / (T * T) - xp[6 + i]
+            upper[m] = 2.0 * (params[q_up + i] - qa - va * T) / (T * T) - xp[6 + i]
             m += 1
     for k in range(contacts_i.shape[0]):
         size, col, p, n_rows = contacts_i[k, 0], contacts_i[k, 2], contacts_i[k, 3], contacts_i[k, 5]
@@ -254,7 +233,9 @@ def within_on_x(M: np.ndarray, h: np.ndarray, Jc: np.ndarray, q: np.ndarray, v: 
     q_low, q_up = g + ROBOT_TAU_MAX + na, g + ROBOT_TAU_MAX + 2 * na  # the joints' lower and upper positions
     if sizes[S_HORIZON] != 0 and not relaxed:
         for i in range(na):
-            lo, up = horizon_bounds(params[q_low + i], params[q_up + i], q[7 + i], v[6 + i], T)
+            qa, va = q[7 + i], v[6 + i]
+            lo = 2.0 * (params[q_low + i] - qa - va * T) / (T * T)
+            up = 2.0 * (params[q_up + i] - qa - va * T) / (T * T)
             if not lo <= x[6 + i] <= up:
                 return False
     for k in range(contacts_i.shape[0]):
