@@ -542,3 +542,10 @@ def test_a_brake_step_reports_the_forces_rigid_contacts_would_exert_never_nan():
     pin.forwardDynamics(robot.pin_model, data, q, v, np.concatenate([np.zeros(6), result.tau]), state.Jc,
                         -state.contact_rhs, 0.0)
     np.testing.assert_allclose(forces, data.lambda_c, rtol=0, atol=1e-9 * max(1.0, np.abs(data.lambda_c).max()))
+
+
+def test_the_registry_builds_a_legged_stack_for_the_robot_given_by_keyword():
+    robot = legged("g1")
+    controller = wbc.stacks.controller("g1-stand", robot=robot)  # the robot by keyword, as the docs write it
+    assert type(controller) is wbc.QPController
+    assert controller.robot is robot

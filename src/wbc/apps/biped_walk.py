@@ -23,7 +23,7 @@ from wbc.apps.runner import Hook, Runner
 from wbc.apps.scenario import PushHook
 from wbc.apps.scenario import Scenario as AppScenario
 from wbc.apps.scenario import directed_push
-from wbc.apps.walk import Measurements, WalkerDriver, WalkLog, simulate, summarise
+from wbc.apps.walk import Measurements, WalkerDriver, WalkLog, run_figures, simulate, summarise
 from wbc.biped_walker import BipedWalker
 from wbc.exceptions import TaskDefinitionError
 from wbc.locomotion import ContactState, StepLimits
@@ -191,10 +191,7 @@ def run(scenario: AppScenario, log: str | None = None, figure: str | None = None
     hooks: list[Hook] = [push, measurements, figures]
     runner, frames = simulate(robot, driver, hooks, scenario.duration, video, 25.0, scenario.q0,
                               scenario.faults)
-    summary = summarise_biped(robot, walker, figures, figures)
-    summary["support_lost_at_s"] = runner.support_lost_at
-    if scenario.faults is not None:
-        summary.update(scenario.faults.report(runner.hooks))
+    summary = run_figures(summarise_biped(robot, walker, figures, figures), runner, scenario)
     if log is not None:
         figures.save(log, SAVED)
     if figure is not None:

@@ -197,6 +197,14 @@ def simulate(robot: Robot, driver: Any, hooks: list[Hook], duration: float, vide
     return runner, frames
 
 
+def run_figures(summary: dict[str, Any], runner: Runner, scenario: AppScenario) -> dict[str, Any]:
+    """``summary`` with what every walking run adds: when the support was lost, and the faults' report."""
+    summary["support_lost_at_s"] = runner.support_lost_at
+    if scenario.faults is not None:
+        summary.update(scenario.faults.report(runner.hooks))
+    return summary
+
+
 class WalkerDriver:
     """The runner's controller: the walker with the measurements of the last step."""
 
@@ -300,10 +308,7 @@ def run(scenario: AppScenario, log: str | None = None, figure: str | None = None
     push = PushHook(scenario.push)
     hooks: list[Hook] = [Commands(walker, scenario), push, measurements, figures]
     runner, frames = simulate(robot, driver, hooks, scenario.duration, video, 25.0, scenario.q0, scenario.faults)
-    summary = summarise(robot, walker, figures)
-    summary["support_lost_at_s"] = runner.support_lost_at
-    if scenario.faults is not None:
-        summary.update(scenario.faults.report(runner.hooks))
+    summary = run_figures(summarise(robot, walker, figures), runner, scenario)
     if log is not None:
         figures.save(log, SAVED)
     if figure is not None:
