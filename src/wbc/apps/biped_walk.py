@@ -17,12 +17,11 @@ import numpy as np
 
 from wbc._validation import scalar, vector
 from wbc.apps.balance import load
-from wbc.apps.log import Columns, Log
 from wbc.apps.faults import Faults
+from wbc.apps.log import Columns, Log
 from wbc.apps.runner import Hook, Runner
-from wbc.apps.scenario import PushHook
+from wbc.apps.scenario import PushHook, directed_push
 from wbc.apps.scenario import Scenario as AppScenario
-from wbc.apps.scenario import directed_push
 from wbc.apps.walk import Measurements, WalkerDriver, WalkLog, run_figures, simulate, summarise
 from wbc.biped_walker import BipedWalker
 from wbc.exceptions import TaskDefinitionError

@@ -14,8 +14,8 @@ import numpy as np
 
 from wbc._validation import reference as validated_reference
 from wbc._validation import scalar, vector
-from wbc.apps.log import LOGGED, RunLog, columns_of  # noqa: F401 - the push run's log, re-exported
 from wbc.apps.faults import Faults
+from wbc.apps.log import LOGGED, RunLog, columns_of  # noqa: F401 - the push run's log, re-exported
 from wbc.apps.runner import Hook, Runner
 from wbc.apps.stream import CHUNK_STEPS, ColumnStore
 from wbc.exceptions import TaskDefinitionError, WbcError

@@ -21,12 +21,11 @@ import numpy as np
 
 from wbc._validation import scalar, vector
 from wbc.apps.balance import LeggedSim, load
-from wbc.apps.log import Columns, LeggedColumns, Log
 from wbc.apps.faults import Faults
+from wbc.apps.log import Columns, LeggedColumns, Log
 from wbc.apps.runner import Hook, Runner
-from wbc.apps.scenario import PushHook
+from wbc.apps.scenario import PushHook, directed_push
 from wbc.apps.scenario import Scenario as AppScenario
-from wbc.apps.scenario import directed_push
 from wbc.balance_stack import MU
 from wbc.exceptions import TaskDefinitionError
 from wbc.locomotion import ContactState, Gait
