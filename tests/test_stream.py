@@ -8,7 +8,6 @@ short run streams.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import numpy as np
@@ -17,15 +16,15 @@ from helpers import call_cli
 
 from wbc import stacks
 from wbc.apps import checks, stream
-from wbc.apps.scenario import Push, RunLog, Scenario, run
+from wbc.apps.scenario import LOGGED, Push, RunLog, Scenario, run
 from wbc.exceptions import WbcError
 
 
 def _held_in_memory(log: RunLog) -> RunLog:
     """The same log with every array read into memory and no stream."""
-    values = {f.name: getattr(log, f.name) for f in dataclasses.fields(RunLog)}
-    values = {k: np.array(v) if isinstance(v, np.memmap) else v for k, v in values.items()}
-    return RunLog(**{**values, "stream": None})
+    arrays = {name: np.array(getattr(log, name)) for name in (*LOGGED, "R")}
+    return RunLog(log.controller, log.push, log.tau_limit, log.q_lower, log.q_upper, qp_failures=log.qp_failures,
+                  meta=log.meta, fallbacks=log.fallbacks, first_fallback=log.first_fallback, **arrays)
 
 
 def _run(robot, duration, chunk=None, **kwargs):

@@ -1,4 +1,4 @@
-"""One log for the legged runs: named columns, one value a control step, filled by column sets.
+"""One log for every run: named columns, one value a control step, filled by column sets.
 
 A :class:`Log` is a hook of the simulation loop (:class:`wbc.apps.runner.Runner`)
 holding named columns. It is built from :class:`Columns` objects, each one a
@@ -6,22 +6,25 @@ scenario's set of columns: what every floating-base run records
 (:class:`LeggedColumns`: time, base, tilt, centre of mass, the QP's and
 MuJoCo's foot forces, torques, joints, step time, rung) once, and each
 application's own set beside it (balance's wrenches and centres of pressure,
-the walk's swing targets and contact states, the biped's DCM and CoP). Every
-step a set appends its values to its columns; :meth:`Log.array` turns a
-column into an array (once, until the next step), :meth:`Log.save` writes
-``.npz`` or ``.csv``.
+the walk's swing targets and contact states, the biped's DCM and CoP), or
+the arm's push run's (:class:`RunLog`, filled by
+:class:`wbc.apps.scenario.ArmColumns`).
 
-The arm's push run keeps its own :class:`wbc.apps.scenario.RunLog`: its
-arrays are sized for the run up front and streamed to files for a long run
-(:class:`wbc.apps.stream.ColumnStore`), and its figures are read a chunk at a
-time; a list-per-column log holds every step in memory.
+A column is one of two kinds. A list column takes any value a step
+(:meth:`Log.append`); :meth:`Log.array` turns it into an array (once, until
+the next step). An array column is declared with a row shape and a type
+(:attr:`Columns.shapes`) and filled in place by index
+(:class:`wbc.apps.stream.Rows`): its arrays are sized for the run up front
+when its length is known (``Log(capacity=steps)``), grown by doubling when
+not, and streamed to files (:class:`wbc.apps.stream.ColumnStore`) past
+``chunk`` steps, so the log of an hour-long run is held and summarised in
+bounded memory. :meth:`Log.save` writes ``.npz`` or ``.csv``.
 """
 
 from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -30,11 +33,12 @@ import numpy as np
 from wbc._io import save_npz
 from wbc.apps.checks import make_folder
 from wbc.apps.runner import Hook, Runner
-from wbc.apps.stream import ColumnStore, percentile, write_csv, write_npz
+from wbc.apps.stream import ColumnStore, Rows, percentile, write_csv, write_npz
 from wbc.exceptions import TaskDefinitionError
 
 if TYPE_CHECKING:
     from collections.abc import Iterable, Mapping, Sequence
+    from typing import ClassVar
 
     from wbc.qp_controller import QPController
 
@@ -44,11 +48,18 @@ class Columns:
 
     A subclass names its columns in :attr:`names` and appends one value to
     each of them per step (:meth:`Log.append`), in :meth:`before` (with the
-    state before the controller) or :meth:`after` (after MuJoCo's step).
+    state before the controller) or :meth:`after` (after MuJoCo's step). A
+    column named in :attr:`shapes` is an array column instead: the set writes
+    its step's value at row ``log.rows.row`` of ``log.rows.arrays[name]``, and
+    the log ends the row after the step (:meth:`Log.after`).
     """
 
     #: The columns this set fills.
     names: tuple[str, ...] = ()
+    #: The row shape of each array column of the set (the others are list columns).
+    shapes: ClassVar[Mapping[str, tuple[int, ...]]] = {}
+    #: The type of an array column other than float64.
+    dtypes: ClassVar[Mapping[str, Any]] = {}
 
     def before(self, log: Log, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray) -> None:
         """Record what is read before the controller's step (default nothing)."""
@@ -64,59 +75,109 @@ class Log(Hook):
     Args:
         *columns: The column sets that fill the log each step, in order; a
             log with none is filled by :meth:`append` alone.
+        capacity: Steps the run takes at most (its array columns are sized
+            for them), or ``None`` if unknown (they grow by doubling).
+        chunk: Steps of array columns held in memory; a longer run streams
+            them to files (:class:`wbc.apps.stream.Rows`); ``None`` for never.
+        folder: Where a streamed run's files go (default the system's temporary folder).
         **context: Objects the log keeps as attributes for its readers (the
             controller, the driver), e.g. ``Log(..., controller=c)`` gives ``log.controller``.
 
-    A column's values are read as the list they were appended to
-    (``log.t``, ``log.column("t")``) or as one array (:meth:`array`).
+    A list column's values are read as the list they were appended to
+    (``log.t``, ``log.column("t")``) or as one array (:meth:`array`); an array
+    column's as the array of its rows written (a streamed run's: a read-only
+    memory map of its file).
 
     Raises:
         TaskDefinitionError: Two column sets name the same column, or a
             context name is a column's or the log's own.
     """
 
-    def __init__(self, *columns: Columns, **context: Any) -> None:
+    def __init__(self, *columns: Columns, capacity: int | None = None, chunk: int | None = None,
+                 folder: str | Path | None = None, **context: Any) -> None:
         self.sets = list(columns)
-        self._columns: dict[str, list[Any]] = {}
+        self._columns: dict[str, list[Any] | None] = {}
         self._arrays: dict[str, tuple[int, np.ndarray]] = {}
+        self.rows = Rows(capacity, chunk, folder)
         for group in self.sets:
             for name in group.names:
-                self.declare(name)
+                self.declare(name, group.shapes.get(name), group.dtypes.get(name, float))
         for name, value in context.items():
             if name in self._columns or hasattr(type(self), name) or name in self.__dict__:
                 msg = f"log context {name!r} is taken (a column or an attribute of the log)"
                 raise TaskDefinitionError(msg)
             setattr(self, name, value)
 
-    def declare(self, name: str) -> None:
-        """Add an empty column ``name``.
+    def declare(self, name: str, shape: tuple[int, ...] | None = None, dtype: Any = float) -> None:
+        """Add an empty column ``name``: a list column, or an array column of row shape ``shape`` and type ``dtype``.
 
         Raises:
-            TaskDefinitionError: ``name`` is already a column.
+            TaskDefinitionError: ``name`` is already a column, or an array
+                column is declared after the log's first step.
         """
         if name in self._columns:
             msg = f"log column {name!r} is declared twice"
             raise TaskDefinitionError(msg)
-        self._columns[name] = []
+        if shape is None:
+            self._columns[name] = []
+            return
+        try:
+            self.rows.declare(name, shape, dtype)
+        except ValueError as error:
+            raise TaskDefinitionError(str(error)) from None
+        self._columns[name] = None
+
+    def adopt(self, arrays: Mapping[str, np.ndarray], store: ColumnStore | None = None) -> None:
+        """Add the filled array columns ``arrays`` (one row a step; a streamed run's: the columns of ``store``).
+
+        Raises:
+            TaskDefinitionError: A name is already a column, or columns of different lengths.
+        """
+        taken = [name for name in arrays if name in self._columns]
+        if taken:
+            msg = f"log column {taken[0]!r} is declared twice"
+            raise TaskDefinitionError(msg)
+        try:
+            self.rows.adopt({name: np.asanyarray(a) for name, a in arrays.items()}, store)
+        except ValueError as error:
+            raise TaskDefinitionError(str(error)) from None
+        self._columns.update(dict.fromkeys(arrays))
 
     def before(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray) -> None:
         """Let each column set record what it reads before the step."""
         for group in self.sets:
             group.before(self, runner, k, t, q, v)
 
+    def start(self, runner: Runner) -> None:
+        """Make the files of a run that streams its array columns from its first step."""
+        self.rows.open()
+
     def after(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
               compute_us: float) -> None:
-        """Let each column set record the step."""
+        """Let each column set record the step, then end the array columns' row."""
         for group in self.sets:
             group.after(self, runner, k, t, q, v, tau, compute_us)
+        if self.rows.shapes:
+            self.rows.advance()
 
     def append(self, name: str, value: Any) -> None:
-        """Append this step's ``value`` to column ``name`` (declared first if new)."""
-        column = self._columns.get(name)
-        if column is None:
+        """Append this step's ``value`` to list column ``name`` (declared first if new).
+
+        Raises:
+            TaskDefinitionError: ``name`` is an array column (filled by index).
+        """
+        if name not in self._columns:
             self.declare(name)
-            column = self._columns[name]
+        column = self._columns[name]
+        if column is None:
+            msg = f"log column {name!r} is an array column: its sets write it by index (log.rows)"
+            raise TaskDefinitionError(msg)
         column.append(value)
+
+    @property
+    def stream(self) -> ColumnStore | None:
+        """The store the array columns of a run longer than its chunk were streamed to, or ``None`` (in memory)."""
+        return self.rows.store
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -129,12 +190,14 @@ class Log(Hook):
 
     def __len__(self) -> int:
         """Steps logged: the length of the ``t`` column (of the first column if none is ``t``)."""
-        if "t" in self._columns:
-            return len(self._columns["t"])
-        return len(next(iter(self._columns.values()), []))
+        name = "t" if "t" in self._columns else next(iter(self._columns), None)
+        if name is None:
+            return 0
+        column = self._columns[name]
+        return len(self.rows) if column is None else len(column)
 
-    def column(self, name: str) -> list[Any]:
-        """The values of column ``name``, one a step, as appended.
+    def column(self, name: str) -> Any:
+        """The values of column ``name``, one a step: a list column's list, an array column's rows written.
 
         Raises:
             TaskDefinitionError: No such column.
@@ -142,7 +205,8 @@ class Log(Hook):
         if name not in self._columns:
             msg = f"the log has no column {name!r}; columns: {', '.join(self._columns) or 'none'}"
             raise TaskDefinitionError(msg)
-        return self._columns[name]
+        column = self._columns[name]
+        return self.rows.column(name) if column is None else column
 
     def array(self, name: str) -> np.ndarray:
         """Column ``name`` as one array, shape ``(T, ...)`` (``np.array`` of its values; made again only after a new step).
@@ -151,17 +215,19 @@ class Log(Hook):
             TaskDefinitionError: No such column.
         """
         values = self.column(name)
+        if self._columns[name] is None:
+            return values
         cached = self._arrays.get(name)
         if cached is None or cached[0] != len(values):
             cached = (len(values), np.array(values))
             self._arrays[name] = cached
         return cached[1]
 
-    def __getattr__(self, name: str) -> list[Any]:
+    def __getattr__(self, name: str) -> Any:
         """A column's values by attribute (``log.t``), as :meth:`column`."""
         columns = self.__dict__.get("_columns")
         if columns is not None and name in columns:
-            return columns[name]
+            return self.column(name)
         msg = f"{type(self).__name__!r} object has no attribute or column {name!r}"
         raise AttributeError(msg)
 
@@ -265,9 +331,21 @@ class LeggedColumns(Columns):
         log.append("rung", str(result.rung.value) if result is not None else "")
 
 
-@dataclass
-class RunLog:
-    """Every step of one run, one row per control step.
+class RunLog(Log):
+    """Every step of one run of the arm, one row per control step: a :class:`Log` of array columns.
+
+    Args:
+        controller: Controller name.
+        push: The perturbation of the run.
+        tau_limit, q_lower, q_upper: The robot's limits (below).
+        *columns: The column sets that fill the log as it runs
+            (:class:`wbc.apps.scenario.ArmColumns`), or none for a log of
+            the filled ``arrays``.
+        qp_failures, meta, fallbacks, first_fallback: Below.
+        capacity, chunk, folder: The run's length and streaming (:class:`Log`).
+        stream: The store a streamed run's ``arrays`` are the columns of.
+        **arrays: The filled columns (:data:`LOGGED`, and ``R`` if any), for a
+            log built from arrays (a robot run's).
 
     Attributes:
         controller: Controller name.
@@ -291,40 +369,41 @@ class RunLog:
         push: The perturbation of the run.
         qp_failures: Steps on which the QP failed and the fallback acted.
         meta: Free-form description of the run (gains, solver, ...).
-        stream: For a run longer than :data:`wbc.apps.stream.CHUNK_STEPS` steps, the
-            :class:`wbc.apps.stream.ColumnStore` its steps were streamed to: the
-            arrays are then read-only memory maps of its files, and
-            :meth:`metrics` and :meth:`save` read them a chunk at a time, so
-            the log of any duration is summarised and written in bounded
-            memory. ``None`` for a log held in memory.
+        fallbacks: Steps on which each fallback rung acted (``relaxed``, ``jt``, ``brake``).
+        first_fallback: Status of the first fallback step (:meth:`wbc.status.ControlStatus.as_dict`), or ``None``.
+        stream: For a run longer than its chunk (:data:`wbc.apps.stream.CHUNK_STEPS`
+            steps), the :class:`wbc.apps.stream.ColumnStore` its steps were
+            streamed to: the arrays are then read-only memory maps of its
+            files, and :meth:`metrics` and :meth:`save` read them a chunk at
+            a time, so the log of any duration is summarised and written in
+            bounded memory. ``None`` for a log held in memory.
+
+    Raises:
+        TaskDefinitionError: ``arrays`` that are not the logged ones, or of different lengths.
     """
 
-    controller: str
-    t: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    tau: np.ndarray
-    tau_applied: np.ndarray
-    x: np.ndarray
-    xd: np.ndarray
-    x_des: np.ndarray
-    xd_des: np.ndarray
-    task_force: np.ndarray
-    push_force: np.ndarray
-    sensor_wrench: np.ndarray
-    compute_us: np.ndarray
-    tau_limit: np.ndarray
-    q_lower: np.ndarray
-    q_upper: np.ndarray
-    push: Any  # a wbc.apps.scenario.Push (that module imports this one)
-    qp_failures: int = 0
-    meta: dict[str, Any] = field(default_factory=dict)
-    #: Steps on which each fallback rung acted (``relaxed``, ``jt``, ``brake``).
-    fallbacks: dict[str, int] = field(default_factory=dict)
-    #: Status of the first fallback step (:meth:`wbc.status.ControlStatus.as_dict`), or ``None``.
-    first_fallback: dict[str, Any] | None = None
-    R: np.ndarray | None = None
-    stream: ColumnStore | None = field(default=None, repr=False, compare=False)
+    def __init__(self, controller: str, push: Any, tau_limit: np.ndarray, q_lower: np.ndarray, q_upper: np.ndarray,
+                 *columns: Columns, qp_failures: int = 0, meta: dict[str, Any] | None = None,
+                 fallbacks: dict[str, int] | None = None, first_fallback: dict[str, Any] | None = None,
+                 capacity: int | None = None, chunk: int | None = None, folder: str | Path | None = None,
+                 stream: ColumnStore | None = None, **arrays: np.ndarray | None) -> None:
+        super().__init__(*columns, capacity=capacity, chunk=chunk, folder=folder)
+        given = {name: array for name, array in arrays.items() if array is not None}
+        if given or not columns:
+            wrong = sorted(set(given) - {*LOGGED, "R"}) or sorted(set(LOGGED) - set(given))
+            if wrong:
+                msg = f"a RunLog holds the arrays {', '.join(LOGGED)} (and R); got {', '.join(sorted(given))}"
+                raise TaskDefinitionError(msg)
+            self.adopt(given, stream)
+        self.controller, self.push = controller, push
+        self.tau_limit, self.q_lower, self.q_upper = tau_limit, q_lower, q_upper
+        self.qp_failures, self.meta = qp_failures, {} if meta is None else meta
+        self.fallbacks, self.first_fallback = {} if fallbacks is None else fallbacks, first_fallback
+
+    @property
+    def R(self) -> np.ndarray | None:  # noqa: N802 - the rotation's usual name
+        """The end-effector's rotation matrices ``(T, 3, 3)``, or ``None`` in a log that has none."""
+        return self.column("R") if "R" in self else None
 
     @property
     def error(self) -> np.ndarray:

@@ -14,9 +14,9 @@ import numpy as np
 
 from wbc._validation import reference as validated_reference
 from wbc._validation import scalar, vector
-from wbc.apps.log import LOGGED, RunLog, columns_of  # noqa: F401 - the push run's log, re-exported
+from wbc.apps.log import LOGGED, Columns, Log, RunLog, columns_of  # noqa: F401 - the push run's log, re-exported
 from wbc.apps.runner import Hook, Runner
-from wbc.apps.stream import CHUNK_STEPS, ColumnStore
+from wbc.apps.stream import CHUNK_STEPS
 from wbc.exceptions import TaskDefinitionError, WbcError
 
 if TYPE_CHECKING:
@@ -227,71 +227,47 @@ class PushHook(Hook):
             runner.push_active = True
 
 
-class RunRecorder(Hook):
-    """Records every step of a push run into the arrays of a :class:`RunLog`.
+class ArmColumns(Columns):
+    """The columns of the arm's push run (:class:`RunLog`), written in place each step.
 
-    A run of at most ``chunk`` steps is held in memory, its arrays sized for
-    the whole run. A longer one is streamed: the recorder keeps ``chunk``
-    steps per array (:attr:`store`, a :class:`wbc.apps.stream.ColumnStore`)
-    and appends each full chunk to files in ``folder`` (default the system's
-    temporary folder), so its memory does not grow with the run.
+    The log holds them in arrays sized for the run, or, for a run longer than
+    its chunk, streams them to files (:class:`wbc.apps.stream.Rows`).
 
     Args:
         robot: The robot.
         reference: The reference logged as ``x_des``, ``xd_des``.
-        steps: Steps the run will take at most.
-        chunk: Steps kept in memory (default :data:`wbc.apps.stream.CHUNK_STEPS`).
-        folder: Where a streamed run's files go.
     """
 
-    def __init__(self, robot: Robot, reference: Reference, steps: int, chunk: int | None = None,
-                 folder: str | Path | None = None) -> None:
+    names = (*LOGGED, "R")
+
+    def __init__(self, robot: Robot, reference: Reference) -> None:
         nv = robot.nv
-        chunk = CHUNK_STEPS if chunk is None else int(chunk)
         self.reference = reference
-        shapes = {
+        self.shapes = {  # type: ignore[misc]
             "t": (), "q": (nv,), "qd": (nv,), "tau": (nv,), "tau_applied": (nv,), "x": (3,), "R": (3, 3),
             "xd": (3,), "x_des": (3,), "xd_des": (3,), "task_force": (3,), "push_force": (3,),
             "sensor_wrench": (6,), "compute_us": (),
         }
-        self.store: ColumnStore | None = None
-        if steps > chunk:
-            self.store = ColumnStore(shapes, chunk, folder)
-            self.arrays = self.store.buffers
-        else:
-            self.arrays = {name: np.zeros((steps, *shape)) for name, shape in shapes.items()}
 
-    def after(
-        self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, compute_us: float
-    ) -> None:
-        """Store step ``k``."""
-        log, sim, store = self.arrays, runner.sim, self.store
-        i = k if store is None else store.filled
+    def after(self, log: Log, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+              compute_us: float) -> None:
+        """Store the step in the log's row."""
+        a, i, sim = log.rows.arrays, log.rows.row, runner.sim
         x_des, xd_des, _ = self.reference(t)
-        log["t"][i] = t
-        log["q"][i] = q
-        log["qd"][i] = v
-        log["tau"][i] = tau
-        log["tau_applied"][i] = sim.applied_torque()
-        log["x"][i] = sim.ee_position()
-        log["R"][i] = sim.ee_rotation()
-        log["xd"][i] = sim.ee_velocity()
-        log["x_des"][i] = x_des
-        log["xd_des"][i] = xd_des
-        log["task_force"][i] = runner.controller.task_force
-        log["push_force"][i] = sim.push_force if runner.push_active else 0.0
-        log["sensor_wrench"][i] = sim.flange_wrench()
-        log["compute_us"][i] = compute_us
-        if store is not None:
-            store.advance()
-
-    def logged(self, taken: int) -> dict[str, np.ndarray]:
-        """The arrays of the ``taken`` steps run (a streamed run's: memory maps of its files)."""
-        if self.store is None:
-            n = len(self.arrays["t"])
-            return self.arrays if taken == n else {name: array[:taken] for name, array in self.arrays.items()}
-        self.store.flush()
-        return {name: self.store.column(name) for name in self.store.shapes}
+        a["t"][i] = t
+        a["q"][i] = q
+        a["qd"][i] = v
+        a["tau"][i] = tau
+        a["tau_applied"][i] = sim.applied_torque()
+        a["x"][i] = sim.ee_position()
+        a["R"][i] = sim.ee_rotation()
+        a["xd"][i] = sim.ee_velocity()
+        a["x_des"][i] = x_des
+        a["xd_des"][i] = xd_des
+        a["task_force"][i] = runner.controller.task_force
+        a["push_force"][i] = sim.push_force if runner.push_active else 0.0
+        a["sensor_wrench"][i] = sim.flange_wrench()
+        a["compute_us"][i] = compute_us
 
 
 def run(
@@ -307,7 +283,7 @@ def run(
     The loop is :class:`wbc.apps.runner.Runner`'s: MuJoCo computes the state
     at time t, the controller returns torques from ``(q, v, t)`` (timed), the
     push is applied if active (:class:`PushHook`), and MuJoCo integrates one
-    period with the motors clipping the torques (:class:`RunRecorder` logs it).
+    period with the motors clipping the torques (:class:`ArmColumns` log it).
 
     Args:
         robot: The robot (its ``mj_model`` is the plant).
@@ -319,7 +295,7 @@ def run(
             then holds the steps taken, ``meta["stopped_at_s"]`` says when).
         chunk: Steps a run keeps in memory (default
             :data:`wbc.apps.stream.CHUNK_STEPS`, 65.5 s at 1 kHz); a longer run
-            streams its log to files (:class:`RunRecorder`, :attr:`RunLog.stream`).
+            streams its log to files (:class:`wbc.apps.stream.Rows`, :attr:`RunLog.stream`).
         folder: Where a streamed run's files go (default the system's temporary folder).
 
     Returns:
@@ -341,21 +317,19 @@ def run(
     push = scenario.push
     runner = Runner(robot, controller, q0=scenario.q0, catch_errors=True)
     n = runner.steps_for(scenario.duration)
-    recorder = RunRecorder(robot, reference, n, chunk, folder)
-    runner.hooks = [*hooks, PushHook(push), recorder]
-    runner.run(n)
     lim = robot.limits
-    taken = runner.k
-    arrays = recorder.logged(taken)
+    log = RunLog(controller.name, push, lim.tau_max.copy(), lim.q_lower.copy(), lim.q_upper.copy(),
+                 ArmColumns(robot, reference), capacity=n, chunk=CHUNK_STEPS if chunk is None else int(chunk),
+                 folder=folder)
+    runner.hooks = [*hooks, PushHook(push), log]
+    runner.run(n)
+    if log.stream is not None:
+        log.stream.flush()
     meta: dict[str, Any] = {**controller.describe(), "dt": runner.dt}
     if runner.stopped:
-        meta["stopped_at_s"] = taken * runner.dt
-    log = RunLog(
-        controller=controller.name, **arrays, tau_limit=lim.tau_max.copy(),
-        q_lower=lim.q_lower.copy(), q_upper=lim.q_upper.copy(), push=push,
-        qp_failures=controller.qp_failures, meta=meta,
-        fallbacks=dict(runner.fallbacks), first_fallback=runner.first_fallback, stream=recorder.store,
-    )
+        meta["stopped_at_s"] = runner.k * runner.dt
+    log.qp_failures, log.meta = controller.qp_failures, meta
+    log.fallbacks, log.first_fallback = dict(runner.fallbacks), runner.first_fallback
     if runner.error is not None:
         t_error, cause = runner.error
         log.meta["error"] = f"at t = {t_error:.6g} s: {type(cause).__name__}: {cause}"

@@ -40,12 +40,13 @@ SELECT_IN_MEMORY = 1 << 18
 
 
 class ColumnStore:
-    """Named float64 columns of fixed row shape, appended row by row, spilled to files a chunk at a time.
+    """Named columns of fixed row shape, appended row by row, spilled to files a chunk at a time.
 
     Args:
         shapes: Row shape of each column (``()`` for a scalar per row).
         chunk: Rows kept in memory per column.
         folder: Where the spill folder is made; ``None`` for the system's temporary folder.
+        dtypes: Type of a column other than float64 (a fixed-size type: ``bool``, ``int64``).
 
     Attributes:
         buffers: The in-memory chunk of each column, shape ``(chunk, *shape)``;
@@ -56,10 +57,12 @@ class ColumnStore:
     """
 
     def __init__(self, shapes: Mapping[str, tuple[int, ...]], chunk: int = CHUNK_STEPS,
-                 folder: str | Path | None = None) -> None:
+                 folder: str | Path | None = None, dtypes: Mapping[str, Any] | None = None) -> None:
         self.shapes = {name: tuple(shape) for name, shape in shapes.items()}
+        self.dtypes = {name: np.dtype((dtypes or {}).get(name, "<f8")).newbyteorder("<") for name in self.shapes}
         self.chunk = int(chunk)
-        self.buffers = {name: np.zeros((self.chunk, *shape)) for name, shape in self.shapes.items()}
+        self.buffers = {name: np.zeros((self.chunk, *shape), dtype=self.dtypes[name])
+                        for name, shape in self.shapes.items()}
         self.filled = 0
         self.spilled = 0
         self.flushes = 0
@@ -103,13 +106,14 @@ class ColumnStore:
 
     def row_bytes(self, name: str) -> int:
         """Bytes of one row of column ``name``."""
-        return 8 * int(np.prod(self.shapes[name], dtype=int))
+        return self.dtypes[name].itemsize * int(np.prod(self.shapes[name], dtype=int))
 
     def read(self, name: str, start: int, stop: int) -> np.ndarray:
         """Rows ``start:stop`` of column ``name``, read from its file (flushed rows only)."""
         stop = min(stop, self.spilled)
         count = max(0, stop - start) * int(np.prod(self.shapes[name], dtype=int))
-        data = np.fromfile(self.folder / f"{name}.f8", dtype="<f8", count=count, offset=start * self.row_bytes(name))
+        data = np.fromfile(self.folder / f"{name}.f8", dtype=self.dtypes[name], count=count,
+                           offset=start * self.row_bytes(name))
         return data.reshape(-1, *self.shapes[name])
 
     def chunks(self, names: tuple[str, ...] | list[str] | None = None, rows: int | None = None
@@ -124,12 +128,118 @@ class ColumnStore:
         """Column ``name`` as a read-only memory map of its file (flushed rows; touched pages load)."""
         shape = (self.spilled, *self.shapes[name])
         if self.spilled == 0:
-            return np.zeros(shape)
-        return np.memmap(self.folder / f"{name}.f8", dtype="<f8", mode="r", shape=shape)
+            return np.zeros(shape, dtype=self.dtypes[name])
+        return np.memmap(self.folder / f"{name}.f8", dtype=self.dtypes[name], mode="r", shape=shape)
 
     def close(self) -> None:
         """Remove the spill folder (the store's columns are gone after this)."""
         self._finalizer()
+
+
+class Rows:
+    """A log's array columns: one row a step, filled in place, in memory or streamed to a :class:`ColumnStore`.
+
+    A run of known length (``capacity``) of at most ``chunk`` steps is held in
+    arrays sized for it up front; a longer one is streamed from its first step
+    (a :class:`ColumnStore` of ``chunk`` rows per column, full chunks appended
+    to files in ``folder``). A run of unknown length (``capacity=None``) is held
+    in arrays grown by doubling, and moved to a store once it passes ``chunk``
+    steps; ``chunk=None`` never streams. The row being written is
+    :attr:`row` of each of :attr:`arrays`; :meth:`advance` ends it.
+
+    Args:
+        capacity: Steps the run takes at most, or ``None`` if unknown.
+        chunk: Steps held in memory before the run streams; ``None`` for never.
+        folder: Where a streamed run's files go (default the system's temporary folder).
+
+    Attributes:
+        shapes: Row shape of each column.
+        dtypes: Type of each column.
+        arrays: The array of each column the current row is written in.
+        row: The index in :attr:`arrays` of the row being written.
+        store: The store a streamed run's rows go to, or ``None``.
+    """
+
+    #: Rows a log of unknown length starts with.
+    START = 64
+
+    def __init__(self, capacity: int | None = None, chunk: int | None = CHUNK_STEPS,
+                 folder: str | Path | None = None) -> None:
+        self.capacity = None if capacity is None else int(capacity)
+        self.chunk = None if chunk is None else int(chunk)
+        self.folder = folder
+        self.shapes: dict[str, tuple[int, ...]] = {}
+        self.dtypes: dict[str, np.dtype] = {}
+        self.arrays: dict[str, np.ndarray] = {}
+        self.row = 0
+        self.store: ColumnStore | None = None
+
+    def declare(self, name: str, shape: tuple[int, ...], dtype: Any = float) -> None:
+        """Add column ``name`` of row shape ``shape`` (before any row is written)."""
+        if self.row or self.store is not None:
+            msg = f"log column {name!r} is declared after the log's first step"
+            raise ValueError(msg)
+        self.shapes[name], self.dtypes[name] = tuple(int(n) for n in shape), np.dtype(dtype)
+        streams = self.capacity is not None and self.chunk is not None and self.capacity > self.chunk
+        if streams:
+            self.store = None  # made with every column, on the first step (:meth:`open`)
+        else:
+            rows = self.START if self.capacity is None else self.capacity
+            if self.chunk is not None and self.capacity is None:
+                rows = min(rows, self.chunk)
+            self.arrays[name] = np.zeros((rows, *self.shapes[name]), dtype=self.dtypes[name])
+
+    def adopt(self, arrays: Mapping[str, np.ndarray], store: ColumnStore | None = None) -> None:
+        """Hold the filled columns ``arrays`` (all of one length; a streamed run's: those of ``store``)."""
+        self.store = store
+        if store is not None:
+            self.shapes, self.dtypes = dict(store.shapes), dict(store.dtypes)
+            return
+        lengths = {len(a) for a in arrays.values()}
+        if len(lengths) > 1:
+            msg = f"log columns of different lengths: {sorted(lengths)}"
+            raise ValueError(msg)
+        for name, array in arrays.items():
+            self.shapes[name], self.dtypes[name], self.arrays[name] = array.shape[1:], array.dtype, array
+        self.row = lengths.pop() if lengths else 0
+
+    def open(self) -> None:
+        """Make the store of a run that streams from its first step (before its first row)."""
+        if self.store is None and not self.arrays and self.shapes:
+            self.store = ColumnStore(self.shapes, self.chunk or CHUNK_STEPS, self.folder, self.dtypes)
+            self.arrays = self.store.buffers
+
+    def advance(self) -> None:
+        """End the row written: the next one is written at :attr:`row`, in new arrays if these are full."""
+        store = self.store
+        if store is not None:
+            store.advance()
+            self.row = store.filled
+            return
+        self.row += 1
+        if self.row < len(next(iter(self.arrays.values()))):
+            return
+        if self.chunk is not None and self.row >= self.chunk:  # past a chunk: stream from here on
+            store = ColumnStore(self.shapes, self.chunk, self.folder, self.dtypes)
+            store.extend(self.arrays)
+            self.store, self.arrays, self.row = store, store.buffers, store.filled
+            return
+        grown = 2 * self.row if self.chunk is None else min(2 * self.row, self.chunk)
+        self.arrays = {name: np.concatenate([a, np.zeros((grown - len(a), *a.shape[1:]), dtype=a.dtype)])
+                       for name, a in self.arrays.items()}
+
+    def __len__(self) -> int:
+        """Rows written."""
+        return len(self.store) if self.store is not None else self.row
+
+    def column(self, name: str) -> np.ndarray:
+        """Column ``name``'s rows written: a view of its array, or a streamed run's memory map (after a flush)."""
+        if self.store is not None:
+            self.store.flush()
+            self.row = 0
+            return self.store.column(name)
+        array = self.arrays[name]
+        return array if len(array) == self.row else array[: self.row]
 
 
 def _remove(folder: Path, files: list[Any]) -> None:
