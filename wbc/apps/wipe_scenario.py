@@ -6,7 +6,7 @@ The log holds every step's state, forces and phase, and gives the run's figures 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +14,7 @@ import numpy as np
 
 from wbc._io import save_npz
 from wbc._validation import scalar
+from wbc.apps.log import Log
 from wbc.exceptions import TaskDefinitionError
 from wbc.solvers.registry import NATIVE_PROXSUITE, check_solver
 
@@ -150,9 +151,13 @@ class WipeScenario:
                 + self.laps_time + self.unload_time + self.lift_time)
 
 
-@dataclass
-class WipeLog:
-    """Every step of one wipe run, one row per control step.
+#: The per-step arrays of a :class:`WipeLog`, in the order its ``.npz`` file holds them.
+WIPE_LOGGED = ("t", "phase", "q", "v", "tau", "tau_applied", "tip", "tip_des", "force_target", "contact_wrench",
+               "measured_wrench", "sensor", "contacts", "other_contacts", "compute_us")
+
+
+class WipeLog(Log):
+    """Every step of one wipe run, one row per control step: a :class:`wbc.apps.log.Log` of array columns.
 
     Wrenches are ``(force, torque)`` the tool exerts on the table, world frame,
     torque about the tool tip [N, N·m]; the normal force is their
@@ -188,31 +193,22 @@ class WipeLog:
             or ``None`` for a run that went to its end.
         stopped_at: When a hook stopped the run before its end (Ctrl-C) [s],
             or ``None``.
+
+    Raises:
+        TaskDefinitionError: Arrays that are not the logged ones (:data:`WIPE_LOGGED`), or of different lengths.
     """
 
-    scenario: WipeScenario
-    t: np.ndarray
-    phase: np.ndarray
-    q: np.ndarray
-    v: np.ndarray
-    tau: np.ndarray
-    tau_applied: np.ndarray
-    tip: np.ndarray
-    tip_des: np.ndarray
-    force_target: np.ndarray
-    contact_wrench: np.ndarray
-    measured_wrench: np.ndarray
-    sensor: np.ndarray
-    contacts: np.ndarray
-    other_contacts: np.ndarray
-    compute_us: np.ndarray
-    tau_limit: np.ndarray
-    events: dict[str, float] = field(default_factory=dict)
-    qp_failures: int = 0
-    degraded_steps: int = 0
-    table_height: float = float("nan")
-    error: str | None = None
-    stopped_at: float | None = None
+    def __init__(self, scenario: WipeScenario, tau_limit: np.ndarray, events: dict[str, float] | None = None,
+                 qp_failures: int = 0, degraded_steps: int = 0, table_height: float = float("nan"),
+                 error: str | None = None, stopped_at: float | None = None, **arrays: np.ndarray) -> None:
+        super().__init__()
+        if set(arrays) != set(WIPE_LOGGED):
+            msg = f"a WipeLog holds the arrays {', '.join(WIPE_LOGGED)}; got {', '.join(sorted(arrays))}"
+            raise TaskDefinitionError(msg)
+        self.adopt({name: arrays[name] for name in WIPE_LOGGED})
+        self.scenario, self.tau_limit, self.events = scenario, tau_limit, {} if events is None else events
+        self.qp_failures, self.degraded_steps, self.table_height = qp_failures, degraded_steps, table_height
+        self.error, self.stopped_at = error, stopped_at
 
     @property
     def normal_force(self) -> np.ndarray:
@@ -348,10 +344,7 @@ class WipeLog:
             "step_us_p99": float(np.percentile(self.compute_us, 99)) if n else float("nan"),
         }
 
-    _ARRAYS = (
-        "t", "phase", "q", "v", "tau", "tau_applied", "tip", "tip_des", "force_target", "contact_wrench",
-        "measured_wrench", "sensor", "contacts", "other_contacts", "compute_us", "tau_limit",
-    )
+    _ARRAYS = (*WIPE_LOGGED, "tau_limit")
 
     def save(self, path: str | Path) -> Path:
         """Write the log as ``.npz``: arrays by name, scenario, events and metrics as JSON (``meta``).
