@@ -143,3 +143,60 @@ def test_legacy_constructors_build_the_one_scenario():
 def test_scenario_errors(make, message):
     with pytest.raises(TaskDefinitionError, match=message):
         make()
+
+
+class Ramp(Columns):
+    """Two array columns written in place: the step index and a (2,) row of it; an int column of its square."""
+
+    names = ("k", "row", "square")
+    shapes = {"k": (), "row": (2,), "square": ()}  # noqa: RUF012 - a test's own set
+    dtypes = {"square": np.int64}  # noqa: RUF012
+
+    def after(self, log, runner, k, t, q, v, tau, compute_us):
+        a, i = log.rows.arrays, log.rows.row
+        a["k"][i] = k
+        a["row"][i] = (k, -k)
+        a["square"][i] = k * k
+
+
+def _fill(log, steps):
+    log.start(None)
+    for k in range(steps):
+        log.after(None, k, 0.0, None, None, None, 0.0)
+    return log
+
+
+@pytest.mark.parametrize(("capacity", "chunk", "streams"), [
+    (10, 16, False),  # sized for the run up front
+    (None, None, False),  # unknown length: grown by doubling, never streamed
+    (None, 8, True),  # unknown length: moved to a store past its chunk
+    (100, 8, True),  # longer than its chunk: streamed from the first step
+])
+def test_array_columns_hold_every_step_sized_grown_or_streamed(capacity, chunk, streams, tmp_path):
+    steps = 10 if capacity == 10 else 100
+    log = _fill(Log(Ramp(), capacity=capacity, chunk=chunk, folder=tmp_path), steps)
+    assert len(log) == steps and (log.stream is not None) == streams
+    np.testing.assert_array_equal(log.k, np.arange(steps))
+    np.testing.assert_array_equal(log.array("row"), np.column_stack([np.arange(steps), -np.arange(steps)]))
+    assert log.square.dtype == np.int64
+    np.testing.assert_array_equal(log.square, np.arange(steps) ** 2)
+    if streams:
+        assert all(len(buffer) == 8 for buffer in log.stream.buffers.values()), "memory: one chunk"
+        assert isinstance(log.k, np.memmap) and len(log.stream) == steps
+    elif capacity is None:
+        assert len(log.rows.arrays["k"]) == 128, "grown by doubling from Rows.START (64)"
+
+
+def test_array_columns_adopted_and_their_errors():
+    log = Log()
+    log.adopt({"t": np.arange(3.0), "x": np.ones((3, 2))})
+    assert len(log) == 3 and log.names == ("t", "x") and log.x.shape == (3, 2)
+    with pytest.raises(TaskDefinitionError, match="log column 'x' is an array column"):
+        log.append("x", 1.0)
+    with pytest.raises(TaskDefinitionError, match="log column 't' is declared twice"):
+        log.adopt({"t": np.zeros(3)})
+    with pytest.raises(TaskDefinitionError, match=r"log columns of different lengths: \[2, 3\]"):
+        Log().adopt({"a": np.zeros(3), "b": np.zeros(2)})
+    filled = _fill(Log(Ramp(), capacity=4), 2)
+    with pytest.raises(TaskDefinitionError, match="log column 'late' is declared after the log's first step"):
+        filled.declare("late", ())
