@@ -172,3 +172,16 @@ def test_a_solver_through_qpsolvers_warns_once_before_a_run(capsys):
     code, _, err = call_cli(["run", "--mujoco", "--controller", "osc", "--duration", "0.2", "--json"], capsys)
     assert code == 0, err
     assert "not real-time" not in err
+
+
+def test_cycle_rows_double_past_the_planned_cycles_and_keep_every_one():
+    from wbc.apps.hardware.log import CycleRows
+
+    rows = CycleRows(2, 2)
+    for cycle in range(5):
+        k = rows.next()
+        rows.arrays["t"][k] = cycle
+        rows.arrays["q"][k] = (cycle, 2 * cycle)
+    assert rows.n == 5 and len(rows.arrays["t"]) == 8, "2 planned, doubled twice"
+    np.testing.assert_array_equal(rows.get("t"), np.arange(5.0))
+    np.testing.assert_array_equal(rows.get("q"), np.column_stack([np.arange(5.0), 2 * np.arange(5.0)]))

@@ -12,6 +12,7 @@ import pinocchio as pin
 from wbc.apps.checks import make_folder
 from wbc._io import save_npz
 from wbc.apps.scenario import Push, RunLog, fallback_report
+from wbc.apps.stream import Rows
 from wbc.exceptions import WbcError
 
 if TYPE_CHECKING:
@@ -139,27 +140,39 @@ class HardwareRun:
 
 
 class CycleRows:
-    """Preallocated per-cycle arrays, grown by doubling (a robot run may end early or late)."""
+    """The per-cycle arrays of a robot run: a log's rows (:class:`wbc.apps.stream.Rows`), grown by doubling.
+
+    A robot run may end early or late, so its rows are sized for the planned
+    cycles and doubled when full; they are never streamed (a robot run is
+    minutes long).
+    """
 
     def __init__(self, nv: int, capacity: int) -> None:
-        self.n = 0
         shapes = {
             "t": (), "q": (nv,), "qd": (nv,), "tau": (nv,), "sent": (nv,), "g": (nv,), "measured": (nv,),
             "task_force": (3,), "wrench": (6,), "compute_us": (), "period": (), "missed": (),
             "success": (), "clamped": (),
         }
-        self.arrays = {k: np.zeros((capacity, *s)) for k, s in shapes.items()}
+        self.rows = Rows(capacity, chunk=None)
+        for name, shape in shapes.items():
+            self.rows.declare(name, shape)
+        self.n = 0
+
+    @property
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The array of each column; row :meth:`next`'s index is the cycle being written."""
+        return self.rows.arrays
 
     def next(self) -> int:
-        """Return the index of a new row, doubling the arrays when full."""
-        if self.n == len(self.arrays["t"]):
-            self.arrays = {k: np.concatenate([a, np.zeros_like(a)]) for k, a in self.arrays.items()}
+        """Return the index of a new row (the arrays doubled when full)."""
+        if self.n:
+            self.rows.advance()
         self.n += 1
-        return self.n - 1
+        return self.rows.row
 
     def get(self, key: str) -> np.ndarray:
         """Return a copy of the filled rows of one array."""
-        return self.arrays[key][: self.n].copy()
+        return self.rows.arrays[key][: self.n].copy()
 
 
 def assemble(
