@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from wbc._io import save_npz
+from wbc.apps.log import Log
 from wbc.apps.soak_schedule import (
     BASELINE_WINDOW_S,
     HOLD_S,
@@ -18,6 +19,7 @@ from wbc.apps.soak_schedule import (
     TargetJump,
 )
 from wbc.apps.scenario import Push
+from wbc.exceptions import TaskDefinitionError
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -177,9 +179,12 @@ def _recovery_time(t: np.ndarray, error: np.ndarray, end: float, bound: float, w
     return float(t[after[good[0]]] - end)
 
 
-@dataclass
-class SoakLog:
-    """Every step of a soak, and what it measured.
+#: The per-step arrays of a :class:`SoakLog` (``load`` too, if recorded).
+SOAK_LOGGED = ("t", "q", "tau", "error", "level", "compute_us")
+
+
+class SoakLog(Log):
+    """Every step of a soak, and what it measured: a :class:`wbc.apps.log.Log` of array columns.
 
     Attributes:
         controller: Controller name.
@@ -199,24 +204,27 @@ class SoakLog:
         meta: Controller parameters (gains, solver).
         load: :func:`push_load` at each step, ``(T,)`` (0 with no push in
             force); ``None`` if not recorded.
+
+    Raises:
+        TaskDefinitionError: Arrays that are not the logged ones (:data:`SOAK_LOGGED`), or of different lengths.
     """
 
-    controller: str
-    schedule: SoakSchedule
-    t: np.ndarray
-    q: np.ndarray
-    tau: np.ndarray
-    error: np.ndarray
-    level: np.ndarray
-    compute_us: np.ndarray
-    tau_limit: np.ndarray
-    q_lower: np.ndarray
-    q_upper: np.ndarray
-    dt: float
-    fallbacks: dict[str, int]
-    tau_rate_limit: float | None = None
-    meta: dict[str, Any] = field(default_factory=dict)
-    load: np.ndarray | None = None
+    def __init__(self, controller: str, schedule: SoakSchedule, tau_limit: np.ndarray, q_lower: np.ndarray,
+                 q_upper: np.ndarray, dt: float, fallbacks: dict[str, int], tau_rate_limit: float | None = None,
+                 meta: dict[str, Any] | None = None, load: np.ndarray | None = None, **arrays: np.ndarray) -> None:
+        super().__init__()
+        if set(arrays) != set(SOAK_LOGGED):
+            msg = f"a SoakLog holds the arrays {', '.join(SOAK_LOGGED)} (and load); got {', '.join(sorted(arrays))}"
+            raise TaskDefinitionError(msg)
+        self.adopt({name: arrays[name] for name in SOAK_LOGGED} | ({} if load is None else {"load": load}))
+        self.controller, self.schedule, self.dt, self.fallbacks = controller, schedule, dt, fallbacks
+        self.tau_limit, self.q_lower, self.q_upper = tau_limit, q_lower, q_upper
+        self.tau_rate_limit, self.meta = tau_rate_limit, {} if meta is None else meta
+
+    @property
+    def load(self) -> np.ndarray | None:
+        """:func:`push_load` at each step, ``(T,)``, or ``None`` if not recorded."""
+        return self.column("load") if "load" in self else None
 
     def push_records(self) -> list[PushRecord]:
         """One :class:`PushRecord` per push of the schedule."""
