@@ -200,3 +200,20 @@ def test_array_columns_adopted_and_their_errors():
     filled = _fill(Log(Ramp(), capacity=4), 2)
     with pytest.raises(TaskDefinitionError, match="log column 'late' is declared after the log's first step"):
         filled.declare("late", ())
+
+
+@pytest.mark.parametrize("chunk", [None, 8])
+def test_array_rows_extended_in_blocks_are_the_rows_written_one_by_one(chunk, tmp_path):
+    from wbc.apps.stream import Rows
+
+    rows = Rows(chunk=chunk, folder=tmp_path)
+    rows.declare("k", ())
+    rows.declare("kk", (2,))
+    for start, stop in ((0, 5), (5, 6), (6, 29), (29, 100)):
+        k = np.arange(start, stop, dtype=float)
+        rows.extend({"k": k, "kk": np.column_stack([k, k * k])})
+    assert len(rows) == 100 and (rows.store is not None) == (chunk is not None)
+    np.testing.assert_array_equal(rows.column("k"), np.arange(100.0))
+    np.testing.assert_array_equal(rows.column("kk")[:, 1], np.arange(100.0) ** 2)
+    blocks = [c["k"] for c in rows.chunks(("k",))]
+    np.testing.assert_array_equal(np.concatenate(blocks), np.arange(100.0))

@@ -8,13 +8,14 @@ from typing import Any
 import numpy as np
 
 from wbc.apps.checks import make_folder
+from wbc.apps.log import Log
 from wbc.exceptions import TaskDefinitionError
 
 #: Steps of a live log held in memory; the others are on disk (:class:`LiveLog`).
 LIVE_CHUNK_STEPS = 4096
 
 
-class LiveLog:
+class LiveLog(Log):
     """Every control step of a live run: streamed to disk as it goes, and into a ``.csv`` file if one is named.
 
     Columns (:meth:`columns`): ``t`` [s]; ``controller`` (its command-line
@@ -24,8 +25,9 @@ class LiveLog:
     ``mouse_force_x..``, world frame [N]. The names the scenario's log shares
     mean the same there. A ``.csv`` file gets each frame's rows when they are
     run (``tail -f`` follows the run); a ``.npz`` file is written by
-    :meth:`close`. The steps are kept a chunk of :data:`LIVE_CHUNK_STEPS` at
-    a time in memory, the rest in a temporary folder
+    :meth:`close`. The columns are a :class:`wbc.apps.log.Log`'s array
+    columns of unknown length: in memory up to :data:`LIVE_CHUNK_STEPS`
+    steps, then a chunk at a time in memory and the rest in a temporary folder
     (:class:`wbc.apps.stream.ColumnStore`), so a session of hours runs in
     bounded memory.
 
@@ -34,25 +36,24 @@ class LiveLog:
         path: ``.csv`` or ``.npz`` file; ``None`` to keep the log only until the session ends.
 
     Attributes:
-        store: Where the steps are kept (one column per name; ``controller`` as an index).
+        store: Where a session past its chunk keeps its steps (one column per
+            name; ``controller`` as an index), ``None`` before.
 
     Raises:
         TaskDefinitionError: A path ending in neither.
     """
 
     def __init__(self, n_q: int, path: str | Path | None = None) -> None:
-        from wbc.apps.stream import ColumnStore
-
+        super().__init__(chunk=LIVE_CHUNK_STEPS)
         self.path = None if path is None else Path(path)
         if self.path is not None and self.path.suffix not in (".csv", ".npz"):
             msg = f"log path must end in .npz or .csv, got {str(path)!r}"
             raise TaskDefinitionError(msg)
         xyz = ("x", "y", "z")
-        #: Column names, in file order.
-        self.names = ("t", "controller", "kp", *(f"q{j}" for j in range(n_q)), *xyz, *(f"{a}_des" for a in xyz),
-                      "error", *(f"push_force_{a}" for a in xyz), *(f"mouse_force_{a}" for a in xyz))
-        self._controllers: list[str] = []  # the store's "controller" column holds indices into it
-        self.store = ColumnStore(dict.fromkeys(self.names, ()), chunk=LIVE_CHUNK_STEPS)
+        for name in ("t", "controller", "kp", *(f"q{j}" for j in range(n_q)), *xyz, *(f"{a}_des" for a in xyz),
+                     "error", *(f"push_force_{a}" for a in xyz), *(f"mouse_force_{a}" for a in xyz)):
+            self.declare(name, ())
+        self._controllers: list[str] = []  # the "controller" column holds indices into it
         self._file = None
         if self.path is not None and self.path.suffix == ".csv":
             make_folder(self.path.parent)
@@ -83,7 +84,7 @@ class LiveLog:
         rows = {name: numbers[:, j] for j, name in enumerate(rest)}
         rows["controller"] = np.full(len(t), float(self._controllers.index(controller)))
         rows["kp"] = np.full(len(t), float(kp))
-        self.store.extend(rows)
+        self.rows.extend(rows)
         if self._file is not None:
             block = np.empty((len(t), len(self.names)), dtype=object)
             block[:, 1] = controller
@@ -92,19 +93,20 @@ class LiveLog:
             np.savetxt(self._file, block, fmt=["%.10g", "%s"] + ["%.10g"] * (len(self.names) - 2), delimiter=",")
             self._file.flush()
 
-    def __len__(self) -> int:
-        return len(self.store)
+    @property
+    def store(self) -> Any:
+        """Where a session past its chunk keeps its steps (:class:`wbc.apps.stream.ColumnStore`), or ``None``."""
+        return self.rows.store
 
     def _chunks(self, name: str) -> Any:
         """The column ``name``'s chunks in order (``controller`` as names)."""
         names = np.array(self._controllers or [""])
-        for chunk in self.store.chunks((name,)):
+        for chunk in self.rows.chunks((name,)):
             column = chunk[name]
             yield names[column.astype(int)] if name == "controller" else column
 
     def columns(self) -> dict[str, np.ndarray]:
         """The steps so far as named columns of shape ``(T,)``, in file order (read back into memory)."""
-        self.store.flush()
         out = {}
         for name in self.names:
             blocks = list(self._chunks(name))
@@ -120,8 +122,7 @@ class LiveLog:
         elif self.path is not None and self.path.suffix == ".npz":
             from wbc.apps.stream import write_npz
 
-            self.store.flush()
             width = max((len(name) for name in self._controllers), default=1)
             write_npz(self.path, {name: (lambda name=name: self._chunks(name)) for name in self.names},
-                      dict.fromkeys(self.names, (len(self.store),)), {}, meta or {},
+                      dict.fromkeys(self.names, (len(self),)), {}, meta or {},
                       dtypes={"controller": f"<U{width}"})

@@ -228,6 +228,32 @@ class Rows:
         self.arrays = {name: np.concatenate([a, np.zeros((grown - len(a), *a.shape[1:]), dtype=a.dtype)])
                        for name, a in self.arrays.items()}
 
+    def extend(self, rows: Mapping[str, np.ndarray]) -> None:
+        """Write ``k`` rows of every column at once (``rows[name]`` of shape ``(k, *shape)``), as ``k`` :meth:`advance`."""
+        k = len(next(iter(rows.values())))
+        done = 0
+        self.open()
+        while done < k:
+            if self.store is not None:
+                self.store.extend({name: row[done:] for name, row in rows.items()})
+                self.row = self.store.filled
+                return
+            n = min(len(next(iter(self.arrays.values()))) - self.row, k - done)
+            for name, array in self.arrays.items():
+                array[self.row : self.row + n] = rows[name][done : done + n]
+            self.row += n - 1
+            done += n
+            self.advance()
+
+    def chunks(self, names: tuple[str, ...] | list[str]) -> Iterator[dict[str, np.ndarray]]:
+        """The rows written of ``names``, a chunk at a time (a streamed run's read back from its files)."""
+        if self.store is not None:
+            self.store.flush()
+            self.row = 0
+            yield from self.store.chunks(names)
+        elif self.row:
+            yield {name: self.arrays[name][: self.row] for name in names}
+
     def __len__(self) -> int:
         """Rows written."""
         return len(self.store) if self.store is not None else self.row
