@@ -10,15 +10,13 @@ the walk's swing targets and contact states, the biped's DCM and CoP), or
 the arm's push run's (:class:`RunLog`, filled by
 :class:`wbc.apps.scenario.ArmColumns`).
 
-A column is one of two kinds. A list column takes any value a step
-(:meth:`Log.append`); :meth:`Log.array` turns it into an array (once, until
-the next step). An array column is declared with a row shape and a type
-(:attr:`Columns.shapes`) and filled in place by index
-(:class:`wbc.apps.stream.Rows`): its arrays are sized for the run up front
-when its length is known (``Log(capacity=steps)``), grown by doubling when
-not, and streamed to files (:class:`wbc.apps.stream.ColumnStore`) past
-``chunk`` steps, so the log of an hour-long run is held and summarised in
-bounded memory. :meth:`Log.save` writes ``.npz`` or ``.csv``.
+A list column takes any value a step (:meth:`Log.append`; :meth:`Log.array`
+makes it an array). An array column has a row shape and a type
+(:attr:`Columns.shapes`) and is filled in place by index
+(:class:`wbc.apps.stream.Rows`): sized for the run up front
+(``Log(capacity=steps)``), grown by doubling when its length is unknown, and
+streamed to files (:class:`wbc.apps.stream.ColumnStore`) past ``chunk``
+steps, so an hour-long run is held and summarised in bounded memory.
 """
 
 from __future__ import annotations
@@ -33,11 +31,11 @@ import numpy as np
 from wbc._io import save_npz
 from wbc.apps.checks import make_folder
 from wbc.apps.runner import Hook, Runner
-from wbc.apps.stream import ColumnStore, Rows, percentile, write_csv, write_npz
+from wbc.apps.stream import ColumnStore, Rows, csv_rows, percentile, write_csv, write_npz
 from wbc.exceptions import TaskDefinitionError
 
 if TYPE_CHECKING:
-    from collections.abc import Iterable, Mapping, Sequence
+    from collections.abc import Mapping, Sequence
     from typing import ClassVar
 
     from wbc.qp_controller import QPController
@@ -265,19 +263,8 @@ class Log(Hook):
         with path.open("w", newline="", encoding="utf-8") as stream:
             writer = csv.writer(stream)
             writer.writerow(header)
-            writer.writerows(_rows(blocks, len(self)))
+            writer.writerows(csv_rows(blocks, len(self)))
         return path
-
-
-def _rows(blocks: list[np.ndarray], steps: int) -> Iterable[list[str]]:
-    """The ``.csv`` rows of the flattened columns ``blocks`` (numbers as ``%.10g``, text as it is)."""
-    for k in range(steps):
-        row: list[str] = []
-        for block in blocks:
-            values = block[k] if k < len(block) else ()
-            row += [f"{x:.10g}" if isinstance(x, (float, int, np.floating, np.integer)) and not isinstance(x, bool)
-                    else str(x) for x in values]
-        yield row
 
 
 class LeggedColumns(Columns):
@@ -335,17 +322,10 @@ class RunLog(Log):
     """Every step of one run of the arm, one row per control step: a :class:`Log` of array columns.
 
     Args:
-        controller: Controller name.
-        push: The perturbation of the run.
-        tau_limit, q_lower, q_upper: The robot's limits (below).
-        *columns: The column sets that fill the log as it runs
-            (:class:`wbc.apps.scenario.ArmColumns`), or none for a log of
-            the filled ``arrays``.
-        qp_failures, meta, fallbacks, first_fallback: Below.
+        *columns: The sets that fill the log as it runs (:class:`wbc.apps.scenario.ArmColumns`); none for
+            a log of the filled ``**arrays`` (:data:`LOGGED`, ``R`` if any: a robot run's).
         capacity, chunk, folder: The run's length and streaming (:class:`Log`).
         stream: The store a streamed run's ``arrays`` are the columns of.
-        **arrays: The filled columns (:data:`LOGGED`, and ``R`` if any), for a
-            log built from arrays (a robot run's).
 
     Attributes:
         controller: Controller name.

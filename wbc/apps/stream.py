@@ -30,7 +30,7 @@ from wbc.apps.checks import make_folder
 from wbc._io import json_safe
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Iterator, Mapping
+    from collections.abc import Callable, Iterable, Iterator, Mapping
 
 #: Rows a store keeps in memory per column; a run of at most this many steps is never streamed.
 CHUNK_STEPS = 1 << 16
@@ -363,6 +363,17 @@ def write_csv(path: Path, header: list[str], blocks: Iterator[np.ndarray]) -> Pa
         if first:  # no rows: the header alone, as savetxt writes it for an empty table
             file.write(",".join(header) + "\n")
     return path
+
+
+def csv_rows(blocks: list[np.ndarray], steps: int) -> Iterable[list[str]]:
+    """The ``.csv`` rows of the flattened columns ``blocks`` (numbers as ``%.10g``, text as it is)."""
+    for k in range(steps):
+        row: list[str] = []
+        for block in blocks:
+            values = block[k] if k < len(block) else ()
+            row += [f"{x:.10g}" if isinstance(x, (float, int, np.floating, np.integer)) and not isinstance(x, bool)
+                    else str(x) for x in values]
+        yield row
 
 
 @contextlib.contextmanager
