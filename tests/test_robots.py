@@ -590,9 +590,12 @@ def test_cli_refuses_an_unknown_robot_or_frame(tmp_path, capsys, command):
     assert "base, yoke, bob, tip" in err
 
 
-@pytest.mark.parametrize("command", ["push", "soak", "sweep", "bench"])
+@pytest.mark.parametrize("command", ["push", "sweep", "bench"])
 def test_an_arm_command_refuses_a_legged_robot_in_one_line(capsys, command):
-    """wbc.robots.by_name knows the Go2 and the G1 now; the arm's commands refuse them up front, naming where they run."""
+    """wbc.robots.by_name knows the Go2 and the G1 now; the arm's commands refuse them up front, naming where they run.
+
+    (``wbc soak`` drives both kinds: ``--robot go2|g1`` is the legged soak, tests/test_legged_soak.py.)
+    """
     code, out, err = call_cli([command, "--robot", "go2"], capsys)
     assert code == 2
     assert out == ""
