@@ -24,7 +24,7 @@ from wbc.exceptions import WbcError
 from wbc.robots.fr3 import fr3_mjcf
 
 #: The simulator's environment, at the repository root.
-SIM_VENV = Path(__file__).resolve().parents[3] / ".venv-franka-sim"
+SIM_VENV = Path(__file__).resolve().parents[4] / ".venv-franka-sim"  # src/wbc/apps/hardware/ -> the root
 
 #: The command that makes it (from the repository root).
 SETUP_COMMAND = "python3 -m venv .venv-franka-sim && .venv-franka-sim/bin/pip install franka-sim==1.1.7"
