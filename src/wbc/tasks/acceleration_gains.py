@@ -68,12 +68,20 @@ class AccelerationGains:
     ``kd`` left ``None`` is critical, :math:`2\sqrt{k_p}`, and follows
     :meth:`set_kp` until :meth:`set_kd` sets a number.
 
+    A task whose two gains are, on some robots, a spring's (a fixed base's
+    :class:`~wbc.tasks.PostureTask`, N·m/rad and N·m·s/rad) sets
+    :attr:`spring_gains`: then ``stiffness``/``damping`` and their setters are
+    the gains' own names, without a warning, and ``kp``/``kd`` are errors.
+
     Attributes:
         kd_follows_kp: Whether :math:`k_d` is the critical :math:`2\sqrt{k_p}` and follows :meth:`set_kp`.
+        spring_gains: Whether the gains are a spring's stiffness and damping, not acceleration gains.
     """
 
     #: The gains' length: ``None`` for one number (an orientation's), else the task's rows.
     gain_size: int | None = None
+    spring_gains: bool = False
+    kd_follows_kp: bool = True
 
     def init_gains(self, kp: Any, kd: Any, default_kp: Any, size: int | None = None, stiffness: Any = None,
                    damping: Any = None) -> None:
@@ -83,12 +91,33 @@ class AccelerationGains:
             TaskDefinitionError: A gain negative, not finite or of the wrong shape, or a gain given
                 under both of its names.
         """
-        owner = type(self).__name__
+        owner = self.gain_owner()
         kp = renamed_keyword(owner, "kp", kp, "stiffness", stiffness, "1/s²", stacklevel=5)
         kd = renamed_keyword(owner, "kd", kd, "damping", damping, "1/s", stacklevel=5)
         self.gain_size = size
         self._kp = self.checked_gain("kp", default_kp if kp is None else kp)
         self.set_kd(kd)
+
+    def init_spring_gains(self, stiffness: Any, damping: Any, size: int) -> None:
+        """Set the gains as a spring's, ``stiffness`` and ``damping`` (:attr:`spring_gains`), each ``(size,)``.
+
+        Raises:
+            TaskDefinitionError: A gain negative, not finite or of the wrong shape.
+        """
+        self.spring_gains = True
+        self.gain_size = size
+        self._kp = self.checked_gain("stiffness", stiffness)
+        self._kd = self.checked_gain("damping", damping)
+        self.kd_follows_kp = False
+
+    def gain_owner(self) -> str:
+        """The task's name in the gains' messages."""
+        return type(self).__name__
+
+    def spring_message(self, name: str) -> str:
+        """The error for ``name``, an acceleration gain, on a task whose gains are a spring's."""
+        return (f"{self.gain_owner()} takes stiffness [N·m/rad] and damping [N·m·s/rad] (a joint spring), "
+                f"not {name} (a floating base's acceleration gains [1/s², 1/s])")
 
     def checked_gain(self, name: str, value: Any) -> Any:
         """``value`` as this task's gain: a float >= 0, or a read-only ``(gain_size,)`` vector (a scalar broadcast).
@@ -100,9 +129,19 @@ class AccelerationGains:
             return scalar(name, value, minimum=0.0)
         return readonly(nonnegative_vector(name, value, self.gain_size))
 
+    def _critical_kd(self) -> Any:
+        kd = critical_kd(self._kp)
+        return readonly(kd) if isinstance(kd, np.ndarray) else kd
+
     @property
     def kp(self) -> Any:
-        """:math:`k_p` [1/s²]; set it as :meth:`set_kp` does."""
+        """:math:`k_p` [1/s²]; set it as :meth:`set_kp` does.
+
+        Raises:
+            AttributeError: The gains are a spring's (:attr:`stiffness`).
+        """
+        if self.spring_gains:
+            raise AttributeError(self.spring_message("kp"))
         return self._kp
 
     @kp.setter
@@ -111,7 +150,13 @@ class AccelerationGains:
 
     @property
     def kd(self) -> Any:
-        """:math:`k_d` [1/s]; set it as :meth:`set_kd` does."""
+        """:math:`k_d` [1/s]; set it as :meth:`set_kd` does.
+
+        Raises:
+            AttributeError: The gains are a spring's (:attr:`damping`).
+        """
+        if self.spring_gains:
+            raise AttributeError(self.spring_message("kd"))
         return self._kd
 
     @kd.setter
@@ -122,49 +167,73 @@ class AccelerationGains:
         r"""Set :math:`k_p` [1/s²]; a critical :math:`k_d` (never set to a number) follows, :math:`2\sqrt{k_p}`.
 
         Raises:
-            TaskDefinitionError: Negative, not finite, or of another shape.
+            TaskDefinitionError: Negative, not finite, of another shape, or the gains are a spring's.
         """
+        if self.spring_gains:
+            raise TaskDefinitionError(self.spring_message("set_kp()"))
         self._kp = self.checked_gain("kp", kp)
         if self.kd_follows_kp:
-            self._kd = critical_kd(self._kp)
+            self._kd = self._critical_kd()
 
     def set_kd(self, kd: Any) -> None:
         r"""Set :math:`k_d` [1/s]; ``None``: critical, :math:`2\sqrt{k_p}`, following :meth:`set_kp`.
 
         Raises:
-            TaskDefinitionError: Negative, not finite, or of another shape.
+            TaskDefinitionError: Negative, not finite, of another shape, or the gains are a spring's.
         """
+        if self.spring_gains:
+            raise TaskDefinitionError(self.spring_message("set_kd()"))
         self.kd_follows_kp = kd is None
-        self._kd = critical_kd(self._kp) if kd is None else self.checked_gain("kd", kd)
+        self._kd = self._critical_kd() if kd is None else self.checked_gain("kd", kd)
 
     @property
     def stiffness(self) -> Any:
-        """Deprecated: :attr:`kp` [1/s²]."""
-        warn_renamed(type(self).__name__, "stiffness", "kp", "1/s²")
+        """A spring's stiffness (:attr:`spring_gains`); else the deprecated name of :attr:`kp` [1/s²]."""
+        if not self.spring_gains:
+            warn_renamed(self.gain_owner(), "stiffness", "kp", "1/s²")
         return self._kp
 
     @stiffness.setter
     def stiffness(self, value: Any) -> None:
-        warn_renamed(type(self).__name__, "stiffness", "kp", "1/s²", stacklevel=4)
-        self.set_kp(value)
+        self._set_stiffness(value, "stiffness", "kp", stacklevel=5)  # Task.__setattr__ is a frame too
 
     @property
     def damping(self) -> Any:
-        """Deprecated: :attr:`kd` [1/s]."""
-        warn_renamed(type(self).__name__, "damping", "kd", "1/s")
+        """A spring's damping (:attr:`spring_gains`); else the deprecated name of :attr:`kd` [1/s]."""
+        if not self.spring_gains:
+            warn_renamed(self.gain_owner(), "damping", "kd", "1/s")
         return self._kd
 
     @damping.setter
     def damping(self, value: Any) -> None:
-        warn_renamed(type(self).__name__, "damping", "kd", "1/s", stacklevel=4)
-        self.set_kd(value)
+        self._set_damping(value, "damping", "kd", stacklevel=5)
 
     def set_stiffness(self, stiffness: Any) -> None:
-        """Deprecated: :meth:`set_kp` [1/s²]."""
-        warn_renamed(type(self).__name__, "set_stiffness()", "set_kp()", "1/s²")
-        self.set_kp(stiffness)
+        """Set a spring's stiffness (:attr:`spring_gains`, the damping kept); else deprecated: :meth:`set_kp`.
+
+        Raises:
+            TaskDefinitionError: Negative, not finite, or of another shape.
+        """
+        self._set_stiffness(stiffness, "set_stiffness()", "set_kp()", stacklevel=4)
 
     def set_damping(self, damping: Any) -> None:
-        """Deprecated: :meth:`set_kd` [1/s]."""
-        warn_renamed(type(self).__name__, "set_damping()", "set_kd()", "1/s")
-        self.set_kd(damping)
+        """Set a spring's damping (:attr:`spring_gains`); else deprecated: :meth:`set_kd`.
+
+        Raises:
+            TaskDefinitionError: Negative, not finite, or of another shape.
+        """
+        self._set_damping(damping, "set_damping()", "set_kd()", stacklevel=4)
+
+    def _set_stiffness(self, value: Any, old: str, new: str, stacklevel: int) -> None:
+        if self.spring_gains:
+            self._kp = self.checked_gain("stiffness", value)
+            return
+        warn_renamed(self.gain_owner(), old, new, "1/s²", stacklevel=stacklevel)
+        self.set_kp(value)
+
+    def _set_damping(self, value: Any, old: str, new: str, stacklevel: int) -> None:
+        if self.spring_gains:
+            self._kd = self.checked_gain("damping", value)
+            return
+        warn_renamed(self.gain_owner(), old, new, "1/s", stacklevel=stacklevel)
+        self.set_kd(value)

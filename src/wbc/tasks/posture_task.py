@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from wbc._validation import nonnegative_vector, readonly, vector
+from wbc._validation import vector
 from wbc.exceptions import TaskDefinitionError
 from wbc.kernels.task_terms import joint_torque_terms
 from wbc.objective import Residual
@@ -22,7 +22,7 @@ from wbc.spec import (
     TaskSpec,
     posture_params,
 )
-from wbc.tasks.acceleration_gains import critical_kd, renamed_keyword, warn_renamed
+from wbc.tasks.acceleration_gains import AccelerationGains
 from wbc.tasks.task import Task
 
 if TYPE_CHECKING:
@@ -31,7 +31,7 @@ if TYPE_CHECKING:
     from wbc.state import RobotState
 
 
-class PostureTask(Task):
+class PostureTask(AccelerationGains, Task):
     r"""A posture, on a fixed or a floating base.
 
     On a **fixed base**, a joint-space spring-damper toward a posture, as a torque in the M⁻¹ metric:
@@ -102,146 +102,18 @@ class PostureTask(Task):
         self.rows = robot.nv - self.first
         self.target = vector("target", robot.home if target is None else target, robot.nq)
         if self.floating:
-            owner = self._floating_owner()
-            kp = renamed_keyword(owner, "kp", kp, "stiffness", stiffness, "1/s²")
-            kd = renamed_keyword(owner, "kd", kd, "damping", damping, "1/s")
-            self._gain_p = self._checked("kp", 10.0 if kp is None else kp)
-            self.set_kd(kd)
+            self.init_gains(kp, kd, 10.0, size=self.rows, stiffness=stiffness, damping=damping)
         else:
             if kp is not None or kd is not None:
-                raise TaskDefinitionError(self._fixed_base_message("kp/kd"))
-            self._gain_p = self._checked("stiffness", 10.0 if stiffness is None else stiffness)
-            self._gain_d = self._checked("damping", robot.joint_damping if damping is None else damping)
+                raise TaskDefinitionError(self.spring_message("kp/kd"))
+            self.init_spring_gains(10.0 if stiffness is None else stiffness,
+                                   robot.joint_damping if damping is None else damping, self.rows)
         self._identity = np.eye(robot.nv)
         self._A: np.ndarray | None = None
 
-    def _checked(self, name: str, value: Any) -> np.ndarray:
-        return readonly(nonnegative_vector(name, value, self.rows))
-
-    def _floating_owner(self) -> str:
-        return f"{type(self).__name__} on a floating base"
-
-    def _fixed_base_message(self, name: str) -> str:
-        return (f"{type(self).__name__} on a fixed base takes stiffness [N·m/rad] and damping [N·m·s/rad] "
-                f"(a joint spring), not {name} (a floating base's acceleration gains [1/s², 1/s])")
-
-    @property
-    def stiffness(self) -> np.ndarray:
-        """A fixed base's :math:`K_q`, shape ``(n_v,)`` [N·m/rad]; set it as :meth:`set_stiffness` does.
-
-        On a floating base the deprecated name of :attr:`kp`.
-        """
-        if self.floating:
-            warn_renamed(self._floating_owner(), "stiffness", "kp", "1/s²")
-        return self._gain_p
-
-    @stiffness.setter
-    def stiffness(self, value: Any) -> None:
-        if self.floating:
-            warn_renamed(self._floating_owner(), "stiffness", "kp", "1/s²", stacklevel=4)
-            self.set_kp(value)
-        else:
-            self.set_stiffness(value)
-
-    @property
-    def damping(self) -> np.ndarray:
-        """A fixed base's :math:`D_q`, shape ``(n_v,)`` [N·m·s/rad]; set it as :meth:`set_damping` does.
-
-        On a floating base the deprecated name of :attr:`kd`.
-        """
-        if self.floating:
-            warn_renamed(self._floating_owner(), "damping", "kd", "1/s")
-        return self._gain_d
-
-    @damping.setter
-    def damping(self, value: Any) -> None:
-        if self.floating:
-            warn_renamed(self._floating_owner(), "damping", "kd", "1/s", stacklevel=4)
-            self.set_kd(value)
-        else:
-            self.set_damping(value)
-
-    @property
-    def kp(self) -> np.ndarray:
-        """A floating base's :math:`k_p`, shape ``(rows,)`` [1/s²]; set it as :meth:`set_kp` does.
-
-        Raises:
-            AttributeError: A fixed base (its gain is :attr:`stiffness`).
-        """
-        if not self.floating:
-            raise AttributeError(self._fixed_base_message("kp"))
-        return self._gain_p
-
-    @kp.setter
-    def kp(self, value: Any) -> None:
-        self.set_kp(value)
-
-    @property
-    def kd(self) -> np.ndarray:
-        """A floating base's :math:`k_d`, shape ``(rows,)`` [1/s]; set it as :meth:`set_kd` does.
-
-        Raises:
-            AttributeError: A fixed base (its gain is :attr:`damping`).
-        """
-        if not self.floating:
-            raise AttributeError(self._fixed_base_message("kd"))
-        return self._gain_d
-
-    @kd.setter
-    def kd(self, value: Any) -> None:
-        self.set_kd(value)
-
-    def set_stiffness(self, stiffness: Any) -> None:
-        """Set a fixed base's :math:`K_q`, scalar or ``(n_v,)`` [N·m/rad] (the damping kept).
-
-        On a floating base the deprecated name of :meth:`set_kp`.
-
-        Raises:
-            TaskDefinitionError: Negative, not finite, or of another shape.
-        """
-        if self.floating:
-            warn_renamed(self._floating_owner(), "set_stiffness()", "set_kp()", "1/s²")
-            self.set_kp(stiffness)
-            return
-        self._gain_p = self._checked("stiffness", stiffness)
-
-    def set_damping(self, damping: Any) -> None:
-        """Set a fixed base's :math:`D_q`, scalar or ``(n_v,)`` [N·m·s/rad].
-
-        On a floating base the deprecated name of :meth:`set_kd`.
-
-        Raises:
-            TaskDefinitionError: Negative, not finite, or of another shape.
-        """
-        if self.floating:
-            warn_renamed(self._floating_owner(), "set_damping()", "set_kd()", "1/s")
-            self.set_kd(damping)
-            return
-        self._gain_d = self._checked("damping", damping)
-
-    def set_kp(self, kp: Any) -> None:
-        r"""Set a floating base's :math:`k_p`, scalar or one per row [1/s²]; a critical :math:`k_d` follows.
-
-        Raises:
-            TaskDefinitionError: Negative, not finite, of another shape, or a fixed base.
-        """
-        if not self.floating:
-            raise TaskDefinitionError(self._fixed_base_message("set_kp()"))
-        self._gain_p = self._checked("kp", kp)
-        if self.kd_follows_kp:
-            self._gain_d = readonly(critical_kd(self._gain_p))
-
-    def set_kd(self, kd: Any) -> None:
-        r"""Set a floating base's :math:`k_d`, scalar or one per row [1/s]; ``None``: critical, :math:`2\sqrt{k_p}`.
-
-        Raises:
-            TaskDefinitionError: Negative, not finite, of another shape, or a fixed base.
-        """
-        if not self.floating:
-            raise TaskDefinitionError(self._fixed_base_message("set_kd()"))
-        # Whether kd is the critical 2 sqrt(kp) and follows set_kp.
-        self.kd_follows_kp = kd is None
-        self._gain_d = readonly(critical_kd(self._gain_p)) if kd is None else self._checked("kd", kd)
+    def gain_owner(self) -> str:
+        """``PostureTask on a fixed base`` or ``... on a floating base``: the gains' two kinds in messages."""
+        return f"{type(self).__name__} on a {'floating' if self.floating else 'fixed'} base"
 
     def set_target(self, target: Any) -> None:
         """Set the posture :math:`q_d`, shape ``(n_q,)`` [rad].
@@ -257,20 +129,20 @@ class PostureTask(Task):
 
     def torque(self, state: RobotState) -> np.ndarray:
         r"""Return :math:`\tau_0 = K_q (q_d - q) - D_q \dot q` [N·m] (a fixed base)."""
-        return self._gain_p * (self.target - state.q) - self._gain_d * state.v
+        return self._kp * (self.target - state.q) - self._kd * state.v
 
     def compute_residual(self, state: RobotState, t: float) -> Residual:
         r"""Return :math:`(I, M^{-1}\tau_0, M)` on a fixed base; the rows on the contact QP's variables on a floating one."""
         if self.floating:
             return self._floating_residual(state)  # type: ignore[arg-type]
         # One compiled call for tau0 (reference: torque()), M^-1 tau0 and -tau0.
-        neg_tau0, b = joint_torque_terms(self._gain_p, self.target, state.q, self._gain_d, state.v, state.M_inv)
+        neg_tau0, b = joint_torque_terms(self._kp, self.target, state.q, self._kd, state.v, state.M_inv)
         return Residual(self._identity, b, state.M, full_rank=True, unweighted=(state.M, neg_tau0))
 
     def _floating_residual(self, state: FloatingState) -> Residual:
         """The rows on the contact QP's variables ``x = (q̈, f)``: ``q̈[first:] = K (q_d ⊖ q) - D ν``."""
         error = pin.difference(self.model, state.q, self.target)[self.first :]
-        b = self._gain_p * error - self._gain_d * state.v[self.first :]
+        b = self._kp * error - self._kd * state.v[self.first :]
         if self._A is None or self._A.shape[1] != state.nx:
             A = np.zeros((state.nv - self.first, state.nx))
             A[:, self.first : state.nv] = np.eye(state.nv - self.first)
@@ -288,19 +160,19 @@ class PostureTask(Task):
         out[WEIGHT] = self.weight
         if self.floating:
             rows = self.rows
-            out[POSTURE_GAINS : POSTURE_GAINS + rows] = self._gain_p
-            out[POSTURE_GAINS + rows : POSTURE_GAINS + 2 * rows] = self._gain_d
+            out[POSTURE_GAINS : POSTURE_GAINS + rows] = self._kp
+            out[POSTURE_GAINS + rows : POSTURE_GAINS + 2 * rows] = self._kd
             out[POSTURE_GAINS + 2 * rows : POSTURE_GAINS + 2 * rows + self.nq] = self.target
             return
         n = self.nv
         out[JOINT_SPRING] = 1.0
-        out[JOINT_GAINS : JOINT_GAINS + n] = self._gain_p
+        out[JOINT_GAINS : JOINT_GAINS + n] = self._kp
         out[JOINT_GAINS + n : JOINT_GAINS + 2 * n] = self.target
-        out[JOINT_GAINS + 2 * n :] = self._gain_d
+        out[JOINT_GAINS + 2 * n :] = self._kd
 
     def __repr__(self) -> str:
         p, d = ("kp", "kd") if self.floating else ("stiffness", "damping")
         return (
-            f"{type(self).__name__}({p}={self._gain_p.tolist()}, {d}={self._gain_d.tolist()}, "
+            f"{type(self).__name__}({p}={self._kp.tolist()}, {d}={self._kd.tolist()}, "
             f"weight={self.weight:g}, priority={self.priority})"
         )
