@@ -245,3 +245,26 @@ def test_every_row_times_the_jt_law_on_its_own_states():
         assert finite_number(jt) and jt > 0, name
         assert row["ratio_to_jt_same_states"] == pytest.approx(row["p50_us"] / jt)
     assert "ratio to jt, same states" in result.to_markdown()
+
+
+def test_the_g1_walk_row_times_the_walkers_controller_through_sole_switches_on_the_compiled_step():
+    """``g1-walk``: ``wbc walk --robot g1`` at 0.3 m/s, the first sole ramped off and swung, every step compiled."""
+    from wbc.apps import bench_legged
+
+    row = bench_legged.run_row("g1-walk", duration=1.6)  # the stand (1 s), double support, the first swing
+    assert set(row) == set(bench_legged.ROW_KEYS) | set(bench_legged.TROT_KEYS)
+    assert row["qp_failures"] == 0 and not row["fell"]
+    assert row["steps"] == 1600 and sum(row["path_share"].values()) == pytest.approx(1.0)
+    assert all(path.startswith("compiled-") for path in row["path_share"]), row["path_share"]
+    assert row["walker_p50_us"] >= row["p50_us"] > 0.0
+    assert "| `g1-walk` | daqp-native |" in bench_legged.to_markdown([row])
+
+
+def test_the_g1_walk_entry_gives_the_biped_walkers_controller():
+    import wbc
+    from wbc.biped_walker import BipedWalker
+
+    controller = wbc.stacks.controller("g1-walk")
+    assert type(controller) is wbc.QPController and controller.compiled_reason == ""
+    assert isinstance(controller.walker, BipedWalker) and controller.walker.controller is controller
+    assert controller.robot.name == "g1" and "g1-walk" in wbc.stacks.names(floating=True)

@@ -109,6 +109,7 @@ class BipedWalker:
             error grown to touchdown, ``exp(omega (t_td - t)) (dcm - dcm_ref)``, within these limits of the stance
             sole; ``None``: never.
         swing_stiffness: Deprecated name of ``swing_kp`` (a :class:`DeprecationWarning`).
+        compiled: Whether the controller runs the compiled step (``False``: the reference numpy path).
     """
 
     def __init__(self, robot: Robot, command: Any = (0.0, 0.0, 0.0), n_steps: int = 20,
@@ -116,7 +117,7 @@ class BipedWalker:
                  start: float = 1.0, apex: float = 0.05, dcm_gain: float = 3.0, ramp_time: float = 0.04,
                  swing_kp: float | None = None, limits: StepLimits | None = None, solver: str = SOLVER,
                  recovery: StepRecoveryPolicy | None = None, adjust_limits: StepLimits | None = None, *,
-                 swing_stiffness: float | None = None) -> None:
+                 swing_stiffness: float | None = None, compiled: bool = True) -> None:
         swing_kp = renamed_keyword("BipedWalker", "swing_kp", swing_kp, "swing_stiffness", swing_stiffness, "1/s²")
         swing_kp = 1000.0 if swing_kp is None else swing_kp
         self.robot, self.apex, self.ramp_time, self.start = robot, apex, ramp_time, start
@@ -163,7 +164,7 @@ class BipedWalker:
         stack.add(ContactForceTask(robot), priority=1, weight=1e-5)
         for contact in self.contacts:
             stack.add_contact(contact)
-        self.controller = QPController(stack, solver)
+        self.controller = QPController(stack, solver, compiled=compiled)
         self.feedback = DcmFeedback(self.omega, dcm_gain)
         self.weight = robot.mass * 9.81
         self.plan: DcmPlan | None = None

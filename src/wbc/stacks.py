@@ -345,6 +345,22 @@ def _trot(robot: Robot, solver: str | None = None, **options: Any) -> Controller
     return controller
 
 
+def _g1_walk(robot: Robot, solver: str | None = None, **options: Any) -> Controller:
+    """The G1 walker's controller (steps of 0.6 s, 0.2 s double support, from 1 s), its :class:`wbc.biped_walker.BipedWalker` as ``.walker``.
+
+    The controller alone holds the stack; the walker plans the footsteps and the DCM from its command
+    (``controller.walker.command``, default standing in place) and sets the soles' targets and contacts each
+    step (``controller.walker.step(q, v, t, normal_force, height, vertical_velocity)``).
+    """
+    from wbc.biped_walker import BipedWalker
+
+    walker = BipedWalker(robot, step_duration=0.6, double_support=0.2, start=1.0,
+                         solver=solver or _BALANCE_SOLVER, **options)
+    controller = walker.controller
+    controller.walker = walker  # type: ignore[attr-defined]
+    return controller
+
+
 #: The registry, by name (the order ``wbc push --viewer`` cycles through with PgUp/PgDn).
 REGISTRY: dict[str, StackEntry] = {
     entry.name: entry
@@ -405,6 +421,12 @@ REGISTRY: dict[str, StackEntry] = {
             "go2-trot", "QP on the feet, walking: the Go2's centre of mass, trunk and four swing feet at level 0, "
             "posture and least forces below, point contacts switched by the gait (wbc.walker.Walker's controller, "
             "the walker as .walker)", _trot, True, frozenset({"bench", "walk"}), robot="go2", floating=True,
+        ),
+        StackEntry(
+            "g1-walk", "QP on the soles, walking: the G1's centre of mass (a DCM plan), pelvis and the swing sole's "
+            "pose at level 0, posture and least wrenches below, 6-D sole contacts switched by the footsteps "
+            "(wbc.biped_walker.BipedWalker's controller, the walker as .walker)", _g1_walk, True,
+            frozenset({"bench", "walk"}), robot="g1", floating=True,
         ),
     )
 }

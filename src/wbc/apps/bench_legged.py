@@ -4,7 +4,9 @@ Each row runs a balance scenario of :mod:`wbc.apps.balance` (the Go2 or the
 G1 on its feet, the G1's hand reaching 0.2 m ahead for ``g1-reach``, the angular momentum damped and
 the posture over the base too for ``g1-momentum``; the Go2 trotting at
 0.5 m/s for ``go2-trot``, :class:`wbc.walker.Walker` on the ``wbc walk``
-plant, its contacts ramping and switching) and
+plant, its contacts ramping and switching; the G1 walking at 0.3 m/s for
+``g1-walk``, :class:`wbc.biped_walker.BipedWalker` as ``wbc walk --robot g1``
+runs it, its soles' wrenches ramping and switching) and
 times every control step of :class:`wbc.QPController` on a legged stack, wall and
 thread CPU time. On the same states, in the same loop, it times the
 closed-form contact-consistent inverse dynamics
@@ -40,6 +42,7 @@ STACKS: dict[str, tuple[str, str | None]] = {
     "g1-reach": ("g1", "reach"),
     "g1-momentum": ("g1", "momentum"),
     "go2-trot": ("go2", "trot"),
+    "g1-walk": ("g1", "walk"),
 }
 #: Suffix of a row that runs the numpy path (``balance_controller(..., compiled=False)``).
 REFERENCE_SUFFIX = "-numpy"
@@ -114,19 +117,45 @@ def check_stacks(names: list[str]) -> None:
 
 #: Simulated time of a ``go2-trot`` row [s]: the stand's 0.5 s, then 3.5 s of the trot (35 lift-offs and touchdowns).
 TROT_DURATION_S = 4.0
-#: Extra keys of the ``go2-trot`` rows: the whole walker step (the planners, the detector, the targets and the
-#: controller's call), wall p50 / p99 and CPU p99 [µs].
+#: Simulated time of a ``g1-walk`` row [s]: the stand's 1 s, then 4 s of the walk at 0.3 m/s (6 steps of 0.6 s,
+#: each sole ramped off, swung and landed).
+G1_WALK_DURATION_S = 5.0
+#: Extra keys of the walking rows (``go2-trot``, ``g1-walk``): the whole walker step (the planners, the
+#: detector, the targets and the controller's call), wall p50 / p99 and CPU p99 [µs].
 TROT_KEYS = ("walker_p50_us", "walker_p99_us", "walker_cpu_p99_us")
+#: The walking rows' task: robot's walk at its bench speed [m/s].
+WALK_SPEEDS = {"trot": 0.5, "walk": 0.3}
 
 
-def _trot_row(name: str, solver: str, duration: float) -> dict[str, Any]:
-    """The ``go2-trot`` row: the ``wbc walk`` trot at 0.5 m/s, the walker's controller call timed (and the whole step)."""
+def _walker(name: str, task: str, solver: str, duration: float) -> tuple[Any, Any, Any, list[Any], Any]:
+    """The robot, walker, driver class, the run's command hooks and the figures' function of walking row ``name``."""
     from wbc.apps import walk
-    from wbc.walker import Walker
 
-    robot = balance.load("go2")
-    walker = Walker(robot, walk.GAITS["trot"](), start=walk.GAIT_START_S, solver=solver,
-                         compiled=not name.endswith(REFERENCE_SUFFIX))
+    compiled = not name.endswith(REFERENCE_SUFFIX)
+    if task == "trot":
+        from wbc.walker import Walker
+
+        robot = balance.load("go2")
+        walker = Walker(robot, walk.GAITS["trot"](), start=walk.GAIT_START_S, solver=solver, compiled=compiled)
+        commands = [walk.Commands(walker, walk.Scenario(speed=(WALK_SPEEDS[task], 0.0)))]
+        return robot, walker, walk.WalkLog, commands, walk.summarise
+    from wbc.apps import biped_walk
+
+    robot = balance.load("g1")
+    scenario = biped_walk.biped_scenario(speed=(WALK_SPEEDS[task], 0.0), duration=duration)
+    walker = biped_walk.make_walker(robot, scenario, solver=solver, compiled=compiled)
+
+    def summarise(robot: Any, walker: Any, figures: Any) -> dict[str, Any]:
+        return biped_walk.summarise_biped(robot, walker, figures, figures)
+
+    return robot, walker, biped_walk.BipedLog, [], summarise
+
+
+def _walk_row(name: str, task: str, solver: str, duration: float) -> dict[str, Any]:
+    """A walking row: ``wbc walk``'s run, the walker's controller call timed (and the whole walker step)."""
+    from wbc.apps import walk
+
+    robot, walker, log_class, commands, summarise = _walker(name, task, solver, duration)
     controller = walker.controller
     closed_form = ContactInverseDynamics(robot, target=balance.stance(robot))
     wall_us: list[float] = []
@@ -163,11 +192,11 @@ def _trot_row(name: str, solver: str, duration: float) -> dict[str, Any]:
             return tau
 
     driver = Driver()
-    figures = walk.WalkLog(driver)
-    hooks: list[Any] = [walk.Commands(walker, walk.Scenario(speed=(0.5, 0.0))), measurements, figures]
+    figures = log_class(driver)
+    hooks: list[Any] = [*commands, measurements, figures]
     runner = Runner(robot, driver, hooks, sim=MujocoSim(robot))  # type: ignore[arg-type]
     runner.run(runner.steps_for(duration))
-    summary = walk.summarise(robot, walker, figures)
+    summary = summarise(robot, walker, figures)
     wall, cpu, closed = (np.array(x[WARMUP_STEPS:]) for x in (wall_us, cpu_us, closed_us))
     # The whole walker step without the closed form timed inside it.
     whole = np.array(figures.step_us[WARMUP_STEPS:]) - closed
@@ -190,14 +219,16 @@ def _trot_row(name: str, solver: str, duration: float) -> dict[str, Any]:
 
 
 def run_row(name: str, solver: str = balance.SOLVER, duration: float | None = None) -> dict[str, Any]:
-    """Run one floating-base row and return it (:data:`ROW_KEYS`; a ``go2-trot`` row :data:`TROT_KEYS` too).
+    """Run one floating-base row and return it (:data:`ROW_KEYS`; a walking row :data:`TROT_KEYS` too).
 
-    ``duration``: simulated time [s]; default :data:`DURATION_S` (:data:`TROT_DURATION_S` for ``go2-trot``).
+    ``duration``: simulated time [s]; default :data:`DURATION_S` (:data:`TROT_DURATION_S` for ``go2-trot``,
+    :data:`G1_WALK_DURATION_S` for ``g1-walk``).
     """
     check_stacks([name])
     robot_name, task = STACKS[name]
-    if task == "trot":
-        return _trot_row(name, solver, TROT_DURATION_S if duration is None else duration)
+    if task in WALK_SPEEDS:
+        default = TROT_DURATION_S if task == "trot" else G1_WALK_DURATION_S
+        return _walk_row(name, task, solver, default if duration is None else duration)
     duration = DURATION_S if duration is None else duration
     robot = balance.load(robot_name)
     controller = balance.balance_controller(robot, reach=task == "reach", solver=solver, momentum=task == "momentum",
@@ -242,7 +273,10 @@ def to_markdown(rows: list[dict[str, Any]], duration: float = DURATION_S) -> str
         + (f" `go2-trot`: the `wbc walk` trot at 0.5 m/s, {TROT_DURATION_S:g} s (the stand's 0.5 s, then the "
            "gait: lift-offs, swings, touchdowns), the walker's controller call timed; the whole walker step "
            "(planners, detector, targets and the call) in the JSON's `walker_p50_us`, `walker_p99_us`, "
-           "`walker_cpu_p99_us`." if any(r["stack"].startswith("go2-trot") for r in rows) else ""),
+           "`walker_cpu_p99_us`." if any(r["stack"].startswith("go2-trot") for r in rows) else "")
+        + (f" `g1-walk`: `wbc walk --robot g1` at 0.3 m/s, {G1_WALK_DURATION_S:g} s (the stand's 1 s, then "
+           "steps of 0.6 s: each sole's wrench ramped off, the swing, the touchdown), timed as `go2-trot`."
+           if any(r["stack"].startswith("g1-walk") for r in rows) else ""),
         "",
         "| stack | solver | QP size (variables / equalities / inequalities) | p50 [µs] | p99 [µs] | max [µs] | > 1 ms "
         "| CPU p99 [µs] | QP failures | fell | closed form p50 [µs] | ratio to closed form | steps by path |",

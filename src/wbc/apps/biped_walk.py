@@ -146,12 +146,17 @@ SAVED = {**{name: name for name in ("t", "base", "velocity", "commanded", "tilt"
          **{f"biped_{name}": name for name in BipedColumns.names}}
 
 
-def make_walker(robot: Robot, scenario: AppScenario) -> BipedWalker:
-    """The walker of ``scenario``: footsteps from its CSV (in the starting stance's frame) or its command."""
+def make_walker(robot: Robot, scenario: AppScenario, solver: str | None = None, compiled: bool = True) -> BipedWalker:
+    """The walker of ``scenario``: footsteps from its CSV (in the starting stance's frame) or its command.
+
+    ``solver``: the QP back-end (default the walker's); ``compiled=False``: the controller on its reference
+    numpy path (the bench's ``g1-walk-numpy``).
+    """
+    options: dict[str, Any] = {"compiled": compiled} | ({} if solver is None else {"solver": solver})
     # steps beyond the run's end: it ends walking (a plan that stopped inside the run would slow the mean speed)
     n_steps = max(2, math.ceil((scenario.duration - START_S) / STEP_S) + 2)
     walker = BipedWalker(robot, (scenario.speed[0], scenario.speed[1], scenario.yaw_rate), n_steps=n_steps,
-                         step_duration=STEP_S, double_support=DOUBLE_SUPPORT_S, start=START_S)
+                         step_duration=STEP_S, double_support=DOUBLE_SUPPORT_S, start=START_S, **options)
     if scenario.footsteps is None:
         walker.adjust_limits = adjust_limits(walker)
         return walker
@@ -160,7 +165,7 @@ def make_walker(robot: Robot, scenario: AppScenario) -> BipedWalker:
     steps = footsteps_from_csv(scenario.footsteps, step_duration=STEP_S, double_support=DOUBLE_SUPPORT_S,
                                limits=walker.limits, origin=origin, t0=START_S - DOUBLE_SUPPORT_S)
     return BipedWalker(robot, footsteps=steps, step_duration=STEP_S, double_support=DOUBLE_SUPPORT_S, start=START_S,
-                       adjust_limits=adjust_limits(walker))
+                       adjust_limits=adjust_limits(walker), **options)
 
 
 def adjust_limits(walker: BipedWalker) -> StepLimits:

@@ -36,7 +36,8 @@ def add_parser(sub: Any) -> None:
                    help="stacks to run, space or comma separated: jt, osc-closed-form, impedance, osc, hybrid, and any "
                    "registered in wbc.apps.bench.STACKS (default: all; jt always runs with them); and the "
                    "floating-base rows go2-stand, g1-stand, g1-reach, g1-momentum (the contact QP standing in MuJoCo), go2-trot (the "
-                   "Go2 trotting at 0.5 m/s, its walker's controller call timed, the whole walker step too), against "
+                   "Go2 trotting at 0.5 m/s, its walker's controller call timed, the whole walker step too), g1-walk (the G1 "
+                   "walking at 0.3 m/s, timed likewise), against "
                    "the closed-form contact inverse dynamics; run when named; each with a -numpy twin, e.g. "
                    "go2-stand-numpy, that runs the reference numpy path instead of the compiled step)")
     p.add_argument("--solvers", nargs="+", metavar="SOLVER",
