@@ -31,6 +31,7 @@ from wbc.apps.sim import MujocoSim
 from wbc.controller import Controller, StepResult
 from wbc.exceptions import TaskDefinitionError
 from wbc.qp_controller import QPController
+from wbc.solve import prepare_level_kernels
 from wbc.solvers.registry import realtime
 from wbc.tasks import CoMTask, FramePositionTask
 
@@ -225,6 +226,7 @@ def run_row(name: str, solver: str = balance.SOLVER, duration: float | None = No
     :data:`G1_WALK_DURATION_S` for ``g1-walk``).
     """
     check_stacks([name])
+    prepare_level_kernels()  # set-up, not a step: a level-by-level step's kernels load (or compile) untimed
     robot_name, task = STACKS[name]
     if task in WALK_SPEEDS:
         default = TROT_DURATION_S if task == "trot" else G1_WALK_DURATION_S

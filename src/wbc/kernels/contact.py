@@ -57,20 +57,44 @@ from wbc.spec import (COM, COM_ACCELERATION, COM_DAMPING, COM_INTEGRAL, COM_INTE
 @njit(cache=True)
 def _rows_on_z(Ax: np.ndarray, bx: np.ndarray, c0: int, c1: int, Z: np.ndarray, xp: np.ndarray, Az: np.ndarray,
                bz: np.ndarray, r0: int) -> None:  # pragma: no cover - compiled
-    """Rows ``Ax`` (nonzero on columns ``c0:c1`` of x) as rows ``r0:`` of ``Az z = bz``."""
+    """Rows ``Ax`` (nonzero on columns ``c0:c1`` of x) as rows ``r0:`` of ``Az z = bz``.
+
+    A row the contacts fix (a stance sole's orientation: under ``RANK_RCOND`` of its norm on x left on z)
+    is made exactly zero, so the hierarchy leaves it out (:func:`~wbc.kernels.hierarchy.zero_row`)
+    rather than finding its level rank-deficient.
+    """
     nz = Z.shape[1]
     for r in range(Ax.shape[0]):
         acc_b = bx[r]
         for j in range(nz):
             Az[r0 + r, j] = 0.0
+        on_x = 0.0
         for k in range(c0, c1):
             a = Ax[r, k]
             if a == 0.0:
                 continue
+            on_x += a * a
             acc_b -= a * xp[k]
             for j in range(nz):
                 Az[r0 + r, j] += a * Z[k, j]
         bz[r0 + r] = acc_b
+        _drop_if_fixed(Az, bz, r0 + r, on_x)
+
+
+@njit(cache=True)
+def _drop_if_fixed(Az: np.ndarray, bz: np.ndarray, row: int, on_x: float) -> None:  # pragma: no cover - compiled
+    """Zero row ``row`` of ``Az z = bz`` if its squared norm is under ``RANK_RCOND²`` of ``on_x``, its squared norm on x.
+
+    No z moves such a row: its residual is a constant of the level's objective, and as an equality of the
+    levels below it would be ``0 = b``. Zeroed, it asks nothing.
+    """
+    on_z = 0.0
+    for j in range(Az.shape[1]):
+        on_z += Az[row, j] * Az[row, j]
+    if on_z <= RANK_RCOND * RANK_RCOND * on_x:
+        for j in range(Az.shape[1]):
+            Az[row, j] = 0.0
+        bz[row] = 0.0
 
 
 @njit(cache=True)
@@ -93,6 +117,7 @@ def _unit_rows_on_z(c0: int, count: int, bx: np.ndarray, Z: np.ndarray, xp: np.n
         for j in range(nz):
             Az[r0 + r, j] = Z[c0 + r, j]
         bz[r0 + r] = bx[r] - xp[c0 + r]
+        _drop_if_fixed(Az, bz, r0 + r, 1.0)
 
 
 @njit(cache=True)

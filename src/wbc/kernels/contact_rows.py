@@ -56,6 +56,14 @@ def level_null_projector_into(A: np.ndarray, P: np.ndarray, L: np.ndarray, Y: np
         return null_projector(A, NULL_RCOND)
     G = P[: k * k].reshape((k, k))
     mmt_into(A, A, G)
+    # A zero row (a task the contacts fix, zeroed by the step) is no constraint: a unit row of G keeps it
+    # apart, and A^T G^-1 A is the same without it.
+    biggest = 0.0
+    for i in range(k):
+        biggest = max(biggest, G[i, i])
+    for i in range(k):
+        if G[i, i] == 0.0:
+            G[i, i] = biggest if biggest > 0.0 else 1.0
     trace = 0.0
     for i in range(k):
         trace += G[i, i]

@@ -197,6 +197,27 @@ def full_row_rank(E: np.ndarray, rcond: float) -> bool:  # pragma: no cover - co
 
 
 @njit(cache=True)
+def zero_row(A: np.ndarray, r: int) -> bool:  # pragma: no cover - compiled
+    """Whether row ``r`` of ``A`` is exactly zero: it asks nothing of x, so the hierarchy leaves it out."""
+    for j in range(A.shape[1]):
+        if A[r, j] != 0.0:
+            return False
+    return True
+
+
+@njit(cache=True)
+def copy_nonzero_rows(A: np.ndarray, r0: int, r1: int, E: np.ndarray, m: int) -> int:  # pragma: no cover - compiled
+    """Rows ``r0:r1`` of ``A`` but the zero ones (:func:`zero_row`) into ``E`` from row ``m``; returns the new count."""
+    for r in range(r0, r1):
+        if zero_row(A, r):
+            continue
+        for j in range(A.shape[1]):
+            E[m, j] = A[r, j]
+        m += 1
+    return m
+
+
+@njit(cache=True)
 def row_basis(E: np.ndarray, d: np.ndarray, rcond: float) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
     r"""Independent rows spanning ``E``'s, and their targets: :math:`S_r^{-1} U_r^T (E, d)` from :math:`EE^T = U S^2 U^T`.
 
@@ -387,6 +408,14 @@ def prefix_decomposition_into(A: np.ndarray, levels_rows: np.ndarray, rcond: flo
         if m <= E.shape[1]:
             G = work[: m * m].reshape((m, m))
             mmt_into(E, E, G)
+            # A zero row (its diagonal 0) is left out of the hierarchy (closed_form_into skips it): an
+            # independent unit row here, so only the other rows' rank is judged.
+            biggest = 0.0
+            for i in range(m):
+                biggest = max(biggest, G[i, i])
+            for i in range(m):
+                if G[i, i] == 0.0:
+                    G[i, i] = biggest if biggest > 0.0 else 1.0
             if surely_well_conditioned_into(G, rcond * rcond, work[m * m :]):
                 full[k] = 1
                 continue
@@ -497,12 +526,17 @@ def closed_form_into(
         r0, r1 = levels_rows[k, 0], levels_rows[k, 1]
         last = k == n_levels - 1
         if not last and not deficient:
-            E[m:m + r1 - r0] = A[r0:r1]
-            # Without a deficiency above, E holds A's rows down to this level: its rank may be known.
-            rank_ok = full[k] == 1 if full[k] >= 0 else full_row_rank(E[:m + r1 - r0], rcond)
+            # Without a deficiency above, E holds A's nonzero rows down to this level: its rank may be known.
+            # (A zero row asks nothing of x: it is left out, as prefix_decomposition_into judged the rank.)
+            m1 = copy_nonzero_rows(A, r0, r1, E, m)
+            rank_ok = full[k] == 1 if full[k] >= 0 else full_row_rank(E[:m1], rcond)
             if rank_ok:
-                d[m:m + r1 - r0] = b[r0:r1]
-                m += r1 - r0
+                i = m
+                for r in range(r0, r1):
+                    if not zero_row(A, r):
+                        d[i] = b[r]
+                        i += 1
+                m = m1
                 continue
         if deficient and m == U0.shape[0]:  # E[:m] holds A's first m rows: the prefix decomposed already
             Eb, db = row_basis_from(E[:m], d[:m].copy(), w0, U0, rcond)
@@ -515,9 +549,9 @@ def closed_form_into(
         if not ok or not within(x, C, lower, upper, lb, ub):
             return False
         if not last:
-            exact = not deficient  # E then holds A's rows down to this level, whose rank may be known
-            E[m:m + r1 - r0] = A[r0:r1]
-            mv_into(A[r0:r1], x, d[m:m + r1 - r0])
-            m += r1 - r0
+            exact = not deficient  # E then holds A's nonzero rows down to this level, whose rank may be known
+            m1 = copy_nonzero_rows(A, r0, r1, E, m)
+            mv_into(E[m:m1], x, d[m:m1])
+            m = m1
             deficient = full[k] == 0 if exact and full[k] >= 0 else not full_row_rank(E[:m], rcond)
     return True
