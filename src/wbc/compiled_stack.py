@@ -484,7 +484,8 @@ class CompiledStack(CompiledStep):
         self.q_in, self.v_in = q, v
         if self.user_dims and not self.write_user_rows(q, v, t):
             return RESHAPE, dynamics_us
-        code = assembly.assemble_step(self.plan, self.store, q, v, t)
+        # write_user_rows made the frames this step (user_state_step): the kernel does not make them again
+        code = assembly.assemble_step(self.plan, self.store, q, v, t, bool(self.user_dims))
         if code == CLOSED_FORM:
             self.steps += 1
         else:

@@ -226,7 +226,7 @@ def step_work(n: int, rows: int) -> int:  # pragma: no cover - compiled
 
 @njit(cache=True)
 def assemble_step(plan: np.ndarray, store: np.ndarray, q: np.ndarray, v: np.ndarray,
-                  now: float) -> int:  # pragma: no cover - compiled
+                  now: float, frames_made: bool) -> int:  # pragma: no cover - compiled
     """One step of a stack (module docstring): :func:`assemble` on the arrays ``plan`` and ``store`` hold.
 
     A compiled call costs per array argument (numba types it and wraps it in
@@ -236,7 +236,8 @@ def assemble_step(plan: np.ndarray, store: np.ndarray, q: np.ndarray, v: np.ndar
     at the addresses ``plan``'s header holds (:mod:`wbc.kernels.memory`).
     Every array the step reads is viewed from its address, so the views the
     phases take of them carry no reference count. The frames' poses are made
-    first, from the joints' (:func:`~wbc.kernels.frames.frame_poses`), in the same call.
+    first, from the joints' (:func:`~wbc.kernels.frames.frame_poses`), in the same call, unless
+    ``frames_made``: the hybrid step's :func:`user_state_step` made them (and their Jacobians) this step.
 
     Args:
         plan: ``PLAN_HEADER`` entries (``H_*``: sizes, then addresses), then ``tasks_i``, ``levels_i``,
@@ -284,9 +285,10 @@ def assemble_step(plan: np.ndarray, store: np.ndarray, q: np.ndarray, v: np.ndar
     placements = store[o:o + n_frames * 12].reshape((n_frames, 12))
     o += n_frames * 12
     ws = store[o:o + n_ws]
-    frame_poses(joint_poses, frame_joints, placements, frames, n)
+    if not frames_made:
+        frame_poses(joint_poses, frame_joints, placements, frames, n)
     return assemble(tasks_i, levels_i, limits_i, layout, mode, params, q, v, M_raw, h, frames, joint_J, joint_dJ,
-                    supports, now, dt, reg, rcond, ws, level_flags)
+                    supports, now, dt, reg, rcond, ws, level_flags, frames_made)
 
 
 @njit(cache=True)
@@ -294,8 +296,7 @@ def user_state_step(plan: np.ndarray, store: np.ndarray, q: np.ndarray, v: np.nd
     r"""The state the hybrid step's Python tasks read, in ``store`` after the workspace (before :func:`assemble_step`).
 
     Every frame slot's pose, world-aligned :math:`J` and :math:`\dot J` from
-    the joints' (as :func:`assemble_step` makes them, which makes them again,
-    the same); ``q`` and ``v`` copied; then per slot the Python tasks read
+    the joints' (as :func:`assemble_step` makes them, which is then told they are made); ``q`` and ``v`` copied; then per slot the Python tasks read
     (``plan``'s entries after the level flags: their count, then the slots)
     :math:`\dot J\nu` and :math:`J\nu`, six floats each, after them.
     """
@@ -339,6 +340,7 @@ def assemble(
     params: np.ndarray, q: np.ndarray, v: np.ndarray, M_raw: np.ndarray, h: np.ndarray, frames: np.ndarray,
     joint_J: np.ndarray, joint_dJ: np.ndarray, supports: np.ndarray,
     now: float, dt: float, reg: float, rcond: float, ws: np.ndarray, level_flags: np.ndarray,
+    frames_made: bool,
 ) -> int:  # pragma: no cover - compiled
     """Assemble one step of a stack into ``ws`` and try its equality-first closed form (module docstring).
 
@@ -364,6 +366,8 @@ def assemble(
         ws: The workspace.
         level_flags: ``(3, levels)`` integers: which levels' objectives are written, which have full row
             rank, which the closed form reads (the step's work, so that it allocates nothing).
+        frames_made: Whether ``frames`` hold this step's Jacobians and drifts already (the hybrid step's
+            :func:`user_state_step`); else they are made here from the joints'.
 
     Returns:
         :data:`CLOSED_FORM` (torque written), :data:`SOLVE` (every level's
@@ -372,7 +376,8 @@ def assemble(
         state check names the problem).
     """
     n = v.shape[0]
-    frame_kinematics(joint_J, joint_dJ, supports, v, frames, True)
+    if not frames_made:  # else user_state_step made them this step, from the same joints
+        frame_kinematics(joint_J, joint_dJ, supports, v, frames, True)
     for i in range(n):
         if not (math.isfinite(q[i]) and math.isfinite(v[i])):
             return NOT_FINITE
