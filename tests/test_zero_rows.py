@@ -114,3 +114,35 @@ def test_the_g1_walking_stack_keeps_its_first_level_full_and_matches_the_numpy_p
         np.testing.assert_allclose(taus[0], taus[1], rtol=1e-7, atol=1e-7)
     full = contact_workspace.plan_tables(compiled.compiled.plan)[4]
     assert full[0] == 1  # before: 0, and every closed-form step took an eigen-decomposition
+
+
+def test_the_equality_first_solve_leaves_zero_rows_out():
+    """The solver path's equality-first QP gets the nonzero rows only (a zero row, 0 = 0, is no constraint)."""
+    from wbc.solvers.hierarchy import HierarchicalQP
+
+    captured = {}
+
+    class Probe(HierarchicalQP):
+        def _solve_equality_first(self, objective, E, d, C, lower, upper, lb, ub):
+            captured["E"] = E
+            return super()._solve_equality_first(objective, E, d, C, lower, upper, lb, ub)
+
+    import wbc
+    from wbc.tasks import JointDampingTask
+
+    robot = wbc.panda()
+    tasks = [JointDampingTask(robot), JointDampingTask(robot)]
+    tasks[1].priority = 1
+    rng = np.random.default_rng(1)
+    n = robot.nv
+    A0 = np.vstack([rng.standard_normal((2, n)), np.zeros((2, n))])
+    b0 = np.concatenate([rng.standard_normal(2), np.zeros(2)])
+    A1, b1 = np.eye(n), rng.standard_normal(n)
+    levels = []
+    for A, b in ((A0, b0), (A1, b1)):
+        levels.append((A.T @ A + 1e-6 * np.eye(n), -A.T @ b, A, b))
+    qp = Probe(tasks, solver="daqp-native")
+    C = np.eye(n)[:1]
+    x = qp.solve_assembled(levels, C, np.array([-0.01]), np.array([0.01]), np.full(n, -1e3), np.full(n, 1e3), True)
+    assert captured["E"].shape[0] == 2
+    np.testing.assert_allclose(A0[:2] @ x, b0[:2], atol=1e-8)

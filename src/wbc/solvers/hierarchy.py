@@ -292,6 +292,9 @@ class HierarchicalQP:
             else:
                 E = np.vstack([A for A, _ in level_rows[:-1]])
                 d = np.concatenate([b for _, b in level_rows[:-1]])
+                asks = np.any(E != 0.0, axis=1)  # a zero row (the compiled contact step's fixed rows) asks nothing
+                if not asks.all():
+                    E, d = E[asks], d[asks]
                 x = self._solve_equality_first(objective, E, d, C, lower, upper, lb, ub)
                 if x is not None:
                     return x
