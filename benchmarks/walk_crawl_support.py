@@ -32,9 +32,7 @@ def margins(path: str, after_s: float = 1.0) -> np.ndarray:
         if t[k] < after_s or len(down) != 3:
             continue
         triangle = SupportPolygon.from_points(points[k, down, :2])
-        c = com[k, :2]
-        distance = float(np.linalg.norm(triangle.closest_point(c) - c))
-        out.append(distance if triangle.contains(c) else -distance)
+        out.append(-triangle.signed_distance(com[k, :2]))
     return np.array(out)
 
 
@@ -47,7 +45,8 @@ def main() -> None:
     out = {"three_foot_steps": int(m.size), "outside_steps": int((m < 0).sum()),
            "outside_share": float((m < 0).mean()) if m.size else 0.0,
            "worst_outside_m": float(max(0.0, -m.min())) if m.size else 0.0,
-           "outside_by_more_than_1cm_steps": int((m < -0.01).sum())}
+           "outside_by_more_than_1cm_steps": int((m < -0.01).sum()),
+           "min_margin_m": float(m.min()) if m.size else None}
     print(json.dumps(out))
     if args.json:
         with open(args.json, "w", encoding="utf-8") as stream:

@@ -45,7 +45,17 @@ import pinocchio as pin
 from wbc.balance_stack import CONTACT_KD, CONTACT_KP, MIN_NORMAL_FORCE, MU, SOLVER
 from wbc.contact_switching import Switch, switch_contact
 from wbc.contacts import foot_contacts
-from wbc.locomotion import ContactEventDetector, ContactState, Gait, GaitSchedule, RaibertFoothold, SwingTrajectory
+from wbc.locomotion import (
+    ContactEventDetector,
+    ContactState,
+    CrawlSway,
+    Gait,
+    GaitSchedule,
+    Quintic,
+    RaibertFoothold,
+    SwingTrajectory,
+    support_phases,
+)
 from wbc.qp_controller import QPController
 from wbc.robots.legged import stance
 from wbc.stack import Stack
@@ -54,7 +64,7 @@ from wbc.tasks.acceleration_gains import renamed_keyword
 
 if TYPE_CHECKING:
     from wbc.controller import StepResult
-    from wbc.locomotion import ContactEvents
+    from wbc.locomotion import ContactEvents, SwayPlan
     from wbc.robot import Robot
 
 __all__ = ["Walker", "WalkStep"]
@@ -79,6 +89,14 @@ POSTURE_WEIGHT = 1e-3
 #: The least-forces task's weight [-]: it spreads the load over the feet in contact, so a landing foot's force
 #: rises with its bound rather than waiting at zero and then jumping.
 FORCE_WEIGHT = 3e-3
+#: The crawl's gait (:meth:`Gait.walk`): its CoM reference is swayed over the support triangles
+#: (:class:`~wbc.locomotion.CrawlSway`); every other gait's moves straight along the command.
+CRAWL = "walk"
+#: The crawl's CoM is over a triangle this long before its foot's lift-off [s]: the ramp of the lifting
+#: foot's force bound (0.02 s) and a margin for the CoM's tracking.
+SWAY_LEAD_S = 0.04
+#: The sway is planned from this long before the crawl's first lift-off [s] (from a stand or a trot).
+SWAY_AHEAD_S = 0.3
 
 
 @dataclass(frozen=True)
@@ -179,6 +197,11 @@ class Walker:
         self._reference: np.ndarray | None = None  # CoM x, y, z [m] and yaw [rad]
         self._t = 0.0
         self._touchdowns: tuple[float, np.ndarray, float] | None = None  # (asked at, the answer, valid until)
+        #: The crawl's CoM sway planner (:class:`~wbc.locomotion.CrawlSway`), re-planned at each touchdown.
+        self.sway = CrawlSway()
+        self._sway_plan: SwayPlan | None = None
+        self._sway_exit: Quintic | None = None  # the sway's offset decaying after the crawl
+        self._sway_offset = np.zeros(2)  # the last step's reference less the nominal (x, y) [m]
 
     def _carried(self, name: str) -> float:
         """The normal force the contact ``name`` carried at the last step [N] (the weight before any step)."""
@@ -225,7 +248,8 @@ class Walker:
         placement = self._data.oMf[contact.frame_id]
         return placement.translation + placement.rotation @ contact.offset
 
-    def _advance_reference(self, t: float, com: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    def _advance_reference(self, t: float, com: np.ndarray,
+                           sway: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, float]:
         if self._reference is None:
             self._reference = np.array([com[0], com[1], com[2], 0.0])
         ref, dt = self._reference, max(t - self._t, 0.0)
@@ -244,9 +268,10 @@ class Walker:
         ref[0] += velocity[0] * dt
         ref[1] += velocity[1] * dt
         ref[3] += wz * dt
-        lead = ref[:2] - com[:2]
+        held = com[:2] if sway is None else com[:2] - sway  # the crawl's CoM less its planned sway
+        lead = ref[:2] - held
         if np.linalg.norm(lead) > LEASH_M:
-            ref[:2] = com[:2] + lead * (LEASH_M / np.linalg.norm(lead))
+            ref[:2] = held + lead * (LEASH_M / np.linalg.norm(lead))
         return ref[:3].copy(), velocity, float(ref[3])
 
     def _centripetal(self, velocity: np.ndarray) -> np.ndarray:
@@ -272,10 +297,18 @@ class Walker:
         for contact in self.contacts:
             pin.updateFramePlacement(model, data, contact.frame_id)
         events = self.detector.update(t, normal_force, height, vertical_velocity)
-        com_target, com_velocity, yaw = self._advance_reference(t, com)
+        crawl = self._sway_plan is not None or self.schedule.gait(t + SWAY_AHEAD_S).name == CRAWL
+        sway = self._sway_offset if crawl else None
+        com_target, com_velocity, yaw = self._advance_reference(t, com, sway)
         com_task = self.com_task  # its set_target, without checking the numbers made here
-        com_task.target, com_task.target_velocity = com_target, com_velocity
-        com_task.target_acceleration = self._centripetal(com_velocity)
+        if crawl:
+            com_target, com_velocity, acceleration, sway, sway_velocity = self._crawl_reference(
+                t, q, com, com_target, com_velocity, events)
+            com_task.target, com_task.target_velocity = com_target, com_velocity
+            com_task.target_acceleration = acceleration
+        else:
+            com_task.target, com_task.target_velocity = com_target, com_velocity
+            com_task.target_acceleration = self._centripetal(com_velocity)
         wz = self.smoothed[2]
         lead = self.orientation_task.kd * wz / max(self.orientation_task.kp, 1e-9)
         self.orientation_task.target = pin.utils.rpyToMatrix(0.0, 0.0, yaw + lead)
@@ -308,14 +341,19 @@ class Walker:
                                 q[1] + sy * self.hips[i, 0] + cy * self.hips[i, 1], q[2]])
                 vx, vy = self.smoothed[:2]
                 command = np.array([cy * vx - sy * vy, sy * vx + cy * vy]) if math.isfinite(t_td) else 0.0
+                base, velocity = q[:3], base_velocity
+                if sway is not None:  # the crawl's footholds about the nominal path, its sway's velocity no error
+                    hip[:2] -= sway
+                    base = q[:3] - np.array([sway[0], sway[1], 0.0])
+                    velocity = base_velocity - np.array([sway_velocity[0], sway_velocity[1], 0.0])
                 trajectory = self.trajectories[i]
                 if state is ContactState.SWING and self._plan[i]:
                     self._plan[i] = False
-                    foothold = self._foothold(hip, q[:3], base_velocity, command, t, t_td)
+                    foothold = self._foothold(hip, base, velocity, command, t, t_td)
                     trajectory = SwingTrajectory.plan(points[i], foothold, t, max(t_td - t, 1e-3), self.apex)
                 elif (state is ContactState.SWING and trajectory is not None
                       and t < trajectory.t_liftoff + REPLAN_SHARE * trajectory.duration and t_td > t):
-                    trajectory = trajectory.retarget(t, self._foothold(hip, q[:3], base_velocity, command, t, t_td))
+                    trajectory = trajectory.retarget(t, self._foothold(hip, base, velocity, command, t, t_td))
                 self.trajectories[i] = trajectory
                 if state is ContactState.DESCENDING and trajectory is not None:
                     late = t - trajectory.t_touchdown
@@ -331,6 +369,72 @@ class Walker:
         self._t = t
         result = self.controller.step(q, v, t)
         return WalkStep(result, events, com_target, com_velocity, yaw, targets, points)
+
+    def _crawl_reference(self, t: float, q: np.ndarray, com: np.ndarray, nominal: np.ndarray,
+                         nominal_velocity: np.ndarray,
+                         events: ContactEvents) -> tuple[np.ndarray, ...]:
+        """The crawl's CoM reference: position, velocity, acceleration ``(3,)``, and the sway's offset and velocity.
+
+        The sway (:class:`~wbc.locomotion.CrawlSway`) is planned when the crawl is :data:`SWAY_AHEAD_S` away and
+        again at each touchdown, from the last plan's state (the reference stays C²), over the next three
+        phases: the feet where they stand, and each foot that lifts before a phase where its predicted
+        foothold puts it (Raibert's about the nominal path at the commanded velocity). The nominal path is the
+        command's (its rate limit left out), from the crawl's first lift-off when it starts from a stand. After
+        the crawl the sway's offset from the nominal reference decays to zero over the planner's ``tail``
+        (a quintic from its position and velocity), then the plan is dropped.
+        """
+        walking = CRAWL in (self.schedule.gait(t).name, self.schedule.gait(t + SWAY_AHEAD_S).name)
+        plan, zero = self._sway_plan, np.zeros(2)
+        if plan is not None and not walking:
+            if self._sway_exit is None:
+                p, v, _ = plan(t)
+                self._sway_exit = Quintic.from_boundary(t, self.sway.tail, (p - nominal[:2], v - nominal_velocity[:2],
+                                                                            zero), (zero, zero, zero))
+            offset, offset_velocity, offset_acceleration = self._sway_exit(t)
+            if t >= self._sway_exit.t1:
+                self._sway_plan = self._sway_exit = None
+            self._sway_offset = offset
+            base = self._centripetal(nominal_velocity)
+            return (nominal + np.array([offset[0], offset[1], 0.0]),
+                    nominal_velocity + np.array([offset_velocity[0], offset_velocity[1], 0.0]),
+                    base + np.array([offset_acceleration[0], offset_acceleration[1], 0.0]), offset, offset_velocity)
+        touched = any(s is ContactState.STANCE and b in (ContactState.SWING, ContactState.DESCENDING)
+                      for s, b in zip(events.state, self._previous, strict=False))
+        if walking and (plan is None or touched):
+            self._sway_exit = None
+            yaw = float(self._reference[3]) if self._reference is not None else 0.0
+            cy, sy = math.cos(yaw), math.sin(yaw)
+            vx, vy = float(self.command[0]), float(self.command[1])
+            velocity = np.array([cy * vx - sy * vy, sy * vx + cy * vy, 0.0])  # the command, in the world
+            moving = self.schedule.gait(t).duty < 1.0
+            first = t if moving else float(np.min(self.schedule.next_liftoff(t)))
+            line = nominal[:2] - velocity[:2] * max(first - t, 0.0) if math.isfinite(first) else nominal[:2]
+            start = plan(t) if plan is not None else (nominal[:2].copy(), nominal_velocity[:2].copy(), zero)
+            R = pin.Quaternion(q[3:7] / float(np.linalg.norm(q[3:7]))).toRotationMatrix()
+            c, s = R[0, 0], R[1, 0]
+            norm = math.hypot(c, s)
+            c, s = c / norm, s / norm
+            base = q[:3] - np.array([com[0] - nominal[0], com[1] - nominal[1], 0.0])  # about the nominal path
+
+            def foothold(i: int, t_td: float) -> np.ndarray:
+                hip = np.array([base[0] + c * self.hips[i, 0] - s * self.hips[i, 1],
+                                base[1] + s * self.hips[i, 0] + c * self.hips[i, 1], base[2]])
+                return self._foothold(hip, base, velocity, velocity[:2], t, t_td)
+
+            positions = np.array([self._point(i) for i in range(len(self.feet))])
+            for i, state in enumerate(events.state):
+                trajectory = self.trajectories[i]
+                if state in (ContactState.SWING, ContactState.DESCENDING) and trajectory is not None:
+                    positions[i] = trajectory.touchdown
+            phases = support_phases(self.schedule, t, positions, foothold, SWAY_LEAD_S, gait=CRAWL)
+            plan = self.sway.plan(t, start, line, velocity[:2], phases)
+            self._sway_plan = plan
+        if plan is None:  # (not reached: a crawl has a plan from its first step)
+            return (nominal, nominal_velocity, self._centripetal(nominal_velocity), zero, zero)
+        p, v, a = plan(t)
+        self._sway_offset = p - nominal[:2]
+        return (np.array([p[0], p[1], nominal[2]]), np.array([v[0], v[1], 0.0]), np.array([a[0], a[1], 0.0]),
+                p - nominal[:2], v - nominal_velocity[:2])
 
     def _foothold(self, hip: np.ndarray, base: np.ndarray, velocity: np.ndarray, command: Any, t: float,
                   t_td: float) -> np.ndarray:

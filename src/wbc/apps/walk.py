@@ -40,7 +40,7 @@ if TYPE_CHECKING:
 GAITS = {
     "stand": lambda: Gait.stand(period=0.1),  # (its cycle only sets where a switch to a gait may begin)
     "trot": lambda: Gait.trot(0.4, 0.55),
-    "walk": lambda: Gait.walk(0.8, 0.75),
+    "walk": lambda: Gait.walk(1.4, 0.87),  # a four-foot phase between swings for the CoM to sway in
     # The pace on a short cycle with four feet down 10 % of it twice a cycle: on one side's two feet the body
     # tips about their line (nothing on a line makes a moment about it); at 0.4 s and duty 0.55 it fell at its
     # first swing, at 0.24 s and 0.6 it walks (docs/walking.md).

@@ -8,6 +8,7 @@ turn into torques.
 
 from wbc.locomotion.capture import RecoveryStep, choose_recovery_step
 from wbc.locomotion.contact_events import ContactEventDetector, ContactEvents, ContactSchedule, ContactState
+from wbc.locomotion.crawl_sway import CrawlSway, SupportPhase, SwayPlan, inset_triangle, phase_margin, support_phases
 from wbc.locomotion.dcm import DcmPlan, DcmReference
 from wbc.locomotion.dcm_feedback import DcmFeedback
 from wbc.locomotion.foothold import GRAVITY, RaibertFoothold
@@ -27,6 +28,7 @@ __all__ = [
     "ContactEvents",
     "ContactSchedule",
     "ContactState",
+    "CrawlSway",
     "DcmFeedback",
     "DcmPlan",
     "DcmReference",
@@ -37,15 +39,20 @@ __all__ = [
     "RaibertFoothold",
     "RecoveryStep",
     "Side",
+    "SupportPhase",
     "StepLimits",
     "SupportPolygon",
+    "SwayPlan",
     "SwingTrajectory",
     "can_stop_without_step",
     "capture_point",
     "choose_recovery_step",
     "dcm_steps",
     "footsteps_from_csv",
+    "inset_triangle",
     "lip_solution",
     "natural_frequency",
+    "phase_margin",
     "plan_footsteps",
+    "support_phases",
 ]
