@@ -25,7 +25,12 @@ HELD = ("stance", "lifting")
 def margins(path: str, after_s: float = 1.0) -> np.ndarray:
     """The CoM's signed distance to its support triangle [m] on each three-foot step of the log at ``path``."""
     log = np.load(path, allow_pickle=True)
-    t, com, points, states = log["t"], log["com"], log["points"], log["states"]
+    return margins_of(log["t"], log["com"], log["points"], log["states"], after_s)
+
+
+def margins_of(t: np.ndarray, com: np.ndarray, points: np.ndarray, states: np.ndarray,
+               after_s: float = 1.0) -> np.ndarray:
+    """:func:`margins` of a log's columns: times ``(T,)`` [s], CoM ``(T, 3)`` [m], contact points ``(T, 4, 3)`` [m], states ``(T, 4)``."""
     out = []
     for k in range(len(t)):
         down = [i for i, s in enumerate(states[k]) if s in HELD]

@@ -35,6 +35,7 @@ first :data:`REPLAN_SHARE` of the swing; a foot late to land descends at
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -45,6 +46,7 @@ import pinocchio as pin
 from wbc.balance_stack import CONTACT_KD, CONTACT_KP, MIN_NORMAL_FORCE, MU, SOLVER
 from wbc.contact_switching import Switch, switch_contact
 from wbc.contacts import foot_contacts
+from wbc.exceptions import NoSolutionFound, TaskDefinitionError
 from wbc.locomotion import (
     ContactEventDetector,
     ContactState,
@@ -68,6 +70,8 @@ if TYPE_CHECKING:
     from wbc.robot import Robot
 
 __all__ = ["Walker", "WalkStep"]
+
+logger = logging.getLogger(__name__)
 
 #: Share of a swing during which its foothold is re-planned [-].
 REPLAN_SHARE = 0.6
@@ -95,8 +99,15 @@ CRAWL = "walk"
 #: The crawl's CoM is over a triangle this long before its foot's lift-off [s]: the ramp of the lifting
 #: foot's force bound (0.02 s) and a margin for the CoM's tracking.
 SWAY_LEAD_S = 0.04
-#: The sway is planned from this long before the crawl's first lift-off [s] (from a stand or a trot).
-SWAY_AHEAD_S = 0.3
+#: The crawl's CoM's planned distance inside its triangle at the lift-off [m] and at the touchdown [m]: nearer
+#: the edge at the touchdown, the landing foot takes its share of the weight sooner (the CoM far across the
+#: diagonal from it leaves it none, and an unloaded foot just landed slides on MuJoCo's floor).
+SWAY_MARGIN_M, SWAY_END_MARGIN_M = 0.02, 0.013
+#: The sway is planned from this long before the crawl's first lift-off [s] (from a stand or a trot) ...
+SWAY_AHEAD_S = 0.4
+#: ... and its first plan leaves at least this long to the first phase [s]: a phase that starts sooner (a
+#: crawl asked for less than this before its first lift-off) starts then, or is left out.
+SWAY_START_S = 0.3
 
 
 @dataclass(frozen=True)
@@ -198,7 +209,7 @@ class Walker:
         self._t = 0.0
         self._touchdowns: tuple[float, np.ndarray, float] | None = None  # (asked at, the answer, valid until)
         #: The crawl's CoM sway planner (:class:`~wbc.locomotion.CrawlSway`), re-planned at each touchdown.
-        self.sway = CrawlSway()
+        self.sway = CrawlSway(margin=SWAY_MARGIN_M, end_margin=SWAY_END_MARGIN_M)
         self._sway_plan: SwayPlan | None = None
         self._sway_exit: Quintic | None = None  # the sway's offset decaying after the crawl
         self._sway_offset = np.zeros(2)  # the last step's reference less the nominal (x, y) [m]
@@ -426,8 +437,12 @@ class Walker:
                 trajectory = self.trajectories[i]
                 if state in (ContactState.SWING, ContactState.DESCENDING) and trajectory is not None:
                     positions[i] = trajectory.touchdown
-            phases = support_phases(self.schedule, t, positions, foothold, SWAY_LEAD_S, gait=CRAWL)
-            plan = self.sway.plan(t, start, line, velocity[:2], phases)
+            try:
+                phases = support_phases(self.schedule, t, positions, foothold, SWAY_LEAD_S, gait=CRAWL)
+                plan = self.sway.plan(t, start, line, velocity[:2], phases,
+                                      first_transition=SWAY_START_S if self._sway_plan is None else None)
+            except (NoSolutionFound, TaskDefinitionError) as error:  # feet in a line, a fallen robot: no triangles
+                logger.warning("crawl sway not re-planned at t = %.4f s (%s): the last plan is kept", t, error)
             self._sway_plan = plan
         if plan is None:  # (not reached: a crawl has a plan from its first step)
             return (nominal, nominal_velocity, self._centripetal(nominal_velocity), zero, zero)

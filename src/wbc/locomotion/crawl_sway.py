@@ -9,18 +9,28 @@ swings, into the triangle of the three feet that stay, and keeps it there while 
 :class:`CrawlSway` plans that reference over a few coming three-foot phases (:class:`SupportPhase`:
 a triangle and the time it must hold the CoM, from just before its foot lifts to its touchdown):
 
-1. each triangle's *inner point* :math:`w_k`: the point of the triangle inset by ``inner_margin`` nearest
-   the nominal CoM :math:`c_0(t) = c_0 + \bar v (t - t_0)` at the phase's middle;
-2. a smooth guide through them: a cubic Hermite curve through :math:`(t_0, p_0)` and the
-   :math:`(t_k^{mid}, w_k)`, its slopes Catmull-Rom's, :math:`(w_{k+1} - w_{k-1}) / (t_{k+1} - t_{k-1})`
-   (the start's the reference's own velocity, the last the nominal velocity);
-3. in phase :math:`k` a straight segment from :math:`a_k` to :math:`b_k`, the guide's points at the
-   phase's start and end projected onto the triangle inset by ``margin``: both are in that convex set,
-   so every point between is, the whole phase holds the margin;
-4. between the phases (and from the start) quintics matching position, velocity and acceleration at
-   both ends (zero acceleration on the segments): the reference is C² throughout, and C² across
-   re-plans started from the last plan's state (:meth:`SwayPlan.__call__` at the re-plan's time);
-5. after the last phase a quintic back onto the nominal line over ``tail`` [s], then the line.
+1. in phase :math:`k` (from :math:`t_k^0` to :math:`t_k^1`) a straight segment from :math:`a_k` to
+   :math:`b_k`, in the triangle inset by ``margin`` and ``end_margin`` (:func:`inset_triangle`); the
+   first inset holds the second, a convex set :math:`S_k`, so every point between is in it too and the
+   whole phase holds ``end_margin``; its velocity
+   :math:`u_k = (b_k - a_k) / (t_k^1 - t_k^0)`;
+2. between the phases (and from the start, and after the last) quintics matching position, velocity
+   and acceleration at both ends (zero acceleration on the segments): the reference is C² throughout,
+   and C² across re-plans started from the last plan's state (:meth:`SwayPlan.__call__` at the
+   re-plan's time); the last quintic ends on the nominal line
+   :math:`c(t) = c_0 + \bar v (t - t_0)` ``tail`` [s] after the last phase, which it then follows;
+3. the segments' ends from one small QP (the "inner points" of the triangles, chosen together):
+
+   .. math::
+
+       \min_{a, b}\ \sum_j \int \lVert \ddot p_j \rVert^2 dt
+       + w_v \sum_k (t_k^1 - t_k^0) \lVert u_k - \bar v \rVert^2
+       + w_p \sum_k \lVert a_k - c(t_k^0) \rVert^2 + \lVert b_k - c(t_k^1) \rVert^2
+       \quad \text{s.t.}\quad a_k \in S_k(\text{margin}),\ b_k \in S_k(\text{end\_margin}),
+
+   the first sum over the transitions' quintics (their accelerations are linear in the ends; four
+   Gauss-Legendre nodes integrate the square exactly): the smoothest sway between the triangles that
+   keeps near the command's speed and path.
 
 The segments' velocities follow the triangles, which advance with the footholds: over whole cycles
 the reference advances at the nominal velocity. A phase that does not leave ``min_transition`` [s]
@@ -160,10 +170,13 @@ class SwayPlan:
 
 @dataclass(frozen=True)
 class CrawlSway:
-    """The crawl's CoM sway planner (the module's steps 1-5).
+    """The crawl's CoM sway planner (the module's steps 1-3).
 
     Attributes:
-        margin: The CoM's distance inside each triangle over its phase [m], >= 0.
+        margin: The CoM's distance inside each triangle at the phase's start [m], >= 0.
+        end_margin: Its distance inside at the phase's end [m], in [0, ``margin``]; ``None`` for ``margin``.
+            The segment between holds at least the smaller (a lesser end margin lets the landing foot
+            take its load sooner: the CoM nearer the edge between its triangle and the next).
         min_transition: The least time between two phases, and from the plan's start to the first [s], > 0.
         tail: The time from the last phase's end back onto the nominal line [s], > 0.
         speed_weight: The segments' speed error's weight [1/s²] beside the transitions' integrated squared
@@ -172,6 +185,7 @@ class CrawlSway:
     """
 
     margin: float = 0.02
+    end_margin: float | None = None
     min_transition: float = 0.05
     tail: float = 0.3
     speed_weight: float = 20.0
@@ -179,13 +193,17 @@ class CrawlSway:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "margin", scalar("margin", self.margin, minimum=0.0))
+        end = self.margin if self.end_margin is None else scalar("end_margin", self.end_margin, minimum=0.0,
+                                                                 maximum=self.margin)
+        object.__setattr__(self, "end_margin", end)
         for name in ("min_transition", "tail"):
             object.__setattr__(self, name, scalar(name, getattr(self, name), minimum=0.0, strict_minimum=True))
         for name in ("speed_weight", "path_weight"):
             object.__setattr__(self, name, scalar(name, getattr(self, name), minimum=0.0))
 
     def plan(self, t0: float, start: tuple[np.ndarray, np.ndarray, np.ndarray], nominal: np.ndarray,
-             nominal_velocity: np.ndarray, phases: tuple[SupportPhase, ...] | list[SupportPhase]) -> SwayPlan:
+             nominal_velocity: np.ndarray, phases: tuple[SupportPhase, ...] | list[SupportPhase],
+             first_transition: float | None = None) -> SwayPlan:
         """The reference from ``t0`` [s] over ``phases``.
 
         Args:
@@ -196,6 +214,9 @@ class CrawlSway:
             nominal_velocity: The nominal CoM's velocity ``(2,)`` [m/s] (the command in the world).
             phases: The coming three-foot phases in time order, each starting after ``t0`` and after the
                 one before ends; none for a plan straight back onto the nominal line.
+            first_transition: The least time from ``t0`` to the first phase [s] (``None``:
+                :attr:`min_transition`): a phase that starts sooner starts then, and one that ends sooner is
+                left out. A plan from a reference that was not swaying needs longer than one between phases.
 
         Raises:
             TaskDefinitionError: Bad shapes, phases not :class:`SupportPhase` or out of order.
@@ -207,7 +228,9 @@ class CrawlSway:
         p0, v0, a0 = (vector(name, x, 2) for name, x in zip(("position", "velocity", "acceleration"), start,
                                                              strict=True))
         c0, cv = vector("nominal", nominal, 2), vector("nominal_velocity", nominal_velocity, 2)
-        phases = self._spaced(t0, phases)
+        first = self.min_transition if first_transition is None else scalar("first_transition", first_transition,
+                                                                              minimum=0.0, strict_minimum=True)
+        phases = self._spaced(t0, phases, first)
         t_line = (phases[-1].end if phases else t0) + self.tail
         line_point = c0 + cv * (t_line - t0)
         ends = self._segment_ends(t0, (p0, v0, a0), c0, cv, phases, line_point)
@@ -225,7 +248,11 @@ class CrawlSway:
 
     def _segment_ends(self, t0: float, start: tuple[np.ndarray, np.ndarray, np.ndarray], c0: np.ndarray,
                       cv: np.ndarray, phases: list[SupportPhase], line_point: np.ndarray) -> list[np.ndarray]:
-        """The segments' ends ``(a_k, b_k)``: the QP of the module's step 3, each ``(2, 2)`` [m]."""
+        """The segments' ends ``(a_k, b_k)``: the QP of the module's step 3, each ``(2, 2)`` [m].
+
+        The unknowns ``z`` are ``(a_k, b_k)`` of each phase in turn, ``4 n_phases``; every cost term is a
+        weighted residual affine in ``z`` (a row of ``[z, 1]``), the constraints each end's three half-planes.
+        """
         n = 4 * len(phases)
         if n == 0:
             return []
@@ -268,8 +295,8 @@ class CrawlSway:
         P, q = 2.0 * R[:, :n].T @ R[:, :n], 2.0 * R[:, :n].T @ R[:, n]
         G, h = [], []
         for k, phase in enumerate(phases):
-            vertices = inset_triangle(phase.triangle, self.margin).vertices
-            for end in range(2):
+            for end, margin in enumerate((self.margin, self.end_margin)):
+                vertices = inset_triangle(phase.triangle, margin).vertices  # type: ignore[arg-type]
                 for normal, offset in _half_planes(vertices):
                     row = np.zeros(n)
                     row[4 * k + 2 * end: 4 * k + 2 * end + 2] = normal
@@ -278,8 +305,9 @@ class CrawlSway:
         z = _solve(P + 1e-12 * np.eye(n), q, np.array(G), np.array(h))
         return [z[4 * k: 4 * k + 4].reshape(2, 2) for k in range(len(phases))]
 
-    def _spaced(self, t0: float, phases: tuple[SupportPhase, ...] | list[SupportPhase]) -> list[SupportPhase]:
-        """``phases`` shortened where they leave less than :attr:`min_transition` before them."""
+    def _spaced(self, t0: float, phases: tuple[SupportPhase, ...] | list[SupportPhase],
+                first: float) -> list[SupportPhase]:
+        """``phases`` shortened where they leave less than :attr:`min_transition` before them (``first`` [s] from ``t0``)."""
         out: list[SupportPhase] = []
         previous_end = t0
         for k, phase in enumerate(phases):
@@ -290,19 +318,16 @@ class CrawlSway:
                 msg = f"phases[{k}] must end after phases[{k - 1}] ({out[-1].end:g} s), got {phase.end:g} s"
                 raise TaskDefinitionError(msg)
             start, gap = phase.start, phase.start - previous_end
-            if gap < self.min_transition:
-                if k == 0 or not out:  # from the plan's start: the phase starts later
-                    start = previous_end + self.min_transition
-                else:  # between two phases: each gives up half of what is missing
-                    half = 0.5 * (self.min_transition - gap)
-                    before = out[-1]
-                    if before.end - half > before.start:
-                        out[-1] = SupportPhase(before.start, before.end - half, before.triangle)
-                        start = phase.start + half
-                    else:
-                        start = before.end + self.min_transition
-                    previous_end = out[-1].end
-                    start = max(start, previous_end + self.min_transition)
+            if not out and gap < first:  # from the plan's start: the phase starts later
+                start = t0 + first
+            elif out and gap < self.min_transition:  # between two phases: each gives up half of what is missing
+                half = 0.5 * (self.min_transition - gap)
+                before = out[-1]
+                if before.end - half > before.start:
+                    out[-1] = SupportPhase(before.start, before.end - half, before.triangle)
+                    start = phase.start + half
+                previous_end = out[-1].end
+                start = max(start, previous_end + self.min_transition)
             if start >= phase.end:
                 continue  # nothing of the phase is left to hold
             out.append(SupportPhase(start, phase.end, phase.triangle))
@@ -372,12 +397,12 @@ def phase_margin(plan: SwayPlan, samples: int = 50) -> float:
 
 def support_phases(schedule: GaitSchedule, t: float, positions: np.ndarray,
                    foothold: Callable[[int, float], np.ndarray], lead: float, count: int = 3,
-                   gait: str = "walk") -> list[SupportPhase]:
+                   gait: str = "walk", settle: float = 0.0) -> list[SupportPhase]:
     """The next ``count`` three-foot phases of ``schedule`` after ``t`` [s], for :meth:`CrawlSway.plan`.
 
     The feet's next lift-offs in time order, each one's while the schedule's gait is named ``gait``
     (the first lift-off of another gait ends the list): the phase runs from ``lead`` [s] before the
-    lift-off to the foot's touchdown, over the other feet: where they are (``positions``), or, for a
+    lift-off to ``settle`` [s] after the foot's touchdown (its force ramping up), over the other feet: where they are (``positions``), or, for a
     foot that lifted earlier in the list, where it lands (``foothold(foot, touchdown time)``).
 
     Args:
@@ -389,8 +414,10 @@ def support_phases(schedule: GaitSchedule, t: float, positions: np.ndarray,
         lead: Time before a lift-off the CoM must be over the triangle [s], >= 0 (the force's ramp).
         count: At most this many phases, in [1, n_feet - 1].
         gait: The name of the one-foot-at-a-time gait.
+        settle: Time after a touchdown the CoM stays over the triangle [s], >= 0.
     """
     lead = scalar("lead", lead, minimum=0.0)
+    settle = scalar("settle", settle, minimum=0.0)
     n = len(schedule.feet)
     if not isinstance(count, int) or not 1 <= count <= n - 1:
         msg = f"count must be an integer in [1, {n - 1}], got {count!r}"
@@ -413,6 +440,6 @@ def support_phases(schedule: GaitSchedule, t: float, positions: np.ndarray,
         if len(others) != 3:
             msg = f"a crawl's phases need four feet, got {n}"
             raise TaskDefinitionError(msg)
-        phases.append(SupportPhase(lift - lead, land, np.array(others)))
+        phases.append(SupportPhase(lift - lead, land + settle, np.array(others)))
         current[i] = vector("foothold", np.asarray(foothold(i, land), dtype=float).reshape(-1)[:2], 2)
     return phases
