@@ -105,8 +105,8 @@ SWAY_LEAD_S = 0.04
 SWAY_MARGIN_M, SWAY_END_MARGIN_M = 0.02, 0.013
 #: The sway is planned from this long before the crawl's first lift-off [s] (from a stand or a trot) ...
 SWAY_AHEAD_S = 0.4
-#: ... and its first plan leaves at least this long to the first phase [s]: a phase that starts sooner (a
-#: crawl asked for less than this before its first lift-off) starts then, or is left out.
+#: ... and its plans before the crawl begins leave at least this long to the first phase [s]: a phase that
+#: starts sooner (a crawl asked for less than this before its first lift-off) starts then, or is left out.
 SWAY_START_S = 0.3
 
 
@@ -418,6 +418,7 @@ class Walker:
             vx, vy = float(self.command[0]), float(self.command[1])
             velocity = np.array([cy * vx - sy * vy, sy * vx + cy * vy, 0.0])  # the command, in the world
             moving = self.schedule.gait(t).duty < 1.0
+            moving_crawl = self.schedule.gait(t).name == CRAWL  # (before it, another gait's touchdowns re-plan)
             first = t if moving else float(np.min(self.schedule.next_liftoff(t)))
             line = nominal[:2] - velocity[:2] * max(first - t, 0.0) if math.isfinite(first) else nominal[:2]
             start = plan(t) if plan is not None else (nominal[:2].copy(), nominal_velocity[:2].copy(), zero)
@@ -440,7 +441,7 @@ class Walker:
             try:
                 phases = support_phases(self.schedule, t, positions, foothold, SWAY_LEAD_S, gait=CRAWL)
                 plan = self.sway.plan(t, start, line, velocity[:2], phases,
-                                      first_transition=SWAY_START_S if self._sway_plan is None else None)
+                                      first_transition=None if moving_crawl else SWAY_START_S)
             except (NoSolutionFound, TaskDefinitionError) as error:  # feet in a line, a fallen robot: no triangles
                 logger.warning("crawl sway not re-planned at t = %.4f s (%s): the last plan is kept", t, error)
             self._sway_plan = plan

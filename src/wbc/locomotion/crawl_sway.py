@@ -36,7 +36,7 @@ The segments' velocities follow the triangles, which advance with the footholds:
 the reference advances at the nominal velocity. A phase that does not leave ``min_transition`` [s]
 after the one before (a crawl of duty 0.75 has no four-foot phase: the triangles of consecutive swings
 on opposite sides of a diagonal then meet only on it) is shortened at that end to leave it, and the
-margin holds only over what is left.
+margin holds only over what is left; a phase left shorter than ``min_transition`` is left out.
 
 Everything is horizontal, in the world's (x, y) [m]; the CoM's height is not planned here.
 """
@@ -177,7 +177,8 @@ class CrawlSway:
         end_margin: Its distance inside at the phase's end [m], in [0, ``margin``]; ``None`` for ``margin``.
             The segment between holds at least the smaller (a lesser end margin lets the landing foot
             take its load sooner: the CoM nearer the edge between its triangle and the next).
-        min_transition: The least time between two phases, and from the plan's start to the first [s], > 0.
+        min_transition: The least time between two phases, and from the plan's start to the first [s], > 0;
+            also the shortest phase kept.
         tail: The time from the last phase's end back onto the nominal line [s], > 0.
         speed_weight: The segments' speed error's weight [1/s²] beside the transitions' integrated squared
             acceleration [m²/s³], >= 0.
@@ -328,8 +329,8 @@ class CrawlSway:
                     start = phase.start + half
                 previous_end = out[-1].end
                 start = max(start, previous_end + self.min_transition)
-            if start >= phase.end:
-                continue  # nothing of the phase is left to hold
+            if phase.end - start < self.min_transition:
+                continue  # too little of the phase is left to hold: its segment's speed would be unbounded
             out.append(SupportPhase(start, phase.end, phase.triangle))
             previous_end = phase.end
         return out
