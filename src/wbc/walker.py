@@ -99,6 +99,10 @@ CRAWL = "walk"
 #: The crawl's CoM is over a triangle this long before its foot's lift-off [s]: the ramp of the lifting
 #: foot's force bound (0.02 s) and a margin for the CoM's tracking.
 SWAY_LEAD_S = 0.04
+#: Along the heading, the crawl's nominal CoM (the command integrated) stays within this of its swayed
+#: reference [m] (the sway's own excursion along it is under 1 cm): a crawl held back by its footholds (its
+#: first steps out of a sideways trot) does not catch up more than this afterwards.
+SWAY_LEASH_M = 0.03
 #: The crawl's CoM's planned distance inside its triangle at the lift-off [m] and at the touchdown [m]: nearer
 #: the edge at the touchdown, the landing foot takes its share of the weight sooner (the CoM far across the
 #: diagonal from it leaves it none, and an unloaded foot just landed slides on MuJoCo's floor).
@@ -259,8 +263,8 @@ class Walker:
         placement = self._data.oMf[contact.frame_id]
         return placement.translation + placement.rotation @ contact.offset
 
-    def _advance_reference(self, t: float, com: np.ndarray,
-                           sway: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+    def _advance_reference(self, t: float, com: np.ndarray, sway: np.ndarray | None = None,
+                           anchor: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, float]:
         if self._reference is None:
             self._reference = np.array([com[0], com[1], com[2], 0.0])
         ref, dt = self._reference, max(t - self._t, 0.0)
@@ -283,6 +287,12 @@ class Walker:
         lead = ref[:2] - held
         if np.linalg.norm(lead) > LEASH_M:
             ref[:2] = held + lead * (LEASH_M / np.linalg.norm(lead))
+        if anchor is not None:  # the crawl: the nominal no further than SWAY_LEASH_M ahead of (behind) its sway
+            along = (ref[0] - anchor[0]) * c + (ref[1] - anchor[1]) * s
+            if abs(along) > SWAY_LEASH_M:
+                excess = along - math.copysign(SWAY_LEASH_M, along)
+                ref[0] -= excess * c
+                ref[1] -= excess * s
         return ref[:3].copy(), velocity, float(ref[3])
 
     def _centripetal(self, velocity: np.ndarray) -> np.ndarray:
@@ -310,7 +320,8 @@ class Walker:
         events = self.detector.update(t, normal_force, height, vertical_velocity)
         crawl = self._sway_plan is not None or self.schedule.gait(t + SWAY_AHEAD_S).name == CRAWL
         sway = self._sway_offset if crawl else None
-        com_target, com_velocity, yaw = self._advance_reference(t, com, sway)
+        anchor = self._sway_plan(t)[0] if crawl and self._sway_plan is not None else None
+        com_target, com_velocity, yaw = self._advance_reference(t, com, sway, anchor)
         com_task = self.com_task  # its set_target, without checking the numbers made here
         if crawl:
             com_target, com_velocity, acceleration, sway, sway_velocity = self._crawl_reference(
