@@ -25,16 +25,19 @@ HELD = ("stance", "lifting")
 def margins(path: str, after_s: float = 1.0) -> np.ndarray:
     """The CoM's signed distance to its support triangle [m] on each three-foot step of the log at ``path``."""
     log = np.load(path, allow_pickle=True)
-    t, com, points, states = log["t"], log["com"], log["points"], log["states"]
+    return margins_of(log["t"], log["com"], log["points"], log["states"], after_s)
+
+
+def margins_of(t: np.ndarray, com: np.ndarray, points: np.ndarray, states: np.ndarray,
+               after_s: float = 1.0) -> np.ndarray:
+    """:func:`margins` of a log's columns: times ``(T,)`` [s], CoM ``(T, 3)`` [m], contact points ``(T, 4, 3)`` [m], states ``(T, 4)``."""
     out = []
     for k in range(len(t)):
         down = [i for i, s in enumerate(states[k]) if s in HELD]
         if t[k] < after_s or len(down) != 3:
             continue
         triangle = SupportPolygon.from_points(points[k, down, :2])
-        c = com[k, :2]
-        distance = float(np.linalg.norm(triangle.closest_point(c) - c))
-        out.append(distance if triangle.contains(c) else -distance)
+        out.append(-triangle.signed_distance(com[k, :2]))
     return np.array(out)
 
 
@@ -47,7 +50,8 @@ def main() -> None:
     out = {"three_foot_steps": int(m.size), "outside_steps": int((m < 0).sum()),
            "outside_share": float((m < 0).mean()) if m.size else 0.0,
            "worst_outside_m": float(max(0.0, -m.min())) if m.size else 0.0,
-           "outside_by_more_than_1cm_steps": int((m < -0.01).sum())}
+           "outside_by_more_than_1cm_steps": int((m < -0.01).sum()),
+           "min_margin_m": float(m.min()) if m.size else None}
     print(json.dumps(out))
     if args.json:
         with open(args.json, "w", encoding="utf-8") as stream:
