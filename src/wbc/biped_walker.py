@@ -183,6 +183,8 @@ class BipedWalker:
         self.adjusted_steps = 0  # walking steps re-aimed by the DCM error
         self.resumes = 0  # pauses on both soles after a push, the walk then planned anew
         self._nominal: list[Footstep | None] = [None, None]  # a re-aimed swing's planned step
+        self._inward = False  # the last recovery step is the lateral sequence's step in (not re-aimed)
+        self._lateral = False  # the last recovery step is one of the lateral sequence's
 
     def _steps(self, footsteps: Any, n_steps: int) -> tuple[Footstep, ...]:
         T, t_ds, t0 = self.T, self.t_ds, self.start - self.t_ds
@@ -220,10 +222,11 @@ class BipedWalker:
         R = self._data.oMf[self.contacts[i].frame_id].rotation
         return math.atan2(R[1, 0], R[0, 0])
 
-    def support(self, active: Any) -> SupportPolygon | None:
-        """The soles in contact (``active`` per foot), shrunk by :data:`COP_MARGIN_M`; ``None`` if none."""
+    def support(self, active: Any, widen: float = 0.0) -> SupportPolygon | None:
+        """The soles in contact (``active`` per foot), shrunk by :data:`COP_MARGIN_M`, then ``widen`` [m] wider on
+        each side; ``None`` if none."""
         polygons = [SupportPolygon.rectangle(self._point(i)[:2], self._sole_yaw(i), c.half_length - COP_MARGIN_M,
-                                             c.half_width - COP_MARGIN_M)
+                                             c.half_width - COP_MARGIN_M + widen)
                     for i, c in enumerate(self.contacts) if active[i]]
         return SupportPolygon.union(*polygons) if polygons else None
 
@@ -300,10 +303,11 @@ class BipedWalker:
             lifts = self._step_schedule.next_liftoff(t) - t <= self.recovery.shift_time  # type: ignore[union-attr]
             if (holding & ~lifts).any():
                 holding &= ~lifts
-        cop_cmd = self.feedback(dcm, ref.dcm, ref.dcm_velocity, self.support(holding))
+        cop_cmd = self.feedback(dcm, ref.dcm, ref.dcm_velocity, self.support(holding, self._cmp_width(events.state)))
         self._cop = cop_cmd
         acceleration = np.append(self.omega**2 * (com[:2] - cop_cmd), 0.0)
-        height = self.com_height - (self.recovery.crouch if self.recovery is not None and self.recovery_steps else 0.0)
+        crouch = self.recovery is not None and bool(self.recovery_steps) and not self._lateral
+        height = self.com_height - (self.recovery.crouch if crouch else 0.0)  # type: ignore[union-attr]
         com_target = np.array([*ref.com, height])
         self.com_task.set_target(com_target, np.append(ref.com_velocity, 0.0), acceleration)
         yaw = self.yaw_plan.heading(t)[0]
@@ -315,11 +319,22 @@ class BipedWalker:
         return BipedStep(result, events, com_target, np.append(ref.com_velocity, 0.0), yaw, targets, points,
                          dcm, ref.dcm, ref.cop, cop_cmd)
 
+    def _cmp_width(self, states: Any) -> float:
+        """How far beyond the soles' sides the commanded CoP may go [m] (the lateral sequence's CMP): standing on both
+        soles, its ``hold_width``; over its steps, while the stepping foot is off the ground, its ``cmp_width``."""
+        lateral = self.recovery.lateral if self.recovery is not None else None
+        if lateral is None:
+            return 0.0
+        if not self._recovery_open:
+            return lateral.hold_width if all(s is ContactState.STANCE for s in states) else 0.0
+        i = 0 if self.recovery_steps[-1].side is Side.LEFT else 1
+        return lateral.cmp_width if self._lateral and states[i] is not ContactState.STANCE else 0.0
+
     def _retarget(self, i: int, t: float, capture: np.ndarray, trajectory: SwingTrajectory) -> SwingTrajectory:
         """A recovery step's swing re-aimed at the capture point predicted at its touchdown (until shortly before)."""
         policy, step = self.recovery, self.landing[i]
         if (policy is None or step is None or not self.recovery_steps or step is not self.recovery_steps[-1]
-                or t > trajectory.t_touchdown - RETARGET_STOP_S):
+                or self._inward or t > trajectory.t_touchdown - RETARGET_STOP_S):
             return trajectory
         pose, _, _ = policy.landing(capture, step.side, self.sole_pose(1 - i), trajectory.t_touchdown - t)
         if np.hypot(*(pose[:2] - step.pose[:2])) < 1e-4:
@@ -384,6 +399,8 @@ class BipedWalker:
         self._recovery_open = False
         support = self.support([True, True])
         middle = capture if support is None else support.closest_point(capture)
+        if self._lateral and not self._inward:  # the lateral sequence's step out: midway, both ankles in range
+            middle = 0.5 * (self._point(0)[:2] + self._point(1)[:2])
         policy = self.recovery
         ramp = policy.shift_time if policy is not None else self.t_ds
         self.plan = DcmPlan.plan(np.array([middle]), [REST_S], com_height=self.com_height, double_support=ramp,
@@ -409,11 +426,13 @@ class BipedWalker:
         if policy is None:
             return False
         decision = policy.decide(t, capture, self.sole_pose(0), self.sole_pose(1),
-                                 self.recovery_steps[-1] if self.recovery_steps else None)
+                                 self.recovery_steps[-1] if self.recovery_steps else None, after_inward=self._inward)
         if decision is None:
             return False
         first = decision.step
-        steps = (first, policy.closing(decision, first.t_touchdown + policy.shift_time)) if policy.close else (first,)
+        self._inward, self._lateral = decision.inward, decision.lateral
+        close = policy.close and not decision.lateral
+        steps = (first, policy.closing(decision, first.t_touchdown + policy.shift_time)) if close else (first,)
         self._touchdowns_before = self.steps_taken
         self.recovery_steps.append(first)
         self.steps = steps

@@ -27,6 +27,7 @@ from wbc.apps.walk import Measurements, WalkerDriver, WalkLog, friction_ratios, 
 from wbc.biped_walker import COP_MARGIN_M, BipedWalker
 from wbc.exceptions import TaskDefinitionError
 from wbc.locomotion import ContactState, StepLimits
+from wbc.locomotion.lateral_recovery import LateralRecovery
 from wbc.locomotion.step_recovery import StepRecoveryPolicy
 
 if TYPE_CHECKING:
@@ -41,6 +42,9 @@ SHIFT_S, SWING_S, MARGIN_M, OFFSET_M = 0.05, 0.25, 0.0, 0.03
 CROUCH_M = 0.06
 #: A recovery step this soon after the last one's touchdown is the other foot's [s] (see StepRecoveryPolicy).
 ALTERNATE_S = 1.0
+#: The sideways push's sequence (wbc.locomotion.lateral_recovery): the far sole in to this gap from the near one [m],
+#: each step's swing [s], and how far beyond the soles' sides the CMP may go standing and over the steps [m].
+LATERAL_GAP_M, LATERAL_SWING_S, HOLD_WIDTH_M, CMP_WIDTH_M = 0.08, 0.2, 0.04, 0.04
 
 
 def recovery_walker(robot: Robot) -> BipedWalker:
@@ -54,7 +58,8 @@ def recovery_walker(robot: Robot) -> BipedWalker:
     walker.recovery = StepRecoveryPolicy(walker.omega, limits, c.half_length - m, c.half_width - m, margin=MARGIN_M,
                                          shift_time=SHIFT_S, swing_time=SWING_S, offset=OFFSET_M,
                                          landing_time=walker.ramp_time, crouch=CROUCH_M,
-                                         alternate_within=ALTERNATE_S)
+                                         alternate_within=ALTERNATE_S,
+                                         lateral=LateralRecovery(LATERAL_GAP_M, LATERAL_SWING_S, HOLD_WIDTH_M, CMP_WIDTH_M))
     return walker
 
 

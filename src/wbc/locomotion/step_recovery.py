@@ -37,8 +37,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from wbc._validation import scalar, vector
+from wbc.exceptions import TaskDefinitionError
 from wbc.locomotion.capture import choose_recovery_step
 from wbc.locomotion.footsteps import Footstep, Side, StepLimits, compose, relative
+from wbc.locomotion.lateral_recovery import LateralRecovery, step_in
 from wbc.locomotion.support_polygon import SupportPolygon
 
 __all__ = ["RecoveryDecision", "StepRecoveryPolicy"]
@@ -52,11 +54,16 @@ class RecoveryDecision:
         step: The step (side, landing pose, lift-off and touchdown times).
         capture_at_touchdown: The capture point predicted at touchdown, shape ``(2,)`` [m].
         clipped: Whether the limits moved the landing from the predicted capture point.
+        inward: Whether it is the far foot's step in beside the other sole (:attr:`StepRecoveryPolicy.lateral`), not
+            aimed at the capture point.
+        lateral: Whether it is a step of the sideways push's sequence (the step in, or the step out after it).
     """
 
     step: Footstep
     capture_at_touchdown: np.ndarray
     clipped: bool
+    inward: bool = False
+    lateral: bool = False
 
 
 @dataclass(frozen=True)
@@ -77,6 +84,9 @@ class StepRecoveryPolicy:
         crouch: From the first recovery step on, the CoM is held this much lower [m], >= 0 (a long step's reach).
         alternate_within: A step decided this soon after the last recovery step's touchdown [s], >= 0, is the other
             foot's (0: never alternate).
+        lateral: The sideways push's sequence (:mod:`wbc.locomotion.lateral_recovery`: hold, the far foot in, the near
+            foot out), taken when the capture point leaves a sole over its outer side; ``None``: that foot steps out
+            at once. Needs ``alternate_within`` > 0 (the step out is the other foot's).
     """
 
     omega: float
@@ -91,25 +101,36 @@ class StepRecoveryPolicy:
     landing_time: float = 0.0
     crouch: float = 0.0
     alternate_within: float = 0.0
+    lateral: LateralRecovery | None = None
 
     def __post_init__(self) -> None:
         for name in ("omega", "half_length", "half_width", "shift_time", "swing_time"):
             object.__setattr__(self, name, scalar(name, getattr(self, name), minimum=0.0, strict_minimum=True))
         for name in ("margin", "offset", "landing_time", "crouch", "alternate_within"):
             object.__setattr__(self, name, scalar(name, getattr(self, name), minimum=0.0))
+        if self.lateral is not None and not isinstance(self.lateral, LateralRecovery):
+            msg = f"lateral must be a LateralRecovery or None, got {self.lateral!r}"
+            raise TaskDefinitionError(msg)
+        if self.lateral is not None and self.alternate_within == 0.0:
+            msg = "lateral needs alternate_within > 0 [s] (its step out is the other foot's), got 0"
+            raise TaskDefinitionError(msg)
 
-    def sole(self, pose: np.ndarray) -> SupportPolygon:
-        """The sole's rectangle at ``pose``."""
+    def sole(self, pose: np.ndarray, widen: float = 0.0) -> SupportPolygon:
+        """The sole's rectangle at ``pose``, ``widen`` [m] wider on each side."""
         return SupportPolygon.rectangle(np.asarray(pose[:2], dtype=float), float(pose[2]), self.half_length,
-                                        self.half_width)
+                                        self.half_width + widen)
 
-    def needed(self, capture: np.ndarray, soles: list[np.ndarray]) -> bool:
-        """Whether the capture point ``capture`` (2,) is outside the soles on the ground (``soles`` their poses)."""
-        support = SupportPolygon.union(*(self.sole(p) for p in soles))
+    def needed(self, capture: np.ndarray, soles: list[np.ndarray], held: bool = False) -> bool:
+        """Whether the capture point ``capture`` (2,) is outside the soles on the ground (``soles`` their poses).
+
+        ``held``: the soles as the lateral sequence's hold sees them (``lateral.hold_width`` wider on each side).
+        """
+        widen = self.lateral.hold_width if held and self.lateral is not None else 0.0
+        support = SupportPolygon.union(*(self.sole(p, widen) for p in soles))
         return not support.contains(vector("capture", capture, 2), self.margin)
 
     def decide(self, t: float, capture: np.ndarray, left: np.ndarray, right: np.ndarray,
-               previous: Footstep | None = None) -> RecoveryDecision | None:
+               previous: Footstep | None = None, after_inward: bool = False) -> RecoveryDecision | None:
         """The step to take from time ``t`` [s] with both soles down (``left``, ``right`` poses), or ``None``.
 
         Args:
@@ -118,6 +139,11 @@ class StepRecoveryPolicy:
             left, right: The soles' poses (x, y, yaw).
             previous: The last recovery step taken, if any: landed within :attr:`alternate_within` of ``t``, the
                 other foot steps.
+            after_inward: Whether ``previous`` was the lateral sequence's step in (then this is its step out).
+
+        With :attr:`lateral`: a capture point past a sole's outer side makes the far foot step in first
+        (:func:`~wbc.locomotion.lateral_recovery.step_in`); while it stays within the hold's wider soles no other
+        step is taken.
         """
         xi = vector("capture", capture, 2)
         left, right = vector("left", left, 3), vector("right", right, 3)
@@ -126,13 +152,25 @@ class StepRecoveryPolicy:
         heading = left[2] + 0.5 * ((right[2] - left[2] + math.pi) % (2 * math.pi) - math.pi)
         middle = np.array([*(0.5 * (left[:2] + right[:2])), heading])
         side = Side.LEFT if relative(middle, np.array([*xi, heading]))[1] >= 0.0 else Side.RIGHT
+        t_liftoff = t + self.shift_time
+        lateral = self.lateral
+        out = False  # the lateral sequence's step out
         if previous is not None and t - previous.t_touchdown <= self.alternate_within:
             side = previous.side.other
+            out = after_inward and lateral is not None
+        elif lateral is not None:
+            near, far = (left, right) if side is Side.LEFT else (right, left)
+            pose = step_in(xi, side, near, far, self.half_width, lateral.gap)
+            if pose is not None:
+                step = Footstep(side.other, *map(float, pose), t_liftoff, t_liftoff + lateral.swing_time)
+                return RecoveryDecision(step, xi.copy(), False, inward=True, lateral=True)
+            if not self.needed(xi, [left, right], held=True):
+                return None  # held by the CMP beyond the soles' sides
         stance = right if side is Side.LEFT else left
-        t_liftoff = t + self.shift_time
-        landing, predicted, clipped = self.landing(xi, side, stance, self.shift_time + self.swing_time)
-        step = Footstep(side, *map(float, landing), t_liftoff, t_liftoff + self.swing_time)
-        return RecoveryDecision(step, predicted, clipped)
+        swing = lateral.swing_time if out and lateral is not None else self.swing_time
+        landing, predicted, clipped = self.landing(xi, side, stance, self.shift_time + swing)
+        step = Footstep(side, *map(float, landing), t_liftoff, t_liftoff + swing)
+        return RecoveryDecision(step, predicted, clipped, lateral=out)
 
     def landing(self, capture: np.ndarray, side: Side, stance: np.ndarray,
                 remaining: float) -> tuple[np.ndarray, np.ndarray, bool]:
