@@ -1,14 +1,18 @@
 """One G1 step-recovery run with the recovery step's reach, swing and closing step changed: what the step met.
 
     python benchmarks/walk_recovery_probe.py --force 200 --direction 0 1 0 [--widening 0.3] [--swing 0.15] [--close]
+        [--no-lateral | --gap G --hold-width W --cmp-width W]
 
 ``wbc balance --robot g1 --step-recovery`` with the constants of
 :mod:`wbc.apps.step_recovery` (its ``RECOVERY_WIDENING_M``, ``SWING_S``) and
-the policy's ``close`` set from the command line, to see why a lateral push
+the policy's ``close`` and its sideways sequence (``lateral``,
+:mod:`wbc.locomotion.lateral_recovery`: off with ``--no-lateral``, or its gap
+and CMP widths changed) set from the command line, to see why a lateral push
 is or is not caught: per recovery step, where the sole landed against the
 capture point measured at its touchdown (from ``StepLog``), each leg's ankle
 roll there, and the largest ankle roll of each leg against its limit before
-the trunk first tilts past 15° (after that the fall's own figures).
+the trunk first tilts past 15° (after that the fall's own figures), and each
+joint past its limit by more than 1 mm (or 1 mrad) over the run.
 Prints one JSON object.
 """
 
@@ -29,7 +33,7 @@ ANKLE_ROLL = {"left": 5, "right": 11}
 
 
 def probe(force: float, direction: tuple[float, float, float], duration: float, widening: float | None,
-          swing: float | None, close: bool) -> dict:
+          swing: float | None, close: bool, lateral: dict | None = None) -> dict:
     if widening is not None:
         recovery.RECOVERY_WIDENING_M = widening
     if swing is not None:
@@ -38,7 +42,11 @@ def probe(force: float, direction: tuple[float, float, float], duration: float, 
 
     def walker(robot):  # the app's walker, its policy's closing step as asked
         w = make(robot)
-        w.recovery = dataclasses.replace(w.recovery, close=close)
+        sequence = w.recovery.lateral
+        if lateral is not None and sequence is not None:
+            sequence = None if lateral.get("off") else dataclasses.replace(
+                sequence, **{k: v for k, v in lateral.items() if k != "off" and v is not None})
+        w.recovery = dataclasses.replace(w.recovery, close=close, lateral=sequence)
         return w
 
     recovery.recovery_walker = walker
@@ -66,8 +74,12 @@ def probe(force: float, direction: tuple[float, float, float], duration: float, 
     ankles = {side: {"max_abs_rad_upright": float(np.max(np.abs(joints[upright, j]))),
                      "limit_rad": float(max(abs(robot.q_lower[j]), abs(robot.q_upper[j])))}
               for side, j in ANKLE_ROLL.items()}
+    violation = np.maximum(joints - robot.q_upper, robot.q_lower - joints).max(axis=0)
+    names = [robot.pin_model.names[i] for i in range(2, robot.pin_model.njoints)]
     return {"force_n": force, "direction": list(direction), "widening_m": recovery.RECOVERY_WIDENING_M,
-            "swing_s": recovery.SWING_S, "close": close, "fell": summary["fell"],
+            "swing_s": recovery.SWING_S, "close": close, "lateral": lateral, "fell": summary["fell"],
+            "recovery_steps": summary["recovery_steps"], "max_foot_slip_m": summary["max_foot_slip_m"],
+            "joints_past_limit_rad": {n: float(x) for n, x in zip(names, violation, strict=True) if x > 1e-3},
             "qp_failures": summary["qp_failures"], "steps_taken": summary["steps_taken"],
             "tilted_past_15deg_s": float(t[tilted[0]]) if tilted.size else None,
             "touchdowns": sorted(touchdowns, key=lambda d: d["t_s"]), "ankle_roll": ankles}
@@ -81,8 +93,14 @@ def main() -> None:
     parser.add_argument("--widening", type=float, help="RECOVERY_WIDENING_M [m] (default the app's)")
     parser.add_argument("--swing", type=float, help="SWING_S [s] (default the app's)")
     parser.add_argument("--close", action="store_true", help="the other foot closes beside the landed sole")
+    parser.add_argument("--no-lateral", action="store_true", help="no sideways sequence: the near foot steps out at once")
+    parser.add_argument("--gap", type=float, help="the sequence's step-in gap [m] (default the app's)")
+    parser.add_argument("--hold-width", type=float, help="the hold's CMP beyond the soles' sides [m]")
+    parser.add_argument("--cmp-width", type=float, help="the CMP beyond the stance sole's sides over the steps [m]")
     args = parser.parse_args()
-    print(json.dumps(probe(args.force, tuple(args.direction), args.duration, args.widening, args.swing, args.close)))
+    lateral = {"off": args.no_lateral, "gap": args.gap, "hold_width": args.hold_width, "cmp_width": args.cmp_width}
+    print(json.dumps(probe(args.force, tuple(args.direction), args.duration, args.widening, args.swing, args.close,
+                           lateral)))
 
 
 if __name__ == "__main__":

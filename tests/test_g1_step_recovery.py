@@ -56,3 +56,19 @@ def test_the_go2_trots_out_of_a_lateral_push():
     assert figures["recovery_trots"] == 1 and figures["steps_taken"] >= 4
     assert figures["qp_failures"] == 0
     assert figures["min_base_height_m"] > 0.7 * 0.335  # the trunk sinks while braking, by less than 30 % (0.195 m on 0.55)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_the_g1_steps_out_of_a_lateral_push_it_falls_from_standing(sign):
+    # 200 N x 0.1 s sideways (1.1x the lateral LIP bound): the far foot steps in, the near foot out (2 steps)
+    scenario = Scenario(robot="g1", duration=3.0, push_force=200.0, push_direction=(0.0, sign, 0.0), push_duration=0.1)
+    figures, _ = run_stepping(scenario)
+    assert figures["fell"] is False
+    assert figures["steps_taken"] >= 2
+    inward, out = figures["recovery_steps"][:2]
+    assert inward[0] == ("right" if sign > 0 else "left") and sign * inward[2] > 0.0  # the far foot in, past the middle
+    assert out[0] == ("left" if sign > 0 else "right") and sign * out[2] > 0.4  # the near foot out, wide
+    assert figures["qp_failures"] == 0
+    assert figures["max_foot_slip_m"] < 0.01
+    assert figures["joint_limit_violation_rad"] < 0.05  # the arms at their stops while the upper body rolls

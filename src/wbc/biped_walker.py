@@ -41,6 +41,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbc.balance_stack import CONTACT_KD, CONTACT_KP, MIN_NORMAL_FORCE, MU, SOLVER
+from wbc.contact_qp import JOINT_LIMIT_HORIZON
 from wbc.contact_switching import Switch, switch_contact
 from wbc.contacts import foot_contacts
 from wbc.locomotion import (ContactEventDetector, ContactState, DcmFeedback, DcmPlan, Footstep, Gait, GaitSchedule,
@@ -109,6 +110,8 @@ class BipedWalker:
             error grown to touchdown, ``exp(omega (t_td - t)) (dcm - dcm_ref)``, within these limits of the stance
             sole; ``None``: never.
         swing_stiffness: Deprecated name of ``swing_kp`` (a :class:`DeprecationWarning`).
+        joint_limit_horizon: The QP's joint-position rows' horizon [s] (:class:`wbc.QPController`'s): a longer one
+            brakes a joint earlier before its limit.
     """
 
     def __init__(self, robot: Robot, command: Any = (0.0, 0.0, 0.0), n_steps: int = 20,
@@ -116,7 +119,7 @@ class BipedWalker:
                  start: float = 1.0, apex: float = 0.05, dcm_gain: float = 3.0, ramp_time: float = 0.04,
                  swing_kp: float | None = None, limits: StepLimits | None = None, solver: str = SOLVER,
                  recovery: StepRecoveryPolicy | None = None, adjust_limits: StepLimits | None = None, *,
-                 swing_stiffness: float | None = None) -> None:
+                 swing_stiffness: float | None = None, joint_limit_horizon: float = JOINT_LIMIT_HORIZON) -> None:
         swing_kp = renamed_keyword("BipedWalker", "swing_kp", swing_kp, "swing_stiffness", swing_stiffness, "1/s²")
         swing_kp = 1000.0 if swing_kp is None else swing_kp
         self.robot, self.apex, self.ramp_time, self.start = robot, apex, ramp_time, start
@@ -163,7 +166,7 @@ class BipedWalker:
         stack.add(ContactForceTask(robot), priority=1, weight=1e-5)
         for contact in self.contacts:
             stack.add_contact(contact)
-        self.controller = QPController(stack, solver)
+        self.controller = QPController(stack, solver, joint_limit_horizon=joint_limit_horizon)
         self.feedback = DcmFeedback(self.omega, dcm_gain)
         self.weight = robot.mass * 9.81
         self.plan: DcmPlan | None = None
@@ -321,12 +324,14 @@ class BipedWalker:
 
     def _cmp_width(self, states: Any) -> float:
         """How far beyond the soles' sides the commanded CoP may go [m] (the lateral sequence's CMP): standing on both
-        soles, its ``hold_width``; over its steps, while the stepping foot is off the ground, its ``cmp_width``."""
+        soles (side by side: before any recovery step, or after the lateral sequence's), its ``hold_width``; over its
+        steps, while the stepping foot is off the ground, its ``cmp_width``."""
         lateral = self.recovery.lateral if self.recovery is not None else None
         if lateral is None:
             return 0.0
         if not self._recovery_open:
-            return lateral.hold_width if all(s is ContactState.STANCE for s in states) else 0.0
+            side_by_side = not self.recovery_steps or self._lateral
+            return lateral.hold_width if side_by_side and all(s is ContactState.STANCE for s in states) else 0.0
         i = 0 if self.recovery_steps[-1].side is Side.LEFT else 1
         return lateral.cmp_width if self._lateral and states[i] is not ContactState.STANCE else 0.0
 
