@@ -135,3 +135,35 @@ def test_a_standing_walker_steps_when_its_capture_point_leaves_the_soles(robot):
     assert out.events.state[0] is ContactState.LIFTING and out.events.state[1] is ContactState.STANCE
     right = walker.support([False, True])
     assert right.signed_distance(out.cop_cmd) <= 1e-9
+
+
+def test_a_sideways_push_holds_the_cop_beyond_the_soles_sides_and_steps_the_far_foot_in(robot):
+    from wbc.locomotion import StepLimits
+    from wbc.locomotion.lateral_recovery import LateralRecovery
+    from wbc.locomotion.step_recovery import StepRecoveryPolicy
+
+    q, v = stance(robot), np.zeros(robot.nv)
+    loaded, ground = np.full(2, 160.0), np.zeros(2)
+    walker = BipedWalker(robot, footsteps=())
+    c = walker.contacts[0]
+    limits = StepLimits(foot_separation=walker.limits.foot_separation, max_step_length=0.45, max_lateral_step=0.2,
+                        max_yaw_step=0.0, min_gap=walker.limits.min_gap)
+    m = 0.01  # the soles as the CoP clip sees them
+    walker.recovery = StepRecoveryPolicy(walker.omega, limits, c.half_length - m, c.half_width - m, shift_time=0.05,
+                                         swing_time=0.25, alternate_within=1.0,
+                                         lateral=LateralRecovery(gap=0.08, swing_time=0.2, hold_width=0.04))
+    walker.step(q, v, 0.0, loaded, ground, np.zeros(2))
+    plain, held = walker.support([True, True]), walker.support([True, True], 0.04)
+    span = [np.ptp(p.vertices, axis=0) for p in (plain, held)]
+    assert span[1] == pytest.approx(span[0] + [0.0, 0.08])  # 4 cm wider on each side, no longer
+    v = v.copy()
+    v[1] = 0.6  # pushed to the left: the capture point past the left sole's outer side
+    out = walker.step(q, v, 0.01, loaded, ground, np.zeros(2))
+    left = walker.sole_pose(0)
+    assert out.dcm[1] > left[1] + c.half_width
+    assert held.signed_distance(out.cop_cmd) <= 1e-9 < plain.signed_distance(out.cop_cmd)  # a CMP beyond the side
+    assert len(walker.recovery_steps) == 1
+    step = walker.recovery_steps[0]
+    assert step.side is Side.RIGHT and step.y == pytest.approx(left[1] - 0.08)  # the far foot, in beside the left
+    assert step.t_touchdown - step.t_liftoff == pytest.approx(0.2)
+    assert walker.com_task.target[2] == pytest.approx(walker.com_height)  # not lowered
