@@ -13,7 +13,10 @@ edge), standing still cannot stop the robot and a step is taken at once.
   the CoP away from the capture point, onto the far sole, for the whole
   shift and swing (after a lateral push that is the fall). The other foot
   steps towards the capture point as far as ``limits`` let it (never
-  crossing: ``min_gap``), as in a sideways walk.
+  crossing: ``min_gap``), as in a sideways walk. With ``lateral``
+  (:mod:`~wbc.locomotion.lateral_recovery`) a capture point past a sole's
+  outer side makes the far foot step in beside that sole first, the CoP
+  held beyond the soles' sides meanwhile, and the near foot then steps out.
 * **When**: the weight goes to the stance sole over ``shift_time`` (the
   stepping sole's force ramps to zero), then the foot swings for
   ``swing_time``.
