@@ -35,7 +35,7 @@ import pinocchio as pin
 
 from wbc.contacts import Contact
 from wbc.compiled_step import CompiledStep
-from wbc.kernels import cached_on_disk, memory
+from wbc.kernels import cached_on_disk, interpreted, memory
 from wbc.kernels import contact as kernel
 from wbc.kernels import contact_workspace as workspace
 from wbc.kernels.frames import frame_poses, joint_pose_table
@@ -81,7 +81,7 @@ def announce_contact_compile() -> None:
     if _ANNOUNCED:
         return
     _ANNOUNCED = True
-    if kernel.contact_step.signatures or contact_kernel_cached():
+    if interpreted.active() or kernel.contact_step.signatures or contact_kernel_cached():
         return
     print(f"wbc: compiling the contact QP's kernels, once: about {CONTACT_COMPILE_S} s (longer on a busy machine)",
           file=sys.stderr, flush=True)

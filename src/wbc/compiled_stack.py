@@ -30,7 +30,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbc.compiled_step import CompiledStep
-from wbc.kernels import assembly, cached_on_disk, memory
+from wbc.kernels import assembly, cached_on_disk, interpreted, memory
 from wbc.kernels.assembly import CLOSED_FORM, CONTRADICT, NOT_FINITE, SOLVE
 from wbc.kernels.frames import joint_pose_table
 from wbc.kernels.assembly import (
@@ -71,7 +71,7 @@ def announce_first_compile() -> None:
     if _ANNOUNCED:
         return
     _ANNOUNCED = True
-    if assembly.assemble_step.signatures or kernels_cached():
+    if interpreted.active() or assembly.assemble_step.signatures or kernels_cached():
         return
     print(f"wbc: compiling kernels, once: about {FIRST_COMPILE_S} s (longer on a busy machine)", file=sys.stderr,
           flush=True)

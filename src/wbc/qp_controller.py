@@ -16,6 +16,7 @@ from wbc.contact_qp import JOINT_LIMIT_HORIZON, ContactFormulation
 from wbc.controller import Controller, StepResult, parameters
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError
 from wbc.formulation import FixedBase, Formulation
+from wbc.kernels import interpreted
 from wbc.solvers.hierarchy import SECOND_OPINION
 from wbc.solvers.level import SolveInfo
 from wbc.solvers.registry import NATIVE_PROXSUITE
@@ -155,6 +156,7 @@ class QPController(Controller):
         super().__init__(robot)
         self.dt = scalar("dt", robot.dt if dt is None else dt, minimum=0.0, strict_minimum=True)
         chain = _check_chain(fallback_chain)
+        interpreted.cover_new_modules()  # the first run's Python kernels, in the modules imported since it began
         form: Formulation
         if robot.floating:
             form = ContactFormulation(stack, solver, warm_start, second_opinion, safe_damping, joint_limit_horizon,

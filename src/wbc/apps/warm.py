@@ -30,6 +30,7 @@ if TYPE_CHECKING:
     from collections.abc import Sequence
 
     from wbc.controller import Controller
+    from wbc.kernels.background import BackgroundCompile
     from wbc.robot import Robot
 
 #: The parts :func:`compile_kernels` runs, each in its own process (the longest first).
@@ -65,7 +66,7 @@ def take_every_path(controller: Controller, q: np.ndarray, v: np.ndarray, steps:
         controller.start(q, v)
 
 
-def _arm_states(robot: Robot) -> list[tuple[np.ndarray, np.ndarray]]:
+def arm_states(robot: Robot) -> list[tuple[np.ndarray, np.ndarray]]:
     """The home at rest, and the elbow moving at 1 rad/s toward its limit 0.02 rad from it (the limits bind)."""
     home = robot.home.copy()
     near = home.copy()
@@ -83,7 +84,7 @@ def _warm_panda(compiled: bool) -> None:
     from wbc.trajectory import Circle
 
     robot = panda()
-    states = _arm_states(robot)
+    states = arm_states(robot)
     for name in stacks.names(floating=False):
         if stacks.entry(name).qp:
             variants = [{"solver": s, "compiled": compiled} for s in (NATIVE_PROXSUITE, NATIVE_DAQP)]
@@ -124,6 +125,76 @@ def warm_legged() -> None:
 
 
 _WARM = {"arm": warm_arm, "legged": warm_legged, "reference": warm_reference}
+
+
+def warm_push(name: str, solver: str) -> None:
+    """The one stack ``wbc push --controller NAME --solver SOLVER`` runs, on the Panda's compiled step: each of its paths."""
+    from wbc import stacks
+    from wbc.robots import panda
+    from wbc.trajectory import Circle
+
+    robot = panda()
+    controller = stacks.controller(name, robot, Circle(), solver=solver)
+    for q, v in arm_states(robot):
+        take_every_path(controller, q, v, STEPS, robot.dt)
+
+
+def warm_balance(robot_name: str) -> None:
+    """The default balance stack of one robot (what ``wbc balance`` and ``wbc walk`` run), compiled: each of its paths."""
+    from wbc.apps.balance import balance_controller, load, stance
+
+    robot = load(robot_name)
+    q = stance(robot)
+    v = np.zeros(robot.nv)
+    pushed = v.copy()
+    pushed[1] = 0.3
+    controller = balance_controller(robot)
+    for state_v in (v, pushed):
+        take_every_path(controller, q, state_v, STEPS, robot.dt)
+
+
+#: The commands whose first run :func:`first_run` compiles in the background: name -> its warm-up (on its arguments).
+_COMMANDS = {"push": warm_push, "balance": warm_balance}
+
+#: About how long each command's background compile takes on an idle core [s] (``benchmarks/first_run.py``).
+FIRST_RUN_COMPILE_S = {"push": 60, "balance": 60}
+
+
+def first_run(command: str, *arguments: str) -> BackgroundCompile | None:
+    """Compile what ``wbc COMMAND`` uses in a background process when numba's cache lacks it; the run steps meanwhile.
+
+    Returns ``None`` when the cache holds the command's kernels (nothing to
+    do), when this process has compiled or loaded kernels already, or when
+    another process compiles the same into the same cache; else the running
+    :class:`~wbc.kernels.background.BackgroundCompile`: until it ends, the
+    kernels run as Python (:mod:`wbc.kernels.interpreted`).
+
+    Raises:
+        WbcError: An unknown command.
+    """
+    from wbc.kernels import background, cached_on_disk, interpreted
+    from wbc.kernels.assembly import assemble_step
+    from wbc.kernels.contact import contact_step
+    from wbc.kernels.levels import start_is_optimal
+
+    if command not in _COMMANDS:
+        msg = f"unknown command {command!r}; the commands are {', '.join(_COMMANDS)}"
+        raise WbcError(msg)
+    if command == "push":
+        markers, what = (assemble_step, start_is_optimal), "the arm's kernels"
+    else:
+        markers, what = (contact_step, start_is_optimal), "the contact kernels"
+    running = background.current()
+    if running is not None:
+        return running
+    # A process that has compiled or loaded kernels already pays its compiles in place (a test session, a
+    # second command in one process); one whose kernels are cached has nothing to wait for.
+    if interpreted.any_compiled() or all(cached_on_disk(kernel) for kernel in markers):
+        return None
+    argv = [sys.executable, "-m", "wbc.apps.warm", command, *arguments]
+    if background.another_compiles(argv):
+        return None  # one compile per cache and command: this run compiles in place, as before
+    return background.BackgroundCompile(argv, what, FIRST_RUN_COMPILE_S[command])
 
 
 @dataclass
@@ -206,6 +277,10 @@ def compile_kernels(parts: Sequence[str] = PARTS, jobs: int = 2) -> list[Compile
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m wbc.apps.warm PART``: take every path of one part's controllers; print the signatures compiled and loaded."""
     args = list(sys.argv[1:] if argv is None else argv)
+    if args and args[0] in _COMMANDS:
+        _COMMANDS[args[0]](*args[1:])
+        print(*_cache_counts())
+        return 0
     if len(args) != 1 or args[0] not in _WARM:
         print(f"usage: python -m wbc.apps.warm {{{','.join(PARTS)}}}", file=sys.stderr)
         return 2

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from wbc.kernels import cached_on_disk
+from wbc.kernels import cached_on_disk, interpreted
 from wbc.kernels.levels import null_space_level as null_space_level_kernel
 from wbc.kernels.levels import start_is_optimal
 from wbc.solvers.level import BIG, LevelQP
@@ -110,7 +110,7 @@ def prepare_level_kernels() -> None:
     _LEVEL_KERNELS_READY = True
     import sys
 
-    if not cached_on_disk(start_is_optimal):
+    if not interpreted.active() and not cached_on_disk(start_is_optimal):  # as Python: nothing compiles
         print(f"wbc: compiling the level-by-level solve's kernels, once: about {LEVEL_KERNELS_COMPILE_S} s",
               file=sys.stderr, flush=True)
     qp, _ = null_space_level(np.eye(2), np.zeros(2), np.ones((1, 2)), np.zeros(2), np.ones((1, 2)), -np.ones(1),

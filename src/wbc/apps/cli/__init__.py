@@ -37,6 +37,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        kernels.first_run(args)
         code = int(args.func(args))
         sys.stdout.flush()  # a closed pipe shows here, not at the interpreter's exit
     except WbcError as error:

@@ -32,6 +32,26 @@ def add_parser(sub: Any) -> None:
     p.set_defaults(func=cmd_compile)
 
 
+def first_run(args: argparse.Namespace) -> None:
+    """Before ``wbc push`` (a QP stack), ``wbc balance`` or ``wbc walk``: compile its kernels in the background if they are not cached.
+
+    The run steps meanwhile with the kernels as Python (:func:`wbc.apps.warm.first_run`);
+    ``WBC_FIRST_RUN=wait`` keeps the old way (compile in the run, at the first step).
+    """
+    if os.environ.get("WBC_FIRST_RUN", "") == "wait":
+        return
+    from wbc.apps import warm
+
+    command = getattr(args.func, "__name__", "").removeprefix("cmd_")  # `wbc walk` has an option --command
+    if command == "push":
+        from wbc import stacks
+
+        if stacks.entry(args.controller).qp:
+            warm.first_run("push", args.controller, args.solver)
+    elif command in ("balance", "walk"):
+        warm.first_run("balance", args.robot)
+
+
 def cmd_compile(args: argparse.Namespace) -> int:
     """Run ``wbc compile``."""
     from wbc.apps.warm import compile_kernels

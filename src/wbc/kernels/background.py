@@ -1,0 +1,159 @@
+"""Fill numba's on-disk cache in another process while this one steps with the kernels as Python (the first run).
+
+numba's compile holds the interpreter (a thread would starve the run), so
+the compile runs in a process of its own, :class:`BackgroundCompile`: it
+takes a command's controllers down their paths (``argv``, given by the
+caller) and so writes every kernel they use into the cache. Meanwhile the
+kernels run as Python (:mod:`wbc.kernels.interpreted`): the same code on the
+same arrays, slower but with nothing to compile. When the process ends well,
+the kernels compile again, which now means loading them from the cache (about
+a second); until then, and for good if it fails, the Python twins keep
+serving (a failure says so in one line on stderr). A run that ends first
+leaves the process to finish: the next run finds the cache filled.
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from wbc.exceptions import WbcError
+from wbc.kernels import interpreted
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+
+_CURRENT: list[BackgroundCompile] = []  # the one this process started
+
+
+def current() -> BackgroundCompile | None:
+    """The background compile this process started, if it still runs (one at a time)."""
+    if _CURRENT and not _CURRENT[0].done:
+        return _CURRENT[0]
+    return None
+
+
+def _lock_path(argv: Sequence[str]) -> Path:
+    """The file naming the process that compiles ``argv`` into this cache (one per cache and command)."""
+    import hashlib
+
+    cache = os.environ.get("NUMBA_CACHE_DIR", "") or str(Path(interpreted.__file__).resolve().parent)
+    key = hashlib.sha1("\0".join([cache, *argv[1:]]).encode()).hexdigest()[:16]
+    return Path(tempfile.gettempdir()) / f"wbc-first-run-{key}.pid"
+
+
+def another_compiles(argv: Sequence[str]) -> bool:
+    """Whether another live process already compiles ``argv`` into this cache (its lock file names it)."""
+    try:
+        pid = int(_lock_path(argv).read_text().strip())
+        os.kill(pid, 0)
+    except (OSError, ValueError):
+        return False
+    return True
+
+
+class BackgroundCompile:
+    """A process compiling kernels into numba's cache; the kernels of this one run as Python until it is done.
+
+    Attributes:
+        what: What compiles, for the messages ("the contact kernel").
+        failure: Why the compile failed ('' while it runs or when it succeeded).
+    """
+
+    def __init__(self, argv: Sequence[str], what: str, seconds: float, quiet: bool = False) -> None:
+        """Start ``argv`` (a Python command that compiles the kernels) and run the kernels as Python meanwhile.
+
+        Args:
+            argv: The compiling process's command line.
+            what: What it compiles, named in the messages.
+            seconds: About how long it takes on a cold cache [s] (for the message).
+            quiet: No line on stderr when it starts (a failure is always said).
+
+        Raises:
+            WbcError: ``argv`` empty.
+        """
+        if not argv:
+            msg = "argv must name the compiling process's command, got an empty one"
+            raise WbcError(msg)
+        self.what = what
+        self.failure = ""
+        self._stopping = False
+        self._done = threading.Event()
+        self._stderr = tempfile.TemporaryFile(mode="w+")
+        interpreted.use_python()
+        try:
+            self._process = subprocess.Popen(list(argv), stdout=subprocess.DEVNULL, stderr=self._stderr,
+                                             stdin=subprocess.DEVNULL)
+        except OSError as error:
+            self._stderr.close()
+            self._fail(f"could not start ({error})")
+            return
+        self._lock = _lock_path(argv)
+        try:
+            self._lock.write_text(str(self._process.pid))
+        except OSError:
+            pass  # only other processes' restraint is lost
+        _CURRENT[:] = [self]
+        if not quiet:
+            print(f"wbc: compiling {what} in a background process, once: about {seconds:.0f} s; the steps run as "
+                  "Python until it is done", file=sys.stderr, flush=True)
+        self._thread = threading.Thread(target=self._watch, name="wbc-background-compile", daemon=True)
+        self._thread.start()
+        atexit.register(self._at_exit)
+
+    def _at_exit(self) -> None:
+        """At this process's end: a compile still running goes on, to fill the cache for the next run; say so."""
+        if self._process.poll() is None and not self._stopping:
+            print(f"wbc: compiling {self.what} goes on in the background (process {self._process.pid}) and fills "
+                  "the cache for the next run", file=sys.stderr, flush=True)
+
+    def _watch(self) -> None:
+        code = self._process.wait()  # the wait releases the interpreter: the run steps on
+        self._stderr.seek(0)
+        lines = [line.strip() for line in self._stderr.read().splitlines() if line.strip()]
+        self._stderr.close()
+        self._lock.unlink(missing_ok=True)
+        if code == 0:
+            interpreted.use_compiled()
+            self._done.set()
+            return
+        if self._stopping:
+            self.failure = "stopped"
+            self._done.set()
+            return
+        self._fail(f"exit {code}" + (f": {lines[-1]}" if lines else ""))
+
+    def _fail(self, why: str) -> None:
+        self.failure = why
+        print(f"wbc: compiling {self.what} in the background failed ({why}); the steps go on as Python",
+              file=sys.stderr, flush=True)
+        self._done.set()
+
+    @property
+    def done(self) -> bool:
+        """Whether the process has ended (well or not)."""
+        return self._done.is_set()
+
+    @property
+    def ready(self) -> bool:
+        """Whether the cache is filled and the kernels compile (load) again."""
+        return self._done.is_set() and not self.failure
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Wait for the process to end (at most ``timeout`` [s]); return :attr:`ready`."""
+        self._done.wait(timeout)
+        return self.ready
+
+    def stop(self) -> None:
+        """End the compiling process (the kernels stay as Python)."""
+        self._stopping = True
+        if self._process.poll() is None:
+            self._process.kill()
+        self._done.wait(5.0)
