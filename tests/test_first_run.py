@@ -83,42 +83,54 @@ def test_the_switch_binds_every_kernel_name_to_its_twin_and_back(python_kernels)
     assert hierarchy.null_projector is null_projector
 
 
-def _osc_torques(states, dt):
+def _osc_run(states=None, steps=200):
+    """``osc`` on the Panda from its home: the states of a run integrated with Pinocchio's ABA, or ``states`` replayed."""
+    import pinocchio as pin
+
     from wbc import stacks
     from wbc.robots import panda
     from wbc.trajectory import Circle
 
-    controller = stacks.controller("osc", panda(), Circle())
-    controller.start(*states[0])
-    taus = [controller(q, v, k * dt).copy() for k, (q, v) in enumerate(states)]
-    return np.array(taus), dict(controller.steps_by_path)
+    robot = panda()
+    controller = stacks.controller("osc", robot, Circle())
+    q, v = robot.home.copy(), np.zeros(robot.nv)
+    controller.start(q, v)
+    data = robot.pin_model.createData()
+    seen, taus, paths = [], [], []
+    for k in range(steps):
+        if states is not None:
+            q, v = states[k]
+        seen.append((q.copy(), v.copy()))
+        taus.append(controller(q, v, k * robot.dt).copy())
+        paths.append(controller.last_path)
+        v = v + pin.aba(robot.pin_model, data, q, v, taus[-1]) * robot.dt
+        q = pin.integrate(robot.pin_model, q, v * robot.dt)
+    return seen, np.array(taus), paths
 
 
-def _balance_torques(states, dt):
+def _balance_run(states):
     from wbc.apps.balance import balance_controller, load
 
-    controller = balance_controller(load("go2"))
+    go2 = load("go2")
+    controller = balance_controller(go2)
     controller.start(*states[0])
-    taus = [controller(q, v, k * dt).copy() for k, (q, v) in enumerate(states)]
+    taus = [controller(q, v, k * go2.dt).copy() for k, (q, v) in enumerate(states)]
     return np.array(taus), dict(controller.steps_by_path)
 
 
 def test_the_python_kernels_give_the_compiled_torques(python_kernels, rng):
-    """The ``osc`` stack (closed-form and solver steps, a limit binding) and the Go2's contact QP: the same torques.
+    """The ``osc`` stack (solver steps while the torque-rate band binds, then closed-form ones) and the Go2's
+    contact QP: the same torques on the same states.
 
-    Each controller is built and run twice on the same states, once on the
-    compiled kernels and once with every kernel's name bound to its twin:
-    the torques agree to 1e-9 N·m, and the step paths are the same.
+    Each controller runs twice on the same states, on the compiled kernels
+    and with every kernel's name bound to its twin: every step takes the same
+    path, and the torques agree to 1e-9 (relative; 1e-9 N·m near zero) where
+    the kernels alone make them, to 1e-8 N·m where proxsuite solves (its
+    iterations stop at ``eps_abs`` 1e-9, so inputs equal to the last bits can
+    stop them a few 1e-10 apart).
     """
     from wbc.apps.balance import load, stance
-    from wbc.apps.warm import arm_states
-    from wbc.robots import panda
 
-    robot = panda()
-    arm = []
-    for q, v in arm_states(robot):
-        arm += [(q.copy(), v.copy())] + [(q + 0.01 * rng.standard_normal(robot.nv), v + 0.1 * rng.standard_normal(
-            robot.nv)) for _ in range(3)]
     go2 = load("go2")
     q0 = stance(go2)
     legged = []
@@ -128,14 +140,24 @@ def test_the_python_kernels_give_the_compiled_torques(python_kernels, rng):
         v = 0.05 * rng.standard_normal(go2.nv)
         v[1] = 0.3 * (k % 2)
         legged.append((q, v))
-    compiled = [_osc_torques(arm, robot.dt), _balance_torques(legged, go2.dt)]
+    states, arm_c, arm_paths_c = _osc_run()
+    legged_c, legged_paths_c = _balance_run(legged)
+    from wbc.kernels import assembly, contact
+
+    steps = (assembly.assemble_step, contact.contact_step)
     interpreted.use_python()
-    python = [_osc_torques(arm, robot.dt), _balance_torques(legged, go2.dt)]
+    assert (assembly.assemble_step, contact.contact_step) == tuple(interpreted.twin(k) for k in steps)
+    _, arm_p, arm_paths_p = _osc_run(states)
+    legged_p, legged_paths_p = _balance_run(legged)
     interpreted.use_compiled()
-    assert compiled[0][1]["solver"] > 0 and compiled[0][1]["compiled"] > 0  # both of the arm's paths ran
-    for (tau_c, paths_c), (tau_p, paths_p) in zip(compiled, python):
-        assert paths_p == paths_c
-        np.testing.assert_allclose(tau_p, tau_c, rtol=0, atol=1e-9)
+    assert (assembly.assemble_step, contact.contact_step) == steps
+    assert arm_paths_p == arm_paths_c
+    closed = np.array([path == "compiled" for path in arm_paths_c])
+    assert 0 < closed.sum() < len(closed)  # both of the arm's paths ran
+    np.testing.assert_allclose(arm_p[closed], arm_c[closed], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(arm_p[~closed], arm_c[~closed], rtol=0, atol=1e-8)
+    assert legged_paths_p == legged_paths_c
+    np.testing.assert_allclose(legged_p, legged_c, rtol=1e-9, atol=1e-9)
 
 
 _NOTHING_COMPILES = textwrap.dedent("""
