@@ -6,8 +6,10 @@ takes a command's controllers down their paths (``argv``, given by the
 caller) and so writes every kernel they use into the cache. Meanwhile the
 kernels run as Python (:mod:`wbc.kernels.interpreted`): the same code on the
 same arrays, slower but with nothing to compile. When the process ends well,
-the kernels compile again, which now means loading them from the cache (about
-a second); until then, and for good if it fails, the Python twins keep
+the kernels' names are bound to their dispatchers again
+(:func:`~wbc.kernels.interpreted.use_compiled`, from the thread that waits on
+the process, between two of the run's Python statements), whose next calls
+load them from the cache (about a second in all); until then, and for good if it fails, the Python twins keep
 serving (a failure says so in one line on stderr). A run that ends first
 leaves the process to finish: the next run finds the cache filled.
 """
@@ -20,6 +22,7 @@ import subprocess
 import sys
 import tempfile
 import threading
+import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -74,7 +77,7 @@ class BackgroundCompile:
             argv: The compiling process's command line.
             what: What it compiles, named in the messages.
             seconds: About how long it takes on a cold cache [s] (for the message).
-            quiet: No line on stderr when it starts (a failure is always said).
+            quiet: No line on stderr when it starts and when it ends well (a failure is always said).
 
         Raises:
             WbcError: ``argv`` empty.
@@ -84,6 +87,8 @@ class BackgroundCompile:
             raise WbcError(msg)
         self.what = what
         self.failure = ""
+        self._quiet = quiet
+        self._start = time.perf_counter()
         self._stopping = False
         self._done = threading.Event()
         self._stderr = tempfile.TemporaryFile(mode="w+")
@@ -122,6 +127,9 @@ class BackgroundCompile:
         self._lock.unlink(missing_ok=True)
         if code == 0:
             interpreted.use_compiled()
+            if not self._quiet:
+                print(f"wbc: {self.what} compiled in {time.perf_counter() - self._start:.0f} s; the steps run on them "
+                      "from now", file=sys.stderr, flush=True)
             self._done.set()
             return
         if self._stopping:
