@@ -260,6 +260,45 @@ def test_a_background_compile_that_ends_well_binds_the_dispatchers_again(python_
     assert "in a background process" in capsys.readouterr().err
 
 
+def test_the_python_steps_wait_while_the_compile_lacks_a_core(python_kernels, rng):
+    """A compile getting no CPU (here: one that sleeps) makes a Python kernel call wait; one with a core does not."""
+    import time
+
+    A = rng.standard_normal((2, 2))
+    job = background.BackgroundCompile([sys.executable, "-c", "import time; time.sleep(20)"], "the test's kernels", 1,
+                                       quiet=True)
+    try:
+        time.sleep(background.CHECK_S + 0.05)
+        start = time.perf_counter()
+        linalg.mm(A, A)  # the twin: the pacer measures the compile's share (about 0) and waits
+        assert time.perf_counter() - start >= 0.9 * background.WAIT_S
+        assert job.waited_s >= 0.9 * background.WAIT_S
+    finally:
+        job.stop()
+    assert not job.ready
+
+
+def test_the_python_steps_do_not_wait_while_the_compile_has_a_core(python_kernels, monkeypatch, rng):
+    import time
+
+    monkeypatch.setattr(background, "cpu_seconds", lambda pid: time.perf_counter())  # a whole core, always
+    A = rng.standard_normal((2, 2))
+    job = background.BackgroundCompile([sys.executable, "-c", "import time; time.sleep(20)"], "the test's kernels", 1,
+                                       quiet=True)
+    try:
+        for _ in range(3):
+            time.sleep(background.CHECK_S + 0.05)
+            linalg.mm(A, A)
+        assert job.waited_s == 0.0
+    finally:
+        job.stop()
+
+
+def test_cpu_seconds_reads_a_process_and_says_none_for_none():
+    assert background.cpu_seconds(os.getpid()) > 0
+    assert background.cpu_seconds(2**22 + 12345) is None  # above Linux's largest pid
+
+
 def test_an_empty_command_is_a_clear_error():
     with pytest.raises(WbcError, match="argv must name"):
         background.BackgroundCompile([], "nothing", 1)

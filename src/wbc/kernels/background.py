@@ -12,6 +12,12 @@ the process, between two of the run's Python statements), whose next calls
 load them from the cache (about a second in all); until then, and for good if it fails, the Python twins keep
 serving (a failure says so in one line on stderr). A run that ends first
 leaves the process to finish: the next run finds the cache filled.
+
+The Python steps are paced (:meth:`BackgroundCompile.pace`): when the
+compile gets less than :data:`SHARE` of a core, the cores are short and a
+Python step would delay the compile that ends them (a Python contact-QP step
+costs about a hundred compiled ones), so the steps wait for it a while. With
+a core free for each, as on an idle 2-core machine, they never wait.
 """
 
 from __future__ import annotations
@@ -34,6 +40,24 @@ if TYPE_CHECKING:
 
 
 _CURRENT: list[BackgroundCompile] = []  # the one this process started
+
+#: The share of a core the compiling process must get for this one to go on stepping as Python. Below it the two
+#: compete for the cores (other programs taking the rest): each Python step then delays the compile that ends them,
+#: so the steps wait :data:`WAIT_S` and leave the core to it.
+SHARE = 0.75
+
+#: How often the compile's share is measured [s] while the steps run as Python, and how long they wait when it is
+#: short of :data:`SHARE` [s] (they resume at once when the compile ends).
+CHECK_S, WAIT_S = 0.25, 1.0
+
+
+def cpu_seconds(pid: int) -> float | None:
+    """The CPU time process ``pid`` has used [s] (Linux's ``/proc/PID/stat``); ``None`` where it cannot be read."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
 
 
 def current() -> BackgroundCompile | None:
@@ -89,6 +113,9 @@ class BackgroundCompile:
         self.failure = ""
         self._quiet = quiet
         self._start = time.perf_counter()
+        #: Time the Python steps waited for the compile, the cores being short [s] (:meth:`pace`).
+        self.waited_s = 0.0
+        self._mark: tuple[float, float | None] = (self._start, None)
         self._stopping = False
         self._done = threading.Event()
         self._stderr = tempfile.TemporaryFile(mode="w+")
@@ -106,6 +133,8 @@ class BackgroundCompile:
         except OSError:
             pass  # only other processes' restraint is lost
         _CURRENT[:] = [self]
+        self._mark = (time.perf_counter(), cpu_seconds(self._process.pid))
+        interpreted.pace_with(self.pace)
         if not quiet:
             print(f"wbc: compiling {what} in a background process, once: about {seconds:.0f} s; the steps run as "
                   "Python until it is done", file=sys.stderr, flush=True)
@@ -119,8 +148,29 @@ class BackgroundCompile:
             print(f"wbc: compiling {self.what} goes on in the background (process {self._process.pid}) and fills "
                   "the cache for the next run", file=sys.stderr, flush=True)
 
+    def pace(self) -> None:
+        """Before a kernel call as Python: every :data:`CHECK_S`, wait :data:`WAIT_S` if the compile is short of cores.
+
+        The compile's share of a core since the last check (its CPU time over
+        the wall time, :func:`cpu_seconds`) below :data:`SHARE` means the steps
+        take CPU the compile needs; waiting gives it back. With a core free
+        for each, the steps never wait. Where the share cannot be read, they
+        never wait either.
+        """
+        now = time.perf_counter()
+        then, cpu = self._mark
+        if now - then < CHECK_S or self._done.is_set():
+            return
+        used = cpu_seconds(self._process.pid)
+        if used is not None and cpu is not None and (used - cpu) / (now - then) < SHARE:
+            self._done.wait(WAIT_S)
+            self.waited_s += time.perf_counter() - now
+            used = cpu_seconds(self._process.pid)
+        self._mark = (time.perf_counter(), used)
+
     def _watch(self) -> None:
         code = self._process.wait()  # the wait releases the interpreter: the run steps on
+        interpreted.pace_with(None)
         self._stderr.seek(0)
         lines = [line.strip() for line in self._stderr.read().splitlines() if line.strip()]
         self._stderr.close()
@@ -128,8 +178,9 @@ class BackgroundCompile:
         if code == 0:
             interpreted.use_compiled()
             if not self._quiet:
-                print(f"wbc: {self.what} compiled in {time.perf_counter() - self._start:.0f} s; the steps run on them "
-                      "from now", file=sys.stderr, flush=True)
+                waited = f", the Python steps waiting {self.waited_s:.0f} s of it for cores" if self.waited_s >= 1 else ""
+                print(f"wbc: {self.what} compiled in {time.perf_counter() - self._start:.0f} s{waited}; the steps run "
+                      "on them from now", file=sys.stderr, flush=True)
             self._done.set()
             return
         if self._stopping:

@@ -33,10 +33,14 @@ import sys
 import threading
 import types
 from math import prod
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+_PACER: list[Callable[[], None]] = []
 _TWINS: dict[int, Any] = {}  # id(dispatcher) -> its Python twin
 _KERNELS: dict[int, Any] = {}  # id(dispatcher) -> the dispatcher
 _SWAPPED: list[tuple[dict[str, Any], str, Any, Any]] = []  # (module dict, name, dispatcher, twin)
@@ -70,13 +74,25 @@ def _kernel_modules() -> list[types.ModuleType]:
             if m.name not in ("interpreted", "background")]
 
 
+def pace_with(pacer: Callable[[], None] | None) -> None:
+    """Call ``pacer`` before each kernel call from Python while the twins serve (``None``: no more).
+
+    :class:`wbc.kernels.background.BackgroundCompile` paces the Python steps
+    so that they do not take the cores its compile needs.
+    """
+    _PACER[:] = [] if pacer is None else [pacer]
+
+
 def _quiet(twin: Any, source: Any) -> Any:
     """``twin`` with numpy's warnings off (numba's kernels do not warn: a float division by zero is inf or NaN).
 
     It carries the kernel's ``py_func`` (its source function), which
-    :func:`wbc.kernels.cached_on_disk` reads, as the dispatcher does.
+    :func:`wbc.kernels.cached_on_disk` reads, as the dispatcher does, and
+    calls the pacer (:func:`pace_with`) first.
     """
     def call(*args: Any) -> Any:
+        if _PACER:
+            _PACER[0]()
         with np.errstate(all="ignore"):
             return twin(*args)
 
