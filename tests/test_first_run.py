@@ -260,17 +260,16 @@ def test_a_background_compile_that_ends_well_binds_the_dispatchers_again(python_
     assert "in a background process" in capsys.readouterr().err
 
 
-def test_the_python_steps_wait_while_the_compile_lacks_a_core(python_kernels, rng):
+def test_the_python_steps_wait_while_the_compile_lacks_a_core(python_kernels):
     """A compile getting no CPU (here: one that sleeps) makes a Python kernel call wait; one with a core does not."""
     import time
 
-    A = rng.standard_normal((2, 2))
     job = background.BackgroundCompile([sys.executable, "-c", "import time; time.sleep(20)"], "the test's kernels", 1,
                                        quiet=True)
     try:
         time.sleep(background.CHECK_S + 0.05)
         start = time.perf_counter()
-        linalg.mm(A, A)  # the twin: the pacer measures the compile's share (about 0) and waits
+        job.pace()  # what a step's kernel twin calls first: the compile's share is about 0, so it waits
         assert time.perf_counter() - start >= 0.9 * background.WAIT_S
         assert job.waited_s >= 0.9 * background.WAIT_S
     finally:
@@ -278,20 +277,49 @@ def test_the_python_steps_wait_while_the_compile_lacks_a_core(python_kernels, rn
     assert not job.ready
 
 
-def test_the_python_steps_do_not_wait_while_the_compile_has_a_core(python_kernels, monkeypatch, rng):
+def test_the_python_steps_do_not_wait_while_the_compile_has_a_core(python_kernels, monkeypatch):
     import time
 
     monkeypatch.setattr(background, "cpu_seconds", lambda pid: time.perf_counter())  # a whole core, always
-    A = rng.standard_normal((2, 2))
     job = background.BackgroundCompile([sys.executable, "-c", "import time; time.sleep(20)"], "the test's kernels", 1,
                                        quiet=True)
     try:
         for _ in range(3):
             time.sleep(background.CHECK_S + 0.05)
-            linalg.mm(A, A)
+            job.pace()
         assert job.waited_s == 0.0
     finally:
         job.stop()
+
+
+def test_a_short_run_of_cheap_python_steps_does_not_wait_for_the_compile(python_kernels):
+    """The compile short of a core, but the run's few steps left as Python cost less than the compile: no wait."""
+    import time
+
+    job = background.BackgroundCompile([sys.executable, "-c", "import time; time.sleep(20)"], "the test's kernels", 60,
+                                       quiet=True, steps=3)
+    try:
+        for _ in range(3):
+            time.sleep(background.CHECK_S + 0.05)
+            job.pace()  # a step's kernel calls it (assemble_step's twin, contact_step's)
+        assert job.waited_s == 0.0
+    finally:
+        job.stop()
+
+
+def test_the_step_kernels_twins_call_the_pacer_once_a_step_and_the_others_do_not(python_kernels, rng):
+    from wbc.kernels import assembly, contact
+
+    calls = []
+    interpreted.pace_with(lambda: calls.append(1))
+    try:
+        for kernel in (assembly.assemble_step, contact.contact_step):
+            with pytest.raises(TypeError):  # no arguments: the twin fails after the pacer ran
+                interpreted.twin(kernel)()
+        interpreted.twin(mm)(rng.standard_normal((2, 2)), rng.standard_normal((2, 2)))
+    finally:
+        interpreted.pace_with(None)
+    assert calls == [1, 1]
 
 
 def test_cpu_seconds_reads_a_process_and_says_none_for_none():
@@ -337,12 +365,13 @@ def test_the_cli_starts_the_first_run_of_push_balance_and_walk_only(monkeypatch)
     from wbc.apps.cli import build_parser, kernels
 
     calls = []
-    monkeypatch.setattr(warm, "first_run", lambda *a: calls.append(a))
+    monkeypatch.setattr(warm, "first_run", lambda *a, duration: calls.append((*a, duration)))
     monkeypatch.delenv("WBC_FIRST_RUN", raising=False)
     for argv in (["walk"], ["walk", "--robot", "g1"], ["balance", "--robot", "go2"], ["push", "--controller", "osc"],
                  ["push"], ["compile"]):
         kernels.first_run(build_parser().parse_args(argv))
-    assert calls == [("balance", "go2"), ("balance", "g1"), ("balance", "go2"), ("push", "osc", "proxsuite")]
+    assert calls == [("balance", "go2", 10.0), ("balance", "g1", 10.0), ("balance", "go2", 5.0),
+                     ("push", "osc", "proxsuite", 8.0)]
     monkeypatch.setenv("WBC_FIRST_RUN", "wait")
     kernels.first_run(build_parser().parse_args(["walk"]))
     assert len(calls) == 4

@@ -160,8 +160,12 @@ _COMMANDS = {"push": warm_push, "balance": warm_balance}
 FIRST_RUN_COMPILE_S = {"push": 60, "balance": 60}
 
 
-def first_run(command: str, *arguments: str) -> BackgroundCompile | None:
+def first_run(command: str, *arguments: str, duration: float | None = None) -> BackgroundCompile | None:
     """Compile what ``wbc COMMAND`` uses in a background process when numba's cache lacks it; the run steps meanwhile.
+
+    ``duration`` is the run's simulated time [s], if known: with the robot's
+    control period it gives the run's length in steps, by which the Python
+    steps are paced (:meth:`~wbc.kernels.background.BackgroundCompile.pace`).
 
     Returns ``None`` when the cache holds the command's kernels (nothing to
     do), when this process has compiled or loaded kernels already, or when
@@ -194,7 +198,14 @@ def first_run(command: str, *arguments: str) -> BackgroundCompile | None:
     argv = [sys.executable, "-m", "wbc.apps.warm", command, *arguments]
     if background.another_compiles(argv):
         return None  # one compile per cache and command: this run compiles in place, as before
-    return background.BackgroundCompile(argv, what, FIRST_RUN_COMPILE_S[command])
+    steps = None
+    if duration is not None:
+        from wbc.apps.balance import load
+        from wbc.robots import panda
+
+        robot = panda() if command == "push" else load(arguments[0])
+        steps = max(1, round(duration / robot.dt))
+    return background.BackgroundCompile(argv, what, FIRST_RUN_COMPILE_S[command], steps=steps)
 
 
 @dataclass

@@ -94,14 +94,17 @@ class BackgroundCompile:
         failure: Why the compile failed ('' while it runs or when it succeeded).
     """
 
-    def __init__(self, argv: Sequence[str], what: str, seconds: float, quiet: bool = False) -> None:
+    def __init__(self, argv: Sequence[str], what: str, seconds: float, quiet: bool = False,
+                 steps: int | None = None) -> None:
         """Start ``argv`` (a Python command that compiles the kernels) and run the kernels as Python meanwhile.
 
         Args:
             argv: The compiling process's command line.
             what: What it compiles, named in the messages.
-            seconds: About how long it takes on a cold cache [s] (for the message).
+            seconds: About how long it takes on a cold cache, its CPU time on a free core [s] (for the message
+                and :meth:`pace`).
             quiet: No line on stderr when it starts and when it ends well (a failure is always said).
+            steps: The run's length in control steps, if known (:meth:`pace`).
 
         Raises:
             WbcError: ``argv`` empty.
@@ -115,7 +118,9 @@ class BackgroundCompile:
         self._start = time.perf_counter()
         #: Time the Python steps waited for the compile, the cores being short [s] (:meth:`pace`).
         self.waited_s = 0.0
-        self._mark: tuple[float, float | None] = (self._start, None)
+        self.seconds, self.steps = seconds, steps
+        self._steps = 0
+        self._mark: tuple[float, float | None, float, int] = (self._start, None, time.thread_time(), 0)
         self._stopping = False
         self._done = threading.Event()
         self._stderr = tempfile.TemporaryFile(mode="w+")
@@ -133,7 +138,7 @@ class BackgroundCompile:
         except OSError:
             pass  # only other processes' restraint is lost
         _CURRENT[:] = [self]
-        self._mark = (time.perf_counter(), cpu_seconds(self._process.pid))
+        self._mark = (time.perf_counter(), cpu_seconds(self._process.pid), time.thread_time(), 0)
         interpreted.pace_with(self.pace)
         if not quiet:
             print(f"wbc: compiling {what} in a background process, once: about {seconds:.0f} s; the steps run as "
@@ -149,24 +154,32 @@ class BackgroundCompile:
                   "the cache for the next run", file=sys.stderr, flush=True)
 
     def pace(self) -> None:
-        """Before a kernel call as Python: every :data:`CHECK_S`, wait :data:`WAIT_S` if the compile is short of cores.
+        """Before a step's kernel as Python: every :data:`CHECK_S`, wait :data:`WAIT_S` if the compile is short of cores.
 
         The compile's share of a core since the last check (its CPU time over
         the wall time, :func:`cpu_seconds`) below :data:`SHARE` means the steps
-        take CPU the compile needs; waiting gives it back. With a core free
-        for each, the steps never wait. Where the share cannot be read, they
-        never wait either.
+        take CPU the compile needs. When the run's length is known
+        (``steps``), the steps wait only if the rest of the run as Python (the
+        last check's CPU per step, times the steps left) would take longer than
+        the rest of the compile (``seconds`` of CPU less what it has used):
+        a short run, or cheap Python steps, finish before the compile would.
+        With a core free for each, or where the share cannot be read, they never wait.
         """
+        self._steps += 1
         now = time.perf_counter()
-        then, cpu = self._mark
+        then, cpu, clock, steps = self._mark
         if now - then < CHECK_S or self._done.is_set():
             return
         used = cpu_seconds(self._process.pid)
+        own = time.thread_time()
         if used is not None and cpu is not None and (used - cpu) / (now - then) < SHARE:
-            self._done.wait(WAIT_S)
-            self.waited_s += time.perf_counter() - now
-            used = cpu_seconds(self._process.pid)
-        self._mark = (time.perf_counter(), used)
+            left = None if self.steps is None else (own - clock) / max(self._steps - steps, 1) * max(
+                self.steps - self._steps, 0)
+            if left is None or left > self.seconds - used:
+                self._done.wait(WAIT_S)
+                self.waited_s += time.perf_counter() - now
+                used = cpu_seconds(self._process.pid)
+        self._mark = (time.perf_counter(), used, time.thread_time(), self._steps)
 
     def _watch(self) -> None:
         code = self._process.wait()  # the wait releases the interpreter: the run steps on

@@ -74,8 +74,12 @@ def _kernel_modules() -> list[types.ModuleType]:
             if m.name not in ("interpreted", "background")]
 
 
+#: The kernels a control step calls once (the compiled steps' own): their twins call the pacer (:func:`pace_with`).
+STEP_KERNELS = ("wbc.kernels.assembly.assemble_step", "wbc.kernels.contact.contact_step")
+
+
 def pace_with(pacer: Callable[[], None] | None) -> None:
-    """Call ``pacer`` before each kernel call from Python while the twins serve (``None``: no more).
+    """Call ``pacer`` before each call of a :data:`STEP_KERNELS` twin, once a step, while the twins serve (``None``: no more).
 
     :class:`wbc.kernels.background.BackgroundCompile` paces the Python steps
     so that they do not take the cores its compile needs.
@@ -88,10 +92,12 @@ def _quiet(twin: Any, source: Any) -> Any:
 
     It carries the kernel's ``py_func`` (its source function), which
     :func:`wbc.kernels.cached_on_disk` reads, as the dispatcher does, and
-    calls the pacer (:func:`pace_with`) first.
+    calls the pacer (:func:`pace_with`) first if it is a step's kernel.
     """
+    step = f"{source.__module__}.{source.__name__}" in STEP_KERNELS
+
     def call(*args: Any) -> Any:
-        if _PACER:
+        if step and _PACER:
             _PACER[0]()
         with np.errstate(all="ignore"):
             return twin(*args)

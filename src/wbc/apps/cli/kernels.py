@@ -47,9 +47,10 @@ def first_run(args: argparse.Namespace) -> None:
         from wbc import stacks
 
         if stacks.entry(args.controller).qp:
-            warm.first_run("push", args.controller, args.solver)
+            duration = None if args.viewer and args.duration is None else (args.duration or 8.0)
+            warm.first_run("push", args.controller, args.solver, duration=duration)
     elif command in ("balance", "walk"):
-        warm.first_run("balance", args.robot)
+        warm.first_run("balance", args.robot, duration=args.duration)
 
 
 def cmd_compile(args: argparse.Namespace) -> int:
