@@ -173,7 +173,8 @@ def _differences(pairs, rtol, bad):
             continue
         u, w = u.astype(float), w.astype(float)
         both = np.isfinite(u) & np.isfinite(w)
-        if not np.array_equal(np.isfinite(u), np.isfinite(w)) or not np.array_equal(u[~both], w[~both]):
+        if not np.array_equal(np.isfinite(u), np.isfinite(w)) or not np.array_equal(
+                u[~both], w[~both], equal_nan=True):
             bad.append(f"{key} (not finite in one)")
         # relative to the larger of the two values, with a floor of 1e-9 of the field's largest magnitude (a
         # torque of 1e-15 N·m against 4e-15 is no difference of the run)
