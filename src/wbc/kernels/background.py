@@ -51,6 +51,14 @@ SHARE = 0.75
 CHECK_S, WAIT_S = 0.25, 1.0
 
 
+def _children_cpu() -> float:
+    """The CPU time of this process's children that have ended and been waited for [s]."""
+    import resource
+
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
 def cpu_seconds(pid: int) -> float | None:
     """The CPU time process ``pid`` has used [s] (Linux's ``/proc/PID/stat``); ``None`` where it cannot be read."""
     try:
@@ -125,6 +133,7 @@ class BackgroundCompile:
         self._done = threading.Event()
         self._stderr = tempfile.TemporaryFile(mode="w+")
         interpreted.use_python()
+        self._children_cpu = _children_cpu()
         try:
             self._process = subprocess.Popen(list(argv), stdout=subprocess.DEVNULL, stderr=self._stderr,
                                              stdin=subprocess.DEVNULL)
@@ -191,9 +200,11 @@ class BackgroundCompile:
         if code == 0:
             interpreted.use_compiled()
             if not self._quiet:
+                #: The compiling process's CPU time [s] (this process's reaped children's, since it started).
+                self.cpu_s = _children_cpu() - self._children_cpu
                 waited = f", the Python steps waiting {self.waited_s:.0f} s of it for cores" if self.waited_s >= 1 else ""
-                print(f"wbc: {self.what} compiled in {time.perf_counter() - self._start:.0f} s{waited}; the steps run "
-                      "on them from now", file=sys.stderr, flush=True)
+                print(f"wbc: {self.what} compiled in {time.perf_counter() - self._start:.0f} s ({self.cpu_s:.0f} s of "
+                      f"CPU){waited}; the steps run on them from now", file=sys.stderr, flush=True)
             self._done.set()
             return
         if self._stopping:
