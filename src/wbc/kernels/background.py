@@ -126,6 +126,8 @@ class BackgroundCompile:
         self._start = time.perf_counter()
         #: Time the Python steps waited for the compile, the cores being short [s] (:meth:`pace`).
         self.waited_s = 0.0
+        #: The compiling process's CPU time once it has ended well [s] (this process's children's, since it began).
+        self.cpu_s = 0.0
         self.seconds, self.steps = seconds, steps
         self._steps = 0
         self._mark: tuple[float, float | None, float, int] = (self._start, None, time.thread_time(), 0)
@@ -200,7 +202,6 @@ class BackgroundCompile:
         if code == 0:
             interpreted.use_compiled()
             if not self._quiet:
-                #: The compiling process's CPU time [s] (this process's reaped children's, since it started).
                 self.cpu_s = _children_cpu() - self._children_cpu
                 waited = f", the Python steps waiting {self.waited_s:.0f} s of it for cores" if self.waited_s >= 1 else ""
                 print(f"wbc: {self.what} compiled in {time.perf_counter() - self._start:.0f} s ({self.cpu_s:.0f} s of "
