@@ -12,6 +12,12 @@ processes, side by side (``jobs``): numba compiles on one core.
 
 :func:`take_every_path` is also what the FR3 bridge runs before its 1 kHz loop,
 so no kernel loads on the loop's first binding step.
+
+:func:`first_run` is the other way, for a command run on a cold cache
+(``wbc push``, ``wbc balance``, ``wbc walk``): ``python -m wbc.apps.warm push
+NAME SOLVER`` (or ``balance ROBOT``) compiles the one stack the command runs
+in a background process while the run steps with the kernels as Python
+(:mod:`wbc.kernels.background`, :mod:`wbc.kernels.interpreted`).
 """
 
 from __future__ import annotations
