@@ -162,8 +162,9 @@ def warm_balance(robot_name: str) -> None:
 #: The commands whose first run :func:`first_run` compiles in the background: name -> its warm-up (on its arguments).
 _COMMANDS = {"push": warm_push, "balance": warm_balance}
 
-#: About how long each command's background compile takes on an idle core [s] (``benchmarks/first_run.py``).
-FIRST_RUN_COMPILE_S = {"push": 60, "balance": 60}
+#: About how much CPU each command's background compile takes [s]: the arm's compile in the run took 58 s of CPU,
+#: the background one of the balance stack 74 s (``benchmarks/first_run.py``, on the shared 2-core machine).
+FIRST_RUN_COMPILE_S = {"push": 60, "balance": 75}
 
 
 def first_run(command: str, *arguments: str, duration: float | None = None) -> BackgroundCompile | None:
