@@ -18,10 +18,11 @@ The switch is the kernel table itself, with numba's public API only
 kernel modules' own names, which ``module.kernel(...)`` reads, and the names
 other modules imported with ``from wbc.kernels.x import kernel``) is bound
 to the twin while Python serves, and to the dispatcher again after. Modules
-imported later are covered by calling :func:`use_python` again
-(:class:`wbc.QPController` does when it is built). numba reads a kernel's
+imported later are covered by :func:`cover_new_modules` (which
+:class:`wbc.QPController` calls when it is built). numba reads a kernel's
 globals only when it compiles one, which nothing in this process does while
-the twins serve.
+the twins serve. While they do, each step's kernel twin first calls the
+pacer (:func:`pace_with`) that the background compile sets.
 """
 
 from __future__ import annotations
