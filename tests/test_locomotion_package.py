@@ -1,4 +1,8 @@
-"""The planning layer's shape: pure numpy, nothing from the simulator, the dynamics or the controllers."""
+"""The planning layer's shape: numpy, nothing from the simulator, the dynamics or the controllers.
+
+A planner that solves a small QP of its own (the crawl's sway) does it through qpsolvers, the
+project's QP library, imported where it solves; never through wbc's controllers or solvers.
+"""
 
 from __future__ import annotations
 
@@ -11,7 +15,7 @@ import wbc.locomotion
 
 PACKAGE = Path(wbc.locomotion.__file__).parent
 MODULES = sorted(PACKAGE.glob("*.py"))
-ALLOWED = {"__future__", "csv", "dataclasses", "enum", "math", "numpy", "pathlib", "typing"}
+ALLOWED = {"__future__", "collections", "csv", "dataclasses", "enum", "math", "numpy", "pathlib", "qpsolvers", "typing"}
 ALLOWED_WBC = {"wbc._validation", "wbc.exceptions"}
 
 
