@@ -26,6 +26,7 @@ around the compiled step (the controller and the formulation);
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import statistics
 import sys
@@ -92,11 +93,13 @@ def time_stack(name: str, steps: int, rounds: int, cold: bool) -> dict[str, floa
         pin.crba(model, data, q)
         pin.nonLinearEffects(model, data, q, v)
 
+    # The hybrid step's flag (frames made by a user's task) is a later argument: a tree before it has five.
+    extra = (False,) if "frames_made" in inspect.signature(kernel.py_func).parameters else ()
     calls = {
         "call": controller,
         "compiled": lambda q, v, t: step(q, v, t, True),
         "pinocchio": pinocchio,
-        "kernel": lambda q, v, t: kernel(step.plan, step.store, q, v, t),
+        "kernel": lambda q, v, t: kernel(step.plan, step.store, q, v, t, *extra),
     }
     per_round: dict[str, list[float]] = {p: [] for p in PHASES}
     for _ in range(rounds):
