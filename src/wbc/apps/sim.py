@@ -272,7 +272,9 @@ class MujocoSim:
             else:
                 continue
             out[foot, :3] += f
-            out[foot, 3:] += np.cross(contact.pos - points[foot], f)
+            r = contact.pos - points[foot]
+            # r x f written out: np.cross's own products and differences, without its ~15 µs of array handling
+            out[foot, 3:] += (r[1] * f[2] - r[2] * f[1], r[2] * f[0] - r[0] * f[2], r[0] * f[1] - r[1] * f[0])
         return out
 
     def _contact_forces(self) -> Iterator[tuple[Any, np.ndarray]]:
