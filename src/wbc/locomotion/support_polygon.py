@@ -97,22 +97,27 @@ class SupportPolygon:
 
 
 def _hull(points: np.ndarray) -> np.ndarray:
-    """Andrew's monotone chain: the hull's vertices counter-clockwise, without collinear points."""
-    pts = np.unique(np.round(points, 12), axis=0)
-    if pts.shape[0] <= 2:
-        return pts
+    """Andrew's monotone chain: the hull's vertices counter-clockwise, without collinear points.
 
-    def cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-        return float((a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]))
+    On Python floats (a support has a few to a dozen points: numpy's per-element indexing would cost
+    more than the hull); the points rounded to 12 decimals, sorted and deduplicated as ``np.unique``
+    of the rounded rows would.
+    """
+    pts = sorted(set(map(tuple, np.round(points, 12).tolist())))
+    if len(pts) <= 2:
+        return np.array(pts, dtype=float).reshape(len(pts), 2)
 
-    lower: list[np.ndarray] = []
-    upper: list[np.ndarray] = []
+    def cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list[tuple[float, float]] = []
+    upper: list[tuple[float, float]] = []
     for p in pts:
         while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 1e-15:
             lower.pop()
         lower.append(p)
-    for p in pts[::-1]:
+    for p in reversed(pts):
         while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 1e-15:
             upper.pop()
         upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
+    return np.array(lower[:-1] + upper[:-1], dtype=float)
