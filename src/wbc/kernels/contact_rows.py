@@ -21,7 +21,7 @@ from wbc.kernels.contact_layout import (
     S_NX,
     S_NZ,
 )
-from wbc.kernels.hierarchy import smallest_eigenvalue_bound_into
+from wbc.kernels.hierarchy import smallest_eigenvalue_bound_into, unit_diagonal_for_zero_rows
 from wbc.kernels.linalg import add_symmetrized, cholesky_into, mmt_into, mtm_into
 from wbc.kernels.projection import null_projector
 from wbc.spec import CONTACT_FIXED, CONTACT_UPPER, ROBOT_HORIZON, ROBOT_TAU_MAX, WEIGHT
@@ -56,14 +56,7 @@ def level_null_projector_into(A: np.ndarray, P: np.ndarray, L: np.ndarray, Y: np
         return null_projector(A, NULL_RCOND)
     G = P[: k * k].reshape((k, k))
     mmt_into(A, A, G)
-    # A zero row (a task the contacts fix, zeroed by the step) is no constraint: a unit row of G keeps it
-    # apart, and A^T G^-1 A is the same without it.
-    biggest = 0.0
-    for i in range(k):
-        biggest = max(biggest, G[i, i])
-    for i in range(k):
-        if G[i, i] == 0.0:
-            G[i, i] = biggest if biggest > 0.0 else 1.0
+    unit_diagonal_for_zero_rows(G, k)  # a zero row is no constraint
     trace = 0.0
     for i in range(k):
         trace += G[i, i]

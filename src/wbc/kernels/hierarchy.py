@@ -197,6 +197,22 @@ def full_row_rank(E: np.ndarray, rcond: float) -> bool:  # pragma: no cover - co
 
 
 @njit(cache=True)
+def unit_diagonal_for_zero_rows(G: np.ndarray, m: int) -> None:  # pragma: no cover - compiled
+    """A zero row's entry on the diagonal of the Gram matrix ``G[:m, :m]`` set to the largest (1 if all are 0).
+
+    A zero row (a task the contacts fix, zeroed by the step; :func:`zero_row`) asks nothing: with a unit
+    row of its own in ``G`` it is kept apart, so only the other rows' rank is judged, and
+    ``A^T G^-1 A`` is the same without it.
+    """
+    biggest = 0.0
+    for i in range(m):
+        biggest = max(biggest, G[i, i])
+    for i in range(m):
+        if G[i, i] == 0.0:
+            G[i, i] = biggest if biggest > 0.0 else 1.0
+
+
+@njit(cache=True)
 def zero_row(A: np.ndarray, r: int) -> bool:  # pragma: no cover - compiled
     """Whether row ``r`` of ``A`` is exactly zero: it asks nothing of x, so the hierarchy leaves it out."""
     for j in range(A.shape[1]):
@@ -408,14 +424,7 @@ def prefix_decomposition_into(A: np.ndarray, levels_rows: np.ndarray, rcond: flo
         if m <= E.shape[1]:
             G = work[: m * m].reshape((m, m))
             mmt_into(E, E, G)
-            # A zero row (its diagonal 0) is left out of the hierarchy (closed_form_into skips it): an
-            # independent unit row here, so only the other rows' rank is judged.
-            biggest = 0.0
-            for i in range(m):
-                biggest = max(biggest, G[i, i])
-            for i in range(m):
-                if G[i, i] == 0.0:
-                    G[i, i] = biggest if biggest > 0.0 else 1.0
+            unit_diagonal_for_zero_rows(G, m)  # (closed_form_into leaves zero rows out too)
             if surely_well_conditioned_into(G, rcond * rcond, work[m * m :]):
                 full[k] = 1
                 continue
