@@ -181,3 +181,18 @@ def test_trot_soak_is_its_seed_and_checks_hold(capsys: pytest.CaptureFixture[str
     assert a["min_normal_force_n"] >= ls.MIN_NORMAL_FORCE - ls.NORMAL_TOL_N
     other = ls.legged_soak("go2", "trot", 3.0, 3).metrics()
     assert other["push_list"][0]["start_s"] != a["push_list"][0]["start_s"]
+
+
+@pytest.mark.parametrize("rung", [Rung.JT, Rung.BRAKE])
+def test_a_step_without_a_qp_is_not_read_as_the_qps_forces(rung: Rung) -> None:
+    # A brake step's forces are rigid contacts' under its torque (a falling robot's pull on the floor): the
+    # friction and normal-force checks read the QP's forces only; the step counts as its rung.
+    checks, _ = _checked(force=(100.0, 0.0, -50.0), rung=rung)
+    assert math.isnan(checks.friction[0]) and math.isnan(checks.normal[0])
+    assert checks.first_failure["check"] == "qp_failure"
+    assert checks.fallbacks[rung.value] == 1
+
+
+def test_a_relaxed_step_is_still_read() -> None:
+    checks, _ = _checked(force=(0.6 * 40.0 * 1.01, 0.0, 40.0), rung=Rung.RELAXED)
+    assert checks.friction[0] > 1.0

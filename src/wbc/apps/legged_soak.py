@@ -28,7 +28,8 @@ commanded torque over its limit, a joint past its range, the friction ratio
 :math:`\|f_t\| / (\mu f_z)` of each loaded contact force the QP gave
 (:data:`wbc.balance_stack.MU`; over 1 is outside the cone), the normal force
 of each contact in full stance under
-:data:`wbc.balance_stack.MIN_NORMAL_FORCE`, a step whose torque came from a
+:data:`wbc.balance_stack.MIN_NORMAL_FORCE` (both of the QP's forces: on the
+steps the QP or its relaxed rung solved), a step whose torque came from a
 fallback rung (a QP failure, counted per rung), and a fall (:func:`fallen`).
 
 **After a fall** the soak counts it, resets the robot to its stance with a
@@ -382,7 +383,9 @@ class SoakChecks(Hook):
             self.fallbacks[rung.value] += 1
             self.qp_failures += 1
             self._fail(now, "qp_failure")
-        forces = result.forces if result is not None else {}
+        # The friction and normal-force checks read the QP's forces: a JT or brake step solved no QP, its forces
+        # are those rigid contacts would exert under its torque (a falling robot's, pulling on the floor).
+        forces = result.forces if result is not None and rung in (Rung.QP, Rung.RELAXED) else {}
         ratios, normals = [], []
         for j, contact in enumerate(segment.contacts):
             f = forces.get(contact.name)
