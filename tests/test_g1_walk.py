@@ -76,3 +76,22 @@ def test_a_push_in_mid_walk_is_stepped_out_of_and_the_walk_resumes():
     late = t >= 8.0  # walking again at the command after the pause
     speed = (com[late][-1, 0] - com[late][0, 0]) / (t[late][-1] - t[late][0])
     assert abs(speed - 0.3) < 0.1, speed
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("sign", "start"), [(1.0, 4.0), (-1.0, 4.45)])
+def test_a_lateral_push_in_mid_walk_towards_the_stance_foot_is_caught_by_the_next_step(sign, start):
+    # pushed towards the stance foot's side (to the left while the right foot swings at 4.0 s; to the right in the
+    # double support before the left foot swings at 4.45 s): the swing cannot catch it without crossing, so it
+    # steps in and the other foot's step out catches it (BipedWalker._catch); both fell before (issue 30)
+    figures, _, biped = run(BipedScenario(speed=(0.3, 0.0), duration=10.0, push_force=40.0, push_start=start,
+                                          push_duration=0.2, push_direction=(0.0, sign, 0.0)))
+    assert figures["fell"] is False
+    assert figures["qp_failures"] == 0
+    assert figures["steps_taken"] >= 12
+    assert figures["max_stance_slip_m"] < 0.01
+    t = np.array(biped.t)
+    dcm = np.array(biped.dcm)
+    late = t >= 8.0  # walking the command again
+    speed = (dcm[late][-1, 0] - dcm[late][0, 0]) / (t[late][-1] - t[late][0])
+    assert abs(speed - 0.3) < 0.1, speed

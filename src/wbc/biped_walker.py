@@ -46,8 +46,9 @@ from wbc.contact_switching import Switch, switch_contact
 from wbc.contacts import foot_contacts
 from wbc.locomotion import (ContactEventDetector, ContactState, DcmFeedback, DcmPlan, Footstep, Gait, GaitSchedule,
                             Side, StepLimits, SupportPolygon, SwingTrajectory, dcm_steps, plan_footsteps)
+from wbc.locomotion.footsteps import relative
 from wbc.locomotion.gait import BIPED_FEET
-from wbc.locomotion.step_recovery import StepRecoveryPolicy
+from wbc.locomotion.step_recovery import RecoveryDecision, StepRecoveryPolicy
 from wbc.locomotion.step_schedule import StepSchedule
 from wbc.locomotion.yaw_plan import YawPlan
 from wbc.qp_controller import QPController
@@ -71,6 +72,11 @@ REST_S = 3.0
 COP_MARGIN_M = 0.01
 #: A recovery swing is re-aimed at the capture point until this long before its touchdown [s].
 RETARGET_STOP_S = 0.05
+#: A mid-walk catch holds the capture point on both soles this long before its step out's weight shift [s].
+CATCH_HOLD_S = 0.05
+#: A walking swing pushed towards the stance sole lands this close to it, across it [m] (the walk's min_gap is wider;
+#: closer than about 0.1 m the G1's legs collide as the swing passes the stance foot).
+STEP_IN_GAP_M = 0.13
 #: A walking swing is re-aimed when the DCM's error exceeds this [m] (a push; the walks' own error stays under 5 mm).
 ADJUST_THRESHOLD_M = 0.02
 
@@ -190,6 +196,10 @@ class BipedWalker:
         self._nominal: list[Footstep | None] = [None, None]  # a re-aimed swing's planned step
         self._inward = False  # the last recovery step is the lateral sequence's step in (not re-aimed)
         self._lateral = False  # the last recovery step is one of the lateral sequence's
+        self._stepping_in = [False, False]  # a walking swing re-aimed past min_gap, towards the stance sole (the step in)
+        self._held_until = -math.inf  # the pause after a catch: its CMP beyond the soles' sides until then [s]
+        self._walk_left: tuple[int, Side] | None = None  # over a mid-walk catch: the walk's steps left, its next foot
+        self.catches = 0  # mid-walk lateral catches (the step in, then the other foot's step out)
 
     def _steps(self, footsteps: Any, n_steps: int) -> tuple[Footstep, ...]:
         T, t_ds, t0 = self.T, self.t_ds, self.start - self.t_ds
@@ -296,8 +306,16 @@ class BipedWalker:
                 targets[i] = desired[0]
         touched = all(s is ContactState.STANCE for s in events.state) and any(
             b in (ContactState.SWING, ContactState.DESCENDING) for b in self._previous)
+        landed = [i for i in range(2) if touched and self._previous[i] in (ContactState.SWING, ContactState.DESCENDING)]
         if touched and self._recovery_open:
             self._landed(t, com, dcm)
+            if not self._recovery_open and self._walk_left is not None:  # a catch landed: the walk resumes
+                n, first = self._walk_left
+                self._walk_left = None
+                self._resume(t, com, n, first)
+                self._held_until = t + self.T + self.t_ds
+        elif landed and self._stepping_in[landed[0]] and t < self._walk_end:
+            self._catch(t, dcm, com, landed[0])
         elif (touched and self.adjust_limits is not None and self.footsteps_given is False and t < self._walk_end
               and float(np.hypot(*(dcm - ref.dcm))) > ADJUST_THRESHOLD_M):
             self._resume(t, com)
@@ -308,7 +326,7 @@ class BipedWalker:
             lifts = self._step_schedule.next_liftoff(t) - t <= self.recovery.shift_time  # type: ignore[union-attr]
             if (holding & ~lifts).any():
                 holding &= ~lifts
-        cop_cmd = self.feedback(dcm, ref.dcm, ref.dcm_velocity, self.support(holding, self._cmp_width(events.state)))
+        cop_cmd = self.feedback(dcm, ref.dcm, ref.dcm_velocity, self.support(holding, self._cmp_width(t, events.state)))
         self._cop = cop_cmd
         acceleration = np.append(self.omega**2 * (com[:2] - cop_cmd), 0.0)
         crouch = self.recovery is not None and bool(self.recovery_steps) and not self._lateral
@@ -324,17 +342,24 @@ class BipedWalker:
         return BipedStep(result, events, com_target, np.append(ref.com_velocity, 0.0), yaw, targets, points,
                          dcm, ref.dcm, ref.cop, cop_cmd)
 
-    def _cmp_width(self, states: Any) -> float:
+    def _cmp_width(self, t: float, states: Any) -> float:
         """How far beyond the soles' sides the commanded CoP may go [m] (the lateral sequence's CMP): standing on both
         soles (side by side: before any recovery step, or after the lateral sequence's), its ``hold_width``; over its
-        steps, while the stepping foot is off the ground, its ``cmp_width``."""
+        steps, while the stepping foot is off the ground, its ``cmp_width``. Walking, only while a swing steps in
+        (:meth:`_adjust`) and over a catch's step out (:meth:`_catch`), its ``cmp_width``."""
         lateral = self.recovery.lateral if self.recovery is not None else None
         if lateral is None:
+            return 0.0
+        if not self._recovery_open and t < self._walk_end:  # walking
+            if t < self._held_until and all(s is ContactState.STANCE for s in states):  # the pause after a catch
+                return lateral.hold_width
             return 0.0
         if not self._recovery_open:
             side_by_side = not self.recovery_steps or self._lateral
             return lateral.hold_width if side_by_side and all(s is ContactState.STANCE for s in states) else 0.0
         i = 0 if self.recovery_steps[-1].side is Side.LEFT else 1
+        if self._walk_left is not None and all(s is ContactState.STANCE for s in states):  # a catch's hold
+            return lateral.hold_width
         return lateral.cmp_width if self._lateral and states[i] is not ContactState.STANCE else 0.0
 
     def _retarget(self, i: int, t: float, capture: np.ndarray, trajectory: SwingTrajectory) -> SwingTrajectory:
@@ -363,7 +388,16 @@ class BipedWalker:
             return trajectory
         nominal = nominal or step
         shift = math.exp(self.omega * (trajectory.t_touchdown - t)) * error
-        pose = limits.clip(step.side, self.sole_pose(1 - i), np.array([nominal.x + shift[0], nominal.y + shift[1], nominal.yaw]))
+        stance, wanted = self.sole_pose(1 - i), np.array([nominal.x + shift[0], nominal.y + shift[1], nominal.yaw])
+        lateral = self.recovery.lateral if self.recovery is not None and not self.footsteps_given else None
+        if lateral is not None and step.side.sign * relative(stance, wanted)[1] < limits.min_gap:
+            # pushed towards the stance sole: this foot cannot catch it without crossing; it steps in, to
+            # STEP_IN_GAP_M of the stance sole, and the stance foot's next step is the catching one (_catch)
+            self._stepping_in[i] = True
+        if self._stepping_in[i]:
+            gap = min(STEP_IN_GAP_M, limits.min_gap)
+            limits = replace(limits, min_gap=gap, max_lateral_step=max(limits.max_lateral_step, limits.foot_separation - gap))
+        pose = limits.clip(step.side, stance, wanted)
         if np.hypot(*(pose[:2] - step.pose[:2])) < 1e-4:
             return trajectory
         if self._nominal[i] is not nominal:
@@ -376,24 +410,30 @@ class BipedWalker:
         self.trajectories[i] = trajectory
         return trajectory
 
-    def _resume(self, t: float, com: np.ndarray) -> None:
-        """Pushed off the plan while walking: stand a step's time on both soles, then walk the command from them."""
+    def _resume(self, t: float, com: np.ndarray, n: int | None = None, first: Side | None = None,
+                pause: float | None = None) -> None:
+        """Pushed off the plan while walking: stand ``pause`` [s] (default a step's time) on both soles, then walk the
+        command from them (``n`` steps, ``first`` the first foot; default the plan's steps still to lift off)."""
         remaining = [s for s in self.steps if s.t_liftoff > t]
-        if not remaining:
-            return
-        n = len(remaining) + len(remaining) % 2
-        t0 = t + self.T  # the pause's end: the first step's double support begins
+        if n is None or first is None:
+            if not remaining:
+                return
+            n, first = len(remaining), remaining[0].side
+        n += n % 2
+        pause = self.T if pause is None else pause
+        t0 = t + pause  # the pause's end: the first step's double support begins
         steps = plan_footsteps(self.command, n, step_duration=self.T, double_support=self.t_ds, limits=self.limits,
-                               start_left=self.sole_pose(0), start_right=self.sole_pose(1), first=remaining[0].side, t0=t0)
+                               start_left=self.sole_pose(0), start_right=self.sole_pose(1), first=first, t0=t0)
         self._touchdowns_before = self.steps_taken
-        self.resumes += 1
+        self.resumes += pause > 0.0
         self.steps = steps
         self._step_schedule = StepSchedule(steps)
         self.detector = ContactEventDetector(self._step_schedule, t, ramp_time=self.ramp_time, force_threshold=40.0,
                                              height_tolerance=0.002, speed_tolerance=0.05)
         self.yaw_plan = YawPlan(steps, (self._sole_yaw(0), self._sole_yaw(1)))
         middle, cops = dcm_steps(steps, self.sole_pose(0), self.sole_pose(1))
-        self.plan = DcmPlan.plan(np.vstack([middle, cops]), [t0 - t, *([self.T] * len(steps)), REST_S],
+        cops, durations = (np.vstack([middle, cops]), [pause]) if pause > 0.0 else (cops, [])
+        self.plan = DcmPlan.plan(cops, [*durations, *([self.T] * len(steps)), REST_S],
                                  com_height=self.com_height, double_support=self.t_ds - self.ramp_time,
                                  initial_cop=self._cop, initial_com=com[:2], t0=t)
         self.trajectories, self.landing = [None, None], [None, None]
@@ -436,6 +476,38 @@ class BipedWalker:
                                  self.recovery_steps[-1] if self.recovery_steps else None, after_inward=self._inward)
         if decision is None:
             return False
+        self._take(decision, t, com, cop)
+        return True
+
+    def _catch(self, t: float, capture: np.ndarray, com: np.ndarray, i: int) -> None:
+        """Sole ``i`` landed from a walking swing pushed towards the stance sole (:meth:`_adjust`: clipped at
+        ``min_gap``, it could not catch the push): the other foot's step out is the catching one.
+
+        The standing robot's lateral sequence (:mod:`wbc.locomotion.lateral_recovery`) in mid-walk, the pushed walk's
+        own swing its step in: both soles hold the capture point for :data:`CATCH_HOLD_S` (the CMP ``hold_width``
+        beyond their sides), then the recovery policy's step out (its weight shift and swing), aimed
+        from the measured capture point and re-aimed over the swing (:meth:`_retarget`), clipped to its reach and
+        ``min_gap``, the CMP ``cmp_width`` beyond the stance sole's side; when it lands the DCM comes to rest
+        between the soles and the walk resumes (:meth:`_resume`) with the steps it had left.
+        """
+        policy = self.recovery
+        assert policy is not None and policy.lateral is not None  # (only then is _stepping_in set)
+        self._stepping_in = [False, False]
+        side = Side.RIGHT if i == 0 else Side.LEFT
+        remaining = [s for s in self.steps if s.t_liftoff > t]
+        self._walk_left = (max(len(remaining) - 1, 2), side.other)
+        hold = CATCH_HOLD_S
+        t_liftoff, swing = t + hold + policy.shift_time, policy.swing_time
+        landing, predicted, clipped = policy.landing(capture, side, self.sole_pose(i), t_liftoff + swing - t)
+        step = Footstep(side, *map(float, landing), t_liftoff, t_liftoff + swing)
+        self.catches += 1
+        self._take(RecoveryDecision(step, predicted, clipped, lateral=True), t, com, self._cop, hold)
+
+    def _take(self, decision: RecoveryDecision, t: float, com: np.ndarray, cop: np.ndarray, hold: float = 0.0) -> None:
+        """Take the recovery step ``decision`` from ``t`` [s] (after ``hold`` [s] on both soles, the DCM plan resting
+        between them): steps, detector, yaw and DCM plans anew."""
+        policy = self.recovery
+        assert policy is not None
         first = decision.step
         self._inward, self._lateral = decision.inward, decision.lateral
         close = policy.close and not decision.lateral
@@ -447,12 +519,13 @@ class BipedWalker:
         self.detector = ContactEventDetector(self._step_schedule, t, ramp_time=self.ramp_time, force_threshold=40.0,
                                              height_tolerance=0.002, speed_tolerance=0.05)
         self.yaw_plan = YawPlan(steps, (self._sole_yaw(0), self._sole_yaw(1)))
-        _, cops = dcm_steps(steps, self.sole_pose(0), self.sole_pose(1))
-        durations = [first.t_touchdown - t, *np.diff([s.t_touchdown for s in steps]), REST_S]
+        middle, cops = dcm_steps(steps, self.sole_pose(0), self.sole_pose(1))
+        durations = [first.t_touchdown - t - hold, *np.diff([s.t_touchdown for s in steps]), REST_S]
+        if hold > 0.0:
+            cops, durations = np.vstack([middle, cops]), [hold, *durations]
         self.plan = DcmPlan.plan(cops, durations, com_height=self.com_height,
                                  double_support=policy.shift_time - self.ramp_time, initial_cop=cop,
                                  initial_com=com[:2], t0=t)
         self.trajectories, self.landing = [None, None], [None, None]
         self._recovering_until = steps[-1].t_touchdown
         self._recovery_open = True
-        return True

@@ -18,6 +18,7 @@ import numpy as np
 from wbc._validation import scalar, vector
 from wbc.apps.balance import load
 from wbc.apps.faults import Faults
+from wbc.apps.g1_recovery import recovery_policy
 from wbc.apps.log import Columns, Log
 from wbc.apps.runner import Hook, Runner
 from wbc.apps.scenario import PushHook, directed_push
@@ -159,6 +160,7 @@ def make_walker(robot: Robot, scenario: AppScenario, solver: str | None = None, 
                          step_duration=STEP_S, double_support=DOUBLE_SUPPORT_S, start=START_S, **options)
     if scenario.footsteps is None:
         walker.adjust_limits = adjust_limits(walker)
+        walker.recovery = recovery_policy(walker)  # a step in pushed from its swing: the other foot's catch
         return walker
     left, right = walker.start_soles
     origin = np.array([(left[0] + right[0]) / 2, (left[1] + right[1]) / 2, 0.0])

@@ -21,45 +21,24 @@ import numpy as np
 
 from wbc.apps.balance import BalanceSettings, lip_impulse_bound, load
 from wbc.apps.biped_walk import BipedColumns
+from wbc.apps.g1_recovery import (ALTERNATE_S, CMP_WIDTH_M, CROUCH_M, HOLD_WIDTH_M, LATERAL_GAP_M,  # noqa: F401
+                                  LATERAL_SWING_S, MARGIN_M, OFFSET_M, RECOVERY_STEP_LENGTH_M, RECOVERY_WIDENING_M,
+                                  SHIFT_S, SWING_S, recovery_policy)
 from wbc.apps.runner import Hook
 from wbc.apps.scenario import PushHook
 from wbc.apps.walk import Measurements, WalkerDriver, WalkLog, friction_ratios, simulate, stance_slip
-from wbc.biped_walker import COP_MARGIN_M, BipedWalker
+from wbc.biped_walker import BipedWalker
 from wbc.exceptions import TaskDefinitionError
-from wbc.locomotion import ContactState, StepLimits
-from wbc.locomotion.lateral_recovery import LateralRecovery
-from wbc.locomotion.step_recovery import StepRecoveryPolicy
+from wbc.locomotion import ContactState
 
 if TYPE_CHECKING:
     from wbc.apps.scenario import Scenario
     from wbc.robot import Robot
 
-#: The recovery step's reach in the stance sole's frame: forward/back [m], and how much wider than the stance [m].
-RECOVERY_STEP_LENGTH_M, RECOVERY_WIDENING_M = 0.45, 0.2
-#: The weight's shift off the stepping sole and its swing [s]; the capture point's margin inside the soles [m].
-SHIFT_S, SWING_S, MARGIN_M, OFFSET_M = 0.05, 0.25, 0.0, 0.03
-#: How much lower the CoM is held once stepping [m].
-CROUCH_M = 0.06
-#: A recovery step this soon after the last one's touchdown is the other foot's [s] (see StepRecoveryPolicy).
-ALTERNATE_S = 1.0
-#: The sideways push's sequence (wbc.locomotion.lateral_recovery): the far sole in to this gap from the near one [m],
-#: each step's swing [s], and how far beyond the soles' sides the CMP may go standing and over the steps [m].
-LATERAL_GAP_M, LATERAL_SWING_S, HOLD_WIDTH_M, CMP_WIDTH_M = 0.08, 0.2, 0.04, 0.04
-
-
 def recovery_walker(robot: Robot) -> BipedWalker:
     """The standing G1 with step recovery (no footsteps until the capture point leaves the soles)."""
     walker = BipedWalker(robot, footsteps=())
-    c = walker.contacts[0]
-    w = walker.limits.foot_separation
-    limits = StepLimits(foot_separation=w, max_step_length=RECOVERY_STEP_LENGTH_M, max_lateral_step=RECOVERY_WIDENING_M,
-                        max_yaw_step=0.0, min_gap=walker.limits.min_gap)
-    m = COP_MARGIN_M  # the soles as the DCM feedback's CoP clip sees them
-    walker.recovery = StepRecoveryPolicy(walker.omega, limits, c.half_length - m, c.half_width - m, margin=MARGIN_M,
-                                         shift_time=SHIFT_S, swing_time=SWING_S, offset=OFFSET_M,
-                                         landing_time=walker.ramp_time, crouch=CROUCH_M,
-                                         alternate_within=ALTERNATE_S,
-                                         lateral=LateralRecovery(LATERAL_GAP_M, LATERAL_SWING_S, HOLD_WIDTH_M, CMP_WIDTH_M))
+    walker.recovery = recovery_policy(walker, RECOVERY_WIDENING_M, SWING_S)  # (this module's: the probe sets them)
     return walker
 
 
