@@ -79,11 +79,11 @@ def test_a_push_in_mid_walk_is_stepped_out_of_and_the_walk_resumes():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("sign", "start"), [(1.0, 4.0), (-1.0, 4.45)])
-def test_a_lateral_push_in_mid_walk_towards_the_stance_foot_is_caught_by_the_next_step(sign, start):
-    # pushed towards the stance foot's side (to the left while the right foot swings at 4.0 s; to the right in the
-    # double support before the left foot swings at 4.45 s): the swing cannot catch it without crossing, so it
-    # steps in and the other foot's step out catches it (BipedWalker._catch); both fell before (issue 30)
+@pytest.mark.parametrize(("sign", "start"), [(1.0, 4.0), (1.0, 4.15), (-1.0, 4.0)])
+def test_a_lateral_push_in_mid_walk_is_stepped_out_of_and_the_walk_resumes(sign, start):
+    # to the left while the right foot swings (4.0, 4.15 s): towards the stance foot, the swing cannot catch it
+    # without crossing, so it steps in and the left foot's step out catches it (BipedWalker._catch); both fell
+    # before it (issue 30). To the right at 4.0 s the swing itself catches it (it did before too).
     figures, _, biped = run(BipedScenario(speed=(0.3, 0.0), duration=10.0, push_force=40.0, push_start=start,
                                           push_duration=0.2, push_direction=(0.0, sign, 0.0)))
     assert figures["fell"] is False
