@@ -14,6 +14,13 @@ on one stack:
   :data:`POSTURE_WEIGHT` and the least forces at :data:`FORCE_WEIGHT`;
 * the four feet's point contacts.
 
+The bound (:data:`BOUND`) pitches its trunk and surges its CoM on a plan
+(:func:`~wbc.locomotion.plan_bound_pitch`): on one pair of feet the weight's moment about the CoM
+cannot be held by a level trunk (the QP gave up the height instead), so the orbit's pitch, rate
+and acceleration are the orientation task's target (the rate and acceleration as a lead of the
+target about the pitch axis, :math:`k_p \delta = k_d \omega_d + \alpha_d`), the surge is added to the
+CoM's reference, and the footholds are planned about the nominal path, as the crawl's sway.
+
 One level, not two: a lexicographic QP's solution can jump when a bound
 starts or stops binding on the first level (the set of its optima changes
 shape), and the ramped force bounds bind at every lift-off and touchdown;
@@ -48,6 +55,7 @@ from wbc.contact_switching import Switch, switch_contact
 from wbc.contacts import foot_contacts
 from wbc.exceptions import NoSolutionFound, TaskDefinitionError
 from wbc.locomotion import (
+    BoundPitchPlan,
     ContactEventDetector,
     ContactState,
     CrawlSway,
@@ -56,6 +64,7 @@ from wbc.locomotion import (
     Quintic,
     RaibertFoothold,
     SwingTrajectory,
+    plan_bound_pitch,
     support_phases,
 )
 from wbc.qp_controller import QPController
@@ -112,6 +121,14 @@ SWAY_AHEAD_S = 0.4
 #: ... and its plans before the crawl begins leave at least this long to the first phase [s]: a phase that
 #: starts sooner (a crawl asked for less than this before its first lift-off) starts then, or is left out.
 SWAY_START_S = 0.3
+#: The bound's gait (:meth:`Gait.bound`): its trunk pitches and surges on a plan (:func:`plan_bound_pitch`).
+BOUND = "bound"
+#: The bound's pitch and surge reach their orbit from rest over this long before its start [s] (four feet
+#: down), and go back to rest over this long after it [s].
+BOUND_ENTRY_S, BOUND_EXIT_S = 0.3, 0.3
+#: The share of the supports' pitch moment the bound's trunk pitch carries [-]; the rest, a fore-aft surge of
+#: the CoM (its horizontal force at the CoM's height).
+BOUND_PITCH_SHARE = 0.7
 
 
 @dataclass(frozen=True)
@@ -217,6 +234,19 @@ class Walker:
         self._sway_plan: SwayPlan | None = None
         self._sway_exit: Quintic | None = None  # the sway's offset decaying after the crawl
         self._sway_offset = np.zeros(2)  # the last step's reference less the nominal (x, y) [m]
+        model = robot.pin_model
+        pin.ccrba(model, self._data, q0, np.zeros(model.nv))
+        com0 = pin.centerOfMass(model, self._data, q0)
+        pin.framesForwardKinematics(model, self._data, q0)
+        feet0 = np.array([self._point(i) for i in range(len(self.feet))])
+        #: The bound's single rigid body: the pairs' places along x from the CoM [m], the mass [kg], the
+        #: centroidal :math:`I_{yy}` [kg·m²] and the CoM's height above the feet [m], all standing.
+        self.bound_body = (float(np.mean(feet0[:2, 0]) - com0[0]), float(np.mean(feet0[2:, 0]) - com0[0]),
+                           float(robot.mass), float(self._data.Ig.inertia[1, 1]),
+                           float(com0[2] - np.mean(feet0[:, 2])))
+        self._bound_plan: BoundPitchPlan | None = None
+        self._bound_moves: tuple[Quintic, Quintic] | None = None  # the entry's or the exit's quintics
+        self._bound_exit = False
 
     def _carried(self, name: str) -> float:
         """The normal force the contact ``name`` carried at the last step [N] (the weight before any step)."""
@@ -321,9 +351,22 @@ class Walker:
         crawl = self._sway_plan is not None or self.schedule.gait(t + SWAY_AHEAD_S).name == CRAWL
         sway = self._sway_offset if crawl else None
         anchor = self._sway_plan(t)[0] if crawl and self._sway_plan is not None else None
+        bound = self._bound_reference(t)
+        if bound is not None:  # the bound's surge, along the heading, as the crawl's sway is held
+            yaw0 = float(self._reference[3]) if self._reference is not None else 0.0
+            heading = np.array([math.cos(yaw0), math.sin(yaw0), 0.0])
+            sway, sway_velocity = bound[1][0] * heading[:2], bound[1][1] * heading[:2]  # footholds about the nominal
         com_target, com_velocity, yaw = self._advance_reference(t, com, sway, anchor)
         com_task = self.com_task  # its set_target, without checking the numbers made here
-        if crawl:
+        pitch = 0.0
+        if bound is not None:
+            (theta, omega, alpha), surge = bound
+            com_task.target, com_task.target_velocity = com_target + surge[0] * heading, com_velocity + surge[1] * heading
+            com_task.target_acceleration = self._centripetal(com_velocity) + surge[2] * heading
+            com_target, com_velocity = com_task.target, com_task.target_velocity
+            task = self.orientation_task  # velocity and feedforward as a lead of the target, about the one axis
+            pitch = theta + (task.kd * omega + alpha) / max(task.kp, 1e-9)
+        elif crawl:
             com_target, com_velocity, acceleration, sway, sway_velocity = self._crawl_reference(
                 t, q, com, com_target, com_velocity, events)
             com_task.target, com_task.target_velocity = com_target, com_velocity
@@ -333,7 +376,7 @@ class Walker:
             com_task.target_acceleration = self._centripetal(com_velocity)
         wz = self.smoothed[2]
         lead = self.orientation_task.kd * wz / max(self.orientation_task.kp, 1e-9)
-        self.orientation_task.target = pin.utils.rpyToMatrix(0.0, 0.0, yaw + lead)
+        self.orientation_task.target = pin.utils.rpyToMatrix(0.0, pitch, yaw + lead)
         quaternion = q[3:7]  # the base's rotation (robot.base_rotation; the controller checks the state)
         R = pin.Quaternion(quaternion / float(np.linalg.norm(quaternion))).toRotationMatrix()
         base_velocity = R @ v[:3]
@@ -391,6 +434,38 @@ class Walker:
         self._t = t
         result = self.controller.step(q, v, t)
         return WalkStep(result, events, com_target, com_velocity, yaw, targets, points)
+
+    def _bound_reference(self, t: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """The bound's planned pitch ``(theta, omega, alpha)`` and surge ``(x, v, a)`` at ``t``, or ``None``.
+
+        The orbit (:func:`~wbc.locomotion.plan_bound_pitch`, at the command's forward speed) is planned
+        :data:`BOUND_ENTRY_S` before the bound starts and reached from rest by quintics (four feet down);
+        after the bound, quintics from the orbit's state take it back to rest over :data:`BOUND_EXIT_S`.
+        """
+        now, ahead = self.schedule.gait(t), self.schedule.gait(t + BOUND_ENTRY_S)
+        plan = self._bound_plan
+        if BOUND in (now.name, ahead.name):
+            gait = now if now.name == BOUND else ahead
+            start = max(s for s, _ in self.schedule.segments if s <= (t if now.name == BOUND else t + BOUND_ENTRY_S))
+            if plan is None or plan.t0 != start or self._bound_exit:
+                plan = plan_bound_pitch(gait, start, *self.bound_body, speed=float(self.command[0]),
+                                        pitch_share=BOUND_PITCH_SHARE)
+                self._bound_plan, self._bound_exit = plan, False
+                self._bound_moves = plan.entry(start, BOUND_ENTRY_S) if start > t else None
+            if self._bound_moves is not None and t < start:
+                return np.array(self._bound_moves[0](t)), np.array(self._bound_moves[1](t))
+            return plan(t)
+        if plan is None:
+            return None
+        if not self._bound_exit:
+            self._bound_moves = BoundPitchPlan.exit(t, BOUND_EXIT_S, *plan(t))
+            self._bound_exit = True
+        moves = self._bound_moves
+        if moves is None or t >= moves[0].t1:
+            self._bound_plan = self._bound_moves = None
+            self._bound_exit = False
+            return None
+        return np.array(moves[0](t)), np.array(moves[1](t))
 
     def _crawl_reference(self, t: float, q: np.ndarray, com: np.ndarray, nominal: np.ndarray,
                          nominal_velocity: np.ndarray,

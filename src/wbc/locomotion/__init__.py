@@ -6,6 +6,7 @@ schedules, footholds) in the world frame, z up, for the QP controller to
 turn into torques.
 """
 
+from wbc.locomotion.bound_pitch import BoundPitchPlan, plan_bound_pitch, support_moment
 from wbc.locomotion.capture import RecoveryStep, choose_recovery_step
 from wbc.locomotion.contact_events import ContactEventDetector, ContactEvents, ContactSchedule, ContactState
 from wbc.locomotion.crawl_sway import CrawlSway, SupportPhase, SwayPlan, inset_triangle, phase_margin, support_phases
@@ -22,6 +23,7 @@ from wbc.locomotion.swing import Quintic, SwingTrajectory
 
 __all__ = [
     "BIPED_FEET",
+    "BoundPitchPlan",
     "GRAVITY",
     "QUADRUPED_FEET",
     "ContactEventDetector",
@@ -53,6 +55,8 @@ __all__ = [
     "lip_solution",
     "natural_frequency",
     "phase_margin",
+    "plan_bound_pitch",
     "plan_footsteps",
+    "support_moment",
     "support_phases",
 ]
