@@ -148,3 +148,41 @@ def test_the_walkers_kept_touchdowns_are_the_schedules():
         if k == 700:
             w.request(Gait.walk(0.8, 0.75), t)
         np.testing.assert_array_equal(w._next_touchdowns(t), w.schedule.next_touchdown(t))
+
+
+def test_the_bounds_orientation_target_pitches_on_its_plan_then_returns_level():
+    """Before the bound's entry the target is level; in the bound it is the plan's pitch with its lead
+    (kp delta = kd omega + alpha, the orbit by plan_bound_pitch computed here); after a switch to the trot
+    it goes back to level over BOUND_EXIT_S, every step continuous."""
+    import pinocchio as pin
+
+    from wbc.locomotion import plan_bound_pitch
+    from wbc.walker import BOUND_ENTRY_S, BOUND_EXIT_S, BOUND_PITCH_SHARE
+
+    start = 0.4
+    w = Walker(go2(), Gait.bound(0.4, 0.55), start=start, ramp_time=RAMP)
+    w.set_command(0.2, 0.0, 0.0)
+    plan = plan_bound_pitch(Gait.bound(0.4, 0.55), start, *w.bound_body, speed=0.2, pitch_share=BOUND_PITCH_SHARE)
+    robot = go2()
+    q, v = stance(robot), np.zeros(robot.nv)
+    n = len(robot.feet)
+    loaded, low = np.full(n, 40.0), np.zeros(n)
+    task = w.orientation_task
+    pitches, times = [], []
+    switch = None
+    for k in range(1700):
+        t = k * DT
+        if k == 1000:
+            switch = w.request(Gait.trot(0.4, 0.55), t)
+        w.step(q, v, t, loaded, low, low)
+        pitches.append(pin.rpy.matrixToRpy(task.target)[1])
+        times.append(t)
+        if start <= t < (switch if switch is not None else 1.0):
+            theta, omega, alpha = plan(t)[0]
+            assert pitches[-1] == pytest.approx(theta + (task.kd * omega + alpha) / task.kp, abs=1e-9)
+    pitches, times = np.array(pitches), np.array(times)
+    assert np.all(pitches[times < start - BOUND_ENTRY_S - DT] == 0.0)
+    assert switch == pytest.approx(1.2)
+    assert np.all(np.abs(pitches[times >= switch + BOUND_EXIT_S]) < 1e-12)
+    assert np.abs(pitches[(times > start) & (times < switch)]).max() > 0.1  # it does pitch
+    assert np.abs(np.diff(pitches)).max() < 0.02  # no jump at the entry, the start, the switch or the end
