@@ -186,3 +186,16 @@ def test_the_bounds_orientation_target_pitches_on_its_plan_then_returns_level():
     assert np.all(np.abs(pitches[times >= switch + BOUND_EXIT_S]) < 1e-12)
     assert np.abs(pitches[(times > start) & (times < switch)]).max() > 0.1  # it does pitch
     assert np.abs(np.diff(pitches)).max() < 0.02  # no jump at the entry, the start, the switch or the end
+
+
+def test_a_bound_asked_for_while_trotting_starts_after_a_stand():
+    """The bound's pitch entry needs four feet down: from the trot it starts BOUND_STAND_S after the trot's cycle ends."""
+    from wbc.walker import BOUND_STAND_S
+
+    w = walker()  # the trot from START, 0.4 s cycles
+    start = w.request(Gait.bound(0.4, 0.55), 0.2)
+    boundary = START + 0.4
+    assert start == pytest.approx(boundary + BOUND_STAND_S)
+    assert w.schedule.gait(boundary + 0.01).name == "stand"
+    assert w.schedule.gait(start + 0.01).name == "bound"
+    assert w.request(Gait.trot(0.4, 0.55), start + 0.5) == pytest.approx(start + 0.8)  # back: no stand

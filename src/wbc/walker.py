@@ -126,6 +126,9 @@ BOUND = "bound"
 #: The bound's pitch and surge reach their orbit from rest over this long before its start [s] (four feet
 #: down), and go back to rest over this long after it [s].
 BOUND_ENTRY_S, BOUND_EXIT_S = 0.3, 0.3
+#: A bound asked for while walking follows a stand this long [s] (its entry from the trot's diagonal pairs
+#: sagged the base to 0.165 m, half its height): the last swings land, then the entry on four feet.
+BOUND_STAND_S = 0.4
 #: The share of the supports' pitch moment the bound's trunk pitch carries [-]; the rest, a fore-aft surge of
 #: the CoM (its horizontal force at the CoM's height).
 BOUND_PITCH_SHARE = 0.7
@@ -261,10 +264,15 @@ class Walker:
         """Switch to ``gait`` at the first cycle boundary after ``t`` [s] (:meth:`GaitSchedule.request`).
 
         From a stand the boundary is the first one at least two ramps after ``t`` (:attr:`ramp_time`): the
-        first feet to lift have their force bounds ramped to zero before, as at every lift-off.
+        first feet to lift have their force bounds ramped to zero before, as at every lift-off. The bound
+        asked for while walking starts after a stand of :data:`BOUND_STAND_S` from that boundary: its
+        pitch's entry (:data:`BOUND_ENTRY_S`) needs four feet down.
         """
         standing = all(s is ContactState.STANCE for s in self._previous) and self.schedule.gait(t).duty >= 1.0
-        start = self.schedule.request(gait, t + 2.0 * self.ramp_time if standing else t)
+        at = t
+        if gait.name == BOUND and not standing and self.schedule.gait(t).duty < 1.0:  # on four feet first
+            at = self.schedule.request(Gait.stand(self.feet, period=0.1), t) + BOUND_STAND_S
+        start = self.schedule.request(gait, at + 2.0 * self.ramp_time if standing else at)
         self._touchdowns = None  # the schedule's events change
         if not standing:  # the feet's next events, read at their last touchdown or lift-off, may have moved
             self.detector.reschedule(t)
