@@ -6,7 +6,8 @@
 After the first second: the base's largest tilt (its z from vertical, roll included) [deg] against the
 planned orbit's largest pitch (:func:`wbc.locomotion.plan_bound_pitch` on the walker's standing body, the
 gait of ``wbc walk --gait bound``, the walker's pitch share), the base's and the CoM's height range [m],
-the CoM's distance from its reference (rms and largest) [m], and the share of steps on one pair alone.
+the CoM's distance from its reference (rms and largest) [m], and the share of steps with one pair in
+stance and the other not (swinging, or lifting on its ramp).
 """
 
 from __future__ import annotations

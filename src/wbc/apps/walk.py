@@ -45,6 +45,8 @@ GAITS = {
     # tips about their line (nothing on a line makes a moment about it); at 0.4 s and duty 0.55 it fell at its
     # first swing, at 0.24 s and 0.6 it walks (docs/walking.md).
     "pace": lambda: Gait.pace(0.24, 0.6),
+    # The bound walks on the walker's planned pitch and surge (wbc.locomotion.plan_bound_pitch); with a level
+    # trunk it fell at 0.69 s (docs/walking.md).
     "bound": lambda: Gait.bound(0.4, 0.55),
 }
 #: When the gait starts [s] (the robot stands before, its weight settling on MuJoCo's floor).
