@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import daqp
 import numpy as np
 import pytest
 import qpsolvers
@@ -247,10 +248,15 @@ def test_daqp_solves_a_degenerate_lower_level_it_calls_infeasible_from_its_own_s
     want = qpsolvers.solve_problem(qp.problem(), solver="quadprog")
     assert want.found
 
+    A = np.ascontiguousarray(qp.C)
+    sense = np.zeros(zero.shape[0] + qp.C.shape[0], dtype=np.intc)
+    bounds = (np.concatenate([qp.ub, qp.upper]), np.concatenate([qp.lb, qp.lower]))
+    _, _, exitflag, _ = daqp.solve(qp.H.copy(), qp.c.copy(), A, *bounds, sense)
+    assert exitflag < 1, "DAQP now solves this level from its own start: the fixture no longer shows the fault"
+    _, _, exitflag, _ = daqp.solve(qp.H.copy(), qp.c.copy(), A, *bounds, sense, primal_start=zero)
+    assert exitflag >= 1, "DAQP started from the feasible z = 0 no longer solves it"
     backend = HierarchicalQP([PostureTask(robot)], solver="daqp-native").backend
-    from_its_start, _ = backend.solve(1, qp, None)
     z, iterations = backend.solve(1, qp, zero)
-    assert from_its_start is None, "DAQP now solves this level from its own start: the fixture no longer shows the fault"
     assert z is not None and iterations > 0
     assert qp.violation(z) <= 1e-9
     np.testing.assert_allclose(z, want.x, atol=1e-9 * (1.0 + np.abs(want.x).max()))

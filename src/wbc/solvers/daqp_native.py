@@ -16,6 +16,10 @@ if TYPE_CHECKING:
     from wbc.solvers.level import LevelQP
 
 
+#: DAQP's proximal-point weight on the retry of a level it called infeasible (:meth:`NativeDaqp.solve`).
+PROXIMAL_EPS = 1e-6
+
+
 class NativeDaqp:
     """DAQP called directly (dual active-set, exact): no qpsolvers conversion layer.
 
@@ -56,6 +60,14 @@ class NativeDaqp:
             # level was, at one step, on a 1e-14 change of input (tests/test_null_space_levels.py). Started
             # from x0's active set it solves. (DAQP leaves its arguments as they were: no second pack.)
             x, _, exitflag, info = self._solve(Hb, f, A, upper, lower, sense, primal_start=x0)
+            iterations += int(info["iterations"])
+        if exitflag < 1:
+            # A nearly singular H (a contact level's tiny regulariser: diagonal 6e-8 against 0.13, cond 1.5e7)
+            # can make DAQP's dual steps lose the precision they need and call a feasible level infeasible
+            # (-1): a G1 walking step whose level quadprog solved to 2.5e-10 (tests/test_daqp_native.py).
+            # Proximal-point iterations (DAQP's ``eps_prox``) solve each step's strictly convex proximal QP
+            # and converge to the same optimum; taken only after a failure, so a solved step costs nothing.
+            x, _, exitflag, info = self._solve(Hb, f, A, upper, lower, sense, eps_prox=PROXIMAL_EPS)
             iterations += int(info["iterations"])
         if exitflag < 1:
             return None, iterations
