@@ -196,3 +196,68 @@ def test_a_step_without_a_qp_is_not_read_as_the_qps_forces(rung: Rung) -> None:
 def test_a_relaxed_step_is_still_read() -> None:
     checks, _ = _checked(force=(0.6 * 40.0 * 1.01, 0.0, 40.0), rung=Rung.RELAXED)
     assert checks.friction[0] > 1.0
+
+
+class _Sim:
+    def set_push(self, force: np.ndarray, body: str) -> None:
+        pass
+
+
+class _PushRunner(_Runner):
+    def __init__(self, result: StepResult) -> None:
+        super().__init__(result)
+        self.sim, self.push_active = _Sim(), False
+
+
+class _FarDraws(ls.SoakDraws):
+    """The Go2's standing draws, every push drawn far in the future (the test places its own)."""
+
+    def push(self, earliest: float) -> ls.SoakPush:
+        return ls.SoakPush(1000.0, 0.1, np.array([1.0, 0.0, 0.0]), "base", True)
+
+
+class _WalkingSegment(ls.Segment):
+    """A segment whose walker's DCM error is scripted: ``error(t)`` [m]."""
+
+    def __init__(self, contacts: list, error) -> None:
+        super().__init__(driver=None, hooks=[], contacts=contacts)
+        self.error, self.now = error, 0.0
+
+    def dcm_error(self) -> float | None:
+        return self.error(self.now)
+
+
+@pytest.mark.parametrize(("settles_at", "fall_is_the_pushs"), [(1.5, False), (None, True)])
+def test_a_fall_after_the_recovery_window_is_the_pushs_while_the_walker_has_not_settled(
+        settles_at: float | None, fall_is_the_pushs: bool) -> None:
+    """A 20 N·s push (beyond the 8 N·s envelope) at 1.0-1.1 s, a fall at 3.4 s, 2.3 s after its end.
+
+    With the DCM back within :data:`SETTLED_DCM_M` of its plan from 1.5 s the push is survived at 3.1 s
+    (its end plus :data:`RECOVERY_S`) and the fall is of no push, within the envelope. With the DCM still
+    off its plan the push is not yet survived: the fall is the push's, beyond the envelope (the G1's falls
+    2.0-2.65 s after pushes of 9-16 N·s, docs/legged_soak.md).
+    """
+    robot = wbc.go2()
+    q = stance(robot)
+    contacts = [_Contact(f) for f in robot.feet]
+    off = 2.0 * ls.SETTLED_DCM_M
+    segment = _WalkingSegment(contacts, lambda t: off if t >= 1.0 and (settles_at is None or t < settles_at) else 0.0)
+    checks = ls.SoakChecks(robot, _FarDraws("go2", "stand", 0), 400, float(stance(robot)[2]))
+    checks.begin(0.0, segment, np.zeros(3), math.inf)
+    push = ls.SoakPush(1.0, 0.1, np.array([200.0, 0.0, 0.0]), "base", False)
+    checks.pushes.insert(0, push)
+    tau = np.zeros(robot.na)
+    runner = _PushRunner(StepResult(tau, None, Rung.QP, "test", forces={c.name: np.array([0.0, 0.0, 40.0]) for c in contacts}))
+    for k in range(341):
+        t = 0.01 * k
+        segment.now = t
+        if k == 340:
+            q[2] = 0.05  # fallen
+        checks.before(runner, k, t, q, np.zeros(robot.nv))  # type: ignore[arg-type]
+        checks.after(runner, k, t, q, np.zeros(robot.nv), tau, 1.0)  # type: ignore[arg-type]
+    assert len(checks.falls) == 1
+    fall = checks.falls[0]
+    assert fall["since_push_end_s"] == pytest.approx(2.3)
+    assert (fall["push"] is push) is fall_is_the_pushs
+    assert fall["within_envelope"] is not fall_is_the_pushs
+    assert push.outcome == ("fell" if fall_is_the_pushs else "survived")

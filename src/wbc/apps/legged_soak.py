@@ -37,11 +37,16 @@ fresh controller (the schedule goes on from the fall's time, the next push
 no sooner than :data:`SETTLE_S` after the reset), and runs on to the end.
 
 **The envelope**: a push of impulse :math:`F T` up to the robot's and
-gait's :data:`ENVELOPE_NS` is one the controller is meant to survive. A fall
-during a push or within :data:`RECOVERY_S` after its end is that push's; a
-fall of a push within the envelope, or of no push, counts in
-``falls_within_envelope``. A push survived: :data:`RECOVERY_S` after its end
-passed with no fall.
+gait's :data:`ENVELOPE_NS` is one the controller is meant to survive. A push
+is survived once :data:`RECOVERY_S` after its end passed with no fall and the
+robot is settled: a walker that plans a DCM (the G1's) has had its DCM within
+:data:`SETTLED_DCM_M` of its plan for :data:`SETTLED_S` (the walker's own
+measure of being off its plan, :data:`wbc.biped_walker.ADJUST_THRESHOLD_M`:
+it re-aims its swings past it); the others are settled at once. A fall is the
+push's the robot had not yet survived (the latest, if more than one); it
+counts in ``falls_within_envelope`` when every push not yet survived was
+within the envelope, or there was none. Each fall also records the time since
+the last push's end (``since_push_end_s``).
 """
 
 from __future__ import annotations
@@ -56,6 +61,7 @@ from wbc.apps.faults import Faults
 from wbc.apps.runner import Hook, Runner
 from wbc.apps.sim import MujocoSim
 from wbc.balance_stack import MIN_NORMAL_FORCE, MU, balance_controller
+from wbc.biped_walker import ADJUST_THRESHOLD_M, BipedStep
 from wbc.exceptions import TaskDefinitionError
 from wbc.locomotion import ContactState
 from wbc.status import FALLBACK_CHAIN, Rung
@@ -83,8 +89,11 @@ PUSH_BODIES = {"go2": ("base",), "g1": ("pelvis", "torso_link")}
 #: (40 N x 0.2 s) but fell to the same lateral; each bound here is below the weakest direction.
 ENVELOPE_NS = {("go2", "stand"): 8.0, ("go2", "trot"): 6.0, ("go2", "walk"): 6.0,
                ("g1", "stand"): 6.0, ("g1", "walk"): 3.0}
-#: A fall in a push or this long after its end is the push's; survived, once this passed [s].
+#: A push is survived no sooner than this after its end [s] (and once the robot is settled).
 RECOVERY_S = 2.0
+#: Settled: a biped walker's DCM within this of its plan [m] (its swings' re-aim threshold) for :data:`SETTLED_S`.
+SETTLED_DCM_M = ADJUST_THRESHOLD_M
+SETTLED_S = 0.5
 #: A new velocity command every so long (the Go2's trot and walk) [s].
 COMMAND_HOLD_RANGE_S = (2.0, 5.0)
 #: The G1's command per start: vx, vy [m/s] and yaw rate [rad/s], each uniform in ``(low, high)``.
@@ -194,6 +203,7 @@ class SoakDraws:
         return {"settle_s": SETTLE_S, "gap_s": list(GAP_RANGE_S), "push_duration_s": list(PUSH_DURATION_RANGE_S),
                 "force_n": list(self.force_range), "direction": "uniform in the horizontal plane",
                 "bodies": list(PUSH_BODIES[self.robot]), "envelope_ns": self.envelope, "recovery_s": RECOVERY_S,
+                "settled_dcm_m": SETTLED_DCM_M, "settled_s": SETTLED_S,
                 "commands": commands}
 
 
@@ -226,6 +236,13 @@ class Segment:
         full = np.array([s is ContactState.STANCE for s in states]) & (np.asarray(last.events.force_scale) >= 1.0)
         swing = np.array([s in (ContactState.SWING, ContactState.DESCENDING) for s in states])
         return full, swing
+
+    def dcm_error(self) -> float | None:
+        """The biped walker's DCM error at its last step [m]; ``None`` for a controller that plans no DCM."""
+        last = None if self.driver_hook is None else self.driver_hook.last
+        if not isinstance(last, BipedStep):
+            return None
+        return math.hypot(float(last.dcm[0] - last.dcm_ref[0]), float(last.dcm[1] - last.dcm_ref[1]))
 
 
 def build_segment(robot: Robot, gait: str, command: np.ndarray, duration: float) -> Segment:
@@ -285,12 +302,18 @@ class SoakChecks(Hook):
         self.current_command = np.zeros(3)
         self.command_until = -math.inf
         self.armed = -1
+        self.settled_since: float | None = None  # soak time since which the robot has been settled [s]
+
+    def settled(self, now: float) -> bool:
+        """Whether the robot has been settled for :data:`SETTLED_S` at soak time ``now`` [s]."""
+        return self.settled_since is not None and now - self.settled_since >= SETTLED_S - 1e-9
 
     def begin(self, t0: float, segment: Segment, command: np.ndarray, command_until: float) -> None:
         """Start a segment at soak time ``t0`` [s]: the next push no sooner than :data:`SETTLE_S` after it."""
         self.t0, self.segment, self.fell = t0, segment, False
         self.current_command, self.command_until = command, command_until
         self.armed = -1
+        self.settled_since = None
         if t0 > 0.0:
             self.resets.append(t0)
         if self.pushes and self.pushes[-1].start >= t0:  # drawn, not yet begun: drawn anew after the settling
@@ -311,11 +334,11 @@ class SoakChecks(Hook):
             self.current_command, hold = self.draws.command()
             self.command_until = now + hold
             segment.walker.set_command(*(float(x) for x in self.current_command))
+        for push in self._open(now):
+            if now >= push.end + RECOVERY_S and self.settled(now):
+                push.outcome = "survived"
         last = self.pushes[-1]
         if now >= last.end:
-            for push in self.pushes:
-                if push.outcome == "unfinished" and now >= push.end + RECOVERY_S:
-                    push.outcome = "survived"
             self.pushes.append(self.draws.push(last.end))
         push = self._push_at(now)
         if push is not None:
@@ -336,12 +359,23 @@ class SoakChecks(Hook):
             return
         self.first_failure = {"t": now, "check": check, "push": self._attributed(now)}
 
-    def _attributed(self, now: float) -> SoakPush | None:
-        """The push in force at ``now`` [s] or ended within :data:`RECOVERY_S` before, else ``None``."""
+    def _open(self, now: float) -> list[SoakPush]:
+        """The pushes begun by ``now`` [s] and not yet survived (in force, or the robot not yet settled).
+
+        Pushes are decided in their order (a fall decides every open one), so the open ones are the list's tail.
+        """
+        pushes = []
         for push in reversed(self.pushes):
-            if push.start <= now <= push.end + RECOVERY_S:
-                return push
-        return None
+            if push.outcome != "unfinished":
+                break
+            if push.start <= now + 1e-12:
+                pushes.append(push)
+        return pushes[::-1]
+
+    def _attributed(self, now: float) -> SoakPush | None:
+        """The latest push at ``now`` [s] the robot has not survived yet, else ``None``."""
+        pushes = self._open(now)
+        return pushes[-1] if pushes else None
 
     def after(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
               compute_us: float) -> None:
@@ -364,6 +398,11 @@ class SoakChecks(Hook):
         full, swing = segment.states()
         if push is not None and push.during_swing is None:
             push.during_swing = bool(np.any(swing))
+        error = segment.dcm_error()
+        if error is not None and not error <= SETTLED_DCM_M:
+            self.settled_since = None
+        elif self.settled_since is None:
+            self.settled_since = now
         tau = np.asarray(tau, dtype=float)
         if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             self.nan_steps += 1
@@ -405,10 +444,13 @@ class SoakChecks(Hook):
             if self.normal[i] < MIN_NORMAL_FORCE - NORMAL_TOL_N:
                 self._fail(now, "normal_force")
         if not np.all(np.isfinite(q)) or fallen(robot, q, self.standing_height):
-            cause = self._attributed(now)
-            if cause is not None:
-                cause.outcome = "fell"
-            self.falls.append({"t_s": now, "push": cause, "within_envelope": cause is None or cause.within_envelope})
+            pushes = self._open(now)
+            for p in pushes:
+                p.outcome = "fell"
+            begun = [p for p in self.pushes if p.start <= now + 1e-12]
+            self.falls.append({"t_s": now, "push": pushes[-1] if pushes else None,
+                               "within_envelope": all(p.within_envelope for p in pushes),
+                               "since_push_end_s": now - begun[-1].end if begun else None})
             self._fail(now, "fall")
             self.fell = True
             runner.stop()
@@ -546,7 +588,8 @@ def legged_soak(robot_name: str, gait: str, duration: float, seed: int = 0, hook
             break
     n = checks.n
     for push in checks.pushes:  # the last steps' recoveries
-        if push.outcome == "unfinished" and n and checks.t[n - 1] + dt >= push.end + RECOVERY_S:
+        if (push.outcome == "unfinished" and n and checks.t[n - 1] + dt >= push.end + RECOVERY_S
+                and checks.settled(checks.t[n - 1])):
             push.outcome = "survived"
     if faults is not None:
         meta["faults"] = faults.as_dict()  # (an estimator's errors are per start: not summed here)
