@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.spatial import ConvexHull
 
@@ -21,6 +21,7 @@ def signed_area(vertices: np.ndarray) -> float:
 
 @settings(max_examples=150, deadline=None)
 @given(cloud)
+@example([(0.389324247499791, 0.1), (0.0, 0.0), (0.2, 0.5), (-0.1, 0.3)])  # a vertex on a 9-decimal rounding boundary
 def test_the_hull_is_qhulls_counter_clockwise(points):
     p = np.array(points)
     try:
@@ -33,8 +34,11 @@ def test_the_hull_is_qhulls_counter_clockwise(points):
     assert signed_area(hull.vertices) == pytest.approx(reference.volume, rel=1e-9)
     assert signed_area(hull.vertices) > 0.0  # counter-clockwise
     # Its vertices are Qhull's (a vertex within round-off of its neighbours' line may be left out by either)
-    expected = {tuple(np.round(p[i], 9)) for i in reference.vertices}
-    assert {tuple(np.round(v, 9)) for v in hull.vertices} <= expected
+    # (each within 1e-9 of one of Qhull's: the hull rounds its points to 12 decimals, and a set of values
+    # rounded to 9 would part two that straddle a rounding boundary, 0.389324247499791 and 0.3893242475)
+    expected = p[reference.vertices]
+    for v in hull.vertices:
+        assert np.min(np.max(np.abs(expected - v), axis=1)) <= 1e-9, v
     for q in p:  # every point inside or on it
         assert hull.signed_distance(q) <= 1e-9
 
