@@ -194,11 +194,6 @@ class ContactFormulation(Formulation):
         return self._compiled
 
     @property
-    def kernel_checks(self) -> bool:
-        """``True``: :meth:`begin` checks the values (the kernel, or a few operations on the numpy path)."""
-        return True
-
-    @property
     def forces(self) -> dict[str, np.ndarray]:
         """The last step's force of each active contact by name (world axes; a sole's wrench about its centre)."""
         if self._forces is None and self._force_source is not None:
@@ -231,10 +226,11 @@ class ContactFormulation(Formulation):
         t = float(vector("t", [t], 1)[0])
         return q, v, t
 
-    def begin(self, q: np.ndarray, v: np.ndarray, t: float, checked: bool) -> bool:
+    def begin(self, q: np.ndarray, v: np.ndarray, t: float, checked: bool) -> tuple[np.ndarray, np.ndarray] | None:
         """The compiled kernel when it can take the step, else the numpy path's :class:`FloatingState`.
 
-        The kernel checks that the state is finite and the base quaternion
+        The kernel's closed form is returned when it holds: finite, within the
+        limits and clipped to them (the kernel did it). The kernel checks that the state is finite and the base quaternion
         of unit norm (one pass, no numpy call; :meth:`check` then names the
         problem); the numpy path checks an unchecked state in a few
         operations (an inf or a NaN makes the sums so).
@@ -261,8 +257,13 @@ class ContactFormulation(Formulation):
                 if code == CLOSED_FORM and compiled.torque_ok:  # finite and within the limits, the kernel checked
                     self.kernel_closed = True
                     self._path = "compiled-kkt"
-                    return True
-                return False
+                    x = compiled.x.copy()
+                    tau = compiled.tau.copy()
+                    self._forces = None
+                    self._force_source = (compiled.active, compiled.slices, x)
+                    self._last_tau = tau
+                    return tau, x
+                return None
         elif not checked:
             x, y, z, w = float(q[3]), float(q[4]), float(q[5]), float(q[6])
             if (math.isfinite(float(q @ q) + float(v @ v) + t)
@@ -282,17 +283,7 @@ class ContactFormulation(Formulation):
         self._step_state = (q, v, t)
         self._state = state
         self._state_source = None
-        return False
-
-    def closed_form(self) -> tuple[np.ndarray, np.ndarray]:
-        """The kernel's closed form: finite, within the limits and clipped to them (the kernel did it)."""
-        compiled = self._compiled
-        x = compiled.x.copy()  # type: ignore[union-attr]
-        tau = compiled.tau.copy()  # type: ignore[union-attr]
-        self._forces = None
-        self._force_source = (compiled.active, compiled.slices, x)  # type: ignore[union-attr]
-        self._last_tau = tau
-        return tau, x
+        return None
 
     def solve(self, rung: Rung, t: float) -> Candidate:
         """The QP (``relaxed``: without its soft rows) by the kernel's assembly or the numpy path's."""

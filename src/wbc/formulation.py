@@ -18,8 +18,8 @@ object the controller picks from its stack (by whether its robot floats):
   compiled step is :class:`wbc.compiled_contact.CompiledContactQP`.
 
 A step, as the controller drives it: :meth:`Formulation.begin` (Pinocchio,
-and the compiled kernel when there is one: ``True`` when its closed form gave
-the step, read by :meth:`Formulation.closed_form`), else :meth:`Formulation.solve`
+and the compiled kernel when there is one: the torque and variables when its
+closed form gave the step, ``None`` otherwise), else :meth:`Formulation.solve`
 for each rung in turn (the QP first), each candidate torque passed through
 :meth:`Formulation.accept`, :meth:`Formulation.brake` when every rung failed,
 and :meth:`Formulation.commit` of the torque sent.
@@ -103,11 +103,6 @@ class Formulation(abc.ABC):
         """The compiled step, or ``None`` (the reference path runs every step)."""
         return None
 
-    @property
-    def kernel_checks(self) -> bool:
-        """Whether :meth:`begin` checks the values of a state of the right types and shapes itself."""
-        return self.compiled is not None
-
     def check(self, q: Any, v: Any, t: Any) -> tuple[np.ndarray, np.ndarray, float]:
         """``(q, v, t)`` as float arrays and a float, checked: shapes, finite.
 
@@ -117,19 +112,20 @@ class Formulation(abc.ABC):
         return check_step(self.robot, q, v, t)
 
     @abc.abstractmethod
-    def begin(self, q: np.ndarray, v: np.ndarray, t: float, checked: bool) -> bool:
-        """Run Pinocchio (and the compiled kernel) on the step's state; whether the closed form gave the step.
+    def begin(self, q: np.ndarray, v: np.ndarray, t: float, checked: bool) -> tuple[np.ndarray, np.ndarray] | None:
+        """Run Pinocchio (and the compiled kernel) on the step's state.
 
         ``checked``: the state passed :meth:`check`; else its types and
         shapes are right and the values are checked here (or by the kernel).
 
+        Returns:
+            The torque and the variables when the compiled closed form gave
+            the step (within the limits, committed: nothing else is called),
+            else ``None`` (:meth:`solve` follows).
+
         Raises:
             TaskDefinitionError: A state the kernel found not finite (the message names the problem).
         """
-
-    @abc.abstractmethod
-    def closed_form(self) -> tuple[np.ndarray, np.ndarray]:
-        """The torque and the variables of a step the compiled closed form gave (within the limits, committed)."""
 
     @abc.abstractmethod
     def solve(self, rung: Rung, t: float) -> Candidate:
@@ -243,8 +239,12 @@ class FixedBase(Formulation):
         """The first Cartesian task by level, or ``None``."""
         return self._cartesian
 
-    def begin(self, q: np.ndarray, v: np.ndarray, t: float, checked: bool) -> bool:
-        """Pinocchio and the compiled assembly, or the reference state (see :meth:`Formulation.begin`)."""
+    def begin(self, q: np.ndarray, v: np.ndarray, t: float, checked: bool) -> tuple[np.ndarray, np.ndarray] | None:
+        """Pinocchio and the compiled assembly, or the reference state (see :meth:`Formulation.begin`).
+
+        The compiled closed form's torque and :math:`\\ddot q`: the kernel recorded the torque as every
+        limit's previous command (:meth:`wbc.limits.Limit.keep_previous_in`) and each task's wrench.
+        """
         qp = self.qp
         step = self.compiled_step
         if step is not None and step.limits != qp.limits:
@@ -269,28 +269,21 @@ class FixedBase(Formulation):
                 msg = "q and v must be finite"
                 raise TaskDefinitionError(msg)
             self.kernel_closed = self._code == CLOSED_FORM
-            return self.kernel_closed
-        if not checked:  # (a stack laid out again without a compiled form: nothing checked the state yet)
+            return (step.tau.copy(), step.x) if self.kernel_closed else None
+        if not checked:  # no compiled form (compiled=False, or laid out again without one): nothing checked it yet
             q, v, t = self.check(q, v, t)
         clock = time.perf_counter_ns
         start = clock()
         self._state = self.robot.compute_state(q, v, self.frames, self.data, mass_matrix_inverse=True, validate=False)
         self.dynamics_us = (clock() - start) * 1e-3
         self.kernel_closed = False
-        return False
+        return None
 
     def state(self) -> RobotState:
         """The step's :class:`~wbc.RobotState` (made from the compiled step's Pinocchio data when it ran)."""
         if self._state is None:
             self._state = self._step.state()  # type: ignore[union-attr]
         return self._state
-
-    def closed_form(self) -> tuple[np.ndarray, np.ndarray]:
-        """The compiled closed form's torque and :math:`\\ddot q` (the kernel recorded the torque as every
-        limit's previous command, :meth:`wbc.limits.Limit.keep_previous_in`, and each task's wrench).
-        """
-        step = self._step
-        return step.tau.copy(), step.x  # type: ignore[union-attr]
 
     def solve(self, rung: Rung, t: float) -> Candidate:
         """The QP on the compiled assembly or the reference state, the relaxed solve, or the J^T law."""

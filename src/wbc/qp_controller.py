@@ -175,6 +175,7 @@ class QPController(Controller):
         #: The fallback rungs tried in order when the QP fails (those the formulation has; the brake last).
         self.fallback_chain = tuple(rung for rung in chain if rung in form.rungs)
         self._shapes = form.shapes  # read on every step: the robot's sizes are properties
+        self._cartesian = form.cartesian  # fixed at the build (the stack's tasks then), read on every step's log
         self._last_x = np.zeros(robot.nv)
         #: Whether a step has run since the build or the last reset (:attr:`task_force` reads the task's then).
         self._stepped = False
@@ -316,7 +317,7 @@ class QPController(Controller):
         """
         if not self._stepped:
             return self._force_set.copy()
-        task = self.formulation.cartesian
+        task = self._cartesian
         return task.force.copy() if task is not None else _NO_FORCE.copy()
 
     @task_force.setter
@@ -360,17 +361,26 @@ class QPController(Controller):
     def __call__(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
         """Return joint torques for state ``(q, v)`` at time ``t`` (:meth:`wbc.Controller.__call__`).
 
-        A state of the right types and shapes goes to the step unchecked when
-        the compiled kernel checks its values (one pass, no numpy call; a
-        floating base's numpy path checks them in a few operations); any
-        other is checked first (:meth:`wbc.formulation.Formulation.check`).
+        One control step: the compiled closed form, else the QP, else the
+        fallback chain. A state of the right types and shapes goes to the
+        formulation unchecked: the compiled kernel checks its values (one
+        pass, no numpy call), or the formulation does (a floating base's numpy
+        path in a few operations, a fixed base's by
+        :meth:`wbc.formulation.Formulation.check`); any other state is checked
+        first. Written as one method: a call less is time a step does not spend.
+
+        Fills :attr:`phase_us` with the step's phases: ``dynamics`` (Pinocchio),
+        ``solve`` (the QP solver calls), ``assembly`` (everything else:
+        tasks, limits, checks, the torque). A step the compiled closed form
+        takes calls no solver: ``solve`` is 0 and the kernel counts in ``assembly``.
 
         Raises:
             TaskDefinitionError: As :meth:`wbc.Controller.__call__`; a floating
                 base's quaternion not of unit norm.
         """
+        form = self.formulation
         n_q, n_v = self._shapes
-        if (
+        checked = not (
             type(q) is np.ndarray
             and type(v) is np.ndarray
             and q.shape == n_q
@@ -379,50 +389,15 @@ class QPController(Controller):
             and v.dtype is _FLOAT
             and type(t) is float
             and math.isfinite(t)
-            and self.formulation.kernel_checks
-        ):
-            return self._step(q, v, t, False)
-        q, v, t = self.formulation.check(q, v, t)
-        return self._step(q, v, t, True)
-
-    def compute(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
-        """Solve the QP for a validated state and return the torque [N·m] (see :meth:`_step`)."""
-        return self._step(q, v, t, True)
-
-    def step(self, q: np.ndarray, v: np.ndarray, t: float) -> StepResult:
-        """Run one control step and return the torque with the QP's accelerations, rung, path, phases and forces.
-
-        Raises:
-            TaskDefinitionError: ``q`` or ``v`` of the wrong shape or not finite, a bad ``t``.
-        """
-        tau = self(q, v, t)
-        status = self.status
-        return StepResult(
-            tau, self.last_ddq, status.rung, self.last_path, status.reason, status.violations,
-            status.shortfalls, status.kept_levels, dict(self.phase_us), forces=dict(self.formulation.forces),
         )
-
-    @property
-    def last_path(self) -> str:
-        """How the last step was computed (see :attr:`wbc.StepResult.path`)."""
-        if self.status.rung is not Rung.QP:
-            return self.status.level
-        return self.formulation.qp_path(self.qp.info)
-
-    def _step(self, q: np.ndarray, v: np.ndarray, t: float, checked: bool) -> np.ndarray:
-        """One control step: the compiled closed form, else the QP, else the fallback chain.
-
-        Fills :attr:`phase_us` with the step's phases: ``dynamics`` (Pinocchio),
-        ``solve`` (the QP solver calls), ``assembly`` (everything else:
-        tasks, limits, checks, the torque). A step the compiled closed form
-        takes calls no solver: ``solve`` is 0 and the kernel counts in ``assembly``.
-        """
+        if checked:
+            q, v, t = form.check(q, v, t)
         clock = time.perf_counter_ns
         start = clock()
-        form = self.formulation
         qp = self.qp
-        if form.begin(q, v, t, checked):
-            tau, x = form.closed_form()
+        closed = form.begin(q, v, t, checked)
+        if closed is not None:
+            tau, x = closed
             self.failed = False
             self.steps_by_path["compiled"] += 1
             status = self.status
@@ -452,6 +427,30 @@ class QPController(Controller):
         total = (clock() - start) * 1e-3
         self.phase_us = {"dynamics": dynamics, "assembly": total - dynamics - solve, "solve": solve, "total": total}
         return tau
+
+    def compute(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        """Solve the QP for a state and return the torque [N·m]: the step of :meth:`__call__`."""
+        return self(q, v, t)
+
+    def step(self, q: np.ndarray, v: np.ndarray, t: float) -> StepResult:
+        """Run one control step and return the torque with the QP's accelerations, rung, path, phases and forces.
+
+        Raises:
+            TaskDefinitionError: ``q`` or ``v`` of the wrong shape or not finite, a bad ``t``.
+        """
+        tau = self(q, v, t)
+        status = self.status
+        return StepResult(
+            tau, self.last_ddq, status.rung, self.last_path, status.reason, status.violations,
+            status.shortfalls, status.kept_levels, dict(self.phase_us), forces=dict(self.formulation.forces),
+        )
+
+    @property
+    def last_path(self) -> str:
+        """How the last step was computed (see :attr:`wbc.StepResult.path`)."""
+        if self.status.rung is not Rung.QP:
+            return self.status.level
+        return self.formulation.qp_path(self.qp.info)
 
     def _solved(self, x: np.ndarray, tau: np.ndarray, t: float) -> None:
         """Record a step the QP solved."""
