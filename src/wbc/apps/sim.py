@@ -96,17 +96,20 @@ class MujocoSim:
 
     def ee_position(self) -> np.ndarray:
         """End-effector site position in the world, shape ``(3,)`` [m]."""
-        self._need(self._site, f"site {self.robot.ee_frame!r}")
+        if self._site < 0:  # tested here, not in a call: a log reads it every step
+            self._lacks(f"site {self.robot.ee_frame!r}")
         return self.data.site_xpos[self._site].copy()
 
     def ee_rotation(self) -> np.ndarray:
         """End-effector site orientation in the world, a rotation matrix ``(3, 3)``."""
-        self._need(self._site, f"site {self.robot.ee_frame!r}")
+        if self._site < 0:  # tested here, not in a call: a log reads it every step
+            self._lacks(f"site {self.robot.ee_frame!r}")
         return self.data.site_xmat[self._site].reshape(3, 3).copy()
 
     def ee_velocity(self) -> np.ndarray:
         """End-effector site linear velocity in the world, shape ``(3,)`` [m/s]."""
-        self._need(self._site, f"site {self.robot.ee_frame!r}")
+        if self._site < 0:  # tested here, not in a call: a log reads it every step
+            self._lacks(f"site {self.robot.ee_frame!r}")
         out = np.zeros(6)
         mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self._site, out, 0)
         return out[3:]
@@ -120,7 +123,8 @@ class MujocoSim:
         Raises:
             TaskDefinitionError: The model has no flange sensors (a legged robot).
         """
-        self._need(min(self._force_adr, self._torque_adr), "flange sensors ('flange_force', 'flange_torque')")
+        if self._force_adr < 0 or self._torque_adr < 0:
+            self._lacks("flange sensors ('flange_force', 'flange_torque')")
         d = self.data.sensordata
         return np.concatenate([d[self._force_adr : self._force_adr + 3], d[self._torque_adr : self._torque_adr + 3]])
 
@@ -285,11 +289,10 @@ class MujocoSim:
             mujoco.mj_contactForce(m, d, i, local)
             yield d.contact[i], local
 
-    def _need(self, index: int, what: str) -> None:
-        """Raise unless the model has ``what`` (``index`` >= 0)."""
-        if index < 0:
-            msg = f"the MuJoCo model of {self.robot.name!r} has no {what}"
-            raise TaskDefinitionError(msg)
+    def _lacks(self, what: str) -> None:
+        """Raise: the model has no ``what``."""
+        msg = f"the MuJoCo model of {self.robot.name!r} has no {what}"
+        raise TaskDefinitionError(msg)
 
 
 def _find(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
