@@ -173,6 +173,7 @@ class Rows:
         self.arrays: dict[str, np.ndarray] = {}
         self.row = 0
         self.store: ColumnStore | None = None
+        self._size = 0  # rows of each of self.arrays in memory (read every step: no len(next(iter(...))) then)
 
     def declare(self, name: str, shape: tuple[int, ...], dtype: Any = float) -> None:
         """Add column ``name`` of row shape ``shape`` (before any row is written)."""
@@ -188,6 +189,7 @@ class Rows:
             if self.chunk is not None and self.capacity is None:
                 rows = min(rows, self.chunk)
             self.arrays[name] = np.zeros((rows, *self.shapes[name]), dtype=self.dtypes[name])
+            self._size = rows
 
     def adopt(self, arrays: Mapping[str, np.ndarray], store: ColumnStore | None = None) -> None:
         """Hold the filled columns ``arrays`` (all of one length; a streamed run's: those of ``store``)."""
@@ -201,7 +203,7 @@ class Rows:
             raise ValueError(msg)
         for name, array in arrays.items():
             self.shapes[name], self.dtypes[name], self.arrays[name] = array.shape[1:], array.dtype, array
-        self.row = lengths.pop() if lengths else 0
+        self.row = self._size = lengths.pop() if lengths else 0
 
     def open(self) -> None:
         """Make the store of a run that streams from its first step (before its first row)."""
@@ -217,7 +219,7 @@ class Rows:
             self.row = store.filled
             return
         self.row += 1
-        if self.row < len(next(iter(self.arrays.values()))):
+        if self.row < self._size:
             return
         if self.chunk is not None and self.row >= self.chunk:  # past a chunk: stream from here on
             store = ColumnStore(self.shapes, self.chunk, self.folder, self.dtypes)
@@ -227,6 +229,7 @@ class Rows:
         grown = 2 * self.row if self.chunk is None else min(2 * self.row, self.chunk)
         self.arrays = {name: np.concatenate([a, np.zeros((grown - len(a), *a.shape[1:]), dtype=a.dtype)])
                        for name, a in self.arrays.items()}
+        self._size = grown
 
     def extend(self, rows: Mapping[str, np.ndarray]) -> None:
         """Write ``k`` rows of every column at once (``rows[name]`` of shape ``(k, *shape)``), as ``k`` :meth:`advance`."""
