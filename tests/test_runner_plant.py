@@ -178,3 +178,93 @@ def test_the_legged_push_acts_its_duration_in_steps_from_the_step_at_its_start(g
     runner.run(80)
     first = round(start / runner.dt)
     assert pushed.steps == list(range(first, first + round(duration / runner.dt)))
+
+
+class Constant(Controller):
+    """A torque of ``value`` on every joint."""
+
+    def __init__(self, robot, value):
+        super().__init__(robot)
+        self.value = value
+
+    def compute(self, q, v, t):
+        return np.full(self.robot.nv, self.value)
+
+
+class Seen(Hook):
+    """Records the phases it is called at, as ``(phase, k)``; ``skips`` names the phases its does() declines."""
+
+    def __init__(self, seen, skips=()):
+        self.seen, self.skips = seen, skips
+
+    def does(self, phase):
+        return phase not in self.skips and super().does(phase)
+
+    def before(self, runner, k, t, q, v):
+        self.seen.append(("before", k))
+
+    def after(self, runner, k, t, q, v, tau, compute_us):
+        self.seen.append(("after", k))
+
+
+class Duck:
+    """A hook that is no wbc Hook (no does()): every phase is called."""
+
+    def __init__(self, seen):
+        self.seen = seen
+
+    def start(self, runner):
+        pass
+
+    def before(self, runner, k, t, q, v):
+        self.seen.append(("duck before", k))
+
+    def command(self, runner, k, t, tau):
+        self.seen.append(("duck command", k))
+        return tau
+
+    def after(self, runner, k, t, q, v, tau, compute_us):
+        self.seen.append(("duck after", k))
+
+
+def test_a_hook_does_the_phases_it_has_its_own_method_for():
+    assert [Hook().does(p) for p in ("before", "command", "after")] == [False, False, False]
+    assert [Seen([]).does(p) for p in ("before", "command", "after")] == [True, False, True]
+    plain = Hook()
+    plain.after = lambda *_: None  # a method set on the instance is its own
+    assert plain.does("after") and not plain.does("before")
+
+
+def test_a_log_does_before_only_when_a_set_records_before():
+    from wbc.apps.log import Columns, Log
+
+    class After(Columns):
+        names = ("x",)
+
+        def after(self, log, runner, k, t, q, v, tau, compute_us):
+            log.append("x", k)
+
+    class Both(After):
+        names = ("y",)
+
+        def before(self, log, runner, k, t, q, v):
+            log.append("y", k)
+
+    assert (Log(After()).does("before"), Log(After()).does("after"), Log(After()).does("command")) == (
+        False, True, False)
+    assert Log(After(), Both()).does("before")
+
+
+def test_the_runner_calls_what_the_hooks_do_and_reads_new_hooks_and_controllers(robot):
+    seen = []
+    runner = Runner(robot, Constant(robot, 0.0), [Seen(seen, skips=("after",)), Duck(seen)])
+    runner.step()
+    assert seen == [("before", 0), ("duck before", 0), ("duck command", 0), ("duck after", 0)], (
+        "a phase a hook declines is not called; an object without does() is called at every phase")
+    seen.clear()
+    runner.hooks = [Seen(seen)]  # a new list: read at the next step
+    runner.controller = Constant(robot, 1.5)  # the live viewer's switch: takes the next step
+    tau = runner.step()
+    assert seen == [("before", 1), ("after", 1)]
+    assert tau == pytest.approx(np.full(robot.nv, 1.5))
+    assert runner.result.tau == pytest.approx(np.full(robot.nv, 1.5))

@@ -10,12 +10,10 @@ the walk's swing targets and contact states, the biped's DCM and CoP), or
 the arm's push run's (:class:`RunLog`, filled by
 :class:`wbc.apps.scenario.ArmColumns`).
 
-A list column takes any value a step (:meth:`Log.append`; :meth:`Log.array`
-makes it an array). An array column has a row shape and a type
-(:attr:`Columns.shapes`) and is filled in place by index
-(:class:`wbc.apps.stream.Rows`): sized for the run up front
-(``Log(capacity=steps)``), grown by doubling when its length is unknown, and
-streamed to files (:class:`wbc.apps.stream.ColumnStore`) past ``chunk``
+A list column takes any value a step (:meth:`Log.append`; :meth:`Log.array` makes it an array). An array
+column has a row shape and a type (:attr:`Columns.shapes`) and is filled in place by index
+(:class:`wbc.apps.stream.Rows`): sized for the run up front (``Log(capacity=steps)``), grown by doubling
+when its length is unknown, and streamed to files (:class:`wbc.apps.stream.ColumnStore`) past ``chunk``
 steps, so an hour-long run is held and summarised in bounded memory.
 """
 
@@ -140,6 +138,10 @@ class Log(Hook):
         except ValueError as error:
             raise TaskDefinitionError(str(error)) from None
         self._columns.update(dict.fromkeys(arrays))
+
+    def does(self, phase: str) -> bool:
+        """Whether the log records at ``phase``: after the step, before it if a set has a :meth:`Columns.before`."""
+        return phase == "after" or (phase == "before" and any(type(g).before is not Columns.before for g in self.sets))
 
     def before(self, runner: Runner, k: int, t: float, q: np.ndarray, v: np.ndarray) -> None:
         """Let each column set record what it reads before the step."""

@@ -48,8 +48,20 @@ class LeaveRun(Exception):
     """Raised by a controller (a timing wrapper) to leave the loop at once: never caught by the runner."""
 
 
+#: The per-step methods of a hook, in the order a step calls them.
+PHASES = ("before", "command", "after")
+
+
 class Hook:
-    """A part of a run; each method is optional (the defaults do nothing)."""
+    """A part of a run; each method is optional (the defaults do nothing, and the runner does not call them)."""
+
+    def does(self, phase: str) -> bool:
+        """Whether the hook does something at ``phase`` (one of :data:`PHASES`); the runner calls only those.
+
+        Asked when the run starts and when :attr:`Runner.hooks` is set; by default whether the
+        hook's method is its own, not this class's (which does nothing).
+        """
+        return getattr(getattr(self, phase), "__func__", None) is not getattr(Hook, phase)
 
     def start(self, runner: Runner) -> None:
         """Called once, after the controller was reset and started, before the first step."""
@@ -147,7 +159,10 @@ class Runner:
             :class:`wbc.StepResult` (a walker's: a bare torque makes
             steps' results hold the torque and its time only); it is reset and
             started on the first step.
-        hooks: The run's parts, called in order each step.
+        hooks: The run's parts, called in order each step (those whose
+            :meth:`Hook.does` says so at each phase); read when the run
+            starts and whenever :attr:`hooks` is set again, not when the list
+            is changed in place.
         q0: Start configuration [rad]; ``None`` for the robot's home (a
             floating robot's balance stance).
         catch_errors: Whether an exception the controller raises ends the run
@@ -158,6 +173,9 @@ class Runner:
             and ``step(tau, push, xfrc)``.
 
     Attributes:
+        controller: The controller in the loop; a new one (the live viewer's
+            switch) takes the next step.
+        hooks: The run's parts.
         sim: The plant.
         result: The :class:`wbc.StepResult` of the step under way (of the last
             one after it), ``None`` before the first.
@@ -193,8 +211,12 @@ class Runner:
         sim: Any = None,
     ) -> None:
         self.robot = robot
-        self.controller = controller  # sets the step (its setter)
+        self.controller = controller
+        self._stepping: Any = None  # the controller self._step is of (bound on the step it is first seen)
+        self._step: Callable[..., StepResult] | None = None
         self.hooks = list(hooks)
+        self._hooked: list[Hook] | None = None  # the list self._calls are of (bound when the run starts)
+        self._calls: dict[str, list[Any]] = {phase: [] for phase in PHASES}
         self.sim = MujocoSim(robot, q0) if sim is None else sim
         self.dt = self.sim.timestep
         self.k = 0
@@ -209,16 +231,6 @@ class Runner:
         self.support_lost: dict[str, Any] | None = None
         self._floating = robot.floating
         self._started = False
-
-    @property
-    def controller(self) -> Any:
-        """The controller in the loop; a new one (the live viewer's switch) takes the next step."""
-        return self._controller
-
-    @controller.setter
-    def controller(self, controller: Any) -> None:
-        self._controller = controller
-        self._step = controller.step if isinstance(controller, Controller) else _driver_step(controller)
 
     @property
     def support_lost_at(self) -> float | None:
@@ -254,6 +266,12 @@ class Runner:
         self.controller.start(*self.sim.observe())
         for hook in self.hooks:
             hook.start(self)
+        self._bind_hooks()
+
+    def _bind_hooks(self) -> None:
+        """Keep each phase's methods of the hooks that do something there (:meth:`Hook.does`)."""
+        hooks = self._hooked = self.hooks
+        self._calls = {phase: [getattr(h, phase) for h in hooks if _does(h, phase)] for phase in PHASES}
 
     def step(self) -> np.ndarray:
         """Run one control step and return the torque the controller commanded [N·m].
@@ -261,17 +279,26 @@ class Runner:
         If a hook stops the run in :meth:`Hook.before`, nothing is commanded
         or integrated and zeros are returned.
         """
-        self.start()
-        k, t = self.k, self.t
+        if not self._started:
+            self.start()
+        if self.hooks is not self._hooked:
+            self._bind_hooks()
+        controller = self.controller
+        if controller is not self._stepping:  # (identity, no call a step: a new controller is bound once)
+            self._stepping = controller
+            self._step = controller.step if isinstance(controller, Controller) else _driver_step(controller)
+        calls = self._calls
+        k = self.k
+        t = k * self.dt
         q, v = self.sim.observe()
-        for hook in self.hooks:
-            hook.before(self, k, t, q, v)
+        for before in calls["before"]:
+            before(self, k, t, q, v)
         if self.stopped:  # a hook ended the run before this step's command
             self.push_active, self.xfrc = False, None
             return np.zeros(self.robot.nv)
         begin = time.perf_counter_ns()
         try:
-            result = self._step(q, v, t)
+            result = self._step(q, v, t)  # type: ignore[misc]
         except LeaveRun:
             raise
         except Exception as error:  # a reference or callback that raised ends the run, kept
@@ -295,14 +322,14 @@ class Runner:
                 print(f"support lost at t = {t:.4f} s: {lost['why']}"
                       + (f" ({lost['reason']})" if lost["reason"] else ""), file=sys.stderr)
         sent = tau
-        for hook in self.hooks:
-            sent = hook.command(self, k, t, sent)
+        for command in calls["command"]:
+            sent = command(self, k, t, sent)
         if self.error is not None:  # a hook failed the step (:meth:`fail`): it is not taken
             self.push_active, self.xfrc = False, None
             return np.zeros(self.robot.nv)
         self.sim.step(sent, push=self.push_active, xfrc=self.xfrc)
-        for hook in self.hooks:
-            hook.after(self, k, t, q, v, tau, compute_us)
+        for after in calls["after"]:
+            after(self, k, t, q, v, tau, compute_us)
         self.push_active = False
         self.xfrc = None
         self.k += 1
@@ -362,6 +389,12 @@ def support_lost(t: float, result: StepResult) -> dict[str, Any] | None:
     else:
         return None
     return {"t_s": t, "why": why, "rung": result.rung.value, "reason": result.reason}
+
+
+def _does(hook: Any, phase: str) -> bool:
+    """Whether ``hook`` does something at ``phase`` (:meth:`Hook.does`; an object that is no :class:`Hook`: yes)."""
+    does = getattr(hook, "does", None)
+    return bool(does(phase)) if does is not None else True
 
 
 def _driver_step(driver: Callable[[np.ndarray, np.ndarray, float], np.ndarray]) -> Callable[..., StepResult]:
