@@ -76,13 +76,13 @@ def test_the_level_kernels_load_before_the_first_timed_step(monkeypatch):
     monkeypatch.setattr(bench, "prepare_level_kernels", lambda: order.append("prepare"))
     robot = panda()
     config = Configuration("osc", "daqp-native", False)
-    recorder_call = bench._Recorder.__call__
+    recorder_step = bench._Recorder.step  # the runner's entry point, around the timed call
 
-    def call(self, q, v, t):
+    def step(self, q, v, t):
         order.append("step")
-        return recorder_call(self, q, v, t)
+        return recorder_step(self, q, v, t)
 
-    monkeypatch.setattr(bench._Recorder, "__call__", call)
+    monkeypatch.setattr(bench._Recorder, "step", step)
     bench.run_configuration(config, steps=20, warmup=5, kp=1500.0, progress=None, robot=robot)
     assert order[0] == "prepare"
     assert order.count("prepare") == 1

@@ -94,9 +94,10 @@ from wbc.apps.bench_stacks import (  # noqa: F401 - re-exported: the stacks are 
 from wbc.apps.bench_custom import user_task
 from wbc.apps.bench_progress import ProgressBar  # noqa: F401 - re-exported: the bar is part of wbc.apps.bench
 from wbc.apps.runner import LeaveRun
-from wbc.controller import Controller, parameters
+from wbc.controller import Controller, StepResult, parameters
 from wbc.exceptions import UnknownStack, WbcError
 from wbc.solve import prepare_level_kernels
+from wbc.status import Rung
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Iterator, Sequence
@@ -173,6 +174,15 @@ class _Recorder(Controller):
         self.inner.reset()
 
     def __call__(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        return self.step(q, v, t).tau
+
+    def step(self, q: np.ndarray, v: np.ndarray, t: float) -> StepResult:
+        """The timed call ``inner(q, v, t)`` and its record; the result holds its torque and time.
+
+        The runner's entry point (one call a step around the timed one, as
+        15af133's ``__call__``): the rung of the result is a closed-form law's,
+        so the runner counts no fallback; the row counts the inner controller's.
+        """
         inner = self.inner
         degraded_before = getattr(inner, "degraded_steps", 0)
         cpu_start = time.thread_time_ns()
@@ -197,7 +207,7 @@ class _Recorder(Controller):
         self.elapsed_us += total
         if self.elapsed_us > self.budget_us:
             raise _BudgetExceeded
-        return tau
+        return StepResult(tau, None, Rung.CLOSED_FORM, "closed-form", phase_us={"total": total})
 
     def compute(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:  # pragma: no cover
         return self(q, v, t)
