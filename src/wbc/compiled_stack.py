@@ -482,10 +482,11 @@ class CompiledStack(CompiledStep):
         if not (q.flags.carray and v.flags.carray):  # wbc.kernels.kernel_state: read-only or strided, copied
             q, v = q.copy(), v.copy()
         self.q_in, self.v_in = q, v
-        if self.user_dims and not self.write_user_rows(q, v, t):
+        hybrid = self.hybrid  # (Python tasks: fixed at the layout)
+        if hybrid and not self.write_user_rows(q, v, t):
             return RESHAPE, dynamics_us
         # write_user_rows made the frames this step (user_state_step): the kernel does not make them again
-        code = assembly.assemble_step(self.plan, self.store, q, v, t, bool(self.user_dims))
+        code = assembly.assemble_step(self.plan, self.store, q, v, t, hybrid)
         if code == CLOSED_FORM:
             self.steps += 1
         else:

@@ -254,22 +254,23 @@ class FixedBase(Formulation):
         self._step = step
         self._state = None
         if step is not None:
-            self._tried = qp.tries_closed_form
-            self._code, self.dynamics_us = step(q, v, t, self._tried)
-            if self._code == RESHAPE:
+            tried = self._tried = qp.tries_closed_form
+            code, self.dynamics_us = step(q, v, t, tried)
+            if code == RESHAPE:
                 # A Python task's rows changed in number (or were evaluated for the first time): lay the stack
                 # out again with them, and run the step on the new layout with the residuals already made.
                 pending = step.pending
                 step = self._step = self.compiled_step = CompiledStack.plan(
                     self.robot, qp.levels, qp.limits, self.data, self.dt, step.user_dims)
                 step.pending = pending  # type: ignore[union-attr]
-                self._code, self.dynamics_us = step(q, v, t, self._tried)  # type: ignore[misc]
-            if self._code == NOT_FINITE:
+                code, self.dynamics_us = step(q, v, t, tried)  # type: ignore[misc]
+            self._code = code
+            if code == NOT_FINITE:
                 self.robot.check_state(q, v)  # names the problem
                 msg = "q and v must be finite"
                 raise TaskDefinitionError(msg)
-            self.kernel_closed = self._code == CLOSED_FORM
-            return (step.tau.copy(), step.x) if self.kernel_closed else None
+            closed = self.kernel_closed = code == CLOSED_FORM
+            return (step.tau.copy(), step.x) if closed else None  # type: ignore[union-attr]
         if not checked:  # no compiled form (compiled=False, or laid out again without one): nothing checked it yet
             q, v, t = self.check(q, v, t)
         clock = time.perf_counter_ns
