@@ -1,5 +1,6 @@
 #!/bin/sh
-# What ran for bench-s18 (from this folder, benchmarks/results/bench-s18 of the overhead worktree):
+# What ran for bench-s18 (from this folder, benchmarks/results/bench-s18 of the overhead worktree, and
+# from its final/ as `sh ../run.sh`):
 # the arm's osc and impedance rows and the step's phases, 15af133 and this tree interleaved, `uptime`
 # after each run; then the comparison. PY is the project's interpreter.
 PY=/work/main/.venv/bin/python
@@ -24,4 +25,4 @@ for i in 1 2 3; do
       --solvers proxsuite daqp-native --json --no-progress > $HERE/arm-speed-run$i.json)
   echo "arm-speed-run$i $(uptime)" >> load.txt
 done
-$PY ../bench-s15/compare_bench.py > compare.txt
+$PY $TREE/benchmarks/results/bench-s15/compare_bench.py > compare.txt
