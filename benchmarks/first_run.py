@@ -58,7 +58,9 @@ def timed(self, sig):
 
 dispatcher.Dispatcher.compile = timed
 from wbc import qp_controller
-step = qp_controller.QPController._step
+# The controller's step: its __call__ since the overhead round folded _step into it (an older tree's _step).
+STEP = "_step" if hasattr(qp_controller.QPController, "_step") else "__call__"
+step = getattr(qp_controller.QPController, STEP)
 
 steps = [0]
 
@@ -73,7 +75,7 @@ def first(self, *args):
         record["first_step_s"] = time.perf_counter() - start
         record["first_step_cpu_s"] = time.process_time()
 
-qp_controller.QPController._step = first
+setattr(qp_controller.QPController, STEP, first)
 try:
     from wbc.kernels import interpreted
 except ImportError:  # a version without the first-run mechanism
