@@ -25,17 +25,17 @@ from wbc.apps.legged_soak import legged_soak
 from wbc.apps.runner import Hook, StopRequest
 
 
-def add_posture_prior(weight: float) -> None:
-    """Make every stack that gets a level-1 ``JointPostureTask`` get its copy at level 0, at ``weight``."""
+def add_posture_prior(prior: float) -> None:
+    """Make every stack that gets a level-1 ``JointPostureTask`` get its copy at level 0, at weight ``prior``."""
     import wbc.stack as stack_module
     from wbc.tasks import JointPostureTask
 
     add = stack_module.Stack.add
 
-    def add_with_prior(self, task, priority=0, weight_=1.0):
-        out = add(self, task, priority, weight_)
+    def add_with_prior(self, task, priority=0, weight=1.0):
+        out = add(self, task, priority, weight)
         if isinstance(task, JointPostureTask) and priority == 1:
-            add(self, JointPostureTask(self.robot, kp=50.0, target=task.target), 0, weight)
+            add(self, JointPostureTask(self.robot, kp=50.0, target=task.target), 0, prior)
         return out
 
     stack_module.Stack.add = add_with_prior
