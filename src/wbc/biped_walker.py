@@ -182,6 +182,7 @@ class BipedWalker:
         self.landing: list[Footstep | None] = [None, None]  # the step a swinging foot lands
         self._previous: tuple[ContactState, ...] = ()
         self._data = data
+        self._soles()  # (the stance's, until the first step)
         self.recovery = recovery
         self.recovery_steps: list[Footstep] = []  # the recovery steps taken so far
         self._touchdowns_before = 0  # touchdowns counted by detectors replaced by a recovery's
@@ -229,18 +230,26 @@ class BipedWalker:
         value = float(forces[name][2]) if name in forces else self.weight
         return value if math.isfinite(value) else self.weight  # a failed QP step has no forces
 
+    def _soles(self) -> None:
+        """Each sole centre's point and yaw at this step's kinematics (read once a step, not per use)."""
+        points, yaws = [], []
+        for contact in self.contacts:
+            placement = self._data.oMf[contact.frame_id]
+            R = placement.rotation
+            points.append(placement.translation + R @ contact.offset)
+            yaws.append(math.atan2(R[1, 0], R[0, 0]))
+        self._sole_points, self._sole_yaws = points, yaws
+
     def _point(self, i: int) -> np.ndarray:
-        placement = self._data.oMf[self.contacts[i].frame_id]
-        return placement.translation + placement.rotation @ self.contacts[i].offset
+        return self._sole_points[i].copy()
 
     def _sole_yaw(self, i: int) -> float:
-        R = self._data.oMf[self.contacts[i].frame_id].rotation
-        return math.atan2(R[1, 0], R[0, 0])
+        return self._sole_yaws[i]
 
     def support(self, active: Any, widen: float = 0.0) -> SupportPolygon | None:
         """The soles in contact (``active`` per foot), shrunk by :data:`COP_MARGIN_M`, then ``widen`` [m] wider on
         each side; ``None`` if none."""
-        polygons = [SupportPolygon.rectangle(self._point(i)[:2], self._sole_yaw(i), c.half_length - COP_MARGIN_M,
+        polygons = [SupportPolygon.rectangle(self._sole_points[i], self._sole_yaws[i], c.half_length - COP_MARGIN_M,
                                              c.half_width - COP_MARGIN_M + widen)
                     for i, c in enumerate(self.contacts) if active[i]]
         return SupportPolygon.union(*polygons) if polygons else None
@@ -257,15 +266,17 @@ class BipedWalker:
         model, data = self.robot.pin_model, self._data
         pin.forwardKinematics(model, data, q, v)
         pin.updateFramePlacements(model, data)
-        com = pin.centerOfMass(model, data, q, v)
+        com = pin.centerOfMass(model, data, pin.KinematicLevel.VELOCITY)  # (q, v)'s, on the pass just made
         com_velocity = data.vcom[0].copy()
+        self._soles()
         dcm = com[:2] + com_velocity[:2] / self.omega
         if self.plan is None:
             self.plan = self._plan(com)
-        ref = self.plan(t)
+        plan = self.plan
+        ref = plan(t)
         events = self.detector.update(t, normal_force, height, vertical_velocity)
         forces = self.controller.forces
-        points = np.array([self._point(i) for i in range(2)])
+        points = np.array(self._sole_points)
         targets = np.full((2, 3), np.nan)
         for i, (contact, task, sole) in enumerate(zip(self.contacts, self.swing_tasks, self.sole_tasks, strict=True)):
             state = events.state[i]
@@ -273,8 +284,10 @@ class BipedWalker:
             switch = switch_contact(contact, state, before, float(events.force_scale[i]),
                                     lambda name=contact.name: self._carried(forces, name), self.weight)
             if switch in (Switch.STANCE, Switch.RELEASING):  # on the ground: the swing tasks idle
-                task.idle()
-                sole.idle()
+                if task.active:  # (an idle task left as it is: an edit would have the compiled step write it again)
+                    task.idle()
+                if sole.active:
+                    sole.idle()
                 continue
             if switch is Switch.LIFTING:
                 continue
@@ -299,7 +312,7 @@ class BipedWalker:
                 p = trajectory.touchdown.copy()
                 p[2] -= DESCENT_MPS * max(t - trajectory.t_touchdown, 0.0)
                 task.set_target(p, [0.0, 0.0, -DESCENT_MPS])
-            else:
+            elif task.trajectory is not trajectory or task.target is not None:
                 task.follow(trajectory)
             desired = task.desired(t)
             if desired is not None:
@@ -320,7 +333,8 @@ class BipedWalker:
               and float(np.hypot(*(dcm - ref.dcm))) > ADJUST_THRESHOLD_M):
             self._resume(t, com)
         self._previous = events.state
-        ref = self.plan(t)  # (a landed recovery step re-plans it)
+        if self.plan is not plan:  # a landed recovery step re-planned it
+            ref = self.plan(t)
         holding = np.array(events.active, dtype=bool)
         if t < self._recovering_until and self._step_schedule is not None:  # the CoP off a sole about to lift
             lifts = self._step_schedule.next_liftoff(t) - t <= self.recovery.shift_time  # type: ignore[union-attr]

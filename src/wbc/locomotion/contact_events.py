@@ -142,14 +142,16 @@ class ContactEventDetector:
         n = stance.shape[0]
         self._t = t0
         self._state = [ContactState.STANCE if s else ContactState.SWING for s in stance]
-        self._scale = stance.astype(float)
-        self._lift_at = np.asarray(schedule.next_liftoff(t0), dtype=float).copy()  # a stance foot's lift-off
-        self._swing_from = np.full(n, t0)  # a swinging foot's lift-off and scheduled touchdown
-        self._land_at = np.asarray(schedule.next_touchdown(t0), dtype=float).copy()
-        self._early, self._late = np.zeros(n, dtype=int), np.zeros(n, dtype=int)
+        # per foot, Python lists (a few feet, updated each control step: numpy's per-element access costs more)
+        self._scale = stance.astype(float).tolist()
+        self._lift_at = np.asarray(schedule.next_liftoff(t0), dtype=float).tolist()  # a stance foot's lift-off
+        self._swing_from = [t0] * n  # a swinging foot's lift-off and scheduled touchdown
+        self._land_at = np.asarray(schedule.next_touchdown(t0), dtype=float).tolist()
+        self._early, self._late = [0] * n, [0] * n
         self._touchdowns: list[list[float]] = [[] for _ in range(n)]
         self._liftoffs: list[list[float]] = [[] for _ in range(n)]
         self._offsets: list[list[float]] = [[] for _ in range(n)]
+        self._times: tuple | None = None  # the events' tuples of times, made again after an event
 
     def update(
         self, t: float, normal_force: np.ndarray, height: np.ndarray, vertical_velocity: np.ndarray
@@ -170,9 +172,11 @@ class ContactEventDetector:
             raise TaskDefinitionError(msg)
         dt, self._t = t - self._t, t
         rate = np.inf if self._ramp == 0.0 else dt / self._ramp
-        force, z, zd = (np.asarray(a, dtype=float) for a in (normal_force, height, vertical_velocity))
-        contact = (force > self._force) | ((z <= self._height) & (np.abs(zd) <= self._speed))
-        scheduled = np.asarray(self._schedule.stance(t), dtype=bool)
+        n = len(self._state)
+        force, z, zd = (np.broadcast_to(a, (n,)).tolist() if a.shape != (n,) else a.tolist()  # (a scalar for all)
+                        for a in (np.asarray(x, dtype=float) for x in (normal_force, height, vertical_velocity)))
+        contact = [f > self._force or (h <= self._height and abs(w) <= self._speed) for f, h, w in zip(force, z, zd)]
+        scheduled = np.asarray(self._schedule.stance(t), dtype=bool).tolist()
         for i, state in enumerate(self._state):
             if state is ContactState.STANCE:
                 self._scale[i] = min(1.0, self._scale[i] + rate)
@@ -187,7 +191,8 @@ class ContactEventDetector:
                     self._late[i] += int(state is ContactState.DESCENDING and offset > self._tolerance)
                     self._touchdowns[i].append(t)
                     self._offsets[i].append(float(offset))
-                    self._lift_at[i] = self._schedule.next_liftoff(t)[i]
+                    self._lift_at[i] = float(self._schedule.next_liftoff(t)[i])
+                    self._times = None
                     self._scale[i] = min(1.0, rate)  # ramped back in from 0, one step's share
                     state = ContactState.STANCE
                 elif scheduled[i] and share >= 1.0:
@@ -199,7 +204,8 @@ class ContactEventDetector:
                     state = ContactState.SWING
                     self._liftoffs[i].append(t)
                     self._swing_from[i] = t
-                    self._land_at[i] = self._schedule.next_touchdown(t)[i]
+                    self._land_at[i] = float(self._schedule.next_touchdown(t)[i])
+                    self._times = None
             self._state[i] = state
         return self._events()
 
@@ -214,9 +220,9 @@ class ContactEventDetector:
         liftoffs, touchdowns = self._schedule.next_liftoff(t), self._schedule.next_touchdown(t)
         for i, state in enumerate(self._state):
             if state is ContactState.STANCE:
-                self._lift_at[i] = liftoffs[i]
+                self._lift_at[i] = float(liftoffs[i])
             elif state in (ContactState.SWING, ContactState.DESCENDING):
-                self._land_at[i] = touchdowns[i]
+                self._land_at[i] = float(touchdowns[i])
 
     @property
     def latest(self) -> ContactEvents:
@@ -225,14 +231,9 @@ class ContactEventDetector:
 
     def _events(self) -> ContactEvents:
         active = np.array([s in (ContactState.STANCE, ContactState.LIFTING) for s in self._state])
-        return ContactEvents(
-            self._t,
-            tuple(self._state),
-            readonly(self._scale.copy()),
-            readonly(active),
-            readonly(self._early.copy()),
-            readonly(self._late.copy()),
-            tuple(tuple(ts) for ts in self._touchdowns),
-            tuple(tuple(ts) for ts in self._liftoffs),
-            tuple(tuple(ts) for ts in self._offsets),
-        )
+        if self._times is None:
+            self._times = tuple(tuple(tuple(ts) for ts in times) for times in (self._touchdowns, self._liftoffs,
+                                                                                self._offsets))
+        return ContactEvents(self._t, tuple(self._state), readonly(np.array(self._scale, dtype=float)), readonly(active),
+                             readonly(np.array(self._early, dtype=int)), readonly(np.array(self._late, dtype=int)),
+                             *self._times)

@@ -40,7 +40,7 @@ converging to it. Vectors are world (x, y) [m].
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -96,6 +96,18 @@ class DcmPlan:
     dcm_end: np.ndarray
     com_start: np.ndarray
     step_end_dcm: np.ndarray
+    _rows: tuple = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        # each segment's coefficients once, as Python floats (``plan(t)`` runs every control step on 2-vectors):
+        # start, T, a, beta, D, e^{-omega T}, c0, per axis as :func:`_segment` computes them
+        rows, w = [], float(self.omega)
+        for j, (t0, T) in enumerate(zip(self.starts.tolist(), self.durations.tolist(), strict=True)):
+            a, b, xi_e, c0 = (x[j].tolist() for x in (self.cop_start, self.cop_end, self.dcm_end, self.com_start))
+            beta = [0.0, 0.0] if math.isinf(T) else [(b[k] - a[k]) / T for k in range(2)]
+            D = [0.0, 0.0] if math.isinf(T) else [xi_e[k] - b[k] - beta[k] / w for k in range(2)]
+            rows.append((t0, T, a, beta, D, 0.0 if math.isinf(T) else math.exp(-w * T), c0))
+        object.__setattr__(self, "_rows", (self.starts.tolist(), tuple(rows), [0]))  # [0]: the last segment found
 
     @classmethod
     def plan(
@@ -191,12 +203,22 @@ class DcmPlan:
 
     def __call__(self, t: float) -> DcmReference:
         """The pattern at ``t`` [s]; before the first step it holds its start."""
-        j = max(0, int(np.searchsorted(self.starts, t, side="right")) - 1)
-        s = max(t - self.starts[j], 0.0)
-        values = _segment(
-            self.omega, self.cop_start[j], self.cop_end[j], self.durations[j], self.dcm_end[j], self.com_start[j], s
-        )
-        return DcmReference(*values)
+        starts, rows, last = self._rows
+        j = last[0]  # the last call's segment (time moves on), else the one searched for
+        if not (starts[j] <= t and (j + 1 == len(starts) or t < starts[j + 1])):
+            j = last[0] = max(0, int(np.searchsorted(self.starts, t, side="right")) - 1)
+        t0, T, a, beta, D, E0, c0 = rows[j]
+        w = float(self.omega)
+        s = max(t - t0, 0.0)
+        E, decay_s = (0.0 if math.isinf(T) else math.exp(w * (s - T))), math.exp(-w * s)
+        out = []  # _segment's arithmetic per axis, in its order
+        for k in range(2):
+            p = a[k] + beta[k] * s
+            decay = (c0[k] - a[k] - 0.5 * E0 * D[k]) * decay_s
+            c = p + 0.5 * E * D[k] + decay
+            xi = p + beta[k] / w + E * D[k]
+            out.append((p, xi, w * (xi - p), c, beta[k] + 0.5 * w * E * D[k] - w * decay, w**2 * (c - p)))
+        return DcmReference(*np.array(out).T.copy())
 
 
 def _segment(

@@ -9,7 +9,7 @@ closest point is on the point or the segment.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -28,6 +28,12 @@ class SupportPolygon:
     """
 
     vertices: np.ndarray
+    _xy: tuple[tuple[float, float], ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        # the vertices as Python floats: the queries below loop over a handful of them, where numpy's
+        # per-call overhead would cost more than the arithmetic
+        object.__setattr__(self, "_xy", tuple(map(tuple, np.asarray(self.vertices, dtype=float).tolist())))
 
     @classmethod
     def from_points(cls, points: np.ndarray) -> SupportPolygon:
@@ -43,52 +49,86 @@ class SupportPolygon:
         if p.ndim != 2 or p.shape[0] < 1 or p.shape[1] not in (2, 3) or not np.all(np.isfinite(p)):
             msg = f"points must be a finite array of shape (k, 2) or (k, 3) with k >= 1, got {points!r}"
             raise TaskDefinitionError(msg)
-        return cls(readonly(_hull(p[:, :2])))
+        return cls._of_hull(_hull(p[:, :2].tolist()))
+
+    @classmethod
+    def _of_hull(cls, rows: list[tuple[float, float]]) -> SupportPolygon:
+        """The polygon of hull vertices ``rows`` (Python floats, counter-clockwise)."""
+        polygon = cls.__new__(cls)
+        object.__setattr__(polygon, "vertices", readonly(np.array(rows, dtype=float).reshape(len(rows), 2)))
+        object.__setattr__(polygon, "_xy", tuple(rows))
+        return polygon
 
     @classmethod
     def rectangle(cls, center: np.ndarray, yaw: float, half_length: float, half_width: float) -> SupportPolygon:
-        """A sole: a rectangle about ``center`` (x, y) [m], its length along ``yaw`` [rad], half sizes [m]."""
+        """A sole: a rectangle about ``center`` (x, y) [m], its length along ``yaw`` [rad], half sizes [m].
+
+        Raises:
+            TaskDefinitionError: A non-finite centre, yaw or size.
+        """
         c, s = math.cos(yaw), math.sin(yaw)
+        x, y = (float(v) for v in np.asarray(center, dtype=float)[:2])
         corners = [(sx * half_length, sy * half_width) for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1))]
-        rot = np.array([[c, -s], [s, c]])
-        return cls.from_points(np.asarray(center, dtype=float)[:2] + np.array(corners) @ rot.T)
+        rows = [(x + (a * c + b * -s), y + (a * s + b * c)) for a, b in corners]  # centre + corner @ rot.T
+        if not all(math.isfinite(v) for row in rows for v in row):
+            msg = f"a rectangle needs a finite centre, yaw and size, got {center!r}, {yaw!r}, {half_length!r}, {half_width!r}"
+            raise TaskDefinitionError(msg)
+        return cls._of_hull(_hull(rows))
 
     @classmethod
     def union(cls, *polygons: SupportPolygon) -> SupportPolygon:
         """The convex hull of several polygons (the support of several feet)."""
-        return cls.from_points(np.vstack([p.vertices for p in polygons]))
+        if not polygons:
+            return cls.from_points(np.zeros((0, 2)))  # (its error)
+        return cls._of_hull(_hull([row for p in polygons for row in p.vertices.tolist()]))
 
     def closest_point(self, point: np.ndarray) -> np.ndarray:
         """The polygon's closest point to ``point`` (x, y) [m], shape ``(2,)``: ``point`` itself if inside."""
         q = np.asarray(point, dtype=float)[:2]
-        if self.vertices.shape[0] >= 3 and self.signed_distance(q) <= 0.0:
+        qx, qy = float(q[0]), float(q[1])
+        if len(self._xy) >= 3 and self._depth(qx, qy) <= 0.0:
             return q.copy()
-        return self._boundary_point(q)
+        return np.array(self._boundary(qx, qy)[0])
 
-    def _boundary_point(self, q: np.ndarray) -> np.ndarray:
-        """The boundary's closest point to ``q`` (x, y) [m], shape ``(2,)``."""
-        best, best_d = self.vertices[0].copy(), math.inf
-        m = self.vertices.shape[0]
+    def _boundary(self, qx: float, qy: float) -> tuple[tuple[float, float], float]:
+        """The boundary's closest point to ``(qx, qy)`` [m] and its distance [m]."""
+        xy = self._xy
+        best, best_d = xy[0], math.inf
+        m = len(xy)
         for i in range(m):
-            a, b = self.vertices[i], self.vertices[(i + 1) % m]
-            ab = b - a
-            s = 0.0 if not ab.any() else min(max((q - a) @ ab / (ab @ ab), 0.0), 1.0)
-            c = a + s * ab
-            d = float(np.hypot(*(q - c)))
+            (ax, ay), (bx, by) = xy[i], xy[(i + 1) % m]
+            abx, aby = bx - ax, by - ay
+            if abx == 0.0 and aby == 0.0:
+                s = 0.0
+            else:
+                s = min(max(((qx - ax) * abx + (qy - ay) * aby) / (abx * abx + aby * aby), 0.0), 1.0)
+            cx, cy = ax + s * abx, ay + s * aby
+            d = math.hypot(qx - cx, qy - cy)
             if d < best_d:
-                best, best_d = c, d
-        return best
+                best, best_d = (cx, cy), d
+        return best, best_d
+
+    def _depth(self, qx: float, qy: float) -> float:
+        """The largest of ``(qx, qy)``'s signed distances to the edges' lines [m] (> 0 outside one); >= 3 vertices."""
+        xy = self._xy
+        m = len(xy)
+        inside = -math.inf
+        for i in range(m):
+            (ax, ay), (bx, by) = xy[i], xy[(i + 1) % m]
+            ex, ey = bx - ax, by - ay
+            norm = math.sqrt(ex * ex + ey * ey)
+            depth = (qx - ax) * (ey / norm) + (qy - ay) * (-ex / norm)  # outward normals: > 0 outside an edge
+            inside = max(inside, depth)
+        return inside
 
     def signed_distance(self, point: np.ndarray) -> float:
         """Distance from ``point`` (x, y) [m] to the boundary [m]: negative inside, positive outside."""
         q = np.asarray(point, dtype=float)[:2]
-        if self.vertices.shape[0] < 3:
-            return float(np.hypot(*(q - self._boundary_point(q))))
-        edges = np.roll(self.vertices, -1, axis=0) - self.vertices
-        normals = np.column_stack([edges[:, 1], -edges[:, 0]]) / np.linalg.norm(edges, axis=1)[:, None]
-        depth = np.einsum("ij,ij->i", q - self.vertices, normals)  # outward normals: > 0 outside an edge
-        inside = float(np.max(depth))
-        return inside if inside <= 0.0 else float(np.hypot(*(q - self._boundary_point(q))))
+        qx, qy = float(q[0]), float(q[1])
+        if len(self._xy) < 3:
+            return self._boundary(qx, qy)[1]
+        inside = self._depth(qx, qy)
+        return inside if inside <= 0.0 else self._boundary(qx, qy)[1]
 
     def contains(self, point: np.ndarray, margin: float = 0.0) -> bool:
         """Whether ``point`` (x, y) [m] lies inside, at least ``margin`` [m] from the boundary."""
@@ -96,16 +136,22 @@ class SupportPolygon:
         return self.signed_distance(point) <= -margin if margin > 0.0 else self.signed_distance(point) <= 1e-12
 
 
-def _hull(points: np.ndarray) -> np.ndarray:
-    """Andrew's monotone chain: the hull's vertices counter-clockwise, without collinear points.
+def _round12(x: float) -> float:
+    """``x`` rounded to 12 decimals as ``np.round(x, 12)`` does (scaled, rounded half to even, scaled back)."""
+    return round(x * 1e12) / 1e12
+
+
+def _hull(points: list) -> list[tuple[float, float]]:
+    """Andrew's monotone chain on ``points`` ((x, y) rows of Python floats): the hull's vertices
+    counter-clockwise, without collinear points.
 
     On Python floats (a support has a few to a dozen points: numpy's per-element indexing would cost
     more than the hull); the points rounded to 12 decimals, sorted and deduplicated as ``np.unique``
     of the rounded rows would.
     """
-    pts = sorted(set(map(tuple, np.round(points, 12).tolist())))
+    pts = sorted({(_round12(x) + 0.0, _round12(y) + 0.0) for x, y in points})
     if len(pts) <= 2:
-        return np.array(pts, dtype=float).reshape(len(pts), 2)
+        return pts
 
     def cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
         return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
@@ -120,4 +166,4 @@ def _hull(points: np.ndarray) -> np.ndarray:
         while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 1e-15:
             upper.pop()
         upper.append(p)
-    return np.array(lower[:-1] + upper[:-1], dtype=float)
+    return lower[:-1] + upper[:-1]
