@@ -275,14 +275,13 @@ class BipedWalker:
         plan = self.plan
         ref = plan(t)
         events = self.detector.update(t, normal_force, height, vertical_velocity)
-        forces = self.controller.forces
         points = np.array(self._sole_points)
         targets = np.full((2, 3), np.nan)
         for i, (contact, task, sole) in enumerate(zip(self.contacts, self.swing_tasks, self.sole_tasks, strict=True)):
             state = events.state[i]
             before = self._previous[i] if self._previous else ContactState.STANCE
             switch = switch_contact(contact, state, before, float(events.force_scale[i]),
-                                    lambda name=contact.name: self._carried(forces, name), self.weight)
+                                    lambda name=contact.name: self._carried(self.controller.forces, name), self.weight)
             if switch in (Switch.STANCE, Switch.RELEASING):  # on the ground: the swing tasks idle
                 if task.active:  # (an idle task left as it is: an edit would have the compiled step write it again)
                     task.idle()

@@ -234,6 +234,6 @@ class ContactEventDetector:
         if self._times is None:
             self._times = tuple(tuple(tuple(ts) for ts in times) for times in (self._touchdowns, self._liftoffs,
                                                                                 self._offsets))
-        return ContactEvents(self._t, tuple(self._state), readonly(np.array(self._scale, dtype=float)), readonly(active),
-                             readonly(np.array(self._early, dtype=int)), readonly(np.array(self._late, dtype=int)),
-                             *self._times)
+        scale, early, late = np.array(self._scale, dtype=float), np.array(self._early, dtype=int), np.array(self._late, dtype=int)
+        return ContactEvents(self._t, tuple(self._state), readonly(scale), readonly(active), readonly(early),
+                             readonly(late), *self._times)

@@ -58,8 +58,7 @@ class DcmFeedback:
             dcm_velocity_ref: The reference :math:`\dot\xi_{ref}`, shape ``(2,)`` [m/s].
             support: The support polygon to clip to; ``None`` for no clip.
         """
-        xi = np.asarray(dcm, dtype=float)[:2]
-        xi_ref = np.asarray(dcm_ref, dtype=float)[:2]
-        p = xi_ref - np.asarray(dcm_velocity_ref, dtype=float)[:2] / self.omega
-        p = p + (1.0 + self.gain / self.omega) * (xi - xi_ref)
+        xi, xi_ref, xid_ref = (np.asarray(x, dtype=float)[:2].tolist() for x in (dcm, dcm_ref, dcm_velocity_ref))
+        k = 1.0 + self.gain / self.omega  # (on Python floats: the same arithmetic as on the 2-vectors, cheaper)
+        p = np.array([r - v / self.omega + k * (x - r) for x, r, v in zip(xi, xi_ref, xid_ref, strict=True)])
         return p if support is None else support.closest_point(p)

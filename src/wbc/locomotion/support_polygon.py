@@ -66,14 +66,14 @@ class SupportPolygon:
         Raises:
             TaskDefinitionError: A non-finite centre, yaw or size.
         """
-        c, s = math.cos(yaw), math.sin(yaw)
         x, y = (float(v) for v in np.asarray(center, dtype=float)[:2])
+        if not all(math.isfinite(v) for v in (x, y, yaw, half_length, half_width)):
+            msg = f"a rectangle needs a finite centre, yaw and sizes, got {center!r}, {yaw!r}, {half_length!r}, {half_width!r}"
+            raise TaskDefinitionError(msg)
+        c, s = math.cos(yaw), math.sin(yaw)
         corners = [(sx * half_length, sy * half_width) for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1))]
         rows = [(x + (a * c + b * -s), y + (a * s + b * c)) for a, b in corners]  # centre + corner @ rot.T
-        if not all(math.isfinite(v) for row in rows for v in row):
-            msg = f"a rectangle needs a finite centre, yaw and size, got {center!r}, {yaw!r}, {half_length!r}, {half_width!r}"
-            raise TaskDefinitionError(msg)
-        return cls._of_hull(_hull(rows))
+        return cls._of_hull(_rectangle_hull(rows))
 
     @classmethod
     def union(cls, *polygons: SupportPolygon) -> SupportPolygon:
@@ -139,6 +139,18 @@ class SupportPolygon:
 def _round12(x: float) -> float:
     """``x`` rounded to 12 decimals as ``np.round(x, 12)`` does (scaled, rounded half to even, scaled back)."""
     return round(x * 1e12) / 1e12
+
+
+def _rectangle_hull(corners: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """:func:`_hull` of a rectangle's ``corners`` (counter-clockwise): the rounded corners from the lowest, when
+    each turns clearly left (else, a degenerate rectangle, :func:`_hull` itself)."""
+    pts = [(_round12(x) + 0.0, _round12(y) + 0.0) for x, y in corners]
+    for k in range(4):
+        (ox, oy), (ax, ay), (bx, by) = pts[k - 2], pts[k - 1], pts[k]
+        if (ax - ox) * (by - oy) - (ay - oy) * (bx - ox) <= 1e-12:
+            return _hull(corners)
+    first = pts.index(min(pts))
+    return pts[first:] + pts[:first]
 
 
 def _hull(points: list) -> list[tuple[float, float]]:
