@@ -341,18 +341,19 @@ class BipedWalker:
                 holding &= ~lifts
         cop_cmd = self.feedback(dcm, ref.dcm, ref.dcm_velocity, self.support(holding, self._cmp_width(t, events.state)))
         self._cop = cop_cmd
-        acceleration = np.append(self.omega**2 * (com[:2] - cop_cmd), 0.0)
+        acceleration = np.array([*(self.omega**2 * (com[:2] - cop_cmd)), 0.0])
         crouch = self.recovery is not None and bool(self.recovery_steps) and not self._lateral
         height = self.com_height - (self.recovery.crouch if crouch else 0.0)  # type: ignore[union-attr]
         com_target = np.array([*ref.com, height])
-        self.com_task.set_target(com_target, np.append(ref.com_velocity, 0.0), acceleration)
+        com_velocity_target = np.array([*ref.com_velocity, 0.0])
+        self.com_task.set_target(com_target, com_velocity_target, acceleration)
         yaw = self.yaw_plan.heading(t)[0]
         self.orientation_task.target = pin.utils.rpyToMatrix(0.0, 0.0, yaw)
         result = self.controller.step(q, v, t)
         if self.recovery is not None and not self._recovery_open and all(
                 s is ContactState.STANCE for s in events.state) and t >= self._walk_end:
             self.recover(t, dcm, com, cop_cmd)
-        return BipedStep(result, events, com_target, np.append(ref.com_velocity, 0.0), yaw, targets, points,
+        return BipedStep(result, events, com_target, com_velocity_target.copy(), yaw, targets, points,
                          dcm, ref.dcm, ref.cop, cop_cmd)
 
     def _cmp_width(self, t: float, states: Any) -> float:

@@ -105,7 +105,10 @@ class Gait:
 
     def stance(self, tau: float) -> np.ndarray:
         """Each foot's stance flag at ``tau`` [s] since a cycle began, shape ``(n_feet,)`` bool."""
-        return self.phase(tau) >= 1.0 - self.duty - PHASE_TOLERANCE
+        # :meth:`phase`'s arithmetic on Python floats (a few feet, each control step); ``%`` is ``np.mod``'s
+        x, low = tau / self.period, 1.0 - self.duty - PHASE_TOLERANCE
+        phases = [(x - offset) % 1.0 for offset in self.offsets]
+        return np.array([(0.0 if p >= 1.0 - PHASE_TOLERANCE else p) >= low for p in phases], dtype=bool)
 
     # --- constructors ------------------------------------------------------------------------
 

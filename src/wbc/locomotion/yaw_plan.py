@@ -17,7 +17,7 @@ feet. Yaws [rad], about z, counter-clockwise positive.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from wbc._validation import scalar
 from wbc.exceptions import TaskDefinitionError
@@ -52,6 +52,7 @@ class YawPlan:
 
     steps: tuple[Footstep, ...]
     start_yaws: tuple[float, float]
+    _swings: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         left = scalar("start_yaws[0]", self.start_yaws[0])
@@ -61,22 +62,28 @@ class YawPlan:
             if not step.t_touchdown > step.t_liftoff:
                 msg = f"steps[{k}]: t_touchdown must be after t_liftoff {step.t_liftoff:g} s, got {step.t_touchdown:g}"
                 raise TaskDefinitionError(msg)
+        # per sole, each swing's lift-off, duration, yaw before it and turn, and the yaw after the last, once
+        swings = []
+        for side, yaw in zip((Side.LEFT, Side.RIGHT), (left, right), strict=True):
+            rows = []
+            for step in self.steps:
+                if step.side is side:
+                    delta = wrap(step.yaw - yaw)
+                    rows.append((step.t_liftoff, step.t_touchdown - step.t_liftoff, yaw, delta))
+                    yaw += delta
+            swings.append((tuple(rows), yaw))
+        object.__setattr__(self, "_swings", tuple(swings))
 
     def sole(self, side: Side, t: float) -> tuple[float, float]:
         """The ``side`` sole's planned yaw [rad] (unwrapped from its start) and yaw rate [rad/s] at ``t`` [s]."""
-        yaw = self.start_yaws[0 if side is Side.LEFT else 1]
-        for step in self.steps:
-            if step.side is not side:
-                continue
-            if t <= step.t_liftoff:
-                break
-            delta = wrap(step.yaw - yaw)
-            T = step.t_touchdown - step.t_liftoff
-            s, ds, _ = smoothstep((t - step.t_liftoff) / T)
+        rows, final = self._swings[0 if side is Side.LEFT else 1]
+        for t_liftoff, T, yaw, delta in rows:
+            if t <= t_liftoff:
+                return yaw, 0.0
+            s, ds, _ = smoothstep((t - t_liftoff) / T)
             if s < 1.0:
                 return yaw + delta * s, delta * ds / T
-            yaw += delta
-        return yaw, 0.0
+        return final, 0.0
 
     def heading(self, t: float) -> tuple[float, float]:
         """The pelvis's planned yaw [rad] (the soles' mean) and yaw rate [rad/s] at ``t`` [s]."""
