@@ -292,9 +292,9 @@ MUTATIONS = [
     ),
     Mutation(
         "touchdown-one-step-late", "wbc/locomotion/contact_events.py",
-        "        contact = (force > self._force) | ((z <= self._height) & (np.abs(zd) <= self._speed))\n",
-        "        contact, self._seen = getattr(self, '_seen', np.zeros(len(force), dtype=bool)), "
-        "(force > self._force) | ((z <= self._height) & (np.abs(zd) <= self._speed))\n",
+        "        contact = [f > self._force or (h <= self._height and abs(w) <= self._speed) for f, h, w in zip(force, z, zd)]\n",
+        "        contact, self._seen = getattr(self, '_seen', [False] * len(force)), "
+        "[f > self._force or (h <= self._height and abs(w) <= self._speed) for f, h, w in zip(force, z, zd)]\n",
         ("tests/test_locomotion_contact_events.py", "tests/test_walk_walker.py"), (*TROT,),
         "a measured touchdown taken one control step after the step that measured it",
     ),
