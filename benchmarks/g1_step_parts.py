@@ -40,6 +40,7 @@ from wbc.apps import biped_walk, walk  # noqa: E402
 from wbc.apps.balance import load  # noqa: E402
 from wbc.apps.runner import Runner  # noqa: E402
 from wbc.apps.sim import MujocoSim  # noqa: E402
+from wbc.locomotion.dcm import DcmPlan  # noqa: E402
 from wbc.locomotion.swing import SwingTrajectory  # noqa: E402
 
 WARMUP_STEPS = 500
@@ -128,15 +129,11 @@ def run(duration: float) -> dict[str, Any]:
     patch(type(walker.detector), "update", "detector")
     patch(type(walker.yaw_plan), "heading", "yaw plan")
     patch(type(walker.yaw_plan), "sole", "yaw plan")
-    walker.plan = walker._plan(np.zeros(3))  # noqa: SLF001  (replaced by the first step's; only its class matters)
-    patch(type(walker.plan), "__call__", "dcm plan")
-    walker.plan = None
+    patch(DcmPlan, "__call__", "dcm plan")
     for cls in {type(walker.swing_tasks[0]), type(walker.sole_tasks[0])}:
         for attribute in ("follow", "idle", "set_target", "desired"):
             if attribute in cls.__dict__:
                 patch(cls, attribute, "task targets")
-    for attribute in ("target",):
-        pass
     whole: list[float] = []
     calls: list[dict[str, int]] = []
 
