@@ -30,12 +30,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import wbc.biped_walker as biped_module  # noqa: E402
-from walk_step_parts import Clock, overhead_us  # noqa: E402
+from walk_step_parts import WARMUP_STEPS, Clock, phase_table  # noqa: E402
 from wbc.apps import biped_walk, walk  # noqa: E402
 from wbc.apps.balance import load  # noqa: E402
 from wbc.apps.runner import Runner  # noqa: E402
@@ -43,7 +41,6 @@ from wbc.apps.sim import MujocoSim  # noqa: E402
 from wbc.locomotion.dcm import DcmPlan  # noqa: E402
 from wbc.locomotion.swing import SwingTrajectory  # noqa: E402
 
-WARMUP_STEPS = 500
 NAMES = ["dcm plan", "detector", "switching", "swing plan", "support", "cop feedback", "yaw plan", "task targets",
          "controller.step"]
 
@@ -151,18 +148,7 @@ def run(duration: float) -> dict[str, Any]:
     finally:
         for owner, attribute, original in saved:
             setattr(owner, attribute, original)
-    steps, counts = clock.steps[WARMUP_STEPS:], calls[WARMUP_STEPS:]
-    total = np.array(whole[WARMUP_STEPS:])
-    parts = {n: np.array([s.get(n, 0.0) for s in steps]) for n in NAMES}
-    parts["other"] = total - sum(parts[n] for n in NAMES)
-    rows = {n: {"mean_us": float(p.mean()), "p50_us": float(np.median(p)), "p99_us": float(np.percentile(p, 99)),
-                "share_of_mean": float(p.mean() / total.mean()),
-                "calls_per_step": float(np.mean([c.get(n, 0) for c in counts])) if n != "other" else 0.0}
-            for n, p in parts.items()}
-    return {"fell": bool(summary["fell"]), "steps": int(total.size),
-            "walker_step": {"mean_us": float(total.mean()), "p50_us": float(np.median(total)),
-                            "p99_us": float(np.percentile(total, 99))},
-            "parts": rows, "timer_overhead_us": overhead_us()}
+    return {"fell": bool(summary["fell"]), **phase_table(clock.steps, whole, list(NAMES), calls)}
 
 
 def main() -> None:

@@ -112,14 +112,28 @@ def run(duration: float, speed: float) -> dict[str, Any]:
         SwingTrajectory.plan, SwingTrajectory.retarget = staticmethod(plan), retarget  # type: ignore[method-assign]
         for name, method in task_methods.items():
             setattr(type(walker.swing_tasks[0]), name, method)
-    steps = clock.steps[WARMUP_STEPS:]
-    total = np.array(whole[WARMUP_STEPS:])
     names = ["detector", "reference", "switching", "swing plan", "foothold", "swing targets", "controller.step"]
+    return {"fell": bool(summary["fell"]), "mean_speed_mps": summary["mean_speed_mps"],
+            **phase_table(clock.steps, whole, names)}
+
+
+def phase_table(steps: list[dict[str, float]], whole: list[float], names: list[str],
+                counts: list[dict[str, int]] | None = None) -> dict[str, Any]:
+    """Each phase's mean, p50, p99 and share of the whole step's mean [µs] after :data:`WARMUP_STEPS`.
+
+    ``steps``: per step, each phase's time; ``whole``: per step, the whole step's; ``counts``: per step, each
+    phase's calls (``calls_per_step`` in the rows when given). ``other`` is the whole less the phases.
+    """
+    steps, total = steps[WARMUP_STEPS:], np.array(whole[WARMUP_STEPS:])
     parts = {n: np.array([s.get(n, 0.0) for s in steps]) for n in names}
     parts["other"] = total - sum(parts[n] for n in names)
     rows = {n: {"mean_us": float(p.mean()), "p50_us": float(np.median(p)), "p99_us": float(np.percentile(p, 99)),
                 "share_of_mean": float(p.mean() / total.mean())} for n, p in parts.items()}
-    return {"fell": bool(summary["fell"]), "mean_speed_mps": summary["mean_speed_mps"], "steps": int(total.size),
+    if counts is not None:
+        for n in names:
+            rows[n]["calls_per_step"] = float(np.mean([c.get(n, 0) for c in counts[WARMUP_STEPS:]]))
+        rows["other"]["calls_per_step"] = 0.0
+    return {"steps": int(total.size),
             "walker_step": {"mean_us": float(total.mean()), "p50_us": float(np.median(total)),
                             "p99_us": float(np.percentile(total, 99))},
             "parts": rows, "timer_overhead_us": overhead_us()}

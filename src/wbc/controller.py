@@ -158,16 +158,7 @@ class Controller(abc.ABC):
             TaskDefinitionError: ``q`` or ``v`` has the wrong shape or is not
                 finite, or ``t`` is not a finite number.
         """
-        robot = self.robot  # check_step's test written out (as 15af133's): a call fewer in a closed-form law's step
-        if (
-            getattr(q, "shape", None) != (robot.nq,)
-            or getattr(v, "shape", None) != (robot.nv,)
-            or q.dtype != np.float64
-            or v.dtype != np.float64
-        ) or not math.isfinite(float(q @ q + v @ v)):
-            q, v = robot.check_state(q, v)
-        if type(t) is not float or not math.isfinite(t):
-            t = scalar("t", t)
+        q, v, t = check_step(self.robot, q, v, t)
         return self.compute(q, v, t)
 
     def step(self, q: np.ndarray, v: np.ndarray, t: float) -> StepResult:
